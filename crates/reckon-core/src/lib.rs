@@ -1,0 +1,16 @@
+//! reckon-core: the vocabulary every reckon crate shares.
+//!
+//! - [`time`]: nanosecond stamps as recorded, seconds (f64) inside filters.
+//! - [`rotation`]: roll/pitch/yaw ↔ quaternion (ROS `tf2` conventions: intrinsic Z-Y-X,
+//!   i.e. `R = Rz(yaw)·Ry(pitch)·Rx(roll)`), angle wrapping.
+//! - [`so3`]: hat/vee, Exp/Log and the right Jacobian of SO(3).
+//! - [`msg`]: the ROS message types reckon reads and writes (REP-103 axes, REP-105 frames).
+//!
+//! Nothing here touches files, clocks or the command line.
+
+pub mod msg;
+pub mod rotation;
+pub mod so3;
+pub mod time;
+
+pub use msg::{Message, Record};

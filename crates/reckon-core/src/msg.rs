@@ -1,0 +1,225 @@
+//! ROS message types reckon reads and writes, as plain Rust values.
+//!
+//! Field names and meanings follow the ROS 2 definitions (`sensor_msgs/msg/Imu`, …).
+//! Covariances are kept as fixed-size matrices (row-major in the wire format).
+//! A covariance whose `[0]` entry is −1 means "this field is not provided" (ROS convention).
+//! Quaternions are raw [`Quaternion`]s as recorded: readers do not normalise; consumers call
+//! [`crate::rotation::normalize_quat`] and treat `None` as a bad sample.
+
+use nalgebra::{Matrix3, Matrix6, Quaternion, Vector3};
+
+/// `std_msgs/Header`: stamp in nanoseconds and the frame the data is expressed in.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Header {
+    pub stamp_ns: i64,
+    pub frame_id: String,
+}
+
+/// `geometry_msgs/Pose`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pose {
+    pub position: Vector3<f64>,
+    pub orientation: Quaternion<f64>,
+}
+
+impl Default for Pose {
+    fn default() -> Self {
+        Self {
+            position: Vector3::zeros(),
+            orientation: Quaternion::identity(),
+        }
+    }
+}
+
+/// `geometry_msgs/Twist`: linear (m/s) and angular (rad/s) velocity.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Twist {
+    pub linear: Vector3<f64>,
+    pub angular: Vector3<f64>,
+}
+
+/// `geometry_msgs/PoseWithCovariance` (covariance order x y z roll pitch yaw).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct PoseWithCovariance {
+    pub pose: Pose,
+    pub covariance: Matrix6<f64>,
+}
+
+/// `geometry_msgs/TwistWithCovariance` (covariance order vx vy vz vroll vpitch vyaw).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct TwistWithCovariance {
+    pub twist: Twist,
+    pub covariance: Matrix6<f64>,
+}
+
+/// `nav_msgs/Odometry`: pose in `header.frame_id`, twist in `child_frame_id` (REP-105).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Odometry {
+    pub header: Header,
+    pub child_frame_id: String,
+    pub pose: PoseWithCovariance,
+    pub twist: TwistWithCovariance,
+}
+
+/// `sensor_msgs/Imu`, all vectors in `header.frame_id`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Imu {
+    pub header: Header,
+    pub orientation: Quaternion<f64>,
+    pub orientation_covariance: Matrix3<f64>,
+    pub angular_velocity: Vector3<f64>,
+    pub angular_velocity_covariance: Matrix3<f64>,
+    pub linear_acceleration: Vector3<f64>,
+    pub linear_acceleration_covariance: Matrix3<f64>,
+}
+
+impl Default for Imu {
+    fn default() -> Self {
+        Self {
+            header: Header::default(),
+            orientation: Quaternion::identity(),
+            orientation_covariance: Matrix3::zeros(),
+            angular_velocity: Vector3::zeros(),
+            angular_velocity_covariance: Matrix3::zeros(),
+            linear_acceleration: Vector3::zeros(),
+            linear_acceleration_covariance: Matrix3::zeros(),
+        }
+    }
+}
+
+/// `sensor_msgs/JointState`: wheel angles (rad) and rates (rad/s), steering angles (rad).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct JointState {
+    pub header: Header,
+    pub name: Vec<String>,
+    pub position: Vec<f64>,
+    pub velocity: Vec<f64>,
+    pub effort: Vec<f64>,
+}
+
+/// `geometry_msgs/TwistStamped`.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct TwistStamped {
+    pub header: Header,
+    pub twist: Twist,
+}
+
+/// `geometry_msgs/TwistWithCovarianceStamped`.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct TwistWithCovarianceStamped {
+    pub header: Header,
+    pub twist: TwistWithCovariance,
+}
+
+/// `geometry_msgs/PoseWithCovarianceStamped`.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct PoseWithCovarianceStamped {
+    pub header: Header,
+    pub pose: PoseWithCovariance,
+}
+
+/// `geometry_msgs/PoseStamped`.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct PoseStamped {
+    pub header: Header,
+    pub pose: Pose,
+}
+
+/// `sensor_msgs/NavSatFix` (status and service folded to two integers).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct NavSatFix {
+    pub header: Header,
+    pub status: i8,
+    pub service: u16,
+    pub latitude: f64,
+    pub longitude: f64,
+    pub altitude: f64,
+    pub position_covariance: Matrix3<f64>,
+    pub position_covariance_type: u8,
+}
+
+/// `geometry_msgs/TransformStamped`: `header.frame_id` = parent, `child_frame_id` = child;
+/// the transform maps child coordinates into the parent (`parent_from_child`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TransformStamped {
+    pub header: Header,
+    pub child_frame_id: String,
+    pub translation: Vector3<f64>,
+    pub rotation: Quaternion<f64>,
+}
+
+/// Every message type reckon understands.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Message {
+    Imu(Imu),
+    Odometry(Odometry),
+    JointState(JointState),
+    Twist(Twist),
+    TwistStamped(TwistStamped),
+    TwistWithCovarianceStamped(TwistWithCovarianceStamped),
+    PoseWithCovarianceStamped(PoseWithCovarianceStamped),
+    PoseStamped(PoseStamped),
+    NavSatFix(NavSatFix),
+    Tf(Vec<TransformStamped>),
+}
+
+impl Message {
+    /// The ROS 2 type name (`pkg/msg/Type`).
+    pub fn ros2_type(&self) -> &'static str {
+        match self {
+            Message::Imu(_) => "sensor_msgs/msg/Imu",
+            Message::Odometry(_) => "nav_msgs/msg/Odometry",
+            Message::JointState(_) => "sensor_msgs/msg/JointState",
+            Message::Twist(_) => "geometry_msgs/msg/Twist",
+            Message::TwistStamped(_) => "geometry_msgs/msg/TwistStamped",
+            Message::TwistWithCovarianceStamped(_) => "geometry_msgs/msg/TwistWithCovarianceStamped",
+            Message::PoseWithCovarianceStamped(_) => "geometry_msgs/msg/PoseWithCovarianceStamped",
+            Message::PoseStamped(_) => "geometry_msgs/msg/PoseStamped",
+            Message::NavSatFix(_) => "sensor_msgs/msg/NavSatFix",
+            Message::Tf(_) => "tf2_msgs/msg/TFMessage",
+        }
+    }
+
+    /// The header stamp, when the type has a header (for TF: the first transform's).
+    pub fn stamp_ns(&self) -> Option<i64> {
+        match self {
+            Message::Imu(m) => Some(m.header.stamp_ns),
+            Message::Odometry(m) => Some(m.header.stamp_ns),
+            Message::JointState(m) => Some(m.header.stamp_ns),
+            Message::Twist(_) => None,
+            Message::TwistStamped(m) => Some(m.header.stamp_ns),
+            Message::TwistWithCovarianceStamped(m) => Some(m.header.stamp_ns),
+            Message::PoseWithCovarianceStamped(m) => Some(m.header.stamp_ns),
+            Message::PoseStamped(m) => Some(m.header.stamp_ns),
+            Message::NavSatFix(m) => Some(m.header.stamp_ns),
+            Message::Tf(v) => v.first().map(|t| t.header.stamp_ns),
+        }
+    }
+}
+
+/// One message on one topic, with the time it was logged (nanoseconds).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Record {
+    pub topic: String,
+    pub log_time_ns: i64,
+    pub msg: Message,
+}
+
+impl Record {
+    /// The header stamp if the message has one, else the log time.
+    pub fn stamp_ns(&self) -> i64 {
+        self.msg.stamp_ns().unwrap_or(self.log_time_ns)
+    }
+}
+
+/// Standard topic names of reckon recordings (DESIGN §5).
+pub mod topics {
+    pub const CMD_VEL: &str = "/simulation/cmd_vel";
+    pub const JOINT_STATES: &str = "/joint_states";
+    pub const WHEEL_ODOM: &str = "/odometry/wheel";
+    pub const IMU: &str = "/imu";
+    pub const GPS: &str = "/odometry/gps";
+    pub const TRUTH: &str = "/simulation/p3d";
+    pub const TF_STATIC: &str = "/tf_static";
+    pub const FILTERED: &str = "/odometry/filtered";
+}

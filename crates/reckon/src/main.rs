@@ -1,0 +1,55 @@
+//! `reckon`: the command-line edge. One module per subcommand under [`cmd`]; no math here.
+//!
+//! Exit codes (DESIGN §3): 0 success, 1 user error (bad file, bad config, bad name),
+//! 2 internal failure (a bug: an [`cmd::Internal`] error or a panic).
+
+mod cmd;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Dead reckoning for Ackermann-steered ground vehicles: simulate sensors, fuse them with
+/// robot_localization-compatible filters, and measure the drift against ground truth.
+#[derive(Parser)]
+#[command(name = "reckon", version, about, long_about = None, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    Demo(cmd::demo::Args),
+    Scenarios(cmd::scenarios::Args),
+    Simulate(cmd::simulate::Args),
+    Fuse(cmd::fuse::Args),
+    Eval(cmd::eval::Args),
+    Study(cmd::study::Args),
+}
+
+fn main() -> ExitCode {
+    std::panic::set_hook(Box::new(|info| {
+        eprintln!("reckon: internal error (a bug, please report it): {info}");
+        std::process::exit(2);
+    }));
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Demo(a) => cmd::demo::run(a),
+        Command::Scenarios(a) => cmd::scenarios::run(a),
+        Command::Simulate(a) => cmd::simulate::run(a),
+        Command::Fuse(a) => cmd::fuse::run(a),
+        Command::Eval(a) => cmd::eval::run(a),
+        Command::Study(a) => cmd::study::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("reckon: error: {e:#}");
+            if e.downcast_ref::<cmd::Internal>().is_some() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::from(1)
+            }
+        }
+    }
+}
