@@ -25,6 +25,8 @@ enum Command {
     Fuse(cmd::fuse::Args),
     Eval(cmd::eval::Args),
     Study(cmd::study::Args),
+    Info(cmd::info::Args),
+    Bench(cmd::bench::Args),
 }
 
 fn main() -> ExitCode {
@@ -40,6 +42,8 @@ fn main() -> ExitCode {
         Command::Fuse(a) => cmd::fuse::run(a),
         Command::Eval(a) => cmd::eval::run(a),
         Command::Study(a) => cmd::study::run(a),
+        Command::Info(a) => cmd::info::run(a),
+        Command::Bench(a) => cmd::bench::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,9 @@
+//! `reckon bench` (not yet built).
+
+/// (not yet built)
+#[derive(clap::Args)]
+pub struct Args {}
+
+pub fn run(_args: Args) -> anyhow::Result<()> {
+    anyhow::bail!("`reckon bench` is not built yet")
+}
