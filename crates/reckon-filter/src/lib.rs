@@ -1,1 +1,3 @@
-//! placeholder
+//! reckon-filter (being built)
+
+pub mod eskf;

@@ -1,0 +1,1 @@
+//! (being built by the ESKF helper)
