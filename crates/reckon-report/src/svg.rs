@@ -1,0 +1,445 @@
+//! Line plots as SVG text.
+//!
+//! A [`Plot`] maps data coordinates to a fixed pixel frame: x ∈ [x_min, x_max] → [left, right],
+//! y ∈ [y_min, y_max] → [bottom, top]. Tick steps are "nice" numbers (1, 2, 5 × 10ᵏ) chosen so
+//! that about six ticks span the range. With `equal_aspect` (trajectories) one metre is the
+//! same length on both axes. Long series are thinned to at most [`MAX_POINTS`] vertices by
+//! keeping every k-th point (and the last), which keeps files small and shapes intact.
+
+use std::fmt::Write;
+
+/// Most vertices drawn per series.
+pub const MAX_POINTS: usize = 1500;
+
+/// Colour cycle (colour-blind friendly, Okabe–Ito).
+pub const PALETTE: [&str; 8] = [
+    "#000000", "#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442",
+];
+
+/// One line.
+#[derive(Debug, Clone, Default)]
+pub struct Series {
+    pub label: String,
+    pub points: Vec<(f64, f64)>,
+    /// CSS colour; `None` takes the next palette colour.
+    pub color: Option<String>,
+    pub dashed: bool,
+}
+
+/// A shaded region between `lower` and `upper` over shared x values (e.g. a ±3σ band).
+#[derive(Debug, Clone, Default)]
+pub struct Band {
+    pub label: String,
+    pub x: Vec<f64>,
+    pub lower: Vec<f64>,
+    pub upper: Vec<f64>,
+    pub color: Option<String>,
+}
+
+/// A 2-D line plot.
+#[derive(Debug, Clone, Default)]
+pub struct Plot {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub series: Vec<Series>,
+    pub bands: Vec<Band>,
+    /// Same scale on both axes (trajectory views).
+    pub equal_aspect: bool,
+    /// Horizontal reference lines (value, label), drawn dashed grey.
+    pub hlines: Vec<(f64, String)>,
+    /// Logarithmic y axis (values ≤ 0 are dropped).
+    pub log_y: bool,
+}
+
+const WIDTH: f64 = 640.0;
+const HEIGHT: f64 = 400.0;
+const LEFT: f64 = 70.0;
+const RIGHT: f64 = 170.0;
+const TOP: f64 = 34.0;
+const BOTTOM: f64 = 50.0;
+
+/// Escapes text for XML.
+pub fn escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// The tick step for a range: 1, 2 or 5 × 10ᵏ giving about `target` intervals.
+pub fn nice_step(range: f64, target: f64) -> f64 {
+    if !(range.is_finite() && range > 0.0) {
+        return 1.0;
+    }
+    let raw = range / target;
+    let mag = 10f64.powf(raw.log10().floor());
+    let f = raw / mag;
+    let nice = if f < 1.5 {
+        1.0
+    } else if f < 3.5 {
+        2.0
+    } else if f < 7.5 {
+        5.0
+    } else {
+        10.0
+    };
+    nice * mag
+}
+
+fn fmt_tick(v: f64, step: f64) -> String {
+    let decimals = if step >= 1.0 {
+        0
+    } else {
+        (-step.log10().floor()) as usize
+    };
+    let s = format!("{v:.decimals$}");
+    if s == "-0" { "0".into() } else { s }
+}
+
+fn thin(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let finite: Vec<(f64, f64)> = points
+        .iter()
+        .copied()
+        .filter(|(x, y)| x.is_finite() && y.is_finite())
+        .collect();
+    if finite.len() <= MAX_POINTS {
+        return finite;
+    }
+    let k = finite.len().div_ceil(MAX_POINTS);
+    let mut out: Vec<(f64, f64)> = finite.iter().copied().step_by(k).collect();
+    if let Some(last) = finite.last()
+        && out.last() != Some(last)
+    {
+        out.push(*last);
+    }
+    out
+}
+
+struct Frame {
+    x0: f64,
+    x1: f64,
+    y0: f64,
+    y1: f64,
+    log_y: bool,
+}
+
+impl Frame {
+    fn px(&self, x: f64) -> f64 {
+        LEFT + (x - self.x0) / (self.x1 - self.x0) * (WIDTH - LEFT - RIGHT)
+    }
+    fn py(&self, y: f64) -> f64 {
+        let y = if self.log_y { y.log10() } else { y };
+        HEIGHT - BOTTOM - (y - self.y0) / (self.y1 - self.y0) * (HEIGHT - TOP - BOTTOM)
+    }
+}
+
+fn data_bounds(plot: &Plot) -> Option<(f64, f64, f64, f64)> {
+    let mut xs = Vec::new();
+    let mut ys = Vec::new();
+    let ok = |y: f64| y.is_finite() && (!plot.log_y || y > 0.0);
+    for s in &plot.series {
+        for &(x, y) in &s.points {
+            if x.is_finite() && ok(y) {
+                xs.push(x);
+                ys.push(y);
+            }
+        }
+    }
+    for b in &plot.bands {
+        for ((&x, &l), &u) in b.x.iter().zip(&b.lower).zip(&b.upper) {
+            if x.is_finite() && ok(l) && ok(u) {
+                xs.push(x);
+                ys.push(l);
+                ys.push(u);
+            }
+        }
+    }
+    for (y, _) in &plot.hlines {
+        if ok(*y) {
+            ys.push(*y);
+        }
+    }
+    if xs.is_empty() {
+        return None;
+    }
+    let fold = |v: &[f64]| {
+        v.iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            })
+    };
+    let (x0, x1) = fold(&xs);
+    let (mut y0, mut y1) = fold(&ys);
+    if plot.log_y {
+        y0 = y0.log10();
+        y1 = y1.log10();
+    }
+    Some((x0, x1, y0, y1))
+}
+
+fn padded(lo: f64, hi: f64) -> (f64, f64) {
+    if hi - lo < 1e-12 {
+        let d = lo.abs().max(1.0) * 0.5;
+        (lo - d, hi + d)
+    } else {
+        let d = (hi - lo) * 0.04;
+        (lo - d, hi + d)
+    }
+}
+
+fn frame_for(plot: &Plot) -> Option<Frame> {
+    let (x0, x1, y0, y1) = data_bounds(plot)?;
+    let (mut x0, mut x1) = padded(x0, x1);
+    let (mut y0, mut y1) = padded(y0, y1);
+    if plot.equal_aspect && !plot.log_y {
+        let w = WIDTH - LEFT - RIGHT;
+        let h = HEIGHT - TOP - BOTTOM;
+        let scale = ((x1 - x0) / w).max((y1 - y0) / h);
+        let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+        x0 = cx - scale * w / 2.0;
+        x1 = cx + scale * w / 2.0;
+        y0 = cy - scale * h / 2.0;
+        y1 = cy + scale * h / 2.0;
+    }
+    Some(Frame {
+        x0,
+        x1,
+        y0,
+        y1,
+        log_y: plot.log_y,
+    })
+}
+
+fn axes(out: &mut String, f: &Frame, plot: &Plot) {
+    let (l, r, t, b) = (LEFT, WIDTH - RIGHT, TOP, HEIGHT - BOTTOM);
+    let _ = writeln!(
+        out,
+        r##"<rect x="{l}" y="{t}" width="{}" height="{}" fill="#fff" stroke="#444"/>"##,
+        r - l,
+        b - t
+    );
+    let xs = nice_step(f.x1 - f.x0, 6.0);
+    let mut x = (f.x0 / xs).ceil() * xs;
+    while x <= f.x1 + 1e-9 * xs {
+        let p = f.px(x);
+        let _ = writeln!(
+            out,
+            r##"<line x1="{p:.1}" y1="{t}" x2="{p:.1}" y2="{b}" stroke="#e4e4e4"/><text x="{p:.1}" y="{:.1}" text-anchor="middle" font-size="12">{}</text>"##,
+            b + 16.0,
+            fmt_tick(x, xs)
+        );
+        x += xs;
+    }
+    let ys = if f.log_y { 1.0 } else { nice_step(f.y1 - f.y0, 6.0) };
+    let mut y = (f.y0 / ys).ceil() * ys;
+    while y <= f.y1 + 1e-9 * ys {
+        let value = if f.log_y { 10f64.powf(y) } else { y };
+        let p = f.py(value);
+        let label = if f.log_y {
+            format!("{value:e}")
+        } else {
+            fmt_tick(y, ys)
+        };
+        let _ = writeln!(
+            out,
+            r##"<line x1="{l}" y1="{p:.1}" x2="{r}" y2="{p:.1}" stroke="#e4e4e4"/><text x="{:.1}" y="{:.1}" text-anchor="end" font-size="12">{label}</text>"##,
+            l - 6.0,
+            p + 4.0
+        );
+        y += ys;
+    }
+    let _ = writeln!(
+        out,
+        r##"<text x="{:.1}" y="{:.1}" text-anchor="middle" font-size="13">{}</text>"##,
+        (l + r) / 2.0,
+        HEIGHT - 10.0,
+        escape(&plot.x_label)
+    );
+    let _ = writeln!(
+        out,
+        r##"<text transform="translate(16 {:.1}) rotate(-90)" text-anchor="middle" font-size="13">{}</text>"##,
+        (t + b) / 2.0,
+        escape(&plot.y_label)
+    );
+    let _ = writeln!(
+        out,
+        r##"<text x="{:.1}" y="20" text-anchor="middle" font-size="15" font-weight="bold">{}</text>"##,
+        (l + r) / 2.0,
+        escape(&plot.title)
+    );
+}
+
+/// Renders the plot as a standalone `<svg>` element.
+pub fn render_svg(plot: &Plot) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {WIDTH} {HEIGHT}" width="{WIDTH}" height="{HEIGHT}" font-family="sans-serif" role="img"><title>{}</title>"#,
+        escape(&plot.title)
+    );
+    let Some(f) = frame_for(plot) else {
+        let _ = writeln!(
+            out,
+            r#"<text x="{}" y="{}" text-anchor="middle">{}: no data</text></svg>"#,
+            WIDTH / 2.0,
+            HEIGHT / 2.0,
+            escape(&plot.title)
+        );
+        return out;
+    };
+    axes(&mut out, &f, plot);
+    out.push_str("<g>\n");
+    let mut legend: Vec<(String, String, bool, bool)> = Vec::new();
+    let mut next_color = 0usize;
+    let mut take_color = |c: &Option<String>| {
+        c.clone().unwrap_or_else(|| {
+            let c = PALETTE[next_color % PALETTE.len()].to_string();
+            next_color += 1;
+            c
+        })
+    };
+    for band in &plot.bands {
+        let color = take_color(&band.color);
+        let upper: Vec<(f64, f64)> = band.x.iter().copied().zip(band.upper.iter().copied()).collect();
+        let lower: Vec<(f64, f64)> = band.x.iter().copied().zip(band.lower.iter().copied()).collect();
+        let (upper, mut lower) = (thin(&upper), thin(&lower));
+        lower.reverse();
+        let mut d = String::new();
+        for (i, (x, y)) in upper.iter().chain(lower.iter()).enumerate() {
+            let _ = write!(d, "{}{:.1},{:.1} ", if i == 0 { "M" } else { "L" }, f.px(*x), f.py(*y));
+        }
+        let _ = writeln!(
+            out,
+            r#"<path d="{d}Z" fill="{color}" fill-opacity="0.18" stroke="none"/>"#
+        );
+        legend.push((band.label.clone(), color, false, true));
+    }
+    for (y, label) in &plot.hlines {
+        let p = f.py(*y);
+        let _ = writeln!(
+            out,
+            r##"<line x1="{LEFT}" y1="{p:.1}" x2="{}" y2="{p:.1}" stroke="#888" stroke-dasharray="6 4"/>"##,
+            WIDTH - RIGHT
+        );
+        legend.push((label.clone(), "#888".into(), true, false));
+    }
+    for s in &plot.series {
+        let color = take_color(&s.color);
+        let pts = thin(&s.points);
+        let pts: Vec<_> = pts
+            .into_iter()
+            .filter(|(_, y)| !plot.log_y || *y > 0.0)
+            .collect();
+        let mut d = String::new();
+        for (x, y) in &pts {
+            let _ = write!(d, "{:.1},{:.1} ", f.px(*x), f.py(*y));
+        }
+        let dash = if s.dashed { r#" stroke-dasharray="5 3""# } else { "" };
+        let _ = writeln!(
+            out,
+            r#"<polyline points="{d}" fill="none" stroke="{color}" stroke-width="1.6"{dash}/>"#
+        );
+        legend.push((s.label.clone(), color, s.dashed, false));
+    }
+    out.push_str("</g>\n");
+    for (i, (label, color, dashed, band)) in legend.iter().enumerate() {
+        let y = TOP + 10.0 + i as f64 * 18.0;
+        let x = WIDTH - RIGHT + 10.0;
+        if *band {
+            let _ = writeln!(
+                out,
+                r#"<rect x="{x}" y="{:.1}" width="22" height="10" fill="{color}" fill-opacity="0.25"/>"#,
+                y - 5.0
+            );
+        } else {
+            let dash = if *dashed { r#" stroke-dasharray="5 3""# } else { "" };
+            let _ = writeln!(
+                out,
+                r#"<line x1="{x}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="{color}" stroke-width="2"{dash}/>"#,
+                x + 22.0
+            );
+        }
+        let _ = writeln!(
+            out,
+            r#"<text x="{:.1}" y="{:.1}" font-size="12">{}</text>"#,
+            x + 28.0,
+            y + 4.0,
+            escape(label)
+        );
+    }
+    out.push_str("</svg>\n");
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nice_steps_are_one_two_five() {
+        assert_eq!(nice_step(10.0, 5.0), 2.0);
+        assert_eq!(nice_step(100.0, 6.0), 20.0);
+        assert_eq!(nice_step(0.7, 6.0), 0.1);
+        assert_eq!(nice_step(37.0, 6.0), 5.0);
+    }
+
+    #[test]
+    fn maps_corners_to_the_frame() {
+        let f = Frame {
+            x0: 0.0,
+            x1: 10.0,
+            y0: -1.0,
+            y1: 1.0,
+            log_y: false,
+        };
+        assert_eq!(f.px(0.0), LEFT);
+        assert_eq!(f.px(10.0), WIDTH - RIGHT);
+        assert_eq!(f.py(-1.0), HEIGHT - BOTTOM);
+        assert_eq!(f.py(1.0), TOP);
+    }
+
+    #[test]
+    fn equal_aspect_uses_one_scale() {
+        let plot = Plot {
+            equal_aspect: true,
+            series: vec![Series {
+                points: vec![(0.0, 0.0), (100.0, 10.0)],
+                ..Default::default()
+            }],
+            ..Default::default()
+        };
+        let f = frame_for(&plot).unwrap();
+        let sx = (f.x1 - f.x0) / (WIDTH - LEFT - RIGHT);
+        let sy = (f.y1 - f.y0) / (HEIGHT - TOP - BOTTOM);
+        assert!((sx - sy).abs() < 1e-12);
+    }
+
+    #[test]
+    fn thins_long_series_and_keeps_the_end() {
+        let pts: Vec<(f64, f64)> = (0..10_000).map(|i| (i as f64, 0.0)).collect();
+        let t = thin(&pts);
+        assert!(t.len() <= MAX_POINTS + 1);
+        assert_eq!(t.last(), Some(&(9999.0, 0.0)));
+    }
+
+    #[test]
+    fn renders_escaped_labels_and_no_data() {
+        let svg = render_svg(&Plot {
+            title: "a<b".into(),
+            ..Default::default()
+        });
+        assert!(svg.contains("a&lt;b: no data"));
+        let svg = render_svg(&Plot {
+            title: "t".into(),
+            series: vec![Series {
+                label: "x & y".into(),
+                points: vec![(0.0, 1.0), (1.0, 2.0), (2.0, f64::NAN)],
+                ..Default::default()
+            }],
+            ..Default::default()
+        });
+        assert!(svg.contains("x &amp; y"));
+        assert!(!svg.contains("NaN"));
+    }
+}
