@@ -1,7 +1,7 @@
 //! The report document: one self-contained HTML file (inline CSS and SVG, no scripts, no
 //! network), built from sections of headings, paragraphs, tables and plots.
 
-use crate::svg::{Plot, escape, render_svg};
+use crate::svg::{Plot, escape, render_svg_with_id};
 use std::fmt::Write;
 
 /// A table with a header row; cells are plain text (escaped on output).
@@ -74,6 +74,7 @@ pub fn render_html(report: &Report) -> String {
         escape(&report.title),
         escape(&report.subtitle)
     );
+    let mut plot_no = 0usize;
     for section in &report.sections {
         let _ = writeln!(out, "<h2>{}</h2>", escape(&section.heading));
         let mut in_plots = false;
@@ -91,7 +92,10 @@ pub fn render_html(report: &Report) -> String {
                     let _ = writeln!(out, "<p>{}</p>", escape(p));
                 }
                 Block::Table(t) => render_table(&mut out, t),
-                Block::Plot(p) => out.push_str(&render_svg(p)),
+                Block::Plot(p) => {
+                    plot_no += 1;
+                    out.push_str(&render_svg_with_id(p, &format!("p{plot_no}")));
+                }
                 Block::Code(c) => {
                     let _ = writeln!(out, "<pre>{}</pre>", escape(c));
                 }

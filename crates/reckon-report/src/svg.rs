@@ -50,6 +50,8 @@ pub struct Plot {
     pub hlines: Vec<(f64, String)>,
     /// Logarithmic y axis (values ≤ 0 are dropped).
     pub log_y: bool,
+    /// Fixed data window (x0, x1, y0, y1) instead of fitting all data; lines are clipped to it.
+    pub view: Option<(f64, f64, f64, f64)>,
 }
 
 const WIDTH: f64 = 640.0;
@@ -189,7 +191,10 @@ fn padded(lo: f64, hi: f64) -> (f64, f64) {
 }
 
 fn frame_for(plot: &Plot) -> Option<Frame> {
-    let (x0, x1, y0, y1) = data_bounds(plot)?;
+    let (x0, x1, y0, y1) = match plot.view {
+        Some((x0, x1, y0, y1)) if x1 > x0 && y1 > y0 && !plot.log_y => (x0, x1, y0, y1),
+        _ => data_bounds(plot)?,
+    };
     let (mut x0, mut x1) = padded(x0, x1);
     let (mut y0, mut y1) = padded(y0, y1);
     if plot.equal_aspect && !plot.log_y {
@@ -272,6 +277,11 @@ fn axes(out: &mut String, f: &Frame, plot: &Plot) {
 
 /// Renders the plot as a standalone `<svg>` element.
 pub fn render_svg(plot: &Plot) -> String {
+    render_svg_with_id(plot, "plot")
+}
+
+/// As [`render_svg`], with `id` making the plot's clip-path id unique within a document.
+pub fn render_svg_with_id(plot: &Plot, id: &str) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
@@ -289,7 +299,12 @@ pub fn render_svg(plot: &Plot) -> String {
         return out;
     };
     axes(&mut out, &f, plot);
-    out.push_str("<g>\n");
+    let _ = writeln!(
+        out,
+        r#"<clipPath id="clip-{id}"><rect x="{LEFT}" y="{TOP}" width="{}" height="{}"/></clipPath><g clip-path="url(#clip-{id})">"#,
+        WIDTH - LEFT - RIGHT,
+        HEIGHT - TOP - BOTTOM
+    );
     let mut legend: Vec<(String, String, bool, bool)> = Vec::new();
     let mut next_color = 0usize;
     let mut take_color = |c: &Option<String>| {

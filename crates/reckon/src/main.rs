@@ -4,6 +4,9 @@
 //! 2 internal failure (a bug: an [`cmd::Internal`] error or a panic).
 
 mod cmd;
+mod fusion;
+mod report;
+mod study;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

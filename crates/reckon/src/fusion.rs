@@ -1,0 +1,114 @@
+//! Running a filter over a simulated recording, uniformly for every filter kind, and turning
+//! its estimates into an evaluation trajectory.
+//!
+//! The sensor-set presets (which topics and state entries each set fuses) live with the
+//! filters in `reckon_filter::preset`; this module only wires recordings to them.
+
+use anyhow::{Result, anyhow, bail};
+use nalgebra::{Isometry3, Matrix6, Translation3};
+use reckon_core::Record;
+use reckon_core::rotation::quat_from_rpy;
+use reckon_eval::Trajectory;
+use reckon_filter::state::{PITCH, ROLL, VX, X, Y, YAW, Z};
+use reckon_filter::{Estimate, FilterKind, Node};
+
+/// The filters a study can run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum FilterName {
+    Ekf,
+    Ukf,
+}
+
+impl FilterName {
+    /// Every filter that exists, in table order.
+    pub const ALL: [FilterName; 2] = [FilterName::Ekf, FilterName::Ukf];
+
+    pub fn parse(s: &str) -> Result<FilterName> {
+        match s.trim() {
+            "ekf" => Ok(FilterName::Ekf),
+            "ukf" => Ok(FilterName::Ukf),
+            other => bail!(
+                "unknown filter '{other}' (known: {})",
+                Self::ALL.map(|f| f.to_string()).join(", ")
+            ),
+        }
+    }
+}
+
+impl std::fmt::Display for FilterName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            FilterName::Ekf => "ekf",
+            FilterName::Ukf => "ukf",
+        })
+    }
+}
+
+/// The thesis' four sensor sets (table 4.1 rows).
+pub const THESIS_SENSOR_SETS: [&str; 4] = ["wheel", "wheel+gyro", "wheel+imu", "imu"];
+
+/// Checks a sensor-set name against the presets.
+pub fn check_sensor_set(name: &str) -> Result<()> {
+    reckon_filter::preset(name)
+        .map(|_| ())
+        .map_err(|e| anyhow!("sensor set '{name}': {e}"))
+}
+
+/// JSON key for a drift time: "5" for 5.0 s, "2.5" for 2.5 s.
+pub fn time_key(t: f64) -> String {
+    if t.fract() == 0.0 {
+        format!("{t:.0}")
+    } else {
+        format!("{t}")
+    }
+}
+
+/// A filter's output as an evaluation trajectory (pose covariance included) plus the forward
+/// body speed of each estimate.
+pub struct FusedTrajectory {
+    pub trajectory: Trajectory,
+    pub forward_speed: Vec<f64>,
+}
+
+/// Converts rl-layout estimates into a trajectory (pose covariance = the 6×6 pose block).
+pub fn trajectory_of(estimates: &[Estimate]) -> Result<FusedTrajectory> {
+    let mut stamps = Vec::with_capacity(estimates.len());
+    let mut poses = Vec::with_capacity(estimates.len());
+    let mut covs = Vec::with_capacity(estimates.len());
+    let mut speed = Vec::with_capacity(estimates.len());
+    for e in estimates {
+        let s = &e.state;
+        stamps.push(reckon_core::time::ns_to_s(e.stamp_ns));
+        poses.push(Isometry3::from_parts(
+            Translation3::new(s[X], s[Y], s[Z]),
+            quat_from_rpy(s[ROLL], s[PITCH], s[YAW]),
+        ));
+        covs.push(Matrix6::from_fn(|i, j| e.covariance[(i, j)]));
+        speed.push(s[VX]);
+    }
+    if stamps.is_empty() {
+        bail!("the filter produced no estimate (no usable measurement on its topics)");
+    }
+    let mut trajectory = Trajectory::new(stamps, poses)?;
+    trajectory.pose_covariance = Some(covs);
+    Ok(FusedTrajectory {
+        trajectory,
+        forward_speed: speed,
+    })
+}
+
+/// Runs `filter` with the preset for `sensors` over a reckon-simulated recording.
+pub fn fuse_simulated(filter: FilterName, sensors: &str, records: &[Record]) -> Result<FusedTrajectory> {
+    let config = reckon_filter::preset(sensors).map_err(|e| anyhow!("sensor set '{sensors}': {e}"))?;
+    let kind = match filter {
+        FilterName::Ekf => FilterKind::Ekf,
+        FilterName::Ukf => FilterKind::Ukf,
+    };
+    let mut node = Node::new(config, kind, &[]).map_err(|e| anyhow!("{e}"))?;
+    let mut estimates = Vec::new();
+    for r in records {
+        estimates.extend(node.process(r));
+    }
+    estimates.extend(node.finish());
+    trajectory_of(&estimates)
+}

@@ -1,0 +1,338 @@
+//! The Monte-Carlo study: every sensor set × filter on the same simulated recordings per seed.
+//!
+//! Seed `k` of a study with base seed `b` simulates with `splitmix64(b + k)`, so each run's
+//! result depends only on (scenario, b, k), never on thread scheduling. Runs go in parallel
+//! (rayon, one job per seed); per seed the recording is simulated once and replayed into each
+//! filter, so every filter sees exactly the same data (the thesis' rosbag replay, §3.5).
+//!
+//! Drift at t (DESIGN §3) is the horizontal error t seconds after dead reckoning starts: the
+//! recording start, or for `+gnss` sensor sets the start of the scenario's first GNSS outage.
+//! Rows report the mean and the 95th percentile (linear interpolation, as numpy) over seeds.
+
+use anyhow::{Context, Result, bail};
+use rayon::prelude::*;
+use reckon_core::msg::{Message, topics};
+use reckon_eval::{NeesState, Trajectory, anees, drift_at, percentile};
+use reckon_sim::Scenario;
+
+use crate::fusion::{self, FilterName};
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct StudySpec {
+    pub scenario: Scenario,
+    pub seeds: usize,
+    pub base_seed: u64,
+    pub filters: Vec<FilterName>,
+    pub sensors: Vec<String>,
+    pub drift_times_s: Vec<f64>,
+}
+
+/// One (seed, sensor set, filter) run.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    pub seed_index: usize,
+    pub sensors: String,
+    pub filter: FilterName,
+    /// Drift at each of `drift_times_s` (None: the run ended before).
+    pub drift_m: Vec<Option<f64>>,
+    pub anees: Option<f64>,
+    /// Seconds of wall time spent in the filter.
+    pub filter_wall_s: f64,
+}
+
+/// Mean and 95th percentile of a drift over seeds.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct Spread {
+    pub mean: f64,
+    pub p95: f64,
+}
+
+/// One row of the study table.
+#[derive(Debug, Clone)]
+pub struct Row {
+    pub sensors: String,
+    pub filter: FilterName,
+    pub seeds: usize,
+    pub drift: Vec<Option<Spread>>,
+    pub anees: Option<f64>,
+}
+
+/// Trajectories of the first seed, kept for the report's plots.
+#[derive(Debug, Clone)]
+pub struct Showcase {
+    pub truth: Trajectory,
+    /// Body-frame forward speed of the truth at each truth stamp.
+    pub truth_speed: Vec<f64>,
+    /// (sensor set, filter, estimate with covariance, forward speed per estimate).
+    pub runs: Vec<(String, FilterName, Trajectory, Vec<f64>)>,
+}
+
+/// Everything a study produced.
+#[derive(Debug, Clone)]
+pub struct StudyResult {
+    pub spec: StudySpec,
+    pub rows: Vec<Row>,
+    pub runs: Vec<RunResult>,
+    pub showcase: Option<Showcase>,
+    pub wall_s: f64,
+}
+
+/// SplitMix64: decorrelates consecutive seeds (Steele, Lea, Flood 2014).
+pub fn splitmix64(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The seed of run `k`.
+pub fn run_seed(base: u64, k: usize) -> u64 {
+    splitmix64(base.wrapping_add(k as u64))
+}
+
+/// Ground truth of a recording: `/simulation/p3d` odometry as a trajectory, and forward speed.
+pub fn truth_of(records: &[reckon_core::Record]) -> Result<(Trajectory, Vec<f64>)> {
+    let mut stamps = Vec::new();
+    let mut poses = Vec::new();
+    let mut speed = Vec::new();
+    for r in records {
+        if r.topic != topics::TRUTH {
+            continue;
+        }
+        if let Message::Odometry(o) = &r.msg {
+            let q = reckon_core::rotation::normalize_quat(&o.pose.pose.orientation)
+                .context("truth has an invalid quaternion")?;
+            stamps.push(reckon_core::time::ns_to_s(o.header.stamp_ns));
+            poses.push(nalgebra::Isometry3::from_parts(
+                nalgebra::Translation3::from(o.pose.pose.position),
+                q,
+            ));
+            speed.push(o.twist.twist.linear.x);
+        }
+    }
+    if stamps.is_empty() {
+        bail!("the recording has no ground truth on {}", topics::TRUTH);
+    }
+    Ok((Trajectory::new(stamps, poses)?, speed))
+}
+
+fn dr_start(spec: &StudySpec, sensors: &str, t0: f64) -> f64 {
+    if sensors.ends_with("+gnss")
+        && let Some((start, _)) = spec.scenario.gnss_outages().first()
+    {
+        return t0 + start;
+    }
+    t0
+}
+
+struct SeedOutput {
+    runs: Vec<RunResult>,
+    showcase: Option<Showcase>,
+}
+
+fn run_seed_index(spec: &StudySpec, k: usize, keep: bool) -> Result<SeedOutput> {
+    let sim = reckon_sim::simulate(&spec.scenario, run_seed(spec.base_seed, k));
+    let (truth, truth_speed) = truth_of(&sim.records)?;
+    let t0 = truth.stamps[0];
+    let mut runs = Vec::new();
+    let mut show = Vec::new();
+    for sensors in &spec.sensors {
+        let start = dr_start(spec, sensors, t0);
+        for &filter in &spec.filters {
+            let clock = std::time::Instant::now();
+            let est = fusion::fuse_simulated(filter, sensors, &sim.records)
+                .with_context(|| format!("{filter} on {sensors}, seed {k}"))?;
+            let filter_wall_s = clock.elapsed().as_secs_f64();
+            let drift_m = drift_at(&est.trajectory, &truth, start, &spec.drift_times_s);
+            let anees = anees(&est.trajectory, &truth, NeesState::Xy);
+            runs.push(RunResult {
+                seed_index: k,
+                sensors: sensors.clone(),
+                filter,
+                drift_m,
+                anees,
+                filter_wall_s,
+            });
+            if keep {
+                show.push((sensors.clone(), filter, est.trajectory, est.forward_speed));
+            }
+        }
+    }
+    let showcase = keep.then(|| Showcase {
+        truth,
+        truth_speed,
+        runs: show,
+    });
+    Ok(SeedOutput { runs, showcase })
+}
+
+fn summarize(spec: &StudySpec, runs: &[RunResult]) -> Vec<Row> {
+    let mut rows = Vec::new();
+    for sensors in &spec.sensors {
+        for &filter in &spec.filters {
+            let mine: Vec<&RunResult> = runs
+                .iter()
+                .filter(|r| &r.sensors == sensors && r.filter == filter)
+                .collect();
+            let drift = (0..spec.drift_times_s.len())
+                .map(|i| {
+                    let v: Vec<f64> = mine.iter().filter_map(|r| r.drift_m[i]).collect();
+                    if v.len() < mine.len() || v.is_empty() {
+                        return None;
+                    }
+                    Some(Spread {
+                        mean: v.iter().sum::<f64>() / v.len() as f64,
+                        p95: percentile(&v, 95.0)?,
+                    })
+                })
+                .collect();
+            let a: Vec<f64> = mine.iter().filter_map(|r| r.anees).collect();
+            let anees = (!a.is_empty() && a.len() == mine.len())
+                .then(|| a.iter().sum::<f64>() / a.len() as f64);
+            rows.push(Row {
+                sensors: sensors.clone(),
+                filter,
+                seeds: mine.len(),
+                drift,
+                anees,
+            });
+        }
+    }
+    rows
+}
+
+/// Runs the study. `on_seed_done` is called once per finished seed (progress reporting).
+pub fn run(spec: StudySpec, on_seed_done: &(dyn Fn() + Sync)) -> Result<StudyResult> {
+    if spec.seeds == 0 {
+        bail!("--seeds must be at least 1");
+    }
+    for s in &spec.sensors {
+        fusion::check_sensor_set(s)?;
+    }
+    let clock = std::time::Instant::now();
+    let outputs: Vec<SeedOutput> = (0..spec.seeds)
+        .into_par_iter()
+        .map(|k| {
+            let out = run_seed_index(&spec, k, k == 0);
+            on_seed_done();
+            out
+        })
+        .collect::<Result<_>>()?;
+    let mut runs = Vec::new();
+    let mut showcase = None;
+    for o in outputs {
+        runs.extend(o.runs);
+        if o.showcase.is_some() {
+            showcase = o.showcase;
+        }
+    }
+    let rows = summarize(&spec, &runs);
+    Ok(StudyResult {
+        spec,
+        rows,
+        runs,
+        showcase,
+        wall_s: clock.elapsed().as_secs_f64(),
+    })
+}
+
+/// Formats a number of metres for the table (3 significant digits, like the thesis).
+pub fn fmt_m(v: f64) -> String {
+    if v >= 100.0 {
+        format!("{v:.0}")
+    } else if v >= 10.0 {
+        format!("{v:.1}")
+    } else {
+        format!("{v:.2}")
+    }
+}
+
+/// The drift table in the form of thesis table 4.1: one row per sensor set, for each filter
+/// and time a "mean (p95)" cell, as Markdown.
+pub fn drift_table_markdown(result: &StudyResult) -> String {
+    let spec = &result.spec;
+    let mut out = String::new();
+    let mut header = String::from("| sensors |");
+    let mut rule = String::from("|---|");
+    for f in &spec.filters {
+        for t in &spec.drift_times_s {
+            header.push_str(&format!(" {f} {t} s |"));
+            rule.push_str("---|");
+        }
+    }
+    out.push_str(&header);
+    out.push('\n');
+    out.push_str(&rule);
+    out.push('\n');
+    for sensors in &spec.sensors {
+        out.push_str(&format!("| {sensors} |"));
+        for &f in &spec.filters {
+            let row = result
+                .rows
+                .iter()
+                .find(|r| &r.sensors == sensors && r.filter == f);
+            for i in 0..spec.drift_times_s.len() {
+                match row.and_then(|r| r.drift[i]) {
+                    Some(s) => out.push_str(&format!(" {} ({}) |", fmt_m(s.mean), fmt_m(s.p95))),
+                    None => out.push_str(" – |"),
+                }
+            }
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// `study --json` (DESIGN §3).
+pub fn to_json(result: &StudyResult) -> serde_json::Value {
+    let rows: Vec<serde_json::Value> = result
+        .rows
+        .iter()
+        .map(|r| {
+            let mut drift = serde_json::Map::new();
+            for (t, s) in result.spec.drift_times_s.iter().zip(&r.drift) {
+                drift.insert(
+                    crate::fusion::time_key(*t),
+                    match s {
+                        Some(s) => serde_json::json!({"mean": s.mean, "p95": s.p95}),
+                        None => serde_json::Value::Null,
+                    },
+                );
+            }
+            serde_json::json!({
+                "sensors": r.sensors,
+                "filter": r.filter.to_string(),
+                "seeds": r.seeds,
+                "drift_m": drift,
+                "anees": r.anees,
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "scenario": result.spec.scenario.name,
+        "base_seed": result.spec.base_seed,
+        "wall_s": result.wall_s,
+        "rows": rows,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn splitmix_matches_reference_values() {
+        // First outputs of SplitMix64 seeded with 0 (Vigna's reference implementation):
+        // state += golden gamma before mixing, so splitmix64(0) is the first output.
+        assert_eq!(splitmix64(0), 0xE220_A839_7B1D_CDAF);
+        assert_ne!(run_seed(7, 0), run_seed(7, 1));
+    }
+
+    #[test]
+    fn formats_like_the_thesis_table() {
+        assert_eq!(fmt_m(0.1349), "0.13");
+        assert_eq!(fmt_m(13.71), "13.7");
+        assert_eq!(fmt_m(189.1), "189");
+    }
+}
