@@ -174,8 +174,10 @@ fn data_bounds(plot: &Plot) -> Option<(f64, f64, f64, f64)> {
     let (x0, x1) = fold(&xs);
     let (mut y0, mut y1) = fold(&ys);
     if plot.log_y {
-        y0 = y0.log10();
+        // At most six decades below the largest value: start-up errors of 1e-15 would
+        // otherwise flatten everything that matters.
         y1 = y1.log10();
+        y0 = y0.log10().max(y1 - 6.0);
     }
     Some((x0, x1, y0, y1))
 }
@@ -236,7 +238,11 @@ fn axes(out: &mut String, f: &Frame, plot: &Plot) {
         );
         x += xs;
     }
-    let ys = if f.log_y { 1.0 } else { nice_step(f.y1 - f.y0, 6.0) };
+    let ys = if f.log_y {
+        ((f.y1 - f.y0) / 7.0).ceil().max(1.0)
+    } else {
+        nice_step(f.y1 - f.y0, 6.0)
+    };
     let mut y = (f.y0 / ys).ceil() * ys;
     while y <= f.y1 + 1e-9 * ys {
         let value = if f.log_y { 10f64.powf(y) } else { y };

@@ -12,7 +12,9 @@
 use anyhow::{Context, Result, bail};
 use rayon::prelude::*;
 use reckon_core::msg::{Message, topics};
-use reckon_eval::{NeesState, Trajectory, anees, drift_at, percentile};
+use reckon_eval::associate::AssociationOptions;
+use reckon_eval::drift::drift_matched;
+use reckon_eval::{DriftSample, NeesState, Trajectory, anees, associated, percentile};
 use reckon_sim::Scenario;
 
 use crate::fusion::{self, FilterName};
@@ -144,8 +146,9 @@ fn run_seed_index(spec: &StudySpec, k: usize, keep: bool) -> Result<SeedOutput> 
             let est = fusion::fuse_simulated(filter, sensors, &sim.records)
                 .with_context(|| format!("{filter} on {sensors}, seed {k}"))?;
             let filter_wall_s = clock.elapsed().as_secs_f64();
-            let drift_m = drift_at(&est.trajectory, &truth, start, &spec.drift_times_s);
-            let anees = anees(&est.trajectory, &truth, NeesState::Xy);
+            let (e, t) = associated(&est.trajectory, &truth, &AssociationOptions::default());
+            let drift_m = drift_matched(&e, &t, start, &spec.drift_times_s, DriftSample::AtOrAfter);
+            let anees = anees(&e, &t, NeesState::Xy);
             runs.push(RunResult {
                 seed_index: k,
                 sensors: sensors.clone(),
@@ -336,3 +339,4 @@ mod tests {
         assert_eq!(fmt_m(189.1), "189");
     }
 }
+

@@ -1,9 +1,124 @@
-//! `reckon bench` (not yet built).
+//! `reckon bench`: filter-core throughput on the standard synthetic stream (in memory).
+//!
+//! Stream (`reckon_filter::synthetic`): 100 Hz wheel twist (vx, vy, vyaw) and 100 Hz IMU
+//! (roll, pitch, yaw, rates, accelerations) 5 ms apart, diagonal R; each measurement is one
+//! predict (Δt = 5 ms) and one masked correct. Measurements are generated in blocks outside
+//! the timed region. `ns_per_predict` comes from a second, predict-only pass over the same
+//! stream; `ns_per_correct` is the rest of the full pass divided by the measurement count.
 
-/// (not yet built)
+use anyhow::bail;
+use reckon_filter::ekf::Ekf;
+use reckon_filter::filter::Filter;
+use reckon_filter::model::ProcessNoise;
+use reckon_filter::state::*;
+use reckon_filter::synthetic::{SyntheticStream, initialize_from};
+use reckon_filter::ukf::{Ukf, UkfParams};
+use reckon_filter::{FilterConfig, FilterKind};
+use std::time::Instant;
+
+/// Measure filter-core throughput (measurements/s, ns per predict and correct).
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Filter: ekf or ukf.
+    #[arg(long, default_value = "ekf")]
+    pub filter: String,
+    /// Number of measurements to process.
+    #[arg(long, default_value_t = 1_000_000)]
+    pub measurements: u64,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`reckon bench` is not built yet")
+const BLOCK: usize = 1024;
+
+/// Runs the stream through `f`: returns (wall seconds of the full pass, of the predict pass).
+fn time_filter<F: Filter>(mut make: impl FnMut() -> F, n: u64) -> (f64, f64, StateCovariance) {
+    let mut passes = [0.0f64; 2];
+    let mut p_end = StateCovariance::zeros();
+    for (pass, wall) in passes.iter_mut().enumerate() {
+        let mut stream = SyntheticStream::default();
+        let dt = stream.step_s();
+        let mut f = make();
+        let (_, first) = stream.next_measurement();
+        let (x, p) = initialize_from(first, f.state(), f.covariance());
+        f.reset_to(x, p);
+        let mut odom = stream.next_measurement().1.clone();
+        let mut imu = stream.next_measurement().1.clone();
+        let mut zs: Vec<(bool, StateVector)> = Vec::with_capacity(BLOCK);
+        let mut done = 0u64;
+        let mut elapsed = 0.0;
+        while done < n {
+            zs.clear();
+            let k = (n - done).min(BLOCK as u64) as usize;
+            for _ in 0..k {
+                let (_, m) = stream.next_measurement();
+                zs.push((m.mask[ROLL], m.z));
+            }
+            let start = Instant::now();
+            for (is_imu, z) in &zs {
+                f.predict(dt, None);
+                if pass == 0 {
+                    let m = if *is_imu { &mut imu } else { &mut odom };
+                    m.z = *z;
+                    std::hint::black_box(f.correct(m));
+                }
+            }
+            elapsed += start.elapsed().as_secs_f64();
+            done += k as u64;
+        }
+        std::hint::black_box(f.state());
+        if pass == 0 {
+            p_end = *f.covariance();
+        }
+        *wall = elapsed;
+    }
+    (passes[0], passes[1], p_end)
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let kind: FilterKind = args.filter.parse().map_err(anyhow::Error::msg)?;
+    if args.measurements == 0 {
+        bail!("--measurements 0: need at least one measurement");
+    }
+    if cfg!(debug_assertions) {
+        eprintln!("reckon bench: warning: this is a debug build; build with --release to measure");
+    }
+    let cfg = FilterConfig::default();
+    let noise = ProcessNoise::new(cfg.process_noise_covariance, false);
+    let x0 = StateVector::zeros();
+    let p0 = cfg.initial_estimate_covariance;
+    let n = args.measurements;
+    let (wall, predict_wall, p_end) = match kind {
+        FilterKind::Ekf => time_filter(|| Ekf::new(x0, p0, noise.clone()), n),
+        FilterKind::Ukf => time_filter(|| Ukf::new(x0, p0, noise.clone(), UkfParams::default()), n),
+    };
+    if p_end.iter().any(|v| !v.is_finite()) {
+        return Err(crate::cmd::Internal(format!("{} covariance went non-finite in the benchmark", kind.name())).into());
+    }
+    let nf = n as f64;
+    let ns_predict = predict_wall / nf * 1e9;
+    let ns_correct = ((wall - predict_wall).max(0.0)) / nf * 1e9;
+    let out = serde_json::json!({
+        "filter": kind.name(),
+        "measurements": n,
+        "wall_s": wall,
+        "measurements_per_s": nf / wall,
+        "ns_per_predict": ns_predict,
+        "ns_per_correct": ns_correct,
+    });
+    if args.json {
+        println!("{}", serde_json::to_string(&out)?);
+    } else {
+        eprintln!(
+            "{}: {} measurements in {:.3} s = {:.3} M measurements/s ({:.0} ns per predict, {:.0} ns per correct)",
+            kind.name(),
+            n,
+            wall,
+            nf / wall / 1e6,
+            ns_predict,
+            ns_correct
+        );
+    }
+    Ok(())
 }

@@ -1,9 +1,461 @@
-//! `reckon eval` (not yet built).
+//! `reckon eval`: metrics of an estimate against ground truth (DESIGN §3).
+//!
+//! Reads both sides (TUM, KITTI, increments CSV, or a recording topic), hands them to
+//! [`reckon_eval::evaluate`] and prints a summary (stdout) or the `--json` object (stdout,
+//! nothing else). All math lives in `reckon-eval`; this module only reads files and formats.
 
-/// (not yet built)
-#[derive(clap::Args)]
-pub struct Args {}
+use anyhow::{Context, anyhow, bail};
+use clap::ValueEnum;
+use nalgebra::{Isometry3, Matrix6, Translation3};
+use reckon_core::msg::{Message, Pose};
+use reckon_core::rotation::normalize_quat;
+use reckon_eval::{
+    Alignment, AssociationOptions, DeltaUnit, DriftSample, DriftStart, EvalOptions, Metrics,
+    NeesState, Parsed, PoseRelation, RpeOptions, Trajectory, evaluate, integrate_increments,
+    parse_auto,
+};
+use std::path::{Path, PathBuf};
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`reckon eval` is not built yet")
+/// Alignment before APE/RPE.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum AlignArg {
+    /// No alignment (evo default).
+    None,
+    /// Planar: yaw and x/y translation (ground vehicles).
+    Se2,
+    /// Rotation and translation (evo -a).
+    Se3,
+    /// Rotation, translation and scale (evo -as).
+    Sim3,
+}
+
+/// How a pose error is scored.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum RelationArg {
+    /// Translation error (m).
+    #[value(name = "trans", alias = "trans_part")]
+    Trans,
+    /// Rotation angle (degrees).
+    #[value(name = "angle_deg")]
+    AngleDeg,
+    /// Rotation angle (radians).
+    #[value(name = "angle_rad")]
+    AngleRad,
+    /// ‖E − I₄‖ (unitless).
+    Full,
+}
+
+/// RPE delta unit.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum UnitArg {
+    /// Frames (associated poses).
+    F,
+    /// Metres of estimate path.
+    M,
+    /// Degrees of estimate rotation.
+    D,
+    /// Radians of estimate rotation.
+    R,
+}
+
+/// Which pose pair a drift time uses.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum SampleArg {
+    /// First pair at or after the time.
+    AtOrAfter,
+    /// Nearest pair.
+    Nearest,
+    /// Linear interpolation between the two bracketing pairs.
+    Interpolated,
+}
+
+/// State entering NEES.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum NeesArg {
+    /// x, y (2 dof).
+    Xy,
+    /// x, y, yaw (3 dof).
+    XyYaw,
+    /// x, y, z (3 dof).
+    Xyz,
+}
+
+/// Metrics of an estimate against ground truth: evo-identical APE/RPE, drift after the start
+/// of dead reckoning, final error, KITTI segment errors, ANEES.
+///
+/// Each side is a TUM file (`t x y z qx qy qz qw`), a KITTI file (12 numbers a line, matched by
+/// index), or a recording (MCAP, ROS 1 bag, ROS 2 .db3 or bag folder, CSV recording; a topic of
+/// nav_msgs/Odometry, PoseStamped or PoseWithCovarianceStamped, by header stamp). The estimate may also be an increments CSV
+/// (`t,delta_distance_m,delta_heading_rad`), integrated from the truth's first pose. The format
+/// is detected from the content.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Estimated trajectory (TUM, KITTI, increments CSV or recording).
+    pub estimate: PathBuf,
+    /// Ground truth (TUM, KITTI or recording).
+    #[arg(long)]
+    pub truth: PathBuf,
+    /// Alignment of the estimate onto the truth before APE and RPE.
+    #[arg(long, value_enum, default_value = "none")]
+    pub align: AlignArg,
+    /// Pose relation scored by APE and RPE.
+    #[arg(long, value_enum, default_value = "trans")]
+    pub relation: RelationArg,
+    /// RPE delta, in --rpe-unit.
+    #[arg(long, default_value_t = 1.0)]
+    pub rpe_delta: f64,
+    /// RPE delta unit: f frames, m metres, d degrees, r radians.
+    #[arg(long, value_enum, default_value = "f")]
+    pub rpe_unit: UnitArg,
+    /// RPE over all pairs at the delta, not only consecutive ones.
+    #[arg(long)]
+    pub all_pairs: bool,
+    /// Largest stamp difference (s) for associating poses.
+    #[arg(long, default_value_t = 0.01)]
+    pub max_diff: f64,
+    /// Time offset (s) added to the estimate's stamps.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub offset: f64,
+    /// Drift times (s after the dead-reckoning start), comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "5,30,60")]
+    pub drift_times: Vec<f64>,
+    /// Start of dead reckoning (s after the first matched pose), e.g. a GNSS outage start.
+    #[arg(long, default_value_t = 0.0)]
+    pub dr_start: f64,
+    /// Which pose a drift time uses.
+    #[arg(long, value_enum, default_value = "at-or-after")]
+    pub drift_sample: SampleArg,
+    /// KITTI segment lengths (m of truth path), comma-separated; none by default.
+    #[arg(long, value_delimiter = ',')]
+    pub segments: Vec<f64>,
+    /// Every n-th pose starts KITTI segments.
+    #[arg(long, default_value_t = 10)]
+    pub segment_step: usize,
+    /// State entering NEES (from the estimate's pose covariance).
+    #[arg(long, value_enum, default_value = "xy")]
+    pub nees: NeesArg,
+    /// Estimate topic when ESTIMATE is a recording.
+    #[arg(long, default_value = reckon_core::msg::topics::FILTERED)]
+    pub topic: String,
+    /// Truth topic when TRUTH is a recording.
+    #[arg(long, default_value = reckon_core::msg::topics::TRUTH)]
+    pub truth_topic: String,
+    /// Print one JSON object on stdout (DESIGN §3 keys) and nothing else.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// What one input file held.
+enum Input {
+    Poses(Trajectory),
+    Increments(Vec<reckon_eval::Increment>),
+}
+
+/// Reads one side. Recordings are recognised by reckon-io (folders, MCAP / ROS 1 bag / ROS 2
+/// .db3 magic); everything else is text for reckon-eval's parsers, except a `.csv` that is not
+/// an increments or pose table, which reckon-io reads as a CSV recording.
+fn load(path: &Path, topic: &str, role: &str) -> anyhow::Result<Input> {
+    use reckon_io::Format;
+    let io_format = if path.exists() {
+        reckon_io::recording::detect_format(path).ok()
+    } else {
+        None
+    };
+    if matches!(
+        io_format,
+        Some(Format::Mcap | Format::Ros1Bag | Format::Ros2Db3 | Format::Ros2Folder)
+    ) || (io_format == Some(Format::Csv) && path.is_dir())
+    {
+        return Ok(Input::Poses(read_recording_topic(path, topic)?));
+    }
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read {role} file {}", path.display()))?;
+    match parse_auto(&text) {
+        Ok(Parsed::Trajectory(t)) => Ok(Input::Poses(t)),
+        Ok(Parsed::Increments(i)) => Ok(Input::Increments(i)),
+        Err(reckon_eval::EvalError::Format(_)) if io_format == Some(Format::Csv) => {
+            Ok(Input::Poses(read_recording_topic(path, topic)?))
+        }
+        Err(e) => Err(anyhow!("{}: {e}", path.display())),
+    }
+}
+
+fn pose_of(p: &Pose) -> Option<Isometry3<f64>> {
+    let q = normalize_quat(&p.orientation)?;
+    Some(Isometry3::from_parts(Translation3::from(p.position), q))
+}
+
+/// Poses (and covariance, where the type has one) of one topic of a recording, by header stamp.
+fn read_recording_topic(path: &Path, topic: &str) -> anyhow::Result<Trajectory> {
+    let recording = reckon_io::open_recording(path)?;
+    recording.require_topics(&[topic])?;
+    let records = recording.with_topic_map(reckon_io::TopicMap::only([topic]));
+    let mut rows: Vec<(i64, Isometry3<f64>, Option<Matrix6<f64>>)> = Vec::new();
+    for (index, rec) in records.enumerate() {
+        let rec = rec?;
+        if rec.topic != topic {
+            continue;
+        }
+        let (stamp, pose, cov) = match &rec.msg {
+            Message::Odometry(m) => (m.header.stamp_ns, &m.pose.pose, Some(m.pose.covariance)),
+            Message::PoseWithCovarianceStamped(m) => {
+                (m.header.stamp_ns, &m.pose.pose, Some(m.pose.covariance))
+            }
+            Message::PoseStamped(m) => (m.header.stamp_ns, &m.pose, None),
+            other => bail!(
+                "{}: topic {topic} carries {}, not a pose (nav_msgs/Odometry, PoseStamped or \
+                 PoseWithCovarianceStamped)",
+                path.display(),
+                other.ros2_type()
+            ),
+        };
+        let iso = pose_of(pose).ok_or_else(|| {
+            anyhow!(
+                "{}: topic {topic}, message {index}: orientation {:?} is not a valid quaternion",
+                path.display(),
+                pose.orientation.coords.as_slice()
+            )
+        })?;
+        rows.push((stamp, iso, cov));
+    }
+    if rows.is_empty() {
+        bail!("{}: no messages on topic {topic}", path.display());
+    }
+    rows.sort_by_key(|r| r.0);
+    let has_cov = rows
+        .iter()
+        .all(|r| r.2.is_some_and(|c| c.iter().any(|v| *v != 0.0)));
+    Ok(Trajectory {
+        stamps: rows
+            .iter()
+            .map(|r| reckon_core::time::ns_to_s(r.0))
+            .collect(),
+        poses: rows.iter().map(|r| r.1).collect(),
+        pose_covariance: has_cov.then(|| {
+            rows.iter()
+                .map(|r| r.2.unwrap_or_else(Matrix6::zeros))
+                .collect()
+        }),
+    })
+}
+
+fn options(args: &Args) -> anyhow::Result<EvalOptions> {
+    if !(args.max_diff.is_finite() && args.max_diff >= 0.0) {
+        bail!(
+            "--max-diff {}: must be a non-negative number of seconds",
+            args.max_diff
+        );
+    }
+    if !args.offset.is_finite() {
+        bail!("--offset {}: must be a number of seconds", args.offset);
+    }
+    if let Some(t) = args
+        .drift_times
+        .iter()
+        .find(|t| !(t.is_finite() && **t >= 0.0))
+    {
+        bail!("--drift-times: {t} is not a non-negative number of seconds");
+    }
+    if !args.dr_start.is_finite() {
+        bail!("--dr-start {}: must be a number of seconds", args.dr_start);
+    }
+    if !(args.rpe_delta.is_finite() && args.rpe_delta > 0.0) {
+        bail!("--rpe-delta {}: must be positive", args.rpe_delta);
+    }
+    if matches!(args.rpe_unit, UnitArg::F) && args.rpe_delta.fract() != 0.0 {
+        bail!(
+            "--rpe-delta {}: must be a whole number of frames with --rpe-unit f",
+            args.rpe_delta
+        );
+    }
+    if let Some(l) = args.segments.iter().find(|l| !(l.is_finite() && **l > 0.0)) {
+        bail!("--segments: {l} is not a positive length in metres");
+    }
+    if args.segment_step == 0 {
+        bail!("--segment-step 0: must be at least 1");
+    }
+    Ok(EvalOptions {
+        association: AssociationOptions {
+            max_diff_s: args.max_diff,
+            offset_s: args.offset,
+        },
+        align: match args.align {
+            AlignArg::None => Alignment::None,
+            AlignArg::Se2 => Alignment::Se2,
+            AlignArg::Se3 => Alignment::Se3,
+            AlignArg::Sim3 => Alignment::Sim3,
+        },
+        relation: match args.relation {
+            RelationArg::Trans => PoseRelation::Trans,
+            RelationArg::AngleDeg => PoseRelation::AngleDeg,
+            RelationArg::AngleRad => PoseRelation::AngleRad,
+            RelationArg::Full => PoseRelation::Full,
+        },
+        rpe: RpeOptions {
+            delta: args.rpe_delta,
+            unit: match args.rpe_unit {
+                UnitArg::F => DeltaUnit::Frames,
+                UnitArg::M => DeltaUnit::Meters,
+                UnitArg::D => DeltaUnit::Degrees,
+                UnitArg::R => DeltaUnit::Radians,
+            },
+            all_pairs: args.all_pairs,
+            ..RpeOptions::default()
+        },
+        drift_times_s: args.drift_times.clone(),
+        dr_start: DriftStart::Elapsed(args.dr_start),
+        drift_sample: match args.drift_sample {
+            SampleArg::AtOrAfter => DriftSample::AtOrAfter,
+            SampleArg::Nearest => DriftSample::Nearest,
+            SampleArg::Interpolated => DriftSample::Interpolated,
+        },
+        segment_lengths_m: args.segments.clone(),
+        segment_step: args.segment_step,
+        nees_state: match args.nees {
+            NeesArg::Xy => NeesState::Xy,
+            NeesArg::XyYaw => NeesState::XyYaw,
+            NeesArg::Xyz => NeesState::Xyz,
+        },
+    })
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let opts = options(&args)?;
+    let truth = match load(&args.truth, &args.truth_topic, "truth")? {
+        Input::Poses(t) => t,
+        Input::Increments(_) => bail!(
+            "{}: an increments CSV cannot be the ground truth (it has no absolute poses)",
+            args.truth.display()
+        ),
+    };
+    let est = match load(&args.estimate, &args.topic, "estimate")? {
+        Input::Poses(t) => t,
+        // Dead reckoning starts at the truth's first pose.
+        Input::Increments(incs) => integrate_increments(truth.stamps[0], &truth.poses[0], &incs),
+    };
+    let metrics = evaluate(&est, &truth, &opts).map_err(|e| {
+        anyhow!(
+            "{} vs {}: {e}",
+            args.estimate.display(),
+            args.truth.display()
+        )
+    })?;
+    let text = if args.json {
+        serde_json::to_string_pretty(&metrics)? + "\n"
+    } else {
+        summary(&args, &est, &truth, &metrics)
+    };
+    write_stdout(&text)
+}
+
+/// Writes to stdout; a closed pipe (`reckon eval … | head`) is not an error.
+fn write_stdout(text: &str) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
+        _ => Ok(()),
+    }
+}
+
+fn fmt_opt(v: Option<f64>, unit: &str) -> String {
+    v.map_or_else(|| "—".to_string(), |x| format!("{x:.4} {unit}"))
+}
+
+fn stats_line(label: &str, unit: &str, s: &reckon_eval::Stats) -> String {
+    format!(
+        "{label:<34} rmse {:.6}  mean {:.6}  median {:.6}  std {:.6}  min {:.6}  max {:.6} {unit}  (n = {})\n",
+        s.rmse, s.mean, s.median, s.std, s.min, s.max, s.n
+    )
+}
+
+/// The human-readable summary.
+fn summary(args: &Args, est: &Trajectory, truth: &Trajectory, m: &Metrics) -> String {
+    let mut o = String::new();
+    o.push_str(&format!(
+        "estimate {} ({} poses) vs truth {} ({} poses)\n",
+        args.estimate.display(),
+        est.len(),
+        args.truth.display(),
+        truth.len()
+    ));
+    o.push_str(&format!(
+        "{:<34} {} (max diff {} s, offset {} s), span {:.3} s\n",
+        "matched pairs", m.pairs, args.max_diff, args.offset, m.duration_s
+    ));
+    o.push_str(&format!(
+        "{:<34} {:.4} m (truth), {:.4} m (estimate)\n",
+        "distance over the matched span", m.distance_m, m.est_distance_m
+    ));
+    o.push_str(&format!(
+        "{:<34} {:.4} m horizontal ({}), {:.4} m 3-D\n",
+        "final error",
+        m.final_error_m,
+        m.final_error_pct.map_or_else(
+            || "truth did not move".into(),
+            |p| format!("{p:.4} % of distance")
+        ),
+        m.final_error_3d_m
+    ));
+    let drift: Vec<String> = m
+        .drift_m
+        .0
+        .iter()
+        .map(|(t, v)| format!("{t} s: {}", fmt_opt(*v, "m")))
+        .collect();
+    o.push_str(&format!(
+        "{:<34} {}\n",
+        format!("drift after {} s", m.dr_start_s),
+        drift.join("   ")
+    ));
+    let unit = match args.relation {
+        RelationArg::Trans => "m",
+        RelationArg::AngleDeg => "deg",
+        RelationArg::AngleRad => "rad",
+        RelationArg::Full => "",
+    };
+    o.push_str(&stats_line(
+        &format!("APE ({}, align {})", m.ape.relation, m.ape.align),
+        unit,
+        &m.ape.stats,
+    ));
+    match &m.rpe {
+        Some(r) => o.push_str(&stats_line(
+            &format!(
+                "RPE ({}, delta {} {}{})",
+                r.relation,
+                r.delta,
+                r.unit,
+                if r.all_pairs { ", all pairs" } else { "" }
+            ),
+            unit,
+            &r.stats,
+        )),
+        None => o.push_str(&format!("{:<34} — (no pose pairs at this delta)\n", "RPE")),
+    }
+    o.push_str(&stats_line(
+        "heading error |Δψ|",
+        "deg",
+        &m.heading_error_deg,
+    ));
+    for s in &m.segments {
+        o.push_str(&format!(
+            "{:<34} {} segments: t_err {}  r_err {}\n",
+            format!("segments of {} m", s.length_m),
+            s.n,
+            fmt_opt(s.t_err_pct, "%"),
+            fmt_opt(s.r_err_deg_per_m, "deg/m")
+        ));
+    }
+    let (lo, hi) = reckon_eval::average_nees_bounds(0.95, m.anees_dof, m.pairs.max(1));
+    o.push_str(&match m.anees {
+        Some(a) => format!(
+            "{:<34} {a:.3} ({} dof; 95 % band of a mean of {} independent values: [{lo:.3}, {hi:.3}])\n",
+            format!("ANEES ({})", m.anees_state),
+            m.anees_dof,
+            m.pairs
+        ),
+        None => format!("{:<34} — (the estimate has no pose covariance)\n", "ANEES"),
+    });
+    o
 }

@@ -1,9 +1,344 @@
-//! `reckon fuse` (not yet built).
+//! `reckon fuse`: runs a robot_localization-compatible filter over a recording.
+//!
+//! Reads the recording as a stream (ROS 1 `.bag` via `reckon_io::ros1bag`, everything else via
+//! `reckon_io::open_recording`), feeds every record to a `reckon_filter::Node`, and writes the
+//! published estimates as `/odometry/filtered` (MCAP), CSV or a TUM trajectory while streaming.
 
-/// (not yet built)
+use anyhow::{Context, bail};
+use nalgebra::{Matrix6, Quaternion};
+use reckon_core::msg::{
+    Header, Message, Odometry, Pose, PoseWithCovariance, Record, TransformStamped, Twist,
+    TwistWithCovariance,
+};
+use reckon_filter::config::FilterConfig;
+use reckon_filter::state::Estimate;
+use reckon_filter::{FilterKind, Node};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Run an EKF or UKF (robot_localization compatible) over a recording.
+///
+/// The filter publishes at the configured `frequency` on the recording's clock; the final
+/// estimate and per-topic input counts are printed (`--json`: one JSON object on stdout).
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Recording: .mcap, ROS 1 .bag, ROS 2 .db3 or bag folder, CSV folder.
+    pub input: PathBuf,
+    /// Filter parameters: robot_localization YAML (ROS 1 flat or ROS 2 `ros__parameters`
+    /// form) or reckon TOML (`.toml`).
+    #[arg(long)]
+    pub config: PathBuf,
+    /// ROS 2 node whose parameters to use when the YAML file holds several.
+    #[arg(long)]
+    pub node: Option<String>,
+    /// Filter: ekf or ukf.
+    #[arg(long, default_value = "ekf")]
+    pub filter: String,
+    /// Static transform "PARENT CHILD X Y Z ROLL PITCH YAW" (metres, radians), added to any
+    /// /tf_static in the recording. Repeatable.
+    #[arg(long = "tf", value_name = "\"PARENT CHILD X Y Z ROLL PITCH YAW\"")]
+    pub tf: Vec<String>,
+    /// Write the estimates: .mcap (/odometry/filtered), .csv or .tum.
+    #[arg(short = 'o', long = "output")]
+    pub output: Option<PathBuf>,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`reckon fuse` is not built yet")
+/// Parses one `--tf` value.
+pub fn parse_tf(s: &str) -> anyhow::Result<TransformStamped> {
+    let parts: Vec<&str> = s.split_whitespace().collect();
+    if parts.len() != 8 {
+        bail!(
+            "--tf \"{s}\": expected 8 fields \"PARENT CHILD X Y Z ROLL PITCH YAW\", got {}",
+            parts.len()
+        );
+    }
+    let mut v = [0.0; 6];
+    for (k, p) in parts[2..].iter().enumerate() {
+        v[k] = p
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .with_context(|| format!("--tf \"{s}\": '{p}' is not a finite number"))?;
+    }
+    Ok(reckon_filter::frames::transform_from_xyz_rpy(
+        parts[0],
+        parts[1],
+        [v[0], v[1], v[2]],
+        [v[3], v[4], v[5]],
+    ))
+}
+
+/// Loads a filter configuration file (YAML or TOML by extension), returning it and warnings.
+pub fn load_config(path: &Path, node: Option<&str>) -> anyhow::Result<(FilterConfig, Vec<String>)> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read config {}", path.display()))?;
+    let is_toml = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
+    let loaded = if is_toml {
+        FilterConfig::from_toml(&text)
+    } else {
+        FilterConfig::from_rl_yaml_node(&text, node)
+    }
+    .with_context(|| format!("config {}", path.display()))?;
+    Ok((loaded.config, loaded.warnings))
+}
+
+enum Output {
+    Mcap(reckon_io::McapWriter),
+    Csv(reckon_io::AtomicFile, PathBuf),
+    Tum(reckon_io::AtomicFile, PathBuf),
+}
+
+/// The estimate as the nav_msgs/Odometry rl publishes.
+pub fn estimate_to_odometry(e: &Estimate, cfg: &FilterConfig) -> Odometry {
+    let s = &e.state;
+    let q = reckon_core::rotation::quat_from_rpy(s[3], s[4], s[5]);
+    let pose_cov: Matrix6<f64> = e.covariance.fixed_view::<6, 6>(0, 0).into_owned();
+    let twist_cov: Matrix6<f64> = e.covariance.fixed_view::<6, 6>(6, 6).into_owned();
+    Odometry {
+        header: Header {
+            stamp_ns: e.stamp_ns,
+            frame_id: cfg.world_frame.clone(),
+        },
+        child_frame_id: cfg.base_link_frame_output.clone(),
+        pose: PoseWithCovariance {
+            pose: Pose {
+                position: nalgebra::Vector3::new(s[0], s[1], s[2]),
+                orientation: *q.quaternion(),
+            },
+            covariance: pose_cov,
+        },
+        twist: TwistWithCovariance {
+            twist: Twist {
+                linear: nalgebra::Vector3::new(s[6], s[7], s[8]),
+                angular: nalgebra::Vector3::new(s[9], s[10], s[11]),
+            },
+            covariance: twist_cov,
+        },
+    }
+}
+
+const CSV_HEADER: &str = "t,x,y,z,qx,qy,qz,qw,roll,pitch,yaw,vx,vy,vz,vroll,vpitch,vyaw,ax,ay,az,\
+var_x,var_y,var_z,var_roll,var_pitch,var_yaw,var_vx,var_vy,var_vz\n";
+
+fn seconds(ns: i64) -> String {
+    let neg = ns < 0;
+    let a = ns.unsigned_abs();
+    format!("{}{}.{:09}", if neg { "-" } else { "" }, a / 1_000_000_000, a % 1_000_000_000)
+}
+
+impl Output {
+    fn create(path: &Path) -> anyhow::Result<Output> {
+        let ext = path
+            .extension()
+            .map(|e| e.to_string_lossy().to_ascii_lowercase())
+            .unwrap_or_default();
+        Ok(match ext.as_str() {
+            "mcap" => Output::Mcap(reckon_io::McapWriter::create(path)?),
+            "csv" => {
+                let mut f = reckon_io::AtomicFile::create(path)?;
+                f.write_all(CSV_HEADER.as_bytes())
+                    .with_context(|| format!("writing {}", path.display()))?;
+                Output::Csv(f, path.to_path_buf())
+            }
+            "tum" | "txt" => Output::Tum(reckon_io::AtomicFile::create(path)?, path.to_path_buf()),
+            _ => bail!(
+                "-o {}: unknown output format '{ext}' (expected .mcap, .csv or .tum)",
+                path.display()
+            ),
+        })
+    }
+
+    fn write(&mut self, e: &Estimate, cfg: &FilterConfig) -> anyhow::Result<()> {
+        match self {
+            Output::Mcap(w) => {
+                let rec = Record {
+                    topic: reckon_core::msg::topics::FILTERED.to_string(),
+                    log_time_ns: e.stamp_ns,
+                    msg: Message::Odometry(estimate_to_odometry(e, cfg)),
+                };
+                w.write(&rec)?;
+            }
+            Output::Csv(f, path) => {
+                let s = &e.state;
+                let q: Quaternion<f64> =
+                    *reckon_core::rotation::quat_from_rpy(s[3], s[4], s[5]).quaternion();
+                let mut line = format!("{},{},{},{},{},{},{},{}", seconds(e.stamp_ns), s[0], s[1], s[2], q.i, q.j, q.k, q.w);
+                for i in 3..15 {
+                    line.push_str(&format!(",{}", s[i]));
+                }
+                for i in 0..9 {
+                    line.push_str(&format!(",{}", e.covariance[(i, i)]));
+                }
+                line.push('\n');
+                f.write_all(line.as_bytes())
+                    .with_context(|| format!("writing {}", path.display()))?;
+            }
+            Output::Tum(f, path) => {
+                let s = &e.state;
+                let q = *reckon_core::rotation::quat_from_rpy(s[3], s[4], s[5]).quaternion();
+                let line = format!(
+                    "{} {} {} {} {} {} {} {}\n",
+                    seconds(e.stamp_ns),
+                    s[0],
+                    s[1],
+                    s[2],
+                    q.i,
+                    q.j,
+                    q.k,
+                    q.w
+                );
+                f.write_all(line.as_bytes())
+                    .with_context(|| format!("writing {}", path.display()))?;
+            }
+        }
+        Ok(())
+    }
+
+    fn finish(self) -> anyhow::Result<()> {
+        match self {
+            Output::Mcap(w) => w.finish()?,
+            Output::Csv(f, _) | Output::Tum(f, _) => f.commit()?,
+        }
+        Ok(())
+    }
+}
+
+/// What a replay produced.
+pub struct FuseResult {
+    pub node: Node,
+    pub estimates: u64,
+    pub records: u64,
+}
+
+/// Replays `input` through a node, handing every published estimate to `sink`.
+pub fn replay(
+    input: &Path,
+    mut node: Node,
+    mut sink: impl FnMut(&Estimate) -> anyhow::Result<()>,
+) -> anyhow::Result<FuseResult> {
+    let mut estimates = 0u64;
+    let mut records = 0u64;
+    let mut feed = |node: &mut Node, rec: &Record| -> anyhow::Result<()> {
+        records += 1;
+        for e in node.process(rec) {
+            estimates += 1;
+            sink(&e)?;
+        }
+        Ok(())
+    };
+    let is_bag = input
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("bag"));
+    if is_bag {
+        let bag = reckon_io::ros1bag::open(input)?;
+        for rec in bag.records() {
+            feed(&mut node, &rec?)?;
+        }
+    } else {
+        let rec_iter = reckon_io::open_recording(input)?;
+        for rec in rec_iter {
+            feed(&mut node, &rec?)?;
+        }
+    }
+    for e in node.finish() {
+        estimates += 1;
+        sink(&e)?;
+    }
+    Ok(FuseResult {
+        node,
+        estimates,
+        records,
+    })
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let kind: FilterKind = args.filter.parse().map_err(anyhow::Error::msg)?;
+    let (config, warnings) = load_config(&args.config, args.node.as_deref())?;
+    for w in &warnings {
+        eprintln!("reckon fuse: warning: {}: {w}", args.config.display());
+    }
+    let tfs = args
+        .tf
+        .iter()
+        .map(|s| parse_tf(s))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    if !args.input.exists() {
+        bail!("{}: no such file or folder", args.input.display());
+    }
+    let node = Node::new(config.clone(), kind, &tfs)?;
+    let mut out = match &args.output {
+        Some(p) => Some(Output::create(p)?),
+        None => None,
+    };
+    let res = replay(&args.input, node, |e| match out.as_mut() {
+        Some(o) => o.write(e, &config),
+        None => Ok(()),
+    })?;
+    if let Some(o) = out {
+        o.finish()?;
+    }
+    let node = &res.node;
+    for w in node.warnings() {
+        eprintln!("reckon fuse: warning: {w}");
+    }
+    let Some(last) = node.latest() else {
+        let topics: Vec<String> = config.sensors.iter().map(|s| format!("{} ({})", s.topic, s.name())).collect();
+        bail!(
+            "{}: the filter never produced an estimate: none of the configured inputs [{}] gave \
+             a usable message",
+            args.input.display(),
+            topics.join(", ")
+        );
+    };
+    let s = &last.state;
+    let mut inputs = serde_json::Map::new();
+    for sensor in &config.sensors {
+        let c = node.inputs().get(&sensor.topic).cloned().unwrap_or_default();
+        let mut o = serde_json::json!({"used": c.used, "rejected": c.rejected, "skipped": c.skipped});
+        if !c.skip_reasons.is_empty() {
+            o["skip_reasons"] = serde_json::json!(c.skip_reasons);
+        }
+        inputs.insert(sensor.topic.clone(), o);
+    }
+    let (predictions, corrections) = node.step_counts();
+    let summary = serde_json::json!({
+        "final": {
+            "t": last.stamp_ns as f64 * 1e-9,
+            "x": s[0], "y": s[1], "z": s[2],
+            "roll": s[3], "pitch": s[4], "yaw": s[5],
+            "vx": s[6], "vy": s[7], "vz": s[8],
+        },
+        "inputs": inputs,
+        "filter": kind.name(),
+        "estimates": res.estimates,
+        "records": res.records,
+        "predictions": predictions,
+        "corrections": corrections,
+        "covariance_repairs": node.filter().repairs(),
+        "warnings": warnings.iter().chain(node.warnings()).collect::<Vec<_>>(),
+    });
+    if args.json {
+        println!("{}", serde_json::to_string(&summary)?);
+    } else {
+        eprintln!(
+            "{} over {}: {} estimates; final t = {:.3} s: x = {:.4}, y = {:.4}, z = {:.4} m, yaw = {:.4} rad",
+            kind.name(),
+            args.input.display(),
+            res.estimates,
+            last.stamp_ns as f64 * 1e-9,
+            s[0],
+            s[1],
+            s[2],
+            s[5]
+        );
+        for (t, c) in node.inputs() {
+            eprintln!("  {t}: used {}, rejected {}, skipped {}", c.used, c.rejected, c.skipped);
+        }
+    }
+    Ok(())
 }

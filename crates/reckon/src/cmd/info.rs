@@ -1,9 +1,25 @@
-//! `reckon info` (not yet built).
+//! `reckon info FILE`: topics, types, counts, rates and time span of a recording (like
+//! `ros2 bag info`). Reads every message once; any format `reckon fuse` accepts.
 
-/// (not yet built)
+use std::path::PathBuf;
+
+/// Show what a recording holds: topics, message types, counts, rates, time span.
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// The recording: .mcap, ROS 1 .bag, ROS 2 .db3 or bag folder, CSV folder.
+    pub file: PathBuf,
+    /// Print one JSON object on stdout instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`reckon info` is not built yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    // The error already names the file and the cause; keep anyhow from repeating the cause.
+    let info = reckon_io::info::summarize(&args.file).map_err(|e| anyhow::anyhow!("{e}"))?;
+    if args.json {
+        println!("{}", serde_json::to_string(&info)?);
+    } else {
+        print!("{}", info.to_text());
+    }
+    Ok(())
 }

@@ -1,9 +1,76 @@
-//! `reckon simulate` (not yet built).
+//! `reckon simulate`: runs a scenario and writes a ROS 2 MCAP recording (DESIGN §5 topics).
 
-/// (not yet built)
+use anyhow::Context;
+use std::path::PathBuf;
+
+/// Simulate a scenario (built-in name or TOML file) and write an MCAP recording.
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Built-in scenario name (see `reckon scenarios`) or path to a scenario TOML file.
+    #[arg(long, default_value = "thesis-route")]
+    pub scenario: String,
+    /// Random seed (default: the scenario's `seed`). Same seed, same bytes.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Override the duration in seconds.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Output MCAP file.
+    #[arg(short = 'o', long = "output")]
+    pub output: PathBuf,
+    /// Print a JSON summary on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`reckon simulate` is not built yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let mut scenario = reckon_sim::load_scenario(&args.scenario)?;
+    if let Some(d) = args.duration {
+        if !(d.is_finite() && d > 0.0) {
+            anyhow::bail!("--duration {d}: must be a number of seconds > 0");
+        }
+        scenario.duration_s = Some(d);
+    }
+    let seed = args.seed.unwrap_or(scenario.seed);
+    let mut writer = reckon_io::mcap_io::McapWriter::create(&args.output)
+        .with_context(|| format!("cannot create {}", args.output.display()))?;
+    let mut err: Option<reckon_io::IoError> = None;
+    let summary = reckon_sim::simulate_into(&scenario, seed, &mut |rec| {
+        if err.is_none() {
+            if let Err(e) = writer.write(&rec) {
+                err = Some(e);
+            }
+        }
+    });
+    if let Some(e) = err {
+        return Err(e).with_context(|| format!("writing {}", args.output.display()));
+    }
+    writer
+        .finish()
+        .with_context(|| format!("finishing {}", args.output.display()))?;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "scenario": summary.scenario,
+                "seed": summary.seed,
+                "duration_s": summary.duration_s,
+                "distance_m": summary.distance_m,
+                "records": summary.records,
+                "gnss_outages": summary.gnss_outages,
+                "output": args.output.display().to_string(),
+            })
+        );
+    } else {
+        eprintln!(
+            "{}: {} records, {:.1} s, {:.1} m driven (seed {}) → {}",
+            summary.scenario,
+            summary.records,
+            summary.duration_s,
+            summary.distance_m,
+            summary.seed,
+            args.output.display()
+        );
+    }
+    Ok(())
 }
