@@ -149,6 +149,10 @@ pub struct TransformStamped {
 }
 
 /// Every message type reckon understands.
+///
+/// Variants are stored inline (Odometry is the largest, about 700 bytes): records are moved
+/// rarely and decoded once, so boxing would buy nothing but an allocation per message.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum Message {
     Imu(Imu),

@@ -37,7 +37,15 @@ fn main() -> ExitCode {
         eprintln!("reckon: internal error (a bug, please report it): {info}");
         std::process::exit(2);
     }));
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            // --help and --version print and exit 0; usage errors are user errors (exit 1).
+            let code = if e.use_stderr() { 1 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
     let result = match cli.command {
         Command::Demo(a) => cmd::demo::run(a),
         Command::Scenarios(a) => cmd::scenarios::run(a),

@@ -1,0 +1,194 @@
+//! Trajectories: time-stamped poses `world_from_base` with optional pose covariance.
+//!
+//! A [`Trajectory`] is the common input of every metric in this crate. Stamps are seconds on
+//! whatever clock the source used (TUM: Unix time; KITTI: the pose index). Poses are rigid
+//! transforms `world_from_base` (REP-105: `odom → base_link` or the truth frame). The optional
+//! pose covariance is the 6×6 ROS `PoseWithCovariance` matrix in (x, y, z, roll, pitch, yaw)
+//! order, as `nav_msgs/Odometry` carries it; it is what NEES consumes.
+
+use crate::EvalError;
+use nalgebra::{Isometry3, Matrix6, UnitQuaternion, Vector3};
+
+/// Time-stamped poses (`world_from_base`), optionally with pose covariance.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Trajectory {
+    /// Stamps in seconds, non-decreasing.
+    pub stamps: Vec<f64>,
+    /// `world_from_base` for each stamp.
+    pub poses: Vec<Isometry3<f64>>,
+    /// 6×6 pose covariance per pose, (x y z roll pitch yaw) order, when the source has one.
+    pub pose_covariance: Option<Vec<Matrix6<f64>>>,
+}
+
+impl Trajectory {
+    /// A trajectory without covariance. Fails when the lengths differ.
+    pub fn new(stamps: Vec<f64>, poses: Vec<Isometry3<f64>>) -> Result<Self, EvalError> {
+        let t = Trajectory {
+            stamps,
+            poses,
+            pose_covariance: None,
+        };
+        t.validate()?;
+        Ok(t)
+    }
+
+    /// Number of poses.
+    pub fn len(&self) -> usize {
+        self.poses.len()
+    }
+
+    /// True when there are no poses.
+    pub fn is_empty(&self) -> bool {
+        self.poses.is_empty()
+    }
+
+    /// Checks lengths, finiteness and that stamps never go backwards.
+    pub fn validate(&self) -> Result<(), EvalError> {
+        if self.stamps.len() != self.poses.len() {
+            return Err(EvalError::Trajectory(format!(
+                "{} stamps but {} poses",
+                self.stamps.len(),
+                self.poses.len()
+            )));
+        }
+        if let Some(c) = &self.pose_covariance
+            && c.len() != self.poses.len()
+        {
+            return Err(EvalError::Trajectory(format!(
+                "{} covariances but {} poses",
+                c.len(),
+                self.poses.len()
+            )));
+        }
+        for (i, (s, p)) in self.stamps.iter().zip(&self.poses).enumerate() {
+            if !s.is_finite() {
+                return Err(EvalError::Trajectory(format!(
+                    "pose {i}: stamp {s} is not finite"
+                )));
+            }
+            let v = p.translation.vector;
+            let q = p.rotation.quaternion().coords;
+            if !(v.iter().all(|x| x.is_finite()) && q.iter().all(|x| x.is_finite())) {
+                return Err(EvalError::Trajectory(format!(
+                    "pose {i} at t = {s}: not finite"
+                )));
+            }
+            if i > 0 && *s < self.stamps[i - 1] {
+                return Err(EvalError::Trajectory(format!(
+                    "pose {i}: stamp {s} is before the previous stamp {}",
+                    self.stamps[i - 1]
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// Position of pose `i` (`world_from_base` translation).
+    pub fn position(&self, i: usize) -> Vector3<f64> {
+        self.poses[i].translation.vector
+    }
+
+    /// All positions.
+    pub fn positions(&self) -> Vec<Vector3<f64>> {
+        self.poses.iter().map(|p| p.translation.vector).collect()
+    }
+
+    /// Heading (yaw about the world z axis) of pose `i`, radians in (−π, π].
+    pub fn yaw(&self, i: usize) -> f64 {
+        yaw_of(&self.poses[i].rotation)
+    }
+
+    /// Path length: Σ‖p_k − p_{k−1}‖ over all poses (evo `arc_len`).
+    pub fn path_length(&self) -> f64 {
+        self.poses
+            .windows(2)
+            .map(|w| (w[1].translation.vector - w[0].translation.vector).norm())
+            .sum()
+    }
+
+    /// Accumulated path length at each pose, starting at 0.
+    pub fn accumulated_distances(&self) -> Vec<f64> {
+        let mut out = Vec::with_capacity(self.len());
+        let mut acc = 0.0;
+        for (i, p) in self.poses.iter().enumerate() {
+            if i > 0 {
+                acc += (p.translation.vector - self.poses[i - 1].translation.vector).norm();
+            }
+            out.push(acc);
+        }
+        out
+    }
+
+    /// Duration from the first to the last stamp (0 when fewer than two poses).
+    pub fn duration(&self) -> f64 {
+        match (self.stamps.first(), self.stamps.last()) {
+            (Some(a), Some(b)) => b - a,
+            _ => 0.0,
+        }
+    }
+
+    /// The sub-trajectory at the given indices (in that order), covariance included.
+    pub fn select(&self, indices: &[usize]) -> Trajectory {
+        Trajectory {
+            stamps: indices.iter().map(|&i| self.stamps[i]).collect(),
+            poses: indices.iter().map(|&i| self.poses[i]).collect(),
+            pose_covariance: self
+                .pose_covariance
+                .as_ref()
+                .map(|c| indices.iter().map(|&i| c[i]).collect()),
+        }
+    }
+}
+
+/// Yaw of a rotation: `atan2(2(wz + xy), 1 − 2(y² + z²))` (tf2 / REP-103).
+pub fn yaw_of(q: &UnitQuaternion<f64>) -> f64 {
+    let q = q.quaternion();
+    let (w, x, y, z) = (q.w, q.i, q.j, q.k);
+    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
+}
+
+/// Rotation angle |θ| ∈ [0, π] of a unit quaternion, computed as `2·atan2(‖v‖, |w|)`,
+/// which keeps full relative precision for small angles (unlike `acos`).
+pub fn rotation_angle(q: &UnitQuaternion<f64>) -> f64 {
+    let q = q.quaternion();
+    2.0 * q.vector().norm().atan2(q.w.abs())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+    use nalgebra::Translation3;
+
+    fn at(x: f64, y: f64) -> Isometry3<f64> {
+        Isometry3::from_parts(Translation3::new(x, y, 0.0), UnitQuaternion::identity())
+    }
+
+    #[test]
+    fn path_length_of_a_3_4_5_walk() {
+        let t = Trajectory::new(
+            vec![0.0, 1.0, 2.0],
+            vec![at(0.0, 0.0), at(3.0, 4.0), at(3.0, 0.0)],
+        )
+        .unwrap();
+        assert_relative_eq!(t.path_length(), 9.0, epsilon = 1e-15);
+        assert_eq!(t.accumulated_distances(), vec![0.0, 5.0, 9.0]);
+        assert_relative_eq!(t.duration(), 2.0);
+    }
+
+    #[test]
+    fn rejects_backwards_stamps_and_length_mismatch() {
+        assert!(Trajectory::new(vec![0.0, -1.0], vec![at(0.0, 0.0), at(1.0, 0.0)]).is_err());
+        assert!(Trajectory::new(vec![0.0], vec![at(0.0, 0.0), at(1.0, 0.0)]).is_err());
+    }
+
+    #[test]
+    fn yaw_and_angle_of_known_rotations() {
+        let q = UnitQuaternion::from_euler_angles(0.0, 0.0, 2.5);
+        assert_relative_eq!(yaw_of(&q), 2.5, epsilon = 1e-14);
+        let small = UnitQuaternion::from_euler_angles(1e-9, 0.0, 0.0);
+        assert_relative_eq!(rotation_angle(&small), 1e-9, max_relative = 1e-12);
+        let half = UnitQuaternion::from_euler_angles(0.0, 3.0, 0.0);
+        assert_relative_eq!(rotation_angle(&half), 3.0, epsilon = 1e-14);
+    }
+}
