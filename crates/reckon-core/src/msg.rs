@@ -176,7 +176,9 @@ impl Message {
             Message::JointState(_) => "sensor_msgs/msg/JointState",
             Message::Twist(_) => "geometry_msgs/msg/Twist",
             Message::TwistStamped(_) => "geometry_msgs/msg/TwistStamped",
-            Message::TwistWithCovarianceStamped(_) => "geometry_msgs/msg/TwistWithCovarianceStamped",
+            Message::TwistWithCovarianceStamped(_) => {
+                "geometry_msgs/msg/TwistWithCovarianceStamped"
+            }
             Message::PoseWithCovarianceStamped(_) => "geometry_msgs/msg/PoseWithCovarianceStamped",
             Message::PoseStamped(_) => "geometry_msgs/msg/PoseStamped",
             Message::NavSatFix(_) => "sensor_msgs/msg/NavSatFix",

@@ -31,7 +31,9 @@ pub fn rpy_from_quat(q: &UnitQuaternion<f64>) -> Vector3<f64> {
 
 /// Rotation matrix from roll, pitch, yaw.
 pub fn matrix_from_rpy(roll: f64, pitch: f64, yaw: f64) -> Matrix3<f64> {
-    *quat_from_rpy(roll, pitch, yaw).to_rotation_matrix().matrix()
+    *quat_from_rpy(roll, pitch, yaw)
+        .to_rotation_matrix()
+        .matrix()
 }
 
 /// Normalises a raw message quaternion; `None` when it is not finite or has zero norm.

@@ -322,13 +322,29 @@ pub fn render_svg_with_id(plot: &Plot, id: &str) -> String {
     };
     for band in &plot.bands {
         let color = take_color(&band.color);
-        let upper: Vec<(f64, f64)> = band.x.iter().copied().zip(band.upper.iter().copied()).collect();
-        let lower: Vec<(f64, f64)> = band.x.iter().copied().zip(band.lower.iter().copied()).collect();
+        let upper: Vec<(f64, f64)> = band
+            .x
+            .iter()
+            .copied()
+            .zip(band.upper.iter().copied())
+            .collect();
+        let lower: Vec<(f64, f64)> = band
+            .x
+            .iter()
+            .copied()
+            .zip(band.lower.iter().copied())
+            .collect();
         let (upper, mut lower) = (thin(&upper), thin(&lower));
         lower.reverse();
         let mut d = String::new();
         for (i, (x, y)) in upper.iter().chain(lower.iter()).enumerate() {
-            let _ = write!(d, "{}{:.1},{:.1} ", if i == 0 { "M" } else { "L" }, f.px(*x), f.py(*y));
+            let _ = write!(
+                d,
+                "{}{:.1},{:.1} ",
+                if i == 0 { "M" } else { "L" },
+                f.px(*x),
+                f.py(*y)
+            );
         }
         let _ = writeln!(
             out,
@@ -356,7 +372,11 @@ pub fn render_svg_with_id(plot: &Plot, id: &str) -> String {
         for (x, y) in &pts {
             let _ = write!(d, "{:.1},{:.1} ", f.px(*x), f.py(*y));
         }
-        let dash = if s.dashed { r#" stroke-dasharray="5 3""# } else { "" };
+        let dash = if s.dashed {
+            r#" stroke-dasharray="5 3""#
+        } else {
+            ""
+        };
         let _ = writeln!(
             out,
             r#"<polyline points="{d}" fill="none" stroke="{color}" stroke-width="1.6"{dash}/>"#
@@ -374,7 +394,11 @@ pub fn render_svg_with_id(plot: &Plot, id: &str) -> String {
                 y - 5.0
             );
         } else {
-            let dash = if *dashed { r#" stroke-dasharray="5 3""# } else { "" };
+            let dash = if *dashed {
+                r#" stroke-dasharray="5 3""#
+            } else {
+                ""
+            };
             let _ = writeln!(
                 out,
                 r#"<line x1="{x}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="{color}" stroke-width="2"{dash}/>"#,

@@ -275,7 +275,10 @@ fn detail_section(result: &StudyResult, idx: usize) -> Option<Section> {
             x_label: "time since start [s]".into(),
             y_label: "NEES".into(),
             log_y: true,
-            hlines: vec![(lo, format!("χ² 2.5 % {lo:.3}")), (hi, format!("χ² 97.5 % {hi:.2}"))],
+            hlines: vec![
+                (lo, format!("χ² 2.5 % {lo:.3}")),
+                (hi, format!("χ² 97.5 % {hi:.2}")),
+            ],
             series: vec![Series {
                 label: "NEES".into(),
                 points: c.t.iter().copied().zip(c.nees.iter().copied()).collect(),
@@ -297,14 +300,17 @@ pub fn build(result: &StudyResult, title: &str) -> Report {
     let mut sections = Vec::new();
     let mut summary = vec![
         Block::Paragraph(format!(
-            "Scenario '{}': {}. {} seeds (base seed {}), filters {}, sensor sets {}. Study wall time {:.1} s.",
+            "Scenario '{}': {}. {} seeds (base seed {}), filters {}, sensor sets {}..",
             spec.scenario.name,
             spec.scenario.description,
             spec.seeds,
             spec.base_seed,
-            spec.filters.iter().map(|f| f.to_string()).collect::<Vec<_>>().join(", "),
+            spec.filters
+                .iter()
+                .map(|f| f.to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
             spec.sensors.join(", "),
-            result.wall_s
         )),
         Block::Table(drift_table(result)),
     ];
@@ -337,7 +343,10 @@ pub fn build(result: &StudyResult, title: &str) -> Report {
     });
     Report {
         title: title.to_string(),
-        subtitle: format!("reckon {} — dead-reckoning drift study", env!("CARGO_PKG_VERSION")),
+        subtitle: format!(
+            "reckon {} — dead-reckoning drift study",
+            env!("CARGO_PKG_VERSION")
+        ),
         sections,
     }
 }

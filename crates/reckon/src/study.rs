@@ -315,7 +315,7 @@ pub fn to_json(result: &StudyResult) -> serde_json::Value {
     serde_json::json!({
         "scenario": result.spec.scenario.name,
         "base_seed": result.spec.base_seed,
-        "wall_s": result.wall_s,
+        "seeds": result.spec.seeds,
         "rows": rows,
     })
 }
@@ -332,6 +332,52 @@ mod tests {
         assert_ne!(run_seed(7, 0), run_seed(7, 1));
     }
 
+    fn run(k: usize, d5: f64) -> RunResult {
+        RunResult {
+            seed_index: k,
+            sensors: "wheel".into(),
+            filter: FilterName::Ekf,
+            drift_m: vec![Some(d5), None],
+            anees: Some(2.0 + k as f64),
+            filter_wall_s: 0.0,
+        }
+    }
+
+    #[test]
+    fn summarizes_mean_and_numpy_p95_over_seeds() {
+        let spec = StudySpec {
+            scenario: Scenario::builtin("straight").expect("built-in"),
+            seeds: 20,
+            base_seed: 1,
+            filters: vec![FilterName::Ekf],
+            sensors: vec!["wheel".into()],
+            drift_times_s: vec![5.0, 60.0],
+        };
+        // drifts 1..=20 m: mean 10.5; numpy percentile(95) = 1 + 0.95·19 = 19.05.
+        let runs: Vec<RunResult> = (0..20).map(|k| run(k, (k + 1) as f64)).collect();
+        let rows = summarize(&spec, &runs);
+        assert_eq!(rows.len(), 1);
+        let d5 = rows[0].drift[0].expect("all seeds reached 5 s");
+        assert!((d5.mean - 10.5).abs() < 1e-12);
+        assert!((d5.p95 - 19.05).abs() < 1e-12);
+        // A time no run reached has no cell, never a partial mean.
+        assert!(rows[0].drift[1].is_none());
+        // ANEES: mean of 2..=21 = 11.5.
+        assert!((rows[0].anees.expect("anees") - 11.5).abs() < 1e-12);
+        let result = StudyResult {
+            spec,
+            rows,
+            runs,
+            showcase: None,
+            wall_s: 0.0,
+        };
+        let table = drift_table_markdown(&result);
+        assert!(table.contains("| wheel | 10.5 (19.1) | – |"), "{table}");
+        let json = to_json(&result);
+        assert_eq!(json["rows"][0]["drift_m"]["5"]["p95"], 19.05);
+        assert!(json["rows"][0]["drift_m"]["60"].is_null());
+    }
+
     #[test]
     fn formats_like_the_thesis_table() {
         assert_eq!(fmt_m(0.1349), "0.13");
@@ -339,4 +385,3 @@ mod tests {
         assert_eq!(fmt_m(189.1), "189");
     }
 }
-
