@@ -300,7 +300,7 @@ pub fn build(result: &StudyResult, title: &str) -> Report {
     let mut sections = Vec::new();
     let mut summary = vec![
         Block::Paragraph(format!(
-            "Scenario '{}': {}. {} seeds (base seed {}), filters {}, sensor sets {}..",
+            "Scenario '{}': {}. {} seeds (base seed {}), filters {}, sensor sets {}.",
             spec.scenario.name,
             spec.scenario.description,
             spec.seeds,
