@@ -26,9 +26,10 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let mut scenario = reckon_sim::load_scenario(&args.scenario)?;
     if let Some(d) = args.duration {
-        if !(d.is_finite() && d > 0.0) {
-            anyhow::bail!("--duration {d}: must be a number of seconds > 0");
-        }
+        anyhow::ensure!(
+            d.is_finite() && d > 0.0,
+            "--duration {d}: must be a number of seconds > 0"
+        );
         scenario.duration_s = Some(d);
     }
     let seed = args.seed.unwrap_or(scenario.seed);
@@ -36,10 +37,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("cannot create {}", args.output.display()))?;
     let mut err: Option<reckon_io::IoError> = None;
     let summary = reckon_sim::simulate_into(&scenario, seed, &mut |rec| {
-        if err.is_none() {
-            if let Err(e) = writer.write(&rec) {
-                err = Some(e);
-            }
+        if err.is_none()
+            && let Err(e) = writer.write(&rec)
+        {
+            err = Some(e);
         }
     });
     if let Some(e) = err {

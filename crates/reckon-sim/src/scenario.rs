@@ -1,0 +1,774 @@
+//! Scenario files (DESIGN §4) and their validation.
+//!
+//! Every key has a default (the thesis vehicle); unknown keys are errors naming the key.
+//! Extensions to DESIGN §4 (all optional): `description`; `[vehicle]` `cog_x_m`,
+//! `cog_height_m`, `payload_x_m`, `payload_height_m`, `steer_rate_rps`,
+//! `steer_time_constant_s`, `max_accel_mps2`, `max_decel_mps2`, `slip`; `[route]`
+//! `end_s`, `closed`, `lookahead_m`, `max_lateral_accel_mps2`, commands with
+//! `yaw_rate_rps` instead of `steer_rad`; `[imu]` `gyro_bias_correlation_s`,
+//! `accel_bias_instability`, `accel_bias_correlation_s`, `gyro_quantization`,
+//! `accel_quantization`, `orientation_noise_rad`; `[encoders]` `odometry` (mode of
+//! `/odometry/wheel`); `[steering]` `gain_error`, `backlash_rad`; `[floor]`
+//! `friction_patches = [{ x_min, x_max, y_min, y_max, friction }]` (odom frame, metres).
+
+use reckon_vehicle::AckermannGeometry;
+use reckon_vehicle::dynamics::{TyreKind, VehicleParams};
+use reckon_vehicle::geometry::SteerAxle;
+use reckon_vehicle::odometry::OdometryMode;
+use serde::Deserialize;
+use std::f64::consts::FRAC_PI_2;
+
+/// Why a scenario was rejected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ScenarioError {
+    /// TOML syntax, unknown key or wrong type (the message names the key).
+    #[error("{0}")]
+    Parse(String),
+    /// A value out of range.
+    #[error("`{key}` = {value}: {reason}")]
+    Invalid {
+        key: String,
+        value: String,
+        reason: String,
+    },
+    /// An error in a scenario file.
+    #[error("{path}: {inner}")]
+    InFile {
+        path: String,
+        inner: Box<ScenarioError>,
+    },
+    /// Not a built-in name and not a readable file.
+    #[error("scenario `{name}`: {reason}")]
+    NotFound { name: String, reason: String },
+}
+
+fn invalid(key: &str, value: impl std::fmt::Display, reason: &str) -> ScenarioError {
+    ScenarioError::Invalid {
+        key: key.to_string(),
+        value: value.to_string(),
+        reason: reason.to_string(),
+    }
+}
+
+/// A whole scenario.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    #[serde(default = "default_name")]
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    #[serde(default)]
+    pub seed: u64,
+    /// Explicit duration; `None` = the route's end (see [`Scenario::duration_s`]).
+    #[serde(default)]
+    pub duration_s: Option<f64>,
+    #[serde(default)]
+    pub vehicle: VehicleConfig,
+    #[serde(default)]
+    pub route: RouteConfig,
+    #[serde(default)]
+    pub imu: ImuConfig,
+    #[serde(default)]
+    pub encoders: EncoderConfig,
+    #[serde(default)]
+    pub steering: SteeringConfig,
+    #[serde(default)]
+    pub gnss: Option<GnssConfig>,
+    #[serde(default)]
+    pub truth: TruthConfig,
+    #[serde(default)]
+    pub floor: FloorConfig,
+}
+
+fn default_name() -> String {
+    "unnamed".into()
+}
+
+/// `[vehicle]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VehicleConfig {
+    pub wheel_radius_m: f64,
+    pub track_m: f64,
+    pub wheelbase_m: f64,
+    pub mass_kg: f64,
+    pub payload_kg: f64,
+    pub max_steer_rad: f64,
+    pub max_speed_mps: f64,
+    pub steer_axle: String,
+    pub tyre: String,
+    pub friction: f64,
+    pub wheel_radius_error: [f64; 4],
+    pub cog_x_m: Option<f64>,
+    pub cog_height_m: f64,
+    pub payload_x_m: Option<f64>,
+    pub payload_height_m: f64,
+    pub steer_rate_rps: f64,
+    pub steer_time_constant_s: f64,
+    pub max_accel_mps2: f64,
+    pub max_decel_mps2: f64,
+    pub slip: bool,
+}
+
+impl Default for VehicleConfig {
+    fn default() -> Self {
+        let p = VehicleParams::default();
+        Self {
+            wheel_radius_m: p.geometry.wheel_radius_m,
+            track_m: p.geometry.track_m,
+            wheelbase_m: p.geometry.wheelbase_m,
+            mass_kg: p.mass_kg,
+            payload_kg: 0.0,
+            max_steer_rad: p.max_steer_rad,
+            max_speed_mps: p.max_speed_mps,
+            steer_axle: "front".into(),
+            tyre: "pneumatic".into(),
+            friction: p.friction,
+            wheel_radius_error: [0.0; 4],
+            cog_x_m: None,
+            cog_height_m: p.cog_height_m,
+            payload_x_m: None,
+            payload_height_m: p.payload_height_m,
+            steer_rate_rps: p.steer_rate_rps,
+            steer_time_constant_s: p.steer_time_constant_s,
+            max_accel_mps2: p.max_accel_mps2,
+            max_decel_mps2: p.max_decel_mps2,
+            slip: true,
+        }
+    }
+}
+
+/// One timed command (held until the next).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Command {
+    pub t: f64,
+    pub speed_mps: f64,
+    #[serde(default)]
+    pub steer_rad: Option<f64>,
+    #[serde(default)]
+    pub yaw_rate_rps: Option<f64>,
+}
+
+/// `[route]`: timed commands or waypoints (pure pursuit).
+#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct RouteConfig {
+    pub commands: Option<Vec<Command>>,
+    pub waypoints: Option<Vec<[f64; 2]>>,
+    pub speed_mps: Option<f64>,
+    pub laps: Option<u32>,
+    pub closed: Option<bool>,
+    pub lookahead_m: Option<f64>,
+    pub max_lateral_accel_mps2: Option<f64>,
+    /// End of a timed route; default: last command + 10 s.
+    pub end_s: Option<f64>,
+}
+
+/// `[imu]`: a profile plus single-key overrides (units: rad/s, m/s², per √Hz / √s).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImuConfig {
+    pub profile: String,
+    pub rate_hz: f64,
+    pub gyro_noise_density: Option<f64>,
+    pub gyro_bias_instability: Option<f64>,
+    pub gyro_bias_correlation_s: Option<f64>,
+    pub gyro_random_walk: Option<f64>,
+    pub gyro_turn_on_bias: Option<f64>,
+    pub gyro_scale_factor: Option<f64>,
+    pub gyro_quantization: Option<f64>,
+    pub accel_noise_density: Option<f64>,
+    pub accel_bias_instability: Option<f64>,
+    pub accel_bias_correlation_s: Option<f64>,
+    pub accel_random_walk: Option<f64>,
+    pub accel_turn_on_bias: Option<f64>,
+    pub accel_scale_factor: Option<f64>,
+    pub accel_quantization: Option<f64>,
+    pub misalignment_rad: Option<f64>,
+    pub orientation_output: Option<bool>,
+    pub orientation_noise_rad: Option<f64>,
+    pub lever_arm_m: [f64; 3],
+    pub mount_rpy_rad: [f64; 3],
+}
+
+impl Default for ImuConfig {
+    fn default() -> Self {
+        Self {
+            profile: "industrial".into(),
+            rate_hz: 100.0,
+            gyro_noise_density: None,
+            gyro_bias_instability: None,
+            gyro_bias_correlation_s: None,
+            gyro_random_walk: None,
+            gyro_turn_on_bias: None,
+            gyro_scale_factor: None,
+            gyro_quantization: None,
+            accel_noise_density: None,
+            accel_bias_instability: None,
+            accel_bias_correlation_s: None,
+            accel_random_walk: None,
+            accel_turn_on_bias: None,
+            accel_scale_factor: None,
+            accel_quantization: None,
+            misalignment_rad: None,
+            orientation_output: None,
+            orientation_noise_rad: None,
+            lever_arm_m: [0.0; 3],
+            mount_rpy_rad: [0.0; 3],
+        }
+    }
+}
+
+/// `[encoders]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EncoderConfig {
+    pub rate_hz: f64,
+    pub ticks_per_rev: u32,
+    pub slip_noise_m: f64,
+    /// Mode of the published `/odometry/wheel`.
+    pub odometry: String,
+}
+
+impl Default for EncoderConfig {
+    fn default() -> Self {
+        Self {
+            rate_hz: 50.0,
+            ticks_per_rev: 4096,
+            slip_noise_m: 5e-4,
+            odometry: "differential".into(),
+        }
+    }
+}
+
+/// `[steering]` (the steering-angle sensor).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SteeringConfig {
+    pub rate_hz: f64,
+    pub noise_rad: f64,
+    pub offset_rad: f64,
+    pub gain_error: f64,
+    pub backlash_rad: f64,
+}
+
+impl Default for SteeringConfig {
+    fn default() -> Self {
+        Self {
+            rate_hz: 50.0,
+            noise_rad: 0.0026,
+            offset_rad: 0.005,
+            gain_error: 0.03,
+            backlash_rad: 0.005,
+        }
+    }
+}
+
+/// One GNSS outage interval, seconds from the start.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Outage {
+    pub start_s: f64,
+    pub end_s: f64,
+}
+
+/// `[gnss]` (optional: no table, no GNSS).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GnssConfig {
+    pub rate_hz: f64,
+    pub noise_m: f64,
+    pub outages: Vec<Outage>,
+}
+
+impl Default for GnssConfig {
+    fn default() -> Self {
+        Self {
+            rate_hz: 5.0,
+            noise_m: 0.02,
+            outages: vec![],
+        }
+    }
+}
+
+/// `[truth]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TruthConfig {
+    pub rate_hz: f64,
+}
+
+impl Default for TruthConfig {
+    fn default() -> Self {
+        Self { rate_hz: 60.0 }
+    }
+}
+
+/// A rectangle of different floor friction (odom frame).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrictionPatch {
+    pub x_min: f64,
+    pub x_max: f64,
+    pub y_min: f64,
+    pub y_max: f64,
+    pub friction: f64,
+}
+
+/// `[floor]`.
+#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct FloorConfig {
+    pub friction_patches: Vec<FrictionPatch>,
+}
+
+impl FloorConfig {
+    /// Friction at a point: the last patch containing it, else `default`.
+    pub fn friction_at(&self, x: f64, y: f64, default: f64) -> f64 {
+        self.friction_patches
+            .iter()
+            .rev()
+            .find(|p| x >= p.x_min && x <= p.x_max && y >= p.y_min && y <= p.y_max)
+            .map_or(default, |p| p.friction)
+    }
+}
+
+/// The route after defaults are applied.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Route {
+    Commands {
+        commands: Vec<Command>,
+        end_s: f64,
+    },
+    Path {
+        waypoints: Vec<[f64; 2]>,
+        speed_mps: f64,
+        laps: u32,
+        closed: bool,
+        lookahead_m: f64,
+        max_lateral_accel_mps2: f64,
+    },
+}
+
+fn check_pos(key: &str, v: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(key, v, "must be a finite number > 0"))
+    }
+}
+
+fn check_nonneg(key: &str, v: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(key, v, "must be a finite number ≥ 0"))
+    }
+}
+
+fn check_opt_nonneg(key: &str, v: Option<f64>) -> Result<(), ScenarioError> {
+    v.map_or(Ok(()), |v| check_nonneg(key, v))
+}
+
+fn check_finite(key: &str, v: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(invalid(key, v, "must be finite"))
+    }
+}
+
+impl Scenario {
+    /// Parses and validates a scenario file's text.
+    pub fn from_toml_str(text: &str) -> Result<Scenario, ScenarioError> {
+        let s: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse(e.to_string()))?;
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// A built-in scenario by name (see [`crate::builtin_scenarios`]).
+    pub fn builtin(name: &str) -> Option<Scenario> {
+        crate::builtin::builtin(name)
+    }
+
+    /// Checks every value; errors name the key and the value.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        if let Some(d) = self.duration_s {
+            check_pos("duration_s", d)?;
+        }
+        let v = &self.vehicle;
+        check_pos("vehicle.wheel_radius_m", v.wheel_radius_m)?;
+        check_pos("vehicle.track_m", v.track_m)?;
+        check_pos("vehicle.wheelbase_m", v.wheelbase_m)?;
+        check_pos("vehicle.mass_kg", v.mass_kg)?;
+        check_nonneg("vehicle.payload_kg", v.payload_kg)?;
+        if !(v.max_steer_rad.is_finite() && v.max_steer_rad > 0.0 && v.max_steer_rad < FRAC_PI_2) {
+            return Err(invalid(
+                "vehicle.max_steer_rad",
+                v.max_steer_rad,
+                "must be in (0, π/2)",
+            ));
+        }
+        check_pos("vehicle.max_speed_mps", v.max_speed_mps)?;
+        if !matches!(v.steer_axle.as_str(), "front" | "rear") {
+            return Err(invalid(
+                "vehicle.steer_axle",
+                format!("\"{}\"", v.steer_axle),
+                "must be \"front\" or \"rear\"",
+            ));
+        }
+        if !matches!(v.tyre.as_str(), "pneumatic" | "solid") {
+            return Err(invalid(
+                "vehicle.tyre",
+                format!("\"{}\"", v.tyre),
+                "must be \"pneumatic\" or \"solid\"",
+            ));
+        }
+        check_pos("vehicle.friction", v.friction)?;
+        for (i, e) in v.wheel_radius_error.iter().enumerate() {
+            if !(e.is_finite() && *e > -0.5 && *e < 0.5) {
+                return Err(invalid(
+                    &format!("vehicle.wheel_radius_error[{i}]"),
+                    e,
+                    "must be a relative error in (−0.5, 0.5)",
+                ));
+            }
+        }
+        if let Some(x) = v.cog_x_m {
+            check_finite("vehicle.cog_x_m", x)?;
+        }
+        if let Some(x) = v.payload_x_m {
+            check_finite("vehicle.payload_x_m", x)?;
+        }
+        check_nonneg("vehicle.cog_height_m", v.cog_height_m)?;
+        check_nonneg("vehicle.payload_height_m", v.payload_height_m)?;
+        check_pos("vehicle.steer_rate_rps", v.steer_rate_rps)?;
+        check_nonneg("vehicle.steer_time_constant_s", v.steer_time_constant_s)?;
+        check_pos("vehicle.max_accel_mps2", v.max_accel_mps2)?;
+        check_pos("vehicle.max_decel_mps2", v.max_decel_mps2)?;
+        // CG must lie between the axles
+        let p = self.vehicle_params();
+        let xcg = p.cg_x();
+        let xs = p.geometry.steered_axle_x();
+        if !(xcg * xs > 0.0 && xcg.abs() < xs.abs()) {
+            return Err(invalid(
+                "vehicle.cog_x_m",
+                xcg,
+                "the centre of gravity must lie between the axles",
+            ));
+        }
+
+        self.route_resolved()?;
+
+        let imu = &self.imu;
+        check_pos("imu.rate_hz", imu.rate_hz)?;
+        crate::imu::ImuSpec::profile(&imu.profile).ok_or_else(|| {
+            invalid(
+                "imu.profile",
+                format!("\"{}\"", imu.profile),
+                "must be ideal, cheap, industrial or tactical",
+            )
+        })?;
+        for (k, val) in [
+            ("imu.gyro_noise_density", imu.gyro_noise_density),
+            ("imu.gyro_bias_instability", imu.gyro_bias_instability),
+            ("imu.gyro_random_walk", imu.gyro_random_walk),
+            ("imu.gyro_turn_on_bias", imu.gyro_turn_on_bias),
+            ("imu.gyro_scale_factor", imu.gyro_scale_factor),
+            ("imu.gyro_quantization", imu.gyro_quantization),
+            ("imu.accel_noise_density", imu.accel_noise_density),
+            ("imu.accel_bias_instability", imu.accel_bias_instability),
+            ("imu.accel_random_walk", imu.accel_random_walk),
+            ("imu.accel_turn_on_bias", imu.accel_turn_on_bias),
+            ("imu.accel_scale_factor", imu.accel_scale_factor),
+            ("imu.accel_quantization", imu.accel_quantization),
+            ("imu.misalignment_rad", imu.misalignment_rad),
+            ("imu.orientation_noise_rad", imu.orientation_noise_rad),
+        ] {
+            check_opt_nonneg(k, val)?;
+        }
+        for (k, val) in [
+            ("imu.gyro_bias_correlation_s", imu.gyro_bias_correlation_s),
+            ("imu.accel_bias_correlation_s", imu.accel_bias_correlation_s),
+        ] {
+            if let Some(x) = val {
+                check_pos(k, x)?;
+            }
+        }
+        for (i, x) in imu.lever_arm_m.iter().enumerate() {
+            check_finite(&format!("imu.lever_arm_m[{i}]"), *x)?;
+        }
+        for (i, x) in imu.mount_rpy_rad.iter().enumerate() {
+            check_finite(&format!("imu.mount_rpy_rad[{i}]"), *x)?;
+        }
+
+        check_pos("encoders.rate_hz", self.encoders.rate_hz)?;
+        if self.encoders.ticks_per_rev == 0 {
+            return Err(invalid("encoders.ticks_per_rev", 0, "must be ≥ 1"));
+        }
+        check_nonneg("encoders.slip_noise_m", self.encoders.slip_noise_m)?;
+        if OdometryMode::parse(&self.encoders.odometry).is_none() {
+            return Err(invalid(
+                "encoders.odometry",
+                format!("\"{}\"", self.encoders.odometry),
+                "must be differential, steering, least-squares or external-heading",
+            ));
+        }
+        let st = &self.steering;
+        check_pos("steering.rate_hz", st.rate_hz)?;
+        check_nonneg("steering.noise_rad", st.noise_rad)?;
+        check_finite("steering.offset_rad", st.offset_rad)?;
+        if !(st.gain_error.is_finite() && st.gain_error > -0.5 && st.gain_error < 0.5) {
+            return Err(invalid(
+                "steering.gain_error",
+                st.gain_error,
+                "must be in (−0.5, 0.5)",
+            ));
+        }
+        check_nonneg("steering.backlash_rad", st.backlash_rad)?;
+        if let Some(g) = &self.gnss {
+            check_pos("gnss.rate_hz", g.rate_hz)?;
+            check_nonneg("gnss.noise_m", g.noise_m)?;
+            for (i, o) in g.outages.iter().enumerate() {
+                check_nonneg(&format!("gnss.outages[{i}].start_s"), o.start_s)?;
+                if !(o.end_s.is_finite() && o.end_s > o.start_s) {
+                    return Err(invalid(
+                        &format!("gnss.outages[{i}].end_s"),
+                        o.end_s,
+                        "must be after start_s",
+                    ));
+                }
+            }
+        }
+        check_pos("truth.rate_hz", self.truth.rate_hz)?;
+        for (i, p) in self.floor.friction_patches.iter().enumerate() {
+            check_pos(&format!("floor.friction_patches[{i}].friction"), p.friction)?;
+            if !(p.x_max >= p.x_min && p.y_max >= p.y_min) {
+                return Err(invalid(
+                    &format!("floor.friction_patches[{i}]"),
+                    format!("x {}..{}, y {}..{}", p.x_min, p.x_max, p.y_min, p.y_max),
+                    "needs x_min ≤ x_max and y_min ≤ y_max",
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The route with defaults applied (the default route is `thesis-route`'s).
+    pub fn route_resolved(&self) -> Result<Route, ScenarioError> {
+        let r = &self.route;
+        match (&r.commands, &r.waypoints) {
+            (Some(_), Some(_)) => Err(invalid(
+                "route",
+                "commands and waypoints",
+                "give either commands or waypoints, not both",
+            )),
+            (Some(c), None) => {
+                if c.is_empty() {
+                    return Err(invalid("route.commands", "[]", "the route is empty"));
+                }
+                let mut prev = f64::NEG_INFINITY;
+                for (i, cmd) in c.iter().enumerate() {
+                    if !(cmd.t.is_finite() && cmd.t >= 0.0 && cmd.t >= prev) {
+                        return Err(invalid(
+                            &format!("route.commands[{i}].t"),
+                            cmd.t,
+                            "times must be ≥ 0 and non-decreasing",
+                        ));
+                    }
+                    prev = cmd.t;
+                    check_finite(&format!("route.commands[{i}].speed_mps"), cmd.speed_mps)?;
+                    if cmd.steer_rad.is_some() && cmd.yaw_rate_rps.is_some() {
+                        return Err(invalid(
+                            &format!("route.commands[{i}]"),
+                            "steer_rad and yaw_rate_rps",
+                            "give one of them",
+                        ));
+                    }
+                    if let Some(s) = cmd.steer_rad
+                        && !(s.is_finite() && s.abs() < FRAC_PI_2)
+                    {
+                        return Err(invalid(
+                            &format!("route.commands[{i}].steer_rad"),
+                            s,
+                            "must be in (−π/2, π/2)",
+                        ));
+                    }
+                    if let Some(w) = cmd.yaw_rate_rps {
+                        check_finite(&format!("route.commands[{i}].yaw_rate_rps"), w)?;
+                    }
+                }
+                let end_s = r.end_s.unwrap_or(prev + 10.0);
+                if !(end_s.is_finite() && end_s > 0.0) {
+                    return Err(invalid("route.end_s", end_s, "must be > 0"));
+                }
+                Ok(Route::Commands {
+                    commands: c.clone(),
+                    end_s,
+                })
+            }
+            (None, Some(w)) => {
+                if w.len() < 2 {
+                    return Err(invalid(
+                        "route.waypoints",
+                        format!("{w:?}"),
+                        "the route needs at least two waypoints",
+                    ));
+                }
+                for (i, p) in w.iter().enumerate() {
+                    if !(p[0].is_finite() && p[1].is_finite()) {
+                        return Err(invalid(
+                            &format!("route.waypoints[{i}]"),
+                            format!("{p:?}"),
+                            "must be finite",
+                        ));
+                    }
+                }
+                let speed = r.speed_mps.unwrap_or(1.5);
+                check_pos("route.speed_mps", speed)?;
+                let laps = r.laps.unwrap_or(1);
+                if laps == 0 {
+                    return Err(invalid("route.laps", 0, "must be ≥ 1"));
+                }
+                let first_is_last = w.first() == w.last();
+                let closed = r.closed.unwrap_or(laps > 1 || first_is_last);
+                let lookahead = r.lookahead_m.unwrap_or(3.0);
+                check_pos("route.lookahead_m", lookahead)?;
+                let ay = r.max_lateral_accel_mps2.unwrap_or(0.8);
+                check_pos("route.max_lateral_accel_mps2", ay)?;
+                Ok(Route::Path {
+                    waypoints: w.clone(),
+                    speed_mps: speed,
+                    laps,
+                    closed,
+                    lookahead_m: lookahead,
+                    max_lateral_accel_mps2: ay,
+                })
+            }
+            (None, None) => {
+                if r.end_s.is_some() || r.speed_mps.is_some() || r.laps.is_some() {
+                    return Err(invalid(
+                        "route",
+                        "(no commands or waypoints)",
+                        "the route is empty",
+                    ));
+                }
+                Ok(crate::builtin::thesis_route())
+            }
+        }
+    }
+
+    /// Scenario duration in seconds: `duration_s` if given, else the route's end (for a
+    /// path: an estimate from the path length and speed plus 20 %; the simulation of a
+    /// path also stops 5 s after the last lap is done).
+    pub fn duration_s(&self) -> f64 {
+        if let Some(d) = self.duration_s {
+            return d;
+        }
+        match self.route_resolved() {
+            Ok(Route::Commands { end_s, .. }) => end_s,
+            Ok(Route::Path {
+                waypoints,
+                speed_mps,
+                laps,
+                closed,
+                ..
+            }) => {
+                let mut len: f64 = waypoints
+                    .windows(2)
+                    .map(|p| ((p[1][0] - p[0][0]).powi(2) + (p[1][1] - p[0][1]).powi(2)).sqrt())
+                    .sum();
+                if closed {
+                    let (a, b) = (waypoints[waypoints.len() - 1], waypoints[0]);
+                    len += ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+                }
+                1.3 * len * laps as f64 / speed_mps + 15.0
+            }
+            Err(_) => 0.0,
+        }
+    }
+
+    /// GNSS outage intervals `(start_s, end_s)`, seconds from the start; empty without GNSS.
+    pub fn gnss_outages(&self) -> Vec<(f64, f64)> {
+        self.gnss
+            .as_ref()
+            .map(|g| g.outages.iter().map(|o| (o.start_s, o.end_s)).collect())
+            .unwrap_or_default()
+    }
+
+    /// Vehicle parameters for [`reckon_vehicle::dynamics::VehicleModel`].
+    pub fn vehicle_params(&self) -> VehicleParams {
+        let v = &self.vehicle;
+        let geometry = AckermannGeometry {
+            wheelbase_m: v.wheelbase_m,
+            track_m: v.track_m,
+            wheel_radius_m: v.wheel_radius_m,
+            steer_axle: if v.steer_axle == "rear" {
+                SteerAxle::Rear
+            } else {
+                SteerAxle::Front
+            },
+        };
+        let xs = geometry.steered_axle_x();
+        VehicleParams {
+            geometry,
+            mass_kg: v.mass_kg,
+            payload_kg: v.payload_kg,
+            // default CG 55 % of the way towards the steered axle (front-heavy for a
+            // front-steered vehicle: mildly understeering)
+            cog_x_m: v.cog_x_m.unwrap_or(0.55 * xs),
+            cog_height_m: v.cog_height_m,
+            payload_x_m: v.payload_x_m.unwrap_or(0.5 * xs),
+            payload_height_m: v.payload_height_m,
+            tyre: if v.tyre == "solid" {
+                TyreKind::Solid
+            } else {
+                TyreKind::Pneumatic
+            },
+            friction: v.friction,
+            max_steer_rad: v.max_steer_rad,
+            steer_rate_rps: v.steer_rate_rps,
+            steer_time_constant_s: v.steer_time_constant_s,
+            max_speed_mps: v.max_speed_mps,
+            max_accel_mps2: v.max_accel_mps2,
+            max_decel_mps2: v.max_decel_mps2,
+            speed_gain: 2.0,
+            wheel_radius_error: v.wheel_radius_error,
+            slip: v.slip,
+            blend_speeds: (0.5, 1.5),
+        }
+    }
+
+    /// The nominal geometry (what odometry believes).
+    pub fn geometry(&self) -> AckermannGeometry {
+        self.vehicle_params().geometry
+    }
+}
+
+/// A built-in name, or else a path to a scenario file.
+pub fn load_scenario(name_or_path: &str) -> Result<Scenario, ScenarioError> {
+    if let Some(s) = Scenario::builtin(name_or_path) {
+        return Ok(s);
+    }
+    let path = std::path::Path::new(name_or_path);
+    if !path.exists() {
+        let names: Vec<&str> = crate::builtin_scenarios().iter().map(|(n, _)| *n).collect();
+        return Err(ScenarioError::NotFound {
+            name: name_or_path.to_string(),
+            reason: format!(
+                "not a built-in scenario ({}) and no such file",
+                names.join(", ")
+            ),
+        });
+    }
+    let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::NotFound {
+        name: name_or_path.to_string(),
+        reason: e.to_string(),
+    })?;
+    Scenario::from_toml_str(&text).map_err(|e| ScenarioError::InFile {
+        path: name_or_path.to_string(),
+        inner: Box::new(e),
+    })
+}

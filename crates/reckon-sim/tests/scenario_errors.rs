@@ -1,0 +1,115 @@
+//! Bad scenario files are rejected with messages naming the key and the value.
+
+use reckon_sim::{Scenario, ScenarioError};
+
+fn err(text: &str) -> String {
+    match Scenario::from_toml_str(text) {
+        Ok(_) => panic!("accepted: {text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn unknown_keys_are_named() {
+    let e = err("colour = \"red\"\n");
+    assert!(e.contains("colour"), "{e}");
+    let e = err("[imu]\ngyro_noise = 1e-3\n");
+    assert!(e.contains("gyro_noise"), "{e}");
+    let e = err("[route]\ncommands = [{ t = 0.0, speed_mps = 1.0, steer = 0.1 }]\n");
+    assert!(e.contains("steer"), "{e}");
+}
+
+#[test]
+fn negative_rate_is_named_with_its_value() {
+    let e = err("[imu]\nrate_hz = -100.0\n");
+    assert!(e.contains("imu.rate_hz") && e.contains("-100"), "{e}");
+    let e = err("[gnss]\nrate_hz = 0.0\n");
+    assert!(e.contains("gnss.rate_hz") && e.contains('0'), "{e}");
+}
+
+#[test]
+fn steer_limit_at_or_above_half_pi_is_rejected() {
+    let e = err("[vehicle]\nmax_steer_rad = 1.6\n");
+    assert!(
+        e.contains("vehicle.max_steer_rad") && e.contains("1.6"),
+        "{e}"
+    );
+    let e = err("[vehicle]\nmax_steer_rad = 1.5707963267948966\n");
+    assert!(e.contains("vehicle.max_steer_rad"), "{e}");
+}
+
+#[test]
+fn empty_routes_are_rejected() {
+    let e = err("[route]\ncommands = []\n");
+    assert!(e.contains("route.commands") && e.contains("empty"), "{e}");
+    let e = err("[route]\nwaypoints = [[0.0, 0.0]]\n");
+    assert!(e.contains("route.waypoints"), "{e}");
+    let e = err("[route]\nspeed_mps = 2.0\n");
+    assert!(e.contains("route") && e.contains("empty"), "{e}");
+}
+
+#[test]
+fn wrong_types_name_the_key() {
+    let e = err("[encoders]\nticks_per_rev = \"many\"\n");
+    assert!(e.contains("ticks_per_rev"), "{e}");
+    assert!(matches!(
+        Scenario::from_toml_str("seed = -1\n"),
+        Err(ScenarioError::Parse(_))
+    ));
+}
+
+#[test]
+#[allow(clippy::approx_constant)] // the thesis value 0.785398, not π/4
+fn empty_file_gives_the_thesis_vehicle_and_route() {
+    let s = Scenario::from_toml_str("").unwrap();
+    assert_eq!(s.vehicle.wheel_radius_m, 0.2615475);
+    assert_eq!(s.vehicle.track_m, 1.9904);
+    assert_eq!(s.vehicle.max_steer_rad, 0.785398);
+    assert_eq!(s.imu.profile, "industrial");
+    assert_eq!(s.imu.rate_hz, 100.0);
+    assert_eq!(s.encoders.ticks_per_rev, 4096);
+    assert_eq!(s.truth.rate_hz, 60.0);
+    assert!(s.gnss.is_none() && s.gnss_outages().is_empty());
+    let thesis = Scenario::builtin("thesis-route").unwrap();
+    assert_eq!(
+        s.route_resolved().unwrap(),
+        thesis.route_resolved().unwrap()
+    );
+}
+
+#[test]
+fn design_example_parses_with_overrides() {
+    let s = Scenario::from_toml_str(
+        r#"
+name = "quay-loop"
+seed = 7
+duration_s = 120.0
+[vehicle]
+steer_axle = "rear"
+tyre = "solid"
+cog_x_m = -1.4
+[route]
+waypoints = [[0,0],[40,0],[40,20]]
+speed_mps = 2.0
+laps = 3
+[imu]
+profile = "cheap"
+gyro_noise_density = 1e-3
+lever_arm_m = [0.5, 0.0, 1.0]
+[gnss]
+outages = [ { start_s = 30.0, end_s = 90.0 } ]
+"#,
+    )
+    .unwrap();
+    assert_eq!(s.duration_s(), 120.0);
+    assert_eq!(s.gnss_outages(), vec![(30.0, 90.0)]);
+    let spec = reckon_sim::imu::ImuSpec::from_config(&s.imu);
+    assert_eq!(spec.gyro.noise_density, 1e-3);
+    assert_eq!(
+        spec.accel,
+        reckon_sim::imu::ImuSpec::profile("cheap").unwrap().accel
+    );
+    // a rear-steered vehicle's CG must lie between x = −L and 0
+    let e = err("[vehicle]\nsteer_axle = \"rear\"\ncog_x_m = 1.0\n");
+    assert!(e.contains("vehicle.cog_x_m"), "{e}");
+}
