@@ -1,0 +1,643 @@
+//! One entry point for every recording format: [`open_recording`].
+//!
+//! The format is picked by content first (magic bytes), then by name:
+//!
+//! | input | detected by | reader |
+//! |---|---|---|
+//! | MCAP file | magic `\x89MCAP0\r\n` | [`crate::mcap_io`] (log-time order across chunks) |
+//! | ROS 1 bag | magic `#ROSBAG V2.0` | [`crate::ros1bag`] (log-time order) |
+//! | ROS 2 `.db3` | magic `SQLite format 3` | [`crate::ros2bag::Db3Reader`] (`ORDER BY timestamp`) |
+//! | ROS 2 bag folder | a folder with `metadata.yaml`, or with `.db3`/`.mcap` files | its files in order |
+//! | CSV folder or file | `.csv` files | [`crate::csv_io`] (merged by log time) |
+//!
+//! A [`Recording`] is an iterator of `Result<Record, IoError>`: log-time order (for a bag
+//! folder, file after file; for an MCAP without summary, file order), streaming, constant
+//! memory. After an error it ends. Messages of types reckon does not know are not errors: they
+//! are skipped and counted ([`Recording::skipped`], reported in `fuse --json`).
+//! [`TopicMap`] selects topics (by their recorded names) and renames them.
+
+use crate::IoError;
+use crate::csv_io::CsvReader;
+use crate::mcap_io::McapReader;
+use crate::ros2bag::{self, BagFolder, Db3Reader, TempCopy};
+use reckon_core::msg::Record;
+use serde::Serialize;
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+/// One topic of a recording.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct TopicInfo {
+    pub topic: String,
+    /// The type name as the recording names it (`sensor_msgs/msg/Imu`, or ROS 1 `sensor_msgs/Imu`).
+    pub type_name: String,
+    /// Message count when the container says it without reading everything.
+    pub message_count: Option<u64>,
+}
+
+/// Messages a reader skipped, by topic.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Skipped {
+    pub type_name: String,
+    pub reason: String,
+    pub count: u64,
+}
+
+/// Counted skips (unknown message types, unsupported encodings), by topic.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct SkipCounts {
+    pub by_topic: BTreeMap<String, Skipped>,
+}
+
+impl SkipCounts {
+    /// Counts one skipped message.
+    pub fn add(&mut self, topic: &str, type_name: &str, reason: &str) {
+        match self.by_topic.get_mut(topic) {
+            Some(s) => s.count += 1,
+            None => {
+                self.by_topic.insert(
+                    topic.to_string(),
+                    Skipped {
+                        type_name: type_name.to_string(),
+                        reason: reason.to_string(),
+                        count: 1,
+                    },
+                );
+            }
+        }
+    }
+
+    /// All skipped messages.
+    pub fn total(&self) -> u64 {
+        self.by_topic.values().map(|s| s.count).sum()
+    }
+}
+
+impl SkipCounts {
+    /// Adds another set of counts.
+    pub fn merge(&mut self, other: &SkipCounts) {
+        for (topic, s) in &other.by_topic {
+            match self.by_topic.get_mut(topic) {
+                Some(t) => t.count += s.count,
+                None => {
+                    self.by_topic.insert(topic.clone(), s.clone());
+                }
+            }
+        }
+    }
+}
+
+/// A stream of records from one container, with its skip counts.
+pub trait RecordSource: Iterator<Item = Result<Record, IoError>> + Send {
+    /// Messages skipped so far.
+    fn skipped(&self) -> SkipCounts;
+}
+
+impl RecordSource for McapReader {
+    fn skipped(&self) -> SkipCounts {
+        McapReader::skipped(self).clone()
+    }
+}
+impl RecordSource for Db3Reader {
+    fn skipped(&self) -> SkipCounts {
+        Db3Reader::skipped(self).clone()
+    }
+}
+impl RecordSource for CsvReader {
+    fn skipped(&self) -> SkipCounts {
+        CsvReader::skipped(self).clone()
+    }
+}
+
+/// The container formats [`open_recording`] reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Format {
+    Mcap,
+    Ros1Bag,
+    Ros2Db3,
+    Ros2Folder,
+    Csv,
+}
+
+impl Format {
+    /// A short name for messages (`mcap`, `ros1 bag`, …).
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Mcap => "mcap",
+            Format::Ros1Bag => "ros1 bag",
+            Format::Ros2Db3 => "ros2 db3",
+            Format::Ros2Folder => "ros2 bag folder",
+            Format::Csv => "csv",
+        }
+    }
+}
+
+/// The magic of ROS 1 bags (format 2.0).
+pub const ROS1_MAGIC: &[u8; 13] = b"#ROSBAG V2.0\n";
+
+/// Detects the format of `path` (see the module docs).
+pub fn detect_format(path: &Path) -> Result<Format, IoError> {
+    let io = |source| IoError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if meta.is_dir() {
+        if path.join("metadata.yaml").exists() {
+            return Ok(Format::Ros2Folder);
+        }
+        let mut exts = BTreeSet::new();
+        for e in std::fs::read_dir(path).map_err(io)? {
+            let e = e.map_err(io)?;
+            if let Some(x) = e.path().extension().and_then(|x| x.to_str()) {
+                exts.insert(x.to_string());
+            }
+        }
+        if exts.contains("db3") || exts.contains("mcap") {
+            return Ok(Format::Ros2Folder);
+        }
+        if exts.contains("csv") {
+            return Ok(Format::Csv);
+        }
+        return Err(IoError::Format {
+            path: path.to_path_buf(),
+            what: "folder holds no recording (no metadata.yaml, .db3, .mcap or .csv files)".into(),
+        });
+    }
+    if meta.len() == 0 {
+        return Err(IoError::Format {
+            path: path.to_path_buf(),
+            what: "empty file (0 bytes), not a recording".into(),
+        });
+    }
+    let mut head = [0u8; 16];
+    let mut f = std::fs::File::open(path).map_err(io)?;
+    let mut n = 0;
+    while n < head.len() {
+        match f.read(&mut head[n..]).map_err(io)? {
+            0 => break,
+            k => n += k,
+        }
+    }
+    let head = &head[..n];
+    if head.starts_with(crate::mcap_io::MAGIC) {
+        return Ok(Format::Mcap);
+    }
+    if head.starts_with(ROS1_MAGIC) {
+        return Ok(Format::Ros1Bag);
+    }
+    if head.starts_with(ros2bag::SQLITE_MAGIC) {
+        return Ok(Format::Ros2Db3);
+    }
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+    let expected: Option<&[u8]> = match ext {
+        "csv" => return Ok(Format::Csv),
+        "mcap" => Some(crate::mcap_io::MAGIC),
+        "bag" => Some(ROS1_MAGIC),
+        "db3" => Some(ros2bag::SQLITE_MAGIC),
+        _ => None,
+    };
+    Err(IoError::Format {
+        path: path.to_path_buf(),
+        what: match expected {
+            Some(m) => format!(
+                "wrong magic: a .{ext} file should start with {:?}, this one starts with {:?}",
+                String::from_utf8_lossy(m),
+                String::from_utf8_lossy(head)
+            ),
+            None => format!(
+                "unrecognised recording format (starts with {:?}; expected MCAP, ROS 1 bag, ROS 2 .db3, a bag folder or CSV)",
+                String::from_utf8_lossy(head)
+            ),
+        },
+    })
+}
+
+/// Topic selection and renaming, applied while reading.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct TopicMap {
+    /// Keep only these topics (recorded names); `None` keeps all.
+    pub include: Option<BTreeSet<String>>,
+    /// Recorded name → new name.
+    pub remap: BTreeMap<String, String>,
+}
+
+impl TopicMap {
+    /// Keeps only `topics`.
+    pub fn only<I: IntoIterator<Item = S>, S: Into<String>>(topics: I) -> Self {
+        Self {
+            include: Some(topics.into_iter().map(Into::into).collect()),
+            remap: BTreeMap::new(),
+        }
+    }
+
+    /// Parses `FROM:=TO` (the ROS remapping syntax) or `FROM=TO`.
+    pub fn parse_remap(s: &str) -> Result<(String, String), String> {
+        let (a, b) = s
+            .split_once(":=")
+            .or_else(|| s.split_once('='))
+            .ok_or_else(|| format!("remap {s:?} is not FROM:=TO"))?;
+        let (a, b) = (a.trim(), b.trim());
+        if a.is_empty() || b.is_empty() {
+            return Err(format!("remap {s:?} has an empty topic name"));
+        }
+        Ok((a.to_string(), b.to_string()))
+    }
+
+    /// Adds a renaming.
+    pub fn rename(mut self, from: &str, to: &str) -> Self {
+        self.remap.insert(from.to_string(), to.to_string());
+        self
+    }
+
+    /// Whether a record on `topic` (recorded name) is kept.
+    pub fn keeps(&self, topic: &str) -> bool {
+        self.include.as_ref().is_none_or(|s| s.contains(topic))
+    }
+
+    /// The name `topic` is delivered under.
+    pub fn name<'a>(&'a self, topic: &'a str) -> &'a str {
+        self.remap.get(topic).map(String::as_str).unwrap_or(topic)
+    }
+
+    /// Applies selection and renaming to one record.
+    pub fn apply(&self, mut rec: Record) -> Option<Record> {
+        if !self.keeps(&rec.topic) {
+            return None;
+        }
+        if let Some(n) = self.remap.get(&rec.topic) {
+            rec.topic = n.clone();
+        }
+        Some(rec)
+    }
+}
+
+/// A ROS 1 bag read by a thread (the bag reader borrows itself while iterating).
+struct Ros1Source {
+    rx: Option<std::sync::mpsc::Receiver<Result<Record, IoError>>>,
+    skipped: SkipCounts,
+}
+
+impl Iterator for Ros1Source {
+    type Item = Result<Record, IoError>;
+    fn next(&mut self) -> Option<Self::Item> {
+        let r = self.rx.as_ref()?.recv().ok();
+        match &r {
+            None | Some(Err(_)) => self.rx = None,
+            _ => {}
+        }
+        r
+    }
+}
+
+impl RecordSource for Ros1Source {
+    fn skipped(&self) -> SkipCounts {
+        self.skipped.clone()
+    }
+}
+
+/// Checks a ROS 1 bag's header record before the `rosbag` crate sees the file: that crate
+/// slices the file at the header's `index_pos` without checking it, and panics on a truncated
+/// or unindexed bag. Returns an error naming the file and the position instead.
+pub fn check_ros1_header(path: &Path) -> Result<(), IoError> {
+    let err = |what: String| IoError::Format {
+        path: path.to_path_buf(),
+        what,
+    };
+    let mut f = std::fs::File::open(path).map_err(|source| IoError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let file_len = f
+        .metadata()
+        .map_err(|source| IoError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?
+        .len();
+    let mut head = vec![0u8; 4096 + 64];
+    let mut n = 0;
+    while n < head.len() {
+        match f.read(&mut head[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(source) => {
+                return Err(IoError::Io {
+                    path: path.to_path_buf(),
+                    source,
+                });
+            }
+        }
+    }
+    let head = &head[..n];
+    let u32_at = |at: usize| -> Option<u32> {
+        head.get(at..at + 4)
+            .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    };
+    let m = ROS1_MAGIC.len();
+    let bad_header =
+        || err("corrupt ROS 1 bag: the bag header record is cut off or malformed".into());
+    let hlen = u32_at(m).ok_or_else(bad_header)? as usize;
+    let fields = head.get(m + 4..m + 4 + hlen).ok_or_else(bad_header)?;
+    let mut index_pos: Option<u64> = None;
+    let mut pos = 0;
+    while pos + 4 <= fields.len() {
+        let flen = u32::from_le_bytes([
+            fields[pos],
+            fields[pos + 1],
+            fields[pos + 2],
+            fields[pos + 3],
+        ]) as usize;
+        let Some(field) = fields.get(pos + 4..pos + 4 + flen) else {
+            return Err(bad_header());
+        };
+        if let Some(v) = field.strip_prefix(b"index_pos=") {
+            let v: [u8; 8] = v.try_into().map_err(|_| bad_header())?;
+            index_pos = Some(u64::from_le_bytes(v));
+        }
+        pos += 4 + flen;
+    }
+    let index_pos = index_pos.ok_or_else(bad_header)?;
+    let dlen = u32_at(m + 4 + hlen).ok_or_else(bad_header)? as u64;
+    let start_pos = (m + 8 + hlen) as u64 + dlen;
+    if index_pos == 0 || index_pos < start_pos {
+        return Err(err(format!(
+            "ROS 1 bag is not indexed (index_pos {index_pos}): an unfinished recording? \
+             Run `rosbag reindex` on it"
+        )));
+    }
+    if index_pos > file_len {
+        return Err(err(format!(
+            "ROS 1 bag is truncated: its index should start at byte {index_pos}, the file has {file_len} bytes"
+        )));
+    }
+    Ok(())
+}
+
+fn open_ros1(path: &Path) -> Result<(Ros1Source, Vec<TopicInfo>), IoError> {
+    check_ros1_header(path)?;
+    let bag = crate::ros1bag::open(path)?;
+    let mut topics: Vec<TopicInfo> = bag
+        .topics()
+        .into_iter()
+        .map(|(topic, type_name, count)| TopicInfo {
+            topic,
+            type_name,
+            message_count: Some(count),
+        })
+        .collect();
+    topics.sort_by(|a, b| a.topic.cmp(&b.topic));
+    // The bag reader skips types it does not know; count them from the index.
+    let mut skipped = SkipCounts::default();
+    for t in &topics {
+        if crate::cdr::MsgKind::from_type_name(&t.type_name).is_none() {
+            let n = t.message_count.unwrap_or(0);
+            if n > 0 {
+                skipped.by_topic.insert(
+                    t.topic.clone(),
+                    Skipped {
+                        type_name: t.type_name.clone(),
+                        reason: format!("unknown message type {:?}", t.type_name),
+                        count: n,
+                    },
+                );
+            }
+        }
+    }
+    let (tx, rx) = std::sync::mpsc::sync_channel(1024);
+    std::thread::Builder::new()
+        .name("reckon-bag".into())
+        .spawn(move || {
+            for r in bag.records() {
+                let stop = r.is_err();
+                if tx.send(r).is_err() || stop {
+                    break;
+                }
+            }
+        })
+        .map_err(|source| IoError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    Ok((
+        Ros1Source {
+            rx: Some(rx),
+            skipped,
+        },
+        topics,
+    ))
+}
+
+/// The files of a bag folder, one after the other.
+struct FolderSource {
+    folder: BagFolder,
+    next_file: usize,
+    current: Option<(Box<dyn RecordSource>, Option<TempCopy>)>,
+    done_skipped: SkipCounts,
+    failed: bool,
+}
+
+impl Iterator for FolderSource {
+    type Item = Result<Record, IoError>;
+    fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            if self.failed {
+                return None;
+            }
+            if let Some((src, _)) = &mut self.current {
+                match src.next() {
+                    Some(Err(e)) => {
+                        self.failed = true;
+                        return Some(Err(e));
+                    }
+                    Some(ok) => return Some(ok),
+                    None => {
+                        self.done_skipped.merge(&src.skipped());
+                        self.current = None;
+                    }
+                }
+            }
+            let file = self.folder.files.get(self.next_file)?.clone();
+            self.next_file += 1;
+            match ros2bag::open_storage_file(&self.folder, &file) {
+                Ok(s) => self.current = Some(s),
+                Err(e) => {
+                    self.failed = true;
+                    return Some(Err(e));
+                }
+            }
+        }
+    }
+}
+
+impl RecordSource for FolderSource {
+    fn skipped(&self) -> SkipCounts {
+        let mut s = self.done_skipped.clone();
+        if let Some((src, _)) = &self.current {
+            s.merge(&src.skipped());
+        }
+        s
+    }
+}
+
+/// An open recording of any supported format; iterate it for records.
+pub struct Recording {
+    path: PathBuf,
+    format: Format,
+    topics: Vec<TopicInfo>,
+    source: Box<dyn RecordSource>,
+    map: TopicMap,
+}
+
+/// Opens a recording of any supported format (see the module docs).
+pub fn open_recording(path: &Path) -> Result<Recording, IoError> {
+    Recording::open(path)
+}
+
+impl Recording {
+    /// See [`open_recording`].
+    pub fn open(path: &Path) -> Result<Self, IoError> {
+        let format = detect_format(path)?;
+        let (source, topics): (Box<dyn RecordSource>, Vec<TopicInfo>) = match format {
+            Format::Mcap => {
+                let r = crate::mcap_io::open(path)?;
+                let t = r.topics().to_vec();
+                (Box::new(r), t)
+            }
+            Format::Ros2Db3 => {
+                let r = Db3Reader::open(path)?;
+                let t = r.topics().to_vec();
+                (Box::new(r), t)
+            }
+            Format::Csv => {
+                let r = CsvReader::open(path)?;
+                let t = r.topics().to_vec();
+                (Box::new(r), t)
+            }
+            Format::Ros1Bag => {
+                let (r, t) = open_ros1(path)?;
+                (Box::new(r), t)
+            }
+            Format::Ros2Folder => {
+                let folder = ros2bag::read_folder(path)?;
+                let mut src = FolderSource {
+                    folder,
+                    next_file: 0,
+                    current: None,
+                    done_skipped: SkipCounts::default(),
+                    failed: false,
+                };
+                // Open the first file now, so a broken bag fails here, and use its topic list
+                // when metadata.yaml gave none.
+                let mut topics = src.folder.topics.clone();
+                if let Some(first) = src.folder.files.first().cloned() {
+                    let s = ros2bag::open_storage_file(&src.folder, &first)?;
+                    src.next_file = 1;
+                    src.current = Some(s);
+                }
+                if topics.is_empty() {
+                    // Only the first file's listing is known before reading.
+                    if let Some(first) = src.folder.files.first()
+                        && let Ok(r) = Recording::open(first)
+                    {
+                        topics = r.topics;
+                    }
+                }
+                (Box::new(src), topics)
+            }
+        };
+        Ok(Self {
+            path: path.to_path_buf(),
+            format,
+            topics,
+            source,
+            map: TopicMap::default(),
+        })
+    }
+
+    /// The path opened.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The detected format.
+    pub fn format(&self) -> Format {
+        self.format
+    }
+
+    /// Topics as the container lists them (after selection and renaming). Empty for an MCAP
+    /// without a summary section (the topics are only known by reading it).
+    pub fn topics(&self) -> Vec<TopicInfo> {
+        self.topics
+            .iter()
+            .filter(|t| self.map.keeps(&t.topic))
+            .map(|t| TopicInfo {
+                topic: self.map.name(&t.topic).to_string(),
+                ..t.clone()
+            })
+            .collect()
+    }
+
+    /// Applies a topic selection / renaming to the records still to come.
+    pub fn with_topic_map(mut self, map: TopicMap) -> Self {
+        self.map = map;
+        self
+    }
+
+    /// Whether the recording lists `topic` (its delivered name).
+    pub fn has_topic(&self, topic: &str) -> bool {
+        self.topics().iter().any(|t| t.topic == topic)
+    }
+
+    /// An error naming the file and every listed topic when one of `wanted` is missing.
+    /// Passes when the container lists no topics up front (an MCAP without summary).
+    pub fn require_topics(&self, wanted: &[&str]) -> Result<(), IoError> {
+        let have = self.topics();
+        if have.is_empty() {
+            return Ok(());
+        }
+        let missing: Vec<&str> = wanted
+            .iter()
+            .copied()
+            .filter(|w| !have.iter().any(|t| t.topic == *w))
+            .collect();
+        if missing.is_empty() {
+            return Ok(());
+        }
+        Err(IoError::Format {
+            path: self.path.clone(),
+            what: format!(
+                "no topic {} in this recording (it has: {})",
+                missing.join(", "),
+                have.iter()
+                    .map(|t| format!("{} [{}]", t.topic, t.type_name))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        })
+    }
+
+    /// Messages skipped so far (unknown types, unsupported encodings), by recorded topic.
+    pub fn skipped(&self) -> SkipCounts {
+        self.source.skipped()
+    }
+}
+
+impl Iterator for Recording {
+    type Item = Result<Record, IoError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            match self.source.next()? {
+                Ok(r) => {
+                    if let Some(r) = self.map.apply(r) {
+                        return Some(Ok(r));
+                    }
+                }
+                Err(e) => return Some(Err(e)),
+            }
+        }
+    }
+}

@@ -1,0 +1,12 @@
+#![no_main]
+//! The CSV reader (comments, header inference, cells, time parsing) on arbitrary text.
+use libfuzzer_sys::fuzz_target;
+#[path = "common.rs"]
+mod common;
+
+fuzz_target!(|data: &[u8]| {
+    common::read_through(data, "csv");
+    if let Ok(s) = std::str::from_utf8(data) {
+        let _ = reckon_io::csv_io::parse_seconds_ns(s);
+    }
+});
