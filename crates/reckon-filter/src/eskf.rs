@@ -1,1 +1,69 @@
-//! (being built by the ESKF helper)
+//! Error-state Kalman filter (ESKF) with online calibration, slip handling and dead reckoning
+//! through GNSS outages (issue 7, `--filter eskf`).
+//!
+//! # Using it
+//! ```no_run
+//! use reckon_filter::eskf::{self, EskfConfig, ImuProfile};
+//! # let records: Vec<reckon_core::Record> = vec![];
+//! // a study sensor set (wheel, wheel+gyro, wheel+imu, imu, each optionally +gnss) …
+//! let cfg = EskfConfig::for_sensor_set("wheel+gyro+gnss", ImuProfile::Industrial)?;
+//! // … or reckon TOML (`[eskf]` table or whole document): EskfConfig::from_toml_str(text)?
+//! let out = eskf::run(&cfg, &records)?;          // sorts by stamp, routes by topic
+//! for e in &out.estimates {
+//!     // e.state / e.covariance: robot_localization layout x y z roll pitch yaw vx vy vz
+//!     // vroll vpitch vyaw ax ay az (see `EskfEstimate::to_rl_estimate`)
+//!     let _p_xy = e.position_covariance();
+//! }
+//! let _json = &out.summary; // serde::Serialize: calibration, calibration_sigma, slip, inputs, nis
+//! # Ok::<(), eskf::ConfigError>(())
+//! ```
+//! Streaming: [`EskfNode::new`], [`EskfNode::process`] per record (time order) returns an
+//! estimate when one is due, [`EskfNode::summary`] at the end.
+//!
+//! # What is estimated
+//! Nominal state (see [`state`]): position and velocity in `odom`, attitude `world_from_base`,
+//! and calibration states, each switchable ([`CalibrationMask`], `[eskf.calibration]`): gyro
+//! bias, accelerometer bias, gyro z scale, wheel-radius scale (common or left/right),
+//! effective track width, steering offset and gain, and a tyre sideslip coefficient.
+//! The error state (22) uses the **local** attitude error `q = q̂ ⊗ Exp(δθ)` (Solà 2017,
+//! "Quaternion kinematics for the error-state Kalman filter", §5.3 and §7).
+//!
+//! # Models
+//! - [`filter`]: inertial propagation (gyro + accelerometer) or planar propagation (wheel
+//!   speed + gyro yaw rate, or wheels alone) with `Q_d = σ²Δt` from continuous densities;
+//!   generic constraint update with NIS gating and the Joseph form; injection and reset
+//!   (`G = I − [½δθ]×`).
+//! - [`measure`]: GNSS position (loosely coupled), IMU roll/pitch (never yaw), wheel speed with
+//!   non-holonomic constraints, wheel yaw rate against the gyro (raw wheel readings predicted
+//!   from the gyro rate, so wheel noise does not bias the scales), steering yaw rate,
+//!   zero-velocity and zero-rate updates at standstill.
+//! - [`slip`] + the node: slip flags from windowed NIS (wheel and steering yaw rates),
+//!   front/rear encoder distance disagreement (front axle free-rolling), single-measurement NIS;
+//!   flagged epochs inflate the wheel noise; events, flagged time and intervals are reported.
+//! - [`config`]: the typed TOML config; noise defaults follow the simulator's IMU profiles and
+//!   encoder model (slip noise k: wheel distance variance `k·|Δs|`).
+//!
+//! Standstill (wheels at rest): no process noise enters the position (planar mode) and
+//! zero-rate/zero-velocity updates run, so the position covariance does not grow.
+
+pub mod config;
+pub mod filter;
+pub mod measure;
+pub mod node;
+pub mod slip;
+pub mod state;
+
+pub use config::{ConfigError, EskfConfig, ImuProfile, WheelSource};
+pub use filter::{
+    CalibrationMask, Constraint, Eskf, Gate, Geometry, Outcome, PlanarInput, ProcessNoise,
+    Propagation, WheelScaleMode,
+};
+pub use measure::WheelReading;
+pub use node::{
+    CalibrationValues, EskfEstimate, EskfNode, EskfRun, EskfSummary, InputCounts, NisStats, run,
+};
+pub use slip::{SlipDetector, SlipReport};
+pub use state::{ErrCov, ErrVec, N, NominalState, idx};
+
+#[cfg(test)]
+mod tests;

@@ -9,6 +9,7 @@ use nalgebra::{Isometry3, Matrix6, Translation3};
 use reckon_core::Record;
 use reckon_core::rotation::quat_from_rpy;
 use reckon_eval::Trajectory;
+use reckon_filter::eskf::{EskfConfig, ImuProfile};
 use reckon_filter::state::{PITCH, ROLL, VX, X, Y, YAW, Z};
 use reckon_filter::{Estimate, FilterKind, Node};
 
@@ -17,16 +18,18 @@ use reckon_filter::{Estimate, FilterKind, Node};
 pub enum FilterName {
     Ekf,
     Ukf,
+    Eskf,
 }
 
 impl FilterName {
     /// Every filter that exists, in table order.
-    pub const ALL: [FilterName; 2] = [FilterName::Ekf, FilterName::Ukf];
+    pub const ALL: [FilterName; 3] = [FilterName::Ekf, FilterName::Ukf, FilterName::Eskf];
 
     pub fn parse(s: &str) -> Result<FilterName> {
         match s.trim() {
             "ekf" => Ok(FilterName::Ekf),
             "ukf" => Ok(FilterName::Ukf),
+            "eskf" => Ok(FilterName::Eskf),
             other => bail!(
                 "unknown filter '{other}' (known: {})",
                 Self::ALL.map(|f| f.to_string()).join(", ")
@@ -40,6 +43,7 @@ impl std::fmt::Display for FilterName {
         f.write_str(match self {
             FilterName::Ekf => "ekf",
             FilterName::Ukf => "ukf",
+            FilterName::Eskf => "eskf",
         })
     }
 }
@@ -97,13 +101,39 @@ pub fn trajectory_of(estimates: &[Estimate]) -> Result<FusedTrajectory> {
     })
 }
 
-/// Runs `filter` with the preset for `sensors` over a reckon-simulated recording.
-pub fn fuse_simulated(filter: FilterName, sensors: &str, records: &[Record]) -> Result<FusedTrajectory> {
-    let config = reckon_filter::preset(sensors).map_err(|e| anyhow!("sensor set '{sensors}': {e}"))?;
+/// The ESKF's IMU noise preset for a simulator profile name (unknown names: industrial).
+pub fn eskf_profile(sim_profile: &str) -> ImuProfile {
+    match sim_profile {
+        "ideal" => ImuProfile::Ideal,
+        "cheap" => ImuProfile::Cheap,
+        "tactical" => ImuProfile::Tactical,
+        _ => ImuProfile::Industrial,
+    }
+}
+
+/// Runs `filter` with the preset for `sensors` over a reckon-simulated recording whose IMU
+/// follows the simulator profile `imu_profile`. The ESKF takes its noise model from the
+/// profile, as a user would from the datasheet; the rl filters use their preset Q and the
+/// covariances in the messages.
+pub fn fuse_simulated(
+    filter: FilterName,
+    sensors: &str,
+    imu_profile: &str,
+    records: &[Record],
+) -> Result<FusedTrajectory> {
     let kind = match filter {
         FilterName::Ekf => FilterKind::Ekf,
         FilterName::Ukf => FilterKind::Ukf,
+        FilterName::Eskf => {
+            let cfg = EskfConfig::for_sensor_set(sensors, eskf_profile(imu_profile))
+                .map_err(|e| anyhow!("sensor set '{sensors}': {e}"))?;
+            let run = reckon_filter::eskf::run(&cfg, records).map_err(|e| anyhow!("{e}"))?;
+            let rl: Vec<Estimate> = run.estimates.iter().map(|e| e.to_rl_estimate()).collect();
+            return trajectory_of(&rl);
+        }
     };
+    let config =
+        reckon_filter::preset(sensors).map_err(|e| anyhow!("sensor set '{sensors}': {e}"))?;
     let mut node = Node::new(config, kind, &[]).map_err(|e| anyhow!("{e}"))?;
     let mut estimates = Vec::new();
     for r in records {

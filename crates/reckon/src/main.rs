@@ -32,8 +32,25 @@ enum Command {
     Bench(cmd::bench::Args),
 }
 
+/// The error and its causes, each once (a cause already quoted by its parent is not repeated).
+fn error_chain(e: &anyhow::Error) -> String {
+    let mut msg = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !msg.contains(&c) {
+            msg.push_str(": ");
+            msg.push_str(&c);
+        }
+    }
+    msg
+}
+
 fn main() -> ExitCode {
     std::panic::set_hook(Box::new(|info| {
+        // `reckon info x | head` closes stdout early: that is the reader's choice, not a bug.
+        if info.to_string().contains("Broken pipe") {
+            std::process::exit(0);
+        }
         eprintln!("reckon: internal error (a bug, please report it): {info}");
         std::process::exit(2);
     }));
@@ -59,7 +76,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("reckon: error: {e:#}");
+            eprintln!("reckon: error: {}", error_chain(&e));
             if e.downcast_ref::<cmd::Internal>().is_some() {
                 ExitCode::from(2)
             } else {

@@ -143,8 +143,9 @@ fn run_seed_index(spec: &StudySpec, k: usize, keep: bool) -> Result<SeedOutput> 
         let start = dr_start(spec, sensors, t0);
         for &filter in &spec.filters {
             let clock = std::time::Instant::now();
-            let est = fusion::fuse_simulated(filter, sensors, &sim.records)
-                .with_context(|| format!("{filter} on {sensors}, seed {k}"))?;
+            let est =
+                fusion::fuse_simulated(filter, sensors, &spec.scenario.imu.profile, &sim.records)
+                    .with_context(|| format!("{filter} on {sensors}, seed {k}"))?;
             let filter_wall_s = clock.elapsed().as_secs_f64();
             let (e, t) = associated(&est.trajectory, &truth, &AssociationOptions::default());
             let drift_m = drift_matched(&e, &t, start, &spec.drift_times_s, DriftSample::AtOrAfter);
@@ -162,7 +163,7 @@ fn run_seed_index(spec: &StudySpec, k: usize, keep: bool) -> Result<SeedOutput> 
             }
         }
     }
-    let showcase = keep.then(|| Showcase {
+    let showcase = keep.then_some(Showcase {
         truth,
         truth_speed,
         runs: show,

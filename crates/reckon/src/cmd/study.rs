@@ -19,11 +19,15 @@ pub struct Args {
     /// Base seed; run k uses splitmix64(base + k). Default: the scenario's seed.
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Comma-separated filters (ekf, ukf). Default: all.
+    /// Comma-separated filters (ekf, ukf, eskf). Default: all.
     #[arg(long, value_delimiter = ',')]
     pub filters: Vec<String>,
     /// Comma-separated sensor sets: wheel, wheel+gyro, wheel+imu, imu, each optionally +gnss.
-    #[arg(long, value_delimiter = ',', default_value = "wheel,wheel+gyro,wheel+imu,imu")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "wheel,wheel+gyro,wheel+imu,imu"
+    )]
     pub sensors: Vec<String>,
     /// Comma-separated drift times in seconds after dead reckoning starts.
     #[arg(long, value_delimiter = ',', default_value = "5,30,60")]
@@ -80,7 +84,10 @@ fn write_csv(result: &study::StudyResult, path: &Path) -> Result<()> {
     for r in &result.runs {
         s.push_str(&format!("{},{},{}", r.seed_index, r.sensors, r.filter));
         for d in &r.drift_m {
-            s.push_str(&format!(",{}", d.map(|v| v.to_string()).unwrap_or_default()));
+            s.push_str(&format!(
+                ",{}",
+                d.map(|v| v.to_string()).unwrap_or_default()
+            ));
         }
         s.push_str(&format!(
             ",{},{}\n",
@@ -110,7 +117,11 @@ pub fn run(args: Args) -> Result<()> {
     let result = study::run(spec, &|| pb.inc(1))?;
     pb.finish_and_clear();
     if let Some(path) = &args.report {
-        write_report(&result, path, &format!("reckon study: {}", result.spec.scenario.name))?;
+        write_report(
+            &result,
+            path,
+            &format!("reckon study: {}", result.spec.scenario.name),
+        )?;
         eprintln!("report written to {}", path.display());
     }
     if let Some(path) = &args.csv {
@@ -120,11 +131,7 @@ pub fn run(args: Args) -> Result<()> {
         println!("{}", study::to_json(&result));
     } else {
         print!("{}", study::drift_table_markdown(&result));
-        eprintln!(
-            "{} runs in {:.2} s",
-            result.runs.len(),
-            result.wall_s
-        );
+        eprintln!("{} runs in {:.2} s", result.runs.len(), result.wall_s);
     }
     Ok(())
 }

@@ -1,0 +1,663 @@
+//! Typed ESKF configuration (reckon TOML). Every key has a default; unknown keys are an error.
+//!
+//! ```toml
+//! [eskf]                        # the table may also be the whole document
+//! propagation = "planar"        # or "inertial"; default: inertial when sensors.accel
+//! output_rate_hz = 0.0          # 0 = one estimate per propagation step
+//! [eskf.sensors]
+//! wheel = "odometry"            # "odometry" (/odometry/wheel twist) | "joint-states" | "off"
+//! gyro = true
+//! accel = false
+//! orientation = false           # IMU roll/pitch (never yaw)
+//! gnss = true
+//! gnss_until_s = 60.0           # optional: ignore fixes after this time (from the first record)
+//! [eskf.imu]
+//! profile = "industrial"        # ideal | cheap | industrial | tactical (sensor-models.md §6)
+//! # gyro_noise_density, gyro_random_walk, gyro_turn_on_bias, accel_noise_density,
+//! # accel_random_walk, accel_turn_on_bias, gyro_scale_factor, noise_inflation
+//! [eskf.wheel]                  # geometry, noise, joint names
+//! [eskf.calibration]            # which states, their prior σ and random walks
+//! [eskf.slip]                   # detector thresholds
+//! [eskf.init]                   # initial pose and σ
+//! [eskf.topics]
+//! ```
+
+use serde::{Deserialize, Serialize};
+
+use super::filter::{CalibrationMask, Geometry, ProcessNoise, Propagation, WheelScaleMode};
+
+/// Configuration errors (messages name the key and the value).
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("ESKF config: {0}")]
+    Toml(String),
+    #[error("ESKF config: key `{key}` = {value}: {why}")]
+    Invalid {
+        key: &'static str,
+        value: String,
+        why: &'static str,
+    },
+    #[error(
+        "ESKF config: unknown sensor set `{0}` (use wheel, wheel+gyro, wheel+imu, imu, optionally +gnss)"
+    )]
+    SensorSet(String),
+}
+
+/// Where the wheel data come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WheelSource {
+    /// Body twist on the wheel-odometry topic (nominal geometry, common scale).
+    Odometry,
+    /// Raw wheel rates and steering angles on `/joint_states`.
+    JointStates,
+    /// No wheels.
+    Off,
+}
+
+/// IMU grade presets (the simulator's profiles, sensor-models.md §6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ImuProfile {
+    Ideal,
+    Cheap,
+    Industrial,
+    Tactical,
+}
+
+/// Resolved IMU noise numbers (Kalibr units).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ImuNoise {
+    pub gyro_noise_density: f64,
+    pub gyro_random_walk: f64,
+    pub gyro_turn_on_bias: f64,
+    pub accel_noise_density: f64,
+    pub accel_random_walk: f64,
+    pub accel_turn_on_bias: f64,
+    pub gyro_scale_factor: f64,
+}
+
+impl ImuProfile {
+    /// The preset numbers.
+    pub fn noise(self) -> ImuNoise {
+        match self {
+            ImuProfile::Ideal => ImuNoise {
+                gyro_noise_density: 1e-6,
+                gyro_random_walk: 1e-8,
+                gyro_turn_on_bias: 1e-6,
+                accel_noise_density: 1e-5,
+                accel_random_walk: 1e-7,
+                accel_turn_on_bias: 1e-5,
+                gyro_scale_factor: 1e-6,
+            },
+            ImuProfile::Cheap => ImuNoise {
+                gyro_noise_density: 2.0e-4,
+                gyro_random_walk: 1.2e-5,
+                gyro_turn_on_bias: 8.7e-3,
+                accel_noise_density: 2.5e-3,
+                accel_random_walk: 4e-4,
+                accel_turn_on_bias: 0.2,
+                gyro_scale_factor: 0.01,
+            },
+            ImuProfile::Industrial => ImuNoise {
+                gyro_noise_density: 1.2e-4,
+                gyro_random_walk: 3.9e-6,
+                gyro_turn_on_bias: 1e-3,
+                accel_noise_density: 6e-4,
+                accel_random_walk: 2e-5,
+                accel_turn_on_bias: 1e-2,
+                gyro_scale_factor: 1e-3,
+            },
+            ImuProfile::Tactical => ImuNoise {
+                gyro_noise_density: 1.2e-5,
+                gyro_random_walk: 1e-7,
+                gyro_turn_on_bias: 1e-5,
+                accel_noise_density: 5e-4,
+                accel_random_walk: 1e-5,
+                accel_turn_on_bias: 2.5e-4,
+                gyro_scale_factor: 2e-4,
+            },
+        }
+    }
+}
+
+/// `[eskf.sensors]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorsConfig {
+    pub wheel: WheelSource,
+    pub gyro: bool,
+    pub accel: bool,
+    pub orientation: bool,
+    pub gnss: bool,
+    /// Use the steering angle (joint-states mode) as a second yaw-rate source.
+    pub steering: bool,
+    pub gnss_until_s: Option<f64>,
+    /// GNSS σ per axis (m) when the fix carries no covariance.
+    pub gnss_sigma_m: f64,
+    /// GNSS fixes with NIS above this are rejected.
+    pub gnss_reject_nis: f64,
+}
+
+impl Default for SensorsConfig {
+    fn default() -> Self {
+        Self {
+            wheel: WheelSource::Odometry,
+            gyro: true,
+            accel: false,
+            orientation: false,
+            gnss: true,
+            steering: false,
+            gnss_until_s: None,
+            gnss_sigma_m: 0.05,
+            gnss_reject_nis: 1e4,
+        }
+    }
+}
+
+/// `[eskf.imu]`: a profile plus single-key overrides.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImuConfig {
+    pub profile: ImuProfile,
+    pub gyro_noise_density: Option<f64>,
+    pub gyro_random_walk: Option<f64>,
+    pub gyro_turn_on_bias: Option<f64>,
+    pub accel_noise_density: Option<f64>,
+    pub accel_random_walk: Option<f64>,
+    pub accel_turn_on_bias: Option<f64>,
+    pub gyro_scale_factor: Option<f64>,
+    /// Multiplies the white-noise densities (vehicle vibration; sensor-models.md §6).
+    pub noise_inflation: f64,
+    /// `base_link → imu_link` rotation (roll, pitch, yaw) used when the recording has no
+    /// `/tf_static`.
+    pub base_from_imu_rpy: [f64; 3],
+    /// Roll/pitch σ of the IMU orientation output (rad) when the message gives none.
+    pub orientation_sigma_rad: f64,
+}
+
+impl Default for ImuConfig {
+    fn default() -> Self {
+        Self {
+            profile: ImuProfile::Industrial,
+            gyro_noise_density: None,
+            gyro_random_walk: None,
+            gyro_turn_on_bias: None,
+            accel_noise_density: None,
+            accel_random_walk: None,
+            accel_turn_on_bias: None,
+            gyro_scale_factor: None,
+            noise_inflation: 1.0,
+            base_from_imu_rpy: [0.0; 3],
+            orientation_sigma_rad: 0.0026,
+        }
+    }
+}
+
+impl ImuConfig {
+    /// Profile numbers with the overrides applied (white noise × `noise_inflation`).
+    pub fn resolve(&self) -> ImuNoise {
+        let p = self.profile.noise();
+        ImuNoise {
+            gyro_noise_density: self.gyro_noise_density.unwrap_or(p.gyro_noise_density)
+                * self.noise_inflation,
+            gyro_random_walk: self.gyro_random_walk.unwrap_or(p.gyro_random_walk),
+            gyro_turn_on_bias: self.gyro_turn_on_bias.unwrap_or(p.gyro_turn_on_bias),
+            accel_noise_density: self.accel_noise_density.unwrap_or(p.accel_noise_density)
+                * self.noise_inflation,
+            accel_random_walk: self.accel_random_walk.unwrap_or(p.accel_random_walk),
+            accel_turn_on_bias: self.accel_turn_on_bias.unwrap_or(p.accel_turn_on_bias),
+            gyro_scale_factor: self.gyro_scale_factor.unwrap_or(p.gyro_scale_factor),
+        }
+    }
+}
+
+/// `[eskf.wheel]`: nominal geometry, noise and joint names.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WheelConfig {
+    pub wheel_radius_m: f64,
+    pub track_m: f64,
+    pub wheelbase_m: f64,
+    /// Encoder counts per wheel revolution (speed quantisation `2πr/N/Δt`).
+    pub ticks_per_rev: f64,
+    /// Wheel slip noise k (m): each wheel's distance error has variance `k·|Δs|`, so the
+    /// forward-speed PSD of the base is `k|u|/2` (the simulator's `encoders.slip_noise_m`).
+    pub slip_noise_m: f64,
+    /// Extra white forward-speed noise density while moving (m/s/√Hz).
+    pub speed_noise_density: f64,
+    /// Lateral (non-holonomic) velocity noise density while moving (m/s/√Hz), plus a part
+    /// proportional to the lateral acceleration `|u·ω|` (tyre slip angles), (m/s/√Hz per m/s²).
+    pub lateral_noise_density: f64,
+    pub lateral_accel_density: f64,
+    /// Vertical body-velocity noise (m/s, per sample) of the NHC in inertial mode.
+    pub vertical_noise_mps: f64,
+    /// Extra per-sample σ floor of a wheel-derived yaw rate (rad/s).
+    pub yaw_rate_noise: f64,
+    /// Per-sample σ of the steering-derived yaw rate, per m/s of speed (rad/s / (m/s)).
+    pub steer_yaw_rate_noise: f64,
+    /// Below this speed (and |yaw rate| below `standstill_rate`) the vehicle is at rest.
+    pub standstill_speed_mps: f64,
+    pub standstill_rate: f64,
+    /// Joint names in `/joint_states` (raw-encoder mode).
+    pub rear_left_joint: String,
+    pub rear_right_joint: String,
+    pub front_left_joint: String,
+    pub front_right_joint: String,
+    /// Virtual centre steering angle joint (may come in its own message).
+    pub steer_joint: String,
+}
+
+impl Default for WheelConfig {
+    fn default() -> Self {
+        let g = Geometry::default();
+        Self {
+            wheel_radius_m: g.wheel_radius_m,
+            track_m: g.track_m,
+            wheelbase_m: g.wheelbase_m,
+            ticks_per_rev: 4096.0,
+            slip_noise_m: 5e-4,
+            speed_noise_density: 1e-3,
+            lateral_noise_density: 2e-3,
+            lateral_accel_density: 0.02,
+            vertical_noise_mps: 0.02,
+            yaw_rate_noise: 1e-3,
+            steer_yaw_rate_noise: 0.01,
+            standstill_speed_mps: 1e-3,
+            standstill_rate: 1e-3,
+            rear_left_joint: "rear_left_wheel_joint".into(),
+            rear_right_joint: "rear_right_wheel_joint".into(),
+            front_left_joint: "front_left_wheel_joint".into(),
+            front_right_joint: "front_right_wheel_joint".into(),
+            steer_joint: "steering_joint".into(),
+        }
+    }
+}
+
+impl WheelConfig {
+    /// Forward-speed and lateral PSDs ((m/s)²/Hz) at speed `u` and yaw rate `w`; zero at rest.
+    pub fn speed_psd(&self, u: f64, w: f64) -> (f64, f64) {
+        if u.abs() < self.standstill_speed_mps {
+            return (0.0, 0.0);
+        }
+        let q_u = self.speed_noise_density.powi(2) + 0.5 * self.slip_noise_m * u.abs();
+        let q_l = (self.lateral_noise_density + self.lateral_accel_density * (u * w).abs()).powi(2);
+        (q_u, q_l)
+    }
+
+    /// Per-sample variance of one wheel's rim speed over an interval `dt` (slip noise plus
+    /// tick quantisation of the difference of two floored counts: `ℓ²/6/Δt²`).
+    pub fn rim_speed_var(&self, u: f64, dt: f64) -> f64 {
+        let dt = dt.max(1e-3);
+        let tick = 2.0 * std::f64::consts::PI * self.wheel_radius_m / self.ticks_per_rev;
+        self.slip_noise_m * u.abs() / dt + tick * tick / 6.0 / (dt * dt)
+    }
+
+    /// Per-sample variance of the base forward speed (mean of two wheels).
+    pub fn speed_var(&self, u: f64, dt: f64) -> f64 {
+        0.5 * self.rim_speed_var(u, dt) + self.speed_noise_density.powi(2) / dt.max(1e-3)
+    }
+
+    /// Per-sample variance of the differential yaw rate `(u_R − u_L)/W`.
+    pub fn diff_yaw_rate_var(&self, u: f64, dt: f64) -> f64 {
+        2.0 * self.rim_speed_var(u, dt) / (self.track_m * self.track_m)
+            + self.yaw_rate_noise.powi(2)
+    }
+
+    /// The nominal geometry.
+    pub fn geometry(&self) -> Geometry {
+        Geometry {
+            wheel_radius_m: self.wheel_radius_m,
+            track_m: self.track_m,
+            wheelbase_m: self.wheelbase_m,
+        }
+    }
+}
+
+/// `[eskf.calibration]`: switches, prior σ (around the nominal value) and random walks.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CalibrationConfig {
+    pub gyro_bias: bool,
+    pub accel_bias: bool,
+    pub gyro_z_scale: bool,
+    pub wheel_scale: WheelScaleMode,
+    pub track_width: bool,
+    pub steering: bool,
+    /// Sideslip coefficient `c_β` (lateral base velocity `c_β·u²·ω`).
+    pub sideslip: bool,
+    /// Prior σ of the wheel-radius scale (relative).
+    pub wheel_scale_sigma: f64,
+    pub wheel_scale_random_walk: f64,
+    pub track_sigma_m: f64,
+    pub track_random_walk: f64,
+    pub steer_offset_sigma_rad: f64,
+    pub steer_offset_random_walk: f64,
+    pub steer_gain_sigma: f64,
+    pub steer_gain_random_walk: f64,
+    pub gyro_scale_random_walk: f64,
+    /// Prior mean and σ of `c_β` (s²/m) and its random walk.
+    pub sideslip_coeff: f64,
+    pub sideslip_sigma: f64,
+    pub sideslip_random_walk: f64,
+}
+
+impl Default for CalibrationConfig {
+    fn default() -> Self {
+        Self {
+            gyro_bias: true,
+            accel_bias: true,
+            gyro_z_scale: true,
+            wheel_scale: WheelScaleMode::Common,
+            track_width: true,
+            steering: false,
+            sideslip: true,
+            wheel_scale_sigma: 0.03,
+            wheel_scale_random_walk: 1e-6,
+            track_sigma_m: 0.05,
+            track_random_walk: 1e-6,
+            steer_offset_sigma_rad: 0.01,
+            steer_offset_random_walk: 1e-7,
+            steer_gain_sigma: 0.05,
+            steer_gain_random_walk: 1e-7,
+            gyro_scale_random_walk: 1e-7,
+            sideslip_coeff: 0.0,
+            sideslip_sigma: 0.02,
+            sideslip_random_walk: 1e-6,
+        }
+    }
+}
+
+impl CalibrationConfig {
+    /// The state switches.
+    pub fn mask(&self) -> CalibrationMask {
+        CalibrationMask {
+            gyro_bias: self.gyro_bias,
+            accel_bias: self.accel_bias,
+            gyro_z_scale: self.gyro_z_scale,
+            wheel_scale: self.wheel_scale,
+            track_width: self.track_width,
+            steering: self.steering,
+            sideslip: self.sideslip,
+        }
+    }
+}
+
+/// `[eskf.slip]`.
+///
+/// Detection (any of): the moving sum of the last `nis_window` wheel yaw-rate NIS values
+/// above `nis_window_gate` (χ²₁₀ at 99.99 % = 35.56); a single wheel NIS above `reject_gate`;
+/// front/rear disagreement (raw encoders): over `front_rear_window_s`, the rear-axle distance
+/// against the free-rolling front-axle distance, `|d_r − d_f| > z·σ` with
+/// `σ² = k(d_r + d_f)/2` (slip noise k) and `|d_r − d_f|/d > front_rear_threshold`.
+/// Reaction: each wheel measurement with NIS above `nis_gate` is inflated to the gate;
+/// while the flag is up all wheel noise is multiplied by `inflation`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SlipConfig {
+    pub enabled: bool,
+    pub nis_gate: f64,
+    pub reject_gate: f64,
+    pub nis_window: usize,
+    pub nis_window_gate: f64,
+    pub front_rear_window_s: f64,
+    pub front_rear_z: f64,
+    pub front_rear_threshold: f64,
+    /// Keep the flag this long after the last detection (s).
+    pub hold_s: f64,
+    pub inflation: f64,
+    /// The window detectors only run above this wheel speed (m/s).
+    pub min_speed_mps: f64,
+}
+
+impl Default for SlipConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            nis_gate: 10.83,
+            reject_gate: 400.0,
+            nis_window: 10,
+            nis_window_gate: 35.56,
+            front_rear_window_s: 0.5,
+            front_rear_z: 4.0,
+            front_rear_threshold: 0.03,
+            hold_s: 0.5,
+            inflation: 100.0,
+            min_speed_mps: 0.3,
+        }
+    }
+}
+
+/// `[eskf.init]`: initial pose in `odom` and its σ.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct InitConfig {
+    pub position: [f64; 3],
+    pub rpy: [f64; 3],
+    pub position_sigma_m: f64,
+    pub yaw_sigma_rad: f64,
+    pub roll_pitch_sigma_rad: f64,
+    pub velocity_sigma_mps: f64,
+}
+
+impl Default for InitConfig {
+    fn default() -> Self {
+        Self {
+            position: [0.0; 3],
+            rpy: [0.0; 3],
+            position_sigma_m: 0.01,
+            yaw_sigma_rad: 0.005,
+            roll_pitch_sigma_rad: 0.02,
+            velocity_sigma_mps: 0.05,
+        }
+    }
+}
+
+/// `[eskf.topics]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TopicsConfig {
+    pub wheel_odom: String,
+    pub joint_states: String,
+    pub imu: String,
+    pub gnss: String,
+    pub tf_static: String,
+}
+
+impl Default for TopicsConfig {
+    fn default() -> Self {
+        use reckon_core::msg::topics;
+        Self {
+            wheel_odom: topics::WHEEL_ODOM.into(),
+            joint_states: topics::JOINT_STATES.into(),
+            imu: topics::IMU.into(),
+            gnss: topics::GPS.into(),
+            tf_static: topics::TF_STATIC.into(),
+        }
+    }
+}
+
+/// The whole ESKF configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct EskfConfig {
+    /// `None`: inertial when `sensors.accel`, else planar.
+    pub propagation: Option<Propagation>,
+    pub output_rate_hz: f64,
+    pub sensors: SensorsConfig,
+    pub imu: ImuConfig,
+    pub wheel: WheelConfig,
+    pub calibration: CalibrationConfig,
+    pub slip: SlipConfig,
+    pub init: InitConfig,
+    pub topics: TopicsConfig,
+}
+
+impl EskfConfig {
+    /// Parses reckon TOML: either an `[eskf]` table or the whole document.
+    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
+        let table: toml::Table =
+            toml::from_str(text).map_err(|e| ConfigError::Toml(e.to_string()))?;
+        let cfg: EskfConfig = match table.get("eskf") {
+            Some(v) => v
+                .clone()
+                .try_into()
+                .map_err(|e: toml::de::Error| ConfigError::Toml(format!("[eskf]: {e}")))?,
+            None => toml::from_str(text).map_err(|e| ConfigError::Toml(e.to_string()))?,
+        };
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Defaults for a sensor-set name of the study (`wheel`, `wheel+gyro`, `wheel+imu`, `imu`,
+    /// each optionally `+gnss`) and an IMU profile.
+    pub fn for_sensor_set(set: &str, profile: ImuProfile) -> Result<Self, ConfigError> {
+        let mut cfg = EskfConfig::default();
+        cfg.imu.profile = profile;
+        let mut s = SensorsConfig {
+            wheel: WheelSource::Off,
+            gyro: false,
+            accel: false,
+            orientation: false,
+            gnss: false,
+            steering: false,
+            gnss_until_s: None,
+            gnss_sigma_m: 0.05,
+            gnss_reject_nis: 1e4,
+        };
+        for part in set.split('+') {
+            match part.trim() {
+                "wheel" => s.wheel = WheelSource::Odometry,
+                "gyro" => s.gyro = true,
+                "imu" => {
+                    s.gyro = true;
+                    s.accel = true;
+                    s.orientation = true;
+                }
+                "gnss" => s.gnss = true,
+                _ => return Err(ConfigError::SensorSet(set.to_string())),
+            }
+        }
+        if s.wheel == WheelSource::Off && !s.accel {
+            return Err(ConfigError::SensorSet(set.to_string()));
+        }
+        cfg.sensors = s;
+        Ok(cfg)
+    }
+
+    /// The propagation mode actually used.
+    pub fn propagation(&self) -> Propagation {
+        self.propagation.unwrap_or(if self.sensors.accel {
+            Propagation::Inertial
+        } else {
+            Propagation::Planar
+        })
+    }
+
+    /// Checks ranges; errors name the key and value.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let pos = |key: &'static str, v: f64| -> Result<(), ConfigError> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(ConfigError::Invalid {
+                    key,
+                    value: v.to_string(),
+                    why: "must be a finite number > 0",
+                })
+            }
+        };
+        let nonneg = |key: &'static str, v: f64| -> Result<(), ConfigError> {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(ConfigError::Invalid {
+                    key,
+                    value: v.to_string(),
+                    why: "must be a finite number ≥ 0",
+                })
+            }
+        };
+        pos("wheel.wheel_radius_m", self.wheel.wheel_radius_m)?;
+        pos("wheel.track_m", self.wheel.track_m)?;
+        pos("wheel.wheelbase_m", self.wheel.wheelbase_m)?;
+        nonneg("output_rate_hz", self.output_rate_hz)?;
+        nonneg("imu.noise_inflation", self.imu.noise_inflation)?;
+        let n = self.imu.resolve();
+        for (k, v) in [
+            ("imu.gyro_noise_density", n.gyro_noise_density),
+            ("imu.accel_noise_density", n.accel_noise_density),
+        ] {
+            pos(k, v)?;
+        }
+        for (k, v) in [
+            ("imu.gyro_random_walk", n.gyro_random_walk),
+            ("imu.accel_random_walk", n.accel_random_walk),
+            ("imu.gyro_turn_on_bias", n.gyro_turn_on_bias),
+            ("imu.accel_turn_on_bias", n.accel_turn_on_bias),
+            ("imu.gyro_scale_factor", n.gyro_scale_factor),
+            ("wheel.speed_noise_density", self.wheel.speed_noise_density),
+            ("wheel.slip_noise_m", self.wheel.slip_noise_m),
+            (
+                "wheel.lateral_noise_density",
+                self.wheel.lateral_noise_density,
+            ),
+            (
+                "wheel.lateral_accel_density",
+                self.wheel.lateral_accel_density,
+            ),
+            (
+                "calibration.wheel_scale_sigma",
+                self.calibration.wheel_scale_sigma,
+            ),
+            ("calibration.track_sigma_m", self.calibration.track_sigma_m),
+            ("init.position_sigma_m", self.init.position_sigma_m),
+            ("init.yaw_sigma_rad", self.init.yaw_sigma_rad),
+        ] {
+            nonneg(k, v)?;
+        }
+        for (k, v) in [
+            ("wheel.ticks_per_rev", self.wheel.ticks_per_rev),
+            ("wheel.yaw_rate_noise", self.wheel.yaw_rate_noise),
+            ("wheel.vertical_noise_mps", self.wheel.vertical_noise_mps),
+            ("imu.orientation_sigma_rad", self.imu.orientation_sigma_rad),
+            ("slip.nis_gate", self.slip.nis_gate),
+            ("slip.reject_gate", self.slip.reject_gate),
+            ("slip.inflation", self.slip.inflation),
+        ] {
+            pos(k, v)?;
+        }
+        if self.sensors.wheel == WheelSource::Off && !self.sensors.accel {
+            return Err(ConfigError::Invalid {
+                key: "sensors.wheel",
+                value: "\"off\"".into(),
+                why: "without an accelerometer the planar filter needs wheels",
+            });
+        }
+        if self.propagation == Some(Propagation::Inertial) && !self.sensors.accel {
+            return Err(ConfigError::Invalid {
+                key: "propagation",
+                value: "\"inertial\"".into(),
+                why: "inertial propagation needs sensors.accel = true",
+            });
+        }
+        Ok(())
+    }
+
+    /// The process-noise densities.
+    pub fn process_noise(&self) -> ProcessNoise {
+        let n = self.imu.resolve();
+        ProcessNoise {
+            gyro_noise_density: n.gyro_noise_density,
+            accel_noise_density: n.accel_noise_density,
+            gyro_random_walk: n.gyro_random_walk,
+            accel_random_walk: n.accel_random_walk,
+            gyro_scale_random_walk: self.calibration.gyro_scale_random_walk,
+            wheel_scale_random_walk: self.calibration.wheel_scale_random_walk,
+            track_random_walk: self.calibration.track_random_walk,
+            steer_offset_random_walk: self.calibration.steer_offset_random_walk,
+            steer_gain_random_walk: self.calibration.steer_gain_random_walk,
+            sideslip_random_walk: self.calibration.sideslip_random_walk,
+        }
+    }
+}

@@ -1,0 +1,1012 @@
+//! The ESKF node: routes time-ordered [`Record`]s by topic into the filter, keeps per-topic
+//! input counts, detects slip and emits estimates in robot_localization's 15-state layout.
+
+use std::collections::BTreeMap;
+
+use nalgebra::{Matrix3, SMatrix, SVector, UnitQuaternion, Vector2, Vector3};
+use reckon_core::msg::{Imu, JointState, Message, Odometry, Record};
+use reckon_core::rotation::{normalize_quat, quat_from_rpy, rpy_from_quat};
+use reckon_core::time::ns_to_s;
+use serde::Serialize;
+
+use super::config::{EskfConfig, WheelSource};
+use super::filter::{Eskf, Gate, Geometry, Outcome, PlanarInput, Propagation};
+use super::measure::{self, WheelReading};
+use super::slip::{SlipDetector, SlipReport};
+use super::state::{ErrCov, ErrVec, N, NominalState, idx};
+
+/// Per-topic input counts (`fuse --json` `inputs`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct InputCounts {
+    pub used: u64,
+    pub rejected: u64,
+    pub skipped: u64,
+}
+
+/// Calibration values (or their 1σ).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct CalibrationValues {
+    /// Effective / nominal wheel radius, mean of left and right.
+    pub wheel_radius_scale: f64,
+    pub wheel_radius_scale_left: f64,
+    pub wheel_radius_scale_right: f64,
+    /// Gyro bias in base (rad/s); `gyro_bias_z` repeats the z component.
+    pub gyro_bias: [f64; 3],
+    pub gyro_bias_z: f64,
+    /// Accelerometer bias in base (m/s²).
+    pub accel_bias: [f64; 3],
+    /// Correction `s` in `ω_z = (1+s)(ω_m,z − b_z)`.
+    pub gyro_z_scale_correction: f64,
+    /// The sensor's scale-factor error `e` in `ω_m,z = (1+e) ω_z + b_z`, `e = 1/(1+s) − 1`.
+    pub gyro_z_scale_factor: f64,
+    pub track_m: f64,
+    pub steer_offset_rad: f64,
+    pub steer_gain: f64,
+    /// Sideslip coefficient `c_β` (s²/m).
+    pub sideslip_coeff: f64,
+}
+
+impl CalibrationValues {
+    fn of(x: &NominalState) -> Self {
+        Self {
+            wheel_radius_scale: 0.5 * (x.wheel_scale_left + x.wheel_scale_right),
+            wheel_radius_scale_left: x.wheel_scale_left,
+            wheel_radius_scale_right: x.wheel_scale_right,
+            gyro_bias: [x.gyro_bias.x, x.gyro_bias.y, x.gyro_bias.z],
+            gyro_bias_z: x.gyro_bias.z,
+            accel_bias: [x.accel_bias.x, x.accel_bias.y, x.accel_bias.z],
+            gyro_z_scale_correction: x.gyro_z_scale,
+            gyro_z_scale_factor: 1.0 / (1.0 + x.gyro_z_scale) - 1.0,
+            track_m: x.track_m,
+            steer_offset_rad: x.steer_offset_rad,
+            steer_gain: x.steer_gain,
+            sideslip_coeff: x.sideslip_coeff,
+        }
+    }
+
+    fn sigma(p: &ErrCov) -> Self {
+        let s = |i: usize| p[(i, i)].max(0.0).sqrt();
+        Self {
+            wheel_radius_scale: 0.5
+                * (p[(idx::KL, idx::KL)] + p[(idx::KR, idx::KR)] + 2.0 * p[(idx::KL, idx::KR)])
+                    .max(0.0)
+                    .sqrt(),
+            wheel_radius_scale_left: s(idx::KL),
+            wheel_radius_scale_right: s(idx::KR),
+            gyro_bias: [s(idx::BG), s(idx::BG + 1), s(idx::BG + 2)],
+            gyro_bias_z: s(idx::BG + 2),
+            accel_bias: [s(idx::BA), s(idx::BA + 1), s(idx::BA + 2)],
+            gyro_z_scale_correction: s(idx::SGZ),
+            gyro_z_scale_factor: s(idx::SGZ),
+            track_m: s(idx::TRACK),
+            steer_offset_rad: s(idx::STEER_OFFSET),
+            steer_gain: s(idx::STEER_GAIN),
+            sideslip_coeff: s(idx::SIDESLIP),
+        }
+    }
+}
+
+/// One output of the node.
+///
+/// `state`/`covariance` use robot_localization's layout
+/// `x y z roll pitch yaw vx vy vz vroll vpitch vyaw ax ay az` (position in `odom`, velocities
+/// and accelerations in `base_link`), the same as the EKF/UKF `Estimate`, so studies can treat
+/// every filter alike. The covariance is `J P Jᵀ` with `J = ∂(rl state)/∂δx`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EskfEstimate {
+    pub stamp_ns: i64,
+    pub state: SVector<f64, 15>,
+    pub covariance: SMatrix<f64, 15, 15>,
+    pub calibration: CalibrationValues,
+}
+
+impl EskfEstimate {
+    /// The same numbers as the EKF/UKF [`crate::Estimate`].
+    pub fn to_rl_estimate(&self) -> crate::Estimate {
+        crate::Estimate {
+            stamp_ns: self.stamp_ns,
+            state: self.state,
+            covariance: self.covariance,
+        }
+    }
+
+    /// Horizontal position.
+    pub fn xy(&self) -> Vector2<f64> {
+        Vector2::new(self.state[0], self.state[1])
+    }
+
+    /// Position covariance (odom frame) for NEES.
+    pub fn position_covariance(&self) -> Matrix3<f64> {
+        self.covariance.fixed_view::<3, 3>(0, 0).into_owned()
+    }
+}
+
+/// Mean NIS of one measurement kind.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct NisStats {
+    pub n: u64,
+    pub mean: f64,
+    pub dof: usize,
+}
+
+/// The summary for `fuse --json`: calibration, slip and inputs.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EskfSummary {
+    pub calibration: CalibrationValues,
+    pub calibration_sigma: CalibrationValues,
+    pub slip: SlipReport,
+    pub inputs: BTreeMap<String, InputCounts>,
+    pub nis: BTreeMap<String, NisStats>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct WheelEpoch {
+    t: f64,
+    reading: WheelReading,
+    standstill: bool,
+}
+
+/// Routes records into an [`Eskf`].
+#[derive(Debug, Clone)]
+pub struct EskfNode {
+    cfg: EskfConfig,
+    geometry: Geometry,
+    mode: Propagation,
+    filter: Option<Eskf>,
+    frames: BTreeMap<String, UnitQuaternion<f64>>,
+    t0: Option<f64>,
+    t_prop: f64,
+    wheel: Option<WheelEpoch>,
+    gyro_sum: Vector3<f64>,
+    gyro_n: u32,
+    gyro_since: f64,
+    last_rate: Vector3<f64>,
+    last_accel: Vector3<f64>,
+    imu_dt: f64,
+    counts: BTreeMap<String, InputCounts>,
+    nis: BTreeMap<String, NisStats>,
+    slip: SlipDetector,
+    next_output_s: f64,
+    last_t: f64,
+    last_steer: Option<f64>,
+    nis_window: std::collections::VecDeque<f64>,
+    steer_window: std::collections::VecDeque<f64>,
+    fr_window: std::collections::VecDeque<(f64, f64, f64)>,
+}
+
+impl EskfNode {
+    /// A node for `cfg` (validate it first with [`EskfConfig::validate`]).
+    pub fn new(cfg: EskfConfig) -> Self {
+        let geometry = cfg.wheel.geometry();
+        let mode = cfg.propagation();
+        let slip = SlipDetector::new(&cfg.slip);
+        Self {
+            cfg,
+            geometry,
+            mode,
+            filter: None,
+            frames: BTreeMap::new(),
+            t0: None,
+            t_prop: 0.0,
+            wheel: None,
+            gyro_sum: Vector3::zeros(),
+            gyro_n: 0,
+            gyro_since: 0.0,
+            last_rate: Vector3::zeros(),
+            last_accel: Vector3::zeros(),
+            imu_dt: 0.01,
+            counts: BTreeMap::new(),
+            nis: BTreeMap::new(),
+            slip,
+            next_output_s: f64::NEG_INFINITY,
+            last_t: 0.0,
+            last_steer: None,
+            nis_window: std::collections::VecDeque::new(),
+            steer_window: std::collections::VecDeque::new(),
+            fr_window: std::collections::VecDeque::new(),
+        }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &EskfConfig {
+        &self.cfg
+    }
+
+    /// The filter, once initialised.
+    pub fn filter(&self) -> Option<&Eskf> {
+        self.filter.as_ref()
+    }
+
+    /// Whether slip is flagged now.
+    pub fn slip_flagged(&self) -> bool {
+        self.slip.is_flagged()
+    }
+
+    fn count(&mut self, topic: &str) -> &mut InputCounts {
+        self.counts.entry(topic.to_string()).or_default()
+    }
+
+    fn record_nis(&mut self, kind: &str, dof: usize, o: &Outcome) {
+        if let Some(nis) = o.nis() {
+            let s = self.nis.entry(kind.to_string()).or_default();
+            s.n += 1;
+            s.dof = dof;
+            s.mean += (nis - s.mean) / s.n as f64;
+        }
+    }
+
+    fn init(&mut self, t: f64) {
+        let c = &self.cfg;
+        let mut x = NominalState::new(c.wheel.track_m);
+        x.p_in_world = Vector3::from(c.init.position);
+        let [r, p, y] = c.init.rpy;
+        x.world_from_base = if self.mode == Propagation::Planar {
+            quat_from_rpy(0.0, 0.0, y)
+        } else {
+            quat_from_rpy(r, p, y)
+        };
+        let imu = c.imu.resolve();
+        let mut p0 = ErrCov::zeros();
+        let set = |p0: &mut ErrCov, i: usize, s: f64| p0[(i, i)] = s * s;
+        for i in 0..3 {
+            set(&mut p0, idx::P + i, c.init.position_sigma_m);
+            set(&mut p0, idx::V + i, c.init.velocity_sigma_mps);
+            set(&mut p0, idx::BG + i, imu.gyro_turn_on_bias);
+            set(&mut p0, idx::BA + i, imu.accel_turn_on_bias);
+        }
+        set(&mut p0, idx::TH, c.init.roll_pitch_sigma_rad);
+        set(&mut p0, idx::TH + 1, c.init.roll_pitch_sigma_rad);
+        set(&mut p0, idx::TH + 2, c.init.yaw_sigma_rad);
+        set(&mut p0, idx::SGZ, imu.gyro_scale_factor);
+        set(&mut p0, idx::KL, c.calibration.wheel_scale_sigma);
+        set(&mut p0, idx::KR, c.calibration.wheel_scale_sigma);
+        set(&mut p0, idx::TRACK, c.calibration.track_sigma_m);
+        set(
+            &mut p0,
+            idx::STEER_OFFSET,
+            c.calibration.steer_offset_sigma_rad,
+        );
+        set(&mut p0, idx::STEER_GAIN, c.calibration.steer_gain_sigma);
+        set(&mut p0, idx::SIDESLIP, c.calibration.sideslip_sigma);
+        x.sideslip_coeff = c.calibration.sideslip_coeff;
+        let mut mask = c.calibration.mask();
+        if !c.sensors.gyro {
+            mask.gyro_bias = false;
+            mask.gyro_z_scale = false;
+        }
+        if !c.sensors.accel {
+            mask.accel_bias = false;
+        }
+        if c.sensors.wheel == WheelSource::Off {
+            mask.wheel_scale = super::filter::WheelScaleMode::Off;
+            mask.track_width = false;
+            mask.steering = false;
+            mask.sideslip = false;
+        }
+        if c.sensors.wheel == WheelSource::Odometry {
+            mask.steering = false;
+            if mask.wheel_scale == super::filter::WheelScaleMode::LeftRight {
+                mask.wheel_scale = super::filter::WheelScaleMode::Common;
+            }
+        }
+        self.filter = Some(Eskf::new(
+            x,
+            p0,
+            c.process_noise(),
+            self.geometry,
+            self.mode,
+            mask,
+        ));
+        self.t_prop = t;
+        self.gyro_since = t;
+    }
+
+    /// Processes one record (records must come in time order). Returns an estimate when the
+    /// record advanced the filter and an output is due.
+    pub fn process(&mut self, rec: &Record) -> Option<EskfEstimate> {
+        let t = ns_to_s(rec.stamp_ns());
+        if self.t0.is_none() {
+            self.t0 = Some(t);
+        }
+        self.last_t = self.last_t.max(t);
+        let topics = &self.cfg.topics;
+        let advanced = if rec.topic == topics.tf_static {
+            if let Message::Tf(v) = &rec.msg {
+                for tf in v {
+                    if let Some(q) = normalize_quat(&tf.rotation) {
+                        self.frames.insert(tf.child_frame_id.clone(), q);
+                    }
+                }
+            }
+            false
+        } else if rec.topic == topics.imu {
+            match &rec.msg {
+                Message::Imu(m) => self.on_imu(&rec.topic, t, m),
+                _ => self.skip(&rec.topic),
+            }
+        } else if rec.topic == topics.wheel_odom && self.cfg.sensors.wheel == WheelSource::Odometry
+        {
+            match &rec.msg {
+                Message::Odometry(m) => self.on_wheel_odometry(&rec.topic, t, m),
+                _ => self.skip(&rec.topic),
+            }
+        } else if rec.topic == topics.joint_states
+            && self.cfg.sensors.wheel == WheelSource::JointStates
+        {
+            match &rec.msg {
+                Message::JointState(m) => self.on_joint_states(&rec.topic, t, m),
+                _ => self.skip(&rec.topic),
+            }
+        } else if rec.topic == topics.gnss && self.cfg.sensors.gnss {
+            match &rec.msg {
+                Message::Odometry(m) => self.on_gnss(&rec.topic, t, m),
+                _ => {
+                    self.skip(&rec.topic);
+                }
+            }
+            false
+        } else {
+            false
+        };
+        if advanced && t >= self.next_output_s {
+            if self.cfg.output_rate_hz > 0.0 {
+                let step = 1.0 / self.cfg.output_rate_hz;
+                self.next_output_s = if self.next_output_s.is_finite() {
+                    (self.next_output_s + step).max(t)
+                } else {
+                    t + step
+                };
+            }
+            return self.estimate(rec.stamp_ns());
+        }
+        None
+    }
+
+    fn skip(&mut self, topic: &str) -> bool {
+        self.count(topic).skipped += 1;
+        false
+    }
+
+    fn base_from(&self, frame: &str) -> UnitQuaternion<f64> {
+        if let Some(q) = self.frames.get(frame) {
+            return *q;
+        }
+        let [r, p, y] = self.cfg.imu.base_from_imu_rpy;
+        quat_from_rpy(r, p, y)
+    }
+
+    fn speed_psd(&self, u: f64, w: f64) -> (f64, f64) {
+        let infl = if self.slip.is_flagged() {
+            self.cfg.slip.inflation
+        } else {
+            1.0
+        };
+        let (q_u, q_l) = self.cfg.wheel.speed_psd(u, w);
+        (q_u * infl, q_l * infl)
+    }
+
+    fn on_imu(&mut self, topic: &str, t: f64, m: &Imu) -> bool {
+        let s = self.cfg.sensors.clone();
+        if !(s.gyro || s.accel) {
+            return self.skip(topic);
+        }
+        let q_bi = self.base_from(&m.header.frame_id);
+        let rate = q_bi * m.angular_velocity;
+        let accel = q_bi * m.linear_acceleration;
+        if !rate.iter().chain(accel.iter()).all(|v| v.is_finite()) {
+            return self.skip(topic);
+        }
+        if self.mode == Propagation::Planar && !s.gyro {
+            return self.skip(topic);
+        }
+        if self.filter.is_none() {
+            self.init(t);
+        }
+        if t < self.t_prop - 1e-9 {
+            return self.skip(topic);
+        }
+        let dt = t - self.t_prop;
+        if dt > 0.0 && dt < 1.0 {
+            self.imu_dt = 0.9 * self.imu_dt + 0.1 * dt;
+        }
+        let standstill = self.wheel.map(|w| w.standstill).unwrap_or(false);
+        let geometry = self.geometry;
+        let mode = self.mode;
+        let wheel = self.wheel;
+        let (q_u, q_l) = {
+            let f = self.filter.as_ref().expect("initialised");
+            let u = wheel
+                .map(|w| measure::wheel_speed(&f.x, &geometry, &w.reading).0)
+                .unwrap_or(0.0);
+            self.speed_psd(u, f.corrected_rate(&rate).z)
+        };
+        let gyro_psd = self.cfg.imu.resolve().gyro_noise_density.powi(2);
+        let f = self.filter.as_mut().expect("initialised");
+        match mode {
+            Propagation::Planar => {
+                let (u, mut ju) = wheel
+                    .map(|w| measure::wheel_speed(&f.x, &geometry, &w.reading))
+                    .unwrap_or((0.0, ErrVec::zeros()));
+                f.fold_scale_jac(&mut ju);
+                let (w, jw) = measure::gyro_yaw_rate(&f.x, rate.z);
+                let (v_lat, j_lat) = measure::sideslip(&f.x, u, &ju, w, &jw);
+                let input = PlanarInput {
+                    speed: u,
+                    speed_jac: ju,
+                    lateral_speed: v_lat,
+                    lateral_jac: j_lat,
+                    speed_psd: q_u,
+                    lateral_psd: q_l,
+                    yaw_rate: w,
+                    yaw_rate_jac: jw,
+                    yaw_rate_psd: gyro_psd,
+                };
+                f.propagate_planar(&input, dt);
+            }
+            Propagation::Inertial => f.propagate_inertial(&rate, &accel, dt),
+        }
+        self.t_prop = self.t_prop.max(t);
+        self.last_rate = rate;
+        self.last_accel = accel;
+        self.gyro_sum += rate;
+        self.gyro_n += 1;
+        let per_sample_var = gyro_psd / self.imu_dt.max(1e-4);
+        let mut rejected = false;
+        let f = self.filter.as_mut().expect("initialised");
+        if standstill && s.gyro {
+            let o = match mode {
+                Propagation::Planar => {
+                    let c = measure::zero_yaw_rate(&f.x, rate.z, per_sample_var);
+                    f.correct(&c, Gate::OPEN)
+                }
+                Propagation::Inertial => {
+                    let c = measure::zero_rate(&f.x, &rate, per_sample_var);
+                    f.correct(&c, Gate::OPEN)
+                }
+            };
+            self.record_nis(
+                "zero_rate",
+                if mode == Propagation::Planar { 1 } else { 3 },
+                &o,
+            );
+            let f = self.filter.as_mut().expect("initialised");
+            if mode == Propagation::Inertial {
+                let c = measure::zero_velocity(&f.x, 1e-6);
+                let o = f.correct(&c, Gate::OPEN);
+                self.record_nis("zero_velocity", 3, &o);
+            }
+        }
+        let f = self.filter.as_mut().expect("initialised");
+        if mode == Propagation::Inertial
+            && s.orientation
+            && m.orientation_covariance[(0, 0)] >= 0.0
+            && let Some(q_wi) = normalize_quat(&m.orientation)
+        {
+            let q_wb = q_wi * q_bi.inverse();
+            let rpy = rpy_from_quat(&q_wb);
+            let sig = self.cfg.imu.orientation_sigma_rad;
+            let v = |x: f64| {
+                if x > 0.0 && x.is_finite() {
+                    x
+                } else {
+                    sig * sig
+                }
+            };
+            let var = Vector2::new(
+                v(m.orientation_covariance[(0, 0)]),
+                v(m.orientation_covariance[(1, 1)]),
+            );
+            let c = measure::roll_pitch(&f.x, &Vector2::new(rpy.x, rpy.y), &var);
+            let o = f.correct(
+                &c,
+                Gate {
+                    inflate_above: f64::INFINITY,
+                    reject_above: 1e4,
+                },
+            );
+            rejected |= matches!(o, Outcome::Rejected { .. });
+            self.record_nis("roll_pitch", 2, &o);
+        }
+        if rejected {
+            self.count(topic).rejected += 1;
+        } else {
+            self.count(topic).used += 1;
+        }
+        true
+    }
+
+    fn on_wheel_odometry(&mut self, topic: &str, t: f64, m: &Odometry) -> bool {
+        let reading = WheelReading::Twist {
+            vx: m.twist.twist.linear.x,
+            wz: m.twist.twist.angular.z,
+        };
+        self.on_wheel(topic, t, reading)
+    }
+
+    fn on_joint_states(&mut self, topic: &str, t: f64, m: &JointState) -> bool {
+        let w = &self.cfg.wheel;
+        let find = |name: &str| -> Option<usize> { m.name.iter().position(|n| n == name) };
+        let rate = |name: &str| find(name).and_then(|i| m.velocity.get(i).copied());
+        let angle = |name: &str| find(name).and_then(|i| m.position.get(i).copied());
+        if let Some(d) = angle(&w.steer_joint)
+            && d.is_finite()
+        {
+            self.last_steer = Some(d);
+        }
+        let (Some(rl), Some(rr)) = (rate(&w.rear_left_joint), rate(&w.rear_right_joint)) else {
+            if find(&w.steer_joint).is_some() {
+                self.count(topic).used += 1;
+                return false;
+            }
+            return self.skip(topic);
+        };
+        let steer = self.last_steer;
+        let reading = WheelReading::Encoders {
+            rear_left: rl,
+            rear_right: rr,
+            front_left: rate(&w.front_left_joint),
+            front_right: rate(&w.front_right_joint),
+            steer,
+        };
+        self.on_wheel(topic, t, reading)
+    }
+
+    fn on_wheel(&mut self, topic: &str, t: f64, reading: WheelReading) -> bool {
+        let finite = match reading {
+            WheelReading::Twist { vx, wz } => vx.is_finite() && wz.is_finite(),
+            WheelReading::Encoders {
+                rear_left,
+                rear_right,
+                steer,
+                ..
+            } => {
+                rear_left.is_finite()
+                    && rear_right.is_finite()
+                    && steer.map(|s| s.is_finite()).unwrap_or(true)
+            }
+        };
+        if !finite {
+            return self.skip(topic);
+        }
+        let wheel_only = self.mode == Propagation::Planar && !self.cfg.sensors.gyro;
+        if self.filter.is_none() {
+            if !wheel_only && self.cfg.sensors.gyro {
+                // Wait for the IMU to start the filter, but remember the wheels.
+                self.wheel = Some(WheelEpoch {
+                    t,
+                    reading,
+                    standstill: self.is_standstill(&reading),
+                });
+                return self.skip(topic);
+            }
+            self.init(t);
+        }
+        if t < self.t_prop - 1e-9 && wheel_only {
+            return self.skip(topic);
+        }
+        let geometry = self.geometry;
+        let standstill = self.is_standstill(&reading);
+        let dt_w = self
+            .wheel
+            .map(|w| t - w.t)
+            .filter(|d| *d > 0.0 && *d < 1.0)
+            .unwrap_or(0.02);
+        let wcfg = self.cfg.wheel.clone();
+        let slip_cfg = self.cfg.slip.clone();
+        let flagged = self.slip.is_flagged();
+        let infl = if flagged { slip_cfg.inflation } else { 1.0 };
+        let gate = if slip_cfg.enabled {
+            Gate {
+                inflate_above: slip_cfg.nis_gate,
+                reject_above: slip_cfg.reject_gate,
+            }
+        } else {
+            Gate::OPEN
+        };
+        let (u, w_wheel) = {
+            let f = self.filter.as_ref().expect("initialised");
+            let w = measure::wheel_yaw_rates(&f.x, &geometry, &reading)[0]
+                .map(|v| v.0)
+                .unwrap_or(0.0);
+            (measure::wheel_speed(&f.x, &geometry, &reading).0, w)
+        };
+        let (q_u, q_l) = self.speed_psd(u, w_wheel);
+        let (mut det_yaw, mut det_steer, mut det_fr, mut det_nis) = (false, false, false, false);
+        let mut any_rejected = false;
+        let mut any_inflated = false;
+
+        if wheel_only {
+            let f = self.filter.as_mut().expect("initialised");
+            let (u, mut ju) = measure::wheel_speed(&f.x, &geometry, &reading);
+            f.fold_scale_jac(&mut ju);
+            let (w, mut jw) = measure::wheel_yaw_rates(&f.x, &geometry, &reading)[0]
+                .unwrap_or((0.0, ErrVec::zeros()));
+            f.fold_scale_jac(&mut jw);
+            let var_w = wcfg.diff_yaw_rate_var(u, dt_w);
+            let (v_lat, j_lat) = measure::sideslip(&f.x, u, &ju, w, &jw);
+            let input = PlanarInput {
+                speed: u,
+                speed_jac: ju,
+                lateral_speed: v_lat,
+                lateral_jac: j_lat,
+                speed_psd: q_u,
+                lateral_psd: q_l,
+                yaw_rate: w,
+                yaw_rate_jac: jw,
+                yaw_rate_psd: if standstill { 0.0 } else { var_w * dt_w * infl },
+            };
+            let dt = t - self.t_prop;
+            f.propagate_planar(&input, dt);
+            self.t_prop = self.t_prop.max(t);
+        }
+
+        let (z_u, z_w) = measure::wheel_observables(&geometry, &reading);
+        if self.mode == Propagation::Inertial {
+            let f = self.filter.as_mut().expect("initialised");
+            let var_u = wcfg.speed_var(u, dt_w);
+            let var_l = q_l.max(wcfg.lateral_noise_density.powi(2)) / dt_w;
+            let var = Vector3::new(var_u, var_l, wcfg.vertical_noise_mps.powi(2)) * infl;
+            let c = measure::body_velocity(&f.x, &geometry, z_u, self.last_rate.z, &var);
+            let o = f.correct(&c, gate);
+            // χ²₃ at 99.99 % = 21.1
+            det_nis |= o
+                .nis()
+                .map(|n| n > 21.1 || n > slip_cfg.reject_gate)
+                .unwrap_or(false);
+            any_rejected |= matches!(o, Outcome::Rejected { .. });
+            any_inflated |= matches!(o, Outcome::Inflated { .. });
+            self.record_nis("wheel_velocity", 3, &o);
+        }
+
+        // Gyro against the wheel yaw rates (differential, and steering when configured).
+        if self.cfg.sensors.gyro && self.gyro_n > 0 && !standstill {
+            let mean = self.gyro_sum / self.gyro_n as f64;
+            let span = (t - self.gyro_since).max(self.imu_dt);
+            let gyro_var = self.cfg.imu.resolve().gyro_noise_density.powi(2) / span;
+            {
+                let f = self.filter.as_mut().expect("initialised");
+                let (v, mut jv) = if self.mode == Propagation::Inertial {
+                    let rt = f.x.rotation().transpose();
+                    let mut j = ErrVec::zeros();
+                    let vb = f.x.v_in_base();
+                    let hv = reckon_core::so3::hat(&vb);
+                    for k in 0..3 {
+                        j[idx::V + k] = rt[(0, k)];
+                        j[idx::TH + k] = hv[(0, k)];
+                    }
+                    (vb.x, j)
+                } else {
+                    measure::wheel_speed(&f.x, &geometry, &reading)
+                };
+                f.fold_scale_jac(&mut jv);
+                let var_w = wcfg.diff_yaw_rate_var(u, dt_w) + gyro_var;
+                let mut c = measure::wheel_yaw_constraint(
+                    &f.x,
+                    &geometry,
+                    z_w,
+                    v,
+                    &jv,
+                    mean.z,
+                    var_w * infl,
+                );
+                let mut hj: ErrVec = c.h.row(0).transpose();
+                f.fold_scale_jac(&mut hj);
+                c.h.set_row(0, &hj.transpose());
+                let o = f.correct(&c, gate);
+                if let Some(nis) = o.nis() {
+                    self.nis_window.push_back(nis);
+                    while self.nis_window.len() > slip_cfg.nis_window.max(1) {
+                        self.nis_window.pop_front();
+                    }
+                    let sum: f64 = self.nis_window.iter().sum();
+                    det_yaw = self.nis_window.len() >= slip_cfg.nis_window
+                        && sum > slip_cfg.nis_window_gate;
+                    det_nis |= nis > slip_cfg.reject_gate;
+                }
+                any_rejected |= matches!(o, Outcome::Rejected { .. });
+                any_inflated |= matches!(o, Outcome::Inflated { .. });
+                self.record_nis("yaw_rate", 1, &o);
+            }
+            let steer = {
+                let f = self.filter.as_ref().expect("initialised");
+                measure::wheel_yaw_rates(&f.x, &geometry, &reading)[1]
+            };
+            if let Some((w, mut jw)) = steer {
+                let f = self.filter.as_mut().expect("initialised");
+                f.fold_scale_jac(&mut jw);
+                let var_w = (wcfg.steer_yaw_rate_noise * u.abs().max(0.1)).powi(2);
+                let c =
+                    measure::yaw_rate_consistency(&f.x, mean.z, w, &jw, (gyro_var + var_w) * infl);
+                let o = if self.cfg.sensors.steering || self.cfg.calibration.steering {
+                    let o = f.correct(&c, gate);
+                    any_rejected |= matches!(o, Outcome::Rejected { .. });
+                    any_inflated |= matches!(o, Outcome::Inflated { .. });
+                    self.record_nis("steer_yaw_rate", 1, &o);
+                    o
+                } else {
+                    // Detector only: NIS of the residual with the current covariance.
+                    let s_var = (c.h * f.p * c.h.transpose())[(0, 0)] + c.noise_var[0];
+                    Outcome::Applied {
+                        nis: c.r[0] * c.r[0] / s_var.max(1e-300),
+                    }
+                };
+                if let Some(nis) = o.nis() {
+                    self.steer_window.push_back(if flagged { 0.0 } else { nis });
+                    while self.steer_window.len() > slip_cfg.nis_window.max(1) {
+                        self.steer_window.pop_front();
+                    }
+                    let sum: f64 = self.steer_window.iter().sum();
+                    det_steer = self.steer_window.len() >= slip_cfg.nis_window
+                        && sum > slip_cfg.nis_window_gate;
+                }
+            }
+        }
+
+        // Front/rear rim-speed disagreement (raw encoders with front wheels).
+        if let WheelReading::Encoders {
+            front_left: Some(fl),
+            front_right: Some(fr),
+            ..
+        } = reading
+        {
+            let f = self.filter.as_ref().expect("initialised");
+            let w = if self.cfg.sensors.gyro {
+                f.corrected_rate(&self.last_rate).z
+            } else {
+                measure::wheel_yaw_rates(&f.x, &geometry, &reading)[0]
+                    .map(|v| v.0)
+                    .unwrap_or(0.0)
+            };
+            // Base speed implied by the free-rolling front wheels (mean rim speed ≈ √(u² + (ωL)²)).
+            let k = 0.5 * (f.x.wheel_scale_left + f.x.wheel_scale_right);
+            let v_front = 0.5 * k * geometry.wheel_radius_m * (fl + fr);
+            let lat = w * geometry.wheelbase_m;
+            let u_front = (v_front * v_front - lat * lat).max(0.0).sqrt() * v_front.signum();
+            self.fr_window
+                .push_back((t, u.abs() * dt_w, u_front.abs() * dt_w));
+            while self
+                .fr_window
+                .front()
+                .map(|e| t - e.0 > slip_cfg.front_rear_window_s)
+                .unwrap_or(false)
+            {
+                self.fr_window.pop_front();
+            }
+            let (dr, df) = self
+                .fr_window
+                .iter()
+                .fold((0.0, 0.0), |a, e| (a.0 + e.1, a.1 + e.2));
+            let tick = 2.0 * std::f64::consts::PI * geometry.wheel_radius_m / wcfg.ticks_per_rev;
+            // slip noise of both axles plus the tick quantisation at both window ends
+            let sigma = (wcfg.slip_noise_m * 0.5 * (dr + df) + 2.0 * tick * tick).sqrt();
+            let diff = (dr - df).abs();
+            if dr.max(df) > 0.1
+                && diff > slip_cfg.front_rear_z * sigma
+                && diff > slip_cfg.front_rear_threshold * dr.max(df)
+            {
+                det_fr = true;
+            }
+        }
+
+        // Below `min_speed_mps` tick quantisation dominates every detector: no slip flags.
+        let moving = u.abs() >= slip_cfg.min_speed_mps;
+        let (det_yaw, det_steer, det_fr) =
+            (det_yaw && moving, det_steer && moving, det_fr && moving);
+        let detected = det_yaw || det_steer || det_fr || det_nis;
+        if slip_cfg.enabled {
+            self.slip
+                .count_detectors(det_yaw, det_steer, det_fr, det_nis);
+            self.slip.observe(t, detected);
+            if flagged || detected {
+                self.slip.count(any_inflated || flagged, any_rejected);
+            }
+        }
+        self.gyro_sum = Vector3::zeros();
+        self.gyro_n = 0;
+        self.gyro_since = t;
+        self.wheel = Some(WheelEpoch {
+            t,
+            reading,
+            standstill,
+        });
+        if any_rejected {
+            self.count(topic).rejected += 1;
+        } else {
+            self.count(topic).used += 1;
+        }
+        wheel_only
+    }
+
+    fn is_standstill(&self, r: &WheelReading) -> bool {
+        let w = &self.cfg.wheel;
+        match *r {
+            WheelReading::Twist { vx, wz } => {
+                vx.abs() < w.standstill_speed_mps && wz.abs() < w.standstill_rate
+            }
+            WheelReading::Encoders {
+                rear_left,
+                rear_right,
+                front_left,
+                front_right,
+                ..
+            } => {
+                let lim = w.standstill_speed_mps / w.wheel_radius_m;
+                [Some(rear_left), Some(rear_right), front_left, front_right]
+                    .iter()
+                    .flatten()
+                    .all(|v| v.abs() < lim)
+            }
+        }
+    }
+
+    fn on_gnss(&mut self, topic: &str, t: f64, m: &Odometry) {
+        if let (Some(until), Some(t0)) = (self.cfg.sensors.gnss_until_s, self.t0)
+            && t - t0 > until
+        {
+            self.count(topic).skipped += 1;
+            return;
+        }
+        let Some(f) = self.filter.as_mut() else {
+            self.count(topic).skipped += 1;
+            return;
+        };
+        let z = m.pose.pose.position;
+        if !z.iter().all(|v| v.is_finite()) {
+            self.count(topic).skipped += 1;
+            return;
+        }
+        let sig = self.cfg.sensors.gnss_sigma_m;
+        let cov = m.pose.covariance;
+        let v = |i: usize| {
+            let c = cov[(i, i)];
+            if c > 0.0 && c.is_finite() {
+                c
+            } else {
+                sig * sig
+            }
+        };
+        // Shift the fix to the filter time with the current velocity.
+        let lag = (t - self.t_prop).clamp(-0.5, 0.5);
+        let z = z - f.x.v_in_world * lag;
+        let gate = Gate {
+            inflate_above: f64::INFINITY,
+            reject_above: self.cfg.sensors.gnss_reject_nis,
+        };
+        let o = match self.mode {
+            Propagation::Planar => {
+                let c = measure::gnss_position_2d(
+                    &f.x,
+                    &Vector2::new(z.x, z.y),
+                    &Vector2::new(v(0), v(1)),
+                );
+                let o = f.correct(&c, gate);
+                self.record_nis("gnss", 2, &o);
+                o
+            }
+            Propagation::Inertial => {
+                let c = measure::gnss_position(&f.x, &z, &Vector3::new(v(0), v(1), v(2)));
+                let o = f.correct(&c, gate);
+                self.record_nis("gnss", 3, &o);
+                o
+            }
+        };
+        if o.used() {
+            self.count(topic).used += 1;
+        } else {
+            self.count(topic).rejected += 1;
+        }
+    }
+
+    /// The current estimate (robot_localization layout), once initialised.
+    pub fn estimate(&self, stamp_ns: i64) -> Option<EskfEstimate> {
+        let f = self.filter.as_ref()?;
+        let x = &f.x;
+        let rpy = rpy_from_quat(&x.world_from_base);
+        let v_b = x.v_in_base();
+        let w = if self.cfg.sensors.gyro {
+            f.corrected_rate(&self.last_rate)
+        } else {
+            Vector3::zeros()
+        };
+        let a = if self.mode == Propagation::Inertial {
+            self.last_accel - x.accel_bias
+                + x.world_from_base.inverse_transform_vector(&Vector3::new(
+                    0.0,
+                    0.0,
+                    -super::filter::GRAVITY,
+                ))
+        } else {
+            Vector3::zeros()
+        };
+        let mut state = SVector::<f64, 15>::zeros();
+        for i in 0..3 {
+            state[i] = x.p_in_world[i];
+            state[3 + i] = rpy[i];
+            state[6 + i] = v_b[i];
+            state[9 + i] = w[i];
+            state[12 + i] = a[i];
+        }
+        let mut j = SMatrix::<f64, 15, N>::zeros();
+        for i in 0..3 {
+            j[(i, idx::P + i)] = 1.0;
+        }
+        // d(rpy) = E⁻¹ δθ for body-frame (local) perturbations of R = Rz Ry Rx.
+        let (sr, cr) = rpy.x.sin_cos();
+        let (_, cp) = rpy.y.sin_cos();
+        let tp = rpy.y.tan();
+        let cp = if cp.abs() < 1e-9 { 1e-9 } else { cp };
+        let e_inv = Matrix3::new(1.0, sr * tp, cr * tp, 0.0, cr, -sr, 0.0, sr / cp, cr / cp);
+        j.fixed_view_mut::<3, 3>(3, idx::TH).copy_from(&e_inv);
+        let rt = x.rotation().transpose();
+        j.fixed_view_mut::<3, 3>(6, idx::V).copy_from(&rt);
+        j.fixed_view_mut::<3, 3>(6, idx::TH)
+            .copy_from(&reckon_core::so3::hat(&v_b));
+        for i in 0..3 {
+            j[(9 + i, idx::BG + i)] = -1.0;
+            j[(12 + i, idx::BA + i)] = -1.0;
+        }
+        let mut cov = j * f.p * j.transpose();
+        let imu = self.cfg.imu.resolve();
+        if self.mode == Propagation::Planar
+            && let Some(wh) = self.wheel
+        {
+            let (u, mut ju) = measure::wheel_speed(x, &self.geometry, &wh.reading);
+            f.fold_scale_jac(&mut ju);
+            let var_u = (ju.transpose() * f.p * ju)[(0, 0)];
+            let dt_w = 0.02;
+            cov[(6, 6)] = var_u + self.cfg.wheel.speed_var(u, dt_w);
+        }
+        let gv = imu.gyro_noise_density.powi(2) / self.imu_dt.max(1e-4);
+        let av = imu.accel_noise_density.powi(2) / self.imu_dt.max(1e-4);
+        for i in 0..3 {
+            cov[(9 + i, 9 + i)] += gv;
+            cov[(12 + i, 12 + i)] += av;
+        }
+        Some(EskfEstimate {
+            stamp_ns,
+            state,
+            covariance: cov,
+            calibration: CalibrationValues::of(x),
+        })
+    }
+
+    /// Calibration, slip and input summary.
+    pub fn summary(&self) -> EskfSummary {
+        let (cal, sig) = match &self.filter {
+            Some(f) => (CalibrationValues::of(&f.x), CalibrationValues::sigma(&f.p)),
+            None => Default::default(),
+        };
+        EskfSummary {
+            calibration: cal,
+            calibration_sigma: sig,
+            slip: self.slip.report(self.last_t),
+            inputs: self.counts.clone(),
+            nis: self.nis.clone(),
+        }
+    }
+}
+
+/// Result of [`run`].
+#[derive(Debug, Clone)]
+pub struct EskfRun {
+    pub estimates: Vec<EskfEstimate>,
+    pub summary: EskfSummary,
+}
+
+/// Validates `cfg`, then runs a node over `records` (sorted by stamp, stable).
+pub fn run(cfg: &EskfConfig, records: &[Record]) -> Result<EskfRun, super::config::ConfigError> {
+    cfg.validate()?;
+    let mut order: Vec<usize> = (0..records.len()).collect();
+    order.sort_by_key(|&i| records[i].stamp_ns());
+    let mut node = EskfNode::new(cfg.clone());
+    let mut estimates = Vec::new();
+    for i in order {
+        if let Some(e) = node.process(&records[i]) {
+            estimates.push(e);
+        }
+    }
+    Ok(EskfRun {
+        estimates,
+        summary: node.summary(),
+    })
+}

@@ -1,0 +1,347 @@
+//! ESKF scenario tests on simulated recordings (issue 7): drift through a GNSS outage against
+//! the robot_localization-compatible EKF, consistency (NEES), calibration convergence,
+//! standstill, slip detection. Few seeds here (debug build); `quay_outage_20_seeds` (ignored,
+//! run with `--release -- --ignored --nocapture`) prints the 20-seed numbers.
+//!
+//! Independent truths: positions from `/simulation/p3d`; the wheel-radius scale as truth path
+//! length over nominal rear-encoder distance; the gyro z bias by least squares of
+//! `ω_m,z = (1+e)·r_true + b` against the truth yaw rate; slip by replaying the simulator's own
+//! vehicle model and driver (`reckon_vehicle::dynamics`) for the per-wheel slip ratio and the
+//! axle slip angles.
+
+use nalgebra::{Matrix2, Vector2};
+use reckon_core::msg::{Message, Record, topics};
+use reckon_core::time::ns_to_s;
+use reckon_filter::eskf::{self, EskfConfig, EskfEstimate, ImuProfile, WheelSource};
+use reckon_sim::Scenario;
+
+struct Truth {
+    t: Vec<f64>,
+    xy: Vec<Vector2<f64>>,
+    r: Vec<f64>,
+}
+
+fn truth(recs: &[Record]) -> Truth {
+    let mut tr = Truth {
+        t: vec![],
+        xy: vec![],
+        r: vec![],
+    };
+    for rec in recs {
+        if rec.topic == topics::TRUTH
+            && let Message::Odometry(o) = &rec.msg
+        {
+            tr.t.push(ns_to_s(rec.stamp_ns()));
+            tr.xy
+                .push(Vector2::new(o.pose.pose.position.x, o.pose.pose.position.y));
+            tr.r.push(o.twist.twist.angular.z);
+        }
+    }
+    tr
+}
+
+fn truth_at(tr: &Truth, t: f64) -> Vector2<f64> {
+    let i = tr.t.partition_point(|&s| s < t).clamp(1, tr.t.len() - 1);
+    let a = (t - tr.t[i - 1]) / (tr.t[i] - tr.t[i - 1]);
+    tr.xy[i - 1] + (tr.xy[i] - tr.xy[i - 1]) * a
+}
+
+fn nearest(est: &[EskfEstimate], t: f64) -> &EskfEstimate {
+    let i = est
+        .partition_point(|e| ns_to_s(e.stamp_ns) < t)
+        .min(est.len() - 1);
+    &est[i]
+}
+
+fn quay(gnss_until_s: f64) -> Scenario {
+    let mut sc = Scenario::builtin("quay-outage").expect("built-in scenario");
+    sc.imu.profile = "industrial".into();
+    sc.vehicle.wheel_radius_error = [0.01; 4];
+    sc.vehicle.payload_kg = 2000.0;
+    if let Some(g) = sc.gnss.as_mut() {
+        g.outages = vec![reckon_sim::scenario::Outage {
+            start_s: gnss_until_s,
+            end_s: gnss_until_s + 60.0,
+        }];
+    }
+    sc
+}
+
+fn eskf_cfg() -> EskfConfig {
+    EskfConfig::for_sensor_set("wheel+gyro+gnss", ImuProfile::Industrial).expect("sensor set")
+}
+
+/// Horizontal drift and 2-dof NEES at outage start + 5/30/60 s.
+fn eskf_drift(recs: &[Record], tr: &Truth, outage: f64) -> ([f64; 3], [f64; 3]) {
+    let run = eskf::run(&eskf_cfg(), recs).expect("valid config");
+    let mut d = [0.0; 3];
+    let mut nees = [0.0; 3];
+    for (j, dt) in [5.0, 30.0, 60.0].iter().enumerate() {
+        let e = nearest(&run.estimates, outage + dt);
+        let err = e.xy() - truth_at(tr, ns_to_s(e.stamp_ns));
+        let p: Matrix2<f64> = e
+            .position_covariance()
+            .fixed_view::<2, 2>(0, 0)
+            .into_owned();
+        d[j] = err.norm();
+        nees[j] = (err.transpose() * p.try_inverse().expect("P_xy invertible") * err)[(0, 0)];
+    }
+    (d, nees)
+}
+
+/// RMS horizontal error over the outage `[outage, outage + 60]` of a trajectory.
+fn rms_over_outage(traj: &[(f64, Vector2<f64>)], tr: &Truth, outage: f64) -> f64 {
+    let errs: Vec<f64> = traj
+        .iter()
+        .filter(|(t, _)| *t > outage && *t < outage + 60.0)
+        .map(|(t, p)| (p - truth_at(tr, *t)).norm_squared())
+        .collect();
+    (errs.iter().sum::<f64>() / errs.len().max(1) as f64).sqrt()
+}
+
+fn ekf_trajectory(recs: &[Record]) -> Vec<(f64, Vector2<f64>)> {
+    let cfg = reckon_filter::preset("wheel+gyro+gnss").expect("preset");
+    let tfs: Vec<_> = recs
+        .iter()
+        .filter_map(|r| match &r.msg {
+            Message::Tf(v) => Some(v.clone()),
+            _ => None,
+        })
+        .flatten()
+        .collect();
+    let mut node =
+        reckon_filter::Node::new(cfg, reckon_filter::FilterKind::Ekf, &tfs).expect("node");
+    let mut est = vec![];
+    for r in recs {
+        est.extend(node.process(r));
+    }
+    est.extend(node.finish());
+    est.iter()
+        .map(|e| (ns_to_s(e.stamp_ns), Vector2::new(e.state[0], e.state[1])))
+        .collect()
+}
+
+fn ekf_drift(recs: &[Record], tr: &Truth, outage: f64) -> [f64; 3] {
+    let cfg = reckon_filter::preset("wheel+gyro+gnss").expect("preset");
+    let tfs: Vec<_> = recs
+        .iter()
+        .filter_map(|r| match &r.msg {
+            Message::Tf(v) => Some(v.clone()),
+            _ => None,
+        })
+        .flatten()
+        .collect();
+    let mut node =
+        reckon_filter::Node::new(cfg, reckon_filter::FilterKind::Ekf, &tfs).expect("node");
+    let mut est = vec![];
+    for r in recs {
+        est.extend(node.process(r));
+    }
+    est.extend(node.finish());
+    let mut d = [0.0; 3];
+    for (j, dt) in [5.0, 30.0, 60.0].iter().enumerate() {
+        let t = outage + dt;
+        let i = est
+            .partition_point(|e| ns_to_s(e.stamp_ns) < t)
+            .min(est.len() - 1);
+        let e = &est[i];
+        d[j] = (Vector2::new(e.state[0], e.state[1]) - truth_at(tr, ns_to_s(e.stamp_ns))).norm();
+    }
+    d
+}
+
+#[test]
+fn quay_outage_eskf_beats_ekf_and_is_consistent() {
+    let sc = quay(40.0);
+    for seed in [3u64, 11] {
+        let sim = reckon_sim::simulate(&sc, seed);
+        let tr = truth(&sim.records);
+        let run = eskf::run(&eskf_cfg(), &sim.records).expect("valid config");
+        let traj: Vec<_> = run
+            .estimates
+            .iter()
+            .map(|e| (ns_to_s(e.stamp_ns), e.xy()))
+            .collect();
+        let rms = rms_over_outage(&traj, &tr, 40.0);
+        let rms_ekf = rms_over_outage(&ekf_trajectory(&sim.records), &tr, 40.0);
+        let (d, nees) = eskf_drift(&sim.records, &tr, 40.0);
+        eprintln!(
+            "seed {seed}: rms eskf {rms:.3} ekf {rms_ekf:.3}; eskf drift {d:?} nees {nees:?}"
+        );
+        // RMS error through the 60 s outage at least 3× lower than the rl EKF's.
+        assert!(3.0 * rms < rms_ekf, "rms eskf {rms} ekf {rms_ekf}");
+        // single-run NEES (2 dof) below the 99.9 % χ²₂ bound (13.8) at 5/30/60 s.
+        for n in nees {
+            assert!(n < 13.8, "NEES {n}");
+        }
+    }
+}
+
+#[test]
+fn calibration_converges_with_sixty_seconds_of_gnss() {
+    let sc = quay(60.0);
+    let sim = reckon_sim::simulate(&sc, 6);
+    let tr = truth(&sim.records);
+    let run = eskf::run(&eskf_cfg(), &sim.records).expect("valid config");
+    let cal = nearest(&run.estimates, 60.0).calibration;
+    // Truth scale: truth path length / nominal rear-encoder distance over [0, 60] s.
+    let mut dist = 0.0;
+    for i in 1..tr.t.len() {
+        if tr.t[i] > 60.0 {
+            break;
+        }
+        dist += (tr.xy[i] - tr.xy[i - 1]).norm();
+    }
+    let (mut e0, mut e1) = (None, None);
+    for r in &sim.records {
+        if let Message::JointState(j) = &r.msg
+            && j.name.len() == 4
+            && ns_to_s(r.stamp_ns()) <= 60.0
+        {
+            let v = 0.5 * (j.position[2] + j.position[3]) * sc.vehicle.wheel_radius_m;
+            e0.get_or_insert(v);
+            e1 = Some(v);
+        }
+    }
+    let k_truth = dist / (e1.expect("encoders") - e0.expect("encoders"));
+    let k_err = (cal.wheel_radius_scale / k_truth - 1.0).abs();
+    assert!(
+        k_err < 1e-3,
+        "wheel scale {} vs truth {k_truth}",
+        cal.wheel_radius_scale
+    );
+    // Truth bias: least squares ω_m,z = (1+e) r + b over [0, 60] s.
+    let (mut sxx, mut sx, mut sy, mut sxy, mut n) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for r in &sim.records {
+        if let (true, Message::Imu(m)) = (r.topic == topics::IMU, &r.msg) {
+            let t = ns_to_s(r.stamp_ns());
+            if t > 60.0 {
+                break;
+            }
+            let i = tr.t.partition_point(|&s| s < t).min(tr.t.len() - 1);
+            let (x, y) = (tr.r[i], m.angular_velocity.z);
+            sxx += x * x;
+            sx += x;
+            sy += y;
+            sxy += x * y;
+            n += 1.0;
+        }
+    }
+    let e = (n * sxy - sx * sy) / (n * sxx - sx * sx);
+    let b = (sy - e * sx) / n;
+    // Seed 6 has a turn-on bias of about −1e-3 rad/s: within 10 % of it.
+    assert!(b.abs() > 5e-4, "seed choice: bias {b}");
+    assert!(
+        (cal.gyro_bias_z - b).abs() < 0.1 * b.abs(),
+        "bias {} vs {b}",
+        cal.gyro_bias_z
+    );
+}
+
+#[test]
+fn standstill_does_not_grow_position_covariance() {
+    let sc = Scenario::builtin("standstill").expect("built-in scenario");
+    let sim = reckon_sim::simulate(&sc, 2);
+    let mut cfg = EskfConfig::for_sensor_set("wheel+gyro", ImuProfile::Industrial).expect("set");
+    cfg.sensors.wheel = WheelSource::Odometry;
+    let run = eskf::run(&cfg, &sim.records).expect("valid config");
+    let first = &run.estimates[1];
+    let last = run.estimates.last().expect("estimates");
+    let p0 = first.covariance[(0, 0)] + first.covariance[(1, 1)];
+    let p1 = last.covariance[(0, 0)] + last.covariance[(1, 1)];
+    // Zero-velocity: no process noise on position while the wheels report rest.
+    assert!((p1 - p0).abs() <= 1e-12 * p0, "{p0} → {p1}");
+    // Zero-rate updates learn the gyro bias: σ_bz falls below 1/10 of the turn-on σ.
+    assert!(run.summary.calibration_sigma.gyro_bias_z < 1.05e-4);
+}
+
+/// True slip: replay the simulator's vehicle model and driver on a 2 ms grid.
+fn slip_replay(sc: &Scenario) -> Vec<(f64, f64)> {
+    use reckon_vehicle::dynamics::{AxleFriction, Controls, VehicleModel, VehicleState};
+    let params = sc.vehicle_params();
+    let model = VehicleModel::new(params.clone());
+    let route = sc.route_resolved().expect("route");
+    let mut driver =
+        reckon_sim::driver::Driver::new(&route, params.geometry, params.max_decel_mps2);
+    let mut s = VehicleState::default();
+    let mut c = Controls::default();
+    let xs = params.geometry.steered_axle_x();
+    let mut out = vec![];
+    let n = (sc.duration_s() / 0.002).round() as usize;
+    for k in 0..n {
+        let t = k as f64 * 0.002;
+        if k % 25 == 0 {
+            c = driver.control(t, s.x, s.y, s.yaw);
+        }
+        let (sy, cy) = s.yaw.sin_cos();
+        let mu = AxleFriction {
+            fixed: sc.floor.friction_at(s.x, s.y, params.friction),
+            steered: sc
+                .floor
+                .friction_at(s.x + cy * xs, s.y + sy * xs, params.friction),
+        };
+        model.step(&mut s, c, mu, 0.002);
+        if k % 10 == 0 {
+            let kappa = s.slip_ratio.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+            let alpha = s.slip_angle[0].abs().max(s.slip_angle[1].abs());
+            out.push((t + 0.002, kappa.max(alpha)));
+        }
+    }
+    out
+}
+
+#[test]
+fn slippery_patch_skids_are_flagged() {
+    let sc = Scenario::builtin("slippery-patch").expect("built-in scenario");
+    let sim = reckon_sim::simulate(&sc, 1);
+    let mut cfg = EskfConfig::for_sensor_set("wheel+gyro", ImuProfile::Industrial).expect("set");
+    cfg.sensors.wheel = WheelSource::JointStates;
+    let run = eskf::run(&cfg, &sim.records).expect("valid config");
+    let slip = &run.summary.slip;
+    let flagged = |t: f64| slip.intervals.iter().any(|iv| t >= iv[0] && t <= iv[1]);
+    let truth = slip_replay(&sc);
+    let (mut n_slip, mut hit, mut n_calm, mut fa) = (0, 0, 0, 0);
+    for &(t, s) in &truth {
+        if s > 0.05 {
+            n_slip += 1;
+            hit += flagged(t) as usize;
+        } else if s < 0.01 {
+            n_calm += 1;
+            fa += flagged(t) as usize;
+        }
+    }
+    let recall = hit as f64 / n_slip.max(1) as f64;
+    let false_alarm = fa as f64 / n_calm.max(1) as f64;
+    eprintln!(
+        "slip events {} recall {recall:.3} false alarms {false_alarm:.4}",
+        slip.events
+    );
+    assert!(n_slip > 50, "the scenario must contain a skid");
+    assert!(recall > 0.8, "recall {recall}");
+    assert!(false_alarm < 0.01, "false alarms {false_alarm}");
+}
+
+#[test]
+#[ignore = "20 seeds: run with --release -- --ignored --nocapture"]
+fn quay_outage_20_seeds() {
+    let sc = quay(40.0);
+    let mut sum = [[0.0; 3]; 3];
+    for seed in 0..20u64 {
+        let sim = reckon_sim::simulate(&sc, seed);
+        let tr = truth(&sim.records);
+        let (d, nees) = eskf_drift(&sim.records, &tr, 40.0);
+        let de = ekf_drift(&sim.records, &tr, 40.0);
+        for j in 0..3 {
+            sum[0][j] += d[j] / 20.0;
+            sum[1][j] += de[j] / 20.0;
+            sum[2][j] += nees[j] / 20.0;
+        }
+    }
+    eprintln!(
+        "mean drift 5/30/60 s: eskf {:?} ekf {:?}; ANEES(2 dof) {:?}",
+        sum[0], sum[1], sum[2]
+    );
+    for (eskf, ekf) in sum[0].iter().zip(sum[1].iter()) {
+        assert!(3.0 * eskf < *ekf, "eskf {eskf} ekf {ekf}");
+    }
+}
