@@ -1,3 +1,40 @@
-//! reckon-filter (being built)
+//! reckon-filter: robot_localization-compatible state estimation, free of I/O.
+//!
+//! - [`state`]: the 15-element state (x y z roll pitch yaw vx vy vz vroll vpitch vyaw ax ay az),
+//!   masks, [`Estimate`].
+//! - [`model`]: rl's motion model, its sparse Jacobian and structured covariance propagation.
+//! - [`measurement`]: prepared measurements, index selection, variance repair, gating.
+//! - [`control`]: the `use_control` term (limits and gains).
+//! - [`filter`]: the [`Filter`] trait every kind implements, [`FilterKind`].
+//! - [`ekf`], [`ukf`]: the two rl filters; [`fast`]: their vectorised kernels.
+//! - [`config`]: typed [`FilterConfig`] from rl YAML (ROS 1 / ROS 2) or reckon TOML, presets.
+//! - [`frames`]: static transforms and lookups.
+//! - [`prepare`]: turning messages into measurements (frames, masks, IMU pipeline, gravity).
+//! - [`synthetic`]: the standard synthetic stream (benchmarks, numerics tests).
+//! - [`node`]: the rl node loop over [`reckon_core::Record`]s (routing, queue, timing, output).
+//! - `eskf`: the error-state filter (another module owner).
 
+// `!(a < b)` is deliberate throughout: it is also true when a value is NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+// Index loops mirror the matrix formulas they implement.
+#![allow(clippy::needless_range_loop)]
+
+pub mod config;
+pub mod control;
+pub mod ekf;
 pub mod eskf;
+pub mod fast;
+pub mod filter;
+pub mod frames;
+pub mod measurement;
+pub mod model;
+pub mod node;
+pub mod prepare;
+pub mod state;
+pub mod synthetic;
+pub mod ukf;
+
+pub use config::{ConfigError, FilterConfig, SensorConfig, SensorKind, preset};
+pub use filter::{Filter, FilterKind};
+pub use node::{InputCounts, Node};
+pub use state::{Estimate, StateCovariance, StateVector};

@@ -102,7 +102,10 @@ end_s = 120.0
 
 const QUAY_OUTAGE: &str = r#"
 name = "quay-outage"
-description = "two laps of an 80 m × 20 m quay loop at 2.5 m/s with GNSS, outage from 40 s to 100 s"
+description = "two laps of an 80 m × 20 m quay loop at 2.5 m/s, 2 t payload, tyres 1 % under nominal radius; GNSS, outage from 40 s to 100 s"
+[vehicle]
+payload_kg = 2000.0
+wheel_radius_error = [-0.01, -0.01, -0.01, -0.01]
 [route]
 waypoints = [[0.0, 0.0], [80.0, 0.0], [80.0, 20.0], [0.0, 20.0]]
 speed_mps = 2.5

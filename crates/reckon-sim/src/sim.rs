@@ -470,7 +470,7 @@ pub fn simulate_into(scenario: &Scenario, seed: u64, sink: &mut impl FnMut(Recor
             && c.next_ns() == t_ns
         {
             c.k += 1;
-            let in_outage = outages.iter().any(|(a, b)| t_s >= *a && t_s < *b);
+            let in_outage = outages.iter().any(|(a, b)| t_s >= *a && t_s <= *b);
             // draw the noise even during outages so outages do not shift later noise
             let sigma = scenario.gnss.as_ref().map_or(0.0, |g| g.noise_m);
             let n = [

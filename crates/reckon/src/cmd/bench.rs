@@ -5,6 +5,8 @@
 //! predict (Δt = 5 ms) and one masked correct. Measurements are generated in blocks outside
 //! the timed region. `ns_per_predict` comes from a second, predict-only pass over the same
 //! stream; `ns_per_correct` is the rest of the full pass divided by the measurement count.
+//! `best_block_*` report the fastest 1024-measurement block, which is what the core does when
+//! no other process shares its CPU (the totals include any such interference).
 
 use anyhow::bail;
 use reckon_filter::ekf::Ekf;
@@ -32,9 +34,23 @@ pub struct Args {
 
 const BLOCK: usize = 1024;
 
-/// Runs the stream through `f`: returns (wall seconds of the full pass, of the predict pass).
-fn time_filter<F: Filter>(mut make: impl FnMut() -> F, n: u64) -> (f64, f64, StateCovariance) {
+/// Wall times of one benchmark run.
+struct Timing {
+    /// Full pass (predict + correct), seconds.
+    wall: f64,
+    /// Predict-only pass, seconds.
+    predict_wall: f64,
+    /// Fastest block of the full / predict-only pass, seconds per measurement (robust to
+    /// other processes sharing the core).
+    best_full: f64,
+    best_predict: f64,
+    p_end: StateCovariance,
+}
+
+/// Runs the stream through `f` twice: predict + correct, then predict only.
+fn time_filter<F: Filter>(mut make: impl FnMut() -> F, n: u64) -> Timing {
     let mut passes = [0.0f64; 2];
+    let mut best = [f64::MAX; 2];
     let mut p_end = StateCovariance::zeros();
     for (pass, wall) in passes.iter_mut().enumerate() {
         let mut stream = SyntheticStream::default();
@@ -43,8 +59,10 @@ fn time_filter<F: Filter>(mut make: impl FnMut() -> F, n: u64) -> (f64, f64, Sta
         let (_, first) = stream.next_measurement();
         let (x, p) = initialize_from(first, f.state(), f.covariance());
         f.reset_to(x, p);
-        let mut odom = stream.next_measurement().1.clone();
-        let mut imu = stream.next_measurement().1.clone();
+        // templates (masks and R) of the two measurement kinds; only z changes per message
+        let a = stream.next_measurement().1.clone();
+        let b = stream.next_measurement().1.clone();
+        let (mut imu, mut odom) = if a.mask[ROLL] { (a, b) } else { (b, a) };
         let mut zs: Vec<(bool, StateVector)> = Vec::with_capacity(BLOCK);
         let mut done = 0u64;
         let mut elapsed = 0.0;
@@ -64,7 +82,11 @@ fn time_filter<F: Filter>(mut make: impl FnMut() -> F, n: u64) -> (f64, f64, Sta
                     std::hint::black_box(f.correct(m));
                 }
             }
-            elapsed += start.elapsed().as_secs_f64();
+            let e = start.elapsed().as_secs_f64();
+            elapsed += e;
+            if k == BLOCK {
+                best[pass] = best[pass].min(e / k as f64);
+            }
             done += k as u64;
         }
         std::hint::black_box(f.state());
@@ -73,7 +95,13 @@ fn time_filter<F: Filter>(mut make: impl FnMut() -> F, n: u64) -> (f64, f64, Sta
         }
         *wall = elapsed;
     }
-    (passes[0], passes[1], p_end)
+    Timing {
+        wall: passes[0],
+        predict_wall: passes[1],
+        best_full: best[0],
+        best_predict: best[1],
+        p_end,
+    }
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -89,12 +117,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let x0 = StateVector::zeros();
     let p0 = cfg.initial_estimate_covariance;
     let n = args.measurements;
-    let (wall, predict_wall, p_end) = match kind {
+    let t = match kind {
         FilterKind::Ekf => time_filter(|| Ekf::new(x0, p0, noise.clone()), n),
         FilterKind::Ukf => time_filter(|| Ukf::new(x0, p0, noise.clone(), UkfParams::default()), n),
     };
-    if p_end.iter().any(|v| !v.is_finite()) {
-        return Err(crate::cmd::Internal(format!("{} covariance went non-finite in the benchmark", kind.name())).into());
+    let (wall, predict_wall) = (t.wall, t.predict_wall);
+    if t.p_end.iter().any(|v| !v.is_finite()) {
+        return Err(crate::cmd::Internal(format!(
+            "{} covariance went non-finite in the benchmark",
+            kind.name()
+        ))
+        .into());
     }
     let nf = n as f64;
     let ns_predict = predict_wall / nf * 1e9;
@@ -106,6 +139,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "measurements_per_s": nf / wall,
         "ns_per_predict": ns_predict,
         "ns_per_correct": ns_correct,
+        "best_block_measurements_per_s": if t.best_full < f64::MAX { 1.0 / t.best_full } else { nf / wall },
+        "best_block_ns_per_predict": if t.best_predict < f64::MAX { t.best_predict * 1e9 } else { ns_predict },
     });
     if args.json {
         println!("{}", serde_json::to_string(&out)?);

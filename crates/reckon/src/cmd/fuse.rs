@@ -88,7 +88,7 @@ pub fn load_config(path: &Path, node: Option<&str>) -> anyhow::Result<(FilterCon
 }
 
 enum Output {
-    Mcap(reckon_io::McapWriter),
+    Mcap(Box<reckon_io::McapWriter>),
     Csv(reckon_io::AtomicFile, PathBuf),
     Tum(reckon_io::AtomicFile, PathBuf),
 }
@@ -128,7 +128,12 @@ var_x,var_y,var_z,var_roll,var_pitch,var_yaw,var_vx,var_vy,var_vz\n";
 fn seconds(ns: i64) -> String {
     let neg = ns < 0;
     let a = ns.unsigned_abs();
-    format!("{}{}.{:09}", if neg { "-" } else { "" }, a / 1_000_000_000, a % 1_000_000_000)
+    format!(
+        "{}{}.{:09}",
+        if neg { "-" } else { "" },
+        a / 1_000_000_000,
+        a % 1_000_000_000
+    )
 }
 
 impl Output {
@@ -138,7 +143,7 @@ impl Output {
             .map(|e| e.to_string_lossy().to_ascii_lowercase())
             .unwrap_or_default();
         Ok(match ext.as_str() {
-            "mcap" => Output::Mcap(reckon_io::McapWriter::create(path)?),
+            "mcap" => Output::Mcap(Box::new(reckon_io::McapWriter::create(path)?)),
             "csv" => {
                 let mut f = reckon_io::AtomicFile::create(path)?;
                 f.write_all(CSV_HEADER.as_bytes())
@@ -167,7 +172,17 @@ impl Output {
                 let s = &e.state;
                 let q: Quaternion<f64> =
                     *reckon_core::rotation::quat_from_rpy(s[3], s[4], s[5]).quaternion();
-                let mut line = format!("{},{},{},{},{},{},{},{}", seconds(e.stamp_ns), s[0], s[1], s[2], q.i, q.j, q.k, q.w);
+                let mut line = format!(
+                    "{},{},{},{},{},{},{},{}",
+                    seconds(e.stamp_ns),
+                    s[0],
+                    s[1],
+                    s[2],
+                    q.i,
+                    q.j,
+                    q.k,
+                    q.w
+                );
                 for i in 3..15 {
                     line.push_str(&format!(",{}", s[i]));
                 }
@@ -287,7 +302,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         eprintln!("reckon fuse: warning: {w}");
     }
     let Some(last) = node.latest() else {
-        let topics: Vec<String> = config.sensors.iter().map(|s| format!("{} ({})", s.topic, s.name())).collect();
+        let topics: Vec<String> = config
+            .sensors
+            .iter()
+            .map(|s| format!("{} ({})", s.topic, s.name()))
+            .collect();
         bail!(
             "{}: the filter never produced an estimate: none of the configured inputs [{}] gave \
              a usable message",
@@ -298,8 +317,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let s = &last.state;
     let mut inputs = serde_json::Map::new();
     for sensor in &config.sensors {
-        let c = node.inputs().get(&sensor.topic).cloned().unwrap_or_default();
-        let mut o = serde_json::json!({"used": c.used, "rejected": c.rejected, "skipped": c.skipped});
+        let c = node
+            .inputs()
+            .get(&sensor.topic)
+            .cloned()
+            .unwrap_or_default();
+        let mut o =
+            serde_json::json!({"used": c.used, "rejected": c.rejected, "skipped": c.skipped});
         if !c.skip_reasons.is_empty() {
             o["skip_reasons"] = serde_json::json!(c.skip_reasons);
         }
@@ -337,7 +361,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             s[5]
         );
         for (t, c) in node.inputs() {
-            eprintln!("  {t}: used {}, rejected {}, skipped {}", c.used, c.rejected, c.skipped);
+            eprintln!(
+                "  {t}: used {}, rejected {}, skipped {}",
+                c.used, c.rejected, c.skipped
+            );
         }
     }
     Ok(())

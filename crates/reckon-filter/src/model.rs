@@ -1,0 +1,416 @@
+//! The robot_localization motion model (rl `Ekf::predict`, reference §2): a constant-acceleration,
+//! omnidirectional 3-D model with body-frame velocities.
+//!
+//! ```text
+//! pos⁺ = pos + R(φ,θ,ψ)·(v·Δ + ½·a·Δ²)       R = Rz(ψ)·Ry(θ)·Rx(φ)  (world_from_base)
+//! ang⁺ = ang + E(φ,θ)·ω·Δ                      E = [[1, sφtθ, cφtθ], [0, cφ, −sφ], [0, sφ/cθ, cφ/cθ]]
+//! v⁺ = v + a·Δ,  ω⁺ = ω,  a⁺ = a
+//! ```
+//! All trigonometric terms are evaluated at the prior angles; the angles are wrapped afterwards.
+//!
+//! The Jacobian `J = ∂f/∂x = I + N` is sparse: with 3-blocks (0 pos, 1 ang, 2 vel, 3 rate, 4 acc)
+//! the only non-zero blocks of N are `N01 = ∂(R·u)/∂ang` (u = vΔ + ½aΔ²), `N02 = R·Δ`,
+//! `N04 = ½R·Δ²`, `N11 = ∂(E·ω·Δ)/∂ang`, `N13 = E·Δ` and `N24 = Δ·I`.
+//! [`propagate_covariance`] forms `J·P·Jᵀ` from these blocks (≈1.4 k multiply-adds instead of
+//! the 6.75 k of two dense 15×15 products).
+
+use crate::state::*;
+use nalgebra::{Matrix3, Vector3};
+
+/// The non-identity blocks of the Jacobian at one prior state and step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JacobianBlocks {
+    /// ∂pos⁺/∂(φ,θ,ψ)
+    pub pos_ang: Matrix3<f64>,
+    /// ∂pos⁺/∂v = R·Δ
+    pub pos_vel: Matrix3<f64>,
+    /// ∂pos⁺/∂a = ½·R·Δ²
+    pub pos_acc: Matrix3<f64>,
+    /// ∂ang⁺/∂ang − I
+    pub ang_ang: Matrix3<f64>,
+    /// ∂ang⁺/∂ω = E·Δ
+    pub ang_rate: Matrix3<f64>,
+    /// ∂v⁺/∂a = Δ (times I)
+    pub dt: f64,
+}
+
+/// Sines and cosines of a state's roll, pitch, yaw (computed once per step).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Trig {
+    pub sr: f64,
+    pub cr: f64,
+    pub sp: f64,
+    pub cp: f64,
+    pub sy: f64,
+    pub cy: f64,
+}
+
+impl Trig {
+    pub fn of(x: &StateVector) -> Self {
+        let (sr, cr) = x[ROLL].sin_cos();
+        let (sp, cp) = x[PITCH].sin_cos();
+        let (sy, cy) = x[YAW].sin_cos();
+        Self {
+            sr,
+            cr,
+            sp,
+            cp,
+            sy,
+            cy,
+        }
+    }
+
+    /// R = Rz(ψ)·Ry(θ)·Rx(φ), written out.
+    pub fn rotation(&self) -> Matrix3<f64> {
+        let Trig {
+            sr,
+            cr,
+            sp,
+            cp,
+            sy,
+            cy,
+        } = *self;
+        Matrix3::new(
+            cy * cp,
+            cy * sp * sr - sy * cr,
+            cy * sp * cr + sy * sr,
+            sy * cp,
+            sy * sp * sr + cy * cr,
+            sy * sp * cr - cy * sr,
+            -sp,
+            cp * sr,
+            cp * cr,
+        )
+    }
+
+    /// The Euler-rate matrix E(φ,θ).
+    pub fn euler_rate(&self) -> Matrix3<f64> {
+        let Trig { sr, cr, sp, cp, .. } = *self;
+        let tp = sp / cp;
+        Matrix3::new(1.0, sr * tp, cr * tp, 0.0, cr, -sr, 0.0, sr / cp, cr / cp)
+    }
+}
+
+/// `world_from_base` rotation of the state's roll, pitch, yaw.
+pub fn rotation(x: &StateVector) -> Matrix3<f64> {
+    Trig::of(x).rotation()
+}
+
+/// The Euler-rate matrix E(φ,θ) mapping body rates to (φ̇, θ̇, ψ̇).
+pub fn euler_rate_matrix(roll: f64, pitch: f64) -> Matrix3<f64> {
+    let (sr, cr) = roll.sin_cos();
+    let (sp, cp) = pitch.sin_cos();
+    let tp = sp / cp;
+    Matrix3::new(1.0, sr * tp, cr * tp, 0.0, cr, -sr, 0.0, sr / cp, cr / cp)
+}
+
+/// `f(x)`: the state after `dt` seconds (angles wrapped).
+pub fn transition(x: &StateVector, dt: f64) -> StateVector {
+    transition_with(x, &Trig::of(x), dt)
+}
+
+/// [`transition`] with the prior angles' trigonometry supplied.
+pub fn transition_with(x: &StateVector, t: &Trig, dt: f64) -> StateVector {
+    let r = t.rotation();
+    let e = t.euler_rate();
+    let v = x.fixed_rows::<3>(LINEAR_VELOCITY).into_owned();
+    let w = x.fixed_rows::<3>(ANGULAR_VELOCITY).into_owned();
+    let a = x.fixed_rows::<3>(LINEAR_ACCELERATION).into_owned();
+    let mut out = *x;
+    let dpos = r * (v * dt + a * (0.5 * dt * dt));
+    let dang = e * w * dt;
+    for k in 0..3 {
+        out[POSITION + k] += dpos[k];
+        out[ORIENTATION + k] += dang[k];
+        out[LINEAR_VELOCITY + k] += a[k] * dt;
+    }
+    wrap_state_angles(&mut out);
+    out
+}
+
+/// The Jacobian blocks of [`transition`] at prior `x`.
+pub fn jacobian_blocks(x: &StateVector, dt: f64) -> JacobianBlocks {
+    jacobian_blocks_with(x, &Trig::of(x), dt)
+}
+
+/// [`jacobian_blocks`] with the prior angles' trigonometry supplied.
+pub fn jacobian_blocks_with(x: &StateVector, t: &Trig, dt: f64) -> JacobianBlocks {
+    let Trig {
+        sr,
+        cr,
+        sp,
+        cp,
+        sy,
+        cy,
+    } = *t;
+    let r = t.rotation();
+    let v = Vector3::new(x[VX], x[VY], x[VZ]);
+    let a = Vector3::new(x[AX], x[AY], x[AZ]);
+    let u = v * dt + a * (0.5 * dt * dt);
+    let (ux, uy, uz) = (u[0], u[1], u[2]);
+    // ∂(R·u)/∂(φ, θ, ψ), written out
+    let pos_ang = Matrix3::new(
+        (cy * sp * cr + sy * sr) * uy + (-cy * sp * sr + sy * cr) * uz,
+        -cy * sp * ux + cy * cp * sr * uy + cy * cp * cr * uz,
+        -sy * cp * ux + (-sy * sp * sr - cy * cr) * uy + (-sy * sp * cr + cy * sr) * uz,
+        (sy * sp * cr - cy * sr) * uy + (-sy * sp * sr - cy * cr) * uz,
+        -sy * sp * ux + sy * cp * sr * uy + sy * cp * cr * uz,
+        cy * cp * ux + (cy * sp * sr - sy * cr) * uy + (cy * sp * cr + sy * sr) * uz,
+        cp * cr * uy - cp * sr * uz,
+        -cp * ux - sp * sr * uy - sp * cr * uz,
+        0.0,
+    );
+    let (q, rr) = (x[VPITCH], x[VYAW]);
+    let tp = sp / cp;
+    let c2 = cp * cp;
+    let mut ang_ang = Matrix3::zeros();
+    ang_ang[(0, 0)] = (cr * tp * q - sr * tp * rr) * dt;
+    ang_ang[(0, 1)] = (sr * q + cr * rr) / c2 * dt;
+    ang_ang[(1, 0)] = (-sr * q - cr * rr) * dt;
+    ang_ang[(2, 0)] = (cr * q - sr * rr) / cp * dt;
+    ang_ang[(2, 1)] = (sr * q + cr * rr) * sp / c2 * dt;
+    JacobianBlocks {
+        pos_ang,
+        pos_vel: r * dt,
+        pos_acc: r * (0.5 * dt * dt),
+        ang_ang,
+        ang_rate: t.euler_rate() * dt,
+        dt,
+    }
+}
+
+/// The dense Jacobian (for tests and reference implementations).
+pub fn jacobian_dense(j: &JacobianBlocks) -> StateCovariance {
+    let mut m = StateCovariance::identity();
+    m.fixed_view_mut::<3, 3>(0, 3).copy_from(&j.pos_ang);
+    m.fixed_view_mut::<3, 3>(0, 6).copy_from(&j.pos_vel);
+    m.fixed_view_mut::<3, 3>(0, 12).copy_from(&j.pos_acc);
+    m.fixed_view_mut::<3, 3>(3, 3)
+        .copy_from(&(j.ang_ang + Matrix3::identity()));
+    m.fixed_view_mut::<3, 3>(3, 9).copy_from(&j.ang_rate);
+    m.fixed_view_mut::<3, 3>(6, 12)
+        .copy_from(&(Matrix3::identity() * j.dt));
+    m
+}
+
+/// `P ← J·P·Jᵀ` using the block structure of J (in place; the result is made exactly
+/// symmetric).
+pub fn propagate_covariance(p: &mut StateCovariance, j: &JacobianBlocks) {
+    // Rows: M = J·P = P + N·P. Row block 0 reads rows 1, 2, 4; row block 1 reads 1, 3;
+    // row block 2 reads 4 — updating in the order 0, 1, 2 only ever reads unmodified rows.
+    let d0 = j.pos_ang * p.fixed_rows::<3>(3)
+        + j.pos_vel * p.fixed_rows::<3>(6)
+        + j.pos_acc * p.fixed_rows::<3>(12);
+    let d1 = j.ang_ang * p.fixed_rows::<3>(3) + j.ang_rate * p.fixed_rows::<3>(9);
+    let d2 = p.fixed_rows::<3>(12) * j.dt;
+    {
+        let mut r0 = p.fixed_rows_mut::<3>(0);
+        r0 += d0;
+    }
+    {
+        let mut r1 = p.fixed_rows_mut::<3>(3);
+        r1 += d1;
+    }
+    {
+        let mut r2 = p.fixed_rows_mut::<3>(6);
+        r2 += d2;
+    }
+    // Columns: M·Jᵀ = M + M·Nᵀ, same ordering argument.
+    let c0 = p.fixed_columns::<3>(3) * j.pos_ang.transpose()
+        + p.fixed_columns::<3>(6) * j.pos_vel.transpose()
+        + p.fixed_columns::<3>(12) * j.pos_acc.transpose();
+    let c1 = p.fixed_columns::<3>(3) * j.ang_ang.transpose()
+        + p.fixed_columns::<3>(9) * j.ang_rate.transpose();
+    let c2 = p.fixed_columns::<3>(12) * j.dt;
+    {
+        let mut k0 = p.fixed_columns_mut::<3>(0);
+        k0 += c0;
+    }
+    {
+        let mut k1 = p.fixed_columns_mut::<3>(3);
+        k1 += c1;
+    }
+    {
+        let mut k2 = p.fixed_columns_mut::<3>(6);
+        k2 += c2;
+    }
+    symmetrize(p);
+}
+
+/// Replaces P by (P + Pᵀ)/2.
+pub fn symmetrize(p: &mut StateCovariance) {
+    for i in 0..STATE_SIZE {
+        for k in (i + 1)..STATE_SIZE {
+            let m = 0.5 * (p[(i, k)] + p[(k, i)]);
+            p[(i, k)] = m;
+            p[(k, i)] = m;
+        }
+    }
+}
+
+/// Process noise: a static Q (a noise *rate*, variance per second) or rl's dynamic variant.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProcessNoise {
+    pub q: StateCovariance,
+    /// `dynamic_process_noise_covariance`: scale the pose block by ‖(v, ω)‖².
+    pub dynamic: bool,
+    diagonal: bool,
+}
+
+impl ProcessNoise {
+    pub fn new(q: StateCovariance, dynamic: bool) -> Self {
+        let diagonal = (0..STATE_SIZE).all(|i| (0..STATE_SIZE).all(|k| i == k || q[(i, k)] == 0.0));
+        Self {
+            q,
+            dynamic,
+            diagonal,
+        }
+    }
+
+    /// Adds `Δ·Q̃` to P; `x` is the state whose velocities scale the dynamic variant.
+    pub fn add_to(&self, p: &mut StateCovariance, x: &StateVector, dt: f64) {
+        let s2 = if self.dynamic {
+            (VX..=VYAW).map(|i| x[i] * x[i]).sum::<f64>()
+        } else {
+            1.0
+        };
+        if self.diagonal {
+            for i in 0..STATE_SIZE {
+                let f = if i < 6 { s2 * dt } else { dt };
+                p[(i, i)] += f * self.q[(i, i)];
+            }
+        } else {
+            for i in 0..STATE_SIZE {
+                for k in 0..STATE_SIZE {
+                    let f = if i < 6 && k < 6 { s2 * dt } else { dt };
+                    p[(i, k)] += f * self.q[(i, k)];
+                }
+            }
+        }
+    }
+}
+
+/// rl's default Q diagonal (`FilterBase`, reference §7).
+pub const DEFAULT_Q_DIAGONAL: [f64; STATE_SIZE] = [
+    0.05, 0.05, 0.06, 0.03, 0.03, 0.06, 0.025, 0.025, 0.04, 0.01, 0.01, 0.02, 0.01, 0.01, 0.015,
+];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+    use proptest::prelude::*;
+
+    fn state(v: &[f64]) -> StateVector {
+        StateVector::from_column_slice(v)
+    }
+
+    #[test]
+    fn constant_velocity_straight_line() {
+        // yaw 90°: body vx = 2 m/s moves +y in the world: 2·0.5 = 1 m.
+        let mut x = StateVector::zeros();
+        x[YAW] = std::f64::consts::FRAC_PI_2;
+        x[VX] = 2.0;
+        let y = transition(&x, 0.5);
+        assert_relative_eq!(y[X], 0.0, epsilon = 1e-12);
+        assert_relative_eq!(y[Y], 1.0, epsilon = 1e-12);
+        assert_relative_eq!(y[VX], 2.0);
+    }
+
+    #[test]
+    fn constant_acceleration_closed_form() {
+        let mut x = StateVector::zeros();
+        x[VX] = 1.0;
+        x[AX] = 0.4;
+        let y = transition(&x, 2.0);
+        // s = v t + a t²/2 = 2 + 0.8
+        assert_relative_eq!(y[X], 2.8, epsilon = 1e-12);
+        assert_relative_eq!(y[VX], 1.8, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn constant_turn_closes_a_circle() {
+        // v = 1 m/s, r = 0.5 rad/s → circle of radius 2 m; after one period back at the origin
+        // (first-order integration error shrinks with the step).
+        let mut x = StateVector::zeros();
+        x[VX] = 1.0;
+        x[VYAW] = 0.5;
+        let period = 2.0 * std::f64::consts::PI / 0.5;
+        let n = 100_000;
+        let dt = period / n as f64;
+        for _ in 0..n {
+            x = transition(&x, dt);
+        }
+        assert!((x[X].powi(2) + x[Y].powi(2)).sqrt() < 1e-3, "{x}");
+        // a quarter turn: position (r, r)
+        let mut x2 = StateVector::zeros();
+        x2[VX] = 1.0;
+        x2[VYAW] = 0.5;
+        for _ in 0..n / 4 {
+            x2 = transition(&x2, dt);
+        }
+        assert_relative_eq!(x2[X], 2.0, epsilon = 1e-3);
+        assert_relative_eq!(x2[Y], 2.0, epsilon = 1e-3);
+    }
+
+    proptest! {
+        #[test]
+        fn jacobian_matches_finite_differences(
+            v in proptest::collection::vec(-1.2f64..1.2, 15), dt in 0.001f64..0.2
+        ) {
+            let x = state(&v);
+            let j = jacobian_dense(&jacobian_blocks(&x, dt));
+            let h = 1e-6;
+            for c in 0..STATE_SIZE {
+                let mut xp = x; xp[c] += h;
+                let mut xm = x; xm[c] -= h;
+                let fp = transition(&xp, dt);
+                let fm = transition(&xm, dt);
+                for r in 0..STATE_SIZE {
+                    let mut d = fp[r] - fm[r];
+                    if is_angle(r) { d = reckon_core::rotation::wrap_angle(d); }
+                    let fd = d / (2.0 * h);
+                    // rl's Jacobian has no ∂(angle)/∂ψ and ∂θ/∂θ terms beyond identity: exact here
+                    prop_assert!((fd - j[(r, c)]).abs() < 1e-5, "J[{},{}] = {} vs fd {}", r, c, j[(r, c)], fd);
+                }
+            }
+        }
+
+        #[test]
+        fn structured_propagation_equals_dense(
+            v in proptest::collection::vec(-1.2f64..1.2, 15),
+            a in proptest::collection::vec(-1.0f64..1.0, 225),
+            dt in 0.001f64..0.2
+        ) {
+            let x = state(&v);
+            let blocks = jacobian_blocks(&x, dt);
+            let j = jacobian_dense(&blocks);
+            let m = StateCovariance::from_column_slice(&a);
+            let p0 = m * m.transpose() + StateCovariance::identity() * 0.1;
+            let dense = j * p0 * j.transpose();
+            let mut p = p0;
+            propagate_covariance(&mut p, &blocks);
+            prop_assert!((p - dense).abs().max() < 1e-10);
+            prop_assert_eq!(p, p.transpose());
+        }
+    }
+
+    #[test]
+    fn dynamic_noise_scales_pose_block_only() {
+        let q =
+            StateCovariance::from_diagonal(&StateVector::from_column_slice(&DEFAULT_Q_DIAGONAL));
+        let pn = ProcessNoise::new(q, true);
+        let mut x = StateVector::zeros();
+        x[VX] = 3.0;
+        x[VYAW] = 4.0; // ‖·‖ = 5
+        let mut p = StateCovariance::zeros();
+        pn.add_to(&mut p, &x, 0.1);
+        assert_relative_eq!(p[(X, X)], 25.0 * 0.05 * 0.1, epsilon = 1e-12);
+        assert_relative_eq!(p[(VX, VX)], 0.025 * 0.1, epsilon = 1e-12);
+        // stationary: the pose block stops growing
+        let mut p2 = StateCovariance::zeros();
+        pn.add_to(&mut p2, &StateVector::zeros(), 0.1);
+        assert_eq!(p2[(YAW, YAW)], 0.0);
+        assert_relative_eq!(p2[(AZ, AZ)], 0.0015, epsilon = 1e-15);
+    }
+}

@@ -1,0 +1,1394 @@
+//! The robot_localization node loop over recorded messages (rl `RosFilter`, reference §4, §6),
+//! without any I/O: feed [`Record`]s in log-time order to [`Node::process`], collect the
+//! [`Estimate`]s it publishes.
+//!
+//! - **Routing**: each record's topic goes to the configured sensors (`odomN`, `twistN`,
+//!   `poseN`, `imuN`); `/tf_static` records add static transforms; the control topic
+//!   (`cmd_vel`) feeds the control term.
+//! - **Clock**: the node clock is the record log time. Every `1/frequency` s of that clock a
+//!   cycle runs: queued measurements stamped at or before now are fused in stamp order; with
+//!   none queued and `sensor_timeout` elapsed the filter predicts to now; the estimate is
+//!   published (stamped with the filter time) only when the filter time advanced.
+//! - **Per measurement**: the first one initialises the filter (measured entries copied into
+//!   state and covariance); later ones predict by `Δ = t − t_filter` when `Δ > 0` and then
+//!   correct; a measurement older than the filter time is fused without prediction and never
+//!   moves time back.
+//! - **Bad samples** are skipped and counted per topic, never fused: non-finite values or
+//!   variances on fused entries, zero/negative variances, a fused covariance block that is not
+//!   positive definite, stamps going backwards on a topic, missing transforms, wrong types.
+
+use crate::config::{FilterConfig, SensorConfig, SensorKind};
+use crate::control::control_acceleration;
+use crate::ekf::Ekf;
+use crate::filter::{Filter, FilterKind};
+use crate::frames::{FrameGraph, frame_key};
+use crate::measurement::{Correction, Measurement};
+use crate::model::ProcessNoise;
+use crate::prepare::*;
+use crate::state::*;
+use crate::ukf::{Ukf, UkfParams};
+use nalgebra::{Isometry3, Matrix3, Matrix6, Translation3, UnitQuaternion, Vector3};
+use reckon_core::msg::{Message, Record, TransformStamped};
+use std::cmp::Reverse;
+use std::collections::{BTreeMap, BinaryHeap, HashMap};
+
+/// Per-topic input accounting (messages, not parts).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct InputCounts {
+    /// At least one part was fused (or initialised the filter).
+    pub used: u64,
+    /// Every fusable part was rejected by its Mahalanobis gate.
+    pub rejected: u64,
+    /// Not fused: bad sample, backwards stamp, missing transform, wrong type, never processed.
+    pub skipped: u64,
+    /// Why messages were skipped (reason → count).
+    pub skip_reasons: BTreeMap<String, u64>,
+}
+
+/// Errors building a node.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum NodeError {
+    #[error("static transform: {0}")]
+    Transform(String),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+enum PartKind {
+    Pose = 0,
+    Twist = 1,
+    Accel = 2,
+}
+
+struct Queued {
+    stamp_ns: i64,
+    seq: u64,
+    msg_id: u64,
+    meas: Measurement,
+}
+impl PartialEq for Queued {
+    fn eq(&self, o: &Self) -> bool {
+        (self.stamp_ns, self.seq) == (o.stamp_ns, o.seq)
+    }
+}
+impl Eq for Queued {}
+impl PartialOrd for Queued {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Queued {
+    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+        (self.stamp_ns, self.seq).cmp(&(o.stamp_ns, o.seq))
+    }
+}
+
+struct PendingMsg {
+    topic: String,
+    parts_left: u32,
+    used: bool,
+    rejected: bool,
+}
+
+#[derive(Default)]
+struct SensorState {
+    /// Last header stamp per part (pose, twist, accel).
+    last_stamp: [Option<i64>; 3],
+    /// Relative mode: the first pose (in the message frame).
+    relative_origin: Option<Isometry3<f64>>,
+    /// Differential mode: the previous pose, its covariance and stamp.
+    previous: Option<(Isometry3<f64>, Matrix6<f64>, i64)>,
+}
+
+/// The rl node over recorded messages.
+pub struct Node {
+    config: FilterConfig,
+    filter: Box<dyn Filter>,
+    frames: FrameGraph,
+    routes: HashMap<String, Vec<usize>>,
+    sensor_state: Vec<SensorState>,
+    queue: BinaryHeap<Reverse<Queued>>,
+    pending: HashMap<u64, PendingMsg>,
+    counts: BTreeMap<String, InputCounts>,
+    next_msg_id: u64,
+    seq: u64,
+    initialized: bool,
+    filter_time_ns: i64,
+    last_published_ns: Option<i64>,
+    next_cycle_ns: Option<i64>,
+    period_ns: i64,
+    clock_ns: i64,
+    command: [f64; 6],
+    command_time_ns: Option<i64>,
+    prev_cycle: Option<(i64, Vector3<f64>)>,
+    angular_accel: Vector3<f64>,
+    latest: Option<Estimate>,
+    warnings: Vec<String>,
+    warned: std::collections::HashSet<String>,
+    base_alias: Option<String>,
+    predictions: u64,
+    corrections: u64,
+}
+
+impl Node {
+    /// A node running the given rl filter kind.
+    pub fn new(
+        config: FilterConfig,
+        kind: FilterKind,
+        static_tfs: &[TransformStamped],
+    ) -> Result<Node, NodeError> {
+        let noise = ProcessNoise::new(
+            config.process_noise_covariance,
+            config.dynamic_process_noise_covariance,
+        );
+        let x0 = config.initial_state;
+        let p0 = config.initial_estimate_covariance;
+        let filter: Box<dyn Filter> = match kind {
+            FilterKind::Ekf => Box::new(Ekf::new(x0, p0, noise)),
+            FilterKind::Ukf => Box::new(Ukf::new(
+                x0,
+                p0,
+                noise,
+                UkfParams {
+                    alpha: config.alpha,
+                    kappa: config.kappa,
+                    beta: config.beta,
+                },
+            )),
+        };
+        Self::with_filter(config, filter, static_tfs)
+    }
+
+    /// A node around any [`Filter`] (for filter kinds defined elsewhere).
+    pub fn with_filter(
+        config: FilterConfig,
+        filter: Box<dyn Filter>,
+        static_tfs: &[TransformStamped],
+    ) -> Result<Node, NodeError> {
+        let mut frames = FrameGraph::new();
+        for t in static_tfs {
+            frames.insert(t).map_err(NodeError::Transform)?;
+        }
+        let mut routes: HashMap<String, Vec<usize>> = HashMap::new();
+        for (i, s) in config.sensors.iter().enumerate() {
+            if s.config.iter().any(|&b| b) {
+                routes.entry(s.topic.clone()).or_default().push(i);
+            }
+        }
+        let period_ns = (1e9 / config.frequency).round().max(1.0) as i64;
+        let n = config.sensors.len();
+        Ok(Node {
+            config,
+            filter,
+            frames,
+            routes,
+            sensor_state: (0..n).map(|_| SensorState::default()).collect(),
+            queue: BinaryHeap::new(),
+            pending: HashMap::new(),
+            counts: BTreeMap::new(),
+            next_msg_id: 0,
+            seq: 0,
+            initialized: false,
+            filter_time_ns: 0,
+            last_published_ns: None,
+            next_cycle_ns: None,
+            period_ns,
+            clock_ns: i64::MIN,
+            command: [0.0; 6],
+            command_time_ns: None,
+            prev_cycle: None,
+            angular_accel: Vector3::zeros(),
+            latest: None,
+            warnings: Vec::new(),
+            warned: Default::default(),
+            base_alias: None,
+            predictions: 0,
+            corrections: 0,
+        })
+    }
+
+    /// The configuration in use.
+    pub fn config(&self) -> &FilterConfig {
+        &self.config
+    }
+
+    /// The filter core.
+    pub fn filter(&self) -> &dyn Filter {
+        self.filter.as_ref()
+    }
+
+    /// Per-topic counts of configured inputs.
+    pub fn inputs(&self) -> &BTreeMap<String, InputCounts> {
+        &self.counts
+    }
+
+    /// Warnings raised while running (each distinct one once).
+    pub fn warnings(&self) -> &[String] {
+        &self.warnings
+    }
+
+    /// The last published estimate.
+    pub fn latest(&self) -> Option<&Estimate> {
+        self.latest.as_ref()
+    }
+
+    /// The filter's current state (even if not yet published), once initialised.
+    pub fn current(&self) -> Option<Estimate> {
+        self.initialized.then(|| Estimate {
+            stamp_ns: self.filter_time_ns,
+            state: *self.filter.state(),
+            covariance: *self.filter.covariance(),
+        })
+    }
+
+    /// Number of predictions and corrections run so far.
+    pub fn step_counts(&self) -> (u64, u64) {
+        (self.predictions, self.corrections)
+    }
+
+    fn warn_once(&mut self, key: &str, text: String) {
+        if self.warned.insert(key.to_string()) {
+            self.warnings.push(text);
+        }
+    }
+
+    fn count(&mut self, topic: &str) -> &mut InputCounts {
+        if !self.counts.contains_key(topic) {
+            self.counts
+                .insert(topic.to_string(), InputCounts::default());
+        }
+        self.counts.get_mut(topic).expect("inserted above")
+    }
+
+    fn skip(&mut self, topic: &str, reason: &str) {
+        let c = self.count(topic);
+        c.skipped += 1;
+        *c.skip_reasons.entry(reason.to_string()).or_insert(0) += 1;
+    }
+
+    /// Feeds one record (in log-time order). Returns the estimates published meanwhile.
+    pub fn process(&mut self, rec: &Record) -> Vec<Estimate> {
+        let mut out = Vec::new();
+        let t = rec.log_time_ns.max(self.clock_ns);
+        self.clock_ns = t;
+        match self.next_cycle_ns {
+            None => self.next_cycle_ns = Some(t + self.period_ns),
+            Some(_) => {
+                while let Some(c) = self.next_cycle_ns
+                    && c <= t
+                {
+                    self.cycle(c, &mut out);
+                    self.next_cycle_ns = Some(c + self.period_ns);
+                }
+            }
+        }
+        self.ingest(rec);
+        out
+    }
+
+    /// Ends the replay: one last cycle at the last clock time; unprocessed messages count as
+    /// skipped. Returns the estimates published.
+    pub fn finish(&mut self) -> Vec<Estimate> {
+        let mut out = Vec::new();
+        if self.clock_ns > i64::MIN {
+            self.cycle(self.clock_ns, &mut out);
+        }
+        while let Some(Reverse(q)) = self.queue.pop() {
+            self.part_done(q.msg_id, None);
+        }
+        out
+    }
+
+    fn ingest(&mut self, rec: &Record) {
+        if let Message::Tf(tfs) = &rec.msg {
+            // only static transforms: a dynamic /tf (odom → base_link…) is not a mount
+            if frame_key(&rec.topic) == frame_key(reckon_core::msg::topics::TF_STATIC) {
+                for tf in tfs {
+                    if let Err(e) = self.frames.insert(tf) {
+                        self.warn_once(&format!("tf:{e}"), format!("{}: {e}", rec.topic));
+                    }
+                }
+            }
+            return;
+        }
+        if self.config.use_control && self.is_control_topic(&rec.topic) {
+            let tw = match &rec.msg {
+                Message::Twist(t) => Some(t.clone()),
+                Message::TwistStamped(t) => Some(t.twist.clone()),
+                _ => None,
+            };
+            if let Some(tw) = tw {
+                let v = [
+                    tw.linear.x,
+                    tw.linear.y,
+                    tw.linear.z,
+                    tw.angular.x,
+                    tw.angular.y,
+                    tw.angular.z,
+                ];
+                if v.iter().all(|x| x.is_finite()) {
+                    self.command = v;
+                    self.command_time_ns = Some(rec.log_time_ns);
+                }
+            }
+            return;
+        }
+        let Some(sensors) = self.routes.get(&rec.topic).cloned() else {
+            return;
+        };
+        for si in sensors {
+            self.handle_sensor(si, rec);
+        }
+    }
+
+    fn is_control_topic(&self, topic: &str) -> bool {
+        let want = frame_key(&self.config.control_topic);
+        let got = frame_key(topic);
+        got == want || got.ends_with(&format!("/{want}"))
+    }
+
+    /// `target_from_source` with rl's "same frame → identity" rule and base_link aliasing.
+    fn lookup(&mut self, target: &str, source: &str) -> Option<Isometry3<f64>> {
+        let source = if source.is_empty() { target } else { source };
+        if let Some(t) = self.frames.lookup(target, source) {
+            return Some(t);
+        }
+        // A recording whose robot frame is `base_link` run with a config naming another
+        // base frame that no transform mentions (e.g. the thesis' simulation_base_footprint):
+        // treat the two as the same frame, and say so.
+        let base = self.config.base_link_frame.clone();
+        if !self.frames.knows(&base) {
+            let alias = |f: &str| {
+                if frame_key(f) == "base_link" {
+                    base.clone()
+                } else {
+                    frame_key(f).to_string()
+                }
+            };
+            let (ta, sa) = (alias(target), alias(source));
+            let r = if ta == sa {
+                Some(Isometry3::identity())
+            } else {
+                let tt = if ta == base {
+                    "base_link".to_string()
+                } else {
+                    ta.clone()
+                };
+                let ss = if sa == base {
+                    "base_link".to_string()
+                } else {
+                    sa.clone()
+                };
+                self.frames.lookup(&tt, &ss)
+            };
+            if r.is_some() && self.base_alias.is_none() {
+                self.base_alias = Some(base.clone());
+                self.warn_once(
+                    "alias",
+                    format!(
+                        "base_link_frame '{base}' has no transform; treating the recording's \
+                         'base_link' as '{base}'"
+                    ),
+                );
+            }
+            return r;
+        }
+        None
+    }
+
+    fn new_message(&mut self, topic: &str) -> u64 {
+        let id = self.next_msg_id;
+        self.next_msg_id += 1;
+        self.pending.insert(
+            id,
+            PendingMsg {
+                topic: topic.to_string(),
+                parts_left: 0,
+                used: false,
+                rejected: false,
+            },
+        );
+        id
+    }
+
+    fn enqueue(&mut self, msg_id: u64, stamp_ns: i64, mut meas: Measurement) {
+        if self.config.two_d_mode {
+            apply_two_d_mode(&mut meas);
+        }
+        if let Some(p) = self.pending.get_mut(&msg_id) {
+            p.parts_left += 1;
+        }
+        self.seq += 1;
+        self.queue.push(Reverse(Queued {
+            stamp_ns,
+            seq: self.seq,
+            msg_id,
+            meas,
+        }));
+    }
+
+    /// Finalises a message with no queued parts (nothing to fuse).
+    fn close_if_empty(&mut self, msg_id: u64, reason: &str) {
+        let empty = self.pending.get(&msg_id).is_some_and(|p| p.parts_left == 0);
+        if empty && let Some(p) = self.pending.remove(&msg_id) {
+            self.skip(&p.topic, reason);
+        }
+    }
+
+    fn part_done(&mut self, msg_id: u64, outcome: Option<Correction>) {
+        let Some(p) = self.pending.get_mut(&msg_id) else {
+            return;
+        };
+        match outcome {
+            Some(Correction::Accepted) => p.used = true,
+            Some(Correction::Rejected { .. }) => p.rejected = true,
+            _ => {}
+        }
+        p.parts_left = p.parts_left.saturating_sub(1);
+        if p.parts_left == 0 {
+            let p = self.pending.remove(&msg_id).expect("present");
+            let c = self.count(&p.topic);
+            if p.used {
+                c.used += 1;
+            } else if p.rejected {
+                c.rejected += 1;
+            } else {
+                c.skipped += 1;
+                *c.skip_reasons
+                    .entry(if outcome.is_none() {
+                        "never processed (stamped after the end)".to_string()
+                    } else {
+                        "nothing to fuse".to_string()
+                    })
+                    .or_insert(0) += 1;
+            }
+        }
+    }
+
+    /// Stamp rule per sub-topic: older than the previous one → dropped.
+    fn check_stamp(&mut self, si: usize, part: PartKind, stamp: i64) -> bool {
+        let last = &mut self.sensor_state[si].last_stamp[part as usize];
+        if let Some(l) = *last
+            && stamp < l
+        {
+            return false;
+        }
+        *last = Some(stamp);
+        true
+    }
+
+    fn handle_sensor(&mut self, si: usize, rec: &Record) {
+        let sensor = self.config.sensors[si].clone();
+        let topic = rec.topic.as_str();
+        let stamp = rec.stamp_ns();
+        match (&sensor.kind, &rec.msg) {
+            (SensorKind::Odom, Message::Odometry(o)) => {
+                let pose_on = sensor.config[..6].iter().any(|&b| b);
+                let twist_on = sensor.config[6..12].iter().any(|&b| b);
+                // validate everything used first: a bad part skips the whole message
+                if let Err(why) = validate_pose(
+                    pose_on.then_some((&o.pose.pose, &o.pose.covariance)),
+                    &sensor.config,
+                )
+                .and_then(|_| {
+                    validate_twist(
+                        twist_on.then_some((&o.twist.twist, &o.twist.covariance)),
+                        &sensor.config,
+                    )
+                }) {
+                    self.skip(topic, &why);
+                    return;
+                }
+                let pose_ok = !pose_on || self.check_stamp(si, PartKind::Pose, stamp);
+                let twist_ok = !twist_on || self.check_stamp(si, PartKind::Twist, stamp);
+                if !(pose_ok && twist_ok) {
+                    self.skip(topic, "stamp older than the previous message");
+                    return;
+                }
+                let id = self.new_message(topic);
+                if pose_on {
+                    self.pose_part(
+                        si,
+                        &sensor,
+                        id,
+                        stamp,
+                        &o.header.frame_id,
+                        &o.child_frame_id,
+                        &o.pose.pose.position,
+                        &o.pose.pose.orientation,
+                        &o.pose.covariance,
+                    );
+                }
+                if twist_on {
+                    let frame = o.child_frame_id.clone();
+                    self.twist_part(
+                        &sensor,
+                        id,
+                        stamp,
+                        &frame,
+                        &o.twist.twist.linear,
+                        &o.twist.twist.angular,
+                        &o.twist.covariance,
+                    );
+                }
+                self.close_if_empty(id, "no transform to the target frame");
+            }
+            (SensorKind::Twist, Message::TwistWithCovarianceStamped(t)) => {
+                if let Err(why) =
+                    validate_twist(Some((&t.twist.twist, &t.twist.covariance)), &sensor.config)
+                {
+                    self.skip(topic, &why);
+                    return;
+                }
+                if !self.check_stamp(si, PartKind::Twist, stamp) {
+                    self.skip(topic, "stamp older than the previous message");
+                    return;
+                }
+                let id = self.new_message(topic);
+                self.twist_part(
+                    &sensor,
+                    id,
+                    stamp,
+                    &t.header.frame_id,
+                    &t.twist.twist.linear,
+                    &t.twist.twist.angular,
+                    &t.twist.covariance,
+                );
+                self.close_if_empty(id, "no transform to the target frame");
+            }
+            (SensorKind::Pose, Message::PoseWithCovarianceStamped(p)) => {
+                if let Err(why) =
+                    validate_pose(Some((&p.pose.pose, &p.pose.covariance)), &sensor.config)
+                {
+                    self.skip(topic, &why);
+                    return;
+                }
+                if !self.check_stamp(si, PartKind::Pose, stamp) {
+                    self.skip(topic, "stamp older than the previous message");
+                    return;
+                }
+                let id = self.new_message(topic);
+                self.pose_part(
+                    si,
+                    &sensor,
+                    id,
+                    stamp,
+                    &p.header.frame_id,
+                    "",
+                    &p.pose.pose.position,
+                    &p.pose.pose.orientation,
+                    &p.pose.covariance,
+                );
+                self.close_if_empty(id, "no transform to the target frame");
+            }
+            (SensorKind::Imu, Message::Imu(m)) => self.handle_imu(si, &sensor, rec, m),
+            _ => self.skip(
+                topic,
+                &format!(
+                    "message type {} does not fit {}",
+                    rec.msg.ros2_type(),
+                    sensor.name()
+                ),
+            ),
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn pose_part(
+        &mut self,
+        si: usize,
+        sensor: &SensorConfig,
+        id: u64,
+        stamp: i64,
+        frame_id: &str,
+        child_frame: &str,
+        position: &Vector3<f64>,
+        orientation: &nalgebra::Quaternion<f64>,
+        cov: &Matrix6<f64>,
+    ) {
+        let q = unit_or_identity(orientation);
+        let mut pose = Isometry3::from_parts(Translation3::from(*position), q);
+        let mut cov = *cov;
+        if sensor.pose_use_child_frame && !child_frame.is_empty() {
+            let base = self.config.base_link_frame.clone();
+            let Some(child_from_base) = self.lookup(child_frame, &base) else {
+                return;
+            };
+            pose *= child_from_base;
+            let rc = child_from_base.rotation.to_rotation_matrix().into_inner();
+            let mut c6 = Matrix6::zeros();
+            c6.fixed_view_mut::<3, 3>(0, 0).copy_from(&rc);
+            c6.fixed_view_mut::<3, 3>(3, 3).copy_from(&rc);
+            cov = c6.transpose() * cov * c6;
+        }
+        if sensor.differential {
+            let prev = self.sensor_state[si].previous.replace((pose, cov, stamp));
+            let Some((p0, c0, t0)) = prev else {
+                return; // the first message only primes differential mode
+            };
+            let dt = (stamp - t0) as f64 * 1e-9;
+            if !(dt > 0.0) {
+                return;
+            }
+            let (v, w, c) = differential_twist(&p0, &pose, &c0, &cov, dt);
+            let mask = pose_mask_to_twist(&sensor.config);
+            let m = twist_measurement(
+                &v,
+                &w,
+                &c,
+                &mask,
+                &Isometry3::identity(),
+                &self.state_omega(),
+                sensor.pose_rejection_threshold,
+            );
+            self.enqueue(id, stamp, m);
+            return;
+        }
+        if sensor.relative {
+            let origin = *self.sensor_state[si].relative_origin.get_or_insert(pose);
+            pose = origin.inverse() * pose;
+        }
+        let world = self.config.world_frame.clone();
+        let Some(world_from_frame) = self.lookup(&world, frame_id) else {
+            return;
+        };
+        let m = pose_measurement(
+            &pose.translation.vector,
+            &pose.rotation,
+            &cov,
+            &sensor.config,
+            &world_from_frame,
+            sensor.pose_rejection_threshold,
+        );
+        self.enqueue(id, stamp, m);
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn twist_part(
+        &mut self,
+        sensor: &SensorConfig,
+        id: u64,
+        stamp: i64,
+        frame: &str,
+        linear: &Vector3<f64>,
+        angular: &Vector3<f64>,
+        cov: &Matrix6<f64>,
+    ) {
+        let base = self.config.base_link_frame.clone();
+        let Some(base_from_sensor) = self.lookup(&base, frame) else {
+            return;
+        };
+        let m = twist_measurement(
+            linear,
+            angular,
+            cov,
+            &sensor.config,
+            &base_from_sensor,
+            &self.state_omega(),
+            sensor.twist_rejection_threshold,
+        );
+        self.enqueue(id, stamp, m);
+    }
+
+    fn state_omega(&self) -> Vector3<f64> {
+        let x = self.filter.state();
+        Vector3::new(x[VROLL], x[VPITCH], x[VYAW])
+    }
+
+    fn handle_imu(
+        &mut self,
+        si: usize,
+        sensor: &SensorConfig,
+        rec: &Record,
+        m: &reckon_core::msg::Imu,
+    ) {
+        let topic = rec.topic.as_str();
+        let stamp = rec.stamp_ns();
+        let cfg = &sensor.config;
+        let has = |c: &Matrix3<f64>| (c[(0, 0)] + 1.0).abs() > 1e-9;
+        let orient_on = cfg[ROLL..=YAW].iter().any(|&b| b) && has(&m.orientation_covariance);
+        let rate_on = cfg[VROLL..=VYAW].iter().any(|&b| b) && has(&m.angular_velocity_covariance);
+        let acc_on = cfg[AX..=AZ].iter().any(|&b| b) && has(&m.linear_acceleration_covariance);
+        // orientation is also needed for gravity removal when the IMU gives one
+        let orientation_given = has(&m.orientation_covariance);
+        let mut q_imu = None;
+        if orientation_given && (orient_on || (acc_on && sensor.remove_gravitational_acceleration))
+        {
+            let q = &m.orientation;
+            let parts = [q.w, q.i, q.j, q.k];
+            if !parts.iter().all(|v| v.is_finite()) {
+                self.skip(topic, "non-finite orientation");
+                return;
+            }
+            q_imu = Some(unit_or_identity(q));
+        }
+        type Check<'a> = (bool, &'a Matrix3<f64>, &'a [f64; 3], usize, &'a str);
+        let checks: [Check; 3] = [
+            (
+                orient_on,
+                &m.orientation_covariance,
+                &[0.0; 3],
+                ROLL,
+                "orientation",
+            ),
+            (
+                rate_on,
+                &m.angular_velocity_covariance,
+                &[
+                    m.angular_velocity.x,
+                    m.angular_velocity.y,
+                    m.angular_velocity.z,
+                ],
+                VROLL,
+                "angular velocity",
+            ),
+            (
+                acc_on,
+                &m.linear_acceleration_covariance,
+                &[
+                    m.linear_acceleration.x,
+                    m.linear_acceleration.y,
+                    m.linear_acceleration.z,
+                ],
+                AX,
+                "linear acceleration",
+            ),
+        ];
+        for (on, cov, vals, off, what) in checks {
+            if !on {
+                continue;
+            }
+            if !vals.iter().all(|v| v.is_finite()) {
+                self.skip(topic, &format!("non-finite {what}"));
+                return;
+            }
+            if let Err(why) = check_cov3(cov, [cfg[off], cfg[off + 1], cfg[off + 2]]) {
+                self.skip(topic, &format!("{what} covariance: {why}"));
+                return;
+            }
+        }
+        if !(orient_on || rate_on || acc_on) {
+            self.skip(topic, "no fusable field (covariance −1 or not configured)");
+            return;
+        }
+        let ok = (!orient_on || self.check_stamp(si, PartKind::Pose, stamp))
+            && (!rate_on || self.check_stamp(si, PartKind::Twist, stamp))
+            && (!acc_on || self.check_stamp(si, PartKind::Accel, stamp));
+        if !ok {
+            self.skip(topic, "stamp older than the previous message");
+            return;
+        }
+        let base = self.config.base_link_frame.clone();
+        let Some(base_from_imu) = self.lookup(&base, &m.header.frame_id) else {
+            self.skip(
+                topic,
+                &format!("no transform {base} ← {}", m.header.frame_id),
+            );
+            return;
+        };
+        let id = self.new_message(topic);
+        if orient_on && let Some(q) = q_imu {
+            let q_used = if sensor.relative {
+                let origin = self.sensor_state[si]
+                    .relative_origin
+                    .get_or_insert(Isometry3::from_parts(Translation3::identity(), q))
+                    .rotation;
+                origin.inverse() * q
+            } else {
+                q
+            };
+            let (rpy, rz) = imu_orientation_rpy(&q_used, &base_from_imu);
+            if sensor.differential {
+                let pose = Isometry3::from_parts(
+                    Translation3::identity(),
+                    reckon_core::rotation::quat_from_rpy(rpy[0], rpy[1], rpy[2]),
+                );
+                let mut c6 = Matrix6::zeros();
+                c6.fixed_view_mut::<3, 3>(3, 3)
+                    .copy_from(&(rz * m.orientation_covariance * rz.transpose()));
+                let prev = self.sensor_state[si].previous.replace((pose, c6, stamp));
+                if let Some((p0, c0, t0)) = prev {
+                    let dt = (stamp - t0) as f64 * 1e-9;
+                    if dt > 0.0 {
+                        let (v, w, c) = differential_twist(&p0, &pose, &c0, &c6, dt);
+                        let mut mask = pose_mask_to_twist(&[
+                            false, false, false, cfg[ROLL], cfg[PITCH], cfg[YAW], false, false,
+                            false, false, false, false, false, false, false,
+                        ]);
+                        mask[VX] = false;
+                        let meas = twist_measurement(
+                            &v,
+                            &w,
+                            &c,
+                            &mask,
+                            &Isometry3::identity(),
+                            &self.state_omega(),
+                            sensor.pose_rejection_threshold,
+                        );
+                        self.enqueue(id, stamp, meas);
+                    }
+                }
+            } else {
+                let meas = imu_orientation_measurement(
+                    &rpy,
+                    &rz,
+                    &m.orientation_covariance,
+                    cfg,
+                    sensor.pose_rejection_threshold,
+                );
+                self.enqueue(id, stamp, meas);
+            }
+        }
+        if rate_on {
+            let meas = imu_angular_measurement(
+                &m.angular_velocity,
+                &m.angular_velocity_covariance,
+                cfg,
+                &base_from_imu,
+                sensor.twist_rejection_threshold,
+            );
+            self.enqueue(id, stamp, meas);
+        }
+        if acc_on {
+            let g_s = if sensor.remove_gravitational_acceleration {
+                let world_from_base = crate::model::rotation(self.filter.state());
+                gravity_in_sensor(
+                    q_imu.as_ref(),
+                    sensor.relative,
+                    &base_from_imu,
+                    &world_from_base,
+                    self.config.gravitational_acceleration,
+                )
+            } else {
+                Vector3::zeros()
+            };
+            let meas = imu_acceleration_measurement(
+                &m.linear_acceleration,
+                &m.linear_acceleration_covariance,
+                cfg,
+                &base_from_imu,
+                &g_s,
+                &self.state_omega(),
+                &self.angular_accel,
+                sensor.linear_acceleration_rejection_threshold,
+            );
+            self.enqueue(id, stamp, meas);
+        }
+        self.close_if_empty(id, "nothing to fuse");
+    }
+
+    /// One periodic update at node time `now`.
+    fn cycle(&mut self, now: i64, out: &mut Vec<Estimate>) {
+        let mut predict_now = self.config.predict_to_current_time;
+        if !self.queue.is_empty() {
+            while let Some(Reverse(top)) = self.queue.peek() {
+                if top.stamp_ns > now {
+                    break;
+                }
+                let Some(Reverse(q)) = self.queue.pop() else {
+                    break;
+                };
+                let outcome = self.process_measurement(q.stamp_ns, &q.meas);
+                self.part_done(q.msg_id, Some(outcome));
+            }
+        } else if self.initialized {
+            let since = (now - self.filter_time_ns) as f64 * 1e-9;
+            if since >= self.config.sensor_timeout {
+                predict_now = true;
+            }
+        }
+        if self.initialized && predict_now && now > self.filter_time_ns {
+            let dt = (now - self.filter_time_ns) as f64 * 1e-9;
+            self.predict(now, dt);
+            self.filter_time_ns = now;
+        }
+        // angular acceleration by finite difference over cycles (§6.6)
+        if self.initialized {
+            let w = self.state_omega();
+            if let Some((t0, w0)) = self.prev_cycle {
+                let dt = (now - t0) as f64 * 1e-9;
+                if dt > 0.0 {
+                    self.angular_accel = (w - w0) / dt;
+                }
+            }
+            self.prev_cycle = Some((now, w));
+            let advanced = self
+                .last_published_ns
+                .is_none_or(|l| self.filter_time_ns > l);
+            if advanced || self.config.permit_corrected_publication {
+                let e = Estimate {
+                    stamp_ns: self.filter_time_ns,
+                    state: *self.filter.state(),
+                    covariance: *self.filter.covariance(),
+                };
+                self.last_published_ns = Some(self.filter_time_ns);
+                self.latest = Some(e.clone());
+                out.push(e);
+            }
+        }
+    }
+
+    fn predict(&mut self, t_ref: i64, dt: f64) {
+        let control = self.config.control.as_ref().map(|c| {
+            let timed_out = self
+                .command_time_ns
+                .is_none_or(|tc| (t_ref - tc) as f64 * 1e-9 >= c.timeout);
+            control_acceleration(c, self.filter.state(), &self.command, timed_out)
+        });
+        self.filter.predict(dt, control.as_ref());
+        self.predictions += 1;
+    }
+
+    fn process_measurement(&mut self, stamp: i64, m: &Measurement) -> Correction {
+        if !self.initialized {
+            let mut x = self.config.initial_state;
+            let mut p = self.config.initial_estimate_covariance;
+            let mut idx = [0usize; STATE_SIZE];
+            let n = m.update_indices(&mut idx);
+            if n == 0 {
+                return Correction::Empty;
+            }
+            for &i in &idx[..n] {
+                x[i] = m.z[i];
+                for &k in &idx[..n] {
+                    p[(i, k)] = m.r[(i, k)];
+                }
+            }
+            wrap_state_angles(&mut x);
+            self.filter.reset_to(x, p);
+            self.initialized = true;
+            self.filter_time_ns = stamp;
+            return Correction::Accepted;
+        }
+        let dt_ns = stamp - self.filter_time_ns;
+        if dt_ns > 0 {
+            self.predict(stamp, dt_ns as f64 * 1e-9);
+        }
+        let out = self.filter.correct(m);
+        self.corrections += 1;
+        if dt_ns >= 0 {
+            self.filter_time_ns = stamp;
+        }
+        out
+    }
+}
+
+fn unit_or_identity(q: &nalgebra::Quaternion<f64>) -> UnitQuaternion<f64> {
+    let n = q.norm();
+    if n < 1e-12 {
+        return UnitQuaternion::identity();
+    }
+    UnitQuaternion::new_unchecked(q / n)
+}
+
+/// Checks the fused part of a covariance block: finite, positive variances, positive definite.
+fn check_block<const N: usize>(
+    c: &nalgebra::SMatrix<f64, N, N>,
+    mask: &[bool],
+) -> Result<(), String> {
+    let idx: Vec<usize> = (0..N).filter(|&i| mask[i]).collect();
+    for &i in &idx {
+        let v = c[(i, i)];
+        if !v.is_finite() {
+            return Err("non-finite variance".into());
+        }
+        if v <= 0.0 {
+            return Err(if v == 0.0 {
+                "zero variance".into()
+            } else {
+                "negative variance".into()
+            });
+        }
+    }
+    let n = idx.len();
+    let mut sub = nalgebra::DMatrix::<f64>::zeros(n, n);
+    for (a, &i) in idx.iter().enumerate() {
+        for (b, &k) in idx.iter().enumerate() {
+            let v = c[(i, k)];
+            if !v.is_finite() {
+                return Err("non-finite covariance".into());
+            }
+            sub[(a, b)] = 0.5 * (v + c[(k, i)]);
+        }
+    }
+    if n > 1 && nalgebra::linalg::Cholesky::new(sub).is_none() {
+        return Err("covariance not positive definite".into());
+    }
+    Ok(())
+}
+
+fn check_cov3(c: &Matrix3<f64>, mask: [bool; 3]) -> Result<(), String> {
+    check_block(c, &mask)
+}
+
+fn validate_pose(
+    p: Option<(&reckon_core::msg::Pose, &Matrix6<f64>)>,
+    cfg: &Mask,
+) -> Result<(), String> {
+    let Some((pose, cov)) = p else {
+        return Ok(());
+    };
+    let vals = [
+        pose.position.x,
+        pose.position.y,
+        pose.position.z,
+        pose.orientation.w,
+        pose.orientation.i,
+        pose.orientation.j,
+        pose.orientation.k,
+    ];
+    if !vals.iter().all(|v| v.is_finite()) {
+        return Err("non-finite pose".into());
+    }
+    check_block(cov, &cfg[0..6]).map_err(|e| format!("pose covariance: {e}"))
+}
+
+fn validate_twist(
+    t: Option<(&reckon_core::msg::Twist, &Matrix6<f64>)>,
+    cfg: &Mask,
+) -> Result<(), String> {
+    let Some((tw, cov)) = t else {
+        return Ok(());
+    };
+    let vals = [
+        tw.linear.x,
+        tw.linear.y,
+        tw.linear.z,
+        tw.angular.x,
+        tw.angular.y,
+        tw.angular.z,
+    ];
+    for (k, v) in vals.iter().enumerate() {
+        if cfg[VX + k] && !v.is_finite() {
+            return Err("non-finite twist".into());
+        }
+    }
+    check_block(cov, &cfg[6..12]).map_err(|e| format!("twist covariance: {e}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::preset;
+    use crate::ekf::Ekf;
+    use crate::ukf::Ukf;
+    use approx::assert_relative_eq;
+    use reckon_core::msg::{Header, Imu, Odometry};
+
+    fn odom(t_s: f64, vx: f64, vyaw: f64, var: f64) -> Record {
+        let mut o = Odometry {
+            header: Header {
+                stamp_ns: (t_s * 1e9).round() as i64,
+                frame_id: "odom".into(),
+            },
+            child_frame_id: "base_link".into(),
+            ..Default::default()
+        };
+        o.twist.twist.linear.x = vx;
+        o.twist.twist.angular.z = vyaw;
+        o.twist.covariance = Matrix6::identity() * var;
+        o.pose.covariance = Matrix6::identity() * var;
+        Record {
+            topic: "/odometry/wheel".into(),
+            log_time_ns: (t_s * 1e9).round() as i64,
+            msg: Message::Odometry(o),
+        }
+    }
+
+    fn run(node: &mut Node, recs: &[Record]) {
+        for r in recs {
+            node.process(r);
+        }
+        node.finish();
+    }
+
+    #[test]
+    fn first_measurement_copies_the_state() {
+        // rl test: the first measurement initialises by copying the measured entries exactly
+        let mut cfg = preset("wheel").unwrap();
+        cfg.two_d_mode = false;
+        cfg.initial_state[X] = 5.0;
+        let mut node = Node::new(cfg, FilterKind::Ekf, &[]).unwrap();
+        node.process(&odom(1.0, 0.7, 0.1, 0.01));
+        let out = node.process(&odom(1.5, 0.7, 0.1, 0.01)); // runs the cycles in between
+        let e = out.first().expect("published");
+        assert_eq!(e.stamp_ns, 1_000_000_000);
+        assert_eq!(e.state[VX], 0.7);
+        assert_eq!(e.state[VYAW], 0.1);
+        assert_eq!(e.state[VY], 0.0);
+        assert_eq!(e.state[X], 5.0); // unmeasured: initial_state kept
+        assert_eq!(e.covariance[(VX, VX)], 0.01); // copied, not clamped
+        assert_eq!(e.covariance[(X, X)], 1e-9);
+    }
+
+    fn full_state_snap(mut f: Box<dyn Filter>) {
+        // rl test: P = 0.5·I, a full-state measurement 2z with R = 1e-9·I two seconds later
+        // moves every entry within 0.001 of 2z
+        let mut z = StateVector::zeros();
+        for i in 0..STATE_SIZE {
+            z[i] = 0.1 * (i as f64 + 1.0);
+        }
+        f.reset_to(z, StateCovariance::identity() * 0.5);
+        f.predict(2.0, None);
+        let mut m = Measurement::new();
+        m.z = 2.0 * z;
+        m.r = StateCovariance::identity() * 1e-9;
+        m.mask = [true; STATE_SIZE];
+        assert_eq!(f.correct(&m), Correction::Accepted);
+        for i in 0..STATE_SIZE {
+            assert!(
+                (f.state()[i] - 2.0 * z[i]).abs() < 1e-3,
+                "element {i}: {} vs {}",
+                f.state()[i],
+                2.0 * z[i]
+            );
+        }
+    }
+
+    #[test]
+    fn tight_full_state_measurement_snaps_ekf_and_ukf() {
+        let cfg = FilterConfig::default();
+        let noise = ProcessNoise::new(cfg.process_noise_covariance, false);
+        full_state_snap(Box::new(Ekf::new(
+            StateVector::zeros(),
+            StateCovariance::identity(),
+            noise.clone(),
+        )));
+        full_state_snap(Box::new(Ukf::new(
+            StateVector::zeros(),
+            StateCovariance::identity(),
+            noise,
+            UkfParams::default(),
+        )));
+    }
+
+    fn imu(t_s: f64, orientation_cov0: f64) -> Record {
+        imu_yaw(t_s, orientation_cov0, 0.5)
+    }
+
+    fn imu_yaw(t_s: f64, orientation_cov0: f64, yaw: f64) -> Record {
+        let mut m = Imu {
+            header: Header {
+                stamp_ns: (t_s * 1e9) as i64,
+                frame_id: "imu_link".into(),
+            },
+            ..Default::default()
+        };
+        m.orientation = *reckon_core::rotation::quat_from_rpy(0.0, 0.0, yaw).quaternion();
+        m.orientation_covariance = Matrix3::identity() * 1e-3;
+        m.orientation_covariance[(0, 0)] = orientation_cov0;
+        m.angular_velocity = Vector3::new(0.0, 0.0, 0.2);
+        m.angular_velocity_covariance = Matrix3::identity() * 1e-4;
+        m.linear_acceleration = Vector3::new(0.0, 0.0, 9.80665);
+        m.linear_acceleration_covariance = Matrix3::identity() * 1e-2;
+        Record {
+            topic: "/imu".into(),
+            log_time_ns: (t_s * 1e9) as i64,
+            msg: Message::Imu(m),
+        }
+    }
+
+    #[test]
+    fn covariance_minus_one_means_ignore() {
+        let mut cfg = FilterConfig::default();
+        let mut s = SensorConfig::new(
+            SensorKind::Imu,
+            0,
+            "/imu",
+            crate::state::mask_from_names(["yaw"]).unwrap(),
+        );
+        s.remove_gravitational_acceleration = true;
+        cfg.sensors.push(s);
+        let tf = crate::frames::transform_from_xyz_rpy("base_link", "imu_link", [0.0; 3], [0.0; 3]);
+        let mut node = Node::new(cfg.clone(), FilterKind::Ekf, std::slice::from_ref(&tf)).unwrap();
+        run(&mut node, &[imu(0.0, -1.0), imu(0.1, -1.0)]);
+        assert!(node.latest().is_none(), "nothing may be fused");
+        assert_eq!(node.inputs()["/imu"].skipped, 2);
+        // the same messages with a real orientation covariance are fused
+        let mut node = Node::new(cfg, FilterKind::Ekf, &[tf]).unwrap();
+        run(&mut node, &[imu(0.0, 1e-3), imu(0.1, 1e-3)]);
+        assert_relative_eq!(node.latest().unwrap().state[YAW], 0.5, epsilon = 1e-9);
+        assert_eq!(node.inputs()["/imu"].used, 2);
+    }
+
+    #[test]
+    fn tf_static_records_supply_the_imu_mount() {
+        // an IMU yawed +90° on the base: its gyro z is the base's yaw rate, and its x
+        // acceleration is the base's y acceleration
+        let cfg = preset("imu").unwrap();
+        let mut node = Node::new(cfg, FilterKind::Ekf, &[]).unwrap();
+        let tf = crate::frames::transform_from_xyz_rpy(
+            "base_link",
+            "imu_link",
+            [0.0; 3],
+            [0.0, 0.0, std::f64::consts::FRAC_PI_2],
+        );
+        let mut recs = vec![Record {
+            topic: "/tf_static".into(),
+            log_time_ns: 0,
+            msg: Message::Tf(vec![tf]),
+        }];
+        // 3 s at 100 Hz: long enough for the acceleration states to leave P₀ = 1e-9
+        for k in 0..300 {
+            let mut r = imu_yaw(0.01 * k as f64, 1e-3, 0.0);
+            if let Message::Imu(m) = &mut r.msg {
+                // level attitude of the sensor itself is yawed by the mount
+                m.orientation = *reckon_core::rotation::quat_from_rpy(0.0, 0.0, 1.0).quaternion();
+                m.linear_acceleration = Vector3::new(0.3, 0.0, 9.80665);
+            }
+            recs.push(r);
+        }
+        run(&mut node, &recs);
+        assert_eq!(node.inputs()["/imu"].used, 300);
+        let e = node.latest().unwrap();
+        assert_relative_eq!(e.state[VYAW], 0.2, epsilon = 1e-3);
+        assert_relative_eq!(e.state[AY], 0.3, epsilon = 0.02);
+        assert_relative_eq!(e.state[AX], 0.0, epsilon = 0.02);
+    }
+
+    #[test]
+    fn constant_velocity_closed_form_through_the_node() {
+        // 1 m/s for 10 s, odometry at 10 Hz: x(10) = 10 (the model is exact for constant v)
+        let cfg = preset("wheel").unwrap();
+        let mut node = Node::new(cfg, FilterKind::Ekf, &[]).unwrap();
+        let recs: Vec<Record> = (0..=100)
+            .map(|k| odom(k as f64 * 0.1, 1.0, 0.0, 1e-4))
+            .collect();
+        run(&mut node, &recs);
+        let e = node.latest().unwrap();
+        assert_eq!(e.stamp_ns, 10_000_000_000);
+        assert_relative_eq!(e.state[X], 10.0, epsilon = 1e-6);
+        assert_relative_eq!(e.state[Y], 0.0, epsilon = 1e-9);
+        assert_eq!(node.inputs()["/odometry/wheel"].used, 101);
+    }
+
+    #[test]
+    fn constant_turn_closes_the_circle() {
+        // v = 1 m/s, r = 0.5 rad/s: radius 2 m; a quarter period (π s) ends near (2, 2)
+        let cfg = preset("wheel").unwrap();
+        let mut node = Node::new(cfg, FilterKind::Ekf, &[]).unwrap();
+        let n = 3000;
+        let dt = std::f64::consts::PI / n as f64;
+        let recs: Vec<Record> = (0..=n)
+            .map(|k| odom(k as f64 * dt, 1.0, 0.5, 1e-6))
+            .collect();
+        run(&mut node, &recs);
+        let e = node.latest().unwrap();
+        assert!(
+            (e.state[X] - 2.0).abs() < 5e-3 && (e.state[Y] - 2.0).abs() < 5e-3,
+            "{}",
+            e.state
+        );
+        assert_relative_eq!(e.state[YAW], std::f64::consts::FRAC_PI_2, epsilon = 1e-3);
+    }
+
+    #[test]
+    fn bad_samples_are_skipped_and_counted_never_fused() {
+        let cfg = preset("wheel").unwrap();
+        let mut node = Node::new(cfg, FilterKind::Ekf, &[]).unwrap();
+        let mut recs = vec![odom(0.0, 1.0, 0.0, 1e-3), odom(0.1, 1.0, 0.0, 1e-3)];
+        recs.push(odom(0.2, f64::NAN, 0.0, 1e-3)); // NaN value
+        recs.push(odom(0.3, f64::INFINITY, 0.0, 1e-3)); // inf value
+        recs.push(odom(0.4, 50.0, 0.0, 0.0)); // zero variances
+        recs.push(odom(0.5, 50.0, 0.0, -1e-3)); // negative variances
+        let mut non_psd = odom(0.6, 50.0, 0.0, 1e-3);
+        if let Message::Odometry(o) = &mut non_psd.msg {
+            o.twist.covariance[(0, 5)] = 1.0; // |ρ| ≫ 1 between vx and vyaw
+            o.twist.covariance[(5, 0)] = 1.0;
+        }
+        recs.push(non_psd);
+        let mut nan_cov = odom(0.7, 50.0, 0.0, 1e-3);
+        if let Message::Odometry(o) = &mut nan_cov.msg {
+            o.twist.covariance[(1, 1)] = f64::NAN;
+        }
+        recs.push(nan_cov);
+        recs.push(odom(0.8, 1.0, 0.0, 1e-3));
+        let mut back = odom(0.75, 50.0, 0.0, 1e-3); // stamp older than the previous one
+        back.log_time_ns = 850_000_000;
+        recs.push(back);
+        recs.push(odom(0.9, 1.0, 0.0, 1e-3));
+        run(&mut node, &recs);
+        let c = &node.inputs()["/odometry/wheel"];
+        assert_eq!((c.used, c.rejected, c.skipped), (4, 0, 7), "{c:?}");
+        assert_eq!(c.skip_reasons["stamp older than the previous message"], 1);
+        assert_eq!(c.skip_reasons["twist covariance: zero variance"], 1);
+        let e = node.latest().unwrap();
+        assert!(e.state.iter().all(|v| v.is_finite()));
+        assert!(
+            (e.state[VX] - 1.0).abs() < 1e-3,
+            "a bad 50 m/s sample leaked: {}",
+            e.state[VX]
+        );
+    }
+
+    #[test]
+    fn sensor_timeout_predicts_and_output_waits_for_time_to_advance() {
+        // odometry stops after 1 s; the node keeps predicting every sensor_timeout on the
+        // recording clock (other topics keep it running) and stamps outputs with filter time
+        let cfg = preset("wheel").unwrap();
+        let mut node = Node::new(cfg, FilterKind::Ekf, &[]).unwrap();
+        let mut out = Vec::new();
+        for k in 0..=10 {
+            out.extend(node.process(&odom(k as f64 * 0.1, 1.0, 0.0, 1e-4)));
+        }
+        let other = |t: f64| Record {
+            topic: "/other".into(),
+            log_time_ns: (t * 1e9) as i64,
+            msg: Message::Twist(Default::default()),
+        };
+        for k in 1..=30 {
+            out.extend(node.process(&other(1.0 + k as f64 * 0.1)));
+        }
+        let last = out.last().unwrap();
+        // filter time followed the clock up to the last cycle before t = 4 s
+        assert!(last.stamp_ns > 3_900_000_000, "{}", last.stamp_ns);
+        assert_relative_eq!(last.state[X], last.stamp_ns as f64 * 1e-9, epsilon = 1e-3);
+        // strictly increasing stamps: no duplicate publication
+        assert!(out.windows(2).all(|w| w[1].stamp_ns > w[0].stamp_ns));
+    }
+
+    #[test]
+    fn thesis_config_runs_on_reckon_topics_with_base_link_alias() {
+        let Some(dir) = std::env::var("RECKON_TEST_DATA")
+            .map(std::path::PathBuf::from)
+            .ok()
+            .or_else(|| {
+                let p =
+                    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
+                p.exists().then_some(p)
+            })
+        else {
+            eprintln!("skipped: data not found");
+            return;
+        };
+        let text = std::fs::read_to_string(dir.join("thesis/ekf.yaml")).unwrap();
+        let mut cfg = FilterConfig::from_rl_yaml(&text).unwrap().config;
+        cfg.initial_state = StateVector::zeros();
+        let tf = crate::frames::transform_from_xyz_rpy("base_link", "imu_link", [0.0; 3], [0.0; 3]);
+        let mut node = Node::new(cfg, FilterKind::Ekf, &[tf]).unwrap();
+        let mut recs = Vec::new();
+        for k in 0..=50 {
+            recs.push(odom(k as f64 * 0.1, 1.0, 0.0, 1e-3));
+            // heading 0: the relative odometry yaw (always 0) and the IMU yaw agree
+            recs.push(imu_yaw(k as f64 * 0.1 + 0.05, 1e-3, 0.0));
+        }
+        // sort by log time
+        recs.sort_by_key(|r| r.log_time_ns);
+        run(&mut node, &recs);
+        assert!(
+            node.warnings()
+                .iter()
+                .any(|w| w.contains("simulation_base_footprint"))
+        );
+        let e = node.latest().unwrap();
+        assert!(node.inputs()["/odometry/wheel"].used > 40);
+        assert!(node.inputs()["/imu"].used > 40);
+        // 1 m/s along x for 5 s; with the file's P₀ = 1e-9 the first odometry part (the
+        // relative yaw) initialises and vx is learnt from 0 over the first ~0.2 s
+        assert_relative_eq!(e.state[YAW], 0.0, epsilon = 1e-6);
+        assert!(
+            (e.state[X] - 5.0).abs() < 0.25 && e.state[Y].abs() < 1e-6,
+            "{}",
+            e.state
+        );
+    }
+}

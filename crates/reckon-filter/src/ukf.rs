@@ -1,0 +1,372 @@
+//! Unscented Kalman filter over the rl 15-state model (rl `Ukf`, reference §5).
+//!
+//! L = 15, 2L+1 = 31 sigma points, `λ = α²(L+κ) − L`, `W₀ᵐ = λ/(L+λ)`,
+//! `W₀ᶜ = W₀ᵐ + 1 − α² + β`, `Wᵢ = 1/(2(L+λ))`; points `x ± columns of chol((L+λ)·P)`.
+//!
+//! Predict: every point through [`crate::model::transition`], mean and covariance, then
+//! `P += Δ·Q̃` (rl adds Q after the spread); no control term (rl computes it but never applies
+//! it). Correct: the predicted points are reused for the first correction after a predict and
+//! regenerated otherwise; `P_zz`, `P_xz`, `S = P_zz + R`, `K = P_xz·S⁻¹`, rl's gate, and rl's
+//! covariance update `P −= K·P_zz·Kᵀ` (not `K·S·Kᵀ`). rl's measurement function is a row
+//! selection, so these sums equal sub-blocks of the covariance the points represent
+//! (`P − Δ·Q̃` for predicted points, P for regenerated ones); they are taken from it directly
+//! instead of re-summing 31 points.
+//!
+//! Numerics (reckon's own, same values in exact arithmetic): with rl's default α = 0.001 the
+//! weights are ±10⁶, so sums like `Σ Wᵢχᵢ` lose six digits. Everything here is computed
+//! about the centre point: with `δᵢ = χᵢ − χ₀` (angles wrapped) and `m̄ = Σᵢ₌₁ Wᵢδᵢ`,
+//! `x̄ = χ₀ + m̄` and `P = Σᵢ₌₁ Wᵢδᵢδᵢᵀ + (β − α²)·m̄m̄ᵀ` (algebraically equal to rl's sums, as
+//! `ΣW = 1`). A Cholesky failure is repaired (symmetrise, then growing diagonal jitter)
+//! instead of producing NaN.
+
+use crate::control::ControlAcceleration;
+use crate::filter::{Filter, repair_covariance};
+use crate::measurement::{Correction, Measurement, dispatch_size, gather};
+use crate::model::{ProcessNoise, Trig, symmetrize, transition, transition_with};
+use crate::state::*;
+use nalgebra::{SMatrix, SVector};
+use reckon_core::rotation::wrap_angle;
+
+const L: usize = STATE_SIZE;
+const NSIG: usize = 2 * L + 1;
+
+/// Sigma-point parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UkfParams {
+    pub alpha: f64,
+    pub kappa: f64,
+    pub beta: f64,
+}
+
+impl Default for UkfParams {
+    fn default() -> Self {
+        Self {
+            alpha: 0.001,
+            kappa: 0.0,
+            beta: 2.0,
+        }
+    }
+}
+
+/// The UKF.
+#[derive(Debug, Clone)]
+pub struct Ukf {
+    x: StateVector,
+    p: StateCovariance,
+    noise: ProcessNoise,
+    params: UkfParams,
+    /// L + λ
+    spread: f64,
+    /// Wᵢ (i ≥ 1)
+    wi: f64,
+    /// β − α²: the centre-point correction weight in the centred sums
+    w_centre: f64,
+    sigma: SMatrix<f64, L, NSIG>,
+    /// The sigma points match (x, P) as left by the last predict.
+    sigma_fresh: bool,
+    /// The covariance the predicted sigma points represent (P before `+ Δ·Q̃`).
+    p_sigma: StateCovariance,
+    /// rl quirk: before the first predict the sigma points are all zero and the first
+    /// correction does nothing.
+    sigma_zero: bool,
+    repairs: u64,
+}
+
+impl Ukf {
+    pub fn new(
+        x0: StateVector,
+        p0: StateCovariance,
+        noise: ProcessNoise,
+        params: UkfParams,
+    ) -> Self {
+        let lf = L as f64;
+        let a2 = params.alpha * params.alpha;
+        let lambda = a2 * (lf + params.kappa) - lf;
+        let spread = lf + lambda;
+        Self {
+            x: x0,
+            p: p0,
+            noise,
+            params,
+            spread,
+            wi: 1.0 / (2.0 * spread),
+            w_centre: params.beta - a2,
+            sigma: SMatrix::zeros(),
+            sigma_fresh: false,
+            p_sigma: StateCovariance::zeros(),
+            sigma_zero: true,
+            repairs: 0,
+        }
+    }
+
+    /// The sigma-point parameters.
+    pub fn params(&self) -> UkfParams {
+        self.params
+    }
+
+    /// Lower Cholesky factor of `(L+λ)·P`, repairing P when it is not positive definite.
+    fn sqrt_spread_p(&mut self) -> SMatrix<f64, L, L> {
+        let scaled = self.p * self.spread;
+        if let Some(c) = scaled.cholesky() {
+            return c.unpack();
+        }
+        self.repairs += 1;
+        symmetrize(&mut self.p);
+        repair_covariance(&mut self.p, 1e-12);
+        let scale = (0..L)
+            .map(|i| self.p[(i, i)].abs())
+            .fold(0.0, f64::max)
+            .max(1e-12);
+        let mut jitter = 1e-12 * scale;
+        for _ in 0..40 {
+            let mut q = self.p;
+            for i in 0..L {
+                q[(i, i)] += jitter;
+            }
+            if let Some(c) = (q * self.spread).cholesky() {
+                self.p = q;
+                return c.unpack();
+            }
+            jitter *= 10.0;
+        }
+        // last resort: the diagonal
+        let mut d = SMatrix::<f64, L, L>::zeros();
+        for i in 0..L {
+            d[(i, i)] = (self.p[(i, i)].abs() * self.spread).sqrt();
+        }
+        d
+    }
+
+    fn generate_sigma(&mut self) {
+        let s = self.sqrt_spread_p();
+        self.sigma.set_column(0, &self.x);
+        for i in 0..L {
+            let c = s.column(i);
+            self.sigma.set_column(1 + i, &(self.x + c));
+            self.sigma.set_column(1 + L + i, &(self.x - c));
+        }
+    }
+}
+
+/// `a − b` with the angle components wrapped.
+fn state_diff(a: &StateVector, b: &StateVector) -> StateVector {
+    let mut d = a - b;
+    for i in ROLL..=YAW {
+        d[i] = wrap_angle(d[i]);
+    }
+    d
+}
+
+impl Filter for Ukf {
+    fn state(&self) -> &StateVector {
+        &self.x
+    }
+    fn covariance(&self) -> &StateCovariance {
+        &self.p
+    }
+    fn reset_to(&mut self, x: StateVector, p: StateCovariance) {
+        self.x = x;
+        self.p = p;
+        self.sigma_fresh = false;
+    }
+
+    fn predict(&mut self, dt: f64, _control: Option<&ControlAcceleration>) {
+        self.generate_sigma();
+        self.sigma_zero = false;
+        // Points x ± cᵢ for i ≥ 6 have exactly the centre's angles (the factor is lower
+        // triangular), and f is linear in the non-angle states for fixed angles:
+        // f(x ± cᵢ) = f(x) ± F·cᵢ. Only the 12 points that move the angles go through f.
+        let centre: StateVector = self.sigma.column(0).into_owned();
+        let trig0 = Trig::of(&centre);
+        let r0 = trig0.rotation();
+        let e0 = trig0.euler_rate();
+        let f0 = transition_with(&centre, &trig0, dt);
+        self.sigma.set_column(0, &f0);
+        for i in 0..L {
+            if i < 6 {
+                for k in [1 + i, 1 + L + i] {
+                    let c: StateVector = self.sigma.column(k).into_owned();
+                    self.sigma.set_column(k, &transition(&c, dt));
+                }
+            } else {
+                let c: StateVector = self.sigma.column(1 + i).into_owned() - centre;
+                let v = c.fixed_rows::<3>(LINEAR_VELOCITY).into_owned();
+                let w = c.fixed_rows::<3>(ANGULAR_VELOCITY).into_owned();
+                let a = c.fixed_rows::<3>(LINEAR_ACCELERATION).into_owned();
+                let mut d = c;
+                let dpos = r0 * (v * dt + a * (0.5 * dt * dt));
+                let dang = e0 * w * dt;
+                for k in 0..3 {
+                    d[POSITION + k] += dpos[k];
+                    d[ORIENTATION + k] += dang[k];
+                    d[LINEAR_VELOCITY + k] += a[k] * dt;
+                }
+                let mut plus = f0 + d;
+                let mut minus = f0 - d;
+                wrap_state_angles(&mut plus);
+                wrap_state_angles(&mut minus);
+                self.sigma.set_column(1 + i, &plus);
+                self.sigma.set_column(1 + L + i, &minus);
+            }
+        }
+        let c0: StateVector = self.sigma.column(0).into_owned();
+        let mut deltas = SMatrix::<f64, L, { NSIG - 1 }>::zeros();
+        let mut mbar = StateVector::zeros();
+        for k in 1..NSIG {
+            let d = state_diff(&self.sigma.column(k).into_owned(), &c0);
+            mbar += d;
+            deltas.set_column(k - 1, &d);
+        }
+        mbar *= self.wi;
+        let mut x = c0 + mbar;
+        wrap_state_angles(&mut x);
+        let mut p = StateCovariance::zeros();
+        p.gemm(self.wi, &deltas, &deltas.transpose(), 0.0);
+        p.ger(self.w_centre, &mbar, &mbar, 1.0);
+        symmetrize(&mut p);
+        self.p_sigma = p;
+        // dynamic Q from the predicted mean (rl UKF)
+        self.noise.add_to(&mut p, &x, dt);
+        self.x = x;
+        self.p = p;
+        self.sigma_fresh = true;
+    }
+
+    fn correct(&mut self, m: &Measurement) -> Correction {
+        let mut idx = [0usize; STATE_SIZE];
+        let n = m.update_indices(&mut idx);
+        if n == 0 {
+            return Correction::Empty;
+        }
+        if self.sigma_zero {
+            // rl: the constructor's all-zero sigma points give K = 0
+            self.sigma_zero = false;
+            self.sigma_fresh = false;
+            return Correction::Accepted;
+        }
+        // With a selection H the sigma-point sums reduce exactly to the covariance the points
+        // represent: P_zz = P_σ[I,I], P_xz = P_σ[:,I], ẑ = x[I]. Predicted points represent
+        // P_σ = P − Δ·Q̃; points regenerated after a correction represent P itself.
+        let p_sigma = if self.sigma_fresh {
+            self.p_sigma
+        } else {
+            self.p
+        };
+        let out = dispatch_size!(n, correct_fixed, self, &p_sigma, &idx[..n], m);
+        self.sigma_fresh = false;
+        if out == Correction::Accepted && repair_covariance(&mut self.p, 1e-12) {
+            self.repairs += 1;
+        }
+        out
+    }
+
+    fn repairs(&self) -> u64 {
+        self.repairs
+    }
+}
+
+fn correct_fixed<const M: usize>(
+    f: &mut Ukf,
+    p_sigma: &StateCovariance,
+    idx: &[usize],
+    m: &Measurement,
+) -> Correction {
+    let (z, r) = gather::<M>(m, idx);
+    let mut pxz = SMatrix::<f64, L, M>::zeros();
+    let mut nu = SVector::<f64, M>::zeros();
+    for a in 0..M {
+        pxz.set_column(a, &p_sigma.column(idx[a]));
+        let d = z[a] - f.x[idx[a]];
+        nu[a] = if is_angle(idx[a]) { wrap_angle(d) } else { d };
+    }
+    let mut pzz = SMatrix::<f64, M, M>::zeros();
+    for a in 0..M {
+        for b in 0..M {
+            pzz[(a, b)] = pxz[(idx[a], b)];
+        }
+    }
+    let s = pzz + r;
+    let thr2 = m.threshold_squared();
+    // G = S⁻¹·P_xzᵀ = Kᵀ
+    let (g, d2) = match s.cholesky() {
+        Some(ch) => (ch.solve(&pxz.transpose()), nu.dot(&ch.solve(&nu))),
+        None => {
+            let Some(si) = s.try_inverse() else {
+                return Correction::Singular;
+            };
+            (si * pxz.transpose(), (nu.transpose() * si * nu)[(0, 0)])
+        }
+    };
+    if !(d2 < thr2) {
+        return Correction::Rejected { mahalanobis2: d2 };
+    }
+    f.x.gemv_tr(1.0, &g, &nu, 1.0);
+    wrap_state_angles(&mut f.x);
+    // rl: P −= K·P_zz·Kᵀ
+    let pg = pzz * g;
+    f.p.gemm_tr(-1.0, &g, &pg, 1.0);
+    symmetrize(&mut f.p);
+    Correction::Accepted
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ekf::Ekf;
+    use crate::model::DEFAULT_Q_DIAGONAL;
+    use approx::assert_relative_eq;
+
+    fn noise() -> ProcessNoise {
+        ProcessNoise::new(
+            StateCovariance::from_diagonal(&StateVector::from_column_slice(&DEFAULT_Q_DIAGONAL)),
+            false,
+        )
+    }
+
+    #[test]
+    fn weights_match_reference_values() {
+        let f = Ukf::new(
+            StateVector::zeros(),
+            StateCovariance::identity(),
+            noise(),
+            UkfParams::default(),
+        );
+        // reference §5: L+λ = 1.5e-5, Wᵢ = 33 333.33
+        assert_relative_eq!(f.spread, 1.5e-5, epsilon = 1e-15);
+        assert_relative_eq!(f.wi, 33_333.333_333, epsilon = 1e-3);
+    }
+
+    #[test]
+    fn predict_matches_ekf_for_near_linear_motion() {
+        // the UT mean differs from f(x) by ½·tr(f''·P): with P ~ 1e-6 both agree to ~1e-7
+        let mut x0 = StateVector::zeros();
+        x0[VX] = 1.0;
+        x0[VYAW] = 0.3;
+        x0[YAW] = 0.5;
+        let mut p0 = StateCovariance::identity() * 1e-6;
+        p0[(VX, VYAW)] = 2e-7;
+        p0[(VYAW, VX)] = 2e-7;
+        let mut u = Ukf::new(x0, p0, noise(), UkfParams::default());
+        let mut e = Ekf::new(x0, p0, noise());
+        u.predict(0.1, None);
+        e.predict(0.1, None);
+        assert!((u.state() - e.state()).abs().max() < 1e-7);
+        assert!((u.covariance() - e.covariance()).abs().max() < 1e-9);
+    }
+
+    #[test]
+    fn scalar_update_against_kalman_with_rl_covariance_rule() {
+        // linear measurement: P_zz = P_ii = 4, S = 5, K = 0.8: x = 0.8·3; rl's P −= K·P_zz·K = 4 − 2.56
+        let mut p0 = StateCovariance::identity();
+        p0[(VX, VX)] = 4.0;
+        let mut u = Ukf::new(StateVector::zeros(), p0, noise(), UkfParams::default());
+        u.sigma_zero = false;
+        let mut m = Measurement::new();
+        m.mask[VX] = true;
+        m.z[VX] = 3.0;
+        m.r[(VX, VX)] = 1.0;
+        assert_eq!(u.correct(&m), Correction::Accepted);
+        assert_relative_eq!(u.state()[VX], 2.4, epsilon = 1e-6);
+        assert_relative_eq!(u.covariance()[(VX, VX)], 4.0 - 0.64 * 4.0, epsilon = 1e-6);
+    }
+}
