@@ -42,6 +42,9 @@ pub struct BagReader {
 
 /// Opens a ROS 1 bag and reads its index (connections, chunk time ranges, counts).
 pub fn open(path: &Path) -> Result<BagReader, IoError> {
+    // The `rosbag` crate indexes into the header without bounds checks: a truncated or
+    // unindexed file must be refused before it gets there.
+    crate::recording::check_ros1_header(path)?;
     let bag = RosBag::new(path).map_err(|source| IoError::Io {
         path: path.to_path_buf(),
         source,

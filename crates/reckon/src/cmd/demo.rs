@@ -35,16 +35,28 @@ pub fn run(args: Args) -> Result<()> {
         "reckon demo: '{}', {} seeds, filters {}, sensor sets {}",
         spec.scenario.name,
         spec.seeds,
-        spec.filters.iter().map(|f| f.to_string()).collect::<Vec<_>>().join(", "),
+        spec.filters
+            .iter()
+            .map(|f| f.to_string())
+            .collect::<Vec<_>>()
+            .join(", "),
         spec.sensors.join(", ")
     );
     let pb = seed_progress(spec.seeds);
     let result = study::run(spec, &|| pb.inc(1))?;
     pb.finish_and_clear();
-    println!("Drift after the start of dead reckoning, mean (p95) in metres over {} seeds:\n", args.seeds);
+    println!(
+        "Drift after the start of dead reckoning, mean (p95) in metres over {} seeds:\n",
+        args.seeds
+    );
     print!("{}", study::drift_table_markdown(&result));
     let path = args.out.join("report.html");
     write_report(&result, &path, "reckon demo: thesis-route")?;
-    eprintln!("\n{} runs in {:.1} s; report: {}", result.runs.len(), result.wall_s, path.display());
+    eprintln!(
+        "\n{} runs in {:.1} s; report: {}",
+        result.runs.len(),
+        result.wall_s,
+        path.display()
+    );
     Ok(())
 }
