@@ -3,21 +3,33 @@
 //! L = 15, 2L+1 = 31 sigma points, `λ = α²(L+κ) − L`, `W₀ᵐ = λ/(L+λ)`,
 //! `W₀ᶜ = W₀ᵐ + 1 − α² + β`, `Wᵢ = 1/(2(L+λ))`; points `x ± columns of chol((L+λ)·P)`.
 //!
-//! Predict: every point through [`crate::model::transition`], mean and covariance, then
-//! `P += Δ·Q̃` (rl adds Q after the spread); no control term (rl computes it but never applies
-//! it). Correct: the predicted points are reused for the first correction after a predict and
+//! Predict: every point through [`crate::model::transition`] at its own angles. The predicted
+//! mean is the propagated centre point `x̄ = f(χ₀)` and the covariance the sigma-point
+//! covariance about it, `P = Σᵢ₌₁ Wᵢ·δᵢδᵢᵀ` with `δᵢ = χᵢ − χ₀` (angles wrapped; the
+//! `W₀ᶜ` term vanishes as `δ₀ = 0`), then `P += Δ·Q̃` (rl adds Q after the spread); no
+//! control term (rl computes it but never applies it).
+//!
+//! **Departure from rl (reckon's fix).** rl's mean is `Σ Wᵐχ = f(x̄) + m̄` with
+//! `m̄ = Σᵢ₌₁ Wᵢδᵢ ≈ ½·Σ ∂²f·P`, the second-order term (independent of α). For the position
+//! rows `f = p + R(ψ)·v·Δ`, so `m̄ ≈ −½·σψ²·R(ψ̄)·v·Δ` (plus the roll/pitch terms of the
+//! Euler-rate map): every step's travel is scaled by `1 − σψ²/2`. Dead reckoning never
+//! observes yaw, so with rl's default Q (yaw 0.06 rad²/s) `σψ² ≈ 0.06·t`: the UKF's
+//! path shrinks from the first seconds and runs *backwards* once `σψ² > 2` (t ≳ 33 s), and
+//! with two_d_mode off the `1/cos θ` term speeds up the yaw rate. The centre-point mean
+//! equals the EKF's `f(x̄)`, so both filters integrate the same twist; the covariance (and
+//! with it every gain) is still the unscented one. Where yaw is observed (rl's Husky test:
+//! IMU yaw) σψ² stays small and the two means differ by millimetres.
+//!
+//! Correct: the predicted points are reused for the first correction after a predict and
 //! regenerated otherwise; `P_zz`, `P_xz`, `S = P_zz + R`, `K = P_xz·S⁻¹`, rl's gate, and rl's
 //! covariance update `P −= K·P_zz·Kᵀ` (not `K·S·Kᵀ`). rl's measurement function is a row
 //! selection, so these sums equal sub-blocks of the covariance the points represent
-//! (`P − Δ·Q̃` for predicted points, P for regenerated ones); they are taken from it directly
-//! instead of re-summing 31 points.
+//! (`P − Δ·Q̃` for predicted points, P for regenerated ones) and `ẑ = x̄[I]`; they are taken
+//! from it directly instead of re-summing 31 points.
 //!
-//! Numerics (reckon's own, same values in exact arithmetic): with rl's default α = 0.001 the
-//! weights are ±10⁶, so sums like `Σ Wᵢχᵢ` lose six digits. Everything here is computed
-//! about the centre point: with `δᵢ = χᵢ − χ₀` (angles wrapped) and `m̄ = Σᵢ₌₁ Wᵢδᵢ`,
-//! `x̄ = χ₀ + m̄` and `P = Σᵢ₌₁ Wᵢδᵢδᵢᵀ + (β − α²)·m̄m̄ᵀ` (algebraically equal to rl's sums, as
-//! `ΣW = 1`). A Cholesky failure is repaired (symmetrise, then growing diagonal jitter)
-//! instead of producing NaN.
+//! Numerics: with rl's default α = 0.001 the weights are ±10⁶, so sums like `Σ Wᵢχᵢ` would
+//! lose six digits; the centred sums above never form them. A Cholesky failure is repaired
+//! (symmetrise, then growing diagonal jitter) instead of producing NaN.
 
 use crate::control::ControlAcceleration;
 use crate::filter::{Filter, repair_covariance};
@@ -59,8 +71,6 @@ pub struct Ukf {
     spread: f64,
     /// Wᵢ (i ≥ 1)
     wi: f64,
-    /// β − α²: the centre-point correction weight in the centred sums
-    w_centre: f64,
     sigma: SMatrix<f64, L, NSIG>,
     /// The sigma points match (x, P) as left by the last predict.
     sigma_fresh: bool,
@@ -90,7 +100,6 @@ impl Ukf {
             params,
             spread,
             wi: 1.0 / (2.0 * spread),
-            w_centre: params.beta - a2,
             sigma: SMatrix::zeros(),
             sigma_fresh: false,
             p_sigma: StateCovariance::zeros(),
@@ -209,20 +218,17 @@ impl Filter for Ukf {
                 self.sigma.set_column(1 + L + i, &minus);
             }
         }
-        let c0: StateVector = self.sigma.column(0).into_owned();
+        // The predicted mean is the propagated centre point (see the module docs: the
+        // weighted mean Σ Wᵐχ adds the second-order term ½·Σ f''·P, which with an
+        // unobserved, growing yaw variance shrinks and then reverses the travelled distance).
+        // The covariance is the sigma-point covariance about that mean.
+        let x: StateVector = self.sigma.column(0).into_owned();
         let mut deltas = SMatrix::<f64, L, { NSIG - 1 }>::zeros();
-        let mut mbar = StateVector::zeros();
         for k in 1..NSIG {
-            let d = state_diff(&self.sigma.column(k).into_owned(), &c0);
-            mbar += d;
-            deltas.set_column(k - 1, &d);
+            deltas.set_column(k - 1, &state_diff(&self.sigma.column(k).into_owned(), &x));
         }
-        mbar *= self.wi;
-        let mut x = c0 + mbar;
-        wrap_state_angles(&mut x);
         let mut p = StateCovariance::zeros();
         p.gemm(self.wi, &deltas, &deltas.transpose(), 0.0);
-        p.ger(self.w_centre, &mbar, &mbar, 1.0);
         symmetrize(&mut p);
         self.p_sigma = p;
         // dynamic Q from the predicted mean (rl UKF)
@@ -368,5 +374,90 @@ mod tests {
         assert_eq!(u.correct(&m), Correction::Accepted);
         assert_relative_eq!(u.state()[VX], 2.4, epsilon = 1e-6);
         assert_relative_eq!(u.covariance()[(VX, VX)], 4.0 - 0.64 * 4.0, epsilon = 1e-6);
+    }
+    /// A noise-free constant-turn wheel-odometry stream (body twist vx, vyaw) at 50 Hz.
+    fn constant_turn(seconds: f64, vx: f64, vyaw: f64) -> Vec<reckon_core::Record> {
+        use reckon_core::msg::{Header, Message, Odometry};
+        let n = (seconds * 50.0).round() as i64;
+        (0..=n)
+            .map(|k| {
+                let stamp_ns = k * 20_000_000;
+                let mut o = Odometry {
+                    header: Header {
+                        stamp_ns,
+                        frame_id: "odom".into(),
+                    },
+                    child_frame_id: "base_link".into(),
+                    ..Default::default()
+                };
+                o.twist.twist.linear.x = vx;
+                o.twist.twist.angular.z = vyaw;
+                o.twist.covariance = nalgebra::Matrix6::identity() * 1e-3;
+                reckon_core::Record {
+                    topic: reckon_core::msg::topics::WHEEL_ODOM.into(),
+                    log_time_ns: stamp_ns,
+                    msg: Message::Odometry(o),
+                }
+            })
+            .collect()
+    }
+
+    fn final_estimate(
+        kind: crate::FilterKind,
+        two_d: bool,
+        recs: &[reckon_core::Record],
+    ) -> crate::Estimate {
+        let mut cfg = crate::preset("wheel").unwrap();
+        cfg.two_d_mode = two_d;
+        let mut node = crate::Node::new(cfg, kind, &[]).unwrap();
+        let mut last = None;
+        for r in recs {
+            last = node.process(r).into_iter().last().or(last);
+        }
+        last.expect("the node published estimates")
+    }
+
+    #[test]
+    fn ukf_follows_ekf_on_simulated_wheel_preset() {
+        // Wheel odometry never observes yaw, so with rl's default Q (yaw 0.06 rad²/s) the yaw
+        // variance grows to σ² ≈ 0.06·t. Both filters integrate the same measured twist, so
+        // their positions must agree: the only differences are the first updates' transients
+        // (a few mm). The chord of a circle of radius R = v/ω after angle θ = ω·t is
+        // 2R·sin(θ/2); both filters must match it within one 20 ms output step of travel
+        // (v·0.02 = 0.02 m) plus the same initialisation lag (< 0.03 m).
+        // (The bug: the unscented mean of R(ψ)·v·Δ is (1 − σ²/2)·R(ψ̄)·v·Δ, which shrinks
+        // the travelled distance and turns it backwards once σ² > 2.)
+        let (t, v, w) = (20.0, 1.0, 0.2);
+        let recs = constant_turn(t, v, w);
+        let chord = 2.0 * (v / w) * (0.5 * w * t).sin();
+        for two_d in [true, false] {
+            let e = final_estimate(crate::FilterKind::Ekf, two_d, &recs);
+            let u = final_estimate(crate::FilterKind::Ukf, two_d, &recs);
+            let pe = e.state.fixed_rows::<3>(X).into_owned();
+            let pu = u.state.fixed_rows::<3>(X).into_owned();
+            let gap = (pu - pe).norm();
+            eprintln!(
+                "two_d_mode {two_d}: EKF {:.4} m, UKF {:.4} m from the start (chord {chord:.4}), gap {gap:.4} m",
+                pe.norm(),
+                pu.norm()
+            );
+            assert!(
+                gap < 0.02,
+                "two_d_mode {two_d}: UKF {pu:?} is {gap:.3} m from EKF {pe:?}"
+            );
+            assert!(
+                wrap_angle(u.state[YAW] - e.state[YAW]).abs() < 1e-3,
+                "two_d_mode {two_d}: yaw UKF {} EKF {}",
+                u.state[YAW],
+                e.state[YAW]
+            );
+            for (name, p) in [("EKF", pe), ("UKF", pu)] {
+                let d = p.norm();
+                assert!(
+                    (d - chord).abs() < 0.05,
+                    "two_d_mode {two_d}: {name} is {d:.3} m from the start, chord {chord:.3} m"
+                );
+            }
+        }
     }
 }

@@ -25,13 +25,26 @@ pub struct Args {
     /// Recording: .mcap, ROS 1 .bag, ROS 2 .db3 or bag folder, CSV folder.
     pub input: PathBuf,
     /// Filter parameters: robot_localization YAML (ROS 1 flat or ROS 2 `ros__parameters`
-    /// form) or reckon TOML (`.toml`).
-    #[arg(long)]
-    pub config: PathBuf,
+    /// form) or reckon TOML (`.toml`); for `--filter eskf` an ESKF TOML. Either this or
+    /// `--sensors`.
+    #[arg(long, required_unless_present = "sensors")]
+    pub config: Option<PathBuf>,
+    /// Instead of a config file: a sensor-set preset for reckon-simulated recordings
+    /// (wheel, wheel+gyro, wheel+imu, imu, each optionally +gnss).
+    #[arg(long, conflicts_with = "config")]
+    pub sensors: Option<String>,
+    /// IMU grade the ESKF's noise model assumes with `--sensors` (ideal, cheap, industrial,
+    /// tactical).
+    #[arg(long, default_value = "industrial")]
+    pub imu_profile: String,
+    /// Ground-truth topic; when the recording has it, `--json` adds `metrics` (as `eval`).
+    #[arg(long, default_value = reckon_core::msg::topics::TRUTH)]
+    pub truth_topic: String,
     /// ROS 2 node whose parameters to use when the YAML file holds several.
     #[arg(long)]
     pub node: Option<String>,
-    /// Filter: ekf or ukf.
+    /// Filter: ekf, ukf (robot_localization compatible) or eskf (error-state filter with
+    /// online calibration and slip detection).
     #[arg(long, default_value = "ekf")]
     pub filter: String,
     /// Static transform "PARENT CHILD X Y Z ROLL PITCH YAW" (metres, radians), added to any
@@ -87,7 +100,7 @@ pub fn load_config(path: &Path, node: Option<&str>) -> anyhow::Result<(FilterCon
     Ok((loaded.config, loaded.warnings))
 }
 
-enum Output {
+pub(crate) enum Output {
     Mcap(Box<reckon_io::McapWriter>),
     Csv(reckon_io::AtomicFile, PathBuf),
     Tum(reckon_io::AtomicFile, PathBuf),
@@ -137,7 +150,7 @@ fn seconds(ns: i64) -> String {
 }
 
 impl Output {
-    fn create(path: &Path) -> anyhow::Result<Output> {
+    pub(crate) fn create(path: &Path) -> anyhow::Result<Output> {
         let ext = path
             .extension()
             .map(|e| e.to_string_lossy().to_ascii_lowercase())
@@ -158,7 +171,7 @@ impl Output {
         })
     }
 
-    fn write(&mut self, e: &Estimate, cfg: &FilterConfig) -> anyhow::Result<()> {
+    pub(crate) fn write(&mut self, e: &Estimate, cfg: &FilterConfig) -> anyhow::Result<()> {
         match self {
             Output::Mcap(w) => {
                 let rec = Record {
@@ -214,7 +227,7 @@ impl Output {
         Ok(())
     }
 
-    fn finish(self) -> anyhow::Result<()> {
+    pub(crate) fn finish(self) -> anyhow::Result<()> {
         match self {
             Output::Mcap(w) => w.finish()?,
             Output::Csv(f, _) | Output::Tum(f, _) => f.commit()?,
@@ -230,36 +243,61 @@ pub struct FuseResult {
     pub records: u64,
 }
 
-/// Replays `input` through a node, handing every published estimate to `sink`.
+fn is_bag(input: &Path) -> bool {
+    input
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("bag"))
+}
+
+/// Streams every record of `input` (any format) into `f`, in log-time order.
+pub fn for_each_record(
+    input: &Path,
+    mut f: impl FnMut(&Record) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    if is_bag(input) {
+        let bag = reckon_io::ros1bag::open(input)?;
+        for rec in bag.records() {
+            f(&rec?)?;
+        }
+    } else {
+        for rec in reckon_io::open_recording(input)? {
+            f(&rec?)?;
+        }
+    }
+    Ok(())
+}
+
+/// Whether the recording has `topic` (read from its index, not its messages).
+pub fn recording_has_topic(input: &Path, topic: &str) -> anyhow::Result<bool> {
+    Ok(if is_bag(input) {
+        reckon_io::ros1bag::open(input)?
+            .topics()
+            .iter()
+            .any(|(t, _, _)| t == topic)
+    } else {
+        reckon_io::open_recording(input)?.has_topic(topic)
+    })
+}
+
+/// Replays `input` through a node, handing every published estimate to `sink` and every
+/// record to `on_record`.
 pub fn replay(
     input: &Path,
     mut node: Node,
     mut sink: impl FnMut(&Estimate) -> anyhow::Result<()>,
+    mut on_record: impl FnMut(&Record),
 ) -> anyhow::Result<FuseResult> {
     let mut estimates = 0u64;
     let mut records = 0u64;
-    let mut feed = |node: &mut Node, rec: &Record| -> anyhow::Result<()> {
+    for_each_record(input, |rec| {
         records += 1;
+        on_record(rec);
         for e in node.process(rec) {
             estimates += 1;
             sink(&e)?;
         }
         Ok(())
-    };
-    let is_bag = input
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("bag"));
-    if is_bag {
-        let bag = reckon_io::ros1bag::open(input)?;
-        for rec in bag.records() {
-            feed(&mut node, &rec?)?;
-        }
-    } else {
-        let rec_iter = reckon_io::open_recording(input)?;
-        for rec in rec_iter {
-            feed(&mut node, &rec?)?;
-        }
-    }
+    })?;
     for e in node.finish() {
         estimates += 1;
         sink(&e)?;
@@ -272,28 +310,56 @@ pub fn replay(
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let kind: FilterKind = args.filter.parse().map_err(anyhow::Error::msg)?;
-    let (config, warnings) = load_config(&args.config, args.node.as_deref())?;
-    for w in &warnings {
-        eprintln!("reckon fuse: warning: {}: {w}", args.config.display());
+    if !args.input.exists() {
+        bail!("{}: no such file or folder", args.input.display());
     }
+    if args.filter == "eskf" {
+        return super::fuse_eskf::run(&args);
+    }
+    let kind: FilterKind = args
+        .filter
+        .parse()
+        .map_err(|e: String| anyhow::anyhow!("--filter: {e} (or eskf)"))?;
+    let (config, warnings) = match (&args.config, &args.sensors) {
+        (Some(path), _) => {
+            let (c, w) = load_config(path, args.node.as_deref())?;
+            for w in &w {
+                eprintln!("reckon fuse: warning: {}: {w}", path.display());
+            }
+            (c, w)
+        }
+        (None, Some(set)) => (
+            reckon_filter::preset(set).map_err(|e| anyhow::anyhow!("--sensors {set}: {e}"))?,
+            Vec::new(),
+        ),
+        (None, None) => bail!("give --config FILE or --sensors SET"),
+    };
     let tfs = args
         .tf
         .iter()
         .map(|s| parse_tf(s))
         .collect::<anyhow::Result<Vec<_>>>()?;
-    if !args.input.exists() {
-        bail!("{}: no such file or folder", args.input.display());
-    }
     let node = Node::new(config.clone(), kind, &tfs)?;
+    let truth = std::cell::RefCell::new(super::fuse_eskf::TruthCollector::new(
+        &args.input,
+        &args.truth_topic,
+    )?);
     let mut out = match &args.output {
         Some(p) => Some(Output::create(p)?),
         None => None,
     };
-    let res = replay(&args.input, node, |e| match out.as_mut() {
-        Some(o) => o.write(e, &config),
-        None => Ok(()),
-    })?;
+    let res = replay(
+        &args.input,
+        node,
+        |e| {
+            truth.borrow_mut().add_estimate(e);
+            match out.as_mut() {
+                Some(o) => o.write(e, &config),
+                None => Ok(()),
+            }
+        },
+        |rec| truth.borrow_mut().add_record(rec),
+    )?;
     if let Some(o) = out {
         o.finish()?;
     }
@@ -330,7 +396,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         inputs.insert(sensor.topic.clone(), o);
     }
     let (predictions, corrections) = node.step_counts();
-    let summary = serde_json::json!({
+    let mut summary = serde_json::json!({
         "final": {
             "t": last.stamp_ns as f64 * 1e-9,
             "x": s[0], "y": s[1], "z": s[2],
@@ -346,6 +412,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "covariance_repairs": node.filter().repairs(),
         "warnings": warnings.iter().chain(node.warnings()).collect::<Vec<_>>(),
     });
+    if let Some(m) = truth.into_inner().metrics()? {
+        summary["metrics"] = m;
+    }
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);
     } else {

@@ -1,0 +1,185 @@
+//! `reckon fuse --filter eskf`, and the ground-truth metrics `fuse --json` adds when the
+//! recording carries truth (both rl filters and the ESKF use [`TruthCollector`]).
+
+use super::fuse::{Args, Output, for_each_record, recording_has_topic};
+use anyhow::{Context, anyhow, bail};
+use nalgebra::{Isometry3, Matrix6, Translation3};
+use reckon_core::msg::{Message, Record};
+use reckon_core::rotation::{normalize_quat, quat_from_rpy};
+use reckon_eval::{EvalOptions, Trajectory, evaluate};
+use reckon_filter::eskf::{EskfConfig, EskfNode};
+use reckon_filter::{Estimate, FilterConfig};
+use std::path::Path;
+
+/// Collects estimates and ground truth during a replay — only when the recording has the
+/// truth topic, so a replay without truth keeps constant memory.
+pub struct TruthCollector {
+    topic: String,
+    active: bool,
+    truth_t: Vec<f64>,
+    truth: Vec<Isometry3<f64>>,
+    est_t: Vec<f64>,
+    est: Vec<Isometry3<f64>>,
+    est_cov: Vec<Matrix6<f64>>,
+}
+
+impl TruthCollector {
+    pub fn new(input: &Path, topic: &str) -> anyhow::Result<Self> {
+        Ok(TruthCollector {
+            topic: topic.to_string(),
+            active: recording_has_topic(input, topic)?,
+            truth_t: Vec::new(),
+            truth: Vec::new(),
+            est_t: Vec::new(),
+            est: Vec::new(),
+            est_cov: Vec::new(),
+        })
+    }
+
+    pub fn add_record(&mut self, rec: &Record) {
+        if !self.active || rec.topic != self.topic {
+            return;
+        }
+        if let Message::Odometry(o) = &rec.msg
+            && let Some(q) = normalize_quat(&o.pose.pose.orientation)
+        {
+            self.truth_t
+                .push(reckon_core::time::ns_to_s(o.header.stamp_ns));
+            self.truth.push(Isometry3::from_parts(
+                Translation3::from(o.pose.pose.position),
+                q,
+            ));
+        }
+    }
+
+    pub fn add_estimate(&mut self, e: &Estimate) {
+        if !self.active {
+            return;
+        }
+        let s = &e.state;
+        self.est_t.push(reckon_core::time::ns_to_s(e.stamp_ns));
+        self.est.push(Isometry3::from_parts(
+            Translation3::new(s[0], s[1], s[2]),
+            quat_from_rpy(s[3], s[4], s[5]),
+        ));
+        self.est_cov
+            .push(Matrix6::from_fn(|i, j| e.covariance[(i, j)]));
+    }
+
+    /// `eval --json`-style metrics (evo defaults, drift at 5/30/60 s), or `None` without truth.
+    pub fn metrics(self) -> anyhow::Result<Option<serde_json::Value>> {
+        if !self.active || self.truth_t.is_empty() || self.est_t.is_empty() {
+            return Ok(None);
+        }
+        let truth = Trajectory::new(self.truth_t, self.truth)?;
+        let mut est = Trajectory::new(self.est_t, self.est)?;
+        est.pose_covariance = Some(self.est_cov);
+        let m = evaluate(&est, &truth, &EvalOptions::default())
+            .with_context(|| format!("metrics against {}", self.topic))?;
+        Ok(Some(serde_json::to_value(m)?))
+    }
+}
+
+fn eskf_config(args: &Args) -> anyhow::Result<EskfConfig> {
+    match (&args.config, &args.sensors) {
+        (Some(path), _) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read config {}", path.display()))?;
+            EskfConfig::from_toml_str(&text).map_err(|e| anyhow!("config {}: {e}", path.display()))
+        }
+        (None, Some(set)) => {
+            let profile = match args.imu_profile.as_str() {
+                "ideal" | "cheap" | "industrial" | "tactical" => {
+                    crate::fusion::eskf_profile(&args.imu_profile)
+                }
+                other => {
+                    bail!("--imu-profile '{other}': expected ideal, cheap, industrial or tactical")
+                }
+            };
+            EskfConfig::for_sensor_set(set, profile).map_err(|e| anyhow!("--sensors {set}: {e}"))
+        }
+        (None, None) => bail!("give --config FILE or --sensors SET"),
+    }
+}
+
+/// Runs the ESKF over a recording (streaming, in log-time order).
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    if !args.tf.is_empty() {
+        bail!("--tf is not used by the ESKF: it reads base_link → imu_link from /tf_static");
+    }
+    let cfg = eskf_config(args)?;
+    cfg.validate().map_err(|e| anyhow!("{e}"))?;
+    let mut node = EskfNode::new(cfg);
+    let frames = FilterConfig::default();
+    let mut out = match &args.output {
+        Some(p) => Some(Output::create(p)?),
+        None => None,
+    };
+    let mut truth = TruthCollector::new(&args.input, &args.truth_topic)?;
+    let mut last = None;
+    let (mut records, mut estimates) = (0u64, 0u64);
+    for_each_record(&args.input, |rec| {
+        records += 1;
+        truth.add_record(rec);
+        if let Some(e) = node.process(rec) {
+            let rl = e.to_rl_estimate();
+            estimates += 1;
+            truth.add_estimate(&rl);
+            if let Some(o) = out.as_mut() {
+                o.write(&rl, &frames)?;
+            }
+            last = Some(rl);
+        }
+        Ok(())
+    })?;
+    if let Some(o) = out {
+        o.finish()?;
+    }
+    let summary = node.summary();
+    let Some(last) = last else {
+        bail!(
+            "{}: the ESKF never produced an estimate (inputs: {})",
+            args.input.display(),
+            serde_json::to_string(&summary.inputs)?
+        );
+    };
+    let s = &last.state;
+    let mut json = serde_json::json!({
+        "final": {
+            "t": last.stamp_ns as f64 * 1e-9,
+            "x": s[0], "y": s[1], "z": s[2],
+            "roll": s[3], "pitch": s[4], "yaw": s[5],
+            "vx": s[6], "vy": s[7], "vz": s[8],
+        },
+        "inputs": summary.inputs,
+        "filter": "eskf",
+        "estimates": estimates,
+        "records": records,
+        "calibration": summary.calibration,
+        "calibration_sigma": summary.calibration_sigma,
+        "slip": summary.slip,
+        "nis": summary.nis,
+    });
+    if let Some(m) = truth.metrics()? {
+        json["metrics"] = m;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string(&json)?);
+    } else {
+        eprintln!(
+            "eskf over {}: {estimates} estimates; final t = {:.3} s: x = {:.4}, y = {:.4}, z = {:.4} m, yaw = {:.4} rad",
+            args.input.display(),
+            last.stamp_ns as f64 * 1e-9,
+            s[0],
+            s[1],
+            s[2],
+            s[5]
+        );
+        eprintln!(
+            "  calibration: {}",
+            serde_json::to_string(&summary.calibration)?
+        );
+        eprintln!("  slip: {} events", summary.slip.events);
+    }
+    Ok(())
+}
