@@ -100,6 +100,22 @@ pub fn load_config(path: &Path, node: Option<&str>) -> anyhow::Result<(FilterCon
     Ok((loaded.config, loaded.warnings))
 }
 
+/// `t x y z qx qy qz qw` of an estimate, as text fields (TUM order; the CSV's first columns).
+fn pose_fields(e: &Estimate) -> [String; 8] {
+    let s = &e.state;
+    let q: Quaternion<f64> = *reckon_core::rotation::quat_from_rpy(s[3], s[4], s[5]).quaternion();
+    [
+        seconds(e.stamp_ns),
+        s[0].to_string(),
+        s[1].to_string(),
+        s[2].to_string(),
+        q.i.to_string(),
+        q.j.to_string(),
+        q.k.to_string(),
+        q.w.to_string(),
+    ]
+}
+
 pub(crate) enum Output {
     Mcap(Box<reckon_io::McapWriter>),
     Csv(reckon_io::AtomicFile, PathBuf),
@@ -182,22 +198,9 @@ impl Output {
                 w.write(&rec)?;
             }
             Output::Csv(f, path) => {
-                let s = &e.state;
-                let q: Quaternion<f64> =
-                    *reckon_core::rotation::quat_from_rpy(s[3], s[4], s[5]).quaternion();
-                let mut line = format!(
-                    "{},{},{},{},{},{},{},{}",
-                    seconds(e.stamp_ns),
-                    s[0],
-                    s[1],
-                    s[2],
-                    q.i,
-                    q.j,
-                    q.k,
-                    q.w
-                );
+                let mut line = pose_fields(e).join(",");
                 for i in 3..15 {
-                    line.push_str(&format!(",{}", s[i]));
+                    line.push_str(&format!(",{}", e.state[i]));
                 }
                 for i in 0..9 {
                     line.push_str(&format!(",{}", e.covariance[(i, i)]));
@@ -207,19 +210,7 @@ impl Output {
                     .with_context(|| format!("writing {}", path.display()))?;
             }
             Output::Tum(f, path) => {
-                let s = &e.state;
-                let q = *reckon_core::rotation::quat_from_rpy(s[3], s[4], s[5]).quaternion();
-                let line = format!(
-                    "{} {} {} {} {} {} {} {}\n",
-                    seconds(e.stamp_ns),
-                    s[0],
-                    s[1],
-                    s[2],
-                    q.i,
-                    q.j,
-                    q.k,
-                    q.w
-                );
+                let line = pose_fields(e).join(" ") + "\n";
                 f.write_all(line.as_bytes())
                     .with_context(|| format!("writing {}", path.display()))?;
             }
