@@ -74,3 +74,35 @@ fn unknown_filter_and_missing_config_exit_1() {
     assert_eq!(out.status.code(), Some(1), "neither --config nor --sensors");
     let _ = std::fs::remove_file(&path);
 }
+
+#[test]
+fn remap_feeds_a_renamed_topic_to_the_configured_input() {
+    // The wheel preset listens on /odometry/wheel; remapping that topic away leaves the filter
+    // without input (exit 1 naming the topic), remapping it back restores the same result.
+    let path = simulated_quay();
+    let direct = fuse_json(&path, &["--sensors", "wheel"]);
+    let out = reckon()
+        .arg("fuse")
+        .arg(&path)
+        .args([
+            "--sensors",
+            "wheel",
+            "--remap",
+            "/odometry/wheel:=/elsewhere",
+        ])
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/odometry/wheel"));
+    let back = fuse_json(
+        &path,
+        &[
+            "--sensors",
+            "wheel",
+            "--remap",
+            "/odometry/wheel:=/odometry/wheel",
+        ],
+    );
+    assert_eq!(direct["final"], back["final"]);
+    let _ = std::fs::remove_file(&path);
+}

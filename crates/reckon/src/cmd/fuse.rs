@@ -51,6 +51,10 @@ pub struct Args {
     /// /tf_static in the recording. Repeatable.
     #[arg(long = "tf", value_name = "\"PARENT CHILD X Y Z ROLL PITCH YAW\"")]
     pub tf: Vec<String>,
+    /// Rename a recorded topic before fusing, ROS style: `--remap /wheel/odom:=/odometry/wheel`.
+    /// Repeatable.
+    #[arg(long = "remap", value_name = "FROM:=TO")]
+    pub remap: Vec<String>,
     /// Write the estimates: .mcap (/odometry/filtered), .csv or .tum.
     #[arg(short = 'o', long = "output")]
     pub output: Option<PathBuf>,
@@ -234,53 +238,46 @@ pub struct FuseResult {
     pub records: u64,
 }
 
-fn is_bag(input: &Path) -> bool {
-    input
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("bag"))
+/// The `--remap` flags as a topic map.
+pub fn topic_map(remaps: &[String]) -> anyhow::Result<reckon_io::TopicMap> {
+    let mut map = reckon_io::TopicMap::default();
+    for r in remaps {
+        let (from, to) =
+            reckon_io::TopicMap::parse_remap(r).map_err(|e| anyhow::anyhow!("--remap {r}: {e}"))?;
+        map = map.rename(&from, &to);
+    }
+    Ok(map)
 }
 
-/// Streams every record of `input` (any format) into `f`, in log-time order.
+/// Streams every record of `input` (any format), topics renamed by `map`, in log-time order.
 pub fn for_each_record(
     input: &Path,
+    map: &reckon_io::TopicMap,
     mut f: impl FnMut(&Record) -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
-    if is_bag(input) {
-        let bag = reckon_io::ros1bag::open(input)?;
-        for rec in bag.records() {
-            f(&rec?)?;
-        }
-    } else {
-        for rec in reckon_io::open_recording(input)? {
-            f(&rec?)?;
-        }
+    for rec in reckon_io::open_recording(input)?.with_topic_map(map.clone()) {
+        f(&rec?)?;
     }
     Ok(())
 }
 
 /// Whether the recording has `topic` (read from its index, not its messages).
 pub fn recording_has_topic(input: &Path, topic: &str) -> anyhow::Result<bool> {
-    Ok(if is_bag(input) {
-        reckon_io::ros1bag::open(input)?
-            .topics()
-            .iter()
-            .any(|(t, _, _)| t == topic)
-    } else {
-        reckon_io::open_recording(input)?.has_topic(topic)
-    })
+    Ok(reckon_io::open_recording(input)?.has_topic(topic))
 }
 
 /// Replays `input` through a node, handing every published estimate to `sink` and every
 /// record to `on_record`.
 pub fn replay(
     input: &Path,
+    map: &reckon_io::TopicMap,
     mut node: Node,
     mut sink: impl FnMut(&Estimate) -> anyhow::Result<()>,
     mut on_record: impl FnMut(&Record),
 ) -> anyhow::Result<FuseResult> {
     let mut estimates = 0u64;
     let mut records = 0u64;
-    for_each_record(input, |rec| {
+    for_each_record(input, map, |rec| {
         records += 1;
         on_record(rec);
         for e in node.process(rec) {
@@ -341,6 +338,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let res = replay(
         &args.input,
+        &topic_map(&args.remap)?,
         node,
         |e| {
             truth.borrow_mut().add_estimate(e);

@@ -1,7 +1,7 @@
 //! `reckon fuse --filter eskf`, and the ground-truth metrics `fuse --json` adds when the
 //! recording carries truth (both rl filters and the ESKF use [`TruthCollector`]).
 
-use super::fuse::{Args, Output, for_each_record, recording_has_topic};
+use super::fuse::{Args, Output, for_each_record, recording_has_topic, topic_map};
 use anyhow::{Context, anyhow, bail};
 use nalgebra::{Isometry3, Matrix6, Translation3};
 use reckon_core::msg::{Message, Record};
@@ -118,7 +118,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let mut truth = TruthCollector::new(&args.input, &args.truth_topic)?;
     let mut last = None;
     let (mut records, mut estimates) = (0u64, 0u64);
-    for_each_record(&args.input, |rec| {
+    for_each_record(&args.input, &topic_map(&args.remap)?, |rec| {
         records += 1;
         truth.add_record(rec);
         if let Some(e) = node.process(rec) {
