@@ -174,10 +174,17 @@ fn filter_plots(result: &StudyResult, filter: FilterName) -> Vec<Block> {
         log_y: true,
         ..Default::default()
     };
-    for (i, (sensors, f, est, speed)) in show.runs.iter().enumerate() {
+    for (sensors, f, est, speed) in &show.runs {
         if *f != filter {
             continue;
         }
+        // One colour per sensor set, the same in every filter's plots.
+        let i = result
+            .spec
+            .sensors
+            .iter()
+            .position(|s| s == sensors)
+            .unwrap_or(0);
         let color = reckon_report::svg::PALETTE[1 + i % 7].to_string();
         traj.series.push(Series {
             label: sensors.clone(),
