@@ -55,8 +55,8 @@ pub mod state;
 
 pub use config::{ConfigError, EskfConfig, ImuProfile, WheelSource};
 pub use filter::{
-    CalibrationMask, Constraint, Eskf, Gate, Geometry, Outcome, PlanarInput, ProcessNoise,
-    Propagation, WheelScaleMode,
+    CalibrationMask, Constraint, Eskf, Gate, Geometry, InertialTransition, Outcome, PlanarInput,
+    ProcessNoise, Propagation, WheelScaleMode,
 };
 pub use measure::WheelReading;
 pub use node::{

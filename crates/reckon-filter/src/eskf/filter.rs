@@ -24,6 +24,11 @@
 //! ```
 //! At standstill `u = 0` and `q_u = q_lat = 0`: the position covariance does not grow.
 //!
+//! **Covariance propagation** `P ← Φ P Φᵀ + Q_d` exploits `Φ = I + E` with `E` non-zero only in
+//! the nine kinematic rows: only `P_aa` (9×9) and `P_ab` (9×13) change, computed as block
+//! products (inertial) or sparse axpys (planar), O(9·N·nnz) instead of the dense O(N³); `Q_d` is
+//! diagonal (planar: one 2×2 position block).
+//!
 //! **Update** of a constraint `r(x) = 0 + noise` (every measurement below is written so):
 //! `ν = −r(x̂)`, `S = HPHᵀ + R`, `K = PHᵀS⁻¹`, `δx = Kν`, and the Joseph form
 //! `P ← (I − KH)P(I − KH)ᵀ + KRKᵀ`, evaluated as `P − KUᵀ − UKᵀ + KSKᵀ` with `U = PHᵀ`
@@ -221,6 +226,57 @@ pub struct PlanarInput {
     pub yaw_rate_psd: f64,
 }
 
+/// The non-trivial blocks of the inertial error-state transition `Φ = I + E` (see the module
+/// docs): `E` is non-zero only in the δp, δv and δθ rows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InertialTransition {
+    /// Step (s); `∂δp/∂δv = Δt I`, `∂δp/∂(δθ, δb_a) = ½Δt ∂δv/∂(δθ, δb_a)`.
+    pub dt: f64,
+    /// `∂δv/∂δθ = −R[f]× Δt`.
+    pub dv_dth: Matrix3<f64>,
+    /// `∂δv/∂δb_a = −R Δt`.
+    pub dv_dba: Matrix3<f64>,
+    /// `∂δθ'/∂δθ = Exp(ωΔt)ᵀ` (the diagonal block of Φ itself, not of E).
+    pub dth_dth: Matrix3<f64>,
+    /// `∂δθ/∂δb_g = −J_r(ωΔt) D Δt`.
+    pub dth_dbg: Matrix3<f64>,
+    /// `∂δθ/∂δs = J_r(ωΔt) e_z (ω_m,z − b_g,z) Δt`.
+    pub dth_ds: Vector3<f64>,
+}
+
+impl InertialTransition {
+    /// The first nine rows of `E = Φ − I`.
+    pub fn rows(&self) -> SMatrix<f64, 9, N> {
+        let mut e = SMatrix::<f64, 9, N>::zeros();
+        let gamma = self.dth_dth - Matrix3::identity();
+        for i in 0..3 {
+            e[(idx::P + i, idx::V + i)] = self.dt;
+            for j in 0..3 {
+                e[(idx::P + i, idx::TH + j)] = 0.5 * self.dv_dth[(i, j)] * self.dt;
+                e[(idx::P + i, idx::BA + j)] = 0.5 * self.dv_dba[(i, j)] * self.dt;
+                e[(idx::V + i, idx::TH + j)] = self.dv_dth[(i, j)];
+                e[(idx::V + i, idx::BA + j)] = self.dv_dba[(i, j)];
+                e[(idx::TH + i, idx::TH + j)] = gamma[(i, j)];
+                e[(idx::TH + i, idx::BG + j)] = self.dth_dbg[(i, j)];
+            }
+            e[(idx::TH + i, idx::SGZ)] = self.dth_ds[i];
+        }
+        e
+    }
+
+    /// The dense transition `Φ` (N×N), for checks.
+    pub fn matrix(&self) -> SMatrix<f64, N, N> {
+        let mut phi = SMatrix::<f64, N, N>::identity();
+        let e = self.rows();
+        for i in 0..9 {
+            for j in 0..N {
+                phi[(i, j)] += e[(i, j)];
+            }
+        }
+        phi
+    }
+}
+
 /// The error-state Kalman filter: nominal state, error covariance and the fixed models.
 #[derive(Debug, Clone)]
 pub struct Eskf {
@@ -346,6 +402,7 @@ impl Eskf {
         if !(dt > 0.0) || !dt.is_finite() {
             return;
         }
+        let t = self.inertial_transition(gyro_in_base, accel_in_base, dt);
         let r = self.x.rotation();
         let w = self.corrected_rate(gyro_in_base);
         let f = accel_in_base - self.x.accel_bias;
@@ -357,39 +414,61 @@ impl Eskf {
         self.x.world_from_base =
             nalgebra::UnitQuaternion::new_normalize((self.x.world_from_base * dq).into_inner());
 
-        // Exact Jacobian of the discrete step above (the ½Δt² terms and J_r(ωΔt) included).
-        let mut e = SMatrix::<f64, 9, N>::zeros();
-        for i in 0..3 {
-            e[(idx::P + i, idx::V + i)] = dt;
+        if self.active[..9].iter().all(|&a| a) {
+            self.apply_inertial_transition(&t);
+        } else {
+            self.apply_transition(&t.rows());
         }
-        let dv_dth = -r * so3::hat(&f) * dt;
-        let dv_dba = -r * dt;
-        let gamma = so3::exp_matrix(&(w * dt)).transpose() - Matrix3::identity();
+        let q = self.inertial_process_noise(dt);
+        for i in 0..N {
+            self.p[(i, i)] += q[i];
+        }
+    }
+
+    /// The blocks of the inertial error-state transition `Φ = I + E` at the current nominal
+    /// state (the exact Jacobian of the discrete step of [`Eskf::propagate_inertial`], the
+    /// ½Δt² terms and `J_r(ωΔt)` included).
+    pub fn inertial_transition(
+        &self,
+        gyro_in_base: &Vector3<f64>,
+        accel_in_base: &Vector3<f64>,
+        dt: f64,
+    ) -> InertialTransition {
+        let r = self.x.rotation();
+        let w = self.corrected_rate(gyro_in_base);
+        let f = accel_in_base - self.x.accel_bias;
         let jr = so3::right_jacobian(&(w * dt));
         let mut d = Matrix3::identity();
         d[(2, 2)] = 1.0 + self.x.gyro_z_scale;
-        let dth_dbg = -jr * d * dt;
-        let dth_ds = jr.column(2) * ((gyro_in_base.z - self.x.gyro_bias.z) * dt);
-        for i in 0..3 {
-            for j in 0..3 {
-                e[(idx::P + i, idx::TH + j)] = 0.5 * dv_dth[(i, j)] * dt;
-                e[(idx::P + i, idx::BA + j)] = 0.5 * dv_dba[(i, j)] * dt;
-                e[(idx::V + i, idx::TH + j)] = dv_dth[(i, j)];
-                e[(idx::V + i, idx::BA + j)] = dv_dba[(i, j)];
-                e[(idx::TH + i, idx::TH + j)] = gamma[(i, j)];
-                e[(idx::TH + i, idx::BG + j)] = dth_dbg[(i, j)];
-            }
-            e[(idx::TH + i, idx::SGZ)] = dth_ds[i];
+        InertialTransition {
+            dt,
+            dv_dth: -r * so3::hat(&f) * dt,
+            dv_dba: -r * dt,
+            dth_dth: so3::exp_matrix(&(w * dt)).transpose(),
+            dth_dbg: -jr * d * dt,
+            dth_ds: jr.column(2) * ((gyro_in_base.z - self.x.gyro_bias.z) * dt),
         }
-        self.apply_transition(&e);
+    }
 
+    /// Diagonal of the discrete process noise `Q_d` of one inertial step (zero on inactive
+    /// states): `σ_a²Δt` on δv, `σ_g²Δt` on δθ, `σ_b²Δt` on the calibration states.
+    pub fn inertial_process_noise(&self, dt: f64) -> ErrVec {
         let qa = self.noise.accel_noise_density.powi(2) * dt;
         let qg = self.noise.gyro_noise_density.powi(2) * dt;
+        let mut q = ErrVec::zeros();
         for i in 0..3 {
-            self.p[(idx::V + i, idx::V + i)] += qa;
-            self.p[(idx::TH + i, idx::TH + i)] += qg;
+            q[idx::V + i] = qa;
+            q[idx::TH + i] = qg;
         }
-        self.add_random_walks(dt);
+        for i in idx::BG..N {
+            q[i] = self.q_diag[i] * dt;
+        }
+        for (qi, &on) in q.iter_mut().zip(&self.active) {
+            if !on {
+                *qi = 0.0;
+            }
+        }
+        q
     }
 
     /// Planar propagation over `dt` (see the module docs).
@@ -450,12 +529,14 @@ impl Eskf {
         }
     }
 
-    /// `P ← F P Fᵀ` with `F = I + E`, `E` non-zero only in the first nine rows.
+    /// `P ← Φ P Φᵀ` with `Φ = I + E`, `E` non-zero only in the first nine rows (the kinematic
+    /// block `a = 0..9`; the calibration block `b = 9..N` has `Φ_bb = I`, `Φ_ba = 0`).
     ///
-    /// `B = P Fᵀ` changes only columns 0..9 (`B[:, r] = P[:, r] + Σ_j E[r, j] P[:, j]`,
-    /// contiguous column axpys over the non-zeros of `E`); then `F P Fᵀ = (F B)ᵀᵀ` is the same
-    /// column update applied to `Bᵀ`.
-    fn apply_transition(&mut self, e: &SMatrix<f64, 9, N>) {
+    /// With `Wᵀ = P Φ_aᵀ` (N×9: `Wᵀ[:, r] = P[:, r] + Σ_j E[r, j] P[:, j]`, contiguous column
+    /// axpys over the non-zeros of `E`):
+    /// `P'_ba = Wᵀ[b, :]`, `P'_aa = Φ_a Wᵀ` (9×9: the same axpys on the 9-long columns of `W`),
+    /// `P'_bb = P_bb`. Inactive rows/columns of `E` are skipped (their `P` rows are zero).
+    pub(crate) fn apply_transition(&mut self, e: &SMatrix<f64, 9, N>) {
         let mut nz: [(u8, u8, f64); 9 * N] = [(0, 0, 0.0); 9 * N];
         let mut n = 0;
         for r in 0..9 {
@@ -471,25 +552,89 @@ impl Eskf {
             }
         }
         let nz = &nz[..n];
-        for pass in 0..2 {
-            let old: SMatrix<f64, N, 9> = self.p.fixed_columns::<9>(0).into_owned();
-            for &(r, j, c) in nz {
-                let (r, j) = (r as usize, j as usize);
-                if j < 9 {
-                    let src = old.column(j);
-                    self.p.column_mut(r).axpy(c, &src, 1.0);
-                } else {
-                    // Columns ≥ 9 are not modified in this pass.
-                    let src: ErrVec = self.p.column(j).into_owned();
-                    self.p.column_mut(r).axpy(c, &src, 1.0);
-                }
-            }
-            // After the second pass the matrix is (F B)ᵀ = F P Fᵀ itself (symmetric).
-            if pass == 0 {
-                self.p.transpose_mut();
+        // Wᵀ = P Φ_aᵀ.
+        let mut wt: SMatrix<f64, N, 9> = self.p.fixed_columns::<9>(0).into_owned();
+        for &(r, j, c) in nz {
+            wt.column_mut(r as usize)
+                .axpy(c, &self.p.column(j as usize), 1.0);
+        }
+        // P'_aa = Φ_a Wᵀ, column-wise on W = (Wᵀ)ᵀ (9×N).
+        let w: SMatrix<f64, 9, N> = wt.transpose();
+        let mut paa: SMatrix<f64, 9, 9> = w.fixed_columns::<9>(0).into_owned();
+        for &(r, j, c) in nz {
+            paa.column_mut(r as usize)
+                .axpy(c, &w.column(j as usize), 1.0);
+        }
+        self.write_kinematic_blocks(&paa, &w);
+    }
+
+    /// `P ← Φ P Φᵀ` for the inertial transition, as 3×3 block products
+    /// (`C = ∂δv/∂δθ`, `D = ∂δv/∂δb_a`; the δp rows of `E` are `(Δt I, ½Δt C, ½Δt D)`):
+    /// ```text
+    /// Wᵀ_v = P_v + P_θ Cᵀ + P_ba Dᵀ,   Wᵀ_p = P_p + Δt P_v + ½Δt (Wᵀ_v − P_v)
+    /// Wᵀ_θ = P_θ Exp(ωΔt) + P_bg (∂δθ/∂δb_g)ᵀ + P_s (∂δθ/∂δs)ᵀ
+    /// ```
+    /// (`P_x` = the N×3 columns of block x), then `P'_aa = Φ_a Wᵀ` with the same blocks on
+    /// `W`'s 9-long columns. Requires every state of `0..9` active; identical to
+    /// [`Self::apply_transition`] with [`InertialTransition::rows`] in exact arithmetic.
+    fn apply_inertial_transition(&mut self, t: &InertialTransition) {
+        let dt = t.dt;
+        let half_dt = 0.5 * dt;
+        let p = &self.p;
+        let c_t = t.dv_dth.transpose();
+        let d_t = t.dv_dba.transpose();
+        let g_t = t.dth_dbg.transpose();
+        let th_t = t.dth_dth.transpose();
+        let mut wt = SMatrix::<f64, N, 9>::zeros();
+        {
+            let p_p = p.fixed_columns::<3>(idx::P);
+            let p_v = p.fixed_columns::<3>(idx::V);
+            let p_th = p.fixed_columns::<3>(idx::TH);
+            let p_bg = p.fixed_columns::<3>(idx::BG);
+            let p_ba = p.fixed_columns::<3>(idx::BA);
+            let p_s = p.column(idx::SGZ);
+            let dv: SMatrix<f64, N, 3> = p_th * c_t + p_ba * d_t;
+            wt.fixed_columns_mut::<3>(idx::V).copy_from(&(p_v + dv));
+            wt.fixed_columns_mut::<3>(idx::P)
+                .copy_from(&(p_p + p_v * dt + dv * half_dt));
+            let th: SMatrix<f64, N, 3> = p_th * th_t + p_bg * g_t + p_s * t.dth_ds.transpose();
+            wt.fixed_columns_mut::<3>(idx::TH).copy_from(&th);
+        }
+        let w: SMatrix<f64, 9, N> = wt.transpose();
+        let mut paa = SMatrix::<f64, 9, 9>::zeros();
+        {
+            let w_p = w.fixed_view::<9, 3>(0, idx::P);
+            let w_v = w.fixed_view::<9, 3>(0, idx::V);
+            let w_th = w.fixed_view::<9, 3>(0, idx::TH);
+            let w_bg = w.fixed_view::<9, 3>(0, idx::BG);
+            let w_ba = w.fixed_view::<9, 3>(0, idx::BA);
+            let w_s = w.column(idx::SGZ);
+            let dv: SMatrix<f64, 9, 3> = w_th * c_t + w_ba * d_t;
+            paa.fixed_columns_mut::<3>(idx::V).copy_from(&(w_v + dv));
+            paa.fixed_columns_mut::<3>(idx::P)
+                .copy_from(&(w_p + w_v * dt + dv * half_dt));
+            let th: SMatrix<f64, 9, 3> = w_th * th_t + w_bg * g_t + w_s * t.dth_ds.transpose();
+            paa.fixed_columns_mut::<3>(idx::TH).copy_from(&th);
+        }
+        self.write_kinematic_blocks(&paa, &w);
+    }
+
+    /// Writes `P'_aa` (symmetrised) and `P'_ba = Wᵀ[b, :]`, `P'_ab = W[:, b]` into `P`.
+    fn write_kinematic_blocks(&mut self, paa: &SMatrix<f64, 9, 9>, w: &SMatrix<f64, 9, N>) {
+        let p = self.p.as_mut_slice();
+        for j in 0..9 {
+            for i in 0..9 {
+                p[j * N + i] = 0.5 * (paa[(i, j)] + paa[(j, i)]);
             }
         }
-        self.symmetrize();
+        let ws = w.as_slice();
+        for j in 9..N {
+            for i in 0..9 {
+                let v = ws[j * 9 + i];
+                p[j * N + i] = v;
+                p[i * N + j] = v;
+            }
+        }
     }
 
     /// Makes `P` exactly symmetric.
@@ -550,16 +695,23 @@ impl Eskf {
         // one pass over the upper triangle (column-major slices).
         let a: SMatrix<f64, N, M> = k * s - u;
         let (a, k_s, u_s) = (a.as_slice(), k.as_slice(), u.as_slice());
+        // Column j of the upper triangle gets contiguous axpys over the M columns of A and K
+        // (vectorisable); the lower triangle is then mirrored from it.
         let p = self.p.as_mut_slice();
         for j in 0..N {
-            for i in 0..=j {
-                let mut d = 0.0;
-                for m in 0..M {
-                    d += a[m * N + i] * k_s[m * N + j] - k_s[m * N + i] * u_s[m * N + j];
+            let col = &mut p[j * N..j * N + j + 1];
+            for m in 0..M {
+                let (kj, uj) = (k_s[m * N + j], u_s[m * N + j]);
+                let am = &a[m * N..m * N + j + 1];
+                let km = &k_s[m * N..m * N + j + 1];
+                for ((pi, ai), ki) in col.iter_mut().zip(am).zip(km) {
+                    *pi += ai * kj - ki * uj;
                 }
-                let v = p[j * N + i] + d;
-                p[j * N + i] = v;
-                p[i * N + j] = v;
+            }
+        }
+        for j in 0..N {
+            for i in 0..j {
+                p[i * N + j] = p[j * N + i];
             }
         }
         self.inject_and_reset(&dx);
@@ -583,21 +735,16 @@ impl Eskf {
         let dth = Vector3::new(dx[idx::TH], dx[idx::TH + 1], dx[idx::TH + 2]);
         if dth.norm_squared() > 0.0 {
             let g = reset_jacobian(&dth);
-            let rows: SMatrix<f64, 3, N> = g * self.p.fixed_rows::<3>(idx::TH);
-            self.p.fixed_rows_mut::<3>(idx::TH).copy_from(&rows);
-            let cols: SMatrix<f64, N, 3> = self.p.fixed_columns::<3>(idx::TH) * g.transpose();
+            // Only the attitude rows/columns change: `C = P[:, θ] Gᵀ` (N×3, contiguous), then
+            // its θ block gets `G` from the left; rows θ are the mirror of the columns.
+            let mut cols: SMatrix<f64, N, 3> = self.p.fixed_columns::<3>(idx::TH) * g.transpose();
+            let blk: Matrix3<f64> = g * cols.fixed_rows::<3>(idx::TH);
+            let blk = 0.5 * (blk + blk.transpose());
+            cols.fixed_rows_mut::<3>(idx::TH).copy_from(&blk);
             self.p.fixed_columns_mut::<3>(idx::TH).copy_from(&cols);
-            // Only the attitude rows/columns changed: mirror the columns onto the rows.
-            let c: SMatrix<f64, 3, N> = self.p.fixed_columns::<3>(idx::TH).transpose();
-            self.p.fixed_rows_mut::<3>(idx::TH).copy_from(&c);
-            for i in 0..3 {
-                for j in (i + 1)..3 {
-                    let (a, b) = (idx::TH + i, idx::TH + j);
-                    let m = 0.5 * (self.p[(a, b)] + self.p[(b, a)]);
-                    self.p[(a, b)] = m;
-                    self.p[(b, a)] = m;
-                }
-            }
+            self.p
+                .fixed_rows_mut::<3>(idx::TH)
+                .copy_from(&cols.transpose());
         }
     }
 

@@ -204,6 +204,36 @@ proptest! {
         prop_assert!(err < 1e-4, "relative error {err:e}");
     }
 
+    /// The block-structured inertial propagation equals the dense `Φ P Φᵀ + Q_d` (Φ from
+    /// [`InertialTransition::matrix`], a plain 22×22 triple product) to 1e-9 relative, on a
+    /// random PSD `P = A Aᵀ`; the generic sparse path agrees with it too.
+    #[test]
+    fn fast_propagation_equals_dense_triple_product(
+        c in arb_case(),
+        a in proptest::collection::vec(-1.0f64..1.0, N * N),
+        dt in 1e-3f64..0.1,
+    ) {
+        let a = ErrCov::from_iterator(a);
+        let p0 = a * a.transpose();
+        let mut f = Eskf::new(c.x.clone(), p0, noise(false), geo(), Propagation::Inertial, CalibrationMask::all());
+        let p_before = f.p;
+        let t = f.inertial_transition(&c.gyro, &c.accel, dt);
+        let phi = t.matrix();
+        let q = ErrCov::from_diagonal(&f.inertial_process_noise(dt));
+        let expected = phi * p_before * phi.transpose() + q;
+        let scale = expected.abs().max();
+        let mut g = f.clone();
+        f.propagate_inertial(&c.gyro, &c.accel, dt);
+        let err = (f.p - expected).abs().max() / scale;
+        prop_assert!(err < 1e-9, "block path: relative error {err:e}");
+        prop_assert!(f.p == f.p.transpose());
+        g.apply_transition(&t.rows());
+        let err = (g.p + q - expected).abs().max() / scale;
+        prop_assert!(err < 1e-9, "sparse path: relative error {err:e}");
+        prop_assert!(g.p == g.p.transpose());
+        prop_assert!(f.min_eigenvalue() > -1e-12 * f.p.trace());
+    }
+
     /// P stays exactly symmetric and PSD through random propagations and updates.
     #[test]
     fn covariance_stays_symmetric_psd(c in arb_case(), steps in proptest::collection::vec((0u8..5, -1.0f64..1.0), 1..40)) {
