@@ -14,7 +14,7 @@
 use crate::control::{ControlAcceleration, apply_control};
 use crate::fast::FastOutcome;
 use crate::filter::{Filter, repair_covariance};
-use crate::measurement::{Correction, MIN_VARIANCE, Measurement, dispatch_size, gather};
+use crate::measurement::{Correction, Measurement, dispatch_size, gather, gather_lower};
 use crate::model::{ProcessNoise, Trig, jacobian_blocks_with, transition_with};
 use crate::state::*;
 use nalgebra::{SMatrix, SVector};
@@ -71,16 +71,7 @@ impl Filter for Ekf {
             return Correction::Empty;
         }
         let idx = &idx[..n];
-        let mut z = [0.0; STATE_SIZE];
-        let mut r = [[0.0; STATE_SIZE]; STATE_SIZE];
-        for (a, &i) in idx.iter().enumerate() {
-            z[a] = m.z[i];
-            for (b, &k) in idx.iter().enumerate().take(a + 1) {
-                r[a][b] = m.r[(i, k)];
-            }
-            let d = r[a][a].abs();
-            r[a][a] = if d >= MIN_VARIANCE { d } else { MIN_VARIANCE };
-        }
+        let (z, r) = gather_lower(m, idx);
         let out = match crate::fast::correct(
             &mut self.x,
             &mut self.p,
@@ -293,6 +284,63 @@ mod tests {
             prop_assert_eq!(c1, c2);
             prop_assert!((f.state() - x2).abs().max() < 1e-9);
             prop_assert!((f.covariance() - p2).abs().max() < 1e-9);
+        }
+
+        /// The whole fast predict + correct against the textbook dense formulas:
+        /// `P⁻ = F·P·Fᵀ + Δ·Q`, `K = P⁻Hᵀ(HP⁻Hᵀ + R)⁻¹`, `x⁺ = x⁻ + K·ν`,
+        /// `P⁺ = (I−KH)P⁻(I−KH)ᵀ + KRKᵀ` with a dense 0/1 H, to 1e-9 relative.
+        #[test]
+        fn fast_predict_correct_equals_dense_formulas(
+            v in proptest::collection::vec(-1.0f64..1.0, 15),
+            a in proptest::collection::vec(-1.0f64..1.0, 225),
+            zs in proptest::collection::vec(-2.0f64..2.0, 15),
+            mask_bits in 1u32..(1 << 15),
+            dt in 0.001f64..0.1,
+        ) {
+            let x0 = StateVector::from_column_slice(&v);
+            let mm = StateCovariance::from_column_slice(&a);
+            let p0 = mm * mm.transpose() + StateCovariance::identity() * 0.05;
+            let mut m = Measurement::new();
+            for i in 0..STATE_SIZE {
+                m.mask[i] = mask_bits & (1 << i) != 0;
+                m.z[i] = x0[i] + 0.1 * zs[i];
+                m.r[(i, i)] = 0.1 + 0.01 * i as f64;
+            }
+            m.r[(6, 7)] = 0.02;
+            m.r[(7, 6)] = 0.02;
+            let noise = default_noise();
+            let mut f = Ekf::new(x0, p0, noise.clone());
+            f.predict(dt, None);
+            prop_assert_eq!(f.correct(&m), Correction::Accepted);
+            // dense reference
+            let jd = crate::model::jacobian_dense(&crate::model::jacobian_blocks(&x0, dt));
+            let xp = crate::model::transition(&x0, dt);
+            let pp = jd * p0 * jd.transpose() + noise.q * dt;
+            let mut idx = [0usize; 15];
+            let n = m.update_indices(&mut idx);
+            let hd = nalgebra::DMatrix::<f64>::from_fn(n, STATE_SIZE, |r, c| if idx[r] == c { 1.0 } else { 0.0 });
+            let rd = nalgebra::DMatrix::<f64>::from_fn(n, n, |a, b| m.r[(idx[a], idx[b])]);
+            let ppd = nalgebra::DMatrix::<f64>::from_column_slice(15, 15, pp.as_slice());
+            let nu = nalgebra::DVector::<f64>::from_fn(n, |a, _| {
+                let d = m.z[idx[a]] - xp[idx[a]];
+                if is_angle(idx[a]) { reckon_core::rotation::wrap_angle(d) } else { d }
+            });
+            let s = &hd * &ppd * hd.transpose() + &rd;
+            let k = &ppd * hd.transpose() * s.try_inverse().unwrap();
+            let mut x1 = xp + StateVector::from_column_slice((&k * &nu).as_slice());
+            wrap_state_angles(&mut x1);
+            let ikh = nalgebra::DMatrix::<f64>::identity(15, 15) - &k * &hd;
+            let p1 = &ikh * &ppd * ikh.transpose() + &k * &rd * k.transpose();
+            let scale_p = p1.abs().max().max(1e-12);
+            for r in 0..STATE_SIZE {
+                let dx = (f.state()[r] - x1[r]).abs();
+                let dx = if is_angle(r) { reckon_core::rotation::wrap_angle(f.state()[r] - x1[r]).abs() } else { dx };
+                prop_assert!(dx <= 1e-9 * x1.abs().max().max(1.0), "x[{}]: {} vs {}", r, f.state()[r], x1[r]);
+                for c in 0..STATE_SIZE {
+                    let d = (f.covariance()[(r, c)] - p1[(r, c)]).abs();
+                    prop_assert!(d <= 1e-9 * scale_p, "P[{},{}]: {} vs {}", r, c, f.covariance()[(r, c)], p1[(r, c)]);
+                }
+            }
         }
 
         #[test]

@@ -253,6 +253,163 @@ pub(crate) fn correct(
     correct_impl(x, p, idx, z, r, thr2)
 }
 
+/// Lower Cholesky factor of `S = P_II + R` in place (`l` holds S's lower triangle on entry);
+/// false when S is not positive definite.
+#[inline(always)]
+fn cholesky_lower(l: &mut [[f64; N]; N], m: usize) -> bool {
+    for a in 0..m {
+        for b in 0..=a {
+            let mut s = l[a][b];
+            for k in 0..b {
+                s -= l[a][k] * l[b][k];
+            }
+            if a == b {
+                if !(s > 0.0) {
+                    return false;
+                }
+                l[a][a] = s.sqrt();
+            } else {
+                l[a][b] = s / l[b][b];
+            }
+        }
+    }
+    true
+}
+
+/// The UKF update of [`crate::ukf`] with rl's covariance rule, for a selection H on `idx`:
+/// `P_xz = P_σ[:, I]`, `P_zz = P_σ[I, I]`, `S = P_zz + R = L·Lᵀ`, `K = P_xz·S⁻¹` (forward
+/// then backward substitution on 15-element columns), `x += K·ν`, `P −= K·P_zz·Kᵀ`
+/// (the caller symmetrises). `d² = |L⁻¹ν|²`.
+#[inline(always)]
+fn correct_ukf_impl(
+    x: &mut StateVector,
+    p: &mut StateCovariance,
+    p_sigma: &StateCovariance,
+    idx: &[usize],
+    z: &[f64; N],
+    r: &[[f64; N]; N],
+    thr2: f64,
+) -> FastOutcome {
+    let m = idx.len();
+    let sg = p_sigma.as_slice();
+    let mut w = [[0.0; PAD]; N];
+    for k in 0..m {
+        w[k][..N].copy_from_slice(&sg[idx[k] * N..(idx[k] + 1) * N]);
+    }
+    // P_zz (full) and S's lower triangle
+    let mut pzz = [[0.0; N]; N];
+    let mut l = [[0.0; N]; N];
+    for a in 0..m {
+        for b in 0..m {
+            pzz[a][b] = w[b][idx[a]];
+        }
+        for b in 0..=a {
+            l[a][b] = pzz[a][b] + r[a][b];
+        }
+    }
+    if !cholesky_lower(&mut l, m) {
+        return FastOutcome::NotPd;
+    }
+    let mut nu = [0.0; N];
+    let mut y = [0.0; N];
+    for a in 0..m {
+        let i = idx[a];
+        let mut d = z[a] - x[i];
+        if is_angle(i) {
+            d = reckon_core::rotation::wrap_angle(d);
+        }
+        nu[a] = d;
+        for k in 0..a {
+            d -= l[a][k] * y[k];
+        }
+        y[a] = d / l[a][a];
+    }
+    let d2: f64 = y[..m].iter().map(|v| v * v).sum();
+    if !(d2 < thr2) {
+        return FastOutcome::Rejected(d2);
+    }
+    // forward: W = P_xz·L⁻ᵀ
+    for k in 0..m {
+        let (done, rest) = w.split_at_mut(k);
+        let wk = &mut rest[0];
+        for (jj, wj) in done.iter().enumerate() {
+            add_scaled(wk, wj, -l[k][jj]);
+        }
+        let inv = 1.0 / l[k][k];
+        for v in wk.iter_mut() {
+            *v *= inv;
+        }
+    }
+    // backward: K·L = W → K_k = (W_k − Σ_{j>k} L_jk·K_j) / L_kk
+    for k in (0..m).rev() {
+        let (head, done) = w.split_at_mut(k + 1);
+        let kk = &mut head[k];
+        for (off, kj) in done[..m - k - 1].iter().enumerate() {
+            add_scaled(kk, kj, -l[k + 1 + off][k]);
+        }
+        let inv = 1.0 / l[k][k];
+        for v in kk.iter_mut() {
+            *v *= inv;
+        }
+    }
+    let xs = x.as_mut_slice();
+    for k in 0..m {
+        for r in 0..N {
+            xs[r] += w[k][r] * nu[k];
+        }
+    }
+    // H = K·P_zz (15×m), then P −= H·Kᵀ column by column
+    let mut h = [[0.0; PAD]; N];
+    for c in 0..m {
+        for b in 0..m {
+            add_scaled(&mut h[c], &w[b], pzz[b][c]);
+        }
+    }
+    let ps = p.as_mut_slice();
+    for c in 0..N {
+        let col = &mut ps[c * N..(c + 1) * N];
+        for k in 0..m {
+            let a = -w[k][c];
+            for (d, s) in col.iter_mut().zip(&h[k][..N]) {
+                *d += a * s;
+            }
+        }
+    }
+    FastOutcome::Accepted
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn correct_ukf_avx2(
+    x: &mut StateVector,
+    p: &mut StateCovariance,
+    p_sigma: &StateCovariance,
+    idx: &[usize],
+    z: &[f64; N],
+    r: &[[f64; N]; N],
+    thr2: f64,
+) -> FastOutcome {
+    correct_ukf_impl(x, p, p_sigma, idx, z, r, thr2)
+}
+
+/// [`correct_ukf_impl`], dispatched to the AVX2+FMA build where the CPU has it.
+pub(crate) fn correct_ukf(
+    x: &mut StateVector,
+    p: &mut StateCovariance,
+    p_sigma: &StateCovariance,
+    idx: &[usize],
+    z: &[f64; N],
+    r: &[[f64; N]; N],
+    thr2: f64,
+) -> FastOutcome {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2_fma() {
+        // SAFETY: the CPU supports the features the function was compiled for.
+        return unsafe { correct_ukf_avx2(x, p, p_sigma, idx, z, r, thr2) };
+    }
+    correct_ukf_impl(x, p, p_sigma, idx, z, r, thr2)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -58,6 +58,19 @@ pub fn repair_covariance(p: &mut StateCovariance, floor: f64) -> bool {
             bad = true;
         }
     }
+    // Fast path: a sum of finite values multiplied by zero is 0, while any NaN or ±inf makes
+    // it NaN (vectorises, no branch per entry).
+    if !bad {
+        let mut acc = [0.0f64; STATE_SIZE];
+        for col in p.as_slice().chunks_exact(STATE_SIZE) {
+            for (a, v) in acc.iter_mut().zip(col) {
+                *a += v * 0.0;
+            }
+        }
+        if acc.iter().sum::<f64>() == 0.0 {
+            return false;
+        }
+    }
     if !bad && p.iter().all(|v| v.is_finite()) {
         return false;
     }

@@ -32,8 +32,9 @@
 //! (symmetrise, then growing diagonal jitter) instead of producing NaN.
 
 use crate::control::ControlAcceleration;
+use crate::fast::FastOutcome;
 use crate::filter::{Filter, repair_covariance};
-use crate::measurement::{Correction, Measurement, dispatch_size, gather};
+use crate::measurement::{Correction, Measurement, dispatch_size, gather, gather_lower};
 use crate::model::{ProcessNoise, Trig, symmetrize, transition, transition_with};
 use crate::state::*;
 use nalgebra::{SMatrix, SVector};
@@ -258,7 +259,25 @@ impl Filter for Ukf {
         } else {
             self.p
         };
-        let out = dispatch_size!(n, correct_fixed, self, &p_sigma, &idx[..n], m);
+        let idx = &idx[..n];
+        let (z, r) = gather_lower(m, idx);
+        let out = match crate::fast::correct_ukf(
+            &mut self.x,
+            &mut self.p,
+            &p_sigma,
+            idx,
+            &z,
+            &r,
+            m.threshold_squared(),
+        ) {
+            FastOutcome::Accepted => {
+                wrap_state_angles(&mut self.x);
+                symmetrize(&mut self.p);
+                Correction::Accepted
+            }
+            FastOutcome::Rejected(d2) => Correction::Rejected { mahalanobis2: d2 },
+            FastOutcome::NotPd => dispatch_size!(n, correct_fixed, self, &p_sigma, idx, m),
+        };
         self.sigma_fresh = false;
         if out == Correction::Accepted && repair_covariance(&mut self.p, 1e-12) {
             self.repairs += 1;
@@ -375,6 +394,55 @@ mod tests {
         assert_relative_eq!(u.state()[VX], 2.4, epsilon = 1e-6);
         assert_relative_eq!(u.covariance()[(VX, VX)], 4.0 - 0.64 * 4.0, epsilon = 1e-6);
     }
+    proptest::proptest! {
+        /// The fast masked update equals rl's dense UKF formulas with a 0/1 H:
+        /// `S = H·P_σ·Hᵀ + R`, `K = P_σHᵀ·S⁻¹`, `x += K·ν`, `P −= K·(H·P_σ·Hᵀ)·Kᵀ`, to 1e-9
+        /// relative, for random PSD P, P_σ and random masks.
+        #[test]
+        fn fast_update_equals_dense_rl_formulas(
+            a in proptest::collection::vec(-1.0f64..1.0, 225),
+            qd in proptest::collection::vec(0.0f64..0.2, 15),
+            zs in proptest::collection::vec(-1.0f64..1.0, 15),
+            mask_bits in 1u32..(1 << 15),
+        ) {
+            let mm = StateCovariance::from_column_slice(&a);
+            let p_sigma = mm * mm.transpose() + StateCovariance::identity() * 0.05;
+            let p0 = p_sigma + StateCovariance::from_diagonal(&StateVector::from_column_slice(&qd));
+            let mut m = Measurement::new();
+            for i in 0..STATE_SIZE {
+                m.mask[i] = mask_bits & (1 << i) != 0;
+                m.z[i] = 0.2 * zs[i];
+                m.r[(i, i)] = 0.1 + 0.01 * i as f64;
+            }
+            m.r[(9, 10)] = 0.01;
+            m.r[(10, 9)] = 0.01;
+            let mut u = Ukf::new(StateVector::zeros(), p0, noise(), UkfParams::default());
+            u.sigma_zero = false;
+            u.sigma_fresh = true;
+            u.p_sigma = p_sigma;
+            proptest::prop_assert_eq!(u.correct(&m), Correction::Accepted);
+            let mut idx = [0usize; 15];
+            let n = m.update_indices(&mut idx);
+            let hd = nalgebra::DMatrix::<f64>::from_fn(n, L, |r, c| if idx[r] == c { 1.0 } else { 0.0 });
+            let rd = nalgebra::DMatrix::<f64>::from_fn(n, n, |a, b| m.r[(idx[a], idx[b])]);
+            let psd = nalgebra::DMatrix::<f64>::from_column_slice(L, L, p_sigma.as_slice());
+            let p0d = nalgebra::DMatrix::<f64>::from_column_slice(L, L, p0.as_slice());
+            let nu = nalgebra::DVector::<f64>::from_fn(n, |a, _| m.z[idx[a]]);
+            let pzz = &hd * &psd * hd.transpose();
+            let k = &psd * hd.transpose() * (&pzz + &rd).try_inverse().unwrap();
+            let x1 = &k * &nu;
+            let p1 = &p0d - &k * &pzz * k.transpose();
+            let scale = p1.abs().max();
+            for r in 0..L {
+                proptest::prop_assert!((u.state()[r] - x1[r]).abs() <= 1e-9 * x1.abs().max().max(1e-3));
+                for c in 0..L {
+                    let d = (u.covariance()[(r, c)] - p1[(r, c)]).abs();
+                    proptest::prop_assert!(d <= 1e-9 * scale, "P[{},{}] {} vs {}", r, c, u.covariance()[(r, c)], p1[(r, c)]);
+                }
+            }
+        }
+    }
+
     /// A noise-free constant-turn wheel-odometry stream (body twist vx, vyaw) at 50 Hz.
     fn constant_turn(seconds: f64, vx: f64, vyaw: f64) -> Vec<reckon_core::Record> {
         use reckon_core::msg::{Header, Message, Odometry};
