@@ -159,21 +159,8 @@ fn correct_impl(
             l[a][b] = w[b][idx[a]] + r[a][b];
         }
     }
-    for a in 0..m {
-        for b in 0..=a {
-            let mut s = l[a][b];
-            for k in 0..b {
-                s -= l[a][k] * l[b][k];
-            }
-            if a == b {
-                if !(s > 0.0) {
-                    return FastOutcome::NotPd;
-                }
-                l[a][a] = s.sqrt();
-            } else {
-                l[a][b] = s / l[b][b];
-            }
-        }
+    if !cholesky_lower(&mut l, m) {
+        return FastOutcome::NotPd;
     }
     // y = L⁻¹·ν
     let mut y = [0.0; N];
