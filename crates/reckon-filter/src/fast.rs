@@ -180,17 +180,7 @@ fn correct_impl(
         return FastOutcome::Rejected(d2);
     }
     // W = P·Hᵀ·L⁻ᵀ: column k = (w_k − Σ_{j<k} L_kj·W_j) / L_kk
-    for k in 0..m {
-        let (done, rest) = w.split_at_mut(k);
-        let wk = &mut rest[0];
-        for (jj, wj) in done.iter().enumerate() {
-            add_scaled(wk, wj, -l[k][jj]);
-        }
-        let inv = 1.0 / l[k][k];
-        for v in wk.iter_mut() {
-            *v *= inv;
-        }
-    }
+    solve_right_lower_t(&mut w, &l, m);
     // x += W·y
     let xs = x.as_mut_slice();
     for k in 0..m {
@@ -238,6 +228,23 @@ pub(crate) fn correct(
         return unsafe { correct_avx2(x, p, idx, z, r, thr2) };
     }
     correct_impl(x, p, idx, z, r, thr2)
+}
+
+/// Overwrites the first `m` columns `w_k` with `W·L⁻ᵀ` (forward substitution over columns:
+/// `w_k ← (w_k − Σ_{j<k} L_kj·w_j) / L_kk`), `L` lower triangular.
+#[inline(always)]
+fn solve_right_lower_t(w: &mut [[f64; PAD]; N], l: &[[f64; N]; N], m: usize) {
+    for k in 0..m {
+        let (done, rest) = w.split_at_mut(k);
+        let wk = &mut rest[0];
+        for (jj, wj) in done.iter().enumerate() {
+            add_scaled(wk, wj, -l[k][jj]);
+        }
+        let inv = 1.0 / l[k][k];
+        for v in wk.iter_mut() {
+            *v *= inv;
+        }
+    }
 }
 
 /// Lower Cholesky factor of `S = P_II + R` in place (`l` holds S's lower triangle on entry);
@@ -316,17 +323,7 @@ fn correct_ukf_impl(
         return FastOutcome::Rejected(d2);
     }
     // forward: W = P_xz·L⁻ᵀ
-    for k in 0..m {
-        let (done, rest) = w.split_at_mut(k);
-        let wk = &mut rest[0];
-        for (jj, wj) in done.iter().enumerate() {
-            add_scaled(wk, wj, -l[k][jj]);
-        }
-        let inv = 1.0 / l[k][k];
-        for v in wk.iter_mut() {
-            *v *= inv;
-        }
-    }
+    solve_right_lower_t(&mut w, &l, m);
     // backward: K·L = W → K_k = (W_k − Σ_{j>k} L_jk·K_j) / L_kk
     for k in (0..m).rev() {
         let (head, done) = w.split_at_mut(k + 1);
