@@ -393,6 +393,10 @@ impl Eskf {
     }
 
     /// Inertial propagation over `dt` with raw gyro and accelerometer readings (base frame).
+    ///
+    /// One half-angle `sin_cos` gives the quaternion increment `Exp(ωΔt)`, its rotation
+    /// matrix and `J_r(ωΔt)` ([`StepRotation`]); the rotation matrix of the nominal attitude
+    /// is computed once and shared by the nominal step and the transition.
     pub fn propagate_inertial(
         &mut self,
         gyro_in_base: &Vector3<f64>,
@@ -402,27 +406,24 @@ impl Eskf {
         if !(dt > 0.0) || !dt.is_finite() {
             return;
         }
-        let t = self.inertial_transition(gyro_in_base, accel_in_base, dt);
         let r = self.x.rotation();
         let w = self.corrected_rate(gyro_in_base);
         let f = accel_in_base - self.x.accel_bias;
+        let step = StepRotation::new(&(w * dt));
+        let t = self.transition_at(&r, &f, &step, gyro_in_base, dt);
         let a = r * f + Vector3::new(0.0, 0.0, -GRAVITY);
         let v0 = self.x.v_in_world;
         self.x.p_in_world += v0 * dt + 0.5 * a * dt * dt;
         self.x.v_in_world += a * dt;
-        let dq = so3::exp(&(w * dt));
         self.x.world_from_base =
-            nalgebra::UnitQuaternion::new_normalize((self.x.world_from_base * dq).into_inner());
+            nalgebra::UnitQuaternion::new_normalize(self.x.world_from_base.into_inner() * step.dq);
 
         if self.active[..9].iter().all(|&a| a) {
             self.apply_inertial_transition(&t);
         } else {
             self.apply_transition(&t.rows());
         }
-        let q = self.inertial_process_noise(dt);
-        for i in 0..N {
-            self.p[(i, i)] += q[i];
-        }
+        self.add_inertial_process_noise(dt);
     }
 
     /// The blocks of the inertial error-state transition `Φ = I + E` at the current nominal
@@ -437,16 +438,52 @@ impl Eskf {
         let r = self.x.rotation();
         let w = self.corrected_rate(gyro_in_base);
         let f = accel_in_base - self.x.accel_bias;
-        let jr = so3::right_jacobian(&(w * dt));
-        let mut d = Matrix3::identity();
-        d[(2, 2)] = 1.0 + self.x.gyro_z_scale;
+        let step = StepRotation::new(&(w * dt));
+        self.transition_at(&r, &f, &step, gyro_in_base, dt)
+    }
+
+    /// [`Self::inertial_transition`] from the shared pieces: `r = R(q)`, `f = f_m − b_a`.
+    fn transition_at(
+        &self,
+        r: &Matrix3<f64>,
+        f: &Vector3<f64>,
+        step: &StepRotation,
+        gyro_in_base: &Vector3<f64>,
+        dt: f64,
+    ) -> InertialTransition {
+        let jr = &step.jr;
+        let dv_dba = -r * dt;
+        let mut dth_dbg = -jr * dt;
+        let sz = 1.0 + self.x.gyro_z_scale;
+        for i in 0..3 {
+            dth_dbg[(i, 2)] *= sz;
+        }
         InertialTransition {
             dt,
-            dv_dth: -r * so3::hat(&f) * dt,
-            dv_dba: -r * dt,
-            dth_dth: so3::exp_matrix(&(w * dt)).transpose(),
-            dth_dbg: -jr * d * dt,
+            dv_dth: dv_dba * so3::hat(f),
+            dv_dba,
+            dth_dth: step.exp.transpose(),
+            dth_dbg,
             dth_ds: jr.column(2) * ((gyro_in_base.z - self.x.gyro_bias.z) * dt),
+        }
+    }
+
+    /// Adds the diagonal of [`Self::inertial_process_noise`] to `P`.
+    fn add_inertial_process_noise(&mut self, dt: f64) {
+        let qa = self.noise.accel_noise_density.powi(2) * dt;
+        let qg = self.noise.gyro_noise_density.powi(2) * dt;
+        let p = self.p.as_mut_slice();
+        for i in 0..N {
+            if !self.active[i] {
+                continue;
+            }
+            let q = match i {
+                0..3 => continue,
+                3..6 => qa,
+                6..9 => qg,
+                _ => self.q_diag[i] * dt,
+            };
+            p[i * N + i] += q;
         }
     }
 
@@ -568,55 +605,48 @@ impl Eskf {
         self.write_kinematic_blocks(&paa, &w);
     }
 
-    /// `P ← Φ P Φᵀ` for the inertial transition, as 3×3 block products
-    /// (`C = ∂δv/∂δθ`, `D = ∂δv/∂δb_a`; the δp rows of `E` are `(Δt I, ½Δt C, ½Δt D)`):
+    /// `P ← Φ P Φᵀ` for the inertial transition. `Φ_a` (the nine kinematic rows) only reads
+    /// the first 16 states (`C = ∂δv/∂δθ`, `D = ∂δv/∂δb_a`; the δp rows of `E` are
+    /// `(Δt I, ½Δt C, ½Δt D)`), so with `x` a 16-vector ([`KinematicRows::apply`]):
     /// ```text
-    /// Wᵀ_v = P_v + P_θ Cᵀ + P_ba Dᵀ,   Wᵀ_p = P_p + Δt P_v + ½Δt (Wᵀ_v − P_v)
-    /// Wᵀ_θ = P_θ Exp(ωΔt) + P_bg (∂δθ/∂δb_g)ᵀ + P_s (∂δθ/∂δs)ᵀ
+    /// δv_i' = x_v,i + (C x_θ + D x_ba)_i,   δp_i' = x_p,i + Δt x_v,i + ½Δt (C x_θ + D x_ba)_i
+    /// δθ_i' = (Exp(ωΔt)ᵀ x_θ + (∂δθ/∂δb_g) x_bg)_i + (∂δθ/∂δs)_i x_s
     /// ```
-    /// (`P_x` = the N×3 columns of block x), then `P'_aa = Φ_a Wᵀ` with the same blocks on
-    /// `W`'s 9-long columns. Requires every state of `0..9` active; identical to
+    /// `Wᵀ = P Φ_aᵀ` (N×9) is that map on each of the N rows of `P[:, 0..16]` (one fused pass,
+    /// vectorised over the rows), `P'_aa = Φ_a Wᵀ` the same map on the nine columns of
+    /// `Wᵀ[0..16, :]`. Requires every state of `0..9` active; identical to
     /// [`Self::apply_transition`] with [`InertialTransition::rows`] in exact arithmetic.
     fn apply_inertial_transition(&mut self, t: &InertialTransition) {
-        let dt = t.dt;
-        let half_dt = 0.5 * dt;
-        let p = &self.p;
-        let c_t = t.dv_dth.transpose();
-        let d_t = t.dv_dba.transpose();
-        let g_t = t.dth_dbg.transpose();
-        let th_t = t.dth_dth.transpose();
-        let mut wt = SMatrix::<f64, N, 9>::zeros();
+        let k = KinematicRows::new(t);
+        let p = self.p.as_slice();
+        // Wᵀ, column-major N×9.
+        let mut wt = [[0.0f64; N]; 9];
         {
-            let p_p = p.fixed_columns::<3>(idx::P);
-            let p_v = p.fixed_columns::<3>(idx::V);
-            let p_th = p.fixed_columns::<3>(idx::TH);
-            let p_bg = p.fixed_columns::<3>(idx::BG);
-            let p_ba = p.fixed_columns::<3>(idx::BA);
-            let p_s = p.column(idx::SGZ);
-            let dv: SMatrix<f64, N, 3> = p_th * c_t + p_ba * d_t;
-            wt.fixed_columns_mut::<3>(idx::V).copy_from(&(p_v + dv));
-            wt.fixed_columns_mut::<3>(idx::P)
-                .copy_from(&(p_p + p_v * dt + dv * half_dt));
-            let th: SMatrix<f64, N, 3> = p_th * th_t + p_bg * g_t + p_s * t.dth_ds.transpose();
-            wt.fixed_columns_mut::<3>(idx::TH).copy_from(&th);
+            let c: [&[f64; N]; 16] = std::array::from_fn(|j| column(p, j));
+            for r in 0..N {
+                let x: [f64; 16] = std::array::from_fn(|j| c[j][r]);
+                let y = k.apply(&x);
+                for (wo, yo) in wt.iter_mut().zip(y) {
+                    wo[r] = yo;
+                }
+            }
         }
-        let w: SMatrix<f64, 9, N> = wt.transpose();
-        let mut paa = SMatrix::<f64, 9, 9>::zeros();
-        {
-            let w_p = w.fixed_view::<9, 3>(0, idx::P);
-            let w_v = w.fixed_view::<9, 3>(0, idx::V);
-            let w_th = w.fixed_view::<9, 3>(0, idx::TH);
-            let w_bg = w.fixed_view::<9, 3>(0, idx::BG);
-            let w_ba = w.fixed_view::<9, 3>(0, idx::BA);
-            let w_s = w.column(idx::SGZ);
-            let dv: SMatrix<f64, 9, 3> = w_th * c_t + w_ba * d_t;
-            paa.fixed_columns_mut::<3>(idx::V).copy_from(&(w_v + dv));
-            paa.fixed_columns_mut::<3>(idx::P)
-                .copy_from(&(w_p + w_v * dt + dv * half_dt));
-            let th: SMatrix<f64, 9, 3> = w_th * th_t + w_bg * g_t + w_s * t.dth_ds.transpose();
-            paa.fixed_columns_mut::<3>(idx::TH).copy_from(&th);
+        // P'_aa (transposed, symmetrised on write).
+        let mut paa = [[0.0f64; 9]; 9];
+        for (pc, wc) in paa.iter_mut().zip(&wt) {
+            let x: [f64; 16] = std::array::from_fn(|j| wc[j]);
+            *pc = k.apply(&x);
         }
-        self.write_kinematic_blocks(&paa, &w);
+        let p = self.p.as_mut_slice();
+        for j in 0..9 {
+            for i in 0..9 {
+                p[j * N + i] = 0.5 * (paa[i][j] + paa[j][i]);
+            }
+            p[j * N + 9..(j + 1) * N].copy_from_slice(&wt[j][9..]);
+            for i in 9..N {
+                p[i * N + j] = wt[j][i];
+            }
+        }
     }
 
     /// Writes `P'_aa` (symmetrised) and `P'_ba = Wᵀ[b, :]`, `P'_ab = W[:, b]` into `P`.
@@ -650,70 +680,116 @@ impl Eskf {
     }
 
     /// Applies the constraint `c` with gating `gate` (see the module docs).
+    ///
+    /// Square-root form of the optimal-gain update (no heap, fixed-size arrays):
+    /// `U = P Hᵀ` gathered over the non-zero active columns of `H` only, `S = H U + R = L Lᵀ`,
+    /// `y = L⁻¹ ν` (NIS = `|y|²`), `W = U L⁻ᵀ`, then `δx = W y` and `P ← P − W Wᵀ`. With the
+    /// optimal `K = U S⁻¹ = W L⁻¹` this is the Joseph form exactly (`K S Kᵀ = K Uᵀ = U Kᵀ =
+    /// W Wᵀ`), at one rank-M pass instead of two. `P − W Wᵀ` is symmetric bit for bit
+    /// (`P_ij` and `P_ji` subtract the same products in the same order) and its rounding error
+    /// is that of the expanded Joseph sum `P − KUᵀ − UKᵀ + KSKᵀ` it replaces (both cancel to
+    /// the same posterior). An inflated gate (`S ← λS`) scales `W` and `y` by `1/√λ`.
     pub fn correct<const M: usize>(&mut self, c: &Constraint<M>, gate: Gate) -> Outcome {
-        if !c.r.iter().all(|v| v.is_finite())
-            || !c.h.iter().all(|v| v.is_finite())
+        if !all_finite(c.r.as_slice())
+            || !all_finite(c.h.as_slice())
             || !c.noise_var.iter().all(|v| v.is_finite() && *v >= 0.0)
         {
             return Outcome::Invalid;
         }
-        // U = P Hᵀ over the non-zeros of H (contiguous columns of P).
-        let mut u = SMatrix::<f64, N, M>::zeros();
-        for m in 0..M {
-            for k in 0..N {
+        // Active columns of H with a non-zero entry.
+        let mut cols = [0usize; N];
+        let mut nc = 0;
+        for k in 0..N {
+            if self.active[k] && (0..M).any(|m| c.h[(m, k)] != 0.0) {
+                cols[nc] = k;
+                nc += 1;
+            }
+        }
+        let cols = &cols[..nc];
+        let p = self.p.as_slice();
+        // U = P Hᵀ: contiguous column axpys over the non-zeros of H.
+        let mut u = [[0.0f64; N]; M];
+        for &k in cols {
+            let pk = column(p, k);
+            for (m, um) in u.iter_mut().enumerate() {
                 let hk = c.h[(m, k)];
-                if hk != 0.0 && self.active[k] {
-                    u.column_mut(m).axpy(hk, &self.p.column(k), 1.0);
+                if hk != 0.0 {
+                    for (ui, pi) in um.iter_mut().zip(pk) {
+                        *ui += hk * pi;
+                    }
                 }
             }
         }
-        let hph: SMatrix<f64, M, M> = c.h * u;
-        let mut s = hph + SMatrix::<f64, M, M>::from_diagonal(&c.noise_var);
-        let nu = -c.r;
-        let Some(chol) = s.cholesky() else {
+        // S = H U + R (lower triangle), then its Cholesky factor.
+        let mut s = [[0.0f64; M]; M];
+        for a in 0..M {
+            for b in 0..=a {
+                let mut v = 0.0;
+                for &k in cols {
+                    v += c.h[(a, k)] * u[b][k];
+                }
+                s[a][b] = v;
+            }
+            s[a][a] += c.noise_var[a];
+        }
+        let Some(l) = cholesky_lower(&s) else {
             return Outcome::Invalid;
         };
-        let nis = nu.dot(&chol.solve(&nu));
+        // y = L⁻¹ ν, ν = −r.
+        let mut y = [0.0f64; M];
+        for a in 0..M {
+            let mut v = -c.r[a];
+            for b in 0..a {
+                v -= l[a][b] * y[b];
+            }
+            y[a] = v / l[a][a];
+        }
+        let nis: f64 = y.iter().map(|v| v * v).sum();
         if !nis.is_finite() {
             return Outcome::Invalid;
         }
         if nis > gate.reject_above {
             return Outcome::Rejected { nis };
         }
-        let mut inflated = false;
-        let s_inv = if nis > gate.inflate_above {
-            inflated = true;
-            let lambda = nis / gate.inflate_above;
-            s *= lambda;
-            chol.inverse() / lambda
+        let inflated = nis > gate.inflate_above;
+        // W = U L⁻ᵀ (column solve), scaled by 1/√λ when inflated.
+        let scale = if inflated {
+            (gate.inflate_above / nis).sqrt()
         } else {
-            chol.inverse()
+            1.0
         };
-        let k: SMatrix<f64, N, M> = u * s_inv;
-        let dx: ErrVec = k * nu;
-        // Joseph form, expanded: P − K Uᵀ − U Kᵀ + K S Kᵀ = P + (KS − U) Kᵀ − K Uᵀ,
-        // one pass over the upper triangle (column-major slices).
-        let a: SMatrix<f64, N, M> = k * s - u;
-        let (a, k_s, u_s) = (a.as_slice(), k.as_slice(), u.as_slice());
-        // Column j of the upper triangle gets contiguous axpys over the M columns of A and K
-        // (vectorisable); the lower triangle is then mirrored from it.
-        let p = self.p.as_mut_slice();
-        for j in 0..N {
-            let col = &mut p[j * N..j * N + j + 1];
-            for m in 0..M {
-                let (kj, uj) = (k_s[m * N + j], u_s[m * N + j]);
-                let am = &a[m * N..m * N + j + 1];
-                let km = &k_s[m * N..m * N + j + 1];
-                for ((pi, ai), ki) in col.iter_mut().zip(am).zip(km) {
-                    *pi += ai * kj - ki * uj;
+        let mut w = [[0.0f64; N]; M];
+        for a in 0..M {
+            let inv = 1.0 / l[a][a];
+            let mut wa = u[a];
+            for b in 0..a {
+                let lab = l[a][b];
+                for (wi, wbi) in wa.iter_mut().zip(&w[b]) {
+                    *wi -= lab * wbi;
                 }
             }
+            for wi in wa.iter_mut() {
+                *wi *= inv;
+            }
+            w[a] = wa;
         }
-        for j in 0..N {
-            for i in 0..j {
-                p[i * N + j] = p[j * N + i];
+        if inflated {
+            for (wa, ya) in w.iter_mut().zip(y.iter_mut()) {
+                for wi in wa.iter_mut() {
+                    *wi *= scale;
+                }
+                *ya *= scale;
             }
         }
+        // δx = W y.
+        let mut dx = ErrVec::zeros();
+        for (wa, ya) in w.iter().zip(&y) {
+            for (di, wi) in dx.iter_mut().zip(wa) {
+                *di += wi * ya;
+            }
+        }
+        // P ← P − W Wᵀ, column by column.
+        subtract_outer(self.p.as_mut_slice(), &w);
         self.inject_and_reset(&dx);
         if inflated {
             Outcome::Inflated { nis }
@@ -758,7 +834,357 @@ impl Eskf {
     }
 }
 
+/// `Exp(φ)` of one propagation step as quaternion and matrix, and `J_r(φ)`, from one
+/// half-angle `sin_cos` (`sin θ = 2 sin(θ/2) cos(θ/2)`, `1 − cos θ = 2 sin²(θ/2)`).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct StepRotation {
+    pub dq: nalgebra::Quaternion<f64>,
+    pub exp: Matrix3<f64>,
+    pub jr: Matrix3<f64>,
+}
+
+impl StepRotation {
+    pub fn new(phi: &Vector3<f64>) -> Self {
+        let theta2 = phi.norm_squared();
+        let k = so3::hat(phi);
+        let k2 = k * k;
+        if theta2 < 1e-16 {
+            // Series to O(θ³): exact in double precision at |φ| < 1e-8.
+            let exp = Matrix3::identity() + k + 0.5 * k2;
+            let jr = Matrix3::identity() - 0.5 * k + k2 / 6.0;
+            let dq = nalgebra::Quaternion::new(
+                1.0 - theta2 / 8.0,
+                0.5 * phi.x,
+                0.5 * phi.y,
+                0.5 * phi.z,
+            );
+            return Self { dq, exp, jr };
+        }
+        let theta = theta2.sqrt();
+        let (sh, ch) = (0.5 * theta).sin_cos();
+        let sin = 2.0 * sh * ch;
+        let one_minus_cos = 2.0 * sh * sh;
+        let a = sin / theta;
+        let b = one_minus_cos / theta2;
+        let c = (theta - sin) / (theta2 * theta);
+        let exp = Matrix3::identity() + a * k + b * k2;
+        let jr = Matrix3::identity() - b * k + c * k2;
+        let v = phi * (sh / theta);
+        let dq = nalgebra::Quaternion::new(ch, v.x, v.y, v.z);
+        Self { dq, exp, jr }
+    }
+}
+
+/// The nine kinematic rows of the inertial `Φ` on the first 16 states (see
+/// [`Eskf::apply_inertial_transition`]).
+struct KinematicRows {
+    dt: f64,
+    half_dt: f64,
+    c: [[f64; 3]; 3],
+    d: [[f64; 3]; 3],
+    th: [[f64; 3]; 3],
+    bg: [[f64; 3]; 3],
+    s: [f64; 3],
+}
+
+impl KinematicRows {
+    fn new(t: &InertialTransition) -> Self {
+        let m = |a: &Matrix3<f64>| -> [[f64; 3]; 3] {
+            std::array::from_fn(|i| std::array::from_fn(|j| a[(i, j)]))
+        };
+        Self {
+            dt: t.dt,
+            half_dt: 0.5 * t.dt,
+            c: m(&t.dv_dth),
+            d: m(&t.dv_dba),
+            th: m(&t.dth_dth),
+            bg: m(&t.dth_dbg),
+            s: [t.dth_ds.x, t.dth_ds.y, t.dth_ds.z],
+        }
+    }
+
+    /// `Φ_a[:, 0..16] x`.
+    #[inline(always)]
+    fn apply(&self, x: &[f64; 16]) -> [f64; 9] {
+        let (xp, xv, xth) = (
+            &x[idx::P..idx::P + 3],
+            &x[idx::V..idx::V + 3],
+            &x[idx::TH..idx::TH + 3],
+        );
+        let (xbg, xba, xs) = (
+            &x[idx::BG..idx::BG + 3],
+            &x[idx::BA..idx::BA + 3],
+            x[idx::SGZ],
+        );
+        let mut y = [0.0f64; 9];
+        for i in 0..3 {
+            let (c, d, th, bg) = (&self.c[i], &self.d[i], &self.th[i], &self.bg[i]);
+            let dv = c[0] * xth[0]
+                + c[1] * xth[1]
+                + c[2] * xth[2]
+                + (d[0] * xba[0] + d[1] * xba[1] + d[2] * xba[2]);
+            y[idx::V + i] = xv[i] + dv;
+            y[idx::P + i] = xp[i] + self.dt * xv[i] + self.half_dt * dv;
+            y[idx::TH + i] = th[0] * xth[0]
+                + th[1] * xth[1]
+                + th[2] * xth[2]
+                + (bg[0] * xbg[0] + bg[1] * xbg[1] + bg[2] * xbg[2])
+                + self.s[i] * xs;
+        }
+        y
+    }
+}
+
+/// True when every entry is finite: `v·0` is `0` for finite `v` and NaN otherwise, so the
+/// branch-free sum is zero exactly when all are finite (vectorises, unlike a short-circuit).
+fn all_finite(v: &[f64]) -> bool {
+    v.iter().fold(0.0, |acc, x| acc + x * 0.0) == 0.0
+}
+
+/// Column `k` of the column-major N×N slice `p`.
+#[inline(always)]
+fn column(p: &[f64], k: usize) -> &[f64; N] {
+    p[k * N..(k + 1) * N]
+        .try_into()
+        .expect("column of an N×N matrix")
+}
+
+/// Lower Cholesky factor of the symmetric `s` (lower triangle read); `None` unless positive
+/// definite (a non-positive or NaN pivot).
+fn cholesky_lower<const M: usize>(s: &[[f64; M]; M]) -> Option<[[f64; M]; M]> {
+    let mut l = [[0.0f64; M]; M];
+    for j in 0..M {
+        let mut d = s[j][j];
+        for k in 0..j {
+            d -= l[j][k] * l[j][k];
+        }
+        if !(d > 0.0) {
+            return None;
+        }
+        let ljj = d.sqrt();
+        l[j][j] = ljj;
+        for i in (j + 1)..M {
+            let mut v = s[i][j];
+            for k in 0..j {
+                v -= l[i][k] * l[j][k];
+            }
+            l[i][j] = v / ljj;
+        }
+    }
+    Some(l)
+}
+
+/// `P ← P − Σ_m w_m w_mᵀ` on the column-major N×N slice `p`. Entry `(i, j)` subtracts
+/// `Σ_m w_m[i]·w_m[j]` summed in the order of `m`, the same bits as entry `(j, i)`: a
+/// symmetric `P` stays exactly symmetric.
+fn subtract_outer<const M: usize>(p: &mut [f64], w: &[[f64; N]; M]) {
+    for (j, col) in p.chunks_exact_mut(N).enumerate() {
+        let mut a = [0.0f64; M];
+        for (am, wm) in a.iter_mut().zip(w) {
+            *am = wm[j];
+        }
+        for (i, pi) in col.iter_mut().enumerate() {
+            let mut t = 0.0;
+            for (wm, am) in w.iter().zip(&a) {
+                t += wm[i] * am;
+            }
+            *pi -= t;
+        }
+    }
+}
+
 /// Reset Jacobian block for the attitude error, `G_θ = I − [½δθ]×` (Solà 2017 eq. 287).
 pub fn reset_jacobian(dth: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::identity() - so3::hat(&(0.5 * dth))
+}
+
+#[cfg(test)]
+mod tests {
+    //! The fast kernels against the plain nalgebra formulas.
+    use super::*;
+    use proptest::prelude::*;
+
+    fn noise() -> ProcessNoise {
+        ProcessNoise {
+            gyro_noise_density: 1.2e-4,
+            accel_noise_density: 6e-4,
+            gyro_random_walk: 3.9e-6,
+            accel_random_walk: 2e-5,
+            gyro_scale_random_walk: 1e-7,
+            wheel_scale_random_walk: 1e-6,
+            track_random_walk: 1e-6,
+            steer_offset_random_walk: 1e-7,
+            steer_gain_random_walk: 1e-7,
+            sideslip_random_walk: 1e-6,
+        }
+    }
+
+    /// A filter with random PSD `P = A Aᵀ` (then masked by `mode`/`mask` in `Eskf::new`).
+    fn filter_with(a: &[f64], mode: Propagation, mask: CalibrationMask) -> Eskf {
+        let a = ErrCov::from_iterator(a.iter().copied());
+        let mut x = NominalState::new(2.0);
+        x.world_from_base = reckon_core::rotation::quat_from_rpy(0.1, -0.2, 1.3);
+        x.v_in_world = Vector3::new(2.0, 0.3, -0.1);
+        Eskf::new(
+            x,
+            a * a.transpose(),
+            noise(),
+            Geometry::default(),
+            mode,
+            mask,
+        )
+    }
+
+    /// Random constraint: each entry of `H` non-zero with probability ~½.
+    fn constraint<const M: usize>(
+        h: &[f64],
+        keep: &[bool],
+        r: &[f64],
+        var: &[f64],
+    ) -> Constraint<M> {
+        let mut hm = SMatrix::<f64, M, N>::zeros();
+        for m in 0..M {
+            for k in 0..N {
+                if keep[m * N + k] {
+                    hm[(m, k)] = h[m * N + k];
+                }
+            }
+        }
+        Constraint {
+            r: SVector::from_iterator(r.iter().copied()),
+            h: hm,
+            noise_var: SVector::from_iterator(var.iter().copied()),
+        }
+    }
+
+    /// The textbook update: `K = PHᵀS⁻¹` with dense inverses, the Joseph product
+    /// `(I − KH)P(I − KH)ᵀ + K R Kᵀ` (`R = λS − HPHᵀ` when inflated), `δx = Kν`, then the reset
+    /// `G P Gᵀ` with the dense `G`.
+    fn dense_update<const M: usize>(
+        f: &Eskf,
+        c: &Constraint<M>,
+        gate: Gate,
+    ) -> (Outcome, ErrVec, ErrCov) {
+        let p = f.p;
+        let hph = c.h * p * c.h.transpose();
+        let s0 = hph + SMatrix::<f64, M, M>::from_diagonal(&c.noise_var);
+        let nu = -c.r;
+        let s0_inv = s0.try_inverse().unwrap();
+        let nis = (nu.transpose() * s0_inv * nu)[(0, 0)];
+        if nis > gate.reject_above {
+            return (Outcome::Rejected { nis }, ErrVec::zeros(), p);
+        }
+        let lambda = if nis > gate.inflate_above {
+            nis / gate.inflate_above
+        } else {
+            1.0
+        };
+        let s = s0 * lambda;
+        let k = p * c.h.transpose() * s.try_inverse().unwrap();
+        let r_eff = s - hph;
+        let ikh = ErrCov::identity() - k * c.h;
+        let pp = ikh * p * ikh.transpose() + k * r_eff * k.transpose();
+        let dx = k * nu;
+        let mut g = ErrCov::identity();
+        let dth = Vector3::new(dx[idx::TH], dx[idx::TH + 1], dx[idx::TH + 2]);
+        g.fixed_view_mut::<3, 3>(idx::TH, idx::TH)
+            .copy_from(&reset_jacobian(&dth));
+        let o = if lambda > 1.0 {
+            Outcome::Inflated { nis }
+        } else {
+            Outcome::Applied { nis }
+        };
+        (o, dx, g * pp * g.transpose())
+    }
+
+    fn check_update<const M: usize>(
+        mut f: Eskf,
+        c: Constraint<M>,
+        gate: Gate,
+    ) -> Result<(), TestCaseError> {
+        let (o_ref, dx, p_ref) = dense_update(&f, &c, gate);
+        let mut x_ref = f.x.plus(&dx);
+        if f.mask.wheel_scale == WheelScaleMode::Common {
+            x_ref.wheel_scale_right = x_ref.wheel_scale_left;
+        }
+        let o = f.correct(&c, gate);
+        let (Some(nis), Some(nis_ref)) = (o.nis(), o_ref.nis()) else {
+            return Err(TestCaseError::fail(format!("{o:?} vs {o_ref:?}")));
+        };
+        prop_assert!(
+            (nis - nis_ref).abs() <= 1e-9 * nis_ref.max(1.0),
+            "{nis} vs {nis_ref}"
+        );
+        prop_assert_eq!(std::mem::discriminant(&o), std::mem::discriminant(&o_ref));
+        let scale = p_ref.abs().max();
+        let err = (f.p - p_ref).abs().max() / scale;
+        prop_assert!(err < 1e-9, "P: relative error {err:e}");
+        prop_assert!(f.p == f.p.transpose());
+        let dxe = f.x.minus(&x_ref).abs().max() / dx.abs().max().max(1e-300);
+        prop_assert!(
+            dxe < 1e-9 || f.x.minus(&x_ref).abs().max() < 1e-15,
+            "δx: relative error {dxe:e}"
+        );
+        Ok(())
+    }
+
+    fn arb_gate() -> impl Strategy<Value = Gate> {
+        prop_oneof![
+            Just(Gate::OPEN),
+            (0.05f64..2.0).prop_map(|g| Gate {
+                inflate_above: g,
+                reject_above: f64::INFINITY
+            }),
+        ]
+    }
+
+    proptest! {
+        /// `correct` (sparse gather, Cholesky, `P − WWᵀ`) equals the dense Joseph update and
+        /// reset, for 1 to 3 rows, random sparsity, open and inflating gates.
+        #[test]
+        fn update_equals_dense_joseph(
+            a in proptest::collection::vec(-1.0f64..1.0, N * N),
+            h in proptest::collection::vec(-2.0f64..2.0, 3 * N),
+            keep in proptest::collection::vec(proptest::bool::ANY, 3 * N),
+            r in proptest::collection::vec(-3.0f64..3.0, 3),
+            var in proptest::collection::vec(1e-6f64..1.0, 3),
+            planar in proptest::bool::ANY,
+            gate in arb_gate(),
+        ) {
+            let (mode, mask) = if planar {
+                (Propagation::Planar, CalibrationMask::default())
+            } else {
+                (Propagation::Inertial, CalibrationMask::all())
+            };
+            let f = filter_with(&a, mode, mask);
+            check_update(f.clone(), constraint::<1>(&h, &keep, &r[..1], &var[..1]), gate)?;
+            check_update(f.clone(), constraint::<2>(&h, &keep, &r[..2], &var[..2]), gate)?;
+            check_update(f, constraint::<3>(&h, &keep, &r, &var), gate)?;
+        }
+
+        /// The shared step rotation equals `so3::exp`, `so3::exp_matrix`, `so3::right_jacobian`,
+        /// small angles included.
+        #[test]
+        fn step_rotation_matches_so3(
+            v in proptest::collection::vec(-1.0f64..1.0, 3),
+            log_scale in -12.0f64..0.5,
+        ) {
+            let phi = Vector3::new(v[0], v[1], v[2]) * 10f64.powf(log_scale);
+            let st = StepRotation::new(&phi);
+            let q = so3::exp(&phi).into_inner();
+            prop_assert!((st.dq.coords - q.coords).abs().max() < 1e-14, "{:?} vs {:?}", st.dq, q);
+            prop_assert!((st.exp - so3::exp_matrix(&phi)).abs().max() < 1e-14);
+            // `so3::right_jacobian` cancels catastrophically in `1 − cos θ` for tiny θ: below
+            // θ = 1e-3 the reference is the Taylor series (truncation O(θ⁶)).
+            let theta = phi.norm();
+            let jr_ref = if theta < 1e-3 {
+                let (k, t2) = (so3::hat(&phi), theta * theta);
+                Matrix3::identity() - (0.5 - t2 / 24.0 + t2 * t2 / 720.0) * k
+                    + (1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0) * k * k
+            } else {
+                so3::right_jacobian(&phi)
+            };
+            prop_assert!((st.jr - jr_ref).abs().max() < 1e-12);
+        }
+    }
 }
