@@ -25,14 +25,28 @@
 //! At standstill `u = 0` and `q_u = q_lat = 0`: the position covariance does not grow.
 //!
 //! **Covariance propagation** `P ← Φ P Φᵀ + Q_d` exploits `Φ = I + E` with `E` non-zero only in
-//! the nine kinematic rows: only `P_aa` (9×9) and `P_ab` (9×13) change, computed as block
-//! products (inertial) or sparse axpys (planar), O(9·N·nnz) instead of the dense O(N³); `Q_d` is
-//! diagonal (planar: one 2×2 position block).
+//! the nine kinematic rows: only `P_aa` (9×9) and `P_ab` (9×13) change, computed with one fused
+//! pass of the nine rows of `Φ` over the rows of `P` (inertial: `Φ_a` reads only the first 16
+//! states) or sparse axpys (planar), O(9·N·nnz) instead of the dense O(N³); `Q_d` is diagonal
+//! (planar: one 2×2 position block). One half-angle `sin_cos` per step gives `Exp(ωΔt)` (as
+//! quaternion and matrix) and `J_r(ωΔt)`.
 //!
 //! **Update** of a constraint `r(x) = 0 + noise` (every measurement below is written so):
-//! `ν = −r(x̂)`, `S = HPHᵀ + R`, `K = PHᵀS⁻¹`, `δx = Kν`, and the Joseph form
-//! `P ← (I − KH)P(I − KH)ᵀ + KRKᵀ`, evaluated as `P − KUᵀ − UKᵀ + KSKᵀ` with `U = PHᵀ`
-//! (algebraically identical, O(N²M)), then symmetrised.
+//! `ν = −r(x̂)`, `S = HPHᵀ + R`, `K = PHᵀS⁻¹`, `δx = Kν`. The covariance is updated in the
+//! square-root form of the optimal-gain update: with `U = PHᵀ` (gathered over the non-zero
+//! columns of `H` only: the measurement Jacobians touch a handful of states), `S = LLᵀ`
+//! (Cholesky) and `W = UL⁻ᵀ`,
+//! ```text
+//! K = W L⁻¹,   δx = W (L⁻¹ν),   NIS = |L⁻¹ν|²,   P ← P − W Wᵀ
+//! ```
+//! For the optimal `K` this *is* the Joseph form `(I − KH)P(I − KH)ᵀ + KRKᵀ`: expanded it reads
+//! `P − KUᵀ − UKᵀ + KSKᵀ` and `KSKᵀ = KUᵀ = UKᵀ = UL⁻ᵀL⁻¹Uᵀ = WWᵀ`. The Joseph form's
+//! advantage (first-order insensitivity to an error in `K`) does not apply to a gain computed
+//! from the same `U` and `S`, and its expanded evaluation cancels to the same posterior, so
+//! the rank-M subtraction costs one pass over `P` instead of two at the same rounding. It keeps
+//! `P` symmetric bit for bit (entries `ij` and `ji` subtract the same products in the same
+//! order) and PSD to rounding (property tests against the dense Joseph product). An inflated
+//! gate (`S ← λS`) scales `W` and `L⁻¹ν` by `1/√λ`.
 //!
 //! **Injection and reset** (Solà 2017 §7.2, eqs. 284–287): `x ← x ⊞ δx`, `δx ← 0`,
 //! `P ← G P Gᵀ` with `G = diag(I, I, I − [½δθ]×, I, …)`.
@@ -707,17 +721,28 @@ impl Eskf {
         }
         let cols = &cols[..nc];
         let p = self.p.as_slice();
-        // U = P Hᵀ: contiguous column axpys over the non-zeros of H.
+        // U = P Hᵀ over the gathered columns, two rows at a time with the M accumulators in
+        // registers (the sum over `k` runs in ascending order for every entry).
+        let mut hc = [[0.0f64; N]; M];
+        for (m, hm) in hc.iter_mut().enumerate() {
+            for (hmi, &k) in hm.iter_mut().zip(cols) {
+                *hmi = c.h[(m, k)];
+            }
+        }
         let mut u = [[0.0f64; N]; M];
-        for &k in cols {
-            let pk = column(p, k);
-            for (m, um) in u.iter_mut().enumerate() {
-                let hk = c.h[(m, k)];
-                if hk != 0.0 {
-                    for (ui, pi) in um.iter_mut().zip(pk) {
-                        *ui += hk * pi;
-                    }
+        for r in (0..N).step_by(2) {
+            let mut acc = [[0.0f64; 2]; M];
+            for (ci, &k) in cols.iter().enumerate() {
+                let pk = &p[k * N + r..k * N + r + 2];
+                for (am, hm) in acc.iter_mut().zip(&hc) {
+                    let h = hm[ci];
+                    am[0] += h * pk[0];
+                    am[1] += h * pk[1];
                 }
+            }
+            for (um, am) in u.iter_mut().zip(&acc) {
+                um[r] = am[0];
+                um[r + 1] = am[1];
             }
         }
         // S = H U + R (lower triangle), then its Cholesky factor.
@@ -732,7 +757,7 @@ impl Eskf {
             }
             s[a][a] += c.noise_var[a];
         }
-        let Some(l) = cholesky_lower(&s) else {
+        let Some((l, l_inv)) = cholesky_lower(&s) else {
             return Outcome::Invalid;
         };
         // y = L⁻¹ ν, ν = −r.
@@ -742,7 +767,7 @@ impl Eskf {
             for b in 0..a {
                 v -= l[a][b] * y[b];
             }
-            y[a] = v / l[a][a];
+            y[a] = v * l_inv[a];
         }
         let nis: f64 = y.iter().map(|v| v * v).sum();
         if !nis.is_finite() {
@@ -760,7 +785,7 @@ impl Eskf {
         };
         let mut w = [[0.0f64; N]; M];
         for a in 0..M {
-            let inv = 1.0 / l[a][a];
+            let inv = l_inv[a];
             let mut wa = u[a];
             for b in 0..a {
                 let lab = l[a][b];
@@ -811,16 +836,43 @@ impl Eskf {
         let dth = Vector3::new(dx[idx::TH], dx[idx::TH + 1], dx[idx::TH + 2]);
         if dth.norm_squared() > 0.0 {
             let g = reset_jacobian(&dth);
-            // Only the attitude rows/columns change: `C = P[:, θ] Gᵀ` (N×3, contiguous), then
-            // its θ block gets `G` from the left; rows θ are the mirror of the columns.
-            let mut cols: SMatrix<f64, N, 3> = self.p.fixed_columns::<3>(idx::TH) * g.transpose();
-            let blk: Matrix3<f64> = g * cols.fixed_rows::<3>(idx::TH);
-            let blk = 0.5 * (blk + blk.transpose());
-            cols.fixed_rows_mut::<3>(idx::TH).copy_from(&blk);
-            self.p.fixed_columns_mut::<3>(idx::TH).copy_from(&cols);
-            self.p
-                .fixed_rows_mut::<3>(idx::TH)
-                .copy_from(&cols.transpose());
+            let g: [[f64; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| g[(i, j)]));
+            // Only the attitude rows/columns change: `C = P[:, θ] Gᵀ` (N×3, one pass over
+            // the three contiguous columns), then its θ block gets `G` from the left; rows θ
+            // are the mirror of the columns.
+            let p = self.p.as_mut_slice();
+            let mut cols = [[0.0f64; N]; 3];
+            {
+                let (p0, p1, p2) = (
+                    column(p, idx::TH),
+                    column(p, idx::TH + 1),
+                    column(p, idx::TH + 2),
+                );
+                for r in 0..N {
+                    let x = [p0[r], p1[r], p2[r]];
+                    for (cj, gj) in cols.iter_mut().zip(&g) {
+                        cj[r] = gj[0] * x[0] + gj[1] * x[1] + gj[2] * x[2];
+                    }
+                }
+            }
+            let mut blk = [[0.0f64; 3]; 3];
+            for (a, ga) in g.iter().enumerate() {
+                for (b, cb) in cols.iter().enumerate() {
+                    let t = &cb[idx::TH..idx::TH + 3];
+                    blk[a][b] = ga[0] * t[0] + ga[1] * t[1] + ga[2] * t[2];
+                }
+            }
+            for a in 0..3 {
+                for b in 0..3 {
+                    cols[b][idx::TH + a] = 0.5 * (blk[a][b] + blk[b][a]);
+                }
+            }
+            for (j, cj) in cols.iter().enumerate() {
+                p[(idx::TH + j) * N..(idx::TH + j + 1) * N].copy_from_slice(cj);
+                for (r, v) in cj.iter().enumerate() {
+                    p[r * N + idx::TH + j] = *v;
+                }
+            }
         }
     }
 
@@ -935,10 +987,12 @@ impl KinematicRows {
     }
 }
 
-/// True when every entry is finite: `v·0` is `0` for finite `v` and NaN otherwise, so the
-/// branch-free sum is zero exactly when all are finite (vectorises, unlike a short-circuit).
+/// True when every entry is finite (exponent bits not all set), as a branch-free OR reduction
+/// that vectorises, unlike the short-circuiting `iter().all(is_finite)`.
 fn all_finite(v: &[f64]) -> bool {
-    v.iter().fold(0.0, |acc, x| acc + x * 0.0) == 0.0
+    const EXP: u64 = 0x7ff0_0000_0000_0000;
+    !v.iter()
+        .fold(false, |acc, x| acc | (x.to_bits() & EXP == EXP))
 }
 
 /// Column `k` of the column-major N×N slice `p`.
@@ -949,10 +1003,13 @@ fn column(p: &[f64], k: usize) -> &[f64; N] {
         .expect("column of an N×N matrix")
 }
 
-/// Lower Cholesky factor of the symmetric `s` (lower triangle read); `None` unless positive
-/// definite (a non-positive or NaN pivot).
-fn cholesky_lower<const M: usize>(s: &[[f64; M]; M]) -> Option<[[f64; M]; M]> {
+/// Lower Cholesky factor `L` of the symmetric `s` (lower triangle read) and the reciprocals
+/// of its diagonal; `None` unless positive definite (a non-positive or NaN pivot). The
+/// reciprocal pivot is `√d · (1/d)`, the square root and the division running side by side
+/// instead of one after the other (the factor is on the latency-bound path of an update).
+fn cholesky_lower<const M: usize>(s: &[[f64; M]; M]) -> Option<([[f64; M]; M], [f64; M])> {
     let mut l = [[0.0f64; M]; M];
+    let mut inv = [0.0f64; M];
     for j in 0..M {
         let mut d = s[j][j];
         for k in 0..j {
@@ -962,22 +1019,25 @@ fn cholesky_lower<const M: usize>(s: &[[f64; M]; M]) -> Option<[[f64; M]; M]> {
             return None;
         }
         let ljj = d.sqrt();
+        let inv_j = ljj * (1.0 / d);
         l[j][j] = ljj;
+        inv[j] = inv_j;
         for i in (j + 1)..M {
             let mut v = s[i][j];
             for k in 0..j {
                 v -= l[i][k] * l[j][k];
             }
-            l[i][j] = v / ljj;
+            l[i][j] = v * inv_j;
         }
     }
-    Some(l)
+    Some((l, inv))
 }
 
 /// `P ← P − Σ_m w_m w_mᵀ` on the column-major N×N slice `p`. Entry `(i, j)` subtracts
 /// `Σ_m w_m[i]·w_m[j]` summed in the order of `m`, the same bits as entry `(j, i)`: a
 /// symmetric `P` stays exactly symmetric.
 fn subtract_outer<const M: usize>(p: &mut [f64], w: &[[f64; N]; M]) {
+    // Full columns: cheaper than a triangle plus a strided mirror at N = 22.
     for (j, col) in p.chunks_exact_mut(N).enumerate() {
         let mut a = [0.0f64; M];
         for (am, wm) in a.iter_mut().zip(w) {

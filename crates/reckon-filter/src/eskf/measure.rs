@@ -293,20 +293,50 @@ pub fn predicted_observables(
     let (kl, kr, tw) = (x.wheel_scale_left, x.wheel_scale_right, x.track_m);
     let a = v + 0.5 * tw * w;
     let b = v - 0.5 * tw * w;
-    let mut da = jv + jw * (0.5 * tw);
-    let mut db = jv - jw * (0.5 * tw);
-    da[idx::TRACK] += 0.5 * w;
-    db[idx::TRACK] -= 0.5 * w;
-    let mut du = (da / kr + db / kl) * 0.5;
-    du[idx::KR] -= 0.5 * a / (kr * kr);
-    du[idx::KL] -= 0.5 * b / (kl * kl);
-    let mut dz = (da / kr - db / kl) / geo.track_m;
-    dz[idx::KR] -= a / (kr * kr) / geo.track_m;
-    dz[idx::KL] += b / (kl * kl) / geo.track_m;
+    let (du, dz) = observable_jacobians(x, geo, a, b, w, jv, jw);
     (
         (0.5 * (a / kr + b / kl), du),
         ((a / kr - b / kl) / geo.track_m, dz),
     )
+}
+
+/// The Jacobians of [`predicted_observables`] in one pass over the error state (the same
+/// operations element by element as the vector form `da = jv + jw·W/2`, `db = jv − jw·W/2`,
+/// `du = (da/k_R + db/k_L)/2`, `dz = (da/k_R − db/k_L)/W_nom`, plus the `W`, `k_L`, `k_R`
+/// terms).
+fn observable_jacobians(
+    x: &NominalState,
+    geo: &Geometry,
+    a: f64,
+    b: f64,
+    w: f64,
+    jv: &ErrVec,
+    jw: &ErrVec,
+) -> (ErrVec, ErrVec) {
+    let (kl, kr, tw) = (x.wheel_scale_left, x.wheel_scale_right, x.track_m);
+    let half_tw = 0.5 * tw;
+    let mut du = ErrVec::zeros();
+    let mut dz = ErrVec::zeros();
+    for k in 0..N {
+        // Entries where both Jacobians vanish stay zero (the Jacobians are sparse).
+        if jv[k] == 0.0 && jw[k] == 0.0 && k != idx::TRACK {
+            continue;
+        }
+        let mut da = jv[k] + jw[k] * half_tw;
+        let mut db = jv[k] - jw[k] * half_tw;
+        if k == idx::TRACK {
+            da += 0.5 * w;
+            db -= 0.5 * w;
+        }
+        let (ar, bl) = (da / kr, db / kl);
+        du[k] = (ar + bl) * 0.5;
+        dz[k] = (ar - bl) / geo.track_m;
+    }
+    du[idx::KR] -= 0.5 * a / (kr * kr);
+    du[idx::KL] -= 0.5 * b / (kl * kl);
+    dz[idx::KR] -= a / (kr * kr) / geo.track_m;
+    dz[idx::KL] += b / (kl * kl) / geo.track_m;
+    (du, dz)
 }
 
 /// Differential wheel yaw rate against the gyro: `r = ẑ_w(x) − z_w` with `v`, `jv` the base
