@@ -21,7 +21,7 @@ use std::time::Instant;
 /// Measure filter-core throughput (measurements/s, ns per predict and correct).
 #[derive(clap::Args)]
 pub struct Args {
-    /// Filter: ekf or ukf.
+    /// Filter: ekf, ukf or eskf.
     #[arg(long, default_value = "ekf")]
     pub filter: String,
     /// Number of measurements to process.
@@ -105,10 +105,13 @@ fn time_filter<F: Filter>(mut make: impl FnMut() -> F, n: u64) -> Timing {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let kind: FilterKind = args.filter.parse().map_err(anyhow::Error::msg)?;
     if args.measurements == 0 {
         bail!("--measurements 0: need at least one measurement");
     }
+    if args.filter == "eskf" {
+        return run_eskf(&args);
+    }
+    let kind: FilterKind = args.filter.parse().map_err(anyhow::Error::msg)?;
     if cfg!(debug_assertions) {
         eprintln!("reckon bench: warning: this is a debug build; build with --release to measure");
     }
@@ -151,6 +154,127 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             n,
             wall,
             nf / wall / 1e6,
+            ns_predict,
+            ns_correct
+        );
+    }
+    Ok(())
+}
+
+/// `--filter eskf`: the ESKF core on the stream of its criterion bench
+/// (`reckon-filter/benches/eskf.rs`, issue 7): messages alternate between a 100 Hz IMU sample
+/// (one inertial propagation) and a 100 Hz wheel-encoder message (wheel speed + non-holonomic
+/// constraints, 3 rows, then the wheel yaw rate against the gyro, 1 row), every calibration
+/// state on, on a 20 m circle (2 m/s, 0.1 rad/s). `ns_per_predict` is per IMU message (from a
+/// propagate-only pass), `ns_per_correct` per `correct` call (two per wheel message).
+fn run_eskf(args: &Args) -> anyhow::Result<()> {
+    use nalgebra::Vector3;
+    use reckon_filter::eskf::{
+        CalibrationMask, ErrCov, Eskf, Gate, Geometry, NominalState, Propagation, WheelReading,
+        idx, measure,
+    };
+    let geometry = Geometry::default();
+    let make = || {
+        let mut p0 = ErrCov::identity() * 1e-4;
+        p0[(idx::KL, idx::KL)] = 1e-3;
+        let noise = reckon_filter::eskf::ProcessNoise {
+            gyro_noise_density: 1.2e-4,
+            accel_noise_density: 6e-4,
+            gyro_random_walk: 3.9e-6,
+            accel_random_walk: 2e-5,
+            gyro_scale_random_walk: 1e-7,
+            wheel_scale_random_walk: 1e-6,
+            track_random_walk: 1e-6,
+            steer_offset_random_walk: 1e-7,
+            steer_gain_random_walk: 1e-7,
+            sideslip_random_walk: 1e-6,
+        };
+        let mut x = NominalState::new(geometry.track_m);
+        x.v_in_world = Vector3::new(2.0, 0.0, 0.0);
+        let mode = Propagation::Inertial;
+        Eskf::new(x, p0, noise, geometry, mode, CalibrationMask::all())
+    };
+    let (u, w) = (2.0, 0.1);
+    let gyro = Vector3::new(0.0, 0.0, w);
+    let accel = Vector3::new(0.0, u * w, 9.80665);
+    let r = geometry.wheel_radius_m;
+    let half = 0.5 * w * geometry.track_m;
+    let reading = WheelReading::Encoders {
+        rear_left: (u - half) / r,
+        rear_right: (u + half) / r,
+        front_left: None,
+        front_right: None,
+        steer: Some((w * geometry.wheelbase_m / u).atan()),
+    };
+    let (z_u, z_w) = measure::wheel_observables(&geometry, &reading);
+    let var = Vector3::new(1e-4, 1e-4, 4e-4);
+    let n = args.measurements;
+    // pass 0: full stream; pass 1: propagations only.
+    let mut wall = [0.0f64; 2];
+    let mut best = [f64::MAX; 2];
+    let mut p_end = ErrCov::zeros();
+    for pass in 0..2 {
+        let mut f = make();
+        let mut done = 0u64;
+        while done < n {
+            let k = (n - done).min(BLOCK as u64);
+            let start = Instant::now();
+            for i in done..done + k {
+                if i % 2 == 0 {
+                    f.propagate_inertial(std::hint::black_box(&gyro), &accel, 0.01);
+                } else if pass == 0 {
+                    let c = measure::body_velocity(&f.x, &geometry, z_u, gyro.z, &var);
+                    f.correct(&c, Gate::OPEN);
+                    let (v, jv) = measure::wheel_speed(&f.x, &geometry, &reading);
+                    let c =
+                        measure::wheel_yaw_constraint(&f.x, &geometry, z_w, v, &jv, gyro.z, 1e-3);
+                    std::hint::black_box(f.correct(&c, Gate::OPEN));
+                }
+            }
+            let e = start.elapsed().as_secs_f64();
+            wall[pass] += e;
+            if k == BLOCK as u64 {
+                best[pass] = best[pass].min(e / k as f64);
+            }
+            done += k;
+        }
+        std::hint::black_box(&f.x);
+        if pass == 0 {
+            p_end = f.p;
+        }
+    }
+    if p_end.iter().any(|v| !v.is_finite()) {
+        return Err(crate::cmd::Internal(
+            "eskf covariance went non-finite in the benchmark".into(),
+        )
+        .into());
+    }
+    let nf = n as f64;
+    let n_imu = n.div_ceil(2) as f64;
+    let n_correct = (2 * (n / 2)) as f64;
+    let ns_predict = wall[1] / n_imu * 1e9;
+    let ns_correct = if n_correct > 0.0 {
+        (wall[0] - wall[1]).max(0.0) / n_correct * 1e9
+    } else {
+        0.0
+    };
+    let out = serde_json::json!({
+        "filter": "eskf",
+        "measurements": n,
+        "wall_s": wall[0],
+        "measurements_per_s": nf / wall[0],
+        "ns_per_predict": ns_predict,
+        "ns_per_correct": ns_correct,
+        "best_block_measurements_per_s": if best[0] < f64::MAX { 1.0 / best[0] } else { nf / wall[0] },
+    });
+    if args.json {
+        println!("{}", serde_json::to_string(&out)?);
+    } else {
+        eprintln!(
+            "eskf: {} measurements in {:.3} s = {:.3} M measurements/s ({:.0} ns per propagation, {:.0} ns per correct)",
+            n,
+            wall[0],
+            nf / wall[0] / 1e6,
             ns_predict,
             ns_correct
         );
