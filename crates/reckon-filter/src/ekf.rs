@@ -14,7 +14,7 @@
 use crate::control::{ControlAcceleration, apply_control};
 use crate::fast::FastOutcome;
 use crate::filter::{Filter, repair_covariance};
-use crate::measurement::{Correction, Measurement, dispatch_size, gather, gather_lower};
+use crate::measurement::{Correction, Measurement, dispatch_size, gather};
 use crate::model::{ProcessNoise, Trig, jacobian_blocks_with, transition_with};
 use crate::state::*;
 use nalgebra::{SMatrix, SVector};
@@ -25,6 +25,8 @@ pub struct Ekf {
     x: StateVector,
     p: StateCovariance,
     noise: ProcessNoise,
+    /// P is exactly symmetric (lets the predict skip its symmetrisation of P).
+    p_symmetric: bool,
     repairs: u64,
 }
 
@@ -34,6 +36,7 @@ impl Ekf {
             x: x0,
             p: p0,
             noise,
+            p_symmetric: crate::fast::is_symmetric(&p0),
             repairs: 0,
         }
     }
@@ -49,6 +52,7 @@ impl Filter for Ekf {
     fn reset_to(&mut self, x: StateVector, p: StateCovariance) {
         self.x = x;
         self.p = p;
+        self.p_symmetric = crate::fast::is_symmetric(&p);
     }
 
     fn predict(&mut self, dt: f64, control: Option<&ControlAcceleration>) {
@@ -60,8 +64,13 @@ impl Filter for Ekf {
             apply_control(&mut self.x, c, dt);
         }
         self.x = transition_with(&self.x, &trig, dt);
-        crate::fast::propagate(&mut self.p, &blocks);
+        if self.p_symmetric {
+            crate::fast::propagate_symmetric(&mut self.p, &blocks);
+        } else {
+            crate::fast::propagate(&mut self.p, &blocks);
+        }
         self.noise.add_to(&mut self.p, &prior, dt);
+        self.p_symmetric = self.noise.is_symmetric();
     }
 
     fn correct(&mut self, m: &Measurement) -> Correction {
@@ -71,26 +80,30 @@ impl Filter for Ekf {
             return Correction::Empty;
         }
         let idx = &idx[..n];
-        let (z, r) = gather_lower(m, idx);
-        let out = match crate::fast::correct(
+        let (out, check) = match crate::fast::correct(
             &mut self.x,
             &mut self.p,
             idx,
-            &z,
-            &r,
+            &m.z,
+            &m.r,
             m.threshold_squared(),
         ) {
-            FastOutcome::Accepted => {
+            // (W·Wᵀ keeps an exactly symmetric P so)
+            FastOutcome::Accepted { clean } => {
                 wrap_state_angles(&mut self.x);
-                Correction::Accepted
+                (Correction::Accepted, !clean)
             }
-            FastOutcome::Rejected(d2) => Correction::Rejected { mahalanobis2: d2 },
+            FastOutcome::Rejected(d2) => (Correction::Rejected { mahalanobis2: d2 }, false),
             FastOutcome::NotPd => {
-                dispatch_size!(n, correct_fixed, &mut self.x, &mut self.p, idx, m)
+                let out = dispatch_size!(n, correct_fixed, &mut self.x, &mut self.p, idx, m);
+                self.p_symmetric = crate::fast::is_symmetric(&self.p);
+                (out, out == Correction::Accepted)
             }
         };
-        if out == Correction::Accepted && repair_covariance(&mut self.p, 1e-12) {
+        // the fast kernel already checked what repair_covariance checks
+        if check && repair_covariance(&mut self.p, 1e-12) {
             self.repairs += 1;
+            self.p_symmetric = crate::fast::is_symmetric(&self.p);
         }
         out
     }

@@ -1,281 +1,452 @@
-//! Hot kernels over raw column-major 15×15 arrays, written as plain loops over 15-element
-//! columns so the compiler vectorises them, and compiled twice: for the baseline target and
-//! with AVX2+FMA (picked at run time). Same arithmetic as the nalgebra reference code in
-//! [`crate::model`] and [`crate::ekf`] (tests compare them), up to FMA rounding.
+//! Hot kernels over column-major 15×15 covariances, written as plain loops over 16-lane padded
+//! columns so the compiler vectorises them, and compiled three times: for the baseline target,
+//! with AVX2+FMA and with AVX-512F+FMA (picked at run time). Same arithmetic as the nalgebra
+//! reference code in [`crate::model`], [`crate::ekf`] and [`crate::ukf`] (tests compare them),
+//! up to rounding: the SIMD builds contract `a·b + c` into one FMA.
 //!
-//! - [`propagate`]: `P ← J·P·Jᵀ` as two passes of "new column i = Σₖ Jᵢₖ·column k" with a
-//!   transpose between them (`Z = P·Jᵀ`, then `J·Z = (Zᵀ·Jᵀ)` by symmetry); only the non-zero
-//!   blocks of `J − I` are visited.
-//! - [`correct`]: the masked update of [`crate::ekf`]: gather the m columns `P·Hᵀ`, Cholesky
-//!   of the m×m `S`, forward substitution on 15-element columns (`W = P·Hᵀ·L⁻ᵀ`), `x += W·y`,
-//!   `P −= W·Wᵀ` as m·15 column updates.
+//! Layout: a covariance is loaded as 15 columns of 16 lanes; lane 15 of column c holds the
+//! neighbouring entry `P[0, c+1]` (a plain over-read of the contiguous storage, 0 for the last
+//! column). It is carried along, never read as a result, and overwritten again on store
+//! ([`store_all`] writes the columns in order, so each column's lane 15 is replaced by the
+//! next column's lane 0).
+//!
+//! - [`propagate`]: `P ← J·P·Jᵀ` for the rl Jacobian `J = I + N` (only the 9 rows of N that
+//!   are non-zero): `Z = P·Jᵀ` as column updates, then `J·Z` on the 9 changed columns with the
+//!   rows 0..8 as one 8-lane vector (broadcasts of Z's entries times N's columns); the lower
+//!   triangle is mirrored, so the result is exactly symmetric.
+//! - [`correct`]: the masked EKF update: gather the m columns `P·Hᵀ`, factor the m×m `S`
+//!   (as `L·D·Lᵀ`), forward substitution on columns (`W = P·Hᵀ·L⁻ᵀ·D^(−1/2)`), `x += W·y`,
+//!   `P −= W·Wᵀ` as m·15 column updates (exactly symmetric by construction); the finiteness
+//!   and positive-diagonal check of [`crate::filter::repair_covariance`] is folded in.
+//! - [`correct_ukf`]: rl's UKF update for a selection H (see the function).
+//! - [`ukf_factor`], [`ukf_covariance`]: the pieces of the UKF predict (see [`crate::ukf`]).
 
+use crate::measurement::MIN_VARIANCE;
 use crate::model::JacobianBlocks;
 use crate::state::{STATE_SIZE, StateCovariance, StateVector, is_angle};
 
 const N: usize = STATE_SIZE;
-/// Column length padded to 16 (four AVX2 vectors, no scalar tail); the pad stays 0.
+/// Column length padded to 16 (two AVX-512 or four AVX2 vectors, no scalar tail).
 const PAD: usize = 16;
-type Col = [f64; PAD];
-type Cols = [Col; N];
+pub(crate) type Col = [f64; PAD];
+pub(crate) type Cols = [Col; N];
 
-#[inline(always)]
-fn load(p: &StateCovariance) -> Cols {
-    let s = p.as_slice();
-    let mut c = [[0.0; PAD]; N];
-    for j in 0..N {
-        c[j][..N].copy_from_slice(&s[j * N..(j + 1) * N]);
-    }
-    c
+/// `a·b + c`, rounded twice (baseline) or once (FMA builds).
+pub(crate) trait Arith {
+    fn fma(a: f64, b: f64, c: f64) -> f64;
 }
 
-#[inline(always)]
-fn store(c: &Cols, p: &mut StateCovariance) {
-    let s = p.as_mut_slice();
-    for j in 0..N {
-        s[j * N..(j + 1) * N].copy_from_slice(&c[j][..N]);
+/// Separate multiply and add (the baseline target has no FMA instruction).
+pub(crate) struct Plain;
+impl Arith for Plain {
+    #[inline(always)]
+    fn fma(a: f64, b: f64, c: f64) -> f64 {
+        a * b + c
     }
 }
 
-#[inline(always)]
-fn add_scaled(dst: &mut Col, src: &Col, a: f64) {
-    for r in 0..PAD {
-        dst[r] += a * src[r];
+/// Fused multiply-add (only used inside functions compiled with the `fma` feature).
+pub(crate) struct Fused;
+impl Arith for Fused {
+    #[inline(always)]
+    fn fma(a: f64, b: f64, c: f64) -> f64 {
+        a.mul_add(b, c)
     }
-}
-
-/// `dst[:, i] = Σₖ J[i, k]·src[:, k]` for the rl Jacobian `J = I + N`.
-#[inline(always)]
-fn apply_rows(src: &Cols, dst: &mut Cols, j: &JacobianBlocks) {
-    *dst = *src;
-    for r in 0..3 {
-        let d = &mut dst[r];
-        for k in 0..3 {
-            add_scaled(d, &src[3 + k], j.pos_ang[(r, k)]);
-            add_scaled(d, &src[6 + k], j.pos_vel[(r, k)]);
-            add_scaled(d, &src[12 + k], j.pos_acc[(r, k)]);
-        }
-    }
-    for a in 0..3 {
-        let d = &mut dst[3 + a];
-        for k in 0..2 {
-            // column ψ of ∂ang/∂ang is zero
-            add_scaled(d, &src[3 + k], j.ang_ang[(a, k)]);
-        }
-        for k in 0..3 {
-            let e = j.ang_rate[(a, k)];
-            if e != 0.0 {
-                add_scaled(d, &src[9 + k], e);
-            }
-        }
-    }
-    for v in 0..3 {
-        add_scaled(&mut dst[6 + v], &src[12 + v], j.dt);
-    }
-}
-
-#[inline(always)]
-fn transpose(c: &Cols) -> Cols {
-    let mut t = [[0.0; PAD]; N];
-    for i in 0..N {
-        for k in 0..N {
-            t[k][i] = c[i][k];
-        }
-    }
-    t
-}
-
-#[inline(always)]
-fn propagate_impl(p: &mut StateCovariance, j: &JacobianBlocks) {
-    let src = load(p);
-    let mut z = [[0.0; PAD]; N];
-    apply_rows(&src, &mut z, j); // z[:, i] = (P·Jᵀ)[:, i]
-    let zt = transpose(&z);
-    let mut out = [[0.0; PAD]; N];
-    apply_rows(&zt, &mut out, j); // (Zᵀ·Jᵀ) = (J·Z)ᵀ = J·P·Jᵀ
-    for i in 0..N {
-        for k in (i + 1)..N {
-            let m = 0.5 * (out[i][k] + out[k][i]);
-            out[i][k] = m;
-            out[k][i] = m;
-        }
-    }
-    store(&out, p);
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn propagate_avx2(p: &mut StateCovariance, j: &JacobianBlocks) {
-    propagate_impl(p, j)
+#[inline]
+fn has_avx512() -> bool {
+    std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("fma")
 }
 
 #[cfg(target_arch = "x86_64")]
+#[inline]
 fn has_avx2_fma() -> bool {
     std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
 }
 
-/// `P ← J·P·Jᵀ` (exactly symmetric result).
-pub fn propagate(p: &mut StateCovariance, j: &JacobianBlocks) {
-    #[cfg(target_arch = "x86_64")]
-    if has_avx2_fma() {
-        // SAFETY: the CPU supports the features the function was compiled for.
-        unsafe { propagate_avx2(p, j) };
-        return;
-    }
-    propagate_impl(p, j)
+/// Defines `$name(args)` calling `$imp::<A>(args)` in the best build the CPU supports.
+macro_rules! simd_dispatch {
+    ($(#[$m:meta])* $vis:vis fn $name:ident($($a:ident: $t:ty),* $(,)?) $(-> $r:ty)? => $imp:ident) => {
+        $(#[$m])*
+        $vis fn $name($($a: $t),*) $(-> $r)? {
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[allow(clippy::too_many_arguments)]
+                #[target_feature(enable = "avx512f,avx2,fma")]
+                fn wide($($a: $t),*) $(-> $r)? {
+                    $imp::<Fused>($($a),*)
+                }
+                #[allow(clippy::too_many_arguments)]
+                #[target_feature(enable = "avx2,fma")]
+                fn narrow($($a: $t),*) $(-> $r)? {
+                    $imp::<Fused>($($a),*)
+                }
+                if has_avx512() {
+                    // SAFETY: the CPU supports the features `wide` was compiled for.
+                    return unsafe { wide($($a),*) };
+                }
+                if has_avx2_fma() {
+                    // SAFETY: the CPU supports the features `narrow` was compiled for.
+                    return unsafe { narrow($($a),*) };
+                }
+            }
+            $imp::<Plain>($($a),*)
+        }
+    };
 }
 
-/// Result of [`correct`].
+#[inline(always)]
+fn axpy<A: Arith>(dst: &mut Col, src: &Col, a: f64) {
+    for r in 0..PAD {
+        dst[r] = A::fma(a, src[r], dst[r]);
+    }
+}
+
+#[inline(always)]
+fn scale(dst: &mut Col, a: f64) {
+    for v in dst.iter_mut() {
+        *v *= a;
+    }
+}
+
+/// The 15 columns of a column-major 15×15 slice as padded columns (lane 15: see module docs).
+#[inline(always)]
+fn load_all(s: &[f64]) -> Cols {
+    core::array::from_fn(|j| {
+        if j < N - 1 {
+            let mut c = [0.0; PAD];
+            c.copy_from_slice(&s[j * N..j * N + PAD]);
+            c
+        } else {
+            let mut c = [0.0; PAD];
+            c[..N].copy_from_slice(&s[j * N..]);
+            c
+        }
+    })
+}
+
+/// Writes the columns back, in order (each lane 15 is overwritten by the next column).
+#[inline(always)]
+fn store_all(c: &Cols, s: &mut [f64]) {
+    for j in 0..N - 1 {
+        s[j * N..j * N + PAD].copy_from_slice(&c[j]);
+    }
+    s[(N - 1) * N..].copy_from_slice(&c[N - 1][..N]);
+}
+
+/// [`store_all`], then the strict upper triangle replaced by the lower one (exact symmetry).
+#[inline(always)]
+fn store_sym(c: &Cols, s: &mut [f64]) {
+    store_all(c, s);
+    for j in 1..N {
+        for r in 0..j {
+            s[j * N + r] = c[r][j];
+        }
+    }
+}
+
+/// `s ← J·s·Jᵀ` on padded columns. Reads both triangles of `s`; the lower triangle of the
+/// result is the product, the strict upper one is left unsymmetrised (store with [`store_sym`]).
+#[inline(always)]
+fn propagate_cols<A: Arith>(s: &mut Cols, j: &JacobianBlocks) {
+    // Z = P·Jᵀ: column i = Σₖ J[i,k]·P[:,k]; only i < 9 differ from P.
+    let mut z = [[0.0; PAD]; 9];
+    for r in 0..3 {
+        let mut acc = s[r];
+        for k in 0..3 {
+            axpy::<A>(&mut acc, &s[3 + k], j.pos_ang[(r, k)]);
+        }
+        for k in 0..3 {
+            axpy::<A>(&mut acc, &s[6 + k], j.pos_vel[(r, k)]);
+        }
+        for k in 0..3 {
+            axpy::<A>(&mut acc, &s[12 + k], j.pos_acc[(r, k)]);
+        }
+        z[r] = acc;
+    }
+    for a in 0..3 {
+        let mut acc = s[3 + a];
+        for k in 0..2 {
+            // column ψ of ∂ang/∂ang is zero
+            axpy::<A>(&mut acc, &s[3 + k], j.ang_ang[(a, k)]);
+        }
+        for k in 0..3 {
+            axpy::<A>(&mut acc, &s[9 + k], j.ang_rate[(a, k)]);
+        }
+        z[3 + a] = acc;
+    }
+    for v in 0..3 {
+        let mut acc = s[6 + v];
+        axpy::<A>(&mut acc, &s[12 + v], j.dt);
+        z[6 + v] = acc;
+    }
+    // N[0..8, 3 + k] (rows 0..8 of N's non-zero columns 3..14)
+    let mut ncol = [[0.0f64; 8]; 12];
+    for k in 0..3 {
+        for r in 0..3 {
+            ncol[k][r] = j.pos_ang[(r, k)];
+            ncol[3 + k][r] = j.pos_vel[(r, k)];
+            ncol[9 + k][r] = j.pos_acc[(r, k)];
+            ncol[6 + k][3 + r] = j.ang_rate[(r, k)];
+        }
+    }
+    for k in 0..2 {
+        for a in 0..3 {
+            ncol[k][3 + a] = j.ang_ang[(a, k)];
+        }
+    }
+    ncol[9][6] = j.dt;
+    ncol[10][7] = j.dt;
+    // J·P·Jᵀ = J·Z: column c = J·z_c (rows 9.. of J are the identity); the columns c ≥ 9
+    // are, below the diagonal, P's own, and above it mirrored from the rows c of z.
+    for c in 0..9 {
+        let zc = &z[c];
+        let mut lo = [0.0f64; 8];
+        lo.copy_from_slice(&zc[..8]);
+        for k in 0..12 {
+            let b = zc[3 + k];
+            for r in 0..8 {
+                lo[r] = A::fma(b, ncol[k][r], lo[r]);
+            }
+        }
+        let mut col = *zc;
+        col[..8].copy_from_slice(&lo);
+        col[8] = A::fma(j.dt, zc[14], zc[8]);
+        s[c] = col;
+    }
+}
+
+/// Replaces the columns by `(P + Pᵀ)/2` (as [`crate::model::symmetrize`]).
+#[inline(always)]
+fn average_cols(c: &mut Cols) {
+    for j in 1..N {
+        for r in 0..j {
+            let m = 0.5 * (c[j][r] + c[r][j]);
+            c[j][r] = m;
+            c[r][j] = m;
+        }
+    }
+}
+
+/// P is exactly symmetric.
+pub(crate) fn is_symmetric(p: &StateCovariance) -> bool {
+    (1..N).all(|j| (0..j).all(|r| p[(r, j)] == p[(j, r)]))
+}
+
+#[inline(always)]
+fn propagate_impl<A: Arith>(p: &mut StateCovariance, j: &JacobianBlocks, symmetric: bool) {
+    let mut s = load_all(p.as_slice());
+    if !symmetric {
+        // J·((P + Pᵀ)/2)·Jᵀ = (J·P·Jᵀ + (J·P·Jᵀ)ᵀ)/2
+        average_cols(&mut s);
+    }
+    propagate_cols::<A>(&mut s, j);
+    store_sym(&s, p.as_mut_slice());
+}
+
+simd_dispatch! {
+    fn propagate_dispatch(p: &mut StateCovariance, j: &JacobianBlocks, symmetric: bool) => propagate_impl
+}
+
+/// `P ← (J·P·Jᵀ + (J·P·Jᵀ)ᵀ)/2`, exactly symmetric.
+pub fn propagate(p: &mut StateCovariance, j: &JacobianBlocks) {
+    propagate_dispatch(p, j, false)
+}
+
+/// [`propagate`] for an exactly symmetric P (not checked; then the averaging is a no-op).
+pub(crate) fn propagate_symmetric(p: &mut StateCovariance, j: &JacobianBlocks) {
+    propagate_dispatch(p, j, true)
+}
+
+/// Result of [`correct`] and [`correct_ukf`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) enum FastOutcome {
-    Accepted,
+    /// Fused; `clean` when every entry of the new P is finite and every variance positive
+    /// (then [`crate::filter::repair_covariance`] would change nothing).
+    Accepted {
+        clean: bool,
+    },
     Rejected(f64),
     /// S was not positive definite: the caller falls back to the explicit-inverse path.
     NotPd,
 }
 
-/// The EKF update on the index set `idx` (m = idx.len() ≤ 15). `z` and `r` (m×m, row-major)
-/// are already gathered and repaired.
+/// `S = L·D·Lᵀ` (L unit lower triangular) of the m×m `S` in place: `l` holds S's lower
+/// triangle on entry, L's strict lower triangle and D on its diagonal on return,
+/// `inv[a] = 1/D[a]`; false when
+/// S is not positive definite. (Against `L·Lᵀ`, the only division per step is the pivot's
+/// reciprocal, and no square root sits on the sequential chain.)
 #[inline(always)]
-fn correct_impl(
-    x: &mut StateVector,
-    p: &mut StateCovariance,
-    idx: &[usize],
-    z: &[f64; N],
-    r: &[[f64; N]; N],
-    thr2: f64,
-) -> FastOutcome {
-    let m = idx.len();
-    // w[k] = P[:, idx[k]] (padded copies; P itself is updated in place at the end)
-    let ps = p.as_mut_slice();
-    let mut w = [[0.0; PAD]; N];
-    for k in 0..m {
-        w[k][..N].copy_from_slice(&ps[idx[k] * N..(idx[k] + 1) * N]);
-    }
-    // S = P_II + R (lower triangle), Cholesky in place
-    let mut l = [[0.0; N]; N];
+fn ldl_lower<A: Arith>(l: &mut [[f64; N]; N], inv: &mut [f64; N], m: usize) -> bool {
     for a in 0..m {
-        for b in 0..=a {
-            l[a][b] = w[b][idx[a]] + r[a][b];
-        }
-    }
-    if !cholesky_lower(&mut l, m) {
-        return FastOutcome::NotPd;
-    }
-    // y = L⁻¹·ν
-    let mut y = [0.0; N];
-    for a in 0..m {
-        let i = idx[a];
-        let mut d = z[a] - x[i];
-        if is_angle(i) {
-            d = reckon_core::rotation::wrap_angle(d);
-        }
-        for k in 0..a {
-            d -= l[a][k] * y[k];
-        }
-        y[a] = d / l[a][a];
-    }
-    let d2: f64 = y[..m].iter().map(|v| v * v).sum();
-    if !(d2 < thr2) {
-        return FastOutcome::Rejected(d2);
-    }
-    // W = P·Hᵀ·L⁻ᵀ: column k = (w_k − Σ_{j<k} L_kj·W_j) / L_kk
-    solve_right_lower_t(&mut w, &l, m);
-    // x += W·y
-    let xs = x.as_mut_slice();
-    for k in 0..m {
-        for r in 0..N {
-            xs[r] += w[k][r] * y[k];
-        }
-    }
-    // P −= W·Wᵀ, column by column, in place
-    for c in 0..N {
-        let col = &mut ps[c * N..(c + 1) * N];
-        for k in 0..m {
-            let a = -w[k][c];
-            for (d, s) in col.iter_mut().zip(&w[k][..N]) {
-                *d += a * s;
-            }
-        }
-    }
-    FastOutcome::Accepted
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn correct_avx2(
-    x: &mut StateVector,
-    p: &mut StateCovariance,
-    idx: &[usize],
-    z: &[f64; N],
-    r: &[[f64; N]; N],
-    thr2: f64,
-) -> FastOutcome {
-    correct_impl(x, p, idx, z, r, thr2)
-}
-
-pub(crate) fn correct(
-    x: &mut StateVector,
-    p: &mut StateCovariance,
-    idx: &[usize],
-    z: &[f64; N],
-    r: &[[f64; N]; N],
-    thr2: f64,
-) -> FastOutcome {
-    #[cfg(target_arch = "x86_64")]
-    if has_avx2_fma() {
-        // SAFETY: the CPU supports the features the function was compiled for.
-        return unsafe { correct_avx2(x, p, idx, z, r, thr2) };
-    }
-    correct_impl(x, p, idx, z, r, thr2)
-}
-
-/// Overwrites the first `m` columns `w_k` with `W·L⁻ᵀ` (forward substitution over columns:
-/// `w_k ← (w_k − Σ_{j<k} L_kj·w_j) / L_kk`), `L` lower triangular.
-#[inline(always)]
-fn solve_right_lower_t(w: &mut [[f64; PAD]; N], l: &[[f64; N]; N], m: usize) {
-    for k in 0..m {
-        let (done, rest) = w.split_at_mut(k);
-        let wk = &mut rest[0];
-        for (jj, wj) in done.iter().enumerate() {
-            add_scaled(wk, wj, -l[k][jj]);
-        }
-        let inv = 1.0 / l[k][k];
-        for v in wk.iter_mut() {
-            *v *= inv;
-        }
-    }
-}
-
-/// Lower Cholesky factor of `S = P_II + R` in place (`l` holds S's lower triangle on entry);
-/// false when S is not positive definite.
-#[inline(always)]
-fn cholesky_lower(l: &mut [[f64; N]; N], m: usize) -> bool {
-    for a in 0..m {
-        for b in 0..=a {
-            let mut s = l[a][b];
+        // u[k] = L[a][k]·D[k]
+        let mut u = [0.0; N];
+        for b in 0..a {
+            let mut t = l[a][b];
             for k in 0..b {
-                s -= l[a][k] * l[b][k];
+                t = A::fma(-u[k], l[b][k], t);
             }
-            if a == b {
-                if !(s > 0.0) {
-                    return false;
-                }
-                l[a][a] = s.sqrt();
-            } else {
-                l[a][b] = s / l[b][b];
-            }
+            u[b] = t;
+            l[a][b] = t * inv[b];
         }
+        let mut d = l[a][a];
+        for k in 0..a {
+            d = A::fma(-u[k], l[a][k], d);
+        }
+        if !(d > 0.0) {
+            return false;
+        }
+        l[a][a] = d;
+        inv[a] = 1.0 / d;
     }
     true
 }
 
-/// The UKF update of [`crate::ukf`] with rl's covariance rule, for a selection H on `idx`:
-/// `P_xz = P_σ[:, I]`, `P_zz = P_σ[I, I]`, `S = P_zz + R = L·Lᵀ`, `K = P_xz·S⁻¹` (forward
-/// then backward substitution on 15-element columns), `x += K·ν`, `P −= K·P_zz·Kᵀ`
-/// (the caller symmetrises). `d² = |L⁻¹ν|²`.
+/// `t = L⁻¹·ν` (L unit lower; ν = z − x on `idx`, angles wrapped, also returned in `nu`) and
+/// `d² = νᵀS⁻¹ν = Σ tₐ²/Dₐ`.
 #[inline(always)]
-fn correct_ukf_impl(
+fn whiten<A: Arith>(
+    l: &[[f64; N]; N],
+    idx: &[usize],
+    z: impl Fn(usize) -> f64,
+    x: &StateVector,
+    nu: &mut [f64; N],
+    t: &mut [f64; N],
+) -> f64 {
+    let mut d2 = 0.0;
+    for a in 0..idx.len() {
+        let i = idx[a];
+        let mut d = z(a) - x[i];
+        if is_angle(i) {
+            d = reckon_core::rotation::wrap_angle(d);
+        }
+        nu[a] = d;
+        for k in 0..a {
+            d = A::fma(-l[a][k], t[k], d);
+        }
+        t[a] = d;
+        d2 += d * d / l[a][a];
+    }
+    d2
+}
+
+/// Overwrites the first `m` columns `w_k` with `W·L⁻ᵀ`, L unit lower triangular (forward
+/// substitution over columns: `w_k ← w_k − Σ_{j<k} L_kj·w_j`).
+#[inline(always)]
+fn solve_right_lower_t<A: Arith>(w: &mut Cols, l: &[[f64; N]; N], m: usize) {
+    for k in 1..m {
+        let (done, rest) = w.split_at_mut(k);
+        let wk = &mut rest[0];
+        for (jj, wj) in done.iter().enumerate() {
+            axpy::<A>(wk, wj, -l[k][jj]);
+        }
+    }
+}
+
+/// Accumulates the finiteness probe of a column (`v·0` is 0 for finite v, NaN otherwise).
+#[inline(always)]
+fn probe(chk: &mut Col, col: &Col) {
+    for r in 0..PAD {
+        chk[r] += col[r] * 0.0;
+    }
+}
+
+/// The EKF update on the index set `idx` (m = idx.len() ≤ 15), reading `z_I` and `R_II` from
+/// the measurement (`R`'s diagonal repaired as [`crate::measurement`] specifies).
+#[inline(always)]
+fn correct_impl<A: Arith>(
+    x: &mut StateVector,
+    p: &mut StateCovariance,
+    idx: &[usize],
+    zm: &StateVector,
+    rm: &StateCovariance,
+    thr2: f64,
+) -> FastOutcome {
+    let m = idx.len();
+    let mut cols = load_all(p.as_slice());
+    // w[k] = P[:, idx[k]]
+    let mut w = [[0.0; PAD]; N];
+    for k in 0..m {
+        w[k] = cols[idx[k]];
+    }
+    // S = P_II + R_II (lower triangle)
+    let mut l = [[0.0; N]; N];
+    for a in 0..m {
+        let i = idx[a];
+        for b in 0..a {
+            l[a][b] = w[b][i] + rm[(i, idx[b])];
+        }
+        let d = rm[(i, i)].abs();
+        l[a][a] = w[a][i] + if d >= MIN_VARIANCE { d } else { MIN_VARIANCE };
+    }
+    let mut inv = [0.0; N];
+    if !ldl_lower::<A>(&mut l, &mut inv, m) {
+        return FastOutcome::NotPd;
+    }
+    let mut nu = [0.0; N];
+    let mut y = [0.0; N];
+    let d2 = whiten::<A>(&l, idx, |a| zm[idx[a]], x, &mut nu, &mut y);
+    if !(d2 < thr2) {
+        return FastOutcome::Rejected(d2);
+    }
+    // W = P·Hᵀ·L⁻ᵀ·D^(−1/2) (so W·Wᵀ = P·Hᵀ·S⁻¹·H·P), y = D^(−1/2)·L⁻¹·ν
+    solve_right_lower_t::<A>(&mut w, &l, m);
+    for k in 0..m {
+        let sk = inv[k].sqrt();
+        scale(&mut w[k], sk);
+        y[k] *= sk;
+    }
+    // x += W·y
+    for r in 0..N {
+        let mut acc = x[r];
+        for k in 0..m {
+            acc = A::fma(w[k][r], y[k], acc);
+        }
+        x[r] = acc;
+    }
+    // P −= W·Wᵀ, column by column: entry (r, c) subtracts Σₖ W_k[c]·W_k[r] in the same order
+    // as entry (c, r), so a symmetric P stays exactly symmetric
+    let mut chk = [0.0; PAD];
+    let mut diag_ok = true;
+    for c in 0..N {
+        let mut acc = cols[c];
+        for k in 0..m {
+            axpy::<A>(&mut acc, &w[k], -w[k][c]);
+        }
+        probe(&mut chk, &acc);
+        diag_ok &= acc[c] > 0.0;
+        cols[c] = acc;
+    }
+    store_all(&cols, p.as_mut_slice());
+    FastOutcome::Accepted {
+        clean: diag_ok && chk.iter().sum::<f64>() == 0.0,
+    }
+}
+
+simd_dispatch! {
+    /// [`correct_impl`] in the best build for this CPU.
+    pub(crate) fn correct(
+        x: &mut StateVector,
+        p: &mut StateCovariance,
+        idx: &[usize],
+        z: &StateVector,
+        r: &StateCovariance,
+        thr2: f64,
+    ) -> FastOutcome => correct_impl
+}
+
+/// The UKF update of [`crate::ukf`] with rl's covariance rule, for a selection H on `idx`:
+/// `P_xz = P_σ[:, I]`, `P_zz = P_σ[I, I]`, `S = P_zz + R = L·D·Lᵀ`, `K = P_xz·S⁻¹`
+/// (forward substitution, scaling, backward substitution on columns), `x += K·ν`,
+/// `P −= K·P_zz·Kᵀ`, then made exactly symmetric: the lower triangle mirrored when P was
+/// symmetric (`symmetric`; the triangles then differ by rounding only), else `(P + Pᵀ)/2` as
+/// rl's reckon port does. `d² = νᵀS⁻¹ν`. `z` and `r` (m×m lower, row-major) are already
+/// gathered and repaired.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn correct_ukf_impl<A: Arith>(
     x: &mut StateVector,
     p: &mut StateCovariance,
     p_sigma: &StateCovariance,
@@ -283,12 +454,13 @@ fn correct_ukf_impl(
     z: &[f64; N],
     r: &[[f64; N]; N],
     thr2: f64,
+    symmetric: bool,
 ) -> FastOutcome {
     let m = idx.len();
-    let sg = p_sigma.as_slice();
+    let sg = load_all(p_sigma.as_slice());
     let mut w = [[0.0; PAD]; N];
     for k in 0..m {
-        w[k][..N].copy_from_slice(&sg[idx[k] * N..(idx[k] + 1) * N]);
+        w[k] = sg[idx[k]];
     }
     // P_zz (full) and S's lower triangle
     let mut pzz = [[0.0; N]; N];
@@ -301,97 +473,160 @@ fn correct_ukf_impl(
             l[a][b] = pzz[a][b] + r[a][b];
         }
     }
-    if !cholesky_lower(&mut l, m) {
+    let mut inv = [0.0; N];
+    if !ldl_lower::<A>(&mut l, &mut inv, m) {
         return FastOutcome::NotPd;
     }
     let mut nu = [0.0; N];
-    let mut y = [0.0; N];
-    for a in 0..m {
-        let i = idx[a];
-        let mut d = z[a] - x[i];
-        if is_angle(i) {
-            d = reckon_core::rotation::wrap_angle(d);
-        }
-        nu[a] = d;
-        for k in 0..a {
-            d -= l[a][k] * y[k];
-        }
-        y[a] = d / l[a][a];
-    }
-    let d2: f64 = y[..m].iter().map(|v| v * v).sum();
+    let mut t = [0.0; N];
+    let d2 = whiten::<A>(&l, idx, |a| z[a], x, &mut nu, &mut t);
     if !(d2 < thr2) {
         return FastOutcome::Rejected(d2);
     }
-    // forward: W = P_xz·L⁻ᵀ
-    solve_right_lower_t(&mut w, &l, m);
-    // backward: K·L = W → K_k = (W_k − Σ_{j>k} L_jk·K_j) / L_kk
-    for k in (0..m).rev() {
+    // forward: V = P_xz·L⁻ᵀ·D⁻¹
+    solve_right_lower_t::<A>(&mut w, &l, m);
+    for k in 0..m {
+        scale(&mut w[k], inv[k]);
+    }
+    // backward: K·L = V → K_k = V_k − Σ_{j>k} L_jk·K_j
+    for k in (0..m.saturating_sub(1)).rev() {
         let (head, done) = w.split_at_mut(k + 1);
         let kk = &mut head[k];
         for (off, kj) in done[..m - k - 1].iter().enumerate() {
-            add_scaled(kk, kj, -l[k + 1 + off][k]);
-        }
-        let inv = 1.0 / l[k][k];
-        for v in kk.iter_mut() {
-            *v *= inv;
+            axpy::<A>(kk, kj, -l[k + 1 + off][k]);
         }
     }
-    let xs = x.as_mut_slice();
-    for k in 0..m {
-        for r in 0..N {
-            xs[r] += w[k][r] * nu[k];
+    for r in 0..N {
+        let mut acc = x[r];
+        for k in 0..m {
+            acc = A::fma(w[k][r], nu[k], acc);
         }
+        x[r] = acc;
     }
     // H = K·P_zz (15×m), then P −= H·Kᵀ column by column
     let mut h = [[0.0; PAD]; N];
     for c in 0..m {
         for b in 0..m {
-            add_scaled(&mut h[c], &w[b], pzz[b][c]);
+            axpy::<A>(&mut h[c], &w[b], pzz[b][c]);
         }
     }
-    let ps = p.as_mut_slice();
+    let mut cols = load_all(p.as_slice());
+    let mut chk = [0.0; PAD];
+    let mut diag_ok = true;
     for c in 0..N {
-        let col = &mut ps[c * N..(c + 1) * N];
+        let mut acc = cols[c];
         for k in 0..m {
-            let a = -w[k][c];
-            for (d, s) in col.iter_mut().zip(&h[k][..N]) {
-                *d += a * s;
+            axpy::<A>(&mut acc, &h[k], -w[k][c]);
+        }
+        probe(&mut chk, &acc);
+        diag_ok &= acc[c] > 0.0;
+        cols[c] = acc;
+    }
+    if symmetric {
+        // P was symmetric: the two triangles differ by rounding only
+        store_sym(&cols, p.as_mut_slice());
+    } else {
+        average_cols(&mut cols);
+        store_all(&cols, p.as_mut_slice());
+    }
+    FastOutcome::Accepted {
+        clean: diag_ok && chk.iter().sum::<f64>() == 0.0,
+    }
+}
+
+simd_dispatch! {
+    /// [`correct_ukf_impl`] in the best build for this CPU.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn correct_ukf(
+        x: &mut StateVector,
+        p: &mut StateCovariance,
+        p_sigma: &StateCovariance,
+        idx: &[usize],
+        z: &[f64; N],
+        r: &[[f64; N]; N],
+        thr2: f64,
+        symmetric: bool,
+    ) -> FastOutcome => correct_ukf_impl
+}
+
+/// Number of leading Cholesky columns the UKF propagates point by point (they move the angles).
+pub(crate) const UKF_NONLINEAR: usize = 6;
+
+/// Lower Cholesky factor `L` of P (right-looking over padded columns, as `L·D·Lᵀ`). Returns `L`'s first
+/// [`UKF_NONLINEAR`] columns (zero above the diagonal) and writes to `schur` the Schur
+/// complement `P₂₂ − L₂₁·L₂₁ᵀ` of the leading 6×6 block (`Σ_{i≥6} Lᵢ·Lᵢᵀ`, zero outside
+/// rows and columns 6..15, exactly symmetric). `None` when P is not positive definite.
+#[inline(always)]
+fn ukf_factor_impl<A: Arith>(
+    p: &StateCovariance,
+    schur: &mut Cols,
+) -> Option<[Col; UKF_NONLINEAR]> {
+    let mut a = load_all(p.as_slice());
+    let mut lc = [[0.0; PAD]; UKF_NONLINEAR];
+    for k in 0..N {
+        if k == UKF_NONLINEAR {
+            *schur = [[0.0; PAD]; N];
+            for c in k..N {
+                schur[c][k..N].copy_from_slice(&a[c][k..N]);
             }
         }
+        // right-looking L·D·Lᵀ on the unscaled columns: one division per step on the
+        // sequential chain, the square roots of the 6 kept columns off it
+        let d = a[k][k];
+        if !(d > 0.0) || d == f64::INFINITY {
+            return None;
+        }
+        let inv = 1.0 / d;
+        let (done, rest) = a.split_at_mut(k + 1);
+        let ak = &done[k];
+        if k < UKF_NONLINEAR {
+            let sk = inv.sqrt();
+            for r in k..N {
+                lc[k][r] = ak[r] * sk;
+            }
+        }
+        for (off, aj) in rest.iter_mut().enumerate() {
+            axpy::<A>(aj, ak, -(ak[k + 1 + off] * inv));
+        }
     }
-    FastOutcome::Accepted
+    Some(lc)
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn correct_ukf_avx2(
-    x: &mut StateVector,
-    p: &mut StateCovariance,
-    p_sigma: &StateCovariance,
-    idx: &[usize],
-    z: &[f64; N],
-    r: &[[f64; N]; N],
-    thr2: f64,
-) -> FastOutcome {
-    correct_ukf_impl(x, p, p_sigma, idx, z, r, thr2)
+simd_dispatch! {
+    /// [`ukf_factor_impl`] in the best build for this CPU.
+    pub(crate) fn ukf_factor(
+        p: &StateCovariance,
+        schur: &mut Cols,
+    ) -> Option<[Col; UKF_NONLINEAR]> => ukf_factor_impl
 }
 
-/// [`correct_ukf_impl`], dispatched to the AVX2+FMA build where the CPU has it.
-pub(crate) fn correct_ukf(
-    x: &mut StateVector,
-    p: &mut StateCovariance,
-    p_sigma: &StateCovariance,
-    idx: &[usize],
-    z: &[f64; N],
-    r: &[[f64; N]; N],
-    thr2: f64,
-) -> FastOutcome {
-    #[cfg(target_arch = "x86_64")]
-    if has_avx2_fma() {
-        // SAFETY: the CPU supports the features the function was compiled for.
-        return unsafe { correct_ukf_avx2(x, p, p_sigma, idx, z, r, thr2) };
+/// `out = J·S·Jᵀ + Σₖ gₖ·gₖᵀ` (`S` from [`ukf_factor`], overwritten), exactly symmetric.
+#[inline(always)]
+fn ukf_covariance_impl<A: Arith>(
+    schur: &mut Cols,
+    j: &JacobianBlocks,
+    g: &[Col; 2 * UKF_NONLINEAR],
+    out: &mut StateCovariance,
+) {
+    propagate_cols::<A>(schur, j);
+    for c in 0..N {
+        let mut acc = schur[c];
+        for gk in g {
+            axpy::<A>(&mut acc, gk, gk[c]);
+        }
+        schur[c] = acc;
     }
-    correct_ukf_impl(x, p, p_sigma, idx, z, r, thr2)
+    store_sym(schur, out.as_mut_slice());
+}
+
+simd_dispatch! {
+    /// [`ukf_covariance_impl`] in the best build for this CPU.
+    pub(crate) fn ukf_covariance(
+        schur: &mut Cols,
+        j: &JacobianBlocks,
+        g: &[Col; 2 * UKF_NONLINEAR],
+        out: &mut StateCovariance,
+    ) => ukf_covariance_impl
 }
 
 #[cfg(test)]
@@ -399,6 +634,17 @@ mod tests {
     use super::*;
     use crate::model::{jacobian_blocks, jacobian_dense};
     use proptest::prelude::*;
+
+    fn random_psd(a: &[f64], ridge: f64) -> StateCovariance {
+        let m = StateCovariance::from_column_slice(a);
+        let p = m * m.transpose() + StateCovariance::identity() * ridge;
+        // exactly symmetric, as the filters keep it
+        (p + p.transpose()) * 0.5
+    }
+
+    fn rel_err(a: &StateCovariance, b: &StateCovariance) -> f64 {
+        (a - b).abs().max() / b.abs().max().max(1e-300)
+    }
 
     proptest! {
         #[test]
@@ -410,16 +656,99 @@ mod tests {
             let x = StateVector::from_column_slice(&v);
             let blocks = jacobian_blocks(&x, dt);
             let j = jacobian_dense(&blocks);
-            let m = StateCovariance::from_column_slice(&a);
-            let p0 = m * m.transpose() + StateCovariance::identity() * 0.1;
+            let p0 = random_psd(&a, 0.1);
             let dense = j * p0 * j.transpose();
             let mut p = p0;
             propagate(&mut p, &blocks);
-            prop_assert!((p - dense).abs().max() < 1e-10);
+            prop_assert!(rel_err(&p, &dense) < 1e-12);
             prop_assert_eq!(p, p.transpose());
+            for mut q in [p0, p0] {
+                propagate_impl::<Plain>(&mut q, &blocks, true);
+                prop_assert!(rel_err(&q, &dense) < 1e-12);
+                prop_assert_eq!(q, q.transpose());
+            }
             let mut q = p0;
-            propagate_impl(&mut q, &blocks);
-            prop_assert!((q - dense).abs().max() < 1e-10);
+            propagate_symmetric(&mut q, &blocks);
+            prop_assert_eq!(q, p);
+            // an asymmetric input: the symmetric part of J·P·Jᵀ, as the reference symmetrises
+            let mut r = p0;
+            r[(2, 9)] += 0.01;
+            r[(13, 4)] -= 0.02;
+            let d = j * r * j.transpose();
+            let dense_avg = (d + d.transpose()) * 0.5;
+            propagate(&mut r, &blocks);
+            prop_assert_eq!(r, r.transpose());
+            prop_assert!(rel_err(&r, &dense_avg) < 1e-12);
+        }
+
+        #[test]
+        fn ukf_factor_equals_cholesky(
+            a in proptest::collection::vec(-1.0f64..1.0, 225),
+        ) {
+            let p = random_psd(&a, 0.05);
+            let l = p.cholesky().unwrap().unpack();
+            let mut rest = StateCovariance::zeros();
+            for i in UKF_NONLINEAR..N {
+                rest += l.column(i) * l.column(i).transpose();
+            }
+            let mut sc = [[7.0; PAD]; N];
+            let lc = ukf_factor(&p, &mut sc).unwrap();
+            let mut lp = [[0.0; PAD]; N];
+            let lcp = ukf_factor_impl::<Plain>(&p, &mut lp).unwrap();
+            for cols in [sc, lp] {
+                let mut schur = StateCovariance::zeros();
+                store_all(&cols, schur.as_mut_slice());
+                prop_assert!(rel_err(&schur, &rest) < 1e-10);
+            }
+            for c in [lc, lcp] {
+                for (i, ci) in c.iter().enumerate() {
+                    for r in 0..N {
+                        prop_assert!((ci[r] - l[(r, i)]).abs() < 1e-10 * l.abs().max());
+                    }
+                    prop_assert_eq!(ci[N], 0.0);
+                }
+            }
+            // only the lower triangle is read
+            let mut up = p;
+            up[(0, 14)] = 5.0;
+            let mut su = [[0.0; PAD]; N];
+            prop_assert_eq!(ukf_factor(&up, &mut su), Some(lc));
+            prop_assert_eq!(su, sc);
+            // not positive definite
+            let mut bad = p;
+            bad[(14, 14)] = -1.0;
+            prop_assert!(ukf_factor(&bad, &mut su).is_none());
+        }
+
+        #[test]
+        fn ukf_covariance_equals_dense(
+            v in proptest::collection::vec(-1.2f64..1.2, 15),
+            a in proptest::collection::vec(-1.0f64..1.0, 225),
+            gs in proptest::collection::vec(-1.0f64..1.0, 180),
+            dt in 0.001f64..0.2,
+        ) {
+            let x = StateVector::from_column_slice(&v);
+            let blocks = jacobian_blocks(&x, dt);
+            let j = jacobian_dense(&blocks);
+            let s0 = random_psd(&a, 0.05);
+            let mut g = [[0.0; PAD]; 2 * UKF_NONLINEAR];
+            let mut dense = j * s0 * j.transpose();
+            for (k, gk) in g.iter_mut().enumerate() {
+                gk[..N].copy_from_slice(&gs[k * N..(k + 1) * N]);
+                let v = StateVector::from_column_slice(&gk[..N]);
+                dense += v * v.transpose();
+            }
+            for plain in [false, true] {
+                let mut sc = load_all(s0.as_slice());
+                let mut out = StateCovariance::zeros();
+                if plain {
+                    ukf_covariance_impl::<Plain>(&mut sc, &blocks, &g, &mut out);
+                } else {
+                    ukf_covariance(&mut sc, &blocks, &g, &mut out);
+                }
+                prop_assert!(rel_err(&out, &dense) < 1e-12);
+                prop_assert_eq!(out, out.transpose());
+            }
         }
     }
 }

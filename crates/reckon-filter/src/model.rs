@@ -60,6 +60,27 @@ impl Trig {
         }
     }
 
+    /// The trigonometry of the angles shifted by `sign·h` (sign ±1), from `(sin hₖ, cos hₖ)` of
+    /// the three offsets by the addition formulas (equal to [`Trig::of`] of the shifted angles
+    /// up to rounding; exact where an offset is 0).
+    pub fn shifted(&self, sc: &[(f64, f64); 3], sign: f64) -> Self {
+        let add = |s: f64, c: f64, (sh, ch): (f64, f64)| {
+            let sh = sign * sh;
+            (s * ch + c * sh, c * ch - s * sh)
+        };
+        let (sr, cr) = add(self.sr, self.cr, sc[0]);
+        let (sp, cp) = add(self.sp, self.cp, sc[1]);
+        let (sy, cy) = add(self.sy, self.cy, sc[2]);
+        Self {
+            sr,
+            cr,
+            sp,
+            cp,
+            sy,
+            cy,
+        }
+    }
+
     /// R = Rz(ψ)·Ry(θ)·Rx(φ), written out.
     pub fn rotation(&self) -> Matrix3<f64> {
         let Trig {
@@ -89,6 +110,35 @@ impl Trig {
         let tp = sp / cp;
         Matrix3::new(1.0, sr * tp, cr * tp, 0.0, cr, -sr, 0.0, sr / cp, cr / cp)
     }
+}
+
+/// `(sin h, cos h)`: Taylor polynomials for |h| < 1/4 (truncation below 1e-20 relative, the
+/// sigma-point offsets of the UKF are far smaller), the library functions otherwise.
+#[inline]
+pub fn sin_cos_small(h: f64) -> (f64, f64) {
+    if !(h.abs() < 0.25) {
+        return h.sin_cos();
+    }
+    let h2 = h * h;
+    let s = h
+        * (1.0
+            - h2 / 6.0
+                * (1.0
+                    - h2 / 20.0
+                        * (1.0
+                            - h2 / 42.0
+                                * (1.0 - h2 / 72.0 * (1.0 - h2 / 110.0 * (1.0 - h2 / 156.0))))));
+    let c = 1.0
+        - h2 / 2.0
+            * (1.0
+                - h2 / 12.0
+                    * (1.0
+                        - h2 / 30.0
+                            * (1.0
+                                - h2 / 56.0
+                                    * (1.0
+                                        - h2 / 90.0 * (1.0 - h2 / 132.0 * (1.0 - h2 / 182.0))))));
+    (s, c)
 }
 
 /// `world_from_base` rotation of the state's roll, pitch, yaw.
@@ -255,16 +305,24 @@ pub struct ProcessNoise {
     /// `dynamic_process_noise_covariance`: scale the pose block by ‖(v, ω)‖².
     pub dynamic: bool,
     diagonal: bool,
+    symmetric: bool,
 }
 
 impl ProcessNoise {
     pub fn new(q: StateCovariance, dynamic: bool) -> Self {
         let diagonal = (0..STATE_SIZE).all(|i| (0..STATE_SIZE).all(|k| i == k || q[(i, k)] == 0.0));
+        let symmetric = q == q.transpose();
         Self {
             q,
             dynamic,
             diagonal,
+            symmetric,
         }
+    }
+
+    /// Q is exactly symmetric (then adding it keeps an exactly symmetric P so).
+    pub fn is_symmetric(&self) -> bool {
+        self.symmetric
     }
 
     /// Adds `Δ·Q̃` to P; `x` is the state whose velocities scale the dynamic variant.
@@ -392,6 +450,40 @@ mod tests {
             propagate_covariance(&mut p, &blocks);
             prop_assert!((p - dense).abs().max() < 1e-10);
             prop_assert_eq!(p, p.transpose());
+        }
+    }
+
+    #[test]
+    fn small_sin_cos_matches_library() {
+        for k in -2000..=2000 {
+            let h = k as f64 * 1.3e-4 + 1e-9;
+            let (s, c) = sin_cos_small(h);
+            assert!((s - h.sin()).abs() <= 2.0 * f64::EPSILON * h.abs(), "{h}");
+            assert!((c - h.cos()).abs() <= 2.0 * f64::EPSILON, "{h}");
+        }
+        assert_eq!(sin_cos_small(0.0), (0.0, 1.0));
+        assert_eq!(sin_cos_small(1.0), 1.0f64.sin_cos());
+    }
+
+    proptest! {
+        #[test]
+        fn shifted_trig_equals_trig_of_shifted_angles(
+            v in proptest::collection::vec(-3.0f64..3.0, 3),
+            h in proptest::collection::vec(-0.2f64..0.2, 3),
+            sign in prop_oneof![Just(1.0f64), Just(-1.0)],
+        ) {
+            let mut x = StateVector::zeros();
+            let mut y = StateVector::zeros();
+            for k in 0..3 {
+                x[ROLL + k] = v[k];
+                y[ROLL + k] = v[k] + sign * h[k];
+            }
+            let sc = [sin_cos_small(h[0]), sin_cos_small(h[1]), sin_cos_small(h[2])];
+            let a = Trig::of(&x).shifted(&sc, sign);
+            let b = Trig::of(&y);
+            for (p, q) in [(a.sr, b.sr), (a.cr, b.cr), (a.sp, b.sp), (a.cp, b.cp), (a.sy, b.sy), (a.cy, b.cy)] {
+                prop_assert!((p - q).abs() < 1e-15, "{} vs {}", p, q);
+            }
         }
     }
 

@@ -35,7 +35,10 @@ use crate::control::ControlAcceleration;
 use crate::fast::FastOutcome;
 use crate::filter::{Filter, repair_covariance};
 use crate::measurement::{Correction, Measurement, dispatch_size, gather, gather_lower};
-use crate::model::{ProcessNoise, Trig, symmetrize, transition, transition_with};
+use crate::model::{
+    ProcessNoise, Trig, jacobian_blocks_with, sin_cos_small, symmetrize, transition,
+    transition_with,
+};
 use crate::state::*;
 use nalgebra::{SMatrix, SVector};
 use reckon_core::rotation::wrap_angle;
@@ -80,6 +83,8 @@ pub struct Ukf {
     /// rl quirk: before the first predict the sigma points are all zero and the first
     /// correction does nothing.
     sigma_zero: bool,
+    /// P is exactly symmetric (the correction then mirrors a triangle instead of averaging).
+    p_symmetric: bool,
     repairs: u64,
 }
 
@@ -105,6 +110,7 @@ impl Ukf {
             sigma_fresh: false,
             p_sigma: StateCovariance::zeros(),
             sigma_zero: true,
+            p_symmetric: crate::fast::is_symmetric(&p0),
             repairs: 0,
         }
     }
@@ -147,42 +153,78 @@ impl Ukf {
         d
     }
 
-    fn generate_sigma(&mut self) {
-        let s = self.sqrt_spread_p();
-        self.sigma.set_column(0, &self.x);
-        for i in 0..L {
-            let c = s.column(i);
-            self.sigma.set_column(1 + i, &(self.x + c));
-            self.sigma.set_column(1 + L + i, &(self.x - c));
+    /// The predict of the module docs without forming the 2L+1 points: with the lower factor
+    /// `P = L·Lᵀ`, the points `x ± cᵢ`, `cᵢ = √(L+λ)·Lᵢ`, for i ≥ 6 keep the centre's angles,
+    /// so `f(x ± cᵢ) − f(x) = ±J·cᵢ` exactly (the transition is linear in the other states at
+    /// fixed angles) and their share of the sigma-point covariance is
+    /// `2Wᵢ·J·(Σ_{i≥6} cᵢcᵢᵀ)·Jᵀ = J·S·Jᵀ`, S the Schur complement of P's leading 6×6 block
+    /// ([`crate::fast::ukf_factor`]). Only the 12 points that move the angles are propagated,
+    /// their angle trigonometry from the centre's by the addition formulas. Same result as
+    /// [`Self::predict_points`] up to rounding (the differences `f(χ) − f(x)` are formed
+    /// without the cancellation against the absolute position). False (nothing changed) when
+    /// P is not positive definite.
+    fn predict_fast(&mut self, dt: f64) -> bool {
+        let mut schur = [[0.0; 16]; L];
+        let Some(lc) = crate::fast::ukf_factor(&self.p, &mut schur) else {
+            return false;
+        };
+        let x0 = self.x;
+        let t0 = Trig::of(&x0);
+        let f0 = transition_with(&x0, &t0, dt);
+        let blocks = jacobian_blocks_with(&x0, &t0, dt);
+        let h2 = 0.5 * dt * dt;
+        let v0 = x0.fixed_rows::<3>(LINEAR_VELOCITY).into_owned();
+        let w0 = x0.fixed_rows::<3>(ANGULAR_VELOCITY).into_owned();
+        let a0 = x0.fixed_rows::<3>(LINEAR_ACCELERATION).into_owned();
+        let pos0 = t0.rotation() * (v0 * dt + a0 * h2);
+        let ang0 = t0.euler_rate() * w0 * dt;
+        let sq = self.spread.sqrt();
+        // Wᵢ·δδᵀ = ggᵀ with g = √Wᵢ·δ (exactly symmetric sums)
+        let gs = self.wi.sqrt();
+        let mut g = [[0.0; 16]; 2 * crate::fast::UKF_NONLINEAR];
+        for (i, li) in lc.iter().enumerate() {
+            let mut c = StateVector::zeros();
+            for r in i..L {
+                c[r] = sq * li[r];
+            }
+            let sc = [
+                sin_cos_small(c[ROLL]),
+                sin_cos_small(c[PITCH]),
+                sin_cos_small(c[YAW]),
+            ];
+            for (k, sign) in [1.0f64, -1.0].into_iter().enumerate() {
+                let h = c * sign;
+                let chi = x0 + h;
+                let t = t0.shifted(&sc, sign);
+                let v = chi.fixed_rows::<3>(LINEAR_VELOCITY).into_owned();
+                let w = chi.fixed_rows::<3>(ANGULAR_VELOCITY).into_owned();
+                let a = chi.fixed_rows::<3>(LINEAR_ACCELERATION).into_owned();
+                let pos = t.rotation() * (v * dt + a * h2);
+                let ang = t.euler_rate() * w * dt;
+                let gk = &mut g[2 * i + k];
+                for e in 0..3 {
+                    gk[POSITION + e] = gs * (h[POSITION + e] + (pos[e] - pos0[e]));
+                    gk[ORIENTATION + e] = gs * wrap_angle(h[ORIENTATION + e] + (ang[e] - ang0[e]));
+                    gk[LINEAR_VELOCITY + e] =
+                        gs * (h[LINEAR_VELOCITY + e] + h[LINEAR_ACCELERATION + e] * dt);
+                    gk[ANGULAR_VELOCITY + e] = gs * h[ANGULAR_VELOCITY + e];
+                    gk[LINEAR_ACCELERATION + e] = gs * h[LINEAR_ACCELERATION + e];
+                }
+            }
         }
-    }
-}
-
-/// `a − b` with the angle components wrapped.
-fn state_diff(a: &StateVector, b: &StateVector) -> StateVector {
-    let mut d = a - b;
-    for i in ROLL..=YAW {
-        d[i] = wrap_angle(d[i]);
-    }
-    d
-}
-
-impl Filter for Ukf {
-    fn state(&self) -> &StateVector {
-        &self.x
-    }
-    fn covariance(&self) -> &StateCovariance {
-        &self.p
-    }
-    fn reset_to(&mut self, x: StateVector, p: StateCovariance) {
-        self.x = x;
-        self.p = p;
-        self.sigma_fresh = false;
+        crate::fast::ukf_covariance(&mut schur, &blocks, &g, &mut self.p_sigma);
+        self.p = self.p_sigma;
+        // dynamic Q from the predicted mean (rl UKF)
+        self.noise.add_to(&mut self.p, &f0, dt);
+        self.x = f0;
+        self.sigma_fresh = true;
+        true
     }
 
-    fn predict(&mut self, dt: f64, _control: Option<&ControlAcceleration>) {
+    /// The predict over all 2L+1 sigma points (the reference path; also taken when P is not
+    /// positive definite, as it repairs P).
+    fn predict_points(&mut self, dt: f64) {
         self.generate_sigma();
-        self.sigma_zero = false;
         // Points x ± cᵢ for i ≥ 6 have exactly the centre's angles (the factor is lower
         // triangular), and f is linear in the non-angle states for fixed angles:
         // f(x ± cᵢ) = f(x) ± F·cᵢ. Only the 12 points that move the angles go through f.
@@ -239,6 +281,49 @@ impl Filter for Ukf {
         self.sigma_fresh = true;
     }
 
+    fn generate_sigma(&mut self) {
+        let s = self.sqrt_spread_p();
+        self.sigma.set_column(0, &self.x);
+        for i in 0..L {
+            let c = s.column(i);
+            self.sigma.set_column(1 + i, &(self.x + c));
+            self.sigma.set_column(1 + L + i, &(self.x - c));
+        }
+    }
+}
+
+/// `a − b` with the angle components wrapped.
+fn state_diff(a: &StateVector, b: &StateVector) -> StateVector {
+    let mut d = a - b;
+    for i in ROLL..=YAW {
+        d[i] = wrap_angle(d[i]);
+    }
+    d
+}
+
+impl Filter for Ukf {
+    fn state(&self) -> &StateVector {
+        &self.x
+    }
+    fn covariance(&self) -> &StateCovariance {
+        &self.p
+    }
+    fn reset_to(&mut self, x: StateVector, p: StateCovariance) {
+        self.x = x;
+        self.p = p;
+        self.p_symmetric = crate::fast::is_symmetric(&p);
+        self.sigma_fresh = false;
+    }
+
+    fn predict(&mut self, dt: f64, _control: Option<&ControlAcceleration>) {
+        self.sigma_zero = false;
+        if !self.predict_fast(dt) {
+            self.predict_points(dt);
+        }
+        // both leave P = (symmetric P_σ) + Δ·Q̃
+        self.p_symmetric = self.noise.is_symmetric();
+    }
+
     fn correct(&mut self, m: &Measurement) -> Correction {
         let mut idx = [0usize; STATE_SIZE];
         let n = m.update_indices(&mut idx);
@@ -254,33 +339,48 @@ impl Filter for Ukf {
         // With a selection H the sigma-point sums reduce exactly to the covariance the points
         // represent: P_zz = P_σ[I,I], P_xz = P_σ[:,I], ẑ = x[I]. Predicted points represent
         // P_σ = P − Δ·Q̃; points regenerated after a correction represent P itself.
-        let p_sigma = if self.sigma_fresh {
-            self.p_sigma
+        let mut copy = None;
+        let p_sigma: &StateCovariance = if self.sigma_fresh {
+            &self.p_sigma
         } else {
-            self.p
+            copy.insert(self.p)
         };
         let idx = &idx[..n];
         let (z, r) = gather_lower(m, idx);
-        let out = match crate::fast::correct_ukf(
+        let (out, check) = match crate::fast::correct_ukf(
             &mut self.x,
             &mut self.p,
-            &p_sigma,
+            p_sigma,
             idx,
             &z,
             &r,
             m.threshold_squared(),
+            self.p_symmetric,
         ) {
-            FastOutcome::Accepted => {
+            FastOutcome::Accepted { clean } => {
                 wrap_state_angles(&mut self.x);
-                symmetrize(&mut self.p);
-                Correction::Accepted
+                (Correction::Accepted, !clean)
             }
-            FastOutcome::Rejected(d2) => Correction::Rejected { mahalanobis2: d2 },
-            FastOutcome::NotPd => dispatch_size!(n, correct_fixed, self, &p_sigma, idx, m),
+            FastOutcome::Rejected(d2) => (Correction::Rejected { mahalanobis2: d2 }, false),
+            FastOutcome::NotPd => {
+                // (x and P are untouched when S is not positive definite)
+                let p_sigma = if self.sigma_fresh {
+                    self.p_sigma
+                } else {
+                    self.p
+                };
+                let out = dispatch_size!(n, correct_fixed, self, &p_sigma, idx, m);
+                (out, out == Correction::Accepted)
+            }
         };
         self.sigma_fresh = false;
-        if out == Correction::Accepted && repair_covariance(&mut self.p, 1e-12) {
+        // the fast kernel already checked what repair_covariance checks
+        if check && repair_covariance(&mut self.p, 1e-12) {
             self.repairs += 1;
+        }
+        // an accepted update symmetrises P; a rejected one leaves it as it was
+        if out == Correction::Accepted {
+            self.p_symmetric = true;
         }
         out
     }
