@@ -730,21 +730,9 @@ impl Eskf {
             }
         }
         let mut u = [[0.0f64; N]; M];
-        for r in (0..N).step_by(2) {
-            let mut acc = [[0.0f64; 2]; M];
-            for (ci, &k) in cols.iter().enumerate() {
-                let pk = &p[k * N + r..k * N + r + 2];
-                for (am, hm) in acc.iter_mut().zip(&hc) {
-                    let h = hm[ci];
-                    am[0] += h * pk[0];
-                    am[1] += h * pk[1];
-                }
-            }
-            for (um, am) in u.iter_mut().zip(&acc) {
-                um[r] = am[0];
-                um[r + 1] = am[1];
-            }
-        }
+        gather_rows::<M, 8>(p, cols, &hc, 0, &mut u);
+        gather_rows::<M, 8>(p, cols, &hc, 8, &mut u);
+        gather_rows::<M, { N - 16 }>(p, cols, &hc, 16, &mut u);
         // S = H U + R (lower triangle), then its Cholesky factor.
         let mut s = [[0.0f64; M]; M];
         for a in 0..M {
@@ -1031,6 +1019,34 @@ fn cholesky_lower<const M: usize>(s: &[[f64; M]; M]) -> Option<([[f64; M]; M], [
         }
     }
     Some((l, inv))
+}
+
+/// Rows `r0..r0 + B` of `U = P Hᵀ` over the gathered columns `cols` (`hc[m][ci]` =
+/// `H[m, cols[ci]]`): `M·B` independent accumulators, so the additions over `k` (in
+/// ascending order for every entry) do not wait on each other.
+#[inline(always)]
+fn gather_rows<const M: usize, const B: usize>(
+    p: &[f64],
+    cols: &[usize],
+    hc: &[[f64; N]; M],
+    r0: usize,
+    u: &mut [[f64; N]; M],
+) {
+    let mut acc = [[0.0f64; B]; M];
+    for (ci, &k) in cols.iter().enumerate() {
+        let pk: &[f64; B] = p[k * N + r0..k * N + r0 + B]
+            .try_into()
+            .expect("B rows of a column");
+        for (am, hm) in acc.iter_mut().zip(hc) {
+            let h = hm[ci];
+            for (a, pv) in am.iter_mut().zip(pk) {
+                *a += h * pv;
+            }
+        }
+    }
+    for (um, am) in u.iter_mut().zip(&acc) {
+        um[r0..r0 + B].copy_from_slice(am);
+    }
 }
 
 /// `P ← P − Σ_m w_m w_mᵀ` on the column-major N×N slice `p`. Entry `(i, j)` subtracts
