@@ -48,6 +48,7 @@
 
 pub mod config;
 pub mod filter;
+pub mod front_axle;
 pub mod measure;
 pub mod node;
 pub mod slip;

@@ -134,7 +134,9 @@ lookahead_m = 2.5
 
 const SLIPPERY_PATCH: &str = r#"
 name = "slippery-patch"
-description = "accelerating, turning and braking across a wet steel plate (μ = 0.2) at up to 4 m/s"
+description = "accelerating hard, turning and braking across a wet steel plate (μ = 0.2) at up to 4 m/s: the drive wheels spin and lock"
+[vehicle]
+max_accel_mps2 = 1.2
 [route]
 commands = [
   { t = 0.0,  speed_mps = 0.0, steer_rad = 0.0 },

@@ -13,8 +13,15 @@
 //! - lateral force `F_y = F_max·tanh(C_α·α/F_max)`: linear for small α, saturating at the
 //!   friction-circle remainder `F_max = √((μF_z)² − F_x²)`;
 //! - drive force on the non-steered axle from a speed controller (`a = k_v·(v_cmd − v_x)`,
-//!   limited), capped at `0.99·μ·F_z`, and the longitudinal slip ratio from the inverted
-//!   saturating curve `F_x = μF_z·tanh(C_κ·κ/(μF_z))` (quasi-static wheel dynamics).
+//!   limited) and the longitudinal slip ratio from the inverted saturating curve
+//!   `F_x = μF_z·tanh(C_κ·κ/(μF_z))` (quasi-static wheel dynamics) while the demand stays
+//!   below `0.99·μ·F_z`;
+//! - wheel spin and lock: when the demand exceeds that limit the drive wheels break loose.
+//!   The axle then transmits `±0.99·μ·F_z`, and the drive (speed-controlled, so it keeps
+//!   tracking its own ramp `a_rim = k_v·(v_cmd − v_rim)`, limited) runs the rims ahead of, or
+//!   behind, the vehicle: the excess rim speed `s` obeys `ṡ = a_rim − v̇_x`. The wheels grip
+//!   again when `s` returns to zero; a braked rim cannot turn backwards (locked wheel,
+//!   κ = −1). Slip ratio of each drive wheel: `κ = (ω·r_e − u)/max(|u|, 0.05 m/s)`.
 //!
 //! Equations of motion at the CG: `m(v̇_x − r·v_y) = ΣF_x`, `m(v̇_y + r·v_x) = ΣF_y`,
 //! `I_z·ṙ = Σ d_j·F_y,j`. Steady state: `δ = L/R + K_us·a_y`,
@@ -289,6 +296,9 @@ pub struct VehicleState {
     pub wheel_rate: [f64; 4],
     /// Longitudinal slip ratio per wheel and slip angle per axle (fixed, steered).
     pub slip_ratio: [f64; 4],
+    /// Excess rim speed of the drive axle while its wheels spin (> 0) or lock (< 0), m/s;
+    /// zero while they grip.
+    pub drive_spin_mps: f64,
     pub slip_angle: [f64; 2],
     /// Path length driven by `base_link`, m.
     pub distance_m: f64,
@@ -311,6 +321,8 @@ struct Eval {
     r_dot: f64,
     kappa_drive: f64,
     alpha: [f64; 2],
+    /// Rate of the drive axle's excess rim speed (zero while gripping), m/s².
+    spin_dot: f64,
 }
 
 /// Friction coefficient under each axle: `(fixed, steered)`.
@@ -464,12 +476,21 @@ impl VehicleModel {
                 r_dot: 0.0,
                 kappa_drive: 0.0,
                 alpha: [0.0; 2],
+                spin_dot: 0.0,
             };
         }
-        // drive force on the fixed axle
+        // drive force on the fixed axle: grip below the traction limit, spin/lock above it
         let fmax_fixed = mu.fixed * loads.fixed;
+        let f_cap = 0.99 * fmax_fixed;
         let f_req = m * a_dem + rr;
-        let f_drive = f_req.clamp(-0.99 * fmax_fixed, 0.99 * fmax_fixed);
+        let spinning = s.drive_spin_mps != 0.0 || f_req.abs() > f_cap;
+        let f_drive = if !spinning {
+            f_req
+        } else if s.drive_spin_mps != 0.0 {
+            s.drive_spin_mps.signum() * f_cap
+        } else {
+            f_req.signum() * f_cap
+        };
         let kappa = if fmax_fixed > 0.0 {
             let c_k = tp.longitudinal_per_load * loads.fixed;
             (fmax_fixed / c_k) * fast_atanh(f_drive / fmax_fixed)
@@ -496,12 +517,19 @@ impl VehicleModel {
         let fx = f_drive - sd * fy_steer - rr;
         let fy = fy_fixed + cd * fy_steer;
         let mz = self.d_fixed * fy_fixed + self.d_steered * cd * fy_steer;
+        let vx_dot = fx / m + s.r * s.vy;
+        let spin_dot = if spinning {
+            self.accel_demand(s.vx + s.drive_spin_mps, cmd) - vx_dot
+        } else {
+            0.0
+        };
         Eval {
-            vx_dot: fx / m + s.r * s.vy,
+            vx_dot,
             vy_dot: fy / m - s.r * s.vx,
             r_dot: mz / self.inertia,
             kappa_drive: kappa,
             alpha: [a_fixed, a_steer],
+            spin_dot,
         }
     }
 
@@ -581,6 +609,13 @@ impl VehicleModel {
         pred.vx += e0.vx_dot * dt;
         pred.vy += e0.vy_dot * dt;
         pred.r += e0.r_dot * dt;
+        // the predictor's spin must not cross zero (that would flip the force's direction)
+        let s_pred = old.drive_spin_mps + e0.spin_dot * dt;
+        pred.drive_spin_mps = if s_pred * old.drive_spin_mps < 0.0 {
+            0.0
+        } else {
+            s_pred
+        };
         let e1 = self.eval(&pred, delta1, controls.speed_mps, mu, &ty);
         let vx = old.vx + 0.5 * (e0.vx_dot + e1.vx_dot) * dt;
         let vy_dyn = old.vy + 0.5 * (e0.vy_dot + e1.vy_dot) * dt;
@@ -594,6 +629,11 @@ impl VehicleModel {
         s.delta_rate = delta_rate;
         s.ax = (s.vx - old.vx) / dt;
         s.slip_angle = e1.alpha;
+        s.drive_spin_mps = self.next_spin(&old, s.vx, 0.5 * (e0.spin_dot + e1.spin_dot), dt, {
+            let ty1 = self.tyres(s.ax);
+            let f_req = self.mass * self.accel_demand(s.vx, controls.speed_mps);
+            f_req.abs() <= 0.99 * mu.fixed * ty1.loads.fixed
+        });
 
         // pose: exact arc with the mean base velocity and yaw rate over the step
         let vb0 = self.base_velocity(&old);
@@ -618,12 +658,59 @@ impl VehicleModel {
         } else {
             0.0
         };
+        let spin = 0.5 * (old.drive_spin_mps + s.drive_spin_mps);
         for i in 0..4 {
-            let k = if g.is_steered(i) { 0.0 } else { kappa };
-            s.slip_ratio[i] = k;
-            let rate = u[i] * (1.0 + k) / radii[i];
+            let (k, excess) = if g.is_steered(i) {
+                (0.0, 0.0)
+            } else {
+                (kappa, spin)
+            };
+            let mut rim = u[i] * (1.0 + k) + excess;
+            if rim * u[i] < 0.0 {
+                rim = 0.0; // a locked wheel does not turn backwards
+            }
+            s.slip_ratio[i] = if excess == 0.0 {
+                k
+            } else {
+                (rim - u[i]) / u[i].abs().max(0.05)
+            };
+            let rate = rim / radii[i];
             s.wheel_rate[i] = rate;
             s.wheel_angle[i] = old.wheel_angle[i] + rate * dt;
+        }
+    }
+
+    /// The drive axle's excess rim speed after a step: integrated while the wheels spin or
+    /// lock, back to zero (grip) when it changes sign, or when the vehicle has (nearly) stopped
+    /// and the demand fits the traction limit again (`demand_fits`); a braked rim stops at
+    /// zero rim speed (`s ≥ −v_x` driving forwards, `s ≤ −v_x` backwards).
+    fn next_spin(
+        &self,
+        old: &VehicleState,
+        vx: f64,
+        spin_dot: f64,
+        dt: f64,
+        demand_fits: bool,
+    ) -> f64 {
+        let s0 = old.drive_spin_mps;
+        let s1 = s0 + spin_dot * dt;
+        if s0 == 0.0 && spin_dot == 0.0 {
+            return 0.0;
+        }
+        let dir = if s0 != 0.0 {
+            s0.signum()
+        } else {
+            spin_dot.signum()
+        };
+        if s1 * dir <= 0.0 || (vx.abs() < 0.05 && demand_fits) {
+            return 0.0;
+        }
+        if vx > 0.0 {
+            s1.max(-vx)
+        } else if vx < 0.0 {
+            s1.min(-vx)
+        } else {
+            s1
         }
     }
 }
@@ -774,5 +861,99 @@ mod tests {
         }
         // 0.1 s at ≤ 0.7 rad/s
         assert!(s.delta <= 0.07 + 1e-12 && s.delta > 0.069, "{}", s.delta);
+    }
+
+    /// Straight run at constant friction from speed `v0` with command `cmd`: (state after
+    /// `t_end`, min and max drive slip ratio seen, mean acceleration over `[t_a, t_b]`).
+    fn straight_run(
+        mu: f64,
+        v0: f64,
+        cmd: f64,
+        t_end: f64,
+        t_a: f64,
+        t_b: f64,
+    ) -> (VehicleState, f64, f64, f64) {
+        let model = VehicleModel::new(VehicleParams::default());
+        let mut s = VehicleState {
+            vx: v0,
+            ..Default::default()
+        };
+        let mu = AxleFriction {
+            fixed: mu,
+            steered: mu,
+        };
+        let c = Controls {
+            speed_mps: cmd,
+            steer_rad: 0.0,
+        };
+        let dt = 0.002;
+        let (mut kmin, mut kmax, mut va, mut vb) = (0.0f64, 0.0f64, 0.0, 0.0);
+        for k in 0..(t_end / dt).round() as usize {
+            model.step(&mut s, c, mu, dt);
+            let t = (k + 1) as f64 * dt;
+            kmin = kmin.min(s.slip_ratio[2]);
+            kmax = kmax.max(s.slip_ratio[2]);
+            if (t - t_a).abs() < 0.5 * dt {
+                va = s.vx;
+            }
+            if (t - t_b).abs() < 0.5 * dt {
+                vb = s.vx;
+            }
+        }
+        (s, kmin, kmax, (vb - va) / (t_b - t_a))
+    }
+
+    #[test]
+    fn braking_beyond_traction_locks_the_drive_wheels() {
+        // Only the fixed (rear, drive) axle brakes. Braking at 1.5 m/s² needs more than
+        // μ = 0.2 can give: the axle slides at 0.99·μ·F_z,fixed, with the load moving to the
+        // front (steered) axle: m·a = −0.99·μ·(W_f − m·a_b·h/L) − c_rr·m·g, so
+        // a_b = g(0.99·μ·l_s/L + c_rr)/(1 + 0.99·μ·h/L) (a_b > 0 the deceleration).
+        let p = VehicleParams::default();
+        let l = p.geometry.wheelbase_m;
+        let share = (l - p.cg_x()) / l;
+        let h = p.cg_height();
+        let c_rr = p.tyre.params().rolling_resistance;
+        let mu = 0.2;
+        let a_b = GRAVITY * (0.99 * mu * share + c_rr) / (1.0 + 0.99 * mu * h / l);
+        assert!(
+            a_b < p.max_decel_mps2,
+            "the case needs a demand above traction"
+        );
+        let (s, kmin, _, a) = straight_run(mu, 4.0, 0.0, 6.0, 0.5, 1.5);
+        eprintln!("deceleration {a:.4} closed form {a_b:.4}, min slip ratio {kmin:.3}");
+        assert_relative_eq!(-a, a_b, max_relative = 1e-3);
+        // the speed controller brings the rims to (almost) zero long before the vehicle stops
+        assert!(kmin < -0.9, "the rims stop before the vehicle: {kmin}");
+        assert!(
+            s.vx.abs() < 0.01 && s.drive_spin_mps == 0.0,
+            "stopped and gripping: {s:?}"
+        );
+        // on the dry floor the same stop is the controller's 1.5 m/s², no spin at all
+        let (_, kmin, _, a) = straight_run(0.7, 4.0, 0.0, 6.0, 0.5, 1.5);
+        assert_relative_eq!(-a, p.max_decel_mps2, max_relative = 1e-6);
+        assert!(kmin > -0.05, "dry floor slip {kmin}");
+    }
+
+    #[test]
+    fn accelerating_beyond_traction_spins_the_drive_wheels() {
+        // Accelerating at 0.8 m/s² on μ = 0.12 exceeds the traction limit: the vehicle gains
+        // a = g(0.99·μ·l_s/L − c_rr)/(1 − 0.99·μ·h/L) while the speed-controlled rims keep
+        // to 0.8 m/s², so the slip ratio grows well past 5 %; then they grip again.
+        let p = VehicleParams::default();
+        let l = p.geometry.wheelbase_m;
+        let share = (l - p.cg_x()) / l;
+        let h = p.cg_height();
+        let c_rr = p.tyre.params().rolling_resistance;
+        let mu = 0.12;
+        let a_f = GRAVITY * (0.99 * mu * share - c_rr) / (1.0 - 0.99 * mu * h / l);
+        let (s, _, kmax, a) = straight_run(mu, 1.0, 4.0, 20.0, 0.5, 2.5);
+        eprintln!("acceleration {a:.4} closed form {a_f:.4}, max slip ratio {kmax:.3}");
+        assert_relative_eq!(a, a_f, max_relative = 1e-3);
+        assert!(kmax > 0.2, "max slip ratio {kmax}");
+        assert!(
+            s.drive_spin_mps == 0.0 && (s.vx - 4.0).abs() < 0.01,
+            "{s:?}"
+        );
     }
 }

@@ -255,8 +255,9 @@ fn standstill_does_not_grow_position_covariance() {
     assert!(run.summary.calibration_sigma.gyro_bias_z < 1.05e-4);
 }
 
-/// True slip: replay the simulator's vehicle model and driver on a 2 ms grid.
-fn slip_replay(sc: &Scenario) -> Vec<(f64, f64)> {
+/// True slip: replay the simulator's vehicle model and driver on a 2 ms grid; every 20 ms
+/// the largest drive-wheel slip ratio |κ| and the largest axle slip angle |α|.
+fn slip_replay(sc: &Scenario) -> Vec<(f64, f64, f64)> {
     use reckon_vehicle::dynamics::{AxleFriction, Controls, VehicleModel, VehicleState};
     let params = sc.vehicle_params();
     let model = VehicleModel::new(params.clone());
@@ -284,7 +285,7 @@ fn slip_replay(sc: &Scenario) -> Vec<(f64, f64)> {
         if k % 10 == 0 {
             let kappa = s.slip_ratio.iter().fold(0.0f64, |a, b| a.max(b.abs()));
             let alpha = s.slip_angle[0].abs().max(s.slip_angle[1].abs());
-            out.push((t + 0.002, kappa.max(alpha)));
+            out.push((t + 0.002, kappa, alpha));
         }
     }
     out
@@ -292,33 +293,56 @@ fn slip_replay(sc: &Scenario) -> Vec<(f64, f64)> {
 
 #[test]
 fn slippery_patch_skids_are_flagged() {
+    // Issue 7: recall ≥ 90 % of the time the drive wheels slip by more than 5 % (slip ratio),
+    // false alarms < 1 % of the calm time (|κ| and |α| below 1 %), and drift through the
+    // patch lower with detection than without. Raw encoders with the free-rolling front
+    // wheels, wheel+gyro, four seeds.
     let sc = Scenario::builtin("slippery-patch").expect("built-in scenario");
-    let sim = reckon_sim::simulate(&sc, 1);
-    let mut cfg = EskfConfig::for_sensor_set("wheel+gyro", ImuProfile::Industrial).expect("set");
-    cfg.sensors.wheel = WheelSource::JointStates;
-    let run = eskf::run(&cfg, &sim.records).expect("valid config");
-    let slip = &run.summary.slip;
-    let flagged = |t: f64| slip.intervals.iter().any(|iv| t >= iv[0] && t <= iv[1]);
-    let truth = slip_replay(&sc);
-    let (mut n_slip, mut hit, mut n_calm, mut fa) = (0, 0, 0, 0);
-    for &(t, s) in &truth {
-        if s > 0.05 {
-            n_slip += 1;
-            hit += flagged(t) as usize;
-        } else if s < 0.01 {
-            n_calm += 1;
-            fa += flagged(t) as usize;
+    let truth_slip = slip_replay(&sc);
+    for seed in 1..=4u64 {
+        let sim = reckon_sim::simulate(&sc, seed);
+        let mut cfg =
+            EskfConfig::for_sensor_set("wheel+gyro", ImuProfile::Industrial).expect("set");
+        cfg.sensors.wheel = WheelSource::JointStates;
+        let run = eskf::run(&cfg, &sim.records).expect("valid config");
+        let slip = &run.summary.slip;
+        let flagged = |t: f64| slip.intervals.iter().any(|iv| t >= iv[0] && t <= iv[1]);
+        let (mut n_slip, mut hit, mut n_calm, mut fa) = (0, 0, 0, 0);
+        for &(t, kappa, alpha) in &truth_slip {
+            if kappa > 0.05 {
+                n_slip += 1;
+                hit += flagged(t) as usize;
+            } else if kappa < 0.01 && alpha < 0.01 {
+                n_calm += 1;
+                fa += flagged(t) as usize;
+            }
         }
+        let recall = hit as f64 / n_slip.max(1) as f64;
+        let false_alarm = fa as f64 / n_calm.max(1) as f64;
+        cfg.slip.enabled = false;
+        let blind = eskf::run(&cfg, &sim.records).expect("valid config");
+        let tr = truth(&sim.records);
+        let final_error = |r: &eskf::EskfRun| {
+            let e = r.estimates.last().expect("estimates");
+            (e.xy() - truth_at(&tr, ns_to_s(e.stamp_ns))).norm()
+        };
+        let (with, without) = (final_error(&run), final_error(&blind));
+        eprintln!(
+            "seed {seed}: slip events {} recall {recall:.3} false alarms {false_alarm:.4}; \
+             final error with detection {with:.2} m, without {without:.2} m",
+            slip.events
+        );
+        assert!(
+            n_slip > 300,
+            "the scenario must spin and lock the drive wheels"
+        );
+        assert!(recall >= 0.9, "seed {seed}: recall {recall}");
+        assert!(
+            false_alarm < 0.01,
+            "seed {seed}: false alarms {false_alarm}"
+        );
+        assert!(with < 0.75 * without, "seed {seed}: {with} vs {without}");
     }
-    let recall = hit as f64 / n_slip.max(1) as f64;
-    let false_alarm = fa as f64 / n_calm.max(1) as f64;
-    eprintln!(
-        "slip events {} recall {recall:.3} false alarms {false_alarm:.4}",
-        slip.events
-    );
-    assert!(n_slip > 50, "the scenario must contain a skid");
-    assert!(recall > 0.8, "recall {recall}");
-    assert!(false_alarm < 0.01, "false alarms {false_alarm}");
 }
 
 #[test]

@@ -387,11 +387,14 @@ impl CalibrationConfig {
 ///
 /// Detection (any of): the moving sum of the last `nis_window` wheel yaw-rate NIS values
 /// above `nis_window_gate` (χ²₁₀ at 99.99 % = 35.56); a single wheel NIS above `reject_gate`;
-/// front/rear disagreement (raw encoders): over `front_rear_window_s`, the rear-axle distance
-/// against the free-rolling front-axle distance, `|d_r − d_f| > z·σ` with
-/// `σ² = k(d_r + d_f)/2` (slip noise k) and `|d_r − d_f|/d > front_rear_threshold`.
+/// front/rear disagreement (raw encoders with front wheels): a two-sided CUSUM of the
+/// drive-axle against the free-rolling-axle distance, designed for a slip ratio of
+/// `front_rear_slip_ratio` and alarming at `front_rear_cusum_h` ([`super::slip`]).
 /// Reaction: each wheel measurement with NIS above `nis_gate` is inflated to the gate;
-/// while the flag is up all wheel noise is multiplied by `inflation`.
+/// while the flag is up all wheel noise is multiplied by `inflation`, and with
+/// `front_axle_speed` (raw encoders with front wheels and steering) the planar propagation
+/// takes the base velocity from the free-rolling steered axle instead of the drive axle
+/// ([`super::front_axle`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SlipConfig {
@@ -400,14 +403,17 @@ pub struct SlipConfig {
     pub reject_gate: f64,
     pub nis_window: usize,
     pub nis_window_gate: f64,
-    pub front_rear_window_s: f64,
-    pub front_rear_z: f64,
-    pub front_rear_threshold: f64,
+    pub front_rear_slip_ratio: f64,
+    pub front_rear_cusum_h: f64,
+    /// Front/rear alarms count above this free-axle speed (m/s).
+    pub front_rear_min_speed_mps: f64,
     /// Keep the flag this long after the last detection (s).
     pub hold_s: f64,
     pub inflation: f64,
-    /// The window detectors only run above this wheel speed (m/s).
+    /// The NIS-window detectors only run above this wheel speed (m/s).
     pub min_speed_mps: f64,
+    /// While slip is flagged, propagate with the front (steered, undriven) axle's velocity.
+    pub front_axle_speed: bool,
 }
 
 impl Default for SlipConfig {
@@ -418,12 +424,13 @@ impl Default for SlipConfig {
             reject_gate: 400.0,
             nis_window: 10,
             nis_window_gate: 35.56,
-            front_rear_window_s: 0.5,
-            front_rear_z: 4.0,
-            front_rear_threshold: 0.03,
+            front_rear_slip_ratio: 0.1,
+            front_rear_cusum_h: 12.0,
+            front_rear_min_speed_mps: 0.1,
             hold_s: 0.5,
             inflation: 100.0,
             min_speed_mps: 0.3,
+            front_axle_speed: true,
         }
     }
 }
@@ -624,6 +631,11 @@ impl EskfConfig {
             ("slip.nis_gate", self.slip.nis_gate),
             ("slip.reject_gate", self.slip.reject_gate),
             ("slip.inflation", self.slip.inflation),
+            (
+                "slip.front_rear_slip_ratio",
+                self.slip.front_rear_slip_ratio,
+            ),
+            ("slip.front_rear_cusum_h", self.slip.front_rear_cusum_h),
         ] {
             pos(k, v)?;
         }

@@ -11,8 +11,9 @@ use serde::Serialize;
 
 use super::config::{EskfConfig, WheelSource};
 use super::filter::{Eskf, Gate, Geometry, Outcome, PlanarInput, Propagation};
+use super::front_axle::front_axle_velocity;
 use super::measure::{self, WheelReading};
-use super::slip::{SlipDetector, SlipReport};
+use super::slip::{FrontRearCusum, SlipDetector, SlipReport};
 use super::state::{ErrCov, ErrVec, N, NominalState, idx};
 
 /// Per-topic input counts (`fuse --json` `inputs`).
@@ -171,7 +172,7 @@ pub struct EskfNode {
     last_steer: Option<f64>,
     nis_window: std::collections::VecDeque<f64>,
     steer_window: std::collections::VecDeque<f64>,
-    fr_window: std::collections::VecDeque<(f64, f64, f64)>,
+    fr_cusum: FrontRearCusum,
 }
 
 impl EskfNode {
@@ -203,7 +204,7 @@ impl EskfNode {
             last_steer: None,
             nis_window: std::collections::VecDeque::new(),
             steer_window: std::collections::VecDeque::new(),
-            fr_window: std::collections::VecDeque::new(),
+            fr_cusum: FrontRearCusum::default(),
         }
     }
 
@@ -421,15 +422,26 @@ impl EskfNode {
             self.speed_psd(u, f.corrected_rate(&rate).z)
         };
         let gyro_psd = self.cfg.imu.resolve().gyro_noise_density.powi(2);
+        let front_axle_in_slip = self.slip.is_flagged() && self.cfg.slip.front_axle_speed;
         let f = self.filter.as_mut().expect("initialised");
         match mode {
             Propagation::Planar => {
-                let (u, mut ju) = wheel
-                    .map(|w| measure::wheel_speed(&f.x, &geometry, &w.reading))
-                    .unwrap_or((0.0, ErrVec::zeros()));
-                f.fold_scale_jac(&mut ju);
                 let (w, jw) = measure::gyro_yaw_rate(&f.x, rate.z);
-                let (v_lat, j_lat) = measure::sideslip(&f.x, u, &ju, w, &jw);
+                let front = wheel
+                    .filter(|_| front_axle_in_slip)
+                    .and_then(|e| front_axle_velocity(&f.x, &geometry, &e.reading, w, &jw));
+                let (u, ju, v_lat, j_lat) = if let Some(fa) = front {
+                    (fa.u, fa.ju, fa.v_lat, fa.j_lat)
+                } else {
+                    let (u, ju) = wheel
+                        .map(|w| measure::wheel_speed(&f.x, &geometry, &w.reading))
+                        .unwrap_or((0.0, ErrVec::zeros()));
+                    let (v_lat, j_lat) = measure::sideslip(&f.x, u, &ju, w, &jw);
+                    (u, ju, v_lat, j_lat)
+                };
+                let (mut ju, mut j_lat) = (ju, j_lat);
+                f.fold_scale_jac(&mut ju);
+                f.fold_scale_jac(&mut j_lat);
                 let input = PlanarInput {
                     speed: u,
                     speed_jac: ju,
@@ -743,6 +755,8 @@ impl EskfNode {
         }
 
         // Front/rear rim-speed disagreement (raw encoders with front wheels).
+        let mut onset = None;
+        let mut u_front_abs = 0.0;
         if let WheelReading::Encoders {
             front_left: Some(fl),
             front_right: Some(fr),
@@ -762,41 +776,39 @@ impl EskfNode {
             let v_front = 0.5 * k * geometry.wheel_radius_m * (fl + fr);
             let lat = w * geometry.wheelbase_m;
             let u_front = (v_front * v_front - lat * lat).max(0.0).sqrt() * v_front.signum();
-            self.fr_window
-                .push_back((t, u.abs() * dt_w, u_front.abs() * dt_w));
-            while self
-                .fr_window
-                .front()
-                .map(|e| t - e.0 > slip_cfg.front_rear_window_s)
-                .unwrap_or(false)
-            {
-                self.fr_window.pop_front();
-            }
-            let (dr, df) = self
-                .fr_window
-                .iter()
-                .fold((0.0, 0.0), |a, e| (a.0 + e.1, a.1 + e.2));
-            let tick = 2.0 * std::f64::consts::PI * geometry.wheel_radius_m / wcfg.ticks_per_rev;
-            // slip noise of both axles plus the tick quantisation at both window ends
-            let sigma = (wcfg.slip_noise_m * 0.5 * (dr + df) + 2.0 * tick * tick).sqrt();
-            let diff = (dr - df).abs();
-            if dr.max(df) > 0.1
-                && diff > slip_cfg.front_rear_z * sigma
-                && diff > slip_cfg.front_rear_threshold * dr.max(df)
-            {
-                det_fr = true;
+            u_front_abs = u_front.abs();
+            // Near standstill the sums would gather evidence too slowly to place an alarm or an
+            // end in time: below the floor they restart (as at standstill).
+            if u.abs().max(u_front_abs) < slip_cfg.front_rear_min_speed_mps {
+                self.fr_cusum = FrontRearCusum::default();
+            } else if self.wheel.is_some() {
+                onset = self.fr_cusum.update(
+                    t,
+                    u.abs() * dt_w,
+                    u_front_abs * dt_w,
+                    wcfg.slip_noise_m,
+                    slip_cfg.front_rear_slip_ratio,
+                    slip_cfg.front_rear_cusum_h,
+                );
+                det_fr = onset.is_some();
             }
         }
 
-        // Below `min_speed_mps` tick quantisation dominates every detector: no slip flags.
-        let moving = u.abs() >= slip_cfg.min_speed_mps;
-        let (det_yaw, det_steer, det_fr) =
-            (det_yaw && moving, det_steer && moving, det_fr && moving);
+        // Below `min_speed_mps` tick quantisation dominates the NIS-window detectors (a locked
+        // drive axle reads zero: the free axle's speed counts too). The front/rear CUSUM has a
+        // lower floor of its own: quantisation telescopes in its sums.
+        let moving = u.abs().max(u_front_abs) >= slip_cfg.min_speed_mps;
+        let (det_yaw, det_steer) = (det_yaw && moving, det_steer && moving);
         let detected = det_yaw || det_steer || det_fr || det_nis;
         if slip_cfg.enabled {
             self.slip
                 .count_detectors(det_yaw, det_steer, det_fr, det_nis);
-            self.slip.observe(t, detected);
+            self.slip.observe(
+                t,
+                detected,
+                if det_fr { onset } else { None },
+                self.fr_cusum.evidence_until_s(),
+            );
             if flagged || detected {
                 self.slip.count(any_inflated || flagged, any_rejected);
             }
