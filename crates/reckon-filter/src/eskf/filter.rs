@@ -48,6 +48,12 @@
 //! order) and PSD to rounding (property tests against the dense Joseph product). An inflated
 //! gate (`S ← λS`) scales `W` and `L⁻¹ν` by `1/√λ`.
 //!
+//! **Kernels.** The hot loops (the inertial covariance pass, the `PHᵀ` gather, `P − WWᵀ`) are
+//! plain fixed-size array code. On x86-64 each is also compiled with AVX enabled and chosen at
+//! run time when the CPU has it: the same IEEE operations on wider vectors (no FMA
+//! contraction), so the results are bit for bit those of the portable build (property test
+//! `avx_kernels_equal_portable_bit_for_bit`).
+//!
 //! **Injection and reset** (Solà 2017 §7.2, eqs. 284–287): `x ← x ⊞ δx`, `δx ← 0`,
 //! `P ← G P Gᵀ` with `G = diag(I, I, I − [½δθ]×, I, …)`.
 
@@ -409,7 +415,7 @@ impl Eskf {
     /// Inertial propagation over `dt` with raw gyro and accelerometer readings (base frame).
     ///
     /// One half-angle `sin_cos` gives the quaternion increment `Exp(ωΔt)`, its rotation
-    /// matrix and `J_r(ωΔt)` ([`StepRotation`]); the rotation matrix of the nominal attitude
+    /// matrix and `J_r(ωΔt)` (`StepRotation`); the rotation matrix of the nominal attitude
     /// is computed once and shared by the nominal step and the transition.
     pub fn propagate_inertial(
         &mut self,
@@ -632,35 +638,14 @@ impl Eskf {
     /// [`Self::apply_transition`] with [`InertialTransition::rows`] in exact arithmetic.
     fn apply_inertial_transition(&mut self, t: &InertialTransition) {
         let k = KinematicRows::new(t);
-        let p = self.p.as_slice();
-        // Wᵀ, column-major N×9.
-        let mut wt = [[0.0f64; N]; 9];
-        {
-            let c: [&[f64; N]; 16] = std::array::from_fn(|j| column(p, j));
-            for r in 0..N {
-                let x: [f64; 16] = std::array::from_fn(|j| c[j][r]);
-                let y = k.apply(&x);
-                for (wo, yo) in wt.iter_mut().zip(y) {
-                    wo[r] = yo;
-                }
-            }
-        }
-        // P'_aa (transposed, symmetrised on write).
-        let mut paa = [[0.0f64; 9]; 9];
-        for (pc, wc) in paa.iter_mut().zip(&wt) {
-            let x: [f64; 16] = std::array::from_fn(|j| wc[j]);
-            *pc = k.apply(&x);
-        }
         let p = self.p.as_mut_slice();
-        for j in 0..9 {
-            for i in 0..9 {
-                p[j * N + i] = 0.5 * (paa[i][j] + paa[j][i]);
-            }
-            p[j * N + 9..(j + 1) * N].copy_from_slice(&wt[j][9..]);
-            for i in 9..N {
-                p[i * N + j] = wt[j][i];
-            }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: `inertial_kernel_avx` only requires AVX, which the CPU reports.
+            unsafe { inertial_kernel_avx(p, &k) };
+            return;
         }
+        inertial_kernel(p, &k);
     }
 
     /// Writes `P'_aa` (symmetrised) and `P'_ba = Wᵀ[b, :]`, `P'_ab = W[:, b]` into `P`.
@@ -730,9 +715,7 @@ impl Eskf {
             }
         }
         let mut u = [[0.0f64; N]; M];
-        gather_rows::<M, 8>(p, cols, &hc, 0, &mut u);
-        gather_rows::<M, 8>(p, cols, &hc, 8, &mut u);
-        gather_rows::<M, { N - 16 }>(p, cols, &hc, 16, &mut u);
+        gather(p, cols, &hc, &mut u);
         // S = H U + R (lower triangle), then its Cholesky factor.
         let mut s = [[0.0f64; M]; M];
         for a in 0..M {
@@ -943,6 +926,39 @@ impl KinematicRows {
         }
     }
 
+    /// `Φ_a[:, 0..16] x` on `B` lanes at once (`x[j][l]`: state `j` of lane `l`), the
+    /// same operations per lane as [`Self::apply`], written lane-wise so they vectorise.
+    #[inline(always)]
+    fn apply_lanes<const B: usize>(&self, x: [&[f64; B]; 16], y: [&mut [f64; B]; 9]) {
+        let [y0, y1, y2, y3, y4, y5, y6, y7, y8] = y;
+        let yp = [y0, y1, y2];
+        let yv = [y3, y4, y5];
+        let yth = [y6, y7, y8];
+        let (xth, xba, xbg, xs) = (
+            &x[idx::TH..idx::TH + 3],
+            &x[idx::BA..idx::BA + 3],
+            &x[idx::BG..idx::BG + 3],
+            x[idx::SGZ],
+        );
+        for i in 0..3 {
+            let (c, d, th, bg, si) = (&self.c[i], &self.d[i], &self.th[i], &self.bg[i], self.s[i]);
+            let (xp, xv) = (x[idx::P + i], x[idx::V + i]);
+            for l in 0..B {
+                let dv = c[0] * xth[0][l]
+                    + c[1] * xth[1][l]
+                    + c[2] * xth[2][l]
+                    + (d[0] * xba[0][l] + d[1] * xba[1][l] + d[2] * xba[2][l]);
+                yv[i][l] = xv[l] + dv;
+                yp[i][l] = xp[l] + self.dt * xv[l] + self.half_dt * dv;
+                yth[i][l] = th[0] * xth[0][l]
+                    + th[1] * xth[1][l]
+                    + th[2] * xth[2][l]
+                    + (bg[0] * xbg[0][l] + bg[1] * xbg[1][l] + bg[2] * xbg[2][l])
+                    + si * xs[l];
+            }
+        }
+    }
+
     /// `Φ_a[:, 0..16] x`.
     #[inline(always)]
     fn apply(&self, x: &[f64; 16]) -> [f64; 9] {
@@ -983,6 +999,42 @@ fn all_finite(v: &[f64]) -> bool {
         .fold(false, |acc, x| acc | (x.to_bits() & EXP == EXP))
 }
 
+/// [`inertial_kernel`] compiled for AVX (wider vectors, the same IEEE operations: results
+/// identical to the baseline build bit for bit; no FMA contraction).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+fn inertial_kernel_avx(p: &mut [f64], k: &KinematicRows) {
+    inertial_kernel(p, k)
+}
+
+/// `P ← Φ P Φᵀ` (before `Q_d`) for the nine kinematic rows `k` on the column-major N×N `p`;
+/// see [`Eskf::apply_inertial_transition`].
+#[inline(always)]
+fn inertial_kernel(p: &mut [f64], k: &KinematicRows) {
+    // Wᵀ, column-major N×9.
+    let mut wt = [[0.0f64; N]; 9];
+    {
+        let c: [&[f64; N]; 16] = std::array::from_fn(|j| column(p, j));
+        let [w0, w1, w2, w3, w4, w5, w6, w7, w8] = &mut wt;
+        k.apply_lanes::<N>(c, [w0, w1, w2, w3, w4, w5, w6, w7, w8]);
+    }
+    // P'_aa (transposed, symmetrised on write).
+    let mut paa = [[0.0f64; 9]; 9];
+    for (pc, wc) in paa.iter_mut().zip(&wt) {
+        let x: [f64; 16] = std::array::from_fn(|j| wc[j]);
+        *pc = k.apply(&x);
+    }
+    for j in 0..9 {
+        for i in 0..9 {
+            p[j * N + i] = 0.5 * (paa[i][j] + paa[j][i]);
+        }
+        p[j * N + 9..(j + 1) * N].copy_from_slice(&wt[j][9..]);
+        for i in 9..N {
+            p[i * N + j] = wt[j][i];
+        }
+    }
+}
+
 /// Column `k` of the column-major N×N slice `p`.
 #[inline(always)]
 fn column(p: &[f64], k: usize) -> &[f64; N] {
@@ -1021,6 +1073,41 @@ fn cholesky_lower<const M: usize>(s: &[[f64; M]; M]) -> Option<([[f64; M]; M], [
     Some((l, inv))
 }
 
+/// `U = P Hᵀ` over the gathered columns (see [`gather_rows`]).
+fn gather<const M: usize>(p: &[f64], cols: &[usize], hc: &[[f64; N]; M], u: &mut [[f64; N]; M]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: `gather_avx` only requires AVX, which the CPU reports.
+        unsafe { gather_avx(p, cols, hc, u) };
+        return;
+    }
+    gather_impl(p, cols, hc, u)
+}
+
+/// [`gather`] compiled for AVX (same operations, wider vectors: identical results).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+fn gather_avx<const M: usize>(
+    p: &[f64],
+    cols: &[usize],
+    hc: &[[f64; N]; M],
+    u: &mut [[f64; N]; M],
+) {
+    gather_impl(p, cols, hc, u)
+}
+
+#[inline(always)]
+fn gather_impl<const M: usize>(
+    p: &[f64],
+    cols: &[usize],
+    hc: &[[f64; N]; M],
+    u: &mut [[f64; N]; M],
+) {
+    gather_rows::<M, 8>(p, cols, hc, 0, u);
+    gather_rows::<M, 8>(p, cols, hc, 8, u);
+    gather_rows::<M, { N - 16 }>(p, cols, hc, 16, u);
+}
+
 /// Rows `r0..r0 + B` of `U = P Hᵀ` over the gathered columns `cols` (`hc[m][ci]` =
 /// `H[m, cols[ci]]`): `M·B` independent accumulators, so the additions over `k` (in
 /// ascending order for every entry) do not wait on each other.
@@ -1053,6 +1140,24 @@ fn gather_rows<const M: usize, const B: usize>(
 /// `Σ_m w_m[i]·w_m[j]` summed in the order of `m`, the same bits as entry `(j, i)`: a
 /// symmetric `P` stays exactly symmetric.
 fn subtract_outer<const M: usize>(p: &mut [f64], w: &[[f64; N]; M]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: `subtract_outer_avx` only requires AVX, which the CPU reports.
+        unsafe { subtract_outer_avx(p, w) };
+        return;
+    }
+    subtract_outer_impl(p, w)
+}
+
+/// [`subtract_outer`] compiled for AVX (same operations, wider vectors: identical results).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+fn subtract_outer_avx<const M: usize>(p: &mut [f64], w: &[[f64; N]; M]) {
+    subtract_outer_impl(p, w)
+}
+
+#[inline(always)]
+fn subtract_outer_impl<const M: usize>(p: &mut [f64], w: &[[f64; N]; M]) {
     // Full columns: cheaper than a triangle plus a strided mirror at N = 22.
     for (j, col) in p.chunks_exact_mut(N).enumerate() {
         let mut a = [0.0f64; M];
@@ -1236,6 +1341,41 @@ mod tests {
             check_update(f.clone(), constraint::<1>(&h, &keep, &r[..1], &var[..1]), gate)?;
             check_update(f.clone(), constraint::<2>(&h, &keep, &r[..2], &var[..2]), gate)?;
             check_update(f, constraint::<3>(&h, &keep, &r, &var), gate)?;
+        }
+
+        /// The AVX builds of the kernels give the portable build's results bit for bit.
+        #[test]
+        #[cfg(target_arch = "x86_64")]
+        fn avx_kernels_equal_portable_bit_for_bit(
+            a in proptest::collection::vec(-1.0f64..1.0, N * N),
+            w in proptest::collection::vec(-1.0f64..1.0, 3 * N),
+            h in proptest::collection::vec(-2.0f64..2.0, 3 * N),
+            gyro in proptest::collection::vec(-1.0f64..1.0, 3),
+        ) {
+            if !std::arch::is_x86_feature_detected!("avx") {
+                return Ok(());
+            }
+            let f = filter_with(&a, Propagation::Inertial, CalibrationMask::all());
+            let w: [[f64; N]; 3] = std::array::from_fn(|m| std::array::from_fn(|i| w[m * N + i]));
+            let (mut p0, mut p1) = (f.p, f.p);
+            subtract_outer_impl(p0.as_mut_slice(), &w);
+            // SAFETY: AVX is reported by the CPU (checked above).
+            unsafe { subtract_outer_avx(p1.as_mut_slice(), &w) };
+            prop_assert!(p0 == p1);
+            let cols: Vec<usize> = (0..N).filter(|k| k % 3 != 1).collect();
+            let hc: [[f64; N]; 3] = std::array::from_fn(|m| std::array::from_fn(|i| h[m * N + i]));
+            let (mut u0, mut u1) = ([[0.0; N]; 3], [[0.0; N]; 3]);
+            gather_impl(f.p.as_slice(), &cols, &hc, &mut u0);
+            // SAFETY: as above.
+            unsafe { gather_avx(f.p.as_slice(), &cols, &hc, &mut u1) };
+            prop_assert!(u0 == u1);
+            let t = f.inertial_transition(&Vector3::new(gyro[0], gyro[1], gyro[2]), &Vector3::new(0.1, 0.2, 9.8), 0.01);
+            let k = KinematicRows::new(&t);
+            let (mut p0, mut p1) = (f.p, f.p);
+            inertial_kernel(p0.as_mut_slice(), &k);
+            // SAFETY: as above.
+            unsafe { inertial_kernel_avx(p1.as_mut_slice(), &k) };
+            prop_assert!(p0 == p1);
         }
 
         /// The shared step rotation equals `so3::exp`, `so3::exp_matrix`, `so3::right_jacobian`,
