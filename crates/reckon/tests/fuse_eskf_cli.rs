@@ -106,3 +106,55 @@ fn remap_feeds_a_renamed_topic_to_the_configured_input() {
     assert_eq!(direct["final"], back["final"]);
     let _ = std::fs::remove_file(&path);
 }
+
+#[test]
+fn wheels_joint_states_lets_the_eskf_see_wheel_spin() {
+    // Through the binary, as a user would: the slippery patch recorded to MCAP, the ESKF on
+    // raw joint states reports the spin and lock events with their intervals (the braking
+    // skid 17–21 s among them) and ends closer to the truth than on the odometry twist.
+    let path = std::env::temp_dir().join(format!("reckon-fuse-slip-{}.mcap", std::process::id()));
+    let out = reckon()
+        .args([
+            "simulate",
+            "--scenario",
+            "slippery-patch",
+            "--seed",
+            "2",
+            "-o",
+        ])
+        .arg(&path)
+        .output()
+        .expect("runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let base = ["--filter", "eskf", "--sensors", "wheel+gyro"];
+    let raw = fuse_json(&path, &[&base[..], &["--wheels", "joint-states"]].concat());
+    let twist = fuse_json(&path, &base);
+    let slip = &raw["slip"];
+    assert!(slip["events"].as_u64().unwrap() >= 3, "{slip}");
+    let skid = slip["intervals"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|iv| iv[0].as_f64().unwrap() < 17.5 && iv[1].as_f64().unwrap() > 20.0);
+    assert!(skid, "the braking skid is one interval: {slip}");
+    assert_eq!(
+        twist["slip"]["events"], 0,
+        "no front wheels, no front/rear test"
+    );
+    let err = |j: &serde_json::Value| j["metrics"]["final_error_m"].as_f64().unwrap();
+    assert!(err(&raw) < err(&twist), "{} vs {}", err(&raw), err(&twist));
+    // the rl filters fuse the twist only: asking them for joint states is a usage error
+    let out = reckon()
+        .arg("fuse")
+        .arg(&path)
+        .args(["--sensors", "wheel+gyro", "--wheels", "joint-states"])
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--wheels"));
+    let _ = std::fs::remove_file(&path);
+}

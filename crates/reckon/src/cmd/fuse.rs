@@ -37,6 +37,11 @@ pub struct Args {
     /// tactical).
     #[arg(long, default_value = "industrial")]
     pub imu_profile: String,
+    /// ESKF with `--sensors`: wheel data from the wheel-odometry twist (`odometry`) or the raw
+    /// joint rates and steering angle on /joint_states (`joint-states`, which also lets the
+    /// slip detector compare the drive axle with the free-rolling one).
+    #[arg(long, default_value = "odometry")]
+    pub wheels: String,
     /// Ground-truth topic; when the recording has it, `--json` adds `metrics` (as `eval`).
     #[arg(long, default_value = reckon_core::msg::topics::TRUTH)]
     pub truth_topic: String,
@@ -303,6 +308,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     if args.filter == "eskf" {
         return super::fuse_eskf::run(&args);
+    }
+    if args.wheels != "odometry" {
+        bail!(
+            "--wheels {}: only the ESKF reads raw joint states; the {} fuses the wheel-odometry twist",
+            args.wheels,
+            args.filter
+        );
     }
     let kind: FilterKind = args
         .filter

@@ -7,7 +7,7 @@ use nalgebra::{Isometry3, Matrix6, Translation3};
 use reckon_core::msg::{Message, Record};
 use reckon_core::rotation::{normalize_quat, quat_from_rpy};
 use reckon_eval::{EvalOptions, Trajectory, evaluate};
-use reckon_filter::eskf::{EskfConfig, EskfNode};
+use reckon_filter::eskf::{EskfConfig, EskfNode, WheelSource};
 use reckon_filter::{Estimate, FilterConfig};
 use std::path::Path;
 
@@ -96,7 +96,16 @@ fn eskf_config(args: &Args) -> anyhow::Result<EskfConfig> {
                     bail!("--imu-profile '{other}': expected ideal, cheap, industrial or tactical")
                 }
             };
-            EskfConfig::for_sensor_set(set, profile).map_err(|e| anyhow!("--sensors {set}: {e}"))
+            let mut cfg = EskfConfig::for_sensor_set(set, profile)
+                .map_err(|e| anyhow!("--sensors {set}: {e}"))?;
+            if cfg.sensors.wheel != WheelSource::Off {
+                cfg.sensors.wheel = match args.wheels.as_str() {
+                    "odometry" => WheelSource::Odometry,
+                    "joint-states" => WheelSource::JointStates,
+                    other => bail!("--wheels '{other}': expected odometry or joint-states"),
+                };
+            }
+            Ok(cfg)
         }
         (None, None) => bail!("give --config FILE or --sensors SET"),
     }
