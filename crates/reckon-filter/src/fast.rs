@@ -399,13 +399,12 @@ fn correct_impl<A: Arith>(
         y[k] *= sk;
     }
     // x += W·y
-    for r in 0..N {
-        let mut acc = x[r];
-        for k in 0..m {
-            acc = A::fma(w[k][r], y[k], acc);
-        }
-        x[r] = acc;
+    let mut xv = [0.0; PAD];
+    xv[..N].copy_from_slice(x.as_slice());
+    for k in 0..m {
+        axpy::<A>(&mut xv, &w[k], y[k]);
     }
+    x.as_mut_slice().copy_from_slice(&xv[..N]);
     // P −= W·Wᵀ, column by column: entry (r, c) subtracts Σₖ W_k[c]·W_k[r] in the same order
     // as entry (c, r), so a symmetric P stays exactly symmetric
     let mut chk = [0.0; PAD];
@@ -496,13 +495,12 @@ fn correct_ukf_impl<A: Arith>(
             axpy::<A>(kk, kj, -l[k + 1 + off][k]);
         }
     }
-    for r in 0..N {
-        let mut acc = x[r];
-        for k in 0..m {
-            acc = A::fma(w[k][r], nu[k], acc);
-        }
-        x[r] = acc;
+    let mut xv = [0.0; PAD];
+    xv[..N].copy_from_slice(x.as_slice());
+    for k in 0..m {
+        axpy::<A>(&mut xv, &w[k], nu[k]);
     }
+    x.as_mut_slice().copy_from_slice(&xv[..N]);
     // H = K·P_zz (15×m), then P −= H·Kᵀ column by column
     let mut h = [[0.0; PAD]; N];
     for c in 0..m {
