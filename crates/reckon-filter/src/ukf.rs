@@ -196,11 +196,7 @@ impl Ukf {
                 let h = c * sign;
                 let chi = x0 + h;
                 let t = t0.shifted(&sc, sign);
-                let v = chi.fixed_rows::<3>(LINEAR_VELOCITY).into_owned();
-                let w = chi.fixed_rows::<3>(ANGULAR_VELOCITY).into_owned();
-                let a = chi.fixed_rows::<3>(LINEAR_ACCELERATION).into_owned();
-                let pos = t.rotation() * (v * dt + a * h2);
-                let ang = t.euler_rate() * w * dt;
+                let (pos, ang) = motion(&t, &chi, dt, h2);
                 let gk = &mut g[2 * i + k];
                 for e in 0..3 {
                     gk[POSITION + e] = gs * (h[POSITION + e] + (pos[e] - pos0[e]));
@@ -290,6 +286,44 @@ impl Ukf {
             self.sigma.set_column(1 + L + i, &(self.x - c));
         }
     }
+}
+
+/// `(R·(v·Δ + a·Δ²/2), E·ω·Δ)` at the angles of `t` (as in [`transition_with`], written out,
+/// with one division by cos θ instead of three).
+#[inline(always)]
+fn motion(t: &Trig, x: &StateVector, dt: f64, h2: f64) -> ([f64; 3], [f64; 3]) {
+    let Trig {
+        sr,
+        cr,
+        sp,
+        cp,
+        sy,
+        cy,
+    } = *t;
+    let u = [
+        x[VX] * dt + x[AX] * h2,
+        x[VY] * dt + x[AY] * h2,
+        x[VZ] * dt + x[AZ] * h2,
+    ];
+    let r = [
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ];
+    let ic = 1.0 / cp;
+    let tp = sp * ic;
+    let (p, q, w) = (x[VROLL], x[VPITCH], x[VYAW]);
+    let pos = [
+        r[0][0] * u[0] + r[0][1] * u[1] + r[0][2] * u[2],
+        r[1][0] * u[0] + r[1][1] * u[1] + r[1][2] * u[2],
+        r[2][0] * u[0] + r[2][1] * u[1] + r[2][2] * u[2],
+    ];
+    let ang = [
+        (p + sr * tp * q + cr * tp * w) * dt,
+        (cr * q - sr * w) * dt,
+        (sr * ic * q + cr * ic * w) * dt,
+    ];
+    (pos, ang)
 }
 
 /// `a − b` with the angle components wrapped.
