@@ -174,6 +174,11 @@ pub struct ImuConfig {
     pub base_from_imu_rpy: [f64; 3],
     /// Roll/pitch σ of the IMU orientation output (rad) when the message gives none.
     pub orientation_sigma_rad: f64,
+    /// Correlation time T of the orientation output's roll/pitch error (s; an AHRS error is
+    /// slow, the simulator's is Gauss–Markov with T = 5 s). Fused every sample Δt as if white,
+    /// it would be trusted 2T/Δt times too much: the variance is scaled by `max(1, 2T/Δt)`,
+    /// which matches the error's low-frequency PSD `2σ²T`. 0 treats it as white.
+    pub orientation_correlation_s: f64,
 }
 
 impl Default for ImuConfig {
@@ -190,6 +195,7 @@ impl Default for ImuConfig {
             noise_inflation: 1.0,
             base_from_imu_rpy: [0.0; 3],
             orientation_sigma_rad: 0.0026,
+            orientation_correlation_s: 5.0,
         }
     }
 }
@@ -246,6 +252,13 @@ pub struct WheelConfig {
     pub front_right_joint: String,
     /// Virtual centre steering angle joint (may come in its own message).
     pub steer_joint: String,
+    /// Let the wheel-vs-gyro yaw-rate constraint update the wheel-radius scale. The yaw rate
+    /// only sees the ratio scale/track, and tyre effects the model lacks (understeer, an
+    /// effective track off the nominal, left/right radius mismatch) bias that ratio by
+    /// percents: attributed to the scale it turns into distance error. Off (the default)
+    /// the effective track absorbs the ratio and the scale is learned from speed
+    /// information only (GNSS, the accelerometer).
+    pub yaw_rate_informs_scale: bool,
 }
 
 impl Default for WheelConfig {
@@ -270,6 +283,7 @@ impl Default for WheelConfig {
             front_left_joint: "front_left_wheel_joint".into(),
             front_right_joint: "front_right_wheel_joint".into(),
             steer_joint: "steering_joint".into(),
+            yaw_rate_informs_scale: false,
         }
     }
 }
@@ -620,6 +634,14 @@ impl EskfConfig {
             ("calibration.track_sigma_m", self.calibration.track_sigma_m),
             ("init.position_sigma_m", self.init.position_sigma_m),
             ("init.yaw_sigma_rad", self.init.yaw_sigma_rad),
+            (
+                "imu.orientation_correlation_s",
+                self.imu.orientation_correlation_s,
+            ),
+            (
+                "slip.front_rear_min_speed_mps",
+                self.slip.front_rear_min_speed_mps,
+            ),
         ] {
             nonneg(k, v)?;
         }

@@ -504,10 +504,12 @@ impl EskfNode {
                     sig * sig
                 }
             };
+            let corr =
+                (2.0 * self.cfg.imu.orientation_correlation_s / self.imu_dt.max(1e-4)).max(1.0);
             let var = Vector2::new(
                 v(m.orientation_covariance[(0, 0)]),
                 v(m.orientation_covariance[(1, 1)]),
-            );
+            ) * corr;
             let c = measure::roll_pitch(&f.x, &Vector2::new(rpy.x, rpy.y), &var);
             let o = f.correct(
                 &c,
@@ -702,6 +704,10 @@ impl EskfNode {
                     var_w * infl,
                 );
                 let mut hj: ErrVec = c.h.row(0).transpose();
+                if !self.cfg.wheel.yaw_rate_informs_scale {
+                    hj[idx::KL] = 0.0;
+                    hj[idx::KR] = 0.0;
+                }
                 f.fold_scale_jac(&mut hj);
                 c.h.set_row(0, &hj.transpose());
                 let o = f.correct(&c, gate);
