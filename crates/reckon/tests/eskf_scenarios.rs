@@ -369,3 +369,51 @@ fn quay_outage_20_seeds() {
         assert!(3.0 * eskf < *ekf, "eskf {eskf} ekf {ekf}");
     }
 }
+
+/// Final horizontal error of an ESKF run against the truth.
+fn eskf_final_error(cfg: &EskfConfig, recs: &[Record]) -> (f64, eskf::EskfRun) {
+    let tr = truth(recs);
+    let run = eskf::run(cfg, recs).expect("valid config");
+    let e = run.estimates.last().expect("estimates");
+    let err = (e.xy() - truth_at(&tr, ns_to_s(e.stamp_ns))).norm();
+    (err, run)
+}
+
+fn thesis_route_60s(seed: u64) -> Vec<Record> {
+    let mut sc = Scenario::builtin("thesis-route").expect("built-in scenario");
+    sc.duration_s = Some(60.0);
+    reckon_sim::simulate(&sc, seed).records
+}
+
+#[test]
+fn issue7_wheel_yaw_rate_leaves_the_wheel_scale_alone() {
+    // The wheel-vs-gyro yaw rate sees only scale/track; on the thesis route (0.3 % L/R radius
+    // mismatch, understeer) that ratio is off by percents, and letting it move the scale cost
+    // 2.2 m of drift in 60 s on seed 1 (0.4 m without). Without GNSS or an accelerometer
+    // nothing else observes the scale: it must stay at its prior, exactly.
+    let recs = thesis_route_60s(1);
+    let mut cfg = EskfConfig::for_sensor_set("wheel+gyro", ImuProfile::Industrial).expect("set");
+    let (err, run) = eskf_final_error(&cfg, &recs);
+    assert_eq!(run.summary.calibration.wheel_radius_scale, 1.0);
+    cfg.wheel.yaw_rate_informs_scale = true;
+    let (err_coupled, run_coupled) = eskf_final_error(&cfg, &recs);
+    eprintln!(
+        "60 s error {err:.2} m; with the yaw rate moving the scale ({:.4}) {err_coupled:.2} m",
+        run_coupled.summary.calibration.wheel_radius_scale
+    );
+    assert!(err < 0.5 * err_coupled, "{err} vs {err_coupled}");
+}
+
+#[test]
+fn issue7_ahrs_roll_pitch_is_not_fused_as_white_noise() {
+    // The AHRS roll/pitch error is a Gauss–Markov process (T = 5 s); fused at 100 Hz as white
+    // it is trusted 1000× too much, the accelerometer bias is then learned against a wrong
+    // tilt, and wheel+imu drifted 6.6 m in 60 s on seed 1 (2.0 m with the correlation).
+    let recs = thesis_route_60s(1);
+    let mut cfg = EskfConfig::for_sensor_set("wheel+imu", ImuProfile::Industrial).expect("set");
+    let (err, _) = eskf_final_error(&cfg, &recs);
+    cfg.imu.orientation_correlation_s = 0.0;
+    let (err_white, _) = eskf_final_error(&cfg, &recs);
+    eprintln!("60 s error {err:.2} m; roll/pitch as white noise {err_white:.2} m");
+    assert!(err < 0.6 * err_white, "{err} vs {err_white}");
+}
