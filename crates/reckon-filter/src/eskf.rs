@@ -37,9 +37,16 @@
 //!   non-holonomic constraints, wheel yaw rate against the gyro (raw wheel readings predicted
 //!   from the gyro rate, so wheel noise does not bias the scales), steering yaw rate,
 //!   zero-velocity and zero-rate updates at standstill.
-//! - [`slip`] + the node: slip flags from windowed NIS (wheel and steering yaw rates),
-//!   front/rear encoder distance disagreement (front axle free-rolling), single-measurement NIS;
-//!   flagged epochs inflate the wheel noise; events, flagged time and intervals are reported.
+//! - [`slip`] + the node: slip flags from windowed NIS (wheel and steering yaw rates), a
+//!   two-sided CUSUM on the drive-axle against the free-rolling front-axle distance (with onset
+//!   and end estimates), single-measurement NIS; flagged epochs inflate the wheel noise, and
+//!   with raw encoders the planar propagation then takes the velocity, sideways slide
+//!   included, from the front wheels and the steering angle ([`front_axle`]); events, flagged
+//!   time and estimated slip intervals are reported.
+//! - The wheel yaw rate against the gyro constrains gyro bias/scale and the effective track,
+//!   not the wheel-radius scale (it sees only their ratio); the scale is learned from speed
+//!   information (GNSS, the accelerometer). AHRS roll/pitch errors are slow: their variance is
+//!   scaled by `2T/Δt` (correlation time T).
 //! - [`config`]: the typed TOML config; noise defaults follow the simulator's IMU profiles and
 //!   encoder model (slip noise k: wheel distance variance `k·|Δs|`).
 //!
