@@ -7,19 +7,19 @@
 //! Layout: a covariance is loaded as 15 columns of 16 lanes; lane 15 of column c holds the
 //! neighbouring entry `P[0, c+1]` (a plain over-read of the contiguous storage, 0 for the last
 //! column). It is carried along, never read as a result, and overwritten again on store
-//! ([`store_all`] writes the columns in order, so each column's lane 15 is replaced by the
+//! (`store_all` writes the columns in order, so each column's lane 15 is replaced by the
 //! next column's lane 0).
 //!
 //! - [`propagate`]: `P ← J·P·Jᵀ` for the rl Jacobian `J = I + N` (only the 9 rows of N that
 //!   are non-zero): `Z = P·Jᵀ` as column updates, then `J·Z` on the 9 changed columns with the
 //!   rows 0..8 as one 8-lane vector (broadcasts of Z's entries times N's columns); the lower
 //!   triangle is mirrored, so the result is exactly symmetric.
-//! - [`correct`]: the masked EKF update: gather the m columns `P·Hᵀ`, factor the m×m `S`
+//! - `correct`: the masked EKF update: gather the m columns `P·Hᵀ`, factor the m×m `S`
 //!   (as `L·D·Lᵀ`), forward substitution on columns (`W = P·Hᵀ·L⁻ᵀ·D^(−1/2)`), `x += W·y`,
 //!   `P −= W·Wᵀ` as m·15 column updates (exactly symmetric by construction); the finiteness
 //!   and positive-diagonal check of [`crate::filter::repair_covariance`] is folded in.
-//! - [`correct_ukf`]: rl's UKF update for a selection H (see the function).
-//! - [`ukf_factor`], [`ukf_covariance`]: the pieces of the UKF predict (see [`crate::ukf`]).
+//! - `correct_ukf`: rl's UKF update for a selection H (see the function).
+//! - `ukf_factor`, `ukf_covariance`: the pieces of the UKF predict (see [`crate::ukf`]).
 
 use crate::measurement::MIN_VARIANCE;
 use crate::model::JacobianBlocks;
