@@ -39,13 +39,13 @@
 //! ```text
 //! K = W L⁻¹,   δx = W (L⁻¹ν),   NIS = |L⁻¹ν|²,   P ← P − W Wᵀ
 //! ```
-//! For the optimal `K` this *is* the Joseph form `(I − KH)P(I − KH)ᵀ + KRKᵀ`: expanded it reads
-//! `P − KUᵀ − UKᵀ + KSKᵀ` and `KSKᵀ = KUᵀ = UKᵀ = UL⁻ᵀL⁻¹Uᵀ = WWᵀ`. The Joseph form's
-//! advantage (first-order insensitivity to an error in `K`) does not apply to a gain computed
-//! from the same `U` and `S`, and its expanded evaluation cancels to the same posterior, so
-//! the rank-M subtraction costs one pass over `P` instead of two at the same rounding. It keeps
-//! `P` symmetric bit for bit (entries `ij` and `ji` subtract the same products in the same
-//! order) and PSD to rounding (property tests against the dense Joseph product). An inflated
+//! For the optimal `K` this equals the Joseph form `(I − KH)P(I − KH)ᵀ + KRKᵀ` in exact
+//! arithmetic: expanded it reads `P − KUᵀ − UKᵀ + KSKᵀ` and `KSKᵀ = KUᵀ = UKᵀ = WWᵀ`. It costs
+//! one rank-M pass over `P` instead of two, keeps `P` symmetric bit for bit (entries `ij` and
+//! `ji` subtract the same products in the same order) and matches the dense Joseph product to
+//! rounding (property test). The trade-off: the expanded Joseph sum cancels an error in the
+//! computed gain to first order, `P − WWᵀ` does not, so with an ill-conditioned `S` (nearly
+//! dependent rows, tiny noise) it can lose positive definiteness a little sooner. An inflated
 //! gate (`S ← λS`) scales `W` and `L⁻¹ν` by `1/√λ`.
 //!
 //! **Kernels.** The hot loops (the inertial covariance pass, the `PHᵀ` gather, `P − WWᵀ`) are
@@ -683,11 +683,11 @@ impl Eskf {
     /// Square-root form of the optimal-gain update (no heap, fixed-size arrays):
     /// `U = P Hᵀ` gathered over the non-zero active columns of `H` only, `S = H U + R = L Lᵀ`,
     /// `y = L⁻¹ ν` (NIS = `|y|²`), `W = U L⁻ᵀ`, then `δx = W y` and `P ← P − W Wᵀ`. With the
-    /// optimal `K = U S⁻¹ = W L⁻¹` this is the Joseph form exactly (`K S Kᵀ = K Uᵀ = U Kᵀ =
-    /// W Wᵀ`), at one rank-M pass instead of two. `P − W Wᵀ` is symmetric bit for bit
-    /// (`P_ij` and `P_ji` subtract the same products in the same order) and its rounding error
-    /// is that of the expanded Joseph sum `P − KUᵀ − UKᵀ + KSKᵀ` it replaces (both cancel to
-    /// the same posterior). An inflated gate (`S ← λS`) scales `W` and `y` by `1/√λ`.
+    /// optimal `K = U S⁻¹ = W L⁻¹` this equals the Joseph form in exact arithmetic (`K S Kᵀ =
+    /// K Uᵀ = U Kᵀ = W Wᵀ`), at one rank-M pass instead of two. `P − W Wᵀ` is symmetric bit for
+    /// bit (`P_ij` and `P_ji` subtract the same products in the same order); unlike the
+    /// expanded Joseph sum it does not cancel gain errors to first order (see the module docs).
+    /// An inflated gate (`S ← λS`) scales `W` and `y` by `1/√λ`.
     pub fn correct<const M: usize>(&mut self, c: &Constraint<M>, gate: Gate) -> Outcome {
         if !all_finite(c.r.as_slice())
             || !all_finite(c.h.as_slice())
