@@ -537,8 +537,9 @@ mod tests {
         fn arc_series_is_continuous(t in -1e-3f64..1e-3, sx in -2.0f64..2.0, sy in -0.5f64..0.5) {
             // series branch vs closed form around the switch point
             let (a, b) = arc_increment(sx, sy, t);
+            // reference in cancellation-free form: (1 − cos t)/t = 2·sin²(t/2)/t
             let tt = if t.abs() < 1e-9 { 1e-9 } else { t };
-            let c = (tt.sin() / tt, (1.0 - tt.cos()) / tt);
+            let c = (tt.sin() / tt, 2.0 * (0.5 * tt).sin().powi(2) / tt);
             prop_assert!((a - (c.0 * sx - c.1 * sy)).abs() < 1e-9);
             prop_assert!((b - (c.1 * sx + c.0 * sy)).abs() < 1e-9);
         }
