@@ -53,6 +53,7 @@
 //! Standstill (wheels at rest): no process noise enters the position (planar mode) and
 //! zero-rate/zero-velocity updates run, so the position covariance does not grow.
 
+pub mod bench_stream;
 pub mod config;
 pub mod filter;
 pub mod front_axle;

@@ -168,67 +168,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 /// state on, on a 20 m circle (2 m/s, 0.1 rad/s). `ns_per_predict` is per IMU message (from a
 /// propagate-only pass), `ns_per_correct` per `correct` call (two per wheel message).
 fn run_eskf(args: &Args) -> anyhow::Result<()> {
-    use nalgebra::Vector3;
-    use reckon_filter::eskf::{
-        CalibrationMask, ErrCov, Eskf, Gate, Geometry, NominalState, Propagation, WheelReading,
-        idx, measure,
-    };
-    let geometry = Geometry::default();
-    let make = || {
-        let mut p0 = ErrCov::identity() * 1e-4;
-        p0[(idx::KL, idx::KL)] = 1e-3;
-        let noise = reckon_filter::eskf::ProcessNoise {
-            gyro_noise_density: 1.2e-4,
-            accel_noise_density: 6e-4,
-            gyro_random_walk: 3.9e-6,
-            accel_random_walk: 2e-5,
-            gyro_scale_random_walk: 1e-7,
-            wheel_scale_random_walk: 1e-6,
-            track_random_walk: 1e-6,
-            steer_offset_random_walk: 1e-7,
-            steer_gain_random_walk: 1e-7,
-            sideslip_random_walk: 1e-6,
-        };
-        let mut x = NominalState::new(geometry.track_m);
-        x.v_in_world = Vector3::new(2.0, 0.0, 0.0);
-        let mode = Propagation::Inertial;
-        Eskf::new(x, p0, noise, geometry, mode, CalibrationMask::all())
-    };
-    let (u, w) = (2.0, 0.1);
-    let gyro = Vector3::new(0.0, 0.0, w);
-    let accel = Vector3::new(0.0, u * w, 9.80665);
-    let r = geometry.wheel_radius_m;
-    let half = 0.5 * w * geometry.track_m;
-    let reading = WheelReading::Encoders {
-        rear_left: (u - half) / r,
-        rear_right: (u + half) / r,
-        front_left: None,
-        front_right: None,
-        steer: Some((w * geometry.wheelbase_m / u).atan()),
-    };
-    let (z_u, z_w) = measure::wheel_observables(&geometry, &reading);
-    let var = Vector3::new(1e-4, 1e-4, 4e-4);
+    use reckon_filter::eskf::ErrCov;
+    let stream = reckon_filter::eskf::bench_stream::BenchStream::default();
     let n = args.measurements;
     // pass 0: full stream; pass 1: propagations only.
     let mut wall = [0.0f64; 2];
     let mut best = [f64::MAX; 2];
     let mut p_end = ErrCov::zeros();
     for pass in 0..2 {
-        let mut f = make();
+        let mut f = stream.filter();
         let mut done = 0u64;
         while done < n {
             let k = (n - done).min(BLOCK as u64);
             let start = Instant::now();
             for i in done..done + k {
                 if i % 2 == 0 {
-                    f.propagate_inertial(std::hint::black_box(&gyro), &accel, 0.01);
+                    stream.imu(std::hint::black_box(&mut f));
                 } else if pass == 0 {
-                    let c = measure::body_velocity(&f.x, &geometry, z_u, gyro.z, &var);
-                    f.correct(&c, Gate::OPEN);
-                    let (v, jv) = measure::wheel_speed(&f.x, &geometry, &reading);
-                    let c =
-                        measure::wheel_yaw_constraint(&f.x, &geometry, z_w, v, &jv, gyro.z, 1e-3);
-                    std::hint::black_box(f.correct(&c, Gate::OPEN));
+                    stream.wheel(std::hint::black_box(&mut f));
                 }
             }
             let e = start.elapsed().as_secs_f64();
