@@ -122,30 +122,14 @@ fn ekf_trajectory(recs: &[Record]) -> Vec<(f64, Vector2<f64>)> {
 }
 
 fn ekf_drift(recs: &[Record], tr: &Truth, outage: f64) -> [f64; 3] {
-    let cfg = reckon_filter::preset("wheel+gyro+gnss").expect("preset");
-    let tfs: Vec<_> = recs
-        .iter()
-        .filter_map(|r| match &r.msg {
-            Message::Tf(v) => Some(v.clone()),
-            _ => None,
-        })
-        .flatten()
-        .collect();
-    let mut node =
-        reckon_filter::Node::new(cfg, reckon_filter::FilterKind::Ekf, &tfs).expect("node");
-    let mut est = vec![];
-    for r in recs {
-        est.extend(node.process(r));
-    }
-    est.extend(node.finish());
+    let traj = ekf_trajectory(recs);
     let mut d = [0.0; 3];
     for (j, dt) in [5.0, 30.0, 60.0].iter().enumerate() {
-        let t = outage + dt;
-        let i = est
-            .partition_point(|e| ns_to_s(e.stamp_ns) < t)
-            .min(est.len() - 1);
-        let e = &est[i];
-        d[j] = (Vector2::new(e.state[0], e.state[1]) - truth_at(tr, ns_to_s(e.stamp_ns))).norm();
+        let i = traj
+            .partition_point(|e| e.0 < outage + dt)
+            .min(traj.len() - 1);
+        let (t, p) = traj[i];
+        d[j] = (p - truth_at(tr, t)).norm();
     }
     d
 }
