@@ -279,10 +279,14 @@ pub(crate) enum FastOutcome {
 /// S is not positive definite. (Against `L·Lᵀ`, the only division per step is the pivot's
 /// reciprocal, and no square root sits on the sequential chain.)
 #[inline(always)]
-fn ldl_lower<A: Arith>(l: &mut [[f64; N]; N], inv: &mut [f64; N], m: usize) -> bool {
+fn ldl_lower<A: Arith, const M: usize>(
+    l: &mut [[f64; M]; M],
+    inv: &mut [f64; M],
+    m: usize,
+) -> bool {
     for a in 0..m {
         // u[k] = L[a][k]·D[k]
-        let mut u = [0.0; N];
+        let mut u = [0.0; M];
         for b in 0..a {
             let mut t = l[a][b];
             for k in 0..b {
@@ -307,13 +311,13 @@ fn ldl_lower<A: Arith>(l: &mut [[f64; N]; N], inv: &mut [f64; N], m: usize) -> b
 /// `t = L⁻¹·ν` (L unit lower; ν = z − x on `idx`, angles wrapped, also returned in `nu`) and
 /// `d² = νᵀS⁻¹ν = Σ tₐ²/Dₐ`.
 #[inline(always)]
-fn whiten<A: Arith>(
-    l: &[[f64; N]; N],
+fn whiten<A: Arith, const M: usize>(
+    l: &[[f64; M]; M],
     idx: &[usize],
     z: impl Fn(usize) -> f64,
     x: &StateVector,
-    nu: &mut [f64; N],
-    t: &mut [f64; N],
+    nu: &mut [f64; M],
+    t: &mut [f64; M],
 ) -> f64 {
     let mut d2 = 0.0;
     for a in 0..idx.len() {
@@ -335,7 +339,11 @@ fn whiten<A: Arith>(
 /// Overwrites the first `m` columns `w_k` with `W·L⁻ᵀ`, L unit lower triangular (forward
 /// substitution over columns: `w_k ← w_k − Σ_{j<k} L_kj·w_j`).
 #[inline(always)]
-fn solve_right_lower_t<A: Arith>(w: &mut Cols, l: &[[f64; N]; N], m: usize) {
+fn solve_right_lower_t<A: Arith, const M: usize>(
+    w: &mut [Col; M],
+    l: &[[f64; M]; M],
+    m: usize,
+) {
     for k in 1..m {
         let (done, rest) = w.split_at_mut(k);
         let wk = &mut rest[0];
@@ -353,27 +361,25 @@ fn probe(chk: &mut Col, col: &Col) {
     }
 }
 
-/// The EKF update on the index set `idx` (m = idx.len() ≤ 15), reading `z_I` and `R_II` from
-/// the measurement (`R`'s diagonal repaired as [`crate::measurement`] specifies).
+/// The EKF update on the index set `idx` (m = M = idx.len() ≤ 15, a compile-time size so
+/// the small loops unroll and the scratch arrays are only as large as needed), reading `z_I`
+/// and `R_II` from the measurement (`R`'s diagonal repaired as [`crate::measurement`]
+/// specifies).
 #[inline(always)]
-fn correct_impl<A: Arith>(
+fn correct_impl<A: Arith, const M: usize>(
     x: &mut StateVector,
     p: &mut StateCovariance,
-    idx: &[usize],
+    idx: &[usize; M],
     zm: &StateVector,
     rm: &StateCovariance,
     thr2: f64,
 ) -> FastOutcome {
-    let m = idx.len();
     let mut cols = load_all(p.as_slice());
     // w[k] = P[:, idx[k]]
-    let mut w = [[0.0; PAD]; N];
-    for k in 0..m {
-        w[k] = cols[idx[k]];
-    }
+    let mut w: [Col; M] = core::array::from_fn(|k| cols[idx[k]]);
     // S = P_II + R_II (lower triangle)
-    let mut l = [[0.0; N]; N];
-    for a in 0..m {
+    let mut l = [[0.0; M]; M];
+    for a in 0..M {
         let i = idx[a];
         for b in 0..a {
             l[a][b] = w[b][i] + rm[(i, idx[b])];
@@ -381,19 +387,19 @@ fn correct_impl<A: Arith>(
         let d = rm[(i, i)].abs();
         l[a][a] = w[a][i] + if d >= MIN_VARIANCE { d } else { MIN_VARIANCE };
     }
-    let mut inv = [0.0; N];
-    if !ldl_lower::<A>(&mut l, &mut inv, m) {
+    let mut inv = [0.0; M];
+    if !ldl_lower::<A, M>(&mut l, &mut inv, M) {
         return FastOutcome::NotPd;
     }
-    let mut nu = [0.0; N];
-    let mut y = [0.0; N];
-    let d2 = whiten::<A>(&l, idx, |a| zm[idx[a]], x, &mut nu, &mut y);
+    let mut nu = [0.0; M];
+    let mut y = [0.0; M];
+    let d2 = whiten::<A, M>(&l, idx, |a| zm[idx[a]], x, &mut nu, &mut y);
     if !(d2 < thr2) {
         return FastOutcome::Rejected(d2);
     }
     // W = P·Hᵀ·L⁻ᵀ·D^(−1/2) (so W·Wᵀ = P·Hᵀ·S⁻¹·H·P), y = D^(−1/2)·L⁻¹·ν
-    solve_right_lower_t::<A>(&mut w, &l, m);
-    for k in 0..m {
+    solve_right_lower_t::<A, M>(&mut w, &l, M);
+    for k in 0..M {
         let sk = inv[k].sqrt();
         scale(&mut w[k], sk);
         y[k] *= sk;
@@ -401,7 +407,7 @@ fn correct_impl<A: Arith>(
     // x += W·y
     let mut xv = [0.0; PAD];
     xv[..N].copy_from_slice(x.as_slice());
-    for k in 0..m {
+    for k in 0..M {
         axpy::<A>(&mut xv, &w[k], y[k]);
     }
     x.as_mut_slice().copy_from_slice(&xv[..N]);
@@ -411,7 +417,7 @@ fn correct_impl<A: Arith>(
     let mut diag_ok = true;
     for c in 0..N {
         let mut acc = cols[c];
-        for k in 0..m {
+        for k in 0..M {
             axpy::<A>(&mut acc, &w[k], -w[k][c]);
         }
         probe(&mut chk, &acc);
@@ -424,6 +430,27 @@ fn correct_impl<A: Arith>(
     }
 }
 
+/// [`correct_impl`] at the size of `idx` (1 ≤ m ≤ 15).
+#[inline(always)]
+fn correct_sized<A: Arith>(
+    x: &mut StateVector,
+    p: &mut StateCovariance,
+    idx: &[usize],
+    zm: &StateVector,
+    rm: &StateCovariance,
+    thr2: f64,
+) -> FastOutcome {
+    macro_rules! sized {
+        ($($m:literal)*) => {
+            match idx.len() {
+                $($m => correct_impl::<A, $m>(x, p, idx.try_into().unwrap(), zm, rm, thr2),)*
+                m => panic!("fast::correct: {m} indices (1 to 15 expected)"),
+            }
+        };
+    }
+    sized!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15)
+}
+
 simd_dispatch! {
     /// [`correct_impl`] in the best build for this CPU.
     pub(crate) fn correct(
@@ -433,7 +460,7 @@ simd_dispatch! {
         z: &StateVector,
         r: &StateCovariance,
         thr2: f64,
-    ) -> FastOutcome => correct_impl
+    ) -> FastOutcome => correct_sized
 }
 
 /// The UKF update of [`crate::ukf`] with rl's covariance rule, for a selection H on `idx`:
@@ -473,17 +500,17 @@ fn correct_ukf_impl<A: Arith>(
         }
     }
     let mut inv = [0.0; N];
-    if !ldl_lower::<A>(&mut l, &mut inv, m) {
+    if !ldl_lower::<A, N>(&mut l, &mut inv, m) {
         return FastOutcome::NotPd;
     }
     let mut nu = [0.0; N];
     let mut t = [0.0; N];
-    let d2 = whiten::<A>(&l, idx, |a| z[a], x, &mut nu, &mut t);
+    let d2 = whiten::<A, N>(&l, idx, |a| z[a], x, &mut nu, &mut t);
     if !(d2 < thr2) {
         return FastOutcome::Rejected(d2);
     }
     // forward: V = P_xz·L⁻ᵀ·D⁻¹
-    solve_right_lower_t::<A>(&mut w, &l, m);
+    solve_right_lower_t::<A, N>(&mut w, &l, m);
     for k in 0..m {
         scale(&mut w[k], inv[k]);
     }
