@@ -15,7 +15,7 @@ use crate::control::{ControlAcceleration, apply_control};
 use crate::fast::FastOutcome;
 use crate::filter::{Filter, repair_covariance};
 use crate::measurement::{Correction, Measurement, dispatch_size, gather};
-use crate::model::{ProcessNoise, Trig, jacobian_blocks_with, transition_with};
+use crate::model::{ProcessNoise, TrigCache, jacobian_blocks_with, transition_with};
 use crate::state::*;
 use nalgebra::{SMatrix, SVector};
 
@@ -27,6 +27,8 @@ pub struct Ekf {
     noise: ProcessNoise,
     /// P is exactly symmetric (lets the predict skip its symmetrisation of P).
     p_symmetric: bool,
+    /// The prior angles' sines and cosines, re-based only when an angle moves far.
+    trig: TrigCache,
     repairs: u64,
 }
 
@@ -37,6 +39,7 @@ impl Ekf {
             p: p0,
             noise,
             p_symmetric: crate::fast::is_symmetric(&p0),
+            trig: TrigCache::default(),
             repairs: 0,
         }
     }
@@ -56,7 +59,7 @@ impl Filter for Ekf {
     }
 
     fn predict(&mut self, dt: f64, control: Option<&ControlAcceleration>) {
-        let trig = Trig::of(&self.x);
+        let trig = self.trig.of(&self.x);
         let blocks = jacobian_blocks_with(&self.x, &trig, dt);
         // dynamic Q uses the prior state, before control (rl)
         let prior = self.x;

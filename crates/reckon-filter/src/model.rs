@@ -141,6 +141,78 @@ pub fn sin_cos_small(h: f64) -> (f64, f64) {
     (s, c)
 }
 
+/// Largest angle change [`TrigCache`] takes from its base by the addition formulas.
+const TRIG_CACHE_REACH: f64 = 1.0 / 32.0;
+
+/// [`Trig::of`] across filter steps, where the angles move by a few milliradians per step:
+/// each angle keeps a base `θ₀` with its library `(sin θ₀, cos θ₀)`, and an angle within
+/// 1/32 rad of its base is evaluated as `sin(θ₀ + h) = sin θ₀·cos h + cos θ₀·sin h` (and the
+/// cosine likewise) with Taylor polynomials for `h` (degree 7 and 8: the first omitted terms,
+/// `h⁹/9!` and `h¹⁰/10!`, are below 1e-19). Farther angles (and NaN) re-base on the library
+/// functions. The result is within a few units in the last place of [`Trig::of`], and a given
+/// sequence of angles always gives the same bits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrigCache {
+    base: [f64; 3],
+    sin_cos: [(f64, f64); 3],
+}
+
+impl Default for TrigCache {
+    fn default() -> Self {
+        Self {
+            base: [f64::NAN; 3],
+            sin_cos: [(f64::NAN, f64::NAN); 3],
+        }
+    }
+}
+
+impl TrigCache {
+    /// The trigonometry of `x`'s roll, pitch, yaw.
+    #[inline]
+    pub fn of(&mut self, x: &StateVector) -> Trig {
+        let mut sc = [(0.0, 0.0); 3];
+        for (k, out) in sc.iter_mut().enumerate() {
+            let a = x[ROLL + k];
+            let h = a - self.base[k];
+            if h.abs() < TRIG_CACHE_REACH {
+                let (s0, c0) = self.sin_cos[k];
+                let (sh, ch) = sin_cos_near_zero(h);
+                *out = (s0 * ch + c0 * sh, c0 * ch - s0 * sh);
+            } else {
+                self.base[k] = a;
+                self.sin_cos[k] = a.sin_cos();
+                *out = self.sin_cos[k];
+            }
+        }
+        Trig {
+            sr: sc[0].0,
+            cr: sc[0].1,
+            sp: sc[1].0,
+            cp: sc[1].1,
+            sy: sc[2].0,
+            cy: sc[2].1,
+        }
+    }
+}
+
+/// `(sin h, cos h)` for `|h| < 1/32` (see [`TrigCache`]).
+#[inline(always)]
+fn sin_cos_near_zero(h: f64) -> (f64, f64) {
+    const S3: f64 = -1.0 / 6.0;
+    const S5: f64 = 1.0 / 120.0;
+    const S7: f64 = -1.0 / 5040.0;
+    const C2: f64 = -1.0 / 2.0;
+    const C4: f64 = 1.0 / 24.0;
+    const C6: f64 = -1.0 / 720.0;
+    const C8: f64 = 1.0 / 40320.0;
+    let h2 = h * h;
+    // (plain multiply-adds: this code is not built with the FMA instruction, and a software
+    // fused multiply-add is slow)
+    let s = h * (1.0 + h2 * (S3 + h2 * (S5 + h2 * S7)));
+    let c = 1.0 + h2 * (C2 + h2 * (C4 + h2 * (C6 + h2 * C8)));
+    (s, c)
+}
+
 /// `world_from_base` rotation of the state's roll, pitch, yaw.
 pub fn rotation(x: &StateVector) -> Matrix3<f64> {
     Trig::of(x).rotation()
@@ -485,6 +557,48 @@ mod tests {
                 prop_assert!((p - q).abs() < 1e-15, "{} vs {}", p, q);
             }
         }
+    }
+
+    proptest! {
+        #[test]
+        fn trig_cache_equals_trig_of(
+            start in proptest::collection::vec(-3.1f64..3.1, 3),
+            steps in proptest::collection::vec(-0.02f64..0.02, 3 * 40),
+        ) {
+            let mut cache = TrigCache::default();
+            let mut x = StateVector::zeros();
+            for k in 0..3 {
+                x[ROLL + k] = start[k];
+            }
+            for step in steps.chunks(3) {
+                for k in 0..3 {
+                    x[ROLL + k] += step[k];
+                }
+                let a = cache.of(&x);
+                let b = Trig::of(&x);
+                for (p, q) in [(a.sr, b.sr), (a.cr, b.cr), (a.sp, b.sp), (a.cp, b.cp), (a.sy, b.sy), (a.cy, b.cy)] {
+                    prop_assert!((p - q).abs() <= 4.0 * f64::EPSILON, "{} vs {}", p, q);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn trig_cache_rebases_far_and_nan_angles() {
+        let mut cache = TrigCache::default();
+        let mut x = StateVector::zeros();
+        x[YAW] = 1.0;
+        assert_eq!(cache.of(&x), Trig::of(&x));
+        // a jump beyond the reach (and a wrap through ±π) re-bases on the library values
+        x[YAW] = -3.1;
+        assert_eq!(cache.of(&x), Trig::of(&x));
+        x[YAW] = f64::NAN;
+        assert!(cache.of(&x).sy.is_nan());
+        x[YAW] = 0.5;
+        assert_eq!(cache.of(&x), Trig::of(&x));
+        // near the base: sin(0.5 + 0.01) by the addition formula, to rounding
+        x[YAW] = 0.51;
+        assert!((cache.of(&x).sy - 0.51f64.sin()).abs() <= 2.0 * f64::EPSILON);
     }
 
     #[test]
