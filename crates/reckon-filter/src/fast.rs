@@ -23,6 +23,7 @@
 
 use crate::measurement::MIN_VARIANCE;
 use crate::model::JacobianBlocks;
+use crate::simd::{Lanes, with_best_lanes};
 use crate::state::{STATE_SIZE, StateCovariance, StateVector, is_angle};
 
 const N: usize = STATE_SIZE;
@@ -255,9 +256,134 @@ pub fn propagate(p: &mut StateCovariance, j: &JacobianBlocks) {
     propagate_dispatch(p, j, false)
 }
 
-/// [`propagate`] for an exactly symmetric P (not checked; then the averaging is a no-op).
+/// [`propagate`] for an exactly symmetric P (not checked; then the averaging is a no-op),
+/// on explicit vectors ([`propagate_symmetric_lanes`]).
 pub(crate) fn propagate_symmetric(p: &mut StateCovariance, j: &JacobianBlocks) {
-    propagate_dispatch(p, j, true)
+    with_best_lanes!(b => propagate_symmetric_lanes(b, p, j))
+}
+
+/// A column of a 15×15 column-major matrix as two vectors: rows 0–7 and rows 8–15 (row 15:
+/// the next column's first entry, or 0 for the last column; see the module docs).
+type ColV<B> = [<B as Lanes>::V; 2];
+
+#[inline(always)]
+fn load_col<B: Lanes>(b: B, s: &[f64], c: usize) -> ColV<B> {
+    let o = c * N;
+    let hi = if c < N - 1 {
+        b.load(&s[o + 8..])
+    } else {
+        b.load7(&s[o + 8..])
+    };
+    [b.load(&s[o..]), hi]
+}
+
+/// Stores a column; a column's row 15 lands on the next column's first entry, so columns
+/// must be stored in increasing order (or that entry rewritten afterwards).
+#[inline(always)]
+fn store_col<B: Lanes>(b: B, v: &ColV<B>, s: &mut [f64], c: usize) {
+    let o = c * N;
+    b.store(v[0], &mut s[o..]);
+    if c < N - 1 {
+        b.store(v[1], &mut s[o + 8..]);
+    } else {
+        b.store7(v[1], &mut s[o + 8..]);
+    }
+}
+
+/// `acc + a·v` on a column.
+#[inline(always)]
+fn col_mul_add<B: Lanes>(b: B, a: f64, v: &ColV<B>, acc: ColV<B>) -> ColV<B> {
+    let a = b.splat(a);
+    [b.mul_add(a, v[0], acc[0]), b.mul_add(a, v[1], acc[1])]
+}
+
+/// `P ← J·P·Jᵀ` for an exactly symmetric P, in the operation order of [`propagate_cols`]
+/// (so the FMA builds give the same bits): `Z = P·Jᵀ` on the 9 changed columns, then
+/// `J·Z` on them (rows 0–7 as one vector: broadcasts of Z's entries times the 8-row columns
+/// of N; row 8 is `z₈ + Δ·z₁₄`), stored, then the strict upper triangle of the changed rows
+/// and columns mirrored from the lower one (the 6×6 block of rows and columns 9–14 is P's
+/// own and already symmetric).
+#[inline(always)]
+fn propagate_symmetric_lanes<B: Lanes>(b: B, p: &mut StateCovariance, j: &JacobianBlocks) {
+    let s = p.as_mut_slice();
+    let col = |c: usize| load_col(b, s, c);
+    let z: [ColV<B>; 9] = core::array::from_fn(|r| {
+        if r < 3 {
+            let mut acc = col(r);
+            for k in 0..3 {
+                acc = col_mul_add(b, j.pos_ang[(r, k)], &col(3 + k), acc);
+            }
+            for k in 0..3 {
+                acc = col_mul_add(b, j.pos_vel[(r, k)], &col(6 + k), acc);
+            }
+            for k in 0..3 {
+                acc = col_mul_add(b, j.pos_acc[(r, k)], &col(12 + k), acc);
+            }
+            acc
+        } else if r < 6 {
+            let a = r - 3;
+            let mut acc = col(r);
+            for k in 0..2 {
+                // column ψ of ∂ang/∂ang is zero
+                acc = col_mul_add(b, j.ang_ang[(a, k)], &col(3 + k), acc);
+            }
+            for k in 0..3 {
+                acc = col_mul_add(b, j.ang_rate[(a, k)], &col(9 + k), acc);
+            }
+            acc
+        } else {
+            col_mul_add(b, j.dt, &col(6 + r), col(r))
+        }
+    });
+    // N[0..8, 3 + k] as vectors, and Δ in lane 0 (row 8 = z₈ + Δ·z₁₄)
+    let ncol: [B::V; 12] = core::array::from_fn(|k| {
+        let mut v = [0.0; 8];
+        if k < 3 {
+            for r in 0..3 {
+                v[r] = j.pos_ang[(r, k)];
+            }
+            if k < 2 {
+                for a in 0..3 {
+                    v[3 + a] = j.ang_ang[(a, k)];
+                }
+            }
+        } else if k < 6 {
+            for r in 0..3 {
+                v[r] = j.pos_vel[(r, k - 3)];
+            }
+        } else if k < 9 {
+            for r in 0..3 {
+                v[3 + r] = j.ang_rate[(r, k - 6)];
+            }
+        } else {
+            for r in 0..3 {
+                v[r] = j.pos_acc[(r, k - 9)];
+            }
+            if k < 11 {
+                v[6 + k - 9] = j.dt;
+            }
+        }
+        b.load(&v)
+    });
+    let mut e0 = [0.0; 8];
+    e0[0] = j.dt;
+    let row8 = b.load(&e0);
+    for (c, zc) in z.iter().enumerate() {
+        let zs = [b.to_array(zc[0]), b.to_array(zc[1])];
+        let entry = |k: usize| zs[k / 8][k % 8];
+        let mut lo = zc[0];
+        for (k, nk) in ncol.iter().enumerate() {
+            lo = b.mul_add(b.splat(entry(3 + k)), *nk, lo);
+        }
+        let hi = b.mul_add(row8, b.splat(entry(14)), zc[1]);
+        store_col(b, &[lo, hi], s, c);
+    }
+    // exact symmetry: upper from lower where anything changed (rows or columns 0..8)
+    for c in 1..N {
+        for r in 0..c.min(9) {
+            s[c * N + r] = s[r * N + c];
+        }
+    }
 }
 
 /// Result of [`correct`] and [`correct_ukf`].

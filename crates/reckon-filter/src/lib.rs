@@ -30,6 +30,7 @@ pub mod measurement;
 pub mod model;
 pub mod node;
 pub mod prepare;
+mod simd;
 pub mod state;
 pub mod synthetic;
 pub mod ukf;
