@@ -1,17 +1,19 @@
 //! Extended Kalman filter over the rl 15-state model (rl `Ekf`, reference §2–§3).
 //!
 //! Predict: `x⁺ = f(x)` (control applied first, see [`crate::control`]),
-//! `P⁺ = J·P·Jᵀ + Δ·Q̃` with the structured product ([`crate::fast::propagate`]).
+//! `P⁺ = J·P·Jᵀ + Δ·Q̃` with the structured product ([`crate::ekf_kernels::predict`];
+//! [`crate::fast::propagate`] when P is not exactly symmetric).
 //!
 //! Correct (set I of m indices, H selects I):
 //! `S = P_II + R_II = L·Lᵀ` (Cholesky), `y = L⁻¹·ν`, `d² = yᵀy` (the Mahalanobis distance,
 //! gated as rl: reject when `d² ≥ thr²`), `W = P·Hᵀ·L⁻ᵀ` (15×m), `x ← x + W·y`,
-//! `P ← P − W·Wᵀ`. This equals rl's `K = P·Hᵀ·S⁻¹`, `x + K·ν` and the Joseph form
+//! `P ← P − W·Wᵀ` ([`crate::ekf_kernels::correct`]). This equals rl's `K = P·Hᵀ·S⁻¹`, `x + K·ν` and the Joseph form
 //! `(I−KH)·P·(I−KH)ᵀ + K·R·Kᵀ` (identical for the optimal gain), at ~225·m multiply-adds instead
 //! of the dense 15×15 products, and is exactly symmetric. When S is not positive definite the
 //! update falls back to rl's explicit inverse and dense Joseph form.
 
 use crate::control::{ControlAcceleration, apply_control};
+use crate::ekf_kernels::{NoiseStep, PaddedCov};
 use crate::fast::FastOutcome;
 use crate::filter::{Filter, repair_covariance};
 use crate::measurement::{Correction, Measurement, dispatch_size, gather};
@@ -23,8 +25,13 @@ use nalgebra::{SMatrix, SVector};
 #[derive(Debug, Clone)]
 pub struct Ekf {
     x: StateVector,
+    /// P as the filter reports it, written after every step.
     p: StateCovariance,
+    /// The working copy of P the kernels read and write (equal to `p`).
+    pad: PaddedCov,
     noise: ProcessNoise,
+    /// Q, padded like `pad`.
+    q_pad: PaddedCov,
     /// P is exactly symmetric (lets the predict skip its symmetrisation of P).
     p_symmetric: bool,
     /// The prior angles' sines and cosines, re-based only when an angle moves far.
@@ -37,11 +44,22 @@ impl Ekf {
         Self {
             x: x0,
             p: p0,
+            pad: PaddedCov::from_matrix(&p0),
+            q_pad: PaddedCov::from_matrix(&noise.q),
             noise,
             p_symmetric: crate::fast::is_symmetric(&p0),
             trig: TrigCache::default(),
             repairs: 0,
         }
+    }
+}
+
+impl Ekf {
+    /// Replaces P (both copies).
+    fn set_covariance(&mut self, p: StateCovariance) {
+        self.p = p;
+        self.pad = PaddedCov::from_matrix(&p);
+        self.p_symmetric = crate::fast::is_symmetric(&p);
     }
 }
 
@@ -54,8 +72,7 @@ impl Filter for Ekf {
     }
     fn reset_to(&mut self, x: StateVector, p: StateCovariance) {
         self.x = x;
-        self.p = p;
-        self.p_symmetric = crate::fast::is_symmetric(&p);
+        self.set_covariance(p);
     }
 
     fn predict(&mut self, dt: f64, control: Option<&ControlAcceleration>) {
@@ -68,11 +85,17 @@ impl Filter for Ekf {
         }
         self.x = transition_with(&self.x, &trig, dt);
         if self.p_symmetric {
-            crate::fast::propagate_symmetric(&mut self.p, &blocks);
+            let step = NoiseStep {
+                q: &self.q_pad,
+                pose_dt: self.noise.pose_scale(&prior) * dt,
+                dt,
+            };
+            crate::ekf_kernels::predict(&mut self.pad, &mut self.p, &blocks, &step);
         } else {
             crate::fast::propagate(&mut self.p, &blocks);
+            self.noise.add_to(&mut self.p, &prior, dt);
+            self.pad = PaddedCov::from_matrix(&self.p);
         }
-        self.noise.add_to(&mut self.p, &prior, dt);
         self.p_symmetric = self.noise.is_symmetric();
     }
 
@@ -83,8 +106,9 @@ impl Filter for Ekf {
             return Correction::Empty;
         }
         let idx = &idx[..n];
-        let (out, check) = match crate::fast::correct(
+        let (out, check) = match crate::ekf_kernels::correct(
             &mut self.x,
+            &mut self.pad,
             &mut self.p,
             idx,
             &m.z,
@@ -98,15 +122,17 @@ impl Filter for Ekf {
             }
             FastOutcome::Rejected(d2) => (Correction::Rejected { mahalanobis2: d2 }, false),
             FastOutcome::NotPd => {
-                let out = dispatch_size!(n, correct_fixed, &mut self.x, &mut self.p, idx, m);
-                self.p_symmetric = crate::fast::is_symmetric(&self.p);
+                let mut p = self.p;
+                let out = dispatch_size!(n, correct_fixed, &mut self.x, &mut p, idx, m);
+                self.set_covariance(p);
                 (out, out == Correction::Accepted)
             }
         };
         // the fast kernel already checked what repair_covariance checks
-        if check && repair_covariance(&mut self.p, 1e-12) {
+        let mut p = self.p;
+        if check && repair_covariance(&mut p, 1e-12) {
             self.repairs += 1;
-            self.p_symmetric = crate::fast::is_symmetric(&self.p);
+            self.set_covariance(p);
         }
         out
     }

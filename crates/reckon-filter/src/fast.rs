@@ -21,9 +21,7 @@
 //! - `correct_ukf`: rl's UKF update for a selection H (see the function).
 //! - `ukf_factor`, `ukf_covariance`: the pieces of the UKF predict (see [`crate::ukf`]).
 
-use crate::measurement::MIN_VARIANCE;
 use crate::model::JacobianBlocks;
-use crate::simd::{Lanes, with_best_lanes};
 use crate::state::{STATE_SIZE, StateCovariance, StateVector, is_angle};
 
 const N: usize = STATE_SIZE;
@@ -237,7 +235,11 @@ pub(crate) fn is_symmetric(p: &StateCovariance) -> bool {
 }
 
 #[inline(always)]
-fn propagate_impl<A: Arith>(p: &mut StateCovariance, j: &JacobianBlocks, symmetric: bool) {
+pub(crate) fn propagate_impl<A: Arith>(
+    p: &mut StateCovariance,
+    j: &JacobianBlocks,
+    symmetric: bool,
+) {
     let mut s = load_all(p.as_slice());
     if !symmetric {
         // J·((P + Pᵀ)/2)·Jᵀ = (J·P·Jᵀ + (J·P·Jᵀ)ᵀ)/2
@@ -254,136 +256,6 @@ simd_dispatch! {
 /// `P ← (J·P·Jᵀ + (J·P·Jᵀ)ᵀ)/2`, exactly symmetric.
 pub fn propagate(p: &mut StateCovariance, j: &JacobianBlocks) {
     propagate_dispatch(p, j, false)
-}
-
-/// [`propagate`] for an exactly symmetric P (not checked; then the averaging is a no-op),
-/// on explicit vectors ([`propagate_symmetric_lanes`]).
-pub(crate) fn propagate_symmetric(p: &mut StateCovariance, j: &JacobianBlocks) {
-    with_best_lanes!(b => propagate_symmetric_lanes(b, p, j))
-}
-
-/// A column of a 15×15 column-major matrix as two vectors: rows 0–7 and rows 8–15 (row 15:
-/// the next column's first entry, or 0 for the last column; see the module docs).
-type ColV<B> = [<B as Lanes>::V; 2];
-
-#[inline(always)]
-fn load_col<B: Lanes>(b: B, s: &[f64], c: usize) -> ColV<B> {
-    let o = c * N;
-    let hi = if c < N - 1 {
-        b.load(&s[o + 8..])
-    } else {
-        b.load7(&s[o + 8..])
-    };
-    [b.load(&s[o..]), hi]
-}
-
-/// Stores a column; a column's row 15 lands on the next column's first entry, so columns
-/// must be stored in increasing order (or that entry rewritten afterwards).
-#[inline(always)]
-fn store_col<B: Lanes>(b: B, v: &ColV<B>, s: &mut [f64], c: usize) {
-    let o = c * N;
-    b.store(v[0], &mut s[o..]);
-    if c < N - 1 {
-        b.store(v[1], &mut s[o + 8..]);
-    } else {
-        b.store7(v[1], &mut s[o + 8..]);
-    }
-}
-
-/// `acc + a·v` on a column.
-#[inline(always)]
-fn col_mul_add<B: Lanes>(b: B, a: f64, v: &ColV<B>, acc: ColV<B>) -> ColV<B> {
-    let a = b.splat(a);
-    [b.mul_add(a, v[0], acc[0]), b.mul_add(a, v[1], acc[1])]
-}
-
-/// `P ← J·P·Jᵀ` for an exactly symmetric P, in the operation order of [`propagate_cols`]
-/// (so the FMA builds give the same bits): `Z = P·Jᵀ` on the 9 changed columns, then
-/// `J·Z` on them (rows 0–7 as one vector: broadcasts of Z's entries times the 8-row columns
-/// of N; row 8 is `z₈ + Δ·z₁₄`), stored, then the strict upper triangle of the changed rows
-/// and columns mirrored from the lower one (the 6×6 block of rows and columns 9–14 is P's
-/// own and already symmetric).
-#[inline(always)]
-fn propagate_symmetric_lanes<B: Lanes>(b: B, p: &mut StateCovariance, j: &JacobianBlocks) {
-    let s = p.as_mut_slice();
-    let col = |c: usize| load_col(b, s, c);
-    let z: [ColV<B>; 9] = core::array::from_fn(|r| {
-        if r < 3 {
-            let mut acc = col(r);
-            for k in 0..3 {
-                acc = col_mul_add(b, j.pos_ang[(r, k)], &col(3 + k), acc);
-            }
-            for k in 0..3 {
-                acc = col_mul_add(b, j.pos_vel[(r, k)], &col(6 + k), acc);
-            }
-            for k in 0..3 {
-                acc = col_mul_add(b, j.pos_acc[(r, k)], &col(12 + k), acc);
-            }
-            acc
-        } else if r < 6 {
-            let a = r - 3;
-            let mut acc = col(r);
-            for k in 0..2 {
-                // column ψ of ∂ang/∂ang is zero
-                acc = col_mul_add(b, j.ang_ang[(a, k)], &col(3 + k), acc);
-            }
-            for k in 0..3 {
-                acc = col_mul_add(b, j.ang_rate[(a, k)], &col(9 + k), acc);
-            }
-            acc
-        } else {
-            col_mul_add(b, j.dt, &col(6 + r), col(r))
-        }
-    });
-    // N[0..8, 3 + k] as vectors, and Δ in lane 0 (row 8 = z₈ + Δ·z₁₄)
-    let ncol: [B::V; 12] = core::array::from_fn(|k| {
-        let mut v = [0.0; 8];
-        if k < 3 {
-            for r in 0..3 {
-                v[r] = j.pos_ang[(r, k)];
-            }
-            if k < 2 {
-                for a in 0..3 {
-                    v[3 + a] = j.ang_ang[(a, k)];
-                }
-            }
-        } else if k < 6 {
-            for r in 0..3 {
-                v[r] = j.pos_vel[(r, k - 3)];
-            }
-        } else if k < 9 {
-            for r in 0..3 {
-                v[3 + r] = j.ang_rate[(r, k - 6)];
-            }
-        } else {
-            for r in 0..3 {
-                v[r] = j.pos_acc[(r, k - 9)];
-            }
-            if k < 11 {
-                v[6 + k - 9] = j.dt;
-            }
-        }
-        b.load(&v)
-    });
-    let mut e0 = [0.0; 8];
-    e0[0] = j.dt;
-    let row8 = b.load(&e0);
-    for (c, zc) in z.iter().enumerate() {
-        let zs = [b.to_array(zc[0]), b.to_array(zc[1])];
-        let entry = |k: usize| zs[k / 8][k % 8];
-        let mut lo = zc[0];
-        for (k, nk) in ncol.iter().enumerate() {
-            lo = b.mul_add(b.splat(entry(3 + k)), *nk, lo);
-        }
-        let hi = b.mul_add(row8, b.splat(entry(14)), zc[1]);
-        store_col(b, &[lo, hi], s, c);
-    }
-    // exact symmetry: upper from lower where anything changed (rows or columns 0..8)
-    for c in 1..N {
-        for r in 0..c.min(9) {
-            s[c * N + r] = s[r * N + c];
-        }
-    }
 }
 
 /// Result of [`correct`] and [`correct_ukf`].
@@ -405,7 +277,7 @@ pub(crate) enum FastOutcome {
 /// S is not positive definite. (Against `L·Lᵀ`, the only division per step is the pivot's
 /// reciprocal, and no square root sits on the sequential chain.)
 #[inline(always)]
-fn ldl_lower<A: Arith, const M: usize>(
+pub(crate) fn ldl_lower<A: Arith, const M: usize>(
     l: &mut [[f64; M]; M],
     inv: &mut [f64; M],
     m: usize,
@@ -465,11 +337,7 @@ fn whiten<A: Arith, const M: usize>(
 /// Overwrites the first `m` columns `w_k` with `W·L⁻ᵀ`, L unit lower triangular (forward
 /// substitution over columns: `w_k ← w_k − Σ_{j<k} L_kj·w_j`).
 #[inline(always)]
-fn solve_right_lower_t<A: Arith, const M: usize>(
-    w: &mut [Col; M],
-    l: &[[f64; M]; M],
-    m: usize,
-) {
+fn solve_right_lower_t<A: Arith, const M: usize>(w: &mut [Col; M], l: &[[f64; M]; M], m: usize) {
     for k in 1..m {
         let (done, rest) = w.split_at_mut(k);
         let wk = &mut rest[0];
@@ -485,108 +353,6 @@ fn probe(chk: &mut Col, col: &Col) {
     for r in 0..PAD {
         chk[r] += col[r] * 0.0;
     }
-}
-
-/// The EKF update on the index set `idx` (m = M = idx.len() ≤ 15, a compile-time size so
-/// the small loops unroll and the scratch arrays are only as large as needed), reading `z_I`
-/// and `R_II` from the measurement (`R`'s diagonal repaired as [`crate::measurement`]
-/// specifies).
-#[inline(always)]
-fn correct_impl<A: Arith, const M: usize>(
-    x: &mut StateVector,
-    p: &mut StateCovariance,
-    idx: &[usize; M],
-    zm: &StateVector,
-    rm: &StateCovariance,
-    thr2: f64,
-) -> FastOutcome {
-    let mut cols = load_all(p.as_slice());
-    // w[k] = P[:, idx[k]]
-    let mut w: [Col; M] = core::array::from_fn(|k| cols[idx[k]]);
-    // S = P_II + R_II (lower triangle)
-    let mut l = [[0.0; M]; M];
-    for a in 0..M {
-        let i = idx[a];
-        for b in 0..a {
-            l[a][b] = w[b][i] + rm[(i, idx[b])];
-        }
-        let d = rm[(i, i)].abs();
-        l[a][a] = w[a][i] + if d >= MIN_VARIANCE { d } else { MIN_VARIANCE };
-    }
-    let mut inv = [0.0; M];
-    if !ldl_lower::<A, M>(&mut l, &mut inv, M) {
-        return FastOutcome::NotPd;
-    }
-    let mut nu = [0.0; M];
-    let mut y = [0.0; M];
-    let d2 = whiten::<A, M>(&l, idx, |a| zm[idx[a]], x, &mut nu, &mut y);
-    if !(d2 < thr2) {
-        return FastOutcome::Rejected(d2);
-    }
-    // W = P·Hᵀ·L⁻ᵀ·D^(−1/2) (so W·Wᵀ = P·Hᵀ·S⁻¹·H·P), y = D^(−1/2)·L⁻¹·ν
-    solve_right_lower_t::<A, M>(&mut w, &l, M);
-    for k in 0..M {
-        let sk = inv[k].sqrt();
-        scale(&mut w[k], sk);
-        y[k] *= sk;
-    }
-    // x += W·y
-    let mut xv = [0.0; PAD];
-    xv[..N].copy_from_slice(x.as_slice());
-    for k in 0..M {
-        axpy::<A>(&mut xv, &w[k], y[k]);
-    }
-    x.as_mut_slice().copy_from_slice(&xv[..N]);
-    // P −= W·Wᵀ, column by column: entry (r, c) subtracts Σₖ W_k[c]·W_k[r] in the same order
-    // as entry (c, r), so a symmetric P stays exactly symmetric
-    let mut chk = [0.0; PAD];
-    let mut diag_ok = true;
-    for c in 0..N {
-        let mut acc = cols[c];
-        for k in 0..M {
-            axpy::<A>(&mut acc, &w[k], -w[k][c]);
-        }
-        probe(&mut chk, &acc);
-        diag_ok &= acc[c] > 0.0;
-        cols[c] = acc;
-    }
-    store_all(&cols, p.as_mut_slice());
-    FastOutcome::Accepted {
-        clean: diag_ok && chk.iter().sum::<f64>() == 0.0,
-    }
-}
-
-/// [`correct_impl`] at the size of `idx` (1 ≤ m ≤ 15).
-#[inline(always)]
-fn correct_sized<A: Arith>(
-    x: &mut StateVector,
-    p: &mut StateCovariance,
-    idx: &[usize],
-    zm: &StateVector,
-    rm: &StateCovariance,
-    thr2: f64,
-) -> FastOutcome {
-    macro_rules! sized {
-        ($($m:literal)*) => {
-            match idx.len() {
-                $($m => correct_impl::<A, $m>(x, p, idx.try_into().unwrap(), zm, rm, thr2),)*
-                m => panic!("fast::correct: {m} indices (1 to 15 expected)"),
-            }
-        };
-    }
-    sized!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15)
-}
-
-simd_dispatch! {
-    /// [`correct_impl`] in the best build for this CPU.
-    pub(crate) fn correct(
-        x: &mut StateVector,
-        p: &mut StateCovariance,
-        idx: &[usize],
-        z: &StateVector,
-        r: &StateCovariance,
-        thr2: f64,
-    ) -> FastOutcome => correct_sized
 }
 
 /// The UKF update of [`crate::ukf`] with rl's covariance rule, for a selection H on `idx`:
@@ -818,9 +584,6 @@ mod tests {
                 prop_assert!(rel_err(&q, &dense) < 1e-12);
                 prop_assert_eq!(q, q.transpose());
             }
-            let mut q = p0;
-            propagate_symmetric(&mut q, &blocks);
-            prop_assert_eq!(q, p);
             // an asymmetric input: the symmetric part of J·P·Jᵀ, as the reference symmetrises
             let mut r = p0;
             r[(2, 9)] += 0.01;

@@ -22,6 +22,7 @@
 pub mod config;
 pub mod control;
 pub mod ekf;
+mod ekf_kernels;
 pub mod eskf;
 pub mod fast;
 pub mod filter;

@@ -397,13 +397,19 @@ impl ProcessNoise {
         self.symmetric
     }
 
-    /// Adds `Δ·Q̃` to P; `x` is the state whose velocities scale the dynamic variant.
-    pub fn add_to(&self, p: &mut StateCovariance, x: &StateVector, dt: f64) {
-        let s2 = if self.dynamic {
+    /// The factor on the pose block (rows and columns 0–5) of Q at state `x`: `‖(v, ω)‖²`
+    /// for the dynamic variant, else 1.
+    pub fn pose_scale(&self, x: &StateVector) -> f64 {
+        if self.dynamic {
             (VX..=VYAW).map(|i| x[i] * x[i]).sum::<f64>()
         } else {
             1.0
-        };
+        }
+    }
+
+    /// Adds `Δ·Q̃` to P; `x` is the state whose velocities scale the dynamic variant.
+    pub fn add_to(&self, p: &mut StateCovariance, x: &StateVector, dt: f64) {
+        let s2 = self.pose_scale(x);
         if self.diagonal {
             for i in 0..STATE_SIZE {
                 let f = if i < 6 { s2 * dt } else { dt };

@@ -11,9 +11,10 @@
 //! [`crate::fast`]) that stay in registers.
 //!
 //! A backend value is a token: [`Avx2::new`] and [`Avx512::new`] return one only when the CPU
-//! has the instructions, which is what makes the `unsafe` intrinsic calls sound. The kernels
-//! are `#[inline(always)]` and called from functions compiled with those instructions enabled
-//! ([`Lanes::run`]), so the intrinsics inline into straight-line code.
+//! has the instructions, which is what makes the `unsafe` intrinsic calls sound. A kernel is a
+//! [`Kernel`] whose `apply` is `#[inline(always)]`; [`Lanes::run`] calls it from a function
+//! compiled with the backend's instructions enabled, so the kernel and the intrinsics inline
+//! into one straight-line function ([`dispatch`] picks the best backend).
 
 use crate::fast::{Arith, Fused, Plain};
 
@@ -23,13 +24,11 @@ pub(crate) trait Lanes: Copy {
     type V: Copy;
     /// Scalar `a·b + c` with the same rounding as [`Lanes::mul_add`].
     type A: Arith;
-    /// Runs `f` in a function compiled for this backend's instructions.
-    fn run<R>(self, f: impl FnOnce() -> R) -> R;
+    /// Runs `k` in a function compiled for this backend's instructions.
+    fn run<K: Kernel>(self, k: K) -> K::Output;
     fn splat(self, a: f64) -> Self::V;
     /// `s[0..8]`.
     fn load(self, s: &[f64]) -> Self::V;
-    /// `s[0..7]`, lane 7 zero.
-    fn load7(self, s: &[f64]) -> Self::V;
     /// Writes `s[0..8]`.
     fn store(self, v: Self::V, s: &mut [f64]);
     /// Writes `s[0..7]` (lane 7 is dropped).
@@ -39,8 +38,10 @@ pub(crate) trait Lanes: Copy {
     /// `c − a·b`.
     fn neg_mul_add(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V;
     fn mul(self, a: Self::V, b: Self::V) -> Self::V;
-    fn add(self, a: Self::V, b: Self::V) -> Self::V;
-    fn to_array(self, v: Self::V) -> [f64; 8];
+    /// Lane i from `a` where bit i of `mask` is set, else from `b`.
+    fn select(self, mask: u8, a: Self::V, b: Self::V) -> Self::V;
+    /// The 8×8 transpose: lane r of output c is lane c of input r.
+    fn transpose8(self, r: [Self::V; 8]) -> [Self::V; 8];
 }
 
 /// Plain loops over `[f64; 8]` (any CPU; multiply and add rounded separately).
@@ -51,8 +52,8 @@ impl Lanes for Scalar {
     type V = [f64; 8];
     type A = Plain;
     #[inline(always)]
-    fn run<R>(self, f: impl FnOnce() -> R) -> R {
-        f()
+    fn run<K: Kernel>(self, k: K) -> K::Output {
+        k.apply(self)
     }
     #[inline(always)]
     fn splat(self, a: f64) -> Self::V {
@@ -61,12 +62,6 @@ impl Lanes for Scalar {
     #[inline(always)]
     fn load(self, s: &[f64]) -> Self::V {
         s[..8].try_into().unwrap()
-    }
-    #[inline(always)]
-    fn load7(self, s: &[f64]) -> Self::V {
-        let mut v = [0.0; 8];
-        v[..7].copy_from_slice(&s[..7]);
-        v
     }
     #[inline(always)]
     fn store(self, v: Self::V, s: &mut [f64]) {
@@ -89,12 +84,24 @@ impl Lanes for Scalar {
         core::array::from_fn(|i| a[i] * b[i])
     }
     #[inline(always)]
-    fn add(self, a: Self::V, b: Self::V) -> Self::V {
-        core::array::from_fn(|i| a[i] + b[i])
+    fn select(self, mask: u8, a: Self::V, b: Self::V) -> Self::V {
+        let mut out = b;
+        for i in 0..8 {
+            if mask & (1 << i) != 0 {
+                out[i] = a[i];
+            }
+        }
+        out
     }
     #[inline(always)]
-    fn to_array(self, v: Self::V) -> [f64; 8] {
-        v
+    fn transpose8(self, r: [Self::V; 8]) -> [Self::V; 8] {
+        let mut out = [[0.0; 8]; 8];
+        for c in 0..8 {
+            for k in 0..8 {
+                out[c][k] = r[k][c];
+            }
+        }
+        out
     }
 }
 
@@ -129,13 +136,13 @@ mod x86 {
         type V = (__m256d, __m256d);
         type A = Fused;
         #[inline(always)]
-        fn run<R>(self, f: impl FnOnce() -> R) -> R {
+        fn run<K: Kernel>(self, k: K) -> K::Output {
             #[target_feature(enable = "avx2,fma")]
-            fn inner<R>(f: impl FnOnce() -> R) -> R {
-                f()
+            fn inner<K: Kernel, B: Lanes>(b: B, k: K) -> K::Output {
+                k.apply(b)
             }
             // SAFETY: the token exists only when the CPU has AVX2 and FMA.
-            unsafe { inner(f) }
+            unsafe { inner(self, k) }
         }
         #[inline(always)]
         fn splat(self, a: f64) -> Self::V {
@@ -149,15 +156,10 @@ mod x86 {
         #[inline(always)]
         fn load(self, s: &[f64]) -> Self::V {
             let s = &s[..8];
-            unsafe { (_mm256_loadu_pd(s.as_ptr()), _mm256_loadu_pd(s.as_ptr().add(4))) }
-        }
-        #[inline(always)]
-        fn load7(self, s: &[f64]) -> Self::V {
-            let s = &s[..7];
             unsafe {
                 (
                     _mm256_loadu_pd(s.as_ptr()),
-                    _mm256_maskload_pd(s.as_ptr().add(4), mask3()),
+                    _mm256_loadu_pd(s.as_ptr().add(4)),
                 )
             }
         }
@@ -179,25 +181,71 @@ mod x86 {
         }
         #[inline(always)]
         fn mul_add(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V {
-            unsafe { (_mm256_fmadd_pd(a.0, b.0, c.0), _mm256_fmadd_pd(a.1, b.1, c.1)) }
+            unsafe {
+                (
+                    _mm256_fmadd_pd(a.0, b.0, c.0),
+                    _mm256_fmadd_pd(a.1, b.1, c.1),
+                )
+            }
         }
         #[inline(always)]
         fn neg_mul_add(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V {
-            unsafe { (_mm256_fnmadd_pd(a.0, b.0, c.0), _mm256_fnmadd_pd(a.1, b.1, c.1)) }
+            unsafe {
+                (
+                    _mm256_fnmadd_pd(a.0, b.0, c.0),
+                    _mm256_fnmadd_pd(a.1, b.1, c.1),
+                )
+            }
         }
         #[inline(always)]
         fn mul(self, a: Self::V, b: Self::V) -> Self::V {
             unsafe { (_mm256_mul_pd(a.0, b.0), _mm256_mul_pd(a.1, b.1)) }
         }
         #[inline(always)]
-        fn add(self, a: Self::V, b: Self::V) -> Self::V {
-            unsafe { (_mm256_add_pd(a.0, b.0), _mm256_add_pd(a.1, b.1)) }
+        fn select(self, mask: u8, a: Self::V, b: Self::V) -> Self::V {
+            let bit = |i: u8| -(((mask >> i) & 1) as i64);
+            unsafe {
+                let m0 = _mm256_castsi256_pd(_mm256_setr_epi64x(bit(0), bit(1), bit(2), bit(3)));
+                let m1 = _mm256_castsi256_pd(_mm256_setr_epi64x(bit(4), bit(5), bit(6), bit(7)));
+                (
+                    _mm256_blendv_pd(b.0, a.0, m0),
+                    _mm256_blendv_pd(b.1, a.1, m1),
+                )
+            }
         }
         #[inline(always)]
-        fn to_array(self, v: Self::V) -> [f64; 8] {
-            let mut out = [0.0; 8];
-            self.store(v, &mut out);
-            out
+        fn transpose8(self, r: [Self::V; 8]) -> [Self::V; 8] {
+            // four 4×4 transposes: the quadrant (rows 4q.., lanes 4h..) goes to (h, q)
+            #[inline(always)]
+            fn t4(a: __m256d, b: __m256d, c: __m256d, d: __m256d) -> [__m256d; 4] {
+                // SAFETY: AVX, implied by the Avx2 token of the only caller.
+                unsafe {
+                    let t0 = _mm256_unpacklo_pd(a, b);
+                    let t1 = _mm256_unpackhi_pd(a, b);
+                    let t2 = _mm256_unpacklo_pd(c, d);
+                    let t3 = _mm256_unpackhi_pd(c, d);
+                    [
+                        _mm256_permute2f128_pd(t0, t2, 0x20),
+                        _mm256_permute2f128_pd(t1, t3, 0x20),
+                        _mm256_permute2f128_pd(t0, t2, 0x31),
+                        _mm256_permute2f128_pd(t1, t3, 0x31),
+                    ]
+                }
+            }
+            let a = t4(r[0].0, r[1].0, r[2].0, r[3].0);
+            let b = t4(r[4].0, r[5].0, r[6].0, r[7].0);
+            let c = t4(r[0].1, r[1].1, r[2].1, r[3].1);
+            let d = t4(r[4].1, r[5].1, r[6].1, r[7].1);
+            [
+                (a[0], b[0]),
+                (a[1], b[1]),
+                (a[2], b[2]),
+                (a[3], b[3]),
+                (c[0], d[0]),
+                (c[1], d[1]),
+                (c[2], d[2]),
+                (c[3], d[3]),
+            ]
         }
     }
 
@@ -219,13 +267,13 @@ mod x86 {
         type V = __m512d;
         type A = Fused;
         #[inline(always)]
-        fn run<R>(self, f: impl FnOnce() -> R) -> R {
+        fn run<K: Kernel>(self, k: K) -> K::Output {
             #[target_feature(enable = "avx512f,avx2,fma")]
-            fn inner<R>(f: impl FnOnce() -> R) -> R {
-                f()
+            fn inner<K: Kernel, B: Lanes>(b: B, k: K) -> K::Output {
+                k.apply(b)
             }
             // SAFETY: the token exists only when the CPU has these features.
-            unsafe { inner(f) }
+            unsafe { inner(self, k) }
         }
         #[inline(always)]
         fn splat(self, a: f64) -> Self::V {
@@ -237,11 +285,6 @@ mod x86 {
         fn load(self, s: &[f64]) -> Self::V {
             let s = &s[..8];
             unsafe { _mm512_loadu_pd(s.as_ptr()) }
-        }
-        #[inline(always)]
-        fn load7(self, s: &[f64]) -> Self::V {
-            let s = &s[..7];
-            unsafe { _mm512_maskz_loadu_pd(0x7f, s.as_ptr()) }
         }
         #[inline(always)]
         fn store(self, v: Self::V, s: &mut [f64]) {
@@ -266,69 +309,126 @@ mod x86 {
             unsafe { _mm512_mul_pd(a, b) }
         }
         #[inline(always)]
-        fn add(self, a: Self::V, b: Self::V) -> Self::V {
-            unsafe { _mm512_add_pd(a, b) }
+        fn select(self, mask: u8, a: Self::V, b: Self::V) -> Self::V {
+            unsafe { _mm512_mask_blend_pd(mask, b, a) }
         }
         #[inline(always)]
-        fn to_array(self, v: Self::V) -> [f64; 8] {
-            let mut out = [0.0; 8];
-            self.store(v, &mut out);
-            out
+        fn transpose8(self, r: [Self::V; 8]) -> [Self::V; 8] {
+            unsafe {
+                // pairs: t[2i] = (r[2i][0], r[2i+1][0], r[2i][2], r[2i+1][2], …), t[2i+1] the odd lanes
+                let mut t = [_mm512_setzero_pd(); 8];
+                for i in 0..4 {
+                    t[2 * i] = _mm512_unpacklo_pd(r[2 * i], r[2 * i + 1]);
+                    t[2 * i + 1] = _mm512_unpackhi_pd(r[2 * i], r[2 * i + 1]);
+                }
+                // quadruples of rows, then the two halves
+                let lo2 = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13);
+                let hi2 = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
+                let mut u = [_mm512_setzero_pd(); 8];
+                for (q, base) in [(0, 0), (1, 4)] {
+                    for odd in 0..2 {
+                        let (a, c) = (t[base + odd], t[base + 2 + odd]);
+                        u[4 * q + odd] = _mm512_permutex2var_pd(a, lo2, c);
+                        u[4 * q + 2 + odd] = _mm512_permutex2var_pd(a, hi2, c);
+                    }
+                }
+                let lo4 = _mm512_setr_epi64(0, 1, 2, 3, 8, 9, 10, 11);
+                let hi4 = _mm512_setr_epi64(4, 5, 6, 7, 12, 13, 14, 15);
+                let mut out = [_mm512_setzero_pd(); 8];
+                for c in 0..4 {
+                    out[c] = _mm512_permutex2var_pd(u[c], lo4, u[4 + c]);
+                    out[4 + c] = _mm512_permutex2var_pd(u[c], hi4, u[4 + c]);
+                }
+                out
+            }
         }
     }
 }
 
-/// Runs `$body` (an expression using the backend value bound to `$b`) with the best backend
-/// this CPU supports.
-macro_rules! with_best_lanes {
-    ($b:ident => $body:expr) => {{
-        #[cfg(target_arch = "x86_64")]
-        {
-            if let Some($b) = $crate::simd::Avx512::new() {
-                return $crate::simd::Lanes::run($b, || $body);
-            }
-            if let Some($b) = $crate::simd::Avx2::new() {
-                return $crate::simd::Lanes::run($b, || $body);
-            }
-        }
-        let $b = $crate::simd::Scalar;
-        $crate::simd::Lanes::run($b, || $body)
-    }};
+/// A computation over vectors, generic in the backend. `apply` must be `#[inline(always)]`
+/// so that it compiles inside the backend's [`Lanes::run`].
+pub(crate) trait Kernel {
+    type Output;
+    fn apply<B: Lanes>(self, b: B) -> Self::Output;
 }
-pub(crate) use with_best_lanes;
+
+/// Runs `k` with the best backend this CPU supports.
+#[inline]
+pub(crate) fn dispatch<K: Kernel>(k: K) -> K::Output {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if let Some(b) = Avx512::new() {
+            return b.run(k);
+        }
+        if let Some(b) = Avx2::new() {
+            return b.run(k);
+        }
+    }
+    Scalar.run(k)
+}
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    struct Exercise;
+    impl Kernel for Exercise {
+        type Output = ();
+        #[inline(always)]
+        fn apply<B: Lanes>(self, b: B) {
+            exercise(b)
+        }
+    }
+
+    fn arr<B: Lanes>(b: B, v: B::V) -> [f64; 8] {
+        let mut out = [0.0; 8];
+        b.store(v, &mut out);
+        out
+    }
+
     fn exercise<B: Lanes>(b: B) {
         let s: Vec<f64> = (0..16).map(|i| i as f64 + 0.5).collect();
         let v = b.load(&s);
-        assert_eq!(b.to_array(v), [0.5, 1.5, 2.5, 3.5, 4.5, 5.5, 6.5, 7.5]);
-        let w = b.load7(&s[8..15]);
-        assert_eq!(b.to_array(w), [8.5, 9.5, 10.5, 11.5, 12.5, 13.5, 14.5, 0.0]);
+        assert_eq!(arr(b, v), [0.5, 1.5, 2.5, 3.5, 4.5, 5.5, 6.5, 7.5]);
+        let w = b.load(&s[8..16]);
         let two = b.splat(2.0);
-        assert_eq!(b.to_array(b.mul_add(two, v, w))[0], 9.5);
-        assert_eq!(b.to_array(b.neg_mul_add(two, v, w))[7], -15.0);
-        assert_eq!(b.to_array(b.mul(two, v))[3], 7.0);
-        assert_eq!(b.to_array(b.add(two, v))[6], 8.5);
+        assert_eq!(arr(b, b.mul_add(two, v, w))[0], 9.5);
+        assert_eq!(arr(b, b.neg_mul_add(two, v, w))[7], 0.5);
+        assert_eq!(arr(b, b.mul(two, v))[3], 7.0);
+        assert_eq!(
+            arr(b, b.select(0b1000_0101, v, w)),
+            [0.5, 9.5, 2.5, 11.5, 12.5, 13.5, 14.5, 7.5]
+        );
         let mut out = [9.0; 8];
         b.store7(w, &mut out);
         assert_eq!(out, [8.5, 9.5, 10.5, 11.5, 12.5, 13.5, 14.5, 9.0]);
         b.store(v, &mut out);
         assert_eq!(out, [0.5, 1.5, 2.5, 3.5, 4.5, 5.5, 6.5, 7.5]);
+        // transpose: entry (r, c) = 10·r + c
+        let rows: Vec<[f64; 8]> = (0..8)
+            .map(|r| core::array::from_fn(|c| (10 * r + c) as f64))
+            .collect();
+        let mut vs = [b.splat(0.0); 8];
+        for r in 0..8 {
+            vs[r] = b.load(&rows[r]);
+        }
+        let t = b.transpose8(vs);
+        for c in 0..8 {
+            let expect: [f64; 8] = core::array::from_fn(|r| (10 * r + c) as f64);
+            assert_eq!(arr(b, t[c]), expect);
+        }
     }
 
     #[test]
     fn every_backend_loads_stores_and_multiplies() {
-        exercise(Scalar);
+        Scalar.run(Exercise);
         #[cfg(target_arch = "x86_64")]
         {
             if let Some(b) = Avx2::new() {
-                b.run(|| exercise(b));
+                b.run(Exercise);
             }
             if let Some(b) = Avx512::new() {
-                b.run(|| exercise(b));
+                b.run(Exercise);
             }
         }
     }

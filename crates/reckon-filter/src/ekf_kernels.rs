@@ -1,0 +1,621 @@
+//! The EKF's covariance kernels on explicit vectors ([`crate::simd`]), over a padded copy of
+//! P that the EKF keeps as its working matrix ([`PaddedCov`]: 15 columns of 16 entries, the
+//! 16th always 0, 64-byte aligned). Each column is two 8-lane vectors; every load and store
+//! is a whole aligned vector, so a load always finds the value it needs in a single earlier
+//! store (a load that spans several stores, or a masked one, waits until they reach the
+//! cache). The filter's `nalgebra` P is written after each kernel, for readers only.
+//!
+//! - [`predict`]: `P ← J·P·Jᵀ + Q̃·Δ` for an exactly symmetric P and the rl Jacobian
+//!   `J = I + N` (only N's rows 0–8 are non-zero): `Z = P·Jᵀ` on the 9 changed columns (column
+//!   updates), `F = J·Z` on them (rows 0–7 as one vector: broadcasts of Z's entries times the
+//!   8-row columns of N; row 8 is `z₈ + Δ·z₁₄`). The lower triangle of F is kept and mirrored
+//!   into the upper one by two 8×8 register transposes, so the result is exactly symmetric;
+//!   then `Q̃·Δ` is added (the pose block of Q scaled by rl's dynamic factor). The operations
+//!   are in the order of [`crate::fast::propagate`], so the two agree to the last bit before
+//!   the noise is added.
+//! - [`correct`]: the masked update (as [`crate::fast`] documents it): `S = P_II + R_II`
+//!   factored as `L·D·Lᵀ` (scalar, unrolled at the compile-time size M of the index set),
+//!   `W = P·Hᵀ·L⁻ᵀ·D^(−1/2)` by forward substitution on columns, `x += W·y`, `P −= W·Wᵀ`
+//!   column by column (entry (r, c) and (c, r) subtract the same products in the same order,
+//!   so a symmetric P stays exactly symmetric), with the finiteness and positive-diagonal
+//!   check of [`crate::filter::repair_covariance`] folded in.
+
+use crate::fast::{Arith, FastOutcome, ldl_lower};
+use crate::measurement::MIN_VARIANCE;
+use crate::model::JacobianBlocks;
+use crate::simd::{Kernel, Lanes, dispatch};
+use crate::state::{STATE_SIZE, StateCovariance, StateVector, is_angle};
+
+const N: usize = STATE_SIZE;
+
+/// A 15×15 matrix as 15 aligned columns of 16 entries (entry 15 of each column is 0).
+#[derive(Debug, Clone, PartialEq)]
+#[repr(C, align(64))]
+pub(crate) struct PaddedCov([[f64; 16]; N]);
+
+impl PaddedCov {
+    pub(crate) fn from_matrix(p: &StateCovariance) -> Self {
+        let mut out = [[0.0; 16]; N];
+        for (c, col) in out.iter_mut().enumerate() {
+            col[..N].copy_from_slice(&p.as_slice()[c * N..(c + 1) * N]);
+        }
+        Self(out)
+    }
+
+    /// The entry at row r, column c.
+    #[inline(always)]
+    fn at(&self, r: usize, c: usize) -> f64 {
+        self.0[c][r]
+    }
+}
+
+/// A column as two vectors: rows 0–7 and rows 8–15.
+type ColV<B> = [<B as Lanes>::V; 2];
+
+#[inline(always)]
+fn load<B: Lanes>(b: B, m: &PaddedCov, c: usize) -> ColV<B> {
+    [b.load(&m.0[c][..8]), b.load(&m.0[c][8..])]
+}
+
+#[inline(always)]
+fn store<B: Lanes>(b: B, v: &ColV<B>, m: &mut PaddedCov, c: usize) {
+    b.store(v[0], &mut m.0[c][..8]);
+    b.store(v[1], &mut m.0[c][8..]);
+}
+
+/// `acc + a·v` on a column.
+#[inline(always)]
+fn mul_add<B: Lanes>(b: B, a: f64, v: &ColV<B>, acc: ColV<B>) -> ColV<B> {
+    let a = b.splat(a);
+    [b.mul_add(a, v[0], acc[0]), b.mul_add(a, v[1], acc[1])]
+}
+
+/// Writes the padded matrix into the filter's `nalgebra` P (nothing on the filter's path
+/// reads it back, so these stores never hold up a load).
+#[inline(always)]
+fn export<B: Lanes>(b: B, m: &PaddedCov, p: &mut StateCovariance) {
+    let s = p.as_mut_slice();
+    for c in 0..N {
+        let v = load(b, m, c);
+        b.store(v[0], &mut s[c * N..]);
+        b.store7(v[1], &mut s[c * N + 8..]);
+    }
+}
+
+/// The process noise of one predict: `Q̃·Δ` = `q` scaled by `pose_dt` in the pose block (rows
+/// and columns 0–5) and by `dt` elsewhere.
+pub(crate) struct NoiseStep<'a> {
+    pub q: &'a PaddedCov,
+    pub pose_dt: f64,
+    pub dt: f64,
+}
+
+/// `pad ← J·pad·Jᵀ + Q̃·Δ` (pad exactly symmetric on entry, not checked), then `p ← pad`.
+pub(crate) fn predict(
+    pad: &mut PaddedCov,
+    p: &mut StateCovariance,
+    j: &JacobianBlocks,
+    noise: &NoiseStep<'_>,
+) {
+    struct K<'a>(
+        &'a mut PaddedCov,
+        &'a mut StateCovariance,
+        &'a JacobianBlocks,
+        &'a NoiseStep<'a>,
+    );
+    impl Kernel for K<'_> {
+        type Output = ();
+        #[inline(always)]
+        fn apply<B: Lanes>(self, b: B) {
+            predict_lanes(b, self.0, self.2, self.3);
+            export(b, self.0, self.1);
+        }
+    }
+    dispatch(K(pad, p, j, noise))
+}
+
+/// `Z = P·Jᵀ` on the columns 0–8 (the others equal P's).
+#[inline(always)]
+fn times_jacobian_t<B: Lanes>(b: B, m: &PaddedCov, j: &JacobianBlocks) -> [ColV<B>; 9] {
+    let zero = b.splat(0.0);
+    let mut z = [[zero, zero]; 9];
+    for r in 0..3 {
+        let mut acc = load(b, m, r);
+        for k in 0..3 {
+            acc = mul_add(b, j.pos_ang[(r, k)], &load(b, m, 3 + k), acc);
+        }
+        for k in 0..3 {
+            acc = mul_add(b, j.pos_vel[(r, k)], &load(b, m, 6 + k), acc);
+        }
+        for k in 0..3 {
+            acc = mul_add(b, j.pos_acc[(r, k)], &load(b, m, 12 + k), acc);
+        }
+        z[r] = acc;
+    }
+    for a in 0..3 {
+        let mut acc = load(b, m, 3 + a);
+        for k in 0..2 {
+            // column ψ of ∂ang/∂ang is zero
+            acc = mul_add(b, j.ang_ang[(a, k)], &load(b, m, 3 + k), acc);
+        }
+        for k in 0..3 {
+            acc = mul_add(b, j.ang_rate[(a, k)], &load(b, m, 9 + k), acc);
+        }
+        z[3 + a] = acc;
+    }
+    for v in 0..3 {
+        z[6 + v] = mul_add(b, j.dt, &load(b, m, 12 + v), load(b, m, 6 + v));
+    }
+    z
+}
+
+/// N's rows 0–7 in its non-zero columns 3–14, as vectors.
+#[inline(always)]
+fn n_columns<B: Lanes>(b: B, j: &JacobianBlocks) -> [B::V; 12] {
+    let mut nc = [[0.0f64; 8]; 12];
+    for k in 0..3 {
+        for r in 0..3 {
+            nc[k][r] = j.pos_ang[(r, k)];
+            nc[3 + k][r] = j.pos_vel[(r, k)];
+            nc[9 + k][r] = j.pos_acc[(r, k)];
+            nc[6 + k][3 + r] = j.ang_rate[(r, k)];
+        }
+    }
+    for k in 0..2 {
+        for a in 0..3 {
+            nc[k][3 + a] = j.ang_ang[(a, k)];
+        }
+    }
+    nc[9][6] = j.dt;
+    nc[10][7] = j.dt;
+    let zero = b.splat(0.0);
+    let mut out = [zero; 12];
+    for k in 0..12 {
+        out[k] = b.load(&nc[k]);
+    }
+    out
+}
+
+/// Lane mask of the lanes below `c`.
+#[inline(always)]
+fn below(c: usize) -> u8 {
+    ((1u16 << c) - 1) as u8
+}
+
+#[inline(always)]
+fn predict_lanes<B: Lanes>(b: B, m: &mut PaddedCov, j: &JacobianBlocks, noise: &NoiseStep<'_>) {
+    let z = times_jacobian_t(b, m, j);
+    let ncol = n_columns(b, j);
+    let mut e0 = [0.0; 8];
+    e0[0] = j.dt;
+    let row8 = b.load(&e0);
+    // F = J·Z on the changed columns
+    let zero = b.splat(0.0);
+    let mut f = [[zero, zero]; 9];
+    for c in 0..9 {
+        let mut zs = [0.0; 16];
+        b.store(z[c][0], &mut zs[..8]);
+        b.store(z[c][1], &mut zs[8..]);
+        let mut lo = z[c][0];
+        for k in 0..12 {
+            lo = b.mul_add(b.splat(zs[3 + k]), ncol[k], lo);
+        }
+        f[c] = [lo, b.mul_add(row8, b.splat(zs[14]), z[c][1])];
+    }
+    // the lower triangle mirrored: t[c][r] = F[c][r] (row c of columns 0–7, rows 0–7),
+    // u[l][r] = F[8 + l][r] (rows 8–15 of columns 0–7)
+    let mut lo8 = [zero; 8];
+    let mut hi8 = [zero; 8];
+    for c in 0..8 {
+        lo8[c] = f[c][0];
+        hi8[c] = f[c][1];
+    }
+    let t = b.transpose8(lo8);
+    let u = b.transpose8(hi8);
+    let mut row8_of = [0.0; 8];
+    b.store(f[8][1], &mut row8_of);
+    let mut g = [[zero, zero]; N];
+    for c in 0..8 {
+        g[c] = [b.select(below(c), t[c], f[c][0]), f[c][1]];
+    }
+    g[8] = [u[0], f[8][1]];
+    for c in 9..N {
+        let own = load(b, m, c);
+        g[c] = [u[c - 8], b.select(1, b.splat(row8_of[c - 8]), own[1])];
+    }
+    // + Q̃·Δ
+    let mut pose = [noise.dt; 8];
+    pose[..6].fill(noise.pose_dt);
+    let (pose, dt) = (b.load(&pose), b.splat(noise.dt));
+    for c in 0..N {
+        let q = load(b, noise.q, c);
+        let s_lo = if c < 6 { pose } else { dt };
+        let v = [b.mul_add(q[0], s_lo, g[c][0]), b.mul_add(q[1], dt, g[c][1])];
+        store(b, &v, m, c);
+    }
+}
+
+/// The masked EKF update of the module docs on the index set `idx` (1 ≤ m ≤ 15, validated
+/// and sorted), then `p ← pad`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn correct(
+    x: &mut StateVector,
+    pad: &mut PaddedCov,
+    p: &mut StateCovariance,
+    idx: &[usize],
+    z: &StateVector,
+    r: &StateCovariance,
+    thr2: f64,
+) -> FastOutcome {
+    struct K<'a> {
+        x: &'a mut StateVector,
+        pad: &'a mut PaddedCov,
+        p: &'a mut StateCovariance,
+        idx: &'a [usize],
+        z: &'a StateVector,
+        r: &'a StateCovariance,
+        thr2: f64,
+    }
+    impl Kernel for K<'_> {
+        type Output = FastOutcome;
+        #[inline(always)]
+        fn apply<B: Lanes>(self, b: B) -> FastOutcome {
+            macro_rules! sized {
+                ($($m:literal)*) => {
+                    match self.idx.len() {
+                        $($m => correct_lanes::<B, $m>(
+                            b, self.x, self.pad, self.idx.try_into().unwrap(), self.z, self.r,
+                            self.thr2,
+                        ),)*
+                        m => panic!("ekf_kernels::correct: {m} indices (1 to 15 expected)"),
+                    }
+                };
+            }
+            let out = sized!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
+            if matches!(out, FastOutcome::Accepted { .. }) {
+                export(b, self.pad, self.p);
+            }
+            out
+        }
+    }
+    dispatch(K {
+        x,
+        pad,
+        p,
+        idx,
+        z,
+        r,
+        thr2,
+    })
+}
+
+#[inline(always)]
+fn correct_lanes<B: Lanes, const M: usize>(
+    b: B,
+    x: &mut StateVector,
+    m: &mut PaddedCov,
+    idx: &[usize; M],
+    zm: &StateVector,
+    rm: &StateCovariance,
+    thr2: f64,
+) -> FastOutcome {
+    // S = P_II + R_II (lower triangle), R's diagonal repaired
+    let mut l = [[0.0; M]; M];
+    for a in 0..M {
+        let i = idx[a];
+        for c in 0..a {
+            l[a][c] = m.at(i, idx[c]) + rm[(i, idx[c])];
+        }
+        let d = rm[(i, i)].abs();
+        l[a][a] = m.at(i, i) + if d >= MIN_VARIANCE { d } else { MIN_VARIANCE };
+    }
+    let mut inv = [0.0; M];
+    if !ldl_lower::<B::A, M>(&mut l, &mut inv, M) {
+        return FastOutcome::NotPd;
+    }
+    // y = L⁻¹·ν (ν wrapped on angles), d² = Σ yₐ²/Dₐ
+    let mut y = [0.0; M];
+    let mut d2 = 0.0;
+    for a in 0..M {
+        let i = idx[a];
+        let mut d = zm[i] - x[i];
+        if is_angle(i) {
+            d = reckon_core::rotation::wrap_angle(d);
+        }
+        for k in 0..a {
+            d = B::A::fma(-l[a][k], y[k], d);
+        }
+        y[a] = d;
+        d2 += d * d / l[a][a];
+    }
+    if !(d2 < thr2) {
+        return FastOutcome::Rejected(d2);
+    }
+    // W = P·Hᵀ·L⁻ᵀ (forward substitution over columns), then scaled by D^(−1/2), as y
+    let zero = b.splat(0.0);
+    let mut w = [[zero, zero]; M];
+    for k in 0..M {
+        w[k] = load(b, m, idx[k]);
+        for jj in 0..k {
+            let a = b.splat(l[k][jj]);
+            w[k] = [
+                b.neg_mul_add(a, w[jj][0], w[k][0]),
+                b.neg_mul_add(a, w[jj][1], w[k][1]),
+            ];
+        }
+    }
+    let mut dx = [zero, zero];
+    let mut ws = [[0.0f64; 16]; M];
+    for k in 0..M {
+        let sk = inv[k].sqrt();
+        let s = b.splat(sk);
+        w[k] = [b.mul(w[k][0], s), b.mul(w[k][1], s)];
+        dx = mul_add(b, y[k] * sk, &w[k], dx);
+        b.store(w[k][0], &mut ws[k][..8]);
+        b.store(w[k][1], &mut ws[k][8..]);
+    }
+    // x += W·y (x is written by scalar code elsewhere: added entry by entry, never loaded
+    // as a vector)
+    let mut dxs = [0.0; 16];
+    b.store(dx[0], &mut dxs[..8]);
+    b.store(dx[1], &mut dxs[8..]);
+    for r in 0..N {
+        x[r] += dxs[r];
+    }
+    // P −= W·Wᵀ column by column, with the finiteness probe (v·0 is 0 for finite v)
+    let mut chk = [zero, zero];
+    for c in 0..N {
+        let mut acc = load(b, m, c);
+        for k in 0..M {
+            let a = b.splat(ws[k][c]);
+            acc = [
+                b.neg_mul_add(a, w[k][0], acc[0]),
+                b.neg_mul_add(a, w[k][1], acc[1]),
+            ];
+        }
+        chk = [
+            b.mul_add(acc[0], zero, chk[0]),
+            b.mul_add(acc[1], zero, chk[1]),
+        ];
+        store(b, &acc, m, c);
+    }
+    let mut probe = [0.0; 16];
+    b.store(chk[0], &mut probe[..8]);
+    b.store(chk[1], &mut probe[8..]);
+    let mut sum = 0.0;
+    let mut diag_ok = true;
+    for c in 0..N {
+        sum += probe[c];
+        diag_ok &= m.at(c, c) > 0.0;
+    }
+    FastOutcome::Accepted {
+        clean: diag_ok && sum == 0.0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fast::{Fused, Plain, propagate_impl};
+    use crate::model::{jacobian_blocks, jacobian_dense};
+    use proptest::prelude::*;
+
+    fn random_psd(a: &[f64], ridge: f64) -> StateCovariance {
+        let m = StateCovariance::from_column_slice(a);
+        let p = m * m.transpose() + StateCovariance::identity() * ridge;
+        (p + p.transpose()) * 0.5
+    }
+
+    fn rel_err(a: &StateCovariance, b: &StateCovariance) -> f64 {
+        (a - b).abs().max() / b.abs().max().max(1e-300)
+    }
+
+    /// The backends this CPU has.
+    fn backends() -> Vec<Backend> {
+        let mut out = vec![Backend::Scalar];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if crate::simd::Avx2::new().is_some() {
+                out.push(Backend::Avx2);
+            }
+            if crate::simd::Avx512::new().is_some() {
+                out.push(Backend::Avx512);
+            }
+        }
+        out
+    }
+
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    enum Backend {
+        Scalar,
+        Avx2,
+        Avx512,
+    }
+
+    /// `predict_lanes` then `export` on the chosen backend.
+    fn predict_on(
+        be: Backend,
+        pad: &mut PaddedCov,
+        p: &mut StateCovariance,
+        j: &JacobianBlocks,
+        n: &NoiseStep<'_>,
+    ) {
+        struct K<'a>(
+            &'a mut PaddedCov,
+            &'a mut StateCovariance,
+            &'a JacobianBlocks,
+            &'a NoiseStep<'a>,
+        );
+        impl Kernel for K<'_> {
+            type Output = ();
+            #[inline(always)]
+            fn apply<B: Lanes>(self, b: B) {
+                predict_lanes(b, self.0, self.2, self.3);
+                export(b, self.0, self.1);
+            }
+        }
+        let k = K(pad, p, j, n);
+        match be {
+            Backend::Scalar => crate::simd::Scalar.run(k),
+            #[cfg(target_arch = "x86_64")]
+            Backend::Avx2 => crate::simd::Avx2::new().unwrap().run(k),
+            #[cfg(target_arch = "x86_64")]
+            Backend::Avx512 => crate::simd::Avx512::new().unwrap().run(k),
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => unreachable!(),
+        }
+    }
+
+    /// `correct_lanes` (m = 3 or 9) then `export` on the chosen backend.
+    fn correct_on(
+        be: Backend,
+        x: &mut StateVector,
+        pad: &mut PaddedCov,
+        p: &mut StateCovariance,
+        idx: &[usize],
+        z: &StateVector,
+        r: &StateCovariance,
+    ) -> FastOutcome {
+        struct K<'a>(
+            &'a mut StateVector,
+            &'a mut PaddedCov,
+            &'a mut StateCovariance,
+            &'a [usize],
+            &'a StateVector,
+            &'a StateCovariance,
+        );
+        impl Kernel for K<'_> {
+            type Output = FastOutcome;
+            #[inline(always)]
+            fn apply<B: Lanes>(self, b: B) -> FastOutcome {
+                let out = match self.3.len() {
+                    3 => correct_lanes::<B, 3>(
+                        b,
+                        self.0,
+                        self.1,
+                        self.3.try_into().unwrap(),
+                        self.4,
+                        self.5,
+                        f64::INFINITY,
+                    ),
+                    _ => correct_lanes::<B, 9>(
+                        b,
+                        self.0,
+                        self.1,
+                        self.3.try_into().unwrap(),
+                        self.4,
+                        self.5,
+                        f64::INFINITY,
+                    ),
+                };
+                export(b, self.1, self.2);
+                out
+            }
+        }
+        let k = K(x, pad, p, idx, z, r);
+        match be {
+            Backend::Scalar => crate::simd::Scalar.run(k),
+            #[cfg(target_arch = "x86_64")]
+            Backend::Avx2 => crate::simd::Avx2::new().unwrap().run(k),
+            #[cfg(target_arch = "x86_64")]
+            Backend::Avx512 => crate::simd::Avx512::new().unwrap().run(k),
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => unreachable!(),
+        }
+    }
+
+    proptest! {
+        /// `J·P·Jᵀ + Q̃·Δ` against the dense product on every backend; exactly symmetric, the
+        /// padding lane stays 0, the exported P equals the working copy; with Q = 0 the same
+        /// bits as `fast::propagate`'s builds of the same arithmetic.
+        #[test]
+        fn predict_equals_dense_on_every_backend(
+            v in proptest::collection::vec(-1.2f64..1.2, 15),
+            a in proptest::collection::vec(-1.0f64..1.0, 225),
+            qa in proptest::collection::vec(-0.3f64..0.3, 225),
+            dt in 0.001f64..0.2,
+            s2 in 0.0f64..4.0,
+        ) {
+            let x = StateVector::from_column_slice(&v);
+            let blocks = jacobian_blocks(&x, dt);
+            let j = jacobian_dense(&blocks);
+            let p0 = random_psd(&a, 0.1);
+            let q = random_psd(&qa, 0.01);
+            let mut qt = q;
+            for r in 0..N {
+                for c in 0..N {
+                    qt[(r, c)] *= if r < 6 && c < 6 { s2 * dt } else { dt };
+                }
+            }
+            let dense = j * p0 * j.transpose() + qt;
+            let q_pad = PaddedCov::from_matrix(&q);
+            let zero_pad = PaddedCov::from_matrix(&StateCovariance::zeros());
+            for be in backends() {
+                let mut pad = PaddedCov::from_matrix(&p0);
+                let mut p = StateCovariance::zeros();
+                let step = NoiseStep { q: &q_pad, pose_dt: s2 * dt, dt };
+                predict_on(be, &mut pad, &mut p, &blocks, &step);
+                assert!(rel_err(&p, &dense) < 1e-12, "{be:?}");
+                assert_eq!(p, p.transpose(), "{be:?}");
+                assert_eq!(pad, PaddedCov::from_matrix(&p), "{be:?}");
+                assert!(pad.0.iter().all(|c| c[15] == 0.0), "{be:?}");
+                // noise-free: bit-equal to the reference propagation with the same rounding
+                let mut pad = PaddedCov::from_matrix(&p0);
+                let step = NoiseStep { q: &zero_pad, pose_dt: 0.0, dt };
+                predict_on(be, &mut pad, &mut p, &blocks, &step);
+                let mut r = p0;
+                if be == Backend::Scalar {
+                    propagate_impl::<Plain>(&mut r, &blocks, true);
+                } else {
+                    propagate_impl::<Fused>(&mut r, &blocks, true);
+                }
+                assert_eq!(p, r, "{be:?}");
+            }
+        }
+
+        /// The update agrees across backends (to rounding), keeps P exactly symmetric and
+        /// the padding lane 0, and matches the textbook `K = P·Hᵀ·S⁻¹` update.
+        #[test]
+        fn correct_agrees_across_backends(
+            a in proptest::collection::vec(-1.0f64..1.0, 225),
+            zs in proptest::collection::vec(-2.0f64..2.0, 15),
+            imu in any::<bool>(),
+        ) {
+            let p0 = random_psd(&a, 0.05);
+            let idx: &[usize] = if imu { &[3, 4, 5, 9, 10, 11, 12, 13, 14] } else { &[6, 7, 11] };
+            let z = StateVector::from_column_slice(&zs);
+            let mut r = StateCovariance::zeros();
+            for &i in idx {
+                r[(i, i)] = 0.1 + 0.01 * i as f64;
+            }
+            // textbook reference
+            let m = idx.len();
+            let h = nalgebra::DMatrix::<f64>::from_fn(m, N, |a, c| if idx[a] == c { 1.0 } else { 0.0 });
+            let pd = nalgebra::DMatrix::<f64>::from_column_slice(N, N, p0.as_slice());
+            let rd = nalgebra::DMatrix::<f64>::from_fn(m, m, |a, c| r[(idx[a], idx[c])]);
+            let nu = nalgebra::DVector::<f64>::from_fn(m, |a, _| {
+                let d = z[idx[a]];
+                if is_angle(idx[a]) { reckon_core::rotation::wrap_angle(d) } else { d }
+            });
+            let k = &pd * h.transpose() * (&h * &pd * h.transpose() + &rd).try_inverse().unwrap();
+            let x_ref = &k * &nu;
+            let p_ref = &pd - &k * &h * &pd;
+            let scale = p_ref.abs().max();
+            for be in backends() {
+                let mut x = StateVector::zeros();
+                let mut pad = PaddedCov::from_matrix(&p0);
+                let mut p = StateCovariance::zeros();
+                let out = correct_on(be, &mut x, &mut pad, &mut p, idx, &z, &r);
+                assert_eq!(out, FastOutcome::Accepted { clean: true }, "{be:?}");
+                assert_eq!(p, p.transpose(), "{be:?}");
+                assert!(pad.0.iter().all(|c| c[15] == 0.0), "{be:?}");
+                for i in 0..N {
+                    assert!((x[i] - x_ref[i]).abs() < 1e-9 * x_ref.abs().max().max(1.0), "{be:?} x[{i}]");
+                    for c in 0..N {
+                        assert!((p[(i, c)] - p_ref[(i, c)]).abs() < 1e-9 * scale, "{be:?} P[{i},{c}]");
+                    }
+                }
+            }
+        }
+    }
+}
