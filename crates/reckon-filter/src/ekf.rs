@@ -1,13 +1,13 @@
 //! Extended Kalman filter over the rl 15-state model (rl `Ekf`, reference §2–§3).
 //!
 //! Predict: `x⁺ = f(x)` (control applied first, see [`crate::control`]),
-//! `P⁺ = J·P·Jᵀ + Δ·Q̃` with the structured product ([`crate::ekf_kernels::predict`];
+//! `P⁺ = J·P·Jᵀ + Δ·Q̃` with the structured product (`ekf_kernels::predict`;
 //! [`crate::fast::propagate`] when P is not exactly symmetric).
 //!
 //! Correct (set I of m indices, H selects I):
 //! `S = P_II + R_II = L·Lᵀ` (Cholesky), `y = L⁻¹·ν`, `d² = yᵀy` (the Mahalanobis distance,
 //! gated as rl: reject when `d² ≥ thr²`), `W = P·Hᵀ·L⁻ᵀ` (15×m), `x ← x + W·y`,
-//! `P ← P − W·Wᵀ` ([`crate::ekf_kernels::correct`]). This equals rl's `K = P·Hᵀ·S⁻¹`, `x + K·ν` and the Joseph form
+//! `P ← P − W·Wᵀ` (`ekf_kernels::correct`). This equals rl's `K = P·Hᵀ·S⁻¹`, `x + K·ν` and the Joseph form
 //! `(I−KH)·P·(I−KH)ᵀ + K·R·Kᵀ` (identical for the optimal gain), at ~225·m multiply-adds instead
 //! of the dense 15×15 products, and is exactly symmetric. When S is not positive definite the
 //! update falls back to rl's explicit inverse and dense Joseph form.
@@ -129,10 +129,12 @@ impl Filter for Ekf {
             }
         };
         // the fast kernel already checked what repair_covariance checks
-        let mut p = self.p;
-        if check && repair_covariance(&mut p, 1e-12) {
-            self.repairs += 1;
-            self.set_covariance(p);
+        if check {
+            let mut p = self.p;
+            if repair_covariance(&mut p, 1e-12) {
+                self.repairs += 1;
+                self.set_covariance(p);
+            }
         }
         out
     }

@@ -2,7 +2,9 @@
 //! columns so the compiler vectorises them, and compiled three times: for the baseline target,
 //! with AVX2+FMA and with AVX-512F+FMA (picked at run time). Same arithmetic as the nalgebra
 //! reference code in [`crate::model`], [`crate::ekf`] and [`crate::ukf`] (tests compare them),
-//! up to rounding: the SIMD builds contract `a·b + c` into one FMA.
+//! up to rounding: the SIMD builds contract `a·b + c` into one FMA. The EKF's own predict and
+//! update run on explicit vectors instead (`ekf_kernels`); what is here serves the
+//! UKF and the EKF's predict of a P that is not exactly symmetric.
 //!
 //! Layout: a covariance is loaded as 15 columns of 16 lanes; lane 15 of column c holds the
 //! neighbouring entry `P[0, c+1]` (a plain over-read of the contiguous storage, 0 for the last
@@ -14,10 +16,8 @@
 //!   are non-zero): `Z = P·Jᵀ` as column updates, then `J·Z` on the 9 changed columns with the
 //!   rows 0..8 as one 8-lane vector (broadcasts of Z's entries times N's columns); the lower
 //!   triangle is mirrored, so the result is exactly symmetric.
-//! - `correct`: the masked EKF update: gather the m columns `P·Hᵀ`, factor the m×m `S`
-//!   (as `L·D·Lᵀ`), forward substitution on columns (`W = P·Hᵀ·L⁻ᵀ·D^(−1/2)`), `x += W·y`,
-//!   `P −= W·Wᵀ` as m·15 column updates (exactly symmetric by construction); the finiteness
-//!   and positive-diagonal check of [`crate::filter::repair_covariance`] is folded in.
+//! - `ldl_lower`: the `L·D·Lᵀ` factorisation of the innovation covariance S, shared with the
+//!   EKF update.
 //! - `correct_ukf`: rl's UKF update for a selection H (see the function).
 //! - `ukf_factor`, `ukf_covariance`: the pieces of the UKF predict (see [`crate::ukf`]).
 
@@ -258,7 +258,7 @@ pub fn propagate(p: &mut StateCovariance, j: &JacobianBlocks) {
     propagate_dispatch(p, j, false)
 }
 
-/// Result of [`correct`] and [`correct_ukf`].
+/// Result of [`correct_ukf`] and [`crate::ekf_kernels::correct`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) enum FastOutcome {
     /// Fused; `clean` when every entry of the new P is finite and every variance positive

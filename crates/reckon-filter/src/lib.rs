@@ -6,7 +6,8 @@
 //! - [`measurement`]: prepared measurements, index selection, variance repair, gating.
 //! - [`control`]: the `use_control` term (limits and gains).
 //! - [`filter`]: the [`Filter`] trait every kind implements, [`FilterKind`].
-//! - [`ekf`], [`ukf`]: the two rl filters; [`fast`]: their vectorised kernels.
+//! - [`ekf`], [`ukf`]: the two rl filters; `ekf_kernels` (on explicit vectors, `simd`) and
+//!   [`fast`] (auto-vectorised): their kernels.
 //! - [`config`]: typed [`FilterConfig`] from rl YAML (ROS 1 / ROS 2) or reckon TOML, presets.
 //! - [`frames`]: static transforms and lookups.
 //! - [`prepare`]: turning messages into measurements (frames, masks, IMU pipeline, gravity).
