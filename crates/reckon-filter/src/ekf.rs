@@ -17,17 +17,18 @@ use crate::ekf_kernels::{NoiseStep, PaddedCov};
 use crate::fast::FastOutcome;
 use crate::filter::{Filter, repair_covariance};
 use crate::measurement::{Correction, Measurement, dispatch_size, gather};
-use crate::model::{ProcessNoise, TrigCache, jacobian_blocks_with, transition_with};
+use crate::model::{ProcessNoise, TrigCache, jacobian_blocks_with, transition_from_blocks};
 use crate::state::*;
 use nalgebra::{SMatrix, SVector};
+use std::cell::OnceCell;
 
 /// The EKF.
 #[derive(Debug, Clone)]
 pub struct Ekf {
     x: StateVector,
-    /// P as the filter reports it, written after every step.
-    p: StateCovariance,
-    /// The working copy of P the kernels read and write (equal to `p`).
+    /// P as the filter reports it: made from `pad` on the first read after a step.
+    p: OnceCell<StateCovariance>,
+    /// P as the kernels read and write it.
     pad: PaddedCov,
     noise: ProcessNoise,
     /// Q, padded like `pad`.
@@ -43,7 +44,7 @@ impl Ekf {
     pub fn new(x0: StateVector, p0: StateCovariance, noise: ProcessNoise) -> Self {
         Self {
             x: x0,
-            p: p0,
+            p: OnceCell::from(p0),
             pad: PaddedCov::from_matrix(&p0),
             q_pad: PaddedCov::from_matrix(&noise.q),
             noise,
@@ -55,11 +56,11 @@ impl Ekf {
 }
 
 impl Ekf {
-    /// Replaces P (both copies).
+    /// Replaces P.
     fn set_covariance(&mut self, p: StateCovariance) {
-        self.p = p;
         self.pad = PaddedCov::from_matrix(&p);
         self.p_symmetric = crate::fast::is_symmetric(&p);
+        self.p = OnceCell::from(p);
     }
 }
 
@@ -68,7 +69,7 @@ impl Filter for Ekf {
         &self.x
     }
     fn covariance(&self) -> &StateCovariance {
-        &self.p
+        self.p.get_or_init(|| self.pad.to_matrix())
     }
     fn reset_to(&mut self, x: StateVector, p: StateCovariance) {
         self.x = x;
@@ -83,18 +84,20 @@ impl Filter for Ekf {
         if let Some(c) = control {
             apply_control(&mut self.x, c, dt);
         }
-        self.x = transition_with(&self.x, &trig, dt);
+        self.x = transition_from_blocks(&self.x, &blocks);
         if self.p_symmetric {
             let step = NoiseStep {
                 q: &self.q_pad,
                 pose_dt: self.noise.pose_scale(&prior) * dt,
                 dt,
             };
-            crate::ekf_kernels::predict(&mut self.pad, &mut self.p, &blocks, &step);
+            crate::ekf_kernels::predict(&mut self.pad, &blocks, &step);
+            self.p.take();
         } else {
-            crate::fast::propagate(&mut self.p, &blocks);
-            self.noise.add_to(&mut self.p, &prior, dt);
-            self.pad = PaddedCov::from_matrix(&self.p);
+            let mut p = self.pad.to_matrix();
+            crate::fast::propagate(&mut p, &blocks);
+            self.noise.add_to(&mut p, &prior, dt);
+            self.set_covariance(p);
         }
         self.p_symmetric = self.noise.is_symmetric();
     }
@@ -109,7 +112,6 @@ impl Filter for Ekf {
         let (out, check) = match crate::ekf_kernels::correct(
             &mut self.x,
             &mut self.pad,
-            &mut self.p,
             idx,
             &m.z,
             &m.r,
@@ -117,12 +119,13 @@ impl Filter for Ekf {
         ) {
             // (W·Wᵀ keeps an exactly symmetric P so)
             FastOutcome::Accepted { clean } => {
+                self.p.take();
                 wrap_state_angles(&mut self.x);
                 (Correction::Accepted, !clean)
             }
             FastOutcome::Rejected(d2) => (Correction::Rejected { mahalanobis2: d2 }, false),
             FastOutcome::NotPd => {
-                let mut p = self.p;
+                let mut p = self.pad.to_matrix();
                 let out = dispatch_size!(n, correct_fixed, &mut self.x, &mut p, idx, m);
                 self.set_covariance(p);
                 (out, out == Correction::Accepted)
@@ -130,7 +133,7 @@ impl Filter for Ekf {
         };
         // the fast kernel already checked what repair_covariance checks
         if check {
-            let mut p = self.p;
+            let mut p = self.pad.to_matrix();
             if repair_covariance(&mut p, 1e-12) {
                 self.repairs += 1;
                 self.set_covariance(p);

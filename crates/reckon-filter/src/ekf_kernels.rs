@@ -3,7 +3,7 @@
 //! 16th always 0, 64-byte aligned). Each column is two 8-lane vectors; every load and store
 //! is a whole aligned vector, so a load always finds the value it needs in a single earlier
 //! store (a load that spans several stores, or a masked one, waits until they reach the
-//! cache). The filter's `nalgebra` P is written after each kernel, for readers only.
+//! cache). The filter's `nalgebra` P is made from it when someone asks for it.
 //!
 //! - [`predict`]: `P ← J·P·Jᵀ + Q̃·Δ` for an exactly symmetric P and the rl Jacobian
 //!   `J = I + N` (only N's rows 0–8 are non-zero): `Z = P·Jᵀ` on the 9 changed columns (column
@@ -42,6 +42,10 @@ impl PaddedCov {
         Self(out)
     }
 
+    pub(crate) fn to_matrix(&self) -> StateCovariance {
+        StateCovariance::from_fn(|r, c| self.0[c][r])
+    }
+
     /// The entry at row r, column c.
     #[inline(always)]
     fn at(&self, r: usize, c: usize) -> f64 {
@@ -70,18 +74,6 @@ fn mul_add<B: Lanes>(b: B, a: f64, v: &ColV<B>, acc: ColV<B>) -> ColV<B> {
     [b.mul_add(a, v[0], acc[0]), b.mul_add(a, v[1], acc[1])]
 }
 
-/// Writes the padded matrix into the filter's `nalgebra` P (nothing on the filter's path
-/// reads it back, so these stores never hold up a load).
-#[inline(always)]
-fn export<B: Lanes>(b: B, m: &PaddedCov, p: &mut StateCovariance) {
-    let s = p.as_mut_slice();
-    for c in 0..N {
-        let v = load(b, m, c);
-        b.store(v[0], &mut s[c * N..]);
-        b.store7(v[1], &mut s[c * N + 8..]);
-    }
-}
-
 /// The process noise of one predict: `Q̃·Δ` = `q` scaled by `pose_dt` in the pose block (rows
 /// and columns 0–5) and by `dt` elsewhere.
 pub(crate) struct NoiseStep<'a> {
@@ -90,28 +82,17 @@ pub(crate) struct NoiseStep<'a> {
     pub dt: f64,
 }
 
-/// `pad ← J·pad·Jᵀ + Q̃·Δ` (pad exactly symmetric on entry, not checked), then `p ← pad`.
-pub(crate) fn predict(
-    pad: &mut PaddedCov,
-    p: &mut StateCovariance,
-    j: &JacobianBlocks,
-    noise: &NoiseStep<'_>,
-) {
-    struct K<'a>(
-        &'a mut PaddedCov,
-        &'a mut StateCovariance,
-        &'a JacobianBlocks,
-        &'a NoiseStep<'a>,
-    );
+/// `pad ← J·pad·Jᵀ + Q̃·Δ` (pad exactly symmetric on entry, not checked).
+pub(crate) fn predict(pad: &mut PaddedCov, j: &JacobianBlocks, noise: &NoiseStep<'_>) {
+    struct K<'a>(&'a mut PaddedCov, &'a JacobianBlocks, &'a NoiseStep<'a>);
     impl Kernel for K<'_> {
         type Output = ();
         #[inline(always)]
         fn apply<B: Lanes>(self, b: B) {
-            predict_lanes(b, self.0, self.2, self.3);
-            export(b, self.0, self.1);
+            predict_lanes(b, self.0, self.1, self.2);
         }
     }
-    dispatch(K(pad, p, j, noise))
+    dispatch(K(pad, j, noise))
 }
 
 /// `Z = P·Jᵀ` on the columns 0–8 (the others equal P's).
@@ -236,12 +217,10 @@ fn predict_lanes<B: Lanes>(b: B, m: &mut PaddedCov, j: &JacobianBlocks, noise: &
 }
 
 /// The masked EKF update of the module docs on the index set `idx` (1 ≤ m ≤ 15, validated
-/// and sorted), then `p ← pad`.
-#[allow(clippy::too_many_arguments)]
+/// and sorted).
 pub(crate) fn correct(
     x: &mut StateVector,
     pad: &mut PaddedCov,
-    p: &mut StateCovariance,
     idx: &[usize],
     z: &StateVector,
     r: &StateCovariance,
@@ -250,7 +229,6 @@ pub(crate) fn correct(
     struct K<'a> {
         x: &'a mut StateVector,
         pad: &'a mut PaddedCov,
-        p: &'a mut StateCovariance,
         idx: &'a [usize],
         z: &'a StateVector,
         r: &'a StateCovariance,
@@ -271,17 +249,12 @@ pub(crate) fn correct(
                     }
                 };
             }
-            let out = sized!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
-            if matches!(out, FastOutcome::Accepted { .. }) {
-                export(b, self.pad, self.p);
-            }
-            out
+            sized!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15)
         }
     }
     dispatch(K {
         x,
         pad,
-        p,
         idx,
         z,
         r,
@@ -432,7 +405,7 @@ mod tests {
         Avx512,
     }
 
-    /// `predict_lanes` then `export` on the chosen backend.
+    /// `predict_lanes` on the chosen backend, P read back.
     fn predict_on(
         be: Backend,
         pad: &mut PaddedCov,
@@ -440,21 +413,15 @@ mod tests {
         j: &JacobianBlocks,
         n: &NoiseStep<'_>,
     ) {
-        struct K<'a>(
-            &'a mut PaddedCov,
-            &'a mut StateCovariance,
-            &'a JacobianBlocks,
-            &'a NoiseStep<'a>,
-        );
+        struct K<'a>(&'a mut PaddedCov, &'a JacobianBlocks, &'a NoiseStep<'a>);
         impl Kernel for K<'_> {
             type Output = ();
             #[inline(always)]
             fn apply<B: Lanes>(self, b: B) {
-                predict_lanes(b, self.0, self.2, self.3);
-                export(b, self.0, self.1);
+                predict_lanes(b, self.0, self.1, self.2);
             }
         }
-        let k = K(pad, p, j, n);
+        let k = K(pad, j, n);
         match be {
             Backend::Scalar => crate::simd::Scalar.run(k),
             #[cfg(target_arch = "x86_64")]
@@ -464,9 +431,10 @@ mod tests {
             #[cfg(not(target_arch = "x86_64"))]
             _ => unreachable!(),
         }
+        *p = pad.to_matrix();
     }
 
-    /// `correct_lanes` (m = 3 or 9) then `export` on the chosen backend.
+    /// `correct_lanes` (m = 3 or 9) on the chosen backend, P read back.
     fn correct_on(
         be: Backend,
         x: &mut StateVector,
@@ -479,7 +447,6 @@ mod tests {
         struct K<'a>(
             &'a mut StateVector,
             &'a mut PaddedCov,
-            &'a mut StateCovariance,
             &'a [usize],
             &'a StateVector,
             &'a StateCovariance,
@@ -488,32 +455,30 @@ mod tests {
             type Output = FastOutcome;
             #[inline(always)]
             fn apply<B: Lanes>(self, b: B) -> FastOutcome {
-                let out = match self.3.len() {
+                match self.2.len() {
                     3 => correct_lanes::<B, 3>(
                         b,
                         self.0,
                         self.1,
-                        self.3.try_into().unwrap(),
+                        self.2.try_into().unwrap(),
+                        self.3,
                         self.4,
-                        self.5,
                         f64::INFINITY,
                     ),
                     _ => correct_lanes::<B, 9>(
                         b,
                         self.0,
                         self.1,
-                        self.3.try_into().unwrap(),
+                        self.2.try_into().unwrap(),
+                        self.3,
                         self.4,
-                        self.5,
                         f64::INFINITY,
                     ),
-                };
-                export(b, self.1, self.2);
-                out
+                }
             }
         }
-        let k = K(x, pad, p, idx, z, r);
-        match be {
+        let k = K(x, pad, idx, z, r);
+        let out = match be {
             Backend::Scalar => crate::simd::Scalar.run(k),
             #[cfg(target_arch = "x86_64")]
             Backend::Avx2 => crate::simd::Avx2::new().unwrap().run(k),
@@ -521,7 +486,9 @@ mod tests {
             Backend::Avx512 => crate::simd::Avx512::new().unwrap().run(k),
             #[cfg(not(target_arch = "x86_64"))]
             _ => unreachable!(),
-        }
+        };
+        *p = pad.to_matrix();
+        out
     }
 
     proptest! {
@@ -557,7 +524,6 @@ mod tests {
                 predict_on(be, &mut pad, &mut p, &blocks, &step);
                 assert!(rel_err(&p, &dense) < 1e-12, "{be:?}");
                 assert_eq!(p, p.transpose(), "{be:?}");
-                assert_eq!(pad, PaddedCov::from_matrix(&p), "{be:?}");
                 assert!(pad.0.iter().all(|c| c[15] == 0.0), "{be:?}");
                 // noise-free: bit-equal to the reference propagation with the same rounding
                 let mut pad = PaddedCov::from_matrix(&p0);

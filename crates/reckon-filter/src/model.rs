@@ -283,22 +283,45 @@ pub fn jacobian_blocks_with(x: &StateVector, t: &Trig, dt: f64) -> JacobianBlock
         0.0,
     );
     let (q, rr) = (x[VPITCH], x[VYAW]);
-    let tp = sp / cp;
-    let c2 = cp * cp;
+    // one division: 1/cos θ
+    let ic = 1.0 / cp;
+    let tp = sp * ic;
+    let ic2 = ic * ic;
     let mut ang_ang = Matrix3::zeros();
     ang_ang[(0, 0)] = (cr * tp * q - sr * tp * rr) * dt;
-    ang_ang[(0, 1)] = (sr * q + cr * rr) / c2 * dt;
+    ang_ang[(0, 1)] = (sr * q + cr * rr) * ic2 * dt;
     ang_ang[(1, 0)] = (-sr * q - cr * rr) * dt;
-    ang_ang[(2, 0)] = (cr * q - sr * rr) / cp * dt;
-    ang_ang[(2, 1)] = (sr * q + cr * rr) * sp / c2 * dt;
+    ang_ang[(2, 0)] = (cr * q - sr * rr) * ic * dt;
+    ang_ang[(2, 1)] = (sr * q + cr * rr) * sp * ic2 * dt;
+    let e = Matrix3::new(1.0, sr * tp, cr * tp, 0.0, cr, -sr, 0.0, sr * ic, cr * ic);
     JacobianBlocks {
         pos_ang,
         pos_vel: r * dt,
         pos_acc: r * (0.5 * dt * dt),
         ang_ang,
-        ang_rate: t.euler_rate() * dt,
+        ang_rate: e * dt,
         dt,
     }
+}
+
+/// [`transition`] from the blocks of the Jacobian at the same angles and step (they hold
+/// `R·Δ`, `½R·Δ²` and `E·Δ`, which depend on the angles and Δ only, so `x` may carry other
+/// velocities than the state the blocks were taken at): `pos += (R·Δ)·v + (½R·Δ²)·a`,
+/// `ang += (E·Δ)·ω`, `v += Δ·a`, angles wrapped. Equal to [`transition`] up to rounding.
+pub fn transition_from_blocks(x: &StateVector, j: &JacobianBlocks) -> StateVector {
+    let v = x.fixed_rows::<3>(LINEAR_VELOCITY).into_owned();
+    let w = x.fixed_rows::<3>(ANGULAR_VELOCITY).into_owned();
+    let a = x.fixed_rows::<3>(LINEAR_ACCELERATION).into_owned();
+    let dpos = j.pos_vel * v + j.pos_acc * a;
+    let dang = j.ang_rate * w;
+    let mut out = *x;
+    for k in 0..3 {
+        out[POSITION + k] += dpos[k];
+        out[ORIENTATION + k] += dang[k];
+        out[LINEAR_VELOCITY + k] += a[k] * j.dt;
+    }
+    wrap_state_angles(&mut out);
+    out
 }
 
 /// The dense Jacobian (for tests and reference implementations).
@@ -585,6 +608,29 @@ mod tests {
                 for (p, q) in [(a.sr, b.sr), (a.cr, b.cr), (a.sp, b.sp), (a.cp, b.cp), (a.sy, b.sy), (a.cy, b.cy)] {
                     prop_assert!((p - q).abs() <= 4.0 * f64::EPSILON, "{} vs {}", p, q);
                 }
+            }
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn transition_from_blocks_equals_transition(
+            v in proptest::collection::vec(-1.2f64..1.2, 15),
+            w in proptest::collection::vec(-2.0f64..2.0, 9),
+            dt in 0.001f64..0.2,
+        ) {
+            let x = state(&v);
+            let blocks = jacobian_blocks(&x, dt);
+            // other velocities, rates and accelerations at the same angles (as after control)
+            let mut y = x;
+            for k in 0..9 {
+                y[LINEAR_VELOCITY + k] = w[k];
+            }
+            let a = transition_from_blocks(&y, &blocks);
+            let b = transition(&y, dt);
+            for i in 0..STATE_SIZE {
+                let d = if is_angle(i) { reckon_core::rotation::wrap_angle(a[i] - b[i]) } else { a[i] - b[i] };
+                prop_assert!(d.abs() < 1e-14, "{}: {} vs {}", i, a[i], b[i]);
             }
         }
     }

@@ -31,8 +31,6 @@ pub(crate) trait Lanes: Copy {
     fn load(self, s: &[f64]) -> Self::V;
     /// Writes `s[0..8]`.
     fn store(self, v: Self::V, s: &mut [f64]);
-    /// Writes `s[0..7]` (lane 7 is dropped).
-    fn store7(self, v: Self::V, s: &mut [f64]);
     /// `a·b + c`.
     fn mul_add(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V;
     /// `c − a·b`.
@@ -66,10 +64,6 @@ impl Lanes for Scalar {
     #[inline(always)]
     fn store(self, v: Self::V, s: &mut [f64]) {
         s[..8].copy_from_slice(&v);
-    }
-    #[inline(always)]
-    fn store7(self, v: Self::V, s: &mut [f64]) {
-        s[..7].copy_from_slice(&v[..7]);
     }
     #[inline(always)]
     fn mul_add(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V {
@@ -125,13 +119,6 @@ mod x86 {
         }
     }
 
-    /// `[−1, −1, −1, 0]` as a lane mask: the first three lanes of a 256-bit register.
-    #[inline(always)]
-    fn mask3() -> __m256i {
-        // SAFETY: AVX, implied by the token of the only caller's backend.
-        unsafe { _mm256_setr_epi64x(-1, -1, -1, 0) }
-    }
-
     impl Lanes for Avx2 {
         type V = (__m256d, __m256d);
         type A = Fused;
@@ -169,14 +156,6 @@ mod x86 {
             unsafe {
                 _mm256_storeu_pd(s.as_mut_ptr(), v.0);
                 _mm256_storeu_pd(s.as_mut_ptr().add(4), v.1);
-            }
-        }
-        #[inline(always)]
-        fn store7(self, v: Self::V, s: &mut [f64]) {
-            let s = &mut s[..7];
-            unsafe {
-                _mm256_storeu_pd(s.as_mut_ptr(), v.0);
-                _mm256_maskstore_pd(s.as_mut_ptr().add(4), mask3(), v.1);
             }
         }
         #[inline(always)]
@@ -292,11 +271,6 @@ mod x86 {
             unsafe { _mm512_storeu_pd(s.as_mut_ptr(), v) }
         }
         #[inline(always)]
-        fn store7(self, v: Self::V, s: &mut [f64]) {
-            let s = &mut s[..7];
-            unsafe { _mm512_mask_storeu_pd(s.as_mut_ptr(), 0x7f, v) }
-        }
-        #[inline(always)]
         fn mul_add(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V {
             unsafe { _mm512_fmadd_pd(a, b, c) }
         }
@@ -400,8 +374,6 @@ mod tests {
             [0.5, 9.5, 2.5, 11.5, 12.5, 13.5, 14.5, 7.5]
         );
         let mut out = [9.0; 8];
-        b.store7(w, &mut out);
-        assert_eq!(out, [8.5, 9.5, 10.5, 11.5, 12.5, 13.5, 14.5, 9.0]);
         b.store(v, &mut out);
         assert_eq!(out, [0.5, 1.5, 2.5, 3.5, 4.5, 5.5, 6.5, 7.5]);
         // transpose: entry (r, c) = 10·r + c
