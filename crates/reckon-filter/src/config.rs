@@ -587,10 +587,10 @@ fn resolve(params: &BTreeMap<String, Value>) -> Result<Loaded, ConfigError> {
     b!("smooth_lagged_data", smooth_lagged_data);
     f!("history_length", history_length);
     c.history_length = c.history_length.abs();
-    if c.smooth_lagged_data {
+    if c.history_length > 0.0 && !c.smooth_lagged_data {
         warnings.push(
-            "smooth_lagged_data: lagged-data smoothing is not implemented; late measurements are \
-             fused at the current state"
+            "history_length: has no effect without smooth_lagged_data: true (late measurements \
+             are fused at the current state)"
                 .into(),
         );
     }

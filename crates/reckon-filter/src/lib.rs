@@ -12,6 +12,7 @@
 //! - [`frames`]: static transforms and lookups.
 //! - [`prepare`]: turning messages into measurements (frames, masks, IMU pipeline, gravity).
 //! - [`synthetic`]: the standard synthetic stream (benchmarks, numerics tests).
+//! - `lagged`: the saved states and measurements of `smooth_lagged_data`.
 //! - [`node`]: the rl node loop over [`reckon_core::Record`]s (routing, queue, timing, output).
 //! - `eskf`: the error-state filter (another module owner).
 
@@ -28,6 +29,7 @@ pub mod eskf;
 pub mod fast;
 pub mod filter;
 pub mod frames;
+mod lagged;
 pub mod measurement;
 pub mod model;
 pub mod node;

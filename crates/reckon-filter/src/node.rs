@@ -12,7 +12,8 @@
 //! - **Per measurement**: the first one initialises the filter (measured entries copied into
 //!   state and covariance); later ones predict by `Δ = t − t_filter` when `Δ > 0` and then
 //!   correct; a measurement older than the filter time is fused without prediction and never
-//!   moves time back.
+//!   moves time back — unless `smooth_lagged_data` is on: then the filter goes back to the
+//!   state saved before that stamp and fuses the later measurements again ([`crate::lagged`]).
 //! - **Bad samples** are skipped and counted per topic, never fused: non-finite values or
 //!   variances on fused entries, zero/negative variances, a fused covariance block that is not
 //!   positive definite, stamps going backwards on a topic, missing transforms, wrong types.
@@ -22,6 +23,7 @@ use crate::control::control_acceleration;
 use crate::ekf::Ekf;
 use crate::filter::{Filter, FilterKind};
 use crate::frames::{FrameGraph, frame_key};
+use crate::lagged::{Command, FusedMeasurement, History, SavedState};
 use crate::measurement::{Correction, Measurement};
 use crate::model::ProcessNoise;
 use crate::prepare::*;
@@ -64,6 +66,8 @@ struct Queued {
     seq: u64,
     msg_id: u64,
     meas: Measurement,
+    /// Replayed after a revert: the control command it was first fused under.
+    command: Option<Command>,
 }
 impl PartialEq for Queued {
     fn eq(&self, o: &Self) -> bool {
@@ -127,6 +131,12 @@ pub struct Node {
     base_alias: Option<String>,
     predictions: u64,
     corrections: u64,
+    /// `smooth_lagged_data`: saved states and measurements.
+    history: History,
+    /// The command of the measurement being replayed (else the live one is used).
+    replay_command: Option<Command>,
+    reverts: u64,
+    late: u64,
 }
 
 impl Node {
@@ -203,6 +213,10 @@ impl Node {
             base_alias: None,
             predictions: 0,
             corrections: 0,
+            history: History::default(),
+            replay_command: None,
+            reverts: 0,
+            late: 0,
         })
     }
 
@@ -423,6 +437,7 @@ impl Node {
             seq: self.seq,
             msg_id,
             meas,
+            command: None,
         }));
     }
 
@@ -879,6 +894,14 @@ impl Node {
     /// One periodic update at node time `now`.
     fn cycle(&mut self, now: i64, out: &mut Vec<Estimate>) {
         let mut predict_now = self.config.predict_to_current_time;
+        let smoothing = self.config.smooth_lagged_data;
+        if smoothing
+            && self.initialized
+            && let Some(Reverse(top)) = self.queue.peek()
+            && top.stamp_ns < self.filter_time_ns
+        {
+            self.revert(top.stamp_ns);
+        }
         if !self.queue.is_empty() {
             while let Some(Reverse(top)) = self.queue.peek() {
                 if top.stamp_ns > now {
@@ -887,8 +910,13 @@ impl Node {
                 let Some(Reverse(q)) = self.queue.pop() else {
                     break;
                 };
+                self.replay_command = q.command;
                 let outcome = self.process_measurement(q.stamp_ns, &q.meas);
+                self.replay_command = None;
                 self.part_done(q.msg_id, Some(outcome));
+                if smoothing && self.initialized {
+                    self.remember(q);
+                }
             }
         } else if self.initialized {
             let since = (now - self.filter_time_ns) as f64 * 1e-9;
@@ -900,6 +928,11 @@ impl Node {
             let dt = (now - self.filter_time_ns) as f64 * 1e-9;
             self.predict(now, dt);
             self.filter_time_ns = now;
+        }
+        if smoothing {
+            let keep_ns = (self.config.history_length * 1e9).round() as i64;
+            self.history
+                .prune(self.filter_time_ns.saturating_sub(keep_ns));
         }
         // angular acceleration by finite difference over cycles (§6.6)
         if self.initialized {
@@ -927,12 +960,71 @@ impl Node {
         }
     }
 
+    /// Saves the measurement just fused and the filter after it (`smooth_lagged_data`).
+    fn remember(&mut self, q: Queued) {
+        let command = q.command.unwrap_or((self.command, self.command_time_ns));
+        self.history.record(FusedMeasurement {
+            stamp_ns: q.stamp_ns,
+            seq: q.seq,
+            msg_id: q.msg_id,
+            meas: q.meas,
+            command,
+        });
+        self.history.save(SavedState {
+            t_ns: self.filter_time_ns,
+            x: *self.filter.state(),
+            p: *self.filter.covariance(),
+        });
+    }
+
+    /// Goes back to the state saved before `t_old` and queues the later measurements again.
+    fn revert(&mut self, t_old: i64) {
+        let Some(r) = self.history.revert(t_old - 1) else {
+            return;
+        };
+        if r.too_short {
+            self.warn_once(
+                "history_length",
+                format!(
+                    "smooth_lagged_data: a measurement {:.3} s older than the filter time lies \
+                     beyond the saved history (history_length {} s); replaying from the oldest \
+                     saved state",
+                    (self.filter_time_ns - t_old) as f64 * 1e-9,
+                    self.config.history_length
+                ),
+            );
+        }
+        self.filter.reset_to(r.state.x, r.state.p);
+        self.filter_time_ns = r.state.t_ns;
+        for m in r.replay {
+            self.queue.push(Reverse(Queued {
+                stamp_ns: m.stamp_ns,
+                seq: m.seq,
+                msg_id: m.msg_id,
+                meas: m.meas,
+                command: Some(m.command),
+            }));
+        }
+        self.reverts += 1;
+    }
+
+    /// How often `smooth_lagged_data` went back in time.
+    pub fn reverts(&self) -> u64 {
+        self.reverts
+    }
+
+    /// Measurements fused at a filter time later than their stamp (without prediction).
+    pub fn late_measurements(&self) -> u64 {
+        self.late
+    }
+
     fn predict(&mut self, t_ref: i64, dt: f64) {
+        let (command, command_time) = self
+            .replay_command
+            .unwrap_or((self.command, self.command_time_ns));
         let control = self.config.control.as_ref().map(|c| {
-            let timed_out = self
-                .command_time_ns
-                .is_none_or(|tc| (t_ref - tc) as f64 * 1e-9 >= c.timeout);
-            control_acceleration(c, self.filter.state(), &self.command, timed_out)
+            let timed_out = command_time.is_none_or(|tc| (t_ref - tc) as f64 * 1e-9 >= c.timeout);
+            control_acceleration(c, self.filter.state(), &command, timed_out)
         });
         self.filter.predict(dt, control.as_ref());
         self.predictions += 1;
@@ -962,6 +1054,9 @@ impl Node {
         let dt_ns = stamp - self.filter_time_ns;
         if dt_ns > 0 {
             self.predict(stamp, dt_ns as f64 * 1e-9);
+        }
+        if dt_ns < 0 {
+            self.late += 1;
         }
         let out = self.filter.correct(m);
         self.corrections += 1;
@@ -1390,5 +1485,67 @@ mod tests {
             "{}",
             e.state
         );
+    }
+
+    /// Two odometry topics fusing vx; one message of the second arrives 90 ms late (after a
+    /// newer one of the first was fused; any later and the next message of its own topic
+    /// would come first and the stamp rule would drop it). With `smooth_lagged_data` the node goes back
+    /// and ends exactly (to the bit) where the in-order replay ends; without it, the late message is fused
+    /// at the current state and the end differs.
+    #[test]
+    fn smooth_lagged_data_equals_the_in_order_replay() {
+        let yaml = |smooth: bool| {
+            format!(
+                "ekf_filter_node:\n  ros__parameters:\n    frequency: 30.0\n    sensor_timeout: 100.0\n    two_d_mode: true\n    \
+                 smooth_lagged_data: {smooth}\n    history_length: 2.0\n    \
+                 odom0: /odom_a\n    odom0_config: [false, false, false, false, false, false, true, \
+                 false, false, false, false, true, false, false, false]\n    \
+                 odom1: /odom_b\n    odom1_config: [false, false, false, false, false, false, true, \
+                 false, false, false, false, true, false, false, false]\n"
+            )
+        };
+        let stream = |late: bool| {
+            let mut recs = Vec::new();
+            for k in 0..=30 {
+                let t = k as f64 * 0.1;
+                recs.push(odom(t, 1.0 + 0.3 * t.sin(), 0.2, 1e-2));
+                let mut b = odom(t + 0.05, 1.2 + 0.3 * t.cos(), 0.1, 4e-2);
+                b.topic = "/odom_b".into();
+                if late && k == 10 {
+                    b.log_time_ns += 90_000_000;
+                }
+                recs.push(b);
+            }
+            for r in &mut recs {
+                if r.topic != "/odom_b" {
+                    r.topic = "/odom_a".into();
+                }
+            }
+            recs.sort_by_key(|r| r.log_time_ns);
+            recs
+        };
+        let end = |smooth: bool, late: bool| {
+            let cfg = FilterConfig::from_rl_yaml(&yaml(smooth)).unwrap().config;
+            let mut node = Node::new(cfg, FilterKind::Ekf, &[]).unwrap();
+            run(&mut node, &stream(late));
+            (
+                node.filter().state().clone_owned(),
+                node.late_measurements(),
+                node.reverts(),
+            )
+        };
+        let (in_order, late0, _) = end(false, false);
+        assert_eq!(late0, 0);
+        let (smoothed, late1, reverts) = end(true, true);
+        assert_eq!((late1, reverts), (0, 1));
+        let (plain, late2, _) = end(false, true);
+        assert_eq!(late2, 1);
+        let d_smooth = (smoothed - in_order).abs().max();
+        let d_plain = (plain - in_order).abs().max();
+        // to the last bit: the same predicts and corrects from the same saved state (the long
+        // sensor_timeout keeps prediction-only steps out; with them a revert would also drop
+        // one, and two predicts are not bit-for-bit one of their sum)
+        assert_eq!(d_smooth, 0.0, "smoothed differs by {d_smooth}");
+        assert!(d_plain > 1e-4, "the late message should matter: {d_plain}");
     }
 }

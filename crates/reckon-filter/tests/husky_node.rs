@@ -14,13 +14,25 @@ fn data_dir() -> Option<PathBuf> {
     p.exists().then_some(p)
 }
 
+fn run(config: &str, kind: FilterKind) -> Option<(Node, [f64; 3])> {
+    run_with(config, kind, |_| {}, false)
+}
+
+/// Runs the node on the Husky bag with `config` (edited by `edit`); `stamp_order` replays
+/// the messages sorted by header stamp, each received at its stamp.
 // 1.570796327 is the rounded π/2 of the issue's `--tf` argument, kept as given.
 #[allow(clippy::approx_constant)]
-fn run(config: &str, kind: FilterKind) -> Option<(Node, [f64; 3])> {
+fn run_with(
+    config: &str,
+    kind: FilterKind,
+    edit: impl FnOnce(&mut FilterConfig),
+    stamp_order: bool,
+) -> Option<(Node, [f64; 3])> {
     let dir = data_dir()?;
     let rl = dir.join("robot_localization");
     let text = std::fs::read_to_string(rl.join(config)).unwrap();
-    let cfg = FilterConfig::from_rl_yaml(&text).unwrap().config;
+    let mut cfg = FilterConfig::from_rl_yaml(&text).unwrap().config;
+    edit(&mut cfg);
     let tf = transform_from_xyz_rpy(
         "base_link",
         "imu_link",
@@ -29,8 +41,15 @@ fn run(config: &str, kind: FilterKind) -> Option<(Node, [f64; 3])> {
     );
     let mut node = Node::new(cfg, kind, &[tf]).unwrap();
     let bag = reckon_io::ros1bag::open(&rl.join("test1.bag")).unwrap();
-    for r in bag.records() {
-        node.process(&r.unwrap());
+    let mut records: Vec<_> = bag.records().map(|r| r.unwrap()).collect();
+    if stamp_order {
+        for r in &mut records {
+            r.log_time_ns = r.stamp_ns();
+        }
+        records.sort_by_key(|r| r.log_time_ns);
+    }
+    for r in &records {
+        node.process(r);
     }
     node.finish();
     let s = node.latest().unwrap().state;
@@ -69,4 +88,37 @@ fn husky_ukf_ends_where_robot_localization_expects() {
         node.inputs()
     );
     assert!(d < 1.2910, "UKF final {p:?} is {d} m from {expected:?}");
+}
+
+/// `smooth_lagged_data` (reference §6.4): the IMU on this bag is stamped ~26 ms before it is
+/// received, so without smoothing hundreds of measurements are fused at a later filter time.
+/// With it, none is: the filter goes back and fuses them in stamp order, and the end point
+/// moves toward the one of a replay sorted by stamp (the reference's ~1 cm effect).
+#[test]
+fn smooth_lagged_data_fuses_late_imu_in_stamp_order() {
+    let smooth = |c: &mut FilterConfig| {
+        c.smooth_lagged_data = true;
+        c.history_length = 1.0;
+    };
+    let Some((plain, p_plain)) = run("ekf_bag1.yaml", FilterKind::Ekf) else {
+        eprintln!("skipped: data not found");
+        return;
+    };
+    let (smoothed, p_smooth) = run_with("ekf_bag1.yaml", FilterKind::Ekf, smooth, false).unwrap();
+    let (sorted, p_sorted) = run_with("ekf_bag1.yaml", FilterKind::Ekf, |_| {}, true).unwrap();
+    let (d_plain, d_smooth) = (dist(p_plain, p_sorted), dist(p_smooth, p_sorted));
+    eprintln!(
+        "late: plain {}, smoothed {} ({} reverts), sorted {}; end point from the sorted \
+         replay: plain {d_plain:.4} m, smoothed {d_smooth:.4} m",
+        plain.late_measurements(),
+        smoothed.late_measurements(),
+        smoothed.reverts(),
+        sorted.late_measurements()
+    );
+    assert!(plain.late_measurements() > 500);
+    assert_eq!(smoothed.late_measurements(), 0);
+    assert!(smoothed.reverts() > 100);
+    assert!(d_smooth < d_plain);
+    let expected = [-40.0454, -76.9988, -2.6974];
+    assert!(dist(p_smooth, expected) < 1.0452);
 }

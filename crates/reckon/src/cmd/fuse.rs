@@ -410,9 +410,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "records": res.records,
         "predictions": predictions,
         "corrections": corrections,
+        "late_measurements": node.late_measurements(),
         "covariance_repairs": node.filter().repairs(),
         "warnings": warnings.iter().chain(node.warnings()).collect::<Vec<_>>(),
     });
+    if config.smooth_lagged_data {
+        // how often a lagged measurement sent the filter back to a saved state
+        summary["reverts"] = serde_json::json!(node.reverts());
+    }
     if let Some(m) = truth.into_inner().metrics()? {
         summary["metrics"] = m;
     }
