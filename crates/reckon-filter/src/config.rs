@@ -245,6 +245,9 @@ impl Default for FilterConfig {
 pub struct Loaded {
     pub config: FilterConfig,
     pub warnings: Vec<String>,
+    /// The UKF-only keys the file sets (`alpha`, `kappa`, `beta`): a hint that it was written
+    /// for rl's `ukf_node`.
+    pub ukf_keys: Vec<String>,
 }
 
 impl FilterConfig {
@@ -851,9 +854,15 @@ fn resolve(params: &BTreeMap<String, Value>) -> Result<Loaded, ConfigError> {
             timeout,
         });
     }
+    let ukf_keys = ["alpha", "kappa", "beta"]
+        .into_iter()
+        .filter(|k| params.contains_key(*k))
+        .map(String::from)
+        .collect();
     Ok(Loaded {
         config: c,
         warnings,
+        ukf_keys,
     })
 }
 

@@ -76,6 +76,27 @@ fn husky_bag_ukf() {
     };
     assert_eq!(v["filter"], "ukf");
     check(&v, [-39.7333, -76.9820, -2.4427], 1.2910, "UKF");
+    assert!(
+        v["warnings"].as_array().unwrap().is_empty(),
+        "{}",
+        v["warnings"]
+    );
+}
+
+/// rl's UKF file without `--filter ukf`: the EKF runs, and the summary says why the user may
+/// not have got what they meant.
+#[test]
+fn ukf_config_with_the_default_filter_warns() {
+    let Some(v) = fuse("ukf_bag1.yaml", &[]) else {
+        eprintln!("skipped: data not found");
+        return;
+    };
+    assert_eq!(v["filter"], "ekf");
+    let w = v["warnings"].to_string();
+    assert!(
+        w.contains("alpha, kappa, beta") && w.contains("--filter ukf"),
+        "{w}"
+    );
 }
 
 #[test]

@@ -94,7 +94,11 @@ pub fn parse_tf(s: &str) -> anyhow::Result<TransformStamped> {
 }
 
 /// Loads a filter configuration file (YAML or TOML by extension), returning it and warnings.
-pub fn load_config(path: &Path, node: Option<&str>) -> anyhow::Result<(FilterConfig, Vec<String>)> {
+pub fn load_config(
+    path: &Path,
+    node: Option<&str>,
+    filter: FilterKind,
+) -> anyhow::Result<(FilterConfig, Vec<String>)> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read config {}", path.display()))?;
     let is_toml = path
@@ -106,7 +110,15 @@ pub fn load_config(path: &Path, node: Option<&str>) -> anyhow::Result<(FilterCon
         FilterConfig::from_rl_yaml_node(&text, node)
     }
     .with_context(|| format!("config {}", path.display()))?;
-    Ok((loaded.config, loaded.warnings))
+    let mut warnings = loaded.warnings;
+    if !loaded.ukf_keys.is_empty() && filter == FilterKind::Ekf {
+        warnings.push(format!(
+            "sets {} (UKF parameters, as for rl's ukf_node), but the EKF runs: pass --filter ukf \
+             to run the UKF",
+            loaded.ukf_keys.join(", ")
+        ));
+    }
+    Ok((loaded.config, warnings))
 }
 
 /// `t x y z qx qy qz qw` of an estimate, as text fields (TUM order; the CSV's first columns).
@@ -322,7 +334,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .map_err(|e: String| anyhow::anyhow!("--filter: {e} (or eskf)"))?;
     let (config, warnings) = match (&args.config, &args.sensors) {
         (Some(path), _) => {
-            let (c, w) = load_config(path, args.node.as_deref())?;
+            let (c, w) = load_config(path, args.node.as_deref(), kind)?;
             for w in &w {
                 eprintln!("reckon fuse: warning: {}: {w}", path.display());
             }
