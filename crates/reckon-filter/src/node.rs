@@ -14,6 +14,11 @@
 //!   correct; a measurement older than the filter time is fused without prediction and never
 //!   moves time back — unless `smooth_lagged_data` is on: then the filter goes back to the
 //!   state saved before that stamp and fuses the later measurements again ([`crate::lagged`]).
+//! - **`set_pose`** (a `PoseWithCovarianceStamped` on the node's `set_pose` topic, reference
+//!   §4.9): the queue, the smoothing history and the differential/relative bookkeeping are
+//!   cleared; the state becomes that pose (in the world frame, velocities and accelerations 0),
+//!   P its 6×6 covariance with 1e-6 elsewhere on the diagonal, the filter time the node clock;
+//!   messages stamped at or before it are dropped from then on.
 //! - **Bad samples** are skipped and counted per topic, never fused: non-finite values or
 //!   variances on fused entries, zero/negative variances, a fused covariance block that is not
 //!   positive definite, stamps going backwards on a topic, missing transforms, wrong types.
@@ -137,7 +142,12 @@ pub struct Node {
     replay_command: Option<Command>,
     reverts: u64,
     late: u64,
+    /// Stamp of the last `set_pose`: messages stamped at or before it are dropped.
+    last_set_pose_ns: Option<i64>,
 }
+
+/// The topic rl's node takes pose resets on (relative to its namespace).
+const SET_POSE_TOPIC: &str = "set_pose";
 
 impl Node {
     /// A node running the given rl filter kind.
@@ -217,6 +227,7 @@ impl Node {
             replay_command: None,
             reverts: 0,
             late: 0,
+            last_set_pose_ns: None,
         })
     }
 
@@ -346,18 +357,76 @@ impl Node {
             }
             return;
         }
+        if let Message::PoseWithCovarianceStamped(p) = &rec.msg
+            && is_topic(&rec.topic, SET_POSE_TOPIC)
+        {
+            self.set_pose(rec, p);
+            return;
+        }
         let Some(sensors) = self.routes.get(&rec.topic).cloned() else {
             return;
         };
+        if self.last_set_pose_ns.is_some_and(|t| rec.stamp_ns() <= t) {
+            self.skip(&rec.topic, "stamped at or before the last set_pose");
+            return;
+        }
         for si in sensors {
             self.handle_sensor(si, rec);
         }
     }
 
+    /// rl's `set_pose` (reference §4.9).
+    fn set_pose(&mut self, rec: &Record, p: &reckon_core::msg::PoseWithCovarianceStamped) {
+        let all = [true; STATE_SIZE];
+        if let Err(why) = validate_pose(Some((&p.pose.pose, &p.pose.covariance)), &all) {
+            self.skip(&rec.topic, &why);
+            return;
+        }
+        let world = self.config.world_frame.clone();
+        let frame = if p.header.frame_id.is_empty() {
+            world.clone()
+        } else {
+            p.header.frame_id.clone()
+        };
+        let Some(world_from_frame) = self.lookup(&world, &frame) else {
+            self.skip(&rec.topic, "no transform to the world frame");
+            return;
+        };
+        let m = pose_measurement(
+            &p.pose.pose.position,
+            &unit_or_identity(&p.pose.pose.orientation),
+            &p.pose.covariance,
+            &all,
+            &world_from_frame,
+            f64::INFINITY,
+        );
+        let mut x = StateVector::zeros();
+        let mut cov = StateCovariance::identity() * 1e-6;
+        for i in 0..6 {
+            x[i] = m.z[i];
+            for k in 0..6 {
+                cov[(i, k)] = m.r[(i, k)];
+            }
+        }
+        wrap_state_angles(&mut x);
+        // whatever was waiting is dropped, as rl clears its queue
+        while let Some(Reverse(q)) = self.queue.pop() {
+            self.drop_part(q.msg_id, "cleared by set_pose");
+        }
+        self.history = History::default();
+        for st in &mut self.sensor_state {
+            st.previous = None;
+            st.relative_origin = None;
+        }
+        self.filter.reset_to(x, cov);
+        self.initialized = true;
+        self.filter_time_ns = self.clock_ns;
+        self.last_set_pose_ns = Some(rec.stamp_ns());
+        self.count(&rec.topic).used += 1;
+    }
+
     fn is_control_topic(&self, topic: &str) -> bool {
-        let want = frame_key(&self.config.control_topic);
-        let got = frame_key(topic);
-        got == want || got.ends_with(&format!("/{want}"))
+        is_topic(topic, &self.config.control_topic)
     }
 
     /// `target_from_source` with rl's "same frame → identity" rule and base_link aliasing.
@@ -449,15 +518,12 @@ impl Node {
         }
     }
 
-    fn part_done(&mut self, msg_id: u64, outcome: Option<Correction>) {
+    /// One part of a message is done (`reason` counts the message as skipped when it was its
+    /// last part and nothing of it was fused or gated).
+    fn drop_part(&mut self, msg_id: u64, reason: &str) {
         let Some(p) = self.pending.get_mut(&msg_id) else {
             return;
         };
-        match outcome {
-            Some(Correction::Accepted) => p.used = true,
-            Some(Correction::Rejected { .. }) => p.rejected = true,
-            _ => {}
-        }
         p.parts_left = p.parts_left.saturating_sub(1);
         if p.parts_left == 0 {
             let p = self.pending.remove(&msg_id).expect("present");
@@ -468,15 +534,25 @@ impl Node {
                 c.rejected += 1;
             } else {
                 c.skipped += 1;
-                *c.skip_reasons
-                    .entry(if outcome.is_none() {
-                        "never processed (stamped after the end)".to_string()
-                    } else {
-                        "nothing to fuse".to_string()
-                    })
-                    .or_insert(0) += 1;
+                *c.skip_reasons.entry(reason.to_string()).or_insert(0) += 1;
             }
         }
+    }
+
+    fn part_done(&mut self, msg_id: u64, outcome: Option<Correction>) {
+        if let Some(p) = self.pending.get_mut(&msg_id) {
+            match outcome {
+                Some(Correction::Accepted) => p.used = true,
+                Some(Correction::Rejected { .. }) => p.rejected = true,
+                _ => {}
+            }
+        }
+        let reason = if outcome.is_none() {
+            "never processed (stamped after the end)"
+        } else {
+            "nothing to fuse"
+        };
+        self.drop_part(msg_id, reason);
     }
 
     /// Stamp rule per sub-topic: older than the previous one → dropped.
@@ -1067,6 +1143,12 @@ impl Node {
     }
 }
 
+/// `topic` is `name` (or `name` in some namespace).
+fn is_topic(topic: &str, name: &str) -> bool {
+    let (want, got) = (frame_key(name), frame_key(topic));
+    got == want || got.ends_with(&format!("/{want}"))
+}
+
 fn unit_or_identity(q: &nalgebra::Quaternion<f64>) -> UnitQuaternion<f64> {
     let n = q.norm();
     if n < 1e-12 {
@@ -1547,5 +1629,73 @@ mod tests {
         // one, and two predicts are not bit-for-bit one of their sum)
         assert_eq!(d_smooth, 0.0, "smoothed differs by {d_smooth}");
         assert!(d_plain > 1e-4, "the late message should matter: {d_plain}");
+    }
+
+    /// rl's `set_pose` (reference §4.9): the state jumps to the given pose with zero
+    /// velocities, P to its covariance (1e-6 elsewhere), a message stamped before it that
+    /// arrives later is dropped, and the drive goes on from the new pose along its heading.
+    #[test]
+    fn set_pose_resets_the_state_and_drops_older_messages() {
+        let cfg = FilterConfig::from_rl_yaml(
+            "ekf_filter_node:\n  ros__parameters:\n    frequency: 30.0\n    two_d_mode: true\n    \
+             odom0: /odom_a\n    odom0_config: [false, false, false, false, false, false, true, \
+             false, false, false, false, true, false, false, false]\n",
+        )
+        .unwrap()
+        .config;
+        let mut node = Node::new(cfg, FilterKind::Ekf, &[]).unwrap();
+        let drive = |t: f64| {
+            let mut r = odom(t, 1.0, 0.0, 1e-4);
+            r.topic = "/odom_a".into();
+            r
+        };
+        for k in 0..=9 {
+            node.process(&drive(k as f64 * 0.1));
+        }
+        let mut sp = reckon_core::msg::PoseWithCovarianceStamped {
+            header: Header {
+                stamp_ns: 1_000_000_000,
+                frame_id: "odom".into(),
+            },
+            ..Default::default()
+        };
+        sp.pose.pose.position = Vector3::new(5.0, 2.0, 0.0);
+        let q = UnitQuaternion::from_euler_angles(0.0, 0.0, 1.0);
+        sp.pose.pose.orientation = *q.quaternion();
+        sp.pose.covariance = Matrix6::identity() * 0.01;
+        node.process(&Record {
+            topic: "/set_pose".into(),
+            log_time_ns: 1_000_000_000,
+            msg: Message::PoseWithCovarianceStamped(sp),
+        });
+        let x = *node.filter().state();
+        assert_relative_eq!(x[X], 5.0, epsilon = 1e-12);
+        assert_relative_eq!(x[Y], 2.0, epsilon = 1e-12);
+        assert_relative_eq!(x[YAW], 1.0, epsilon = 1e-12);
+        assert_eq!(x[VX], 0.0);
+        let p = node.filter().covariance();
+        assert_relative_eq!(p[(X, X)], 0.01, epsilon = 1e-15);
+        assert_relative_eq!(p[(YAW, YAW)], 0.01, epsilon = 1e-15);
+        assert_relative_eq!(p[(VX, VX)], 1e-6, epsilon = 1e-18);
+        // stamped before the reset, received after: dropped and counted
+        let mut late = drive(0.95);
+        late.log_time_ns = 1_020_000_000;
+        node.process(&late);
+        for k in 11..=20 {
+            node.process(&drive(k as f64 * 0.1));
+        }
+        node.finish();
+        let c = &node.inputs()["/odom_a"];
+        assert_eq!(
+            c.skip_reasons.get("stamped at or before the last set_pose"),
+            Some(&1)
+        );
+        assert_eq!(node.inputs()["/set_pose"].used, 1);
+        let x = *node.filter().state();
+        let (dx, dy) = (x[X] - 5.0, x[Y] - 2.0);
+        let d = dx.hypot(dy);
+        // about a metre along the new heading (the speed is learnt from 0 over the first step)
+        assert!(d > 0.7 && d < 1.0, "{d}");
+        assert!((dy.atan2(dx) - 1.0).abs() < 1e-3, "{}", dy.atan2(dx));
     }
 }

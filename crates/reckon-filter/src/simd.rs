@@ -1,4 +1,4 @@
-//! Eight-lane `f64` vectors for the EKF kernels of [`crate::fast`], written once against the
+//! Eight-lane `f64` vectors for the EKF kernels of [`crate::ekf_kernels`], written once against the
 //! [`Lanes`] trait and compiled for three backends: [`Scalar`] (plain loops, separate multiply
 //! and add, any CPU), [`Avx2`] (two 256-bit registers, fused multiply-add) and [`Avx512`] (one
 //! 512-bit register).
@@ -6,9 +6,8 @@
 //! Why explicit vectors: left to the auto-vectoriser, the kernels were vectorised across the
 //! wrong dimension (scatter stores of three columns at once) and copied columns through the
 //! stack in overlapping pieces that the loads reading them back could not take from the store
-//! buffer. Here every column of a 15×15 column-major matrix is two vectors (rows 0–7 and
-//! rows 8–15, the last lane of the second reading the next column's first entry, see
-//! [`crate::fast`]) that stay in registers.
+//! buffer. Here every column of the padded 15×15 covariance is two vectors (rows 0–7 and
+//! rows 8–15, the 16th row always 0) that stay in registers.
 //!
 //! A backend value is a token: [`Avx2::new`] and [`Avx512::new`] return one only when the CPU
 //! has the instructions, which is what makes the `unsafe` intrinsic calls sound. A kernel is a
