@@ -1,8 +1,8 @@
 //! Extended Kalman filter over the rl 15-state model (rl `Ekf`, reference §2–§3).
 //!
 //! Predict: `x⁺ = f(x)` (control applied first, see [`crate::control`]),
-//! `P⁺ = J·P·Jᵀ + Δ·Q̃` with the structured product (`ekf_kernels::predict`;
-//! [`crate::fast::propagate`] when P is not exactly symmetric).
+//! `P⁺ = J·P·Jᵀ + Δ·Q̃` with the structured product (`ekf_kernels::predict`; a P that is not
+//! exactly symmetric is replaced by its symmetric part first, which the product keeps anyway).
 //!
 //! Correct (set I of m indices, H selects I):
 //! `S = P_II + R_II = L·D·Lᵀ` (L unit lower triangular), `y = D^(−1/2)·L⁻¹·ν`, `d² = yᵀy` (the
@@ -85,20 +85,19 @@ impl Filter for Ekf {
             apply_control(&mut self.x, c, dt);
         }
         self.x = transition_from_blocks(&self.x, &blocks);
-        if self.p_symmetric {
-            let step = NoiseStep {
-                q: &self.q_pad,
-                pose_dt: self.noise.pose_scale(&prior) * dt,
-                dt,
-            };
-            crate::ekf_kernels::predict(&mut self.pad, &blocks, &step);
-            self.p.take();
-        } else {
+        if !self.p_symmetric {
+            // J·((P + Pᵀ)/2)·Jᵀ: the product keeps the symmetric part
             let mut p = self.pad.to_matrix();
-            crate::fast::propagate(&mut p, &blocks);
-            self.noise.add_to(&mut p, &prior, dt);
-            self.set_covariance(p);
+            crate::model::symmetrize(&mut p);
+            self.pad = PaddedCov::from_matrix(&p);
         }
+        let step = NoiseStep {
+            q: &self.q_pad,
+            pose_dt: self.noise.pose_scale(&prior) * dt,
+            dt,
+        };
+        crate::ekf_kernels::predict(&mut self.pad, &blocks, &step);
+        self.p.take();
         self.p_symmetric = self.noise.is_symmetric();
     }
 
@@ -302,6 +301,31 @@ mod tests {
         assert_relative_eq!(p[(X, X)], 0.5 * 0.04 + 0.05 * 0.2, epsilon = 1e-12);
         assert_relative_eq!(p[(X, VX)], 0.5 * 0.2, epsilon = 1e-12);
         assert_relative_eq!(p[(VX, VX)], 0.5 + 0.025 * 0.2, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn asymmetric_covariance_is_propagated_by_its_symmetric_part() {
+        // P₀ off by 0.01 between (2, 9) and (9, 2): the predict is J·((P₀ + P₀ᵀ)/2)·Jᵀ + Δ·Q
+        let mut p0 = StateCovariance::identity();
+        p0[(2, 9)] = 0.3;
+        p0[(9, 2)] = 0.29;
+        let mut x0 = StateVector::zeros();
+        x0[VX] = 1.0;
+        x0[YAW] = 0.4;
+        x0[VYAW] = 0.2;
+        let mut f = Ekf::new(x0, p0, default_noise());
+        f.predict(0.05, None);
+        let j = crate::model::jacobian_dense(&crate::model::jacobian_blocks(&x0, 0.05));
+        let sym = (p0 + p0.transpose()) * 0.5;
+        let expect = j * sym * j.transpose() + default_noise().q * 0.05;
+        let p = f.covariance();
+        assert_eq!(*p, p.transpose());
+        assert!(
+            (p - expect).abs().max() < 1e-15,
+            "{}",
+            (p - expect).abs().max()
+        );
+        assert_relative_eq!(p[(2, 9)], 0.295, epsilon = 1e-15);
     }
 
     proptest! {

@@ -13,6 +13,7 @@
 //!   then `Q̃·Δ` is added (the pose block of Q scaled by rl's dynamic factor). The operations
 //!   are in the order of [`crate::fast::propagate`], so the two agree to the last bit before
 //!   the noise is added.
+//! - [`ukf_covariance`]: the UKF's `J·S·Jᵀ + Σₖ gₖ·gₖᵀ` with the same product.
 //! - [`correct`]: the masked update (as [`crate::fast`] documents it): `S = P_II + R_II`
 //!   factored as `L·D·Lᵀ` (scalar, unrolled at the compile-time size M of the index set),
 //!   `W = P·Hᵀ·L⁻ᵀ·D^(−1/2)` by forward substitution on columns, `x += W·y`, `P −= W·Wᵀ`
@@ -40,6 +41,15 @@ impl PaddedCov {
             col[..N].copy_from_slice(&p.as_slice()[c * N..(c + 1) * N]);
         }
         Self(out)
+    }
+
+    pub(crate) fn zeros() -> Self {
+        Self([[0.0; 16]; N])
+    }
+
+    /// The columns (entry 15 of each must stay 0).
+    pub(crate) fn columns_mut(&mut self) -> &mut [[f64; 16]; N] {
+        &mut self.0
     }
 
     pub(crate) fn to_matrix(&self) -> StateCovariance {
@@ -163,8 +173,9 @@ fn below(c: usize) -> u8 {
     ((1u16 << c) - 1) as u8
 }
 
+/// `J·P·Jᵀ` as columns (exactly symmetric, see the module docs).
 #[inline(always)]
-fn predict_lanes<B: Lanes>(b: B, m: &mut PaddedCov, j: &JacobianBlocks, noise: &NoiseStep<'_>) {
+fn jpjt<B: Lanes>(b: B, m: &PaddedCov, j: &JacobianBlocks) -> [ColV<B>; N] {
     let z = times_jacobian_t(b, m, j);
     let ncol = n_columns(b, j);
     let mut e0 = [0.0; 8];
@@ -204,6 +215,12 @@ fn predict_lanes<B: Lanes>(b: B, m: &mut PaddedCov, j: &JacobianBlocks, noise: &
         let own = load(b, m, c);
         g[c] = [u[c - 8], b.select(1, b.splat(row8_of[c - 8]), own[1])];
     }
+    g
+}
+
+#[inline(always)]
+fn predict_lanes<B: Lanes>(b: B, m: &mut PaddedCov, j: &JacobianBlocks, noise: &NoiseStep<'_>) {
+    let g = jpjt(b, m, j);
     // + Q̃·Δ
     let mut pose = [noise.dt; 8];
     pose[..6].fill(noise.pose_dt);
@@ -214,6 +231,70 @@ fn predict_lanes<B: Lanes>(b: B, m: &mut PaddedCov, j: &JacobianBlocks, noise: &
         let v = [b.mul_add(q[0], s_lo, g[c][0]), b.mul_add(q[1], dt, g[c][1])];
         store(b, &v, m, c);
     }
+}
+
+/// The UKF's predicted covariance `out = J·S·Jᵀ + Σₖ gₖ·gₖᵀ` ([`crate::ukf`]: S the Schur
+/// complement of P's leading 6×6 block, exactly symmetric; `g` the scaled deviations of the
+/// 12 points that move the angles, entry 15 zero), exactly symmetric: entries (r, c) and
+/// (c, r) add the same products in the same order.
+pub(crate) fn ukf_covariance(
+    schur: &PaddedCov,
+    j: &JacobianBlocks,
+    g: &[[f64; 16]; 12],
+    out: &mut StateCovariance,
+) {
+    struct K<'a>(
+        &'a PaddedCov,
+        &'a JacobianBlocks,
+        &'a [[f64; 16]; 12],
+        &'a mut StateCovariance,
+    );
+    impl Kernel for K<'_> {
+        type Output = ();
+        #[inline(always)]
+        fn apply<B: Lanes>(self, b: B) {
+            ukf_covariance_lanes(b, self.0, self.1, self.2, self.3)
+        }
+    }
+    dispatch(K(schur, j, g, out))
+}
+
+#[inline(always)]
+fn ukf_covariance_lanes<B: Lanes>(
+    b: B,
+    schur: &PaddedCov,
+    j: &JacobianBlocks,
+    g: &[[f64; 16]; 12],
+    out: &mut StateCovariance,
+) {
+    let mut cols = jpjt(b, schur, j);
+    let zero = b.splat(0.0);
+    let mut gv = [[zero, zero]; 12];
+    for (k, gk) in g.iter().enumerate() {
+        gv[k] = [b.load(&gk[..8]), b.load(&gk[8..])];
+    }
+    for (c, col) in cols.iter_mut().enumerate() {
+        for (k, gk) in g.iter().enumerate() {
+            *col = mul_add(b, gk[c], &gv[k], *col);
+        }
+    }
+    store_matrix(b, &cols, out);
+}
+
+/// Writes columns into a `nalgebra` matrix (in increasing order: each column's 16th entry
+/// lands on the next column's first, which that column then writes).
+#[inline(always)]
+fn store_matrix<B: Lanes>(b: B, cols: &[ColV<B>; N], out: &mut StateCovariance) {
+    let s = out.as_mut_slice();
+    for c in 0..N - 1 {
+        b.store(cols[c][0], &mut s[c * N..]);
+        b.store(cols[c][1], &mut s[c * N + 8..]);
+    }
+    let o = (N - 1) * N;
+    b.store(cols[N - 1][0], &mut s[o..]);
+    let mut last = [0.0; 8];
+    b.store(cols[N - 1][1], &mut last);
+    s[o + 8..].copy_from_slice(&last[..7]);
 }
 
 /// The masked EKF update of the module docs on the index set `idx` (1 ≤ m ≤ 15, validated
@@ -369,7 +450,6 @@ fn correct_lanes<B: Lanes, const M: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fast::{Fused, Plain, propagate_impl};
     use crate::model::{jacobian_blocks, jacobian_dense};
     use proptest::prelude::*;
 
@@ -493,8 +573,7 @@ mod tests {
 
     proptest! {
         /// `J·P·Jᵀ + Q̃·Δ` against the dense product on every backend; exactly symmetric, the
-        /// padding lane stays 0, the exported P equals the working copy; with Q = 0 the same
-        /// bits as `fast::propagate`'s builds of the same arithmetic.
+        /// padding lane stays 0; the two FMA backends give the same bits.
         #[test]
         fn predict_equals_dense_on_every_backend(
             v in proptest::collection::vec(-1.2f64..1.2, 15),
@@ -516,7 +595,7 @@ mod tests {
             }
             let dense = j * p0 * j.transpose() + qt;
             let q_pad = PaddedCov::from_matrix(&q);
-            let zero_pad = PaddedCov::from_matrix(&StateCovariance::zeros());
+            let mut fused = Vec::new();
             for be in backends() {
                 let mut pad = PaddedCov::from_matrix(&p0);
                 let mut p = StateCovariance::zeros();
@@ -525,18 +604,60 @@ mod tests {
                 assert!(rel_err(&p, &dense) < 1e-12, "{be:?}");
                 assert_eq!(p, p.transpose(), "{be:?}");
                 assert!(pad.0.iter().all(|c| c[15] == 0.0), "{be:?}");
-                // noise-free: bit-equal to the reference propagation with the same rounding
-                let mut pad = PaddedCov::from_matrix(&p0);
-                let step = NoiseStep { q: &zero_pad, pose_dt: 0.0, dt };
-                predict_on(be, &mut pad, &mut p, &blocks, &step);
-                let mut r = p0;
-                if be == Backend::Scalar {
-                    propagate_impl::<Plain>(&mut r, &blocks, true);
-                } else {
-                    propagate_impl::<Fused>(&mut r, &blocks, true);
+                if be != Backend::Scalar {
+                    fused.push(p);
                 }
-                assert_eq!(p, r, "{be:?}");
             }
+            assert!(fused.windows(2).all(|w| w[0] == w[1]));
+        }
+
+        /// The UKF's `J·S·Jᵀ + Σ gₖgₖᵀ` against the dense sums on every backend, exactly
+        /// symmetric.
+        #[test]
+        fn ukf_covariance_equals_dense_on_every_backend(
+            v in proptest::collection::vec(-1.2f64..1.2, 15),
+            a in proptest::collection::vec(-1.0f64..1.0, 225),
+            gs in proptest::collection::vec(-1.0f64..1.0, 180),
+            dt in 0.001f64..0.2,
+        ) {
+            let x = StateVector::from_column_slice(&v);
+            let blocks = jacobian_blocks(&x, dt);
+            let j = jacobian_dense(&blocks);
+            let s0 = random_psd(&a, 0.05);
+            let mut g = [[0.0; 16]; 12];
+            let mut dense = j * s0 * j.transpose();
+            for (k, gk) in g.iter_mut().enumerate() {
+                gk[..N].copy_from_slice(&gs[k * N..(k + 1) * N]);
+                let v = StateVector::from_column_slice(&gk[..N]);
+                dense += v * v.transpose();
+            }
+            let schur = PaddedCov::from_matrix(&s0);
+            for be in backends() {
+                struct K<'a>(&'a PaddedCov, &'a JacobianBlocks, &'a [[f64; 16]; 12], &'a mut StateCovariance);
+                impl Kernel for K<'_> {
+                    type Output = ();
+                    #[inline(always)]
+                    fn apply<B: Lanes>(self, b: B) {
+                        ukf_covariance_lanes(b, self.0, self.1, self.2, self.3)
+                    }
+                }
+                let mut out = StateCovariance::zeros();
+                let k = K(&schur, &blocks, &g, &mut out);
+                match be {
+                    Backend::Scalar => crate::simd::Scalar.run(k),
+                    #[cfg(target_arch = "x86_64")]
+                    Backend::Avx2 => crate::simd::Avx2::new().unwrap().run(k),
+                    #[cfg(target_arch = "x86_64")]
+                    Backend::Avx512 => crate::simd::Avx512::new().unwrap().run(k),
+                    #[cfg(not(target_arch = "x86_64"))]
+                    _ => unreachable!(),
+                }
+                assert!(rel_err(&out, &dense) < 1e-12, "{be:?}");
+                assert_eq!(out, out.transpose(), "{be:?}");
+            }
+            let mut out = StateCovariance::zeros();
+            ukf_covariance(&schur, &blocks, &g, &mut out);
+            assert!(rel_err(&out, &dense) < 1e-12);
         }
 
         /// The update agrees across backends (to rounding), keeps P exactly symmetric and

@@ -2,9 +2,8 @@
 //! columns so the compiler vectorises them, and compiled three times: for the baseline target,
 //! with AVX2+FMA and with AVX-512F+FMA (picked at run time). Same arithmetic as the nalgebra
 //! reference code in [`crate::model`], [`crate::ekf`] and [`crate::ukf`] (tests compare them),
-//! up to rounding: the SIMD builds contract `a·b + c` into one FMA. The EKF's own predict and
-//! update run on explicit vectors instead (`ekf_kernels`); what is here serves the
-//! UKF and the EKF's predict of a P that is not exactly symmetric.
+//! up to rounding: the SIMD builds contract `a·b + c` into one FMA. The covariance propagation
+//! `J·P·Jᵀ` (EKF and UKF) and the EKF update run on explicit vectors instead (`ekf_kernels`).
 //!
 //! Layout: a covariance is loaded as 15 columns of 16 lanes; lane 15 of column c holds the
 //! neighbouring entry `P[0, c+1]` (a plain over-read of the contiguous storage, 0 for the last
@@ -12,16 +11,12 @@
 //! (`store_all` writes the columns in order, so each column's lane 15 is replaced by the
 //! next column's lane 0).
 //!
-//! - [`propagate`]: `P ← J·P·Jᵀ` for the rl Jacobian `J = I + N` (only the 9 rows of N that
-//!   are non-zero): `Z = P·Jᵀ` as column updates, then `J·Z` on the 9 changed columns with the
-//!   rows 0..8 as one 8-lane vector (broadcasts of Z's entries times N's columns); the lower
-//!   triangle is mirrored, so the result is exactly symmetric.
 //! - `ldl_lower`: the `L·D·Lᵀ` factorisation of the innovation covariance S, shared with the
 //!   EKF update.
 //! - `correct_ukf`: rl's UKF update for a selection H (see the function).
-//! - `ukf_factor`, `ukf_covariance`: the pieces of the UKF predict (see [`crate::ukf`]).
+//! - `ukf_factor`: the Cholesky factor and Schur complement of the UKF predict (see
+//!   [`crate::ukf`]).
 
-use crate::model::JacobianBlocks;
 use crate::state::{STATE_SIZE, StateCovariance, StateVector, is_angle};
 
 const N: usize = STATE_SIZE;
@@ -146,77 +141,6 @@ fn store_sym(c: &Cols, s: &mut [f64]) {
     }
 }
 
-/// `s ← J·s·Jᵀ` on padded columns. Reads both triangles of `s`; the lower triangle of the
-/// result is the product, the strict upper one is left unsymmetrised (store with [`store_sym`]).
-#[inline(always)]
-fn propagate_cols<A: Arith>(s: &mut Cols, j: &JacobianBlocks) {
-    // Z = P·Jᵀ: column i = Σₖ J[i,k]·P[:,k]; only i < 9 differ from P.
-    let mut z = [[0.0; PAD]; 9];
-    for r in 0..3 {
-        let mut acc = s[r];
-        for k in 0..3 {
-            axpy::<A>(&mut acc, &s[3 + k], j.pos_ang[(r, k)]);
-        }
-        for k in 0..3 {
-            axpy::<A>(&mut acc, &s[6 + k], j.pos_vel[(r, k)]);
-        }
-        for k in 0..3 {
-            axpy::<A>(&mut acc, &s[12 + k], j.pos_acc[(r, k)]);
-        }
-        z[r] = acc;
-    }
-    for a in 0..3 {
-        let mut acc = s[3 + a];
-        for k in 0..2 {
-            // column ψ of ∂ang/∂ang is zero
-            axpy::<A>(&mut acc, &s[3 + k], j.ang_ang[(a, k)]);
-        }
-        for k in 0..3 {
-            axpy::<A>(&mut acc, &s[9 + k], j.ang_rate[(a, k)]);
-        }
-        z[3 + a] = acc;
-    }
-    for v in 0..3 {
-        let mut acc = s[6 + v];
-        axpy::<A>(&mut acc, &s[12 + v], j.dt);
-        z[6 + v] = acc;
-    }
-    // N[0..8, 3 + k] (rows 0..8 of N's non-zero columns 3..14)
-    let mut ncol = [[0.0f64; 8]; 12];
-    for k in 0..3 {
-        for r in 0..3 {
-            ncol[k][r] = j.pos_ang[(r, k)];
-            ncol[3 + k][r] = j.pos_vel[(r, k)];
-            ncol[9 + k][r] = j.pos_acc[(r, k)];
-            ncol[6 + k][3 + r] = j.ang_rate[(r, k)];
-        }
-    }
-    for k in 0..2 {
-        for a in 0..3 {
-            ncol[k][3 + a] = j.ang_ang[(a, k)];
-        }
-    }
-    ncol[9][6] = j.dt;
-    ncol[10][7] = j.dt;
-    // J·P·Jᵀ = J·Z: column c = J·z_c (rows 9.. of J are the identity); the columns c ≥ 9
-    // are, below the diagonal, P's own, and above it mirrored from the rows c of z.
-    for c in 0..9 {
-        let zc = &z[c];
-        let mut lo = [0.0f64; 8];
-        lo.copy_from_slice(&zc[..8]);
-        for k in 0..12 {
-            let b = zc[3 + k];
-            for r in 0..8 {
-                lo[r] = A::fma(b, ncol[k][r], lo[r]);
-            }
-        }
-        let mut col = *zc;
-        col[..8].copy_from_slice(&lo);
-        col[8] = A::fma(j.dt, zc[14], zc[8]);
-        s[c] = col;
-    }
-}
-
 /// Replaces the columns by `(P + Pᵀ)/2` (as [`crate::model::symmetrize`]).
 #[inline(always)]
 fn average_cols(c: &mut Cols) {
@@ -232,30 +156,6 @@ fn average_cols(c: &mut Cols) {
 /// P is exactly symmetric.
 pub(crate) fn is_symmetric(p: &StateCovariance) -> bool {
     (1..N).all(|j| (0..j).all(|r| p[(r, j)] == p[(j, r)]))
-}
-
-#[inline(always)]
-pub(crate) fn propagate_impl<A: Arith>(
-    p: &mut StateCovariance,
-    j: &JacobianBlocks,
-    symmetric: bool,
-) {
-    let mut s = load_all(p.as_slice());
-    if !symmetric {
-        // J·((P + Pᵀ)/2)·Jᵀ = (J·P·Jᵀ + (J·P·Jᵀ)ᵀ)/2
-        average_cols(&mut s);
-    }
-    propagate_cols::<A>(&mut s, j);
-    store_sym(&s, p.as_mut_slice());
-}
-
-simd_dispatch! {
-    fn propagate_dispatch(p: &mut StateCovariance, j: &JacobianBlocks, symmetric: bool) => propagate_impl
-}
-
-/// `P ← (J·P·Jᵀ + (J·P·Jᵀ)ᵀ)/2`, exactly symmetric.
-pub fn propagate(p: &mut StateCovariance, j: &JacobianBlocks) {
-    propagate_dispatch(p, j, false)
 }
 
 /// Result of [`correct_ukf`] and [`crate::ekf_kernels::correct`].
@@ -517,39 +417,9 @@ simd_dispatch! {
     ) -> Option<[Col; UKF_NONLINEAR]> => ukf_factor_impl
 }
 
-/// `out = J·S·Jᵀ + Σₖ gₖ·gₖᵀ` (`S` from [`ukf_factor`], overwritten), exactly symmetric.
-#[inline(always)]
-fn ukf_covariance_impl<A: Arith>(
-    schur: &mut Cols,
-    j: &JacobianBlocks,
-    g: &[Col; 2 * UKF_NONLINEAR],
-    out: &mut StateCovariance,
-) {
-    propagate_cols::<A>(schur, j);
-    for c in 0..N {
-        let mut acc = schur[c];
-        for gk in g {
-            axpy::<A>(&mut acc, gk, gk[c]);
-        }
-        schur[c] = acc;
-    }
-    store_sym(schur, out.as_mut_slice());
-}
-
-simd_dispatch! {
-    /// [`ukf_covariance_impl`] in the best build for this CPU.
-    pub(crate) fn ukf_covariance(
-        schur: &mut Cols,
-        j: &JacobianBlocks,
-        g: &[Col; 2 * UKF_NONLINEAR],
-        out: &mut StateCovariance,
-    ) => ukf_covariance_impl
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::{jacobian_blocks, jacobian_dense};
     use proptest::prelude::*;
 
     fn random_psd(a: &[f64], ridge: f64) -> StateCovariance {
@@ -564,37 +434,6 @@ mod tests {
     }
 
     proptest! {
-        #[test]
-        fn fast_propagation_equals_dense(
-            v in proptest::collection::vec(-1.2f64..1.2, 15),
-            a in proptest::collection::vec(-1.0f64..1.0, 225),
-            dt in 0.001f64..0.2
-        ) {
-            let x = StateVector::from_column_slice(&v);
-            let blocks = jacobian_blocks(&x, dt);
-            let j = jacobian_dense(&blocks);
-            let p0 = random_psd(&a, 0.1);
-            let dense = j * p0 * j.transpose();
-            let mut p = p0;
-            propagate(&mut p, &blocks);
-            prop_assert!(rel_err(&p, &dense) < 1e-12);
-            prop_assert_eq!(p, p.transpose());
-            for mut q in [p0, p0] {
-                propagate_impl::<Plain>(&mut q, &blocks, true);
-                prop_assert!(rel_err(&q, &dense) < 1e-12);
-                prop_assert_eq!(q, q.transpose());
-            }
-            // an asymmetric input: the symmetric part of J·P·Jᵀ, as the reference symmetrises
-            let mut r = p0;
-            r[(2, 9)] += 0.01;
-            r[(13, 4)] -= 0.02;
-            let d = j * r * j.transpose();
-            let dense_avg = (d + d.transpose()) * 0.5;
-            propagate(&mut r, &blocks);
-            prop_assert_eq!(r, r.transpose());
-            prop_assert!(rel_err(&r, &dense_avg) < 1e-12);
-        }
-
         #[test]
         fn ukf_factor_equals_cholesky(
             a in proptest::collection::vec(-1.0f64..1.0, 225),
@@ -632,37 +471,6 @@ mod tests {
             let mut bad = p;
             bad[(14, 14)] = -1.0;
             prop_assert!(ukf_factor(&bad, &mut su).is_none());
-        }
-
-        #[test]
-        fn ukf_covariance_equals_dense(
-            v in proptest::collection::vec(-1.2f64..1.2, 15),
-            a in proptest::collection::vec(-1.0f64..1.0, 225),
-            gs in proptest::collection::vec(-1.0f64..1.0, 180),
-            dt in 0.001f64..0.2,
-        ) {
-            let x = StateVector::from_column_slice(&v);
-            let blocks = jacobian_blocks(&x, dt);
-            let j = jacobian_dense(&blocks);
-            let s0 = random_psd(&a, 0.05);
-            let mut g = [[0.0; PAD]; 2 * UKF_NONLINEAR];
-            let mut dense = j * s0 * j.transpose();
-            for (k, gk) in g.iter_mut().enumerate() {
-                gk[..N].copy_from_slice(&gs[k * N..(k + 1) * N]);
-                let v = StateVector::from_column_slice(&gk[..N]);
-                dense += v * v.transpose();
-            }
-            for plain in [false, true] {
-                let mut sc = load_all(s0.as_slice());
-                let mut out = StateCovariance::zeros();
-                if plain {
-                    ukf_covariance_impl::<Plain>(&mut sc, &blocks, &g, &mut out);
-                } else {
-                    ukf_covariance(&mut sc, &blocks, &g, &mut out);
-                }
-                prop_assert!(rel_err(&out, &dense) < 1e-12);
-                prop_assert_eq!(out, out.transpose());
-            }
         }
     }
 }

@@ -164,8 +164,8 @@ impl Ukf {
     /// without the cancellation against the absolute position). False (nothing changed) when
     /// P is not positive definite.
     fn predict_fast(&mut self, dt: f64) -> bool {
-        let mut schur = [[0.0; 16]; L];
-        let Some(lc) = crate::fast::ukf_factor(&self.p, &mut schur) else {
+        let mut schur = crate::ekf_kernels::PaddedCov::zeros();
+        let Some(lc) = crate::fast::ukf_factor(&self.p, schur.columns_mut()) else {
             return false;
         };
         let x0 = self.x;
@@ -208,7 +208,7 @@ impl Ukf {
                 }
             }
         }
-        crate::fast::ukf_covariance(&mut schur, &blocks, &g, &mut self.p_sigma);
+        crate::ekf_kernels::ukf_covariance(&schur, &blocks, &g, &mut self.p_sigma);
         self.p = self.p_sigma;
         // dynamic Q from the predicted mean (rl UKF)
         self.noise.add_to(&mut self.p, &f0, dt);
