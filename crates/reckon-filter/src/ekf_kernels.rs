@@ -451,39 +451,8 @@ fn correct_lanes<B: Lanes, const M: usize>(
 mod tests {
     use super::*;
     use crate::model::{jacobian_blocks, jacobian_dense};
+    use crate::test_support::{Backend, backends, random_psd, rel_err, run_on};
     use proptest::prelude::*;
-
-    fn random_psd(a: &[f64], ridge: f64) -> StateCovariance {
-        let m = StateCovariance::from_column_slice(a);
-        let p = m * m.transpose() + StateCovariance::identity() * ridge;
-        (p + p.transpose()) * 0.5
-    }
-
-    fn rel_err(a: &StateCovariance, b: &StateCovariance) -> f64 {
-        (a - b).abs().max() / b.abs().max().max(1e-300)
-    }
-
-    /// The backends this CPU has.
-    fn backends() -> Vec<Backend> {
-        let mut out = vec![Backend::Scalar];
-        #[cfg(target_arch = "x86_64")]
-        {
-            if crate::simd::Avx2::new().is_some() {
-                out.push(Backend::Avx2);
-            }
-            if crate::simd::Avx512::new().is_some() {
-                out.push(Backend::Avx512);
-            }
-        }
-        out
-    }
-
-    #[derive(Debug, Clone, Copy, PartialEq)]
-    enum Backend {
-        Scalar,
-        Avx2,
-        Avx512,
-    }
 
     /// `predict_lanes` on the chosen backend, P read back.
     fn predict_on(
@@ -502,15 +471,7 @@ mod tests {
             }
         }
         let k = K(pad, j, n);
-        match be {
-            Backend::Scalar => crate::simd::Scalar.run(k),
-            #[cfg(target_arch = "x86_64")]
-            Backend::Avx2 => crate::simd::Avx2::new().unwrap().run(k),
-            #[cfg(target_arch = "x86_64")]
-            Backend::Avx512 => crate::simd::Avx512::new().unwrap().run(k),
-            #[cfg(not(target_arch = "x86_64"))]
-            _ => unreachable!(),
-        }
+        run_on(be, k);
         *p = pad.to_matrix();
     }
 
@@ -558,15 +519,7 @@ mod tests {
             }
         }
         let k = K(x, pad, idx, z, r);
-        let out = match be {
-            Backend::Scalar => crate::simd::Scalar.run(k),
-            #[cfg(target_arch = "x86_64")]
-            Backend::Avx2 => crate::simd::Avx2::new().unwrap().run(k),
-            #[cfg(target_arch = "x86_64")]
-            Backend::Avx512 => crate::simd::Avx512::new().unwrap().run(k),
-            #[cfg(not(target_arch = "x86_64"))]
-            _ => unreachable!(),
-        };
+        let out = run_on(be, k);
         *p = pad.to_matrix();
         out
     }
@@ -643,15 +596,7 @@ mod tests {
                 }
                 let mut out = StateCovariance::zeros();
                 let k = K(&schur, &blocks, &g, &mut out);
-                match be {
-                    Backend::Scalar => crate::simd::Scalar.run(k),
-                    #[cfg(target_arch = "x86_64")]
-                    Backend::Avx2 => crate::simd::Avx2::new().unwrap().run(k),
-                    #[cfg(target_arch = "x86_64")]
-                    Backend::Avx512 => crate::simd::Avx512::new().unwrap().run(k),
-                    #[cfg(not(target_arch = "x86_64"))]
-                    _ => unreachable!(),
-                }
+                run_on(be, k);
                 assert!(rel_err(&out, &dense) < 1e-12, "{be:?}");
                 assert_eq!(out, out.transpose(), "{be:?}");
             }

@@ -420,18 +420,8 @@ simd_dispatch! {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_support::{random_psd, rel_err};
     use proptest::prelude::*;
-
-    fn random_psd(a: &[f64], ridge: f64) -> StateCovariance {
-        let m = StateCovariance::from_column_slice(a);
-        let p = m * m.transpose() + StateCovariance::identity() * ridge;
-        // exactly symmetric, as the filters keep it
-        (p + p.transpose()) * 0.5
-    }
-
-    fn rel_err(a: &StateCovariance, b: &StateCovariance) -> f64 {
-        (a - b).abs().max() / b.abs().max().max(1e-300)
-    }
 
     proptest! {
         #[test]

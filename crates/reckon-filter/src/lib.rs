@@ -37,6 +37,8 @@ pub mod prepare;
 mod simd;
 pub mod state;
 pub mod synthetic;
+#[cfg(test)]
+mod test_support;
 pub mod ukf;
 
 pub use config::{ConfigError, FilterConfig, SensorConfig, SensorKind, preset};
