@@ -599,6 +599,20 @@ fn resolve(params: &BTreeMap<String, Value>) -> Result<Loaded, ConfigError> {
     }
     b!("reset_on_time_jump", reset_on_time_jump);
     b!("disabled_at_startup", disabled_at_startup);
+    if c.disabled_at_startup {
+        warnings.push(
+            "disabled_at_startup: a replay has no 'enable' service call to wait for; the filter \
+             runs from the start"
+                .into(),
+        );
+    }
+    if c.publish_acceleration {
+        warnings.push(
+            "publish_acceleration: accel/filtered is not written; the outputs carry \
+             odometry/filtered (the acceleration states are in it)"
+                .into(),
+        );
+    }
     b!(
         "dynamic_process_noise_covariance",
         dynamic_process_noise_covariance

@@ -14,6 +14,8 @@
 //!   correct; a measurement older than the filter time is fused without prediction and never
 //!   moves time back — unless `smooth_lagged_data` is on: then the filter goes back to the
 //!   state saved before that stamp and fuses the later measurements again ([`crate::lagged`]).
+//! - **Time jumps**: a message older than the previous one on its topic is dropped; with
+//!   `reset_on_time_jump` the filter also starts over (a looped or restarted recording).
 //! - **`set_pose`** (a `PoseWithCovarianceStamped` on the node's `set_pose` topic, reference
 //!   §4.9): the queue, the smoothing history and the differential/relative bookkeeping are
 //!   cleared; the state becomes that pose (in the world frame, velocities and accelerations 0),
@@ -144,6 +146,7 @@ pub struct Node {
     late: u64,
     /// Stamp of the last `set_pose`: messages stamped at or before it are dropped.
     last_set_pose_ns: Option<i64>,
+    resets: u64,
 }
 
 /// The topic rl's node takes pose resets on (relative to its namespace).
@@ -228,6 +231,7 @@ impl Node {
             reverts: 0,
             late: 0,
             last_set_pose_ns: None,
+            resets: 0,
         })
     }
 
@@ -373,6 +377,44 @@ impl Node {
         for si in sensors {
             self.handle_sensor(si, rec);
         }
+    }
+
+    /// A message older than the previous one on its topic: dropped; with `reset_on_time_jump`
+    /// (rl noetic under sim time, which a replay is; rl for ROS 2 ignores the parameter) the
+    /// filter also starts over, as rl's `reset`: uninitialised, queue, history and per-sensor
+    /// bookkeeping cleared, the node clock following the recording back.
+    fn stamp_went_back(&mut self, rec: &Record) {
+        if !self.config.reset_on_time_jump {
+            self.skip(&rec.topic, "stamp older than the previous message");
+            return;
+        }
+        while let Some(Reverse(q)) = self.queue.pop() {
+            self.drop_part(q.msg_id, "cleared by a time-jump reset");
+        }
+        self.history = History::default();
+        for st in &mut self.sensor_state {
+            *st = SensorState::default();
+        }
+        self.filter.reset_to(
+            self.config.initial_state,
+            self.config.initial_estimate_covariance,
+        );
+        self.initialized = false;
+        self.last_set_pose_ns = None;
+        self.last_published_ns = None;
+        self.prev_cycle = None;
+        self.clock_ns = rec.log_time_ns;
+        self.next_cycle_ns = Some(rec.log_time_ns + self.period_ns);
+        self.resets += 1;
+        self.skip(
+            &rec.topic,
+            "stamp older than the previous message (filter reset)",
+        );
+    }
+
+    /// How often `reset_on_time_jump` started the filter over.
+    pub fn resets(&self) -> u64 {
+        self.resets
     }
 
     /// rl's `set_pose` (reference §4.9).
@@ -592,7 +634,7 @@ impl Node {
                 let pose_ok = !pose_on || self.check_stamp(si, PartKind::Pose, stamp);
                 let twist_ok = !twist_on || self.check_stamp(si, PartKind::Twist, stamp);
                 if !(pose_ok && twist_ok) {
-                    self.skip(topic, "stamp older than the previous message");
+                    self.stamp_went_back(rec);
                     return;
                 }
                 let id = self.new_message(topic);
@@ -631,7 +673,7 @@ impl Node {
                     return;
                 }
                 if !self.check_stamp(si, PartKind::Twist, stamp) {
-                    self.skip(topic, "stamp older than the previous message");
+                    self.stamp_went_back(rec);
                     return;
                 }
                 let id = self.new_message(topic);
@@ -654,7 +696,7 @@ impl Node {
                     return;
                 }
                 if !self.check_stamp(si, PartKind::Pose, stamp) {
-                    self.skip(topic, "stamp older than the previous message");
+                    self.stamp_went_back(rec);
                     return;
                 }
                 let id = self.new_message(topic);
@@ -865,7 +907,7 @@ impl Node {
             && (!rate_on || self.check_stamp(si, PartKind::Twist, stamp))
             && (!acc_on || self.check_stamp(si, PartKind::Accel, stamp));
         if !ok {
-            self.skip(topic, "stamp older than the previous message");
+            self.stamp_went_back(rec);
             return;
         }
         let base = self.config.base_link_frame.clone();
@@ -1697,5 +1739,53 @@ mod tests {
         // about a metre along the new heading (the speed is learnt from 0 over the first step)
         assert!(d > 0.7 && d < 1.0, "{d}");
         assert!((dy.atan2(dx) - 1.0).abs() < 1e-3, "{}", dy.atan2(dx));
+    }
+
+    /// A recording played twice (a looped bag: the stamps start over): without
+    /// `reset_on_time_jump` the second pass is dropped as older than the first; with it the
+    /// filter starts over at the jump and ends where a fresh node on the second pass ends.
+    #[test]
+    fn reset_on_time_jump_starts_over_on_a_looped_recording() {
+        let yaml = |reset: bool| {
+            format!(
+                "ekf_filter_node:\n  ros__parameters:\n    frequency: 30.0\n    sensor_timeout: 100.0\n    \
+                 two_d_mode: true\n    reset_on_time_jump: {reset}\n    \
+                 odom0: /odom_a\n    odom0_config: [false, false, false, false, false, false, true, \
+                 false, false, false, false, true, false, false, false]\n"
+            )
+        };
+        let pass = |offset_s: f64, speed: f64| -> Vec<Record> {
+            (0..=20)
+                .map(|k| {
+                    let t = k as f64 * 0.1;
+                    let mut r = odom(t, speed, 0.1 * speed, 1e-3);
+                    r.topic = "/odom_a".into();
+                    r.log_time_ns += (offset_s * 1e9) as i64;
+                    r
+                })
+                .collect()
+        };
+        let mut looped = pass(0.0, 1.0);
+        looped.extend(pass(2.5, 2.0));
+        let end = |reset: bool, recs: &[Record]| {
+            let cfg = FilterConfig::from_rl_yaml(&yaml(reset)).unwrap().config;
+            let mut node = Node::new(cfg, FilterKind::Ekf, &[]).unwrap();
+            run(&mut node, recs);
+            node
+        };
+        let plain = end(false, &looped);
+        assert_eq!(plain.inputs()["/odom_a"].skipped, 20);
+        assert_relative_eq!(plain.filter().state()[X], 2.0, epsilon = 0.1);
+        let reset = end(true, &looped);
+        assert_eq!(reset.resets(), 1);
+        let c = &reset.inputs()["/odom_a"];
+        assert_eq!(
+            c.skip_reasons["stamp older than the previous message (filter reset)"],
+            1
+        );
+        // a fresh node on the second pass without the message that triggered the reset
+        let fresh = end(false, &pass(2.5, 2.0)[1..]);
+        assert_eq!(reset.filter().state(), fresh.filter().state());
+        assert_relative_eq!(reset.filter().state()[VX], 2.0, epsilon = 1e-2);
     }
 }

@@ -426,6 +426,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "covariance_repairs": node.filter().repairs(),
         "warnings": warnings.iter().chain(node.warnings()).collect::<Vec<_>>(),
     });
+    if config.reset_on_time_jump {
+        summary["resets"] = serde_json::json!(node.resets());
+    }
     if config.smooth_lagged_data {
         // how often a lagged measurement sent the filter back to a saved state
         summary["reverts"] = serde_json::json!(node.reverts());
