@@ -1,5 +1,5 @@
-//! The EKF's covariance kernels on explicit vectors ([`crate::simd`]), over a padded copy of
-//! P that the EKF keeps as its working matrix ([`PaddedCov`]: 15 columns of 16 entries, the
+//! The EKF's covariance kernels (and the UKF's propagation) on explicit vectors
+//! ([`crate::simd`]), over a padded copy of P that the EKF keeps as its working matrix ([`PaddedCov`]: 15 columns of 16 entries, the
 //! 16th always 0, 64-byte aligned). Each column is two 8-lane vectors; every load and store
 //! is a whole aligned vector, so a load always finds the value it needs in a single earlier
 //! store (a load that spans several stores, or a masked one, waits until they reach the
@@ -10,9 +10,9 @@
 //!   updates), `F = J·Z` on them (rows 0–7 as one vector: broadcasts of Z's entries times the
 //!   8-row columns of N; row 8 is `z₈ + Δ·z₁₄`). The lower triangle of F is kept and mirrored
 //!   into the upper one by two 8×8 register transposes, so the result is exactly symmetric;
-//!   then `Q̃·Δ` is added (the pose block of Q scaled by rl's dynamic factor). The operations
-//!   are in the order of [`crate::fast::propagate`], so the two agree to the last bit before
-//!   the noise is added.
+//!   then `Q̃·Δ` is added (the pose block of Q scaled by rl's dynamic factor). The two FMA
+//!   backends give the same bits (the operations are in the order of the auto-vectorised
+//!   product this replaced, which they also matched to the bit).
 //! - [`ukf_covariance`]: the UKF's `J·S·Jᵀ + Σₖ gₖ·gₖᵀ` with the same product.
 //! - [`correct`]: the masked update (as [`crate::fast`] documents it): `S = P_II + R_II`
 //!   factored as `L·D·Lᵀ` (scalar, unrolled at the compile-time size M of the index set),

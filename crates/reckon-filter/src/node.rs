@@ -13,7 +13,7 @@
 //!   state and covariance); later ones predict by `Δ = t − t_filter` when `Δ > 0` and then
 //!   correct; a measurement older than the filter time is fused without prediction and never
 //!   moves time back — unless `smooth_lagged_data` is on: then the filter goes back to the
-//!   state saved before that stamp and fuses the later measurements again ([`crate::lagged`]).
+//!   state saved before that stamp and fuses the later measurements again (`lagged`).
 //! - **Time jumps**: a message older than the previous one on its topic is dropped; with
 //!   `reset_on_time_jump` the filter also starts over (a looped or restarted recording).
 //! - **`set_pose`** (a `PoseWithCovarianceStamped` on the node's `set_pose` topic, reference
