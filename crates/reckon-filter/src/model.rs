@@ -47,9 +47,12 @@ pub struct Trig {
 
 impl Trig {
     pub fn of(x: &StateVector) -> Self {
-        let (sr, cr) = x[ROLL].sin_cos();
-        let (sp, cp) = x[PITCH].sin_cos();
-        let (sy, cy) = x[YAW].sin_cos();
+        Self::from_pairs([x[ROLL].sin_cos(), x[PITCH].sin_cos(), x[YAW].sin_cos()])
+    }
+
+    /// From the `(sin, cos)` pairs of roll, pitch and yaw.
+    #[inline(always)]
+    pub fn from_pairs([(sr, cr), (sp, cp), (sy, cy)]: [(f64, f64); 3]) -> Self {
         Self {
             sr,
             cr,
@@ -64,21 +67,12 @@ impl Trig {
     /// the three offsets by the addition formulas (equal to [`Trig::of`] of the shifted angles
     /// up to rounding; exact where an offset is 0).
     pub fn shifted(&self, sc: &[(f64, f64); 3], sign: f64) -> Self {
-        let add = |s: f64, c: f64, (sh, ch): (f64, f64)| {
-            let sh = sign * sh;
-            (s * ch + c * sh, c * ch - s * sh)
-        };
-        let (sr, cr) = add(self.sr, self.cr, sc[0]);
-        let (sp, cp) = add(self.sp, self.cp, sc[1]);
-        let (sy, cy) = add(self.sy, self.cy, sc[2]);
-        Self {
-            sr,
-            cr,
-            sp,
-            cp,
-            sy,
-            cy,
-        }
+        let off = |k: usize| (sign * sc[k].0, sc[k].1);
+        Self::from_pairs([
+            sin_cos_sum((self.sr, self.cr), off(0)),
+            sin_cos_sum((self.sp, self.cp), off(1)),
+            sin_cos_sum((self.sy, self.cy), off(2)),
+        ])
     }
 
     /// R = Rz(ψ)·Ry(θ)·Rx(φ), written out.
@@ -141,6 +135,12 @@ pub fn sin_cos_small(h: f64) -> (f64, f64) {
     (s, c)
 }
 
+/// `(sin(a + h), cos(a + h))` from `(sin a, cos a)` and `(sin h, cos h)`.
+#[inline(always)]
+fn sin_cos_sum((s, c): (f64, f64), (sh, ch): (f64, f64)) -> (f64, f64) {
+    (s * ch + c * sh, c * ch - s * sh)
+}
+
 /// Largest angle change [`TrigCache`] takes from its base by the addition formulas.
 const TRIG_CACHE_REACH: f64 = 1.0 / 32.0;
 
@@ -175,23 +175,14 @@ impl TrigCache {
             let a = x[ROLL + k];
             let h = a - self.base[k];
             if h.abs() < TRIG_CACHE_REACH {
-                let (s0, c0) = self.sin_cos[k];
-                let (sh, ch) = sin_cos_near_zero(h);
-                *out = (s0 * ch + c0 * sh, c0 * ch - s0 * sh);
+                *out = sin_cos_sum(self.sin_cos[k], sin_cos_near_zero(h));
             } else {
                 self.base[k] = a;
                 self.sin_cos[k] = a.sin_cos();
                 *out = self.sin_cos[k];
             }
         }
-        Trig {
-            sr: sc[0].0,
-            cr: sc[0].1,
-            sp: sc[1].0,
-            cp: sc[1].1,
-            sy: sc[2].0,
-            cy: sc[2].1,
-        }
+        Trig::from_pairs(sc)
     }
 }
 
