@@ -388,10 +388,7 @@ impl Node {
             self.skip(&rec.topic, "stamp older than the previous message");
             return;
         }
-        while let Some(Reverse(q)) = self.queue.pop() {
-            self.drop_part(q.msg_id, "cleared by a time-jump reset");
-        }
-        self.history = History::default();
+        self.drop_queue_and_history("cleared by a time-jump reset");
         for st in &mut self.sensor_state {
             *st = SensorState::default();
         }
@@ -410,6 +407,15 @@ impl Node {
             &rec.topic,
             "stamp older than the previous message (filter reset)",
         );
+    }
+
+    /// Drops every queued part unprocessed (counted under `reason`) and the smoothing history,
+    /// as rl's set_pose and reset clear their queue.
+    fn drop_queue_and_history(&mut self, reason: &str) {
+        while let Some(Reverse(q)) = self.queue.pop() {
+            self.drop_part(q.msg_id, reason);
+        }
+        self.history = History::default();
     }
 
     /// How often `reset_on_time_jump` started the filter over.
@@ -451,11 +457,7 @@ impl Node {
             }
         }
         wrap_state_angles(&mut x);
-        // whatever was waiting is dropped, as rl clears its queue
-        while let Some(Reverse(q)) = self.queue.pop() {
-            self.drop_part(q.msg_id, "cleared by set_pose");
-        }
-        self.history = History::default();
+        self.drop_queue_and_history("cleared by set_pose");
         for st in &mut self.sensor_state {
             st.previous = None;
             st.relative_origin = None;
@@ -1313,6 +1315,21 @@ mod tests {
         }
     }
 
+    /// An rl EKF file (30 Hz, 2-D) with `extra` parameter lines and one odometry sensor per
+    /// topic, each fusing vx and vyaw.
+    fn vx_odom_config(extra: &str, topics: &[&str]) -> FilterConfig {
+        let mut yaml = format!(
+            "ekf_filter_node:\n  ros__parameters:\n    frequency: 30.0\n    two_d_mode: true\n{extra}"
+        );
+        for (i, t) in topics.iter().enumerate() {
+            yaml += &format!(
+                "    odom{i}: {t}\n    odom{i}_config: [false, false, false, false, false, false, \
+                 true, false, false, false, false, true, false, false, false]\n"
+            );
+        }
+        FilterConfig::from_rl_yaml(&yaml).unwrap().config
+    }
+
     fn run(node: &mut Node, recs: &[Record]) {
         for r in recs {
             node.process(r);
@@ -1618,14 +1635,13 @@ mod tests {
     /// at the current state and the end differs.
     #[test]
     fn smooth_lagged_data_equals_the_in_order_replay() {
-        let yaml = |smooth: bool| {
-            format!(
-                "ekf_filter_node:\n  ros__parameters:\n    frequency: 30.0\n    sensor_timeout: 100.0\n    two_d_mode: true\n    \
-                 smooth_lagged_data: {smooth}\n    history_length: 2.0\n    \
-                 odom0: /odom_a\n    odom0_config: [false, false, false, false, false, false, true, \
-                 false, false, false, false, true, false, false, false]\n    \
-                 odom1: /odom_b\n    odom1_config: [false, false, false, false, false, false, true, \
-                 false, false, false, false, true, false, false, false]\n"
+        let config = |smooth: bool| {
+            vx_odom_config(
+                &format!(
+                    "    sensor_timeout: 100.0\n    smooth_lagged_data: {smooth}\n    \
+                     history_length: 2.0\n"
+                ),
+                &["/odom_a", "/odom_b"],
             )
         };
         let stream = |late: bool| {
@@ -1649,8 +1665,7 @@ mod tests {
             recs
         };
         let end = |smooth: bool, late: bool| {
-            let cfg = FilterConfig::from_rl_yaml(&yaml(smooth)).unwrap().config;
-            let mut node = Node::new(cfg, FilterKind::Ekf, &[]).unwrap();
+            let mut node = Node::new(config(smooth), FilterKind::Ekf, &[]).unwrap();
             run(&mut node, &stream(late));
             (
                 node.filter().state().clone_owned(),
@@ -1678,13 +1693,7 @@ mod tests {
     /// arrives later is dropped, and the drive goes on from the new pose along its heading.
     #[test]
     fn set_pose_resets_the_state_and_drops_older_messages() {
-        let cfg = FilterConfig::from_rl_yaml(
-            "ekf_filter_node:\n  ros__parameters:\n    frequency: 30.0\n    two_d_mode: true\n    \
-             odom0: /odom_a\n    odom0_config: [false, false, false, false, false, false, true, \
-             false, false, false, false, true, false, false, false]\n",
-        )
-        .unwrap()
-        .config;
+        let cfg = vx_odom_config("", &["/odom_a"]);
         let mut node = Node::new(cfg, FilterKind::Ekf, &[]).unwrap();
         let drive = |t: f64| {
             let mut r = odom(t, 1.0, 0.0, 1e-4);
@@ -1746,12 +1755,10 @@ mod tests {
     /// filter starts over at the jump and ends where a fresh node on the second pass ends.
     #[test]
     fn reset_on_time_jump_starts_over_on_a_looped_recording() {
-        let yaml = |reset: bool| {
-            format!(
-                "ekf_filter_node:\n  ros__parameters:\n    frequency: 30.0\n    sensor_timeout: 100.0\n    \
-                 two_d_mode: true\n    reset_on_time_jump: {reset}\n    \
-                 odom0: /odom_a\n    odom0_config: [false, false, false, false, false, false, true, \
-                 false, false, false, false, true, false, false, false]\n"
+        let config = |reset: bool| {
+            vx_odom_config(
+                &format!("    sensor_timeout: 100.0\n    reset_on_time_jump: {reset}\n"),
+                &["/odom_a"],
             )
         };
         let pass = |offset_s: f64, speed: f64| -> Vec<Record> {
@@ -1768,8 +1775,7 @@ mod tests {
         let mut looped = pass(0.0, 1.0);
         looped.extend(pass(2.5, 2.0));
         let end = |reset: bool, recs: &[Record]| {
-            let cfg = FilterConfig::from_rl_yaml(&yaml(reset)).unwrap().config;
-            let mut node = Node::new(cfg, FilterKind::Ekf, &[]).unwrap();
+            let mut node = Node::new(config(reset), FilterKind::Ekf, &[]).unwrap();
             run(&mut node, recs);
             node
         };
