@@ -7,9 +7,10 @@
 //! Correct (set I of m indices, H selects I):
 //! `S = P_II + R_II = L·D·Lᵀ` (L unit lower triangular), `y = D^(−1/2)·L⁻¹·ν`, `d² = yᵀy` (the
 //! Mahalanobis distance, gated as rl: reject when `d² ≥ thr²`), `W = P·Hᵀ·L⁻ᵀ·D^(−1/2)`
-//! (15×m), `x ← x + W·y`, `P ← P − W·Wᵀ` (`ekf_kernels::correct`). This equals rl's `K = P·Hᵀ·S⁻¹`, `x + K·ν` and the Joseph form
-//! `(I−KH)·P·(I−KH)ᵀ + K·R·Kᵀ` (identical for the optimal gain), at ~225·m multiply-adds instead
-//! of the dense 15×15 products, and is exactly symmetric. When S is not positive definite the
+//! (15×m), `x ← x + W·y`, `P ← P − W·Wᵀ` (`ekf_kernels::correct`). This equals rl's
+//! `K = P·Hᵀ·S⁻¹`, `x + K·ν` and the Joseph form `(I−KH)·P·(I−KH)ᵀ + K·R·Kᵀ` (identical for the
+//! optimal gain), at ~225·m multiply-adds instead of the dense 15×15 products, and is exactly
+//! symmetric. When S is not positive definite the
 //! update falls back to rl's explicit inverse and dense Joseph form.
 
 use crate::control::{ControlAcceleration, apply_control};

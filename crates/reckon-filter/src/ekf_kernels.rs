@@ -94,15 +94,18 @@ pub(crate) struct NoiseStep<'a> {
 
 /// `pad ← J·pad·Jᵀ + Q̃·Δ` (pad exactly symmetric on entry, not checked).
 pub(crate) fn predict(pad: &mut PaddedCov, j: &JacobianBlocks, noise: &NoiseStep<'_>) {
-    struct K<'a>(&'a mut PaddedCov, &'a JacobianBlocks, &'a NoiseStep<'a>);
-    impl Kernel for K<'_> {
-        type Output = ();
-        #[inline(always)]
-        fn apply<B: Lanes>(self, b: B) {
-            predict_lanes(b, self.0, self.1, self.2);
-        }
+    dispatch(Predict(pad, j, noise))
+}
+
+/// [`predict`] as a [`Kernel`] (on any backend).
+struct Predict<'a>(&'a mut PaddedCov, &'a JacobianBlocks, &'a NoiseStep<'a>);
+
+impl Kernel for Predict<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn apply<B: Lanes>(self, b: B) {
+        predict_lanes(b, self.0, self.1, self.2);
     }
-    dispatch(K(pad, j, noise))
 }
 
 /// `Z = P·Jᵀ` on the columns 0–8 (the others equal P's).
@@ -243,20 +246,23 @@ pub(crate) fn ukf_covariance(
     g: &[[f64; 16]; 12],
     out: &mut StateCovariance,
 ) {
-    struct K<'a>(
-        &'a PaddedCov,
-        &'a JacobianBlocks,
-        &'a [[f64; 16]; 12],
-        &'a mut StateCovariance,
-    );
-    impl Kernel for K<'_> {
-        type Output = ();
-        #[inline(always)]
-        fn apply<B: Lanes>(self, b: B) {
-            ukf_covariance_lanes(b, self.0, self.1, self.2, self.3)
-        }
+    dispatch(UkfCovariance(schur, j, g, out))
+}
+
+/// [`ukf_covariance`] as a [`Kernel`].
+struct UkfCovariance<'a>(
+    &'a PaddedCov,
+    &'a JacobianBlocks,
+    &'a [[f64; 16]; 12],
+    &'a mut StateCovariance,
+);
+
+impl Kernel for UkfCovariance<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn apply<B: Lanes>(self, b: B) {
+        ukf_covariance_lanes(b, self.0, self.1, self.2, self.3)
     }
-    dispatch(K(schur, j, g, out))
 }
 
 #[inline(always)]
@@ -307,33 +313,7 @@ pub(crate) fn correct(
     r: &StateCovariance,
     thr2: f64,
 ) -> FastOutcome {
-    struct K<'a> {
-        x: &'a mut StateVector,
-        pad: &'a mut PaddedCov,
-        idx: &'a [usize],
-        z: &'a StateVector,
-        r: &'a StateCovariance,
-        thr2: f64,
-    }
-    impl Kernel for K<'_> {
-        type Output = FastOutcome;
-        #[inline(always)]
-        fn apply<B: Lanes>(self, b: B) -> FastOutcome {
-            macro_rules! sized {
-                ($($m:literal)*) => {
-                    match self.idx.len() {
-                        $($m => correct_lanes::<B, $m>(
-                            b, self.x, self.pad, self.idx.try_into().unwrap(), self.z, self.r,
-                            self.thr2,
-                        ),)*
-                        m => panic!("ekf_kernels::correct: {m} indices (1 to 15 expected)"),
-                    }
-                };
-            }
-            sized!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15)
-        }
-    }
-    dispatch(K {
+    dispatch(Correct {
         x,
         pad,
         idx,
@@ -341,6 +321,35 @@ pub(crate) fn correct(
         r,
         thr2,
     })
+}
+
+/// [`correct`] as a [`Kernel`]: [`correct_lanes`] at the size of `idx`.
+struct Correct<'a> {
+    x: &'a mut StateVector,
+    pad: &'a mut PaddedCov,
+    idx: &'a [usize],
+    z: &'a StateVector,
+    r: &'a StateCovariance,
+    thr2: f64,
+}
+
+impl Kernel for Correct<'_> {
+    type Output = FastOutcome;
+    #[inline(always)]
+    fn apply<B: Lanes>(self, b: B) -> FastOutcome {
+        macro_rules! sized {
+            ($($m:literal)*) => {
+                match self.idx.len() {
+                    $($m => correct_lanes::<B, $m>(
+                        b, self.x, self.pad, self.idx.try_into().unwrap(), self.z, self.r,
+                        self.thr2,
+                    ),)*
+                    m => panic!("ekf_kernels::correct: {m} indices (1 to 15 expected)"),
+                }
+            };
+        }
+        sized!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15)
+    }
 }
 
 #[inline(always)]
@@ -454,7 +463,7 @@ mod tests {
     use crate::test_support::{Backend, backends, random_psd, rel_err, run_on};
     use proptest::prelude::*;
 
-    /// `predict_lanes` on the chosen backend, P read back.
+    /// [`Predict`] on the chosen backend, P read back.
     fn predict_on(
         be: Backend,
         pad: &mut PaddedCov,
@@ -462,20 +471,11 @@ mod tests {
         j: &JacobianBlocks,
         n: &NoiseStep<'_>,
     ) {
-        struct K<'a>(&'a mut PaddedCov, &'a JacobianBlocks, &'a NoiseStep<'a>);
-        impl Kernel for K<'_> {
-            type Output = ();
-            #[inline(always)]
-            fn apply<B: Lanes>(self, b: B) {
-                predict_lanes(b, self.0, self.1, self.2);
-            }
-        }
-        let k = K(pad, j, n);
-        run_on(be, k);
+        run_on(be, Predict(pad, j, n));
         *p = pad.to_matrix();
     }
 
-    /// `correct_lanes` (m = 3 or 9) on the chosen backend, P read back.
+    /// [`Correct`] (no gate) on the chosen backend, P read back.
     fn correct_on(
         be: Backend,
         x: &mut StateVector,
@@ -485,41 +485,17 @@ mod tests {
         z: &StateVector,
         r: &StateCovariance,
     ) -> FastOutcome {
-        struct K<'a>(
-            &'a mut StateVector,
-            &'a mut PaddedCov,
-            &'a [usize],
-            &'a StateVector,
-            &'a StateCovariance,
+        let out = run_on(
+            be,
+            Correct {
+                x,
+                pad,
+                idx,
+                z,
+                r,
+                thr2: f64::INFINITY,
+            },
         );
-        impl Kernel for K<'_> {
-            type Output = FastOutcome;
-            #[inline(always)]
-            fn apply<B: Lanes>(self, b: B) -> FastOutcome {
-                match self.2.len() {
-                    3 => correct_lanes::<B, 3>(
-                        b,
-                        self.0,
-                        self.1,
-                        self.2.try_into().unwrap(),
-                        self.3,
-                        self.4,
-                        f64::INFINITY,
-                    ),
-                    _ => correct_lanes::<B, 9>(
-                        b,
-                        self.0,
-                        self.1,
-                        self.2.try_into().unwrap(),
-                        self.3,
-                        self.4,
-                        f64::INFINITY,
-                    ),
-                }
-            }
-        }
-        let k = K(x, pad, idx, z, r);
-        let out = run_on(be, k);
         *p = pad.to_matrix();
         out
     }
@@ -586,17 +562,8 @@ mod tests {
             }
             let schur = PaddedCov::from_matrix(&s0);
             for be in backends() {
-                struct K<'a>(&'a PaddedCov, &'a JacobianBlocks, &'a [[f64; 16]; 12], &'a mut StateCovariance);
-                impl Kernel for K<'_> {
-                    type Output = ();
-                    #[inline(always)]
-                    fn apply<B: Lanes>(self, b: B) {
-                        ukf_covariance_lanes(b, self.0, self.1, self.2, self.3)
-                    }
-                }
                 let mut out = StateCovariance::zeros();
-                let k = K(&schur, &blocks, &g, &mut out);
-                run_on(be, k);
+                run_on(be, UkfCovariance(&schur, &blocks, &g, &mut out));
                 assert!(rel_err(&out, &dense) < 1e-12, "{be:?}");
                 assert_eq!(out, out.transpose(), "{be:?}");
             }
