@@ -14,3 +14,7 @@ pub mod so3;
 pub mod time;
 
 pub use msg::{Message, Record};
+
+/// Standard gravity, m/s² (the one value of g every reckon crate uses; in ENU the gravity
+/// vector is `(0, 0, −GRAVITY)`).
+pub const GRAVITY: f64 = 9.80665;

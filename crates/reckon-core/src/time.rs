@@ -13,11 +13,13 @@ pub fn s_to_ns(s: f64) -> i64 {
     (s * 1e9).round() as i64
 }
 
-/// Splits a nanosecond stamp into ROS `builtin_interfaces/Time` (sec, nanosec).
+/// Splits a nanosecond stamp into ROS `builtin_interfaces/Time` (sec, nanosec) with
+/// `0 ≤ nanosec < 10⁹`; seconds outside `i32` saturate (the ROS 2 `Time` type's year-2038
+/// limit).
 pub fn ns_to_sec_nsec(ns: i64) -> (i32, u32) {
     let sec = ns.div_euclid(NS_PER_S);
     let nsec = ns.rem_euclid(NS_PER_S);
-    (sec as i32, nsec as u32)
+    (sec.clamp(i32::MIN.into(), i32::MAX.into()) as i32, nsec as u32)
 }
 
 /// Joins ROS (sec, nanosec) into a nanosecond stamp.

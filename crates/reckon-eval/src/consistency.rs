@@ -432,7 +432,7 @@ mod tests {
         for (p, dof, x) in table {
             assert_relative_eq!(chi2_quantile(p, dof), x, max_relative = 5e-6);
         }
-        // The ANEES bands of reference/sensor-models.md §4.5 (scipy, 3 digits).
+        // The ANEES bands of docs/sensor-models.md §4.5 (scipy, 3 digits).
         let (lo, hi) = average_nees_bounds(0.95, 3, 50);
         assert_relative_eq!(lo, 2.36, epsilon = 0.005);
         assert_relative_eq!(hi, 3.72, epsilon = 0.005);

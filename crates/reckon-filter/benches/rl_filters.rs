@@ -1,9 +1,12 @@
 //! Criterion benchmarks of the rl EKF and UKF cores on the standard synthetic stream
 //! (`reckon_filter::synthetic`): one predict (Δt = 5 ms) plus one masked correct per
-//! measurement, alternating 3-value wheel twist and 9-value IMU corrections.
+//! measurement, alternating 3-value wheel twist and 9-value IMU corrections; and the speed
+//! baseline the EKF is measured against, `dense_ekf` (the textbook dense nalgebra EKF of the
+//! same model, `reckon_filter::dense_ekf`), on the same stream.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use reckon_filter::FilterConfig;
+use reckon_filter::dense_ekf::DenseEkf;
 use reckon_filter::ekf::Ekf;
 use reckon_filter::filter::Filter;
 use reckon_filter::measurement::Measurement;
@@ -65,6 +68,11 @@ fn benches(c: &mut Criterion) {
     let q = ProcessNoise::new(cfg.process_noise_covariance, false);
     let p0 = cfg.initial_estimate_covariance;
     bench_filter(c, "ekf", Ekf::new(StateVector::zeros(), p0, q.clone()));
+    bench_filter(
+        c,
+        "dense_ekf",
+        DenseEkf::new(StateVector::zeros(), p0, q.clone()),
+    );
     bench_filter(
         c,
         "ukf",

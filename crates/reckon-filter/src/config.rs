@@ -2,7 +2,7 @@
 //! equivalent, and the programmatic presets for reckon's simulated recordings.
 //!
 //! Parsing goes raw text → a generic value tree ([`Value`]) → [`FilterConfig`] (resolved,
-//! validated, defaults = rl's defaults table, reference §7). Accepted forms:
+//! validated, defaults = rl's defaults table, docs/robot_localization.md §7). Accepted forms:
 //! - ROS 2 parameter files `node_name: {ros__parameters: {...}}` (one node, or pick one with
 //!   [`FilterConfig::from_rl_yaml_node`]);
 //! - ROS 1 flat files (keys at the top level, optionally under one namespace key);
@@ -227,7 +227,7 @@ impl Default for FilterConfig {
             ),
             initial_estimate_covariance: StateCovariance::identity() * 1e-9,
             initial_state: StateVector::zeros(),
-            gravitational_acceleration: 9.80665,
+            gravitational_acceleration: reckon_core::GRAVITY,
             use_control: false,
             stamped_control: false,
             control: None,

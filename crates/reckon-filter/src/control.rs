@@ -1,4 +1,4 @@
-//! The control term (rl `prepareControl`, reference §2.5): turns the latest velocity command
+//! The control term (rl `prepareControl`, docs/robot_localization.md §2.5): turns the latest velocity command
 //! into per-axis accelerations with acceleration/deceleration limits and gains.
 //!
 //! For each controlled axis i with state velocity sᵢ and command uᵢ (0 once timed out):

@@ -1,4 +1,4 @@
-//! Extended Kalman filter over the rl 15-state model (rl `Ekf`, reference §2–§3).
+//! Extended Kalman filter over the rl 15-state model (rl `Ekf`, docs/robot_localization.md §2–§3).
 //!
 //! Predict: `x⁺ = f(x)` (control applied first, see [`crate::control`]),
 //! `P⁺ = J·P·Jᵀ + Δ·Q̃` with the structured product (`ekf_kernels::predict`; a P that is not

@@ -21,10 +21,10 @@
 //!   so a symmetric P stays exactly symmetric), with the finiteness and positive-diagonal
 //!   check of [`crate::filter::repair_covariance`] folded in.
 
-use crate::fast::{Arith, FastOutcome, ldl_lower};
+use crate::fast::{FastOutcome, ldl_lower};
 use crate::measurement::MIN_VARIANCE;
 use crate::model::JacobianBlocks;
-use crate::simd::{Kernel, Lanes, dispatch};
+use crate::simd::{Arith, Kernel, Lanes, dispatch};
 use crate::state::{STATE_SIZE, StateCovariance, StateVector, is_angle};
 
 const N: usize = STATE_SIZE;

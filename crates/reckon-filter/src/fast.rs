@@ -1,6 +1,7 @@
 //! Hot kernels over column-major 15×15 covariances, written as plain loops over 16-lane padded
-//! columns so the compiler vectorises them, and compiled three times: for the baseline target,
-//! with AVX2+FMA and with AVX-512F+FMA (picked at run time). Same arithmetic as the nalgebra
+//! columns so the compiler vectorises them, and run as [`Kernel`]s by [`crate::simd::dispatch`]
+//! (compiled for the baseline target, with AVX2+FMA and with AVX-512F+FMA, the best picked at
+//! run time; the scalar arithmetic is the backend's [`Lanes::A`]). Same arithmetic as the nalgebra
 //! reference code in [`crate::model`], [`crate::ekf`] and [`crate::ukf`] (tests compare them),
 //! up to rounding: the SIMD builds contract `a·b + c` into one FMA. The covariance propagation
 //! `J·P·Jᵀ` (EKF and UKF) and the EKF update run on explicit vectors instead (`ekf_kernels`).
@@ -17,6 +18,7 @@
 //! - `ukf_factor`: the Cholesky factor and Schur complement of the UKF predict (see
 //!   [`crate::ukf`]).
 
+use crate::simd::{Arith, Kernel, Lanes, dispatch};
 use crate::state::{STATE_SIZE, StateCovariance, StateVector, is_angle};
 
 const N: usize = STATE_SIZE;
@@ -24,72 +26,6 @@ const N: usize = STATE_SIZE;
 const PAD: usize = 16;
 pub(crate) type Col = [f64; PAD];
 pub(crate) type Cols = [Col; N];
-
-/// `a·b + c`, rounded twice (baseline) or once (FMA builds).
-pub(crate) trait Arith {
-    fn fma(a: f64, b: f64, c: f64) -> f64;
-}
-
-/// Separate multiply and add (the baseline target has no FMA instruction).
-pub(crate) struct Plain;
-impl Arith for Plain {
-    #[inline(always)]
-    fn fma(a: f64, b: f64, c: f64) -> f64 {
-        a * b + c
-    }
-}
-
-/// Fused multiply-add (only used inside functions compiled with the `fma` feature).
-pub(crate) struct Fused;
-impl Arith for Fused {
-    #[inline(always)]
-    fn fma(a: f64, b: f64, c: f64) -> f64 {
-        a.mul_add(b, c)
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[inline]
-fn has_avx512() -> bool {
-    std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("fma")
-}
-
-#[cfg(target_arch = "x86_64")]
-#[inline]
-fn has_avx2_fma() -> bool {
-    std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
-}
-
-/// Defines `$name(args)` calling `$imp::<A>(args)` in the best build the CPU supports.
-macro_rules! simd_dispatch {
-    ($(#[$m:meta])* $vis:vis fn $name:ident($($a:ident: $t:ty),* $(,)?) $(-> $r:ty)? => $imp:ident) => {
-        $(#[$m])*
-        $vis fn $name($($a: $t),*) $(-> $r)? {
-            #[cfg(target_arch = "x86_64")]
-            {
-                #[allow(clippy::too_many_arguments)]
-                #[target_feature(enable = "avx512f,avx2,fma")]
-                fn wide($($a: $t),*) $(-> $r)? {
-                    $imp::<Fused>($($a),*)
-                }
-                #[allow(clippy::too_many_arguments)]
-                #[target_feature(enable = "avx2,fma")]
-                fn narrow($($a: $t),*) $(-> $r)? {
-                    $imp::<Fused>($($a),*)
-                }
-                if has_avx512() {
-                    // SAFETY: the CPU supports the features `wide` was compiled for.
-                    return unsafe { wide($($a),*) };
-                }
-                if has_avx2_fma() {
-                    // SAFETY: the CPU supports the features `narrow` was compiled for.
-                    return unsafe { narrow($($a),*) };
-                }
-            }
-            $imp::<Plain>($($a),*)
-        }
-    };
-}
 
 #[inline(always)]
 fn axpy<A: Arith>(dst: &mut Col, src: &Col, a: f64) {
@@ -351,19 +287,57 @@ fn correct_ukf_impl<A: Arith>(
     }
 }
 
-simd_dispatch! {
-    /// [`correct_ukf_impl`] in the best build for this CPU.
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) fn correct_ukf(
-        x: &mut StateVector,
-        p: &mut StateCovariance,
-        p_sigma: &StateCovariance,
-        idx: &[usize],
-        z: &[f64; N],
-        r: &[[f64; N]; N],
-        thr2: f64,
-        symmetric: bool,
-    ) -> FastOutcome => correct_ukf_impl
+/// [`correct_ukf_impl`] on the best backend for this CPU.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn correct_ukf(
+    x: &mut StateVector,
+    p: &mut StateCovariance,
+    p_sigma: &StateCovariance,
+    idx: &[usize],
+    z: &[f64; N],
+    r: &[[f64; N]; N],
+    thr2: f64,
+    symmetric: bool,
+) -> FastOutcome {
+    dispatch(CorrectUkf {
+        x,
+        p,
+        p_sigma,
+        idx,
+        z,
+        r,
+        thr2,
+        symmetric,
+    })
+}
+
+/// [`correct_ukf`] as a [`Kernel`].
+struct CorrectUkf<'a> {
+    x: &'a mut StateVector,
+    p: &'a mut StateCovariance,
+    p_sigma: &'a StateCovariance,
+    idx: &'a [usize],
+    z: &'a [f64; N],
+    r: &'a [[f64; N]; N],
+    thr2: f64,
+    symmetric: bool,
+}
+
+impl Kernel for CorrectUkf<'_> {
+    type Output = FastOutcome;
+    #[inline(always)]
+    fn apply<B: Lanes>(self, _: B) -> FastOutcome {
+        correct_ukf_impl::<B::A>(
+            self.x,
+            self.p,
+            self.p_sigma,
+            self.idx,
+            self.z,
+            self.r,
+            self.thr2,
+            self.symmetric,
+        )
+    }
 }
 
 /// Number of leading Cholesky columns the UKF propagates point by point (they move the angles).
@@ -409,17 +383,26 @@ fn ukf_factor_impl<A: Arith>(
     Some(lc)
 }
 
-simd_dispatch! {
-    /// [`ukf_factor_impl`] in the best build for this CPU.
-    pub(crate) fn ukf_factor(
-        p: &StateCovariance,
-        schur: &mut Cols,
-    ) -> Option<[Col; UKF_NONLINEAR]> => ukf_factor_impl
+/// [`ukf_factor_impl`] on the best backend for this CPU.
+pub(crate) fn ukf_factor(p: &StateCovariance, schur: &mut Cols) -> Option<[Col; UKF_NONLINEAR]> {
+    dispatch(UkfFactor(p, schur))
+}
+
+/// [`ukf_factor`] as a [`Kernel`].
+struct UkfFactor<'a>(&'a StateCovariance, &'a mut Cols);
+
+impl Kernel for UkfFactor<'_> {
+    type Output = Option<[Col; UKF_NONLINEAR]>;
+    #[inline(always)]
+    fn apply<B: Lanes>(self, _: B) -> Self::Output {
+        ukf_factor_impl::<B::A>(self.0, self.1)
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::simd::Plain;
     use crate::test_support::{random_psd, rel_err};
     use proptest::prelude::*;
 

@@ -1,4 +1,4 @@
-//! The history behind rl's `smooth_lagged_data` (reference §6.4): the filter states saved
+//! The history behind rl's `smooth_lagged_data` (docs/robot_localization.md §6.4): the filter states saved
 //! after each measurement (one per distinct filter time) and the measurements fused, so that
 //! a measurement arriving with a stamp older than the filter time can be fused in its place:
 //! the filter goes back to the newest saved state at or before `t_old − 1 ns`, and every saved

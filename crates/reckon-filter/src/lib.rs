@@ -7,14 +7,15 @@
 //! - [`control`]: the `use_control` term (limits and gains).
 //! - [`filter`]: the [`Filter`] trait every kind implements, [`FilterKind`].
 //! - [`ekf`], [`ukf`]: the two rl filters; `ekf_kernels` (on explicit vectors, `simd`) and
-//!   [`fast`] (auto-vectorised): their kernels.
+//!   [`fast`] (auto-vectorised): their kernels; [`dense_ekf`]: the textbook dense EKF of the
+//!   same model, the benchmarks' speed baseline.
 //! - [`config`]: typed [`FilterConfig`] from rl YAML (ROS 1 / ROS 2) or reckon TOML, presets.
 //! - [`frames`]: static transforms and lookups.
 //! - [`prepare`]: turning messages into measurements (frames, masks, IMU pipeline, gravity).
 //! - [`synthetic`]: the standard synthetic stream (benchmarks, numerics tests).
 //! - `lagged`: the saved states and measurements of `smooth_lagged_data`.
 //! - [`node`]: the rl node loop over [`reckon_core::Record`]s (routing, queue, timing, output).
-//! - `eskf`: the error-state filter (another module owner).
+//! - [`eskf`]: the error-state filter (its own state, model, node and configuration).
 
 // `!(a < b)` is deliberate throughout: it is also true when a value is NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -23,6 +24,7 @@
 
 pub mod config;
 pub mod control;
+pub mod dense_ekf;
 pub mod ekf;
 mod ekf_kernels;
 pub mod eskf;

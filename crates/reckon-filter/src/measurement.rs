@@ -1,4 +1,4 @@
-//! A prepared measurement in state space (rl `Measurement`, reference §3) and the selection
+//! A prepared measurement in state space (rl `Measurement`, docs/robot_localization.md §3) and the selection
 //! and repair rules every filter applies before its update.
 //!
 //! - The update set I is every index with `mask[i]` set and a finite `z[i]`.

@@ -1,4 +1,4 @@
-//! The robot_localization motion model (rl `Ekf::predict`, reference §2): a constant-acceleration,
+//! The robot_localization motion model (rl `Ekf::predict`, docs/robot_localization.md §2): a constant-acceleration,
 //! omnidirectional 3-D model with body-frame velocities.
 //!
 //! ```text
@@ -440,7 +440,7 @@ impl ProcessNoise {
     }
 }
 
-/// rl's default Q diagonal (`FilterBase`, reference §7).
+/// rl's default Q diagonal (`FilterBase`, docs/robot_localization.md §7).
 pub const DEFAULT_Q_DIAGONAL: [f64; STATE_SIZE] = [
     0.05, 0.05, 0.06, 0.03, 0.03, 0.06, 0.025, 0.025, 0.04, 0.01, 0.01, 0.02, 0.01, 0.01, 0.015,
 ];

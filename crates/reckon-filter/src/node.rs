@@ -1,4 +1,4 @@
-//! The robot_localization node loop over recorded messages (rl `RosFilter`, reference §4, §6),
+//! The robot_localization node loop over recorded messages (rl `RosFilter`, docs/robot_localization.md §4, §6),
 //! without any I/O: feed [`Record`]s in log-time order to [`Node::process`], collect the
 //! [`Estimate`]s it publishes.
 //!
@@ -38,6 +38,7 @@ use crate::state::*;
 use crate::ukf::{Ukf, UkfParams};
 use nalgebra::{Isometry3, Matrix3, Matrix6, Translation3, UnitQuaternion, Vector3};
 use reckon_core::msg::{Message, Record, TransformStamped};
+use reckon_core::time::{ns_to_s, s_to_ns};
 use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap, HashMap};
 
@@ -197,7 +198,7 @@ impl Node {
                 routes.entry(s.topic.clone()).or_default().push(i);
             }
         }
-        let period_ns = (1e9 / config.frequency).round().max(1.0) as i64;
+        let period_ns = s_to_ns(1.0 / config.frequency).max(1);
         let n = config.sensors.len();
         Ok(Node {
             config,
@@ -423,7 +424,7 @@ impl Node {
         self.resets
     }
 
-    /// rl's `set_pose` (reference §4.9).
+    /// rl's `set_pose` (docs/robot_localization.md §4.9).
     fn set_pose(&mut self, rec: &Record, p: &reckon_core::msg::PoseWithCovarianceStamped) {
         let all = [true; STATE_SIZE];
         if let Err(why) = validate_pose(Some((&p.pose.pose, &p.pose.covariance)), &all) {
@@ -760,7 +761,7 @@ impl Node {
             let Some((p0, c0, t0)) = prev else {
                 return; // the first message only primes differential mode
             };
-            let dt = (stamp - t0) as f64 * 1e-9;
+            let dt = ns_to_s(stamp - t0);
             if !(dt > 0.0) {
                 return;
             }
@@ -942,7 +943,7 @@ impl Node {
                     .copy_from(&(rz * m.orientation_covariance * rz.transpose()));
                 let prev = self.sensor_state[si].previous.replace((pose, c6, stamp));
                 if let Some((p0, c0, t0)) = prev {
-                    let dt = (stamp - t0) as f64 * 1e-9;
+                    let dt = ns_to_s(stamp - t0);
                     if dt > 0.0 {
                         let (v, w, c) = differential_twist(&p0, &pose, &c0, &c6, dt);
                         let mut mask = pose_mask_to_twist(&[
@@ -1039,18 +1040,18 @@ impl Node {
                 }
             }
         } else if self.initialized {
-            let since = (now - self.filter_time_ns) as f64 * 1e-9;
+            let since = ns_to_s(now - self.filter_time_ns);
             if since >= self.config.sensor_timeout {
                 predict_now = true;
             }
         }
         if self.initialized && predict_now && now > self.filter_time_ns {
-            let dt = (now - self.filter_time_ns) as f64 * 1e-9;
+            let dt = ns_to_s(now - self.filter_time_ns);
             self.predict(now, dt);
             self.filter_time_ns = now;
         }
         if smoothing {
-            let keep_ns = (self.config.history_length * 1e9).round() as i64;
+            let keep_ns = s_to_ns(self.config.history_length);
             self.history
                 .prune(self.filter_time_ns.saturating_sub(keep_ns));
         }
@@ -1058,7 +1059,7 @@ impl Node {
         if self.initialized {
             let w = self.state_omega();
             if let Some((t0, w0)) = self.prev_cycle {
-                let dt = (now - t0) as f64 * 1e-9;
+                let dt = ns_to_s(now - t0);
                 if dt > 0.0 {
                     self.angular_accel = (w - w0) / dt;
                 }
@@ -1109,7 +1110,7 @@ impl Node {
                     "smooth_lagged_data: a measurement {:.3} s older than the filter time lies \
                      beyond the saved history (history_length {} s); replaying from the oldest \
                      saved state",
-                    (self.filter_time_ns - t_old) as f64 * 1e-9,
+                    ns_to_s(self.filter_time_ns - t_old),
                     self.config.history_length
                 ),
             );
@@ -1143,7 +1144,7 @@ impl Node {
             .replay_command
             .unwrap_or((self.command, self.command_time_ns));
         let control = self.config.control.as_ref().map(|c| {
-            let timed_out = command_time.is_none_or(|tc| (t_ref - tc) as f64 * 1e-9 >= c.timeout);
+            let timed_out = command_time.is_none_or(|tc| ns_to_s(t_ref - tc) >= c.timeout);
             control_acceleration(c, self.filter.state(), &command, timed_out)
         });
         self.filter.predict(dt, control.as_ref());
@@ -1173,7 +1174,7 @@ impl Node {
         }
         let dt_ns = stamp - self.filter_time_ns;
         if dt_ns > 0 {
-            self.predict(stamp, dt_ns as f64 * 1e-9);
+            self.predict(stamp, ns_to_s(dt_ns));
         }
         if dt_ns < 0 {
             self.late += 1;
@@ -1688,7 +1689,7 @@ mod tests {
         assert!(d_plain > 1e-4, "the late message should matter: {d_plain}");
     }
 
-    /// rl's `set_pose` (reference §4.9): the state jumps to the given pose with zero
+    /// rl's `set_pose` (docs/robot_localization.md §4.9): the state jumps to the given pose with zero
     /// velocities, P to its covariance (1e-6 elsewhere), a message stamped before it that
     /// arrives later is dropped, and the drive goes on from the new pose along its heading.
     #[test]

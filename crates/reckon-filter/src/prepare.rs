@@ -1,5 +1,5 @@
 //! Turning message contents into state-space [`Measurement`]s (rl `ros_filter.cpp`,
-//! reference §4). Pure functions: the node supplies transforms and filter state.
+//! docs/robot_localization.md §4). Pure functions: the node supplies transforms and filter state.
 //!
 //! - Twist data (§4.2), target `base_link`: `ω_b = R·ω`, `v_b = R·v + r × ω_state`,
 //!   covariance `B·Σ·Bᵀ` with `B = blockdiag(R, R)`.
@@ -275,7 +275,7 @@ mod tests {
 
     #[test]
     fn husky_gyro_mask_becomes_pitch_and_yaw_rate() {
-        // reference §8.3: imu0_config (Vroll, Vpitch) becomes base (Vpitch, Vyaw)
+        // docs/robot_localization.md §8 item 3: imu0_config (Vroll, Vpitch) becomes base (Vpitch, Vyaw)
         let mut mask = [false; STATE_SIZE];
         mask[VROLL] = true;
         mask[VPITCH] = true;

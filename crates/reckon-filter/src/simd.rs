@@ -1,21 +1,48 @@
-//! Eight-lane `f64` vectors for the EKF kernels of [`crate::ekf_kernels`], written once against the
-//! [`Lanes`] trait and compiled for three backends: [`Scalar`] (plain loops, separate multiply
-//! and add, any CPU), [`Avx2`] (two 256-bit registers, fused multiply-add) and [`Avx512`] (one
-//! 512-bit register).
+//! The crate's one SIMD layer: eight-lane `f64` vectors written once against the [`Lanes`]
+//! trait and compiled for three backends, [`Scalar`] (plain loops, separate multiply and add,
+//! any CPU), [`Avx2`] (two 256-bit registers, fused multiply-add) and [`Avx512`] (one 512-bit
+//! register), and the one run-time dispatcher, [`dispatch`], that picks the best of them.
 //!
-//! Why explicit vectors: left to the auto-vectoriser, the kernels were vectorised across the
-//! wrong dimension (scatter stores of three columns at once) and copied columns through the
+//! Every vectorised computation of the crate is a [`Kernel`]: the EKF kernels of
+//! [`crate::ekf_kernels`] on explicit vectors, the padded-column loops of [`crate::fast`]
+//! (scalar code over [`Lanes::A`], so the FMA builds contract `a·b + c` into one rounding) and
+//! the ESKF's covariance passes (plain IEEE arithmetic: every backend gives the same bits, the
+//! wider builds only vectorise it better).
+//!
+//! Why explicit vectors: left to the auto-vectoriser, the EKF kernels were vectorised across
+//! the wrong dimension (scatter stores of three columns at once) and copied columns through the
 //! stack in overlapping pieces that the loads reading them back could not take from the store
 //! buffer. Here every column of the padded 15×15 covariance is two vectors (rows 0–7 and
 //! rows 8–15, the 16th row always 0) that stay in registers.
 //!
 //! A backend value is a token: [`Avx2::new`] and [`Avx512::new`] return one only when the CPU
-//! has the instructions, which is what makes the `unsafe` intrinsic calls sound. A kernel is a
-//! [`Kernel`] whose `apply` is `#[inline(always)]`; [`Lanes::run`] calls it from a function
-//! compiled with the backend's instructions enabled, so the kernel and the intrinsics inline
-//! into one straight-line function ([`dispatch`] picks the best backend).
+//! has the instructions, which is what makes the `unsafe` intrinsic calls sound. A kernel's
+//! `apply` is `#[inline(always)]`; [`Lanes::run`] calls it from a function compiled with the
+//! backend's instructions enabled, so the kernel and the intrinsics inline into one
+//! straight-line function.
 
-use crate::fast::{Arith, Fused, Plain};
+/// `a·b + c`, rounded twice ([`Plain`]) or once ([`Fused`]).
+pub(crate) trait Arith {
+    fn fma(a: f64, b: f64, c: f64) -> f64;
+}
+
+/// Separate multiply and add (the baseline target has no FMA instruction).
+pub(crate) struct Plain;
+impl Arith for Plain {
+    #[inline(always)]
+    fn fma(a: f64, b: f64, c: f64) -> f64 {
+        a * b + c
+    }
+}
+
+/// Fused multiply-add (only used inside functions compiled with the `fma` feature).
+pub(crate) struct Fused;
+impl Arith for Fused {
+    #[inline(always)]
+    fn fma(a: f64, b: f64, c: f64) -> f64 {
+        a.mul_add(b, c)
+    }
+}
 
 /// An 8-lane `f64` vector backend (see the module docs).
 pub(crate) trait Lanes: Copy {
@@ -127,13 +154,12 @@ mod x86 {
             fn inner<K: Kernel, B: Lanes>(b: B, k: K) -> K::Output {
                 k.apply(b)
             }
-            // SAFETY: the token exists only when the CPU has AVX2 and FMA.
+            // SAFETY: `inner` needs AVX2 and FMA; the token exists only when the CPU has both.
             unsafe { inner(self, k) }
         }
         #[inline(always)]
         fn splat(self, a: f64) -> Self::V {
-            // SAFETY (all methods): the token proves AVX2 + FMA; slices are bounds-checked
-            // before the raw loads and stores.
+            // SAFETY: the token proves AVX; the intrinsic touches no memory.
             unsafe {
                 let v = _mm256_set1_pd(a);
                 (v, v)
@@ -142,6 +168,8 @@ mod x86 {
         #[inline(always)]
         fn load(self, s: &[f64]) -> Self::V {
             let s = &s[..8];
+            // SAFETY: the token proves AVX; `s` has 8 elements (bounds-checked above), so both
+            // unaligned 4-lane loads stay inside it.
             unsafe {
                 (
                     _mm256_loadu_pd(s.as_ptr()),
@@ -152,6 +180,8 @@ mod x86 {
         #[inline(always)]
         fn store(self, v: Self::V, s: &mut [f64]) {
             let s = &mut s[..8];
+            // SAFETY: the token proves AVX; `s` has 8 elements (bounds-checked above), so both
+            // unaligned 4-lane stores stay inside it.
             unsafe {
                 _mm256_storeu_pd(s.as_mut_ptr(), v.0);
                 _mm256_storeu_pd(s.as_mut_ptr().add(4), v.1);
@@ -159,6 +189,7 @@ mod x86 {
         }
         #[inline(always)]
         fn mul_add(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V {
+            // SAFETY: the token proves FMA; register-only intrinsics.
             unsafe {
                 (
                     _mm256_fmadd_pd(a.0, b.0, c.0),
@@ -168,6 +199,7 @@ mod x86 {
         }
         #[inline(always)]
         fn neg_mul_add(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V {
+            // SAFETY: the token proves FMA; register-only intrinsics.
             unsafe {
                 (
                     _mm256_fnmadd_pd(a.0, b.0, c.0),
@@ -177,11 +209,13 @@ mod x86 {
         }
         #[inline(always)]
         fn mul(self, a: Self::V, b: Self::V) -> Self::V {
+            // SAFETY: the token proves AVX; register-only intrinsics.
             unsafe { (_mm256_mul_pd(a.0, b.0), _mm256_mul_pd(a.1, b.1)) }
         }
         #[inline(always)]
         fn select(self, mask: u8, a: Self::V, b: Self::V) -> Self::V {
             let bit = |i: u8| -(((mask >> i) & 1) as i64);
+            // SAFETY: the token proves AVX; register-only intrinsics.
             unsafe {
                 let m0 = _mm256_castsi256_pd(_mm256_setr_epi64x(bit(0), bit(1), bit(2), bit(3)));
                 let m1 = _mm256_castsi256_pd(_mm256_setr_epi64x(bit(4), bit(5), bit(6), bit(7)));
@@ -196,7 +230,8 @@ mod x86 {
             // four 4×4 transposes: the quadrant (rows 4q.., lanes 4h..) goes to (h, q)
             #[inline(always)]
             fn t4(a: __m256d, b: __m256d, c: __m256d, d: __m256d) -> [__m256d; 4] {
-                // SAFETY: AVX, implied by the Avx2 token of the only caller.
+                // SAFETY: AVX, implied by the Avx2 token of the only caller; register-only
+                // intrinsics.
                 unsafe {
                     let t0 = _mm256_unpacklo_pd(a, b);
                     let t1 = _mm256_unpackhi_pd(a, b);
@@ -250,43 +285,50 @@ mod x86 {
             fn inner<K: Kernel, B: Lanes>(b: B, k: K) -> K::Output {
                 k.apply(b)
             }
-            // SAFETY: the token exists only when the CPU has these features.
+            // SAFETY: `inner` needs AVX-512F, AVX2 and FMA; the token exists only when the CPU
+            // has all three.
             unsafe { inner(self, k) }
         }
         #[inline(always)]
         fn splat(self, a: f64) -> Self::V {
-            // SAFETY (all methods): the token proves AVX-512F; slices are bounds-checked
-            // before the raw loads and stores.
+            // SAFETY: the token proves AVX-512F; the intrinsic touches no memory.
             unsafe { _mm512_set1_pd(a) }
         }
         #[inline(always)]
         fn load(self, s: &[f64]) -> Self::V {
             let s = &s[..8];
+            // SAFETY: the token proves AVX-512F; `s` has 8 elements (bounds-checked above).
             unsafe { _mm512_loadu_pd(s.as_ptr()) }
         }
         #[inline(always)]
         fn store(self, v: Self::V, s: &mut [f64]) {
             let s = &mut s[..8];
+            // SAFETY: the token proves AVX-512F; `s` has 8 elements (bounds-checked above).
             unsafe { _mm512_storeu_pd(s.as_mut_ptr(), v) }
         }
         #[inline(always)]
         fn mul_add(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V {
+            // SAFETY: the token proves AVX-512F; register-only intrinsic.
             unsafe { _mm512_fmadd_pd(a, b, c) }
         }
         #[inline(always)]
         fn neg_mul_add(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V {
+            // SAFETY: the token proves AVX-512F; register-only intrinsic.
             unsafe { _mm512_fnmadd_pd(a, b, c) }
         }
         #[inline(always)]
         fn mul(self, a: Self::V, b: Self::V) -> Self::V {
+            // SAFETY: the token proves AVX-512F; register-only intrinsic.
             unsafe { _mm512_mul_pd(a, b) }
         }
         #[inline(always)]
         fn select(self, mask: u8, a: Self::V, b: Self::V) -> Self::V {
+            // SAFETY: the token proves AVX-512F; register-only intrinsic.
             unsafe { _mm512_mask_blend_pd(mask, b, a) }
         }
         #[inline(always)]
         fn transpose8(self, r: [Self::V; 8]) -> [Self::V; 8] {
+            // SAFETY: the token proves AVX-512F; register-only intrinsics.
             unsafe {
                 // pairs: t[2i] = (r[2i][0], r[2i+1][0], r[2i][2], r[2i+1][2], …), t[2i+1] the odd lanes
                 let mut t = [_mm512_setzero_pd(); 8];

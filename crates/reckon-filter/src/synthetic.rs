@@ -1,5 +1,5 @@
 //! The standard synthetic measurement stream of reckon's benchmarks and numerics tests
-//! (issue 4, `reference/performance-anchors.md`): 100 Hz wheel twist (vx, vy, vyaw) and 100 Hz
+//! (issue 4): 100 Hz wheel twist (vx, vy, vyaw) and 100 Hz
 //! IMU (roll, pitch, yaw, three rates, three accelerations), the IMU 5 ms after the odometry,
 //! so every measurement is one predict of Δt = 5 ms plus one masked correct; diagonal R.
 //!

@@ -1,4 +1,4 @@
-//! Unscented Kalman filter over the rl 15-state model (rl `Ukf`, reference §5).
+//! Unscented Kalman filter over the rl 15-state model (rl `Ukf`, docs/robot_localization.md §5).
 //!
 //! L = 15, 2L+1 = 31 sigma points, `λ = α²(L+κ) − L`, `W₀ᵐ = λ/(L+λ)`,
 //! `W₀ᶜ = W₀ᵐ + 1 − α² + β`, `Wᵢ = 1/(2(L+λ))`; points `x ± columns of chol((L+λ)·P)`.
@@ -490,7 +490,7 @@ mod tests {
             noise(),
             UkfParams::default(),
         );
-        // reference §5: L+λ = 1.5e-5, Wᵢ = 33 333.33
+        // docs/robot_localization.md §5: L+λ = 1.5e-5, Wᵢ = 33 333.33
         assert_relative_eq!(f.spread, 1.5e-5, epsilon = 1e-15);
         assert_relative_eq!(f.wi, 33_333.333_333, epsilon = 1e-3);
     }

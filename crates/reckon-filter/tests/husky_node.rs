@@ -90,7 +90,7 @@ fn husky_ukf_ends_where_robot_localization_expects() {
     assert!(d < 1.2910, "UKF final {p:?} is {d} m from {expected:?}");
 }
 
-/// `smooth_lagged_data` (reference §6.4): the IMU on this bag is stamped ~26 ms before it is
+/// `smooth_lagged_data` (docs/robot_localization.md §6.4): the IMU on this bag is stamped ~26 ms before it is
 /// received, so without smoothing hundreds of measurements are fused at a later filter time.
 /// With it, none is: the filter goes back and fuses them in stamp order, and the end point
 /// moves toward the one of a replay sorted by stamp (the reference's ~1 cm effect).

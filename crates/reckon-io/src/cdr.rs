@@ -274,14 +274,12 @@ pub fn encode_into(msg: &Message, buf: &mut Vec<u8>) {
 /// Splits nanoseconds into ROS (`sec`, `nanosec`) with `0 ≤ nanosec < 10⁹`.
 /// Seconds outside `i32` saturate (year 2038 problem of the ROS 2 `Time` type).
 pub fn split_stamp(stamp_ns: i64) -> (i32, u32) {
-    let sec = stamp_ns.div_euclid(1_000_000_000);
-    let nanosec = stamp_ns.rem_euclid(1_000_000_000) as u32;
-    (sec.clamp(i32::MIN as i64, i32::MAX as i64) as i32, nanosec)
+    reckon_core::time::ns_to_sec_nsec(stamp_ns)
 }
 
 /// Joins ROS (`sec`, `nanosec`) into nanoseconds.
 pub fn join_stamp(sec: i32, nanosec: u32) -> i64 {
-    sec as i64 * 1_000_000_000 + nanosec as i64
+    reckon_core::time::sec_nsec_to_ns(sec.into(), nanosec)
 }
 
 // ---------------------------------------------------------------------------------------------

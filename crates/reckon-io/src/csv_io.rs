@@ -366,7 +366,7 @@ pub fn parse_seconds_ns(s: &str) -> Option<i64> {
         if !v.is_finite() || v.abs() > 9.2e9 {
             return None;
         }
-        return Some((v * 1e9).round() as i64);
+        return Some(reckon_core::time::s_to_ns(v));
     }
     let (neg, body) = match s.strip_prefix('-') {
         Some(b) => (true, b),
@@ -387,7 +387,7 @@ pub fn parse_seconds_ns(s: &str) -> Option<i64> {
     if frac.len() > 9 && frac.as_bytes()[9] >= b'5' {
         ns += 1;
     }
-    let total = sec.checked_mul(1_000_000_000)?.checked_add(ns)?;
+    let total = sec.checked_mul(reckon_core::time::NS_PER_S)?.checked_add(ns)?;
     Some(if neg { -total } else { total })
 }
 
@@ -395,7 +395,8 @@ pub fn parse_seconds_ns(s: &str) -> Option<i64> {
 pub fn format_seconds(ns: i64) -> String {
     let sign = if ns < 0 { "-" } else { "" };
     let a = ns.unsigned_abs();
-    format!("{sign}{}.{:09}", a / 1_000_000_000, a % 1_000_000_000)
+    let per_s = reckon_core::time::NS_PER_S.unsigned_abs();
+    format!("{sign}{}.{:09}", a / per_s, a % per_s)
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -141,8 +141,8 @@ pub fn synthetic_drive(duration_s: f64, imu_hz: f64, odom_hz: f64) -> impl Itera
     let t0: i64 = 1_700_000_000_000_000_000;
     let n_imu = (duration_s * imu_hz).floor() as i64;
     let n_odom = (duration_s * odom_hz).floor() as i64;
-    let dt_imu = (1e9 / imu_hz) as i64;
-    let dt_odom = (1e9 / odom_hz) as i64;
+    let dt_imu = reckon_core::time::s_to_ns(1.0 / imu_hz);
+    let dt_odom = reckon_core::time::s_to_ns(1.0 / odom_hz);
     let (mut i, mut j) = (0i64, 0i64);
     let (v, r) = (2.0f64, 20.0f64);
     let w = v / r;
@@ -163,7 +163,7 @@ pub fn synthetic_drive(duration_s: f64, imu_hz: f64, odom_hz: f64) -> impl Itera
         if use_imu {
             let t = ti.unwrap_or(0);
             i += 1;
-            let yaw = w * t as f64 * 1e-9;
+            let yaw = w * reckon_core::time::ns_to_s(t);
             let (s, c) = (yaw / 2.0).sin_cos();
             Some(Record {
                 topic: reckon_core::msg::topics::IMU.into(),
@@ -184,7 +184,7 @@ pub fn synthetic_drive(duration_s: f64, imu_hz: f64, odom_hz: f64) -> impl Itera
         } else {
             let t = tj.unwrap_or(0);
             j += 1;
-            let yaw = w * t as f64 * 1e-9;
+            let yaw = w * reckon_core::time::ns_to_s(t);
             let (s, c) = (yaw / 2.0).sin_cos();
             Some(Record {
                 topic: reckon_core::msg::topics::WHEEL_ODOM.into(),

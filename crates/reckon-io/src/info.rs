@@ -159,7 +159,7 @@ pub fn summarize_recording(mut rec: Recording) -> Result<RecordingInfo, IoError>
         }
     }
     for s in topics.values_mut() {
-        let span = (s.last_ns - s.first_ns) as f64 * 1e-9;
+        let span = reckon_core::time::ns_to_s(s.last_ns - s.first_ns);
         if s.count >= 2 && span > 0.0 {
             s.rate_hz = Some((s.count - 1) as f64 / span);
         }
@@ -172,7 +172,7 @@ pub fn summarize_recording(mut rec: Recording) -> Result<RecordingInfo, IoError>
         start_ns: start,
         end_ns: end,
         duration_s: match (start, end) {
-            (Some(a), Some(b)) => (b - a) as f64 * 1e-9,
+            (Some(a), Some(b)) => reckon_core::time::ns_to_s(b - a),
             _ => 0.0,
         },
         topics,

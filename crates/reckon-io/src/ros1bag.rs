@@ -305,8 +305,8 @@ impl<'a> Reader<'a> {
     }
     fn time_ns(&mut self) -> Result<i64, String> {
         let s = i64::from(self.u32()?);
-        let ns = i64::from(self.u32()?);
-        Ok(s * 1_000_000_000 + ns)
+        let ns = self.u32()?;
+        Ok(reckon_core::time::sec_nsec_to_ns(s, ns))
     }
     fn header(&mut self) -> Result<Header, String> {
         let _seq = self.u32()?;

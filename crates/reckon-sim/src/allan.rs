@@ -73,7 +73,7 @@ mod tests {
 
     #[test]
     fn gauss_markov_peak_is_0617_sigma_at_189_tc() {
-        // published: max ADEV 0.617σ at τ ≈ 1.89 T_c (sensor-models.md §1.4)
+        // published: max ADEV 0.617σ at τ ≈ 1.89 T_c (docs/sensor-models.md §1.4)
         let (mut best_t, mut best) = (0.0, 0.0);
         for i in 1..4000 {
             let tau = i as f64 * 0.01;

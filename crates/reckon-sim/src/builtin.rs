@@ -7,7 +7,7 @@ name = "thesis-route"
 description = "default: ~120 s mixed straights and turns at industrial speeds (thesis-like arbitrary drive)"
 seed = 1
 [vehicle]
-# left/right rolling-radius mismatch of 0.3 % on the rear axle (sensor-models.md §2.3: 0.1–0.5 %)
+# left/right rolling-radius mismatch of 0.3 % on the rear axle (docs/sensor-models.md §2.3: 0.1–0.5 %)
 wheel_radius_error = [0.002, -0.001, 0.0015, -0.0015]
 [route]
 commands = [

@@ -34,7 +34,7 @@ use std::f64::consts::PI;
 
 const DEG: f64 = PI / 180.0;
 const DEG_PER_H: f64 = PI / 180.0 / 3600.0;
-const MICRO_G: f64 = 9.80665e-6;
+const MICRO_G: f64 = reckon_core::GRAVITY * 1e-6;
 
 /// Correlation times of the three Gauss–Markov bias components, relative to
 /// `bias_correlation_s`.
@@ -136,7 +136,7 @@ impl ImuSpec {
             orientation_noise_rad: 0.0,
             lever_arm_m: Vector3::zeros(),
             mount_rpy_rad: Vector3::zeros(),
-            gravity_mps2: 9.80665,
+            gravity_mps2: reckon_core::GRAVITY,
         };
         Some(match name {
             "ideal" => base,

@@ -222,7 +222,7 @@ pub fn simulate_into(scenario: &Scenario, seed: u64, sink: &mut impl FnMut(Recor
     let steered = geometry.steered_wheels();
     let mut t_ns: i64 = 0;
     let mut finished_at: Option<i64> = None;
-    let h_max_ns = (MAX_STEP_S * 1e9) as i64;
+    let h_max_ns = reckon_core::time::s_to_ns(MAX_STEP_S);
     let has_patches = !scenario.floor.friction_patches.is_empty();
 
     loop {
@@ -263,10 +263,10 @@ pub fn simulate_into(scenario: &Scenario, seed: u64, sink: &mut impl FnMut(Recor
                     steered: mu_default,
                 }
             };
-            model.step(&mut state, controls, mu, h as f64 * 1e-9);
+            model.step(&mut state, controls, mu, reckon_core::time::ns_to_s(h));
             t_ns += h;
         }
-        let t_s = t_ns as f64 * 1e-9;
+        let t_s = reckon_core::time::ns_to_s(t_ns);
 
         if clk_ctrl.next_ns() == t_ns {
             clk_ctrl.k += 1;
@@ -361,7 +361,7 @@ pub fn simulate_into(scenario: &Scenario, seed: u64, sink: &mut impl FnMut(Recor
                 tk[i] = (meas_angle[i] * ticks / two_pi).floor() as i64;
             }
             let pos: Vec<f64> = tk.iter().map(|n| *n as f64 * two_pi / ticks).collect();
-            let dt_enc = (t_ns - last_enc_ns) as f64 * 1e-9;
+            let dt_enc = reckon_core::time::ns_to_s(t_ns - last_enc_ns);
             let vel: Vec<f64> = match last_ticks {
                 Some(prev) if dt_enc > 0.0 => (0..4)
                     .map(|i| (tk[i] - prev[i]) as f64 * two_pi / ticks / dt_enc)
@@ -519,7 +519,7 @@ pub fn simulate_into(scenario: &Scenario, seed: u64, sink: &mut impl FnMut(Recor
     SimSummary {
         scenario: scenario.name.clone(),
         seed,
-        duration_s: t_ns as f64 * 1e-9,
+        duration_s: reckon_core::time::ns_to_s(t_ns),
         distance_m: state.distance_m,
         records: n_records,
         gnss_outages: outages,

@@ -4,7 +4,7 @@
 //! body axes (v_x, v_y), yaw rate r, the actual steer angle δ of the steered axle, the true
 //! rotation angle of each wheel.
 //!
-//! Tyres (sensor-models.md §2.4), per axle j at body x-offset `d_j` from the CG:
+//! Tyres (docs/sensor-models.md §2.4), per axle j at body x-offset `d_j` from the CG:
 //! - vertical load `F_z,j` from the CG position and longitudinal load transfer `m·a_x·h/L`;
 //! - cornering stiffness per wheel `C_α = c_α·F_z0·(F_z/F_z0)^0.8` (load-degressive, so a
 //!   heavier vehicle needs larger slip angles for the same lateral acceleration);
@@ -35,8 +35,7 @@
 use crate::geometry::AckermannGeometry;
 use nalgebra::Vector2;
 
-/// Standard gravity, m/s².
-pub const GRAVITY: f64 = 9.80665;
+pub use reckon_core::GRAVITY;
 
 /// Tyre construction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -46,7 +45,7 @@ pub enum TyreKind {
     Solid,
 }
 
-/// Normalised tyre coefficients (tuning-level numbers, sensor-models.md §2.3–2.4).
+/// Normalised tyre coefficients (tuning-level numbers, docs/sensor-models.md §2.3–2.4).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TyreParams {
     /// Cornering stiffness per unit load at the reference load, 1/rad.

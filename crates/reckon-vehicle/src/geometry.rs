@@ -6,7 +6,7 @@
 //! `y = R = x_s / tan δ`, and the yaw rate is `ω = v·tan δ / x_s` for the speed `v` of
 //! `base_link`. A steered wheel at lateral offset `y_i` points along
 //! `tan δ_i = x_s·tan δ / (x_s − y_i·tan δ)`, which gives `cot δ_o − cot δ_i = W/L`
-//! (sensor-models.md §2.5). A wheel at `p_i = (x_i, y_i)` with heading `δ_i` rolls at
+//! (docs/sensor-models.md §2.5). A wheel at `p_i = (x_i, y_i)` with heading `δ_i` rolls at
 //! `u_i = (v_x − ω·y_i)·cos δ_i + (v_y + ω·x_i)·sin δ_i` (the contact-point velocity
 //! projected on the wheel's own heading); the perpendicular component is lateral slip.
 

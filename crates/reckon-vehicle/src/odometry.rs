@@ -452,7 +452,7 @@ pub fn odometry_from_joint_states(
                 if let Some((t0, w0)) = last_imu
                     && t > t0
                 {
-                    heading_acc += 0.5 * (w0 + wz) * (t - t0) as f64 * 1e-9;
+                    heading_acc += 0.5 * (w0 + wz) * reckon_core::time::ns_to_s(t - t0);
                 }
                 last_imu = Some((t, wz));
             }
@@ -476,7 +476,7 @@ pub fn odometry_from_joint_states(
                         continue;
                     }
                     let sample = WheelSample {
-                        dt_s: (t - t0) as f64 * 1e-9,
+                        dt_s: reckon_core::time::ns_to_s(t - t0),
                         wheel_delta_rad: std::array::from_fn(|i| wheels[i] - w0[i]),
                         steer_rad: steer,
                         heading_delta_rad: Some(heading_acc),

@@ -44,7 +44,7 @@ impl Default for BenchStream {
         Self {
             geometry,
             gyro: Vector3::new(0.0, 0.0, w),
-            accel: Vector3::new(0.0, u * w, 9.80665),
+            accel: Vector3::new(0.0, u * w, reckon_core::GRAVITY),
             reading,
             z_u,
             z_w,

@@ -12,7 +12,7 @@
 //! gnss = true
 //! gnss_until_s = 60.0           # optional: ignore fixes after this time (from the first record)
 //! [eskf.imu]
-//! profile = "industrial"        # ideal | cheap | industrial | tactical (sensor-models.md §6)
+//! profile = "industrial"        # ideal | cheap | industrial | tactical (docs/sensor-models.md §6)
 //! # gyro_noise_density, gyro_random_walk, gyro_turn_on_bias, accel_noise_density,
 //! # accel_random_walk, accel_turn_on_bias, gyro_scale_factor, noise_inflation
 //! [eskf.wheel]                  # geometry, noise, joint names
@@ -55,7 +55,7 @@ pub enum WheelSource {
     Off,
 }
 
-/// IMU grade presets (the simulator's profiles, sensor-models.md §6).
+/// IMU grade presets (the simulator's profiles, docs/sensor-models.md §6).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ImuProfile {
@@ -167,7 +167,7 @@ pub struct ImuConfig {
     pub accel_random_walk: Option<f64>,
     pub accel_turn_on_bias: Option<f64>,
     pub gyro_scale_factor: Option<f64>,
-    /// Multiplies the white-noise densities (vehicle vibration; sensor-models.md §6).
+    /// Multiplies the white-noise densities (vehicle vibration; docs/sensor-models.md §6).
     pub noise_inflation: f64,
     /// `base_link → imu_link` rotation (roll, pitch, yaw) used when the recording has no
     /// `/tf_static`.

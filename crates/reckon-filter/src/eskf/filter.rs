@@ -12,7 +12,7 @@
 //! δb ← δb + w_i,  W_i = σ_b² Δt I   (random walks of every calibration state)
 //! ```
 //! σ_a, σ_g are the continuous noise densities (m/s²/√Hz, rad/s/√Hz) and σ_b the random-walk
-//! densities, so `Q_d = σ²·Δt` (sensor-models.md §1.3).
+//! densities, so `Q_d = σ²·Δt` (docs/sensor-models.md §1.3).
 //!
 //! **Propagation, planar mode** (no accelerometer): the wheels give the forward speed `u` and
 //! the gyro (or, without a gyro, the wheels) the yaw rate `w`; the body velocity is
@@ -49,8 +49,8 @@
 //! gate (`S ← λS`) scales `W` and `L⁻¹ν` by `1/√λ`.
 //!
 //! **Kernels.** The hot loops (the inertial covariance pass, the `PHᵀ` gather, `P − WWᵀ`) are
-//! plain fixed-size array code. On x86-64 each is also compiled with AVX enabled and chosen at
-//! run time when the CPU has it: the same IEEE operations on wider vectors (no FMA
+//! plain fixed-size array code, run as [`crate::simd::Kernel`]s: compiled for each SIMD
+//! backend and the best chosen at run time, the same IEEE operations on wider vectors (no FMA
 //! contraction), so the results are bit for bit those of the portable build (property test
 //! `avx_kernels_equal_portable_bit_for_bit`).
 //!
@@ -61,9 +61,9 @@ use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use reckon_core::so3;
 
 use super::state::{ErrCov, ErrVec, N, NominalState, idx};
+use crate::simd::{Kernel, Lanes, dispatch};
 
-/// Standard gravity (m/s²), ENU: `g = (0, 0, −G)`.
-pub const GRAVITY: f64 = 9.80665;
+pub use reckon_core::GRAVITY;
 
 /// How the nominal state is propagated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -638,14 +638,7 @@ impl Eskf {
     /// [`Self::apply_transition`] with [`InertialTransition::rows`] in exact arithmetic.
     fn apply_inertial_transition(&mut self, t: &InertialTransition) {
         let k = KinematicRows::new(t);
-        let p = self.p.as_mut_slice();
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: `inertial_kernel_avx` only requires AVX, which the CPU reports.
-            unsafe { inertial_kernel_avx(p, &k) };
-            return;
-        }
-        inertial_kernel(p, &k);
+        dispatch(InertialKernel(self.p.as_mut_slice(), &k));
     }
 
     /// Writes `P'_aa` (symmetrised) and `P'_ba = Wᵀ[b, :]`, `P'_ab = W[:, b]` into `P`.
@@ -999,12 +992,16 @@ fn all_finite(v: &[f64]) -> bool {
         .fold(false, |acc, x| acc | (x.to_bits() & EXP == EXP))
 }
 
-/// [`inertial_kernel`] compiled for AVX (wider vectors, the same IEEE operations: results
-/// identical to the baseline build bit for bit; no FMA contraction).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-fn inertial_kernel_avx(p: &mut [f64], k: &KinematicRows) {
-    inertial_kernel(p, k)
+/// [`inertial_kernel`] as a [`Kernel`]: the same IEEE operations on every backend (no FMA
+/// contraction), so the wider builds give the portable build's bits.
+struct InertialKernel<'a>(&'a mut [f64], &'a KinematicRows);
+
+impl Kernel for InertialKernel<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn apply<B: Lanes>(self, _: B) {
+        inertial_kernel(self.0, self.1)
+    }
 }
 
 /// `P ← Φ P Φᵀ` (before `Q_d`) for the nine kinematic rows `k` on the column-major N×N `p`;
@@ -1075,25 +1072,18 @@ fn cholesky_lower<const M: usize>(s: &[[f64; M]; M]) -> Option<([[f64; M]; M], [
 
 /// `U = P Hᵀ` over the gathered columns (see [`gather_rows`]).
 fn gather<const M: usize>(p: &[f64], cols: &[usize], hc: &[[f64; N]; M], u: &mut [[f64; N]; M]) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx") {
-        // SAFETY: `gather_avx` only requires AVX, which the CPU reports.
-        unsafe { gather_avx(p, cols, hc, u) };
-        return;
-    }
-    gather_impl(p, cols, hc, u)
+    dispatch(Gather(p, cols, hc, u))
 }
 
-/// [`gather`] compiled for AVX (same operations, wider vectors: identical results).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-fn gather_avx<const M: usize>(
-    p: &[f64],
-    cols: &[usize],
-    hc: &[[f64; N]; M],
-    u: &mut [[f64; N]; M],
-) {
-    gather_impl(p, cols, hc, u)
+/// [`gather`] as a [`Kernel`] (same operations on every backend: identical results).
+struct Gather<'a, const M: usize>(&'a [f64], &'a [usize], &'a [[f64; N]; M], &'a mut [[f64; N]; M]);
+
+impl<const M: usize> Kernel for Gather<'_, M> {
+    type Output = ();
+    #[inline(always)]
+    fn apply<B: Lanes>(self, _: B) {
+        gather_impl(self.0, self.1, self.2, self.3)
+    }
 }
 
 #[inline(always)]
@@ -1140,20 +1130,18 @@ fn gather_rows<const M: usize, const B: usize>(
 /// `Σ_m w_m[i]·w_m[j]` summed in the order of `m`, the same bits as entry `(j, i)`: a
 /// symmetric `P` stays exactly symmetric.
 fn subtract_outer<const M: usize>(p: &mut [f64], w: &[[f64; N]; M]) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx") {
-        // SAFETY: `subtract_outer_avx` only requires AVX, which the CPU reports.
-        unsafe { subtract_outer_avx(p, w) };
-        return;
-    }
-    subtract_outer_impl(p, w)
+    dispatch(SubtractOuter(p, w))
 }
 
-/// [`subtract_outer`] compiled for AVX (same operations, wider vectors: identical results).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-fn subtract_outer_avx<const M: usize>(p: &mut [f64], w: &[[f64; N]; M]) {
-    subtract_outer_impl(p, w)
+/// [`subtract_outer`] as a [`Kernel`] (same operations on every backend: identical results).
+struct SubtractOuter<'a, const M: usize>(&'a mut [f64], &'a [[f64; N]; M]);
+
+impl<const M: usize> Kernel for SubtractOuter<'_, M> {
+    type Output = ();
+    #[inline(always)]
+    fn apply<B: Lanes>(self, _: B) {
+        subtract_outer_impl(self.0, self.1)
+    }
 }
 
 #[inline(always)]
@@ -1183,6 +1171,7 @@ pub fn reset_jacobian(dth: &Vector3<f64>) -> Matrix3<f64> {
 mod tests {
     //! The fast kernels against the plain nalgebra formulas.
     use super::*;
+    use crate::test_support::{backends, run_on};
     use proptest::prelude::*;
 
     fn noise() -> ProcessNoise {
@@ -1343,39 +1332,35 @@ mod tests {
             check_update(f, constraint::<3>(&h, &keep, &r, &var), gate)?;
         }
 
-        /// The AVX builds of the kernels give the portable build's results bit for bit.
+        /// The SIMD builds of the kernels (every backend of [`crate::simd`]) give the portable
+        /// build's results bit for bit.
         #[test]
-        #[cfg(target_arch = "x86_64")]
         fn avx_kernels_equal_portable_bit_for_bit(
             a in proptest::collection::vec(-1.0f64..1.0, N * N),
             w in proptest::collection::vec(-1.0f64..1.0, 3 * N),
             h in proptest::collection::vec(-2.0f64..2.0, 3 * N),
             gyro in proptest::collection::vec(-1.0f64..1.0, 3),
         ) {
-            if !std::arch::is_x86_feature_detected!("avx") {
-                return Ok(());
-            }
             let f = filter_with(&a, Propagation::Inertial, CalibrationMask::all());
             let w: [[f64; N]; 3] = std::array::from_fn(|m| std::array::from_fn(|i| w[m * N + i]));
-            let (mut p0, mut p1) = (f.p, f.p);
-            subtract_outer_impl(p0.as_mut_slice(), &w);
-            // SAFETY: AVX is reported by the CPU (checked above).
-            unsafe { subtract_outer_avx(p1.as_mut_slice(), &w) };
-            prop_assert!(p0 == p1);
             let cols: Vec<usize> = (0..N).filter(|k| k % 3 != 1).collect();
             let hc: [[f64; N]; 3] = std::array::from_fn(|m| std::array::from_fn(|i| h[m * N + i]));
-            let (mut u0, mut u1) = ([[0.0; N]; 3], [[0.0; N]; 3]);
-            gather_impl(f.p.as_slice(), &cols, &hc, &mut u0);
-            // SAFETY: as above.
-            unsafe { gather_avx(f.p.as_slice(), &cols, &hc, &mut u1) };
-            prop_assert!(u0 == u1);
             let t = f.inertial_transition(&Vector3::new(gyro[0], gyro[1], gyro[2]), &Vector3::new(0.1, 0.2, 9.8), 0.01);
             let k = KinematicRows::new(&t);
-            let (mut p0, mut p1) = (f.p, f.p);
-            inertial_kernel(p0.as_mut_slice(), &k);
-            // SAFETY: as above.
-            unsafe { inertial_kernel_avx(p1.as_mut_slice(), &k) };
-            prop_assert!(p0 == p1);
+            for be in backends() {
+                let (mut p0, mut p1) = (f.p, f.p);
+                subtract_outer_impl(p0.as_mut_slice(), &w);
+                run_on(be, SubtractOuter(p1.as_mut_slice(), &w));
+                prop_assert!(p0 == p1, "{be:?}");
+                let (mut u0, mut u1) = ([[0.0; N]; 3], [[0.0; N]; 3]);
+                gather_impl(f.p.as_slice(), &cols, &hc, &mut u0);
+                run_on(be, Gather(f.p.as_slice(), &cols, &hc, &mut u1));
+                prop_assert!(u0 == u1, "{be:?}");
+                let (mut p0, mut p1) = (f.p, f.p);
+                inertial_kernel(p0.as_mut_slice(), &k);
+                run_on(be, InertialKernel(p1.as_mut_slice(), &k));
+                prop_assert!(p0 == p1, "{be:?}");
+            }
         }
 
         /// The shared step rotation equals `so3::exp`, `so3::exp_matrix`, `so3::right_jacobian`,

@@ -6,7 +6,7 @@
 //!
 //! Front/rear disagreement is a two-sided CUSUM (Page 1954) on the per-epoch difference
 //! `x = d_r − d_f` between the drive-axle and the free-rolling-axle distances. With the
-//! simulator's (and sensor-models.md §2.3's) slip noise, each axle's distance error has
+//! simulator's (and docs/sensor-models.md §2.3's) slip noise, each axle's distance error has
 //! variance `k·d/2`, so `x ~ N(κ·d, k·d)` for a drive slip ratio κ. The log-likelihood ratio of
 //! slip `±κ₀` against none is `(κ₀/k)(±x − κ₀·d/2)`; `S± = max(0, S± + LLR±)` raises an alarm
 //! at `S± > h` and restarts. The last epoch at which `S±` was zero estimates the onset, and

@@ -69,7 +69,7 @@ pub mod idx {
 /// - steering: effective angle `δ = g_s·δ_m + δ₀`;
 /// - sideslip of the base (rear-axle midpoint) in a turn: `v_lat = c_β·u²·ω`. Linear tyres
 ///   give `α_r ≈ a_y/(g·C_α/F_z)` and `v_lat = −u·α_r`, so `c_β ≈ −1/(g·C_α/F_z)`
-///   (sensor-models.md §2.4); it changes with load, hence a calibration state.
+///   (docs/sensor-models.md §2.4); it changes with load, hence a calibration state.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NominalState {
     pub p_in_world: Vector3<f64>,

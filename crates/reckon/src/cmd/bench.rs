@@ -7,8 +7,14 @@
 //! stream; `ns_per_correct` is the rest of the full pass divided by the measurement count.
 //! `best_block_*` report the fastest 1024-measurement block, which is what the core does when
 //! no other process shares its CPU (the totals include any such interference).
+//!
+//! `--filter ekf` also runs the speed baseline, `reckon_filter::dense_ekf` (the textbook dense
+//! `nalgebra` EKF of the same model: full `F·P·Fᵀ`, full-matrix Joseph update), on the same
+//! stream in the same process, and reports the EKF's throughput as a multiple of it
+//! (`speedup_vs_dense_ekf`, and `best_block_speedup_vs_dense_ekf` from the best blocks).
 
 use anyhow::bail;
+use reckon_filter::dense_ekf::DenseEkf;
 use reckon_filter::ekf::Ekf;
 use reckon_filter::filter::Filter;
 use reckon_filter::model::ProcessNoise;
@@ -47,12 +53,13 @@ struct Timing {
     p_end: StateCovariance,
 }
 
-/// Runs the stream through `f` twice: predict + correct, then predict only.
-fn time_filter<F: Filter>(mut make: impl FnMut() -> F, n: u64) -> Timing {
+/// Runs the stream through `f` twice: predict + correct, then (`predict_pass`) predict only.
+fn time_filter<F: Filter>(mut make: impl FnMut() -> F, n: u64, predict_pass: bool) -> Timing {
     let mut passes = [0.0f64; 2];
     let mut best = [f64::MAX; 2];
     let mut p_end = StateCovariance::zeros();
-    for (pass, wall) in passes.iter_mut().enumerate() {
+    let n_passes = if predict_pass { 2 } else { 1 };
+    for (pass, wall) in passes.iter_mut().enumerate().take(n_passes) {
         let mut stream = SyntheticStream::default();
         let dt = stream.step_s();
         let mut f = make();
@@ -121,9 +128,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let p0 = cfg.initial_estimate_covariance;
     let n = args.measurements;
     let t = match kind {
-        FilterKind::Ekf => time_filter(|| Ekf::new(x0, p0, noise.clone()), n),
-        FilterKind::Ukf => time_filter(|| Ukf::new(x0, p0, noise.clone(), UkfParams::default()), n),
+        FilterKind::Ekf => time_filter(|| Ekf::new(x0, p0, noise.clone()), n, true),
+        FilterKind::Ukf => time_filter(
+            || Ukf::new(x0, p0, noise.clone(), UkfParams::default()),
+            n,
+            true,
+        ),
     };
+    // the speed baseline, on the same stream, after the filter (EKF only)
+    let baseline = (kind == FilterKind::Ekf)
+        .then(|| time_filter(|| DenseEkf::new(x0, p0, noise.clone()), n, false));
     let (wall, predict_wall) = (t.wall, t.predict_wall);
     if t.p_end.iter().any(|v| !v.is_finite()) {
         return Err(crate::cmd::Internal(format!(
@@ -135,16 +149,30 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let nf = n as f64;
     let ns_predict = predict_wall / nf * 1e9;
     let ns_correct = ((wall - predict_wall).max(0.0)) / nf * 1e9;
-    let out = serde_json::json!({
+    let best_full = |t: &Timing| {
+        if t.best_full < f64::MAX {
+            1.0 / t.best_full
+        } else {
+            nf / t.wall
+        }
+    };
+    let mut out = serde_json::json!({
         "filter": kind.name(),
         "measurements": n,
         "wall_s": wall,
         "measurements_per_s": nf / wall,
         "ns_per_predict": ns_predict,
         "ns_per_correct": ns_correct,
-        "best_block_measurements_per_s": if t.best_full < f64::MAX { 1.0 / t.best_full } else { nf / wall },
+        "best_block_measurements_per_s": best_full(&t),
         "best_block_ns_per_predict": if t.best_predict < f64::MAX { t.best_predict * 1e9 } else { ns_predict },
     });
+    if let Some(b) = &baseline {
+        out["baseline"] = "dense_nalgebra_ekf".into();
+        out["baseline_measurements_per_s"] = (nf / b.wall).into();
+        out["baseline_best_block_measurements_per_s"] = best_full(b).into();
+        out["speedup_vs_dense_ekf"] = (b.wall / wall).into();
+        out["best_block_speedup_vs_dense_ekf"] = (best_full(&t) / best_full(b)).into();
+    }
     if args.json {
         println!("{}", serde_json::to_string(&out)?);
     } else {
@@ -157,6 +185,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             ns_predict,
             ns_correct
         );
+        if let Some(b) = &baseline {
+            eprintln!(
+                "dense nalgebra EKF baseline: {:.3} M measurements/s; {} is {:.2}× it (best blocks: {:.2}×)",
+                nf / b.wall / 1e6,
+                kind.name(),
+                b.wall / wall,
+                best_full(&t) / best_full(b)
+            );
+        }
     }
     Ok(())
 }

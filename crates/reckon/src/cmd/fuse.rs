@@ -176,14 +176,7 @@ const CSV_HEADER: &str = "t,x,y,z,qx,qy,qz,qw,roll,pitch,yaw,vx,vy,vz,vroll,vpit
 var_x,var_y,var_z,var_roll,var_pitch,var_yaw,var_vx,var_vy,var_vz\n";
 
 fn seconds(ns: i64) -> String {
-    let neg = ns < 0;
-    let a = ns.unsigned_abs();
-    format!(
-        "{}{}.{:09}",
-        if neg { "-" } else { "" },
-        a / 1_000_000_000,
-        a % 1_000_000_000
-    )
+    reckon_io::csv_io::format_seconds(ns)
 }
 
 impl Output {
@@ -411,7 +404,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let (predictions, corrections) = node.step_counts();
     let mut summary = serde_json::json!({
         "final": {
-            "t": last.stamp_ns as f64 * 1e-9,
+            "t": reckon_core::time::ns_to_s(last.stamp_ns),
             "x": s[0], "y": s[1], "z": s[2],
             "roll": s[3], "pitch": s[4], "yaw": s[5],
             "vx": s[6], "vy": s[7], "vz": s[8],
@@ -444,7 +437,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             kind.name(),
             args.input.display(),
             res.estimates,
-            last.stamp_ns as f64 * 1e-9,
+            reckon_core::time::ns_to_s(last.stamp_ns),
             s[0],
             s[1],
             s[2],

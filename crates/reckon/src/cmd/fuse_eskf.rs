@@ -155,7 +155,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let s = &last.state;
     let mut json = serde_json::json!({
         "final": {
-            "t": last.stamp_ns as f64 * 1e-9,
+            "t": reckon_core::time::ns_to_s(last.stamp_ns),
             "x": s[0], "y": s[1], "z": s[2],
             "roll": s[3], "pitch": s[4], "yaw": s[5],
             "vx": s[6], "vy": s[7], "vz": s[8],
@@ -178,7 +178,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         eprintln!(
             "eskf over {}: {estimates} estimates; final t = {:.3} s: x = {:.4}, y = {:.4}, z = {:.4} m, yaw = {:.4} rad",
             args.input.display(),
-            last.stamp_ns as f64 * 1e-9,
+            reckon_core::time::ns_to_s(last.stamp_ns),
             s[0],
             s[1],
             s[2],
