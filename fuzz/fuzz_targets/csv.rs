@@ -5,7 +5,7 @@ use libfuzzer_sys::fuzz_target;
 mod common;
 
 fuzz_target!(|data: &[u8]| {
-    common::read_through(data, "csv");
+    common::csv_in_memory(data);
     if let Ok(s) = std::str::from_utf8(data) {
         let _ = reckon_io::csv_io::parse_seconds_ns(s);
     }

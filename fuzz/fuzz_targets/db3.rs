@@ -8,5 +8,5 @@ mod common;
 fuzz_target!(|data: &[u8]| {
     let mut v = b"SQLite format 3\0".to_vec();
     v.extend_from_slice(data);
-    common::read_through(&v, "db3");
+    common::read_through_file(&v, "db3");
 });

@@ -5,5 +5,5 @@ use libfuzzer_sys::fuzz_target;
 mod common;
 
 fuzz_target!(|data: &[u8]| {
-    common::read_through(data, "mcap");
+    common::mcap_in_memory(data);
 });

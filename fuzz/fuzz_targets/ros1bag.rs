@@ -7,5 +7,5 @@ mod common;
 fuzz_target!(|data: &[u8]| {
     let mut v = b"#ROSBAG V2.0\n".to_vec();
     v.extend_from_slice(data);
-    common::read_through(&v, "bag");
+    common::read_through_file(&v, "bag");
 });

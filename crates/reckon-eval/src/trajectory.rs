@@ -83,6 +83,28 @@ impl Trajectory {
         Ok(())
     }
 
+    /// Fails when two poses share a stamp but differ (more than 1 mm apart or 1 µrad turned):
+    /// a trajectory is one pose per time, and which of the two to score would be a guess.
+    /// Identical repeats pass.
+    pub fn check_one_pose_per_stamp(&self) -> Result<(), EvalError> {
+        for i in 1..self.len() {
+            if self.stamps[i] != self.stamps[i - 1] {
+                continue;
+            }
+            let apart = (self.position(i) - self.position(i - 1)).norm();
+            let turned = self.poses[i].rotation.angle_to(&self.poses[i - 1].rotation);
+            if apart > 1e-3 || turned > 1e-6 {
+                return Err(EvalError::Trajectory(format!(
+                    "poses {} and {i} share the stamp {} s but lie {apart:.3} m apart \
+                     ({turned:.6} rad turned): one pose per stamp",
+                    i - 1,
+                    self.stamps[i]
+                )));
+            }
+        }
+        Ok(())
+    }
+
     /// Position of pose `i` (`world_from_base` translation).
     pub fn position(&self, i: usize) -> Vector3<f64> {
         self.poses[i].translation.vector
@@ -162,6 +184,17 @@ mod tests {
 
     fn at(x: f64, y: f64) -> Isometry3<f64> {
         Isometry3::from_parts(Translation3::new(x, y, 0.0), UnitQuaternion::identity())
+    }
+
+    #[test]
+    fn two_different_poses_at_one_stamp_are_refused_identical_repeats_pass() {
+        let t = Trajectory::new(vec![0.0, 1.0, 1.0], vec![at(0.0, 0.0), at(1.0, 0.0), at(6.0, 0.0)])
+            .unwrap();
+        let e = t.check_one_pose_per_stamp().unwrap_err().to_string();
+        assert!(e.contains("5.000 m") && e.contains("poses 1 and 2"), "{e}");
+        let t = Trajectory::new(vec![0.0, 1.0, 1.0], vec![at(0.0, 0.0), at(1.0, 0.0), at(1.0, 0.0)])
+            .unwrap();
+        assert!(t.check_one_pose_per_stamp().is_ok());
     }
 
     #[test]

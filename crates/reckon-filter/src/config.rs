@@ -158,6 +158,9 @@ impl SensorConfig {
     }
 }
 
+/// Highest accepted `frequency` (Hz).
+pub const MAX_FREQUENCY_HZ: f64 = 10_000.0;
+
 /// A resolved, validated robot_localization filter configuration.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FilterConfig {
@@ -550,9 +553,14 @@ fn resolve(params: &BTreeMap<String, Value>) -> Result<Loaded, ConfigError> {
     }
     f!("frequency", frequency);
     if let Some(v) = get("frequency")
-        && !(c.frequency > 0.0)
+        && !(c.frequency > 0.0 && c.frequency <= MAX_FREQUENCY_HZ)
     {
-        return Err(bad("frequency", v, "must be > 0 Hz"));
+        return Err(bad(
+            "frequency",
+            v,
+            "must be > 0 Hz and at most 10000 Hz (rl nodes publish at 10 to a few hundred Hz; \
+             every cycle costs a prediction and an output line)",
+        ));
     }
     c.sensor_timeout = 1.0 / c.frequency;
     f!("sensor_timeout", sensor_timeout);
@@ -1035,6 +1043,12 @@ mod tests {
         );
         let e = FilterConfig::from_rl_yaml("odom0: /o\nodom0_config: [true, false]\n").unwrap_err();
         assert!(e.to_string().contains("odom0_config"), "{e}");
+        let e = FilterConfig::from_rl_yaml("frequency: 1e9\n").unwrap_err();
+        assert!(
+            e.to_string().contains("frequency") && e.to_string().contains("10000 Hz"),
+            "{e}"
+        );
+        assert!(FilterConfig::from_rl_yaml("frequency: 10000\n").is_ok());
         let e = FilterConfig::from_rl_yaml("frequency: -3\n").unwrap_err();
         assert!(
             e.to_string().contains("frequency") && e.to_string().contains("-3"),

@@ -297,6 +297,14 @@ impl Node {
     /// Feeds one record (in log-time order). Returns the estimates published meanwhile.
     pub fn process(&mut self, rec: &Record) -> Vec<Estimate> {
         let mut out = Vec::new();
+        self.process_with(rec, &mut |e| out.push(e));
+        out
+    }
+
+    /// As [`Node::process`], handing each published estimate to `sink` as it is made: memory
+    /// stays constant however many cycles a gap in the recording spans.
+    pub fn process_with(&mut self, rec: &Record, sink: &mut dyn FnMut(Estimate)) {
+        let out = sink;
         let t = rec.log_time_ns.max(self.clock_ns);
         self.clock_ns = t;
         match self.next_cycle_ns {
@@ -305,13 +313,12 @@ impl Node {
                 while let Some(c) = self.next_cycle_ns
                     && c <= t
                 {
-                    self.cycle(c, &mut out);
+                    self.cycle(c, out);
                     self.next_cycle_ns = Some(c + self.period_ns);
                 }
             }
         }
         self.ingest(rec);
-        out
     }
 
     /// Ends the replay: one last cycle at the last clock time; unprocessed messages count as
@@ -319,7 +326,7 @@ impl Node {
     pub fn finish(&mut self) -> Vec<Estimate> {
         let mut out = Vec::new();
         if self.clock_ns > i64::MIN {
-            self.cycle(self.clock_ns, &mut out);
+            self.cycle(self.clock_ns, &mut |e| out.push(e));
         }
         while let Some(Reverse(q)) = self.queue.pop() {
             self.part_done(q.msg_id, None);
@@ -1012,7 +1019,7 @@ impl Node {
     }
 
     /// One periodic update at node time `now`.
-    fn cycle(&mut self, now: i64, out: &mut Vec<Estimate>) {
+    fn cycle(&mut self, now: i64, out: &mut dyn FnMut(Estimate)) {
         let mut predict_now = self.config.predict_to_current_time;
         let smoothing = self.config.smooth_lagged_data;
         if smoothing
@@ -1075,7 +1082,7 @@ impl Node {
                 };
                 self.last_published_ns = Some(self.filter_time_ns);
                 self.latest = Some(e.clone());
-                out.push(e);
+                out(e);
             }
         }
     }

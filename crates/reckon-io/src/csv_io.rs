@@ -405,7 +405,7 @@ struct CsvFile {
     path: PathBuf,
     topic: String,
     kind: MsgKind,
-    lines: std::io::Lines<BufReader<File>>,
+    lines: std::io::Lines<Box<dyn BufRead + Send>>,
     line_no: u64,
     /// Column index → role.
     roles: Vec<Role>,
@@ -466,6 +466,16 @@ fn infer_kind(cols: &[String]) -> Option<MsgKind> {
 
 impl CsvFile {
     fn open(path: &Path) -> Result<Self, IoError> {
+        let f = File::open(path).map_err(|source| IoError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_reader(path, Box::new(BufReader::new(f)))
+    }
+
+    /// One topic's CSV text from any reader (`path` names it in messages and, without a
+    /// `# topic:` line, gives the topic).
+    fn from_reader(path: &Path, input: Box<dyn BufRead + Send>) -> Result<Self, IoError> {
         let io = |source| IoError::Io {
             path: path.to_path_buf(),
             source,
@@ -474,8 +484,7 @@ impl CsvFile {
             path: path.to_path_buf(),
             what,
         };
-        let f = File::open(path).map_err(io)?;
-        let mut lines = BufReader::new(f).lines();
+        let mut lines = input.lines();
         let mut topic = None;
         let mut type_name = None;
         let mut line_no = 0u64;
@@ -765,10 +774,30 @@ impl CsvReader {
                 what: "folder has no .csv files".into(),
             });
         }
+        let files = paths
+            .iter()
+            .map(|p| CsvFile::open(p))
+            .collect::<Result<Vec<_>, _>>()?;
+        Self::from_files(files)
+    }
+
+    /// A CSV recording held in memory: `(file name, contents)` per topic, as the files of a
+    /// folder would be (for tests and fuzzing without a filesystem).
+    pub fn from_bytes(files: Vec<(PathBuf, Vec<u8>)>) -> Result<Self, IoError> {
+        let files = files
+            .into_iter()
+            .map(|(p, b)| {
+                CsvFile::from_reader(&p, Box::new(std::io::Cursor::new(b)) as Box<dyn BufRead + Send>)
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Self::from_files(files)
+    }
+
+    fn from_files(list: Vec<CsvFile>) -> Result<Self, IoError> {
         let mut files = Vec::new();
         let mut topics: BTreeMap<String, TopicInfo> = BTreeMap::new();
-        for p in &paths {
-            let f = CsvFile::open(p)?;
+        for f in list {
+            let p = &f.path;
             if let Some(prev) = topics.get(&f.topic) {
                 return Err(IoError::Format {
                     path: p.clone(),

@@ -102,6 +102,8 @@ impl McapWriter {
     /// Creates `path` with the given options.
     pub fn create_with(path: &Path, opts: McapWriteOptions) -> Result<Self, IoError> {
         let file = AtomicFile::create(path)?;
+        // a FIFO cannot seek: the writer then keeps each chunk in memory until it is complete
+        let seekable = file.is_seekable();
         let compression = match opts.compression {
             McapCompression::None => None,
             McapCompression::Zstd => Some(mcap::Compression::Zstd),
@@ -114,6 +116,7 @@ impl McapWriter {
             .compression_level(opts.level)
             .compression_threads(0)
             .chunk_size(Some(opts.chunk_size))
+            .disable_seeking(!seekable)
             .create(file)
             .map_err(|e| mcap_err(path, "creating", e))?;
         Ok(Self {
@@ -223,12 +226,17 @@ impl McapWriter {
     }
 
     /// Writes the summary (statistics, indexes) and moves the file to its final name.
-    pub fn finish(mut self) -> Result<(), IoError> {
+    pub fn finish(self) -> Result<(), IoError> {
+        self.finish_uncommitted()?.commit()
+    }
+
+    /// Writes the summary and footer and returns the file, not yet under its name: for a
+    /// command that commits all its outputs together ([`crate::atomic::commit_all`]).
+    pub fn finish_uncommitted(mut self) -> Result<AtomicFile, IoError> {
         self.inner
             .finish()
             .map_err(|e| mcap_err(&self.path, "finishing", e))?;
-        let file = self.inner.into_inner();
-        file.commit()
+        Ok(self.inner.into_inner())
     }
 }
 
@@ -260,8 +268,12 @@ struct ChannelIn {
 /// A loaded chunk's records by log time; a decode error ends it, at its message's log time.
 type ChunkQueue = VecDeque<(u64, Result<Record, IoError>)>;
 
+/// What an [`McapReader`] reads: a file, or bytes in memory ([`McapReader::from_bytes`]).
+pub trait Source: Read + Seek + Send {}
+impl<T: Read + Seek + Send> Source for T {}
+
 struct IndexedState {
-    file: File,
+    file: Box<dyn Source>,
     file_len: u64,
     chunks: Vec<ChunkIndex>,
     next: usize,
@@ -277,9 +289,10 @@ struct IndexedState {
 enum Mode {
     Indexed(Box<IndexedState>),
     Linear {
-        file: BufReader<File>,
+        file: BufReader<Box<dyn Source>>,
         reader: Box<mcap::sans_io::LinearReader>,
         fed: u64,
+        file_len: u64,
     },
     Done,
 }
@@ -300,12 +313,13 @@ pub fn open(path: &Path) -> Result<McapReader, IoError> {
     McapReader::open(path)
 }
 
-fn read_magic(path: &Path, file: &mut File) -> Result<u64, IoError> {
+fn read_magic(path: &Path, file: &mut dyn Source) -> Result<u64, IoError> {
     let io = |source| IoError::Io {
         path: path.to_path_buf(),
         source,
     };
-    let len = file.metadata().map_err(io)?.len();
+    let len = file.seek(SeekFrom::End(0)).map_err(io)?;
+    file.seek(SeekFrom::Start(0)).map_err(io)?;
     let mut head = [0u8; 8];
     let n = read_up_to(file, &mut head).map_err(io)?;
     if n == 0 {
@@ -328,7 +342,7 @@ fn read_magic(path: &Path, file: &mut File) -> Result<u64, IoError> {
     Ok(len)
 }
 
-fn read_up_to(f: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
+fn read_up_to(f: &mut (impl Read + ?Sized), buf: &mut [u8]) -> std::io::Result<usize> {
     let mut n = 0;
     while n < buf.len() {
         match f.read(&mut buf[n..]) {
@@ -341,7 +355,10 @@ fn read_up_to(f: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
     Ok(n)
 }
 
-fn read_summary(file: &mut File, file_len: u64) -> Result<Option<mcap::Summary>, mcap::McapError> {
+fn read_summary(
+    file: &mut dyn Source,
+    file_len: u64,
+) -> Result<Option<mcap::Summary>, mcap::McapError> {
     use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
     let mut r = SummaryReader::new_with_options(
         SummaryReaderOptions::default()
@@ -351,7 +368,8 @@ fn read_summary(file: &mut File, file_len: u64) -> Result<Option<mcap::Summary>,
     while let Some(ev) = r.next_event() {
         match ev? {
             SummaryReadEvent::ReadRequest(n) => {
-                let got = file.read(r.insert(n))?;
+                // a corrupt length never allocates more than the file holds
+                let got = file.read(r.insert(n.min(file_len.max(1) as usize)))?;
                 r.notify_read(got);
             }
             SummaryReadEvent::SeekRequest(to) => {
@@ -383,12 +401,26 @@ fn classify(
 impl McapReader {
     /// Opens `path`: checks the magic, reads the summary if there is one.
     pub fn open(path: &Path) -> Result<Self, IoError> {
+        let file = File::open(path).map_err(|source| IoError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_reader(path, file)
+    }
+
+    /// Reads MCAP bytes held in memory (`name` is used in messages only).
+    pub fn from_bytes(name: &Path, bytes: Vec<u8>) -> Result<Self, IoError> {
+        Self::from_reader(name, std::io::Cursor::new(bytes))
+    }
+
+    /// Reads MCAP from any seekable source (`name` is used in messages only).
+    pub fn from_reader(path: &Path, source: impl Source + 'static) -> Result<Self, IoError> {
         let io = |source| IoError::Io {
             path: path.to_path_buf(),
             source,
         };
-        let mut file = File::open(path).map_err(io)?;
-        let file_len = read_magic(path, &mut file)?;
+        let mut file: Box<dyn Source> = Box::new(source);
+        let file_len = read_magic(path, file.as_mut())?;
         let mut me = Self {
             path: path.to_path_buf(),
             channels: HashMap::new(),
@@ -399,9 +431,9 @@ impl McapReader {
             profile: String::new(),
         };
         // The header record follows the magic: read the profile.
-        me.profile = read_profile(&mut file).unwrap_or_default();
+        me.profile = read_profile(file.as_mut()).unwrap_or_default();
         file.seek(SeekFrom::Start(0)).map_err(io)?;
-        let summary = read_summary(&mut file, file_len).ok().flatten();
+        let summary = read_summary(file.as_mut(), file_len).ok().flatten();
         match summary {
             Some(s)
                 if !s.chunk_indexes.is_empty()
@@ -456,6 +488,7 @@ impl McapReader {
                     file: BufReader::with_capacity(1 << 16, file),
                     reader: Box::new(reader),
                     fed: 0,
+                    file_len,
                 };
             }
         }
@@ -639,20 +672,41 @@ impl McapReader {
         match compression.as_str() {
             "" => st.records.extend_from_slice(data),
             "zstd" => {
-                let z = match &mut st.zstd {
+                // a corrupt (bit-flipped) size in the chunk header is caught here, before
+                // anything is allocated for it: the zstd frame states its own content size
+                let framed = zstd::zstd_safe::get_frame_content_size(data).ok().flatten();
+                if let Some(n) = framed
+                    && n != uncompressed_size
+                {
+                    return Err(corrupt(&format!(
+                        "the header says {uncompressed_size} bytes uncompressed, the zstd frame \
+                         {n} (a corrupt header)"
+                    )));
+                }
+                if framed.is_none() {
+                    // no size in the frame: stream it, never past the claimed size
+                    let d = zstd::stream::read::Decoder::new(data)
+                        .map_err(|e| corrupt(&format!("zstd: {e}")))?;
+                    d.take(uncompressed_size.saturating_add(1))
+                        .read_to_end(&mut st.records)
+                        .map_err(|e| corrupt(&format!("zstd data does not decompress: {e}")))?;
+                } else {
+                    let z = match &mut st.zstd {
                     Some(z) => z,
                     None => st.zstd.insert(
                         zstd::bulk::Decompressor::new()
                             .map_err(|e| corrupt(&format!("zstd: {e}")))?,
                     ),
                 };
-                st.records.reserve(size);
-                z.decompress_to_buffer(data, &mut st.records)
-                    .map_err(|e| corrupt(&format!("zstd data does not decompress: {e}")))?;
+                    st.records.reserve(size);
+                    z.decompress_to_buffer(data, &mut st.records)
+                        .map_err(|e| corrupt(&format!("zstd data does not decompress: {e}")))?;
+                }
             }
             "lz4" => {
                 let mut d = lz4::Decoder::new(data).map_err(|e| corrupt(&format!("lz4: {e}")))?;
-                st.records.reserve(size);
+                // never more up front than lz4 could expand the data to (255:1)
+                st.records.reserve(size.min(data.len().saturating_mul(255) + 4096));
                 d.read_to_end(&mut st.records)
                     .map_err(|e| corrupt(&format!("lz4 data does not decompress: {e}")))?;
             }
@@ -776,12 +830,21 @@ impl McapReader {
     fn next_linear(&mut self) -> Option<Result<Record, IoError>> {
         use mcap::sans_io::LinearReadEvent;
         loop {
-            let Mode::Linear { file, reader, fed } = &mut self.mode else {
+            let Mode::Linear {
+                file,
+                reader,
+                fed,
+                file_len,
+            } = &mut self.mode
+            else {
                 return None;
             };
             let ev = reader.next_event()?;
             let rec = match ev {
                 Ok(LinearReadEvent::ReadRequest(n)) => {
+                    // A corrupt record length asks for more than the file holds: read what
+                    // is there (the reader then reports the truncation), never allocate more.
+                    let n = n.min((*file_len).saturating_sub(*fed).max(1) as usize);
                     match file.read(reader.insert(n)) {
                         Ok(got) => {
                             reader.notify_read(got);
@@ -863,7 +926,7 @@ impl<'a> Bytes<'a> {
     }
 }
 
-fn read_profile(file: &mut File) -> Option<String> {
+fn read_profile(file: &mut dyn Source) -> Option<String> {
     let mut head = [0u8; 8 + 9 + 4];
     file.read_exact(&mut head).ok()?;
     if head[8] != op::HEADER {
@@ -980,6 +1043,40 @@ mod tests {
         w.finish().unwrap();
         let times: Vec<i64> = open(&p).unwrap().map(|r| r.unwrap().log_time_ns).collect();
         assert_eq!(times, (0..100).collect::<Vec<_>>());
+    }
+
+    /// Issue 17: read in memory; a bit-flipped chunk size or record length is an error, never
+    /// an allocation of the size it claims.
+    #[test]
+    fn issue17_in_memory_and_corrupt_sizes() {
+        let recs: Vec<Record> = crate::fixtures::synthetic_drive(3.0, 100.0, 50.0).collect();
+        let p = tmp("mem.mcap");
+        let mut w = McapWriter::create(&p).unwrap();
+        w.write_all(&recs).unwrap();
+        w.finish().unwrap();
+        let bytes = std::fs::read(&p).unwrap();
+        let n = McapReader::from_bytes(&p, bytes.clone())
+            .unwrap()
+            .map(|r| r.unwrap())
+            .count();
+        assert_eq!(n, recs.len());
+        // the first chunk: opcode 0x06, u64 length, start, end, then uncompressed_size
+        let mut i = 8;
+        while bytes[i] != op::CHUNK {
+            i += 9 + u64::from_le_bytes(bytes[i + 1..i + 9].try_into().unwrap()) as usize;
+        }
+        let mut flipped = bytes.clone();
+        flipped[i + 25 + 3] ^= 0x40; // bit 30 of uncompressed_size
+        let e = McapReader::from_bytes(&p, flipped)
+            .unwrap()
+            .find_map(|r| r.err())
+            .expect("an error");
+        assert!(e.to_string().contains("corrupt"), "{e}");
+        // no summary (cut), record length flipped to 8 GiB more: read as far as the file goes
+        let mut cut = bytes[..bytes.len() * 2 / 3].to_vec();
+        cut[i + 1 + 4] ^= 0x02;
+        let r = McapReader::from_bytes(&p, cut).unwrap();
+        assert!(r.into_iter().any(|r| r.is_err()));
     }
 
     #[test]

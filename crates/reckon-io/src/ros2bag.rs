@@ -433,6 +433,8 @@ impl TempCopy {
             std::process::id(),
             TEMP_N.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
         ));
+        // listed so that an interrupted run (SIGINT/SIGTERM) removes it too
+        crate::atomic::register_temp(&path)?;
         let guard = Self { path };
         let input = std::fs::File::open(src).map_err(io)?;
         let mut output = std::fs::File::create(&guard.path).map_err(io)?;
@@ -449,5 +451,6 @@ static TEMP_N: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(
 impl Drop for TempCopy {
     fn drop(&mut self) {
         let _ = std::fs::remove_file(&self.path);
+        crate::atomic::unregister_temp(&self.path);
     }
 }

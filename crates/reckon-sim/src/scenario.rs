@@ -156,6 +156,7 @@ pub struct Command {
 #[serde(deny_unknown_fields, default)]
 pub struct RouteConfig {
     pub commands: Option<Vec<Command>>,
+    #[serde(default, deserialize_with = "waypoints_xy")]
     pub waypoints: Option<Vec<[f64; 2]>>,
     pub speed_mps: Option<f64>,
     pub laps: Option<u32>,
@@ -352,6 +353,48 @@ pub enum Route {
     },
 }
 
+/// Longest simulated duration (s): one day (simulated recordings are minutes long).
+pub const MAX_DURATION_S: f64 = 86_400.0;
+/// Highest sensor rate (Hz).
+pub const MAX_RATE_HZ: f64 = 10_000.0;
+/// Most records one simulation writes (duration × the sum of the sensor rates).
+pub const MAX_RECORDS: f64 = 5e7;
+/// Most timed route commands.
+pub const MAX_COMMANDS: usize = 100_000;
+/// Largest scenario file (bytes) read.
+pub const MAX_FILE_BYTES: u64 = 8 << 20;
+/// Heaviest vehicle (kg) and the largest payload relative to the vehicle's mass.
+pub const MAX_MASS_KG: f64 = 100_000.0;
+pub const MAX_PAYLOAD_RATIO: f64 = 5.0;
+
+/// `route.waypoints` as `[x, y]` pairs; any other length is an error naming the waypoint
+/// (a third number is not silently dropped).
+fn waypoints_xy<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<Vec<[f64; 2]>>, D::Error> {
+    let raw: Option<Vec<Vec<f64>>> = Option::deserialize(d)?;
+    raw.map(|points| {
+        points
+            .iter()
+            .enumerate()
+            .map(|(i, p)| match p.as_slice() {
+                [x, y] => Ok([*x, *y]),
+                _ => Err(<D::Error as serde::de::Error>::custom(format!(
+                    "route.waypoints[{i}] = {p:?}: a waypoint is [x, y] in metres ({} numbers given)",
+                    p.len()
+                ))),
+            })
+            .collect()
+    })
+    .transpose()
+}
+
+fn check_rate(key: &str, v: f64) -> Result<(), ScenarioError> {
+    check_pos(key, v)?;
+    if v > MAX_RATE_HZ {
+        return Err(invalid(key, v, "must be at most 10000 Hz"));
+    }
+    Ok(())
+}
+
 fn check_pos(key: &str, v: f64) -> Result<(), ScenarioError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
@@ -404,6 +447,23 @@ impl Scenario {
         check_pos("vehicle.wheelbase_m", v.wheelbase_m)?;
         check_pos("vehicle.mass_kg", v.mass_kg)?;
         check_nonneg("vehicle.payload_kg", v.payload_kg)?;
+        if v.mass_kg > MAX_MASS_KG {
+            return Err(invalid(
+                "vehicle.mass_kg",
+                v.mass_kg,
+                "must be at most 100000 kg (a wheeled ground vehicle)",
+            ));
+        }
+        if v.payload_kg > MAX_PAYLOAD_RATIO * v.mass_kg {
+            return Err(invalid(
+                "vehicle.payload_kg",
+                v.payload_kg,
+                &format!(
+                    "must be at most 5 × vehicle.mass_kg = {} kg",
+                    MAX_PAYLOAD_RATIO * v.mass_kg
+                ),
+            ));
+        }
         if !(v.max_steer_rad.is_finite() && v.max_steer_rad > 0.0 && v.max_steer_rad < FRAC_PI_2) {
             return Err(invalid(
                 "vehicle.max_steer_rad",
@@ -463,7 +523,7 @@ impl Scenario {
         self.route_resolved()?;
 
         let imu = &self.imu;
-        check_pos("imu.rate_hz", imu.rate_hz)?;
+        check_rate("imu.rate_hz", imu.rate_hz)?;
         crate::imu::ImuSpec::profile(&imu.profile).ok_or_else(|| {
             invalid(
                 "imu.profile",
@@ -504,7 +564,7 @@ impl Scenario {
             check_finite(&format!("imu.mount_rpy_rad[{i}]"), *x)?;
         }
 
-        check_pos("encoders.rate_hz", self.encoders.rate_hz)?;
+        check_rate("encoders.rate_hz", self.encoders.rate_hz)?;
         if self.encoders.ticks_per_rev == 0 {
             return Err(invalid("encoders.ticks_per_rev", 0, "must be ≥ 1"));
         }
@@ -517,7 +577,7 @@ impl Scenario {
             ));
         }
         let st = &self.steering;
-        check_pos("steering.rate_hz", st.rate_hz)?;
+        check_rate("steering.rate_hz", st.rate_hz)?;
         check_nonneg("steering.noise_rad", st.noise_rad)?;
         check_finite("steering.offset_rad", st.offset_rad)?;
         if !(st.gain_error.is_finite() && st.gain_error > -0.5 && st.gain_error < 0.5) {
@@ -529,7 +589,7 @@ impl Scenario {
         }
         check_nonneg("steering.backlash_rad", st.backlash_rad)?;
         if let Some(g) = &self.gnss {
-            check_pos("gnss.rate_hz", g.rate_hz)?;
+            check_rate("gnss.rate_hz", g.rate_hz)?;
             check_nonneg("gnss.noise_m", g.noise_m)?;
             for (i, o) in g.outages.iter().enumerate() {
                 check_nonneg(&format!("gnss.outages[{i}].start_s"), o.start_s)?;
@@ -542,7 +602,7 @@ impl Scenario {
                 }
             }
         }
-        check_pos("truth.rate_hz", self.truth.rate_hz)?;
+        check_rate("truth.rate_hz", self.truth.rate_hz)?;
         for (i, p) in self.floor.friction_patches.iter().enumerate() {
             check_pos(&format!("floor.friction_patches[{i}].friction"), p.friction)?;
             if !(p.x_max >= p.x_min && p.y_max >= p.y_min) {
@@ -552,6 +612,49 @@ impl Scenario {
                     "needs x_min ≤ x_max and y_min ≤ y_max",
                 ));
             }
+        }
+        self.check_size()
+    }
+
+    /// The duration and the number of records stay within [`MAX_DURATION_S`] and
+    /// [`MAX_RECORDS`]; errors name the key that sets the duration.
+    fn check_size(&self) -> Result<(), ScenarioError> {
+        let d = self.duration_s();
+        if d > MAX_DURATION_S {
+            let (key, why) = match (self.duration_s, &self.route.laps) {
+                (Some(_), _) => ("duration_s", String::new()),
+                (None, Some(l)) => (
+                    "route.laps",
+                    format!(" ({l} laps give a duration of {d:.0} s)"),
+                ),
+                (None, None) => ("route", format!(" (the route lasts {d:.0} s)")),
+            };
+            let value = match key {
+                "duration_s" => d.to_string(),
+                "route.laps" => self.route.laps.unwrap_or(1).to_string(),
+                _ => format!("{d:.0} s"),
+            };
+            return Err(invalid(
+                key,
+                value,
+                &format!("the simulation may last at most 86400 s (one day){why}"),
+            ));
+        }
+        let rates = self.imu.rate_hz
+            + self.encoders.rate_hz
+            + self.steering.rate_hz
+            + self.truth.rate_hz
+            + self.gnss.as_ref().map_or(0.0, |g| g.rate_hz);
+        let records = d * rates;
+        if records > MAX_RECORDS {
+            return Err(invalid(
+                "duration_s",
+                format!("{d:.0} s"),
+                &format!(
+                    "at {rates} Hz of sensor rates that is {records:.3e} records, more than the \
+                     {MAX_RECORDS:.0e} one simulation writes"
+                ),
+            ));
         }
         Ok(())
     }
@@ -568,6 +671,13 @@ impl Scenario {
             (Some(c), None) => {
                 if c.is_empty() {
                     return Err(invalid("route.commands", "[]", "the route is empty"));
+                }
+                if c.len() > MAX_COMMANDS {
+                    return Err(invalid(
+                        "route.commands",
+                        format!("{} commands", c.len()),
+                        "at most 100000 commands",
+                    ));
                 }
                 let mut prev = f64::NEG_INFINITY;
                 for (i, cmd) in c.iter().enumerate() {
@@ -625,6 +735,13 @@ impl Scenario {
                             "must be finite",
                         ));
                     }
+                }
+                if w.windows(2).all(|p| p[0] == p[1]) {
+                    return Err(invalid(
+                        "route.waypoints",
+                        format!("{:?}", w[0]),
+                        "all waypoints are at one point: the route has no length",
+                    ));
                 }
                 let speed = r.speed_mps.unwrap_or(1.5);
                 check_pos("route.speed_mps", speed)?;
@@ -761,6 +878,17 @@ pub fn load_scenario(name_or_path: &str) -> Result<Scenario, ScenarioError> {
                 "not a built-in scenario ({}) and no such file",
                 names.join(", ")
             ),
+        });
+    }
+    let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    if size > MAX_FILE_BYTES {
+        return Err(ScenarioError::InFile {
+            path: name_or_path.to_string(),
+            inner: Box::new(invalid(
+                "(file size)",
+                format!("{size} bytes"),
+                "scenario files are at most 8 MiB (100000 route commands fit in about 5 MiB)",
+            )),
         });
     }
     let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::NotFound {

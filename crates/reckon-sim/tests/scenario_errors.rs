@@ -113,3 +113,25 @@ outages = [ { start_s = 30.0, end_s = 90.0 } ]
     let e = err("[vehicle]\nsteer_axle = \"rear\"\ncog_x_m = 1.0\n");
     assert!(e.contains("vehicle.cog_x_m"), "{e}");
 }
+
+/// Issue 17: magnitudes that would run without bound, and nonsense that was accepted.
+#[test]
+fn issue17_runaway_magnitudes_and_nonsense_are_named() {
+    let e = err("duration_s = 1e300\n");
+    assert!(e.contains("duration_s") && e.contains("86400"), "{e}");
+    let e = err("[imu]\nrate_hz = 1e9\n");
+    assert!(e.contains("imu.rate_hz") && e.contains("1000000000"), "{e}");
+    let e = err("[route]\nwaypoints = [[0.0, 0.0], [40.0, 0.0]]\nlaps = 4294967295\n");
+    assert!(e.contains("route.laps") && e.contains("4294967295"), "{e}");
+    let e = err("[vehicle]\npayload_kg = 1e12\n");
+    assert!(e.contains("vehicle.payload_kg") && e.contains("1000000000000"), "{e}");
+    let e = err("[route]\nwaypoints = [[3.0, 4.0], [3.0, 4.0], [3.0, 4.0]]\n");
+    assert!(e.contains("route.waypoints") && e.contains("one point"), "{e}");
+    let e = err("[route]\nwaypoints = [[0, 0, 0], [10, 0, 0]]\n");
+    assert!(e.contains("route.waypoints[0]") && e.contains("3 numbers"), "{e}");
+    // 60 s at 10 kHz on every sensor is 3·10⁶ records: fine; a day of it is not
+    let ok = "duration_s = 60.0\n[imu]\nrate_hz = 10000.0\n";
+    assert!(Scenario::from_toml_str(ok).is_ok());
+    let e = err("duration_s = 86400.0\n[imu]\nrate_hz = 10000.0\n");
+    assert!(e.contains("records"), "{e}");
+}

@@ -1,11 +1,16 @@
 //! `reckon`: the command-line edge. One module per subcommand under [`cmd`]; no math here.
 //!
 //! Exit codes (DESIGN §3): 0 success, 1 user error (bad file, bad config, bad name),
-//! 2 internal failure (a bug: an [`cmd::Internal`] error or a panic).
+//! 2 internal failure (a bug: an [`cmd::Internal`] error or a panic), 128 + N killed by signal
+//! N after removing unfinished outputs ([`signals`]: 130 SIGINT, 143 SIGTERM).
 
 mod cmd;
 mod fusion;
+mod limits;
+mod outputs;
 mod report;
+mod signals;
+mod stdout;
 mod study;
 
 use clap::{Parser, Subcommand};
@@ -54,13 +59,23 @@ fn main() -> ExitCode {
         eprintln!("reckon: internal error (a bug, please report it): {info}");
         std::process::exit(2);
     }));
+    signals::install();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
-            // --help and --version print and exit 0; usage errors are user errors (exit 1).
+            // --help and --version print and exit 0; usage errors are user errors (exit 1);
+            // help that cannot be written (`--help > /dev/full`) is an error too.
             let code = if e.use_stderr() { 1 } else { 0 };
-            let _ = e.print();
-            return ExitCode::from(code);
+            let printed = e
+                .print()
+                .and_then(|()| std::io::Write::flush(&mut std::io::stdout()));
+            return match printed {
+                Err(err) if err.kind() != std::io::ErrorKind::BrokenPipe => {
+                    eprintln!("reckon: error: writing to standard output: {err}");
+                    ExitCode::from(1)
+                }
+                _ => ExitCode::from(code),
+            };
         }
     };
     let result = match cli.command {
@@ -75,6 +90,7 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.downcast_ref::<stdout::Closed>().is_some() => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("reckon: error: {}", error_chain(&e));
             if e.downcast_ref::<cmd::Internal>().is_some() {

@@ -642,8 +642,17 @@ impl EskfConfig {
                 "slip.front_rear_min_speed_mps",
                 self.slip.front_rear_min_speed_mps,
             ),
+            ("slip.hold_s", self.slip.hold_s),
         ] {
             nonneg(k, v)?;
+        }
+        pos("sensors.gnss_sigma_m", self.sensors.gnss_sigma_m)?;
+        if self.slip.nis_window == 0 {
+            return Err(ConfigError::Invalid {
+                key: "slip.nis_window",
+                value: "0".into(),
+                why: "must be at least 1 (the number of wheel NIS values summed)",
+            });
         }
         for (k, v) in [
             ("wheel.ticks_per_rev", self.wheel.ticks_per_rev),

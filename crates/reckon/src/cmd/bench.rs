@@ -108,6 +108,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.measurements == 0 {
         bail!("--measurements 0: need at least one measurement");
     }
+    if args.measurements > crate::limits::MAX_BENCH_MEASUREMENTS {
+        bail!(
+            "--measurements {}: at most {} (the default 1000000 takes about a second)",
+            args.measurements,
+            crate::limits::MAX_BENCH_MEASUREMENTS
+        );
+    }
     if args.filter == "eskf" {
         return run_eskf(&args);
     }
@@ -146,7 +153,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "best_block_ns_per_predict": if t.best_predict < f64::MAX { t.best_predict * 1e9 } else { ns_predict },
     });
     if args.json {
-        println!("{}", serde_json::to_string(&out)?);
+        crate::stdout::println(&serde_json::to_string(&out)?)?;
     } else {
         eprintln!(
             "{}: {} measurements in {:.3} s = {:.3} M measurements/s ({:.0} ns per predict, {:.0} ns per correct)",
@@ -225,7 +232,7 @@ fn run_eskf(args: &Args) -> anyhow::Result<()> {
         "best_block_measurements_per_s": if best[0] < f64::MAX { 1.0 / best[0] } else { nf / wall[0] },
     });
     if args.json {
-        println!("{}", serde_json::to_string(&out)?);
+        crate::stdout::println(&serde_json::to_string(&out)?)?;
     } else {
         eprintln!(
             "eskf: {} measurements in {:.3} s = {:.3} M measurements/s ({:.0} ns per propagation, {:.0} ns per correct)",

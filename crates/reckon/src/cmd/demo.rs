@@ -3,8 +3,9 @@
 use crate::cmd::study::{seed_progress, write_report};
 use crate::fusion::{FilterName, THESIS_SENSOR_SETS};
 use crate::study::{self, StudySpec};
-use anyhow::Result;
-use std::path::PathBuf;
+use crate::outputs::Outputs;
+use anyhow::{Context, Result, bail};
+use std::path::{Path, PathBuf};
 
 /// Simulate the default scenario (thesis-route), run the four thesis sensor sets through every
 /// filter over N seeds, print the drift table (thesis table 4.1 form) and write DIR/report.html.
@@ -21,12 +22,42 @@ pub struct Args {
 /// The default scenario.
 pub const DEFAULT_SCENARIO: &str = "thesis-route";
 
+/// Checks `--out` before the work: a folder, or a name whose parent folder exists (the folder
+/// itself is created at the end, when the report is written).
+fn check_out(out: &Path) -> Result<()> {
+    match std::fs::metadata(out) {
+        Ok(m) if m.is_dir() => Ok(()),
+        Ok(_) => bail!("--out {}: not a folder", out.display()),
+        Err(_) => {
+            let parent = match out.parent() {
+                Some(p) if !p.as_os_str().is_empty() => p,
+                _ => Path::new("."),
+            };
+            if parent.is_dir() {
+                Ok(())
+            } else {
+                bail!(
+                    "--out {}: the folder {} does not exist (reckon creates the output folder \
+                     itself, not its parents)",
+                    out.display(),
+                    parent.display()
+                )
+            }
+        }
+    }
+}
+
 pub fn run(args: Args) -> Result<()> {
+    check_out(&args.out)?;
+    let path = args.out.join("report.html");
+    if args.out.is_dir() {
+        Outputs::new().claim("--out", &path)?;
+    }
     let scenario = reckon_sim::load_scenario(DEFAULT_SCENARIO)?;
     let spec = StudySpec {
         base_seed: scenario.seed,
         scenario,
-        seeds: args.seeds,
+        seeds: crate::limits::seeds(args.seeds)?,
         filters: FilterName::ALL.to_vec(),
         sensors: THESIS_SENSOR_SETS.map(String::from).to_vec(),
         drift_times_s: vec![5.0, 30.0, 60.0],
@@ -45,13 +76,27 @@ pub fn run(args: Args) -> Result<()> {
     let pb = seed_progress(spec.seeds);
     let result = study::run(spec, &|| pb.inc(1))?;
     pb.finish_and_clear();
-    println!(
-        "Drift after the start of dead reckoning, mean (p95) in metres over {} seeds:\n",
-        args.seeds
-    );
-    print!("{}", study::drift_table_markdown(&result));
-    let path = args.out.join("report.html");
-    write_report(&result, &path, "reckon demo: thesis-route")?;
+    crate::stdout::print(&format!(
+        "Drift after the start of dead reckoning, mean (p95) in metres over {} seeds:\n\n{}",
+        args.seeds,
+        study::drift_table_markdown(&result)
+    ))?;
+    let created = !args.out.exists();
+    if created {
+        std::fs::create_dir(&args.out)
+            .with_context(|| format!("--out {}: cannot create the folder", args.out.display()))?;
+    }
+    let mut outputs = Outputs::new();
+    let written = outputs
+        .claim("--out", &path)
+        .and_then(|()| write_report(&result, &path, "reckon demo: thesis-route", &mut outputs))
+        .and_then(|()| outputs.commit());
+    if let Err(e) = written {
+        if created {
+            let _ = std::fs::remove_dir(&args.out);
+        }
+        return Err(e);
+    }
     eprintln!(
         "\n{} runs in {:.1} s; report: {}",
         result.runs.len(),

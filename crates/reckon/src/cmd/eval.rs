@@ -328,8 +328,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.truth.display()
         ),
     };
+    truth
+        .check_one_pose_per_stamp()
+        .map_err(|e| anyhow!("{}: {e}", args.truth.display()))?;
     let est = match load(&args.estimate, &args.topic, "estimate")? {
-        Input::Poses(t) => t,
+        Input::Poses(t) => {
+            t.check_one_pose_per_stamp()
+                .map_err(|e| anyhow!("{}: {e}", args.estimate.display()))?;
+            t
+        }
         // Dead reckoning starts at the truth's first pose.
         Input::Increments(incs) => integrate_increments(truth.stamps[0], &truth.poses[0], &incs),
     };
@@ -345,19 +352,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         summary(&args, &est, &truth, &metrics)
     };
-    write_stdout(&text)
+    crate::stdout::print(&text)
 }
 
 /// Writes to stdout; a closed pipe (`reckon eval … | head`) is not an error.
-fn write_stdout(text: &str) -> anyhow::Result<()> {
-    use std::io::Write;
-    let mut out = std::io::stdout().lock();
-    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
-        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
-        _ => Ok(()),
-    }
-}
-
 fn fmt_opt(v: Option<f64>, unit: &str) -> String {
     v.map_or_else(|| "—".to_string(), |x| format!("{x:.4} {unit}"))
 }

@@ -239,12 +239,13 @@ impl Output {
         Ok(())
     }
 
-    pub(crate) fn finish(self) -> anyhow::Result<()> {
-        match self {
-            Output::Mcap(w) => w.finish()?,
-            Output::Csv(f, _) | Output::Tum(f, _) => f.commit()?,
-        }
-        Ok(())
+    /// Completes the file; it is renamed into place with the command's other outputs
+    /// ([`crate::outputs::Outputs::commit`]).
+    pub(crate) fn finish(self) -> anyhow::Result<reckon_io::AtomicFile> {
+        Ok(match self {
+            Output::Mcap(w) => w.finish_uncommitted()?,
+            Output::Csv(f, _) | Output::Tum(f, _) => f,
+        })
     }
 }
 
@@ -283,8 +284,9 @@ pub fn recording_has_topic(input: &Path, topic: &str) -> anyhow::Result<bool> {
     Ok(reckon_io::open_recording(input)?.has_topic(topic))
 }
 
-/// Replays `input` through a node, handing every published estimate to `sink` and every
-/// record to `on_record`.
+/// Replays `input` through a node, handing every published estimate to `sink` as it is made
+/// and every record to `on_record`. A gap in the recording worth too many publish cycles is
+/// an error naming the record ([`crate::limits::SpanGuard`]).
 pub fn replay(
     input: &Path,
     map: &reckon_io::TopicMap,
@@ -294,14 +296,21 @@ pub fn replay(
 ) -> anyhow::Result<FuseResult> {
     let mut estimates = 0u64;
     let mut records = 0u64;
+    let mut guard = crate::limits::SpanGuard::new(input, node.config().frequency);
     for_each_record(input, map, |rec| {
+        guard.check(rec)?;
         records += 1;
         on_record(rec);
-        for e in node.process(rec) {
+        let mut failed = None;
+        node.process_with(rec, &mut |e| {
             estimates += 1;
-            sink(&e)?;
-        }
-        Ok(())
+            if failed.is_none()
+                && let Err(err) = sink(&e)
+            {
+                failed = Some(err);
+            }
+        });
+        failed.map_or(Ok(()), Err)
     })?;
     for e in node.finish() {
         estimates += 1;
@@ -314,12 +323,64 @@ pub fn replay(
     })
 }
 
+/// The command's outputs: the input and config are inputs, `-o` is claimed (refused when it
+/// is one of them).
+pub(crate) fn claim_outputs(args: &Args) -> anyhow::Result<crate::outputs::Outputs> {
+    let mut outputs = crate::outputs::Outputs::new();
+    outputs.input(&args.input);
+    if let Some(c) = &args.config {
+        outputs.input(c);
+    }
+    if let Some(o) = &args.output {
+        outputs.claim("-o", o)?;
+    }
+    Ok(outputs)
+}
+
+/// Warns on stderr about each configured topic the recording lacks; an error when it has
+/// none of them (`topics`: the configured input topics, after `--remap`).
+pub(crate) fn check_topics(
+    input: &Path,
+    map: &reckon_io::TopicMap,
+    topics: &[String],
+) -> anyhow::Result<()> {
+    let recording = reckon_io::open_recording(input)?;
+    let delivered: std::collections::BTreeSet<String> = recording
+        .topics()
+        .iter()
+        .filter(|t| map.keeps(&t.topic))
+        .map(|t| map.name(&t.topic).to_string())
+        .collect();
+    if delivered.is_empty() {
+        return Ok(()); // the container lists no topics up front (an MCAP without summary)
+    }
+    let has = |t: &str| delivered.contains(t);
+    let missing: Vec<&String> = topics.iter().filter(|t| !has(t.as_str())).collect();
+    if !topics.is_empty() && missing.len() == topics.len() {
+        bail!(
+            "{}: none of the configured input topics is in the recording: {} (see `reckon info \
+             {}` for its topics, or use --remap FROM:=TO)",
+            input.display(),
+            topics.join(", "),
+            input.display()
+        );
+    }
+    for t in missing {
+        eprintln!(
+            "reckon fuse: warning: {}: configured topic {t} is not in the recording",
+            input.display()
+        );
+    }
+    Ok(())
+}
+
 pub fn run(args: Args) -> anyhow::Result<()> {
     if !args.input.exists() {
         bail!("{}: no such file or folder", args.input.display());
     }
+    let mut outputs = claim_outputs(&args)?;
     if args.filter == "eskf" {
-        return super::fuse_eskf::run(&args);
+        return super::fuse_eskf::run(&args, outputs);
     }
     if args.wheels != "odometry" {
         bail!(
@@ -352,6 +413,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .map(|s| parse_tf(s))
         .collect::<anyhow::Result<Vec<_>>>()?;
     let node = Node::new(config.clone(), kind, &tfs)?;
+    let map = topic_map(&args.remap)?;
+    let mut topics: Vec<String> = config.sensors.iter().map(|s| s.topic.clone()).collect();
+    topics.dedup();
+    check_topics(&args.input, &map, &topics)?;
     let truth = std::cell::RefCell::new(super::fuse_eskf::TruthCollector::new(
         &args.input,
         &args.truth_topic,
@@ -362,7 +427,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let res = replay(
         &args.input,
-        &topic_map(&args.remap)?,
+        &map,
         node,
         |e| {
             truth.borrow_mut().add_estimate(e);
@@ -374,7 +439,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         |rec| truth.borrow_mut().add_record(rec),
     )?;
     if let Some(o) = out {
-        o.finish()?;
+        outputs.keep(o.finish()?);
     }
     let node = &res.node;
     for w in node.warnings() {
@@ -436,8 +501,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(m) = truth.into_inner().metrics()? {
         summary["metrics"] = m;
     }
+    // the last step that can fail is done: the outputs appear together
+    outputs.commit()?;
     if args.json {
-        println!("{}", serde_json::to_string(&summary)?);
+        crate::stdout::println(&serde_json::to_string(&summary)?)?;
     } else {
         eprintln!(
             "{} over {}: {} estimates; final t = {:.3} s: x = {:.4}, y = {:.4}, z = {:.4} m, yaw = {:.4} rad",

@@ -14,6 +14,7 @@ use std::path::Path;
 /// Collects estimates and ground truth during a replay — only when the recording has the
 /// truth topic, so a replay without truth keeps constant memory.
 pub struct TruthCollector {
+    input: std::path::PathBuf,
     topic: String,
     active: bool,
     truth_t: Vec<f64>,
@@ -26,6 +27,7 @@ pub struct TruthCollector {
 impl TruthCollector {
     pub fn new(input: &Path, topic: &str) -> anyhow::Result<Self> {
         Ok(TruthCollector {
+            input: input.to_path_buf(),
             topic: topic.to_string(),
             active: recording_has_topic(input, topic)?,
             truth_t: Vec::new(),
@@ -71,11 +73,13 @@ impl TruthCollector {
         if !self.active || self.truth_t.is_empty() || self.est_t.is_empty() {
             return Ok(None);
         }
-        let truth = Trajectory::new(self.truth_t, self.truth)?;
-        let mut est = Trajectory::new(self.est_t, self.est)?;
+        let whose = format!("{}: truth topic {}", self.input.display(), self.topic);
+        let truth = Trajectory::new(self.truth_t, self.truth).with_context(|| whose.clone())?;
+        let mut est = Trajectory::new(self.est_t, self.est)
+            .with_context(|| format!("{}: the estimates", self.input.display()))?;
         est.pose_covariance = Some(self.est_cov);
         let m = evaluate(&est, &truth, &EvalOptions::default())
-            .with_context(|| format!("metrics against {}", self.topic))?;
+            .with_context(|| format!("metrics against {whose}"))?;
         Ok(Some(serde_json::to_value(m)?))
     }
 }
@@ -112,7 +116,7 @@ fn eskf_config(args: &Args) -> anyhow::Result<EskfConfig> {
 }
 
 /// Runs the ESKF over a recording (streaming, in log-time order).
-pub fn run(args: &Args) -> anyhow::Result<()> {
+pub fn run(args: &Args, mut outputs: crate::outputs::Outputs) -> anyhow::Result<()> {
     if !args.tf.is_empty() {
         bail!("--tf is not used by the ESKF: it reads base_link → imu_link from /tf_static");
     }
@@ -142,7 +146,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         Ok(())
     })?;
     if let Some(o) = out {
-        o.finish()?;
+        outputs.keep(o.finish()?);
     }
     let summary = node.summary();
     let Some(last) = last else {
@@ -172,8 +176,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if let Some(m) = truth.metrics()? {
         json["metrics"] = m;
     }
+    outputs.commit()?;
     if args.json {
-        println!("{}", serde_json::to_string(&json)?);
+        crate::stdout::println(&serde_json::to_string(&json)?)?;
     } else {
         eprintln!(
             "eskf over {}: {estimates} estimates; final t = {:.3} s: x = {:.4}, y = {:.4}, z = {:.4} m, yaw = {:.4} rad",

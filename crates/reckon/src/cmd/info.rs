@@ -17,9 +17,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // The error already names the file and the cause; keep anyhow from repeating the cause.
     let info = reckon_io::info::summarize(&args.file).map_err(|e| anyhow::anyhow!("{e}"))?;
     if args.json {
-        println!("{}", serde_json::to_string(&info)?);
+        crate::stdout::println(&serde_json::to_string(&info)?)?;
     } else {
-        print!("{}", info.to_text());
+        crate::stdout::print(&info.to_text())?;
     }
     Ok(())
 }

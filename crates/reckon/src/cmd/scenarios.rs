@@ -18,12 +18,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 serde_json::json!({"name": n, "description": d, "duration_s": dur})
             })
             .collect();
-        println!("{}", serde_json::json!({ "scenarios": items }));
-        return Ok(());
+        return crate::stdout::println(&serde_json::json!({ "scenarios": items }).to_string());
+
     }
     let width = list.iter().map(|(n, _)| n.len()).max().unwrap_or(0);
+    let mut text = String::new();
     for (name, desc) in list {
-        println!("{name:width$}  {desc}");
+        text.push_str(&format!("{name:width$}  {desc}\n"));
     }
-    Ok(())
+    crate::stdout::print(&text)
 }

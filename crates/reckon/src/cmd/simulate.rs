@@ -24,6 +24,9 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    let mut outputs = crate::outputs::Outputs::new();
+    outputs.input(std::path::Path::new(&args.scenario));
+    outputs.claim("-o", &args.output)?;
     let mut scenario = reckon_sim::load_scenario(&args.scenario)?;
     if let Some(d) = args.duration {
         anyhow::ensure!(
@@ -31,6 +34,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "--duration {d}: must be a number of seconds > 0"
         );
         scenario.duration_s = Some(d);
+        scenario
+            .validate()
+            .map_err(|e| anyhow::anyhow!("--duration: {e}"))?;
     }
     let seed = args.seed.unwrap_or(scenario.seed);
     let mut writer = reckon_io::mcap_io::McapWriter::create(&args.output)
@@ -46,13 +52,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(e) = err {
         return Err(e).with_context(|| format!("writing {}", args.output.display()));
     }
-    writer
-        .finish()
-        .with_context(|| format!("finishing {}", args.output.display()))?;
+    outputs.keep(
+        writer
+            .finish_uncommitted()
+            .with_context(|| format!("finishing {}", args.output.display()))?,
+    );
+    outputs.commit()?;
     if args.json {
-        println!(
-            "{}",
-            serde_json::json!({
+        crate::stdout::println(
+            &serde_json::json!({
                 "scenario": summary.scenario,
                 "seed": summary.seed,
                 "duration_s": summary.duration_s,
@@ -61,7 +69,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 "gnss_outages": summary.gnss_outages,
                 "output": args.output.display().to_string(),
             })
-        );
+            .to_string(),
+        )?;
     } else {
         eprintln!(
             "{}: {} records, {:.1} s, {:.1} m driven (seed {}) → {}",

@@ -2,7 +2,8 @@
 
 use crate::fusion::{FilterName, THESIS_SENSOR_SETS};
 use crate::study::{self, StudySpec};
-use anyhow::{Context, Result};
+use crate::outputs::Outputs;
+use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 
@@ -63,19 +64,18 @@ pub fn seed_progress(seeds: usize) -> ProgressBar {
     pb
 }
 
-/// Writes the HTML report atomically.
-pub fn write_report(result: &study::StudyResult, path: &Path, title: &str) -> Result<()> {
+/// Writes the HTML report to a claimed output (committed with the command's other outputs).
+pub fn write_report(
+    result: &study::StudyResult,
+    path: &Path,
+    title: &str,
+    outputs: &mut Outputs,
+) -> Result<()> {
     let html = reckon_report::html::render_html(&crate::report::build(result, title));
-    if let Some(dir) = path.parent()
-        && !dir.as_os_str().is_empty()
-    {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    reckon_io::atomic::write_atomic(path, html.as_bytes())?;
-    Ok(())
+    outputs.write(path, html.as_bytes())
 }
 
-fn write_csv(result: &study::StudyResult, path: &Path) -> Result<()> {
+fn write_csv(result: &study::StudyResult, path: &Path, outputs: &mut Outputs) -> Result<()> {
     let mut s = String::from("seed_index,sensors,filter");
     for t in &result.spec.drift_times_s {
         s.push_str(&format!(",drift_{}_m", crate::fusion::time_key(*t)));
@@ -95,23 +95,30 @@ fn write_csv(result: &study::StudyResult, path: &Path) -> Result<()> {
             r.filter_wall_s
         ));
     }
-    reckon_io::atomic::write_atomic(path, s.as_bytes())?;
-    Ok(())
+    outputs.write(path, s.as_bytes())
 }
 
 pub fn run(args: Args) -> Result<()> {
+    let mut outputs = Outputs::new();
+    outputs.input(Path::new(&args.scenario));
+    for (flag, path) in [("--report", &args.report), ("--csv", &args.csv)] {
+        if let Some(p) = path {
+            outputs.claim(flag, p)?;
+        }
+    }
+    let drift_times = crate::limits::drift_times("--drift-times", &args.drift_times)?;
     let scenario = reckon_sim::load_scenario(&args.scenario)?;
     let spec = StudySpec {
         base_seed: args.seed.unwrap_or(scenario.seed),
         scenario,
-        seeds: args.seeds,
+        seeds: crate::limits::seeds(args.seeds)?,
         filters: parse_filters(&args.filters)?,
         sensors: if args.sensors.is_empty() {
             THESIS_SENSOR_SETS.map(String::from).to_vec()
         } else {
             args.sensors.iter().map(|s| s.trim().to_string()).collect()
         },
-        drift_times_s: args.drift_times.clone(),
+        drift_times_s: drift_times,
     };
     let pb = seed_progress(spec.seeds);
     let result = study::run(spec, &|| pb.inc(1))?;
@@ -121,16 +128,20 @@ pub fn run(args: Args) -> Result<()> {
             &result,
             path,
             &format!("reckon study: {}", result.spec.scenario.name),
+            &mut outputs,
         )?;
-        eprintln!("report written to {}", path.display());
     }
     if let Some(path) = &args.csv {
-        write_csv(&result, path)?;
+        write_csv(&result, path, &mut outputs)?;
+    }
+    outputs.commit()?;
+    if let Some(path) = &args.report {
+        eprintln!("report written to {}", path.display());
     }
     if args.json {
-        println!("{}", study::to_json(&result));
+        crate::stdout::println(&study::to_json(&result).to_string())?;
     } else {
-        print!("{}", study::drift_table_markdown(&result));
+        crate::stdout::print(&study::drift_table_markdown(&result))?;
         eprintln!("{} runs in {:.2} s", result.runs.len(), result.wall_s);
     }
     Ok(())

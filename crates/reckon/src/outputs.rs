@@ -1,0 +1,210 @@
+//! A command's outputs, in one place: checked before any work, committed together at the end.
+//!
+//! Every command that writes files builds one [`Outputs`]: it names its inputs
+//! ([`Outputs::input`]) and claims each output path ([`Outputs::claim`]) before it starts, so
+//! a conflict is an error before anything is computed. An output is refused when it
+//!
+//! - is an input (same canonical path, or same device and inode: a hard link), or lies inside
+//!   an input folder (a CSV recording, a ROS 2 bag folder);
+//! - is claimed twice by one command (`--csv x --report x`);
+//! - breaks the file rule of [`reckon_io::atomic`] (a directory, a block device or socket, a
+//!   folder that does not exist).
+//!
+//! The files are written to temporaries (devices and FIFOs are written through) and handed
+//! back with [`Outputs::keep`]; [`Outputs::commit`] renames them all at once, after the
+//! command's last step that can fail. A command that returns an error before that drops its
+//! `Outputs`, and with it every temporary: it fails with no output.
+
+use anyhow::{Context, Result, bail};
+use reckon_io::AtomicFile;
+use std::os::unix::fs::MetadataExt;
+use std::path::{Path, PathBuf};
+
+/// An input as compared against outputs.
+struct Input {
+    given: PathBuf,
+    canonical: PathBuf,
+    inode: (u64, u64),
+    is_dir: bool,
+}
+
+/// The inputs and outputs of one command (see the module docs).
+#[derive(Default)]
+pub struct Outputs {
+    inputs: Vec<Input>,
+    claimed: Vec<(String, PathBuf)>,
+    pending: Vec<AtomicFile>,
+}
+
+/// `path` with its folder resolved (symbolic links, `..`), for a path that may not exist yet.
+fn canonical_target(path: &Path) -> Option<PathBuf> {
+    if let Ok(c) = std::fs::canonicalize(path) {
+        return Some(c);
+    }
+    let name = path.file_name()?;
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    Some(std::fs::canonicalize(dir).ok()?.join(name))
+}
+
+impl Outputs {
+    /// Nothing read, nothing claimed yet.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Names an input file or folder (one that does not exist is ignored: it is not a file
+    /// an output could destroy, e.g. a built-in scenario name).
+    pub fn input(&mut self, path: &Path) -> &mut Self {
+        if let (Ok(meta), Ok(canonical)) = (std::fs::metadata(path), std::fs::canonicalize(path)) {
+            self.inputs.push(Input {
+                given: path.to_path_buf(),
+                canonical,
+                inode: (meta.dev(), meta.ino()),
+                is_dir: meta.is_dir(),
+            });
+        }
+        self
+    }
+
+    /// Checks an output path (`flag` names the option in messages) against the rules in the
+    /// module docs, before any work is done.
+    pub fn claim(&mut self, flag: &str, path: &Path) -> Result<()> {
+        reckon_io::atomic::target_kind(path).with_context(|| format!("{flag} {}", path.display()))?;
+        let canonical = canonical_target(path)
+            .with_context(|| format!("{flag} {}: cannot resolve the path", path.display()))?;
+        let inode = std::fs::metadata(path).ok().map(|m| (m.dev(), m.ino()));
+        for i in &self.inputs {
+            if canonical == i.canonical || inode == Some(i.inode) {
+                bail!(
+                    "{flag} {}: the output is the input {}; refusing to overwrite an input \
+                     (write to another file)",
+                    path.display(),
+                    i.given.display()
+                );
+            }
+            if i.is_dir && canonical.starts_with(&i.canonical) {
+                bail!(
+                    "{flag} {}: the output lies inside the input folder {}; refusing to write \
+                     into an input (write outside it)",
+                    path.display(),
+                    i.given.display()
+                );
+            }
+        }
+        if let Some((other, _)) = self.claimed.iter().find(|(_, c)| *c == canonical) {
+            bail!(
+                "{flag} {}: the same file is already the output of {other}",
+                path.display()
+            );
+        }
+        self.claimed.push((flag.to_string(), canonical));
+        Ok(())
+    }
+
+    /// Opens a claimed output for writing (a temporary until [`Outputs::commit`]).
+    pub fn create(&self, path: &Path) -> Result<AtomicFile> {
+        self.ensure_claimed(path)?;
+        Ok(AtomicFile::create(path)?)
+    }
+
+    /// Writes a whole claimed output (committed with the others).
+    pub fn write(&mut self, path: &Path, bytes: &[u8]) -> Result<()> {
+        use std::io::Write;
+        let mut f = self.create(path)?;
+        f.write_all(bytes)
+            .with_context(|| format!("writing {}", path.display()))?;
+        self.pending.push(f);
+        Ok(())
+    }
+
+    /// Hands back a finished output to be committed with the others.
+    pub fn keep(&mut self, file: AtomicFile) {
+        self.pending.push(file);
+    }
+
+    /// Renames every kept output into place. Call after the command's last fallible step.
+    pub fn commit(self) -> Result<()> {
+        reckon_io::atomic::commit_all(self.pending)?;
+        Ok(())
+    }
+
+    fn ensure_claimed(&self, path: &Path) -> Result<()> {
+        let c = canonical_target(path);
+        if c.is_some_and(|c| self.claimed.iter().any(|(_, p)| *p == c)) {
+            Ok(())
+        } else {
+            Err(crate::cmd::Internal(format!(
+                "output {} was not claimed before it was written",
+                path.display()
+            ))
+            .into())
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dir(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("reckon-outputs-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn an_input_a_file_inside_an_input_folder_and_a_hard_link_are_refused() {
+        let d = dir("refuse");
+        let input = d.join("in.mcap");
+        std::fs::write(&input, b"x").unwrap();
+        let folder = d.join("csv");
+        std::fs::create_dir(&folder).unwrap();
+        let link = d.join("hard.mcap");
+        std::fs::hard_link(&input, &link).unwrap();
+        let mut o = Outputs::new();
+        o.input(&input).input(&folder);
+        let e = o.claim("-o", &input).unwrap_err().to_string();
+        assert!(e.contains("is the input"), "{e}");
+        // the same file by another spelling
+        let e = o
+            .claim("-o", &d.join("csv/../in.mcap"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("is the input"), "{e}");
+        let e = o.claim("-o", &link).unwrap_err().to_string();
+        assert!(e.contains("is the input"), "{e}");
+        let e = o.claim("-o", &folder.join("imu.csv")).unwrap_err();
+        assert!(e.to_string().contains("inside the input folder"), "{e}");
+        o.claim("--csv", &d.join("a.csv")).unwrap();
+        let e = o.claim("--report", &d.join("a.csv")).unwrap_err();
+        assert!(e.to_string().contains("--csv"), "{e}");
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn nothing_appears_before_commit_and_all_appear_after() {
+        let d = dir("commit");
+        let (a, b) = (d.join("a.txt"), d.join("b.txt"));
+        let mut o = Outputs::new();
+        o.claim("--a", &a).unwrap();
+        o.claim("--b", &b).unwrap();
+        o.write(&a, b"1").unwrap();
+        o.write(&b, b"2").unwrap();
+        assert!(!a.exists() && !b.exists());
+        o.commit().unwrap();
+        assert_eq!(std::fs::read(&a).unwrap(), b"1");
+        assert_eq!(std::fs::read(&b).unwrap(), b"2");
+        // dropped: nothing new, nothing hidden left
+        let c = d.join("c.txt");
+        let mut o = Outputs::new();
+        o.claim("--c", &c).unwrap();
+        o.write(&c, b"3").unwrap();
+        drop(o);
+        assert_eq!(std::fs::read_dir(&d).unwrap().count(), 2);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# The fuzz campaign of issue 17: every cargo-fuzz target of fuzz/ for SECONDS each (default
+# 600), seeded with fuzz/seeds/TARGET (tracked: the mutated files that once made reckon
+# allocate without bound or leave output behind); what the fuzzer finds grows the untracked
+# fuzz/corpus/TARGET. Not a CI step: CI has 90 minutes in all.
+# Needs a nightly toolchain and cargo-fuzz (installed here if missing). Prints one line per
+# target; exits 1 when any target found a crash (the artifacts are in fuzz/artifacts/TARGET).
+# Usage: scripts/fuzz-campaign.sh [SECONDS] [TARGET...]
+set -uo pipefail
+cd "$(dirname "$0")/../fuzz"
+SECONDS_EACH=${1:-600}
+shift || true
+TARGETS=("$@")
+if [[ ${#TARGETS[@]} -eq 0 ]]; then TARGETS=(cdr mcap csv ros1bag db3); fi
+rustup toolchain list | grep -q nightly || rustup toolchain install nightly --profile minimal
+command -v cargo-fuzz >/dev/null || cargo install cargo-fuzz --locked
+status=0
+for t in "${TARGETS[@]}"; do
+  mkdir -p "corpus/$t"
+  start=$(date +%s)
+  seeds=()
+  if [[ -d "seeds/$t" ]]; then seeds=("seeds/$t"); fi
+  if cargo +nightly fuzz run "$t" "corpus/$t" "${seeds[@]}" -- -max_total_time="$SECONDS_EACH" \
+      -rss_limit_mb=2048 -timeout=10 >"/tmp/reckon-fuzz-$t.log" 2>&1; then
+    echo "$t: clean for $(( $(date +%s) - start )) s ($(ls "corpus/$t" | wc -l) corpus files)"
+  else
+    echo "$t: FAILED after $(( $(date +%s) - start )) s, see /tmp/reckon-fuzz-$t.log"
+    status=1
+  fi
+done
+exit $status
