@@ -115,6 +115,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.measurements == 0 {
         bail!("--measurements 0: need at least one measurement");
     }
+    if args.measurements > crate::limits::MAX_BENCH_MEASUREMENTS {
+        bail!(
+            "--measurements {}: at most {} (the default 1000000 takes about a second)",
+            args.measurements,
+            crate::limits::MAX_BENCH_MEASUREMENTS
+        );
+    }
     if args.filter == "eskf" {
         return run_eskf(&args);
     }
@@ -174,7 +181,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         out["best_block_speedup_vs_dense_ekf"] = (best_full(&t) / best_full(b)).into();
     }
     if args.json {
-        println!("{}", serde_json::to_string(&out)?);
+        crate::stdout::println(&serde_json::to_string(&out)?)?;
     } else {
         eprintln!(
             "{}: {} measurements in {:.3} s = {:.3} M measurements/s ({:.0} ns per predict, {:.0} ns per correct)",
@@ -262,7 +269,7 @@ fn run_eskf(args: &Args) -> anyhow::Result<()> {
         "best_block_measurements_per_s": if best[0] < f64::MAX { 1.0 / best[0] } else { nf / wall[0] },
     });
     if args.json {
-        println!("{}", serde_json::to_string(&out)?);
+        crate::stdout::println(&serde_json::to_string(&out)?)?;
     } else {
         eprintln!(
             "eskf: {} measurements in {:.3} s = {:.3} M measurements/s ({:.0} ns per propagation, {:.0} ns per correct)",
