@@ -5,6 +5,8 @@
 //! that about six ticks span the range. With `equal_aspect` (trajectories) one metre is the
 //! same length on both axes. Long series are thinned to at most [`MAX_POINTS`] vertices by
 //! keeping every k-th point (and the last), which keeps files small and shapes intact.
+//! Either axis can be logarithmic (ticks at whole decades); `markers` are series drawn as
+//! unconnected dots (scatter plots).
 
 use std::fmt::Write;
 
@@ -52,6 +54,10 @@ pub struct Plot {
     pub log_y: bool,
     /// Fixed data window (x0, x1, y0, y1) instead of fitting all data; lines are clipped to it.
     pub view: Option<(f64, f64, f64, f64)>,
+    /// Logarithmic x axis (values ≤ 0 are dropped).
+    pub log_x: bool,
+    /// Series drawn as unconnected dots (scatter), after the lines.
+    pub markers: Vec<Series>,
 }
 
 const WIDTH: f64 = 640.0;
@@ -124,10 +130,12 @@ struct Frame {
     y0: f64,
     y1: f64,
     log_y: bool,
+    log_x: bool,
 }
 
 impl Frame {
     fn px(&self, x: f64) -> f64 {
+        let x = if self.log_x { x.log10() } else { x };
         LEFT + (x - self.x0) / (self.x1 - self.x0) * (WIDTH - LEFT - RIGHT)
     }
     fn py(&self, y: f64) -> f64 {
@@ -140,9 +148,10 @@ fn data_bounds(plot: &Plot) -> Option<(f64, f64, f64, f64)> {
     let mut xs = Vec::new();
     let mut ys = Vec::new();
     let ok = |y: f64| y.is_finite() && (!plot.log_y || y > 0.0);
-    for s in &plot.series {
+    let ok_x = |x: f64| x.is_finite() && (!plot.log_x || x > 0.0);
+    for s in plot.series.iter().chain(&plot.markers) {
         for &(x, y) in &s.points {
-            if x.is_finite() && ok(y) {
+            if ok_x(x) && ok(y) {
                 xs.push(x);
                 ys.push(y);
             }
@@ -150,7 +159,7 @@ fn data_bounds(plot: &Plot) -> Option<(f64, f64, f64, f64)> {
     }
     for b in &plot.bands {
         for ((&x, &l), &u) in b.x.iter().zip(&b.lower).zip(&b.upper) {
-            if x.is_finite() && ok(l) && ok(u) {
+            if ok_x(x) && ok(l) && ok(u) {
                 xs.push(x);
                 ys.push(l);
                 ys.push(u);
@@ -171,7 +180,11 @@ fn data_bounds(plot: &Plot) -> Option<(f64, f64, f64, f64)> {
                 (a.min(x), b.max(x))
             })
     };
-    let (x0, x1) = fold(&xs);
+    let (mut x0, mut x1) = fold(&xs);
+    if plot.log_x {
+        x1 = x1.log10();
+        x0 = x0.log10().max(x1 - 8.0);
+    }
     let (mut y0, mut y1) = fold(&ys);
     if plot.log_y {
         // At most six decades below the largest value: start-up errors of 1e-15 would
@@ -194,12 +207,14 @@ fn padded(lo: f64, hi: f64) -> (f64, f64) {
 
 fn frame_for(plot: &Plot) -> Option<Frame> {
     let (x0, x1, y0, y1) = match plot.view {
-        Some((x0, x1, y0, y1)) if x1 > x0 && y1 > y0 && !plot.log_y => (x0, x1, y0, y1),
+        Some((x0, x1, y0, y1)) if x1 > x0 && y1 > y0 && !plot.log_y && !plot.log_x => {
+            (x0, x1, y0, y1)
+        }
         _ => data_bounds(plot)?,
     };
     let (mut x0, mut x1) = padded(x0, x1);
     let (mut y0, mut y1) = padded(y0, y1);
-    if plot.equal_aspect && !plot.log_y {
+    if plot.equal_aspect && !plot.log_y && !plot.log_x {
         let w = WIDTH - LEFT - RIGHT;
         let h = HEIGHT - TOP - BOTTOM;
         let scale = ((x1 - x0) / w).max((y1 - y0) / h);
@@ -215,6 +230,7 @@ fn frame_for(plot: &Plot) -> Option<Frame> {
         y0,
         y1,
         log_y: plot.log_y,
+        log_x: plot.log_x,
     })
 }
 
@@ -226,15 +242,24 @@ fn axes(out: &mut String, f: &Frame, plot: &Plot) {
         r - l,
         b - t
     );
-    let xs = nice_step(f.x1 - f.x0, 6.0);
+    let xs = if f.log_x {
+        ((f.x1 - f.x0) / 7.0).ceil().max(1.0)
+    } else {
+        nice_step(f.x1 - f.x0, 6.0)
+    };
     let mut x = (f.x0 / xs).ceil() * xs;
     while x <= f.x1 + 1e-9 * xs {
-        let p = f.px(x);
+        let value = if f.log_x { 10f64.powf(x) } else { x };
+        let p = f.px(value);
+        let label = if f.log_x {
+            fmt_tick(value, value.min(1.0))
+        } else {
+            fmt_tick(x, xs)
+        };
         let _ = writeln!(
             out,
-            r##"<line x1="{p:.1}" y1="{t}" x2="{p:.1}" y2="{b}" stroke="#e4e4e4"/><text x="{p:.1}" y="{:.1}" text-anchor="middle" font-size="12">{}</text>"##,
+            r##"<line x1="{p:.1}" y1="{t}" x2="{p:.1}" y2="{b}" stroke="#e4e4e4"/><text x="{p:.1}" y="{:.1}" text-anchor="middle" font-size="12">{label}</text>"##,
             b + 16.0,
-            fmt_tick(x, xs)
         );
         x += xs;
     }
@@ -383,6 +408,25 @@ pub fn render_svg_with_id(plot: &Plot, id: &str) -> String {
         );
         legend.push((s.label.clone(), color, s.dashed, false));
     }
+    let mut dots: Vec<(String, String)> = Vec::new();
+    for s in &plot.markers {
+        let color = take_color(&s.color);
+        for &(x, y) in &s.points {
+            let visible = x.is_finite()
+                && y.is_finite()
+                && (!plot.log_x || x > 0.0)
+                && (!plot.log_y || y > 0.0);
+            if visible {
+                let _ = writeln!(
+                    out,
+                    r#"<circle cx="{:.1}" cy="{:.1}" r="3" fill="{color}" fill-opacity="0.75"/>"#,
+                    f.px(x),
+                    f.py(y)
+                );
+            }
+        }
+        dots.push((s.label.clone(), color));
+    }
     out.push_str("</g>\n");
     for (i, (label, color, dashed, band)) in legend.iter().enumerate() {
         let y = TOP + 10.0 + i as f64 * 18.0;
@@ -413,6 +457,18 @@ pub fn render_svg_with_id(plot: &Plot, id: &str) -> String {
             escape(label)
         );
     }
+    for (i, (label, color)) in dots.iter().enumerate() {
+        let y = TOP + 10.0 + (legend.len() + i) as f64 * 18.0;
+        let x = WIDTH - RIGHT + 10.0;
+        let _ = writeln!(
+            out,
+            r#"<circle cx="{:.1}" cy="{y:.1}" r="4" fill="{color}"/><text x="{:.1}" y="{:.1}" font-size="12">{}</text>"#,
+            x + 11.0,
+            x + 28.0,
+            y + 4.0,
+            escape(label)
+        );
+    }
     out.push_str("</svg>\n");
     out
 }
@@ -437,6 +493,7 @@ mod tests {
             y0: -1.0,
             y1: 1.0,
             log_y: false,
+            log_x: false,
         };
         assert_eq!(f.px(0.0), LEFT);
         assert_eq!(f.px(10.0), WIDTH - RIGHT);
@@ -486,5 +543,27 @@ mod tests {
         });
         assert!(svg.contains("x &amp; y"));
         assert!(!svg.contains("NaN"));
+    }
+
+    #[test]
+    fn log_x_markers_land_on_decades() {
+        let plot = Plot {
+            log_x: true,
+            markers: vec![Series {
+                label: "dots".into(),
+                points: vec![(10.0, 1.0), (1000.0, 2.0), (-5.0, 1.0)],
+                ..Default::default()
+            }],
+            ..Default::default()
+        };
+        let f = frame_for(&plot).unwrap();
+        // log10: 1 … 3, padded by 4 % of the range on each side
+        assert!((f.x0 - (1.0 - 0.08)).abs() < 1e-12 && (f.x1 - 3.08).abs() < 1e-12);
+        let mid = f.px(100.0);
+        assert!((mid - (LEFT + (WIDTH - LEFT - RIGHT) / 2.0)).abs() < 1e-9);
+        let svg = render_svg(&plot);
+        // two visible dots and one in the legend; the negative x is dropped
+        assert_eq!(svg.matches("<circle").count(), 3);
+        assert!(svg.contains(">100</text>") && svg.contains(">1000</text>"));
     }
 }

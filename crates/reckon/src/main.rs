@@ -3,6 +3,7 @@
 //! Exit codes (DESIGN §3): 0 success, 1 user error (bad file, bad config, bad name),
 //! 2 internal failure (a bug: an [`cmd::Internal`] error or a panic).
 
+mod advise;
 mod cmd;
 mod fusion;
 mod report;
@@ -30,6 +31,8 @@ enum Command {
     Study(cmd::study::Args),
     Info(cmd::info::Args),
     Bench(cmd::bench::Args),
+    Advise(cmd::advise::Args),
+    Merge(cmd::merge::Args),
 }
 
 /// The error and its causes, each once (a cause already quoted by its parent is not repeated).
@@ -72,6 +75,8 @@ fn main() -> ExitCode {
         Command::Study(a) => cmd::study::run(a),
         Command::Info(a) => cmd::info::run(a),
         Command::Bench(a) => cmd::bench::run(a),
+        Command::Advise(a) => cmd::advise::run(a),
+        Command::Merge(a) => cmd::merge::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

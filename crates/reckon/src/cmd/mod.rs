@@ -1,12 +1,14 @@
 //! One module per subcommand. Each exposes `Args` (clap) and `run(Args) -> anyhow::Result<()>`.
 //! Errors returned from `run` are user errors (exit 1) unless wrapped in [`Internal`].
 
+pub mod advise;
 pub mod bench;
 pub mod demo;
 pub mod eval;
 pub mod fuse;
 pub mod fuse_eskf;
 pub mod info;
+pub mod merge;
 pub mod scenarios;
 pub mod simulate;
 pub mod study;

@@ -1,0 +1,252 @@
+//! The search: every configuration raced over seeds, simulations shared by hardware.
+//!
+//! Configurations are grouped by the hardware they are simulated with
+//! ([`Space::hardware_of`]). A group runs seed after seed: one simulation per seed (seed `k`
+//! uses `splitmix64(base + k)`, as `reckon study`), the wheel odometry re-derived once per
+//! odometry mode its configurations need ([`super::wheels`]), one truth, then every
+//! configuration still racing runs its filter on that recording. A configuration stops when
+//! the stopping rule ([`super::summary::cannot_meet`]) proves it cannot meet a requirement
+//! (never before `min_seeds`); a group stops simulating when none of its configurations is
+//! left. Every configuration's result depends only on its own seeds, so groups run in
+//! parallel, and any split of the groups into shards gives the same per-configuration
+//! results.
+
+use super::costs::Costs;
+use super::measure::{RunValues, dead_reckoning_window, measure, outage_grid};
+use super::requirement::{Metric, Requirement};
+use super::space::{Config, Hardware, Space};
+use super::summary::{MetricSummary, bootstrap_seed, cannot_meet, max_outage};
+use super::wheels::with_odometry;
+use crate::fusion;
+use crate::study::{run_seed, truth_of};
+use anyhow::{Context, Result};
+use rayon::prelude::*;
+use reckon_sim::Scenario;
+use reckon_vehicle::odometry::OdometryMode;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// The fields that describe a configuration (JSON `choice` / `frontier` objects).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ConfigDesc {
+    pub sensors: String,
+    pub filter: String,
+    pub cost: f64,
+    pub imu_grade: Option<String>,
+    pub imu_rate_hz: Option<f64>,
+    pub encoders: u32,
+    pub encoder_ticks_per_rev: Option<u32>,
+    pub encoder_rate_hz: Option<f64>,
+    pub steering_sensor: bool,
+    pub gnss_rate_hz: Option<f64>,
+}
+
+impl ConfigDesc {
+    pub fn of(space: &Space, costs: &Costs, c: &Config) -> Result<ConfigDesc> {
+        Ok(ConfigDesc {
+            sensors: c.sensors.full_name(),
+            filter: c.filter.to_string(),
+            cost: costs.cost(space, c)?,
+            imu_grade: c.imu_grade.map(|g| space.imu_grades[g].name.clone()),
+            imu_rate_hz: c.imu_rate.map(|r| space.imu_rates_hz[r]),
+            encoders: c.sensors.wheels.map_or(0, |w| w.encoders()),
+            encoder_ticks_per_rev: c.ticks.map(|t| space.encoder_ticks[t]),
+            encoder_rate_hz: c.encoder_rate.map(|r| space.encoder_rates_hz[r]),
+            steering_sensor: c.sensors.wheels.is_some_and(|w| w.steering_sensor()),
+            gnss_rate_hz: c.gnss_rate.map(|r| space.gnss_rates_hz[r]),
+        })
+    }
+}
+
+/// What the search found for one configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Outcome {
+    pub id: usize,
+    pub config: ConfigDesc,
+    /// Seeds run (fewer than asked when stopped early).
+    pub seeds: usize,
+    pub stopped_early: bool,
+    /// One per distinct metric of the requirements.
+    pub metrics: Vec<MetricSummary>,
+    /// Longest outage (s) within every drift requirement's bound, from the seeds run.
+    pub max_outage_s: Option<f64>,
+}
+
+/// The fixed inputs of a search.
+#[derive(Debug, Clone)]
+pub struct Search<'a> {
+    pub scenario: &'a Scenario,
+    pub space: &'a Space,
+    pub costs: &'a Costs,
+    pub requirements: &'a [Requirement],
+    pub metrics: &'a [Metric],
+    pub seeds: usize,
+    pub base_seed: u64,
+    pub min_seeds: usize,
+}
+
+/// Work done, for the effort report.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Effort {
+    pub filter_runs: usize,
+    pub simulations: usize,
+}
+
+/// Configurations grouped by hardware, groups in hardware order, configurations by id.
+pub fn groups(space: &Space, configs: &[Config]) -> Vec<(Hardware, Vec<Config>)> {
+    let mut m: BTreeMap<Hardware, Vec<Config>> = BTreeMap::new();
+    for c in configs {
+        m.entry(space.hardware_of(c)).or_default().push(*c);
+    }
+    m.into_iter().collect()
+}
+
+struct Racer {
+    config: Config,
+    runs: Vec<RunValues>,
+    stopped: bool,
+}
+
+fn run_one(
+    s: &Search,
+    c: &Config,
+    scenario: &Scenario,
+    records: &[reckon_core::Record],
+    truth: &reckon_eval::Trajectory,
+    seed_index: usize,
+) -> Result<RunValues> {
+    let preset = c.sensors.preset();
+    let est = fusion::fuse_simulated(c.filter, &preset, &scenario.imu.profile, records)
+        .with_context(|| format!("{} on {}, seed {seed_index}", c.filter, c.sensors.full_name()))?;
+    let window = dead_reckoning_window(s.scenario, c.sensors.gnss);
+    let grid = outage_grid(super::measure::horizon_s(s.scenario, c.sensors.gnss));
+    Ok(measure(&est.trajectory, truth, window, s.metrics, &grid))
+}
+
+/// Races one hardware group; `on_runs(n)` reports filter runs done or skipped.
+pub fn race_group(
+    s: &Search,
+    hw: &Hardware,
+    configs: &[Config],
+    on_runs: &(dyn Fn(u64) + Sync),
+) -> Result<(Vec<Outcome>, Effort)> {
+    let scenario = s.space.apply(s.scenario, hw, OdometryMode::Differential);
+    let mut racers: Vec<Racer> = configs
+        .iter()
+        .map(|c| Racer {
+            config: *c,
+            runs: Vec::with_capacity(s.seeds),
+            stopped: false,
+        })
+        .collect();
+    let mut effort = Effort::default();
+    for k in 0..s.seeds {
+        let alive: Vec<usize> = (0..racers.len()).filter(|&i| !racers[i].stopped).collect();
+        if alive.is_empty() {
+            break;
+        }
+        let sim = reckon_sim::simulate(&scenario, run_seed(s.base_seed, k));
+        effort.simulations += 1;
+        let (truth, _) = truth_of(&sim.records)?;
+        let mut modes: Vec<OdometryMode> = Vec::new();
+        for &i in &alive {
+            let m = mode_of(&racers[i].config);
+            if !modes.contains(&m) {
+                modes.push(m);
+            }
+        }
+        let recordings: Vec<(OdometryMode, Vec<reckon_core::Record>)> = modes
+            .par_iter()
+            .map(|&m| {
+                let r = if m == OdometryMode::Differential {
+                    sim.records.clone()
+                } else {
+                    with_odometry(&scenario, &sim.records, m)
+                };
+                (m, r)
+            })
+            .collect();
+        let results: Vec<Result<RunValues>> = alive
+            .par_iter()
+            .map(|&i| {
+                let c = &racers[i].config;
+                let m = mode_of(c);
+                let records = &recordings
+                    .iter()
+                    .find(|(mm, _)| *mm == m)
+                    .expect("every needed mode was derived")
+                    .1;
+                run_one(s, c, &scenario, records, &truth, k)
+            })
+            .collect();
+        effort.filter_runs += alive.len();
+        for (&i, r) in alive.iter().zip(results) {
+            let racer = &mut racers[i];
+            racer.runs.push(r?);
+            let n = racer.runs.len();
+            if n >= s.min_seeds && n < s.seeds {
+                let stop = s.requirements.iter().any(|req| {
+                    let m = s.metrics.iter().position(|m| *m == req.metric).unwrap_or(0);
+                    let seen: Vec<Option<f64>> = racer.runs.iter().map(|v| v.metrics[m]).collect();
+                    cannot_meet(req, &seen, s.seeds)
+                });
+                if stop {
+                    racer.stopped = true;
+                    on_runs((s.seeds - n) as u64);
+                }
+            }
+        }
+        on_runs(alive.len() as u64);
+    }
+    let outcomes = racers
+        .into_iter()
+        .map(|r| outcome(s, r))
+        .collect::<Result<Vec<_>>>()?;
+    Ok((outcomes, effort))
+}
+
+fn mode_of(c: &Config) -> OdometryMode {
+    c.sensors
+        .wheels
+        .map_or(OdometryMode::Differential, |w| w.odometry())
+}
+
+fn outcome(s: &Search, r: Racer) -> Result<Outcome> {
+    let metrics = (0..s.metrics.len())
+        .map(|m| {
+            let v: Vec<Option<f64>> = r.runs.iter().map(|x| x.metrics[m]).collect();
+            MetricSummary::of(&v, bootstrap_seed(s.base_seed, r.config.id, m))
+        })
+        .collect();
+    let grid = outage_grid(super::measure::horizon_s(s.scenario, r.config.sensors.gnss));
+    let grids: Vec<Vec<Option<f64>>> = r.runs.iter().map(|x| x.grid.clone()).collect();
+    Ok(Outcome {
+        id: r.config.id,
+        config: ConfigDesc::of(s.space, s.costs, &r.config)?,
+        seeds: r.runs.len(),
+        stopped_early: r.stopped,
+        metrics,
+        max_outage_s: max_outage(s.requirements, &grid, &grids),
+    })
+}
+
+/// Races the given groups in parallel; outcomes by id.
+pub fn race(
+    s: &Search,
+    groups: &[(Hardware, Vec<Config>)],
+    on_runs: &(dyn Fn(u64) + Sync),
+) -> Result<(Vec<Outcome>, Effort)> {
+    let parts: Vec<(Vec<Outcome>, Effort)> = groups
+        .par_iter()
+        .map(|(hw, configs)| race_group(s, hw, configs, on_runs))
+        .collect::<Result<_>>()?;
+    let mut outcomes = Vec::new();
+    let mut effort = Effort::default();
+    for (o, e) in parts {
+        outcomes.extend(o);
+        effort.filter_runs += e.filter_runs;
+        effort.simulations += e.simulations;
+    }
+    outcomes.sort_by_key(|o| o.id);
+    Ok((outcomes, effort))
+}

@@ -1,0 +1,171 @@
+//! End-to-end tests of the search on a small space (short drives, few seeds).
+
+use super::answer::Answer;
+use super::shard::{Shard, merge};
+use super::*;
+
+/// thesis-route cut to 40 s.
+fn scenario_toml() -> String {
+    format!(
+        "duration_s = 40.0\n{}",
+        reckon_sim::builtin::builtin_toml("thesis-route").expect("built-in")
+    )
+}
+
+const SPACE: &str = r#"
+sensor_sets = ["wheel", "wheel+steer", "wheel+gyro", "imu"]
+filters = ["ekf"]
+imu_grades = ["cheap", "tactical"]
+imu_rates_hz = [100.0]
+encoder_ticks = [256, 4096]
+encoder_rates_hz = [50.0]
+"#;
+
+fn plan(require: &str, seeds: usize, min_seeds: usize) -> Plan {
+    Plan::new(
+        &scenario_toml(),
+        SPACE,
+        costs::DEFAULT_COSTS,
+        &[require.to_string()],
+        seeds,
+        Some(11),
+        min_seeds,
+    )
+    .expect("a valid plan")
+}
+
+const REQUIRE: &str = "p95 drift at 20 s <= 0.3 m";
+
+#[test]
+fn racing_finds_the_exhaustive_cheapest() {
+    let seeds = 6;
+    let raced = plan(REQUIRE, seeds, 1).run(Shard::WHOLE, &|_| {}).expect("runs");
+    // min_seeds = seeds: nothing may stop, every configuration runs every seed
+    let full = plan(REQUIRE, seeds, seeds)
+        .run(Shard::WHOLE, &|_| {})
+        .expect("runs");
+    let n = full.outcomes.len();
+    // wheel, wheel+steer: 2 resolutions each; wheel+gyro: 2 grades × 2; imu: 2 grades
+    assert_eq!(n, 2 + 2 + 4 + 2);
+    assert_eq!(full.effort.filter_runs, n * seeds);
+    assert!(full.outcomes.iter().all(|o| !o.stopped_early && o.seeds == seeds));
+    let a_raced = Answer::of(&raced, "USD").expect("answer");
+    let a_full = Answer::of(&full, "USD").expect("answer");
+    // The true cheapest, by exhaustive evaluation: the lowest cost among configurations
+    // whose p95 over all seeds is within the bound.
+    let truth = full
+        .outcomes
+        .iter()
+        .filter(|o| o.metrics[0].p95.is_some_and(|p| p <= 0.3))
+        .min_by(|a, b| a.config.cost.total_cmp(&b.config.cost).then(a.id.cmp(&b.id)))
+        .map(|o| o.id);
+    assert!(truth.is_some(), "the space should hold a configuration meeting {REQUIRE}");
+    assert_eq!(a_full.choice.map(|i| full.outcomes[i].id), truth);
+    assert_eq!(a_raced.choice.map(|i| raced.outcomes[i].id), truth);
+    // the cheapest configuration overall fails: the search had to look further
+    let cheapest = full
+        .outcomes
+        .iter()
+        .min_by(|a, b| a.config.cost.total_cmp(&b.config.cost))
+        .expect("configurations");
+    assert_ne!(Some(cheapest.id), truth);
+    // Early stopping saved runs, and only ever stopped configurations that fail in full.
+    assert!(raced.effort.filter_runs < full.effort.filter_runs);
+    assert!(raced.effort.simulations <= full.effort.simulations);
+    let mut stopped = 0;
+    for (r, f) in raced.outcomes.iter().zip(&full.outcomes) {
+        assert_eq!(r.id, f.id);
+        if r.stopped_early {
+            stopped += 1;
+            assert!(r.seeds < seeds);
+            assert!(!f.metrics[0].p95.is_some_and(|p| p <= 0.3), "{}", f.config.sensors);
+        } else {
+            assert_eq!(r, f, "a configuration that ran every seed has the same result");
+        }
+    }
+    assert!(stopped > 0);
+    // every cheaper frontier entry fails the requirement
+    let choice = a_raced.choice.expect("a choice");
+    for &i in &a_raced.frontier {
+        if raced.outcomes[i].config.cost < raced.outcomes[choice].config.cost {
+            assert!(!super::answer::meets(
+                &a_raced.requirements,
+                &a_raced.metrics,
+                seeds,
+                &raced.outcomes[i]
+            ));
+        }
+    }
+}
+
+#[test]
+fn sharded_and_merged_equals_the_single_run() {
+    let p = plan(REQUIRE, 4, 2);
+    let whole = p.run(Shard::WHOLE, &|_| {}).expect("runs");
+    let parts: Vec<(String, shard::Part)> = (0..2)
+        .map(|k| {
+            let part = p
+                .run(Shard { index: k, count: 2 }, &|_| {})
+                .expect("runs");
+            // through the file format
+            let back: shard::Part = serde_json::from_str(&part.to_json()).expect("parses");
+            (format!("part{k}.json"), back)
+        })
+        .collect();
+    assert!(parts.iter().all(|(_, p)| !p.outcomes.is_empty()));
+    let merged = merge(parts.clone()).expect("merges");
+    let json = |part: &shard::Part| {
+        Answer::of(part, "USD")
+            .expect("answer")
+            .to_json(part)
+            .to_string()
+    };
+    assert_eq!(json(&merged), json(&whole));
+    assert_eq!(merged.to_json(), whole.to_json());
+    // a missing, repeated or foreign part is refused
+    let e = merge(vec![parts[0].clone()]).unwrap_err().to_string();
+    assert!(e.contains("1/2 missing"), "{e}");
+    let e = merge(vec![parts[0].clone(), parts[0].clone()])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("both shard 0/2"), "{e}");
+    let mut other = parts[1].clone();
+    other.1.run.seeds = 5;
+    let e = merge(vec![parts[0].clone(), other]).unwrap_err().to_string();
+    assert!(e.contains("different run"), "{e}");
+}
+
+#[test]
+fn the_emitted_scenario_is_the_simulated_one() {
+    let p = plan(REQUIRE, 2, 2);
+    for c in p.space.configurations() {
+        let text = emit::scenario_toml(&p, &c).expect("emits");
+        let s = reckon_sim::Scenario::from_toml_str(&text).expect("parses");
+        assert_eq!(s.duration_s, Some(40.0));
+        if let Some(t) = c.ticks {
+            assert_eq!(s.encoders.ticks_per_rev, p.space.encoder_ticks[t]);
+        }
+        if let Some(w) = c.sensors.wheels {
+            assert_eq!(s.encoders.odometry, w.odometry().name());
+        }
+    }
+}
+
+#[test]
+fn plans_reject_inconsistent_inputs() {
+    let e = |toml: &str, space: &str, costs: &str, req: &str| {
+        Plan::new(toml, space, costs, &[req.to_string()], 5, None, 1)
+            .unwrap_err()
+            .to_string()
+    };
+    let t = scenario_toml();
+    assert!(e(&t, SPACE, costs::DEFAULT_COSTS, "p95 drift at 41 s <= 1 m").contains("lasts only 40 s"));
+    assert!(e(&t, SPACE, "[encoder]\n256 = 1.0\n", REQUIRE).contains("4096 ticks/rev"));
+    let quay = reckon_sim::builtin::builtin_toml("quay-outage").expect("built-in");
+    assert!(
+        e(quay, SPACE, costs::DEFAULT_COSTS, "p95 drift at 61 s <= 1 m")
+            .contains("its GNSS outage")
+    );
+    let no_outage = format!("{t}\n[gnss]\nrate_hz = 5.0\n");
+    assert!(e(&no_outage, SPACE, costs::DEFAULT_COSTS, REQUIRE).contains("no outage"));
+}

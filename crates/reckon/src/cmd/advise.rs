@@ -1,0 +1,231 @@
+//! `reckon advise`: the cheapest sensor configuration meeting accuracy requirements, the
+//! cost/accuracy frontier and the longest GNSS outage per sensor set (see `crate::advise`).
+
+use crate::advise::answer::Answer;
+use crate::advise::costs::{Costs, DEFAULT_COSTS};
+use crate::advise::shard::{Part, Shard};
+use crate::advise::{Plan, emit, report, scenario_source};
+use anyhow::{Context, Result, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+
+/// Search sensor sets, IMU grades, encoder resolutions, rates and filters for the cheapest
+/// configuration whose drift over seeds meets every requirement.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Built-in scenario name (see `reckon scenarios`) or a scenario TOML file.
+    #[arg(long, default_value = "thesis-route")]
+    pub scenario: String,
+    /// A requirement: `p95|mean drift at T s <= X m` or `[p95|mean] final error <= X %`
+    /// (repeat for several; all must hold).
+    #[arg(long = "require", required = true)]
+    pub require: Vec<String>,
+    /// Component prices (TOML; default: the built-in table of assumed prices).
+    #[arg(long)]
+    pub costs: Option<PathBuf>,
+    /// Search space (TOML; default: every sensor set, grade, resolution, rate and filter).
+    #[arg(long)]
+    pub space: Option<PathBuf>,
+    /// Seeds (simulated drives) per configuration.
+    #[arg(long, default_value_t = 20)]
+    pub seeds: usize,
+    /// Base seed; run k uses splitmix64(base + k). Default: the scenario's seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Seeds every configuration runs before it may be stopped early.
+    #[arg(long, default_value_t = 3)]
+    pub min_seeds: usize,
+    /// Print one JSON object on stdout instead of the text answer.
+    #[arg(long)]
+    pub json: bool,
+    /// Write the HTML report (frontier plot) here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Write the chosen configuration as DIR/scenario.toml.
+    #[arg(long)]
+    pub emit: Option<PathBuf>,
+    /// Run only slice K of N (hardware groups g with g mod N = K); needs -o.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Write the (part) results here, for `reckon merge`.
+    #[arg(short = 'o', long = "output")]
+    pub output: Option<PathBuf>,
+}
+
+/// What to do with a whole run's results (advise and merge).
+pub struct Outputs<'a> {
+    pub json: bool,
+    pub report: Option<&'a Path>,
+    pub emit: Option<&'a Path>,
+}
+
+fn read(path: &Path, what: &str) -> Result<String> {
+    std::fs::read_to_string(path).with_context(|| format!("reading the {what} file {}", path.display()))
+}
+
+/// Prints the answer and writes the report and emitted scenario.
+pub fn deliver(part: &Part, out: &Outputs) -> Result<()> {
+    let costs = Costs::from_toml_str(&part.run.costs_toml)?;
+    let answer = Answer::of(part, &costs.currency)?;
+    if let Some(path) = out.report {
+        let html = reckon_report::html::render_html(&report::build(&answer, part, &costs.text));
+        if let Some(dir) = path.parent()
+            && !dir.as_os_str().is_empty()
+        {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+        reckon_io::atomic::write_atomic(path, html.as_bytes())?;
+        eprintln!("report written to {}", path.display());
+    }
+    if let Some(dir) = out.emit {
+        match answer.choice {
+            Some(i) => {
+                let plan = Plan::from_header(&part.run)?;
+                let (path, recheck) = emit::emit(&plan, &part.outcomes[i], dir)?;
+                eprintln!("wrote {}; re-check with: {recheck}", path.display());
+            }
+            None => eprintln!("--emit: nothing written, no configuration meets the requirements"),
+        }
+    }
+    if out.json {
+        println!("{}", answer.to_json(part));
+    } else {
+        print!("{}", text(&answer, part));
+    }
+    Ok(())
+}
+
+/// The text answer: the sentence, then the frontier and the longest outages as Markdown.
+pub fn text(answer: &Answer, part: &Part) -> String {
+    let mut s = format!("{}\n\n", answer.sentence);
+    let reqs: Vec<String> = answer.requirements.iter().map(|r| r.metric_label()).collect();
+    s.push_str(&format!(
+        "Pareto frontier (cost {}, {}):\n\n| sensors | filter | cost | {} | seeds | meets |\n|---|---|---|{}---|---|\n",
+        answer.currency,
+        reqs.join(", "),
+        reqs.join(" | "),
+        "---|".repeat(reqs.len().saturating_sub(1))
+    ));
+    for &i in &answer.frontier {
+        let o = &part.outcomes[i];
+        let vals: Vec<String> = answer
+            .requirements
+            .iter()
+            .map(|r| {
+                let m = answer.metrics.iter().position(|m| *m == r.metric).unwrap_or(0);
+                o.metrics[m]
+                    .get(r.statistic)
+                    .map_or("–".into(), crate::study::fmt_m)
+            })
+            .collect();
+        let meets = crate::advise::answer::meets(&answer.requirements, &answer.metrics, answer.seeds, o);
+        s.push_str(&format!(
+            "| {} | {} | {:.0} | {} | {} | {} |\n",
+            o.config.sensors,
+            o.config.filter,
+            o.config.cost,
+            vals.join(" | "),
+            o.seeds,
+            if meets { "yes" } else { "no" }
+        ));
+    }
+    if !answer.max_outage_s.is_empty() {
+        s.push_str("\nLongest outage meeting the drift requirements (s):\n\n| sensors | outage |\n|---|---|\n");
+        for (k, v) in &answer.max_outage_s {
+            s.push_str(&format!("| {k} | {v:.0} |\n"));
+        }
+    }
+    s
+}
+
+fn progress(total: u64) -> ProgressBar {
+    let pb = ProgressBar::new(total);
+    pb.set_style(
+        ProgressStyle::with_template(
+            "{prefix} [{bar:30}] {pos}/{len} filter runs ({elapsed}, eta {eta})",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    pb.set_prefix("racing configurations");
+    pb
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let shard = match &args.shard {
+        Some(s) => Shard::parse(s)?,
+        None => Shard::WHOLE,
+    };
+    if args.shard.is_some() {
+        if args.output.is_none() {
+            bail!("--shard writes a part file: give -o part.json (then `reckon merge part*.json`)");
+        }
+        if args.json || args.report.is_some() || args.emit.is_some() {
+            bail!("--shard computes a slice only: give --json, --report and --emit to `reckon merge`");
+        }
+    }
+    let scenario_toml = scenario_source(&args.scenario)?;
+    let space_toml = match &args.space {
+        Some(p) => read(p, "space")?,
+        None => String::new(),
+    };
+    let costs_toml = match &args.costs {
+        Some(p) => read(p, "costs")?,
+        None => DEFAULT_COSTS.to_string(),
+    };
+    let plan = Plan::new(
+        &scenario_toml,
+        &space_toml,
+        &costs_toml,
+        &args.require,
+        args.seeds,
+        args.seed,
+        args.min_seeds,
+    )
+    .with_context(|| {
+        let mut files = vec![format!("scenario {}", args.scenario)];
+        if let Some(p) = &args.space {
+            files.push(format!("space {}", p.display()));
+        }
+        if let Some(p) = &args.costs {
+            files.push(format!("costs {}", p.display()));
+        }
+        files.join(", ")
+    })?;
+    let total = plan.max_runs(shard);
+    let pb = progress(total);
+    let clock = std::time::Instant::now();
+    let part = plan.run(shard, &|n| pb.inc(n))?;
+    pb.finish_and_clear();
+    let wall = clock.elapsed().as_secs_f64();
+    let n = part.outcomes.len();
+    let full = (n * plan.seeds) as f64;
+    eprintln!(
+        "{n} configurations in {wall:.1} s ({:.1} configurations/s): {} filter runs of {} ({:.0} % saved by early stopping), {} simulations of {} without sharing",
+        n as f64 / wall.max(1e-9),
+        part.effort.filter_runs,
+        full,
+        100.0 * (1.0 - part.effort.filter_runs as f64 / full.max(1.0)),
+        part.effort.simulations,
+        full
+    );
+    if let Some(path) = &args.output {
+        reckon_io::atomic::write_atomic(path, part.to_json().as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+        eprintln!("results written to {}", path.display());
+        if args.shard.is_some() {
+            return Ok(());
+        }
+    }
+    // Exactly what `reckon merge` would do with this run's part file.
+    let part: Part = serde_json::from_str(&part.to_json())
+        .map_err(|e| crate::cmd::Internal(format!("part file round trip: {e}")))?;
+    deliver(
+        &part,
+        &Outputs {
+            json: args.json,
+            report: args.report.as_deref(),
+            emit: args.emit.as_deref(),
+        },
+    )
+}

@@ -1,0 +1,41 @@
+//! `reckon merge`: joins the part files of a sharded `reckon advise` run into its answer,
+//! byte for byte the single run's.
+
+use crate::advise::shard::{Part, merge};
+use crate::cmd::advise::{Outputs, deliver};
+use anyhow::Result;
+use std::path::PathBuf;
+
+/// Join `reckon advise --shard K/N -o part.json` files into the whole run's answer.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The part files (every shard 0…N−1 once).
+    #[arg(required = true)]
+    pub parts: Vec<PathBuf>,
+    /// Print one JSON object on stdout instead of the text answer.
+    #[arg(long)]
+    pub json: bool,
+    /// Write the HTML report here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Write the chosen configuration as DIR/scenario.toml.
+    #[arg(long)]
+    pub emit: Option<PathBuf>,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let parts = args
+        .parts
+        .iter()
+        .map(|p| Ok((p.display().to_string(), Part::read(p)?)))
+        .collect::<Result<Vec<_>>>()?;
+    let whole = merge(parts)?;
+    deliver(
+        &whole,
+        &Outputs {
+            json: args.json,
+            report: args.report.as_deref(),
+            emit: args.emit.as_deref(),
+        },
+    )
+}
