@@ -4,6 +4,7 @@
 //! 2 internal failure (a bug: an [`cmd::Internal`] error or a panic), 128 + N killed by signal
 //! N after removing unfinished outputs ([`signals`]: 130 SIGINT, 143 SIGTERM).
 
+mod advise;
 mod cmd;
 mod fusion;
 mod limits;
@@ -35,6 +36,8 @@ enum Command {
     Study(cmd::study::Args),
     Info(cmd::info::Args),
     Bench(cmd::bench::Args),
+    Advise(cmd::advise::Args),
+    Merge(cmd::merge::Args),
 }
 
 /// The error and its causes, each once (a cause already quoted by its parent is not repeated).
@@ -87,6 +90,8 @@ fn main() -> ExitCode {
         Command::Study(a) => cmd::study::run(a),
         Command::Info(a) => cmd::info::run(a),
         Command::Bench(a) => cmd::bench::run(a),
+        Command::Advise(a) => cmd::advise::run(a),
+        Command::Merge(a) => cmd::merge::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
