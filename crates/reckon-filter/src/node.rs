@@ -305,8 +305,20 @@ impl Node {
     /// As [`Node::process`], handing each published estimate to `sink` as it is made: memory
     /// stays constant however many cycles a gap in the recording spans.
     pub fn process_with(&mut self, rec: &Record, sink: &mut dyn FnMut(Estimate)) {
-        let out = sink;
-        let t = rec.log_time_ns.max(self.clock_ns);
+        self.advance_with(rec.log_time_ns, sink);
+        self.ingest(rec);
+    }
+
+    /// Moves the node clock to `now_ns` (never back) without a message, running the cycles
+    /// due meanwhile, as rl's timer does on a live graph. Returns the estimates published.
+    pub fn advance(&mut self, now_ns: i64) -> Vec<Estimate> {
+        let mut out = Vec::new();
+        self.advance_with(now_ns, &mut |e| out.push(e));
+        out
+    }
+
+    fn advance_with(&mut self, now_ns: i64, out: &mut dyn FnMut(Estimate)) {
+        let t = now_ns.max(self.clock_ns);
         self.clock_ns = t;
         match self.next_cycle_ns {
             None => self.next_cycle_ns = Some(t + self.period_ns),
@@ -319,7 +331,6 @@ impl Node {
                 }
             }
         }
-        self.ingest(rec);
     }
 
     /// Ends the replay: one last cycle at the last clock time; unprocessed messages count as

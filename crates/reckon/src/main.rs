@@ -38,6 +38,9 @@ enum Command {
     Bench(cmd::bench::Args),
     Advise(cmd::advise::Args),
     Merge(cmd::merge::Args),
+    #[cfg(feature = "ros2")]
+    #[command(flatten)]
+    Live(cmd::live::Command),
 }
 
 /// The error and its causes, each once (a cause already quoted by its parent is not repeated).
@@ -92,6 +95,8 @@ fn main() -> ExitCode {
         Command::Bench(a) => cmd::bench::run(a),
         Command::Advise(a) => cmd::advise::run(a),
         Command::Merge(a) => cmd::merge::run(a),
+        #[cfg(feature = "ros2")]
+        Command::Live(c) => cmd::live::run(c),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -84,7 +84,7 @@ impl TruthCollector {
     }
 }
 
-fn eskf_config(args: &Args) -> anyhow::Result<EskfConfig> {
+pub(crate) fn eskf_config(args: &Args) -> anyhow::Result<EskfConfig> {
     match (&args.config, &args.sensors) {
         (Some(path), _) => {
             let text = std::fs::read_to_string(path)

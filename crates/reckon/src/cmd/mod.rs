@@ -9,6 +9,8 @@ pub mod fuse;
 pub mod fuse_eskf;
 pub mod info;
 pub mod merge;
+#[cfg(feature = "ros2")]
+pub mod live;
 pub mod scenarios;
 pub mod simulate;
 pub mod study;

@@ -1,0 +1,81 @@
+//! The live ROS 2 commands (cargo feature `ros2`): `reckon node` runs the same filter loop as
+//! `fuse` on subscriptions, `reckon play` publishes a recording, `reckon record` writes what
+//! the graph publishes to MCAP. The transport (DDS, QoS, raw CDR payloads) is `reckon_ros2`;
+//! every payload is encoded and decoded by `reckon_io::cdr`, the codec of reckon's MCAP files.
+
+pub mod core;
+pub mod metrics;
+pub mod node;
+pub mod play;
+pub mod record;
+
+use reckon_core::msg::{Message, Record};
+use reckon_io::cdr::{self, MsgKind};
+use reckon_ros2::{Graph, Payload, Qos, Reader, clock::NodeClock, msgs};
+
+/// The ROS 2 subcommands.
+#[derive(clap::Subcommand)]
+pub enum Command {
+    /// Run a filter live on a ROS 2 graph (a drop-in for robot_localization's node).
+    Node(node::Args),
+    /// Publish a recording onto a ROS 2 graph, with /clock (as `ros2 bag play`).
+    Play(play::Args),
+    /// Subscribe to topics of a ROS 2 graph and write them to MCAP (as `ros2 bag record`).
+    Record(record::Args),
+}
+
+pub fn run(c: Command) -> anyhow::Result<()> {
+    match c {
+        Command::Node(a) => node::run(a),
+        Command::Play(a) => play::run(a),
+        Command::Record(a) => record::run(a),
+    }
+}
+
+/// Joins the graph, with the error naming what failed.
+pub(crate) fn join(namespace: &str, name: &str) -> anyhow::Result<Graph> {
+    Graph::new(namespace, name).map_err(|e| anyhow::anyhow!("joining the ROS 2 graph: {e}"))
+}
+
+/// One subscription: the graph topic it reads, the name the filter knows it by, its type.
+pub(crate) struct Input {
+    pub reader: Reader,
+    pub name: String,
+    pub kind: MsgKind,
+}
+
+/// Decodes one payload into a record stamped with the node clock.
+pub(crate) fn to_record(
+    input: &Input,
+    payload: &Payload,
+    now_ns: i64,
+) -> Result<Record, cdr::CdrError> {
+    let msg: Message = cdr::decode(input.kind, &payload.0)?;
+    Ok(Record {
+        topic: input.name.clone(),
+        log_time_ns: now_ns,
+        msg,
+    })
+}
+
+/// A `/clock` reader when sim time is on.
+pub(crate) fn clock_reader(graph: &Graph, sim: bool) -> anyhow::Result<(NodeClock, Option<Reader>)> {
+    if !sim {
+        return Ok((NodeClock::System, None));
+    }
+    let r = graph
+        .reader("/clock", msgs::CLOCK_TYPE, Qos::clock())
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok((NodeClock::Sim(None), Some(r)))
+}
+
+/// Applies every `/clock` sample received to `clock`; counts malformed ones.
+pub(crate) fn drain_clock(reader: Option<&Reader>, clock: &mut NodeClock, bad: &mut u64) {
+    let Some(r) = reader else { return };
+    while let Ok(Some(p)) = r.take() {
+        match msgs::decode_clock(&p.0) {
+            Ok(t) => clock.on_clock(t),
+            Err(_) => *bad += 1,
+        }
+    }
+}

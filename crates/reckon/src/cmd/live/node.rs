@@ -1,0 +1,618 @@
+//! `reckon node`: robot_localization's node on a live ROS 2 graph.
+//!
+//! The filter is built exactly as `reckon fuse` builds it (same `--config`/`--sensors`,
+//! `--filter`, `--tf`, `--remap`) and driven by the same `process` calls, with records made
+//! from subscriptions: topic = the configured name, log time = the node clock at arrival
+//! (system time, or the latest `/clock` with `--use-sim-time` / `use_sim_time: true`). rl's
+//! timer becomes `advance(now)` each time the loop wakes (on data or at the next cycle).
+//!
+//! Subscriptions: every configured input with a best-effort, keep-last-`queue_size` reader
+//! (it matches best-effort and reliable publishers), `set_pose`, the control topic when
+//! `use_control`, `/tf_static` (transient local, so a late start still gets the mounts) and
+//! `/tf`. Publications: `odometry/filtered` (reliable, depth 10), `/tf` when `publish_tf`
+//! (world_frame → base_link, or map → odom when world_frame is the map frame, using the
+//! odom → base_link received on `/tf`), stamped `+ transform_time_offset`; `diagnostics`
+//! (1 Hz) when `print_diagnostics`; for the ESKF, `eskf/status` (1 Hz, calibration and slip).
+//!
+//! A payload that does not decode is counted per topic and skipped; a decoded but bad message
+//! is counted and skipped by the filter, as in `fuse`. Ctrl-C (or `--duration`) ends the loop;
+//! the summary (`--json`) has the counts, CPU share and input→output latency.
+
+use super::core::Core;
+use super::metrics::{Latency, process_cpu_s};
+use super::{Input, clock_reader, drain_clock, join, to_record};
+use crate::cmd::fuse::{self, estimate_to_odometry, load_config, parse_tf, topic_map};
+use anyhow::{Context, anyhow, bail};
+use nalgebra::{Isometry3, Translation3};
+use reckon_core::msg::{Message, Record, TransformStamped};
+use reckon_core::rotation::{normalize_quat, quat_from_rpy};
+use reckon_filter::config::SensorKind;
+use reckon_filter::eskf::{EskfNode, WheelSource};
+use reckon_filter::{Estimate, FilterConfig, FilterKind, Node};
+use reckon_io::cdr::{self, MsgKind};
+use reckon_ros2::msgs::{self, DiagnosticStatus, Level};
+use reckon_ros2::{Graph, Payload, Qos, Writer, graph::Waiter};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// Run a filter live on ROS 2 topics (robot_localization's ekf_node/ukf_node, or the ESKF).
+#[derive(clap::Args)]
+pub struct Args {
+    /// Filter parameters: robot_localization YAML (ROS 2 `ros__parameters` or flat) or reckon
+    /// TOML; for `--filter eskf` an ESKF TOML. Either this or `--sensors`.
+    #[arg(long, required_unless_present = "sensors")]
+    pub config: Option<PathBuf>,
+    /// Instead of a config file: a sensor-set preset (wheel, wheel+gyro, wheel+imu, imu,
+    /// each optionally +gnss), as `fuse --sensors`.
+    #[arg(long, conflicts_with = "config")]
+    pub sensors: Option<String>,
+    /// IMU grade the ESKF assumes with `--sensors` (ideal, cheap, industrial, tactical).
+    #[arg(long, default_value = "industrial")]
+    pub imu_profile: String,
+    /// ESKF with `--sensors`: wheel data from `odometry` or `joint-states`.
+    #[arg(long, default_value = "odometry")]
+    pub wheels: String,
+    /// ROS 2 node whose parameters to use when the YAML file holds several.
+    #[arg(long)]
+    pub node: Option<String>,
+    /// Filter: ekf, ukf or eskf.
+    #[arg(long, default_value = "ekf")]
+    pub filter: String,
+    /// Static transform "PARENT CHILD X Y Z ROLL PITCH YAW", added to /tf_static. Repeatable.
+    #[arg(long = "tf", value_name = "\"PARENT CHILD X Y Z ROLL PITCH YAW\"")]
+    pub tf: Vec<String>,
+    /// As `fuse --remap FROM:=TO`: the graph's topic FROM feeds the input the configuration
+    /// calls TO. Repeatable.
+    #[arg(long = "remap", value_name = "FROM:=TO")]
+    pub remap: Vec<String>,
+    /// Follow /clock instead of the system clock (also `use_sim_time: true` in the YAML).
+    #[arg(long)]
+    pub use_sim_time: bool,
+    /// Node name on the graph.
+    #[arg(long, default_value = "ekf_filter_node")]
+    pub name: String,
+    /// Node namespace; relative topics (odometry/filtered, diagnostics, set_pose) live in it.
+    #[arg(long, default_value = "/")]
+    pub namespace: String,
+    /// Stop after this many seconds of wall time (0: run until Ctrl-C).
+    #[arg(long, default_value_t = 0.0)]
+    pub duration: f64,
+    /// Print one JSON summary on stdout when stopping.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The filter and the names and frames it publishes under.
+struct Built {
+    core: Core,
+    frames: FilterConfig,
+    inputs: Vec<(String, MsgKind, usize)>,
+    sim_in_file: bool,
+    eskf: bool,
+}
+
+fn fuse_args(a: &Args) -> fuse::Args {
+    fuse::Args {
+        input: PathBuf::new(),
+        config: a.config.clone(),
+        sensors: a.sensors.clone(),
+        imu_profile: a.imu_profile.clone(),
+        wheels: a.wheels.clone(),
+        truth_topic: String::new(),
+        node: a.node.clone(),
+        filter: a.filter.clone(),
+        tf: a.tf.clone(),
+        remap: a.remap.clone(),
+        output: None,
+        json: false,
+    }
+}
+
+/// `use_sim_time: true` anywhere in the parameter file (of `node` when given).
+fn yaml_use_sim_time(text: &str, node: Option<&str>) -> bool {
+    fn find(v: &serde_json::Value) -> bool {
+        match v {
+            serde_json::Value::Object(m) => m.iter().any(|(k, v)| {
+                (k == "use_sim_time" && v.as_bool() == Some(true)) || find(v)
+            }),
+            _ => false,
+        }
+    }
+    let Ok(v) = serde_saphyr::from_str::<serde_json::Value>(text) else {
+        return false;
+    };
+    match node.and_then(|n| v.get(n.trim_start_matches('/'))) {
+        Some(sub) => find(sub),
+        None => find(&v),
+    }
+}
+
+fn build(a: &Args) -> anyhow::Result<Built> {
+    if a.filter == "eskf" {
+        if !a.tf.is_empty() {
+            bail!("--tf is not used by the ESKF: it reads base_link → imu_link from /tf_static");
+        }
+        let cfg = crate::cmd::fuse_eskf::eskf_config(&fuse_args(a))?;
+        cfg.validate().map_err(|e| anyhow!("{e}"))?;
+        let t = &cfg.topics;
+        let mut inputs = vec![(t.imu.clone(), MsgKind::Imu, 100)];
+        match cfg.sensors.wheel {
+            WheelSource::Odometry => inputs.push((t.wheel_odom.clone(), MsgKind::Odometry, 50)),
+            WheelSource::JointStates => {
+                inputs.push((t.joint_states.clone(), MsgKind::JointState, 50))
+            }
+            WheelSource::Off => {}
+        }
+        if cfg.sensors.gnss {
+            inputs.push((t.gnss.clone(), MsgKind::Odometry, 10));
+        }
+        let frames = FilterConfig::default();
+        return Ok(Built {
+            core: Core::eskf(EskfNode::new(cfg), frames.frequency),
+            frames,
+            inputs,
+            sim_in_file: false,
+            eskf: true,
+        });
+    }
+    if a.wheels != "odometry" {
+        bail!("--wheels {}: only the ESKF reads raw joint states", a.wheels);
+    }
+    let kind: FilterKind = a
+        .filter
+        .parse()
+        .map_err(|e: String| anyhow!("--filter: {e} (or eskf)"))?;
+    let (config, sim_in_file) = match (&a.config, &a.sensors) {
+        (Some(path), _) => {
+            let (c, w) = load_config(path, a.node.as_deref(), kind)?;
+            for w in &w {
+                eprintln!("reckon node: warning: {}: {w}", path.display());
+            }
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read config {}", path.display()))?;
+            (c, yaml_use_sim_time(&text, a.node.as_deref()))
+        }
+        (None, Some(set)) => (
+            reckon_filter::preset(set).map_err(|e| anyhow!("--sensors {set}: {e}"))?,
+            false,
+        ),
+        (None, None) => bail!("give --config FILE or --sensors SET"),
+    };
+    let tfs = a
+        .tf
+        .iter()
+        .map(|s| parse_tf(s))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let mut inputs: Vec<(String, MsgKind, usize)> = Vec::new();
+    for s in &config.sensors {
+        let k = match s.kind {
+            SensorKind::Odom => MsgKind::Odometry,
+            SensorKind::Twist => MsgKind::TwistWithCovarianceStamped,
+            SensorKind::Pose => MsgKind::PoseWithCovarianceStamped,
+            SensorKind::Imu => MsgKind::Imu,
+        };
+        if !inputs.iter().any(|(t, _, _)| *t == s.topic) {
+            inputs.push((s.topic.clone(), k, s.queue_size));
+        }
+    }
+    inputs.push(("set_pose".into(), MsgKind::PoseWithCovarianceStamped, 1));
+    if config.use_control {
+        let k = if config.stamped_control {
+            MsgKind::TwistStamped
+        } else {
+            MsgKind::Twist
+        };
+        inputs.push((config.control_topic.clone(), k, 1));
+    }
+    let node = Node::new(config.clone(), kind, &tfs)?;
+    Ok(Built {
+        core: Core::Rl(Box::new(node)),
+        frames: config,
+        inputs,
+        sim_in_file,
+        eskf: false,
+    })
+}
+
+/// The graph topic that feeds the configured input `name` (inverse of `--remap`).
+fn graph_topic(map: &reckon_io::TopicMap, name: &str) -> String {
+    map.remap
+        .iter()
+        .find(|(_, to)| to.as_str() == name)
+        .map(|(from, _)| from.clone())
+        .unwrap_or_else(|| name.to_string())
+}
+
+struct Outputs {
+    odom: Writer,
+    tf: Option<Writer>,
+    diagnostics: Option<Writer>,
+    eskf_status: Option<Writer>,
+    estimates: u64,
+    send_failures: u64,
+}
+
+impl Outputs {
+    /// Publishes one estimate on odometry/filtered and /tf.
+    fn estimate(
+        &mut self,
+        e: &Estimate,
+        frames: &FilterConfig,
+        latency: &mut Latency,
+        odom_from_base: Option<&Isometry3<f64>>,
+    ) {
+        self.estimates += 1;
+        let odom = Message::Odometry(estimate_to_odometry(e, frames));
+        send(&self.odom, &odom, &mut self.send_failures);
+        if let Some(w) = &self.tf
+            && let Some(m) = tf_message(e, frames, odom_from_base)
+        {
+            send(w, &m, &mut self.send_failures);
+        }
+        latency.published(e.stamp_ns, Instant::now());
+    }
+
+    /// Publishes a DiagnosticArray on `w` (when configured).
+    fn diagnostics(w: Option<&Writer>, now: i64, st: DiagnosticStatus, failures: &mut u64) {
+        if let Some(w) = w
+            && w.write(Payload(msgs::encode_diagnostics(now, "", &[st])))
+                .is_err()
+        {
+            *failures += 1;
+        }
+    }
+}
+
+fn tf_message(e: &Estimate, cfg: &FilterConfig, odom_from_base: Option<&Isometry3<f64>>) -> Option<Message> {
+    let s = &e.state;
+    let world_from_base = Isometry3::from_parts(
+        Translation3::new(s[0], s[1], s[2]),
+        quat_from_rpy(s[3], s[4], s[5]),
+    );
+    let offset_ns = (cfg.transform_time_offset * 1e9).round() as i64;
+    let header = reckon_core::msg::Header {
+        stamp_ns: e.stamp_ns + offset_ns,
+        frame_id: cfg.world_frame.clone(),
+    };
+    let (child, t) = if cfg.world_frame == cfg.map_frame && cfg.map_frame != cfg.odom_frame {
+        // map → odom = map → base · (odom → base)⁻¹
+        (cfg.odom_frame.clone(), world_from_base * odom_from_base?.inverse())
+    } else {
+        (cfg.base_link_frame_output.clone(), world_from_base)
+    };
+    Some(Message::Tf(vec![TransformStamped {
+        header,
+        child_frame_id: child,
+        translation: t.translation.vector,
+        rotation: *t.rotation.quaternion(),
+    }]))
+}
+
+fn send(w: &Writer, msg: &Message, failures: &mut u64) {
+    if w.write(Payload(cdr::encode(msg))).is_err() {
+        *failures += 1;
+    }
+}
+
+fn status(
+    core: &Core,
+    malformed: &BTreeMap<String, u64>,
+    estimates: u64,
+    name: &str,
+) -> DiagnosticStatus {
+    let mut values = vec![("estimates".to_string(), estimates.to_string())];
+    for (t, [u, r, s]) in core.inputs() {
+        values.push((t.clone(), format!("used {u}, rejected {r}, skipped {s}")));
+    }
+    for (t, n) in malformed {
+        values.push((format!("{t} malformed"), n.to_string()));
+    }
+    let (level, message) = if estimates == 0 {
+        (Level::Warn, "no estimate published yet".to_string())
+    } else {
+        (Level::Ok, "filter running".to_string())
+    };
+    DiagnosticStatus {
+        level,
+        name: format!("{name}: filter"),
+        message,
+        hardware_id: "none".into(),
+        values,
+    }
+}
+
+fn eskf_status(core: &Core, name: &str) -> Option<DiagnosticStatus> {
+    let Core::Eskf { node, .. } = core else {
+        return None;
+    };
+    let s = node.summary();
+    let mut values = Vec::new();
+    for (group, v) in [
+        ("calibration", serde_json::to_value(s.calibration).ok()?),
+        ("calibration_sigma", serde_json::to_value(s.calibration_sigma).ok()?),
+        ("slip", serde_json::to_value(&s.slip).ok()?),
+    ] {
+        if let serde_json::Value::Object(m) = v {
+            for (k, x) in m {
+                values.push((format!("{group}.{k}"), x.to_string()));
+            }
+        }
+    }
+    Some(DiagnosticStatus {
+        level: if node.slip_flagged() { Level::Warn } else { Level::Ok },
+        name: format!("{name}: eskf"),
+        message: if node.slip_flagged() {
+            "wheel slip".into()
+        } else {
+            "no slip".into()
+        },
+        hardware_id: "none".into(),
+        values,
+    })
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let Built {
+        mut core,
+        frames,
+        inputs: wanted,
+        sim_in_file,
+        eskf,
+    } = build(&a)?;
+    let sim = a.use_sim_time || sim_in_file;
+    let map = topic_map(&a.remap)?;
+    let stop = reckon_ros2::stop::flag().map_err(|e| anyhow!(e))?;
+    let graph: Graph = join(&a.namespace, &a.name)?;
+    let err = |e: reckon_ros2::GraphError| anyhow!("{e}");
+
+    let mut inputs: Vec<Input> = Vec::new();
+    for (name, kind, depth) in &wanted {
+        let reader = graph
+            .reader(&graph_topic(&map, name), kind.ros2_type(), Qos::sensor_data(*depth))
+            .map_err(err)?;
+        inputs.push(Input {
+            reader,
+            name: name.clone(),
+            kind: *kind,
+        });
+    }
+    let tf_static = reckon_core::msg::topics::TF_STATIC;
+    inputs.push(Input {
+        reader: graph.reader(tf_static, MsgKind::Tf.ros2_type(), Qos::tf_static()).map_err(err)?,
+        name: tf_static.into(),
+        kind: MsgKind::Tf,
+    });
+    inputs.push(Input {
+        reader: graph.reader("/tf", MsgKind::Tf.ros2_type(), Qos::tf()).map_err(err)?,
+        name: "/tf".into(),
+        kind: MsgKind::Tf,
+    });
+    let (mut clock, clock_in) = clock_reader(&graph, sim)?;
+    let mut clock_in = clock_in;
+
+    let mut out = Outputs {
+        odom: graph
+            .writer("odometry/filtered", MsgKind::Odometry.ros2_type(), Qos::reliable(10))
+            .map_err(err)?,
+        tf: if frames.publish_tf {
+            Some(graph.writer("/tf", MsgKind::Tf.ros2_type(), Qos::tf()).map_err(err)?)
+        } else {
+            None
+        },
+        diagnostics: if frames.print_diagnostics {
+            Some(
+                graph
+                    .writer("diagnostics", msgs::DIAGNOSTIC_ARRAY_TYPE, Qos::reliable(10))
+                    .map_err(err)?,
+            )
+        } else {
+            None
+        },
+        eskf_status: if eskf {
+            Some(
+                graph
+                    .writer("eskf/status", msgs::DIAGNOSTIC_ARRAY_TYPE, Qos::reliable(10))
+                    .map_err(err)?,
+            )
+        } else {
+            None
+        },
+        estimates: 0,
+        send_failures: 0,
+    };
+
+    let mut waiter = Waiter::new().map_err(err)?;
+    for (i, inp) in inputs.iter_mut().enumerate() {
+        waiter.add(&mut inp.reader, i).map_err(err)?;
+    }
+    if let Some(r) = clock_in.as_mut() {
+        waiter.add(r, usize::MAX - 1).map_err(err)?;
+    }
+
+    let started = Instant::now();
+    let cpu0 = process_cpu_s();
+    let limit = (a.duration > 0.0).then(|| Duration::from_secs_f64(a.duration));
+    let period = Duration::from_secs_f64(1.0 / frames.frequency.max(1e-3));
+    let mut latency = Latency::default();
+    let mut malformed: BTreeMap<String, u64> = BTreeMap::new();
+    let mut bad_clock = 0u64;
+    let mut received = 0u64;
+    let mut odom_from_base: Option<Isometry3<f64>> = None;
+    let mut pending: Vec<(usize, Payload, Instant)> = Vec::new();
+    let mut next_diag = Instant::now();
+    let mut last_estimate: Option<Estimate> = None;
+    eprintln!(
+        "reckon node: {} on {} input topics{}; publishing {}odometry/filtered at {} Hz (Ctrl-C stops)",
+        if eskf { "eskf" } else { a.filter.as_str() },
+        wanted.len(),
+        if sim { ", following /clock" } else { "" },
+        a.namespace.trim_end_matches('/').to_string() + "/",
+        frames.frequency
+    );
+
+    while !stop.load(std::sync::atomic::Ordering::SeqCst)
+        && limit.is_none_or(|l| started.elapsed() < l)
+    {
+        waiter.wait(period.min(Duration::from_millis(50)));
+        drain_clock(clock_in.as_ref(), &mut clock, &mut bad_clock);
+        for (i, inp) in inputs.iter().enumerate() {
+            while let Ok(Some(p)) = inp.reader.take() {
+                received += 1;
+                pending.push((i, p, Instant::now()));
+            }
+        }
+        let Some(now) = clock.now_ns() else {
+            // sim time not started: hold the inputs (bounded) until the first /clock
+            if pending.len() > 10_000 {
+                pending.drain(..pending.len() - 10_000);
+            }
+            continue;
+        };
+        for (i, p, at) in pending.drain(..) {
+            let inp = &inputs[i];
+            let rec: Record = match to_record(inp, &p, now) {
+                Ok(r) => r,
+                Err(_) => {
+                    *malformed.entry(inp.name.clone()).or_insert(0) += 1;
+                    continue;
+                }
+            };
+            if let Message::Tf(tfs) = &rec.msg
+                && inp.name == "/tf"
+            {
+                for t in tfs {
+                    if t.header.frame_id.trim_start_matches('/') == frames.odom_frame
+                        && t.child_frame_id.trim_start_matches('/') == frames.base_link_frame
+                        && let Some(q) = normalize_quat(&t.rotation)
+                    {
+                        odom_from_base =
+                            Some(Isometry3::from_parts(Translation3::from(t.translation), q));
+                    }
+                }
+            }
+            if inp.name != "/tf" && inp.name != tf_static && inp.name != "set_pose" {
+                latency.arrived(rec.stamp_ns(), at);
+            }
+            for e in core.process(&rec) {
+                out.estimate(&e, &frames, &mut latency, odom_from_base.as_ref());
+                last_estimate = Some(e);
+            }
+        }
+        for e in core.advance(now) {
+            out.estimate(&e, &frames, &mut latency, odom_from_base.as_ref());
+            last_estimate = Some(e);
+        }
+        if Instant::now() >= next_diag {
+            next_diag += Duration::from_secs(1);
+            if out.diagnostics.is_some() {
+                let st = status(&core, &malformed, out.estimates, &a.name);
+                Outputs::diagnostics(out.diagnostics.as_ref(), now, st, &mut out.send_failures);
+            }
+            if let Some(st) = eskf_status(&core, &a.name) {
+                Outputs::diagnostics(out.eskf_status.as_ref(), now, st, &mut out.send_failures);
+            }
+        }
+    }
+    let (estimates, send_failures) = (out.estimates, out.send_failures);
+
+    let wall_s = started.elapsed().as_secs_f64();
+    let cpu_s = match (cpu0, process_cpu_s()) {
+        (Some(a), Some(b)) => Some(b - a),
+        _ => None,
+    };
+    for w in core.warnings() {
+        eprintln!("reckon node: warning: {w}");
+    }
+    let mut ins = serde_json::Map::new();
+    for (t, [u, r, s]) in core.inputs() {
+        let mut o = serde_json::json!({"used": u, "rejected": r, "skipped": s});
+        if let Some(c) = core.rl_inputs().and_then(|m| m.get(&t))
+            && !c.skip_reasons.is_empty()
+        {
+            o["skip_reasons"] = serde_json::json!(c.skip_reasons);
+        }
+        ins.insert(t, o);
+    }
+    let lat = latency.summary();
+    let summary = serde_json::json!({
+        "filter": if eskf { "eskf" } else { a.filter.as_str() },
+        "received": received,
+        "estimates": estimates,
+        "inputs": ins,
+        "malformed": malformed,
+        "malformed_clock": bad_clock,
+        "send_failures": send_failures,
+        "wall_s": wall_s,
+        "cpu_s": cpu_s,
+        "cpu_share": cpu_s.map(|c| c / wall_s.max(1e-9)),
+        "latency_ms": lat.map(|(n, p50, p99, max)| serde_json::json!({
+            "count": n, "p50": p50, "p99": p99, "max": max})),
+        "final": last_estimate.as_ref().map(|e| serde_json::json!({
+            "t": e.stamp_ns as f64 * 1e-9, "x": e.state[0], "y": e.state[1], "yaw": e.state[5]})),
+        "warnings": core.warnings(),
+    });
+    if a.json {
+        println!("{}", serde_json::to_string(&summary)?);
+    } else {
+        eprintln!(
+            "reckon node: stopped after {wall_s:.1} s: {received} messages in, {estimates} estimates out"
+        );
+        if let Some((n, p50, p99, _)) = lat {
+            eprintln!("  latency input → output: p50 {p50:.2} ms, p99 {p99:.2} ms ({n} inputs)");
+        }
+        for (t, n) in &malformed {
+            eprintln!("  {t}: {n} malformed messages skipped");
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn use_sim_time_is_read_from_the_parameter_file() {
+        let ros2 = "ekf_filter_node:\n  ros__parameters:\n    use_sim_time: true\n    frequency: 30.0\n";
+        assert!(yaml_use_sim_time(ros2, None));
+        assert!(yaml_use_sim_time(ros2, Some("ekf_filter_node")));
+        assert!(!yaml_use_sim_time(ros2, Some("other")));
+        assert!(!yaml_use_sim_time("frequency: 30\nuse_sim_time: false\n", None));
+    }
+
+    #[test]
+    fn remap_feeds_the_configured_name_from_the_graph_topic() {
+        let map = topic_map(&["/wheel/odom:=/odometry/wheel".to_string()]).unwrap();
+        assert_eq!(graph_topic(&map, "/odometry/wheel"), "/wheel/odom");
+        assert_eq!(graph_topic(&map, "/imu"), "/imu");
+    }
+
+    #[test]
+    fn map_to_odom_is_map_to_base_times_base_to_odom() {
+        let mut cfg = FilterConfig::default();
+        cfg.world_frame = cfg.map_frame.clone();
+        let mut state = reckon_filter::StateVector::zeros();
+        state[0] = 10.0;
+        state[5] = std::f64::consts::FRAC_PI_2;
+        let e = Estimate {
+            stamp_ns: 5,
+            state,
+            covariance: reckon_filter::StateCovariance::identity(),
+        };
+        assert!(tf_message(&e, &cfg, None).is_none(), "needs odom → base_link");
+        // odom → base: base 1 m along odom's x, turned as much as in map, so odom's axes are
+        // map's and its origin is the base minus (1, 0): (9, 0), no rotation
+        let odom_from_base = Isometry3::from_parts(
+            Translation3::new(1.0, 0.0, 0.0),
+            quat_from_rpy(0.0, 0.0, std::f64::consts::FRAC_PI_2),
+        );
+        let Some(Message::Tf(t)) = tf_message(&e, &cfg, Some(&odom_from_base)) else {
+            panic!("tf");
+        };
+        assert_eq!(t[0].child_frame_id, cfg.odom_frame);
+        assert!((t[0].translation.x - 9.0).abs() < 1e-12);
+        assert!(t[0].translation.y.abs() < 1e-12);
+        assert!(t[0].rotation.i.abs() < 1e-12 && (t[0].rotation.w.abs() - 1.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,218 @@
+//! `reckon play`: publishes a recording (any format `fuse` reads) onto the graph in log-time
+//! order, paced by `--rate`, with `/clock` carrying the recording's time (before each message,
+//! and every `1/--clock-hz` s of wall time in between), as `ros2 bag play --clock` does.
+//!
+//! Writers are created for every topic the recording lists before playing, then the player
+//! waits `--wait` seconds so subscribers can match (volatile samples sent before a reader has
+//! matched are lost). Data topics are reliable, keep last 100 (they match reliable and
+//! best-effort readers), `/tf_static` transient local, `/tf` as tf2 publishes it.
+
+use super::join;
+use crate::cmd::fuse::topic_map;
+use anyhow::{anyhow, bail};
+use reckon_core::msg::Record;
+use reckon_io::TopicMap;
+use reckon_io::cdr::{self, MsgKind};
+use reckon_ros2::{Graph, Payload, Qos, Writer, msgs};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// Publish a recording onto a ROS 2 graph.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Recording: .mcap, ROS 1 .bag, ROS 2 .db3 or bag folder, CSV folder.
+    pub input: PathBuf,
+    /// Playback speed (2 = twice real time).
+    #[arg(long, default_value_t = 1.0)]
+    pub rate: f64,
+    /// Publish only these topics (recorded names). Default: all.
+    #[arg(long, num_args = 1..)]
+    pub topics: Vec<String>,
+    /// Rename topics: `--remap /wheel/odom:=/odometry/wheel`. Repeatable.
+    #[arg(long = "remap", value_name = "FROM:=TO")]
+    pub remap: Vec<String>,
+    /// Start over at the end, until Ctrl-C (stamps repeat, as `ros2 bag play --loop`).
+    #[arg(long = "loop")]
+    pub repeat: bool,
+    /// Do not publish /clock.
+    #[arg(long)]
+    pub no_clock: bool,
+    /// /clock rate in wall-clock Hz between messages.
+    #[arg(long, default_value_t = 100.0)]
+    pub clock_hz: f64,
+    /// Seconds to wait after creating the writers, before the first message.
+    #[arg(long, default_value_t = 1.0)]
+    pub wait: f64,
+    /// Node name on the graph.
+    #[arg(long, default_value = "reckon_player")]
+    pub name: String,
+}
+
+struct Player {
+    graph: Graph,
+    writers: BTreeMap<String, (MsgKind, Writer)>,
+    clock: Option<Writer>,
+    sent: BTreeMap<String, u64>,
+    failures: u64,
+}
+
+fn qos_for(topic: &str) -> Qos {
+    match topic {
+        "/tf_static" => Qos::tf_static(),
+        "/tf" => Qos::tf(),
+        _ => Qos::reliable(100),
+    }
+}
+
+impl Player {
+    fn writer(&mut self, topic: &str, kind: MsgKind) -> anyhow::Result<&Writer> {
+        let fresh = match self.writers.get(topic) {
+            Some((k, _)) if *k == kind => false,
+            Some((k, _)) => bail!(
+                "topic {topic} carries both {} and {}: one type per topic",
+                k.ros2_type(),
+                kind.ros2_type()
+            ),
+            None => true,
+        };
+        if fresh {
+            let w = self
+                .graph
+                .writer(topic, kind.ros2_type(), qos_for(topic))
+                .map_err(|e| anyhow!("{e}"))?;
+            self.writers.insert(topic.to_string(), (kind, w));
+        }
+        Ok(&self.writers[topic].1)
+    }
+
+    fn clock(&mut self, t_ns: i64) {
+        if let Some(w) = &self.clock
+            && w.write(Payload(msgs::encode_clock(t_ns))).is_err()
+        {
+            self.failures += 1;
+        }
+    }
+
+    fn publish(&mut self, rec: &Record) -> anyhow::Result<()> {
+        let kind = MsgKind::of(&rec.msg);
+        let payload = Payload(cdr::encode(&rec.msg));
+        let failed = self.writer(&rec.topic, kind)?.write(payload).is_err();
+        self.failures += u64::from(failed);
+        *self.sent.entry(rec.topic.clone()).or_insert(0) += 1;
+        Ok(())
+    }
+}
+
+fn selection(a: &Args) -> anyhow::Result<TopicMap> {
+    let mut map = topic_map(&a.remap)?;
+    if !a.topics.is_empty() {
+        map.include = Some(a.topics.iter().cloned().collect());
+    }
+    Ok(map)
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    if !a.input.exists() {
+        bail!("{}: no such file or folder", a.input.display());
+    }
+    if !(a.rate.is_finite() && a.rate > 0.0) {
+        bail!("--rate {}: expected a positive number", a.rate);
+    }
+    if !(a.clock_hz.is_finite() && a.clock_hz > 0.0) {
+        bail!("--clock-hz {}: expected a positive number", a.clock_hz);
+    }
+    let map = selection(&a)?;
+    let rec = reckon_io::open_recording(&a.input)?.with_topic_map(map.clone());
+    let listed = rec.topics();
+    for t in &a.topics {
+        if !listed.is_empty() && !listed.iter().any(|l| l.topic == map.name(t)) {
+            bail!(
+                "{}: no topic {t} (it has: {})",
+                a.input.display(),
+                listed.iter().map(|l| l.topic.as_str()).collect::<Vec<_>>().join(", ")
+            );
+        }
+    }
+    let stop = reckon_ros2::stop::flag().map_err(|e| anyhow!(e))?;
+    let graph = join("/", &a.name)?;
+    let clock = if a.no_clock {
+        None
+    } else {
+        Some(
+            graph
+                .writer("/clock", msgs::CLOCK_TYPE, Qos::clock())
+                .map_err(|e| anyhow!("{e}"))?,
+        )
+    };
+    let mut p = Player {
+        graph,
+        writers: BTreeMap::new(),
+        clock,
+        sent: BTreeMap::new(),
+        failures: 0,
+    };
+    for t in &listed {
+        if let Some(k) = MsgKind::from_type_name(&t.type_name) {
+            p.writer(&t.topic, k)?;
+        }
+    }
+    drop(rec);
+    std::thread::sleep(Duration::from_secs_f64(a.wait.max(0.0)));
+    let clock_period = Duration::from_secs_f64(1.0 / a.clock_hz);
+    let stopped = || stop.load(std::sync::atomic::Ordering::SeqCst);
+    let mut passes = 0u64;
+    'outer: loop {
+        passes += 1;
+        let mut origin: Option<(i64, Instant)> = None;
+        let mut last_clock = i64::MIN;
+        for r in reckon_io::open_recording(&a.input)?.with_topic_map(map.clone()) {
+            let r = r?;
+            let (t0, w0) = *origin.get_or_insert((r.log_time_ns, Instant::now()));
+            let due = w0 + Duration::from_secs_f64((r.log_time_ns - t0).max(0) as f64 * 1e-9 / a.rate);
+            // wait for the message's time, keeping /clock going
+            loop {
+                if stopped() {
+                    break 'outer;
+                }
+                let now = Instant::now();
+                if now >= due {
+                    break;
+                }
+                std::thread::sleep((due - now).min(clock_period));
+                let sim = t0 + (w0.elapsed().as_secs_f64() * a.rate * 1e9) as i64;
+                let sim = sim.min(r.log_time_ns);
+                if sim > last_clock && Instant::now() < due {
+                    p.clock(sim);
+                    last_clock = sim;
+                }
+            }
+            if r.log_time_ns > last_clock {
+                p.clock(r.log_time_ns);
+                last_clock = r.log_time_ns;
+            }
+            p.publish(&r)?;
+        }
+        if !a.repeat || stopped() {
+            break;
+        }
+    }
+    // let reliable writers deliver what they still hold before leaving the graph
+    std::thread::sleep(Duration::from_millis(300));
+    let total: u64 = p.sent.values().sum();
+    eprintln!(
+        "reckon play: {total} messages on {} topics from {} ({passes} pass{}){}",
+        p.sent.len(),
+        a.input.display(),
+        if passes == 1 { "" } else { "es" },
+        if p.failures > 0 {
+            format!("; {} sends failed", p.failures)
+        } else {
+            String::new()
+        }
+    );
+    for (t, n) in &p.sent {
+        eprintln!("  {t}: {n}");
+    }
+    Ok(())
+}

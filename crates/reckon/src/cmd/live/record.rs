@@ -1,0 +1,155 @@
+//! `reckon record`: subscribes to topics of a running graph and writes them to MCAP with the
+//! writer `simulate` uses (profile `ros2`, `ros2msg` schemas, CDR), the file appearing only
+//! when complete.
+//!
+//! Each requested topic is subscribed once a publisher of it is discovered, with its type and
+//! a QoS that matches every publisher seen (reliable only if all are reliable, transient local
+//! only if all are: as `ros2 bag record` adapts). Log time is the receive time on the node
+//! clock (system, or `/clock` with `--use-sim-time`). Types outside reckon's message set are
+//! reported and not recorded; a payload that does not decode is counted and skipped.
+//! Stops on Ctrl-C, after `--duration` s, or `--idle` s after the last message.
+
+use super::{Input, clock_reader, drain_clock, join, to_record};
+use anyhow::{anyhow, bail};
+use reckon_io::McapWriter;
+use reckon_io::cdr::MsgKind;
+use reckon_ros2::{Qos, graph::Waiter};
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// Record topics of a ROS 2 graph to MCAP.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Output file (.mcap).
+    #[arg(short = 'o', long = "output")]
+    pub output: PathBuf,
+    /// Topics to record.
+    #[arg(long, num_args = 1.., required = true)]
+    pub topics: Vec<String>,
+    /// Log time from /clock instead of the system clock.
+    #[arg(long)]
+    pub use_sim_time: bool,
+    /// Stop after this many seconds of wall time (0: until Ctrl-C).
+    #[arg(long, default_value_t = 0.0)]
+    pub duration: f64,
+    /// Stop this many seconds after the last message, once one arrived (0: never).
+    #[arg(long, default_value_t = 0.0)]
+    pub idle: f64,
+    /// Node name on the graph.
+    #[arg(long, default_value = "reckon_recorder")]
+    pub name: String,
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let ext_ok = a
+        .output
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("mcap"));
+    if !ext_ok {
+        bail!("-o {}: reckon record writes .mcap", a.output.display());
+    }
+    let wanted: BTreeSet<String> = a
+        .topics
+        .iter()
+        .map(|t| reckon_ros2::graph::resolve_topic("/", t))
+        .collect();
+    let stop = reckon_ros2::stop::flag().map_err(|e| anyhow!(e))?;
+    let graph = join("/", &a.name)?;
+    let (mut clock, mut clock_in) = clock_reader(&graph, a.use_sim_time)?;
+    let mut writer = McapWriter::create(&a.output)?;
+    let mut waiter = Waiter::new().map_err(|e| anyhow!("{e}"))?;
+    if let Some(r) = clock_in.as_mut() {
+        waiter.add(r, usize::MAX - 1).map_err(|e| anyhow!("{e}"))?;
+    }
+    let mut inputs: Vec<Input> = Vec::new();
+    let mut unsupported: BTreeMap<String, String> = BTreeMap::new();
+    let mut counts: BTreeMap<String, u64> = BTreeMap::new();
+    let mut malformed: BTreeMap<String, u64> = BTreeMap::new();
+    let mut bad_clock = 0u64;
+    let started = Instant::now();
+    let mut last_msg: Option<Instant> = None;
+    let mut next_scan = Instant::now();
+    let limit = (a.duration > 0.0).then(|| Duration::from_secs_f64(a.duration));
+    let idle = (a.idle > 0.0).then(|| Duration::from_secs_f64(a.idle));
+    eprintln!("reckon record: waiting for {} (Ctrl-C stops)", a.topics.join(", "));
+    loop {
+        if stop.load(std::sync::atomic::Ordering::SeqCst)
+            || limit.is_some_and(|l| started.elapsed() >= l)
+            || matches!((idle, last_msg), (Some(i), Some(t)) if t.elapsed() >= i)
+        {
+            break;
+        }
+        if Instant::now() >= next_scan && inputs.len() + unsupported.len() < wanted.len() {
+            next_scan = Instant::now() + Duration::from_millis(200);
+            let seen = graph.seen_writers();
+            for topic in &wanted {
+                if inputs.iter().any(|i| i.reader.topic() == topic) || unsupported.contains_key(topic)
+                {
+                    continue;
+                }
+                let pubs: Vec<_> = seen.iter().filter(|w| &w.topic == topic).collect();
+                let Some(first) = pubs.first() else { continue };
+                let Some(kind) = MsgKind::from_type_name(&first.ros2_type) else {
+                    eprintln!(
+                        "reckon record: {topic}: type {} is not one reckon records; skipped",
+                        first.ros2_type
+                    );
+                    unsupported.insert(topic.clone(), first.ros2_type.clone());
+                    continue;
+                };
+                let qos = Qos {
+                    reliable: pubs.iter().all(|w| w.reliable),
+                    transient_local: pubs.iter().all(|w| w.transient_local),
+                    depth: 1000,
+                };
+                let mut reader = graph
+                    .reader(topic, kind.ros2_type(), qos)
+                    .map_err(|e| anyhow!("{e}"))?;
+                waiter
+                    .add(&mut reader, inputs.len())
+                    .map_err(|e| anyhow!("{e}"))?;
+                inputs.push(Input {
+                    reader,
+                    name: topic.clone(),
+                    kind,
+                });
+            }
+        }
+        waiter.wait(Duration::from_millis(50));
+        drain_clock(clock_in.as_ref(), &mut clock, &mut bad_clock);
+        let now = clock.now_ns().unwrap_or(0);
+        for inp in &inputs {
+            while let Ok(Some(p)) = inp.reader.take() {
+                last_msg = Some(Instant::now());
+                match to_record(inp, &p, now) {
+                    Ok(rec) => {
+                        writer.write(&rec)?;
+                        *counts.entry(inp.name.clone()).or_insert(0) += 1;
+                    }
+                    Err(_) => *malformed.entry(inp.name.clone()).or_insert(0) += 1,
+                }
+            }
+        }
+    }
+    writer.finish()?;
+    let total: u64 = counts.values().sum();
+    eprintln!(
+        "reckon record: {total} messages on {} topics to {}",
+        counts.len(),
+        a.output.display()
+    );
+    for t in &wanted {
+        let n = counts.get(t).copied().unwrap_or(0);
+        let bad = malformed.get(t).copied().unwrap_or(0);
+        match unsupported.get(t) {
+            Some(ty) => eprintln!("  {t}: not recorded (type {ty})"),
+            None if bad > 0 => eprintln!("  {t}: {n} (+{bad} malformed, skipped)"),
+            None => eprintln!("  {t}: {n}"),
+        }
+    }
+    if bad_clock > 0 {
+        eprintln!("  /clock: {bad_clock} malformed messages ignored");
+    }
+    Ok(())
+}
