@@ -84,8 +84,10 @@ if [ -n "$DATA" ] && [ -f "$BAG" ] && [ -f "$YAML" ]; then
     cat "$W/husky_node.json"
     "$PY" "$HERE/check_live.py" tracks "$W/husky_offline.csv" "$W/husky_live.csv" \
         --coverage 0.9 --tol 0.05 || fail "husky live track does not match the offline fuse"
+    PASSED=3
 else
     echo "live e2e 3: SKIPPED: no Husky bag under RECKON_TEST_DATA"
+    PASSED=2
 fi
 rm -rf "$W"
-echo "live e2e: 3 passed, 0 failed"
+echo "live-e2e: $PASSED passed, 0 failed"

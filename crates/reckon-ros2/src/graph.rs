@@ -270,7 +270,10 @@ mod tests {
 
     #[test]
     fn names_map_as_ros2_maps_them_onto_dds() {
-        assert_eq!(resolve_topic("/", "odometry/filtered"), "/odometry/filtered");
+        assert_eq!(
+            resolve_topic("/", "odometry/filtered"),
+            "/odometry/filtered"
+        );
         assert_eq!(resolve_topic("/robot1", "imu"), "/robot1/imu");
         assert_eq!(resolve_topic("/robot1", "/tf"), "/tf");
         assert_eq!(

@@ -85,7 +85,10 @@ mod tests {
     fn clock_layout_is_sec_then_nanosec() {
         let p = encode_clock(-1);
         // -1 ns = sec -1, nanosec 999999999
-        assert_eq!(p, [0, 1, 0, 0, 0xff, 0xff, 0xff, 0xff, 0xff, 0xc9, 0x9a, 0x3b]);
+        assert_eq!(
+            p,
+            [0, 1, 0, 0, 0xff, 0xff, 0xff, 0xff, 0xff, 0xc9, 0x9a, 0x3b]
+        );
         assert_eq!(decode_clock(&p).unwrap(), -1);
         let mut bad = p.clone();
         bad[8..12].copy_from_slice(&1_000_000_000u32.to_le_bytes());

@@ -71,9 +71,7 @@ impl Qos {
             } else {
                 Durability::Volatile
             })
-            .history(History::KeepLast {
-                depth: self.depth as i32,
-            });
+            .history(History::KeepLast { depth: self.depth });
         if self.reliable {
             p.reliability(Reliability::Reliable {
                 when_full: WhenFull::DEFAULT,

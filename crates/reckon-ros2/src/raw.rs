@@ -29,8 +29,10 @@ pub enum RawError {
 /// The RustDDS (de)serializer adapter for [`Payload`].
 pub struct RawAdapter;
 
-const ENCODINGS: [RepresentationIdentifier; 2] =
-    [RepresentationIdentifier::CDR_LE, RepresentationIdentifier::CDR_BE];
+const ENCODINGS: [RepresentationIdentifier; 2] = [
+    RepresentationIdentifier::CDR_LE,
+    RepresentationIdentifier::CDR_BE,
+];
 
 impl DeserializerAdapter<Payload> for RawAdapter {
     type Error = RawError;

@@ -86,7 +86,11 @@ fn messages() -> Vec<Message> {
     let mut c = Counter::new();
     v.push(Message::JointState(JointState {
         header: header(7, 1, "a"),
-        name: vec!["front_left_wheel_joint".into(), "rear".into(), "steer".into()],
+        name: vec![
+            "front_left_wheel_joint".into(),
+            "rear".into(),
+            "steer".into(),
+        ],
         position: c.vec(3),
         velocity: c.vec(2),
         effort: c.vec(0),
@@ -102,13 +106,15 @@ fn messages() -> Vec<Message> {
         },
     ));
     let mut c = Counter::new();
-    v.push(Message::PoseWithCovarianceStamped(PoseWithCovarianceStamped {
-        header: header(0, 0, "map"),
-        pose: PoseWithCovariance {
-            pose: c.pose(),
-            covariance: c.mat6(),
+    v.push(Message::PoseWithCovarianceStamped(
+        PoseWithCovarianceStamped {
+            header: header(0, 0, "map"),
+            pose: PoseWithCovariance {
+                pose: c.pose(),
+                covariance: c.mat6(),
+            },
         },
-    }));
+    ));
     let mut c = Counter::new();
     v.push(Message::TwistStamped(TwistStamped {
         header: header(11, 22, "cmd"),

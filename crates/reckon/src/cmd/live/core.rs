@@ -11,33 +11,36 @@ use std::collections::BTreeMap;
 
 pub enum Core {
     Rl(Box<Node>),
-    Eskf {
-        node: Box<EskfNode>,
-        latest: Option<Estimate>,
-        published_ns: Option<i64>,
-        next_tick_ns: Option<i64>,
-        period_ns: i64,
-    },
+    Eskf(Box<EskfLive>),
+}
+
+/// The ESKF node with the timer that publishes its latest estimate.
+pub struct EskfLive {
+    pub node: EskfNode,
+    latest: Option<Estimate>,
+    published_ns: Option<i64>,
+    next_tick_ns: Option<i64>,
+    period_ns: i64,
 }
 
 impl Core {
     pub fn eskf(node: EskfNode, frequency: f64) -> Core {
-        Core::Eskf {
-            node: Box::new(node),
+        Core::Eskf(Box::new(EskfLive {
+            node,
             latest: None,
             published_ns: None,
             next_tick_ns: None,
             period_ns: (1e9 / frequency).round().max(1.0) as i64,
-        }
+        }))
     }
 
     /// Feeds one record; returns what is published meanwhile.
     pub fn process(&mut self, rec: &Record) -> Vec<Estimate> {
         match self {
             Core::Rl(n) => n.process(rec),
-            Core::Eskf { node, latest, .. } => {
-                if let Some(e) = node.process(rec) {
-                    *latest = Some(e.to_rl_estimate());
+            Core::Eskf(l) => {
+                if let Some(e) = l.node.process(rec) {
+                    l.latest = Some(e.to_rl_estimate());
                 }
                 Vec::new()
             }
@@ -48,29 +51,23 @@ impl Core {
     pub fn advance(&mut self, now_ns: i64) -> Vec<Estimate> {
         match self {
             Core::Rl(n) => n.advance(now_ns),
-            Core::Eskf {
-                latest,
-                published_ns,
-                next_tick_ns,
-                period_ns,
-                ..
-            } => {
-                let due = match next_tick_ns {
+            Core::Eskf(l) => {
+                let due = match l.next_tick_ns {
                     None => {
-                        *next_tick_ns = Some(now_ns + *period_ns);
+                        l.next_tick_ns = Some(now_ns + l.period_ns);
                         false
                     }
-                    Some(t) if now_ns >= *t => {
+                    Some(t) if now_ns >= t => {
                         // one publication per tick, skipping ticks missed while idle
-                        let behind = (now_ns - *t) / *period_ns + 1;
-                        *next_tick_ns = Some(*t + behind * *period_ns);
+                        let behind = (now_ns - t) / l.period_ns + 1;
+                        l.next_tick_ns = Some(t + behind * l.period_ns);
                         true
                     }
                     Some(_) => false,
                 };
-                match latest {
-                    Some(e) if due && *published_ns != Some(e.stamp_ns) => {
-                        *published_ns = Some(e.stamp_ns);
+                match &l.latest {
+                    Some(e) if due && l.published_ns != Some(e.stamp_ns) => {
+                        l.published_ns = Some(e.stamp_ns);
                         vec![e.clone()]
                     }
                     _ => Vec::new(),
@@ -87,7 +84,8 @@ impl Core {
                 .iter()
                 .map(|(t, c)| (t.clone(), [c.used, c.rejected, c.skipped]))
                 .collect(),
-            Core::Eskf { node, .. } => node
+            Core::Eskf(l) => l
+                .node
                 .summary()
                 .inputs
                 .iter()
@@ -100,7 +98,7 @@ impl Core {
     pub fn rl_inputs(&self) -> Option<&BTreeMap<String, InputCounts>> {
         match self {
             Core::Rl(n) => Some(n.inputs()),
-            Core::Eskf { .. } => None,
+            Core::Eskf(_) => None,
         }
     }
 
@@ -108,7 +106,42 @@ impl Core {
     pub fn warnings(&self) -> Vec<String> {
         match self {
             Core::Rl(n) => n.warnings().to_vec(),
-            Core::Eskf { .. } => Vec::new(),
+            Core::Eskf(_) => Vec::new(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use reckon_filter::eskf::EskfConfig;
+
+    #[test]
+    fn eskf_timer_publishes_each_new_estimate_once_per_period() {
+        let cfg = EskfConfig::default();
+        let mut core = Core::eskf(EskfNode::new(cfg), 10.0);
+        assert!(core.advance(0).is_empty(), "first call starts the timer");
+        let Core::Eskf(l) = &mut core else { panic!() };
+        let mut e = Estimate {
+            stamp_ns: 50_000_000,
+            state: reckon_filter::StateVector::zeros(),
+            covariance: reckon_filter::StateCovariance::identity(),
+        };
+        l.latest = Some(e.clone());
+        assert!(
+            core.advance(99_000_000).is_empty(),
+            "tick at 100 ms not yet due"
+        );
+        assert_eq!(core.advance(100_000_000).len(), 1);
+        assert!(
+            core.advance(250_000_000).is_empty(),
+            "same estimate again: nothing"
+        );
+        e.stamp_ns = 260_000_000;
+        let Core::Eskf(l) = &mut core else { panic!() };
+        l.latest = Some(e);
+        // ticks at 200 ms (passed at 250) and 300 ms
+        assert!(core.advance(299_000_000).is_empty());
+        assert_eq!(core.advance(300_000_000).len(), 1);
     }
 }

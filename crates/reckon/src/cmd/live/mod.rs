@@ -59,7 +59,10 @@ pub(crate) fn to_record(
 }
 
 /// A `/clock` reader when sim time is on.
-pub(crate) fn clock_reader(graph: &Graph, sim: bool) -> anyhow::Result<(NodeClock, Option<Reader>)> {
+pub(crate) fn clock_reader(
+    graph: &Graph,
+    sim: bool,
+) -> anyhow::Result<(NodeClock, Option<Reader>)> {
     if !sim {
         return Ok((NodeClock::System, None));
     }

@@ -113,9 +113,9 @@ fn fuse_args(a: &Args) -> fuse::Args {
 fn yaml_use_sim_time(text: &str, node: Option<&str>) -> bool {
     fn find(v: &serde_json::Value) -> bool {
         match v {
-            serde_json::Value::Object(m) => m.iter().any(|(k, v)| {
-                (k == "use_sim_time" && v.as_bool() == Some(true)) || find(v)
-            }),
+            serde_json::Value::Object(m) => m
+                .iter()
+                .any(|(k, v)| (k == "use_sim_time" && v.as_bool() == Some(true)) || find(v)),
             _ => false,
         }
     }
@@ -157,7 +157,10 @@ fn build(a: &Args) -> anyhow::Result<Built> {
         });
     }
     if a.wheels != "odometry" {
-        bail!("--wheels {}: only the ESKF reads raw joint states", a.wheels);
+        bail!(
+            "--wheels {}: only the ESKF reads raw joint states",
+            a.wheels
+        );
     }
     let kind: FilterKind = a
         .filter
@@ -179,11 +182,10 @@ fn build(a: &Args) -> anyhow::Result<Built> {
         ),
         (None, None) => bail!("give --config FILE or --sensors SET"),
     };
-    let tfs = a
-        .tf
-        .iter()
-        .map(|s| parse_tf(s))
-        .collect::<anyhow::Result<Vec<_>>>()?;
+    let tfs =
+        a.tf.iter()
+            .map(|s| parse_tf(s))
+            .collect::<anyhow::Result<Vec<_>>>()?;
     let mut inputs: Vec<(String, MsgKind, usize)> = Vec::new();
     for s in &config.sensors {
         let k = match s.kind {
@@ -264,7 +266,11 @@ impl Outputs {
     }
 }
 
-fn tf_message(e: &Estimate, cfg: &FilterConfig, odom_from_base: Option<&Isometry3<f64>>) -> Option<Message> {
+fn tf_message(
+    e: &Estimate,
+    cfg: &FilterConfig,
+    odom_from_base: Option<&Isometry3<f64>>,
+) -> Option<Message> {
     let s = &e.state;
     let world_from_base = Isometry3::from_parts(
         Translation3::new(s[0], s[1], s[2]),
@@ -277,7 +283,10 @@ fn tf_message(e: &Estimate, cfg: &FilterConfig, odom_from_base: Option<&Isometry
     };
     let (child, t) = if cfg.world_frame == cfg.map_frame && cfg.map_frame != cfg.odom_frame {
         // map → odom = map → base · (odom → base)⁻¹
-        (cfg.odom_frame.clone(), world_from_base * odom_from_base?.inverse())
+        (
+            cfg.odom_frame.clone(),
+            world_from_base * odom_from_base?.inverse(),
+        )
     } else {
         (cfg.base_link_frame_output.clone(), world_from_base)
     };
@@ -323,14 +332,18 @@ fn status(
 }
 
 fn eskf_status(core: &Core, name: &str) -> Option<DiagnosticStatus> {
-    let Core::Eskf { node, .. } = core else {
+    let Core::Eskf(l) = core else {
         return None;
     };
+    let node = &l.node;
     let s = node.summary();
     let mut values = Vec::new();
     for (group, v) in [
         ("calibration", serde_json::to_value(s.calibration).ok()?),
-        ("calibration_sigma", serde_json::to_value(s.calibration_sigma).ok()?),
+        (
+            "calibration_sigma",
+            serde_json::to_value(s.calibration_sigma).ok()?,
+        ),
         ("slip", serde_json::to_value(&s.slip).ok()?),
     ] {
         if let serde_json::Value::Object(m) = v {
@@ -340,7 +353,11 @@ fn eskf_status(core: &Core, name: &str) -> Option<DiagnosticStatus> {
         }
     }
     Some(DiagnosticStatus {
-        level: if node.slip_flagged() { Level::Warn } else { Level::Ok },
+        level: if node.slip_flagged() {
+            Level::Warn
+        } else {
+            Level::Ok
+        },
         name: format!("{name}: eskf"),
         message: if node.slip_flagged() {
             "wheel slip".into()
@@ -369,7 +386,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut inputs: Vec<Input> = Vec::new();
     for (name, kind, depth) in &wanted {
         let reader = graph
-            .reader(&graph_topic(&map, name), kind.ros2_type(), Qos::sensor_data(*depth))
+            .reader(
+                &graph_topic(&map, name),
+                kind.ros2_type(),
+                Qos::sensor_data(*depth),
+            )
             .map_err(err)?;
         inputs.push(Input {
             reader,
@@ -379,31 +400,46 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let tf_static = reckon_core::msg::topics::TF_STATIC;
     inputs.push(Input {
-        reader: graph.reader(tf_static, MsgKind::Tf.ros2_type(), Qos::tf_static()).map_err(err)?,
+        reader: graph
+            .reader(tf_static, MsgKind::Tf.ros2_type(), Qos::tf_static())
+            .map_err(err)?,
         name: tf_static.into(),
         kind: MsgKind::Tf,
     });
     inputs.push(Input {
-        reader: graph.reader("/tf", MsgKind::Tf.ros2_type(), Qos::tf()).map_err(err)?,
+        reader: graph
+            .reader("/tf", MsgKind::Tf.ros2_type(), Qos::tf())
+            .map_err(err)?,
         name: "/tf".into(),
         kind: MsgKind::Tf,
     });
-    let (mut clock, clock_in) = clock_reader(&graph, sim)?;
-    let mut clock_in = clock_in;
+    let (mut clock, mut clock_in) = clock_reader(&graph, sim)?;
 
     let mut out = Outputs {
         odom: graph
-            .writer("odometry/filtered", MsgKind::Odometry.ros2_type(), Qos::reliable(10))
+            .writer(
+                "odometry/filtered",
+                MsgKind::Odometry.ros2_type(),
+                Qos::reliable(10),
+            )
             .map_err(err)?,
         tf: if frames.publish_tf {
-            Some(graph.writer("/tf", MsgKind::Tf.ros2_type(), Qos::tf()).map_err(err)?)
+            Some(
+                graph
+                    .writer("/tf", MsgKind::Tf.ros2_type(), Qos::tf())
+                    .map_err(err)?,
+            )
         } else {
             None
         },
         diagnostics: if frames.print_diagnostics {
             Some(
                 graph
-                    .writer("diagnostics", msgs::DIAGNOSTIC_ARRAY_TYPE, Qos::reliable(10))
+                    .writer(
+                        "diagnostics",
+                        msgs::DIAGNOSTIC_ARRAY_TYPE,
+                        Qos::reliable(10),
+                    )
                     .map_err(err)?,
             )
         } else {
@@ -412,7 +448,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         eskf_status: if eskf {
             Some(
                 graph
-                    .writer("eskf/status", msgs::DIAGNOSTIC_ARRAY_TYPE, Qos::reliable(10))
+                    .writer(
+                        "eskf/status",
+                        msgs::DIAGNOSTIC_ARRAY_TYPE,
+                        Qos::reliable(10),
+                    )
                     .map_err(err)?,
             )
         } else {
@@ -574,11 +614,15 @@ mod tests {
 
     #[test]
     fn use_sim_time_is_read_from_the_parameter_file() {
-        let ros2 = "ekf_filter_node:\n  ros__parameters:\n    use_sim_time: true\n    frequency: 30.0\n";
+        let ros2 =
+            "ekf_filter_node:\n  ros__parameters:\n    use_sim_time: true\n    frequency: 30.0\n";
         assert!(yaml_use_sim_time(ros2, None));
         assert!(yaml_use_sim_time(ros2, Some("ekf_filter_node")));
         assert!(!yaml_use_sim_time(ros2, Some("other")));
-        assert!(!yaml_use_sim_time("frequency: 30\nuse_sim_time: false\n", None));
+        assert!(!yaml_use_sim_time(
+            "frequency: 30\nuse_sim_time: false\n",
+            None
+        ));
     }
 
     #[test]
@@ -600,7 +644,10 @@ mod tests {
             state,
             covariance: reckon_filter::StateCovariance::identity(),
         };
-        assert!(tf_message(&e, &cfg, None).is_none(), "needs odom → base_link");
+        assert!(
+            tf_message(&e, &cfg, None).is_none(),
+            "needs odom → base_link"
+        );
         // odom → base: base 1 m along odom's x, turned as much as in map, so odom's axes are
         // map's and its origin is the base minus (1, 0): (9, 0), no rotation
         let odom_from_base = Isometry3::from_parts(

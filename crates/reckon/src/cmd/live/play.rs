@@ -130,7 +130,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             bail!(
                 "{}: no topic {t} (it has: {})",
                 a.input.display(),
-                listed.iter().map(|l| l.topic.as_str()).collect::<Vec<_>>().join(", ")
+                listed
+                    .iter()
+                    .map(|l| l.topic.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
             );
         }
     }
@@ -169,7 +173,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         for r in reckon_io::open_recording(&a.input)?.with_topic_map(map.clone()) {
             let r = r?;
             let (t0, w0) = *origin.get_or_insert((r.log_time_ns, Instant::now()));
-            let due = w0 + Duration::from_secs_f64((r.log_time_ns - t0).max(0) as f64 * 1e-9 / a.rate);
+            let due =
+                w0 + Duration::from_secs_f64((r.log_time_ns - t0).max(0) as f64 * 1e-9 / a.rate);
             // wait for the message's time, keeping /clock going
             loop {
                 if stopped() {

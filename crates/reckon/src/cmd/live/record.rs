@@ -72,7 +72,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut next_scan = Instant::now();
     let limit = (a.duration > 0.0).then(|| Duration::from_secs_f64(a.duration));
     let idle = (a.idle > 0.0).then(|| Duration::from_secs_f64(a.idle));
-    eprintln!("reckon record: waiting for {} (Ctrl-C stops)", a.topics.join(", "));
+    eprintln!(
+        "reckon record: waiting for {} (Ctrl-C stops)",
+        a.topics.join(", ")
+    );
     loop {
         if stop.load(std::sync::atomic::Ordering::SeqCst)
             || limit.is_some_and(|l| started.elapsed() >= l)
@@ -84,7 +87,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             next_scan = Instant::now() + Duration::from_millis(200);
             let seen = graph.seen_writers();
             for topic in &wanted {
-                if inputs.iter().any(|i| i.reader.topic() == topic) || unsupported.contains_key(topic)
+                if inputs.iter().any(|i| i.reader.topic() == topic.as_str())
+                    || unsupported.contains_key(topic)
                 {
                     continue;
                 }
