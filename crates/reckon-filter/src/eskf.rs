@@ -55,14 +55,18 @@
 
 pub mod bench_stream;
 pub mod config;
+pub mod consider;
+pub mod features;
 pub mod filter;
 pub mod front_axle;
 pub mod measure;
+pub mod mount;
 pub mod node;
+pub mod rest;
 pub mod slip;
 pub mod state;
 
-pub use config::{ConfigError, EskfConfig, ImuProfile, WheelSource};
+pub use config::{ConfigError, EskfConfig, ImuProfile, VehicleKind, WheelSource};
 pub use filter::{
     CalibrationMask, Constraint, Eskf, Gate, Geometry, InertialTransition, Outcome, PlanarInput,
     ProcessNoise, Propagation, WheelScaleMode,

@@ -4,8 +4,10 @@
 //! [eskf]                        # the table may also be the whole document
 //! propagation = "planar"        # or "inertial"; default: inertial when sensors.accel
 //! output_rate_hz = 0.0          # 0 = one estimate per propagation step
+//! vehicle = "ackermann"         # | "skid-steer" | "differential"
 //! [eskf.sensors]
 //! wheel = "odometry"            # "odometry" (/odometry/wheel twist) | "joint-states" | "off"
+//! wheel_yaw_rate = true         # the odometry twist's angular z is a measurement
 //! gyro = true
 //! accel = false
 //! orientation = false           # IMU roll/pitch (never yaw)
@@ -19,8 +21,11 @@
 //! [eskf.calibration]            # which states, their prior σ and random walks
 //! [eskf.slip]                   # detector thresholds
 //! [eskf.init]                   # initial pose and σ
-//! [eskf.topics]
+//! [eskf.topics]                 # wheel_odom, joint_states, imu, gnss (Odometry or NavSatFix)
+//! [eskf.frames]                 # base_link, transforms = ["PARENT CHILD X Y Z ROLL PITCH YAW"]
+//! [eskf.rest]                   # gyro bias and noise from a start at rest
 //! ```
+//! A complete, commented file for a real robot: `docs/examples/husky-eskf.toml`.
 
 use serde::{Deserialize, Serialize};
 
@@ -41,6 +46,8 @@ pub enum ConfigError {
         "ESKF config: unknown sensor set `{0}` (use wheel, wheel+gyro, wheel+imu, imu, optionally +gnss)"
     )]
     SensorSet(String),
+    #[error("ESKF config: key `frames.transforms`: {0}")]
+    Transform(String),
 }
 
 /// Where the wheel data come from.
@@ -53,6 +60,33 @@ pub enum WheelSource {
     JointStates,
     /// No wheels.
     Off,
+}
+
+/// Drive kinematics of the vehicle: what the wheels can tell.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum VehicleKind {
+    /// Front-steered, rear-driven car-like vehicle: steering angle, free-rolling front axle,
+    /// tyre sideslip in turns.
+    #[default]
+    Ackermann,
+    /// Every wheel driven, turning by skidding (e.g. a Clearpath Husky): no steering, no
+    /// free-rolling axle; the wheel yaw rate is poor (the effective track is far from the
+    /// nominal one and changes with the ground).
+    SkidSteer,
+    /// Two driven wheels on one axle plus casters: no steering, no free-rolling axle.
+    Differential,
+}
+
+impl VehicleKind {
+    /// The TOML name.
+    pub fn name(self) -> &'static str {
+        match self {
+            VehicleKind::Ackermann => "ackermann",
+            VehicleKind::SkidSteer => "skid-steer",
+            VehicleKind::Differential => "differential",
+        }
+    }
 }
 
 /// IMU grade presets (the simulator's profiles, sensor-models.md §6).
@@ -126,6 +160,9 @@ impl ImuProfile {
 #[serde(deny_unknown_fields, default)]
 pub struct SensorsConfig {
     pub wheel: WheelSource,
+    /// The wheel-odometry twist's angular z is a measurement (false: a bus that sends only
+    /// the speed, the twist's yaw rate is not measured whatever its covariance says).
+    pub wheel_yaw_rate: bool,
     pub gyro: bool,
     pub accel: bool,
     pub orientation: bool,
@@ -143,6 +180,7 @@ impl Default for SensorsConfig {
     fn default() -> Self {
         Self {
             wheel: WheelSource::Odometry,
+            wheel_yaw_rate: true,
             gyro: true,
             accel: false,
             orientation: false,
@@ -245,6 +283,9 @@ pub struct WheelConfig {
     /// Below this speed (and |yaw rate| below `standstill_rate`) the vehicle is at rest.
     pub standstill_speed_mps: f64,
     pub standstill_rate: f64,
+    /// A vehicle that can turn on the spot (skid-steer, differential) whose wheel yaw rate is
+    /// not measured is at rest only while the bias-corrected gyro reads below this (rad/s).
+    pub standstill_gyro_rate: f64,
     /// Joint names in `/joint_states` (raw-encoder mode).
     pub rear_left_joint: String,
     pub rear_right_joint: String,
@@ -278,6 +319,7 @@ impl Default for WheelConfig {
             steer_yaw_rate_noise: 0.01,
             standstill_speed_mps: 1e-3,
             standstill_rate: 1e-3,
+            standstill_gyro_rate: 0.02,
             rear_left_joint: "rear_left_wheel_joint".into(),
             rear_right_joint: "rear_right_wheel_joint".into(),
             front_left_joint: "front_left_wheel_joint".into(),
@@ -481,6 +523,7 @@ pub struct TopicsConfig {
     pub wheel_odom: String,
     pub joint_states: String,
     pub imu: String,
+    /// GNSS fixes: `nav_msgs/Odometry` in `odom`, or `sensor_msgs/NavSatFix`.
     pub gnss: String,
     pub tf_static: String,
 }
@@ -498,6 +541,48 @@ impl Default for TopicsConfig {
     }
 }
 
+/// `[eskf.frames]`: the base frame and static transforms.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FramesConfig {
+    /// The vehicle frame the wheel twist is given in.
+    pub base_link: String,
+    /// Static transforms `"PARENT CHILD X Y Z ROLL PITCH YAW"` (as `--tf`), added to the
+    /// recording's `/tf_static`: the IMU mount (rotation and lever arm), the GNSS antenna.
+    pub transforms: Vec<String>,
+}
+
+impl Default for FramesConfig {
+    fn default() -> Self {
+        Self {
+            base_link: "base_link".into(),
+            transforms: Vec::new(),
+        }
+    }
+}
+
+/// `[eskf.rest]`: gyro bias and noise from the rest a recording starts with
+/// ([`super::rest`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RestConfig {
+    pub enabled: bool,
+    /// The rest must last this long (s) …
+    pub min_duration_s: f64,
+    /// … with this many gyro samples.
+    pub min_samples: u64,
+}
+
+impl Default for RestConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            min_duration_s: 1.0,
+            min_samples: 10,
+        }
+    }
+}
+
 /// The whole ESKF configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
@@ -505,6 +590,7 @@ pub struct EskfConfig {
     /// `None`: inertial when `sensors.accel`, else planar.
     pub propagation: Option<Propagation>,
     pub output_rate_hz: f64,
+    pub vehicle: VehicleKind,
     pub sensors: SensorsConfig,
     pub imu: ImuConfig,
     pub wheel: WheelConfig,
@@ -512,6 +598,8 @@ pub struct EskfConfig {
     pub slip: SlipConfig,
     pub init: InitConfig,
     pub topics: TopicsConfig,
+    pub frames: FramesConfig,
+    pub rest: RestConfig,
 }
 
 impl EskfConfig {
@@ -537,6 +625,7 @@ impl EskfConfig {
         cfg.imu.profile = profile;
         let mut s = SensorsConfig {
             wheel: WheelSource::Off,
+            wheel_yaw_rate: true,
             gyro: false,
             accel: false,
             orientation: false,
@@ -660,6 +749,12 @@ impl EskfConfig {
             ("slip.front_rear_cusum_h", self.slip.front_rear_cusum_h),
         ] {
             pos(k, v)?;
+        }
+        nonneg("rest.min_duration_s", self.rest.min_duration_s)?;
+        for t in &self.frames.transforms {
+            if let Err(e) = super::mount::parse_transform(t) {
+                return Err(ConfigError::Transform(e));
+            }
         }
         if self.sensors.wheel == WheelSource::Off && !self.sensors.accel {
             return Err(ConfigError::Invalid {

@@ -9,7 +9,11 @@ use reckon_core::rotation::{normalize_quat, quat_from_rpy, rpy_from_quat};
 use reckon_core::time::ns_to_s;
 use serde::Serialize;
 
-use super::config::{EskfConfig, WheelSource};
+use super::config::{EskfConfig, VehicleKind, WheelSource};
+use super::consider::{self, correct_partial};
+use super::features::{self, Disabled};
+use super::mount::Mounts;
+use super::rest::{RestCalibrator, RestEstimate, RestOutcome};
 use super::filter::{Eskf, Gate, Geometry, Outcome, PlanarInput, Propagation};
 use super::front_axle::front_axle_velocity;
 use super::measure::{self, WheelReading};
@@ -138,6 +142,10 @@ pub struct EskfSummary {
     pub slip: SlipReport,
     pub inputs: BTreeMap<String, InputCounts>,
     pub nis: BTreeMap<String, NisStats>,
+    /// Capabilities that did not run, with the reason ([`features`]).
+    pub disabled: Vec<Disabled>,
+    /// Gyro bias and noise from the rest the recording started with.
+    pub rest: Option<RestEstimate>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -154,7 +162,12 @@ pub struct EskfNode {
     geometry: Geometry,
     mode: Propagation,
     filter: Option<Eskf>,
-    frames: BTreeMap<String, UnitQuaternion<f64>>,
+    mounts: Mounts,
+    rest: RestCalibrator,
+    rest_estimate: Option<RestEstimate>,
+    rest_outcome: Option<RestOutcome>,
+    /// Gyro white-noise PSD in use ((rad/s)²/Hz): the configured one, or the rest's.
+    gyro_psd: f64,
     t0: Option<f64>,
     t_prop: f64,
     wheel: Option<WheelEpoch>,
@@ -178,6 +191,26 @@ pub struct EskfNode {
 impl EskfNode {
     /// A node for `cfg` (validate it first with [`EskfConfig::validate`]).
     pub fn new(cfg: EskfConfig) -> Self {
+        let transforms: Vec<_> = cfg
+            .frames
+            .transforms
+            .iter()
+            .filter_map(|t| super::mount::parse_transform(t).ok())
+            .collect();
+        let mut node = Self::bare(cfg);
+        for t in &transforms {
+            // validated with the config; a degenerate one is refused by `add_transform`
+            let _ = node.add_transform(t);
+        }
+        node
+    }
+
+    /// Adds a static transform (`--tf`), as if it came on `/tf_static`.
+    pub fn add_transform(&mut self, t: &reckon_core::msg::TransformStamped) -> Result<(), String> {
+        self.mounts.insert(t)
+    }
+
+    fn bare(cfg: EskfConfig) -> Self {
         let geometry = cfg.wheel.geometry();
         let mode = cfg.propagation();
         let slip = SlipDetector::new(&cfg.slip);
@@ -186,7 +219,11 @@ impl EskfNode {
             geometry,
             mode,
             filter: None,
-            frames: BTreeMap::new(),
+            mounts: Mounts::new(&cfg.frames.base_link, cfg.imu.base_from_imu_rpy),
+            rest: RestCalibrator::new(cfg.rest.min_duration_s, cfg.rest.min_samples),
+            rest_estimate: None,
+            rest_outcome: None,
+            gyro_psd: cfg.imu.resolve().gyro_noise_density.powi(2),
             t0: None,
             t_prop: 0.0,
             wheel: None,
@@ -270,26 +307,7 @@ impl EskfNode {
         set(&mut p0, idx::STEER_GAIN, c.calibration.steer_gain_sigma);
         set(&mut p0, idx::SIDESLIP, c.calibration.sideslip_sigma);
         x.sideslip_coeff = c.calibration.sideslip_coeff;
-        let mut mask = c.calibration.mask();
-        if !c.sensors.gyro {
-            mask.gyro_bias = false;
-            mask.gyro_z_scale = false;
-        }
-        if !c.sensors.accel {
-            mask.accel_bias = false;
-        }
-        if c.sensors.wheel == WheelSource::Off {
-            mask.wheel_scale = super::filter::WheelScaleMode::Off;
-            mask.track_width = false;
-            mask.steering = false;
-            mask.sideslip = false;
-        }
-        if c.sensors.wheel == WheelSource::Odometry {
-            mask.steering = false;
-            if mask.wheel_scale == super::filter::WheelScaleMode::LeftRight {
-                mask.wheel_scale = super::filter::WheelScaleMode::Common;
-            }
-        }
+        let mask = features::effective_mask(c);
         self.filter = Some(Eskf::new(
             x,
             p0,
@@ -314,8 +332,8 @@ impl EskfNode {
         let advanced = if rec.topic == topics.tf_static {
             if let Message::Tf(v) = &rec.msg {
                 for tf in v {
-                    if let Some(q) = normalize_quat(&tf.rotation) {
-                        self.frames.insert(tf.child_frame_id.clone(), q);
+                    if self.mounts.insert(tf).is_err() {
+                        self.count(&rec.topic).skipped += 1;
                     }
                 }
             }
@@ -368,12 +386,68 @@ impl EskfNode {
         false
     }
 
-    fn base_from(&self, frame: &str) -> UnitQuaternion<f64> {
-        if let Some(q) = self.frames.get(frame) {
-            return *q;
+    /// Whether the vehicle is at rest now: the wheels say so and — where a turn on the spot
+    /// would leave the measured wheel data at zero (no wheel yaw rate on a vehicle that can
+    /// turn in place) — the gyro agrees.
+    fn at_rest(&self, rate_z: f64) -> bool {
+        let wheels = self.wheel.map(|w| w.standstill).unwrap_or(false);
+        if !wheels {
+            return false;
         }
-        let [r, p, y] = self.cfg.imu.base_from_imu_rpy;
-        quat_from_rpy(r, p, y)
+        if self.cfg.vehicle == VehicleKind::Ackermann || features::wheel_yaw_rate_measured(&self.cfg)
+        {
+            return true;
+        }
+        let w = self
+            .filter
+            .as_ref()
+            .map(|f| f.corrected_rate(&Vector3::new(0.0, 0.0, rate_z)).z)
+            .unwrap_or(rate_z);
+        w.abs() < self.cfg.wheel.standstill_gyro_rate
+    }
+
+    /// The rest the recording starts with: collect, and at the first motion take the bias
+    /// and noise ([`super::rest`]).
+    fn rest_step(&mut self, t: f64, rate: &Vector3<f64>, standstill: bool) {
+        if !self.cfg.rest.enabled || !self.cfg.sensors.gyro || self.rest.is_finished() {
+            return;
+        }
+        if self.wheel.is_none() {
+            return; // no wheel data yet: rest unknown
+        }
+        if standstill {
+            self.rest.add(t, rate);
+            return;
+        }
+        let Some(outcome) = self.rest.finish() else {
+            return;
+        };
+        self.rest_outcome = Some(outcome);
+        let RestOutcome::Estimated(e) = outcome else {
+            return;
+        };
+        self.rest_estimate = Some(e);
+        let Some(f) = self.filter.as_mut() else {
+            return;
+        };
+        let n = e.samples as f64;
+        for k in 0..3 {
+            let i = idx::BG + k;
+            if !f.is_active(i) {
+                continue;
+            }
+            f.x.gyro_bias[k] = e.gyro_bias[k];
+            let var = (e.gyro_sample_sigma[k].powi(2) / n)
+                .max(f.noise.gyro_random_walk.powi(2) * e.duration_s);
+            f.p.row_mut(i).fill(0.0);
+            f.p.column_mut(i).fill(0.0);
+            f.p[(i, i)] = var;
+        }
+        let psd = e.gyro_noise_density_z.powi(2);
+        if psd > self.gyro_psd {
+            self.gyro_psd = psd;
+            f.noise.gyro_noise_density = e.gyro_noise_density_z;
+        }
     }
 
     fn speed_psd(&self, u: f64, w: f64) -> (f64, f64) {
@@ -391,9 +465,13 @@ impl EskfNode {
         if !(s.gyro || s.accel) {
             return self.skip(topic);
         }
-        let q_bi = self.base_from(&m.header.frame_id);
+        let base_from_imu = self.mounts.imu(&m.header.frame_id);
+        let q_bi = base_from_imu.rotation;
         let rate = q_bi * m.angular_velocity;
-        let accel = q_bi * m.linear_acceleration;
+        // Lever arm r of the IMU from the base origin: the IMU also feels the centripetal
+        // acceleration ω×(ω×r) of its offset (the angular-acceleration term is left out).
+        let r = base_from_imu.translation.vector;
+        let accel = q_bi * m.linear_acceleration - rate.cross(&rate.cross(&r));
         if !rate.iter().chain(accel.iter()).all(|v| v.is_finite()) {
             return self.skip(topic);
         }
@@ -410,7 +488,8 @@ impl EskfNode {
         if dt > 0.0 && dt < 1.0 {
             self.imu_dt = 0.9 * self.imu_dt + 0.1 * dt;
         }
-        let standstill = self.wheel.map(|w| w.standstill).unwrap_or(false);
+        let standstill = self.at_rest(rate.z);
+        self.rest_step(t, &rate, standstill);
         let geometry = self.geometry;
         let mode = self.mode;
         let wheel = self.wheel;
@@ -421,12 +500,17 @@ impl EskfNode {
                 .unwrap_or(0.0);
             self.speed_psd(u, f.corrected_rate(&rate).z)
         };
-        let gyro_psd = self.cfg.imu.resolve().gyro_noise_density.powi(2);
+        let gyro_psd = self.gyro_psd;
         let front_axle_in_slip = self.slip.is_flagged() && self.cfg.slip.front_axle_speed;
         let f = self.filter.as_mut().expect("initialised");
         match mode {
             Propagation::Planar => {
-                let (w, jw) = measure::gyro_yaw_rate(&f.x, rate.z);
+                // At rest the heading holds (the gyro's reading is its bias and noise).
+                let (w, jw) = if standstill {
+                    (0.0, ErrVec::zeros())
+                } else {
+                    measure::gyro_yaw_rate(&f.x, rate.z)
+                };
                 let front = wheel
                     .filter(|_| front_axle_in_slip)
                     .and_then(|e| front_axle_velocity(&f.x, &geometry, &e.reading, w, &jw));
@@ -451,7 +535,7 @@ impl EskfNode {
                     lateral_psd: q_l,
                     yaw_rate: w,
                     yaw_rate_jac: jw,
-                    yaw_rate_psd: gyro_psd,
+                    yaw_rate_psd: if standstill { 0.0 } else { gyro_psd },
                 };
                 f.propagate_planar(&input, dt);
             }
@@ -465,15 +549,19 @@ impl EskfNode {
         let per_sample_var = gyro_psd / self.imu_dt.max(1e-4);
         let mut rejected = false;
         let f = self.filter.as_mut().expect("initialised");
+        // Standstill never moves the position: the zero-rate update corrects the calibration
+        // states only, the zero-velocity update everything but the position
+        // ([`super::consider`]).
         if standstill && s.gyro {
+            let cal = consider::calibration_only();
             let o = match mode {
                 Propagation::Planar => {
                     let c = measure::zero_yaw_rate(&f.x, rate.z, per_sample_var);
-                    f.correct(&c, Gate::OPEN)
+                    correct_partial(f, &c, Gate::OPEN, &cal)
                 }
                 Propagation::Inertial => {
                     let c = measure::zero_rate(&f.x, &rate, per_sample_var);
-                    f.correct(&c, Gate::OPEN)
+                    correct_partial(f, &c, Gate::OPEN, &cal)
                 }
             };
             self.record_nis(
@@ -484,7 +572,7 @@ impl EskfNode {
             let f = self.filter.as_mut().expect("initialised");
             if mode == Propagation::Inertial {
                 let c = measure::zero_velocity(&f.x, 1e-6);
-                let o = f.correct(&c, Gate::OPEN);
+                let o = correct_partial(f, &c, Gate::OPEN, &consider::all_but_position());
                 self.record_nis("zero_velocity", 3, &o);
             }
         }
@@ -673,10 +761,10 @@ impl EskfNode {
         }
 
         // Gyro against the wheel yaw rates (differential, and steering when configured).
-        if self.cfg.sensors.gyro && self.gyro_n > 0 && !standstill {
+        if features::wheel_yaw_rate_measured(&self.cfg) && self.gyro_n > 0 && !standstill {
             let mean = self.gyro_sum / self.gyro_n as f64;
             let span = (t - self.gyro_since).max(self.imu_dt);
-            let gyro_var = self.cfg.imu.resolve().gyro_noise_density.powi(2) / span;
+            let gyro_var = self.gyro_psd / span;
             {
                 let f = self.filter.as_mut().expect("initialised");
                 let (v, mut jv) = if self.mode == Propagation::Inertial {
@@ -839,7 +927,8 @@ impl EskfNode {
         let w = &self.cfg.wheel;
         match *r {
             WheelReading::Twist { vx, wz } => {
-                vx.abs() < w.standstill_speed_mps && wz.abs() < w.standstill_rate
+                vx.abs() < w.standstill_speed_mps
+                    && (!self.cfg.sensors.wheel_yaw_rate || wz.abs() < w.standstill_rate)
             }
             WheelReading::Encoders {
                 rear_left,
@@ -1000,7 +1089,36 @@ impl EskfNode {
             slip: self.slip.report(self.last_t),
             inputs: self.counts.clone(),
             nis: self.nis.clone(),
+            disabled: self.disabled(),
+            rest: self.rest_estimate,
         }
+    }
+
+    /// [`features::disabled_by_config`] plus what the recording left off.
+    fn disabled(&self) -> Vec<Disabled> {
+        let mut v = features::disabled_by_config(&self.cfg);
+        if self.cfg.rest.enabled && self.cfg.sensors.gyro {
+            let why = match self.rest_outcome {
+                Some(RestOutcome::Estimated(_)) => None,
+                Some(RestOutcome::TooShort {
+                    duration_s,
+                    samples,
+                }) => Some(format!(
+                    "the recording starts with {duration_s:.2} s ({samples} gyro samples) at rest; \
+                     rest.min_duration_s = {} and rest.min_samples = {} are needed",
+                    self.cfg.rest.min_duration_s, self.cfg.rest.min_samples
+                )),
+                None if self.rest.is_finished() => None,
+                None => Some("the vehicle never moved".to_string()),
+            };
+            if let Some(reason) = why {
+                v.push(Disabled {
+                    feature: "rest_calibration",
+                    reason,
+                });
+            }
+        }
+        v
     }
 }
 

@@ -113,12 +113,16 @@ fn eskf_config(args: &Args) -> anyhow::Result<EskfConfig> {
 
 /// Runs the ESKF over a recording (streaming, in log-time order).
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    if !args.tf.is_empty() {
-        bail!("--tf is not used by the ESKF: it reads base_link → imu_link from /tf_static");
-    }
     let cfg = eskf_config(args)?;
     cfg.validate().map_err(|e| anyhow!("{e}"))?;
     let mut node = EskfNode::new(cfg);
+    // --tf: full transforms (mount rotation and lever arm), resolved along the frame graph
+    // together with the config's transforms and the recording's /tf_static.
+    for s in &args.tf {
+        let t = super::fuse::parse_tf(s)?;
+        node.add_transform(&t)
+            .map_err(|e| anyhow!("--tf \"{s}\": {e}"))?;
+    }
     let frames = FilterConfig::default();
     let mut out = match &args.output {
         Some(p) => Some(Output::create(p)?),
@@ -168,6 +172,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "calibration_sigma": summary.calibration_sigma,
         "slip": summary.slip,
         "nis": summary.nis,
+        "disabled": summary.disabled,
+        "rest": summary.rest,
     });
     if let Some(m) = truth.metrics()? {
         json["metrics"] = m;
@@ -189,6 +195,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             serde_json::to_string(&summary.calibration)?
         );
         eprintln!("  slip: {} events", summary.slip.events);
+        for d in &summary.disabled {
+            eprintln!("  off: {}: {}", d.feature, d.reason);
+        }
     }
     Ok(())
 }

@@ -1,0 +1,140 @@
+//! Partial ("consider", Schmidt–Kalman) update: a measurement corrects only the chosen
+//! error-state components; the others keep their value and covariance, their
+//! cross-covariances with the corrected ones are updated consistently.
+//!
+//! With `K = PHᵀS⁻¹`, `S = HPHᵀ + R`, the gain rows of the considered states are set to zero
+//! (`K_s`), and the Joseph form — valid for any gain —
+//! ```text
+//! P ← (I − K_s H) P (I − K_s H)ᵀ + K_s R K_sᵀ,   δx = K_s ν
+//! ```
+//! keeps `P` positive semi-definite. It leaves `P_cc` (considered block) unchanged, gives
+//! `P_ac − K_a H P_{·c}` for the cross terms and the optimal `P_aa − K_a S K_aᵀ` for the rest.
+//!
+//! Used at standstill: a zero-rate update is evidence about the gyro bias *now*. Through the
+//! cross-covariance built while driving (position ∝ bias · t²), an optimal update would move
+//! the position by `P_pb/P_bb · Δb` — with a bias that wanders and a noise model that is off,
+//! tens of metres in one step on a real car drive. Standstill never moves the position: the
+//! zero-rate update corrects the calibration states only, the zero-velocity update every
+//! state but the position.
+
+use nalgebra::{SMatrix, SVector};
+
+use super::filter::{Constraint, Eskf, Gate, Outcome};
+use super::state::{ErrCov, ErrVec, N};
+
+/// Applies `c` to `f`, correcting only the components `i` with `update[i]` (and active).
+/// NIS gating as in [`Eskf::correct`] (rejection; no inflation).
+pub fn correct_partial<const M: usize>(
+    f: &mut Eskf,
+    c: &Constraint<M>,
+    gate: Gate,
+    update: &[bool; N],
+) -> Outcome {
+    let finite = |s: &[f64]| s.iter().all(|v| v.is_finite());
+    if !finite(c.r.as_slice())
+        || !finite(c.h.as_slice())
+        || !c.noise_var.iter().all(|v| v.is_finite() && *v >= 0.0)
+    {
+        return Outcome::Invalid;
+    }
+    let u: SMatrix<f64, N, M> = f.p * c.h.transpose();
+    let s: SMatrix<f64, M, M> =
+        c.h * u + SMatrix::<f64, M, M>::from_diagonal(&c.noise_var);
+    let Some(chol) = s.cholesky() else {
+        return Outcome::Invalid;
+    };
+    let nu: SVector<f64, M> = -c.r;
+    let nis = nu.dot(&chol.solve(&nu));
+    if !nis.is_finite() {
+        return Outcome::Invalid;
+    }
+    if nis > gate.reject_above {
+        return Outcome::Rejected { nis };
+    }
+    // K = U S⁻¹ (S symmetric), considered rows zeroed.
+    let mut k: SMatrix<f64, N, M> = chol.solve(&u.transpose()).transpose();
+    for i in 0..N {
+        if !(update[i] && f.is_active(i)) {
+            k.row_mut(i).fill(0.0);
+        }
+    }
+    let a: ErrCov = ErrCov::identity() - k * c.h;
+    let r = SMatrix::<f64, M, M>::from_diagonal(&c.noise_var);
+    let mut p = a * f.p * a.transpose() + k * r * k.transpose();
+    p = (p + p.transpose()) * 0.5;
+    f.p = p;
+    let dx: ErrVec = k * nu;
+    f.inject_and_reset(&dx);
+    Outcome::Applied { nis }
+}
+
+/// `update` mask of the calibration states only (gyro bias onwards).
+pub fn calibration_only() -> [bool; N] {
+    std::array::from_fn(|i| i >= super::state::idx::BG)
+}
+
+/// `update` mask of every state but the position.
+pub fn all_but_position() -> [bool; N] {
+    std::array::from_fn(|i| !(super::state::idx::P..super::state::idx::P + 3).contains(&i))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eskf::filter::{CalibrationMask, Geometry, ProcessNoise, Propagation};
+    use crate::eskf::measure;
+    use crate::eskf::state::{NominalState, idx};
+
+    fn filter() -> Eskf {
+        let noise = ProcessNoise {
+            gyro_noise_density: 1e-3,
+            accel_noise_density: 1e-2,
+            gyro_random_walk: 1e-5,
+            accel_random_walk: 1e-4,
+            gyro_scale_random_walk: 0.0,
+            wheel_scale_random_walk: 0.0,
+            track_random_walk: 0.0,
+            steer_offset_random_walk: 0.0,
+            steer_gain_random_walk: 0.0,
+            sideslip_random_walk: 0.0,
+        };
+        let mut p = ErrCov::identity() * 1e-2;
+        // position strongly correlated with the gyro z bias (as after a long drive)
+        p[(idx::P, idx::BG + 2)] = 0.009;
+        p[(idx::BG + 2, idx::P)] = 0.009;
+        Eskf::new(
+            NominalState::new(1.5),
+            p,
+            noise,
+            Geometry::default(),
+            Propagation::Planar,
+            CalibrationMask::default(),
+        )
+    }
+
+    #[test]
+    fn calibration_only_update_leaves_position_and_its_variance() {
+        let mut f = filter();
+        let before = f.clone();
+        let c = measure::zero_yaw_rate(&f.x, 0.05, 1e-4);
+        let o = correct_partial(&mut f, &c, Gate::OPEN, &calibration_only());
+        assert!(o.used());
+        assert_eq!(f.x.p_in_world, before.x.p_in_world);
+        assert_eq!(f.p[(idx::P, idx::P)], before.p[(idx::P, idx::P)]);
+        // the bias moves by the scalar Kalman gain P_bb/(P_bb + R) · r: 0.01/0.0101 · 0.05
+        let expect = 0.01 / (0.01 + 1e-4) * 0.05;
+        assert!((f.x.gyro_bias.z - expect).abs() < 1e-12, "{}", f.x.gyro_bias.z);
+        // bias variance: P_bb R/(P_bb + R)
+        let pbb = 0.01 * 1e-4 / (0.01 + 1e-4);
+        assert!((f.p[(idx::BG + 2, idx::BG + 2)] - pbb).abs() < 1e-15);
+        // cross term: P_pb (1 − K) = 0.009 · R/(P_bb + R)
+        let ppb = 0.009 * 1e-4 / (0.01 + 1e-4);
+        assert!((f.p[(idx::P, idx::BG + 2)] - ppb).abs() < 1e-15);
+        assert!(f.min_eigenvalue() > 0.0);
+        // the optimal update would have moved x by P_pb/(P_bb + R) · r
+        let mut g = before.clone();
+        g.correct(&c, Gate::OPEN);
+        let moved = 0.009 / (0.01 + 1e-4) * 0.05;
+        assert!((g.x.p_in_world.x - moved).abs() < 1e-12, "{}", g.x.p_in_world.x);
+    }
+}
