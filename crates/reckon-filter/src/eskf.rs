@@ -59,6 +59,7 @@ pub mod consider;
 pub mod features;
 pub mod filter;
 pub mod front_axle;
+pub mod gnss;
 pub mod measure;
 pub mod mount;
 pub mod node;

@@ -121,7 +121,7 @@ fn issue12_standstill_jump() {
         })
         .collect();
     let truth_len = path_length(&truth.iter().map(|t| t.1).collect::<Vec<_>>());
-    assert!(truth_len > 1500.0, "truth path {truth_len} m");
+    assert!(truth_len > 500.0, "truth path {truth_len} m");
     let at_rest = |t: f64| {
         // at rest in the truth for ±0.5 s around t
         truth

@@ -561,6 +561,46 @@ impl Default for FramesConfig {
     }
 }
 
+/// Which frame the GNSS fixes are in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum GnssFrame {
+    /// `nav_msgs/Odometry` fixes: `odom`; `sensor_msgs/NavSatFix`: ENU.
+    #[default]
+    Auto,
+    /// Already in `odom` (a simulator's `/odometry/gps`, rl's navsat_transform output).
+    Odom,
+    /// A local ENU frame: the heading between `odom` and ENU is aligned while driving.
+    Enu,
+}
+
+/// `[eskf.gnss]`: frame, antenna and in-motion alignment ([`super::gnss`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GnssConfig {
+    pub frame: GnssFrame,
+    /// Antenna position in base (m) when no transform reaches the fix's `frame_id`.
+    pub lever_arm_m: [f64; 3],
+    /// The alignment is solved once the fixes span this distance (m) …
+    pub align_min_distance_m: f64,
+    /// … and accepted when its RMS residual is below this (m).
+    pub align_max_rms_m: f64,
+    /// NavSatFix with covariance type UNKNOWN: this σ per axis (m).
+    pub unknown_sigma_m: f64,
+}
+
+impl Default for GnssConfig {
+    fn default() -> Self {
+        Self {
+            frame: GnssFrame::Auto,
+            lever_arm_m: [0.0; 3],
+            align_min_distance_m: 20.0,
+            align_max_rms_m: 3.0,
+            unknown_sigma_m: 5.0,
+        }
+    }
+}
+
 /// `[eskf.rest]`: gyro bias and noise from the rest a recording starts with
 /// ([`super::rest`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -600,6 +640,7 @@ pub struct EskfConfig {
     pub topics: TopicsConfig,
     pub frames: FramesConfig,
     pub rest: RestConfig,
+    pub gnss: GnssConfig,
 }
 
 impl EskfConfig {
@@ -751,6 +792,16 @@ impl EskfConfig {
             pos(k, v)?;
         }
         nonneg("rest.min_duration_s", self.rest.min_duration_s)?;
+        pos("gnss.align_min_distance_m", self.gnss.align_min_distance_m)?;
+        pos("gnss.align_max_rms_m", self.gnss.align_max_rms_m)?;
+        pos("gnss.unknown_sigma_m", self.gnss.unknown_sigma_m)?;
+        if !self.gnss.lever_arm_m.iter().all(|v| v.is_finite()) {
+            return Err(ConfigError::Invalid {
+                key: "gnss.lever_arm_m",
+                value: format!("{:?}", self.gnss.lever_arm_m),
+                why: "must be finite",
+            });
+        }
         for t in &self.frames.transforms {
             if let Err(e) = super::mount::parse_transform(t) {
                 return Err(ConfigError::Transform(e));

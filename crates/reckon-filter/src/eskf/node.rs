@@ -3,13 +3,15 @@
 
 use std::collections::BTreeMap;
 
-use nalgebra::{Matrix3, SMatrix, SVector, UnitQuaternion, Vector2, Vector3};
-use reckon_core::msg::{Imu, JointState, Message, Odometry, Record};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector2, Vector3};
+use reckon_core::geodesy::{Datum, FixOptions, FixStream};
+use reckon_core::msg::{Imu, JointState, Message, NavSatFix, Odometry, Record};
 use reckon_core::rotation::{normalize_quat, quat_from_rpy, rpy_from_quat};
 use reckon_core::time::ns_to_s;
 use serde::Serialize;
 
-use super::config::{EskfConfig, VehicleKind, WheelSource};
+use super::config::{EskfConfig, GnssFrame, VehicleKind, WheelSource};
+use super::gnss::{self, Alignment, HeadingAligner};
 use super::consider::{self, correct_partial};
 use super::features::{self, Disabled};
 use super::mount::Mounts;
@@ -146,6 +148,21 @@ pub struct EskfSummary {
     pub disabled: Vec<Disabled>,
     /// Gyro bias and noise from the rest the recording started with.
     pub rest: Option<RestEstimate>,
+    /// GNSS: the in-motion alignment, fixes used while waiting for it, NavSatFix skips.
+    pub gnss: GnssSummary,
+}
+
+/// GNSS part of [`EskfSummary`].
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+pub struct GnssSummary {
+    /// `odom_from_enu`, once solved.
+    pub alignment: Option<Alignment>,
+    /// ENU fixes that went into the alignment before it was accepted (not fused).
+    pub aligning_fixes: u64,
+    /// NavSatFix messages skipped, by reason.
+    pub skipped: BTreeMap<String, u64>,
+    /// NavSatFix messages with covariance type UNKNOWN (`gnss.unknown_sigma_m` used).
+    pub unknown_covariance: u64,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -168,6 +185,10 @@ pub struct EskfNode {
     rest_outcome: Option<RestOutcome>,
     /// Gyro white-noise PSD in use ((rad/s)²/Hz): the configured one, or the rest's.
     gyro_psd: f64,
+    fixes: FixStream,
+    aligner: HeadingAligner,
+    alignment: Option<Alignment>,
+    gnss_waiting: Option<u64>,
     t0: Option<f64>,
     t_prop: f64,
     wheel: Option<WheelEpoch>,
@@ -215,7 +236,6 @@ impl EskfNode {
         let mode = cfg.propagation();
         let slip = SlipDetector::new(&cfg.slip);
         Self {
-            cfg,
             geometry,
             mode,
             filter: None,
@@ -224,6 +244,17 @@ impl EskfNode {
             rest_estimate: None,
             rest_outcome: None,
             gyro_psd: cfg.imu.resolve().gyro_noise_density.powi(2),
+            fixes: FixStream::new(Datum::FirstGoodFix, {
+                let mut o = FixOptions::default();
+                o.unknown_covariance =
+                    nalgebra::Matrix3::identity() * cfg.gnss.unknown_sigma_m.powi(2);
+                o
+            })
+            .expect("first-fix datum"),
+            aligner: HeadingAligner::new(cfg.gnss.align_min_distance_m, cfg.gnss.align_max_rms_m),
+            cfg,
+            alignment: None,
+            gnss_waiting: None,
             t0: None,
             t_prop: 0.0,
             wheel: None,
@@ -358,7 +389,8 @@ impl EskfNode {
             }
         } else if rec.topic == topics.gnss && self.cfg.sensors.gnss {
             match &rec.msg {
-                Message::Odometry(m) => self.on_gnss(&rec.topic, t, m),
+                Message::Odometry(m) => self.on_gnss_odometry(&rec.topic, t, m),
+                Message::NavSatFix(m) => self.on_gnss_navsat(&rec.topic, t, m),
                 _ => {
                     self.skip(&rec.topic);
                 }
@@ -946,17 +978,7 @@ impl EskfNode {
         }
     }
 
-    fn on_gnss(&mut self, topic: &str, t: f64, m: &Odometry) {
-        if let (Some(until), Some(t0)) = (self.cfg.sensors.gnss_until_s, self.t0)
-            && t - t0 > until
-        {
-            self.count(topic).skipped += 1;
-            return;
-        }
-        let Some(f) = self.filter.as_mut() else {
-            self.count(topic).skipped += 1;
-            return;
-        };
+    fn on_gnss_odometry(&mut self, topic: &str, t: f64, m: &Odometry) {
         let z = m.pose.pose.position;
         if !z.iter().all(|v| v.is_finite()) {
             self.count(topic).skipped += 1;
@@ -966,36 +988,92 @@ impl EskfNode {
         let cov = m.pose.covariance;
         let v = |i: usize| {
             let c = cov[(i, i)];
-            if c > 0.0 && c.is_finite() {
-                c
-            } else {
-                sig * sig
-            }
+            if c > 0.0 && c.is_finite() { c } else { sig * sig }
         };
+        let enu = self.cfg.gnss.frame == GnssFrame::Enu;
+        let var = Vector3::new(v(0), v(1), v(2));
+        self.on_fix(topic, t, z, var, &m.header.frame_id.clone(), enu);
+    }
+
+    fn on_gnss_navsat(&mut self, topic: &str, t: f64, m: &NavSatFix) {
+        let Some(fix) = self.fixes.push(m) else {
+            self.count(topic).skipped += 1;
+            return;
+        };
+        let var = fix.covariance.diagonal();
+        let enu = self.cfg.gnss.frame != GnssFrame::Odom;
+        self.on_fix(topic, t, fix.position, var, &m.header.frame_id.clone(), enu);
+    }
+
+    /// One fix `z` (odom, or ENU to be aligned) of the antenna on `frame`.
+    fn on_fix(
+        &mut self,
+        topic: &str,
+        t: f64,
+        z: Vector3<f64>,
+        var: Vector3<f64>,
+        frame: &str,
+        in_enu: bool,
+    ) {
+        if let (Some(until), Some(t0)) = (self.cfg.sensors.gnss_until_s, self.t0)
+            && t - t0 > until
+        {
+            self.count(topic).skipped += 1;
+            return;
+        }
+        if self.filter.is_none() || !var.iter().all(|v| v.is_finite() && *v >= 0.0) {
+            self.count(topic).skipped += 1;
+            return;
+        }
+        let lever = self
+            .mounts
+            .lookup(frame)
+            .map(|t| t.translation.vector)
+            .unwrap_or_else(|| Vector3::from(self.cfg.gnss.lever_arm_m));
+        let t_rel = t - self.t0.unwrap_or(t);
+        let f = self.filter.as_mut().expect("initialised");
         // Shift the fix to the filter time with the current velocity.
         let lag = (t - self.t_prop).clamp(-0.5, 0.5);
-        let z = z - f.x.v_in_world * lag;
+        let shift = f.x.v_in_world * lag;
+        let (z, var, planar_only) = if in_enu {
+            let Some(a) = self.aligner.alignment() else {
+                let antenna = f.x.p_in_world + f.x.rotation() * lever;
+                if let Some(a) = self.aligner.add(
+                    t_rel,
+                    Vector2::new(antenna.x, antenna.y),
+                    Vector2::new(z.x, z.y),
+                ) {
+                    self.alignment = Some(a);
+                }
+                self.count(topic).skipped += 1;
+                *self.gnss_waiting.get_or_insert(0) += 1;
+                return;
+            };
+            let cov = a.rotate_cov(&nalgebra::Matrix3::from_diagonal(&var));
+            (a.odom_from_enu(&z), cov.diagonal(), true)
+        } else {
+            (z, var, false)
+        };
+        let z = z - shift;
         let gate = Gate {
             inflate_above: f64::INFINITY,
             reject_above: self.cfg.sensors.gnss_reject_nis,
         };
-        let o = match self.mode {
-            Propagation::Planar => {
-                let c = measure::gnss_position_2d(
-                    &f.x,
-                    &Vector2::new(z.x, z.y),
-                    &Vector2::new(v(0), v(1)),
-                );
-                let o = f.correct(&c, gate);
-                self.record_nis("gnss", 2, &o);
-                o
-            }
-            Propagation::Inertial => {
-                let c = measure::gnss_position(&f.x, &z, &Vector3::new(v(0), v(1), v(2)));
-                let o = f.correct(&c, gate);
-                self.record_nis("gnss", 3, &o);
-                o
-            }
+        let o = if self.mode == Propagation::Planar || planar_only {
+            let c = gnss::antenna_fix_2d(
+                &f.x,
+                &lever,
+                &Vector2::new(z.x, z.y),
+                &Vector2::new(var.x, var.y),
+            );
+            let o = f.correct(&c, gate);
+            self.record_nis("gnss", 2, &o);
+            o
+        } else {
+            let c = gnss::antenna_fix(&f.x, &lever, &z, &var);
+            let o = f.correct(&c, gate);
+            self.record_nis("gnss", 3, &o);
+            o
         };
         if o.used() {
             self.count(topic).used += 1;
@@ -1091,6 +1169,17 @@ impl EskfNode {
             nis: self.nis.clone(),
             disabled: self.disabled(),
             rest: self.rest_estimate,
+            gnss: GnssSummary {
+                alignment: self.alignment,
+                aligning_fixes: self.gnss_waiting.unwrap_or(0),
+                skipped: self
+                    .fixes
+                    .skipped
+                    .iter()
+                    .map(|(k, v)| (k.to_string(), *v))
+                    .collect(),
+                unknown_covariance: self.fixes.unknown_covariance,
+            },
         }
     }
 
@@ -1115,6 +1204,26 @@ impl EskfNode {
                 v.push(Disabled {
                     feature: "rest_calibration",
                     reason,
+                });
+            }
+        }
+        if self.cfg.sensors.gnss {
+            let topic = &self.cfg.topics.gnss;
+            let used = self.counts.get(topic).map(|c| c.used).unwrap_or(0);
+            if used == 0 {
+                v.push(Disabled {
+                    feature: "gnss",
+                    reason: format!("no fix on {topic} was fused"),
+                });
+            }
+            if self.gnss_waiting.is_some() && self.alignment.is_none() {
+                v.push(Disabled {
+                    feature: "heading_alignment",
+                    reason: format!(
+                        "the ENU fixes never spanned gnss.align_min_distance_m = {} m with an \
+                         RMS residual below gnss.align_max_rms_m = {} m",
+                        self.cfg.gnss.align_min_distance_m, self.cfg.gnss.align_max_rms_m
+                    ),
                 });
             }
         }

@@ -174,6 +174,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "nis": summary.nis,
         "disabled": summary.disabled,
         "rest": summary.rest,
+        "gnss": summary.gnss,
     });
     if let Some(m) = truth.metrics()? {
         json["metrics"] = m;

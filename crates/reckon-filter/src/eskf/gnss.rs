@@ -1,0 +1,244 @@
+//! GNSS fixes in the ESKF: the antenna lever arm, and the in-motion alignment of the unknown
+//! heading between `odom` and a local ENU frame (no magnetometer).
+//!
+//! **Antenna.** A fix measures the antenna, `l` (base frame) from the base origin:
+//! ```text
+//! r = p + R l − z,   H = [I on δp, −R[l]× on δθ]     (R Exp(δθ) l ≈ R l − R[l]× δθ)
+//! ```
+//! (planar mode: the horizontal rows).
+//!
+//! **Alignment.** Fixes given in ENU (NavSatFix through a local tangent frame) and the
+//! dead-reckoned `odom` differ by an unknown planar rigid motion `odom_from_enu`
+//! `(ψ, t)`. While the vehicle drives, pairs (antenna in `odom` from the filter, fix in ENU)
+//! are collected; once the fixes span `min_distance_m` the 2-D Kabsch/Umeyama solution over
+//! the centred pairs,
+//! ```text
+//! ψ = atan2(Σ(e_x o_y − e_y o_x), Σ(e_x o_x + e_y o_y)),   t = μ_o − R(ψ) μ_e
+//! ```
+//! (`e`, `o` centred ENU and odom points), is accepted when the RMS residual is below
+//! `max_rms_m`; from then on every fix is mapped into `odom` (`z_odom = R(ψ) z_enu + t`) and
+//! fused. A filter that starts at a known pose in `odom` cannot see its heading in ENU any
+//! other way: the alignment turns the unobservable offset into a solved one.
+
+use nalgebra::{Matrix2, SMatrix, Vector2, Vector3};
+use serde::Serialize;
+
+use super::filter::Constraint;
+use super::state::{N, NominalState, idx};
+
+/// Antenna position fix (3-D) with lever arm `l` (base frame).
+pub fn antenna_fix(
+    x: &NominalState,
+    lever: &Vector3<f64>,
+    z: &Vector3<f64>,
+    var: &Vector3<f64>,
+) -> Constraint<3> {
+    let r = x.rotation();
+    let mut h = SMatrix::<f64, 3, N>::zeros();
+    h.fixed_view_mut::<3, 3>(0, idx::P)
+        .copy_from(&nalgebra::Matrix3::identity());
+    h.fixed_view_mut::<3, 3>(0, idx::TH)
+        .copy_from(&(-r * reckon_core::so3::hat(lever)));
+    Constraint {
+        r: x.p_in_world + r * lever - z,
+        h,
+        noise_var: *var,
+    }
+}
+
+/// Horizontal antenna fix (planar mode).
+pub fn antenna_fix_2d(
+    x: &NominalState,
+    lever: &Vector3<f64>,
+    z: &Vector2<f64>,
+    var: &Vector2<f64>,
+) -> Constraint<2> {
+    let c3 = antenna_fix(x, lever, &Vector3::new(z.x, z.y, 0.0), &Vector3::repeat(1.0));
+    Constraint {
+        r: Vector2::new(c3.r.x, c3.r.y),
+        h: c3.h.fixed_rows::<2>(0).into_owned(),
+        noise_var: *var,
+    }
+}
+
+/// The accepted `odom_from_enu` (planar).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Alignment {
+    /// Heading of ENU's x axis in `odom` (rad).
+    pub yaw_rad: f64,
+    pub translation: [f64; 2],
+    /// RMS residual of the pairs it was solved from (m).
+    pub rms_m: f64,
+    pub pairs: usize,
+    /// Time (s from the first record) it was accepted.
+    pub t_s: f64,
+}
+
+impl Alignment {
+    /// Maps an ENU point into `odom`.
+    pub fn odom_from_enu(&self, z: &Vector3<f64>) -> Vector3<f64> {
+        let (s, c) = self.yaw_rad.sin_cos();
+        Vector3::new(
+            c * z.x - s * z.y + self.translation[0],
+            s * z.x + c * z.y + self.translation[1],
+            z.z,
+        )
+    }
+
+    /// Maps an ENU covariance into `odom` (horizontal rotation).
+    pub fn rotate_cov(&self, cov: &nalgebra::Matrix3<f64>) -> nalgebra::Matrix3<f64> {
+        let r = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), self.yaw_rad);
+        r.matrix() * cov * r.matrix().transpose()
+    }
+}
+
+/// Collects (odom, ENU) pairs while driving and solves the alignment once they suffice.
+#[derive(Debug, Clone)]
+pub struct HeadingAligner {
+    odom: Vec<Vector2<f64>>,
+    enu: Vec<Vector2<f64>>,
+    min_distance_m: f64,
+    max_rms_m: f64,
+    done: Option<Alignment>,
+}
+
+impl HeadingAligner {
+    pub fn new(min_distance_m: f64, max_rms_m: f64) -> Self {
+        Self {
+            odom: Vec::new(),
+            enu: Vec::new(),
+            min_distance_m,
+            max_rms_m,
+            done: None,
+        }
+    }
+
+    /// The accepted alignment, if any.
+    pub fn alignment(&self) -> Option<Alignment> {
+        self.done
+    }
+
+    /// Adds a pair; returns the alignment when it is accepted by this pair.
+    pub fn add(&mut self, t_s: f64, odom: Vector2<f64>, enu: Vector2<f64>) -> Option<Alignment> {
+        if self.done.is_some() || !(odom.iter().chain(enu.iter()).all(|v| v.is_finite())) {
+            return None;
+        }
+        self.odom.push(odom);
+        self.enu.push(enu);
+        let first = self.enu[0];
+        let spread = self
+            .enu
+            .iter()
+            .map(|p| (p - first).norm())
+            .fold(0.0, f64::max);
+        if spread < self.min_distance_m || self.enu.len() < 5 {
+            return None;
+        }
+        let a = solve(&self.odom, &self.enu, t_s)?;
+        if a.rms_m > self.max_rms_m {
+            // the dead-reckoned path has bent away from the fixes: start again from here
+            self.odom.clear();
+            self.enu.clear();
+            return None;
+        }
+        self.done = Some(a);
+        self.odom = Vec::new();
+        self.enu = Vec::new();
+        Some(a)
+    }
+}
+
+/// 2-D Kabsch: `odom ≈ R(ψ)·enu + t`.
+pub fn solve(odom: &[Vector2<f64>], enu: &[Vector2<f64>], t_s: f64) -> Option<Alignment> {
+    let n = odom.len();
+    if n < 2 || n != enu.len() {
+        return None;
+    }
+    let mo = odom.iter().sum::<Vector2<f64>>() / n as f64;
+    let me = enu.iter().sum::<Vector2<f64>>() / n as f64;
+    let (mut sx, mut sy) = (0.0, 0.0);
+    for (o, e) in odom.iter().zip(enu) {
+        let (o, e) = (o - mo, e - me);
+        sx += e.x * o.x + e.y * o.y;
+        sy += e.x * o.y - e.y * o.x;
+    }
+    if sx == 0.0 && sy == 0.0 {
+        return None;
+    }
+    let yaw = sy.atan2(sx);
+    let (s, c) = yaw.sin_cos();
+    let r = Matrix2::new(c, -s, s, c);
+    let t = mo - r * me;
+    let sse: f64 = odom
+        .iter()
+        .zip(enu)
+        .map(|(o, e)| (o - (r * e + t)).norm_squared())
+        .sum();
+    Some(Alignment {
+        yaw_rad: yaw,
+        translation: [t.x, t.y],
+        rms_m: (sse / n as f64).sqrt(),
+        pairs: n,
+        t_s,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+    use reckon_core::rotation::quat_from_rpy;
+
+    #[test]
+    fn kabsch_recovers_a_known_rotation_and_translation() {
+        let yaw = 0.7f64;
+        let (s, c) = yaw.sin_cos();
+        let enu: Vec<Vector2<f64>> = (0..20)
+            .map(|k| Vector2::new(k as f64, (k as f64 * 0.3).sin() * 5.0))
+            .collect();
+        let odom: Vec<Vector2<f64>> = enu
+            .iter()
+            .map(|e| Vector2::new(c * e.x - s * e.y + 3.0, s * e.x + c * e.y - 2.0))
+            .collect();
+        let a = solve(&odom, &enu, 0.0).unwrap();
+        assert_relative_eq!(a.yaw_rad, yaw, epsilon = 1e-12);
+        assert_relative_eq!(a.translation[0], 3.0, epsilon = 1e-10);
+        assert_relative_eq!(a.translation[1], -2.0, epsilon = 1e-10);
+        assert!(a.rms_m < 1e-10);
+        let z = a.odom_from_enu(&Vector3::new(enu[7].x, enu[7].y, 1.0));
+        assert_relative_eq!(z.x, odom[7].x, epsilon = 1e-10);
+    }
+
+    #[test]
+    fn aligner_waits_for_the_spread() {
+        let mut al = HeadingAligner::new(10.0, 1.0);
+        for k in 0..9 {
+            let p = Vector2::new(k as f64, 0.0);
+            assert!(al.add(k as f64, p, p).is_none());
+        }
+        let p = Vector2::new(10.0, 0.5);
+        let a = al.add(9.0, p, p).expect("spread reached");
+        assert!(a.yaw_rad.abs() < 1e-12);
+    }
+
+    #[test]
+    fn lever_arm_jacobian_matches_finite_differences() {
+        let mut x = NominalState::new(1.5);
+        x.world_from_base = quat_from_rpy(0.1, -0.2, 0.9);
+        x.p_in_world = Vector3::new(1.0, 2.0, 0.3);
+        let l = Vector3::new(0.3, -0.1, 0.8);
+        let z = Vector3::new(0.5, 0.5, 0.5);
+        let c = antenna_fix(&x, &l, &z, &Vector3::repeat(1.0));
+        for k in 0..N {
+            let mut d = super::super::state::ErrVec::zeros();
+            d[k] = 1e-6;
+            let rp = antenna_fix(&x.plus(&d), &l, &z, &Vector3::repeat(1.0)).r;
+            d[k] = -1e-6;
+            let rm = antenna_fix(&x.plus(&d), &l, &z, &Vector3::repeat(1.0)).r;
+            let num = (rp - rm) / 2e-6;
+            for i in 0..3 {
+                assert!((num[i] - c.h[(i, k)]).abs() < 1e-6, "({i},{k})");
+            }
+        }
+    }
+}
