@@ -24,7 +24,9 @@ fn bag() -> Option<PathBuf> {
 }
 
 fn example(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../docs/examples").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../docs/examples")
+        .join(name)
 }
 
 /// `/fix` as a planar trajectory in metres east/north of the first good fix.
@@ -58,7 +60,10 @@ fn gps_track(bag: &Path) -> Trajectory {
 
 /// Runs `reckon fuse BAG --filter eskf ARGS -o est.tum --json`; the JSON and the estimate.
 fn fuse(bag: &Path, args: &[&str], tag: &str) -> (serde_json::Value, Trajectory) {
-    let est = std::env::temp_dir().join(format!("reckon-eskf-husky-{tag}-{}.tum", std::process::id()));
+    let est = std::env::temp_dir().join(format!(
+        "reckon-eskf-husky-{tag}-{}.tum",
+        std::process::id()
+    ));
     let out = Command::new(env!("CARGO_BIN_EXE_reckon"))
         .arg("fuse")
         .arg(bag)
@@ -119,7 +124,10 @@ fn husky_eskf_wheel_gyro_with_tf_and_remap_beats_the_rl_style_ekf() {
     // the odometry moves from its second message on: no rest to calibrate from, and the
     // JSON says so
     assert!(json["rest"].is_null(), "{}", json["rest"]);
-    assert!(json["disabled"].to_string().contains("rest_calibration"), "{json}");
+    assert!(
+        json["disabled"].to_string().contains("rest_calibration"),
+        "{json}"
+    );
 }
 
 #[test]
@@ -135,7 +143,10 @@ fn husky_example_toml_runs_the_whole_drive_and_lists_what_is_off() {
         &["--config", cfg.to_str().expect("utf-8 path")],
         "toml",
     );
-    assert_eq!(json["inputs"]["/husky_velocity_controller/odom"]["used"], 3952, "{json}");
+    assert_eq!(
+        json["inputs"]["/husky_velocity_controller/odom"]["used"], 3952,
+        "{json}"
+    );
     assert!(json["inputs"]["/imu/data"]["used"].as_u64().unwrap() > 11000);
     let (ape, _) = ape_vs_fix(&est, &gps);
     eprintln!("ESKF with docs/examples/husky-eskf.toml: APE {ape:.3} m");

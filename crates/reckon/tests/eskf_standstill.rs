@@ -147,7 +147,10 @@ fn issue12_standstill_jump() {
         }
     }
     assert!(rest_steps > 200, "{rest_steps} steps at rest");
-    assert!(worst <= 0.5, "a step of {worst} m between estimates at rest");
+    assert!(
+        worst <= 0.5,
+        "a step of {worst} m between estimates at rest"
+    );
     let est_len = path_length(&est.iter().map(|e| e.1).collect::<Vec<_>>());
     let rel = (est_len - truth_len).abs() / truth_len;
     eprintln!(

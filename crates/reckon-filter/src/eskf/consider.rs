@@ -38,8 +38,7 @@ pub fn correct_partial<const M: usize>(
         return Outcome::Invalid;
     }
     let u: SMatrix<f64, N, M> = f.p * c.h.transpose();
-    let s: SMatrix<f64, M, M> =
-        c.h * u + SMatrix::<f64, M, M>::from_diagonal(&c.noise_var);
+    let s: SMatrix<f64, M, M> = c.h * u + SMatrix::<f64, M, M>::from_diagonal(&c.noise_var);
     let Some(chol) = s.cholesky() else {
         return Outcome::Invalid;
     };
@@ -123,7 +122,11 @@ mod tests {
         assert_eq!(f.p[(idx::P, idx::P)], before.p[(idx::P, idx::P)]);
         // the bias moves by the scalar Kalman gain P_bb/(P_bb + R) · r: 0.01/0.0101 · 0.05
         let expect = 0.01 / (0.01 + 1e-4) * 0.05;
-        assert!((f.x.gyro_bias.z - expect).abs() < 1e-12, "{}", f.x.gyro_bias.z);
+        assert!(
+            (f.x.gyro_bias.z - expect).abs() < 1e-12,
+            "{}",
+            f.x.gyro_bias.z
+        );
         // bias variance: P_bb R/(P_bb + R)
         let pbb = 0.01 * 1e-4 / (0.01 + 1e-4);
         assert!((f.p[(idx::BG + 2, idx::BG + 2)] - pbb).abs() < 1e-15);
@@ -135,6 +138,10 @@ mod tests {
         let mut g = before.clone();
         g.correct(&c, Gate::OPEN);
         let moved = 0.009 / (0.01 + 1e-4) * 0.05;
-        assert!((g.x.p_in_world.x - moved).abs() < 1e-12, "{}", g.x.p_in_world.x);
+        assert!(
+            (g.x.p_in_world.x - moved).abs() < 1e-12,
+            "{}",
+            g.x.p_in_world.x
+        );
     }
 }

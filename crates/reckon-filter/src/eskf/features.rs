@@ -80,7 +80,10 @@ pub fn disabled_by_config(cfg: &EskfConfig) -> Vec<Disabled> {
         ));
     }
     if !s.accel {
-        v.push(off("accel_bias", "no accelerometer (sensors.accel = false)"));
+        v.push(off(
+            "accel_bias",
+            "no accelerometer (sensors.accel = false)",
+        ));
     }
     if !s.gyro {
         v.push(off("gyro_bias", "no gyro (sensors.gyro = false)"));

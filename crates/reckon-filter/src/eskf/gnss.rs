@@ -53,7 +53,12 @@ pub fn antenna_fix_2d(
     z: &Vector2<f64>,
     var: &Vector2<f64>,
 ) -> Constraint<2> {
-    let c3 = antenna_fix(x, lever, &Vector3::new(z.x, z.y, 0.0), &Vector3::repeat(1.0));
+    let c3 = antenna_fix(
+        x,
+        lever,
+        &Vector3::new(z.x, z.y, 0.0),
+        &Vector3::repeat(1.0),
+    );
     Constraint {
         r: Vector2::new(c3.r.x, c3.r.y),
         h: c3.h.fixed_rows::<2>(0).into_owned(),

@@ -103,7 +103,11 @@ mod tests {
         m.insert(&parse_transform("mast gps 0.2 0 0 0 0 1.5707963267948966").unwrap())
             .unwrap();
         let t = m.lookup("gps").expect("connected");
-        assert_relative_eq!(t.translation.vector, Vector3::new(0.2, 0.0, 1.0), epsilon = 1e-12);
+        assert_relative_eq!(
+            t.translation.vector,
+            Vector3::new(0.2, 0.0, 1.0),
+            epsilon = 1e-12
+        );
         assert_relative_eq!(t.rotation * Vector3::x(), Vector3::y(), epsilon = 1e-12);
         // unknown frame: IMU fallback rotation, no lever arm
         let mut m = Mounts::new("base_link", [0.0, 0.0, 0.5]);

@@ -11,14 +11,14 @@ use reckon_core::time::ns_to_s;
 use serde::Serialize;
 
 use super::config::{EskfConfig, GnssFrame, VehicleKind, WheelSource};
-use super::gnss::{self, Alignment, HeadingAligner};
 use super::consider::{self, correct_partial};
 use super::features::{self, Disabled};
-use super::mount::Mounts;
-use super::rest::{RestCalibrator, RestEstimate, RestOutcome};
 use super::filter::{Eskf, Gate, Geometry, Outcome, PlanarInput, Propagation};
 use super::front_axle::front_axle_velocity;
+use super::gnss::{self, Alignment, HeadingAligner};
 use super::measure::{self, WheelReading};
+use super::mount::Mounts;
+use super::rest::{RestCalibrator, RestEstimate, RestOutcome};
 use super::slip::{FrontRearCusum, SlipDetector, SlipReport};
 use super::state::{ErrCov, ErrVec, N, NominalState, idx};
 
@@ -426,7 +426,8 @@ impl EskfNode {
         if !wheels {
             return false;
         }
-        if self.cfg.vehicle == VehicleKind::Ackermann || features::wheel_yaw_rate_measured(&self.cfg)
+        if self.cfg.vehicle == VehicleKind::Ackermann
+            || features::wheel_yaw_rate_measured(&self.cfg)
         {
             return true;
         }
@@ -988,7 +989,11 @@ impl EskfNode {
         let cov = m.pose.covariance;
         let v = |i: usize| {
             let c = cov[(i, i)];
-            if c > 0.0 && c.is_finite() { c } else { sig * sig }
+            if c > 0.0 && c.is_finite() {
+                c
+            } else {
+                sig * sig
+            }
         };
         let enu = self.cfg.gnss.frame == GnssFrame::Enu;
         let var = Vector3::new(v(0), v(1), v(2));
