@@ -4,10 +4,12 @@
 //! - [`rotation`]: roll/pitch/yaw ↔ quaternion (ROS `tf2` conventions: intrinsic Z-Y-X,
 //!   i.e. `R = Rz(yaw)·Ry(pitch)·Rx(roll)`), angle wrapping.
 //! - [`so3`]: hat/vee, Exp/Log and the right Jacobian of SO(3).
+//! - [`geodesy`]: WGS-84 ↔ ECEF ↔ local ENU, UTM/UPS, GNSS fixes in a local frame.
 //! - [`msg`]: the ROS message types reckon reads and writes (REP-103 axes, REP-105 frames).
 //!
 //! Nothing here touches files, clocks or the command line.
 
+pub mod geodesy;
 pub mod msg;
 pub mod rotation;
 pub mod so3;

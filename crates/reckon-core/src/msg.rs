@@ -186,6 +186,22 @@ impl Message {
         }
     }
 
+    /// The header frame, when the type has a header (for TF: the first transform's parent).
+    pub fn frame_id(&self) -> Option<&str> {
+        match self {
+            Message::Imu(m) => Some(&m.header.frame_id),
+            Message::Odometry(m) => Some(&m.header.frame_id),
+            Message::JointState(m) => Some(&m.header.frame_id),
+            Message::Twist(_) => None,
+            Message::TwistStamped(m) => Some(&m.header.frame_id),
+            Message::TwistWithCovarianceStamped(m) => Some(&m.header.frame_id),
+            Message::PoseWithCovarianceStamped(m) => Some(&m.header.frame_id),
+            Message::PoseStamped(m) => Some(&m.header.frame_id),
+            Message::NavSatFix(m) => Some(&m.header.frame_id),
+            Message::Tf(v) => v.first().map(|t| t.header.frame_id.as_str()),
+        }
+    }
+
     /// The header stamp, when the type has a header (for TF: the first transform's).
     pub fn stamp_ns(&self) -> Option<i64> {
         match self {
