@@ -14,6 +14,7 @@
 //! - [`prepare`]: turning messages into measurements (frames, masks, IMU pipeline, gravity).
 //! - [`synthetic`]: the standard synthetic stream (benchmarks, numerics tests).
 //! - `lagged`: the saved states and measurements of `smooth_lagged_data`.
+//! - [`navsat`]: robot_localization's navsat_transform over recorded fixes (odometry/gps).
 //! - [`node`]: the rl node loop over [`reckon_core::Record`]s (routing, queue, timing, output).
 //! - [`eskf`]: the error-state filter (its own state, model, node and configuration).
 
@@ -34,6 +35,7 @@ pub mod frames;
 mod lagged;
 pub mod measurement;
 pub mod model;
+pub mod navsat;
 pub mod node;
 pub mod prepare;
 mod simd;

@@ -22,8 +22,9 @@
 //!   P its 6×6 covariance with 1e-6 elsewhere on the diagonal, the filter time the node clock;
 //!   messages stamped at or before it are dropped from then on.
 //! - **Bad samples** are skipped and counted per topic, never fused: non-finite values or
-//!   variances on fused entries, zero/negative variances, a fused covariance block that is not
-//!   positive definite, stamps going backwards on a topic, missing transforms, wrong types.
+//!   variances on fused entries, a fused covariance block that is not positive definite once
+//!   its diagonal is repaired as rl repairs it (|σ²|, at least 1e-9: zero and negative
+//!   variances are accepted), stamps going backwards on a topic, missing transforms, wrong types.
 
 use crate::config::{FilterConfig, SensorConfig, SensorKind};
 use crate::control::control_acceleration;
@@ -1209,24 +1210,16 @@ fn unit_or_identity(q: &nalgebra::Quaternion<f64>) -> UnitQuaternion<f64> {
     UnitQuaternion::new_unchecked(q / n)
 }
 
-/// Checks the fused part of a covariance block: finite, positive variances, positive definite.
+/// Checks the fused part of a covariance block as robot_localization uses it: every entry
+/// finite; the diagonal taken as |σ²| and at least 1e-9 (so zero and negative variances are
+/// accepted, as rl accepts them); the repaired block positive definite.
 fn check_block<const N: usize>(
     c: &nalgebra::SMatrix<f64, N, N>,
     mask: &[bool],
 ) -> Result<(), String> {
     let idx: Vec<usize> = (0..N).filter(|&i| mask[i]).collect();
-    for &i in &idx {
-        let v = c[(i, i)];
-        if !v.is_finite() {
-            return Err("non-finite variance".into());
-        }
-        if v <= 0.0 {
-            return Err(if v == 0.0 {
-                "zero variance".into()
-            } else {
-                "negative variance".into()
-            });
-        }
+    if idx.iter().any(|&i| !c[(i, i)].is_finite()) {
+        return Err("non-finite variance".into());
     }
     let n = idx.len();
     let mut sub = nalgebra::DMatrix::<f64>::zeros(n, n);
@@ -1236,7 +1229,11 @@ fn check_block<const N: usize>(
             if !v.is_finite() {
                 return Err("non-finite covariance".into());
             }
-            sub[(a, b)] = 0.5 * (v + c[(k, i)]);
+            sub[(a, b)] = if a == b {
+                v.abs().max(crate::measurement::MIN_VARIANCE)
+            } else {
+                0.5 * (v + c[(k, i)])
+            };
         }
     }
     if n > 1 && nalgebra::linalg::Cholesky::new(sub).is_none() {
@@ -1532,8 +1529,8 @@ mod tests {
         let mut recs = vec![odom(0.0, 1.0, 0.0, 1e-3), odom(0.1, 1.0, 0.0, 1e-3)];
         recs.push(odom(0.2, f64::NAN, 0.0, 1e-3)); // NaN value
         recs.push(odom(0.3, f64::INFINITY, 0.0, 1e-3)); // inf value
-        recs.push(odom(0.4, 50.0, 0.0, 0.0)); // zero variances
-        recs.push(odom(0.5, 50.0, 0.0, -1e-3)); // negative variances
+        recs.push(odom(0.4, 1.0, 0.0, 0.0)); // zero variances: used, as rl uses them
+        recs.push(odom(0.5, 1.0, 0.0, -1e-3)); // negative variances: |σ²|, used
         let mut non_psd = odom(0.6, 50.0, 0.0, 1e-3);
         if let Message::Odometry(o) = &mut non_psd.msg {
             o.twist.covariance[(0, 5)] = 1.0; // |ρ| ≫ 1 between vx and vyaw
@@ -1552,9 +1549,9 @@ mod tests {
         recs.push(odom(0.9, 1.0, 0.0, 1e-3));
         run(&mut node, &recs);
         let c = &node.inputs()["/odometry/wheel"];
-        assert_eq!((c.used, c.rejected, c.skipped), (4, 0, 7), "{c:?}");
+        assert_eq!((c.used, c.rejected, c.skipped), (6, 0, 5), "{c:?}");
         assert_eq!(c.skip_reasons["stamp older than the previous message"], 1);
-        assert_eq!(c.skip_reasons["twist covariance: zero variance"], 1);
+        assert!(!c.skip_reasons.keys().any(|k| k.contains("zero variance")));
         let e = node.latest().unwrap();
         assert!(e.state.iter().all(|v| v.is_finite()));
         assert!(

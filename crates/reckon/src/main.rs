@@ -7,12 +7,15 @@
 mod advise;
 mod cmd;
 mod fusion;
+mod gnss;
+mod gnss_feed;
 mod limits;
 mod outputs;
 mod report;
 mod signals;
 mod stdout;
 mod study;
+mod study_recording;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

@@ -7,6 +7,7 @@
 use anyhow::{Context, anyhow, bail};
 use clap::ValueEnum;
 use nalgebra::{Isometry3, Matrix6, Translation3};
+use reckon_core::geodesy::Datum;
 use reckon_core::msg::{Message, Pose};
 use reckon_core::rotation::normalize_quat;
 use reckon_eval::{
@@ -140,6 +141,10 @@ pub struct Args {
     /// Truth topic when TRUTH is a recording.
     #[arg(long, default_value = reckon_core::msg::topics::TRUTH)]
     pub truth_topic: String,
+    /// Datum "LAT,LON[,ALT]" (degrees, metres) of the local ENU frame a NavSatFix side is
+    /// converted into; default: its first good fix.
+    #[arg(long)]
+    pub datum: Option<String>,
     /// Print one JSON object on stdout (DESIGN §3 keys) and nothing else.
     #[arg(long)]
     pub json: bool,
@@ -147,14 +152,44 @@ pub struct Args {
 
 /// What one input file held.
 enum Input {
-    Poses(Trajectory),
+    /// Poses, and the frame they are in when the file says (a recording's header frame, or the
+    /// local ENU frame of NavSatFix fixes).
+    Poses(Trajectory, Option<Frame>),
     Increments(Vec<reckon_eval::Increment>),
+}
+
+/// The frame one side's poses are expressed in.
+#[derive(Debug, Clone, PartialEq)]
+enum Frame {
+    Named(String),
+    /// Fixes converted to local ENU (description of the datum).
+    LocalEnu(String),
+}
+
+impl Frame {
+    fn describe(&self) -> String {
+        match self {
+            Frame::Named(n) => format!("frame '{n}'"),
+            Frame::LocalEnu(d) => d.clone(),
+        }
+    }
+
+    /// Whether two frames are known to differ (a fix track differs from any named frame).
+    fn differs(&self, other: &Frame) -> bool {
+        match (self, other) {
+            (Frame::Named(a), Frame::Named(b)) => {
+                reckon_filter::frames::frame_key(a) != reckon_filter::frames::frame_key(b)
+            }
+            (Frame::LocalEnu(a), Frame::LocalEnu(b)) => a != b,
+            _ => true,
+        }
+    }
 }
 
 /// Reads one side. Recordings are recognised by reckon-io (folders, MCAP / ROS 1 bag / ROS 2
 /// .db3 magic); everything else is text for reckon-eval's parsers, except a `.csv` that is not
 /// an increments or pose table, which reckon-io reads as a CSV recording.
-fn load(path: &Path, topic: &str, role: &str) -> anyhow::Result<Input> {
+fn load(path: &Path, topic: &str, role: &str, datum: &Datum) -> anyhow::Result<Input> {
     use reckon_io::Format;
     let io_format = if path.exists() {
         reckon_io::recording::detect_format(path).ok()
@@ -166,15 +201,21 @@ fn load(path: &Path, topic: &str, role: &str) -> anyhow::Result<Input> {
         Some(Format::Mcap | Format::Ros1Bag | Format::Ros2Db3 | Format::Ros2Folder)
     ) || (io_format == Some(Format::Csv) && path.is_dir())
     {
-        return Ok(Input::Poses(read_recording_topic(path, topic)?));
+        if let Some(track) = crate::gnss::read_fix_track(path, topic, datum.clone())? {
+            let frame = Frame::LocalEnu(track.frame_name());
+            return Ok(Input::Poses(track.trajectory, Some(frame)));
+        }
+        let (t, frame) = read_recording_topic(path, topic)?;
+        return Ok(Input::Poses(t, frame));
     }
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read {role} file {}", path.display()))?;
     match parse_auto(&text) {
-        Ok(Parsed::Trajectory(t)) => Ok(Input::Poses(t)),
+        Ok(Parsed::Trajectory(t)) => Ok(Input::Poses(t, None)),
         Ok(Parsed::Increments(i)) => Ok(Input::Increments(i)),
         Err(reckon_eval::EvalError::Format(_)) if io_format == Some(Format::Csv) => {
-            Ok(Input::Poses(read_recording_topic(path, topic)?))
+            let (t, frame) = read_recording_topic(path, topic)?;
+            Ok(Input::Poses(t, frame))
         }
         Err(e) => Err(anyhow!("{}: {e}", path.display())),
     }
@@ -185,12 +226,14 @@ fn pose_of(p: &Pose) -> Option<Isometry3<f64>> {
     Some(Isometry3::from_parts(Translation3::from(p.position), q))
 }
 
-/// Poses (and covariance, where the type has one) of one topic of a recording, by header stamp.
-fn read_recording_topic(path: &Path, topic: &str) -> anyhow::Result<Trajectory> {
+/// Poses (and covariance, where the type has one) of one topic of a recording, by header stamp,
+/// and the header frame of its first message.
+fn read_recording_topic(path: &Path, topic: &str) -> anyhow::Result<(Trajectory, Option<Frame>)> {
     let recording = reckon_io::open_recording(path)?;
     recording.require_topics(&[topic])?;
     let records = recording.with_topic_map(reckon_io::TopicMap::only([topic]));
     let mut rows: Vec<(i64, Isometry3<f64>, Option<Matrix6<f64>>)> = Vec::new();
+    let mut frame = None;
     for (index, rec) in records.enumerate() {
         let rec = rec?;
         if rec.topic != topic {
@@ -203,8 +246,8 @@ fn read_recording_topic(path: &Path, topic: &str) -> anyhow::Result<Trajectory> 
             }
             Message::PoseStamped(m) => (m.header.stamp_ns, &m.pose, None),
             other => bail!(
-                "{}: topic {topic} carries {}, not a pose (nav_msgs/Odometry, PoseStamped or \
-                 PoseWithCovarianceStamped)",
+                "{}: topic {topic} carries {}, not a pose (nav_msgs/Odometry, PoseStamped, \
+                 PoseWithCovarianceStamped or sensor_msgs/NavSatFix)",
                 path.display(),
                 other.ros2_type()
             ),
@@ -216,6 +259,13 @@ fn read_recording_topic(path: &Path, topic: &str) -> anyhow::Result<Trajectory> 
                 pose.orientation.coords.as_slice()
             )
         })?;
+        if frame.is_none() {
+            frame = rec
+                .msg
+                .frame_id()
+                .filter(|f| !f.is_empty())
+                .map(|f| Frame::Named(f.to_string()));
+        }
         rows.push((stamp, iso, cov));
     }
     if rows.is_empty() {
@@ -225,7 +275,7 @@ fn read_recording_topic(path: &Path, topic: &str) -> anyhow::Result<Trajectory> 
     let has_cov = rows
         .iter()
         .all(|r| r.2.is_some_and(|c| c.iter().any(|v| *v != 0.0)));
-    Ok(Trajectory {
+    let t = Trajectory {
         stamps: rows
             .iter()
             .map(|r| reckon_core::time::ns_to_s(r.0))
@@ -236,7 +286,8 @@ fn read_recording_topic(path: &Path, topic: &str) -> anyhow::Result<Trajectory> 
                 .map(|r| r.2.unwrap_or_else(Matrix6::zeros))
                 .collect()
         }),
-    })
+    };
+    Ok((t, frame))
 }
 
 fn options(args: &Args) -> anyhow::Result<EvalOptions> {
@@ -321,8 +372,9 @@ fn options(args: &Args) -> anyhow::Result<EvalOptions> {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let opts = options(&args)?;
-    let truth = match load(&args.truth, &args.truth_topic, "truth")? {
-        Input::Poses(t) => t,
+    let datum = crate::gnss::parse_datum(args.datum.as_deref())?;
+    let (truth, truth_frame) = match load(&args.truth, &args.truth_topic, "truth", &datum)? {
+        Input::Poses(t, f) => (t, f),
         Input::Increments(_) => bail!(
             "{}: an increments CSV cannot be the ground truth (it has no absolute poses)",
             args.truth.display()
@@ -331,14 +383,25 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     truth
         .check_one_pose_per_stamp()
         .map_err(|e| anyhow!("{}: {e}", args.truth.display()))?;
-    let est = match load(&args.estimate, &args.topic, "estimate")? {
-        Input::Poses(t) => {
+    let (est, est_frame) = match load(&args.estimate, &args.topic, "estimate", &datum)? {
+        Input::Poses(t, f) => {
             t.check_one_pose_per_stamp()
                 .map_err(|e| anyhow!("{}: {e}", args.estimate.display()))?;
-            t
+            (t, f)
         }
         // Dead reckoning starts at the truth's first pose.
-        Input::Increments(incs) => integrate_increments(truth.stamps[0], &truth.poses[0], &incs),
+        Input::Increments(incs) => (
+            integrate_increments(truth.stamps[0], &truth.poses[0], &incs),
+            None,
+        ),
+    };
+    let frames_differ = match (&est_frame, &truth_frame) {
+        (Some(e), Some(t)) if e.differs(t) => Some(format!(
+            "the estimate is in {} and the truth in {}",
+            e.describe(),
+            t.describe()
+        )),
+        _ => None,
     };
     let metrics = evaluate(&est, &truth, &opts).map_err(|e| {
         anyhow!(
@@ -347,6 +410,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.truth.display()
         )
     })?;
+    if let Some(why) = &frames_differ {
+        let ape = if matches!(args.align, AlignArg::None) {
+            "APE, RPE, "
+        } else {
+            ""
+        };
+        eprintln!(
+            "reckon eval: warning: {why}: {ape}final error, drift and heading error are computed \
+             unaligned between different frames and mean nothing here; use --align se2 and read \
+             the APE"
+        );
+    }
     let text = if args.json {
         serde_json::to_string_pretty(&metrics)? + "\n"
     } else {
@@ -417,6 +492,23 @@ fn summary(args: &Args, est: &Trajectory, truth: &Trajectory, m: &Metrics) -> St
         unit,
         &m.ape.stats,
     ));
+    if let Some(a) = &m.alignment {
+        let r = a.rotation;
+        o.push_str(&format!(
+            "{:<34} {} onto the truth for APE and RPE: yaw {:.3}°, translation ({:.3}, {:.3}, {:.3}) m{}; final error, drift and heading error are unaligned\n",
+            "alignment",
+            m.ape.align,
+            r[1][0].atan2(r[0][0]).to_degrees(),
+            a.translation[0],
+            a.translation[1],
+            a.translation[2],
+            if (a.scale - 1.0).abs() > 0.0 {
+                format!(", scale {:.6}", a.scale)
+            } else {
+                String::new()
+            }
+        ));
+    }
     match &m.rpe {
         Some(r) => o.push_str(&stats_line(
             &format!(

@@ -60,6 +60,19 @@ pub struct Args {
     /// Repeatable.
     #[arg(long = "remap", value_name = "FROM:=TO")]
     pub remap: Vec<String>,
+    /// GNSS input topic: nav_msgs/Odometry, or sensor_msgs/NavSatFix (converted as
+    /// navsat_transform does; with `--sensors …+gnss` the heading between the earth frame and
+    /// the filter's comes from the course over ground). For `--filter eskf`, its GNSS topic.
+    #[arg(long)]
+    pub gnss_topic: Option<String>,
+    /// Withhold GNSS messages in START:END (seconds from the recording's first record).
+    /// Repeatable.
+    #[arg(long = "gnss-outage", value_name = "START:END")]
+    pub gnss_outage: Vec<String>,
+    /// robot_localization navsat_transform parameters (YAML): fixes on `gps/fix` (or
+    /// `--gnss-topic`) become the odometry/gps input of the rl filter configured by --config.
+    #[arg(long)]
+    pub navsat: Option<PathBuf>,
     /// Write the estimates: .mcap (/odometry/filtered), .csv or .tum.
     #[arg(short = 'o', long = "output")]
     pub output: Option<PathBuf>,
@@ -277,32 +290,41 @@ pub fn recording_has_topic(input: &Path, topic: &str) -> anyhow::Result<bool> {
     Ok(reckon_io::open_recording(input)?.has_topic(topic))
 }
 
-/// Replays `input` through a node, handing every published estimate to `sink` as it is made
-/// and every record to `on_record`. A gap in the recording worth too many publish cycles is
-/// an error naming the record ([`crate::limits::SpanGuard`]).
+/// Replays `input` through a node (GNSS passing through `feed`: outages, navsat), handing
+/// every published estimate to `sink` as it is made and every record to `on_record`. A gap in
+/// the recording worth too many publish cycles is an error naming the record
+/// ([`crate::limits::SpanGuard`]).
 pub fn replay(
     input: &Path,
     map: &reckon_io::TopicMap,
     mut node: Node,
+    feed: &mut crate::gnss_feed::GnssFeed,
     mut sink: impl FnMut(&Estimate) -> anyhow::Result<()>,
     mut on_record: impl FnMut(&Record),
 ) -> anyhow::Result<FuseResult> {
     let mut estimates = 0u64;
     let mut records = 0u64;
     let mut guard = crate::limits::SpanGuard::new(input, node.config().frequency);
+    let mut fed = Vec::new();
+    let cfg = node.config().clone();
     for_each_record(input, map, |rec| {
         guard.check(rec)?;
         records += 1;
         on_record(rec);
         let mut failed = None;
-        node.process_with(rec, &mut |e| {
-            estimates += 1;
-            if failed.is_none()
-                && let Err(err) = sink(&e)
-            {
-                failed = Some(err);
-            }
-        });
+        fed.clear();
+        feed.input(rec, &mut fed);
+        for r in &fed {
+            node.process_with(r, &mut |e| {
+                estimates += 1;
+                feed.estimate(&e, &cfg);
+                if failed.is_none()
+                    && let Err(err) = sink(&e)
+                {
+                    failed = Some(err);
+                }
+            });
+        }
         failed.map_or(Ok(()), Err)
     })?;
     for e in node.finish() {
@@ -386,7 +408,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .filter
         .parse()
         .map_err(|e: String| anyhow::anyhow!("--filter: {e} (or eskf)"))?;
-    let (config, warnings) = match (&args.config, &args.sensors) {
+    let (mut config, mut warnings) = match (&args.config, &args.sensors) {
         (Some(path), _) => {
             let (c, w) = load_config(path, args.node.as_deref(), kind)?;
             for w in &w {
@@ -405,9 +427,22 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .iter()
         .map(|s| parse_tf(s))
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let node = Node::new(config.clone(), kind, &tfs)?;
     let map = topic_map(&args.remap)?;
-    let mut topics: Vec<String> = config.sensors.iter().map(|s| s.topic.clone()).collect();
+    let (mut feed, feed_warnings) =
+        crate::gnss_feed::build_feed(&args, &mut config, &tfs, &map)?;
+    for w in &feed_warnings {
+        eprintln!("reckon fuse: warning: {w}");
+    }
+    warnings.extend(feed_warnings);
+    let node = Node::new(config.clone(), kind, &tfs)?;
+    // navsat's output topic is made here, not read from the recording
+    let made = feed.navsat.as_ref().map(|n| n.out_topic.clone());
+    let mut topics: Vec<String> = config
+        .sensors
+        .iter()
+        .map(|s| s.topic.clone())
+        .filter(|t| Some(t) != made.as_ref())
+        .collect();
     topics.dedup();
     check_topics(&args.input, &map, &topics)?;
     let truth = std::cell::RefCell::new(super::fuse_eskf::TruthCollector::new(
@@ -422,6 +457,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         &args.input,
         &map,
         node,
+        &mut feed,
         |e| {
             truth.borrow_mut().add_estimate(e);
             match out.as_mut() {
@@ -437,6 +473,22 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let node = &res.node;
     for w in node.warnings() {
         eprintln!("reckon fuse: warning: {w}");
+    }
+    for w in feed.report() {
+        eprintln!("reckon fuse: warning: {w}");
+    }
+    for (topic, c) in node.inputs() {
+        crate::gnss::SkipReport {
+            total: c.used + c.rejected + c.skipped,
+            skipped: c.skipped,
+            reasons: c.skip_reasons.clone(),
+        }
+        .warn(
+            "reckon fuse",
+            topic,
+            "skipped messages are never fused; fix the covariances or frames named, or give \
+             the missing --tf",
+        );
     }
     let Some(last) = node.latest() else {
         let topics: Vec<String> = config
@@ -484,6 +536,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "covariance_repairs": node.filter().repairs(),
         "warnings": warnings.iter().chain(node.warnings()).collect::<Vec<_>>(),
     });
+    let gnss = feed.json();
+    if gnss.as_object().is_some_and(|o| !o.is_empty()) {
+        summary["gnss"] = gnss;
+    }
     if config.reset_on_time_jump {
         summary["resets"] = serde_json::json!(node.resets());
     }

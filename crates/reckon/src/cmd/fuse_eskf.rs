@@ -120,8 +120,13 @@ pub fn run(args: &Args, mut outputs: crate::outputs::Outputs) -> anyhow::Result<
     if !args.tf.is_empty() {
         bail!("--tf is not used by the ESKF: it reads base_link → imu_link from /tf_static");
     }
-    let cfg = eskf_config(args)?;
+    let mut cfg = eskf_config(args)?;
+    if let Some(t) = &args.gnss_topic {
+        cfg.topics.gnss = t.clone();
+    }
+    let mut outages = crate::gnss_feed::Outages::parse(&args.gnss_outage)?;
     cfg.validate().map_err(|e| anyhow!("{e}"))?;
+    let gnss_topic = cfg.topics.gnss.clone();
     let mut node = EskfNode::new(cfg);
     let frames = FilterConfig::default();
     let mut out = match &args.output {
@@ -134,6 +139,9 @@ pub fn run(args: &Args, mut outputs: crate::outputs::Outputs) -> anyhow::Result<
     for_each_record(&args.input, &topic_map(&args.remap)?, |rec| {
         records += 1;
         truth.add_record(rec);
+        if outages.withhold(rec, &gnss_topic) {
+            return Ok(());
+        }
         if let Some(e) = node.process(rec) {
             let rl = e.to_rl_estimate();
             estimates += 1;

@@ -42,6 +42,38 @@ pub struct Args {
     /// Write the self-contained HTML report here.
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// Instead of simulating: one real recording, with GNSS withheld in outage windows
+    /// (needs --gnss-topic and --outage or --outages).
+    #[arg(long, requires = "gnss_topic")]
+    pub recording: Option<PathBuf>,
+    #[command(flatten)]
+    pub real: RecordingArgs,
+}
+
+/// `study --recording` options.
+#[derive(clap::Args)]
+pub struct RecordingArgs {
+    /// GNSS topic of the recording (sensor_msgs/NavSatFix or nav_msgs/Odometry).
+    #[arg(long)]
+    pub gnss_topic: Option<String>,
+    /// An outage window START:END (seconds from the first record). Repeatable.
+    #[arg(long = "outage", value_name = "START:END", conflicts_with = "outages")]
+    pub outage: Vec<String>,
+    /// Periodic outages "every=P,length=L": windows [kP, kP+L) for k = 1, 2, …
+    #[arg(long)]
+    pub outages: Option<String>,
+    /// Reference topic (default: the GNSS topic itself, withheld fixes included).
+    #[arg(long)]
+    pub truth_topic: Option<String>,
+    /// Static transform "PARENT CHILD X Y Z ROLL PITCH YAW" (as for fuse). Repeatable.
+    #[arg(long = "tf")]
+    pub tf: Vec<String>,
+    /// Rename a recorded topic, `FROM:=TO` (as for fuse). Repeatable.
+    #[arg(long = "remap")]
+    pub remap: Vec<String>,
+    /// IMU grade the ESKF's noise model assumes (ideal, cheap, industrial, tactical).
+    #[arg(long, default_value = "industrial")]
+    pub imu_profile: String,
 }
 
 /// Parses filter names; empty means all.
@@ -98,15 +130,60 @@ fn write_csv(result: &study::StudyResult, path: &Path, outputs: &mut Outputs) ->
     outputs.write(path, s.as_bytes())
 }
 
-pub fn run(args: Args) -> Result<()> {
+fn recording_study(
+    path: &Path,
+    args: &Args,
+    drift_times_s: Vec<f64>,
+) -> Result<study::StudyResult> {
+    let r = &args.real;
+    let map = crate::cmd::fuse::topic_map(&r.remap)?;
+    let gnss_topic = r.gnss_topic.clone().unwrap_or_default();
+    let outages = match &r.outages {
+        Some(spec) => {
+            let duration = crate::study_recording::recording_duration_s(path)?;
+            crate::study_recording::periodic_outages(spec, duration)?
+        }
+        None => crate::gnss_feed::Outages::parse(&r.outage)?.windows,
+    };
+    if outages.is_empty() {
+        anyhow::bail!("--recording: give --outage START:END or --outages every=P,length=L");
+    }
+    let spec = crate::study_recording::RecordingSpec {
+        gnss_topic,
+        truth_topic: r.truth_topic.clone(),
+        outages,
+        filters: parse_filters(&args.filters)?,
+        sensors: args.sensors.iter().map(|s| s.trim().to_string()).collect(),
+        drift_times_s,
+        tfs: r
+            .tf
+            .iter()
+            .map(|s| crate::cmd::fuse::parse_tf(s))
+            .collect::<Result<_>>()?,
+        imu_profile: r.imu_profile.clone(),
+    };
+    crate::study_recording::run(path, &map, spec)
+}
+
+fn claim_outputs(args: &Args, input: &Path) -> Result<Outputs> {
     let mut outputs = Outputs::new();
-    outputs.input(Path::new(&args.scenario));
+    outputs.input(input);
     for (flag, path) in [("--report", &args.report), ("--csv", &args.csv)] {
         if let Some(p) = path {
             outputs.claim(flag, p)?;
         }
     }
+    Ok(outputs)
+}
+
+pub fn run(args: Args) -> Result<()> {
     let drift_times = crate::limits::drift_times("--drift-times", &args.drift_times)?;
+    if let Some(path) = &args.recording {
+        let outputs = claim_outputs(&args, path)?;
+        let result = recording_study(path, &args, drift_times)?;
+        return output(&args, &result, outputs);
+    }
+    let outputs = claim_outputs(&args, Path::new(&args.scenario))?;
     let scenario = reckon_sim::load_scenario(&args.scenario)?;
     let spec = StudySpec {
         base_seed: args.seed.unwrap_or(scenario.seed),
@@ -123,25 +200,29 @@ pub fn run(args: Args) -> Result<()> {
     let pb = seed_progress(spec.seeds);
     let result = study::run(spec, &|| pb.inc(1))?;
     pb.finish_and_clear();
+    output(&args, &result, outputs)
+}
+
+fn output(args: &Args, result: &study::StudyResult, mut outputs: Outputs) -> Result<()> {
     if let Some(path) = &args.report {
         write_report(
-            &result,
+            result,
             path,
             &format!("reckon study: {}", result.spec.scenario.name),
             &mut outputs,
         )?;
     }
     if let Some(path) = &args.csv {
-        write_csv(&result, path, &mut outputs)?;
+        write_csv(result, path, &mut outputs)?;
     }
     outputs.commit()?;
     if let Some(path) = &args.report {
         eprintln!("report written to {}", path.display());
     }
     if args.json {
-        crate::stdout::println(&study::to_json(&result).to_string())?;
+        crate::stdout::println(&study::to_json(result).to_string())?;
     } else {
-        crate::stdout::print(&study::drift_table_markdown(&result))?;
+        crate::stdout::print(&study::drift_table_markdown(result))?;
         eprintln!("{} runs in {:.2} s", result.runs.len(), result.wall_s);
     }
     Ok(())

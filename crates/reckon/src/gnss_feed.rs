@@ -1,0 +1,401 @@
+//! The GNSS side of a replay, between the recording and a filter: outage windows
+//! (`--gnss-outage START:END`, seconds from the first record) that withhold GNSS messages, and
+//! for NavSatFix topics the navsat_transform node (`reckon_filter::navsat`) that turns fixes into
+//! the `odometry/gps` messages an rl EKF/UKF fuses, fed back with the filter's own output.
+
+use anyhow::{Context, bail};
+use reckon_core::msg::{Message, Record};
+use reckon_filter::navsat::{Heading, Navsat, NavsatConfig, Projection};
+use reckon_filter::{Estimate, FilterConfig};
+use std::path::Path;
+
+/// GNSS outage windows, seconds from the recording's first record, half-open [start, end).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Outages {
+    pub windows: Vec<(f64, f64)>,
+    start_ns: Option<i64>,
+    /// GNSS messages withheld so far.
+    pub withheld: u64,
+}
+
+impl Outages {
+    /// Parses `START:END` values.
+    pub fn parse(values: &[String]) -> anyhow::Result<Outages> {
+        let mut windows = Vec::new();
+        for v in values {
+            let (a, b) = v
+                .split_once(':')
+                .with_context(|| format!("--gnss-outage {v}: expected START:END (seconds)"))?;
+            let parse = |s: &str| {
+                s.trim()
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|x| x.is_finite() && *x >= 0.0)
+                    .with_context(|| {
+                        format!("--gnss-outage {v}: '{s}' is not a non-negative number of seconds")
+                    })
+            };
+            let (s, e) = (parse(a)?, parse(b)?);
+            if e <= s {
+                bail!("--gnss-outage {v}: END must be after START");
+            }
+            windows.push((s, e));
+        }
+        Ok(Outages::from_windows(windows))
+    }
+
+    pub fn from_windows(windows: Vec<(f64, f64)>) -> Outages {
+        Outages {
+            windows,
+            start_ns: None,
+            withheld: 0,
+        }
+    }
+
+    /// Notes the clock (every record passes here first) and returns the seconds since the
+    /// first record.
+    pub fn observe(&mut self, log_time_ns: i64) -> f64 {
+        let start = *self.start_ns.get_or_insert(log_time_ns);
+        (log_time_ns - start) as f64 * 1e-9
+    }
+
+    /// Whether `t` (s from the start) lies in a window.
+    pub fn covers(&self, t: f64) -> bool {
+        self.windows.iter().any(|(s, e)| t >= *s && t < *e)
+    }
+
+    /// Notes the clock and says whether `rec` is a GNSS message (on `gnss_topic`) to withhold
+    /// (counted). The record filter every replay loop applies, whatever the filter.
+    pub fn withhold(&mut self, rec: &Record, gnss_topic: &str) -> bool {
+        let t = self.observe(rec.log_time_ns);
+        let w = same_topic(&rec.topic, gnss_topic) && self.covers(t);
+        if w {
+            self.withheld += 1;
+        }
+        w
+    }
+
+    /// The first record's log time, once seen.
+    pub fn start_ns(&self) -> Option<i64> {
+        self.start_ns
+    }
+}
+
+/// The message type a topic carries (from the container's index, else its first message).
+pub fn topic_type(
+    input: &Path,
+    map: &reckon_io::TopicMap,
+    topic: &str,
+) -> anyhow::Result<Option<String>> {
+    let rec = reckon_io::open_recording(input)?.with_topic_map(map.clone());
+    if let Some(t) = rec.topics().iter().find(|t| t.topic == topic) {
+        return Ok(Some(t.type_name.clone()));
+    }
+    for r in rec {
+        let r = r?;
+        if r.topic == topic {
+            return Ok(Some(r.msg.ros2_type().to_string()));
+        }
+    }
+    Ok(None)
+}
+
+/// Topic names compared without a leading `/`.
+pub fn same_topic(a: &str, b: &str) -> bool {
+    a.trim_start_matches('/') == b.trim_start_matches('/')
+}
+
+/// Whether a type name is sensor_msgs/NavSatFix (ROS 1 or ROS 2 spelling).
+pub fn is_navsat_type(t: &str) -> bool {
+    t.ends_with("NavSatFix")
+}
+
+/// navsat_transform fed from the recording and the filter.
+pub struct NavsatFeed {
+    pub navsat: Navsat,
+    pub fix_topic: String,
+    pub imu_topic: String,
+    pub out_topic: String,
+}
+
+/// What stands between the recording and the filter.
+pub struct GnssFeed {
+    pub outages: Outages,
+    /// The GNSS topic (NavSatFix or Odometry) that outages apply to.
+    pub gnss_topic: Option<String>,
+    pub navsat: Option<NavsatFeed>,
+}
+
+/// The topic in `cfg` that reads navsat's output: one named `odometry/gps` (any namespace),
+/// else the first odometry input whose name mentions gps.
+pub fn navsat_output_topic(cfg: &FilterConfig) -> Option<String> {
+    let key = |t: &str| t.trim_start_matches('/').to_string();
+    cfg.sensors
+        .iter()
+        .find(|s| key(&s.topic) == "odometry/gps" || s.topic.ends_with("/odometry/gps"))
+        .or_else(|| {
+            cfg.sensors
+                .iter()
+                .find(|s| s.kind == reckon_filter::SensorKind::Odom && s.topic.contains("gps"))
+        })
+        .map(|s| s.topic.clone())
+}
+
+/// navsat settings for a `+gnss` preset fed NavSatFix: local ENU about the first good fix,
+/// heading from the course over ground after 20 m of fixes (presets have no world-referenced
+/// heading), z = 0 in two_d_mode.
+pub fn preset_navsat_config(cfg: &FilterConfig) -> NavsatConfig {
+    NavsatConfig {
+        frequency_hz: cfg.frequency.max(1.0),
+        heading: Heading::CourseOverGround {
+            min_distance_m: 20.0,
+        },
+        projection: Projection::LocalEnu,
+        zero_altitude: cfg.two_d_mode,
+        ..NavsatConfig::default()
+    }
+}
+
+impl GnssFeed {
+    /// The records to hand the filter for one recorded record (in order): navsat outputs due by
+    /// its log time, then the record itself unless it is a withheld or consumed GNSS message.
+    pub fn input(&mut self, rec: &Record, out: &mut Vec<Record>) {
+        let withheld = match self.gnss_topic.as_deref() {
+            Some(g) => self.outages.withhold(rec, g),
+            None => {
+                self.outages.observe(rec.log_time_ns);
+                false
+            }
+        };
+        let Some(feed) = self.navsat.as_mut() else {
+            if !withheld {
+                out.push(rec.clone());
+            }
+            return;
+        };
+        let mut consumed = false;
+        match &rec.msg {
+            Message::NavSatFix(f) if same_topic(&rec.topic, &feed.fix_topic) => {
+                consumed = true;
+                if !withheld {
+                    feed.navsat.on_fix(f);
+                }
+            }
+            Message::Imu(i) if same_topic(&rec.topic, &feed.imu_topic) => feed.navsat.on_imu(i),
+            Message::Tf(v) if rec.topic.ends_with("tf_static") => {
+                for t in v {
+                    let _ = feed.navsat.add_transform(t);
+                }
+            }
+            _ => {}
+        }
+        for o in feed.navsat.advance(rec.log_time_ns) {
+            out.push(Record {
+                topic: feed.out_topic.clone(),
+                log_time_ns: rec.log_time_ns,
+                msg: Message::Odometry(o),
+            });
+        }
+        if !consumed && !withheld {
+            out.push(rec.clone());
+        }
+    }
+
+    /// Hands navsat the filter's output (rl's `odometry/filtered` input).
+    pub fn estimate(&mut self, e: &Estimate, cfg: &FilterConfig) {
+        if let Some(feed) = self.navsat.as_mut() {
+            feed.navsat
+                .on_odometry(&crate::cmd::fuse::estimate_to_odometry(e, cfg));
+        }
+    }
+
+    /// Lines for stderr: withheld messages, navsat skips and warnings.
+    pub fn report(&self) -> Vec<String> {
+        let mut lines = Vec::new();
+        if !self.outages.windows.is_empty() {
+            lines.push(format!(
+                "GNSS outages withheld {} message(s) on {}",
+                self.outages.withheld,
+                self.gnss_topic.as_deref().unwrap_or("(no GNSS topic)")
+            ));
+        }
+        if let Some(feed) = &self.navsat {
+            let c = feed.navsat.counts();
+            let skipped: u64 = c.skipped.values().sum();
+            let report = crate::gnss::SkipReport {
+                total: c.fixes,
+                skipped,
+                reasons: c.skipped.clone(),
+            };
+            if let Some(m) = report.message(
+                &feed.fix_topic,
+                "fixes without a fix (status < 0) or with bad values are never fused; check \
+                 the receiver, the datum and --datum",
+            ) {
+                lines.push(m);
+            }
+            if c.unknown_covariance > 0 {
+                lines.push(format!(
+                    "{}: {} fix(es) have covariance type UNKNOWN: fused with σ = {} m \
+                     horizontally, {} m vertically",
+                    feed.fix_topic,
+                    c.unknown_covariance,
+                    reckon_core::geodesy::UNKNOWN_FIX_SIGMA_HORIZONTAL_M,
+                    reckon_core::geodesy::UNKNOWN_FIX_SIGMA_VERTICAL_M
+                ));
+            }
+            if c.fixes > 0 && feed.navsat.transform().is_none() {
+                lines.push(format!(
+                    "{}: navsat never computed its transform (it needs a good fix, the \
+                     filter's output and a heading: {:?}); no GNSS was fused",
+                    feed.fix_topic,
+                    feed.navsat.config().heading
+                ));
+            }
+            lines.extend(feed.navsat.warnings().iter().cloned());
+        }
+        lines
+    }
+
+    /// JSON summary of the GNSS side.
+    pub fn json(&self) -> serde_json::Value {
+        let mut j = serde_json::json!({});
+        if !self.outages.windows.is_empty() {
+            j["outages"] = serde_json::json!(self.outages.windows);
+            j["withheld"] = serde_json::json!(self.outages.withheld);
+        }
+        if let Some(feed) = &self.navsat {
+            let c = feed.navsat.counts();
+            j["navsat"] = serde_json::json!({
+                "fix_topic": feed.fix_topic,
+                "output_topic": feed.out_topic,
+                "fixes": c.fixes,
+                "published": c.published,
+                "skipped": c.skipped,
+                "unknown_covariance": c.unknown_covariance,
+                "transform": feed.navsat.transform().map(|t| serde_json::json!({
+                    "yaw": t.yaw, "x": t.translation.x, "y": t.translation.y, "z": t.translation.z
+                })),
+            });
+        }
+        j
+    }
+}
+
+/// Builds the GNSS side of an rl-filter replay from the `fuse` flags, adjusting `config` (a
+/// preset's GNSS input topic). Returns the feed and warnings.
+pub fn build_feed(
+    args: &crate::cmd::fuse::Args,
+    config: &mut FilterConfig,
+    tfs: &[reckon_core::msg::TransformStamped],
+    map: &reckon_io::TopicMap,
+) -> anyhow::Result<(GnssFeed, Vec<String>)> {
+    let outages = Outages::parse(&args.gnss_outage)?;
+    let mut warnings = Vec::new();
+    let frames = || -> anyhow::Result<reckon_filter::frames::FrameGraph> {
+        let mut g = reckon_filter::frames::FrameGraph::new();
+        for t in tfs {
+            g.insert(t).map_err(|e| anyhow::anyhow!("--tf: {e}"))?;
+        }
+        Ok(g)
+    };
+    if let Some(path) = &args.navsat {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read navsat parameters {}", path.display()))?;
+        let (ncfg, w) = NavsatConfig::from_rl_yaml(&text, None)
+            .with_context(|| format!("navsat parameters {}", path.display()))?;
+        warnings.extend(w.into_iter().map(|w| format!("{}: {w}", path.display())));
+        let out_topic = navsat_output_topic(config).with_context(|| {
+            format!(
+                "--navsat {}: the filter configuration has no input for navsat's output: add \
+                 e.g. odom1: odometry/gps with odom1_config x, y (rl's usual set-up)",
+                path.display()
+            )
+        })?;
+        let fix_topic = args.gnss_topic.clone().unwrap_or_else(|| "gps/fix".into());
+        let feed = NavsatFeed {
+            navsat: Navsat::new(ncfg, frames()?),
+            fix_topic: fix_topic.clone(),
+            imu_topic: "imu/data".into(),
+            out_topic,
+        };
+        return Ok((
+            GnssFeed {
+                outages,
+                gnss_topic: Some(fix_topic),
+                navsat: Some(feed),
+            },
+            warnings,
+        ));
+    }
+    let preset_gps = reckon_core::msg::topics::GPS;
+    let preset_has_gnss = args.sensors.as_deref().is_some_and(|s| s.contains("+gnss"));
+    let Some(topic) = args.gnss_topic.clone() else {
+        // outages apply to the configured GNSS input, if any
+        let gnss_topic = if preset_has_gnss {
+            Some(preset_gps.to_string())
+        } else {
+            navsat_output_topic(config)
+        };
+        if !outages.windows.is_empty() && gnss_topic.is_none() {
+            bail!("--gnss-outage: no GNSS input to withhold (give --gnss-topic)");
+        }
+        return Ok((
+            GnssFeed {
+                outages,
+                gnss_topic,
+                navsat: None,
+            },
+            warnings,
+        ));
+    };
+    let kind = topic_type(&args.input, map, &topic)?.with_context(|| {
+        format!(
+            "--gnss-topic {topic}: {} has no such topic",
+            args.input.display()
+        )
+    })?;
+    if is_navsat_type(&kind) {
+        if args.config.is_some() {
+            bail!(
+                "--gnss-topic {topic} carries NavSatFix: with an rl --config give its \
+                 navsat_transform parameters too (--navsat navsat.yaml), as rl needs them"
+            );
+        }
+        if !preset_has_gnss {
+            bail!("--gnss-topic {topic}: the sensor set has no +gnss");
+        }
+        let feed = NavsatFeed {
+            navsat: Navsat::new(preset_navsat_config(config), frames()?),
+            fix_topic: topic.clone(),
+            imu_topic: String::new(),
+            out_topic: preset_gps.to_string(),
+        };
+        return Ok((
+            GnssFeed {
+                outages,
+                gnss_topic: Some(topic),
+                navsat: Some(feed),
+            },
+            warnings,
+        ));
+    }
+    if !kind.contains("Odometry") {
+        bail!("--gnss-topic {topic} carries {kind}: expected nav_msgs/Odometry or sensor_msgs/NavSatFix");
+    }
+    if preset_has_gnss {
+        for s in config.sensors.iter_mut().filter(|s| s.topic == preset_gps) {
+            s.topic = topic.clone();
+        }
+    } else if args.sensors.is_some() {
+        bail!("--gnss-topic {topic}: the sensor set has no +gnss");
+    }
+    Ok((
+        GnssFeed {
+            outages,
+            gnss_topic: Some(topic),
+            navsat: None,
+        },
+        warnings,
+    ))
+}

@@ -1,0 +1,421 @@
+//! `reckon study --recording`: the sensor-set × filter matrix on one real recording, with GNSS
+//! withheld in outage windows (thesis table 4.1 on a real drive).
+//!
+//! Every (sensor set, filter) run replays the whole recording once with every outage window
+//! applied (GNSS comes back between them). The reference is `--truth-topic` when given, else
+//! the GNSS topic itself, all of it (the withheld fixes included): NavSatFix fixes in local ENU
+//! about the first good fix, or the Odometry positions.
+//!
+//! **Drift** t seconds into an outage starting at s: the estimate is first aligned onto the
+//! reference by the planar rigid least-squares fit (yaw and x/y translation) of the matched
+//! pairs *outside* every outage window, where the filter fused GNSS, so a filter whose frame is
+//! not the reference's (odom vs ENU) is compared fairly. The drift is then the horizontal
+//! distance between the aligned estimate and the first reference sample at or after s + t
+//! (within 0.5 s). A time beyond the outage's end (GNSS is back) or the recording's has no value.
+//! Rows give the mean and the 95th percentile (numpy's linear rule) over the outages that have a
+//! value; `seeds` in the shared study output counts those outages.
+
+use crate::fusion::{self, FilterName};
+use crate::gnss_feed::{GnssFeed, NavsatFeed, Outages, is_navsat_type, preset_navsat_config};
+use crate::study::{RunResult, Row, Showcase, Spread, StudyResult, StudySpec};
+use anyhow::{Context, Result, anyhow, bail};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use reckon_core::geodesy::{Datum, FixOptions, FixStream};
+use reckon_core::msg::{Message, Record, TransformStamped};
+use reckon_eval::{Alignment, AssociationOptions, Trajectory, associated, percentile};
+use reckon_filter::eskf::EskfConfig;
+use reckon_filter::{Estimate, FilterKind, Node};
+use std::path::Path;
+
+/// What a recording study runs.
+pub struct RecordingSpec {
+    pub gnss_topic: String,
+    pub truth_topic: Option<String>,
+    /// Outage windows, seconds from the first record.
+    pub outages: Vec<(f64, f64)>,
+    pub filters: Vec<FilterName>,
+    pub sensors: Vec<String>,
+    pub drift_times_s: Vec<f64>,
+    pub tfs: Vec<TransformStamped>,
+    pub imu_profile: String,
+}
+
+/// Parses `every=P,length=L` into windows [kP, kP + L) for k ≥ 1 that start before `duration_s`.
+pub fn periodic_outages(spec: &str, duration_s: f64) -> Result<Vec<(f64, f64)>> {
+    let (mut every, mut length) = (None, None);
+    for part in spec.split(',') {
+        let (k, v) = part
+            .split_once('=')
+            .with_context(|| format!("--outages {spec}: expected every=P,length=L"))?;
+        let v: f64 = v
+            .trim()
+            .parse()
+            .ok()
+            .filter(|x: &f64| x.is_finite() && *x > 0.0)
+            .with_context(|| format!("--outages {spec}: '{v}' is not a positive number of seconds"))?;
+        match k.trim() {
+            "every" => every = Some(v),
+            "length" => length = Some(v),
+            other => bail!("--outages {spec}: unknown key '{other}' (every, length)"),
+        }
+    }
+    let (Some(p), Some(l)) = (every, length) else {
+        bail!("--outages {spec}: give both every=P and length=L");
+    };
+    if l >= p {
+        bail!("--outages {spec}: length must be shorter than the period (GNSS must come back)");
+    }
+    let mut out = Vec::new();
+    let mut s = p;
+    while s < duration_s {
+        out.push((s, s + l));
+        s += p;
+    }
+    Ok(out)
+}
+
+/// Seconds between a recording's first and last record (log time).
+pub fn recording_duration_s(path: &Path) -> Result<f64> {
+    let (mut first, mut last) = (None, None);
+    for r in reckon_io::open_recording(path)? {
+        let r = r?;
+        first.get_or_insert(r.log_time_ns);
+        last = Some(r.log_time_ns);
+    }
+    match (first, last) {
+        (Some(a), Some(b)) => Ok((b - a) as f64 * 1e-9),
+        _ => bail!("{}: no messages", path.display()),
+    }
+}
+
+/// The reference trajectory (positions) of `topic` in memory.
+fn reference(records: &[Record], topic: &str) -> Result<Trajectory> {
+    let mut stream = FixStream::new(Datum::FirstGoodFix, FixOptions::default())
+        .map_err(|e| anyhow!("{e}"))?;
+    let mut rows = Vec::new();
+    for r in records.iter().filter(|r| r.topic == topic) {
+        match &r.msg {
+            Message::NavSatFix(f) => {
+                if let Some(e) = stream.push(f) {
+                    rows.push((e.stamp_ns, e.position));
+                }
+            }
+            Message::Odometry(o) => rows.push((o.header.stamp_ns, o.pose.pose.position)),
+            Message::PoseWithCovarianceStamped(p) => {
+                rows.push((p.header.stamp_ns, p.pose.pose.position))
+            }
+            Message::PoseStamped(p) => rows.push((p.header.stamp_ns, p.pose.position)),
+            other => bail!(
+                "reference topic {topic} carries {}, not fixes or poses",
+                other.ros2_type()
+            ),
+        }
+    }
+    crate::gnss::SkipReport::from_stream(&stream).warn(
+        "reckon study",
+        topic,
+        "those fixes are not used as reference",
+    );
+    if rows.is_empty() {
+        bail!("reference topic {topic}: no usable message");
+    }
+    rows.sort_by_key(|r| r.0);
+    rows.dedup_by_key(|r| r.0);
+    Ok(Trajectory::new(
+        rows.iter().map(|r| reckon_core::time::ns_to_s(r.0)).collect(),
+        rows.iter()
+            .map(|r| Isometry3::from_parts(Translation3::from(r.1), UnitQuaternion::identity()))
+            .collect(),
+    )?)
+}
+
+/// Runs one filter with one sensor set over the records, GNSS withheld in `outages`.
+fn fuse(
+    filter: FilterName,
+    sensors: &str,
+    spec: &RecordingSpec,
+    gnss_is_navsat: bool,
+    records: &[Record],
+) -> Result<Vec<Estimate>> {
+    let outages = Outages::from_windows(spec.outages.clone());
+    if filter == FilterName::Eskf {
+        let mut cfg = EskfConfig::for_sensor_set(sensors, fusion::eskf_profile(&spec.imu_profile))
+            .map_err(|e| anyhow!("sensor set '{sensors}': {e}"))?;
+        cfg.topics.gnss = spec.gnss_topic.clone();
+        let mut outages = outages;
+        let mut input = Vec::with_capacity(records.len() + 1);
+        if !spec.tfs.is_empty() {
+            input.push(Record {
+                topic: cfg.topics.tf_static.clone(),
+                log_time_ns: records.first().map(|r| r.log_time_ns).unwrap_or(0),
+                msg: Message::Tf(spec.tfs.clone()),
+            });
+        }
+        for r in records {
+            if !outages.withhold(r, &spec.gnss_topic) {
+                input.push(r.clone());
+            }
+        }
+        let run = reckon_filter::eskf::run(&cfg, &input).map_err(|e| anyhow!("{e}"))?;
+        return Ok(run.estimates.iter().map(|e| e.to_rl_estimate()).collect());
+    }
+    let kind = if filter == FilterName::Ekf {
+        FilterKind::Ekf
+    } else {
+        FilterKind::Ukf
+    };
+    let mut config =
+        reckon_filter::preset(sensors).map_err(|e| anyhow!("sensor set '{sensors}': {e}"))?;
+    let gnss_sensor = reckon_core::msg::topics::GPS;
+    let mut navsat = None;
+    if sensors.contains("+gnss") {
+        if gnss_is_navsat {
+            let mut frames = reckon_filter::frames::FrameGraph::new();
+            for t in &spec.tfs {
+                frames.insert(t).map_err(|e| anyhow!("--tf: {e}"))?;
+            }
+            navsat = Some(NavsatFeed {
+                navsat: reckon_filter::navsat::Navsat::new(preset_navsat_config(&config), frames),
+                fix_topic: spec.gnss_topic.clone(),
+                imu_topic: String::new(),
+                out_topic: gnss_sensor.to_string(),
+            });
+        } else {
+            for s in config.sensors.iter_mut().filter(|s| s.topic == gnss_sensor) {
+                s.topic = spec.gnss_topic.clone();
+            }
+        }
+    }
+    let mut feed = GnssFeed {
+        outages,
+        gnss_topic: Some(spec.gnss_topic.clone()),
+        navsat,
+    };
+    let mut node = Node::new(config.clone(), kind, &spec.tfs).map_err(|e| anyhow!("{e}"))?;
+    let mut estimates = Vec::new();
+    let mut fed = Vec::new();
+    for r in records {
+        fed.clear();
+        feed.input(r, &mut fed);
+        for x in &fed {
+            for e in node.process(x) {
+                feed.estimate(&e, &config);
+                estimates.push(e);
+            }
+        }
+    }
+    estimates.extend(node.finish());
+    for w in feed.report() {
+        eprintln!("reckon study: warning: {filter} on {sensors}: {w}");
+    }
+    Ok(estimates)
+}
+
+/// Drift of one run at each (outage, drift time); `t0` = first record time (s).
+pub fn outage_drifts(
+    est: &Trajectory,
+    reference: &Trajectory,
+    outages: &[(f64, f64)],
+    drift_times_s: &[f64],
+    t0: f64,
+) -> Result<(Vec<Vec<Option<f64>>>, Trajectory)> {
+    let opts = AssociationOptions {
+        max_diff_s: 0.1,
+        offset_s: 0.0,
+    };
+    let (e, r) = associated(est, reference, &opts);
+    let inside = |t: f64| outages.iter().any(|(s, en)| t >= t0 + s && t < t0 + en);
+    let keep: Vec<usize> = (0..r.len()).filter(|&i| !inside(r.stamps[i])).collect();
+    if keep.len() < 3 {
+        bail!("fewer than 3 estimate/reference pairs outside the outages: cannot align");
+    }
+    let sim = reckon_eval::align::alignment_for(&e.select(&keep), &r.select(&keep), Alignment::Se2)?;
+    let aligned = sim.apply_to(&e);
+    let drifts = outages
+        .iter()
+        .map(|(s, en)| {
+            drift_times_s
+                .iter()
+                .map(|dt| {
+                    if *dt > en - s {
+                        return None;
+                    }
+                    let target = t0 + s + dt;
+                    let i = r.stamps.iter().position(|&t| t >= target)?;
+                    if r.stamps[i] - target > 0.5 {
+                        return None;
+                    }
+                    let d = aligned.poses[i].translation.vector - r.poses[i].translation.vector;
+                    Some(d.xy().norm())
+                })
+                .collect()
+        })
+        .collect();
+    Ok((drifts, aligned))
+}
+
+/// Runs the study on one recording (topics already renamed).
+pub fn run(path: &Path, map: &reckon_io::TopicMap, spec: RecordingSpec) -> Result<StudyResult> {
+    let clock = std::time::Instant::now();
+    let recording = reckon_io::open_recording(path)?.with_topic_map(map.clone());
+    recording.require_topics(&[spec.gnss_topic.as_str()])?;
+    let records: Vec<Record> = recording.collect::<Result<_, _>>()?;
+    let Some(first) = records.first() else {
+        bail!("{}: no messages", path.display());
+    };
+    let t0 = reckon_core::time::ns_to_s(first.log_time_ns);
+    let gnss_is_navsat = records
+        .iter()
+        .find(|r| r.topic == spec.gnss_topic)
+        .is_some_and(|r| is_navsat_type(r.msg.ros2_type()));
+    let ref_topic = spec.truth_topic.clone().unwrap_or(spec.gnss_topic.clone());
+    let reference = reference(&records, &ref_topic)?;
+    for s in &spec.sensors {
+        fusion::check_sensor_set(s)?;
+    }
+    let mut runs = Vec::new();
+    let mut show = Vec::new();
+    for sensors in &spec.sensors {
+        for &filter in &spec.filters {
+            let c = std::time::Instant::now();
+            let est = fuse(filter, sensors, &spec, gnss_is_navsat, &records)
+                .with_context(|| format!("{filter} on {sensors}"))?;
+            let filter_wall_s = c.elapsed().as_secs_f64();
+            let traj = fusion::trajectory_of(&est)?;
+            let (drifts, aligned) =
+                outage_drifts(&traj.trajectory, &reference, &spec.outages, &spec.drift_times_s, t0)
+                    .with_context(|| format!("{filter} on {sensors}"))?;
+            for (k, d) in drifts.into_iter().enumerate() {
+                runs.push(RunResult {
+                    seed_index: k,
+                    sensors: sensors.clone(),
+                    filter,
+                    drift_m: d,
+                    anees: None,
+                    filter_wall_s,
+                });
+            }
+            show.push((sensors.clone(), filter, aligned, traj.forward_speed));
+        }
+    }
+    let rows = summarize(&spec, &runs);
+    let mut scenario = reckon_sim::Scenario::builtin("straight")
+        .ok_or_else(|| anyhow!("built-in scenario missing"))?;
+    scenario.name = format!("recording {}", path.display());
+    scenario.description = format!(
+        "{} GNSS outage(s) on {} ({}), drift against {}",
+        spec.outages.len(),
+        spec.gnss_topic,
+        spec.outages
+            .iter()
+            .map(|(s, e)| format!("{s}–{e} s"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        ref_topic
+    );
+    let truth_speed = vec![0.0; reference.len()];
+    Ok(StudyResult {
+        spec: StudySpec {
+            scenario,
+            seeds: spec.outages.len(),
+            base_seed: 0,
+            filters: spec.filters.clone(),
+            sensors: spec.sensors.clone(),
+            drift_times_s: spec.drift_times_s.clone(),
+        },
+        rows,
+        runs,
+        showcase: Some(Showcase {
+            truth: reference,
+            truth_speed,
+            runs: show,
+        }),
+        wall_s: clock.elapsed().as_secs_f64(),
+    })
+}
+
+/// Mean and p95 over the outages that have a value at each time.
+fn summarize(spec: &RecordingSpec, runs: &[RunResult]) -> Vec<Row> {
+    let mut rows = Vec::new();
+    for sensors in &spec.sensors {
+        for &filter in &spec.filters {
+            let mine: Vec<&RunResult> = runs
+                .iter()
+                .filter(|r| &r.sensors == sensors && r.filter == filter)
+                .collect();
+            let drift = (0..spec.drift_times_s.len())
+                .map(|i| {
+                    let v: Vec<f64> = mine.iter().filter_map(|r| r.drift_m[i]).collect();
+                    Some(Spread {
+                        mean: v.iter().sum::<f64>() / v.len().max(1) as f64,
+                        p95: percentile(&v, 95.0)?,
+                    })
+                })
+                .collect();
+            rows.push(Row {
+                sensors: sensors.clone(),
+                filter,
+                seeds: mine.len(),
+                drift,
+                anees: None,
+            });
+        }
+    }
+    rows
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn periodic_outages_start_at_each_period() {
+        assert_eq!(
+            periodic_outages("every=90,length=45", 395.3).unwrap(),
+            vec![(90.0, 135.0), (180.0, 225.0), (270.0, 315.0), (360.0, 405.0)]
+        );
+        assert!(periodic_outages("every=10,length=10", 100.0).is_err());
+        assert!(periodic_outages("every=10", 100.0).is_err());
+        assert!(periodic_outages("each=10,length=2", 100.0).is_err());
+    }
+
+    #[test]
+    fn drift_is_measured_after_aligning_on_the_gnss_parts() {
+        // Reference: a straight line at 1 m/s along x. Estimate: the same line rotated by 90°
+        // and shifted (another frame), plus 0.1 m/s of extra along-track drift inside the
+        // outage 10–20 s. After alignment, the drift 5 s into the outage is 0.5 m.
+        let n = 301;
+        let stamps: Vec<f64> = (0..n).map(|k| 100.0 + k as f64 * 0.1).collect();
+        let pose = |x: f64, y: f64| {
+            Isometry3::from_parts(Translation3::new(x, y, 0.0), UnitQuaternion::identity())
+        };
+        let reference = Trajectory::new(
+            stamps.clone(),
+            stamps.iter().map(|t| pose(t - 100.0, 0.0)).collect(),
+        )
+        .unwrap();
+        let est = Trajectory::new(
+            stamps.clone(),
+            stamps
+                .iter()
+                .map(|t| {
+                    let s = t - 100.0;
+                    let extra = if (10.0..20.0).contains(&s) {
+                        0.1 * (s - 10.0)
+                    } else if s >= 20.0 {
+                        1.0
+                    } else {
+                        0.0
+                    };
+                    // after the outage GNSS pulls the estimate back: no extra error there
+                    let extra = if s >= 20.0 { 0.0 } else { extra };
+                    pose(5.0, 3.0 + s + extra)
+                })
+                .collect(),
+        )
+        .unwrap();
+        let (d, _) = outage_drifts(&est, &reference, &[(10.0, 20.0)], &[5.0, 30.0], 100.0).unwrap();
+        assert!((d[0][0].unwrap() - 0.5).abs() < 1e-6, "{:?}", d);
+        assert!(d[0][1].is_none(), "30 s is past the outage's end");
+    }
+}
