@@ -342,7 +342,10 @@ const GLOBAL_KEYS: &[&str] = &[
     "use_sim_time",
 ];
 
-pub(crate) fn select_params(v: Value, node: Option<&str>) -> Result<BTreeMap<String, Value>, ConfigError> {
+pub(crate) fn select_params(
+    v: Value,
+    node: Option<&str>,
+) -> Result<BTreeMap<String, Value>, ConfigError> {
     let Value::Map(top) = v else {
         return Err(ConfigError::Layout(
             "the parameter file is not a mapping of parameter names to values".into(),

@@ -32,9 +32,7 @@
 use crate::config::{ConfigError, Value};
 use crate::frames::FrameGraph;
 use nalgebra::{Matrix3, Matrix6, UnitQuaternion, Vector2, Vector3};
-use reckon_core::geodesy::{
-    self, FixOptions, LocalEnu, check_fix, fix_covariance, utm_from_wgs84,
-};
+use reckon_core::geodesy::{self, FixOptions, LocalEnu, check_fix, fix_covariance, utm_from_wgs84};
 use reckon_core::msg::{Header, Imu, NavSatFix, Odometry, Pose, PoseWithCovariance};
 use reckon_core::rotation::{normalize_quat, quat_from_rpy, rpy_from_quat, wrap_angle};
 use std::collections::BTreeMap;
@@ -47,7 +45,11 @@ pub enum Heading {
     /// The orientation of the odometry (`use_odometry_yaw`).
     OdometryYaw,
     /// `wait_for_datum` with `datum: [lat_deg, lon_deg, yaw_rad]`.
-    ManualDatum { lat_deg: f64, lon_deg: f64, yaw_rad: f64 },
+    ManualDatum {
+        lat_deg: f64,
+        lon_deg: f64,
+        yaw_rad: f64,
+    },
     /// reckon: fit T to the fixes and the filter's positions once the fixes span this distance.
     CourseOverGround { min_distance_m: f64 },
 }
@@ -195,7 +197,11 @@ impl NavsatConfig {
                         ));
                     }
                     if vals[0].abs() > 90.0 || vals[1].abs() > 180.0 {
-                        return Err(bad(k, v, "latitude must be in [-90, 90], longitude in [-180, 180]"));
+                        return Err(bad(
+                            k,
+                            v,
+                            "latitude must be in [-90, 90], longitude in [-180, 180]",
+                        ));
                     }
                     datum = Some((vals[0], vals[1], vals[2]));
                 }
@@ -484,7 +490,11 @@ impl Navsat {
             wrap_angle(r[2] - m[2]),
         ];
         let (s, c) = m[2].sin_cos();
-        self.heading = Some(quat_from_rpy(c * a[0] - s * a[1], s * a[0] + c * a[1], a[2]));
+        self.heading = Some(quat_from_rpy(
+            c * a[0] - s * a[1],
+            s * a[0] + c * a[1],
+            a[2],
+        ));
     }
 
     /// A GNSS fix.
@@ -524,11 +534,13 @@ impl Navsat {
         };
         let distance_m = (cartesian.xy() - d.point.xy()).norm();
         if distance_m > self.cfg.fix_options.max_datum_distance_m {
-            self.skip(geodesy::FixRejection::TooFarFromDatum {
-                distance_m,
-                limit_m: 0.0,
-            }
-            .kind());
+            self.skip(
+                geodesy::FixRejection::TooFarFromDatum {
+                    distance_m,
+                    limit_m: 0.0,
+                }
+                .kind(),
+            );
             return;
         }
         let (covariance, source) = fix_covariance(f, &self.cfg.fix_options);
@@ -574,10 +586,7 @@ impl Navsat {
     fn try_compute_transform(&mut self) {
         if let Heading::CourseOverGround { min_distance_m } = self.cfg.heading {
             self.transform = fit_planar(&self.cog_pairs, min_distance_m).map(|(yaw, t)| {
-                let z = self
-                    .odom_latest
-                    .map(|(p, _)| p.z)
-                    .unwrap_or(0.0)
+                let z = self.odom_latest.map(|(p, _)| p.z).unwrap_or(0.0)
                     - self.datum.as_ref().map(|d| d.point.z).unwrap_or(0.0);
                 CartesianToWorld {
                     yaw,
@@ -586,7 +595,8 @@ impl Navsat {
             });
             return;
         }
-        let (Some((p_w, q_w)), Some(q_i), Some(d)) = (self.odom_for_t, self.heading, self.datum.clone())
+        let (Some((p_w, q_w)), Some(q_i), Some(d)) =
+            (self.odom_for_t, self.heading, self.datum.clone())
         else {
             return;
         };
@@ -598,7 +608,11 @@ impl Navsat {
             r[2] + self.cfg.magnetic_declination_rad + self.cfg.yaw_offset_rad + d.convergence;
         let mut p_r = d.point;
         if !self.manual() {
-            let frame = self.fix.as_ref().map(|f| f.frame_id.clone()).unwrap_or_default();
+            let frame = self
+                .fix
+                .as_ref()
+                .map(|f| f.frame_id.clone())
+                .unwrap_or_default();
             let a = self.lever_arm(&frame);
             let rot = quat_from_rpy(r[0], r[1], theta);
             p_r -= rot * a;
@@ -692,7 +706,10 @@ pub fn fit_planar(
     min_distance_m: f64,
 ) -> Option<(f64, Vector2<f64>)> {
     let first = pairs.first()?.1;
-    if !pairs.iter().any(|(_, c)| (c - first).norm() >= min_distance_m) {
+    if !pairs
+        .iter()
+        .any(|(_, c)| (c - first).norm() >= min_distance_m)
+    {
         return None;
     }
     let n = pairs.len() as f64;

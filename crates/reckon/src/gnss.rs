@@ -127,11 +127,7 @@ impl SkipReport {
         SkipReport {
             total: s.seen,
             skipped: s.skipped_total(),
-            reasons: s
-                .skipped
-                .iter()
-                .map(|(k, v)| (k.to_string(), *v))
-                .collect(),
+            reasons: s.skipped.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
         }
     }
 

@@ -381,7 +381,9 @@ pub fn build_feed(
         ));
     }
     if !kind.contains("Odometry") {
-        bail!("--gnss-topic {topic} carries {kind}: expected nav_msgs/Odometry or sensor_msgs/NavSatFix");
+        bail!(
+            "--gnss-topic {topic} carries {kind}: expected nav_msgs/Odometry or sensor_msgs/NavSatFix"
+        );
     }
     if preset_has_gnss {
         for s in config.sensors.iter_mut().filter(|s| s.topic == preset_gps) {

@@ -17,7 +17,7 @@
 
 use crate::fusion::{self, FilterName};
 use crate::gnss_feed::{GnssFeed, NavsatFeed, Outages, is_navsat_type, preset_navsat_config};
-use crate::study::{RunResult, Row, Showcase, Spread, StudyResult, StudySpec};
+use crate::study::{Row, RunResult, Showcase, Spread, StudyResult, StudySpec};
 use anyhow::{Context, Result, anyhow, bail};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use reckon_core::geodesy::{Datum, FixOptions, FixStream};
@@ -52,7 +52,9 @@ pub fn periodic_outages(spec: &str, duration_s: f64) -> Result<Vec<(f64, f64)>> 
             .parse()
             .ok()
             .filter(|x: &f64| x.is_finite() && *x > 0.0)
-            .with_context(|| format!("--outages {spec}: '{v}' is not a positive number of seconds"))?;
+            .with_context(|| {
+                format!("--outages {spec}: '{v}' is not a positive number of seconds")
+            })?;
         match k.trim() {
             "every" => every = Some(v),
             "length" => length = Some(v),
@@ -90,8 +92,8 @@ pub fn recording_duration_s(path: &Path) -> Result<f64> {
 
 /// The reference trajectory (positions) of `topic` in memory.
 fn reference(records: &[Record], topic: &str) -> Result<Trajectory> {
-    let mut stream = FixStream::new(Datum::FirstGoodFix, FixOptions::default())
-        .map_err(|e| anyhow!("{e}"))?;
+    let mut stream =
+        FixStream::new(Datum::FirstGoodFix, FixOptions::default()).map_err(|e| anyhow!("{e}"))?;
     let mut rows = Vec::new();
     for r in records.iter().filter(|r| r.topic == topic) {
         match &r.msg {
@@ -122,7 +124,9 @@ fn reference(records: &[Record], topic: &str) -> Result<Trajectory> {
     rows.sort_by_key(|r| r.0);
     rows.dedup_by_key(|r| r.0);
     Ok(Trajectory::new(
-        rows.iter().map(|r| reckon_core::time::ns_to_s(r.0)).collect(),
+        rows.iter()
+            .map(|r| reckon_core::time::ns_to_s(r.0))
+            .collect(),
         rows.iter()
             .map(|r| Isometry3::from_parts(Translation3::from(r.1), UnitQuaternion::identity()))
             .collect(),
@@ -229,7 +233,8 @@ pub fn outage_drifts(
     if keep.len() < 3 {
         bail!("fewer than 3 estimate/reference pairs outside the outages: cannot align");
     }
-    let sim = reckon_eval::align::alignment_for(&e.select(&keep), &r.select(&keep), Alignment::Se2)?;
+    let sim =
+        reckon_eval::align::alignment_for(&e.select(&keep), &r.select(&keep), Alignment::Se2)?;
     let aligned = sim.apply_to(&e);
     let drifts = outages
         .iter()
@@ -282,9 +287,14 @@ pub fn run(path: &Path, map: &reckon_io::TopicMap, spec: RecordingSpec) -> Resul
                 .with_context(|| format!("{filter} on {sensors}"))?;
             let filter_wall_s = c.elapsed().as_secs_f64();
             let traj = fusion::trajectory_of(&est)?;
-            let (drifts, aligned) =
-                outage_drifts(&traj.trajectory, &reference, &spec.outages, &spec.drift_times_s, t0)
-                    .with_context(|| format!("{filter} on {sensors}"))?;
+            let (drifts, aligned) = outage_drifts(
+                &traj.trajectory,
+                &reference,
+                &spec.outages,
+                &spec.drift_times_s,
+                t0,
+            )
+            .with_context(|| format!("{filter} on {sensors}"))?;
             for (k, d) in drifts.into_iter().enumerate() {
                 runs.push(RunResult {
                     seed_index: k,
@@ -372,7 +382,12 @@ mod tests {
     fn periodic_outages_start_at_each_period() {
         assert_eq!(
             periodic_outages("every=90,length=45", 395.3).unwrap(),
-            vec![(90.0, 135.0), (180.0, 225.0), (270.0, 315.0), (360.0, 405.0)]
+            vec![
+                (90.0, 135.0),
+                (180.0, 225.0),
+                (270.0, 315.0),
+                (360.0, 405.0)
+            ]
         );
         assert!(periodic_outages("every=10,length=10", 100.0).is_err());
         assert!(periodic_outages("every=10", 100.0).is_err());

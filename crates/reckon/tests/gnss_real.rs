@@ -126,7 +126,11 @@ fn bad_fix_recording() -> PathBuf {
         "# topic: /odometry/wheel\n# type: nav_msgs/msg/Odometry\nt,frame_id,child_frame_id,twist.twist.linear.x\n",
     );
     for k in 0..=600 {
-        odom.push_str(&format!("{}.{:01},odom,base_link,1.0\n", 1000 + k / 10, k % 10));
+        odom.push_str(&format!(
+            "{}.{:01},odom,base_link,1.0\n",
+            1000 + k / 10,
+            k % 10
+        ));
     }
     std::fs::write(dir.join("wheel.csv"), odom).unwrap();
     let mut fix = String::from(

@@ -67,7 +67,10 @@ fn scenario(projection: Projection) -> (Navsat, Vec<Odometry>) {
     n.on_odometry(&odom(2.0, -1.0, 0.5));
     n.on_imu(&imu(0.3));
     n.on_fix(&fix(51.423_964, 5.494_271, 100.0));
-    assert!(n.advance(100_000_000).is_empty(), "no output on the tick that computes T");
+    assert!(
+        n.advance(100_000_000).is_empty(),
+        "no output on the tick that computes T"
+    );
     assert!(n.transform().is_some());
     n.on_odometry(&odom(60.0, 110.0, 0.7));
     n.on_fix(&fix(51.424_964, 5.495_271, 101.0));
@@ -151,7 +154,11 @@ fn zero_altitude_and_bad_fixes() {
     // heading 0 = east in both frames; 1e-5° north ≈ 1.1124 m (meridian arc at 51°),
     // scaled by the UTM grid scale (≈0.99977 near the zone edge) and turned by γ ≈ 1.6°.
     assert_relative_eq!(p.norm(), 1.112, epsilon = 2e-3);
-    assert_relative_eq!(out[0].pose.covariance[(0, 0)] + out[0].pose.covariance[(1, 1)], 50.0, epsilon = 1e-9);
+    assert_relative_eq!(
+        out[0].pose.covariance[(0, 0)] + out[0].pose.covariance[(1, 1)],
+        50.0,
+        epsilon = 1e-9
+    );
     let c = n.counts();
     assert_eq!(c.fixes, 6);
     assert_eq!(c.skipped["latitude/longitude/altitude not finite"], 1);

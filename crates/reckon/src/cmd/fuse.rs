@@ -428,8 +428,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .map(|s| parse_tf(s))
         .collect::<anyhow::Result<Vec<_>>>()?;
     let map = topic_map(&args.remap)?;
-    let (mut feed, feed_warnings) =
-        crate::gnss_feed::build_feed(&args, &mut config, &tfs, &map)?;
+    let (mut feed, feed_warnings) = crate::gnss_feed::build_feed(&args, &mut config, &tfs, &map)?;
     for w in &feed_warnings {
         eprintln!("reckon fuse: warning: {w}");
     }
