@@ -387,7 +387,9 @@ pub fn parse_seconds_ns(s: &str) -> Option<i64> {
     if frac.len() > 9 && frac.as_bytes()[9] >= b'5' {
         ns += 1;
     }
-    let total = sec.checked_mul(reckon_core::time::NS_PER_S)?.checked_add(ns)?;
+    let total = sec
+        .checked_mul(reckon_core::time::NS_PER_S)?
+        .checked_add(ns)?;
     Some(if neg { -total } else { total })
 }
 
@@ -788,7 +790,10 @@ impl CsvReader {
         let files = files
             .into_iter()
             .map(|(p, b)| {
-                CsvFile::from_reader(&p, Box::new(std::io::Cursor::new(b)) as Box<dyn BufRead + Send>)
+                CsvFile::from_reader(
+                    &p,
+                    Box::new(std::io::Cursor::new(b)) as Box<dyn BufRead + Send>,
+                )
             })
             .collect::<Result<Vec<_>, _>>()?;
         Self::from_files(files)

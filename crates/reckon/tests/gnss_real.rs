@@ -49,7 +49,7 @@ fn tmpdir(name: &str) -> PathBuf {
 fn husky_ape(config: &Path, name: &str) -> Option<(f64, String)> {
     let dir = husky_dir()?;
     let tmp = tmpdir(name);
-    let est = tmp.join("est.tum");
+    let est = tmp.join("est.mcap");
     let bag = dir.join("test1.bag");
     let out = reckon(&[
         "fuse".as_ref(),

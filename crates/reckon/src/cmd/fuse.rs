@@ -346,6 +346,9 @@ pub(crate) fn claim_outputs(args: &Args) -> anyhow::Result<crate::outputs::Outpu
     if let Some(c) = &args.config {
         outputs.input(c);
     }
+    if let Some(n) = &args.navsat {
+        outputs.input(n);
+    }
     if let Some(o) = &args.output {
         outputs.claim("-o", o)?;
     }
