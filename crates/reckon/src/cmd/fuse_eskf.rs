@@ -117,8 +117,13 @@ pub(crate) fn eskf_config(args: &Args) -> anyhow::Result<EskfConfig> {
 
 /// Runs the ESKF over a recording (streaming, in log-time order).
 pub fn run(args: &Args, mut outputs: crate::outputs::Outputs) -> anyhow::Result<()> {
-    let cfg = eskf_config(args)?;
+    let mut cfg = eskf_config(args)?;
+    if let Some(t) = &args.gnss_topic {
+        cfg.topics.gnss = t.clone();
+    }
+    let mut outages = crate::gnss_feed::Outages::parse(&args.gnss_outage)?;
     cfg.validate().map_err(|e| anyhow!("{e}"))?;
+    let gnss_topic = cfg.topics.gnss.clone();
     let mut node = EskfNode::new(cfg);
     // --tf: full transforms (mount rotation and lever arm), resolved along the frame graph
     // together with the config's transforms and the recording's /tf_static.
@@ -138,6 +143,9 @@ pub fn run(args: &Args, mut outputs: crate::outputs::Outputs) -> anyhow::Result<
     for_each_record(&args.input, &topic_map(&args.remap)?, |rec| {
         records += 1;
         truth.add_record(rec);
+        if outages.withhold(rec, &gnss_topic) {
+            return Ok(());
+        }
         if let Some(e) = node.process(rec) {
             let rl = e.to_rl_estimate();
             estimates += 1;
