@@ -11,7 +11,9 @@ use reckon_core::rotation::quat_from_rpy;
 use reckon_eval::Trajectory;
 use reckon_filter::eskf::{EskfConfig, ImuProfile};
 use reckon_filter::state::{PITCH, ROLL, VX, X, Y, YAW, Z};
-use reckon_filter::{Estimate, FilterKind, Node};
+use reckon_filter::{Estimate, FilterConfig, FilterKind, Node};
+
+use crate::setup::FileConfig;
 
 /// The filters a study can run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -111,29 +113,47 @@ pub fn eskf_profile(sim_profile: &str) -> ImuProfile {
     }
 }
 
-/// Runs `filter` with the preset for `sensors` over a reckon-simulated recording whose IMU
-/// follows the simulator profile `imu_profile`. The ESKF takes its noise model from the
-/// profile, as a user would from the datasheet; the rl filters use their preset Q and the
-/// covariances in the messages.
-pub fn fuse_simulated(
+/// Runs `filter` over a reckon-simulated recording whose IMU follows the simulator profile
+/// `imu_profile`: with the preset for `sensors`, or with `file` where it applies to the filter
+/// (rl parameters: EKF and UKF; an ESKF configuration: the ESKF). The ESKF preset takes its
+/// noise model from the profile, as a user would from the datasheet; the rl presets use their
+/// default Q and the covariances in the messages.
+pub fn fuse_simulated_with(
     filter: FilterName,
     sensors: &str,
     imu_profile: &str,
     records: &[Record],
+    file: Option<&FileConfig>,
 ) -> Result<FusedTrajectory> {
     let kind = match filter {
         FilterName::Ekf => FilterKind::Ekf,
         FilterName::Ukf => FilterKind::Ukf,
         FilterName::Eskf => {
+            if let Some(FileConfig::Eskf(cfg)) = file {
+                return fuse_eskf(cfg, records);
+            }
             let cfg = EskfConfig::for_sensor_set(sensors, eskf_profile(imu_profile))
                 .map_err(|e| anyhow!("sensor set '{sensors}': {e}"))?;
-            let run = reckon_filter::eskf::run(&cfg, records).map_err(|e| anyhow!("{e}"))?;
-            let rl: Vec<Estimate> = run.estimates.iter().map(|e| e.to_rl_estimate()).collect();
-            return trajectory_of(&rl);
+            return fuse_eskf(&cfg, records);
         }
     };
-    let config =
-        reckon_filter::preset(sensors).map_err(|e| anyhow!("sensor set '{sensors}': {e}"))?;
+    let config = match file {
+        Some(FileConfig::Rl(c)) => (**c).clone(),
+        _ => reckon_filter::preset(sensors).map_err(|e| anyhow!("sensor set '{sensors}': {e}"))?,
+    };
+    fuse_rl(kind, config, records)
+}
+
+/// Runs the ESKF with `cfg` over `records`.
+pub fn fuse_eskf(cfg: &EskfConfig, records: &[Record]) -> Result<FusedTrajectory> {
+    let run = reckon_filter::eskf::run(cfg, records).map_err(|e| anyhow!("{e}"))?;
+    let rl: Vec<Estimate> = run.estimates.iter().map(|e| e.to_rl_estimate()).collect();
+    trajectory_of(&rl)
+}
+
+/// Runs an rl filter (EKF or UKF) with `config` over `records` (no extra transforms: the
+/// recording's `/tf_static` places its sensors).
+pub fn fuse_rl(kind: FilterKind, config: FilterConfig, records: &[Record]) -> Result<FusedTrajectory> {
     let mut node = Node::new(config, kind, &[]).map_err(|e| anyhow!("{e}"))?;
     let mut estimates = Vec::new();
     for r in records {

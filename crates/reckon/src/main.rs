@@ -10,9 +10,11 @@ mod fusion;
 mod limits;
 mod outputs;
 mod report;
+mod setup;
 mod signals;
 mod stdout;
 mod study;
+mod tune;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -34,6 +36,7 @@ enum Command {
     Fuse(cmd::fuse::Args),
     Eval(cmd::eval::Args),
     Study(cmd::study::Args),
+    Tune(cmd::tune::Args),
     Info(cmd::info::Args),
     Bench(cmd::bench::Args),
     Advise(cmd::advise::Args),
@@ -88,6 +91,7 @@ fn main() -> ExitCode {
         Command::Fuse(a) => cmd::fuse::run(a),
         Command::Eval(a) => cmd::eval::run(a),
         Command::Study(a) => cmd::study::run(a),
+        Command::Tune(a) => cmd::tune::run(a),
         Command::Info(a) => cmd::info::run(a),
         Command::Bench(a) => cmd::bench::run(a),
         Command::Advise(a) => cmd::advise::run(a),

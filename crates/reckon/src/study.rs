@@ -28,6 +28,9 @@ pub struct StudySpec {
     pub filters: Vec<FilterName>,
     pub sensors: Vec<String>,
     pub drift_times_s: Vec<f64>,
+    /// A configuration file replacing the preset of the filters it applies to
+    /// (`study --config`).
+    pub config: Option<crate::setup::LoadedConfig>,
 }
 
 /// One (seed, sensor set, filter) run.
@@ -143,9 +146,14 @@ fn run_seed_index(spec: &StudySpec, k: usize, keep: bool) -> Result<SeedOutput> 
         let start = dr_start(spec, sensors, t0);
         for &filter in &spec.filters {
             let clock = std::time::Instant::now();
-            let est =
-                fusion::fuse_simulated(filter, sensors, &spec.scenario.imu.profile, &sim.records)
-                    .with_context(|| format!("{filter} on {sensors}, seed {k}"))?;
+            let est = fusion::fuse_simulated_with(
+                filter,
+                sensors,
+                &spec.scenario.imu.profile,
+                &sim.records,
+                spec.config.as_ref().map(|c| &c.config),
+            )
+            .with_context(|| format!("{filter} on {sensors}, seed {k}"))?;
             let filter_wall_s = clock.elapsed().as_secs_f64();
             let (e, t) = associated(&est.trajectory, &truth, &AssociationOptions::default());
             let drift_m = drift_matched(&e, &t, start, &spec.drift_times_s, DriftSample::AtOrAfter);
@@ -310,6 +318,9 @@ pub fn to_json(result: &StudyResult) -> serde_json::Value {
                 "seeds": r.seeds,
                 "drift_m": drift,
                 "anees": r.anees,
+                "config": result.spec.config.as_ref()
+                    .filter(|c| c.applies_to(r.filter))
+                    .map(|c| c.path.display().to_string()),
             })
         })
         .collect();
@@ -353,6 +364,7 @@ mod tests {
             filters: vec![FilterName::Ekf],
             sensors: vec!["wheel".into()],
             drift_times_s: vec![5.0, 60.0],
+            config: None,
         };
         // drifts 1..=20 m: mean 10.5; numpy percentile(95) = 1 + 0.95·19 = 19.05.
         let runs: Vec<RunResult> = (0..20).map(|k| run(k, (k + 1) as f64)).collect();

@@ -61,6 +61,7 @@ pub fn run(args: Args) -> Result<()> {
         filters: FilterName::ALL.to_vec(),
         sensors: THESIS_SENSOR_SETS.map(String::from).to_vec(),
         drift_times_s: vec![5.0, 30.0, 60.0],
+        config: None,
     };
     eprintln!(
         "reckon demo: '{}', {} seeds, filters {}, sensor sets {}",

@@ -12,6 +12,8 @@ pub mod merge;
 pub mod scenarios;
 pub mod simulate;
 pub mod study;
+pub mod tune;
+pub mod tune_recording;
 
 /// Marks an error as an internal failure (exit code 2) rather than a user error.
 #[derive(Debug)]

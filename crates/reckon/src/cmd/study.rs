@@ -39,6 +39,12 @@ pub struct Args {
     /// Also write the per-run results as CSV.
     #[arg(long)]
     pub csv: Option<PathBuf>,
+    /// Filter configuration replacing the preset of the filters it applies to: rl YAML (or
+    /// reckon's rl TOML) for ekf and ukf, an ESKF TOML for eskf (e.g. the output of
+    /// `reckon tune`). It is used for every sensor set listed; the other filters keep their
+    /// presets.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
     /// Write the self-contained HTML report here.
     #[arg(long)]
     pub report: Option<PathBuf>,
@@ -108,17 +114,30 @@ pub fn run(args: Args) -> Result<()> {
     }
     let drift_times = crate::limits::drift_times("--drift-times", &args.drift_times)?;
     let scenario = reckon_sim::load_scenario(&args.scenario)?;
+    let filters = parse_filters(&args.filters)?;
+    let config = match &args.config {
+        Some(path) => {
+            let c = crate::setup::load_config(path)?;
+            crate::setup::check_applies(&c, &filters)?;
+            for w in &c.warnings {
+                eprintln!("reckon study: warning: {}: {w}", path.display());
+            }
+            Some(c)
+        }
+        None => None,
+    };
     let spec = StudySpec {
         base_seed: args.seed.unwrap_or(scenario.seed),
         scenario,
         seeds: crate::limits::seeds(args.seeds)?,
-        filters: parse_filters(&args.filters)?,
+        filters,
         sensors: if args.sensors.is_empty() {
             THESIS_SENSOR_SETS.map(String::from).to_vec()
         } else {
             args.sensors.iter().map(|s| s.trim().to_string()).collect()
         },
         drift_times_s: drift_times,
+        config,
     };
     let pb = seed_progress(spec.seeds);
     let result = study::run(spec, &|| pb.inc(1))?;

@@ -1,0 +1,365 @@
+//! `reckon tune`: noise parameters from simulated runs, written as a configuration that
+//! `fuse --config` and `study --config` load.
+
+use anyhow::{Result, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+
+use crate::fusion::{FilterName, eskf_profile, time_key};
+use crate::setup::{FileConfig, load_config};
+use crate::study::fmt_m;
+use crate::tune::objective::Objective;
+use crate::tune::params::Space;
+use crate::tune::{self, Dataset, Scoring, Search, Summary, write};
+
+/// Tune a filter's noise parameters on simulated runs of a scenario (ground truth known) and
+/// write the tuned configuration: rl YAML for ekf/ukf, ESKF TOML for eskf.
+///
+/// The default objective is the mean negative log-likelihood of the true position under the
+/// filter's estimate and covariance, sampled along each run: it rewards accuracy and honest
+/// covariance together. Objective, drift and ANEES are printed for the training seeds and
+/// for as many disjoint validation seeds, before and after tuning.
+#[derive(clap::Args)]
+pub struct Args {
+    /// A recording (any format `fuse` reads) to tune on instead of simulated runs: needs
+    /// `--config` (rl YAML) and `--objective innovations` (no ground truth).
+    pub input: Option<PathBuf>,
+    /// Built-in scenario name (see `reckon scenarios`) or a scenario TOML file.
+    #[arg(long, default_value = "thesis-route")]
+    pub scenario: String,
+    /// Sensor set: wheel, wheel+gyro, wheel+imu, imu, each optionally +gnss (simulated runs).
+    #[arg(long, required_unless_present = "input")]
+    pub sensors: Option<String>,
+    /// Filter: ekf, ukf or eskf.
+    #[arg(long, default_value = "ekf")]
+    pub filter: String,
+    /// Training seeds (seed indices 0..N of the base seed, as `reckon study`).
+    #[arg(long, default_value_t = 10)]
+    pub seeds: usize,
+    /// Base seed. Default: the scenario's seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Validation seeds (indices N..N+V, disjoint from the training seeds). Default: N.
+    #[arg(long)]
+    pub validation_seeds: Option<usize>,
+    /// What to minimise: nll (default), drift (mean drift at --drift-times) or ape (RMS error)
+    /// on simulated runs; innovations (mean NLL of the filter's own innovations) on a
+    /// recording.
+    #[arg(long)]
+    pub objective: Option<String>,
+    /// Recording: the fraction of its duration tuned on; the rest validates.
+    #[arg(long, default_value_t = 0.5)]
+    pub split: f64,
+    /// Recording: static transform "PARENT CHILD X Y Z ROLL PITCH YAW", as `fuse --tf`.
+    #[arg(long = "tf")]
+    pub tf: Vec<String>,
+    /// Recording: rename a topic, as `fuse --remap FROM:=TO`.
+    #[arg(long = "remap", value_name = "FROM:=TO")]
+    pub remap: Vec<String>,
+    /// ROS 2 node whose parameters to use when the YAML file holds several.
+    #[arg(long)]
+    pub node: Option<String>,
+    /// Comma-separated parameters to tune. ekf/ukf: q_position, q_orientation,
+    /// q_linear_velocity, q_angular_velocity, q_linear_acceleration (process-noise scale per
+    /// state group). eskf: imu.gyro_noise_density, imu.gyro_random_walk,
+    /// imu.accel_noise_density, imu.accel_random_walk, wheel.slip_noise_m,
+    /// wheel.speed_noise_density, wheel.lateral_noise_density, wheel.yaw_rate_noise,
+    /// calibration.wheel_scale_random_walk. Default: all that the sensor set uses.
+    #[arg(long, value_delimiter = ',')]
+    pub params: Vec<String>,
+    /// Start from this configuration instead of the preset (rl YAML for ekf/ukf: the output
+    /// keeps the file and changes only process_noise_covariance; ESKF TOML for eskf).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Drift times (s after dead reckoning starts) for the report and `--objective drift`.
+    #[arg(long, value_delimiter = ',', default_value = "5,30,60")]
+    pub drift_times: Vec<f64>,
+    /// NLL sample interval (s).
+    #[arg(long, default_value_t = 1.0)]
+    pub sample_s: f64,
+    /// Nelder–Mead iteration budget.
+    #[arg(long, default_value_t = 120)]
+    pub max_iters: u64,
+    /// Early stop: standard deviation of the simplex costs below this.
+    #[arg(long, default_value_t = 2e-3)]
+    pub tolerance: f64,
+    /// Write the tuned configuration here (.yaml for ekf/ukf, .toml for eskf).
+    #[arg(short = 'o', long = "output")]
+    pub output: PathBuf,
+    /// Print one JSON object on stdout instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn bar(len: u64, what: &str) -> ProgressBar {
+    let pb = ProgressBar::new(len);
+    pb.set_style(
+        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg} ({elapsed})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    pb.set_prefix(what.to_string());
+    pb
+}
+
+fn summary_json(s: &Summary, times: &[f64]) -> serde_json::Value {
+    let mut drift = serde_json::Map::new();
+    for (t, d) in times.iter().zip(&s.drift) {
+        drift.insert(
+            time_key(*t),
+            d.map(|d| serde_json::json!({"mean": d.mean, "p95": d.p95}))
+                .unwrap_or(serde_json::Value::Null),
+        );
+    }
+    serde_json::json!({"objective": s.cost, "drift_m": drift, "anees": s.anees, "failed": s.failed})
+}
+
+fn summary_row(label: &str, s: &Summary) -> String {
+    let mut row = format!("| {label} | {:.4} |", s.cost);
+    for d in &s.drift {
+        match d {
+            Some(d) => row.push_str(&format!(" {} ({}) |", fmt_m(d.mean), fmt_m(d.p95))),
+            None => row.push_str(" – |"),
+        }
+    }
+    match s.anees {
+        Some(a) => row.push_str(&format!(" {a:.3} |")),
+        None => row.push_str(" – |"),
+    }
+    row
+}
+
+/// Checks that `-o` has the extension of `filter`'s configuration format.
+pub fn check_output(filter: FilterName, output: &std::path::Path) -> Result<()> {
+    let ext = output
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    match (filter, ext.as_str()) {
+        (FilterName::Eskf, "toml") | (FilterName::Ekf | FilterName::Ukf, "yaml" | "yml") => Ok(()),
+        (FilterName::Eskf, _) => bail!(
+            "-o {}: the ESKF's configuration is TOML (.toml)",
+            output.display()
+        ),
+        _ => bail!(
+            "-o {}: the {filter}'s configuration is robot_localization YAML (.yaml)",
+            output.display()
+        ),
+    }
+}
+
+/// Writes `text` to `path` atomically, creating the folder.
+pub fn write_output(path: &std::path::Path, text: &str) -> Result<()> {
+    if let Some(dir) = path.parent()
+        && !dir.as_os_str().is_empty()
+    {
+        std::fs::create_dir_all(dir)?;
+    }
+    reckon_io::atomic::write_atomic(path, text.as_bytes())?;
+    Ok(())
+}
+
+/// A progress bar on stderr (hidden when stderr is not a terminal).
+pub fn progress_bar(len: u64, what: &str) -> ProgressBar {
+    bar(len, what)
+}
+
+pub fn run(args: Args) -> Result<()> {
+    if let Some(input) = args.input.clone() {
+        return super::tune_recording::run(&args, &input);
+    }
+    let sensors = args.sensors.clone().unwrap_or_default();
+    let filter = FilterName::parse(&args.filter)?;
+    let objective = Objective::parse(args.objective.as_deref().unwrap_or("nll"))?;
+    if args.seeds == 0 {
+        bail!("--seeds must be at least 1");
+    }
+    if !(args.sample_s > 0.0 && args.sample_s.is_finite()) {
+        bail!("--sample-s {}: must be a positive number of seconds", args.sample_s);
+    }
+    check_output(filter, &args.output)?;
+    crate::fusion::check_sensor_set(&sensors)?;
+    let scenario = reckon_sim::load_scenario(&args.scenario)?;
+    let base_seed = args.seed.unwrap_or(scenario.seed);
+    let input = match &args.config {
+        Some(p) => {
+            let c = load_config(p)?;
+            crate::setup::check_applies(&c, &[filter])?;
+            for w in &c.warnings {
+                eprintln!("reckon tune: warning: {}: {w}", p.display());
+            }
+            Some(c)
+        }
+        None => None,
+    };
+    let space = match (filter, input.as_ref().map(|c| &c.config)) {
+        (FilterName::Eskf, Some(FileConfig::Eskf(c))) => Space::eskf((**c).clone(), &args.params)?,
+        (FilterName::Eskf, _) => {
+            let c = reckon_filter::eskf::EskfConfig::for_sensor_set(
+                &sensors,
+                eskf_profile(&scenario.imu.profile),
+            )
+            .map_err(|e| anyhow::anyhow!("--sensors {}: {e}", sensors))?;
+            Space::eskf(c, &args.params)?
+        }
+        (_, Some(FileConfig::Rl(c))) => Space::rl((**c).clone(), &args.params)?,
+        (_, _) => Space::rl(
+            reckon_filter::preset(&sensors)
+                .map_err(|e| anyhow::anyhow!("--sensors {}: {e}", sensors))?,
+            &args.params,
+        )?,
+    };
+    let scoring = Scoring {
+        objective,
+        drift_times_s: args.drift_times.clone(),
+        sample_s: args.sample_s,
+    };
+    let n_val = args.validation_seeds.unwrap_or(args.seeds);
+    let pb = bar((args.seeds + n_val) as u64, "simulating");
+    let train = Dataset::simulate(&scenario, &sensors, base_seed, 0..args.seeds, &|| pb.inc(1))?;
+    let valid = Dataset::simulate(
+        &scenario,
+        &sensors,
+        base_seed,
+        args.seeds..args.seeds + n_val,
+        &|| pb.inc(1),
+    )?;
+    pb.finish_and_clear();
+
+    let pb = bar(args.max_iters * 2 + space.params().len() as u64 + 1, "tuning");
+    let cost = |theta: &[f64]| tune::dataset_cost(&space, filter, theta, &train, &scoring);
+    let found = tune::search(
+        &space,
+        &cost,
+        &Search {
+            max_iters: args.max_iters,
+            tolerance: args.tolerance,
+            step: if matches!(space, Space::Rl { .. }) { -1.0 } else { 0.5 },
+        },
+        &|n, best| {
+            pb.set_position(n as u64);
+            pb.set_message(format!("evaluations, best {} {best:.4}", objective.name()));
+        },
+    )?;
+    pb.finish_and_clear();
+
+    let start = space.start();
+    let sets = [("training", &train), ("validation", &valid)];
+    let mut summaries = Vec::new();
+    for (name, data) in sets {
+        for (which, theta) in [("default", &start), ("tuned", &found.theta)] {
+            let scores = tune::evaluate(&space, filter, theta, data, &scoring);
+            summaries.push((name, which, tune::summarize(&scores, &scoring)));
+        }
+    }
+    let values = space.values(&found.theta);
+    let evals_per_s = found.evaluations as f64 / found.wall_s.max(1e-9);
+    let header = format!(
+        "reckon tune --scenario {} --sensors {} --filter {filter} --seeds {} --seed {base_seed} \
+         --objective {}\ntraining {}: {:.4} -> {:.4}; validation {}: {:.4} -> {:.4}",
+        scenario.name,
+        sensors,
+        args.seeds,
+        objective.name(),
+        objective.name(),
+        summaries[0].2.cost,
+        summaries[1].2.cost,
+        objective.name(),
+        summaries[2].2.cost,
+        summaries[3].2.cost,
+    );
+    let text = match (&space, filter) {
+        (Space::Eskf { .. }, _) => {
+            let c = space
+                .eskf_config(&found.theta)
+                .ok_or_else(|| anyhow::anyhow!("internal: no ESKF configuration"))?;
+            write::eskf_toml_of(&c, &header)?
+        }
+        (Space::Rl { .. }, _) => {
+            let c = space
+                .rl_config(&found.theta)
+                .ok_or_else(|| anyhow::anyhow!("internal: no rl configuration"))?;
+            match &args.config {
+                Some(path) => {
+                    let original = std::fs::read_to_string(path)?;
+                    write::edit_rl_yaml(
+                        &original,
+                        None,
+                        &c,
+                        &header.replace('\n', "; "),
+                    )?
+                }
+                None => {
+                    let node = format!("{filter}_filter_node");
+                    write::rl_yaml_of(&c, &node, filter == FilterName::Ukf, &header)?
+                }
+            }
+        }
+    };
+    write_output(&args.output, &text)?;
+
+    if args.json {
+        let rows: Vec<serde_json::Value> = summaries
+            .iter()
+            .map(|(set, which, s)| {
+                let mut v = summary_json(s, &args.drift_times);
+                v["set"] = serde_json::json!(set);
+                v["config"] = serde_json::json!(which);
+                v
+            })
+            .collect();
+        let params: serde_json::Map<String, serde_json::Value> = values
+            .iter()
+            .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
+            .collect();
+        println!(
+            "{}",
+            serde_json::json!({
+                "scenario": scenario.name,
+                "sensors": sensors,
+                "filter": filter.to_string(),
+                "objective": objective.name(),
+                "base_seed": base_seed,
+                "training_seeds": args.seeds,
+                "validation_seeds": n_val,
+                "params": params,
+                "evaluations": found.evaluations,
+                "iterations": found.iterations,
+                "stopped": found.stopped,
+                "search_wall_s": found.wall_s,
+                "evaluations_per_s": evals_per_s,
+                "results": rows,
+                "output": args.output.display().to_string(),
+            })
+        );
+        return Ok(());
+    }
+    let mut head = format!("| seeds, config | {} |", objective.name());
+    let mut rule = String::from("|---|---|");
+    for t in &args.drift_times {
+        head.push_str(&format!(" drift {t} s |"));
+        rule.push_str("---|");
+    }
+    head.push_str(" ANEES |");
+    rule.push_str("---|");
+    println!("{head}\n{rule}");
+    for (set, which, s) in &summaries {
+        println!("{}", summary_row(&format!("{set}, {which}"), s));
+    }
+    for (k, v) in &values {
+        eprintln!("  {k} = {v:.4e}");
+    }
+    eprintln!(
+        "best training {}: {:.4}; {} evaluations ({} iterations, {}) in {:.1} s: \
+         {evals_per_s:.2} evaluations/s ({:.1} runs/s); written to {}",
+        objective.name(),
+        found.cost,
+        found.evaluations,
+        found.iterations,
+        found.stopped,
+        found.wall_s,
+        evals_per_s * args.seeds as f64,
+        args.output.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,209 @@
+//! `reckon tune REC --config rl.yaml --objective innovations`: process noise of an rl filter
+//! from a recording without ground truth.
+//!
+//! The recording is read once into memory (topics renamed by `--remap`) and split in time:
+//! the first `--split` of its duration is tuned on, the rest validates (a filter started
+//! afresh on it). The objective is the mean innovation NLL per update
+//! ([`crate::tune::innovations`]) plus a weak prior `10⁻³·|θ − θ₀|²` that keeps the
+//! parameters the innovations do not see (e.g. the position noise of a filter that measures
+//! no position) at their input values instead of wandering to a bound.
+
+use anyhow::{Result, bail};
+use reckon_core::Record;
+use reckon_filter::FilterKind;
+use std::path::Path;
+
+use super::fuse::{for_each_record, load_config, parse_tf, topic_map};
+use super::tune::{Args, check_output, progress_bar, write_output};
+use crate::fusion::FilterName;
+use crate::tune::innovations::{InnovationStats, innovation_stats};
+use crate::tune::objective::FAILED;
+use crate::tune::params::Space;
+use crate::tune::{self, Search, write};
+
+/// Weight of the prior pulling θ to the input file's values.
+const PRIOR_WEIGHT: f64 = 1e-3;
+
+fn row(label: &str, s: &InnovationStats) -> String {
+    let f = |v: Option<f64>| v.map(|v| format!("{v:.4}")).unwrap_or_else(|| "–".into());
+    format!(
+        "| {label} | {} | {} | {} |",
+        f(s.mean_nll()),
+        f(s.nis_per_dof()),
+        s.updates
+    )
+}
+
+pub fn run(args: &Args, input: &Path) -> Result<()> {
+    if !input.exists() {
+        bail!("{}: no such file or folder", input.display());
+    }
+    let filter = FilterName::parse(&args.filter)?;
+    let kind = match filter {
+        FilterName::Ekf => FilterKind::Ekf,
+        FilterName::Ukf => FilterKind::Ukf,
+        FilterName::Eskf => bail!(
+            "tuning on a recording is available for ekf and ukf (the ESKF's innovations are not \
+             exposed yet); tune the ESKF on a simulated scenario"
+        ),
+    };
+    match args.objective.as_deref() {
+        Some("innovations") => {}
+        other => bail!(
+            "on a recording --objective must be innovations (got {}): the truth-based objectives \
+             (nll, drift, ape) need ground truth, which a recording does not have",
+            other.unwrap_or("none")
+        ),
+    }
+    let Some(config_path) = &args.config else {
+        bail!("tuning on a recording needs --config FILE (the rl YAML to start from)");
+    };
+    check_output(filter, &args.output)?;
+    if !(args.split > 0.0 && args.split < 1.0) {
+        bail!("--split {}: expected a fraction between 0 and 1", args.split);
+    }
+    let (config, warnings) = load_config(config_path, args.node.as_deref(), kind)?;
+    for w in &warnings {
+        eprintln!("reckon tune: warning: {}: {w}", config_path.display());
+    }
+    let tfs = args
+        .tf
+        .iter()
+        .map(|s| parse_tf(s))
+        .collect::<Result<Vec<_>>>()?;
+    let mut records: Vec<Record> = Vec::new();
+    for_each_record(input, &topic_map(&args.remap)?, |r| {
+        records.push(r.clone());
+        Ok(())
+    })?;
+    let (Some(first), Some(last)) = (
+        records.iter().map(|r| r.log_time_ns).min(),
+        records.iter().map(|r| r.log_time_ns).max(),
+    ) else {
+        bail!("{}: the recording has no messages", input.display());
+    };
+    let cut = first + ((last - first) as f64 * args.split) as i64;
+    let is_tf = |r: &Record| r.topic == "/tf_static" || r.topic == "/tf";
+    let train: Vec<Record> = records
+        .iter()
+        .filter(|r| r.log_time_ns < cut || is_tf(r))
+        .cloned()
+        .collect();
+    let valid: Vec<Record> = records
+        .into_iter()
+        .filter(|r| r.log_time_ns >= cut || is_tf(&r))
+        .collect();
+
+    let space = Space::rl(config.clone(), &args.params)?;
+    let theta0 = space.start();
+    let stats = |theta: &[f64], recs: &[Record]| -> Result<InnovationStats> {
+        let c = space
+            .rl_config(theta)
+            .ok_or_else(|| anyhow::anyhow!("internal: no rl configuration"))?;
+        innovation_stats(c, kind, &tfs, recs)
+    };
+    let base = stats(&theta0, &train)?;
+    if base.updates == 0 {
+        bail!(
+            "{}: the filter fused no measurement in the first {:.0} % of the recording (check \
+             the topics of {} and --remap)",
+            input.display(),
+            args.split * 100.0,
+            config_path.display()
+        );
+    }
+    let cost = |theta: &[f64]| -> f64 {
+        let prior: f64 = theta
+            .iter()
+            .zip(&theta0)
+            .map(|(a, b)| PRIOR_WEIGHT * (a - b).powi(2))
+            .sum();
+        match stats(theta, &train).ok().and_then(|s| s.mean_nll()) {
+            Some(v) if v.is_finite() => v + prior,
+            _ => FAILED,
+        }
+    };
+    let pb = progress_bar(args.max_iters * 2 + theta0.len() as u64 + 1, "tuning");
+    let found = tune::search(
+        &space,
+        &cost,
+        &Search {
+            max_iters: args.max_iters,
+            tolerance: args.tolerance,
+            step: -1.0,
+        },
+        &|n, best| {
+            pb.set_position(n as u64);
+            pb.set_message(format!("evaluations, best innovations {best:.4}"));
+        },
+    )?;
+    pb.finish_and_clear();
+    let results = [
+        ("training", "default", base),
+        ("training", "tuned", stats(&found.theta, &train)?),
+        ("validation", "default", stats(&theta0, &valid)?),
+        ("validation", "tuned", stats(&found.theta, &valid)?),
+    ];
+    let tuned = space
+        .rl_config(&found.theta)
+        .ok_or_else(|| anyhow::anyhow!("internal: no rl configuration"))?;
+    let original = std::fs::read_to_string(config_path)?;
+    let note = format!(
+        "reckon tune {} --objective innovations --filter {filter}: innovation NLL {:.4} -> {:.4} \
+         (training), {:.4} -> {:.4} (validation)",
+        input.display(),
+        results[0].2.mean_nll().unwrap_or(f64::NAN),
+        results[1].2.mean_nll().unwrap_or(f64::NAN),
+        results[2].2.mean_nll().unwrap_or(f64::NAN),
+        results[3].2.mean_nll().unwrap_or(f64::NAN),
+    );
+    let text = write::edit_rl_yaml(&original, args.node.as_deref(), &tuned, &note)?;
+    write_output(&args.output, &text)?;
+    let values = space.values(&found.theta);
+    if args.json {
+        let rows: Vec<serde_json::Value> = results
+            .iter()
+            .map(|(set, which, s)| {
+                serde_json::json!({"set": set, "config": which, "innovation_nll": s.mean_nll(),
+                    "nis_per_dof": s.nis_per_dof(), "updates": s.updates})
+            })
+            .collect();
+        let params: serde_json::Map<String, serde_json::Value> = values
+            .iter()
+            .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
+            .collect();
+        println!(
+            "{}",
+            serde_json::json!({
+                "recording": input.display().to_string(),
+                "filter": filter.to_string(),
+                "objective": "innovations",
+                "split": args.split,
+                "params": params,
+                "evaluations": found.evaluations,
+                "iterations": found.iterations,
+                "stopped": found.stopped,
+                "search_wall_s": found.wall_s,
+                "results": rows,
+                "output": args.output.display().to_string(),
+            })
+        );
+        return Ok(());
+    }
+    println!("| part, config | innovation NLL | NIS per dof | updates |\n|---|---|---|---|");
+    for (set, which, s) in &results {
+        println!("{}", row(&format!("{set}, {which}"), s));
+    }
+    for (k, v) in &values {
+        eprintln!("  {k} = {v:.4e} (scale of the input's process noise)");
+    }
+    eprintln!(
+        "{} evaluations ({} iterations, {}) in {:.1} s; written to {}",
+        found.evaluations,
+        found.iterations,
+        found.stopped,
+        found.wall_s,
+        args.output.display()
+    );
+    Ok(())
+}

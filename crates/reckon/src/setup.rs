@@ -1,0 +1,168 @@
+//! What a filter runs with on a simulated recording: its sensor-set preset, or a configuration
+//! file that replaces the preset (`study --config`, the output of `reckon tune`).
+//!
+//! A file is either robot_localization parameters (rl YAML, or reckon's flat TOML of the same
+//! keys) for the EKF and UKF, or an ESKF TOML for the ESKF. A `.toml` file is read as an ESKF
+//! configuration when it is one (an `[eskf]` table or the ESKF keys at the top level), else as
+//! rl parameters; when neither reading works both errors are shown.
+
+use anyhow::{Context, Result, anyhow, bail};
+use reckon_filter::FilterConfig;
+use reckon_filter::eskf::EskfConfig;
+use std::path::{Path, PathBuf};
+
+use crate::fusion::FilterName;
+
+/// A configuration loaded from a file.
+#[derive(Debug, Clone)]
+pub enum FileConfig {
+    /// robot_localization parameters: used by the EKF and the UKF.
+    Rl(Box<FilterConfig>),
+    /// ESKF configuration: used by the ESKF.
+    Eskf(Box<EskfConfig>),
+}
+
+/// A configuration file and what it holds.
+#[derive(Debug, Clone)]
+pub struct LoadedConfig {
+    pub path: PathBuf,
+    pub config: FileConfig,
+    pub warnings: Vec<String>,
+}
+
+impl LoadedConfig {
+    /// Whether this file replaces the preset of `filter`.
+    pub fn applies_to(&self, filter: FilterName) -> bool {
+        matches!(
+            (&self.config, filter),
+            (FileConfig::Rl(_), FilterName::Ekf | FilterName::Ukf)
+                | (FileConfig::Eskf(_), FilterName::Eskf)
+        )
+    }
+
+    /// The rl configuration, when the file holds one.
+    #[cfg(test)]
+    pub fn rl(&self) -> Option<&FilterConfig> {
+        match &self.config {
+            FileConfig::Rl(c) => Some(c),
+            FileConfig::Eskf(_) => None,
+        }
+    }
+
+    /// The ESKF configuration, when the file holds one.
+    #[cfg(test)]
+    pub fn eskf(&self) -> Option<&EskfConfig> {
+        match &self.config {
+            FileConfig::Eskf(c) => Some(c),
+            FileConfig::Rl(_) => None,
+        }
+    }
+}
+
+fn is_toml(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("toml"))
+}
+
+/// Parses configuration text; `path` names the file in errors and decides the format.
+pub fn parse_config(path: &Path, text: &str) -> Result<LoadedConfig> {
+    if !is_toml(path) {
+        let loaded = FilterConfig::from_rl_yaml(text)
+            .with_context(|| format!("config {}", path.display()))?;
+        return Ok(LoadedConfig {
+            path: path.to_path_buf(),
+            config: FileConfig::Rl(Box::new(loaded.config)),
+            warnings: loaded.warnings,
+        });
+    }
+    let eskf_err = match EskfConfig::from_toml_str(text) {
+        Ok(c) => {
+            return Ok(LoadedConfig {
+                path: path.to_path_buf(),
+                config: FileConfig::Eskf(Box::new(c)),
+                warnings: Vec::new(),
+            });
+        }
+        Err(e) => e,
+    };
+    let looks_eskf = text
+        .lines()
+        .any(|l| l.trim_start().starts_with("[eskf") || l.trim_start().starts_with("[sensors"));
+    match FilterConfig::from_toml(text) {
+        Ok(loaded) if !looks_eskf => Ok(LoadedConfig {
+            path: path.to_path_buf(),
+            config: FileConfig::Rl(Box::new(loaded.config)),
+            warnings: loaded.warnings,
+        }),
+        Ok(_) => bail!("config {}: {eskf_err}", path.display()),
+        Err(rl_err) => bail!(
+            "config {}: neither an ESKF configuration ({eskf_err}) nor robot_localization \
+             parameters in TOML ({rl_err})",
+            path.display()
+        ),
+    }
+}
+
+/// Reads and parses a configuration file.
+pub fn load_config(path: &Path) -> Result<LoadedConfig> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read config {}", path.display()))?;
+    parse_config(path, &text)
+}
+
+/// Checks that a configuration applies to at least one of `filters`.
+pub fn check_applies(cfg: &LoadedConfig, filters: &[FilterName]) -> Result<()> {
+    if filters.iter().any(|f| cfg.applies_to(*f)) {
+        return Ok(());
+    }
+    let (kind, wants) = match cfg.config {
+        FileConfig::Rl(_) => ("robot_localization parameters", "ekf or ukf"),
+        FileConfig::Eskf(_) => ("an ESKF configuration", "eskf"),
+    };
+    Err(anyhow!(
+        "--config {} holds {kind}, which none of the filters [{}] uses (it needs {wants})",
+        cfg.path.display(),
+        filters
+            .iter()
+            .map(|f| f.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn yaml_is_rl_and_eskf_toml_is_eskf() {
+        let rl = parse_config(
+            Path::new("a.yaml"),
+            "frequency: 50\ntwo_d_mode: true\nodom0: /odometry/wheel\n\
+             odom0_config: [vx, vyaw]\n",
+        )
+        .expect("rl yaml");
+        assert_eq!(rl.rl().expect("rl").frequency, 50.0);
+        assert!(rl.applies_to(FilterName::Ekf) && rl.applies_to(FilterName::Ukf));
+        assert!(!rl.applies_to(FilterName::Eskf));
+        let e = parse_config(
+            Path::new("a.toml"),
+            "[eskf.imu]\nprofile = \"cheap\"\ngyro_noise_density = 3e-4\n",
+        )
+        .expect("eskf toml");
+        let n = e.eskf().expect("eskf").imu.resolve();
+        assert_eq!(n.gyro_noise_density, 3e-4);
+        assert!(e.applies_to(FilterName::Eskf) && !e.applies_to(FilterName::Ekf));
+        let flat = parse_config(Path::new("b.toml"), "frequency = 20.0\n").expect("rl toml");
+        assert_eq!(flat.rl().expect("rl").frequency, 20.0);
+        assert!(check_applies(&flat, &[FilterName::Eskf]).is_err());
+        assert!(check_applies(&flat, &[FilterName::Eskf, FilterName::Ukf]).is_ok());
+    }
+
+    #[test]
+    fn bad_eskf_key_is_named() {
+        let err = parse_config(Path::new("c.toml"), "[eskf.imu]\ngyro_noise = 1.0\n")
+            .expect_err("unknown key");
+        assert!(err.to_string().contains("gyro_noise"), "{err}");
+    }
+}

@@ -1,0 +1,302 @@
+//! `reckon tune`: noise parameters of a filter from simulated runs with ground truth.
+//!
+//! Each training and validation seed is simulated once ([`Dataset::simulate`]); every
+//! evaluation of a parameter point replays all training recordings through the filter in
+//! parallel (rayon, one job per recording), scores each run against its truth
+//! ([`objective`]) and averages in seed order, so the result does not depend on the
+//! scheduling. The optimiser is argmin's Nelder–Mead over the log-scale parameters of
+//! [`params`]: the simplex starts at the base configuration with one vertex per parameter one
+//! step (in decades) away; it stops when the standard deviation of the simplex costs falls
+//! below the tolerance (early stopping) or after the iteration budget. Everything is
+//! deterministic: same scenario, seeds and options, same tuned file.
+
+pub mod innovations;
+pub mod objective;
+pub mod params;
+pub mod write;
+
+use anyhow::{Context, Result, bail};
+use argmin::core::{CostFunction, Executor, State};
+use argmin::solver::neldermead::NelderMead;
+use rayon::prelude::*;
+use reckon_core::Record;
+use reckon_core::msg::topics;
+use reckon_eval::{Trajectory, percentile};
+use reckon_filter::FilterKind;
+use reckon_sim::Scenario;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use crate::fusion::{self, FilterName};
+use crate::study::{Spread, run_seed, truth_of};
+use objective::{FAILED, Objective, RunScore, score_run};
+use params::Space;
+
+/// One simulated recording with its truth.
+pub struct Recording {
+    /// The inputs the filter reads (truth and driver commands removed).
+    pub records: Vec<Record>,
+    pub truth: Trajectory,
+    /// Start of dead reckoning (s, recording clock).
+    pub start_s: f64,
+}
+
+/// Recordings simulated once and replayed for every evaluation.
+pub struct Dataset {
+    pub runs: Vec<Recording>,
+}
+
+impl Dataset {
+    /// Simulates seed indices `indices` of `base_seed` (seed `k`: `splitmix64(base + k)`, as
+    /// `reckon study`); `on_done` is called once per recording.
+    pub fn simulate(
+        scenario: &Scenario,
+        sensors: &str,
+        base_seed: u64,
+        indices: std::ops::Range<usize>,
+        on_done: &(dyn Fn() + Sync),
+    ) -> Result<Dataset> {
+        let seed_indices: Vec<usize> = indices.collect();
+        let runs = seed_indices
+            .par_iter()
+            .map(|&k| {
+                let sim = reckon_sim::simulate(scenario, run_seed(base_seed, k));
+                let (truth, _) = truth_of(&sim.records)?;
+                let t0 = truth.stamps[0];
+                let start_s = match scenario.gnss_outages().first() {
+                    Some((s, _)) if sensors.ends_with("+gnss") => t0 + s,
+                    _ => t0,
+                };
+                let records = sim
+                    .records
+                    .into_iter()
+                    .filter(|r| r.topic != topics::TRUTH && r.topic != topics::CMD_VEL)
+                    .collect();
+                on_done();
+                Ok(Recording {
+                    records,
+                    truth,
+                    start_s,
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Dataset { runs })
+    }
+}
+
+/// How runs are scored.
+#[derive(Debug, Clone)]
+pub struct Scoring {
+    pub objective: Objective,
+    pub drift_times_s: Vec<f64>,
+    /// NLL sample interval (s).
+    pub sample_s: f64,
+}
+
+/// Runs the filter of `space` at `theta` over one recording.
+fn run_one(space: &Space, filter: FilterName, theta: &[f64], rec: &Recording, s: &Scoring) -> RunScore {
+    let est = match (space, filter) {
+        (Space::Rl { .. }, FilterName::Ekf | FilterName::Ukf) => {
+            let kind = if filter == FilterName::Ekf {
+                FilterKind::Ekf
+            } else {
+                FilterKind::Ukf
+            };
+            space
+                .rl_config(theta)
+                .map(|c| fusion::fuse_rl(kind, c, &rec.records))
+        }
+        (Space::Eskf { .. }, FilterName::Eskf) => space
+            .eskf_config(theta)
+            .map(|c| fusion::fuse_eskf(&c, &rec.records)),
+        _ => None,
+    };
+    match est {
+        Some(Ok(f)) => score_run(
+            &f.trajectory,
+            &rec.truth,
+            rec.start_s,
+            &s.drift_times_s,
+            s.sample_s,
+        ),
+        _ => RunScore {
+            nll: None,
+            drift_m: vec![None; s.drift_times_s.len()],
+            anees: None,
+            ape_rmse_m: None,
+        },
+    }
+}
+
+/// Scores of every recording of `data` at `theta`, in seed order.
+pub fn evaluate(
+    space: &Space,
+    filter: FilterName,
+    theta: &[f64],
+    data: &Dataset,
+    scoring: &Scoring,
+) -> Vec<RunScore> {
+    data.runs
+        .par_iter()
+        .map(|r| run_one(space, filter, theta, r, scoring))
+        .collect()
+}
+
+/// Objective, drift and ANEES over a set of runs.
+#[derive(Debug, Clone)]
+pub struct Summary {
+    pub cost: f64,
+    pub drift: Vec<Option<Spread>>,
+    /// Mean over runs of the per-run ANEES (2-dof), as `reckon study`.
+    pub anees: Option<f64>,
+    /// Runs that failed (no estimate or no positive-definite covariance).
+    pub failed: usize,
+}
+
+/// Mean cost (seed order) and the drift/ANEES summary of `scores`.
+pub fn summarize(scores: &[RunScore], scoring: &Scoring) -> Summary {
+    let costs: Vec<f64> = scores.iter().map(|s| s.cost(scoring.objective)).collect();
+    let failed = costs.iter().filter(|&&c| c >= FAILED).count();
+    let cost = costs.iter().sum::<f64>() / costs.len().max(1) as f64;
+    let drift = (0..scoring.drift_times_s.len())
+        .map(|i| {
+            let v: Vec<f64> = scores.iter().filter_map(|s| s.drift_m[i]).collect();
+            if v.len() < scores.len() || v.is_empty() {
+                return None;
+            }
+            Some(Spread {
+                mean: v.iter().sum::<f64>() / v.len() as f64,
+                p95: percentile(&v, 95.0)?,
+            })
+        })
+        .collect();
+    let a: Vec<f64> = scores.iter().filter_map(|s| s.anees).collect();
+    let anees = (!a.is_empty() && a.len() == scores.len())
+        .then(|| a.iter().sum::<f64>() / a.len() as f64);
+    Summary {
+        cost,
+        drift,
+        anees,
+        failed,
+    }
+}
+
+/// Optimiser settings.
+#[derive(Debug, Clone)]
+pub struct Search {
+    /// Nelder–Mead iteration budget.
+    pub max_iters: u64,
+    /// Stop when the standard deviation of the simplex costs is below this.
+    pub tolerance: f64,
+    /// Offset of the initial simplex vertices from the start (decades).
+    pub step: f64,
+}
+
+/// Progress callback: evaluations so far and the best cost.
+pub type Progress<'a> = &'a (dyn Fn(usize, f64) + Sync);
+
+/// A cost over θ (already clamped into the bounds).
+pub type CostFn<'a> = &'a (dyn Fn(&[f64]) -> f64 + Sync);
+
+struct Problem<'a> {
+    space: &'a Space,
+    cost: CostFn<'a>,
+    evals: AtomicUsize,
+    best: Mutex<f64>,
+    progress: Progress<'a>,
+}
+
+impl CostFunction for Problem<'_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+
+    fn cost(&self, theta: &Self::Param) -> std::result::Result<f64, argmin::core::Error> {
+        let (clamped, over) = self.space.clamp(theta);
+        let cost = (self.cost)(&clamped) + 10.0 * over;
+        let n = self.evals.fetch_add(1, Ordering::Relaxed) + 1;
+        let best = {
+            let mut b = self.best.lock().unwrap_or_else(|e| e.into_inner());
+            if cost < *b {
+                *b = cost;
+            }
+            *b
+        };
+        (self.progress)(n, best);
+        Ok(cost)
+    }
+}
+
+/// The simulated-run objective: mean cost over the recordings of `data` (seed order).
+pub fn dataset_cost(
+    space: &Space,
+    filter: FilterName,
+    theta: &[f64],
+    data: &Dataset,
+    scoring: &Scoring,
+) -> f64 {
+    summarize(&evaluate(space, filter, theta, data, scoring), scoring).cost
+}
+
+/// What the search found.
+#[derive(Debug, Clone)]
+pub struct Found {
+    /// Best θ, clamped into the bounds.
+    pub theta: Vec<f64>,
+    pub cost: f64,
+    pub evaluations: usize,
+    pub iterations: u64,
+    /// Why it stopped (argmin's termination status).
+    pub stopped: String,
+    pub wall_s: f64,
+}
+
+/// Minimises `cost` over `space` (Nelder–Mead from the base point, see the module docs).
+pub fn search(
+    space: &Space,
+    cost: CostFn<'_>,
+    opts: &Search,
+    progress: Progress<'_>,
+) -> Result<Found> {
+    let start = space.start();
+    if start.is_empty() {
+        bail!("no parameter to tune");
+    }
+    let mut simplex = vec![start.clone()];
+    for i in 0..start.len() {
+        let mut v = start.clone();
+        v[i] += opts.step;
+        simplex.push(space.clamp(&v).0);
+    }
+    let problem = Problem {
+        space,
+        cost,
+        evals: AtomicUsize::new(0),
+        best: Mutex::new(f64::INFINITY),
+        progress,
+    };
+    let solver = NelderMead::new(simplex)
+        .with_sd_tolerance(opts.tolerance)
+        .context("Nelder–Mead set-up")?;
+    let clock = std::time::Instant::now();
+    let res = Executor::new(problem, solver)
+        .configure(|s| s.max_iters(opts.max_iters))
+        .run()
+        .map_err(|e| anyhow::anyhow!("optimiser: {e}"))?;
+    let state = res.state();
+    let theta = state
+        .get_best_param()
+        .cloned()
+        .unwrap_or_else(|| start.clone());
+    let cost = state.get_best_cost();
+    let iterations = state.get_iter();
+    let stopped = format!("{}", state.get_termination_status());
+    let evaluations = res.problem.problem.as_ref().map(|p| p.evals.load(Ordering::Relaxed));
+    Ok(Found {
+        theta: space.clamp(&theta).0,
+        cost,
+        evaluations: evaluations.unwrap_or(0),
+        iterations,
+        stopped,
+        wall_s: clock.elapsed().as_secs_f64(),
+    })
+}
