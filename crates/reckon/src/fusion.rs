@@ -153,7 +153,11 @@ pub fn fuse_eskf(cfg: &EskfConfig, records: &[Record]) -> Result<FusedTrajectory
 
 /// Runs an rl filter (EKF or UKF) with `config` over `records` (no extra transforms: the
 /// recording's `/tf_static` places its sensors).
-pub fn fuse_rl(kind: FilterKind, config: FilterConfig, records: &[Record]) -> Result<FusedTrajectory> {
+pub fn fuse_rl(
+    kind: FilterKind,
+    config: FilterConfig,
+    records: &[Record],
+) -> Result<FusedTrajectory> {
     let mut node = Node::new(config, kind, &[]).map_err(|e| anyhow!("{e}"))?;
     let mut estimates = Vec::new();
     for r in records {

@@ -175,7 +175,10 @@ pub fn run(args: Args) -> Result<()> {
         bail!("--seeds must be at least 1");
     }
     if !(args.sample_s > 0.0 && args.sample_s.is_finite()) {
-        bail!("--sample-s {}: must be a positive number of seconds", args.sample_s);
+        bail!(
+            "--sample-s {}: must be a positive number of seconds",
+            args.sample_s
+        );
     }
     check_output(filter, &args.output)?;
     crate::fusion::check_sensor_set(&sensors)?;
@@ -226,7 +229,10 @@ pub fn run(args: Args) -> Result<()> {
     )?;
     pb.finish_and_clear();
 
-    let pb = bar(args.max_iters * 2 + space.params().len() as u64 + 1, "tuning");
+    let pb = bar(
+        args.max_iters * 2 + space.params().len() as u64 + 1,
+        "tuning",
+    );
     let cost = |theta: &[f64]| tune::dataset_cost(&space, filter, theta, &train, &scoring);
     let found = tune::search(
         &space,
@@ -234,7 +240,11 @@ pub fn run(args: Args) -> Result<()> {
         &Search {
             max_iters: args.max_iters,
             tolerance: args.tolerance,
-            step: if matches!(space, Space::Rl { .. }) { -1.0 } else { 0.5 },
+            step: if matches!(space, Space::Rl { .. }) {
+                -1.0
+            } else {
+                0.5
+            },
         },
         &|n, best| {
             pb.set_position(n as u64);
@@ -282,12 +292,7 @@ pub fn run(args: Args) -> Result<()> {
             match &args.config {
                 Some(path) => {
                     let original = std::fs::read_to_string(path)?;
-                    write::edit_rl_yaml(
-                        &original,
-                        None,
-                        &c,
-                        &header.replace('\n', "; "),
-                    )?
+                    write::edit_rl_yaml(&original, None, &c, &header.replace('\n', "; "))?
                 }
                 None => {
                     let node = format!("{filter}_filter_node");

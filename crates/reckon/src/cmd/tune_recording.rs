@@ -60,7 +60,10 @@ pub fn run(args: &Args, input: &Path) -> Result<()> {
     };
     check_output(filter, &args.output)?;
     if !(args.split > 0.0 && args.split < 1.0) {
-        bail!("--split {}: expected a fraction between 0 and 1", args.split);
+        bail!(
+            "--split {}: expected a fraction between 0 and 1",
+            args.split
+        );
     }
     let (config, warnings) = load_config(config_path, args.node.as_deref(), kind)?;
     for w in &warnings {

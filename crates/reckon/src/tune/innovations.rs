@@ -188,15 +188,20 @@ mod tests {
     #[test]
     fn nll_of_a_scalar_innovation() {
         // ν = 2, S = 4: ½(1 + ln 4 + ln 2π)
-        let (v, nis) =
-            innovation_nll(&DVector::from_element(1, 2.0), &DMatrix::from_element(1, 1, 4.0))
-                .expect("pd");
+        let (v, nis) = innovation_nll(
+            &DVector::from_element(1, 2.0),
+            &DMatrix::from_element(1, 1, 4.0),
+        )
+        .expect("pd");
         let want = 0.5 * (1.0 + 4f64.ln() + (2.0 * std::f64::consts::PI).ln());
         assert!((v - want).abs() < 1e-12);
         assert!((nis - 1.0).abs() < 1e-12);
         assert!(
-            innovation_nll(&DVector::from_element(1, 2.0), &DMatrix::from_element(1, 1, -1.0))
-                .is_none()
+            innovation_nll(
+                &DVector::from_element(1, 2.0),
+                &DMatrix::from_element(1, 1, -1.0)
+            )
+            .is_none()
         );
     }
 

@@ -94,7 +94,13 @@ pub struct Scoring {
 }
 
 /// Runs the filter of `space` at `theta` over one recording.
-fn run_one(space: &Space, filter: FilterName, theta: &[f64], rec: &Recording, s: &Scoring) -> RunScore {
+fn run_one(
+    space: &Space,
+    filter: FilterName,
+    theta: &[f64],
+    rec: &Recording,
+    s: &Scoring,
+) -> RunScore {
     let est = match (space, filter) {
         (Space::Rl { .. }, FilterName::Ekf | FilterName::Ukf) => {
             let kind = if filter == FilterName::Ekf {
@@ -171,8 +177,8 @@ pub fn summarize(scores: &[RunScore], scoring: &Scoring) -> Summary {
         })
         .collect();
     let a: Vec<f64> = scores.iter().filter_map(|s| s.anees).collect();
-    let anees = (!a.is_empty() && a.len() == scores.len())
-        .then(|| a.iter().sum::<f64>() / a.len() as f64);
+    let anees =
+        (!a.is_empty() && a.len() == scores.len()).then(|| a.iter().sum::<f64>() / a.len() as f64);
     Summary {
         cost,
         drift,
@@ -290,7 +296,11 @@ pub fn search(
     let cost = state.get_best_cost();
     let iterations = state.get_iter();
     let stopped = format!("{}", state.get_termination_status());
-    let evaluations = res.problem.problem.as_ref().map(|p| p.evals.load(Ordering::Relaxed));
+    let evaluations = res
+        .problem
+        .problem
+        .as_ref()
+        .map(|p| p.evals.load(Ordering::Relaxed));
     Ok(Found {
         theta: space.clamp(&theta).0,
         cost,

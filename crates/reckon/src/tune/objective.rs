@@ -159,7 +159,12 @@ mod tests {
     fn traj(stamps: &[f64], x: impl Fn(f64) -> f64, var: Option<f64>) -> Trajectory {
         let poses = stamps
             .iter()
-            .map(|&t| Isometry3::from_parts(Translation3::new(x(t), 0.0, 0.0), UnitQuaternion::identity()))
+            .map(|&t| {
+                Isometry3::from_parts(
+                    Translation3::new(x(t), 0.0, 0.0),
+                    UnitQuaternion::identity(),
+                )
+            })
             .collect();
         let mut tr = Trajectory::new(stamps.to_vec(), poses).expect("traj");
         if let Some(v) = var {
@@ -183,6 +188,9 @@ mod tests {
         assert!((s.cost(Objective::Drift) - 0.1).abs() < 1e-9);
         // no covariance: NLL fails, cost is FAILED
         let bare = traj(&stamps, |t| t, None);
-        assert_eq!(score_run(&bare, &truth, 0.0, &[], 1.0).cost(Objective::Nll), FAILED);
+        assert_eq!(
+            score_run(&bare, &truth, 0.0, &[], 1.0).cost(Objective::Nll),
+            FAILED
+        );
     }
 }

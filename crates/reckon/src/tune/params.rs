@@ -196,7 +196,11 @@ impl Space {
             .zip(self.params())
             .map(|(&t, p)| {
                 let (lo, hi) = p.theta_bounds();
-                let c = if t.is_nan() { 0.5 * (lo + hi) } else { t.clamp(lo, hi) };
+                let c = if t.is_nan() {
+                    0.5 * (lo + hi)
+                } else {
+                    t.clamp(lo, hi)
+                };
                 over += (t - c).powi(2);
                 c
             })

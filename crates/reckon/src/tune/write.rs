@@ -109,7 +109,8 @@ pub fn edit_rl_yaml(
                 .iter()
                 .position(|l| {
                     key_of(l).is_some_and(|(_, k, rest)| {
-                        k != "ros__parameters" && !rest.split('#').next().unwrap_or("").trim().is_empty()
+                        k != "ros__parameters"
+                            && !rest.split('#').next().unwrap_or("").trim().is_empty()
                     })
                 })
                 .ok_or_else(|| anyhow!("the input file has no parameter to place {key} beside"))?;
@@ -141,7 +142,10 @@ pub fn edit_rl_yaml(
 }
 
 fn bools(m: &[bool]) -> String {
-    let v: Vec<&str> = m.iter().map(|&b| if b { "true" } else { "false" }).collect();
+    let v: Vec<&str> = m
+        .iter()
+        .map(|&b| if b { "true" } else { "false" })
+        .collect();
     format!("[{}]", v.join(", "))
 }
 
@@ -160,18 +164,34 @@ fn sensor_yaml(out: &mut String, pad: &str, s: &SensorConfig) {
     };
     match s.kind {
         SensorKind::Odom => {
-            let _ = writeln!(out, "{pad}{n}_pose_use_child_frame: {}", s.pose_use_child_frame);
+            let _ = writeln!(
+                out,
+                "{pad}{n}_pose_use_child_frame: {}",
+                s.pose_use_child_frame
+            );
             thr(out, "_pose_rejection_threshold", s.pose_rejection_threshold);
-            thr(out, "_twist_rejection_threshold", s.twist_rejection_threshold);
+            thr(
+                out,
+                "_twist_rejection_threshold",
+                s.twist_rejection_threshold,
+            );
         }
         SensorKind::Pose => {
-            let _ = writeln!(out, "{pad}{n}_pose_use_child_frame: {}", s.pose_use_child_frame);
+            let _ = writeln!(
+                out,
+                "{pad}{n}_pose_use_child_frame: {}",
+                s.pose_use_child_frame
+            );
             thr(out, "_rejection_threshold", s.pose_rejection_threshold);
         }
         SensorKind::Twist => thr(out, "_rejection_threshold", s.twist_rejection_threshold),
         SensorKind::Imu => {
             thr(out, "_pose_rejection_threshold", s.pose_rejection_threshold);
-            thr(out, "_twist_rejection_threshold", s.twist_rejection_threshold);
+            thr(
+                out,
+                "_twist_rejection_threshold",
+                s.twist_rejection_threshold,
+            );
             thr(
                 out,
                 "_linear_acceleration_rejection_threshold",
@@ -205,7 +225,11 @@ pub fn rl_yaml_of(c: &FilterConfig, node: &str, ukf: bool, header: &str) -> Resu
     let _ = writeln!(out, "{p}transform_timeout: {}", c.transform_timeout);
     let _ = writeln!(out, "{p}print_diagnostics: {}", c.print_diagnostics);
     let _ = writeln!(out, "{p}debug: {}", c.debug);
-    let _ = writeln!(out, "{p}permit_corrected_publication: {}", c.permit_corrected_publication);
+    let _ = writeln!(
+        out,
+        "{p}permit_corrected_publication: {}",
+        c.permit_corrected_publication
+    );
     let _ = writeln!(out, "{p}publish_acceleration: {}", c.publish_acceleration);
     let _ = writeln!(out, "{p}publish_tf: {}", c.publish_tf);
     for (k, v) in [
@@ -217,7 +241,11 @@ pub fn rl_yaml_of(c: &FilterConfig, node: &str, ukf: bool, header: &str) -> Resu
     ] {
         let _ = writeln!(out, "{p}{k}: \"{v}\"");
     }
-    let _ = writeln!(out, "{p}predict_to_current_time: {}", c.predict_to_current_time);
+    let _ = writeln!(
+        out,
+        "{p}predict_to_current_time: {}",
+        c.predict_to_current_time
+    );
     let _ = writeln!(out, "{p}smooth_lagged_data: {}", c.smooth_lagged_data);
     let _ = writeln!(out, "{p}history_length: {}", c.history_length);
     let _ = writeln!(out, "{p}reset_on_time_jump: {}", c.reset_on_time_jump);
@@ -226,11 +254,19 @@ pub fn rl_yaml_of(c: &FilterConfig, node: &str, ukf: bool, header: &str) -> Resu
         "{p}dynamic_process_noise_covariance: {}",
         c.dynamic_process_noise_covariance
     );
-    let _ = writeln!(out, "{p}gravitational_acceleration: {}", c.gravitational_acceleration);
+    let _ = writeln!(
+        out,
+        "{p}gravitational_acceleration: {}",
+        c.gravitational_acceleration
+    );
     let init: Vec<String> = c.initial_state.iter().map(|v| v.to_string()).collect();
     let _ = writeln!(out, "{p}initial_state: [{}]", init.join(", "));
     if ukf {
-        let _ = writeln!(out, "{p}alpha: {}\n{p}kappa: {}\n{p}beta: {}", c.alpha, c.kappa, c.beta);
+        let _ = writeln!(
+            out,
+            "{p}alpha: {}\n{p}kappa: {}\n{p}beta: {}",
+            c.alpha, c.kappa, c.beta
+        );
     }
     for s in &c.sensors {
         sensor_yaml(&mut out, p, s);
@@ -309,14 +345,23 @@ mod tests {
         let want = tuned(&base, 0.5);
         let out = edit_rl_yaml(&input, None, &want, "tuned").expect("edit");
         assert!(out.contains("# my robot\n") && out.contains("frequency: 50.0  # Hz\n"));
-        assert!(out.contains("    # tuned\n    process_noise_covariance: [0.5, 0, 0"), "{out}");
-        assert!(out.ends_with("    odom0: /wheel\n    odom0_config: [vx]\n"), "{out}");
+        assert!(
+            out.contains("    # tuned\n    process_noise_covariance: [0.5, 0, 0"),
+            "{out}"
+        );
+        assert!(
+            out.ends_with("    odom0: /wheel\n    odom0_config: [vx]\n"),
+            "{out}"
+        );
         // a file without the key gets it beside its first parameter
         let bare = "frequency: 30\nodom0: /wheel\nodom0_config: [vx]\n";
         let base = FilterConfig::from_rl_yaml(bare).expect("bare").config;
         let want = tuned(&base, 0.1);
         let out = edit_rl_yaml(bare, None, &want, "tuned").expect("insert");
-        assert!(out.starts_with("# tuned\nprocess_noise_covariance: ["), "{out}");
+        assert!(
+            out.starts_with("# tuned\nprocess_noise_covariance: ["),
+            "{out}"
+        );
         assert!(out.ends_with("frequency: 30\nodom0: /wheel\nodom0_config: [vx]\n"));
     }
 

@@ -1,0 +1,233 @@
+//! End-to-end runs of `reckon tune` and `reckon study --config` on the built-in `straight`
+//! scenario (short, so the tests stay quick).
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn reckon() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_reckon"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("reckon-tune-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp dir");
+    dir.join(name)
+}
+
+fn json(out: &std::process::Output) -> serde_json::Value {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("one JSON object")
+}
+
+fn tune_ekf(out: &PathBuf) -> std::process::Output {
+    reckon()
+        .args([
+            "tune",
+            "--scenario",
+            "straight",
+            "--sensors",
+            "wheel+gyro",
+            "--filter",
+            "ekf",
+            "--seeds",
+            "2",
+            "--validation-seeds",
+            "1",
+            "--max-iters",
+            "6",
+            "--params",
+            "q_position,q_orientation",
+            "--json",
+            "-o",
+        ])
+        .arg(out)
+        .output()
+        .expect("runs")
+}
+
+#[test]
+fn tuned_ekf_file_is_deterministic_and_study_reproduces_its_anees() {
+    let a_path = tmp("a.yaml");
+    let b_path = tmp("b.yaml");
+    let a = json(&tune_ekf(&a_path));
+    let b = json(&tune_ekf(&b_path));
+    let (ta, tb) = (
+        std::fs::read(&a_path).expect("a"),
+        std::fs::read(&b_path).expect("b"),
+    );
+    assert_eq!(ta, tb, "same seeds and options, same file");
+    assert_eq!(a["results"], b["results"]);
+    let rows = a["results"].as_array().expect("results");
+    let get = |set: &str, which: &str| {
+        rows.iter()
+            .find(|r| r["set"] == set && r["config"] == which)
+            .unwrap_or_else(|| panic!("{set} {which} in {a}"))
+            .clone()
+    };
+    let (def, tuned) = (get("training", "default"), get("training", "tuned"));
+    // the simplex starts at the default point, so the best point is never worse there
+    assert!(
+        tuned["objective"].as_f64().expect("obj") <= def["objective"].as_f64().expect("obj"),
+        "{a}"
+    );
+    let p = a["params"].as_object().expect("params");
+    assert_eq!(p.len(), 2, "--params restricts the set: {a}");
+
+    // study --config on the training seeds computes the same ANEES through its own pipeline
+    let s = json(
+        &reckon()
+            .args([
+                "study",
+                "--scenario",
+                "straight",
+                "--seeds",
+                "2",
+                "--filters",
+                "ekf",
+                "--sensors",
+                "wheel+gyro",
+                "--json",
+                "--config",
+            ])
+            .arg(&a_path)
+            .output()
+            .expect("runs"),
+    );
+    let row = &s["rows"][0];
+    assert_eq!(row["config"], a_path.display().to_string());
+    let (x, y) = (
+        row["anees"].as_f64().expect("study anees"),
+        tuned["anees"].as_f64().expect("tune anees"),
+    );
+    assert!((x - y).abs() <= 1e-9 * y.abs(), "study {x} vs tune {y}");
+    // and the file is a valid rl parameter file for `fuse --config` as well: the default preset
+    // gives a different ANEES (the tuned Q changed something)
+    let d = json(
+        &reckon()
+            .args([
+                "study",
+                "--scenario",
+                "straight",
+                "--seeds",
+                "2",
+                "--filters",
+                "ekf",
+                "--sensors",
+                "wheel+gyro",
+                "--json",
+            ])
+            .output()
+            .expect("runs"),
+    );
+    let x0 = d["rows"][0]["anees"].as_f64().expect("default anees");
+    let y0 = def["anees"].as_f64().expect("tune default anees");
+    assert!(
+        (x0 - y0).abs() <= 1e-9 * y0.abs(),
+        "study {x0} vs tune {y0}"
+    );
+}
+
+#[test]
+fn eskf_tune_writes_toml_that_fuse_loads() {
+    let out = tmp("eskf.toml");
+    let t = json(
+        &reckon()
+            .args([
+                "tune",
+                "--scenario",
+                "straight",
+                "--sensors",
+                "wheel+gyro",
+                "--filter",
+                "eskf",
+                "--seeds",
+                "1",
+                "--validation-seeds",
+                "1",
+                "--max-iters",
+                "2",
+                "--params",
+                "imu.gyro_noise_density,wheel.slip_noise_m",
+                "--json",
+                "-o",
+            ])
+            .arg(&out)
+            .output()
+            .expect("runs"),
+    );
+    assert_eq!(t["filter"], "eskf");
+    let text = std::fs::read_to_string(&out).expect("toml written");
+    assert!(text.starts_with("# reckon tune"), "{text}");
+    let rec = tmp("straight.mcap");
+    let sim = reckon()
+        .args([
+            "simulate",
+            "--scenario",
+            "straight",
+            "--duration",
+            "20",
+            "-o",
+        ])
+        .arg(&rec)
+        .output()
+        .expect("simulate");
+    assert!(
+        sim.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sim.stderr)
+    );
+    let f = json(
+        &reckon()
+            .arg("fuse")
+            .arg(&rec)
+            .args(["--filter", "eskf", "--json", "--config"])
+            .arg(&out)
+            .output()
+            .expect("fuse"),
+    );
+    assert_eq!(f["filter"], "eskf");
+}
+
+#[test]
+fn wrong_output_format_and_config_kind_are_user_errors() {
+    let out = reckon()
+        .args([
+            "tune",
+            "--sensors",
+            "wheel",
+            "--filter",
+            "eskf",
+            "-o",
+            "x.yaml",
+        ])
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains(".toml"));
+    let cfg = tmp("eskf-only.toml");
+    std::fs::write(&cfg, "[eskf.imu]\nprofile = \"cheap\"\n").expect("write");
+    let out = reckon()
+        .args([
+            "study",
+            "--scenario",
+            "straight",
+            "--seeds",
+            "1",
+            "--filters",
+            "ekf",
+            "--config",
+        ])
+        .arg(&cfg)
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("needs eskf"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
