@@ -113,6 +113,17 @@ pub fn eskf_profile(sim_profile: &str) -> ImuProfile {
     }
 }
 
+/// Runs `filter` with the preset for `sensors` over a reckon-simulated recording
+/// ([`fuse_simulated_with`] without a configuration file).
+pub fn fuse_simulated(
+    filter: FilterName,
+    sensors: &str,
+    imu_profile: &str,
+    records: &[Record],
+) -> Result<FusedTrajectory> {
+    fuse_simulated_with(filter, sensors, imu_profile, records, None)
+}
+
 /// Runs `filter` over a reckon-simulated recording whose IMU follows the simulator profile
 /// `imu_profile`: with the preset for `sensors`, or with `file` where it applies to the filter
 /// (rl parameters: EKF and UKF; an ESKF configuration: the ESKF). The ESKF preset takes its
