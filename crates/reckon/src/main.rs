@@ -12,10 +12,12 @@ mod gnss_feed;
 mod limits;
 mod outputs;
 mod report;
+mod setup;
 mod signals;
 mod stdout;
 mod study;
 mod study_recording;
+mod tune;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -37,6 +39,7 @@ enum Command {
     Fuse(cmd::fuse::Args),
     Eval(cmd::eval::Args),
     Study(cmd::study::Args),
+    Tune(cmd::tune::Args),
     Info(cmd::info::Args),
     Bench(cmd::bench::Args),
     Advise(cmd::advise::Args),
@@ -94,6 +97,7 @@ fn main() -> ExitCode {
         Command::Fuse(a) => cmd::fuse::run(a),
         Command::Eval(a) => cmd::eval::run(a),
         Command::Study(a) => cmd::study::run(a),
+        Command::Tune(a) => cmd::tune::run(a),
         Command::Info(a) => cmd::info::run(a),
         Command::Bench(a) => cmd::bench::run(a),
         Command::Advise(a) => cmd::advise::run(a),
