@@ -188,12 +188,18 @@ mod tests {
 
     #[test]
     fn two_different_poses_at_one_stamp_are_refused_identical_repeats_pass() {
-        let t = Trajectory::new(vec![0.0, 1.0, 1.0], vec![at(0.0, 0.0), at(1.0, 0.0), at(6.0, 0.0)])
-            .unwrap();
+        let t = Trajectory::new(
+            vec![0.0, 1.0, 1.0],
+            vec![at(0.0, 0.0), at(1.0, 0.0), at(6.0, 0.0)],
+        )
+        .unwrap();
         let e = t.check_one_pose_per_stamp().unwrap_err().to_string();
         assert!(e.contains("5.000 m") && e.contains("poses 1 and 2"), "{e}");
-        let t = Trajectory::new(vec![0.0, 1.0, 1.0], vec![at(0.0, 0.0), at(1.0, 0.0), at(1.0, 0.0)])
-            .unwrap();
+        let t = Trajectory::new(
+            vec![0.0, 1.0, 1.0],
+            vec![at(0.0, 0.0), at(1.0, 0.0), at(1.0, 0.0)],
+        )
+        .unwrap();
         assert!(t.check_one_pose_per_stamp().is_ok());
     }
 

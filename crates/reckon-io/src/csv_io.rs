@@ -788,7 +788,10 @@ impl CsvReader {
         let files = files
             .into_iter()
             .map(|(p, b)| {
-                CsvFile::from_reader(&p, Box::new(std::io::Cursor::new(b)) as Box<dyn BufRead + Send>)
+                CsvFile::from_reader(
+                    &p,
+                    Box::new(std::io::Cursor::new(b)) as Box<dyn BufRead + Send>,
+                )
             })
             .collect::<Result<Vec<_>, _>>()?;
         Self::from_files(files)

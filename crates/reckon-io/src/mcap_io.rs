@@ -692,12 +692,12 @@ impl McapReader {
                         .map_err(|e| corrupt(&format!("zstd data does not decompress: {e}")))?;
                 } else {
                     let z = match &mut st.zstd {
-                    Some(z) => z,
-                    None => st.zstd.insert(
-                        zstd::bulk::Decompressor::new()
-                            .map_err(|e| corrupt(&format!("zstd: {e}")))?,
-                    ),
-                };
+                        Some(z) => z,
+                        None => st.zstd.insert(
+                            zstd::bulk::Decompressor::new()
+                                .map_err(|e| corrupt(&format!("zstd: {e}")))?,
+                        ),
+                    };
                     st.records.reserve(size);
                     z.decompress_to_buffer(data, &mut st.records)
                         .map_err(|e| corrupt(&format!("zstd data does not decompress: {e}")))?;
@@ -706,7 +706,8 @@ impl McapReader {
             "lz4" => {
                 let mut d = lz4::Decoder::new(data).map_err(|e| corrupt(&format!("lz4: {e}")))?;
                 // never more up front than lz4 could expand the data to (255:1)
-                st.records.reserve(size.min(data.len().saturating_mul(255) + 4096));
+                st.records
+                    .reserve(size.min(data.len().saturating_mul(255) + 4096));
                 d.read_to_end(&mut st.records)
                     .map_err(|e| corrupt(&format!("lz4 data does not decompress: {e}")))?;
             }

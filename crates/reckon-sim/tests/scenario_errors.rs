@@ -124,11 +124,20 @@ fn issue17_runaway_magnitudes_and_nonsense_are_named() {
     let e = err("[route]\nwaypoints = [[0.0, 0.0], [40.0, 0.0]]\nlaps = 4294967295\n");
     assert!(e.contains("route.laps") && e.contains("4294967295"), "{e}");
     let e = err("[vehicle]\npayload_kg = 1e12\n");
-    assert!(e.contains("vehicle.payload_kg") && e.contains("1000000000000"), "{e}");
+    assert!(
+        e.contains("vehicle.payload_kg") && e.contains("1000000000000"),
+        "{e}"
+    );
     let e = err("[route]\nwaypoints = [[3.0, 4.0], [3.0, 4.0], [3.0, 4.0]]\n");
-    assert!(e.contains("route.waypoints") && e.contains("one point"), "{e}");
+    assert!(
+        e.contains("route.waypoints") && e.contains("one point"),
+        "{e}"
+    );
     let e = err("[route]\nwaypoints = [[0, 0, 0], [10, 0, 0]]\n");
-    assert!(e.contains("route.waypoints[0]") && e.contains("3 numbers"), "{e}");
+    assert!(
+        e.contains("route.waypoints[0]") && e.contains("3 numbers"),
+        "{e}"
+    );
     // 60 s at 10 kHz on every sensor is 3·10⁶ records: fine; a day of it is not
     let ok = "duration_s = 60.0\n[imu]\nrate_hz = 10000.0\n";
     assert!(Scenario::from_toml_str(ok).is_ok());

@@ -137,7 +137,10 @@ mod tests {
         let year = 365.25 * 86400.0;
         let t = 33_333_000_000_000 + (28.0 * year * 1e9) as i64;
         let e = g.check(&rec("/imu", t)).unwrap_err().to_string();
-        assert!(e.contains("/imu") && e.contains("28.0 years") && e.contains("r.mcap"), "{e}");
+        assert!(
+            e.contains("/imu") && e.contains("28.0 years") && e.contains("r.mcap"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -72,7 +72,8 @@ impl Outputs {
     /// Checks an output path (`flag` names the option in messages) against the rules in the
     /// module docs, before any work is done.
     pub fn claim(&mut self, flag: &str, path: &Path) -> Result<()> {
-        reckon_io::atomic::target_kind(path).with_context(|| format!("{flag} {}", path.display()))?;
+        reckon_io::atomic::target_kind(path)
+            .with_context(|| format!("{flag} {}", path.display()))?;
         let canonical = canonical_target(path)
             .with_context(|| format!("{flag} {}: cannot resolve the path", path.display()))?;
         let inode = std::fs::metadata(path).ok().map(|m| (m.dev(), m.ino()));

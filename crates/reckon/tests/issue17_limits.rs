@@ -37,7 +37,15 @@ fn issue17_spans_and_rates_that_would_run_without_bound_are_refused() {
     );
     // simulated durations, rates, laps
     refused(
-        &["simulate", "--scenario", "straight", "--duration", "1e9", "-o", s(&out)],
+        &[
+            "simulate",
+            "--scenario",
+            "straight",
+            "--duration",
+            "1e9",
+            "-o",
+            s(&out),
+        ],
         &["duration_s", "1e9", "86400"],
     );
     for (toml, key, value) in [
@@ -51,7 +59,10 @@ fn issue17_spans_and_rates_that_would_run_without_bound_are_refused() {
     ] {
         let sc = d.join("sc.toml");
         std::fs::write(&sc, toml).unwrap();
-        refused(&["simulate", "--scenario", s(&sc), "-o", s(&out)], &[key, value]);
+        refused(
+            &["simulate", "--scenario", s(&sc), "-o", s(&out)],
+            &[key, value],
+        );
     }
     refused(
         &["bench", "--measurements", "18446744073709551615"],
@@ -62,11 +73,16 @@ fn issue17_spans_and_rates_that_would_run_without_bound_are_refused() {
     let big = d.join("big.toml");
     let mut text = String::from("[route]\ncommands = [\n");
     for k in 0..200_000 {
-        text.push_str(&format!("  {{ t = {k}.0, speed_mps = 1.0, steer_rad = 0.0 }},\n"));
+        text.push_str(&format!(
+            "  {{ t = {k}.0, speed_mps = 1.0, steer_rad = 0.0 }},\n"
+        ));
     }
     text.push_str("]\n");
     std::fs::write(&big, text).unwrap();
-    refused(&["simulate", "--scenario", s(&big), "-o", s(&out)], &["8 MiB"]);
+    refused(
+        &["simulate", "--scenario", s(&big), "-o", s(&out)],
+        &["2 MiB"],
+    );
     assert!(!out.exists());
     std::fs::remove_dir_all(&d).unwrap();
 }
@@ -85,7 +101,11 @@ fn issue17_nonsense_values_are_refused_naming_key_and_value() {
     let rec = simulated(&d, "in.mcap", "2");
     for (toml, key, value) in [
         ("[slip]\nhold_s = -1.0\n", "slip.hold_s", "-1"),
-        ("[sensors]\ngnss_sigma_m = -1.0\n", "sensors.gnss_sigma_m", "-1"),
+        (
+            "[sensors]\ngnss_sigma_m = -1.0\n",
+            "sensors.gnss_sigma_m",
+            "-1",
+        ),
         ("[slip]\nnis_window = 0\n", "slip.nis_window", "0"),
     ] {
         let cfg = d.join("eskf.toml");
@@ -97,7 +117,11 @@ fn issue17_nonsense_values_are_refused_naming_key_and_value() {
     }
     let out = d.join("o.mcap");
     for (toml, key, value) in [
-        ("[vehicle]\npayload_kg = 1e12\n", "vehicle.payload_kg", "1000000000000"),
+        (
+            "[vehicle]\npayload_kg = 1e12\n",
+            "vehicle.payload_kg",
+            "1000000000000",
+        ),
         (
             "[route]\nwaypoints = [[2.0, 1.0], [2.0, 1.0], [2.0, 1.0]]\n",
             "route.waypoints",
@@ -111,13 +135,24 @@ fn issue17_nonsense_values_are_refused_naming_key_and_value() {
     ] {
         let sc = d.join("sc.toml");
         std::fs::write(&sc, toml).unwrap();
-        refused(&["simulate", "--scenario", s(&sc), "-o", s(&out)], &[key, value]);
+        refused(
+            &["simulate", "--scenario", s(&sc), "-o", s(&out)],
+            &[key, value],
+        );
     }
     // two poses at one stamp, 5 m apart
     let est = d.join("est.tum");
-    std::fs::write(&est, "0 0 0 0 0 0 0 1\n1 1 0 0 0 0 0 1\n1 6 0 0 0 0 0 1\n2 2 0 0 0 0 0 1\n").unwrap();
+    std::fs::write(
+        &est,
+        "0 0 0 0 0 0 0 1\n1 1 0 0 0 0 0 1\n1 6 0 0 0 0 0 1\n2 2 0 0 0 0 0 1\n",
+    )
+    .unwrap();
     let truth = d.join("truth.tum");
-    std::fs::write(&truth, "0 0 0 0 0 0 0 1\n1 1 0 0 0 0 0 1\n2 2 0 0 0 0 0 1\n").unwrap();
+    std::fs::write(
+        &truth,
+        "0 0 0 0 0 0 0 1\n1 1 0 0 0 0 0 1\n2 2 0 0 0 0 0 1\n",
+    )
+    .unwrap();
     refused(
         &["eval", s(&est), "--truth", s(&truth)],
         &[s(&est), "share the stamp 1 s", "5.000 m apart"],

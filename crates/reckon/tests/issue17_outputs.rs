@@ -24,14 +24,45 @@ fn writers<'a>(sc: &'a str, rec: &'a str, out: &'a str) -> Vec<Vec<&'a str>> {
     vec![
         vec!["simulate", "--scenario", sc, "-o", out],
         vec!["fuse", rec, "--sensors", "wheel+gyro", "-o", out],
-        vec!["fuse", rec, "--sensors", "wheel+gyro", "--filter", "eskf", "-o", out],
         vec![
-            "study", "--scenario", sc, "--seeds", "1", "--filters", "ekf", "--sensors", "wheel",
-            "--drift-times", "1", "--csv", out,
+            "fuse",
+            rec,
+            "--sensors",
+            "wheel+gyro",
+            "--filter",
+            "eskf",
+            "-o",
+            out,
         ],
         vec![
-            "study", "--scenario", sc, "--seeds", "1", "--filters", "ekf", "--sensors", "wheel",
-            "--drift-times", "1", "--report", out,
+            "study",
+            "--scenario",
+            sc,
+            "--seeds",
+            "1",
+            "--filters",
+            "ekf",
+            "--sensors",
+            "wheel",
+            "--drift-times",
+            "1",
+            "--csv",
+            out,
+        ],
+        vec![
+            "study",
+            "--scenario",
+            sc,
+            "--seeds",
+            "1",
+            "--filters",
+            "ekf",
+            "--sensors",
+            "wheel",
+            "--drift-times",
+            "1",
+            "--report",
+            out,
         ],
     ]
 }
@@ -52,7 +83,11 @@ fn issue17_a_device_node_output_is_written_through_never_replaced() {
     if !mknod_null(&null) {
         eprintln!("mknod is not permitted here: /dev/null itself is the device");
     }
-    let target: PathBuf = if null.exists() { null } else { PathBuf::from("/dev/null") };
+    let target: PathBuf = if null.exists() {
+        null
+    } else {
+        PathBuf::from("/dev/null")
+    };
     for args in writers(s(&sc), s(&rec), s(&target)) {
         let o = reckon(&args);
         assert!(o.status.success(), "{args:?}: {}", stderr(&o));
@@ -64,7 +99,12 @@ fn issue17_a_device_node_output_is_written_through_never_replaced() {
     if mknod_null(&tum) {
         let o = reckon(&["fuse", s(&rec), "--sensors", "wheel+gyro", "-o", s(&tum)]);
         assert!(o.status.success(), "{}", stderr(&o));
-        assert!(std::fs::metadata(&tum).unwrap().file_type().is_char_device());
+        assert!(
+            std::fs::metadata(&tum)
+                .unwrap()
+                .file_type()
+                .is_char_device()
+        );
     }
     // no temporary left beside it
     assert!(
@@ -89,13 +129,45 @@ fn issue17_an_output_that_is_or_lies_inside_an_input_is_refused() {
     let cases: Vec<Vec<&str>> = vec![
         vec!["fuse", s(&rec), "--sensors", "wheel+gyro", "-o", s(&rec)],
         vec!["fuse", s(&rec), "--sensors", "wheel+gyro", "-o", s(&hard)],
-        vec!["fuse", s(&rec), "--sensors", "wheel+gyro", "--filter", "eskf", "-o", s(&rec)],
+        vec![
+            "fuse",
+            s(&rec),
+            "--sensors",
+            "wheel+gyro",
+            "--filter",
+            "eskf",
+            "-o",
+            s(&rec),
+        ],
         vec!["fuse", s(&csv), "--config", s(&cfg), "-o", "CSV/imu.csv"],
         vec!["fuse", s(&csv), "--config", s(&cfg), "-o", "CSV/new.tum"],
-        vec!["fuse", s(&csv), "--config", s(&cfg), "-o", "CSV/../imu.yaml.csv"],
+        vec![
+            "fuse",
+            s(&csv),
+            "--config",
+            s(&cfg),
+            "-o",
+            "CSV/../imu.yaml.csv",
+        ],
         vec!["simulate", "--scenario", s(&sc), "-o", s(&sc)],
-        vec!["study", "--scenario", s(&sc), "--seeds", "1", "--csv", s(&sc)],
-        vec!["study", "--scenario", s(&sc), "--seeds", "1", "--report", s(&sc)],
+        vec![
+            "study",
+            "--scenario",
+            s(&sc),
+            "--seeds",
+            "1",
+            "--csv",
+            s(&sc),
+        ],
+        vec![
+            "study",
+            "--scenario",
+            s(&sc),
+            "--seeds",
+            "1",
+            "--report",
+            s(&sc),
+        ],
     ];
     let csv_s = s(&csv).to_string();
     for case in cases {
@@ -147,13 +219,33 @@ fn issue17_a_failing_fuse_leaves_no_output() {
     std::fs::write(&none, "frequency: 30\nimu0: /imu\nimu0_config: [false, false, false, false, false, false, false, false, false, false, false, false, false, false, false]\n").unwrap();
     let o = reckon(&["fuse", s(&csv), "--config", s(&none), "-o", s(&out)]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
-    assert!(stderr(&o).contains("never produced an estimate"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("never produced an estimate"),
+        "{}",
+        stderr(&o)
+    );
     assert!(!out.exists());
     let cfg = imu_config(&d, "");
     // the metrics fail after the estimates were written: a truth with inf, a truth stamp
     // going back; the message names the file and the topic
-    let inf = with_truth(&d, "inf", &[("0.5", "0.5", "0"), ("1.0", "1.0", "inf"), ("1.5", "1.5", "1")]);
-    let back = with_truth(&d, "back", &[("0.5", "0.5", "0"), ("1.0", "1.0", "0.5"), ("1.5", "0.7", "1")]);
+    let inf = with_truth(
+        &d,
+        "inf",
+        &[
+            ("0.5", "0.5", "0"),
+            ("1.0", "1.0", "inf"),
+            ("1.5", "1.5", "1"),
+        ],
+    );
+    let back = with_truth(
+        &d,
+        "back",
+        &[
+            ("0.5", "0.5", "0"),
+            ("1.0", "1.0", "0.5"),
+            ("1.5", "0.7", "1"),
+        ],
+    );
     for (rec, what) in [(&inf, "not finite"), (&back, "before the previous stamp")] {
         for fmt in ["out.tum", "out.mcap", "out.csv"] {
             let out = d.join(fmt);
@@ -167,7 +259,11 @@ fn issue17_a_failing_fuse_leaves_no_output() {
             assert!(!out.exists(), "{} left behind", out.display());
         }
     }
-    assert!(listing(&d).iter().all(|n| !n.starts_with('.')), "{:?}", listing(&d));
+    assert!(
+        listing(&d).iter().all(|n| !n.starts_with('.')),
+        "{:?}",
+        listing(&d)
+    );
     std::fs::remove_dir_all(&d).unwrap();
 }
 

@@ -21,10 +21,16 @@ fn interrupt(args: &[&str], signal: &str, wait_ms: u64, ready: impl Fn() -> bool
     // the watcher thread starts first thing in main; give the process a moment to get there
     std::thread::sleep(Duration::from_millis(200));
     while !ready() && start.elapsed() < Duration::from_millis(wait_ms) {
-        assert!(child.try_wait().unwrap().is_none(), "{args:?} ended before the signal");
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "{args:?} ended before the signal"
+        );
         std::thread::sleep(Duration::from_millis(5));
     }
-    assert!(child.try_wait().unwrap().is_none(), "{args:?} ended before the signal");
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "{args:?} ended before the signal"
+    );
     let st = Command::new("kill")
         .args([&format!("-{signal}"), &child.id().to_string()])
         .status()
@@ -46,7 +52,15 @@ fn issue17_an_interrupted_command_leaves_no_temporary_and_no_output() {
     let out = d.join("out.mcap");
     // simulate: interrupted while its temporary is being written
     let code = interrupt(
-        &["simulate", "--scenario", "thesis-route", "--duration", "3000", "-o", s(&out)],
+        &[
+            "simulate",
+            "--scenario",
+            "thesis-route",
+            "--duration",
+            "3000",
+            "-o",
+            s(&out),
+        ],
         "INT",
         20_000,
         || has_temp(&d),
@@ -76,7 +90,15 @@ fn issue17_an_interrupted_command_leaves_no_temporary_and_no_output() {
     // study --csv --report and demo: interrupted while computing
     let (csv, html) = (d.join("runs.csv"), d.join("r.html"));
     let code = interrupt(
-        &["study", "--seeds", "50", "--csv", s(&csv), "--report", s(&html)],
+        &[
+            "study",
+            "--seeds",
+            "50",
+            "--csv",
+            s(&csv),
+            "--report",
+            s(&html),
+        ],
         "INT",
         1_000,
         || false,

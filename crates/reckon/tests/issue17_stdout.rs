@@ -28,8 +28,26 @@ fn issue17_stdout_errors_are_reported_not_panicked() {
         vec!["info", s(&rec)],
         vec!["info", s(&rec), "--json"],
         vec!["fuse", s(&rec), "--sensors", "wheel+gyro", "--json"],
-        vec!["study", "--scenario", "straight", "--seeds", "1", "--filters", "ekf", "--sensors", "wheel"],
-        vec!["eval", s(&rec), "--truth", s(&rec), "--topic", "/simulation/p3d", "--json"],
+        vec![
+            "study",
+            "--scenario",
+            "straight",
+            "--seeds",
+            "1",
+            "--filters",
+            "ekf",
+            "--sensors",
+            "wheel",
+        ],
+        vec![
+            "eval",
+            s(&rec),
+            "--truth",
+            s(&rec),
+            "--topic",
+            "/simulation/p3d",
+            "--json",
+        ],
         vec!["--help"],
         vec!["fuse", "--help"],
         vec!["--version"],
@@ -38,7 +56,10 @@ fn issue17_stdout_errors_are_reported_not_panicked() {
         let o = to_dev_full(&args);
         let e = stderr(&o);
         assert_eq!(o.status.code(), Some(1), "{args:?}: {e}");
-        assert!(e.contains("standard output") && !e.contains("panicked"), "{args:?}: {e}");
+        assert!(
+            e.contains("standard output") && !e.contains("panicked"),
+            "{args:?}: {e}"
+        );
     }
     // a closed pipe is the reader's choice
     let o = Command::new("bash")

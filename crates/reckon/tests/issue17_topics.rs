@@ -29,7 +29,10 @@ fn issue17_configured_topics_absent_from_the_recording_are_named() {
     let o = reckon(&["fuse", s(&rec), "--config", s(&only)]);
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{e}");
-    assert!(e.contains("/does/not/exist") && e.contains("/nor/this") && e.contains("none of"), "{e}");
+    assert!(
+        e.contains("/does/not/exist") && e.contains("/nor/this") && e.contains("none of"),
+        "{e}"
+    );
     // a --remap that brings the topic in counts as present
     let o = reckon(&[
         "fuse",

@@ -2,8 +2,8 @@
 
 use crate::cmd::study::{seed_progress, write_report};
 use crate::fusion::{FilterName, THESIS_SENSOR_SETS};
-use crate::study::{self, StudySpec};
 use crate::outputs::Outputs;
+use crate::study::{self, StudySpec};
 use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};
 

@@ -19,7 +19,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             })
             .collect();
         return crate::stdout::println(&serde_json::json!({ "scenarios": items }).to_string());
-
     }
     let width = list.iter().map(|(n, _)| n.len()).max().unwrap_or(0);
     let mut text = String::new();

@@ -1,8 +1,8 @@
 //! `reckon study`: the Monte-Carlo sensor-set × filter matrix on one scenario.
 
 use crate::fusion::{FilterName, THESIS_SENSOR_SETS};
-use crate::study::{self, StudySpec};
 use crate::outputs::Outputs;
+use crate::study::{self, StudySpec};
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
