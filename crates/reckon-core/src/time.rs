@@ -19,7 +19,10 @@ pub fn s_to_ns(s: f64) -> i64 {
 pub fn ns_to_sec_nsec(ns: i64) -> (i32, u32) {
     let sec = ns.div_euclid(NS_PER_S);
     let nsec = ns.rem_euclid(NS_PER_S);
-    (sec.clamp(i32::MIN.into(), i32::MAX.into()) as i32, nsec as u32)
+    (
+        sec.clamp(i32::MIN.into(), i32::MAX.into()) as i32,
+        nsec as u32,
+    )
 }
 
 /// Joins ROS (sec, nanosec) into a nanosecond stamp.

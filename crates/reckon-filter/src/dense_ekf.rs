@@ -157,7 +157,9 @@ mod tests {
         m.z[VX] = 2.0;
         m.r[(VX, VX)] = 1.0;
         m.mahalanobis_threshold = 0.8f64.sqrt() * 0.999;
-        assert!(matches!(f.correct(&m), Correction::Rejected { mahalanobis2 } if (mahalanobis2 - 0.8).abs() < 1e-15));
+        assert!(
+            matches!(f.correct(&m), Correction::Rejected { mahalanobis2 } if (mahalanobis2 - 0.8).abs() < 1e-15)
+        );
         m.mahalanobis_threshold = f64::MAX;
         assert_eq!(f.correct(&m), Correction::Accepted);
         assert!((f.state()[VX] - 1.6).abs() < 1e-15);

@@ -387,7 +387,9 @@ pub fn parse_seconds_ns(s: &str) -> Option<i64> {
     if frac.len() > 9 && frac.as_bytes()[9] >= b'5' {
         ns += 1;
     }
-    let total = sec.checked_mul(reckon_core::time::NS_PER_S)?.checked_add(ns)?;
+    let total = sec
+        .checked_mul(reckon_core::time::NS_PER_S)?
+        .checked_add(ns)?;
     Some(if neg { -total } else { total })
 }
 

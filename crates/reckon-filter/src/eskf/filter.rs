@@ -1076,7 +1076,12 @@ fn gather<const M: usize>(p: &[f64], cols: &[usize], hc: &[[f64; N]; M], u: &mut
 }
 
 /// [`gather`] as a [`Kernel`] (same operations on every backend: identical results).
-struct Gather<'a, const M: usize>(&'a [f64], &'a [usize], &'a [[f64; N]; M], &'a mut [[f64; N]; M]);
+struct Gather<'a, const M: usize>(
+    &'a [f64],
+    &'a [usize],
+    &'a [[f64; N]; M],
+    &'a mut [[f64; N]; M],
+);
 
 impl<const M: usize> Kernel for Gather<'_, M> {
     type Output = ();

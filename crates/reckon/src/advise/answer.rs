@@ -66,13 +66,21 @@ pub fn describe_hardware(o: &Outcome) -> String {
     let d = &o.config;
     let mut parts = Vec::new();
     if let (Some(t), Some(r)) = (d.encoder_ticks_per_rev, d.encoder_rate_hz) {
-        parts.push(format!("{} encoders of {t} ticks/rev at {} Hz", d.encoders, fmt_num(r)));
+        parts.push(format!(
+            "{} encoders of {t} ticks/rev at {} Hz",
+            d.encoders,
+            fmt_num(r)
+        ));
     }
     if d.steering_sensor {
         parts.push("a steering-angle sensor".to_string());
     }
     if let (Some(g), Some(r)) = (&d.imu_grade, d.imu_rate_hz) {
-        let what = if d.sensors.contains("gyro") { "gyro" } else { "IMU" };
+        let what = if d.sensors.contains("gyro") {
+            "gyro"
+        } else {
+            "IMU"
+        };
         parts.push(format!("{g} {what} at {} Hz", fmt_num(r)));
     }
     if let Some(r) = d.gnss_rate_hz {
@@ -92,7 +100,13 @@ impl Answer {
         let metrics = metrics_of(&requirements);
         let seeds = part.run.seeds;
         let os = &part.outcomes;
-        let key = |i: usize| (os[i].config.cost, score(&requirements, &metrics, &os[i]), os[i].id);
+        let key = |i: usize| {
+            (
+                os[i].config.cost,
+                score(&requirements, &metrics, &os[i]),
+                os[i].id,
+            )
+        };
         let mut idx: Vec<usize> = (0..os.len()).collect();
         idx.sort_by(|&a, &b| order(key(a), key(b)));
         let mut frontier = Vec::new();
@@ -133,7 +147,11 @@ impl Answer {
         self.requirements
             .iter()
             .map(|r| {
-                let m = self.metrics.iter().position(|m| *m == r.metric).unwrap_or(0);
+                let m = self
+                    .metrics
+                    .iter()
+                    .position(|m| *m == r.metric)
+                    .unwrap_or(0);
                 let s = &o.metrics[m];
                 let what = r.metric_label();
                 let unit = r.metric.unit();
@@ -182,7 +200,10 @@ impl Answer {
                         self.stat_words(o),
                         o.seeds
                     ),
-                    None => format!("No configuration of the {} searched meets {reqs}.", os.len()),
+                    None => format!(
+                        "No configuration of the {} searched meets {reqs}.",
+                        os.len()
+                    ),
                 }
             }
         }

@@ -171,9 +171,9 @@ impl Costs {
             })?;
             total += w.encoders() as f64 * p;
             if w.steering_sensor() {
-                total += self.steering_sensor.ok_or_else(|| {
-                    anyhow::anyhow!("costs: no `[steering_sensor]` price")
-                })?;
+                total += self
+                    .steering_sensor
+                    .ok_or_else(|| anyhow::anyhow!("costs: no `[steering_sensor]` price"))?;
             }
             if let Some(r) = c.encoder_rate {
                 let rate = space.encoder_rates_hz[r];
@@ -198,9 +198,10 @@ impl Costs {
         }
         if let Some(r) = c.gnss_rate {
             let rate = space.gnss_rates_hz[r];
-            total += self.gnss.get(rate).ok_or_else(|| {
-                anyhow::anyhow!("costs: no `[gnss]` price for {rate} Hz")
-            })?;
+            total += self
+                .gnss
+                .get(rate)
+                .ok_or_else(|| anyhow::anyhow!("costs: no `[gnss]` price for {rate} Hz"))?;
         }
         Ok(total)
     }
@@ -230,7 +231,10 @@ mod tests {
         let space = Space::default_for(false);
         let c = Costs::default_table();
         // two 1024-tick encoders: 2 × 25
-        assert_eq!(c.cost(&space, &config("wheel", None, Some(1))).unwrap(), 50.0);
+        assert_eq!(
+            c.cost(&space, &config("wheel", None, Some(1))).unwrap(),
+            50.0
+        );
         // four 4096-tick encoders, steering sensor, industrial gyro: 4 × 60 + 40 + 400
         assert_eq!(
             c.cost(&space, &config("wheel4+steer+gyro", Some(1), Some(2)))
@@ -238,15 +242,24 @@ mod tests {
             680.0
         );
         // tactical IMU alone
-        assert_eq!(c.cost(&space, &config("imu", Some(2), None)).unwrap(), 20000.0);
+        assert_eq!(
+            c.cost(&space, &config("imu", Some(2), None)).unwrap(),
+            20000.0
+        );
     }
 
     #[test]
     fn custom_tables_are_checked() {
         let space = Space::default_for(false);
-        let c = Costs::from_toml_str("[encoder]\n1024 = 5.0\n[imu_rate_surcharge]\n100 = 1.5\n[gyro]\ncheap = 2.0\n")
-            .expect("valid");
-        assert_eq!(c.cost(&space, &config("wheel+gyro", Some(0), Some(1))).unwrap(), 13.5);
+        let c = Costs::from_toml_str(
+            "[encoder]\n1024 = 5.0\n[imu_rate_surcharge]\n100 = 1.5\n[gyro]\ncheap = 2.0\n",
+        )
+        .expect("valid");
+        assert_eq!(
+            c.cost(&space, &config("wheel+gyro", Some(0), Some(1)))
+                .unwrap(),
+            13.5
+        );
         let e = c
             .cost(&space, &config("wheel", None, Some(0)))
             .unwrap_err()

@@ -51,7 +51,12 @@ fn finite(v: Option<f64>) -> Option<f64> {
     v.filter(|x| x.is_finite())
 }
 
-fn final_error_percent(e: &Trajectory, t: &Trajectory, start: f64, end: Option<f64>) -> Option<f64> {
+fn final_error_percent(
+    e: &Trajectory,
+    t: &Trajectory,
+    start: f64,
+    end: Option<f64>,
+) -> Option<f64> {
     let s = &t.stamps;
     let n = s.len().min(e.len());
     let i0 = s[..n].partition_point(|&x| x < start);

@@ -24,8 +24,8 @@ pub mod wheels;
 
 use anyhow::{Context, Result, bail};
 use costs::Costs;
-use requirement::{Metric, Requirement, metrics_of};
 use reckon_sim::Scenario;
+use requirement::{Metric, Requirement, metrics_of};
 use shard::{FORMAT, Part, RunHeader, Shard};
 use space::Space;
 

@@ -117,7 +117,13 @@ fn run_one(
 ) -> Result<RunValues> {
     let preset = c.sensors.preset();
     let est = fusion::fuse_simulated(c.filter, &preset, &scenario.imu.profile, records)
-        .with_context(|| format!("{} on {}, seed {seed_index}", c.filter, c.sensors.full_name()))?;
+        .with_context(|| {
+            format!(
+                "{} on {}, seed {seed_index}",
+                c.filter,
+                c.sensors.full_name()
+            )
+        })?;
     let window = dead_reckoning_window(s.scenario, c.sensors.gnss);
     let grid = outage_grid(super::measure::horizon_s(s.scenario, c.sensors.gnss));
     Ok(measure(&est.trajectory, truth, window, s.metrics, &grid))

@@ -77,10 +77,7 @@ fn frontier_plot(answer: &Answer, part: &Part) -> Plot {
     let y = |o: &Outcome| o.metrics[m].get(req.statistic);
     // x: cost; a free configuration is drawn at 1 on the log axis
     let x = |o: &Outcome| o.config.cost.max(1.0);
-    let all: Vec<(f64, f64)> = os
-        .iter()
-        .filter_map(|o| y(o).map(|v| (x(o), v)))
-        .collect();
+    let all: Vec<(f64, f64)> = os.iter().filter_map(|o| y(o).map(|v| (x(o), v))).collect();
     let frontier: Vec<(f64, f64)> = answer
         .frontier
         .iter()

@@ -129,7 +129,9 @@ impl Requirement {
         match rest {
             ["drift", "at", t_s, "s", "<=", x, "m"] => {
                 let Some(statistic) = statistic else {
-                    bail!("requirement `{text}`: say which statistic, `p95 drift …` or `mean drift …`");
+                    bail!(
+                        "requirement `{text}`: say which statistic, `p95 drift …` or `mean drift …`"
+                    );
                 };
                 Ok(Requirement {
                     statistic,

@@ -81,9 +81,8 @@ impl Part {
     pub fn read(path: &Path) -> Result<Part> {
         let text =
             std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        let part: Part = serde_json::from_str(&text).with_context(|| {
-            format!("{}: not a reckon advise part file", path.display())
-        })?;
+        let part: Part = serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a reckon advise part file", path.display()))?;
         if part.format != FORMAT {
             bail!(
                 "{}: format `{}`, expected `{FORMAT}`",
@@ -106,7 +105,9 @@ pub fn merge(parts: Vec<(String, Part)>) -> Result<Part> {
     let mut effort = Effort::default();
     for (name, p) in parts {
         if p.run != first.run {
-            bail!("{name} is from a different run than {first_name} (scenario, space, costs, requirements or seeds differ)");
+            bail!(
+                "{name} is from a different run than {first_name} (scenario, space, costs, requirements or seeds differ)"
+            );
         }
         if p.shard.count != n {
             bail!(
@@ -158,10 +159,18 @@ mod tests {
     #[test]
     fn parses_shards() {
         assert_eq!(Shard::parse("1/4").unwrap(), Shard { index: 1, count: 4 });
-        assert!(Shard::parse("4/4").unwrap_err().to_string().contains("0 ≤ K < N"));
+        assert!(
+            Shard::parse("4/4")
+                .unwrap_err()
+                .to_string()
+                .contains("0 ≤ K < N")
+        );
         assert!(Shard::parse("1-4").unwrap_err().to_string().contains("K/N"));
         assert!(Shard::parse("a/4").unwrap_err().to_string().contains("`a`"));
         let s = Shard::parse("2/3").unwrap();
-        assert_eq!((0..7).filter(|g| s.takes(*g)).collect::<Vec<_>>(), vec![2, 5]);
+        assert_eq!(
+            (0..7).filter(|g| s.takes(*g)).collect::<Vec<_>>(),
+            vec![2, 5]
+        );
     }
 }

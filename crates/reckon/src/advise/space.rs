@@ -264,7 +264,10 @@ impl Space {
         };
         let sensor_sets: Vec<SensorSet> = sensor_sets
             .into_iter()
-            .map(|s| SensorSet { gnss: has_gnss, ..s })
+            .map(|s| SensorSet {
+                gnss: has_gnss,
+                ..s
+            })
             .collect();
         let filters = match raw.filters {
             Some(v) => v
@@ -281,7 +284,9 @@ impl Space {
             datasheets.insert(name.clone(), datasheet_grade(name, table)?);
         }
         let grade_names = raw.imu_grades.unwrap_or_else(|| {
-            let mut v: Vec<String> = ["cheap", "industrial", "tactical"].map(String::from).to_vec();
+            let mut v: Vec<String> = ["cheap", "industrial", "tactical"]
+                .map(String::from)
+                .to_vec();
             v.extend(datasheets.keys().cloned());
             v
         });
@@ -314,7 +319,9 @@ impl Space {
         let encoder_rates_hz = raw.encoder_rates_hz.unwrap_or_else(|| vec![50.0]);
         let gnss_rates_hz = match (raw.gnss_rates_hz, has_gnss) {
             (Some(_), false) => {
-                bail!("`gnss_rates_hz`: the scenario has no [gnss] table, so there is no GNSS to rate")
+                bail!(
+                    "`gnss_rates_hz`: the scenario has no [gnss] table, so there is no GNSS to rate"
+                )
             }
             (Some(v), true) => v,
             (None, true) => vec![1.0, 5.0, 10.0],

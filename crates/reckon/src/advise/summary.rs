@@ -113,7 +113,11 @@ impl MetricSummary {
 
 /// The longest outage (grid time) up to which every drift requirement's statistic stays
 /// within its bound; `None` without drift requirements.
-pub fn max_outage(requirements: &[Requirement], grid: &[f64], runs: &[Vec<Option<f64>>]) -> Option<f64> {
+pub fn max_outage(
+    requirements: &[Requirement],
+    grid: &[f64],
+    runs: &[Vec<Option<f64>>],
+) -> Option<f64> {
     let drift: Vec<&Requirement> = requirements
         .iter()
         .filter(|r| matches!(r.metric, Metric::DriftAt { .. }))
@@ -124,7 +128,10 @@ pub fn max_outage(requirements: &[Requirement], grid: &[f64], runs: &[Vec<Option
     let mut best = 0.0;
     for (i, &t) in grid.iter().enumerate() {
         let column: Vec<Option<f64>> = runs.iter().map(|r| r.get(i).copied().flatten()).collect();
-        if !drift.iter().all(|r| r.holds(statistic(r.statistic, &column))) {
+        if !drift
+            .iter()
+            .all(|r| r.holds(statistic(r.statistic, &column)))
+        {
             break;
         }
         best = t;
@@ -208,12 +215,12 @@ mod tests {
         let grid = [1.0, 2.0, 3.0, 4.0];
         // drift grows 0.4 m/s in both runs; p95 at 3 s = 1.2 > 1; at 4 s it would
         // come back down but the outage has already been lost
-        let runs = vec![
-            some(&[0.4, 0.8, 1.2, 0.1]),
-            some(&[0.4, 0.8, 1.2, 0.1]),
-        ];
+        let runs = vec![some(&[0.4, 0.8, 1.2, 0.1]), some(&[0.4, 0.8, 1.2, 0.1])];
         assert_eq!(max_outage(&r, &grid, &runs), Some(2.0));
         assert_eq!(max_outage(&[req("final error <= 1 %")], &grid, &runs), None);
-        assert_eq!(max_outage(&r, &grid, &[some(&[2.0, 0.0, 0.0, 0.0])]), Some(0.0));
+        assert_eq!(
+            max_outage(&r, &grid, &[some(&[2.0, 0.0, 0.0, 0.0])]),
+            Some(0.0)
+        );
     }
 }

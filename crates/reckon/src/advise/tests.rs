@@ -39,7 +39,9 @@ const REQUIRE: &str = "p95 drift at 20 s <= 0.3 m";
 #[test]
 fn racing_finds_the_exhaustive_cheapest() {
     let seeds = 6;
-    let raced = plan(REQUIRE, seeds, 1).run(Shard::WHOLE, &|_| {}).expect("runs");
+    let raced = plan(REQUIRE, seeds, 1)
+        .run(Shard::WHOLE, &|_| {})
+        .expect("runs");
     // min_seeds = seeds: nothing may stop, every configuration runs every seed
     let full = plan(REQUIRE, seeds, seeds)
         .run(Shard::WHOLE, &|_| {})
@@ -48,7 +50,11 @@ fn racing_finds_the_exhaustive_cheapest() {
     // wheel, wheel+steer: 2 resolutions each; wheel+gyro: 2 grades × 2; imu: 2 grades
     assert_eq!(n, 2 + 2 + 4 + 2);
     assert_eq!(full.effort.filter_runs, n * seeds);
-    assert!(full.outcomes.iter().all(|o| !o.stopped_early && o.seeds == seeds));
+    assert!(
+        full.outcomes
+            .iter()
+            .all(|o| !o.stopped_early && o.seeds == seeds)
+    );
     let a_raced = Answer::of(&raced, "USD").expect("answer");
     let a_full = Answer::of(&full, "USD").expect("answer");
     // The true cheapest, by exhaustive evaluation: the lowest cost among configurations
@@ -57,9 +63,17 @@ fn racing_finds_the_exhaustive_cheapest() {
         .outcomes
         .iter()
         .filter(|o| o.metrics[0].p95.is_some_and(|p| p <= 0.3))
-        .min_by(|a, b| a.config.cost.total_cmp(&b.config.cost).then(a.id.cmp(&b.id)))
+        .min_by(|a, b| {
+            a.config
+                .cost
+                .total_cmp(&b.config.cost)
+                .then(a.id.cmp(&b.id))
+        })
         .map(|o| o.id);
-    assert!(truth.is_some(), "the space should hold a configuration meeting {REQUIRE}");
+    assert!(
+        truth.is_some(),
+        "the space should hold a configuration meeting {REQUIRE}"
+    );
     assert_eq!(a_full.choice.map(|i| full.outcomes[i].id), truth);
     assert_eq!(a_raced.choice.map(|i| raced.outcomes[i].id), truth);
     // the cheapest configuration overall fails: the search had to look further
@@ -78,9 +92,16 @@ fn racing_finds_the_exhaustive_cheapest() {
         if r.stopped_early {
             stopped += 1;
             assert!(r.seeds < seeds);
-            assert!(!f.metrics[0].p95.is_some_and(|p| p <= 0.3), "{}", f.config.sensors);
+            assert!(
+                !f.metrics[0].p95.is_some_and(|p| p <= 0.3),
+                "{}",
+                f.config.sensors
+            );
         } else {
-            assert_eq!(r, f, "a configuration that ran every seed has the same result");
+            assert_eq!(
+                r, f,
+                "a configuration that ran every seed has the same result"
+            );
         }
     }
     assert!(stopped > 0);
@@ -104,9 +125,7 @@ fn sharded_and_merged_equals_the_single_run() {
     let whole = p.run(Shard::WHOLE, &|_| {}).expect("runs");
     let parts: Vec<(String, shard::Part)> = (0..2)
         .map(|k| {
-            let part = p
-                .run(Shard { index: k, count: 2 }, &|_| {})
-                .expect("runs");
+            let part = p.run(Shard { index: k, count: 2 }, &|_| {}).expect("runs");
             // through the file format
             let back: shard::Part = serde_json::from_str(&part.to_json()).expect("parses");
             (format!("part{k}.json"), back)
@@ -131,7 +150,9 @@ fn sharded_and_merged_equals_the_single_run() {
     assert!(e.contains("both shard 0/2"), "{e}");
     let mut other = parts[1].clone();
     other.1.run.seeds = 5;
-    let e = merge(vec![parts[0].clone(), other]).unwrap_err().to_string();
+    let e = merge(vec![parts[0].clone(), other])
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("different run"), "{e}");
 }
 
@@ -159,12 +180,19 @@ fn plans_reject_inconsistent_inputs() {
             .to_string()
     };
     let t = scenario_toml();
-    assert!(e(&t, SPACE, costs::DEFAULT_COSTS, "p95 drift at 41 s <= 1 m").contains("lasts only 40 s"));
+    assert!(
+        e(&t, SPACE, costs::DEFAULT_COSTS, "p95 drift at 41 s <= 1 m").contains("lasts only 40 s")
+    );
     assert!(e(&t, SPACE, "[encoder]\n256 = 1.0\n", REQUIRE).contains("4096 ticks/rev"));
     let quay = reckon_sim::builtin::builtin_toml("quay-outage").expect("built-in");
     assert!(
-        e(quay, SPACE, costs::DEFAULT_COSTS, "p95 drift at 61 s <= 1 m")
-            .contains("its GNSS outage")
+        e(
+            quay,
+            SPACE,
+            costs::DEFAULT_COSTS,
+            "p95 drift at 61 s <= 1 m"
+        )
+        .contains("its GNSS outage")
     );
     let no_outage = format!("{t}\n[gnss]\nrate_hz = 5.0\n");
     assert!(e(&no_outage, SPACE, costs::DEFAULT_COSTS, REQUIRE).contains("no outage"));

@@ -56,7 +56,11 @@ pub fn with_odometry(scenario: &Scenario, records: &[Record], mode: OdometryMode
                 }
                 if js.name.len() != 4
                     || js.position.len() != 4
-                    || js.name.iter().zip(WHEEL_JOINTS).any(|(a, b)| a.as_str() != b)
+                    || js
+                        .name
+                        .iter()
+                        .zip(WHEEL_JOINTS)
+                        .any(|(a, b)| a.as_str() != b)
                 {
                     continue;
                 }

@@ -60,7 +60,8 @@ pub struct Outputs<'a> {
 }
 
 fn read(path: &Path, what: &str) -> Result<String> {
-    std::fs::read_to_string(path).with_context(|| format!("reading the {what} file {}", path.display()))
+    std::fs::read_to_string(path)
+        .with_context(|| format!("reading the {what} file {}", path.display()))
 }
 
 /// Prints the answer and writes the report and emitted scenario.
@@ -98,7 +99,11 @@ pub fn deliver(part: &Part, out: &Outputs) -> Result<()> {
 /// The text answer: the sentence, then the frontier and the longest outages as Markdown.
 pub fn text(answer: &Answer, part: &Part) -> String {
     let mut s = format!("{}\n\n", answer.sentence);
-    let reqs: Vec<String> = answer.requirements.iter().map(|r| r.metric_label()).collect();
+    let reqs: Vec<String> = answer
+        .requirements
+        .iter()
+        .map(|r| r.metric_label())
+        .collect();
     s.push_str(&format!(
         "Pareto frontier (cost {}, {}):\n\n| sensors | filter | cost | {} | seeds | meets |\n|---|---|---|{}---|---|\n",
         answer.currency,
@@ -112,13 +117,18 @@ pub fn text(answer: &Answer, part: &Part) -> String {
             .requirements
             .iter()
             .map(|r| {
-                let m = answer.metrics.iter().position(|m| *m == r.metric).unwrap_or(0);
+                let m = answer
+                    .metrics
+                    .iter()
+                    .position(|m| *m == r.metric)
+                    .unwrap_or(0);
                 o.metrics[m]
                     .get(r.statistic)
                     .map_or("–".into(), crate::study::fmt_m)
             })
             .collect();
-        let meets = crate::advise::answer::meets(&answer.requirements, &answer.metrics, answer.seeds, o);
+        let meets =
+            crate::advise::answer::meets(&answer.requirements, &answer.metrics, answer.seeds, o);
         s.push_str(&format!(
             "| {} | {} | {:.0} | {} | {} | {} |\n",
             o.config.sensors,
@@ -161,7 +171,9 @@ pub fn run(args: Args) -> Result<()> {
             bail!("--shard writes a part file: give -o part.json (then `reckon merge part*.json`)");
         }
         if args.json || args.report.is_some() || args.emit.is_some() {
-            bail!("--shard computes a slice only: give --json, --report and --emit to `reckon merge`");
+            bail!(
+                "--shard computes a slice only: give --json, --report and --emit to `reckon merge`"
+            );
         }
     }
     let scenario_toml = scenario_source(&args.scenario)?;
