@@ -332,6 +332,7 @@ pub fn run(path: &Path, map: &reckon_io::TopicMap, spec: RecordingSpec) -> Resul
             filters: spec.filters.clone(),
             sensors: spec.sensors.clone(),
             drift_times_s: spec.drift_times_s.clone(),
+            config: None,
         },
         rows,
         runs,

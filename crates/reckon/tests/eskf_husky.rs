@@ -85,8 +85,10 @@ fn fuse(bag: &Path, args: &[&str], tag: &str) -> (serde_json::Value, Trajectory)
 
 /// APE RMSE (SE(2)-aligned, 0.05 s association) against the GPS track.
 fn ape_vs_fix(est: &Trajectory, gps: &Trajectory) -> (f64, usize) {
-    let mut o = EvalOptions::default();
-    o.align = reckon_eval::Alignment::Se2;
+    let mut o = EvalOptions {
+        align: reckon_eval::Alignment::Se2,
+        ..Default::default()
+    };
     o.association.max_diff_s = 0.05;
     let m = evaluate(est, gps, &o).expect("evaluates");
     (m.ape.stats.rmse, m.pairs)

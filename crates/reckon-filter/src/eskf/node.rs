@@ -244,12 +244,14 @@ impl EskfNode {
             rest_estimate: None,
             rest_outcome: None,
             gyro_psd: cfg.imu.resolve().gyro_noise_density.powi(2),
-            fixes: FixStream::new(Datum::FirstGoodFix, {
-                let mut o = FixOptions::default();
-                o.unknown_covariance =
-                    nalgebra::Matrix3::identity() * cfg.gnss.unknown_sigma_m.powi(2);
-                o
-            })
+            fixes: FixStream::new(
+                Datum::FirstGoodFix,
+                FixOptions {
+                    unknown_covariance: nalgebra::Matrix3::identity()
+                        * cfg.gnss.unknown_sigma_m.powi(2),
+                    ..FixOptions::default()
+                },
+            )
             .expect("first-fix datum"),
             aligner: HeadingAligner::new(cfg.gnss.align_min_distance_m, cfg.gnss.align_max_rms_m),
             cfg,

@@ -185,6 +185,11 @@ fn claim_outputs(args: &Args, input: &Path) -> Result<Outputs> {
 pub fn run(args: Args) -> Result<()> {
     let drift_times = crate::limits::drift_times("--drift-times", &args.drift_times)?;
     if let Some(path) = &args.recording {
+        if args.config.is_some() {
+            anyhow::bail!(
+                "--config is not used with --recording yet: the recording study runs the presets"
+            );
+        }
         let outputs = claim_outputs(&args, path)?;
         let result = recording_study(path, &args, drift_times)?;
         return output(&args, &result, outputs);
