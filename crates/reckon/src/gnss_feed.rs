@@ -74,11 +74,6 @@ impl Outages {
         }
         w
     }
-
-    /// The first record's log time, once seen.
-    pub fn start_ns(&self) -> Option<i64> {
-        self.start_ns
-    }
 }
 
 /// The message type a topic carries (from the container's index, else its first message).
