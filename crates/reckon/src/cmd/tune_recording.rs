@@ -94,7 +94,7 @@ pub fn run(args: &Args, input: &Path) -> Result<()> {
         .collect();
     let valid: Vec<Record> = records
         .into_iter()
-        .filter(|r| r.log_time_ns >= cut || is_tf(&r))
+        .filter(|r| r.log_time_ns >= cut || is_tf(r))
         .collect();
 
     let space = Space::rl(config.clone(), &args.params)?;
