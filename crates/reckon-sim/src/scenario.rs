@@ -630,6 +630,7 @@ impl Scenario {
                 (None, None) => ("route", format!(" (the route lasts {d:.0} s)")),
             };
             let value = match key {
+                "duration_s" if d >= 1e6 => format!("{d:e}"),
                 "duration_s" => d.to_string(),
                 "route.laps" => self.route.laps.unwrap_or(1).to_string(),
                 _ => format!("{d:.0} s"),

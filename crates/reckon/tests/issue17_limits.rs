@@ -33,7 +33,7 @@ fn issue17_spans_and_rates_that_would_run_without_bound_are_refused() {
     std::fs::write(&fast, "frequency: 1e9\nimu0: /imu\nimu0_config: [false, false, false, false, false, false, false, false, false, false, false, true, false, false, false]\n").unwrap();
     refused(
         &["fuse", s(&gap), "--config", s(&fast)],
-        &["frequency", "1e9", "10000 Hz"],
+        &["frequency", "1000000000", "10000 Hz"],
     );
     // simulated durations, rates, laps
     refused(
@@ -46,7 +46,7 @@ fn issue17_spans_and_rates_that_would_run_without_bound_are_refused() {
             "-o",
             s(&out),
         ],
-        &["duration_s", "1000000000", "86400"],
+        &["duration_s", "1e9", "86400"],
     );
     for (toml, key, value) in [
         ("duration_s = 1e300\n", "duration_s", "1e300"),

@@ -42,6 +42,8 @@ fn issue17_configured_topics_absent_from_the_recording_are_named() {
         "--remap",
         "/imu:=/nor/this",
     ]);
-    assert!(!stderr(&o).contains("none of"), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(!e.contains("none of the configured input topics"), "{e}");
+    assert!(!e.contains("/nor/this is not in the recording"), "{e}");
     std::fs::remove_dir_all(&d).unwrap();
 }
