@@ -4,7 +4,7 @@
 #   1. fuse: a CSV recording with one IMU row 28 years after the others
 #   2. fuse: `frequency: 1e9` in the rl YAML
 #   3. fuse: an MCAP whose first chunk header claims a bit-flipped uncompressed size
-#   4. simulate: a 60 MB scenario of 1.2 M route commands
+#   4. simulate: a 60 MB scenario of 1.2 M route commands (and the largest accepted, 30 000)
 #   5. fuse: a recording whose record length field is bit-flipped (no summary: linear read)
 # Usage: scripts/issue17-peak-memory.sh [path/to/reckon]   (default: builds --release)
 set -euo pipefail
@@ -36,6 +36,11 @@ open(f"{w}/fast.yaml", "w").write("frequency: 1e9\n" + cfg)
 with open(f"{w}/big.toml", "w") as f:
     f.write("[route]\ncommands = [\n")
     for k in range(1_200_000):
+        f.write(f"  {{ t = {k * 0.05:.2f}, speed_mps = 1.0, steer_rad = 0.01 }},\n")
+    f.write("]\n")
+with open(f"{w}/largest-ok.toml", "w") as f:  # the most commands a scenario may have
+    f.write("duration_s = 5.0\n[route]\ncommands = [\n")
+    for k in range(30_000):
         f.write(f"  {{ t = {k * 0.05:.2f}, speed_mps = 1.0, steer_rad = 0.01 }},\n")
     f.write("]\n")
 PY
@@ -76,6 +81,7 @@ measure "fuse frequency 1e9"     "$BIN" fuse "$W/gap" --config "$W/fast.yaml" -o
 measure "fuse flipped chunk size" "$BIN" fuse "$W/flipped-chunk.mcap" --sensors wheel+gyro -o "$W/o.tum"
 measure "fuse flipped length"    "$BIN" fuse "$W/flipped-length.mcap" --sensors wheel+gyro -o "$W/o.tum"
 measure "simulate 1.2M commands" "$BIN" simulate --scenario "$W/big.toml" -o "$W/o.mcap"
+measure "simulate 30000 commands" "$BIN" simulate --scenario "$W/largest-ok.toml" -o "$W/o.mcap"
 measure "fuse sim.mcap (baseline)" "$BIN" fuse "$W/sim.mcap" --sensors wheel+gyro -o "$W/o.tum"
 if ls -A "$W" | grep -q '\.tmp-'; then echo "temporary files left: $(ls -A "$W")"; fail=1; fi
 if (( fail )); then echo "FAIL: over 200 MB, a crash, or a temporary left"; exit 1; fi

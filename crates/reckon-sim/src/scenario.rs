@@ -360,9 +360,10 @@ pub const MAX_RATE_HZ: f64 = 10_000.0;
 /// Most records one simulation writes (duration × the sum of the sensor rates).
 pub const MAX_RECORDS: f64 = 5e7;
 /// Most timed route commands.
-pub const MAX_COMMANDS: usize = 100_000;
-/// Largest scenario file (bytes) read.
-pub const MAX_FILE_BYTES: u64 = 8 << 20;
+pub const MAX_COMMANDS: usize = 30_000;
+/// Largest scenario file (bytes) read: parsing takes about 50 bytes of memory per byte of
+/// TOML, so this keeps a scenario under 120 MB.
+pub const MAX_FILE_BYTES: u64 = 2 << 20;
 /// Heaviest vehicle (kg) and the largest payload relative to the vehicle's mass.
 pub const MAX_MASS_KG: f64 = 100_000.0;
 pub const MAX_PAYLOAD_RATIO: f64 = 5.0;
@@ -677,7 +678,7 @@ impl Scenario {
                     return Err(invalid(
                         "route.commands",
                         format!("{} commands", c.len()),
-                        "at most 100000 commands",
+                        "at most 30000 commands",
                     ));
                 }
                 let mut prev = f64::NEG_INFINITY;
@@ -888,7 +889,7 @@ pub fn load_scenario(name_or_path: &str) -> Result<Scenario, ScenarioError> {
             inner: Box::new(invalid(
                 "(file size)",
                 format!("{size} bytes"),
-                "scenario files are at most 8 MiB (100000 route commands fit in about 5 MiB)",
+                "scenario files are at most 2 MiB (30000 route commands fit in about 1.6 MiB)",
             )),
         });
     }

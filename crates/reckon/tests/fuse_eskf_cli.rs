@@ -7,8 +7,12 @@ fn reckon() -> Command {
     Command::new(env!("CARGO_BIN_EXE_reckon"))
 }
 
-fn simulated_quay() -> PathBuf {
-    let path = std::env::temp_dir().join(format!("reckon-fuse-eskf-{}.mcap", std::process::id()));
+/// One file per test (`tag`): tests run in parallel and each removes its file at the end.
+fn simulated_quay(tag: &str) -> PathBuf {
+    let path = std::env::temp_dir().join(format!(
+        "reckon-fuse-eskf-{tag}-{}.mcap",
+        std::process::id()
+    ));
     let out = reckon()
         .args(["simulate", "--scenario", "quay-outage", "--seed", "5", "-o"])
         .arg(&path)
@@ -40,7 +44,7 @@ fn fuse_json(path: &PathBuf, extra: &[&str]) -> serde_json::Value {
 
 #[test]
 fn eskf_and_ekf_presets_report_calibration_and_metrics_against_truth() {
-    let path = simulated_quay();
+    let path = simulated_quay("t1");
     let eskf = fuse_json(&path, &["--filter", "eskf", "--sensors", "wheel+gyro+gnss"]);
     // The drive ends 73 s after GNSS returns (5 Hz fixes, σ = 2 cm): the end error is a few σ
     // of the fix noise at most.
@@ -61,7 +65,7 @@ fn eskf_and_ekf_presets_report_calibration_and_metrics_against_truth() {
 
 #[test]
 fn unknown_filter_and_missing_config_exit_1() {
-    let path = simulated_quay();
+    let path = simulated_quay("t2");
     let out = reckon()
         .arg("fuse")
         .arg(&path)
@@ -79,7 +83,7 @@ fn unknown_filter_and_missing_config_exit_1() {
 fn remap_feeds_a_renamed_topic_to_the_configured_input() {
     // The wheel preset listens on /odometry/wheel; remapping that topic away leaves the filter
     // without input (exit 1 naming the topic), remapping it back restores the same result.
-    let path = simulated_quay();
+    let path = simulated_quay("t3");
     let direct = fuse_json(&path, &["--sensors", "wheel"]);
     let out = reckon()
         .arg("fuse")

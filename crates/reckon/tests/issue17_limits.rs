@@ -81,7 +81,7 @@ fn issue17_spans_and_rates_that_would_run_without_bound_are_refused() {
     std::fs::write(&big, text).unwrap();
     refused(
         &["simulate", "--scenario", s(&big), "-o", s(&out)],
-        &["8 MiB"],
+        &["2 MiB"],
     );
     assert!(!out.exists());
     std::fs::remove_dir_all(&d).unwrap();
