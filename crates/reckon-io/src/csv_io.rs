@@ -1212,6 +1212,27 @@ mod tests {
         d
     }
 
+    /// Issue 17: a CSV recording read from bytes in memory, as a fuzz target reads it.
+    #[test]
+    fn issue17_reads_from_bytes() {
+        let files = vec![(
+            PathBuf::from("imu.csv"),
+            b"t,angular_velocity.z\n0.5,0.1\n0.75,0.2\n".to_vec(),
+        )];
+        let r = CsvReader::from_bytes(files).unwrap();
+        let t: Vec<i64> = r.map(|r| r.unwrap().log_time_ns).collect();
+        assert_eq!(t, vec![500_000_000, 750_000_000]);
+        let bad = vec![(
+            PathBuf::from("x.csv"),
+            b"t,angular_velocity.z\n0.5,zero\n".to_vec(),
+        )];
+        let e = match CsvReader::from_bytes(bad) {
+            Err(e) => e,
+            Ok(mut r) => r.find_map(|r| r.err()).unwrap(),
+        };
+        assert!(e.to_string().contains("x.csv"), "{e}");
+    }
+
     #[test]
     fn seconds_parse_exactly() {
         assert_eq!(
