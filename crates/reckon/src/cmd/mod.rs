@@ -8,9 +8,9 @@ pub mod eval;
 pub mod fuse;
 pub mod fuse_eskf;
 pub mod info;
-pub mod merge;
 #[cfg(feature = "ros2")]
 pub mod live;
+pub mod merge;
 pub mod scenarios;
 pub mod simulate;
 pub mod study;
