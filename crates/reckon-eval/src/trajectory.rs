@@ -83,9 +83,10 @@ impl Trajectory {
         Ok(())
     }
 
-    /// Fails when two poses share a stamp but differ (more than 1 mm apart or 1 µrad turned):
-    /// a trajectory is one pose per time, and which of the two to score would be a guess.
-    /// Identical repeats pass.
+    /// Fails when two poses share a stamp but contradict each other (more than 0.1 m apart or
+    /// 0.1 rad turned): a trajectory is one pose per time, and which of the two to score would
+    /// be a guess. Repeats within that (real motion-capture files repeat stamps with mm-level
+    /// jitter, e.g. TUM fr2/desk: 1 mm, 0.011 rad) pass, and evo keeps them too.
     pub fn check_one_pose_per_stamp(&self) -> Result<(), EvalError> {
         for i in 1..self.len() {
             if self.stamps[i] != self.stamps[i - 1] {
@@ -93,7 +94,7 @@ impl Trajectory {
             }
             let apart = (self.position(i) - self.position(i - 1)).norm();
             let turned = self.poses[i].rotation.angle_to(&self.poses[i - 1].rotation);
-            if apart > 1e-3 || turned > 1e-6 {
+            if apart > 0.1 || turned > 0.1 {
                 return Err(EvalError::Trajectory(format!(
                     "poses {} and {i} share the stamp {} s but lie {apart:.3} m apart \
                      ({turned:.6} rad turned): one pose per stamp",
