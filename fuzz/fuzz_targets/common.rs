@@ -1,7 +1,8 @@
 // Shared by the targets. MCAP and CSV inputs are read in memory (reckon-io's readers take
-// bytes); the ROS 1 bag and SQLite readers need a file (the `rosbag` crate maps one, SQLite
-// opens one), written to a per-process file in the temp folder and removed after. Any panic
-// is a bug; errors are the expected outcome for most inputs.
+// bytes); the ROS 1 bag and SQLite readers need a path (the `rosbag` crate maps a file,
+// SQLite opens one), so their input is written to a per-process file on /dev/shm — a tmpfs,
+// so memory again, not disk — and removed after (the temp folder where /dev/shm is missing).
+// Any panic is a bug; errors are the expected outcome for most inputs.
 use reckon_core::msg::Record;
 use reckon_io::IoError;
 use std::path::PathBuf;
@@ -32,10 +33,16 @@ pub fn csv_in_memory(data: &[u8]) {
     }
 }
 
-/// For readers that need a file: writes it to the temp folder, reads it through the public
-/// dispatcher, removes it.
+/// For readers that need a path: writes the bytes to tmpfs, reads them through the public
+/// dispatcher, removes the file.
 pub fn read_through_file(data: &[u8], ext: &str) {
-    let p = std::env::temp_dir().join(format!("reckon-fuzz-{}.{ext}", std::process::id()));
+    let shm = std::path::Path::new("/dev/shm");
+    let dir = if shm.is_dir() {
+        shm.to_path_buf()
+    } else {
+        std::env::temp_dir()
+    };
+    let p = dir.join(format!("reckon-fuzz-{}.{ext}", std::process::id()));
     if std::fs::write(&p, data).is_err() {
         return;
     }

@@ -19,9 +19,42 @@ fn scenario_file(dir: &Path) -> PathBuf {
     p
 }
 
+/// A one-configuration `advise` search space (beside the scenario file).
+fn tiny_space(dir: &Path) -> PathBuf {
+    let p = dir.join("space.toml");
+    std::fs::write(
+        &p,
+        "sensor_sets = [\"wheel\"]\nfilters = [\"ekf\"]\nencoder_ticks = [1024]\n\
+         encoder_rates_hz = [50.0]\n",
+    )
+    .unwrap();
+    p
+}
+
+/// `reckon advise` of the tiny space on `sc`, one seed, then `extra`.
+fn advise<'a>(sc: &'a str, space: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut v = vec![
+        "advise",
+        "--scenario",
+        sc,
+        "--space",
+        space,
+        "--seeds",
+        "1",
+        "--min-seeds",
+        "1",
+        "--require",
+        "p95 drift at 2 s <= 100 m",
+    ];
+    v.extend_from_slice(extra);
+    v
+}
+
 /// Every writing command, its output flag pointed at `out` (whose name gives the format).
-fn writers<'a>(sc: &'a str, rec: &'a str, out: &'a str) -> Vec<Vec<&'a str>> {
+fn writers<'a>(sc: &'a str, space: &'a str, rec: &'a str, out: &'a str) -> Vec<Vec<&'a str>> {
     vec![
+        advise(sc, space, &["--report", out]),
+        advise(sc, space, &["-o", out]),
         vec!["simulate", "--scenario", sc, "-o", out],
         vec!["fuse", rec, "--sensors", "wheel+gyro", "-o", out],
         vec![
@@ -88,7 +121,8 @@ fn issue17_a_device_node_output_is_written_through_never_replaced() {
     } else {
         PathBuf::from("/dev/null")
     };
-    for args in writers(s(&sc), s(&rec), s(&target)) {
+    let space = tiny_space(&d);
+    for args in writers(s(&sc), s(&space), s(&rec), s(&target)) {
         let o = reckon(&args);
         assert!(o.status.success(), "{args:?}: {}", stderr(&o));
         let t = std::fs::metadata(&target).unwrap().file_type();
@@ -122,7 +156,8 @@ fn issue17_an_output_that_is_or_lies_inside_an_input_is_refused() {
     let rec = simulated(&d, "in.mcap", "3");
     let csv = csv_recording(&d, "csvdir", 2, &[]);
     let cfg = imu_config(&d, "");
-    let inputs = [&sc, &rec, &csv.join("imu.csv"), &cfg];
+    let space = tiny_space(&d);
+    let inputs = [&sc, &rec, &csv.join("imu.csv"), &cfg, &space];
     let before: Vec<Vec<u8>> = inputs.iter().map(|p| std::fs::read(p).unwrap()).collect();
     let hard = d.join("hard.mcap");
     std::fs::hard_link(&rec, &hard).unwrap();
@@ -150,6 +185,21 @@ fn issue17_an_output_that_is_or_lies_inside_an_input_is_refused() {
             "CSV/../imu.yaml.csv",
         ],
         vec!["simulate", "--scenario", s(&sc), "-o", s(&sc)],
+        advise(s(&sc), s(&space), &["-o", s(&sc)]),
+        advise(s(&sc), s(&space), &["--report", s(&space)]),
+        vec![
+            "tune",
+            "--scenario",
+            s(&sc),
+            "--sensors",
+            "wheel",
+            "--seeds",
+            "1",
+            "--config",
+            s(&cfg),
+            "-o",
+            s(&cfg),
+        ],
         vec![
             "study",
             "--scenario",
@@ -272,10 +322,11 @@ fn issue17_one_folder_rule_for_every_output() {
     let d = scratch("folder");
     let sc = scenario_file(&d);
     let rec = simulated(&d, "in.mcap", "3");
+    let space = tiny_space(&d);
     let nope = d.join("nope");
     for out in ["nope/x.mcap", "nope/x.csv", "nope/x.html", "nope/x.tum"] {
         let out = d.join(out);
-        for args in writers(s(&sc), s(&rec), s(&out)) {
+        for args in writers(s(&sc), s(&space), s(&rec), s(&out)) {
             let o = reckon(&args);
             let e = stderr(&o);
             assert_eq!(o.status.code(), Some(1), "{args:?}: {e}");
@@ -287,5 +338,14 @@ fn issue17_one_folder_rule_for_every_output() {
     let o = reckon(&["demo", "--seeds", "1", "--out", s(&d.join("nope/deeper"))]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(!nope.exists());
+    // advise --emit DIR: the same folder rule as demo --out
+    let deeper = d.join("nope/deeper");
+    let o = reckon(&advise(s(&sc), s(&space), &["--emit", s(&deeper)]));
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(!nope.exists());
+    let emit = d.join("emitted");
+    let o = reckon(&advise(s(&sc), s(&space), &["--emit", s(&emit)]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(emit.join("scenario.toml").is_file());
     std::fs::remove_dir_all(&d).unwrap();
 }

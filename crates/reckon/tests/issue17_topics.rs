@@ -1,5 +1,6 @@
 //! Issue 17, class 7: configured topics the recording lacks are named on stderr; when the
-//! recording has none of them, `fuse` fails (exit 1) naming them.
+//! recording has none of them, `fuse` fails (exit 1) naming them — for the rl filters and the
+//! ESKF alike.
 
 mod issue17_common;
 use issue17_common::*;
@@ -45,5 +46,35 @@ fn issue17_configured_topics_absent_from_the_recording_are_named() {
     let e = stderr(&o);
     assert!(!e.contains("none of the configured input topics"), "{e}");
     assert!(!e.contains("/nor/this is not in the recording"), "{e}");
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn issue17_the_eskf_names_its_absent_topics_too() {
+    let d = scratch("topics-eskf");
+    let rec = csv_recording(&d, "rec", 2, &[]);
+    // wheel+gyro reads /odometry/wheel and /imu: the recording has only /imu
+    let o = reckon(&[
+        "fuse",
+        s(&rec),
+        "--filter",
+        "eskf",
+        "--sensors",
+        "wheel+gyro",
+    ]);
+    let e = stderr(&o);
+    assert!(
+        e.contains("warning") && e.contains("/odometry/wheel is not in the recording"),
+        "{e}"
+    );
+    assert!(!e.contains("topic /imu is not"), "{e}");
+    // wheel alone: nothing it reads is there, an error before any filtering
+    let o = reckon(&["fuse", s(&rec), "--filter", "eskf", "--sensors", "wheel"]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("none of") && e.contains("/odometry/wheel"),
+        "{e}"
+    );
     std::fs::remove_dir_all(&d).unwrap();
 }

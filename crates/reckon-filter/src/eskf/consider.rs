@@ -112,7 +112,6 @@ mod tests {
     }
 
     #[test]
-    #[ignore = "fails on the merged main of this stop (found at the last full run); to be fixed next stop"]
     fn calibration_only_update_leaves_position_and_its_variance() {
         let mut f = filter();
         let before = f.clone();
@@ -121,24 +120,29 @@ mod tests {
         assert!(o.used());
         assert_eq!(f.x.p_in_world, before.x.p_in_world);
         assert_eq!(f.p[(idx::P, idx::P)], before.p[(idx::P, idx::P)]);
-        // the bias moves by the scalar Kalman gain P_bb/(P_bb + R) · r: 0.01/0.0101 · 0.05
-        let expect = 0.01 / (0.01 + 1e-4) * 0.05;
+        // The measurement row is −1 on the z bias and raw = 0.05 on the gyro z scale (both
+        // calibration states, P = 0.01 each, uncorrelated), so the innovation variance is
+        // S = P_bb + raw² P_ss + R, and the bias moves by the gain P_bb/S times r = 0.05.
+        let s = 0.01 + 0.05 * 0.05 * 0.01 + 1e-4;
+        let expect = 0.01 / s * 0.05;
         assert!(
             (f.x.gyro_bias.z - expect).abs() < 1e-12,
             "{}",
             f.x.gyro_bias.z
         );
-        // bias variance: P_bb R/(P_bb + R)
-        let pbb = 0.01 * 1e-4 / (0.01 + 1e-4);
+        // bias variance: P_bb − P_bb²/S
+        let pbb = 0.01 - 0.01 * 0.01 / s;
         assert!((f.p[(idx::BG + 2, idx::BG + 2)] - pbb).abs() < 1e-15);
-        // cross term: P_pb (1 − K) = 0.009 · R/(P_bb + R)
-        let ppb = 0.009 * 1e-4 / (0.01 + 1e-4);
+        // cross term: P_pb (1 − P_bb/S)
+        let ppb = 0.009 * (1.0 - 0.01 / s);
         assert!((f.p[(idx::P, idx::BG + 2)] - ppb).abs() < 1e-15);
-        assert!(f.min_eigenvalue() > 0.0);
-        // the optimal update would have moved x by P_pb/(P_bb + R) · r
+        // still positive semi-definite (inactive states — the right wheel scale in common
+        // mode, track, steering — keep zero variance, so the smallest eigenvalue is 0)
+        assert!(f.min_eigenvalue() >= -1e-15, "{}", f.min_eigenvalue());
+        // the optimal update would have moved x by P_pb/S · r
         let mut g = before.clone();
         g.correct(&c, Gate::OPEN);
-        let moved = 0.009 / (0.01 + 1e-4) * 0.05;
+        let moved = 0.009 / s * 0.05;
         assert!(
             (g.x.p_in_world.x - moved).abs() < 1e-12,
             "{}",

@@ -80,14 +80,18 @@ pub fn recheck_command(plan: &Plan, c: &Config, scenario_path: &Path, n: usize) 
     )
 }
 
-/// Writes `DIR/scenario.toml` for the outcome; returns its path and the re-check command.
-pub fn emit(plan: &Plan, o: &Outcome, dir: &Path) -> Result<(PathBuf, String)> {
+/// Where `--emit DIR` writes the scenario.
+pub fn scenario_path(dir: &Path) -> PathBuf {
+    dir.join("scenario.toml")
+}
+
+/// `DIR/scenario.toml` for the outcome: its path, its text and the re-check command.
+pub fn emit(plan: &Plan, o: &Outcome, dir: &Path) -> Result<(PathBuf, String, String)> {
     let configs = plan.space.configurations();
     let Some(c) = configs.get(o.id) else {
         bail!("configuration {} is not in the search space", o.id);
     };
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let path = dir.join("scenario.toml");
+    let path = scenario_path(dir);
     let recheck = recheck_command(plan, c, &path, 50);
     let text = format!(
         "# reckon advise: {} with the {} ({} {}), for: {}\n# re-check on 50 fresh seeds: {recheck}\n{}",
@@ -102,7 +106,5 @@ pub fn emit(plan: &Plan, o: &Outcome, dir: &Path) -> Result<(PathBuf, String)> {
             .join("; "),
         scenario_toml(plan, c)?
     );
-    reckon_io::atomic::write_atomic(&path, text.as_bytes())
-        .with_context(|| format!("writing {}", path.display()))?;
-    Ok((path, recheck))
+    Ok((path, text, recheck))
 }

@@ -34,10 +34,14 @@ fn plan(require: &str, seeds: usize, min_seeds: usize) -> Plan {
     .expect("a valid plan")
 }
 
-const REQUIRE: &str = "p95 drift at 20 s <= 0.3 m";
+/// On this space (6 seeds, seed 11) the p95 drift at 20 s is about 1.1 m with the wheels
+/// alone, 0.77 m with the steering sensor, 2.0–2.3 m with a cheap gyro and 0.40–0.42 m with a
+/// tactical one, 7–54 m with the IMU alone: the cheapest configuration (the cheap IMU alone)
+/// fails, and the answer (wheels + steering sensor, 256 ticks) is not the cheapest.
+const BOUND_M: f64 = 0.9;
+const REQUIRE: &str = "p95 drift at 20 s <= 0.9 m";
 
 #[test]
-#[ignore = "fails on the merged main of this stop (found at the last full run); to be fixed next stop"]
 fn racing_finds_the_exhaustive_cheapest() {
     let seeds = 6;
     let raced = plan(REQUIRE, seeds, 1)
@@ -63,7 +67,7 @@ fn racing_finds_the_exhaustive_cheapest() {
     let truth = full
         .outcomes
         .iter()
-        .filter(|o| o.metrics[0].p95.is_some_and(|p| p <= 0.3))
+        .filter(|o| o.metrics[0].p95.is_some_and(|p| p <= BOUND_M))
         .min_by(|a, b| {
             a.config
                 .cost
@@ -94,7 +98,7 @@ fn racing_finds_the_exhaustive_cheapest() {
             stopped += 1;
             assert!(r.seeds < seeds);
             assert!(
-                !f.metrics[0].p95.is_some_and(|p| p <= 0.3),
+                !f.metrics[0].p95.is_some_and(|p| p <= BOUND_M),
                 "{}",
                 f.config.sensors
             );
@@ -121,7 +125,6 @@ fn racing_finds_the_exhaustive_cheapest() {
 }
 
 #[test]
-#[ignore = "fails on the merged main of this stop (found at the last full run); to be fixed next stop"]
 fn sharded_and_merged_equals_the_single_run() {
     let p = plan(REQUIRE, 4, 2);
     let whole = p.run(Shard::WHOLE, &|_| {}).expect("runs");

@@ -53,10 +53,33 @@ pub struct Args {
 }
 
 /// What to do with a whole run's results (advise and merge).
-pub struct Outputs<'a> {
+pub struct Deliver<'a> {
     pub json: bool,
     pub report: Option<&'a Path>,
     pub emit: Option<&'a Path>,
+}
+
+impl Deliver<'_> {
+    /// Claims the report and `DIR/scenario.toml` (creating DIR in an existing folder, as
+    /// `demo --out` does) before
+    /// any work, so a bad output path fails first and an input is never overwritten.
+    pub fn claim(&self, outputs: &mut crate::outputs::Outputs) -> Result<()> {
+        if let Some(path) = self.report {
+            outputs.claim("--report", path)?;
+        }
+        if let Some(dir) = self.emit {
+            if !dir.is_dir() {
+                std::fs::create_dir(dir).with_context(|| {
+                    format!(
+                        "--emit {}: cannot create the folder (its parent must exist)",
+                        dir.display()
+                    )
+                })?;
+            }
+            outputs.claim("--emit", &emit::scenario_path(dir))?;
+        }
+        Ok(())
+    }
 }
 
 fn read(path: &Path, what: &str) -> Result<String> {
@@ -64,36 +87,41 @@ fn read(path: &Path, what: &str) -> Result<String> {
         .with_context(|| format!("reading the {what} file {}", path.display()))
 }
 
-/// Prints the answer and writes the report and emitted scenario.
-pub fn deliver(part: &Part, out: &Outputs) -> Result<()> {
+/// Writes the report and emitted scenario (committed together with everything else in
+/// `outputs`), then prints the answer.
+pub fn deliver(part: &Part, out: &Deliver, mut outputs: crate::outputs::Outputs) -> Result<()> {
     let costs = Costs::from_toml_str(&part.run.costs_toml)?;
     let answer = Answer::of(part, &costs.currency)?;
+    let mut notes = Vec::new();
     if let Some(path) = out.report {
         let html = reckon_report::html::render_html(&report::build(&answer, part, &costs.text));
-        if let Some(dir) = path.parent()
-            && !dir.as_os_str().is_empty()
-        {
-            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        }
-        reckon_io::atomic::write_atomic(path, html.as_bytes())?;
-        eprintln!("report written to {}", path.display());
+        outputs.write(path, html.as_bytes())?;
+        notes.push(format!("report written to {}", path.display()));
     }
     if let Some(dir) = out.emit {
         match answer.choice {
             Some(i) => {
                 let plan = Plan::from_header(&part.run)?;
-                let (path, recheck) = emit::emit(&plan, &part.outcomes[i], dir)?;
-                eprintln!("wrote {}; re-check with: {recheck}", path.display());
+                let (path, text, recheck) = emit::emit(&plan, &part.outcomes[i], dir)?;
+                outputs.write(&path, text.as_bytes())?;
+                notes.push(format!(
+                    "wrote {}; re-check with: {recheck}",
+                    path.display()
+                ));
             }
-            None => eprintln!("--emit: nothing written, no configuration meets the requirements"),
+            None => notes
+                .push("--emit: nothing written, no configuration meets the requirements".into()),
         }
     }
-    if out.json {
-        println!("{}", answer.to_json(part));
-    } else {
-        print!("{}", text(&answer, part));
+    outputs.commit()?;
+    for n in notes {
+        eprintln!("{n}");
     }
-    Ok(())
+    if out.json {
+        crate::stdout::println(&answer.to_json(part).to_string())
+    } else {
+        crate::stdout::print(&text(&answer, part))
+    }
 }
 
 /// The text answer: the sentence, then the frontier and the longest outages as Markdown.
@@ -176,6 +204,20 @@ pub fn run(args: Args) -> Result<()> {
             );
         }
     }
+    let deliver_to = Deliver {
+        json: args.json,
+        report: args.report.as_deref(),
+        emit: args.emit.as_deref(),
+    };
+    let mut outputs = crate::outputs::Outputs::new();
+    outputs.input(Path::new(&args.scenario));
+    for p in [&args.space, &args.costs].into_iter().flatten() {
+        outputs.input(p);
+    }
+    if let Some(path) = &args.output {
+        outputs.claim("-o", path)?;
+    }
+    deliver_to.claim(&mut outputs)?;
     let scenario_toml = scenario_source(&args.scenario)?;
     let space_toml = match &args.space {
         Some(p) => read(p, "space")?,
@@ -222,22 +264,15 @@ pub fn run(args: Args) -> Result<()> {
         full
     );
     if let Some(path) = &args.output {
-        reckon_io::atomic::write_atomic(path, part.to_json().as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?;
-        eprintln!("results written to {}", path.display());
+        outputs.write(path, part.to_json().as_bytes())?;
         if args.shard.is_some() {
+            outputs.commit()?;
+            eprintln!("results written to {}", path.display());
             return Ok(());
         }
     }
     // Exactly what `reckon merge` would do with this run's part file.
     let part: Part = serde_json::from_str(&part.to_json())
         .map_err(|e| crate::cmd::Internal(format!("part file round trip: {e}")))?;
-    deliver(
-        &part,
-        &Outputs {
-            json: args.json,
-            report: args.report.as_deref(),
-            emit: args.emit.as_deref(),
-        },
-    )
+    deliver(&part, &deliver_to, outputs)
 }

@@ -115,6 +115,24 @@ pub(crate) fn eskf_config(args: &Args) -> anyhow::Result<EskfConfig> {
     }
 }
 
+/// The input topics the configuration reads (what `check_topics` looks for).
+fn input_topics(cfg: &EskfConfig) -> Vec<String> {
+    let sensors = &cfg.sensors;
+    let mut topics = Vec::new();
+    match sensors.wheel {
+        WheelSource::Odometry => topics.push(cfg.topics.wheel_odom.clone()),
+        WheelSource::JointStates => topics.push(cfg.topics.joint_states.clone()),
+        WheelSource::Off => {}
+    }
+    if sensors.gyro || sensors.accel || sensors.orientation {
+        topics.push(cfg.topics.imu.clone());
+    }
+    if sensors.gnss {
+        topics.push(cfg.topics.gnss.clone());
+    }
+    topics
+}
+
 /// Runs the ESKF over a recording (streaming, in log-time order).
 pub fn run(args: &Args, mut outputs: crate::outputs::Outputs) -> anyhow::Result<()> {
     let mut cfg = eskf_config(args)?;
@@ -124,6 +142,7 @@ pub fn run(args: &Args, mut outputs: crate::outputs::Outputs) -> anyhow::Result<
     let mut outages = crate::gnss_feed::Outages::parse(&args.gnss_outage)?;
     cfg.validate().map_err(|e| anyhow!("{e}"))?;
     let gnss_topic = cfg.topics.gnss.clone();
+    super::fuse::check_topics(&args.input, &topic_map(&args.remap)?, &input_topics(&cfg))?;
     let mut node = EskfNode::new(cfg);
     // --tf: full transforms (mount rotation and lever arm), resolved along the frame graph
     // together with the config's transforms and the recording's /tf_static.

@@ -2,7 +2,7 @@
 //! byte for byte the single run's.
 
 use crate::advise::shard::{Part, merge};
-use crate::cmd::advise::{Outputs, deliver};
+use crate::cmd::advise::{Deliver, deliver};
 use anyhow::Result;
 use std::path::PathBuf;
 
@@ -24,18 +24,21 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
+    let to = Deliver {
+        json: args.json,
+        report: args.report.as_deref(),
+        emit: args.emit.as_deref(),
+    };
+    let mut outputs = crate::outputs::Outputs::new();
+    for p in &args.parts {
+        outputs.input(p);
+    }
+    to.claim(&mut outputs)?;
     let parts = args
         .parts
         .iter()
         .map(|p| Ok((p.display().to_string(), Part::read(p)?)))
         .collect::<Result<Vec<_>>>()?;
     let whole = merge(parts)?;
-    deliver(
-        &whole,
-        &Outputs {
-            json: args.json,
-            report: args.report.as_deref(),
-            emit: args.emit.as_deref(),
-        },
-    )
+    deliver(&whole, &to, outputs)
 }

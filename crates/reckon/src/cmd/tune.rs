@@ -129,14 +129,17 @@ fn summary_row(label: &str, s: &Summary) -> String {
     row
 }
 
-/// Checks that `-o` has the extension of `filter`'s configuration format.
-pub fn check_output(filter: FilterName, output: &std::path::Path) -> Result<()> {
+/// Checks that `-o` has the extension of `filter`'s configuration format and claims it
+/// against the command's inputs (the recording, `--config`, the scenario file): the returned
+/// [`Outputs`](crate::outputs::Outputs) writes it at the end.
+pub fn check_output(filter: FilterName, args: &Args) -> Result<crate::outputs::Outputs> {
+    let output = &args.output;
     let ext = output
         .extension()
         .map(|e| e.to_string_lossy().to_ascii_lowercase())
         .unwrap_or_default();
     match (filter, ext.as_str()) {
-        (FilterName::Eskf, "toml") | (FilterName::Ekf | FilterName::Ukf, "yaml" | "yml") => Ok(()),
+        (FilterName::Eskf, "toml") | (FilterName::Ekf | FilterName::Ukf, "yaml" | "yml") => {}
         (FilterName::Eskf, _) => bail!(
             "-o {}: the ESKF's configuration is TOML (.toml)",
             output.display()
@@ -146,17 +149,23 @@ pub fn check_output(filter: FilterName, output: &std::path::Path) -> Result<()> 
             output.display()
         ),
     }
+    let mut outputs = crate::outputs::Outputs::new();
+    outputs.input(std::path::Path::new(&args.scenario));
+    for p in [&args.input, &args.config].into_iter().flatten() {
+        outputs.input(p);
+    }
+    outputs.claim("-o", output)?;
+    Ok(outputs)
 }
 
-/// Writes `text` to `path` atomically, creating the folder.
-pub fn write_output(path: &std::path::Path, text: &str) -> Result<()> {
-    if let Some(dir) = path.parent()
-        && !dir.as_os_str().is_empty()
-    {
-        std::fs::create_dir_all(dir)?;
-    }
-    reckon_io::atomic::write_atomic(path, text.as_bytes())?;
-    Ok(())
+/// Writes `text` to the claimed `path` (atomically, with every other output).
+pub fn write_output(
+    mut outputs: crate::outputs::Outputs,
+    path: &std::path::Path,
+    text: &str,
+) -> Result<()> {
+    outputs.write(path, text.as_bytes())?;
+    outputs.commit()
 }
 
 /// A progress bar on stderr (hidden when stderr is not a terminal).
@@ -180,7 +189,7 @@ pub fn run(args: Args) -> Result<()> {
             args.sample_s
         );
     }
-    check_output(filter, &args.output)?;
+    let outputs = check_output(filter, &args)?;
     crate::fusion::check_sensor_set(&sensors)?;
     let scenario = reckon_sim::load_scenario(&args.scenario)?;
     let base_seed = args.seed.unwrap_or(scenario.seed);
@@ -301,7 +310,7 @@ pub fn run(args: Args) -> Result<()> {
             }
         }
     };
-    write_output(&args.output, &text)?;
+    write_output(outputs, &args.output, &text)?;
 
     if args.json {
         let rows: Vec<serde_json::Value> = summaries
@@ -317,9 +326,8 @@ pub fn run(args: Args) -> Result<()> {
             .iter()
             .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
             .collect();
-        println!(
-            "{}",
-            serde_json::json!({
+        crate::stdout::println(
+            &serde_json::json!({
                 "scenario": scenario.name,
                 "sensors": sensors,
                 "filter": filter.to_string(),
@@ -336,7 +344,8 @@ pub fn run(args: Args) -> Result<()> {
                 "results": rows,
                 "output": args.output.display().to_string(),
             })
-        );
+            .to_string(),
+        )?;
         return Ok(());
     }
     let mut head = format!("| seeds, config | {} |", objective.name());
@@ -347,9 +356,9 @@ pub fn run(args: Args) -> Result<()> {
     }
     head.push_str(" ANEES |");
     rule.push_str("---|");
-    println!("{head}\n{rule}");
+    crate::stdout::println(&format!("{head}\n{rule}"))?;
     for (set, which, s) in &summaries {
-        println!("{}", summary_row(&format!("{set}, {which}"), s));
+        crate::stdout::println(&summary_row(&format!("{set}, {which}"), s))?;
     }
     for (k, v) in &values {
         eprintln!("  {k} = {v:.4e}");

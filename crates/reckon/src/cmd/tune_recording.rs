@@ -58,7 +58,7 @@ pub fn run(args: &Args, input: &Path) -> Result<()> {
     let Some(config_path) = &args.config else {
         bail!("tuning on a recording needs --config FILE (the rl YAML to start from)");
     };
-    check_output(filter, &args.output)?;
+    let outputs = check_output(filter, args)?;
     if !(args.split > 0.0 && args.split < 1.0) {
         bail!(
             "--split {}: expected a fraction between 0 and 1",
@@ -161,7 +161,7 @@ pub fn run(args: &Args, input: &Path) -> Result<()> {
         results[3].2.mean_nll().unwrap_or(f64::NAN),
     );
     let text = write::edit_rl_yaml(&original, args.node.as_deref(), &tuned, &note)?;
-    write_output(&args.output, &text)?;
+    write_output(outputs, &args.output, &text)?;
     let values = space.values(&found.theta);
     if args.json {
         let rows: Vec<serde_json::Value> = results
@@ -175,9 +175,8 @@ pub fn run(args: &Args, input: &Path) -> Result<()> {
             .iter()
             .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
             .collect();
-        println!(
-            "{}",
-            serde_json::json!({
+        crate::stdout::println(
+            &serde_json::json!({
                 "recording": input.display().to_string(),
                 "filter": filter.to_string(),
                 "objective": "innovations",
@@ -190,12 +189,15 @@ pub fn run(args: &Args, input: &Path) -> Result<()> {
                 "results": rows,
                 "output": args.output.display().to_string(),
             })
-        );
+            .to_string(),
+        )?;
         return Ok(());
     }
-    println!("| part, config | innovation NLL | NIS per dof | updates |\n|---|---|---|---|");
+    crate::stdout::println(
+        "| part, config | innovation NLL | NIS per dof | updates |\n|---|---|---|---|",
+    )?;
     for (set, which, s) in &results {
-        println!("{}", row(&format!("{set}, {which}"), s));
+        crate::stdout::println(&row(&format!("{set}, {which}"), s))?;
     }
     for (k, v) in &values {
         eprintln!("  {k} = {v:.4e} (scale of the input's process noise)");

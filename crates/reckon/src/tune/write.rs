@@ -206,6 +206,21 @@ fn sensor_yaml(out: &mut String, pad: &str, s: &SensorConfig) {
     }
 }
 
+/// `c` with its sensors in the order the rl YAML reader gives them (odomN, twistN, poseN,
+/// imuN, each by index): the file cannot keep another order, and the filter does not depend
+/// on it (measurements are queued by stamp).
+pub fn canonical(c: &FilterConfig) -> FilterConfig {
+    let rank = |k: SensorKind| match k {
+        SensorKind::Odom => 0,
+        SensorKind::Twist => 1,
+        SensorKind::Pose => 2,
+        SensorKind::Imu => 3,
+    };
+    let mut c = c.clone();
+    c.sensors.sort_by_key(|s| (rank(s.kind), s.index));
+    c
+}
+
 /// The complete configuration as a ROS 2 rl parameter file for node `node`
 /// (`ekf_filter_node` / `ukf_filter_node`); `ukf` adds alpha, kappa and beta.
 pub fn rl_yaml_of(c: &FilterConfig, node: &str, ukf: bool, header: &str) -> Result<String> {
@@ -268,7 +283,7 @@ pub fn rl_yaml_of(c: &FilterConfig, node: &str, ukf: bool, header: &str) -> Resu
             c.alpha, c.kappa, c.beta
         );
     }
-    for s in &c.sensors {
+    for s in &canonical(c).sensors {
         sensor_yaml(&mut out, p, s);
     }
     let _ = writeln!(
@@ -283,7 +298,7 @@ pub fn rl_yaml_of(c: &FilterConfig, node: &str, ukf: bool, header: &str) -> Resu
     );
     let back = FilterConfig::from_rl_yaml(&out)
         .map_err(|e| anyhow!("internal: the written file does not parse: {e}"))?;
-    if &back.config != c {
+    if canonical(&back.config) != canonical(c) {
         bail!("internal: the written file does not read back as the tuned configuration");
     }
     Ok(out)
@@ -321,14 +336,13 @@ mod tests {
     }
 
     #[test]
-    #[ignore = "fails on the merged main of this stop (found at the last full run); to be fixed next stop"]
     fn preset_round_trips_as_a_complete_file() {
         for set in ["wheel", "wheel+gyro", "wheel+imu+gnss"] {
             let c = tuned(&reckon_filter::preset(set).expect("preset"), 0.01);
             let text = rl_yaml_of(&c, "ekf_filter_node", false, "tuned").expect("write");
             assert!(text.starts_with("# tuned\nekf_filter_node:\n  ros__parameters:\n"));
             let back = FilterConfig::from_rl_yaml(&text).expect("parse").config;
-            assert_eq!(back, c, "{set}");
+            assert_eq!(back, canonical(&c), "{set}");
         }
     }
 
@@ -367,7 +381,6 @@ mod tests {
     }
 
     #[test]
-    #[ignore = "fails on the merged main of this stop (found at the last full run); to be fixed next stop"]
     fn full_matrix_and_block_sequences_are_replaced_whole() {
         let mut q = StateCovariance::identity() * 0.1;
         q[(0, 1)] = 0.01;
@@ -378,7 +391,8 @@ mod tests {
         want.process_noise_covariance = q;
         let out = edit_rl_yaml(&input, None, &want, "tuned").expect("edit");
         assert!(!out.contains("- 0.2"), "{out}");
-        assert_eq!(out.matches('\n').count(), 2 + 15 + 2, "{out}");
+        // the comment, the key with `[`, 15 rows, the closing `]`, the two untouched lines
+        assert_eq!(out.matches('\n').count(), 1 + 1 + 15 + 1 + 2, "{out}");
     }
 
     #[test]
