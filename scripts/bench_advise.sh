@@ -1,14 +1,17 @@
 #!/usr/bin/env bash
-# Benchmark of `reckon advise`: a sweep of >= 500 configurations x 20 seeds on thesis-route.
+# Benchmark of `reckon advise`: a sweep of 513 configurations x 20 seeds on thesis-route.
 # Prints the wall time, configurations per second and the filter runs early stopping saved
 # (the summary line reckon writes on stderr). Usage: scripts/bench_advise.sh [RECKON_BINARY]
 set -euo pipefail
 bin=${1:-target/release/reckon}
 dir=$(mktemp -d)
 trap 'rm -rf "$dir"' EXIT
-# The default space (486 configurations) plus a second encoder rate: 540 configurations.
+# The default sets, filters, grades and encoder resolutions, encoders at 50 or 100 Hz and
+# the IMU at 200 Hz: 513 configurations (6 wheel+IMU/gyro sets x 4 resolutions x 2 encoder
+# rates x 3 grades x 3 filters = 432, 3 wheel-only sets x 4 x 2 x 3 = 72, the IMU alone 9).
 cat > "$dir/space.toml" <<'TOML'
 encoder_rates_hz = [50.0, 100.0]
+imu_rates_hz = [200.0]
 TOML
 grep -m1 'model name' /proc/cpuinfo || true
 echo "cores: $(nproc); load before: $(cut -d' ' -f1-3 /proc/loadavg)"

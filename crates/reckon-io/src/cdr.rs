@@ -473,6 +473,13 @@ impl<'a> CdrReader<'a> {
     fn header(&mut self) -> Result<Header, CdrError> {
         let sec = self.i32()?;
         let nanosec = self.u32()?;
+        if nanosec >= 1_000_000_000 {
+            // ROS requires 0 ≤ nanosec < 10⁹; accepting more would give stamps (past
+            // 2038 near i32::MAX) that no Time can hold when written back
+            return Err(self.err(format!(
+                "header.stamp.nanosec {nanosec}: must be below 10⁹ (builtin_interfaces/Time)"
+            )));
+        }
         let frame_id = self.string()?;
         Ok(Header {
             stamp_ns: join_stamp(sec, nanosec),
@@ -945,6 +952,28 @@ mod tests {
         assert_eq!(split_stamp(-1_500_000_000), (-2, 500_000_000));
         assert_eq!(join_stamp(-2, 500_000_000), -1_500_000_000);
         assert_eq!(split_stamp(1_000_000_001), (1, 1));
+    }
+
+    /// Issue 17's fuzz campaign: a stamp of `sec = i32::MAX` with `nanosec = 4 278 236 416`
+    /// decoded to a time past what any `Time` can hold, so it did not survive encoding.
+    #[test]
+    fn issue17_fuzz_nanosec_of_a_second_or_more_is_refused() {
+        let m = &sample_messages()[0];
+        let mut bytes = encode(m);
+        // after the 4-byte encapsulation header: int32 sec, uint32 nanosec
+        bytes[4..8].copy_from_slice(&i32::MAX.to_le_bytes());
+        bytes[8..12].copy_from_slice(&4_278_236_416u32.to_le_bytes());
+        let kind = MsgKind::Imu;
+        assert!(matches!(m, Message::Imu(_)));
+        let e = decode(kind, &bytes).unwrap_err().to_string();
+        assert!(e.contains("nanosec 4278236416"), "{e}");
+        // the largest valid nanosec still decodes, at i32::MAX seconds
+        bytes[8..12].copy_from_slice(&999_999_999u32.to_le_bytes());
+        let d = decode(kind, &bytes).expect("valid stamp");
+        assert_eq!(
+            d.stamp_ns(),
+            Some(i64::from(i32::MAX) * 1_000_000_000 + 999_999_999)
+        );
     }
 
     #[test]

@@ -19,6 +19,7 @@ pub mod error;
 pub mod fixtures;
 pub mod info;
 pub mod mcap_io;
+pub mod mcap_lengths;
 pub mod recording;
 pub mod ros1bag;
 pub mod ros2bag;

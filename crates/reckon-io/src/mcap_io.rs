@@ -355,11 +355,41 @@ fn read_up_to(f: &mut (impl Read + ?Sized), buf: &mut [u8]) -> std::io::Result<u
     Ok(n)
 }
 
+/// Whether every length prefix in the summary section fits its record
+/// ([`crate::mcap_lengths`]); `true` when the file has no summary to check.
+fn summary_lengths_fit(file: &mut dyn Source, file_len: u64) -> std::io::Result<bool> {
+    use crate::mcap_lengths::{FOOTER_RECORD, MAGIC, check_summary, summary_start};
+    let tail_len = (FOOTER_RECORD + MAGIC) as u64;
+    if file_len < tail_len {
+        return Ok(true);
+    }
+    let footer_at = file_len - tail_len;
+    file.seek(SeekFrom::Start(footer_at))?;
+    let mut tail = [0u8; FOOTER_RECORD + MAGIC];
+    file.read_exact(&mut tail)?;
+    let Some(start) = summary_start(&tail) else {
+        return Ok(true);
+    };
+    if start == 0 || start > footer_at {
+        return Ok(true);
+    }
+    // bounded by the file's own length
+    let mut summary = vec![0u8; (footer_at - start) as usize];
+    file.seek(SeekFrom::Start(start))?;
+    file.read_exact(&mut summary)?;
+    Ok(check_summary(&summary).is_ok())
+}
+
 fn read_summary(
     file: &mut dyn Source,
     file_len: u64,
 ) -> Result<Option<mcap::Summary>, mcap::McapError> {
     use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
+    if !summary_lengths_fit(file, file_len)? {
+        // read linearly instead: every record is checked there before it is parsed
+        return Ok(None);
+    }
+    file.seek(SeekFrom::Start(0))?;
     let mut r = SummaryReader::new_with_options(
         SummaryReaderOptions::default()
             .with_file_size(file_len)
@@ -777,6 +807,9 @@ impl McapReader {
                     }
                 }
             } else if opcode == op::SCHEMA || opcode == op::CHANNEL {
+                crate::mcap_lengths::check_record(opcode, body).map_err(|e| {
+                    self.format_err(format!("{at}: record at chunk offset {rec_at}: {e}"))
+                })?;
                 let r = mcap::parse_record(opcode, body).map_err(|e| {
                     self.format_err(format!("{at}: record at chunk offset {rec_at}: {e}"))
                 })?;
@@ -860,6 +893,14 @@ impl McapReader {
                     continue;
                 }
                 Ok(LinearReadEvent::Record { data, opcode }) => {
+                    if let Err(e) = crate::mcap_lengths::check_record(opcode, data) {
+                        let what = format!("record before byte {fed}: {e}");
+                        self.mode = Mode::Done;
+                        return Some(Err(IoError::Format {
+                            path: self.path.clone(),
+                            what,
+                        }));
+                    }
                     mcap::parse_record(opcode, data).map(|r| r.into_owned())
                 }
                 Err(e) => Err(e),

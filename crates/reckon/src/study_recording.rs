@@ -38,6 +38,9 @@ pub struct RecordingSpec {
     pub drift_times_s: Vec<f64>,
     pub tfs: Vec<TransformStamped>,
     pub imu_profile: String,
+    /// The ESKF's configuration (`--config` TOML) instead of the preset of each sensor set:
+    /// its sensors, topics, frames and noise; the GNSS topic is the study's.
+    pub eskf: Option<EskfConfig>,
 }
 
 /// Parses `every=P,length=L` into windows [kP, kP + L) for k ≥ 1 that start before `duration_s`.
@@ -143,8 +146,20 @@ fn fuse(
 ) -> Result<Vec<Estimate>> {
     let outages = Outages::from_windows(spec.outages.clone());
     if filter == FilterName::Eskf {
-        let mut cfg = EskfConfig::for_sensor_set(sensors, fusion::eskf_profile(&spec.imu_profile))
-            .map_err(|e| anyhow!("sensor set '{sensors}': {e}"))?;
+        let mut cfg = match &spec.eskf {
+            Some(c) => {
+                if sensors.contains("+gnss") != c.sensors.gnss {
+                    bail!(
+                        "sensor set '{sensors}' and the ESKF --config disagree: its \
+                         sensors.gnss = {}",
+                        c.sensors.gnss
+                    );
+                }
+                c.clone()
+            }
+            None => EskfConfig::for_sensor_set(sensors, fusion::eskf_profile(&spec.imu_profile))
+                .map_err(|e| anyhow!("sensor set '{sensors}': {e}"))?,
+        };
         cfg.topics.gnss = spec.gnss_topic.clone();
         let mut outages = outages;
         let mut input = Vec::with_capacity(records.len() + 1);

@@ -202,3 +202,26 @@ fn plans_reject_inconsistent_inputs() {
     let no_outage = format!("{t}\n[gnss]\nrate_hz = 5.0\n");
     assert!(e(&no_outage, SPACE, costs::DEFAULT_COSTS, REQUIRE).contains("no outage"));
 }
+
+#[test]
+fn the_text_answer_tables_are_well_formed_markdown() {
+    let part = plan(REQUIRE, 2, 2)
+        .run(Shard::WHOLE, &|_| {})
+        .expect("runs");
+    let answer = Answer::of(&part, "USD").expect("answer");
+    let text = crate::cmd::advise::text(&answer, &part);
+    let lines: Vec<&str> = text.lines().collect();
+    let mut tables = 0;
+    for (k, l) in lines.iter().enumerate() {
+        if l.starts_with("|---") {
+            tables += 1;
+            let cells = |s: &str| s.matches('|').count();
+            // the separator has as many cells as the header above it and every row below it
+            assert_eq!(cells(l), cells(lines[k - 1]), "{text}");
+            for row in lines[k + 1..].iter().take_while(|r| r.starts_with('|')) {
+                assert_eq!(cells(row), cells(l), "{text}");
+            }
+        }
+    }
+    assert_eq!(tables, 2, "{text}");
+}

@@ -137,7 +137,7 @@ pub fn text(answer: &Answer, part: &Part) -> String {
         answer.currency,
         reqs.join(", "),
         reqs.join(" | "),
-        "---|".repeat(reqs.len().saturating_sub(1))
+        "---|".repeat(reqs.len())
     ));
     for &i in &answer.frontier {
         let o = &part.outcomes[i];

@@ -2,6 +2,7 @@
 
 use crate::fusion::{FilterName, THESIS_SENSOR_SETS};
 use crate::outputs::Outputs;
+use crate::setup::FileConfig;
 use crate::study::{self, StudySpec};
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -42,7 +43,8 @@ pub struct Args {
     /// Filter configuration replacing the preset of the filters it applies to: rl YAML (or
     /// reckon's rl TOML) for ekf and ukf, an ESKF TOML for eskf (e.g. the output of
     /// `reckon tune`). It is used for every sensor set listed; the other filters keep their
-    /// presets.
+    /// presets. With `--recording`: an ESKF TOML (the robot's topics, frames, vehicle and
+    /// noise; `sensors.gnss` must match the sets' `+gnss`).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Write the self-contained HTML report here.
@@ -140,6 +142,7 @@ fn recording_study(
     path: &Path,
     args: &Args,
     drift_times_s: Vec<f64>,
+    eskf: Option<reckon_filter::eskf::EskfConfig>,
 ) -> Result<study::StudyResult> {
     let r = &args.real;
     let map = crate::cmd::fuse::topic_map(&r.remap)?;
@@ -167,6 +170,7 @@ fn recording_study(
             .map(|s| crate::cmd::fuse::parse_tf(s))
             .collect::<Result<_>>()?,
         imu_profile: r.imu_profile.clone(),
+        eskf,
     };
     crate::study_recording::run(path, &map, spec)
 }
@@ -185,13 +189,22 @@ fn claim_outputs(args: &Args, input: &Path) -> Result<Outputs> {
 pub fn run(args: Args) -> Result<()> {
     let drift_times = crate::limits::drift_times("--drift-times", &args.drift_times)?;
     if let Some(path) = &args.recording {
-        if args.config.is_some() {
-            anyhow::bail!(
-                "--config is not used with --recording yet: the recording study runs the presets"
-            );
+        let eskf = match &args.config {
+            None => None,
+            Some(p) => match crate::setup::load_config(p)?.config {
+                FileConfig::Eskf(c) => Some(*c),
+                FileConfig::Rl(_) => anyhow::bail!(
+                    "--config {}: with --recording, --config takes an ESKF TOML (the robot's \
+                     topics, frames and noise); the ekf and ukf rows run the presets",
+                    p.display()
+                ),
+            },
+        };
+        let mut outputs = claim_outputs(&args, path)?;
+        if let Some(c) = &args.config {
+            outputs.input(c);
         }
-        let outputs = claim_outputs(&args, path)?;
-        let result = recording_study(path, &args, drift_times)?;
+        let result = recording_study(path, &args, drift_times, eskf)?;
         return output(&args, &result, outputs);
     }
     let outputs = claim_outputs(&args, Path::new(&args.scenario))?;
