@@ -1,0 +1,413 @@
+//! Turning one routed sensor message (odometry, twist, pose, IMU) into queued measurement
+//! parts: validation, differential/relative bookkeeping, frame transforms.
+
+use super::validate::{check_cov3, validate_pose, validate_twist};
+use super::{Node, PartKind, unit_or_identity};
+use crate::config::{SensorConfig, SensorKind};
+use crate::prepare::*;
+use crate::state::*;
+use nalgebra::{Isometry3, Matrix3, Matrix6, Translation3, Vector3};
+use reckon_core::msg::{Message, Record};
+use reckon_core::time::ns_to_s;
+
+impl Node {
+    pub(super) fn handle_sensor(&mut self, si: usize, rec: &Record) {
+        let sensor = self.config.sensors[si].clone();
+        let topic = rec.topic.as_str();
+        let stamp = rec.stamp_ns();
+        match (&sensor.kind, &rec.msg) {
+            (SensorKind::Odom, Message::Odometry(o)) => {
+                let pose_on = sensor.config[..6].iter().any(|&b| b);
+                let twist_on = sensor.config[6..12].iter().any(|&b| b);
+                // validate everything used first: a bad part skips the whole message
+                if let Err(why) = validate_pose(
+                    pose_on.then_some((&o.pose.pose, &o.pose.covariance)),
+                    &sensor.config,
+                )
+                .and_then(|_| {
+                    validate_twist(
+                        twist_on.then_some((&o.twist.twist, &o.twist.covariance)),
+                        &sensor.config,
+                    )
+                }) {
+                    self.skip(topic, &why);
+                    return;
+                }
+                let pose_ok = !pose_on || self.check_stamp(si, PartKind::Pose, stamp);
+                let twist_ok = !twist_on || self.check_stamp(si, PartKind::Twist, stamp);
+                if !(pose_ok && twist_ok) {
+                    self.stamp_went_back(rec);
+                    return;
+                }
+                let id = self.new_message(topic);
+                if pose_on {
+                    self.pose_part(
+                        si,
+                        &sensor,
+                        id,
+                        stamp,
+                        &o.header.frame_id,
+                        &o.child_frame_id,
+                        &o.pose.pose.position,
+                        &o.pose.pose.orientation,
+                        &o.pose.covariance,
+                    );
+                }
+                if twist_on {
+                    let frame = o.child_frame_id.clone();
+                    self.twist_part(
+                        &sensor,
+                        id,
+                        stamp,
+                        &frame,
+                        &o.twist.twist.linear,
+                        &o.twist.twist.angular,
+                        &o.twist.covariance,
+                    );
+                }
+                self.close_if_empty(id, "no transform to the target frame");
+            }
+            (SensorKind::Twist, Message::TwistWithCovarianceStamped(t)) => {
+                if let Err(why) =
+                    validate_twist(Some((&t.twist.twist, &t.twist.covariance)), &sensor.config)
+                {
+                    self.skip(topic, &why);
+                    return;
+                }
+                if !self.check_stamp(si, PartKind::Twist, stamp) {
+                    self.stamp_went_back(rec);
+                    return;
+                }
+                let id = self.new_message(topic);
+                self.twist_part(
+                    &sensor,
+                    id,
+                    stamp,
+                    &t.header.frame_id,
+                    &t.twist.twist.linear,
+                    &t.twist.twist.angular,
+                    &t.twist.covariance,
+                );
+                self.close_if_empty(id, "no transform to the target frame");
+            }
+            (SensorKind::Pose, Message::PoseWithCovarianceStamped(p)) => {
+                if let Err(why) =
+                    validate_pose(Some((&p.pose.pose, &p.pose.covariance)), &sensor.config)
+                {
+                    self.skip(topic, &why);
+                    return;
+                }
+                if !self.check_stamp(si, PartKind::Pose, stamp) {
+                    self.stamp_went_back(rec);
+                    return;
+                }
+                let id = self.new_message(topic);
+                self.pose_part(
+                    si,
+                    &sensor,
+                    id,
+                    stamp,
+                    &p.header.frame_id,
+                    "",
+                    &p.pose.pose.position,
+                    &p.pose.pose.orientation,
+                    &p.pose.covariance,
+                );
+                self.close_if_empty(id, "no transform to the target frame");
+            }
+            (SensorKind::Imu, Message::Imu(m)) => self.handle_imu(si, &sensor, rec, m),
+            _ => self.skip(
+                topic,
+                &format!(
+                    "message type {} does not fit {}",
+                    rec.msg.ros2_type(),
+                    sensor.name()
+                ),
+            ),
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn pose_part(
+        &mut self,
+        si: usize,
+        sensor: &SensorConfig,
+        id: u64,
+        stamp: i64,
+        frame_id: &str,
+        child_frame: &str,
+        position: &Vector3<f64>,
+        orientation: &nalgebra::Quaternion<f64>,
+        cov: &Matrix6<f64>,
+    ) {
+        let q = unit_or_identity(orientation);
+        let mut pose = Isometry3::from_parts(Translation3::from(*position), q);
+        let mut cov = *cov;
+        if sensor.pose_use_child_frame && !child_frame.is_empty() {
+            let base = self.config.base_link_frame.clone();
+            let Some(child_from_base) = self.lookup(child_frame, &base) else {
+                return;
+            };
+            pose *= child_from_base;
+            let rc = child_from_base.rotation.to_rotation_matrix().into_inner();
+            let mut c6 = Matrix6::zeros();
+            c6.fixed_view_mut::<3, 3>(0, 0).copy_from(&rc);
+            c6.fixed_view_mut::<3, 3>(3, 3).copy_from(&rc);
+            cov = c6.transpose() * cov * c6;
+        }
+        if sensor.differential {
+            let prev = self.sensor_state[si].previous.replace((pose, cov, stamp));
+            let Some((p0, c0, t0)) = prev else {
+                return; // the first message only primes differential mode
+            };
+            let dt = ns_to_s(stamp - t0);
+            if !(dt > 0.0) {
+                return;
+            }
+            let (v, w, c) = differential_twist(&p0, &pose, &c0, &cov, dt);
+            let mask = pose_mask_to_twist(&sensor.config);
+            let m = twist_measurement(
+                &v,
+                &w,
+                &c,
+                &mask,
+                &Isometry3::identity(),
+                &self.state_omega(),
+                sensor.pose_rejection_threshold,
+            );
+            self.enqueue(id, stamp, m);
+            return;
+        }
+        if sensor.relative {
+            let origin = *self.sensor_state[si].relative_origin.get_or_insert(pose);
+            pose = origin.inverse() * pose;
+        }
+        let world = self.config.world_frame.clone();
+        let Some(world_from_frame) = self.lookup(&world, frame_id) else {
+            return;
+        };
+        let m = pose_measurement(
+            &pose.translation.vector,
+            &pose.rotation,
+            &cov,
+            &sensor.config,
+            &world_from_frame,
+            sensor.pose_rejection_threshold,
+        );
+        self.enqueue(id, stamp, m);
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn twist_part(
+        &mut self,
+        sensor: &SensorConfig,
+        id: u64,
+        stamp: i64,
+        frame: &str,
+        linear: &Vector3<f64>,
+        angular: &Vector3<f64>,
+        cov: &Matrix6<f64>,
+    ) {
+        let base = self.config.base_link_frame.clone();
+        let Some(base_from_sensor) = self.lookup(&base, frame) else {
+            return;
+        };
+        let m = twist_measurement(
+            linear,
+            angular,
+            cov,
+            &sensor.config,
+            &base_from_sensor,
+            &self.state_omega(),
+            sensor.twist_rejection_threshold,
+        );
+        self.enqueue(id, stamp, m);
+    }
+
+    pub(super) fn state_omega(&self) -> Vector3<f64> {
+        let x = self.filter.state();
+        Vector3::new(x[VROLL], x[VPITCH], x[VYAW])
+    }
+
+    fn handle_imu(
+        &mut self,
+        si: usize,
+        sensor: &SensorConfig,
+        rec: &Record,
+        m: &reckon_core::msg::Imu,
+    ) {
+        let topic = rec.topic.as_str();
+        let stamp = rec.stamp_ns();
+        let cfg = &sensor.config;
+        let has = |c: &Matrix3<f64>| (c[(0, 0)] + 1.0).abs() > 1e-9;
+        let orient_on = cfg[ROLL..=YAW].iter().any(|&b| b) && has(&m.orientation_covariance);
+        let rate_on = cfg[VROLL..=VYAW].iter().any(|&b| b) && has(&m.angular_velocity_covariance);
+        let acc_on = cfg[AX..=AZ].iter().any(|&b| b) && has(&m.linear_acceleration_covariance);
+        // orientation is also needed for gravity removal when the IMU gives one
+        let orientation_given = has(&m.orientation_covariance);
+        let mut q_imu = None;
+        if orientation_given && (orient_on || (acc_on && sensor.remove_gravitational_acceleration))
+        {
+            let q = &m.orientation;
+            let parts = [q.w, q.i, q.j, q.k];
+            if !parts.iter().all(|v| v.is_finite()) {
+                self.skip(topic, "non-finite orientation");
+                return;
+            }
+            q_imu = Some(unit_or_identity(q));
+        }
+        type Check<'a> = (bool, &'a Matrix3<f64>, &'a [f64; 3], usize, &'a str);
+        let checks: [Check; 3] = [
+            (
+                orient_on,
+                &m.orientation_covariance,
+                &[0.0; 3],
+                ROLL,
+                "orientation",
+            ),
+            (
+                rate_on,
+                &m.angular_velocity_covariance,
+                &[
+                    m.angular_velocity.x,
+                    m.angular_velocity.y,
+                    m.angular_velocity.z,
+                ],
+                VROLL,
+                "angular velocity",
+            ),
+            (
+                acc_on,
+                &m.linear_acceleration_covariance,
+                &[
+                    m.linear_acceleration.x,
+                    m.linear_acceleration.y,
+                    m.linear_acceleration.z,
+                ],
+                AX,
+                "linear acceleration",
+            ),
+        ];
+        for (on, cov, vals, off, what) in checks {
+            if !on {
+                continue;
+            }
+            if !vals.iter().all(|v| v.is_finite()) {
+                self.skip(topic, &format!("non-finite {what}"));
+                return;
+            }
+            if let Err(why) = check_cov3(cov, [cfg[off], cfg[off + 1], cfg[off + 2]]) {
+                self.skip(topic, &format!("{what} covariance: {why}"));
+                return;
+            }
+        }
+        if !(orient_on || rate_on || acc_on) {
+            self.skip(topic, "no fusable field (covariance −1 or not configured)");
+            return;
+        }
+        let ok = (!orient_on || self.check_stamp(si, PartKind::Pose, stamp))
+            && (!rate_on || self.check_stamp(si, PartKind::Twist, stamp))
+            && (!acc_on || self.check_stamp(si, PartKind::Accel, stamp));
+        if !ok {
+            self.stamp_went_back(rec);
+            return;
+        }
+        let base = self.config.base_link_frame.clone();
+        let Some(base_from_imu) = self.lookup(&base, &m.header.frame_id) else {
+            self.skip(
+                topic,
+                &format!("no transform {base} ← {}", m.header.frame_id),
+            );
+            return;
+        };
+        let id = self.new_message(topic);
+        if orient_on && let Some(q) = q_imu {
+            let q_used = if sensor.relative {
+                let origin = self.sensor_state[si]
+                    .relative_origin
+                    .get_or_insert(Isometry3::from_parts(Translation3::identity(), q))
+                    .rotation;
+                origin.inverse() * q
+            } else {
+                q
+            };
+            let (rpy, rz) = imu_orientation_rpy(&q_used, &base_from_imu);
+            if sensor.differential {
+                let pose = Isometry3::from_parts(
+                    Translation3::identity(),
+                    reckon_core::rotation::quat_from_rpy(rpy[0], rpy[1], rpy[2]),
+                );
+                let mut c6 = Matrix6::zeros();
+                c6.fixed_view_mut::<3, 3>(3, 3)
+                    .copy_from(&(rz * m.orientation_covariance * rz.transpose()));
+                let prev = self.sensor_state[si].previous.replace((pose, c6, stamp));
+                if let Some((p0, c0, t0)) = prev {
+                    let dt = ns_to_s(stamp - t0);
+                    if dt > 0.0 {
+                        let (v, w, c) = differential_twist(&p0, &pose, &c0, &c6, dt);
+                        let mut mask = pose_mask_to_twist(&[
+                            false, false, false, cfg[ROLL], cfg[PITCH], cfg[YAW], false, false,
+                            false, false, false, false, false, false, false,
+                        ]);
+                        mask[VX] = false;
+                        let meas = twist_measurement(
+                            &v,
+                            &w,
+                            &c,
+                            &mask,
+                            &Isometry3::identity(),
+                            &self.state_omega(),
+                            sensor.pose_rejection_threshold,
+                        );
+                        self.enqueue(id, stamp, meas);
+                    }
+                }
+            } else {
+                let meas = imu_orientation_measurement(
+                    &rpy,
+                    &rz,
+                    &m.orientation_covariance,
+                    cfg,
+                    sensor.pose_rejection_threshold,
+                );
+                self.enqueue(id, stamp, meas);
+            }
+        }
+        if rate_on {
+            let meas = imu_angular_measurement(
+                &m.angular_velocity,
+                &m.angular_velocity_covariance,
+                cfg,
+                &base_from_imu,
+                sensor.twist_rejection_threshold,
+            );
+            self.enqueue(id, stamp, meas);
+        }
+        if acc_on {
+            let g_s = if sensor.remove_gravitational_acceleration {
+                let world_from_base = crate::model::rotation(self.filter.state());
+                gravity_in_sensor(
+                    q_imu.as_ref(),
+                    sensor.relative,
+                    &base_from_imu,
+                    &world_from_base,
+                    self.config.gravitational_acceleration,
+                )
+            } else {
+                Vector3::zeros()
+            };
+            let meas = imu_acceleration_measurement(
+                &m.linear_acceleration,
+                &m.linear_acceleration_covariance,
+                cfg,
+                &base_from_imu,
+                &g_s,
+                &self.state_omega(),
+                &self.angular_accel,
+                sensor.linear_acceleration_rejection_threshold,
+            );
+            self.enqueue(id, stamp, meas);
+        }
+        self.close_if_empty(id, "nothing to fuse");
+    }
+}
