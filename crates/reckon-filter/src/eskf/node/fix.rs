@@ -1,0 +1,119 @@
+//! GNSS inputs (odometry or NavSatFix): datum, heading alignment, position updates.
+
+use nalgebra::{Vector2, Vector3};
+use reckon_core::msg::{NavSatFix, Odometry};
+
+use super::EskfNode;
+use crate::eskf::config::GnssFrame;
+use crate::eskf::filter::{Gate, Propagation};
+use crate::eskf::gnss;
+
+impl EskfNode {
+    pub(super) fn on_gnss_odometry(&mut self, topic: &str, t: f64, m: &Odometry) {
+        let z = m.pose.pose.position;
+        if !z.iter().all(|v| v.is_finite()) {
+            self.count(topic).skipped += 1;
+            return;
+        }
+        let sig = self.cfg.sensors.gnss_sigma_m;
+        let cov = m.pose.covariance;
+        let v = |i: usize| {
+            let c = cov[(i, i)];
+            if c > 0.0 && c.is_finite() {
+                c
+            } else {
+                sig * sig
+            }
+        };
+        let enu = self.cfg.gnss.frame == GnssFrame::Enu;
+        let var = Vector3::new(v(0), v(1), v(2));
+        self.on_fix(topic, t, z, var, &m.header.frame_id.clone(), enu);
+    }
+
+    pub(super) fn on_gnss_navsat(&mut self, topic: &str, t: f64, m: &NavSatFix) {
+        let Some(fix) = self.fixes.push(m) else {
+            self.count(topic).skipped += 1;
+            return;
+        };
+        let var = fix.covariance.diagonal();
+        let enu = self.cfg.gnss.frame != GnssFrame::Odom;
+        self.on_fix(topic, t, fix.position, var, &m.header.frame_id.clone(), enu);
+    }
+
+    /// One fix `z` (odom, or ENU to be aligned) of the antenna on `frame`.
+    fn on_fix(
+        &mut self,
+        topic: &str,
+        t: f64,
+        z: Vector3<f64>,
+        var: Vector3<f64>,
+        frame: &str,
+        in_enu: bool,
+    ) {
+        if let (Some(until), Some(t0)) = (self.cfg.sensors.gnss_until_s, self.t0)
+            && t - t0 > until
+        {
+            self.count(topic).skipped += 1;
+            return;
+        }
+        if self.filter.is_none() || !var.iter().all(|v| v.is_finite() && *v >= 0.0) {
+            self.count(topic).skipped += 1;
+            return;
+        }
+        let lever = self
+            .mounts
+            .lookup(frame)
+            .map(|t| t.translation.vector)
+            .unwrap_or_else(|| Vector3::from(self.cfg.gnss.lever_arm_m));
+        let t_rel = t - self.t0.unwrap_or(t);
+        let f = self.filter.as_mut().expect("initialised");
+        // Shift the fix to the filter time with the current velocity.
+        let lag = (t - self.t_prop).clamp(-0.5, 0.5);
+        let shift = f.x.v_in_world * lag;
+        let (z, var, planar_only) = if in_enu {
+            let Some(a) = self.aligner.alignment() else {
+                let antenna = f.x.p_in_world + f.x.rotation() * lever;
+                if let Some(a) = self.aligner.add(
+                    t_rel,
+                    Vector2::new(antenna.x, antenna.y),
+                    Vector2::new(z.x, z.y),
+                ) {
+                    self.alignment = Some(a);
+                }
+                self.count(topic).skipped += 1;
+                *self.gnss_waiting.get_or_insert(0) += 1;
+                return;
+            };
+            let cov = a.rotate_cov(&nalgebra::Matrix3::from_diagonal(&var));
+            (a.odom_from_enu(&z), cov.diagonal(), true)
+        } else {
+            (z, var, false)
+        };
+        let z = z - shift;
+        let gate = Gate {
+            inflate_above: f64::INFINITY,
+            reject_above: self.cfg.sensors.gnss_reject_nis,
+        };
+        let o = if self.mode == Propagation::Planar || planar_only {
+            let c = gnss::antenna_fix_2d(
+                &f.x,
+                &lever,
+                &Vector2::new(z.x, z.y),
+                &Vector2::new(var.x, var.y),
+            );
+            let o = f.correct(&c, gate);
+            self.record_nis("gnss", 2, &o);
+            o
+        } else {
+            let c = gnss::antenna_fix(&f.x, &lever, &z, &var);
+            let o = f.correct(&c, gate);
+            self.record_nis("gnss", 3, &o);
+            o
+        };
+        if o.used() {
+            self.count(topic).used += 1;
+        } else {
+            self.count(topic).rejected += 1;
+        }
+    }
+}

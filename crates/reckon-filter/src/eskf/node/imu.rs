@@ -1,0 +1,171 @@
+//! IMU messages: mount rotation, rest calibration, propagation, gravity and yaw-rate updates.
+
+use nalgebra::Vector2;
+use reckon_core::msg::Imu;
+use reckon_core::rotation::{normalize_quat, rpy_from_quat};
+
+use super::EskfNode;
+use crate::eskf::consider::{self, correct_partial};
+use crate::eskf::filter::{Gate, Outcome, PlanarInput, Propagation};
+use crate::eskf::front_axle::front_axle_velocity;
+use crate::eskf::measure;
+use crate::eskf::state::ErrVec;
+
+impl EskfNode {
+    pub(super) fn on_imu(&mut self, topic: &str, t: f64, m: &Imu) -> bool {
+        let s = self.cfg.sensors.clone();
+        if !(s.gyro || s.accel) {
+            return self.skip(topic);
+        }
+        let base_from_imu = self.mounts.imu(&m.header.frame_id);
+        let q_bi = base_from_imu.rotation;
+        let rate = q_bi * m.angular_velocity;
+        // Lever arm r of the IMU from the base origin: the IMU also feels the centripetal
+        // acceleration ω×(ω×r) of its offset (the angular-acceleration term is left out).
+        let r = base_from_imu.translation.vector;
+        let accel = q_bi * m.linear_acceleration - rate.cross(&rate.cross(&r));
+        if !rate.iter().chain(accel.iter()).all(|v| v.is_finite()) {
+            return self.skip(topic);
+        }
+        if self.mode == Propagation::Planar && !s.gyro {
+            return self.skip(topic);
+        }
+        if self.filter.is_none() {
+            self.init(t);
+        }
+        if t < self.t_prop - 1e-9 {
+            return self.skip(topic);
+        }
+        let dt = t - self.t_prop;
+        if dt > 0.0 && dt < 1.0 {
+            self.imu_dt = 0.9 * self.imu_dt + 0.1 * dt;
+        }
+        let standstill = self.at_rest(rate.z);
+        self.rest_step(t, &rate, standstill);
+        let geometry = self.geometry;
+        let mode = self.mode;
+        let wheel = self.wheel;
+        let (q_u, q_l) = {
+            let f = self.filter.as_ref().expect("initialised");
+            let u = wheel
+                .map(|w| measure::wheel_speed(&f.x, &geometry, &w.reading).0)
+                .unwrap_or(0.0);
+            self.speed_psd(u, f.corrected_rate(&rate).z)
+        };
+        let gyro_psd = self.gyro_psd;
+        let front_axle_in_slip = self.slip.is_flagged() && self.cfg.slip.front_axle_speed;
+        let f = self.filter.as_mut().expect("initialised");
+        match mode {
+            Propagation::Planar => {
+                // At rest the heading holds (the gyro's reading is its bias and noise).
+                let (w, jw) = if standstill {
+                    (0.0, ErrVec::zeros())
+                } else {
+                    measure::gyro_yaw_rate(&f.x, rate.z)
+                };
+                let front = wheel
+                    .filter(|_| front_axle_in_slip)
+                    .and_then(|e| front_axle_velocity(&f.x, &geometry, &e.reading, w, &jw));
+                let (u, ju, v_lat, j_lat) = if let Some(fa) = front {
+                    (fa.u, fa.ju, fa.v_lat, fa.j_lat)
+                } else {
+                    let (u, ju) = wheel
+                        .map(|w| measure::wheel_speed(&f.x, &geometry, &w.reading))
+                        .unwrap_or((0.0, ErrVec::zeros()));
+                    let (v_lat, j_lat) = measure::sideslip(&f.x, u, &ju, w, &jw);
+                    (u, ju, v_lat, j_lat)
+                };
+                let (mut ju, mut j_lat) = (ju, j_lat);
+                f.fold_scale_jac(&mut ju);
+                f.fold_scale_jac(&mut j_lat);
+                let input = PlanarInput {
+                    speed: u,
+                    speed_jac: ju,
+                    lateral_speed: v_lat,
+                    lateral_jac: j_lat,
+                    speed_psd: q_u,
+                    lateral_psd: q_l,
+                    yaw_rate: w,
+                    yaw_rate_jac: jw,
+                    yaw_rate_psd: if standstill { 0.0 } else { gyro_psd },
+                };
+                f.propagate_planar(&input, dt);
+            }
+            Propagation::Inertial => f.propagate_inertial(&rate, &accel, dt),
+        }
+        self.t_prop = self.t_prop.max(t);
+        self.last_rate = rate;
+        self.last_accel = accel;
+        self.gyro_sum += rate;
+        self.gyro_n += 1;
+        let per_sample_var = gyro_psd / self.imu_dt.max(1e-4);
+        let mut rejected = false;
+        let f = self.filter.as_mut().expect("initialised");
+        // Standstill never moves the position: the zero-rate update corrects the calibration
+        // states only, the zero-velocity update everything but the position
+        // ([`crate::eskf::consider`]).
+        if standstill && s.gyro {
+            let cal = consider::calibration_only();
+            let o = match mode {
+                Propagation::Planar => {
+                    let c = measure::zero_yaw_rate(&f.x, rate.z, per_sample_var);
+                    correct_partial(f, &c, Gate::OPEN, &cal)
+                }
+                Propagation::Inertial => {
+                    let c = measure::zero_rate(&f.x, &rate, per_sample_var);
+                    correct_partial(f, &c, Gate::OPEN, &cal)
+                }
+            };
+            self.record_nis(
+                "zero_rate",
+                if mode == Propagation::Planar { 1 } else { 3 },
+                &o,
+            );
+            let f = self.filter.as_mut().expect("initialised");
+            if mode == Propagation::Inertial {
+                let c = measure::zero_velocity(&f.x, 1e-6);
+                let o = correct_partial(f, &c, Gate::OPEN, &consider::all_but_position());
+                self.record_nis("zero_velocity", 3, &o);
+            }
+        }
+        let f = self.filter.as_mut().expect("initialised");
+        if mode == Propagation::Inertial
+            && s.orientation
+            && m.orientation_covariance[(0, 0)] >= 0.0
+            && let Some(q_wi) = normalize_quat(&m.orientation)
+        {
+            let q_wb = q_wi * q_bi.inverse();
+            let rpy = rpy_from_quat(&q_wb);
+            let sig = self.cfg.imu.orientation_sigma_rad;
+            let v = |x: f64| {
+                if x > 0.0 && x.is_finite() {
+                    x
+                } else {
+                    sig * sig
+                }
+            };
+            let corr =
+                (2.0 * self.cfg.imu.orientation_correlation_s / self.imu_dt.max(1e-4)).max(1.0);
+            let var = Vector2::new(
+                v(m.orientation_covariance[(0, 0)]),
+                v(m.orientation_covariance[(1, 1)]),
+            ) * corr;
+            let c = measure::roll_pitch(&f.x, &Vector2::new(rpy.x, rpy.y), &var);
+            let o = f.correct(
+                &c,
+                Gate {
+                    inflate_above: f64::INFINITY,
+                    reject_above: 1e4,
+                },
+            );
+            rejected |= matches!(o, Outcome::Rejected { .. });
+            self.record_nis("roll_pitch", 2, &o);
+        }
+        if rejected {
+            self.count(topic).rejected += 1;
+        } else {
+            self.count(topic).used += 1;
+        }
+        true
+    }
+}

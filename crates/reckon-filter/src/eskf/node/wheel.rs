@@ -1,0 +1,343 @@
+//! Wheel inputs (odometry twist or joint states): speed and yaw-rate updates, slip
+//! detection, standstill.
+
+use nalgebra::Vector3;
+use reckon_core::msg::{JointState, Odometry};
+
+use super::{EskfNode, WheelEpoch};
+use crate::eskf::features;
+use crate::eskf::filter::{Gate, Outcome, PlanarInput, Propagation};
+use crate::eskf::measure::{self, WheelReading};
+use crate::eskf::slip::FrontRearCusum;
+use crate::eskf::state::{ErrVec, idx};
+
+impl EskfNode {
+    pub(super) fn on_wheel_odometry(&mut self, topic: &str, t: f64, m: &Odometry) -> bool {
+        let reading = WheelReading::Twist {
+            vx: m.twist.twist.linear.x,
+            wz: m.twist.twist.angular.z,
+        };
+        self.on_wheel(topic, t, reading)
+    }
+
+    pub(super) fn on_joint_states(&mut self, topic: &str, t: f64, m: &JointState) -> bool {
+        let w = &self.cfg.wheel;
+        let find = |name: &str| -> Option<usize> { m.name.iter().position(|n| n == name) };
+        let rate = |name: &str| find(name).and_then(|i| m.velocity.get(i).copied());
+        let angle = |name: &str| find(name).and_then(|i| m.position.get(i).copied());
+        if let Some(d) = angle(&w.steer_joint)
+            && d.is_finite()
+        {
+            self.last_steer = Some(d);
+        }
+        let (Some(rl), Some(rr)) = (rate(&w.rear_left_joint), rate(&w.rear_right_joint)) else {
+            if find(&w.steer_joint).is_some() {
+                self.count(topic).used += 1;
+                return false;
+            }
+            return self.skip(topic);
+        };
+        let steer = self.last_steer;
+        let reading = WheelReading::Encoders {
+            rear_left: rl,
+            rear_right: rr,
+            front_left: rate(&w.front_left_joint),
+            front_right: rate(&w.front_right_joint),
+            steer,
+        };
+        self.on_wheel(topic, t, reading)
+    }
+
+    fn on_wheel(&mut self, topic: &str, t: f64, reading: WheelReading) -> bool {
+        let finite = match reading {
+            WheelReading::Twist { vx, wz } => vx.is_finite() && wz.is_finite(),
+            WheelReading::Encoders {
+                rear_left,
+                rear_right,
+                steer,
+                ..
+            } => {
+                rear_left.is_finite()
+                    && rear_right.is_finite()
+                    && steer.map(|s| s.is_finite()).unwrap_or(true)
+            }
+        };
+        if !finite {
+            return self.skip(topic);
+        }
+        let wheel_only = self.mode == Propagation::Planar && !self.cfg.sensors.gyro;
+        if self.filter.is_none() {
+            if !wheel_only && self.cfg.sensors.gyro {
+                // Wait for the IMU to start the filter, but remember the wheels.
+                self.wheel = Some(WheelEpoch {
+                    t,
+                    reading,
+                    standstill: self.is_standstill(&reading),
+                });
+                return self.skip(topic);
+            }
+            self.init(t);
+        }
+        if t < self.t_prop - 1e-9 && wheel_only {
+            return self.skip(topic);
+        }
+        let geometry = self.geometry;
+        let standstill = self.is_standstill(&reading);
+        let dt_w = self
+            .wheel
+            .map(|w| t - w.t)
+            .filter(|d| *d > 0.0 && *d < 1.0)
+            .unwrap_or(0.02);
+        let wcfg = self.cfg.wheel.clone();
+        let slip_cfg = self.cfg.slip.clone();
+        let flagged = self.slip.is_flagged();
+        let infl = if flagged { slip_cfg.inflation } else { 1.0 };
+        let gate = if slip_cfg.enabled {
+            Gate {
+                inflate_above: slip_cfg.nis_gate,
+                reject_above: slip_cfg.reject_gate,
+            }
+        } else {
+            Gate::OPEN
+        };
+        let (u, w_wheel) = {
+            let f = self.filter.as_ref().expect("initialised");
+            let w = measure::wheel_yaw_rates(&f.x, &geometry, &reading)[0]
+                .map(|v| v.0)
+                .unwrap_or(0.0);
+            (measure::wheel_speed(&f.x, &geometry, &reading).0, w)
+        };
+        let (q_u, q_l) = self.speed_psd(u, w_wheel);
+        let (mut det_yaw, mut det_steer, mut det_fr, mut det_nis) = (false, false, false, false);
+        let mut any_rejected = false;
+        let mut any_inflated = false;
+
+        if wheel_only {
+            let f = self.filter.as_mut().expect("initialised");
+            let (u, mut ju) = measure::wheel_speed(&f.x, &geometry, &reading);
+            f.fold_scale_jac(&mut ju);
+            let (w, mut jw) = measure::wheel_yaw_rates(&f.x, &geometry, &reading)[0]
+                .unwrap_or((0.0, ErrVec::zeros()));
+            f.fold_scale_jac(&mut jw);
+            let var_w = wcfg.diff_yaw_rate_var(u, dt_w);
+            let (v_lat, j_lat) = measure::sideslip(&f.x, u, &ju, w, &jw);
+            let input = PlanarInput {
+                speed: u,
+                speed_jac: ju,
+                lateral_speed: v_lat,
+                lateral_jac: j_lat,
+                speed_psd: q_u,
+                lateral_psd: q_l,
+                yaw_rate: w,
+                yaw_rate_jac: jw,
+                yaw_rate_psd: if standstill { 0.0 } else { var_w * dt_w * infl },
+            };
+            let dt = t - self.t_prop;
+            f.propagate_planar(&input, dt);
+            self.t_prop = self.t_prop.max(t);
+        }
+
+        let (z_u, z_w) = measure::wheel_observables(&geometry, &reading);
+        if self.mode == Propagation::Inertial {
+            let f = self.filter.as_mut().expect("initialised");
+            let var_u = wcfg.speed_var(u, dt_w);
+            let var_l = q_l.max(wcfg.lateral_noise_density.powi(2)) / dt_w;
+            let var = Vector3::new(var_u, var_l, wcfg.vertical_noise_mps.powi(2)) * infl;
+            let c = measure::body_velocity(&f.x, &geometry, z_u, self.last_rate.z, &var);
+            let o = f.correct(&c, gate);
+            // χ²₃ at 99.99 % = 21.1
+            det_nis |= o
+                .nis()
+                .map(|n| n > 21.1 || n > slip_cfg.reject_gate)
+                .unwrap_or(false);
+            any_rejected |= matches!(o, Outcome::Rejected { .. });
+            any_inflated |= matches!(o, Outcome::Inflated { .. });
+            self.record_nis("wheel_velocity", 3, &o);
+        }
+
+        // Gyro against the wheel yaw rates (differential, and steering when configured).
+        if features::wheel_yaw_rate_measured(&self.cfg) && self.gyro_n > 0 && !standstill {
+            let mean = self.gyro_sum / self.gyro_n as f64;
+            let span = (t - self.gyro_since).max(self.imu_dt);
+            let gyro_var = self.gyro_psd / span;
+            {
+                let f = self.filter.as_mut().expect("initialised");
+                let (v, mut jv) = if self.mode == Propagation::Inertial {
+                    let rt = f.x.rotation().transpose();
+                    let mut j = ErrVec::zeros();
+                    let vb = f.x.v_in_base();
+                    let hv = reckon_core::so3::hat(&vb);
+                    for k in 0..3 {
+                        j[idx::V + k] = rt[(0, k)];
+                        j[idx::TH + k] = hv[(0, k)];
+                    }
+                    (vb.x, j)
+                } else {
+                    measure::wheel_speed(&f.x, &geometry, &reading)
+                };
+                f.fold_scale_jac(&mut jv);
+                let var_w = wcfg.diff_yaw_rate_var(u, dt_w) + gyro_var;
+                let mut c = measure::wheel_yaw_constraint(
+                    &f.x,
+                    &geometry,
+                    z_w,
+                    v,
+                    &jv,
+                    mean.z,
+                    var_w * infl,
+                );
+                let mut hj: ErrVec = c.h.row(0).transpose();
+                if !self.cfg.wheel.yaw_rate_informs_scale {
+                    hj[idx::KL] = 0.0;
+                    hj[idx::KR] = 0.0;
+                }
+                f.fold_scale_jac(&mut hj);
+                c.h.set_row(0, &hj.transpose());
+                let o = f.correct(&c, gate);
+                if let Some(nis) = o.nis() {
+                    self.nis_window.push_back(nis);
+                    while self.nis_window.len() > slip_cfg.nis_window.max(1) {
+                        self.nis_window.pop_front();
+                    }
+                    let sum: f64 = self.nis_window.iter().sum();
+                    det_yaw = self.nis_window.len() >= slip_cfg.nis_window
+                        && sum > slip_cfg.nis_window_gate;
+                    det_nis |= nis > slip_cfg.reject_gate;
+                }
+                any_rejected |= matches!(o, Outcome::Rejected { .. });
+                any_inflated |= matches!(o, Outcome::Inflated { .. });
+                self.record_nis("yaw_rate", 1, &o);
+            }
+            let steer = {
+                let f = self.filter.as_ref().expect("initialised");
+                measure::wheel_yaw_rates(&f.x, &geometry, &reading)[1]
+            };
+            if let Some((w, mut jw)) = steer {
+                let f = self.filter.as_mut().expect("initialised");
+                f.fold_scale_jac(&mut jw);
+                let var_w = (wcfg.steer_yaw_rate_noise * u.abs().max(0.1)).powi(2);
+                let c =
+                    measure::yaw_rate_consistency(&f.x, mean.z, w, &jw, (gyro_var + var_w) * infl);
+                let o = if self.cfg.sensors.steering || self.cfg.calibration.steering {
+                    let o = f.correct(&c, gate);
+                    any_rejected |= matches!(o, Outcome::Rejected { .. });
+                    any_inflated |= matches!(o, Outcome::Inflated { .. });
+                    self.record_nis("steer_yaw_rate", 1, &o);
+                    o
+                } else {
+                    // Detector only: NIS of the residual with the current covariance.
+                    let s_var = (c.h * f.p * c.h.transpose())[(0, 0)] + c.noise_var[0];
+                    Outcome::Applied {
+                        nis: c.r[0] * c.r[0] / s_var.max(1e-300),
+                    }
+                };
+                if let Some(nis) = o.nis() {
+                    self.steer_window.push_back(if flagged { 0.0 } else { nis });
+                    while self.steer_window.len() > slip_cfg.nis_window.max(1) {
+                        self.steer_window.pop_front();
+                    }
+                    let sum: f64 = self.steer_window.iter().sum();
+                    det_steer = self.steer_window.len() >= slip_cfg.nis_window
+                        && sum > slip_cfg.nis_window_gate;
+                }
+            }
+        }
+
+        // Front/rear rim-speed disagreement (raw encoders with front wheels).
+        let mut onset = None;
+        let mut u_front_abs = 0.0;
+        if let WheelReading::Encoders {
+            front_left: Some(fl),
+            front_right: Some(fr),
+            ..
+        } = reading
+        {
+            let f = self.filter.as_ref().expect("initialised");
+            let w = if self.cfg.sensors.gyro {
+                f.corrected_rate(&self.last_rate).z
+            } else {
+                measure::wheel_yaw_rates(&f.x, &geometry, &reading)[0]
+                    .map(|v| v.0)
+                    .unwrap_or(0.0)
+            };
+            // Base speed implied by the free-rolling front wheels (mean rim speed ≈ √(u² + (ωL)²)).
+            let k = 0.5 * (f.x.wheel_scale_left + f.x.wheel_scale_right);
+            let v_front = 0.5 * k * geometry.wheel_radius_m * (fl + fr);
+            let lat = w * geometry.wheelbase_m;
+            let u_front = (v_front * v_front - lat * lat).max(0.0).sqrt() * v_front.signum();
+            u_front_abs = u_front.abs();
+            // Near standstill the sums would gather evidence too slowly to place an alarm or an
+            // end in time: below the floor they restart (as at standstill).
+            if u.abs().max(u_front_abs) < slip_cfg.front_rear_min_speed_mps {
+                self.fr_cusum = FrontRearCusum::default();
+            } else if self.wheel.is_some() {
+                onset = self.fr_cusum.update(
+                    t,
+                    u.abs() * dt_w,
+                    u_front_abs * dt_w,
+                    wcfg.slip_noise_m,
+                    slip_cfg.front_rear_slip_ratio,
+                    slip_cfg.front_rear_cusum_h,
+                );
+                det_fr = onset.is_some();
+            }
+        }
+
+        // Below `min_speed_mps` tick quantisation dominates the NIS-window detectors (a locked
+        // drive axle reads zero: the free axle's speed counts too). The front/rear CUSUM has a
+        // lower floor of its own: quantisation telescopes in its sums.
+        let moving = u.abs().max(u_front_abs) >= slip_cfg.min_speed_mps;
+        let (det_yaw, det_steer) = (det_yaw && moving, det_steer && moving);
+        let detected = det_yaw || det_steer || det_fr || det_nis;
+        if slip_cfg.enabled {
+            self.slip
+                .count_detectors(det_yaw, det_steer, det_fr, det_nis);
+            self.slip.observe(
+                t,
+                detected,
+                if det_fr { onset } else { None },
+                self.fr_cusum.evidence_until_s(),
+            );
+            if flagged || detected {
+                self.slip.count(any_inflated || flagged, any_rejected);
+            }
+        }
+        self.gyro_sum = Vector3::zeros();
+        self.gyro_n = 0;
+        self.gyro_since = t;
+        self.wheel = Some(WheelEpoch {
+            t,
+            reading,
+            standstill,
+        });
+        if any_rejected {
+            self.count(topic).rejected += 1;
+        } else {
+            self.count(topic).used += 1;
+        }
+        wheel_only
+    }
+
+    fn is_standstill(&self, r: &WheelReading) -> bool {
+        let w = &self.cfg.wheel;
+        match *r {
+            WheelReading::Twist { vx, wz } => {
+                vx.abs() < w.standstill_speed_mps
+                    && (!self.cfg.sensors.wheel_yaw_rate || wz.abs() < w.standstill_rate)
+            }
+            WheelReading::Encoders {
+                rear_left,
+                rear_right,
+                front_left,
+                front_right,
+                ..
+            } => {
+                let lim = w.standstill_speed_mps / w.wheel_radius_m;
+                [Some(rear_left), Some(rear_right), front_left, front_right]
+                    .iter()
+                    .flatten()
+                    .all(|v| v.abs() < lim)
+            }
+        }
+    }
+}
