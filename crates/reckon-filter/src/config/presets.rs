@@ -1,0 +1,79 @@
+//! The programmatic presets for recordings made by `reckon simulate`.
+
+use super::{ConfigError, FilterConfig, SensorConfig, SensorKind};
+use crate::state::*;
+
+/// Filter settings for recordings made by `reckon simulate` (DESIGN §5), by sensor-set name.
+///
+/// | set | inputs and masks | two_d_mode |
+/// |---|---|---|
+/// | `wheel` | odom0 `/odometry/wheel`: vx vy vz vyaw | true |
+/// | `wheel+gyro` | odom0 as above; imu0 `/imu`: vyaw | true |
+/// | `wheel+imu` | odom0 as above; imu0: roll pitch, vroll vpitch vyaw, ax ay az, gravity removed | false |
+/// | `imu` | imu0: roll pitch, vroll vpitch vyaw, ax ay az, gravity removed | false |
+/// | `…+gnss` | adds odom1 `/odometry/gps`: x y (and z when not two_d_mode) | as base |
+///
+/// Masks are in the sensor frame (the IMU's `imu_link`; the recording's `/tf_static` gives
+/// `base_link → imu_link`). Everything else is rl's defaults (30 Hz, default Q, P₀ = 1e-9·I).
+pub fn preset(sensors: &str) -> Result<FilterConfig, ConfigError> {
+    let name = sensors.trim().to_ascii_lowercase();
+    let (base, gnss) = match name.strip_suffix("+gnss") {
+        Some(b) => (b, true),
+        None => (name.as_str(), false),
+    };
+    let mut c = FilterConfig::default();
+    let wheel = || {
+        let m = mask_from_names(["vx", "vy", "vz", "vyaw"]).unwrap_or([false; STATE_SIZE]);
+        SensorConfig::new(SensorKind::Odom, 0, reckon_core::msg::topics::WHEEL_ODOM, m)
+    };
+    let full_imu = || {
+        let m = mask_from_names(["roll", "pitch", "vroll", "vpitch", "vyaw", "ax", "ay", "az"])
+            .unwrap_or([false; STATE_SIZE]);
+        let mut s = SensorConfig::new(SensorKind::Imu, 0, reckon_core::msg::topics::IMU, m);
+        s.remove_gravitational_acceleration = true;
+        s
+    };
+    match base {
+        "wheel" => {
+            c.two_d_mode = true;
+            c.sensors.push(wheel());
+        }
+        "wheel+gyro" => {
+            c.two_d_mode = true;
+            c.sensors.push(wheel());
+            let m = mask_from_names(["vyaw"]).unwrap_or([false; STATE_SIZE]);
+            c.sensors.push(SensorConfig::new(
+                SensorKind::Imu,
+                0,
+                reckon_core::msg::topics::IMU,
+                m,
+            ));
+        }
+        "wheel+imu" => {
+            c.sensors.push(wheel());
+            c.sensors.push(full_imu());
+        }
+        "imu" => c.sensors.push(full_imu()),
+        _ => return Err(ConfigError::UnknownPreset(sensors.to_string())),
+    }
+    if gnss {
+        let names: &[&str] = if c.two_d_mode {
+            &["x", "y"]
+        } else {
+            &["x", "y", "z"]
+        };
+        let m = mask_from_names(names.iter().copied()).unwrap_or([false; STATE_SIZE]);
+        let index = c
+            .sensors
+            .iter()
+            .filter(|s| s.kind == SensorKind::Odom)
+            .count();
+        c.sensors.push(SensorConfig::new(
+            SensorKind::Odom,
+            index,
+            reckon_core::msg::topics::GPS,
+            m,
+        ));
+    }
+    Ok(c)
+}

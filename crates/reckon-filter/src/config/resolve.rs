@@ -1,0 +1,554 @@
+//! From a flat parameter map to a [`FilterConfig`]: the known keys, value conversion
+//! (numbers, masks, matrices), validation and rl's defaults.
+
+use super::{
+    ConfigError, FilterConfig, Loaded, MAX_FREQUENCY_HZ, SensorConfig, SensorKind, Value, bad,
+};
+use crate::control::ControlParams;
+use crate::state::*;
+use std::collections::BTreeMap;
+
+pub(super) fn is_known_global(k: &str) -> bool {
+    GLOBAL_KEYS.contains(&k)
+}
+
+const GLOBAL_KEYS: &[&str] = &[
+    "frequency",
+    "sensor_timeout",
+    "two_d_mode",
+    "transform_time_offset",
+    "transform_timeout",
+    "print_diagnostics",
+    "debug",
+    "debug_out_file",
+    "permit_corrected_publication",
+    "publish_acceleration",
+    "publish_tf",
+    "map_frame",
+    "odom_frame",
+    "base_link_frame",
+    "base_link_frame_output",
+    "world_frame",
+    "tf_prefix",
+    "predict_to_current_time",
+    "smooth_lagged_data",
+    "history_length",
+    "reset_on_time_jump",
+    "disabled_at_startup",
+    "dynamic_process_noise_covariance",
+    "process_noise_covariance",
+    "initial_estimate_covariance",
+    "initial_state",
+    "gravitational_acceleration",
+    "use_control",
+    "stamped_control",
+    "control_timeout",
+    "control_config",
+    "acceleration_limits",
+    "deceleration_limits",
+    "acceleration_gains",
+    "deceleration_gains",
+    "control_topic",
+    "alpha",
+    "kappa",
+    "beta",
+    "invert_tf",
+    "silent_tf_failure",
+    "use_sim_time",
+];
+
+/// `odom0_config` → (Odom, 0, "_config").
+pub(super) fn parse_sensor_key(k: &str) -> Option<(SensorKind, usize, &str)> {
+    for kind in [
+        SensorKind::Odom,
+        SensorKind::Twist,
+        SensorKind::Pose,
+        SensorKind::Imu,
+    ] {
+        if let Some(rest) = k.strip_prefix(kind.prefix()) {
+            let digits = rest.bytes().take_while(|b| b.is_ascii_digit()).count();
+            if digits == 0 {
+                continue;
+            }
+            let index: usize = rest[..digits].parse().ok()?;
+            let suffix = &rest[digits..];
+            if suffix.is_empty() || suffix.starts_with('_') {
+                return Some((kind, index, suffix));
+            }
+        }
+    }
+    None
+}
+
+fn as_f64(key: &str, v: &Value) -> Result<f64, ConfigError> {
+    match v {
+        Value::Float(x) => Ok(*x),
+        Value::Int(i) => Ok(*i as f64),
+        _ => Err(bad(key, v, "expected a number")),
+    }
+}
+
+fn as_finite(key: &str, v: &Value) -> Result<f64, ConfigError> {
+    let x = as_f64(key, v)?;
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(bad(key, v, "expected a finite number"))
+    }
+}
+
+fn as_bool(key: &str, v: &Value) -> Result<bool, ConfigError> {
+    match v {
+        Value::Bool(b) => Ok(*b),
+        _ => Err(bad(key, v, "expected true or false")),
+    }
+}
+
+fn as_string(key: &str, v: &Value) -> Result<String, ConfigError> {
+    match v {
+        Value::Str(s) => Ok(s.clone()),
+        _ => Err(bad(key, v, "expected a string")),
+    }
+}
+
+fn as_f64_list(key: &str, v: &Value) -> Result<Vec<f64>, ConfigError> {
+    match v {
+        Value::Seq(items) => items.iter().map(|x| as_f64(key, x)).collect(),
+        _ => Err(bad(key, v, "expected a list of numbers")),
+    }
+}
+
+fn as_6(key: &str, v: &Value) -> Result<[f64; 6], ConfigError> {
+    let l = as_f64_list(key, v)?;
+    l.as_slice()
+        .try_into()
+        .map_err(|_| bad(key, v, format!("expected 6 values, got {}", l.len())))
+}
+
+fn as_mask(key: &str, v: &Value, n: usize) -> Result<Vec<bool>, ConfigError> {
+    let Value::Seq(items) = v else {
+        return Err(bad(key, v, format!("expected a list of {n} booleans")));
+    };
+    if n == STATE_SIZE && !items.is_empty() && items.iter().all(|x| matches!(x, Value::Str(_))) {
+        let names: Vec<&str> = items
+            .iter()
+            .filter_map(|x| match x {
+                Value::Str(s) => Some(s.as_str()),
+                _ => None,
+            })
+            .collect();
+        return mask_from_names(names)
+            .map(|m| m.to_vec())
+            .map_err(|name| bad(key, v, format!("unknown state name '{name}'")));
+    }
+    if items.len() != n {
+        return Err(bad(
+            key,
+            v,
+            format!("expected {n} booleans, got {}", items.len()),
+        ));
+    }
+    items.iter().map(|x| as_bool(key, x)).collect()
+}
+
+fn as_matrix(key: &str, v: &Value) -> Result<StateCovariance, ConfigError> {
+    let l = as_f64_list(key, v)?;
+    if l.iter().any(|x| !x.is_finite()) {
+        return Err(bad(key, v, "all entries must be finite"));
+    }
+    match l.len() {
+        15 => Ok(StateCovariance::from_diagonal(
+            &StateVector::from_column_slice(&l),
+        )),
+        225 => Ok(StateCovariance::from_row_slice(&l)),
+        n => Err(bad(
+            key,
+            v,
+            format!("expected 15 diagonal values or 225 (15×15 row-major), got {n}"),
+        )),
+    }
+}
+
+fn check_covariance(key: &str, v: &Value, m: &StateCovariance) -> Result<(), ConfigError> {
+    if (0..STATE_SIZE).any(|i| m[(i, i)] < 0.0) {
+        return Err(bad(key, v, "diagonal entries must not be negative"));
+    }
+    if (m - m.transpose()).abs().max() > 1e-12 * (1.0 + m.abs().max()) {
+        return Err(bad(key, v, "the matrix must be symmetric"));
+    }
+    Ok(())
+}
+
+fn threshold(key: &str, v: &Value) -> Result<f64, ConfigError> {
+    let x = as_f64(key, v)?;
+    if x.is_nan() || x < 0.0 {
+        return Err(bad(
+            key,
+            v,
+            "a rejection threshold must be ≥ 0 (standard deviations)",
+        ));
+    }
+    Ok(if x.is_infinite() { f64::MAX } else { x })
+}
+
+pub(super) fn resolve(params: &BTreeMap<String, Value>) -> Result<Loaded, ConfigError> {
+    let mut c = FilterConfig::default();
+    let mut warnings = Vec::new();
+    let get = |k: &str| params.get(k);
+    macro_rules! f {
+        ($k:literal, $field:ident) => {
+            if let Some(v) = get($k) {
+                c.$field = as_finite($k, v)?;
+            }
+        };
+    }
+    macro_rules! b {
+        ($k:literal, $field:ident) => {
+            if let Some(v) = get($k) {
+                c.$field = as_bool($k, v)?;
+            }
+        };
+    }
+    macro_rules! s {
+        ($k:literal, $field:ident) => {
+            if let Some(v) = get($k) {
+                c.$field = as_string($k, v)?;
+            }
+        };
+    }
+    f!("frequency", frequency);
+    if let Some(v) = get("frequency")
+        && !(c.frequency > 0.0 && c.frequency <= MAX_FREQUENCY_HZ)
+    {
+        return Err(bad(
+            "frequency",
+            v,
+            "must be > 0 Hz and at most 10000 Hz (rl nodes publish at 10 to a few hundred Hz; \
+             every cycle costs a prediction and an output line)",
+        ));
+    }
+    c.sensor_timeout = 1.0 / c.frequency;
+    f!("sensor_timeout", sensor_timeout);
+    if let Some(v) = get("sensor_timeout")
+        && c.sensor_timeout < 0.0
+    {
+        return Err(bad("sensor_timeout", v, "must be ≥ 0 s"));
+    }
+    b!("two_d_mode", two_d_mode);
+    f!("transform_time_offset", transform_time_offset);
+    f!("transform_timeout", transform_timeout);
+    b!("print_diagnostics", print_diagnostics);
+    b!("debug", debug);
+    b!("permit_corrected_publication", permit_corrected_publication);
+    b!("publish_acceleration", publish_acceleration);
+    b!("publish_tf", publish_tf);
+    s!("map_frame", map_frame);
+    s!("odom_frame", odom_frame);
+    s!("base_link_frame", base_link_frame);
+    c.world_frame = c.odom_frame.clone();
+    s!("world_frame", world_frame);
+    c.base_link_frame_output = c.base_link_frame.clone();
+    s!("base_link_frame_output", base_link_frame_output);
+    if c.world_frame != c.odom_frame && c.world_frame != c.map_frame {
+        return Err(bad(
+            "world_frame",
+            &Value::Str(c.world_frame.clone()),
+            format!(
+                "must equal odom_frame ('{}') or map_frame ('{}')",
+                c.odom_frame, c.map_frame
+            ),
+        ));
+    }
+    b!("predict_to_current_time", predict_to_current_time);
+    b!("smooth_lagged_data", smooth_lagged_data);
+    f!("history_length", history_length);
+    c.history_length = c.history_length.abs();
+    if c.history_length > 0.0 && !c.smooth_lagged_data {
+        warnings.push(
+            "history_length: has no effect without smooth_lagged_data: true (late measurements \
+             are fused at the current state)"
+                .into(),
+        );
+    }
+    b!("reset_on_time_jump", reset_on_time_jump);
+    b!("disabled_at_startup", disabled_at_startup);
+    if c.disabled_at_startup {
+        warnings.push(
+            "disabled_at_startup: a replay has no 'enable' service call to wait for; the filter \
+             runs from the start"
+                .into(),
+        );
+    }
+    if c.publish_acceleration {
+        warnings.push(
+            "publish_acceleration: accel/filtered is not written; the outputs carry \
+             odometry/filtered (the acceleration states are in it)"
+                .into(),
+        );
+    }
+    b!(
+        "dynamic_process_noise_covariance",
+        dynamic_process_noise_covariance
+    );
+    if let Some(v) = get("process_noise_covariance") {
+        let m = as_matrix("process_noise_covariance", v)?;
+        check_covariance("process_noise_covariance", v, &m)?;
+        c.process_noise_covariance = m;
+    }
+    if let Some(v) = get("initial_estimate_covariance") {
+        let m = as_matrix("initial_estimate_covariance", v)?;
+        check_covariance("initial_estimate_covariance", v, &m)?;
+        c.initial_estimate_covariance = m;
+    }
+    if let Some(v) = get("initial_state") {
+        let l = as_f64_list("initial_state", v)?;
+        if l.len() != STATE_SIZE || l.iter().any(|x| !x.is_finite()) {
+            return Err(bad("initial_state", v, "expected 15 finite values"));
+        }
+        c.initial_state = StateVector::from_column_slice(&l);
+    }
+    f!("gravitational_acceleration", gravitational_acceleration);
+    b!("use_control", use_control);
+    b!("stamped_control", stamped_control);
+    s!("control_topic", control_topic);
+    f!("alpha", alpha);
+    f!("kappa", kappa);
+    f!("beta", beta);
+    if let Some(v) = get("alpha")
+        && !(c.alpha > 0.0)
+    {
+        return Err(bad("alpha", v, "must be > 0"));
+    }
+    if c.alpha * c.alpha * (STATE_SIZE as f64 + c.kappa) <= 0.0 {
+        return Err(bad(
+            "kappa",
+            &Value::Float(c.kappa),
+            "alpha²·(15 + kappa) must be > 0",
+        ));
+    }
+
+    // --- sensors ---
+    let mut sensors: BTreeMap<(u8, usize), SensorConfig> = BTreeMap::new();
+    let kind_order = |k: SensorKind| match k {
+        SensorKind::Odom => 0u8,
+        SensorKind::Twist => 1,
+        SensorKind::Pose => 2,
+        SensorKind::Imu => 3,
+    };
+    for (key, v) in params {
+        if is_known_global(key) {
+            continue;
+        }
+        let Some((kind, index, suffix)) = parse_sensor_key(key) else {
+            warnings.push(format!("unknown parameter '{key}' (ignored)"));
+            continue;
+        };
+        let s = sensors
+            .entry((kind_order(kind), index))
+            .or_insert_with(|| SensorConfig::new(kind, index, "", [false; STATE_SIZE]));
+        let k = key.as_str();
+        use SensorKind::*;
+        match (kind, suffix) {
+            (_, "") => s.topic = as_string(k, v)?,
+            (_, "_config") => {
+                let m = as_mask(k, v, STATE_SIZE)?;
+                s.config.copy_from_slice(&m);
+            }
+            (_, "_differential") => s.differential = as_bool(k, v)?,
+            (_, "_relative") => s.relative = as_bool(k, v)?,
+            (_, "_nodelay") => s.nodelay = as_bool(k, v)?,
+            (_, "_queue_size") => {
+                let q = as_f64(k, v)?;
+                if !(q >= 0.0) || q.fract() != 0.0 {
+                    return Err(bad(k, v, "expected a non-negative integer"));
+                }
+                s.queue_size = q as usize;
+            }
+            (Odom | Pose, "_pose_use_child_frame") => s.pose_use_child_frame = as_bool(k, v)?,
+            (Odom | Imu, "_pose_rejection_threshold") => {
+                s.pose_rejection_threshold = threshold(k, v)?
+            }
+            (Odom | Imu, "_twist_rejection_threshold") => {
+                s.twist_rejection_threshold = threshold(k, v)?
+            }
+            (Pose, "_rejection_threshold") => s.pose_rejection_threshold = threshold(k, v)?,
+            (Twist, "_rejection_threshold") => s.twist_rejection_threshold = threshold(k, v)?,
+            (Imu, "_linear_acceleration_rejection_threshold") => {
+                s.linear_acceleration_rejection_threshold = threshold(k, v)?
+            }
+            (Imu, "_remove_gravitational_acceleration") => {
+                s.remove_gravitational_acceleration = as_bool(k, v)?
+            }
+            _ => warnings.push(format!("unknown parameter '{key}' (ignored)")),
+        }
+    }
+    let mut list: Vec<SensorConfig> = Vec::new();
+    for ((_, _), mut s) in sensors {
+        let name = s.name();
+        if s.topic.is_empty() {
+            warnings.push(format!(
+                "{name}_* parameters given but no topic '{name}': sensor ignored"
+            ));
+            continue;
+        }
+        if s.differential && s.relative {
+            warnings.push(format!(
+                "{name}: both differential and relative set; differential wins (as rl)"
+            ));
+            s.relative = false;
+        }
+        let clear = |s: &mut SensorConfig,
+                     range: std::ops::RangeInclusive<usize>,
+                     what: &str,
+                     warnings: &mut Vec<String>| {
+            let set: Vec<&str> = range
+                .clone()
+                .filter(|&i| s.config[i])
+                .map(|i| NAMES[i])
+                .collect();
+            if !set.is_empty() {
+                warnings.push(format!(
+                    "{}_config: {} cannot be measured by this sensor ({what}); ignored",
+                    s.name(),
+                    set.join(", ")
+                ));
+                for i in range {
+                    s.config[i] = false;
+                }
+            }
+        };
+        match s.kind {
+            SensorKind::Odom | SensorKind::Twist => clear(
+                &mut s,
+                AX..=AZ,
+                "rl would fuse hidden zero accelerations",
+                &mut warnings,
+            ),
+            SensorKind::Pose => clear(&mut s, VX..=AZ, "a pose carries no velocity", &mut warnings),
+            SensorKind::Imu => {
+                clear(&mut s, X..=Z, "an IMU measures no position", &mut warnings);
+                clear(
+                    &mut s,
+                    VX..=VZ,
+                    "an IMU measures no linear velocity",
+                    &mut warnings,
+                );
+            }
+        }
+        if s.kind == SensorKind::Twist {
+            clear(&mut s, X..=YAW, "a twist carries no pose", &mut warnings);
+        }
+        if !s.config.iter().any(|&b| b) {
+            warnings.push(format!(
+                "{name}: all of {name}_config is false; not subscribed"
+            ));
+        }
+        list.push(s);
+    }
+    // rl stops at the first gap in the numbering; reckon keeps them but says so
+    for kind in [
+        SensorKind::Odom,
+        SensorKind::Twist,
+        SensorKind::Pose,
+        SensorKind::Imu,
+    ] {
+        let mut idx: Vec<usize> = list
+            .iter()
+            .filter(|s| s.kind == kind)
+            .map(|s| s.index)
+            .collect();
+        idx.sort_unstable();
+        for (expect, &got) in idx.iter().enumerate() {
+            if got != expect {
+                warnings.push(format!(
+                    "{p}{got} is used but {p}{expect} is missing (robot_localization would ignore \
+                     {p}{got} and later)",
+                    p = kind.prefix()
+                ));
+                break;
+            }
+        }
+    }
+    c.sensors = list;
+
+    // --- control ---
+    c.control = None;
+    if c.use_control {
+        let key = "control_config";
+        let v = get(key).ok_or_else(|| {
+            bad(
+                key,
+                &Value::Null(()),
+                "required when use_control is true (6 booleans)",
+            )
+        })?;
+        let m = as_mask(key, v, 6)?;
+        let mut axes = [false; 6];
+        axes.copy_from_slice(&m);
+        if !axes.iter().any(|&b| b) {
+            return Err(bad(
+                key,
+                v,
+                "at least one axis must be true when use_control is true",
+            ));
+        }
+        let acceleration_limits = match get("acceleration_limits") {
+            Some(v) => as_6("acceleration_limits", v)?,
+            None => [1.0; 6],
+        };
+        let deceleration_limits = match get("deceleration_limits") {
+            Some(v) => as_6("deceleration_limits", v)?,
+            None => acceleration_limits,
+        };
+        let acceleration_gains = match get("acceleration_gains") {
+            Some(v) => as_6("acceleration_gains", v)?,
+            None => {
+                return Err(bad(
+                    "acceleration_gains",
+                    &Value::Null(()),
+                    "required when use_control is true (robot_localization has no default)",
+                ));
+            }
+        };
+        let deceleration_gains = match get("deceleration_gains") {
+            Some(v) => as_6("deceleration_gains", v)?,
+            None => acceleration_gains,
+        };
+        let timeout = match get("control_timeout") {
+            Some(v) => as_finite("control_timeout", v)?,
+            None => 0.0,
+        };
+        // an IMU fusing an acceleration switches the matching linear control axis off
+        for s in c.sensors.iter().filter(|s| s.kind == SensorKind::Imu) {
+            for i in 0..3 {
+                if s.config[AX + i] && axes[i] {
+                    axes[i] = false;
+                    warnings.push(format!(
+                        "control_config: {} control switched off because {} fuses {}",
+                        NAMES[VX + i],
+                        s.name(),
+                        NAMES[AX + i]
+                    ));
+                }
+            }
+        }
+        c.control = Some(ControlParams {
+            axes,
+            acceleration_limits,
+            deceleration_limits,
+            acceleration_gains,
+            deceleration_gains,
+            timeout,
+        });
+    }
+    let ukf_keys = ["alpha", "kappa", "beta"]
+        .into_iter()
+        .filter(|k| params.contains_key(*k))
+        .map(String::from)
+        .collect();
+    Ok(Loaded {
+        config: c,
+        warnings,
+        ukf_keys,
+    })
+}
