@@ -1,0 +1,711 @@
+//! Reading MCAP ([`McapReader`]): the summary and chunk indexes when present (log-time
+//! order), else a linear scan; chunk decompression and record decoding.
+
+use super::MAGIC;
+use crate::IoError;
+use crate::cdr::{self, MsgKind};
+use crate::recording::{SkipCounts, TopicInfo};
+use mcap::records::{ChunkIndex, Record as McapRecord, op};
+use reckon_core::msg::Record;
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::fs::File;
+use std::io::{BufReader, Read, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
+
+struct ChannelIn {
+    topic: String,
+    type_name: String,
+    /// `None`: skipped (unknown type or unsupported encoding), with the reason.
+    kind: Result<MsgKind, String>,
+    /// Messages seen on this channel so far (the index in error messages).
+    seen: u64,
+}
+
+/// A loaded chunk's records by log time; a decode error ends it, at its message's log time.
+type ChunkQueue = VecDeque<(u64, Result<Record, IoError>)>;
+
+/// What an [`McapReader`] reads: a file, or bytes in memory ([`McapReader::from_bytes`]).
+pub trait Source: Read + Seek + Send {}
+impl<T: Read + Seek + Send> Source for T {}
+
+struct IndexedState {
+    file: Box<dyn Source>,
+    file_len: u64,
+    chunks: Vec<ChunkIndex>,
+    next: usize,
+    /// Decoded records of the loaded chunks, each sorted by log time, in load order (which
+    /// breaks ties between chunks: file order for equal start times).
+    queues: Vec<ChunkQueue>,
+    /// The raw chunk record, and its decompressed records.
+    buf: Vec<u8>,
+    records: Vec<u8>,
+    zstd: Option<zstd::bulk::Decompressor<'static>>,
+}
+
+enum Mode {
+    Indexed(Box<IndexedState>),
+    Linear {
+        file: BufReader<Box<dyn Source>>,
+        reader: Box<mcap::sans_io::LinearReader>,
+        fed: u64,
+        file_len: u64,
+    },
+    Done,
+}
+
+/// Streaming MCAP reader; see the module docs.
+pub struct McapReader {
+    path: PathBuf,
+    channels: HashMap<u16, ChannelIn>,
+    schemas: HashMap<u16, (String, String, Vec<u8>)>,
+    topics: Vec<TopicInfo>,
+    skipped: SkipCounts,
+    mode: Mode,
+    profile: String,
+}
+
+/// Opens an MCAP file for streaming (see [`McapReader`]).
+pub fn open(path: &Path) -> Result<McapReader, IoError> {
+    McapReader::open(path)
+}
+
+fn read_magic(path: &Path, file: &mut dyn Source) -> Result<u64, IoError> {
+    let io = |source| IoError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let len = file.seek(SeekFrom::End(0)).map_err(io)?;
+    file.seek(SeekFrom::Start(0)).map_err(io)?;
+    let mut head = [0u8; 8];
+    let n = read_up_to(file, &mut head).map_err(io)?;
+    if n == 0 {
+        return Err(IoError::Format {
+            path: path.to_path_buf(),
+            what: "empty file (0 bytes), not an MCAP recording".into(),
+        });
+    }
+    if n < 8 || &head != MAGIC {
+        return Err(IoError::Format {
+            path: path.to_path_buf(),
+            what: format!(
+                "not an MCAP file: byte 0 starts with {:02x?}, expected the MCAP magic {:02x?}",
+                &head[..n],
+                MAGIC
+            ),
+        });
+    }
+    file.seek(SeekFrom::Start(0)).map_err(io)?;
+    Ok(len)
+}
+
+fn read_up_to(f: &mut (impl Read + ?Sized), buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut n = 0;
+    while n < buf.len() {
+        match f.read(&mut buf[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(n)
+}
+
+fn read_summary(
+    file: &mut dyn Source,
+    file_len: u64,
+) -> Result<Option<mcap::Summary>, mcap::McapError> {
+    use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
+    let mut r = SummaryReader::new_with_options(
+        SummaryReaderOptions::default()
+            .with_file_size(file_len)
+            .with_record_length_limit(1 << 30),
+    );
+    while let Some(ev) = r.next_event() {
+        match ev? {
+            SummaryReadEvent::ReadRequest(n) => {
+                // a corrupt length never allocates more than the file holds
+                let got = file.read(r.insert(n.min(file_len.max(1) as usize)))?;
+                r.notify_read(got);
+            }
+            SummaryReadEvent::SeekRequest(to) => {
+                let pos = file.seek(to)?;
+                r.notify_seeked(pos);
+            }
+        }
+    }
+    Ok(r.finish())
+}
+
+fn classify(
+    schema_name: &str,
+    schema_encoding: &str,
+    message_encoding: &str,
+) -> Result<MsgKind, String> {
+    if message_encoding != "cdr" {
+        return Err(format!(
+            "message encoding {message_encoding:?} (only cdr is read)"
+        ));
+    }
+    if !schema_encoding.is_empty() && schema_encoding != "ros2msg" && schema_encoding != "ros2idl" {
+        return Err(format!("schema encoding {schema_encoding:?}"));
+    }
+    MsgKind::from_type_name(schema_name)
+        .ok_or_else(|| format!("unknown message type {schema_name:?}"))
+}
+
+impl McapReader {
+    /// Opens `path`: checks the magic, reads the summary if there is one.
+    pub fn open(path: &Path) -> Result<Self, IoError> {
+        let file = File::open(path).map_err(|source| IoError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_reader(path, file)
+    }
+
+    /// Reads MCAP bytes held in memory (`name` is used in messages only).
+    pub fn from_bytes(name: &Path, bytes: Vec<u8>) -> Result<Self, IoError> {
+        Self::from_reader(name, std::io::Cursor::new(bytes))
+    }
+
+    /// Reads MCAP from any seekable source (`name` is used in messages only).
+    pub fn from_reader(path: &Path, source: impl Source + 'static) -> Result<Self, IoError> {
+        let io = |source| IoError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let mut file: Box<dyn Source> = Box::new(source);
+        let file_len = read_magic(path, file.as_mut())?;
+        let mut me = Self {
+            path: path.to_path_buf(),
+            channels: HashMap::new(),
+            schemas: HashMap::new(),
+            topics: Vec::new(),
+            skipped: SkipCounts::default(),
+            mode: Mode::Done,
+            profile: String::new(),
+        };
+        // The header record follows the magic: read the profile.
+        me.profile = read_profile(file.as_mut()).unwrap_or_default();
+        file.seek(SeekFrom::Start(0)).map_err(io)?;
+        let summary = read_summary(file.as_mut(), file_len).ok().flatten();
+        match summary {
+            Some(s)
+                if !s.chunk_indexes.is_empty()
+                    || s.stats.as_ref().is_some_and(|st| st.message_count == 0) =>
+            {
+                for (id, ch) in &s.channels {
+                    let (sname, senc) = ch
+                        .schema
+                        .as_ref()
+                        .map(|s| (s.name.clone(), s.encoding.clone()))
+                        .unwrap_or_default();
+                    me.add_channel(*id, &ch.topic, &sname, &senc, &ch.message_encoding);
+                }
+                let counts = s.stats.as_ref().map(|st| &st.channel_message_counts);
+                let mut by_topic: BTreeMap<String, TopicInfo> = BTreeMap::new();
+                for (id, ch) in &me.channels {
+                    let e = by_topic
+                        .entry(ch.topic.clone())
+                        .or_insert_with(|| TopicInfo {
+                            topic: ch.topic.clone(),
+                            type_name: ch.type_name.clone(),
+                            message_count: Some(0),
+                        });
+                    match (e.message_count, counts.and_then(|c| c.get(id))) {
+                        (Some(n), Some(k)) => e.message_count = Some(n + k),
+                        _ => e.message_count = None,
+                    }
+                }
+                me.topics = by_topic.into_values().collect();
+                let mut chunks = s.chunk_indexes.clone();
+                chunks.sort_by_key(|c| (c.message_start_time, c.chunk_start_offset));
+                me.mode = Mode::Indexed(Box::new(IndexedState {
+                    file,
+                    file_len,
+                    chunks,
+                    next: 0,
+                    queues: Vec::new(),
+                    buf: Vec::new(),
+                    records: Vec::new(),
+                    zstd: None,
+                }));
+            }
+            _ => {
+                file.seek(SeekFrom::Start(0)).map_err(io)?;
+                let reader = mcap::sans_io::LinearReader::new_with_options(
+                    mcap::sans_io::LinearReaderOptions::default()
+                        .with_prevalidate_chunk_crcs(true)
+                        .with_validate_chunk_crcs(true)
+                        .with_record_length_limit(1 << 30),
+                );
+                me.mode = Mode::Linear {
+                    file: BufReader::with_capacity(1 << 16, file),
+                    reader: Box::new(reader),
+                    fed: 0,
+                    file_len,
+                };
+            }
+        }
+        Ok(me)
+    }
+
+    /// The MCAP profile from the header record (`ros2` for ROS 2 recordings).
+    pub fn profile(&self) -> &str {
+        &self.profile
+    }
+
+    /// Topics, types and counts from the summary (empty for a file without a summary).
+    pub fn topics(&self) -> &[TopicInfo] {
+        &self.topics
+    }
+
+    /// Messages skipped so far, by topic (unknown type, unsupported encoding).
+    pub fn skipped(&self) -> &SkipCounts {
+        &self.skipped
+    }
+
+    fn add_channel(&mut self, id: u16, topic: &str, sname: &str, senc: &str, menc: &str) {
+        self.channels.entry(id).or_insert_with(|| ChannelIn {
+            topic: topic.to_string(),
+            type_name: sname.to_string(),
+            kind: classify(sname, senc, menc),
+            seen: 0,
+        });
+    }
+
+    fn format_err(&self, what: String) -> IoError {
+        IoError::Format {
+            path: self.path.clone(),
+            what,
+        }
+    }
+
+    /// Decodes one message; `Ok(None)` when its channel is skipped.
+    fn decode(
+        &mut self,
+        channel_id: u16,
+        log_time: u64,
+        data: &[u8],
+        at: &str,
+    ) -> Result<Option<Record>, IoError> {
+        let Some(ch) = self.channels.get_mut(&channel_id) else {
+            return Err(IoError::Format {
+                path: self.path.clone(),
+                what: format!("{at}: message on channel {channel_id}, which was never defined"),
+            });
+        };
+        let index = ch.seen;
+        ch.seen += 1;
+        let kind = match &ch.kind {
+            Ok(k) => *k,
+            Err(why) => {
+                self.skipped.add(&ch.topic, &ch.type_name, why);
+                return Ok(None);
+            }
+        };
+        match cdr::decode(kind, data) {
+            Ok(msg) => Ok(Some(Record {
+                topic: ch.topic.clone(),
+                log_time_ns: i64::try_from(log_time).unwrap_or(i64::MAX),
+                msg,
+            })),
+            Err(e) => Err(IoError::Decode {
+                path: self.path.clone(),
+                topic: ch.topic.clone(),
+                index,
+                what: format!(
+                    "{at}: {} payload of {} bytes does not decode: {e}",
+                    kind.ros2_type(),
+                    data.len()
+                ),
+            }),
+        }
+    }
+
+    fn handle_record(
+        &mut self,
+        rec: McapRecord<'_>,
+        at: &str,
+        out: &mut Vec<(u64, Record)>,
+    ) -> Result<(), IoError> {
+        match rec {
+            McapRecord::Schema { header, data } => {
+                self.schemas.insert(
+                    header.id,
+                    (
+                        header.name.clone(),
+                        header.encoding.clone(),
+                        data.into_owned(),
+                    ),
+                );
+            }
+            McapRecord::Channel(c) => {
+                let (sname, senc) = self
+                    .schemas
+                    .get(&c.schema_id)
+                    .map(|(n, e, _)| (n.clone(), e.clone()))
+                    .unwrap_or_default();
+                self.add_channel(c.id, &c.topic, &sname, &senc, &c.message_encoding);
+            }
+            McapRecord::Message { header, data } => {
+                if let Some(r) = self.decode(header.channel_id, header.log_time, &data, at)? {
+                    out.push((header.log_time, r));
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    /// Reads, decompresses and CRC-checks one chunk, then decodes its messages (sorted by log
+    /// time). Nothing of a chunk is returned unless all of it is sound.
+    fn load_chunk(
+        &mut self,
+        idx: &ChunkIndex,
+        st: &mut IndexedState,
+    ) -> Result<ChunkQueue, IoError> {
+        let start = idx.chunk_start_offset;
+        let at = format!("chunk at byte {start}");
+        let end = start.checked_add(idx.chunk_length);
+        if end.is_none_or(|e| e > st.file_len) || idx.chunk_length < 9 {
+            return Err(self.format_err(format!(
+                "{at}: its {} bytes run past the end of the {}-byte file (truncated?)",
+                idx.chunk_length, st.file_len
+            )));
+        }
+        let len = usize::try_from(idx.chunk_length)
+            .ok()
+            .filter(|l| *l <= MAX_RECORD)
+            .ok_or_else(|| {
+                self.format_err(format!(
+                    "{at}: chunk of {} bytes is too large",
+                    idx.chunk_length
+                ))
+            })?;
+        st.buf.resize(len, 0);
+        st.file
+            .seek(SeekFrom::Start(start))
+            .and_then(|_| st.file.read_exact(&mut st.buf))
+            .map_err(|source| IoError::Io {
+                path: self.path.clone(),
+                source,
+            })?;
+        let buf = &st.buf[..];
+        if buf[0] != op::CHUNK {
+            return Err(self.format_err(format!(
+                "{at}: index points to a record with opcode {:#04x}, not a chunk (corrupt index)",
+                buf[0]
+            )));
+        }
+        let corrupt = |what: &str| self.format_err(format!("{at}: corrupt chunk: {what}"));
+        let short = || corrupt("header cut off");
+        let mut c = Bytes { b: buf, pos: 1 };
+        let body_len = c.u64().ok_or_else(short)?;
+        if body_len > (len - 9) as u64 {
+            return Err(corrupt("record length exceeds the indexed chunk length"));
+        }
+        let _start_time = c.u64().ok_or_else(short)?;
+        let _end_time = c.u64().ok_or_else(short)?;
+        let uncompressed_size = c.u64().ok_or_else(short)?;
+        let crc = c.u32().ok_or_else(short)?;
+        let clen = c.u32().ok_or_else(short)? as usize;
+        let compression = c.take(clen).ok_or_else(short)?;
+        let compression = std::str::from_utf8(compression)
+            .map_err(|_| corrupt("compression name is not UTF-8"))?
+            .to_string();
+        let rlen = c.u64().ok_or_else(short)?;
+        let data = usize::try_from(rlen)
+            .ok()
+            .and_then(|n| c.take(n))
+            .ok_or_else(|| corrupt("records run past the chunk"))?;
+        let size = usize::try_from(uncompressed_size)
+            .ok()
+            .filter(|n| *n <= MAX_RECORD)
+            .ok_or_else(|| corrupt("absurd uncompressed size"))?;
+        st.records.clear();
+        match compression.as_str() {
+            "" => st.records.extend_from_slice(data),
+            "zstd" => {
+                // a corrupt (bit-flipped) size in the chunk header is caught here, before
+                // anything is allocated for it: the zstd frame states its own content size
+                let framed = zstd::zstd_safe::get_frame_content_size(data).ok().flatten();
+                if let Some(n) = framed
+                    && n != uncompressed_size
+                {
+                    return Err(corrupt(&format!(
+                        "the header says {uncompressed_size} bytes uncompressed, the zstd frame \
+                         {n} (a corrupt header)"
+                    )));
+                }
+                if framed.is_none() {
+                    // no size in the frame: stream it, never past the claimed size
+                    let d = zstd::stream::read::Decoder::new(data)
+                        .map_err(|e| corrupt(&format!("zstd: {e}")))?;
+                    d.take(uncompressed_size.saturating_add(1))
+                        .read_to_end(&mut st.records)
+                        .map_err(|e| corrupt(&format!("zstd data does not decompress: {e}")))?;
+                } else {
+                    let z = match &mut st.zstd {
+                        Some(z) => z,
+                        None => st.zstd.insert(
+                            zstd::bulk::Decompressor::new()
+                                .map_err(|e| corrupt(&format!("zstd: {e}")))?,
+                        ),
+                    };
+                    st.records.reserve(size);
+                    z.decompress_to_buffer(data, &mut st.records)
+                        .map_err(|e| corrupt(&format!("zstd data does not decompress: {e}")))?;
+                }
+            }
+            "lz4" => {
+                let mut d = lz4::Decoder::new(data).map_err(|e| corrupt(&format!("lz4: {e}")))?;
+                // never more up front than lz4 could expand the data to (255:1)
+                st.records
+                    .reserve(size.min(data.len().saturating_mul(255) + 4096));
+                d.read_to_end(&mut st.records)
+                    .map_err(|e| corrupt(&format!("lz4 data does not decompress: {e}")))?;
+            }
+            other => {
+                return Err(
+                    self.format_err(format!("{at}: unsupported chunk compression {other:?}"))
+                );
+            }
+        }
+        if st.records.len() != size {
+            return Err(corrupt(&format!(
+                "{} bytes after decompression, the header says {uncompressed_size}",
+                st.records.len()
+            )));
+        }
+        if crc != 0 {
+            let have = crc32fast::hash(&st.records);
+            if have != crc {
+                return Err(corrupt(&format!(
+                    "CRC {have:08x} does not match the stored {crc:08x}"
+                )));
+            }
+        }
+        let records = std::mem::take(&mut st.records);
+        let out = self.decode_records(&records, &at);
+        st.records = records;
+        let mut out = out?;
+        if !out.iter().zip(out.iter().skip(1)).all(|(a, b)| a.0 <= b.0) {
+            out.make_contiguous().sort_by_key(|r| r.0);
+        }
+        Ok(out)
+    }
+
+    /// Decodes the records of a decompressed chunk. A message that does not decode ends the
+    /// list with its error (at its log time), so the messages before it are still delivered.
+    fn decode_records(&mut self, records: &[u8], at: &str) -> Result<ChunkQueue, IoError> {
+        let mut out = VecDeque::with_capacity(records.len() / 256 + 1);
+        let mut c = Bytes { b: records, pos: 0 };
+        while c.pos < records.len() {
+            let rec_at = c.pos;
+            let (Some(opcode), Some(len)) = (c.u8(), c.u64()) else {
+                return Err(
+                    self.format_err(format!("{at}: record at chunk offset {rec_at} is cut off"))
+                );
+            };
+            let Some(body) = usize::try_from(len).ok().and_then(|n| c.take(n)) else {
+                return Err(self.format_err(format!(
+                    "{at}: record at chunk offset {rec_at} claims {len} bytes, more than the chunk holds"
+                )));
+            };
+            if opcode == op::MESSAGE {
+                let mut m = Bytes { b: body, pos: 0 };
+                let (Some(channel_id), Some(_seq), Some(log_time), Some(_publish)) =
+                    (m.u16(), m.u32(), m.u64(), m.u64())
+                else {
+                    return Err(self.format_err(format!(
+                        "{at}: message at chunk offset {rec_at} is shorter than its header"
+                    )));
+                };
+                let data = &body[m.pos..];
+                match self.decode(channel_id, log_time, data, at) {
+                    Ok(Some(r)) => out.push_back((log_time, Ok(r))),
+                    Ok(None) => {}
+                    Err(e) => {
+                        out.push_back((log_time, Err(e)));
+                        break;
+                    }
+                }
+            } else if opcode == op::SCHEMA || opcode == op::CHANNEL {
+                let r = mcap::parse_record(opcode, body).map_err(|e| {
+                    self.format_err(format!("{at}: record at chunk offset {rec_at}: {e}"))
+                })?;
+                let mut none = Vec::new();
+                self.handle_record(r, at, &mut none)?;
+            }
+        }
+        Ok(out)
+    }
+
+    fn next_indexed(&mut self) -> Option<Result<Record, IoError>> {
+        let Mode::Indexed(mut st) = std::mem::replace(&mut self.mode, Mode::Done) else {
+            return None;
+        };
+        loop {
+            // The loaded chunk whose next record is earliest (ties: the earlier loaded chunk).
+            let mut best: Option<(usize, u64)> = None;
+            for (i, q) in st.queues.iter().enumerate() {
+                if let Some((t, _)) = q.front()
+                    && best.is_none_or(|(_, bt)| *t < bt)
+                {
+                    best = Some((i, *t));
+                }
+            }
+            let need_chunk = st.next < st.chunks.len()
+                && best.is_none_or(|(_, t)| st.chunks[st.next].message_start_time <= t);
+            if !need_chunk {
+                let (i, _) = best?;
+                let rec = st.queues[i].pop_front().map(|(_, r)| r);
+                if st.queues[i].is_empty() {
+                    st.queues.remove(i);
+                }
+                if let Some(Ok(_)) = rec {
+                    self.mode = Mode::Indexed(st);
+                }
+                return rec;
+            }
+            let idx = st.chunks[st.next].clone();
+            st.next += 1;
+            match self.load_chunk(&idx, &mut st) {
+                Ok(q) => {
+                    if !q.is_empty() {
+                        st.queues.push(q);
+                    }
+                }
+                // The mode stays Done: the reader is fused after an error.
+                Err(e) => return Some(Err(e)),
+            }
+        }
+    }
+
+    fn next_linear(&mut self) -> Option<Result<Record, IoError>> {
+        use mcap::sans_io::LinearReadEvent;
+        loop {
+            let Mode::Linear {
+                file,
+                reader,
+                fed,
+                file_len,
+            } = &mut self.mode
+            else {
+                return None;
+            };
+            let ev = reader.next_event()?;
+            let rec = match ev {
+                Ok(LinearReadEvent::ReadRequest(n)) => {
+                    // A corrupt record length asks for more than the file holds: read what
+                    // is there (the reader then reports the truncation), never allocate more.
+                    let n = n.min((*file_len).saturating_sub(*fed).max(1) as usize);
+                    match file.read(reader.insert(n)) {
+                        Ok(got) => {
+                            reader.notify_read(got);
+                            *fed += got as u64;
+                        }
+                        Err(source) => {
+                            let path = self.path.clone();
+                            self.mode = Mode::Done;
+                            return Some(Err(IoError::Io { path, source }));
+                        }
+                    }
+                    continue;
+                }
+                Ok(LinearReadEvent::Record { data, opcode }) => {
+                    mcap::parse_record(opcode, data).map(|r| r.into_owned())
+                }
+                Err(e) => Err(e),
+            };
+            let at = format!("record before byte {fed}");
+            let rec = match rec {
+                Ok(r) => r,
+                Err(e) => {
+                    let what = match e {
+                        mcap::McapError::UnexpectedEof => format!(
+                            "file ends inside a record at byte {fed}: truncated (an unfinished recording?)"
+                        ),
+                        mcap::McapError::BadMagic => {
+                            "bad MCAP magic at the start or end of the file".to_string()
+                        }
+                        e => format!("{at}: {e}"),
+                    };
+                    self.mode = Mode::Done;
+                    return Some(Err(self.format_err(what)));
+                }
+            };
+            let mut out = Vec::with_capacity(1);
+            if let Err(e) = self.handle_record(rec, &at, &mut out) {
+                self.mode = Mode::Done;
+                return Some(Err(e));
+            }
+            if let Some((_, r)) = out.pop() {
+                return Some(Ok(r));
+            }
+        }
+    }
+}
+
+/// Largest chunk or record accepted (guards allocations against corrupt lengths).
+const MAX_RECORD: usize = 1 << 31;
+
+/// A bounds-checked little-endian cursor.
+struct Bytes<'a> {
+    b: &'a [u8],
+    pos: usize,
+}
+
+impl<'a> Bytes<'a> {
+    fn take(&mut self, n: usize) -> Option<&'a [u8]> {
+        let end = self.pos.checked_add(n)?;
+        let s = self.b.get(self.pos..end)?;
+        self.pos = end;
+        Some(s)
+    }
+    fn u8(&mut self) -> Option<u8> {
+        self.take(1).map(|s| s[0])
+    }
+    fn u16(&mut self) -> Option<u16> {
+        self.take(2).map(|s| u16::from_le_bytes([s[0], s[1]]))
+    }
+    fn u32(&mut self) -> Option<u32> {
+        self.take(4)
+            .and_then(|s| s.try_into().ok())
+            .map(u32::from_le_bytes)
+    }
+    fn u64(&mut self) -> Option<u64> {
+        self.take(8)
+            .and_then(|s| s.try_into().ok())
+            .map(u64::from_le_bytes)
+    }
+}
+
+fn read_profile(file: &mut dyn Source) -> Option<String> {
+    let mut head = [0u8; 8 + 9 + 4];
+    file.read_exact(&mut head).ok()?;
+    if head[8] != op::HEADER {
+        return None;
+    }
+    let n = u32::from_le_bytes(head[17..21].try_into().ok()?) as usize;
+    if n > 4096 {
+        return None;
+    }
+    let mut s = vec![0u8; n];
+    file.read_exact(&mut s).ok()?;
+    String::from_utf8(s).ok()
+}
+
+impl Iterator for McapReader {
+    type Item = Result<Record, IoError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        match self.mode {
+            Mode::Indexed(_) => self.next_indexed(),
+            Mode::Linear { .. } => self.next_linear(),
+            Mode::Done => None,
+        }
+    }
+}
