@@ -1,0 +1,271 @@
+//! Scenario validation: every value checked with errors naming the key, and the size limits
+//! (duration, records).
+
+use super::{
+    MAX_DURATION_S, MAX_MASS_KG, MAX_PAYLOAD_RATIO, MAX_RATE_HZ, MAX_RECORDS, Scenario,
+    ScenarioError, invalid,
+};
+use reckon_vehicle::odometry::OdometryMode;
+use std::f64::consts::FRAC_PI_2;
+
+fn check_rate(key: &str, v: f64) -> Result<(), ScenarioError> {
+    check_pos(key, v)?;
+    if v > MAX_RATE_HZ {
+        return Err(invalid(key, v, "must be at most 10000 Hz"));
+    }
+    Ok(())
+}
+
+pub(super) fn check_pos(key: &str, v: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(key, v, "must be a finite number > 0"))
+    }
+}
+
+fn check_nonneg(key: &str, v: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(key, v, "must be a finite number ≥ 0"))
+    }
+}
+
+fn check_opt_nonneg(key: &str, v: Option<f64>) -> Result<(), ScenarioError> {
+    v.map_or(Ok(()), |v| check_nonneg(key, v))
+}
+
+pub(super) fn check_finite(key: &str, v: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(invalid(key, v, "must be finite"))
+    }
+}
+
+impl Scenario {
+    /// Checks every value; errors name the key and the value.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        if let Some(d) = self.duration_s {
+            check_pos("duration_s", d)?;
+        }
+        let v = &self.vehicle;
+        check_pos("vehicle.wheel_radius_m", v.wheel_radius_m)?;
+        check_pos("vehicle.track_m", v.track_m)?;
+        check_pos("vehicle.wheelbase_m", v.wheelbase_m)?;
+        check_pos("vehicle.mass_kg", v.mass_kg)?;
+        check_nonneg("vehicle.payload_kg", v.payload_kg)?;
+        if v.mass_kg > MAX_MASS_KG {
+            return Err(invalid(
+                "vehicle.mass_kg",
+                v.mass_kg,
+                "must be at most 100000 kg (a wheeled ground vehicle)",
+            ));
+        }
+        if v.payload_kg > MAX_PAYLOAD_RATIO * v.mass_kg {
+            return Err(invalid(
+                "vehicle.payload_kg",
+                v.payload_kg,
+                &format!(
+                    "must be at most 5 × vehicle.mass_kg = {} kg",
+                    MAX_PAYLOAD_RATIO * v.mass_kg
+                ),
+            ));
+        }
+        if !(v.max_steer_rad.is_finite() && v.max_steer_rad > 0.0 && v.max_steer_rad < FRAC_PI_2) {
+            return Err(invalid(
+                "vehicle.max_steer_rad",
+                v.max_steer_rad,
+                "must be in (0, π/2)",
+            ));
+        }
+        check_pos("vehicle.max_speed_mps", v.max_speed_mps)?;
+        if !matches!(v.steer_axle.as_str(), "front" | "rear") {
+            return Err(invalid(
+                "vehicle.steer_axle",
+                format!("\"{}\"", v.steer_axle),
+                "must be \"front\" or \"rear\"",
+            ));
+        }
+        if !matches!(v.tyre.as_str(), "pneumatic" | "solid") {
+            return Err(invalid(
+                "vehicle.tyre",
+                format!("\"{}\"", v.tyre),
+                "must be \"pneumatic\" or \"solid\"",
+            ));
+        }
+        check_pos("vehicle.friction", v.friction)?;
+        for (i, e) in v.wheel_radius_error.iter().enumerate() {
+            if !(e.is_finite() && *e > -0.5 && *e < 0.5) {
+                return Err(invalid(
+                    &format!("vehicle.wheel_radius_error[{i}]"),
+                    e,
+                    "must be a relative error in (−0.5, 0.5)",
+                ));
+            }
+        }
+        if let Some(x) = v.cog_x_m {
+            check_finite("vehicle.cog_x_m", x)?;
+        }
+        if let Some(x) = v.payload_x_m {
+            check_finite("vehicle.payload_x_m", x)?;
+        }
+        check_nonneg("vehicle.cog_height_m", v.cog_height_m)?;
+        check_nonneg("vehicle.payload_height_m", v.payload_height_m)?;
+        check_pos("vehicle.steer_rate_rps", v.steer_rate_rps)?;
+        check_nonneg("vehicle.steer_time_constant_s", v.steer_time_constant_s)?;
+        check_pos("vehicle.max_accel_mps2", v.max_accel_mps2)?;
+        check_pos("vehicle.max_decel_mps2", v.max_decel_mps2)?;
+        // CG must lie between the axles
+        let p = self.vehicle_params();
+        let xcg = p.cg_x();
+        let xs = p.geometry.steered_axle_x();
+        if !(xcg * xs > 0.0 && xcg.abs() < xs.abs()) {
+            return Err(invalid(
+                "vehicle.cog_x_m",
+                xcg,
+                "the centre of gravity must lie between the axles",
+            ));
+        }
+
+        self.route_resolved()?;
+
+        let imu = &self.imu;
+        check_rate("imu.rate_hz", imu.rate_hz)?;
+        crate::imu::ImuSpec::profile(&imu.profile).ok_or_else(|| {
+            invalid(
+                "imu.profile",
+                format!("\"{}\"", imu.profile),
+                "must be ideal, cheap, industrial or tactical",
+            )
+        })?;
+        for (k, val) in [
+            ("imu.gyro_noise_density", imu.gyro_noise_density),
+            ("imu.gyro_bias_instability", imu.gyro_bias_instability),
+            ("imu.gyro_random_walk", imu.gyro_random_walk),
+            ("imu.gyro_turn_on_bias", imu.gyro_turn_on_bias),
+            ("imu.gyro_scale_factor", imu.gyro_scale_factor),
+            ("imu.gyro_quantization", imu.gyro_quantization),
+            ("imu.accel_noise_density", imu.accel_noise_density),
+            ("imu.accel_bias_instability", imu.accel_bias_instability),
+            ("imu.accel_random_walk", imu.accel_random_walk),
+            ("imu.accel_turn_on_bias", imu.accel_turn_on_bias),
+            ("imu.accel_scale_factor", imu.accel_scale_factor),
+            ("imu.accel_quantization", imu.accel_quantization),
+            ("imu.misalignment_rad", imu.misalignment_rad),
+            ("imu.orientation_noise_rad", imu.orientation_noise_rad),
+        ] {
+            check_opt_nonneg(k, val)?;
+        }
+        for (k, val) in [
+            ("imu.gyro_bias_correlation_s", imu.gyro_bias_correlation_s),
+            ("imu.accel_bias_correlation_s", imu.accel_bias_correlation_s),
+        ] {
+            if let Some(x) = val {
+                check_pos(k, x)?;
+            }
+        }
+        for (i, x) in imu.lever_arm_m.iter().enumerate() {
+            check_finite(&format!("imu.lever_arm_m[{i}]"), *x)?;
+        }
+        for (i, x) in imu.mount_rpy_rad.iter().enumerate() {
+            check_finite(&format!("imu.mount_rpy_rad[{i}]"), *x)?;
+        }
+
+        check_rate("encoders.rate_hz", self.encoders.rate_hz)?;
+        if self.encoders.ticks_per_rev == 0 {
+            return Err(invalid("encoders.ticks_per_rev", 0, "must be ≥ 1"));
+        }
+        check_nonneg("encoders.slip_noise_m", self.encoders.slip_noise_m)?;
+        if OdometryMode::parse(&self.encoders.odometry).is_none() {
+            return Err(invalid(
+                "encoders.odometry",
+                format!("\"{}\"", self.encoders.odometry),
+                "must be differential, steering, least-squares or external-heading",
+            ));
+        }
+        let st = &self.steering;
+        check_rate("steering.rate_hz", st.rate_hz)?;
+        check_nonneg("steering.noise_rad", st.noise_rad)?;
+        check_finite("steering.offset_rad", st.offset_rad)?;
+        if !(st.gain_error.is_finite() && st.gain_error > -0.5 && st.gain_error < 0.5) {
+            return Err(invalid(
+                "steering.gain_error",
+                st.gain_error,
+                "must be in (−0.5, 0.5)",
+            ));
+        }
+        check_nonneg("steering.backlash_rad", st.backlash_rad)?;
+        if let Some(g) = &self.gnss {
+            check_rate("gnss.rate_hz", g.rate_hz)?;
+            check_nonneg("gnss.noise_m", g.noise_m)?;
+            for (i, o) in g.outages.iter().enumerate() {
+                check_nonneg(&format!("gnss.outages[{i}].start_s"), o.start_s)?;
+                if !(o.end_s.is_finite() && o.end_s > o.start_s) {
+                    return Err(invalid(
+                        &format!("gnss.outages[{i}].end_s"),
+                        o.end_s,
+                        "must be after start_s",
+                    ));
+                }
+            }
+        }
+        check_rate("truth.rate_hz", self.truth.rate_hz)?;
+        for (i, p) in self.floor.friction_patches.iter().enumerate() {
+            check_pos(&format!("floor.friction_patches[{i}].friction"), p.friction)?;
+            if !(p.x_max >= p.x_min && p.y_max >= p.y_min) {
+                return Err(invalid(
+                    &format!("floor.friction_patches[{i}]"),
+                    format!("x {}..{}, y {}..{}", p.x_min, p.x_max, p.y_min, p.y_max),
+                    "needs x_min ≤ x_max and y_min ≤ y_max",
+                ));
+            }
+        }
+        self.check_size()
+    }
+
+    /// The duration and the number of records stay within [`MAX_DURATION_S`] and
+    /// [`MAX_RECORDS`]; errors name the key that sets the duration.
+    fn check_size(&self) -> Result<(), ScenarioError> {
+        let d = self.duration_s();
+        if d > MAX_DURATION_S {
+            let (key, why) = match (self.duration_s, &self.route.laps) {
+                (Some(_), _) => ("duration_s", String::new()),
+                (None, Some(l)) => (
+                    "route.laps",
+                    format!(" ({l} laps give a duration of {d:.0} s)"),
+                ),
+                (None, None) => ("route", format!(" (the route lasts {d:.0} s)")),
+            };
+            let value = match key {
+                "duration_s" if d >= 1e6 => format!("{d:e}"),
+                "duration_s" => d.to_string(),
+                "route.laps" => self.route.laps.unwrap_or(1).to_string(),
+                _ => format!("{d:.0} s"),
+            };
+            return Err(invalid(
+                key,
+                value,
+                &format!("the simulation may last at most 86400 s (one day){why}"),
+            ));
+        }
+        let rates = self.imu.rate_hz
+            + self.encoders.rate_hz
+            + self.steering.rate_hz
+            + self.truth.rate_hz
+            + self.gnss.as_ref().map_or(0.0, |g| g.rate_hz);
+        let records = d * rates;
+        if records > MAX_RECORDS {
+            return Err(invalid(
+                "duration_s",
+                format!("{d:.0} s"),
+                &format!(
+                    "at {rates} Hz of sensor rates that is {records:.3e} records, more than the \
+                     {MAX_RECORDS:.0e} one simulation writes"
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
