@@ -223,6 +223,23 @@ mod tests {
         );
     }
 
+    /// The fuzz campaign's file: a Header record whose profile claims 4 177 526 531 bytes.
+    /// The reader reports it (the mcap crate would have reserved the 4 GB first).
+    #[test]
+    fn issue17_the_fuzzed_mcap_is_an_error_naming_the_field() {
+        let bytes =
+            include_bytes!("../../../fuzz/seeds/mcap/issue17-fuzz-header-string-length-4gb.mcap");
+        let errors: Vec<String> =
+            match crate::mcap_io::McapReader::from_bytes("fuzz.mcap".as_ref(), bytes.to_vec()) {
+                Err(e) => vec![e.to_string()],
+                Ok(r) => r.filter_map(|x| x.err()).map(|e| e.to_string()).collect(),
+            };
+        assert!(
+            errors.iter().any(|e| e.contains("the profile string")),
+            "{errors:?}"
+        );
+    }
+
     #[test]
     fn channel_metadata_maps_are_walked() {
         let mut ch = vec![1, 0, 2, 0];
