@@ -266,3 +266,84 @@ fn issue12_gnss_outage_withholds_fixes() {
     assert_eq!(bad.status.code(), Some(1));
     let _ = std::fs::remove_dir_all(&rec);
 }
+
+/// `study --recording --config`: an ESKF TOML runs the ESKF rows (the ekf rows keep their
+/// preset, so they equal a run without it); an rl YAML is refused naming the file.
+#[test]
+fn issue12_recording_study_takes_an_eskf_toml() {
+    let Some(dir) = husky_dir() else {
+        eprintln!("skipped: shared Husky data not found");
+        return;
+    };
+    let d = tmpdir("study-config");
+    let toml = std::fs::read_to_string(
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../docs/examples/husky-eskf.toml"),
+    )
+    .unwrap()
+    .replace("gnss = false", "gnss = true")
+    .replace(
+        "wheel_odom = \"/husky_velocity_controller/odom\"",
+        "wheel_odom = \"/odometry/wheel\"",
+    )
+    .replace("imu = \"/imu/data\"", "imu = \"/imu\"");
+    let cfg = d.join("husky-gnss.toml");
+    std::fs::write(&cfg, toml).unwrap();
+    let bag = dir.join("test1.bag");
+    let run = |config: Option<&Path>| {
+        let mut args: Vec<&std::ffi::OsStr> = [
+            "study",
+            "--recording",
+            bag.to_str().unwrap(),
+            "--gnss-topic",
+            "/fix",
+            "--outages",
+            "every=90,length=45",
+            "--sensors",
+            "wheel+gyro+gnss",
+            "--filters",
+            "ekf,eskf",
+            "--tf",
+            HUSKY_TF,
+            "--remap",
+            "/husky_velocity_controller/odom:=/odometry/wheel",
+            "--remap",
+            "/imu/data:=/imu",
+            "--json",
+        ]
+        .into_iter()
+        .map(|s| s.as_ref())
+        .collect();
+        if let Some(c) = config {
+            args.push("--config".as_ref());
+            args.push(c.as_os_str());
+        }
+        reckon(&args)
+    };
+    let drift30 = |out: &Output, filter: &str| -> f64 {
+        ok(out, "study --recording");
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+        v["rows"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["filter"] == filter)
+            .expect("row")["drift_m"]["30"]["mean"]
+            .as_f64()
+            .expect("a drift at 30 s")
+    };
+    let preset = run(None);
+    let with = run(Some(&cfg));
+    assert_eq!(drift30(&preset, "ekf"), drift30(&with, "ekf"));
+    // the TOML's skid-steer model changes the ESKF rows (5.11 m with the preset, 4.74 m)
+    let (a, b) = (drift30(&preset, "eskf"), drift30(&with, "eskf"));
+    assert!((a - b).abs() > 0.1, "preset {a} vs TOML {b}");
+    let yaml = dir.join("ekf_bag1.yaml");
+    let refused = run(Some(&yaml));
+    assert_eq!(refused.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        e.contains("ekf_bag1.yaml") && e.contains("ESKF TOML"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&d).unwrap();
+}
