@@ -6,6 +6,7 @@
 #   3. fuse: an MCAP whose first chunk header claims a bit-flipped uncompressed size
 #   4. simulate: a 60 MB scenario of 1.2 M route commands (and the largest accepted, 30 000)
 #   5. fuse: a recording whose record length field is bit-flipped (no summary: linear read)
+#   6. fuse: the fuzz campaign's MCAP whose header string claims 4 177 526 531 bytes
 # Usage: scripts/issue17-peak-memory.sh [path/to/reckon]   (default: builds --release)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -80,6 +81,7 @@ measure "fuse 28-year gap"       "$BIN" fuse "$W/gap" --config "$W/imu.yaml" -o 
 measure "fuse frequency 1e9"     "$BIN" fuse "$W/gap" --config "$W/fast.yaml" -o "$W/o.tum"
 measure "fuse flipped chunk size" "$BIN" fuse "$W/flipped-chunk.mcap" --sensors wheel+gyro -o "$W/o.tum"
 measure "fuse flipped length"    "$BIN" fuse "$W/flipped-length.mcap" --sensors wheel+gyro -o "$W/o.tum"
+measure "fuse fuzzed 4 GB string"  "$BIN" fuse fuzz/seeds/mcap/issue17-fuzz-header-string-length-4gb.mcap --sensors wheel+gyro -o "$W/o.tum"
 measure "simulate 1.2M commands" "$BIN" simulate --scenario "$W/big.toml" -o "$W/o.mcap"
 measure "simulate 30000 commands" "$BIN" simulate --scenario "$W/largest-ok.toml" -o "$W/o.mcap"
 measure "fuse sim.mcap (baseline)" "$BIN" fuse "$W/sim.mcap" --sensors wheel+gyro -o "$W/o.tum"

@@ -123,7 +123,8 @@ pub struct Node {
     frames: FrameGraph,
     routes: HashMap<String, Vec<usize>>,
     sensor_state: Vec<SensorState>,
-    queue: BinaryHeap<Reverse<Queued>>,
+    /// Boxed: a measurement with its covariance is ~2 KB, and the heap moves its entries.
+    queue: BinaryHeap<Reverse<Box<Queued>>>,
     pending: HashMap<u64, PendingMsg>,
     counts: BTreeMap<String, InputCounts>,
     next_msg_id: u64,
@@ -569,13 +570,13 @@ impl Node {
             p.parts_left += 1;
         }
         self.seq += 1;
-        self.queue.push(Reverse(Queued {
+        self.queue.push(Reverse(Box::new(Queued {
             stamp_ns,
             seq: self.seq,
             msg_id,
             meas,
             command: None,
-        }));
+        })));
     }
 
     /// Finalises a message with no queued parts (nothing to fuse).

@@ -76,31 +76,49 @@ pub struct FusedTrajectory {
     pub forward_speed: Vec<f64>,
 }
 
-/// Converts rl-layout estimates into a trajectory (pose covariance = the 6×6 pose block).
-pub fn trajectory_of(estimates: &[Estimate]) -> Result<FusedTrajectory> {
-    let mut stamps = Vec::with_capacity(estimates.len());
-    let mut poses = Vec::with_capacity(estimates.len());
-    let mut covs = Vec::with_capacity(estimates.len());
-    let mut speed = Vec::with_capacity(estimates.len());
-    for e in estimates {
+/// Builds a trajectory from rl-layout estimates as they are published (pose covariance = the
+/// 6×6 pose block), so a run never holds all its full estimates at once.
+#[derive(Default)]
+struct TrajectoryBuilder {
+    stamps: Vec<f64>,
+    poses: Vec<Isometry3<f64>>,
+    covs: Vec<Matrix6<f64>>,
+    speed: Vec<f64>,
+}
+
+impl TrajectoryBuilder {
+    fn push(&mut self, e: &Estimate) {
         let s = &e.state;
-        stamps.push(reckon_core::time::ns_to_s(e.stamp_ns));
-        poses.push(Isometry3::from_parts(
+        self.stamps.push(reckon_core::time::ns_to_s(e.stamp_ns));
+        self.poses.push(Isometry3::from_parts(
             Translation3::new(s[X], s[Y], s[Z]),
             quat_from_rpy(s[ROLL], s[PITCH], s[YAW]),
         ));
-        covs.push(Matrix6::from_fn(|i, j| e.covariance[(i, j)]));
-        speed.push(s[VX]);
+        self.covs
+            .push(Matrix6::from_fn(|i, j| e.covariance[(i, j)]));
+        self.speed.push(s[VX]);
     }
-    if stamps.is_empty() {
-        bail!("the filter produced no estimate (no usable measurement on its topics)");
+
+    fn finish(self) -> Result<FusedTrajectory> {
+        if self.stamps.is_empty() {
+            bail!("the filter produced no estimate (no usable measurement on its topics)");
+        }
+        let mut trajectory = Trajectory::new(self.stamps, self.poses)?;
+        trajectory.pose_covariance = Some(self.covs);
+        Ok(FusedTrajectory {
+            trajectory,
+            forward_speed: self.speed,
+        })
     }
-    let mut trajectory = Trajectory::new(stamps, poses)?;
-    trajectory.pose_covariance = Some(covs);
-    Ok(FusedTrajectory {
-        trajectory,
-        forward_speed: speed,
-    })
+}
+
+/// Converts rl-layout estimates into a trajectory (pose covariance = the 6×6 pose block).
+pub fn trajectory_of(estimates: &[Estimate]) -> Result<FusedTrajectory> {
+    let mut b = TrajectoryBuilder::default();
+    for e in estimates {
+        b.push(e);
+    }
+    b.finish()
 }
 
 /// The ESKF's IMU noise preset for a simulator profile name (unknown names: industrial).
@@ -156,10 +174,19 @@ pub fn fuse_simulated_with(
 }
 
 /// Runs the ESKF with `cfg` over `records`.
+/// Records in stamp order (stable), as `reckon_filter::eskf::run` feeds them.
 pub fn fuse_eskf(cfg: &EskfConfig, records: &[Record]) -> Result<FusedTrajectory> {
-    let run = reckon_filter::eskf::run(cfg, records).map_err(|e| anyhow!("{e}"))?;
-    let rl: Vec<Estimate> = run.estimates.iter().map(|e| e.to_rl_estimate()).collect();
-    trajectory_of(&rl)
+    cfg.validate().map_err(|e| anyhow!("{e}"))?;
+    let mut order: Vec<usize> = (0..records.len()).collect();
+    order.sort_by_key(|&i| records[i].stamp_ns());
+    let mut node = reckon_filter::eskf::EskfNode::new(cfg.clone());
+    let mut b = TrajectoryBuilder::default();
+    for i in order {
+        if let Some(e) = node.process(&records[i]) {
+            b.push(&e.to_rl_estimate());
+        }
+    }
+    b.finish()
 }
 
 /// Runs an rl filter (EKF or UKF) with `config` over `records` (no extra transforms: the
@@ -170,10 +197,12 @@ pub fn fuse_rl(
     records: &[Record],
 ) -> Result<FusedTrajectory> {
     let mut node = Node::new(config, kind, &[]).map_err(|e| anyhow!("{e}"))?;
-    let mut estimates = Vec::new();
+    let mut b = TrajectoryBuilder::default();
     for r in records {
-        estimates.extend(node.process(r));
+        node.process_with(r, &mut |e| b.push(&e));
     }
-    estimates.extend(node.finish());
-    trajectory_of(&estimates)
+    for e in node.finish() {
+        b.push(&e);
+    }
+    b.finish()
 }

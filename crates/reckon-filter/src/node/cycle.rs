@@ -34,7 +34,7 @@ impl Node {
                 self.replay_command = None;
                 self.part_done(q.msg_id, Some(outcome));
                 if smoothing && self.initialized {
-                    self.remember(q);
+                    self.remember(*q);
                 }
             }
         } else if self.initialized {
@@ -116,13 +116,13 @@ impl Node {
         self.filter.reset_to(r.state.x, r.state.p);
         self.filter_time_ns = r.state.t_ns;
         for m in r.replay {
-            self.queue.push(Reverse(Queued {
+            self.queue.push(Reverse(Box::new(Queued {
                 stamp_ns: m.stamp_ns,
                 seq: m.seq,
                 msg_id: m.msg_id,
                 meas: m.meas,
                 command: Some(m.command),
-            }));
+            })));
         }
         self.reverts += 1;
     }

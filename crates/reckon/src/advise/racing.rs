@@ -161,13 +161,15 @@ pub fn race_group(
                 modes.push(m);
             }
         }
-        let recordings: Vec<(OdometryMode, Vec<reckon_core::Record>)> = modes
+        // the simulated recording as it is for differential odometry (no copy), re-derived
+        // for the other modes
+        let recordings: Vec<(OdometryMode, std::borrow::Cow<[reckon_core::Record]>)> = modes
             .par_iter()
             .map(|&m| {
                 let r = if m == OdometryMode::Differential {
-                    sim.records.clone()
+                    std::borrow::Cow::Borrowed(sim.records.as_slice())
                 } else {
-                    with_odometry(&scenario, &sim.records, m)
+                    std::borrow::Cow::Owned(with_odometry(&scenario, &sim.records, m))
                 };
                 (m, r)
             })
