@@ -53,6 +53,16 @@ pub struct Spread {
     pub p95: f64,
 }
 
+impl Spread {
+    /// Mean and numpy-style 95th percentile of `v`; `None` when it is empty.
+    pub fn of(v: &[f64]) -> Option<Spread> {
+        Some(Spread {
+            p95: percentile(v, 95.0)?,
+            mean: v.iter().sum::<f64>() / v.len() as f64,
+        })
+    }
+}
+
 /// One row of the study table.
 #[derive(Debug, Clone)]
 pub struct Row {
@@ -190,13 +200,10 @@ fn summarize(spec: &StudySpec, runs: &[RunResult]) -> Vec<Row> {
             let drift = (0..spec.drift_times_s.len())
                 .map(|i| {
                     let v: Vec<f64> = mine.iter().filter_map(|r| r.drift_m[i]).collect();
-                    if v.len() < mine.len() || v.is_empty() {
+                    if v.len() < mine.len() {
                         return None;
                     }
-                    Some(Spread {
-                        mean: v.iter().sum::<f64>() / v.len() as f64,
-                        p95: percentile(&v, 95.0)?,
-                    })
+                    Spread::of(&v)
                 })
                 .collect();
             let a: Vec<f64> = mine.iter().filter_map(|r| r.anees).collect();

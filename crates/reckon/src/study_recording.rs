@@ -22,7 +22,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use reckon_core::geodesy::{Datum, FixOptions, FixStream};
 use reckon_core::msg::{Message, Record, TransformStamped};
-use reckon_eval::{Alignment, AssociationOptions, Trajectory, associated, percentile};
+use reckon_eval::{Alignment, AssociationOptions, Trajectory, associated};
 use reckon_filter::eskf::EskfConfig;
 use reckon_filter::{Estimate, FilterKind, Node};
 use std::path::Path;
@@ -372,10 +372,7 @@ fn summarize(spec: &RecordingSpec, runs: &[RunResult]) -> Vec<Row> {
             let drift = (0..spec.drift_times_s.len())
                 .map(|i| {
                     let v: Vec<f64> = mine.iter().filter_map(|r| r.drift_m[i]).collect();
-                    Some(Spread {
-                        mean: v.iter().sum::<f64>() / v.len().max(1) as f64,
-                        p95: percentile(&v, 95.0)?,
-                    })
+                    Spread::of(&v)
                 })
                 .collect();
             rows.push(Row {

@@ -21,7 +21,7 @@ use argmin::solver::neldermead::NelderMead;
 use rayon::prelude::*;
 use reckon_core::Record;
 use reckon_core::msg::topics;
-use reckon_eval::{Trajectory, percentile};
+use reckon_eval::Trajectory;
 use reckon_filter::FilterKind;
 use reckon_sim::Scenario;
 use std::sync::Mutex;
@@ -167,13 +167,10 @@ pub fn summarize(scores: &[RunScore], scoring: &Scoring) -> Summary {
     let drift = (0..scoring.drift_times_s.len())
         .map(|i| {
             let v: Vec<f64> = scores.iter().filter_map(|s| s.drift_m[i]).collect();
-            if v.len() < scores.len() || v.is_empty() {
+            if v.len() < scores.len() {
                 return None;
             }
-            Some(Spread {
-                mean: v.iter().sum::<f64>() / v.len() as f64,
-                p95: percentile(&v, 95.0)?,
-            })
+            Spread::of(&v)
         })
         .collect();
     let a: Vec<f64> = scores.iter().filter_map(|s| s.anees).collect();
