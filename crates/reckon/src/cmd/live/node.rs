@@ -104,6 +104,10 @@ fn fuse_args(a: &Args) -> fuse::Args {
         filter: a.filter.clone(),
         tf: a.tf.clone(),
         remap: a.remap.clone(),
+        // live GNSS goes through the configured topics (no navsat_transform node, no outages)
+        gnss_topic: None,
+        gnss_outage: Vec::new(),
+        navsat: None,
         output: None,
         json: false,
     }
