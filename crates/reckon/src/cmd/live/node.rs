@@ -126,9 +126,15 @@ fn yaml_use_sim_time(text: &str, node: Option<&str>) -> bool {
     let Ok(v) = serde_saphyr::from_str::<serde_json::Value>(text) else {
         return false;
     };
-    match node.and_then(|n| v.get(n.trim_start_matches('/'))) {
-        Some(sub) => find(sub),
-        None => find(&v),
+    // ROS 2 form: one `NODE: {ros__parameters: …}` section per node
+    let sectioned = v
+        .as_object()
+        .is_some_and(|m| m.values().any(|s| s.get("ros__parameters").is_some()));
+    match node.map(|n| v.get(n.trim_start_matches('/'))) {
+        Some(Some(sub)) => find(sub),
+        // a node the sectioned file does not configure: not its parameters
+        Some(None) if sectioned => false,
+        _ => find(&v),
     }
 }
 
