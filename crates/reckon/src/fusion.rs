@@ -174,18 +174,11 @@ pub fn fuse_simulated_with(
 }
 
 /// Runs the ESKF with `cfg` over `records`.
-/// Records in stamp order (stable), as `reckon_filter::eskf::run` feeds them.
+/// Runs the ESKF with `cfg` over `records` (in stamp order, as `reckon_filter::eskf::run`).
 pub fn fuse_eskf(cfg: &EskfConfig, records: &[Record]) -> Result<FusedTrajectory> {
-    cfg.validate().map_err(|e| anyhow!("{e}"))?;
-    let mut order: Vec<usize> = (0..records.len()).collect();
-    order.sort_by_key(|&i| records[i].stamp_ns());
-    let mut node = reckon_filter::eskf::EskfNode::new(cfg.clone());
     let mut b = TrajectoryBuilder::default();
-    for i in order {
-        if let Some(e) = node.process(&records[i]) {
-            b.push(&e.to_rl_estimate());
-        }
-    }
+    reckon_filter::eskf::run_with(cfg, records, &mut |e| b.push(&e.to_rl_estimate()))
+        .map_err(|e| anyhow!("{e}"))?;
     b.finish()
 }
 

@@ -655,18 +655,26 @@ pub struct EskfRun {
 
 /// Validates `cfg`, then runs a node over `records` (sorted by stamp, stable).
 pub fn run(cfg: &EskfConfig, records: &[Record]) -> Result<EskfRun, super::config::ConfigError> {
+    let mut estimates = Vec::new();
+    let summary = run_with(cfg, records, &mut |e| estimates.push(e))?;
+    Ok(EskfRun { estimates, summary })
+}
+
+/// [`run`] handing each estimate to `sink` as it is produced (nothing collected), returning
+/// the node's summary.
+pub fn run_with(
+    cfg: &EskfConfig,
+    records: &[Record],
+    sink: &mut dyn FnMut(EskfEstimate),
+) -> Result<EskfSummary, super::config::ConfigError> {
     cfg.validate()?;
     let mut order: Vec<usize> = (0..records.len()).collect();
     order.sort_by_key(|&i| records[i].stamp_ns());
     let mut node = EskfNode::new(cfg.clone());
-    let mut estimates = Vec::new();
     for i in order {
         if let Some(e) = node.process(&records[i]) {
-            estimates.push(e);
+            sink(e);
         }
     }
-    Ok(EskfRun {
-        estimates,
-        summary: node.summary(),
-    })
+    Ok(node.summary())
 }
