@@ -30,9 +30,31 @@ pub fn sec_nsec_to_ns(sec: i64, nsec: u32) -> i64 {
     sec * NS_PER_S + nsec as i64
 }
 
+/// A nanosecond stamp displayed as seconds with nine decimals (`-1.500000000`), exactly,
+/// without going through `f64`: how reckon writes stamps to text (CSV, TUM).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Seconds(pub i64);
+
+impl std::fmt::Display for Seconds {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let sign = if self.0 < 0 { "-" } else { "" };
+        let a = self.0.unsigned_abs();
+        let per_s = NS_PER_S.unsigned_abs();
+        write!(f, "{sign}{}.{:09}", a / per_s, a % per_s)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn seconds_display_exact_nine_decimals() {
+        assert_eq!(Seconds(0).to_string(), "0.000000000");
+        assert_eq!(Seconds(1_500_000_001).to_string(), "1.500000001");
+        assert_eq!(Seconds(-1).to_string(), "-0.000000001");
+        assert_eq!(Seconds(i64::MIN).to_string(), "-9223372036.854775808");
+    }
 
     #[test]
     fn round_trips_sec_nsec() {

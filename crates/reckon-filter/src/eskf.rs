@@ -74,8 +74,8 @@ pub use filter::{
 };
 pub use measure::WheelReading;
 pub use node::{
-    CalibrationValues, EskfEstimate, EskfNode, EskfRun, EskfSummary, InputCounts, NisStats, run,
-    run_with,
+    CalibrationValues, EskfEstimate, EskfNode, EskfRun, EskfSummary, InnovationTotals, InputCounts,
+    NisStats, run, run_with,
 };
 pub use slip::{SlipDetector, SlipReport};
 pub use state::{ErrCov, ErrVec, N, NominalState, idx};

@@ -84,10 +84,7 @@ pub fn parse_seconds_ns(s: &str) -> Option<i64> {
 
 /// Formats nanoseconds as exact decimal seconds with 9 decimals.
 pub fn format_seconds(ns: i64) -> String {
-    let sign = if ns < 0 { "-" } else { "" };
-    let a = ns.unsigned_abs();
-    let per_s = reckon_core::time::NS_PER_S.unsigned_abs();
-    format!("{sign}{}.{:09}", a / per_s, a % per_s)
+    reckon_core::time::Seconds(ns).to_string()
 }
 
 #[cfg(test)]

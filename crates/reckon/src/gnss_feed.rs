@@ -152,9 +152,12 @@ pub fn preset_navsat_config(cfg: &FilterConfig) -> NavsatConfig {
 }
 
 impl GnssFeed {
-    /// The records to hand the filter for one recorded record (in order): navsat outputs due by
-    /// its log time, then the record itself unless it is a withheld or consumed GNSS message.
-    pub fn input(&mut self, rec: &Record, out: &mut Vec<Record>) {
+    /// Routes one recorded record: navsat outputs due by its log time go to `made` (cleared
+    /// first), and the result says whether the record itself goes to the filter after them
+    /// (not when it is a withheld or consumed GNSS message). [`GnssFeed::inputs`] gives both
+    /// in order; the record is never copied.
+    pub fn route(&mut self, rec: &Record, made: &mut Vec<Record>) -> bool {
+        made.clear();
         let withheld = match self.gnss_topic.as_deref() {
             Some(g) => self.outages.withhold(rec, g),
             None => {
@@ -163,10 +166,7 @@ impl GnssFeed {
             }
         };
         let Some(feed) = self.navsat.as_mut() else {
-            if !withheld {
-                out.push(rec.clone());
-            }
-            return;
+            return !withheld;
         };
         let mut consumed = false;
         match &rec.msg {
@@ -185,15 +185,23 @@ impl GnssFeed {
             _ => {}
         }
         for o in feed.navsat.advance(rec.log_time_ns) {
-            out.push(Record {
+            made.push(Record {
                 topic: feed.out_topic.clone(),
                 log_time_ns: rec.log_time_ns,
                 msg: Message::Odometry(o),
             });
         }
-        if !consumed && !withheld {
-            out.push(rec.clone());
-        }
+        !consumed && !withheld
+    }
+
+    /// The records the filter gets for `rec`, in order: what [`GnssFeed::route`] made, then
+    /// `rec` itself when it passes.
+    pub fn inputs<'a>(
+        made: &'a [Record],
+        rec: &'a Record,
+        pass: bool,
+    ) -> impl Iterator<Item = &'a Record> {
+        made.iter().chain(pass.then_some(rec))
     }
 
     /// Hands navsat the filter's output (rl's `odometry/filtered` input).

@@ -214,9 +214,8 @@ fn fuse(
     let mut estimates = Vec::new();
     let mut fed = Vec::new();
     for r in records {
-        fed.clear();
-        feed.input(r, &mut fed);
-        for x in &fed {
+        let pass = feed.route(r, &mut fed);
+        for x in GnssFeed::inputs(&fed, r, pass) {
             for e in node.process(x) {
                 feed.estimate(&e, &config);
                 estimates.push(e);

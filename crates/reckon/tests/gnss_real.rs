@@ -267,16 +267,11 @@ fn issue12_gnss_outage_withholds_fixes() {
     let _ = std::fs::remove_dir_all(&rec);
 }
 
-/// `study --recording --config`: an ESKF TOML runs the ESKF rows (the ekf rows keep their
-/// preset, so they equal a run without it); an rl YAML is refused naming the file.
-#[test]
-fn issue12_recording_study_takes_an_eskf_toml() {
-    let Some(dir) = husky_dir() else {
-        eprintln!("skipped: shared Husky data not found");
-        return;
-    };
-    let d = tmpdir("study-config");
-    let toml = std::fs::read_to_string(
+/// `docs/examples/husky-eskf.toml` with GNSS on and the topic names the study's `--remap`
+/// gives (what a user writes for the outage study); `untuned` drops the odometry noise that
+/// `reckon tune --objective innovations` found, back to reckon's defaults.
+fn husky_gnss_toml(d: &Path, untuned: bool) -> PathBuf {
+    let mut toml = std::fs::read_to_string(
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../docs/examples/husky-eskf.toml"),
     )
     .unwrap()
@@ -286,18 +281,34 @@ fn issue12_recording_study_takes_an_eskf_toml() {
         "wheel_odom = \"/odometry/wheel\"",
     )
     .replace("imu = \"/imu/data\"", "imu = \"/imu\"");
-    let cfg = d.join("husky-gnss.toml");
+    if untuned {
+        toml = toml
+            .lines()
+            .filter(|l| {
+                !l.starts_with("speed_noise_density") && !l.starts_with("lateral_noise_density")
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+    }
+    let cfg = d.join(if untuned {
+        "untuned.toml"
+    } else {
+        "husky-gnss.toml"
+    });
     std::fs::write(&cfg, toml).unwrap();
-    let bag = dir.join("test1.bag");
-    let run = |config: Option<&Path>| {
-        let mut args: Vec<&std::ffi::OsStr> = [
-            "study",
-            "--recording",
-            bag.to_str().unwrap(),
-            "--gnss-topic",
-            "/fix",
-            "--outages",
-            "every=90,length=45",
+    cfg
+}
+
+/// `reckon study --recording test1.bag --gnss-topic /fix OUTAGES --sensors wheel+gyro+gnss
+/// --filters ekf,eskf` with the bag's `--tf` and `--remap` (and `--config`).
+fn husky_study(bag: &Path, outages: &[&str], config: Option<&Path>) -> Output {
+    let os = std::ffi::OsStr::new;
+    let mut args: Vec<&std::ffi::OsStr> = vec![os("study"), os("--recording")];
+    args.push(bag.as_os_str());
+    args.extend(["--gnss-topic", "/fix"].map(os));
+    args.extend(outages.iter().map(|s| os(s)));
+    args.extend(
+        [
             "--sensors",
             "wheel+gyro+gnss",
             "--filters",
@@ -310,40 +321,115 @@ fn issue12_recording_study_takes_an_eskf_toml() {
             "/imu/data:=/imu",
             "--json",
         ]
-        .into_iter()
-        .map(|s| s.as_ref())
-        .collect();
-        if let Some(c) = config {
-            args.push("--config".as_ref());
-            args.push(c.as_os_str());
-        }
-        reckon(&args)
+        .map(os),
+    );
+    if let Some(c) = config {
+        args.push("--config".as_ref());
+        args.push(c.as_os_str());
+    }
+    reckon(&args)
+}
+
+/// Mean drift 30 s into the outages of `filter`'s row.
+fn drift30(out: &Output, filter: &str) -> f64 {
+    ok(out, "study --recording");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    v["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["filter"] == filter)
+        .expect("row")["drift_m"]["30"]["mean"]
+        .as_f64()
+        .expect("a drift at 30 s")
+}
+
+const EVERY_90: [&str; 2] = ["--outages", "every=90,length=45"];
+
+/// `study --recording --config`: an ESKF TOML runs the ESKF rows (the ekf rows keep their
+/// preset, so they equal a run without it); an rl YAML is refused naming the file. With the
+/// Husky's TOML the ESKF drifts at most 0.7× the EKF 30 s into the outages (issue 12: 2.73 m
+/// against 4.86 m; the generic Ackermann preset 5.11 m).
+#[test]
+fn issue12_recording_study_takes_an_eskf_toml() {
+    let Some(dir) = husky_dir() else {
+        eprintln!("skipped: shared Husky data not found");
+        return;
     };
-    let drift30 = |out: &Output, filter: &str| -> f64 {
-        ok(out, "study --recording");
-        let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
-        v["rows"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|r| r["filter"] == filter)
-            .expect("row")["drift_m"]["30"]["mean"]
-            .as_f64()
-            .expect("a drift at 30 s")
-    };
-    let preset = run(None);
-    let with = run(Some(&cfg));
-    assert_eq!(drift30(&preset, "ekf"), drift30(&with, "ekf"));
-    // the TOML's skid-steer model changes the ESKF rows (5.11 m with the preset, 4.74 m)
+    let d = tmpdir("study-config");
+    let cfg = husky_gnss_toml(&d, false);
+    let bag = dir.join("test1.bag");
+    let preset = husky_study(&bag, &EVERY_90, None);
+    let with = husky_study(&bag, &EVERY_90, Some(&cfg));
+    let ekf = drift30(&with, "ekf");
+    assert_eq!(drift30(&preset, "ekf"), ekf);
     let (a, b) = (drift30(&preset, "eskf"), drift30(&with, "eskf"));
     assert!((a - b).abs() > 0.1, "preset {a} vs TOML {b}");
+    assert!(b <= 0.7 * ekf, "ESKF {b} m against EKF {ekf} m at 30 s");
     let yaml = dir.join("ekf_bag1.yaml");
-    let refused = run(Some(&yaml));
+    let refused = husky_study(&bag, &EVERY_90, Some(&yaml));
     assert_eq!(refused.status.code(), Some(1));
     let e = String::from_utf8_lossy(&refused.stderr);
     assert!(
         e.contains("ekf_bag1.yaml") && e.contains("ESKF TOML"),
         "{e}"
     );
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+/// Issue 14: `reckon tune REC --filter eskf --objective innovations` (no ground truth) on the
+/// first half of the Husky drive lowers the innovation NLL on the second half, and the mean
+/// drift 30 s into the outages of the second half (270–315 s, 360–395 s; not tuned on):
+/// 4.49 m with reckon's default odometry noise, 3.01 m tuned.
+#[test]
+fn issue14_innovations_tuned_eskf_drifts_less_in_outages_not_tuned_on() {
+    let Some(dir) = husky_dir() else {
+        eprintln!("skipped: shared Husky data not found");
+        return;
+    };
+    let d = tmpdir("tune-innovations");
+    let untuned = husky_gnss_toml(&d, true);
+    let tuned = d.join("tuned.toml");
+    let bag = dir.join("test1.bag");
+    let out = reckon(&[
+        "tune".as_ref(),
+        bag.as_os_str(),
+        "--filter".as_ref(),
+        "eskf".as_ref(),
+        "--config".as_ref(),
+        untuned.as_os_str(),
+        "--objective".as_ref(),
+        "innovations".as_ref(),
+        "--params".as_ref(),
+        "wheel.lateral_noise_density,wheel.speed_noise_density".as_ref(),
+        "--remap".as_ref(),
+        "/husky_velocity_controller/odom:=/odometry/wheel".as_ref(),
+        "--remap".as_ref(),
+        "/imu/data:=/imu".as_ref(),
+        "--json".as_ref(),
+        "-o".as_ref(),
+        tuned.as_os_str(),
+    ]);
+    ok(&out, "tune --filter eskf on a recording");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    let nll = |set: &str, config: &str| {
+        v["results"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["set"] == set && r["config"] == config)
+            .expect("result")["innovation_nll"]
+            .as_f64()
+            .expect("nll")
+    };
+    assert!(
+        nll("validation", "tuned") < nll("validation", "default"),
+        "{v}"
+    );
+    assert!(nll("training", "tuned") < nll("training", "default"), "{v}");
+    let later = ["--outage", "270:315", "--outage", "360:395"];
+    let before = drift30(&husky_study(&bag, &later, Some(&untuned)), "eskf");
+    let after = drift30(&husky_study(&bag, &later, Some(&tuned)), "eskf");
+    assert!(after < before, "tuned {after} m, default {before} m");
     std::fs::remove_dir_all(&d).unwrap();
 }

@@ -57,14 +57,17 @@ pub fn correct_partial<const M: usize>(
             k.row_mut(i).fill(0.0);
         }
     }
-    let a: ErrCov = ErrCov::identity() - k * c.h;
-    let r = SMatrix::<f64, M, M>::from_diagonal(&c.noise_var);
-    let mut p = a * f.p * a.transpose() + k * r * k.transpose();
-    p = (p + p.transpose()) * 0.5;
-    f.p = p;
+    // The Joseph form expanded (exact for any gain, with `U = PHᵀ` and `HP = Uᵀ`):
+    // (I − KH)P(I − KH)ᵀ + KRKᵀ = P − KUᵀ − UKᵀ + KSKᵀ = P + D + Dᵀ, D = K(½SKᵀ − Uᵀ):
+    // O(N²M) instead of two N×N×N products, and symmetric by construction.
+    let d: ErrCov = k * (s * k.transpose() * 0.5 - u.transpose());
+    f.p += d + d.transpose();
+    // (exactly symmetric already when P was; this keeps a P that was not from drifting)
+    f.p = (f.p + f.p.transpose()) * 0.5;
     let dx: ErrVec = k * nu;
     f.inject_and_reset(&dx);
-    Outcome::Applied { nis }
+    let ln_det = (0..M).map(|i| 2.0 * chol.l_dirty()[(i, i)].ln()).sum();
+    Outcome::Applied { nis, ln_det }
 }
 
 /// `update` mask of the calibration states only (gyro bias onwards).
@@ -139,9 +142,14 @@ mod tests {
         // still positive semi-definite (inactive states — the right wheel scale in common
         // mode, track, steering — keep zero variance, so the smallest eigenvalue is 0)
         assert!(f.min_eigenvalue() >= -1e-15, "{}", f.min_eigenvalue());
+        // its innovation likelihood: ν = 0.05 under S, ½(ν²/S + ln S + ln 2π)
+        let nll = 0.5 * (0.05 * 0.05 / s + s.ln() + (2.0 * std::f64::consts::PI).ln());
+        assert!((o.nll(1).expect("applied") - nll).abs() < 1e-12, "{o:?}");
         // the optimal update would have moved x by P_pb/S · r
         let mut g = before.clone();
-        g.correct(&c, Gate::OPEN);
+        let og = g.correct(&c, Gate::OPEN);
+        // same S and ν, so the same likelihood (the sparse update's ln det S)
+        assert!((og.nll(1).expect("applied") - nll).abs() < 1e-12, "{og:?}");
         let moved = 0.009 / s * 0.05;
         assert!(
             (g.x.p_in_world.x - moved).abs() < 1e-12,

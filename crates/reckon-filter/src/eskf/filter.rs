@@ -203,10 +203,11 @@ impl Gate {
 /// What an update did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Outcome {
-    /// Applied with the nominal noise.
-    Applied { nis: f64 },
-    /// Applied with inflated noise.
-    Inflated { nis: f64 },
+    /// Applied with the nominal noise; `ln_det` = ln det S of the nominal innovation
+    /// covariance (with the NIS, the innovation's log-likelihood).
+    Applied { nis: f64, ln_det: f64 },
+    /// Applied with inflated noise (`nis`, `ln_det` against the nominal S).
+    Inflated { nis: f64, ln_det: f64 },
     /// Dropped by the gate.
     Rejected { nis: f64 },
     /// `S` not positive definite or a non-finite number: dropped.
@@ -217,10 +218,21 @@ impl Outcome {
     /// The NIS (against the nominal noise), when computed.
     pub fn nis(&self) -> Option<f64> {
         match self {
-            Outcome::Applied { nis } | Outcome::Inflated { nis } | Outcome::Rejected { nis } => {
-                Some(*nis)
-            }
+            Outcome::Applied { nis, .. }
+            | Outcome::Inflated { nis, .. }
+            | Outcome::Rejected { nis } => Some(*nis),
             Outcome::Invalid => None,
+        }
+    }
+
+    /// Negative log-likelihood `½(NIS + ln det S + m ln 2π)` of an applied update's
+    /// innovation (`m` its dimension); `None` when nothing was applied.
+    pub fn nll(&self, m: usize) -> Option<f64> {
+        match self {
+            Outcome::Applied { nis, ln_det } | Outcome::Inflated { nis, ln_det } => {
+                Some(0.5 * (nis + ln_det + m as f64 * (2.0 * std::f64::consts::PI).ln()))
+            }
+            _ => None,
         }
     }
 
@@ -543,10 +555,14 @@ mod tests {
         let dth = Vector3::new(dx[idx::TH], dx[idx::TH + 1], dx[idx::TH + 2]);
         g.fixed_view_mut::<3, 3>(idx::TH, idx::TH)
             .copy_from(&reset_jacobian(&dth));
+        // ln det S from nalgebra's Cholesky factor (the update under test has its own)
+        let ln_det = s0.cholesky().map_or(f64::NAN, |ch| {
+            (0..M).map(|i| 2.0 * ch.l_dirty()[(i, i)].ln()).sum()
+        });
         let o = if lambda > 1.0 {
-            Outcome::Inflated { nis }
+            Outcome::Inflated { nis, ln_det }
         } else {
-            Outcome::Applied { nis }
+            Outcome::Applied { nis, ln_det }
         };
         (o, dx, g * pp * g.transpose())
     }
@@ -570,6 +586,14 @@ mod tests {
             "{nis} vs {nis_ref}"
         );
         prop_assert_eq!(std::mem::discriminant(&o), std::mem::discriminant(&o_ref));
+        // the innovation likelihood: the sparse update's ln det S (from its Cholesky factor)
+        // against the dense determinant
+        if let (Some(l), Some(l_ref)) = (o.nll(M), o_ref.nll(M)) {
+            prop_assert!(
+                (l - l_ref).abs() <= 1e-9 * l_ref.abs().max(1.0),
+                "{l} vs {l_ref}"
+            );
+        }
         let scale = p_ref.abs().max();
         let err = (f.p - p_ref).abs().max() / scale;
         prop_assert!(err < 1e-9, "P: relative error {err:e}");

@@ -22,7 +22,7 @@ use super::measure::{self, WheelReading};
 use super::mount::Mounts;
 use super::rest::{RestCalibrator, RestEstimate, RestOutcome};
 use super::slip::{FrontRearCusum, SlipDetector, SlipReport};
-use super::state::{ErrCov, N, NominalState, idx};
+use super::state::{ErrCov, NominalState, idx};
 
 /// Per-topic input counts (`fuse --json` `inputs`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
@@ -138,6 +138,31 @@ pub struct NisStats {
     pub dof: usize,
 }
 
+/// The likelihood of every applied update's innovation, summed over measurement kinds: the
+/// prediction-error decomposition of the data's log-likelihood (Schweppe 1965), a tuning
+/// objective that needs no ground truth.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct InnovationTotals {
+    /// Σ ½(NIS + ln det S + m ln 2π) over applied updates.
+    pub nll_sum: f64,
+    /// Σ NIS and Σ m over the same updates.
+    pub nis_sum: f64,
+    pub dims: u64,
+    pub updates: u64,
+}
+
+impl InnovationTotals {
+    /// Mean NLL per applied update.
+    pub fn mean_nll(&self) -> Option<f64> {
+        (self.updates > 0).then(|| self.nll_sum / self.updates as f64)
+    }
+
+    /// NIS per measured dimension (1 for a consistent filter).
+    pub fn nis_per_dof(&self) -> Option<f64> {
+        (self.dims > 0).then(|| self.nis_sum / self.dims as f64)
+    }
+}
+
 /// The summary for `fuse --json`: calibration, slip and inputs.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EskfSummary {
@@ -202,6 +227,7 @@ pub struct EskfNode {
     imu_dt: f64,
     counts: BTreeMap<String, InputCounts>,
     nis: BTreeMap<String, NisStats>,
+    innovations: InnovationTotals,
     slip: SlipDetector,
     next_output_s: f64,
     last_t: f64,
@@ -270,6 +296,7 @@ impl EskfNode {
             imu_dt: 0.01,
             counts: BTreeMap::new(),
             nis: BTreeMap::new(),
+            innovations: InnovationTotals::default(),
             slip,
             next_output_s: f64::NEG_INFINITY,
             last_t: 0.0,
@@ -299,7 +326,21 @@ impl EskfNode {
         self.counts.entry(topic.to_string()).or_default()
     }
 
+    /// Innovation likelihood of every update applied so far ([`InnovationTotals`]).
+    pub fn innovations(&self) -> InnovationTotals {
+        self.innovations
+    }
+
     fn record_nis(&mut self, kind: &str, dof: usize, o: &Outcome) {
+        if let (Some(nll), Some(nis)) = (o.nll(dof), o.nis())
+            && nll.is_finite()
+        {
+            let t = &mut self.innovations;
+            t.nll_sum += nll;
+            t.nis_sum += nis;
+            t.dims += dof as u64;
+            t.updates += 1;
+        }
         if let Some(nis) = o.nis() {
             let s = self.nis.entry(kind.to_string()).or_default();
             s.n += 1;
@@ -526,7 +567,11 @@ impl EskfNode {
             state[9 + i] = w[i];
             state[12 + i] = a[i];
         }
-        let mut j = SMatrix::<f64, 15, N>::zeros();
+        // J = ∂(published state)/∂(error state) is zero past the accelerometer bias (the
+        // calibration states do not enter the published pose, twist or acceleration), so
+        // J·P·Jᵀ needs only P's leading 15×15 block.
+        const PUB: usize = idx::BA + 3;
+        let mut j = SMatrix::<f64, 15, PUB>::zeros();
         for i in 0..3 {
             j[(i, idx::P + i)] = 1.0;
         }
@@ -545,7 +590,7 @@ impl EskfNode {
             j[(9 + i, idx::BG + i)] = -1.0;
             j[(12 + i, idx::BA + i)] = -1.0;
         }
-        let mut cov = j * f.p * j.transpose();
+        let mut cov = j * f.p.fixed_view::<PUB, PUB>(0, 0) * j.transpose();
         let imu = self.cfg.imu.resolve();
         if self.mode == Propagation::Planar
             && let Some(wh) = self.wheel

@@ -2,7 +2,6 @@
 //! trajectories ([`TumWriter`]).
 
 use super::columns::{flat_columns, to_flat};
-use super::format_seconds;
 use crate::IoError;
 use crate::atomic::AtomicFile;
 use crate::cdr::MsgKind;
@@ -280,16 +279,18 @@ impl TumWriter {
         })
     }
 
-    /// One pose at `t_ns`.
+    /// One pose at `t_ns` (the seconds with nine decimals, the values in Rust's shortest
+    /// round-trip form), formatted straight into the buffered file.
     pub fn write_pose(
         &mut self,
         t_ns: i64,
         p: &Vector3<f64>,
         q: &Quaternion<f64>,
     ) -> Result<(), IoError> {
-        let line = format!(
-            "{} {} {} {} {} {} {} {}\n",
-            format_seconds(t_ns),
+        writeln!(
+            self.file,
+            "{} {} {} {} {} {} {} {}",
+            reckon_core::time::Seconds(t_ns),
             p.x,
             p.y,
             p.z,
@@ -297,11 +298,8 @@ impl TumWriter {
             q.j,
             q.k,
             q.w
-        );
-        let target = self.file.target().to_path_buf();
-        self.file
-            .write_all(line.as_bytes())
-            .map_err(write_err(&target))
+        )
+        .map_err(write_err(self.file.target()))
     }
 
     /// The pose of an odometry message at its header stamp.
@@ -316,5 +314,11 @@ impl TumWriter {
     /// Moves the file to its final name.
     pub fn finish(self) -> Result<(), IoError> {
         self.file.commit()
+    }
+
+    /// The written file, not yet moved into place (for a command that commits all its
+    /// outputs together).
+    pub fn into_uncommitted(self) -> AtomicFile {
+        self.file
     }
 }

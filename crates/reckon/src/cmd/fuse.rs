@@ -5,7 +5,7 @@
 //! published estimates as `/odometry/filtered` (MCAP), CSV or a TUM trajectory while streaming.
 
 use anyhow::{Context, bail};
-use nalgebra::{Matrix6, Quaternion};
+use nalgebra::Matrix6;
 use reckon_core::msg::{
     Header, Message, Odometry, Pose, PoseWithCovariance, Record, TransformStamped, Twist,
     TwistWithCovariance,
@@ -134,26 +134,10 @@ pub fn load_config(
     Ok((loaded.config, warnings))
 }
 
-/// `t x y z qx qy qz qw` of an estimate, as text fields (TUM order; the CSV's first columns).
-fn pose_fields(e: &Estimate) -> [String; 8] {
-    let s = &e.state;
-    let q: Quaternion<f64> = *reckon_core::rotation::quat_from_rpy(s[3], s[4], s[5]).quaternion();
-    [
-        seconds(e.stamp_ns),
-        s[0].to_string(),
-        s[1].to_string(),
-        s[2].to_string(),
-        q.i.to_string(),
-        q.j.to_string(),
-        q.k.to_string(),
-        q.w.to_string(),
-    ]
-}
-
 pub(crate) enum Output {
     Mcap(Box<reckon_io::McapWriter>),
     Csv(reckon_io::AtomicFile, PathBuf),
-    Tum(reckon_io::AtomicFile, PathBuf),
+    Tum(reckon_io::csv_io::TumWriter),
 }
 
 /// The estimate as the nav_msgs/Odometry rl publishes.
@@ -188,8 +172,29 @@ pub fn estimate_to_odometry(e: &Estimate, cfg: &FilterConfig) -> Odometry {
 const CSV_HEADER: &str = "t,x,y,z,qx,qy,qz,qw,roll,pitch,yaw,vx,vy,vz,vroll,vpitch,vyaw,ax,ay,az,\
 var_x,var_y,var_z,var_roll,var_pitch,var_yaw,var_vx,var_vy,var_vz\n";
 
-fn seconds(ns: i64) -> String {
-    reckon_io::csv_io::format_seconds(ns)
+/// One CSV row: the TUM pose, the rest of the state, the state variances (`CSV_HEADER`).
+fn write_csv_row(f: &mut impl Write, e: &Estimate) -> std::io::Result<()> {
+    let s = &e.state;
+    let q = *reckon_core::rotation::quat_from_rpy(s[3], s[4], s[5]).quaternion();
+    write!(
+        f,
+        "{},{},{},{},{},{},{},{}",
+        reckon_core::time::Seconds(e.stamp_ns),
+        s[0],
+        s[1],
+        s[2],
+        q.i,
+        q.j,
+        q.k,
+        q.w
+    )?;
+    for i in 3..15 {
+        write!(f, ",{}", s[i])?;
+    }
+    for i in 0..9 {
+        write!(f, ",{}", e.covariance[(i, i)])?;
+    }
+    f.write_all(b"\n")
 }
 
 impl Output {
@@ -206,7 +211,7 @@ impl Output {
                     .with_context(|| format!("writing {}", path.display()))?;
                 Output::Csv(f, path.to_path_buf())
             }
-            "tum" | "txt" => Output::Tum(reckon_io::AtomicFile::create(path)?, path.to_path_buf()),
+            "tum" | "txt" => Output::Tum(reckon_io::csv_io::TumWriter::create(path)?),
             _ => bail!(
                 "-o {}: unknown output format '{ext}' (expected .mcap, .csv or .tum)",
                 path.display()
@@ -225,21 +230,16 @@ impl Output {
                 w.write(&rec)?;
             }
             Output::Csv(f, path) => {
-                let mut line = pose_fields(e).join(",");
-                for i in 3..15 {
-                    line.push_str(&format!(",{}", e.state[i]));
-                }
-                for i in 0..9 {
-                    line.push_str(&format!(",{}", e.covariance[(i, i)]));
-                }
-                line.push('\n');
-                f.write_all(line.as_bytes())
-                    .with_context(|| format!("writing {}", path.display()))?;
+                write_csv_row(f, e).with_context(|| format!("writing {}", path.display()))?;
             }
-            Output::Tum(f, path) => {
-                let line = pose_fields(e).join(" ") + "\n";
-                f.write_all(line.as_bytes())
-                    .with_context(|| format!("writing {}", path.display()))?;
+            Output::Tum(w) => {
+                let s = &e.state;
+                let q = reckon_core::rotation::quat_from_rpy(s[3], s[4], s[5]);
+                w.write_pose(
+                    e.stamp_ns,
+                    &nalgebra::Vector3::new(s[0], s[1], s[2]),
+                    q.quaternion(),
+                )?;
             }
         }
         Ok(())
@@ -250,7 +250,8 @@ impl Output {
     pub(crate) fn finish(self) -> anyhow::Result<reckon_io::AtomicFile> {
         Ok(match self {
             Output::Mcap(w) => w.finish_uncommitted()?,
-            Output::Csv(f, _) | Output::Tum(f, _) => f,
+            Output::Csv(f, _) => f,
+            Output::Tum(w) => w.into_uncommitted(),
         })
     }
 }
@@ -312,9 +313,8 @@ pub fn replay(
         records += 1;
         on_record(rec);
         let mut failed = None;
-        fed.clear();
-        feed.input(rec, &mut fed);
-        for r in &fed {
+        let pass = feed.route(rec, &mut fed);
+        for r in crate::gnss_feed::GnssFeed::inputs(&fed, rec, pass) {
             node.process_with(r, &mut |e| {
                 estimates += 1;
                 feed.estimate(&e, &cfg);

@@ -1,16 +1,20 @@
-//! `reckon tune REC --config rl.yaml --objective innovations`: process noise of an rl filter
-//! from a recording without ground truth.
+//! `reckon tune REC --config FILE --objective innovations`: noise parameters from a recording
+//! without ground truth — the process noise of an rl filter (`--config rl.yaml`), or the
+//! ESKF's noise densities and random walks (`--filter eskf --config robot.toml`).
 //!
 //! The recording is read once into memory (topics renamed by `--remap`) and split in time:
 //! the first `--split` of its duration is tuned on, the rest validates (a filter started
 //! afresh on it). The objective is the mean innovation NLL per update
-//! ([`crate::tune::innovations`]) plus a weak prior `10⁻³·|θ − θ₀|²` that keeps the
+//! ([`crate::tune::innovations`]; for the ESKF every applied update's innovation, summed by
+//! the node: [`reckon_filter::eskf::InnovationTotals`]) plus a weak prior `10⁻³·|θ − θ₀|²` that keeps the
 //! parameters the innovations do not see (e.g. the position noise of a filter that measures
 //! no position) at their input values instead of wandering to a bound.
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, anyhow, bail};
 use reckon_core::Record;
+use reckon_core::msg::TransformStamped;
 use reckon_filter::FilterKind;
+use reckon_filter::eskf::{EskfConfig, EskfNode};
 use std::path::Path;
 
 use super::fuse::{for_each_record, load_config, parse_tf, topic_map};
@@ -39,14 +43,6 @@ pub fn run(args: &Args, input: &Path) -> Result<()> {
         bail!("{}: no such file or folder", input.display());
     }
     let filter = FilterName::parse(&args.filter)?;
-    let kind = match filter {
-        FilterName::Ekf => FilterKind::Ekf,
-        FilterName::Ukf => FilterKind::Ukf,
-        FilterName::Eskf => bail!(
-            "tuning on a recording is available for ekf and ukf (the ESKF's innovations are not \
-             exposed yet); tune the ESKF on a simulated scenario"
-        ),
-    };
     match args.objective.as_deref() {
         Some("innovations") => {}
         other => bail!(
@@ -56,7 +52,10 @@ pub fn run(args: &Args, input: &Path) -> Result<()> {
         ),
     }
     let Some(config_path) = &args.config else {
-        bail!("tuning on a recording needs --config FILE (the rl YAML to start from)");
+        bail!(
+            "tuning on a recording needs --config FILE (the rl YAML, or for --filter eskf the \
+             ESKF TOML, to start from)"
+        );
     };
     let outputs = check_output(filter, args)?;
     if !(args.split > 0.0 && args.split < 1.0) {
@@ -64,10 +63,6 @@ pub fn run(args: &Args, input: &Path) -> Result<()> {
             "--split {}: expected a fraction between 0 and 1",
             args.split
         );
-    }
-    let (config, warnings) = load_config(config_path, args.node.as_deref(), kind)?;
-    for w in &warnings {
-        eprintln!("reckon tune: warning: {}: {w}", config_path.display());
     }
     let tfs = args
         .tf
@@ -97,14 +92,9 @@ pub fn run(args: &Args, input: &Path) -> Result<()> {
         .filter(|r| r.log_time_ns >= cut || is_tf(r))
         .collect();
 
-    let space = Space::rl(config.clone(), &args.params)?;
+    let (model, space) = Model::load(filter, config_path, args.node.as_deref(), &args.params)?;
     let theta0 = space.start();
-    let stats = |theta: &[f64], recs: &[Record]| -> Result<InnovationStats> {
-        let c = space
-            .rl_config(theta)
-            .ok_or_else(|| anyhow::anyhow!("internal: no rl configuration"))?;
-        innovation_stats(c, kind, &tfs, recs)
-    };
+    let stats = |theta: &[f64], recs: &[Record]| model.stats(&space, theta, &tfs, recs);
     let base = stats(&theta0, &train)?;
     if base.updates == 0 {
         bail!(
@@ -147,10 +137,6 @@ pub fn run(args: &Args, input: &Path) -> Result<()> {
         ("validation", "default", stats(&theta0, &valid)?),
         ("validation", "tuned", stats(&found.theta, &valid)?),
     ];
-    let tuned = space
-        .rl_config(&found.theta)
-        .ok_or_else(|| anyhow::anyhow!("internal: no rl configuration"))?;
-    let original = std::fs::read_to_string(config_path)?;
     let note = format!(
         "reckon tune {} --objective innovations --filter {filter}: innovation NLL {:.4} -> {:.4} \
          (training), {:.4} -> {:.4} (validation)",
@@ -160,7 +146,13 @@ pub fn run(args: &Args, input: &Path) -> Result<()> {
         results[2].2.mean_nll().unwrap_or(f64::NAN),
         results[3].2.mean_nll().unwrap_or(f64::NAN),
     );
-    let text = write::edit_rl_yaml(&original, args.node.as_deref(), &tuned, &note)?;
+    let text = model.tuned_text(
+        &space,
+        &found.theta,
+        config_path,
+        args.node.as_deref(),
+        &note,
+    )?;
     write_output(outputs, &args.output, &text)?;
     let values = space.values(&found.theta);
     if args.json {
@@ -200,7 +192,10 @@ pub fn run(args: &Args, input: &Path) -> Result<()> {
         crate::stdout::println(&row(&format!("{set}, {which}"), s))?;
     }
     for (k, v) in &values {
-        eprintln!("  {k} = {v:.4e} (scale of the input's process noise)");
+        match model {
+            Model::Rl(_) => eprintln!("  {k} = {v:.4e} (scale of the input's process noise)"),
+            Model::Eskf => eprintln!("  {k} = {v:.4e}"),
+        }
     }
     eprintln!(
         "{} evaluations ({} iterations, {}) in {:.1} s; written to {}",
@@ -211,4 +206,113 @@ pub fn run(args: &Args, input: &Path) -> Result<()> {
         args.output.display()
     );
     Ok(())
+}
+
+/// The filter being tuned and how its innovations are scored.
+#[derive(Clone, Copy)]
+enum Model {
+    Rl(FilterKind),
+    Eskf,
+}
+
+impl Model {
+    /// The model and its parameter space (restricted to `params`) from the file at `path`.
+    fn load(
+        filter: FilterName,
+        path: &Path,
+        node: Option<&str>,
+        params: &[String],
+    ) -> Result<(Model, Space)> {
+        let kind = match filter {
+            FilterName::Ekf => FilterKind::Ekf,
+            FilterName::Ukf => FilterKind::Ukf,
+            FilterName::Eskf => {
+                if path.extension().is_some_and(|e| {
+                    e.eq_ignore_ascii_case("yaml") || e.eq_ignore_ascii_case("yml")
+                }) {
+                    bail!(
+                        "--config {}: --filter eskf takes an ESKF TOML, not robot_localization YAML",
+                        path.display()
+                    );
+                }
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("cannot read config {}", path.display()))?;
+                let cfg = EskfConfig::from_toml_str(&text)
+                    .map_err(|e| anyhow!("config {}: {e}", path.display()))?;
+                cfg.validate()
+                    .map_err(|e| anyhow!("config {}: {e}", path.display()))?;
+                return Ok((Model::Eskf, Space::eskf(cfg, params)?));
+            }
+        };
+        let (config, warnings) = load_config(path, node, kind)?;
+        for w in &warnings {
+            eprintln!("reckon tune: warning: {}: {w}", path.display());
+        }
+        Ok((Model::Rl(kind), Space::rl(config, params)?))
+    }
+
+    /// Innovation statistics of the filter at `theta` replayed over `records`.
+    fn stats(
+        self,
+        space: &Space,
+        theta: &[f64],
+        tfs: &[TransformStamped],
+        records: &[Record],
+    ) -> Result<InnovationStats> {
+        match self {
+            Model::Rl(kind) => {
+                let c = space
+                    .rl_config(theta)
+                    .ok_or_else(|| anyhow!("internal: no rl configuration"))?;
+                innovation_stats(c, kind, tfs, records)
+            }
+            Model::Eskf => {
+                let c = space
+                    .eskf_config(theta)
+                    .ok_or_else(|| anyhow!("internal: no ESKF configuration"))?;
+                let mut node = EskfNode::new(c);
+                for t in tfs {
+                    node.add_transform(t).map_err(|e| anyhow!("--tf: {e}"))?;
+                }
+                for r in records {
+                    node.process(r);
+                }
+                let t = node.innovations();
+                Ok(InnovationStats {
+                    nll_sum: t.nll_sum,
+                    updates: t.updates,
+                    nis_sum: t.nis_sum,
+                    dims: t.dims,
+                    singular: 0,
+                })
+            }
+        }
+    }
+
+    /// The tuned file: the input rl YAML with only its process noise changed, or the whole
+    /// ESKF TOML.
+    fn tuned_text(
+        self,
+        space: &Space,
+        theta: &[f64],
+        path: &Path,
+        node: Option<&str>,
+        note: &str,
+    ) -> Result<String> {
+        match self {
+            Model::Rl(_) => {
+                let tuned = space
+                    .rl_config(theta)
+                    .ok_or_else(|| anyhow!("internal: no rl configuration"))?;
+                let original = std::fs::read_to_string(path)?;
+                write::edit_rl_yaml(&original, node, &tuned, note)
+            }
+            Model::Eskf => {
+                let tuned = space
+                    .eskf_config(theta)
+                    .ok_or_else(|| anyhow!("internal: no ESKF configuration"))?;
+                write::eskf_toml_of(&tuned, note)
+            }
+        }
+    }
 }

@@ -117,10 +117,12 @@ impl Eskf {
         // P ← P − W Wᵀ, column by column.
         subtract_outer(self.p.as_mut_slice(), &w);
         self.inject_and_reset(&dx);
+        // ln det S = 2 Σ ln L_aa = −2 Σ ln (1/L_aa)
+        let ln_det = -2.0 * l_inv.iter().map(|v| v.ln()).sum::<f64>();
         if inflated {
-            Outcome::Inflated { nis }
+            Outcome::Inflated { nis, ln_det }
         } else {
-            Outcome::Applied { nis }
+            Outcome::Applied { nis, ln_det }
         }
     }
 

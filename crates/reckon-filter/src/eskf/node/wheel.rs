@@ -229,6 +229,7 @@ impl EskfNode {
                     let s_var = (c.h * f.p * c.h.transpose())[(0, 0)] + c.noise_var[0];
                     Outcome::Applied {
                         nis: c.r[0] * c.r[0] / s_var.max(1e-300),
+                        ln_det: s_var.max(1e-300).ln(),
                     }
                 };
                 if let Some(nis) = o.nis() {
