@@ -17,7 +17,7 @@ mod presets;
 mod resolve;
 mod rl_yaml;
 
-pub use presets::preset;
+pub use presets::{preset, preset_for};
 pub(crate) use rl_yaml::select_params;
 
 use crate::control::ControlParams;
@@ -80,10 +80,8 @@ pub enum ConfigError {
         why: String,
     },
     /// A preset name that does not exist.
-    #[error(
-        "unknown sensor set '{0}' (expected wheel, wheel+gyro, wheel+imu or imu, optionally +gnss)"
-    )]
-    UnknownPreset(String),
+    #[error("{0}")]
+    UnknownPreset(#[from] crate::sensor_set::SensorSetError),
 }
 
 fn bad(key: &str, value: &Value, why: impl Into<String>) -> ConfigError {

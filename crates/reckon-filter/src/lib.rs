@@ -10,6 +10,7 @@
 //!   [`fast`] (auto-vectorised): their kernels; [`dense_ekf`]: the textbook dense EKF of the
 //!   same model, the benchmarks' speed baseline.
 //! - [`config`]: typed [`FilterConfig`] from rl YAML (ROS 1 / ROS 2) or reckon TOML, presets.
+//! - [`sensor_set`]: the sensor sets (`wheel+gyro+gnss` …), one parser for every filter.
 //! - [`frames`]: static transforms and lookups.
 //! - [`prepare`]: turning messages into measurements (frames, masks, IMU pipeline, gravity).
 //! - [`synthetic`]: the standard synthetic stream (benchmarks, numerics tests).
@@ -38,6 +39,7 @@ pub mod model;
 pub mod navsat;
 pub mod node;
 pub mod prepare;
+pub mod sensor_set;
 mod simd;
 pub mod state;
 pub mod synthetic;
@@ -45,7 +47,8 @@ pub mod synthetic;
 mod test_support;
 pub mod ukf;
 
-pub use config::{ConfigError, FilterConfig, SensorConfig, SensorKind, preset};
+pub use config::{ConfigError, FilterConfig, SensorConfig, SensorKind, preset, preset_for};
 pub use filter::{Filter, FilterKind};
 pub use node::{InputCounts, Node};
+pub use sensor_set::{DeadReckoning, SensorSet, SensorSetError};
 pub use state::{Estimate, StateCovariance, StateVector};

@@ -15,8 +15,8 @@ use reckon_filter::{Estimate, FilterConfig, FilterKind, Node};
 
 use crate::setup::FileConfig;
 
-/// The filters a study can run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+/// The filters a study can run (`--filter`, `--filters`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, clap::ValueEnum)]
 pub enum FilterName {
     Ekf,
     Ukf,

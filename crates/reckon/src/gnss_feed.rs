@@ -332,7 +332,7 @@ pub fn build_feed(
         ));
     }
     let preset_gps = reckon_core::msg::topics::GPS;
-    let preset_has_gnss = args.sensors.as_deref().is_some_and(|s| s.contains("+gnss"));
+    let preset_has_gnss = args.sensors.is_some_and(|s| s.gnss);
     let Some(topic) = args.gnss_topic.clone() else {
         // outages apply to the configured GNSS input, if any
         let gnss_topic = if preset_has_gnss {

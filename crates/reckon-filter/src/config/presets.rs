@@ -1,6 +1,7 @@
 //! The programmatic presets for recordings made by `reckon simulate`.
 
 use super::{ConfigError, FilterConfig, SensorConfig, SensorKind};
+use crate::sensor_set::{DeadReckoning, SensorSet};
 use crate::state::*;
 
 /// Filter settings for recordings made by `reckon simulate` (DESIGN §5), by sensor-set name.
@@ -16,11 +17,11 @@ use crate::state::*;
 /// Masks are in the sensor frame (the IMU's `imu_link`; the recording's `/tf_static` gives
 /// `base_link → imu_link`). Everything else is rl's defaults (30 Hz, default Q, P₀ = 1e-9·I).
 pub fn preset(sensors: &str) -> Result<FilterConfig, ConfigError> {
-    let name = sensors.trim().to_ascii_lowercase();
-    let (base, gnss) = match name.strip_suffix("+gnss") {
-        Some(b) => (b, true),
-        None => (name.as_str(), false),
-    };
+    Ok(preset_for(sensors.parse()?))
+}
+
+/// [`preset`] for a parsed set.
+pub fn preset_for(set: SensorSet) -> FilterConfig {
     let mut c = FilterConfig::default();
     let wheel = || {
         let m = mask_from_names(["vx", "vy", "vz", "vyaw"]).unwrap_or([false; STATE_SIZE]);
@@ -33,12 +34,12 @@ pub fn preset(sensors: &str) -> Result<FilterConfig, ConfigError> {
         s.remove_gravitational_acceleration = true;
         s
     };
-    match base {
-        "wheel" => {
+    match set.dead_reckoning {
+        DeadReckoning::Wheel => {
             c.two_d_mode = true;
             c.sensors.push(wheel());
         }
-        "wheel+gyro" => {
+        DeadReckoning::WheelGyro => {
             c.two_d_mode = true;
             c.sensors.push(wheel());
             let m = mask_from_names(["vyaw"]).unwrap_or([false; STATE_SIZE]);
@@ -49,14 +50,13 @@ pub fn preset(sensors: &str) -> Result<FilterConfig, ConfigError> {
                 m,
             ));
         }
-        "wheel+imu" => {
+        DeadReckoning::WheelImu => {
             c.sensors.push(wheel());
             c.sensors.push(full_imu());
         }
-        "imu" => c.sensors.push(full_imu()),
-        _ => return Err(ConfigError::UnknownPreset(sensors.to_string())),
+        DeadReckoning::Imu => c.sensors.push(full_imu()),
     }
-    if gnss {
+    if set.gnss {
         let names: &[&str] = if c.two_d_mode {
             &["x", "y"]
         } else {
@@ -75,5 +75,5 @@ pub fn preset(sensors: &str) -> Result<FilterConfig, ConfigError> {
             m,
         ));
     }
-    Ok(c)
+    c
 }

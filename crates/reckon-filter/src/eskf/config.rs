@@ -30,6 +30,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::filter::{CalibrationMask, Geometry, ProcessNoise, Propagation, WheelScaleMode};
+use crate::sensor_set::SensorSet;
 
 /// Configuration errors (messages name the key and the value).
 #[derive(Debug, thiserror::Error)]
@@ -42,10 +43,8 @@ pub enum ConfigError {
         value: String,
         why: &'static str,
     },
-    #[error(
-        "ESKF config: unknown sensor set `{0}` (use wheel, wheel+gyro, wheel+imu, imu, optionally +gnss)"
-    )]
-    SensorSet(String),
+    #[error("ESKF config: {0}")]
+    SensorSet(#[from] crate::sensor_set::SensorSetError),
     #[error("ESKF config: key `frames.transforms`: {0}")]
     Transform(String),
 }
@@ -60,6 +59,45 @@ pub enum WheelSource {
     JointStates,
     /// No wheels.
     Off,
+}
+
+impl WheelSource {
+    /// Every source, with the name the TOML and the command line use.
+    pub const NAMED: [(WheelSource, &'static str); 3] = [
+        (WheelSource::Odometry, "odometry"),
+        (WheelSource::JointStates, "joint-states"),
+        (WheelSource::Off, "off"),
+    ];
+}
+
+impl std::str::FromStr for WheelSource {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        from_name(&Self::NAMED, s, "wheel source")
+    }
+}
+
+impl std::fmt::Display for WheelSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(name_of(&Self::NAMED, *self))
+    }
+}
+
+/// The value named `s` (trimmed, any case) in `named`, or an error listing the names.
+fn from_name<T: Copy>(named: &[(T, &'static str)], s: &str, what: &str) -> Result<T, String> {
+    let t = s.trim();
+    named
+        .iter()
+        .find(|(_, n)| n.eq_ignore_ascii_case(t))
+        .map(|(v, _)| *v)
+        .ok_or_else(|| {
+            let names: Vec<&str> = named.iter().map(|(_, n)| *n).collect();
+            format!("unknown {what} '{t}' (expected {})", names.join(", "))
+        })
+}
+
+fn name_of<T: Copy + PartialEq>(named: &[(T, &'static str)], v: T) -> &'static str {
+    named.iter().find(|(x, _)| *x == v).map_or("?", |(_, n)| *n)
 }
 
 /// Drive kinematics of the vehicle: what the wheels can tell.
@@ -97,6 +135,29 @@ pub enum ImuProfile {
     Cheap,
     Industrial,
     Tactical,
+}
+
+impl ImuProfile {
+    /// Every profile, with the name the TOML and the command line use.
+    pub const NAMED: [(ImuProfile, &'static str); 4] = [
+        (ImuProfile::Ideal, "ideal"),
+        (ImuProfile::Cheap, "cheap"),
+        (ImuProfile::Industrial, "industrial"),
+        (ImuProfile::Tactical, "tactical"),
+    ];
+}
+
+impl std::str::FromStr for ImuProfile {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        from_name(&Self::NAMED, s, "IMU profile")
+    }
+}
+
+impl std::fmt::Display for ImuProfile {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(name_of(&Self::NAMED, *self))
+    }
 }
 
 /// Resolved IMU noise numbers (Kalibr units).
@@ -659,41 +720,34 @@ impl EskfConfig {
         Ok(cfg)
     }
 
-    /// Defaults for a sensor-set name of the study (`wheel`, `wheel+gyro`, `wheel+imu`, `imu`,
-    /// each optionally `+gnss`) and an IMU profile.
+    /// Defaults for a sensor-set name of the study ([`SensorSet`]'s syntax) and an IMU
+    /// profile.
     pub fn for_sensor_set(set: &str, profile: ImuProfile) -> Result<Self, ConfigError> {
+        Ok(Self::for_set(set.parse()?, profile))
+    }
+
+    /// Defaults for a sensor set and an IMU profile.
+    pub fn for_set(set: SensorSet, profile: ImuProfile) -> Self {
         let mut cfg = EskfConfig::default();
         cfg.imu.profile = profile;
-        let mut s = SensorsConfig {
-            wheel: WheelSource::Off,
+        let full = set.has_full_imu();
+        cfg.sensors = SensorsConfig {
+            wheel: if set.has_wheel() {
+                WheelSource::Odometry
+            } else {
+                WheelSource::Off
+            },
             wheel_yaw_rate: true,
-            gyro: false,
-            accel: false,
-            orientation: false,
-            gnss: false,
+            gyro: set.has_gyro(),
+            accel: full,
+            orientation: full,
+            gnss: set.gnss,
             steering: false,
             gnss_until_s: None,
             gnss_sigma_m: 0.05,
             gnss_reject_nis: 1e4,
         };
-        for part in set.split('+') {
-            match part.trim() {
-                "wheel" => s.wheel = WheelSource::Odometry,
-                "gyro" => s.gyro = true,
-                "imu" => {
-                    s.gyro = true;
-                    s.accel = true;
-                    s.orientation = true;
-                }
-                "gnss" => s.gnss = true,
-                _ => return Err(ConfigError::SensorSet(set.to_string())),
-            }
-        }
-        if s.wheel == WheelSource::Off && !s.accel {
-            return Err(ConfigError::SensorSet(set.to_string()));
-        }
-        cfg.sensors = s;
-        Ok(cfg)
+        cfg
     }
 
     /// The propagation mode actually used.

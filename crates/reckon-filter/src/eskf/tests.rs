@@ -474,3 +474,32 @@ fn gate_inflates_and_rejects() {
     assert!(matches!(o, Outcome::Rejected { .. }));
     assert_eq!(f.x.p_in_world.x, 0.0);
 }
+
+/// The command-line names of the IMU profiles and wheel sources are the TOML's (serde's
+/// kebab-case) names, and parse back in any case.
+#[test]
+fn issue16_profile_and_wheel_source_names_match_the_toml() {
+    use super::config::{ImuProfile, WheelSource};
+    #[derive(serde::Deserialize)]
+    struct P {
+        p: ImuProfile,
+    }
+    #[derive(serde::Deserialize)]
+    struct W {
+        w: WheelSource,
+    }
+    for (v, n) in ImuProfile::NAMED {
+        let back: P = toml::from_str(&format!("p = \"{n}\"")).expect(n);
+        assert_eq!(back.p, v);
+        assert_eq!(v.to_string(), n);
+        assert_eq!(n.to_ascii_uppercase().parse::<ImuProfile>(), Ok(v));
+    }
+    for (v, n) in WheelSource::NAMED {
+        let back: W = toml::from_str(&format!("w = \"{n}\"")).expect(n);
+        assert_eq!(back.w, v);
+        assert_eq!(v.to_string(), n);
+        assert_eq!(format!(" {n} ").parse::<WheelSource>(), Ok(v));
+    }
+    let e = "gold".parse::<ImuProfile>().unwrap_err();
+    assert!(e.contains("'gold'") && e.contains("industrial"), "{e}");
+}

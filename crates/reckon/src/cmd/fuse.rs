@@ -4,6 +4,7 @@
 //! `reckon_io::open_recording`), feeds every record to a `reckon_filter::Node`, and writes the
 //! published estimates as `/odometry/filtered` (MCAP), CSV or a TUM trajectory while streaming.
 
+use crate::fusion::FilterName;
 use anyhow::{Context, bail};
 use nalgebra::Matrix6;
 use reckon_core::msg::{
@@ -31,17 +32,18 @@ pub struct Args {
     pub config: Option<PathBuf>,
     /// Instead of a config file: a sensor-set preset for reckon-simulated recordings
     /// (wheel, wheel+gyro, wheel+imu, imu, each optionally +gnss).
+    /// Parts in any order and case (`gyro+wheel` is `wheel+gyro`).
     #[arg(long, conflicts_with = "config")]
-    pub sensors: Option<String>,
+    pub sensors: Option<reckon_filter::SensorSet>,
     /// IMU grade the ESKF's noise model assumes with `--sensors` (ideal, cheap, industrial,
     /// tactical).
     #[arg(long, default_value = "industrial")]
-    pub imu_profile: String,
+    pub imu_profile: reckon_filter::eskf::ImuProfile,
     /// ESKF with `--sensors`: wheel data from the wheel-odometry twist (`odometry`) or the raw
     /// joint rates and steering angle on /joint_states (`joint-states`, which also lets the
     /// slip detector compare the drive axle with the free-rolling one).
     #[arg(long, default_value = "odometry")]
-    pub wheels: String,
+    pub wheels: reckon_filter::eskf::WheelSource,
     /// Ground-truth topic; when the recording has it, `--json` adds `metrics` (as `eval`).
     #[arg(long, default_value = reckon_core::msg::topics::TRUTH)]
     pub truth_topic: String,
@@ -50,8 +52,8 @@ pub struct Args {
     pub node: Option<String>,
     /// Filter: ekf, ukf (robot_localization compatible) or eskf (error-state filter with
     /// online calibration and slip detection).
-    #[arg(long, default_value = "ekf")]
-    pub filter: String,
+    #[arg(long, value_enum, default_value_t = FilterName::Ekf)]
+    pub filter: FilterName,
     /// Static transform "PARENT CHILD X Y Z ROLL PITCH YAW" (metres, radians), added to any
     /// /tf_static in the recording. Repeatable.
     #[arg(long = "tf", value_name = "\"PARENT CHILD X Y Z ROLL PITCH YAW\"")]
@@ -397,20 +399,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bail!("{}: no such file or folder", args.input.display());
     }
     let mut outputs = claim_outputs(&args)?;
-    if args.filter == "eskf" {
-        return super::fuse_eskf::run(&args, outputs);
-    }
-    if args.wheels != "odometry" {
+    let kind = match args.filter {
+        FilterName::Eskf => return super::fuse_eskf::run(&args, outputs),
+        FilterName::Ekf => FilterKind::Ekf,
+        FilterName::Ukf => FilterKind::Ukf,
+    };
+    if args.wheels != reckon_filter::eskf::WheelSource::Odometry {
         bail!(
             "--wheels {}: only the ESKF reads raw joint states; the {} fuses the wheel-odometry twist",
             args.wheels,
             args.filter
         );
     }
-    let kind: FilterKind = args
-        .filter
-        .parse()
-        .map_err(|e: String| anyhow::anyhow!("--filter: {e} (or eskf)"))?;
     let (mut config, mut warnings) = match (&args.config, &args.sensors) {
         (Some(path), _) => {
             let (c, w) = load_config(path, args.node.as_deref(), kind)?;
@@ -419,10 +419,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
             (c, w)
         }
-        (None, Some(set)) => (
-            reckon_filter::preset(set).map_err(|e| anyhow::anyhow!("--sensors {set}: {e}"))?,
-            Vec::new(),
-        ),
+        (None, Some(set)) => (reckon_filter::preset_for(*set), Vec::new()),
         (None, None) => bail!("give --config FILE or --sensors SET"),
     };
     let tfs = args

@@ -92,21 +92,11 @@ pub(crate) fn eskf_config(args: &Args) -> anyhow::Result<EskfConfig> {
             EskfConfig::from_toml_str(&text).map_err(|e| anyhow!("config {}: {e}", path.display()))
         }
         (None, Some(set)) => {
-            let profile = match args.imu_profile.as_str() {
-                "ideal" | "cheap" | "industrial" | "tactical" => {
-                    crate::fusion::eskf_profile(&args.imu_profile)
-                }
-                other => {
-                    bail!("--imu-profile '{other}': expected ideal, cheap, industrial or tactical")
-                }
-            };
-            let mut cfg = EskfConfig::for_sensor_set(set, profile)
-                .map_err(|e| anyhow!("--sensors {set}: {e}"))?;
+            let mut cfg = EskfConfig::for_set(*set, args.imu_profile);
             if cfg.sensors.wheel != WheelSource::Off {
-                cfg.sensors.wheel = match args.wheels.as_str() {
-                    "odometry" => WheelSource::Odometry,
-                    "joint-states" => WheelSource::JointStates,
-                    other => bail!("--wheels '{other}': expected odometry or joint-states"),
+                cfg.sensors.wheel = match args.wheels {
+                    WheelSource::Off => bail!("--wheels off: the set {set} has wheels"),
+                    w => w,
                 };
             }
             Ok(cfg)

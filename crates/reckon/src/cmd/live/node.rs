@@ -22,6 +22,7 @@ use super::core::Core;
 use super::metrics::{Latency, process_cpu_s};
 use super::{Input, clock_reader, drain_clock, join, to_record};
 use crate::cmd::fuse::{self, estimate_to_odometry, load_config, parse_tf, topic_map};
+use crate::fusion::FilterName;
 use anyhow::{Context, anyhow, bail};
 use nalgebra::{Isometry3, Translation3};
 use reckon_core::msg::{Message, Record, TransformStamped};
@@ -46,19 +47,19 @@ pub struct Args {
     /// Instead of a config file: a sensor-set preset (wheel, wheel+gyro, wheel+imu, imu,
     /// each optionally +gnss), as `fuse --sensors`.
     #[arg(long, conflicts_with = "config")]
-    pub sensors: Option<String>,
+    pub sensors: Option<reckon_filter::SensorSet>,
     /// IMU grade the ESKF assumes with `--sensors` (ideal, cheap, industrial, tactical).
     #[arg(long, default_value = "industrial")]
-    pub imu_profile: String,
+    pub imu_profile: reckon_filter::eskf::ImuProfile,
     /// ESKF with `--sensors`: wheel data from `odometry` or `joint-states`.
     #[arg(long, default_value = "odometry")]
-    pub wheels: String,
+    pub wheels: WheelSource,
     /// ROS 2 node whose parameters to use when the YAML file holds several.
     #[arg(long)]
     pub node: Option<String>,
     /// Filter: ekf, ukf or eskf.
-    #[arg(long, default_value = "ekf")]
-    pub filter: String,
+    #[arg(long, value_enum, default_value_t = FilterName::Ekf)]
+    pub filter: FilterName,
     /// Static transform "PARENT CHILD X Y Z ROLL PITCH YAW", added to /tf_static. Repeatable.
     #[arg(long = "tf", value_name = "\"PARENT CHILD X Y Z ROLL PITCH YAW\"")]
     pub tf: Vec<String>,
@@ -96,12 +97,12 @@ fn fuse_args(a: &Args) -> fuse::Args {
     fuse::Args {
         input: PathBuf::new(),
         config: a.config.clone(),
-        sensors: a.sensors.clone(),
-        imu_profile: a.imu_profile.clone(),
-        wheels: a.wheels.clone(),
+        sensors: a.sensors,
+        imu_profile: a.imu_profile,
+        wheels: a.wheels,
         truth_topic: String::new(),
         node: a.node.clone(),
-        filter: a.filter.clone(),
+        filter: a.filter,
         tf: a.tf.clone(),
         remap: a.remap.clone(),
         // live GNSS goes through the configured topics (no navsat_transform node, no outages)
@@ -139,7 +140,7 @@ fn yaml_use_sim_time(text: &str, node: Option<&str>) -> bool {
 }
 
 fn build(a: &Args) -> anyhow::Result<Built> {
-    if a.filter == "eskf" {
+    if a.filter == FilterName::Eskf {
         if !a.tf.is_empty() {
             bail!("--tf is not used by the ESKF: it reads base_link → imu_link from /tf_static");
         }
@@ -166,16 +167,17 @@ fn build(a: &Args) -> anyhow::Result<Built> {
             eskf: true,
         });
     }
-    if a.wheels != "odometry" {
+    if a.wheels != WheelSource::Odometry {
         bail!(
             "--wheels {}: only the ESKF reads raw joint states",
             a.wheels
         );
     }
-    let kind: FilterKind = a
-        .filter
-        .parse()
-        .map_err(|e: String| anyhow!("--filter: {e} (or eskf)"))?;
+    let kind = if a.filter == FilterName::Ukf {
+        FilterKind::Ukf
+    } else {
+        FilterKind::Ekf
+    };
     let (config, sim_in_file) = match (&a.config, &a.sensors) {
         (Some(path), _) => {
             let (c, w) = load_config(path, a.node.as_deref(), kind)?;
@@ -186,10 +188,7 @@ fn build(a: &Args) -> anyhow::Result<Built> {
                 .with_context(|| format!("cannot read config {}", path.display()))?;
             (c, yaml_use_sim_time(&text, a.node.as_deref()))
         }
-        (None, Some(set)) => (
-            reckon_filter::preset(set).map_err(|e| anyhow!("--sensors {set}: {e}"))?,
-            false,
-        ),
+        (None, Some(set)) => (reckon_filter::preset_for(*set), false),
         (None, None) => bail!("give --config FILE or --sensors SET"),
     };
     let tfs =
@@ -494,7 +493,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut last_estimate: Option<Estimate> = None;
     eprintln!(
         "reckon node: {} on {} input topics{}; publishing {}odometry/filtered at {} Hz (Ctrl-C stops)",
-        if eskf { "eskf" } else { a.filter.as_str() },
+        a.filter.to_string(),
         wanted.len(),
         if sim { ", following /clock" } else { "" },
         a.namespace.trim_end_matches('/').to_string() + "/",
@@ -586,7 +585,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let lat = latency.summary();
     let summary = serde_json::json!({
-        "filter": if eskf { "eskf" } else { a.filter.as_str() },
+        "filter": a.filter.to_string(),
         "received": received,
         "estimates": estimates,
         "inputs": ins,
