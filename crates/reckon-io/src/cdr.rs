@@ -19,6 +19,10 @@
 //! nanoseconds and (`sec`, `nanosec`) with floor division, so negative stamps keep
 //! `0 ≤ nanosec < 10⁹` as ROS requires.
 //!
+//! The field order of each message is decoded once, in [`crate::decode`], for every wire
+//! format; this module owns the CDR side: [`CdrReader`] implements [`Wire`] (alignment,
+//! byte order, length limits, the `nanosec < 10⁹` check, trailing bytes).
+//!
 //! Decoding never panics: a short or malformed buffer gives a [`CdrError`] with the byte offset
 //! (counted from the start of the whole payload, header included). Non-finite floats are passed
 //! through unchanged; consumers decide what to skip.
@@ -28,11 +32,10 @@
 //! `MSG: pkg/Type`. The definitions are written from the ROS 2 interface definitions (field
 //! types, names, order, constants and defaults), without their comments.
 
+use crate::decode::Wire;
 use nalgebra::{Matrix3, Matrix6, Quaternion, Vector3};
 use reckon_core::msg::{
-    Header, Imu, JointState, Message, NavSatFix, Odometry, Pose, PoseStamped, PoseWithCovariance,
-    PoseWithCovarianceStamped, TransformStamped, Twist, TwistStamped, TwistWithCovariance,
-    TwistWithCovarianceStamped,
+    Header, Message, Pose, PoseWithCovariance, TransformStamped, Twist, TwistWithCovariance,
 };
 
 /// The encapsulation header of a little-endian CDR payload.
@@ -469,71 +472,52 @@ impl<'a> CdrReader<'a> {
         }
         Ok(v)
     }
+}
 
-    fn header(&mut self) -> Result<Header, CdrError> {
+impl Wire for CdrReader<'_> {
+    type Error = CdrError;
+
+    fn u8(&mut self, _field: &'static str) -> Result<u8, CdrError> {
+        CdrReader::u8(self)
+    }
+    fn i8(&mut self, _field: &'static str) -> Result<i8, CdrError> {
+        CdrReader::i8(self)
+    }
+    fn u16(&mut self, _field: &'static str) -> Result<u16, CdrError> {
+        CdrReader::u16(self)
+    }
+    fn f64(&mut self, _field: &'static str) -> Result<f64, CdrError> {
+        CdrReader::f64(self)
+    }
+    fn string(&mut self, _field: &'static str) -> Result<String, CdrError> {
+        CdrReader::string(self)
+    }
+    fn seq_len(&mut self, field: &'static str, min_elem: usize) -> Result<usize, CdrError> {
+        self.len(field, min_elem)
+    }
+    /// `builtin_interfaces/Time`: `int32 sec`, `uint32 nanosec` below 10⁹.
+    fn stamp(&mut self, field: &'static str) -> Result<i64, CdrError> {
         let sec = self.i32()?;
         let nanosec = self.u32()?;
         if nanosec >= 1_000_000_000 {
             // ROS requires 0 ≤ nanosec < 10⁹; accepting more would give stamps (past
             // 2038 near i32::MAX) that no Time can hold when written back
             return Err(self.err(format!(
-                "header.stamp.nanosec {nanosec}: must be below 10⁹ (builtin_interfaces/Time)"
+                "{field}.nanosec {nanosec}: must be below 10⁹ (builtin_interfaces/Time)"
             )));
         }
-        let frame_id = self.string()?;
-        Ok(Header {
-            stamp_ns: join_stamp(sec, nanosec),
-            frame_id,
-        })
+        Ok(join_stamp(sec, nanosec))
     }
-    fn vec3(&mut self) -> Result<Vector3<f64>, CdrError> {
-        Ok(Vector3::new(self.f64()?, self.f64()?, self.f64()?))
-    }
-    fn quat(&mut self) -> Result<Quaternion<f64>, CdrError> {
-        let (x, y, z, w) = (self.f64()?, self.f64()?, self.f64()?, self.f64()?);
-        Ok(Quaternion::new(w, x, y, z))
-    }
-    fn mat3(&mut self) -> Result<Matrix3<f64>, CdrError> {
-        let mut m = Matrix3::zeros();
-        for i in 0..3 {
-            for j in 0..3 {
-                m[(i, j)] = self.f64()?;
-            }
+    /// Trailing bytes after the last field are accepted (DDS may pad to a multiple of 4), but
+    /// more than 8 mean the payload is not of this type.
+    fn finish(&mut self, type_name: &str) -> Result<(), CdrError> {
+        if self.remaining() > 8 {
+            return Err(self.err(format!(
+                "{} bytes left after the last field of {type_name}: the payload is not this type",
+                self.remaining(),
+            )));
         }
-        Ok(m)
-    }
-    fn mat6(&mut self) -> Result<Matrix6<f64>, CdrError> {
-        let mut m = Matrix6::zeros();
-        for i in 0..6 {
-            for j in 0..6 {
-                m[(i, j)] = self.f64()?;
-            }
-        }
-        Ok(m)
-    }
-    fn pose(&mut self) -> Result<Pose, CdrError> {
-        Ok(Pose {
-            position: self.vec3()?,
-            orientation: self.quat()?,
-        })
-    }
-    fn twist(&mut self) -> Result<Twist, CdrError> {
-        Ok(Twist {
-            linear: self.vec3()?,
-            angular: self.vec3()?,
-        })
-    }
-    fn pose_cov(&mut self) -> Result<PoseWithCovariance, CdrError> {
-        Ok(PoseWithCovariance {
-            pose: self.pose()?,
-            covariance: self.mat6()?,
-        })
-    }
-    fn twist_cov(&mut self) -> Result<TwistWithCovariance, CdrError> {
-        Ok(TwistWithCovariance {
-            twist: self.twist()?,
-            covariance: self.mat6()?,
-        })
+        Ok(())
     }
 }
 
@@ -629,83 +613,7 @@ impl MsgKind {
 /// than 8 trailing bytes mean the payload is not of this type and are an error.
 pub fn decode(kind: MsgKind, data: &[u8]) -> Result<Message, CdrError> {
     let mut r = CdrReader::new(data)?;
-    let msg = match kind {
-        MsgKind::Imu => Message::Imu(Imu {
-            header: r.header()?,
-            orientation: r.quat()?,
-            orientation_covariance: r.mat3()?,
-            angular_velocity: r.vec3()?,
-            angular_velocity_covariance: r.mat3()?,
-            linear_acceleration: r.vec3()?,
-            linear_acceleration_covariance: r.mat3()?,
-        }),
-        MsgKind::Odometry => Message::Odometry(Odometry {
-            header: r.header()?,
-            child_frame_id: r.string()?,
-            pose: r.pose_cov()?,
-            twist: r.twist_cov()?,
-        }),
-        MsgKind::JointState => Message::JointState(JointState {
-            header: r.header()?,
-            name: r.string_seq()?,
-            position: r.f64_seq()?,
-            velocity: r.f64_seq()?,
-            effort: r.f64_seq()?,
-        }),
-        MsgKind::Twist => Message::Twist(r.twist()?),
-        MsgKind::TwistStamped => Message::TwistStamped(TwistStamped {
-            header: r.header()?,
-            twist: r.twist()?,
-        }),
-        MsgKind::TwistWithCovarianceStamped => {
-            Message::TwistWithCovarianceStamped(TwistWithCovarianceStamped {
-                header: r.header()?,
-                twist: r.twist_cov()?,
-            })
-        }
-        MsgKind::PoseWithCovarianceStamped => {
-            Message::PoseWithCovarianceStamped(PoseWithCovarianceStamped {
-                header: r.header()?,
-                pose: r.pose_cov()?,
-            })
-        }
-        MsgKind::PoseStamped => Message::PoseStamped(PoseStamped {
-            header: r.header()?,
-            pose: r.pose()?,
-        }),
-        MsgKind::NavSatFix => Message::NavSatFix(NavSatFix {
-            header: r.header()?,
-            status: r.i8()?,
-            service: r.u16()?,
-            latitude: r.f64()?,
-            longitude: r.f64()?,
-            altitude: r.f64()?,
-            position_covariance: r.mat3()?,
-            position_covariance_type: r.u8()?,
-        }),
-        MsgKind::Tf => {
-            // Each TransformStamped is at least 4+4+4+4+7·8 bytes.
-            let n = r.len("transforms[]", 72)?;
-            let mut v = Vec::with_capacity(n);
-            for _ in 0..n {
-                v.push(TransformStamped {
-                    header: r.header()?,
-                    child_frame_id: r.string()?,
-                    translation: r.vec3()?,
-                    rotation: r.quat()?,
-                });
-            }
-            Message::Tf(v)
-        }
-    };
-    if r.remaining() > 8 {
-        return Err(r.err(format!(
-            "{} bytes left after the last field of {}: the payload is not this type",
-            r.remaining(),
-            kind.ros2_type()
-        )));
-    }
-    Ok(msg)
+    crate::decode::message(&mut r, kind, kind.ros2_type())
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1044,6 +952,7 @@ mod tests {
 mod proptests {
     use super::*;
     use proptest::prelude::*;
+    use reckon_core::msg::{JointState, Odometry};
 
     fn any_f64() -> impl Strategy<Value = f64> {
         prop_oneof![

@@ -5,6 +5,8 @@
 //!   [`reckon_core::Record`]s in log-time order, topic selection and remapping.
 //! - [`mcap_io`]: MCAP reader and writer (profile `ros2`, `ros2msg` schemas, CDR payloads).
 //! - [`cdr`]: ROS 2 CDR encoding and decoding of the message types in [`reckon_core::msg`].
+//! - [`decode`]: the message decoders, written once over the [`decode::Wire`] primitives that
+//!   CDR and the ROS 1 serialisation implement.
 //! - [`ros2bag`]: ROS 2 `.db3` files and bag folders (`metadata.yaml`).
 //! - [`csv_io`]: CSV folders (layout documented there), CSV and TUM writers.
 //! - [`ros1bag`]: ROS 1 `.bag` reader (chunked, compressed) decoding to [`reckon_core::Record`].
@@ -15,6 +17,7 @@
 pub mod atomic;
 pub mod cdr;
 pub mod csv_io;
+pub mod decode;
 pub mod error;
 pub mod fixtures;
 pub mod info;

@@ -298,40 +298,44 @@ impl RecordSource for Ros1Source {
     }
 }
 
-/// Checks a ROS 1 bag's header record before the `rosbag` crate sees the file: that crate
-/// slices the file at the header's `index_pos` without checking it, and panics on a truncated
-/// or unindexed bag. Returns an error naming the file and the position instead.
+/// Checks a ROS 1 bag's header record before its records are read: that the header's
+/// `index_pos` points past the header and inside the file (a truncated or unindexed bag is
+/// refused here, with an error naming the file and the position).
 pub fn check_ros1_header(path: &Path) -> Result<(), IoError> {
-    let err = |what: String| IoError::Format {
-        path: path.to_path_buf(),
-        what,
-    };
-    let mut f = std::fs::File::open(path).map_err(|source| IoError::Io {
+    let io_err = |source| IoError::Io {
         path: path.to_path_buf(),
         source,
-    })?;
-    let file_len = f
-        .metadata()
-        .map_err(|source| IoError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?
-        .len();
+    };
+    let mut f = std::fs::File::open(path).map_err(io_err)?;
+    let file_len = f.metadata().map_err(io_err)?.len();
+    let head = read_ros1_head(&mut f).map_err(io_err)?;
+    check_ros1_head(path, &head, file_len)
+}
+
+/// The first bytes of a ROS 1 bag that [`check_ros1_head`] needs (fewer if the file is
+/// shorter).
+pub(crate) fn read_ros1_head(f: &mut impl Read) -> std::io::Result<Vec<u8>> {
     let mut head = vec![0u8; 4096 + 64];
     let mut n = 0;
     while n < head.len() {
         match f.read(&mut head[n..]) {
             Ok(0) => break,
             Ok(k) => n += k,
-            Err(source) => {
-                return Err(IoError::Io {
-                    path: path.to_path_buf(),
-                    source,
-                });
-            }
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
         }
     }
-    let head = &head[..n];
+    head.truncate(n);
+    Ok(head)
+}
+
+/// [`check_ros1_header`] on the bag's first bytes `head` (from [`read_ros1_head`]) and its
+/// length `file_len`; `path` names the bag in errors.
+pub(crate) fn check_ros1_head(path: &Path, head: &[u8], file_len: u64) -> Result<(), IoError> {
+    let err = |what: String| IoError::Format {
+        path: path.to_path_buf(),
+        what,
+    };
     let u32_at = |at: usize| -> Option<u32> {
         head.get(at..at + 4)
             .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))

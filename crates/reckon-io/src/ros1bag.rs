@@ -1,26 +1,31 @@
 //! ROS 1 `.bag` reader (format 2.0; chunks uncompressed, bz2 or lz4) decoding to
 //! [`reckon_core::Record`]s.
 //!
-//! The container is parsed by the `rosbag` crate (memory-mapped); message payloads are decoded
-//! here by hand from the ROS 1 serialisation (little-endian, strings and variable arrays prefixed
-//! by a `u32` length, `time` = `u32` sec + `u32` nsec, fixed arrays without prefix).
+//! This module owns reading a bag: [`BagReader`] over a file ([`open`]), bytes in memory
+//! ([`BagReader::from_bytes`]) or any `Read + Seek` ([`BagReader::from_reader`]). The
+//! container's records are parsed in [`container`]; message payloads are decoded by the shared
+//! decoders of [`crate::decode`] over the ROS 1 serialisation in [`wire`] (little-endian,
+//! strings and variable arrays prefixed by a `u32` length, `time` = `u32` sec + `u32` nsec,
+//! fixed arrays without prefix), with errors ([`Ros1Error`]) naming the byte and the field.
 //!
 //! Records come out in log-time (bag record time) order while streaming: only the chunks whose
-//! time ranges overlap are held decoded at once, so memory does not grow with the bag's length.
-//! Message types reckon does not understand are skipped (they still appear in
-//! [`BagReader::topics`]).
+//! time ranges overlap are held decoded at once, and chunks are read one at a time, so memory
+//! does not grow with the bag's length. Message types reckon does not understand are skipped
+//! (they still appear in [`BagReader::topics`]).
+
+pub mod container;
+pub mod wire;
+
+pub use wire::{Ros1Error, Ros1Reader, decode, ros1_kind};
 
 use crate::error::IoError;
-use nalgebra::{Matrix3, Matrix6, Quaternion, Vector3};
-use reckon_core::msg::{
-    Header, Imu, JointState, Message, NavSatFix, Odometry, Pose, PoseStamped, PoseWithCovariance,
-    PoseWithCovarianceStamped, Record, TransformStamped, Twist, TwistStamped, TwistWithCovariance,
-    TwistWithCovarianceStamped,
-};
-use rosbag::{ChunkRecord, IndexRecord, MessageRecord, RosBag};
+use container::{BagError, Record as BagRecord};
+use reckon_core::msg::Record;
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap};
+use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 /// One connection (topic + type) of a bag.
 #[derive(Debug, Clone)]
@@ -29,10 +34,17 @@ struct Connection {
     ros_type: String,
 }
 
+/// What a [`BagReader`] reads from.
+trait Source: Read + Seek + Send {}
+impl<T: Read + Seek + Send> Source for T {}
+
 /// An open ROS 1 bag.
 pub struct BagReader {
     path: PathBuf,
-    bag: RosBag,
+    source: Mutex<Box<dyn Source>>,
+    /// The chunk section: `[chunks_start, index_pos)`.
+    chunks_start: u64,
+    index_pos: u64,
     connections: HashMap<u32, Connection>,
     /// Message count per connection id (from the chunk index).
     counts: HashMap<u32, u64>,
@@ -40,53 +52,103 @@ pub struct BagReader {
     chunk_starts: Vec<u64>,
 }
 
-/// Opens a ROS 1 bag and reads its index (connections, chunk time ranges, counts).
+/// Opens a ROS 1 bag file and reads its index (connections, chunk time ranges, counts).
 pub fn open(path: &Path) -> Result<BagReader, IoError> {
-    // The `rosbag` crate indexes into the header without bounds checks: a truncated or
-    // unindexed file must be refused before it gets there.
-    crate::recording::check_ros1_header(path)?;
-    let bag = RosBag::new(path).map_err(|source| IoError::Io {
+    let f = std::fs::File::open(path).map_err(|source| IoError::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    let fmt_err = |what: String| IoError::Format {
-        path: path.to_path_buf(),
-        what,
-    };
-    let mut connections = HashMap::new();
-    let mut counts: HashMap<u32, u64> = HashMap::new();
-    let mut chunks: Vec<(u64, u64)> = Vec::new();
-    for rec in bag.index_records() {
-        match rec.map_err(|e| fmt_err(format!("bad index record: {e}")))? {
-            IndexRecord::Connection(c) => {
-                connections.insert(
-                    c.id,
-                    Connection {
-                        topic: c.topic.to_string(),
-                        ros_type: c.tp.to_string(),
-                    },
-                );
-            }
-            IndexRecord::ChunkInfo(ci) => {
-                chunks.push((ci.chunk_pos, ci.start_time));
-                for e in ci.entries() {
-                    *counts.entry(e.conn_id).or_insert(0) += u64::from(e.count);
-                }
-            }
-            IndexRecord::IndexData(_) => {}
-        }
-    }
-    chunks.sort_unstable();
-    Ok(BagReader {
-        path: path.to_path_buf(),
-        bag,
-        connections,
-        counts,
-        chunk_starts: chunks.into_iter().map(|(_, s)| s).collect(),
-    })
+    BagReader::from_reader(path, std::io::BufReader::new(f))
 }
 
 impl BagReader {
+    /// A bag held in memory; `path` only names it in errors.
+    pub fn from_bytes(path: &Path, data: Vec<u8>) -> Result<BagReader, IoError> {
+        Self::from_reader(path, std::io::Cursor::new(data))
+    }
+
+    /// A bag read from `reader` (positioned anywhere; the bag starts at its byte 0); `path`
+    /// only names it in errors. Reads the header and the index section now, the chunks when
+    /// [`records`](Self::records) reaches them.
+    pub fn from_reader(
+        path: &Path,
+        mut reader: impl Read + Seek + Send + 'static,
+    ) -> Result<BagReader, IoError> {
+        let io_err = |source| IoError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let fmt_err = |what: String| IoError::Format {
+            path: path.to_path_buf(),
+            what,
+        };
+        let len = reader.seek(SeekFrom::End(0)).map_err(io_err)?;
+        reader.seek(SeekFrom::Start(0)).map_err(io_err)?;
+        let head = crate::recording::read_ros1_head(&mut reader).map_err(io_err)?;
+        // A truncated or unindexed bag is refused with a message saying so.
+        crate::recording::check_ros1_head(path, &head, len)?;
+        let (chunks_start, index_pos) = container::bag_header(&head)
+            .map_err(|e| fmt_err(format!("invalid or unsupported ROS 1 bag header: {e}")))?;
+        if chunks_start > index_pos || index_pos > len {
+            return Err(fmt_err(format!(
+                "ROS 1 bag header: index at byte {index_pos} is outside {chunks_start}..={len}"
+            )));
+        }
+        reader.seek(SeekFrom::Start(index_pos)).map_err(io_err)?;
+        let mut index = Vec::new();
+        Read::by_ref(&mut reader)
+            .take(len - index_pos)
+            .read_to_end(&mut index)
+            .map_err(io_err)?;
+        let mut connections = HashMap::new();
+        let mut counts: HashMap<u32, u64> = HashMap::new();
+        let mut chunks: Vec<(u64, u64)> = Vec::new();
+        let mut pos = 0;
+        while pos < index.len() {
+            let rec = container::next_record(&index, &mut pos)
+                .map_err(|e| fmt_err(format!("bad index record: {e}")))?;
+            match rec {
+                BagRecord::Connection { id, topic, tp } => {
+                    connections.insert(
+                        id,
+                        Connection {
+                            topic: topic.to_string(),
+                            ros_type: tp.to_string(),
+                        },
+                    );
+                }
+                BagRecord::ChunkInfo {
+                    chunk_pos,
+                    start_time,
+                    entries,
+                } => {
+                    chunks.push((chunk_pos, start_time));
+                    for (conn, count) in container::chunk_info_entries(entries) {
+                        *counts.entry(conn).or_insert(0) += u64::from(count);
+                    }
+                }
+                BagRecord::IndexData => {}
+                other => {
+                    let e = BagError::Unexpected {
+                        record: other.name(),
+                        place: "index section",
+                    };
+                    return Err(fmt_err(format!("bad index record: {e}")));
+                }
+            }
+        }
+        chunks.sort_unstable();
+        Ok(BagReader {
+            path: path.to_path_buf(),
+            source: Mutex::new(Box::new(reader)),
+            chunks_start,
+            index_pos,
+            connections,
+            counts,
+            chunk_starts: chunks.into_iter().map(|(_, s)| s).collect(),
+        })
+    }
+
     /// `(topic, ROS type, message count)` for every connection, sorted by topic.
     pub fn topics(&self) -> Vec<(String, String, u64)> {
         let mut by_topic: HashMap<(String, String), u64> = HashMap::new();
@@ -112,7 +174,7 @@ impl BagReader {
         }
         Records {
             reader: self,
-            chunks: self.bag.chunk_records(),
+            pos: self.chunks_start,
             chunk_index: 0,
             safe_before,
             heap: BinaryHeap::new(),
@@ -120,6 +182,53 @@ impl BagReader {
             msg_index: HashMap::new(),
             done: false,
             failed: false,
+        }
+    }
+
+    /// The record of the chunk section at `*pos` as (header, data) bytes; moves `*pos` past
+    /// it. Lengths running past the section are refused before anything is allocated.
+    fn read_section_record(&self, pos: &mut u64) -> Result<(Vec<u8>, Vec<u8>), IoError> {
+        let mut guard = self.source.lock().unwrap_or_else(|e| e.into_inner());
+        let src: &mut dyn Source = &mut **guard;
+        let io_err = |source| IoError::Io {
+            path: self.path.clone(),
+            source,
+        };
+        src.seek(SeekFrom::Start(*pos)).map_err(io_err)?;
+        let mut at = *pos;
+        let mut block = |src: &mut dyn Source, what: &'static str| -> Result<Vec<u8>, IoError> {
+            let left = self.index_pos.saturating_sub(at);
+            let trunc = |need| {
+                let e = BagError::Truncated { what, need, left };
+                self.format_err(format!("bad chunk record: {e}"))
+            };
+            if left < 4 {
+                return Err(trunc(4));
+            }
+            let mut n = [0u8; 4];
+            src.read_exact(&mut n).map_err(io_err)?;
+            let n = u64::from(u32::from_le_bytes(n));
+            if 4 + n > left {
+                return Err(trunc(4 + n));
+            }
+            let mut v = Vec::new();
+            (&mut *src).take(n).read_to_end(&mut v).map_err(io_err)?;
+            if v.len() as u64 != n {
+                return Err(trunc(4 + n));
+            }
+            at += 4 + n;
+            Ok(v)
+        };
+        let header = block(src, "record header")?;
+        let data = block(src, "record data")?;
+        *pos = at;
+        Ok((header, data))
+    }
+
+    fn format_err(&self, what: String) -> IoError {
+        IoError::Format {
+            path: self.path.clone(),
+            what,
         }
     }
 }
@@ -149,7 +258,8 @@ impl Ord for Pending {
 
 struct Records<'a> {
     reader: &'a BagReader,
-    chunks: rosbag::ChunkRecordsIterator<'a>,
+    /// The next record of the chunk section.
+    pos: u64,
     chunk_index: usize,
     safe_before: Vec<u64>,
     heap: BinaryHeap<Reverse<Pending>>,
@@ -161,54 +271,70 @@ struct Records<'a> {
 }
 
 impl Records<'_> {
-    fn format_err(&self, what: String) -> IoError {
-        IoError::Format {
-            path: self.reader.path.clone(),
-            what,
-        }
-    }
-
     /// Decodes the next chunk into the heap. Returns false when no chunk is left.
     fn load_chunk(&mut self) -> Result<bool, IoError> {
-        loop {
-            let Some(rec) = self.chunks.next() else {
-                return Ok(false);
-            };
-            let rec = rec.map_err(|e| self.format_err(format!("bad chunk record: {e}")))?;
-            let ChunkRecord::Chunk(chunk) = rec else {
-                continue;
+        let reader = self.reader;
+        let bad = |what: String| reader.format_err(what);
+        while self.pos < reader.index_pos {
+            let (header, data) = reader.read_section_record(&mut self.pos)?;
+            let rec = container::parse_record(&header, &data)
+                .map_err(|e| bad(format!("bad chunk record: {e}")))?;
+            let (compression, size, stored) = match rec {
+                BagRecord::Chunk {
+                    compression,
+                    size,
+                    data,
+                } => (compression, size, data),
+                BagRecord::IndexData => continue,
+                other => {
+                    let e = BagError::Unexpected {
+                        record: other.name(),
+                        place: "chunk section",
+                    };
+                    return Err(bad(format!("bad chunk record: {e}")));
+                }
             };
             self.chunk_index += 1;
-            for m in chunk.messages() {
-                let m = m.map_err(|e| {
-                    self.format_err(format!("chunk {}: bad record: {e}", self.chunk_index))
-                })?;
-                let MessageRecord::MessageData(d) = m else {
-                    continue;
+            let chunk = self.chunk_index;
+            let content = container::decompress(compression, stored, size)
+                .map_err(|e| bad(format!("bad chunk record: {e}")))?;
+            let mut at = 0;
+            while at < content.len() {
+                let m = container::next_record(&content, &mut at)
+                    .map_err(|e| bad(format!("chunk {chunk}: bad record: {e}")))?;
+                let (conn_id, time, payload) = match m {
+                    BagRecord::MessageData { conn, time, data } => (conn, time, data),
+                    BagRecord::Connection { .. } => continue,
+                    other => {
+                        let e = BagError::Unexpected {
+                            record: other.name(),
+                            place: "chunk payload",
+                        };
+                        return Err(bad(format!("chunk {chunk}: bad record: {e}")));
+                    }
                 };
-                let Some(conn) = self.reader.connections.get(&d.conn_id) else {
-                    return Err(self.format_err(format!(
-                        "chunk {}: message on unknown connection {}",
-                        self.chunk_index, d.conn_id
+                let Some(conn) = reader.connections.get(&conn_id) else {
+                    return Err(bad(format!(
+                        "chunk {chunk}: message on unknown connection {conn_id}"
                     )));
                 };
-                let idx = self.msg_index.entry(d.conn_id).or_insert(0);
+                let idx = self.msg_index.entry(conn_id).or_insert(0);
                 let index = *idx;
                 *idx += 1;
-                let decoded = decode(&conn.ros_type, d.data).map_err(|what| IoError::Decode {
-                    path: self.reader.path.clone(),
+                let decoded = decode(&conn.ros_type, payload).map_err(|e| IoError::Decode {
+                    path: reader.path.clone(),
                     topic: conn.topic.clone(),
                     index,
-                    what,
+                    what: e.to_string(),
                 })?;
                 if let Some(msg) = decoded {
                     let record = Record {
                         topic: conn.topic.clone(),
-                        log_time_ns: i64::try_from(d.time).unwrap_or(i64::MAX),
+                        log_time_ns: i64::try_from(time).unwrap_or(i64::MAX),
                         msg,
                     };
                     self.heap.push(Reverse(Pending {
-                        time: d.time,
+                        time,
                         seq: self.seq,
                         record,
                     }));
@@ -217,6 +343,7 @@ impl Records<'_> {
             }
             return Ok(true);
         }
+        Ok(false)
     }
 }
 
@@ -257,222 +384,11 @@ impl Iterator for Records<'_> {
     }
 }
 
-/// Little-endian ROS 1 deserialiser over one message payload.
-struct Reader<'a> {
-    data: &'a [u8],
-    pos: usize,
-}
-
-impl<'a> Reader<'a> {
-    fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
-        let end = self
-            .pos
-            .checked_add(n)
-            .filter(|&e| e <= self.data.len())
-            .ok_or_else(|| {
-                format!(
-                    "truncated at byte {} (needed {n} more, {} left)",
-                    self.pos,
-                    self.data.len() - self.pos
-                )
-            })?;
-        let s = &self.data[self.pos..end];
-        self.pos = end;
-        Ok(s)
-    }
-    fn u8(&mut self) -> Result<u8, String> {
-        Ok(self.take(1)?[0])
-    }
-    fn u16(&mut self) -> Result<u16, String> {
-        let b = self.take(2)?;
-        Ok(u16::from_le_bytes([b[0], b[1]]))
-    }
-    fn u32(&mut self) -> Result<u32, String> {
-        let b = self.take(4)?;
-        Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-    }
-    fn f64(&mut self) -> Result<f64, String> {
-        let b = self.take(8)?;
-        let mut a = [0u8; 8];
-        a.copy_from_slice(b);
-        Ok(f64::from_le_bytes(a))
-    }
-    fn string(&mut self) -> Result<String, String> {
-        let n = self.u32()? as usize;
-        let at = self.pos;
-        let b = self.take(n)?;
-        String::from_utf8(b.to_vec()).map_err(|_| format!("string at byte {at} is not UTF-8"))
-    }
-    fn time_ns(&mut self) -> Result<i64, String> {
-        let s = i64::from(self.u32()?);
-        let ns = self.u32()?;
-        Ok(reckon_core::time::sec_nsec_to_ns(s, ns))
-    }
-    fn header(&mut self) -> Result<Header, String> {
-        let _seq = self.u32()?;
-        let stamp_ns = self.time_ns()?;
-        let frame_id = self.string()?;
-        Ok(Header { stamp_ns, frame_id })
-    }
-    fn vec3(&mut self) -> Result<Vector3<f64>, String> {
-        Ok(Vector3::new(self.f64()?, self.f64()?, self.f64()?))
-    }
-    fn quat(&mut self) -> Result<Quaternion<f64>, String> {
-        let (x, y, z, w) = (self.f64()?, self.f64()?, self.f64()?, self.f64()?);
-        Ok(Quaternion::new(w, x, y, z))
-    }
-    fn mat3(&mut self) -> Result<Matrix3<f64>, String> {
-        let mut a = [0.0; 9];
-        for v in &mut a {
-            *v = self.f64()?;
-        }
-        Ok(Matrix3::from_row_slice(&a))
-    }
-    fn mat6(&mut self) -> Result<Matrix6<f64>, String> {
-        let mut a = [0.0; 36];
-        for v in &mut a {
-            *v = self.f64()?;
-        }
-        Ok(Matrix6::from_row_slice(&a))
-    }
-    fn f64_seq(&mut self) -> Result<Vec<f64>, String> {
-        let n = self.u32()? as usize;
-        if n.saturating_mul(8) > self.data.len() - self.pos {
-            return Err(format!(
-                "array length {n} at byte {} exceeds message",
-                self.pos
-            ));
-        }
-        (0..n).map(|_| self.f64()).collect()
-    }
-    fn pose(&mut self) -> Result<Pose, String> {
-        Ok(Pose {
-            position: self.vec3()?,
-            orientation: self.quat()?,
-        })
-    }
-    fn twist(&mut self) -> Result<Twist, String> {
-        Ok(Twist {
-            linear: self.vec3()?,
-            angular: self.vec3()?,
-        })
-    }
-    fn pose_cov(&mut self) -> Result<PoseWithCovariance, String> {
-        Ok(PoseWithCovariance {
-            pose: self.pose()?,
-            covariance: self.mat6()?,
-        })
-    }
-    fn twist_cov(&mut self) -> Result<TwistWithCovariance, String> {
-        Ok(TwistWithCovariance {
-            twist: self.twist()?,
-            covariance: self.mat6()?,
-        })
-    }
-}
-
-/// Decodes one payload of ROS 1 type `ros_type`; `Ok(None)` for types reckon does not read.
-fn decode(ros_type: &str, data: &[u8]) -> Result<Option<Message>, String> {
-    let mut r = Reader { data, pos: 0 };
-    let msg = match ros_type {
-        "nav_msgs/Odometry" => Message::Odometry(Odometry {
-            header: r.header()?,
-            child_frame_id: r.string()?,
-            pose: r.pose_cov()?,
-            twist: r.twist_cov()?,
-        }),
-        "sensor_msgs/Imu" => Message::Imu(Imu {
-            header: r.header()?,
-            orientation: r.quat()?,
-            orientation_covariance: r.mat3()?,
-            angular_velocity: r.vec3()?,
-            angular_velocity_covariance: r.mat3()?,
-            linear_acceleration: r.vec3()?,
-            linear_acceleration_covariance: r.mat3()?,
-        }),
-        "sensor_msgs/NavSatFix" => {
-            let header = r.header()?;
-            let status = r.u8()? as i8;
-            let service = r.u16()?;
-            Message::NavSatFix(NavSatFix {
-                header,
-                status,
-                service,
-                latitude: r.f64()?,
-                longitude: r.f64()?,
-                altitude: r.f64()?,
-                position_covariance: r.mat3()?,
-                position_covariance_type: r.u8()?,
-            })
-        }
-        "geometry_msgs/TwistWithCovarianceStamped" => {
-            Message::TwistWithCovarianceStamped(TwistWithCovarianceStamped {
-                header: r.header()?,
-                twist: r.twist_cov()?,
-            })
-        }
-        "geometry_msgs/PoseWithCovarianceStamped" => {
-            Message::PoseWithCovarianceStamped(PoseWithCovarianceStamped {
-                header: r.header()?,
-                pose: r.pose_cov()?,
-            })
-        }
-        "geometry_msgs/PoseStamped" => Message::PoseStamped(PoseStamped {
-            header: r.header()?,
-            pose: r.pose()?,
-        }),
-        "geometry_msgs/TwistStamped" => Message::TwistStamped(TwistStamped {
-            header: r.header()?,
-            twist: r.twist()?,
-        }),
-        "geometry_msgs/Twist" => Message::Twist(r.twist()?),
-        "sensor_msgs/JointState" => {
-            let header = r.header()?;
-            let n = r.u32()? as usize;
-            if n > data.len() {
-                return Err(format!("name array length {n} exceeds message"));
-            }
-            let name = (0..n).map(|_| r.string()).collect::<Result<Vec<_>, _>>()?;
-            Message::JointState(JointState {
-                header,
-                name,
-                position: r.f64_seq()?,
-                velocity: r.f64_seq()?,
-                effort: r.f64_seq()?,
-            })
-        }
-        "tf2_msgs/TFMessage" | "tf/tfMessage" => {
-            let n = r.u32()? as usize;
-            if n > data.len() {
-                return Err(format!("transform array length {n} exceeds message"));
-            }
-            let mut v = Vec::with_capacity(n);
-            for _ in 0..n {
-                v.push(TransformStamped {
-                    header: r.header()?,
-                    child_frame_id: r.string()?,
-                    translation: r.vec3()?,
-                    rotation: r.quat()?,
-                });
-            }
-            Message::Tf(v)
-        }
-        _ => return Ok(None),
-    };
-    if r.pos != data.len() {
-        return Err(format!(
-            "{ros_type}: {} trailing bytes after decoding {} of {}",
-            data.len() - r.pos,
-            r.pos,
-            data.len()
-        ));
-    }
-    Ok(Some(msg))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Vector3;
+    use reckon_core::msg::Message;
 
     fn push_u32(b: &mut Vec<u8>, v: u32) {
         b.extend_from_slice(&v.to_le_bytes());
@@ -532,7 +448,9 @@ mod tests {
         let mut b = Vec::new();
         push_header(&mut b, 1, 0, "x");
         let err = decode("sensor_msgs/Imu", &b).unwrap_err();
-        assert!(err.contains("truncated at byte"), "{err}");
+        // a typed error now (was a String containing "truncated at byte")
+        assert!(err.what.contains("truncated"), "{err}");
+        assert_eq!((err.offset, err.field.as_str()), (b.len(), "orientation"));
     }
 
     #[test]
@@ -544,7 +462,7 @@ mod tests {
         );
     }
 
-    fn data_dir() -> Option<PathBuf> {
+    pub(super) fn data_dir() -> Option<PathBuf> {
         let p = match std::env::var("RECKON_TEST_DATA") {
             Ok(d) => PathBuf::from(d),
             Err(_) => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
@@ -582,5 +500,277 @@ mod tests {
             }
         }
         assert_eq!((n_odom, n_imu), (3952, 11865));
+    }
+}
+
+/// The container parser against the `rosbag` crate (which reckon used before), on the Husky
+/// bag and on small bags built here (every compression), and on corrupt bags.
+#[cfg(test)]
+mod container_tests {
+    use super::*;
+    use std::io::Write;
+
+    fn field(name: &str, value: &[u8]) -> Vec<u8> {
+        let mut f = ((name.len() + 1 + value.len()) as u32)
+            .to_le_bytes()
+            .to_vec();
+        f.extend_from_slice(name.as_bytes());
+        f.push(b'=');
+        f.extend_from_slice(value);
+        f
+    }
+
+    fn record(fields: &[(&str, &[u8])], data: &[u8]) -> Vec<u8> {
+        let header: Vec<u8> = fields.iter().flat_map(|(n, v)| field(n, v)).collect();
+        let mut r = (header.len() as u32).to_le_bytes().to_vec();
+        r.extend(header);
+        r.extend_from_slice(&(data.len() as u32).to_le_bytes());
+        r.extend_from_slice(data);
+        r
+    }
+
+    fn time(ns: u64) -> [u8; 8] {
+        let mut t = [0u8; 8];
+        t[..4].copy_from_slice(&((ns / 1_000_000_000) as u32).to_le_bytes());
+        t[4..].copy_from_slice(&((ns % 1_000_000_000) as u32).to_le_bytes());
+        t
+    }
+
+    fn connection(id: u32, topic: &str, tp: &str) -> Vec<u8> {
+        let data: Vec<u8> = [
+            field("topic", topic.as_bytes()),
+            field("type", tp.as_bytes()),
+            field("md5sum", b"0123456789abcdef0123456789abcdef"),
+            field("message_definition", b"float64 x\n"),
+        ]
+        .concat();
+        record(
+            &[
+                ("op", &[7]),
+                ("conn", &id.to_le_bytes()),
+                ("topic", topic.as_bytes()),
+            ],
+            &data,
+        )
+    }
+
+    fn compress(compression: &str, data: &[u8]) -> Vec<u8> {
+        match compression {
+            "bz2" => {
+                let mut e = bzip2::write::BzEncoder::new(Vec::new(), bzip2::Compression::default());
+                e.write_all(data).unwrap();
+                e.finish().unwrap()
+            }
+            "lz4" => {
+                let mut e = lz4::EncoderBuilder::new().build(Vec::new()).unwrap();
+                e.write_all(data).unwrap();
+                let (v, r) = e.finish();
+                r.unwrap();
+                v
+            }
+            _ => data.to_vec(),
+        }
+    }
+
+    /// A bag with connections 0 (`/twist`, Twist), 1 (`/other`, an unknown type), messages
+    /// `(conn, time ns, payload)` two per chunk, in the given compression.
+    fn bag(compression: &str, msgs: &[(u32, u64, Vec<u8>)]) -> Vec<u8> {
+        let conns = [
+            connection(0, "/twist", "geometry_msgs/Twist"),
+            connection(1, "/other", "std_msgs/String"),
+        ];
+        let mut chunks = Vec::new();
+        let mut infos = Vec::new();
+        let bag_header = |index_pos: u64| {
+            let mut h = record(
+                &[
+                    ("op", &[3]),
+                    ("index_pos", &index_pos.to_le_bytes()),
+                    ("conn_count", &2u32.to_le_bytes()),
+                    (
+                        "chunk_count",
+                        &(msgs.len().div_ceil(2) as u32).to_le_bytes(),
+                    ),
+                ],
+                &[b' '; 100],
+            );
+            let mut b = container::MAGIC.to_vec();
+            b.append(&mut h);
+            b
+        };
+        let start = bag_header(0).len();
+        for group in msgs.chunks(2) {
+            let mut content: Vec<u8> = conns.concat();
+            for (conn, t, payload) in group {
+                content.extend(record(
+                    &[
+                        ("op", &[2]),
+                        ("conn", &conn.to_le_bytes()),
+                        ("time", &time(*t)),
+                    ],
+                    payload,
+                ));
+            }
+            let chunk_pos = (start + chunks.len()) as u64;
+            chunks.extend(record(
+                &[
+                    ("op", &[5]),
+                    ("compression", compression.as_bytes()),
+                    ("size", &(content.len() as u32).to_le_bytes()),
+                ],
+                &compress(compression, &content),
+            ));
+            for conn in [0u32, 1] {
+                let n = group.iter().filter(|m| m.0 == conn).count() as u32;
+                chunks.extend(record(
+                    &[
+                        ("op", &[4]),
+                        ("ver", &1u32.to_le_bytes()),
+                        ("conn", &conn.to_le_bytes()),
+                        ("count", &n.to_le_bytes()),
+                    ],
+                    &vec![0u8; 12 * n as usize],
+                ));
+            }
+            let (t0, t1) = (group[0].1, group[group.len() - 1].1);
+            let entries: Vec<u8> = [0u32, 1]
+                .iter()
+                .flat_map(|c| {
+                    let n = group.iter().filter(|m| m.0 == *c).count() as u32;
+                    [c.to_le_bytes(), n.to_le_bytes()].concat()
+                })
+                .collect();
+            infos.extend(record(
+                &[
+                    ("op", &[6]),
+                    ("ver", &1u32.to_le_bytes()),
+                    ("chunk_pos", &chunk_pos.to_le_bytes()),
+                    ("start_time", &time(t0.min(t1))),
+                    ("end_time", &time(t0.max(t1))),
+                    ("count", &2u32.to_le_bytes()),
+                ],
+                &entries,
+            ));
+        }
+        let mut b = bag_header((start + chunks.len()) as u64);
+        b.extend(chunks);
+        b.extend(conns.concat());
+        b.extend(infos);
+        b
+    }
+
+    fn twist(v: f64) -> Vec<u8> {
+        (0..6).flat_map(|i| (v + i as f64).to_le_bytes()).collect()
+    }
+
+    /// `(topic, log time, message)` of every known message as the `rosbag` crate reads the
+    /// file, in log-time order (ties: file order).
+    fn with_rosbag_crate(path: &Path) -> Vec<String> {
+        let bag = rosbag::RosBag::new(path).unwrap();
+        let mut conns = HashMap::new();
+        for r in bag.index_records() {
+            if let rosbag::IndexRecord::Connection(c) = r.unwrap() {
+                conns.insert(c.id, (c.topic.to_string(), c.tp.to_string()));
+            }
+        }
+        let mut out = Vec::new();
+        for r in bag.chunk_records() {
+            let rosbag::ChunkRecord::Chunk(chunk) = r.unwrap() else {
+                continue;
+            };
+            for m in chunk.messages() {
+                if let rosbag::MessageRecord::MessageData(d) = m.unwrap() {
+                    let (topic, tp) = &conns[&d.conn_id];
+                    if let Some(msg) = decode(tp, d.data).unwrap() {
+                        out.push((d.time, format!("{topic} {} {msg:?}", d.time)));
+                    }
+                }
+            }
+        }
+        out.sort_by_key(|(t, _)| *t);
+        out.into_iter().map(|(_, s)| s).collect()
+    }
+
+    fn with_reckon(bag: &BagReader) -> Vec<String> {
+        bag.records()
+            .map(|r| {
+                let r = r.unwrap();
+                format!("{} {} {:?}", r.topic, r.log_time_ns, r.msg)
+            })
+            .collect()
+    }
+
+    fn tmp(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("reckon-ros1-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        dir.join(name)
+    }
+
+    #[test]
+    fn built_bags_read_as_the_rosbag_crate_reads_them() {
+        let msgs = vec![
+            (0, 3_000_000_001, twist(1.0)),
+            (1, 3_000_000_002, b"\x01\0\0\0a".to_vec()),
+            (0, 2_000_000_000, twist(2.0)),
+            (0, 5_500_000_000, twist(3.0)),
+            (0, 4_000_000_000, twist(4.0)),
+        ];
+        for compression in ["none", "bz2", "lz4"] {
+            let bytes = bag(compression, &msgs);
+            let p = tmp(&format!("built-{compression}.bag"));
+            std::fs::write(&p, &bytes).unwrap();
+            let want = with_rosbag_crate(&p);
+            assert_eq!(want.len(), 4, "{compression}");
+            let mem = BagReader::from_bytes(&p, bytes).unwrap();
+            assert_eq!(with_reckon(&mem), want, "{compression}");
+            assert_eq!(with_reckon(&open(&p).unwrap()), want, "{compression}");
+            assert_eq!(
+                mem.topics(),
+                vec![
+                    ("/other".into(), "std_msgs/String".into(), 1),
+                    ("/twist".into(), "geometry_msgs/Twist".into(), 4)
+                ]
+            );
+        }
+    }
+
+    #[test]
+    fn husky_bag_reads_as_the_rosbag_crate_reads_it() {
+        let Some(dir) = tests::data_dir() else {
+            eprintln!("skipped: data not found");
+            return;
+        };
+        let p = dir.join("robot_localization/test1.bag");
+        let want = with_rosbag_crate(&p);
+        let from_file = with_reckon(&open(&p).unwrap());
+        assert_eq!(from_file.len(), want.len());
+        assert!(from_file == want, "records differ from the rosbag crate's");
+        let mem = BagReader::from_bytes(&p, std::fs::read(&p).unwrap()).unwrap();
+        assert!(with_reckon(&mem) == want);
+    }
+
+    /// Every cut and many single-byte changes of a built bag: errors, never a panic.
+    #[test]
+    fn corrupt_bags_are_errors_not_panics() {
+        let msgs = vec![(0, 1_000, twist(1.0)), (1, 2_000, b"\0\0\0\0".to_vec())];
+        for compression in ["none", "bz2", "lz4"] {
+            let bytes = bag(compression, &msgs);
+            let read = |b: Vec<u8>| {
+                if let Ok(r) = BagReader::from_bytes(Path::new("x.bag"), b) {
+                    let _ = r.topics();
+                    r.records().take_while(|r| r.is_ok()).count();
+                }
+            };
+            for cut in 0..bytes.len() {
+                read(bytes[..cut].to_vec());
+            }
+            for at in 0..bytes.len() {
+                for v in [0u8, 0xff, bytes[at] ^ 1] {
+                    let mut b = bytes.clone();
+                    b[at] = v;
+                    read(b);
+                }
+            }
+        }
     }
 }
