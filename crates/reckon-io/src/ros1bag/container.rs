@@ -381,7 +381,7 @@ pub fn parse_record<'a>(header: &'a [u8], data: &'a [u8]) -> Result<Record<'a>, 
 }
 
 fn entries(data: &[u8], size: usize, count: u32, record: &'static str) -> Result<(), BagError> {
-    if data.len() % size != 0 || (data.len() / size) as u64 != u64::from(count) {
+    if !data.len().is_multiple_of(size) || (data.len() / size) as u64 != u64::from(count) {
         return Err(BagError::Entries {
             record,
             len: data.len(),
