@@ -9,7 +9,8 @@
 //!   CDR and the ROS 1 serialisation implement.
 //! - [`ros2bag`]: ROS 2 `.db3` files and bag folders (`metadata.yaml`).
 //! - [`csv_io`]: CSV folders (layout documented there), CSV and TUM writers.
-//! - [`ros1bag`]: ROS 1 `.bag` reader (chunked, compressed) decoding to [`reckon_core::Record`].
+//! - [`ros1bag`]: ROS 1 `.bag` reader (chunked, compressed; from a file, bytes or any
+//!   `Read + Seek`) decoding to [`reckon_core::Record`].
 //! - [`info`]: topics, counts, rates and span of a recording (`reckon info`).
 //! - [`fixtures`]: message and recording fixtures for tests, benches and fuzzing.
 //! - [`atomic`]: output files that appear only when complete (temp file + rename).
