@@ -16,6 +16,7 @@ mod validate;
 use reckon_vehicle::AckermannGeometry;
 use reckon_vehicle::dynamics::{TyreKind, VehicleParams};
 use reckon_vehicle::geometry::SteerAxle;
+use reckon_vehicle::odometry::OdometryMode;
 use serde::Deserialize;
 use std::f64::consts::FRAC_PI_2;
 use validate::{check_finite, check_pos};
@@ -98,8 +99,10 @@ pub struct VehicleConfig {
     pub payload_kg: f64,
     pub max_steer_rad: f64,
     pub max_speed_mps: f64,
-    pub steer_axle: String,
-    pub tyre: String,
+    #[serde(deserialize_with = "by_name")]
+    pub steer_axle: SteerAxle,
+    #[serde(deserialize_with = "by_name")]
+    pub tyre: TyreKind,
     pub friction: f64,
     pub wheel_radius_error: [f64; 4],
     pub cog_x_m: Option<f64>,
@@ -124,8 +127,8 @@ impl Default for VehicleConfig {
             payload_kg: 0.0,
             max_steer_rad: p.max_steer_rad,
             max_speed_mps: p.max_speed_mps,
-            steer_axle: "front".into(),
-            tyre: "pneumatic".into(),
+            steer_axle: SteerAxle::Front,
+            tyre: TyreKind::Pneumatic,
             friction: p.friction,
             wheel_radius_error: [0.0; 4],
             cog_x_m: None,
@@ -232,7 +235,8 @@ pub struct EncoderConfig {
     pub ticks_per_rev: u32,
     pub slip_noise_m: f64,
     /// Mode of the published `/odometry/wheel`.
-    pub odometry: String,
+    #[serde(deserialize_with = "by_name")]
+    pub odometry: OdometryMode,
 }
 
 impl Default for EncoderConfig {
@@ -241,7 +245,7 @@ impl Default for EncoderConfig {
             rate_hz: 50.0,
             ticks_per_rev: 4096,
             slip_noise_m: 5e-4,
-            odometry: "differential".into(),
+            odometry: OdometryMode::Differential,
         }
     }
 }
@@ -566,11 +570,7 @@ impl Scenario {
             wheelbase_m: v.wheelbase_m,
             track_m: v.track_m,
             wheel_radius_m: v.wheel_radius_m,
-            steer_axle: if v.steer_axle == "rear" {
-                SteerAxle::Rear
-            } else {
-                SteerAxle::Front
-            },
+            steer_axle: v.steer_axle,
         };
         let xs = geometry.steered_axle_x();
         VehicleParams {
@@ -583,11 +583,7 @@ impl Scenario {
             cog_height_m: v.cog_height_m,
             payload_x_m: v.payload_x_m.unwrap_or(0.5 * xs),
             payload_height_m: v.payload_height_m,
-            tyre: if v.tyre == "solid" {
-                TyreKind::Solid
-            } else {
-                TyreKind::Pneumatic
-            },
+            tyre: v.tyre,
             friction: v.friction,
             max_steer_rad: v.max_steer_rad,
             steer_rate_rps: v.steer_rate_rps,
@@ -643,4 +639,15 @@ pub fn load_scenario(name_or_path: &str) -> Result<Scenario, ScenarioError> {
         path: name_or_path.to_string(),
         inner: Box::new(e),
     })
+}
+
+/// Deserialises a choice by its name (`FromStr`), so the scenario holds the typed value and an
+/// unknown name is refused while parsing, with the key, the value and the names that exist.
+fn by_name<'de, D, T>(d: D) -> Result<T, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    T: std::str::FromStr<Err = String>,
+{
+    let s = String::deserialize(d)?;
+    s.parse().map_err(serde::de::Error::custom)
 }

@@ -22,7 +22,7 @@ use reckon_core::msg::{
 };
 use reckon_core::rotation::quat_from_yaw;
 use reckon_vehicle::dynamics::{AxleFriction, Controls, VehicleModel, VehicleState};
-use reckon_vehicle::odometry::{OdometryMode, WheelOdometry, WheelOdometryConfig, WheelSample};
+use reckon_vehicle::odometry::{WheelOdometry, WheelOdometryConfig, WheelSample};
 use reckon_vehicle::{STEERING_JOINT, WHEEL_JOINTS, WHEEL_STEER_JOINTS};
 use std::f64::consts::PI;
 
@@ -155,7 +155,7 @@ pub fn simulate_into(scenario: &Scenario, seed: u64, sink: &mut impl FnMut(Recor
 
     let enc = &scenario.encoders;
     let ticks = enc.ticks_per_rev as f64;
-    let mode = OdometryMode::parse(&enc.odometry).unwrap_or_default();
+    let mode = enc.odometry;
     let mut odo = WheelOdometry::new(WheelOdometryConfig {
         geometry,
         mode,

@@ -38,7 +38,7 @@ fn payload_shrinks_rolling_radius_and_odometry_overreads_by_r_nom_over_r_e() {
         odo / truth
     );
     // solid tyres lose much less
-    sc.vehicle.tyre = "solid".into();
+    sc.vehicle.tyre = reckon_vehicle::dynamics::TyreKind::Solid;
     let (odo_s, truth_s) = final_distances(&sc);
     assert!(odo_s / truth_s - 1.0 < 0.4 * (expect - 1.0));
 }
@@ -46,7 +46,7 @@ fn payload_shrinks_rolling_radius_and_odometry_overreads_by_r_nom_over_r_e() {
 #[test]
 fn rear_steered_vehicle_odometry_is_exact_without_slip() {
     let mut sc = ideal("circle");
-    sc.vehicle.steer_axle = "rear".into();
+    sc.vehicle.steer_axle = reckon_vehicle::geometry::SteerAxle::Rear;
     sc.vehicle.cog_x_m = Some(-1.2);
     sc.route
         .commands

@@ -144,3 +144,36 @@ fn issue17_runaway_magnitudes_and_nonsense_are_named() {
     let e = err("duration_s = 86400.0\n[imu]\nrate_hz = 10000.0\n");
     assert!(e.contains("records"), "{e}");
 }
+
+/// Issue 16: the steered axle, tyre and odometry mode are typed choices, refused while the
+/// file is parsed with the key, the value and the names that exist.
+#[test]
+fn issue16_unknown_choice_names_key_value_and_choices() {
+    for (text, key, value, choices) in [
+        (
+            "[vehicle]\nsteer_axle = \"middle\"\n",
+            "steer_axle",
+            "middle",
+            "rear",
+        ),
+        ("[vehicle]\ntyre = \"wooden\"\n", "tyre", "wooden", "solid"),
+        (
+            "[encoders]\nodometry = \"magic\"\n",
+            "odometry",
+            "magic",
+            "least-squares",
+        ),
+    ] {
+        let e = err(text);
+        assert!(
+            e.contains(key) && e.contains(value) && e.contains(choices),
+            "{text}: {e}"
+        );
+    }
+    // the aliases the odometry mode always accepted still parse
+    let s = Scenario::from_toml_str("[encoders]\nodometry = \"four-wheel\"\n").expect("alias");
+    assert_eq!(
+        s.encoders.odometry,
+        reckon_vehicle::odometry::OdometryMode::LeastSquares
+    );
+}

@@ -45,6 +45,27 @@ pub enum TyreKind {
     Solid,
 }
 
+impl TyreKind {
+    /// The scenario file's name (`pneumatic`, `solid`).
+    pub fn name(self) -> &'static str {
+        match self {
+            TyreKind::Pneumatic => "pneumatic",
+            TyreKind::Solid => "solid",
+        }
+    }
+}
+
+impl std::str::FromStr for TyreKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "pneumatic" => Ok(TyreKind::Pneumatic),
+            "solid" => Ok(TyreKind::Solid),
+            other => Err(format!("\"{other}\": must be \"pneumatic\" or \"solid\"")),
+        }
+    }
+}
+
 /// Normalised tyre coefficients (tuning-level numbers, docs/sensor-models.md §2.3–2.4).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TyreParams {

@@ -40,6 +40,27 @@ pub enum SteerAxle {
     Rear,
 }
 
+impl SteerAxle {
+    /// The scenario file's name (`front`, `rear`).
+    pub fn name(self) -> &'static str {
+        match self {
+            SteerAxle::Front => "front",
+            SteerAxle::Rear => "rear",
+        }
+    }
+}
+
+impl std::str::FromStr for SteerAxle {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "front" => Ok(SteerAxle::Front),
+            "rear" => Ok(SteerAxle::Rear),
+            other => Err(format!("\"{other}\": must be \"front\" or \"rear\"")),
+        }
+    }
+}
+
 /// Geometry of a four-wheeled Ackermann vehicle (one track width for both axles).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AckermannGeometry {

@@ -66,6 +66,15 @@ impl OdometryMode {
     }
 }
 
+impl std::str::FromStr for OdometryMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Self::parse(s).ok_or_else(|| {
+            format!("\"{s}\": must be differential, steering, least-squares or external-heading")
+        })
+    }
+}
+
 /// Errors of the odometry estimator.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum OdometryError {

@@ -5,7 +5,6 @@ use super::{
     MAX_DURATION_S, MAX_MASS_KG, MAX_PAYLOAD_RATIO, MAX_RATE_HZ, MAX_RECORDS, Scenario,
     ScenarioError, invalid,
 };
-use reckon_vehicle::odometry::OdometryMode;
 use std::f64::consts::FRAC_PI_2;
 
 fn check_rate(key: &str, v: f64) -> Result<(), ScenarioError> {
@@ -81,20 +80,6 @@ impl Scenario {
             ));
         }
         check_pos("vehicle.max_speed_mps", v.max_speed_mps)?;
-        if !matches!(v.steer_axle.as_str(), "front" | "rear") {
-            return Err(invalid(
-                "vehicle.steer_axle",
-                format!("\"{}\"", v.steer_axle),
-                "must be \"front\" or \"rear\"",
-            ));
-        }
-        if !matches!(v.tyre.as_str(), "pneumatic" | "solid") {
-            return Err(invalid(
-                "vehicle.tyre",
-                format!("\"{}\"", v.tyre),
-                "must be \"pneumatic\" or \"solid\"",
-            ));
-        }
         check_pos("vehicle.friction", v.friction)?;
         for (i, e) in v.wheel_radius_error.iter().enumerate() {
             if !(e.is_finite() && *e > -0.5 && *e < 0.5) {
@@ -178,13 +163,6 @@ impl Scenario {
             return Err(invalid("encoders.ticks_per_rev", 0, "must be ≥ 1"));
         }
         check_nonneg("encoders.slip_noise_m", self.encoders.slip_noise_m)?;
-        if OdometryMode::parse(&self.encoders.odometry).is_none() {
-            return Err(invalid(
-                "encoders.odometry",
-                format!("\"{}\"", self.encoders.odometry),
-                "must be differential, steering, least-squares or external-heading",
-            ));
-        }
         let st = &self.steering;
         check_rate("steering.rate_hz", st.rate_hz)?;
         check_nonneg("steering.noise_rad", st.noise_rad)?;

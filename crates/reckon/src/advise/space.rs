@@ -429,7 +429,7 @@ impl Space {
         };
         s.encoders.ticks_per_rev = self.encoder_ticks[hw.ticks];
         s.encoders.rate_hz = self.encoder_rates_hz[hw.encoder_rate];
-        s.encoders.odometry = odometry.name().to_string();
+        s.encoders.odometry = odometry;
         if let (Some(g), Some(i)) = (s.gnss.as_mut(), hw.gnss_rate) {
             g.rate_hz = self.gnss_rates_hz[i];
         }

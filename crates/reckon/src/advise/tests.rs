@@ -172,7 +172,7 @@ fn the_emitted_scenario_is_the_simulated_one() {
             assert_eq!(s.encoders.ticks_per_rev, p.space.encoder_ticks[t]);
         }
         if let Some(w) = c.sensors.wheels {
-            assert_eq!(s.encoders.odometry, w.odometry().name());
+            assert_eq!(s.encoders.odometry, w.odometry());
         }
     }
 }

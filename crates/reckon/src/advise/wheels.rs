@@ -109,25 +109,25 @@ pub fn with_odometry(scenario: &Scenario, records: &[Record], mode: OdometryMode
 mod tests {
     use super::*;
 
-    fn short(mode: &str) -> Scenario {
+    fn short(mode: OdometryMode) -> Scenario {
         let mut s = Scenario::builtin("thesis-route").expect("built-in");
         s.duration_s = Some(25.0);
         s.encoders.ticks_per_rev = 1024;
-        s.encoders.odometry = mode.into();
+        s.encoders.odometry = mode;
         s
     }
 
     #[test]
     fn recomputed_odometry_equals_the_simulators_in_every_mode() {
-        let diff = reckon_sim::simulate(&short("differential"), 7);
+        let diff = reckon_sim::simulate(&short(OdometryMode::Differential), 7);
         for mode in [
             OdometryMode::Steering,
             OdometryMode::LeastSquares,
             OdometryMode::ExternalHeading,
             OdometryMode::Differential,
         ] {
-            let native = reckon_sim::simulate(&short(mode.name()), 7);
-            let derived = with_odometry(&short(mode.name()), &diff.records, mode);
+            let native = reckon_sim::simulate(&short(mode), 7);
+            let derived = with_odometry(&short(mode), &diff.records, mode);
             assert_eq!(derived.len(), native.records.len(), "{mode:?}");
             let odo = |rs: &[Record]| -> Vec<Record> {
                 rs.iter()

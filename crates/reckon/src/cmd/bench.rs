@@ -24,12 +24,14 @@ use reckon_filter::ukf::{Ukf, UkfParams};
 use reckon_filter::{FilterConfig, FilterKind};
 use std::time::Instant;
 
+use crate::fusion::FilterName;
+
 /// Measure filter-core throughput (measurements/s, ns per predict and correct).
 #[derive(clap::Args)]
 pub struct Args {
     /// Filter: ekf, ukf or eskf.
-    #[arg(long, default_value = "ekf")]
-    pub filter: String,
+    #[arg(long, value_enum, default_value_t = FilterName::Ekf)]
+    pub filter: FilterName,
     /// Number of measurements to process.
     #[arg(long, default_value_t = 1_000_000)]
     pub measurements: u64,
@@ -122,10 +124,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             crate::limits::MAX_BENCH_MEASUREMENTS
         );
     }
-    if args.filter == "eskf" {
-        return run_eskf(&args);
-    }
-    let kind: FilterKind = args.filter.parse().map_err(anyhow::Error::msg)?;
+    let kind = match args.filter {
+        FilterName::Eskf => return run_eskf(&args),
+        FilterName::Ekf => FilterKind::Ekf,
+        FilterName::Ukf => FilterKind::Ukf,
+    };
     if cfg!(debug_assertions) {
         eprintln!("reckon bench: warning: this is a debug build; build with --release to measure");
     }

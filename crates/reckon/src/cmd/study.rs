@@ -22,15 +22,16 @@ pub struct Args {
     #[arg(long)]
     pub seed: Option<u64>,
     /// Comma-separated filters (ekf, ukf, eskf). Default: all.
-    #[arg(long, value_delimiter = ',')]
-    pub filters: Vec<String>,
-    /// Comma-separated sensor sets: wheel, wheel+gyro, wheel+imu, imu, each optionally +gnss.
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub filters: Vec<FilterName>,
+    /// Comma-separated sensor sets: wheel, wheel+gyro, wheel+imu, imu, each optionally +gnss
+    /// (parts in any order; rows are labelled in the canonical order).
     #[arg(
         long,
         value_delimiter = ',',
         default_value = "wheel,wheel+gyro,wheel+imu,imu"
     )]
-    pub sensors: Vec<String>,
+    pub sensors: Vec<reckon_filter::SensorSet>,
     /// Comma-separated drift times in seconds after dead reckoning starts.
     #[arg(long, value_delimiter = ',', default_value = "5,30,60")]
     pub drift_times: Vec<f64>,
@@ -85,11 +86,13 @@ pub struct RecordingArgs {
 }
 
 /// Parses filter names; empty means all.
-pub fn parse_filters(names: &[String]) -> Result<Vec<FilterName>> {
+/// The filters asked for, or every filter when none was named.
+pub fn filters_or_all(names: &[FilterName]) -> Vec<FilterName> {
     if names.is_empty() {
-        return Ok(FilterName::ALL.to_vec());
+        FilterName::ALL.to_vec()
+    } else {
+        names.to_vec()
     }
-    names.iter().map(|n| FilterName::parse(n)).collect()
 }
 
 /// A progress bar on stderr counting seeds (hidden when stderr is not a terminal).
@@ -161,8 +164,8 @@ fn recording_study(
         gnss_topic,
         truth_topic: r.truth_topic.clone(),
         outages,
-        filters: parse_filters(&args.filters)?,
-        sensors: args.sensors.iter().map(|s| s.trim().to_string()).collect(),
+        filters: filters_or_all(&args.filters),
+        sensors: args.sensors.iter().map(|s| s.to_string()).collect(),
         drift_times_s,
         tfs: r
             .tf
@@ -209,7 +212,7 @@ pub fn run(args: Args) -> Result<()> {
     }
     let outputs = claim_outputs(&args, Path::new(&args.scenario))?;
     let scenario = reckon_sim::load_scenario(&args.scenario)?;
-    let filters = parse_filters(&args.filters)?;
+    let filters = filters_or_all(&args.filters);
     let config = match &args.config {
         Some(path) => {
             let c = crate::setup::load_config(path)?;
@@ -229,7 +232,7 @@ pub fn run(args: Args) -> Result<()> {
         sensors: if args.sensors.is_empty() {
             THESIS_SENSOR_SETS.map(String::from).to_vec()
         } else {
-            args.sensors.iter().map(|s| s.trim().to_string()).collect()
+            args.sensors.iter().map(|s| s.to_string()).collect()
         },
         drift_times_s: drift_times,
         config,

@@ -29,10 +29,10 @@ pub struct Args {
     pub scenario: String,
     /// Sensor set: wheel, wheel+gyro, wheel+imu, imu, each optionally +gnss (simulated runs).
     #[arg(long, required_unless_present = "input")]
-    pub sensors: Option<String>,
+    pub sensors: Option<reckon_filter::SensorSet>,
     /// Filter: ekf, ukf or eskf.
-    #[arg(long, default_value = "ekf")]
-    pub filter: String,
+    #[arg(long, value_enum, default_value_t = FilterName::Ekf)]
+    pub filter: FilterName,
     /// Training seeds (seed indices 0..N of the base seed, as `reckon study`).
     #[arg(long, default_value_t = 10)]
     pub seeds: usize,
@@ -177,8 +177,11 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(input) = args.input.clone() {
         return super::tune_recording::run(&args, &input);
     }
-    let sensors = args.sensors.clone().unwrap_or_default();
-    let filter = FilterName::parse(&args.filter)?;
+    let Some(set) = args.sensors else {
+        bail!("simulated tuning needs --sensors SET");
+    };
+    let sensors = set.to_string();
+    let filter = args.filter;
     let objective = Objective::parse(args.objective.as_deref().unwrap_or("nll"))?;
     if args.seeds == 0 {
         bail!("--seeds must be at least 1");
@@ -190,7 +193,6 @@ pub fn run(args: Args) -> Result<()> {
         );
     }
     let outputs = check_output(filter, &args)?;
-    crate::fusion::check_sensor_set(&sensors)?;
     let scenario = reckon_sim::load_scenario(&args.scenario)?;
     let base_seed = args.seed.unwrap_or(scenario.seed);
     let input = match &args.config {

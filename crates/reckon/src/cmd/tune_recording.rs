@@ -42,7 +42,7 @@ pub fn run(args: &Args, input: &Path) -> Result<()> {
     if !input.exists() {
         bail!("{}: no such file or folder", input.display());
     }
-    let filter = FilterName::parse(&args.filter)?;
+    let filter = args.filter;
     match args.objective.as_deref() {
         Some("innovations") => {}
         other => bail!(
