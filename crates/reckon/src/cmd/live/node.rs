@@ -493,7 +493,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut last_estimate: Option<Estimate> = None;
     eprintln!(
         "reckon node: {} on {} input topics{}; publishing {}odometry/filtered at {} Hz (Ctrl-C stops)",
-        a.filter.to_string(),
+        a.filter,
         wanted.len(),
         if sim { ", following /clock" } else { "" },
         a.namespace.trim_end_matches('/').to_string() + "/",
