@@ -323,7 +323,8 @@ impl Node {
         out
     }
 
-    fn advance_with(&mut self, now_ns: i64, out: &mut dyn FnMut(Estimate)) {
+    /// As [`Node::advance`], handing each published estimate to `out` as it is made.
+    pub fn advance_with(&mut self, now_ns: i64, out: &mut dyn FnMut(Estimate)) {
         let t = now_ns.max(self.clock_ns);
         self.clock_ns = t;
         match self.next_cycle_ns {
@@ -498,6 +499,24 @@ impl Node {
         is_topic(topic, &self.config.control_topic)
     }
 
+    /// Which records can change what the node does: its sensor topics, `/tf_static`, any
+    /// `set_pose` and (with `use_control`) the control topic. A replay may pass over the
+    /// others undecoded, moving the node clock through their times ([`Node::advance`]): the
+    /// node then publishes exactly what it publishes when it reads them.
+    pub fn topic_filter(&self) -> impl Fn(&str) -> bool + Send + Sync + 'static {
+        let routes: std::collections::HashSet<String> = self.routes.keys().cloned().collect();
+        let control = self
+            .config
+            .use_control
+            .then(|| self.config.control_topic.clone());
+        move |topic: &str| {
+            frame_key(topic) == frame_key(reckon_core::msg::topics::TF_STATIC)
+                || is_topic(topic, SET_POSE_TOPIC)
+                || control.as_deref().is_some_and(|c| is_topic(topic, c))
+                || routes.contains(topic)
+        }
+    }
+
     /// `target_from_source` with rl's "same frame → identity" rule and base_link aliasing.
     fn lookup(&mut self, target: &str, source: &str) -> Option<Isometry3<f64>> {
         let source = if source.is_empty() { target } else { source };
@@ -640,7 +659,7 @@ impl Node {
 /// `topic` is `name` (or `name` in some namespace).
 fn is_topic(topic: &str, name: &str) -> bool {
     let (want, got) = (frame_key(name), frame_key(topic));
-    got == want || got.ends_with(&format!("/{want}"))
+    got == want || got.strip_suffix(want).is_some_and(|ns| ns.ends_with('/'))
 }
 
 fn unit_or_identity(q: &nalgebra::Quaternion<f64>) -> UnitQuaternion<f64> {

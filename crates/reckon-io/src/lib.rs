@@ -36,4 +36,6 @@ pub mod text_out {
 pub use atomic::AtomicFile;
 pub use error::IoError;
 pub use mcap_io::McapWriter;
-pub use recording::{Format, Recording, SkipCounts, TopicInfo, TopicMap, open_recording};
+pub use recording::{
+    Format, Recording, SkipCounts, TopicInfo, TopicMap, Unwanted, Wanted, open_recording,
+};

@@ -92,11 +92,73 @@ impl SkipCounts {
 pub trait RecordSource: Iterator<Item = Result<Record, IoError>> + Send {
     /// Messages skipped so far.
     fn skipped(&self) -> SkipCounts;
+    /// Decode only messages whose recorded topic `wanted` accepts; the others are passed over
+    /// (their log times reported by [`RecordSource::take_unwanted`]). Returns false when the
+    /// source cannot pass over messages undecoded (the [`Recording`] then drops them after
+    /// decoding).
+    fn set_wanted(&mut self, _wanted: Wanted) -> bool {
+        false
+    }
+    /// The log times of the messages passed over since the last call.
+    fn take_unwanted(&mut self) -> Option<Unwanted> {
+        None
+    }
+}
+
+/// A predicate on recorded topic names ([`Recording::with_wanted`]).
+pub type Wanted = Box<dyn Fn(&str) -> bool + Send>;
+
+/// The messages passed over by a [`Recording::with_wanted`] filter since the last delivered
+/// record: how many, and the first and last of their log times (ns). A replay moves its clock
+/// through these times as if it had read the messages, so skipping them changes nothing else.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Unwanted {
+    pub count: u64,
+    pub first_ns: i64,
+    pub last_ns: i64,
+}
+
+impl Unwanted {
+    /// One more message at `t_ns` (log order).
+    pub fn add(span: &mut Option<Unwanted>, t_ns: i64) {
+        match span {
+            Some(u) => {
+                u.count += 1;
+                u.last_ns = u.last_ns.max(t_ns);
+            }
+            None => {
+                *span = Some(Unwanted {
+                    count: 1,
+                    first_ns: t_ns,
+                    last_ns: t_ns,
+                })
+            }
+        }
+    }
+
+    /// Both spans together (`self` before `later`).
+    fn then(self, later: Option<Unwanted>) -> Unwanted {
+        match later {
+            None => self,
+            Some(l) => Unwanted {
+                count: self.count + l.count,
+                first_ns: self.first_ns,
+                last_ns: self.last_ns.max(l.last_ns),
+            },
+        }
+    }
 }
 
 impl RecordSource for McapReader {
     fn skipped(&self) -> SkipCounts {
         McapReader::skipped(self).clone()
+    }
+    fn set_wanted(&mut self, wanted: Wanted) -> bool {
+        McapReader::set_wanted(self, wanted);
+        true
+    }
+    fn take_unwanted(&mut self) -> Option<Unwanted> {
+        McapReader::take_unwanted(self)
     }
 }
 impl RecordSource for Db3Reader {
@@ -493,6 +555,9 @@ pub struct Recording {
     topics: Vec<TopicInfo>,
     source: Box<dyn RecordSource>,
     map: TopicMap,
+    /// [`Recording::with_wanted`]'s predicate (delivered names), for sources that decode all.
+    wanted: Option<std::sync::Arc<dyn Fn(&str) -> bool + Send + Sync>>,
+    unwanted: Option<Unwanted>,
 }
 
 /// Opens a recording of any supported format (see the module docs).
@@ -558,6 +623,8 @@ impl Recording {
             topics,
             source,
             map: TopicMap::default(),
+            wanted: None,
+            unwanted: None,
         })
     }
 
@@ -588,6 +655,33 @@ impl Recording {
     pub fn with_topic_map(mut self, map: TopicMap) -> Self {
         self.map = map;
         self
+    }
+
+    /// Delivers only records whose topic (delivered name, after the topic map: set the map
+    /// first) `wanted` accepts. The others are not decoded where the format allows it (MCAP);
+    /// [`Recording::take_unwanted`] reports their log times, so a replay can move its clock
+    /// through them exactly as if it had read them.
+    pub fn with_wanted(mut self, wanted: impl Fn(&str) -> bool + Send + Sync + 'static) -> Self {
+        let wanted: std::sync::Arc<dyn Fn(&str) -> bool + Send + Sync> =
+            std::sync::Arc::new(wanted);
+        let (map, w) = (self.map.clone(), wanted.clone());
+        let by_source = self.source.set_wanted(Box::new(move |recorded| {
+            map.keeps(recorded) && w(map.name(recorded))
+        }));
+        if !by_source {
+            self.wanted = Some(wanted);
+        }
+        self
+    }
+
+    /// The messages passed over (see [`Recording::with_wanted`]) since the last call; call it
+    /// after each delivered record (they all came before it) and at the end.
+    pub fn take_unwanted(&mut self) -> Option<Unwanted> {
+        let from_source = self.source.take_unwanted();
+        match (from_source, self.unwanted.take()) {
+            (Some(a), b) => Some(a.then(b)),
+            (None, b) => b,
+        }
     }
 
     /// Whether the recording lists `topic` (its delivered name).
@@ -637,6 +731,12 @@ impl Iterator for Recording {
             match self.source.next()? {
                 Ok(r) => {
                     if let Some(r) = self.map.apply(r) {
+                        if let Some(w) = &self.wanted
+                            && !w(&r.topic)
+                        {
+                            Unwanted::add(&mut self.unwanted, r.log_time_ns);
+                            continue;
+                        }
                         return Some(Ok(r));
                     }
                 }

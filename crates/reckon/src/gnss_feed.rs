@@ -194,6 +194,32 @@ impl GnssFeed {
         !consumed && !withheld
     }
 
+    /// A message passed over unread at log time `t_ns`: the clock moves (outage windows count
+    /// from the first message, navsat publishes what is due); its outputs go to `made`.
+    pub fn tick(&mut self, t_ns: i64, made: &mut Vec<Record>) {
+        made.clear();
+        self.outages.observe(t_ns);
+        if let Some(feed) = self.navsat.as_mut() {
+            for o in feed.navsat.advance(t_ns) {
+                made.push(Record {
+                    topic: feed.out_topic.clone(),
+                    log_time_ns: t_ns,
+                    msg: Message::Odometry(o),
+                });
+            }
+        }
+    }
+
+    /// Whether records on `topic` matter to the feed (GNSS, navsat's fix and IMU, transforms).
+    pub fn wants(&self) -> impl Fn(&str) -> bool + Send + Sync + 'static {
+        let mut topics: Vec<String> = self.gnss_topic.iter().cloned().collect();
+        if let Some(n) = &self.navsat {
+            topics.push(n.fix_topic.clone());
+            topics.push(n.imu_topic.clone());
+        }
+        move |t: &str| t.ends_with("tf_static") || topics.iter().any(|g| same_topic(t, g))
+    }
+
     /// The records the filter gets for `rec`, in order: what [`GnssFeed::route`] made, then
     /// `rec` itself when it passes.
     pub fn inputs<'a>(

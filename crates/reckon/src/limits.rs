@@ -75,7 +75,12 @@ impl SpanGuard {
 
     /// Checks the next record before the node sees it.
     pub fn check(&mut self, rec: &Record) -> Result<()> {
-        let t = rec.log_time_ns;
+        self.check_at(rec.log_time_ns, &rec.topic)
+    }
+
+    /// Checks the next log time `t` (a record on `topic`, or a message passed over unread)
+    /// before the node's clock moves to it.
+    pub fn check_at(&mut self, t: i64, topic: &str) -> Result<()> {
         if let Some((prev, prev_topic)) = &self.prev {
             if t <= *prev {
                 return Ok(()); // older records do not move the node's clock
@@ -88,7 +93,7 @@ impl SpanGuard {
                      cycles across the gap, more than the {MAX_GAP_CYCLES} allowed (a corrupt \
                      stamp or a clock jump: fix or cut the recording)",
                     self.input.display(),
-                    rec.topic,
+                    topic,
                     t as f64 * 1e-9,
                     span_text((t - prev) as f64 * 1e-9),
                     prev_topic,
@@ -103,14 +108,14 @@ impl SpanGuard {
                      cycles at frequency {} Hz, more than the {MAX_TOTAL_CYCLES} allowed (split \
                      the recording)",
                     self.input.display(),
-                    rec.topic,
+                    topic,
                     t as f64 * 1e-9,
                     self.total,
                     self.frequency_hz
                 );
             }
         }
-        self.prev = Some((t, rec.topic.clone()));
+        self.prev = Some((t, topic.to_string()));
         Ok(())
     }
 }

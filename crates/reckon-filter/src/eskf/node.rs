@@ -398,6 +398,23 @@ impl EskfNode {
 
     /// Processes one record (records must come in time order). Returns an estimate when the
     /// record advanced the filter and an output is due.
+    /// Which records [`EskfNode::process`] reads (`/tf_static` and the configured inputs); a
+    /// replay may pass over the others undecoded. (The first record read sets the clock
+    /// origin that `sensors.gnss_until_s` counts from.)
+    pub fn topic_filter(&self) -> impl Fn(&str) -> bool + Send + Sync + 'static {
+        let (t, s) = (&self.cfg.topics, &self.cfg.sensors);
+        let mut topics = vec![t.tf_static.clone(), t.imu.clone()];
+        match s.wheel {
+            WheelSource::Odometry => topics.push(t.wheel_odom.clone()),
+            WheelSource::JointStates => topics.push(t.joint_states.clone()),
+            WheelSource::Off => {}
+        }
+        if s.gnss {
+            topics.push(t.gnss.clone());
+        }
+        move |topic: &str| topics.iter().any(|t| t == topic)
+    }
+
     pub fn process(&mut self, rec: &Record) -> Option<EskfEstimate> {
         let t = ns_to_s(rec.stamp_ns());
         if self.t0.is_none() {

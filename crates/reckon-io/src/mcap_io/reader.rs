@@ -19,10 +19,27 @@ struct ChannelIn {
     kind: Result<MsgKind, String>,
     /// Messages seen on this channel so far (the index in error messages).
     seen: u64,
+    /// Whether [`McapReader::set_wanted`]'s predicate accepts the topic (asked once).
+    wanted: Option<bool>,
 }
 
-/// A loaded chunk's records by log time; a decode error ends it, at its message's log time.
-type ChunkQueue = VecDeque<(u64, Result<Record, IoError>)>;
+/// One message of a loaded chunk: where its payload lies in the chunk's records. It is
+/// decoded when it is delivered, so a chunk's messages are never held decoded all at once
+/// (nor moved about as whole `Record`s while they wait).
+struct Pending {
+    log_time: u64,
+    channel_id: u16,
+    start: usize,
+    end: usize,
+}
+
+/// A loaded chunk: its decompressed records and its messages in log-time order. A message
+/// that does not decode ends the reader when it is delivered, at its log time.
+struct ChunkQueue {
+    records: Vec<u8>,
+    at: String,
+    pending: VecDeque<Pending>,
+}
 
 /// What an [`McapReader`] reads: a file, or bytes in memory ([`McapReader::from_bytes`]).
 pub trait Source: Read + Seek + Send {}
@@ -33,7 +50,7 @@ struct IndexedState {
     file_len: u64,
     chunks: Vec<ChunkIndex>,
     next: usize,
-    /// Decoded records of the loaded chunks, each sorted by log time, in load order (which
+    /// The loaded chunks' messages, each chunk sorted by log time, in load order (which
     /// breaks ties between chunks: file order for equal start times).
     queues: Vec<ChunkQueue>,
     /// The raw chunk record, and its decompressed records.
@@ -56,6 +73,9 @@ enum Mode {
 /// Streaming MCAP reader; see the module docs.
 pub struct McapReader {
     path: PathBuf,
+    /// Topics to decode ([`McapReader::set_wanted`]); `None`: all.
+    wanted: Option<crate::recording::Wanted>,
+    unwanted: Option<crate::recording::Unwanted>,
     channels: HashMap<u16, ChannelIn>,
     schemas: HashMap<u16, (String, String, Vec<u8>)>,
     topics: Vec<TopicInfo>,
@@ -209,6 +229,8 @@ impl McapReader {
         let file_len = read_magic(path, file.as_mut())?;
         let mut me = Self {
             path: path.to_path_buf(),
+            wanted: None,
+            unwanted: None,
             channels: HashMap::new(),
             schemas: HashMap::new(),
             topics: Vec::new(),
@@ -291,6 +313,20 @@ impl McapReader {
         &self.topics
     }
 
+    /// Decodes only messages on topics `wanted` accepts; the others are passed over undecoded
+    /// and their log times kept for [`McapReader::take_unwanted`].
+    pub fn set_wanted(&mut self, wanted: crate::recording::Wanted) {
+        self.wanted = Some(wanted);
+        for ch in self.channels.values_mut() {
+            ch.wanted = None;
+        }
+    }
+
+    /// The messages passed over since the last call.
+    pub fn take_unwanted(&mut self) -> Option<crate::recording::Unwanted> {
+        self.unwanted.take()
+    }
+
     /// Messages skipped so far, by topic (unknown type, unsupported encoding).
     pub fn skipped(&self) -> &SkipCounts {
         &self.skipped
@@ -302,6 +338,7 @@ impl McapReader {
             type_name: sname.to_string(),
             kind: classify(sname, senc, menc),
             seen: 0,
+            wanted: None,
         });
     }
 
@@ -328,6 +365,14 @@ impl McapReader {
         };
         let index = ch.seen;
         ch.seen += 1;
+        let wanted = *ch
+            .wanted
+            .get_or_insert_with(|| self.wanted.as_ref().is_none_or(|w| w(&ch.topic)));
+        if !wanted {
+            let t = i64::try_from(log_time).unwrap_or(i64::MAX);
+            crate::recording::Unwanted::add(&mut self.unwanted, t);
+            return Ok(None);
+        }
         let kind = match &ch.kind {
             Ok(k) => *k,
             Err(why) => {
@@ -518,18 +563,24 @@ impl McapReader {
             }
         }
         let records = std::mem::take(&mut st.records);
-        let out = self.decode_records(&records, &at);
-        st.records = records;
-        let mut out = out?;
-        if !out.iter().zip(out.iter().skip(1)).all(|(a, b)| a.0 <= b.0) {
-            out.make_contiguous().sort_by_key(|r| r.0);
+        let mut pending = self.index_records(&records, &at)?;
+        if !pending
+            .iter()
+            .zip(pending.iter().skip(1))
+            .all(|(a, b)| a.log_time <= b.log_time)
+        {
+            pending.make_contiguous().sort_by_key(|p| p.log_time);
         }
-        Ok(out)
+        Ok(ChunkQueue {
+            records,
+            at,
+            pending,
+        })
     }
 
-    /// Decodes the records of a decompressed chunk. A message that does not decode ends the
-    /// list with its error (at its log time), so the messages before it are still delivered.
-    fn decode_records(&mut self, records: &[u8], at: &str) -> Result<ChunkQueue, IoError> {
+    /// Walks the records of a decompressed chunk: schemas and channels are taken in at once,
+    /// messages are listed (in record order) for decoding on delivery.
+    fn index_records(&mut self, records: &[u8], at: &str) -> Result<VecDeque<Pending>, IoError> {
         let mut out = VecDeque::with_capacity(records.len() / 256 + 1);
         let mut c = Bytes { b: records, pos: 0 };
         while c.pos < records.len() {
@@ -539,6 +590,7 @@ impl McapReader {
                     self.format_err(format!("{at}: record at chunk offset {rec_at} is cut off"))
                 );
             };
+            let body_start = c.pos;
             let Some(body) = usize::try_from(len).ok().and_then(|n| c.take(n)) else {
                 return Err(self.format_err(format!(
                     "{at}: record at chunk offset {rec_at} claims {len} bytes, more than the chunk holds"
@@ -553,15 +605,12 @@ impl McapReader {
                         "{at}: message at chunk offset {rec_at} is shorter than its header"
                     )));
                 };
-                let data = &body[m.pos..];
-                match self.decode(channel_id, log_time, data, at) {
-                    Ok(Some(r)) => out.push_back((log_time, Ok(r))),
-                    Ok(None) => {}
-                    Err(e) => {
-                        out.push_back((log_time, Err(e)));
-                        break;
-                    }
-                }
+                out.push_back(Pending {
+                    log_time,
+                    channel_id,
+                    start: body_start + m.pos,
+                    end: body_start + body.len(),
+                });
             } else if opcode == op::SCHEMA || opcode == op::CHANNEL {
                 crate::mcap_lengths::check_record(opcode, body).map_err(|e| {
                     self.format_err(format!("{at}: record at chunk offset {rec_at}: {e}"))
@@ -584,30 +633,43 @@ impl McapReader {
             // The loaded chunk whose next record is earliest (ties: the earlier loaded chunk).
             let mut best: Option<(usize, u64)> = None;
             for (i, q) in st.queues.iter().enumerate() {
-                if let Some((t, _)) = q.front()
-                    && best.is_none_or(|(_, bt)| *t < bt)
+                if let Some(p) = q.pending.front()
+                    && best.is_none_or(|(_, bt)| p.log_time < bt)
                 {
-                    best = Some((i, *t));
+                    best = Some((i, p.log_time));
                 }
             }
             let need_chunk = st.next < st.chunks.len()
                 && best.is_none_or(|(_, t)| st.chunks[st.next].message_start_time <= t);
             if !need_chunk {
                 let (i, _) = best?;
-                let rec = st.queues[i].pop_front().map(|(_, r)| r);
-                if st.queues[i].is_empty() {
-                    st.queues.remove(i);
+                let q = &mut st.queues[i];
+                let Some(p) = q.pending.pop_front() else {
+                    continue;
+                };
+                let decoded =
+                    self.decode(p.channel_id, p.log_time, &q.records[p.start..p.end], &q.at);
+                if q.pending.is_empty() {
+                    // keep the buffer for the next chunk
+                    st.records = st.queues.remove(i).records;
                 }
-                if let Some(Ok(_)) = rec {
-                    self.mode = Mode::Indexed(st);
+                match decoded {
+                    Ok(Some(r)) => {
+                        self.mode = Mode::Indexed(st);
+                        return Some(Ok(r));
+                    }
+                    Ok(None) => continue,
+                    // the reader is fused after an error (the mode stays Done)
+                    Err(e) => return Some(Err(e)),
                 }
-                return rec;
             }
             let idx = st.chunks[st.next].clone();
             st.next += 1;
             match self.load_chunk(&idx, &mut st) {
                 Ok(q) => {
-                    if !q.is_empty() {
+                    if q.pending.is_empty() {
+                        st.records = q.records;
+                    } else {
                         st.queues.push(q);
                     }
                 }

@@ -302,6 +302,7 @@ pub fn replay(
     map: &reckon_io::TopicMap,
     mut node: Node,
     feed: &mut crate::gnss_feed::GnssFeed,
+    also_wanted: Option<&str>,
     mut sink: impl FnMut(&Estimate) -> anyhow::Result<()>,
     mut on_record: impl FnMut(&Record),
 ) -> anyhow::Result<FuseResult> {
@@ -310,25 +311,51 @@ pub fn replay(
     let mut guard = crate::limits::SpanGuard::new(input, node.config().frequency);
     let mut fed = Vec::new();
     let cfg = node.config().clone();
-    for_each_record(input, map, |rec| {
-        guard.check(rec)?;
-        records += 1;
-        on_record(rec);
+    let (by_node, by_feed) = (node.topic_filter(), feed.wants());
+    let also = also_wanted.map(str::to_string);
+    // navsat publishes on the record clock, stamped with the record that moved it: it must
+    // see every record's time, so with navsat nothing is passed over
+    let every = feed.navsat.is_some();
+    let wanted = move |t: &str| every || by_node(t) || by_feed(t) || also.as_deref() == Some(t);
+    // one step of the replay: the node reads `rec`, or (None) only moves its clock to `t`
+    let mut step = |t: i64, rec: Option<&Record>| -> anyhow::Result<()> {
+        match rec {
+            Some(r) => {
+                guard.check(r)?;
+                records += 1;
+            }
+            None => guard.check_at(t, "(a topic not read)")?,
+        }
+        let pass = match rec {
+            Some(r) => {
+                on_record(r);
+                feed.route(r, &mut fed)
+            }
+            None => {
+                feed.tick(t, &mut fed);
+                false
+            }
+        };
         let mut failed = None;
-        let pass = feed.route(rec, &mut fed);
-        for r in crate::gnss_feed::GnssFeed::inputs(&fed, rec, pass) {
-            node.process_with(r, &mut |e| {
-                estimates += 1;
-                feed.estimate(&e, &cfg);
-                if failed.is_none()
-                    && let Err(err) = sink(&e)
-                {
-                    failed = Some(err);
-                }
-            });
+        let mut publish = |e: Estimate, feed: &mut crate::gnss_feed::GnssFeed| {
+            estimates += 1;
+            feed.estimate(&e, &cfg);
+            if failed.is_none()
+                && let Err(err) = sink(&e)
+            {
+                failed = Some(err);
+            }
+        };
+        for r in fed.iter().chain(rec.filter(|_| pass)) {
+            node.process_with(r, &mut |e| publish(e, feed));
+        }
+        if rec.is_none() {
+            node.advance_with(t, &mut |e| publish(e, feed));
         }
         failed.map_or(Ok(()), Err)
-    })?;
+    };
+    let passed = for_each_wanted_record(input, map, wanted, &mut step)?;
+    records += passed;
     for e in node.finish() {
         estimates += 1;
         sink(&e)?;
@@ -338,6 +365,40 @@ pub fn replay(
         estimates,
         records,
     })
+}
+
+/// Streams the records of `input` (topics renamed by `map`) whose delivered topic `wanted`
+/// accepts, in log-time order, as `f(log_time, Some(record))`; the others are not decoded
+/// where the format allows it, and `f(t, None)` gets the log times a replay's clock must pass
+/// through for them (the first and the last of each run between two delivered records,
+/// before the next record). Returns how many messages were passed over.
+pub fn for_each_wanted_record(
+    input: &Path,
+    map: &reckon_io::TopicMap,
+    wanted: impl Fn(&str) -> bool + Send + Sync + 'static,
+    f: &mut impl FnMut(i64, Option<&Record>) -> anyhow::Result<()>,
+) -> anyhow::Result<u64> {
+    let mut recording = reckon_io::open_recording(input)?
+        .with_topic_map(map.clone())
+        .with_wanted(wanted);
+    let mut passed = 0;
+    loop {
+        let next = recording.next();
+        if let Some(u) = recording.take_unwanted() {
+            passed += u.count;
+            f(u.first_ns, None)?;
+            if u.last_ns != u.first_ns {
+                f(u.last_ns, None)?;
+            }
+        }
+        match next {
+            Some(r) => {
+                let r = r?;
+                f(r.log_time_ns, Some(&r))?
+            }
+            None => return Ok(passed),
+        }
+    }
 }
 
 /// The command's outputs: the input and config are inputs, `-o` is claimed (refused when it
@@ -457,6 +518,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         &map,
         node,
         &mut feed,
+        Some(args.truth_topic.as_str()),
         |e| {
             truth.borrow_mut().add_estimate(e);
             match out.as_mut() {

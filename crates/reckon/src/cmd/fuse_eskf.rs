@@ -1,7 +1,7 @@
 //! `reckon fuse --filter eskf`, and the ground-truth metrics `fuse --json` adds when the
 //! recording carries truth (both rl filters and the ESKF use [`TruthCollector`]).
 
-use super::fuse::{Args, Output, for_each_record, recording_has_topic, topic_map};
+use super::fuse::{Args, Output, recording_has_topic, topic_map};
 use anyhow::{Context, anyhow, bail};
 use nalgebra::{Isometry3, Matrix6, Translation3};
 use reckon_core::msg::{Message, Record};
@@ -149,7 +149,16 @@ pub fn run(args: &Args, mut outputs: crate::outputs::Outputs) -> anyhow::Result<
     let mut truth = TruthCollector::new(&args.input, &args.truth_topic)?;
     let mut last = None;
     let (mut records, mut estimates) = (0u64, 0u64);
-    for_each_record(&args.input, &topic_map(&args.remap)?, |rec| {
+    let by_node = node.topic_filter();
+    let truth_topic = args.truth_topic.clone();
+    let wanted = move |t: &str| by_node(t) || t == truth_topic;
+    let map = topic_map(&args.remap)?;
+    let passed = super::fuse::for_each_wanted_record(&args.input, &map, wanted, &mut |t, rec| {
+        let Some(rec) = rec else {
+            // a message not read: only the outage clock moves
+            outages.observe(t);
+            return Ok(());
+        };
         records += 1;
         truth.add_record(rec);
         if outages.withhold(rec, &gnss_topic) {
@@ -166,6 +175,7 @@ pub fn run(args: &Args, mut outputs: crate::outputs::Outputs) -> anyhow::Result<
         }
         Ok(())
     })?;
+    records += passed;
     if let Some(o) = out {
         outputs.keep(o.finish()?);
     }
