@@ -108,6 +108,9 @@ pub trait RecordSource: Iterator<Item = Result<Record, IoError>> + Send {
 /// A predicate on recorded topic names ([`Recording::with_wanted`]).
 pub type Wanted = Box<dyn Fn(&str) -> bool + Send>;
 
+/// [`Recording::with_wanted`]'s predicate on delivered names, shared.
+type SharedWanted = std::sync::Arc<dyn Fn(&str) -> bool + Send + Sync>;
+
 /// The messages passed over by a [`Recording::with_wanted`] filter since the last delivered
 /// record: how many, and the first and last of their log times (ns). A replay moves its clock
 /// through these times as if it had read the messages, so skipping them changes nothing else.
@@ -556,7 +559,7 @@ pub struct Recording {
     source: Box<dyn RecordSource>,
     map: TopicMap,
     /// [`Recording::with_wanted`]'s predicate (delivered names), for sources that decode all.
-    wanted: Option<std::sync::Arc<dyn Fn(&str) -> bool + Send + Sync>>,
+    wanted: Option<SharedWanted>,
     unwanted: Option<Unwanted>,
 }
 
