@@ -123,6 +123,59 @@ mod tests {
         assert_eq!(times, (0..100).collect::<Vec<_>>());
     }
 
+    /// Issue 16: a wanted-topic filter passes the other topics over undecoded; the records it
+    /// delivers are exactly the wanted ones of a full read, and the passed-over log times are
+    /// reported before the record that follows them (through `Recording`, remapped names).
+    #[test]
+    fn issue16_wanted_topics_skip_the_rest_and_report_their_times() {
+        let recs: Vec<Record> = crate::fixtures::synthetic_drive(3.0, 100.0, 50.0).collect();
+        let p = tmp("wanted.mcap");
+        let mut w = McapWriter::create(&p).unwrap();
+        w.write_all(&recs).unwrap();
+        w.finish().unwrap();
+        let imu = reckon_core::msg::topics::IMU;
+        let full: Vec<Record> = crate::open_recording(&p)
+            .unwrap()
+            .map(|r| r.unwrap())
+            .collect();
+        assert_eq!(full.len(), recs.len());
+        let map = crate::TopicMap::default().rename(imu, "/renamed_imu");
+        let mut r = crate::open_recording(&p)
+            .unwrap()
+            .with_topic_map(map)
+            .with_wanted(|t| t == "/renamed_imu");
+        let (mut got, mut passed, mut last_t) = (Vec::new(), 0u64, i64::MIN);
+        loop {
+            let next = r.next();
+            if let Some(u) = r.take_unwanted() {
+                // every passed-over message came after the previous delivered record and
+                // before (or with) the next one
+                assert!(u.first_ns >= last_t && u.first_ns <= u.last_ns, "{u:?}");
+                if let Some(Ok(n)) = &next {
+                    assert!(u.last_ns <= n.log_time_ns, "{u:?}");
+                }
+                passed += u.count;
+            }
+            match next {
+                Some(rec) => {
+                    let rec = rec.unwrap();
+                    last_t = rec.log_time_ns;
+                    got.push(rec);
+                }
+                None => break,
+            }
+        }
+        let want: Vec<&Record> = full.iter().filter(|x| x.topic == imu).collect();
+        assert!(!want.is_empty());
+        assert_eq!(got.len(), want.len());
+        for (g, w) in got.iter().zip(want) {
+            assert_eq!(g.topic, "/renamed_imu");
+            assert_eq!(g.log_time_ns, w.log_time_ns);
+            assert_eq!(format!("{:?}", g.msg), format!("{:?}", w.msg));
+        }
+        assert_eq!(passed as usize + got.len(), full.len());
+    }
+
     /// Issue 17: read in memory; a bit-flipped chunk size or record length is an error, never
     /// an allocation of the size it claims.
     #[test]

@@ -636,3 +636,81 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue 16: `replay` passes the topics its node cannot use over undecoded; what it
+    /// publishes must be what the node publishes when it reads every record. The recording's
+    /// first and last records are on a topic the filter does not read (truth, joint states),
+    /// so the publish grid and the final cycle depend on those passed-over times.
+    #[test]
+    fn issue16_passing_over_unread_topics_changes_no_estimate() {
+        let mut scenario = reckon_sim::Scenario::builtin("thesis-route").expect("built-in");
+        scenario.duration_s = Some(20.0);
+        let sim = reckon_sim::simulate(&scenario, 3);
+        let first = sim.records.first().expect("records").log_time_ns;
+        // the filter's inputs start 37 ms after the first (unread) truth and joint states …
+        let read = |t: &str| {
+            t == reckon_core::msg::topics::IMU || t == reckon_core::msg::topics::WHEEL_ODOM
+        };
+        let mut records: Vec<Record> = sim
+            .records
+            .iter()
+            .filter(|r| !(read(&r.topic) && r.log_time_ns < first + 37_000_000))
+            .cloned()
+            .collect();
+        assert!(!read(&records[0].topic));
+        // … and an unread record comes 45 ms after the last
+        let mut late = records[records.len() - 1].clone();
+        late.topic = "/unread/late".into();
+        late.log_time_ns += 45_000_000;
+        records.push(late);
+        let dir = std::env::temp_dir().join(format!("reckon-fuse-wanted-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("drive.mcap");
+        let mut w = reckon_io::McapWriter::create(&path).unwrap();
+        w.write_all(&records).unwrap();
+        w.finish().unwrap();
+        let config = reckon_filter::preset("wheel+imu").unwrap();
+        let map = reckon_io::TopicMap::default();
+        // every record read
+        let mut node = Node::new(config.clone(), FilterKind::Ekf, &[]).unwrap();
+        let mut all = Vec::new();
+        for r in reckon_io::open_recording(&path).unwrap() {
+            node.process_with(&r.unwrap(), &mut |e| all.push(e));
+        }
+        all.extend(node.finish());
+        // the replay, which reads only /imu, /odometry/wheel and /tf_static
+        let node = Node::new(config, FilterKind::Ekf, &[]).unwrap();
+        let mut feed = crate::gnss_feed::GnssFeed {
+            outages: crate::gnss_feed::Outages::parse(&[]).unwrap(),
+            gnss_topic: None,
+            navsat: None,
+        };
+        let mut got = Vec::new();
+        let res = replay(
+            &path,
+            &map,
+            node,
+            &mut feed,
+            None,
+            |e| {
+                got.push(e.clone());
+                Ok(())
+            },
+            |_| {},
+        )
+        .unwrap();
+        assert_eq!(res.records as usize, records.len());
+        assert!(got.len() > 500, "{}", got.len());
+        assert_eq!(got.len(), all.len());
+        for (a, b) in got.iter().zip(&all) {
+            assert_eq!(a.stamp_ns, b.stamp_ns);
+            assert_eq!(a.state, b.state);
+            assert_eq!(a.covariance, b.covariance);
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
