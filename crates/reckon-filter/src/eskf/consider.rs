@@ -9,6 +9,9 @@
 //! ```
 //! keeps `P` positive semi-definite. It leaves `P_cc` (considered block) unchanged, gives
 //! `P_ac − K_a H P_{·c}` for the cross terms and the optimal `P_aa − K_a S K_aᵀ` for the rest.
+//! In the square-root terms of [`Eskf::correct`] (`W = PHᵀL⁻ᵀ`, `S = LLᵀ`) that is `P − WWᵀ`
+//! outside the considered block, and that is how it is computed (`Eskf::correct_some`): the
+//! sparse update, with the considered block put back and their `δx` entries zero.
 //!
 //! Used at standstill: a zero-rate update is evidence about the gyro bias *now*. Through the
 //! cross-covariance built while driving (position ∝ bias · t²), an optimal update would move
@@ -17,10 +20,8 @@
 //! zero-rate update corrects the calibration states only, the zero-velocity update every
 //! state but the position.
 
-use nalgebra::{SMatrix, SVector};
-
 use super::filter::{Constraint, Eskf, Gate, Outcome};
-use super::state::{ErrCov, ErrVec, N};
+use super::state::N;
 
 /// Applies `c` to `f`, correcting only the components `i` with `update[i]` (and active).
 /// NIS gating as in [`Eskf::correct`] (rejection; no inflation).
@@ -30,44 +31,11 @@ pub fn correct_partial<const M: usize>(
     gate: Gate,
     update: &[bool; N],
 ) -> Outcome {
-    let finite = |s: &[f64]| s.iter().all(|v| v.is_finite());
-    if !finite(c.r.as_slice())
-        || !finite(c.h.as_slice())
-        || !c.noise_var.iter().all(|v| v.is_finite() && *v >= 0.0)
-    {
-        return Outcome::Invalid;
-    }
-    let u: SMatrix<f64, N, M> = f.p * c.h.transpose();
-    let s: SMatrix<f64, M, M> = c.h * u + SMatrix::<f64, M, M>::from_diagonal(&c.noise_var);
-    let Some(chol) = s.cholesky() else {
-        return Outcome::Invalid;
+    let reject_only = Gate {
+        inflate_above: f64::INFINITY,
+        ..gate
     };
-    let nu: SVector<f64, M> = -c.r;
-    let nis = nu.dot(&chol.solve(&nu));
-    if !nis.is_finite() {
-        return Outcome::Invalid;
-    }
-    if nis > gate.reject_above {
-        return Outcome::Rejected { nis };
-    }
-    // K = U S⁻¹ (S symmetric), considered rows zeroed.
-    let mut k: SMatrix<f64, N, M> = chol.solve(&u.transpose()).transpose();
-    for i in 0..N {
-        if !(update[i] && f.is_active(i)) {
-            k.row_mut(i).fill(0.0);
-        }
-    }
-    // The Joseph form expanded (exact for any gain, with `U = PHᵀ` and `HP = Uᵀ`):
-    // (I − KH)P(I − KH)ᵀ + KRKᵀ = P − KUᵀ − UKᵀ + KSKᵀ = P + D + Dᵀ, D = K(½SKᵀ − Uᵀ):
-    // O(N²M) instead of two N×N×N products, and symmetric by construction.
-    let d: ErrCov = k * (s * k.transpose() * 0.5 - u.transpose());
-    f.p += d + d.transpose();
-    // (exactly symmetric already when P was; this keeps a P that was not from drifting)
-    f.p = (f.p + f.p.transpose()) * 0.5;
-    let dx: ErrVec = k * nu;
-    f.inject_and_reset(&dx);
-    let ln_det = (0..M).map(|i| 2.0 * chol.l_dirty()[(i, i)].ln()).sum();
-    Outcome::Applied { nis, ln_det }
+    f.correct_some(c, reject_only, Some(update))
 }
 
 /// `update` mask of the calibration states only (gyro bias onwards).
@@ -85,7 +53,7 @@ mod tests {
     use super::*;
     use crate::eskf::filter::{CalibrationMask, Geometry, ProcessNoise, Propagation};
     use crate::eskf::measure;
-    use crate::eskf::state::{NominalState, idx};
+    use crate::eskf::state::{ErrCov, NominalState, idx};
 
     fn filter() -> Eskf {
         let noise = ProcessNoise {

@@ -64,7 +64,8 @@ pub struct Args {
     /// state group). eskf: imu.gyro_noise_density, imu.gyro_random_walk,
     /// imu.accel_noise_density, imu.accel_random_walk, wheel.slip_noise_m,
     /// wheel.speed_noise_density, wheel.lateral_noise_density, wheel.yaw_rate_noise,
-    /// calibration.wheel_scale_random_walk. Default: all that the sensor set uses.
+    /// calibration.wheel_scale_random_walk, calibration.wheel_scale_sigma (the prior σ of the
+    /// wheel-radius scale). Default: all that the sensor set uses.
     #[arg(long, value_delimiter = ',')]
     pub params: Vec<String>,
     /// Start from this configuration instead of the preset (rl YAML for ekf/ukf: the output

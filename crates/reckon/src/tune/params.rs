@@ -15,7 +15,7 @@
 
 use anyhow::{Result, bail};
 use reckon_filter::FilterConfig;
-use reckon_filter::eskf::{EskfConfig, WheelSource};
+use reckon_filter::eskf::{EskfConfig, WheelScaleMode, WheelSource};
 
 /// One tunable parameter.
 #[derive(Debug, Clone, PartialEq)]
@@ -71,7 +71,7 @@ pub fn rl_params() -> Vec<Param> {
 }
 
 /// The ESKF keys that can be tuned (name = TOML path).
-pub const ESKF_KEYS: [&str; 9] = [
+pub const ESKF_KEYS: [&str; 10] = [
     "imu.gyro_noise_density",
     "imu.gyro_random_walk",
     "imu.accel_noise_density",
@@ -81,6 +81,7 @@ pub const ESKF_KEYS: [&str; 9] = [
     "wheel.lateral_noise_density",
     "wheel.yaw_rate_noise",
     "calibration.wheel_scale_random_walk",
+    "calibration.wheel_scale_sigma",
 ];
 
 /// Current (pre-inflation) value of an ESKF key.
@@ -96,6 +97,7 @@ pub fn eskf_get(cfg: &EskfConfig, key: &str) -> Option<f64> {
         "wheel.lateral_noise_density" => cfg.wheel.lateral_noise_density,
         "wheel.yaw_rate_noise" => cfg.wheel.yaw_rate_noise,
         "calibration.wheel_scale_random_walk" => cfg.calibration.wheel_scale_random_walk,
+        "calibration.wheel_scale_sigma" => cfg.calibration.wheel_scale_sigma,
         _ => return None,
     })
 }
@@ -111,6 +113,7 @@ fn eskf_set(cfg: &mut EskfConfig, key: &str, v: f64) {
         "wheel.lateral_noise_density" => cfg.wheel.lateral_noise_density = v,
         "wheel.yaw_rate_noise" => cfg.wheel.yaw_rate_noise = v,
         "calibration.wheel_scale_random_walk" => cfg.calibration.wheel_scale_random_walk = v,
+        "calibration.wheel_scale_sigma" => cfg.calibration.wheel_scale_sigma = v,
         _ => {}
     }
 }
@@ -128,6 +131,10 @@ pub fn eskf_default_keys(cfg: &EskfConfig) -> Vec<&'static str> {
             "imu.accel_noise_density" | "imu.accel_random_walk" => s.accel,
             "wheel.yaw_rate_noise" => wheels && !s.gyro,
             "calibration.wheel_scale_random_walk" => wheels && s.accel,
+            // the prior on the radius scale: all there is of it where nothing observes it
+            "calibration.wheel_scale_sigma" => {
+                wheels && cfg.calibration.wheel_scale != WheelScaleMode::Off
+            }
             _ => wheels,
         })
         .collect()

@@ -19,6 +19,20 @@ impl Eskf {
     /// expanded Joseph sum it does not cancel gain errors to first order (see the module docs).
     /// An inflated gate (`S ← λS`) scales `W` and `y` by `1/√λ`.
     pub fn correct<const M: usize>(&mut self, c: &Constraint<M>, gate: Gate) -> Outcome {
+        self.correct_some(c, gate, None)
+    }
+
+    /// [`Eskf::correct`] correcting only the states `i` with `update[i]` (a Schmidt "consider"
+    /// update, [`crate::eskf::consider`]): with `W_s` the rows of `W` of the corrected states,
+    /// the optimal-gain Joseph form with those gain rows is `P − W_s Wᵀ − W W_sᵀ + W_s W_sᵀ`,
+    /// which is `P − W Wᵀ` everywhere but the block of the considered states, which keeps its
+    /// value; `δx = W_s y`.
+    pub(crate) fn correct_some<const M: usize>(
+        &mut self,
+        c: &Constraint<M>,
+        gate: Gate,
+        update: Option<&[bool; N]>,
+    ) -> Outcome {
         if !all_finite(c.r.as_slice())
             || !all_finite(c.h.as_slice())
             || !c.noise_var.iter().all(|v| v.is_finite() && *v >= 0.0)
@@ -114,8 +128,21 @@ impl Eskf {
                 *di += wi * ya;
             }
         }
-        // P ← P − W Wᵀ, column by column.
-        subtract_outer(self.p.as_mut_slice(), &w);
+        // P ← P − W Wᵀ, column by column (the considered block kept, their δx zero).
+        match update {
+            None => subtract_outer(self.p.as_mut_slice(), &w),
+            Some(update) => {
+                let kept: [bool; N] = std::array::from_fn(|i| !update[i]);
+                let before = self.p;
+                subtract_outer(self.p.as_mut_slice(), &w);
+                for i in (0..N).filter(|&i| kept[i]) {
+                    dx[i] = 0.0;
+                    for j in (0..N).filter(|&j| kept[j]) {
+                        self.p[(i, j)] = before[(i, j)];
+                    }
+                }
+            }
+        }
         self.inject_and_reset(&dx);
         // ln det S = 2 Σ ln L_aa = −2 Σ ln (1/L_aa)
         let ln_det = -2.0 * l_inv.iter().map(|v| v.ln()).sum::<f64>();
