@@ -121,7 +121,9 @@ pub struct Node {
     config: FilterConfig,
     filter: Box<dyn Filter>,
     frames: FrameGraph,
-    routes: HashMap<String, Vec<usize>>,
+    /// Lookups answered since the frames last changed: (target, source, result).
+    frame_cache: Vec<(String, String, Option<Isometry3<f64>>)>,
+    routes: HashMap<String, std::sync::Arc<[usize]>>,
     sensor_state: Vec<SensorState>,
     /// Boxed: a measurement with its covariance is ~2 KB, and the heap moves its entries.
     queue: BinaryHeap<Reverse<Box<Queued>>>,
@@ -210,7 +212,8 @@ impl Node {
             config,
             filter,
             frames,
-            routes,
+            routes: routes.into_iter().map(|(k, v)| (k, v.into())).collect(),
+            frame_cache: Vec::new(),
             sensor_state: (0..n).map(|_| SensorState::default()).collect(),
             queue: BinaryHeap::new(),
             pending: HashMap::new(),
@@ -358,6 +361,7 @@ impl Node {
             // only static transforms: a dynamic /tf (odom → base_link…) is not a mount
             if frame_key(&rec.topic) == frame_key(reckon_core::msg::topics::TF_STATIC) {
                 for tf in tfs {
+                    self.frame_cache.clear();
                     if let Err(e) = self.frames.insert(tf) {
                         self.warn_once(&format!("tf:{e}"), format!("{}: {e}", rec.topic));
                     }
@@ -393,14 +397,14 @@ impl Node {
             self.set_pose(rec, p);
             return;
         }
-        let Some(sensors) = self.routes.get(&rec.topic).cloned() else {
+        let Some(sensors) = self.routes.get(&rec.topic).map(std::sync::Arc::clone) else {
             return;
         };
         if self.last_set_pose_ns.is_some_and(|t| rec.stamp_ns() <= t) {
             self.skip(&rec.topic, "stamped at or before the last set_pose");
             return;
         }
-        for si in sensors {
+        for &si in sensors.iter() {
             self.handle_sensor(si, rec);
         }
     }
@@ -519,6 +523,20 @@ impl Node {
 
     /// `target_from_source` with rl's "same frame → identity" rule and base_link aliasing.
     fn lookup(&mut self, target: &str, source: &str) -> Option<Isometry3<f64>> {
+        if let Some((_, _, r)) = self
+            .frame_cache
+            .iter()
+            .find(|(t, s, _)| t == target && s == source)
+        {
+            return *r;
+        }
+        let r = self.lookup_uncached(target, source);
+        self.frame_cache
+            .push((target.to_string(), source.to_string(), r));
+        r
+    }
+
+    fn lookup_uncached(&mut self, target: &str, source: &str) -> Option<Isometry3<f64>> {
         let source = if source.is_empty() { target } else { source };
         if let Some(t) = self.frames.lookup(target, source) {
             return Some(t);
