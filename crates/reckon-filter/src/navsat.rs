@@ -686,7 +686,7 @@ impl Navsat {
         let period = (1e9 / self.cfg.frequency_hz).round().max(1.0) as i64;
         let next = *self
             .next_tick_ns
-            .get_or_insert(now_ns + (self.cfg.delay_s * 1e9).round() as i64 + period);
+            .get_or_insert(now_ns + reckon_core::time::s_to_ns(self.cfg.delay_s) + period);
         let mut out = Vec::new();
         let mut t = next;
         while t <= now_ns {

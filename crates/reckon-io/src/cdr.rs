@@ -499,7 +499,7 @@ impl Wire for CdrReader<'_> {
     fn stamp(&mut self, field: &'static str) -> Result<i64, CdrError> {
         let sec = self.i32()?;
         let nanosec = self.u32()?;
-        if nanosec >= 1_000_000_000 {
+        if i64::from(nanosec) >= reckon_core::time::NS_PER_S {
             // ROS requires 0 ≤ nanosec < 10⁹; accepting more would give stamps (past
             // 2038 near i32::MAX) that no Time can hold when written back
             return Err(self.err(format!(

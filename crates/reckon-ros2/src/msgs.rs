@@ -26,7 +26,7 @@ pub fn decode_clock(payload: &[u8]) -> Result<i64, CdrError> {
     let mut r = CdrReader::new(payload)?;
     let sec = r.i32()?;
     let nanosec = r.u32()?;
-    if nanosec >= 1_000_000_000 {
+    if i64::from(nanosec) >= reckon_core::time::NS_PER_S {
         return Err(CdrError {
             offset: 8,
             what: format!("Clock nanosec {nanosec} is not below 10^9"),

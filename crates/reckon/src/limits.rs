@@ -9,6 +9,7 @@
 
 use anyhow::{Result, bail};
 use reckon_core::msg::Record;
+use reckon_core::time::ns_to_s;
 use std::path::{Path, PathBuf};
 
 /// Most publish cycles across one gap between consecutive records (9.3 h at 30 Hz).
@@ -94,10 +95,10 @@ impl SpanGuard {
                      stamp or a clock jump: fix or cut the recording)",
                     self.input.display(),
                     topic,
-                    t as f64 * 1e-9,
-                    span_text((t - prev) as f64 * 1e-9),
+                    ns_to_s(t),
+                    span_text(ns_to_s(t - prev)),
                     prev_topic,
-                    *prev as f64 * 1e-9,
+                    ns_to_s(*prev),
                     self.frequency_hz
                 );
             }
@@ -109,7 +110,7 @@ impl SpanGuard {
                      the recording)",
                     self.input.display(),
                     topic,
-                    t as f64 * 1e-9,
+                    ns_to_s(t),
                     self.total,
                     self.frequency_hz
                 );

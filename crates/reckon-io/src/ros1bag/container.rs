@@ -253,7 +253,10 @@ impl<'a> Fields<'a> {
             return Err(self.bad(field));
         }
         let (s, ns) = v.split_at(4);
-        Ok(1_000_000_000 * u64::from(le_u32(s)) + u64::from(le_u32(ns)))
+        Ok(
+            reckon_core::time::NS_PER_S.unsigned_abs() * u64::from(le_u32(s))
+                + u64::from(le_u32(ns)),
+        )
     }
 
     fn str(&self, field: &'static str) -> Result<Option<&'a str>, BagError> {

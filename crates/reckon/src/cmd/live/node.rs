@@ -285,7 +285,7 @@ fn tf_message(
         Translation3::new(s[0], s[1], s[2]),
         quat_from_rpy(s[3], s[4], s[5]),
     );
-    let offset_ns = (cfg.transform_time_offset * 1e9).round() as i64;
+    let offset_ns = reckon_core::time::s_to_ns(cfg.transform_time_offset);
     let header = reckon_core::msg::Header {
         stamp_ns: e.stamp_ns + offset_ns,
         frame_id: cfg.world_frame.clone(),
@@ -598,7 +598,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         "latency_ms": lat.map(|(n, p50, p99, max)| serde_json::json!({
             "count": n, "p50": p50, "p99": p99, "max": max})),
         "final": last_estimate.as_ref().map(|e| serde_json::json!({
-            "t": e.stamp_ns as f64 * 1e-9, "x": e.state[0], "y": e.state[1], "yaw": e.state[5]})),
+            "t": reckon_core::time::ns_to_s(e.stamp_ns), "x": e.state[0], "y": e.state[1], "yaw": e.state[5]})),
         "warnings": core.warnings(),
     });
     if a.json {

@@ -11,6 +11,7 @@ use super::join;
 use crate::cmd::fuse::topic_map;
 use anyhow::{anyhow, bail};
 use reckon_core::msg::Record;
+use reckon_core::time::{ns_to_s, s_to_ns};
 use reckon_io::TopicMap;
 use reckon_io::cdr::{self, MsgKind};
 use reckon_ros2::{Graph, Payload, Qos, Writer, msgs};
@@ -173,8 +174,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         for r in reckon_io::open_recording(&a.input)?.with_topic_map(map.clone()) {
             let r = r?;
             let (t0, w0) = *origin.get_or_insert((r.log_time_ns, Instant::now()));
-            let due =
-                w0 + Duration::from_secs_f64((r.log_time_ns - t0).max(0) as f64 * 1e-9 / a.rate);
+            let due = w0 + Duration::from_secs_f64(ns_to_s((r.log_time_ns - t0).max(0)) / a.rate);
             // wait for the message's time, keeping /clock going
             loop {
                 if stopped() {
@@ -185,7 +185,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                     break;
                 }
                 std::thread::sleep((due - now).min(clock_period));
-                let sim = t0 + (w0.elapsed().as_secs_f64() * a.rate * 1e9) as i64;
+                let sim = t0 + s_to_ns(w0.elapsed().as_secs_f64() * a.rate);
                 let sim = sim.min(r.log_time_ns);
                 if sim > last_clock && Instant::now() < due {
                     p.clock(sim);
