@@ -1,5 +1,15 @@
 //! Reading MCAP ([`McapReader`]): the summary and chunk indexes when present (log-time
 //! order), else a linear scan; chunk decompression and record decoding.
+//!
+//! The linear scan is the `mcap` crate's sans-IO `LinearReader`. The indexed path reads chunks
+//! itself rather than through the crate's sans-IO `IndexedReader` (0.26), which sizes a chunk's
+//! decompression from the summary's chunk index (bounded only by a record-length limit) and
+//! takes channels and schemas from the summary alone. Here every length is checked against the
+//! file first ([`crate::mcap_lengths`]), a zstd chunk's header size against the frame's own
+//! content size before anything is allocated for it (a bit flip found by fuzzing), channels
+//! and schemas recorded inside chunks are honoured, errors name the chunk's byte offset, and
+//! messages are decoded when delivered — only those on wanted topics
+//! ([`McapReader::set_wanted`]).
 
 use super::MAGIC;
 use crate::IoError;
