@@ -358,7 +358,7 @@ pub fn build_feed(
         ));
     }
     let preset_gps = reckon_core::msg::topics::GPS;
-    let preset_has_gnss = args.sensors.is_some_and(|s| s.gnss);
+    let preset_has_gnss = args.setup.sensors.is_some_and(|s| s.gnss);
     let Some(topic) = args.gnss_topic.clone() else {
         // outages apply to the configured GNSS input, if any
         let gnss_topic = if preset_has_gnss {
@@ -385,7 +385,7 @@ pub fn build_feed(
         )
     })?;
     if is_navsat_type(&kind) {
-        if args.config.is_some() {
+        if args.setup.config.is_some() {
             bail!(
                 "--gnss-topic {topic} carries NavSatFix: with an rl --config give its \
                  navsat_transform parameters too (--navsat navsat.yaml), as rl needs them"
@@ -418,7 +418,7 @@ pub fn build_feed(
         for s in config.sensors.iter_mut().filter(|s| s.topic == preset_gps) {
             s.topic = topic.clone();
         }
-    } else if args.sensors.is_some() {
+    } else if args.setup.sensors.is_some() {
         bail!("--gnss-topic {topic}: the sensor set has no +gnss");
     }
     Ok((

@@ -25,43 +25,11 @@ use std::path::{Path, PathBuf};
 pub struct Args {
     /// Recording: .mcap, ROS 1 .bag, ROS 2 .db3 or bag folder, CSV folder.
     pub input: PathBuf,
-    /// Filter parameters: robot_localization YAML (ROS 1 flat or ROS 2 `ros__parameters`
-    /// form) or reckon TOML (`.toml`); for `--filter eskf` an ESKF TOML. Either this or
-    /// `--sensors`.
-    #[arg(long, required_unless_present = "sensors")]
-    pub config: Option<PathBuf>,
-    /// Instead of a config file: a sensor-set preset for reckon-simulated recordings
-    /// (wheel, wheel+gyro, wheel+imu, imu, each optionally +gnss).
-    /// Parts in any order and case (`gyro+wheel` is `wheel+gyro`).
-    #[arg(long, conflicts_with = "config")]
-    pub sensors: Option<reckon_filter::SensorSet>,
-    /// IMU grade the ESKF's noise model assumes with `--sensors` (ideal, cheap, industrial,
-    /// tactical).
-    #[arg(long, default_value = "industrial")]
-    pub imu_profile: reckon_filter::eskf::ImuProfile,
-    /// ESKF with `--sensors`: wheel data from the wheel-odometry twist (`odometry`) or the raw
-    /// joint rates and steering angle on /joint_states (`joint-states`, which also lets the
-    /// slip detector compare the drive axle with the free-rolling one).
-    #[arg(long, default_value = "odometry")]
-    pub wheels: reckon_filter::eskf::WheelSource,
+    #[command(flatten)]
+    pub setup: FilterSetup,
     /// Ground-truth topic; when the recording has it, `--json` adds `metrics` (as `eval`).
     #[arg(long, default_value = reckon_core::msg::topics::TRUTH)]
     pub truth_topic: String,
-    /// ROS 2 node whose parameters to use when the YAML file holds several.
-    #[arg(long)]
-    pub node: Option<String>,
-    /// Filter: ekf, ukf (robot_localization compatible) or eskf (error-state filter with
-    /// online calibration and slip detection).
-    #[arg(long, value_enum, default_value_t = FilterName::Ekf)]
-    pub filter: FilterName,
-    /// Static transform "PARENT CHILD X Y Z ROLL PITCH YAW" (metres, radians), added to any
-    /// /tf_static in the recording. Repeatable.
-    #[arg(long = "tf", value_name = "\"PARENT CHILD X Y Z ROLL PITCH YAW\"")]
-    pub tf: Vec<String>,
-    /// Rename a recorded topic before fusing, ROS style: `--remap /wheel/odom:=/odometry/wheel`.
-    /// Repeatable.
-    #[arg(long = "remap", value_name = "FROM:=TO")]
-    pub remap: Vec<String>,
     /// GNSS input topic: nav_msgs/Odometry, or sensor_msgs/NavSatFix (converted as
     /// navsat_transform does; with `--sensors …+gnss` the heading between the earth frame and
     /// the filter's comes from the course over ground). For `--filter eskf`, its GNSS topic.
@@ -81,6 +49,46 @@ pub struct Args {
     /// Print one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
+}
+
+/// How the filter is chosen and fed, shared by `fuse` and the live `node`: the filter, its
+/// configuration (a file or a preset), the transforms and the topic renames.
+#[derive(clap::Args, Clone)]
+pub struct FilterSetup {
+    /// Filter parameters: robot_localization YAML (ROS 1 flat or ROS 2 `ros__parameters`
+    /// form) or reckon TOML (`.toml`); for `--filter eskf` an ESKF TOML. Either this or
+    /// `--sensors`.
+    #[arg(long, required_unless_present = "sensors")]
+    pub config: Option<PathBuf>,
+    /// Instead of a config file: a sensor-set preset for reckon-simulated recordings
+    /// (wheel, wheel+gyro, wheel+imu, imu, each optionally +gnss).
+    /// Parts in any order and case (`gyro+wheel` is `wheel+gyro`).
+    #[arg(long, conflicts_with = "config")]
+    pub sensors: Option<reckon_filter::SensorSet>,
+    /// IMU grade the ESKF's noise model assumes with `--sensors` (ideal, cheap, industrial,
+    /// tactical).
+    #[arg(long, default_value = "industrial")]
+    pub imu_profile: reckon_filter::eskf::ImuProfile,
+    /// ESKF with `--sensors`: wheel data from the wheel-odometry twist (`odometry`) or the raw
+    /// joint rates and steering angle on /joint_states (`joint-states`, which also lets the
+    /// slip detector compare the drive axle with the free-rolling one).
+    #[arg(long, default_value = "odometry")]
+    pub wheels: reckon_filter::eskf::WheelSource,
+    /// ROS 2 node whose parameters to use when the YAML file holds several.
+    #[arg(long)]
+    pub node: Option<String>,
+    /// Filter: ekf, ukf (robot_localization compatible) or eskf (error-state filter with
+    /// online calibration and slip detection).
+    #[arg(long, value_enum, default_value_t = FilterName::Ekf)]
+    pub filter: FilterName,
+    /// Static transform "PARENT CHILD X Y Z ROLL PITCH YAW" (metres, radians), added to any
+    /// /tf_static of the recording or graph. Repeatable.
+    #[arg(long = "tf", value_name = "\"PARENT CHILD X Y Z ROLL PITCH YAW\"")]
+    pub tf: Vec<String>,
+    /// Rename a topic before fusing, ROS style: `--remap /wheel/odom:=/odometry/wheel` (the
+    /// recorded or graph topic FROM feeds the input the configuration calls TO). Repeatable.
+    #[arg(long = "remap", value_name = "FROM:=TO")]
+    pub remap: Vec<String>,
 }
 
 /// Parses one `--tf` value.
@@ -406,7 +414,7 @@ pub fn for_each_wanted_record(
 pub(crate) fn claim_outputs(args: &Args) -> anyhow::Result<crate::outputs::Outputs> {
     let mut outputs = crate::outputs::Outputs::new();
     outputs.input(&args.input);
-    if let Some(c) = &args.config {
+    if let Some(c) = &args.setup.config {
         outputs.input(c);
     }
     if let Some(n) = &args.navsat {
@@ -460,21 +468,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bail!("{}: no such file or folder", args.input.display());
     }
     let mut outputs = claim_outputs(&args)?;
-    let kind = match args.filter {
+    let kind = match args.setup.filter {
         FilterName::Eskf => return super::fuse_eskf::run(&args, outputs),
         FilterName::Ekf => FilterKind::Ekf,
         FilterName::Ukf => FilterKind::Ukf,
     };
-    if args.wheels != reckon_filter::eskf::WheelSource::Odometry {
+    if args.setup.wheels != reckon_filter::eskf::WheelSource::Odometry {
         bail!(
             "--wheels {}: only the ESKF reads raw joint states; the {} fuses the wheel-odometry twist",
-            args.wheels,
-            args.filter
+            args.setup.wheels,
+            args.setup.filter
         );
     }
-    let (mut config, mut warnings) = match (&args.config, &args.sensors) {
+    let (mut config, mut warnings) = match (&args.setup.config, &args.setup.sensors) {
         (Some(path), _) => {
-            let (c, w) = load_config(path, args.node.as_deref(), kind)?;
+            let (c, w) = load_config(path, args.setup.node.as_deref(), kind)?;
             for w in &w {
                 eprintln!("reckon fuse: warning: {}: {w}", path.display());
             }
@@ -484,11 +492,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         (None, None) => bail!("give --config FILE or --sensors SET"),
     };
     let tfs = args
+        .setup
         .tf
         .iter()
         .map(|s| parse_tf(s))
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let map = topic_map(&args.remap)?;
+    let map = topic_map(&args.setup.remap)?;
     let (mut feed, feed_warnings) = crate::gnss_feed::build_feed(&args, &mut config, &tfs, &map)?;
     for w in &feed_warnings {
         eprintln!("reckon fuse: warning: {w}");

@@ -85,16 +85,16 @@ impl TruthCollector {
 }
 
 pub(crate) fn eskf_config(args: &Args) -> anyhow::Result<EskfConfig> {
-    match (&args.config, &args.sensors) {
+    match (&args.setup.config, &args.setup.sensors) {
         (Some(path), _) => {
             let text = std::fs::read_to_string(path)
                 .with_context(|| format!("cannot read config {}", path.display()))?;
             EskfConfig::from_toml_str(&text).map_err(|e| anyhow!("config {}: {e}", path.display()))
         }
         (None, Some(set)) => {
-            let mut cfg = EskfConfig::for_set(*set, args.imu_profile);
+            let mut cfg = EskfConfig::for_set(*set, args.setup.imu_profile);
             if cfg.sensors.wheel != WheelSource::Off {
-                cfg.sensors.wheel = match args.wheels {
+                cfg.sensors.wheel = match args.setup.wheels {
                     WheelSource::Off => bail!("--wheels off: the set {set} has wheels"),
                     w => w,
                 };
@@ -132,11 +132,15 @@ pub fn run(args: &Args, mut outputs: crate::outputs::Outputs) -> anyhow::Result<
     let mut outages = crate::gnss_feed::Outages::parse(&args.gnss_outage)?;
     cfg.validate().map_err(|e| anyhow!("{e}"))?;
     let gnss_topic = cfg.topics.gnss.clone();
-    super::fuse::check_topics(&args.input, &topic_map(&args.remap)?, &input_topics(&cfg))?;
+    super::fuse::check_topics(
+        &args.input,
+        &topic_map(&args.setup.remap)?,
+        &input_topics(&cfg),
+    )?;
     let mut node = EskfNode::new(cfg);
     // --tf: full transforms (mount rotation and lever arm), resolved along the frame graph
     // together with the config's transforms and the recording's /tf_static.
-    for s in &args.tf {
+    for s in &args.setup.tf {
         let t = super::fuse::parse_tf(s)?;
         node.add_transform(&t)
             .map_err(|e| anyhow!("--tf \"{s}\": {e}"))?;
@@ -152,7 +156,7 @@ pub fn run(args: &Args, mut outputs: crate::outputs::Outputs) -> anyhow::Result<
     let by_node = node.topic_filter();
     let truth_topic = args.truth_topic.clone();
     let wanted = move |t: &str| by_node(t) || t == truth_topic;
-    let map = topic_map(&args.remap)?;
+    let map = topic_map(&args.setup.remap)?;
     let passed = super::fuse::for_each_wanted_record(&args.input, &map, wanted, &mut |t, rec| {
         let Some(rec) = rec else {
             // a message not read: only the outage clock moves

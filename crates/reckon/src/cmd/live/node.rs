@@ -40,33 +40,8 @@ use std::time::{Duration, Instant};
 /// Run a filter live on ROS 2 topics (robot_localization's ekf_node/ukf_node, or the ESKF).
 #[derive(clap::Args)]
 pub struct Args {
-    /// Filter parameters: robot_localization YAML (ROS 2 `ros__parameters` or flat) or reckon
-    /// TOML; for `--filter eskf` an ESKF TOML. Either this or `--sensors`.
-    #[arg(long, required_unless_present = "sensors")]
-    pub config: Option<PathBuf>,
-    /// Instead of a config file: a sensor-set preset (wheel, wheel+gyro, wheel+imu, imu,
-    /// each optionally +gnss), as `fuse --sensors`.
-    #[arg(long, conflicts_with = "config")]
-    pub sensors: Option<reckon_filter::SensorSet>,
-    /// IMU grade the ESKF assumes with `--sensors` (ideal, cheap, industrial, tactical).
-    #[arg(long, default_value = "industrial")]
-    pub imu_profile: reckon_filter::eskf::ImuProfile,
-    /// ESKF with `--sensors`: wheel data from `odometry` or `joint-states`.
-    #[arg(long, default_value = "odometry")]
-    pub wheels: WheelSource,
-    /// ROS 2 node whose parameters to use when the YAML file holds several.
-    #[arg(long)]
-    pub node: Option<String>,
-    /// Filter: ekf, ukf or eskf.
-    #[arg(long, value_enum, default_value_t = FilterName::Ekf)]
-    pub filter: FilterName,
-    /// Static transform "PARENT CHILD X Y Z ROLL PITCH YAW", added to /tf_static. Repeatable.
-    #[arg(long = "tf", value_name = "\"PARENT CHILD X Y Z ROLL PITCH YAW\"")]
-    pub tf: Vec<String>,
-    /// As `fuse --remap FROM:=TO`: the graph's topic FROM feeds the input the configuration
-    /// calls TO. Repeatable.
-    #[arg(long = "remap", value_name = "FROM:=TO")]
-    pub remap: Vec<String>,
+    #[command(flatten)]
+    pub setup: fuse::FilterSetup,
     /// Follow /clock instead of the system clock (also `use_sim_time: true` in the YAML).
     #[arg(long)]
     pub use_sim_time: bool,
@@ -96,15 +71,8 @@ struct Built {
 fn fuse_args(a: &Args) -> fuse::Args {
     fuse::Args {
         input: PathBuf::new(),
-        config: a.config.clone(),
-        sensors: a.sensors,
-        imu_profile: a.imu_profile,
-        wheels: a.wheels,
+        setup: a.setup.clone(),
         truth_topic: String::new(),
-        node: a.node.clone(),
-        filter: a.filter,
-        tf: a.tf.clone(),
-        remap: a.remap.clone(),
         // live GNSS goes through the configured topics (no navsat_transform node, no outages)
         gnss_topic: None,
         gnss_outage: Vec::new(),
@@ -140,8 +108,8 @@ fn yaml_use_sim_time(text: &str, node: Option<&str>) -> bool {
 }
 
 fn build(a: &Args) -> anyhow::Result<Built> {
-    if a.filter == FilterName::Eskf {
-        if !a.tf.is_empty() {
+    if a.setup.filter == FilterName::Eskf {
+        if !a.setup.tf.is_empty() {
             bail!("--tf is not used by the ESKF: it reads base_link → imu_link from /tf_static");
         }
         let cfg = crate::cmd::fuse_eskf::eskf_config(&fuse_args(a))?;
@@ -167,34 +135,36 @@ fn build(a: &Args) -> anyhow::Result<Built> {
             eskf: true,
         });
     }
-    if a.wheels != WheelSource::Odometry {
+    if a.setup.wheels != WheelSource::Odometry {
         bail!(
             "--wheels {}: only the ESKF reads raw joint states",
-            a.wheels
+            a.setup.wheels
         );
     }
-    let kind = if a.filter == FilterName::Ukf {
+    let kind = if a.setup.filter == FilterName::Ukf {
         FilterKind::Ukf
     } else {
         FilterKind::Ekf
     };
-    let (config, sim_in_file) = match (&a.config, &a.sensors) {
+    let (config, sim_in_file) = match (&a.setup.config, &a.setup.sensors) {
         (Some(path), _) => {
-            let (c, w) = load_config(path, a.node.as_deref(), kind)?;
+            let (c, w) = load_config(path, a.setup.node.as_deref(), kind)?;
             for w in &w {
                 eprintln!("reckon node: warning: {}: {w}", path.display());
             }
             let text = std::fs::read_to_string(path)
                 .with_context(|| format!("cannot read config {}", path.display()))?;
-            (c, yaml_use_sim_time(&text, a.node.as_deref()))
+            (c, yaml_use_sim_time(&text, a.setup.node.as_deref()))
         }
         (None, Some(set)) => (reckon_filter::preset_for(*set), false),
         (None, None) => bail!("give --config FILE or --sensors SET"),
     };
-    let tfs =
-        a.tf.iter()
-            .map(|s| parse_tf(s))
-            .collect::<anyhow::Result<Vec<_>>>()?;
+    let tfs = a
+        .setup
+        .tf
+        .iter()
+        .map(|s| parse_tf(s))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     let mut inputs: Vec<(String, MsgKind, usize)> = Vec::new();
     for s in &config.sensors {
         let k = match s.kind {
@@ -387,7 +357,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         eskf,
     } = build(&a)?;
     let sim = a.use_sim_time || sim_in_file;
-    let map = topic_map(&a.remap)?;
+    let map = topic_map(&a.setup.remap)?;
     let stop = reckon_ros2::stop::flag().map_err(|e| anyhow!(e))?;
     let graph: Graph = join(&a.namespace, &a.name)?;
     let err = |e: reckon_ros2::GraphError| anyhow!("{e}");
@@ -493,7 +463,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut last_estimate: Option<Estimate> = None;
     eprintln!(
         "reckon node: {} on {} input topics{}; publishing {}odometry/filtered at {} Hz (Ctrl-C stops)",
-        a.filter,
+        a.setup.filter,
         wanted.len(),
         if sim { ", following /clock" } else { "" },
         a.namespace.trim_end_matches('/').to_string() + "/",
@@ -585,7 +555,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let lat = latency.summary();
     let summary = serde_json::json!({
-        "filter": a.filter.to_string(),
+        "filter": a.setup.filter.to_string(),
         "received": received,
         "estimates": estimates,
         "inputs": ins,
