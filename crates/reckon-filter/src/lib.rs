@@ -12,6 +12,7 @@
 //! - [`config`]: typed [`FilterConfig`] from rl YAML (ROS 1 / ROS 2) or reckon TOML, presets.
 //! - [`sensor_set`]: the sensor sets (`wheel+gyro+gnss` …), one parser for every filter.
 //! - [`frames`]: static transforms and lookups.
+//! - [`innovation`]: the innovation likelihood (a tuning objective without ground truth).
 //! - [`prepare`]: turning messages into measurements (frames, masks, IMU pipeline, gravity).
 //! - [`synthetic`]: the standard synthetic stream (benchmarks, numerics tests).
 //! - `lagged`: the saved states and measurements of `smooth_lagged_data`.
@@ -33,6 +34,7 @@ pub mod eskf;
 pub mod fast;
 pub mod filter;
 pub mod frames;
+pub mod innovation;
 mod lagged;
 pub mod measurement;
 pub mod model;

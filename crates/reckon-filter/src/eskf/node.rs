@@ -138,30 +138,7 @@ pub struct NisStats {
     pub dof: usize,
 }
 
-/// The likelihood of every applied update's innovation, summed over measurement kinds: the
-/// prediction-error decomposition of the data's log-likelihood (Schweppe 1965), a tuning
-/// objective that needs no ground truth.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct InnovationTotals {
-    /// Σ ½(NIS + ln det S + m ln 2π) over applied updates.
-    pub nll_sum: f64,
-    /// Σ NIS and Σ m over the same updates.
-    pub nis_sum: f64,
-    pub dims: u64,
-    pub updates: u64,
-}
-
-impl InnovationTotals {
-    /// Mean NLL per applied update.
-    pub fn mean_nll(&self) -> Option<f64> {
-        (self.updates > 0).then(|| self.nll_sum / self.updates as f64)
-    }
-
-    /// NIS per measured dimension (1 for a consistent filter).
-    pub fn nis_per_dof(&self) -> Option<f64> {
-        (self.dims > 0).then(|| self.nis_sum / self.dims as f64)
-    }
-}
+pub use crate::innovation::InnovationTotals;
 
 /// The summary for `fuse --json`: calibration, slip and inputs.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -335,11 +312,7 @@ impl EskfNode {
         if let (Some(nll), Some(nis)) = (o.nll(dof), o.nis())
             && nll.is_finite()
         {
-            let t = &mut self.innovations;
-            t.nll_sum += nll;
-            t.nis_sum += nis;
-            t.dims += dof as u64;
-            t.updates += 1;
+            self.innovations.add(nll, nis, dof);
         }
         if let Some(nis) = o.nis() {
             let s = self.nis.entry(kind.to_string()).or_default();

@@ -20,7 +20,7 @@ use std::path::Path;
 use super::fuse::{for_each_record, load_config, parse_tf, topic_map};
 use super::tune::{Args, check_output, progress_bar, write_output};
 use crate::fusion::FilterName;
-use crate::tune::innovations::{InnovationStats, innovation_stats};
+use crate::tune::innovations::{InnovationTotals, innovation_stats};
 use crate::tune::objective::FAILED;
 use crate::tune::params::Space;
 use crate::tune::{self, Search, write};
@@ -28,7 +28,7 @@ use crate::tune::{self, Search, write};
 /// Weight of the prior pulling θ to the input file's values.
 const PRIOR_WEIGHT: f64 = 1e-3;
 
-fn row(label: &str, s: &InnovationStats) -> String {
+fn row(label: &str, s: &InnovationTotals) -> String {
     let f = |v: Option<f64>| v.map(|v| format!("{v:.4}")).unwrap_or_else(|| "–".into());
     format!(
         "| {label} | {} | {} | {} |",
@@ -258,7 +258,7 @@ impl Model {
         theta: &[f64],
         tfs: &[TransformStamped],
         records: &[Record],
-    ) -> Result<InnovationStats> {
+    ) -> Result<InnovationTotals> {
         match self {
             Model::Rl(kind) => {
                 let c = space
@@ -277,14 +277,7 @@ impl Model {
                 for r in records {
                     node.process(r);
                 }
-                let t = node.innovations();
-                Ok(InnovationStats {
-                    nll_sum: t.nll_sum,
-                    updates: t.updates,
-                    nis_sum: t.nis_sum,
-                    dims: t.dims,
-                    singular: 0,
-                })
+                Ok(node.innovations())
             }
         }
     }

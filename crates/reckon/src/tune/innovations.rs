@@ -25,29 +25,7 @@ use reckon_filter::ukf::{Ukf, UkfParams};
 use reckon_filter::{Filter, FilterConfig, FilterKind, Node};
 use std::sync::{Arc, Mutex};
 
-/// Running sum of the innovation NLL.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct InnovationStats {
-    pub nll_sum: f64,
-    pub updates: u64,
-    /// Sum of the NIS `νᵀS⁻¹ν` and of the measurement dimensions `m` of the scored updates.
-    pub nis_sum: f64,
-    pub dims: u64,
-    /// Updates whose `S` was not positive definite (not scored).
-    pub singular: u64,
-}
-
-impl InnovationStats {
-    /// Mean NLL per scored update.
-    pub fn mean_nll(&self) -> Option<f64> {
-        (self.updates > 0).then(|| self.nll_sum / self.updates as f64)
-    }
-
-    /// NIS per measured dimension, `Σ NIS / Σ m`: 1 for a consistent filter.
-    pub fn nis_per_dof(&self) -> Option<f64> {
-        (self.dims > 0).then(|| self.nis_sum / self.dims as f64)
-    }
-}
+pub use reckon_filter::innovation::InnovationTotals;
 
 /// NLL `½(νᵀS⁻¹ν + ln det S + m ln 2π)` of innovation `nu` under `s`, and the NIS `νᵀS⁻¹ν`;
 /// `None` when `s` is not positive definite.
@@ -65,11 +43,11 @@ pub fn innovation_nll(nu: &DVector<f64>, s: &DMatrix<f64>) -> Option<(f64, f64)>
 /// A filter that scores its inner filter's innovations (see the module docs).
 pub struct InnovationRecorder {
     inner: Box<dyn Filter>,
-    stats: Arc<Mutex<InnovationStats>>,
+    stats: Arc<Mutex<InnovationTotals>>,
 }
 
 impl InnovationRecorder {
-    pub fn new(inner: Box<dyn Filter>, stats: Arc<Mutex<InnovationStats>>) -> Self {
+    pub fn new(inner: Box<dyn Filter>, stats: Arc<Mutex<InnovationTotals>>) -> Self {
         Self { inner, stats }
     }
 
@@ -122,12 +100,7 @@ impl Filter for InnovationRecorder {
         if out == Correction::Accepted {
             let mut st = self.stats.lock().unwrap_or_else(|e| e.into_inner());
             match nll {
-                Some((v, nis, m)) => {
-                    st.nll_sum += v;
-                    st.nis_sum += nis;
-                    st.dims += m as u64;
-                    st.updates += 1;
-                }
+                Some((v, nis, m)) => st.add(v, nis, m),
                 None => st.singular += 1,
             }
         }
@@ -166,8 +139,8 @@ pub fn innovation_stats(
     kind: FilterKind,
     tfs: &[reckon_core::msg::TransformStamped],
     records: &[Record],
-) -> Result<InnovationStats> {
-    let stats = Arc::new(Mutex::new(InnovationStats::default()));
+) -> Result<InnovationTotals> {
+    let stats = Arc::new(Mutex::new(InnovationTotals::default()));
     let filter = Box::new(InnovationRecorder::new(
         inner_filter(&config, kind),
         stats.clone(),
@@ -209,7 +182,7 @@ mod tests {
     fn recorder_scores_the_prior_and_passes_the_update_on() {
         // P = 0.5·I, x = 0; measure x = 1 with R = 0.5: ν = 1, S = 1, NLL = ½(1 + 0 + ln 2π);
         // the wrapped EKF must end where a bare one does.
-        let stats = Arc::new(Mutex::new(InnovationStats::default()));
+        let stats = Arc::new(Mutex::new(InnovationTotals::default()));
         let noise = ProcessNoise::new(StateCovariance::identity() * 1e-3, false);
         let p0 = StateCovariance::identity() * 0.5;
         let mut bare = Ekf::new(StateVector::zeros(), p0, noise.clone());
