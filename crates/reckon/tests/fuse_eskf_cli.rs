@@ -162,3 +162,26 @@ fn wheels_joint_states_lets_the_eskf_see_wheel_spin() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("--wheels"));
     let _ = std::fs::remove_file(&path);
 }
+
+/// Issue 16: a sensor set is parsed once, the same way for every filter — "Gyro + Wheel"
+/// (any order, any case) is `wheel+gyro` for the EKF and the ESKF alike; a set that does not
+/// exist is refused by both with the same message.
+#[test]
+fn issue16_sensor_set_spelling_is_the_same_for_every_filter() {
+    let path = simulated_quay("t16");
+    for filter in ["ekf", "eskf"] {
+        let canonical = fuse_json(&path, &["--filter", filter, "--sensors", "wheel+gyro"]);
+        let spelled = fuse_json(&path, &["--filter", filter, "--sensors", "Gyro + Wheel"]);
+        assert_eq!(canonical["final"], spelled["final"], "{filter}");
+        let out = reckon()
+            .arg("fuse")
+            .arg(&path)
+            .args(["--filter", filter, "--sensors", "wheel+lidar"])
+            .output()
+            .expect("runs");
+        assert_eq!(out.status.code(), Some(1), "{filter}: a user error");
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(e.contains("unknown part 'lidar'"), "{filter}: {e}");
+    }
+    std::fs::remove_file(&path).unwrap();
+}
