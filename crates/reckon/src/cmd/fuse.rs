@@ -327,19 +327,15 @@ pub fn replay(
     let wanted = move |t: &str| every || by_node(t) || by_feed(t) || also.as_deref() == Some(t);
     // one step of the replay: the node reads `rec`, or (None) only moves its clock to `t`
     let mut step = |t: i64, rec: Option<&Record>| -> anyhow::Result<()> {
-        match rec {
+        let pass = match rec {
             Some(r) => {
                 guard.check(r)?;
                 records += 1;
-            }
-            None => guard.check_at(t, "(a topic not read)")?,
-        }
-        let pass = match rec {
-            Some(r) => {
                 on_record(r);
                 feed.route(r, &mut fed)
             }
             None => {
+                guard.check_at(t, "(a topic not read)")?;
                 feed.tick(t, &mut fed);
                 false
             }
