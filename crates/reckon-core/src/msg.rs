@@ -38,6 +38,14 @@ pub struct Twist {
     pub angular: Vector3<f64>,
 }
 
+impl Twist {
+    /// `[vx, vy, vz, vroll, vpitch, vyaw]` (the rl state's velocity order).
+    pub fn to_array(&self) -> [f64; 6] {
+        let (l, a) = (&self.linear, &self.angular);
+        [l.x, l.y, l.z, a.x, a.y, a.z]
+    }
+}
+
 /// `geometry_msgs/PoseWithCovariance` (covariance order x y z roll pitch yaw).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct PoseWithCovariance {

@@ -376,14 +376,7 @@ impl Node {
                 _ => None,
             };
             if let Some(tw) = tw {
-                let v = [
-                    tw.linear.x,
-                    tw.linear.y,
-                    tw.linear.z,
-                    tw.angular.x,
-                    tw.angular.y,
-                    tw.angular.z,
-                ];
+                let v = tw.to_array();
                 if v.iter().all(|x| x.is_finite()) {
                     self.command = v;
                     self.command_time_ns = Some(rec.log_time_ns);

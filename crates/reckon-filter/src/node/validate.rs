@@ -69,14 +69,7 @@ pub(super) fn validate_twist(
     let Some((tw, cov)) = t else {
         return Ok(());
     };
-    let vals = [
-        tw.linear.x,
-        tw.linear.y,
-        tw.linear.z,
-        tw.angular.x,
-        tw.angular.y,
-        tw.angular.z,
-    ];
+    let vals = tw.to_array();
     for (k, v) in vals.iter().enumerate() {
         if cfg[VX + k] && !v.is_finite() {
             return Err("non-finite twist".into());
