@@ -113,6 +113,19 @@ pub struct NavsatFeed {
     pub out_topic: String,
 }
 
+impl NavsatFeed {
+    /// navsat's outputs due by log time `t_ns`, as records on its output topic at `t_ns`.
+    fn advance(&mut self, t_ns: i64, made: &mut Vec<Record>) {
+        for o in self.navsat.advance(t_ns) {
+            made.push(Record {
+                topic: self.out_topic.clone(),
+                log_time_ns: t_ns,
+                msg: Message::Odometry(o),
+            });
+        }
+    }
+}
+
 /// What stands between the recording and the filter.
 pub struct GnssFeed {
     pub outages: Outages,
@@ -184,13 +197,7 @@ impl GnssFeed {
             }
             _ => {}
         }
-        for o in feed.navsat.advance(rec.log_time_ns) {
-            made.push(Record {
-                topic: feed.out_topic.clone(),
-                log_time_ns: rec.log_time_ns,
-                msg: Message::Odometry(o),
-            });
-        }
+        feed.advance(rec.log_time_ns, made);
         !consumed && !withheld
     }
 
@@ -200,13 +207,7 @@ impl GnssFeed {
         made.clear();
         self.outages.observe(t_ns);
         if let Some(feed) = self.navsat.as_mut() {
-            for o in feed.navsat.advance(t_ns) {
-                made.push(Record {
-                    topic: feed.out_topic.clone(),
-                    log_time_ns: t_ns,
-                    msg: Message::Odometry(o),
-                });
-            }
+            feed.advance(t_ns, made);
         }
     }
 
