@@ -164,3 +164,213 @@ fn husky_example_toml_runs_the_whole_drive_and_lists_what_is_off() {
         assert!(off.contains(&f), "{f} not in {off:?}");
     }
 }
+
+/// Odometry forward speed and the gyro's yaw rate in `base_link` (the mount's rotation
+/// applied), each as `(stamp_s, value)` in stamp order.
+fn speed_and_yaw_rate(bag: &Path) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
+    let base_from_imu = UnitQuaternion::from_euler_angles(
+        std::f64::consts::FRAC_PI_2,
+        0.0,
+        -std::f64::consts::FRAC_PI_2,
+    );
+    let (mut speed, mut yaw_rate) = (vec![], vec![]);
+    for rec in reckon_io::open_recording(bag).expect("opens") {
+        let rec = rec.expect("reads");
+        match (&rec.topic[..], &rec.msg) {
+            ("/husky_velocity_controller/odom", Message::Odometry(o)) => {
+                speed.push((o.header.stamp_ns as f64 * 1e-9, o.twist.twist.linear.x))
+            }
+            ("/imu/data", Message::Imu(m)) => yaw_rate.push((
+                m.header.stamp_ns as f64 * 1e-9,
+                (base_from_imu * m.angular_velocity).z,
+            )),
+            _ => {}
+        }
+    }
+    speed.sort_by(|a, b| a.0.total_cmp(&b.0));
+    yaw_rate.sort_by(|a, b| a.0.total_cmp(&b.0));
+    (speed, yaw_rate)
+}
+
+/// Linear interpolation of `(t, v)` samples at `t` (held at the ends).
+fn interp(s: &[(f64, f64)], t: f64) -> f64 {
+    let i = s.partition_point(|p| p.0 < t);
+    if i == 0 {
+        return s[0].1;
+    }
+    if i == s.len() {
+        return s[i - 1].1;
+    }
+    let ((t0, v0), (t1, v1)) = (s[i - 1], s[i]);
+    v0 + (v1 - v0) * (t - t0) / (t1 - t0)
+}
+
+/// RMSE after the closed-form 2-D rigid alignment (rotation angle from the centred cross
+/// sums, then the centroids) of `p` onto `q`.
+fn se2_rmse(p: &[(f64, f64)], q: &[(f64, f64)]) -> f64 {
+    let n = p.len() as f64;
+    let mean = |v: &[(f64, f64)]| {
+        let (x, y) = v.iter().fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+        (x / n, y / n)
+    };
+    let (pm, qm) = (mean(p), mean(q));
+    let (mut c, mut s) = (0.0, 0.0);
+    for (a, b) in p.iter().zip(q) {
+        let (ax, ay, bx, by) = (a.0 - pm.0, a.1 - pm.1, b.0 - qm.0, b.1 - qm.1);
+        c += ax * bx + ay * by;
+        s += ax * by - ay * bx;
+    }
+    let th = s.atan2(c);
+    let (sn, cs) = th.sin_cos();
+    let sq: f64 = p
+        .iter()
+        .zip(q)
+        .map(|(a, b)| {
+            let (ax, ay) = (a.0 - pm.0, a.1 - pm.1);
+            let ex = cs * ax - sn * ay + qm.0 - b.0;
+            let ey = sn * ax + cs * ay + qm.1 - b.1;
+            ex * ex + ey * ey
+        })
+        .sum();
+    (sq / n).sqrt()
+}
+
+/// Issue 12's goal "APE ≤ 2.5 m without GNSS" against what any constant calibration can
+/// reach. Dead reckoning by plain integration at the IMU stamps (speed `k·v`, yaw rate
+/// `s·(ω − b)`) with the gyro bias `b`, the gyro scale `s` and the odometry scale `k`
+/// **fitted to `/fix` itself** (a grid, then coordinate refinement) is an oracle no GNSS-free
+/// filter can beat with constant calibration: its APE is ≈ 2.45 m. With the values a filter can
+/// know — the bias of the one standstill (236–246 s, −3.1e-4 rad/s) or the calibration the
+/// GNSS-aided ESKF estimates (b −3.4e-4, s 0.9956, k 0.964) — the same integration gives 2.8 and
+/// 2.7 m: the 2.5 m needs calibration only the reference holds.
+#[test]
+fn issue12_only_calibration_fitted_to_the_reference_reaches_2_5_m() {
+    let Some(bag) = bag() else {
+        eprintln!("skipped: no RECKON_TEST_DATA");
+        return;
+    };
+    let gps = gps_track(&bag);
+    let (speed, yaw_rate) = speed_and_yaw_rate(&bag);
+    let (t_first, t_last) = (yaw_rate[0].0, yaw_rate[yaw_rate.len() - 1].0);
+    let fixes: Vec<(f64, (f64, f64))> = gps
+        .stamps
+        .iter()
+        .zip(&gps.poses)
+        .filter(|(t, _)| (t_first..=t_last).contains(*t))
+        .map(|(t, p)| (*t, (p.translation.x, p.translation.y)))
+        .collect();
+    let v: Vec<f64> = yaw_rate.iter().map(|s| interp(&speed, s.0)).collect();
+    let ape = |b: f64, gs: f64, k: f64| {
+        let (mut x, mut y, mut th) = (0.0, 0.0, 0.0);
+        let mut track = Vec::with_capacity(yaw_rate.len());
+        for (i, &(t, w)) in yaw_rate.iter().enumerate() {
+            let dt = if i == 0 { 0.0 } else { t - yaw_rate[i - 1].0 };
+            th += gs * (w - b) * dt;
+            x += k * v[i] * th.cos() * dt;
+            y += k * v[i] * th.sin() * dt;
+            track.push((t, (x, y)));
+        }
+        let est: Vec<(f64, f64)> = fixes
+            .iter()
+            .map(|(t, _)| {
+                let j = track.partition_point(|p| p.0 < *t).min(track.len() - 1);
+                track[j].1
+            })
+            .collect();
+        let truth: Vec<(f64, f64)> = fixes.iter().map(|f| f.1).collect();
+        se2_rmse(&est, &truth)
+    };
+    let mut best = (f64::INFINITY, 0.0, 1.0, 1.0);
+    for ib in 0..=8 {
+        for ig in 0..=6 {
+            for ik in 0..=8 {
+                let (b, gs, k) = (
+                    -4e-4 + 5e-5 * ib as f64,
+                    0.985 + 0.005 * ig as f64,
+                    0.95 + 0.01 * ik as f64,
+                );
+                let a = ape(b, gs, k);
+                if a < best.0 {
+                    best = (a, b, gs, k);
+                }
+            }
+        }
+    }
+    let mut step = (2.5e-5, 2.5e-3, 5e-3);
+    for _ in 0..12 {
+        for (db, dg, dk) in [
+            (step.0, 0.0, 0.0),
+            (-step.0, 0.0, 0.0),
+            (0.0, step.1, 0.0),
+            (0.0, -step.1, 0.0),
+            (0.0, 0.0, step.2),
+            (0.0, 0.0, -step.2),
+        ] {
+            let a = ape(best.1 + db, best.2 + dg, best.3 + dk);
+            if a < best.0 {
+                best = (a, best.1 + db, best.2 + dg, best.3 + dk);
+            }
+        }
+        step = (step.0 * 0.6, step.1 * 0.6, step.2 * 0.6);
+    }
+    let at_rest = ape(-3.1e-4, 1.0, 1.0);
+    let gnss_calibrated = ape(-3.4e-4, 0.9956, 0.964);
+    eprintln!(
+        "oracle APE {:.3} m (b {:.2e}, gyro scale {:.4}, odometry scale {:.3}); rest bias {at_rest:.3} m; GNSS-calibrated {gnss_calibrated:.3} m",
+        best.0, best.1, best.2, best.3
+    );
+    // the reference-fitted oracle only just reaches the goal…
+    assert!((2.35..2.5).contains(&best.0), "oracle {best:?}");
+    // …while the calibration a GNSS-free (or a GNSS-calibrated) run can know stays above it
+    assert!(
+        at_rest > 2.6 && gnss_calibrated > 2.6,
+        "{at_rest} {gnss_calibrated}"
+    );
+}
+
+fn path_length(t: &Trajectory) -> f64 {
+    t.poses
+        .windows(2)
+        .map(|w| (w[1].translation.vector - w[0].translation.vector).norm())
+        .sum()
+}
+
+/// `calibration.wheel_scale_prior` carries a calibrated odometry scale into a run that does
+/// not estimate it (`wheel_scale = "off"`): every planar step is the scaled speed times the
+/// interval, so the path length scales by the prior exactly (heading comes from the gyro).
+#[test]
+fn issue12_wheel_scale_prior_scales_the_distance() {
+    let Some(bag) = bag() else {
+        eprintln!("skipped: no RECKON_TEST_DATA");
+        return;
+    };
+    let base = std::fs::read_to_string(example("husky-eskf.toml")).expect("example");
+    assert!(base.contains("wheel_scale = \"off\""));
+    let cfg = std::env::temp_dir().join(format!("reckon-scale-prior-{}.toml", std::process::id()));
+    std::fs::write(
+        &cfg,
+        base.replace(
+            "wheel_scale = \"off\"",
+            "wheel_scale = \"off\"\nwheel_scale_prior = 0.8",
+        ),
+    )
+    .expect("writes");
+    let args = |c: &Path| vec!["--config".to_string(), c.to_str().unwrap().to_string()];
+    let a = args(&cfg);
+    let (_, scaled) = fuse(&bag, &a.iter().map(|s| &s[..]).collect::<Vec<_>>(), "prior");
+    let _ = std::fs::remove_file(&cfg);
+    let cfg1 = example("husky-eskf.toml");
+    let a1 = args(&cfg1);
+    let (_, nominal) = fuse(
+        &bag,
+        &a1.iter().map(|s| &s[..]).collect::<Vec<_>>(),
+        "nominal",
+    );
+    let ratio = path_length(&scaled) / path_length(&nominal);
+    eprintln!(
+        "path {:.2} m vs {:.2} m",
+        path_length(&scaled),
+        path_length(&nominal)
+    );
+    assert!((ratio - 0.8).abs() < 0.004, "ratio {ratio}");
+}

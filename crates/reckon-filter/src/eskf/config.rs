@@ -443,6 +443,10 @@ pub struct CalibrationConfig {
     pub steering: bool,
     /// Sideslip coefficient `c_β` (lateral base velocity `c_β·u²·ω`).
     pub sideslip: bool,
+    /// Prior mean of the wheel-radius scale (1 = the nominal radius, or the odometry as
+    /// reported): a scale calibrated once, e.g. from a GNSS-aided run's
+    /// `wheel_radius_scale`, carried into drives without GNSS.
+    pub wheel_scale_prior: f64,
     /// Prior σ of the wheel-radius scale (relative).
     pub wheel_scale_sigma: f64,
     pub wheel_scale_random_walk: f64,
@@ -469,6 +473,7 @@ impl Default for CalibrationConfig {
             track_width: true,
             steering: false,
             sideslip: true,
+            wheel_scale_prior: 1.0,
             wheel_scale_sigma: 0.03,
             wheel_scale_random_walk: 1e-6,
             track_sigma_m: 0.05,
@@ -786,6 +791,10 @@ impl EskfConfig {
         pos("wheel.wheel_radius_m", self.wheel.wheel_radius_m)?;
         pos("wheel.track_m", self.wheel.track_m)?;
         pos("wheel.wheelbase_m", self.wheel.wheelbase_m)?;
+        pos(
+            "calibration.wheel_scale_prior",
+            self.calibration.wheel_scale_prior,
+        )?;
         nonneg("output_rate_hz", self.output_rate_hz)?;
         nonneg("imu.noise_inflation", self.imu.noise_inflation)?;
         let n = self.imu.resolve();

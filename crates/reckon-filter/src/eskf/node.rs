@@ -356,6 +356,8 @@ impl EskfNode {
         set(&mut p0, idx::STEER_GAIN, c.calibration.steer_gain_sigma);
         set(&mut p0, idx::SIDESLIP, c.calibration.sideslip_sigma);
         x.sideslip_coeff = c.calibration.sideslip_coeff;
+        x.wheel_scale_left = c.calibration.wheel_scale_prior;
+        x.wheel_scale_right = c.calibration.wheel_scale_prior;
         let mask = features::effective_mask(c);
         self.filter = Some(Eskf::new(
             x,
