@@ -165,9 +165,12 @@ fn husky_example_toml_runs_the_whole_drive_and_lists_what_is_off() {
     }
 }
 
+/// `(stamp_s, value)` samples in stamp order.
+type Series = Vec<(f64, f64)>;
+
 /// Odometry forward speed and the gyro's yaw rate in `base_link` (the mount's rotation
-/// applied), each as `(stamp_s, value)` in stamp order.
-fn speed_and_yaw_rate(bag: &Path) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
+/// applied).
+fn speed_and_yaw_rate(bag: &Path) -> (Series, Series) {
     let base_from_imu = UnitQuaternion::from_euler_angles(
         std::f64::consts::FRAC_PI_2,
         0.0,
