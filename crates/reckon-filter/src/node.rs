@@ -100,7 +100,7 @@ impl Ord for Queued {
 }
 
 struct PendingMsg {
-    topic: String,
+    topic: std::sync::Arc<str>,
     parts_left: u32,
     used: bool,
     rejected: bool,
@@ -114,6 +114,8 @@ struct SensorState {
     relative_origin: Option<Isometry3<f64>>,
     /// Differential mode: the previous pose, its covariance and stamp.
     previous: Option<(Isometry3<f64>, Matrix6<f64>, i64)>,
+    /// An IMU's mount RPY, for the mount it was computed from.
+    mount: Option<crate::prepare::MountRpy>,
 }
 
 /// The rl node over recorded messages.
@@ -127,7 +129,12 @@ pub struct Node {
     sensor_state: Vec<SensorState>,
     /// Boxed: a measurement with its covariance is ~2 KB, and the heap moves its entries.
     queue: BinaryHeap<Reverse<Box<Queued>>>,
-    pending: HashMap<u64, PendingMsg>,
+    /// Boxes of fused parts, reused by the next enqueue (one allocation per queue slot, not
+    /// per measurement).
+    spare: Vec<Box<Queued>>,
+    /// Topic names handed to pending messages (one allocation per topic).
+    topic_names: Vec<std::sync::Arc<str>>,
+    pending: BTreeMap<u64, PendingMsg>,
     counts: BTreeMap<String, InputCounts>,
     next_msg_id: u64,
     seq: u64,
@@ -216,7 +223,9 @@ impl Node {
             frame_cache: Vec::new(),
             sensor_state: (0..n).map(|_| SensorState::default()).collect(),
             queue: BinaryHeap::new(),
-            pending: HashMap::new(),
+            spare: Vec::new(),
+            topic_names: Vec::new(),
+            pending: BTreeMap::new(),
             counts: BTreeMap::new(),
             next_msg_id: 0,
             seq: 0,
@@ -515,13 +524,35 @@ impl Node {
     }
 
     /// `target_from_source` with rl's "same frame → identity" rule and base_link aliasing.
-    fn lookup(&mut self, target: &str, source: &str) -> Option<Isometry3<f64>> {
-        if let Some((_, _, r)) = self
-            .frame_cache
+    /// A transform already looked up (`Some(None)`: known to be missing).
+    fn cached(&self, target: &str, source: &str) -> Option<Option<Isometry3<f64>>> {
+        self.frame_cache
             .iter()
             .find(|(t, s, _)| t == target && s == source)
-        {
-            return *r;
+            .map(|(_, _, r)| *r)
+    }
+
+    /// `base_link ← source`, with the configured base frame (no copy of its name on a hit).
+    fn lookup_base_from(&mut self, source: &str) -> Option<Isometry3<f64>> {
+        if let Some(r) = self.cached(&self.config.base_link_frame, source) {
+            return r;
+        }
+        let base = self.config.base_link_frame.clone();
+        self.lookup(&base, source)
+    }
+
+    /// `target ← base_link`, as [`Self::lookup_base_from`].
+    fn lookup_from_base(&mut self, target: &str) -> Option<Isometry3<f64>> {
+        if let Some(r) = self.cached(target, &self.config.base_link_frame) {
+            return r;
+        }
+        let base = self.config.base_link_frame.clone();
+        self.lookup(target, &base)
+    }
+
+    fn lookup(&mut self, target: &str, source: &str) -> Option<Isometry3<f64>> {
+        if let Some(r) = self.cached(target, source) {
+            return r;
         }
         let r = self.lookup_uncached(target, source);
         self.frame_cache
@@ -580,10 +611,18 @@ impl Node {
     fn new_message(&mut self, topic: &str) -> u64 {
         let id = self.next_msg_id;
         self.next_msg_id += 1;
+        let topic = match self.topic_names.iter().find(|t| ***t == *topic) {
+            Some(t) => std::sync::Arc::clone(t),
+            None => {
+                let t: std::sync::Arc<str> = topic.into();
+                self.topic_names.push(std::sync::Arc::clone(&t));
+                t
+            }
+        };
         self.pending.insert(
             id,
             PendingMsg {
-                topic: topic.to_string(),
+                topic,
                 parts_left: 0,
                 used: false,
                 rejected: false,
@@ -600,13 +639,21 @@ impl Node {
             p.parts_left += 1;
         }
         self.seq += 1;
-        self.queue.push(Reverse(Box::new(Queued {
+        let q = Queued {
             stamp_ns,
             seq: self.seq,
             msg_id,
             meas,
             command: None,
-        })));
+        };
+        let boxed = match self.spare.pop() {
+            Some(mut b) => {
+                *b = q;
+                b
+            }
+            None => Box::new(q),
+        };
+        self.queue.push(Reverse(boxed));
     }
 
     /// Finalises a message with no queued parts (nothing to fuse).

@@ -109,14 +109,42 @@ pub fn imu_orientation_rpy(
     q_imu: &UnitQuaternion<f64>,
     base_from_imu: &Isometry3<f64>,
 ) -> (Vector3<f64>, Matrix3<f64>) {
-    let rpy0 = reckon_core::rotation::rpy_from_quat(&base_from_imu.rotation);
+    imu_orientation_rpy_with(q_imu, &MountRpy::of(base_from_imu))
+}
+
+/// The part of [`imu_orientation_rpy`] that depends on the mount only: its RPY and the
+/// rotation by its yaw (computed once per mount, not per message).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MountRpy {
+    pub rotation: UnitQuaternion<f64>,
+    pub rpy: Vector3<f64>,
+    pub yaw_rotation: Matrix3<f64>,
+}
+
+impl MountRpy {
+    pub fn of(base_from_imu: &Isometry3<f64>) -> Self {
+        let rpy = reckon_core::rotation::rpy_from_quat(&base_from_imu.rotation);
+        MountRpy {
+            rotation: base_from_imu.rotation,
+            rpy,
+            yaw_rotation: reckon_core::rotation::matrix_from_rpy(0.0, 0.0, rpy[2]),
+        }
+    }
+}
+
+/// [`imu_orientation_rpy`] with the mount's part given.
+pub fn imu_orientation_rpy_with(
+    q_imu: &UnitQuaternion<f64>,
+    mount: &MountRpy,
+) -> (Vector3<f64>, Matrix3<f64>) {
+    let rpy0 = mount.rpy;
     let rpy_m = reckon_core::rotation::rpy_from_quat(q_imu);
     let d = Vector3::new(
         wrap_angle(rpy_m[0] - rpy0[0]),
         wrap_angle(rpy_m[1] - rpy0[1]),
         wrap_angle(rpy_m[2] - rpy0[2]),
     );
-    let rz = reckon_core::rotation::matrix_from_rpy(0.0, 0.0, rpy0[2]);
+    let rz = mount.yaw_rotation;
     let d = rz * d;
     let q = reckon_core::rotation::quat_from_rpy(d[0], d[1], d[2]);
     (reckon_core::rotation::rpy_from_quat(&q), rz)

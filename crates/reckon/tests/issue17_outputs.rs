@@ -276,8 +276,8 @@ fn issue17_a_failing_fuse_leaves_no_output() {
     );
     assert!(!out.exists());
     let cfg = imu_config(&d, "");
-    // the metrics fail after the estimates were written: a truth with inf, a truth stamp
-    // going back; the message names the file and the topic
+    // the metrics (`--json`) fail after the estimates were written: a truth with inf, a
+    // truth stamp going back; the message names the file and the topic
     let inf = with_truth(
         &d,
         "inf",
@@ -299,7 +299,7 @@ fn issue17_a_failing_fuse_leaves_no_output() {
     for (rec, what) in [(&inf, "not finite"), (&back, "before the previous stamp")] {
         for fmt in ["out.tum", "out.mcap", "out.csv"] {
             let out = d.join(fmt);
-            let o = reckon(&["fuse", s(rec), "--config", s(&cfg), "-o", s(&out)]);
+            let o = reckon(&["fuse", s(rec), "--config", s(&cfg), "--json", "-o", s(&out)]);
             let e = stderr(&o);
             assert_eq!(o.status.code(), Some(1), "{e}");
             assert!(
@@ -308,6 +308,11 @@ fn issue17_a_failing_fuse_leaves_no_output() {
             );
             assert!(!out.exists(), "{} left behind", out.display());
         }
+        // without --json no metrics are made and the truth is not read: the run succeeds
+        let out = d.join("plain.tum");
+        let o = reckon(&["fuse", s(rec), "--config", s(&cfg), "-o", s(&out)]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        std::fs::remove_file(&out).unwrap();
     }
     assert!(
         listing(&d).iter().all(|n| !n.starts_with('.')),

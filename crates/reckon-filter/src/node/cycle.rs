@@ -35,6 +35,8 @@ impl Node {
                 self.part_done(q.msg_id, Some(outcome));
                 if smoothing && self.initialized {
                     self.remember(*q);
+                } else {
+                    self.spare.push(q);
                 }
             }
         } else if self.initialized {

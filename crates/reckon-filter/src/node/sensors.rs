@@ -144,8 +144,7 @@ impl Node {
         let mut pose = Isometry3::from_parts(Translation3::from(*position), q);
         let mut cov = *cov;
         if sensor.pose_use_child_frame && !child_frame.is_empty() {
-            let base = self.config.base_link_frame.clone();
-            let Some(child_from_base) = self.lookup(child_frame, &base) else {
+            let Some(child_from_base) = self.lookup_from_base(child_frame) else {
                 return;
             };
             pose *= child_from_base;
@@ -208,8 +207,7 @@ impl Node {
         angular: &Vector3<f64>,
         cov: &Matrix6<f64>,
     ) {
-        let base = self.config.base_link_frame.clone();
-        let Some(base_from_sensor) = self.lookup(&base, frame) else {
+        let Some(base_from_sensor) = self.lookup_base_from(frame) else {
             return;
         };
         let m = twist_measurement(
@@ -312,12 +310,12 @@ impl Node {
             self.stamp_went_back(rec);
             return;
         }
-        let base = self.config.base_link_frame.clone();
-        let Some(base_from_imu) = self.lookup(&base, &m.header.frame_id) else {
-            self.skip(
-                topic,
-                &format!("no transform {base} ← {}", m.header.frame_id),
+        let Some(base_from_imu) = self.lookup_base_from(&m.header.frame_id) else {
+            let why = format!(
+                "no transform {} ← {}",
+                self.config.base_link_frame, m.header.frame_id
             );
+            self.skip(topic, &why);
             return;
         };
         let id = self.new_message(topic);
@@ -331,7 +329,12 @@ impl Node {
             } else {
                 q
             };
-            let (rpy, rz) = imu_orientation_rpy(&q_used, &base_from_imu);
+            let cached = self.sensor_state[si]
+                .mount
+                .filter(|m| m.rotation == base_from_imu.rotation);
+            let mount = cached.unwrap_or_else(|| MountRpy::of(&base_from_imu));
+            self.sensor_state[si].mount = Some(mount);
+            let (rpy, rz) = imu_orientation_rpy_with(&q_used, &mount);
             if sensor.differential {
                 let pose = Isometry3::from_parts(
                     Translation3::identity(),

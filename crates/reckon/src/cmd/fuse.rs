@@ -513,7 +513,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let truth = std::cell::RefCell::new(super::fuse_eskf::TruthCollector::new(
         &args.input,
         &args.truth_topic,
+        args.json,
     )?);
+    let truth_topic = truth.borrow().topic().map(str::to_string);
     let mut out = match &args.output {
         Some(p) => Some(Output::create(p)?),
         None => None,
@@ -523,7 +525,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         &map,
         node,
         &mut feed,
-        Some(args.truth_topic.as_str()),
+        truth_topic.as_deref(),
         |e| {
             truth.borrow_mut().add_estimate(e);
             match out.as_mut() {

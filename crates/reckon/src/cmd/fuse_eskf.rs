@@ -11,8 +11,9 @@ use reckon_filter::eskf::{EskfConfig, EskfNode, WheelSource};
 use reckon_filter::{Estimate, FilterConfig};
 use std::path::Path;
 
-/// Collects estimates and ground truth during a replay — only when the recording has the
-/// truth topic, so a replay without truth keeps constant memory.
+/// Collects estimates and ground truth during a replay — only when the metrics are shown
+/// (`--json`) and the recording has the truth topic, so any other replay keeps constant
+/// memory and passes over the truth records undecoded.
 pub struct TruthCollector {
     input: std::path::PathBuf,
     topic: String,
@@ -25,17 +26,22 @@ pub struct TruthCollector {
 }
 
 impl TruthCollector {
-    pub fn new(input: &Path, topic: &str) -> anyhow::Result<Self> {
+    pub fn new(input: &Path, topic: &str, shown: bool) -> anyhow::Result<Self> {
         Ok(TruthCollector {
             input: input.to_path_buf(),
             topic: topic.to_string(),
-            active: recording_has_topic(input, topic)?,
+            active: shown && recording_has_topic(input, topic)?,
             truth_t: Vec::new(),
             truth: Vec::new(),
             est_t: Vec::new(),
             est: Vec::new(),
             est_cov: Vec::new(),
         })
+    }
+
+    /// The truth topic while collecting: the replay must read it.
+    pub fn topic(&self) -> Option<&str> {
+        self.active.then_some(self.topic.as_str())
     }
 
     pub fn add_record(&mut self, rec: &Record) {
@@ -150,12 +156,12 @@ pub fn run(args: &Args, mut outputs: crate::outputs::Outputs) -> anyhow::Result<
         Some(p) => Some(Output::create(p)?),
         None => None,
     };
-    let mut truth = TruthCollector::new(&args.input, &args.truth_topic)?;
+    let mut truth = TruthCollector::new(&args.input, &args.truth_topic, args.json)?;
     let mut last = None;
     let (mut records, mut estimates) = (0u64, 0u64);
     let by_node = node.topic_filter();
-    let truth_topic = args.truth_topic.clone();
-    let wanted = move |t: &str| by_node(t) || t == truth_topic;
+    let truth_topic = truth.topic().map(str::to_string);
+    let wanted = move |t: &str| by_node(t) || Some(t) == truth_topic.as_deref();
     let map = topic_map(&args.setup.remap)?;
     let passed = super::fuse::for_each_wanted_record(&args.input, &map, wanted, &mut |t, rec| {
         let Some(rec) = rec else {
