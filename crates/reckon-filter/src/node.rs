@@ -130,7 +130,8 @@ pub struct Node {
     /// Boxed: a measurement with its covariance is ~2 KB, and the heap moves its entries.
     queue: BinaryHeap<Reverse<Box<Queued>>>,
     /// Boxes of fused parts, reused by the next enqueue (one allocation per queue slot, not
-    /// per measurement).
+    /// per measurement). Boxed on purpose: the heap holds boxes, and these are its boxes.
+    #[allow(clippy::vec_box)]
     spare: Vec<Box<Queued>>,
     /// Topic names handed to pending messages (one allocation per topic).
     topic_names: Vec<std::sync::Arc<str>>,
