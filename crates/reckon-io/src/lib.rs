@@ -21,6 +21,7 @@ pub mod csv_io;
 pub mod decode;
 pub mod error;
 pub mod fixtures;
+pub mod float_text;
 pub mod info;
 pub mod mcap_io;
 pub mod mcap_lengths;

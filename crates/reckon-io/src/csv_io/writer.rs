@@ -269,6 +269,8 @@ fn header_frame(m: &Message) -> &str {
 /// Writes a TUM trajectory (`t x y z qx qy qz qw`, t in seconds), atomically.
 pub struct TumWriter {
     file: AtomicFile,
+    /// The line being made (kept to reuse its allocation).
+    line: Vec<u8>,
 }
 
 impl TumWriter {
@@ -276,30 +278,29 @@ impl TumWriter {
     pub fn create(path: &Path) -> Result<Self, IoError> {
         Ok(Self {
             file: AtomicFile::create(path)?,
+            line: Vec::with_capacity(256),
         })
     }
 
-    /// One pose at `t_ns` (the seconds with nine decimals, the values in Rust's shortest
-    /// round-trip form), formatted straight into the buffered file.
+    /// One pose at `t_ns`: the seconds with nine decimals (as [`reckon_core::time::Seconds`]),
+    /// the values in Rust's shortest round-trip form ([`crate::float_text`]).
     pub fn write_pose(
         &mut self,
         t_ns: i64,
         p: &Vector3<f64>,
         q: &Quaternion<f64>,
     ) -> Result<(), IoError> {
-        writeln!(
-            self.file,
-            "{} {} {} {} {} {} {} {}",
-            reckon_core::time::Seconds(t_ns),
-            p.x,
-            p.y,
-            p.z,
-            q.i,
-            q.j,
-            q.k,
-            q.w
-        )
-        .map_err(write_err(self.file.target()))
+        let line = &mut self.line;
+        line.clear();
+        push_seconds(line, t_ns);
+        for v in [p.x, p.y, p.z, q.i, q.j, q.k, q.w] {
+            line.push(b' ');
+            crate::float_text::push_f64(line, v);
+        }
+        line.push(b'\n');
+        self.file
+            .write_all(line)
+            .map_err(write_err(self.file.target()))
     }
 
     /// The pose of an odometry message at its header stamp.
@@ -320,5 +321,52 @@ impl TumWriter {
     /// outputs together).
     pub fn into_uncommitted(self) -> AtomicFile {
         self.file
+    }
+}
+
+/// Appends `t_ns` as [`reckon_core::time::Seconds`] writes it (`-1.000000001`).
+fn push_seconds(out: &mut Vec<u8>, t_ns: i64) {
+    if t_ns < 0 {
+        out.push(b'-');
+    }
+    let a = t_ns.unsigned_abs();
+    let (s, ns) = (a / 1_000_000_000, a % 1_000_000_000);
+    let mut digits = [0u8; 20];
+    let mut n = 0;
+    let mut rest = s;
+    loop {
+        digits[n] = b'0' + (rest % 10) as u8;
+        n += 1;
+        rest /= 10;
+        if rest == 0 {
+            break;
+        }
+    }
+    out.extend(digits[..n].iter().rev());
+    out.push(b'.');
+    let mut frac = [b'0'; 9];
+    let mut rest = ns;
+    for d in frac.iter_mut().rev() {
+        *d = b'0' + (rest % 10) as u8;
+        rest /= 10;
+    }
+    out.extend_from_slice(&frac);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn seconds_text_is_the_display_of_seconds(t in any::<i64>()) {
+            let mut out = Vec::new();
+            push_seconds(&mut out, t);
+            prop_assert_eq!(
+                String::from_utf8(out).unwrap(),
+                reckon_core::time::Seconds(t).to_string()
+            );
+        }
     }
 }
