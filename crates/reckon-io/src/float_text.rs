@@ -114,7 +114,7 @@ mod tests {
         for v in [
             // ties between two shortest candidates (found by the bit-pattern test)
             f64::from_bits(4833369234614746485),
-            123456789012345.625,
+            123456789012345.0 + 0.625,
             0.5,
             2.5e20,
             0.0,
