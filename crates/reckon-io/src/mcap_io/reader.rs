@@ -524,14 +524,17 @@ impl McapReader {
                          {n} (a corrupt header)"
                     )));
                 }
-                if framed.is_none() {
-                    // no size in the frame: stream it, never past the claimed size
+                if framed.is_none() && size > BULK_UNFRAMED_MAX {
+                    // no size in the frame and a large claim: stream it, never past the
+                    // claimed size, allocating only as the data really expands
                     let d = zstd::stream::read::Decoder::new(data)
                         .map_err(|e| corrupt(&format!("zstd: {e}")))?;
                     d.take(uncompressed_size.saturating_add(1))
                         .read_to_end(&mut st.records)
                         .map_err(|e| corrupt(&format!("zstd data does not decompress: {e}")))?;
                 } else {
+                    // one call into a buffer of the claimed size (zstd stops with an error
+                    // rather than write past it): no zero-filling, no regrowth
                     let z = match &mut st.zstd {
                         Some(z) => z,
                         None => st.zstd.insert(
@@ -764,6 +767,10 @@ impl McapReader {
 
 /// Largest chunk or record accepted (guards allocations against corrupt lengths).
 const MAX_RECORD: usize = 1 << 31;
+/// Largest claimed size decompressed in one call when the zstd frame does not state its own
+/// (the `mcap` crate's writer leaves it out): reserving this much is harmless even when a
+/// corrupt header claims it, and real chunks are far smaller.
+const BULK_UNFRAMED_MAX: usize = 256 << 20;
 
 /// A bounds-checked little-endian cursor.
 struct Bytes<'a> {
