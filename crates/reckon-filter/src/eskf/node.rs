@@ -180,6 +180,8 @@ struct WheelEpoch {
 #[derive(Debug, Clone)]
 pub struct EskfNode {
     cfg: EskfConfig,
+    /// Whether published estimates carry their covariance ([`Self::skip_covariance`]).
+    publish_covariance: bool,
     geometry: Geometry,
     mode: Propagation,
     filter: Option<Eskf>,
@@ -231,6 +233,13 @@ impl EskfNode {
         node
     }
 
+    /// Publishes estimates without their covariance (every entry NaN), for a consumer that
+    /// writes poses only (a TUM file): the 15×15 propagation of the error covariance is the
+    /// costliest part of an estimate. The filter itself is unchanged.
+    pub fn skip_covariance(&mut self) {
+        self.publish_covariance = false;
+    }
+
     /// Adds a static transform (`--tf`), as if it came on `/tf_static`.
     pub fn add_transform(&mut self, t: &reckon_core::msg::TransformStamped) -> Result<(), String> {
         self.mounts.insert(t)
@@ -241,6 +250,7 @@ impl EskfNode {
         let mode = cfg.propagation();
         let slip = SlipDetector::new(&cfg.slip);
         Self {
+            publish_covariance: true,
             geometry,
             mode,
             filter: None,
@@ -570,6 +580,14 @@ impl EskfNode {
             base_from_world: x.rotation().transpose(),
             v_hat: reckon_core::so3::hat(&v_b),
         };
+        if !self.publish_covariance {
+            return Some(EskfEstimate {
+                stamp_ns,
+                state,
+                covariance: SMatrix::repeat(f64::NAN),
+                calibration: CalibrationValues::of(x),
+            });
+        }
         let mut cov = published.covariance(&f.p);
         let imu = self.cfg.imu.resolve();
         if self.mode == Propagation::Planar

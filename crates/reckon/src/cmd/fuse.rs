@@ -208,6 +208,11 @@ fn write_csv_row(f: &mut impl Write, e: &Estimate) -> std::io::Result<()> {
 }
 
 impl Output {
+    /// Whether the file holds poses only (no covariance, no twist).
+    pub fn poses_only(&self) -> bool {
+        matches!(self, Output::Tum(_))
+    }
+
     pub(crate) fn create(path: &Path) -> anyhow::Result<Output> {
         let ext = path
             .extension()

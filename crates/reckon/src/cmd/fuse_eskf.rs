@@ -157,6 +157,11 @@ pub fn run(args: &Args, mut outputs: crate::outputs::Outputs) -> anyhow::Result<
         None => None,
     };
     let mut truth = TruthCollector::new(&args.input, &args.truth_topic, args.json)?;
+    // a TUM file holds poses only, and without metrics nothing else reads a covariance
+    let poses_only = out.as_ref().is_none_or(Output::poses_only);
+    if poses_only && truth.topic().is_none() {
+        node.skip_covariance();
+    }
     let mut last = None;
     let (mut records, mut estimates) = (0u64, 0u64);
     let by_node = node.topic_filter();
