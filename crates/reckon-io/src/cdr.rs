@@ -489,6 +489,29 @@ impl Wire for CdrReader<'_> {
     fn f64(&mut self, _field: &'static str) -> Result<f64, CdrError> {
         CdrReader::f64(self)
     }
+    fn f64s<const N: usize>(&mut self, _field: &'static str) -> Result<[f64; N], CdrError> {
+        let start = self.pos;
+        let pad = (8 - (start - 4) % 8) % 8;
+        let Some(bytes) = self.data.get(start + pad..start + pad + 8 * N) else {
+            // cut off somewhere inside: the element-wise reads name where
+            let mut out = [0.0; N];
+            for v in &mut out {
+                *v = CdrReader::f64(self)?;
+            }
+            return Ok(out);
+        };
+        let mut out = [0.0; N];
+        for (v, b) in out.iter_mut().zip(bytes.chunks_exact(8)) {
+            let b: [u8; 8] = b.try_into().expect("8-byte chunk");
+            *v = if self.little_endian {
+                f64::from_le_bytes(b)
+            } else {
+                f64::from_be_bytes(b)
+            };
+        }
+        self.pos = start + pad + 8 * N;
+        Ok(out)
+    }
     fn string(&mut self, _field: &'static str) -> Result<String, CdrError> {
         CdrReader::string(self)
     }

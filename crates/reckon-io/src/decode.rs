@@ -38,6 +38,15 @@ pub trait Wire {
     fn u16(&mut self, field: &'static str) -> Result<u16, Self::Error>;
     /// `float64` (non-finite values pass through unchanged).
     fn f64(&mut self, field: &'static str) -> Result<f64, Self::Error>;
+    /// `N` consecutive `float64`s (a fixed array, or the fields of a vector); a wire may read
+    /// them at once, failing exactly where the element-wise reads would.
+    fn f64s<const N: usize>(&mut self, field: &'static str) -> Result<[f64; N], Self::Error> {
+        let mut out = [0.0; N];
+        for v in &mut out {
+            *v = self.f64(field)?;
+        }
+        Ok(out)
+    }
     /// `string` (invalid UTF-8 is an error).
     fn string(&mut self, field: &'static str) -> Result<String, Self::Error>;
     /// The element count of an unbounded sequence whose elements take at least `min_elem`
@@ -146,35 +155,23 @@ fn header<W: Wire>(w: &mut W) -> Result<Header, W::Error> {
 }
 
 fn vec3<W: Wire>(w: &mut W, field: &'static str) -> Result<Vector3<f64>, W::Error> {
-    Ok(Vector3::new(w.f64(field)?, w.f64(field)?, w.f64(field)?))
+    Ok(Vector3::from(w.f64s::<3>(field)?))
 }
 
 /// `geometry_msgs/Quaternion`: `x y z w` on the wire.
 fn quat<W: Wire>(w: &mut W, field: &'static str) -> Result<Quaternion<f64>, W::Error> {
-    let (x, y, z, s) = (w.f64(field)?, w.f64(field)?, w.f64(field)?, w.f64(field)?);
+    let [x, y, z, s] = w.f64s::<4>(field)?;
     Ok(Quaternion::new(s, x, y, z))
 }
 
 /// `float64[9]`, row-major on the wire.
 fn mat3<W: Wire>(w: &mut W, field: &'static str) -> Result<Matrix3<f64>, W::Error> {
-    let mut m = Matrix3::zeros();
-    for i in 0..3 {
-        for j in 0..3 {
-            m[(i, j)] = w.f64(field)?;
-        }
-    }
-    Ok(m)
+    Ok(Matrix3::from_row_slice(&w.f64s::<9>(field)?))
 }
 
 /// `float64[36]`, row-major on the wire.
 fn mat6<W: Wire>(w: &mut W, field: &'static str) -> Result<Matrix6<f64>, W::Error> {
-    let mut m = Matrix6::zeros();
-    for i in 0..6 {
-        for j in 0..6 {
-            m[(i, j)] = w.f64(field)?;
-        }
-    }
-    Ok(m)
+    Ok(Matrix6::from_row_slice(&w.f64s::<36>(field)?))
 }
 
 fn pose<W: Wire>(w: &mut W, field: &'static str) -> Result<Pose, W::Error> {
