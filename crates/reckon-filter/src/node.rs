@@ -116,6 +116,10 @@ struct SensorState {
     previous: Option<(Isometry3<f64>, Matrix6<f64>, i64)>,
     /// An IMU's mount RPY, for the mount it was computed from.
     mount: Option<crate::prepare::MountRpy>,
+    /// The covariances last accepted: pose, twist; IMU orientation, rate, acceleration.
+    pose_cov: validate::CheckedCov<6>,
+    twist_cov: validate::CheckedCov<6>,
+    imu_cov: [validate::CheckedCov<3>; 3],
 }
 
 /// The rl node over recorded messages.
@@ -126,6 +130,8 @@ pub struct Node {
     /// Lookups answered since the frames last changed: (target, source, result).
     frame_cache: Vec<(String, String, Option<Isometry3<f64>>)>,
     routes: HashMap<String, std::sync::Arc<[usize]>>,
+    /// `config.sensors`, shared so a message's handler borrows its sensor without a copy.
+    sensors: std::sync::Arc<[crate::config::SensorConfig]>,
     sensor_state: Vec<SensorState>,
     /// Boxed: a measurement with its covariance is ~2 KB, and the heap moves its entries.
     queue: BinaryHeap<Reverse<Box<Queued>>>,
@@ -216,7 +222,9 @@ impl Node {
         }
         let period_ns = s_to_ns(1.0 / config.frequency).max(1);
         let n = config.sensors.len();
+        let sensors = config.sensors.clone().into();
         Ok(Node {
+            sensors,
             config,
             filter,
             frames,
@@ -459,7 +467,12 @@ impl Node {
     /// rl's `set_pose` (docs/robot_localization.md §4.9).
     fn set_pose(&mut self, rec: &Record, p: &reckon_core::msg::PoseWithCovarianceStamped) {
         let all = [true; STATE_SIZE];
-        if let Err(why) = validate_pose(Some((&p.pose.pose, &p.pose.covariance)), &all) {
+        let mut unmemoised = validate::CheckedCov::default();
+        if let Err(why) = validate_pose(
+            Some((&p.pose.pose, &p.pose.covariance)),
+            &all,
+            &mut unmemoised,
+        ) {
             self.skip(&rec.topic, &why);
             return;
         }

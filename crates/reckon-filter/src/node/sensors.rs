@@ -1,7 +1,7 @@
 //! Turning one routed sensor message (odometry, twist, pose, IMU) into queued measurement
 //! parts: validation, differential/relative bookkeeping, frame transforms.
 
-use super::validate::{check_cov3, validate_pose, validate_twist};
+use super::validate::{validate_pose, validate_twist};
 use super::{Node, PartKind, unit_or_identity};
 use crate::config::{SensorConfig, SensorKind};
 use crate::prepare::*;
@@ -12,7 +12,8 @@ use reckon_core::time::ns_to_s;
 
 impl Node {
     pub(super) fn handle_sensor(&mut self, si: usize, rec: &Record) {
-        let sensor = self.config.sensors[si].clone();
+        let sensors = std::sync::Arc::clone(&self.sensors);
+        let sensor = &sensors[si];
         let topic = rec.topic.as_str();
         let stamp = rec.stamp_ns();
         match (&sensor.kind, &rec.msg) {
@@ -20,14 +21,17 @@ impl Node {
                 let pose_on = sensor.config[..6].iter().any(|&b| b);
                 let twist_on = sensor.config[6..12].iter().any(|&b| b);
                 // validate everything used first: a bad part skips the whole message
+                let st = &mut self.sensor_state[si];
                 if let Err(why) = validate_pose(
                     pose_on.then_some((&o.pose.pose, &o.pose.covariance)),
                     &sensor.config,
+                    &mut st.pose_cov,
                 )
                 .and_then(|_| {
                     validate_twist(
                         twist_on.then_some((&o.twist.twist, &o.twist.covariance)),
                         &sensor.config,
+                        &mut st.twist_cov,
                     )
                 }) {
                     self.skip(topic, &why);
@@ -68,9 +72,11 @@ impl Node {
                 self.close_if_empty(id, "no transform to the target frame");
             }
             (SensorKind::Twist, Message::TwistWithCovarianceStamped(t)) => {
-                if let Err(why) =
-                    validate_twist(Some((&t.twist.twist, &t.twist.covariance)), &sensor.config)
-                {
+                if let Err(why) = validate_twist(
+                    Some((&t.twist.twist, &t.twist.covariance)),
+                    &sensor.config,
+                    &mut self.sensor_state[si].twist_cov,
+                ) {
                     self.skip(topic, &why);
                     return;
                 }
@@ -91,9 +97,11 @@ impl Node {
                 self.close_if_empty(id, "no transform to the target frame");
             }
             (SensorKind::Pose, Message::PoseWithCovarianceStamped(p)) => {
-                if let Err(why) =
-                    validate_pose(Some((&p.pose.pose, &p.pose.covariance)), &sensor.config)
-                {
+                if let Err(why) = validate_pose(
+                    Some((&p.pose.pose, &p.pose.covariance)),
+                    &sensor.config,
+                    &mut self.sensor_state[si].pose_cov,
+                ) {
                     self.skip(topic, &why);
                     return;
                 }
@@ -286,7 +294,7 @@ impl Node {
                 "linear acceleration",
             ),
         ];
-        for (on, cov, vals, off, what) in checks {
+        for (part, (on, cov, vals, off, what)) in checks.into_iter().enumerate() {
             if !on {
                 continue;
             }
@@ -294,7 +302,8 @@ impl Node {
                 self.skip(topic, &format!("non-finite {what}"));
                 return;
             }
-            if let Err(why) = check_cov3(cov, [cfg[off], cfg[off + 1], cfg[off + 2]]) {
+            let memo = &mut self.sensor_state[si].imu_cov[part];
+            if let Err(why) = memo.check(cov, &cfg[off..off + 3]) {
                 self.skip(topic, &format!("{what} covariance: {why}"));
                 return;
             }

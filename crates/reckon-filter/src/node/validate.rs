@@ -2,7 +2,7 @@
 //! fused entries of a pose, twist or 3×3 block.
 
 use crate::state::*;
-use nalgebra::{Matrix3, Matrix6};
+use nalgebra::Matrix6;
 
 /// Checks the fused part of a covariance block as robot_localization uses it: every entry
 /// finite; the diagonal taken as |σ²| and at least 1e-9 (so zero and negative variances are
@@ -60,13 +60,31 @@ fn cholesky_succeeds<const N: usize>(a: &mut [[f64; N]; N], n: usize) -> bool {
     true
 }
 
-pub(super) fn check_cov3(c: &Matrix3<f64>, mask: [bool; 3]) -> Result<(), String> {
-    check_block(c, &mask)
+/// The last covariance one part of a sensor passed [`check_block`] with: drivers mostly send
+/// the same covariance every time, and the same block (bit for bit, under the sensor's fixed
+/// mask) needs no second factorisation. NaN never compares equal, so it is always checked.
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct CheckedCov<const N: usize>(Option<nalgebra::SMatrix<f64, N, N>>);
+
+impl<const N: usize> CheckedCov<N> {
+    pub(super) fn check(
+        &mut self,
+        c: &nalgebra::SMatrix<f64, N, N>,
+        mask: &[bool],
+    ) -> Result<(), String> {
+        if self.0.as_ref() == Some(c) {
+            return Ok(());
+        }
+        check_block(c, mask)?;
+        self.0 = Some(*c);
+        Ok(())
+    }
 }
 
 pub(super) fn validate_pose(
     p: Option<(&reckon_core::msg::Pose, &Matrix6<f64>)>,
     cfg: &Mask,
+    memo: &mut CheckedCov<6>,
 ) -> Result<(), String> {
     let Some((pose, cov)) = p else {
         return Ok(());
@@ -83,12 +101,14 @@ pub(super) fn validate_pose(
     if !vals.iter().all(|v| v.is_finite()) {
         return Err("non-finite pose".into());
     }
-    check_block(cov, &cfg[0..6]).map_err(|e| format!("pose covariance: {e}"))
+    memo.check(cov, &cfg[0..6])
+        .map_err(|e| format!("pose covariance: {e}"))
 }
 
 pub(super) fn validate_twist(
     t: Option<(&reckon_core::msg::Twist, &Matrix6<f64>)>,
     cfg: &Mask,
+    memo: &mut CheckedCov<6>,
 ) -> Result<(), String> {
     let Some((tw, cov)) = t else {
         return Ok(());
@@ -99,13 +119,19 @@ pub(super) fn validate_twist(
             return Err("non-finite twist".into());
         }
     }
-    check_block(cov, &cfg[6..12]).map_err(|e| format!("twist covariance: {e}"))
+    memo.check(cov, &cfg[6..12])
+        .map_err(|e| format!("twist covariance: {e}"))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Matrix3;
     use proptest::prelude::*;
+
+    fn check_cov3(c: &Matrix3<f64>, mask: [bool; 3]) -> Result<(), String> {
+        check_block(c, &mask)
+    }
 
     proptest! {
         /// The allocation-free test decides as nalgebra's Cholesky does, on random symmetric
@@ -138,5 +164,14 @@ mod tests {
         assert!(check_cov3(&c, [true; 3]).is_err());
         // …unless y is not fused
         assert!(check_cov3(&c, [true, false, true]).is_ok());
+        // the memo answers as the check does, and a NaN is never taken from it
+        let mut memo = CheckedCov::<3>::default();
+        assert!(memo.check(&Matrix3::identity(), &[true; 3]).is_ok());
+        assert!(memo.check(&Matrix3::identity(), &[true; 3]).is_ok());
+        assert!(memo.check(&c, &[true; 3]).is_err());
+        let mut nan = Matrix3::identity();
+        nan[(0, 0)] = f64::NAN;
+        assert!(memo.check(&nan, &[true; 3]).is_err());
+        assert!(memo.check(&nan, &[true; 3]).is_err());
     }
 }
