@@ -47,7 +47,7 @@ impl Node {
                 if pose_on {
                     self.pose_part(
                         si,
-                        &sensor,
+                        sensor,
                         id,
                         stamp,
                         &o.header.frame_id,
@@ -60,7 +60,7 @@ impl Node {
                 if twist_on {
                     let frame = o.child_frame_id.clone();
                     self.twist_part(
-                        &sensor,
+                        sensor,
                         id,
                         stamp,
                         &frame,
@@ -86,7 +86,7 @@ impl Node {
                 }
                 let id = self.new_message(topic);
                 self.twist_part(
-                    &sensor,
+                    sensor,
                     id,
                     stamp,
                     &t.header.frame_id,
@@ -112,7 +112,7 @@ impl Node {
                 let id = self.new_message(topic);
                 self.pose_part(
                     si,
-                    &sensor,
+                    sensor,
                     id,
                     stamp,
                     &p.header.frame_id,
@@ -123,7 +123,7 @@ impl Node {
                 );
                 self.close_if_empty(id, "no transform to the target frame");
             }
-            (SensorKind::Imu, Message::Imu(m)) => self.handle_imu(si, &sensor, rec, m),
+            (SensorKind::Imu, Message::Imu(m)) => self.handle_imu(si, sensor, rec, m),
             _ => self.skip(
                 topic,
                 &format!(
