@@ -218,7 +218,9 @@ impl Node {
         let Some(base_from_sensor) = self.lookup_base_from(frame) else {
             return;
         };
-        let m = twist_measurement(
+        let mut slot = self.slot();
+        twist_measurement_into(
+            &mut slot.meas,
             linear,
             angular,
             cov,
@@ -227,7 +229,7 @@ impl Node {
             &self.state_omega(),
             sensor.twist_rejection_threshold,
         );
-        self.enqueue(id, stamp, m);
+        self.enqueue_slot(id, stamp, slot);
     }
 
     pub(super) fn state_omega(&self) -> Vector3<f64> {
@@ -375,25 +377,29 @@ impl Node {
                     }
                 }
             } else {
-                let meas = imu_orientation_measurement(
+                let mut slot = self.slot();
+                imu_orientation_measurement_into(
+                    &mut slot.meas,
                     &rpy,
                     &rz,
                     &m.orientation_covariance,
                     cfg,
                     sensor.pose_rejection_threshold,
                 );
-                self.enqueue(id, stamp, meas);
+                self.enqueue_slot(id, stamp, slot);
             }
         }
         if rate_on {
-            let meas = imu_angular_measurement(
+            let mut slot = self.slot();
+            imu_angular_measurement_into(
+                &mut slot.meas,
                 &m.angular_velocity,
                 &m.angular_velocity_covariance,
                 cfg,
                 &base_from_imu,
                 sensor.twist_rejection_threshold,
             );
-            self.enqueue(id, stamp, meas);
+            self.enqueue_slot(id, stamp, slot);
         }
         if acc_on {
             let g_s = if sensor.remove_gravitational_acceleration {
@@ -408,7 +414,9 @@ impl Node {
             } else {
                 Vector3::zeros()
             };
-            let meas = imu_acceleration_measurement(
+            let mut slot = self.slot();
+            imu_acceleration_measurement_into(
+                &mut slot.meas,
                 &m.linear_acceleration,
                 &m.linear_acceleration_covariance,
                 cfg,
@@ -418,7 +426,7 @@ impl Node {
                 &self.angular_accel,
                 sensor.linear_acceleration_rejection_threshold,
             );
-            self.enqueue(id, stamp, meas);
+            self.enqueue_slot(id, stamp, slot);
         }
         self.close_if_empty(id, "nothing to fuse");
     }
