@@ -173,7 +173,9 @@ impl Node {
             }
             let (v, w, c) = differential_twist(&p0, &pose, &c0, &cov, dt);
             let mask = pose_mask_to_twist(&sensor.config);
-            let m = twist_measurement(
+            let mut slot = self.slot();
+            twist_measurement(
+                &mut slot.meas,
                 &v,
                 &w,
                 &c,
@@ -182,7 +184,7 @@ impl Node {
                 &self.state_omega(),
                 sensor.pose_rejection_threshold,
             );
-            self.enqueue(id, stamp, m);
+            self.enqueue_slot(id, stamp, slot);
             return;
         }
         if sensor.relative {
@@ -219,7 +221,7 @@ impl Node {
             return;
         };
         let mut slot = self.slot();
-        twist_measurement_into(
+        twist_measurement(
             &mut slot.meas,
             linear,
             angular,
@@ -364,7 +366,9 @@ impl Node {
                             false, false, false, false, false, false, false,
                         ]);
                         mask[VX] = false;
-                        let meas = twist_measurement(
+                        let mut slot = self.slot();
+                        twist_measurement(
+                            &mut slot.meas,
                             &v,
                             &w,
                             &c,
@@ -373,12 +377,12 @@ impl Node {
                             &self.state_omega(),
                             sensor.pose_rejection_threshold,
                         );
-                        self.enqueue(id, stamp, meas);
+                        self.enqueue_slot(id, stamp, slot);
                     }
                 }
             } else {
                 let mut slot = self.slot();
-                imu_orientation_measurement_into(
+                imu_orientation_measurement(
                     &mut slot.meas,
                     &rpy,
                     &rz,
@@ -391,7 +395,7 @@ impl Node {
         }
         if rate_on {
             let mut slot = self.slot();
-            imu_angular_measurement_into(
+            imu_angular_measurement(
                 &mut slot.meas,
                 &m.angular_velocity,
                 &m.angular_velocity_covariance,
@@ -415,7 +419,7 @@ impl Node {
                 Vector3::zeros()
             };
             let mut slot = self.slot();
-            imu_acceleration_measurement_into(
+            imu_acceleration_measurement(
                 &mut slot.meas,
                 &m.linear_acceleration,
                 &m.linear_acceleration_covariance,
