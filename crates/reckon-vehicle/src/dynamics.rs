@@ -26,9 +26,16 @@
 //! Equations of motion at the CG: `m(v̇_x − r·v_y) = ΣF_x`, `m(v̇_y + r·v_x) = ΣF_y`,
 //! `I_z·ṙ = Σ d_j·F_y,j`. Steady state: `δ = L/R + K_us·a_y`,
 //! `K_us = (m/L)(l_r/C_αf − l_f/C_αr)` ([`VehicleParams::understeer_gradient`]).
-//! Below `blend_speeds.0` the lateral states follow the kinematic bicycle
-//! (`r = v·tan δ/x_s`, no lateral slip at the fixed axle); between the blend speeds the
-//! dynamic and kinematic lateral states are mixed linearly; above, pure dynamics.
+//! Below `blend_speeds.0` the lateral states `x = (v_y, r)` follow the kinematic bicycle
+//! (`r = v·tan δ/x_s`, no lateral slip at the fixed axle); above `blend_speeds.1`, pure
+//! dynamics; in between their *derivative* is blended,
+//! `ẋ = w·f_dyn(x) + (1 − w)·(x_kin − x)/τ_b` (weight `w` linear in the speed, relaxation
+//! onto the kinematic solution with `τ_b` = [`BLEND_RELAXATION_S`]), and
+//! [`VehicleModel::accelerations`] gives the accelerometer that same derivative. (Mixing
+//! the *states* after each step, `x ← w·(dynamic step) + (1 − w)·x_kin`, is a relaxation
+//! with the step as time constant: the motion then depends on the step sizes, and the
+//! blended derivative the accelerometer read was not the motion's — 55 % of the centripetal
+//! acceleration in a steady 1.2 m/s turn, issue 14.)
 //! The effective rolling radius of each wheel shrinks with load:
 //! `r_e = r_nom·(1 + ε_i) − (F_z,i − F_z,i,empty)/(3·k_z)` (Pacejka's δ_z/3 rule).
 
@@ -36,6 +43,11 @@ use crate::geometry::AckermannGeometry;
 use nalgebra::Vector2;
 
 pub use reckon_core::GRAVITY;
+
+/// Time constant (s) with which the lateral states relax onto the kinematic bicycle between
+/// the blend speeds (module docs). Short against the manoeuvres, long against the 5 ms
+/// physics step (Heun is stable for steps below `2τ_b`).
+pub const BLEND_RELAXATION_S: f64 = 0.02;
 
 /// Tyre construction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -573,8 +585,9 @@ impl VehicleModel {
         (nd, if dt > 0.0 { (nd - delta) / dt } else { 0.0 })
     }
 
-    /// Accelerations at the current state (for the accelerometer), consistent with the
-    /// blended model: `w·dynamic + (1 − w)·kinematic`.
+    /// Accelerations at the current state (for the accelerometer): the derivative
+    /// [`VehicleModel::step`] integrates, `w·dynamic + (1 − w)·(x_kin − x)/τ_b` for the
+    /// lateral states between the blend speeds, the kinematic derivative below them.
     pub fn accelerations(
         &self,
         s: &VehicleState,
@@ -587,8 +600,11 @@ impl VehicleModel {
         let t = s.delta.tan();
         let r_dot_kin = (e.vx_dot * t + s.vx * s.delta_rate * (1.0 + t * t)) / xs;
         let vy_dot_kin = r_dot_kin * self.cg_x;
-        let r_dot = w * e.r_dot + (1.0 - w) * r_dot_kin;
-        let vy_dot = w * e.vy_dot + (1.0 - w) * vy_dot_kin;
+        let (r_dot, vy_dot) = if w <= 0.0 {
+            (r_dot_kin, vy_dot_kin)
+        } else {
+            self.blended_lateral_rates(s.vx, s.delta, s.vy, s.r, &e)
+        };
         // inertial acceleration of the CG in body axes
         let ax_in = e.vx_dot - s.r * s.vy;
         let ay_in = vy_dot + s.r * s.vx;
@@ -596,6 +612,23 @@ impl VehicleModel {
             a_cg_in_body: Vector2::new(ax_in, ay_in),
             yaw_accel: r_dot,
         }
+    }
+
+    /// Rates `(ṙ, v̇_y)` of the lateral states between the blend speeds (module docs):
+    /// `w·f_dyn + (1 − w)·(x_kin − x)/τ_b`; the dynamic derivative itself outside them (as
+    /// the predictor of [`VehicleModel::step`] always used; below the blend the step then
+    /// sets the kinematic states).
+    fn blended_lateral_rates(&self, vx: f64, delta: f64, vy: f64, r: f64, e: &Eval) -> (f64, f64) {
+        let w = self.dynamic_weight(vx);
+        if w <= 0.0 || w >= 1.0 {
+            return (e.r_dot, e.vy_dot);
+        }
+        let (vy_kin, r_kin) = self.kinematic_lateral(vx, delta);
+        let k = (1.0 - w) / BLEND_RELAXATION_S;
+        (
+            w * e.r_dot + k * (r_kin - r),
+            w * e.vy_dot + k * (vy_kin - vy),
+        )
     }
 
     /// True effective rolling radii for the axle loads (as
@@ -625,10 +658,11 @@ impl VehicleModel {
         let (delta1, delta_rate) = self.steer_step(s.delta, controls.steer_rad, dt);
         let ty = self.tyres(old.ax);
         let e0 = self.eval(&old, old.delta, controls.speed_mps, mu, &ty);
+        let (r_dot0, vy_dot0) = self.blended_lateral_rates(old.vx, old.delta, old.vy, old.r, &e0);
         let mut pred = old.clone();
         pred.vx += e0.vx_dot * dt;
-        pred.vy += e0.vy_dot * dt;
-        pred.r += e0.r_dot * dt;
+        pred.vy += vy_dot0 * dt;
+        pred.r += r_dot0 * dt;
         // the predictor's spin must not cross zero (that would flip the force's direction)
         let s_pred = old.drive_spin_mps + e0.spin_dot * dt;
         pred.drive_spin_mps = if s_pred * old.drive_spin_mps < 0.0 {
@@ -637,14 +671,18 @@ impl VehicleModel {
             s_pred
         };
         let e1 = self.eval(&pred, delta1, controls.speed_mps, mu, &ty);
+        let (r_dot1, vy_dot1) = self.blended_lateral_rates(pred.vx, delta1, pred.vy, pred.r, &e1);
         let vx = old.vx + 0.5 * (e0.vx_dot + e1.vx_dot) * dt;
-        let vy_dyn = old.vy + 0.5 * (e0.vy_dot + e1.vy_dot) * dt;
-        let r_dyn = old.r + 0.5 * (e0.r_dot + e1.r_dot) * dt;
         let w = self.dynamic_weight(vx);
-        let (vy_kin, r_kin) = self.kinematic_lateral(vx, delta1);
         s.vx = vx;
-        s.vy = w * vy_dyn + (1.0 - w) * vy_kin;
-        s.r = w * r_dyn + (1.0 - w) * r_kin;
+        if w <= 0.0 {
+            let (vy_kin, r_kin) = self.kinematic_lateral(vx, delta1);
+            s.vy = vy_kin;
+            s.r = r_kin;
+        } else {
+            s.vy = old.vy + 0.5 * (vy_dot0 + vy_dot1) * dt;
+            s.r = old.r + 0.5 * (r_dot0 + r_dot1) * dt;
+        }
         s.delta = delta1;
         s.delta_rate = delta_rate;
         s.ax = (s.vx - old.vx) / dt;
@@ -765,6 +803,51 @@ mod tests {
             model.step(&mut s, c, mu, dt);
         }
         (model, s)
+    }
+
+    /// Issue 14: between the blend speeds the accelerometer's lateral acceleration must be
+    /// the one the states follow, whatever the step sizes (the simulator's steps are uneven:
+    /// up to 5 ms, cut at every sensor event). Mixing the states after each step had the
+    /// accelerometer read ~55 % of `r·v_x` in this steady turn.
+    #[test]
+    fn issue14_accelerometer_follows_the_blended_turn() {
+        let model = VehicleModel::new(VehicleParams::default());
+        let w = model.dynamic_weight(1.2);
+        assert!(w > 0.0 && w < 1.0, "1.2 m/s is inside the blend ({w})");
+        let mut s = VehicleState {
+            vx: 1.2,
+            ..Default::default()
+        };
+        let mu = AxleFriction {
+            fixed: 0.7,
+            steered: 0.7,
+        };
+        let c = Controls {
+            speed_mps: 1.2,
+            steer_rad: 0.5,
+        };
+        let steps = [0.005, 0.0017, 0.005, 0.0033, 0.005, 0.001];
+        for k in 0..6000 {
+            model.step(&mut s, c, mu, steps[k % steps.len()]);
+        }
+        // velocity of the CG in the world over a short window, differentiated
+        let h = 0.001;
+        let v_world = |s: &VehicleState| {
+            let (sy, cy) = s.yaw.sin_cos();
+            Vector2::new(cy * s.vx - sy * s.vy, sy * s.vx + cy * s.vy)
+        };
+        let a = model.accelerations(&s, c, mu).a_cg_in_body;
+        let mut s1 = s.clone();
+        model.step(&mut s1, c, mu, h);
+        let dv = (v_world(&s1) - v_world(&s)) / h;
+        let (sy, cy) = s.yaw.sin_cos();
+        let a_motion = Vector2::new(cy * dv.x + sy * dv.y, -sy * dv.x + cy * dv.y);
+        let centripetal = s.r * s.vx;
+        assert!(centripetal > 0.25, "a steady turn ({centripetal} m/s²)");
+        assert!(
+            (a - a_motion).norm() < 0.01 * centripetal,
+            "accelerometer {a:?} vs motion {a_motion:?}"
+        );
     }
 
     #[test]
