@@ -347,6 +347,11 @@ pub struct WheelConfig {
     /// A vehicle that can turn on the spot (skid-steer, differential) whose wheel yaw rate is
     /// not measured is at rest only while the bias-corrected gyro reads below this (rad/s).
     pub standstill_gyro_rate: f64,
+    /// Inertial mode: above this horizontal acceleration (m/s², bias-corrected accelerometer
+    /// with gravity removed; at least five per-sample σ of its noise) the vehicle is moving
+    /// even while the wheels read zero (the encoders see a departure only at their first
+    /// tick).
+    pub standstill_accel_mps2: f64,
     /// Joint names in `/joint_states` (raw-encoder mode).
     pub rear_left_joint: String,
     pub rear_right_joint: String,
@@ -381,6 +386,7 @@ impl Default for WheelConfig {
             standstill_speed_mps: 1e-3,
             standstill_rate: 1e-3,
             standstill_gyro_rate: 0.02,
+            standstill_accel_mps2: 0.05,
             rear_left_joint: "rear_left_wheel_joint".into(),
             rear_right_joint: "rear_right_wheel_joint".into(),
             front_left_joint: "front_left_wheel_joint".into(),
@@ -810,6 +816,10 @@ impl EskfConfig {
             (
                 "wheel.lateral_accel_density",
                 self.wheel.lateral_accel_density,
+            ),
+            (
+                "wheel.standstill_accel_mps2",
+                self.wheel.standstill_accel_mps2,
             ),
             (
                 "calibration.wheel_scale_sigma",

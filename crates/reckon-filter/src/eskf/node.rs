@@ -474,6 +474,32 @@ impl EskfNode {
         w.abs() < self.cfg.wheel.standstill_gyro_rate
     }
 
+    /// Inertial mode: the IMU sample says the vehicle accelerates, whatever the wheels read.
+    /// The horizontal part of the inertial acceleration `f − b_a + Rᵀg` (base frame) above
+    /// `wheel.standstill_accel_mps2`, or five per-sample σ of the accelerometer noise,
+    /// vetoes the wheels' standstill: a wheel reading of zero ticks only bounds the speed by
+    /// one tick per encoder period (0.02 m/s at 4096 ticks, 50 Hz), and the first ticks of a
+    /// departure come tens of milliseconds after the motion began. A zero-velocity update
+    /// there (σ 1 mm/s at the IMU rate) while the accelerometer reads the launch pulls the
+    /// accelerometer bias by milli-g and leaves it over-confident for the whole run (issue 14:
+    /// ESKF wheel + IMU ANEES 77 on one seed of thesis-route, 0.03 m/s² of bias error).
+    fn accel_says_moving(&self, accel: &Vector3<f64>) -> bool {
+        if self.mode != Propagation::Inertial || !self.cfg.sensors.accel {
+            return false;
+        }
+        let Some(f) = self.filter.as_ref() else {
+            return false;
+        };
+        let a = accel - f.x.accel_bias
+            + f.x.world_from_base.inverse_transform_vector(&Vector3::new(
+                0.0,
+                0.0,
+                -super::filter::GRAVITY,
+            ));
+        let sigma = self.cfg.imu.resolve().accel_noise_density / self.imu_dt.max(1e-4).sqrt();
+        a.x.hypot(a.y) > self.cfg.wheel.standstill_accel_mps2.max(5.0 * sigma)
+    }
+
     /// The rest the recording starts with: collect, and at the first motion take the bias
     /// and noise ([`super::rest`]).
     fn rest_step(&mut self, t: f64, rate: &Vector3<f64>, standstill: bool) {

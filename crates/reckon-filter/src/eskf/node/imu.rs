@@ -40,8 +40,10 @@ impl EskfNode {
         if dt > 0.0 && dt < 1.0 {
             self.imu_dt = 0.9 * self.imu_dt + 0.1 * dt;
         }
-        let standstill = self.at_rest(rate.z);
-        self.rest_step(t, &rate, standstill);
+        let wheels_at_rest = self.at_rest(rate.z);
+        // The start-up rest calibration keeps the wheels' view (a false veto would end it).
+        self.rest_step(t, &rate, wheels_at_rest);
+        let standstill = wheels_at_rest && !self.accel_says_moving(&accel);
         let geometry = self.geometry;
         let mode = self.mode;
         let wheel = self.wheel;
