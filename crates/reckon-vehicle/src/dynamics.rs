@@ -45,9 +45,12 @@ use nalgebra::Vector2;
 pub use reckon_core::GRAVITY;
 
 /// Time constant (s) with which the lateral states relax onto the kinematic bicycle between
-/// the blend speeds (module docs). Short against the manoeuvres, long against the 5 ms
-/// physics step (Heun is stable for steps below `2τ_b`).
-pub const BLEND_RELAXATION_S: f64 = 0.02;
+/// the blend speeds (module docs): the simulator's longest physics step, so at 5 ms steps
+/// the relaxation per step, `1 − w`, is the one the former state mixing had, and the
+/// motion stays what it was there (Heun is stable for steps up to `2τ_b`). With 20 ms the
+/// locked-wheel skids of `slippery-patch` lasted longer into the blend and its slip-detection
+/// recall test fell below 90 % on one seed.
+pub const BLEND_RELAXATION_S: f64 = 0.005;
 
 /// Tyre construction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

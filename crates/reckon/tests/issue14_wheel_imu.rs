@@ -36,7 +36,11 @@ fn issue14_eskf_wheel_imu_anees_in_band() {
         ])
         .output()
         .expect("runs");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
     let row = &v["rows"][0];
     let anees = row["anees"].as_f64().expect("anees");
