@@ -54,9 +54,32 @@ fn blockdiag_rotate(c: &Matrix6<f64>, r: &Matrix3<f64>) -> Matrix6<f64> {
 
 /// Twist (linear, angular, 6×6 covariance) measured in a sensor frame, into `base_link`.
 /// `mask` is the sensor's 15-mask (velocity entries 6–11 are used).
-/// Written into `m` (cleared first): the node fills its queue slot in place.
-#[allow(clippy::too_many_arguments)]
 pub fn twist_measurement(
+    linear: &Vector3<f64>,
+    angular: &Vector3<f64>,
+    cov: &Matrix6<f64>,
+    mask: &Mask,
+    base_from_sensor: &Isometry3<f64>,
+    state_omega: &Vector3<f64>,
+    threshold: f64,
+) -> Measurement {
+    let mut m = Measurement::new();
+    twist_measurement_into(
+        &mut m,
+        linear,
+        angular,
+        cov,
+        mask,
+        base_from_sensor,
+        state_omega,
+        threshold,
+    );
+    m
+}
+
+/// [`twist_measurement`] written into `m` (cleared first): a queue slot is filled in place.
+#[allow(clippy::too_many_arguments)]
+pub fn twist_measurement_into(
     m: &mut Measurement,
     linear: &Vector3<f64>,
     angular: &Vector3<f64>,
@@ -153,8 +176,20 @@ pub fn imu_orientation_rpy_with(
 }
 
 /// IMU orientation part (§4.3).
-/// Written into `m` (cleared first): the node fills its queue slot in place.
 pub fn imu_orientation_measurement(
+    rpy_base: &Vector3<f64>,
+    mount_yaw: &Matrix3<f64>,
+    cov: &Matrix3<f64>,
+    mask: &Mask,
+    threshold: f64,
+) -> Measurement {
+    let mut m = Measurement::new();
+    imu_orientation_measurement_into(&mut m, rpy_base, mount_yaw, cov, mask, threshold);
+    m
+}
+
+/// [`imu_orientation_measurement`] written into `m` (cleared first): a queue slot is filled in place.
+pub fn imu_orientation_measurement_into(
     m: &mut Measurement,
     rpy_base: &Vector3<f64>,
     mount_yaw: &Matrix3<f64>,
@@ -174,8 +209,20 @@ pub fn imu_orientation_measurement(
 }
 
 /// IMU angular-velocity part (§4.4).
-/// Written into `m` (cleared first): the node fills its queue slot in place.
 pub fn imu_angular_measurement(
+    omega: &Vector3<f64>,
+    cov: &Matrix3<f64>,
+    mask: &Mask,
+    base_from_imu: &Isometry3<f64>,
+    threshold: f64,
+) -> Measurement {
+    let mut m = Measurement::new();
+    imu_angular_measurement_into(&mut m, omega, cov, mask, base_from_imu, threshold);
+    m
+}
+
+/// [`imu_angular_measurement`] written into `m` (cleared first): a queue slot is filled in place.
+pub fn imu_angular_measurement_into(
     m: &mut Measurement,
     omega: &Vector3<f64>,
     cov: &Matrix3<f64>,
@@ -215,9 +262,35 @@ pub fn gravity_in_sensor(
 }
 
 /// IMU linear-acceleration part (§4.5, noetic form).
-/// Written into `m` (cleared first): the node fills its queue slot in place.
 #[allow(clippy::too_many_arguments)]
 pub fn imu_acceleration_measurement(
+    accel: &Vector3<f64>,
+    cov: &Matrix3<f64>,
+    mask: &Mask,
+    base_from_imu: &Isometry3<f64>,
+    gravity_sensor: &Vector3<f64>,
+    state_omega: &Vector3<f64>,
+    angular_accel: &Vector3<f64>,
+    threshold: f64,
+) -> Measurement {
+    let mut m = Measurement::new();
+    imu_acceleration_measurement_into(
+        &mut m,
+        accel,
+        cov,
+        mask,
+        base_from_imu,
+        gravity_sensor,
+        state_omega,
+        angular_accel,
+        threshold,
+    );
+    m
+}
+
+/// [`imu_acceleration_measurement`] written into `m` (cleared first): a queue slot is filled in place.
+#[allow(clippy::too_many_arguments)]
+pub fn imu_acceleration_measurement_into(
     m: &mut Measurement,
     accel: &Vector3<f64>,
     cov: &Matrix3<f64>,
@@ -307,9 +380,7 @@ mod tests {
         let mut mask = [false; STATE_SIZE];
         mask[VROLL] = true;
         mask[VPITCH] = true;
-        let mut m = Measurement::new();
-        imu_angular_measurement(
-            &mut m,
+        let m = imu_angular_measurement(
             &Vector3::new(0.1, 0.2, 0.3),
             &(Matrix3::identity() * 4e-4),
             &mask,
@@ -335,9 +406,7 @@ mod tests {
         mask[AX] = true;
         mask[AY] = true;
         mask[AZ] = true;
-        let mut m = Measurement::new();
-        imu_acceleration_measurement(
-            &mut m,
+        let m = imu_acceleration_measurement(
             &Vector3::new(0.0, 9.80665, 0.0),
             &Matrix3::identity(),
             &mask,
@@ -360,9 +429,7 @@ mod tests {
         let t = Isometry3::translation(1.0, 0.0, 0.0);
         let mut mask = [false; STATE_SIZE];
         mask[VY] = true;
-        let mut m = Measurement::new();
-        twist_measurement(
-            &mut m,
+        let m = twist_measurement(
             &Vector3::new(0.0, 1.0, 0.0),
             &Vector3::zeros(),
             &(Matrix6::identity() * 0.01),

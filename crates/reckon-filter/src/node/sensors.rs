@@ -173,9 +173,7 @@ impl Node {
             }
             let (v, w, c) = differential_twist(&p0, &pose, &c0, &cov, dt);
             let mask = pose_mask_to_twist(&sensor.config);
-            let mut slot = self.slot();
-            twist_measurement(
-                &mut slot.meas,
+            let m = twist_measurement(
                 &v,
                 &w,
                 &c,
@@ -184,7 +182,7 @@ impl Node {
                 &self.state_omega(),
                 sensor.pose_rejection_threshold,
             );
-            self.enqueue_slot(id, stamp, slot);
+            self.enqueue(id, stamp, m);
             return;
         }
         if sensor.relative {
@@ -221,7 +219,7 @@ impl Node {
             return;
         };
         let mut slot = self.slot();
-        twist_measurement(
+        twist_measurement_into(
             &mut slot.meas,
             linear,
             angular,
@@ -366,9 +364,7 @@ impl Node {
                             false, false, false, false, false, false, false,
                         ]);
                         mask[VX] = false;
-                        let mut slot = self.slot();
-                        twist_measurement(
-                            &mut slot.meas,
+                        let meas = twist_measurement(
                             &v,
                             &w,
                             &c,
@@ -377,12 +373,12 @@ impl Node {
                             &self.state_omega(),
                             sensor.pose_rejection_threshold,
                         );
-                        self.enqueue_slot(id, stamp, slot);
+                        self.enqueue(id, stamp, meas);
                     }
                 }
             } else {
                 let mut slot = self.slot();
-                imu_orientation_measurement(
+                imu_orientation_measurement_into(
                     &mut slot.meas,
                     &rpy,
                     &rz,
@@ -395,7 +391,7 @@ impl Node {
         }
         if rate_on {
             let mut slot = self.slot();
-            imu_angular_measurement(
+            imu_angular_measurement_into(
                 &mut slot.meas,
                 &m.angular_velocity,
                 &m.angular_velocity_covariance,
@@ -419,7 +415,7 @@ impl Node {
                 Vector3::zeros()
             };
             let mut slot = self.slot();
-            imu_acceleration_measurement(
+            imu_acceleration_measurement_into(
                 &mut slot.meas,
                 &m.linear_acceleration,
                 &m.linear_acceleration_covariance,
