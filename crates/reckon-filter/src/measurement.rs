@@ -34,14 +34,6 @@ impl Measurement {
         }
     }
 
-    /// Back to [`Measurement::new`], in place.
-    pub fn clear(&mut self) {
-        self.z.fill(0.0);
-        self.r.fill(0.0);
-        self.mask = [false; STATE_SIZE];
-        self.mahalanobis_threshold = f64::MAX;
-    }
-
     /// Indices that take part in an update: masked and finite. Returns the count.
     pub fn update_indices(&self, out: &mut [usize; STATE_SIZE]) -> usize {
         let mut n = 0;

@@ -645,40 +645,29 @@ impl Node {
         id
     }
 
-    fn enqueue(&mut self, msg_id: u64, stamp_ns: i64, meas: Measurement) {
-        let mut slot = self.slot();
-        slot.meas = meas;
-        self.enqueue_slot(msg_id, stamp_ns, slot);
-    }
-
-    /// A queue slot to fill in place (a reused one when there is one): a measurement is
-    /// 2 KB, written once into the box the queue keeps instead of built and copied in.
-    fn slot(&mut self) -> Box<Queued> {
-        self.spare.pop().unwrap_or_else(|| {
-            Box::new(Queued {
-                stamp_ns: 0,
-                seq: 0,
-                msg_id: 0,
-                meas: Measurement::new(),
-                command: None,
-            })
-        })
-    }
-
-    /// Queues a filled slot as one more part of message `msg_id`.
-    fn enqueue_slot(&mut self, msg_id: u64, stamp_ns: i64, mut slot: Box<Queued>) {
+    fn enqueue(&mut self, msg_id: u64, stamp_ns: i64, mut meas: Measurement) {
         if self.config.two_d_mode {
-            apply_two_d_mode(&mut slot.meas);
+            apply_two_d_mode(&mut meas);
         }
         if let Some(p) = self.pending.get_mut(&msg_id) {
             p.parts_left += 1;
         }
         self.seq += 1;
-        slot.stamp_ns = stamp_ns;
-        slot.seq = self.seq;
-        slot.msg_id = msg_id;
-        slot.command = None;
-        self.queue.push(Reverse(slot));
+        let q = Queued {
+            stamp_ns,
+            seq: self.seq,
+            msg_id,
+            meas,
+            command: None,
+        };
+        let boxed = match self.spare.pop() {
+            Some(mut b) => {
+                *b = q;
+                b
+            }
+            None => Box::new(q),
+        };
+        self.queue.push(Reverse(boxed));
     }
 
     /// Finalises a message with no queued parts (nothing to fuse).

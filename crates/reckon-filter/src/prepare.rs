@@ -63,42 +63,17 @@ pub fn twist_measurement(
     state_omega: &Vector3<f64>,
     threshold: f64,
 ) -> Measurement {
-    let mut m = Measurement::new();
-    twist_measurement_into(
-        &mut m,
-        linear,
-        angular,
-        cov,
-        mask,
-        base_from_sensor,
-        state_omega,
-        threshold,
-    );
-    m
-}
-
-/// [`twist_measurement`] written into `m` (cleared first): a queue slot is filled in place.
-#[allow(clippy::too_many_arguments)]
-pub fn twist_measurement_into(
-    m: &mut Measurement,
-    linear: &Vector3<f64>,
-    angular: &Vector3<f64>,
-    cov: &Matrix6<f64>,
-    mask: &Mask,
-    base_from_sensor: &Isometry3<f64>,
-    state_omega: &Vector3<f64>,
-    threshold: f64,
-) {
     let r = base_from_sensor.rotation.to_rotation_matrix().into_inner();
     let t = base_from_sensor.translation.vector;
     let w_base = r * angular;
     let v_base = r * linear + t.cross(state_omega);
-    m.clear();
+    let mut m = Measurement::new();
     m.mahalanobis_threshold = threshold;
-    put3(m, VX, &v_base, rotate_mask3(&r, mask3(mask, VX)));
-    put3(m, VROLL, &w_base, rotate_mask3(&r, mask3(mask, VROLL)));
+    put3(&mut m, VX, &v_base, rotate_mask3(&r, mask3(mask, VX)));
+    put3(&mut m, VROLL, &w_base, rotate_mask3(&r, mask3(mask, VROLL)));
     m.r.fixed_view_mut::<6, 6>(VX, VX)
         .copy_from(&blockdiag_rotate(cov, &r));
+    m
 }
 
 /// A pose (position, orientation, 6×6 covariance) in some frame, into the world frame.
@@ -184,28 +159,15 @@ pub fn imu_orientation_measurement(
     threshold: f64,
 ) -> Measurement {
     let mut m = Measurement::new();
-    imu_orientation_measurement_into(&mut m, rpy_base, mount_yaw, cov, mask, threshold);
-    m
-}
-
-/// [`imu_orientation_measurement`] written into `m` (cleared first): a queue slot is filled in place.
-pub fn imu_orientation_measurement_into(
-    m: &mut Measurement,
-    rpy_base: &Vector3<f64>,
-    mount_yaw: &Matrix3<f64>,
-    cov: &Matrix3<f64>,
-    mask: &Mask,
-    threshold: f64,
-) {
-    m.clear();
     m.mahalanobis_threshold = threshold;
     put3(
-        m,
+        &mut m,
         ROLL,
         rpy_base,
         rotate_mask3(mount_yaw, mask3(mask, ROLL)),
     );
-    put_cov3(m, ROLL, &(mount_yaw * cov * mount_yaw.transpose()));
+    put_cov3(&mut m, ROLL, &(mount_yaw * cov * mount_yaw.transpose()));
+    m
 }
 
 /// IMU angular-velocity part (§4.4).
@@ -216,25 +178,17 @@ pub fn imu_angular_measurement(
     base_from_imu: &Isometry3<f64>,
     threshold: f64,
 ) -> Measurement {
-    let mut m = Measurement::new();
-    imu_angular_measurement_into(&mut m, omega, cov, mask, base_from_imu, threshold);
-    m
-}
-
-/// [`imu_angular_measurement`] written into `m` (cleared first): a queue slot is filled in place.
-pub fn imu_angular_measurement_into(
-    m: &mut Measurement,
-    omega: &Vector3<f64>,
-    cov: &Matrix3<f64>,
-    mask: &Mask,
-    base_from_imu: &Isometry3<f64>,
-    threshold: f64,
-) {
     let r = base_from_imu.rotation.to_rotation_matrix().into_inner();
-    m.clear();
+    let mut m = Measurement::new();
     m.mahalanobis_threshold = threshold;
-    put3(m, VROLL, &(r * omega), rotate_mask3(&r, mask3(mask, VROLL)));
-    put_cov3(m, VROLL, &(r * cov * r.transpose()));
+    put3(
+        &mut m,
+        VROLL,
+        &(r * omega),
+        rotate_mask3(&r, mask3(mask, VROLL)),
+    );
+    put_cov3(&mut m, VROLL, &(r * cov * r.transpose()));
+    m
 }
 
 /// Gravity in the IMU frame (§4.5). `imu_attitude` is the IMU's own orientation when it
@@ -273,42 +227,15 @@ pub fn imu_acceleration_measurement(
     angular_accel: &Vector3<f64>,
     threshold: f64,
 ) -> Measurement {
-    let mut m = Measurement::new();
-    imu_acceleration_measurement_into(
-        &mut m,
-        accel,
-        cov,
-        mask,
-        base_from_imu,
-        gravity_sensor,
-        state_omega,
-        angular_accel,
-        threshold,
-    );
-    m
-}
-
-/// [`imu_acceleration_measurement`] written into `m` (cleared first): a queue slot is filled in place.
-#[allow(clippy::too_many_arguments)]
-pub fn imu_acceleration_measurement_into(
-    m: &mut Measurement,
-    accel: &Vector3<f64>,
-    cov: &Matrix3<f64>,
-    mask: &Mask,
-    base_from_imu: &Isometry3<f64>,
-    gravity_sensor: &Vector3<f64>,
-    state_omega: &Vector3<f64>,
-    angular_accel: &Vector3<f64>,
-    threshold: f64,
-) {
     let r = base_from_imu.rotation.to_rotation_matrix().into_inner();
     let t = base_from_imu.translation.vector;
     let a_base = r * (accel - gravity_sensor) + t.cross(angular_accel)
         - t.cross(state_omega).cross(state_omega);
-    m.clear();
+    let mut m = Measurement::new();
     m.mahalanobis_threshold = threshold;
-    put3(m, AX, &a_base, rotate_mask3(&r, mask3(mask, AX)));
-    put_cov3(m, AX, &(r * cov * r.transpose()));
+    put3(&mut m, AX, &a_base, rotate_mask3(&r, mask3(mask, AX)));
+    put_cov3(&mut m, AX, &(r * cov * r.transpose()));
+    m
 }
 
 /// two_d_mode: z, roll, pitch, vz, vroll, vpitch, az pinned to 0 with variance 1e-6.

@@ -218,9 +218,7 @@ impl Node {
         let Some(base_from_sensor) = self.lookup_base_from(frame) else {
             return;
         };
-        let mut slot = self.slot();
-        twist_measurement_into(
-            &mut slot.meas,
+        let m = twist_measurement(
             linear,
             angular,
             cov,
@@ -229,7 +227,7 @@ impl Node {
             &self.state_omega(),
             sensor.twist_rejection_threshold,
         );
-        self.enqueue_slot(id, stamp, slot);
+        self.enqueue(id, stamp, m);
     }
 
     pub(super) fn state_omega(&self) -> Vector3<f64> {
@@ -377,29 +375,25 @@ impl Node {
                     }
                 }
             } else {
-                let mut slot = self.slot();
-                imu_orientation_measurement_into(
-                    &mut slot.meas,
+                let meas = imu_orientation_measurement(
                     &rpy,
                     &rz,
                     &m.orientation_covariance,
                     cfg,
                     sensor.pose_rejection_threshold,
                 );
-                self.enqueue_slot(id, stamp, slot);
+                self.enqueue(id, stamp, meas);
             }
         }
         if rate_on {
-            let mut slot = self.slot();
-            imu_angular_measurement_into(
-                &mut slot.meas,
+            let meas = imu_angular_measurement(
                 &m.angular_velocity,
                 &m.angular_velocity_covariance,
                 cfg,
                 &base_from_imu,
                 sensor.twist_rejection_threshold,
             );
-            self.enqueue_slot(id, stamp, slot);
+            self.enqueue(id, stamp, meas);
         }
         if acc_on {
             let g_s = if sensor.remove_gravitational_acceleration {
@@ -414,9 +408,7 @@ impl Node {
             } else {
                 Vector3::zeros()
             };
-            let mut slot = self.slot();
-            imu_acceleration_measurement_into(
-                &mut slot.meas,
+            let meas = imu_acceleration_measurement(
                 &m.linear_acceleration,
                 &m.linear_acceleration_covariance,
                 cfg,
@@ -426,7 +418,7 @@ impl Node {
                 &self.angular_accel,
                 sensor.linear_acceleration_rejection_threshold,
             );
-            self.enqueue_slot(id, stamp, slot);
+            self.enqueue(id, stamp, meas);
         }
         self.close_if_empty(id, "nothing to fuse");
     }
