@@ -32,6 +32,8 @@ use serde::{Deserialize, Serialize};
 use super::filter::{CalibrationMask, Geometry, ProcessNoise, Propagation, WheelScaleMode};
 use crate::sensor_set::SensorSet;
 
+mod validate;
+
 /// Configuration errors (messages name the key and the value).
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -768,142 +770,6 @@ impl EskfConfig {
         } else {
             Propagation::Planar
         })
-    }
-
-    /// Checks ranges; errors name the key and value.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        let pos = |key: &'static str, v: f64| -> Result<(), ConfigError> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(ConfigError::Invalid {
-                    key,
-                    value: v.to_string(),
-                    why: "must be a finite number > 0",
-                })
-            }
-        };
-        let nonneg = |key: &'static str, v: f64| -> Result<(), ConfigError> {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(ConfigError::Invalid {
-                    key,
-                    value: v.to_string(),
-                    why: "must be a finite number ≥ 0",
-                })
-            }
-        };
-        pos("wheel.wheel_radius_m", self.wheel.wheel_radius_m)?;
-        pos("wheel.track_m", self.wheel.track_m)?;
-        pos("wheel.wheelbase_m", self.wheel.wheelbase_m)?;
-        pos(
-            "calibration.wheel_scale_prior",
-            self.calibration.wheel_scale_prior,
-        )?;
-        nonneg("output_rate_hz", self.output_rate_hz)?;
-        nonneg("imu.noise_inflation", self.imu.noise_inflation)?;
-        let n = self.imu.resolve();
-        for (k, v) in [
-            ("imu.gyro_noise_density", n.gyro_noise_density),
-            ("imu.accel_noise_density", n.accel_noise_density),
-        ] {
-            pos(k, v)?;
-        }
-        for (k, v) in [
-            ("imu.gyro_random_walk", n.gyro_random_walk),
-            ("imu.accel_random_walk", n.accel_random_walk),
-            ("imu.gyro_turn_on_bias", n.gyro_turn_on_bias),
-            ("imu.accel_turn_on_bias", n.accel_turn_on_bias),
-            ("imu.gyro_scale_factor", n.gyro_scale_factor),
-            ("wheel.speed_noise_density", self.wheel.speed_noise_density),
-            ("wheel.slip_noise_m", self.wheel.slip_noise_m),
-            (
-                "wheel.lateral_noise_density",
-                self.wheel.lateral_noise_density,
-            ),
-            (
-                "wheel.lateral_accel_density",
-                self.wheel.lateral_accel_density,
-            ),
-            (
-                "wheel.standstill_accel_mps2",
-                self.wheel.standstill_accel_mps2,
-            ),
-            (
-                "calibration.wheel_scale_sigma",
-                self.calibration.wheel_scale_sigma,
-            ),
-            ("calibration.track_sigma_m", self.calibration.track_sigma_m),
-            ("init.position_sigma_m", self.init.position_sigma_m),
-            ("init.yaw_sigma_rad", self.init.yaw_sigma_rad),
-            (
-                "imu.orientation_correlation_s",
-                self.imu.orientation_correlation_s,
-            ),
-            (
-                "slip.front_rear_min_speed_mps",
-                self.slip.front_rear_min_speed_mps,
-            ),
-            ("slip.hold_s", self.slip.hold_s),
-        ] {
-            nonneg(k, v)?;
-        }
-        pos("sensors.gnss_sigma_m", self.sensors.gnss_sigma_m)?;
-        if self.slip.nis_window == 0 {
-            return Err(ConfigError::Invalid {
-                key: "slip.nis_window",
-                value: "0".into(),
-                why: "must be at least 1 (the number of wheel NIS values summed)",
-            });
-        }
-        for (k, v) in [
-            ("wheel.ticks_per_rev", self.wheel.ticks_per_rev),
-            ("wheel.yaw_rate_noise", self.wheel.yaw_rate_noise),
-            ("wheel.vertical_noise_mps", self.wheel.vertical_noise_mps),
-            ("imu.orientation_sigma_rad", self.imu.orientation_sigma_rad),
-            ("slip.nis_gate", self.slip.nis_gate),
-            ("slip.reject_gate", self.slip.reject_gate),
-            ("slip.inflation", self.slip.inflation),
-            (
-                "slip.front_rear_slip_ratio",
-                self.slip.front_rear_slip_ratio,
-            ),
-            ("slip.front_rear_cusum_h", self.slip.front_rear_cusum_h),
-        ] {
-            pos(k, v)?;
-        }
-        nonneg("rest.min_duration_s", self.rest.min_duration_s)?;
-        pos("gnss.align_min_distance_m", self.gnss.align_min_distance_m)?;
-        pos("gnss.align_max_rms_m", self.gnss.align_max_rms_m)?;
-        pos("gnss.unknown_sigma_m", self.gnss.unknown_sigma_m)?;
-        if !self.gnss.lever_arm_m.iter().all(|v| v.is_finite()) {
-            return Err(ConfigError::Invalid {
-                key: "gnss.lever_arm_m",
-                value: format!("{:?}", self.gnss.lever_arm_m),
-                why: "must be finite",
-            });
-        }
-        for t in &self.frames.transforms {
-            if let Err(e) = super::mount::parse_transform(t) {
-                return Err(ConfigError::Transform(e));
-            }
-        }
-        if self.sensors.wheel == WheelSource::Off && !self.sensors.accel {
-            return Err(ConfigError::Invalid {
-                key: "sensors.wheel",
-                value: "\"off\"".into(),
-                why: "without an accelerometer the planar filter needs wheels",
-            });
-        }
-        if self.propagation == Some(Propagation::Inertial) && !self.sensors.accel {
-            return Err(ConfigError::Invalid {
-                key: "propagation",
-                value: "\"inertial\"".into(),
-                why: "inertial propagation needs sensors.accel = true",
-            });
-        }
-        Ok(())
     }
 
     /// The process-noise densities.
