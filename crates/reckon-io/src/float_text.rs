@@ -18,6 +18,18 @@ pub fn push_f64(out: &mut Vec<u8>, v: f64) {
     }
     let mut buf = zmij::Buffer::new();
     let text = buf.format_finite(v).as_bytes();
+    if let Some(dot) = text.iter().position(|&b| b == b'.')
+        && !text.contains(&b'e')
+    {
+        // positional already, as `Display` lays it out, but for the ".0" of an integer
+        let frac = text.len() - dot - 1;
+        let integral = frac == 1 && text[dot + 1] == b'0';
+        let frac = if integral { 0 } else { frac as i32 };
+        if !may_be_a_tie(v, frac) {
+            out.extend_from_slice(if integral { &text[..dot] } else { text });
+            return;
+        }
+    }
     let (negative, text) = match text.split_first() {
         Some((b'-', rest)) => (true, rest),
         _ => (false, text),
@@ -81,7 +93,9 @@ pub fn push_f64(out: &mut Vec<u8>, v: f64) {
 /// below 2^53 are printed exactly and never tie; larger ones are left to `Display`.
 fn may_be_a_tie(v: f64, frac: i32) -> bool {
     if frac > 0 {
-        (v * 2f64.powi(frac + 1)).fract() == 0.0
+        // 2^(frac+1) built from its bits (frac ≤ 342 for any finite f64: a normal power)
+        let two_to = f64::from_bits(((1023 + frac + 1) as u64) << 52);
+        (v * two_to).fract() == 0.0
     } else {
         v.abs() >= 9_007_199_254_740_992.0
     }
