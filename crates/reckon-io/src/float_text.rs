@@ -25,10 +25,12 @@ pub fn push_f64(out: &mut Vec<u8>, v: f64) {
         let frac = text.len() - dot - 1;
         let integral = frac == 1 && text[dot + 1] == b'0';
         let frac = if integral { 0 } else { frac as i32 };
-        if !may_be_a_tie(v, frac) {
+        if may_be_a_tie(v, frac) {
+            out.extend_from_slice(v.to_string().as_bytes());
+        } else {
             out.extend_from_slice(if integral { &text[..dot] } else { text });
-            return;
         }
+        return;
     }
     let (negative, text) = match text.split_first() {
         Some((b'-', rest)) => (true, rest),

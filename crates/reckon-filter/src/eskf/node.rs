@@ -595,6 +595,14 @@ impl EskfNode {
             state[9 + i] = w[i];
             state[12 + i] = a[i];
         }
+        if !self.publish_covariance {
+            return Some(EskfEstimate {
+                stamp_ns,
+                state,
+                covariance: SMatrix::repeat(f64::NAN),
+                calibration: CalibrationValues::of(x),
+            });
+        }
         // d(rpy) = E⁻¹ δθ for body-frame (local) perturbations of R = Rz Ry Rx.
         let (sr, cr) = rpy.x.sin_cos();
         let (_, cp) = rpy.y.sin_cos();
@@ -606,14 +614,6 @@ impl EskfNode {
             base_from_world: x.rotation().transpose(),
             v_hat: reckon_core::so3::hat(&v_b),
         };
-        if !self.publish_covariance {
-            return Some(EskfEstimate {
-                stamp_ns,
-                state,
-                covariance: SMatrix::repeat(f64::NAN),
-                calibration: CalibrationValues::of(x),
-            });
-        }
         let mut cov = published.covariance(&f.p);
         let imu = self.cfg.imu.resolve();
         if self.mode == Propagation::Planar
