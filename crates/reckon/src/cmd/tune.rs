@@ -9,7 +9,7 @@ use crate::fusion::{FilterName, eskf_profile, time_key};
 use crate::setup::{FileConfig, load_config};
 use crate::study::fmt_m;
 use crate::tune::objective::Objective;
-use crate::tune::params::Space;
+use crate::tune::params::{self, Space};
 use crate::tune::{self, Dataset, Scoring, Search, Summary, write};
 
 /// Tune a filter's noise parameters on simulated runs of a scenario (ground truth known) and
@@ -90,6 +90,13 @@ pub struct Args {
     /// Print one JSON object on stdout instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// ekf/ukf: keep the search's result even when it drifts more than the base configuration
+    /// on the training seeds (at any drift time, mean or p95). By default tune then searches
+    /// again over only the process-noise groups that cannot move the estimate (no sensor
+    /// measures them and no measured state's model reads them), so the covariance is tuned
+    /// and the estimate stays the base's.
+    #[arg(long)]
+    pub allow_more_drift: bool,
 }
 
 fn bar(len: u64, what: &str) -> ProgressBar {
@@ -113,6 +120,75 @@ fn summary_json(s: &Summary, times: &[f64]) -> serde_json::Value {
         );
     }
     serde_json::json!({"objective": s.cost, "drift_m": drift, "anees": s.anees, "failed": s.failed})
+}
+
+/// Whether `tuned` drifts more than `base` at any drift time (mean or p95).
+fn drifts_more(tuned: &Summary, base: &Summary) -> bool {
+    tuned
+        .drift
+        .iter()
+        .zip(&base.drift)
+        .any(|(t, b)| match (t, b) {
+            (Some(t), Some(b)) => t.mean > b.mean || t.p95 > b.p95,
+            (None, Some(_)) => true,
+            _ => false,
+        })
+}
+
+/// Nelder–Mead over `space` on the training runs, with a progress bar.
+fn run_search(
+    space: &Space,
+    filter: FilterName,
+    train: &Dataset,
+    scoring: &Scoring,
+    args: &Args,
+) -> Result<tune::Found> {
+    let pb = bar(
+        args.max_iters * 2 + space.params().len() as u64 + 1,
+        "tuning",
+    );
+    let cost = |theta: &[f64]| tune::dataset_cost(space, filter, theta, train, scoring);
+    let objective = scoring.objective;
+    let found = tune::search(
+        space,
+        &cost,
+        &Search {
+            max_iters: args.max_iters,
+            tolerance: args.tolerance,
+            step: if matches!(space, Space::Rl { .. }) {
+                -1.0
+            } else {
+                0.5
+            },
+        },
+        &|n, best| {
+            pb.set_position(n as u64);
+            pb.set_message(format!("evaluations, best {} {best:.4}", objective.name()));
+        },
+    )?;
+    pb.finish_and_clear();
+    Ok(found)
+}
+
+/// Default and tuned summaries on the training and validation runs, in that order:
+/// (training, default), (training, tuned), (validation, default), (validation, tuned).
+fn summarize_sets<'a>(
+    space: &Space,
+    filter: FilterName,
+    tuned: &[f64],
+    train: &'a Dataset,
+    valid: &'a Dataset,
+    scoring: &Scoring,
+) -> Vec<(&'static str, &'static str, Summary)> {
+    let start = space.start();
+    let mut out = Vec::new();
+    for (name, data) in [("training", train), ("validation", valid)] {
+        for (which, theta) in [("default", start.as_slice()), ("tuned", tuned)] {
+            let scores = tune::evaluate(space, filter, theta, data, scoring);
+            out.push((name, which, tune::summarize(&scores, scoring)));
+        }
+    }
+    out
 }
 
 fn summary_row(label: &str, s: &Summary) -> String {
@@ -241,37 +317,53 @@ pub fn run(args: Args) -> Result<()> {
     )?;
     pb.finish_and_clear();
 
-    let pb = bar(
-        args.max_iters * 2 + space.params().len() as u64 + 1,
-        "tuning",
-    );
-    let cost = |theta: &[f64]| tune::dataset_cost(&space, filter, theta, &train, &scoring);
-    let found = tune::search(
-        &space,
-        &cost,
-        &Search {
-            max_iters: args.max_iters,
-            tolerance: args.tolerance,
-            step: if matches!(space, Space::Rl { .. }) {
-                -1.0
-            } else {
-                0.5
-            },
-        },
-        &|n, best| {
-            pb.set_position(n as u64);
-            pb.set_message(format!("evaluations, best {} {best:.4}", objective.name()));
-        },
-    )?;
-    pb.finish_and_clear();
-
-    let start = space.start();
-    let sets = [("training", &train), ("validation", &valid)];
-    let mut summaries = Vec::new();
-    for (name, data) in sets {
-        for (which, theta) in [("default", &start), ("tuned", &found.theta)] {
-            let scores = tune::evaluate(&space, filter, theta, data, &scoring);
-            summaries.push((name, which, tune::summarize(&scores, &scoring)));
+    let found = run_search(&space, filter, &train, &scoring, &args)?;
+    let (mut space, mut found) = (space, found);
+    let mut summaries = summarize_sets(&space, filter, &found.theta, &train, &valid, &scoring);
+    let mut guard = serde_json::Value::Null;
+    if let Space::Rl { base, params } = &space
+        && !args.allow_more_drift
+        && drifts_more(&summaries[1].2, &summaries[0].2)
+    {
+        let neutral: Vec<String> = params::rl_estimate_neutral(base)
+            .into_iter()
+            .filter(|n| params.iter().any(|p| p.name == *n))
+            .map(String::from)
+            .collect();
+        let full: serde_json::Map<String, serde_json::Value> = space
+            .values(&found.theta)
+            .iter()
+            .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
+            .collect();
+        if neutral.is_empty() || neutral.len() == params.len() {
+            eprintln!(
+                "reckon tune: warning: the tuned noise drifts more than the base on the training \
+                 seeds, and no process-noise group of this configuration leaves the estimate \
+                 as it is; keeping the search's result"
+            );
+            guard = serde_json::json!({"drifted_more": true, "fell_back": false});
+        } else {
+            eprintln!(
+                "reckon tune: the search over every group drifts more than the base on the \
+                 training seeds; tuning only {}, whose noise cannot move the estimate \
+                 (--allow-more-drift keeps the full search)",
+                neutral.join(", ")
+            );
+            let narrow = Space::rl((**base).clone(), &neutral)?;
+            let (evals, iters, wall) = (found.evaluations, found.iterations, found.wall_s);
+            found = run_search(&narrow, filter, &train, &scoring, &args)?;
+            // the reported work is both searches'
+            found.evaluations += evals;
+            found.iterations += iters;
+            found.wall_s += wall;
+            space = narrow;
+            summaries = summarize_sets(&space, filter, &found.theta, &train, &valid, &scoring);
+            guard = serde_json::json!({
+                "drifted_more": true,
+                "fell_back": true,
+                "full_search_params": full,
+                "tuned_params": neutral,
+            });
         }
     }
     let values = space.values(&found.theta);
@@ -345,6 +437,7 @@ pub fn run(args: Args) -> Result<()> {
                 "search_wall_s": found.wall_s,
                 "evaluations_per_s": evals_per_s,
                 "results": rows,
+                "drift_guard": guard,
                 "output": args.output.display().to_string(),
             })
             .to_string(),

@@ -307,3 +307,44 @@ pub fn search(
         wall_s: clock.elapsed().as_secs_f64(),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use params::rl_estimate_neutral;
+
+    /// Issue 14: the IMU-only rows' tuned noise drifted 0.01–0.03 m more than the default,
+    /// and the groups `rl_estimate_neutral` names must tune the covariance alone.
+    #[test]
+    fn issue14_estimate_neutral_noise_moves_the_covariance_only() {
+        let mut scenario = reckon_sim::load_scenario("thesis-route").expect("scenario");
+        scenario.duration_s = Some(40.0);
+        let data = Dataset::simulate(&scenario, "imu", 7, 0..1, &|| {}).expect("simulate");
+        let base = reckon_filter::preset("imu").expect("preset");
+        let fuse = |names: &[&str], theta: f64| {
+            let names: Vec<String> = names.iter().map(|n| n.to_string()).collect();
+            let space = Space::rl(base.clone(), &names).expect("space");
+            let cfg = space.rl_config(&vec![theta; names.len()]).expect("rl");
+            fusion::fuse_rl(FilterKind::Ekf, cfg, &data.runs[0].records)
+                .expect("fuse")
+                .trajectory
+        };
+        let neutral = rl_estimate_neutral(&base);
+        let default = fuse(&neutral, 0.0);
+        let scaled = fuse(&neutral, -2.0);
+        let other = fuse(&["q_linear_acceleration"], -2.0);
+        assert_eq!(default.len(), scaled.len());
+        let cov = |t: &Trajectory, k: usize| t.pose_covariance.as_ref().expect("cov")[k][(0, 0)];
+        let last = default.len() - 1;
+        // the covariance shrinks by far more than rounding (Q_pos, Q_vel / 100: 1600 → 1193 m²
+        // after 40 s; the rest is the integrated acceleration's) …
+        let (c_scaled, c_default) = (cov(&scaled, last), cov(&default, last));
+        assert!(c_scaled < 0.9 * c_default, "{c_scaled} {c_default}");
+        // … while every position is bit for bit the default's
+        for k in 0..default.len() {
+            assert_eq!(default.position(k), scaled.position(k), "pose {k}");
+        }
+        // a measured group's noise does move the estimate
+        assert!((0..default.len()).any(|k| default.position(k) != other.position(k)));
+    }
+}

@@ -70,6 +70,57 @@ pub fn rl_params() -> Vec<Param> {
         .collect()
 }
 
+/// Which groups each group's prediction reads in rl's motion model (`reckon_filter::model`):
+/// `pos⁺ ← pos, ang, vel, acc`; `ang⁺ ← ang, rate`; `vel⁺ ← vel, acc`; `rate⁺ ← rate`;
+/// `acc⁺ ← acc` (indices into [`RL_GROUPS`]).
+const RL_GROUP_INPUTS: [&[usize]; 5] = [&[0, 1, 2, 4], &[1, 3], &[2, 4], &[3], &[4]];
+
+/// The rl process-noise groups whose noise cannot move the estimate of `cfg`: no sensor
+/// measures them (after `differential` turns a pose into a twist and `two_d_mode` adds its
+/// planar pseudo-measurements) and no measured group's prediction reads them.
+///
+/// Why: the gain of every update is `K = P·Hᵀ·S⁻¹`, which reads only the covariance columns
+/// of measured states, and those evolve (`P⁺ = J·P·Jᵀ + Q`, `P − K·H·P`) from the blocks of
+/// the measured states and their model inputs alone. The covariance block of such a group is
+/// never read by a gain, so scaling its `Q` changes its own variance (and what it feeds, the
+/// position's) and leaves every mean as it was: exactly for the EKF, and for the UKF up to
+/// its sigma points, which are drawn from a square root of the whole covariance (measured on
+/// thesis-route: 3·10⁻¹³ m).
+pub fn rl_estimate_neutral(cfg: &FilterConfig) -> Vec<&'static str> {
+    use reckon_filter::config::SensorKind;
+    let mut measured = [false; 5];
+    for s in &cfg.sensors {
+        for (i, &on) in s.config.iter().enumerate() {
+            if !on {
+                continue;
+            }
+            measured[i / 3] = true;
+            let pose = i < 6 && matches!(s.kind, SensorKind::Odom | SensorKind::Pose);
+            if pose && s.differential {
+                measured[i / 3 + 2] = true; // the twist it is differentiated into
+            }
+        }
+    }
+    if cfg.two_d_mode {
+        // z, roll, pitch, vz, vroll, vpitch, az pinned to 0
+        measured = [true; 5];
+    }
+    let mut read = [false; 5];
+    for (g, m) in measured.iter().enumerate() {
+        if *m {
+            for &i in RL_GROUP_INPUTS[g] {
+                read[i] = true;
+            }
+        }
+    }
+    RL_GROUPS
+        .iter()
+        .zip(read)
+        .filter(|(_, r)| !r)
+        .map(|((name, _), _)| *name)
+        .collect()
+}
+
 /// The ESKF keys that can be tuned (name = TOML path).
 pub const ESKF_KEYS: [&str; 10] = [
     "imu.gyro_noise_density",
@@ -304,6 +355,35 @@ mod tests {
         let (t, over) = space.clamp(&[-8.0]);
         assert_eq!(t, vec![-6.0]);
         assert!((over - 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn estimate_neutral_groups_follow_the_masks() {
+        let n = |set: &str| rl_estimate_neutral(&reckon_filter::preset(set).expect("preset"));
+        // IMU alone (3-D): roll, pitch, rates and accelerations measured; the accelerations
+        // feed the velocity and the velocity feeds the position, neither of which is measured
+        assert_eq!(n("imu"), vec!["q_position", "q_linear_velocity"]);
+        // + the wheel twist measures the velocity
+        assert_eq!(n("wheel+imu"), vec!["q_position"]);
+        // two_d_mode pins z, roll, pitch, vz, vroll, vpitch and az: every group is measured
+        assert!(n("wheel").is_empty() && n("wheel+gyro").is_empty());
+        // a GNSS position measures the position, whose prediction reads every group
+        assert!(n("imu+gnss").is_empty());
+        // a differential pose is a twist: it measures the velocity too
+        let mut c = reckon_filter::preset("imu").expect("preset");
+        let mut mask = [false; 15];
+        mask[5] = true; // yaw, already a measured group
+        let mut s =
+            reckon_filter::SensorConfig::new(reckon_filter::SensorKind::Pose, 0, "/p", mask);
+        assert_eq!(
+            rl_estimate_neutral(&c),
+            vec!["q_position", "q_linear_velocity"]
+        );
+        mask[0] = true;
+        s.config = mask;
+        s.differential = true;
+        c.sensors.push(s);
+        assert!(rl_estimate_neutral(&c).is_empty());
     }
 
     #[test]
