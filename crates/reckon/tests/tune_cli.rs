@@ -231,3 +231,80 @@ fn wrong_output_format_and_config_kind_are_user_errors() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// Issue 14: on the IMU alone the full search drifts more than the base on its training seeds,
+/// so tune searches again over the groups that cannot move the estimate, and the tuned drift is
+/// then the default's to the last bit (the EKF) on the training and the validation seeds.
+#[test]
+fn issue14_imu_only_tune_falls_back_to_the_estimate_neutral_groups() {
+    let path = tmp("imu.yaml");
+    let out = reckon()
+        .args([
+            "tune",
+            "--scenario",
+            "thesis-route",
+            "--sensors",
+            "imu",
+            "--filter",
+            "ekf",
+            "--seeds",
+            "2",
+            "--validation-seeds",
+            "1",
+            "--max-iters",
+            "20",
+            "--json",
+            "-o",
+        ])
+        .arg(&path)
+        .output()
+        .expect("runs");
+    let v = json(&out);
+    assert_eq!(v["drift_guard"]["fell_back"], true, "{v}");
+    assert_eq!(
+        v["drift_guard"]["tuned_params"],
+        serde_json::json!(["q_position", "q_linear_velocity"]),
+        "{v}"
+    );
+    let keys: Vec<&String> = v["params"].as_object().expect("params").keys().collect();
+    assert_eq!(keys, ["q_linear_velocity", "q_position"], "{v}");
+    let rows = v["results"].as_array().expect("results");
+    let get = |set: &str, which: &str| {
+        rows.iter()
+            .find(|r| r["set"] == set && r["config"] == which)
+            .unwrap_or_else(|| panic!("{set} {which} in {v}"))
+            .clone()
+    };
+    for set in ["training", "validation"] {
+        let (d, t) = (get(set, "default"), get(set, "tuned"));
+        assert_eq!(d["drift_m"], t["drift_m"], "{set}: {v}");
+        // and the covariance did change: the ANEES moved
+        assert_ne!(d["anees"], t["anees"], "{set}: {v}");
+    }
+    // --allow-more-drift keeps the full search
+    let out = reckon()
+        .args([
+            "tune",
+            "--scenario",
+            "thesis-route",
+            "--sensors",
+            "imu",
+            "--filter",
+            "ekf",
+            "--seeds",
+            "2",
+            "--validation-seeds",
+            "1",
+            "--max-iters",
+            "20",
+            "--allow-more-drift",
+            "--json",
+            "-o",
+        ])
+        .arg(&path)
+        .output()
+        .expect("runs");
+    let v = json(&out);
+    assert!(v["drift_guard"].is_null(), "{v}");
+    assert_eq!(v["params"].as_object().expect("params").len(), 5, "{v}");
+}
