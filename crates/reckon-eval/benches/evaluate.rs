@@ -26,7 +26,12 @@ fn run_pair() -> (Trajectory, Trajectory) {
         stamps.iter().map(|&t| pose(t, 0.002 * t)).collect(),
     )
     .unwrap();
-    est.pose_covariance = Some(vec![Matrix6::identity() * 0.04; n]);
+    est.pose_covariance = Some(vec![
+        reckon_eval::PositionYawCovariance::from_pose6(
+            &(Matrix6::identity() * 0.04)
+        );
+        n
+    ]);
     (est, truth)
 }
 

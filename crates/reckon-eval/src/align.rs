@@ -99,11 +99,8 @@ impl Similarity {
             })
             .collect();
         let pose_covariance = traj.pose_covariance.as_ref().map(|c| {
-            let mut big = nalgebra::Matrix6::<f64>::zeros();
-            big.fixed_view_mut::<3, 3>(0, 0)
-                .copy_from(&(self.rotation * self.scale));
-            big.fixed_view_mut::<3, 3>(3, 3).fill_with_identity();
-            c.iter().map(|p| big * p * big.transpose()).collect()
+            let a = self.rotation * self.scale;
+            c.iter().map(|p| p.transformed(&a)).collect()
         });
         Trajectory {
             stamps: traj.stamps.clone(),

@@ -317,17 +317,12 @@ pub fn nees_series(est: &Trajectory, truth: &Trajectory, state: NeesState) -> Op
     for (k, c) in cov.iter().enumerate().take(n) {
         let d = truth.position(k) - est.position(k);
         let v = match state {
-            NeesState::Xy => nees(
-                &SVector::<f64, 2>::new(d.x, d.y),
-                &c.fixed_view::<2, 2>(0, 0).into_owned(),
-            ),
-            NeesState::Xyz => nees(&d, &c.fixed_view::<3, 3>(0, 0).into_owned()),
+            NeesState::Xy => nees(&SVector::<f64, 2>::new(d.x, d.y), &c.xy()),
+            NeesState::Xyz => nees(&d, &c.xyz()),
             NeesState::XyYaw => {
                 let dyaw =
                     wrap_angle(yaw_of(&truth.poses[k].rotation) - yaw_of(&est.poses[k].rotation));
-                let idx = [0usize, 1, 5];
-                let p = SMatrix::<f64, 3, 3>::from_fn(|r, s| c[(idx[r], idx[s])]);
-                nees(&SVector::<f64, 3>::new(d.x, d.y, dyaw), &p)
+                nees(&SVector::<f64, 3>::new(d.x, d.y, dyaw), &c.xy_yaw())
             }
         };
         match v {

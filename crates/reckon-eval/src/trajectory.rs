@@ -3,11 +3,57 @@
 //! A [`Trajectory`] is the common input of every metric in this crate. Stamps are seconds on
 //! whatever clock the source used (TUM: Unix time; KITTI: the pose index). Poses are rigid
 //! transforms `world_from_base` (REP-105: `odom → base_link` or the truth frame). The optional
-//! pose covariance is the 6×6 ROS `PoseWithCovariance` matrix in (x, y, z, roll, pitch, yaw)
-//! order, as `nav_msgs/Odometry` carries it; it is what NEES consumes.
+//! pose covariance comes from the 6×6 ROS `PoseWithCovariance` matrix in (x, y, z, roll, pitch,
+//! yaw) order, as `nav_msgs/Odometry` carries it; what NEES consumes of it, the (x, y, z, yaw)
+//! block, is kept ([`PositionYawCovariance`]: 128 bytes a pose instead of 288, which decides
+//! the memory of a long replay's metrics).
 
 use crate::EvalError;
-use nalgebra::{Isometry3, Matrix6, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix2, Matrix3, Matrix4, Matrix6, UnitQuaternion, Vector3};
+
+/// The (x, y, z, yaw) rows and columns of a 6×6 pose covariance, entry for entry (no
+/// symmetrisation: the consumers do what they did with the 6×6 matrix).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PositionYawCovariance(pub Matrix4<f64>);
+
+/// Rows of a 6×6 pose covariance that [`PositionYawCovariance`] keeps.
+const KEPT: [usize; 4] = [0, 1, 2, 5];
+
+impl PositionYawCovariance {
+    /// The kept block of a (x y z roll pitch yaw) covariance.
+    pub fn from_pose6(c: &Matrix6<f64>) -> Self {
+        Self(Matrix4::from_fn(|i, j| c[(KEPT[i], KEPT[j])]))
+    }
+
+    /// The same from any 6×6 indexable pose covariance (`c(i, j)` in x y z roll pitch yaw).
+    pub fn from_fn6(c: impl Fn(usize, usize) -> f64) -> Self {
+        Self(Matrix4::from_fn(|i, j| c(KEPT[i], KEPT[j])))
+    }
+
+    /// The (x, y) block.
+    pub fn xy(&self) -> Matrix2<f64> {
+        self.0.fixed_view::<2, 2>(0, 0).into_owned()
+    }
+
+    /// The (x, y, z) block.
+    pub fn xyz(&self) -> Matrix3<f64> {
+        self.0.fixed_view::<3, 3>(0, 0).into_owned()
+    }
+
+    /// The (x, y, yaw) block.
+    pub fn xy_yaw(&self) -> Matrix3<f64> {
+        let idx = [0usize, 1, 3];
+        Matrix3::from_fn(|r, s| self.0[(idx[r], idx[s])])
+    }
+
+    /// The covariance of `a·p` for positions `p` (yaw unchanged): `B·C·Bᵀ`, `B = diag(a, 1)`.
+    pub fn transformed(&self, a: &Matrix3<f64>) -> Self {
+        let mut b = Matrix4::<f64>::zeros();
+        b.fixed_view_mut::<3, 3>(0, 0).copy_from(a);
+        b[(3, 3)] = 1.0;
+        Self(b * self.0 * b.transpose())
+    }
+}
 
 /// Time-stamped poses (`world_from_base`), optionally with pose covariance.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -16,8 +62,8 @@ pub struct Trajectory {
     pub stamps: Vec<f64>,
     /// `world_from_base` for each stamp.
     pub poses: Vec<Isometry3<f64>>,
-    /// 6×6 pose covariance per pose, (x y z roll pitch yaw) order, when the source has one.
-    pub pose_covariance: Option<Vec<Matrix6<f64>>>,
+    /// Pose covariance per pose (its x y z yaw block), when the source has one.
+    pub pose_covariance: Option<Vec<PositionYawCovariance>>,
 }
 
 impl Trajectory {
@@ -147,6 +193,29 @@ impl Trajectory {
         match (self.stamps.first(), self.stamps.last()) {
             (Some(a), Some(b)) => b - a,
             _ => 0.0,
+        }
+    }
+
+    /// Keeps only the poses at `indices` (in that order), as [`Trajectory::select`] does, in
+    /// place when the indices are strictly increasing (pose `k` then comes from `indices[k] ≥
+    /// k`, never from a place already written), and through a copy otherwise. The spare
+    /// capacity is released.
+    pub fn retain_indices(&mut self, indices: &[usize]) {
+        if !indices.windows(2).all(|w| w[0] < w[1]) {
+            *self = self.select(indices);
+            return;
+        }
+        fn gather<T: Copy>(v: &mut Vec<T>, indices: &[usize]) {
+            for (k, &i) in indices.iter().enumerate() {
+                v[k] = v[i];
+            }
+            v.truncate(indices.len());
+            v.shrink_to_fit();
+        }
+        gather(&mut self.stamps, indices);
+        gather(&mut self.poses, indices);
+        if let Some(c) = self.pose_covariance.as_mut() {
+            gather(c, indices);
         }
     }
 

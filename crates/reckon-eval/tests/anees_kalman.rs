@@ -146,7 +146,7 @@ fn anees_2d(filter: &Model<4, 2>) -> (Vec<f64>, Vec<f64>) {
                         let mut c = Matrix6::identity();
                         c.fixed_view_mut::<2, 2>(0, 0)
                             .copy_from(&p.fixed_view::<2, 2>(0, 0));
-                        c
+                        reckon_eval::PositionYawCovariance::from_pose6(&c)
                     })
                     .collect(),
             );

@@ -53,4 +53,5 @@ pub use config::{ConfigError, FilterConfig, SensorConfig, SensorKind, preset, pr
 pub use filter::{Filter, FilterKind};
 pub use node::{InputCounts, Node};
 pub use sensor_set::{DeadReckoning, SensorSet, SensorSetError};
+pub use simd::backend_name as simd_backend;
 pub use state::{Estimate, StateCovariance, StateVector};

@@ -367,19 +367,63 @@ pub(crate) trait Kernel {
     fn apply<B: Lanes>(self, b: B) -> Self::Output;
 }
 
-/// Runs `k` with the best backend this CPU supports.
+/// The widest backend [`dispatch`] may pick: 2 = AVX-512, 1 = AVX2, 0 = scalar.
+///
+/// The environment variable `RECKON_SIMD` (`avx512`, `avx2` or `scalar`), read once, lowers it,
+/// so that the narrower builds can be measured or compared on a wider CPU; it never enables
+/// instructions the CPU lacks. Any other value is reported once on stderr and ignored.
+fn widest_allowed() -> u8 {
+    static WIDEST: std::sync::OnceLock<u8> = std::sync::OnceLock::new();
+    *WIDEST.get_or_init(|| match std::env::var("RECKON_SIMD") {
+        Err(_) => 2,
+        Ok(v) => match v.to_ascii_lowercase().as_str() {
+            "avx512" | "" => 2,
+            "avx2" => 1,
+            "scalar" => 0,
+            _ => {
+                eprintln!(
+                    "reckon: RECKON_SIMD={v:?} is not avx512, avx2 or scalar; using the \
+                     widest backend the CPU has"
+                );
+                2
+            }
+        },
+    })
+}
+
+/// Runs `k` with the best backend this CPU supports (capped by `RECKON_SIMD`).
 #[inline]
 pub(crate) fn dispatch<K: Kernel>(k: K) -> K::Output {
     #[cfg(target_arch = "x86_64")]
     {
-        if let Some(b) = Avx512::new() {
+        let widest = widest_allowed();
+        if widest >= 2
+            && let Some(b) = Avx512::new()
+        {
             return b.run(k);
         }
-        if let Some(b) = Avx2::new() {
+        if widest >= 1
+            && let Some(b) = Avx2::new()
+        {
             return b.run(k);
         }
     }
     Scalar.run(k)
+}
+
+/// The backend [`dispatch`] uses on this CPU: `"avx512"`, `"avx2"` or `"scalar"`.
+pub fn backend_name() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let widest = widest_allowed();
+        if widest >= 2 && Avx512::new().is_some() {
+            return "avx512";
+        }
+        if widest >= 1 && Avx2::new().is_some() {
+            return "avx2";
+        }
+    }
+    "scalar"
 }
 
 #[cfg(test)]

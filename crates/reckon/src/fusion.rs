@@ -5,10 +5,10 @@
 //! filters in `reckon_filter::preset`; this module only wires recordings to them.
 
 use anyhow::{Result, anyhow, bail};
-use nalgebra::{Isometry3, Matrix6, Translation3};
+use nalgebra::{Isometry3, Translation3};
 use reckon_core::Record;
 use reckon_core::rotation::quat_from_rpy;
-use reckon_eval::Trajectory;
+use reckon_eval::{PositionYawCovariance, Trajectory};
 use reckon_filter::eskf::{EskfConfig, ImuProfile};
 use reckon_filter::state::{PITCH, ROLL, VX, X, Y, YAW, Z};
 use reckon_filter::{Estimate, FilterConfig, FilterKind, Node};
@@ -82,7 +82,7 @@ pub struct FusedTrajectory {
 struct TrajectoryBuilder {
     stamps: Vec<f64>,
     poses: Vec<Isometry3<f64>>,
-    covs: Vec<Matrix6<f64>>,
+    covs: Vec<PositionYawCovariance>,
     speed: Vec<f64>,
 }
 
@@ -95,7 +95,7 @@ impl TrajectoryBuilder {
             quat_from_rpy(s[ROLL], s[PITCH], s[YAW]),
         ));
         self.covs
-            .push(Matrix6::from_fn(|i, j| e.covariance[(i, j)]));
+            .push(PositionYawCovariance::from_fn6(|i, j| e.covariance[(i, j)]));
         self.speed.push(s[VX]);
     }
 

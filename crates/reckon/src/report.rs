@@ -49,7 +49,7 @@ fn compare(est: &Trajectory, speed: &[f64], truth: &Trajectory, t0: f64) -> Comp
             .push(wrap_angle(est.yaw(i) - truth.yaw(j)).to_degrees());
         c.speed_est.push((t, speed[i]));
         if let Some(cov) = &est.pose_covariance {
-            let p = cov[i].fixed_view::<2, 2>(0, 0).into_owned();
+            let p = cov[i].xy();
             c.sigma3.push(3.0 * (p[(0, 0)] + p[(1, 1)]).max(0.0).sqrt());
             let e = nalgebra::Vector2::new(d.x, d.y);
             c.nees.push(

@@ -23,27 +23,32 @@ fn json(out: &std::process::Output) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).expect("one JSON object")
 }
 
+/// `reckon tune --filter ekf` on 2 training seeds and 1 validation seed of `scenario`, with
+/// `--json`.
+fn tune_ekf_cmd(scenario: &str, sensors: &str, max_iters: &str) -> Command {
+    let mut c = reckon();
+    c.args([
+        "tune",
+        "--scenario",
+        scenario,
+        "--sensors",
+        sensors,
+        "--filter",
+        "ekf",
+        "--seeds",
+        "2",
+        "--validation-seeds",
+        "1",
+        "--max-iters",
+        max_iters,
+        "--json",
+    ]);
+    c
+}
+
 fn tune_ekf(out: &PathBuf) -> std::process::Output {
-    reckon()
-        .args([
-            "tune",
-            "--scenario",
-            "straight",
-            "--sensors",
-            "wheel+gyro",
-            "--filter",
-            "ekf",
-            "--seeds",
-            "2",
-            "--validation-seeds",
-            "1",
-            "--max-iters",
-            "6",
-            "--params",
-            "q_position,q_orientation",
-            "--json",
-            "-o",
-        ])
+    tune_ekf_cmd("straight", "wheel+gyro", "6")
+        .args(["--params", "q_position,q_orientation", "-o"])
         .arg(out)
         .output()
         .expect("runs")
@@ -232,34 +237,24 @@ fn wrong_output_format_and_config_kind_are_user_errors() {
     );
 }
 
+/// `reckon tune` of the EKF on the IMU alone, thesis-route, 2 training seeds, 1 validation seed.
+fn tune_imu_ekf(path: &PathBuf, extra: &[&str]) -> serde_json::Value {
+    let out = tune_ekf_cmd("thesis-route", "imu", "20")
+        .args(extra)
+        .arg("-o")
+        .arg(path)
+        .output()
+        .expect("runs");
+    json(&out)
+}
+
 /// Issue 14: on the IMU alone the full search drifts more than the base on its training seeds,
 /// so tune searches again over the groups that cannot move the estimate, and the tuned drift is
 /// then the default's to the last bit (the EKF) on the training and the validation seeds.
 #[test]
 fn issue14_imu_only_tune_falls_back_to_the_estimate_neutral_groups() {
     let path = tmp("imu.yaml");
-    let out = reckon()
-        .args([
-            "tune",
-            "--scenario",
-            "thesis-route",
-            "--sensors",
-            "imu",
-            "--filter",
-            "ekf",
-            "--seeds",
-            "2",
-            "--validation-seeds",
-            "1",
-            "--max-iters",
-            "20",
-            "--json",
-            "-o",
-        ])
-        .arg(&path)
-        .output()
-        .expect("runs");
-    let v = json(&out);
+    let v = tune_imu_ekf(&path, &[]);
     assert_eq!(v["drift_guard"]["fell_back"], true, "{v}");
     assert_eq!(
         v["drift_guard"]["tuned_params"],
@@ -282,29 +277,7 @@ fn issue14_imu_only_tune_falls_back_to_the_estimate_neutral_groups() {
         assert_ne!(d["anees"], t["anees"], "{set}: {v}");
     }
     // --allow-more-drift keeps the full search
-    let out = reckon()
-        .args([
-            "tune",
-            "--scenario",
-            "thesis-route",
-            "--sensors",
-            "imu",
-            "--filter",
-            "ekf",
-            "--seeds",
-            "2",
-            "--validation-seeds",
-            "1",
-            "--max-iters",
-            "20",
-            "--allow-more-drift",
-            "--json",
-            "-o",
-        ])
-        .arg(&path)
-        .output()
-        .expect("runs");
-    let v = json(&out);
+    let v = tune_imu_ekf(&path, &["--allow-more-drift"]);
     assert!(v["drift_guard"].is_null(), "{v}");
     assert_eq!(v["params"].as_object().expect("params").len(), 5, "{v}");
 }

@@ -168,6 +168,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let mut out = serde_json::json!({
         "filter": kind.name(),
+        "simd": reckon_filter::simd_backend(),
         "measurements": n,
         "wall_s": wall,
         "measurements_per_s": nf / wall,
@@ -264,6 +265,7 @@ fn run_eskf(args: &Args) -> anyhow::Result<()> {
     };
     let out = serde_json::json!({
         "filter": "eskf",
+        "simd": reckon_filter::simd_backend(),
         "measurements": n,
         "wall_s": wall[0],
         "measurements_per_s": nf / wall[0],

@@ -12,8 +12,8 @@ use reckon_core::msg::{Message, Pose};
 use reckon_core::rotation::normalize_quat;
 use reckon_eval::{
     Alignment, AssociationOptions, DeltaUnit, DriftSample, DriftStart, EvalOptions, Metrics,
-    NeesState, Parsed, PoseRelation, RpeOptions, Trajectory, evaluate, integrate_increments,
-    parse_auto,
+    NeesState, Parsed, PoseRelation, PositionYawCovariance, RpeOptions, Trajectory, evaluate,
+    integrate_increments, parse_auto,
 };
 use std::path::{Path, PathBuf};
 
@@ -283,7 +283,7 @@ fn read_recording_topic(path: &Path, topic: &str) -> anyhow::Result<(Trajectory,
         poses: rows.iter().map(|r| r.1).collect(),
         pose_covariance: has_cov.then(|| {
             rows.iter()
-                .map(|r| r.2.unwrap_or_else(Matrix6::zeros))
+                .map(|r| PositionYawCovariance::from_pose6(&r.2.unwrap_or_else(Matrix6::zeros)))
                 .collect()
         }),
     };

@@ -3,10 +3,10 @@
 
 use super::fuse::{Args, Output, recording_has_topic, topic_map};
 use anyhow::{Context, anyhow, bail};
-use nalgebra::{Isometry3, Matrix6, Translation3};
+use nalgebra::{Isometry3, Translation3};
 use reckon_core::msg::{Message, Record};
 use reckon_core::rotation::{normalize_quat, quat_from_rpy};
-use reckon_eval::{EvalOptions, Trajectory, evaluate};
+use reckon_eval::{EvalOptions, PositionYawCovariance, Trajectory, evaluate_owned};
 use reckon_filter::eskf::{EskfConfig, EskfNode, WheelSource};
 use reckon_filter::{Estimate, FilterConfig};
 use std::path::Path;
@@ -22,7 +22,7 @@ pub struct TruthCollector {
     truth: Vec<Isometry3<f64>>,
     est_t: Vec<f64>,
     est: Vec<Isometry3<f64>>,
-    est_cov: Vec<Matrix6<f64>>,
+    est_cov: Vec<PositionYawCovariance>,
 }
 
 impl TruthCollector {
@@ -71,7 +71,7 @@ impl TruthCollector {
             quat_from_rpy(s[3], s[4], s[5]),
         ));
         self.est_cov
-            .push(Matrix6::from_fn(|i, j| e.covariance[(i, j)]));
+            .push(PositionYawCovariance::from_fn6(|i, j| e.covariance[(i, j)]));
     }
 
     /// `eval --json`-style metrics (evo defaults, drift at 5/30/60 s), or `None` without truth.
@@ -84,7 +84,7 @@ impl TruthCollector {
         let mut est = Trajectory::new(self.est_t, self.est)
             .with_context(|| format!("{}: the estimates", self.input.display()))?;
         est.pose_covariance = Some(self.est_cov);
-        let m = evaluate(&est, &truth, &EvalOptions::default())
+        let m = evaluate_owned(est, truth, &EvalOptions::default())
             .with_context(|| format!("metrics against {whose}"))?;
         Ok(Some(serde_json::to_value(m)?))
     }

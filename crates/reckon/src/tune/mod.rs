@@ -334,7 +334,7 @@ mod tests {
         let scaled = fuse(&neutral, -2.0);
         let other = fuse(&["q_linear_acceleration"], -2.0);
         assert_eq!(default.len(), scaled.len());
-        let cov = |t: &Trajectory, k: usize| t.pose_covariance.as_ref().expect("cov")[k][(0, 0)];
+        let cov = |t: &Trajectory, k: usize| t.pose_covariance.as_ref().expect("cov")[k].0[(0, 0)];
         let last = default.len() - 1;
         // the covariance shrinks by far more than rounding (Q_pos, Q_vel / 100: 1600 → 1193 m²
         // after 40 s; the rest is the integrated acceleration's) …

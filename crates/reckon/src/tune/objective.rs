@@ -120,7 +120,7 @@ pub fn score_run(
         }
         next = stamp + sample_s;
         let cov = e.pose_covariance.as_ref().and_then(|c| c.get(k));
-        match cov.and_then(|c| gaussian_nll_2d(&err, &c.fixed_view::<2, 2>(0, 0).into_owned())) {
+        match cov.and_then(|c| gaussian_nll_2d(&err, &c.xy())) {
             Some(v) => {
                 nll_sum += v;
                 nll_n += 1;
@@ -168,7 +168,12 @@ mod tests {
             .collect();
         let mut tr = Trajectory::new(stamps.to_vec(), poses).expect("traj");
         if let Some(v) = var {
-            tr.pose_covariance = Some(vec![Matrix6::identity() * v; stamps.len()]);
+            tr.pose_covariance = Some(vec![
+                reckon_eval::PositionYawCovariance::from_pose6(
+                    &(Matrix6::identity() * v)
+                );
+                stamps.len()
+            ]);
         }
         tr
     }
