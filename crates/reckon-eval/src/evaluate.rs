@@ -244,12 +244,12 @@ fn metrics_of_pairs(
     }
     let n = est_m.len();
     let distance_m = truth_m.path_length();
-    let (final_h, final_3d) = final_error(&est_m, &truth_m).unwrap_or((0.0, 0.0));
+    let (final_h, final_3d) = final_error(est_m, truth_m).unwrap_or((0.0, 0.0));
     let t0 = truth_m.stamps[0];
     let start = opts.dr_start.stamp(t0);
     let drift = drift_matched(
-        &est_m,
-        &truth_m,
+        est_m,
+        truth_m,
         start,
         &opts.drift_times_s,
         opts.drift_sample,
@@ -261,24 +261,24 @@ fn metrics_of_pairs(
             .map(|(&t, v)| (time_key(t), v))
             .collect(),
     );
-    let heading: Vec<f64> = heading_errors(&est_m, &truth_m);
+    let heading: Vec<f64> = heading_errors(est_m, truth_m);
     let heading_abs_deg: Vec<f64> = heading.iter().map(|e| e.abs().to_degrees()).collect();
     let heading_error_deg = stats(&heading_abs_deg)
         .ok_or_else(|| EvalError::Degenerate("heading error is not a number".into()))?;
-    let anees_value = anees(&est_m, &truth_m, opts.nees_state);
+    let anees_value = anees(est_m, truth_m, opts.nees_state);
 
     let (sim, aligned) = if opts.align == Alignment::None {
         (Similarity::identity(), None)
     } else {
-        let sim = alignment_for(&est_m, &truth_m, opts.align)?;
-        let aligned = sim.apply_to(&est_m);
+        let sim = alignment_for(est_m, truth_m, opts.align)?;
+        let aligned = sim.apply_to(est_m);
         (sim, Some(aligned))
     };
-    let est_a = aligned.as_ref().unwrap_or(&est_m);
-    let ape_values = ape_errors(est_a, &truth_m, opts.relation)?;
+    let est_a = aligned.as_ref().unwrap_or(est_m);
+    let ape_values = ape_errors(est_a, truth_m, opts.relation)?;
     let ape_stats =
         stats(&ape_values).ok_or_else(|| EvalError::Degenerate("APE is not a number".into()))?;
-    let rpe = match rpe_errors(est_a, &truth_m, opts.relation, &opts.rpe) {
+    let rpe = match rpe_errors(est_a, truth_m, opts.relation, &opts.rpe) {
         Ok(v) => stats(&v).map(|s| RpeResult {
             delta: opts.rpe.delta,
             unit: opts.rpe.unit.letter(),
@@ -293,8 +293,8 @@ fn metrics_of_pairs(
         Vec::new()
     } else {
         segment_errors(
-            &est_m,
-            &truth_m,
+            est_m,
+            truth_m,
             &SegmentOptions {
                 lengths_m: opts.segment_lengths_m.clone(),
                 step: opts.segment_step,
