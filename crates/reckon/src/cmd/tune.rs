@@ -170,25 +170,18 @@ fn run_search(
     Ok(found)
 }
 
-/// Default and tuned summaries on the training and validation runs, in that order:
-/// (training, default), (training, tuned), (validation, default), (validation, tuned).
-fn summarize_sets<'a>(
+/// Objective, drift and ANEES of the runs of `data` at `theta`.
+fn summary_at(
     space: &Space,
     filter: FilterName,
-    tuned: &[f64],
-    train: &'a Dataset,
-    valid: &'a Dataset,
+    theta: &[f64],
+    data: &Dataset,
     scoring: &Scoring,
-) -> Vec<(&'static str, &'static str, Summary)> {
-    let start = space.start();
-    let mut out = Vec::new();
-    for (name, data) in [("training", train), ("validation", valid)] {
-        for (which, theta) in [("default", start.as_slice()), ("tuned", tuned)] {
-            let scores = tune::evaluate(space, filter, theta, data, scoring);
-            out.push((name, which, tune::summarize(&scores, scoring)));
-        }
-    }
-    out
+) -> Summary {
+    tune::summarize(
+        &tune::evaluate(space, filter, theta, data, scoring),
+        scoring,
+    )
 }
 
 fn summary_row(label: &str, s: &Summary) -> String {
@@ -283,7 +276,7 @@ pub fn run(args: Args) -> Result<()> {
         }
         None => None,
     };
-    let space = match (filter, input.as_ref().map(|c| &c.config)) {
+    let mut space = match (filter, input.as_ref().map(|c| &c.config)) {
         (FilterName::Eskf, Some(FileConfig::Eskf(c))) => Space::eskf((**c).clone(), &args.params)?,
         (FilterName::Eskf, _) => {
             let c = reckon_filter::eskf::EskfConfig::for_sensor_set(
@@ -317,13 +310,15 @@ pub fn run(args: Args) -> Result<()> {
     )?;
     pb.finish_and_clear();
 
-    let found = run_search(&space, filter, &train, &scoring, &args)?;
-    let (mut space, mut found) = (space, found);
-    let mut summaries = summarize_sets(&space, filter, &found.theta, &train, &valid, &scoring);
+    let mut found = run_search(&space, filter, &train, &scoring, &args)?;
+    // the base point is θ = start in every space over the same base configuration, so its
+    // summaries hold for a narrowed space too
+    let train_default = summary_at(&space, filter, &space.start(), &train, &scoring);
+    let mut train_tuned = summary_at(&space, filter, &found.theta, &train, &scoring);
     let mut guard = serde_json::Value::Null;
     if let Space::Rl { base, params } = &space
         && !args.allow_more_drift
-        && drifts_more(&summaries[1].2, &summaries[0].2)
+        && drifts_more(&train_tuned, &train_default)
     {
         let neutral: Vec<String> = params::rl_estimate_neutral(base)
             .into_iter()
@@ -357,7 +352,7 @@ pub fn run(args: Args) -> Result<()> {
             found.iterations += iters;
             found.wall_s += wall;
             space = narrow;
-            summaries = summarize_sets(&space, filter, &found.theta, &train, &valid, &scoring);
+            train_tuned = summary_at(&space, filter, &found.theta, &train, &scoring);
             guard = serde_json::json!({
                 "drifted_more": true,
                 "fell_back": true,
@@ -366,6 +361,20 @@ pub fn run(args: Args) -> Result<()> {
             });
         }
     }
+    let summaries = [
+        ("training", "default", train_default),
+        ("training", "tuned", train_tuned),
+        (
+            "validation",
+            "default",
+            summary_at(&space, filter, &space.start(), &valid, &scoring),
+        ),
+        (
+            "validation",
+            "tuned",
+            summary_at(&space, filter, &found.theta, &valid, &scoring),
+        ),
+    ];
     let values = space.values(&found.theta);
     let evals_per_s = found.evaluations as f64 / found.wall_s.max(1e-9);
     let header = format!(
