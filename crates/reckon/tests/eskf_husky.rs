@@ -6,6 +6,8 @@
 //! (equirectangular, R = 6378137 m: over 150 m the error is millimetres), associated by
 //! nearest stamp within 0.05 s, SE(2) Umeyama alignment, RMSE of the xy distance.
 
+mod common;
+
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use reckon_core::msg::Message;
 use reckon_eval::{EvalOptions, Trajectory, evaluate};
@@ -72,12 +74,7 @@ fn fuse(bag: &Path, args: &[&str], tag: &str) -> (serde_json::Value, Trajectory)
         .args(args)
         .output()
         .expect("runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let json: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let json: serde_json::Value = common::success_json(&out);
     let text = std::fs::read_to_string(&est).expect("estimate written");
     let _ = std::fs::remove_file(&est);
     (json, reckon_eval::parse::parse_tum(&text).expect("TUM"))

@@ -1,5 +1,7 @@
 //! `reckon fuse --filter eskf` and `--sensors` presets on a simulated recording with truth.
 
+mod common;
+
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -18,11 +20,7 @@ fn simulated_quay(tag: &str) -> PathBuf {
         .arg(&path)
         .output()
         .expect("runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::assert_success(&out);
     path
 }
 
@@ -34,12 +32,7 @@ fn fuse_json(path: &PathBuf, extra: &[&str]) -> serde_json::Value {
         .arg("--json")
         .output()
         .expect("runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("one JSON object")
+    common::success_json(&out)
 }
 
 #[test]
@@ -129,11 +122,7 @@ fn wheels_joint_states_lets_the_eskf_see_wheel_spin() {
         .arg(&path)
         .output()
         .expect("runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::assert_success(&out);
     let base = ["--filter", "eskf", "--sensors", "wheel+gyro"];
     let raw = fuse_json(&path, &[&base[..], &["--wheels", "joint-states"]].concat());
     let twist = fuse_json(&path, &base);

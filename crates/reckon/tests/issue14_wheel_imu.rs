@@ -6,6 +6,8 @@
 //! zero-velocity update while the vehicle was already accelerating but the encoders had not
 //! counted their first tick yet, which biased the accelerometer bias at every departure.
 
+mod common;
+
 use std::process::Command;
 
 use reckon_core::time::ns_to_s;
@@ -36,12 +38,7 @@ fn issue14_eskf_wheel_imu_anees_in_band() {
         ])
         .output()
         .expect("runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    let v: serde_json::Value = common::success_json(&out);
     let row = &v["rows"][0];
     let anees = row["anees"].as_f64().expect("anees");
     assert!((1.0..=4.0).contains(&anees), "ANEES {anees}: {row}");

@@ -1,5 +1,7 @@
 //! End-to-end runs of `reckon study` and `reckon demo` on built-in scenarios.
 
+mod common;
+
 use std::process::Command;
 
 fn reckon() -> Command {
@@ -21,7 +23,7 @@ fn study_json_has_the_design_keys_and_is_deterministic() {
         "--json",
     ];
     let a = reckon().args(args).output().expect("runs");
-    assert!(a.status.success(), "{}", String::from_utf8_lossy(&a.stderr));
+    common::assert_success(&a);
     let b = reckon().args(args).output().expect("runs");
     assert_eq!(a.stdout, b.stdout, "same seed, same bytes");
     let v: serde_json::Value = serde_json::from_slice(&a.stdout).expect("one JSON object");
@@ -57,12 +59,7 @@ fn standstill_wheel_odometry_does_not_drift() {
         ])
         .output()
         .expect("runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    let v: serde_json::Value = common::success_json(&out);
     for t in ["5", "30", "60"] {
         let d = v["rows"][0]["drift_m"][t]["p95"].as_f64().expect("p95");
         assert!(d < 1e-3, "drift at {t} s is {d} m");
@@ -106,11 +103,7 @@ fn demo_writes_a_self_contained_report_and_four_rows() {
         .arg(&dir)
         .output()
         .expect("runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::assert_success(&out);
     let table = String::from_utf8_lossy(&out.stdout);
     for set in ["wheel", "wheel+gyro", "wheel+imu", "imu"] {
         assert!(table.contains(&format!("| {set} |")), "{table}");

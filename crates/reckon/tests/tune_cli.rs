@@ -1,6 +1,8 @@
 //! End-to-end runs of `reckon tune` and `reckon study --config` on the built-in `straight`
 //! scenario (short, so the tests stay quick).
 
+mod common;
+
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -12,15 +14,6 @@ fn tmp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("reckon-tune-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("tmp dir");
     dir.join(name)
-}
-
-fn json(out: &std::process::Output) -> serde_json::Value {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("one JSON object")
 }
 
 /// `reckon tune --filter ekf` on 2 training seeds and 1 validation seed of `scenario`, with
@@ -58,8 +51,8 @@ fn tune_ekf(out: &PathBuf) -> std::process::Output {
 fn tuned_ekf_file_is_deterministic_and_study_reproduces_its_anees() {
     let a_path = tmp("a.yaml");
     let b_path = tmp("b.yaml");
-    let a = json(&tune_ekf(&a_path));
-    let b = json(&tune_ekf(&b_path));
+    let a = common::success_json(&tune_ekf(&a_path));
+    let b = common::success_json(&tune_ekf(&b_path));
     let (ta, tb) = (
         std::fs::read(&a_path).expect("a"),
         std::fs::read(&b_path).expect("b"),
@@ -83,7 +76,7 @@ fn tuned_ekf_file_is_deterministic_and_study_reproduces_its_anees() {
     assert_eq!(p.len(), 2, "--params restricts the set: {a}");
 
     // study --config on the training seeds computes the same ANEES through its own pipeline
-    let s = json(
+    let s = common::success_json(
         &reckon()
             .args([
                 "study",
@@ -111,7 +104,7 @@ fn tuned_ekf_file_is_deterministic_and_study_reproduces_its_anees() {
     assert!((x - y).abs() <= 1e-9 * y.abs(), "study {x} vs tune {y}");
     // and the file is a valid rl parameter file for `fuse --config` as well: the default preset
     // gives a different ANEES (the tuned Q changed something)
-    let d = json(
+    let d = common::success_json(
         &reckon()
             .args([
                 "study",
@@ -139,7 +132,7 @@ fn tuned_ekf_file_is_deterministic_and_study_reproduces_its_anees() {
 #[test]
 fn eskf_tune_writes_toml_that_fuse_loads() {
     let out = tmp("eskf.toml");
-    let t = json(
+    let t = common::success_json(
         &reckon()
             .args([
                 "tune",
@@ -180,12 +173,8 @@ fn eskf_tune_writes_toml_that_fuse_loads() {
         .arg(&rec)
         .output()
         .expect("simulate");
-    assert!(
-        sim.status.success(),
-        "{}",
-        String::from_utf8_lossy(&sim.stderr)
-    );
-    let f = json(
+    common::assert_success(&sim);
+    let f = common::success_json(
         &reckon()
             .arg("fuse")
             .arg(&rec)
@@ -245,7 +234,7 @@ fn tune_imu_ekf(path: &PathBuf, extra: &[&str]) -> serde_json::Value {
         .arg(path)
         .output()
         .expect("runs");
-    json(&out)
+    common::success_json(&out)
 }
 
 /// Issue 14: on the IMU alone the full search drifts more than the base on its training seeds,
