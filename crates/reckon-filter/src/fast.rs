@@ -57,6 +57,18 @@ fn load_all(s: &[f64]) -> Cols {
     })
 }
 
+/// Column `j` of a column-major 15×15 slice as a padded column (lane 15 as [`load_all`]).
+#[inline(always)]
+fn load_col(s: &[f64], j: usize) -> Col {
+    let mut c = [0.0; PAD];
+    if j < N - 1 {
+        c.copy_from_slice(&s[j * N..j * N + PAD]);
+    } else {
+        c[..N].copy_from_slice(&s[j * N..]);
+    }
+    c
+}
+
 /// Writes the columns back, in order (each lane 15 is overwritten by the next column).
 #[inline(always)]
 fn store_all(c: &Cols, s: &mut [f64]) {
@@ -191,75 +203,72 @@ fn probe(chk: &mut Col, col: &Col) {
     }
 }
 
-/// The UKF update of [`crate::ukf`] with rl's covariance rule, for a selection H on `idx`:
+/// The UKF update of [`crate::ukf`] with rl's covariance rule, for a selection H on `idx`
+/// (`M = idx.len()`, so every array below is sized for the measured set):
 /// `P_xz = P_σ[:, I]`, `P_zz = P_σ[I, I]`, `S = P_zz + R = L·D·Lᵀ`, `K = P_xz·S⁻¹`
 /// (forward substitution, scaling, backward substitution on columns), `x += K·ν`,
 /// `P −= K·P_zz·Kᵀ`, then made exactly symmetric: the lower triangle mirrored when P was
 /// symmetric (`symmetric`; the triangles then differ by rounding only), else `(P + Pᵀ)/2` as
 /// rl's reckon port does. `d² = νᵀS⁻¹ν`. `z` and `r` (m×m lower, row-major) are already
-/// gathered and repaired.
+/// gathered and repaired. `p_sigma` `None`: the points represent P itself.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn correct_ukf_impl<A: Arith>(
+fn correct_ukf_impl<A: Arith, const M: usize>(
     x: &mut StateVector,
     p: &mut StateCovariance,
-    p_sigma: &StateCovariance,
-    idx: &[usize],
+    p_sigma: Option<&StateCovariance>,
+    idx: &[usize; M],
     z: &[f64; N],
     r: &[[f64; N]; N],
     thr2: f64,
     symmetric: bool,
 ) -> FastOutcome {
-    let m = idx.len();
-    let sg = load_all(p_sigma.as_slice());
-    let mut w = [[0.0; PAD]; N];
-    for k in 0..m {
-        w[k] = sg[idx[k]];
-    }
+    let sg = p_sigma.unwrap_or(&*p).as_slice();
+    let mut w: [Col; M] = core::array::from_fn(|k| load_col(sg, idx[k]));
     // P_zz (full) and S's lower triangle
-    let mut pzz = [[0.0; N]; N];
-    let mut l = [[0.0; N]; N];
-    for a in 0..m {
-        for b in 0..m {
+    let mut pzz = [[0.0; M]; M];
+    let mut l = [[0.0; M]; M];
+    for a in 0..M {
+        for b in 0..M {
             pzz[a][b] = w[b][idx[a]];
         }
         for b in 0..=a {
             l[a][b] = pzz[a][b] + r[a][b];
         }
     }
-    let mut inv = [0.0; N];
-    if !ldl_lower::<A, N>(&mut l, &mut inv, m) {
+    let mut inv = [0.0; M];
+    if !ldl_lower::<A, M>(&mut l, &mut inv, M) {
         return FastOutcome::NotPd;
     }
-    let mut nu = [0.0; N];
-    let mut t = [0.0; N];
-    let d2 = whiten::<A, N>(&l, idx, |a| z[a], x, &mut nu, &mut t);
+    let mut nu = [0.0; M];
+    let mut t = [0.0; M];
+    let d2 = whiten::<A, M>(&l, idx, |a| z[a], x, &mut nu, &mut t);
     if !(d2 < thr2) {
         return FastOutcome::Rejected(d2);
     }
     // forward: V = P_xz·L⁻ᵀ·D⁻¹
-    solve_right_lower_t::<A, N>(&mut w, &l, m);
-    for k in 0..m {
+    solve_right_lower_t::<A, M>(&mut w, &l, M);
+    for k in 0..M {
         scale(&mut w[k], inv[k]);
     }
     // backward: K·L = V → K_k = V_k − Σ_{j>k} L_jk·K_j
-    for k in (0..m.saturating_sub(1)).rev() {
+    for k in (0..M.saturating_sub(1)).rev() {
         let (head, done) = w.split_at_mut(k + 1);
         let kk = &mut head[k];
-        for (off, kj) in done[..m - k - 1].iter().enumerate() {
+        for (off, kj) in done[..M - k - 1].iter().enumerate() {
             axpy::<A>(kk, kj, -l[k + 1 + off][k]);
         }
     }
     let mut xv = [0.0; PAD];
     xv[..N].copy_from_slice(x.as_slice());
-    for k in 0..m {
+    for k in 0..M {
         axpy::<A>(&mut xv, &w[k], nu[k]);
     }
     x.as_mut_slice().copy_from_slice(&xv[..N]);
     // H = K·P_zz (15×m), then P −= H·Kᵀ column by column
-    let mut h = [[0.0; PAD]; N];
-    for c in 0..m {
-        for b in 0..m {
+    let mut h = [[0.0; PAD]; M];
+    for c in 0..M {
+        for b in 0..M {
             axpy::<A>(&mut h[c], &w[b], pzz[b][c]);
         }
     }
@@ -268,7 +277,7 @@ fn correct_ukf_impl<A: Arith>(
     let mut diag_ok = true;
     for c in 0..N {
         let mut acc = cols[c];
-        for k in 0..m {
+        for k in 0..M {
             axpy::<A>(&mut acc, &h[k], -w[k][c]);
         }
         probe(&mut chk, &acc);
@@ -287,12 +296,13 @@ fn correct_ukf_impl<A: Arith>(
     }
 }
 
-/// [`correct_ukf_impl`] on the best backend for this CPU.
+/// [`correct_ukf_impl`] on the best backend for this CPU, compiled for the size of `idx`
+/// (1 ≤ m ≤ 15, validated and sorted).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn correct_ukf(
     x: &mut StateVector,
     p: &mut StateCovariance,
-    p_sigma: &StateCovariance,
+    p_sigma: Option<&StateCovariance>,
     idx: &[usize],
     z: &[f64; N],
     r: &[[f64; N]; N],
@@ -315,7 +325,7 @@ pub(crate) fn correct_ukf(
 struct CorrectUkf<'a> {
     x: &'a mut StateVector,
     p: &'a mut StateCovariance,
-    p_sigma: &'a StateCovariance,
+    p_sigma: Option<&'a StateCovariance>,
     idx: &'a [usize],
     z: &'a [f64; N],
     r: &'a [[f64; N]; N],
@@ -327,16 +337,18 @@ impl Kernel for CorrectUkf<'_> {
     type Output = FastOutcome;
     #[inline(always)]
     fn apply<B: Lanes>(self, _: B) -> FastOutcome {
-        correct_ukf_impl::<B::A>(
-            self.x,
-            self.p,
-            self.p_sigma,
-            self.idx,
-            self.z,
-            self.r,
-            self.thr2,
-            self.symmetric,
-        )
+        macro_rules! sized {
+            ($($m:literal)*) => {
+                match self.idx.len() {
+                    $($m => correct_ukf_impl::<B::A, $m>(
+                        self.x, self.p, self.p_sigma, self.idx.try_into().unwrap(), self.z,
+                        self.r, self.thr2, self.symmetric,
+                    ),)*
+                    m => panic!("fast::correct_ukf: {m} indices (1 to 15 expected)"),
+                }
+            };
+        }
+        sized!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15)
     }
 }
 

@@ -178,36 +178,16 @@ impl Ukf {
         let a0 = x0.fixed_rows::<3>(LINEAR_ACCELERATION).into_owned();
         let pos0 = t0.rotation() * (v0 * dt + a0 * h2);
         let ang0 = t0.euler_rate() * w0 * dt;
-        let sq = self.spread.sqrt();
-        // Wᵢ·δδᵀ = ggᵀ with g = √Wᵢ·δ (exactly symmetric sums)
-        let gs = self.wi.sqrt();
-        let mut g = [[0.0; 16]; 2 * crate::fast::UKF_NONLINEAR];
-        for (i, li) in lc.iter().enumerate() {
-            let mut c = StateVector::zeros();
-            for r in i..L {
-                c[r] = sq * li[r];
-            }
-            let sc = [
-                sin_cos_small(c[ROLL]),
-                sin_cos_small(c[PITCH]),
-                sin_cos_small(c[YAW]),
-            ];
-            for (k, sign) in [1.0f64, -1.0].into_iter().enumerate() {
-                let h = c * sign;
-                let chi = x0 + h;
-                let t = t0.shifted(&sc, sign);
-                let (pos, ang) = motion(&t, &chi, dt, h2);
-                let gk = &mut g[2 * i + k];
-                for e in 0..3 {
-                    gk[POSITION + e] = gs * (h[POSITION + e] + (pos[e] - pos0[e]));
-                    gk[ORIENTATION + e] = gs * wrap_angle(h[ORIENTATION + e] + (ang[e] - ang0[e]));
-                    gk[LINEAR_VELOCITY + e] =
-                        gs * (h[LINEAR_VELOCITY + e] + h[LINEAR_ACCELERATION + e] * dt);
-                    gk[ANGULAR_VELOCITY + e] = gs * h[ANGULAR_VELOCITY + e];
-                    gk[LINEAR_ACCELERATION + e] = gs * h[LINEAR_ACCELERATION + e];
-                }
-            }
-        }
+        let g = crate::simd::dispatch(SigmaDeltas {
+            lc: &lc,
+            x0: &x0,
+            t0: &t0,
+            sq: self.spread.sqrt(),
+            gs: self.wi.sqrt(),
+            dt,
+            pos0: [pos0[0], pos0[1], pos0[2]],
+            ang0: [ang0[0], ang0[1], ang0[2]],
+        });
         crate::ekf_kernels::ukf_covariance(&schur, &blocks, &g, &mut self.p_sigma);
         self.p = self.p_sigma;
         // dynamic Q from the predicted mean (rl UKF)
@@ -288,42 +268,117 @@ impl Ukf {
     }
 }
 
-/// `(R·(v·Δ + a·Δ²/2), E·ω·Δ)` at the angles of `t` (as in [`transition_with`], written out,
-/// with one division by cos θ instead of three).
+/// Points propagated one by one in [`Ukf::predict_fast`]: `2·UKF_NONLINEAR`.
+const MOVING: usize = 2 * crate::fast::UKF_NONLINEAR;
+
+/// The scaled deltas `gⱼ = √Wᵢ·(f(x ± cᵢ) − f(x))` of the points that move the angles (angles
+/// wrapped), point j = 2i (+) and 2i + 1 (−) of the factor's column i, computed with the 12
+/// points side by side in lanes (so the SIMD builds vectorise across points). Each point's
+/// arithmetic is [`motion`]'s and [`Trig::shifted`]'s, operation for operation, and no
+/// product is fused with a sum, so every backend gives the scalar result bit for bit.
+#[derive(Clone, Copy)]
+struct SigmaDeltas<'a> {
+    lc: &'a [crate::fast::Col; crate::fast::UKF_NONLINEAR],
+    x0: &'a StateVector,
+    t0: &'a Trig,
+    /// √(L+λ)
+    sq: f64,
+    /// √Wᵢ
+    gs: f64,
+    dt: f64,
+    pos0: [f64; 3],
+    ang0: [f64; 3],
+}
+
+impl crate::simd::Kernel for SigmaDeltas<'_> {
+    type Output = [[f64; 16]; MOVING];
+    #[inline(always)]
+    fn apply<B: crate::simd::Lanes>(self, _: B) -> Self::Output {
+        sigma_deltas(&self)
+    }
+}
+
 #[inline(always)]
-fn motion(t: &Trig, x: &StateVector, dt: f64, h2: f64) -> ([f64; 3], [f64; 3]) {
-    let Trig {
-        sr,
-        cr,
-        sp,
-        cp,
-        sy,
-        cy,
-    } = *t;
-    let u = [
-        x[VX] * dt + x[AX] * h2,
-        x[VY] * dt + x[AY] * h2,
-        x[VZ] * dt + x[AZ] * h2,
-    ];
-    let r = [
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ];
-    let ic = 1.0 / cp;
-    let tp = sp * ic;
-    let (p, q, w) = (x[VROLL], x[VPITCH], x[VYAW]);
-    let pos = [
-        r[0][0] * u[0] + r[0][1] * u[1] + r[0][2] * u[2],
-        r[1][0] * u[0] + r[1][1] * u[1] + r[1][2] * u[2],
-        r[2][0] * u[0] + r[2][1] * u[1] + r[2][2] * u[2],
-    ];
-    let ang = [
-        (p + sr * tp * q + cr * tp * w) * dt,
-        (cr * q - sr * w) * dt,
-        (sr * ic * q + cr * ic * w) * dt,
-    ];
-    (pos, ang)
+fn sigma_deltas(k: &SigmaDeltas<'_>) -> [[f64; 16]; MOVING] {
+    let (dt, h2) = (k.dt, 0.5 * k.dt * k.dt);
+    // h = ±cᵢ by state row, across the points; cᵢ is zero above row i
+    let mut h = [[0.0; MOVING]; L];
+    let mut sin_off = [[0.0; MOVING]; 3];
+    let mut cos_off = [[0.0; MOVING]; 3];
+    for (i, li) in k.lc.iter().enumerate() {
+        let mut c = [0.0; L];
+        for r in i..L {
+            c[r] = k.sq * li[r];
+        }
+        let sc = [
+            sin_cos_small(c[ROLL]),
+            sin_cos_small(c[PITCH]),
+            sin_cos_small(c[YAW]),
+        ];
+        for (kk, sg) in [1.0f64, -1.0].into_iter().enumerate() {
+            let j = 2 * i + kk;
+            for r in 0..L {
+                h[r][j] = c[r] * sg;
+            }
+            for a in 0..3 {
+                sin_off[a][j] = sg * sc[a].0;
+                cos_off[a][j] = sc[a].1;
+            }
+        }
+    }
+    let x0 = k.x0;
+    let t0 = k.t0;
+    // the shifted trigonometry (Trig::shifted) and the motion (motion) of every point
+    let base = [(t0.sr, t0.cr), (t0.sp, t0.cp), (t0.sy, t0.cy)];
+    let mut sn = [[0.0; MOVING]; 3];
+    let mut cs = [[0.0; MOVING]; 3];
+    for a in 0..3 {
+        let (s0, c0) = base[a];
+        for j in 0..MOVING {
+            let (sh, ch) = (sin_off[a][j], cos_off[a][j]);
+            sn[a][j] = s0 * ch + c0 * sh;
+            cs[a][j] = c0 * ch - s0 * sh;
+        }
+    }
+    let mut g = [[0.0; 16]; MOVING];
+    let mut ang_raw = [[0.0; MOVING]; 3];
+    for j in 0..MOVING {
+        let (sr, cr, sp, cp, sy, cy) = (sn[0][j], cs[0][j], sn[1][j], cs[1][j], sn[2][j], cs[2][j]);
+        let chi = |r: usize| x0[r] + h[r][j];
+        let u = [
+            chi(VX) * dt + chi(AX) * h2,
+            chi(VY) * dt + chi(AY) * h2,
+            chi(VZ) * dt + chi(AZ) * h2,
+        ];
+        let rot = [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ];
+        let ic = 1.0 / cp;
+        let tp = sp * ic;
+        let (p, q, w) = (chi(VROLL), chi(VPITCH), chi(VYAW));
+        let ang = [
+            (p + sr * tp * q + cr * tp * w) * dt,
+            (cr * q - sr * w) * dt,
+            (sr * ic * q + cr * ic * w) * dt,
+        ];
+        for e in 0..3 {
+            let pos = rot[e][0] * u[0] + rot[e][1] * u[1] + rot[e][2] * u[2];
+            g[j][POSITION + e] = k.gs * (h[POSITION + e][j] + (pos - k.pos0[e]));
+            ang_raw[e][j] = h[ORIENTATION + e][j] + (ang[e] - k.ang0[e]);
+            g[j][LINEAR_VELOCITY + e] =
+                k.gs * (h[LINEAR_VELOCITY + e][j] + h[LINEAR_ACCELERATION + e][j] * dt);
+            g[j][ANGULAR_VELOCITY + e] = k.gs * h[ANGULAR_VELOCITY + e][j];
+            g[j][LINEAR_ACCELERATION + e] = k.gs * h[LINEAR_ACCELERATION + e][j];
+        }
+    }
+    for e in 0..3 {
+        for j in 0..MOVING {
+            g[j][ORIENTATION + e] = k.gs * wrap_angle(ang_raw[e][j]);
+        }
+    }
+    g
 }
 
 /// `a − b` with the angle components wrapped.
@@ -373,12 +428,7 @@ impl Filter for Ukf {
         // With a selection H the sigma-point sums reduce exactly to the covariance the points
         // represent: P_zz = P_σ[I,I], P_xz = P_σ[:,I], ẑ = x[I]. Predicted points represent
         // P_σ = P − Δ·Q̃; points regenerated after a correction represent P itself.
-        let mut copy = None;
-        let p_sigma: &StateCovariance = if self.sigma_fresh {
-            &self.p_sigma
-        } else {
-            copy.insert(self.p)
-        };
+        let p_sigma = self.sigma_fresh.then_some(&self.p_sigma);
         let idx = &idx[..n];
         let (z, r) = gather_lower(m, idx);
         let (out, check) = match crate::fast::correct_ukf(
@@ -528,6 +578,119 @@ mod tests {
         assert_relative_eq!(u.state()[VX], 2.4, epsilon = 1e-6);
         assert_relative_eq!(u.covariance()[(VX, VX)], 4.0 - 0.64 * 4.0, epsilon = 1e-6);
     }
+    /// The per-point reference of [`SigmaDeltas`]: each of the 12 points through
+    /// [`Trig::shifted`] and `motion`, one at a time (the loop the kernel replaced).
+    fn sigma_deltas_per_point(k: &SigmaDeltas<'_>) -> [[f64; 16]; MOVING] {
+        let (dt, h2) = (k.dt, 0.5 * k.dt * k.dt);
+        let mut g = [[0.0; 16]; MOVING];
+        for (i, li) in k.lc.iter().enumerate() {
+            let mut c = StateVector::zeros();
+            for r in i..L {
+                c[r] = k.sq * li[r];
+            }
+            let sc = [
+                sin_cos_small(c[ROLL]),
+                sin_cos_small(c[PITCH]),
+                sin_cos_small(c[YAW]),
+            ];
+            for (kk, sign) in [1.0f64, -1.0].into_iter().enumerate() {
+                let h = c * sign;
+                let chi = k.x0 + h;
+                let t = k.t0.shifted(&sc, sign);
+                let (pos, ang) = motion(&t, &chi, dt, h2);
+                let gk = &mut g[2 * i + kk];
+                for e in 0..3 {
+                    gk[POSITION + e] = k.gs * (h[POSITION + e] + (pos[e] - k.pos0[e]));
+                    gk[ORIENTATION + e] =
+                        k.gs * wrap_angle(h[ORIENTATION + e] + (ang[e] - k.ang0[e]));
+                    gk[LINEAR_VELOCITY + e] =
+                        k.gs * (h[LINEAR_VELOCITY + e] + h[LINEAR_ACCELERATION + e] * dt);
+                    gk[ANGULAR_VELOCITY + e] = k.gs * h[ANGULAR_VELOCITY + e];
+                    gk[LINEAR_ACCELERATION + e] = k.gs * h[LINEAR_ACCELERATION + e];
+                }
+            }
+        }
+        g
+    }
+
+    /// `(R·(v·Δ + a·Δ²/2), E·ω·Δ)` at the angles of `t` (as in [`transition_with`], written out,
+    /// with one division by cos θ instead of three).
+    fn motion(t: &Trig, x: &StateVector, dt: f64, h2: f64) -> ([f64; 3], [f64; 3]) {
+        let Trig {
+            sr,
+            cr,
+            sp,
+            cp,
+            sy,
+            cy,
+        } = *t;
+        let u = [
+            x[VX] * dt + x[AX] * h2,
+            x[VY] * dt + x[AY] * h2,
+            x[VZ] * dt + x[AZ] * h2,
+        ];
+        let r = [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ];
+        let ic = 1.0 / cp;
+        let tp = sp * ic;
+        let (p, q, w) = (x[VROLL], x[VPITCH], x[VYAW]);
+        let pos = [
+            r[0][0] * u[0] + r[0][1] * u[1] + r[0][2] * u[2],
+            r[1][0] * u[0] + r[1][1] * u[1] + r[1][2] * u[2],
+            r[2][0] * u[0] + r[2][1] * u[1] + r[2][2] * u[2],
+        ];
+        let ang = [
+            (p + sr * tp * q + cr * tp * w) * dt,
+            (cr * q - sr * w) * dt,
+            (sr * ic * q + cr * ic * w) * dt,
+        ];
+        (pos, ang)
+    }
+
+    proptest::proptest! {
+        /// The 12 moving points computed side by side equal the per-point loop bit for bit,
+        /// on every backend this CPU has (large angle offsets included, which take the
+        /// library sine and wrap).
+        #[test]
+        fn sigma_deltas_equal_the_per_point_loop_bit_for_bit(
+            a in proptest::collection::vec(-1.0f64..1.0, 225),
+            xs in proptest::collection::vec(-3.0f64..3.0, 15),
+            spread in 1e-6f64..40.0,
+            dt in 1e-3f64..0.5,
+        ) {
+            let p = crate::test_support::random_psd(&a, 0.05);
+            let mut schur = crate::ekf_kernels::PaddedCov::zeros();
+            let lc = crate::fast::ukf_factor(&p, schur.columns_mut()).expect("PD");
+            let x0 = StateVector::from_column_slice(&xs);
+            let t0 = Trig::of(&x0);
+            let k = SigmaDeltas {
+                lc: &lc,
+                x0: &x0,
+                t0: &t0,
+                sq: spread.sqrt(),
+                gs: (1.0 / (2.0 * spread)).sqrt(),
+                dt,
+                pos0: [0.1, -0.2, 0.3],
+                ang0: [0.01, 0.02, -0.03],
+            };
+            let want = sigma_deltas_per_point(&k);
+            for be in crate::test_support::backends() {
+                let got = crate::test_support::run_on(be, k);
+                for j in 0..MOVING {
+                    for r in 0..16 {
+                        proptest::prop_assert_eq!(
+                            got[j][r].to_bits(), want[j][r].to_bits(),
+                            "{:?} point {} row {}", be, j, r
+                        );
+                    }
+                }
+            }
+        }
+    }
+
     proptest::proptest! {
         /// The fast masked update equals rl's dense UKF formulas with a 0/1 H:
         /// `S = H·P_σ·Hᵀ + R`, `K = P_σHᵀ·S⁻¹`, `x += K·ν`, `P −= K·(H·P_σ·Hᵀ)·Kᵀ`, to 1e-9
