@@ -75,7 +75,7 @@ pub use filter::{
 pub use measure::WheelReading;
 pub use node::{
     CalibrationValues, EskfEstimate, EskfNode, EskfRun, EskfSummary, InnovationTotals, InputCounts,
-    NisStats, run, run_with,
+    NisStats, Published, run, run_publishing, run_with,
 };
 pub use slip::{SlipDetector, SlipReport};
 pub use state::{ErrCov, ErrVec, N, NominalState, idx};

@@ -173,12 +173,17 @@ pub fn fuse_simulated_with(
     fuse_rl(kind, config, records)
 }
 
-/// Runs the ESKF with `cfg` over `records`.
 /// Runs the ESKF with `cfg` over `records` (in stamp order, as `reckon_filter::eskf::run`).
 pub fn fuse_eskf(cfg: &EskfConfig, records: &[Record]) -> Result<FusedTrajectory> {
     let mut b = TrajectoryBuilder::default();
-    reckon_filter::eskf::run_with(cfg, records, &mut |e| b.push(&e.to_rl_estimate()))
-        .map_err(|e| anyhow!("{e}"))?;
+    // the trajectory keeps the pose block's (x, y, z, yaw) entries alone
+    reckon_filter::eskf::run_publishing(
+        cfg,
+        records,
+        reckon_filter::eskf::Published::Pose,
+        &mut |e| b.push(&e.to_rl_estimate()),
+    )
+    .map_err(|e| anyhow!("{e}"))?;
     b.finish()
 }
 

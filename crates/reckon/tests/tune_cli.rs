@@ -270,3 +270,42 @@ fn issue14_imu_only_tune_falls_back_to_the_estimate_neutral_groups() {
     assert!(v["drift_guard"].is_null(), "{v}");
     assert_eq!(v["params"].as_object().expect("params").len(), 5, "{v}");
 }
+
+/// Issue 14: with `two_d_mode` every process-noise group is measured, so when the full search
+/// drifts more than the base on its training seeds (the EKF on the wheels alone), tune searches
+/// again for the best objective among the points that drift no more than the base, at every
+/// drift time, mean and p95.
+#[test]
+fn issue14_two_d_tune_that_drifts_more_searches_again_within_the_base_drift() {
+    let path = tmp("wheel.yaml");
+    let out = tune_ekf_cmd("thesis-route", "wheel", "20")
+        .arg("-o")
+        .arg(&path)
+        .output()
+        .expect("runs");
+    let v = common::success_json(&out);
+    assert_eq!(v["drift_guard"]["constrained"], true, "{v}");
+    assert_eq!(v["drift_guard"]["fell_back"], true, "{v}");
+    let rows = v["results"].as_array().expect("results");
+    let get = |which: &str| {
+        rows.iter()
+            .find(|r| r["set"] == "training" && r["config"] == which)
+            .unwrap_or_else(|| panic!("training {which} in {v}"))
+            .clone()
+    };
+    let (d, t) = (get("default"), get("tuned"));
+    for time in ["5", "30", "60"] {
+        for stat in ["mean", "p95"] {
+            let (dv, tv) = (
+                d["drift_m"][time][stat].as_f64().expect("default drift"),
+                t["drift_m"][time][stat].as_f64().expect("tuned drift"),
+            );
+            assert!(tv <= dv, "{time} s {stat}: tuned {tv} > default {dv}: {v}");
+        }
+    }
+    let (dobj, tobj) = (
+        d["objective"].as_f64().expect("objective"),
+        t["objective"].as_f64().expect("objective"),
+    );
+    assert!(tobj < dobj, "the constrained search still improves the objective: {v}");
+}

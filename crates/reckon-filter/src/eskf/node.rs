@@ -180,8 +180,9 @@ struct WheelEpoch {
 #[derive(Debug, Clone)]
 pub struct EskfNode {
     cfg: EskfConfig,
-    /// Whether published estimates carry their covariance ([`Self::skip_covariance`]).
-    publish_covariance: bool,
+    /// Which covariance published estimates carry ([`Self::skip_covariance`],
+    /// [`Self::pose_covariance_only`]).
+    published: Published,
     geometry: Geometry,
     mode: Propagation,
     filter: Option<Eskf>,
@@ -237,7 +238,15 @@ impl EskfNode {
     /// writes poses only (a TUM file): the 15×15 propagation of the error covariance is the
     /// costliest part of an estimate. The filter itself is unchanged.
     pub fn skip_covariance(&mut self) {
-        self.publish_covariance = false;
+        self.published = Published::None;
+    }
+
+    /// Publishes only the 6×6 pose block of each estimate's covariance (the rest NaN), for a
+    /// consumer that reads the position and yaw covariance alone (NEES, the tune NLL): the
+    /// entries are those of the full covariance, bit for bit, without the velocity, rate and
+    /// acceleration blocks and the wheel-speed variance.
+    pub fn pose_covariance_only(&mut self) {
+        self.published = Published::Pose;
     }
 
     /// Adds a static transform (`--tf`), as if it came on `/tf_static`.
@@ -250,7 +259,7 @@ impl EskfNode {
         let mode = cfg.propagation();
         let slip = SlipDetector::new(&cfg.slip);
         Self {
-            publish_covariance: true,
+            published: Published::Full,
             geometry,
             mode,
             filter: None,
@@ -595,7 +604,7 @@ impl EskfNode {
             state[9 + i] = w[i];
             state[12 + i] = a[i];
         }
-        if !self.publish_covariance {
+        if self.published == Published::None {
             return Some(EskfEstimate {
                 stamp_ns,
                 state,
@@ -614,6 +623,14 @@ impl EskfNode {
             base_from_world: x.rotation().transpose(),
             v_hat: reckon_core::so3::hat(&v_b),
         };
+        if self.published == Published::Pose {
+            return Some(EskfEstimate {
+                stamp_ns,
+                state,
+                covariance: published.pose_covariance(&f.p),
+                calibration: CalibrationValues::of(x),
+            });
+        }
         let mut cov = published.covariance(&f.p);
         let imu = self.cfg.imu.resolve();
         if self.mode == Propagation::Planar
@@ -736,10 +753,32 @@ pub fn run_with(
     records: &[Record],
     sink: &mut dyn FnMut(EskfEstimate),
 ) -> Result<EskfSummary, super::config::ConfigError> {
+    run_publishing(cfg, records, Published::Full, sink)
+}
+
+/// Which covariance [`EskfNode`]'s estimates carry.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Published {
+    /// The whole 15×15 covariance of the rl-layout state.
+    Full,
+    /// Its 6×6 pose block only, the other entries NaN.
+    Pose,
+    /// None (every entry NaN).
+    None,
+}
+
+/// [`run_with`] with estimates carrying the covariance `published` names.
+pub fn run_publishing(
+    cfg: &EskfConfig,
+    records: &[Record],
+    published: Published,
+    sink: &mut dyn FnMut(EskfEstimate),
+) -> Result<EskfSummary, super::config::ConfigError> {
     cfg.validate()?;
     let mut order: Vec<usize> = (0..records.len()).collect();
     order.sort_by_key(|&i| records[i].stamp_ns());
     let mut node = EskfNode::new(cfg.clone());
+    node.published = published;
     for i in order {
         if let Some(e) = node.process(&records[i]) {
             sink(e);
@@ -794,6 +833,25 @@ impl PublishedJacobian {
         c
     }
 
+    /// The 6×6 pose block of [`Self::covariance`], by the same products on the pose rows
+    /// (equal entry for entry, bit for bit), the other entries NaN.
+    fn pose_covariance(&self, p: &ErrCov) -> SMatrix<f64, 15, 15> {
+        const PUB: usize = idx::BA + 3;
+        let p = p.fixed_view::<PUB, PUB>(0, 0);
+        let e = &self.e_inv;
+        let mut jp = SMatrix::<f64, 6, PUB>::zeros();
+        jp.fixed_rows_mut::<3>(0)
+            .copy_from(&p.fixed_rows::<3>(idx::P));
+        jp.fixed_rows_mut::<3>(3)
+            .copy_from(&(e * p.fixed_rows::<3>(idx::TH)));
+        let mut c = SMatrix::<f64, 15, 15>::repeat(f64::NAN);
+        c.fixed_view_mut::<6, 3>(0, 0)
+            .copy_from(&jp.fixed_columns::<3>(idx::P));
+        c.fixed_view_mut::<6, 3>(0, 3)
+            .copy_from(&(jp.fixed_columns::<3>(idx::TH) * e.transpose()));
+        c
+    }
+
     /// The dense `J` (for the test against the block product).
     #[cfg(test)]
     fn dense(&self) -> SMatrix<f64, 15, { idx::BA + 3 }> {
@@ -838,5 +896,16 @@ mod published_tests {
         let block = pj.covariance(&p);
         let err = (dense - block).abs().max();
         assert!(err < 1e-13 * dense.abs().max(), "{err:e}");
+        // the pose block alone: the same bits, NaN elsewhere
+        let pose = pj.pose_covariance(&p);
+        for r in 0..15 {
+            for c in 0..15 {
+                if r < 6 && c < 6 {
+                    assert_eq!(pose[(r, c)].to_bits(), block[(r, c)].to_bits(), "({r}, {c})");
+                } else {
+                    assert!(pose[(r, c)].is_nan(), "({r}, {c})");
+                }
+            }
+        }
     }
 }

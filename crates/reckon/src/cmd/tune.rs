@@ -94,7 +94,8 @@ pub struct Args {
     /// on the training seeds (at any drift time, mean or p95). By default tune then searches
     /// again over only the process-noise groups that cannot move the estimate (no sensor
     /// measures them and no measured state's model reads them), so the covariance is tuned
-    /// and the estimate stays the base's.
+    /// and the estimate stays the base's; where there is no such group (two_d_mode), over
+    /// every group for the best objective among the points that drift no more than the base.
     #[arg(long)]
     pub allow_more_drift: bool,
 }
@@ -122,32 +123,30 @@ fn summary_json(s: &Summary, times: &[f64]) -> serde_json::Value {
     serde_json::json!({"objective": s.cost, "drift_m": drift, "anees": s.anees, "failed": s.failed})
 }
 
-/// Whether `tuned` drifts more than `base` at any drift time (mean or p95).
-fn drifts_more(tuned: &Summary, base: &Summary) -> bool {
-    tuned
-        .drift
-        .iter()
-        .zip(&base.drift)
-        .any(|(t, b)| match (t, b) {
-            (Some(t), Some(b)) => t.mean > b.mean || t.p95 > b.p95,
-            (None, Some(_)) => true,
-            _ => false,
-        })
-}
-
-/// Nelder–Mead over `space` on the training runs, with a progress bar.
+/// Nelder–Mead over `space` on the training runs, with a progress bar. With `within`, the
+/// cost is [`tune::constrained_cost`]: no point that drifts more than that summary wins.
 fn run_search(
     space: &Space,
     filter: FilterName,
     train: &Dataset,
     scoring: &Scoring,
     args: &Args,
+    within: Option<&Summary>,
 ) -> Result<tune::Found> {
     let pb = bar(
         args.max_iters * 2 + space.params().len() as u64 + 1,
         "tuning",
     );
-    let cost = |theta: &[f64]| tune::dataset_cost(space, filter, theta, train, scoring);
+    let cost = |theta: &[f64]| {
+        let s = tune::summarize(
+            &tune::evaluate(space, filter, theta, train, scoring),
+            scoring,
+        );
+        match within {
+            Some(base) => tune::constrained_cost(&s, base),
+            None => s.cost,
+        }
+    };
     let objective = scoring.objective;
     let found = tune::search(
         space,
@@ -156,7 +155,7 @@ fn run_search(
             max_iters: args.max_iters,
             tolerance: args.tolerance,
             step: if matches!(space, Space::Rl { .. }) {
-                -1.0
+                RL_STEP_DECADES
             } else {
                 0.5
             },
@@ -169,6 +168,11 @@ fn run_search(
     pb.finish_and_clear();
     Ok(found)
 }
+
+/// The rl simplex's first vertices lie two decades below the base scale of one group each: the
+/// default process noise is one to two orders of magnitude off (ANEES 0.01–0.7 untuned), and a
+/// one-decade simplex took 2–3× the evaluations to travel there.
+const RL_STEP_DECADES: f64 = -2.0;
 
 /// Objective, drift and ANEES of the runs of `data` at `theta`.
 fn summary_at(
@@ -310,7 +314,7 @@ pub fn run(args: Args) -> Result<()> {
     )?;
     pb.finish_and_clear();
 
-    let mut found = run_search(&space, filter, &train, &scoring, &args)?;
+    let mut found = run_search(&space, filter, &train, &scoring, &args, None)?;
     // the base point is θ = start in every space over the same base configuration, so its
     // summaries hold for a narrowed space too
     let train_default = summary_at(&space, filter, &space.start(), &train, &scoring);
@@ -318,7 +322,7 @@ pub fn run(args: Args) -> Result<()> {
     let mut guard = serde_json::Value::Null;
     if let Space::Rl { base, params } = &space
         && !args.allow_more_drift
-        && drifts_more(&train_tuned, &train_default)
+        && tune::drift_excess(&train_tuned, &train_default) > 0.0
     {
         let neutral: Vec<String> = params::rl_estimate_neutral(base)
             .into_iter()
@@ -332,11 +336,25 @@ pub fn run(args: Args) -> Result<()> {
             .collect();
         if neutral.is_empty() || neutral.len() == params.len() {
             eprintln!(
-                "reckon tune: warning: the tuned noise drifts more than the base on the training \
-                 seeds, and no process-noise group of this configuration leaves the estimate \
-                 as it is; keeping the search's result"
+                "reckon tune: the tuned noise drifts more than the base on the training seeds, \
+                 and no process-noise group of this configuration leaves the estimate as it \
+                 is; searching again for the best {} that drifts no more than the base \
+                 (--allow-more-drift keeps the first search)",
+                objective.name()
             );
-            guard = serde_json::json!({"drifted_more": true, "fell_back": false});
+            let (evals, iters, wall) = (found.evaluations, found.iterations, found.wall_s);
+            found = run_search(&space, filter, &train, &scoring, &args, Some(&train_default))?;
+            found.evaluations += evals;
+            found.iterations += iters;
+            found.wall_s += wall;
+            train_tuned = summary_at(&space, filter, &found.theta, &train, &scoring);
+            guard = serde_json::json!({
+                "drifted_more": true,
+                "fell_back": true,
+                "constrained": true,
+                "full_search_params": full,
+                "tuned_params": params.iter().map(|p| p.name).collect::<Vec<_>>(),
+            });
         } else {
             eprintln!(
                 "reckon tune: the search over every group drifts more than the base on the \
@@ -346,7 +364,7 @@ pub fn run(args: Args) -> Result<()> {
             );
             let narrow = Space::rl((**base).clone(), &neutral)?;
             let (evals, iters, wall) = (found.evaluations, found.iterations, found.wall_s);
-            found = run_search(&narrow, filter, &train, &scoring, &args)?;
+            found = run_search(&narrow, filter, &train, &scoring, &args, None)?;
             // the reported work is both searches'
             found.evaluations += evals;
             found.iterations += iters;
@@ -356,6 +374,7 @@ pub fn run(args: Args) -> Result<()> {
             guard = serde_json::json!({
                 "drifted_more": true,
                 "fell_back": true,
+                "constrained": false,
                 "full_search_params": full,
                 "tuned_params": neutral,
             });

@@ -7,8 +7,10 @@
 //! scheduling. The optimiser is argmin's Nelder–Mead over the log-scale parameters of
 //! [`params`]: the simplex starts at the base configuration with one vertex per parameter one
 //! step (in decades) away; it stops when the standard deviation of the simplex costs falls
-//! below the tolerance (early stopping) or after the iteration budget. Everything is
-//! deterministic: same scenario, seeds and options, same tuned file.
+//! below the tolerance (early stopping) or after the iteration budget. A second search, when
+//! the first drifts more than the base (`reckon tune`'s drift guard), minimises
+//! [`constrained_cost`]: the objective among the points that drift no more than the base.
+//! Everything is deterministic: same scenario, seeds and options, same tuned file.
 
 pub mod innovations;
 pub mod objective;
@@ -184,6 +186,37 @@ pub fn summarize(scores: &[RunScore], scoring: &Scoring) -> Summary {
     }
 }
 
+/// How much `tuned` drifts beyond `base`: the sum over drift times of the relative excess of
+/// the mean and of the p95 (`max(0, t − b)/b`), infinite where `tuned` has no drift and `base`
+/// has one. Zero when `tuned` drifts no more anywhere.
+pub fn drift_excess(tuned: &Summary, base: &Summary) -> f64 {
+    let rel = |t: f64, b: f64| if t > b { (t - b) / b.max(1e-12) } else { 0.0 };
+    tuned
+        .drift
+        .iter()
+        .zip(&base.drift)
+        .map(|(t, b)| match (t, b) {
+            (Some(t), Some(b)) => rel(t.mean, b.mean) + rel(t.p95, b.p95),
+            (None, Some(_)) => f64::INFINITY,
+            _ => 0.0,
+        })
+        .sum()
+}
+
+/// The cost of the constrained search (minimise the objective subject to drifting no more
+/// than `base` on the training runs): the objective where [`drift_excess`] is zero, else
+/// `base`'s cost + 1 + the excess, so every point that drifts more scores worse than `base`
+/// (which the simplex starts at, and so the best point found never drifts more) and the
+/// search is led back by how much it drifts more.
+pub fn constrained_cost(s: &Summary, base: &Summary) -> f64 {
+    let excess = drift_excess(s, base);
+    if excess == 0.0 {
+        s.cost
+    } else {
+        base.cost + 1.0 + excess.min(FAILED)
+    }
+}
+
 /// Optimiser settings.
 #[derive(Debug, Clone)]
 pub struct Search {
@@ -227,17 +260,6 @@ impl CostFunction for Problem<'_> {
         (self.progress)(n, best);
         Ok(cost)
     }
-}
-
-/// The simulated-run objective: mean cost over the recordings of `data` (seed order).
-pub fn dataset_cost(
-    space: &Space,
-    filter: FilterName,
-    theta: &[f64],
-    data: &Dataset,
-    scoring: &Scoring,
-) -> f64 {
-    summarize(&evaluate(space, filter, theta, data, scoring), scoring).cost
 }
 
 /// What the search found.
@@ -312,6 +334,39 @@ pub fn search(
 mod tests {
     use super::*;
     use params::rl_estimate_neutral;
+
+    fn summary(cost: f64, drift: &[(f64, f64)]) -> Summary {
+        Summary {
+            cost,
+            drift: drift
+                .iter()
+                .map(|&(mean, p95)| Some(Spread { mean, p95 }))
+                .collect(),
+            anees: None,
+            failed: 0,
+        }
+    }
+
+    /// Relative excess by hand: 30 s mean 1.1 against 1.0 (+0.1), p95 1.9 against 2.0 (none),
+    /// 60 s p95 6.0 against 4.0 (+0.5).
+    #[test]
+    fn drift_excess_sums_the_relative_excess_of_mean_and_p95() {
+        let base = summary(8.0, &[(1.0, 2.0), (3.0, 4.0)]);
+        let tuned = summary(2.0, &[(1.1, 1.9), (2.0, 6.0)]);
+        assert!((drift_excess(&tuned, &base) - 0.6).abs() < 1e-12);
+        assert_eq!(drift_excess(&base, &base), 0.0);
+        // a violating point scores worse than the base, graded by the excess
+        assert!((constrained_cost(&tuned, &base) - (8.0 + 1.0 + 0.6)).abs() < 1e-12);
+        let better = summary(2.0, &[(0.9, 1.9), (2.0, 4.0)]);
+        assert_eq!(constrained_cost(&better, &base), 2.0);
+        // no drift where the base has one: never chosen
+        let failed = Summary {
+            drift: vec![None, None],
+            ..summary(1.0, &[])
+        };
+        assert_eq!(drift_excess(&failed, &base), f64::INFINITY);
+        assert_eq!(constrained_cost(&failed, &base), 8.0 + 1.0 + FAILED);
+    }
 
     /// Issue 14: the IMU-only rows' tuned noise drifted 0.01–0.03 m more than the default,
     /// and the groups `rl_estimate_neutral` names must tune the covariance alone.

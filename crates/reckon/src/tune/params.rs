@@ -65,7 +65,7 @@ pub fn rl_params() -> Vec<Param> {
         .map(|(name, _)| Param {
             name,
             lo: 1e-6,
-            hi: 1e2,
+            hi: 1e4,
         })
         .collect()
 }
