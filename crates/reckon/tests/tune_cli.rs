@@ -307,5 +307,8 @@ fn issue14_two_d_tune_that_drifts_more_searches_again_within_the_base_drift() {
         d["objective"].as_f64().expect("objective"),
         t["objective"].as_f64().expect("objective"),
     );
-    assert!(tobj < dobj, "the constrained search still improves the objective: {v}");
+    assert!(
+        tobj < dobj,
+        "the constrained search still improves the objective: {v}"
+    );
 }

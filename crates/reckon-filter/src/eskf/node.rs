@@ -901,7 +901,11 @@ mod published_tests {
         for r in 0..15 {
             for c in 0..15 {
                 if r < 6 && c < 6 {
-                    assert_eq!(pose[(r, c)].to_bits(), block[(r, c)].to_bits(), "({r}, {c})");
+                    assert_eq!(
+                        pose[(r, c)].to_bits(),
+                        block[(r, c)].to_bits(),
+                        "({r}, {c})"
+                    );
                 } else {
                     assert!(pose[(r, c)].is_nan(), "({r}, {c})");
                 }

@@ -343,7 +343,14 @@ pub fn run(args: Args) -> Result<()> {
                 objective.name()
             );
             let (evals, iters, wall) = (found.evaluations, found.iterations, found.wall_s);
-            found = run_search(&space, filter, &train, &scoring, &args, Some(&train_default))?;
+            found = run_search(
+                &space,
+                filter,
+                &train,
+                &scoring,
+                &args,
+                Some(&train_default),
+            )?;
             found.evaluations += evals;
             found.iterations += iters;
             found.wall_s += wall;
