@@ -14,7 +14,8 @@
 //!
 //! - `ldl_lower`: the `L·D·Lᵀ` factorisation of the innovation covariance S, shared with the
 //!   EKF update.
-//! - `correct_ukf`: rl's UKF update for a selection H (see the function).
+//! - `correct_ukf`: rl's UKF update for a selection H (see the function), compiled for each
+//!   size of the measured set.
 //! - `ukf_factor`: the Cholesky factor and Schur complement of the UKF predict (see
 //!   [`crate::ukf`]).
 

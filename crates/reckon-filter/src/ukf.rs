@@ -159,7 +159,8 @@ impl Ukf {
     /// fixed angles) and their share of the sigma-point covariance is
     /// `2Wᵢ·J·(Σ_{i≥6} cᵢcᵢᵀ)·Jᵀ = J·S·Jᵀ`, S the Schur complement of P's leading 6×6 block
     /// ([`crate::fast::ukf_factor`]). Only the 12 points that move the angles are propagated,
-    /// their angle trigonometry from the centre's by the addition formulas. Same result as
+    /// side by side ([`SigmaDeltas`]), their angle trigonometry from the centre's by the
+    /// addition formulas. Same result as
     /// [`Self::predict_points`] up to rounding (the differences `f(χ) − f(x)` are formed
     /// without the cancellation against the absolute position). False (nothing changed) when
     /// P is not positive definite.
