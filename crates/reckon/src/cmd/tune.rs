@@ -342,7 +342,6 @@ pub fn run(args: Args) -> Result<()> {
                  (--allow-more-drift keeps the first search)",
                 objective.name()
             );
-            let (evals, iters, wall) = (found.evaluations, found.iterations, found.wall_s);
             found = run_search(
                 &space,
                 filter,
@@ -350,10 +349,8 @@ pub fn run(args: Args) -> Result<()> {
                 &scoring,
                 &args,
                 Some(&train_default),
-            )?;
-            found.evaluations += evals;
-            found.iterations += iters;
-            found.wall_s += wall;
+            )?
+            .after(&found);
             train_tuned = summary_at(&space, filter, &found.theta, &train, &scoring);
             guard = serde_json::json!({
                 "drifted_more": true,
@@ -370,12 +367,7 @@ pub fn run(args: Args) -> Result<()> {
                 neutral.join(", ")
             );
             let narrow = Space::rl((**base).clone(), &neutral)?;
-            let (evals, iters, wall) = (found.evaluations, found.iterations, found.wall_s);
-            found = run_search(&narrow, filter, &train, &scoring, &args, None)?;
-            // the reported work is both searches'
-            found.evaluations += evals;
-            found.iterations += iters;
-            found.wall_s += wall;
+            found = run_search(&narrow, filter, &train, &scoring, &args, None)?.after(&found);
             space = narrow;
             train_tuned = summary_at(&space, filter, &found.theta, &train, &scoring);
             guard = serde_json::json!({

@@ -275,6 +275,16 @@ pub struct Found {
     pub wall_s: f64,
 }
 
+impl Found {
+    /// This second search's result, reporting the work of both (`earlier` ran first).
+    pub fn after(mut self, earlier: &Found) -> Found {
+        self.evaluations += earlier.evaluations;
+        self.iterations += earlier.iterations;
+        self.wall_s += earlier.wall_s;
+        self
+    }
+}
+
 /// Minimises `cost` over `space` (Nelder–Mead from the base point, see the module docs).
 pub fn search(
     space: &Space,
