@@ -275,7 +275,8 @@ const MOVING: usize = 2 * crate::fast::UKF_NONLINEAR;
 /// The scaled deltas `gⱼ = √Wᵢ·(f(x ± cᵢ) − f(x))` of the points that move the angles (angles
 /// wrapped), point j = 2i (+) and 2i + 1 (−) of the factor's column i, computed with the 12
 /// points side by side in lanes (so the SIMD builds vectorise across points). Each point's
-/// arithmetic is [`motion`]'s and [`Trig::shifted`]'s, operation for operation, and no
+/// arithmetic is the per-point loop's ([`Trig::shifted`], then the motion `R·(v·Δ + a·Δ²/2)`,
+/// `E·ω·Δ` as in [`transition_with`]), operation for operation, and no
 /// product is fused with a sum, so every backend gives the scalar result bit for bit.
 #[derive(Clone, Copy)]
 struct SigmaDeltas<'a> {

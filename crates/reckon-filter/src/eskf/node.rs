@@ -181,7 +181,7 @@ struct WheelEpoch {
 pub struct EskfNode {
     cfg: EskfConfig,
     /// Which covariance published estimates carry ([`Self::skip_covariance`],
-    /// [`Self::pose_covariance_only`]).
+    /// [`run_publishing`]).
     published: Published,
     geometry: Geometry,
     mode: Propagation,
@@ -239,14 +239,6 @@ impl EskfNode {
     /// costliest part of an estimate. The filter itself is unchanged.
     pub fn skip_covariance(&mut self) {
         self.published = Published::None;
-    }
-
-    /// Publishes only the 6×6 pose block of each estimate's covariance (the rest NaN), for a
-    /// consumer that reads the position and yaw covariance alone (NEES, the tune NLL): the
-    /// entries are those of the full covariance, bit for bit, without the velocity, rate and
-    /// acceleration blocks and the wheel-speed variance.
-    pub fn pose_covariance_only(&mut self) {
-        self.published = Published::Pose;
     }
 
     /// Adds a static transform (`--tf`), as if it came on `/tf_static`.
@@ -761,7 +753,10 @@ pub fn run_with(
 pub enum Published {
     /// The whole 15×15 covariance of the rl-layout state.
     Full,
-    /// Its 6×6 pose block only, the other entries NaN.
+    /// Its 6×6 pose block only, the other entries NaN: for a consumer that reads the position
+    /// and yaw covariance alone (NEES, the tune NLL). The entries are the full covariance's,
+    /// bit for bit, without the velocity, rate and acceleration blocks and the wheel-speed
+    /// variance.
     Pose,
     /// None (every entry NaN).
     None,

@@ -138,10 +138,7 @@ fn run_search(
         "tuning",
     );
     let cost = |theta: &[f64]| {
-        let s = tune::summarize(
-            &tune::evaluate(space, filter, theta, train, scoring),
-            scoring,
-        );
+        let s = summary_at(space, filter, theta, train, scoring);
         match within {
             Some(base) => tune::constrained_cost(&s, base),
             None => s.cost,
@@ -170,8 +167,9 @@ fn run_search(
 }
 
 /// The rl simplex's first vertices lie two decades below the base scale of one group each: the
-/// default process noise is one to two orders of magnitude off (ANEES 0.01–0.7 untuned), and a
-/// one-decade simplex took 2–3× the evaluations to travel there.
+/// default process noise is one to three orders of magnitude off (ANEES 0.01–0.7 untuned), and
+/// a one-decade simplex took 1.7× the evaluations to travel there (ukf wheel+gyro, 10 seeds:
+/// 102 against 60).
 const RL_STEP_DECADES: f64 = -2.0;
 
 /// Objective, drift and ANEES of the runs of `data` at `theta`.
