@@ -5,7 +5,7 @@
 //! filters in `reckon_filter::preset`; this module only wires recordings to them.
 
 use anyhow::{Result, anyhow, bail};
-use nalgebra::{Isometry3, Translation3};
+use nalgebra::{Isometry3, SMatrix, SVector, Translation3};
 use reckon_core::Record;
 use reckon_core::rotation::quat_from_rpy;
 use reckon_eval::{PositionYawCovariance, Trajectory};
@@ -78,7 +78,6 @@ pub struct FusedTrajectory {
 
 /// Builds a trajectory from rl-layout estimates as they are published (pose covariance = the
 /// 6×6 pose block), so a run never holds all its full estimates at once.
-#[derive(Default)]
 struct TrajectoryBuilder {
     stamps: Vec<f64>,
     poses: Vec<Isometry3<f64>>,
@@ -87,15 +86,28 @@ struct TrajectoryBuilder {
 }
 
 impl TrajectoryBuilder {
+    /// Room for `n` estimates (a replay publishes at most one per record).
+    fn with_capacity(n: usize) -> Self {
+        TrajectoryBuilder {
+            stamps: Vec::with_capacity(n),
+            poses: Vec::with_capacity(n),
+            covs: Vec::with_capacity(n),
+            speed: Vec::with_capacity(n),
+        }
+    }
+
     fn push(&mut self, e: &Estimate) {
-        let s = &e.state;
-        self.stamps.push(reckon_core::time::ns_to_s(e.stamp_ns));
+        self.push_parts(e.stamp_ns, &e.state, &e.covariance);
+    }
+
+    fn push_parts(&mut self, stamp_ns: i64, s: &SVector<f64, 15>, cov: &SMatrix<f64, 15, 15>) {
+        self.stamps.push(reckon_core::time::ns_to_s(stamp_ns));
         self.poses.push(Isometry3::from_parts(
             Translation3::new(s[X], s[Y], s[Z]),
             quat_from_rpy(s[ROLL], s[PITCH], s[YAW]),
         ));
         self.covs
-            .push(PositionYawCovariance::from_fn6(|i, j| e.covariance[(i, j)]));
+            .push(PositionYawCovariance::from_fn6(|i, j| cov[(i, j)]));
         self.speed.push(s[VX]);
     }
 
@@ -114,7 +126,7 @@ impl TrajectoryBuilder {
 
 /// Converts rl-layout estimates into a trajectory (pose covariance = the 6×6 pose block).
 pub fn trajectory_of(estimates: &[Estimate]) -> Result<FusedTrajectory> {
-    let mut b = TrajectoryBuilder::default();
+    let mut b = TrajectoryBuilder::with_capacity(estimates.len());
     for e in estimates {
         b.push(e);
     }
@@ -175,13 +187,13 @@ pub fn fuse_simulated_with(
 
 /// Runs the ESKF with `cfg` over `records` (in stamp order, as `reckon_filter::eskf::run`).
 pub fn fuse_eskf(cfg: &EskfConfig, records: &[Record]) -> Result<FusedTrajectory> {
-    let mut b = TrajectoryBuilder::default();
+    let mut b = TrajectoryBuilder::with_capacity(records.len());
     // the trajectory keeps the pose block's (x, y, z, yaw) entries alone
     reckon_filter::eskf::run_publishing(
         cfg,
         records,
         reckon_filter::eskf::Published::Pose,
-        &mut |e| b.push(&e.to_rl_estimate()),
+        &mut |e| b.push_parts(e.stamp_ns, &e.state, &e.covariance),
     )
     .map_err(|e| anyhow!("{e}"))?;
     b.finish()
@@ -195,7 +207,7 @@ pub fn fuse_rl(
     records: &[Record],
 ) -> Result<FusedTrajectory> {
     let mut node = Node::new(config, kind, &[]).map_err(|e| anyhow!("{e}"))?;
-    let mut b = TrajectoryBuilder::default();
+    let mut b = TrajectoryBuilder::with_capacity(records.len());
     for r in records {
         node.process_with(r, &mut |e| b.push(&e));
     }

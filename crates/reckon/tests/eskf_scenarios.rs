@@ -401,3 +401,37 @@ fn issue7_ahrs_roll_pitch_is_not_fused_as_white_noise() {
     eprintln!("60 s error {err:.2} m; roll/pitch as white noise {err_white:.2} m");
     assert!(err < 0.6 * err_white, "{err} vs {err_white}");
 }
+
+#[test]
+fn issue14_orientation_every_tenth_of_a_second_carries_the_per_sample_information() {
+    // The AHRS roll/pitch error is correlated over T = 5 s, so an update every Δt is weighted
+    // by Δt/2T: fused at 10 Hz with the variance 2T/0.1 s = 100× instead of at 100 Hz with
+    // 1000×, the information per second is the same (10/100 = 100/1000), the updates a
+    // tenth. The tilt's σ and the drift must then be those of the per-sample updates.
+    let recs = thesis_route_60s(1);
+    let mut cfg = EskfConfig::for_sensor_set("wheel+imu", ImuProfile::Industrial).expect("set");
+    assert_eq!(cfg.imu.orientation_interval_s, 0.1);
+    let (err, run) = eskf_final_error(&cfg, &recs);
+    cfg.imu.orientation_interval_s = 0.0;
+    let (err_every, run_every) = eskf_final_error(&cfg, &recs);
+    let n = |r: &eskf::EskfRun| r.summary.nis["roll_pitch"].n as f64;
+    let roll_sigma = |r: &eskf::EskfRun| {
+        let e = r.estimates.last().expect("estimates");
+        e.covariance[(3, 3)].sqrt()
+    };
+    eprintln!(
+        "updates {} vs {}; roll σ {:.3e} vs {:.3e} rad; 60 s error {err:.3} vs {err_every:.3} m",
+        n(&run),
+        n(&run_every),
+        roll_sigma(&run),
+        roll_sigma(&run_every)
+    );
+    let ratio = n(&run_every) / n(&run);
+    assert!((9.5..=10.5).contains(&ratio), "{ratio}");
+    let s = roll_sigma(&run) / roll_sigma(&run_every);
+    assert!((0.98..=1.02).contains(&s), "roll σ ratio {s}");
+    assert!(
+        (err - err_every).abs() < 0.05 * err_every.max(0.1),
+        "{err} vs {err_every}"
+    );
+}

@@ -280,6 +280,11 @@ pub struct ImuConfig {
     /// it would be trusted 2T/Δt times too much: the variance is scaled by `max(1, 2T/Δt)`,
     /// which matches the error's low-frequency PSD `2σ²T`. 0 treats it as white.
     pub orientation_correlation_s: f64,
+    /// Shortest interval between two roll/pitch updates from the orientation output (s; 0:
+    /// every sample). With the variance scaled by `2T/Δt` for the interval `Δt` actually
+    /// between two updates, an update every 0.1 s carries the information of one per sample
+    /// while `Δt ≪ T`, at a tenth of the cost.
+    pub orientation_interval_s: f64,
 }
 
 impl Default for ImuConfig {
@@ -297,6 +302,7 @@ impl Default for ImuConfig {
             base_from_imu_rpy: [0.0; 3],
             orientation_sigma_rad: 0.0026,
             orientation_correlation_s: 5.0,
+            orientation_interval_s: 0.1,
         }
     }
 }

@@ -179,7 +179,8 @@ struct WheelEpoch {
 /// Routes records into an [`Eskf`].
 #[derive(Debug, Clone)]
 pub struct EskfNode {
-    cfg: EskfConfig,
+    /// Shared so that a handler can hold it while it changes the node (no copy per record).
+    cfg: std::sync::Arc<EskfConfig>,
     /// Which covariance published estimates carry ([`Self::skip_covariance`],
     /// [`run_publishing`]).
     published: Published,
@@ -205,8 +206,12 @@ pub struct EskfNode {
     last_rate: Vector3<f64>,
     last_accel: Vector3<f64>,
     imu_dt: f64,
+    /// Stamp of the last roll/pitch update from the IMU's orientation.
+    orientation_at: Option<f64>,
     counts: BTreeMap<String, InputCounts>,
-    nis: BTreeMap<String, NisStats>,
+    /// Mean NIS per update kind, in first-update order (a handful of kinds, looked up at
+    /// every update).
+    nis: Vec<(&'static str, NisStats)>,
     innovations: InnovationTotals,
     slip: SlipDetector,
     next_output_s: f64,
@@ -270,7 +275,7 @@ impl EskfNode {
             )
             .expect("first-fix datum"),
             aligner: HeadingAligner::new(cfg.gnss.align_min_distance_m, cfg.gnss.align_max_rms_m),
-            cfg,
+            cfg: std::sync::Arc::new(cfg),
             alignment: None,
             gnss_waiting: None,
             t0: None,
@@ -282,8 +287,9 @@ impl EskfNode {
             last_rate: Vector3::zeros(),
             last_accel: Vector3::zeros(),
             imu_dt: 0.01,
+            orientation_at: None,
             counts: BTreeMap::new(),
-            nis: BTreeMap::new(),
+            nis: Vec::new(),
             innovations: InnovationTotals::default(),
             slip,
             next_output_s: f64::NEG_INFINITY,
@@ -311,7 +317,7 @@ impl EskfNode {
     }
 
     fn count(&mut self, topic: &str) -> &mut InputCounts {
-        self.counts.entry(topic.to_string()).or_default()
+        entry(&mut self.counts, topic)
     }
 
     /// Innovation likelihood of every update applied so far ([`InnovationTotals`]).
@@ -319,14 +325,21 @@ impl EskfNode {
         self.innovations
     }
 
-    fn record_nis(&mut self, kind: &str, dof: usize, o: &Outcome) {
+    fn record_nis(&mut self, kind: &'static str, dof: usize, o: &Outcome) {
         if let (Some(nll), Some(nis)) = (o.nll(dof), o.nis())
             && nll.is_finite()
         {
             self.innovations.add(nll, nis, dof);
         }
         if let Some(nis) = o.nis() {
-            let s = self.nis.entry(kind.to_string()).or_default();
+            let at = match self.nis.iter().position(|(k, _)| *k == kind) {
+                Some(at) => at,
+                None => {
+                    self.nis.push((kind, NisStats::default()));
+                    self.nis.len() - 1
+                }
+            };
+            let s = &mut self.nis[at].1;
             s.n += 1;
             s.dof = dof;
             s.mean += (nis - s.mean) / s.n as f64;
@@ -659,7 +672,7 @@ impl EskfNode {
             calibration_sigma: sig,
             slip: self.slip.report(self.last_t),
             inputs: self.counts.clone(),
-            nis: self.nis.clone(),
+            nis: self.nis.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
             disabled: self.disabled(),
             rest: self.rest_estimate,
             gnss: GnssSummary {
@@ -770,16 +783,32 @@ pub fn run_publishing(
     sink: &mut dyn FnMut(EskfEstimate),
 ) -> Result<EskfSummary, super::config::ConfigError> {
     cfg.validate()?;
-    let mut order: Vec<usize> = (0..records.len()).collect();
-    order.sort_by_key(|&i| records[i].stamp_ns());
     let mut node = EskfNode::new(cfg.clone());
     node.published = published;
-    for i in order {
-        if let Some(e) = node.process(&records[i]) {
+    let mut step = |r: &Record| {
+        if let Some(e) = node.process(r) {
             sink(e);
         }
+    };
+    // a recording in stamp order (every simulated one) is replayed as it is, without the
+    // stable sort's index (the same order either way)
+    if records.is_sorted_by_key(Record::stamp_ns) {
+        records.iter().for_each(&mut step);
+    } else {
+        let mut order: Vec<usize> = (0..records.len()).collect();
+        order.sort_by_key(|&i| records[i].stamp_ns());
+        order.iter().for_each(|&i| step(&records[i]));
     }
     Ok(node.summary())
+}
+
+/// `map[key]`, inserted as the default the first time: the key is copied into a `String`
+/// only then (a node looks a topic or an update kind up for every record it reads).
+fn entry<'a, V: Default>(map: &'a mut BTreeMap<String, V>, key: &str) -> &'a mut V {
+    if !map.contains_key(key) {
+        map.insert(key.to_string(), V::default());
+    }
+    map.get_mut(key).expect("inserted above")
 }
 
 /// `J = ∂(published state)/∂(error state)` of [`EskfNode::estimate`], by its 3×3 blocks: the

@@ -76,6 +76,10 @@ impl EskfConfig {
                 self.imu.orientation_correlation_s,
             ),
             (
+                "imu.orientation_interval_s",
+                self.imu.orientation_interval_s,
+            ),
+            (
                 "slip.front_rear_min_speed_mps",
                 self.slip.front_rear_min_speed_mps,
             ),

@@ -13,7 +13,8 @@ use crate::eskf::state::ErrVec;
 
 impl EskfNode {
     pub(super) fn on_imu(&mut self, topic: &str, t: f64, m: &Imu) -> bool {
-        let s = self.cfg.sensors.clone();
+        let cfg = std::sync::Arc::clone(&self.cfg);
+        let s = &cfg.sensors;
         if !(s.gyro || s.accel) {
             return self.skip(topic);
         }
@@ -131,11 +132,21 @@ impl EskfNode {
             }
         }
         let f = self.filter.as_mut().expect("initialised");
+        let interval = cfg.imu.orientation_interval_s;
+        let since = self.orientation_at.map(|at| t - at);
         if mode == Propagation::Inertial
             && s.orientation
             && m.orientation_covariance[(0, 0)] >= 0.0
+            && since.is_none_or(|d| d >= interval - 1e-9)
             && let Some(q_wi) = normalize_quat(&m.orientation)
         {
+            // the spacing of the updates: the sample's when every sample is fused
+            let spacing = match since {
+                Some(d) if interval > 0.0 => d.max(self.imu_dt),
+                None if interval > 0.0 => interval.max(self.imu_dt),
+                _ => self.imu_dt,
+            };
+            self.orientation_at = Some(t);
             let q_wb = q_wi * q_bi.inverse();
             let rpy = rpy_from_quat(&q_wb);
             let sig = self.cfg.imu.orientation_sigma_rad;
@@ -146,8 +157,7 @@ impl EskfNode {
                     sig * sig
                 }
             };
-            let corr =
-                (2.0 * self.cfg.imu.orientation_correlation_s / self.imu_dt.max(1e-4)).max(1.0);
+            let corr = (2.0 * self.cfg.imu.orientation_correlation_s / spacing.max(1e-4)).max(1.0);
             let var = Vector2::new(
                 v(m.orientation_covariance[(0, 0)]),
                 v(m.orientation_covariance[(1, 1)]),

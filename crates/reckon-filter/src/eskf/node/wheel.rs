@@ -88,8 +88,8 @@ impl EskfNode {
             .map(|w| t - w.t)
             .filter(|d| *d > 0.0 && *d < 1.0)
             .unwrap_or(0.02);
-        let wcfg = self.cfg.wheel.clone();
-        let slip_cfg = self.cfg.slip.clone();
+        let cfg = std::sync::Arc::clone(&self.cfg);
+        let (wcfg, slip_cfg) = (&cfg.wheel, &cfg.slip);
         let flagged = self.slip.is_flagged();
         let infl = if flagged { slip_cfg.inflation } else { 1.0 };
         let gate = if slip_cfg.enabled {
