@@ -45,8 +45,10 @@
 //!   time and estimated slip intervals are reported.
 //! - The wheel yaw rate against the gyro constrains gyro bias/scale and the effective track,
 //!   not the wheel-radius scale (it sees only their ratio); the scale is learned from speed
-//!   information (GNSS, the accelerometer). AHRS roll/pitch errors are slow: their variance is
-//!   scaled by `2T/Δt` (correlation time T).
+//!   information (GNSS, the accelerometer). AHRS roll/pitch errors are slow: they are fused
+//!   at most every `imu.orientation_interval_s` (0.1 s) with the variance scaled by `2T/Δt`
+//!   (correlation time T, Δt the spacing of the updates), so the information per second does
+//!   not depend on the sample rate while `Δt ≪ T`.
 //! - [`config`]: the typed TOML config; noise defaults follow the simulator's IMU profiles and
 //!   encoder model (slip noise k: wheel distance variance `k·|Δs|`).
 //!
