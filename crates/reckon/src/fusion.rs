@@ -86,7 +86,8 @@ struct TrajectoryBuilder {
 }
 
 impl TrajectoryBuilder {
-    /// Room for `n` estimates (a replay publishes at most one per record).
+    /// Room for `n` estimates (callers pass the record count: the ESKF publishes at most one
+    /// estimate per record).
     fn with_capacity(n: usize) -> Self {
         TrajectoryBuilder {
             stamps: Vec::with_capacity(n),

@@ -803,7 +803,7 @@ pub fn run_publishing(
 }
 
 /// `map[key]`, inserted as the default the first time: the key is copied into a `String`
-/// only then (a node looks a topic or an update kind up for every record it reads).
+/// only then (a node looks the topic up for every record it reads).
 fn entry<'a, V: Default>(map: &'a mut BTreeMap<String, V>, key: &str) -> &'a mut V {
     if !map.contains_key(key) {
         map.insert(key.to_string(), V::default());

@@ -149,7 +149,7 @@ impl EskfNode {
             self.orientation_at = Some(t);
             let q_wb = q_wi * q_bi.inverse();
             let rpy = rpy_from_quat(&q_wb);
-            let sig = self.cfg.imu.orientation_sigma_rad;
+            let sig = cfg.imu.orientation_sigma_rad;
             let v = |x: f64| {
                 if x > 0.0 && x.is_finite() {
                     x
@@ -157,7 +157,7 @@ impl EskfNode {
                     sig * sig
                 }
             };
-            let corr = (2.0 * self.cfg.imu.orientation_correlation_s / spacing.max(1e-4)).max(1.0);
+            let corr = (2.0 * cfg.imu.orientation_correlation_s / spacing.max(1e-4)).max(1.0);
             let var = Vector2::new(
                 v(m.orientation_covariance[(0, 0)]),
                 v(m.orientation_covariance[(1, 1)]),
