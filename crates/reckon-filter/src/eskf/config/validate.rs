@@ -144,3 +144,29 @@ impl EskfConfig {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn issue14_orientation_interval_must_be_a_finite_non_negative_time() {
+        let mut cfg = EskfConfig::for_sensor_set("wheel+imu", ImuProfile::Industrial).expect("set");
+        assert!(cfg.validate().is_ok());
+        for bad in [-0.1, f64::NAN, f64::INFINITY] {
+            cfg.imu.orientation_interval_s = bad;
+            let e = cfg.validate().expect_err("refused").to_string();
+            assert!(
+                e.contains("imu.orientation_interval_s") && e.contains(&bad.to_string()),
+                "{e}"
+            );
+        }
+        // 0 fuses every sample
+        cfg.imu.orientation_interval_s = 0.0;
+        assert!(cfg.validate().is_ok());
+        // and the key is read from TOML, unknown neighbours still refused
+        let c = EskfConfig::from_toml_str("[imu]\norientation_interval_s = 0.25\n").expect("toml");
+        assert_eq!(c.imu.orientation_interval_s, 0.25);
+        assert!(EskfConfig::from_toml_str("[imu]\norientation_interval = 0.25\n").is_err());
+    }
+}
