@@ -94,14 +94,15 @@ pub(crate) fn gather<const M: usize>(
     (z, r)
 }
 
-/// Gathers `z_I` and the lower triangle of `R_II` (diagonal repaired) into fixed 15-sized
-/// arrays for the fast kernels of [`crate::fast`].
+/// Gathers `z_I` and the lower triangle of `R_II` (diagonal repaired) into the first
+/// `idx.len()` entries of fixed 15-sized arrays for the fast kernels of [`crate::fast`], which
+/// read no other entry (the rest keep what they held: no 2 KB clearing per correction).
 pub(crate) fn gather_lower(
     m: &Measurement,
     idx: &[usize],
-) -> ([f64; STATE_SIZE], [[f64; STATE_SIZE]; STATE_SIZE]) {
-    let mut z = [0.0; STATE_SIZE];
-    let mut r = [[0.0; STATE_SIZE]; STATE_SIZE];
+    z: &mut [f64; STATE_SIZE],
+    r: &mut [[f64; STATE_SIZE]; STATE_SIZE],
+) {
     for (a, &i) in idx.iter().enumerate() {
         z[a] = m.z[i];
         for (b, &k) in idx.iter().enumerate().take(a + 1) {
@@ -110,7 +111,6 @@ pub(crate) fn gather_lower(
         let d = r[a][a].abs();
         r[a][a] = if d >= MIN_VARIANCE { d } else { MIN_VARIANCE };
     }
-    (z, r)
 }
 
 /// Calls `$f::<N>(args)` for the runtime subset size `n` (1..=15).

@@ -86,6 +86,10 @@ pub struct Ukf {
     /// P is exactly symmetric (the correction then mirrors a triangle instead of averaging).
     p_symmetric: bool,
     repairs: u64,
+    /// `z_I` and the lower triangle of `R_II` of the correction in progress, gathered in
+    /// place (the entries past the measured set are left from earlier ones and never read).
+    gathered_z: [f64; STATE_SIZE],
+    gathered_r: [[f64; STATE_SIZE]; STATE_SIZE],
 }
 
 impl Ukf {
@@ -112,6 +116,8 @@ impl Ukf {
             sigma_zero: true,
             p_symmetric: crate::fast::is_symmetric(&p0),
             repairs: 0,
+            gathered_z: [0.0; STATE_SIZE],
+            gathered_r: [[0.0; STATE_SIZE]; STATE_SIZE],
         }
     }
 
@@ -432,14 +438,14 @@ impl Filter for Ukf {
         // P_σ = P − Δ·Q̃; points regenerated after a correction represent P itself.
         let p_sigma = self.sigma_fresh.then_some(&self.p_sigma);
         let idx = &idx[..n];
-        let (z, r) = gather_lower(m, idx);
+        gather_lower(m, idx, &mut self.gathered_z, &mut self.gathered_r);
         let (out, check) = match crate::fast::correct_ukf(
             &mut self.x,
             &mut self.p,
             p_sigma,
             idx,
-            &z,
-            &r,
+            &self.gathered_z,
+            &self.gathered_r,
             m.threshold_squared(),
             self.p_symmetric,
         ) {
