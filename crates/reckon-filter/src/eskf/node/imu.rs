@@ -141,10 +141,10 @@ impl EskfNode {
             && let Some(q_wi) = normalize_quat(&m.orientation)
         {
             // the spacing of the updates: the sample's when every sample is fused
-            let spacing = match since {
-                Some(d) if interval > 0.0 => d.max(self.imu_dt),
-                None if interval > 0.0 => interval.max(self.imu_dt),
-                _ => self.imu_dt,
+            let spacing = if interval > 0.0 {
+                since.unwrap_or(interval).max(self.imu_dt)
+            } else {
+                self.imu_dt
             };
             self.orientation_at = Some(t);
             let q_wb = q_wi * q_bi.inverse();
