@@ -11,6 +11,9 @@
 //! trajectory is searched: `+offset` to the estimate when it is the longer one, `−offset` to
 //! the truth otherwise.
 
+use crate::EvalError;
+use crate::rows::RowCursor;
+
 /// Association options (evo defaults: `max_diff_s = 0.01`, `offset_s = 0`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AssociationOptions {
@@ -108,6 +111,61 @@ pub fn associate(
             matching_time_indices(est_stamps, truth_stamps, opts.max_diff_s, -opts.offset_s);
         Association { est: e, truth: t }
     }
+}
+
+/// [`matching_time_indices`] over two row streams sorted by stamp (column 0 of each row), in
+/// constant memory: for each driver row, in order, `on_pair(driver_row, other_row)` with the
+/// other row of the nearest stamp (a tie takes the earlier) when it lies within `max_diff`.
+/// `other_span` is the other stream's first and last stamp. The pairs are those of
+/// [`matching_time_indices`] on the same stamps, in the same order.
+pub fn match_streams(
+    (driver, driver_width): (&mut dyn RowCursor, usize),
+    (other, other_width): (&mut dyn RowCursor, usize),
+    other_span: (f64, f64),
+    max_diff: f64,
+    offset_other: f64,
+    mut on_pair: impl FnMut(&[f64], &[f64]) -> Result<(), EvalError>,
+) -> Result<(), EvalError> {
+    let shift = |x: f64| {
+        if offset_other == 0.0 {
+            x
+        } else {
+            x + offset_other
+        }
+    };
+    let (first, last) = (shift(other_span.0), shift(other_span.1));
+    let mut d = vec![0.0; driver_width];
+    // `prev` is the last other row with a stamp ≤ the driver's (index j − 1), `cur` the first
+    // after it (index j); both move forward only, as the driver's stamps do.
+    let mut prev = vec![0.0; other_width];
+    let mut cur = vec![0.0; other_width];
+    let mut have_prev = false;
+    let mut have_cur = other.next_row(&mut cur)?;
+    if !have_cur {
+        return Ok(());
+    }
+    while driver.next_row(&mut d)? {
+        let s = d[0];
+        if s < first - max_diff || s > last + max_diff {
+            continue;
+        }
+        while have_cur && shift(cur[0]) <= s {
+            std::mem::swap(&mut prev, &mut cur);
+            have_prev = true;
+            have_cur = other.next_row(&mut cur)?;
+        }
+        let k = if !have_prev {
+            &cur
+        } else if !have_cur || (shift(prev[0]) - s).abs() <= (shift(cur[0]) - s).abs() {
+            &prev
+        } else {
+            &cur
+        };
+        if (shift(k[0]) - s).abs() <= max_diff {
+            on_pair(&d, k)?;
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -16,8 +16,9 @@
 //! Recipes §6.2), with ln Γ from the Lanczos approximation (g = 7, 9 terms).
 
 use crate::Trajectory;
+use crate::trajectory::PositionYawCovariance;
 use crate::trajectory::yaw_of;
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{Isometry3, SMatrix, SVector};
 use reckon_core::rotation::wrap_angle;
 
 // ---------------------------------------------------------------------------------------------
@@ -315,17 +316,7 @@ pub fn nees_series(est: &Trajectory, truth: &Trajectory, state: NeesState) -> Op
     let n = est.len().min(truth.len()).min(cov.len());
     let mut out = NeesSeries::default();
     for (k, c) in cov.iter().enumerate().take(n) {
-        let d = truth.position(k) - est.position(k);
-        let v = match state {
-            NeesState::Xy => nees(&SVector::<f64, 2>::new(d.x, d.y), &c.xy()),
-            NeesState::Xyz => nees(&d, &c.xyz()),
-            NeesState::XyYaw => {
-                let dyaw =
-                    wrap_angle(yaw_of(&truth.poses[k].rotation) - yaw_of(&est.poses[k].rotation));
-                nees(&SVector::<f64, 3>::new(d.x, d.y, dyaw), &c.xy_yaw())
-            }
-        };
-        match v {
+        match pair_nees(&est.poses[k], &truth.poses[k], c, state) {
             Some(v) => {
                 out.stamps.push(truth.stamps[k]);
                 out.values.push(v);
@@ -334,6 +325,25 @@ pub fn nees_series(est: &Trajectory, truth: &Trajectory, state: NeesState) -> Op
         }
     }
     Some(out)
+}
+
+/// The NEES of one associated pair from the estimate's pose covariance block; `None` when the
+/// block is not positive definite.
+pub fn pair_nees(
+    est: &Isometry3<f64>,
+    truth: &Isometry3<f64>,
+    c: &PositionYawCovariance,
+    state: NeesState,
+) -> Option<f64> {
+    let d = truth.translation.vector - est.translation.vector;
+    match state {
+        NeesState::Xy => nees(&SVector::<f64, 2>::new(d.x, d.y), &c.xy()),
+        NeesState::Xyz => nees(&d, &c.xyz()),
+        NeesState::XyYaw => {
+            let dyaw = wrap_angle(yaw_of(&truth.rotation) - yaw_of(&est.rotation));
+            nees(&SVector::<f64, 3>::new(d.x, d.y, dyaw), &c.xy_yaw())
+        }
+    }
 }
 
 /// Time-averaged NEES of one run (associated trajectories); `None` without covariance or

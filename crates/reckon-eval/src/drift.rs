@@ -13,6 +13,7 @@
 
 use crate::associate::{AssociationOptions, associate};
 use crate::{Trajectory, trajectory::yaw_of};
+use nalgebra::{Isometry3, Vector3};
 use reckon_core::rotation::wrap_angle;
 
 /// How a drift time picks its pose pair.
@@ -53,7 +54,11 @@ impl DriftStart {
 }
 
 fn horizontal_error(est: &Trajectory, truth: &Trajectory, k: usize) -> f64 {
-    let d = est.position(k) - truth.position(k);
+    horizontal(&(est.position(k) - truth.position(k)))
+}
+
+/// The horizontal length `hypot(d_x, d_y)` of a position error.
+pub fn horizontal(d: &Vector3<f64>) -> f64 {
     d.x.hypot(d.y)
 }
 
@@ -135,8 +140,13 @@ pub fn heading_errors(est: &Trajectory, truth: &Trajectory) -> Vec<f64> {
     est.poses
         .iter()
         .zip(&truth.poses)
-        .map(|(p, q)| wrap_angle(yaw_of(&p.rotation) - yaw_of(&q.rotation)))
+        .map(|(p, q)| heading_error(p, q))
         .collect()
+}
+
+/// The signed heading error `wrap(ψ_est − ψ_truth)` (rad) of one pair.
+pub fn heading_error(est: &Isometry3<f64>, truth: &Isometry3<f64>) -> f64 {
+    wrap_angle(yaw_of(&est.rotation) - yaw_of(&truth.rotation))
 }
 
 #[cfg(test)]

@@ -41,4 +41,7 @@ pub enum EvalError {
     /// A metric could not be computed from the data (degenerate geometry and the like).
     #[error("{0}")]
     Degenerate(String),
+    /// A row store (the streamed evaluation's temporary storage) failed.
+    #[error("temporary storage: {0}")]
+    Store(String),
 }

@@ -189,22 +189,6 @@ pub fn evaluate(
     metrics_of_pairs(&est_m, &truth_m, opts)
 }
 
-/// [`evaluate`] of trajectories it may consume: the associated pairs are gathered in place
-/// ([`Trajectory::retain_indices`]) instead of copied, so the metrics of a long replay need
-/// no second copy of either trajectory. The metrics are [`evaluate`]'s, bit for bit.
-pub fn evaluate_owned(
-    mut est: Trajectory,
-    mut truth: Trajectory,
-    opts: &EvalOptions,
-) -> Result<Metrics, EvalError> {
-    check_inputs(&est, &truth, opts)?;
-    let a = associate(&est.stamps, &truth.stamps, &opts.association);
-    est.retain_indices(&a.est);
-    truth.retain_indices(&a.truth);
-    drop(a);
-    metrics_of_pairs(&est, &truth, opts)
-}
-
 /// Validates both trajectories and the association options.
 fn check_inputs(est: &Trajectory, truth: &Trajectory, opts: &EvalOptions) -> Result<(), EvalError> {
     est.validate()
@@ -345,85 +329,6 @@ mod tests {
             })
             .collect();
         Trajectory::new(stamps, poses).unwrap()
-    }
-
-    /// Issue 16: `fuse --json` evaluates through `evaluate_owned`, which gathers the pairs in
-    /// place; its metrics must be `evaluate`'s bit for bit, with a covariance, with the
-    /// estimate longer or shorter than the truth, and with an association that repeats an
-    /// index (which cannot be gathered in place).
-    #[test]
-    fn issue16_evaluate_owned_is_evaluate_bit_for_bit() {
-        let cov = |k: usize| {
-            let mut c = Matrix6::identity() * (0.01 + 1e-4 * k as f64);
-            c[(0, 1)] = 1e-3;
-            c[(1, 0)] = 2e-3; // not symmetric: kept entry for entry
-            c[(5, 0)] = 1e-4;
-            c[(0, 5)] = 1e-4;
-            crate::PositionYawCovariance::from_pose6(&c)
-        };
-        // 100 Hz estimate against a 60 Hz truth, and the other way round
-        let mut long = walk(3001, 0.01, 1.0, 0.01);
-        long.pose_covariance = Some((0..long.len()).map(cov).collect());
-        let short = walk(1801, 1.0 / 60.0, 1.0, 0.0);
-        let mut short_est = walk(1801, 1.0 / 60.0, 1.0, 0.02);
-        short_est.pose_covariance = Some((0..short_est.len()).map(cov).collect());
-        let long_truth = walk(3001, 0.01, 1.0, 0.0);
-        // a shorter truth whose stamps come in pairs 1 ms apart: both of a pair pick the same
-        // estimate
-        let mut coarse = walk(31, 0.1, 1.0, 0.01);
-        coarse.pose_covariance = Some((0..coarse.len()).map(cov).collect());
-        let stamps: Vec<f64> = (0..12)
-            .map(|k| (k / 2) as f64 * 0.5 + (k % 2) as f64 * 1e-3)
-            .collect();
-        let poses = stamps
-            .iter()
-            .map(|&t| {
-                Isometry3::from_parts(Translation3::new(t, 0.0, 0.0), UnitQuaternion::identity())
-            })
-            .collect();
-        let fine = Trajectory::new(stamps, poses).unwrap();
-        for opts in [
-            EvalOptions::default(),
-            EvalOptions {
-                align: Alignment::Sim3,
-                nees_state: NeesState::XyYaw,
-                ..EvalOptions::default()
-            },
-        ] {
-            for (e, t) in [(&long, &short), (&short_est, &long_truth), (&coarse, &fine)] {
-                let a = evaluate(e, t, &opts).unwrap();
-                let b = evaluate_owned(e.clone(), t.clone(), &opts).unwrap();
-                assert_eq!(
-                    serde_json::to_string(&a).unwrap(),
-                    serde_json::to_string(&b).unwrap()
-                );
-            }
-        }
-        let idx = associate(&coarse.stamps, &fine.stamps, &AssociationOptions::default());
-        assert!(idx.est.windows(2).any(|w| w[0] == w[1]), "{:?}", idx.est);
-    }
-
-    #[test]
-    fn retain_indices_is_select() {
-        let mut t = walk(50, 0.1, 1.0, 0.01);
-        t.pose_covariance = Some(
-            (0..50)
-                .map(|k| {
-                    crate::PositionYawCovariance::from_pose6(&(Matrix6::identity() * k as f64))
-                })
-                .collect(),
-        );
-        for idx in [
-            vec![0, 3, 4, 10, 49],
-            vec![2, 2, 5, 1],
-            vec![],
-            (0..50).collect(),
-        ] {
-            let want = t.select(&idx);
-            let mut got = t.clone();
-            got.retain_indices(&idx);
-            assert_eq!(got, want, "{idx:?}");
-        }
     }
 
     #[test]

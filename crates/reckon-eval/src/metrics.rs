@@ -137,18 +137,48 @@ pub fn ape_errors(
         .poses
         .iter()
         .zip(&truth.poses)
-        .map(|(p, q)| match relation {
-            PoseRelation::Trans => (p.translation.vector - q.translation.vector).norm(),
-            _ => score(&(p.inverse() * q), relation),
-        })
+        .map(|(p, q)| ape_error(p, q, relation))
         .collect())
 }
 
-/// The index pairs evo's RPE uses on `poses` (the estimate unless pairs from reference).
-pub fn rpe_pairs(
-    poses: &[Isometry3<f64>],
-    opts: &RpeOptions,
-) -> Result<Vec<(usize, usize)>, EvalError> {
+/// The APE of one associated pair: `E = P_est⁻¹ · P_ref` scored with `relation`.
+pub fn ape_error(est: &Isometry3<f64>, truth: &Isometry3<f64>, relation: PoseRelation) -> f64 {
+    match relation {
+        PoseRelation::Trans => (est.translation.vector - truth.translation.vector).norm(),
+        _ => score(&(est.inverse() * truth), relation),
+    }
+}
+
+/// The RPE of the index pair (i, j): `E_ij = (Q_i⁻¹Q_j)⁻¹ · (P_i⁻¹P_j)` scored with `relation`.
+pub fn rpe_error(
+    (est_i, est_j): (&Isometry3<f64>, &Isometry3<f64>),
+    (truth_i, truth_j): (&Isometry3<f64>, &Isometry3<f64>),
+    relation: PoseRelation,
+) -> f64 {
+    let q_rel = truth_i.inverse() * truth_j;
+    let p_rel = est_i.inverse() * est_j;
+    score(&(q_rel.inverse() * p_rel), relation)
+}
+
+/// The increment a metric RPE delta accumulates from pose `a` to pose `b`: the distance
+/// (metres) or the rotation angle (degrees, radians). `None` for frames.
+pub fn delta_step(unit: DeltaUnit, a: &Isometry3<f64>, b: &Isometry3<f64>) -> Option<f64> {
+    match unit {
+        DeltaUnit::Frames => None,
+        DeltaUnit::Meters => Some((b.translation.vector - a.translation.vector).norm()),
+        DeltaUnit::Degrees | DeltaUnit::Radians => {
+            let ang = rotation_angle(&(a.rotation.inverse() * b.rotation));
+            Some(if unit == DeltaUnit::Degrees {
+                ang.to_degrees()
+            } else {
+                ang
+            })
+        }
+    }
+}
+
+/// Checks an RPE delta: positive and finite, a whole number of frames.
+pub fn check_rpe_delta(opts: &RpeOptions) -> Result<(), EvalError> {
     if !(opts.delta.is_finite() && opts.delta > 0.0) {
         return Err(EvalError::Option {
             name: "rpe delta",
@@ -156,16 +186,25 @@ pub fn rpe_pairs(
             why: "must be a positive number".into(),
         });
     }
+    if opts.unit == DeltaUnit::Frames && opts.delta.fract() != 0.0 {
+        return Err(EvalError::Option {
+            name: "rpe delta",
+            value: opts.delta.to_string(),
+            why: "must be a whole number of frames".into(),
+        });
+    }
+    Ok(())
+}
+
+/// The index pairs evo's RPE uses on `poses` (the estimate unless pairs from reference).
+pub fn rpe_pairs(
+    poses: &[Isometry3<f64>],
+    opts: &RpeOptions,
+) -> Result<Vec<(usize, usize)>, EvalError> {
+    check_rpe_delta(opts)?;
     let n = poses.len();
     let pairs = match opts.unit {
         DeltaUnit::Frames => {
-            if opts.delta.fract() != 0.0 {
-                return Err(EvalError::Option {
-                    name: "rpe delta",
-                    value: opts.delta.to_string(),
-                    why: "must be a whole number of frames".into(),
-                });
-            }
             let d = opts.delta as usize;
             if opts.all_pairs {
                 (0..n.saturating_sub(d)).map(|i| (i, i + d)).collect()
@@ -176,15 +215,13 @@ pub fn rpe_pairs(
         }
         DeltaUnit::Meters => {
             let step = |a: usize, b: usize| {
-                (poses[b].translation.vector - poses[a].translation.vector).norm()
+                delta_step(opts.unit, &poses[a], &poses[b]).unwrap_or_default()
             };
             pairs_by_accumulation(n, opts, step)
         }
         DeltaUnit::Degrees | DeltaUnit::Radians => {
-            let deg = opts.unit == DeltaUnit::Degrees;
             let step = |a: usize, b: usize| {
-                let ang = rotation_angle(&(poses[a].rotation.inverse() * poses[b].rotation));
-                if deg { ang.to_degrees() } else { ang }
+                delta_step(opts.unit, &poses[a], &poses[b]).unwrap_or_default()
             };
             if opts.all_pairs {
                 let (lo, hi) = (
@@ -291,9 +328,11 @@ pub fn rpe_errors(
     Ok(pairs
         .iter()
         .map(|&(i, j)| {
-            let q_rel = truth.poses[i].inverse() * truth.poses[j];
-            let p_rel = est.poses[i].inverse() * est.poses[j];
-            score(&(q_rel.inverse() * p_rel), relation)
+            rpe_error(
+                (&est.poses[i], &est.poses[j]),
+                (&truth.poses[i], &truth.poses[j]),
+                relation,
+            )
         })
         .collect())
 }

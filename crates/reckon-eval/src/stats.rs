@@ -3,6 +3,8 @@
 //! `std` (ddof = 0: `√(mean((e − mean)²))`), `min`, `max`, `sse = Σe²`.
 //! Also [`percentile`] with numpy's default linear interpolation (for Monte-Carlo p95).
 
+use crate::EvalError;
+use crate::rows::Rows;
 use serde::Serialize;
 
 /// evo-style statistics of an error vector.
@@ -48,6 +50,92 @@ pub fn stats(values: &[f64]) -> Option<Stats> {
         max: sorted[n - 1],
         sse,
     })
+}
+
+/// [`stats`] of column `col` of a row store, bit for bit, in constant memory: the sums run in
+/// row order as `stats` runs them, the variance takes a second pass, and the median's order
+/// statistics are selected by radix over the values' total order (four passes of 16 bits each).
+pub fn column_stats(rows: &mut dyn Rows, col: usize) -> Result<Option<Stats>, EvalError> {
+    let n = rows.len();
+    if n == 0 {
+        return Ok(None);
+    }
+    let (mut sse, mut sum) = (-0.0, -0.0);
+    let (mut min, mut max) = (u64::MAX, 0u64);
+    let mut nan = false;
+    for_column(rows, col, |e| {
+        nan |= e.is_nan();
+        sse += e * e;
+        sum += e;
+        min = min.min(order_key(e));
+        max = max.max(order_key(e));
+    })?;
+    if nan {
+        return Ok(None);
+    }
+    let nf = n as f64;
+    let mean = sum / nf;
+    let mut var = -0.0;
+    for_column(rows, col, |e| var += (e - mean) * (e - mean))?;
+    let median = if n % 2 == 1 {
+        select(rows, col, n / 2)?
+    } else {
+        (select(rows, col, n / 2 - 1)? + select(rows, col, n / 2)?) / 2.0
+    };
+    Ok(Some(Stats {
+        n,
+        rmse: (sse / nf).sqrt(),
+        mean,
+        median,
+        std: (var / nf).sqrt(),
+        min: from_order_key(min),
+        max: from_order_key(max),
+        sse,
+    }))
+}
+
+/// Calls `f` on column `col` of every row, in order.
+fn for_column(rows: &mut dyn Rows, col: usize, mut f: impl FnMut(f64)) -> Result<(), EvalError> {
+    let mut row = vec![0.0; rows.width()];
+    let mut c = rows.cursor()?;
+    while c.next_row(&mut row)? {
+        f(row[col]);
+    }
+    Ok(())
+}
+
+/// A key whose unsigned order is `f64::total_cmp`'s order.
+fn order_key(v: f64) -> u64 {
+    let b = v.to_bits();
+    if b >> 63 == 1 { !b } else { b | 1 << 63 }
+}
+
+fn from_order_key(k: u64) -> f64 {
+    f64::from_bits(if k >> 63 == 1 { k & !(1 << 63) } else { !k })
+}
+
+/// The `k`-th smallest value (0-based, total order) of column `col`: the key is fixed 16 bits
+/// a pass, counting the next digit among the values that share the digits fixed so far.
+fn select(rows: &mut dyn Rows, col: usize, mut k: usize) -> Result<f64, EvalError> {
+    let mut prefix = 0u64;
+    let mut counts = vec![0usize; 1 << 16];
+    for pass in 0..4u32 {
+        let shift = 48 - 16 * pass;
+        counts.fill(0);
+        for_column(rows, col, |e| {
+            let key = order_key(e);
+            if pass == 0 || key >> (shift + 16) == prefix {
+                counts[((key >> shift) & 0xffff) as usize] += 1;
+            }
+        })?;
+        let mut digit = 0;
+        while k >= counts[digit] {
+            k -= counts[digit];
+            digit += 1;
+        }
+        prefix = (prefix << 16) | digit as u64;
+    }
+    Ok(from_order_key(prefix))
 }
 
 /// The `q`-th percentile (0–100) with linear interpolation between order statistics
@@ -105,5 +193,64 @@ mod tests {
         assert_eq!(percentile(&v, 0.0), Some(10.0));
         assert_eq!(percentile(&v, 100.0), Some(50.0));
         assert!(percentile(&v, 101.0).is_none());
+    }
+
+    fn column(values: &[f64], width: usize, col: usize) -> crate::rows::MemoryRows {
+        let mut r = crate::rows::MemoryRows::new(width);
+        let mut row = vec![7.0; width];
+        for &v in values {
+            row[col] = v;
+            r.push(&row).unwrap();
+        }
+        r
+    }
+
+    fn bits(s: &Stats) -> [u64; 7] {
+        [s.rmse, s.mean, s.median, s.std, s.min, s.max, s.sse].map(f64::to_bits)
+    }
+
+    /// Issue 16: `fuse --json` takes its statistics from temporary storage; they must be
+    /// `stats`' to the bit: the hand vector, signed zeros (total order puts −0 first), ties,
+    /// one value, infinities, NaN and the empty column.
+    #[test]
+    fn issue16_column_stats_are_stats_bit_for_bit_on_edge_cases() {
+        for v in [
+            vec![3.0, 1.0, 4.0, 1.0, 5.0, 9.0],
+            vec![0.0, -0.0, 0.0, -0.0],
+            vec![-0.0],
+            vec![2.5; 7],
+            vec![1e-310, -1e-310, 5e-324, f64::MAX],
+            vec![f64::INFINITY, 1.0, f64::NEG_INFINITY, 2.0, 3.0],
+        ] {
+            let want = stats(&v).unwrap();
+            let got = column_stats(&mut column(&v, 3, 1), 1).unwrap().unwrap();
+            assert_eq!(got.n, want.n);
+            assert_eq!(bits(&got), bits(&want), "{v:?}");
+        }
+        assert!(
+            column_stats(&mut column(&[1.0, f64::NAN], 1, 0), 0)
+                .unwrap()
+                .is_none()
+        );
+        assert!(column_stats(&mut column(&[], 1, 0), 0).unwrap().is_none());
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn issue16_column_stats_are_stats_bit_for_bit(
+            v in proptest::collection::vec(
+                proptest::prop_oneof![-1e3..1e3f64, 0.0..1e-3f64, proptest::num::f64::NORMAL],
+                1..300,
+            ),
+            dup in 0usize..4,
+        ) {
+            // repeats make ties around the median
+            let mut v = v;
+            let head: Vec<f64> = v.iter().take(dup * 5).copied().collect();
+            v.extend(head);
+            let want = stats(&v).unwrap();
+            let got = column_stats(&mut column(&v, 2, 0), 0).unwrap().unwrap();
+            proptest::prop_assert_eq!(bits(&got), bits(&want));
+        }
     }
 }

@@ -196,29 +196,6 @@ impl Trajectory {
         }
     }
 
-    /// Keeps only the poses at `indices` (in that order), as [`Trajectory::select`] does, in
-    /// place when the indices are strictly increasing (pose `k` then comes from `indices[k] ≥
-    /// k`, never from a place already written), and through a copy otherwise. The spare
-    /// capacity is released.
-    pub fn retain_indices(&mut self, indices: &[usize]) {
-        if !indices.windows(2).all(|w| w[0] < w[1]) {
-            *self = self.select(indices);
-            return;
-        }
-        fn gather<T: Copy>(v: &mut Vec<T>, indices: &[usize]) {
-            for (k, &i) in indices.iter().enumerate() {
-                v[k] = v[i];
-            }
-            v.truncate(indices.len());
-            v.shrink_to_fit();
-        }
-        gather(&mut self.stamps, indices);
-        gather(&mut self.poses, indices);
-        if let Some(c) = self.pose_covariance.as_mut() {
-            gather(c, indices);
-        }
-    }
-
     /// The sub-trajectory at the given indices (in that order), covariance included.
     pub fn select(&self, indices: &[usize]) -> Trajectory {
         Trajectory {

@@ -14,6 +14,7 @@ mod outputs;
 mod report;
 mod setup;
 mod signals;
+mod spill;
 mod stdout;
 mod study;
 mod study_recording;

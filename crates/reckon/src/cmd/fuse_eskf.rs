@@ -2,89 +2,100 @@
 //! recording carries truth (both rl filters and the ESKF use [`TruthCollector`]).
 
 use super::fuse::{Args, Output, recording_has_topic, topic_map};
+use crate::spill::TempFiles;
 use anyhow::{Context, anyhow, bail};
 use nalgebra::{Isometry3, Translation3};
 use reckon_core::msg::{Message, Record};
 use reckon_core::rotation::{normalize_quat, quat_from_rpy};
-use reckon_eval::{EvalOptions, PositionYawCovariance, Trajectory, evaluate_owned};
+use reckon_eval::{EvalError, EvalOptions, PositionYawCovariance, StreamedEvaluation};
 use reckon_filter::eskf::{EskfConfig, EskfNode, WheelSource};
 use reckon_filter::{Estimate, FilterConfig};
 use std::path::Path;
 
 /// Collects estimates and ground truth during a replay — only when the metrics are shown
-/// (`--json`) and the recording has the truth topic, so any other replay keeps constant
-/// memory and passes over the truth records undecoded.
+/// (`--json`) and the recording has the truth topic, so any other replay passes over the truth
+/// records undecoded. Both go to temporary files as they come and are evaluated at the end
+/// ([`StreamedEvaluation`]), so the metrics of a recording of any length take constant memory.
 pub struct TruthCollector {
     input: std::path::PathBuf,
     topic: String,
-    active: bool,
-    truth_t: Vec<f64>,
-    truth: Vec<Isometry3<f64>>,
-    est_t: Vec<f64>,
-    est: Vec<Isometry3<f64>>,
-    est_cov: Vec<PositionYawCovariance>,
+    eval: Option<StreamedEvaluation>,
+    /// The first failure to store a row (reported by [`TruthCollector::metrics`]).
+    failed: Option<EvalError>,
 }
 
 impl TruthCollector {
     pub fn new(input: &Path, topic: &str, shown: bool) -> anyhow::Result<Self> {
+        let eval = if shown && recording_has_topic(input, topic)? {
+            Some(StreamedEvaluation::new(&mut TempFiles::new(), true)?)
+        } else {
+            None
+        };
         Ok(TruthCollector {
             input: input.to_path_buf(),
             topic: topic.to_string(),
-            active: shown && recording_has_topic(input, topic)?,
-            truth_t: Vec::new(),
-            truth: Vec::new(),
-            est_t: Vec::new(),
-            est: Vec::new(),
-            est_cov: Vec::new(),
+            eval,
+            failed: None,
         })
     }
 
     /// The truth topic while collecting: the replay must read it.
     pub fn topic(&self) -> Option<&str> {
-        self.active.then_some(self.topic.as_str())
+        self.eval.is_some().then_some(self.topic.as_str())
+    }
+
+    fn keep(&mut self, r: Result<(), EvalError>) {
+        if let Err(e) = r
+            && self.failed.is_none()
+        {
+            self.failed = Some(e);
+        }
     }
 
     pub fn add_record(&mut self, rec: &Record) {
-        if !self.active || rec.topic != self.topic {
+        let Some(eval) = self.eval.as_mut() else {
+            return;
+        };
+        if rec.topic != self.topic {
             return;
         }
         if let Message::Odometry(o) = &rec.msg
             && let Some(q) = normalize_quat(&o.pose.pose.orientation)
         {
-            self.truth_t
-                .push(reckon_core::time::ns_to_s(o.header.stamp_ns));
-            self.truth.push(Isometry3::from_parts(
-                Translation3::from(o.pose.pose.position),
-                q,
-            ));
+            let pose = Isometry3::from_parts(Translation3::from(o.pose.pose.position), q);
+            let r = eval.push_truth(reckon_core::time::ns_to_s(o.header.stamp_ns), &pose);
+            self.keep(r);
         }
     }
 
     pub fn add_estimate(&mut self, e: &Estimate) {
-        if !self.active {
+        let Some(eval) = self.eval.as_mut() else {
             return;
-        }
+        };
         let s = &e.state;
-        self.est_t.push(reckon_core::time::ns_to_s(e.stamp_ns));
-        self.est.push(Isometry3::from_parts(
+        let pose = Isometry3::from_parts(
             Translation3::new(s[0], s[1], s[2]),
             quat_from_rpy(s[3], s[4], s[5]),
-        ));
-        self.est_cov
-            .push(PositionYawCovariance::from_fn6(|i, j| e.covariance[(i, j)]));
+        );
+        let cov = PositionYawCovariance::from_fn6(|i, j| e.covariance[(i, j)]);
+        let r = eval.push_estimate(reckon_core::time::ns_to_s(e.stamp_ns), &pose, Some(&cov));
+        self.keep(r);
     }
 
     /// `eval --json`-style metrics (evo defaults, drift at 5/30/60 s), or `None` without truth.
     pub fn metrics(self) -> anyhow::Result<Option<serde_json::Value>> {
-        if !self.active || self.truth_t.is_empty() || self.est_t.is_empty() {
+        let Some(eval) = self.eval else {
+            return Ok(None);
+        };
+        let whose = format!("{}: truth topic {}", self.input.display(), self.topic);
+        if let Some(e) = self.failed {
+            return Err(anyhow!("metrics against {whose}: {e}"));
+        }
+        if eval.truths() == 0 || eval.estimates() == 0 {
             return Ok(None);
         }
-        let whose = format!("{}: truth topic {}", self.input.display(), self.topic);
-        let truth = Trajectory::new(self.truth_t, self.truth).with_context(|| whose.clone())?;
-        let mut est = Trajectory::new(self.est_t, self.est)
-            .with_context(|| format!("{}: the estimates", self.input.display()))?;
-        est.pose_covariance = Some(self.est_cov);
-        let m = evaluate_owned(est, truth, &EvalOptions::default())
+        let m = eval
+            .finish(&mut TempFiles::new(), &EvalOptions::default())
             .with_context(|| format!("metrics against {whose}"))?;
         Ok(Some(serde_json::to_value(m)?))
     }
