@@ -53,7 +53,12 @@
 //!   encoder model (slip noise k: wheel distance variance `k·|Δs|`).
 //!
 //! Standstill (wheels at rest): no process noise enters the position (planar mode) and
-//! zero-rate/zero-velocity updates run, so the position covariance does not grow.
+//! zero-rate/zero-velocity updates run, so the position covariance does not grow. The
+//! zero-rate update takes the mean gyro rate over `imu.zero_rate_interval_s` (0.1 s) with
+//! the per-sample variance over the number of samples: under white noise and a bias that
+//! holds over the interval, the information of one update per sample at a tenth of the
+//! updates. The zero-velocity update stays at every sample (a constraint, not a noisy
+//! reading: between two of them the velocity error would integrate into the position).
 
 pub mod bench_stream;
 pub mod config;

@@ -435,3 +435,55 @@ fn issue14_orientation_every_tenth_of_a_second_carries_the_per_sample_informatio
         "{err} vs {err_every}"
     );
 }
+
+#[test]
+fn issue16_zero_rate_every_tenth_of_a_second_learns_the_bias_as_every_sample() {
+    // At standstill the gyro reads its bias plus white noise. Ten samples' mean with the
+    // per-sample variance over ten carries what ten per-sample updates do, so fused every
+    // 0.1 s the bias must be learnt as well (same σ, same estimate within a fraction of σ)
+    // and the standing vehicle must stay where it stood, with a tenth of the updates.
+    let sc = Scenario::builtin("standstill").expect("built-in scenario");
+    let sim = reckon_sim::simulate(&sc, 2);
+    for set in ["wheel+gyro", "wheel+imu"] {
+        let mut cfg = EskfConfig::for_sensor_set(set, ImuProfile::Industrial).expect("set");
+        cfg.sensors.wheel = WheelSource::Odometry;
+        assert_eq!(cfg.imu.zero_rate_interval_s, 0.1);
+        let run = eskf::run(&cfg, &sim.records).expect("valid config");
+        cfg.imu.zero_rate_interval_s = 0.0;
+        let every = eskf::run(&cfg, &sim.records).expect("valid config");
+        let n = |r: &eskf::EskfRun| r.summary.nis["zero_rate"].n as f64;
+        let (s, s_every) = (
+            run.summary.calibration_sigma.gyro_bias_z,
+            every.summary.calibration_sigma.gyro_bias_z,
+        );
+        let (b, b_every) = (
+            run.summary.calibration.gyro_bias_z,
+            every.summary.calibration.gyro_bias_z,
+        );
+        let moved = |r: &eskf::EskfRun| {
+            let (a, z) = (&r.estimates[1], r.estimates.last().expect("estimates"));
+            (z.xy() - a.xy()).norm()
+        };
+        eprintln!(
+            "{set}: updates {} vs {}; σ_bz {s:.4e} vs {s_every:.4e}; b_z {b:.4e} vs \
+             {b_every:.4e}; moved {:.2e} vs {:.2e} m",
+            n(&run),
+            n(&every),
+            moved(&run),
+            moved(&every)
+        );
+        let ratio = n(&every) / n(&run);
+        assert!((9.5..=10.5).contains(&ratio), "{set}: {ratio}");
+        assert!(
+            (0.98..=1.02).contains(&(s / s_every)),
+            "{set}: σ {s} vs {s_every}"
+        );
+        assert!(
+            (b - b_every).abs() < 0.1 * s_every,
+            "{set}: {b} vs {b_every}"
+        );
+        // (the inertial filter settles by 1.7 mm before the rest is detected, both ways)
+        assert!(moved(&run) < 2e-3, "{set}: {}", moved(&run));
+        assert!((moved(&run) - moved(&every)).abs() < 1e-4, "{set}");
+    }
+}

@@ -285,6 +285,11 @@ pub struct ImuConfig {
     /// between two updates, an update every 0.1 s carries the information of one per sample
     /// while `Δt ≪ T`, at a tenth of the cost.
     pub orientation_interval_s: f64,
+    /// Shortest interval between two zero-rate updates at standstill (s; 0: every sample).
+    /// The update takes the mean rate of the samples since the last one with the per-sample
+    /// variance over their number: with white gyro noise and a bias that holds over the
+    /// interval, the same information as one update per sample, at a fraction of the cost.
+    pub zero_rate_interval_s: f64,
 }
 
 impl Default for ImuConfig {
@@ -303,6 +308,7 @@ impl Default for ImuConfig {
             orientation_sigma_rad: 0.0026,
             orientation_correlation_s: 5.0,
             orientation_interval_s: 0.1,
+            zero_rate_interval_s: 0.1,
         }
     }
 }

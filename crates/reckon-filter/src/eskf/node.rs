@@ -208,6 +208,9 @@ pub struct EskfNode {
     imu_dt: f64,
     /// Stamp of the last roll/pitch update from the IMU's orientation.
     orientation_at: Option<f64>,
+    /// Standstill gyro rates not yet fused: their sum, number, and the stamp the interval
+    /// started at (`imu.zero_rate_interval_s`).
+    zero_rate: (Vector3<f64>, u32, f64),
     counts: BTreeMap<String, InputCounts>,
     /// Mean NIS per update kind, in first-update order (a handful of kinds, looked up at
     /// every update).
@@ -288,6 +291,7 @@ impl EskfNode {
             last_accel: Vector3::zeros(),
             imu_dt: 0.01,
             orientation_at: None,
+            zero_rate: (Vector3::zeros(), 0, 0.0),
             counts: BTreeMap::new(),
             nis: Vec::new(),
             innovations: InnovationTotals::default(),

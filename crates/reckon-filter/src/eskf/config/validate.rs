@@ -79,6 +79,7 @@ impl EskfConfig {
                 "imu.orientation_interval_s",
                 self.imu.orientation_interval_s,
             ),
+            ("imu.zero_rate_interval_s", self.imu.zero_rate_interval_s),
             (
                 "slip.front_rear_min_speed_mps",
                 self.slip.front_rear_min_speed_mps,
@@ -168,5 +169,23 @@ mod tests {
         let c = EskfConfig::from_toml_str("[imu]\norientation_interval_s = 0.25\n").expect("toml");
         assert_eq!(c.imu.orientation_interval_s, 0.25);
         assert!(EskfConfig::from_toml_str("[imu]\norientation_interval = 0.25\n").is_err());
+    }
+
+    #[test]
+    fn issue16_zero_rate_interval_must_be_a_finite_non_negative_time() {
+        let mut cfg =
+            EskfConfig::for_sensor_set("wheel+gyro", ImuProfile::Industrial).expect("set");
+        for bad in [-1e-3, f64::NAN, f64::NEG_INFINITY] {
+            cfg.imu.zero_rate_interval_s = bad;
+            let e = cfg.validate().expect_err("refused").to_string();
+            assert!(
+                e.contains("imu.zero_rate_interval_s") && e.contains(&bad.to_string()),
+                "{e}"
+            );
+        }
+        cfg.imu.zero_rate_interval_s = 0.0;
+        assert!(cfg.validate().is_ok());
+        let c = EskfConfig::from_toml_str("[imu]\nzero_rate_interval_s = 0.5\n").expect("toml");
+        assert_eq!(c.imu.zero_rate_interval_s, 0.5);
     }
 }

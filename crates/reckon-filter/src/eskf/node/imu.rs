@@ -1,6 +1,6 @@
 //! IMU messages: mount rotation, rest calibration, propagation, gravity and yaw-rate updates.
 
-use nalgebra::Vector2;
+use nalgebra::{Vector2, Vector3};
 use reckon_core::msg::Imu;
 use reckon_core::rotation::{normalize_quat, rpy_from_quat};
 
@@ -12,6 +12,34 @@ use crate::eskf::measure;
 use crate::eskf::state::ErrVec;
 
 impl EskfNode {
+    /// Adds a standstill rate to the pending zero-rate update; the mean rate and the number
+    /// of samples when the update is due (every sample when `interval` is 0). The interval
+    /// counts from the sample before the first pending one, and is reached within half a
+    /// sample.
+    fn zero_rate_due(
+        &mut self,
+        t: f64,
+        rate: &Vector3<f64>,
+        interval: f64,
+    ) -> Option<(Vector3<f64>, u32)> {
+        if interval <= 0.0 {
+            return Some((*rate, 1));
+        }
+        let (sum, n, from) = &mut self.zero_rate;
+        if *n == 0 {
+            *sum = Vector3::zeros();
+            *from = t - self.imu_dt;
+        }
+        *sum += rate;
+        *n += 1;
+        if t - *from < interval - 0.5 * self.imu_dt {
+            return None;
+        }
+        let due = (*sum / f64::from(*n), *n);
+        *n = 0;
+        Some(due)
+    }
+
     pub(super) fn on_imu(&mut self, topic: &str, t: f64, m: &Imu) -> bool {
         let cfg = std::sync::Arc::clone(&self.cfg);
         let s = &cfg.sensors;
@@ -103,27 +131,33 @@ impl EskfNode {
         self.gyro_n += 1;
         let per_sample_var = gyro_psd / self.imu_dt.max(1e-4);
         let mut rejected = false;
-        let f = self.filter.as_mut().expect("initialised");
         // Standstill never moves the position: the zero-rate update corrects the calibration
         // states only, the zero-velocity update everything but the position
         // ([`crate::eskf::consider`]).
+        if !standstill {
+            self.zero_rate.1 = 0;
+        }
         if standstill && s.gyro {
-            let cal = consider::calibration_only();
-            let o = match mode {
-                Propagation::Planar => {
-                    let c = measure::zero_yaw_rate(&f.x, rate.z, per_sample_var);
-                    correct_partial(f, &c, Gate::OPEN, &cal)
-                }
-                Propagation::Inertial => {
-                    let c = measure::zero_rate(&f.x, &rate, per_sample_var);
-                    correct_partial(f, &c, Gate::OPEN, &cal)
-                }
-            };
-            self.record_nis(
-                "zero_rate",
-                if mode == Propagation::Planar { 1 } else { 3 },
-                &o,
-            );
+            if let Some((mean, n)) = self.zero_rate_due(t, &rate, cfg.imu.zero_rate_interval_s) {
+                let f = self.filter.as_mut().expect("initialised");
+                let cal = consider::calibration_only();
+                let var = per_sample_var / f64::from(n);
+                let o = match mode {
+                    Propagation::Planar => {
+                        let c = measure::zero_yaw_rate(&f.x, mean.z, var);
+                        correct_partial(f, &c, Gate::OPEN, &cal)
+                    }
+                    Propagation::Inertial => {
+                        let c = measure::zero_rate(&f.x, &mean, var);
+                        correct_partial(f, &c, Gate::OPEN, &cal)
+                    }
+                };
+                self.record_nis(
+                    "zero_rate",
+                    if mode == Propagation::Planar { 1 } else { 3 },
+                    &o,
+                );
+            }
             let f = self.filter.as_mut().expect("initialised");
             if mode == Propagation::Inertial {
                 let c = measure::zero_velocity(&f.x, 1e-6);
