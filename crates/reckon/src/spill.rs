@@ -6,10 +6,11 @@
 //! is open on Unix (nothing is left behind, even when the process is killed; elsewhere it is
 //! removed on drop). Rows go out as little-endian `f64`s through a 64 KiB buffer and come back
 //! as the same bits. The disk it takes: 192 bytes per estimate with covariance, 64 per truth
-//! pose, 16 per associated pair.
+//! pose, 16 per associated pair. Where no file can be made, [`TempFilesOrMemory`] keeps the
+//! rows in memory and warns once.
 
 use reckon_eval::EvalError;
-use reckon_eval::rows::{RowCursor, RowStores, Rows, check_push};
+use reckon_eval::rows::{MemoryRows, RowCursor, RowStores, Rows, check_push};
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
@@ -68,6 +69,40 @@ impl RowStores for TempFiles {
             len: 0,
             reading: false,
         }))
+    }
+}
+
+/// [`TempFiles`], or rows in memory when no temporary file can be made (a read-only or full
+/// `TMPDIR`): the metrics are the same, only their memory grows with the length again, which
+/// one warning on stderr says.
+pub struct TempFilesOrMemory {
+    files: TempFiles,
+    warned: bool,
+}
+
+impl TempFilesOrMemory {
+    pub fn new() -> Self {
+        TempFilesOrMemory {
+            files: TempFiles::new(),
+            warned: false,
+        }
+    }
+}
+
+impl RowStores for TempFilesOrMemory {
+    fn create(&mut self, width: usize) -> Result<Box<dyn Rows>, EvalError> {
+        match self.files.create(width) {
+            Ok(rows) => Ok(rows),
+            Err(e) => {
+                if !self.warned {
+                    self.warned = true;
+                    eprintln!(
+                        "reckon: warning: {e}; the metrics keep their inputs in memory instead"
+                    );
+                }
+                Ok(Box::new(MemoryRows::new(width)))
+            }
+        }
     }
 }
 

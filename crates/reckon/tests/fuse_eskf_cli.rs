@@ -174,3 +174,36 @@ fn issue16_sensor_set_spelling_is_the_same_for_every_filter() {
     }
     std::fs::remove_file(&path).unwrap();
 }
+
+/// Issue 16: `fuse --json` spills the metrics' inputs to `TMPDIR`; without a writable one it
+/// keeps them in memory, says so once, and gives the same metrics to the bit.
+#[test]
+fn issue16_metrics_without_a_writable_tmpdir_are_the_same_and_warned() {
+    let path = simulated_quay("tmpdir");
+    for filter in ["ekf", "eskf"] {
+        let args = ["--filter", filter, "--sensors", "wheel+gyro"];
+        let spilled = fuse_json(&path, &args);
+        let out = reckon()
+            .arg("fuse")
+            .arg(&path)
+            .args(args)
+            .arg("--json")
+            .env("TMPDIR", "/nonexistent-reckon-tmpdir")
+            .output()
+            .expect("runs");
+        let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+        let in_memory = common::success_json(&out);
+        assert_eq!(
+            serde_json::to_string(&spilled["metrics"]).unwrap(),
+            serde_json::to_string(&in_memory["metrics"]).unwrap()
+        );
+        assert!(spilled["metrics"]["pairs"].as_u64().unwrap() > 1000);
+        assert_eq!(
+            stderr.matches("warning").count(),
+            1,
+            "{filter}: one warning naming the directory: {stderr}"
+        );
+        assert!(stderr.contains("/nonexistent-reckon-tmpdir"), "{stderr}");
+    }
+    let _ = std::fs::remove_file(&path);
+}

@@ -2,7 +2,7 @@
 //! recording carries truth (both rl filters and the ESKF use [`TruthCollector`]).
 
 use super::fuse::{Args, Output, recording_has_topic, topic_map};
-use crate::spill::TempFiles;
+use crate::spill::TempFilesOrMemory;
 use anyhow::{Context, anyhow, bail};
 use nalgebra::{Isometry3, Translation3};
 use reckon_core::msg::{Message, Record};
@@ -20,14 +20,16 @@ pub struct TruthCollector {
     input: std::path::PathBuf,
     topic: String,
     eval: Option<StreamedEvaluation>,
+    stores: TempFilesOrMemory,
     /// The first failure to store a row (reported by [`TruthCollector::metrics`]).
     failed: Option<EvalError>,
 }
 
 impl TruthCollector {
     pub fn new(input: &Path, topic: &str, shown: bool) -> anyhow::Result<Self> {
+        let mut stores = TempFilesOrMemory::new();
         let eval = if shown && recording_has_topic(input, topic)? {
-            Some(StreamedEvaluation::new(&mut TempFiles::new(), true)?)
+            Some(StreamedEvaluation::new(&mut stores, true)?)
         } else {
             None
         };
@@ -35,6 +37,7 @@ impl TruthCollector {
             input: input.to_path_buf(),
             topic: topic.to_string(),
             eval,
+            stores,
             failed: None,
         })
     }
@@ -83,7 +86,7 @@ impl TruthCollector {
     }
 
     /// `eval --json`-style metrics (evo defaults, drift at 5/30/60 s), or `None` without truth.
-    pub fn metrics(self) -> anyhow::Result<Option<serde_json::Value>> {
+    pub fn metrics(mut self) -> anyhow::Result<Option<serde_json::Value>> {
         let Some(eval) = self.eval else {
             return Ok(None);
         };
@@ -95,7 +98,7 @@ impl TruthCollector {
             return Ok(None);
         }
         let m = eval
-            .finish(&mut TempFiles::new(), &EvalOptions::default())
+            .finish(&mut self.stores, &EvalOptions::default())
             .with_context(|| format!("metrics against {whose}"))?;
         Ok(Some(serde_json::to_value(m)?))
     }
