@@ -400,11 +400,10 @@ pub fn for_each_wanted_record(
                 f(u.last_ns, None)?;
             }
         }
-        match next {
-            Some(r) => {
-                let r = r?;
-                f(r.log_time_ns, Some(&r))?
-            }
+        // matched in place: a record is large, moving it out costs a copy per message
+        match &next {
+            Some(Ok(r)) => f(r.log_time_ns, Some(r))?,
+            Some(Err(_)) => return Err(next.and_then(Result::err).expect("an error").into()),
             None => return Ok(passed),
         }
     }

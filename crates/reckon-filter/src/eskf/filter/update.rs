@@ -133,12 +133,28 @@ impl Eskf {
             None => subtract_outer(self.p.as_mut_slice(), &w),
             Some(update) => {
                 let kept: [bool; N] = std::array::from_fn(|i| !update[i]);
-                let before = self.p;
-                subtract_outer(self.p.as_mut_slice(), &w);
-                for i in (0..N).filter(|&i| kept[i]) {
-                    dx[i] = 0.0;
-                    for j in (0..N).filter(|&j| kept[j]) {
-                        self.p[(i, j)] = before[(i, j)];
+                // The masks of `consider` keep a leading block 0..k (k ≤ 9): only that block
+                // is saved and put back; any other mask saves all of P.
+                let k = kept.iter().take_while(|&&c| c).count();
+                if k <= SMALL_BLOCK && !kept[k..].contains(&true) {
+                    let p = self.p.as_mut_slice();
+                    let mut block = [[0.0f64; SMALL_BLOCK]; SMALL_BLOCK];
+                    for (j, bj) in block.iter_mut().enumerate().take(k) {
+                        bj[..k].copy_from_slice(&p[j * N..j * N + k]);
+                    }
+                    subtract_outer(p, &w);
+                    for (j, bj) in block.iter().enumerate().take(k) {
+                        p[j * N..j * N + k].copy_from_slice(&bj[..k]);
+                    }
+                    dx.as_mut_slice()[..k].fill(0.0);
+                } else {
+                    let before = self.p;
+                    subtract_outer(self.p.as_mut_slice(), &w);
+                    for i in (0..N).filter(|&i| kept[i]) {
+                        dx[i] = 0.0;
+                        for j in (0..N).filter(|&j| kept[j]) {
+                            self.p[(i, j)] = before[(i, j)];
+                        }
                     }
                 }
             }
@@ -206,6 +222,9 @@ impl Eskf {
         }
     }
 }
+
+/// The largest leading considered block a partial update saves on the stack.
+const SMALL_BLOCK: usize = 9;
 
 /// True when every entry is finite (exponent bits not all set), as a branch-free OR reduction
 /// that vectorises, unlike the short-circuiting `iter().all(is_finite)`.
