@@ -9,11 +9,12 @@
 use crate::align::{Alignment, Similarity, alignment_for};
 use crate::associate::{AssociationOptions, associate};
 use crate::consistency::{NeesState, anees};
-use crate::drift::{DriftSample, DriftStart, drift_matched, final_error, heading_errors};
+use crate::drift::{DriftSample, DriftStart, drift_matched, heading_errors, horizontal};
 use crate::kitti::{SegmentError, SegmentOptions, segment_errors};
 use crate::metrics::{PoseRelation, RpeOptions, ape_errors, rpe_errors};
 use crate::stats::{Stats, stats};
 use crate::{EvalError, Trajectory};
+use nalgebra::Vector3;
 use serde::Serialize;
 use serde::ser::{SerializeMap, Serializer};
 
@@ -196,7 +197,11 @@ fn check_inputs(est: &Trajectory, truth: &Trajectory, opts: &EvalOptions) -> Res
     truth
         .validate()
         .map_err(|e| EvalError::Trajectory(format!("truth: {e}")))?;
-    let a = &opts.association;
+    check_association(&opts.association)
+}
+
+/// Refuses a negative or non-finite `max_diff`.
+pub(crate) fn check_association(a: &AssociationOptions) -> Result<(), EvalError> {
     if !(a.max_diff_s.is_finite() && a.max_diff_s >= 0.0) {
         return Err(EvalError::Option {
             name: "max_diff",
@@ -226,9 +231,7 @@ fn metrics_of_pairs(
             offset_s: a.offset_s,
         });
     }
-    let n = est_m.len();
-    let distance_m = truth_m.path_length();
-    let (final_h, final_3d) = final_error(est_m, truth_m).unwrap_or((0.0, 0.0));
+    let last = est_m.len() - 1;
     let t0 = truth_m.stamps[0];
     let start = opts.dr_start.stamp(t0);
     let drift = drift_matched(
@@ -237,13 +240,6 @@ fn metrics_of_pairs(
         start,
         &opts.drift_times_s,
         opts.drift_sample,
-    );
-    let drift_m = DriftMap(
-        opts.drift_times_s
-            .iter()
-            .zip(drift)
-            .map(|(&t, v)| (time_key(t), v))
-            .collect(),
     );
     let heading: Vec<f64> = heading_errors(est_m, truth_m);
     let heading_abs_deg: Vec<f64> = heading.iter().map(|e| e.abs().to_degrees()).collect();
@@ -263,13 +259,7 @@ fn metrics_of_pairs(
     let ape_stats =
         stats(&ape_values).ok_or_else(|| EvalError::Degenerate("APE is not a number".into()))?;
     let rpe = match rpe_errors(est_a, truth_m, opts.relation, &opts.rpe) {
-        Ok(v) => stats(&v).map(|s| RpeResult {
-            delta: opts.rpe.delta,
-            unit: opts.rpe.unit.letter(),
-            relation: opts.relation.name(),
-            all_pairs: opts.rpe.all_pairs,
-            stats: s,
-        }),
+        Ok(v) => stats(&v),
         Err(EvalError::Degenerate(_)) => None,
         Err(e) => return Err(e),
     };
@@ -285,30 +275,91 @@ fn metrics_of_pairs(
             },
         )?
     };
-    Ok(Metrics {
-        pairs: n,
-        distance_m,
-        final_error_m: final_h,
-        final_error_pct: (distance_m > 0.0).then(|| 100.0 * final_h / distance_m),
-        drift_m,
-        ape: ApeResult {
-            align: opts.align.name(),
-            relation: opts.relation.name(),
-            stats: ape_stats,
-        },
+    Ok(Summary {
+        pairs: est_m.len(),
+        distance_m: truth_m.path_length(),
+        est_distance_m: est_m.path_length(),
+        final_error: est_m.position(last) - truth_m.position(last),
+        final_heading_rad: heading[last],
+        drift,
+        heading_error_deg,
+        ape: ape_stats,
         rpe,
         anees: anees_value,
-        anees_dof: opts.nees_state.dof(),
-        anees_state: opts.nees_state.name(),
-        final_error_3d_m: final_3d,
-        heading_error_deg,
-        final_heading_error_deg: heading.last().copied().unwrap_or(0.0).to_degrees(),
-        dr_start_s: start - t0,
+        t0,
+        start,
         duration_s: truth_m.duration(),
-        est_distance_m: est_m.path_length(),
         alignment: (opts.align != Alignment::None).then(|| AlignmentResult::from(&sim)),
         segments,
-    })
+    }
+    .into_metrics(opts))
+}
+
+/// What every metric reduces to, however the pairs were walked ([`metrics_of_pairs`] in
+/// memory, [`crate::streamed`] from storage); [`Summary::into_metrics`] lays it out.
+pub(crate) struct Summary {
+    pub pairs: usize,
+    /// Truth and estimate path lengths over the pairs (m).
+    pub distance_m: f64,
+    pub est_distance_m: f64,
+    /// `p_est − p_truth` of the last pair, and its signed heading error (rad).
+    pub final_error: Vector3<f64>,
+    pub final_heading_rad: f64,
+    /// Per requested drift time.
+    pub drift: Vec<Option<f64>>,
+    pub heading_error_deg: Stats,
+    pub ape: Stats,
+    pub rpe: Option<Stats>,
+    pub anees: Option<f64>,
+    /// First pair's truth stamp and the dead-reckoning start (s).
+    pub t0: f64,
+    pub start: f64,
+    pub duration_s: f64,
+    pub alignment: Option<AlignmentResult>,
+    pub segments: Vec<SegmentError>,
+}
+
+impl Summary {
+    pub(crate) fn into_metrics(self, opts: &EvalOptions) -> Metrics {
+        let final_h = horizontal(&self.final_error);
+        let distance_m = self.distance_m;
+        Metrics {
+            pairs: self.pairs,
+            distance_m,
+            final_error_m: final_h,
+            final_error_pct: (distance_m > 0.0).then(|| 100.0 * final_h / distance_m),
+            drift_m: DriftMap(
+                opts.drift_times_s
+                    .iter()
+                    .zip(self.drift)
+                    .map(|(&t, v)| (time_key(t), v))
+                    .collect(),
+            ),
+            ape: ApeResult {
+                align: opts.align.name(),
+                relation: opts.relation.name(),
+                stats: self.ape,
+            },
+            rpe: self.rpe.map(|s| RpeResult {
+                delta: opts.rpe.delta,
+                unit: opts.rpe.unit.letter(),
+                relation: opts.relation.name(),
+                all_pairs: opts.rpe.all_pairs,
+                stats: s,
+            }),
+            anees: self.anees,
+            anees_dof: opts.nees_state.dof(),
+            anees_state: opts.nees_state.name(),
+            final_error_3d_m: self.final_error.norm(),
+            heading_error_deg: self.heading_error_deg,
+            final_heading_error_deg: self.final_heading_rad.to_degrees(),
+            dr_start_s: self.start - self.t0,
+            duration_s: self.duration_s,
+            est_distance_m: self.est_distance_m,
+            alignment: self.alignment,
+            segments: self.segments,
+        }
+    }
 }
 
 #[cfg(test)]

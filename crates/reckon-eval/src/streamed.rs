@@ -16,7 +16,7 @@
 use crate::associate::match_streams;
 use crate::consistency::pair_nees;
 use crate::drift::{DriftSample, heading_error, horizontal};
-use crate::evaluate::{ApeResult, DriftMap, EvalOptions, Metrics, RpeResult, time_key};
+use crate::evaluate::{EvalOptions, Metrics, Summary, check_association};
 use crate::metrics::{DeltaUnit, ape_error, check_rpe_delta, delta_step, rpe_error};
 use crate::rows::{RowStores, Rows};
 use crate::stats::column_stats;
@@ -196,14 +196,7 @@ impl StreamedEvaluation {
 
 /// Refuses the options whose metrics need every pair at once.
 fn check_streamable(opts: &EvalOptions) -> Result<(), EvalError> {
-    let a = &opts.association;
-    if !(a.max_diff_s.is_finite() && a.max_diff_s >= 0.0) {
-        return Err(EvalError::Option {
-            name: "max_diff",
-            value: a.max_diff_s.to_string(),
-            why: "must be a non-negative number of seconds".into(),
-        });
-    }
+    check_association(&opts.association)?;
     let refuse = |name: &'static str, value: String| EvalError::Option {
         name,
         value,
@@ -385,52 +378,31 @@ impl PairMetrics {
         if self.n < 2 {
             return Err(too_few(self.n, a));
         }
-        let d = last.est.translation.vector - last.truth.translation.vector;
         let heading_error_deg = column_stats(&mut *self.values, 1)?
             .ok_or_else(|| EvalError::Degenerate("heading error is not a number".into()))?;
-        let ape_stats = column_stats(&mut *self.values, 0)?
+        let ape = column_stats(&mut *self.values, 0)?
             .ok_or_else(|| EvalError::Degenerate("APE is not a number".into()))?;
         check_rpe_delta(&opts.rpe)?;
-        let rpe = column_stats(&mut *self.rpe, 0)?.map(|s| RpeResult {
-            delta: opts.rpe.delta,
-            unit: opts.rpe.unit.letter(),
-            relation: opts.relation.name(),
-            all_pairs: opts.rpe.all_pairs,
-            stats: s,
-        });
-        let drift_m = DriftMap(
-            opts.drift_times_s
-                .iter()
-                .zip(&self.drift)
-                .map(|(&t, (_, v))| (time_key(t), v.flatten()))
-                .collect(),
-        );
-        Ok(Metrics {
+        Ok(Summary {
             pairs: self.n,
             distance_m: self.distance,
-            final_error_m: horizontal(&d),
-            final_error_pct: (self.distance > 0.0).then(|| 100.0 * horizontal(&d) / self.distance),
-            drift_m,
-            ape: ApeResult {
-                align: opts.align.name(),
-                relation: opts.relation.name(),
-                stats: ape_stats,
-            },
-            rpe,
+            est_distance_m: self.est_distance,
+            final_error: last.est.translation.vector - last.truth.translation.vector,
+            final_heading_rad: self.last_heading,
+            drift: self.drift.iter().map(|(_, v)| v.flatten()).collect(),
+            heading_error_deg,
+            ape,
+            rpe: column_stats(&mut *self.rpe, 0)?,
             anees: self
                 .nees
                 .and_then(|(sum, count)| (count > 0).then(|| sum / count as f64)),
-            anees_dof: opts.nees_state.dof(),
-            anees_state: opts.nees_state.name(),
-            final_error_3d_m: d.norm(),
-            heading_error_deg,
-            final_heading_error_deg: self.last_heading.to_degrees(),
-            dr_start_s: self.start - first.t,
+            t0: first.t,
+            start: self.start,
             duration_s: last.t - first.t,
-            est_distance_m: self.est_distance,
             alignment: None,
             segments: Vec::new(),
-        })
+        }
+        .into_metrics(opts))
     }
 }
 
