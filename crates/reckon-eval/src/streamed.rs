@@ -238,8 +238,8 @@ struct PairMetrics {
     drift: Vec<(f64, Option<Option<f64>>)>,
     nees: Option<(f64, usize)>,
     last_heading: f64,
-    /// The last RPE index and the delta accumulated since it (metric deltas).
-    rpe_from: Option<(usize, Pair)>,
+    /// The pair the next RPE starts from, and the delta accumulated since it (metric deltas).
+    rpe_from: Option<Pair>,
     rpe_acc: f64,
     rpe_ok: bool,
 }
@@ -358,14 +358,14 @@ impl PairMetrics {
         if !reached {
             return Ok(());
         }
-        if let Some((_, q)) = &self.rpe_from {
+        if let Some(q) = &self.rpe_from {
             self.rpe.push(&[rpe_error(
                 (&q.est, &p.est),
                 (&q.truth, &p.truth),
                 opts.relation,
             )])?;
         }
-        self.rpe_from = Some((k, *p));
+        self.rpe_from = Some(*p);
         self.rpe_acc = 0.0;
         Ok(())
     }
