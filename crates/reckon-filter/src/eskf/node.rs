@@ -176,6 +176,15 @@ struct WheelEpoch {
     standstill: bool,
 }
 
+/// Gyro rates gathered for one zero-rate update: their sum, their number, and the stamp the
+/// interval started at.
+#[derive(Clone, Debug, Default)]
+struct PendingRates {
+    sum: Vector3<f64>,
+    n: u32,
+    from: f64,
+}
+
 /// Routes records into an [`Eskf`].
 #[derive(Debug, Clone)]
 pub struct EskfNode {
@@ -208,9 +217,8 @@ pub struct EskfNode {
     imu_dt: f64,
     /// Stamp of the last roll/pitch update from the IMU's orientation.
     orientation_at: Option<f64>,
-    /// Standstill gyro rates not yet fused: their sum, number, and the stamp the interval
-    /// started at (`imu.zero_rate_interval_s`).
-    zero_rate: (Vector3<f64>, u32, f64),
+    /// Standstill gyro rates not yet fused (`imu.zero_rate_interval_s`).
+    zero_rate: PendingRates,
     counts: BTreeMap<String, InputCounts>,
     /// Mean NIS per update kind, in first-update order (a handful of kinds, looked up at
     /// every update).
@@ -291,7 +299,7 @@ impl EskfNode {
             last_accel: Vector3::zeros(),
             imu_dt: 0.01,
             orientation_at: None,
-            zero_rate: (Vector3::zeros(), 0, 0.0),
+            zero_rate: PendingRates::default(),
             counts: BTreeMap::new(),
             nis: Vec::new(),
             innovations: InnovationTotals::default(),

@@ -25,18 +25,18 @@ impl EskfNode {
         if interval <= 0.0 {
             return Some((*rate, 1));
         }
-        let (sum, n, from) = &mut self.zero_rate;
-        if *n == 0 {
-            *sum = Vector3::zeros();
-            *from = t - self.imu_dt;
+        let z = &mut self.zero_rate;
+        if z.n == 0 {
+            z.sum = Vector3::zeros();
+            z.from = t - self.imu_dt;
         }
-        *sum += rate;
-        *n += 1;
-        if t - *from < interval - 0.5 * self.imu_dt {
+        z.sum += rate;
+        z.n += 1;
+        if t - z.from < interval - 0.5 * self.imu_dt {
             return None;
         }
-        let due = (*sum / f64::from(*n), *n);
-        *n = 0;
+        let due = (z.sum / f64::from(z.n), z.n);
+        z.n = 0;
         Some(due)
     }
 
@@ -135,7 +135,7 @@ impl EskfNode {
         // states only, the zero-velocity update everything but the position
         // ([`crate::eskf::consider`]).
         if !standstill {
-            self.zero_rate.1 = 0;
+            self.zero_rate.n = 0;
         }
         if standstill && s.gyro {
             if let Some((mean, n)) = self.zero_rate_due(t, &rate, cfg.imu.zero_rate_interval_s) {
