@@ -52,13 +52,18 @@
 //! - [`config`]: the typed TOML config; noise defaults follow the simulator's IMU profiles and
 //!   encoder model (slip noise k: wheel distance variance `k·|Δs|`).
 //!
-//! Standstill (wheels at rest): no process noise enters the position (planar mode) and
-//! zero-rate/zero-velocity updates run, so the position covariance does not grow. The
-//! zero-rate update takes the mean gyro rate over `imu.zero_rate_interval_s` (0.1 s) with
-//! the per-sample variance over the number of samples: under white noise and a bias that
-//! holds over the interval, the information of one update per sample at a tenth of the
-//! updates. The zero-velocity update stays at every sample (a constraint, not a noisy
-//! reading: between two of them the velocity error would integrate into the position).
+//! Standstill (wheels at rest, and in inertial mode the accelerometer agreeing): the position
+//! holds. No process noise enters it (planar mode); the inertial propagation keeps it and its
+//! rows of `Φ` as they are (`Eskf::propagate_inertial_at_rest`: a vehicle at rest does not
+//! move, as exactly as its zero velocity), and every update at rest leaves it alone
+//! ([`consider`]: zero rate, zero velocity, AHRS roll/pitch). The zero-rate update takes the
+//! mean gyro rate over `imu.zero_rate_interval_s` (0.1 s) with the per-sample variance over
+//! the number of samples: under white noise and a bias that holds over the interval, the
+//! information of one update per sample at a tenth of the updates. The zero-velocity update
+//! (σ 1 mm/s) runs every `imu.zero_velocity_interval_s` (0.1 s) from the first standing
+//! sample on; with the position held, the velocity between two of them no longer reaches it.
+//! The wheels' velocity update is left to it while it runs (their zero speed says the same,
+//! at several times its σ).
 
 pub mod bench_stream;
 pub mod config;

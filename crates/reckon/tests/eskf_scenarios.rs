@@ -487,3 +487,57 @@ fn issue16_zero_rate_every_tenth_of_a_second_learns_the_bias_as_every_sample() {
         assert!((moved(&run) - moved(&every)).abs() < 1e-4, "{set}");
     }
 }
+
+#[test]
+fn issue16_a_standing_vehicle_keeps_its_inertial_position_bit_for_bit() {
+    // The thesis route stops on the way. While the truth stands still, the inertial ESKF's
+    // position must not move at all (held in the propagation, left alone by every standstill
+    // update), whether the zero-velocity update runs every 0.1 s or at every sample; before,
+    // it crept by the velocity residual (0.14 m in the 57 standing minutes of a 1 h run).
+    let sc = Scenario::builtin("thesis-route").expect("built-in scenario");
+    let sim = reckon_sim::simulate(&sc, 3);
+    let tr = truth(&sim.records);
+    // truth rests: runs of bit-identical truth positions lasting over 2 s
+    let mut rests = vec![];
+    let mut start = 0;
+    for i in 1..=tr.t.len() {
+        if i == tr.t.len() || tr.xy[i] != tr.xy[start] {
+            if tr.t[i - 1] - tr.t[start] > 2.0 {
+                rests.push((tr.t[start], tr.t[i - 1]));
+            }
+            start = i;
+        }
+    }
+    assert!(!rests.is_empty(), "the route stops on the way");
+    let mut cfg = EskfConfig::for_sensor_set("wheel+imu", ImuProfile::Industrial).expect("set");
+    cfg.sensors.wheel = WheelSource::Odometry;
+    assert_eq!(cfg.imu.zero_velocity_interval_s, 0.1);
+    let run = eskf::run(&cfg, &sim.records).expect("valid config");
+    cfg.imu.zero_velocity_interval_s = 0.0;
+    let every = eskf::run(&cfg, &sim.records).expect("valid config");
+    for r in [&run, &every] {
+        let mut checked = 0;
+        for &(a, b) in &rests {
+            // the standstill is detected from the wheels within a few of their samples, and
+            // the truth's last resting sample may already see the departure's first push
+            let held: Vec<&EskfEstimate> = r
+                .estimates
+                .iter()
+                .filter(|e| (a + 0.5..=b - 0.1).contains(&ns_to_s(e.stamp_ns)))
+                .collect();
+            for e in &held {
+                assert_eq!(
+                    e.xy(),
+                    held[0].xy(),
+                    "rest {a:.2}–{b:.2} s, at {}",
+                    e.stamp_ns
+                );
+            }
+            checked += held.len();
+        }
+        assert!(checked > 100, "{checked} estimates at rest");
+    }
+    let n = |r: &eskf::EskfRun| r.summary.nis["zero_velocity"].n as f64;
+    let ratio = n(&every) / n(&run);
+    assert!((8.0..=10.5).contains(&ratio), "{ratio}");
+}

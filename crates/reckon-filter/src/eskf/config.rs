@@ -290,6 +290,11 @@ pub struct ImuConfig {
     /// variance over their number: with white gyro noise and a bias that holds over the
     /// interval, the same information as one update per sample, at a fraction of the cost.
     pub zero_rate_interval_s: f64,
+    /// Shortest interval between two zero-velocity updates at standstill (s; 0: every
+    /// sample). The first standing sample always gets one. The position is held at rest
+    /// (the propagation does not integrate the velocity into it), so the velocity's drift
+    /// between two updates does not reach the position.
+    pub zero_velocity_interval_s: f64,
 }
 
 impl Default for ImuConfig {
@@ -309,6 +314,7 @@ impl Default for ImuConfig {
             orientation_correlation_s: 5.0,
             orientation_interval_s: 0.1,
             zero_rate_interval_s: 0.1,
+            zero_velocity_interval_s: 0.1,
         }
     }
 }

@@ -17,8 +17,8 @@
 //! cross-covariance built while driving (position ∝ bias · t²), an optimal update would move
 //! the position by `P_pb/P_bb · Δb` — with a bias that wanders and a noise model that is off,
 //! tens of metres in one step on a real car drive. Standstill never moves the position: the
-//! zero-rate update corrects the calibration states only, the zero-velocity update every
-//! state but the position.
+//! zero-rate update corrects the calibration states only, the zero-velocity and the AHRS
+//! roll/pitch updates every state but the position.
 
 use super::filter::{Constraint, Eskf, Gate, Outcome};
 use super::state::N;

@@ -264,7 +264,9 @@ pub struct PlanarInput {
 /// docs): `E` is non-zero only in the δp, δv and δθ rows.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct InertialTransition {
-    /// Step (s); `∂δp/∂δv = Δt I`, `∂δp/∂(δθ, δb_a) = ½Δt ∂δv/∂(δθ, δb_a)`.
+    /// Step of the position rows (s): `∂δp/∂δv = Δt I`, `∂δp/∂(δθ, δb_a) = ½Δt ∂δv/∂(δθ,
+    /// δb_a)`; 0 when the position is held at a standstill
+    /// ([`Eskf::propagate_inertial_at_rest`]).
     pub dt: f64,
     /// `∂δv/∂δθ = −R[f]× Δt`.
     pub dv_dth: Matrix3<f64>,

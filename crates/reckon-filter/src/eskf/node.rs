@@ -219,6 +219,9 @@ pub struct EskfNode {
     orientation_at: Option<f64>,
     /// Standstill gyro rates not yet fused (`imu.zero_rate_interval_s`).
     zero_rate: PendingRates,
+    /// Stamp of the last zero-velocity update of the current standstill
+    /// (`imu.zero_velocity_interval_s`).
+    zero_velocity_at: Option<f64>,
     counts: BTreeMap<String, InputCounts>,
     /// Mean NIS per update kind, in first-update order (a handful of kinds, looked up at
     /// every update).
@@ -300,6 +303,7 @@ impl EskfNode {
             imu_dt: 0.01,
             orientation_at: None,
             zero_rate: PendingRates::default(),
+            zero_velocity_at: None,
             counts: BTreeMap::new(),
             nis: Vec::new(),
             innovations: InnovationTotals::default(),

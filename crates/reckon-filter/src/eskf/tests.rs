@@ -234,6 +234,41 @@ proptest! {
         prop_assert!(f.min_eigenvalue() > -1e-12 * f.p.trace());
     }
 
+    /// At a standstill the position is held: `p` bit for bit, `δp' = δp` (the position rows
+    /// of Φ are the identity), so `P_pp` keeps its bits; the rest is the dense
+    /// `Φ P Φᵀ + Q_d` with that Φ (the moving transition with its position rows reset), and
+    /// velocity and attitude propagate exactly as when moving.
+    #[test]
+    fn issue16_propagation_at_rest_holds_the_position(
+        c in arb_case(),
+        a in proptest::collection::vec(-1.0f64..1.0, N * N),
+        dt in 1e-3f64..0.1,
+    ) {
+        let a = ErrCov::from_iterator(a);
+        let p0 = a * a.transpose();
+        let mut f = Eskf::new(c.x.clone(), p0, noise(false), geo(), Propagation::Inertial, CalibrationMask::all());
+        let mut moving = f.clone();
+        let t = f.inertial_transition(&c.gyro, &c.accel, dt);
+        let mut phi = t.matrix();
+        for i in 0..3 {
+            for j in 0..N {
+                phi[(idx::P + i, j)] = if j == idx::P + i { 1.0 } else { 0.0 };
+            }
+        }
+        let q = ErrCov::from_diagonal(&f.inertial_process_noise(dt));
+        let expected = phi * p0 * phi.transpose() + q;
+        f.propagate_inertial_at_rest(&c.gyro, &c.accel, dt);
+        moving.propagate_inertial(&c.gyro, &c.accel, dt);
+        prop_assert_eq!(f.x.p_in_world, c.x.p_in_world);
+        prop_assert_eq!(f.x.v_in_world, moving.x.v_in_world);
+        prop_assert_eq!(f.x.world_from_base, moving.x.world_from_base);
+        let pp = |m: &ErrCov| m.fixed_view::<3, 3>(idx::P, idx::P).into_owned();
+        prop_assert_eq!(pp(&f.p), pp(&p0));
+        let err = (f.p - expected).abs().max() / expected.abs().max();
+        prop_assert!(err < 1e-9, "relative error {err:e}");
+        prop_assert!(f.p == f.p.transpose());
+    }
+
     /// P stays exactly symmetric and PSD through random propagations and updates.
     #[test]
     fn covariance_stays_symmetric_psd(c in arb_case(), steps in proptest::collection::vec((0u8..5, -1.0f64..1.0), 1..40)) {

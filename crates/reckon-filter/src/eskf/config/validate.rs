@@ -81,6 +81,10 @@ impl EskfConfig {
             ),
             ("imu.zero_rate_interval_s", self.imu.zero_rate_interval_s),
             (
+                "imu.zero_velocity_interval_s",
+                self.imu.zero_velocity_interval_s,
+            ),
+            (
                 "slip.front_rear_min_speed_mps",
                 self.slip.front_rear_min_speed_mps,
             ),

@@ -4,7 +4,7 @@
 use nalgebra::{Matrix3, SMatrix, Vector3};
 use reckon_core::so3;
 
-use super::{Eskf, GRAVITY, InertialTransition, PlanarInput, column};
+use super::{Eskf, GRAVITY, InertialTransition, PlanarInput};
 use crate::eskf::state::{ErrVec, N, idx};
 use crate::simd::{Kernel, Lanes, dispatch};
 
@@ -20,6 +20,31 @@ impl Eskf {
         accel_in_base: &Vector3<f64>,
         dt: f64,
     ) {
+        self.propagate_inertial_step(gyro_in_base, accel_in_base, dt, false)
+    }
+
+    /// [`Self::propagate_inertial`] at a standstill: the position is held (`p' = p`, and its
+    /// rows of `Φ` are the identity: `δp' = δp`). A vehicle at rest does not move, which is
+    /// as exact as the zero velocity its update asserts; integrating the velocity estimate
+    /// instead would let its small steady residual (the update pulls it towards zero, never
+    /// to it) creep into the position over a long stop. Velocity, attitude and biases
+    /// propagate as when moving.
+    pub fn propagate_inertial_at_rest(
+        &mut self,
+        gyro_in_base: &Vector3<f64>,
+        accel_in_base: &Vector3<f64>,
+        dt: f64,
+    ) {
+        self.propagate_inertial_step(gyro_in_base, accel_in_base, dt, true)
+    }
+
+    fn propagate_inertial_step(
+        &mut self,
+        gyro_in_base: &Vector3<f64>,
+        accel_in_base: &Vector3<f64>,
+        dt: f64,
+        hold_position: bool,
+    ) {
         if !(dt > 0.0) || !dt.is_finite() {
             return;
         }
@@ -27,10 +52,14 @@ impl Eskf {
         let w = self.corrected_rate(gyro_in_base);
         let f = accel_in_base - self.x.accel_bias;
         let step = StepRotation::new(&(w * dt));
-        let t = self.transition_at(&r, &f, &step, gyro_in_base, dt);
+        let mut t = self.transition_at(&r, &f, &step, gyro_in_base, dt);
         let a = r * f + Vector3::new(0.0, 0.0, -GRAVITY);
         let v0 = self.x.v_in_world;
-        self.x.p_in_world += v0 * dt + 0.5 * a * dt * dt;
+        if hold_position {
+            t.dt = 0.0;
+        } else {
+            self.x.p_in_world += v0 * dt + 0.5 * a * dt * dt;
+        }
         self.x.v_in_world += a * dt;
         self.x.world_from_base =
             nalgebra::UnitQuaternion::new_normalize(self.x.world_from_base.into_inner() * step.dq);
@@ -403,16 +432,24 @@ impl Kernel for InertialKernel<'_> {
     }
 }
 
+/// The rows of `Wᵀ` computed at once: N rounded up to whole 8-lane vectors.
+const LANES: usize = N.div_ceil(8) * 8;
+
 /// `P ← Φ P Φᵀ` (before `Q_d`) for the nine kinematic rows `k` on the column-major N×N `p`;
 /// see [`Eskf::apply_inertial_transition`].
 #[inline(always)]
 pub(super) fn inertial_kernel(p: &mut [f64], k: &KinematicRows) {
-    // Wᵀ, column-major N×9.
-    let mut wt = [[0.0f64; N]; 9];
+    // Wᵀ, column-major N×9, computed on `LANES` rows: the rows past N read the head of the
+    // next column (columns 0..16 have one) and are dropped, so every vector is whole.
+    let mut wt = [[0.0f64; LANES]; 9];
     {
-        let c: [&[f64; N]; 16] = std::array::from_fn(|j| column(p, j));
+        let c: [&[f64; LANES]; 16] = std::array::from_fn(|j| {
+            p[j * N..j * N + LANES]
+                .try_into()
+                .expect("LANES rows from column j < 16")
+        });
         let [w0, w1, w2, w3, w4, w5, w6, w7, w8] = &mut wt;
-        k.apply_lanes::<N>(c, [w0, w1, w2, w3, w4, w5, w6, w7, w8]);
+        k.apply_lanes::<LANES>(c, [w0, w1, w2, w3, w4, w5, w6, w7, w8]);
     }
     // P'_aa (transposed, symmetrised on write).
     let mut paa = [[0.0f64; 9]; 9];
@@ -424,7 +461,7 @@ pub(super) fn inertial_kernel(p: &mut [f64], k: &KinematicRows) {
         for i in 0..9 {
             p[j * N + i] = 0.5 * (paa[i][j] + paa[j][i]);
         }
-        p[j * N + 9..(j + 1) * N].copy_from_slice(&wt[j][9..]);
+        p[j * N + 9..(j + 1) * N].copy_from_slice(&wt[j][9..N]);
         for i in 9..N {
             p[i * N + j] = wt[j][i];
         }

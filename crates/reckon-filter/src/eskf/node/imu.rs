@@ -122,6 +122,7 @@ impl EskfNode {
                 };
                 f.propagate_planar(&input, dt);
             }
+            Propagation::Inertial if standstill => f.propagate_inertial_at_rest(&rate, &accel, dt),
             Propagation::Inertial => f.propagate_inertial(&rate, &accel, dt),
         }
         self.t_prop = self.t_prop.max(t);
@@ -136,6 +137,7 @@ impl EskfNode {
         // ([`crate::eskf::consider`]).
         if !standstill {
             self.zero_rate.n = 0;
+            self.zero_velocity_at = None;
         }
         if standstill && s.gyro {
             if let Some((mean, n)) = self.zero_rate_due(t, &rate, cfg.imu.zero_rate_interval_s) {
@@ -159,7 +161,12 @@ impl EskfNode {
                 );
             }
             let f = self.filter.as_mut().expect("initialised");
-            if mode == Propagation::Inertial {
+            let interval = cfg.imu.zero_velocity_interval_s;
+            let due = self
+                .zero_velocity_at
+                .is_none_or(|at| t - at >= interval - 0.5 * self.imu_dt);
+            if mode == Propagation::Inertial && due {
+                self.zero_velocity_at = Some(t);
                 let c = measure::zero_velocity(&f.x, 1e-6);
                 let o = correct_partial(f, &c, Gate::OPEN, &consider::all_but_position());
                 self.record_nis("zero_velocity", 3, &o);
@@ -197,13 +204,15 @@ impl EskfNode {
                 v(m.orientation_covariance[(1, 1)]),
             ) * corr;
             let c = measure::roll_pitch(&f.x, &Vector2::new(rpy.x, rpy.y), &var);
-            let o = f.correct(
-                &c,
-                Gate {
-                    inflate_above: f64::INFINITY,
-                    reject_above: 1e4,
-                },
-            );
+            let gate = Gate {
+                inflate_above: f64::INFINITY,
+                reject_above: 1e4,
+            };
+            let o = if standstill {
+                correct_partial(f, &c, gate, &consider::all_but_position())
+            } else {
+                f.correct(&c, gate)
+            };
             rejected |= matches!(o, Outcome::Rejected { .. });
             self.record_nis("roll_pitch", 2, &o);
         }

@@ -138,7 +138,9 @@ impl EskfNode {
         }
 
         let (z_u, z_w) = measure::wheel_observables(&geometry, &reading);
-        if self.mode == Propagation::Inertial {
+        // At a standstill the IMU's zero-velocity update (σ 1 mm/s on each axis) already says
+        // what the wheels' zero speed says, more tightly than their noise: it is left to that.
+        if self.mode == Propagation::Inertial && !(standstill && self.zero_velocity_at.is_some()) {
             let f = self.filter.as_mut().expect("initialised");
             let var_u = wcfg.speed_var(u, dt_w);
             let var_l = q_l.max(wcfg.lateral_noise_density.powi(2)) / dt_w;
