@@ -60,8 +60,9 @@
 //! mean gyro rate over `imu.zero_rate_interval_s` (0.1 s) with the per-sample variance over
 //! the number of samples: under white noise and a bias that holds over the interval, the
 //! information of one update per sample at a tenth of the updates. The zero-velocity update
-//! (σ 1 mm/s) runs every `imu.zero_velocity_interval_s` (0.1 s) from the first standing
-//! sample on; with the position held, the velocity between two of them no longer reaches it.
+//! (σ 1 mm/s per sample) runs every `imu.zero_velocity_interval_s` (0.1 s) from the first
+//! standing sample on, with the variance over the number of samples since the last one; with
+//! the position held, the velocity between two of them no longer reaches it.
 //! The wheels' velocity update is left to it while it runs (their zero speed says the same,
 //! at several times its σ).
 

@@ -369,26 +369,51 @@ pub(crate) trait Kernel {
 
 /// The widest backend [`dispatch`] may pick: 2 = AVX-512, 1 = AVX2, 0 = scalar.
 ///
-/// The environment variable `RECKON_SIMD` (`avx512`, `avx2` or `scalar`), read once, lowers it,
-/// so that the narrower builds can be measured or compared on a wider CPU; it never enables
-/// instructions the CPU lacks. Any other value is reported once on stderr and ignored.
+/// By default AVX-512 only where its 512-bit arithmetic leaves the clock alone
+/// ([`avx512_keeps_the_clock`]), else AVX2. The environment variable `RECKON_SIMD`
+/// (`avx512`, `avx2` or `scalar`), read once, sets it, so that each build can be measured or
+/// compared on a wider CPU; it never enables instructions the CPU lacks. Any other value is
+/// reported once on stderr and ignored.
 fn widest_allowed() -> u8 {
     static WIDEST: std::sync::OnceLock<u8> = std::sync::OnceLock::new();
-    *WIDEST.get_or_init(|| match std::env::var("RECKON_SIMD") {
-        Err(_) => 2,
-        Ok(v) => match v.to_ascii_lowercase().as_str() {
-            "avx512" | "" => 2,
-            "avx2" => 1,
-            "scalar" => 0,
-            _ => {
-                eprintln!(
-                    "reckon: RECKON_SIMD={v:?} is not avx512, avx2 or scalar; using the \
-                     widest backend the CPU has"
-                );
-                2
-            }
-        },
+    *WIDEST.get_or_init(|| {
+        let default = if avx512_keeps_the_clock() { 2 } else { 1 };
+        match std::env::var("RECKON_SIMD") {
+            Err(_) => default,
+            Ok(v) => match v.to_ascii_lowercase().as_str() {
+                "" => default,
+                "avx512" => 2,
+                "avx2" => 1,
+                "scalar" => 0,
+                _ => {
+                    eprintln!(
+                        "reckon: RECKON_SIMD={v:?} is not avx512, avx2 or scalar; using the \
+                         default backend"
+                    );
+                    default
+                }
+            },
+        }
     })
+}
+
+/// Whether this CPU's AVX-512 is one that runs 512-bit floating point without lowering the
+/// core's clock for the code around it, told by AVX512-VBMI: the Skylake-SP, Cascade Lake and
+/// Cooper Lake Xeons, the AVX-512 CPUs without it, drop their clock for a while after each
+/// burst of 512-bit arithmetic, and the scalar decoding and bookkeeping between the filter's
+/// kernels then run slower too. On such a Xeon (2.0 GHz, 2 cores) `fuse` of the 1 h recording
+/// took 2.07 s (ESKF) and 2.27 s (EKF) of CPU with AVX-512 against 1.57 s and 1.95 s with
+/// AVX2, though the EKF's kernels alone are faster with AVX-512 (`reckon bench`). Ice Lake
+/// and later Intel cores and AMD's Zen 4 and later have VBMI.
+fn avx512_keeps_the_clock() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx512vbmi")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
 }
 
 /// Runs `k` with the best backend this CPU supports (capped by `RECKON_SIMD`).

@@ -1,5 +1,6 @@
-//! `RECKON_SIMD` caps the SIMD backend the filters dispatch to, and `reckon bench` says which
-//! one ran (so a bench on an AVX-512 CPU can also measure the AVX2 build).
+//! `RECKON_SIMD` sets the SIMD backend the filters dispatch to (never beyond the CPU), and
+//! `reckon bench` says which one ran (so each build can be measured on an AVX-512 CPU);
+//! unset, AVX-512 is used only where it keeps the clock.
 
 use std::process::Command;
 
@@ -41,6 +42,12 @@ fn reckon_simd_caps_the_backend_and_bench_names_it() {
     );
     #[cfg(not(target_arch = "x86_64"))]
     let (avx2, avx512) = (false, false);
+    // AVX-512 by default only where it keeps the clock (AVX512-VBMI: not Skylake-SP to
+    // Cooper Lake)
+    #[cfg(target_arch = "x86_64")]
+    let keeps_clock = std::is_x86_feature_detected!("avx512vbmi");
+    #[cfg(not(target_arch = "x86_64"))]
+    let keeps_clock = false;
     let widest = if avx512 {
         "avx512"
     } else if avx2 {
@@ -48,7 +55,15 @@ fn reckon_simd_caps_the_backend_and_bench_names_it() {
     } else {
         "scalar"
     };
-    assert_eq!(bench_simd(None).0, widest);
+    let default = if avx512 && keeps_clock {
+        "avx512"
+    } else if avx2 {
+        "avx2"
+    } else {
+        "scalar"
+    };
+    assert_eq!(bench_simd(None).0, default);
+    assert_eq!(bench_simd(Some("")).0, default);
     assert_eq!(bench_simd(Some("scalar")).0, "scalar");
     assert_eq!(
         bench_simd(Some("AVX2")).0,
@@ -57,6 +72,6 @@ fn reckon_simd_caps_the_backend_and_bench_names_it() {
     // never more than the CPU has
     assert_eq!(bench_simd(Some("avx512")).0, widest);
     let (got, stderr) = bench_simd(Some("sse9"));
-    assert_eq!(got, widest);
+    assert_eq!(got, default);
     assert!(stderr.contains("RECKON_SIMD=\"sse9\""), "{stderr}");
 }

@@ -291,7 +291,10 @@ pub struct ImuConfig {
     /// interval, the same information as one update per sample, at a fraction of the cost.
     pub zero_rate_interval_s: f64,
     /// Shortest interval between two zero-velocity updates at standstill (s; 0: every
-    /// sample). The first standing sample always gets one. The position is held at rest
+    /// sample). The first standing sample always gets one; each later one asserts the zero
+    /// velocity with the per-sample variance over the number of samples since the last (the
+    /// information of one update per sample while the velocity error moves less than that
+    /// σ in between, as [`Self::zero_rate_interval_s`]). The position is held at rest
     /// (the propagation does not integrate the velocity into it), so the velocity's drift
     /// between two updates does not reach the position.
     pub zero_velocity_interval_s: f64,

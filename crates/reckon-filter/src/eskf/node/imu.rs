@@ -166,8 +166,13 @@ impl EskfNode {
                 .zero_velocity_at
                 .is_none_or(|at| t - at >= interval - 0.5 * self.imu_dt);
             if mode == Propagation::Inertial && due {
+                // the samples this update stands for (1 at the first of a standstill)
+                let n = self
+                    .zero_velocity_at
+                    .map(|at| ((t - at) / self.imu_dt).round().max(1.0))
+                    .unwrap_or(1.0);
                 self.zero_velocity_at = Some(t);
-                let c = measure::zero_velocity(&f.x, 1e-6);
+                let c = measure::zero_velocity(&f.x, 1e-6 / n);
                 let o = correct_partial(f, &c, Gate::OPEN, &consider::all_but_position());
                 self.record_nis("zero_velocity", 3, &o);
             }
