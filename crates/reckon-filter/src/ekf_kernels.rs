@@ -21,6 +21,8 @@
 //!   so a symmetric P stays exactly symmetric), with the finiteness and positive-diagonal
 //!   check of [`crate::filter::repair_covariance`] folded in.
 
+use core::mem::MaybeUninit;
+
 use crate::fast::{FastOutcome, ldl_lower};
 use crate::measurement::MIN_VARIANCE;
 use crate::model::JacobianBlocks;
@@ -61,6 +63,18 @@ impl PaddedCov {
     fn at(&self, r: usize, c: usize) -> f64 {
         self.0[c][r]
     }
+}
+
+/// `[body(i₀), body(i₁), …]` written out: an array built in place without first filling it
+/// with zeros, and without a closure (which would be compiled without the backend's
+/// instructions, so every intrinsic in it would become a call).
+macro_rules! each_column {
+    ($c:ident in $($i:literal)* => $body:expr) => {
+        [$({
+            let $c: usize = $i;
+            $body
+        }),*]
+    };
 }
 
 /// A column as two vectors: rows 0–7 and rows 8–15.
@@ -111,36 +125,38 @@ impl Kernel for Predict<'_> {
 /// `Z = P·Jᵀ` on the columns 0–8 (the others equal P's).
 #[inline(always)]
 fn times_jacobian_t<B: Lanes>(b: B, m: &PaddedCov, j: &JacobianBlocks) -> [ColV<B>; 9] {
-    let zero = b.splat(0.0);
-    let mut z = [[zero, zero]; 9];
-    for r in 0..3 {
-        let mut acc = load(b, m, r);
-        for k in 0..3 {
-            acc = mul_add(b, j.pos_ang[(r, k)], &load(b, m, 3 + k), acc);
+    each_column!(c in 0 1 2 3 4 5 6 7 8 => match c {
+        // a position: column r
+        0..3 => {
+            let r = c;
+            let mut acc = load(b, m, r);
+            for k in 0..3 {
+                acc = mul_add(b, j.pos_ang[(r, k)], &load(b, m, 3 + k), acc);
+            }
+            for k in 0..3 {
+                acc = mul_add(b, j.pos_vel[(r, k)], &load(b, m, 6 + k), acc);
+            }
+            for k in 0..3 {
+                acc = mul_add(b, j.pos_acc[(r, k)], &load(b, m, 12 + k), acc);
+            }
+            acc
         }
-        for k in 0..3 {
-            acc = mul_add(b, j.pos_vel[(r, k)], &load(b, m, 6 + k), acc);
+        // an angle: column 3 + a
+        3..6 => {
+            let a = c - 3;
+            let mut acc = load(b, m, c);
+            for k in 0..2 {
+                // column ψ of ∂ang/∂ang is zero
+                acc = mul_add(b, j.ang_ang[(a, k)], &load(b, m, 3 + k), acc);
+            }
+            for k in 0..3 {
+                acc = mul_add(b, j.ang_rate[(a, k)], &load(b, m, 9 + k), acc);
+            }
+            acc
         }
-        for k in 0..3 {
-            acc = mul_add(b, j.pos_acc[(r, k)], &load(b, m, 12 + k), acc);
-        }
-        z[r] = acc;
-    }
-    for a in 0..3 {
-        let mut acc = load(b, m, 3 + a);
-        for k in 0..2 {
-            // column ψ of ∂ang/∂ang is zero
-            acc = mul_add(b, j.ang_ang[(a, k)], &load(b, m, 3 + k), acc);
-        }
-        for k in 0..3 {
-            acc = mul_add(b, j.ang_rate[(a, k)], &load(b, m, 9 + k), acc);
-        }
-        z[3 + a] = acc;
-    }
-    for v in 0..3 {
-        z[6 + v] = mul_add(b, j.dt, &load(b, m, 12 + v), load(b, m, 6 + v));
-    }
-    z
+        // a velocity: column 6 + v, v += Δ·a
+        _ => mul_add(b, j.dt, &load(b, m, 6 + c), load(b, m, c)),
+    })
 }
 
 /// N's rows 0–7 in its non-zero columns 3–14, as vectors.
@@ -184,10 +200,9 @@ fn jpjt<B: Lanes>(b: B, m: &PaddedCov, j: &JacobianBlocks) -> [ColV<B>; N] {
     let mut e0 = [0.0; 8];
     e0[0] = j.dt;
     let row8 = b.load(&e0);
-    // F = J·Z on the changed columns
-    let zero = b.splat(0.0);
-    let mut f = [[zero, zero]; 9];
-    for c in 0..9 {
+    // F = J·Z on the changed columns, written out (a zero-filled array assigned in a loop is
+    // a call to memset)
+    let f: [ColV<B>; 9] = each_column!(c in 0 1 2 3 4 5 6 7 8 => {
         let mut zs = [0.0; 16];
         b.store(z[c][0], &mut zs[..8]);
         b.store(z[c][1], &mut zs[8..]);
@@ -195,30 +210,22 @@ fn jpjt<B: Lanes>(b: B, m: &PaddedCov, j: &JacobianBlocks) -> [ColV<B>; N] {
         for k in 0..12 {
             lo = b.mul_add(b.splat(zs[3 + k]), ncol[k], lo);
         }
-        f[c] = [lo, b.mul_add(row8, b.splat(zs[14]), z[c][1])];
-    }
+        [lo, b.mul_add(row8, b.splat(zs[14]), z[c][1])]
+    });
     // the lower triangle mirrored: t[c][r] = F[c][r] (row c of columns 0–7, rows 0–7),
     // u[l][r] = F[8 + l][r] (rows 8–15 of columns 0–7)
-    let mut lo8 = [zero; 8];
-    let mut hi8 = [zero; 8];
-    for c in 0..8 {
-        lo8[c] = f[c][0];
-        hi8[c] = f[c][1];
-    }
-    let t = b.transpose8(lo8);
-    let u = b.transpose8(hi8);
+    let t = b.transpose8(each_column!(c in 0 1 2 3 4 5 6 7 => f[c][0]));
+    let u = b.transpose8(each_column!(c in 0 1 2 3 4 5 6 7 => f[c][1]));
     let mut row8_of = [0.0; 8];
     b.store(f[8][1], &mut row8_of);
-    let mut g = [[zero, zero]; N];
-    for c in 0..8 {
-        g[c] = [b.select(below(c), t[c], f[c][0]), f[c][1]];
-    }
-    g[8] = [u[0], f[8][1]];
-    for c in 9..N {
-        let own = load(b, m, c);
-        g[c] = [u[c - 8], b.select(1, b.splat(row8_of[c - 8]), own[1])];
-    }
-    g
+    each_column!(c in 0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 => match c {
+        0..8 => [b.select(below(c), t[c], f[c][0]), f[c][1]],
+        8 => [u[0], f[8][1]],
+        _ => {
+            let own = load(b, m, c);
+            [u[c - 8], b.select(1, b.splat(row8_of[c - 8]), own[1])]
+        }
+    })
 }
 
 #[inline(always)]
@@ -377,8 +384,10 @@ fn correct_lanes<B: Lanes, const M: usize>(
         return FastOutcome::NotPd;
     }
     // y = L⁻¹·ν (ν wrapped on angles), d² = Σ yₐ²/Dₐ
-    let mut y = [0.0; M];
-    let mut d2 = 0.0;
+    // (the quotients, and the square roots below, as vectors: the CPU's one division unit also
+    // serves the factorisation's chain of pivots; each lane is rounded as the scalar operation)
+    let mut y = [0.0; 16];
+    let mut diag = [1.0; 16];
     for a in 0..M {
         let i = idx[a];
         let mut d = zm[i] - x[i];
@@ -389,16 +398,35 @@ fn correct_lanes<B: Lanes, const M: usize>(
             d = B::A::fma(-l[a][k], y[k], d);
         }
         y[a] = d;
-        d2 += d * d / l[a][a];
+        diag[a] = l[a][a];
+    }
+    let mut quotient = [0.0; 16];
+    let mut inv16 = [0.0; 16];
+    inv16[..M].copy_from_slice(&inv);
+    let mut roots = [0.0; 16];
+    for h in (0..16).step_by(8).take(M.div_ceil(8)) {
+        let yh = b.load(&y[h..]);
+        b.store(b.div(b.mul(yh, yh), b.load(&diag[h..])), &mut quotient[h..]);
+        b.store(b.sqrt(b.load(&inv16[h..])), &mut roots[h..]);
+    }
+    let mut d2 = 0.0;
+    for q in &quotient[..M] {
+        d2 += q;
     }
     if !(d2 < thr2) {
         return FastOutcome::Rejected(d2);
     }
     // W = P·Hᵀ·L⁻ᵀ (forward substitution over columns), then scaled by D^(−1/2), as y
+    // (w and ws are written before they are read: filled with zeros first, they were calls to
+    // memset on the chain from one step to the next)
     let zero = b.splat(0.0);
-    let mut w = [[zero, zero]; M];
+    let mut w_slots = [MaybeUninit::<ColV<B>>::uninit(); M];
     for k in 0..M {
-        w[k] = load(b, m, idx[k]);
+        w_slots[k].write(load(b, m, idx[k]));
+    }
+    // SAFETY: `MaybeUninit<T>` has the layout of `T`, and the loop above wrote all M entries.
+    let w = unsafe { &mut *w_slots.as_mut_ptr().cast::<[ColV<B>; M]>() };
+    for k in 0..M {
         for jj in 0..k {
             let a = b.splat(l[k][jj]);
             w[k] = [
@@ -408,15 +436,19 @@ fn correct_lanes<B: Lanes, const M: usize>(
         }
     }
     let mut dx = [zero, zero];
-    let mut ws = [[0.0f64; 16]; M];
+    let mut ws_slots = [MaybeUninit::<[f64; 16]>::uninit(); M];
     for k in 0..M {
-        let sk = inv[k].sqrt();
+        let sk = roots[k];
         let s = b.splat(sk);
         w[k] = [b.mul(w[k][0], s), b.mul(w[k][1], s)];
         dx = mul_add(b, y[k] * sk, &w[k], dx);
-        b.store(w[k][0], &mut ws[k][..8]);
-        b.store(w[k][1], &mut ws[k][8..]);
+        let mut col = [0.0; 16];
+        b.store(w[k][0], &mut col[..8]);
+        b.store(w[k][1], &mut col[8..]);
+        ws_slots[k].write(col);
     }
+    // SAFETY: `MaybeUninit<T>` has the layout of `T`, and the loop above wrote all M entries.
+    let ws = unsafe { &*ws_slots.as_ptr().cast::<[[f64; 16]; M]>() };
     // x += W·y (x is written by scalar code elsewhere: added entry by entry, never loaded
     // as a vector)
     let mut dxs = [0.0; 16];

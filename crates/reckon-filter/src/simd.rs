@@ -62,6 +62,10 @@ pub(crate) trait Lanes: Copy {
     /// `c − a·b`.
     fn neg_mul_add(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V;
     fn mul(self, a: Self::V, b: Self::V) -> Self::V;
+    /// `a / b`, each lane correctly rounded (as the scalar division).
+    fn div(self, a: Self::V, b: Self::V) -> Self::V;
+    /// `√a`, each lane correctly rounded (as [`f64::sqrt`]).
+    fn sqrt(self, a: Self::V) -> Self::V;
     /// Lane i from `a` where bit i of `mask` is set, else from `b`.
     fn select(self, mask: u8, a: Self::V, b: Self::V) -> Self::V;
     /// The 8×8 transpose: lane r of output c is lane c of input r.
@@ -102,6 +106,14 @@ impl Lanes for Scalar {
     #[inline(always)]
     fn mul(self, a: Self::V, b: Self::V) -> Self::V {
         core::array::from_fn(|i| a[i] * b[i])
+    }
+    #[inline(always)]
+    fn div(self, a: Self::V, b: Self::V) -> Self::V {
+        core::array::from_fn(|i| a[i] / b[i])
+    }
+    #[inline(always)]
+    fn sqrt(self, a: Self::V) -> Self::V {
+        a.map(f64::sqrt)
     }
     #[inline(always)]
     fn select(self, mask: u8, a: Self::V, b: Self::V) -> Self::V {
@@ -213,6 +225,16 @@ mod x86 {
             unsafe { (_mm256_mul_pd(a.0, b.0), _mm256_mul_pd(a.1, b.1)) }
         }
         #[inline(always)]
+        fn div(self, a: Self::V, b: Self::V) -> Self::V {
+            // SAFETY: the token proves AVX; register-only intrinsics.
+            unsafe { (_mm256_div_pd(a.0, b.0), _mm256_div_pd(a.1, b.1)) }
+        }
+        #[inline(always)]
+        fn sqrt(self, a: Self::V) -> Self::V {
+            // SAFETY: the token proves AVX; register-only intrinsics.
+            unsafe { (_mm256_sqrt_pd(a.0), _mm256_sqrt_pd(a.1)) }
+        }
+        #[inline(always)]
         fn select(self, mask: u8, a: Self::V, b: Self::V) -> Self::V {
             let bit = |i: u8| -(((mask >> i) & 1) as i64);
             // SAFETY: the token proves AVX; register-only intrinsics.
@@ -320,6 +342,16 @@ mod x86 {
         fn mul(self, a: Self::V, b: Self::V) -> Self::V {
             // SAFETY: the token proves AVX-512F; register-only intrinsic.
             unsafe { _mm512_mul_pd(a, b) }
+        }
+        #[inline(always)]
+        fn div(self, a: Self::V, b: Self::V) -> Self::V {
+            // SAFETY: the token proves AVX-512F; register-only intrinsic.
+            unsafe { _mm512_div_pd(a, b) }
+        }
+        #[inline(always)]
+        fn sqrt(self, a: Self::V) -> Self::V {
+            // SAFETY: the token proves AVX-512F; register-only intrinsic.
+            unsafe { _mm512_sqrt_pd(a) }
         }
         #[inline(always)]
         fn select(self, mask: u8, a: Self::V, b: Self::V) -> Self::V {
@@ -479,6 +511,12 @@ mod tests {
         assert_eq!(arr(b, b.mul_add(two, v, w))[0], 9.5);
         assert_eq!(arr(b, b.neg_mul_add(two, v, w))[7], 0.5);
         assert_eq!(arr(b, b.mul(two, v))[3], 7.0);
+        assert_eq!(arr(b, b.div(v, two))[5], 2.75);
+        let squares = b.load(&[0.0, 1.0, 4.0, 9.0, 2.25, 0.25, 1e-300, 2.0]);
+        let roots = arr(b, b.sqrt(squares));
+        assert_eq!(&roots[..6], &[0.0, 1.0, 2.0, 3.0, 1.5, 0.5]);
+        assert_eq!(roots[6].to_bits(), 1e-300f64.sqrt().to_bits());
+        assert_eq!(roots[7].to_bits(), 2.0f64.sqrt().to_bits());
         assert_eq!(
             arr(b, b.select(0b1000_0101, v, w)),
             [0.5, 9.5, 2.5, 11.5, 12.5, 13.5, 14.5, 7.5]
