@@ -1,7 +1,8 @@
 //! The crate's one SIMD layer: eight-lane `f64` vectors written once against the [`Lanes`]
 //! trait and compiled for three backends, [`Scalar`] (plain loops, separate multiply and add,
 //! any CPU), [`Avx2`] (two 256-bit registers, fused multiply-add) and [`Avx512`] (one 512-bit
-//! register), and the one run-time dispatcher, [`dispatch`], that picks the best of them.
+//! register), and the one run-time dispatcher, [`dispatch`], that picks one of them: the
+//! widest the CPU runs at full clock ([`widest_allowed`]; `RECKON_SIMD` overrides it).
 //!
 //! Every vectorised computation of the crate is a [`Kernel`]: the EKF kernels of
 //! [`crate::ekf_kernels`] on explicit vectors, the padded-column loops of [`crate::fast`]
@@ -448,7 +449,7 @@ fn avx512_keeps_the_clock() -> bool {
     }
 }
 
-/// Runs `k` with the best backend this CPU supports (capped by `RECKON_SIMD`).
+/// Runs `k` with the widest backend this CPU supports and [`widest_allowed`] allows.
 #[inline]
 pub(crate) fn dispatch<K: Kernel>(k: K) -> K::Output {
     #[cfg(target_arch = "x86_64")]
