@@ -35,6 +35,22 @@ struct Case {
     reading: WheelReading,
 }
 
+/// An inertial filter at `c`'s state with every calibration state on and the random PSD
+/// covariance `P = A Aᵀ` (`a`: A's entries, column-major), and that P.
+fn inertial_with_random_p(c: &Case, a: Vec<f64>) -> (Eskf, ErrCov) {
+    let a = ErrCov::from_iterator(a);
+    let p0 = a * a.transpose();
+    let f = Eskf::new(
+        c.x.clone(),
+        p0,
+        noise(false),
+        geo(),
+        Propagation::Inertial,
+        CalibrationMask::all(),
+    );
+    (f, p0)
+}
+
 fn arb_case() -> impl Strategy<Value = Case> {
     (
         proptest::collection::vec(-1.0f64..1.0, 22),
@@ -213,10 +229,7 @@ proptest! {
         a in proptest::collection::vec(-1.0f64..1.0, N * N),
         dt in 1e-3f64..0.1,
     ) {
-        let a = ErrCov::from_iterator(a);
-        let p0 = a * a.transpose();
-        let mut f = Eskf::new(c.x.clone(), p0, noise(false), geo(), Propagation::Inertial, CalibrationMask::all());
-        let p_before = f.p;
+        let (mut f, p_before) = inertial_with_random_p(&c, a);
         let t = f.inertial_transition(&c.gyro, &c.accel, dt);
         let phi = t.matrix();
         let q = ErrCov::from_diagonal(&f.inertial_process_noise(dt));
@@ -244,9 +257,7 @@ proptest! {
         a in proptest::collection::vec(-1.0f64..1.0, N * N),
         dt in 1e-3f64..0.1,
     ) {
-        let a = ErrCov::from_iterator(a);
-        let p0 = a * a.transpose();
-        let mut f = Eskf::new(c.x.clone(), p0, noise(false), geo(), Propagation::Inertial, CalibrationMask::all());
+        let (mut f, p0) = inertial_with_random_p(&c, a);
         let mut moving = f.clone();
         let t = f.inertial_transition(&c.gyro, &c.accel, dt);
         let mut phi = t.matrix();
