@@ -49,20 +49,7 @@ impl EskfNode {
     }
 
     fn on_wheel(&mut self, topic: &str, t: f64, reading: WheelReading) -> bool {
-        let finite = match reading {
-            WheelReading::Twist { vx, wz } => vx.is_finite() && wz.is_finite(),
-            WheelReading::Encoders {
-                rear_left,
-                rear_right,
-                steer,
-                ..
-            } => {
-                rear_left.is_finite()
-                    && rear_right.is_finite()
-                    && steer.map(|s| s.is_finite()).unwrap_or(true)
-            }
-        };
-        if !finite {
+        if !reading_is_finite(&reading) {
             return self.skip(topic);
         }
         let wheel_only = self.mode == Propagation::Planar && !self.cfg.sensors.gyro;
@@ -81,244 +68,292 @@ impl EskfNode {
         if t < self.t_prop - 1e-9 && wheel_only {
             return self.skip(topic);
         }
-        let geometry = self.geometry;
-        let standstill = self.is_standstill(&reading);
-        let dt_w = self
-            .wheel
-            .map(|w| t - w.t)
-            .filter(|d| *d > 0.0 && *d < 1.0)
-            .unwrap_or(0.02);
-        let cfg = std::sync::Arc::clone(&self.cfg);
-        let (wcfg, slip_cfg) = (&cfg.wheel, &cfg.slip);
-        let flagged = self.slip.is_flagged();
-        let infl = if flagged { slip_cfg.inflation } else { 1.0 };
-        let gate = if slip_cfg.enabled {
-            Gate {
-                inflate_above: slip_cfg.nis_gate,
-                reject_above: slip_cfg.reject_gate,
-            }
-        } else {
-            Gate::OPEN
-        };
-        let (u, w_wheel) = {
-            let f = self.filter.as_ref().expect("initialised");
-            let w = measure::wheel_yaw_rates(&f.x, &geometry, &reading)[0]
-                .map(|v| v.0)
-                .unwrap_or(0.0);
-            (measure::wheel_speed(&f.x, &geometry, &reading).0, w)
-        };
-        let (q_u, q_l) = self.speed_psd(u, w_wheel);
-        let (mut det_yaw, mut det_steer, mut det_fr, mut det_nis) = (false, false, false, false);
-        let mut any_rejected = false;
-        let mut any_inflated = false;
-
+        let step = self.wheel_step(t, reading);
         if wheel_only {
-            let f = self.filter.as_mut().expect("initialised");
-            let (u, mut ju) = measure::wheel_speed(&f.x, &geometry, &reading);
-            f.fold_scale_jac(&mut ju);
-            let (w, mut jw) = measure::wheel_yaw_rates(&f.x, &geometry, &reading)[0]
-                .unwrap_or((0.0, ErrVec::zeros()));
-            f.fold_scale_jac(&mut jw);
-            let var_w = wcfg.diff_yaw_rate_var(u, dt_w);
-            let (v_lat, j_lat) = measure::sideslip(&f.x, u, &ju, w, &jw);
-            let input = PlanarInput {
-                speed: u,
-                speed_jac: ju,
-                lateral_speed: v_lat,
-                lateral_jac: j_lat,
-                speed_psd: q_u,
-                lateral_psd: q_l,
-                yaw_rate: w,
-                yaw_rate_jac: jw,
-                yaw_rate_psd: if standstill { 0.0 } else { var_w * dt_w * infl },
-            };
-            let dt = t - self.t_prop;
-            f.propagate_planar(&input, dt);
-            self.t_prop = self.t_prop.max(t);
+            self.propagate_on_wheels(&step);
         }
-
-        let (z_u, z_w) = measure::wheel_observables(&geometry, &reading);
+        let mut found = Findings::default();
+        let (z_u, z_w) = measure::wheel_observables(&self.geometry, &reading);
         // At a standstill the IMU's zero-velocity update (σ 1 mm/s on each axis) already says
         // what the wheels' zero speed says, more tightly than their noise: it is left to that.
-        if self.mode == Propagation::Inertial && !(standstill && self.zero_velocity_at.is_some()) {
-            let f = self.filter.as_mut().expect("initialised");
-            let var_u = wcfg.speed_var(u, dt_w);
-            let var_l = q_l.max(wcfg.lateral_noise_density.powi(2)) / dt_w;
-            let var = Vector3::new(var_u, var_l, wcfg.vertical_noise_mps.powi(2)) * infl;
-            let c = measure::body_velocity(&f.x, &geometry, z_u, self.last_rate.z, &var);
-            let o = f.correct(&c, gate);
-            // χ²₃ at 99.99 % = 21.1
-            det_nis |= o
-                .nis()
-                .map(|n| n > 21.1 || n > slip_cfg.reject_gate)
-                .unwrap_or(false);
-            any_rejected |= matches!(o, Outcome::Rejected { .. });
-            any_inflated |= matches!(o, Outcome::Inflated { .. });
-            self.record_nis("wheel_velocity", 3, &o);
+        if self.mode == Propagation::Inertial
+            && !(step.standstill && self.zero_velocity_at.is_some())
+        {
+            self.update_body_velocity(&step, z_u, &mut found);
         }
-
         // Gyro against the wheel yaw rates (differential, and steering when configured).
-        if features::wheel_yaw_rate_measured(&self.cfg) && self.gyro_n > 0 && !standstill {
-            let mean = self.gyro_sum / self.gyro_n as f64;
-            let span = (t - self.gyro_since).max(self.imu_dt);
-            let gyro_var = self.gyro_psd / span;
-            {
-                let f = self.filter.as_mut().expect("initialised");
-                let (v, mut jv) = if self.mode == Propagation::Inertial {
-                    let rt = f.x.rotation().transpose();
-                    let mut j = ErrVec::zeros();
-                    let vb = f.x.v_in_base();
-                    let hv = reckon_core::so3::hat(&vb);
-                    for k in 0..3 {
-                        j[idx::V + k] = rt[(0, k)];
-                        j[idx::TH + k] = hv[(0, k)];
-                    }
-                    (vb.x, j)
-                } else {
-                    measure::wheel_speed(&f.x, &geometry, &reading)
-                };
-                f.fold_scale_jac(&mut jv);
-                let var_w = wcfg.diff_yaw_rate_var(u, dt_w) + gyro_var;
-                let mut c = measure::wheel_yaw_constraint(
-                    &f.x,
-                    &geometry,
-                    z_w,
-                    v,
-                    &jv,
-                    mean.z,
-                    var_w * infl,
-                );
-                let mut hj: ErrVec = c.h.row(0).transpose();
-                if !self.cfg.wheel.yaw_rate_informs_scale {
-                    hj[idx::KL] = 0.0;
-                    hj[idx::KR] = 0.0;
-                }
-                f.fold_scale_jac(&mut hj);
-                c.h.set_row(0, &hj.transpose());
-                let o = f.correct(&c, gate);
-                if let Some(nis) = o.nis() {
-                    self.nis_window.push_back(nis);
-                    while self.nis_window.len() > slip_cfg.nis_window.max(1) {
-                        self.nis_window.pop_front();
-                    }
-                    let sum: f64 = self.nis_window.iter().sum();
-                    det_yaw = self.nis_window.len() >= slip_cfg.nis_window
-                        && sum > slip_cfg.nis_window_gate;
-                    det_nis |= nis > slip_cfg.reject_gate;
-                }
-                any_rejected |= matches!(o, Outcome::Rejected { .. });
-                any_inflated |= matches!(o, Outcome::Inflated { .. });
-                self.record_nis("yaw_rate", 1, &o);
-            }
-            let steer = {
-                let f = self.filter.as_ref().expect("initialised");
-                measure::wheel_yaw_rates(&f.x, &geometry, &reading)[1]
-            };
-            if let Some((w, mut jw)) = steer {
-                let f = self.filter.as_mut().expect("initialised");
-                f.fold_scale_jac(&mut jw);
-                let var_w = (wcfg.steer_yaw_rate_noise * u.abs().max(0.1)).powi(2);
-                let c =
-                    measure::yaw_rate_consistency(&f.x, mean.z, w, &jw, (gyro_var + var_w) * infl);
-                let o = if self.cfg.sensors.steering || self.cfg.calibration.steering {
-                    let o = f.correct(&c, gate);
-                    any_rejected |= matches!(o, Outcome::Rejected { .. });
-                    any_inflated |= matches!(o, Outcome::Inflated { .. });
-                    self.record_nis("steer_yaw_rate", 1, &o);
-                    o
-                } else {
-                    // Detector only: NIS of the residual with the current covariance.
-                    let s_var = (c.h * f.p * c.h.transpose())[(0, 0)] + c.noise_var[0];
-                    Outcome::Applied {
-                        nis: c.r[0] * c.r[0] / s_var.max(1e-300),
-                        ln_det: s_var.max(1e-300).ln(),
-                    }
-                };
-                if let Some(nis) = o.nis() {
-                    self.steer_window.push_back(if flagged { 0.0 } else { nis });
-                    while self.steer_window.len() > slip_cfg.nis_window.max(1) {
-                        self.steer_window.pop_front();
-                    }
-                    let sum: f64 = self.steer_window.iter().sum();
-                    det_steer = self.steer_window.len() >= slip_cfg.nis_window
-                        && sum > slip_cfg.nis_window_gate;
-                }
-            }
+        if features::wheel_yaw_rate_measured(&self.cfg) && self.gyro_n > 0 && !step.standstill {
+            self.update_yaw_rates(&step, z_w, &mut found);
         }
+        self.check_front_rear(&step, &mut found);
+        self.close_wheel_step(topic, &step, &found);
+        wheel_only
+    }
 
-        // Front/rear rim-speed disagreement (raw encoders with front wheels).
-        let mut onset = None;
-        let mut u_front_abs = 0.0;
-        if let WheelReading::Encoders {
+    /// What every update of one wheel message uses.
+    fn wheel_step(&self, t: f64, reading: WheelReading) -> WheelStep {
+        let slip = &self.cfg.slip;
+        let flagged = self.slip.is_flagged();
+        let f = self.filter.as_ref().expect("initialised");
+        let w_wheel = measure::wheel_yaw_rates(&f.x, &self.geometry, &reading)[0]
+            .map(|v| v.0)
+            .unwrap_or(0.0);
+        let u = measure::wheel_speed(&f.x, &self.geometry, &reading).0;
+        let (q_u, q_l) = self.speed_psd(u, w_wheel);
+        WheelStep {
+            t,
+            reading,
+            standstill: self.is_standstill(&reading),
+            dt_w: self
+                .wheel
+                .map(|w| t - w.t)
+                .filter(|d| *d > 0.0 && *d < 1.0)
+                .unwrap_or(0.02),
+            flagged,
+            infl: if flagged { slip.inflation } else { 1.0 },
+            gate: if slip.enabled {
+                Gate {
+                    inflate_above: slip.nis_gate,
+                    reject_above: slip.reject_gate,
+                }
+            } else {
+                Gate::OPEN
+            },
+            u,
+            q_u,
+            q_l,
+        }
+    }
+
+    /// Wheels without a gyro: the planar propagation from the wheel speed, yaw rate and
+    /// tyre sideslip up to the message.
+    fn propagate_on_wheels(&mut self, step: &WheelStep) {
+        let cfg = std::sync::Arc::clone(&self.cfg);
+        let geometry = self.geometry;
+        let f = self.filter.as_mut().expect("initialised");
+        let (u, mut ju) = measure::wheel_speed(&f.x, &geometry, &step.reading);
+        f.fold_scale_jac(&mut ju);
+        let (w, mut jw) = measure::wheel_yaw_rates(&f.x, &geometry, &step.reading)[0]
+            .unwrap_or((0.0, ErrVec::zeros()));
+        f.fold_scale_jac(&mut jw);
+        let var_w = cfg.wheel.diff_yaw_rate_var(u, step.dt_w);
+        let (v_lat, j_lat) = measure::sideslip(&f.x, u, &ju, w, &jw);
+        let input = PlanarInput {
+            speed: u,
+            speed_jac: ju,
+            lateral_speed: v_lat,
+            lateral_jac: j_lat,
+            speed_psd: step.q_u,
+            lateral_psd: step.q_l,
+            yaw_rate: w,
+            yaw_rate_jac: jw,
+            yaw_rate_psd: if step.standstill {
+                0.0
+            } else {
+                var_w * step.dt_w * step.infl
+            },
+        };
+        let dt = step.t - self.t_prop;
+        f.propagate_planar(&input, dt);
+        self.t_prop = self.t_prop.max(step.t);
+    }
+
+    /// Inertial mode: the body velocity the wheels measure (speed `z_u`, no lateral or
+    /// vertical motion).
+    fn update_body_velocity(&mut self, step: &WheelStep, z_u: f64, found: &mut Findings) {
+        let cfg = std::sync::Arc::clone(&self.cfg);
+        let (wcfg, slip_cfg) = (&cfg.wheel, &cfg.slip);
+        let f = self.filter.as_mut().expect("initialised");
+        let var_u = wcfg.speed_var(step.u, step.dt_w);
+        let var_l = step.q_l.max(wcfg.lateral_noise_density.powi(2)) / step.dt_w;
+        let var = Vector3::new(var_u, var_l, wcfg.vertical_noise_mps.powi(2)) * step.infl;
+        let c = measure::body_velocity(&f.x, &self.geometry, z_u, self.last_rate.z, &var);
+        let o = f.correct(&c, step.gate);
+        // χ²₃ at 99.99 % = 21.1
+        found.nis |= o
+            .nis()
+            .map(|n| n > 21.1 || n > slip_cfg.reject_gate)
+            .unwrap_or(false);
+        found.outcome(&o);
+        self.record_nis("wheel_velocity", 3, &o);
+    }
+
+    /// The gyro's mean rate since the last wheel message against the wheels' yaw rate
+    /// (`z_w`, differential) and, with a steering angle, the steering's; their NIS windows
+    /// feed the slip detector.
+    fn update_yaw_rates(&mut self, step: &WheelStep, z_w: f64, found: &mut Findings) {
+        let cfg = std::sync::Arc::clone(&self.cfg);
+        let (wcfg, slip_cfg) = (&cfg.wheel, &cfg.slip);
+        let geometry = self.geometry;
+        let mean = self.gyro_sum / self.gyro_n as f64;
+        let span = (step.t - self.gyro_since).max(self.imu_dt);
+        let gyro_var = self.gyro_psd / span;
+        {
+            let f = self.filter.as_mut().expect("initialised");
+            let (v, mut jv) = if self.mode == Propagation::Inertial {
+                let rt = f.x.rotation().transpose();
+                let mut j = ErrVec::zeros();
+                let vb = f.x.v_in_base();
+                let hv = reckon_core::so3::hat(&vb);
+                for k in 0..3 {
+                    j[idx::V + k] = rt[(0, k)];
+                    j[idx::TH + k] = hv[(0, k)];
+                }
+                (vb.x, j)
+            } else {
+                measure::wheel_speed(&f.x, &geometry, &step.reading)
+            };
+            f.fold_scale_jac(&mut jv);
+            let var_w = wcfg.diff_yaw_rate_var(step.u, step.dt_w) + gyro_var;
+            let mut c = measure::wheel_yaw_constraint(
+                &f.x,
+                &geometry,
+                z_w,
+                v,
+                &jv,
+                mean.z,
+                var_w * step.infl,
+            );
+            let mut hj: ErrVec = c.h.row(0).transpose();
+            if !wcfg.yaw_rate_informs_scale {
+                hj[idx::KL] = 0.0;
+                hj[idx::KR] = 0.0;
+            }
+            f.fold_scale_jac(&mut hj);
+            c.h.set_row(0, &hj.transpose());
+            let o = f.correct(&c, step.gate);
+            if let Some(nis) = o.nis() {
+                self.nis_window.push_back(nis);
+                while self.nis_window.len() > slip_cfg.nis_window.max(1) {
+                    self.nis_window.pop_front();
+                }
+                let sum: f64 = self.nis_window.iter().sum();
+                found.yaw =
+                    self.nis_window.len() >= slip_cfg.nis_window && sum > slip_cfg.nis_window_gate;
+                found.nis |= nis > slip_cfg.reject_gate;
+            }
+            found.outcome(&o);
+            self.record_nis("yaw_rate", 1, &o);
+        }
+        let steer = {
+            let f = self.filter.as_ref().expect("initialised");
+            measure::wheel_yaw_rates(&f.x, &geometry, &step.reading)[1]
+        };
+        let Some((w, mut jw)) = steer else {
+            return;
+        };
+        let f = self.filter.as_mut().expect("initialised");
+        f.fold_scale_jac(&mut jw);
+        let var_w = (wcfg.steer_yaw_rate_noise * step.u.abs().max(0.1)).powi(2);
+        let c = measure::yaw_rate_consistency(&f.x, mean.z, w, &jw, (gyro_var + var_w) * step.infl);
+        let o = if cfg.sensors.steering || cfg.calibration.steering {
+            let o = f.correct(&c, step.gate);
+            found.outcome(&o);
+            self.record_nis("steer_yaw_rate", 1, &o);
+            o
+        } else {
+            // Detector only: NIS of the residual with the current covariance.
+            let s_var = (c.h * f.p * c.h.transpose())[(0, 0)] + c.noise_var[0];
+            Outcome::Applied {
+                nis: c.r[0] * c.r[0] / s_var.max(1e-300),
+                ln_det: s_var.max(1e-300).ln(),
+            }
+        };
+        if let Some(nis) = o.nis() {
+            self.steer_window
+                .push_back(if step.flagged { 0.0 } else { nis });
+            while self.steer_window.len() > slip_cfg.nis_window.max(1) {
+                self.steer_window.pop_front();
+            }
+            let sum: f64 = self.steer_window.iter().sum();
+            found.steer =
+                self.steer_window.len() >= slip_cfg.nis_window && sum > slip_cfg.nis_window_gate;
+        }
+    }
+
+    /// Raw encoders with front wheels: the front/rear rim-speed CUSUM.
+    fn check_front_rear(&mut self, step: &WheelStep, found: &mut Findings) {
+        let WheelReading::Encoders {
             front_left: Some(fl),
             front_right: Some(fr),
             ..
-        } = reading
-        {
-            let f = self.filter.as_ref().expect("initialised");
-            let w = if self.cfg.sensors.gyro {
-                f.corrected_rate(&self.last_rate).z
-            } else {
-                measure::wheel_yaw_rates(&f.x, &geometry, &reading)[0]
-                    .map(|v| v.0)
-                    .unwrap_or(0.0)
-            };
-            // Base speed implied by the free-rolling front wheels (mean rim speed ≈ √(u² + (ωL)²)).
-            let k = 0.5 * (f.x.wheel_scale_left + f.x.wheel_scale_right);
-            let v_front = 0.5 * k * geometry.wheel_radius_m * (fl + fr);
-            let lat = w * geometry.wheelbase_m;
-            let u_front = (v_front * v_front - lat * lat).max(0.0).sqrt() * v_front.signum();
-            u_front_abs = u_front.abs();
-            // Near standstill the sums would gather evidence too slowly to place an alarm or an
-            // end in time: below the floor they restart (as at standstill).
-            if u.abs().max(u_front_abs) < slip_cfg.front_rear_min_speed_mps {
-                self.fr_cusum = FrontRearCusum::default();
-            } else if self.wheel.is_some() {
-                onset = self.fr_cusum.update(
-                    t,
-                    u.abs() * dt_w,
-                    u_front_abs * dt_w,
-                    wcfg.slip_noise_m,
-                    slip_cfg.front_rear_slip_ratio,
-                    slip_cfg.front_rear_cusum_h,
-                );
-                det_fr = onset.is_some();
-            }
+        } = step.reading
+        else {
+            return;
+        };
+        let (wcfg, slip_cfg) = (&self.cfg.wheel, &self.cfg.slip);
+        let geometry = &self.geometry;
+        let f = self.filter.as_ref().expect("initialised");
+        let w = if self.cfg.sensors.gyro {
+            f.corrected_rate(&self.last_rate).z
+        } else {
+            measure::wheel_yaw_rates(&f.x, geometry, &step.reading)[0]
+                .map(|v| v.0)
+                .unwrap_or(0.0)
+        };
+        // Base speed implied by the free-rolling front wheels (mean rim speed ≈ √(u² + (ωL)²)).
+        let k = 0.5 * (f.x.wheel_scale_left + f.x.wheel_scale_right);
+        let v_front = 0.5 * k * geometry.wheel_radius_m * (fl + fr);
+        let lat = w * geometry.wheelbase_m;
+        let u_front = (v_front * v_front - lat * lat).max(0.0).sqrt() * v_front.signum();
+        found.u_front_abs = u_front.abs();
+        // Near standstill the sums would gather evidence too slowly to place an alarm or an
+        // end in time: below the floor they restart (as at standstill).
+        let u = step.u;
+        if u.abs().max(found.u_front_abs) < slip_cfg.front_rear_min_speed_mps {
+            self.fr_cusum = FrontRearCusum::default();
+        } else if self.wheel.is_some() {
+            found.onset = self.fr_cusum.update(
+                step.t,
+                u.abs() * step.dt_w,
+                found.u_front_abs * step.dt_w,
+                wcfg.slip_noise_m,
+                slip_cfg.front_rear_slip_ratio,
+                slip_cfg.front_rear_cusum_h,
+            );
+            found.front_rear = found.onset.is_some();
         }
+    }
 
+    /// The slip detector's verdict on what the message's updates found, then the epoch's
+    /// bookkeeping: the gyro sums restart, the message becomes the last wheel epoch and is
+    /// counted.
+    fn close_wheel_step(&mut self, topic: &str, step: &WheelStep, found: &Findings) {
+        let slip_cfg = &self.cfg.slip;
         // Below `min_speed_mps` tick quantisation dominates the NIS-window detectors (a locked
         // drive axle reads zero: the free axle's speed counts too). The front/rear CUSUM has a
         // lower floor of its own: quantisation telescopes in its sums.
-        let moving = u.abs().max(u_front_abs) >= slip_cfg.min_speed_mps;
-        let (det_yaw, det_steer) = (det_yaw && moving, det_steer && moving);
+        let moving = step.u.abs().max(found.u_front_abs) >= slip_cfg.min_speed_mps;
+        let (det_yaw, det_steer) = (found.yaw && moving, found.steer && moving);
+        let (det_fr, det_nis) = (found.front_rear, found.nis);
         let detected = det_yaw || det_steer || det_fr || det_nis;
         if slip_cfg.enabled {
             self.slip
                 .count_detectors(det_yaw, det_steer, det_fr, det_nis);
             self.slip.observe(
-                t,
+                step.t,
                 detected,
-                if det_fr { onset } else { None },
+                if det_fr { found.onset } else { None },
                 self.fr_cusum.evidence_until_s(),
             );
-            if flagged || detected {
-                self.slip.count(any_inflated || flagged, any_rejected);
+            if step.flagged || detected {
+                self.slip
+                    .count(found.any_inflated || step.flagged, found.any_rejected);
             }
         }
         self.gyro_sum = Vector3::zeros();
         self.gyro_n = 0;
-        self.gyro_since = t;
+        self.gyro_since = step.t;
         self.wheel = Some(WheelEpoch {
-            t,
-            reading,
-            standstill,
+            t: step.t,
+            reading: step.reading,
+            standstill: step.standstill,
         });
-        if any_rejected {
+        if found.any_rejected {
             self.count(topic).rejected += 1;
         } else {
             self.count(topic).used += 1;
         }
-        wheel_only
     }
 
     fn is_standstill(&self, r: &WheelReading) -> bool {
@@ -342,5 +377,67 @@ impl EskfNode {
                     .all(|v| v.abs() < lim)
             }
         }
+    }
+}
+
+/// Every number in the reading is finite (a missing steering angle is).
+fn reading_is_finite(reading: &WheelReading) -> bool {
+    match *reading {
+        WheelReading::Twist { vx, wz } => vx.is_finite() && wz.is_finite(),
+        WheelReading::Encoders {
+            rear_left,
+            rear_right,
+            steer,
+            ..
+        } => {
+            rear_left.is_finite()
+                && rear_right.is_finite()
+                && steer.map(|s| s.is_finite()).unwrap_or(true)
+        }
+    }
+}
+
+/// The quantities of one wheel message that its updates share.
+struct WheelStep {
+    t: f64,
+    reading: WheelReading,
+    standstill: bool,
+    /// Time since the last wheel message (0.02 s when unknown or implausible), s.
+    dt_w: f64,
+    /// The slip detector had flagged slip before this message.
+    flagged: bool,
+    /// The noise inflation while slip is flagged (1 otherwise).
+    infl: f64,
+    gate: Gate,
+    /// The wheel speed at the prior state, m/s.
+    u: f64,
+    /// Speed and lateral process noise densities ([`EskfNode::speed_psd`]).
+    q_u: f64,
+    q_l: f64,
+}
+
+/// What one wheel message's updates found, for the slip detector and the input counts.
+#[derive(Default)]
+struct Findings {
+    /// The wheel-vs-gyro yaw-rate NIS window over its gate.
+    yaw: bool,
+    /// The steering-vs-gyro yaw-rate NIS window over its gate.
+    steer: bool,
+    /// The front/rear CUSUM alarmed (at `onset`).
+    front_rear: bool,
+    onset: Option<f64>,
+    /// A single NIS over its gate.
+    nis: bool,
+    any_rejected: bool,
+    any_inflated: bool,
+    /// The speed the front wheels imply, m/s (0 without them).
+    u_front_abs: f64,
+}
+
+impl Findings {
+    /// Notes an update's outcome (rejected or inflated).
+    fn outcome(&mut self, o: &Outcome) {
+        self.any_rejected |= matches!(o, Outcome::Rejected { .. });
+        self.any_inflated |= matches!(o, Outcome::Inflated { .. });
     }
 }
