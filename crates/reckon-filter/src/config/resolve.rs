@@ -192,32 +192,72 @@ fn threshold(key: &str, v: &Value) -> Result<f64, ConfigError> {
 }
 
 pub(super) fn resolve(params: &BTreeMap<String, Value>) -> Result<Loaded, ConfigError> {
+    let p = Params(params);
     let mut c = FilterConfig::default();
     let mut warnings = Vec::new();
-    let get = |k: &str| params.get(k);
-    macro_rules! f {
-        ($k:literal, $field:ident) => {
-            if let Some(v) = get($k) {
-                c.$field = as_finite($k, v)?;
-            }
-        };
+    resolve_timing_and_frames(&p, &mut c, &mut warnings)?;
+    resolve_model(&p, &mut c)?;
+    c.sensors = checked_sensors(sensor_keys(params, &mut warnings)?, &mut warnings);
+    warn_numbering_gaps(&c.sensors, &mut warnings);
+    c.control = if c.use_control {
+        Some(resolve_control(&p, &c.sensors, &mut warnings)?)
+    } else {
+        None
+    };
+    let ukf_keys = ["alpha", "kappa", "beta"]
+        .into_iter()
+        .filter(|k| params.contains_key(*k))
+        .map(String::from)
+        .collect();
+    Ok(Loaded {
+        config: c,
+        warnings,
+        ukf_keys,
+    })
+}
+
+/// The parameter map, with setters that convert a key's value into a field when the key is
+/// given (and return the value, for the checks that follow).
+struct Params<'a>(&'a BTreeMap<String, Value>);
+
+impl<'a> Params<'a> {
+    fn get(&self, k: &str) -> Option<&'a Value> {
+        self.0.get(k)
     }
-    macro_rules! b {
-        ($k:literal, $field:ident) => {
-            if let Some(v) = get($k) {
-                c.$field = as_bool($k, v)?;
-            }
-        };
+
+    fn finite(&self, k: &str, field: &mut f64) -> Result<Option<&'a Value>, ConfigError> {
+        self.set(k, field, as_finite)
     }
-    macro_rules! s {
-        ($k:literal, $field:ident) => {
-            if let Some(v) = get($k) {
-                c.$field = as_string($k, v)?;
-            }
-        };
+
+    fn bool(&self, k: &str, field: &mut bool) -> Result<Option<&'a Value>, ConfigError> {
+        self.set(k, field, as_bool)
     }
-    f!("frequency", frequency);
-    if let Some(v) = get("frequency")
+
+    fn string(&self, k: &str, field: &mut String) -> Result<Option<&'a Value>, ConfigError> {
+        self.set(k, field, as_string)
+    }
+
+    fn set<T>(
+        &self,
+        k: &str,
+        field: &mut T,
+        convert: fn(&str, &Value) -> Result<T, ConfigError>,
+    ) -> Result<Option<&'a Value>, ConfigError> {
+        let v = self.get(k);
+        if let Some(v) = v {
+            *field = convert(k, v)?;
+        }
+        Ok(v)
+    }
+}
+
+/// The node's rate and timing, frames, lagged-data and start-up keys.
+fn resolve_timing_and_frames(
+    p: &Params<'_>,
+    c: &mut FilterConfig,
+    warnings: &mut Vec<String>,
+) -> Result<(), ConfigError> {
+    if let Some(v) = p.finite("frequency", &mut c.frequency)?
         && !(c.frequency > 0.0 && c.frequency <= MAX_FREQUENCY_HZ)
     {
         return Err(bad(
@@ -228,27 +268,29 @@ pub(super) fn resolve(params: &BTreeMap<String, Value>) -> Result<Loaded, Config
         ));
     }
     c.sensor_timeout = 1.0 / c.frequency;
-    f!("sensor_timeout", sensor_timeout);
-    if let Some(v) = get("sensor_timeout")
+    if let Some(v) = p.finite("sensor_timeout", &mut c.sensor_timeout)?
         && c.sensor_timeout < 0.0
     {
         return Err(bad("sensor_timeout", v, "must be ≥ 0 s"));
     }
-    b!("two_d_mode", two_d_mode);
-    f!("transform_time_offset", transform_time_offset);
-    f!("transform_timeout", transform_timeout);
-    b!("print_diagnostics", print_diagnostics);
-    b!("debug", debug);
-    b!("permit_corrected_publication", permit_corrected_publication);
-    b!("publish_acceleration", publish_acceleration);
-    b!("publish_tf", publish_tf);
-    s!("map_frame", map_frame);
-    s!("odom_frame", odom_frame);
-    s!("base_link_frame", base_link_frame);
+    p.bool("two_d_mode", &mut c.two_d_mode)?;
+    p.finite("transform_time_offset", &mut c.transform_time_offset)?;
+    p.finite("transform_timeout", &mut c.transform_timeout)?;
+    p.bool("print_diagnostics", &mut c.print_diagnostics)?;
+    p.bool("debug", &mut c.debug)?;
+    p.bool(
+        "permit_corrected_publication",
+        &mut c.permit_corrected_publication,
+    )?;
+    p.bool("publish_acceleration", &mut c.publish_acceleration)?;
+    p.bool("publish_tf", &mut c.publish_tf)?;
+    p.string("map_frame", &mut c.map_frame)?;
+    p.string("odom_frame", &mut c.odom_frame)?;
+    p.string("base_link_frame", &mut c.base_link_frame)?;
     c.world_frame = c.odom_frame.clone();
-    s!("world_frame", world_frame);
+    p.string("world_frame", &mut c.world_frame)?;
     c.base_link_frame_output = c.base_link_frame.clone();
-    s!("base_link_frame_output", base_link_frame_output);
+    p.string("base_link_frame_output", &mut c.base_link_frame_output)?;
     if c.world_frame != c.odom_frame && c.world_frame != c.map_frame {
         return Err(bad(
             "world_frame",
@@ -259,9 +301,9 @@ pub(super) fn resolve(params: &BTreeMap<String, Value>) -> Result<Loaded, Config
             ),
         ));
     }
-    b!("predict_to_current_time", predict_to_current_time);
-    b!("smooth_lagged_data", smooth_lagged_data);
-    f!("history_length", history_length);
+    p.bool("predict_to_current_time", &mut c.predict_to_current_time)?;
+    p.bool("smooth_lagged_data", &mut c.smooth_lagged_data)?;
+    p.finite("history_length", &mut c.history_length)?;
     c.history_length = c.history_length.abs();
     if c.history_length > 0.0 && !c.smooth_lagged_data {
         warnings.push(
@@ -270,8 +312,8 @@ pub(super) fn resolve(params: &BTreeMap<String, Value>) -> Result<Loaded, Config
                 .into(),
         );
     }
-    b!("reset_on_time_jump", reset_on_time_jump);
-    b!("disabled_at_startup", disabled_at_startup);
+    p.bool("reset_on_time_jump", &mut c.reset_on_time_jump)?;
+    p.bool("disabled_at_startup", &mut c.disabled_at_startup)?;
     if c.disabled_at_startup {
         warnings.push(
             "disabled_at_startup: a replay has no 'enable' service call to wait for; the filter \
@@ -286,35 +328,44 @@ pub(super) fn resolve(params: &BTreeMap<String, Value>) -> Result<Loaded, Config
                 .into(),
         );
     }
-    b!(
+    Ok(())
+}
+
+/// The model's keys: process noise, the initial state and covariance, gravity, control
+/// switches and the UKF's sigma-point parameters.
+fn resolve_model(p: &Params<'_>, c: &mut FilterConfig) -> Result<(), ConfigError> {
+    p.bool(
         "dynamic_process_noise_covariance",
-        dynamic_process_noise_covariance
-    );
-    if let Some(v) = get("process_noise_covariance") {
+        &mut c.dynamic_process_noise_covariance,
+    )?;
+    if let Some(v) = p.get("process_noise_covariance") {
         let m = as_matrix("process_noise_covariance", v)?;
         check_covariance("process_noise_covariance", v, &m)?;
         c.process_noise_covariance = m;
     }
-    if let Some(v) = get("initial_estimate_covariance") {
+    if let Some(v) = p.get("initial_estimate_covariance") {
         let m = as_matrix("initial_estimate_covariance", v)?;
         check_covariance("initial_estimate_covariance", v, &m)?;
         c.initial_estimate_covariance = m;
     }
-    if let Some(v) = get("initial_state") {
+    if let Some(v) = p.get("initial_state") {
         let l = as_f64_list("initial_state", v)?;
         if l.len() != STATE_SIZE || l.iter().any(|x| !x.is_finite()) {
             return Err(bad("initial_state", v, "expected 15 finite values"));
         }
         c.initial_state = StateVector::from_column_slice(&l);
     }
-    f!("gravitational_acceleration", gravitational_acceleration);
-    b!("use_control", use_control);
-    b!("stamped_control", stamped_control);
-    s!("control_topic", control_topic);
-    f!("alpha", alpha);
-    f!("kappa", kappa);
-    f!("beta", beta);
-    if let Some(v) = get("alpha")
+    p.finite(
+        "gravitational_acceleration",
+        &mut c.gravitational_acceleration,
+    )?;
+    p.bool("use_control", &mut c.use_control)?;
+    p.bool("stamped_control", &mut c.stamped_control)?;
+    p.string("control_topic", &mut c.control_topic)?;
+    let alpha = p.finite("alpha", &mut c.alpha)?;
+    p.finite("kappa", &mut c.kappa)?;
+    p.finite("beta", &mut c.beta)?;
+    if let Some(v) = alpha
         && !(c.alpha > 0.0)
     {
         return Err(bad("alpha", v, "must be > 0"));
@@ -326,8 +377,15 @@ pub(super) fn resolve(params: &BTreeMap<String, Value>) -> Result<Loaded, Config
             "alpha²·(15 + kappa) must be > 0",
         ));
     }
+    Ok(())
+}
 
-    // --- sensors ---
+/// The sensors' keys (`odom0`, `odom0_config`, …) gathered per sensor, in rl's order of
+/// kinds (odom, twist, pose, imu) and then by index; a key no sensor knows is a warning.
+fn sensor_keys(
+    params: &BTreeMap<String, Value>,
+    warnings: &mut Vec<String>,
+) -> Result<BTreeMap<(u8, usize), SensorConfig>, ConfigError> {
     let mut sensors: BTreeMap<(u8, usize), SensorConfig> = BTreeMap::new();
     let kind_order = |k: SensorKind| match k {
         SensorKind::Odom => 0u8,
@@ -346,44 +404,66 @@ pub(super) fn resolve(params: &BTreeMap<String, Value>) -> Result<Loaded, Config
         let s = sensors
             .entry((kind_order(kind), index))
             .or_insert_with(|| SensorConfig::new(kind, index, "", [false; STATE_SIZE]));
-        let k = key.as_str();
-        use SensorKind::*;
-        match (kind, suffix) {
-            (_, "") => s.topic = as_string(k, v)?,
-            (_, "_config") => {
-                let m = as_mask(k, v, STATE_SIZE)?;
-                s.config.copy_from_slice(&m);
-            }
-            (_, "_differential") => s.differential = as_bool(k, v)?,
-            (_, "_relative") => s.relative = as_bool(k, v)?,
-            (_, "_nodelay") => s.nodelay = as_bool(k, v)?,
-            (_, "_queue_size") => {
-                let q = as_f64(k, v)?;
-                if !(q >= 0.0) || q.fract() != 0.0 {
-                    return Err(bad(k, v, "expected a non-negative integer"));
-                }
-                s.queue_size = q as usize;
-            }
-            (Odom | Pose, "_pose_use_child_frame") => s.pose_use_child_frame = as_bool(k, v)?,
-            (Odom | Imu, "_pose_rejection_threshold") => {
-                s.pose_rejection_threshold = threshold(k, v)?
-            }
-            (Odom | Imu, "_twist_rejection_threshold") => {
-                s.twist_rejection_threshold = threshold(k, v)?
-            }
-            (Pose, "_rejection_threshold") => s.pose_rejection_threshold = threshold(k, v)?,
-            (Twist, "_rejection_threshold") => s.twist_rejection_threshold = threshold(k, v)?,
-            (Imu, "_linear_acceleration_rejection_threshold") => {
-                s.linear_acceleration_rejection_threshold = threshold(k, v)?
-            }
-            (Imu, "_remove_gravitational_acceleration") => {
-                s.remove_gravitational_acceleration = as_bool(k, v)?
-            }
-            _ => warnings.push(format!("unknown parameter '{key}' (ignored)")),
+        if !sensor_key(s, key, suffix, v)? {
+            warnings.push(format!("unknown parameter '{key}' (ignored)"));
         }
     }
+    Ok(sensors)
+}
+
+/// Sets the field of sensor `s` that `key` (with the part after the sensor's name,
+/// `suffix`) names; false when this kind of sensor has no such key.
+fn sensor_key(
+    s: &mut SensorConfig,
+    key: &str,
+    suffix: &str,
+    v: &Value,
+) -> Result<bool, ConfigError> {
+    use SensorKind::*;
+    let k = key;
+    match (s.kind, suffix) {
+        (_, "") => s.topic = as_string(k, v)?,
+        (_, "_config") => {
+            let m = as_mask(k, v, STATE_SIZE)?;
+            s.config.copy_from_slice(&m);
+        }
+        (_, "_differential") => s.differential = as_bool(k, v)?,
+        (_, "_relative") => s.relative = as_bool(k, v)?,
+        (_, "_nodelay") => s.nodelay = as_bool(k, v)?,
+        (_, "_queue_size") => {
+            let q = as_f64(k, v)?;
+            if !(q >= 0.0) || q.fract() != 0.0 {
+                return Err(bad(k, v, "expected a non-negative integer"));
+            }
+            s.queue_size = q as usize;
+        }
+        (Odom | Pose, "_pose_use_child_frame") => s.pose_use_child_frame = as_bool(k, v)?,
+        (Odom | Imu, "_pose_rejection_threshold") => s.pose_rejection_threshold = threshold(k, v)?,
+        (Odom | Imu, "_twist_rejection_threshold") => {
+            s.twist_rejection_threshold = threshold(k, v)?
+        }
+        (Pose, "_rejection_threshold") => s.pose_rejection_threshold = threshold(k, v)?,
+        (Twist, "_rejection_threshold") => s.twist_rejection_threshold = threshold(k, v)?,
+        (Imu, "_linear_acceleration_rejection_threshold") => {
+            s.linear_acceleration_rejection_threshold = threshold(k, v)?
+        }
+        (Imu, "_remove_gravitational_acceleration") => {
+            s.remove_gravitational_acceleration = as_bool(k, v)?
+        }
+        _ => return Ok(false),
+    }
+    Ok(true)
+}
+
+/// The sensors that take part, in order: without a topic a sensor is left out, differential
+/// wins over relative, and the states a sensor kind cannot measure are cleared from its
+/// `_config` (each with a warning).
+fn checked_sensors(
+    sensors: BTreeMap<(u8, usize), SensorConfig>,
+    warnings: &mut Vec<String>,
+) -> Vec<SensorConfig> {
     let mut list: Vec<SensorConfig> = Vec::new();
-    for ((_, _), mut s) in sensors {
+    for (_, mut s) in sensors {
         let name = s.name();
         if s.topic.is_empty() {
             warnings.push(format!(
@@ -397,46 +477,28 @@ pub(super) fn resolve(params: &BTreeMap<String, Value>) -> Result<Loaded, Config
             ));
             s.relative = false;
         }
-        let clear = |s: &mut SensorConfig,
-                     range: std::ops::RangeInclusive<usize>,
-                     what: &str,
-                     warnings: &mut Vec<String>| {
-            let set: Vec<&str> = range
-                .clone()
-                .filter(|&i| s.config[i])
-                .map(|i| NAMES[i])
-                .collect();
-            if !set.is_empty() {
-                warnings.push(format!(
-                    "{}_config: {} cannot be measured by this sensor ({what}); ignored",
-                    s.name(),
-                    set.join(", ")
-                ));
-                for i in range {
-                    s.config[i] = false;
-                }
-            }
-        };
         match s.kind {
-            SensorKind::Odom | SensorKind::Twist => clear(
+            SensorKind::Odom | SensorKind::Twist => clear_unmeasurable(
                 &mut s,
                 AX..=AZ,
                 "rl would fuse hidden zero accelerations",
-                &mut warnings,
+                warnings,
             ),
-            SensorKind::Pose => clear(&mut s, VX..=AZ, "a pose carries no velocity", &mut warnings),
+            SensorKind::Pose => {
+                clear_unmeasurable(&mut s, VX..=AZ, "a pose carries no velocity", warnings)
+            }
             SensorKind::Imu => {
-                clear(&mut s, X..=Z, "an IMU measures no position", &mut warnings);
-                clear(
+                clear_unmeasurable(&mut s, X..=Z, "an IMU measures no position", warnings);
+                clear_unmeasurable(
                     &mut s,
                     VX..=VZ,
                     "an IMU measures no linear velocity",
-                    &mut warnings,
+                    warnings,
                 );
             }
         }
         if s.kind == SensorKind::Twist {
-            clear(&mut s, X..=YAW, "a twist carries no pose", &mut warnings);
+            clear_unmeasurable(&mut s, X..=YAW, "a twist carries no pose", warnings);
         }
         if !s.config.iter().any(|&b| b) {
             warnings.push(format!(
@@ -445,7 +507,36 @@ pub(super) fn resolve(params: &BTreeMap<String, Value>) -> Result<Loaded, Config
         }
         list.push(s);
     }
-    // rl stops at the first gap in the numbering; reckon keeps them but says so
+    list
+}
+
+/// Clears the states in `range` from `s`'s `_config`, with a warning naming those that were
+/// set and why the sensor cannot measure them.
+fn clear_unmeasurable(
+    s: &mut SensorConfig,
+    range: std::ops::RangeInclusive<usize>,
+    what: &str,
+    warnings: &mut Vec<String>,
+) {
+    let set: Vec<&str> = range
+        .clone()
+        .filter(|&i| s.config[i])
+        .map(|i| NAMES[i])
+        .collect();
+    if !set.is_empty() {
+        warnings.push(format!(
+            "{}_config: {} cannot be measured by this sensor ({what}); ignored",
+            s.name(),
+            set.join(", ")
+        ));
+        for i in range {
+            s.config[i] = false;
+        }
+    }
+}
+
+/// rl stops at the first gap in a kind's numbering; reckon keeps the later sensors but says so.
+fn warn_numbering_gaps(list: &[SensorConfig], warnings: &mut Vec<String>) {
     for kind in [
         SensorKind::Odom,
         SensorKind::Twist,
@@ -469,86 +560,67 @@ pub(super) fn resolve(params: &BTreeMap<String, Value>) -> Result<Loaded, Config
             }
         }
     }
-    c.sensors = list;
+}
 
-    // --- control ---
-    c.control = None;
-    if c.use_control {
-        let key = "control_config";
-        let v = get(key).ok_or_else(|| {
-            bad(
-                key,
-                &Value::Null(()),
-                "required when use_control is true (6 booleans)",
-            )
-        })?;
-        let m = as_mask(key, v, 6)?;
-        let mut axes = [false; 6];
-        axes.copy_from_slice(&m);
-        if !axes.iter().any(|&b| b) {
-            return Err(bad(
-                key,
-                v,
-                "at least one axis must be true when use_control is true",
-            ));
-        }
-        let acceleration_limits = match get("acceleration_limits") {
-            Some(v) => as_6("acceleration_limits", v)?,
-            None => [1.0; 6],
-        };
-        let deceleration_limits = match get("deceleration_limits") {
-            Some(v) => as_6("deceleration_limits", v)?,
-            None => acceleration_limits,
-        };
-        let acceleration_gains = match get("acceleration_gains") {
-            Some(v) => as_6("acceleration_gains", v)?,
-            None => {
-                return Err(bad(
-                    "acceleration_gains",
-                    &Value::Null(()),
-                    "required when use_control is true (robot_localization has no default)",
+/// The control keys (`use_control` is true): the axes (an IMU that fuses an acceleration
+/// switches its linear axis off), the limits and gains, the timeout.
+fn resolve_control(
+    p: &Params<'_>,
+    sensors: &[SensorConfig],
+    warnings: &mut Vec<String>,
+) -> Result<ControlParams, ConfigError> {
+    let key = "control_config";
+    let v = p.get(key).ok_or_else(|| {
+        bad(
+            key,
+            &Value::Null(()),
+            "required when use_control is true (6 booleans)",
+        )
+    })?;
+    let m = as_mask(key, v, 6)?;
+    let mut axes = [false; 6];
+    axes.copy_from_slice(&m);
+    if !axes.iter().any(|&b| b) {
+        return Err(bad(
+            key,
+            v,
+            "at least one axis must be true when use_control is true",
+        ));
+    }
+    let six = |k: &str| p.get(k).map(|v| as_6(k, v)).transpose();
+    let acceleration_limits = six("acceleration_limits")?.unwrap_or([1.0; 6]);
+    let deceleration_limits = six("deceleration_limits")?.unwrap_or(acceleration_limits);
+    let acceleration_gains = six("acceleration_gains")?.ok_or_else(|| {
+        bad(
+            "acceleration_gains",
+            &Value::Null(()),
+            "required when use_control is true (robot_localization has no default)",
+        )
+    })?;
+    let deceleration_gains = six("deceleration_gains")?.unwrap_or(acceleration_gains);
+    let timeout = match p.get("control_timeout") {
+        Some(v) => as_finite("control_timeout", v)?,
+        None => 0.0,
+    };
+    for s in sensors.iter().filter(|s| s.kind == SensorKind::Imu) {
+        for i in 0..3 {
+            if s.config[AX + i] && axes[i] {
+                axes[i] = false;
+                warnings.push(format!(
+                    "control_config: {} control switched off because {} fuses {}",
+                    NAMES[VX + i],
+                    s.name(),
+                    NAMES[AX + i]
                 ));
             }
-        };
-        let deceleration_gains = match get("deceleration_gains") {
-            Some(v) => as_6("deceleration_gains", v)?,
-            None => acceleration_gains,
-        };
-        let timeout = match get("control_timeout") {
-            Some(v) => as_finite("control_timeout", v)?,
-            None => 0.0,
-        };
-        // an IMU fusing an acceleration switches the matching linear control axis off
-        for s in c.sensors.iter().filter(|s| s.kind == SensorKind::Imu) {
-            for i in 0..3 {
-                if s.config[AX + i] && axes[i] {
-                    axes[i] = false;
-                    warnings.push(format!(
-                        "control_config: {} control switched off because {} fuses {}",
-                        NAMES[VX + i],
-                        s.name(),
-                        NAMES[AX + i]
-                    ));
-                }
-            }
         }
-        c.control = Some(ControlParams {
-            axes,
-            acceleration_limits,
-            deceleration_limits,
-            acceleration_gains,
-            deceleration_gains,
-            timeout,
-        });
     }
-    let ukf_keys = ["alpha", "kappa", "beta"]
-        .into_iter()
-        .filter(|k| params.contains_key(*k))
-        .map(String::from)
-        .collect();
-    Ok(Loaded {
-        config: c,
-        warnings,
-        ukf_keys,
+    Ok(ControlParams {
+        axes,
+        acceleration_limits,
+        deceleration_limits,
+        acceleration_gains,
+        deceleration_gains,
+        timeout,
     })
 }
