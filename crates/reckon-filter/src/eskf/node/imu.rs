@@ -1,6 +1,6 @@
 //! IMU messages: mount rotation, rest calibration, propagation, gravity and yaw-rate updates.
 
-use nalgebra::{Vector2, Vector3};
+use nalgebra::{UnitQuaternion, Vector2, Vector3};
 use reckon_core::msg::Imu;
 use reckon_core::rotation::{normalize_quat, rpy_from_quat};
 
@@ -73,6 +73,41 @@ impl EskfNode {
         // The start-up rest calibration keeps the wheels' view (a false veto would end it).
         self.rest_step(t, &rate, wheels_at_rest);
         let standstill = wheels_at_rest && !self.accel_says_moving(&accel);
+        self.propagate_on_imu(dt, &rate, &accel, standstill);
+        self.t_prop = self.t_prop.max(t);
+        self.last_rate = rate;
+        self.last_accel = accel;
+        self.gyro_sum += rate;
+        self.gyro_n += 1;
+        // Standstill never moves the position: the zero-rate update corrects the calibration
+        // states only, the zero-velocity update everything but the position
+        // ([`crate::eskf::consider`]).
+        if !standstill {
+            self.zero_rate.n = 0;
+            self.zero_velocity_at = None;
+        }
+        if standstill && s.gyro {
+            self.update_at_rest(t, &rate);
+        }
+        let rejected = self.update_roll_pitch(t, m, &q_bi, standstill);
+        if rejected {
+            self.count(topic).rejected += 1;
+        } else {
+            self.count(topic).used += 1;
+        }
+        true
+    }
+
+    /// Propagates the filter over `dt` with the IMU's rate and specific force (base frame):
+    /// planar from the gyro's yaw rate and the wheels' speed (the front axle's while the rear
+    /// slips), or inertial; at a standstill the heading (planar) or position (inertial) holds.
+    fn propagate_on_imu(
+        &mut self,
+        dt: f64,
+        rate: &Vector3<f64>,
+        accel: &Vector3<f64>,
+        standstill: bool,
+    ) {
         let geometry = self.geometry;
         let mode = self.mode;
         let wheel = self.wheel;
@@ -81,7 +116,7 @@ impl EskfNode {
             let u = wheel
                 .map(|w| measure::wheel_speed(&f.x, &geometry, &w.reading).0)
                 .unwrap_or(0.0);
-            self.speed_psd(u, f.corrected_rate(&rate).z)
+            self.speed_psd(u, f.corrected_rate(rate).z)
         };
         let gyro_psd = self.gyro_psd;
         let front_axle_in_slip = self.slip.is_flagged() && self.cfg.slip.front_axle_speed;
@@ -122,66 +157,72 @@ impl EskfNode {
                 };
                 f.propagate_planar(&input, dt);
             }
-            Propagation::Inertial if standstill => f.propagate_inertial_at_rest(&rate, &accel, dt),
-            Propagation::Inertial => f.propagate_inertial(&rate, &accel, dt),
+            Propagation::Inertial if standstill => f.propagate_inertial_at_rest(rate, accel, dt),
+            Propagation::Inertial => f.propagate_inertial(rate, accel, dt),
         }
-        self.t_prop = self.t_prop.max(t);
-        self.last_rate = rate;
-        self.last_accel = accel;
-        self.gyro_sum += rate;
-        self.gyro_n += 1;
-        let per_sample_var = gyro_psd / self.imu_dt.max(1e-4);
-        let mut rejected = false;
-        // Standstill never moves the position: the zero-rate update corrects the calibration
-        // states only, the zero-velocity update everything but the position
-        // ([`crate::eskf::consider`]).
-        if !standstill {
-            self.zero_rate.n = 0;
-            self.zero_velocity_at = None;
-        }
-        if standstill && s.gyro {
-            if let Some((mean, n)) = self.zero_rate_due(t, &rate, cfg.imu.zero_rate_interval_s) {
-                let f = self.filter.as_mut().expect("initialised");
-                let cal = consider::calibration_only();
-                let var = per_sample_var / f64::from(n);
-                let o = match mode {
-                    Propagation::Planar => {
-                        let c = measure::zero_yaw_rate(&f.x, mean.z, var);
-                        correct_partial(f, &c, Gate::OPEN, &cal)
-                    }
-                    Propagation::Inertial => {
-                        let c = measure::zero_rate(&f.x, &mean, var);
-                        correct_partial(f, &c, Gate::OPEN, &cal)
-                    }
-                };
-                self.record_nis(
-                    "zero_rate",
-                    if mode == Propagation::Planar { 1 } else { 3 },
-                    &o,
-                );
-            }
+    }
+
+    /// At a standstill with a gyro: the zero-rate update (calibration states only) and, in
+    /// inertial mode, the zero-velocity update (everything but the position), each when due.
+    fn update_at_rest(&mut self, t: f64, rate: &Vector3<f64>) {
+        let cfg = std::sync::Arc::clone(&self.cfg);
+        let mode = self.mode;
+        let per_sample_var = self.gyro_psd / self.imu_dt.max(1e-4);
+        if let Some((mean, n)) = self.zero_rate_due(t, rate, cfg.imu.zero_rate_interval_s) {
             let f = self.filter.as_mut().expect("initialised");
-            let interval = cfg.imu.zero_velocity_interval_s;
-            let due = self
-                .zero_velocity_at
-                .is_none_or(|at| t - at >= interval - 0.5 * self.imu_dt);
-            if mode == Propagation::Inertial && due {
-                // the samples this update stands for (1 at the first of a standstill)
-                let n = self
-                    .zero_velocity_at
-                    .map(|at| ((t - at) / self.imu_dt).round().max(1.0))
-                    .unwrap_or(1.0);
-                self.zero_velocity_at = Some(t);
-                let c = measure::zero_velocity(&f.x, 1e-6 / n);
-                let o = correct_partial(f, &c, Gate::OPEN, &consider::all_but_position());
-                self.record_nis("zero_velocity", 3, &o);
-            }
+            let cal = consider::calibration_only();
+            let var = per_sample_var / f64::from(n);
+            let o = match mode {
+                Propagation::Planar => {
+                    let c = measure::zero_yaw_rate(&f.x, mean.z, var);
+                    correct_partial(f, &c, Gate::OPEN, &cal)
+                }
+                Propagation::Inertial => {
+                    let c = measure::zero_rate(&f.x, &mean, var);
+                    correct_partial(f, &c, Gate::OPEN, &cal)
+                }
+            };
+            self.record_nis(
+                "zero_rate",
+                if mode == Propagation::Planar { 1 } else { 3 },
+                &o,
+            );
         }
+        let f = self.filter.as_mut().expect("initialised");
+        let interval = cfg.imu.zero_velocity_interval_s;
+        let due = self
+            .zero_velocity_at
+            .is_none_or(|at| t - at >= interval - 0.5 * self.imu_dt);
+        if mode == Propagation::Inertial && due {
+            // the samples this update stands for (1 at the first of a standstill)
+            let n = self
+                .zero_velocity_at
+                .map(|at| ((t - at) / self.imu_dt).round().max(1.0))
+                .unwrap_or(1.0);
+            self.zero_velocity_at = Some(t);
+            let c = measure::zero_velocity(&f.x, 1e-6 / n);
+            let o = correct_partial(f, &c, Gate::OPEN, &consider::all_but_position());
+            self.record_nis("zero_velocity", 3, &o);
+        }
+    }
+
+    /// The IMU's roll and pitch (inertial mode, when its orientation is given and due);
+    /// true when the update was rejected.
+    fn update_roll_pitch(
+        &mut self,
+        t: f64,
+        m: &Imu,
+        q_bi: &UnitQuaternion<f64>,
+        standstill: bool,
+    ) -> bool {
+        let cfg = std::sync::Arc::clone(&self.cfg);
+        let mode = self.mode;
+        let mut rejected = false;
         let f = self.filter.as_mut().expect("initialised");
         let interval = cfg.imu.orientation_interval_s;
         let since = self.orientation_at.map(|at| t - at);
         if mode == Propagation::Inertial
-            && s.orientation
+            && cfg.sensors.orientation
             && m.orientation_covariance[(0, 0)] >= 0.0
             && since.is_none_or(|d| d >= interval - 1e-9)
             && let Some(q_wi) = normalize_quat(&m.orientation)
@@ -221,11 +262,6 @@ impl EskfNode {
             rejected |= matches!(o, Outcome::Rejected { .. });
             self.record_nis("roll_pitch", 2, &o);
         }
-        if rejected {
-            self.count(topic).rejected += 1;
-        } else {
-            self.count(topic).used += 1;
-        }
-        true
+        rejected
     }
 }
