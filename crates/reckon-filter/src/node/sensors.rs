@@ -6,7 +6,7 @@ use super::{Node, PartKind, unit_or_identity};
 use crate::config::{SensorConfig, SensorKind};
 use crate::prepare::*;
 use crate::state::*;
-use nalgebra::{Isometry3, Matrix3, Matrix6, Translation3, Vector3};
+use nalgebra::{Isometry3, Matrix3, Matrix6, Translation3, UnitQuaternion, Vector3};
 use reckon_core::msg::{Message, Record};
 use reckon_core::time::ns_to_s;
 
@@ -244,6 +244,83 @@ impl Node {
     ) {
         let topic = rec.topic.as_str();
         let stamp = rec.stamp_ns();
+        let Some(parts) = self.imu_parts(si, sensor, topic, m) else {
+            return;
+        };
+        let ImuParts {
+            orient_on,
+            rate_on,
+            acc_on,
+            q_imu,
+        } = parts;
+        let ok = (!orient_on || self.check_stamp(si, PartKind::Pose, stamp))
+            && (!rate_on || self.check_stamp(si, PartKind::Twist, stamp))
+            && (!acc_on || self.check_stamp(si, PartKind::Accel, stamp));
+        if !ok {
+            self.stamp_went_back(rec);
+            return;
+        }
+        let Some(base_from_imu) = self.lookup_base_from(&m.header.frame_id) else {
+            let why = format!(
+                "no transform {} ← {}",
+                self.config.base_link_frame, m.header.frame_id
+            );
+            self.skip(topic, &why);
+            return;
+        };
+        let id = self.new_message(topic);
+        if orient_on && let Some(q) = q_imu {
+            self.enqueue_imu_orientation(si, id, stamp, &q, &base_from_imu, m);
+        }
+        let cfg = &sensor.config;
+        if rate_on {
+            let meas = imu_angular_measurement(
+                &m.angular_velocity,
+                &m.angular_velocity_covariance,
+                cfg,
+                &base_from_imu,
+                sensor.twist_rejection_threshold,
+            );
+            self.enqueue(id, stamp, meas);
+        }
+        if acc_on {
+            let g_s = if sensor.remove_gravitational_acceleration {
+                let world_from_base = crate::model::rotation(self.filter.state());
+                gravity_in_sensor(
+                    q_imu.as_ref(),
+                    sensor.relative,
+                    &base_from_imu,
+                    &world_from_base,
+                    self.config.gravitational_acceleration,
+                )
+            } else {
+                Vector3::zeros()
+            };
+            let meas = imu_acceleration_measurement(
+                &m.linear_acceleration,
+                &m.linear_acceleration_covariance,
+                cfg,
+                &base_from_imu,
+                &g_s,
+                &self.state_omega(),
+                &self.angular_accel,
+                sensor.linear_acceleration_rejection_threshold,
+            );
+            self.enqueue(id, stamp, meas);
+        }
+        self.close_if_empty(id, "nothing to fuse");
+    }
+
+    /// Which of an IMU message's parts are fused (configured, with a covariance, finite and
+    /// with a valid covariance) and its orientation when one is needed; `None` (the message
+    /// skipped, with the reason) when a used part is bad or no part is left.
+    fn imu_parts(
+        &mut self,
+        si: usize,
+        sensor: &SensorConfig,
+        topic: &str,
+        m: &reckon_core::msg::Imu,
+    ) -> Option<ImuParts> {
         let cfg = &sensor.config;
         let has = |c: &Matrix3<f64>| (c[(0, 0)] + 1.0).abs() > 1e-9;
         let orient_on = cfg[ROLL..=YAW].iter().any(|&b| b) && has(&m.orientation_covariance);
@@ -258,7 +335,7 @@ impl Node {
             let parts = [q.w, q.i, q.j, q.k];
             if !parts.iter().all(|v| v.is_finite()) {
                 self.skip(topic, "non-finite orientation");
-                return;
+                return None;
             }
             q_imu = Some(unit_or_identity(q));
         }
@@ -300,126 +377,104 @@ impl Node {
             }
             if !vals.iter().all(|v| v.is_finite()) {
                 self.skip(topic, &format!("non-finite {what}"));
-                return;
+                return None;
             }
             let memo = &mut self.sensor_state[si].imu_cov[part];
             if let Err(why) = memo.check(cov, &cfg[off..off + 3]) {
                 self.skip(topic, &format!("{what} covariance: {why}"));
-                return;
+                return None;
             }
         }
         if !(orient_on || rate_on || acc_on) {
             self.skip(topic, "no fusable field (covariance −1 or not configured)");
-            return;
+            return None;
         }
-        let ok = (!orient_on || self.check_stamp(si, PartKind::Pose, stamp))
-            && (!rate_on || self.check_stamp(si, PartKind::Twist, stamp))
-            && (!acc_on || self.check_stamp(si, PartKind::Accel, stamp));
-        if !ok {
-            self.stamp_went_back(rec);
-            return;
-        }
-        let Some(base_from_imu) = self.lookup_base_from(&m.header.frame_id) else {
-            let why = format!(
-                "no transform {} ← {}",
-                self.config.base_link_frame, m.header.frame_id
-            );
-            self.skip(topic, &why);
-            return;
-        };
-        let id = self.new_message(topic);
-        if orient_on && let Some(q) = q_imu {
-            let q_used = if sensor.relative {
-                let origin = self.sensor_state[si]
-                    .relative_origin
-                    .get_or_insert(Isometry3::from_parts(Translation3::identity(), q))
-                    .rotation;
-                origin.inverse() * q
-            } else {
-                q
-            };
-            let cached = self.sensor_state[si]
-                .mount
-                .filter(|m| m.rotation == base_from_imu.rotation);
-            let mount = cached.unwrap_or_else(|| MountRpy::of(&base_from_imu));
-            self.sensor_state[si].mount = Some(mount);
-            let (rpy, rz) = imu_orientation_rpy_with(&q_used, &mount);
-            if sensor.differential {
-                let pose = Isometry3::from_parts(
-                    Translation3::identity(),
-                    reckon_core::rotation::quat_from_rpy(rpy[0], rpy[1], rpy[2]),
-                );
-                let mut c6 = Matrix6::zeros();
-                c6.fixed_view_mut::<3, 3>(3, 3)
-                    .copy_from(&(rz * m.orientation_covariance * rz.transpose()));
-                let prev = self.sensor_state[si].previous.replace((pose, c6, stamp));
-                if let Some((p0, c0, t0)) = prev {
-                    let dt = ns_to_s(stamp - t0);
-                    if dt > 0.0 {
-                        let (v, w, c) = differential_twist(&p0, &pose, &c0, &c6, dt);
-                        let mut mask = pose_mask_to_twist(&[
-                            false, false, false, cfg[ROLL], cfg[PITCH], cfg[YAW], false, false,
-                            false, false, false, false, false, false, false,
-                        ]);
-                        mask[VX] = false;
-                        let meas = twist_measurement(
-                            &v,
-                            &w,
-                            &c,
-                            &mask,
-                            &Isometry3::identity(),
-                            &self.state_omega(),
-                            sensor.pose_rejection_threshold,
-                        );
-                        self.enqueue(id, stamp, meas);
-                    }
-                }
-            } else {
-                let meas = imu_orientation_measurement(
-                    &rpy,
-                    &rz,
-                    &m.orientation_covariance,
-                    cfg,
-                    sensor.pose_rejection_threshold,
-                );
-                self.enqueue(id, stamp, meas);
-            }
-        }
-        if rate_on {
-            let meas = imu_angular_measurement(
-                &m.angular_velocity,
-                &m.angular_velocity_covariance,
-                cfg,
-                &base_from_imu,
-                sensor.twist_rejection_threshold,
-            );
-            self.enqueue(id, stamp, meas);
-        }
-        if acc_on {
-            let g_s = if sensor.remove_gravitational_acceleration {
-                let world_from_base = crate::model::rotation(self.filter.state());
-                gravity_in_sensor(
-                    q_imu.as_ref(),
-                    sensor.relative,
-                    &base_from_imu,
-                    &world_from_base,
-                    self.config.gravitational_acceleration,
-                )
-            } else {
-                Vector3::zeros()
-            };
-            let meas = imu_acceleration_measurement(
-                &m.linear_acceleration,
-                &m.linear_acceleration_covariance,
-                cfg,
-                &base_from_imu,
-                &g_s,
-                &self.state_omega(),
-                &self.angular_accel,
-                sensor.linear_acceleration_rejection_threshold,
-            );
-            self.enqueue(id, stamp, meas);
-        }
-        self.close_if_empty(id, "nothing to fuse");
+        Some(ImuParts {
+            orient_on,
+            rate_on,
+            acc_on,
+            q_imu,
+        })
     }
+
+    /// Queues the IMU's orientation `q` (in base_link through the mount; relative to the first
+    /// when the sensor is relative), or with `differential` the twist between it and the
+    /// previous one.
+    fn enqueue_imu_orientation(
+        &mut self,
+        si: usize,
+        id: u64,
+        stamp: i64,
+        q: &UnitQuaternion<f64>,
+        base_from_imu: &Isometry3<f64>,
+        m: &reckon_core::msg::Imu,
+    ) {
+        let sensors = std::sync::Arc::clone(&self.sensors);
+        let sensor = &sensors[si];
+        let cfg = &sensor.config;
+        let q = *q;
+        let q_used = if sensor.relative {
+            let origin = self.sensor_state[si]
+                .relative_origin
+                .get_or_insert(Isometry3::from_parts(Translation3::identity(), q))
+                .rotation;
+            origin.inverse() * q
+        } else {
+            q
+        };
+        let cached = self.sensor_state[si]
+            .mount
+            .filter(|m| m.rotation == base_from_imu.rotation);
+        let mount = cached.unwrap_or_else(|| MountRpy::of(base_from_imu));
+        self.sensor_state[si].mount = Some(mount);
+        let (rpy, rz) = imu_orientation_rpy_with(&q_used, &mount);
+        if sensor.differential {
+            let pose = Isometry3::from_parts(
+                Translation3::identity(),
+                reckon_core::rotation::quat_from_rpy(rpy[0], rpy[1], rpy[2]),
+            );
+            let mut c6 = Matrix6::zeros();
+            c6.fixed_view_mut::<3, 3>(3, 3)
+                .copy_from(&(rz * m.orientation_covariance * rz.transpose()));
+            let prev = self.sensor_state[si].previous.replace((pose, c6, stamp));
+            if let Some((p0, c0, t0)) = prev {
+                let dt = ns_to_s(stamp - t0);
+                if dt > 0.0 {
+                    let (v, w, c) = differential_twist(&p0, &pose, &c0, &c6, dt);
+                    let mut mask = pose_mask_to_twist(&[
+                        false, false, false, cfg[ROLL], cfg[PITCH], cfg[YAW], false, false, false,
+                        false, false, false, false, false, false,
+                    ]);
+                    mask[VX] = false;
+                    let meas = twist_measurement(
+                        &v,
+                        &w,
+                        &c,
+                        &mask,
+                        &Isometry3::identity(),
+                        &self.state_omega(),
+                        sensor.pose_rejection_threshold,
+                    );
+                    self.enqueue(id, stamp, meas);
+                }
+            }
+        } else {
+            let meas = imu_orientation_measurement(
+                &rpy,
+                &rz,
+                &m.orientation_covariance,
+                cfg,
+                sensor.pose_rejection_threshold,
+            );
+            self.enqueue(id, stamp, meas);
+        }
+    }
+}
+
+/// The parts of an IMU message that are fused, and its orientation (unit) when one is used.
+struct ImuParts {
+    orient_on: bool,
+    rate_on: bool,
+    acc_on: bool,
+    q_imu: Option<UnitQuaternion<f64>>,
 }
