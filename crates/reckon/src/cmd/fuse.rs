@@ -480,17 +480,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.setup.filter
         );
     }
-    let (mut config, mut warnings) = match (&args.setup.config, &args.setup.sensors) {
-        (Some(path), _) => {
-            let (c, w) = load_config(path, args.setup.node.as_deref(), kind)?;
-            for w in &w {
-                eprintln!("reckon fuse: warning: {}: {w}", path.display());
-            }
-            (c, w)
-        }
-        (None, Some(set)) => (reckon_filter::preset_for(*set), Vec::new()),
-        (None, None) => bail!("give --config FILE or --sensors SET"),
-    };
+    let (mut config, mut warnings) = filter_config(&args, kind)?;
     let tfs = args
         .setup
         .tf
@@ -543,6 +533,51 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         outputs.keep(o.finish()?);
     }
     let node = &res.node;
+    warn_after_replay(node, &feed);
+    let Some(last) = node.latest() else {
+        let topics: Vec<String> = config
+            .sensors
+            .iter()
+            .map(|s| format!("{} ({})", s.topic, s.name()))
+            .collect();
+        bail!(
+            "{}: the filter never produced an estimate: none of the configured inputs [{}] gave \
+             a usable message",
+            args.input.display(),
+            topics.join(", ")
+        );
+    };
+    let mut summary = summary_json(&res, last, &config, kind, &warnings, &feed);
+    if let Some(m) = truth.into_inner().metrics()? {
+        summary["metrics"] = m;
+    }
+    // the last step that can fail is done: the outputs appear together
+    outputs.commit()?;
+    if args.json {
+        crate::stdout::println(&serde_json::to_string(&summary)?)?;
+    } else {
+        print_result(kind, &args.input, &res, last);
+    }
+    Ok(())
+}
+
+/// The rl configuration: the file's (its warnings printed) or the sensor set's preset.
+fn filter_config(args: &Args, kind: FilterKind) -> anyhow::Result<(FilterConfig, Vec<String>)> {
+    match (&args.setup.config, &args.setup.sensors) {
+        (Some(path), _) => {
+            let (c, w) = load_config(path, args.setup.node.as_deref(), kind)?;
+            for w in &w {
+                eprintln!("reckon fuse: warning: {}: {w}", path.display());
+            }
+            Ok((c, w))
+        }
+        (None, Some(set)) => Ok((reckon_filter::preset_for(*set), Vec::new())),
+        (None, None) => bail!("give --config FILE or --sensors SET"),
+    }
+}
+
+/// The node's and the GNSS feed's warnings, and each input topic's skipped messages.
+fn warn_after_replay(node: &Node, feed: &crate::gnss_feed::GnssFeed) {
     for w in node.warnings() {
         eprintln!("reckon fuse: warning: {w}");
     }
@@ -562,19 +597,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
              the missing --tf",
         );
     }
-    let Some(last) = node.latest() else {
-        let topics: Vec<String> = config
-            .sensors
-            .iter()
-            .map(|s| format!("{} ({})", s.topic, s.name()))
-            .collect();
-        bail!(
-            "{}: the filter never produced an estimate: none of the configured inputs [{}] gave \
-             a usable message",
-            args.input.display(),
-            topics.join(", ")
-        );
-    };
+}
+
+/// `fuse --json`'s summary of the run (without the metrics): the final state, per-input
+/// counts, the filter's step counts and warnings, GNSS, resets and reverts.
+fn summary_json(
+    res: &FuseResult,
+    last: &Estimate,
+    config: &FilterConfig,
+    kind: FilterKind,
+    warnings: &[String],
+    feed: &crate::gnss_feed::GnssFeed,
+) -> serde_json::Value {
+    let node = &res.node;
     let s = &last.state;
     let mut inputs = serde_json::Map::new();
     for sensor in &config.sensors {
@@ -619,33 +654,29 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         // how often a lagged measurement sent the filter back to a saved state
         summary["reverts"] = serde_json::json!(node.reverts());
     }
-    if let Some(m) = truth.into_inner().metrics()? {
-        summary["metrics"] = m;
-    }
-    // the last step that can fail is done: the outputs appear together
-    outputs.commit()?;
-    if args.json {
-        crate::stdout::println(&serde_json::to_string(&summary)?)?;
-    } else {
+    summary
+}
+
+/// The text summary of a run on stderr: the final pose and each input's counts.
+fn print_result(kind: FilterKind, input: &Path, res: &FuseResult, last: &Estimate) {
+    let s = &last.state;
+    eprintln!(
+        "{} over {}: {} estimates; final t = {:.3} s: x = {:.4}, y = {:.4}, z = {:.4} m, yaw = {:.4} rad",
+        kind.name(),
+        input.display(),
+        res.estimates,
+        reckon_core::time::ns_to_s(last.stamp_ns),
+        s[0],
+        s[1],
+        s[2],
+        s[5]
+    );
+    for (t, c) in res.node.inputs() {
         eprintln!(
-            "{} over {}: {} estimates; final t = {:.3} s: x = {:.4}, y = {:.4}, z = {:.4} m, yaw = {:.4} rad",
-            kind.name(),
-            args.input.display(),
-            res.estimates,
-            reckon_core::time::ns_to_s(last.stamp_ns),
-            s[0],
-            s[1],
-            s[2],
-            s[5]
+            "  {t}: used {}, rejected {}, skipped {}",
+            c.used, c.rejected, c.skipped
         );
-        for (t, c) in node.inputs() {
-            eprintln!(
-                "  {t}: used {}, rejected {}, skipped {}",
-                c.used, c.rejected, c.skipped
-            );
-        }
     }
-    Ok(())
 }
 
 #[cfg(test)]
