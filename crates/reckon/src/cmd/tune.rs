@@ -267,116 +267,37 @@ pub fn run(args: Args) -> Result<()> {
     let outputs = check_output(filter, &args)?;
     let scenario = reckon_sim::load_scenario(&args.scenario)?;
     let base_seed = args.seed.unwrap_or(scenario.seed);
-    let input = match &args.config {
-        Some(p) => {
-            let c = load_config(p)?;
-            crate::setup::check_applies(&c, &[filter])?;
-            for w in &c.warnings {
-                eprintln!("reckon tune: warning: {}: {w}", p.display());
-            }
-            Some(c)
-        }
-        None => None,
-    };
-    let mut space = match (filter, input.as_ref().map(|c| &c.config)) {
-        (FilterName::Eskf, Some(FileConfig::Eskf(c))) => Space::eskf((**c).clone(), &args.params)?,
-        (FilterName::Eskf, _) => {
-            let c = reckon_filter::eskf::EskfConfig::for_sensor_set(
-                &sensors,
-                eskf_profile(&scenario.imu.profile),
-            )
-            .map_err(|e| anyhow::anyhow!("--sensors {}: {e}", sensors))?;
-            Space::eskf(c, &args.params)?
-        }
-        (_, Some(FileConfig::Rl(c))) => Space::rl((**c).clone(), &args.params)?,
-        (_, _) => Space::rl(
-            reckon_filter::preset(&sensors)
-                .map_err(|e| anyhow::anyhow!("--sensors {}: {e}", sensors))?,
-            &args.params,
-        )?,
-    };
+    let mut space = search_space(&args, filter, &sensors, &scenario)?;
     let scoring = Scoring {
         objective,
         drift_times_s: args.drift_times.clone(),
         sample_s: args.sample_s,
     };
     let n_val = args.validation_seeds.unwrap_or(args.seeds);
-    let pb = bar((args.seeds + n_val) as u64, "simulating");
-    let train = Dataset::simulate(&scenario, &sensors, base_seed, 0..args.seeds, &|| pb.inc(1))?;
-    let valid = Dataset::simulate(
-        &scenario,
-        &sensors,
-        base_seed,
-        args.seeds..args.seeds + n_val,
-        &|| pb.inc(1),
-    )?;
-    pb.finish_and_clear();
+    let (train, valid) = simulate_seeds(&args, &scenario, &sensors, base_seed, n_val)?;
 
     let mut found = run_search(&space, filter, &train, &scoring, &args, None)?;
     // the base point is θ = start in every space over the same base configuration, so its
     // summaries hold for a narrowed space too
     let train_default = summary_at(&space, filter, &space.start(), &train, &scoring);
     let mut train_tuned = summary_at(&space, filter, &found.theta, &train, &scoring);
-    let mut guard = serde_json::Value::Null;
-    if let Space::Rl { base, params } = &space
-        && !args.allow_more_drift
-        && tune::drift_excess(&train_tuned, &train_default) > 0.0
-    {
-        let neutral: Vec<String> = params::rl_estimate_neutral(base)
-            .into_iter()
-            .filter(|n| params.iter().any(|p| p.name == *n))
-            .map(String::from)
-            .collect();
-        let full: serde_json::Map<String, serde_json::Value> = space
-            .values(&found.theta)
-            .iter()
-            .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
-            .collect();
-        if neutral.is_empty() || neutral.len() == params.len() {
-            eprintln!(
-                "reckon tune: the tuned noise drifts more than the base on the training seeds, \
-                 and no process-noise group of this configuration leaves the estimate as it \
-                 is; searching again for the best {} that drifts no more than the base \
-                 (--allow-more-drift keeps the first search)",
-                objective.name()
-            );
-            found = run_search(
-                &space,
-                filter,
-                &train,
-                &scoring,
-                &args,
-                Some(&train_default),
-            )?
-            .after(&found);
-            train_tuned = summary_at(&space, filter, &found.theta, &train, &scoring);
-            guard = serde_json::json!({
-                "drifted_more": true,
-                "fell_back": true,
-                "constrained": true,
-                "full_search_params": full,
-                "tuned_params": params.iter().map(|p| p.name).collect::<Vec<_>>(),
-            });
-        } else {
-            eprintln!(
-                "reckon tune: the search over every group drifts more than the base on the \
-                 training seeds; tuning only {}, whose noise cannot move the estimate \
-                 (--allow-more-drift keeps the full search)",
-                neutral.join(", ")
-            );
-            let narrow = Space::rl((**base).clone(), &neutral)?;
-            found = run_search(&narrow, filter, &train, &scoring, &args, None)?.after(&found);
-            space = narrow;
-            train_tuned = summary_at(&space, filter, &found.theta, &train, &scoring);
-            guard = serde_json::json!({
-                "drifted_more": true,
-                "fell_back": true,
-                "constrained": false,
-                "full_search_params": full,
-                "tuned_params": neutral,
-            });
-        }
-    }
+    let training = Training {
+        filter,
+        data: &train,
+        scoring: &scoring,
+        args: &args,
+    };
+    let guard = if args.allow_more_drift {
+        serde_json::Value::Null
+    } else {
+        guard_drift(
+            &training,
+            &mut space,
+            &mut found,
+            &mut train_tuned,
+            &train_default,
+        )?
+    };
     let summaries = [
         ("training", "default", train_default),
         ("training", "tuned", train_tuned),
@@ -395,41 +316,14 @@ pub fn run(args: Args) -> Result<()> {
     let evals_per_s = found.evaluations as f64 / found.wall_s.max(1e-9);
     let header = format!(
         "reckon tune --scenario {} --sensors {} --filter {filter} --seeds {} --seed {base_seed} \
-         --objective {}\ntraining {}: {:.4} -> {:.4}; validation {}: {:.4} -> {:.4}",
+         --objective {}\n{}",
         scenario.name,
         sensors,
         args.seeds,
         objective.name(),
-        objective.name(),
-        summaries[0].2.cost,
-        summaries[1].2.cost,
-        objective.name(),
-        summaries[2].2.cost,
-        summaries[3].2.cost,
+        cost_line(objective, &summaries),
     );
-    let text = match (&space, filter) {
-        (Space::Eskf { .. }, _) => {
-            let c = space
-                .eskf_config(&found.theta)
-                .ok_or_else(|| anyhow::anyhow!("internal: no ESKF configuration"))?;
-            write::eskf_toml_of(&c, &header)?
-        }
-        (Space::Rl { .. }, _) => {
-            let c = space
-                .rl_config(&found.theta)
-                .ok_or_else(|| anyhow::anyhow!("internal: no rl configuration"))?;
-            match &args.config {
-                Some(path) => {
-                    let original = std::fs::read_to_string(path)?;
-                    write::edit_rl_yaml(&original, None, &c, &header.replace('\n', "; "))?
-                }
-                None => {
-                    let node = format!("{filter}_filter_node");
-                    write::rl_yaml_of(&c, &node, filter == FilterName::Ukf, &header)?
-                }
-            }
-        }
-    };
+    let text = tuned_config_text(&space, &found.theta, filter, &args, &header)?;
     write_output(outputs, &args.output, &text)?;
 
     if args.json {
@@ -469,6 +363,201 @@ pub fn run(args: Args) -> Result<()> {
         )?;
         return Ok(());
     }
+    print_table(&args, objective, &summaries, &values, &found, evals_per_s)
+}
+
+/// The training (seeds 0..n) and validation (the next `n_val`) runs of the scenario.
+fn simulate_seeds(
+    args: &Args,
+    scenario: &reckon_sim::Scenario,
+    sensors: &str,
+    base_seed: u64,
+    n_val: usize,
+) -> Result<(Dataset, Dataset)> {
+    let pb = bar((args.seeds + n_val) as u64, "simulating");
+    let train = Dataset::simulate(scenario, sensors, base_seed, 0..args.seeds, &|| pb.inc(1))?;
+    let valid = Dataset::simulate(
+        scenario,
+        sensors,
+        base_seed,
+        args.seeds..args.seeds + n_val,
+        &|| pb.inc(1),
+    )?;
+    pb.finish_and_clear();
+    Ok((train, valid))
+}
+
+/// The written file's second header line: the objective before and after, training and
+/// validation.
+fn cost_line(objective: Objective, summaries: &[(&str, &str, Summary); 4]) -> String {
+    format!(
+        "training {}: {:.4} -> {:.4}; validation {}: {:.4} -> {:.4}",
+        objective.name(),
+        summaries[0].2.cost,
+        summaries[1].2.cost,
+        objective.name(),
+        summaries[2].2.cost,
+        summaries[3].2.cost,
+    )
+}
+
+/// The search space: over the `--config` file's configuration, or the sensor set's preset
+/// (rl) or default (ESKF), and the `--params` groups.
+fn search_space(
+    args: &Args,
+    filter: FilterName,
+    sensors: &str,
+    scenario: &reckon_sim::Scenario,
+) -> Result<Space> {
+    let input = match &args.config {
+        Some(p) => {
+            let c = load_config(p)?;
+            crate::setup::check_applies(&c, &[filter])?;
+            for w in &c.warnings {
+                eprintln!("reckon tune: warning: {}: {w}", p.display());
+            }
+            Some(c)
+        }
+        None => None,
+    };
+    let space = match (filter, input.as_ref().map(|c| &c.config)) {
+        (FilterName::Eskf, Some(FileConfig::Eskf(c))) => Space::eskf((**c).clone(), &args.params)?,
+        (FilterName::Eskf, _) => {
+            let c = reckon_filter::eskf::EskfConfig::for_sensor_set(
+                sensors,
+                eskf_profile(&scenario.imu.profile),
+            )
+            .map_err(|e| anyhow::anyhow!("--sensors {}: {e}", sensors))?;
+            Space::eskf(c, &args.params)?
+        }
+        (_, Some(FileConfig::Rl(c))) => Space::rl((**c).clone(), &args.params)?,
+        (_, _) => Space::rl(
+            reckon_filter::preset(sensors)
+                .map_err(|e| anyhow::anyhow!("--sensors {}: {e}", sensors))?,
+            &args.params,
+        )?,
+    };
+    Ok(space)
+}
+
+/// What every search and evaluation of one tune shares.
+struct Training<'a> {
+    filter: FilterName,
+    data: &'a Dataset,
+    scoring: &'a Scoring,
+    args: &'a Args,
+}
+
+/// The drift guard (rl): when the tuned noise drifts more than the base on the training
+/// seeds, search again, over the groups that cannot move the estimate where there are some,
+/// else within the base's drift; `found`, `space` and `train_tuned` become the new search's.
+/// Returns the guard's report (`null` when the first search stands).
+fn guard_drift(
+    t: &Training<'_>,
+    space: &mut Space,
+    found: &mut tune::Found,
+    train_tuned: &mut Summary,
+    train_default: &Summary,
+) -> Result<serde_json::Value> {
+    let (filter, train, scoring, args) = (t.filter, t.data, t.scoring, t.args);
+    let Space::Rl { base, params } = &*space else {
+        return Ok(serde_json::Value::Null);
+    };
+    let drifts_more = tune::drift_excess(train_tuned, train_default) > 0.0;
+    if !drifts_more {
+        return Ok(serde_json::Value::Null);
+    }
+    let neutral: Vec<String> = params::rl_estimate_neutral(base)
+        .into_iter()
+        .filter(|n| params.iter().any(|p| p.name == *n))
+        .map(String::from)
+        .collect();
+    let full: serde_json::Map<String, serde_json::Value> = space
+        .values(&found.theta)
+        .iter()
+        .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
+        .collect();
+    if neutral.is_empty() || neutral.len() == params.len() {
+        eprintln!(
+            "reckon tune: the tuned noise drifts more than the base on the training seeds, \
+             and no process-noise group of this configuration leaves the estimate as it \
+             is; searching again for the best {} that drifts no more than the base \
+             (--allow-more-drift keeps the first search)",
+            scoring.objective.name()
+        );
+        let tuned_params: Vec<&str> = params.iter().map(|p| p.name).collect();
+        *found = run_search(space, filter, train, scoring, args, Some(train_default))?.after(found);
+        *train_tuned = summary_at(space, filter, &found.theta, train, scoring);
+        return Ok(serde_json::json!({
+            "drifted_more": true,
+            "fell_back": true,
+            "constrained": true,
+            "full_search_params": full,
+            "tuned_params": tuned_params,
+        }));
+    }
+    eprintln!(
+        "reckon tune: the search over every group drifts more than the base on the \
+         training seeds; tuning only {}, whose noise cannot move the estimate \
+         (--allow-more-drift keeps the full search)",
+        neutral.join(", ")
+    );
+    let narrow = Space::rl((**base).clone(), &neutral)?;
+    *found = run_search(&narrow, filter, train, scoring, args, None)?.after(found);
+    *space = narrow;
+    *train_tuned = summary_at(space, filter, &found.theta, train, scoring);
+    Ok(serde_json::json!({
+        "drifted_more": true,
+        "fell_back": true,
+        "constrained": false,
+        "full_search_params": full,
+        "tuned_params": neutral,
+    }))
+}
+
+/// The tuned configuration as the file `tune` writes: ESKF TOML, or rl YAML (the `--config`
+/// file edited in place, or a new node file).
+fn tuned_config_text(
+    space: &Space,
+    theta: &[f64],
+    filter: FilterName,
+    args: &Args,
+    header: &str,
+) -> Result<String> {
+    Ok(match (space, filter) {
+        (Space::Eskf { .. }, _) => {
+            let c = space
+                .eskf_config(theta)
+                .ok_or_else(|| anyhow::anyhow!("internal: no ESKF configuration"))?;
+            write::eskf_toml_of(&c, header)?
+        }
+        (Space::Rl { .. }, _) => {
+            let c = space
+                .rl_config(theta)
+                .ok_or_else(|| anyhow::anyhow!("internal: no rl configuration"))?;
+            match &args.config {
+                Some(path) => {
+                    let original = std::fs::read_to_string(path)?;
+                    write::edit_rl_yaml(&original, None, &c, &header.replace('\n', "; "))?
+                }
+                None => {
+                    let node = format!("{filter}_filter_node");
+                    write::rl_yaml_of(&c, &node, filter == FilterName::Ukf, header)?
+                }
+            }
+        }
+    })
+}
+
+/// The result table on stdout, the tuned values and the search's work on stderr.
+fn print_table(
+    args: &Args,
+    objective: Objective,
+    summaries: &[(&str, &str, Summary); 4],
+    values: &[(&str, f64)],
+    found: &tune::Found,
+    evals_per_s: f64,
+) -> Result<()> {
     let mut head = format!("| seeds, config | {} |", objective.name());
     let mut rule = String::from("|---|---|");
     for t in &args.drift_times {
@@ -478,10 +567,10 @@ pub fn run(args: Args) -> Result<()> {
     head.push_str(" ANEES |");
     rule.push_str("---|");
     crate::stdout::println(&format!("{head}\n{rule}"))?;
-    for (set, which, s) in &summaries {
+    for (set, which, s) in summaries {
         crate::stdout::println(&summary_row(&format!("{set}, {which}"), s))?;
     }
-    for (k, v) in &values {
+    for (k, v) in values {
         eprintln!("  {k} = {v:.4e}");
     }
     eprintln!(
