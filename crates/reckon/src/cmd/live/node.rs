@@ -215,6 +215,57 @@ struct Outputs {
 }
 
 impl Outputs {
+    /// The publishers: odometry/filtered, and /tf, diagnostics and eskf/status as configured.
+    fn advertise(graph: &Graph, frames: &FilterConfig, eskf: bool) -> anyhow::Result<Self> {
+        let err = |e: reckon_ros2::GraphError| anyhow!("{e}");
+        Ok(Outputs {
+            odom: graph
+                .writer(
+                    "odometry/filtered",
+                    MsgKind::Odometry.ros2_type(),
+                    Qos::reliable(10),
+                )
+                .map_err(err)?,
+            tf: if frames.publish_tf {
+                Some(
+                    graph
+                        .writer("/tf", MsgKind::Tf.ros2_type(), Qos::tf())
+                        .map_err(err)?,
+                )
+            } else {
+                None
+            },
+            diagnostics: if frames.print_diagnostics {
+                Some(
+                    graph
+                        .writer(
+                            "diagnostics",
+                            msgs::DIAGNOSTIC_ARRAY_TYPE,
+                            Qos::reliable(10),
+                        )
+                        .map_err(err)?,
+                )
+            } else {
+                None
+            },
+            eskf_status: if eskf {
+                Some(
+                    graph
+                        .writer(
+                            "eskf/status",
+                            msgs::DIAGNOSTIC_ARRAY_TYPE,
+                            Qos::reliable(10),
+                        )
+                        .map_err(err)?,
+                )
+            } else {
+                None
+            },
+            estimates: 0,
+            send_failures: 0,
+        })
+    }
+
     /// Publishes one estimate on odometry/filtered and /tf.
     fn estimate(
         &mut self,
@@ -362,85 +413,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let graph: Graph = join(&a.namespace, &a.name)?;
     let err = |e: reckon_ros2::GraphError| anyhow!("{e}");
 
-    let mut inputs: Vec<Input> = Vec::new();
-    for (name, kind, depth) in &wanted {
-        let reader = graph
-            .reader(
-                &graph_topic(&map, name),
-                kind.ros2_type(),
-                Qos::sensor_data(*depth),
-            )
-            .map_err(err)?;
-        inputs.push(Input {
-            reader,
-            name: name.clone(),
-            kind: *kind,
-        });
-    }
-    let tf_static = reckon_core::msg::topics::TF_STATIC;
-    inputs.push(Input {
-        reader: graph
-            .reader(tf_static, MsgKind::Tf.ros2_type(), Qos::tf_static())
-            .map_err(err)?,
-        name: tf_static.into(),
-        kind: MsgKind::Tf,
-    });
-    inputs.push(Input {
-        reader: graph
-            .reader("/tf", MsgKind::Tf.ros2_type(), Qos::tf())
-            .map_err(err)?,
-        name: "/tf".into(),
-        kind: MsgKind::Tf,
-    });
+    let mut inputs = subscribe(&graph, &map, &wanted)?;
     let (mut clock, mut clock_in) = clock_reader(&graph, sim)?;
 
-    let mut out = Outputs {
-        odom: graph
-            .writer(
-                "odometry/filtered",
-                MsgKind::Odometry.ros2_type(),
-                Qos::reliable(10),
-            )
-            .map_err(err)?,
-        tf: if frames.publish_tf {
-            Some(
-                graph
-                    .writer("/tf", MsgKind::Tf.ros2_type(), Qos::tf())
-                    .map_err(err)?,
-            )
-        } else {
-            None
-        },
-        diagnostics: if frames.print_diagnostics {
-            Some(
-                graph
-                    .writer(
-                        "diagnostics",
-                        msgs::DIAGNOSTIC_ARRAY_TYPE,
-                        Qos::reliable(10),
-                    )
-                    .map_err(err)?,
-            )
-        } else {
-            None
-        },
-        eskf_status: if eskf {
-            Some(
-                graph
-                    .writer(
-                        "eskf/status",
-                        msgs::DIAGNOSTIC_ARRAY_TYPE,
-                        Qos::reliable(10),
-                    )
-                    .map_err(err)?,
-            )
-        } else {
-            None
-        },
-        estimates: 0,
-        send_failures: 0,
-    };
-
+    let mut out = Outputs::advertise(&graph, &frames, eskf)?;
     let mut waiter = Waiter::new().map_err(err)?;
     for (i, inp) in inputs.iter_mut().enumerate() {
         waiter.add(&mut inp.reader, i).map_err(err)?;
@@ -499,18 +475,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             };
             if let Message::Tf(tfs) = &rec.msg
                 && inp.name == "/tf"
+                && let Some(t) = odom_from_base_in(tfs, &frames)
             {
-                for t in tfs {
-                    if t.header.frame_id.trim_start_matches('/') == frames.odom_frame
-                        && t.child_frame_id.trim_start_matches('/') == frames.base_link_frame
-                        && let Some(q) = normalize_quat(&t.rotation)
-                    {
-                        odom_from_base =
-                            Some(Isometry3::from_parts(Translation3::from(t.translation), q));
-                    }
-                }
+                odom_from_base = Some(t);
             }
-            if inp.name != "/tf" && inp.name != tf_static && inp.name != "set_pose" {
+            if inp.name != "/tf"
+                && inp.name != reckon_core::msg::topics::TF_STATIC
+                && inp.name != "set_pose"
+            {
                 latency.arrived(rec.stamp_ns(), at);
             }
             for e in core.process(&rec) {
@@ -543,22 +515,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     for w in core.warnings() {
         eprintln!("reckon node: warning: {w}");
     }
-    let mut ins = serde_json::Map::new();
-    for (t, [u, r, s]) in core.inputs() {
-        let mut o = serde_json::json!({"used": u, "rejected": r, "skipped": s});
-        if let Some(c) = core.rl_inputs().and_then(|m| m.get(&t))
-            && !c.skip_reasons.is_empty()
-        {
-            o["skip_reasons"] = serde_json::json!(c.skip_reasons);
-        }
-        ins.insert(t, o);
-    }
     let lat = latency.summary();
     let summary = serde_json::json!({
         "filter": a.setup.filter.to_string(),
         "received": received,
         "estimates": estimates,
-        "inputs": ins,
+        "inputs": input_counts(&core),
         "malformed": malformed,
         "malformed_clock": bad_clock,
         "send_failures": send_failures,
@@ -585,6 +547,75 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// A reader for each input topic (QoS sensor data at its depth), then /tf_static and /tf.
+fn subscribe(
+    graph: &Graph,
+    map: &reckon_io::TopicMap,
+    wanted: &[(String, MsgKind, usize)],
+) -> anyhow::Result<Vec<Input>> {
+    let err = |e: reckon_ros2::GraphError| anyhow!("{e}");
+    let mut inputs: Vec<Input> = Vec::new();
+    for (name, kind, depth) in wanted {
+        let reader = graph
+            .reader(
+                &graph_topic(map, name),
+                kind.ros2_type(),
+                Qos::sensor_data(*depth),
+            )
+            .map_err(err)?;
+        inputs.push(Input {
+            reader,
+            name: name.clone(),
+            kind: *kind,
+        });
+    }
+    let tf_static = reckon_core::msg::topics::TF_STATIC;
+    inputs.push(Input {
+        reader: graph
+            .reader(tf_static, MsgKind::Tf.ros2_type(), Qos::tf_static())
+            .map_err(err)?,
+        name: tf_static.into(),
+        kind: MsgKind::Tf,
+    });
+    inputs.push(Input {
+        reader: graph
+            .reader("/tf", MsgKind::Tf.ros2_type(), Qos::tf())
+            .map_err(err)?,
+        name: "/tf".into(),
+        kind: MsgKind::Tf,
+    });
+    Ok(inputs)
+}
+
+/// The odom → base_link transform among `tfs`, if one is there (the last one wins).
+fn odom_from_base_in(tfs: &[TransformStamped], frames: &FilterConfig) -> Option<Isometry3<f64>> {
+    let mut found = None;
+    for t in tfs {
+        if t.header.frame_id.trim_start_matches('/') == frames.odom_frame
+            && t.child_frame_id.trim_start_matches('/') == frames.base_link_frame
+            && let Some(q) = normalize_quat(&t.rotation)
+        {
+            found = Some(Isometry3::from_parts(Translation3::from(t.translation), q));
+        }
+    }
+    found
+}
+
+/// Each input topic's used, rejected and skipped counts (with the rl node's skip reasons).
+fn input_counts(core: &Core) -> serde_json::Map<String, serde_json::Value> {
+    let mut ins = serde_json::Map::new();
+    for (t, [u, r, s]) in core.inputs() {
+        let mut o = serde_json::json!({"used": u, "rejected": r, "skipped": s});
+        if let Some(c) = core.rl_inputs().and_then(|m| m.get(&t))
+            && !c.skip_reasons.is_empty()
+        {
+            o["skip_reasons"] = serde_json::json!(c.skip_reasons);
+        }
+        ins.insert(t, o);
+    }
+    ins
 }
 
 #[cfg(test)]
