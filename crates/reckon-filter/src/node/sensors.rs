@@ -171,15 +171,10 @@ impl Node {
             if !(dt > 0.0) {
                 return;
             }
-            let (v, w, c) = differential_twist(&p0, &pose, &c0, &cov, dt);
             let mask = pose_mask_to_twist(&sensor.config);
-            let m = twist_measurement(
-                &v,
-                &w,
-                &c,
+            let m = self.differential_measurement(
+                differential_twist(&p0, &pose, &c0, &cov, dt),
                 &mask,
-                &Isometry3::identity(),
-                &self.state_omega(),
                 sensor.pose_rejection_threshold,
             );
             self.enqueue(id, stamp, m);
@@ -440,19 +435,14 @@ impl Node {
             if let Some((p0, c0, t0)) = prev {
                 let dt = ns_to_s(stamp - t0);
                 if dt > 0.0 {
-                    let (v, w, c) = differential_twist(&p0, &pose, &c0, &c6, dt);
                     let mut mask = pose_mask_to_twist(&[
                         false, false, false, cfg[ROLL], cfg[PITCH], cfg[YAW], false, false, false,
                         false, false, false, false, false, false,
                     ]);
                     mask[VX] = false;
-                    let meas = twist_measurement(
-                        &v,
-                        &w,
-                        &c,
+                    let meas = self.differential_measurement(
+                        differential_twist(&p0, &pose, &c0, &c6, dt),
                         &mask,
-                        &Isometry3::identity(),
-                        &self.state_omega(),
                         sensor.pose_rejection_threshold,
                     );
                     self.enqueue(id, stamp, meas);
@@ -468,6 +458,25 @@ impl Node {
             );
             self.enqueue(id, stamp, meas);
         }
+    }
+
+    /// The twist `(v, ω, Σ)` found between two poses of a `differential` sensor as a
+    /// measurement: already in base_link, gated at the pose threshold.
+    fn differential_measurement(
+        &self,
+        (v, w, c): (Vector3<f64>, Vector3<f64>, Matrix6<f64>),
+        mask: &Mask,
+        threshold: f64,
+    ) -> crate::measurement::Measurement {
+        twist_measurement(
+            &v,
+            &w,
+            &c,
+            mask,
+            &Isometry3::identity(),
+            &self.state_omega(),
+            threshold,
+        )
     }
 }
 

@@ -236,28 +236,21 @@ impl<'s> Run<'s> {
         self.clk_truth.k += 1;
         let s = &self.state;
         let vb = self.model.base_velocity(s);
-        rec(
-            topics::TRUTH,
-            self.t_ns,
-            Message::Odometry(Odometry {
-                header: header(self.t_ns, ODOM_FRAME),
-                child_frame_id: BASE_FRAME.into(),
-                pose: PoseWithCovariance {
-                    pose: Pose {
-                        position: Vector3::new(s.x, s.y, 0.0),
-                        orientation: quat_from_yaw(s.yaw),
-                    },
-                    covariance: Matrix6::zeros(),
-                },
-                twist: TwistWithCovariance {
-                    twist: Twist {
-                        linear: Vector3::new(vb.x, vb.y, 0.0),
-                        angular: Vector3::new(0.0, 0.0, s.r),
-                    },
-                    covariance: Matrix6::zeros(),
-                },
-            }),
-        )
+        let pose = PoseWithCovariance {
+            pose: Pose {
+                position: Vector3::new(s.x, s.y, 0.0),
+                orientation: quat_from_yaw(s.yaw),
+            },
+            covariance: Matrix6::zeros(),
+        };
+        let twist = TwistWithCovariance {
+            twist: Twist {
+                linear: Vector3::new(vb.x, vb.y, 0.0),
+                angular: Vector3::new(0.0, 0.0, s.r),
+            },
+            covariance: Matrix6::zeros(),
+        };
+        odometry_record(topics::TRUTH, self.t_ns, pose, twist)
     }
 
     /// The steering sensor's reading and the steered wheels' angles, as joint states.
@@ -441,29 +434,22 @@ impl<'s> Run<'s> {
         for k in 3..6 {
             pc[(k, k)] = 1e6;
         }
-        Some(rec(
-            topics::GPS,
-            self.t_ns,
-            Message::Odometry(Odometry {
-                header: header(self.t_ns, ODOM_FRAME),
-                child_frame_id: BASE_FRAME.into(),
-                pose: PoseWithCovariance {
-                    pose: Pose {
-                        position: Vector3::new(
-                            self.state.x + sigma * n[0],
-                            self.state.y + sigma * n[1],
-                            1.5 * sigma * n[2],
-                        ),
-                        orientation: Quaternion::identity(),
-                    },
-                    covariance: pc,
-                },
-                twist: TwistWithCovariance {
-                    twist: Twist::default(),
-                    covariance: Matrix6::identity() * 1e6,
-                },
-            }),
-        ))
+        let pose = PoseWithCovariance {
+            pose: Pose {
+                position: Vector3::new(
+                    self.state.x + sigma * n[0],
+                    self.state.y + sigma * n[1],
+                    1.5 * sigma * n[2],
+                ),
+                orientation: Quaternion::identity(),
+            },
+            covariance: pc,
+        };
+        let twist = TwistWithCovariance {
+            twist: Twist::default(),
+            covariance: Matrix6::identity() * 1e6,
+        };
+        Some(odometry_record(topics::GPS, self.t_ns, pose, twist))
     }
 
     /// The run's summary, with the number of records it emitted.
@@ -478,6 +464,25 @@ impl<'s> Run<'s> {
             imu: self.imu_spec,
         }
     }
+}
+
+/// An `Odometry` record of base_link in odom.
+fn odometry_record(
+    topic: &str,
+    t_ns: i64,
+    pose: PoseWithCovariance,
+    twist: TwistWithCovariance,
+) -> Record {
+    rec(
+        topic,
+        t_ns,
+        Message::Odometry(Odometry {
+            header: header(t_ns, ODOM_FRAME),
+            child_frame_id: BASE_FRAME.into(),
+            pose,
+            twist,
+        }),
+    )
 }
 
 /// The vehicle's own wheel odometry, fed by the simulated encoders, steering sensor and gyro.
