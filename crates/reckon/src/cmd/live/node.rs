@@ -217,7 +217,6 @@ struct Outputs {
 impl Outputs {
     /// The publishers: odometry/filtered, and /tf, diagnostics and eskf/status as configured.
     fn advertise(graph: &Graph, frames: &FilterConfig, eskf: bool) -> anyhow::Result<Self> {
-        let err = |e: reckon_ros2::GraphError| anyhow!("{e}");
         Ok(Outputs {
             odom: graph
                 .writer(
@@ -225,12 +224,12 @@ impl Outputs {
                     MsgKind::Odometry.ros2_type(),
                     Qos::reliable(10),
                 )
-                .map_err(err)?,
+                .map_err(graph_err)?,
             tf: if frames.publish_tf {
                 Some(
                     graph
                         .writer("/tf", MsgKind::Tf.ros2_type(), Qos::tf())
-                        .map_err(err)?,
+                        .map_err(graph_err)?,
                 )
             } else {
                 None
@@ -243,7 +242,7 @@ impl Outputs {
                             msgs::DIAGNOSTIC_ARRAY_TYPE,
                             Qos::reliable(10),
                         )
-                        .map_err(err)?,
+                        .map_err(graph_err)?,
                 )
             } else {
                 None
@@ -256,7 +255,7 @@ impl Outputs {
                             msgs::DIAGNOSTIC_ARRAY_TYPE,
                             Qos::reliable(10),
                         )
-                        .map_err(err)?,
+                        .map_err(graph_err)?,
                 )
             } else {
                 None
@@ -411,18 +410,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let map = topic_map(&a.setup.remap)?;
     let stop = reckon_ros2::stop::flag().map_err(|e| anyhow!(e))?;
     let graph: Graph = join(&a.namespace, &a.name)?;
-    let err = |e: reckon_ros2::GraphError| anyhow!("{e}");
 
     let mut inputs = subscribe(&graph, &map, &wanted)?;
     let (mut clock, mut clock_in) = clock_reader(&graph, sim)?;
 
     let mut out = Outputs::advertise(&graph, &frames, eskf)?;
-    let mut waiter = Waiter::new().map_err(err)?;
+    let mut waiter = Waiter::new().map_err(graph_err)?;
     for (i, inp) in inputs.iter_mut().enumerate() {
-        waiter.add(&mut inp.reader, i).map_err(err)?;
+        waiter.add(&mut inp.reader, i).map_err(graph_err)?;
     }
     if let Some(r) = clock_in.as_mut() {
-        waiter.add(r, usize::MAX - 1).map_err(err)?;
+        waiter.add(r, usize::MAX - 1).map_err(graph_err)?;
     }
 
     let started = Instant::now();
@@ -549,13 +547,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// A graph error as the command's error (its message).
+fn graph_err(e: reckon_ros2::GraphError) -> anyhow::Error {
+    anyhow!("{e}")
+}
+
 /// A reader for each input topic (QoS sensor data at its depth), then /tf_static and /tf.
 fn subscribe(
     graph: &Graph,
     map: &reckon_io::TopicMap,
     wanted: &[(String, MsgKind, usize)],
 ) -> anyhow::Result<Vec<Input>> {
-    let err = |e: reckon_ros2::GraphError| anyhow!("{e}");
     let mut inputs: Vec<Input> = Vec::new();
     for (name, kind, depth) in wanted {
         let reader = graph
@@ -564,7 +566,7 @@ fn subscribe(
                 kind.ros2_type(),
                 Qos::sensor_data(*depth),
             )
-            .map_err(err)?;
+            .map_err(graph_err)?;
         inputs.push(Input {
             reader,
             name: name.clone(),
@@ -575,14 +577,14 @@ fn subscribe(
     inputs.push(Input {
         reader: graph
             .reader(tf_static, MsgKind::Tf.ros2_type(), Qos::tf_static())
-            .map_err(err)?,
+            .map_err(graph_err)?,
         name: tf_static.into(),
         kind: MsgKind::Tf,
     });
     inputs.push(Input {
         reader: graph
             .reader("/tf", MsgKind::Tf.ros2_type(), Qos::tf())
-            .map_err(err)?,
+            .map_err(graph_err)?,
         name: "/tf".into(),
         kind: MsgKind::Tf,
     });
