@@ -426,15 +426,21 @@ fn correct_lanes<B: Lanes, const M: usize>(
     }
     // SAFETY: `MaybeUninit<T>` has the layout of `T`, and the loop above wrote all M entries.
     let w = unsafe { &mut *w_slots.as_mut_ptr().cast::<[ColV<B>; M]>() };
-    for k in 0..M {
-        for jj in 0..k {
-            let a = b.splat(l[k][jj]);
-            w[k] = [
-                b.neg_mul_add(a, w[jj][0], w[k][0]),
-                b.neg_mul_add(a, w[jj][1], w[k][1]),
-            ];
-        }
+    // (the columns written out, so that each inner loop has a constant bound)
+    macro_rules! substitute {
+        ($($k:literal)*) => {
+            $(if $k < M {
+                for jj in 0..$k {
+                    let a = b.splat(l[$k][jj]);
+                    w[$k] = [
+                        b.neg_mul_add(a, w[jj][0], w[$k][0]),
+                        b.neg_mul_add(a, w[jj][1], w[$k][1]),
+                    ];
+                }
+            })*
+        };
     }
+    substitute!(1 2 3 4 5 6 7 8 9 10 11 12 13 14);
     let mut dx = [zero, zero];
     let mut ws_slots = [MaybeUninit::<[f64; 16]>::uninit(); M];
     for k in 0..M {

@@ -131,27 +131,42 @@ pub(crate) fn ldl_lower<A: Arith, const M: usize>(
     inv: &mut [f64; M],
     m: usize,
 ) -> bool {
-    for a in 0..m {
-        // u[k] = L[a][k]·D[k]
-        let mut u = [0.0; M];
-        for b in 0..a {
-            let mut t = l[a][b];
-            for k in 0..b {
-                t = A::fma(-u[k], l[b][k], t);
-            }
-            u[b] = t;
-            l[a][b] = t * inv[b];
-        }
-        let mut d = l[a][a];
-        for k in 0..a {
-            d = A::fma(-u[k], l[a][k], d);
-        }
-        if !(d > 0.0) {
-            return false;
-        }
-        l[a][a] = d;
-        inv[a] = 1.0 / d;
+    debug_assert_eq!(m, M);
+    // the rows written out (each row's loops then have constant bounds and unroll; looped,
+    // the compiler kept the nested loops and their counters on the chain of pivots)
+    macro_rules! rows {
+        ($($a:literal)*) => {
+            $(if $a < M && !ldl_row::<A, M>(l, inv, $a) {
+                return false;
+            })*
+        };
     }
+    rows!(0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
+    true
+}
+
+/// Row `a` of [`ldl_lower`] (rows before it done); false when its pivot is not positive.
+#[inline(always)]
+fn ldl_row<A: Arith, const M: usize>(l: &mut [[f64; M]; M], inv: &mut [f64; M], a: usize) -> bool {
+    // u[k] = L[a][k]·D[k]
+    let mut u = [0.0; M];
+    for b in 0..a {
+        let mut t = l[a][b];
+        for k in 0..b {
+            t = A::fma(-u[k], l[b][k], t);
+        }
+        u[b] = t;
+        l[a][b] = t * inv[b];
+    }
+    let mut d = l[a][a];
+    for k in 0..a {
+        d = A::fma(-u[k], l[a][k], d);
+    }
+    if !(d > 0.0) {
+        return false;
+    }
+    l[a][a] = d;
+    inv[a] = 1.0 / d;
     true
 }
 
