@@ -371,16 +371,16 @@ fn correct_lanes<B: Lanes, const M: usize>(
 ) -> FastOutcome {
     // S = P_II + R_II (lower triangle), R's diagonal repaired
     let mut l = [[0.0; M]; M];
-    for a in 0..M {
+    unrolled!(a < M => {
         let i = idx[a];
         for c in 0..a {
             l[a][c] = m.at(i, idx[c]) + rm[(i, idx[c])];
         }
         let d = rm[(i, i)].abs();
         l[a][a] = m.at(i, i) + if d >= MIN_VARIANCE { d } else { MIN_VARIANCE };
-    }
+    });
     let mut inv = [0.0; M];
-    if !ldl_lower::<B::A, M>(&mut l, &mut inv, M) {
+    if !ldl_lower::<B::A, M>(&mut l, &mut inv) {
         return FastOutcome::NotPd;
     }
     // y = L⁻¹·ν (ν wrapped on angles), d² = Σ yₐ²/Dₐ
@@ -388,7 +388,7 @@ fn correct_lanes<B: Lanes, const M: usize>(
     // serves the factorisation's chain of pivots; each lane is rounded as the scalar operation)
     let mut y = [0.0; 16];
     let mut diag = [1.0; 16];
-    for a in 0..M {
+    unrolled!(a < M => {
         let i = idx[a];
         let mut d = zm[i] - x[i];
         if is_angle(i) {
@@ -399,7 +399,7 @@ fn correct_lanes<B: Lanes, const M: usize>(
         }
         y[a] = d;
         diag[a] = l[a][a];
-    }
+    });
     let mut quotient = [0.0; 16];
     let mut inv16 = [0.0; 16];
     inv16[..M].copy_from_slice(&inv);
@@ -426,21 +426,15 @@ fn correct_lanes<B: Lanes, const M: usize>(
     }
     // SAFETY: `MaybeUninit<T>` has the layout of `T`, and the loop above wrote all M entries.
     let w = unsafe { &mut *w_slots.as_mut_ptr().cast::<[ColV<B>; M]>() };
-    // (the columns written out, so that each inner loop has a constant bound)
-    macro_rules! substitute {
-        ($($k:literal)*) => {
-            $(if $k < M {
-                for jj in 0..$k {
-                    let a = b.splat(l[$k][jj]);
-                    w[$k] = [
-                        b.neg_mul_add(a, w[jj][0], w[$k][0]),
-                        b.neg_mul_add(a, w[jj][1], w[$k][1]),
-                    ];
-                }
-            })*
-        };
-    }
-    substitute!(1 2 3 4 5 6 7 8 9 10 11 12 13 14);
+    unrolled!(k < M => {
+        for jj in 0..k {
+            let a = b.splat(l[k][jj]);
+            w[k] = [
+                b.neg_mul_add(a, w[jj][0], w[k][0]),
+                b.neg_mul_add(a, w[jj][1], w[k][1]),
+            ];
+        }
+    });
     let mut dx = [zero, zero];
     let mut ws_slots = [MaybeUninit::<[f64; 16]>::uninit(); M];
     for k in 0..M {

@@ -129,19 +129,12 @@ pub(crate) enum FastOutcome {
 pub(crate) fn ldl_lower<A: Arith, const M: usize>(
     l: &mut [[f64; M]; M],
     inv: &mut [f64; M],
-    m: usize,
 ) -> bool {
-    debug_assert_eq!(m, M);
-    // the rows written out (each row's loops then have constant bounds and unroll; looped,
-    // the compiler kept the nested loops and their counters on the chain of pivots)
-    macro_rules! rows {
-        ($($a:literal)*) => {
-            $(if $a < M && !ldl_row::<A, M>(l, inv, $a) {
-                return false;
-            })*
-        };
-    }
-    rows!(0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
+    unrolled!(a < M => {
+        if !ldl_row::<A, M>(l, inv, a) {
+            return false;
+        }
+    });
     true
 }
 
@@ -253,7 +246,7 @@ fn correct_ukf_impl<A: Arith, const M: usize>(
         }
     }
     let mut inv = [0.0; M];
-    if !ldl_lower::<A, M>(&mut l, &mut inv, M) {
+    if !ldl_lower::<A, M>(&mut l, &mut inv) {
         return FastOutcome::NotPd;
     }
     let mut nu = [0.0; M];

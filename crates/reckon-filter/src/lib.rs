@@ -25,6 +25,22 @@
 // Index loops mirror the matrix formulas they implement.
 #![allow(clippy::needless_range_loop)]
 
+/// `unrolled!(k < M => { … })`: the body once for each k = 0, 1, … below the compile-time
+/// bound M (at most 16), written out. Nested loops whose inner bound is k then have constant
+/// bounds and unroll; as a loop, the compiler keeps the nested loops and their counters (on
+/// the EKF update's chain of pivots, that cost 7 % of the bench).
+macro_rules! unrolled {
+    ($k:ident < $m:ident => $body:block) => {
+        unrolled!(@ $k $m $body; 0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15)
+    };
+    (@ $k:ident $m:ident $body:block; $($i:literal)*) => {
+        $(if $i < $m {
+            let $k: usize = $i;
+            $body
+        })*
+    };
+}
+
 pub mod config;
 pub mod control;
 pub mod dense_ekf;
