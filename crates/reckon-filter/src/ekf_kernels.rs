@@ -369,52 +369,12 @@ fn correct_lanes<B: Lanes, const M: usize>(
     rm: &StateCovariance,
     thr2: f64,
 ) -> FastOutcome {
-    // S = P_II + R_II (lower triangle), R's diagonal repaired
-    let mut l = [[0.0; M]; M];
-    unrolled!(a < M => {
-        let i = idx[a];
-        for c in 0..a {
-            l[a][c] = m.at(i, idx[c]) + rm[(i, idx[c])];
-        }
-        let d = rm[(i, i)].abs();
-        l[a][a] = m.at(i, i) + if d >= MIN_VARIANCE { d } else { MIN_VARIANCE };
-    });
-    let mut inv = [0.0; M];
-    if !ldl_lower::<B::A, M>(&mut l, &mut inv) {
+    let Some((l, inv)) = factor_innovation::<B, M>(m, idx, rm) else {
         return FastOutcome::NotPd;
-    }
-    // y = L⁻¹·ν (ν wrapped on angles), d² = Σ yₐ²/Dₐ
-    // (the quotients, and the square roots below, as vectors: the CPU's one division unit also
-    // serves the factorisation's chain of pivots; each lane is rounded as the scalar operation)
-    let mut y = [0.0; 16];
-    let mut diag = [1.0; 16];
-    unrolled!(a < M => {
-        let i = idx[a];
-        let mut d = zm[i] - x[i];
-        if is_angle(i) {
-            d = reckon_core::rotation::wrap_angle(d);
-        }
-        for k in 0..a {
-            d = B::A::fma(-l[a][k], y[k], d);
-        }
-        y[a] = d;
-        diag[a] = l[a][a];
-    });
-    let mut quotient = [0.0; 16];
-    let mut inv16 = [0.0; 16];
-    inv16[..M].copy_from_slice(&inv);
-    let mut roots = [0.0; 16];
-    for h in (0..16).step_by(8).take(M.div_ceil(8)) {
-        let yh = b.load(&y[h..]);
-        b.store(b.div(b.mul(yh, yh), b.load(&diag[h..])), &mut quotient[h..]);
-        b.store(b.sqrt(b.load(&inv16[h..])), &mut roots[h..]);
-    }
-    let mut d2 = 0.0;
-    for q in &quotient[..M] {
-        d2 += q;
-    }
-    if !(d2 < thr2) {
-        return FastOutcome::Rejected(d2);
+    };
+    let wh = whiten::<B, M>(b, &l, &inv, idx, zm, x);
+    if !(wh.d2 < thr2) {
+        return FastOutcome::Rejected(wh.d2);
     }
     // W = P·Hᵀ·L⁻ᵀ (forward substitution over columns), then scaled by D^(−1/2), as y
     // (w and ws are written before they are read: filled with zeros first, they were calls to
@@ -438,10 +398,10 @@ fn correct_lanes<B: Lanes, const M: usize>(
     let mut dx = [zero, zero];
     let mut ws_slots = [MaybeUninit::<[f64; 16]>::uninit(); M];
     for k in 0..M {
-        let sk = roots[k];
+        let sk = wh.roots[k];
         let s = b.splat(sk);
         w[k] = [b.mul(w[k][0], s), b.mul(w[k][1], s)];
-        dx = mul_add(b, y[k] * sk, &w[k], dx);
+        dx = mul_add(b, wh.y[k] * sk, &w[k], dx);
         let mut col = [0.0; 16];
         b.store(w[k][0], &mut col[..8]);
         b.store(w[k][1], &mut col[8..]);
@@ -457,7 +417,94 @@ fn correct_lanes<B: Lanes, const M: usize>(
     for r in 0..N {
         x[r] += dxs[r];
     }
-    // P −= W·Wᵀ column by column, with the finiteness probe (v·0 is 0 for finite v)
+    FastOutcome::Accepted {
+        clean: subtract_outer::<B, M>(b, m, w, ws),
+    }
+}
+
+/// `S = P_II + R_II` (lower triangle, R's diagonal repaired) factored as `L·D·Lᵀ`: L and D in
+/// the returned array, `1/D` beside it; `None` when S is not positive definite.
+#[inline(always)]
+fn factor_innovation<B: Lanes, const M: usize>(
+    m: &PaddedCov,
+    idx: &[usize; M],
+    rm: &StateCovariance,
+) -> Option<([[f64; M]; M], [f64; M])> {
+    let mut l = [[0.0; M]; M];
+    unrolled!(a < M => {
+        let i = idx[a];
+        for c in 0..a {
+            l[a][c] = m.at(i, idx[c]) + rm[(i, idx[c])];
+        }
+        let d = rm[(i, i)].abs();
+        l[a][a] = m.at(i, i) + if d >= MIN_VARIANCE { d } else { MIN_VARIANCE };
+    });
+    let mut inv = [0.0; M];
+    ldl_lower::<B::A, M>(&mut l, &mut inv).then_some((l, inv))
+}
+
+/// The whitened innovation of [`correct_lanes`] (entries M… of the arrays unused).
+struct Whitened {
+    /// `y = L⁻¹·ν`.
+    y: [f64; 16],
+    /// `D^(−1/2)`.
+    roots: [f64; 16],
+    /// `d² = Σ yₐ²/Dₐ`.
+    d2: f64,
+}
+
+/// `y = L⁻¹·ν` (ν = z − x on the index set, wrapped on angles), `d²` and `D^(−1/2)`.
+#[inline(always)]
+fn whiten<B: Lanes, const M: usize>(
+    b: B,
+    l: &[[f64; M]; M],
+    inv: &[f64; M],
+    idx: &[usize; M],
+    zm: &StateVector,
+    x: &StateVector,
+) -> Whitened {
+    let mut y = [0.0; 16];
+    let mut diag = [1.0; 16];
+    unrolled!(a < M => {
+        let i = idx[a];
+        let mut d = zm[i] - x[i];
+        if is_angle(i) {
+            d = reckon_core::rotation::wrap_angle(d);
+        }
+        for k in 0..a {
+            d = B::A::fma(-l[a][k], y[k], d);
+        }
+        y[a] = d;
+        diag[a] = l[a][a];
+    });
+    // (the quotients and the square roots as vectors: the CPU's one division unit also serves
+    // the factorisation's chain of pivots; each lane is rounded as the scalar operation)
+    let mut quotient = [0.0; 16];
+    let mut inv16 = [0.0; 16];
+    inv16[..M].copy_from_slice(inv);
+    let mut roots = [0.0; 16];
+    for h in (0..16).step_by(8).take(M.div_ceil(8)) {
+        let yh = b.load(&y[h..]);
+        b.store(b.div(b.mul(yh, yh), b.load(&diag[h..])), &mut quotient[h..]);
+        b.store(b.sqrt(b.load(&inv16[h..])), &mut roots[h..]);
+    }
+    let mut d2 = 0.0;
+    for q in &quotient[..M] {
+        d2 += q;
+    }
+    Whitened { y, roots, d2 }
+}
+
+/// `P −= W·Wᵀ` column by column (`ws` holds W's columns as arrays), with the finiteness probe
+/// (v·0 is 0 for finite v): true when every entry is finite and every variance positive.
+#[inline(always)]
+fn subtract_outer<B: Lanes, const M: usize>(
+    b: B,
+    m: &mut PaddedCov,
+    w: &[ColV<B>; M],
+    ws: &[[f64; 16]; M],
+) -> bool {
+    let zero = b.splat(0.0);
     let mut chk = [zero, zero];
     for c in 0..N {
         let mut acc = load(b, m, c);
@@ -483,9 +530,7 @@ fn correct_lanes<B: Lanes, const M: usize>(
         sum += probe[c];
         diag_ok &= m.at(c, c) > 0.0;
     }
-    FastOutcome::Accepted {
-        clean: diag_ok && sum == 0.0,
-    }
+    diag_ok && sum == 0.0
 }
 
 #[cfg(test)]
