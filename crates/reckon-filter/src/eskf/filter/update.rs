@@ -33,23 +33,11 @@ impl Eskf {
         gate: Gate,
         update: Option<&[bool; N]>,
     ) -> Outcome {
-        if !all_finite(c.r.as_slice())
-            || !all_finite(c.h.as_slice())
-            || !c.noise_var.iter().all(|v| v.is_finite() && *v >= 0.0)
-        {
+        if !is_finite_constraint(c) {
             return Outcome::Invalid;
         }
-        // Active columns of H with a non-zero entry.
-        let mut cols = [0usize; N];
-        let mut nc = 0;
-        for k in 0..N {
-            if self.active[k] && (0..M).any(|m| c.h[(m, k)] != 0.0) {
-                cols[nc] = k;
-                nc += 1;
-            }
-        }
+        let (cols, nc) = self.active_columns(c);
         let cols = &cols[..nc];
-        let p = self.p.as_slice();
         // U = P Hᵀ over the gathered columns, two rows at a time with the M accumulators in
         // registers (the sum over `k` runs in ascending order for every entry).
         let mut hc = [[0.0f64; N]; M];
@@ -59,31 +47,11 @@ impl Eskf {
             }
         }
         let mut u = [[0.0f64; N]; M];
-        gather(p, cols, &hc, &mut u);
-        // S = H U + R (lower triangle), then its Cholesky factor.
-        let mut s = [[0.0f64; M]; M];
-        for a in 0..M {
-            for b in 0..=a {
-                let mut v = 0.0;
-                for &k in cols {
-                    v += c.h[(a, k)] * u[b][k];
-                }
-                s[a][b] = v;
-            }
-            s[a][a] += c.noise_var[a];
-        }
-        let Some((l, l_inv)) = cholesky_lower(&s) else {
+        gather(self.p.as_slice(), cols, &hc, &mut u);
+        let Some((l, l_inv)) = innovation_cholesky(c, cols, &u) else {
             return Outcome::Invalid;
         };
-        // y = L⁻¹ ν, ν = −r.
-        let mut y = [0.0f64; M];
-        for a in 0..M {
-            let mut v = -c.r[a];
-            for b in 0..a {
-                v -= l[a][b] * y[b];
-            }
-            y[a] = v * l_inv[a];
-        }
+        let mut y = whiten_residual(c, &l, &l_inv);
         let nis: f64 = y.iter().map(|v| v * v).sum();
         if !nis.is_finite() {
             return Outcome::Invalid;
@@ -92,28 +60,10 @@ impl Eskf {
             return Outcome::Rejected { nis };
         }
         let inflated = nis > gate.inflate_above;
-        // W = U L⁻ᵀ (column solve), scaled by 1/√λ when inflated.
-        let scale = if inflated {
-            (gate.inflate_above / nis).sqrt()
-        } else {
-            1.0
-        };
-        let mut w = [[0.0f64; N]; M];
-        for a in 0..M {
-            let inv = l_inv[a];
-            let mut wa = u[a];
-            for b in 0..a {
-                let lab = l[a][b];
-                for (wi, wbi) in wa.iter_mut().zip(&w[b]) {
-                    *wi -= lab * wbi;
-                }
-            }
-            for wi in wa.iter_mut() {
-                *wi *= inv;
-            }
-            w[a] = wa;
-        }
+        let mut w = gain_columns(&u, &l, &l_inv);
         if inflated {
+            // W and y scaled by 1/√λ
+            let scale = (gate.inflate_above / nis).sqrt();
             for (wa, ya) in w.iter_mut().zip(y.iter_mut()) {
                 for wi in wa.iter_mut() {
                     *wi *= scale;
@@ -131,33 +81,7 @@ impl Eskf {
         // P ← P − W Wᵀ, column by column (the considered block kept, their δx zero).
         match update {
             None => subtract_outer(self.p.as_mut_slice(), &w),
-            Some(update) => {
-                let kept: [bool; N] = std::array::from_fn(|i| !update[i]);
-                // The masks of `consider` keep a leading block 0..k (k ≤ 9): only that block
-                // is saved and put back; any other mask saves all of P.
-                let k = kept.iter().take_while(|&&c| c).count();
-                if k <= SMALL_BLOCK && !kept[k..].contains(&true) {
-                    let p = self.p.as_mut_slice();
-                    let mut block = [[0.0f64; SMALL_BLOCK]; SMALL_BLOCK];
-                    for (j, bj) in block.iter_mut().enumerate().take(k) {
-                        bj[..k].copy_from_slice(&p[j * N..j * N + k]);
-                    }
-                    subtract_outer(p, &w);
-                    for (j, bj) in block.iter().enumerate().take(k) {
-                        p[j * N..j * N + k].copy_from_slice(&bj[..k]);
-                    }
-                    dx.as_mut_slice()[..k].fill(0.0);
-                } else {
-                    let before = self.p;
-                    subtract_outer(self.p.as_mut_slice(), &w);
-                    for i in (0..N).filter(|&i| kept[i]) {
-                        dx[i] = 0.0;
-                        for j in (0..N).filter(|&j| kept[j]) {
-                            self.p[(i, j)] = before[(i, j)];
-                        }
-                    }
-                }
-            }
+            Some(update) => self.subtract_outer_considering(&w, update, &mut dx),
         }
         self.inject_and_reset(&dx);
         // ln det S = 2 Σ ln L_aa = −2 Σ ln (1/L_aa)
@@ -166,6 +90,54 @@ impl Eskf {
             Outcome::Inflated { nis, ln_det }
         } else {
             Outcome::Applied { nis, ln_det }
+        }
+    }
+
+    /// The active columns of H with a non-zero entry (the first of the returned count).
+    fn active_columns<const M: usize>(&self, c: &Constraint<M>) -> ([usize; N], usize) {
+        let mut cols = [0usize; N];
+        let mut nc = 0;
+        for k in 0..N {
+            if self.active[k] && (0..M).any(|m| c.h[(m, k)] != 0.0) {
+                cols[nc] = k;
+                nc += 1;
+            }
+        }
+        (cols, nc)
+    }
+
+    /// `P ← P − W Wᵀ` but for the block of the states not in `update`, which keeps its value
+    /// (and their δx is zeroed).
+    fn subtract_outer_considering<const M: usize>(
+        &mut self,
+        w: &[[f64; N]; M],
+        update: &[bool; N],
+        dx: &mut ErrVec,
+    ) {
+        let kept: [bool; N] = std::array::from_fn(|i| !update[i]);
+        // The masks of `consider` keep a leading block 0..k (k ≤ 9): only that block is saved
+        // and put back; any other mask saves all of P.
+        let k = kept.iter().take_while(|&&c| c).count();
+        if k <= SMALL_BLOCK && !kept[k..].contains(&true) {
+            let p = self.p.as_mut_slice();
+            let mut block = [[0.0f64; SMALL_BLOCK]; SMALL_BLOCK];
+            for (j, bj) in block.iter_mut().enumerate().take(k) {
+                bj[..k].copy_from_slice(&p[j * N..j * N + k]);
+            }
+            subtract_outer(p, w);
+            for (j, bj) in block.iter().enumerate().take(k) {
+                p[j * N..j * N + k].copy_from_slice(&bj[..k]);
+            }
+            dx.as_mut_slice()[..k].fill(0.0);
+        } else {
+            let before = self.p;
+            subtract_outer(self.p.as_mut_slice(), w);
+            for i in (0..N).filter(|&i| kept[i]) {
+                dx[i] = 0.0;
+                for j in (0..N).filter(|&j| kept[j]) {
+                    self.p[(i, j)] = before[(i, j)];
+                }
+            }
         }
     }
 
@@ -232,6 +204,77 @@ fn all_finite(v: &[f64]) -> bool {
     const EXP: u64 = 0x7ff0_0000_0000_0000;
     !v.iter()
         .fold(false, |acc, x| acc | (x.to_bits() & EXP == EXP))
+}
+
+/// Every entry of the constraint's residual and Jacobian finite, every noise variance finite
+/// and not negative.
+fn is_finite_constraint<const M: usize>(c: &Constraint<M>) -> bool {
+    all_finite(c.r.as_slice())
+        && all_finite(c.h.as_slice())
+        && c.noise_var.iter().all(|v| v.is_finite() && *v >= 0.0)
+}
+
+/// `S = H U + R` (lower triangle) over the gathered columns, and its Cholesky factor with the
+/// reciprocals of its diagonal (`None` when S is not positive definite).
+#[allow(clippy::type_complexity)]
+fn innovation_cholesky<const M: usize>(
+    c: &Constraint<M>,
+    cols: &[usize],
+    u: &[[f64; N]; M],
+) -> Option<([[f64; M]; M], [f64; M])> {
+    let mut s = [[0.0f64; M]; M];
+    for a in 0..M {
+        for b in 0..=a {
+            let mut v = 0.0;
+            for &k in cols {
+                v += c.h[(a, k)] * u[b][k];
+            }
+            s[a][b] = v;
+        }
+        s[a][a] += c.noise_var[a];
+    }
+    cholesky_lower(&s)
+}
+
+/// `y = L⁻¹ ν` with `ν = −r`.
+fn whiten_residual<const M: usize>(
+    c: &Constraint<M>,
+    l: &[[f64; M]; M],
+    l_inv: &[f64; M],
+) -> [f64; M] {
+    let mut y = [0.0f64; M];
+    for a in 0..M {
+        let mut v = -c.r[a];
+        for b in 0..a {
+            v -= l[a][b] * y[b];
+        }
+        y[a] = v * l_inv[a];
+    }
+    y
+}
+
+/// `W = U L⁻ᵀ` (column solve).
+fn gain_columns<const M: usize>(
+    u: &[[f64; N]; M],
+    l: &[[f64; M]; M],
+    l_inv: &[f64; M],
+) -> [[f64; N]; M] {
+    let mut w = [[0.0f64; N]; M];
+    for a in 0..M {
+        let inv = l_inv[a];
+        let mut wa = u[a];
+        for b in 0..a {
+            let lab = l[a][b];
+            for (wi, wbi) in wa.iter_mut().zip(&w[b]) {
+                *wi -= lab * wbi;
+            }
+        }
+        for wi in wa.iter_mut() {
+            *wi *= inv;
+        }
+        w[a] = wa;
+    }
+    w
 }
 
 /// Lower Cholesky factor `L` of the symmetric `s` (lower triangle read) and the reciprocals
