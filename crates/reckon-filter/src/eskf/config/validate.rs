@@ -6,93 +6,7 @@ use super::*;
 impl EskfConfig {
     /// Checks ranges; errors name the key and value.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let pos = |key: &'static str, v: f64| -> Result<(), ConfigError> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(ConfigError::Invalid {
-                    key,
-                    value: v.to_string(),
-                    why: "must be a finite number > 0",
-                })
-            }
-        };
-        let nonneg = |key: &'static str, v: f64| -> Result<(), ConfigError> {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(ConfigError::Invalid {
-                    key,
-                    value: v.to_string(),
-                    why: "must be a finite number ≥ 0",
-                })
-            }
-        };
-        pos("wheel.wheel_radius_m", self.wheel.wheel_radius_m)?;
-        pos("wheel.track_m", self.wheel.track_m)?;
-        pos("wheel.wheelbase_m", self.wheel.wheelbase_m)?;
-        pos(
-            "calibration.wheel_scale_prior",
-            self.calibration.wheel_scale_prior,
-        )?;
-        nonneg("output_rate_hz", self.output_rate_hz)?;
-        nonneg("imu.noise_inflation", self.imu.noise_inflation)?;
-        let n = self.imu.resolve();
-        for (k, v) in [
-            ("imu.gyro_noise_density", n.gyro_noise_density),
-            ("imu.accel_noise_density", n.accel_noise_density),
-        ] {
-            pos(k, v)?;
-        }
-        for (k, v) in [
-            ("imu.gyro_random_walk", n.gyro_random_walk),
-            ("imu.accel_random_walk", n.accel_random_walk),
-            ("imu.gyro_turn_on_bias", n.gyro_turn_on_bias),
-            ("imu.accel_turn_on_bias", n.accel_turn_on_bias),
-            ("imu.gyro_scale_factor", n.gyro_scale_factor),
-            ("wheel.speed_noise_density", self.wheel.speed_noise_density),
-            ("wheel.slip_noise_m", self.wheel.slip_noise_m),
-            (
-                "wheel.lateral_noise_density",
-                self.wheel.lateral_noise_density,
-            ),
-            (
-                "wheel.lateral_accel_density",
-                self.wheel.lateral_accel_density,
-            ),
-            (
-                "wheel.standstill_accel_mps2",
-                self.wheel.standstill_accel_mps2,
-            ),
-            (
-                "calibration.wheel_scale_sigma",
-                self.calibration.wheel_scale_sigma,
-            ),
-            ("calibration.track_sigma_m", self.calibration.track_sigma_m),
-            ("init.position_sigma_m", self.init.position_sigma_m),
-            ("init.yaw_sigma_rad", self.init.yaw_sigma_rad),
-            (
-                "imu.orientation_correlation_s",
-                self.imu.orientation_correlation_s,
-            ),
-            (
-                "imu.orientation_interval_s",
-                self.imu.orientation_interval_s,
-            ),
-            ("imu.zero_rate_interval_s", self.imu.zero_rate_interval_s),
-            (
-                "imu.zero_velocity_interval_s",
-                self.imu.zero_velocity_interval_s,
-            ),
-            (
-                "slip.front_rear_min_speed_mps",
-                self.slip.front_rear_min_speed_mps,
-            ),
-            ("slip.hold_s", self.slip.hold_s),
-        ] {
-            nonneg(k, v)?;
-        }
-        pos("sensors.gnss_sigma_m", self.sensors.gnss_sigma_m)?;
+        check_all(&self.sensor_and_noise_ranges())?;
         if self.slip.nis_window == 0 {
             return Err(ConfigError::Invalid {
                 key: "slip.nis_window",
@@ -100,26 +14,7 @@ impl EskfConfig {
                 why: "must be at least 1 (the number of wheel NIS values summed)",
             });
         }
-        for (k, v) in [
-            ("wheel.ticks_per_rev", self.wheel.ticks_per_rev),
-            ("wheel.yaw_rate_noise", self.wheel.yaw_rate_noise),
-            ("wheel.vertical_noise_mps", self.wheel.vertical_noise_mps),
-            ("imu.orientation_sigma_rad", self.imu.orientation_sigma_rad),
-            ("slip.nis_gate", self.slip.nis_gate),
-            ("slip.reject_gate", self.slip.reject_gate),
-            ("slip.inflation", self.slip.inflation),
-            (
-                "slip.front_rear_slip_ratio",
-                self.slip.front_rear_slip_ratio,
-            ),
-            ("slip.front_rear_cusum_h", self.slip.front_rear_cusum_h),
-        ] {
-            pos(k, v)?;
-        }
-        nonneg("rest.min_duration_s", self.rest.min_duration_s)?;
-        pos("gnss.align_min_distance_m", self.gnss.align_min_distance_m)?;
-        pos("gnss.align_max_rms_m", self.gnss.align_max_rms_m)?;
-        pos("gnss.unknown_sigma_m", self.gnss.unknown_sigma_m)?;
+        check_all(&self.gate_and_gnss_ranges())?;
         if !self.gnss.lever_arm_m.iter().all(|v| v.is_finite()) {
             return Err(ConfigError::Invalid {
                 key: "gnss.lever_arm_m",
@@ -132,6 +27,91 @@ impl EskfConfig {
                 return Err(ConfigError::Transform(e));
             }
         }
+        self.check_sensor_combination()
+    }
+
+    /// The geometry, rates and noise keys with their bounds, in the order they are checked.
+    fn sensor_and_noise_ranges(&self) -> Vec<(&'static str, f64, Bound)> {
+        use Bound::{NonNegative as Z, Positive as P};
+        let n = self.imu.resolve();
+        let (w, c) = (&self.wheel, &self.calibration);
+        vec![
+            ("wheel.wheel_radius_m", w.wheel_radius_m, P),
+            ("wheel.track_m", w.track_m, P),
+            ("wheel.wheelbase_m", w.wheelbase_m, P),
+            ("calibration.wheel_scale_prior", c.wheel_scale_prior, P),
+            ("output_rate_hz", self.output_rate_hz, Z),
+            ("imu.noise_inflation", self.imu.noise_inflation, Z),
+            ("imu.gyro_noise_density", n.gyro_noise_density, P),
+            ("imu.accel_noise_density", n.accel_noise_density, P),
+            ("imu.gyro_random_walk", n.gyro_random_walk, Z),
+            ("imu.accel_random_walk", n.accel_random_walk, Z),
+            ("imu.gyro_turn_on_bias", n.gyro_turn_on_bias, Z),
+            ("imu.accel_turn_on_bias", n.accel_turn_on_bias, Z),
+            ("imu.gyro_scale_factor", n.gyro_scale_factor, Z),
+            ("wheel.speed_noise_density", w.speed_noise_density, Z),
+            ("wheel.slip_noise_m", w.slip_noise_m, Z),
+            ("wheel.lateral_noise_density", w.lateral_noise_density, Z),
+            ("wheel.lateral_accel_density", w.lateral_accel_density, Z),
+            ("wheel.standstill_accel_mps2", w.standstill_accel_mps2, Z),
+            ("calibration.wheel_scale_sigma", c.wheel_scale_sigma, Z),
+            ("calibration.track_sigma_m", c.track_sigma_m, Z),
+            ("init.position_sigma_m", self.init.position_sigma_m, Z),
+            ("init.yaw_sigma_rad", self.init.yaw_sigma_rad, Z),
+            (
+                "imu.orientation_correlation_s",
+                self.imu.orientation_correlation_s,
+                Z,
+            ),
+            (
+                "imu.orientation_interval_s",
+                self.imu.orientation_interval_s,
+                Z,
+            ),
+            ("imu.zero_rate_interval_s", self.imu.zero_rate_interval_s, Z),
+            (
+                "imu.zero_velocity_interval_s",
+                self.imu.zero_velocity_interval_s,
+                Z,
+            ),
+            (
+                "slip.front_rear_min_speed_mps",
+                self.slip.front_rear_min_speed_mps,
+                Z,
+            ),
+            ("slip.hold_s", self.slip.hold_s, Z),
+            ("sensors.gnss_sigma_m", self.sensors.gnss_sigma_m, P),
+        ]
+    }
+
+    /// The slip gates, rest and GNSS keys with their bounds, in the order they are checked.
+    fn gate_and_gnss_ranges(&self) -> Vec<(&'static str, f64, Bound)> {
+        use Bound::{NonNegative as Z, Positive as P};
+        let (w, s, g) = (&self.wheel, &self.slip, &self.gnss);
+        vec![
+            ("wheel.ticks_per_rev", w.ticks_per_rev, P),
+            ("wheel.yaw_rate_noise", w.yaw_rate_noise, P),
+            ("wheel.vertical_noise_mps", w.vertical_noise_mps, P),
+            (
+                "imu.orientation_sigma_rad",
+                self.imu.orientation_sigma_rad,
+                P,
+            ),
+            ("slip.nis_gate", s.nis_gate, P),
+            ("slip.reject_gate", s.reject_gate, P),
+            ("slip.inflation", s.inflation, P),
+            ("slip.front_rear_slip_ratio", s.front_rear_slip_ratio, P),
+            ("slip.front_rear_cusum_h", s.front_rear_cusum_h, P),
+            ("rest.min_duration_s", self.rest.min_duration_s, Z),
+            ("gnss.align_min_distance_m", g.align_min_distance_m, P),
+            ("gnss.align_max_rms_m", g.align_max_rms_m, P),
+            ("gnss.unknown_sigma_m", g.unknown_sigma_m, P),
+        ]
+    }
+
+    /// The sensor choices a filter can run with: wheels or an accelerometer; inertial
+    /// propagation only with an accelerometer.
+    fn check_sensor_combination(&self) -> Result<(), ConfigError> {
         if self.sensors.wheel == WheelSource::Off && !self.sensors.accel {
             return Err(ConfigError::Invalid {
                 key: "sensors.wheel",
@@ -148,6 +128,33 @@ impl EskfConfig {
         }
         Ok(())
     }
+}
+
+/// The range a numeric key must lie in.
+#[derive(Clone, Copy)]
+enum Bound {
+    /// Finite and > 0.
+    Positive,
+    /// Finite and ≥ 0.
+    NonNegative,
+}
+
+/// The first key outside its bound, as an error naming it and its value.
+fn check_all(keys: &[(&'static str, f64, Bound)]) -> Result<(), ConfigError> {
+    for &(key, v, bound) in keys {
+        let (ok, why) = match bound {
+            Bound::Positive => (v > 0.0, "must be a finite number > 0"),
+            Bound::NonNegative => (v >= 0.0, "must be a finite number ≥ 0"),
+        };
+        if !(v.is_finite() && ok) {
+            return Err(ConfigError::Invalid {
+                key,
+                value: v.to_string(),
+                why,
+            });
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]
