@@ -955,6 +955,69 @@ mod tests {
         assert_eq!(node.inputs()["/odometry/wheel"].used, 101);
     }
 
+    /// The same pose and twist, once as the two parts of odometry messages, once as separate
+    /// pose and twist messages with the same stamps (pose first, as the odometry's parts are
+    /// queued): the filter sees the same measurements in the same order, so the same bits.
+    #[test]
+    fn pose_and_twist_messages_fuse_as_the_parts_of_odometry() {
+        let head =
+            "ekf_filter_node:\n  ros__parameters:\n    frequency: 30.0\n    two_d_mode: true\n";
+        let pose_cfg = "[true, true, false, false, false, true, false, false, false, false, false, false, false, false, false]";
+        let twist_cfg = "[false, false, false, false, false, false, true, false, false, false, false, true, false, false, false]";
+        let both_cfg = "[true, true, false, false, false, true, true, false, false, false, false, true, false, false, false]";
+        let odom_yaml = format!("{head}    odom0: /odometry/wheel\n    odom0_config: {both_cfg}\n");
+        let split_yaml = format!(
+            "{head}    pose0: /pose\n    pose0_config: {pose_cfg}\n    twist0: /twist\n    twist0_config: {twist_cfg}\n"
+        );
+        let cfg = |y: &str| FilterConfig::from_rl_yaml(y).unwrap().config;
+        let mut whole = Node::new(cfg(&odom_yaml), FilterKind::Ekf, &[]).unwrap();
+        let mut split = Node::new(cfg(&split_yaml), FilterKind::Ekf, &[]).unwrap();
+        for k in 0..=50 {
+            let t = k as f64 * 0.1;
+            let mut rec = odom(t, 1.0, 0.1, 1e-3);
+            let Message::Odometry(o) = &mut rec.msg else {
+                unreachable!()
+            };
+            o.pose.pose.position.x = t + 0.01 * (k % 3) as f64;
+            o.pose.pose.position.y = 0.02 * (k % 2) as f64;
+            o.pose.pose.orientation =
+                UnitQuaternion::from_euler_angles(0.0, 0.0, 0.1 * t).into_inner();
+            let pose = reckon_core::msg::PoseWithCovarianceStamped {
+                header: o.header.clone(),
+                pose: o.pose.clone(),
+            };
+            let twist = reckon_core::msg::TwistWithCovarianceStamped {
+                header: Header {
+                    stamp_ns: o.header.stamp_ns,
+                    frame_id: o.child_frame_id.clone(),
+                },
+                twist: o.twist.clone(),
+            };
+            whole.process(&rec);
+            for (topic, msg) in [
+                ("/pose", Message::PoseWithCovarianceStamped(pose)),
+                ("/twist", Message::TwistWithCovarianceStamped(twist)),
+            ] {
+                split.process(&Record {
+                    topic: topic.into(),
+                    log_time_ns: rec.log_time_ns,
+                    msg,
+                });
+            }
+        }
+        whole.finish();
+        split.finish();
+        let (a, b) = (whole.latest().unwrap(), split.latest().unwrap());
+        assert_eq!(a.stamp_ns, 5_000_000_000);
+        // the pose measurements hold x near t (5 m at the end), yaw near 0.1·t
+        assert_relative_eq!(a.state[X], 5.0, epsilon = 0.05);
+        assert_relative_eq!(a.state[YAW], 0.5, epsilon = 0.02);
+        assert_eq!(a.state, b.state);
+        assert_eq!(a.covariance, b.covariance);
+        assert_eq!(split.inputs()["/pose"].used, 51);
+        assert_eq!(split.inputs()["/twist"].used, 51);
+    }
+
     #[test]
     fn constant_turn_closes_the_circle() {
         // v = 1 m/s, r = 0.5 rad/s: radius 2 m; a quarter period (π s) ends near (2, 2)

@@ -14,118 +14,17 @@ impl Node {
     pub(super) fn handle_sensor(&mut self, si: usize, rec: &Record) {
         let sensors = std::sync::Arc::clone(&self.sensors);
         let sensor = &sensors[si];
-        let topic = rec.topic.as_str();
-        let stamp = rec.stamp_ns();
         match (&sensor.kind, &rec.msg) {
-            (SensorKind::Odom, Message::Odometry(o)) => {
-                let pose_on = sensor.config[..6].iter().any(|&b| b);
-                let twist_on = sensor.config[6..12].iter().any(|&b| b);
-                // validate everything used first: a bad part skips the whole message
-                let st = &mut self.sensor_state[si];
-                if let Err(why) = validate_pose(
-                    pose_on.then_some((&o.pose.pose, &o.pose.covariance)),
-                    &sensor.config,
-                    &mut st.pose_cov,
-                )
-                .and_then(|_| {
-                    validate_twist(
-                        twist_on.then_some((&o.twist.twist, &o.twist.covariance)),
-                        &sensor.config,
-                        &mut st.twist_cov,
-                    )
-                }) {
-                    self.skip(topic, &why);
-                    return;
-                }
-                let pose_ok = !pose_on || self.check_stamp(si, PartKind::Pose, stamp);
-                let twist_ok = !twist_on || self.check_stamp(si, PartKind::Twist, stamp);
-                if !(pose_ok && twist_ok) {
-                    self.stamp_went_back(rec);
-                    return;
-                }
-                let id = self.new_message(topic);
-                if pose_on {
-                    self.pose_part(
-                        si,
-                        sensor,
-                        id,
-                        stamp,
-                        &o.header.frame_id,
-                        &o.child_frame_id,
-                        &o.pose.pose.position,
-                        &o.pose.pose.orientation,
-                        &o.pose.covariance,
-                    );
-                }
-                if twist_on {
-                    let frame = o.child_frame_id.clone();
-                    self.twist_part(
-                        sensor,
-                        id,
-                        stamp,
-                        &frame,
-                        &o.twist.twist.linear,
-                        &o.twist.twist.angular,
-                        &o.twist.covariance,
-                    );
-                }
-                self.close_if_empty(id, "no transform to the target frame");
-            }
+            (SensorKind::Odom, Message::Odometry(o)) => self.handle_odometry(si, sensor, rec, o),
             (SensorKind::Twist, Message::TwistWithCovarianceStamped(t)) => {
-                if let Err(why) = validate_twist(
-                    Some((&t.twist.twist, &t.twist.covariance)),
-                    &sensor.config,
-                    &mut self.sensor_state[si].twist_cov,
-                ) {
-                    self.skip(topic, &why);
-                    return;
-                }
-                if !self.check_stamp(si, PartKind::Twist, stamp) {
-                    self.stamp_went_back(rec);
-                    return;
-                }
-                let id = self.new_message(topic);
-                self.twist_part(
-                    sensor,
-                    id,
-                    stamp,
-                    &t.header.frame_id,
-                    &t.twist.twist.linear,
-                    &t.twist.twist.angular,
-                    &t.twist.covariance,
-                );
-                self.close_if_empty(id, "no transform to the target frame");
+                self.handle_twist(si, sensor, rec, t)
             }
             (SensorKind::Pose, Message::PoseWithCovarianceStamped(p)) => {
-                if let Err(why) = validate_pose(
-                    Some((&p.pose.pose, &p.pose.covariance)),
-                    &sensor.config,
-                    &mut self.sensor_state[si].pose_cov,
-                ) {
-                    self.skip(topic, &why);
-                    return;
-                }
-                if !self.check_stamp(si, PartKind::Pose, stamp) {
-                    self.stamp_went_back(rec);
-                    return;
-                }
-                let id = self.new_message(topic);
-                self.pose_part(
-                    si,
-                    sensor,
-                    id,
-                    stamp,
-                    &p.header.frame_id,
-                    "",
-                    &p.pose.pose.position,
-                    &p.pose.pose.orientation,
-                    &p.pose.covariance,
-                );
-                self.close_if_empty(id, "no transform to the target frame");
+                self.handle_pose(si, sensor, rec, p)
             }
             (SensorKind::Imu, Message::Imu(m)) => self.handle_imu(si, sensor, rec, m),
             _ => self.skip(
-                topic,
+                &rec.topic,
                 &format!(
                     "message type {} does not fit {}",
                     rec.msg.ros2_type(),
@@ -133,6 +32,142 @@ impl Node {
                 ),
             ),
         }
+    }
+
+    /// An odometry message: its pose and twist parts (each if configured), validated together.
+    fn handle_odometry(
+        &mut self,
+        si: usize,
+        sensor: &SensorConfig,
+        rec: &Record,
+        o: &reckon_core::msg::Odometry,
+    ) {
+        let topic = rec.topic.as_str();
+        let stamp = rec.stamp_ns();
+        let pose_on = sensor.config[..6].iter().any(|&b| b);
+        let twist_on = sensor.config[6..12].iter().any(|&b| b);
+        // validate everything used first: a bad part skips the whole message
+        let st = &mut self.sensor_state[si];
+        if let Err(why) = validate_pose(
+            pose_on.then_some((&o.pose.pose, &o.pose.covariance)),
+            &sensor.config,
+            &mut st.pose_cov,
+        )
+        .and_then(|_| {
+            validate_twist(
+                twist_on.then_some((&o.twist.twist, &o.twist.covariance)),
+                &sensor.config,
+                &mut st.twist_cov,
+            )
+        }) {
+            self.skip(topic, &why);
+            return;
+        }
+        let pose_ok = !pose_on || self.check_stamp(si, PartKind::Pose, stamp);
+        let twist_ok = !twist_on || self.check_stamp(si, PartKind::Twist, stamp);
+        if !(pose_ok && twist_ok) {
+            self.stamp_went_back(rec);
+            return;
+        }
+        let id = self.new_message(topic);
+        if pose_on {
+            self.pose_part(
+                si,
+                sensor,
+                id,
+                stamp,
+                &o.header.frame_id,
+                &o.child_frame_id,
+                &o.pose.pose.position,
+                &o.pose.pose.orientation,
+                &o.pose.covariance,
+            );
+        }
+        if twist_on {
+            let frame = o.child_frame_id.clone();
+            self.twist_part(
+                sensor,
+                id,
+                stamp,
+                &frame,
+                &o.twist.twist.linear,
+                &o.twist.twist.angular,
+                &o.twist.covariance,
+            );
+        }
+        self.close_if_empty(id, "no transform to the target frame");
+    }
+
+    /// A twist-with-covariance message.
+    fn handle_twist(
+        &mut self,
+        si: usize,
+        sensor: &SensorConfig,
+        rec: &Record,
+        t: &reckon_core::msg::TwistWithCovarianceStamped,
+    ) {
+        let topic = rec.topic.as_str();
+        let stamp = rec.stamp_ns();
+        if let Err(why) = validate_twist(
+            Some((&t.twist.twist, &t.twist.covariance)),
+            &sensor.config,
+            &mut self.sensor_state[si].twist_cov,
+        ) {
+            self.skip(topic, &why);
+            return;
+        }
+        if !self.check_stamp(si, PartKind::Twist, stamp) {
+            self.stamp_went_back(rec);
+            return;
+        }
+        let id = self.new_message(topic);
+        self.twist_part(
+            sensor,
+            id,
+            stamp,
+            &t.header.frame_id,
+            &t.twist.twist.linear,
+            &t.twist.twist.angular,
+            &t.twist.covariance,
+        );
+        self.close_if_empty(id, "no transform to the target frame");
+    }
+
+    /// A pose-with-covariance message.
+    fn handle_pose(
+        &mut self,
+        si: usize,
+        sensor: &SensorConfig,
+        rec: &Record,
+        p: &reckon_core::msg::PoseWithCovarianceStamped,
+    ) {
+        let topic = rec.topic.as_str();
+        let stamp = rec.stamp_ns();
+        if let Err(why) = validate_pose(
+            Some((&p.pose.pose, &p.pose.covariance)),
+            &sensor.config,
+            &mut self.sensor_state[si].pose_cov,
+        ) {
+            self.skip(topic, &why);
+            return;
+        }
+        if !self.check_stamp(si, PartKind::Pose, stamp) {
+            self.stamp_went_back(rec);
+            return;
+        }
+        let id = self.new_message(topic);
+        self.pose_part(
+            si,
+            sensor,
+            id,
+            stamp,
+            &p.header.frame_id,
+            "",
+            &p.pose.pose.position,
+            &p.pose.pose.orientation,
+            &p.pose.covariance,
+        );
+        self.close_if_empty(id, "no transform to the target frame");
     }
 
     #[allow(clippy::too_many_arguments)]
