@@ -65,18 +65,6 @@ impl PaddedCov {
     }
 }
 
-/// `[body(i₀), body(i₁), …]` written out: an array built in place without first filling it
-/// with zeros, and without a closure (which would be compiled without the backend's
-/// instructions, so every intrinsic in it would become a call).
-macro_rules! each_column {
-    ($c:ident in $($i:literal)* => $body:expr) => {
-        [$({
-            let $c: usize = $i;
-            $body
-        }),*]
-    };
-}
-
 /// A column as two vectors: rows 0–7 and rows 8–15.
 type ColV<B> = [<B as Lanes>::V; 2];
 

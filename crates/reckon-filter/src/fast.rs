@@ -19,6 +19,8 @@
 //! - `ukf_factor`: the Cholesky factor and Schur complement of the UKF predict (see
 //!   [`crate::ukf`]).
 
+use core::mem::MaybeUninit;
+
 use crate::simd::{Arith, Kernel, Lanes, dispatch};
 use crate::state::{STATE_SIZE, StateCovariance, StateVector, is_angle};
 
@@ -43,19 +45,19 @@ fn scale(dst: &mut Col, a: f64) {
 }
 
 /// The 15 columns of a column-major 15×15 slice as padded columns (lane 15: see module docs).
+/// (Built in place: a `core::array::from_fn` closure is compiled without the backend's
+/// instructions, and each column became a call.)
 #[inline(always)]
 fn load_all(s: &[f64]) -> Cols {
-    core::array::from_fn(|j| {
-        if j < N - 1 {
-            let mut c = [0.0; PAD];
-            c.copy_from_slice(&s[j * N..j * N + PAD]);
-            c
-        } else {
-            let mut c = [0.0; PAD];
-            c[..N].copy_from_slice(&s[j * N..]);
-            c
-        }
-    })
+    let mut out = [MaybeUninit::<Col>::uninit(); N];
+    for (j, slot) in out.iter_mut().enumerate() {
+        let n = if j < N - 1 { PAD } else { N };
+        let mut c = [0.0; PAD];
+        c[..n].copy_from_slice(&s[j * N..j * N + n]);
+        slot.write(c);
+    }
+    // SAFETY: `MaybeUninit<T>` has the layout of `T`, and the loop above wrote all N columns.
+    unsafe { out.as_ptr().cast::<Cols>().read() }
 }
 
 /// Column `j` of a column-major 15×15 slice as a padded column (lane 15 as [`load_all`]).
@@ -233,7 +235,12 @@ fn correct_ukf_impl<A: Arith, const M: usize>(
     symmetric: bool,
 ) -> FastOutcome {
     let sg = p_sigma.unwrap_or(&*p).as_slice();
-    let mut w: [Col; M] = core::array::from_fn(|k| load_col(sg, idx[k]));
+    let mut w_slots = [MaybeUninit::<Col>::uninit(); M];
+    for (slot, &i) in w_slots.iter_mut().zip(idx) {
+        slot.write(load_col(sg, i));
+    }
+    // SAFETY: `MaybeUninit<T>` has the layout of `T`, and the loop above wrote all M columns.
+    let mut w = unsafe { w_slots.as_ptr().cast::<[Col; M]>().read() };
     // P_zz (full) and S's lower triangle
     let mut pzz = [[0.0; M]; M];
     let mut l = [[0.0; M]; M];

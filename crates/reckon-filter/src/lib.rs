@@ -41,6 +41,18 @@ macro_rules! unrolled {
     };
 }
 
+/// `[body(i₀), body(i₁), …]` written out: an array built in place without first filling it
+/// with zeros, and without a closure (which would be compiled without the backend's
+/// instructions, so every intrinsic in it would become a call).
+macro_rules! each_column {
+    ($c:ident in $($i:literal)* => $body:expr) => {
+        [$({
+            let $c: usize = $i;
+            $body
+        }),*]
+    };
+}
+
 pub mod config;
 pub mod control;
 pub mod dense_ekf;

@@ -443,7 +443,7 @@ pub(super) fn inertial_kernel(p: &mut [f64], k: &KinematicRows) {
     // next column (columns 0..16 have one) and are dropped, so every vector is whole.
     let mut wt = [[0.0f64; LANES]; 9];
     {
-        let c: [&[f64; LANES]; 16] = std::array::from_fn(|j| {
+        let c: [&[f64; LANES]; 16] = each_column!(j in 0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 => {
             p[j * N..j * N + LANES]
                 .try_into()
                 .expect("LANES rows from column j < 16")
@@ -454,7 +454,7 @@ pub(super) fn inertial_kernel(p: &mut [f64], k: &KinematicRows) {
     // P'_aa (transposed, symmetrised on write).
     let mut paa = [[0.0f64; 9]; 9];
     for (pc, wc) in paa.iter_mut().zip(&wt) {
-        let x: [f64; 16] = std::array::from_fn(|j| wc[j]);
+        let x: [f64; 16] = wc[..16].try_into().expect("LANES ≥ 16");
         *pc = k.apply(&x);
     }
     for j in 0..9 {
