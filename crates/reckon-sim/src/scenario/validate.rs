@@ -49,6 +49,19 @@ impl Scenario {
         if let Some(d) = self.duration_s {
             check_pos("duration_s", d)?;
         }
+        self.check_vehicle()?;
+        self.check_cog_between_axles()?;
+        self.route_resolved()?;
+        self.check_imu()?;
+        self.check_encoders_and_steering()?;
+        self.check_gnss()?;
+        check_rate("truth.rate_hz", self.truth.rate_hz)?;
+        self.check_floor()?;
+        self.check_size()
+    }
+
+    /// Checks `[vehicle]`: the dimensions, mass and payload, limits and wheel radius errors.
+    fn check_vehicle(&self) -> Result<(), ScenarioError> {
         let v = &self.vehicle;
         check_pos("vehicle.wheel_radius_m", v.wheel_radius_m)?;
         check_pos("vehicle.track_m", v.track_m)?;
@@ -101,8 +114,11 @@ impl Scenario {
         check_pos("vehicle.steer_rate_rps", v.steer_rate_rps)?;
         check_nonneg("vehicle.steer_time_constant_s", v.steer_time_constant_s)?;
         check_pos("vehicle.max_accel_mps2", v.max_accel_mps2)?;
-        check_pos("vehicle.max_decel_mps2", v.max_decel_mps2)?;
-        // CG must lie between the axles
+        check_pos("vehicle.max_decel_mps2", v.max_decel_mps2)
+    }
+
+    /// The centre of gravity (vehicle and payload) lies between the axles.
+    fn check_cog_between_axles(&self) -> Result<(), ScenarioError> {
         let p = self.vehicle_params();
         let xcg = p.cg_x();
         let xs = p.geometry.steered_axle_x();
@@ -113,9 +129,11 @@ impl Scenario {
                 "the centre of gravity must lie between the axles",
             ));
         }
+        Ok(())
+    }
 
-        self.route_resolved()?;
-
+    /// Checks `[imu]`: the rate, the profile name, the noise terms and the mounting.
+    fn check_imu(&self) -> Result<(), ScenarioError> {
         let imu = &self.imu;
         check_rate("imu.rate_hz", imu.rate_hz)?;
         crate::imu::ImuSpec::profile(&imu.profile).ok_or_else(|| {
@@ -157,7 +175,11 @@ impl Scenario {
         for (i, x) in imu.mount_rpy_rad.iter().enumerate() {
             check_finite(&format!("imu.mount_rpy_rad[{i}]"), *x)?;
         }
+        Ok(())
+    }
 
+    /// Checks `[encoders]` and then `[steering]`.
+    fn check_encoders_and_steering(&self) -> Result<(), ScenarioError> {
         check_rate("encoders.rate_hz", self.encoders.rate_hz)?;
         if self.encoders.ticks_per_rev == 0 {
             return Err(invalid("encoders.ticks_per_rev", 0, "must be ≥ 1"));
@@ -174,22 +196,31 @@ impl Scenario {
                 "must be in (−0.5, 0.5)",
             ));
         }
-        check_nonneg("steering.backlash_rad", st.backlash_rad)?;
-        if let Some(g) = &self.gnss {
-            check_rate("gnss.rate_hz", g.rate_hz)?;
-            check_nonneg("gnss.noise_m", g.noise_m)?;
-            for (i, o) in g.outages.iter().enumerate() {
-                check_nonneg(&format!("gnss.outages[{i}].start_s"), o.start_s)?;
-                if !(o.end_s.is_finite() && o.end_s > o.start_s) {
-                    return Err(invalid(
-                        &format!("gnss.outages[{i}].end_s"),
-                        o.end_s,
-                        "must be after start_s",
-                    ));
-                }
+        check_nonneg("steering.backlash_rad", st.backlash_rad)
+    }
+
+    /// Checks `[gnss]` when there is one: the rate, the noise and the outage intervals.
+    fn check_gnss(&self) -> Result<(), ScenarioError> {
+        let Some(g) = &self.gnss else {
+            return Ok(());
+        };
+        check_rate("gnss.rate_hz", g.rate_hz)?;
+        check_nonneg("gnss.noise_m", g.noise_m)?;
+        for (i, o) in g.outages.iter().enumerate() {
+            check_nonneg(&format!("gnss.outages[{i}].start_s"), o.start_s)?;
+            if !(o.end_s.is_finite() && o.end_s > o.start_s) {
+                return Err(invalid(
+                    &format!("gnss.outages[{i}].end_s"),
+                    o.end_s,
+                    "must be after start_s",
+                ));
             }
         }
-        check_rate("truth.rate_hz", self.truth.rate_hz)?;
+        Ok(())
+    }
+
+    /// Checks `[floor]`: each friction patch's friction and extent.
+    fn check_floor(&self) -> Result<(), ScenarioError> {
         for (i, p) in self.floor.friction_patches.iter().enumerate() {
             check_pos(&format!("floor.friction_patches[{i}].friction"), p.friction)?;
             if !(p.x_max >= p.x_min && p.y_max >= p.y_min) {
@@ -200,7 +231,7 @@ impl Scenario {
                 ));
             }
         }
-        self.check_size()
+        Ok(())
     }
 
     /// The duration and the number of records stay within [`MAX_DURATION_S`] and
