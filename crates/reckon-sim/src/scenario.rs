@@ -394,6 +394,113 @@ fn waypoints_xy<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<Vec<[f6
     .transpose()
 }
 
+/// A timed route from `route.commands` (checked in order) and `route.end_s`.
+fn commands_route(r: &RouteConfig, c: &[Command]) -> Result<Route, ScenarioError> {
+    if c.is_empty() {
+        return Err(invalid("route.commands", "[]", "the route is empty"));
+    }
+    if c.len() > MAX_COMMANDS {
+        return Err(invalid(
+            "route.commands",
+            format!("{} commands", c.len()),
+            "at most 30000 commands",
+        ));
+    }
+    let mut prev = f64::NEG_INFINITY;
+    for (i, cmd) in c.iter().enumerate() {
+        check_command(i, cmd, prev)?;
+        prev = cmd.t;
+    }
+    let end_s = r.end_s.unwrap_or(prev + 10.0);
+    if !(end_s.is_finite() && end_s > 0.0) {
+        return Err(invalid("route.end_s", end_s, "must be > 0"));
+    }
+    Ok(Route::Commands {
+        commands: c.to_vec(),
+        end_s,
+    })
+}
+
+/// Checks `route.commands[i]`: its time (not before `prev`, the previous command's), its
+/// speed, and at most one of a finite steer angle in (−π/2, π/2) and a finite yaw rate.
+fn check_command(i: usize, cmd: &Command, prev: f64) -> Result<(), ScenarioError> {
+    if !(cmd.t.is_finite() && cmd.t >= 0.0 && cmd.t >= prev) {
+        return Err(invalid(
+            &format!("route.commands[{i}].t"),
+            cmd.t,
+            "times must be ≥ 0 and non-decreasing",
+        ));
+    }
+    check_finite(&format!("route.commands[{i}].speed_mps"), cmd.speed_mps)?;
+    if cmd.steer_rad.is_some() && cmd.yaw_rate_rps.is_some() {
+        return Err(invalid(
+            &format!("route.commands[{i}]"),
+            "steer_rad and yaw_rate_rps",
+            "give one of them",
+        ));
+    }
+    if let Some(s) = cmd.steer_rad
+        && !(s.is_finite() && s.abs() < FRAC_PI_2)
+    {
+        return Err(invalid(
+            &format!("route.commands[{i}].steer_rad"),
+            s,
+            "must be in (−π/2, π/2)",
+        ));
+    }
+    if let Some(w) = cmd.yaw_rate_rps {
+        check_finite(&format!("route.commands[{i}].yaw_rate_rps"), w)?;
+    }
+    Ok(())
+}
+
+/// A pure-pursuit route from `route.waypoints` and the path keys, with their defaults.
+fn path_route(r: &RouteConfig, w: &[[f64; 2]]) -> Result<Route, ScenarioError> {
+    if w.len() < 2 {
+        return Err(invalid(
+            "route.waypoints",
+            format!("{w:?}"),
+            "the route needs at least two waypoints",
+        ));
+    }
+    for (i, p) in w.iter().enumerate() {
+        if !(p[0].is_finite() && p[1].is_finite()) {
+            return Err(invalid(
+                &format!("route.waypoints[{i}]"),
+                format!("{p:?}"),
+                "must be finite",
+            ));
+        }
+    }
+    if w.windows(2).all(|p| p[0] == p[1]) {
+        return Err(invalid(
+            "route.waypoints",
+            format!("{:?}", w[0]),
+            "all waypoints are at one point: the route has no length",
+        ));
+    }
+    let speed = r.speed_mps.unwrap_or(1.5);
+    check_pos("route.speed_mps", speed)?;
+    let laps = r.laps.unwrap_or(1);
+    if laps == 0 {
+        return Err(invalid("route.laps", 0, "must be ≥ 1"));
+    }
+    let first_is_last = w.first() == w.last();
+    let closed = r.closed.unwrap_or(laps > 1 || first_is_last);
+    let lookahead = r.lookahead_m.unwrap_or(3.0);
+    check_pos("route.lookahead_m", lookahead)?;
+    let ay = r.max_lateral_accel_mps2.unwrap_or(0.8);
+    check_pos("route.max_lateral_accel_mps2", ay)?;
+    Ok(Route::Path {
+        waypoints: w.to_vec(),
+        speed_mps: speed,
+        laps,
+        closed,
+        lookahead_m: lookahead,
+        max_lateral_accel_mps2: ay,
+    })
+}
+
 impl Scenario {
     /// Parses and validates a scenario file's text.
     pub fn from_toml_str(text: &str) -> Result<Scenario, ScenarioError> {
@@ -416,102 +523,8 @@ impl Scenario {
                 "commands and waypoints",
                 "give either commands or waypoints, not both",
             )),
-            (Some(c), None) => {
-                if c.is_empty() {
-                    return Err(invalid("route.commands", "[]", "the route is empty"));
-                }
-                if c.len() > MAX_COMMANDS {
-                    return Err(invalid(
-                        "route.commands",
-                        format!("{} commands", c.len()),
-                        "at most 30000 commands",
-                    ));
-                }
-                let mut prev = f64::NEG_INFINITY;
-                for (i, cmd) in c.iter().enumerate() {
-                    if !(cmd.t.is_finite() && cmd.t >= 0.0 && cmd.t >= prev) {
-                        return Err(invalid(
-                            &format!("route.commands[{i}].t"),
-                            cmd.t,
-                            "times must be ≥ 0 and non-decreasing",
-                        ));
-                    }
-                    prev = cmd.t;
-                    check_finite(&format!("route.commands[{i}].speed_mps"), cmd.speed_mps)?;
-                    if cmd.steer_rad.is_some() && cmd.yaw_rate_rps.is_some() {
-                        return Err(invalid(
-                            &format!("route.commands[{i}]"),
-                            "steer_rad and yaw_rate_rps",
-                            "give one of them",
-                        ));
-                    }
-                    if let Some(s) = cmd.steer_rad
-                        && !(s.is_finite() && s.abs() < FRAC_PI_2)
-                    {
-                        return Err(invalid(
-                            &format!("route.commands[{i}].steer_rad"),
-                            s,
-                            "must be in (−π/2, π/2)",
-                        ));
-                    }
-                    if let Some(w) = cmd.yaw_rate_rps {
-                        check_finite(&format!("route.commands[{i}].yaw_rate_rps"), w)?;
-                    }
-                }
-                let end_s = r.end_s.unwrap_or(prev + 10.0);
-                if !(end_s.is_finite() && end_s > 0.0) {
-                    return Err(invalid("route.end_s", end_s, "must be > 0"));
-                }
-                Ok(Route::Commands {
-                    commands: c.clone(),
-                    end_s,
-                })
-            }
-            (None, Some(w)) => {
-                if w.len() < 2 {
-                    return Err(invalid(
-                        "route.waypoints",
-                        format!("{w:?}"),
-                        "the route needs at least two waypoints",
-                    ));
-                }
-                for (i, p) in w.iter().enumerate() {
-                    if !(p[0].is_finite() && p[1].is_finite()) {
-                        return Err(invalid(
-                            &format!("route.waypoints[{i}]"),
-                            format!("{p:?}"),
-                            "must be finite",
-                        ));
-                    }
-                }
-                if w.windows(2).all(|p| p[0] == p[1]) {
-                    return Err(invalid(
-                        "route.waypoints",
-                        format!("{:?}", w[0]),
-                        "all waypoints are at one point: the route has no length",
-                    ));
-                }
-                let speed = r.speed_mps.unwrap_or(1.5);
-                check_pos("route.speed_mps", speed)?;
-                let laps = r.laps.unwrap_or(1);
-                if laps == 0 {
-                    return Err(invalid("route.laps", 0, "must be ≥ 1"));
-                }
-                let first_is_last = w.first() == w.last();
-                let closed = r.closed.unwrap_or(laps > 1 || first_is_last);
-                let lookahead = r.lookahead_m.unwrap_or(3.0);
-                check_pos("route.lookahead_m", lookahead)?;
-                let ay = r.max_lateral_accel_mps2.unwrap_or(0.8);
-                check_pos("route.max_lateral_accel_mps2", ay)?;
-                Ok(Route::Path {
-                    waypoints: w.clone(),
-                    speed_mps: speed,
-                    laps,
-                    closed,
-                    lookahead_m: lookahead,
-                    max_lateral_accel_mps2: ay,
-                })
-            }
+            (Some(c), None) => commands_route(r, c),
+            (None, Some(w)) => path_route(r, w),
             (None, None) => {
                 if r.end_s.is_some() || r.speed_mps.is_some() || r.laps.is_some() {
                     return Err(invalid(
