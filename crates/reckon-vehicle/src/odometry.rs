@@ -223,6 +223,120 @@ pub fn arc_jacobians(pose: Pose2, ds: f64, dpsi: f64) -> (Matrix3<f64>, nalgebra
     (f, g)
 }
 
+/// One sample's motion: (Δs, Δψ), their covariance, and the steer angle at which the
+/// wheel residuals are taken.
+type Motion = (f64, f64, Matrix2<f64>, f64);
+
+/// One sample's wheel rolling distances `Δs_i = r·Δθ_i` (m) and their variances (m²), and
+/// the fixed axle's wheels (left, right) with the mean distance and its variance.
+struct Rolling {
+    ds_w: [f64; 4],
+    var_w: [f64; 4],
+    fixed: [usize; 2],
+    ds_fixed: f64,
+    var_fixed: f64,
+}
+
+/// [`OdometryMode::Differential`]: the fixed axle's wheels over the track `w`; without a
+/// measured steer angle, the residuals take the one consistent with the curvature.
+#[inline]
+fn differential_motion(rl: &Rolling, w: f64, xs: f64, steer_rad: Option<f64>) -> Motion {
+    let (ds_w, var_w, ds_fixed) = (&rl.ds_w, &rl.var_w, rl.ds_fixed);
+    let [il, ir] = rl.fixed;
+    let dpsi = (ds_w[ir] - ds_w[il]) / w;
+    let cov = Matrix2::new(
+        rl.var_fixed,
+        (var_w[ir] - var_w[il]) / (2.0 * w),
+        (var_w[ir] - var_w[il]) / (2.0 * w),
+        (var_w[il] + var_w[ir]) / (w * w),
+    );
+    (
+        ds_fixed,
+        dpsi,
+        cov,
+        steer_rad.unwrap_or_else(|| {
+            // steer consistent with the measured curvature
+            if ds_fixed.abs() > 1e-9 {
+                (dpsi * xs / ds_fixed).atan()
+            } else {
+                0.0
+            }
+        }),
+    )
+}
+
+/// [`OdometryMode::Steering`]: the fixed axle's distance and the measured steer angle `d`
+/// (sensor noise σ `steer_noise_rad`), with the steered axle at `xs`.
+#[inline]
+fn steering_motion(rl: &Rolling, xs: f64, steer_noise_rad: f64, d: f64) -> Motion {
+    let (ds_fixed, var_fixed) = (rl.ds_fixed, rl.var_fixed);
+    let t = d.tan();
+    let dpsi = ds_fixed * t / xs;
+    let j_s = t / xs;
+    let j_d = ds_fixed * (1.0 + t * t) / xs;
+    let sd2 = steer_noise_rad.powi(2);
+    let cov = Matrix2::new(
+        var_fixed,
+        var_fixed * j_s,
+        var_fixed * j_s,
+        var_fixed * j_s * j_s + j_d * j_d * sd2,
+    );
+    (ds_fixed, dpsi, cov, d)
+}
+
+/// [`OdometryMode::LeastSquares`]: all four wheels at the measured steer angle `d`, weighted
+/// by their variances.
+#[inline]
+fn least_squares_motion(
+    g: &AckermannGeometry,
+    rl: &Rolling,
+    d: f64,
+) -> Result<Motion, OdometryError> {
+    let (ds_w, var_w) = (&rl.ds_w, &rl.var_w);
+    let coef = g.rolling_coefficients(&g.wheel_steer_angles(d));
+    let mut ata = Matrix2::zeros();
+    let mut atb = Vector2::zeros();
+    for i in 0..4 {
+        let a = Vector2::new(coef[i].0, coef[i].1);
+        ata += a * a.transpose() / var_w[i];
+        atb += a * ds_w[i] / var_w[i];
+    }
+    let cov = ata
+        .try_inverse()
+        .ok_or_else(|| OdometryError::BadConfig("singular wheel geometry".into()))?;
+    let x = cov * atb;
+    Ok((x[0], x[1], cov, d))
+}
+
+/// Residuals of every wheel against the estimated motion (`ds`, `dpsi`) at steer angle
+/// `steer`, m.
+#[inline]
+fn wheel_residuals(
+    g: &AckermannGeometry,
+    ds_w: &[f64; 4],
+    ds: f64,
+    dpsi: f64,
+    steer: f64,
+) -> [f64; 4] {
+    let coef = g.rolling_coefficients(&g.wheel_steer_angles(steer));
+    std::array::from_fn(|i| ds_w[i] - (coef[i].0 * ds + coef[i].1 * dpsi))
+}
+
+/// Covariance of the twist (v_x, v_y, yaw rate) from that of (Δs, Δψ) over `dt` seconds.
+#[inline]
+fn twist_covariance(cov: &Matrix2<f64>, dt: f64) -> Matrix3<f64> {
+    let inv_dt2 = 1.0 / (dt * dt);
+    let mut tc = Matrix3::zeros();
+    tc[(0, 0)] = cov[(0, 0)] * inv_dt2;
+    tc[(0, 2)] = cov[(0, 1)] * inv_dt2;
+    tc[(2, 0)] = cov[(1, 0)] * inv_dt2;
+    tc[(2, 2)] = cov[(1, 1)] * inv_dt2;
+    // lateral velocity: the non-holonomic constraint holds up to lateral slip; use the
+    // same variance as v_x so that a filter does not over-trust it.
+    tc[(1, 1)] = tc[(0, 0)];
+    tc
+}
+
 /// The wheel-odometry estimator (state: integrated pose and its covariance).
 #[derive(Debug, Clone)]
 pub struct WheelOdometry {
@@ -273,6 +387,23 @@ impl WheelOdometry {
         q2 + self.config.slip_noise_m * ds.abs() + 1e-12
     }
 
+    /// One sample's rolling distances and their variances (see [`Rolling`]).
+    #[inline]
+    fn rolling(&self, sample: &WheelSample) -> Rolling {
+        let g = &self.config.geometry;
+        let r = g.wheel_radius_m;
+        let ds_w: [f64; 4] = std::array::from_fn(|i| r * sample.wheel_delta_rad[i]);
+        let var_w: [f64; 4] = std::array::from_fn(|i| self.wheel_variance(ds_w[i]));
+        let fixed @ [il, ir] = g.fixed_wheels();
+        Rolling {
+            ds_w,
+            var_w,
+            fixed,
+            ds_fixed: 0.5 * (ds_w[il] + ds_w[ir]),
+            var_fixed: 0.25 * (var_w[il] + var_w[ir]),
+        }
+    }
+
     /// Processes one sample: returns the step and advances the pose.
     pub fn step(&mut self, sample: &WheelSample) -> Result<OdometryStep, OdometryError> {
         let dt = sample.dt_s;
@@ -280,107 +411,45 @@ impl WheelOdometry {
             return Err(OdometryError::BadInterval(dt));
         }
         let g = self.config.geometry;
-        let r = g.wheel_radius_m;
-        let ds_w: [f64; 4] = std::array::from_fn(|i| r * sample.wheel_delta_rad[i]);
-        let var_w: [f64; 4] = std::array::from_fn(|i| self.wheel_variance(ds_w[i]));
-        let [il, ir] = g.fixed_wheels();
-        let w = g.track_m;
+        let rl = self.rolling(sample);
         let xs = g.steered_axle_x();
-        let ds_fixed = 0.5 * (ds_w[il] + ds_w[ir]);
-        let var_fixed = 0.25 * (var_w[il] + var_w[ir]);
-        // covariance of (Δs, Δψ)
+        // (Δs, Δψ), their covariance, and the steer angle for the residuals
         let (ds, dpsi, cov, steer_for_residuals) = match self.config.mode {
-            OdometryMode::Differential => {
-                let dpsi = (ds_w[ir] - ds_w[il]) / w;
-                let cov = Matrix2::new(
-                    var_fixed,
-                    (var_w[ir] - var_w[il]) / (2.0 * w),
-                    (var_w[ir] - var_w[il]) / (2.0 * w),
-                    (var_w[il] + var_w[ir]) / (w * w),
-                );
-                (
-                    ds_fixed,
-                    dpsi,
-                    cov,
-                    sample.steer_rad.unwrap_or_else(|| {
-                        // steer consistent with the measured curvature
-                        if ds_fixed.abs() > 1e-9 {
-                            (dpsi * xs / ds_fixed).atan()
-                        } else {
-                            0.0
-                        }
-                    }),
-                )
-            }
+            OdometryMode::Differential => differential_motion(&rl, g.track_m, xs, sample.steer_rad),
             OdometryMode::Steering => {
                 let d = sample
                     .steer_rad
                     .ok_or(OdometryError::MissingSteering("steering"))?;
-                let t = d.tan();
-                let dpsi = ds_fixed * t / xs;
-                let j_s = t / xs;
-                let j_d = ds_fixed * (1.0 + t * t) / xs;
-                let sd2 = self.config.steer_noise_rad.powi(2);
-                let cov = Matrix2::new(
-                    var_fixed,
-                    var_fixed * j_s,
-                    var_fixed * j_s,
-                    var_fixed * j_s * j_s + j_d * j_d * sd2,
-                );
-                (ds_fixed, dpsi, cov, d)
+                steering_motion(&rl, xs, self.config.steer_noise_rad, d)
             }
             OdometryMode::LeastSquares => {
                 let d = sample
                     .steer_rad
                     .ok_or(OdometryError::MissingSteering("least-squares"))?;
-                let coef = g.rolling_coefficients(&g.wheel_steer_angles(d));
-                let mut ata = Matrix2::zeros();
-                let mut atb = Vector2::zeros();
-                for i in 0..4 {
-                    let a = Vector2::new(coef[i].0, coef[i].1);
-                    ata += a * a.transpose() / var_w[i];
-                    atb += a * ds_w[i] / var_w[i];
-                }
-                let cov = ata
-                    .try_inverse()
-                    .ok_or_else(|| OdometryError::BadConfig("singular wheel geometry".into()))?;
-                let x = cov * atb;
-                (x[0], x[1], cov, d)
+                least_squares_motion(&g, &rl, d)?
             }
             OdometryMode::ExternalHeading => {
                 let dpsi = sample
                     .heading_delta_rad
                     .ok_or(OdometryError::MissingHeading)?;
-                let cov = Matrix2::new(var_fixed, 0.0, 0.0, self.config.heading_increment_var);
-                (ds_fixed, dpsi, cov, sample.steer_rad.unwrap_or(0.0))
+                let cov = Matrix2::new(rl.var_fixed, 0.0, 0.0, self.config.heading_increment_var);
+                (rl.ds_fixed, dpsi, cov, sample.steer_rad.unwrap_or(0.0))
             }
         };
-        // residuals of every wheel against the estimated motion
-        let coef = g.rolling_coefficients(&g.wheel_steer_angles(steer_for_residuals));
-        let residuals_m: [f64; 4] =
-            std::array::from_fn(|i| ds_w[i] - (coef[i].0 * ds + coef[i].1 * dpsi));
+        let residuals_m = wheel_residuals(&g, &rl.ds_w, ds, dpsi, steer_for_residuals);
 
         // pose propagation (first-order covariance with the exact arc Jacobians)
         let (f, gj) = arc_jacobians(self.pose, ds, dpsi);
         self.pose_cov = f * self.pose_cov * f.transpose() + gj * cov * gj.transpose();
         self.pose = integrate_arc(self.pose, ds, 0.0, dpsi);
 
-        let inv_dt2 = 1.0 / (dt * dt);
-        let mut tc = Matrix3::zeros();
-        tc[(0, 0)] = cov[(0, 0)] * inv_dt2;
-        tc[(0, 2)] = cov[(0, 1)] * inv_dt2;
-        tc[(2, 0)] = cov[(1, 0)] * inv_dt2;
-        tc[(2, 2)] = cov[(1, 1)] * inv_dt2;
-        // lateral velocity: the non-holonomic constraint holds up to lateral slip; use the
-        // same variance as v_x so that a filter does not over-trust it.
-        tc[(1, 1)] = tc[(0, 0)];
         Ok(OdometryStep {
             ds,
             dpsi,
             v_x: ds / dt,
             v_y: 0.0,
             yaw_rate: dpsi / dt,
-            twist_covariance: tc,
+            twist_covariance: twist_covariance(&cov, dt),
             residuals_m,
         })
     }
