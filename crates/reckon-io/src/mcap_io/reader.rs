@@ -451,8 +451,42 @@ impl McapReader {
         idx: &ChunkIndex,
         st: &mut IndexedState,
     ) -> Result<ChunkQueue, IoError> {
+        let at = format!("chunk at byte {}", idx.chunk_start_offset);
+        self.read_chunk_record(idx, st, &at)?;
+        let h = self.parse_chunk_header(&st.buf, &at)?;
+        st.records.clear();
+        self.decompress_chunk(&h, &mut st.records, &mut st.zstd, &at)?;
+        self.check_chunk_records(&h, &st.records, &at)?;
+        let records = std::mem::take(&mut st.records);
+        let mut pending = self.index_records(&records, &at)?;
+        if !pending
+            .iter()
+            .zip(pending.iter().skip(1))
+            .all(|(a, b)| a.log_time <= b.log_time)
+        {
+            pending.make_contiguous().sort_by_key(|p| p.log_time);
+        }
+        Ok(ChunkQueue {
+            records,
+            at,
+            pending,
+        })
+    }
+
+    /// The error for a chunk (`at` names it) that is corrupt in the way `what` says.
+    fn corrupt_chunk(&self, at: &str, what: &str) -> IoError {
+        self.format_err(format!("{at}: corrupt chunk: {what}"))
+    }
+
+    /// Reads the chunk record `idx` points to into `st.buf`, after checking that its length
+    /// fits the file and [`MAX_RECORD`]; it must start with the chunk opcode.
+    fn read_chunk_record(
+        &self,
+        idx: &ChunkIndex,
+        st: &mut IndexedState,
+        at: &str,
+    ) -> Result<(), IoError> {
         let start = idx.chunk_start_offset;
-        let at = format!("chunk at byte {start}");
         let end = start.checked_add(idx.chunk_length);
         if end.is_none_or(|e| e > st.file_len) || idx.chunk_length < 9 {
             return Err(self.format_err(format!(
@@ -477,18 +511,23 @@ impl McapReader {
                 path: self.path.clone(),
                 source,
             })?;
-        let buf = &st.buf[..];
-        if buf[0] != op::CHUNK {
+        if st.buf[0] != op::CHUNK {
             return Err(self.format_err(format!(
                 "{at}: index points to a record with opcode {:#04x}, not a chunk (corrupt index)",
-                buf[0]
+                st.buf[0]
             )));
         }
-        let corrupt = |what: &str| self.format_err(format!("{at}: corrupt chunk: {what}"));
+        Ok(())
+    }
+
+    /// Parses the header of the chunk record in `buf` (opcode already checked), field by
+    /// field, each bounded by the record.
+    fn parse_chunk_header<'b>(&self, buf: &'b [u8], at: &str) -> Result<ChunkHeader<'b>, IoError> {
+        let corrupt = |what: &str| self.corrupt_chunk(at, what);
         let short = || corrupt("header cut off");
         let mut c = Bytes { b: buf, pos: 1 };
         let body_len = c.u64().ok_or_else(short)?;
-        if body_len > (len - 9) as u64 {
+        if body_len > (buf.len() - 9) as u64 {
             return Err(corrupt("record length exceeds the indexed chunk length"));
         }
         let _start_time = c.u64().ok_or_else(short)?;
@@ -509,9 +548,28 @@ impl McapReader {
             .ok()
             .filter(|n| *n <= MAX_RECORD)
             .ok_or_else(|| corrupt("absurd uncompressed size"))?;
-        st.records.clear();
-        match compression.as_str() {
-            "" => st.records.extend_from_slice(data),
+        Ok(ChunkHeader {
+            uncompressed_size,
+            size,
+            crc,
+            compression,
+            data,
+        })
+    }
+
+    /// Decompresses the chunk's records into `records` (empty), by its compression: none,
+    /// zstd (with `bulk`, the reused bulk decompressor, made on first use) or lz4.
+    fn decompress_chunk(
+        &self,
+        h: &ChunkHeader<'_>,
+        records: &mut Vec<u8>,
+        bulk: &mut Option<zstd::bulk::Decompressor<'static>>,
+        at: &str,
+    ) -> Result<(), IoError> {
+        let corrupt = |what: &str| self.corrupt_chunk(at, what);
+        let (data, size, uncompressed_size) = (h.data, h.size, h.uncompressed_size);
+        match h.compression.as_str() {
+            "" => records.extend_from_slice(data),
             "zstd" => {
                 // a corrupt (bit-flipped) size in the chunk header is caught here, before
                 // anything is allocated for it: the zstd frame states its own content size
@@ -530,29 +588,28 @@ impl McapReader {
                     let d = zstd::stream::read::Decoder::new(data)
                         .map_err(|e| corrupt(&format!("zstd: {e}")))?;
                     d.take(uncompressed_size.saturating_add(1))
-                        .read_to_end(&mut st.records)
+                        .read_to_end(records)
                         .map_err(|e| corrupt(&format!("zstd data does not decompress: {e}")))?;
                 } else {
                     // one call into a buffer of the claimed size (zstd stops with an error
                     // rather than write past it): no zero-filling, no regrowth
-                    let z = match &mut st.zstd {
+                    let z = match bulk {
                         Some(z) => z,
-                        None => st.zstd.insert(
+                        None => bulk.insert(
                             zstd::bulk::Decompressor::new()
                                 .map_err(|e| corrupt(&format!("zstd: {e}")))?,
                         ),
                     };
-                    st.records.reserve(size);
-                    z.decompress_to_buffer(data, &mut st.records)
+                    records.reserve(size);
+                    z.decompress_to_buffer(data, records)
                         .map_err(|e| corrupt(&format!("zstd data does not decompress: {e}")))?;
                 }
             }
             "lz4" => {
                 let mut d = lz4::Decoder::new(data).map_err(|e| corrupt(&format!("lz4: {e}")))?;
                 // never more up front than lz4 could expand the data to (255:1)
-                st.records
-                    .reserve(size.min(data.len().saturating_mul(255) + 4096));
-                d.read_to_end(&mut st.records)
+                records.reserve(size.min(data.len().saturating_mul(255) + 4096));
+                d.read_to_end(records)
                     .map_err(|e| corrupt(&format!("lz4 data does not decompress: {e}")))?;
             }
             other => {
@@ -561,34 +618,35 @@ impl McapReader {
                 );
             }
         }
-        if st.records.len() != size {
+        Ok(())
+    }
+
+    /// The decompressed `records` have the size the chunk header states, and its CRC unless
+    /// that is 0.
+    fn check_chunk_records(
+        &self,
+        h: &ChunkHeader<'_>,
+        records: &[u8],
+        at: &str,
+    ) -> Result<(), IoError> {
+        let corrupt = |what: &str| self.corrupt_chunk(at, what);
+        if records.len() != h.size {
             return Err(corrupt(&format!(
-                "{} bytes after decompression, the header says {uncompressed_size}",
-                st.records.len()
+                "{} bytes after decompression, the header says {}",
+                records.len(),
+                h.uncompressed_size
             )));
         }
-        if crc != 0 {
-            let have = crc32fast::hash(&st.records);
-            if have != crc {
+        if h.crc != 0 {
+            let have = crc32fast::hash(records);
+            if have != h.crc {
                 return Err(corrupt(&format!(
-                    "CRC {have:08x} does not match the stored {crc:08x}"
+                    "CRC {have:08x} does not match the stored {:08x}",
+                    h.crc
                 )));
             }
         }
-        let records = std::mem::take(&mut st.records);
-        let mut pending = self.index_records(&records, &at)?;
-        if !pending
-            .iter()
-            .zip(pending.iter().skip(1))
-            .all(|(a, b)| a.log_time <= b.log_time)
-        {
-            pending.make_contiguous().sort_by_key(|p| p.log_time);
-        }
-        Ok(ChunkQueue {
-            records,
-            at,
-            pending,
-        })
+        Ok(())
     }
 
     /// Walks the records of a decompressed chunk: schemas and channels are taken in at once,
@@ -763,6 +821,17 @@ impl McapReader {
             }
         }
     }
+}
+
+/// The fields of a chunk record's header that reading it needs; `data` is its (compressed)
+/// records, within the raw chunk record.
+struct ChunkHeader<'b> {
+    /// The uncompressed size as stated, and as a checked `usize`.
+    uncompressed_size: u64,
+    size: usize,
+    crc: u32,
+    compression: String,
+    data: &'b [u8],
 }
 
 /// Largest chunk or record accepted (guards allocations against corrupt lengths).
