@@ -76,6 +76,160 @@ fn infer_kind(cols: &[String]) -> Option<MsgKind> {
         .map(|(k, _)| k)
 }
 
+/// An [`IoError::Format`] for the file at `path`.
+fn format_error(path: &Path, what: String) -> IoError {
+    IoError::Format {
+        path: path.to_path_buf(),
+        what,
+    }
+}
+
+/// A CSV file's header row and the `# topic:` and `# type:` comment lines before it.
+struct CsvHeader {
+    /// The header row, trimmed, and its line number.
+    header: String,
+    line_no: u64,
+    topic: Option<String>,
+    type_name: Option<String>,
+}
+
+/// Reads up to the header row: the first line that is neither blank nor a `#` comment.
+fn read_header(
+    path: &Path,
+    lines: &mut std::io::Lines<Box<dyn BufRead + Send>>,
+) -> Result<CsvHeader, IoError> {
+    let mut topic = None;
+    let mut type_name = None;
+    let mut line_no = 0u64;
+    let header = loop {
+        let Some(line) = lines.next() else {
+            return Err(format_error(path, "empty CSV file: no header row".into()));
+        };
+        line_no += 1;
+        let line = line.map_err(|source| IoError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let l = line.trim();
+        if l.is_empty() {
+            continue;
+        }
+        if let Some(c) = l.strip_prefix('#') {
+            if let Some((k, v)) = c.split_once(':') {
+                match k.trim() {
+                    "topic" => topic = Some(v.trim().to_string()),
+                    "type" => type_name = Some(v.trim().to_string()),
+                    _ => {}
+                }
+            }
+            continue;
+        }
+        break l.to_string();
+    };
+    Ok(CsvHeader {
+        header,
+        line_no,
+        topic,
+        type_name,
+    })
+}
+
+/// The message type: from `# type:` if given, else inferred from the columns.
+fn message_kind(
+    path: &Path,
+    type_name: Option<&str>,
+    cols: &[String],
+    line_no: u64,
+) -> Result<MsgKind, IoError> {
+    match type_name {
+        Some(t) => MsgKind::from_type_name(t).ok_or_else(|| {
+            format_error(
+                path,
+                format!("line {line_no}: unknown message type {t:?} in '# type:'"),
+            )
+        }),
+        None => infer_kind(cols).ok_or_else(|| {
+            format_error(
+                path,
+                format!(
+                    "line {line_no}: cannot tell the message type from the columns; add a line \
+                     '# type: sensor_msgs/msg/Imu' (or the type it holds)"
+                ),
+            )
+        }),
+    }
+}
+
+/// Each column's role, and for a JointState the joint names in order of first appearance;
+/// a column that is not a field of `kind` is an error naming it.
+fn column_roles(
+    path: &Path,
+    kind: MsgKind,
+    cols: &[String],
+    line_no: u64,
+) -> Result<(Vec<Role>, Vec<String>), IoError> {
+    let flat = flat_columns(kind);
+    let mut roles = Vec::with_capacity(cols.len());
+    let mut joints: Vec<String> = Vec::new();
+    for c in cols {
+        let role = match c.as_str() {
+            "t_ns" => Role::TimeNs,
+            "t" => Role::TimeS,
+            "stamp_ns" => Role::StampNs,
+            "stamp" => Role::StampS,
+            "frame_id" => Role::Frame,
+            "child_frame_id" => Role::Child,
+            other if kind == MsgKind::JointState => {
+                joint_role(other, &mut joints).ok_or_else(|| {
+                    format_error(
+                        path,
+                        format!(
+                            "line {line_no}: column {other:?} is not a JointState column \
+                             (position.NAME, velocity.NAME, effort.NAME)"
+                        ),
+                    )
+                })?
+            }
+            other => match flat.iter().position(|f| f == other) {
+                Some(i) => Role::Flat(i),
+                None => {
+                    return Err(format_error(
+                        path,
+                        format!(
+                            "line {line_no}: column {other:?} is not a field of {}",
+                            kind.ros2_type()
+                        ),
+                    ));
+                }
+            },
+        };
+        roles.push(role);
+    }
+    Ok((roles, joints))
+}
+
+/// The role of JointState column `col` (`position.NAME`, `velocity.NAME` or `effort.NAME`),
+/// adding NAME to `joints` when new; `None` for any other column.
+fn joint_role(col: &str, joints: &mut Vec<String>) -> Option<Role> {
+    let (field, name) = if let Some(n) = col.strip_prefix("position.") {
+        (JointField::Position, n)
+    } else if let Some(n) = col.strip_prefix("velocity.") {
+        (JointField::Velocity, n)
+    } else if let Some(n) = col.strip_prefix("effort.") {
+        (JointField::Effort, n)
+    } else {
+        return None;
+    };
+    let j = match joints.iter().position(|x| x == name) {
+        Some(j) => j,
+        None => {
+            joints.push(name.to_string());
+            joints.len() - 1
+        }
+    };
+    Some(Role::Joint(field, j))
+}
+
 impl CsvFile {
     fn open(path: &Path) -> Result<Self, IoError> {
         let f = File::open(path).map_err(|source| IoError::Io {
@@ -88,55 +242,16 @@ impl CsvFile {
     /// One topic's CSV text from any reader (`path` names it in messages and, without a
     /// `# topic:` line, gives the topic).
     fn from_reader(path: &Path, input: Box<dyn BufRead + Send>) -> Result<Self, IoError> {
-        let io = |source| IoError::Io {
-            path: path.to_path_buf(),
-            source,
-        };
-        let fmt = |what: String| IoError::Format {
-            path: path.to_path_buf(),
-            what,
-        };
         let mut lines = input.lines();
-        let mut topic = None;
-        let mut type_name = None;
-        let mut line_no = 0u64;
-        let header = loop {
-            let Some(line) = lines.next() else {
-                return Err(fmt("empty CSV file: no header row".into()));
-            };
-            line_no += 1;
-            let line = line.map_err(io)?;
-            let l = line.trim();
-            if l.is_empty() {
-                continue;
-            }
-            if let Some(c) = l.strip_prefix('#') {
-                if let Some((k, v)) = c.split_once(':') {
-                    match k.trim() {
-                        "topic" => topic = Some(v.trim().to_string()),
-                        "type" => type_name = Some(v.trim().to_string()),
-                        _ => {}
-                    }
-                }
-                continue;
-            }
-            break l.to_string();
-        };
-        let cols: Vec<String> = header.split(',').map(|c| c.trim().to_string()).collect();
-        let kind = match &type_name {
-            Some(t) => MsgKind::from_type_name(t).ok_or_else(|| {
-                fmt(format!(
-                    "line {line_no}: unknown message type {t:?} in '# type:'"
-                ))
-            })?,
-            None => infer_kind(&cols).ok_or_else(|| {
-                fmt(format!(
-                    "line {line_no}: cannot tell the message type from the columns; add a line \
-                     '# type: sensor_msgs/msg/Imu' (or the type it holds)"
-                ))
-            })?,
-        };
-        let topic = topic.unwrap_or_else(|| {
+        let head = read_header(path, &mut lines)?;
+        let line_no = head.line_no;
+        let cols: Vec<String> = head
+            .header
+            .split(',')
+            .map(|c| c.trim().to_string())
+            .collect();
+        let kind = message_kind(path, head.type_name.as_deref(), &cols, line_no)?;
+        let topic = head.topic.unwrap_or_else(|| {
             topic_from_stem(
                 &path
                     .file_stem()
@@ -144,65 +259,18 @@ impl CsvFile {
                     .unwrap_or_default(),
             )
         });
-        let flat = flat_columns(kind);
-        let mut roles = Vec::with_capacity(cols.len());
-        let mut joints: Vec<String> = Vec::new();
-        let mut has_time = false;
-        for c in &cols {
-            let role = match c.as_str() {
-                "t_ns" => {
-                    has_time = true;
-                    Role::TimeNs
-                }
-                "t" => {
-                    has_time = true;
-                    Role::TimeS
-                }
-                "stamp_ns" => Role::StampNs,
-                "stamp" => Role::StampS,
-                "frame_id" => Role::Frame,
-                "child_frame_id" => Role::Child,
-                other => {
-                    if kind == MsgKind::JointState {
-                        let (field, name) = if let Some(n) = other.strip_prefix("position.") {
-                            (JointField::Position, n)
-                        } else if let Some(n) = other.strip_prefix("velocity.") {
-                            (JointField::Velocity, n)
-                        } else if let Some(n) = other.strip_prefix("effort.") {
-                            (JointField::Effort, n)
-                        } else {
-                            return Err(fmt(format!(
-                                "line {line_no}: column {other:?} is not a JointState column \
-                                 (position.NAME, velocity.NAME, effort.NAME)"
-                            )));
-                        };
-                        let j = match joints.iter().position(|x| x == name) {
-                            Some(j) => j,
-                            None => {
-                                joints.push(name.to_string());
-                                joints.len() - 1
-                            }
-                        };
-                        Role::Joint(field, j)
-                    } else {
-                        match flat.iter().position(|f| f == other) {
-                            Some(i) => Role::Flat(i),
-                            None => {
-                                return Err(fmt(format!(
-                                    "line {line_no}: column {other:?} is not a field of {}",
-                                    kind.ros2_type()
-                                )));
-                            }
-                        }
-                    }
-                }
-            };
-            roles.push(role);
-        }
-        if !has_time {
-            return Err(fmt(format!(
-                "line {line_no}: no time column (t_ns or t) in the header {header:?}"
-            )));
+        let (roles, joints) = column_roles(path, kind, &cols, line_no)?;
+        if !roles
+            .iter()
+            .any(|r| matches!(r, Role::TimeNs | Role::TimeS))
+        {
+            return Err(format_error(
+                path,
+                format!(
+                    "line {line_no}: no time column (t_ns or t) in the header {:?}",
+                    head.header
+                ),
+            ));
         }
         Ok(Self {
             path: path.to_path_buf(),
