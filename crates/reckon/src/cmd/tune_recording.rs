@@ -38,11 +38,60 @@ fn row(label: &str, s: &InnovationTotals) -> String {
     )
 }
 
+/// Tunes `--config`'s noise on the recording's first `--split` and writes the tuned file.
 pub fn run(args: &Args, input: &Path) -> Result<()> {
+    let (config_path, outputs) = check_args(args, input)?;
+    let filter = args.filter;
+    let tfs = args
+        .tf
+        .iter()
+        .map(|s| parse_tf(s))
+        .collect::<Result<Vec<_>>>()?;
+    let (train, valid) = split_recording(args, input)?;
+
+    let (model, space) = Model::load(filter, config_path, args.node.as_deref(), &args.params)?;
+    let theta0 = space.start();
+    let stats = |theta: &[f64], recs: &[Record]| model.stats(&space, theta, &tfs, recs);
+    let base = stats(&theta0, &train)?;
+    if base.updates == 0 {
+        bail!(
+            "{}: the filter fused no measurement in the first {:.0} % of the recording (check \
+             the topics of {} and --remap)",
+            input.display(),
+            args.split * 100.0,
+            config_path.display()
+        );
+    }
+    let found = search(args, &space, &theta0, &|theta| stats(theta, &train))?;
+    let results = [
+        ("training", "default", base),
+        ("training", "tuned", stats(&found.theta, &train)?),
+        ("validation", "default", stats(&theta0, &valid)?),
+        ("validation", "tuned", stats(&found.theta, &valid)?),
+    ];
+    let text = model.tuned_text(
+        &space,
+        &found.theta,
+        config_path,
+        args.node.as_deref(),
+        &note(input, filter, &results),
+    )?;
+    write_output(outputs, &args.output, &text)?;
+    let values = space.values(&found.theta);
+    if args.json {
+        return print_json(args, input, &results, &values, &found);
+    }
+    print_table(model, args, &results, &values, &found)
+}
+
+/// The result rows: training and validation, each at the input's and at the tuned values.
+type Results = [(&'static str, &'static str, InnovationTotals); 4];
+
+/// Checks the recording, `--objective`, `--config`, `-o` and `--split`: the config and outputs.
+fn check_args<'a>(args: &'a Args, input: &Path) -> Result<(&'a Path, crate::outputs::Outputs)> {
     if !input.exists() {
         bail!("{}: no such file or folder", input.display());
     }
-    let filter = args.filter;
     match args.objective.as_deref() {
         Some("innovations") => {}
         other => bail!(
@@ -57,18 +106,18 @@ pub fn run(args: &Args, input: &Path) -> Result<()> {
              ESKF TOML, to start from)"
         );
     };
-    let outputs = check_output(filter, args)?;
+    let outputs = check_output(args.filter, args)?;
     if !(args.split > 0.0 && args.split < 1.0) {
         bail!(
             "--split {}: expected a fraction between 0 and 1",
             args.split
         );
     }
-    let tfs = args
-        .tf
-        .iter()
-        .map(|s| parse_tf(s))
-        .collect::<Result<Vec<_>>>()?;
+    Ok((config_path, outputs))
+}
+
+/// The recording read and split at `--split` of its span: training, validation (both with /tf*).
+fn split_recording(args: &Args, input: &Path) -> Result<(Vec<Record>, Vec<Record>)> {
     let mut records: Vec<Record> = Vec::new();
     for_each_record(input, &topic_map(&args.remap)?, |r| {
         records.push(r.clone());
@@ -91,34 +140,30 @@ pub fn run(args: &Args, input: &Path) -> Result<()> {
         .into_iter()
         .filter(|r| r.log_time_ns >= cut || is_tf(r))
         .collect();
+    Ok((train, valid))
+}
 
-    let (model, space) = Model::load(filter, config_path, args.node.as_deref(), &args.params)?;
-    let theta0 = space.start();
-    let stats = |theta: &[f64], recs: &[Record]| model.stats(&space, theta, &tfs, recs);
-    let base = stats(&theta0, &train)?;
-    if base.updates == 0 {
-        bail!(
-            "{}: the filter fused no measurement in the first {:.0} % of the recording (check \
-             the topics of {} and --remap)",
-            input.display(),
-            args.split * 100.0,
-            config_path.display()
-        );
-    }
+/// Nelder–Mead from `theta0` on the mean innovation NLL of `train_stats` plus the prior.
+fn search(
+    args: &Args,
+    space: &Space,
+    theta0: &[f64],
+    train_stats: &(dyn Fn(&[f64]) -> Result<InnovationTotals> + Sync),
+) -> Result<tune::Found> {
     let cost = |theta: &[f64]| -> f64 {
         let prior: f64 = theta
             .iter()
-            .zip(&theta0)
+            .zip(theta0)
             .map(|(a, b)| PRIOR_WEIGHT * (a - b).powi(2))
             .sum();
-        match stats(theta, &train).ok().and_then(|s| s.mean_nll()) {
+        match train_stats(theta).ok().and_then(|s| s.mean_nll()) {
             Some(v) if v.is_finite() => v + prior,
             _ => FAILED,
         }
     };
     let pb = progress_bar(args.max_iters * 2 + theta0.len() as u64 + 1, "tuning");
     let found = tune::search(
-        &space,
+        space,
         &cost,
         &Search {
             max_iters: args.max_iters,
@@ -131,13 +176,12 @@ pub fn run(args: &Args, input: &Path) -> Result<()> {
         },
     )?;
     pb.finish_and_clear();
-    let results = [
-        ("training", "default", base),
-        ("training", "tuned", stats(&found.theta, &train)?),
-        ("validation", "default", stats(&theta0, &valid)?),
-        ("validation", "tuned", stats(&found.theta, &valid)?),
-    ];
-    let note = format!(
+    Ok(found)
+}
+
+/// The tuned file's header note: the command and the innovation NLL before and after.
+fn note(input: &Path, filter: FilterName, results: &Results) -> String {
+    format!(
         "reckon tune {} --objective innovations --filter {filter}: innovation NLL {:.4} -> {:.4} \
          (training), {:.4} -> {:.4} (validation)",
         input.display(),
@@ -145,53 +189,61 @@ pub fn run(args: &Args, input: &Path) -> Result<()> {
         results[1].2.mean_nll().unwrap_or(f64::NAN),
         results[2].2.mean_nll().unwrap_or(f64::NAN),
         results[3].2.mean_nll().unwrap_or(f64::NAN),
-    );
-    let text = model.tuned_text(
-        &space,
-        &found.theta,
-        config_path,
-        args.node.as_deref(),
-        &note,
-    )?;
-    write_output(outputs, &args.output, &text)?;
-    let values = space.values(&found.theta);
-    if args.json {
-        let rows: Vec<serde_json::Value> = results
-            .iter()
-            .map(|(set, which, s)| {
-                serde_json::json!({"set": set, "config": which, "innovation_nll": s.mean_nll(),
-                    "nis_per_dof": s.nis_per_dof(), "updates": s.updates})
-            })
-            .collect();
-        let params: serde_json::Map<String, serde_json::Value> = values
-            .iter()
-            .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
-            .collect();
-        crate::stdout::println(
-            &serde_json::json!({
-                "recording": input.display().to_string(),
-                "filter": filter.to_string(),
-                "objective": "innovations",
-                "split": args.split,
-                "params": params,
-                "evaluations": found.evaluations,
-                "iterations": found.iterations,
-                "stopped": found.stopped,
-                "search_wall_s": found.wall_s,
-                "results": rows,
-                "output": args.output.display().to_string(),
-            })
-            .to_string(),
-        )?;
-        return Ok(());
-    }
+    )
+}
+
+/// The `--json` object on stdout.
+fn print_json(
+    args: &Args,
+    input: &Path,
+    results: &Results,
+    values: &[(&str, f64)],
+    found: &tune::Found,
+) -> Result<()> {
+    let rows: Vec<serde_json::Value> = results
+        .iter()
+        .map(|(set, which, s)| {
+            serde_json::json!({"set": set, "config": which, "innovation_nll": s.mean_nll(),
+                "nis_per_dof": s.nis_per_dof(), "updates": s.updates})
+        })
+        .collect();
+    let params: serde_json::Map<String, serde_json::Value> = values
+        .iter()
+        .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
+        .collect();
+    crate::stdout::println(
+        &serde_json::json!({
+            "recording": input.display().to_string(),
+            "filter": args.filter.to_string(),
+            "objective": "innovations",
+            "split": args.split,
+            "params": params,
+            "evaluations": found.evaluations,
+            "iterations": found.iterations,
+            "stopped": found.stopped,
+            "search_wall_s": found.wall_s,
+            "results": rows,
+            "output": args.output.display().to_string(),
+        })
+        .to_string(),
+    )
+}
+
+/// The result table on stdout, the tuned values and the search's work on stderr.
+fn print_table(
+    model: Model,
+    args: &Args,
+    results: &Results,
+    values: &[(&str, f64)],
+    found: &tune::Found,
+) -> Result<()> {
     crate::stdout::println(
         "| part, config | innovation NLL | NIS per dof | updates |\n|---|---|---|---|",
     )?;
-    for (set, which, s) in &results {
+    for (set, which, s) in results {
         crate::stdout::println(&row(&format!("{set}, {which}"), s))?;
     }
-    for (k, v) in &values {
+    for (k, v) in values {
         match model {
             Model::Rl(_) => eprintln!("  {k} = {v:.4e} (scale of the input's process noise)"),
             Model::Eskf => eprintln!("  {k} = {v:.4e}"),
