@@ -249,11 +249,60 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(input) = args.input.clone() {
         return super::tune_recording::run(&args, &input);
     }
+    let (sensors, objective) = check_args(&args)?;
+    let filter = args.filter;
+    let outputs = check_output(filter, &args)?;
+    let scenario = reckon_sim::load_scenario(&args.scenario)?;
+    let base_seed = args.seed.unwrap_or(scenario.seed);
+    let space = search_space(&args, filter, &sensors, &scenario)?;
+    let scoring = Scoring {
+        objective,
+        drift_times_s: args.drift_times.clone(),
+        sample_s: args.sample_s,
+    };
+    let n_val = args.validation_seeds.unwrap_or(args.seeds);
+    let (train, valid) = simulate_seeds(&args, &scenario, &sensors, base_seed, n_val)?;
+    let training = Training {
+        filter,
+        data: &train,
+        scoring: &scoring,
+        args: &args,
+    };
+    let tuned = search_and_score(&training, space, &valid)?;
+    let (space, found, summaries) = (&tuned.space, &tuned.found, &tuned.summaries);
+    let values = space.values(&found.theta);
+    let evals_per_s = found.evaluations as f64 / found.wall_s.max(1e-9);
+    let header = format!(
+        "reckon tune --scenario {} --sensors {} --filter {filter} --seeds {} --seed {base_seed} \
+         --objective {}\n{}",
+        scenario.name,
+        sensors,
+        args.seeds,
+        objective.name(),
+        cost_line(objective, summaries),
+    );
+    let text = tuned_config_text(space, &found.theta, filter, &args, &header)?;
+    write_output(outputs, &args.output, &text)?;
+
+    if args.json {
+        let run = RunInfo {
+            scenario: &scenario.name,
+            sensors: &sensors,
+            objective,
+            base_seed,
+            n_val,
+        };
+        return print_json(&args, &run, &tuned, &values, evals_per_s);
+    }
+    print_table(&args, objective, summaries, &values, found, evals_per_s)
+}
+
+/// Checks `--sensors`, `--objective`, `--seeds` and `--sample-s`: the set's name, the objective.
+fn check_args(args: &Args) -> Result<(String, Objective)> {
     let Some(set) = args.sensors else {
         bail!("simulated tuning needs --sensors SET");
     };
     let sensors = set.to_string();
-    let filter = args.filter;
     let objective = Objective::parse(args.objective.as_deref().unwrap_or("nll"))?;
     if args.seeds == 0 {
         bail!("--seeds must be at least 1");
@@ -264,39 +313,38 @@ pub fn run(args: Args) -> Result<()> {
             args.sample_s
         );
     }
-    let outputs = check_output(filter, &args)?;
-    let scenario = reckon_sim::load_scenario(&args.scenario)?;
-    let base_seed = args.seed.unwrap_or(scenario.seed);
-    let mut space = search_space(&args, filter, &sensors, &scenario)?;
-    let scoring = Scoring {
-        objective,
-        drift_times_s: args.drift_times.clone(),
-        sample_s: args.sample_s,
-    };
-    let n_val = args.validation_seeds.unwrap_or(args.seeds);
-    let (train, valid) = simulate_seeds(&args, &scenario, &sensors, base_seed, n_val)?;
+    Ok((sensors, objective))
+}
 
-    let mut found = run_search(&space, filter, &train, &scoring, &args, None)?;
+/// What a simulated tune ran on, for its `--json` object.
+struct RunInfo<'a> {
+    scenario: &'a str,
+    sensors: &'a str,
+    objective: Objective,
+    base_seed: u64,
+    n_val: usize,
+}
+
+/// What the searches found: the (maybe narrowed) space, result, summaries and drift guard.
+struct Tuned {
+    space: Space,
+    found: tune::Found,
+    summaries: [(&'static str, &'static str, Summary); 4],
+    guard: serde_json::Value,
+}
+
+/// The search, the drift guard and the summaries of training and validation, default and tuned.
+fn search_and_score(t: &Training<'_>, mut space: Space, valid: &Dataset) -> Result<Tuned> {
+    let (filter, train, scoring, args) = (t.filter, t.data, t.scoring, t.args);
+    let mut found = run_search(&space, filter, train, scoring, args, None)?;
     // the base point is θ = start in every space over the same base configuration, so its
     // summaries hold for a narrowed space too
-    let train_default = summary_at(&space, filter, &space.start(), &train, &scoring);
-    let mut train_tuned = summary_at(&space, filter, &found.theta, &train, &scoring);
-    let training = Training {
-        filter,
-        data: &train,
-        scoring: &scoring,
-        args: &args,
-    };
+    let train_default = summary_at(&space, filter, &space.start(), train, scoring);
+    let mut train_tuned = summary_at(&space, filter, &found.theta, train, scoring);
     let guard = if args.allow_more_drift {
         serde_json::Value::Null
     } else {
-        guard_drift(
-            &training,
-            &mut space,
-            &mut found,
-            &mut train_tuned,
-            &train_default,
-        )?
+        guard_drift(t, &mut space, &mut found, &mut train_tuned, &train_default)?
     };
     let summaries = [
         ("training", "default", train_default),
@@ -304,66 +352,66 @@ pub fn run(args: Args) -> Result<()> {
         (
             "validation",
             "default",
-            summary_at(&space, filter, &space.start(), &valid, &scoring),
+            summary_at(&space, filter, &space.start(), valid, scoring),
         ),
         (
             "validation",
             "tuned",
-            summary_at(&space, filter, &found.theta, &valid, &scoring),
+            summary_at(&space, filter, &found.theta, valid, scoring),
         ),
     ];
-    let values = space.values(&found.theta);
-    let evals_per_s = found.evaluations as f64 / found.wall_s.max(1e-9);
-    let header = format!(
-        "reckon tune --scenario {} --sensors {} --filter {filter} --seeds {} --seed {base_seed} \
-         --objective {}\n{}",
-        scenario.name,
-        sensors,
-        args.seeds,
-        objective.name(),
-        cost_line(objective, &summaries),
-    );
-    let text = tuned_config_text(&space, &found.theta, filter, &args, &header)?;
-    write_output(outputs, &args.output, &text)?;
+    Ok(Tuned {
+        space,
+        found,
+        summaries,
+        guard,
+    })
+}
 
-    if args.json {
-        let rows: Vec<serde_json::Value> = summaries
-            .iter()
-            .map(|(set, which, s)| {
-                let mut v = summary_json(s, &args.drift_times);
-                v["set"] = serde_json::json!(set);
-                v["config"] = serde_json::json!(which);
-                v
-            })
-            .collect();
-        let params: serde_json::Map<String, serde_json::Value> = values
-            .iter()
-            .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
-            .collect();
-        crate::stdout::println(
-            &serde_json::json!({
-                "scenario": scenario.name,
-                "sensors": sensors,
-                "filter": filter.to_string(),
-                "objective": objective.name(),
-                "base_seed": base_seed,
-                "training_seeds": args.seeds,
-                "validation_seeds": n_val,
-                "params": params,
-                "evaluations": found.evaluations,
-                "iterations": found.iterations,
-                "stopped": found.stopped,
-                "search_wall_s": found.wall_s,
-                "evaluations_per_s": evals_per_s,
-                "results": rows,
-                "drift_guard": guard,
-                "output": args.output.display().to_string(),
-            })
-            .to_string(),
-        )?;
-        return Ok(());
-    }
-    print_table(&args, objective, &summaries, &values, &found, evals_per_s)
+/// The `--json` object on stdout.
+fn print_json(
+    args: &Args,
+    run: &RunInfo<'_>,
+    tuned: &Tuned,
+    values: &[(&str, f64)],
+    evals_per_s: f64,
+) -> Result<()> {
+    let found = &tuned.found;
+    let rows: Vec<serde_json::Value> = tuned
+        .summaries
+        .iter()
+        .map(|(set, which, s)| {
+            let mut v = summary_json(s, &args.drift_times);
+            v["set"] = serde_json::json!(set);
+            v["config"] = serde_json::json!(which);
+            v
+        })
+        .collect();
+    let params: serde_json::Map<String, serde_json::Value> = values
+        .iter()
+        .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
+        .collect();
+    crate::stdout::println(
+        &serde_json::json!({
+            "scenario": run.scenario,
+            "sensors": run.sensors,
+            "filter": args.filter.to_string(),
+            "objective": run.objective.name(),
+            "base_seed": run.base_seed,
+            "training_seeds": args.seeds,
+            "validation_seeds": run.n_val,
+            "params": params,
+            "evaluations": found.evaluations,
+            "iterations": found.iterations,
+            "stopped": found.stopped,
+            "search_wall_s": found.wall_s,
+            "evaluations_per_s": evals_per_s,
+            "results": rows,
+            "drift_guard": tuned.guard,
+            "output": args.output.display().to_string(),
+        })
+        .to_string(),
+    )
 }
 
 /// The training (seeds 0..n) and validation (the next `n_val`) runs of the scenario.
