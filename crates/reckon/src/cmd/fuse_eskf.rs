@@ -2,13 +2,14 @@
 //! recording carries truth (both rl filters and the ESKF use [`TruthCollector`]).
 
 use super::fuse::{Args, Output, recording_has_topic, topic_map};
+use crate::gnss_feed::Outages;
 use crate::spill::TempFilesOrMemory;
 use anyhow::{Context, anyhow, bail};
 use nalgebra::{Isometry3, Translation3};
 use reckon_core::msg::{Message, Record};
 use reckon_core::rotation::{normalize_quat, quat_from_rpy};
 use reckon_eval::{EvalError, EvalOptions, PositionYawCovariance, StreamedEvaluation};
-use reckon_filter::eskf::{EskfConfig, EskfNode, WheelSource};
+use reckon_filter::eskf::{EskfConfig, EskfNode, EskfSummary, WheelSource};
 use reckon_filter::{Estimate, FilterConfig};
 use std::path::Path;
 
@@ -145,11 +146,56 @@ fn input_topics(cfg: &EskfConfig) -> Vec<String> {
 
 /// Runs the ESKF over a recording (streaming, in log-time order).
 pub fn run(args: &Args, mut outputs: crate::outputs::Outputs) -> anyhow::Result<()> {
+    let (mut node, mut outages, gnss_topic) = node_of(args)?;
+    let mut out = match &args.output {
+        Some(p) => Some(Output::create(p)?),
+        None => None,
+    };
+    let mut truth = TruthCollector::new(&args.input, &args.truth_topic, args.json)?;
+    // a TUM file holds poses only, and without metrics nothing else reads a covariance
+    let poses_only = out.as_ref().is_none_or(Output::poses_only);
+    if poses_only && truth.topic().is_none() {
+        node.skip_covariance();
+    }
+    let replayed = replay(
+        args,
+        &mut node,
+        &mut outages,
+        &gnss_topic,
+        &mut truth,
+        out.as_mut(),
+    )?;
+    if let Some(o) = out {
+        outputs.keep(o.finish()?);
+    }
+    let summary = node.summary();
+    let Some(last) = replayed.last else {
+        bail!(
+            "{}: the ESKF never produced an estimate (inputs: {})",
+            args.input.display(),
+            serde_json::to_string(&summary.inputs)?
+        );
+    };
+    let mut json = result_json(&last, &summary, replayed.estimates, replayed.records);
+    if let Some(m) = truth.metrics()? {
+        json["metrics"] = m;
+    }
+    outputs.commit()?;
+    if args.json {
+        crate::stdout::println(&serde_json::to_string(&json)?)?;
+    } else {
+        print_result(args, &last, &summary, replayed.estimates)?;
+    }
+    Ok(())
+}
+
+/// The ESKF node (`--gnss-topic`, `--tf` applied; topics checked), the outages, the GNSS topic.
+fn node_of(args: &Args) -> anyhow::Result<(EskfNode, Outages, String)> {
     let mut cfg = eskf_config(args)?;
     if let Some(t) = &args.gnss_topic {
         cfg.topics.gnss = t.clone();
     }
-    let mut outages = crate::gnss_feed::Outages::parse(&args.gnss_outage)?;
+    let outages = Outages::parse(&args.gnss_outage)?;
     cfg.validate().map_err(|e| anyhow!("{e}"))?;
     let gnss_topic = cfg.topics.gnss.clone();
     super::fuse::check_topics(
@@ -165,17 +211,26 @@ pub fn run(args: &Args, mut outputs: crate::outputs::Outputs) -> anyhow::Result<
         node.add_transform(&t)
             .map_err(|e| anyhow!("--tf \"{s}\": {e}"))?;
     }
+    Ok((node, outages, gnss_topic))
+}
+
+/// A replay's counts and its last estimate.
+struct Replayed {
+    records: u64,
+    estimates: u64,
+    last: Option<Estimate>,
+}
+
+/// Replays the recording through `node` (GNSS outages withheld); each estimate to `truth`, `out`.
+fn replay(
+    args: &Args,
+    node: &mut EskfNode,
+    outages: &mut Outages,
+    gnss_topic: &str,
+    truth: &mut TruthCollector,
+    mut out: Option<&mut Output>,
+) -> anyhow::Result<Replayed> {
     let frames = FilterConfig::default();
-    let mut out = match &args.output {
-        Some(p) => Some(Output::create(p)?),
-        None => None,
-    };
-    let mut truth = TruthCollector::new(&args.input, &args.truth_topic, args.json)?;
-    // a TUM file holds poses only, and without metrics nothing else reads a covariance
-    let poses_only = out.as_ref().is_none_or(Output::poses_only);
-    if poses_only && truth.topic().is_none() {
-        node.skip_covariance();
-    }
     let mut last = None;
     let (mut records, mut estimates) = (0u64, 0u64);
     let by_node = node.topic_filter();
@@ -190,7 +245,7 @@ pub fn run(args: &Args, mut outputs: crate::outputs::Outputs) -> anyhow::Result<
         };
         records += 1;
         truth.add_record(rec);
-        if outages.withhold(rec, &gnss_topic) {
+        if outages.withhold(rec, gnss_topic) {
             return Ok(());
         }
         if let Some(e) = node.process(rec) {
@@ -205,19 +260,22 @@ pub fn run(args: &Args, mut outputs: crate::outputs::Outputs) -> anyhow::Result<
         Ok(())
     })?;
     records += passed;
-    if let Some(o) = out {
-        outputs.keep(o.finish()?);
-    }
-    let summary = node.summary();
-    let Some(last) = last else {
-        bail!(
-            "{}: the ESKF never produced an estimate (inputs: {})",
-            args.input.display(),
-            serde_json::to_string(&summary.inputs)?
-        );
-    };
+    Ok(Replayed {
+        records,
+        estimates,
+        last,
+    })
+}
+
+/// The `fuse --json` object without the metrics: final state, node summary and counts.
+fn result_json(
+    last: &Estimate,
+    summary: &EskfSummary,
+    estimates: u64,
+    records: u64,
+) -> serde_json::Value {
     let s = &last.state;
-    let mut json = serde_json::json!({
+    serde_json::json!({
         "final": {
             "t": reckon_core::time::ns_to_s(last.stamp_ns),
             "x": s[0], "y": s[1], "z": s[2],
@@ -235,31 +293,33 @@ pub fn run(args: &Args, mut outputs: crate::outputs::Outputs) -> anyhow::Result<
         "disabled": summary.disabled,
         "rest": summary.rest,
         "gnss": summary.gnss,
-    });
-    if let Some(m) = truth.metrics()? {
-        json["metrics"] = m;
-    }
-    outputs.commit()?;
-    if args.json {
-        crate::stdout::println(&serde_json::to_string(&json)?)?;
-    } else {
-        eprintln!(
-            "eskf over {}: {estimates} estimates; final t = {:.3} s: x = {:.4}, y = {:.4}, z = {:.4} m, yaw = {:.4} rad",
-            args.input.display(),
-            reckon_core::time::ns_to_s(last.stamp_ns),
-            s[0],
-            s[1],
-            s[2],
-            s[5]
-        );
-        eprintln!(
-            "  calibration: {}",
-            serde_json::to_string(&summary.calibration)?
-        );
-        eprintln!("  slip: {} events", summary.slip.events);
-        for d in &summary.disabled {
-            eprintln!("  off: {}: {}", d.feature, d.reason);
-        }
+    })
+}
+
+/// The result on stderr: the final pose, the calibration, the slip events and what was off.
+fn print_result(
+    args: &Args,
+    last: &Estimate,
+    summary: &EskfSummary,
+    estimates: u64,
+) -> anyhow::Result<()> {
+    let s = &last.state;
+    eprintln!(
+        "eskf over {}: {estimates} estimates; final t = {:.3} s: x = {:.4}, y = {:.4}, z = {:.4} m, yaw = {:.4} rad",
+        args.input.display(),
+        reckon_core::time::ns_to_s(last.stamp_ns),
+        s[0],
+        s[1],
+        s[2],
+        s[5]
+    );
+    eprintln!(
+        "  calibration: {}",
+        serde_json::to_string(&summary.calibration)?
+    );
+    eprintln!("  slip: {} events", summary.slip.events);
+    for d in &summary.disabled {
+        eprintln!("  off: {}: {}", d.feature, d.reason);
     }
     Ok(())
 }
