@@ -10,6 +10,8 @@ use nalgebra::{Isometry3, Matrix6, Translation3};
 use reckon_core::geodesy::Datum;
 use reckon_core::msg::{Message, Pose};
 use reckon_core::rotation::normalize_quat;
+use reckon_eval::evaluate::{AlignmentResult, RpeResult};
+use reckon_eval::kitti::SegmentError;
 use reckon_eval::{
     Alignment, AssociationOptions, DeltaUnit, DriftSample, DriftStart, EvalOptions, Metrics,
     NeesState, Parsed, PoseRelation, PositionYawCovariance, RpeOptions, Trajectory, evaluate,
@@ -430,7 +432,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     crate::stdout::print(&text)
 }
 
-/// Writes to stdout; a closed pipe (`reckon eval … | head`) is not an error.
+/// A value with its unit (four decimals), or — when there is none.
 fn fmt_opt(v: Option<f64>, unit: &str) -> String {
     v.map_or_else(|| "—".to_string(), |x| format!("{x:.4} {unit}"))
 }
@@ -444,6 +446,36 @@ fn stats_line(label: &str, unit: &str, s: &reckon_eval::Stats) -> String {
 
 /// The human-readable summary.
 fn summary(args: &Args, est: &Trajectory, truth: &Trajectory, m: &Metrics) -> String {
+    let mut o = overview(args, est, truth, m);
+    let unit = match args.relation {
+        RelationArg::Trans => "m",
+        RelationArg::AngleDeg => "deg",
+        RelationArg::AngleRad => "rad",
+        RelationArg::Full => "",
+    };
+    o.push_str(&stats_line(
+        &format!("APE ({}, align {})", m.ape.relation, m.ape.align),
+        unit,
+        &m.ape.stats,
+    ));
+    if let Some(a) = &m.alignment {
+        o.push_str(&alignment_line(m, a));
+    }
+    o.push_str(&rpe_line(m.rpe.as_ref(), unit));
+    o.push_str(&stats_line(
+        "heading error |Δψ|",
+        "deg",
+        &m.heading_error_deg,
+    ));
+    for s in &m.segments {
+        o.push_str(&segment_line(s));
+    }
+    o.push_str(&anees_line(m));
+    o
+}
+
+/// The summary's first lines: inputs, matched pairs, distance, final error and drift.
+fn overview(args: &Args, est: &Trajectory, truth: &Trajectory, m: &Metrics) -> String {
     let mut o = String::new();
     o.push_str(&format!(
         "estimate {} ({} poses) vs truth {} ({} poses)\n",
@@ -481,36 +513,32 @@ fn summary(args: &Args, est: &Trajectory, truth: &Trajectory, m: &Metrics) -> St
         format!("drift after {} s", m.dr_start_s),
         drift.join("   ")
     ));
-    let unit = match args.relation {
-        RelationArg::Trans => "m",
-        RelationArg::AngleDeg => "deg",
-        RelationArg::AngleRad => "rad",
-        RelationArg::Full => "",
-    };
-    o.push_str(&stats_line(
-        &format!("APE ({}, align {})", m.ape.relation, m.ape.align),
-        unit,
-        &m.ape.stats,
-    ));
-    if let Some(a) = &m.alignment {
-        let r = a.rotation;
-        o.push_str(&format!(
-            "{:<34} {} onto the truth for APE and RPE: yaw {:.3}°, translation ({:.3}, {:.3}, {:.3}) m{}; final error, drift and heading error are unaligned\n",
-            "alignment",
-            m.ape.align,
-            r[1][0].atan2(r[0][0]).to_degrees(),
-            a.translation[0],
-            a.translation[1],
-            a.translation[2],
-            if (a.scale - 1.0).abs() > 0.0 {
-                format!(", scale {:.6}", a.scale)
-            } else {
-                String::new()
-            }
-        ));
-    }
-    match &m.rpe {
-        Some(r) => o.push_str(&stats_line(
+    o
+}
+
+/// The line of the alignment `a` that APE and RPE used.
+fn alignment_line(m: &Metrics, a: &AlignmentResult) -> String {
+    let r = a.rotation;
+    format!(
+        "{:<34} {} onto the truth for APE and RPE: yaw {:.3}°, translation ({:.3}, {:.3}, {:.3}) m{}; final error, drift and heading error are unaligned\n",
+        "alignment",
+        m.ape.align,
+        r[1][0].atan2(r[0][0]).to_degrees(),
+        a.translation[0],
+        a.translation[1],
+        a.translation[2],
+        if (a.scale - 1.0).abs() > 0.0 {
+            format!(", scale {:.6}", a.scale)
+        } else {
+            String::new()
+        }
+    )
+}
+
+/// The RPE line (`unit`: the pose relation's), or a dash without pose pairs.
+fn rpe_line(rpe: Option<&RpeResult>, unit: &str) -> String {
+    match rpe {
+        Some(r) => stats_line(
             &format!(
                 "RPE ({}, delta {} {}{})",
                 r.relation,
@@ -520,25 +548,26 @@ fn summary(args: &Args, est: &Trajectory, truth: &Trajectory, m: &Metrics) -> St
             ),
             unit,
             &r.stats,
-        )),
-        None => o.push_str(&format!("{:<34} — (no pose pairs at this delta)\n", "RPE")),
+        ),
+        None => format!("{:<34} — (no pose pairs at this delta)\n", "RPE"),
     }
-    o.push_str(&stats_line(
-        "heading error |Δψ|",
-        "deg",
-        &m.heading_error_deg,
-    ));
-    for s in &m.segments {
-        o.push_str(&format!(
-            "{:<34} {} segments: t_err {}  r_err {}\n",
-            format!("segments of {} m", s.length_m),
-            s.n,
-            fmt_opt(s.t_err_pct, "%"),
-            fmt_opt(s.r_err_deg_per_m, "deg/m")
-        ));
-    }
+}
+
+/// The line of the segments of one length (KITTI errors).
+fn segment_line(s: &SegmentError) -> String {
+    format!(
+        "{:<34} {} segments: t_err {}  r_err {}\n",
+        format!("segments of {} m", s.length_m),
+        s.n,
+        fmt_opt(s.t_err_pct, "%"),
+        fmt_opt(s.r_err_deg_per_m, "deg/m")
+    )
+}
+
+/// The ANEES line with its 95 % band, or a dash without a pose covariance.
+fn anees_line(m: &Metrics) -> String {
     let (lo, hi) = reckon_eval::average_nees_bounds(0.95, m.anees_dof, m.pairs.max(1));
-    o.push_str(&match m.anees {
+    match m.anees {
         Some(a) => format!(
             "{:<34} {a:.3} ({} dof; 95 % band of a mean of {} independent values: [{lo:.3}, {hi:.3}])\n",
             format!("ANEES ({})", m.anees_state),
@@ -546,6 +575,5 @@ fn summary(args: &Args, est: &Trajectory, truth: &Trajectory, m: &Metrics) -> St
             m.pairs
         ),
         None => format!("{:<34} — (the estimate has no pose covariance)\n", "ANEES"),
-    });
-    o
+    }
 }
