@@ -245,6 +245,50 @@ fn datasheet_grade(name: &str, table: &toml::Table) -> Result<ImuGrade> {
     })
 }
 
+/// The IMU grade names (default: three built-ins, then the datasheets) and their grades.
+fn imu_grades(
+    names: Option<Vec<String>>,
+    datasheet: &BTreeMap<String, toml::Table>,
+) -> Result<(Vec<String>, Vec<ImuGrade>)> {
+    let mut datasheets = BTreeMap::new();
+    for (name, table) in datasheet {
+        if PROFILES.contains(&name.as_str()) {
+            bail!("`imu_datasheet.{name}`: `{name}` is a built-in grade; choose another name");
+        }
+        datasheets.insert(name.clone(), datasheet_grade(name, table)?);
+    }
+    let grade_names = names.unwrap_or_else(|| {
+        let mut v: Vec<String> = ["cheap", "industrial", "tactical"]
+            .map(String::from)
+            .to_vec();
+        v.extend(datasheets.keys().cloned());
+        v
+    });
+    let mut imu_grades = Vec::new();
+    for g in &grade_names {
+        if let Some(d) = datasheets.get(g) {
+            imu_grades.push(d.clone());
+        } else if PROFILES.contains(&g.as_str()) {
+            let mut table = toml::Table::new();
+            table.insert("profile".into(), toml::Value::String(g.clone()));
+            imu_grades.push(ImuGrade {
+                name: g.clone(),
+                imu: ImuConfig {
+                    profile: g.clone(),
+                    ..ImuConfig::default()
+                },
+                table,
+            });
+        } else {
+            bail!(
+                "`imu_grades`: unknown grade `{g}` (built-in: {}; or define [imu_datasheet.{g}])",
+                PROFILES.join(", ")
+            );
+        }
+    }
+    Ok((grade_names, imu_grades))
+}
+
 impl Space {
     /// The documented default space; GNSS rates only when the scenario has GNSS.
     #[cfg(test)]
@@ -276,47 +320,7 @@ impl Space {
                 .collect::<Result<Vec<_>>>()?,
             None => FilterName::ALL.to_vec(),
         };
-        let mut datasheets = BTreeMap::new();
-        for (name, table) in &raw.imu_datasheet {
-            if PROFILES.contains(&name.as_str()) {
-                bail!("`imu_datasheet.{name}`: `{name}` is a built-in grade; choose another name");
-            }
-            datasheets.insert(name.clone(), datasheet_grade(name, table)?);
-        }
-        let grade_names = raw.imu_grades.unwrap_or_else(|| {
-            let mut v: Vec<String> = ["cheap", "industrial", "tactical"]
-                .map(String::from)
-                .to_vec();
-            v.extend(datasheets.keys().cloned());
-            v
-        });
-        let mut imu_grades = Vec::new();
-        for g in &grade_names {
-            if let Some(d) = datasheets.get(g) {
-                imu_grades.push(d.clone());
-            } else if PROFILES.contains(&g.as_str()) {
-                let mut table = toml::Table::new();
-                table.insert("profile".into(), toml::Value::String(g.clone()));
-                imu_grades.push(ImuGrade {
-                    name: g.clone(),
-                    imu: ImuConfig {
-                        profile: g.clone(),
-                        ..ImuConfig::default()
-                    },
-                    table,
-                });
-            } else {
-                bail!(
-                    "`imu_grades`: unknown grade `{g}` (built-in: {}; or define [imu_datasheet.{g}])",
-                    PROFILES.join(", ")
-                );
-            }
-        }
-        let imu_rates_hz = raw.imu_rates_hz.unwrap_or_else(|| vec![100.0, 200.0]);
-        let encoder_ticks = raw
-            .encoder_ticks
-            .unwrap_or_else(|| vec![256, 1024, 4096, 16384]);
-        let encoder_rates_hz = raw.encoder_rates_hz.unwrap_or_else(|| vec![50.0]);
+        let (grade_names, imu_grades) = imu_grades(raw.imu_grades, &raw.imu_datasheet)?;
         let gnss_rates_hz = match (raw.gnss_rates_hz, has_gnss) {
             (Some(_), false) => {
                 bail!(
@@ -327,33 +331,42 @@ impl Space {
             (None, true) => vec![1.0, 5.0, 10.0],
             (None, false) => vec![],
         };
-        if sensor_sets.is_empty() || filters.is_empty() || imu_grades.is_empty() {
-            bail!("`sensor_sets`, `filters` and `imu_grades` must not be empty");
-        }
-        if encoder_ticks.is_empty() || encoder_ticks.contains(&0) {
-            bail!("`encoder_ticks` must list resolutions of at least 1 tick per revolution");
-        }
-        positive_rates("imu_rates_hz", &imu_rates_hz)?;
-        positive_rates("encoder_rates_hz", &encoder_rates_hz)?;
-        if has_gnss {
-            positive_rates("gnss_rates_hz", &gnss_rates_hz)?;
-        }
-        distinct("sensor_sets", &sensor_sets)?;
-        distinct("filters", &filters)?;
-        distinct("imu_grades", &grade_names)?;
-        distinct("imu_rates_hz", &imu_rates_hz)?;
-        distinct("encoder_ticks", &encoder_ticks)?;
-        distinct("encoder_rates_hz", &encoder_rates_hz)?;
-        distinct("gnss_rates_hz", &gnss_rates_hz)?;
-        Ok(Space {
+        let space = Space {
             sensor_sets,
             filters,
             imu_grades,
-            imu_rates_hz,
-            encoder_ticks,
-            encoder_rates_hz,
+            imu_rates_hz: raw.imu_rates_hz.unwrap_or_else(|| vec![100.0, 200.0]),
+            encoder_ticks: raw
+                .encoder_ticks
+                .unwrap_or_else(|| vec![256, 1024, 4096, 16384]),
+            encoder_rates_hz: raw.encoder_rates_hz.unwrap_or_else(|| vec![50.0]),
             gnss_rates_hz,
-        })
+        };
+        space.check(&grade_names, has_gnss)?;
+        Ok(space)
+    }
+
+    /// Checks the lists: none empty, resolutions and rates positive, no entry listed twice.
+    fn check(&self, grade_names: &[String], has_gnss: bool) -> Result<()> {
+        if self.sensor_sets.is_empty() || self.filters.is_empty() || self.imu_grades.is_empty() {
+            bail!("`sensor_sets`, `filters` and `imu_grades` must not be empty");
+        }
+        if self.encoder_ticks.is_empty() || self.encoder_ticks.contains(&0) {
+            bail!("`encoder_ticks` must list resolutions of at least 1 tick per revolution");
+        }
+        positive_rates("imu_rates_hz", &self.imu_rates_hz)?;
+        positive_rates("encoder_rates_hz", &self.encoder_rates_hz)?;
+        if has_gnss {
+            positive_rates("gnss_rates_hz", &self.gnss_rates_hz)?;
+        }
+        distinct("sensor_sets", &self.sensor_sets)?;
+        distinct("filters", &self.filters)?;
+        distinct("imu_grades", grade_names)?;
+        distinct("imu_rates_hz", &self.imu_rates_hz)?;
+        distinct("encoder_ticks", &self.encoder_ticks)?;
+        distinct("encoder_rates_hz", &self.encoder_rates_hz)?;
+        distinct("gnss_rates_hz", &self.gnss_rates_hz)?;
+        Ok(())
     }
 
     /// Every configuration, in canonical order (its index is its id).
