@@ -321,49 +321,21 @@ pub fn build_feed(
     map: &reckon_io::TopicMap,
 ) -> anyhow::Result<(GnssFeed, Vec<String>)> {
     let outages = Outages::parse(&args.gnss_outage)?;
-    let mut warnings = Vec::new();
-    let frames = || -> anyhow::Result<reckon_filter::frames::FrameGraph> {
-        let mut g = reckon_filter::frames::FrameGraph::new();
-        for t in tfs {
-            g.insert(t).map_err(|e| anyhow::anyhow!("--tf: {e}"))?;
-        }
-        Ok(g)
-    };
     if let Some(path) = &args.navsat {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("cannot read navsat parameters {}", path.display()))?;
-        let (ncfg, w) = NavsatConfig::from_rl_yaml(&text, None)
-            .with_context(|| format!("navsat parameters {}", path.display()))?;
-        warnings.extend(w.into_iter().map(|w| format!("{}: {w}", path.display())));
-        let out_topic = navsat_output_topic(config).with_context(|| {
-            format!(
-                "--navsat {}: the filter configuration has no input for navsat's output: add \
-                 e.g. odom1: odometry/gps with odom1_config x, y (rl's usual set-up)",
-                path.display()
-            )
-        })?;
-        let fix_topic = args.gnss_topic.clone().unwrap_or_else(|| "gps/fix".into());
-        let feed = NavsatFeed {
-            navsat: Navsat::new(ncfg, frames()?),
-            fix_topic: fix_topic.clone(),
-            imu_topic: "imu/data".into(),
-            out_topic,
-        };
+        let (feed, warnings) = navsat_file_feed(path, args.gnss_topic.clone(), config, tfs)?;
         return Ok((
             GnssFeed {
                 outages,
-                gnss_topic: Some(fix_topic),
+                gnss_topic: Some(feed.fix_topic.clone()),
                 navsat: Some(feed),
             },
             warnings,
         ));
     }
-    let preset_gps = reckon_core::msg::topics::GPS;
-    let preset_has_gnss = args.setup.sensors.is_some_and(|s| s.gnss);
     let Some(topic) = args.gnss_topic.clone() else {
         // outages apply to the configured GNSS input, if any
-        let gnss_topic = if preset_has_gnss {
-            Some(preset_gps.to_string())
+        let gnss_topic = if args.setup.sensors.is_some_and(|s| s.gnss) {
+            Some(reckon_core::msg::topics::GPS.to_string())
         } else {
             navsat_output_topic(config)
         };
@@ -376,10 +348,73 @@ pub fn build_feed(
                 gnss_topic,
                 navsat: None,
             },
-            warnings,
+            Vec::new(),
         ));
     };
-    let kind = topic_type(&args.input, map, &topic)?.with_context(|| {
+    let navsat = recorded_gnss_feed(args, config, tfs, map, &topic)?;
+    Ok((
+        GnssFeed {
+            outages,
+            gnss_topic: Some(topic),
+            navsat,
+        },
+        Vec::new(),
+    ))
+}
+
+/// The frame graph of the `--tf` transforms.
+fn frame_graph(
+    tfs: &[reckon_core::msg::TransformStamped],
+) -> anyhow::Result<reckon_filter::frames::FrameGraph> {
+    let mut g = reckon_filter::frames::FrameGraph::new();
+    for t in tfs {
+        g.insert(t).map_err(|e| anyhow::anyhow!("--tf: {e}"))?;
+    }
+    Ok(g)
+}
+
+/// `--navsat FILE`: navsat_transform with the file's rl parameters, and the file's warnings.
+fn navsat_file_feed(
+    path: &Path,
+    fix_topic: Option<String>,
+    config: &FilterConfig,
+    tfs: &[reckon_core::msg::TransformStamped],
+) -> anyhow::Result<(NavsatFeed, Vec<String>)> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read navsat parameters {}", path.display()))?;
+    let (ncfg, w) = NavsatConfig::from_rl_yaml(&text, None)
+        .with_context(|| format!("navsat parameters {}", path.display()))?;
+    let warnings = w
+        .into_iter()
+        .map(|w| format!("{}: {w}", path.display()))
+        .collect();
+    let out_topic = navsat_output_topic(config).with_context(|| {
+        format!(
+            "--navsat {}: the filter configuration has no input for navsat's output: add \
+             e.g. odom1: odometry/gps with odom1_config x, y (rl's usual set-up)",
+            path.display()
+        )
+    })?;
+    let feed = NavsatFeed {
+        navsat: Navsat::new(ncfg, frame_graph(tfs)?),
+        fix_topic: fix_topic.unwrap_or_else(|| "gps/fix".into()),
+        imu_topic: "imu/data".into(),
+        out_topic,
+    };
+    Ok((feed, warnings))
+}
+
+/// `--gnss-topic` alone: a preset navsat for NavSatFix; for Odometry none (preset input renamed).
+fn recorded_gnss_feed(
+    args: &crate::cmd::fuse::Args,
+    config: &mut FilterConfig,
+    tfs: &[reckon_core::msg::TransformStamped],
+    map: &reckon_io::TopicMap,
+    topic: &str,
+) -> anyhow::Result<Option<NavsatFeed>> {
+    let preset_gps = reckon_core::msg::topics::GPS;
+    let preset_has_gnss = args.setup.sensors.is_some_and(|s| s.gnss);
+    let kind = topic_type(&args.input, map, topic)?.with_context(|| {
         format!(
             "--gnss-topic {topic}: {} has no such topic",
             args.input.display()
@@ -395,20 +430,12 @@ pub fn build_feed(
         if !preset_has_gnss {
             bail!("--gnss-topic {topic}: the sensor set has no +gnss");
         }
-        let feed = NavsatFeed {
-            navsat: Navsat::new(preset_navsat_config(config), frames()?),
-            fix_topic: topic.clone(),
+        return Ok(Some(NavsatFeed {
+            navsat: Navsat::new(preset_navsat_config(config), frame_graph(tfs)?),
+            fix_topic: topic.to_string(),
             imu_topic: String::new(),
             out_topic: preset_gps.to_string(),
-        };
-        return Ok((
-            GnssFeed {
-                outages,
-                gnss_topic: Some(topic),
-                navsat: Some(feed),
-            },
-            warnings,
-        ));
+        }));
     }
     if !kind.contains("Odometry") {
         bail!(
@@ -417,17 +444,10 @@ pub fn build_feed(
     }
     if preset_has_gnss {
         for s in config.sensors.iter_mut().filter(|s| s.topic == preset_gps) {
-            s.topic = topic.clone();
+            s.topic = topic.to_string();
         }
     } else if args.setup.sensors.is_some() {
         bail!("--gnss-topic {topic}: the sensor set has no +gnss");
     }
-    Ok((
-        GnssFeed {
-            outages,
-            gnss_topic: Some(topic),
-            navsat: None,
-        },
-        warnings,
-    ))
+    Ok(None)
 }
