@@ -336,17 +336,54 @@ pub fn render_svg_with_id(plot: &Plot, id: &str) -> String {
         WIDTH - LEFT - RIGHT,
         HEIGHT - TOP - BOTTOM
     );
-    let mut legend: Vec<(String, String, bool, bool)> = Vec::new();
-    let mut next_color = 0usize;
-    let mut take_color = |c: &Option<String>| {
+    let mut legend: Vec<LegendRow> = Vec::new();
+    let mut colors = Colors::default();
+    draw_bands(&mut out, &f, plot, &mut colors, &mut legend);
+    draw_hlines(&mut out, &f, plot, &mut legend);
+    draw_series(&mut out, &f, plot, &mut colors, &mut legend);
+    let dots = draw_markers(&mut out, &f, plot, &mut colors);
+    out.push_str("</g>\n");
+    draw_legend(&mut out, &legend, &dots);
+    out.push_str("</svg>\n");
+    out
+}
+
+/// Hands out the palette in turn to the bands, lines and markers that set no colour.
+#[derive(Default)]
+struct Colors {
+    next: usize,
+}
+
+impl Colors {
+    /// `c` if set, else the next palette colour.
+    fn take(&mut self, c: &Option<String>) -> String {
         c.clone().unwrap_or_else(|| {
-            let c = PALETTE[next_color % PALETTE.len()].to_string();
-            next_color += 1;
+            let c = PALETTE[self.next % PALETTE.len()].to_string();
+            self.next += 1;
             c
         })
-    };
+    }
+}
+
+/// One legend entry for a band, reference line or series.
+struct LegendRow {
+    label: String,
+    color: String,
+    dashed: bool,
+    /// Drawn as a shaded swatch (a band) instead of a line.
+    band: bool,
+}
+
+/// The shaded bands: the upper edge left to right, then the lower edge back.
+fn draw_bands(
+    out: &mut String,
+    f: &Frame,
+    plot: &Plot,
+    colors: &mut Colors,
+    legend: &mut Vec<LegendRow>,
+) {
     for band in &plot.bands {
-        let color = take_color(&band.color);
+        let color = colors.take(&band.color);
         let upper: Vec<(f64, f64)> = band
             .x
             .iter()
@@ -375,8 +412,17 @@ pub fn render_svg_with_id(plot: &Plot, id: &str) -> String {
             out,
             r#"<path d="{d}Z" fill="{color}" fill-opacity="0.18" stroke="none"/>"#
         );
-        legend.push((band.label.clone(), color, false, true));
+        legend.push(LegendRow {
+            label: band.label.clone(),
+            color,
+            dashed: false,
+            band: true,
+        });
     }
+}
+
+/// The horizontal reference lines, dashed grey across the frame.
+fn draw_hlines(out: &mut String, f: &Frame, plot: &Plot, legend: &mut Vec<LegendRow>) {
     for (y, label) in &plot.hlines {
         let p = f.py(*y);
         let _ = writeln!(
@@ -384,10 +430,25 @@ pub fn render_svg_with_id(plot: &Plot, id: &str) -> String {
             r##"<line x1="{LEFT}" y1="{p:.1}" x2="{}" y2="{p:.1}" stroke="#888" stroke-dasharray="6 4"/>"##,
             WIDTH - RIGHT
         );
-        legend.push((label.clone(), "#888".into(), true, false));
+        legend.push(LegendRow {
+            label: label.clone(),
+            color: "#888".into(),
+            dashed: true,
+            band: false,
+        });
     }
+}
+
+/// The series as thinned polylines (values ≤ 0 dropped on a log y axis).
+fn draw_series(
+    out: &mut String,
+    f: &Frame,
+    plot: &Plot,
+    colors: &mut Colors,
+    legend: &mut Vec<LegendRow>,
+) {
     for s in &plot.series {
-        let color = take_color(&s.color);
+        let color = colors.take(&s.color);
         let pts = thin(&s.points);
         let pts: Vec<_> = pts
             .into_iter()
@@ -406,11 +467,25 @@ pub fn render_svg_with_id(plot: &Plot, id: &str) -> String {
             out,
             r#"<polyline points="{d}" fill="none" stroke="{color}" stroke-width="1.6"{dash}/>"#
         );
-        legend.push((s.label.clone(), color, s.dashed, false));
+        legend.push(LegendRow {
+            label: s.label.clone(),
+            color,
+            dashed: s.dashed,
+            band: false,
+        });
     }
+}
+
+/// The marker series as dots (the drawable points only); returns their (label, colour).
+fn draw_markers(
+    out: &mut String,
+    f: &Frame,
+    plot: &Plot,
+    colors: &mut Colors,
+) -> Vec<(String, String)> {
     let mut dots: Vec<(String, String)> = Vec::new();
     for s in &plot.markers {
-        let color = take_color(&s.color);
+        let color = colors.take(&s.color);
         for &(x, y) in &s.points {
             let visible = x.is_finite()
                 && y.is_finite()
@@ -427,18 +502,23 @@ pub fn render_svg_with_id(plot: &Plot, id: &str) -> String {
         }
         dots.push((s.label.clone(), color));
     }
-    out.push_str("</g>\n");
-    for (i, (label, color, dashed, band)) in legend.iter().enumerate() {
+    dots
+}
+
+/// The legend right of the frame: bands, reference lines and series, then the markers.
+fn draw_legend(out: &mut String, legend: &[LegendRow], dots: &[(String, String)]) {
+    for (i, row) in legend.iter().enumerate() {
         let y = TOP + 10.0 + i as f64 * 18.0;
         let x = WIDTH - RIGHT + 10.0;
-        if *band {
+        let color = &row.color;
+        if row.band {
             let _ = writeln!(
                 out,
                 r#"<rect x="{x}" y="{:.1}" width="22" height="10" fill="{color}" fill-opacity="0.25"/>"#,
                 y - 5.0
             );
         } else {
-            let dash = if *dashed {
+            let dash = if row.dashed {
                 r#" stroke-dasharray="5 3""#
             } else {
                 ""
@@ -454,7 +534,7 @@ pub fn render_svg_with_id(plot: &Plot, id: &str) -> String {
             r#"<text x="{:.1}" y="{:.1}" font-size="12">{}</text>"#,
             x + 28.0,
             y + 4.0,
-            escape(label)
+            escape(&row.label)
         );
     }
     for (i, (label, color)) in dots.iter().enumerate() {
@@ -469,8 +549,6 @@ pub fn render_svg_with_id(plot: &Plot, id: &str) -> String {
             escape(label)
         );
     }
-    out.push_str("</svg>\n");
-    out
 }
 
 #[cfg(test)]
