@@ -13,9 +13,9 @@ use super::{Input, clock_reader, drain_clock, join, to_record};
 use anyhow::{anyhow, bail};
 use reckon_io::McapWriter;
 use reckon_io::cdr::MsgKind;
-use reckon_ros2::{Qos, graph::Waiter};
+use reckon_ros2::{Graph, Qos, graph::Waiter};
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// Record topics of a ROS 2 graph to MCAP.
@@ -62,10 +62,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if let Some(r) = clock_in.as_mut() {
         waiter.add(r, usize::MAX - 1).map_err(|e| anyhow!("{e}"))?;
     }
-    let mut inputs: Vec<Input> = Vec::new();
-    let mut unsupported: BTreeMap<String, String> = BTreeMap::new();
-    let mut counts: BTreeMap<String, u64> = BTreeMap::new();
-    let mut malformed: BTreeMap<String, u64> = BTreeMap::new();
+    let mut topics = Topics::default();
     let mut bad_clock = 0u64;
     let started = Instant::now();
     let mut last_msg: Option<Instant> = None;
@@ -83,77 +80,121 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         {
             break;
         }
-        if Instant::now() >= next_scan && inputs.len() + unsupported.len() < wanted.len() {
+        if Instant::now() >= next_scan
+            && topics.inputs.len() + topics.unsupported.len() < wanted.len()
+        {
             next_scan = Instant::now() + Duration::from_millis(200);
-            let seen = graph.seen_writers();
-            for topic in &wanted {
-                if inputs.iter().any(|i| i.reader.topic() == topic.as_str())
-                    || unsupported.contains_key(topic)
-                {
-                    continue;
-                }
-                let pubs: Vec<_> = seen.iter().filter(|w| &w.topic == topic).collect();
-                let Some(first) = pubs.first() else { continue };
-                let Some(kind) = MsgKind::from_type_name(&first.ros2_type) else {
-                    eprintln!(
-                        "reckon record: {topic}: type {} is not one reckon records; skipped",
-                        first.ros2_type
-                    );
-                    unsupported.insert(topic.clone(), first.ros2_type.clone());
-                    continue;
-                };
-                let qos = Qos {
-                    reliable: pubs.iter().all(|w| w.reliable),
-                    transient_local: pubs.iter().all(|w| w.transient_local),
-                    depth: 1000,
-                };
-                let mut reader = graph
-                    .reader(topic, kind.ros2_type(), qos)
-                    .map_err(|e| anyhow!("{e}"))?;
-                waiter
-                    .add(&mut reader, inputs.len())
-                    .map_err(|e| anyhow!("{e}"))?;
-                inputs.push(Input {
-                    reader,
-                    name: topic.clone(),
-                    kind,
-                });
-            }
+            topics.subscribe_new(&graph, &wanted, &mut waiter)?;
         }
         waiter.wait(Duration::from_millis(50));
         drain_clock(clock_in.as_ref(), &mut clock, &mut bad_clock);
         let now = clock.now_ns().unwrap_or(0);
-        for inp in &inputs {
-            while let Ok(Some(p)) = inp.reader.take() {
-                last_msg = Some(Instant::now());
-                match to_record(inp, &p, now) {
-                    Ok(rec) => {
-                        writer.write(&rec)?;
-                        *counts.entry(inp.name.clone()).or_insert(0) += 1;
-                    }
-                    Err(_) => *malformed.entry(inp.name.clone()).or_insert(0) += 1,
-                }
-            }
-        }
+        topics.write_received(now, &mut writer, &mut last_msg)?;
     }
     writer.finish()?;
-    let total: u64 = counts.values().sum();
-    eprintln!(
-        "reckon record: {total} messages on {} topics to {}",
-        counts.len(),
-        a.output.display()
-    );
-    for t in &wanted {
-        let n = counts.get(t).copied().unwrap_or(0);
-        let bad = malformed.get(t).copied().unwrap_or(0);
-        match unsupported.get(t) {
-            Some(ty) => eprintln!("  {t}: not recorded (type {ty})"),
-            None if bad > 0 => eprintln!("  {t}: {n} (+{bad} malformed, skipped)"),
-            None => eprintln!("  {t}: {n}"),
-        }
-    }
+    topics.report(&wanted, &a.output);
     if bad_clock > 0 {
         eprintln!("  /clock: {bad_clock} malformed messages ignored");
     }
     Ok(())
+}
+
+/// The subscriptions made so far, the topics skipped for their type, and per-topic counts.
+#[derive(Default)]
+struct Topics {
+    inputs: Vec<Input>,
+    unsupported: BTreeMap<String, String>,
+    counts: BTreeMap<String, u64>,
+    malformed: BTreeMap<String, u64>,
+}
+
+impl Topics {
+    /// Subscribes to each wanted topic that now has a publisher, with a QoS matching them all.
+    fn subscribe_new(
+        &mut self,
+        graph: &Graph,
+        wanted: &BTreeSet<String>,
+        waiter: &mut Waiter,
+    ) -> anyhow::Result<()> {
+        let seen = graph.seen_writers();
+        for topic in wanted {
+            if self
+                .inputs
+                .iter()
+                .any(|i| i.reader.topic() == topic.as_str())
+                || self.unsupported.contains_key(topic)
+            {
+                continue;
+            }
+            let pubs: Vec<_> = seen.iter().filter(|w| &w.topic == topic).collect();
+            let Some(first) = pubs.first() else { continue };
+            let Some(kind) = MsgKind::from_type_name(&first.ros2_type) else {
+                eprintln!(
+                    "reckon record: {topic}: type {} is not one reckon records; skipped",
+                    first.ros2_type
+                );
+                self.unsupported
+                    .insert(topic.clone(), first.ros2_type.clone());
+                continue;
+            };
+            let qos = Qos {
+                reliable: pubs.iter().all(|w| w.reliable),
+                transient_local: pubs.iter().all(|w| w.transient_local),
+                depth: 1000,
+            };
+            let mut reader = graph
+                .reader(topic, kind.ros2_type(), qos)
+                .map_err(|e| anyhow!("{e}"))?;
+            waiter
+                .add(&mut reader, self.inputs.len())
+                .map_err(|e| anyhow!("{e}"))?;
+            self.inputs.push(Input {
+                reader,
+                name: topic.clone(),
+                kind,
+            });
+        }
+        Ok(())
+    }
+
+    /// Writes every sample received, logged at `now`; counts the ones that do not decode.
+    fn write_received(
+        &mut self,
+        now: i64,
+        writer: &mut McapWriter,
+        last_msg: &mut Option<Instant>,
+    ) -> anyhow::Result<()> {
+        for inp in &self.inputs {
+            while let Ok(Some(p)) = inp.reader.take() {
+                *last_msg = Some(Instant::now());
+                match to_record(inp, &p, now) {
+                    Ok(rec) => {
+                        writer.write(&rec)?;
+                        *self.counts.entry(inp.name.clone()).or_insert(0) += 1;
+                    }
+                    Err(_) => *self.malformed.entry(inp.name.clone()).or_insert(0) += 1,
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Prints the total written to `output`, then each wanted topic's count.
+    fn report(&self, wanted: &BTreeSet<String>, output: &Path) {
+        let total: u64 = self.counts.values().sum();
+        eprintln!(
+            "reckon record: {total} messages on {} topics to {}",
+            self.counts.len(),
+            output.display()
+        );
+        for t in wanted {
+            let n = self.counts.get(t).copied().unwrap_or(0);
+            let bad = self.malformed.get(t).copied().unwrap_or(0);
+            match self.unsupported.get(t) {
+                Some(ty) => eprintln!("  {t}: not recorded (type {ty})"),
+                None if bad > 0 => eprintln!("  {t}: {n} (+{bad} malformed, skipped)"),
+                None => eprintln!("  {t}: {n}"),
+            }
+        }
+    }
 }
