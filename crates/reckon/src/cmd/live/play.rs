@@ -12,11 +12,11 @@ use crate::cmd::fuse::topic_map;
 use anyhow::{anyhow, bail};
 use reckon_core::msg::Record;
 use reckon_core::time::{ns_to_s, s_to_ns};
-use reckon_io::TopicMap;
 use reckon_io::cdr::{self, MsgKind};
+use reckon_io::{TopicInfo, TopicMap};
 use reckon_ros2::{Graph, Payload, Qos, Writer, msgs};
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// Publish a recording onto a ROS 2 graph.
@@ -67,6 +67,26 @@ fn qos_for(topic: &str) -> Qos {
 }
 
 impl Player {
+    /// A player on `graph`, with a /clock writer unless `no_clock`.
+    fn new(graph: Graph, no_clock: bool) -> anyhow::Result<Player> {
+        let clock = if no_clock {
+            None
+        } else {
+            Some(
+                graph
+                    .writer("/clock", msgs::CLOCK_TYPE, Qos::clock())
+                    .map_err(|e| anyhow!("{e}"))?,
+            )
+        };
+        Ok(Player {
+            graph,
+            writers: BTreeMap::new(),
+            clock,
+            sent: BTreeMap::new(),
+            failures: 0,
+        })
+    }
+
     fn writer(&mut self, topic: &str, kind: MsgKind) -> anyhow::Result<&Writer> {
         let fresh = match self.writers.get(topic) {
             Some((k, _)) if *k == kind => false,
@@ -113,7 +133,8 @@ fn selection(a: &Args) -> anyhow::Result<TopicMap> {
     Ok(map)
 }
 
-pub fn run(a: Args) -> anyhow::Result<()> {
+/// The arguments checked before the recording is opened: it exists, and the rates.
+fn check_args(a: &Args) -> anyhow::Result<()> {
     if !a.input.exists() {
         bail!("{}: no such file or folder", a.input.display());
     }
@@ -123,9 +144,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if !(a.clock_hz.is_finite() && a.clock_hz > 0.0) {
         bail!("--clock-hz {}: expected a positive number", a.clock_hz);
     }
-    let map = selection(&a)?;
-    let rec = reckon_io::open_recording(&a.input)?.with_topic_map(map.clone());
-    let listed = rec.topics();
+    Ok(())
+}
+
+/// Every `--topics` entry is among the topics the recording lists (when it lists any).
+fn check_topics(a: &Args, map: &TopicMap, listed: &[TopicInfo]) -> anyhow::Result<()> {
     for t in &a.topics {
         if !listed.is_empty() && !listed.iter().any(|l| l.topic == map.name(t)) {
             bail!(
@@ -139,24 +162,67 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             );
         }
     }
+    Ok(())
+}
+
+/// One pass's pacing: where its time started (recording and wall clock), the last /clock sent.
+struct Pace {
+    rate: f64,
+    clock_period: Duration,
+    origin: Option<(i64, Instant)>,
+    last_clock: i64,
+}
+
+impl Pace {
+    /// Pacing for a fresh pass at `rate`, with /clock every `clock_period` while waiting.
+    fn new(rate: f64, clock_period: Duration) -> Pace {
+        Pace {
+            rate,
+            clock_period,
+            origin: None,
+            last_clock: i64::MIN,
+        }
+    }
+
+    /// Waits until the message logged at `t_ns` is due, then sends /clock at `t_ns` (if it
+    /// moves on); false when stopped while waiting.
+    fn wait_for(&mut self, t_ns: i64, p: &mut Player, stopped: impl Fn() -> bool) -> bool {
+        let (t0, w0) = *self.origin.get_or_insert((t_ns, Instant::now()));
+        let due = w0 + Duration::from_secs_f64(ns_to_s((t_ns - t0).max(0)) / self.rate);
+        // wait for the message's time, keeping /clock going
+        loop {
+            if stopped() {
+                return false;
+            }
+            let now = Instant::now();
+            if now >= due {
+                break;
+            }
+            std::thread::sleep((due - now).min(self.clock_period));
+            let sim = t0 + s_to_ns(w0.elapsed().as_secs_f64() * self.rate);
+            let sim = sim.min(t_ns);
+            if sim > self.last_clock && Instant::now() < due {
+                p.clock(sim);
+                self.last_clock = sim;
+            }
+        }
+        if t_ns > self.last_clock {
+            p.clock(t_ns);
+            self.last_clock = t_ns;
+        }
+        true
+    }
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    check_args(&a)?;
+    let map = selection(&a)?;
+    let rec = reckon_io::open_recording(&a.input)?.with_topic_map(map.clone());
+    let listed = rec.topics();
+    check_topics(&a, &map, &listed)?;
     let stop = reckon_ros2::stop::flag().map_err(|e| anyhow!(e))?;
     let graph = join("/", &a.name)?;
-    let clock = if a.no_clock {
-        None
-    } else {
-        Some(
-            graph
-                .writer("/clock", msgs::CLOCK_TYPE, Qos::clock())
-                .map_err(|e| anyhow!("{e}"))?,
-        )
-    };
-    let mut p = Player {
-        graph,
-        writers: BTreeMap::new(),
-        clock,
-        sent: BTreeMap::new(),
-        failures: 0,
-    };
+    let mut p = Player::new(graph, a.no_clock)?;
     for t in &listed {
         if let Some(k) = MsgKind::from_type_name(&t.type_name) {
             p.writer(&t.topic, k)?;
@@ -169,32 +235,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut passes = 0u64;
     'outer: loop {
         passes += 1;
-        let mut origin: Option<(i64, Instant)> = None;
-        let mut last_clock = i64::MIN;
+        let mut pace = Pace::new(a.rate, clock_period);
         for r in reckon_io::open_recording(&a.input)?.with_topic_map(map.clone()) {
             let r = r?;
-            let (t0, w0) = *origin.get_or_insert((r.log_time_ns, Instant::now()));
-            let due = w0 + Duration::from_secs_f64(ns_to_s((r.log_time_ns - t0).max(0)) / a.rate);
-            // wait for the message's time, keeping /clock going
-            loop {
-                if stopped() {
-                    break 'outer;
-                }
-                let now = Instant::now();
-                if now >= due {
-                    break;
-                }
-                std::thread::sleep((due - now).min(clock_period));
-                let sim = t0 + s_to_ns(w0.elapsed().as_secs_f64() * a.rate);
-                let sim = sim.min(r.log_time_ns);
-                if sim > last_clock && Instant::now() < due {
-                    p.clock(sim);
-                    last_clock = sim;
-                }
-            }
-            if r.log_time_ns > last_clock {
-                p.clock(r.log_time_ns);
-                last_clock = r.log_time_ns;
+            if !pace.wait_for(r.log_time_ns, &mut p, stopped) {
+                break 'outer;
             }
             p.publish(&r)?;
         }
@@ -204,11 +249,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     // let reliable writers deliver what they still hold before leaving the graph
     std::thread::sleep(Duration::from_millis(300));
+    report(&p, &a.input, passes);
+    Ok(())
+}
+
+/// Prints the messages sent in all, over how many passes, then per topic.
+fn report(p: &Player, input: &Path, passes: u64) {
     let total: u64 = p.sent.values().sum();
     eprintln!(
         "reckon play: {total} messages on {} topics from {} ({passes} pass{}){}",
         p.sent.len(),
-        a.input.display(),
+        input.display(),
         if passes == 1 { "" } else { "es" },
         if p.failures > 0 {
             format!("; {} sends failed", p.failures)
@@ -219,5 +270,4 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     for (t, n) in &p.sent {
         eprintln!("  {t}: {n}");
     }
-    Ok(())
 }
