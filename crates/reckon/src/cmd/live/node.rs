@@ -32,7 +32,7 @@ use reckon_filter::eskf::{EskfNode, WheelSource};
 use reckon_filter::{Estimate, FilterConfig, FilterKind, Node};
 use reckon_io::cdr::{self, MsgKind};
 use reckon_ros2::msgs::{self, DiagnosticStatus, Level};
-use reckon_ros2::{Graph, Payload, Qos, Writer, graph::Waiter};
+use reckon_ros2::{Graph, Payload, Qos, Reader, Writer, graph::Waiter};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -415,26 +415,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let (mut clock, mut clock_in) = clock_reader(&graph, sim)?;
 
     let mut out = Outputs::advertise(&graph, &frames, eskf)?;
-    let mut waiter = Waiter::new().map_err(graph_err)?;
-    for (i, inp) in inputs.iter_mut().enumerate() {
-        waiter.add(&mut inp.reader, i).map_err(graph_err)?;
-    }
-    if let Some(r) = clock_in.as_mut() {
-        waiter.add(r, usize::MAX - 1).map_err(graph_err)?;
-    }
+    let mut waiter = waiter_for(&mut inputs, clock_in.as_mut())?;
 
     let started = Instant::now();
     let cpu0 = process_cpu_s();
     let limit = (a.duration > 0.0).then(|| Duration::from_secs_f64(a.duration));
     let period = Duration::from_secs_f64(1.0 / frames.frequency.max(1e-3));
-    let mut latency = Latency::default();
-    let mut malformed: BTreeMap<String, u64> = BTreeMap::new();
-    let mut bad_clock = 0u64;
-    let mut received = 0u64;
-    let mut odom_from_base: Option<Isometry3<f64>> = None;
-    let mut pending: Vec<(usize, Payload, Instant)> = Vec::new();
-    let mut next_diag = Instant::now();
-    let mut last_estimate: Option<Estimate> = None;
+    let mut st = LoopState::new();
     eprintln!(
         "reckon node: {} on {} input topics{}; publishing {}odometry/filtered at {} Hz (Ctrl-C stops)",
         a.setup.filter,
@@ -448,62 +435,145 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         && limit.is_none_or(|l| started.elapsed() < l)
     {
         waiter.wait(period.min(Duration::from_millis(50)));
-        drain_clock(clock_in.as_ref(), &mut clock, &mut bad_clock);
-        for (i, inp) in inputs.iter().enumerate() {
-            while let Ok(Some(p)) = inp.reader.take() {
-                received += 1;
-                pending.push((i, p, Instant::now()));
-            }
-        }
+        drain_clock(clock_in.as_ref(), &mut clock, &mut st.bad_clock);
+        st.take(&inputs);
         let Some(now) = clock.now_ns() else {
             // sim time not started: hold the inputs (bounded) until the first /clock
-            if pending.len() > 10_000 {
-                pending.drain(..pending.len() - 10_000);
+            if st.pending.len() > 10_000 {
+                st.pending.drain(..st.pending.len() - 10_000);
             }
             continue;
         };
+        st.feed(&inputs, now, &mut core, &mut out, &frames);
+        st.publish(core.advance(now), &mut out, &frames);
+        st.diagnose(&core, &mut out, now, &a.name);
+    }
+    report(&a, &core, &st, &out, started, cpu0)
+}
+
+/// A waiter woken by every input's reader (its index the token) and by `/clock`'s.
+fn waiter_for(inputs: &mut [Input], clock_in: Option<&mut Reader>) -> anyhow::Result<Waiter> {
+    let mut waiter = Waiter::new().map_err(graph_err)?;
+    for (i, inp) in inputs.iter_mut().enumerate() {
+        waiter.add(&mut inp.reader, i).map_err(graph_err)?;
+    }
+    if let Some(r) = clock_in {
+        waiter.add(r, usize::MAX - 1).map_err(graph_err)?;
+    }
+    Ok(waiter)
+}
+
+/// What the loop keeps between wake-ups: the samples waiting to be fed, odom → base_link from
+/// `/tf`, when diagnostics are next due, and the counts and latencies the summary reports.
+struct LoopState {
+    latency: Latency,
+    malformed: BTreeMap<String, u64>,
+    bad_clock: u64,
+    received: u64,
+    odom_from_base: Option<Isometry3<f64>>,
+    pending: Vec<(usize, Payload, Instant)>,
+    next_diag: Instant,
+    last_estimate: Option<Estimate>,
+}
+
+impl LoopState {
+    /// Nothing received yet; the first diagnostics are due at once.
+    fn new() -> Self {
+        LoopState {
+            latency: Latency::default(),
+            malformed: BTreeMap::new(),
+            bad_clock: 0,
+            received: 0,
+            odom_from_base: None,
+            pending: Vec::new(),
+            next_diag: Instant::now(),
+            last_estimate: None,
+        }
+    }
+
+    /// Queues every sample the input readers hold, with its arrival time.
+    fn take(&mut self, inputs: &[Input]) {
+        for (i, inp) in inputs.iter().enumerate() {
+            while let Ok(Some(p)) = inp.reader.take() {
+                self.received += 1;
+                self.pending.push((i, p, Instant::now()));
+            }
+        }
+    }
+
+    /// Feeds the queued samples, logged at `now`, to the filter and publishes its estimates.
+    fn feed(
+        &mut self,
+        inputs: &[Input],
+        now: i64,
+        core: &mut Core,
+        out: &mut Outputs,
+        frames: &FilterConfig,
+    ) {
+        let mut pending = std::mem::take(&mut self.pending);
         for (i, p, at) in pending.drain(..) {
             let inp = &inputs[i];
             let rec: Record = match to_record(inp, &p, now) {
                 Ok(r) => r,
                 Err(_) => {
-                    *malformed.entry(inp.name.clone()).or_insert(0) += 1;
+                    *self.malformed.entry(inp.name.clone()).or_insert(0) += 1;
                     continue;
                 }
             };
             if let Message::Tf(tfs) = &rec.msg
                 && inp.name == "/tf"
-                && let Some(t) = odom_from_base_in(tfs, &frames)
+                && let Some(t) = odom_from_base_in(tfs, frames)
             {
-                odom_from_base = Some(t);
+                self.odom_from_base = Some(t);
             }
             if inp.name != "/tf"
                 && inp.name != reckon_core::msg::topics::TF_STATIC
                 && inp.name != "set_pose"
             {
-                latency.arrived(rec.stamp_ns(), at);
+                self.latency.arrived(rec.stamp_ns(), at);
             }
-            for e in core.process(&rec) {
-                out.estimate(&e, &frames, &mut latency, odom_from_base.as_ref());
-                last_estimate = Some(e);
-            }
+            let estimates = core.process(&rec);
+            self.publish(estimates, out, frames);
         }
-        for e in core.advance(now) {
-            out.estimate(&e, &frames, &mut latency, odom_from_base.as_ref());
-            last_estimate = Some(e);
+        // the emptied queue, kept with its allocation
+        self.pending = pending;
+    }
+
+    /// Publishes `estimates` in order; the last is the summary's final one.
+    fn publish(&mut self, estimates: Vec<Estimate>, out: &mut Outputs, frames: &FilterConfig) {
+        for e in estimates {
+            out.estimate(&e, frames, &mut self.latency, self.odom_from_base.as_ref());
+            self.last_estimate = Some(e);
         }
-        if Instant::now() >= next_diag {
-            next_diag += Duration::from_secs(1);
+    }
+
+    /// Once a second: diagnostics (when configured) and the ESKF's status, stamped `now`.
+    fn diagnose(&mut self, core: &Core, out: &mut Outputs, now: i64, name: &str) {
+        if Instant::now() >= self.next_diag {
+            self.next_diag += Duration::from_secs(1);
             if out.diagnostics.is_some() {
-                let st = status(&core, &malformed, out.estimates, &a.name);
+                let st = status(core, &self.malformed, out.estimates, name);
                 Outputs::diagnostics(out.diagnostics.as_ref(), now, st, &mut out.send_failures);
             }
-            if let Some(st) = eskf_status(&core, &a.name) {
+            if let Some(st) = eskf_status(core, name) {
                 Outputs::diagnostics(out.eskf_status.as_ref(), now, st, &mut out.send_failures);
             }
         }
     }
+}
+
+/// The filter's warnings, then the summary: one JSON line on stdout with `--json`, else a few
+/// lines on stderr.
+fn report(
+    a: &Args,
+    core: &Core,
+    st: &LoopState,
+    out: &Outputs,
+    started: Instant,
+    cpu0: Option<f64>,
+) -> anyhow::Result<()> {
     let (estimates, send_failures) = (out.estimates, out.send_failures);
+    let (received, malformed) = (st.received, &st.malformed);
 
     let wall_s = started.elapsed().as_secs_f64();
     let cpu_s = match (cpu0, process_cpu_s()) {
@@ -513,21 +583,21 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     for w in core.warnings() {
         eprintln!("reckon node: warning: {w}");
     }
-    let lat = latency.summary();
+    let lat = st.latency.summary();
     let summary = serde_json::json!({
         "filter": a.setup.filter.to_string(),
         "received": received,
         "estimates": estimates,
-        "inputs": input_counts(&core),
+        "inputs": input_counts(core),
         "malformed": malformed,
-        "malformed_clock": bad_clock,
+        "malformed_clock": st.bad_clock,
         "send_failures": send_failures,
         "wall_s": wall_s,
         "cpu_s": cpu_s,
         "cpu_share": cpu_s.map(|c| c / wall_s.max(1e-9)),
         "latency_ms": lat.map(|(n, p50, p99, max)| serde_json::json!({
             "count": n, "p50": p50, "p99": p99, "max": max})),
-        "final": last_estimate.as_ref().map(|e| serde_json::json!({
+        "final": st.last_estimate.as_ref().map(|e| serde_json::json!({
             "t": reckon_core::time::ns_to_s(e.stamp_ns), "x": e.state[0], "y": e.state[1], "yaw": e.state[5]})),
         "warnings": core.warnings(),
     });
@@ -540,7 +610,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         if let Some((n, p50, p99, _)) = lat {
             eprintln!("  latency input → output: p50 {p50:.2} ms, p99 {p99:.2} ms ({n} inputs)");
         }
-        for (t, n) in &malformed {
+        for (t, n) in malformed {
             eprintln!("  {t}: {n} malformed messages skipped");
         }
     }
