@@ -387,10 +387,7 @@ fn print_json(
             v
         })
         .collect();
-    let params: serde_json::Map<String, serde_json::Value> = values
-        .iter()
-        .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
-        .collect();
+    let params = params_json(values);
     crate::stdout::println(
         &serde_json::json!({
             "scenario": run.scenario,
@@ -634,4 +631,12 @@ fn print_table(
         args.output.display()
     );
     Ok(())
+}
+
+/// The tuned parameters as a JSON object (name → value).
+pub(crate) fn params_json(values: &[(&str, f64)]) -> serde_json::Map<String, serde_json::Value> {
+    values
+        .iter()
+        .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
+        .collect()
 }

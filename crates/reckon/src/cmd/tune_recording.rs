@@ -18,7 +18,7 @@ use reckon_filter::eskf::{EskfConfig, EskfNode};
 use std::path::Path;
 
 use super::fuse::{for_each_record, load_config, parse_tf, topic_map};
-use super::tune::{Args, check_output, progress_bar, write_output};
+use super::tune::{Args, check_output, params_json, progress_bar, write_output};
 use crate::fusion::FilterName;
 use crate::tune::innovations::{InnovationTotals, innovation_stats};
 use crate::tune::objective::FAILED;
@@ -207,10 +207,7 @@ fn print_json(
                 "nis_per_dof": s.nis_per_dof(), "updates": s.updates})
         })
         .collect();
-    let params: serde_json::Map<String, serde_json::Value> = values
-        .iter()
-        .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
-        .collect();
+    let params = params_json(values);
     crate::stdout::println(
         &serde_json::json!({
             "recording": input.display().to_string(),
