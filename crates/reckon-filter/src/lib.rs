@@ -31,6 +31,7 @@
 /// the EKF update's chain of pivots, that cost 7 % of the bench).
 macro_rules! unrolled {
     ($k:ident < $m:ident => $body:block) => {
+        const { assert!($m <= 16, "unrolled!: the bound is at most 16") };
         unrolled!(@ $k $m $body; 0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15)
     };
     (@ $k:ident $m:ident $body:block; $($i:literal)*) => {
