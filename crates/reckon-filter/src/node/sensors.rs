@@ -34,6 +34,31 @@ impl Node {
         }
     }
 
+    /// The front of an odometry, twist or pose message: a failed validation skips it; a stamp
+    /// older than the last one of any of its configured parts drops it (every configured
+    /// part's stamp is recorded either way); otherwise it gets a new message id.
+    fn admit(
+        &mut self,
+        si: usize,
+        rec: &Record,
+        valid: Result<(), String>,
+        parts: &[(bool, PartKind)],
+    ) -> Option<u64> {
+        if let Err(why) = valid {
+            self.skip(&rec.topic, &why);
+            return None;
+        }
+        let mut in_order = true;
+        for &(on, part) in parts {
+            in_order &= !on || self.check_stamp(si, part, rec.stamp_ns());
+        }
+        if !in_order {
+            self.stamp_went_back(rec);
+            return None;
+        }
+        Some(self.new_message(&rec.topic))
+    }
+
     /// An odometry message: its pose and twist parts (each if configured), validated together.
     fn handle_odometry(
         &mut self,
@@ -42,13 +67,12 @@ impl Node {
         rec: &Record,
         o: &reckon_core::msg::Odometry,
     ) {
-        let topic = rec.topic.as_str();
         let stamp = rec.stamp_ns();
         let pose_on = sensor.config[..6].iter().any(|&b| b);
         let twist_on = sensor.config[6..12].iter().any(|&b| b);
         // validate everything used first: a bad part skips the whole message
         let st = &mut self.sensor_state[si];
-        if let Err(why) = validate_pose(
+        let valid = validate_pose(
             pose_on.then_some((&o.pose.pose, &o.pose.covariance)),
             &sensor.config,
             &mut st.pose_cov,
@@ -59,17 +83,11 @@ impl Node {
                 &sensor.config,
                 &mut st.twist_cov,
             )
-        }) {
-            self.skip(topic, &why);
+        });
+        let parts = [(pose_on, PartKind::Pose), (twist_on, PartKind::Twist)];
+        let Some(id) = self.admit(si, rec, valid, &parts) else {
             return;
-        }
-        let pose_ok = !pose_on || self.check_stamp(si, PartKind::Pose, stamp);
-        let twist_ok = !twist_on || self.check_stamp(si, PartKind::Twist, stamp);
-        if !(pose_ok && twist_ok) {
-            self.stamp_went_back(rec);
-            return;
-        }
-        let id = self.new_message(topic);
+        };
         if pose_on {
             self.pose_part(
                 si,
@@ -106,21 +124,15 @@ impl Node {
         rec: &Record,
         t: &reckon_core::msg::TwistWithCovarianceStamped,
     ) {
-        let topic = rec.topic.as_str();
         let stamp = rec.stamp_ns();
-        if let Err(why) = validate_twist(
+        let valid = validate_twist(
             Some((&t.twist.twist, &t.twist.covariance)),
             &sensor.config,
             &mut self.sensor_state[si].twist_cov,
-        ) {
-            self.skip(topic, &why);
+        );
+        let Some(id) = self.admit(si, rec, valid, &[(true, PartKind::Twist)]) else {
             return;
-        }
-        if !self.check_stamp(si, PartKind::Twist, stamp) {
-            self.stamp_went_back(rec);
-            return;
-        }
-        let id = self.new_message(topic);
+        };
         self.twist_part(
             sensor,
             id,
@@ -141,21 +153,15 @@ impl Node {
         rec: &Record,
         p: &reckon_core::msg::PoseWithCovarianceStamped,
     ) {
-        let topic = rec.topic.as_str();
         let stamp = rec.stamp_ns();
-        if let Err(why) = validate_pose(
+        let valid = validate_pose(
             Some((&p.pose.pose, &p.pose.covariance)),
             &sensor.config,
             &mut self.sensor_state[si].pose_cov,
-        ) {
-            self.skip(topic, &why);
+        );
+        let Some(id) = self.admit(si, rec, valid, &[(true, PartKind::Pose)]) else {
             return;
-        }
-        if !self.check_stamp(si, PartKind::Pose, stamp) {
-            self.stamp_went_back(rec);
-            return;
-        }
-        let id = self.new_message(topic);
+        };
         self.pose_part(
             si,
             sensor,
