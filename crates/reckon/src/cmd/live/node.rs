@@ -217,49 +217,28 @@ struct Outputs {
 impl Outputs {
     /// The publishers: odometry/filtered, and /tf, diagnostics and eskf/status as configured.
     fn advertise(graph: &Graph, frames: &FilterConfig, eskf: bool) -> anyhow::Result<Self> {
+        let writer = |topic: &str, ros2_type: &str, qos: Qos| {
+            graph.writer(topic, ros2_type, qos).map_err(graph_err)
+        };
+        // a publisher only when `on`
+        let optional = |on: bool, topic: &str, ros2_type: &str, qos: Qos| {
+            on.then(|| writer(topic, ros2_type, qos)).transpose()
+        };
+        let status = msgs::DIAGNOSTIC_ARRAY_TYPE;
         Ok(Outputs {
-            odom: graph
-                .writer(
-                    "odometry/filtered",
-                    MsgKind::Odometry.ros2_type(),
-                    Qos::reliable(10),
-                )
-                .map_err(graph_err)?,
-            tf: if frames.publish_tf {
-                Some(
-                    graph
-                        .writer("/tf", MsgKind::Tf.ros2_type(), Qos::tf())
-                        .map_err(graph_err)?,
-                )
-            } else {
-                None
-            },
-            diagnostics: if frames.print_diagnostics {
-                Some(
-                    graph
-                        .writer(
-                            "diagnostics",
-                            msgs::DIAGNOSTIC_ARRAY_TYPE,
-                            Qos::reliable(10),
-                        )
-                        .map_err(graph_err)?,
-                )
-            } else {
-                None
-            },
-            eskf_status: if eskf {
-                Some(
-                    graph
-                        .writer(
-                            "eskf/status",
-                            msgs::DIAGNOSTIC_ARRAY_TYPE,
-                            Qos::reliable(10),
-                        )
-                        .map_err(graph_err)?,
-                )
-            } else {
-                None
-            },
+            odom: writer(
+                "odometry/filtered",
+                MsgKind::Odometry.ros2_type(),
+                Qos::reliable(10),
+            )?,
+            tf: optional(frames.publish_tf, "/tf", MsgKind::Tf.ros2_type(), Qos::tf())?,
+            diagnostics: optional(
+                frames.print_diagnostics,
+                "diagnostics",
+                status,
+                Qos::reliable(10),
+            )?,
+            eskf_status: optional(eskf, "eskf/status", status, Qos::reliable(10))?,
             estimates: 0,
             send_failures: 0,
         })
