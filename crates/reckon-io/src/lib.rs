@@ -11,6 +11,7 @@
 //! - [`csv_io`]: CSV folders (layout documented there), CSV and TUM writers.
 //! - [`ros1bag`]: ROS 1 `.bag` reader (chunked, compressed; from a file, bytes or any
 //!   `Read + Seek`) decoding to [`reckon_core::Record`].
+//! - [`read_ahead`]: a recording decoded on a second thread while the caller filters.
 //! - [`info`]: topics, counts, rates and span of a recording (`reckon info`).
 //! - [`fixtures`]: message and recording fixtures for tests, benches and fuzzing.
 //! - [`atomic`]: output files that appear only when complete (temp file + rename).
@@ -25,6 +26,7 @@ pub mod float_text;
 pub mod info;
 pub mod mcap_io;
 pub mod mcap_lengths;
+pub mod read_ahead;
 pub mod recording;
 pub mod ros1bag;
 pub mod ros2bag;

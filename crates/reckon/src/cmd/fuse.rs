@@ -380,33 +380,31 @@ pub fn replay(
 /// accepts, in log-time order, as `f(log_time, Some(record))`; the others are not decoded
 /// where the format allows it, and `f(t, None)` gets the log times a replay's clock must pass
 /// through for them (the first and the last of each run between two delivered records,
-/// before the next record). Returns how many messages were passed over.
+/// before the next record). Returns how many messages were passed over. The recording is
+/// read on a second thread where there is a second core ([`reckon_io::read_ahead`]).
 pub fn for_each_wanted_record(
     input: &Path,
     map: &reckon_io::TopicMap,
     wanted: impl Fn(&str) -> bool + Send + Sync + 'static,
     f: &mut impl FnMut(i64, Option<&Record>) -> anyhow::Result<()>,
 ) -> anyhow::Result<u64> {
-    let mut recording = reckon_io::open_recording(input)?
+    let recording = reckon_io::open_recording(input)?
         .with_topic_map(map.clone())
         .with_wanted(wanted);
     let mut passed = 0;
-    loop {
-        let next = recording.next();
-        if let Some(u) = recording.take_unwanted() {
+    let mode = reckon_io::read_ahead::ReadMode::auto();
+    reckon_io::read_ahead::for_each_event(recording, mode, &mut |e| match e {
+        reckon_io::read_ahead::Event::Passed(u) => {
             passed += u.count;
             f(u.first_ns, None)?;
             if u.last_ns != u.first_ns {
                 f(u.last_ns, None)?;
             }
+            Ok(())
         }
-        // matched in place: a record is large, moving it out costs a copy per message
-        match &next {
-            Some(Ok(r)) => f(r.log_time_ns, Some(r))?,
-            Some(Err(_)) => return Err(next.and_then(Result::err).expect("an error").into()),
-            None => return Ok(passed),
-        }
-    }
+        reckon_io::read_ahead::Event::Record(r) => f(r.log_time_ns, Some(r)),
+    })?;
+    Ok(passed)
 }
 
 /// The command's outputs: the input and config are inputs, `-o` is claimed (refused when it
