@@ -158,13 +158,15 @@ pub struct TransformStamped {
 
 /// Every message type reckon understands.
 ///
-/// Variants are stored inline (Odometry is the largest, about 700 bytes): records are moved
-/// rarely and decoded once, so boxing would buy nothing but an allocation per message.
+/// Odometry (about 740 bytes, two 6×6 covariances) is boxed, so a message is the size of an
+/// IMU message (about 330 bytes): a record is moved several times between decoding and the
+/// filter, and the 2 of 3 records that are IMU messages would otherwise each move 740 bytes.
+/// The other variants are stored inline.
 #[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum Message {
     Imu(Imu),
-    Odometry(Odometry),
+    Odometry(Box<Odometry>),
     JointState(JointState),
     Twist(Twist),
     TwistStamped(TwistStamped),

@@ -769,7 +769,7 @@ mod tests {
         Record {
             topic: "/odometry/wheel".into(),
             log_time_ns: (t_s * 1e9).round() as i64,
-            msg: Message::Odometry(o),
+            msg: Message::Odometry(Box::new(o)),
         }
     }
 

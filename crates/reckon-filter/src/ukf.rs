@@ -769,7 +769,7 @@ mod tests {
                 reckon_core::Record {
                     topic: reckon_core::msg::topics::WHEEL_ODOM.into(),
                     log_time_ns: stamp_ns,
-                    msg: Message::Odometry(o),
+                    msg: Message::Odometry(Box::new(o)),
                 }
             })
             .collect()

@@ -1001,7 +1001,7 @@ mod proptests {
             for i in 0..36 {
                 cov[(i / 6, i % 6)] = vals[i];
             }
-            let odo = Message::Odometry(Odometry {
+            let odo = Message::Odometry(Box::new(Odometry {
                 header: Header { stamp_ns: stamp, frame_id: frame.clone() },
                 child_frame_id: child,
                 pose: PoseWithCovariance {
@@ -1018,7 +1018,7 @@ mod proptests {
                     },
                     covariance: cov.transpose(),
                 },
-            });
+            }));
             let back = decode(MsgKind::Odometry, &encode(&odo)).unwrap();
             prop_assert_eq!(format!("{odo:?}"), format!("{back:?}"));
             let js = Message::JointState(JointState {

@@ -68,12 +68,12 @@ pub trait Wire {
 pub fn message<W: Wire>(w: &mut W, kind: MsgKind, type_name: &str) -> Result<Message, W::Error> {
     let msg = match kind {
         MsgKind::Imu => Message::Imu(imu(w)?),
-        MsgKind::Odometry => Message::Odometry(Odometry {
+        MsgKind::Odometry => Message::Odometry(Box::new(Odometry {
             header: header(w)?,
             child_frame_id: w.string("child_frame_id")?,
             pose: pose_cov(w, "pose.pose", "pose.covariance")?,
             twist: twist_cov(w, "twist.twist", "twist.covariance")?,
-        }),
+        })),
         MsgKind::JointState => Message::JointState(JointState {
             header: header(w)?,
             name: string_seq(w, "name")?,

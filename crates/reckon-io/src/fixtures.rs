@@ -43,7 +43,7 @@ pub fn sample_messages() -> Vec<Message> {
             linear_acceleration: Vector3::new(0.0, f64::INFINITY, 9.81),
             linear_acceleration_covariance: cov3 * -1.0,
         }),
-        Message::Odometry(Odometry {
+        Message::Odometry(Box::new(Odometry {
             header: header(-1_500_000_000, "odom"),
             child_frame_id: "base_link".into(),
             pose: PoseWithCovariance {
@@ -54,7 +54,7 @@ pub fn sample_messages() -> Vec<Message> {
                 twist: twist.clone(),
                 covariance: cov6.transpose(),
             },
-        }),
+        })),
         Message::JointState(JointState {
             header: header(5, ""),
             name: vec!["fl".into(), "front_right_wheel".into(), "é".into()],
@@ -189,7 +189,7 @@ pub fn synthetic_drive(duration_s: f64, imu_hz: f64, odom_hz: f64) -> impl Itera
             Some(Record {
                 topic: reckon_core::msg::topics::WHEEL_ODOM.into(),
                 log_time_ns: t0 + t,
-                msg: Message::Odometry(Odometry {
+                msg: Message::Odometry(Box::new(Odometry {
                     header: Header {
                         stamp_ns: t0 + t,
                         frame_id: "odom".into(),
@@ -209,7 +209,7 @@ pub fn synthetic_drive(duration_s: f64, imu_hz: f64, odom_hz: f64) -> impl Itera
                         },
                         covariance: cov6,
                     },
-                }),
+                })),
             })
         }
     })

@@ -71,7 +71,7 @@ fn messages() -> Vec<Message> {
         linear_acceleration_covariance: c.mat3(),
     }));
     let mut c = Counter::new();
-    v.push(Message::Odometry(Odometry {
+    v.push(Message::Odometry(Box::new(Odometry {
         header: header(42, 500_000_000, "odom"),
         child_frame_id: "base_link".into(),
         pose: PoseWithCovariance {
@@ -82,7 +82,7 @@ fn messages() -> Vec<Message> {
             twist: c.twist(),
             covariance: c.mat6(),
         },
-    }));
+    })));
     let mut c = Counter::new();
     v.push(Message::JointState(JointState {
         header: header(7, 1, "a"),

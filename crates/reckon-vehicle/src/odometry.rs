@@ -564,7 +564,7 @@ pub fn odometry_from_joint_states(
                     out.push(Record {
                         topic: topics::WHEEL_ODOM.to_string(),
                         log_time_ns: rec.log_time_ns,
-                        msg: Message::Odometry(odo.to_message(t, &step)),
+                        msg: Message::Odometry(Box::new(odo.to_message(t, &step))),
                     });
                 } else {
                     heading_acc = 0.0;

@@ -120,7 +120,7 @@ impl NavsatFeed {
             made.push(Record {
                 topic: self.out_topic.clone(),
                 log_time_ns: t_ns,
-                msg: Message::Odometry(o),
+                msg: Message::Odometry(Box::new(o)),
             });
         }
     }

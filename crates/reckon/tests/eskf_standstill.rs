@@ -80,7 +80,7 @@ fn bus_records(recs: &[Record]) -> Vec<Record> {
                     out.push(Record {
                         topic: "/odometry/wheel".into(),
                         log_time_ns: r.log_time_ns,
-                        msg: Message::Odometry(od),
+                        msg: Message::Odometry(Box::new(od)),
                     });
                 }
             }

@@ -229,7 +229,7 @@ fn mcap_recording_topics_and_anees() {
         };
         o.pose.pose.position = Vector3::new(t_ns as f64 * 1e-9, y, 0.0);
         o.pose.covariance = cov;
-        Message::Odometry(o)
+        Message::Odometry(Box::new(o))
     };
     let mut cov = Matrix6::identity();
     cov[(0, 0)] = 0.01;

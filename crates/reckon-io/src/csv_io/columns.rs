@@ -226,7 +226,7 @@ pub(super) fn from_flat(kind: MsgKind, header: Header, child: String, v: &[f64])
             linear_acceleration: f.v3(),
             linear_acceleration_covariance: f.m3(),
         }),
-        MsgKind::Odometry => Message::Odometry(Odometry {
+        MsgKind::Odometry => Message::Odometry(Box::new(Odometry {
             header,
             child_frame_id: child,
             pose: PoseWithCovariance {
@@ -243,7 +243,7 @@ pub(super) fn from_flat(kind: MsgKind, header: Header, child: String, v: &[f64])
                 },
                 covariance: f.m6(),
             },
-        }),
+        })),
         MsgKind::JointState => Message::JointState(JointState {
             header,
             ..Default::default()

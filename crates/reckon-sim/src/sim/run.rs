@@ -322,7 +322,7 @@ impl<'s> Run<'s> {
                 odometry = Some(rec(
                     topics::WHEEL_ODOM,
                     t_ns,
-                    Message::Odometry(self.odo.to_message(t_ns, &step)),
+                    Message::Odometry(Box::new(self.odo.to_message(t_ns, &step))),
                 ));
             }
         }
@@ -476,12 +476,12 @@ fn odometry_record(
     rec(
         topic,
         t_ns,
-        Message::Odometry(Odometry {
+        Message::Odometry(Box::new(Odometry {
             header: header(t_ns, ODOM_FRAME),
             child_frame_id: BASE_FRAME.into(),
             pose,
             twist,
-        }),
+        })),
     )
 }
 

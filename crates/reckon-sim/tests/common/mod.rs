@@ -26,7 +26,7 @@ pub fn odometry(records: &[Record], topic: &str) -> BTreeMap<i64, Odometry> {
         .iter()
         .filter(|r| r.topic == topic)
         .filter_map(|r| match &r.msg {
-            Message::Odometry(o) => Some((o.header.stamp_ns, o.clone())),
+            Message::Odometry(o) => Some((o.header.stamp_ns, (**o).clone())),
             _ => None,
         })
         .collect()

@@ -84,7 +84,7 @@ pub fn with_odometry(scenario: &Scenario, records: &[Record], mode: OdometryMode
                         out.push(Record {
                             topic: topics::WHEEL_ODOM.to_string(),
                             log_time_ns: t_ns,
-                            msg: Message::Odometry(odo.to_message(t_ns, &step)),
+                            msg: Message::Odometry(Box::new(odo.to_message(t_ns, &step))),
                         });
                     }
                 }

@@ -240,7 +240,7 @@ impl Output {
                 let rec = Record {
                     topic: reckon_core::msg::topics::FILTERED.to_string(),
                     log_time_ns: e.stamp_ns,
-                    msg: Message::Odometry(estimate_to_odometry(e, cfg)),
+                    msg: Message::Odometry(Box::new(estimate_to_odometry(e, cfg))),
                 };
                 w.write(&rec)?;
             }

@@ -253,7 +253,7 @@ impl Outputs {
         odom_from_base: Option<&Isometry3<f64>>,
     ) {
         self.estimates += 1;
-        let odom = Message::Odometry(estimate_to_odometry(e, frames));
+        let odom = Message::Odometry(Box::new(estimate_to_odometry(e, frames)));
         send(&self.odom, &odom, &mut self.send_failures);
         if let Some(w) = &self.tf
             && let Some(m) = tf_message(e, frames, odom_from_base)
