@@ -44,7 +44,7 @@ use nalgebra::{Isometry3, Matrix6, UnitQuaternion, Vector3};
 use reckon_core::msg::{Message, Record, TransformStamped};
 use reckon_core::time::s_to_ns;
 use std::cmp::Reverse;
-use std::collections::{BTreeMap, BinaryHeap, HashMap};
+use std::collections::{BTreeMap, BinaryHeap};
 use validate::validate_pose;
 
 /// Per-topic input accounting (messages, not parts).
@@ -129,7 +129,8 @@ pub struct Node {
     frames: FrameGraph,
     /// Lookups answered since the frames last changed: (target, source, result).
     frame_cache: Vec<(String, String, Option<Isometry3<f64>>)>,
-    routes: HashMap<String, std::sync::Arc<[usize]>>,
+    /// Topic → the sensors reading it (a few topics: a scan beats hashing the name).
+    routes: Vec<(String, std::sync::Arc<[usize]>)>,
     /// `config.sensors`, shared so a message's handler borrows its sensor without a copy.
     sensors: std::sync::Arc<[crate::config::SensorConfig]>,
     sensor_state: Vec<SensorState>,
@@ -214,7 +215,7 @@ impl Node {
         for t in static_tfs {
             frames.insert(t).map_err(NodeError::Transform)?;
         }
-        let mut routes: HashMap<String, Vec<usize>> = HashMap::new();
+        let mut routes: BTreeMap<String, Vec<usize>> = BTreeMap::new();
         for (i, s) in config.sensors.iter().enumerate() {
             if s.config.iter().any(|&b| b) {
                 routes.entry(s.topic.clone()).or_default().push(i);
@@ -408,7 +409,8 @@ impl Node {
             self.set_pose(rec, p);
             return;
         }
-        let Some(sensors) = self.routes.get(&rec.topic).map(std::sync::Arc::clone) else {
+        let route = self.routes.iter().find(|(t, _)| *t == rec.topic);
+        let Some(sensors) = route.map(|(_, s)| std::sync::Arc::clone(s)) else {
             return;
         };
         if self.last_set_pose_ns.is_some_and(|t| rec.stamp_ns() <= t) {
@@ -524,7 +526,8 @@ impl Node {
     /// others undecoded, moving the node clock through their times ([`Node::advance`]): the
     /// node then publishes exactly what it publishes when it reads them.
     pub fn topic_filter(&self) -> impl Fn(&str) -> bool + Send + Sync + 'static {
-        let routes: std::collections::HashSet<String> = self.routes.keys().cloned().collect();
+        let routes: std::collections::HashSet<String> =
+            self.routes.iter().map(|(t, _)| t.clone()).collect();
         let control = self
             .config
             .use_control

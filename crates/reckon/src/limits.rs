@@ -116,7 +116,17 @@ impl SpanGuard {
                 );
             }
         }
-        self.prev = Some((t, topic.to_string()));
+        // the previous topic's name is kept in place (no new string per record)
+        match &mut self.prev {
+            Some((prev, prev_topic)) => {
+                *prev = t;
+                if prev_topic != topic {
+                    prev_topic.clear();
+                    prev_topic.push_str(topic);
+                }
+            }
+            None => self.prev = Some((t, topic.to_string())),
+        }
         Ok(())
     }
 }
@@ -147,6 +157,21 @@ mod tests {
             e.contains("/imu") && e.contains("28.0 years") && e.contains("r.mcap"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn issue16_the_gap_error_names_the_record_before_it_after_topics_changed() {
+        // the previous topic is kept in one reused string: it must follow every record
+        let mut g = SpanGuard::new(Path::new("r.mcap"), 1.0);
+        g.check(&rec("/imu", 0)).unwrap();
+        g.check(&rec("/odometry/wheel", 1_000_000_000)).unwrap();
+        g.check(&rec("/gps", 2_000_000_000)).unwrap();
+        // 2e6 s at 1 Hz: 2e6 cycles, over the 1e6 allowed
+        let e = g
+            .check(&rec("/imu", 2_000_002_000_000_000))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("(/gps at 2.000 s)"), "{e}");
     }
 
     #[test]
