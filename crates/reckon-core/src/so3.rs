@@ -1,7 +1,7 @@
 //! SO(3) helpers on nalgebra types: hat/vee, Exp/Log and the right Jacobian.
 //!
-//! Exp(φ) = I + sin θ/θ [φ]× + (1 − cos θ)/θ² [φ]×², θ = |φ| (Rodrigues), with Taylor branches
-//! below 1e-8. The right Jacobian J_r(φ) = I − (1 − cos θ)/θ² [φ]× + (θ − sin θ)/θ³ [φ]×²
+//! Exp(φ) = I + sin θ/θ \[φ\]× + (1 − cos θ)/θ² \[φ\]×², θ = |φ| (Rodrigues), with Taylor branches
+//! below 1e-8. The right Jacobian J_r(φ) = I − (1 − cos θ)/θ² \[φ\]× + (θ − sin θ)/θ³ \[φ\]×²
 //! satisfies Exp(φ + δ) ≈ Exp(φ) Exp(J_r(φ) δ) (Solà, "A micro Lie theory", eq. 143).
 
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};

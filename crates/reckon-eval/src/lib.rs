@@ -7,7 +7,7 @@
 //! - [`associate`]: evo's nearest-stamp association.
 //! - [`align`]: Umeyama SE(3)/Sim(3) and planar SE(2) alignment.
 //! - [`metrics`]: APE and RPE (evo definitions).
-//! - [`stats`]: rmse/mean/median/std/min/max/sse (numpy conventions), percentiles.
+//! - [`mod@stats`]: rmse/mean/median/std/min/max/sse (numpy conventions), percentiles.
 //! - [`drift`]: drift at times after the dead-reckoning start, final and heading error.
 //! - [`kitti`]: KITTI segment errors with configurable lengths.
 //! - [`consistency`]: NEES, ANEES, NIS, χ² quantiles and bands.

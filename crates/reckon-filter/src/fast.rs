@@ -1,7 +1,7 @@
 //! Hot kernels over column-major 15×15 covariances, written as plain loops over 16-lane padded
-//! columns so the compiler vectorises them, and run as [`Kernel`]s by [`crate::simd::dispatch`]
+//! columns so the compiler vectorises them, and run as `Kernel`s by `crate::simd::dispatch`
 //! (compiled for the baseline target, with AVX2+FMA and with AVX-512F+FMA, the best picked at
-//! run time; the scalar arithmetic is the backend's [`Lanes::A`]). Same arithmetic as the nalgebra
+//! run time; the scalar arithmetic is the backend's `Lanes::A`). Same arithmetic as the nalgebra
 //! reference code in [`crate::model`], [`crate::ekf`] and [`crate::ukf`] (tests compare them),
 //! up to rounding: the SIMD builds contract `a·b + c` into one FMA. The covariance propagation
 //! `J·P·Jᵀ` (EKF and UKF) and the EKF update run on explicit vectors instead (`ekf_kernels`).

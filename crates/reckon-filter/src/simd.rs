@@ -469,7 +469,7 @@ pub(crate) fn dispatch<K: Kernel>(k: K) -> K::Output {
     Scalar.run(k)
 }
 
-/// The backend [`dispatch`] uses on this CPU: `"avx512"`, `"avx2"` or `"scalar"`.
+/// The backend `dispatch` uses on this CPU: `"avx512"`, `"avx2"` or `"scalar"`.
 pub fn backend_name() -> &'static str {
     #[cfg(target_arch = "x86_64")]
     {

@@ -1,4 +1,4 @@
-//! Standard output without panics: every command prints through [`print`].
+//! Standard output without panics: every command prints through [`print()`].
 //!
 //! `println!` panics when stdout fails. Here a write error is an ordinary error (exit 1 with a
 //! message naming standard output, e.g. `> /dev/full`), except a closed pipe (`reckon info x |

@@ -49,7 +49,7 @@
 //! gate (`S ← λS`) scales `W` and `L⁻¹ν` by `1/√λ`.
 //!
 //! **Kernels.** The hot loops (the inertial covariance pass, the `PHᵀ` gather, `P − WWᵀ`) are
-//! plain fixed-size array code, run as [`crate::simd::Kernel`]s: compiled for each SIMD
+//! plain fixed-size array code, run as `crate::simd::Kernel`s: compiled for each SIMD
 //! backend and the best chosen at run time, the same IEEE operations on wider vectors (no FMA
 //! contraction), so the results are bit for bit those of the portable build (property test
 //! `avx_kernels_equal_portable_bit_for_bit`).

@@ -1,7 +1,7 @@
 //! `reckon eval`: metrics of an estimate against ground truth (DESIGN §3).
 //!
 //! Reads both sides (TUM, KITTI, increments CSV, or a recording topic), hands them to
-//! [`reckon_eval::evaluate`] and prints a summary (stdout) or the `--json` object (stdout,
+//! [`reckon_eval::evaluate()`] and prints a summary (stdout) or the `--json` object (stdout,
 //! nothing else). All math lives in `reckon-eval`; this module only reads files and formats.
 
 use anyhow::{Context, anyhow, bail};
@@ -143,7 +143,7 @@ pub struct Args {
     /// Truth topic when TRUTH is a recording.
     #[arg(long, default_value = reckon_core::msg::topics::TRUTH)]
     pub truth_topic: String,
-    /// Datum "LAT,LON[,ALT]" (degrees, metres) of the local ENU frame a NavSatFix side is
+    /// Datum "LAT,LON\[,ALT\]" (degrees, metres) of the local ENU frame a NavSatFix side is
     /// converted into; default: its first good fix.
     #[arg(long)]
     pub datum: Option<String>,
