@@ -19,6 +19,7 @@
 //! `cdr`/`ros2msg`, are skipped and counted ([`McapReader::skipped`]); a known type whose
 //! payload does not decode is an error naming the file, topic, message index and byte offset.
 
+mod chunks;
 mod reader;
 mod writer;
 

@@ -1,5 +1,5 @@
 //! Reading MCAP ([`McapReader`]): the summary and chunk indexes when present (log-time
-//! order), else a linear scan; chunk decompression and record decoding.
+//! order), else a linear scan; record decoding. Chunks are loaded by [`super::chunks`].
 //!
 //! The linear scan is the `mcap` crate's sans-IO `LinearReader`. The indexed path reads chunks
 //! itself rather than through the crate's sans-IO `IndexedReader` (0.26), which sizes a chunk's
@@ -12,6 +12,7 @@
 //! ([`McapReader::set_wanted`]).
 
 use super::MAGIC;
+use super::chunks::{ChunkLoader, chunk_at};
 use crate::IoError;
 use crate::cdr::{self, MsgKind};
 use crate::recording::{SkipCounts, TopicInfo};
@@ -56,17 +57,14 @@ pub trait Source: Read + Seek + Send {}
 impl<T: Read + Seek + Send> Source for T {}
 
 struct IndexedState {
-    file: Box<dyn Source>,
-    file_len: u64,
     chunks: Vec<ChunkIndex>,
     next: usize,
     /// The loaded chunks' messages, each chunk sorted by log time, in load order (which
     /// breaks ties between chunks: file order for equal start times).
     queues: Vec<ChunkQueue>,
-    /// The raw chunk record, and its decompressed records.
-    buf: Vec<u8>,
+    /// An emptied buffer of decompressed records, for the next chunk.
     records: Vec<u8>,
-    zstd: Option<zstd::bulk::Decompressor<'static>>,
+    loader: ChunkLoader,
 }
 
 enum Mode {
@@ -284,14 +282,11 @@ impl McapReader {
                 let mut chunks = s.chunk_indexes.clone();
                 chunks.sort_by_key(|c| (c.message_start_time, c.chunk_start_offset));
                 me.mode = Mode::Indexed(Box::new(IndexedState {
-                    file,
-                    file_len,
                     chunks,
                     next: 0,
                     queues: Vec::new(),
-                    buf: Vec::new(),
                     records: Vec::new(),
-                    zstd: None,
+                    loader: ChunkLoader::new(path.to_path_buf(), file, file_len),
                 }));
             }
             _ => {
@@ -444,20 +439,16 @@ impl McapReader {
         Ok(())
     }
 
-    /// Reads, decompresses and CRC-checks one chunk, then decodes its messages (sorted by log
-    /// time). Nothing of a chunk is returned unless all of it is sound.
+    /// Loads one chunk ([`ChunkLoader::load`]: read, decompressed, CRC-checked), then lists its
+    /// messages (sorted by log time). Nothing of a chunk is returned unless all of it is sound.
     fn load_chunk(
         &mut self,
         idx: &ChunkIndex,
         st: &mut IndexedState,
     ) -> Result<ChunkQueue, IoError> {
-        let at = format!("chunk at byte {}", idx.chunk_start_offset);
-        self.read_chunk_record(idx, st, &at)?;
-        let h = self.parse_chunk_header(&st.buf, &at)?;
-        st.records.clear();
-        self.decompress_chunk(&h, &mut st.records, &mut st.zstd, &at)?;
-        self.check_chunk_records(&h, &st.records, &at)?;
-        let records = std::mem::take(&mut st.records);
+        let at = chunk_at(idx);
+        let mut records = std::mem::take(&mut st.records);
+        st.loader.load(idx, &mut records)?;
         let mut pending = self.index_records(&records, &at)?;
         if !pending
             .iter()
@@ -471,182 +462,6 @@ impl McapReader {
             at,
             pending,
         })
-    }
-
-    /// The error for a chunk (`at` names it) that is corrupt in the way `what` says.
-    fn corrupt_chunk(&self, at: &str, what: &str) -> IoError {
-        self.format_err(format!("{at}: corrupt chunk: {what}"))
-    }
-
-    /// Reads the chunk record `idx` points to into `st.buf`, after checking that its length
-    /// fits the file and [`MAX_RECORD`]; it must start with the chunk opcode.
-    fn read_chunk_record(
-        &self,
-        idx: &ChunkIndex,
-        st: &mut IndexedState,
-        at: &str,
-    ) -> Result<(), IoError> {
-        let start = idx.chunk_start_offset;
-        let end = start.checked_add(idx.chunk_length);
-        if end.is_none_or(|e| e > st.file_len) || idx.chunk_length < 9 {
-            return Err(self.format_err(format!(
-                "{at}: its {} bytes run past the end of the {}-byte file (truncated?)",
-                idx.chunk_length, st.file_len
-            )));
-        }
-        let len = usize::try_from(idx.chunk_length)
-            .ok()
-            .filter(|l| *l <= MAX_RECORD)
-            .ok_or_else(|| {
-                self.format_err(format!(
-                    "{at}: chunk of {} bytes is too large",
-                    idx.chunk_length
-                ))
-            })?;
-        st.buf.resize(len, 0);
-        st.file
-            .seek(SeekFrom::Start(start))
-            .and_then(|_| st.file.read_exact(&mut st.buf))
-            .map_err(|source| IoError::Io {
-                path: self.path.clone(),
-                source,
-            })?;
-        if st.buf[0] != op::CHUNK {
-            return Err(self.format_err(format!(
-                "{at}: index points to a record with opcode {:#04x}, not a chunk (corrupt index)",
-                st.buf[0]
-            )));
-        }
-        Ok(())
-    }
-
-    /// Parses the header of the chunk record in `buf` (opcode already checked), field by
-    /// field, each bounded by the record.
-    fn parse_chunk_header<'b>(&self, buf: &'b [u8], at: &str) -> Result<ChunkHeader<'b>, IoError> {
-        let corrupt = |what: &str| self.corrupt_chunk(at, what);
-        let short = || corrupt("header cut off");
-        let mut c = Bytes { b: buf, pos: 1 };
-        let body_len = c.u64().ok_or_else(short)?;
-        if body_len > (buf.len() - 9) as u64 {
-            return Err(corrupt("record length exceeds the indexed chunk length"));
-        }
-        let _start_time = c.u64().ok_or_else(short)?;
-        let _end_time = c.u64().ok_or_else(short)?;
-        let uncompressed_size = c.u64().ok_or_else(short)?;
-        let crc = c.u32().ok_or_else(short)?;
-        let clen = c.u32().ok_or_else(short)? as usize;
-        let compression = c.take(clen).ok_or_else(short)?;
-        let compression = std::str::from_utf8(compression)
-            .map_err(|_| corrupt("compression name is not UTF-8"))?
-            .to_string();
-        let rlen = c.u64().ok_or_else(short)?;
-        let data = usize::try_from(rlen)
-            .ok()
-            .and_then(|n| c.take(n))
-            .ok_or_else(|| corrupt("records run past the chunk"))?;
-        let size = usize::try_from(uncompressed_size)
-            .ok()
-            .filter(|n| *n <= MAX_RECORD)
-            .ok_or_else(|| corrupt("absurd uncompressed size"))?;
-        Ok(ChunkHeader {
-            uncompressed_size,
-            size,
-            crc,
-            compression,
-            data,
-        })
-    }
-
-    /// Decompresses the chunk's records into `records` (empty), by its compression: none,
-    /// zstd (with `bulk`, the reused bulk decompressor, made on first use) or lz4.
-    fn decompress_chunk(
-        &self,
-        h: &ChunkHeader<'_>,
-        records: &mut Vec<u8>,
-        bulk: &mut Option<zstd::bulk::Decompressor<'static>>,
-        at: &str,
-    ) -> Result<(), IoError> {
-        let corrupt = |what: &str| self.corrupt_chunk(at, what);
-        let (data, size, uncompressed_size) = (h.data, h.size, h.uncompressed_size);
-        match h.compression.as_str() {
-            "" => records.extend_from_slice(data),
-            "zstd" => {
-                // a corrupt (bit-flipped) size in the chunk header is caught here, before
-                // anything is allocated for it: the zstd frame states its own content size
-                let framed = zstd::zstd_safe::get_frame_content_size(data).ok().flatten();
-                if let Some(n) = framed
-                    && n != uncompressed_size
-                {
-                    return Err(corrupt(&format!(
-                        "the header says {uncompressed_size} bytes uncompressed, the zstd frame \
-                         {n} (a corrupt header)"
-                    )));
-                }
-                if framed.is_none() && size > BULK_UNFRAMED_MAX {
-                    // no size in the frame and a large claim: stream it, never past the
-                    // claimed size, allocating only as the data really expands
-                    let d = zstd::stream::read::Decoder::new(data)
-                        .map_err(|e| corrupt(&format!("zstd: {e}")))?;
-                    d.take(uncompressed_size.saturating_add(1))
-                        .read_to_end(records)
-                        .map_err(|e| corrupt(&format!("zstd data does not decompress: {e}")))?;
-                } else {
-                    // one call into a buffer of the claimed size (zstd stops with an error
-                    // rather than write past it): no zero-filling, no regrowth
-                    let z = match bulk {
-                        Some(z) => z,
-                        None => bulk.insert(
-                            zstd::bulk::Decompressor::new()
-                                .map_err(|e| corrupt(&format!("zstd: {e}")))?,
-                        ),
-                    };
-                    records.reserve(size);
-                    z.decompress_to_buffer(data, records)
-                        .map_err(|e| corrupt(&format!("zstd data does not decompress: {e}")))?;
-                }
-            }
-            "lz4" => {
-                let mut d = lz4::Decoder::new(data).map_err(|e| corrupt(&format!("lz4: {e}")))?;
-                // never more up front than lz4 could expand the data to (255:1)
-                records.reserve(size.min(data.len().saturating_mul(255) + 4096));
-                d.read_to_end(records)
-                    .map_err(|e| corrupt(&format!("lz4 data does not decompress: {e}")))?;
-            }
-            other => {
-                return Err(
-                    self.format_err(format!("{at}: unsupported chunk compression {other:?}"))
-                );
-            }
-        }
-        Ok(())
-    }
-
-    /// The decompressed `records` have the size the chunk header states, and its CRC unless
-    /// that is 0.
-    fn check_chunk_records(
-        &self,
-        h: &ChunkHeader<'_>,
-        records: &[u8],
-        at: &str,
-    ) -> Result<(), IoError> {
-        let corrupt = |what: &str| self.corrupt_chunk(at, what);
-        if records.len() != h.size {
-            return Err(corrupt(&format!(
-                "{} bytes after decompression, the header says {}",
-                records.len(),
-                h.uncompressed_size
-            )));
-        }
-        if h.crc != 0 {
-            let have = crc32fast::hash(records);
-            if have != h.crc {
-                return Err(corrupt(&format!(
-                    "CRC {have:08x} does not match the stored {:08x}",
-                    h.crc
-                )));
-            }
-        }
-        Ok(())
     }
 
     /// Walks the records of a decompressed chunk: schemas and channels are taken in at once,
@@ -823,49 +638,31 @@ impl McapReader {
     }
 }
 
-/// The fields of a chunk record's header that reading it needs; `data` is its (compressed)
-/// records, within the raw chunk record.
-struct ChunkHeader<'b> {
-    /// The uncompressed size as stated, and as a checked `usize`.
-    uncompressed_size: u64,
-    size: usize,
-    crc: u32,
-    compression: String,
-    data: &'b [u8],
-}
-
-/// Largest chunk or record accepted (guards allocations against corrupt lengths).
-const MAX_RECORD: usize = 1 << 31;
-/// Largest claimed size decompressed in one call when the zstd frame does not state its own
-/// (the `mcap` crate's writer leaves it out): reserving this much is harmless even when a
-/// corrupt header claims it, and real chunks are far smaller.
-const BULK_UNFRAMED_MAX: usize = 256 << 20;
-
 /// A bounds-checked little-endian cursor.
-struct Bytes<'a> {
-    b: &'a [u8],
-    pos: usize,
+pub(super) struct Bytes<'a> {
+    pub(super) b: &'a [u8],
+    pub(super) pos: usize,
 }
 
 impl<'a> Bytes<'a> {
-    fn take(&mut self, n: usize) -> Option<&'a [u8]> {
+    pub(super) fn take(&mut self, n: usize) -> Option<&'a [u8]> {
         let end = self.pos.checked_add(n)?;
         let s = self.b.get(self.pos..end)?;
         self.pos = end;
         Some(s)
     }
-    fn u8(&mut self) -> Option<u8> {
+    pub(super) fn u8(&mut self) -> Option<u8> {
         self.take(1).map(|s| s[0])
     }
-    fn u16(&mut self) -> Option<u16> {
+    pub(super) fn u16(&mut self) -> Option<u16> {
         self.take(2).map(|s| u16::from_le_bytes([s[0], s[1]]))
     }
-    fn u32(&mut self) -> Option<u32> {
+    pub(super) fn u32(&mut self) -> Option<u32> {
         self.take(4)
             .and_then(|s| s.try_into().ok())
             .map(u32::from_le_bytes)
     }
-    fn u64(&mut self) -> Option<u64> {
+    pub(super) fn u64(&mut self) -> Option<u64> {
         self.take(8)
             .and_then(|s| s.try_into().ok())
             .map(u64::from_le_bytes)
