@@ -84,7 +84,7 @@ pub struct McapReader {
     /// Topics to decode ([`McapReader::set_wanted`]); `None`: all.
     wanted: Option<crate::recording::Wanted>,
     unwanted: Option<crate::recording::Unwanted>,
-    channels: HashMap<u16, ChannelIn>,
+    channels: BTreeMap<u16, ChannelIn>,
     schemas: HashMap<u16, (String, String, Vec<u8>)>,
     topics: Vec<TopicInfo>,
     skipped: SkipCounts,
@@ -239,7 +239,7 @@ impl McapReader {
             path: path.to_path_buf(),
             wanted: None,
             unwanted: None,
-            channels: HashMap::new(),
+            channels: BTreeMap::new(),
             schemas: HashMap::new(),
             topics: Vec::new(),
             skipped: SkipCounts::default(),
