@@ -13,8 +13,8 @@
 //!
 //! The events, their order and the error (if any) are exactly those of the plain loop, so the
 //! outputs do not depend on the mode; [`ReadMode::Inline`] runs that plain loop on the
-//! caller's thread (what [`ReadMode::auto`] picks on a machine with one core, or with
-//! `RECKON_READ_AHEAD=0`).
+//! caller's thread (`reckon fuse` reads ahead only with `--read-ahead`, and never on a machine
+//! with one core).
 //!
 //! The trade is less wall time for more CPU: each record's bytes move from one core's cache to
 //! the other's, which costs both. On the 2-core AMD EPYC (AVX2) of the README's numbers, `fuse`
@@ -53,13 +53,11 @@ pub enum ReadMode {
 }
 
 impl ReadMode {
-    /// [`ReadMode::Ahead`] where the machine runs two threads at once, else
-    /// [`ReadMode::Inline`]; `RECKON_READ_AHEAD=0` in the environment forces `Inline`
-    /// (to measure one stage against the other).
-    pub fn auto() -> Self {
+    /// [`ReadMode::Ahead`] when asked for (`ahead`) and the machine runs two threads at once,
+    /// else [`ReadMode::Inline`].
+    pub fn ahead_if(ahead: bool) -> Self {
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let off = std::env::var("RECKON_READ_AHEAD").is_ok_and(|v| v.trim() == "0");
-        if cores >= 2 && !off {
+        if ahead && cores >= 2 {
             ReadMode::Ahead
         } else {
             ReadMode::Inline

@@ -49,6 +49,28 @@ pub struct Args {
     /// Print one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Decode the recording on a second core while the filter runs: about a third less wall
+    /// time, more CPU in all (each record moves between the cores' caches). Same output.
+    #[arg(long)]
+    pub read_ahead: bool,
+}
+
+/// The recording a replay reads: its path, the topic renames, and where it is decoded.
+pub struct ReplayInput<'a> {
+    pub path: &'a Path,
+    pub map: &'a reckon_io::TopicMap,
+    pub mode: reckon_io::read_ahead::ReadMode,
+}
+
+impl<'a> ReplayInput<'a> {
+    /// `fuse`'s input: `--read-ahead` decodes on a second core where there is one.
+    pub fn of(args: &'a Args, map: &'a reckon_io::TopicMap) -> Self {
+        ReplayInput {
+            path: &args.input,
+            map,
+            mode: reckon_io::read_ahead::ReadMode::ahead_if(args.read_ahead),
+        }
+    }
 }
 
 /// How the filter is chosen and fed, shared by `fuse` and the live `node`: the filter, its
@@ -311,8 +333,7 @@ pub fn recording_has_topic(input: &Path, topic: &str) -> anyhow::Result<bool> {
 /// the recording worth too many publish cycles is an error naming the record
 /// ([`crate::limits::SpanGuard`]).
 pub fn replay(
-    input: &Path,
-    map: &reckon_io::TopicMap,
+    input: &ReplayInput<'_>,
     mut node: Node,
     feed: &mut crate::gnss_feed::GnssFeed,
     also_wanted: Option<&str>,
@@ -321,7 +342,7 @@ pub fn replay(
 ) -> anyhow::Result<FuseResult> {
     let mut estimates = 0u64;
     let mut records = 0u64;
-    let mut guard = crate::limits::SpanGuard::new(input, node.config().frequency);
+    let mut guard = crate::limits::SpanGuard::new(input.path, node.config().frequency);
     let mut fed = Vec::new();
     let cfg = node.config().clone();
     let (by_node, by_feed) = (node.topic_filter(), feed.wants());
@@ -363,7 +384,7 @@ pub fn replay(
         }
         failed.map_or(Ok(()), Err)
     };
-    let passed = for_each_wanted_record(input, map, wanted, &mut step)?;
+    let passed = for_each_wanted_record(input, wanted, &mut step)?;
     records += passed;
     for e in node.finish() {
         estimates += 1;
@@ -376,24 +397,22 @@ pub fn replay(
     })
 }
 
-/// Streams the records of `input` (topics renamed by `map`) whose delivered topic `wanted`
+/// Streams the records of `input` (topics renamed by its map) whose delivered topic `wanted`
 /// accepts, in log-time order, as `f(log_time, Some(record))`; the others are not decoded
 /// where the format allows it, and `f(t, None)` gets the log times a replay's clock must pass
 /// through for them (the first and the last of each run between two delivered records,
 /// before the next record). Returns how many messages were passed over. The recording is
-/// read on a second thread where there is a second core ([`reckon_io::read_ahead`]).
+/// decoded where `input.mode` says ([`reckon_io::read_ahead`]).
 pub fn for_each_wanted_record(
-    input: &Path,
-    map: &reckon_io::TopicMap,
+    input: &ReplayInput<'_>,
     wanted: impl Fn(&str) -> bool + Send + Sync + 'static,
     f: &mut impl FnMut(i64, Option<&Record>) -> anyhow::Result<()>,
 ) -> anyhow::Result<u64> {
-    let recording = reckon_io::open_recording(input)?
-        .with_topic_map(map.clone())
+    let recording = reckon_io::open_recording(input.path)?
+        .with_topic_map(input.map.clone())
         .with_wanted(wanted);
     let mut passed = 0;
-    let mode = reckon_io::read_ahead::ReadMode::auto();
-    reckon_io::read_ahead::for_each_event(recording, mode, &mut |e| match e {
+    reckon_io::read_ahead::for_each_event(recording, input.mode, &mut |e| match e {
         reckon_io::read_ahead::Event::Passed(u) => {
             passed += u.count;
             f(u.first_ns, None)?;
@@ -513,8 +532,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => None,
     };
     let res = replay(
-        &args.input,
-        &map,
+        &ReplayInput::of(&args, &map),
         node,
         &mut feed,
         truth_topic.as_deref(),
@@ -730,9 +748,13 @@ mod tests {
             navsat: None,
         };
         let mut got = Vec::new();
+        let input = ReplayInput {
+            path: &path,
+            map: &map,
+            mode: reckon_io::read_ahead::ReadMode::Inline,
+        };
         let res = replay(
-            &path,
-            &map,
+            &input,
             node,
             &mut feed,
             None,

@@ -237,7 +237,8 @@ fn replay(
     let truth_topic = truth.topic().map(str::to_string);
     let wanted = move |t: &str| by_node(t) || Some(t) == truth_topic.as_deref();
     let map = topic_map(&args.setup.remap)?;
-    let passed = super::fuse::for_each_wanted_record(&args.input, &map, wanted, &mut |t, rec| {
+    let input = super::fuse::ReplayInput::of(args, &map);
+    let passed = super::fuse::for_each_wanted_record(&input, wanted, &mut |t, rec| {
         let Some(rec) = rec else {
             // a message not read: only the outage clock moves
             outages.observe(t);

@@ -79,6 +79,7 @@ fn fuse_args(a: &Args) -> fuse::Args {
         navsat: None,
         output: None,
         json: false,
+        read_ahead: false,
     }
 }
 
