@@ -17,17 +17,18 @@
 //! with one core).
 //!
 //! The trade is less wall time for more CPU: each record's bytes move from one core's cache to
-//! the other's, which costs both. On the 2-core AMD EPYC (AVX2) of the README's numbers, `fuse`
-//! of a 1 h recording took 1.00–1.03 s wall and 1.66–1.70 s CPU read ahead, against
-//! 1.35–1.42 s and 1.33–1.38 s inline.
+//! the other's, which costs both. On the 2-core AMD EPYC (AVX2) of the README's numbers, the
+//! EKF's `fuse` of a 1 h recording took 0.92–0.95 s wall and 1.60–1.64 s CPU read ahead,
+//! against 1.26–1.28 s and 1.24–1.25 s inline (at other times the extra CPU was 0.05–0.1 s).
 
 use crate::IoError;
 use crate::recording::{Recording, Unwanted};
 use reckon_core::msg::Record;
 use std::sync::mpsc::{Receiver, SyncSender, TryRecvError, sync_channel};
 
-/// Records per batch (a record is ~760 bytes). Longer runs of work per thread cost less: with
-/// 128, the 1 h `fuse` above took 1.08 s wall and 1.78 s CPU; 2048 gained nothing over 1024.
+/// Records per batch (a record is ~370 bytes). Longer runs of work per thread cost less: in
+/// one period the 1 h `fuse` above took 1.08 s wall and 1.78 s CPU with 128, 0.94–1.00 s and
+/// 1.66–1.70 s with 1024; 2048 gained nothing over 1024.
 pub const BATCH: usize = 1024;
 
 /// Filled batches waiting for the caller, at most.
