@@ -18,6 +18,7 @@ mod spill;
 mod stdout;
 mod study;
 mod study_recording;
+mod tum_behind;
 mod tune;
 
 use clap::{Parser, Subcommand};

@@ -170,6 +170,8 @@ pub(crate) enum Output {
     Mcap(Box<reckon_io::McapWriter>),
     Csv(reckon_io::AtomicFile, PathBuf),
     Tum(reckon_io::csv_io::TumWriter),
+    /// A TUM file written on a second thread ([`crate::tum_behind`]), where there are two cores.
+    TumBehind(Box<crate::tum_behind::TumBehind>),
 }
 
 /// The estimate as the nav_msgs/Odometry rl publishes.
@@ -232,7 +234,7 @@ fn write_csv_row(f: &mut impl Write, e: &Estimate) -> std::io::Result<()> {
 impl Output {
     /// Whether the file holds poses only (no covariance, no twist).
     pub fn poses_only(&self) -> bool {
-        matches!(self, Output::Tum(_))
+        matches!(self, Output::Tum(_) | Output::TumBehind(_))
     }
 
     pub(crate) fn create(path: &Path) -> anyhow::Result<Output> {
@@ -248,7 +250,17 @@ impl Output {
                     .with_context(|| format!("writing {}", path.display()))?;
                 Output::Csv(f, path.to_path_buf())
             }
-            "tum" | "txt" => Output::Tum(reckon_io::csv_io::TumWriter::create(path)?),
+            "tum" | "txt" => {
+                let w = reckon_io::csv_io::TumWriter::create(path)?;
+                let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+                if cores >= 2 {
+                    let behind = crate::tum_behind::TumBehind::new(w)
+                        .with_context(|| format!("-o {}: starting its writer", path.display()))?;
+                    Output::TumBehind(Box::new(behind))
+                } else {
+                    Output::Tum(w)
+                }
+            }
             _ => bail!(
                 "-o {}: unknown output format '{ext}' (expected .mcap, .csv or .tum)",
                 path.display()
@@ -278,6 +290,10 @@ impl Output {
                     q.quaternion(),
                 )?;
             }
+            Output::TumBehind(w) => {
+                let s = &e.state;
+                w.write(e.stamp_ns, [s[0], s[1], s[2], s[3], s[4], s[5]])?;
+            }
         }
         Ok(())
     }
@@ -289,6 +305,7 @@ impl Output {
             Output::Mcap(w) => w.finish_uncommitted()?,
             Output::Csv(f, _) => f,
             Output::Tum(w) => w.into_uncommitted(),
+            Output::TumBehind(w) => w.finish()?.into_uncommitted(),
         })
     }
 }
