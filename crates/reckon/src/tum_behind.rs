@@ -6,7 +6,8 @@
 //! [`reckon_io::csv_io::TumWriter::write_pose`] and writes them. The lines are those the
 //! replay's thread would have written, in the same order, from the same numbers, so the file is
 //! byte for byte the same. A write error ends the thread; the next batch handed over, or
-//! [`TumBehind::finish`], returns it (the file is never committed then).
+//! [`TumBehind::finish`], returns it (the file is never committed then). On a machine with
+//! one core the thread costs a switch per batch.
 
 use reckon_io::IoError;
 use reckon_io::csv_io::TumWriter;

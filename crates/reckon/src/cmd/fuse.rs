@@ -169,9 +169,8 @@ pub fn load_config(
 pub(crate) enum Output {
     Mcap(Box<reckon_io::McapWriter>),
     Csv(reckon_io::AtomicFile, PathBuf),
-    Tum(reckon_io::csv_io::TumWriter),
-    /// A TUM file written on a second thread ([`crate::tum_behind`]), where there are two cores.
-    TumBehind(Box<crate::tum_behind::TumBehind>),
+    /// Written on a second thread ([`crate::tum_behind`]).
+    Tum(Box<crate::tum_behind::TumBehind>),
 }
 
 /// The estimate as the nav_msgs/Odometry rl publishes.
@@ -234,7 +233,7 @@ fn write_csv_row(f: &mut impl Write, e: &Estimate) -> std::io::Result<()> {
 impl Output {
     /// Whether the file holds poses only (no covariance, no twist).
     pub fn poses_only(&self) -> bool {
-        matches!(self, Output::Tum(_) | Output::TumBehind(_))
+        matches!(self, Output::Tum(_))
     }
 
     pub(crate) fn create(path: &Path) -> anyhow::Result<Output> {
@@ -252,14 +251,9 @@ impl Output {
             }
             "tum" | "txt" => {
                 let w = reckon_io::csv_io::TumWriter::create(path)?;
-                let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-                if cores >= 2 {
-                    let behind = crate::tum_behind::TumBehind::new(w)
-                        .with_context(|| format!("-o {}: starting its writer", path.display()))?;
-                    Output::TumBehind(Box::new(behind))
-                } else {
-                    Output::Tum(w)
-                }
+                let behind = crate::tum_behind::TumBehind::new(w)
+                    .with_context(|| format!("-o {}: starting its writer", path.display()))?;
+                Output::Tum(Box::new(behind))
             }
             _ => bail!(
                 "-o {}: unknown output format '{ext}' (expected .mcap, .csv or .tum)",
@@ -283,15 +277,6 @@ impl Output {
             }
             Output::Tum(w) => {
                 let s = &e.state;
-                let q = reckon_core::rotation::quat_from_rpy(s[3], s[4], s[5]);
-                w.write_pose(
-                    e.stamp_ns,
-                    &nalgebra::Vector3::new(s[0], s[1], s[2]),
-                    q.quaternion(),
-                )?;
-            }
-            Output::TumBehind(w) => {
-                let s = &e.state;
                 w.write(e.stamp_ns, [s[0], s[1], s[2], s[3], s[4], s[5]])?;
             }
         }
@@ -304,8 +289,7 @@ impl Output {
         Ok(match self {
             Output::Mcap(w) => w.finish_uncommitted()?,
             Output::Csv(f, _) => f,
-            Output::Tum(w) => w.into_uncommitted(),
-            Output::TumBehind(w) => w.finish()?.into_uncommitted(),
+            Output::Tum(w) => w.finish()?.into_uncommitted(),
         })
     }
 }
