@@ -56,12 +56,17 @@ impl ChunkLoader {
         self.err(format!("{at}: corrupt chunk: {what}"))
     }
 
-    /// Reads, decompresses and CRC-checks the chunk `idx` into `records` (cleared first).
-    pub(super) fn load(&mut self, idx: &ChunkIndex, records: &mut Vec<u8>) -> Result<(), IoError> {
-        let at = chunk_at(idx);
-        self.read_chunk_record(idx, &at)?;
+    /// Reads, decompresses and CRC-checks the chunk `idx` (named `at` in errors, as
+    /// [`chunk_at`] names it) into `records` (cleared first).
+    pub(super) fn load(
+        &mut self,
+        idx: &ChunkIndex,
+        at: &str,
+        records: &mut Vec<u8>,
+    ) -> Result<(), IoError> {
+        self.read_chunk_record(idx, at)?;
         let buf = std::mem::take(&mut self.buf);
-        let done = self.decompress_checked(&buf, records, &at);
+        let done = self.decompress_checked(&buf, records, at);
         self.buf = buf;
         done
     }

@@ -448,7 +448,7 @@ impl McapReader {
     ) -> Result<ChunkQueue, IoError> {
         let at = chunk_at(idx);
         let mut records = std::mem::take(&mut st.records);
-        st.loader.load(idx, &mut records)?;
+        st.loader.load(idx, &at, &mut records)?;
         let mut pending = self.index_records(&records, &at)?;
         if !pending
             .iter()
