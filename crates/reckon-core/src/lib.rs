@@ -6,10 +6,12 @@
 //! - [`so3`]: hat/vee, Exp/Log and the right Jacobian of SO(3).
 //! - [`geodesy`]: WGS-84 ↔ ECEF ↔ local ENU, UTM/UPS, GNSS fixes in a local frame.
 //! - [`msg`]: the ROS message types reckon reads and writes (REP-103 axes, REP-105 frames).
+//! - [`limits`]: the one table of magnitudes a user may give (times, rates, counts, seeds).
 //!
 //! Nothing here touches files, clocks or the command line.
 
 pub mod geodesy;
+pub mod limits;
 pub mod msg;
 pub mod rotation;
 pub mod so3;

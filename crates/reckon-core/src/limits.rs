@@ -1,0 +1,188 @@
+//! The one table of magnitudes reckon accepts from a user — on the command line, in scenario
+//! files, in advise spaces and in navsat / robot_localization / ESKF files — and the checks
+//! that hold a value to it.
+//!
+//! Every time, rate, count and seed a user gives passes one of these checks where it is
+//! parsed, so a value is finite and in range before any work is sized by it. The error names
+//! the flag or key (`what`), the value and the allowed range.
+
+use thiserror::Error;
+
+/// Most samples per second of any rate: a sensor, a filter's publish frequency, a navsat
+/// frequency, a clock (robot_localization caps its frequencies at the same value).
+pub const MAX_RATE_HZ: f64 = 10_000.0;
+/// Longest time span a user may give: a duration, a wait, an idle time, a delay, a window
+/// (one year).
+pub const MAX_SPAN_S: f64 = 365.25 * 86_400.0;
+/// Most seeds of a study, demo, advise or tune run.
+pub const MAX_SEEDS: u64 = 100_000;
+/// Most entries of one list a user writes (drift times, a space's list of rates or grades).
+pub const MAX_LIST: usize = 1_000;
+/// Largest distance a user may give, m (a transform's translation, an initial position).
+pub const MAX_DISTANCE_M: f64 = 1.0e7;
+
+/// A value outside the table.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("{what} = {value}: {rule}")]
+pub struct LimitError {
+    /// The flag or key, as the user wrote it (`--duration`, `navsat frequency`).
+    pub what: String,
+    /// The value, as given.
+    pub value: String,
+    /// What it must be.
+    pub rule: String,
+}
+
+impl LimitError {
+    pub fn new(what: &str, value: impl std::fmt::Display, rule: impl Into<String>) -> Self {
+        LimitError {
+            what: what.to_string(),
+            value: value.to_string(),
+            rule: rule.into(),
+        }
+    }
+}
+
+/// A finite number.
+pub fn finite(what: &str, v: f64) -> Result<f64, LimitError> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(LimitError::new(what, v, "must be a finite number"))
+    }
+}
+
+/// A finite number in `lo..=hi`.
+pub fn in_range(what: &str, v: f64, lo: f64, hi: f64) -> Result<f64, LimitError> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(v)
+    } else {
+        Err(LimitError::new(
+            what,
+            v,
+            format!("must be a finite number between {lo} and {hi}"),
+        ))
+    }
+}
+
+/// A rate in Hz: finite, > 0, at most [`MAX_RATE_HZ`].
+pub fn rate_hz(what: &str, v: f64) -> Result<f64, LimitError> {
+    if v.is_finite() && v > 0.0 && v <= MAX_RATE_HZ {
+        Ok(v)
+    } else {
+        Err(LimitError::new(
+            what,
+            v,
+            format!("a rate must be a finite number of Hz above 0 and at most {MAX_RATE_HZ}"),
+        ))
+    }
+}
+
+/// A time span in seconds: finite, ≥ 0, at most [`MAX_SPAN_S`].
+pub fn span_s(what: &str, v: f64) -> Result<f64, LimitError> {
+    if v.is_finite() && v >= 0.0 && v <= MAX_SPAN_S {
+        Ok(v)
+    } else {
+        Err(LimitError::new(
+            what,
+            v,
+            format!("a time must be a finite number of seconds from 0 to {MAX_SPAN_S} (a year)"),
+        ))
+    }
+}
+
+/// A time span in seconds that must be above 0 (a period, a window length).
+pub fn positive_span_s(what: &str, v: f64) -> Result<f64, LimitError> {
+    if v.is_finite() && v > 0.0 && v <= MAX_SPAN_S {
+        Ok(v)
+    } else {
+        Err(LimitError::new(
+            what,
+            v,
+            format!(
+                "a time must be a finite number of seconds above 0 and at most {MAX_SPAN_S} \
+                 (a year)"
+            ),
+        ))
+    }
+}
+
+/// A time span as a [`std::time::Duration`] (checked by [`span_s`], so the conversion cannot
+/// panic).
+pub fn duration(what: &str, v: f64) -> Result<std::time::Duration, LimitError> {
+    span_s(what, v).map(std::time::Duration::from_secs_f64)
+}
+
+/// A seed count: 1 to [`MAX_SEEDS`].
+pub fn seeds(what: &str, n: u64) -> Result<u64, LimitError> {
+    if (1..=MAX_SEEDS).contains(&n) {
+        Ok(n)
+    } else {
+        Err(LimitError::new(
+            what,
+            n,
+            format!("must be between 1 and {MAX_SEEDS}"),
+        ))
+    }
+}
+
+/// A list length: at most [`MAX_LIST`] entries.
+pub fn list_len(what: &str, n: usize) -> Result<usize, LimitError> {
+    if n <= MAX_LIST {
+        Ok(n)
+    } else {
+        Err(LimitError::new(
+            what,
+            format!("{n} entries"),
+            format!("a list may hold at most {MAX_LIST} entries"),
+        ))
+    }
+}
+
+/// A distance in metres: finite, |v| ≤ [`MAX_DISTANCE_M`].
+pub fn distance_m(what: &str, v: f64) -> Result<f64, LimitError> {
+    if v.is_finite() && v.abs() <= MAX_DISTANCE_M {
+        Ok(v)
+    } else {
+        Err(LimitError::new(
+            what,
+            v,
+            format!("a distance must be a finite number of metres within ±{MAX_DISTANCE_M}"),
+        ))
+    }
+}
+
+/// A noise or variance parameter: finite and ≥ 0, below `hi` (a sane physical ceiling).
+pub fn nonnegative(what: &str, v: f64, hi: f64) -> Result<f64, LimitError> {
+    in_range(what, v, 0.0, hi)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_check_refuses_non_finite_and_out_of_range_values() {
+        for bad in [f64::NAN, f64::INFINITY, -1.0, 1e300] {
+            assert!(rate_hz("--rate", bad).is_err(), "{bad}");
+            assert!(span_s("--duration", bad).is_err(), "{bad}");
+            assert!(duration("--wait", bad).is_err(), "{bad}");
+        }
+        assert!(rate_hz("--rate", 0.0).is_err());
+        assert_eq!(rate_hz("--rate", 10_000.0), Ok(10_000.0));
+        assert!(rate_hz("--rate", 10_000.1).is_err());
+        assert_eq!(span_s("--duration", 0.0), Ok(0.0));
+        assert!(positive_span_s("every", 0.0).is_err());
+        assert_eq!(seeds("--seeds", 100_000), Ok(100_000));
+        assert!(seeds("--seeds", 0).is_err() && seeds("--seeds", 4_294_967_295).is_err());
+        assert!(list_len("imu_rates_hz", 3_000).is_err());
+        assert!(distance_m("--tf x", 1e308).is_err());
+    }
+
+    #[test]
+    fn the_error_names_the_flag_the_value_and_the_rule() {
+        let e = rate_hz("navsat frequency", 1e9).unwrap_err().to_string();
+        assert!(e.starts_with("navsat frequency = 1000000000: "), "{e}");
+        assert!(e.contains("10000"), "{e}");
+    }
+}
