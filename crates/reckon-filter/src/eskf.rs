@@ -69,6 +69,7 @@
 pub mod bench_stream;
 pub mod config;
 pub mod consider;
+mod estimator;
 pub mod features;
 pub mod filter;
 pub mod front_axle;
@@ -81,6 +82,7 @@ pub mod slip;
 pub mod state;
 
 pub use config::{ConfigError, EskfConfig, ImuProfile, VehicleKind, WheelSource};
+pub use estimator::EskfEstimator;
 pub use filter::{
     CalibrationMask, Constraint, Eskf, Gate, Geometry, InertialTransition, Outcome, PlanarInput,
     ProcessNoise, Propagation, WheelScaleMode,

@@ -17,6 +17,9 @@
 //! - [`synthetic`]: the standard synthetic stream (benchmarks, numerics tests).
 //! - `lagged`: the saved states and measurements of `smooth_lagged_data`.
 //! - [`navsat`]: robot_localization's navsat_transform over recorded fixes (odometry/gps).
+//! - [`estimator`]: the [`Estimator`] interface every filter implements, and [`FilterSpec`],
+//!   which builds any of them.
+//! - [`plain`]: plain integration (speed × heading from the gyro), the baseline of every result.
 //! - [`node`]: the rl node loop over [`reckon_core::Record`]s (routing, queue, timing, output).
 //! - [`eskf`]: the error-state filter (its own state, model, node and configuration).
 
@@ -60,6 +63,7 @@ pub mod dense_ekf;
 pub mod ekf;
 mod ekf_kernels;
 pub mod eskf;
+pub mod estimator;
 pub mod fast;
 pub mod filter;
 pub mod frames;
@@ -69,6 +73,7 @@ pub mod measurement;
 pub mod model;
 pub mod navsat;
 pub mod node;
+pub mod plain;
 pub mod prepare;
 pub mod sensor_set;
 mod simd;
@@ -79,6 +84,7 @@ mod test_support;
 pub mod ukf;
 
 pub use config::{ConfigError, FilterConfig, SensorConfig, SensorKind, preset, preset_for};
+pub use estimator::{Estimator, FilterSpec};
 pub use filter::{Filter, FilterKind};
 pub use node::{InputCounts, Node};
 pub use sensor_set::{DeadReckoning, SensorSet, SensorSetError};

@@ -27,6 +27,7 @@
 //!   variances are accepted), stamps going backwards on a topic, missing transforms, wrong types.
 
 mod cycle;
+mod estimator;
 mod sensors;
 mod validate;
 
@@ -124,6 +125,8 @@ struct SensorState {
 
 /// The rl node over recorded messages.
 pub struct Node {
+    /// The filter's name (`ekf`, `ukf`; a filter given to [`Node::with_filter`]: `ekf`).
+    name: &'static str,
     config: FilterConfig,
     filter: Box<dyn Filter>,
     frames: FrameGraph,
@@ -202,7 +205,9 @@ impl Node {
                 },
             )),
         };
-        Self::with_filter(config, filter, static_tfs)
+        let mut node = Self::with_filter(config, filter, static_tfs)?;
+        node.name = kind.name();
+        Ok(node)
     }
 
     /// A node around any [`Filter`] (for filter kinds defined elsewhere).
@@ -225,6 +230,7 @@ impl Node {
         let n = config.sensors.len();
         let sensors = config.sensors.clone().into();
         Ok(Node {
+            name: FilterKind::Ekf.name(),
             sensors,
             config,
             filter,

@@ -86,6 +86,57 @@ pub struct Estimate {
     pub covariance: StateCovariance,
 }
 
+impl Estimate {
+    /// Position in the world frame, m.
+    pub fn position(&self) -> nalgebra::Vector3<f64> {
+        self.state.fixed_rows::<3>(POSITION).into_owned()
+    }
+
+    /// Roll, pitch, yaw of `world_from_base`, rad.
+    pub fn rpy(&self) -> nalgebra::Vector3<f64> {
+        self.state.fixed_rows::<3>(ORIENTATION).into_owned()
+    }
+
+    /// Yaw of `world_from_base`, rad.
+    pub fn yaw(&self) -> f64 {
+        self.state[YAW]
+    }
+
+    /// `world_from_base` as a rotation.
+    pub fn orientation(&self) -> nalgebra::UnitQuaternion<f64> {
+        reckon_core::rotation::quat_from_rpy(self.state[ROLL], self.state[PITCH], self.state[YAW])
+    }
+
+    /// Linear velocity in `base_link`, m/s.
+    pub fn v_in_base(&self) -> nalgebra::Vector3<f64> {
+        self.state.fixed_rows::<3>(LINEAR_VELOCITY).into_owned()
+    }
+
+    /// Angular velocity in `base_link`, rad/s.
+    pub fn w_in_base(&self) -> nalgebra::Vector3<f64> {
+        self.state.fixed_rows::<3>(ANGULAR_VELOCITY).into_owned()
+    }
+
+    /// Covariance of (x, y, z, roll, pitch, yaw).
+    pub fn pose_covariance(&self) -> nalgebra::Matrix6<f64> {
+        self.covariance
+            .fixed_view::<6, 6>(POSITION, POSITION)
+            .into_owned()
+    }
+
+    /// Covariance of (vx, vy, vz, vroll, vpitch, vyaw).
+    pub fn twist_covariance(&self) -> nalgebra::Matrix6<f64> {
+        self.covariance
+            .fixed_view::<6, 6>(LINEAR_VELOCITY, LINEAR_VELOCITY)
+            .into_owned()
+    }
+
+    /// Whether the state (not the covariance, which a poses-only consumer may skip) is finite.
+    pub fn is_finite(&self) -> bool {
+        self.state.iter().all(|v| v.is_finite())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

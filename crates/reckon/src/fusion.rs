@@ -10,8 +10,9 @@ use reckon_core::Record;
 use reckon_core::rotation::quat_from_rpy;
 use reckon_eval::{PositionYawCovariance, Trajectory};
 use reckon_filter::eskf::{EskfConfig, ImuProfile};
+use reckon_filter::estimator::Covariance;
 use reckon_filter::state::{PITCH, ROLL, VX, X, Y, YAW, Z};
-use reckon_filter::{Estimate, FilterConfig, FilterKind, Node};
+use reckon_filter::{Estimate, Estimator, FilterConfig, FilterKind, FilterSpec};
 
 use crate::setup::FileConfig;
 
@@ -21,17 +22,29 @@ pub enum FilterName {
     Ekf,
     Ukf,
     Eskf,
+    Plain,
 }
 
 impl FilterName {
+    /// The fusion filters, in table order: what `study`, `demo` and `advise` run when no
+    /// filter is named (plain integration is asked for by name: it is the baseline, and runs on
+    /// wheel+gyro sets only).
+    pub const FUSION: [FilterName; 3] = [FilterName::Ekf, FilterName::Ukf, FilterName::Eskf];
+
     /// Every filter that exists, in table order.
-    pub const ALL: [FilterName; 3] = [FilterName::Ekf, FilterName::Ukf, FilterName::Eskf];
+    pub const ALL: [FilterName; 4] = [
+        FilterName::Ekf,
+        FilterName::Ukf,
+        FilterName::Eskf,
+        FilterName::Plain,
+    ];
 
     pub fn parse(s: &str) -> Result<FilterName> {
         match s.trim() {
             "ekf" => Ok(FilterName::Ekf),
             "ukf" => Ok(FilterName::Ukf),
             "eskf" => Ok(FilterName::Eskf),
+            "plain" => Ok(FilterName::Plain),
             other => bail!(
                 "unknown filter '{other}' (known: {})",
                 Self::ALL.map(|f| f.to_string()).join(", ")
@@ -46,6 +59,7 @@ impl std::fmt::Display for FilterName {
             FilterName::Ekf => "ekf",
             FilterName::Ukf => "ukf",
             FilterName::Eskf => "eskf",
+            FilterName::Plain => "plain",
         })
     }
 }
@@ -155,11 +169,26 @@ pub fn fuse_simulated(
     fuse_simulated_with(filter, sensors, imu_profile, records, None)
 }
 
-/// Runs `filter` over a reckon-simulated recording whose IMU follows the simulator profile
-/// `imu_profile`: with the preset for `sensors`, or with `file` where it applies to the filter
-/// (rl parameters: EKF and UKF; an ESKF configuration: the ESKF). The ESKF preset takes its
-/// noise model from the profile, as a user would from the datasheet; the rl presets use their
+/// The filter a study runs on a simulated recording whose IMU follows the simulator profile
+/// `imu_profile`: the preset for `sensors`, or `file` where it applies to the filter (rl
+/// parameters: EKF and UKF; an ESKF configuration: the ESKF). The ESKF preset takes its noise
+/// model from the profile, as a user would from the datasheet; the rl presets use their
 /// default Q and the covariances in the messages.
+pub fn simulated_spec(
+    filter: FilterName,
+    sensors: &str,
+    imu_profile: &str,
+    file: Option<&FileConfig>,
+) -> Result<FilterSpec> {
+    let spec = FilterSpec::preset(&filter.to_string(), sensors, eskf_profile(imu_profile))
+        .map_err(|e| anyhow!("sensor set '{sensors}': {e}"))?;
+    Ok(match file {
+        Some(f) => spec.with_file(f),
+        None => spec,
+    })
+}
+
+/// Runs `filter` over a reckon-simulated recording ([`simulated_spec`]).
 pub fn fuse_simulated_with(
     filter: FilterName,
     sensors: &str,
@@ -167,37 +196,69 @@ pub fn fuse_simulated_with(
     records: &[Record],
     file: Option<&FileConfig>,
 ) -> Result<FusedTrajectory> {
-    let kind = match filter {
-        FilterName::Ekf => FilterKind::Ekf,
-        FilterName::Ukf => FilterKind::Ukf,
-        FilterName::Eskf => {
-            if let Some(FileConfig::Eskf(cfg)) = file {
-                return fuse_eskf(cfg, records);
+    fuse_spec(
+        &simulated_spec(filter, sensors, imu_profile, file)?,
+        records,
+    )
+}
+
+/// Builds the filter of `spec` and runs it over `records` in memory
+/// ([`run_in_memory`]); the trajectory keeps the pose covariance only.
+pub fn fuse_spec(spec: &FilterSpec, records: &[Record]) -> Result<FusedTrajectory> {
+    let mut est = spec.build().map_err(|e| anyhow!("{e}"))?;
+    est.publish_covariance(Covariance::Pose);
+    let mut b = TrajectoryBuilder::with_capacity(records.len());
+    run_in_memory(est.as_mut(), records, &mut |e| b.push(&e))?;
+    b.finish()
+}
+
+/// Runs an estimator over records held in memory, each estimate to `sink`: in the order given,
+/// or in stamp order for an estimator that reads its inputs by stamp
+/// ([`Estimator::reads_in_stamp_order`]). An estimate that is not finite is an error.
+pub fn run_in_memory(
+    est: &mut dyn Estimator,
+    records: &[Record],
+    sink: &mut dyn FnMut(Estimate),
+) -> Result<()> {
+    let mut bad: Option<(i64, String)> = None;
+    let mut step = |est: &mut dyn Estimator, r: &Record| {
+        est.process(r, &mut |e| {
+            if bad.is_none() && !e.is_finite() {
+                bad = Some((e.stamp_ns, r.topic.clone()));
             }
-            let cfg = EskfConfig::for_sensor_set(sensors, eskf_profile(imu_profile))
-                .map_err(|e| anyhow!("sensor set '{sensors}': {e}"))?;
-            return fuse_eskf(&cfg, records);
+            sink(e)
+        });
+    };
+    if !est.reads_in_stamp_order() || records.is_sorted_by_key(Record::stamp_ns) {
+        for r in records {
+            step(est, r);
         }
-    };
-    let config = match file {
-        Some(FileConfig::Rl(c)) => (**c).clone(),
-        _ => reckon_filter::preset(sensors).map_err(|e| anyhow!("sensor set '{sensors}': {e}"))?,
-    };
-    fuse_rl(kind, config, records)
+    } else {
+        let mut order: Vec<usize> = (0..records.len()).collect();
+        order.sort_by_key(|&i| records[i].stamp_ns());
+        for &i in &order {
+            step(est, &records[i]);
+        }
+    }
+    est.finish(&mut |e| sink(e));
+    if let Some((t, topic)) = bad {
+        bail!(
+            "the {} estimate at t = {} s is not finite (after a message on {topic}): a \
+             configuration value or an input sample is out of range",
+            est.name(),
+            reckon_core::time::Seconds(t)
+        );
+    }
+    Ok(())
 }
 
 /// Runs the ESKF with `cfg` over `records` (in stamp order, as `reckon_filter::eskf::run`).
 pub fn fuse_eskf(cfg: &EskfConfig, records: &[Record]) -> Result<FusedTrajectory> {
-    let mut b = TrajectoryBuilder::with_capacity(records.len());
-    // the trajectory keeps the pose block's (x, y, z, yaw) entries alone
-    reckon_filter::eskf::run_publishing(
-        cfg,
-        records,
-        reckon_filter::eskf::Published::Pose,
-        &mut |e| b.push_parts(e.stamp_ns, &e.state, &e.covariance),
-    )
-    .map_err(|e| anyhow!("{e}"))?;
-    b.finish()
+    let spec = FilterSpec::Eskf {
+        config: Box::new(cfg.clone()),
+        transforms: Vec::new(),
+    };
+    fuse_spec(&spec, records)
 }
 
 /// Runs an rl filter (EKF or UKF) with `config` over `records` (no extra transforms: the
@@ -207,13 +268,10 @@ pub fn fuse_rl(
     config: FilterConfig,
     records: &[Record],
 ) -> Result<FusedTrajectory> {
-    let mut node = Node::new(config, kind, &[]).map_err(|e| anyhow!("{e}"))?;
-    let mut b = TrajectoryBuilder::with_capacity(records.len());
-    for r in records {
-        node.process_with(r, &mut |e| b.push(&e));
-    }
-    for e in node.finish() {
-        b.push(&e);
-    }
-    b.finish()
+    let spec = FilterSpec::Rl {
+        kind,
+        config: Box::new(config),
+        transforms: Vec::new(),
+    };
+    fuse_spec(&spec, records)
 }

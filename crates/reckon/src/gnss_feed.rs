@@ -232,10 +232,16 @@ impl GnssFeed {
     }
 
     /// Hands navsat the filter's output (rl's `odometry/filtered` input).
-    pub fn estimate(&mut self, e: &Estimate, cfg: &FilterConfig) {
+    pub fn navsat_estimate(&mut self, e: &Estimate, frames: &(String, String)) {
+        self.estimate(e, frames);
+    }
+
+    pub fn estimate(&mut self, e: &Estimate, frames: &(String, String)) {
         if let Some(feed) = self.navsat.as_mut() {
             feed.navsat
-                .on_odometry(&crate::cmd::fuse::estimate_to_odometry(e, cfg));
+                .on_odometry(&crate::cmd::fuse::estimate_to_odometry_in(
+                    e, &frames.0, &frames.1,
+                ));
         }
     }
 
@@ -316,11 +322,39 @@ impl GnssFeed {
 /// preset's GNSS input topic). Returns the feed and warnings.
 pub fn build_feed(
     args: &crate::cmd::fuse::Args,
-    config: &mut FilterConfig,
+    spec: &mut reckon_filter::FilterSpec,
     tfs: &[reckon_core::msg::TransformStamped],
     map: &reckon_io::TopicMap,
 ) -> anyhow::Result<(GnssFeed, Vec<String>)> {
     let outages = Outages::parse(&args.gnss_outage)?;
+    let name = spec.name();
+    let Some(config) = spec.rl_config_mut() else {
+        // filters that read GNSS themselves: only the outages apply
+        if let Some(n) = &args.navsat {
+            bail!(
+                "--navsat {}: navsat_transform parameters are for the rl filters (ekf, ukf); \
+                 the {name} reads NavSatFix fixes itself",
+                n.display()
+            );
+        }
+        let gnss_topic = spec.gnss_topic();
+        if gnss_topic.is_none() {
+            if let Some(t) = &args.gnss_topic {
+                bail!("--gnss-topic {t}: the {name} as configured fuses no GNSS");
+            }
+            if !outages.windows.is_empty() {
+                bail!("--gnss-outage: the {name} as configured fuses no GNSS to withhold");
+            }
+        }
+        return Ok((
+            GnssFeed {
+                outages,
+                gnss_topic,
+                navsat: None,
+            },
+            Vec::new(),
+        ));
+    };
     if let Some(path) = &args.navsat {
         let (feed, warnings) = navsat_file_feed(path, args.gnss_topic.clone(), config, tfs)?;
         return Ok((

@@ -11,6 +11,7 @@ mod gnss;
 mod gnss_feed;
 mod limits;
 mod outputs;
+mod replay;
 mod report;
 mod setup;
 mod signals;
@@ -18,6 +19,7 @@ mod spill;
 mod stdout;
 mod study;
 mod study_recording;
+mod truth;
 mod tum_behind;
 mod tune;
 

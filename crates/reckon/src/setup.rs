@@ -7,20 +7,16 @@
 //! rl parameters; when neither reading works both errors are shown.
 
 use anyhow::{Context, Result, anyhow, bail};
-use reckon_filter::FilterConfig;
-use reckon_filter::eskf::EskfConfig;
+use reckon_core::msg::TransformStamped;
+use reckon_filter::eskf::{EskfConfig, WheelSource};
+use reckon_filter::plain::PlainConfig;
+use reckon_filter::{FilterConfig, FilterKind, FilterSpec};
 use std::path::{Path, PathBuf};
 
 use crate::fusion::FilterName;
 
-/// A configuration loaded from a file.
-#[derive(Debug, Clone)]
-pub enum FileConfig {
-    /// robot_localization parameters: used by the EKF and the UKF.
-    Rl(Box<FilterConfig>),
-    /// ESKF configuration: used by the ESKF.
-    Eskf(Box<EskfConfig>),
-}
+/// A configuration loaded from a file: rl parameters (EKF, UKF) or an ESKF configuration.
+pub use reckon_filter::estimator::ConfigFile as FileConfig;
 
 /// A configuration file and what it holds.
 #[derive(Debug, Clone)]
@@ -128,6 +124,124 @@ pub fn check_applies(cfg: &LoadedConfig, filters: &[FilterName]) -> Result<()> {
             .collect::<Vec<_>>()
             .join(", ")
     ))
+}
+
+/// The filter `--filter`, `--config`/`--sensors`, `--tf` and `--gnss-topic` describe,
+/// resolved once into a [`FilterSpec`] (with the configuration file's warnings, each already
+/// printed on stderr). Only here is the filter kind matched; everything after builds and runs
+/// the spec through [`reckon_filter::Estimator`].
+pub fn resolve_filter(
+    setup: &crate::cmd::fuse::FilterSetup,
+    gnss_topic: Option<&str>,
+    tfs: &[TransformStamped],
+) -> Result<(FilterSpec, Vec<String>)> {
+    let rl = |kind: FilterKind| -> Result<(FilterSpec, Vec<String>)> {
+        if setup.wheels != WheelSource::Odometry {
+            bail!(
+                "--wheels {}: only the ESKF reads raw joint states; the {} fuses the \
+                 wheel-odometry twist",
+                setup.wheels,
+                setup.filter
+            );
+        }
+        let (config, warnings) = match (&setup.config, &setup.sensors) {
+            (Some(path), _) => {
+                let (c, w) = crate::cmd::fuse::load_config(path, setup.node.as_deref(), kind)?;
+                for w in &w {
+                    eprintln!("reckon fuse: warning: {}: {w}", path.display());
+                }
+                (c, w)
+            }
+            (None, Some(set)) => (reckon_filter::preset_for(*set), Vec::new()),
+            (None, None) => bail!("give --config FILE or --sensors SET"),
+        };
+        let spec = FilterSpec::Rl {
+            kind,
+            config: Box::new(config),
+            transforms: tfs.to_vec(),
+        };
+        Ok((spec, warnings))
+    };
+    match setup.filter {
+        FilterName::Ekf => rl(FilterKind::Ekf),
+        FilterName::Ukf => rl(FilterKind::Ukf),
+        FilterName::Eskf => {
+            let mut config = eskf_config(setup)?;
+            if let Some(t) = gnss_topic {
+                config.topics.gnss = t.to_string();
+            }
+            config.validate().map_err(|e| anyhow!("{e}"))?;
+            let spec = FilterSpec::Eskf {
+                config: Box::new(config),
+                transforms: tfs.to_vec(),
+            };
+            Ok((spec, Vec::new()))
+        }
+        FilterName::Plain => {
+            let spec = FilterSpec::Plain {
+                config: Box::new(plain_config(setup)?),
+                transforms: tfs.to_vec(),
+            };
+            Ok((spec, Vec::new()))
+        }
+    }
+}
+
+/// The ESKF configuration: the `--config` TOML, or the preset of `--sensors` with
+/// `--imu-profile` and `--wheels`.
+pub fn eskf_config(setup: &crate::cmd::fuse::FilterSetup) -> Result<EskfConfig> {
+    match (&setup.config, &setup.sensors) {
+        (Some(path), _) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read config {}", path.display()))?;
+            EskfConfig::from_toml_str(&text).map_err(|e| anyhow!("config {}: {e}", path.display()))
+        }
+        (None, Some(set)) => {
+            let mut cfg = EskfConfig::for_set(*set, setup.imu_profile);
+            if cfg.sensors.wheel != WheelSource::Off {
+                cfg.sensors.wheel = match setup.wheels {
+                    WheelSource::Off => bail!("--wheels off: the set {set} has wheels"),
+                    w => w,
+                };
+            }
+            Ok(cfg)
+        }
+        (None, None) => bail!("give --config FILE or --sensors SET"),
+    }
+}
+
+/// Plain integration's inputs: the wheel speed and the gyro of `--sensors`.
+fn plain_config(setup: &crate::cmd::fuse::FilterSetup) -> Result<PlainConfig> {
+    if let Some(path) = &setup.config {
+        bail!(
+            "--config {}: plain integration takes no configuration file (it reads the speed on \
+             {} and the gyro on {}; rename other topics with --remap FROM:=TO)",
+            path.display(),
+            reckon_core::msg::topics::WHEEL_ODOM,
+            reckon_core::msg::topics::IMU
+        );
+    }
+    let Some(set) = setup.sensors else {
+        bail!("give --sensors SET (plain integration needs wheel+gyro)");
+    };
+    if set.gnss {
+        bail!(
+            "--filter plain --sensors {set}: plain integration is dead reckoning only; drop +gnss \
+             (compare with a GNSS-fusing filter instead)"
+        );
+    }
+    if !set.has_wheel() || !set.has_gyro() {
+        bail!(
+            "--filter plain --sensors {set}: plain integration needs wheel+gyro (a speed and a yaw rate)"
+        );
+    }
+    if setup.wheels != WheelSource::Odometry {
+        bail!(
+            "--wheels {}: plain integration reads the wheel-odometry speed",
+            setup.wheels
+        );
+    }
+    Ok(PlainConfig::default())
 }
 
 #[cfg(test)]

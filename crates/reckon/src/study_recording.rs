@@ -24,7 +24,8 @@ use reckon_core::geodesy::{Datum, FixOptions, FixStream};
 use reckon_core::msg::{Message, Record, TransformStamped};
 use reckon_eval::{Alignment, AssociationOptions, Trajectory, associated};
 use reckon_filter::eskf::EskfConfig;
-use reckon_filter::{Estimate, FilterKind, Node};
+use reckon_filter::estimator::ConfigFile;
+use reckon_filter::{Estimate, FilterSpec};
 use std::path::Path;
 
 /// What a recording study runs.
@@ -136,6 +137,26 @@ fn reference(records: &[Record], topic: &str) -> Result<Trajectory> {
     )?)
 }
 
+/// The filter of one run: the preset of `sensors` (the ESKF's from `--config` when given), the
+/// study's transforms and GNSS topic.
+fn run_spec(filter: FilterName, sensors: &str, spec: &RecordingSpec) -> Result<FilterSpec> {
+    let mut fs = fusion::simulated_spec(filter, sensors, &spec.imu_profile, None)?
+        .with_transforms(&spec.tfs);
+    if let Some(c) = &spec.eskf
+        && let FilterSpec::Eskf { .. } = fs
+    {
+        if sensors.contains("+gnss") != c.sensors.gnss {
+            bail!(
+                "sensor set '{sensors}' and the ESKF --config disagree: its sensors.gnss = {}",
+                c.sensors.gnss
+            );
+        }
+        fs = fs.with_file(&ConfigFile::Eskf(Box::new(c.clone())));
+    }
+    fs.set_gnss_topic(&spec.gnss_topic);
+    Ok(fs)
+}
+
 /// Runs one filter with one sensor set over the records, GNSS withheld in `outages`.
 fn fuse(
     filter: FilterName,
@@ -145,56 +166,19 @@ fn fuse(
     records: &[Record],
 ) -> Result<Vec<Estimate>> {
     let outages = Outages::from_windows(spec.outages.clone());
-    if filter == FilterName::Eskf {
-        let mut cfg = match &spec.eskf {
-            Some(c) => {
-                if sensors.contains("+gnss") != c.sensors.gnss {
-                    bail!(
-                        "sensor set '{sensors}' and the ESKF --config disagree: its \
-                         sensors.gnss = {}",
-                        c.sensors.gnss
-                    );
-                }
-                c.clone()
-            }
-            None => EskfConfig::for_sensor_set(sensors, fusion::eskf_profile(&spec.imu_profile))
-                .map_err(|e| anyhow!("sensor set '{sensors}': {e}"))?,
-        };
-        cfg.topics.gnss = spec.gnss_topic.clone();
-        let mut outages = outages;
-        let mut input = Vec::with_capacity(records.len() + 1);
-        if !spec.tfs.is_empty() {
-            input.push(Record {
-                topic: cfg.topics.tf_static.clone(),
-                log_time_ns: records.first().map(|r| r.log_time_ns).unwrap_or(0),
-                msg: Message::Tf(spec.tfs.clone()),
-            });
-        }
-        for r in records {
-            if !outages.withhold(r, &spec.gnss_topic) {
-                input.push(r.clone());
-            }
-        }
-        let run = reckon_filter::eskf::run(&cfg, &input).map_err(|e| anyhow!("{e}"))?;
-        return Ok(run.estimates.iter().map(|e| e.to_rl_estimate()).collect());
-    }
-    let kind = if filter == FilterName::Ekf {
-        FilterKind::Ekf
-    } else {
-        FilterKind::Ukf
-    };
-    let mut config =
-        reckon_filter::preset(sensors).map_err(|e| anyhow!("sensor set '{sensors}': {e}"))?;
+    let mut fs = run_spec(filter, sensors, spec)?;
     let gnss_sensor = reckon_core::msg::topics::GPS;
     let mut navsat = None;
-    if sensors.contains("+gnss") {
+    if let Some(config) = fs.rl_config_mut()
+        && sensors.contains("+gnss")
+    {
         if gnss_is_navsat {
             let mut frames = reckon_filter::frames::FrameGraph::new();
             for t in &spec.tfs {
                 frames.insert(t).map_err(|e| anyhow!("--tf: {e}"))?;
             }
             navsat = Some(NavsatFeed {
-                navsat: reckon_filter::navsat::Navsat::new(preset_navsat_config(&config), frames),
+                navsat: reckon_filter::navsat::Navsat::new(preset_navsat_config(config), frames),
                 fix_topic: spec.gnss_topic.clone(),
                 imu_topic: String::new(),
                 out_topic: gnss_sensor.to_string(),
@@ -210,19 +194,32 @@ fn fuse(
         gnss_topic: Some(spec.gnss_topic.clone()),
         navsat,
     };
-    let mut node = Node::new(config.clone(), kind, &spec.tfs).map_err(|e| anyhow!("{e}"))?;
+    let mut est = fs.build().map_err(|e| anyhow!("{e}"))?;
     let mut estimates = Vec::new();
     let mut fed = Vec::new();
-    for r in records {
-        let pass = feed.route(r, &mut fed);
-        for x in GnssFeed::inputs(&fed, r, pass) {
-            for e in node.process(x) {
-                feed.estimate(&e, &config);
-                estimates.push(e);
+    if feed.navsat.is_some() {
+        // navsat takes the filter's output back: record by record
+        let frames = est.output_frames();
+        for r in records {
+            let pass = feed.route(r, &mut fed);
+            for x in GnssFeed::inputs(&fed, r, pass) {
+                est.process(x, &mut |e| {
+                    feed.navsat_estimate(&e, &frames);
+                    estimates.push(e)
+                });
             }
         }
+        est.finish(&mut |e| estimates.push(e));
+    } else {
+        // only the outages act: the records that pass, then the estimator over them
+        let mut passed = Vec::with_capacity(records.len());
+        for r in records {
+            if feed.route(r, &mut fed) {
+                passed.push(r.clone());
+            }
+        }
+        fusion::run_in_memory(est.as_mut(), &passed, &mut |e| estimates.push(e))?;
     }
-    estimates.extend(node.finish());
     for w in feed.report() {
         eprintln!("reckon study: warning: {filter} on {sensors}: {w}");
     }

@@ -261,6 +261,11 @@ impl EskfNode {
         self.published = Published::None;
     }
 
+    /// Which covariance published estimates carry.
+    pub fn set_published(&mut self, published: Published) {
+        self.published = published;
+    }
+
     /// Adds a static transform (`--tf`), as if it came on `/tf_static`.
     pub fn add_transform(&mut self, t: &reckon_core::msg::TransformStamped) -> Result<(), String> {
         self.mounts.insert(t)

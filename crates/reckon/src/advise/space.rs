@@ -318,7 +318,7 @@ impl Space {
                 .iter()
                 .map(|f| FilterName::parse(f))
                 .collect::<Result<Vec<_>>>()?,
-            None => FilterName::ALL.to_vec(),
+            None => FilterName::FUSION.to_vec(),
         };
         let (grade_names, imu_grades) = imu_grades(raw.imu_grades, &raw.imu_datasheet)?;
         let gnss_rates_hz = match (raw.gnss_rates_hz, has_gnss) {

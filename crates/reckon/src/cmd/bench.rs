@@ -128,6 +128,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         FilterName::Eskf => return run_eskf(&args),
         FilterName::Ekf => FilterKind::Ekf,
         FilterName::Ukf => FilterKind::Ukf,
+        FilterName::Plain => bail!(
+            "--filter plain: plain integration has no filter kernel to time (bench times ekf, ukf \
+             and eskf; `reckon fuse --filter plain` runs it)"
+        ),
     };
     if cfg!(debug_assertions) {
         eprintln!("reckon bench: warning: this is a debug build; build with --release to measure");

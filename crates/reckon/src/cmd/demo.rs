@@ -58,7 +58,7 @@ pub fn run(args: Args) -> Result<()> {
         base_seed: scenario.seed,
         scenario,
         seeds: crate::limits::seeds(args.seeds)?,
-        filters: FilterName::ALL.to_vec(),
+        filters: FilterName::FUSION.to_vec(),
         sensors: THESIS_SENSOR_SETS.map(String::from).to_vec(),
         drift_times_s: vec![5.0, 30.0, 60.0],
         config: None,

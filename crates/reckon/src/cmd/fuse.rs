@@ -1,26 +1,29 @@
-//! `reckon fuse`: runs a robot_localization-compatible filter over a recording.
+//! `reckon fuse`: runs any filter over a recording.
 //!
-//! Reads the recording as a stream (ROS 1 `.bag` via `reckon_io::ros1bag`, everything else via
-//! `reckon_io::open_recording`), feeds every record to a `reckon_filter::Node`, and writes the
-//! published estimates as `/odometry/filtered` (MCAP), CSV or a TUM trajectory while streaming.
+//! The flags resolve into a [`reckon_filter::FilterSpec`] ([`crate::setup::resolve_filter`]);
+//! the replay engine ([`crate::replay`]) reads the recording once and drives the estimator it
+//! builds; the published estimates are written as `/odometry/filtered` (MCAP), CSV or a TUM
+//! trajectory while streaming, one pose per stamp.
 
 use crate::fusion::FilterName;
+use crate::replay::{ReplayInput, check_topics, replay};
+use crate::truth::TruthCollector;
 use anyhow::{Context, bail};
-use nalgebra::Matrix6;
 use reckon_core::msg::{
     Header, Message, Odometry, Pose, PoseWithCovariance, Record, TransformStamped, Twist,
     TwistWithCovariance,
 };
 use reckon_filter::config::FilterConfig;
 use reckon_filter::state::Estimate;
-use reckon_filter::{FilterKind, Node};
+use reckon_filter::{Estimator, FilterKind};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-/// Run an EKF or UKF (robot_localization compatible) over a recording.
+/// Run a filter over a recording: ekf or ukf (robot_localization compatible), eskf (error-state
+/// filter with online calibration), or plain (speed × heading from the gyro, the baseline).
 ///
-/// The filter publishes at the configured `frequency` on the recording's clock; the final
-/// estimate and per-topic input counts are printed (`--json`: one JSON object on stdout).
+/// The final estimate and per-topic input counts are printed (`--json`: one JSON object on
+/// stdout).
 #[derive(clap::Args)]
 pub struct Args {
     /// Recording: .mcap, ROS 1 .bag, ROS 2 .db3 or bag folder, CSV folder.
@@ -55,21 +58,12 @@ pub struct Args {
     pub read_ahead: bool,
 }
 
-/// The recording a replay reads: its path, the topic renames, and where it is decoded.
-pub struct ReplayInput<'a> {
-    pub path: &'a Path,
-    pub map: &'a reckon_io::TopicMap,
-    pub mode: reckon_io::read_ahead::ReadMode,
-}
-
-impl<'a> ReplayInput<'a> {
-    /// `fuse`'s input: `--read-ahead` decodes on a second core where there is one.
-    pub fn of(args: &'a Args, map: &'a reckon_io::TopicMap) -> Self {
-        ReplayInput {
-            path: &args.input,
-            map,
-            mode: reckon_io::read_ahead::ReadMode::ahead_if(args.read_ahead),
-        }
+/// `fuse`'s input: `--read-ahead` decodes on a second core where there is one.
+pub fn replay_input<'a>(args: &'a Args, map: &'a reckon_io::TopicMap) -> ReplayInput<'a> {
+    ReplayInput {
+        path: &args.input,
+        map,
+        mode: reckon_io::read_ahead::ReadMode::ahead_if(args.read_ahead),
     }
 }
 
@@ -99,8 +93,9 @@ pub struct FilterSetup {
     /// ROS 2 node whose parameters to use when the YAML file holds several.
     #[arg(long)]
     pub node: Option<String>,
-    /// Filter: ekf, ukf (robot_localization compatible) or eskf (error-state filter with
-    /// online calibration and slip detection).
+    /// Filter: ekf, ukf (robot_localization compatible), eskf (error-state filter with
+    /// online calibration and slip detection) or plain (speed × heading from the gyro, the
+    /// gyro bias from an initial rest: the baseline every result is compared with).
     #[arg(long, value_enum, default_value_t = FilterName::Ekf)]
     pub filter: FilterName,
     /// Static transform "PARENT CHILD X Y Z ROLL PITCH YAW" (metres, radians), added to any
@@ -174,30 +169,32 @@ pub(crate) enum Output {
 }
 
 /// The estimate as the nav_msgs/Odometry rl publishes.
+#[cfg_attr(not(feature = "ros2"), allow(dead_code))]
 pub fn estimate_to_odometry(e: &Estimate, cfg: &FilterConfig) -> Odometry {
-    let s = &e.state;
-    let q = reckon_core::rotation::quat_from_rpy(s[3], s[4], s[5]);
-    let pose_cov: Matrix6<f64> = e.covariance.fixed_view::<6, 6>(0, 0).into_owned();
-    let twist_cov: Matrix6<f64> = e.covariance.fixed_view::<6, 6>(6, 6).into_owned();
+    estimate_to_odometry_in(e, &cfg.world_frame, &cfg.base_link_frame_output)
+}
+
+/// The estimate as nav_msgs/Odometry in `world` with child frame `child`.
+pub fn estimate_to_odometry_in(e: &Estimate, world: &str, child: &str) -> Odometry {
     Odometry {
         header: Header {
             stamp_ns: e.stamp_ns,
-            frame_id: cfg.world_frame.clone(),
+            frame_id: world.to_string(),
         },
-        child_frame_id: cfg.base_link_frame_output.clone(),
+        child_frame_id: child.to_string(),
         pose: PoseWithCovariance {
             pose: Pose {
-                position: nalgebra::Vector3::new(s[0], s[1], s[2]),
-                orientation: *q.quaternion(),
+                position: e.position(),
+                orientation: *e.orientation().quaternion(),
             },
-            covariance: pose_cov,
+            covariance: e.pose_covariance(),
         },
         twist: TwistWithCovariance {
             twist: Twist {
-                linear: nalgebra::Vector3::new(s[6], s[7], s[8]),
-                angular: nalgebra::Vector3::new(s[9], s[10], s[11]),
+                linear: e.v_in_base(),
+                angular: e.w_in_base(),
             },
-            covariance: twist_cov,
+            covariance: e.twist_covariance(),
         },
     }
 }
@@ -262,13 +259,15 @@ impl Output {
         })
     }
 
-    pub(crate) fn write(&mut self, e: &Estimate, cfg: &FilterConfig) -> anyhow::Result<()> {
+    pub(crate) fn write(&mut self, e: &Estimate, frames: &(String, String)) -> anyhow::Result<()> {
         match self {
             Output::Mcap(w) => {
                 let rec = Record {
                     topic: reckon_core::msg::topics::FILTERED.to_string(),
                     log_time_ns: e.stamp_ns,
-                    msg: Message::Odometry(Box::new(estimate_to_odometry(e, cfg))),
+                    msg: Message::Odometry(Box::new(estimate_to_odometry_in(
+                        e, &frames.0, &frames.1,
+                    ))),
                 };
                 w.write(&rec)?;
             }
@@ -294,13 +293,6 @@ impl Output {
     }
 }
 
-/// What a replay produced.
-pub struct FuseResult {
-    pub node: Node,
-    pub estimates: u64,
-    pub records: u64,
-}
-
 /// The `--remap` flags as a topic map.
 pub fn topic_map(remaps: &[String]) -> anyhow::Result<reckon_io::TopicMap> {
     let mut map = reckon_io::TopicMap::default();
@@ -312,120 +304,7 @@ pub fn topic_map(remaps: &[String]) -> anyhow::Result<reckon_io::TopicMap> {
     Ok(map)
 }
 
-/// Streams every record of `input` (any format), topics renamed by `map`, in log-time order.
-pub fn for_each_record(
-    input: &Path,
-    map: &reckon_io::TopicMap,
-    mut f: impl FnMut(&Record) -> anyhow::Result<()>,
-) -> anyhow::Result<()> {
-    for rec in reckon_io::open_recording(input)?.with_topic_map(map.clone()) {
-        f(&rec?)?;
-    }
-    Ok(())
-}
-
-/// Whether the recording has `topic` (read from its index, not its messages).
-pub fn recording_has_topic(input: &Path, topic: &str) -> anyhow::Result<bool> {
-    Ok(reckon_io::open_recording(input)?.has_topic(topic))
-}
-
-/// Replays `input` through a node (GNSS passing through `feed`: outages, navsat), handing
-/// every published estimate to `sink` as it is made and every record to `on_record`. A gap in
-/// the recording worth too many publish cycles is an error naming the record
-/// ([`crate::limits::SpanGuard`]).
-pub fn replay(
-    input: &ReplayInput<'_>,
-    mut node: Node,
-    feed: &mut crate::gnss_feed::GnssFeed,
-    also_wanted: Option<&str>,
-    mut sink: impl FnMut(&Estimate) -> anyhow::Result<()>,
-    mut on_record: impl FnMut(&Record),
-) -> anyhow::Result<FuseResult> {
-    let mut estimates = 0u64;
-    let mut records = 0u64;
-    let mut guard = crate::limits::SpanGuard::new(input.path, node.config().frequency);
-    let mut fed = Vec::new();
-    let cfg = node.config().clone();
-    let (by_node, by_feed) = (node.topic_filter(), feed.wants());
-    let also = also_wanted.map(str::to_string);
-    // navsat publishes on the record clock, stamped with the record that moved it: it must
-    // see every record's time, so with navsat nothing is passed over
-    let every = feed.navsat.is_some();
-    let wanted = move |t: &str| every || by_node(t) || by_feed(t) || also.as_deref() == Some(t);
-    // one step of the replay: the node reads `rec`, or (None) only moves its clock to `t`
-    let mut step = |t: i64, rec: Option<&Record>| -> anyhow::Result<()> {
-        let pass = match rec {
-            Some(r) => {
-                guard.check(r)?;
-                records += 1;
-                on_record(r);
-                feed.route(r, &mut fed)
-            }
-            None => {
-                guard.check_at(t, "(a topic not read)")?;
-                feed.tick(t, &mut fed);
-                false
-            }
-        };
-        let mut failed = None;
-        let mut publish = |e: Estimate, feed: &mut crate::gnss_feed::GnssFeed| {
-            estimates += 1;
-            feed.estimate(&e, &cfg);
-            if failed.is_none()
-                && let Err(err) = sink(&e)
-            {
-                failed = Some(err);
-            }
-        };
-        for r in fed.iter().chain(rec.filter(|_| pass)) {
-            node.process_with(r, &mut |e| publish(e, feed));
-        }
-        if rec.is_none() {
-            node.advance_with(t, &mut |e| publish(e, feed));
-        }
-        failed.map_or(Ok(()), Err)
-    };
-    let passed = for_each_wanted_record(input, wanted, &mut step)?;
-    records += passed;
-    for e in node.finish() {
-        estimates += 1;
-        sink(&e)?;
-    }
-    Ok(FuseResult {
-        node,
-        estimates,
-        records,
-    })
-}
-
-/// Streams the records of `input` (topics renamed by its map) whose delivered topic `wanted`
-/// accepts, in log-time order, as `f(log_time, Some(record))`; the others are not decoded
-/// where the format allows it, and `f(t, None)` gets the log times a replay's clock must pass
-/// through for them (the first and the last of each run between two delivered records,
-/// before the next record). Returns how many messages were passed over. The recording is
-/// decoded where `input.mode` says ([`reckon_io::read_ahead`]).
-pub fn for_each_wanted_record(
-    input: &ReplayInput<'_>,
-    wanted: impl Fn(&str) -> bool + Send + Sync + 'static,
-    f: &mut impl FnMut(i64, Option<&Record>) -> anyhow::Result<()>,
-) -> anyhow::Result<u64> {
-    let recording = reckon_io::open_recording(input.path)?
-        .with_topic_map(input.map.clone())
-        .with_wanted(wanted);
-    let mut passed = 0;
-    reckon_io::read_ahead::for_each_event(recording, input.mode, &mut |e| match e {
-        reckon_io::read_ahead::Event::Passed(u) => {
-            passed += u.count;
-            f(u.first_ns, None)?;
-            if u.last_ns != u.first_ns {
-                f(u.last_ns, None)?;
-            }
-            Ok(())
-        }
-        reckon_io::read_ahead::Event::Record(r) => f(r.log_time_ns, Some(r)),
-    })?;
-    Ok(passed)
-}
+pub use crate::replay::for_each_record;
 
 /// The command's outputs: the input and config are inputs, `-o` is claimed (refused when it
 /// is one of them).
@@ -444,61 +323,11 @@ pub(crate) fn claim_outputs(args: &Args) -> anyhow::Result<crate::outputs::Outpu
     Ok(outputs)
 }
 
-/// Warns on stderr about each configured topic the recording lacks; an error when it has
-/// none of them (`topics`: the configured input topics, after `--remap`).
-pub(crate) fn check_topics(
-    input: &Path,
-    map: &reckon_io::TopicMap,
-    topics: &[String],
-) -> anyhow::Result<()> {
-    let recording = reckon_io::open_recording(input)?;
-    let delivered: std::collections::BTreeSet<String> = recording
-        .topics()
-        .iter()
-        .filter(|t| map.keeps(&t.topic))
-        .map(|t| map.name(&t.topic).to_string())
-        .collect();
-    if delivered.is_empty() {
-        return Ok(()); // the container lists no topics up front (an MCAP without summary)
-    }
-    let has = |t: &str| delivered.contains(t);
-    let missing: Vec<&String> = topics.iter().filter(|t| !has(t.as_str())).collect();
-    if !topics.is_empty() && missing.len() == topics.len() {
-        bail!(
-            "{}: none of the configured input topics is in the recording: {} (see `reckon info \
-             {}` for its topics, or use --remap FROM:=TO)",
-            input.display(),
-            topics.join(", "),
-            input.display()
-        );
-    }
-    for t in missing {
-        eprintln!(
-            "reckon fuse: warning: {}: configured topic {t} is not in the recording",
-            input.display()
-        );
-    }
-    Ok(())
-}
-
 pub fn run(args: Args) -> anyhow::Result<()> {
     if !args.input.exists() {
         bail!("{}: no such file or folder", args.input.display());
     }
     let mut outputs = claim_outputs(&args)?;
-    let kind = match args.setup.filter {
-        FilterName::Eskf => return super::fuse_eskf::run(&args, outputs),
-        FilterName::Ekf => FilterKind::Ekf,
-        FilterName::Ukf => FilterKind::Ukf,
-    };
-    if args.setup.wheels != reckon_filter::eskf::WheelSource::Odometry {
-        bail!(
-            "--wheels {}: only the ESKF reads raw joint states; the {} fuses the wheel-odometry twist",
-            args.setup.wheels,
-            args.setup.filter
-        );
-    }
-    let (mut config, mut warnings) = filter_config(&args, kind)?;
     let tfs = args
         .setup
         .tf
@@ -506,23 +335,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .map(|s| parse_tf(s))
         .collect::<anyhow::Result<Vec<_>>>()?;
     let map = topic_map(&args.setup.remap)?;
-    let (mut feed, feed_warnings) = crate::gnss_feed::build_feed(&args, &mut config, &tfs, &map)?;
+    let (mut spec, mut warnings) =
+        crate::setup::resolve_filter(&args.setup, args.gnss_topic.as_deref(), &tfs)?;
+    let (mut feed, feed_warnings) = crate::gnss_feed::build_feed(&args, &mut spec, &tfs, &map)?;
     for w in &feed_warnings {
         eprintln!("reckon fuse: warning: {w}");
     }
     warnings.extend(feed_warnings);
-    let node = Node::new(config.clone(), kind, &tfs)?;
+    let mut est = spec.build()?;
     // navsat's output topic is made here, not read from the recording
     let made = feed.navsat.as_ref().map(|n| n.out_topic.clone());
-    let mut topics: Vec<String> = config
-        .sensors
-        .iter()
-        .map(|s| s.topic.clone())
+    let topics: Vec<String> = est
+        .input_topics()
+        .into_iter()
         .filter(|t| Some(t) != made.as_ref())
         .collect();
-    topics.dedup();
     check_topics(&args.input, &map, &topics)?;
-    let truth = std::cell::RefCell::new(super::fuse_eskf::TruthCollector::new(
+    let truth = std::cell::RefCell::new(TruthCollector::new(
         &args.input,
         &args.truth_topic,
         args.json,
@@ -532,39 +361,49 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(p) => Some(Output::create(p)?),
         None => None,
     };
+    // a TUM file holds poses only, and without metrics nothing else reads a covariance
+    if out.as_ref().is_none_or(Output::poses_only) && truth_topic.is_none() {
+        est.skip_covariance();
+    }
+    let frames = est.output_frames();
+    // one pose per stamp: an estimate published at the stamp of the one before replaces it
+    // (the later one has seen more measurements), so each is written once the next is known
+    let mut pending: Option<Estimate> = None;
     let res = replay(
-        &ReplayInput::of(&args, &map),
-        node,
+        &replay_input(&args, &map),
+        est.as_mut(),
         &mut feed,
         truth_topic.as_deref(),
         |e| {
             truth.borrow_mut().add_estimate(e);
-            match out.as_mut() {
-                Some(o) => o.write(e, &config),
-                None => Ok(()),
+            let Some(o) = out.as_mut() else {
+                return Ok(());
+            };
+            match pending.replace(e.clone()) {
+                Some(p) if p.stamp_ns != e.stamp_ns => o.write(&p, &frames),
+                _ => Ok(()),
             }
         },
         |rec| truth.borrow_mut().add_record(rec),
     )?;
-    if let Some(o) = out {
+    if let Some(mut o) = out {
+        if let Some(p) = pending {
+            o.write(&p, &frames)?;
+        }
         outputs.keep(o.finish()?);
     }
-    let node = &res.node;
-    warn_after_replay(node, &feed);
-    let Some(last) = node.latest() else {
-        let topics: Vec<String> = config
-            .sensors
-            .iter()
-            .map(|s| format!("{} ({})", s.topic, s.name()))
-            .collect();
+    warn_after_replay(est.as_ref(), &feed);
+    let Some(last) = est.latest() else {
         bail!(
-            "{}: the filter never produced an estimate: none of the configured inputs [{}] gave \
-             a usable message",
+            "{}: the {} never produced an estimate: none of its inputs [{}] gave a usable message \
+             (inputs: {})",
             args.input.display(),
-            topics.join(", ")
+            est.name(),
+            topics.join(", "),
+            serde_json::to_string(&est.summary().get("inputs"))?
         );
     };
-    let mut summary = summary_json(&res, last, &config, kind, &warnings, &feed);
+    let mut summary = summary_json(&res, &last, est.as_ref(), &warnings, &feed);
     if let Some(m) = truth.into_inner().metrics()? {
         summary["metrics"] = m;
     }
@@ -573,35 +412,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.json {
         crate::stdout::println(&serde_json::to_string(&summary)?)?;
     } else {
-        print_result(kind, &args.input, &res, last);
+        print_result(est.as_ref(), &args.input, &res, &last);
     }
     Ok(())
 }
 
-/// The rl configuration: the file's (its warnings printed) or the sensor set's preset.
-fn filter_config(args: &Args, kind: FilterKind) -> anyhow::Result<(FilterConfig, Vec<String>)> {
-    match (&args.setup.config, &args.setup.sensors) {
-        (Some(path), _) => {
-            let (c, w) = load_config(path, args.setup.node.as_deref(), kind)?;
-            for w in &w {
-                eprintln!("reckon fuse: warning: {}: {w}", path.display());
-            }
-            Ok((c, w))
-        }
-        (None, Some(set)) => Ok((reckon_filter::preset_for(*set), Vec::new())),
-        (None, None) => bail!("give --config FILE or --sensors SET"),
-    }
-}
-
-/// The node's and the GNSS feed's warnings, and each input topic's skipped messages.
-fn warn_after_replay(node: &Node, feed: &crate::gnss_feed::GnssFeed) {
-    for w in node.warnings() {
+/// The estimator's and the GNSS feed's warnings, and each input topic's skipped messages.
+fn warn_after_replay(est: &dyn Estimator, feed: &crate::gnss_feed::GnssFeed) {
+    for w in est.warnings() {
         eprintln!("reckon fuse: warning: {w}");
     }
     for w in feed.report() {
         eprintln!("reckon fuse: warning: {w}");
     }
-    for (topic, c) in node.inputs() {
+    for (topic, c) in est.inputs() {
         crate::gnss::SkipReport {
             total: c.used + c.rejected + c.skipped,
             skipped: c.skipped,
@@ -609,96 +433,90 @@ fn warn_after_replay(node: &Node, feed: &crate::gnss_feed::GnssFeed) {
         }
         .warn(
             "reckon fuse",
-            topic,
+            &topic,
             "skipped messages are never fused; fix the covariances or frames named, or give \
              the missing --tf",
         );
     }
 }
 
-/// `fuse --json`'s summary of the run (without the metrics): the final state, per-input
-/// counts, the filter's step counts and warnings, GNSS, resets and reverts.
+/// `fuse --json`'s summary of the run (without the metrics): the final state, the counts, the
+/// estimator's own keys, the command's warnings and the GNSS feed's outages and navsat.
 fn summary_json(
-    res: &FuseResult,
+    res: &crate::replay::Replayed,
     last: &Estimate,
-    config: &FilterConfig,
-    kind: FilterKind,
+    est: &dyn Estimator,
     warnings: &[String],
     feed: &crate::gnss_feed::GnssFeed,
 ) -> serde_json::Value {
-    let node = &res.node;
-    let s = &last.state;
-    let mut inputs = serde_json::Map::new();
-    for sensor in &config.sensors {
-        let c = node
-            .inputs()
-            .get(&sensor.topic)
-            .cloned()
-            .unwrap_or_default();
-        let mut o =
-            serde_json::json!({"used": c.used, "rejected": c.rejected, "skipped": c.skipped});
-        if !c.skip_reasons.is_empty() {
-            o["skip_reasons"] = serde_json::json!(c.skip_reasons);
-        }
-        inputs.insert(sensor.topic.clone(), o);
-    }
-    let (predictions, corrections) = node.step_counts();
+    let p = last.position();
+    let rpy = last.rpy();
+    let v = last.v_in_base();
     let mut summary = serde_json::json!({
         "final": {
             "t": reckon_core::time::ns_to_s(last.stamp_ns),
-            "x": s[0], "y": s[1], "z": s[2],
-            "roll": s[3], "pitch": s[4], "yaw": s[5],
-            "vx": s[6], "vy": s[7], "vz": s[8],
+            "x": p.x, "y": p.y, "z": p.z,
+            "roll": rpy.x, "pitch": rpy.y, "yaw": rpy.z,
+            "vx": v.x, "vy": v.y, "vz": v.z,
         },
-        "inputs": inputs,
-        "filter": kind.name(),
+        "filter": est.name(),
         "estimates": res.estimates,
         "records": res.records,
-        "predictions": predictions,
-        "corrections": corrections,
-        "late_measurements": node.late_measurements(),
-        "covariance_repairs": node.filter().repairs(),
-        "warnings": warnings.iter().chain(node.warnings()).collect::<Vec<_>>(),
     });
+    let own = est.summary();
+    let obj = summary.as_object_mut().expect("an object");
+    for (k, v) in own {
+        obj.insert(k, v);
+    }
+    // the command's warnings come before the estimator's
+    match obj.get_mut("warnings").and_then(|w| w.as_array_mut()) {
+        Some(list) => {
+            let mut all: Vec<serde_json::Value> =
+                warnings.iter().map(|w| serde_json::json!(w)).collect();
+            all.append(list);
+            *list = all;
+        }
+        None if !warnings.is_empty() => {
+            obj.insert("warnings".into(), serde_json::json!(warnings));
+        }
+        None => {}
+    }
     let gnss = feed.json();
-    if gnss.as_object().is_some_and(|o| !o.is_empty()) {
-        summary["gnss"] = gnss;
-    }
-    if config.reset_on_time_jump {
-        summary["resets"] = serde_json::json!(node.resets());
-    }
-    if config.smooth_lagged_data {
-        // how often a lagged measurement sent the filter back to a saved state
-        summary["reverts"] = serde_json::json!(node.reverts());
+    if let Some(g) = gnss.as_object().filter(|o| !o.is_empty()) {
+        match obj.get_mut("gnss").and_then(|v| v.as_object_mut()) {
+            // the estimator's own GNSS summary gets the feed's outages beside it
+            Some(own) => own.extend(g.clone()),
+            None => {
+                obj.insert("gnss".into(), gnss);
+            }
+        }
     }
     summary
 }
 
-/// The text summary of a run on stderr: the final pose and each input's counts.
-fn print_result(kind: FilterKind, input: &Path, res: &FuseResult, last: &Estimate) {
-    let s = &last.state;
+/// The text summary of a run on stderr: the final pose and the estimator's lines.
+fn print_result(est: &dyn Estimator, input: &Path, res: &crate::replay::Replayed, last: &Estimate) {
+    let p = last.position();
     eprintln!(
         "{} over {}: {} estimates; final t = {:.3} s: x = {:.4}, y = {:.4}, z = {:.4} m, yaw = {:.4} rad",
-        kind.name(),
+        est.name(),
         input.display(),
         res.estimates,
         reckon_core::time::ns_to_s(last.stamp_ns),
-        s[0],
-        s[1],
-        s[2],
-        s[5]
+        p.x,
+        p.y,
+        p.z,
+        last.yaw()
     );
-    for (t, c) in res.node.inputs() {
-        eprintln!(
-            "  {t}: used {}, rejected {}, skipped {}",
-            c.used, c.rejected, c.skipped
-        );
+    for line in est.report() {
+        eprintln!("{line}");
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use reckon_filter::Node;
 
     /// Issue 16: `replay` passes the topics its node cannot use over undecoded; what it
     /// publishes must be what the node publishes when it reads every record. The recording's
@@ -742,7 +560,7 @@ mod tests {
         }
         all.extend(node.finish());
         // the replay, which reads only /imu, /odometry/wheel and /tf_static
-        let node = Node::new(config, FilterKind::Ekf, &[]).unwrap();
+        let mut node = Node::new(config, FilterKind::Ekf, &[]).unwrap();
         let mut feed = crate::gnss_feed::GnssFeed {
             outages: crate::gnss_feed::Outages::parse(&[]).unwrap(),
             gnss_topic: None,
@@ -756,7 +574,7 @@ mod tests {
         };
         let res = replay(
             &input,
-            node,
+            &mut node,
             &mut feed,
             None,
             |e| {

@@ -6,7 +6,6 @@ pub mod bench;
 pub mod demo;
 pub mod eval;
 pub mod fuse;
-pub mod fuse_eskf;
 pub mod info;
 #[cfg(feature = "ros2")]
 pub mod live;

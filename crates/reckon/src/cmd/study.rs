@@ -89,7 +89,7 @@ pub struct RecordingArgs {
 /// The filters asked for, or every filter when none was named.
 pub fn filters_or_all(names: &[FilterName]) -> Vec<FilterName> {
     if names.is_empty() {
-        FilterName::ALL.to_vec()
+        FilterName::FUSION.to_vec()
     } else {
         names.to_vec()
     }

@@ -275,6 +275,9 @@ impl Model {
         let kind = match filter {
             FilterName::Ekf => FilterKind::Ekf,
             FilterName::Ukf => FilterKind::Ukf,
+            FilterName::Plain => {
+                bail!("--filter plain: plain integration has no noise parameters to tune")
+            }
             FilterName::Eskf => {
                 if path.extension().is_some_and(|e| {
                     e.eq_ignore_ascii_case("yaml") || e.eq_ignore_ascii_case("yml")

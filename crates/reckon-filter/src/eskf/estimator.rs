@@ -1,0 +1,193 @@
+//! The ESKF node as an [`Estimator`]: it estimates after each input, and publishes each
+//! estimate as it is made — or, live ([`Estimator::publish_on_timer`]), its latest estimate
+//! once per period of a timer, skipping periods missed while idle and never the same estimate
+//! twice.
+
+use super::node::EskfNode;
+use crate::Estimate;
+use crate::config::FilterConfig;
+use crate::eskf::WheelSource;
+use crate::eskf::node::Published;
+use crate::estimator::{Covariance, Estimator, Publish, TopicFilter};
+use crate::node::InputCounts;
+use reckon_core::msg::Record;
+use serde_json::{Map, Value, json};
+use std::collections::BTreeMap;
+
+/// A timer publishing the latest estimate.
+#[derive(Debug, Clone)]
+struct Timer {
+    period_ns: i64,
+    next_tick_ns: Option<i64>,
+    published_ns: Option<i64>,
+}
+
+/// [`EskfNode`] behind the [`Estimator`] interface.
+pub struct EskfEstimator {
+    pub node: EskfNode,
+    latest: Option<Estimate>,
+    timer: Option<Timer>,
+}
+
+impl EskfEstimator {
+    pub fn new(node: EskfNode) -> Self {
+        EskfEstimator {
+            node,
+            latest: None,
+            timer: None,
+        }
+    }
+}
+
+impl Estimator for EskfEstimator {
+    fn name(&self) -> &'static str {
+        "eskf"
+    }
+
+    fn wants(&self) -> TopicFilter {
+        Box::new(self.node.topic_filter())
+    }
+
+    fn input_topics(&self) -> Vec<String> {
+        let cfg = self.node.config();
+        let sensors = &cfg.sensors;
+        let mut topics = Vec::new();
+        match sensors.wheel {
+            WheelSource::Odometry => topics.push(cfg.topics.wheel_odom.clone()),
+            WheelSource::JointStates => topics.push(cfg.topics.joint_states.clone()),
+            WheelSource::Off => {}
+        }
+        if sensors.gyro || sensors.accel || sensors.orientation {
+            topics.push(cfg.topics.imu.clone());
+        }
+        if sensors.gnss {
+            topics.push(cfg.topics.gnss.clone());
+        }
+        topics
+    }
+
+    fn gnss_topic(&self) -> Option<String> {
+        Some(self.node.config().topics.gnss.clone())
+    }
+
+    fn process(&mut self, rec: &Record, out: Publish<'_>) {
+        if let Some(e) = self.node.process(rec) {
+            let e = e.to_rl_estimate();
+            if self.timer.is_none() {
+                out(e.clone());
+            }
+            self.latest = Some(e);
+        }
+    }
+
+    fn advance(&mut self, now_ns: i64, out: Publish<'_>) {
+        let Some(timer) = self.timer.as_mut() else {
+            return;
+        };
+        let due = match timer.next_tick_ns {
+            None => {
+                timer.next_tick_ns = Some(now_ns + timer.period_ns);
+                false
+            }
+            Some(t) if now_ns >= t => {
+                // one publication per tick, skipping ticks missed while idle
+                let behind = (now_ns - t) / timer.period_ns + 1;
+                timer.next_tick_ns = Some(t + behind * timer.period_ns);
+                true
+            }
+            Some(_) => false,
+        };
+        match &self.latest {
+            Some(e) if due && timer.published_ns != Some(e.stamp_ns) => {
+                timer.published_ns = Some(e.stamp_ns);
+                out(e.clone());
+            }
+            _ => {}
+        }
+    }
+
+    fn finish(&mut self, _out: Publish<'_>) {}
+
+    fn latest(&self) -> Option<Estimate> {
+        self.latest.clone()
+    }
+
+    fn publish_hz(&self) -> Option<f64> {
+        None
+    }
+
+    fn output_frames(&self) -> (String, String) {
+        let rl = FilterConfig::default();
+        (rl.world_frame, rl.base_link_frame_output)
+    }
+
+    fn inputs(&self) -> BTreeMap<String, InputCounts> {
+        self.node
+            .summary()
+            .inputs
+            .into_iter()
+            .map(|(t, c)| {
+                let counts = InputCounts {
+                    used: c.used,
+                    rejected: c.rejected,
+                    skipped: c.skipped,
+                    skip_reasons: BTreeMap::new(),
+                };
+                (t, counts)
+            })
+            .collect()
+    }
+
+    fn warnings(&self) -> Vec<String> {
+        Vec::new()
+    }
+
+    fn summary(&self) -> Map<String, Value> {
+        let s = self.node.summary();
+        let mut m = Map::new();
+        m.insert("inputs".into(), json!(s.inputs));
+        m.insert("calibration".into(), json!(s.calibration));
+        m.insert("calibration_sigma".into(), json!(s.calibration_sigma));
+        m.insert("slip".into(), json!(s.slip));
+        m.insert("nis".into(), json!(s.nis));
+        m.insert("disabled".into(), json!(s.disabled));
+        m.insert("rest".into(), json!(s.rest));
+        m.insert("gnss".into(), json!(s.gnss));
+        m
+    }
+
+    fn report(&self) -> Vec<String> {
+        let s = self.node.summary();
+        let mut lines = vec![
+            format!(
+                "  calibration: {}",
+                serde_json::to_string(&s.calibration).unwrap_or_default()
+            ),
+            format!("  slip: {} events", s.slip.events),
+        ];
+        for d in &s.disabled {
+            lines.push(format!("  off: {}: {}", d.feature, d.reason));
+        }
+        lines
+    }
+
+    fn publish_covariance(&mut self, needed: Covariance) {
+        self.node.set_published(match needed {
+            Covariance::Full => Published::Full,
+            Covariance::Pose => Published::Pose,
+            Covariance::None => Published::None,
+        });
+    }
+
+    fn reads_in_stamp_order(&self) -> bool {
+        true
+    }
+
+    fn publish_on_timer(&mut self, frequency_hz: f64) {
+        self.timer = Some(Timer {
+            period_ns: (1e9 / frequency_hz).round().max(1.0) as i64,
+            next_tick_ns: None,
+            published_ns: None,
+        });
+    }
+}

@@ -1,0 +1,112 @@
+//! The rl node as an [`Estimator`]: its own timer publishes (`frequency`), and its
+//! `fuse --json` keys are the step counts, late measurements, repairs, resets and reverts.
+
+use super::Node;
+use crate::Estimate;
+use crate::estimator::{Estimator, Publish, TopicFilter};
+use crate::node::InputCounts;
+use reckon_core::msg::Record;
+use serde_json::{Map, Value, json};
+use std::collections::BTreeMap;
+
+impl Estimator for Node {
+    fn name(&self) -> &'static str {
+        self.name
+    }
+
+    fn wants(&self) -> TopicFilter {
+        Box::new(self.topic_filter())
+    }
+
+    fn input_topics(&self) -> Vec<String> {
+        let mut topics: Vec<String> = self
+            .config
+            .sensors
+            .iter()
+            .map(|s| s.topic.clone())
+            .collect();
+        topics.dedup();
+        topics
+    }
+
+    fn gnss_topic(&self) -> Option<String> {
+        None
+    }
+
+    fn process(&mut self, rec: &Record, out: Publish<'_>) {
+        self.process_with(rec, out);
+    }
+
+    fn advance(&mut self, now_ns: i64, out: Publish<'_>) {
+        self.advance_with(now_ns, out);
+    }
+
+    fn finish(&mut self, out: Publish<'_>) {
+        for e in Node::finish(self) {
+            out(e);
+        }
+    }
+
+    fn latest(&self) -> Option<Estimate> {
+        Node::latest(self).cloned()
+    }
+
+    fn publish_hz(&self) -> Option<f64> {
+        Some(self.config.frequency)
+    }
+
+    fn output_frames(&self) -> (String, String) {
+        (
+            self.config.world_frame.clone(),
+            self.config.base_link_frame_output.clone(),
+        )
+    }
+
+    fn inputs(&self) -> BTreeMap<String, InputCounts> {
+        Node::inputs(self).clone()
+    }
+
+    fn warnings(&self) -> Vec<String> {
+        Node::warnings(self).to_vec()
+    }
+
+    fn summary(&self) -> Map<String, Value> {
+        let mut inputs = Map::new();
+        for sensor in &self.config.sensors {
+            let c = self.counts.get(&sensor.topic).cloned().unwrap_or_default();
+            let mut o = json!({"used": c.used, "rejected": c.rejected, "skipped": c.skipped});
+            if !c.skip_reasons.is_empty() {
+                o["skip_reasons"] = json!(c.skip_reasons);
+            }
+            inputs.insert(sensor.topic.clone(), o);
+        }
+        let (predictions, corrections) = self.step_counts();
+        let mut m = Map::new();
+        m.insert("inputs".into(), Value::Object(inputs));
+        m.insert("predictions".into(), json!(predictions));
+        m.insert("corrections".into(), json!(corrections));
+        m.insert("late_measurements".into(), json!(self.late_measurements()));
+        m.insert("covariance_repairs".into(), json!(self.filter().repairs()));
+        m.insert("warnings".into(), json!(self.warnings));
+        if self.config.reset_on_time_jump {
+            m.insert("resets".into(), json!(self.resets()));
+        }
+        if self.config.smooth_lagged_data {
+            // how often a lagged measurement sent the filter back to a saved state
+            m.insert("reverts".into(), json!(self.reverts()));
+        }
+        m
+    }
+
+    fn report(&self) -> Vec<String> {
+        self.counts
+            .iter()
+            .map(|(t, c)| {
+                format!(
+                    "  {t}: used {}, rejected {}, skipped {}",
+                    c.used, c.rejected, c.skipped
+                )
+            })
+            .collect()
+    }
+}
