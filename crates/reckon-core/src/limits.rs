@@ -54,7 +54,7 @@ pub fn finite(what: &str, v: f64) -> Result<f64, LimitError> {
 
 /// A finite number in `lo..=hi`.
 pub fn in_range(what: &str, v: f64, lo: f64, hi: f64) -> Result<f64, LimitError> {
-    if v.is_finite() && v >= lo && v <= hi {
+    if (lo..=hi).contains(&v) {
         Ok(v)
     } else {
         Err(LimitError::new(
@@ -80,7 +80,7 @@ pub fn rate_hz(what: &str, v: f64) -> Result<f64, LimitError> {
 
 /// A time span in seconds: finite, ≥ 0, at most [`MAX_SPAN_S`].
 pub fn span_s(what: &str, v: f64) -> Result<f64, LimitError> {
-    if v.is_finite() && v >= 0.0 && v <= MAX_SPAN_S {
+    if (0.0..=MAX_SPAN_S).contains(&v) {
         Ok(v)
     } else {
         Err(LimitError::new(

@@ -21,6 +21,25 @@ use crate::{FilterKind, InputCounts, Node};
 use reckon_core::msg::{Record, TransformStamped};
 use std::collections::BTreeMap;
 
+/// A live input: the topic, its ROS 2 message type, the subscription's queue depth.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Subscription {
+    pub topic: String,
+    pub ros2_type: &'static str,
+    pub queue: usize,
+}
+
+/// An estimator's own status for the live node (published once a second on `NAME/status`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Status {
+    /// The status topic's prefix and the diagnostic's name (`eskf`).
+    pub name: &'static str,
+    /// Whether something needs attention (the message says what).
+    pub warn: bool,
+    pub message: String,
+    pub values: Vec<(String, String)>,
+}
+
 /// Where published estimates go.
 pub type Publish<'a> = &'a mut dyn FnMut(Estimate);
 
@@ -35,6 +54,12 @@ pub trait Estimator: Send {
     fn wants(&self) -> TopicFilter;
     /// The input topics its configuration names (a recording lacking all of them is refused).
     fn input_topics(&self) -> Vec<String>;
+    /// What it subscribes to on a live graph.
+    fn subscriptions(&self) -> Vec<Subscription>;
+    /// Its own live status, when it has one.
+    fn status(&self) -> Option<Status> {
+        None
+    }
     /// The topic GNSS arrives on, when it fuses GNSS (outage windows withhold it).
     fn gnss_topic(&self) -> Option<String>;
     /// Reads one record.
@@ -152,14 +177,8 @@ impl FilterSpec {
             }),
             "plain" => {
                 let set: crate::SensorSet = sensors.parse().map_err(|e| err(&e))?;
-                if set.gnss || !set.has_wheel() || !set.has_gyro() {
-                    return Err(SpecError(format!(
-                        "plain integration runs on wheel+gyro (a speed and a yaw rate) without \
-                         GNSS, not on {set}"
-                    )));
-                }
                 Ok(FilterSpec::Plain {
-                    config: Box::new(PlainConfig::default()),
+                    config: Box::new(PlainConfig::for_set(set).map_err(|e| err(&e))?),
                     transforms: Vec::new(),
                 })
             }
@@ -206,7 +225,8 @@ impl FilterSpec {
             FilterSpec::Eskf { config, .. } => {
                 config.sensors.gnss.then(|| config.topics.gnss.clone())
             }
-            FilterSpec::Rl { .. } | FilterSpec::Plain { .. } => None,
+            FilterSpec::Plain { config, .. } => config.gnss_topic.clone(),
+            FilterSpec::Rl { .. } => None,
         }
     }
 
@@ -222,8 +242,12 @@ impl FilterSpec {
 
     /// Sets the topic a filter that reads GNSS fixes itself reads them on.
     pub fn set_gnss_topic(&mut self, topic: &str) {
-        if let FilterSpec::Eskf { config, .. } = self {
-            config.topics.gnss = topic.to_string();
+        match self {
+            FilterSpec::Eskf { config, .. } => config.topics.gnss = topic.to_string(),
+            FilterSpec::Plain { config, .. } if config.gnss_topic.is_some() => {
+                config.gnss_topic = Some(topic.to_string())
+            }
+            _ => {}
         }
     }
 

@@ -177,7 +177,7 @@ pub struct Node {
 }
 
 /// The topic rl's node takes pose resets on (relative to its namespace).
-const SET_POSE_TOPIC: &str = "set_pose";
+pub(crate) const SET_POSE_TOPIC: &str = "set_pose";
 
 impl Node {
     /// A node running the given rl filter kind.

@@ -19,6 +19,14 @@
 //! not averaged. Until then the vehicle is at rest and nothing is integrated. A recording that
 //! does not start at rest keeps `b = 0` (or the configured bias).
 //!
+//! With GNSS (`gnss_topic`: NavSatFix fixes, in a local ENU frame about the first good fix,
+//! or the positions of nav_msgs/Odometry in a world frame) the positions first align the dead-reckoned frame onto ENU (the planar rigid fit of the pairs once they
+//! span `align_min_distance_m`, as the ESKF aligns), then each fix whose innovation passes a
+//! χ² gate on the fix's own covariance plus the position's, `dᵀ (P_xy + R_xy)⁻¹ d ≤
+//! gate_chi2`, resets the position to the fix (`P_xy = R_xy`). A run of `reacquire_after`
+//! rejections in a row is taken as a true jump: that fix is accepted. The heading is never
+//! corrected: this is integration with position resets, not a filter.
+//!
 //! The covariance is the first-order propagation of `[x, y, ψ, b]` with `F = ∂f/∂state` and
 //! white noise: speed `σ_v = speed_noise_fraction·|v| + speed_noise_floor` (m/s), gyro
 //! `gyro_noise_density` ((rad/s)/√Hz) and a bias random walk; `P_b` starts at the rest's
@@ -26,11 +34,13 @@
 //! entries; every other entry 0).
 
 use crate::Estimate;
-use crate::estimator::{Estimator, Publish, TopicFilter};
+use crate::eskf::gnss::{Alignment, HeadingAligner};
+use crate::estimator::{Estimator, Publish, Subscription, TopicFilter};
 use crate::frames::FrameGraph;
 use crate::node::InputCounts;
 use crate::state::{StateCovariance, StateVector, VX, VYAW, X, Y, YAW};
 use nalgebra::{Matrix4, UnitQuaternion, Vector3};
+use reckon_core::geodesy::{Datum, FixOptions, FixStream};
 use reckon_core::msg::{Message, Record, TransformStamped, topics};
 use reckon_core::time::ns_to_s;
 use serde_json::{Map, Value, json};
@@ -63,6 +73,16 @@ pub struct PlainConfig {
     pub speed_noise_fraction: f64,
     /// Speed noise floor, m/s.
     pub speed_noise_floor: f64,
+    /// NavSatFix topic whose fixes reset the position (None: dead reckoning only).
+    pub gnss_topic: Option<String>,
+    /// Distance the fixes must span before the frame alignment is solved, m.
+    pub align_min_distance_m: f64,
+    /// Largest RMS residual of an accepted alignment, m.
+    pub align_max_rms_m: f64,
+    /// χ² gate of a fix's innovation (2 degrees of freedom; 13.8 = 99.9 %).
+    pub gate_chi2: f64,
+    /// Rejections in a row after which a fix is accepted anyway (a true jump).
+    pub reacquire_after: u32,
 }
 
 impl Default for PlainConfig {
@@ -80,7 +100,29 @@ impl Default for PlainConfig {
             bias_random_walk: 1e-5,
             speed_noise_fraction: 0.01,
             speed_noise_floor: 0.01,
+            gnss_topic: None,
+            align_min_distance_m: 20.0,
+            align_max_rms_m: 3.0,
+            gate_chi2: 13.8,
+            reacquire_after: 5,
         }
+    }
+}
+
+impl PlainConfig {
+    /// The configuration for a sensor set: it needs the wheels (a speed) and a gyro; `+gnss`
+    /// resets the position to the GNSS positions on `/odometry/gps` (reckon's simulated
+    /// recordings; NavSatFix or Odometry on any topic with `--gnss-topic`).
+    pub fn for_set(set: crate::SensorSet) -> Result<PlainConfig, PlainError> {
+        if !set.has_wheel() || !set.has_gyro() {
+            return Err(PlainError(format!(
+                "it runs on wheel+gyro (a speed and a yaw rate), not on {set}"
+            )));
+        }
+        Ok(PlainConfig {
+            gnss_topic: set.gnss.then(|| topics::GPS.to_string()),
+            ..PlainConfig::default()
+        })
     }
 }
 
@@ -143,6 +185,32 @@ pub struct PlainIntegrator {
     p: Matrix4<f64>,
     latest: Option<Estimate>,
     counts: BTreeMap<String, InputCounts>,
+    fixes: Option<FixStream>,
+    aligner: HeadingAligner,
+    alignment: Option<Alignment>,
+    /// Fix innovations rejected in a row, and in all.
+    rejected_run: u32,
+    gnss: GnssCounts,
+}
+
+/// A GNSS position with its covariance.
+struct EnuPoint {
+    stamp_ns: i64,
+    position: Vector3<f64>,
+    covariance: nalgebra::Matrix3<f64>,
+}
+
+/// What became of the fixes.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct GnssCounts {
+    /// Fixes that reset the position.
+    pub accepted: u64,
+    /// Fixes refused by the χ² gate.
+    pub rejected: u64,
+    /// Fixes taken after a run of rejections (a true jump).
+    pub reacquired: u64,
+    /// Fixes used to solve the frame alignment (before it was accepted).
+    pub aligning: u64,
 }
 
 impl PlainIntegrator {
@@ -156,6 +224,9 @@ impl PlainIntegrator {
             ("bias_random_walk", cfg.bias_random_walk),
             ("speed_noise_fraction", cfg.speed_noise_fraction),
             ("speed_noise_floor", cfg.speed_noise_floor),
+            ("align_min_distance_m", cfg.align_min_distance_m),
+            ("align_max_rms_m", cfg.align_max_rms_m),
+            ("gate_chi2", cfg.gate_chi2),
         ];
         for (key, v) in checks {
             if !(v.is_finite() && v >= 0.0) {
@@ -176,7 +247,19 @@ impl PlainIntegrator {
         }
         let mut p = Matrix4::zeros();
         p[(3, 3)] = cfg.bias_sigma * cfg.bias_sigma;
+        let fixes = match &cfg.gnss_topic {
+            Some(_) => Some(
+                FixStream::new(Datum::FirstGoodFix, FixOptions::default())
+                    .map_err(|e| PlainError(e.to_string()))?,
+            ),
+            None => None,
+        };
         Ok(PlainIntegrator {
+            aligner: HeadingAligner::new(cfg.align_min_distance_m, cfg.align_max_rms_m),
+            fixes,
+            alignment: None,
+            rejected_run: 0,
+            gnss: GnssCounts::default(),
             bias: cfg.bias_rad_s,
             cfg,
             frames,
@@ -376,6 +459,82 @@ impl PlainIntegrator {
         }
     }
 
+    fn on_fix(&mut self, topic: &str, fix: &reckon_core::msg::NavSatFix) {
+        let Some(stream) = self.fixes.as_mut() else {
+            return;
+        };
+        let Some(enu) = stream.push(fix) else {
+            self.skip(topic, "fix without a position (status or values)");
+            return;
+        };
+        self.on_position(topic, enu.stamp_ns, &enu.position, &enu.covariance);
+    }
+
+    /// A GNSS position (ENU, or any world frame the alignment maps onto the dead-reckoned one).
+    fn on_position(
+        &mut self,
+        topic: &str,
+        stamp_ns: i64,
+        position: &Vector3<f64>,
+        covariance: &nalgebra::Matrix3<f64>,
+    ) {
+        let finite = position
+            .iter()
+            .chain(covariance.iter())
+            .all(|v| v.is_finite());
+        if !finite || !(covariance[(0, 0)] > 0.0 && covariance[(1, 1)] > 0.0) {
+            self.skip(topic, "non-finite position or covariance not positive");
+            return;
+        }
+        let enu = EnuPoint {
+            stamp_ns,
+            position: *position,
+            covariance: *covariance,
+        };
+        if !self.moved {
+            // at rest the alignment has nothing to fit; the position stays at the origin
+            self.count(topic).used += 1;
+            return;
+        }
+        let t = ns_to_s(enu.stamp_ns);
+        let xy = nalgebra::Vector2::new(self.pose.x, self.pose.y);
+        let Some(a) = self.alignment else {
+            self.gnss.aligning += 1;
+            self.count(topic).used += 1;
+            self.alignment = self.aligner.add(t, xy, enu.position.xy());
+            return;
+        };
+        let z = a.odom_from_enu(&enu.position);
+        let r = a.rotate_cov(&enu.covariance);
+        let r2 = r.fixed_view::<2, 2>(0, 0).into_owned();
+        let d = nalgebra::Vector2::new(z.x - self.pose.x, z.y - self.pose.y);
+        let s = self.p.fixed_view::<2, 2>(0, 0).into_owned() + r2;
+        let chi2 = s.try_inverse().map(|si| (d.transpose() * si * d)[(0, 0)]);
+        let pass = chi2.is_some_and(|c| c <= self.cfg.gate_chi2);
+        if !pass && self.rejected_run + 1 < self.cfg.reacquire_after.max(1) {
+            self.rejected_run += 1;
+            self.gnss.rejected += 1;
+            self.count(topic).rejected += 1;
+            return;
+        }
+        if !pass {
+            self.gnss.reacquired += 1;
+        }
+        self.rejected_run = 0;
+        self.gnss.accepted += 1;
+        self.count(topic).used += 1;
+        self.pose.x = z.x;
+        self.pose.y = z.y;
+        // the position is now the fix's: its covariance, uncorrelated with heading and bias
+        for i in 0..2 {
+            for j in 0..4 {
+                self.p[(i, j)] = 0.0;
+                self.p[(j, i)] = 0.0;
+            }
+        }
+        self.p.fixed_view_mut::<2, 2>(0, 0).copy_from(&r2);
+    }
+
     fn integrate(&mut self, t: f64, dt: f64, v: f64, w: f64, out: Publish<'_>) {
         let heading = self.pose.z + 0.5 * w * dt;
         let (s, c) = heading.sin_cos();
@@ -431,20 +590,38 @@ impl Estimator for PlainIntegrator {
     }
 
     fn wants(&self) -> TopicFilter {
-        let topics = [
+        let mut topics = vec![
             self.cfg.speed_topic.clone(),
             self.cfg.imu_topic.clone(),
             self.cfg.tf_static_topic.clone(),
         ];
+        topics.extend(self.cfg.gnss_topic.clone());
         Box::new(move |t: &str| topics.iter().any(|x| x == t))
     }
 
     fn input_topics(&self) -> Vec<String> {
-        vec![self.cfg.speed_topic.clone(), self.cfg.imu_topic.clone()]
+        let mut t = vec![self.cfg.speed_topic.clone(), self.cfg.imu_topic.clone()];
+        t.extend(self.cfg.gnss_topic.clone());
+        t
+    }
+
+    fn subscriptions(&self) -> Vec<Subscription> {
+        vec![
+            Subscription {
+                topic: self.cfg.speed_topic.clone(),
+                ros2_type: "nav_msgs/msg/Odometry",
+                queue: 50,
+            },
+            Subscription {
+                topic: self.cfg.imu_topic.clone(),
+                ros2_type: "sensor_msgs/msg/Imu",
+                queue: 100,
+            },
+        ]
     }
 
     fn gnss_topic(&self) -> Option<String> {
-        None
+        self.cfg.gnss_topic.clone()
     }
 
     fn process(&mut self, rec: &Record, out: Publish<'_>) {
@@ -461,6 +638,15 @@ impl Estimator for PlainIntegrator {
             Message::Imu(m) if rec.topic == self.cfg.imu_topic => {
                 let frame = m.header.frame_id.clone();
                 self.on_gyro(&rec.topic, t, &m.angular_velocity, &frame, out);
+            }
+            Message::NavSatFix(f) if self.cfg.gnss_topic.as_deref() == Some(&rec.topic) => {
+                let topic = rec.topic.clone();
+                self.on_fix(&topic, f);
+            }
+            Message::Odometry(o) if self.cfg.gnss_topic.as_deref() == Some(&rec.topic) => {
+                let topic = rec.topic.clone();
+                let cov = o.pose.covariance.fixed_view::<3, 3>(0, 0).into_owned();
+                self.on_position(&topic, o.header.stamp_ns, &o.pose.pose.position, &cov);
             }
             Message::Odometry(o) if rec.topic == self.cfg.speed_topic => {
                 self.on_speed(&rec.topic, t, o.twist.twist.linear.x, out)
@@ -529,6 +715,12 @@ impl Estimator for PlainIntegrator {
         m.insert("inputs".into(), Value::Object(inputs));
         m.insert("gyro_bias".into(), json!(self.bias));
         m.insert("rest".into(), json!(self.rest_bias));
+        if self.cfg.gnss_topic.is_some() {
+            m.insert(
+                "gnss".into(),
+                json!({"alignment": self.alignment, "fixes": self.gnss}),
+            );
+        }
         m
     }
 

@@ -179,7 +179,7 @@ pub fn resolve_filter(
         }
         FilterName::Plain => {
             let spec = FilterSpec::Plain {
-                config: Box::new(plain_config(setup)?),
+                config: Box::new(plain_config(setup, gnss_topic)?),
                 transforms: tfs.to_vec(),
             };
             Ok((spec, Vec::new()))
@@ -210,8 +210,12 @@ pub fn eskf_config(setup: &crate::cmd::fuse::FilterSetup) -> Result<EskfConfig> 
     }
 }
 
-/// Plain integration's inputs: the wheel speed and the gyro of `--sensors`.
-fn plain_config(setup: &crate::cmd::fuse::FilterSetup) -> Result<PlainConfig> {
+/// Plain integration's inputs: the wheel speed and the gyro of `--sensors` (with `+gnss`,
+/// the GNSS positions on `--gnss-topic`, default `/odometry/gps`).
+fn plain_config(
+    setup: &crate::cmd::fuse::FilterSetup,
+    gnss_topic: Option<&str>,
+) -> Result<PlainConfig> {
     if let Some(path) = &setup.config {
         bail!(
             "--config {}: plain integration takes no configuration file (it reads the speed on \
@@ -224,24 +228,17 @@ fn plain_config(setup: &crate::cmd::fuse::FilterSetup) -> Result<PlainConfig> {
     let Some(set) = setup.sensors else {
         bail!("give --sensors SET (plain integration needs wheel+gyro)");
     };
-    if set.gnss {
-        bail!(
-            "--filter plain --sensors {set}: plain integration is dead reckoning only; drop +gnss \
-             (compare with a GNSS-fusing filter instead)"
-        );
-    }
-    if !set.has_wheel() || !set.has_gyro() {
-        bail!(
-            "--filter plain --sensors {set}: plain integration needs wheel+gyro (a speed and a yaw rate)"
-        );
-    }
     if setup.wheels != WheelSource::Odometry {
         bail!(
             "--wheels {}: plain integration reads the wheel-odometry speed",
             setup.wheels
         );
     }
-    Ok(PlainConfig::default())
+    let mut cfg = PlainConfig::for_set(set).map_err(|e| anyhow!("--sensors {set}: {e}"))?;
+    if let (Some(t), Some(g)) = (gnss_topic, cfg.gnss_topic.as_mut()) {
+        *g = t.to_string();
+    }
+    Ok(cfg)
 }
 
 #[cfg(test)]

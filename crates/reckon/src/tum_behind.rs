@@ -93,6 +93,19 @@ impl TumBehind {
     }
 }
 
+impl Drop for TumBehind {
+    /// A writer dropped unfinished (a refused replay): the channel closes, and the thread is
+    /// joined so that its writer — which removes the unfinished temporary file when dropped —
+    /// is gone before the process can exit.
+    fn drop(&mut self) {
+        self.to_writer = None;
+        if let Some(h) = self.writer.take() {
+            // the thread's result is an abandoned file: nothing to report
+            let _ = h.join();
+        }
+    }
+}
+
 /// The writing thread: every batch in order until the replay closes the channel.
 fn write_batches(
     mut w: TumWriter,

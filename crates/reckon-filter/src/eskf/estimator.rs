@@ -8,7 +8,7 @@ use crate::Estimate;
 use crate::config::FilterConfig;
 use crate::eskf::WheelSource;
 use crate::eskf::node::Published;
-use crate::estimator::{Covariance, Estimator, Publish, TopicFilter};
+use crate::estimator::{Covariance, Estimator, Publish, Status, Subscription, TopicFilter};
 use crate::node::InputCounts;
 use reckon_core::msg::Record;
 use serde_json::{Map, Value, json};
@@ -64,6 +64,54 @@ impl Estimator for EskfEstimator {
             topics.push(cfg.topics.gnss.clone());
         }
         topics
+    }
+
+    fn subscriptions(&self) -> Vec<Subscription> {
+        let cfg = self.node.config();
+        let t = &cfg.topics;
+        let sub = |topic: &str, ros2_type, queue| Subscription {
+            topic: topic.to_string(),
+            ros2_type,
+            queue,
+        };
+        let mut subs = vec![sub(&t.imu, "sensor_msgs/msg/Imu", 100)];
+        match cfg.sensors.wheel {
+            WheelSource::Odometry => subs.push(sub(&t.wheel_odom, "nav_msgs/msg/Odometry", 50)),
+            WheelSource::JointStates => {
+                subs.push(sub(&t.joint_states, "sensor_msgs/msg/JointState", 50))
+            }
+            WheelSource::Off => {}
+        }
+        if cfg.sensors.gnss {
+            subs.push(sub(&t.gnss, "nav_msgs/msg/Odometry", 10));
+        }
+        subs
+    }
+
+    fn status(&self) -> Option<Status> {
+        let s = self.node.summary();
+        let mut values = Vec::new();
+        for (group, v) in [
+            ("calibration", serde_json::to_value(s.calibration).ok()?),
+            (
+                "calibration_sigma",
+                serde_json::to_value(s.calibration_sigma).ok()?,
+            ),
+            ("slip", serde_json::to_value(&s.slip).ok()?),
+        ] {
+            if let Value::Object(m) = v {
+                for (k, x) in m {
+                    values.push((format!("{group}.{k}"), x.to_string()));
+                }
+            }
+        }
+        let slip = self.node.slip_flagged();
+        Some(Status {
+            name: "eskf",
+            warn: slip,
+            message: if slip { "wheel slip" } else { "no slip" }.to_string(),
+            values,
+        })
     }
 
     fn gnss_topic(&self) -> Option<String> {
@@ -189,5 +237,39 @@ impl Estimator for EskfEstimator {
             next_tick_ns: None,
             published_ns: None,
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eskf::EskfConfig;
+
+    #[test]
+    fn on_a_timer_each_new_estimate_is_published_once_per_period() {
+        let mut est = EskfEstimator::new(EskfNode::new(EskfConfig::default()));
+        est.publish_on_timer(10.0);
+        let mut got = Vec::new();
+        est.advance(0, &mut |e| got.push(e));
+        assert!(got.is_empty(), "the first call starts the timer");
+        let mut e = Estimate {
+            stamp_ns: 50_000_000,
+            state: crate::StateVector::zeros(),
+            covariance: crate::StateCovariance::identity(),
+        };
+        est.latest = Some(e.clone());
+        est.advance(99_000_000, &mut |e| got.push(e));
+        assert!(got.is_empty(), "the tick at 100 ms is not yet due");
+        est.advance(100_000_000, &mut |e| got.push(e));
+        assert_eq!(got.len(), 1);
+        est.advance(250_000_000, &mut |e| got.push(e));
+        assert_eq!(got.len(), 1, "the same estimate again: nothing");
+        e.stamp_ns = 260_000_000;
+        est.latest = Some(e);
+        // ticks at 200 ms (passed at 250) and 300 ms
+        est.advance(299_000_000, &mut |e| got.push(e));
+        assert_eq!(got.len(), 1);
+        est.advance(300_000_000, &mut |e| got.push(e));
+        assert_eq!(got.len(), 2);
     }
 }

@@ -3,7 +3,7 @@
 
 use super::Node;
 use crate::Estimate;
-use crate::estimator::{Estimator, Publish, TopicFilter};
+use crate::estimator::{Estimator, Publish, Subscription, TopicFilter};
 use crate::node::InputCounts;
 use reckon_core::msg::Record;
 use serde_json::{Map, Value, json};
@@ -27,6 +27,43 @@ impl Estimator for Node {
             .collect();
         topics.dedup();
         topics
+    }
+
+    fn subscriptions(&self) -> Vec<Subscription> {
+        use crate::config::SensorKind;
+        let mut subs: Vec<Subscription> = Vec::new();
+        for s in &self.config.sensors {
+            let ros2_type = match s.kind {
+                SensorKind::Odom => "nav_msgs/msg/Odometry",
+                SensorKind::Twist => "geometry_msgs/msg/TwistWithCovarianceStamped",
+                SensorKind::Pose => "geometry_msgs/msg/PoseWithCovarianceStamped",
+                SensorKind::Imu => "sensor_msgs/msg/Imu",
+            };
+            if !subs.iter().any(|x| x.topic == s.topic) {
+                subs.push(Subscription {
+                    topic: s.topic.clone(),
+                    ros2_type,
+                    queue: s.queue_size,
+                });
+            }
+        }
+        subs.push(Subscription {
+            topic: super::SET_POSE_TOPIC.to_string(),
+            ros2_type: "geometry_msgs/msg/PoseWithCovarianceStamped",
+            queue: 1,
+        });
+        if self.config.use_control {
+            subs.push(Subscription {
+                topic: self.config.control_topic.clone(),
+                ros2_type: if self.config.stamped_control {
+                    "geometry_msgs/msg/TwistStamped"
+                } else {
+                    "geometry_msgs/msg/Twist"
+                },
+                queue: 1,
+            });
+        }
+        subs
     }
 
     fn gnss_topic(&self) -> Option<String> {

@@ -3,7 +3,6 @@
 //! the graph publishes to MCAP. The transport (DDS, QoS, raw CDR payloads) is `reckon_ros2`;
 //! every payload is encoded and decoded by `reckon_io::cdr`, the codec of reckon's MCAP files.
 
-pub mod core;
 pub mod metrics;
 pub mod node;
 pub mod play;

@@ -18,23 +18,18 @@
 //! is counted and skipped by the filter, as in `fuse`. Ctrl-C (or `--duration`) ends the loop;
 //! the summary (`--json`) has the counts, CPU share and input→output latency.
 
-use super::core::Core;
 use super::metrics::{Latency, process_cpu_s};
 use super::{Input, clock_reader, drain_clock, join, to_record};
-use crate::cmd::fuse::{self, estimate_to_odometry, load_config, parse_tf, topic_map};
-use crate::fusion::FilterName;
-use anyhow::{Context, anyhow, bail};
+use crate::cmd::fuse::{self, estimate_to_odometry, parse_tf, topic_map};
+use anyhow::{Context, anyhow};
 use nalgebra::{Isometry3, Translation3};
 use reckon_core::msg::{Message, Record, TransformStamped};
 use reckon_core::rotation::{normalize_quat, quat_from_rpy};
-use reckon_filter::config::SensorKind;
-use reckon_filter::eskf::{EskfNode, WheelSource};
-use reckon_filter::{Estimate, FilterConfig, FilterKind, Node};
+use reckon_filter::{Estimate, Estimator, FilterConfig};
 use reckon_io::cdr::{self, MsgKind};
 use reckon_ros2::msgs::{self, DiagnosticStatus, Level};
 use reckon_ros2::{Graph, Payload, Qos, Reader, Writer, graph::Waiter};
 use std::collections::BTreeMap;
-use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 /// Run a filter live on ROS 2 topics (robot_localization's ekf_node/ukf_node, or the ESKF).
@@ -61,26 +56,12 @@ pub struct Args {
 
 /// The filter and the names and frames it publishes under.
 struct Built {
-    core: Core,
+    core: Box<dyn Estimator>,
     frames: FilterConfig,
     inputs: Vec<(String, MsgKind, usize)>,
     sim_in_file: bool,
-    eskf: bool,
-}
-
-fn fuse_args(a: &Args) -> fuse::Args {
-    fuse::Args {
-        input: PathBuf::new(),
-        setup: a.setup.clone(),
-        truth_topic: String::new(),
-        // live GNSS goes through the configured topics (no navsat_transform node, no outages)
-        gnss_topic: None,
-        gnss_outage: Vec::new(),
-        navsat: None,
-        output: None,
-        json: false,
-        read_ahead: false,
-    }
+    /// The estimator has a status of its own to publish.
+    has_status: bool,
 }
 
 /// `use_sim_time: true` anywhere in the parameter file (of `node` when given).
@@ -109,91 +90,38 @@ fn yaml_use_sim_time(text: &str, node: Option<&str>) -> bool {
 }
 
 fn build(a: &Args) -> anyhow::Result<Built> {
-    if a.setup.filter == FilterName::Eskf {
-        if !a.setup.tf.is_empty() {
-            bail!("--tf is not used by the ESKF: it reads base_link → imu_link from /tf_static");
-        }
-        let cfg = crate::cmd::fuse_eskf::eskf_config(&fuse_args(a))?;
-        cfg.validate().map_err(|e| anyhow!("{e}"))?;
-        let t = &cfg.topics;
-        let mut inputs = vec![(t.imu.clone(), MsgKind::Imu, 100)];
-        match cfg.sensors.wheel {
-            WheelSource::Odometry => inputs.push((t.wheel_odom.clone(), MsgKind::Odometry, 50)),
-            WheelSource::JointStates => {
-                inputs.push((t.joint_states.clone(), MsgKind::JointState, 50))
-            }
-            WheelSource::Off => {}
-        }
-        if cfg.sensors.gnss {
-            inputs.push((t.gnss.clone(), MsgKind::Odometry, 10));
-        }
-        let frames = FilterConfig::default();
-        return Ok(Built {
-            core: Core::eskf(EskfNode::new(cfg), frames.frequency),
-            frames,
-            inputs,
-            sim_in_file: false,
-            eskf: true,
-        });
-    }
-    if a.setup.wheels != WheelSource::Odometry {
-        bail!(
-            "--wheels {}: only the ESKF reads raw joint states",
-            a.setup.wheels
-        );
-    }
-    let kind = if a.setup.filter == FilterName::Ukf {
-        FilterKind::Ukf
-    } else {
-        FilterKind::Ekf
-    };
-    let (config, sim_in_file) = match (&a.setup.config, &a.setup.sensors) {
-        (Some(path), _) => {
-            let (c, w) = load_config(path, a.setup.node.as_deref(), kind)?;
-            for w in &w {
-                eprintln!("reckon node: warning: {}: {w}", path.display());
-            }
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read config {}", path.display()))?;
-            (c, yaml_use_sim_time(&text, a.setup.node.as_deref()))
-        }
-        (None, Some(set)) => (reckon_filter::preset_for(*set), false),
-        (None, None) => bail!("give --config FILE or --sensors SET"),
-    };
     let tfs = a
         .setup
         .tf
         .iter()
         .map(|s| parse_tf(s))
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let mut inputs: Vec<(String, MsgKind, usize)> = Vec::new();
-    for s in &config.sensors {
-        let k = match s.kind {
-            SensorKind::Odom => MsgKind::Odometry,
-            SensorKind::Twist => MsgKind::TwistWithCovarianceStamped,
-            SensorKind::Pose => MsgKind::PoseWithCovarianceStamped,
-            SensorKind::Imu => MsgKind::Imu,
-        };
-        if !inputs.iter().any(|(t, _, _)| *t == s.topic) {
-            inputs.push((s.topic.clone(), k, s.queue_size));
+    // live GNSS goes through the configured topics (no navsat_transform node, no outages)
+    let (spec, _warnings) = crate::setup::resolve_filter(&a.setup, None, &tfs)?;
+    // the frames, rate and outputs rl's parameters set (rl's defaults for other filters)
+    let frames = spec.rl_config().cloned().unwrap_or_default();
+    let mut core = spec.build()?;
+    core.publish_on_timer(frames.frequency);
+    let mut inputs = Vec::new();
+    for s in core.subscriptions() {
+        let kind = MsgKind::from_type_name(s.ros2_type)
+            .ok_or_else(|| anyhow!("internal: no CDR decoder for {}", s.ros2_type))?;
+        inputs.push((s.topic, kind, s.queue));
+    }
+    let sim_in_file = match &a.setup.config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read config {}", path.display()))?;
+            yaml_use_sim_time(&text, a.setup.node.as_deref())
         }
-    }
-    inputs.push(("set_pose".into(), MsgKind::PoseWithCovarianceStamped, 1));
-    if config.use_control {
-        let k = if config.stamped_control {
-            MsgKind::TwistStamped
-        } else {
-            MsgKind::Twist
-        };
-        inputs.push((config.control_topic.clone(), k, 1));
-    }
-    let node = Node::new(config.clone(), kind, &tfs)?;
+        None => false,
+    };
     Ok(Built {
-        core: Core::Rl(Box::new(node)),
-        frames: config,
+        has_status: core.status().is_some(),
+        core,
+        frames,
         inputs,
         sim_in_file,
-        eskf: false,
     })
 }
 
@@ -314,14 +242,20 @@ fn send(w: &Writer, msg: &Message, failures: &mut u64) {
 }
 
 fn status(
-    core: &Core,
+    core: &dyn Estimator,
     malformed: &BTreeMap<String, u64>,
     estimates: u64,
     name: &str,
 ) -> DiagnosticStatus {
     let mut values = vec![("estimates".to_string(), estimates.to_string())];
-    for (t, [u, r, s]) in core.inputs() {
-        values.push((t.clone(), format!("used {u}, rejected {r}, skipped {s}")));
+    for (t, c) in core.inputs() {
+        values.push((
+            t.clone(),
+            format!(
+                "used {}, rejected {}, skipped {}",
+                c.used, c.rejected, c.skipped
+            ),
+        ));
     }
     for (t, n) in malformed {
         values.push((format!("{t} malformed"), n.to_string()));
@@ -340,41 +274,15 @@ fn status(
     }
 }
 
-fn eskf_status(core: &Core, name: &str) -> Option<DiagnosticStatus> {
-    let Core::Eskf(l) = core else {
-        return None;
-    };
-    let node = &l.node;
-    let s = node.summary();
-    let mut values = Vec::new();
-    for (group, v) in [
-        ("calibration", serde_json::to_value(s.calibration).ok()?),
-        (
-            "calibration_sigma",
-            serde_json::to_value(s.calibration_sigma).ok()?,
-        ),
-        ("slip", serde_json::to_value(&s.slip).ok()?),
-    ] {
-        if let serde_json::Value::Object(m) = v {
-            for (k, x) in m {
-                values.push((format!("{group}.{k}"), x.to_string()));
-            }
-        }
-    }
+/// The estimator's own status (the ESKF's calibration and slip), when it has one.
+fn own_status(core: &dyn Estimator, name: &str) -> Option<DiagnosticStatus> {
+    let st = core.status()?;
     Some(DiagnosticStatus {
-        level: if node.slip_flagged() {
-            Level::Warn
-        } else {
-            Level::Ok
-        },
-        name: format!("{name}: eskf"),
-        message: if node.slip_flagged() {
-            "wheel slip".into()
-        } else {
-            "no slip".into()
-        },
+        level: if st.warn { Level::Warn } else { Level::Ok },
+        name: format!("{name}: {}", st.name),
+        message: st.message,
         hardware_id: "none".into(),
-        values,
+        values: st.values,
     })
 }
 
@@ -384,7 +292,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         frames,
         inputs: wanted,
         sim_in_file,
-        eskf,
+        has_status,
     } = build(&a)?;
     let sim = a.use_sim_time || sim_in_file;
     let map = topic_map(&a.setup.remap)?;
@@ -394,7 +302,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut inputs = subscribe(&graph, &map, &wanted)?;
     let (mut clock, mut clock_in) = clock_reader(&graph, sim)?;
 
-    let mut out = Outputs::advertise(&graph, &frames, eskf)?;
+    let mut out = Outputs::advertise(&graph, &frames, has_status)?;
     let mut waiter = waiter_for(&mut inputs, clock_in.as_mut())?;
 
     let started = Instant::now();
@@ -424,11 +332,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             }
             continue;
         };
-        st.feed(&inputs, now, &mut core, &mut out, &frames);
-        st.publish(core.advance(now), &mut out, &frames);
-        st.diagnose(&core, &mut out, now, &a.name);
+        st.feed(&inputs, now, core.as_mut(), &mut out, &frames);
+        let mut published = Vec::new();
+        core.advance(now, &mut |e| published.push(e));
+        st.publish(published, &mut out, &frames);
+        st.diagnose(core.as_ref(), &mut out, now, &a.name);
     }
-    report(&a, &core, &st, &out, started, cpu0)
+    report(&a, core.as_ref(), &st, &out, started, cpu0)
 }
 
 /// A waiter woken by every input's reader (its index the token) and by `/clock`'s.
@@ -486,7 +396,7 @@ impl LoopState {
         &mut self,
         inputs: &[Input],
         now: i64,
-        core: &mut Core,
+        core: &mut dyn Estimator,
         out: &mut Outputs,
         frames: &FilterConfig,
     ) {
@@ -512,7 +422,8 @@ impl LoopState {
             {
                 self.latency.arrived(rec.stamp_ns(), at);
             }
-            let estimates = core.process(&rec);
+            let mut estimates = Vec::new();
+            core.process(&rec, &mut |e| estimates.push(e));
             self.publish(estimates, out, frames);
         }
         // the emptied queue, kept with its allocation
@@ -528,14 +439,14 @@ impl LoopState {
     }
 
     /// Once a second: diagnostics (when configured) and the ESKF's status, stamped `now`.
-    fn diagnose(&mut self, core: &Core, out: &mut Outputs, now: i64, name: &str) {
+    fn diagnose(&mut self, core: &dyn Estimator, out: &mut Outputs, now: i64, name: &str) {
         if Instant::now() >= self.next_diag {
             self.next_diag += Duration::from_secs(1);
             if out.diagnostics.is_some() {
                 let st = status(core, &self.malformed, out.estimates, name);
                 Outputs::diagnostics(out.diagnostics.as_ref(), now, st, &mut out.send_failures);
             }
-            if let Some(st) = eskf_status(core, name) {
+            if let Some(st) = own_status(core, name) {
                 Outputs::diagnostics(out.eskf_status.as_ref(), now, st, &mut out.send_failures);
             }
         }
@@ -546,7 +457,7 @@ impl LoopState {
 /// lines on stderr.
 fn report(
     a: &Args,
-    core: &Core,
+    core: &dyn Estimator,
     st: &LoopState,
     out: &Outputs,
     started: Instant,
@@ -656,13 +567,12 @@ fn odom_from_base_in(tfs: &[TransformStamped], frames: &FilterConfig) -> Option<
 }
 
 /// Each input topic's used, rejected and skipped counts (with the rl node's skip reasons).
-fn input_counts(core: &Core) -> serde_json::Map<String, serde_json::Value> {
+fn input_counts(core: &dyn Estimator) -> serde_json::Map<String, serde_json::Value> {
     let mut ins = serde_json::Map::new();
-    for (t, [u, r, s]) in core.inputs() {
-        let mut o = serde_json::json!({"used": u, "rejected": r, "skipped": s});
-        if let Some(c) = core.rl_inputs().and_then(|m| m.get(&t))
-            && !c.skip_reasons.is_empty()
-        {
+    for (t, c) in core.inputs() {
+        let mut o =
+            serde_json::json!({"used": c.used, "rejected": c.rejected, "skipped": c.skipped});
+        if !c.skip_reasons.is_empty() {
             o["skip_reasons"] = serde_json::json!(c.skip_reasons);
         }
         ins.insert(t, o);
