@@ -4,7 +4,8 @@
 //!
 //! A document marks what the test runs with fenced blocks:
 //!
-//! - ```` ```console ```` holds commands, each on a line starting with `$ reckon ` (a trailing
+//! - ```` ```console ```` holds commands, each on a line starting with `$ reckon ` (or
+//!   `$ NAME=value reckon `; a trailing
 //!   `\` continues it on the next line), each followed by lines of the output it prints. The
 //!   command runs through `sh -c` in a fresh folder per document, with the built binary first
 //!   on `PATH`, and must exit 0. Every output line shown must be a line of what it printed
@@ -12,7 +13,8 @@
 //!   text, a line of only `...` or `…` for lines left out).
 //! - Words after `console` in the fence's info string set options: `exit=N` (the command must
 //!   exit with N instead), `real-data` (reads the shared real recordings, linked as `data/` in
-//!   the folder; skipped, with a note, when `RECKON_TEST_DATA` is unset), and `not-run: REASON`
+//!   the folder; skipped, with a note, when `RECKON_TEST_DATA` is unset; the repository's
+//!   `docs/` is linked there too, for `docs/examples/…`), and `not-run: REASON`
 //!   (shown, not run, e.g. the set-up commands themselves or commands that need a live ROS 2
 //!   graph; the reason must be given).
 //! - ```` ```toml file=NAME ```` (any language) writes the block's text to `NAME` in the
@@ -141,7 +143,7 @@ fn parse(doc: &str, name: &str) -> Vec<Block> {
         if not_run.is_none() {
             for c in &commands {
                 assert!(
-                    c.command.starts_with("reckon "),
+                    is_reckon_command(&c.command),
                     "{name}:{}: a command the test runs must be a `reckon` command \
                      (else mark the block `not-run: REASON`): {}",
                     c.line,
@@ -158,6 +160,26 @@ fn parse(doc: &str, name: &str) -> Vec<Block> {
         });
     }
     blocks
+}
+
+/// Whether `command` runs `reckon`, after any `NAME=value` environment settings.
+fn is_reckon_command(command: &str) -> bool {
+    let mut rest = command;
+    loop {
+        let Some((word, tail)) = rest.split_once(' ') else {
+            return false;
+        };
+        if word == "reckon" {
+            return true;
+        }
+        let is_assignment = word.split_once('=').is_some_and(|(name, _)| {
+            !name.is_empty() && name.chars().all(|c| c.is_ascii_uppercase() || c == '_')
+        });
+        if !is_assignment {
+            return false;
+        }
+        rest = tail;
+    }
 }
 
 fn squeeze(s: &str) -> String {
@@ -216,6 +238,9 @@ fn run_document(rel: &str) -> usize {
     std::fs::create_dir_all(&dir).unwrap();
     let scratch = Scratch(dir);
     let dir = &scratch.0;
+    // The documents' examples read files of the repository (`docs/examples/…`) as a user in
+    // its root would.
+    std::os::unix::fs::symlink(root.join("docs"), dir.join("docs")).unwrap();
     let data = std::env::var_os("RECKON_TEST_DATA").map(PathBuf::from);
     if let Some(d) = &data {
         std::os::unix::fs::symlink(d, dir.join("data")).unwrap();
@@ -230,7 +255,9 @@ fn run_document(rel: &str) -> usize {
     for block in blocks {
         match block {
             Block::File { name, text } => {
-                std::fs::write(dir.join(&name), text).unwrap_or_else(|e| panic!("{name}: {e}"))
+                let path = dir.join(&name);
+                std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+                std::fs::write(&path, text).unwrap_or_else(|e| panic!("{name}: {e}"))
             }
             Block::Console {
                 line,
@@ -403,6 +430,15 @@ fn the_block_parser_reads_commands_options_and_files() {
 #[should_panic(expected = "must be a `reckon` command")]
 fn a_runnable_block_with_another_command_is_refused() {
     parse("```console\n$ rm -rf x\n```\n", "t.md");
+}
+
+#[test]
+fn reckon_commands_may_set_environment_variables_first() {
+    assert!(is_reckon_command("reckon info a.mcap"));
+    assert!(is_reckon_command("RECKON_SIMD=scalar reckon bench"));
+    assert!(!is_reckon_command("rm -rf x; reckon info"));
+    assert!(!is_reckon_command("x=1 reckon info"));
+    assert!(!is_reckon_command("reckon"));
 }
 
 #[test]
