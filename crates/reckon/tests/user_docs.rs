@@ -96,7 +96,7 @@ fn no_user_document_names_an_issue_or_a_work_session() {
 fn the_history_check_finds_what_it_must_and_nothing_else() {
     let hits = |t: &str| history_mentions(t).len();
     assert_eq!(hits("measured at issue 16's ninth stop"), 2);
-    assert_eq!(hits("until Issue #14 fixed it"), 1);
+    assert_eq!(hits("until Issue #14 fixed it"), 2);
     assert_eq!(hits("see #12"), 1);
     assert_eq!(hits("stop 3 of the work session"), 2);
     assert_eq!(hits("at the seventh stop"), 1);
