@@ -73,7 +73,11 @@ fn parse(doc: &str, name: &str) -> Vec<Block> {
             }
             body.push((j + 1, l));
         }
-        assert!(closed, "{name}:{}: the block opened here is never closed", i + 1);
+        assert!(
+            closed,
+            "{name}:{}: the block opened here is never closed",
+            i + 1
+        );
         let mut words = info.split_whitespace();
         let lang = words.next().unwrap_or("");
         let rest: Vec<&str> = words.collect();
@@ -271,7 +275,9 @@ fn run_document(rel: &str) -> usize {
                     continue;
                 }
                 if real_data && data.is_none() {
-                    eprintln!("{rel}:{line}: skipped: reads the real data and RECKON_TEST_DATA is unset");
+                    eprintln!(
+                        "{rel}:{line}: skipped: reads the real data and RECKON_TEST_DATA is unset"
+                    );
                     continue;
                 }
                 for step in commands {
@@ -295,11 +301,7 @@ fn run_document(rel: &str) -> usize {
                         "{rel}:{}: `{}`\n--- stdout\n{stdout}--- stderr\n{stderr}",
                         step.line, step.command
                     );
-                    assert_eq!(
-                        out.status.code(),
-                        Some(exit),
-                        "exit status of {shown_run}"
-                    );
+                    assert_eq!(out.status.code(), Some(exit), "exit status of {shown_run}");
                     let printed: Vec<&str> = stdout.lines().chain(stderr.lines()).collect();
                     for shown in &step.expected {
                         assert!(
@@ -334,7 +336,11 @@ macro_rules! document_test {
     ($name:ident, $doc:literal) => {
         #[test]
         fn $name() {
-            assert!(DOCUMENTS.contains(&$doc), "{} is missing from DOCUMENTS", $doc);
+            assert!(
+                DOCUMENTS.contains(&$doc),
+                "{} is missing from DOCUMENTS",
+                $doc
+            );
             run_document($doc);
         }
     };
@@ -369,7 +375,10 @@ fn every_guide_chapter_is_run() {
         );
     }
     for d in DOCUMENTS {
-        assert!(repo_root().join(d).is_file(), "{d} is listed but does not exist");
+        assert!(
+            repo_root().join(d).is_file(),
+            "{d} is listed but does not exist"
+        );
     }
 }
 
@@ -407,7 +416,10 @@ fn the_block_parser_reads_commands_options_and_files() {
             real_data,
             not_run,
         } => {
-            assert_eq!((*line, *exit, *real_data, not_run.is_none()), (2, 1, false, true));
+            assert_eq!(
+                (*line, *exit, *real_data, not_run.is_none()),
+                (2, 1, false, true)
+            );
             assert_eq!(commands.len(), 1);
             assert_eq!(commands[0].command, "reckon fuse a.mcap \\\n    --json");
             assert_eq!(commands[0].expected, vec!["reckon: error: ...".to_string()]);
@@ -415,7 +427,9 @@ fn the_block_parser_reads_commands_options_and_files() {
         b => panic!("{b:?}"),
     }
     match &blocks[1] {
-        Block::File { name, text } => assert_eq!((name.as_str(), text.as_str()), ("s.toml", "name = \"x\"\n")),
+        Block::File { name, text } => {
+            assert_eq!((name.as_str(), text.as_str()), ("s.toml", "name = \"x\"\n"))
+        }
         b => panic!("{b:?}"),
     }
     match &blocks[2] {
@@ -449,9 +463,18 @@ fn a_not_run_block_without_a_reason_is_refused() {
 
 #[test]
 fn shown_lines_match_with_wildcards_and_squeezed_spaces() {
-    assert!(line_matches("| wheel | 0.05 (0.07) |", "|  wheel |   0.05 (0.07) |"));
-    assert!(line_matches("APE ... rmse 0.008119 ...", "APE (trans) rmse 0.008119 mean 1"));
-    assert!(line_matches("{\"final\":{\"x\":-39.8745,…", "{\"final\":{\"x\":-39.8745,\"y\":1}"));
+    assert!(line_matches(
+        "| wheel | 0.05 (0.07) |",
+        "|  wheel |   0.05 (0.07) |"
+    ));
+    assert!(line_matches(
+        "APE ... rmse 0.008119 ...",
+        "APE (trans) rmse 0.008119 mean 1"
+    ));
+    assert!(line_matches(
+        "{\"final\":{\"x\":-39.8745,…",
+        "{\"final\":{\"x\":-39.8745,\"y\":1}"
+    ));
     assert!(!line_matches("rmse 0.008119", "rmse 0.008120"));
     assert!(!line_matches("a ... c", "a b d"));
     assert!(!line_matches("x ...", "y x"));

@@ -37,8 +37,21 @@ fn user_documents() -> Vec<PathBuf> {
 }
 
 const ORDINALS: &[&str] = &[
-    "first", "second", "third", "fourth", "fifth", "sixth", "seventh", "eighth", "ninth",
-    "tenth", "eleventh", "twelfth", "thirteenth", "fourteenth", "fifteenth",
+    "first",
+    "second",
+    "third",
+    "fourth",
+    "fifth",
+    "sixth",
+    "seventh",
+    "eighth",
+    "ninth",
+    "tenth",
+    "eleventh",
+    "twelfth",
+    "thirteenth",
+    "fourteenth",
+    "fifteenth",
 ];
 
 /// What in `text` reads as development history: `(line, the words)`.
@@ -100,6 +113,9 @@ fn the_history_check_finds_what_it_must_and_nothing_else() {
     assert_eq!(hits("see #12"), 1);
     assert_eq!(hits("stop 3 of the work session"), 2);
     assert_eq!(hits("at the seventh stop"), 1);
-    assert_eq!(hits("the vehicle stops at 30 s; a stop of 5 s; GNSS stop"), 0);
+    assert_eq!(
+        hits("the vehicle stops at 30 s; a stop of 5 s; GNSS stop"),
+        0
+    );
     assert_eq!(hits("# Heading\n## 2. Layout, 3 stops"), 0);
 }
