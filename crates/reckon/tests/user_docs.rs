@@ -119,3 +119,39 @@ fn the_history_check_finds_what_it_must_and_nothing_else() {
     );
     assert_eq!(hits("# Heading\n## 2. Layout, 3 stops"), 0);
 }
+
+/// The README's two set-up commands: the lines of its first `$ cargo` console block.
+fn readme_setup_commands() -> Vec<String> {
+    let text = std::fs::read_to_string(repo_root().join("README.md")).unwrap();
+    text.lines()
+        .filter_map(|l| l.strip_prefix("$ cargo "))
+        .map(|c| format!("cargo {c}"))
+        .take(2)
+        .collect()
+}
+
+#[test]
+fn ci_runs_the_readme_test_command() {
+    let setup = readme_setup_commands();
+    assert_eq!(
+        setup.len(),
+        2,
+        "README.md shows two set-up commands: {setup:?}"
+    );
+    assert!(
+        setup[0].contains("-- demo"),
+        "the first runs the demo: {}",
+        setup[0]
+    );
+    assert!(
+        setup[1].starts_with("cargo nextest run"),
+        "the second runs the tests: {}",
+        setup[1]
+    );
+    let ci = std::fs::read_to_string(repo_root().join(".ci/run")).unwrap();
+    assert!(
+        ci.lines().any(|l| l.trim() == setup[1]),
+        ".ci/run does not run the README's test command `{}`",
+        setup[1]
+    );
+}
