@@ -20,6 +20,10 @@ pub const MAX_SEEDS: u64 = 100_000;
 pub const MAX_LIST: usize = 1_000;
 /// Largest distance a user may give, m (a transform's translation, an initial position).
 pub const MAX_DISTANCE_M: f64 = 1.0e7;
+/// Largest angle a user may give, rad (a heading offset, a declination, a mount angle): one
+/// full turn either way. Any orientation is reached within it; a larger value is a unit
+/// mistake (degrees written for radians) or garbage.
+pub const MAX_ANGLE_RAD: f64 = std::f64::consts::TAU;
 
 /// A value outside the table.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -43,12 +47,23 @@ impl LimitError {
     }
 }
 
+/// A number as an error message shows it: plain decimals (`0.25`, `1000000000`, `-1`), and
+/// the exponent form where the plain one would run to dozens of digits (`1e300`, `2.5e-9`);
+/// `NaN`, `inf`.
+pub fn show(v: f64) -> String {
+    if v.is_finite() && v != 0.0 && !(1e-5..1e16).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        v.to_string()
+    }
+}
+
 /// A finite number.
 pub fn finite(what: &str, v: f64) -> Result<f64, LimitError> {
     if v.is_finite() {
         Ok(v)
     } else {
-        Err(LimitError::new(what, v, "must be a finite number"))
+        Err(LimitError::new(what, show(v), "must be a finite number"))
     }
 }
 
@@ -59,7 +74,7 @@ pub fn in_range(what: &str, v: f64, lo: f64, hi: f64) -> Result<f64, LimitError>
     } else {
         Err(LimitError::new(
             what,
-            v,
+            show(v),
             format!("must be a finite number between {lo} and {hi}"),
         ))
     }
@@ -72,7 +87,7 @@ pub fn rate_hz(what: &str, v: f64) -> Result<f64, LimitError> {
     } else {
         Err(LimitError::new(
             what,
-            v,
+            show(v),
             format!("a rate must be a finite number of Hz above 0 and at most {MAX_RATE_HZ}"),
         ))
     }
@@ -85,7 +100,7 @@ pub fn span_s(what: &str, v: f64) -> Result<f64, LimitError> {
     } else {
         Err(LimitError::new(
             what,
-            v,
+            show(v),
             format!("a time must be a finite number of seconds from 0 to {MAX_SPAN_S} (a year)"),
         ))
     }
@@ -98,7 +113,7 @@ pub fn positive_span_s(what: &str, v: f64) -> Result<f64, LimitError> {
     } else {
         Err(LimitError::new(
             what,
-            v,
+            show(v),
             format!(
                 "a time must be a finite number of seconds above 0 and at most {MAX_SPAN_S} \
                  (a year)"
@@ -146,8 +161,23 @@ pub fn distance_m(what: &str, v: f64) -> Result<f64, LimitError> {
     } else {
         Err(LimitError::new(
             what,
-            v,
+            show(v),
             format!("a distance must be a finite number of metres within ±{MAX_DISTANCE_M}"),
+        ))
+    }
+}
+
+/// An angle in radians: finite, |v| ≤ [`MAX_ANGLE_RAD`] (one turn).
+pub fn angle_rad(what: &str, v: f64) -> Result<f64, LimitError> {
+    if v.is_finite() && v.abs() <= MAX_ANGLE_RAD {
+        Ok(v)
+    } else {
+        Err(LimitError::new(
+            what,
+            show(v),
+            format!(
+                "an angle must be a finite number of radians within ±{MAX_ANGLE_RAD:.6} (one turn)"
+            ),
         ))
     }
 }
@@ -177,6 +207,9 @@ mod tests {
         assert!(seeds("--seeds", 0).is_err() && seeds("--seeds", 4_294_967_295).is_err());
         assert!(list_len("imu_rates_hz", 3_000).is_err());
         assert!(distance_m("--tf x", 1e308).is_err());
+        assert_eq!(angle_rad("yaw_offset", -std::f64::consts::TAU), Ok(-std::f64::consts::TAU));
+        assert!(angle_rad("yaw_offset", 1e300).is_err() && angle_rad("yaw", f64::NAN).is_err());
+        assert!(angle_rad("yaw_offset", 90.0).is_err());
     }
 
     #[test]
@@ -184,5 +217,10 @@ mod tests {
         let e = rate_hz("navsat frequency", 1e9).unwrap_err().to_string();
         assert!(e.starts_with("navsat frequency = 1000000000: "), "{e}");
         assert!(e.contains("10000"), "{e}");
+        let e = distance_m("x", 1e300).unwrap_err().to_string();
+        assert!(e.starts_with("x = 1e300: "), "{e}");
+        assert_eq!(show(2.5e-9), "2.5e-9");
+        assert_eq!(show(-1.0), "-1");
+        assert_eq!(show(f64::NAN), "NaN");
     }
 }

@@ -45,7 +45,7 @@ impl std::fmt::Display for Value {
         match self {
             Value::Bool(b) => write!(f, "{b}"),
             Value::Int(i) => write!(f, "{i}"),
-            Value::Float(x) => write!(f, "{x}"),
+            Value::Float(x) => f.write_str(&reckon_core::limits::show(*x)),
             Value::Str(s) => write!(f, "\"{s}\""),
             Value::Seq(v) => {
                 let shown: Vec<String> = v.iter().take(6).map(|x| x.to_string()).collect();
@@ -164,8 +164,8 @@ impl SensorConfig {
     }
 }
 
-/// Highest accepted `frequency` (Hz).
-pub const MAX_FREQUENCY_HZ: f64 = 10_000.0;
+/// Highest accepted `frequency` (Hz): the shared rate limit (robot_localization's own cap).
+pub const MAX_FREQUENCY_HZ: f64 = reckon_core::limits::MAX_RATE_HZ;
 
 /// A resolved, validated robot_localization filter configuration.
 #[derive(Debug, Clone, PartialEq)]
@@ -390,6 +390,83 @@ mod tests {
             e.to_string().contains("frequency") && e.to_string().contains("-3"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn issue34_every_number_of_an_rl_file_is_range_checked() {
+        let diag = |v: &str| format!("[{}]", vec![v; 15].join(", "));
+        // S1: 1e308 on the diagonal gave a file of NaN poses.
+        for key in ["initial_estimate_covariance", "process_noise_covariance"] {
+            let e = FilterConfig::from_rl_yaml(&format!("{key}: {}\n", diag("1e308")))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains(&format!("'{key}' = [1e308")) && e.contains("entry 0 (1e308)"),
+                "{e}"
+            );
+            let e = FilterConfig::from_rl_yaml(&format!("{key}: {}\n", diag("-1e20")))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(key) && e.contains("entry 0 (-1e20)"), "{e}");
+            // the YAML reader itself refuses .nan and .inf, naming line and column
+            let e = FilterConfig::from_rl_yaml(&format!("{key}: {}\n", diag(".nan")))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("line 1"), "{e}");
+            // the ceiling itself loads
+            let l = FilterConfig::from_rl_yaml(&format!("{key}: {}\n", diag("1e12"))).unwrap();
+            assert_eq!(l.config.initial_estimate_covariance[(0, 0)].max(l.config.process_noise_covariance[(0, 0)]), 1e12);
+        }
+        let mut state = vec!["0"; 15];
+        state[0] = "1e300";
+        let e = FilterConfig::from_rl_yaml(&format!("initial_state: [{}]\n", state.join(",")))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("'initial_state'") && e.contains("x = 1e300"), "{e}");
+        state[0] = "0";
+        state[5] = "1e300";
+        let e = FilterConfig::from_rl_yaml(&format!("initial_state: [{}]\n", state.join(",")))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("yaw = 1e300"), "{e}");
+        for (text, key) in [
+            ("sensor_timeout: 1e300\n", "'sensor_timeout' = 1e300"),
+            ("sensor_timeout: -1\n", "'sensor_timeout' = -1"),
+            ("transform_timeout: 1e300\n", "'transform_timeout' = 1e300"),
+            ("transform_time_offset: 1e300\n", "'transform_time_offset' = 1e300"),
+            ("history_length: -1e300\n", "'history_length' = -1e300"),
+            (
+                "gravitational_acceleration: -9.81\n",
+                "'gravitational_acceleration' = -9.81",
+            ),
+            ("alpha: 1e300\n", "'alpha' = 1e300"),
+            ("kappa: -1e300\n", "'kappa' = -1e300"),
+            ("beta: 1e300\n", "'beta' = 1e300"),
+            ("odom0: /o\nodom0_queue_size: 1e18\n", "'odom0_queue_size' = 1e18"),
+            (
+                "use_control: true\ncontrol_config: [true, false, false, false, false, true]\n\
+                 acceleration_gains: [0.8, 0, 0, 0, 0, 0.9]\n\
+                 acceleration_limits: [1e300, 0, 0, 0, 0, 3.4]\n",
+                "'acceleration_limits' = [1e300",
+            ),
+            (
+                "use_control: true\ncontrol_config: [true, false, false, false, false, true]\n\
+                 acceleration_gains: [0.8, 0, 0, 0, 0, 1e300]\n",
+                "entry 5 (1e300)",
+            ),
+            (
+                "use_control: true\ncontrol_config: [true, false, false, false, false, true]\n\
+                 acceleration_gains: [0.8, 0, 0, 0, 0, 0.9]\ncontrol_timeout: 1e300\n",
+                "'control_timeout' = 1e300",
+            ),
+        ] {
+            let e = FilterConfig::from_rl_yaml(text).unwrap_err().to_string();
+            assert!(e.contains(key), "{text}: {e}");
+        }
+        // rl's negative history length is still its magnitude
+        let l = FilterConfig::from_rl_yaml("history_length: -2.5\nsmooth_lagged_data: true\n")
+            .unwrap();
+        assert_eq!(l.config.history_length, 2.5);
     }
 
     #[test]

@@ -33,6 +33,7 @@ use crate::config::{ConfigError, Value};
 use crate::frames::FrameGraph;
 use nalgebra::{Matrix3, Matrix6, UnitQuaternion, Vector2, Vector3};
 use reckon_core::geodesy::{self, FixOptions, LocalEnu, check_fix, fix_covariance, utm_from_wgs84};
+use reckon_core::limits::{self, LimitError};
 use reckon_core::msg::{Header, Imu, NavSatFix, Odometry, Pose, PoseWithCovariance};
 use reckon_core::rotation::{normalize_quat, quat_from_rpy, rpy_from_quat, wrap_angle};
 use std::collections::BTreeMap;
@@ -118,6 +119,17 @@ fn num(key: &str, v: &Value) -> Result<f64, ConfigError> {
     }
 }
 
+/// A number held to the shared limit table (`reckon_core::limits`) by `check`; the error
+/// names the key, the value and the rule.
+fn limited(
+    key: &str,
+    v: &Value,
+    check: fn(&str, f64) -> Result<f64, LimitError>,
+) -> Result<f64, ConfigError> {
+    let x = num(key, v)?;
+    check(key, x).map_err(|e| bad(key, v, &e.rule))
+}
+
 fn flag(key: &str, v: &Value) -> Result<bool, ConfigError> {
     match v {
         Value::Bool(b) => Ok(*b),
@@ -155,20 +167,13 @@ impl NavsatConfig {
         let (mut use_odometry_yaw, mut wait_for_datum, mut datum) = (false, false, None);
         for (k, v) in p {
             match k.as_str() {
-                "frequency" => {
-                    c.frequency_hz = num(k, v)?;
-                    if c.frequency_hz <= 0.0 {
-                        return Err(bad(k, v, "must be positive (Hz)"));
-                    }
+                // robot_localization caps its timer rates at 10 kHz, as the limit table does
+                "frequency" => c.frequency_hz = limited(k, v, limits::rate_hz)?,
+                "delay" => c.delay_s = limited(k, v, limits::span_s)?,
+                "magnetic_declination_radians" => {
+                    c.magnetic_declination_rad = limited(k, v, limits::angle_rad)?
                 }
-                "delay" => {
-                    c.delay_s = num(k, v)?;
-                    if c.delay_s < 0.0 {
-                        return Err(bad(k, v, "must not be negative (s)"));
-                    }
-                }
-                "magnetic_declination_radians" => c.magnetic_declination_rad = num(k, v)?,
-                "yaw_offset" => c.yaw_offset_rad = num(k, v)?,
+                "yaw_offset" => c.yaw_offset_rad = limited(k, v, limits::angle_rad)?,
                 "zero_altitude" => c.zero_altitude = flag(k, v)?,
                 "publish_filtered_gps" => c.publish_filtered_gps = flag(k, v)?,
                 "use_odometry_yaw" => use_odometry_yaw = flag(k, v)?,
@@ -203,7 +208,16 @@ impl NavsatConfig {
                             "latitude must be in [-90, 90], longitude in [-180, 180]",
                         ));
                     }
+                    if let Err(e) = limits::angle_rad("datum yaw", vals[2]) {
+                        return Err(bad(k, v, &e.to_string()));
+                    }
                     datum = Some((vals[0], vals[1], vals[2]));
+                }
+                "transform_timeout" => {
+                    limited(k, v, limits::span_s)?;
+                    warnings.push(format!(
+                        "{k}: accepted, no effect offline (reckon publishes no TF)"
+                    ));
                 }
                 key if NO_EFFECT_KEYS.contains(&key) => warnings.push(format!(
                     "{key}: accepted, no effect offline (reckon publishes no TF)"
@@ -682,21 +696,48 @@ impl Navsat {
 
     /// Runs every timer tick up to `now_ns` (the record clock); returns the odometry/gps
     /// messages published. The first call starts the clock: ticks at start + delay + k/f.
+    ///
+    /// Inputs arrive only between two calls, and after [`QUIET_AFTER_TICKS`] ticks without an
+    /// input a tick changes nothing (T is computed or still cannot be, the pending fix is
+    /// published, the odometry flag is cleared), so the rest of a long gap between two records
+    /// is stepped over in one step: the work is bounded by the inputs, not by the gap times the
+    /// frequency. The clock saturates at the end of the `i64` nanosecond range.
     pub fn advance(&mut self, now_ns: i64) -> Vec<Odometry> {
         let period = (1e9 / self.cfg.frequency_hz).round().max(1.0) as i64;
-        let next = *self
-            .next_tick_ns
-            .get_or_insert(now_ns + reckon_core::time::s_to_ns(self.cfg.delay_s) + period);
+        let next = *self.next_tick_ns.get_or_insert_with(|| {
+            now_ns
+                .saturating_add(reckon_core::time::s_to_ns(self.cfg.delay_s))
+                .saturating_add(period)
+        });
         let mut out = Vec::new();
         let mut t = next;
+        let mut ticks = 0;
         while t <= now_ns {
+            if ticks == QUIET_AFTER_TICKS {
+                // every later tick up to now_ns is a no-op: step to the first one after it
+                let skipped = (now_ns - t) / period + 1;
+                t = t.saturating_add(skipped.saturating_mul(period));
+                break;
+            }
             out.extend(self.tick());
-            t += period;
+            ticks += 1;
+            match t.checked_add(period) {
+                Some(n) => t = n,
+                None => {
+                    t = i64::MAX;
+                    break;
+                }
+            }
         }
         self.next_tick_ns = Some(t);
         out
     }
 }
+
+/// Ticks after which, without a new input, a tick changes nothing: the first computes T (or
+/// publishes the pending fix), the second clears the odometry flag of `publish_filtered_gps`
+/// after T was computed, the third finds nothing to do.
+const QUIET_AFTER_TICKS: u32 = 3;
 
 /// Planar rigid least-squares fit (rotation yaw, translation t) of cartesian points onto world
 /// points, `world ≈ R(yaw)·cart + t`, once the cartesian points span `min_distance_m` from the

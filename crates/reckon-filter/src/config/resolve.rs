@@ -6,7 +6,22 @@ use super::{
 };
 use crate::control::ControlParams;
 use crate::state::*;
+use reckon_core::limits::{self, LimitError};
 use std::collections::BTreeMap;
+
+/// Largest magnitude of a covariance entry (`process_noise_covariance`,
+/// `initial_estimate_covariance`). rl files use 1e-9 to about 1e3; a variance of 1e12 is a
+/// standard deviation of 1000 km (or 1e6 rad), and still leaves the Joseph-form update of a
+/// 1e-3 variance measurement nine decimal digits. 1e308 overflows the first product.
+pub const MAX_COVARIANCE: f64 = 1e12;
+/// Largest magnitude of a control limit or gain and of an initial velocity or acceleration
+/// (m/s, rad/s, m/s², rad/s²; per axis): Mach 3, far above any ground vehicle.
+pub const MAX_CONTROL: f64 = 1e3;
+/// Largest magnitude of the UKF's `alpha`, `kappa` and `beta` (rl: 0 < alpha ≤ 1, kappa
+/// usually 0 or 3 − n, beta 2).
+pub const MAX_SIGMA_POINT: f64 = 1e3;
+/// Most messages a sensor's `_queue_size` may hold.
+pub const MAX_QUEUE: u64 = 1_000_000;
 
 pub(super) fn is_known_global(k: &str) -> bool {
     GLOBAL_KEYS.contains(&k)
@@ -88,13 +103,20 @@ fn as_f64(key: &str, v: &Value) -> Result<f64, ConfigError> {
     }
 }
 
-fn as_finite(key: &str, v: &Value) -> Result<f64, ConfigError> {
+/// A number held to `check` (a check of the shared table, `reckon_core::limits`, or one of
+/// this file's ceilings); the error names the key, the value and the rule.
+fn ranged(
+    key: &str,
+    v: &Value,
+    check: impl Fn(&str, f64) -> Result<f64, LimitError>,
+) -> Result<f64, ConfigError> {
     let x = as_f64(key, v)?;
-    if x.is_finite() {
-        Ok(x)
-    } else {
-        Err(bad(key, v, "expected a finite number"))
-    }
+    check(key, x).map_err(|e| bad(key, v, e.rule))
+}
+
+/// A signed quantity within ±`bound`.
+fn within(bound: f64) -> impl Fn(&str, f64) -> Result<f64, LimitError> {
+    move |what, x| limits::in_range(what, x, -bound, bound)
 }
 
 fn as_bool(key: &str, v: &Value) -> Result<bool, ConfigError> {
@@ -118,11 +140,25 @@ fn as_f64_list(key: &str, v: &Value) -> Result<Vec<f64>, ConfigError> {
     }
 }
 
+/// Six numbers (a control key: one per axis vx vy vz vroll vpitch vyaw), each within
+/// ±[`MAX_CONTROL`].
 fn as_6(key: &str, v: &Value) -> Result<[f64; 6], ConfigError> {
     let l = as_f64_list(key, v)?;
-    l.as_slice()
+    let six: [f64; 6] = l
+        .as_slice()
         .try_into()
-        .map_err(|_| bad(key, v, format!("expected 6 values, got {}", l.len())))
+        .map_err(|_| bad(key, v, format!("expected 6 values, got {}", l.len())))?;
+    if let Some((i, x)) = six.iter().enumerate().find(|(_, x)| !(x.abs() <= MAX_CONTROL)) {
+        return Err(bad(
+            key,
+            v,
+            format!(
+                "entry {i} ({}) must be a finite number within ±{MAX_CONTROL}",
+                limits::show(*x)
+            ),
+        ));
+    }
+    Ok(six)
 }
 
 fn as_mask(key: &str, v: &Value, n: usize) -> Result<Vec<bool>, ConfigError> {
@@ -153,8 +189,17 @@ fn as_mask(key: &str, v: &Value, n: usize) -> Result<Vec<bool>, ConfigError> {
 
 fn as_matrix(key: &str, v: &Value) -> Result<StateCovariance, ConfigError> {
     let l = as_f64_list(key, v)?;
-    if l.iter().any(|x| !x.is_finite()) {
-        return Err(bad(key, v, "all entries must be finite"));
+    if let Some((i, x)) = l.iter().enumerate().find(|(_, x)| !(x.abs() <= MAX_COVARIANCE)) {
+        return Err(bad(
+            key,
+            v,
+            format!(
+                "entry {i} ({}): every entry must be a finite number within \
+                 ±{MAX_COVARIANCE:e} (a variance of 1e12 is a standard deviation of 1000 km or \
+                 1e6 rad)",
+                limits::show(*x)
+            ),
+        ));
     }
     match l.len() {
         15 => Ok(StateCovariance::from_diagonal(
@@ -225,8 +270,18 @@ impl<'a> Params<'a> {
         self.0.get(k)
     }
 
-    fn finite(&self, k: &str, field: &mut f64) -> Result<Option<&'a Value>, ConfigError> {
-        self.set(k, field, as_finite)
+    /// Sets `field` from key `k` held to `check` (see [`ranged`]).
+    fn ranged(
+        &self,
+        k: &str,
+        field: &mut f64,
+        check: impl Fn(&str, f64) -> Result<f64, LimitError>,
+    ) -> Result<Option<&'a Value>, ConfigError> {
+        let v = self.get(k);
+        if let Some(v) = v {
+            *field = ranged(k, v, check)?;
+        }
+        Ok(v)
     }
 
     fn bool(&self, k: &str, field: &mut bool) -> Result<Option<&'a Value>, ConfigError> {
@@ -257,7 +312,7 @@ fn resolve_timing_and_frames(
     c: &mut FilterConfig,
     warnings: &mut Vec<String>,
 ) -> Result<(), ConfigError> {
-    if let Some(v) = p.finite("frequency", &mut c.frequency)?
+    if let Some(v) = p.ranged("frequency", &mut c.frequency, limits::finite)?
         && !(c.frequency > 0.0 && c.frequency <= MAX_FREQUENCY_HZ)
     {
         return Err(bad(
@@ -268,14 +323,14 @@ fn resolve_timing_and_frames(
         ));
     }
     c.sensor_timeout = 1.0 / c.frequency;
-    if let Some(v) = p.finite("sensor_timeout", &mut c.sensor_timeout)?
-        && c.sensor_timeout < 0.0
-    {
-        return Err(bad("sensor_timeout", v, "must be ≥ 0 s"));
-    }
+    p.ranged("sensor_timeout", &mut c.sensor_timeout, limits::span_s)?;
     p.bool("two_d_mode", &mut c.two_d_mode)?;
-    p.finite("transform_time_offset", &mut c.transform_time_offset)?;
-    p.finite("transform_timeout", &mut c.transform_timeout)?;
+    p.ranged(
+        "transform_time_offset",
+        &mut c.transform_time_offset,
+        within(limits::MAX_SPAN_S),
+    )?;
+    p.ranged("transform_timeout", &mut c.transform_timeout, limits::span_s)?;
     p.bool("print_diagnostics", &mut c.print_diagnostics)?;
     p.bool("debug", &mut c.debug)?;
     p.bool(
@@ -303,7 +358,10 @@ fn resolve_timing_and_frames(
     }
     p.bool("predict_to_current_time", &mut c.predict_to_current_time)?;
     p.bool("smooth_lagged_data", &mut c.smooth_lagged_data)?;
-    p.finite("history_length", &mut c.history_length)?;
+    // rl takes the magnitude of a negative history length
+    p.ranged("history_length", &mut c.history_length, |w, x| {
+        limits::span_s(w, x.abs()).map(|_| x)
+    })?;
     c.history_length = c.history_length.abs();
     if c.history_length > 0.0 && !c.smooth_lagged_data {
         warnings.push(
@@ -353,18 +411,29 @@ fn resolve_model(p: &Params<'_>, c: &mut FilterConfig) -> Result<(), ConfigError
         if l.len() != STATE_SIZE || l.iter().any(|x| !x.is_finite()) {
             return Err(bad("initial_state", v, "expected 15 finite values"));
         }
+        for (i, &x) in l.iter().enumerate() {
+            let held = match i {
+                X..=Z => limits::distance_m(NAMES[i], x),
+                ROLL..=YAW => limits::angle_rad(NAMES[i], x),
+                _ => within(MAX_CONTROL)(NAMES[i], x),
+            };
+            if let Err(e) = held {
+                return Err(bad("initial_state", v, format!("{}: {}", NAMES[i], e)));
+            }
+        }
         c.initial_state = StateVector::from_column_slice(&l);
     }
-    p.finite(
+    p.ranged(
         "gravitational_acceleration",
         &mut c.gravitational_acceleration,
+        |w, x| limits::in_range(w, x, 0.0, 100.0),
     )?;
     p.bool("use_control", &mut c.use_control)?;
     p.bool("stamped_control", &mut c.stamped_control)?;
     p.string("control_topic", &mut c.control_topic)?;
-    let alpha = p.finite("alpha", &mut c.alpha)?;
-    p.finite("kappa", &mut c.kappa)?;
-    p.finite("beta", &mut c.beta)?;
+    let alpha = p.ranged("alpha", &mut c.alpha, within(MAX_SIGMA_POINT))?;
+    p.ranged("kappa", &mut c.kappa, within(MAX_SIGMA_POINT))?;
+    p.ranged("beta", &mut c.beta, within(MAX_SIGMA_POINT))?;
     if let Some(v) = alpha
         && !(c.alpha > 0.0)
     {
@@ -432,8 +501,12 @@ fn sensor_key(
         (_, "_nodelay") => s.nodelay = as_bool(k, v)?,
         (_, "_queue_size") => {
             let q = as_f64(k, v)?;
-            if !(q >= 0.0) || q.fract() != 0.0 {
-                return Err(bad(k, v, "expected a non-negative integer"));
+            if !(q >= 0.0 && q <= MAX_QUEUE as f64) || q.fract() != 0.0 {
+                return Err(bad(
+                    k,
+                    v,
+                    format!("expected a whole number of messages from 0 to {MAX_QUEUE}"),
+                ));
             }
             s.queue_size = q as usize;
         }
@@ -599,7 +672,7 @@ fn resolve_control(
     })?;
     let deceleration_gains = six("deceleration_gains")?.unwrap_or(acceleration_gains);
     let timeout = match p.get("control_timeout") {
-        Some(v) => as_finite("control_timeout", v)?,
+        Some(v) => ranged("control_timeout", v, within(limits::MAX_SPAN_S))?,
         None => 0.0,
     };
     for s in sensors.iter().filter(|s| s.kind == SensorKind::Imu) {

@@ -43,7 +43,7 @@ pub enum ConfigError {
     Invalid {
         key: &'static str,
         value: String,
-        why: &'static str,
+        why: String,
     },
     #[error("ESKF config: {0}")]
     SensorSet(#[from] crate::sensor_set::SensorSetError),

@@ -229,3 +229,120 @@ fn yaml_parameters_with_rl_semantics() {
     assert!(NavsatConfig::from_rl_yaml("frequency: -1\n", None).is_err());
     assert!(NavsatConfig::from_rl_yaml("datum: [95.0, 0.0, 0.0]\n", None).is_err());
 }
+
+/// The error a navsat YAML gets, as text.
+fn yaml_error(text: &str) -> String {
+    NavsatConfig::from_rl_yaml(text, None)
+        .expect_err("refused")
+        .to_string()
+}
+
+#[test]
+fn issue34_navsat_numbers_are_held_to_the_limit_table() {
+    // C1: rl caps its timers at 10 kHz; 1e9 Hz would tick once a nanosecond.
+    let e = yaml_error("frequency: 1e9\n");
+    assert!(
+        e.contains("'frequency' = 1000000000") && e.contains("10000"),
+        "{e}"
+    );
+    for bad in ["0", "-5", "1e300", "10000.5"] {
+        let e = yaml_error(&format!("frequency: {bad}\n"));
+        assert!(e.contains("'frequency'"), "{bad}: {e}");
+    }
+    // C2: 1e10 s is 1e19 ns, past i64; the limit is a year.
+    let e = yaml_error("delay: 1e10\n");
+    assert!(
+        e.contains("'delay' = 10000000000") && e.contains("31557600"),
+        "{e}"
+    );
+    assert!(yaml_error("delay: -1\n").contains("'delay'"));
+    // S11: a declination of 1e300 rad (or degrees written for radians) is refused.
+    let e = yaml_error("magnetic_declination_radians: 1e300\n");
+    assert!(
+        e.contains("'magnetic_declination_radians' = 1e300") && e.contains("radians"),
+        "{e}"
+    );
+    assert!(yaml_error("yaw_offset: 90\n").contains("'yaw_offset' = 90"));
+    assert!(yaml_error("transform_timeout: -2\n").contains("'transform_timeout'"));
+    let e = yaml_error("wait_for_datum: true\ndatum: [10.0, 20.0, 1e300]\n");
+    assert!(e.contains("'datum'") && e.contains("datum yaw"), "{e}");
+    // The limits themselves and rl's example values still load.
+    let (c, _) = NavsatConfig::from_rl_yaml(
+        "frequency: 10000\ndelay: 31557600\nmagnetic_declination_radians: 0.0429351\n\
+         yaw_offset: 1.570796327\n",
+        None,
+    )
+    .unwrap();
+    assert_eq!(c.frequency_hz, 10_000.0);
+    assert_eq!(c.delay_s, 31_557_600.0);
+    assert_eq!(c.yaw_offset_rad, 1.570_796_327);
+}
+
+/// The scenario's node with `cfg`, its clock started at 0 and T computed at 0.1 s.
+fn started(cfg: NavsatConfig) -> Navsat {
+    let mut frames = FrameGraph::new();
+    frames
+        .insert(&crate::frames::transform_from_xyz_rpy(
+            "base_link",
+            "gps",
+            [0.5, 0.2, 1.0],
+            [0.0, 0.0, 0.0],
+        ))
+        .unwrap();
+    let mut n = Navsat::new(cfg, frames);
+    assert!(n.advance(0).is_empty());
+    n.on_odometry(&odom(2.0, -1.0, 0.5));
+    n.on_imu(&imu(0.3));
+    n.on_fix(&fix(51.423_964, 5.494_271, 100.0));
+    n
+}
+
+#[test]
+fn issue34_a_long_gap_between_records_is_stepped_over_not_ticked_through() {
+    // A year between two records at 10 kHz is 3.2e11 ticks: ticked one by one that is hours.
+    // Every tick after the third without an input changes nothing, so the same messages come
+    // out at once.
+    for publish_filtered_gps in [false, true] {
+        let cfg = NavsatConfig {
+            frequency_hz: 10_000.0,
+            publish_filtered_gps,
+            ..Default::default()
+        };
+        let year_ns = 365 * 86_400 * 1_000_000_000i64;
+        let mut fast = started(cfg.clone());
+        let t0 = std::time::Instant::now();
+        assert!(fast.advance(year_ns).is_empty(), "T is computed, nothing published");
+        fast.on_odometry(&odom(60.0, 110.0, 0.7));
+        fast.on_fix(&fix(51.424_964, 5.495_271, 101.0));
+        let out = fast.advance(2 * year_ns);
+        assert!(t0.elapsed().as_secs_f64() < 1.0, "{:?}", t0.elapsed());
+        assert_eq!(out.len(), 1);
+        // The same inputs ticked through a gap short enough to walk tick by tick.
+        let mut slow = started(cfg);
+        let mut walked = Vec::new();
+        for k in 1..=2_000 {
+            walked.extend(slow.advance(k * 100_000));
+            if k == 1_000 {
+                slow.on_odometry(&odom(60.0, 110.0, 0.7));
+                slow.on_fix(&fix(51.424_964, 5.495_271, 101.0));
+            }
+        }
+        assert_eq!(walked.len(), 1);
+        assert_eq!(out[0].pose, walked[0].pose);
+        assert_eq!(fast.counts(), slow.counts());
+    }
+}
+
+#[test]
+fn issue34_the_clock_saturates_instead_of_overflowing() {
+    // A delay of a year on a stamp near the end of the i64 range: the first tick would lie
+    // past i64::MAX; it saturates there and no tick runs (rather than wrapping to a negative
+    // time and ticking forever).
+    let cfg = NavsatConfig {
+        delay_s: limits::MAX_SPAN_S,
+        ..Default::default()
+    };
+    let mut n = Navsat::new(cfg, FrameGraph::new());
+    assert!(n.advance(i64::MAX - 10).is_empty());
+    assert!(n.advance(i64::MAX).is_empty());
+}
