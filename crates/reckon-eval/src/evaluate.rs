@@ -12,7 +12,8 @@ use crate::consistency::{NeesState, anees};
 use crate::drift::{DriftSample, DriftStart, drift_matched, heading_errors, horizontal};
 use crate::kitti::{SegmentError, SegmentOptions, segment_errors};
 use crate::metrics::{PoseRelation, RpeOptions, ape_errors, rpe_errors};
-use crate::stats::{Stats, stats};
+use crate::stats::{Stats, finite_stats, stats};
+use crate::trajectory::Plane;
 use crate::{EvalError, Trajectory};
 use nalgebra::Vector3;
 use serde::Serialize;
@@ -35,6 +36,10 @@ pub struct EvalOptions {
     /// Every n-th pose starts KITTI segments.
     pub segment_step: usize,
     pub nees_state: NeesState,
+    /// Project both trajectories onto this plane before APE and RPE, after the alignment
+    /// (evo `--project_to_plane`; [`Trajectory::projected`]). Drift, final and heading errors,
+    /// segments and ANEES are computed unprojected.
+    pub project_to_plane: Option<Plane>,
 }
 
 impl Default for EvalOptions {
@@ -50,6 +55,7 @@ impl Default for EvalOptions {
             segment_lengths_m: Vec::new(),
             segment_step: 10,
             nees_state: NeesState::Xy,
+            project_to_plane: None,
         }
     }
 }
@@ -90,6 +96,9 @@ impl Serialize for DriftMap {
 pub struct ApeResult {
     pub align: &'static str,
     pub relation: &'static str,
+    /// The plane APE and RPE were projected onto (absent: none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub projected_to_plane: Option<&'static str>,
     #[serde(flatten)]
     pub stats: Stats,
 }
@@ -245,6 +254,7 @@ fn metrics_of_pairs(
     let heading_abs_deg: Vec<f64> = heading.iter().map(|e| e.abs().to_degrees()).collect();
     let heading_error_deg = stats(&heading_abs_deg)
         .ok_or_else(|| EvalError::Degenerate("heading error is not a number".into()))?;
+    let heading_error_deg = finite_stats("the heading error", heading_error_deg)?;
     let anees_value = anees(est_m, truth_m, opts.nees_state);
 
     let (sim, aligned) = if opts.align == Alignment::None {
@@ -255,11 +265,20 @@ fn metrics_of_pairs(
         (sim, Some(aligned))
     };
     let est_a = aligned.as_ref().unwrap_or(est_m);
-    let ape_values = ape_errors(est_a, truth_m, opts.relation)?;
+    // evo projects after the alignment, before the metrics
+    let projected = opts
+        .project_to_plane
+        .map(|plane| (est_a.projected(plane), truth_m.projected(plane)));
+    let (est_a, truth_p) = match &projected {
+        Some((e, t)) => (e, t),
+        None => (est_a, truth_m),
+    };
+    let ape_values = ape_errors(est_a, truth_p, opts.relation)?;
     let ape_stats =
         stats(&ape_values).ok_or_else(|| EvalError::Degenerate("APE is not a number".into()))?;
-    let rpe = match rpe_errors(est_a, truth_m, opts.relation, &opts.rpe) {
-        Ok(v) => stats(&v),
+    let ape_stats = finite_stats("APE", ape_stats)?;
+    let rpe = match rpe_errors(est_a, truth_p, opts.relation, &opts.rpe) {
+        Ok(v) => stats(&v).map(|s| finite_stats("RPE", s)).transpose()?,
         Err(EvalError::Degenerate(_)) => None,
         Err(e) => return Err(e),
     };
@@ -338,6 +357,7 @@ impl Summary {
             ape: ApeResult {
                 align: opts.align.name(),
                 relation: opts.relation.name(),
+                projected_to_plane: opts.project_to_plane.map(Plane::name),
                 stats: self.ape,
             },
             rpe: self.rpe.map(|s| RpeResult {
@@ -483,6 +503,60 @@ mod tests {
         // Sim(3) removes a pure scale error exactly.
         assert!(m.ape.stats.max < 1e-12);
         assert_relative_eq!(m.alignment.unwrap().scale, 1.0 / 1.05, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn issue30_an_altitude_error_alone_vanishes_projected_onto_xy() {
+        // Truth drives 1 m/s along x at z = 0; the estimate is the same path 2.5 m higher with
+        // a pitch of 0.1 rad: unprojected APE is 2.5 m everywhere, projected onto xy 0 (and the
+        // angle APE, the pitch, 0 too); onto xz the altitude stays: 2.5 m.
+        let truth = walk(101, 0.1, 1.0, 0.0);
+        let mut est = truth.clone();
+        for p in &mut est.poses {
+            p.translation.vector.z = 2.5;
+            p.rotation = UnitQuaternion::from_euler_angles(0.0, 0.1, 0.0);
+        }
+        let plain = evaluate(&est, &truth, &EvalOptions::default()).unwrap();
+        assert_relative_eq!(plain.ape.stats.rmse, 2.5, epsilon = 1e-12);
+        let xy = EvalOptions {
+            project_to_plane: Some(Plane::Xy),
+            ..Default::default()
+        };
+        let m = evaluate(&est, &truth, &xy).unwrap();
+        assert_eq!(m.ape.stats.max, 0.0);
+        assert_eq!(m.rpe.as_ref().unwrap().stats.max, 0.0);
+        let angle = EvalOptions {
+            relation: PoseRelation::AngleRad,
+            ..xy.clone()
+        };
+        assert!(evaluate(&est, &truth, &angle).unwrap().ape.stats.max < 1e-15);
+        let xz = EvalOptions {
+            project_to_plane: Some(Plane::Xz),
+            ..Default::default()
+        };
+        assert_relative_eq!(
+            evaluate(&est, &truth, &xz).unwrap().ape.stats.rmse,
+            2.5,
+            epsilon = 1e-12
+        );
+        // the final error is unprojected (3-D 2.5 m), the JSON names the plane
+        assert_relative_eq!(m.final_error_3d_m, 2.5, epsilon = 1e-12);
+        let json = serde_json::to_value(&m).unwrap();
+        assert_eq!(json["ape"]["projected_to_plane"], "xy");
+        assert!(serde_json::to_value(&plain).unwrap()["ape"].get("projected_to_plane").is_none());
+    }
+
+    #[test]
+    fn issue34_an_error_that_overflows_is_refused_not_printed_as_inf() {
+        let truth = walk(20, 0.1, 1.0, 0.0);
+        let mut est = truth.clone();
+        est.poses[7].translation.vector.y = 1e300;
+        let e = evaluate(&est, &truth, &EvalOptions::default()).unwrap_err();
+        assert!(e.to_string().contains("APE cannot be computed"), "{e}");
+        // 1e150 m squares to 1e300: the value is finite, so is every statistic
+        est.poses[7].translation.vector.y = 1e150;
+        let m = evaluate(&est, &truth, &EvalOptions::default()).unwrap();
+        assert_eq!(m.ape.stats.max, 1e150);
     }
 
     #[test]

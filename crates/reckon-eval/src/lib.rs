@@ -6,7 +6,8 @@
 //! - [`parse`]: TUM, KITTI and increments-CSV readers, format detection, increment integration.
 //! - [`associate`]: evo's nearest-stamp association.
 //! - [`align`]: Umeyama SE(3)/Sim(3) and planar SE(2) alignment.
-//! - [`metrics`]: APE and RPE (evo definitions).
+//! - [`metrics`]: APE and RPE (evo definitions); `angle_pairs`, the all-pairs search of an
+//!   angular RPE delta.
 //! - [`mod@stats`]: rmse/mean/median/std/min/max/sse (numpy conventions), percentiles.
 //! - [`drift`]: drift at times after the dead-reckoning start, final and heading error.
 //! - [`kitti`]: KITTI segment errors with configurable lengths.
@@ -16,6 +17,7 @@
 //!   [`rows`] stores the caller supplies (temporary files in the CLI).
 
 pub mod align;
+mod angle_pairs;
 pub mod associate;
 pub mod consistency;
 pub mod drift;
@@ -36,7 +38,9 @@ pub use drift::{DriftSample, DriftStart, drift_at};
 pub use error::EvalError;
 pub use evaluate::{EvalOptions, Metrics, associated, evaluate};
 pub use metrics::{DeltaUnit, PoseRelation, RpeOptions};
-pub use parse::{Increment, Parsed, TrajectoryFormat, integrate_increments, parse_auto};
-pub use stats::{Stats, column_stats, percentile, stats};
+pub use parse::{
+    Increment, Increments, Parsed, TrajectoryFormat, integrate_increments, parse_auto,
+};
+pub use stats::{Stats, column_stats, finite_stats, percentile, stats};
 pub use streamed::StreamedEvaluation;
-pub use trajectory::{PositionYawCovariance, Trajectory};
+pub use trajectory::{Plane, PositionYawCovariance, Trajectory};

@@ -14,7 +14,8 @@
 //!   length (or step rotation angle); starting from index 0, emit index k when the sum reaches
 //!   δ and reset; pairs are consecutive emitted indices. All pairs: for each i, the j > i whose accumulated distance
 //!   from i is nearest δ, kept when within `rel_tol·δ` (angles: every j with
-//!   `|angle(R_i⁻¹R_j) − δ| ≤ rel_tol·δ`).
+//!   `|angle(R_i⁻¹R_j) − δ| ≤ rel_tol·δ`, found by [`crate::angle_pairs`] in time proportional
+//!   to the pairs found rather than to n²).
 //!
 //! Angles are computed as `2·atan2(‖v‖, |w|)` of the error quaternion, which agrees with evo's
 //! (scipy rotation-vector) value to machine precision also for tiny angles.
@@ -228,16 +229,14 @@ pub fn rpe_pairs(
                     opts.delta * (1.0 - opts.rel_tol),
                     opts.delta * (1.0 + opts.rel_tol),
                 );
-                let mut out = Vec::new();
-                for i in 0..n.saturating_sub(1) {
-                    for j in i + 1..n {
-                        let a = step(i, j);
-                        if lo <= a && a <= hi {
-                            out.push((i, j));
-                        }
+                let rad = |a: f64| {
+                    if opts.unit == DeltaUnit::Degrees {
+                        a.to_radians()
+                    } else {
+                        a
                     }
-                }
-                out
+                };
+                crate::angle_pairs::pairs_within_angle(poses, (lo, hi), (rad(lo), rad(hi)), step)
             } else {
                 pairs_by_accumulation(n, opts, step)
             }
@@ -454,6 +453,71 @@ mod tests {
         };
         let pairs = rpe_pairs(&p, &o).unwrap();
         assert_eq!(pairs, (0..7).map(|i| (i, i + 3)).collect::<Vec<_>>());
+    }
+
+    /// The exhaustive search the all-pairs angle selection replaced: every j > i tested.
+    fn exhaustive_angle_pairs(p: &[Isometry3<f64>], o: &RpeOptions) -> Vec<(usize, usize)> {
+        let (lo, hi) = (o.delta * (1.0 - o.rel_tol), o.delta * (1.0 + o.rel_tol));
+        let mut out = Vec::new();
+        for i in 0..p.len().saturating_sub(1) {
+            for j in i + 1..p.len() {
+                let a = delta_step(o.unit, &p[i], &p[j]).unwrap();
+                if lo <= a && a <= hi {
+                    out.push((i, j));
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn issue34_all_pairs_angle_search_gives_the_exhaustive_pairs() {
+        use rand::{RngExt, SeedableRng};
+        // A planar drive in loops (heading revisits every angle) and a 3-D tumble: random
+        // walks of the rotation, seeded.
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(34);
+        let mut planar = Vec::new();
+        let mut yaw = 0.0f64;
+        for k in 0..1500 {
+            yaw += rng.random_range(-0.02..0.06);
+            planar.push(pose(k as f64 * 0.1, 0.0, yaw));
+        }
+        let mut tumble = Vec::new();
+        let mut q = UnitQuaternion::identity();
+        for k in 0..1500 {
+            let step = UnitQuaternion::from_euler_angles(
+                rng.random_range(-0.05..0.05),
+                rng.random_range(-0.05..0.05),
+                rng.random_range(-0.05..0.05),
+            );
+            q *= step;
+            tumble.push(Isometry3::from_parts(Translation3::new(k as f64, 0.0, 0.0), q));
+        }
+        // Constant heading: nothing at 1° but every pair a candidate for a naive band.
+        let straight: Vec<_> = (0..500).map(|k| pose(k as f64, 0.0, 0.3)).collect();
+        let mut found = 0;
+        for poses in [&planar, &tumble, &straight] {
+            for (delta, unit) in [
+                (1.0, DeltaUnit::Degrees),
+                (10.0, DeltaUnit::Degrees),
+                (90.0, DeltaUnit::Degrees),
+                (179.0, DeltaUnit::Degrees),
+                (0.5, DeltaUnit::Radians),
+                (1e-9, DeltaUnit::Radians),
+            ] {
+                let o = RpeOptions {
+                    delta,
+                    unit,
+                    all_pairs: true,
+                    rel_tol: 0.1,
+                };
+                let want = exhaustive_angle_pairs(poses, &o);
+                let got = rpe_pairs(poses, &o).unwrap_or_default();
+                assert_eq!(got, want, "delta {delta} {unit:?}");
+                found += want.len();
+            }
+        }
+        assert!(found > 100_000, "the cases hold pairs: {found}");
     }
 
     #[test]

@@ -18,6 +18,7 @@
 
 use crate::{EvalError, Trajectory};
 use nalgebra::{Isometry3, Matrix3, Quaternion, Rotation3, Translation3, UnitQuaternion};
+use reckon_core::limits;
 use reckon_core::rotation::{normalize_quat, quat_from_yaw};
 
 /// The text formats this module reads.
@@ -42,13 +43,24 @@ pub struct Increment {
     pub delta_heading_rad: f64,
 }
 
+/// The steps of an increments CSV, and the rows left out as repeats.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Increments {
+    /// The steps, stamps strictly increasing.
+    pub steps: Vec<Increment>,
+    /// Line numbers (1-based) of rows that repeated the row before them exactly (same stamp,
+    /// distance and heading change): a logger that wrote a row twice. Each was dropped, not
+    /// integrated a second time.
+    pub repeated_lines: Vec<usize>,
+}
+
 /// What [`parse_auto`] found.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Parsed {
     /// Poses (TUM or KITTI).
     Trajectory(Trajectory),
     /// Increments, to be integrated from a start pose.
-    Increments(Vec<Increment>),
+    Increments(Increments),
 }
 
 /// Lines that carry data: (1-based line number, trimmed text). Skips blanks and `#` comments.
@@ -226,9 +238,17 @@ fn nearest_rotation(m: &Matrix3<f64>) -> Rotation3<f64> {
 
 /// Parses `t,delta_distance_m,delta_heading_rad` rows. A header line, if present, may order the
 /// three columns in any way (matched by name: `t`/`time`/`stamp`, `*distance*`, `*heading*`).
-pub fn parse_increments_csv(text: &str) -> Result<Vec<Increment>, EvalError> {
+///
+/// Each step is held to physical bounds: a distance within ±1e7 m (the shared distance limit,
+/// `reckon_core::limits`) and a heading change within one turn; anything beyond is an error
+/// naming the line and the value (a step of 1e300 m would square to infinity in every
+/// metric). A row that repeats the one before it exactly is dropped and its line recorded in
+/// [`Increments::repeated_lines`]; a second, different row with the same stamp is an error
+/// (two steps cannot end at one instant).
+pub fn parse_increments_csv(text: &str) -> Result<Increments, EvalError> {
     let mut order = [0usize, 1, 2];
-    let mut out = Vec::new();
+    let mut out: Vec<Increment> = Vec::new();
+    let mut repeated = Vec::new();
     for (k, (line_no, line)) in data_lines(text).enumerate() {
         if k == 0 && !is_numeric_line(line) {
             let names: Vec<String> = tokens(line).map(|t| t.to_ascii_lowercase()).collect();
@@ -266,20 +286,41 @@ pub fn parse_increments_csv(text: &str) -> Result<Vec<Increment>, EvalError> {
             delta_distance_m: v[order[1]],
             delta_heading_rad: v[order[2]],
         };
-        if let Some(prev) = out.last().map(|p: &Increment| p.t)
-            && inc.t < prev
-        {
+        let held = limits::distance_m("delta_distance_m", inc.delta_distance_m)
+            .and_then(|_| limits::angle_rad("delta_heading_rad", inc.delta_heading_rad));
+        if let Err(e) = held {
             return Err(EvalError::Parse {
                 line: line_no,
-                what: format!("stamp {} is before the previous stamp {prev}", inc.t),
+                what: e.to_string(),
             });
+        }
+        if let Some(prev) = out.last() {
+            if inc == *prev {
+                repeated.push(line_no);
+                continue;
+            }
+            if inc.t <= prev.t {
+                let why = if inc.t == prev.t {
+                    "is the previous row's stamp with a different step (two steps cannot end \
+                     at one instant)"
+                } else {
+                    "is before the previous stamp"
+                };
+                return Err(EvalError::Parse {
+                    line: line_no,
+                    what: format!("stamp {} {why} {}", inc.t, prev.t),
+                });
+            }
         }
         out.push(inc);
     }
     if out.is_empty() {
         return Err(EvalError::Format("no increments".into()));
     }
-    Ok(out)
+    Ok(Increments {
+        steps: out,
+        repeated_lines: repeated,
+    })
 }
 
 /// Integrates planar increments from `world_from_start` at `start_stamp`:
@@ -412,7 +453,8 @@ mod tests {
         let incs = parse_increments_csv(
             "t,delta_distance_m,delta_heading_rad\n1,1,1.5707963267948966\n2,2,0\n",
         )
-        .unwrap();
+        .unwrap()
+        .steps;
         assert_eq!(incs.len(), 2);
         let start =
             Isometry3::from_parts(Translation3::new(5.0, 1.0, 0.0), UnitQuaternion::identity());
@@ -429,7 +471,9 @@ mod tests {
 
     #[test]
     fn increments_header_order_and_errors() {
-        let incs = parse_increments_csv("delta_heading_rad,t,delta_distance_m\n0.5,3,2\n").unwrap();
+        let incs = parse_increments_csv("delta_heading_rad,t,delta_distance_m\n0.5,3,2\n")
+            .unwrap()
+            .steps;
         assert_eq!(
             incs[0],
             Increment {
@@ -446,5 +490,37 @@ mod tests {
                 what: "column 2: 'x' is not a number".into()
             }
         );
+    }
+
+    #[test]
+    fn issue34_an_impossible_step_is_refused_with_its_line() {
+        // S10: one step of 1e300 m printed `rmse inf`.
+        let e = parse_increments_csv("t,delta_distance_m,delta_heading_rad\n1,1,0\n2,1e300,0\n")
+            .unwrap_err();
+        assert!(matches!(e, EvalError::Parse { line: 3, .. }), "{e}");
+        assert!(
+            e.to_string().contains("delta_distance_m = 1e300"),
+            "{e}"
+        );
+        let e = parse_increments_csv("1,1,0\n2,1,1e300\n").unwrap_err();
+        assert!(e.to_string().contains("line 2") && e.to_string().contains("delta_heading_rad"), "{e}");
+        // the limits themselves are steps
+        let ok = parse_increments_csv("1,1e7,0\n2,-1e7,-6.283185307179586\n").unwrap();
+        assert_eq!(ok.steps.len(), 2);
+    }
+
+    #[test]
+    fn issue34_a_repeated_row_is_integrated_once_and_counted() {
+        // S10: a row written twice drove its metre twice.
+        let text = "t,delta_distance_m,delta_heading_rad\n1,1,0\n1,1,0\n2,1,0\n2,1,0\n2,1,0\n";
+        let incs = parse_increments_csv(text).unwrap();
+        assert_eq!(incs.repeated_lines, vec![3, 5, 6]);
+        let t = integrate_increments(0.0, &Isometry3::identity(), &incs.steps);
+        assert_eq!(t.stamps, vec![0.0, 1.0, 2.0]);
+        assert_eq!(t.position(2).x, 2.0); // 1 m + 1 m, not 5 m
+        // the same stamp with a different step is not a repeat: refused with its line
+        let e = parse_increments_csv("1,1,0\n1,2,0\n").unwrap_err();
+        assert!(matches!(e, EvalError::Parse { line: 2, .. }), "{e}");
+        assert!(e.to_string().contains("two steps cannot end at one instant"), "{e}");
     }
 }

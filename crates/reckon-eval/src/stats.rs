@@ -52,6 +52,24 @@ pub fn stats(values: &[f64]) -> Option<Stats> {
     })
 }
 
+/// `s` when every statistic is a finite number; otherwise an error naming the metric
+/// (`name`) and its largest value: errors beyond ~1e154 square to infinity, and a printed
+/// `rmse inf` would be a silently wrong answer.
+pub fn finite_stats(name: &str, s: Stats) -> Result<Stats, EvalError> {
+    if [s.rmse, s.mean, s.median, s.std, s.min, s.max, s.sse]
+        .iter()
+        .all(|v| v.is_finite())
+    {
+        Ok(s)
+    } else {
+        Err(EvalError::Degenerate(format!(
+            "{name} cannot be computed: its largest value is {:e} and its sum of squares \
+             overflows (is a pose of the input that far off?)",
+            s.max
+        )))
+    }
+}
+
 /// [`stats`] of column `col` of a row store, bit for bit, in constant memory: the sums run in
 /// row order as `stats` runs them, the variance takes a second pass, and the median's order
 /// statistics are selected by radix over the values' total order (four passes of 16 bits each).

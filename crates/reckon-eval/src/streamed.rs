@@ -19,7 +19,7 @@ use crate::drift::{DriftSample, heading_error, horizontal};
 use crate::evaluate::{EvalOptions, Metrics, Summary, check_association};
 use crate::metrics::{DeltaUnit, ape_error, check_rpe_delta, delta_step, rpe_error};
 use crate::rows::{RowStores, Rows};
-use crate::stats::column_stats;
+use crate::stats::{column_stats, finite_stats};
 use crate::{Alignment, EvalError, PositionYawCovariance};
 use nalgebra::{Isometry3, Matrix4, Quaternion, Translation3, UnitQuaternion, Vector4};
 
@@ -212,6 +212,13 @@ fn check_streamable(opts: &EvalOptions) -> Result<(), EvalError> {
     if !opts.segment_lengths_m.is_empty() {
         return Err(refuse("segments", format!("{:?}", opts.segment_lengths_m)));
     }
+    if let Some(plane) = opts.project_to_plane {
+        return Err(EvalError::Option {
+            name: "project_to_plane",
+            value: plane.name().into(),
+            why: "the streamed evaluation (fuse --json) does not project: use reckon eval".into(),
+        });
+    }
     Ok(())
 }
 
@@ -380,8 +387,13 @@ impl PairMetrics {
         }
         let heading_error_deg = column_stats(&mut *self.values, 1)?
             .ok_or_else(|| EvalError::Degenerate("heading error is not a number".into()))?;
+        let heading_error_deg = finite_stats("the heading error", heading_error_deg)?;
         let ape = column_stats(&mut *self.values, 0)?
             .ok_or_else(|| EvalError::Degenerate("APE is not a number".into()))?;
+        let ape = finite_stats("APE", ape)?;
+        let rpe = column_stats(&mut *self.rpe, 0)?
+            .map(|s| finite_stats("RPE", s))
+            .transpose()?;
         check_rpe_delta(&opts.rpe)?;
         Ok(Summary {
             pairs: self.n,
@@ -392,7 +404,7 @@ impl PairMetrics {
             drift: self.drift.iter().map(|(_, v)| v.flatten()).collect(),
             heading_error_deg,
             ape,
-            rpe: column_stats(&mut *self.rpe, 0)?,
+            rpe,
             anees: self
                 .nees
                 .and_then(|(sum, count)| (count > 0).then(|| sum / count as f64)),

@@ -209,6 +209,81 @@ impl Trajectory {
     }
 }
 
+/// A plane the poses may be projected onto before APE and RPE (evo `--project_to_plane`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Plane {
+    Xy,
+    Xz,
+    Yz,
+}
+
+impl Plane {
+    /// The CLI / JSON name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Plane::Xy => "xy",
+            Plane::Xz => "xz",
+            Plane::Yz => "yz",
+        }
+    }
+
+    /// The axis normal to the plane (0 = x, 1 = y, 2 = z).
+    fn normal_axis(self) -> usize {
+        match self {
+            Plane::Xy => 2,
+            Plane::Xz => 1,
+            Plane::Yz => 0,
+        }
+    }
+}
+
+impl Trajectory {
+    /// The trajectory projected onto `plane` as evo 1.x projects it (`PosePath3D.project`):
+    /// the coordinate along the plane's normal is set to 0, and the rotation is replaced by the
+    /// rotation about the normal by the matching static-xyz Euler angle of the pose (z: yaw,
+    /// y: pitch, x: roll, from `R = Rz(yaw)·Ry(pitch)·Rx(roll)`; in gimbal lock, where
+    /// `√(R₀₀² + R₁₀²) ≤ 4ε`, evo's yaw is 0). Covariances are kept as they are.
+    pub fn projected(&self, plane: Plane) -> Trajectory {
+        let axis = plane.normal_axis();
+        let poses = self
+            .poses
+            .iter()
+            .map(|p| {
+                let mut t = p.translation.vector;
+                t[axis] = 0.0;
+                let angle = static_xyz_euler(&p.rotation.to_rotation_matrix())[axis];
+                let mut unit = Vector3::zeros();
+                unit[axis] = 1.0;
+                Isometry3::from_parts(
+                    t.into(),
+                    UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_unchecked(unit), angle),
+                )
+            })
+            .collect();
+        Trajectory {
+            stamps: self.stamps.clone(),
+            poses,
+            pose_covariance: self.pose_covariance.clone(),
+        }
+    }
+}
+
+/// Static-xyz Euler angles (roll, pitch, yaw) of `r = Rz(yaw)·Ry(pitch)·Rx(roll)`, as
+/// `transformations.euler_from_matrix(R, "sxyz")` (Gohlke) computes them, gimbal lock included.
+fn static_xyz_euler(r: &nalgebra::Rotation3<f64>) -> [f64; 3] {
+    let m = r.matrix();
+    let cy = (m[(0, 0)] * m[(0, 0)] + m[(1, 0)] * m[(1, 0)]).sqrt();
+    if cy > 4.0 * f64::EPSILON {
+        [
+            m[(2, 1)].atan2(m[(2, 2)]),
+            (-m[(2, 0)]).atan2(cy),
+            m[(1, 0)].atan2(m[(0, 0)]),
+        ]
+    } else {
+        [(-m[(1, 2)]).atan2(m[(1, 1)]), (-m[(2, 0)]).atan2(cy), 0.0]
+    }
+}
+
 /// Yaw of a rotation: `atan2(2(wz + xy), 1 − 2(y² + z²))` (tf2 / REP-103).
 pub fn yaw_of(q: &UnitQuaternion<f64>) -> f64 {
     let q = q.quaternion();
@@ -231,6 +306,34 @@ mod tests {
 
     fn at(x: f64, y: f64) -> Isometry3<f64> {
         Isometry3::from_parts(Translation3::new(x, y, 0.0), UnitQuaternion::identity())
+    }
+
+    #[test]
+    fn issue30_projection_keeps_the_plane_and_the_turn_about_its_normal() {
+        // Pose at (1, 2, 3) turned yaw 0.4, pitch 0.2, roll 0.1 (R = Rz·Ry·Rx).
+        let q = UnitQuaternion::from_euler_angles(0.1, 0.2, 0.4);
+        let t = Trajectory::new(
+            vec![0.0],
+            vec![Isometry3::from_parts(Translation3::new(1.0, 2.0, 3.0), q)],
+        )
+        .unwrap();
+        let xy = t.projected(Plane::Xy);
+        assert_eq!(xy.position(0), Vector3::new(1.0, 2.0, 0.0));
+        let (axis, angle) = xy.poses[0].rotation.axis_angle().unwrap();
+        assert_relative_eq!(angle, 0.4, epsilon = 1e-12);
+        assert_relative_eq!(axis.into_inner(), Vector3::z(), epsilon = 1e-12);
+        let xz = t.projected(Plane::Xz);
+        assert_eq!(xz.position(0), Vector3::new(1.0, 0.0, 3.0));
+        let (axis, angle) = xz.poses[0].rotation.axis_angle().unwrap();
+        assert_relative_eq!(angle, 0.2, epsilon = 1e-12);
+        assert_relative_eq!(axis.into_inner(), Vector3::y(), epsilon = 1e-12);
+        let yz = t.projected(Plane::Yz);
+        assert_eq!(yz.position(0), Vector3::new(0.0, 2.0, 3.0));
+        assert_relative_eq!(yz.poses[0].rotation.angle(), 0.1, epsilon = 1e-12);
+        // gimbal lock (pitch 90°): evo's yaw is 0
+        let lock = UnitQuaternion::from_euler_angles(0.0, std::f64::consts::FRAC_PI_2, 0.7);
+        let e = static_xyz_euler(&lock.to_rotation_matrix());
+        assert_eq!(e[2], 0.0);
     }
 
     #[test]

@@ -256,6 +256,8 @@ fn integrating_the_increments_reproduces_the_estimate_and_its_numbers() {
     let truth = parse_tum(&read(&dir, "plaza1_gt.tum")).unwrap();
     let stored = parse_tum(&read(&dir, "plaza1_dr_from_gt_start.tum")).unwrap();
     let incs = parse_increments_csv(&read(&dir, "plaza1_dr_increments.csv")).unwrap();
+    assert!(incs.repeated_lines.is_empty(), "{:?}", incs.repeated_lines);
+    let incs = incs.steps;
     assert_eq!(incs.len() as u64, seq["rows"]["DR"].as_u64().unwrap());
     let sum_d: f64 = incs.iter().map(|i| i.delta_distance_m).sum();
     assert_close(

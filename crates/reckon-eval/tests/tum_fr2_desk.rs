@@ -195,3 +195,42 @@ fn reproduces_evo_on_fr2_desk() {
         );
     }
 }
+
+/// All pairs at an angular delta: the tree search gives the pairs (and so the statistics, bit
+/// for bit) of the exhaustive test of every pair, on the real fr2/desk ground truth (20,957
+/// poses, hand-held: the camera turns about every axis).
+#[test]
+fn issue34_all_pairs_at_an_angle_equal_the_exhaustive_search_on_fr2_desk() {
+    let Some(dir) = data_dir("tum-fr2-desk") else {
+        return;
+    };
+    let truth = parse_tum(&read(&dir, "fr2_desk_groundtruth.txt")).unwrap();
+    let est = parse_tum(&read(&dir, "fr2_desk_ORB.txt")).unwrap();
+    let (e, t) = associated(&est, &truth, &AssociationOptions::default());
+    for (delta, unit) in [(5.0, DeltaUnit::Degrees), (0.5, DeltaUnit::Radians)] {
+        let o = RpeOptions {
+            delta,
+            unit,
+            all_pairs: true,
+            rel_tol: 0.1,
+        };
+        let (lo, hi) = (delta * 0.9, delta * 1.1);
+        let mut want = Vec::new();
+        for i in 0..e.len() - 1 {
+            for j in i + 1..e.len() {
+                let a = reckon_eval::metrics::delta_step(unit, &e.poses[i], &e.poses[j]).unwrap();
+                if lo <= a && a <= hi {
+                    want.push(reckon_eval::metrics::rpe_error(
+                        (&e.poses[i], &e.poses[j]),
+                        (&t.poses[i], &t.poses[j]),
+                        PoseRelation::Trans,
+                    ));
+                }
+            }
+        }
+        let got = rpe_errors(&e, &t, PoseRelation::Trans, &o).unwrap();
+        assert!(want.len() > 10_000, "{delta}: {} pairs", want.len());
+        assert_eq!(got.len(), want.len(), "{delta} {unit:?}");
+        assert_eq!(stats(&got), stats(&want), "{delta} {unit:?}");
+    }
+}

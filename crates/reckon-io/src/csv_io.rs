@@ -31,6 +31,14 @@
 //! | `sensor_msgs/msg/NavSatFix` | `status.status`, `status.service`, `latitude`, `longitude`, `altitude`, `position_covariance.{0..8}`, `position_covariance_type` |
 //! | `tf2_msgs/msg/TFMessage` | one transform per row: `transform.translation.{x,y,z}`, `transform.rotation.{x,y,z,w}` (with `frame_id` = parent, `child_frame_id` = child) |
 //!
+//! **Estimate tables.** A file whose header is `t,x,y,z,qx,qy,qz,qw` plus any of `roll,pitch,
+//! yaw,vx,vy,vz,vroll,vpitch,vyaw,ax,ay,az,var_x,var_y,var_z,var_roll,var_pitch,var_yaw,
+//! var_vx,var_vy,var_vz` (what `reckon fuse -o est.csv` writes) is a `nav_msgs/msg/Odometry`
+//! topic, `/odometry/filtered` unless a `# topic:` line names another: `t` is the log time and
+//! the stamp, `x..qw` the pose, `v*` the twist, `var_*` the diagonals of the pose and twist
+//! covariances. roll, pitch and yaw (the quaternion again) and the accelerations (no field of
+//! the message) must be numbers and are not kept.
+//!
 //! Files are streamed line by line and merged by log time, so memory does not grow with the
 //! recording. A value that does not parse is an error naming the file, line and column.
 //! [`CsvFolderWriter`] writes this layout (all columns), atomically per file.
@@ -276,6 +284,62 @@ mod tests {
             .collect::<Result<_, _>>()
             .unwrap();
         assert_eq!(format!("{recs:?}"), format!("{back:?}"));
+    }
+
+    #[test]
+    fn issue34_the_estimate_table_of_fuse_reads_as_odometry() {
+        // P1: `fuse -o est.csv` wrote this header, and nothing could read the file back.
+        let header = "t,x,y,z,qx,qy,qz,qw,roll,pitch,yaw,vx,vy,vz,vroll,vpitch,vyaw,ax,ay,az,\
+                      var_x,var_y,var_z,var_roll,var_pitch,var_yaw,var_vx,var_vy,var_vz";
+        let row = |t: &str, x: f64| {
+            format!(
+                "{t},{x},2,0,0,0,0.6,0.8,0,0,1.2870022175865687,1.5,0,0,0,0,0.25,0.1,0,0,\
+                 0.04,0.09,1e-9,1e-6,1e-6,0.0025,0.01,0.02,0.03\n"
+            )
+        };
+        let text = format!("{header}\n{}{}", row("0.500000000", 1.0), row("0.600000000", 1.15));
+        let d = tmpdir("estimate-table");
+        let p = d.join("est.csv");
+        std::fs::write(&p, &text).unwrap();
+        let r = CsvReader::open(&p).unwrap();
+        let topics: Vec<_> = r
+            .topics()
+            .iter()
+            .map(|t| (t.topic.clone(), t.type_name.clone()))
+            .collect();
+        assert_eq!(
+            topics,
+            vec![(
+                "/odometry/filtered".to_string(),
+                "nav_msgs/msg/Odometry".to_string()
+            )]
+        );
+        let recs: Vec<Record> = r.collect::<Result<_, _>>().unwrap();
+        assert_eq!(recs.len(), 2);
+        assert_eq!(recs[1].log_time_ns, 600_000_000);
+        let Message::Odometry(m) = &recs[1].msg else {
+            panic!("{:?}", recs[1].msg)
+        };
+        assert_eq!(m.header.stamp_ns, 600_000_000);
+        assert_eq!(m.pose.pose.position, Vector3::new(1.15, 2.0, 0.0));
+        assert_eq!(m.pose.pose.orientation, Quaternion::new(0.8, 0.0, 0.0, 0.6));
+        assert_eq!(m.twist.twist.linear.x, 1.5);
+        assert_eq!(m.twist.twist.angular.z, 0.25);
+        assert_eq!(m.pose.covariance[(0, 0)], 0.04);
+        assert_eq!(m.pose.covariance[(1, 1)], 0.09);
+        assert_eq!(m.pose.covariance[(5, 5)], 0.0025);
+        assert_eq!(m.pose.covariance[(0, 1)], 0.0);
+        assert_eq!(m.twist.covariance[(2, 2)], 0.03);
+        // a bad cell in a column that is not kept is still an error naming it
+        std::fs::write(&p, format!("{header}\n{}", row("0.5", 1.0).replace(",0.1,", ",fast,")))
+            .unwrap();
+        let e = CsvReader::open(&p).err().unwrap().to_string();
+        assert!(e.contains("column 18") && e.contains("fast"), "{e}");
+        // a `# topic:` line names the topic; a column outside the table is no estimate table
+        std::fs::write(&p, format!("# topic: /ekf/out\n{header}\n{}", row("0.5", 1.0))).unwrap();
+        assert_eq!(CsvReader::open(&p).unwrap().topics()[0].topic, "/ekf/out");
+        std::fs::write(&p, "t,x,y,z,qx,qy,qz,qw,speed\n0.5,0,0,0,0,0,0,1,3\n").unwrap();
+        assert!(CsvReader::open(&p).is_err());
     }
 
     #[test]

@@ -1,5 +1,6 @@
 //! Reading a CSV folder: per-file headers and type inference, rows to messages, the
-//! log-time merge across files ([`CsvReader`]).
+//! log-time merge across files ([`CsvReader`]); also the estimate table `reckon fuse -o
+//! est.csv` writes, read as the `nav_msgs/msg/Odometry` topic `/odometry/filtered`.
 
 use super::columns::{flat_columns, flat_defaults, from_flat};
 use super::parse_seconds_ns;
@@ -37,6 +38,8 @@ enum Role {
     Child,
     Flat(usize),
     Joint(JointField, usize),
+    /// A column of an estimate table that no field of the message holds.
+    Ignored,
 }
 
 #[derive(Clone, Copy)]
@@ -74,6 +77,68 @@ fn infer_kind(cols: &[String]) -> Option<MsgKind> {
         .filter(|(_, fc)| data.iter().all(|c| fc.contains(c)))
         .min_by_key(|(_, fc)| fc.len())
         .map(|(k, _)| k)
+}
+
+/// The columns of the estimate table `reckon fuse -o est.csv` writes (`t,x,y,z,qx,qy,qz,qw,`
+/// then the rest of the state and its variances) and the `nav_msgs/msg/Odometry` field each
+/// one is read into; `None`: a state the message has no field for (roll, pitch and yaw are the
+/// quaternion again; the accelerations), read and left out.
+const ESTIMATE_COLUMNS: [(&str, Option<&str>); 29] = [
+    ("t", None),
+    ("x", Some("pose.pose.position.x")),
+    ("y", Some("pose.pose.position.y")),
+    ("z", Some("pose.pose.position.z")),
+    ("qx", Some("pose.pose.orientation.x")),
+    ("qy", Some("pose.pose.orientation.y")),
+    ("qz", Some("pose.pose.orientation.z")),
+    ("qw", Some("pose.pose.orientation.w")),
+    ("roll", None),
+    ("pitch", None),
+    ("yaw", None),
+    ("vx", Some("twist.twist.linear.x")),
+    ("vy", Some("twist.twist.linear.y")),
+    ("vz", Some("twist.twist.linear.z")),
+    ("vroll", Some("twist.twist.angular.x")),
+    ("vpitch", Some("twist.twist.angular.y")),
+    ("vyaw", Some("twist.twist.angular.z")),
+    ("ax", None),
+    ("ay", None),
+    ("az", None),
+    ("var_x", Some("pose.covariance.0")),
+    ("var_y", Some("pose.covariance.7")),
+    ("var_z", Some("pose.covariance.14")),
+    ("var_roll", Some("pose.covariance.21")),
+    ("var_pitch", Some("pose.covariance.28")),
+    ("var_yaw", Some("pose.covariance.35")),
+    ("var_vx", Some("twist.covariance.0")),
+    ("var_vy", Some("twist.covariance.7")),
+    ("var_vz", Some("twist.covariance.14")),
+];
+
+/// Whether a header is an estimate table: the pose columns `t,x,y,z,qx,qy,qz,qw`, each once,
+/// and only columns of [`ESTIMATE_COLUMNS`].
+fn is_estimate_table(cols: &[String]) -> bool {
+    let known = |c: &str| ESTIMATE_COLUMNS.iter().any(|(n, _)| *n == c);
+    let once = |c: &str| cols.iter().filter(|x| x.as_str() == c).count() == 1;
+    ["t", "x", "y", "z", "qx", "qy", "qz", "qw"]
+        .iter()
+        .all(|c| once(c))
+        && cols.iter().all(|c| known(c) && once(c))
+}
+
+/// The roles of an estimate table's columns ([`ESTIMATE_COLUMNS`]).
+fn estimate_roles(cols: &[String]) -> Vec<Role> {
+    let flat = flat_columns(MsgKind::Odometry);
+    cols.iter()
+        .map(|c| match ESTIMATE_COLUMNS.iter().find(|(n, _)| *n == c.as_str()) {
+            Some(("t", _)) => Role::TimeS,
+            Some((_, Some(field))) => flat
+                .iter()
+                .position(|f| f == field)
+                .map_or(Role::Ignored, Role::Flat),
+            _ => Role::Ignored,
+        })
+        .collect()
 }
 
 /// An [`IoError::Format`] for the file at `path`.
@@ -250,16 +315,34 @@ impl CsvFile {
             .split(',')
             .map(|c| c.trim().to_string())
             .collect();
-        let kind = message_kind(path, head.type_name.as_deref(), &cols, line_no)?;
+        let estimate = is_estimate_table(&cols)
+            && head
+                .type_name
+                .as_deref()
+                .is_none_or(|t| MsgKind::from_type_name(t) == Some(MsgKind::Odometry));
+        let kind = if estimate {
+            MsgKind::Odometry
+        } else {
+            message_kind(path, head.type_name.as_deref(), &cols, line_no)?
+        };
         let topic = head.topic.unwrap_or_else(|| {
-            topic_from_stem(
-                &path
-                    .file_stem()
-                    .map(|s| s.to_string_lossy().into_owned())
-                    .unwrap_or_default(),
-            )
+            if estimate {
+                // what the table holds: the filter's output, whatever the file is called
+                reckon_core::msg::topics::FILTERED.to_string()
+            } else {
+                topic_from_stem(
+                    &path
+                        .file_stem()
+                        .map(|s| s.to_string_lossy().into_owned())
+                        .unwrap_or_default(),
+                )
+            }
         });
-        let (roles, joints) = column_roles(path, kind, &cols, line_no)?;
+        let (roles, joints) = if estimate {
+            (estimate_roles(&cols), Vec::new())
+        } else {
+            column_roles(path, kind, &cols, line_no)?
+        };
         if !roles
             .iter()
             .any(|r| matches!(r, Role::TimeNs | Role::TimeS))
@@ -349,6 +432,9 @@ impl CsvFile {
                     let k = *field as usize;
                     js[k][*j] = num(c, cell)?;
                     js_seen[k] = true;
+                }
+                Role::Ignored => {
+                    num(c, cell)?;
                 }
             }
         }

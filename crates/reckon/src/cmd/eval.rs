@@ -14,7 +14,7 @@ use reckon_eval::evaluate::{AlignmentResult, RpeResult};
 use reckon_eval::kitti::SegmentError;
 use reckon_eval::{
     Alignment, AssociationOptions, DeltaUnit, DriftSample, DriftStart, EvalOptions, Metrics,
-    NeesState, Parsed, PoseRelation, PositionYawCovariance, RpeOptions, Trajectory, evaluate,
+    NeesState, Parsed, Plane, PoseRelation, PositionYawCovariance, RpeOptions, Trajectory, evaluate,
     integrate_increments, parse_auto,
 };
 use std::path::{Path, PathBuf};
@@ -61,6 +61,14 @@ pub enum UnitArg {
     R,
 }
 
+/// Plane of `--project-to-plane`.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum PlaneArg {
+    Xy,
+    Xz,
+    Yz,
+}
+
 /// Which pose pair a drift time uses.
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum SampleArg {
@@ -101,6 +109,11 @@ pub struct Args {
     /// Alignment of the estimate onto the truth before APE and RPE.
     #[arg(long, value_enum, default_value = "none")]
     pub align: AlignArg,
+    /// Project both trajectories onto this plane after the alignment, before APE and RPE (as
+    /// evo's --project_to_plane): the coordinate along the plane's normal becomes 0 and each
+    /// rotation the turn about that normal (xy: yaw).
+    #[arg(long, value_enum)]
+    pub project_to_plane: Option<PlaneArg>,
     /// Pose relation scored by APE and RPE.
     #[arg(long, value_enum, default_value = "trans")]
     pub relation: RelationArg,
@@ -157,7 +170,7 @@ enum Input {
     /// Poses, and the frame they are in when the file says (a recording's header frame, or the
     /// local ENU frame of NavSatFix fixes).
     Poses(Trajectory, Option<Frame>),
-    Increments(Vec<reckon_eval::Increment>),
+    Increments(reckon_eval::Increments),
 }
 
 /// The frame one side's poses are expressed in.
@@ -369,6 +382,11 @@ fn options(args: &Args) -> anyhow::Result<EvalOptions> {
             NeesArg::XyYaw => NeesState::XyYaw,
             NeesArg::Xyz => NeesState::Xyz,
         },
+        project_to_plane: args.project_to_plane.map(|p| match p {
+            PlaneArg::Xy => Plane::Xy,
+            PlaneArg::Xz => Plane::Xz,
+            PlaneArg::Yz => Plane::Yz,
+        }),
     })
 }
 
@@ -392,10 +410,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             (t, f)
         }
         // Dead reckoning starts at the truth's first pose.
-        Input::Increments(incs) => (
-            integrate_increments(truth.stamps[0], &truth.poses[0], &incs),
-            None,
-        ),
+        Input::Increments(incs) => {
+            if let Some(first) = incs.repeated_lines.first() {
+                eprintln!(
+                    "reckon eval: warning: {}: {} rows repeat the row before them exactly and \
+                     were integrated once (first at line {first})",
+                    args.estimate.display(),
+                    incs.repeated_lines.len()
+                );
+            }
+            (
+                integrate_increments(truth.stamps[0], &truth.poses[0], &incs.steps),
+                None,
+            )
+        }
     };
     let frames_differ = match (&est_frame, &truth_frame) {
         (Some(e), Some(t)) if e.differs(t) => Some(format!(
@@ -453,8 +481,12 @@ fn summary(args: &Args, est: &Trajectory, truth: &Trajectory, m: &Metrics) -> St
         RelationArg::AngleRad => "rad",
         RelationArg::Full => "",
     };
+    let plane = m
+        .ape
+        .projected_to_plane
+        .map_or_else(String::new, |p| format!(", {p} plane"));
     o.push_str(&stats_line(
-        &format!("APE ({}, align {})", m.ape.relation, m.ape.align),
+        &format!("APE ({}, align {}{plane})", m.ape.relation, m.ape.align),
         unit,
         &m.ape.stats,
     ));
