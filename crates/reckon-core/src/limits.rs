@@ -69,7 +69,7 @@ pub fn finite(what: &str, v: f64) -> Result<f64, LimitError> {
 
 /// A finite number in `lo..=hi`.
 pub fn in_range(what: &str, v: f64, lo: f64, hi: f64) -> Result<f64, LimitError> {
-    if v.is_finite() && v >= lo && v <= hi {
+    if v.is_finite() && (lo..=hi).contains(&v) {
         Ok(v)
     } else {
         Err(LimitError::new(
@@ -95,7 +95,7 @@ pub fn rate_hz(what: &str, v: f64) -> Result<f64, LimitError> {
 
 /// A time span in seconds: finite, ≥ 0, at most [`MAX_SPAN_S`].
 pub fn span_s(what: &str, v: f64) -> Result<f64, LimitError> {
-    if v.is_finite() && v >= 0.0 && v <= MAX_SPAN_S {
+    if v.is_finite() && (0.0..=MAX_SPAN_S).contains(&v) {
         Ok(v)
     } else {
         Err(LimitError::new(
@@ -207,7 +207,10 @@ mod tests {
         assert!(seeds("--seeds", 0).is_err() && seeds("--seeds", 4_294_967_295).is_err());
         assert!(list_len("imu_rates_hz", 3_000).is_err());
         assert!(distance_m("--tf x", 1e308).is_err());
-        assert_eq!(angle_rad("yaw_offset", -std::f64::consts::TAU), Ok(-std::f64::consts::TAU));
+        assert_eq!(
+            angle_rad("yaw_offset", -std::f64::consts::TAU),
+            Ok(-std::f64::consts::TAU)
+        );
         assert!(angle_rad("yaw_offset", 1e300).is_err() && angle_rad("yaw", f64::NAN).is_err());
         assert!(angle_rad("yaw_offset", 90.0).is_err());
     }

@@ -56,9 +56,9 @@ impl Tree {
         let mut lo = [f64::INFINITY; 4];
         let mut hi = [f64::NEG_INFINITY; 4];
         for &k in &self.order[start..end] {
-            for d in 0..4 {
-                lo[d] = lo[d].min(self.points[k][d]);
-                hi[d] = hi[d].max(self.points[k][d]);
+            for ((l, h), v) in lo.iter_mut().zip(hi.iter_mut()).zip(&self.points[k]) {
+                *l = l.min(*v);
+                *h = h.max(*v);
             }
         }
         let id = self.nodes.len();
@@ -95,8 +95,8 @@ impl Tree {
         while let Some(id) = stack.pop() {
             let n = &self.nodes[id];
             let (mut dmin, mut dmax) = (0.0, 0.0);
-            for d in 0..4 {
-                let (a, b) = (q[d] * n.lo[d], q[d] * n.hi[d]);
+            for ((qd, lo), hi) in q.iter().zip(&n.lo).zip(&n.hi) {
+                let (a, b) = (qd * lo, qd * hi);
                 dmin += a.min(b);
                 dmax += a.max(b);
             }

@@ -543,7 +543,11 @@ mod tests {
         assert_relative_eq!(m.final_error_3d_m, 2.5, epsilon = 1e-12);
         let json = serde_json::to_value(&m).unwrap();
         assert_eq!(json["ape"]["projected_to_plane"], "xy");
-        assert!(serde_json::to_value(&plain).unwrap()["ape"].get("projected_to_plane").is_none());
+        assert!(
+            serde_json::to_value(&plain).unwrap()["ape"]
+                .get("projected_to_plane")
+                .is_none()
+        );
     }
 
     #[test]

@@ -491,7 +491,10 @@ mod tests {
                 rng.random_range(-0.05..0.05),
             );
             q *= step;
-            tumble.push(Isometry3::from_parts(Translation3::new(k as f64, 0.0, 0.0), q));
+            tumble.push(Isometry3::from_parts(
+                Translation3::new(k as f64, 0.0, 0.0),
+                q,
+            ));
         }
         // Constant heading: nothing at 1° but every pair a candidate for a naive band.
         let straight: Vec<_> = (0..500).map(|k| pose(k as f64, 0.0, 0.3)).collect();

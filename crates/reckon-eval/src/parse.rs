@@ -498,12 +498,12 @@ mod tests {
         let e = parse_increments_csv("t,delta_distance_m,delta_heading_rad\n1,1,0\n2,1e300,0\n")
             .unwrap_err();
         assert!(matches!(e, EvalError::Parse { line: 3, .. }), "{e}");
+        assert!(e.to_string().contains("delta_distance_m = 1e300"), "{e}");
+        let e = parse_increments_csv("1,1,0\n2,1,1e300\n").unwrap_err();
         assert!(
-            e.to_string().contains("delta_distance_m = 1e300"),
+            e.to_string().contains("line 2") && e.to_string().contains("delta_heading_rad"),
             "{e}"
         );
-        let e = parse_increments_csv("1,1,0\n2,1,1e300\n").unwrap_err();
-        assert!(e.to_string().contains("line 2") && e.to_string().contains("delta_heading_rad"), "{e}");
         // the limits themselves are steps
         let ok = parse_increments_csv("1,1e7,0\n2,-1e7,-6.283185307179586\n").unwrap();
         assert_eq!(ok.steps.len(), 2);
@@ -521,6 +521,10 @@ mod tests {
         // the same stamp with a different step is not a repeat: refused with its line
         let e = parse_increments_csv("1,1,0\n1,2,0\n").unwrap_err();
         assert!(matches!(e, EvalError::Parse { line: 2, .. }), "{e}");
-        assert!(e.to_string().contains("two steps cannot end at one instant"), "{e}");
+        assert!(
+            e.to_string()
+                .contains("two steps cannot end at one instant"),
+            "{e}"
+        );
     }
 }

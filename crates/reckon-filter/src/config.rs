@@ -415,14 +415,21 @@ mod tests {
             assert!(e.contains("line 1"), "{e}");
             // the ceiling itself loads
             let l = FilterConfig::from_rl_yaml(&format!("{key}: {}\n", diag("1e12"))).unwrap();
-            assert_eq!(l.config.initial_estimate_covariance[(0, 0)].max(l.config.process_noise_covariance[(0, 0)]), 1e12);
+            assert_eq!(
+                l.config.initial_estimate_covariance[(0, 0)]
+                    .max(l.config.process_noise_covariance[(0, 0)]),
+                1e12
+            );
         }
         let mut state = vec!["0"; 15];
         state[0] = "1e300";
         let e = FilterConfig::from_rl_yaml(&format!("initial_state: [{}]\n", state.join(",")))
             .unwrap_err()
             .to_string();
-        assert!(e.contains("'initial_state'") && e.contains("x = 1e300"), "{e}");
+        assert!(
+            e.contains("'initial_state'") && e.contains("x = 1e300"),
+            "{e}"
+        );
         state[0] = "0";
         state[5] = "1e300";
         let e = FilterConfig::from_rl_yaml(&format!("initial_state: [{}]\n", state.join(",")))
@@ -433,7 +440,10 @@ mod tests {
             ("sensor_timeout: 1e300\n", "'sensor_timeout' = 1e300"),
             ("sensor_timeout: -1\n", "'sensor_timeout' = -1"),
             ("transform_timeout: 1e300\n", "'transform_timeout' = 1e300"),
-            ("transform_time_offset: 1e300\n", "'transform_time_offset' = 1e300"),
+            (
+                "transform_time_offset: 1e300\n",
+                "'transform_time_offset' = 1e300",
+            ),
             ("history_length: -1e300\n", "'history_length' = -1e300"),
             (
                 "gravitational_acceleration: -9.81\n",
@@ -442,7 +452,10 @@ mod tests {
             ("alpha: 1e300\n", "'alpha' = 1e300"),
             ("kappa: -1e300\n", "'kappa' = -1e300"),
             ("beta: 1e300\n", "'beta' = 1e300"),
-            ("odom0: /o\nodom0_queue_size: 1e18\n", "'odom0_queue_size' = 1e18"),
+            (
+                "odom0: /o\nodom0_queue_size: 1e18\n",
+                "'odom0_queue_size' = 1e18",
+            ),
             (
                 "use_control: true\ncontrol_config: [true, false, false, false, false, true]\n\
                  acceleration_gains: [0.8, 0, 0, 0, 0, 0.9]\n\
@@ -464,8 +477,8 @@ mod tests {
             assert!(e.contains(key), "{text}: {e}");
         }
         // rl's negative history length is still its magnitude
-        let l = FilterConfig::from_rl_yaml("history_length: -2.5\nsmooth_lagged_data: true\n")
-            .unwrap();
+        let l =
+            FilterConfig::from_rl_yaml("history_length: -2.5\nsmooth_lagged_data: true\n").unwrap();
         assert_eq!(l.config.history_length, 2.5);
     }
 

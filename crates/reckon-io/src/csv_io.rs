@@ -297,7 +297,11 @@ mod tests {
                  0.04,0.09,1e-9,1e-6,1e-6,0.0025,0.01,0.02,0.03\n"
             )
         };
-        let text = format!("{header}\n{}{}", row("0.500000000", 1.0), row("0.600000000", 1.15));
+        let text = format!(
+            "{header}\n{}{}",
+            row("0.500000000", 1.0),
+            row("0.600000000", 1.15)
+        );
         let d = tmpdir("estimate-table");
         let p = d.join("est.csv");
         std::fs::write(&p, &text).unwrap();
@@ -331,12 +335,19 @@ mod tests {
         assert_eq!(m.pose.covariance[(0, 1)], 0.0);
         assert_eq!(m.twist.covariance[(2, 2)], 0.03);
         // a bad cell in a column that is not kept is still an error naming it
-        std::fs::write(&p, format!("{header}\n{}", row("0.5", 1.0).replace(",0.1,", ",fast,")))
-            .unwrap();
+        std::fs::write(
+            &p,
+            format!("{header}\n{}", row("0.5", 1.0).replace(",0.1,", ",fast,")),
+        )
+        .unwrap();
         let e = CsvReader::open(&p).err().unwrap().to_string();
         assert!(e.contains("column 18") && e.contains("fast"), "{e}");
         // a `# topic:` line names the topic; a column outside the table is no estimate table
-        std::fs::write(&p, format!("# topic: /ekf/out\n{header}\n{}", row("0.5", 1.0))).unwrap();
+        std::fs::write(
+            &p,
+            format!("# topic: /ekf/out\n{header}\n{}", row("0.5", 1.0)),
+        )
+        .unwrap();
         assert_eq!(CsvReader::open(&p).unwrap().topics()[0].topic, "/ekf/out");
         std::fs::write(&p, "t,x,y,z,qx,qy,qz,qw,speed\n0.5,0,0,0,0,0,0,1,3\n").unwrap();
         assert!(CsvReader::open(&p).is_err());

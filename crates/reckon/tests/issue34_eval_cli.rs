@@ -42,7 +42,14 @@ fn issue34_the_csv_of_fuse_is_read_back_by_eval_and_info() {
     let from_csv = json(&["eval", s(&csv), "--truth", s(&rec), "--json"]);
     let from_tum = json(&["eval", s(&tum), "--truth", s(&rec), "--json"]);
     assert!(from_csv["pairs"].as_u64().unwrap() > 100);
-    for k in ["pairs", "final_error_m", "drift_m", "ape", "rpe", "heading_error_deg"] {
+    for k in [
+        "pairs",
+        "final_error_m",
+        "drift_m",
+        "ape",
+        "rpe",
+        "heading_error_deg",
+    ] {
         assert_eq!(from_csv[k], from_tum[k], "{k}");
     }
     assert!(from_csv["anees"].is_number() && from_tum["anees"].is_null());
@@ -109,10 +116,24 @@ fn issue30_project_to_plane_drops_an_altitude_error() {
     ]);
     assert_eq!(xy["ape"]["max"], 0.0);
     assert_eq!(xy["ape"]["projected_to_plane"], "xy");
-    let o = reckon(&["eval", s(&est), "--truth", s(&truth), "--project-to-plane", "xy"]);
+    let o = reckon(&[
+        "eval",
+        s(&est),
+        "--truth",
+        s(&truth),
+        "--project-to-plane",
+        "xy",
+    ]);
     assert!(String::from_utf8_lossy(&o.stdout).contains("xy plane"));
     refused(
-        &["eval", s(&est), "--truth", s(&truth), "--project-to-plane", "xw"],
+        &[
+            "eval",
+            s(&est),
+            "--truth",
+            s(&truth),
+            "--project-to-plane",
+            "xw",
+        ],
         &["xw"],
     );
 }

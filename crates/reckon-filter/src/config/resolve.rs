@@ -148,7 +148,11 @@ fn as_6(key: &str, v: &Value) -> Result<[f64; 6], ConfigError> {
         .as_slice()
         .try_into()
         .map_err(|_| bad(key, v, format!("expected 6 values, got {}", l.len())))?;
-    if let Some((i, x)) = six.iter().enumerate().find(|(_, x)| !(x.abs() <= MAX_CONTROL)) {
+    if let Some((i, x)) = six
+        .iter()
+        .enumerate()
+        .find(|(_, x)| !(x.abs() <= MAX_CONTROL))
+    {
         return Err(bad(
             key,
             v,
@@ -189,7 +193,11 @@ fn as_mask(key: &str, v: &Value, n: usize) -> Result<Vec<bool>, ConfigError> {
 
 fn as_matrix(key: &str, v: &Value) -> Result<StateCovariance, ConfigError> {
     let l = as_f64_list(key, v)?;
-    if let Some((i, x)) = l.iter().enumerate().find(|(_, x)| !(x.abs() <= MAX_COVARIANCE)) {
+    if let Some((i, x)) = l
+        .iter()
+        .enumerate()
+        .find(|(_, x)| !(x.abs() <= MAX_COVARIANCE))
+    {
         return Err(bad(
             key,
             v,
@@ -330,7 +338,11 @@ fn resolve_timing_and_frames(
         &mut c.transform_time_offset,
         within(limits::MAX_SPAN_S),
     )?;
-    p.ranged("transform_timeout", &mut c.transform_timeout, limits::span_s)?;
+    p.ranged(
+        "transform_timeout",
+        &mut c.transform_timeout,
+        limits::span_s,
+    )?;
     p.bool("print_diagnostics", &mut c.print_diagnostics)?;
     p.bool("debug", &mut c.debug)?;
     p.bool(

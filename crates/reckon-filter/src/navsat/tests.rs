@@ -269,13 +269,13 @@ fn issue34_navsat_numbers_are_held_to_the_limit_table() {
     // The limits themselves and rl's example values still load.
     let (c, _) = NavsatConfig::from_rl_yaml(
         "frequency: 10000\ndelay: 31557600\nmagnetic_declination_radians: 0.0429351\n\
-         yaw_offset: 1.570796327\n",
+         yaw_offset: -3.0\n",
         None,
     )
     .unwrap();
     assert_eq!(c.frequency_hz, 10_000.0);
     assert_eq!(c.delay_s, 31_557_600.0);
-    assert_eq!(c.yaw_offset_rad, 1.570_796_327);
+    assert_eq!(c.yaw_offset_rad, -3.0);
 }
 
 /// The scenario's node with `cfg`, its clock started at 0 and T computed at 0.1 s.
@@ -311,7 +311,10 @@ fn issue34_a_long_gap_between_records_is_stepped_over_not_ticked_through() {
         let year_ns = 365 * 86_400 * 1_000_000_000i64;
         let mut fast = started(cfg.clone());
         let t0 = std::time::Instant::now();
-        assert!(fast.advance(year_ns).is_empty(), "T is computed, nothing published");
+        assert!(
+            fast.advance(year_ns).is_empty(),
+            "T is computed, nothing published"
+        );
         fast.on_odometry(&odom(60.0, 110.0, 0.7));
         fast.on_fix(&fix(51.424_964, 5.495_271, 101.0));
         let out = fast.advance(2 * year_ns);

@@ -130,14 +130,16 @@ fn is_estimate_table(cols: &[String]) -> bool {
 fn estimate_roles(cols: &[String]) -> Vec<Role> {
     let flat = flat_columns(MsgKind::Odometry);
     cols.iter()
-        .map(|c| match ESTIMATE_COLUMNS.iter().find(|(n, _)| *n == c.as_str()) {
-            Some(("t", _)) => Role::TimeS,
-            Some((_, Some(field))) => flat
-                .iter()
-                .position(|f| f == field)
-                .map_or(Role::Ignored, Role::Flat),
-            _ => Role::Ignored,
-        })
+        .map(
+            |c| match ESTIMATE_COLUMNS.iter().find(|(n, _)| *n == c.as_str()) {
+                Some(("t", _)) => Role::TimeS,
+                Some((_, Some(field))) => flat
+                    .iter()
+                    .position(|f| f == field)
+                    .map_or(Role::Ignored, Role::Flat),
+                _ => Role::Ignored,
+            },
+        )
         .collect()
 }
 

@@ -14,8 +14,8 @@ use reckon_eval::evaluate::{AlignmentResult, RpeResult};
 use reckon_eval::kitti::SegmentError;
 use reckon_eval::{
     Alignment, AssociationOptions, DeltaUnit, DriftSample, DriftStart, EvalOptions, Metrics,
-    NeesState, Parsed, Plane, PoseRelation, PositionYawCovariance, RpeOptions, Trajectory, evaluate,
-    integrate_increments, parse_auto,
+    NeesState, Parsed, Plane, PoseRelation, PositionYawCovariance, RpeOptions, Trajectory,
+    evaluate, integrate_increments, parse_auto,
 };
 use std::path::{Path, PathBuf};
 

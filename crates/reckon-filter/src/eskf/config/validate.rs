@@ -102,29 +102,73 @@ impl EskfConfig {
             ("output_rate_hz", self.output_rate_hz, Range::RateOrZero),
             ("imu.noise_inflation", i.noise_inflation, Z(MAX_NOISE)),
             ("imu.gyro_noise_density", n.gyro_noise_density, P(MAX_NOISE)),
-            ("imu.accel_noise_density", n.accel_noise_density, P(MAX_NOISE)),
+            (
+                "imu.accel_noise_density",
+                n.accel_noise_density,
+                P(MAX_NOISE),
+            ),
             ("imu.gyro_random_walk", n.gyro_random_walk, Z(MAX_NOISE)),
             ("imu.accel_random_walk", n.accel_random_walk, Z(MAX_NOISE)),
             ("imu.gyro_turn_on_bias", n.gyro_turn_on_bias, Z(MAX_NOISE)),
             ("imu.accel_turn_on_bias", n.accel_turn_on_bias, Z(MAX_NOISE)),
             ("imu.gyro_scale_factor", n.gyro_scale_factor, Z(MAX_NOISE)),
             ("imu.orientation_sigma_rad", i.orientation_sigma_rad, A),
-            ("imu.orientation_correlation_s", i.orientation_correlation_s, S),
+            (
+                "imu.orientation_correlation_s",
+                i.orientation_correlation_s,
+                S,
+            ),
             ("imu.orientation_interval_s", i.orientation_interval_s, S),
             ("imu.zero_rate_interval_s", i.zero_rate_interval_s, S),
-            ("imu.zero_velocity_interval_s", i.zero_velocity_interval_s, S),
+            (
+                "imu.zero_velocity_interval_s",
+                i.zero_velocity_interval_s,
+                S,
+            ),
             ("wheel.ticks_per_rev", w.ticks_per_rev, P(1e9)),
             ("wheel.slip_noise_m", w.slip_noise_m, Z(MAX_NOISE)),
-            ("wheel.speed_noise_density", w.speed_noise_density, Z(MAX_NOISE)),
-            ("wheel.lateral_noise_density", w.lateral_noise_density, Z(MAX_NOISE)),
-            ("wheel.lateral_accel_density", w.lateral_accel_density, Z(MAX_NOISE)),
-            ("wheel.vertical_noise_mps", w.vertical_noise_mps, P(MAX_NOISE)),
+            (
+                "wheel.speed_noise_density",
+                w.speed_noise_density,
+                Z(MAX_NOISE),
+            ),
+            (
+                "wheel.lateral_noise_density",
+                w.lateral_noise_density,
+                Z(MAX_NOISE),
+            ),
+            (
+                "wheel.lateral_accel_density",
+                w.lateral_accel_density,
+                Z(MAX_NOISE),
+            ),
+            (
+                "wheel.vertical_noise_mps",
+                w.vertical_noise_mps,
+                P(MAX_NOISE),
+            ),
             ("wheel.yaw_rate_noise", w.yaw_rate_noise, P(MAX_NOISE)),
-            ("wheel.steer_yaw_rate_noise", w.steer_yaw_rate_noise, Z(MAX_NOISE)),
-            ("wheel.standstill_speed_mps", w.standstill_speed_mps, Z(MAX_SPEED)),
+            (
+                "wheel.steer_yaw_rate_noise",
+                w.steer_yaw_rate_noise,
+                Z(MAX_NOISE),
+            ),
+            (
+                "wheel.standstill_speed_mps",
+                w.standstill_speed_mps,
+                Z(MAX_SPEED),
+            ),
             ("wheel.standstill_rate", w.standstill_rate, Z(MAX_SPEED)),
-            ("wheel.standstill_gyro_rate", w.standstill_gyro_rate, Z(MAX_SPEED)),
-            ("wheel.standstill_accel_mps2", w.standstill_accel_mps2, Z(MAX_SPEED)),
+            (
+                "wheel.standstill_gyro_rate",
+                w.standstill_gyro_rate,
+                Z(MAX_SPEED),
+            ),
+            (
+                "wheel.standstill_accel_mps2",
+                w.standstill_accel_mps2,
+                Z(MAX_SPEED),
+            ),
         ]
     }
 
@@ -137,7 +181,11 @@ impl EskfConfig {
             ("slip.reject_gate", s.reject_gate, P(MAX_GATE)),
             ("slip.nis_window_gate", s.nis_window_gate, P(MAX_GATE)),
             ("slip.inflation", s.inflation, P(1e6)),
-            ("slip.front_rear_slip_ratio", s.front_rear_slip_ratio, P(10.0)),
+            (
+                "slip.front_rear_slip_ratio",
+                s.front_rear_slip_ratio,
+                P(10.0),
+            ),
             ("slip.front_rear_cusum_h", s.front_rear_cusum_h, P(MAX_GATE)),
             (
                 "slip.front_rear_min_speed_mps",
@@ -168,8 +216,16 @@ impl EskfConfig {
         use Range::{Angle as A, NonNegative as Z, Positive as P};
         let (c, i) = (&self.calibration, &self.init);
         vec![
-            ("calibration.wheel_scale_prior", c.wheel_scale_prior, P(10.0)),
-            ("calibration.wheel_scale_sigma", c.wheel_scale_sigma, Z(10.0)),
+            (
+                "calibration.wheel_scale_prior",
+                c.wheel_scale_prior,
+                P(10.0),
+            ),
+            (
+                "calibration.wheel_scale_sigma",
+                c.wheel_scale_sigma,
+                Z(10.0),
+            ),
             (
                 "calibration.wheel_scale_random_walk",
                 c.wheel_scale_random_walk,
@@ -216,7 +272,11 @@ impl EskfConfig {
             ("init.position_sigma_m", i.position_sigma_m, Z(1e4)),
             ("init.yaw_sigma_rad", i.yaw_sigma_rad, A),
             ("init.roll_pitch_sigma_rad", i.roll_pitch_sigma_rad, A),
-            ("init.velocity_sigma_mps", i.velocity_sigma_mps, Z(MAX_SPEED)),
+            (
+                "init.velocity_sigma_mps",
+                i.velocity_sigma_mps,
+                Z(MAX_SPEED),
+            ),
         ]
     }
 
@@ -421,19 +481,46 @@ mod tests {
                 "[calibration]\ngyro_scale_random_walk = inf\n",
                 "`calibration.gyro_scale_random_walk` = inf",
             ),
-            ("[imu]\nnoise_inflation = 1e300\n", "`imu.noise_inflation` = 1e300"),
+            (
+                "[imu]\nnoise_inflation = 1e300\n",
+                "`imu.noise_inflation` = 1e300",
+            ),
             ("[init]\nrpy = [0, 0, 1e300]\n", "`init.rpy`"),
             ("[init]\nposition = [1e8, 0, 0]\n", "`init.position`"),
-            ("[init]\nvelocity_sigma_mps = inf\n", "`init.velocity_sigma_mps` = inf"),
-            ("[imu]\nbase_from_imu_rpy = [0, nan, 0]\n", "`imu.base_from_imu_rpy`"),
-            ("[slip]\nnis_window_gate = nan\n", "`slip.nis_window_gate` = NaN"),
+            (
+                "[init]\nvelocity_sigma_mps = inf\n",
+                "`init.velocity_sigma_mps` = inf",
+            ),
+            (
+                "[imu]\nbase_from_imu_rpy = [0, nan, 0]\n",
+                "`imu.base_from_imu_rpy`",
+            ),
+            (
+                "[slip]\nnis_window_gate = nan\n",
+                "`slip.nis_window_gate` = NaN",
+            ),
             ("[slip]\nmin_speed_mps = -1\n", "`slip.min_speed_mps` = -1"),
-            ("[slip]\nnis_window = 100000000\n", "`slip.nis_window` = 100000000"),
-            ("[sensors]\ngnss_until_s = 1e300\n", "`sensors.gnss_until_s` = 1e300"),
-            ("[sensors]\ngnss_reject_nis = inf\n", "`sensors.gnss_reject_nis` = inf"),
+            (
+                "[slip]\nnis_window = 100000000\n",
+                "`slip.nis_window` = 100000000",
+            ),
+            (
+                "[sensors]\ngnss_until_s = 1e300\n",
+                "`sensors.gnss_until_s` = 1e300",
+            ),
+            (
+                "[sensors]\ngnss_reject_nis = inf\n",
+                "`sensors.gnss_reject_nis` = inf",
+            ),
             ("output_rate_hz = 1e9\n", "`output_rate_hz` = 1000000000"),
-            ("[wheel]\nsteer_yaw_rate_noise = nan\n", "`wheel.steer_yaw_rate_noise`"),
-            ("[wheel]\nstandstill_rate = 1e300\n", "`wheel.standstill_rate`"),
+            (
+                "[wheel]\nsteer_yaw_rate_noise = nan\n",
+                "`wheel.steer_yaw_rate_noise`",
+            ),
+            (
+                "[wheel]\nstandstill_rate = 1e300\n",
+                "`wheel.standstill_rate`",
+            ),
             ("[gnss]\nlever_arm_m = [0, 0, 1e5]\n", "`gnss.lever_arm_m`"),
             (
                 "[rest]\nmin_samples = 9000000000000000000\n",
@@ -444,7 +531,10 @@ mod tests {
             assert!(e.contains(key), "{text}: {e}");
         }
         let e = toml_error("[frames]\ntransforms = [\"base_link imu_link 1e308 0 0 0 0 0\"]\n");
-        assert!(e.contains("x = 1e308") && e.contains("frames.transforms"), "{e}");
+        assert!(
+            e.contains("x = 1e308") && e.contains("frames.transforms"),
+            "{e}"
+        );
         let e = toml_error("[frames]\ntransforms = [\"base_link imu_link 0 0 0 0 0 7\"]\n");
         assert!(e.contains("yaw = 7"), "{e}");
     }
@@ -470,7 +560,8 @@ mod tests {
                 ImuProfile::Tactical,
             ] {
                 let c = EskfConfig::for_sensor_set(p, profile).expect("set");
-                c.validate().unwrap_or_else(|e| panic!("{p} {profile}: {e}"));
+                c.validate()
+                    .unwrap_or_else(|e| panic!("{p} {profile}: {e}"));
             }
         }
     }
