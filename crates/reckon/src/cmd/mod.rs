@@ -7,6 +7,7 @@ pub mod demo;
 pub mod eval;
 pub mod fuse;
 pub mod info;
+pub mod inspect;
 #[cfg(feature = "ros2")]
 pub mod live;
 pub mod merge;

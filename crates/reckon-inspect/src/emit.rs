@@ -1,0 +1,429 @@
+//! The filter files `inspect` writes: a complete, commented ESKF TOML ([`eskf_toml`]) and a
+//! robot_localization YAML ([`rl_yaml`]), each fusing only what the recording measures (the
+//! rules of [`crate::fields`]) and freezing what nothing observes. Both are checked by the
+//! parsers `reckon fuse` uses before they are returned.
+
+use crate::fields::fmt_num;
+use crate::report::Report;
+use reckon_filter::eskf::filter::{Propagation, WheelScaleMode};
+use reckon_filter::eskf::{EskfConfig, ImuProfile, VehicleKind, WheelSource};
+use std::collections::BTreeMap;
+
+/// Why an emitted file failed its own check (a bug: the file would not load).
+#[derive(Debug, thiserror::Error)]
+pub enum EmitError {
+    #[error("the ESKF file inspect wrote does not load: {0}")]
+    Eskf(String),
+    #[error("the robot_localization file inspect wrote does not load: {0}")]
+    Rl(String),
+    #[error("{0}")]
+    NothingToFuse(String),
+}
+
+/// The profile whose gyro noise density is nearest (in ratio) to `density` (rad/s/√Hz).
+pub fn nearest_profile(density: f64) -> ImuProfile {
+    [ImuProfile::Cheap, ImuProfile::Industrial, ImuProfile::Tactical]
+        .into_iter()
+        .min_by(|a, b| {
+            let d = |p: &ImuProfile| (p.noise().gyro_noise_density / density).ln().abs();
+            d(a).total_cmp(&d(b))
+        })
+        .unwrap_or(ImuProfile::Industrial)
+}
+
+/// The gyro noise density (rad/s/√Hz) of the initial (else the longest) rest: its σ per
+/// sample times the square root of the mean sample interval.
+pub fn rest_density(r: &Report) -> Option<f64> {
+    let rests = r.rests.as_ref()?;
+    let rest = rests
+        .initial
+        .as_ref()
+        .or_else(|| rests.intervals.iter().max_by(|a, b| a.duration_s.total_cmp(&b.duration_s)))?;
+    let dt = rest.duration_s / (rest.samples.saturating_sub(1).max(1)) as f64;
+    let d = rest.yaw_rate_sigma * dt.sqrt();
+    (d > 0.0).then_some(d)
+}
+
+/// The ESKF configuration for the recording, and a comment per `(table, key)`.
+pub fn eskf_config(r: &Report, with_gnss: bool) -> (EskfConfig, BTreeMap<(String, String), String>) {
+    let f = &r.facts;
+    let mut notes: BTreeMap<(String, String), String> = BTreeMap::new();
+    let mut note = |t: &str, k: &str, s: String| {
+        notes.insert((t.to_string(), k.to_string()), s);
+    };
+    let mut c = EskfConfig::default();
+    let gnss_ok = r.gnss.as_ref().is_some_and(|g| g.usable >= 10);
+    let gnss = gnss_ok && with_gnss;
+    c.propagation = Some(Propagation::Planar);
+    note(
+        "eskf",
+        "propagation",
+        "speed from the wheels, yaw rate from the gyro: the robust choice for a wheeled vehicle".into(),
+    );
+    c.output_rate_hz = 0.0;
+    note("eskf", "output_rate_hz", "one estimate per propagation step".into());
+    c.vehicle = r.vehicle.eskf_vehicle;
+    note("eskf", "vehicle", format!("{}: {}", r.vehicle.kind, r.vehicle.why));
+    // sensors
+    let wheel = f.wheel_vx && f.wheel_is_odometry;
+    c.sensors.wheel = if wheel {
+        WheelSource::Odometry
+    } else {
+        WheelSource::Off
+    };
+    note(
+        "eskf.sensors",
+        "wheel",
+        if wheel {
+            format!("{} measures the speed", r.streams.wheel.as_deref().unwrap_or(""))
+        } else if f.wheel_vx {
+            "the wheel topic is not nav_msgs/Odometry, which the ESKF reads: off".into()
+        } else {
+            "no wheel speed in the recording".into()
+        },
+    );
+    let skid = c.vehicle == VehicleKind::SkidSteer;
+    c.sensors.wheel_yaw_rate = wheel && f.wheel_yaw_rate && !skid;
+    note(
+        "eskf.sensors",
+        "wheel_yaw_rate",
+        if c.sensors.wheel_yaw_rate {
+            "the odometry's twist.angular.z is measured".into()
+        } else if f.wheel_yaw_rate {
+            "a skidding base's wheel yaw rate is too poor to calibrate the gyro against".into()
+        } else {
+            "twist.angular.z is not measured (zero, or a variance ≥ 1e3)".into()
+        },
+    );
+    c.sensors.gyro = f.gyro;
+    c.sensors.accel = false;
+    note(
+        "eskf.sensors",
+        "accel",
+        "planar propagation does not use the accelerometer".into(),
+    );
+    c.sensors.orientation = false;
+    note(
+        "eskf.sensors",
+        "orientation",
+        if f.orientation {
+            "the IMU's roll/pitch output is not needed in planar mode".into()
+        } else {
+            "the IMU publishes no orientation".into()
+        },
+    );
+    c.sensors.gnss = gnss;
+    note(
+        "eskf.sensors",
+        "gnss",
+        match (gnss_ok, with_gnss) {
+            (true, true) => format!(
+                "{} fixes on {}{}",
+                r.gnss.as_ref().map_or(0, |g| g.usable),
+                r.streams.gnss.as_deref().unwrap_or(""),
+                r.gnss
+                    .as_ref()
+                    .and_then(|g| g.gate.as_ref())
+                    .map_or(String::new(), |x| format!(
+                        "; {} of them inconsistent with the odometry (χ² gate)",
+                        x.outliers
+                    ))
+            ),
+            (true, false) => "off: written for dead reckoning (inspect --without-gnss)".into(),
+            _ => "no usable GNSS in the recording".into(),
+        },
+    );
+    // imu
+    let density = rest_density(r);
+    c.imu.profile = density.map_or(ImuProfile::Industrial, nearest_profile);
+    note(
+        "eskf.imu",
+        "profile",
+        match density {
+            Some(d) => format!(
+                "the rest's gyro noise density {} rad/s/√Hz is nearest this profile's {}",
+                fmt_num(d),
+                fmt_num(c.imu.profile.noise().gyro_noise_density)
+            ),
+            None => "no rest to measure the gyro noise: the default profile".into(),
+        },
+    );
+    if !f.mount_from_tf
+        && let Some(m) = &r.imu_mount
+    {
+        c.imu.base_from_imu_rpy = m.rpy;
+        note(
+            "eskf.imu",
+            "base_from_imu_rpy",
+            format!(
+                "no base_link → IMU transform in the recording: roll/pitch from gravity at rest{}",
+                if m.yaw_from_accel_deg.is_some() {
+                    ", yaw from the acceleration while driving"
+                } else {
+                    "; yaw not measurable (0)"
+                }
+            ),
+        );
+    }
+    // calibration
+    let yaw_reference = c.sensors.wheel_yaw_rate || gnss;
+    c.calibration.gyro_bias = f.gyro;
+    c.calibration.accel_bias = false;
+    note("eskf.calibration", "accel_bias", "no accelerometer in planar mode".into());
+    c.calibration.gyro_z_scale = f.gyro && yaw_reference;
+    note(
+        "eskf.calibration",
+        "gyro_z_scale",
+        if c.calibration.gyro_z_scale {
+            "observable against the wheel yaw rate or the GNSS course".into()
+        } else {
+            "unobservable without a yaw reference (wheel yaw rate or GNSS): frozen".into()
+        },
+    );
+    c.calibration.wheel_scale = if gnss && wheel {
+        WheelScaleMode::Common
+    } else {
+        WheelScaleMode::Off
+    };
+    note(
+        "eskf.calibration",
+        "wheel_scale",
+        if gnss {
+            "GNSS measures distance".into()
+        } else {
+            "nothing but the wheels measures distance without GNSS: frozen".into()
+        },
+    );
+    c.calibration.track_width = c.sensors.wheel_yaw_rate;
+    note(
+        "eskf.calibration",
+        "track_width",
+        if c.calibration.track_width {
+            "the wheel yaw rate against the gyro".into()
+        } else {
+            "needs a measured wheel yaw rate: frozen".into()
+        },
+    );
+    c.calibration.steering = false;
+    note(
+        "eskf.calibration",
+        "steering",
+        "the wheels come as an odometry twist (no steering angle)".into(),
+    );
+    c.calibration.sideslip = gnss && c.vehicle == VehicleKind::Ackermann;
+    note(
+        "eskf.calibration",
+        "sideslip",
+        if c.calibration.sideslip {
+            "GNSS sees the lateral drift".into()
+        } else {
+            "unobservable here: frozen".into()
+        },
+    );
+    // topics and frames
+    if let Some(t) = &r.streams.wheel {
+        c.topics.wheel_odom = t.clone();
+    }
+    if let Some(t) = &r.streams.imu {
+        c.topics.imu = t.clone();
+    }
+    if let Some(t) = &r.streams.gnss {
+        c.topics.gnss = t.clone();
+    }
+    note(
+        "eskf.topics",
+        "wheel_odom",
+        "the names as inspect read them (after any --remap: give fuse the same)".into(),
+    );
+    c.frames.base_link = f.base_link.clone();
+    c.frames.transforms = f.tf_strings.clone();
+    note(
+        "eskf.frames",
+        "transforms",
+        if f.tf_strings.is_empty() {
+            "none beyond the recording's /tf_static".into()
+        } else {
+            "the --tf given to inspect".into()
+        },
+    );
+    // rest
+    c.rest.enabled = true;
+    note(
+        "eskf.rest",
+        "enabled",
+        match r.rests.as_ref().and_then(|x| x.initial.as_ref()) {
+            Some(i) => format!(
+                "the recording starts with {:.1} s at rest (gyro bias {} rad/s)",
+                i.duration_s,
+                fmt_num(i.yaw_rate_bias)
+            ),
+            None => "the recording does not start at rest; harmless".into(),
+        },
+    );
+    (c, notes)
+}
+
+/// `[eskf] … [eskf.rest]` as TOML with a comment line above each key `notes` names.
+fn annotate(toml_text: &str, notes: &BTreeMap<(String, String), String>) -> String {
+    let mut out = String::new();
+    let mut table = String::new();
+    for line in toml_text.lines() {
+        let l = line.trim();
+        if let Some(t) = l.strip_prefix('[').and_then(|x| x.strip_suffix(']')) {
+            table = t.trim().to_string();
+            out.push('\n');
+        } else if let Some((k, _)) = l.split_once('=')
+            && let Some(n) = notes.get(&(table.clone(), k.trim().to_string()))
+        {
+            for w in wrap(n, 94) {
+                out.push_str("# ");
+                out.push_str(&w);
+                out.push('\n');
+            }
+        }
+        out.push_str(line);
+        out.push('\n');
+    }
+    out
+}
+
+fn wrap(s: &str, width: usize) -> Vec<String> {
+    let mut lines = vec![String::new()];
+    for w in s.split_whitespace() {
+        let cur = lines.last_mut().expect("one line");
+        if !cur.is_empty() && cur.chars().count() + 1 + w.chars().count() > width {
+            lines.push(w.to_string());
+        } else {
+            if !cur.is_empty() {
+                cur.push(' ');
+            }
+            cur.push_str(w);
+        }
+    }
+    lines
+}
+
+#[derive(serde::Serialize)]
+struct Doc<'a> {
+    eskf: &'a EskfConfig,
+}
+
+/// The complete, commented ESKF file, checked by the parser `fuse` uses.
+pub fn eskf_toml(r: &Report, with_gnss: bool) -> Result<String, EmitError> {
+    let (cfg, notes) = eskf_config(r, with_gnss);
+    let body = toml::to_string(&Doc { eskf: &cfg }).map_err(|e| EmitError::Eskf(e.to_string()))?;
+    let mut text = format!(
+        "# ESKF for {rec}, written by `reckon inspect`.\n\
+         # Every key is listed (the defaults of reckon_filter::eskf::config where the recording\n\
+         # says nothing); the comments say why a key is set as it is. Use it as it is:\n\
+         #\n\
+         #   reckon fuse {rec} --filter eskf --config THIS_FILE{tf} -o est.tum\n",
+        rec = r.recording,
+        tf = if r.facts.tf_strings.is_empty() {
+            ""
+        } else {
+            " (the --tf are in [eskf.frames])"
+        }
+    );
+    text.push_str(&annotate(&body, &notes));
+    let back = EskfConfig::from_toml_str(&text).map_err(|e| EmitError::Eskf(e.to_string()))?;
+    if back != cfg {
+        return Err(EmitError::Eskf(
+            "the file reads back as a different configuration".into(),
+        ));
+    }
+    Ok(text)
+}
+
+fn bools(v: &[bool; 15]) -> String {
+    let s: Vec<&str> = v.iter().map(|b| if *b { "true" } else { "false" }).collect();
+    format!(
+        "[{}, {}, {},\n{pad}{}, {}, {},\n{pad}{}, {}, {},\n{pad}{}, {}, {},\n{pad}{}, {}, {}]",
+        s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10], s[11], s[12], s[13], s[14],
+        pad = "                   "
+    )
+}
+
+/// A robot_localization EKF file fusing only the measured fields (wheel odometry twist and
+/// IMU rates; GNSS through `fuse --navsat`), checked by the parser `fuse` uses.
+pub fn rl_yaml(r: &Report) -> Result<String, EmitError> {
+    let f = &r.facts;
+    let mut s = String::new();
+    s.push_str(&format!(
+        "# robot_localization EKF for {rec}, written by `reckon inspect`: it fuses only the\n\
+         # fields the recording measures (see `reckon inspect` for each field's verdict).\n\
+         #\n\
+         #   reckon fuse {rec} --config THIS_FILE{tf} -o est.tum\n\
+         #\n\
+         # The rl filters have no gyro-bias state: a bias the recording shows at rest integrates\n\
+         # into the heading (the ESKF file inspect writes removes it).\n",
+        rec = r.recording,
+        tf = f.tf_strings.iter().map(|t| format!(" --tf \"{t}\"")).collect::<String>()
+    ));
+    let freq = f.imu_rate_hz.map_or(30.0, |h| h.clamp(10.0, 50.0));
+    s.push_str("ekf_filter_node:\n  ros__parameters:\n");
+    s.push_str(&format!(
+        "    # publish rate (Hz): the IMU's rate, between 10 and 50\n    frequency: {freq:.1}\n"
+    ));
+    s.push_str("    # a ground vehicle: z, roll, pitch and their rates held at 0\n    two_d_mode: true\n");
+    s.push_str(&format!(
+        "    map_frame: map\n    odom_frame: odom\n    base_link_frame: {}\n    world_frame: odom\n",
+        f.base_link
+    ));
+    let mut n = 0;
+    if let Some(w) = &r.streams.wheel
+        && f.wheel_vx
+    {
+        let mut m = [false; 15];
+        m[6] = true;
+        m[7] = f.wheel_vy;
+        m[8] = f.wheel_vz;
+        m[11] = f.wheel_yaw_rate;
+        s.push_str(&format!(
+            "    # {w}: vx{}{}{} (the other fields are not measured)\n",
+            if f.wheel_vy { ", vy (0: the non-holonomic constraint)" } else { "" },
+            if f.wheel_vz { ", vz" } else { "" },
+            if f.wheel_yaw_rate { ", vyaw" } else { "; vyaw is not measured" }
+        ));
+        let kind = if f.wheel_is_odometry { "odom" } else { "twist" };
+        s.push_str(&format!("    {kind}0: {w}\n    {kind}0_config: {}\n", bools(&m)));
+        n += 1;
+    }
+    if let Some(i) = &r.streams.imu
+        && f.gyro
+    {
+        let mut m = [false; 15];
+        // the mask is in the IMU frame and rotated with the data: all three rates, so the
+        // one that becomes base yaw rate under the mount is on
+        m[9] = true;
+        m[10] = true;
+        m[11] = true;
+        m[5] = false;
+        s.push_str(&format!(
+            "    # {i}: the angular velocity (all three axes: the mask is rotated with the mount);\n    # {}\n",
+            if f.orientation {
+                "its orientation is not fused (an absolute yaw would need a magnetometer you trust)"
+            } else {
+                "it publishes no orientation"
+            }
+        ));
+        s.push_str(&format!("    imu0: {i}\n    imu0_config: {}\n", bools(&m)));
+        s.push_str("    imu0_remove_gravitational_acceleration: true\n");
+        n += 1;
+    }
+    if n == 0 {
+        return Err(EmitError::NothingToFuse(
+            "the recording measures nothing an rl filter can fuse (no wheel speed, no gyro)".into(),
+        ));
+    }
+    if r.gnss.is_some() {
+        s.push_str(&format!(
+            "    # GNSS ({}): rl fuses it as odometry/gps from navsat_transform; add\n    # `--navsat navsat.yaml --gnss-topic {}` to fuse, or `--sensors …+gnss`\n",
+            r.streams.gnss.as_deref().unwrap_or(""),
+            r.streams.gnss.as_deref().unwrap_or("")
+        ));
+    }
+    reckon_filter::FilterConfig::from_rl_yaml_node(&s, None)
+        .map_err(|e| EmitError::Rl(e.to_string()))?;
+    Ok(s)
+}
