@@ -20,14 +20,18 @@ pub enum EmitError {
     NothingToFuse(String),
 }
 
-/// The profile whose gyro noise density is nearest (in ratio) to `density` (rad/s/√Hz).
-pub fn nearest_profile(density: f64) -> ImuProfile {
+/// The profile nearest the measured gyro noise density `density` (rad/s/√Hz) and, when
+/// known, bias random walk `random_walk` (rad/s/√s): the one with the least
+/// `|ln(d/d_p)| + |ln(rw/rw_p)|` (ratios, so a factor 2 counts the same at every grade).
+pub fn nearest_profile(density: f64, random_walk: Option<f64>) -> ImuProfile {
+    let score = |p: &ImuProfile| {
+        let n = p.noise();
+        (n.gyro_noise_density / density).ln().abs()
+            + random_walk.map_or(0.0, |rw| (n.gyro_random_walk / rw.max(1e-9)).ln().abs())
+    };
     [ImuProfile::Cheap, ImuProfile::Industrial, ImuProfile::Tactical]
         .into_iter()
-        .min_by(|a, b| {
-            let d = |p: &ImuProfile| (p.noise().gyro_noise_density / density).ln().abs();
-            d(a).total_cmp(&d(b))
-        })
+        .min_by(|a, b| score(a).total_cmp(&score(b)))
         .unwrap_or(ImuProfile::Industrial)
 }
 
@@ -42,6 +46,27 @@ pub fn rest_density(r: &Report) -> Option<f64> {
     let dt = rest.duration_s / (rest.samples.saturating_sub(1).max(1)) as f64;
     let d = rest.yaw_rate_sigma * dt.sqrt();
     (d > 0.0).then_some(d)
+}
+
+/// The gyro bias random walk (rad/s/√s) from the bias at successive rests: for each pair,
+/// `(Δb² − σ₁²/n₁ − σ₂²/n₂)/Δt` (the change of the bias less the noise of the two means,
+/// per second between the rests' middles); the square root of the median, with at least 3
+/// pairs.
+pub fn bias_random_walk(rests: &[crate::rest::Rest]) -> Option<f64> {
+    let mid = |r: &crate::rest::Rest| 0.5 * (r.start_s + r.end_s);
+    let q: Vec<f64> = rests
+        .windows(2)
+        .filter_map(|w| {
+            let dt = mid(&w[1]) - mid(&w[0]);
+            let noise = w[0].yaw_rate_sigma.powi(2) / w[0].samples.max(1) as f64
+                + w[1].yaw_rate_sigma.powi(2) / w[1].samples.max(1) as f64;
+            (dt > 0.0).then(|| ((w[1].yaw_rate_bias - w[0].yaw_rate_bias).powi(2) - noise).max(0.0) / dt)
+        })
+        .collect();
+    if q.len() < 3 {
+        return None;
+    }
+    crate::signal::median(&q).map(f64::sqrt)
 }
 
 /// The ESKF configuration for the recording, and a comment per `(table, key)`.
@@ -135,15 +160,22 @@ pub fn eskf_config(r: &Report, with_gnss: bool) -> (EskfConfig, BTreeMap<(String
     );
     // imu
     let density = rest_density(r);
-    c.imu.profile = density.map_or(ImuProfile::Industrial, nearest_profile);
+    let rw = r.rests.as_ref().and_then(|x| bias_random_walk(&x.intervals));
+    c.imu.profile = density.map_or(ImuProfile::Industrial, |d| nearest_profile(d, rw));
+    let p = c.imu.profile.noise();
     note(
         "eskf.imu",
         "profile",
         match density {
             Some(d) => format!(
-                "the rest's gyro noise density {} rad/s/√Hz is nearest this profile's {}",
+                "nearest the rests' gyro noise density {} rad/s/√Hz (profile: {}){}",
                 fmt_num(d),
-                fmt_num(c.imu.profile.noise().gyro_noise_density)
+                fmt_num(p.gyro_noise_density),
+                rw.map_or(String::new(), |w| format!(
+                    " and the bias random walk from one rest to the next {} rad/s/√s (profile: {})",
+                    fmt_num(w),
+                    fmt_num(p.gyro_random_walk)
+                ))
             ),
             None => "no rest to measure the gyro noise: the default profile".into(),
         },
@@ -303,6 +335,42 @@ fn wrap(s: &str, width: usize) -> Vec<String> {
     lines
 }
 
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_nearest_profile_by_noise_and_bias_stability() {
+        // 6.3e-5 rad/s/√Hz alone is nearer industrial (1.2e-4: ratio 1.9) than tactical
+        // (1.2e-5: 5.3); a bias that wanders 3e-7 rad/s/√s tips it to tactical (1e-7: 3,
+        // industrial 3.9e-6: 13)
+        assert_eq!(nearest_profile(6.3e-5, None), ImuProfile::Industrial);
+        assert_eq!(nearest_profile(6.3e-5, Some(3e-7)), ImuProfile::Tactical);
+        assert_eq!(nearest_profile(2.5e-4, None), ImuProfile::Cheap);
+    }
+
+    #[test]
+    fn bias_random_walk_from_rests_by_hand() {
+        let rest = |start: f64, b: f64| crate::rest::Rest {
+            start_s: start,
+            end_s: start + 10.0,
+            duration_s: 10.0,
+            samples: 100,
+            gyro_range: (0, 0),
+            yaw_rate_bias: b,
+            yaw_rate_sigma: 1e-4,
+        };
+        // biases 0, 1e-5, 0, 1e-5 every 100 s: Δb² = 1e-10, noise 2·1e-8/100 = 2e-10 → 0;
+        // with Δb = 1e-4: (1e-8 − 2e-10)/100 = 9.8e-11 → rw = 9.9e-6
+        let small: Vec<_> = [0.0, 1e-5, 0.0, 1e-5].iter().enumerate().map(|(k, b)| rest(100.0 * k as f64, *b)).collect();
+        assert_eq!(bias_random_walk(&small), Some(0.0));
+        let big: Vec<_> = [0.0, 1e-4, 0.0, 1e-4].iter().enumerate().map(|(k, b)| rest(100.0 * k as f64, *b)).collect();
+        let rw = bias_random_walk(&big).unwrap();
+        assert!((rw - (9.8e-11f64).sqrt()).abs() < 1e-12, "{rw}");
+        assert_eq!(bias_random_walk(&big[..3]), None);
+    }
+}
+
 #[derive(serde::Serialize)]
 struct Doc<'a> {
     eskf: &'a EskfConfig,
@@ -380,7 +448,7 @@ pub fn rl_yaml(r: &Report) -> Result<String, EmitError> {
         m[8] = f.wheel_vz;
         m[11] = f.wheel_yaw_rate;
         s.push_str(&format!(
-            "    # {w}: vx{}{}{} (the other fields are not measured)\n",
+            "    # {w}: vx{}{}{} (the pose and the other rates are not fused)\n",
             if f.wheel_vy { ", vy (0: the non-holonomic constraint)" } else { "" },
             if f.wheel_vz { ", vz" } else { "" },
             if f.wheel_yaw_rate { ", vyaw" } else { "; vyaw is not measured" }

@@ -382,11 +382,12 @@ impl Report {
         for t in &self.topics {
             let _ = write!(s, "  {} [{}] {} messages", t.topic, t.type_name, t.count);
             if let Some(i) = &t.intervals {
+                let jitter_ms = i.jitter_s * 1e3;
                 let _ = write!(
                     s,
                     ", {} Hz, jitter {} ms",
                     fmt_num(i.rate_hz),
-                    fmt_num(i.jitter_s * 1e3)
+                    if jitter_ms < 1e-6 { "0".into() } else { fmt_num(jitter_ms) }
                 );
                 if i.gap_count > 0 {
                     let longest = i.gaps.iter().map(|g| g.length_s).fold(0.0, f64::max);

@@ -7,7 +7,9 @@
 //! left, the vertical gyro must stay within a quiet band around the run's median: a vehicle
 //! that creeps and turns while the speed reads 0 breaks the rest there. The quiet band is
 //! `max(QUIET_SIGMAS · σ, QUIET_FLOOR)`, σ the gyro's white-noise σ per sample estimated from
-//! successive differences at zero speed (robust: MAD). Plain functions over arrays, no I/O.
+//! successive differences at zero speed (robust: MAD), applied to the gyro's moving mean
+//! over [`SMOOTH_S`] (a door slammed shakes the gyro for a moment; a creeping turn lasts).
+//! Plain functions over arrays, no I/O.
 
 use crate::signal::{Series, mean_std, median};
 use serde::Serialize;
@@ -18,6 +20,8 @@ pub const HOLDOFF_PERIODS: f64 = 1.5;
 pub const QUIET_SIGMAS: f64 = 6.0;
 /// … and at least this (rad/s): a creeping turn of a car is above it.
 pub const QUIET_FLOOR: f64 = 2e-3;
+/// The window of the gyro's moving mean for the quiet test (s).
+pub const SMOOTH_S: f64 = 1.0;
 /// A speed at or below this (m/s) reads zero.
 pub const ZERO_SPEED_MPS: f64 = 1e-3;
 /// Shortest rest reported (s) and its fewest gyro samples.
@@ -30,6 +34,9 @@ pub struct RestParams {
     pub zero_speed_mps: f64,
     pub holdoff_s: f64,
     pub quiet_rate: f64,
+    /// The gyro is averaged over this window (s) before the quiet test: a door slammed or a
+    /// passenger moving shakes it for a moment, a creeping turn lasts.
+    pub smooth_s: f64,
     pub min_duration_s: f64,
     pub min_samples: usize,
 }
@@ -104,14 +111,16 @@ pub fn rest_intervals(speed: &Series, gyro: &Series, p: &RestParams) -> Vec<Rest
         let Some(m) = median(&gyro.v[i..j]) else {
             continue;
         };
+        let smooth = moving_mean(&gyro.t[i..j], &gyro.v[i..j], p.smooth_s);
+        let quiet = |k: usize| (smooth[k - i] - m).abs() <= p.quiet_rate;
         let mut k = i;
         while k < j {
-            if (gyro.v[k] - m).abs() > p.quiet_rate {
+            if !quiet(k) {
                 k += 1;
                 continue;
             }
             let s = k;
-            while k < j && (gyro.v[k] - m).abs() <= p.quiet_rate {
+            while k < j && quiet(k) {
                 k += 1;
             }
             let (t0, t1) = (gyro.t[s], gyro.t[k - 1]);
@@ -132,6 +141,25 @@ pub fn rest_intervals(speed: &Series, gyro: &Series, p: &RestParams) -> Vec<Rest
     out
 }
 
+/// The mean of the samples within `±window/2` of each sample (centred, by stamps).
+pub fn moving_mean(t: &[f64], v: &[f64], window: f64) -> Vec<f64> {
+    let n = t.len();
+    let (mut lo, mut hi, mut sum) = (0usize, 0usize, 0.0);
+    let mut out = Vec::with_capacity(n);
+    for k in 0..n {
+        while hi < n && t[hi] <= t[k] + 0.5 * window {
+            sum += v[hi];
+            hi += 1;
+        }
+        while t[lo] < t[k] - 0.5 * window {
+            sum -= v[lo];
+            lo += 1;
+        }
+        out.push(sum / (hi - lo) as f64);
+    }
+    out
+}
+
 /// [`RestParams`] for a speed signal of median period `speed_period` and a gyro of noise σ
 /// `gyro_sigma` per sample.
 pub fn params_for(speed_period: f64, gyro_sigma: f64) -> RestParams {
@@ -139,6 +167,7 @@ pub fn params_for(speed_period: f64, gyro_sigma: f64) -> RestParams {
         zero_speed_mps: ZERO_SPEED_MPS,
         holdoff_s: HOLDOFF_PERIODS * speed_period,
         quiet_rate: (QUIET_SIGMAS * gyro_sigma).max(QUIET_FLOOR),
+        smooth_s: SMOOTH_S,
         min_duration_s: MIN_REST_S,
         min_samples: MIN_REST_SAMPLES,
     }
@@ -175,7 +204,8 @@ mod tests {
     #[test]
     fn a_creeping_turn_at_zero_speed_splits_the_rest() {
         // speed 0 from 2 s to 30 s (moving before and after); the gyro turns at 0.05 rad/s
-        // from 10 s to 12 s: two rests, [3.5, 10) and (12, 28.5].
+        // from 10 s to 12 s: two rests, [3.5, 9.4] and [12.6, 28.5] (the 1 s moving mean
+        // is above the band from the first window holding a turning sample to the last).
         let mut v = vec![1.0, 1.0];
         v.extend(vec![0.0; 29]);
         v.extend([1.0, 1.0]);
@@ -189,9 +219,41 @@ mod tests {
         let rests = rest_intervals(&speed, &gyro, &params_for(1.0, 1e-4));
         assert_eq!(rests.len(), 2, "{rests:?}");
         assert!((rests[0].start_s - 3.5).abs() < 1e-9);
-        assert!((rests[0].end_s - 9.9).abs() < 1e-9);
-        assert!((rests[1].start_s - 12.1).abs() < 1e-9);
+        assert!((rests[0].end_s - 9.4).abs() < 1e-9);
+        assert!((rests[1].start_s - 12.6).abs() < 1e-9);
         assert!((rests[1].end_s - 28.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_one_sample_spike_does_not_split_a_rest_but_a_lasting_turn_does() {
+        // 0 speed throughout; at 10 Hz a 0.01 rad/s spike for one sample at 5 s (mean over
+        // the 1 s window: 0.01/11 < 2e-3) and 0.01 rad/s for 3 s from 10 s
+        let speed = speed_1hz(&[0.0; 21]);
+        let t: Vec<f64> = (0..201).map(|k| k as f64 / 10.0).collect();
+        let w: Vec<f64> = t
+            .iter()
+            .map(|&t| {
+                if t == 5.0 || (10.0..13.0).contains(&t) {
+                    0.01
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let rests = rest_intervals(&speed, &Series::new(t, w), &params_for(1.0, 1e-4));
+        assert_eq!(rests.len(), 2, "{rests:?}");
+        // the lasting turn's smoothed rate exceeds 2e-3 once 3 of the 11 window samples turn
+        assert!((rests[0].start_s - 0.0).abs() < 1e-9 && rests[0].end_s < 10.0);
+        assert!(rests[0].end_s > 9.0, "{rests:?}");
+        assert!(rests[1].start_s > 13.0 && rests[1].start_s < 14.0, "{rests:?}");
+        assert!((rests[1].end_s - 20.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn moving_mean_by_hand() {
+        let t = [0.0, 1.0, 2.0, 3.0];
+        let v = [1.0, 2.0, 3.0, 10.0];
+        assert_eq!(moving_mean(&t, &v, 2.0), vec![1.5, 2.0, 5.0, 6.5]);
     }
 
     #[test]
