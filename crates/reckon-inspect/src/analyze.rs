@@ -15,6 +15,8 @@ use reckon_filter::eskf::VehicleKind;
 use reckon_filter::frames::FrameGraph;
 use std::collections::BTreeMap;
 
+/// A gyro/wheel yaw-rate gain beyond this factor (either way) is a skidding base.
+pub const SKID_GAIN: f64 = 1.25;
 /// Above this speed (m/s) the vehicle moves (for the field verdicts).
 pub const MOVING_MPS: f64 = 0.2;
 /// Above this GNSS speed (m/s) the course is meaningful.
@@ -477,10 +479,11 @@ pub fn analyze(g: &Gathered, o: &Options) -> Result<Report, AnalyzeError> {
                 m.to_degrees()
             ),
             (Some(m), Some(_)) => format!(
-                "MISMATCH: gravity is {:.1}° off the base_link → {imu_frame} transform (roll {:.1}°, pitch {:.1}° measured)",
+                "MISMATCH: gravity is {:.1}° off the base_link → {imu_frame} transform (roll {:.1}°, pitch {:.1}° measured over {} rests; a slope where the vehicle stood adds to this)",
                 m.to_degrees(),
                 roll.to_degrees(),
-                pitch.to_degrees()
+                pitch.to_degrees(),
+                rests.len()
             ),
             _ => format!(
                 "no base_link → {} transform: gravity says roll {:.1}°, pitch {:.1}°{}; give it with --tf",
@@ -544,6 +547,9 @@ pub fn analyze(g: &Gathered, o: &Options) -> Result<Report, AnalyzeError> {
         let step = (0.5 * pa.min(pb)).clamp(1e-3, 0.05);
         let max_lag = (3.0 * pa.max(pb)).clamp(0.5, 5.0);
         let found = signal::time_offset(a, b, max_lag, step);
+        let reliable_lag = found
+            .filter(|f| f.correlation >= RELIABLE_CORRELATION)
+            .map(|f| f.lag_s);
         offsets.push(OffsetReport {
             what: what.to_string(),
             reference: a_name,
@@ -554,21 +560,27 @@ pub fn analyze(g: &Gathered, o: &Options) -> Result<Report, AnalyzeError> {
             step_ms: step * 1e3,
             max_lag_ms: max_lag * 1e3,
         });
+        reliable_lag
     };
     let imu_name = streams.imu.clone().unwrap_or_default();
     let wheel_name = streams.wheel.clone().unwrap_or_default();
     let gnss_name = streams.gnss.clone().unwrap_or_default();
-    if let (Some((td, d)), Some(w)) = (wheel, &yaw_rate)
+    let mut yaw_gain = None;
+    let mut wheel_yaw_lag = None;
+    if let (Some((td, d)), Some(w)) = (wheel, &corrected)
         && wheel_yaw_rate
     {
         let a = Series::new(td.stamps.clone(), d.twist[5].clone());
-        try_offset(
+        let lag = try_offset(
             "yaw rate: gyro against the wheels",
             format!("{wheel_name} twist.angular.z"),
             &a,
             format!("{imu_name} gyro (vertical axis)"),
             w,
-        );
+        )
+        .unwrap_or(0.0);
+        wheel_yaw_lag = Some(lag);
+        yaw_gain = signal::gain(&a, w, lag, 0.05, 3.0 * w.median_dt().unwrap_or(0.1));
     }
     if let Some(w) = &yaw_rate
         && gnss_rate.len() > 10
@@ -593,7 +605,15 @@ pub fn analyze(g: &Gathered, o: &Options) -> Result<Report, AnalyzeError> {
         );
     }
     // --- the vehicle
-    let vehicle = vehicle_kind(g, &streams, speed.as_ref(), corrected.as_ref(), wheel_yaw_rate, speed_gap);
+    let vehicle = vehicle_kind(
+        g,
+        &streams,
+        speed.as_ref(),
+        corrected.as_ref(),
+        wheel_yaw_rate,
+        yaw_gain,
+        speed_gap,
+    );
     // --- topics
     for td in g.topics.values() {
         let st = signal::interval_stats(&td.stamps);
@@ -622,6 +642,8 @@ pub fn analyze(g: &Gathered, o: &Options) -> Result<Report, AnalyzeError> {
         wheel_vy: informative(&wheel_fields, "twist.linear.y"),
         wheel_vz: informative(&wheel_fields, "twist.linear.z"),
         wheel_yaw_rate,
+        wheel_yaw_lag_s: wheel_yaw_lag,
+        wheel_period_s: speed_period,
         gyro: gyro_ok,
         accel: accel_ok,
         orientation: orientation_ok,
@@ -754,6 +776,7 @@ fn vehicle_kind(
     speed: Option<&Series>,
     yaw_rate: Option<&Series>,
     wheel_yaw_rate: bool,
+    yaw_gain: Option<f64>,
     gap: f64,
 ) -> VehicleReport {
     if let Some(Samples::Joints(j)) = streams.joint_states.as_ref().map(|t| &g.topics[t].samples) {
@@ -767,6 +790,7 @@ fn vehicle_kind(
                 why: format!("joint states carry a steering joint and {wheels} wheel joints"),
                 min_turn_radius_m: None,
                 spot_turn_s: None,
+                yaw_rate_gain: None,
             };
         }
         if wheels >= 2 {
@@ -782,6 +806,7 @@ fn vehicle_kind(
                 why: format!("joint states carry {wheels} wheel joints and no steering joint"),
                 min_turn_radius_m: None,
                 spot_turn_s: None,
+                yaw_rate_gain: None,
             };
         }
     }
@@ -793,6 +818,7 @@ fn vehicle_kind(
             why: "no speed and gyro to tell".into(),
             min_turn_radius_m: None,
             spot_turn_s: None,
+            yaw_rate_gain: None,
         };
     };
     // turning on the spot: |ω| > 0.3 rad/s while the speed reads below 0.05 m/s
@@ -812,7 +838,17 @@ fn vehicle_kind(
     let p99 = (!curv.is_empty()).then(|| curv[((curv.len() - 1) as f64 * 0.99) as usize]);
     let radius = p99.map(|c| 1.0 / c.max(1e-6));
     let bus = !wheel_yaw_rate;
-    let (kind, e, why) = if spot > 2.0 || radius.is_some_and(|r| r < 1.5) {
+    let skids = yaw_gain.is_some_and(|k| !(1.0 / SKID_GAIN..=SKID_GAIN).contains(&k));
+    let (kind, e, why) = if skids {
+        (
+            "skid-steer (or a wrong track in the odometry)",
+            VehicleKind::SkidSteer,
+            format!(
+                "the gyro turns {:.2} × the wheel yaw rate: the wheels' yaw rate is not the body's",
+                yaw_gain.unwrap_or(1.0)
+            ),
+        )
+    } else if spot > 2.0 || radius.is_some_and(|r| r < 1.5) {
         (
             "differential or skid-steer",
             VehicleKind::SkidSteer,
@@ -823,11 +859,14 @@ fn vehicle_kind(
         )
     } else {
         (
-            "ackermann (car-like)",
+            "car-like motion (ackermann assumed)",
             VehicleKind::Ackermann,
             format!(
-                "never turns on the spot; 99th-percentile turn radius {} above 1 m/s",
-                radius.map_or("?".into(), |r| format!("{r:.1} m"))
+                "never turns on the spot; 99th-percentile turn radius {} above 1 m/s{}",
+                radius.map_or("?".into(), |r| format!("{r:.1} m")),
+                yaw_gain.map_or(String::new(), |k| format!(
+                    "; the gyro turns {k:.2} × the wheel yaw rate"
+                ))
             ),
         )
     };
@@ -847,5 +886,6 @@ fn vehicle_kind(
         },
         min_turn_radius_m: radius,
         spot_turn_s: Some(spot),
+        yaw_rate_gain: yaw_gain,
     }
 }

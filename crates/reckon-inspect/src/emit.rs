@@ -9,6 +9,10 @@ use reckon_filter::eskf::filter::{Propagation, WheelScaleMode};
 use reckon_filter::eskf::{EskfConfig, ImuProfile, VehicleKind, WheelSource};
 use std::collections::BTreeMap;
 
+/// A wheel yaw rate further than this (s, and than one wheel period) from the gyro is not
+/// fused by the ESKF file.
+pub const MAX_YAW_LAG_S: f64 = 0.05;
+
 /// Why an emitted file failed its own check (a bug: the file would not load).
 #[derive(Debug, thiserror::Error)]
 pub enum EmitError {
@@ -108,12 +112,23 @@ pub fn eskf_config(r: &Report, with_gnss: bool) -> (EskfConfig, BTreeMap<(String
         },
     );
     let skid = c.vehicle == VehicleKind::SkidSteer;
-    c.sensors.wheel_yaw_rate = wheel && f.wheel_yaw_rate && !skid;
+    // a wheel yaw rate late against the gyro by more than a wheel period (and 50 ms) would be
+    // fused as if simultaneous: it pulls the gyro's calibration in every turn
+    let late = f
+        .wheel_yaw_lag_s
+        .filter(|l| l.abs() > MAX_YAW_LAG_S.max(f.wheel_period_s.unwrap_or(0.0)));
+    c.sensors.wheel_yaw_rate = wheel && f.wheel_yaw_rate && !skid && late.is_none();
     note(
         "eskf.sensors",
         "wheel_yaw_rate",
         if c.sensors.wheel_yaw_rate {
             "the odometry's twist.angular.z is measured".into()
+        } else if let (true, Some(l)) = (f.wheel_yaw_rate, late) {
+            format!(
+                "twist.angular.z is measured but {:.0} ms {} the gyro: fused as simultaneous it would pull the gyro calibration",
+                l.abs() * 1e3,
+                if l < 0.0 { "behind" } else { "ahead of" }
+            )
         } else if f.wheel_yaw_rate {
             "a skidding base's wheel yaw rate is too poor to calibrate the gyro against".into()
         } else {
@@ -171,11 +186,18 @@ pub fn eskf_config(r: &Report, with_gnss: bool) -> (EskfConfig, BTreeMap<(String
                 "nearest the rests' gyro noise density {} rad/s/√Hz (profile: {}){}",
                 fmt_num(d),
                 fmt_num(p.gyro_noise_density),
-                rw.map_or(String::new(), |w| format!(
-                    " and the bias random walk from one rest to the next {} rad/s/√s (profile: {})",
-                    fmt_num(w),
-                    fmt_num(p.gyro_random_walk)
-                ))
+                rw.map_or(String::new(), |w| if w > 0.0 {
+                    format!(
+                        " and the bias random walk from one rest to the next {} rad/s/√s (profile: {})",
+                        fmt_num(w),
+                        fmt_num(p.gyro_random_walk)
+                    )
+                } else {
+                    format!(
+                        " and a bias that does not change from one rest to the next beyond their noise (profile random walk: {})",
+                        fmt_num(p.gyro_random_walk)
+                    )
+                })
             ),
             None => "no rest to measure the gyro noise: the default profile".into(),
         },

@@ -102,6 +102,8 @@ pub struct VehicleReport {
     pub speed_only_bus: bool,
     pub min_turn_radius_m: Option<f64>,
     pub spot_turn_s: Option<f64>,
+    /// Gyro yaw rate / wheel yaw rate (least squares, at the measured lag).
+    pub yaw_rate_gain: Option<f64>,
 }
 
 /// GNSS quality.
@@ -140,6 +142,9 @@ pub struct Facts {
     pub wheel_vy: bool,
     pub wheel_vz: bool,
     pub wheel_yaw_rate: bool,
+    /// How late the gyro is against the wheel yaw rate (s; negative: the wheels are late).
+    pub wheel_yaw_lag_s: Option<f64>,
+    pub wheel_period_s: Option<f64>,
     pub gyro: bool,
     pub accel: bool,
     pub orientation: bool,

@@ -244,6 +244,24 @@ pub fn time_offset(a: &Series, b: &Series, max_lag: f64, step: f64) -> Option<Of
     })
 }
 
+/// The least-squares gain `k` of `b(t + lag) ≈ k·a(t)` over the samples of `a` with
+/// `|a| > min_abs` (`b` interpolated, never across a gap of more than `max_gap`); `None`
+/// with fewer than 10 such samples.
+pub fn gain(a: &Series, b: &Series, lag: f64, min_abs: f64, max_gap: f64) -> Option<f64> {
+    let (mut ab, mut aa, mut n) = (0.0, 0.0, 0);
+    for (t, av) in a.t.iter().zip(&a.v) {
+        if av.abs() <= min_abs {
+            continue;
+        }
+        if let Some(bv) = b.at(t + lag, max_gap) {
+            ab += av * bv;
+            aa += av * av;
+            n += 1;
+        }
+    }
+    (n >= 10 && aa > 0.0).then(|| ab / aa)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -293,6 +311,15 @@ mod tests {
         // and the other way round
         let o = time_offset(&b, &a, 0.5, 0.005).unwrap();
         assert!((o.lag_s + 0.047).abs() < 1e-3, "{o:?}");
+    }
+
+    #[test]
+    fn gain_of_a_scaled_delayed_copy() {
+        let t: Vec<f64> = (0..500).map(|k| k as f64 * 0.1).collect();
+        let a = Series::new(t.clone(), t.iter().map(|t| (0.3 * t).sin()).collect());
+        let b = Series::new(t.clone(), t.iter().map(|t| 1.4 * (0.3 * (t - 0.2)).sin()).collect());
+        let k = gain(&a, &b, 0.2, 0.05, 1.0).unwrap();
+        assert!((k - 1.4).abs() < 1e-3, "{k}");
     }
 
     #[test]
