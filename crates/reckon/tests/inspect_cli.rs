@@ -92,7 +92,8 @@ fn issue30_inspect_kingston_rest_yaw_rate_mount_and_gnss_outliers() {
     let initial = &v["rests"]["initial"];
     let d = initial["duration_s"].as_f64().expect("an initial rest");
     assert!((d - 528.0).abs() <= 5.0, "initial rest {d} s");
-    assert!(initial["start_s"].as_f64().unwrap() < 1.0);
+    // from the IMU's first sample, 1.09 s after the first record
+    assert!(initial["start_s"].as_f64().unwrap() < 2.0, "{initial}");
     // the odometry has no yaw rate (and says so by its covariance), but a speed
     let odom = topic(&v, "/odometry/wheel");
     let wz = field(odom, "twist.angular.z");
@@ -177,4 +178,136 @@ fn issue30_inspect_measures_a_50ms_gyro_delay() {
         assert_eq!(v["vehicle"]["speed_only_bus"], false);
         let _ = std::fs::remove_dir_all(rec.parent().unwrap());
     }
+}
+
+/// On a simulated drive (wheel yaw rate measured, no GNSS, a start at rest) the emitted files
+/// fuse the wheel yaw rate, calibrate the track against it, freeze the wheel scale (no GNSS)
+/// and load in `fuse` as they are.
+#[test]
+fn issue30_inspect_emits_files_fuse_takes_on_a_simulated_drive() {
+    let rec = simulated_drive("emit", 0.0);
+    let dir = rec.parent().unwrap().to_path_buf();
+    let (toml, yaml) = (dir.join("eskf.toml"), dir.join("ekf.yaml"));
+    let v = inspect_json(
+        &rec,
+        &[
+            "--emit-config".as_ref(),
+            toml.as_os_str(),
+            "--emit-rl".as_ref(),
+            yaml.as_os_str(),
+        ],
+    );
+    assert_eq!(field(topic(&v, "/odometry/wheel"), "twist.angular.z")["verdict"], "measured");
+    let cfg: toml::Table = toml::from_str(&std::fs::read_to_string(&toml).unwrap()).unwrap();
+    let e = &cfg["eskf"];
+    assert_eq!(e["sensors"]["wheel_yaw_rate"].as_bool(), Some(true));
+    assert_eq!(e["calibration"]["track_width"].as_bool(), Some(true));
+    let gnss = v["gnss"].is_object();
+    assert_eq!(e["sensors"]["gnss"].as_bool(), Some(gnss));
+    let rl = std::fs::read_to_string(&yaml).unwrap();
+    assert!(rl.contains("odom0: /odometry/wheel") && rl.contains("imu0: /imu"), "{rl}");
+    let est = dir.join("est.tum");
+    for a in [
+        vec!["--filter", "eskf", "--config", toml.to_str().unwrap()],
+        vec!["--config", yaml.to_str().unwrap()],
+    ] {
+        let mut args: Vec<&std::ffi::OsStr> = vec!["fuse".as_ref(), rec.as_os_str()];
+        args.extend(a.iter().map(std::ffi::OsStr::new));
+        args.extend(["-o".as_ref(), est.as_os_str()]);
+        common::assert_success(&reckon(&args));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+const HUSKY_TF: &str = "base_link imu_link 0 -0.3 0.52 1.570796327 0 -1.570796327";
+
+/// The Husky bag (robot_localization's test1.bag; its README): the IMU is recorded 26 ms
+/// after its stamps, the fixes are SBAS (status 1), the IMU mount is roll +90° (gravity on
+/// the IMU's y axis) and must be given with --tf, the wheel odometry measures the yaw rate.
+#[test]
+fn issue30_inspect_husky_bag() {
+    let Some(dir) = data_dir("robot_localization") else {
+        return;
+    };
+    let bag = dir.join("test1.bag");
+    // without the mount: inspect says what gravity shows
+    let v = inspect_json(&bag, &[]);
+    let m = &v["imu_mount"];
+    assert!(m["tf_rpy_deg"].is_null());
+    assert!((m["gravity_roll_deg"].as_f64().unwrap() - 90.0).abs() < 3.0, "{m}");
+    assert!(m["verdict"].as_str().unwrap().contains("--tf"), "{m}");
+    let imu = topic(&v, "/imu/data");
+    let delay = imu["delay_mean_s"].as_f64().unwrap();
+    assert!((delay - 0.026).abs() < 0.005, "{delay}");
+    assert_eq!(v["gnss"]["status"]["SBAS (1)"], 989);
+    let odom = topic(&v, "/husky_velocity_controller/odom");
+    assert_eq!(field(odom, "twist.angular.z")["verdict"], "measured");
+    // with the mount: the yaw of the mount from the acceleration matches the transform's
+    let v = inspect_json(&bag, &["--tf".as_ref(), HUSKY_TF.as_ref()]);
+    let m = &v["imu_mount"];
+    assert!((m["tf_rpy_deg"][0].as_f64().unwrap() - 90.0).abs() < 1e-6);
+    assert!(m["yaw_mismatch_deg"].as_f64().unwrap() < 5.0, "{m}");
+    // the vertical gyro is the IMU's y axis: the yaw rates correlate
+    let o = offset(&v, "yaw rate: gyro against the wheels");
+    assert_eq!(o["reliable"], true, "{o}");
+}
+
+/// CMU Plaza 1 as a speed + yaw-rate recording (its dead-reckoning increments over their
+/// intervals: a vehicle never at rest, no accelerometer, no GNSS): inspect finds no rest, no
+/// mount, no yaw rate in the odometry, and freezes what nothing observes.
+#[test]
+fn issue30_inspect_cmu_plaza_increments() {
+    let Some(dir) = data_dir("plaza1") else {
+        return;
+    };
+    let text = std::fs::read_to_string(dir.join("plaza1_dr_increments.csv")).unwrap();
+    let tmp = tmpdir("plaza");
+    let rec = tmp.join("rec");
+    std::fs::create_dir_all(&rec).unwrap();
+    let mut odom = String::from(
+        "# topic: /odometry/wheel\n# type: nav_msgs/msg/Odometry\nt,frame_id,child_frame_id,twist.twist.linear.x,twist.covariance.0,twist.covariance.7,twist.covariance.35\n",
+    );
+    let mut imu = String::from(
+        "# topic: /imu\n# type: sensor_msgs/msg/Imu\nt,frame_id,angular_velocity.z,angular_velocity_covariance.8\n",
+    );
+    let mut prev: Option<f64> = None;
+    for line in text.lines().skip(1) {
+        let f: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        if let Some(p) = prev {
+            let dt = f[0] - p;
+            odom.push_str(&format!("{},odom,base_link,{},1e-4,1e-4,1000\n", f[0], f[1] / dt));
+            imu.push_str(&format!("{},imu_link,{},1e-6\n", f[0], f[2] / dt));
+        }
+        prev = Some(f[0]);
+    }
+    std::fs::write(rec.join("odometry__wheel.csv"), odom).unwrap();
+    std::fs::write(rec.join("imu.csv"), imu).unwrap();
+    let toml = tmp.join("eskf.toml");
+    let v = inspect_json(&rec, &["--emit-config".as_ref(), toml.as_os_str()]);
+    assert!(v["rests"]["initial"].is_null());
+    assert!(v["imu_mount"].is_null(), "{}", v["imu_mount"]);
+    assert!(v["gnss"].is_null());
+    let imu = topic(&v, "/imu");
+    assert_eq!(field(imu, "linear_acceleration.x")["informative"], false);
+    assert_eq!(field(imu, "orientation.yaw")["verdict"], "absent");
+    assert_eq!(field(topic(&v, "/odometry/wheel"), "twist.angular.z")["verdict"], "not_measured");
+    // 0.2 s increments: 5 Hz
+    let rate = topic(&v, "/imu")["intervals"]["rate_hz"].as_f64().unwrap();
+    assert!((rate - 5.0).abs() < 0.1, "{rate}");
+    let cfg: toml::Table = toml::from_str(&std::fs::read_to_string(&toml).unwrap()).unwrap();
+    let c = &cfg["eskf"]["calibration"];
+    assert_eq!(c["gyro_z_scale"].as_bool(), Some(false));
+    assert_eq!(c["wheel_scale"].as_str(), Some("off"));
+    let est = tmp.join("est.tum");
+    common::assert_success(&reckon(&[
+        "fuse".as_ref(),
+        rec.as_os_str(),
+        "--filter".as_ref(),
+        "eskf".as_ref(),
+        "--config".as_ref(),
+        toml.as_os_str(),
+        "-o".as_ref(),
+        est.as_os_str(),
+    ]));
+    let _ = std::fs::remove_dir_all(&tmp);
 }
