@@ -15,14 +15,21 @@ use reckon_filter::eskf::VehicleKind;
 use reckon_filter::frames::FrameGraph;
 use std::collections::BTreeMap;
 
+/// Before the cross-correlation both signals are averaged over this many periods of the
+/// slower one, and at least [`SMOOTH_MIN_S`] (s).
+pub const SMOOTH_PERIODS: f64 = 1.5;
+pub const SMOOTH_MIN_S: f64 = 1.0;
+/// The correlation peak is refined by a parabola over ± this (s) of lags.
+pub const FIT_S: f64 = 0.2;
 /// A gyro/wheel yaw-rate gain beyond this factor (either way) is a skidding base.
 pub const SKID_GAIN: f64 = 1.25;
 /// Above this speed (m/s) the vehicle moves (for the field verdicts).
 pub const MOVING_MPS: f64 = 0.2;
 /// Above this GNSS speed (m/s) the course is meaningful.
 pub const COURSE_MIN_SPEED_MPS: f64 = 2.0;
-/// An offset whose peak correlation is below this is reported but not trusted.
-pub const RELIABLE_CORRELATION: f64 = 0.5;
+/// An offset whose peak correlation (of the smoothed rates of change) is below this is
+/// reported but not trusted.
+pub const RELIABLE_CORRELATION: f64 = 0.3;
 /// A tilt between the measured gravity and the mount's beyond this (deg) is a mismatch.
 pub const MOUNT_TOLERANCE_DEG: f64 = 2.0;
 
@@ -76,9 +83,19 @@ fn topic_list(g: &Gathered) -> String {
 /// Names that are not a vehicle's own wheel odometry.
 fn not_wheels(name: &str) -> bool {
     let n = name.to_ascii_lowercase();
-    ["gps", "gnss", "fix", "filtered", "p3d", "truth", "ground", "cmd_vel", "reference"]
-        .iter()
-        .any(|p| n.contains(p))
+    [
+        "gps",
+        "gnss",
+        "fix",
+        "filtered",
+        "p3d",
+        "truth",
+        "ground",
+        "cmd_vel",
+        "reference",
+    ]
+    .iter()
+    .any(|p| n.contains(p))
 }
 
 fn pick(
@@ -123,7 +140,14 @@ fn choose_streams(g: &Gathered, o: &Options) -> Result<Streams, AnalyzeError> {
     let is_twist = |t: &TopicData| matches!(t.samples, Samples::Twist(_));
     let is_fix = |t: &TopicData| matches!(t.samples, Samples::Fix(_));
     let gnss = match o.gnss_topic.as_deref() {
-        Some(t) => pick(g, Some(t), "--gnss-topic", "", |t| is_fix(t) || is_twist(t), |_| true)?,
+        Some(t) => pick(
+            g,
+            Some(t),
+            "--gnss-topic",
+            "",
+            |t| is_fix(t) || is_twist(t),
+            |_| true,
+        )?,
         None => pick(g, None, "", "/gps/fix", is_fix, |_| true)?.or_else(|| {
             g.topics
                 .get(topics::GPS)
@@ -139,7 +163,14 @@ fn choose_streams(g: &Gathered, o: &Options) -> Result<Streams, AnalyzeError> {
         is_twist,
         |n| !not_wheels(n) && Some(n) != gnss.as_deref(),
     )?;
-    let imu = pick(g, o.imu_topic.as_deref(), "--imu-topic", topics::IMU, is_imu, |_| true)?;
+    let imu = pick(
+        g,
+        o.imu_topic.as_deref(),
+        "--imu-topic",
+        topics::IMU,
+        is_imu,
+        |_| true,
+    )?;
     let joint_states = g
         .topics
         .values()
@@ -204,7 +235,14 @@ fn field_infos(td: &TopicData, moving: Option<&[bool]>) -> Vec<FieldInfo> {
             for i in 0..6 {
                 let var = d.twist_var.as_ref().map(|v| v[i].as_slice());
                 // a wheeled base has no lateral or vertical velocity: 0 is a measurement
-                out.push(judge(TWIST_NAMES[i], &d.twist[i], moving, var, 0, i == 1 || i == 2));
+                out.push(judge(
+                    TWIST_NAMES[i],
+                    &d.twist[i],
+                    moving,
+                    var,
+                    0,
+                    i == 1 || i == 2,
+                ));
             }
             if let Some((p, v)) = &d.pose {
                 for i in 0..6 {
@@ -273,7 +311,14 @@ fn field_infos(td: &TopicData, moving: Option<&[bool]>) -> Vec<FieldInfo> {
                         continue;
                     }
                     let vals: Vec<f64> = v.iter().map(|x| x.1).collect();
-                    out.push(judge(&format!("{what}.{name}"), &vals, None, None, 0, false));
+                    out.push(judge(
+                        &format!("{what}.{name}"),
+                        &vals,
+                        None,
+                        None,
+                        0,
+                        false,
+                    ));
                 }
             }
         }
@@ -385,7 +430,8 @@ pub fn analyze(g: &Gathered, o: &Options) -> Result<Report, AnalyzeError> {
     let rests_report = match (&speed, &yaw_rate) {
         (Some(s), Some(w)) => {
             let period = speed_period.unwrap_or(1.0);
-            let runs = rest::zero_speed_runs(s, rest::ZERO_SPEED_MPS, rest::HOLDOFF_PERIODS * period);
+            let runs =
+                rest::zero_speed_runs(s, rest::ZERO_SPEED_MPS, rest::HOLDOFF_PERIODS * period);
             let sigma = rest::noise_sigma(w, &runs).unwrap_or(0.0);
             let p = rest::params_for(period, sigma);
             let intervals = rest::rest_intervals(s, w, &p);
@@ -546,7 +592,15 @@ pub fn analyze(g: &Gathered, o: &Options) -> Result<Report, AnalyzeError> {
         let (pa, pb) = (a.median_dt().unwrap_or(1.0), b.median_dt().unwrap_or(1.0));
         let step = (0.5 * pa.min(pb)).clamp(1e-3, 0.05);
         let max_lag = (3.0 * pa.max(pb)).clamp(0.5, 5.0);
-        let found = signal::time_offset(a, b, max_lag, step);
+        // the rates of change of both, smoothed alike (a centred moving mean and a central
+        // difference: no phase shift): the timing lives in the turn entries and exits, and a
+        // slowly varying mismatch (a scale, slip in a long turn) would move the broad peak
+        // of the signals themselves
+        let w = (SMOOTH_PERIODS * pa.max(pb)).max(SMOOTH_MIN_S);
+        let sa = signal::derivative(&Series::new(a.t.clone(), rest::moving_mean(&a.t, &a.v, w)));
+        let sb = signal::derivative(&Series::new(b.t.clone(), rest::moving_mean(&b.t, &b.v, w)));
+        let fit = ((FIT_S / step).round() as usize).max(1);
+        let found = signal::time_offset_fit(&sa, &sb, max_lag, step, fit);
         let reliable_lag = found
             .filter(|f| f.correlation >= RELIABLE_CORRELATION)
             .map(|f| f.lag_s);
@@ -630,7 +684,9 @@ pub fn analyze(g: &Gathered, o: &Options) -> Result<Report, AnalyzeError> {
         });
     }
     for (t, (ty, n)) in &g.skipped {
-        warnings.push(format!("{t}: {n} messages of type {ty} not read (a type reckon does not know)"));
+        warnings.push(format!(
+            "{t}: {n} messages of type {ty} not read (a type reckon does not know)"
+        ));
     }
     let facts = Facts {
         wheel_is_odometry: streams
@@ -735,7 +791,9 @@ fn gnss_part(
         }
         Samples::Twist(d) => {
             if let Some((p, v)) = &d.pose {
-                *cov_types.entry("odometry pose covariance".to_string()).or_insert(0) += p[0].len();
+                *cov_types
+                    .entry("odometry pose covariance".to_string())
+                    .or_insert(0) += p[0].len();
                 for k in 0..p[0].len() {
                     let (vx, vy) = (v[0][k].abs().max(1e-6), v[1][k].abs().max(1e-6));
                     sigmas.push((0.5 * (vx + vy)).sqrt());

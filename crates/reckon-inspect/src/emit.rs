@@ -33,20 +33,26 @@ pub fn nearest_profile(density: f64, random_walk: Option<f64>) -> ImuProfile {
         (n.gyro_noise_density / density).ln().abs()
             + random_walk.map_or(0.0, |rw| (n.gyro_random_walk / rw.max(1e-9)).ln().abs())
     };
-    [ImuProfile::Cheap, ImuProfile::Industrial, ImuProfile::Tactical]
-        .into_iter()
-        .min_by(|a, b| score(a).total_cmp(&score(b)))
-        .unwrap_or(ImuProfile::Industrial)
+    [
+        ImuProfile::Cheap,
+        ImuProfile::Industrial,
+        ImuProfile::Tactical,
+    ]
+    .into_iter()
+    .min_by(|a, b| score(a).total_cmp(&score(b)))
+    .unwrap_or(ImuProfile::Industrial)
 }
 
 /// The gyro noise density (rad/s/√Hz) of the initial (else the longest) rest: its σ per
 /// sample times the square root of the mean sample interval.
 pub fn rest_density(r: &Report) -> Option<f64> {
     let rests = r.rests.as_ref()?;
-    let rest = rests
-        .initial
-        .as_ref()
-        .or_else(|| rests.intervals.iter().max_by(|a, b| a.duration_s.total_cmp(&b.duration_s)))?;
+    let rest = rests.initial.as_ref().or_else(|| {
+        rests
+            .intervals
+            .iter()
+            .max_by(|a, b| a.duration_s.total_cmp(&b.duration_s))
+    })?;
     let dt = rest.duration_s / (rest.samples.saturating_sub(1).max(1)) as f64;
     let d = rest.yaw_rate_sigma * dt.sqrt();
     (d > 0.0).then_some(d)
@@ -64,7 +70,8 @@ pub fn bias_random_walk(rests: &[crate::rest::Rest]) -> Option<f64> {
             let dt = mid(&w[1]) - mid(&w[0]);
             let noise = w[0].yaw_rate_sigma.powi(2) / w[0].samples.max(1) as f64
                 + w[1].yaw_rate_sigma.powi(2) / w[1].samples.max(1) as f64;
-            (dt > 0.0).then(|| ((w[1].yaw_rate_bias - w[0].yaw_rate_bias).powi(2) - noise).max(0.0) / dt)
+            (dt > 0.0)
+                .then(|| ((w[1].yaw_rate_bias - w[0].yaw_rate_bias).powi(2) - noise).max(0.0) / dt)
         })
         .collect();
     if q.len() < 3 {
@@ -74,7 +81,10 @@ pub fn bias_random_walk(rests: &[crate::rest::Rest]) -> Option<f64> {
 }
 
 /// The ESKF configuration for the recording, and a comment per `(table, key)`.
-pub fn eskf_config(r: &Report, with_gnss: bool) -> (EskfConfig, BTreeMap<(String, String), String>) {
+pub fn eskf_config(
+    r: &Report,
+    with_gnss: bool,
+) -> (EskfConfig, BTreeMap<(String, String), String>) {
     let f = &r.facts;
     let mut notes: BTreeMap<(String, String), String> = BTreeMap::new();
     let mut note = |t: &str, k: &str, s: String| {
@@ -87,12 +97,21 @@ pub fn eskf_config(r: &Report, with_gnss: bool) -> (EskfConfig, BTreeMap<(String
     note(
         "eskf",
         "propagation",
-        "speed from the wheels, yaw rate from the gyro: the robust choice for a wheeled vehicle".into(),
+        "speed from the wheels, yaw rate from the gyro: the robust choice for a wheeled vehicle"
+            .into(),
     );
     c.output_rate_hz = 0.0;
-    note("eskf", "output_rate_hz", "one estimate per propagation step".into());
+    note(
+        "eskf",
+        "output_rate_hz",
+        "one estimate per propagation step".into(),
+    );
     c.vehicle = r.vehicle.eskf_vehicle;
-    note("eskf", "vehicle", format!("{}: {}", r.vehicle.kind, r.vehicle.why));
+    note(
+        "eskf",
+        "vehicle",
+        format!("{}: {}", r.vehicle.kind, r.vehicle.why),
+    );
     // sensors
     let wheel = f.wheel_vx && f.wheel_is_odometry;
     c.sensors.wheel = if wheel {
@@ -104,7 +123,10 @@ pub fn eskf_config(r: &Report, with_gnss: bool) -> (EskfConfig, BTreeMap<(String
         "eskf.sensors",
         "wheel",
         if wheel {
-            format!("{} measures the speed", r.streams.wheel.as_deref().unwrap_or(""))
+            format!(
+                "{} measures the speed",
+                r.streams.wheel.as_deref().unwrap_or("")
+            )
         } else if f.wheel_vx {
             "the wheel topic is not nav_msgs/Odometry, which the ESKF reads: off".into()
         } else {
@@ -175,7 +197,10 @@ pub fn eskf_config(r: &Report, with_gnss: bool) -> (EskfConfig, BTreeMap<(String
     );
     // imu
     let density = rest_density(r);
-    let rw = r.rests.as_ref().and_then(|x| bias_random_walk(&x.intervals));
+    let rw = r
+        .rests
+        .as_ref()
+        .and_then(|x| bias_random_walk(&x.intervals));
     c.imu.profile = density.map_or(ImuProfile::Industrial, |d| nearest_profile(d, rw));
     let p = c.imu.profile.noise();
     note(
@@ -223,7 +248,11 @@ pub fn eskf_config(r: &Report, with_gnss: bool) -> (EskfConfig, BTreeMap<(String
     let yaw_reference = c.sensors.wheel_yaw_rate || gnss;
     c.calibration.gyro_bias = f.gyro;
     c.calibration.accel_bias = false;
-    note("eskf.calibration", "accel_bias", "no accelerometer in planar mode".into());
+    note(
+        "eskf.calibration",
+        "accel_bias",
+        "no accelerometer in planar mode".into(),
+    );
     c.calibration.gyro_z_scale = f.gyro && yaw_reference;
     note(
         "eskf.calibration",
@@ -384,9 +413,17 @@ mod tests {
         };
         // biases 0, 1e-5, 0, 1e-5 every 100 s: Δb² = 1e-10, noise 2·1e-8/100 = 2e-10 → 0;
         // with Δb = 1e-4: (1e-8 − 2e-10)/100 = 9.8e-11 → rw = 9.9e-6
-        let small: Vec<_> = [0.0, 1e-5, 0.0, 1e-5].iter().enumerate().map(|(k, b)| rest(100.0 * k as f64, *b)).collect();
+        let small: Vec<_> = [0.0, 1e-5, 0.0, 1e-5]
+            .iter()
+            .enumerate()
+            .map(|(k, b)| rest(100.0 * k as f64, *b))
+            .collect();
         assert_eq!(bias_random_walk(&small), Some(0.0));
-        let big: Vec<_> = [0.0, 1e-4, 0.0, 1e-4].iter().enumerate().map(|(k, b)| rest(100.0 * k as f64, *b)).collect();
+        let big: Vec<_> = [0.0, 1e-4, 0.0, 1e-4]
+            .iter()
+            .enumerate()
+            .map(|(k, b)| rest(100.0 * k as f64, *b))
+            .collect();
         let rw = bias_random_walk(&big).unwrap();
         assert!((rw - (9.8e-11f64).sqrt()).abs() < 1e-12, "{rw}");
         assert_eq!(bias_random_walk(&big[..3]), None);
@@ -426,10 +463,27 @@ pub fn eskf_toml(r: &Report, with_gnss: bool) -> Result<String, EmitError> {
 }
 
 fn bools(v: &[bool; 15]) -> String {
-    let s: Vec<&str> = v.iter().map(|b| if *b { "true" } else { "false" }).collect();
+    let s: Vec<&str> = v
+        .iter()
+        .map(|b| if *b { "true" } else { "false" })
+        .collect();
     format!(
         "[{}, {}, {},\n{pad}{}, {}, {},\n{pad}{}, {}, {},\n{pad}{}, {}, {},\n{pad}{}, {}, {}]",
-        s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10], s[11], s[12], s[13], s[14],
+        s[0],
+        s[1],
+        s[2],
+        s[3],
+        s[4],
+        s[5],
+        s[6],
+        s[7],
+        s[8],
+        s[9],
+        s[10],
+        s[11],
+        s[12],
+        s[13],
+        s[14],
         pad = "                   "
     )
 }
@@ -448,14 +502,20 @@ pub fn rl_yaml(r: &Report) -> Result<String, EmitError> {
          # The rl filters have no gyro-bias state: a bias the recording shows at rest integrates\n\
          # into the heading (the ESKF file inspect writes removes it).\n",
         rec = r.recording,
-        tf = f.tf_strings.iter().map(|t| format!(" --tf \"{t}\"")).collect::<String>()
+        tf = f
+            .tf_strings
+            .iter()
+            .map(|t| format!(" --tf \"{t}\""))
+            .collect::<String>()
     ));
     let freq = f.imu_rate_hz.map_or(30.0, |h| h.clamp(10.0, 50.0));
     s.push_str("ekf_filter_node:\n  ros__parameters:\n");
     s.push_str(&format!(
         "    # publish rate (Hz): the IMU's rate, between 10 and 50\n    frequency: {freq:.1}\n"
     ));
-    s.push_str("    # a ground vehicle: z, roll, pitch and their rates held at 0\n    two_d_mode: true\n");
+    s.push_str(
+        "    # a ground vehicle: z, roll, pitch and their rates held at 0\n    two_d_mode: true\n",
+    );
     s.push_str(&format!(
         "    map_frame: map\n    odom_frame: odom\n    base_link_frame: {}\n    world_frame: odom\n",
         f.base_link
@@ -471,12 +531,23 @@ pub fn rl_yaml(r: &Report) -> Result<String, EmitError> {
         m[11] = f.wheel_yaw_rate;
         s.push_str(&format!(
             "    # {w}: vx{}{}{} (the pose and the other rates are not fused)\n",
-            if f.wheel_vy { ", vy (0: the non-holonomic constraint)" } else { "" },
+            if f.wheel_vy {
+                ", vy (0: the non-holonomic constraint)"
+            } else {
+                ""
+            },
             if f.wheel_vz { ", vz" } else { "" },
-            if f.wheel_yaw_rate { ", vyaw" } else { "; vyaw is not measured" }
+            if f.wheel_yaw_rate {
+                ", vyaw"
+            } else {
+                "; vyaw is not measured"
+            }
         ));
         let kind = if f.wheel_is_odometry { "odom" } else { "twist" };
-        s.push_str(&format!("    {kind}0: {w}\n    {kind}0_config: {}\n", bools(&m)));
+        s.push_str(&format!(
+            "    {kind}0: {w}\n    {kind}0_config: {}\n",
+            bools(&m)
+        ));
         n += 1;
     }
     if let Some(i) = &r.streams.imu

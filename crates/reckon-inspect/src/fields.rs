@@ -95,7 +95,10 @@ pub fn judge(
     let (verdict, detail) = if absent > 0 && absent * 2 >= values.len().max(1) {
         (
             Verdict::Absent,
-            format!("marked absent (covariance[0] = -1) on {absent} of {} messages", values.len()),
+            format!(
+                "marked absent (covariance[0] = -1) on {absent} of {} messages",
+                values.len()
+            ),
         )
     } else if var_med.is_some_and(|v| v >= NOT_MEASURED_VARIANCE) {
         (
@@ -117,12 +120,18 @@ pub fn judge(
                 ),
             )
         } else {
-            (Verdict::ZeroWhileMoving, format!("exactly 0 {when}: not measured"))
+            (
+                Verdict::ZeroWhileMoving,
+                format!("exactly 0 {when}: not measured"),
+            )
         }
     } else if min == max {
         (
             Verdict::Constant,
-            format!("always {} {when}: carries no information", fmt_num(min.unwrap_or(0.0))),
+            format!(
+                "always {} {when}: carries no information",
+                fmt_num(min.unwrap_or(0.0))
+            ),
         )
     } else if var_med == Some(0.0) {
         (
@@ -181,17 +190,45 @@ mod tests {
         let moving = [false, true, true, true, false];
         let vx = [0.0, 3.0, 5.0, 4.0, 0.0];
         let zeros = [0.0; 5];
-        let v = judge("twist.linear.x", &vx, Some(&moving), Some(&[0.01; 5]), 0, false);
+        let v = judge(
+            "twist.linear.x",
+            &vx,
+            Some(&moving),
+            Some(&[0.01; 5]),
+            0,
+            false,
+        );
         assert_eq!(v.verdict, Verdict::Measured);
         assert_eq!((v.min, v.max, v.samples), (Some(3.0), Some(5.0), 3));
-        let w = judge("twist.angular.z", &zeros, Some(&moving), Some(&[1000.0; 5]), 0, false);
+        let w = judge(
+            "twist.angular.z",
+            &zeros,
+            Some(&moving),
+            Some(&[1000.0; 5]),
+            0,
+            false,
+        );
         assert_eq!(w.verdict, Verdict::NotMeasured);
         assert!(!w.informative);
-        let vy = judge("twist.linear.y", &zeros, Some(&moving), Some(&[0.01; 5]), 0, true);
+        let vy = judge(
+            "twist.linear.y",
+            &zeros,
+            Some(&moving),
+            Some(&[0.01; 5]),
+            0,
+            true,
+        );
         assert_eq!(vy.verdict, Verdict::ZeroConstraint);
         assert!(vy.informative);
         // the same zero yaw rate with a small variance: zero while moving, not informative
-        let w = judge("twist.angular.z", &zeros, Some(&moving), Some(&[1e-3; 5]), 0, false);
+        let w = judge(
+            "twist.angular.z",
+            &zeros,
+            Some(&moving),
+            Some(&[1e-3; 5]),
+            0,
+            false,
+        );
         assert_eq!(w.verdict, Verdict::ZeroWhileMoving);
         assert!(!w.informative);
     }
@@ -200,13 +237,34 @@ mod tests {
     fn absent_constant_and_zero_covariance() {
         let a = judge("orientation", &[0.0, 0.0], None, None, 2, false);
         assert_eq!(a.verdict, Verdict::Absent);
-        let c = judge("linear_acceleration.z", &[9.8, 9.8, 9.8], None, Some(&[0.1; 3]), 0, false);
+        let c = judge(
+            "linear_acceleration.z",
+            &[9.8, 9.8, 9.8],
+            None,
+            Some(&[0.1; 3]),
+            0,
+            false,
+        );
         assert_eq!(c.verdict, Verdict::Constant);
-        let z = judge("angular_velocity.z", &[0.1, -0.2], None, Some(&[0.0, 0.0]), 0, false);
+        let z = judge(
+            "angular_velocity.z",
+            &[0.1, -0.2],
+            None,
+            Some(&[0.0, 0.0]),
+            0,
+            false,
+        );
         assert_eq!(z.verdict, Verdict::MeasuredZeroCovariance);
         assert!(z.informative);
         // zero values while moving, even if non-zero at rest
-        let m = judge("x", &[1.0, 0.0, 0.0], Some(&[false, true, true]), None, 0, false);
+        let m = judge(
+            "x",
+            &[1.0, 0.0, 0.0],
+            Some(&[false, true, true]),
+            None,
+            0,
+            false,
+        );
         assert_eq!(m.verdict, Verdict::ZeroWhileMoving);
     }
 }

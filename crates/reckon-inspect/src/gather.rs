@@ -124,7 +124,14 @@ fn pose6(p: &reckon_core::msg::Pose) -> [f64; 6] {
     let rpy = reckon_core::rotation::normalize_quat(&p.orientation)
         .map(|q| reckon_core::rotation::rpy_from_quat(&q))
         .unwrap_or_else(|| nalgebra::Vector3::repeat(f64::NAN));
-    [p.position.x, p.position.y, p.position.z, rpy.x, rpy.y, rpy.z]
+    [
+        p.position.x,
+        p.position.y,
+        p.position.z,
+        rpy.x,
+        rpy.y,
+        rpy.z,
+    ]
 }
 
 fn twist_of(d: &mut TwistData, t: &reckon_core::msg::Twist, cov: Option<&nalgebra::Matrix6<f64>>) {

@@ -332,7 +332,10 @@ mod tests {
         assert!(p[0].hypot(p[1]) < 1e-2, "{p:?}");
         // at a quarter turn: (r, r)
         let p = tr.at(5.0 * std::f64::consts::PI).unwrap();
-        assert!((p[0] - 50.0).abs() < 0.02 && (p[1] - 50.0).abs() < 0.02, "{p:?}");
+        assert!(
+            (p[0] - 50.0).abs() < 0.02 && (p[1] - 50.0).abs() < 0.02,
+            "{p:?}"
+        );
     }
 
     #[test]
@@ -374,6 +377,10 @@ mod tests {
         // chord speed 2·r·sin(ω/2)/1 s
         let chord = 2.0 * 50.0 * 0.05f64.sin();
         assert!(speed.v.iter().all(|v| (v - chord).abs() < 1e-9));
-        assert!(rate.v.iter().all(|w| (w - 0.1).abs() < 1e-9), "{:?}", &rate.v[..3]);
+        assert!(
+            rate.v.iter().all(|w| (w - 0.1).abs() < 1e-9),
+            "{:?}",
+            &rate.v[..3]
+        );
     }
 }

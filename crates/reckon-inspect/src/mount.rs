@@ -61,17 +61,28 @@ mod tests {
 
     #[test]
     fn roll_and_pitch_of_a_mount_come_back_from_its_gravity_reading() {
-        for (r, p, y) in [(0.0, 0.0, -FRAC_PI_2), (FRAC_PI_2, 0.0, -FRAC_PI_2), (0.1, -0.2, 2.0)] {
+        for (r, p, y) in [
+            (0.0, 0.0, -FRAC_PI_2),
+            (FRAC_PI_2, 0.0, -FRAC_PI_2),
+            (0.1, -0.2, 2.0),
+        ] {
             let rbi = matrix_from_rpy(r, p, y);
             let f = rbi.transpose() * Vector3::new(0.0, 0.0, G);
             let (rr, pp) = roll_pitch_from_gravity(&f);
-            assert!((rr - r).abs() < 1e-12 && (pp - p).abs() < 1e-12, "{r} {p}: {rr} {pp}");
+            assert!(
+                (rr - r).abs() < 1e-12 && (pp - p).abs() < 1e-12,
+                "{r} {p}: {rr} {pp}"
+            );
             assert!(tilt_mismatch(&f, &rbi).unwrap() < 1e-7);
         }
         // the Husky's reading at rest (its README): roll ≈ +90°, pitch ≈ 0
         let f = Vector3::new(-0.007, 9.799, -0.049);
         let (r, p) = roll_pitch_from_gravity(&f);
-        assert!((r.to_degrees() - 90.2865).abs() < 1e-3, "{}", r.to_degrees());
+        assert!(
+            (r.to_degrees() - 90.2865).abs() < 1e-3,
+            "{}",
+            r.to_degrees()
+        );
         assert!((p.to_degrees() - 0.0409).abs() < 1e-3, "{}", p.to_degrees());
     }
 

@@ -85,7 +85,7 @@ pub struct OffsetReport {
     pub delayed: String,
     pub lag_ms: Option<f64>,
     pub correlation: Option<f64>,
-    /// Peak correlation ≥ 0.5.
+    /// Peak correlation ≥ 0.3 (of the smoothed rates of change of the two signals).
     pub reliable: bool,
     pub step_ms: f64,
     pub max_lag_ms: f64,
@@ -210,7 +210,10 @@ pub fn capabilities(r: &Report) -> Vec<Capability> {
         "all",
         f.wheel_vx,
         if f.wheel_vx {
-            format!("{} twist.linear.x", r.streams.wheel.as_deref().unwrap_or(""))
+            format!(
+                "{} twist.linear.x",
+                r.streams.wheel.as_deref().unwrap_or("")
+            )
         } else {
             "no wheel speed".into()
         },
@@ -392,11 +395,19 @@ impl Report {
                     s,
                     ", {} Hz, jitter {} ms",
                     fmt_num(i.rate_hz),
-                    if jitter_ms < 1e-6 { "0".into() } else { fmt_num(jitter_ms) }
+                    if jitter_ms < 1e-6 {
+                        "0".into()
+                    } else {
+                        fmt_num(jitter_ms)
+                    }
                 );
                 if i.gap_count > 0 {
                     let longest = i.gaps.iter().map(|g| g.length_s).fold(0.0, f64::max);
-                    let _ = write!(s, ", {} gaps (longest listed {:.2} s)", i.gap_count, longest);
+                    let _ = write!(
+                        s,
+                        ", {} gaps (longest listed {:.2} s)",
+                        i.gap_count, longest
+                    );
                 }
                 if i.non_increasing > 0 {
                     let _ = write!(s, ", {} stamps not increasing", i.non_increasing);
@@ -455,7 +466,11 @@ impl Report {
                         i.start_s,
                         i.end_s,
                         i.duration_s,
-                        if r.initial.as_ref() == Some(i) { " initial" } else { "" },
+                        if r.initial.as_ref() == Some(i) {
+                            " initial"
+                        } else {
+                            ""
+                        },
                         fmt_num(i.yaw_rate_bias),
                         fmt_num(i.yaw_rate_sigma)
                     );
@@ -512,11 +527,7 @@ impl Report {
                     );
                 }
                 _ => {
-                    let _ = writeln!(
-                        s,
-                        "  {}: no peak within ±{:.0} ms",
-                        o.what, o.max_lag_ms
-                    );
+                    let _ = writeln!(s, "  {}: no peak within ±{:.0} ms", o.what, o.max_lag_ms);
                 }
             }
         }

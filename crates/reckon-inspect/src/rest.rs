@@ -72,8 +72,16 @@ pub fn zero_speed_runs(speed: &Series, zero: f64, holdoff: f64) -> Vec<(f64, f64
             k += 1;
         }
         let j = k - 1;
-        let start = if i > 0 { speed.t[i] + holdoff } else { speed.t[i] };
-        let end = if j + 1 < n { speed.t[j] - holdoff } else { speed.t[j] };
+        let start = if i > 0 {
+            speed.t[i] + holdoff
+        } else {
+            speed.t[i]
+        };
+        let end = if j + 1 < n {
+            speed.t[j] - holdoff
+        } else {
+            speed.t[j]
+        };
         if end > start {
             out.push((start, end));
         }
@@ -178,7 +186,10 @@ mod tests {
     use super::*;
 
     fn speed_1hz(profile: &[f64]) -> Series {
-        Series::new((0..profile.len()).map(|k| k as f64).collect(), profile.to_vec())
+        Series::new(
+            (0..profile.len()).map(|k| k as f64).collect(),
+            profile.to_vec(),
+        )
     }
 
     #[test]
@@ -213,7 +224,13 @@ mod tests {
         let t: Vec<f64> = (0..330).map(|k| k as f64 / 10.0).collect();
         let w: Vec<f64> = t
             .iter()
-            .map(|&t| if (10.0..=12.0).contains(&t) { 0.05 } else { 0.0 })
+            .map(|&t| {
+                if (10.0..=12.0).contains(&t) {
+                    0.05
+                } else {
+                    0.0
+                }
+            })
             .collect();
         let gyro = Series::new(t, w);
         let rests = rest_intervals(&speed, &gyro, &params_for(1.0, 1e-4));
@@ -245,7 +262,10 @@ mod tests {
         // the lasting turn's smoothed rate exceeds 2e-3 once 3 of the 11 window samples turn
         assert!((rests[0].start_s - 0.0).abs() < 1e-9 && rests[0].end_s < 10.0);
         assert!(rests[0].end_s > 9.0, "{rests:?}");
-        assert!(rests[1].start_s > 13.0 && rests[1].start_s < 14.0, "{rests:?}");
+        assert!(
+            rests[1].start_s > 13.0 && rests[1].start_s < 14.0,
+            "{rests:?}"
+        );
         assert!((rests[1].end_s - 20.0).abs() < 1e-9);
     }
 
@@ -264,6 +284,9 @@ mod tests {
         let t: Vec<f64> = (0..101).map(|k| k as f64 / 100.0).collect();
         let w: Vec<f64> = (0..101).map(|k| if k % 2 == 0 { a } else { -a }).collect();
         let s = noise_sigma(&Series::new(t, w), &[(0.0, 1.0)]).unwrap();
-        assert!((s - 2.0 * a * 1.4826 / std::f64::consts::SQRT_2).abs() < 1e-12, "{s}");
+        assert!(
+            (s - 2.0 * a * 1.4826 / std::f64::consts::SQRT_2).abs() < 1e-12,
+            "{s}"
+        );
     }
 }

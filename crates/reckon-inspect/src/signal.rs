@@ -171,10 +171,40 @@ pub struct Offset {
 /// The lag τ with `b(t) ≈ a(t − τ)` in `[-max_lag, max_lag]`: both signals linearly
 /// interpolated onto a grid of `step` over their common span (never across a gap of more
 /// than 3 of the signal's median intervals), the Pearson correlation at each whole-step lag,
-/// the peak refined by the parabola through it and its two neighbours. `None` when the
+/// the peak refined by the parabola through it and its two neighbours
+/// ([`time_offset_fit`]: a least-squares parabola over more of them). `None` when the
 /// signals do not overlap by more than 2 × `max_lag`, when either is constant there, or when
 /// the peak lies at the edge of the searched lags (the true lag is outside).
 pub fn time_offset(a: &Series, b: &Series, max_lag: f64, step: f64) -> Option<Offset> {
+    time_offset_fit(a, b, max_lag, step, 1)
+}
+
+/// The vertex `x` of the least-squares parabola through `pts` (x, y); `None` when it opens
+/// upwards or the points do not fix it.
+pub fn parabola_vertex(pts: &[(f64, f64)]) -> Option<f64> {
+    if pts.len() < 3 {
+        return None;
+    }
+    // normal equations of y = a x² + b x + c
+    let mut m = nalgebra::Matrix3::<f64>::zeros();
+    let mut r = nalgebra::Vector3::<f64>::zeros();
+    for &(x, y) in pts {
+        let v = nalgebra::Vector3::new(x * x, x, 1.0);
+        m += v * v.transpose();
+        r += v * y;
+    }
+    let p = m.lu().solve(&r)?;
+    (p[0] < 0.0).then(|| -p[1] / (2.0 * p[0]))
+}
+
+/// [`time_offset`] with the peak refined by a parabola fitted to `fit` lags either side.
+pub fn time_offset_fit(
+    a: &Series,
+    b: &Series,
+    max_lag: f64,
+    step: f64,
+    fit: usize,
+) -> Option<Offset> {
     if !(step > 0.0 && max_lag >= step) || a.len() < 3 || b.len() < 3 {
         return None;
     }
@@ -227,13 +257,13 @@ pub fn time_offset(a: &Series, b: &Series, max_lag: f64, step: f64) -> Option<Of
     if best == 0 || best + 1 == corrs.len() {
         return None;
     }
-    let (cm, cp) = (corrs[best - 1]?.0, corrs[best + 1]?.0);
-    let denom = cm - 2.0 * c0 + cp;
-    let delta = if denom < 0.0 {
-        (0.5 * (cm - cp) / denom).clamp(-0.5, 0.5)
-    } else {
-        0.0
-    };
+    // the vertex of the least-squares parabola through the peak and `fit` lags either side
+    // (3 points: the classic sub-sample interpolation; more: a rough peak averaged)
+    let k = fit.max(1).min(best).min(corrs.len() - 1 - best);
+    let pts: Vec<(f64, f64)> = (best - k..=best + k)
+        .filter_map(|i| corrs[i].map(|c| (i as f64 - best as f64, c.0)))
+        .collect();
+    let delta = parabola_vertex(&pts).map_or(0.0, |d| d.clamp(-(k as f64), k as f64));
     let j = best as f64 - j_max as f64 + delta;
     Some(Offset {
         lag_s: j * step,
@@ -242,6 +272,20 @@ pub fn time_offset(a: &Series, b: &Series, max_lag: f64, step: f64) -> Option<Of
         max_lag_s: j_max as f64 * step,
         samples: m,
     })
+}
+
+/// The central difference `(v[k+1] − v[k−1])/(t[k+1] − t[k−1])` at the inner samples (no
+/// phase shift).
+pub fn derivative(s: &Series) -> Series {
+    let mut out = Series::default();
+    for k in 1..s.len().saturating_sub(1) {
+        let dt = s.t[k + 1] - s.t[k - 1];
+        if dt > 0.0 {
+            out.t.push(s.t[k]);
+            out.v.push((s.v[k + 1] - s.v[k - 1]) / dt);
+        }
+    }
+    out
 }
 
 /// The least-squares gain `k` of `b(t + lag) ≈ k·a(t)` over the samples of `a` with
@@ -304,7 +348,10 @@ mod tests {
         let ta: Vec<f64> = (0..3000).map(|k| k as f64 * 0.02).collect();
         let a = Series::new(ta.clone(), ta.iter().map(|&t| f(t)).collect());
         let tb: Vec<f64> = (0..6000).map(|k| k as f64 * 0.01).collect();
-        let b = Series::new(tb.clone(), tb.iter().map(|&t| 3.0 * f(t - 0.047) + 1.0).collect());
+        let b = Series::new(
+            tb.clone(),
+            tb.iter().map(|&t| 3.0 * f(t - 0.047) + 1.0).collect(),
+        );
         let o = time_offset(&a, &b, 0.5, 0.005).unwrap();
         assert!((o.lag_s - 0.047).abs() < 1e-3, "{o:?}");
         assert!(o.correlation > 0.999);
@@ -317,7 +364,10 @@ mod tests {
     fn gain_of_a_scaled_delayed_copy() {
         let t: Vec<f64> = (0..500).map(|k| k as f64 * 0.1).collect();
         let a = Series::new(t.clone(), t.iter().map(|t| (0.3 * t).sin()).collect());
-        let b = Series::new(t.clone(), t.iter().map(|t| 1.4 * (0.3 * (t - 0.2)).sin()).collect());
+        let b = Series::new(
+            t.clone(),
+            t.iter().map(|t| 1.4 * (0.3 * (t - 0.2)).sin()).collect(),
+        );
         let k = gain(&a, &b, 0.2, 0.05, 1.0).unwrap();
         assert!((k - 1.4).abs() < 1e-3, "{k}");
     }

@@ -63,7 +63,8 @@ fn offset<'a>(v: &'a serde_json::Value, what: &str) -> &'a serde_json::Value {
 }
 
 fn inspect_json(rec: &Path, extra: &[&std::ffi::OsStr]) -> serde_json::Value {
-    let mut args: Vec<&std::ffi::OsStr> = vec!["inspect".as_ref(), rec.as_os_str(), "--json".as_ref()];
+    let mut args: Vec<&std::ffi::OsStr> =
+        vec!["inspect".as_ref(), rec.as_os_str(), "--json".as_ref()];
     args.extend_from_slice(extra);
     common::success_json(&reckon(&args))
 }
@@ -119,15 +120,18 @@ fn issue30_inspect_kingston_rest_yaw_rate_mount_and_gnss_outliers() {
     assert_eq!(cap("gyro bias from the initial rest")["possible"], true);
     // the emitted files: the yaw rate is not fused, and fuse takes them as they are
     let cfg: toml::Table = toml::from_str(&std::fs::read_to_string(&toml).unwrap()).unwrap();
-    assert_eq!(cfg["eskf"]["sensors"]["wheel_yaw_rate"].as_bool(), Some(false));
-    assert_eq!(cfg["eskf"]["calibration"]["track_width"].as_bool(), Some(false));
+    assert_eq!(
+        cfg["eskf"]["sensors"]["wheel_yaw_rate"].as_bool(),
+        Some(false)
+    );
+    assert_eq!(
+        cfg["eskf"]["calibration"]["track_width"].as_bool(),
+        Some(false)
+    );
     let rl = std::fs::read_to_string(&yaml).unwrap();
     assert!(rl.contains("odom0: /odometry/wheel"), "{rl}");
     let est = tmp.join("est.tum");
-    for args in [
-        vec!["--filter", "eskf", "--config"],
-        vec!["--config"],
-    ] {
+    for args in [vec!["--filter", "eskf", "--config"], vec!["--config"]] {
         let file = if args.len() > 1 { &toml } else { &yaml };
         let mut a: Vec<&std::ffi::OsStr> = vec!["fuse".as_ref(), rec.as_os_str()];
         a.extend(args.iter().map(|s| std::ffi::OsStr::new(*s)));
@@ -141,7 +145,7 @@ fn issue30_inspect_kingston_rest_yaw_rate_mount_and_gnss_outliers() {
 /// `imu_delay_s`.
 fn simulated_drive(name: &str, imu_delay_s: f64) -> PathBuf {
     let mut scenario = reckon_sim::Scenario::builtin("thesis-route").expect("built-in");
-    scenario.duration_s = Some(120.0);
+    scenario.duration_s = Some(300.0);
     let sim = reckon_sim::simulate(&scenario, 11);
     let shift = (imu_delay_s * 1e9).round() as i64;
     let mut records: Vec<reckon_core::msg::Record> = sim
@@ -163,21 +167,27 @@ fn simulated_drive(name: &str, imu_delay_s: f64) -> PathBuf {
     path
 }
 
-/// The gyro 50 ms late against the wheel odometry: inspect measures 50 ± 10 ms from the yaw
-/// rates; the same drive without the delay measures 0 ± 10 ms.
+/// The gyro 50 ms late against the wheel odometry: inspect measures 50 ± 10 ms more than on
+/// the same drive without the delay, where it measures 0 ± 20 ms (the simulated odometry's
+/// yaw rate is the mean over its last 20 ms interval, stamped at its end, so it is itself
+/// about 10 ms late against the gyro).
 #[test]
 fn issue30_inspect_measures_a_50ms_gyro_delay() {
+    let mut lags = Vec::new();
     for (delay, name) in [(0.05, "delayed"), (0.0, "aligned")] {
         let rec = simulated_drive(name, delay);
         let v = inspect_json(&rec, &[]);
         let o = offset(&v, "yaw rate: gyro against the wheels");
         let lag = o["lag_ms"].as_f64().unwrap_or_else(|| panic!("{o}"));
-        assert!((lag - delay * 1e3).abs() <= 10.0, "{name}: {o}");
         assert_eq!(o["reliable"], true, "{o}");
+        lags.push(lag);
         // a simulated Ackermann car with wheel yaw rate: not a speed-only bus
         assert_eq!(v["vehicle"]["speed_only_bus"], false);
         let _ = std::fs::remove_dir_all(rec.parent().unwrap());
     }
+    assert!(lags[1].abs() <= 20.0, "{lags:?}");
+    assert!((lags[0] - lags[1] - 50.0).abs() <= 10.0, "{lags:?}");
+    assert!((lags[0] - 50.0).abs() <= 20.0, "{lags:?}");
 }
 
 /// On a simulated drive (wheel yaw rate measured, no GNSS, a start at rest) the emitted files
@@ -197,7 +207,10 @@ fn issue30_inspect_emits_files_fuse_takes_on_a_simulated_drive() {
             yaml.as_os_str(),
         ],
     );
-    assert_eq!(field(topic(&v, "/odometry/wheel"), "twist.angular.z")["verdict"], "measured");
+    assert_eq!(
+        field(topic(&v, "/odometry/wheel"), "twist.angular.z")["verdict"],
+        "measured"
+    );
     let cfg: toml::Table = toml::from_str(&std::fs::read_to_string(&toml).unwrap()).unwrap();
     let e = &cfg["eskf"];
     assert_eq!(e["sensors"]["wheel_yaw_rate"].as_bool(), Some(true));
@@ -205,7 +218,10 @@ fn issue30_inspect_emits_files_fuse_takes_on_a_simulated_drive() {
     let gnss = v["gnss"].is_object();
     assert_eq!(e["sensors"]["gnss"].as_bool(), Some(gnss));
     let rl = std::fs::read_to_string(&yaml).unwrap();
-    assert!(rl.contains("odom0: /odometry/wheel") && rl.contains("imu0: /imu"), "{rl}");
+    assert!(
+        rl.contains("odom0: /odometry/wheel") && rl.contains("imu0: /imu"),
+        "{rl}"
+    );
     let est = dir.join("est.tum");
     for a in [
         vec!["--filter", "eskf", "--config", toml.to_str().unwrap()],
@@ -234,7 +250,10 @@ fn issue30_inspect_husky_bag() {
     let v = inspect_json(&bag, &[]);
     let m = &v["imu_mount"];
     assert!(m["tf_rpy_deg"].is_null());
-    assert!((m["gravity_roll_deg"].as_f64().unwrap() - 90.0).abs() < 3.0, "{m}");
+    assert!(
+        (m["gravity_roll_deg"].as_f64().unwrap() - 90.0).abs() < 3.0,
+        "{m}"
+    );
     assert!(m["verdict"].as_str().unwrap().contains("--tf"), "{m}");
     let imu = topic(&v, "/imu/data");
     let delay = imu["delay_mean_s"].as_f64().unwrap();
@@ -275,7 +294,11 @@ fn issue30_inspect_cmu_plaza_increments() {
         let f: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
         if let Some(p) = prev {
             let dt = f[0] - p;
-            odom.push_str(&format!("{},odom,base_link,{},1e-4,1e-4,1000\n", f[0], f[1] / dt));
+            odom.push_str(&format!(
+                "{},odom,base_link,{},1e-4,1e-4,1000\n",
+                f[0],
+                f[1] / dt
+            ));
             imu.push_str(&format!("{},imu_link,{},1e-6\n", f[0], f[2] / dt));
         }
         prev = Some(f[0]);
@@ -290,7 +313,10 @@ fn issue30_inspect_cmu_plaza_increments() {
     let imu = topic(&v, "/imu");
     assert_eq!(field(imu, "linear_acceleration.x")["informative"], false);
     assert_eq!(field(imu, "orientation.yaw")["verdict"], "absent");
-    assert_eq!(field(topic(&v, "/odometry/wheel"), "twist.angular.z")["verdict"], "not_measured");
+    assert_eq!(
+        field(topic(&v, "/odometry/wheel"), "twist.angular.z")["verdict"],
+        "not_measured"
+    );
     // 0.2 s increments: 5 Hz
     let rate = topic(&v, "/imu")["intervals"]["rate_hz"].as_f64().unwrap();
     assert!((rate - 5.0).abs() < 0.1, "{rate}");

@@ -74,8 +74,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ..Default::default()
     };
     // the errors name the file and the cause; keep anyhow from repeating the cause
-    let report = reckon_inspect::inspect(&args.input, map, &options)
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let report =
+        reckon_inspect::inspect(&args.input, map, &options).map_err(|e| anyhow::anyhow!("{e}"))?;
     if let Some(p) = &args.emit_config {
         let text = reckon_inspect::emit::eskf_toml(&report, !args.without_gnss)
             .map_err(|e| anyhow::Error::new(super::Internal(e.to_string())))?;
