@@ -252,9 +252,9 @@ fn field_infos(td: &TopicData, moving: Option<&[bool]>) -> Vec<FieldInfo> {
         }
         Samples::Imu(d) => {
             let axes = ["x", "y", "z"];
-            for i in 0..3 {
+            for (i, axis) in axes.iter().enumerate() {
                 out.push(judge(
-                    &format!("angular_velocity.{}", axes[i]),
+                    &format!("angular_velocity.{axis}"),
                     &d.gyro[i],
                     moving,
                     Some(&d.gyro_var[i]),
@@ -262,9 +262,9 @@ fn field_infos(td: &TopicData, moving: Option<&[bool]>) -> Vec<FieldInfo> {
                     false,
                 ));
             }
-            for i in 0..3 {
+            for (i, axis) in axes.iter().enumerate() {
                 out.push(judge(
-                    &format!("linear_acceleration.{}", axes[i]),
+                    &format!("linear_acceleration.{axis}"),
                     &d.accel[i],
                     moving,
                     Some(&d.accel_var[i]),

@@ -9,6 +9,8 @@ use std::path::Path;
 
 /// Three parallel value arrays (x, y, z).
 pub type Xyz = [Vec<f64>; 3];
+/// Six parallel value arrays (a pose or a twist, in the rl order).
+pub type Six = [Vec<f64>; 6];
 
 /// IMU samples.
 #[derive(Debug, Clone, Default)]
@@ -33,7 +35,7 @@ pub struct TwistData {
     /// Their variances (the covariance diagonal), when the type has a covariance.
     pub twist_var: Option<[Vec<f64>; 6]>,
     /// x, y, z, roll, pitch, yaw of an odometry pose, and variances.
-    pub pose: Option<([Vec<f64>; 6], [Vec<f64>; 6])>,
+    pub pose: Option<(Six, Six)>,
     pub child_frame_id: String,
 }
 

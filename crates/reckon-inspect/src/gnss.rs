@@ -274,7 +274,7 @@ pub fn speed_and_course_rate(fixes: &[Fix], min_speed: f64) -> (Series, Series) 
     let mut prev: Option<(f64, f64, f64)> = None; // (mid t, speed, course)
     for w in fixes.windows(2) {
         let dt = w[1].t - w[0].t;
-        if !(dt > 0.0) {
+        if dt.is_nan() || dt <= 0.0 {
             continue;
         }
         let d = [w[1].p[0] - w[0].p[0], w[1].p[1] - w[0].p[1]];

@@ -26,7 +26,7 @@ pub fn roll_pitch_from_gravity(f: &Vector3<f64>) -> (f64, f64) {
 /// mount `base_from_imu` predicts on level ground, `R_biᵀ·ẑ`.
 pub fn tilt_mismatch(f_imu: &Vector3<f64>, base_from_imu: &Matrix3<f64>) -> Option<f64> {
     let n = f_imu.norm();
-    if !(n > 0.0) {
+    if n.is_nan() || n <= 0.0 {
         return None;
     }
     let expected = base_from_imu.transpose() * Vector3::z();
