@@ -337,3 +337,51 @@ fn issue30_inspect_cmu_plaza_increments() {
     ]));
     let _ = std::fs::remove_dir_all(&tmp);
 }
+
+/// Bad input is an error naming the flag and the value (exit 1), and no file is written.
+#[test]
+fn issue30_inspect_bad_input_names_the_flag() {
+    let tmp = tmpdir("bad");
+    let rec = tmp.join("rec");
+    std::fs::create_dir_all(&rec).unwrap();
+    let mut odom = String::from("t,twist.twist.linear.x,twist.covariance.0\n");
+    for k in 0..50 {
+        odom.push_str(&format!("{},{},0.01\n", k as f64 * 0.1, k as f64 * 0.01));
+    }
+    std::fs::write(rec.join("odometry__wheel.csv"), odom).unwrap();
+    let out_toml = tmp.join("eskf.toml");
+    for (args, needle) in [
+        (
+            vec!["--gnss-topic", "/nope"],
+            "--gnss-topic /nope: not in the recording",
+        ),
+        (
+            vec!["--tf", "a b 1 2"],
+            "--tf \"a b 1 2\": expected 8 fields",
+        ),
+        (
+            vec!["--imu-topic", "/odometry/wheel"],
+            "--imu-topic /odometry/wheel: its type",
+        ),
+    ] {
+        let mut a: Vec<&std::ffi::OsStr> = vec!["inspect".as_ref(), rec.as_os_str()];
+        a.extend(args.iter().map(std::ffi::OsStr::new));
+        a.extend(["--emit-config".as_ref(), out_toml.as_os_str()]);
+        let out = reckon(&a);
+        assert_eq!(out.status.code(), Some(1), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!out_toml.exists());
+    }
+    // a twist (its columns make it a TwistWithCovarianceStamped) and no IMU: the rl file
+    // fuses the speed alone, as a twist sensor
+    let yaml = tmp.join("ekf.yaml");
+    let v = inspect_json(&rec, &["--emit-rl".as_ref(), yaml.as_os_str()]);
+    assert!(v["imu_mount"].is_null() && v["rests"].is_null());
+    let rl = std::fs::read_to_string(&yaml).unwrap();
+    assert!(
+        rl.contains("twist0: /odometry/wheel") && !rl.contains("imu0:"),
+        "{rl}"
+    );
+    let _ = std::fs::remove_dir_all(&tmp);
+}
