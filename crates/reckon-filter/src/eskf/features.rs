@@ -109,6 +109,10 @@ pub fn wheel_yaw_rate_measured(cfg: &EskfConfig) -> bool {
         }
 }
 
+/// A variance at or above this marks a field as not measured (robot_localization's convention:
+/// e.g. a vehicle bus without yaw rate publishes `twist.covariance[35] = 1000`).
+pub const NOT_MEASURED_VARIANCE: f64 = 1e3;
+
 /// The calibration switches `cfg` asks for, less what its sensors and vehicle cannot observe.
 pub fn effective_mask(cfg: &EskfConfig) -> super::filter::CalibrationMask {
     let c = cfg;

@@ -327,6 +327,24 @@ pub struct Eskf {
 }
 
 impl Eskf {
+    /// Freezes the track width (and the gyro z scale with `gyro_z_scale`) at their current
+    /// values (zero covariance, no process noise from now on): what an input found not to be
+    /// measured cannot observe.
+    pub fn freeze_yaw_rate_calibration(&mut self, gyro_z_scale: bool) {
+        self.mask.track_width = false;
+        let mut frozen = vec![idx::TRACK];
+        if gyro_z_scale {
+            self.mask.gyro_z_scale = false;
+            frozen.push(idx::SGZ);
+        }
+        for i in frozen {
+            self.active[i] = false;
+            self.q_diag[i] = 0.0;
+            self.p.row_mut(i).fill(0.0);
+            self.p.column_mut(i).fill(0.0);
+        }
+    }
+
     /// A filter at `x` with covariance `p0`. States switched off by `mask` or `mode` get zero
     /// covariance and no process noise, so they stay at their value in `x`.
     pub fn new(

@@ -224,6 +224,8 @@ pub struct EskfNode {
     /// (`imu.zero_velocity_interval_s`).
     zero_velocity_at: Option<f64>,
     counts: BTreeMap<String, InputCounts>,
+    /// The odometry topic whose yaw rate has a "not measured" variance, once seen.
+    yaw_rate_unmeasured: Option<String>,
     /// Mean NIS per update kind, in first-update order (a handful of kinds, looked up at
     /// every update).
     nis: Vec<(&'static str, NisStats)>,
@@ -311,6 +313,7 @@ impl EskfNode {
             zero_rate: PendingRates::default(),
             zero_velocity_at: None,
             counts: BTreeMap::new(),
+            yaw_rate_unmeasured: None,
             nis: Vec::new(),
             innovations: InnovationTotals::default(),
             slip,
@@ -405,14 +408,11 @@ impl EskfNode {
         x.wheel_scale_left = c.calibration.wheel_scale_prior;
         x.wheel_scale_right = c.calibration.wheel_scale_prior;
         let mask = features::effective_mask(c);
-        self.filter = Some(Eskf::new(
-            x,
-            p0,
-            c.process_noise(),
-            self.geometry,
-            self.mode,
-            mask,
-        ));
+        let mut f = Eskf::new(x, p0, c.process_noise(), self.geometry, self.mode, mask);
+        if self.yaw_rate_unmeasured.is_some() {
+            wheel::freeze_unobserved(&mut f, c.sensors.gnss);
+        }
+        self.filter = Some(f);
         self.t_prop = t;
         self.gyro_since = t;
     }
@@ -509,9 +509,7 @@ impl EskfNode {
         if !wheels {
             return false;
         }
-        if self.cfg.vehicle == VehicleKind::Ackermann
-            || features::wheel_yaw_rate_measured(&self.cfg)
-        {
+        if self.cfg.vehicle == VehicleKind::Ackermann || self.wheel_yaw_rate_fused() {
             return true;
         }
         let w = self
@@ -630,9 +628,35 @@ impl EskfNode {
         }
     }
 
+    /// Whether wheel yaw rates are fused: configured and measured by the recording.
+    fn wheel_yaw_rate_fused(&self) -> bool {
+        features::wheel_yaw_rate_measured(&self.cfg) && self.yaw_rate_unmeasured.is_none()
+    }
+
     /// [`features::disabled_by_config`] plus what the recording left off.
     fn disabled(&self) -> Vec<Disabled> {
         let mut v = features::disabled_by_config(&self.cfg);
+        if let Some(topic) = &self.yaw_rate_unmeasured {
+            v.push(Disabled {
+                feature: "wheel_yaw_rate",
+                reason: format!(
+                    "{topic}: twist.angular.z has a variance of {} or more (not measured)",
+                    features::NOT_MEASURED_VARIANCE
+                ),
+            });
+            v.push(Disabled {
+                feature: "track_width",
+                reason: "only a measured wheel yaw rate observes it".into(),
+            });
+            if !self.cfg.sensors.gnss {
+                v.push(Disabled {
+                    feature: "gyro_z_scale",
+                    reason: "no yaw reference: the wheel yaw rate is not measured and there is \
+                             no GNSS"
+                        .into(),
+                });
+            }
+        }
         if self.cfg.rest.enabled && self.cfg.sensors.gyro {
             let why = match self.rest_outcome {
                 Some(RestOutcome::Estimated(_)) => None,

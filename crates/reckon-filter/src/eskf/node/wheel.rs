@@ -13,6 +13,14 @@ use crate::eskf::state::{ErrVec, idx};
 
 impl EskfNode {
     pub(super) fn on_wheel_odometry(&mut self, topic: &str, t: f64, m: &Odometry) -> bool {
+        // a yaw rate with a variance of 1e3 or more is robot_localization's "not measured"
+        // (a speed-only vehicle bus): it is not fused, and what only it observes is frozen
+        if self.cfg.sensors.wheel_yaw_rate
+            && self.yaw_rate_unmeasured.is_none()
+            && m.twist.covariance[(5, 5)] >= features::NOT_MEASURED_VARIANCE
+        {
+            self.yaw_rate_unmeasured(topic);
+        }
         let reading = WheelReading::Twist {
             vx: m.twist.twist.linear.x,
             wz: m.twist.twist.angular.z,
@@ -46,6 +54,18 @@ impl EskfNode {
             steer,
         };
         self.on_wheel(topic, t, reading)
+    }
+
+    /// The odometry on `topic` does not measure the yaw rate: its yaw-rate updates stop, the
+    /// gyro z scale (without GNSS, which would observe it) and the track width are frozen.
+    fn yaw_rate_unmeasured(&mut self, topic: &str) {
+        if self.yaw_rate_unmeasured.is_some() {
+            return;
+        }
+        self.yaw_rate_unmeasured = Some(topic.to_string());
+        if let Some(f) = self.filter.as_mut() {
+            freeze_unobserved(f, self.cfg.sensors.gnss);
+        }
     }
 
     fn on_wheel(&mut self, topic: &str, t: f64, reading: WheelReading) -> bool {
@@ -82,7 +102,7 @@ impl EskfNode {
             self.update_body_velocity(&step, z_u, &mut found);
         }
         // Gyro against the wheel yaw rates (differential, and steering when configured).
-        if features::wheel_yaw_rate_measured(&self.cfg) && self.gyro_n > 0 && !step.standstill {
+        if self.wheel_yaw_rate_fused() && self.gyro_n > 0 && !step.standstill {
             self.update_yaw_rates(&step, z_w, &mut found);
         }
         self.check_front_rear(&step, &mut found);
@@ -440,4 +460,13 @@ impl Findings {
         self.any_rejected |= matches!(o, Outcome::Rejected { .. });
         self.any_inflated |= matches!(o, Outcome::Inflated { .. });
     }
+}
+
+/// What a wheel yaw rate that is not measured leaves unobserved: the track width, and without
+/// GNSS (whose course observes it) the gyro z scale — frozen at their current values.
+pub(super) fn freeze_unobserved(f: &mut crate::eskf::filter::Eskf, gnss: bool) {
+    if gnss {
+        f.mask.track_width = false;
+    }
+    f.freeze_yaw_rate_calibration(!gnss);
 }
