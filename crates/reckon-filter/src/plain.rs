@@ -482,7 +482,8 @@ impl PlainIntegrator {
             .iter()
             .chain(covariance.iter())
             .all(|v| v.is_finite());
-        if !finite || !(covariance[(0, 0)] > 0.0 && covariance[(1, 1)] > 0.0) {
+        let positive = covariance[(0, 0)] > 0.0 && covariance[(1, 1)] > 0.0;
+        if !(finite && positive) {
             self.skip(topic, "non-finite position or covariance not positive");
             return;
         }

@@ -520,6 +520,22 @@ impl EskfNode {
         w.abs() < self.cfg.wheel.standstill_gyro_rate
     }
 
+    /// The gyro says the vehicle turns, whatever the wheels read: the bias-corrected z rate
+    /// beyond eight per-sample σ of the gyro noise in use (the rest's own where it measured
+    /// one). A slow speed signal (a 1 Hz vehicle bus) still reads 0 while the vehicle creeps
+    /// and turns after a stop; a zero-rate update there would take the turn for gyro bias.
+    fn gyro_says_turning(&self, rate: &Vector3<f64>) -> bool {
+        let Some(f) = self.filter.as_ref() else {
+            return false;
+        };
+        if !self.cfg.sensors.gyro {
+            return false;
+        }
+        let w = f.corrected_rate(rate).z;
+        let sigma = (self.gyro_psd / self.imu_dt.max(1e-4)).sqrt();
+        w.abs() > 8.0 * sigma
+    }
+
     /// Inertial mode: the IMU sample says the vehicle accelerates, whatever the wheels read.
     /// The horizontal part of the inertial acceleration `f − b_a + Rᵀg` (base frame) above
     /// `wheel.standstill_accel_mps2`, or five per-sample σ of the accelerometer noise,

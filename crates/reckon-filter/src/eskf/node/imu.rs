@@ -72,7 +72,8 @@ impl EskfNode {
         let wheels_at_rest = self.at_rest(rate.z);
         // The start-up rest calibration keeps the wheels' view (a false veto would end it).
         self.rest_step(t, &rate, wheels_at_rest);
-        let standstill = wheels_at_rest && !self.accel_says_moving(&accel);
+        let standstill =
+            wheels_at_rest && !self.accel_says_moving(&accel) && !self.gyro_says_turning(&rate);
         self.propagate_on_imu(dt, &rate, &accel, standstill);
         self.t_prop = self.t_prop.max(t);
         self.last_rate = rate;
