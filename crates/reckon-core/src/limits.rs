@@ -24,6 +24,8 @@ pub const MAX_DISTANCE_M: f64 = 1.0e7;
 /// full turn either way. Any orientation is reached within it; a larger value is a unit
 /// mistake (degrees written for radians) or garbage.
 pub const MAX_ANGLE_RAD: f64 = std::f64::consts::TAU;
+/// Largest factor a replay may be sped up or slowed down by (`play --rate`), either way.
+pub const MAX_SPEED_FACTOR: f64 = 1_000.0;
 
 /// A value outside the table.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -122,6 +124,41 @@ pub fn positive_span_s(what: &str, v: f64) -> Result<f64, LimitError> {
     }
 }
 
+/// The period of a rate checked by [`rate_hz`] as a [`std::time::Duration`]; the rate must
+/// also be at least one per [`MAX_SPAN_S`], so that the period is a time span (and the
+/// conversion cannot panic).
+pub fn period(what: &str, hz: f64) -> Result<std::time::Duration, LimitError> {
+    let hz = rate_hz(what, hz)?;
+    if 1.0 / hz > MAX_SPAN_S {
+        return Err(LimitError::new(
+            what,
+            hz,
+            format!(
+                "a rate must be at least once a year ({:.3e} Hz) and at most {MAX_RATE_HZ} Hz",
+                1.0 / MAX_SPAN_S
+            ),
+        ));
+    }
+    Ok(std::time::Duration::from_secs_f64(1.0 / hz))
+}
+
+/// A speed-up factor (2 = twice as fast): finite, from 1 / [`MAX_SPEED_FACTOR`] to
+/// [`MAX_SPEED_FACTOR`].
+pub fn speed_factor(what: &str, v: f64) -> Result<f64, LimitError> {
+    if v.is_finite() && (1.0 / MAX_SPEED_FACTOR..=MAX_SPEED_FACTOR).contains(&v) {
+        Ok(v)
+    } else {
+        Err(LimitError::new(
+            what,
+            v,
+            format!(
+                "a speed factor must be a finite number from {} to {MAX_SPEED_FACTOR}",
+                1.0 / MAX_SPEED_FACTOR
+            ),
+        ))
+    }
+}
+
 /// A time span as a [`std::time::Duration`] (checked by [`span_s`], so the conversion cannot
 /// panic).
 pub fn duration(what: &str, v: f64) -> Result<std::time::Duration, LimitError> {
@@ -213,6 +250,27 @@ mod tests {
         );
         assert!(angle_rad("yaw_offset", 1e300).is_err() && angle_rad("yaw", f64::NAN).is_err());
         assert!(angle_rad("yaw_offset", 90.0).is_err());
+    }
+
+    #[test]
+    fn issue34_a_period_and_a_speed_factor_are_bounded_so_durations_cannot_panic() {
+        assert_eq!(
+            period("--clock-hz", 100.0),
+            Ok(std::time::Duration::from_millis(10))
+        );
+        assert_eq!(
+            period("--clock-hz", 1.0 / MAX_SPAN_S),
+            Ok(std::time::Duration::from_secs_f64(MAX_SPAN_S))
+        );
+        for bad in [1e-300, 1e-9, 0.0, -1.0, f64::NAN, f64::INFINITY, 1e5] {
+            let e = period("--clock-hz", bad).unwrap_err();
+            assert_eq!(e.what, "--clock-hz", "{bad}");
+        }
+        assert_eq!(speed_factor("--rate", 0.001), Ok(0.001));
+        assert_eq!(speed_factor("--rate", 1000.0), Ok(1000.0));
+        for bad in [1e-300, 1e-4, 1000.5, 0.0, -2.0, f64::NAN, f64::INFINITY] {
+            assert!(speed_factor("--rate", bad).is_err(), "{bad}");
+        }
     }
 
     #[test]

@@ -353,6 +353,34 @@ mod tests {
     }
 
     #[test]
+    fn issue34_empty_ros_parameters_are_named_as_empty_not_an_unknown_parameter() {
+        for text in [
+            "ekf_filter_node:\n  ros__parameters:\n",
+            "ekf_filter_node:\n  ros__parameters: {}\n",
+        ] {
+            let e = FilterConfig::from_rl_yaml(text).unwrap_err().to_string();
+            assert!(
+                e.contains("node 'ekf_filter_node': its ros__parameters are empty")
+                    && !e.contains("unknown parameter"),
+                "{text:?}: {e}"
+            );
+        }
+        let e = FilterConfig::from_rl_yaml("ekf_filter_node:\n  ros__parameters: 3\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("ros__parameters is 3, not a mapping"), "{e}");
+        // another node's empty parameters do not matter when this one is read
+        let two = "other:\n  ros__parameters:\nekf_filter_node:\n  ros__parameters:\n    frequency: 25.0\n";
+        let l = FilterConfig::from_rl_yaml(two).unwrap();
+        assert_eq!(l.config.frequency, 25.0);
+        assert!(l.warnings.is_empty(), "{:?}", l.warnings);
+        let e = FilterConfig::from_rl_yaml_node(two, Some("other"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("node 'other': its ros__parameters are empty"), "{e}");
+    }
+
+    #[test]
     fn ros1_flat_form_and_defaults() {
         let l = FilterConfig::from_rl_yaml(
             "frequency: 50\nodom0: /wheel\nodom0_config: [false,false,false, false,false,false, true,false,false, false,false,true, false,false,false]\nfoo_bar: 3\n",

@@ -5,7 +5,9 @@
 //!   is atomic on POSIX) and is renamed over the target by [`AtomicFile::commit`] or
 //!   [`commit_all`]. Dropping an uncommitted [`AtomicFile`] removes the temporary, so a failed
 //!   run leaves the old target (or nothing) in place, never a partial file under the final name.
-//!   A symbolic link is followed: the file it points to is replaced, the link stays.
+//!   A symbolic link is followed: the file it points to is replaced, the link stays; a
+//!   dangling link is followed too (its target is created in the target's folder, which must
+//!   exist), so writing through a link never depends on whether its file exists yet.
 //! - **Character devices and FIFOs** (`/dev/null`, a named pipe) are written through: opened
 //!   for writing, never replaced or removed. Such an output is not atomic (bytes already
 //!   written to a pipe cannot be taken back).
@@ -15,6 +17,11 @@
 //! Every temporary file is listed in a process-wide registry while it exists, so that a signal
 //! handler can call [`abandon_outputs`]: it removes them all and makes every later create or
 //! commit fail, so an interrupted command ends with no temporary and no new output.
+//!
+//! A process killed outright (SIGKILL, a power cut) cannot remove its temporary. The next
+//! [`AtomicFile::create`] of the same target removes every `.NAME.tmp-PID-N` of that target
+//! whose process `PID` no longer runs (Linux, where `/proc` tells), so such leftovers do not
+//! pile up beside an output that is written again.
 
 use crate::IoError;
 use std::fs::File;
@@ -132,7 +139,8 @@ pub fn target_kind(target: &Path) -> Result<TargetKind, IoError> {
             }
         }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            let dir = folder_of(target);
+            // a dangling link names the file to create: its folder must exist
+            let dir = folder_of(&resolve_link(target)?);
             match std::fs::metadata(&dir) {
                 Ok(m) if m.is_dir() => Ok(TargetKind::Missing),
                 Ok(_) => Err(refuse(
@@ -155,10 +163,72 @@ pub fn target_kind(target: &Path) -> Result<TargetKind, IoError> {
     }
 }
 
+/// Most symbolic links followed from one output path (Linux's own limit, `ELOOP`).
+const MAX_LINKS: usize = 40;
+
+/// Where data written to `target` ends up: every symbolic link on the last component followed,
+/// a dangling one included (the file it names is then created); `target` itself when it is
+/// not a link.
+pub fn resolve_link(target: &Path) -> Result<PathBuf, IoError> {
+    let mut p = target.to_path_buf();
+    for _ in 0..MAX_LINKS {
+        match std::fs::symlink_metadata(&p) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let to = std::fs::read_link(&p).map_err(|source| IoError::Io {
+                    path: p.clone(),
+                    source,
+                })?;
+                p = if to.is_absolute() {
+                    to
+                } else {
+                    folder_of(&p).join(to)
+                };
+            }
+            _ => return Ok(p),
+        }
+    }
+    Err(refuse(
+        target,
+        std::io::ErrorKind::InvalidInput,
+        "too many levels of symbolic links",
+    ))
+}
+
 fn folder_of(target: &Path) -> PathBuf {
     match target.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
+    }
+}
+
+/// The process id in a temporary's name `.NAME.tmp-PID-N` of the output `name`.
+fn temp_pid(file_name: &str, name: &str) -> Option<u32> {
+    let rest = file_name.strip_prefix('.')?.strip_prefix(name)?;
+    let (pid, n) = rest.strip_prefix(".tmp-")?.split_once('-')?;
+    let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    (digits(pid) && digits(n)).then(|| pid.parse().ok())?
+}
+
+/// Removes the temporaries of `dest` (file name `name`) left by processes that no longer run
+/// (see the module docs); best effort, and nothing where `/proc` does not tell.
+fn remove_stale_temps(dest: &Path, name: &str) {
+    let proc = Path::new("/proc");
+    if !proc.join("self").exists() {
+        return;
+    }
+    let me = std::process::id();
+    let Ok(entries) = std::fs::read_dir(folder_of(dest)) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let file_name = e.file_name();
+        let Some(pid) = temp_pid(&file_name.to_string_lossy(), name) else {
+            continue;
+        };
+        let is_file = e.file_type().is_ok_and(|t| t.is_file());
+        if pid != me && is_file && !proc.join(pid.to_string()).exists() {
+            let _ = std::fs::remove_file(e.path());
+        }
     }
 }
 
@@ -207,12 +277,13 @@ impl AtomicFile {
         let dest = if kind == TargetKind::Regular {
             std::fs::canonicalize(target).map_err(|e| io_err(target, e))?
         } else {
-            target.to_path_buf()
+            resolve_link(target)?
         };
         let name = dest
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
+        remove_stale_temps(&dest, &name);
         let n = COUNTER.fetch_add(1, Ordering::Relaxed);
         let tmp = folder_of(&dest).join(format!(".{name}.tmp-{}-{n}", std::process::id()));
         // registered before it exists, under the lock, so a signal never misses it
@@ -457,6 +528,56 @@ mod tests {
         let d = tmpdir("dir");
         let e = AtomicFile::create(&d).err().unwrap();
         assert!(e.to_string().contains("directory"), "{e}");
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn issue34_a_dangling_symlink_is_written_through_to_its_target() {
+        let d = tmpdir("dangling");
+        std::fs::create_dir(d.join("sub")).unwrap();
+        // relative, two hops, the last one dangling
+        let link = d.join("out.tum");
+        std::os::unix::fs::symlink("mid.tum", &link).unwrap();
+        std::os::unix::fs::symlink("sub/real.tum", d.join("mid.tum")).unwrap();
+        assert_eq!(target_kind(&link).unwrap(), TargetKind::Missing);
+        write_atomic(&link, b"new").unwrap();
+        let t = std::fs::symlink_metadata(&link).unwrap().file_type();
+        assert!(t.is_symlink(), "the link was replaced");
+        assert_eq!(std::fs::read(d.join("sub/real.tum")).unwrap(), b"new");
+        assert_eq!(std::fs::read_dir(d.join("sub")).unwrap().count(), 1);
+        // a dangling link into a folder that does not exist: refused, naming that folder
+        let bad = d.join("bad.tum");
+        std::os::unix::fs::symlink("nowhere/x.tum", &bad).unwrap();
+        let e = AtomicFile::create(&bad).err().unwrap().to_string();
+        assert!(e.contains("nowhere") && e.contains("does not exist"), "{e}");
+        // a loop is an error, not a hang
+        std::os::unix::fs::symlink("loop2", d.join("loop1")).unwrap();
+        std::os::unix::fs::symlink("loop1", d.join("loop2")).unwrap();
+        assert!(AtomicFile::create(&d.join("loop1")).is_err());
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn issue34_temporaries_of_dead_processes_are_removed_by_the_next_write() {
+        let d = tmpdir("stale");
+        let target = d.join("rec.mcap");
+        // pid 0 never names a user process and is no entry of /proc: a dead writer's leftover
+        let dead = d.join(".rec.mcap.tmp-0-3");
+        std::fs::write(&dead, b"97 bytes of a killed recording").unwrap();
+        // ours (alive), another output's, and a name that only looks alike: kept
+        let mine = d.join(format!(".rec.mcap.tmp-{}-999", std::process::id()));
+        std::fs::write(&mine, b"x").unwrap();
+        let other = d.join(".other.mcap.tmp-0-1");
+        std::fs::write(&other, b"x").unwrap();
+        let alike = d.join(".rec.mcap.tmp-0-x");
+        std::fs::write(&alike, b"x").unwrap();
+        write_atomic(&target, b"data").unwrap();
+        assert!(!dead.exists());
+        assert!(mine.exists() && other.exists() && alike.exists());
+        assert_eq!(std::fs::read(&target).unwrap(), b"data");
+        assert_eq!(temp_pid(".rec.mcap.tmp-12-0", "rec.mcap"), Some(12));
+        assert_eq!(temp_pid(".rec.mcap.tmp-12-", "rec.mcap"), None);
+        assert_eq!(temp_pid("rec.mcap.tmp-12-0", "rec.mcap"), None);
         std::fs::remove_dir_all(&d).unwrap();
     }
 }

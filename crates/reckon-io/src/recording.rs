@@ -298,7 +298,8 @@ impl TopicMap {
         }
     }
 
-    /// Parses `FROM:=TO` (the ROS remapping syntax) or `FROM=TO`.
+    /// Parses `FROM:=TO` (the ROS remapping syntax) or `FROM=TO`: one separator, two topic
+    /// names (a ROS name holds no `=`, so `/a:=/b:=/c` is refused, not read as `/a` → `/b:=/c`).
     pub fn parse_remap(s: &str) -> Result<(String, String), String> {
         let (a, b) = s
             .split_once(":=")
@@ -307,6 +308,11 @@ impl TopicMap {
         let (a, b) = (a.trim(), b.trim());
         if a.is_empty() || b.is_empty() {
             return Err(format!("remap {s:?} has an empty topic name"));
+        }
+        if a.contains('=') || b.contains('=') {
+            return Err(format!(
+                "remap {s:?} has more than one ':=' (one renaming per --remap: FROM:=TO)"
+            ));
         }
         Ok((a.to_string(), b.to_string()))
     }
@@ -746,5 +752,28 @@ impl Iterator for Recording {
                 Err(e) => return Some(Err(e)),
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::TopicMap;
+
+    #[test]
+    fn issue34_a_remap_with_two_separators_is_refused_naming_it() {
+        for bad in ["/a:=/b:=/c", "/a=/b=/c", "/a:=/b=/c", "/a=:=/b"] {
+            let e = TopicMap::parse_remap(bad).unwrap_err();
+            assert!(e.contains(bad) && e.contains("more than one"), "{bad}: {e}");
+        }
+        assert_eq!(
+            TopicMap::parse_remap(" /wheel/odom := /odometry/wheel "),
+            Ok(("/wheel/odom".into(), "/odometry/wheel".into()))
+        );
+        assert_eq!(
+            TopicMap::parse_remap("/a=/b"),
+            Ok(("/a".into(), "/b".into()))
+        );
+        assert!(TopicMap::parse_remap("/a:=").unwrap_err().contains("empty"));
+        assert!(TopicMap::parse_remap("/a").unwrap_err().contains("not FROM:=TO"));
     }
 }

@@ -94,6 +94,73 @@ fn truncated_mcap_at_many_offsets_is_an_error_naming_the_file() {
     assert!(common::same(&got, &recs[..got.len()]));
 }
 
+/// The top-level records of an MCAP file: (offset, opcode, total length), walked by their
+/// length prefixes (opcode, u64 length, body) after the 8-byte magic, up to the footer.
+fn top_level_records(bytes: &[u8]) -> Vec<(usize, u8, usize)> {
+    let mut out = Vec::new();
+    let mut pos = 8;
+    while pos + 9 <= bytes.len() - 8 {
+        let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().unwrap()) as usize;
+        out.push((pos, bytes[pos], 9 + len));
+        pos += 9 + len;
+    }
+    out
+}
+
+#[test]
+fn issue34_an_mcap_cut_between_records_before_data_end_is_read_in_file_order() {
+    const CHUNK: u8 = 0x06;
+    const DATA_END: u8 = 0x0F;
+    let dir = common::tmpdir("cut-clean");
+    let full = dir.join("full.mcap");
+    let recs = drive(3.0);
+    write_mcap(&full, &recs, McapCompression::Zstd);
+    let bytes = std::fs::read(&full).unwrap();
+    let top = top_level_records(&bytes);
+    let data_end = top.iter().find(|r| r.1 == DATA_END).unwrap().0;
+    let chunks: Vec<usize> = top.iter().filter(|r| r.1 == CHUNK).map(|r| r.0).collect();
+    assert!(chunks.len() >= 3, "{} chunks", chunks.len());
+    // What a crashed writer leaves: the file cut just before DataEnd has every message.
+    let p = dir.join("no-data-end.mcap");
+    std::fs::write(&p, &bytes[..data_end]).unwrap();
+    let got = read_all(&p).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(got.len(), recs.len());
+    assert!(common::same(&got, &recs));
+    // Cut after any record boundary of the data section: exactly the messages of the chunks
+    // before the cut, a prefix of the recording (written in time order).
+    let mut previous = 0;
+    for (i, &(at, _, _)) in top.iter().enumerate().filter(|(_, r)| r.0 <= data_end) {
+        if i == 0 {
+            continue; // the cut before the first record leaves the magic only: refused below
+        }
+        let p = dir.join(format!("boundary{at}.mcap"));
+        std::fs::write(&p, &bytes[..at]).unwrap();
+        let got = read_all(&p).unwrap_or_else(|e| panic!("cut at {at}: {e}"));
+        assert!(got.len() >= previous, "cut at {at}");
+        assert!(common::same(&got, &recs[..got.len()]), "cut at {at}");
+        previous = got.len();
+    }
+    assert_eq!(previous, recs.len());
+    // Cut inside a record (its header or its body): refused, naming the record's offset.
+    let second = chunks[1];
+    for cut in [second + 1, second + 8, second + 9, second + 500, data_end + 3] {
+        let p = dir.join(format!("inside{cut}.mcap"));
+        std::fs::write(&p, &bytes[..cut]).unwrap();
+        let e = err_text(&p);
+        let record = if cut > data_end { data_end } else { second };
+        assert!(
+            e.contains(&format!("file ends inside a record at byte {record}")),
+            "cut {cut}: {e}"
+        );
+    }
+    // the magic alone, or the magic and a cut header record: not a recording
+    for cut in [8, 12] {
+        let p = dir.join(format!("head{cut}.mcap"));
+        std::fs::write(&p, &bytes[..cut]).unwrap();
+        assert!(err_text(&p).contains("truncated"), "cut {cut}");
+    }
+}
+
 #[test]
 fn corrupted_chunk_is_an_error_naming_the_chunk_offset() {
     let dir = common::tmpdir("corrupt");

@@ -67,12 +67,30 @@ fn error_chain(e: &anyhow::Error) -> String {
     msg
 }
 
+/// The live command a build without the `ros2` feature was asked for (`reckon node` there is
+/// an unknown subcommand to clap), if that is what `e` is.
+fn live_command(e: &clap::Error) -> Option<&'static str> {
+    use clap::error::{ContextKind, ContextValue, ErrorKind};
+    if cfg!(feature = "ros2") || e.kind() != ErrorKind::InvalidSubcommand {
+        return None;
+    }
+    match e.get(ContextKind::InvalidSubcommand) {
+        Some(ContextValue::String(s)) => ["node", "play", "record"]
+            .into_iter()
+            .find(|n| n == s),
+        _ => None,
+    }
+}
+
 fn main() -> ExitCode {
     std::panic::set_hook(Box::new(|info| {
         // `reckon info x | head` closes stdout early: that is the reader's choice, not a bug.
         if info.to_string().contains("Broken pipe") {
+            reckon_io::atomic::abandon_outputs();
             std::process::exit(0);
         }
+        // no unfinished output is left behind (exit skips the temporaries' destructors)
+        reckon_io::atomic::abandon_outputs();
         eprintln!("reckon: internal error (a bug, please report it): {info}");
         std::process::exit(2);
     }));
@@ -80,6 +98,14 @@ fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
+            if let Some(name) = live_command(&e) {
+                eprintln!(
+                    "reckon: error: `reckon {name}` is one of the live ROS 2 commands (node, play, \
+                     record), which this build does not have: build reckon with the ros2 \
+                     feature (cargo build --release -p reckon --features ros2)"
+                );
+                return ExitCode::from(1);
+            }
             // --help and --version print and exit 0; usage errors are user errors (exit 1);
             // help that cannot be written (`--help > /dev/full`) is an error too.
             let code = if e.use_stderr() { 1 } else { 0 };

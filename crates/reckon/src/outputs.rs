@@ -11,9 +11,12 @@
 //!   folder that does not exist).
 //!
 //! The files are written to temporaries (devices and FIFOs are written through) and handed
-//! back with [`Outputs::keep`]; [`Outputs::commit`] renames them all at once, after the
-//! command's last step that can fail. A command that returns an error before that drops its
-//! `Outputs`, and with it every temporary: it fails with no output.
+//! back with [`Outputs::keep`]; [`Outputs::finish`] prints what the command prints on standard
+//! output, checks that it was written, and only then renames them all at once
+//! ([`Outputs::commit`] for a command that prints nothing), after the command's last step that
+//! can fail. A command that returns an error before that (standard output failing included:
+//! `--json -o x > /dev/full`) drops its `Outputs`, and with it every temporary: it fails with
+//! no output, and a file that was there stays as it was.
 
 use anyhow::{Context, Result, bail};
 use reckon_io::AtomicFile;
@@ -36,11 +39,13 @@ pub struct Outputs {
     pending: Vec<AtomicFile>,
 }
 
-/// `path` with its folder resolved (symbolic links, `..`), for a path that may not exist yet.
+/// `path` with its folder resolved (symbolic links, `..`), for a path that may not exist yet
+/// (a dangling link: the file it names).
 fn canonical_target(path: &Path) -> Option<PathBuf> {
     if let Ok(c) = std::fs::canonicalize(path) {
         return Some(c);
     }
+    let path = &reckon_io::atomic::resolve_link(path).ok()?;
     let name = path.file_name()?;
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
@@ -126,10 +131,33 @@ impl Outputs {
         self.pending.push(file);
     }
 
-    /// Renames every kept output into place. Call after the command's last fallible step.
+    /// Renames every kept output into place. Call after the command's last fallible step; a
+    /// command that prints on standard output calls [`Outputs::finish`] instead.
     pub fn commit(self) -> Result<()> {
         reckon_io::atomic::commit_all(self.pending)?;
         Ok(())
+    }
+
+    /// Ends a command: writes `stdout` (the command's whole standard output; may be empty) to
+    /// standard output, flushed and checked ([`crate::stdout::print`]), then commits every
+    /// kept output. When standard output fails (a full disk, `> /dev/full`) nothing is
+    /// committed: the error is returned and the temporaries are removed. A reader that closed
+    /// the pipe (`| head`) chose to read no further: the outputs are committed and the
+    /// [`crate::stdout::Closed`] is returned, which ends the command as a success.
+    pub fn finish(self, stdout: &str) -> Result<()> {
+        self.finish_with(stdout, crate::stdout::print)
+    }
+
+    /// [`Outputs::finish`] printing with `print`.
+    fn finish_with(self, stdout: &str, print: impl FnOnce(&str) -> Result<()>) -> Result<()> {
+        match print(stdout) {
+            Ok(()) => self.commit(),
+            Err(e) if e.is::<crate::stdout::Closed>() => {
+                self.commit()?;
+                Err(e)
+            }
+            Err(e) => Err(e),
+        }
     }
 
     fn ensure_claimed(&self, path: &Path) -> Result<()> {
@@ -206,6 +234,66 @@ mod tests {
         o.write(&c, b"3").unwrap();
         drop(o);
         assert_eq!(std::fs::read_dir(&d).unwrap().count(), 2);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn issue34_outputs_are_committed_only_once_standard_output_was_written() {
+        let d = dir("finish");
+        let a = d.join("keep.tum");
+        std::fs::write(&a, b"old").unwrap();
+        let staged = |text: &[u8]| {
+            let mut o = Outputs::new();
+            o.claim("-o", &a).unwrap();
+            o.write(&a, text).unwrap();
+            o
+        };
+        // standard output fails (a full disk): the error, the old file, no temporary
+        let full = |_: &str| -> Result<()> {
+            Err(crate::stdout::error(std::io::Error::from_raw_os_error(28)))
+        };
+        let e = staged(b"new").finish_with("{}\n", full).unwrap_err();
+        assert!(e.to_string().contains("standard output"), "{e}");
+        assert_eq!(std::fs::read(&a).unwrap(), b"old");
+        assert_eq!(std::fs::read_dir(&d).unwrap().count(), 1);
+        // the reader closed the pipe: committed, and the command ends as a success
+        let closed = |_: &str| -> Result<()> {
+            Err(crate::stdout::error(std::io::ErrorKind::BrokenPipe.into()))
+        };
+        let e = staged(b"new").finish_with("{}\n", closed).unwrap_err();
+        assert!(e.is::<crate::stdout::Closed>());
+        assert_eq!(std::fs::read(&a).unwrap(), b"new");
+        // printed: committed
+        let mut printed = String::new();
+        staged(b"newer")
+            .finish_with("{}\n", |t| {
+                printed.push_str(t);
+                Ok(())
+            })
+            .unwrap();
+        assert_eq!(printed, "{}\n");
+        assert_eq!(std::fs::read(&a).unwrap(), b"newer");
+        assert_eq!(std::fs::read_dir(&d).unwrap().count(), 1);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn issue34_a_dangling_link_is_claimed_as_the_file_it_names() {
+        let d = dir("dangling");
+        let input = d.join("in.mcap");
+        std::fs::write(&input, b"x").unwrap();
+        let link = d.join("out.tum");
+        std::os::unix::fs::symlink("real.tum", &link).unwrap();
+        let mut o = Outputs::new();
+        o.input(&input);
+        o.claim("-o", &link).unwrap();
+        // the same file by its own name is the same output
+        let e = o.claim("--csv", &d.join("real.tum")).unwrap_err();
+        assert!(e.to_string().contains("already the output of -o"), "{e}");
+        o.write(&link, b"poses").unwrap();
+        o.commit().unwrap();
+        assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+        assert_eq!(std::fs::read(d.join("real.tum")).unwrap(), b"poses");
         std::fs::remove_dir_all(&d).unwrap();
     }
 }

@@ -3,6 +3,10 @@
 //! `println!` panics when stdout fails. Here a write error is an ordinary error (exit 1 with a
 //! message naming standard output, e.g. `> /dev/full`), except a closed pipe (`reckon info x |
 //! head`), which is the reader's choice: [`Closed`], which `main` turns into exit 0.
+//!
+//! A command that also writes files prints its standard output through
+//! [`crate::outputs::Outputs::finish`], which commits the files only once the text was written
+//! and flushed: a failing standard output leaves every output as it was.
 
 use std::io::Write;
 

@@ -19,12 +19,35 @@ pub(crate) fn select_params(
         .iter()
         .filter_map(|(k, v)| match v {
             Value::Map(m) => match m.get("ros__parameters") {
-                Some(Value::Map(p)) => Some((k, p)),
+                Some(Value::Map(p)) if !p.is_empty() => Some((k, p)),
                 _ => None,
             },
             _ => None,
         })
         .collect();
+    // a node whose ros__parameters are empty (`ros__parameters:` and nothing under it, or
+    // `{}`) or not a mapping, when it is the node read: named as such, not read as a ROS 1
+    // file with an unknown parameter `ros__parameters`
+    let empty = top.iter().find_map(|(k, v)| match v {
+        Value::Map(m) => match m.get("ros__parameters") {
+            Some(Value::Map(p)) if !p.is_empty() => None,
+            Some(p) if node.map_or(ros2.is_empty(), |n| n == k) => Some((k, p)),
+            _ => None,
+        },
+        _ => None,
+    });
+    if let Some((k, p)) = empty {
+        return Err(ConfigError::Layout(match p {
+            Value::Map(_) | Value::Null(()) => format!(
+                "node '{k}': its ros__parameters are empty (the node's parameters go indented \
+                 under ros__parameters:)"
+            ),
+            other => format!(
+                "node '{k}': ros__parameters is {other}, not a mapping of parameter names to \
+                 values"
+            ),
+        }));
+    }
     if !ros2.is_empty() {
         let names: Vec<&str> = ros2.iter().map(|(k, _)| k.as_str()).collect();
         return match node {

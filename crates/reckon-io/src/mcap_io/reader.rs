@@ -565,6 +565,14 @@ impl McapReader {
         }
     }
 
+    /// [`cut_inside`] of the file read linearly (`None` in the other modes).
+    fn cut_inside(&mut self) -> std::io::Result<Option<String>> {
+        match &mut self.mode {
+            Mode::Linear { file, file_len, .. } => cut_inside(file, *file_len),
+            _ => Ok(Some("file ends inside a record: truncated".into())),
+        }
+    }
+
     fn next_linear(&mut self) -> Option<Result<Record, IoError>> {
         use mcap::sans_io::LinearReadEvent;
         loop {
@@ -614,9 +622,20 @@ impl McapReader {
                 Ok(r) => r,
                 Err(e) => {
                     let what = match e {
-                        mcap::McapError::UnexpectedEof => format!(
-                            "file ends inside a record at byte {fed}: truncated (an unfinished recording?)"
-                        ),
+                        mcap::McapError::UnexpectedEof => match self.cut_inside() {
+                            // cut between two records (a writer that stopped before its
+                            // DataEnd record): everything in the file has been read
+                            Ok(None) => {
+                                self.mode = Mode::Done;
+                                return None;
+                            }
+                            Ok(Some(cut)) => cut,
+                            Err(source) => {
+                                let path = self.path.clone();
+                                self.mode = Mode::Done;
+                                return Some(Err(IoError::Io { path, source }));
+                            }
+                        },
                         mcap::McapError::BadMagic => {
                             "bad MCAP magic at the start or end of the file".to_string()
                         }
@@ -635,6 +654,47 @@ impl McapReader {
                 return Some(Ok(r));
             }
         }
+    }
+}
+
+/// Where a file without its end (no footer and magic) stops: `None` when it ends exactly after
+/// a complete record, the header record at least (a writer stopped before its DataEnd record);
+/// else the message naming the record it ends inside. Walks the top-level records by their
+/// lengths only (chunks are not opened).
+fn cut_inside(file: &mut BufReader<Box<dyn Source>>, file_len: u64) -> std::io::Result<Option<String>> {
+    let mut pos = MAGIC.len() as u64;
+    file.seek(SeekFrom::Start(pos))?;
+    loop {
+        if pos == file_len && pos > MAGIC.len() as u64 {
+            return Ok(None);
+        }
+        let mut head = [0u8; 9];
+        let got = read_up_to(file, &mut head)?;
+        if got < head.len() {
+            return Ok(Some(format!(
+                "file ends inside a record at byte {pos} ({got} of its 9 header bytes present): \
+                 truncated (an unfinished recording?)"
+            )));
+        }
+        if pos == MAGIC.len() as u64 && head[0] != op::HEADER {
+            // not what a writer leaves: the reader's own error stands
+            return Ok(Some(format!(
+                "file ends inside a record at byte {file_len}: truncated (an unfinished recording?)"
+            )));
+        }
+        let len = u64::from_le_bytes(head[1..].try_into().unwrap_or_default());
+        let end = (pos + 9).checked_add(len).filter(|e| *e <= file_len);
+        let Some(end) = end else {
+            return Ok(Some(format!(
+                "file ends inside a record at byte {pos} (opcode 0x{:02x}, {len} bytes long, \
+                 {} present): truncated (an unfinished recording?)",
+                head[0],
+                file_len - pos - 9
+            )));
+        };
+        // within the file, so the i64 cannot overflow
+        file.seek_relative((end - pos - 9) as i64)?;
+        pos = end;
     }
 }
 

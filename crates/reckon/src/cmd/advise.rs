@@ -87,8 +87,8 @@ fn read(path: &Path, what: &str) -> Result<String> {
         .with_context(|| format!("reading the {what} file {}", path.display()))
 }
 
-/// Writes the report and emitted scenario (committed together with everything else in
-/// `outputs`), then prints the answer.
+/// Writes the report and emitted scenario, prints the answer, and only then commits them
+/// together with everything else in `outputs`.
 pub fn deliver(part: &Part, out: &Deliver, mut outputs: crate::outputs::Outputs) -> Result<()> {
     let costs = Costs::from_toml_str(&part.run.costs_toml)?;
     let answer = Answer::of(part, &costs.currency)?;
@@ -113,15 +113,17 @@ pub fn deliver(part: &Part, out: &Deliver, mut outputs: crate::outputs::Outputs)
                 .push("--emit: nothing written, no configuration meets the requirements".into()),
         }
     }
-    outputs.commit()?;
+    let printed = if out.json {
+        answer.to_json(part).to_string() + "\n"
+    } else {
+        text(&answer, part)
+    };
+    // the files are renamed into place only once the answer was printed
+    outputs.finish(&printed)?;
     for n in notes {
         eprintln!("{n}");
     }
-    if out.json {
-        crate::stdout::println(&answer.to_json(part).to_string())
-    } else {
-        crate::stdout::print(&text(&answer, part))
-    }
+    Ok(())
 }
 
 /// The text answer: the sentence, then the frontier and the longest outages as Markdown.

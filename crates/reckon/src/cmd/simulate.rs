@@ -57,21 +57,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .finish_uncommitted()
             .with_context(|| format!("finishing {}", args.output.display()))?,
     );
-    outputs.commit()?;
-    if args.json {
-        crate::stdout::println(
-            &serde_json::json!({
-                "scenario": summary.scenario,
-                "seed": summary.seed,
-                "duration_s": summary.duration_s,
-                "distance_m": summary.distance_m,
-                "records": summary.records,
-                "gnss_outages": summary.gnss_outages,
-                "output": args.output.display().to_string(),
-            })
-            .to_string(),
-        )?;
+    let json = if args.json {
+        serde_json::json!({
+            "scenario": summary.scenario,
+            "seed": summary.seed,
+            "duration_s": summary.duration_s,
+            "distance_m": summary.distance_m,
+            "records": summary.records,
+            "gnss_outages": summary.gnss_outages,
+            "output": args.output.display().to_string(),
+        })
+        .to_string()
+            + "\n"
     } else {
+        String::new()
+    };
+    // the file is renamed into place only once the summary was printed
+    outputs.finish(&json)?;
+    if !args.json {
         eprintln!(
             "{}: {} records, {:.1} s, {:.1} m driven (seed {}) → {}",
             summary.scenario,

@@ -255,14 +255,17 @@ fn output(args: &Args, result: &study::StudyResult, mut outputs: Outputs) -> Res
     if let Some(path) = &args.csv {
         write_csv(result, path, &mut outputs)?;
     }
-    outputs.commit()?;
+    let text = if args.json {
+        study::to_json(result).to_string() + "\n"
+    } else {
+        study::drift_table_markdown(result)
+    };
+    // the files are renamed into place only once the answer was printed
+    outputs.finish(&text)?;
     if let Some(path) = &args.report {
         eprintln!("report written to {}", path.display());
     }
-    if args.json {
-        crate::stdout::println(&study::to_json(result).to_string())?;
-    } else {
-        crate::stdout::print(&study::drift_table_markdown(result))?;
+    if !args.json {
         eprintln!("{} runs in {:.2} s", result.runs.len(), result.wall_s);
     }
     Ok(())

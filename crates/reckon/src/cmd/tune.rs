@@ -230,14 +230,15 @@ pub fn check_output(filter: FilterName, args: &Args) -> Result<crate::outputs::O
     Ok(outputs)
 }
 
-/// Writes `text` to the claimed `path` (atomically, with every other output).
+/// Writes `text` to the claimed `path` (a temporary, committed with every other output by
+/// [`crate::outputs::Outputs::finish`] once the results are printed).
 pub fn write_output(
     mut outputs: crate::outputs::Outputs,
     path: &std::path::Path,
     text: &str,
-) -> Result<()> {
+) -> Result<crate::outputs::Outputs> {
     outputs.write(path, text.as_bytes())?;
-    outputs.commit()
+    Ok(outputs)
 }
 
 /// A progress bar on stderr (hidden when stderr is not a terminal).
@@ -282,8 +283,8 @@ pub fn run(args: Args) -> Result<()> {
         cost_line(objective, summaries),
     );
     let text = tuned_config_text(space, &found.theta, filter, &args, &header)?;
-    write_output(outputs, &args.output, &text)?;
-
+    let outputs = write_output(outputs, &args.output, &text)?;
+    // the tuned file is renamed into place only once the results were printed
     if args.json {
         let run = RunInfo {
             scenario: &scenario.name,
@@ -292,9 +293,11 @@ pub fn run(args: Args) -> Result<()> {
             base_seed,
             n_val,
         };
-        return print_json(&args, &run, &tuned, &values, evals_per_s);
+        return outputs.finish(&json_text(&args, &run, &tuned, &values, evals_per_s));
     }
-    print_table(&args, objective, summaries, &values, found, evals_per_s)
+    outputs.finish(&table_text(&args, objective, summaries))?;
+    print_notes(&args, objective, &values, found, evals_per_s);
+    Ok(())
 }
 
 /// Checks `--sensors`, `--objective`, `--seeds` and `--sample-s`: the set's name, the objective.
@@ -368,14 +371,14 @@ fn search_and_score(t: &Training<'_>, mut space: Space, valid: &Dataset) -> Resu
     })
 }
 
-/// The `--json` object on stdout.
-fn print_json(
+/// The `--json` object for stdout (one line).
+fn json_text(
     args: &Args,
     run: &RunInfo<'_>,
     tuned: &Tuned,
     values: &[(&str, f64)],
     evals_per_s: f64,
-) -> Result<()> {
+) -> String {
     let found = &tuned.found;
     let rows: Vec<serde_json::Value> = tuned
         .summaries
@@ -388,8 +391,7 @@ fn print_json(
         })
         .collect();
     let params = params_json(values);
-    crate::stdout::println(
-        &serde_json::json!({
+    serde_json::json!({
             "scenario": run.scenario,
             "sensors": run.sensors,
             "filter": args.filter.to_string(),
@@ -406,9 +408,9 @@ fn print_json(
             "results": rows,
             "drift_guard": tuned.guard,
             "output": args.output.display().to_string(),
-        })
-        .to_string(),
-    )
+    })
+    .to_string()
+        + "\n"
 }
 
 /// The training (seeds 0..n) and validation (the next `n_val`) runs of the scenario.
@@ -594,15 +596,8 @@ fn tuned_config_text(
     })
 }
 
-/// The result table on stdout, the tuned values and the search's work on stderr.
-fn print_table(
-    args: &Args,
-    objective: Objective,
-    summaries: &[(&str, &str, Summary); 4],
-    values: &[(&str, f64)],
-    found: &tune::Found,
-    evals_per_s: f64,
-) -> Result<()> {
+/// The result table for stdout.
+fn table_text(args: &Args, objective: Objective, summaries: &[(&str, &str, Summary); 4]) -> String {
     let mut head = format!("| seeds, config | {} |", objective.name());
     let mut rule = String::from("|---|---|");
     for t in &args.drift_times {
@@ -611,10 +606,22 @@ fn print_table(
     }
     head.push_str(" ANEES |");
     rule.push_str("---|");
-    crate::stdout::println(&format!("{head}\n{rule}"))?;
+    let mut text = format!("{head}\n{rule}\n");
     for (set, which, s) in summaries {
-        crate::stdout::println(&summary_row(&format!("{set}, {which}"), s))?;
+        text.push_str(&summary_row(&format!("{set}, {which}"), s));
+        text.push('\n');
     }
+    text
+}
+
+/// The tuned values and the search's work, on stderr.
+fn print_notes(
+    args: &Args,
+    objective: Objective,
+    values: &[(&str, f64)],
+    found: &tune::Found,
+    evals_per_s: f64,
+) {
     for (k, v) in values {
         eprintln!("  {k} = {v:.4e}");
     }
@@ -630,7 +637,6 @@ fn print_table(
         evals_per_s * args.seeds as f64,
         args.output.display()
     );
-    Ok(())
 }
 
 /// The tuned parameters as a JSON object (name → value).

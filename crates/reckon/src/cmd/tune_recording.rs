@@ -76,12 +76,15 @@ pub fn run(args: &Args, input: &Path) -> Result<()> {
         args.node.as_deref(),
         &note(input, filter, &results),
     )?;
-    write_output(outputs, &args.output, &text)?;
+    let outputs = write_output(outputs, &args.output, &text)?;
     let values = space.values(&found.theta);
+    // the tuned file is renamed into place only once the results were printed
     if args.json {
-        return print_json(args, input, &results, &values, &found);
+        return outputs.finish(&json_text(args, input, &results, &values, &found));
     }
-    print_table(model, args, &results, &values, &found)
+    outputs.finish(&table_text(&results))?;
+    print_notes(model, args, &values, &found);
+    Ok(())
 }
 
 /// The result rows: training and validation, each at the input's and at the tuned values.
@@ -192,14 +195,14 @@ fn note(input: &Path, filter: FilterName, results: &Results) -> String {
     )
 }
 
-/// The `--json` object on stdout.
-fn print_json(
+/// The `--json` object for stdout (one line).
+fn json_text(
     args: &Args,
     input: &Path,
     results: &Results,
     values: &[(&str, f64)],
     found: &tune::Found,
-) -> Result<()> {
+) -> String {
     let rows: Vec<serde_json::Value> = results
         .iter()
         .map(|(set, which, s)| {
@@ -208,38 +211,36 @@ fn print_json(
         })
         .collect();
     let params = params_json(values);
-    crate::stdout::println(
-        &serde_json::json!({
-            "recording": input.display().to_string(),
-            "filter": args.filter.to_string(),
-            "objective": "innovations",
-            "split": args.split,
-            "params": params,
-            "evaluations": found.evaluations,
-            "iterations": found.iterations,
-            "stopped": found.stopped,
-            "search_wall_s": found.wall_s,
-            "results": rows,
-            "output": args.output.display().to_string(),
-        })
-        .to_string(),
-    )
+    serde_json::json!({
+        "recording": input.display().to_string(),
+        "filter": args.filter.to_string(),
+        "objective": "innovations",
+        "split": args.split,
+        "params": params,
+        "evaluations": found.evaluations,
+        "iterations": found.iterations,
+        "stopped": found.stopped,
+        "search_wall_s": found.wall_s,
+        "results": rows,
+        "output": args.output.display().to_string(),
+    })
+    .to_string()
+        + "\n"
 }
 
-/// The result table on stdout, the tuned values and the search's work on stderr.
-fn print_table(
-    model: Model,
-    args: &Args,
-    results: &Results,
-    values: &[(&str, f64)],
-    found: &tune::Found,
-) -> Result<()> {
-    crate::stdout::println(
-        "| part, config | innovation NLL | NIS per dof | updates |\n|---|---|---|---|",
-    )?;
+/// The result table for stdout.
+fn table_text(results: &Results) -> String {
+    let mut text =
+        String::from("| part, config | innovation NLL | NIS per dof | updates |\n|---|---|---|---|\n");
     for (set, which, s) in results {
-        crate::stdout::println(&row(&format!("{set}, {which}"), s))?;
+        text.push_str(&row(&format!("{set}, {which}"), s));
+        text.push('\n');
     }
+    text
+}
+
+/// The tuned values and the search's work, on stderr.
+fn print_notes(model: Model, args: &Args, values: &[(&str, f64)], found: &tune::Found) {
     for (k, v) in values {
         match model {
             Model::Rl(_) => eprintln!("  {k} = {v:.4e} (scale of the input's process noise)"),
@@ -254,7 +255,6 @@ fn print_table(
         found.wall_s,
         args.output.display()
     );
-    Ok(())
 }
 
 /// The filter being tuned and how its innovations are scored.

@@ -11,6 +11,7 @@ pub mod record;
 use reckon_core::msg::{Message, Record};
 use reckon_io::cdr::{self, MsgKind};
 use reckon_ros2::{Graph, Payload, Qos, Reader, clock::NodeClock, msgs};
+use std::sync::atomic::AtomicBool;
 
 /// The ROS 2 subcommands.
 #[derive(clap::Subcommand)]
@@ -28,6 +29,41 @@ pub fn run(c: Command) -> anyhow::Result<()> {
         Command::Node(a) => node::run(a),
         Command::Play(a) => play::run(a),
         Command::Record(a) => record::run(a),
+    }
+}
+
+/// The flag checked every iteration of a live loop: set by the first SIGINT, SIGTERM or
+/// SIGHUP, after which the command finishes its output as on any other end
+/// ([`crate::signals::stop_flag`]).
+pub(crate) fn stop_flag() -> &'static AtomicBool {
+    crate::signals::stop_flag()
+}
+
+/// clap parsers of the live commands' times and rates, held to [`reckon_core::limits`] where
+/// they are parsed (clap names the flag and the value, the rule follows).
+pub(crate) mod arg {
+    use reckon_core::limits;
+
+    fn number(s: &str) -> Result<f64, String> {
+        s.trim()
+            .parse::<f64>()
+            .map_err(|_| "not a number".to_string())
+    }
+
+    /// A time span in seconds (0 allowed): `--duration`, `--idle`, `--wait`.
+    pub fn seconds(s: &str) -> Result<f64, String> {
+        limits::span_s("", number(s)?).map_err(|e| e.rule)
+    }
+
+    /// A rate in Hz whose period is a time span: `--clock-hz`.
+    pub fn hz(s: &str) -> Result<f64, String> {
+        let v = number(s)?;
+        limits::period("", v).map(|_| v).map_err(|e| e.rule)
+    }
+
+    /// A speed-up factor: `play --rate`.
+    pub fn speed(s: &str) -> Result<f64, String> {
+        limits::speed_factor("", number(s)?).map_err(|e| e.rule)
     }
 }
 
@@ -78,6 +114,29 @@ pub(crate) fn drain_clock(reader: Option<&Reader>, clock: &mut NodeClock, bad: &
         match msgs::decode_clock(&p.0) {
             Ok(t) => clock.on_clock(t),
             Err(_) => *bad += 1,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::arg;
+
+    #[test]
+    fn issue34_live_times_and_rates_are_refused_where_they_are_parsed() {
+        assert_eq!(arg::seconds("0"), Ok(0.0));
+        assert_eq!(arg::seconds("2.5"), Ok(2.5));
+        for bad in ["1e300", "inf", "nan", "-1", "x", ""] {
+            assert!(arg::seconds(bad).is_err(), "{bad}");
+        }
+        assert!(arg::seconds("nan").unwrap_err().contains("finite number of seconds"));
+        assert_eq!(arg::hz("100"), Ok(100.0));
+        for bad in ["1e-300", "0", "-5", "nan", "inf", "20000"] {
+            assert!(arg::hz(bad).is_err(), "{bad}");
+        }
+        assert_eq!(arg::speed("4"), Ok(4.0));
+        for bad in ["1e-300", "0", "nan", "1e300"] {
+            assert!(arg::speed(bad).is_err(), "{bad}");
         }
     }
 }

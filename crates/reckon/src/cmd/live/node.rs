@@ -15,8 +15,9 @@
 //! (1 Hz) when `print_diagnostics`; for the ESKF, `eskf/status` (1 Hz, calibration and slip).
 //!
 //! A payload that does not decode is counted per topic and skipped; a decoded but bad message
-//! is counted and skipped by the filter, as in `fuse`. Ctrl-C (or `--duration`) ends the loop;
-//! the summary (`--json`) has the counts, CPU share and input→output latency.
+//! is counted and skipped by the filter, as in `fuse`. SIGINT (Ctrl-C), SIGTERM or SIGHUP (or
+//! `--duration`) ends the loop; the summary (`--json`) has the counts, CPU share and
+//! input→output latency.
 
 use super::metrics::{Latency, process_cpu_s};
 use super::{Input, clock_reader, drain_clock, join, to_record};
@@ -46,8 +47,8 @@ pub struct Args {
     /// Node namespace; relative topics (odometry/filtered, diagnostics, set_pose) live in it.
     #[arg(long, default_value = "/")]
     pub namespace: String,
-    /// Stop after this many seconds of wall time (0: run until Ctrl-C).
-    #[arg(long, default_value_t = 0.0)]
+    /// Stop after this many seconds of wall time (0: run until Ctrl-C; at most a year).
+    #[arg(long, default_value_t = 0.0, value_parser = super::arg::seconds)]
     pub duration: f64,
     /// Print one JSON summary on stdout when stopping.
     #[arg(long)]
@@ -296,7 +297,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     } = build(&a)?;
     let sim = a.use_sim_time || sim_in_file;
     let map = topic_map(&a.setup.remap)?;
-    let stop = reckon_ros2::stop::flag().map_err(|e| anyhow!(e))?;
+    let stop = super::stop_flag();
     let graph: Graph = join(&a.namespace, &a.name)?;
 
     let mut inputs = subscribe(&graph, &map, &wanted)?;
@@ -307,7 +308,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
 
     let started = Instant::now();
     let cpu0 = process_cpu_s();
-    let limit = (a.duration > 0.0).then(|| Duration::from_secs_f64(a.duration));
+    let limit = Some(reckon_core::limits::duration("--duration", a.duration)?)
+        .filter(|d| !d.is_zero());
     let period = Duration::from_secs_f64(1.0 / frames.frequency.max(1e-3));
     let mut st = LoopState::new();
     eprintln!(
@@ -493,7 +495,7 @@ fn report(
         "warnings": core.warnings(),
     });
     if a.json {
-        println!("{}", serde_json::to_string(&summary)?);
+        crate::stdout::println(&serde_json::to_string(&summary)?)?;
     } else {
         eprintln!(
             "reckon node: stopped after {wall_s:.1} s: {received} messages in, {estimates} estimates out"

@@ -7,9 +7,10 @@
 //! matched are lost). Data topics are reliable, keep last 100 (they match reliable and
 //! best-effort readers), `/tf_static` transient local, `/tf` as tf2 publishes it.
 
-use super::join;
+use super::{arg, join, stop_flag};
 use crate::cmd::fuse::topic_map;
 use anyhow::{anyhow, bail};
+use reckon_core::limits;
 use reckon_core::msg::Record;
 use reckon_core::time::{ns_to_s, s_to_ns};
 use reckon_io::cdr::{self, MsgKind};
@@ -24,8 +25,8 @@ use std::time::{Duration, Instant};
 pub struct Args {
     /// Recording: .mcap, ROS 1 .bag, ROS 2 .db3 or bag folder, CSV folder.
     pub input: PathBuf,
-    /// Playback speed (2 = twice real time).
-    #[arg(long, default_value_t = 1.0)]
+    /// Playback speed (2 = twice real time; 0.001 to 1000).
+    #[arg(long, default_value_t = 1.0, value_parser = arg::speed)]
     pub rate: f64,
     /// Publish only these topics (recorded names). Default: all.
     #[arg(long, num_args = 1..)]
@@ -39,11 +40,11 @@ pub struct Args {
     /// Do not publish /clock.
     #[arg(long)]
     pub no_clock: bool,
-    /// /clock rate in wall-clock Hz between messages.
-    #[arg(long, default_value_t = 100.0)]
+    /// /clock rate in wall-clock Hz between messages (at most 10000).
+    #[arg(long, default_value_t = 100.0, value_parser = arg::hz)]
     pub clock_hz: f64,
     /// Seconds to wait after creating the writers, before the first message.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = arg::seconds)]
     pub wait: f64,
     /// Node name on the graph.
     #[arg(long, default_value = "reckon_player")]
@@ -133,18 +134,24 @@ fn selection(a: &Args) -> anyhow::Result<TopicMap> {
     Ok(map)
 }
 
-/// The arguments checked before the recording is opened: it exists, and the rates.
-fn check_args(a: &Args) -> anyhow::Result<()> {
+/// The arguments checked before the recording is opened: it exists, and the times and rates
+/// (checked by clap already; again here for an `Args` built in code).
+fn check_args(a: &Args) -> anyhow::Result<Timing> {
     if !a.input.exists() {
         bail!("{}: no such file or folder", a.input.display());
     }
-    if !(a.rate.is_finite() && a.rate > 0.0) {
-        bail!("--rate {}: expected a positive number", a.rate);
-    }
-    if !(a.clock_hz.is_finite() && a.clock_hz > 0.0) {
-        bail!("--clock-hz {}: expected a positive number", a.clock_hz);
-    }
-    Ok(())
+    Ok(Timing {
+        rate: limits::speed_factor("--rate", a.rate)?,
+        clock_period: limits::period("--clock-hz", a.clock_hz)?,
+        wait: limits::duration("--wait", a.wait)?,
+    })
+}
+
+/// The playback's times, checked.
+struct Timing {
+    rate: f64,
+    clock_period: Duration,
+    wait: Duration,
 }
 
 /// Every `--topics` entry is among the topics the recording lists (when it lists any).
@@ -188,7 +195,9 @@ impl Pace {
     /// moves on); false when stopped while waiting.
     fn wait_for(&mut self, t_ns: i64, p: &mut Player, stopped: impl Fn() -> bool) -> bool {
         let (t0, w0) = *self.origin.get_or_insert((t_ns, Instant::now()));
-        let due = w0 + Duration::from_secs_f64(ns_to_s((t_ns - t0).max(0)) / self.rate);
+        // (a wait of more than a year, e.g. a stamp far past the others, is cut to a year)
+        let wait = (ns_to_s(t_ns.saturating_sub(t0).max(0)) / self.rate).min(limits::MAX_SPAN_S);
+        let due = w0 + Duration::from_secs_f64(wait);
         // wait for the message's time, keeping /clock going
         loop {
             if stopped() {
@@ -215,12 +224,12 @@ impl Pace {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    check_args(&a)?;
+    let timing = check_args(&a)?;
     let map = selection(&a)?;
     let rec = reckon_io::open_recording(&a.input)?.with_topic_map(map.clone());
     let listed = rec.topics();
     check_topics(&a, &map, &listed)?;
-    let stop = reckon_ros2::stop::flag().map_err(|e| anyhow!(e))?;
+    let stop = stop_flag();
     let graph = join("/", &a.name)?;
     let mut p = Player::new(graph, a.no_clock)?;
     for t in &listed {
@@ -229,13 +238,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
     }
     drop(rec);
-    std::thread::sleep(Duration::from_secs_f64(a.wait.max(0.0)));
-    let clock_period = Duration::from_secs_f64(1.0 / a.clock_hz);
     let stopped = || stop.load(std::sync::atomic::Ordering::SeqCst);
+    sleep_unless(timing.wait, stopped);
     let mut passes = 0u64;
     'outer: loop {
         passes += 1;
-        let mut pace = Pace::new(a.rate, clock_period);
+        let mut pace = Pace::new(timing.rate, timing.clock_period);
         for r in reckon_io::open_recording(&a.input)?.with_topic_map(map.clone()) {
             let r = r?;
             if !pace.wait_for(r.log_time_ns, &mut p, stopped) {
@@ -251,6 +259,18 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     std::thread::sleep(Duration::from_millis(300));
     report(&p, &a.input, passes);
     Ok(())
+}
+
+/// Sleeps `d`, waking every 50 ms to end early once `stopped`.
+fn sleep_unless(d: Duration, stopped: impl Fn() -> bool) {
+    let end = Instant::now() + d;
+    while !stopped() {
+        let now = Instant::now();
+        if now >= end {
+            break;
+        }
+        std::thread::sleep((end - now).min(Duration::from_millis(50)));
+    }
 }
 
 /// Prints the messages sent in all, over how many passes, then per topic.

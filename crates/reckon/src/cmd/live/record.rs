@@ -7,10 +7,16 @@
 //! only if all are: as `ros2 bag record` adapts). Log time is the receive time on the node
 //! clock (system, or `/clock` with `--use-sim-time`). Types outside reckon's message set are
 //! reported and not recorded; a payload that does not decode is counted and skipped.
-//! Stops on Ctrl-C, after `--duration` s, or `--idle` s after the last message.
+//! Stops on SIGINT (Ctrl-C), SIGTERM or SIGHUP ([`super::stop_flag`]), after `--duration` s, or
+//! `--idle` s after the last message, and then writes its file the same way every time.
+//!
+//! A recording that got no message at all is not written: the command fails naming each topic
+//! and why it gave nothing (no publisher seen, a type reckon does not record, no message), and
+//! a file already at `-o` stays as it was.
 
-use super::{Input, clock_reader, drain_clock, join, to_record};
+use super::{Input, arg, clock_reader, drain_clock, join, stop_flag, to_record};
 use anyhow::{anyhow, bail};
+use reckon_core::limits;
 use reckon_io::McapWriter;
 use reckon_io::cdr::MsgKind;
 use reckon_ros2::{Graph, Qos, graph::Waiter};
@@ -30,11 +36,11 @@ pub struct Args {
     /// Log time from /clock instead of the system clock.
     #[arg(long)]
     pub use_sim_time: bool,
-    /// Stop after this many seconds of wall time (0: until Ctrl-C).
-    #[arg(long, default_value_t = 0.0)]
+    /// Stop after this many seconds of wall time (0: until Ctrl-C; at most a year).
+    #[arg(long, default_value_t = 0.0, value_parser = arg::seconds)]
     pub duration: f64,
     /// Stop this many seconds after the last message, once one arrived (0: never).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = arg::seconds)]
     pub idle: f64,
     /// Node name on the graph.
     #[arg(long, default_value = "reckon_recorder")]
@@ -54,7 +60,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         .iter()
         .map(|t| reckon_ros2::graph::resolve_topic("/", t))
         .collect();
-    let stop = reckon_ros2::stop::flag().map_err(|e| anyhow!(e))?;
+    let stop = stop_flag();
     let graph = join("/", &a.name)?;
     let (mut clock, mut clock_in) = clock_reader(&graph, a.use_sim_time)?;
     let mut writer = McapWriter::create(&a.output)?;
@@ -67,8 +73,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let started = Instant::now();
     let mut last_msg: Option<Instant> = None;
     let mut next_scan = Instant::now();
-    let limit = (a.duration > 0.0).then(|| Duration::from_secs_f64(a.duration));
-    let idle = (a.idle > 0.0).then(|| Duration::from_secs_f64(a.idle));
+    // (checked by clap already; again for an `Args` built in code)
+    let limit = Some(limits::duration("--duration", a.duration)?).filter(|d| !d.is_zero());
+    let idle = Some(limits::duration("--idle", a.idle)?).filter(|d| !d.is_zero());
     eprintln!(
         "reckon record: waiting for {} (Ctrl-C stops)",
         a.topics.join(", ")
@@ -90,6 +97,16 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         drain_clock(clock_in.as_ref(), &mut clock, &mut bad_clock);
         let now = clock.now_ns().unwrap_or(0);
         topics.write_received(now, &mut writer, &mut last_msg)?;
+    }
+    if topics.counts.values().all(|n| *n == 0) {
+        // dropping the writer removes its temporary: an existing file stays as it was
+        drop(writer);
+        bail!(
+            "-o {}: nothing recorded, so nothing written (a file already there is left as it \
+             was): {}",
+            a.output.display(),
+            topics.missing(&wanted).join("; ")
+        );
     }
     writer.finish()?;
     topics.report(&wanted, &a.output);
@@ -179,6 +196,24 @@ impl Topics {
         Ok(())
     }
 
+    /// Each wanted topic that gave no message, with why: no publisher was seen, its type is
+    /// not recorded, or its publishers sent nothing (or nothing that decodes).
+    fn missing(&self, wanted: &BTreeSet<String>) -> Vec<String> {
+        wanted
+            .iter()
+            .filter(|t| self.counts.get(*t).copied().unwrap_or(0) == 0)
+            .map(|t| {
+                let subscribed = self.inputs.iter().any(|i| &i.name == t);
+                match (self.unsupported.get(t), self.malformed.get(t)) {
+                    (Some(ty), _) => format!("{t}: type {ty} is not one reckon records"),
+                    (None, Some(bad)) => format!("{t}: {bad} messages, none decodes"),
+                    (None, None) if subscribed => format!("{t}: publisher seen, no message"),
+                    (None, None) => format!("{t}: no publisher seen"),
+                }
+            })
+            .collect()
+    }
+
     /// Prints the total written to `output`, then each wanted topic's count.
     fn report(&self, wanted: &BTreeSet<String>, output: &Path) {
         let total: u64 = self.counts.values().sum();
@@ -193,8 +228,35 @@ impl Topics {
             match self.unsupported.get(t) {
                 Some(ty) => eprintln!("  {t}: not recorded (type {ty})"),
                 None if bad > 0 => eprintln!("  {t}: {n} (+{bad} malformed, skipped)"),
+                None if n == 0 => eprintln!("  {t}: 0 (never published)"),
                 None => eprintln!("  {t}: {n}"),
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn issue34_topics_that_gave_nothing_are_named_with_why() {
+        let mut t = Topics::default();
+        t.unsupported
+            .insert("/cam".into(), "sensor_msgs/msg/Image".into());
+        t.malformed.insert("/bad".into(), 3);
+        t.counts.insert("/imu".into(), 7);
+        let wanted: BTreeSet<String> = ["/typo", "/cam", "/bad", "/imu"]
+            .into_iter()
+            .map(String::from)
+            .collect();
+        assert_eq!(
+            t.missing(&wanted),
+            [
+                "/bad: 3 messages, none decodes",
+                "/cam: type sensor_msgs/msg/Image is not one reckon records",
+                "/typo: no publisher seen",
+            ]
+        );
     }
 }
