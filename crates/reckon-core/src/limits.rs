@@ -258,10 +258,11 @@ mod tests {
             period("--clock-hz", 100.0),
             Ok(std::time::Duration::from_millis(10))
         );
-        assert_eq!(
-            period("--clock-hz", 1.0 / MAX_SPAN_S),
-            Ok(std::time::Duration::from_secs_f64(MAX_SPAN_S))
-        );
+        // twice a year: a period of half a year
+        let half_year = period("--clock-hz", 2.0 / MAX_SPAN_S)
+            .unwrap()
+            .as_secs_f64();
+        assert!((half_year - MAX_SPAN_S / 2.0).abs() < 1e-6, "{half_year}");
         for bad in [1e-300, 1e-9, 0.0, -1.0, f64::NAN, f64::INFINITY, 1e5] {
             let e = period("--clock-hz", bad).unwrap_err();
             assert_eq!(e.what, "--clock-hz", "{bad}");

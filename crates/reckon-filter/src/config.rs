@@ -377,7 +377,10 @@ mod tests {
         let e = FilterConfig::from_rl_yaml_node(two, Some("other"))
             .unwrap_err()
             .to_string();
-        assert!(e.contains("node 'other': its ros__parameters are empty"), "{e}");
+        assert!(
+            e.contains("node 'other': its ros__parameters are empty"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -774,6 +774,10 @@ mod tests {
             Ok(("/a".into(), "/b".into()))
         );
         assert!(TopicMap::parse_remap("/a:=").unwrap_err().contains("empty"));
-        assert!(TopicMap::parse_remap("/a").unwrap_err().contains("not FROM:=TO"));
+        assert!(
+            TopicMap::parse_remap("/a")
+                .unwrap_err()
+                .contains("not FROM:=TO")
+        );
     }
 }

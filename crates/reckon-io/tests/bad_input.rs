@@ -143,7 +143,9 @@ fn issue34_an_mcap_cut_between_records_before_data_end_is_read_in_file_order() {
     assert_eq!(previous, recs.len());
     // Cut inside a record (its header or its body): refused, naming the record's offset.
     let second = chunks[1];
-    for cut in [second + 1, second + 8, second + 9, second + 500, data_end + 3] {
+    // the middle of the second chunk's body
+    let middle = second + top.iter().find(|r| r.0 == second).unwrap().2 / 2;
+    for cut in [second + 1, second + 8, second + 9, middle, data_end + 3] {
         let p = dir.join(format!("inside{cut}.mcap"));
         std::fs::write(&p, &bytes[..cut]).unwrap();
         let e = err_text(&p);

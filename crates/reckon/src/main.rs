@@ -75,9 +75,7 @@ fn live_command(e: &clap::Error) -> Option<&'static str> {
         return None;
     }
     match e.get(ContextKind::InvalidSubcommand) {
-        Some(ContextValue::String(s)) => ["node", "play", "record"]
-            .into_iter()
-            .find(|n| n == s),
+        Some(ContextValue::String(s)) => ["node", "play", "record"].into_iter().find(|n| n == s),
         _ => None,
     }
 }

@@ -292,7 +292,12 @@ mod tests {
         assert!(e.to_string().contains("already the output of -o"), "{e}");
         o.write(&link, b"poses").unwrap();
         o.commit().unwrap();
-        assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+        assert!(
+            std::fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
         assert_eq!(std::fs::read(d.join("real.tum")).unwrap(), b"poses");
         std::fs::remove_dir_all(&d).unwrap();
     }

@@ -77,15 +77,33 @@ fn issue34_a_command_whose_stdout_fails_replaces_no_output() {
     let cases: Vec<(String, Vec<String>)> = vec![
         (
             out("sim.mcap"),
-            ["simulate", "--scenario", &sc, "--json", "-o", &out("sim.mcap")]
-                .map(String::from)
-                .to_vec(),
+            [
+                "simulate",
+                "--scenario",
+                &sc,
+                "--json",
+                "-o",
+                &out("sim.mcap"),
+            ]
+            .map(String::from)
+            .to_vec(),
         ),
         (
             out("runs.csv"),
             [
-                "study", "--scenario", &sc, "--seeds", "1", "--filters", "ekf", "--sensors",
-                "wheel", "--drift-times", "1", "--csv", &out("runs.csv"),
+                "study",
+                "--scenario",
+                &sc,
+                "--seeds",
+                "1",
+                "--filters",
+                "ekf",
+                "--sensors",
+                "wheel",
+                "--drift-times",
+                "1",
+                "--csv",
+                &out("runs.csv"),
             ]
             .map(String::from)
             .to_vec(),
@@ -93,8 +111,20 @@ fn issue34_a_command_whose_stdout_fails_replaces_no_output() {
         (
             out("study.html"),
             [
-                "study", "--scenario", &sc, "--seeds", "1", "--filters", "ekf", "--sensors",
-                "wheel", "--drift-times", "1", "--json", "--report", &out("study.html"),
+                "study",
+                "--scenario",
+                &sc,
+                "--seeds",
+                "1",
+                "--filters",
+                "ekf",
+                "--sensors",
+                "wheel",
+                "--drift-times",
+                "1",
+                "--json",
+                "--report",
+                &out("study.html"),
             ]
             .map(String::from)
             .to_vec(),
@@ -116,8 +146,21 @@ fn issue34_a_command_whose_stdout_fails_replaces_no_output() {
         (
             out("tuned.yaml"),
             [
-                "tune", "--scenario", &sc, "--sensors", "wheel", "--filter", "ekf", "--seeds",
-                "1", "--validation-seeds", "1", "--max-iters", "1", "-o", &out("tuned.yaml"),
+                "tune",
+                "--scenario",
+                &sc,
+                "--sensors",
+                "wheel",
+                "--filter",
+                "ekf",
+                "--seeds",
+                "1",
+                "--validation-seeds",
+                "1",
+                "--max-iters",
+                "1",
+                "-o",
+                &out("tuned.yaml"),
             ]
             .map(String::from)
             .to_vec(),

@@ -60,7 +60,15 @@ fn issue34_record_with_nothing_received_keeps_the_file_that_was_there() {
     for out in [&keep, &link] {
         let t0 = Instant::now();
         let o = run(
-            &["record", "-o", s(out), "--topics", "/typo", "--duration", "1"],
+            &[
+                "record",
+                "-o",
+                s(out),
+                "--topics",
+                "/typo",
+                "--duration",
+                "1",
+            ],
             &dom,
         );
         let e = stderr(&o);
@@ -70,8 +78,18 @@ fn issue34_record_with_nothing_received_keeps_the_file_that_was_there() {
             "{e}"
         );
         assert!(t0.elapsed() < Duration::from_secs(30));
-        assert_eq!(std::fs::read(&keep).unwrap(), before, "-o {}", out.display());
-        assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+        assert_eq!(
+            std::fs::read(&keep).unwrap(),
+            before,
+            "-o {}",
+            out.display()
+        );
+        assert!(
+            std::fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
         no_temporaries(&d);
     }
     std::fs::remove_dir_all(&d).unwrap();
@@ -82,7 +100,15 @@ fn issue34_record_with_nothing_received_keeps_the_file_that_was_there() {
 fn record_stopped_by(d: &Path, rec: &Path, sig: &str, dom: &str) {
     let out = d.join(format!("rec-{sig}.mcap"));
     let mut player = spawn(
-        &["play", s(rec), "--loop", "--wait", "0.5", "--topics", "/imu"],
+        &[
+            "play",
+            s(rec),
+            "--loop",
+            "--wait",
+            "0.5",
+            "--topics",
+            "/imu",
+        ],
         dom,
     );
     let mut recorder = spawn(&["record", "-o", s(&out), "--topics", "/imu"], dom);
@@ -97,20 +123,17 @@ fn record_stopped_by(d: &Path, rec: &Path, sig: &str, dom: &str) {
     let o = recorder.wait_with_output().unwrap();
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(0), "{sig}: {e}");
-    assert!(e.contains(sig) && e.contains("finishing the output"), "{sig}: {e}");
+    assert!(
+        e.contains(sig) && e.contains("finishing the output"),
+        "{sig}: {e}"
+    );
     signal(&player, "TERM");
     let p = player.wait().unwrap();
     assert_eq!(p.code(), Some(0), "play stopped by SIGTERM");
     let info = run(&["info", s(&out), "--json"], dom);
     assert!(info.status.success(), "{sig}: {}", stderr(&info));
     let j: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
-    let n = j["topics"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|t| t["topic"] == "/imu")
-        .and_then(|t| t["message_count"].as_u64())
-        .unwrap_or(0);
+    let n = j["topics"]["/imu"]["count"].as_u64().unwrap_or(0);
     assert!(n > 0, "{sig}: {j}");
     no_temporaries(d);
 }
@@ -135,31 +158,72 @@ fn issue34_live_times_and_rates_out_of_range_are_refused_naming_the_flag() {
     let cases: Vec<(Vec<&str>, &str)> = vec![
         (vec!["play", s(&rec), "--wait", "inf"], "--wait"),
         (vec!["play", s(&rec), "--wait", "nan"], "--wait"),
-        (vec!["play", s(&rec), "--wait", "-1"], "--wait"),
+        (vec!["play", s(&rec), "--wait=-1"], "--wait"),
         (vec!["play", s(&rec), "--clock-hz", "1e-300"], "--clock-hz"),
         (vec!["play", s(&rec), "--rate", "1e-300"], "--rate"),
         (vec!["play", s(&rec), "--remap", "/a:=/b:=/c"], "/a:=/b:=/c"),
         (
-            vec!["record", "-o", s(&out), "--topics", "/imu", "--duration", "1e300"],
+            vec![
+                "record",
+                "-o",
+                s(&out),
+                "--topics",
+                "/imu",
+                "--duration",
+                "1e300",
+            ],
             "--duration",
         ),
         (
-            vec!["record", "-o", s(&out), "--topics", "/imu", "--duration", "nan"],
+            vec![
+                "record",
+                "-o",
+                s(&out),
+                "--topics",
+                "/imu",
+                "--duration",
+                "nan",
+            ],
             "--duration",
         ),
         (
-            vec!["record", "-o", s(&out), "--topics", "/imu", "--duration", "-1"],
+            vec!["record", "-o", s(&out), "--topics", "/imu", "--duration=-1"],
             "--duration",
         ),
         (
-            vec!["record", "-o", s(&out), "--topics", "/imu", "--idle", "1e300"],
+            vec![
+                "record",
+                "-o",
+                s(&out),
+                "--topics",
+                "/imu",
+                "--idle",
+                "1e300",
+            ],
             "--idle",
         ),
-        (vec!["node", "--sensors", "wheel", "--duration", "1e300"], "--duration"),
-        (vec!["node", "--sensors", "wheel", "--duration", "nan"], "--duration"),
-        (vec!["node", "--sensors", "wheel", "--duration", "-1"], "--duration"),
         (
-            vec!["node", "--sensors", "wheel", "--remap", "/a:=/b:=/c", "--duration", "1"],
+            vec!["node", "--sensors", "wheel", "--duration", "1e300"],
+            "--duration",
+        ),
+        (
+            vec!["node", "--sensors", "wheel", "--duration", "nan"],
+            "--duration",
+        ),
+        (
+            vec!["node", "--sensors", "wheel", "--duration=-1"],
+            "--duration",
+        ),
+        (
+            vec![
+                "node",
+                "--sensors",
+                "wheel",
+                "--remap",
+                "/a:=/b:=/c",
+                "--duration",
+                "1",
+            ],
             "/a:=/b:=/c",
         ),
     ];

@@ -586,6 +586,8 @@ impl McapReader {
                 return None;
             };
             let ev = reader.next_event()?;
+            // an error of a record's own parse, not of the reader running out of file
+            let mut parse_failed = false;
             let rec = match ev {
                 Ok(LinearReadEvent::ReadRequest(n)) => {
                     // A corrupt record length asks for more than the file holds: read what
@@ -613,7 +615,9 @@ impl McapReader {
                             what,
                         }));
                     }
-                    mcap::parse_record(opcode, data).map(|r| r.into_owned())
+                    let r = mcap::parse_record(opcode, data).map(|r| r.into_owned());
+                    parse_failed = r.is_err();
+                    r
                 }
                 Err(e) => Err(e),
             };
@@ -622,20 +626,22 @@ impl McapReader {
                 Ok(r) => r,
                 Err(e) => {
                     let what = match e {
-                        mcap::McapError::UnexpectedEof => match self.cut_inside() {
-                            // cut between two records (a writer that stopped before its
-                            // DataEnd record): everything in the file has been read
-                            Ok(None) => {
-                                self.mode = Mode::Done;
-                                return None;
+                        mcap::McapError::UnexpectedEof if !parse_failed => {
+                            match self.cut_inside() {
+                                // cut between two records (a writer that stopped before its
+                                // DataEnd record): everything in the file has been read
+                                Ok(None) => {
+                                    self.mode = Mode::Done;
+                                    return None;
+                                }
+                                Ok(Some(cut)) => cut,
+                                Err(source) => {
+                                    let path = self.path.clone();
+                                    self.mode = Mode::Done;
+                                    return Some(Err(IoError::Io { path, source }));
+                                }
                             }
-                            Ok(Some(cut)) => cut,
-                            Err(source) => {
-                                let path = self.path.clone();
-                                self.mode = Mode::Done;
-                                return Some(Err(IoError::Io { path, source }));
-                            }
-                        },
+                        }
                         mcap::McapError::BadMagic => {
                             "bad MCAP magic at the start or end of the file".to_string()
                         }
@@ -661,7 +667,10 @@ impl McapReader {
 /// a complete record, the header record at least (a writer stopped before its DataEnd record);
 /// else the message naming the record it ends inside. Walks the top-level records by their
 /// lengths only (chunks are not opened).
-fn cut_inside(file: &mut BufReader<Box<dyn Source>>, file_len: u64) -> std::io::Result<Option<String>> {
+fn cut_inside(
+    file: &mut BufReader<Box<dyn Source>>,
+    file_len: u64,
+) -> std::io::Result<Option<String>> {
     let mut pos = MAGIC.len() as u64;
     file.seek(SeekFrom::Start(pos))?;
     loop {

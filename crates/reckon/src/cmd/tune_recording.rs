@@ -230,8 +230,9 @@ fn json_text(
 
 /// The result table for stdout.
 fn table_text(results: &Results) -> String {
-    let mut text =
-        String::from("| part, config | innovation NLL | NIS per dof | updates |\n|---|---|---|---|\n");
+    let mut text = String::from(
+        "| part, config | innovation NLL | NIS per dof | updates |\n|---|---|---|---|\n",
+    );
     for (set, which, s) in results {
         text.push_str(&row(&format!("{set}, {which}"), s));
         text.push('\n');

@@ -129,7 +129,11 @@ mod tests {
         for bad in ["1e300", "inf", "nan", "-1", "x", ""] {
             assert!(arg::seconds(bad).is_err(), "{bad}");
         }
-        assert!(arg::seconds("nan").unwrap_err().contains("finite number of seconds"));
+        assert!(
+            arg::seconds("nan")
+                .unwrap_err()
+                .contains("finite number of seconds")
+        );
         assert_eq!(arg::hz("100"), Ok(100.0));
         for bad in ["1e-300", "0", "-5", "nan", "inf", "20000"] {
             assert!(arg::hz(bad).is_err(), "{bad}");

@@ -308,8 +308,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
 
     let started = Instant::now();
     let cpu0 = process_cpu_s();
-    let limit = Some(reckon_core::limits::duration("--duration", a.duration)?)
-        .filter(|d| !d.is_zero());
+    let limit =
+        Some(reckon_core::limits::duration("--duration", a.duration)?).filter(|d| !d.is_zero());
     let period = Duration::from_secs_f64(1.0 / frames.frequency.max(1e-3));
     let mut st = LoopState::new();
     eprintln!(

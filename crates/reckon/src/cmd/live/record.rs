@@ -8,7 +8,9 @@
 //! clock (system, or `/clock` with `--use-sim-time`). Types outside reckon's message set are
 //! reported and not recorded; a payload that does not decode is counted and skipped.
 //! Stops on SIGINT (Ctrl-C), SIGTERM or SIGHUP ([`super::stop_flag`]), after `--duration` s, or
-//! `--idle` s after the last message, and then writes its file the same way every time.
+//! `--idle` s after the last message, and then writes its file the same way every time. Killed
+//! outright (SIGKILL), it leaves only its hidden temporary `.OUT.mcap.tmp-PID-N`, which the next
+//! write of the same output removes ([`reckon_io::atomic`]).
 //!
 //! A recording that got no message at all is not written: the command fails naming each topic
 //! and why it gave nothing (no publisher seen, a type reckon does not record, no message), and
