@@ -407,11 +407,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(m) = truth.into_inner().metrics()? {
         summary["metrics"] = m;
     }
-    // the last step that can fail is done: the outputs appear together
-    outputs.commit()?;
-    if args.json {
-        crate::stdout::println(&serde_json::to_string(&summary)?)?;
+    // the outputs appear together, once standard output was written
+    let text = if args.json {
+        serde_json::to_string(&summary)? + "\n"
     } else {
+        String::new()
+    };
+    outputs.finish(&text)?;
+    if !args.json {
         print_result(est.as_ref(), &args.input, &res, &last);
     }
     Ok(())

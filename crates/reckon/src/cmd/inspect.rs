@@ -95,11 +95,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .write(p, text.as_bytes())
             .with_context(|| format!("--emit-rl {}", p.display()))?;
     }
-    outputs.commit()?;
-    if args.json {
-        crate::stdout::println(&serde_json::to_string(&report)?)?;
+    // the emitted files appear once standard output was written
+    let text = if args.json {
+        serde_json::to_string(&report)? + "\n"
     } else {
-        crate::stdout::print(&report.to_text())?;
-    }
-    Ok(())
+        report.to_text()
+    };
+    outputs.finish(&text)
 }
