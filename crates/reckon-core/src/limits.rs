@@ -24,6 +24,14 @@ pub const MAX_DISTANCE_M: f64 = 1.0e7;
 /// full turn either way. Any orientation is reached within it; a larger value is a unit
 /// mistake (degrees written for radians) or garbage.
 pub const MAX_ANGLE_RAD: f64 = std::f64::consts::TAU;
+/// Highest price of one component in a cost table (a trillion in the table's currency): a sum
+/// of a configuration's few components then stays finite.
+pub const MAX_PRICE: f64 = 1.0e12;
+/// Most configurations one `advise` search space may hold (the product of its lists, summed
+/// over the sensor sets), checked before any configuration is listed.
+pub const MAX_CONFIGURATIONS: usize = 100_000;
+/// Most iterations of an optimiser run (`tune --max-iters`).
+pub const MAX_ITERATIONS: u64 = 100_000;
 
 /// A value outside the table.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -75,7 +83,7 @@ pub fn in_range(what: &str, v: f64, lo: f64, hi: f64) -> Result<f64, LimitError>
         Err(LimitError::new(
             what,
             show(v),
-            format!("must be a finite number between {lo} and {hi}"),
+            format!("must be a finite number between {} and {}", show(lo), show(hi)),
         ))
     }
 }
@@ -182,6 +190,28 @@ pub fn angle_rad(what: &str, v: f64) -> Result<f64, LimitError> {
     }
 }
 
+/// A price: finite, ≥ 0, at most [`MAX_PRICE`].
+pub fn price(what: &str, v: f64) -> Result<f64, LimitError> {
+    if v.is_finite() && (0.0..=MAX_PRICE).contains(&v) {
+        Ok(v)
+    } else {
+        Err(LimitError::new(
+            what,
+            show(v),
+            format!("a price must be a finite number from 0 to {MAX_PRICE:e}"),
+        ))
+    }
+}
+
+/// A count of at most `max` (`max` one of this table's constants).
+pub fn count(what: &str, n: u64, max: u64) -> Result<u64, LimitError> {
+    if n <= max {
+        Ok(n)
+    } else {
+        Err(LimitError::new(what, n, format!("must be at most {max}")))
+    }
+}
+
 /// A noise or variance parameter: finite and ≥ 0, below `hi` (a sane physical ceiling).
 pub fn nonnegative(what: &str, v: f64, hi: f64) -> Result<f64, LimitError> {
     in_range(what, v, 0.0, hi)
@@ -213,6 +243,10 @@ mod tests {
         );
         assert!(angle_rad("yaw_offset", 1e300).is_err() && angle_rad("yaw", f64::NAN).is_err());
         assert!(angle_rad("yaw_offset", 90.0).is_err());
+        assert_eq!(price("imu.cheap", 1e12), Ok(1e12));
+        assert!(price("imu.cheap", 1e308).is_err() && price("imu.cheap", -1.0).is_err());
+        assert_eq!(count("--max-iters", 100_000, MAX_ITERATIONS), Ok(100_000));
+        assert!(count("--max-iters", 100_001, MAX_ITERATIONS).is_err());
     }
 
     #[test]
@@ -225,5 +259,8 @@ mod tests {
         assert_eq!(show(2.5e-9), "2.5e-9");
         assert_eq!(show(-1.0), "-1");
         assert_eq!(show(f64::NAN), "NaN");
+        let e = span_s("--sample-s", 1e300).unwrap_err().to_string();
+        assert!(e.starts_with("--sample-s = 1e300: "), "{e}");
+        assert_eq!(show(0.5), "0.5");
     }
 }

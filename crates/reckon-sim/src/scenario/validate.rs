@@ -2,7 +2,7 @@
 //! (duration, records).
 
 use super::{
-    MAX_DURATION_S, MAX_MASS_KG, MAX_PAYLOAD_RATIO, MAX_RATE_HZ, MAX_RECORDS, Scenario,
+    ImuConfig, MAX_DURATION_S, MAX_MASS_KG, MAX_PAYLOAD_RATIO, MAX_RATE_HZ, MAX_RECORDS, Scenario,
     ScenarioError, invalid,
 };
 use std::f64::consts::FRAC_PI_2;
@@ -31,15 +31,94 @@ fn check_nonneg(key: &str, v: f64) -> Result<(), ScenarioError> {
     }
 }
 
-fn check_opt_nonneg(key: &str, v: Option<f64>) -> Result<(), ScenarioError> {
-    v.map_or(Ok(()), |v| check_nonneg(key, v))
-}
-
 pub(super) fn check_finite(key: &str, v: f64) -> Result<(), ScenarioError> {
     if v.is_finite() {
         Ok(())
     } else {
         Err(invalid(key, v, "must be finite"))
+    }
+}
+
+/// Ceilings of the IMU error terms (SI units, per axis), each thousands of times a consumer
+/// MEMS part's value: an error above one is no sensor any filter could use, and a value such
+/// as 1e300 overflows the simulated measurements to infinity.
+const IMU_CEILINGS: [(&str, f64, &str); 14] = [
+    ("gyro_noise_density", 1.0, "rad/s/√Hz"),
+    ("gyro_bias_instability", 1.0, "rad/s"),
+    ("gyro_random_walk", 1.0, "rad/s/√s"),
+    ("gyro_turn_on_bias", 1.0, "rad/s"),
+    ("gyro_scale_factor", 1.0, "(a relative error)"),
+    ("gyro_quantization", 1.0, "rad/s"),
+    ("accel_noise_density", 10.0, "m/s²/√Hz"),
+    ("accel_bias_instability", 10.0, "m/s²"),
+    ("accel_random_walk", 10.0, "m/s²/√s"),
+    ("accel_turn_on_bias", 10.0, "m/s²"),
+    ("accel_scale_factor", 1.0, "(a relative error)"),
+    ("accel_quantization", 10.0, "m/s²"),
+    ("misalignment_rad", 1.0, "rad"),
+    ("orientation_noise_rad", std::f64::consts::PI, "rad"),
+];
+
+impl ImuConfig {
+    /// Checks the profile name, the error terms (finite, ≥ 0, at most [`IMU_CEILINGS`]), the
+    /// bias correlation times and the mounting (not the rate); errors name `table.key` (a
+    /// scenario's `imu`, an advise space's `imu_datasheet.NAME`).
+    pub fn check(&self, table: &str) -> Result<(), ScenarioError> {
+        let imu = self;
+        crate::imu::ImuSpec::profile(&imu.profile).ok_or_else(|| {
+            invalid(
+                &format!("{table}.profile"),
+                format!("\"{}\"", imu.profile),
+                "must be ideal, cheap, industrial or tactical",
+            )
+        })?;
+        let values = [
+            imu.gyro_noise_density,
+            imu.gyro_bias_instability,
+            imu.gyro_random_walk,
+            imu.gyro_turn_on_bias,
+            imu.gyro_scale_factor,
+            imu.gyro_quantization,
+            imu.accel_noise_density,
+            imu.accel_bias_instability,
+            imu.accel_random_walk,
+            imu.accel_turn_on_bias,
+            imu.accel_scale_factor,
+            imu.accel_quantization,
+            imu.misalignment_rad,
+            imu.orientation_noise_rad,
+        ];
+        for ((k, hi, unit), val) in IMU_CEILINGS.iter().zip(values) {
+            let Some(x) = val else { continue };
+            if !(x.is_finite() && x >= 0.0 && x <= *hi) {
+                return Err(invalid(
+                    &format!("{table}.{k}"),
+                    reckon_core::limits::show(x),
+                    &format!("must be a finite number from 0 to {hi} {unit}"),
+                ));
+            }
+        }
+        for (k, val) in [
+            ("gyro_bias_correlation_s", imu.gyro_bias_correlation_s),
+            ("accel_bias_correlation_s", imu.accel_bias_correlation_s),
+        ] {
+            if let Some(x) = val {
+                reckon_core::limits::positive_span_s(&format!("{table}.{k}"), x).map_err(|e| {
+                    ScenarioError::Invalid {
+                        key: e.what,
+                        value: e.value,
+                        reason: e.rule,
+                    }
+                })?;
+            }
+        }
+        for (i, x) in imu.lever_arm_m.iter().enumerate() {
+            check_finite(&format!("{table}.lever_arm_m[{i}]"), *x)?;
+        }
+        for (i, x) in imu.mount_rpy_rad.iter().enumerate() {
+            check_finite(&format!("{table}.mount_rpy_rad[{i}]"), *x)?;
+        }
+        Ok(())
     }
 }
 
@@ -134,48 +213,8 @@ impl Scenario {
 
     /// Checks `[imu]`: the rate, the profile name, the noise terms and the mounting.
     fn check_imu(&self) -> Result<(), ScenarioError> {
-        let imu = &self.imu;
-        check_rate("imu.rate_hz", imu.rate_hz)?;
-        crate::imu::ImuSpec::profile(&imu.profile).ok_or_else(|| {
-            invalid(
-                "imu.profile",
-                format!("\"{}\"", imu.profile),
-                "must be ideal, cheap, industrial or tactical",
-            )
-        })?;
-        for (k, val) in [
-            ("imu.gyro_noise_density", imu.gyro_noise_density),
-            ("imu.gyro_bias_instability", imu.gyro_bias_instability),
-            ("imu.gyro_random_walk", imu.gyro_random_walk),
-            ("imu.gyro_turn_on_bias", imu.gyro_turn_on_bias),
-            ("imu.gyro_scale_factor", imu.gyro_scale_factor),
-            ("imu.gyro_quantization", imu.gyro_quantization),
-            ("imu.accel_noise_density", imu.accel_noise_density),
-            ("imu.accel_bias_instability", imu.accel_bias_instability),
-            ("imu.accel_random_walk", imu.accel_random_walk),
-            ("imu.accel_turn_on_bias", imu.accel_turn_on_bias),
-            ("imu.accel_scale_factor", imu.accel_scale_factor),
-            ("imu.accel_quantization", imu.accel_quantization),
-            ("imu.misalignment_rad", imu.misalignment_rad),
-            ("imu.orientation_noise_rad", imu.orientation_noise_rad),
-        ] {
-            check_opt_nonneg(k, val)?;
-        }
-        for (k, val) in [
-            ("imu.gyro_bias_correlation_s", imu.gyro_bias_correlation_s),
-            ("imu.accel_bias_correlation_s", imu.accel_bias_correlation_s),
-        ] {
-            if let Some(x) = val {
-                check_pos(k, x)?;
-            }
-        }
-        for (i, x) in imu.lever_arm_m.iter().enumerate() {
-            check_finite(&format!("imu.lever_arm_m[{i}]"), *x)?;
-        }
-        for (i, x) in imu.mount_rpy_rad.iter().enumerate() {
-            check_finite(&format!("imu.mount_rpy_rad[{i}]"), *x)?;
-        }
-        Ok(())
+        check_rate("imu.rate_hz", self.imu.rate_hz)?;
+        self.imu.check("imu")
     }
 
     /// Checks `[encoders]` and then `[steering]`.

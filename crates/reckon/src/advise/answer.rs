@@ -190,15 +190,15 @@ impl Answer {
                 let closest = self.frontier.last().map(|&i| &os[i]);
                 match closest {
                     Some(o) => format!(
-                        "No configuration of the {} searched meets {reqs}; the closest, {} ({}) with the {} for {} {}, has {} over {} seeds.",
+                        "No configuration of the {} searched meets {reqs}; the closest is {} ({}) with the {} for {} {}: over {} seeds its {}.",
                         os.len(),
                         o.config.sensors,
                         describe_hardware(o),
                         o.config.filter.to_uppercase(),
                         fmt_num(o.config.cost),
                         self.currency,
-                        self.stat_words(o),
-                        o.seeds
+                        o.seeds,
+                        self.stat_words(o)
                     ),
                     None => format!(
                         "No configuration of the {} searched meets {reqs}.",

@@ -6,7 +6,8 @@
 //! Filters cost nothing (software). The default table ([`DEFAULT_COSTS`]) holds
 //! order-of-magnitude unit prices in US dollars that are **assumptions** of this project,
 //! not quotes: replace them with your own (`--costs costs.toml`, same keys, unknown keys
-//! rejected; a price the space needs but the table lacks is an error naming it).
+//! rejected; a price the space needs but the table lacks is an error naming it). Every price
+//! is a finite number from 0 to 10¹² (`reckon_core::limits::MAX_PRICE`).
 
 use super::space::{Config, ImuUse, Space};
 use anyhow::{Result, bail};
@@ -106,10 +107,10 @@ impl NumberTable {
     }
 }
 
+/// A price within [`reckon_core::limits::MAX_PRICE`], so a configuration's sum of a few
+/// prices stays finite.
 fn check_price(key: &str, p: f64) -> Result<()> {
-    if !(p.is_finite() && p >= 0.0) {
-        bail!("costs `{key}` = {p}: a price must be a finite number ≥ 0");
-    }
+    reckon_core::limits::price(&format!("costs `{key}`"), p)?;
     Ok(())
 }
 
@@ -202,6 +203,10 @@ impl Costs {
                 .gnss
                 .get(rate)
                 .ok_or_else(|| anyhow::anyhow!("costs: no `[gnss]` price for {rate} Hz"))?;
+        }
+        // at most a dozen prices of at most MAX_PRICE each
+        if !total.is_finite() {
+            bail!("costs: the configuration's prices add up to {total}");
         }
         Ok(total)
     }

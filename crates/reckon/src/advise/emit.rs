@@ -76,7 +76,7 @@ pub fn recheck_command(plan: &Plan, c: &Config, scenario_path: &Path, n: usize) 
         scenario_path.display(),
         c.sensors.preset(),
         c.filter,
-        plan.base_seed + plan.seeds as u64
+        plan.base_seed.wrapping_add(plan.seeds as u64)
     )
 }
 

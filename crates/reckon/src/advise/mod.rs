@@ -24,6 +24,8 @@ pub mod wheels;
 
 use anyhow::{Context, Result, bail};
 use costs::Costs;
+use reckon_core::limits;
+use std::path::Path;
 use reckon_sim::Scenario;
 use requirement::{Metric, Requirement, metrics_of};
 use shard::{FORMAT, Part, RunHeader, Shard};
@@ -42,6 +44,44 @@ pub struct Plan {
     pub seeds: usize,
     pub base_seed: u64,
     pub min_seeds: usize,
+}
+
+/// Most memory the per-seed results of one search may hold (see [`Plan::held_bytes`]).
+pub const MAX_HELD_BYTES: u64 = 2_000_000_000;
+
+/// The bytes one run's measurements take: one value per metric and per second of the
+/// outage grid (the longer of the two dead-reckoning horizons), and the vectors themselves.
+fn run_bytes(plan: &Plan) -> u64 {
+    let horizon = measure::horizon_s(&plan.scenario, false).max(measure::horizon_s(
+        &plan.scenario,
+        plan.scenario.gnss.is_some(),
+    ));
+    let values = plan.metrics.len() as u64 + horizon.max(0.0).floor() as u64;
+    values * std::mem::size_of::<Option<f64>>() as u64
+        + std::mem::size_of::<measure::RunValues>() as u64
+}
+
+/// Most bytes of a space or costs file.
+pub const MAX_INPUT_BYTES: u64 = 16 << 20;
+
+/// The text of `path` (the `what` file), refused when it holds more than `max` bytes, so that
+/// a device or a wrong file cannot exhaust the memory.
+pub fn read_text(path: &Path, what: &str, max: u64) -> Result<String> {
+    use std::io::Read;
+    let file = std::fs::File::open(path)
+        .with_context(|| format!("reading the {what} file {}", path.display()))?;
+    let mut text = String::new();
+    file.take(max + 1)
+        .read_to_string(&mut text)
+        .with_context(|| format!("reading the {what} file {}", path.display()))?;
+    if text.len() as u64 > max {
+        bail!(
+            "the {what} file {} holds more than {} MB: not a {what} file",
+            path.display(),
+            max >> 20
+        );
+    }
+    Ok(text)
 }
 
 /// The text of a built-in scenario or of a scenario file.
@@ -83,12 +123,8 @@ impl Plan {
             .iter()
             .map(|r| Requirement::parse(r))
             .collect::<Result<Vec<_>>>()?;
-        if seeds == 0 {
-            bail!("--seeds must be at least 1");
-        }
-        if min_seeds == 0 {
-            bail!("--min-seeds must be at least 1");
-        }
+        let seeds = limits::seeds("--seeds", seeds as u64)? as usize;
+        let min_seeds = limits::seeds("--min-seeds", min_seeds as u64)? as usize;
         let horizon = measure::horizon_s(&scenario, has_gnss);
         for r in &requirements {
             if let Metric::DriftAt { t_s } = r.metric
@@ -117,6 +153,48 @@ impl Plan {
             plan.costs.cost(&plan.space, &c)?;
         }
         Ok(plan)
+    }
+
+    /// The most memory the per-seed results of the shard's search may take: every
+    /// configuration's runs of every seed (a bound: groups finish and free theirs as the
+    /// search goes).
+    pub fn held_bytes(&self, shard: Shard) -> u64 {
+        let configs = self.space.configurations();
+        let raced: usize = racing::groups(&self.space, &configs)
+            .iter()
+            .enumerate()
+            .filter(|(g, _)| shard.takes(*g))
+            .map(|(_, (_, c))| c.len())
+            .sum();
+        (raced as u64)
+            .saturating_mul(self.seeds as u64)
+            .saturating_mul(run_bytes(self))
+    }
+
+    /// Refuses a shard whose results could exceed [`MAX_HELD_BYTES`], or a shard count above
+    /// the number of hardware groups (its extra parts would be empty), before any work.
+    pub fn check_shard(&self, shard: Shard) -> Result<()> {
+        let groups = self.header().groups;
+        if shard.count > groups {
+            bail!(
+                "--shard {}/{}: the space has {groups} hardware groups, so at most {groups} shards",
+                shard.index,
+                shard.count
+            );
+        }
+        let held = self.held_bytes(shard);
+        if held > MAX_HELD_BYTES {
+            bail!(
+                "--seeds {}: the search would hold up to {:.1} GB of per-seed results ({} bytes \
+                 of drift samples per configuration and seed; at most {:.1} GB): give fewer \
+                 seeds, a smaller space or more shards (--shard)",
+                self.seeds,
+                held as f64 / 1e9,
+                run_bytes(self),
+                MAX_HELD_BYTES as f64 / 1e9
+            );
+        }
+        Ok(())
     }
 
     /// The plan of a part file's run.
@@ -161,6 +239,7 @@ impl Plan {
 
     /// Races the shard's groups.
     pub fn run(&self, shard: Shard, on_runs: &(dyn Fn(u64) + Sync)) -> Result<Part> {
+        self.check_shard(shard)?;
         let configs = self.space.configurations();
         let groups: Vec<_> = racing::groups(&self.space, &configs)
             .into_iter()

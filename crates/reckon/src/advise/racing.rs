@@ -141,7 +141,7 @@ pub fn race_group(
         .iter()
         .map(|c| Racer {
             config: *c,
-            runs: Vec::with_capacity(s.seeds),
+            runs: Vec::new(),
             stopped: false,
         })
         .collect();

@@ -15,10 +15,16 @@
 //! 1024, 4096 and 16384 ticks/rev at 50 Hz, and GNSS at 1, 5 and 10 Hz (only with `[gnss]`).
 //! `[imu_datasheet.NAME]` tables add IMU grades from datasheet numbers: the keys of a
 //! scenario's `[imu]` table (a `profile` for what is not given, and which ESKF noise preset
-//! applies) except `rate_hz`, which comes from `imu_rates_hz`.
+//! applies) except `rate_hz`, which comes from `imu_rates_hz`, checked as a scenario's
+//! `[imu]` is.
+//!
+//! Limits (`reckon_core::limits`, checked before any configuration is listed): at most 1,000
+//! entries per list, every rate above 0 and at most 10,000 Hz (as in a scenario), and at most
+//! 100,000 configurations in the whole space.
 
 use crate::fusion::FilterName;
 use anyhow::{Context, Result, bail};
+use reckon_core::limits;
 use reckon_sim::scenario::ImuConfig;
 use reckon_vehicle::odometry::OdometryMode;
 use serde::Deserialize;
@@ -203,22 +209,30 @@ struct RawSpace {
 
 const PROFILES: [&str; 4] = ["ideal", "cheap", "industrial", "tactical"];
 
-fn positive_rates(key: &str, v: &[f64]) -> Result<()> {
-    if v.is_empty() {
-        bail!("`{key}` is empty");
-    }
-    for (i, r) in v.iter().enumerate() {
-        if !(r.is_finite() && *r > 0.0) {
-            bail!("`{key}[{i}]` = {r}: a rate must be a finite number of Hz > 0");
-        }
+/// A list's length within [`limits::MAX_LIST`], checked before the list is used.
+fn list_len<T>(key: &str, v: &Option<Vec<T>>) -> Result<()> {
+    if let Some(v) = v {
+        limits::list_len(key, v.len())?;
     }
     Ok(())
 }
 
-fn distinct<T: PartialEq + std::fmt::Debug>(key: &str, v: &[T]) -> Result<()> {
+/// Rates in Hz, each within the limits a scenario's rates have (above 0, at most 10 kHz).
+fn rates(key: &str, v: &[f64]) -> Result<()> {
+    if v.is_empty() {
+        bail!("`{key}` is empty");
+    }
+    for (i, r) in v.iter().enumerate() {
+        limits::rate_hz(&format!("`{key}[{i}]`"), *r)?;
+    }
+    Ok(())
+}
+
+/// No entry twice; `name` writes an entry as the user wrote it.
+fn distinct<T: PartialEq>(key: &str, v: &[T], name: impl Fn(&T) -> String) -> Result<()> {
     for (i, a) in v.iter().enumerate() {
         if v[..i].contains(a) {
-            bail!("`{key}` lists {a:?} twice");
+            bail!("`{key}` lists {} twice", name(a));
         }
     }
     Ok(())
@@ -231,13 +245,8 @@ fn datasheet_grade(name: &str, table: &toml::Table) -> Result<ImuGrade> {
     let imu: ImuConfig = toml::Value::Table(table.clone())
         .try_into()
         .map_err(|e| anyhow::anyhow!("`imu_datasheet.{name}`: {e}"))?;
-    if !PROFILES.contains(&imu.profile.as_str()) {
-        bail!(
-            "`imu_datasheet.{name}.profile` = \"{}\": must be one of {}",
-            imu.profile,
-            PROFILES.join(", ")
-        );
-    }
+    // the same checks as a scenario's [imu] table, naming this table's keys
+    imu.check(&format!("imu_datasheet.{name}"))?;
     Ok(ImuGrade {
         name: name.to_string(),
         imu,
@@ -299,6 +308,14 @@ impl Space {
     /// Parses `space.toml` text over the defaults.
     pub fn from_toml_str(text: &str, has_gnss: bool) -> Result<Space> {
         let raw: RawSpace = toml::from_str(text).map_err(|e| anyhow::anyhow!("{e}"))?;
+        list_len("sensor_sets", &raw.sensor_sets)?;
+        list_len("filters", &raw.filters)?;
+        list_len("imu_grades", &raw.imu_grades)?;
+        list_len("imu_rates_hz", &raw.imu_rates_hz)?;
+        list_len("encoder_ticks", &raw.encoder_ticks)?;
+        list_len("encoder_rates_hz", &raw.encoder_rates_hz)?;
+        list_len("gnss_rates_hz", &raw.gnss_rates_hz)?;
+        limits::list_len("imu_datasheet", raw.imu_datasheet.len())?;
         let sensor_sets = match raw.sensor_sets {
             Some(v) => v
                 .iter()
@@ -346,7 +363,8 @@ impl Space {
         Ok(space)
     }
 
-    /// Checks the lists: none empty, resolutions and rates positive, no entry listed twice.
+    /// Checks the lists: none empty, resolutions and rates positive, no entry listed twice,
+    /// and the whole space within [`limits::MAX_CONFIGURATIONS`].
     fn check(&self, grade_names: &[String], has_gnss: bool) -> Result<()> {
         if self.sensor_sets.is_empty() || self.filters.is_empty() || self.imu_grades.is_empty() {
             bail!("`sensor_sets`, `filters` and `imu_grades` must not be empty");
@@ -354,19 +372,49 @@ impl Space {
         if self.encoder_ticks.is_empty() || self.encoder_ticks.contains(&0) {
             bail!("`encoder_ticks` must list resolutions of at least 1 tick per revolution");
         }
-        positive_rates("imu_rates_hz", &self.imu_rates_hz)?;
-        positive_rates("encoder_rates_hz", &self.encoder_rates_hz)?;
+        rates("imu_rates_hz", &self.imu_rates_hz)?;
+        rates("encoder_rates_hz", &self.encoder_rates_hz)?;
         if has_gnss {
-            positive_rates("gnss_rates_hz", &self.gnss_rates_hz)?;
+            rates("gnss_rates_hz", &self.gnss_rates_hz)?;
         }
-        distinct("sensor_sets", &self.sensor_sets)?;
-        distinct("filters", &self.filters)?;
-        distinct("imu_grades", grade_names)?;
-        distinct("imu_rates_hz", &self.imu_rates_hz)?;
-        distinct("encoder_ticks", &self.encoder_ticks)?;
-        distinct("encoder_rates_hz", &self.encoder_rates_hz)?;
-        distinct("gnss_rates_hz", &self.gnss_rates_hz)?;
+        distinct("sensor_sets", &self.sensor_sets, |s| format!("`{}`", s.name()))?;
+        distinct("filters", &self.filters, |f| format!("`{f}`"))?;
+        distinct("imu_grades", grade_names, |g| format!("`{g}`"))?;
+        distinct("imu_rates_hz", &self.imu_rates_hz, |r| format!("{r} Hz"))?;
+        distinct("encoder_ticks", &self.encoder_ticks, |t| format!("{t} ticks/rev"))?;
+        distinct("encoder_rates_hz", &self.encoder_rates_hz, |r| {
+            format!("{r} Hz")
+        })?;
+        distinct("gnss_rates_hz", &self.gnss_rates_hz, |r| format!("{r} Hz"))?;
+        let n = self.count();
+        if n > limits::MAX_CONFIGURATIONS as u128 {
+            bail!(
+                "the space holds {n} configurations (sensor sets × filters × the IMU grades, \
+                 IMU rates, encoder resolutions, encoder rates and GNSS rates each set uses), \
+                 more than the {} one search may hold: shorten its lists",
+                limits::MAX_CONFIGURATIONS
+            );
+        }
         Ok(())
+    }
+
+    /// How many configurations [`Self::configurations`] lists, counted without listing them
+    /// (exact, and without overflow for any list lengths).
+    pub fn count(&self) -> u128 {
+        let n = |used: bool, len: usize| if used { len as u128 } else { 1 };
+        self.sensor_sets
+            .iter()
+            .map(|s| {
+                let imu = s.imu != ImuUse::None;
+                let wheels = s.wheels.is_some();
+                n(imu, self.imu_grades.len())
+                    * n(imu, self.imu_rates_hz.len())
+                    * n(wheels, self.encoder_ticks.len())
+                    * n(wheels, self.encoder_rates_hz.len())
+                    * n(s.gnss, self.gnss_rates_hz.len())
+                    * self.filters.len() as u128
+            })
+            .sum()
     }
 
     /// Every configuration, in canonical order (its index is its id).
@@ -527,6 +575,96 @@ mod tests {
         assert!(e("encoder_ticks = [1024, 1024]", false).contains("twice"));
         assert!(e("[imu_datasheet.x]\nrate_hz = 50.0", false).contains("imu_rates_hz"));
         assert!(e("[imu_datasheet.x]\ngyro_noise = 1.0", false).contains("unknown field"));
+    }
+
+    fn err(text: &str) -> String {
+        format!("{:#}", Space::from_toml_str(text, false).unwrap_err())
+    }
+
+    /// Issue 34 (C4): rates above the 10 kHz a scenario allows were accepted and a simulation
+    /// at 10⁵ or 10⁷ Hz aborted on a 3.4 GB allocation.
+    #[test]
+    fn issue34_space_rates_above_10_khz_are_refused_naming_the_entry() {
+        let e = err("imu_rates_hz = [100.0, 1e5]");
+        assert!(e.contains("`imu_rates_hz[1]` = 100000") && e.contains("10000"), "{e}");
+        let e = err("encoder_rates_hz = [1e7]");
+        assert!(e.contains("`encoder_rates_hz[0]` = 10000000"), "{e}");
+        let e = Space::from_toml_str("gnss_rates_hz = [nan]", true)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`gnss_rates_hz[0]` = NaN"), "{e}");
+        Space::from_toml_str("imu_rates_hz = [10000.0]", false).expect("the limit itself");
+    }
+
+    /// Issue 34 (C5): 3,000-entry lists made a space whose configuration list aborted on
+    /// 6.4 GB; the lists and the product are bounded before anything is listed.
+    #[test]
+    fn issue34_space_lists_and_the_space_size_are_bounded() {
+        let list = |n: usize| {
+            (1..=n)
+                .map(|i| format!("{i}.0"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let e = err(&format!("imu_rates_hz = [{}]", list(3000)));
+        assert!(e.contains("imu_rates_hz = 3000 entries") && e.contains("1000"), "{e}");
+        let ticks = (1..=200).map(|i| i.to_string()).collect::<Vec<_>>().join(", ");
+        // wheel+gyro and wheel+imu sets alone: 6 × 3 grades × 200 IMU rates × 200 resolutions
+        // × 1 encoder rate × 3 filters = 2,160,000
+        let e = err(&format!(
+            "imu_rates_hz = [{}]\nencoder_ticks = [{ticks}]",
+            list(200)
+        ));
+        assert!(e.contains("configurations") && e.contains("100000"), "{e}");
+        // the count without listing, by hand: 9 × 1 × 3 filters (wheel-only sets: 3 × 2
+        // resolutions × 3 filters = 18; gyro/imu sets: 6 × 3 grades × 5 rates × 2 × 3 = 540;
+        // imu alone: 3 × 5 × 3 = 45)
+        let s = Space::from_toml_str(
+            "imu_rates_hz = [1.0, 2.0, 3.0, 4.0, 5.0]\nencoder_ticks = [10, 20]",
+            false,
+        )
+        .expect("valid");
+        assert_eq!(s.count(), 18 + 540 + 45);
+        assert_eq!(s.configurations().len() as u128, s.count());
+        let g = Space::default_for(true);
+        assert_eq!(g.count(), g.configurations().len() as u128);
+    }
+
+    /// Issue 34 (S2): a datasheet's NaN gyro noise behaved as a perfect gyro and was
+    /// recommended; its numbers are checked where the space is parsed.
+    #[test]
+    fn issue34_datasheet_numbers_are_checked_where_parsed() {
+        for bad in ["nan", "-1.0", "1e300", "inf"] {
+            let e = err(&format!(
+                "[imu_datasheet.mine]\nprofile = \"cheap\"\ngyro_noise_density = {bad}"
+            ));
+            assert!(
+                e.contains("`imu_datasheet.mine.gyro_noise_density` = ")
+                    && e.contains("from 0 to 1 rad/s/√Hz"),
+                "{bad}: {e}"
+            );
+        }
+        let e = err("[imu_datasheet.mine]\naccel_bias_correlation_s = 0.0");
+        assert!(e.contains("imu_datasheet.mine.accel_bias_correlation_s"), "{e}");
+        let e = err("[imu_datasheet.mine]\nprofile = \"consumer\"");
+        assert!(e.contains("imu_datasheet.mine.profile"), "{e}");
+        Space::from_toml_str(
+            "[imu_datasheet.mine]\nprofile = \"cheap\"\ngyro_noise_density = 0.9",
+            false,
+        )
+        .expect("a poor gyro is still a gyro");
+    }
+
+    /// Issue 34 (P4): a sensor set listed twice was shown as a Rust `Debug` struct.
+    #[test]
+    fn issue34_an_entry_listed_twice_is_named_as_written() {
+        let e = err("sensor_sets = [\"wheel+gyro\", \"Wheel+Gyro\"]");
+        assert!(e.contains("`sensor_sets` lists `wheel+gyro` twice"), "{e}");
+        assert!(!e.contains("SensorSet") && !e.contains('{'), "{e}");
+        let e = err("filters = [\"ekf\", \"ekf\"]");
+        assert!(e.contains("`filters` lists `ekf` twice"), "{e}");
+        let e = err("imu_rates_hz = [100.0, 100.0]");
+        assert!(e.contains("lists 100 Hz twice"), "{e}");
     }
 
     #[test]

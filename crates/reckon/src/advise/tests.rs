@@ -225,3 +225,144 @@ fn the_text_answer_tables_are_well_formed_markdown() {
     }
     assert_eq!(tables, 2, "{text}");
 }
+
+/// Issue 34 (C6): `--seeds 4294967295` aborted on an allocation; seeds are capped at 100,000
+/// as in `reckon study`.
+#[test]
+fn issue34_seed_counts_are_capped() {
+    let e = |seeds: usize, min: usize| {
+        Plan::new(
+            &scenario_toml(),
+            SPACE,
+            costs::DEFAULT_COSTS,
+            &[REQUIRE.to_string()],
+            seeds,
+            None,
+            min,
+        )
+        .unwrap_err()
+        .to_string()
+    };
+    let s = e(4_294_967_295, 3);
+    assert!(s.contains("--seeds = 4294967295") && s.contains("100000"), "{s}");
+    assert!(e(0, 3).contains("--seeds = 0"));
+    assert!(e(20, 200_000).contains("--min-seeds = 200000"));
+}
+
+/// Issue 34 (C6): within the seed cap, a search whose per-seed results could not fit is
+/// refused before any work: 486 configurations (the default space) × 100,000 seeds × (1
+/// metric + 40 one-second drift samples) × 16 bytes + the 48-byte vectors = 34.2 GB.
+#[test]
+fn issue34_a_search_too_large_to_hold_is_refused_before_running() {
+    let p = Plan::new(
+        &scenario_toml(),
+        "",
+        costs::DEFAULT_COSTS,
+        &[REQUIRE.to_string()],
+        100_000,
+        None,
+        3,
+    )
+    .expect("a valid plan");
+    let per_run = (1 + 40) * 16 + std::mem::size_of::<measure::RunValues>() as u64;
+    assert_eq!(std::mem::size_of::<measure::RunValues>(), 48);
+    assert_eq!(p.held_bytes(Shard::WHOLE), 486 * 100_000 * per_run);
+    let e = p.run(Shard::WHOLE, &|_| {}).unwrap_err().to_string();
+    assert!(e.contains("--seeds 100000") && e.contains("34.2 GB"), "{e}");
+    // a shard races only its groups
+    let half = p.held_bytes(Shard { index: 0, count: 2 });
+    assert!(half < p.held_bytes(Shard::WHOLE) && half > 0);
+    // more shards than hardware groups: the extra parts would be empty
+    let e = plan(REQUIRE, 2, 2)
+        .check_shard(Shard {
+            index: 0,
+            count: 1000,
+        })
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("hardware groups"), "{e}");
+}
+
+/// Issue 34 (P4): with no configuration meeting the requirement the sentence read "…, has p95
+/// final error is 11.1 % over 2 seeds".
+#[test]
+fn issue34_the_closest_configuration_sentence_is_grammatical() {
+    let part = plan("p95 final error <= 0.001 %", 2, 2)
+        .run(Shard::WHOLE, &|_| {})
+        .expect("runs");
+    let a = Answer::of(&part, "USD").expect("answer");
+    assert!(a.choice.is_none());
+    assert!(
+        a.sentence.contains("; the closest is ")
+            && a.sentence.contains(": over 2 seeds its p95 final error is "),
+        "{}",
+        a.sentence
+    );
+    assert!(!a.sentence.contains("has p95"), "{}", a.sentence);
+}
+
+/// Issue 34 (S6, P4): `merge` printed hand-edited parts (cost −5, p95 −1.0) as the answer and
+/// said "20 results for 20 configurations" of a duplicated id. Every part is re-checked
+/// against the run it records; each edit below is refused naming the file and what is wrong.
+#[test]
+fn issue34_merge_rechecks_every_part_against_its_run() {
+    let p = plan(REQUIRE, 3, 2);
+    let parts: Vec<(String, shard::Part)> = (0..2)
+        .map(|k| {
+            let part = p.run(Shard { index: k, count: 2 }, &|_| {}).expect("runs");
+            (format!("part{k}.json"), part)
+        })
+        .collect();
+    merge(parts.clone()).expect("the parts as written merge");
+    let refused = |edit: &dyn Fn(&mut shard::Part)| {
+        let mut ps = parts.clone();
+        edit(&mut ps[1].1);
+        format!("{:#}", merge(ps).unwrap_err())
+    };
+    let e = refused(&|p| p.outcomes[0].config.cost = -5.0);
+    assert!(
+        e.starts_with("part1.json: configuration ") && e.contains("`cost` is -5"),
+        "{e}"
+    );
+    let e = refused(&|p| p.outcomes[0].metrics[0].p95 = Some(-1.0));
+    assert!(e.contains("p95 of `20`: -1 is not a finite number ≥ 0"), "{e}");
+    let e = refused(&|p| p.outcomes[0].metrics[0].p95 = None);
+    assert!(e.contains("some statistics missing"), "{e}");
+    let e = refused(&|p| {
+        let o = p.outcomes[0].clone();
+        p.outcomes.push(o);
+    });
+    assert!(e.contains("is listed twice"), "{e}");
+    let e = refused(&|p| {
+        p.outcomes.pop();
+    });
+    assert!(e.contains("of shard 1/2 is missing"), "{e}");
+    let e = refused(&|p| {
+        let other = parts[0].1.outcomes[0].clone();
+        p.outcomes.push(other);
+    });
+    assert!(e.contains("belongs to shard 0/2"), "{e}");
+    let e = refused(&|p| p.outcomes[0].id = 999);
+    assert!(e.contains("configuration 999 is not in the run's space"), "{e}");
+    let e = refused(&|p| p.outcomes[0].seeds = 1);
+    assert!(e.contains("ran 1 seeds") || e.contains("after 1 seeds"), "{e}");
+    let e = refused(&|p| p.effort.filter_runs += 1);
+    assert!(e.contains("effort"), "{e}");
+    let e = refused(&|p| p.outcomes[0].max_outage_s = Some(1e9));
+    assert!(e.contains("`max_outage_s` = 1000000000"), "{e}");
+    let e = refused(&|p| p.shard.count = usize::MAX);
+    assert!(e.contains("part1.json: shard 1/"), "{e}");
+    // a header edited in both parts alike is still not the run its texts describe
+    let mut ps = parts.clone();
+    for (_, part) in ps.iter_mut() {
+        part.run.configurations = 9;
+    }
+    let e = format!("{:#}", merge(ps).unwrap_err());
+    assert!(e.contains("part0.json: its run header does not match"), "{e}");
+    let mut ps = parts.clone();
+    for (_, part) in ps.iter_mut() {
+        part.run.space_toml = "sensor_sets = [\"wheel\"]".into();
+    }
+    let e = format!("{:#}", merge(ps).unwrap_err());
+    assert!(e.contains("part0.json: its run header does not match"), "{e}");
+}

@@ -68,10 +68,17 @@ impl Deliver<'_> {
             outputs.claim("--report", path)?;
         }
         if let Some(dir) = self.emit {
+            if dir.exists() && !dir.is_dir() {
+                bail!(
+                    "--emit {}: not a folder; --emit takes a folder and writes FOLDER/scenario.toml \
+                     in it",
+                    dir.display()
+                );
+            }
             if !dir.is_dir() {
                 std::fs::create_dir(dir).with_context(|| {
                     format!(
-                        "--emit {}: cannot create the folder (its parent must exist)",
+                        "--emit {}: cannot create the folder (its parent folder must exist)",
                         dir.display()
                     )
                 })?;
@@ -83,8 +90,7 @@ impl Deliver<'_> {
 }
 
 fn read(path: &Path, what: &str) -> Result<String> {
-    std::fs::read_to_string(path)
-        .with_context(|| format!("reading the {what} file {}", path.display()))
+    crate::advise::read_text(path, what, crate::advise::MAX_INPUT_BYTES)
 }
 
 /// Writes the report and emitted scenario (committed together with everything else in
@@ -204,6 +210,9 @@ pub fn run(args: Args) -> Result<()> {
             );
         }
     }
+    // before the inputs are read, so the error is about the flag alone
+    reckon_core::limits::seeds("--seeds", args.seeds as u64)?;
+    reckon_core::limits::seeds("--min-seeds", args.min_seeds as u64)?;
     let deliver_to = Deliver {
         json: args.json,
         report: args.report.as_deref(),
@@ -246,6 +255,7 @@ pub fn run(args: Args) -> Result<()> {
         }
         files.join(", ")
     })?;
+    plan.check_shard(shard)?;
     let total = plan.max_runs(shard);
     let pb = progress(total);
     let clock = std::time::Instant::now();
@@ -263,6 +273,9 @@ pub fn run(args: Args) -> Result<()> {
         part.effort.simulations,
         full
     );
+    // what `reckon merge` will check, so no part is written that merge would refuse
+    crate::advise::shard::check_part(&plan, &part, "the search's results")
+        .map_err(|e| crate::cmd::Internal(format!("{e:#}")))?;
     if let Some(path) = &args.output {
         outputs.write(path, part.to_json().as_bytes())?;
         if args.shard.is_some() {

@@ -6,6 +6,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 
 use crate::fusion::{FilterName, eskf_profile, time_key};
+use reckon_core::limits;
 use crate::setup::{FileConfig, load_config};
 use crate::study::fmt_m;
 use crate::tune::objective::Objective;
@@ -18,7 +19,10 @@ use crate::tune::{self, Dataset, Scoring, Search, Summary, write};
 /// The default objective is the mean negative log-likelihood of the true position under the
 /// filter's estimate and covariance, sampled along each run: it rewards accuracy and honest
 /// covariance together. Objective, drift and ANEES are printed for the training seeds and
-/// for as many disjoint validation seeds, before and after tuning.
+/// for as many disjoint validation seeds, before and after tuning. When the tuned values score
+/// worse than the starting ones on the validation seeds (on a recording: its held-out part),
+/// the starting values are written and tune says so (--allow-worse-validation writes the tuned
+/// ones).
 #[derive(clap::Args)]
 pub struct Args {
     /// A recording (any format `fuse` reads) to tune on instead of simulated runs: needs
@@ -98,6 +102,11 @@ pub struct Args {
     /// every group for the best objective among the points that drift no more than the base.
     #[arg(long)]
     pub allow_more_drift: bool,
+    /// Write the tuned values even when they score worse than the starting ones on the
+    /// validation seeds (or a recording's held-out part). By default the starting values are
+    /// written then, and tune says so.
+    #[arg(long)]
+    pub allow_worse_validation: bool,
 }
 
 fn bar(len: u64, what: &str) -> ProgressBar {
@@ -253,6 +262,11 @@ pub fn run(args: Args) -> Result<()> {
     let filter = args.filter;
     let outputs = check_output(filter, &args)?;
     let scenario = reckon_sim::load_scenario(&args.scenario)?;
+    let n_val = args.validation_seeds.unwrap_or(args.seeds);
+    check_dataset_size(&scenario, args.seeds + n_val)?;
+    if objective == Objective::Drift {
+        check_drift_times(&args.drift_times, &scenario, &sensors)?;
+    }
     let base_seed = args.seed.unwrap_or(scenario.seed);
     let space = search_space(&args, filter, &sensors, &scenario)?;
     let scoring = Scoring {
@@ -260,7 +274,6 @@ pub fn run(args: Args) -> Result<()> {
         drift_times_s: args.drift_times.clone(),
         sample_s: args.sample_s,
     };
-    let n_val = args.validation_seeds.unwrap_or(args.seeds);
     let (train, valid) = simulate_seeds(&args, &scenario, &sensors, base_seed, n_val)?;
     let training = Training {
         filter,
@@ -270,18 +283,26 @@ pub fn run(args: Args) -> Result<()> {
     };
     let tuned = search_and_score(&training, space, &valid)?;
     let (space, found, summaries) = (&tuned.space, &tuned.found, &tuned.summaries);
-    let values = space.values(&found.theta);
+    let kept = keep_start(
+        args.allow_worse_validation,
+        summaries[2].2.cost,
+        summaries[3].2.cost,
+        &format!("validation seeds' {}", objective.name()),
+    );
+    let written = if kept { space.start() } else { found.theta.clone() };
+    let values = space.values(&written);
     let evals_per_s = found.evaluations as f64 / found.wall_s.max(1e-9);
     let header = format!(
         "reckon tune --scenario {} --sensors {} --filter {filter} --seeds {} --seed {base_seed} \
-         --objective {}\n{}",
+         --objective {}\n{}{}",
         scenario.name,
         sensors,
         args.seeds,
         objective.name(),
         cost_line(objective, summaries),
+        if kept { KEPT_NOTE } else { "" },
     );
-    let text = tuned_config_text(space, &found.theta, filter, &args, &header)?;
+    let text = tuned_config_text(space, &written, filter, &args, &header)?;
     write_output(outputs, &args.output, &text)?;
 
     if args.json {
@@ -291,30 +312,130 @@ pub fn run(args: Args) -> Result<()> {
             objective,
             base_seed,
             n_val,
+            kept_start: kept,
         };
         return print_json(&args, &run, &tuned, &values, evals_per_s);
     }
     print_table(&args, objective, summaries, &values, found, evals_per_s)
 }
 
-/// Checks `--sensors`, `--objective`, `--seeds` and `--sample-s`: the set's name, the objective.
+/// The note the written file's header ends with when it holds the starting values.
+pub const KEPT_NOTE: &str =
+    "; the tuned values scored worse on the held-out data, so these are the starting values";
+
+/// Whether to write the starting values instead of the tuned ones: when the tuned values
+/// score worse than the starting ones on the held-out data (`held_out`: which data and score,
+/// for the message), unless `allow_worse`. A search fits the data it is tuned on; values that
+/// are worse on data it has not seen fit that data's noise, not the sensors', and a user who
+/// asked for a tuned configuration is better served by the one known not to be worse. Says
+/// so on stderr either way.
+pub fn keep_start(allow_worse: bool, start: f64, tuned: f64, held_out: &str) -> bool {
+    let worse = !matches!(
+        tuned.partial_cmp(&start),
+        Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+    );
+    if !worse {
+        return false;
+    }
+    if allow_worse {
+        eprintln!(
+            "reckon tune: warning: the tuned values score worse than the starting ones on the \
+             {held_out} ({start:.4} -> {tuned:.4}); written anyway (--allow-worse-validation)"
+        );
+        return false;
+    }
+    eprintln!(
+        "reckon tune: the tuned values score worse than the starting ones on the {held_out} \
+         ({start:.4} -> {tuned:.4}): they fit the tuning data only, so the starting values are \
+         written instead (--allow-worse-validation writes the tuned ones)"
+    );
+    true
+}
+
+/// `--objective drift`: every drift time within the dead reckoning of the scenario's runs
+/// (else every run would score the failure penalty and the search could not move).
+fn check_drift_times(times: &[f64], scenario: &reckon_sim::Scenario, sensors: &str) -> Result<()> {
+    let start = match scenario.gnss_outages().first() {
+        Some((s, _)) if sensors.ends_with("+gnss") => *s,
+        _ => 0.0,
+    };
+    let horizon = scenario.duration_s() - start;
+    for t in times {
+        if *t > horizon {
+            bail!(
+                "--drift-times {t}: dead reckoning in scenario `{}` lasts only {horizon} s{}",
+                scenario.name,
+                if start > 0.0 {
+                    " (from the start of its first GNSS outage)"
+                } else {
+                    ""
+                }
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Checks `--sensors`, `--objective` and the numbers of a simulated tune: the set's name, the
+/// objective.
 fn check_args(args: &Args) -> Result<(String, Objective)> {
     let Some(set) = args.sensors else {
         bail!("simulated tuning needs --sensors SET");
     };
     let sensors = set.to_string();
     let objective = Objective::parse(args.objective.as_deref().unwrap_or("nll"))?;
-    if args.seeds == 0 {
-        bail!("--seeds must be at least 1");
+    check_search_numbers(args)?;
+    limits::seeds("--seeds", args.seeds as u64)?;
+    if let Some(v) = args.validation_seeds {
+        limits::seeds("--validation-seeds", v as u64)?;
     }
-    if !(args.sample_s > 0.0 && args.sample_s.is_finite()) {
-        bail!(
-            "--sample-s {}: must be a positive number of seconds",
-            args.sample_s
-        );
+    let all = args.seeds as u64 + args.validation_seeds.unwrap_or(args.seeds) as u64;
+    limits::seeds("--seeds with --validation-seeds", all)?;
+    limits::list_len("--drift-times", args.drift_times.len())?;
+    for t in &args.drift_times {
+        limits::span_s("--drift-times", *t)?;
     }
+    if args.drift_times.is_empty() && objective == Objective::Drift {
+        bail!("--objective drift needs --drift-times");
+    }
+    limits::positive_span_s("--sample-s", args.sample_s)?;
     Ok((sensors, objective))
 }
+
+/// Checks the optimiser's numbers (both kinds of tune): `--max-iters`, `--tolerance`.
+pub fn check_search_numbers(args: &Args) -> Result<()> {
+    limits::count("--max-iters", args.max_iters, limits::MAX_ITERATIONS)?;
+    limits::nonnegative("--tolerance", args.tolerance, 1e9)?;
+    Ok(())
+}
+
+/// The training and validation recordings in memory must fit (they are replayed at every
+/// evaluation): refused above [`MAX_DATASET_BYTES`], estimated from the scenario's duration and
+/// sensor rates.
+fn check_dataset_size(scenario: &reckon_sim::Scenario, seeds: usize) -> Result<()> {
+    let rates = scenario.imu.rate_hz
+        + scenario.encoders.rate_hz
+        + scenario.steering.rate_hz
+        + scenario.gnss.as_ref().map_or(0.0, |g| g.rate_hz);
+    // a record in memory: the struct (its message inline) and its topic's text on the heap
+    let record_bytes = std::mem::size_of::<reckon_core::Record>() as f64 + 64.0;
+    let per_seed = scenario.duration_s() * rates * record_bytes;
+    let bytes = per_seed * seeds as f64;
+    if bytes > MAX_DATASET_BYTES {
+        bail!(
+            "--seeds and --validation-seeds: {seeds} simulated runs of scenario `{}` would hold \
+             about {:.1} GB in memory ({:.0} MB each; at most {:.0} GB): give fewer seeds",
+            scenario.name,
+            bytes / 1e9,
+            per_seed / 1e6,
+            MAX_DATASET_BYTES / 1e9
+        );
+    }
+    Ok(())
+}
+
+/// Most bytes of simulated recordings one tune holds.
+const MAX_DATASET_BYTES: f64 = 4e9;
 
 /// What a simulated tune ran on, for its `--json` object.
 struct RunInfo<'a> {
@@ -323,6 +444,8 @@ struct RunInfo<'a> {
     objective: Objective,
     base_seed: u64,
     n_val: usize,
+    /// The starting values were written (the tuned ones scored worse on validation).
+    kept_start: bool,
 }
 
 /// What the searches found: the (maybe narrowed) space, result, summaries and drift guard.
@@ -336,10 +459,18 @@ struct Tuned {
 /// The search, the drift guard and the summaries of training and validation, default and tuned.
 fn search_and_score(t: &Training<'_>, mut space: Space, valid: &Dataset) -> Result<Tuned> {
     let (filter, train, scoring, args) = (t.filter, t.data, t.scoring, t.args);
-    let mut found = run_search(&space, filter, train, scoring, args, None)?;
     // the base point is θ = start in every space over the same base configuration, so its
     // summaries hold for a narrowed space too
     let train_default = summary_at(&space, filter, &space.start(), train, scoring);
+    if train_default.failed == train.runs.len() {
+        bail!(
+            "every training run fails the {} objective at the starting configuration (no \
+             estimate, no positive-definite covariance, or no drift at --drift-times): there is \
+             nothing for the search to improve",
+            scoring.objective.name()
+        );
+    }
+    let mut found = run_search(&space, filter, train, scoring, args, None)?;
     let mut train_tuned = summary_at(&space, filter, &found.theta, train, scoring);
     let guard = if args.allow_more_drift {
         serde_json::Value::Null
@@ -405,6 +536,7 @@ fn print_json(
             "evaluations_per_s": evals_per_s,
             "results": rows,
             "drift_guard": tuned.guard,
+            "written": if run.kept_start { "start" } else { "tuned" },
             "output": args.output.display().to_string(),
         })
         .to_string(),
@@ -639,4 +771,22 @@ pub(crate) fn params_json(values: &[(&str, f64)]) -> serde_json::Map<String, ser
         .iter()
         .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::keep_start;
+
+    /// Issue 34 (S5): tuned values worse on the held-out data were written without a word.
+    /// The starting values are kept when the tuned ones score higher there (or cannot be
+    /// scored), unless the user allows it.
+    #[test]
+    fn issue34_the_starting_values_are_kept_when_the_tuned_ones_are_worse_held_out() {
+        assert!(keep_start(false, 3.53, 88.8, "test"));
+        assert!(keep_start(false, 3.53, f64::INFINITY, "test"));
+        assert!(keep_start(false, 3.53, f64::NAN, "test"));
+        assert!(!keep_start(false, 3.53, 3.53, "test"));
+        assert!(!keep_start(false, 3.53, 2.0, "test"));
+        assert!(!keep_start(true, 3.53, 88.8, "test"));
+    }
 }

@@ -9,6 +9,11 @@
 //! the node: [`reckon_filter::eskf::InnovationTotals`]) plus a weak prior `10⁻³·|θ − θ₀|²` that keeps the
 //! parameters the innovations do not see (e.g. the position noise of a filter that measures
 //! no position) at their input values instead of wandering to a bound.
+//!
+//! When the tuned values score a higher innovation NLL than the input's on the held-out part,
+//! they fit the tuning part's noise rather than the sensors': the input's values are then
+//! written (the file's header and stderr say so; `--allow-worse-validation` writes the tuned
+//! ones).
 
 use anyhow::{Context, Result, anyhow, bail};
 use reckon_core::Record;
@@ -18,7 +23,10 @@ use reckon_filter::eskf::{EskfConfig, EskfNode};
 use std::path::Path;
 
 use super::fuse::{for_each_record, load_config, parse_tf, topic_map};
-use super::tune::{Args, check_output, params_json, progress_bar, write_output};
+use super::tune::{
+    Args, KEPT_NOTE, check_output, check_search_numbers, keep_start, params_json, progress_bar,
+    write_output,
+};
 use crate::fusion::FilterName;
 use crate::tune::innovations::{InnovationTotals, innovation_stats};
 use crate::tune::objective::FAILED;
@@ -69,17 +77,33 @@ pub fn run(args: &Args, input: &Path) -> Result<()> {
         ("validation", "default", stats(&theta0, &valid)?),
         ("validation", "tuned", stats(&found.theta, &valid)?),
     ];
+    // a part without updates scores +∞: nothing shows the tuned values to be no worse
+    let nll = |i: usize| results[i].2.mean_nll().unwrap_or(f64::INFINITY);
+    let kept = keep_start(
+        args.allow_worse_validation,
+        nll(2),
+        nll(3),
+        &format!(
+            "held-out last {:.0} % of the recording's innovation NLL",
+            (1.0 - args.split) * 100.0
+        ),
+    );
+    let written = if kept { theta0.clone() } else { found.theta.clone() };
+    let mut header = note(input, filter, &results);
+    if kept {
+        header.push_str(KEPT_NOTE);
+    }
     let text = model.tuned_text(
         &space,
-        &found.theta,
+        &written,
         config_path,
         args.node.as_deref(),
-        &note(input, filter, &results),
+        &header,
     )?;
     write_output(outputs, &args.output, &text)?;
-    let values = space.values(&found.theta);
+    let values = space.values(&written);
     if args.json {
-        return print_json(args, input, &results, &values, &found);
+        return print_json(args, input, &results, &values, &found, kept);
     }
     print_table(model, args, &results, &values, &found)
 }
@@ -107,6 +131,7 @@ fn check_args<'a>(args: &'a Args, input: &Path) -> Result<(&'a Path, crate::outp
         );
     };
     let outputs = check_output(args.filter, args)?;
+    check_search_numbers(args)?;
     if !(args.split > 0.0 && args.split < 1.0) {
         bail!(
             "--split {}: expected a fraction between 0 and 1",
@@ -199,6 +224,7 @@ fn print_json(
     results: &Results,
     values: &[(&str, f64)],
     found: &tune::Found,
+    kept_start: bool,
 ) -> Result<()> {
     let rows: Vec<serde_json::Value> = results
         .iter()
@@ -220,6 +246,7 @@ fn print_json(
             "stopped": found.stopped,
             "search_wall_s": found.wall_s,
             "results": rows,
+            "written": if kept_start { "start" } else { "tuned" },
             "output": args.output.display().to_string(),
         })
         .to_string(),

@@ -1,0 +1,36 @@
+// The `reckon` binary's modules, compiled into a target as they are into the binary (the
+// binary has no library target; `crate::…` paths inside them resolve to the target's root,
+// where these declarations stand). Keep the list equal to the `mod` lines of
+// crates/reckon/src/main.rs.
+#[path = "../../crates/reckon/src/advise/mod.rs"]
+mod advise;
+#[path = "../../crates/reckon/src/cmd/mod.rs"]
+mod cmd;
+#[path = "../../crates/reckon/src/fusion.rs"]
+mod fusion;
+#[path = "../../crates/reckon/src/gnss.rs"]
+mod gnss;
+#[path = "../../crates/reckon/src/gnss_feed.rs"]
+mod gnss_feed;
+#[path = "../../crates/reckon/src/limits.rs"]
+mod limits;
+#[path = "../../crates/reckon/src/outputs.rs"]
+mod outputs;
+#[path = "../../crates/reckon/src/report.rs"]
+mod report;
+#[path = "../../crates/reckon/src/setup.rs"]
+mod setup;
+#[path = "../../crates/reckon/src/signals.rs"]
+mod signals;
+#[path = "../../crates/reckon/src/spill.rs"]
+mod spill;
+#[path = "../../crates/reckon/src/stdout.rs"]
+mod stdout;
+#[path = "../../crates/reckon/src/study.rs"]
+mod study;
+#[path = "../../crates/reckon/src/study_recording.rs"]
+mod study_recording;
+#[path = "../../crates/reckon/src/tum_behind.rs"]
+mod tum_behind;
+#[path = "../../crates/reckon/src/tune/mod.rs"]
+mod tune;
