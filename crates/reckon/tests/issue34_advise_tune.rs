@@ -222,24 +222,38 @@ fn tune(d: &Path, extra: &[&str]) -> Output {
 #[test]
 fn issue34_tune_refuses_bad_numbers_before_work() {
     let d = tmpdir("tune-numbers");
-    let drift = ["--objective", "drift", "--drift-times"];
     for (args, want) in [
-        (vec![drift[0], drift[1], drift[2], "nan"], "--drift-times = NaN"),
-        (vec![drift[0], drift[1], drift[2], "-5,1e300"], "--drift-times = -5"),
-        (vec![drift[0], drift[1], drift[2], "5,1e300"], "--drift-times = 1e300"),
+        (
+            vec!["--objective", "drift", "--drift-times", "nan"],
+            "--drift-times = NaN",
+        ),
+        (
+            vec!["--objective", "drift", "--drift-times=-5,1e300"],
+            "--drift-times = -5",
+        ),
+        (
+            vec!["--objective", "drift", "--drift-times", "5,1e300"],
+            "--drift-times = 1e300",
+        ),
         (vec!["--sample-s", "1e300"], "--sample-s = 1e300"),
         (vec!["--sample-s", "0"], "--sample-s = 0"),
         (vec!["--tolerance", "nan"], "--tolerance = NaN"),
-        (vec!["--tolerance", "-1"], "--tolerance = -1"),
+        (vec!["--tolerance=-1"], "--tolerance = -1"),
         (vec!["--max-iters", "18446744073709551615"], "--max-iters"),
-        (vec!["--seeds", "100000000"], "--seeds = 100000000"),
-        (
-            vec!["--validation-seeds", "0"],
-            "--validation-seeds = 0",
-        ),
     ] {
         let out = tune(&d, &args);
         refused(&out, &[want]);
+    }
+    for (flag, want) in [
+        ("--seeds", "--seeds = 100000000"),
+        ("--validation-seeds", "--validation-seeds = 100000000"),
+    ] {
+        let out = reckon()
+            .current_dir(&d)
+            .args(["tune", "--sensors", "wheel", flag, "100000000", "-o", "tuned.yaml"])
+            .output()
+            .expect("runs");
+        refused(&out, &[want, "between 1 and 100000"]);
     }
     refused(
         &tune(&d, &["--objective", "drift", "--drift-times", "5,500"]),
@@ -303,7 +317,7 @@ fn issue34_tune_writes_the_starting_values_when_the_held_out_half_gets_worse() {
     assert_eq!(v["written"], "start", "{v}");
     let e = stderr(&out);
     assert!(
-        e.contains("score worse than the starting ones on the held-out")
+        e.contains("score worse than the starting ones on the held-out last 50 % of the recording")
             && e.contains("the starting values are written"),
         "{e}"
     );

@@ -287,7 +287,7 @@ pub fn run(args: Args) -> Result<()> {
         args.allow_worse_validation,
         summaries[2].2.cost,
         summaries[3].2.cost,
-        &format!("validation seeds' {}", objective.name()),
+        &format!("the validation seeds ({})", objective.name()),
     );
     let written = if kept { space.start() } else { found.theta.clone() };
     let values = space.values(&written);
@@ -325,7 +325,7 @@ pub const KEPT_NOTE: &str =
 
 /// Whether to write the starting values instead of the tuned ones: when the tuned values
 /// score worse than the starting ones on the held-out data (`held_out`: which data and score,
-/// for the message), unless `allow_worse`. A search fits the data it is tuned on; values that
+/// for the message, "the validation seeds (nll)"), unless `allow_worse`. A search fits the data it is tuned on; values that
 /// are worse on data it has not seen fit that data's noise, not the sensors', and a user who
 /// asked for a tuned configuration is better served by the one known not to be worse. Says
 /// so on stderr either way.
@@ -339,14 +339,14 @@ pub fn keep_start(allow_worse: bool, start: f64, tuned: f64, held_out: &str) -> 
     }
     if allow_worse {
         eprintln!(
-            "reckon tune: warning: the tuned values score worse than the starting ones on the \
-             {held_out} ({start:.4} -> {tuned:.4}); written anyway (--allow-worse-validation)"
+            "reckon tune: warning: the tuned values score worse than the starting ones on \
+             {held_out}: {start:.4} -> {tuned:.4}; written anyway (--allow-worse-validation)"
         );
         return false;
     }
     eprintln!(
-        "reckon tune: the tuned values score worse than the starting ones on the {held_out} \
-         ({start:.4} -> {tuned:.4}): they fit the tuning data only, so the starting values are \
+        "reckon tune: the tuned values score worse than the starting ones on {held_out}: \
+         {start:.4} -> {tuned:.4}. They fit the tuning data only, so the starting values are \
          written instead (--allow-worse-validation writes the tuned ones)"
     );
     true

@@ -84,7 +84,7 @@ pub fn run(args: &Args, input: &Path) -> Result<()> {
         nll(2),
         nll(3),
         &format!(
-            "held-out last {:.0} % of the recording's innovation NLL",
+            "the held-out last {:.0} % of the recording (innovation NLL)",
             (1.0 - args.split) * 100.0
         ),
     );

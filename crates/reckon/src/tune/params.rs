@@ -299,15 +299,20 @@ impl Space {
         Some(c)
     }
 
-    /// The ESKF configuration at `θ` (clamped), or `None` for the rl space.
+    /// The ESKF configuration at `θ` (clamped), or `None` for the rl space; at θ = start, the
+    /// base configuration itself.
     pub fn eskf_config(&self, theta: &[f64]) -> Option<EskfConfig> {
         let Space::Eskf { base, params } = self else {
             return None;
         };
         let (theta, _) = self.clamp(theta);
         let mut c = (**base).clone();
-        for (p, t) in params.iter().zip(&theta) {
-            eskf_set(&mut c, p.name, 10f64.powf(*t));
+        // a parameter at its start keeps the base's value as it is (10^log10(v) is not always
+        // v, and an unset key stays unset), so θ = start is the base configuration exactly
+        for ((p, t), t0) in params.iter().zip(&theta).zip(self.start()) {
+            if *t != t0 {
+                eskf_set(&mut c, p.name, 10f64.powf(*t));
+            }
         }
         Some(c)
     }
@@ -336,6 +341,30 @@ fn select(all: &[Param], names: &[String]) -> Result<Vec<Param>> {
 mod tests {
     use super::*;
     use reckon_filter::eskf::ImuProfile;
+
+    /// Issue 34 (S5): the starting values `tune` writes when the tuned ones are worse held out
+    /// must be the input's: 10^log10(1.2e-4) came back as 1.1999999999999995e-4 and unset keys
+    /// were written with their defaults.
+    #[test]
+    fn issue34_the_eskf_configuration_at_the_start_is_the_base_exactly() {
+        let mut base = EskfConfig::for_sensor_set("wheel+gyro", ImuProfile::Industrial)
+            .expect("set");
+        base.imu.gyro_noise_density = Some(1.2e-4);
+        base.imu.gyro_random_walk = None;
+        let space = Space::eskf(base.clone(), &[]).expect("space");
+        assert!(space.params().iter().any(|p| p.name == "imu.gyro_noise_density"));
+        assert_eq!(space.eskf_config(&space.start()), Some(base.clone()));
+        // a moved parameter is set, the others stay the base's
+        let mut theta = space.start();
+        theta[0] += 1.0;
+        let moved = space.eskf_config(&theta).expect("eskf");
+        let name = space.params()[0].name;
+        let want = 10f64.powf(theta[0]);
+        assert_eq!(eskf_get(&moved, name), Some(want));
+        for p in &space.params()[1..] {
+            assert_eq!(eskf_get(&moved, p.name), eskf_get(&base, p.name), "{}", p.name);
+        }
+    }
 
     #[test]
     fn rl_group_scale_keeps_shape_and_psd() {
