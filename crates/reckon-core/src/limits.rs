@@ -83,7 +83,11 @@ pub fn in_range(what: &str, v: f64, lo: f64, hi: f64) -> Result<f64, LimitError>
         Err(LimitError::new(
             what,
             show(v),
-            format!("must be a finite number between {} and {}", show(lo), show(hi)),
+            format!(
+                "must be a finite number between {} and {}",
+                show(lo),
+                show(hi)
+            ),
         ))
     }
 }

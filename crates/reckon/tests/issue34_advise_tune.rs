@@ -64,7 +64,10 @@ fn issue34_advise_refuses_runaway_spaces_seeds_and_datasheets_before_work() {
         &["`encoder_rates_hz[0]` = 10000000"],
     );
     let long: Vec<String> = (1..=3000).map(|i| format!("{i}.0")).collect();
-    let s = space("long.toml", &format!("imu_rates_hz = [{}]\n", long.join(", ")));
+    let s = space(
+        "long.toml",
+        &format!("imu_rates_hz = [{}]\n", long.join(", ")),
+    );
     refused(
         &advise(&d, &["--space", &s]),
         &["imu_rates_hz = 3000 entries", "at most 1000 entries"],
@@ -74,7 +77,10 @@ fn issue34_advise_refuses_runaway_spaces_seeds_and_datasheets_before_work() {
         &format!(
             "imu_rates_hz = [{}]\nencoder_ticks = [{}]\n",
             long[..500].join(", "),
-            (1..=500).map(|i| i.to_string()).collect::<Vec<_>>().join(", ")
+            (1..=500)
+                .map(|i| i.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
         ),
     );
     refused(
@@ -127,7 +133,10 @@ fn issue34_advise_prices_that_overflow_are_refused_and_no_part_is_written() {
                 &format!("part{}.json", &k[..1]),
             ],
         );
-        refused(&out, &["costs.toml", "costs `encoder.1024` = 1e308", "1e12"]);
+        refused(
+            &out,
+            &["costs.toml", "costs `encoder.1024` = 1e308", "1e12"],
+        );
     }
     assert!(!d.join("part0.json").exists() && !d.join("part1.json").exists());
     std::fs::remove_dir_all(&d).expect("clean up");
@@ -179,15 +188,22 @@ fn issue34_merge_refuses_hand_edited_parts() {
         f(&mut p);
         std::fs::write(d.join(name), p.to_string()).expect("write");
     };
-    edit("cost.json", &|p| p["outcomes"][0]["config"]["cost"] = (-5.0).into());
+    edit("cost.json", &|p| {
+        p["outcomes"][0]["config"]["cost"] = (-5.0).into()
+    });
     refused(
         &merge(&["part0.json", "cost.json"]),
         &["cost.json: configuration ", "`cost` is -5"],
     );
-    edit("p95.json", &|p| p["outcomes"][0]["metrics"][0]["p95"] = (-1.0).into());
+    edit("p95.json", &|p| {
+        p["outcomes"][0]["metrics"][0]["p95"] = (-1.0).into()
+    });
     refused(
         &merge(&["part0.json", "p95.json"]),
-        &["p95.json: configuration ", "p95 of `20`: -1 is not a finite number ≥ 0"],
+        &[
+            "p95.json: configuration ",
+            "p95 of `20`: -1 is not a finite number ≥ 0",
+        ],
     );
     edit("twice.json", &|p| {
         let o = p["outcomes"][0].clone();
@@ -208,7 +224,14 @@ fn tune(d: &Path, extra: &[&str]) -> Output {
     reckon()
         .current_dir(d)
         .args(["tune", "--scenario", "straight", "--sensors", "wheel+gyro"])
-        .args(["--seeds", "1", "--validation-seeds", "1", "--max-iters", "2"])
+        .args([
+            "--seeds",
+            "1",
+            "--validation-seeds",
+            "1",
+            "--max-iters",
+            "2",
+        ])
         .args(extra)
         .args(["-o", "tuned.yaml"])
         .output()
@@ -250,7 +273,15 @@ fn issue34_tune_refuses_bad_numbers_before_work() {
     ] {
         let out = reckon()
             .current_dir(&d)
-            .args(["tune", "--sensors", "wheel", flag, "100000000", "-o", "tuned.yaml"])
+            .args([
+                "tune",
+                "--sensors",
+                "wheel",
+                flag,
+                "100000000",
+                "-o",
+                "tuned.yaml",
+            ])
             .output()
             .expect("runs");
         refused(&out, &[want, "between 1 and 100000"]);
@@ -313,7 +344,10 @@ fn issue34_tune_writes_the_starting_values_when_the_held_out_half_gets_worse() {
     };
     // the case: better on the half tuned on, worse on the held-out half
     assert!(nll("training", "tuned") < nll("training", "default"), "{v}");
-    assert!(nll("validation", "tuned") > nll("validation", "default"), "{v}");
+    assert!(
+        nll("validation", "tuned") > nll("validation", "default"),
+        "{v}"
+    );
     assert_eq!(v["written"], "start", "{v}");
     let e = stderr(&out);
     assert!(
@@ -322,7 +356,10 @@ fn issue34_tune_writes_the_starting_values_when_the_held_out_half_gets_worse() {
         "{e}"
     );
     let written = std::fs::read_to_string(d.join("tuned.toml")).expect("written");
-    assert!(written.contains("these are the starting values"), "{written}");
+    assert!(
+        written.contains("these are the starting values"),
+        "{written}"
+    );
     let parse = |t: &str| reckon_filter::eskf::EskfConfig::from_toml_str(t).expect("parses");
     assert_eq!(parse(&written), parse(&text));
     std::fs::remove_dir_all(&d).expect("clean up");

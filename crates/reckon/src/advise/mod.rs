@@ -25,11 +25,11 @@ pub mod wheels;
 use anyhow::{Context, Result, bail};
 use costs::Costs;
 use reckon_core::limits;
-use std::path::Path;
 use reckon_sim::Scenario;
 use requirement::{Metric, Requirement, metrics_of};
 use shard::{FORMAT, Part, RunHeader, Shard};
 use space::Space;
+use std::path::Path;
 
 /// Everything a search needs, validated.
 #[derive(Debug, Clone)]

@@ -111,9 +111,9 @@ fn check_stat(v: Option<f64>) -> Result<(), String> {
 
 fn check_ci(v: Option<[f64; 2]>) -> Result<(), String> {
     match v {
-        Some([lo, hi]) if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi) => {
-            Err(format!("[{lo}, {hi}] is not an interval of finite numbers ≥ 0"))
-        }
+        Some([lo, hi]) if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi) => Err(
+            format!("[{lo}, {hi}] is not an interval of finite numbers ≥ 0"),
+        ),
         _ => Ok(()),
     }
 }
@@ -253,7 +253,12 @@ pub fn check_part(plan: &Plan, part: &Part, name: &str) -> Result<()> {
                 configs.len().saturating_sub(1)
             );
         };
-        let label = format!("{name}: configuration {} ({}, {})", o.id, c.sensors.full_name(), c.filter);
+        let label = format!(
+            "{name}: configuration {} ({}, {})",
+            o.id,
+            c.sensors.full_name(),
+            c.filter
+        );
         if !shard.takes(group_of[o.id]) {
             bail!(
                 "{label} belongs to shard {}/{}, not to this part's {}/{}",

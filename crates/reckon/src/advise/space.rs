@@ -377,11 +377,15 @@ impl Space {
         if has_gnss {
             rates("gnss_rates_hz", &self.gnss_rates_hz)?;
         }
-        distinct("sensor_sets", &self.sensor_sets, |s| format!("`{}`", s.name()))?;
+        distinct("sensor_sets", &self.sensor_sets, |s| {
+            format!("`{}`", s.name())
+        })?;
         distinct("filters", &self.filters, |f| format!("`{f}`"))?;
         distinct("imu_grades", grade_names, |g| format!("`{g}`"))?;
         distinct("imu_rates_hz", &self.imu_rates_hz, |r| format!("{r} Hz"))?;
-        distinct("encoder_ticks", &self.encoder_ticks, |t| format!("{t} ticks/rev"))?;
+        distinct("encoder_ticks", &self.encoder_ticks, |t| {
+            format!("{t} ticks/rev")
+        })?;
         distinct("encoder_rates_hz", &self.encoder_rates_hz, |r| {
             format!("{r} Hz")
         })?;
@@ -586,7 +590,10 @@ mod tests {
     #[test]
     fn issue34_space_rates_above_10_khz_are_refused_naming_the_entry() {
         let e = err("imu_rates_hz = [100.0, 1e5]");
-        assert!(e.contains("`imu_rates_hz[1]` = 100000") && e.contains("10000"), "{e}");
+        assert!(
+            e.contains("`imu_rates_hz[1]` = 100000") && e.contains("10000"),
+            "{e}"
+        );
         let e = err("encoder_rates_hz = [1e7]");
         assert!(e.contains("`encoder_rates_hz[0]` = 10000000"), "{e}");
         let e = Space::from_toml_str("gnss_rates_hz = [nan]", true)
@@ -607,8 +614,14 @@ mod tests {
                 .join(", ")
         };
         let e = err(&format!("imu_rates_hz = [{}]", list(3000)));
-        assert!(e.contains("imu_rates_hz = 3000 entries") && e.contains("1000"), "{e}");
-        let ticks = (1..=200).map(|i| i.to_string()).collect::<Vec<_>>().join(", ");
+        assert!(
+            e.contains("imu_rates_hz = 3000 entries") && e.contains("1000"),
+            "{e}"
+        );
+        let ticks = (1..=200)
+            .map(|i| i.to_string())
+            .collect::<Vec<_>>()
+            .join(", ");
         // wheel+gyro and wheel+imu sets alone: 6 × 3 grades × 200 IMU rates × 200 resolutions
         // × 1 encoder rate × 3 filters = 2,160,000
         let e = err(&format!(
@@ -645,7 +658,10 @@ mod tests {
             );
         }
         let e = err("[imu_datasheet.mine]\naccel_bias_correlation_s = 0.0");
-        assert!(e.contains("imu_datasheet.mine.accel_bias_correlation_s"), "{e}");
+        assert!(
+            e.contains("imu_datasheet.mine.accel_bias_correlation_s"),
+            "{e}"
+        );
         let e = err("[imu_datasheet.mine]\nprofile = \"consumer\"");
         assert!(e.contains("imu_datasheet.mine.profile"), "{e}");
         Space::from_toml_str(

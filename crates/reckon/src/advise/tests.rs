@@ -244,7 +244,10 @@ fn issue34_seed_counts_are_capped() {
         .to_string()
     };
     let s = e(4_294_967_295, 3);
-    assert!(s.contains("--seeds = 4294967295") && s.contains("100000"), "{s}");
+    assert!(
+        s.contains("--seeds = 4294967295") && s.contains("100000"),
+        "{s}"
+    );
     assert!(e(0, 3).contains("--seeds = 0"));
     assert!(e(20, 200_000).contains("--min-seeds = 200000"));
 }
@@ -294,7 +297,8 @@ fn issue34_the_closest_configuration_sentence_is_grammatical() {
     assert!(a.choice.is_none());
     assert!(
         a.sentence.contains("; the closest is ")
-            && a.sentence.contains(": over 2 seeds its p95 final error is "),
+            && a.sentence
+                .contains(": over 2 seeds its p95 final error is "),
         "{}",
         a.sentence
     );
@@ -325,7 +329,10 @@ fn issue34_merge_rechecks_every_part_against_its_run() {
         "{e}"
     );
     let e = refused(&|p| p.outcomes[0].metrics[0].p95 = Some(-1.0));
-    assert!(e.contains("p95 of `20`: -1 is not a finite number ≥ 0"), "{e}");
+    assert!(
+        e.contains("p95 of `20`: -1 is not a finite number ≥ 0"),
+        "{e}"
+    );
     let e = refused(&|p| p.outcomes[0].metrics[0].p95 = None);
     assert!(e.contains("some statistics missing"), "{e}");
     let e = refused(&|p| {
@@ -343,9 +350,15 @@ fn issue34_merge_rechecks_every_part_against_its_run() {
     });
     assert!(e.contains("belongs to shard 0/2"), "{e}");
     let e = refused(&|p| p.outcomes[0].id = 999);
-    assert!(e.contains("configuration 999 is not in the run's space"), "{e}");
+    assert!(
+        e.contains("configuration 999 is not in the run's space"),
+        "{e}"
+    );
     let e = refused(&|p| p.outcomes[0].seeds = 1);
-    assert!(e.contains("ran 1 seeds") || e.contains("after 1 seeds"), "{e}");
+    assert!(
+        e.contains("ran 1 seeds") || e.contains("after 1 seeds"),
+        "{e}"
+    );
     let e = refused(&|p| p.effort.filter_runs += 1);
     assert!(e.contains("effort"), "{e}");
     let e = refused(&|p| p.outcomes[0].max_outage_s = Some(1e9));
@@ -358,11 +371,17 @@ fn issue34_merge_rechecks_every_part_against_its_run() {
         part.run.configurations = 9;
     }
     let e = format!("{:#}", merge(ps).unwrap_err());
-    assert!(e.contains("part0.json: its run header does not match"), "{e}");
+    assert!(
+        e.contains("part0.json: its run header does not match"),
+        "{e}"
+    );
     let mut ps = parts.clone();
     for (_, part) in ps.iter_mut() {
         part.run.space_toml = "sensor_sets = [\"wheel\"]".into();
     }
     let e = format!("{:#}", merge(ps).unwrap_err());
-    assert!(e.contains("part0.json: its run header does not match"), "{e}");
+    assert!(
+        e.contains("part0.json: its run header does not match"),
+        "{e}"
+    );
 }

@@ -6,12 +6,12 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 
 use crate::fusion::{FilterName, eskf_profile, time_key};
-use reckon_core::limits;
 use crate::setup::{FileConfig, load_config};
 use crate::study::fmt_m;
 use crate::tune::objective::Objective;
 use crate::tune::params::{self, Space};
 use crate::tune::{self, Dataset, Scoring, Search, Summary, write};
+use reckon_core::limits;
 
 /// Tune a filter's noise parameters on simulated runs of a scenario (ground truth known) and
 /// write the tuned configuration: rl YAML for ekf/ukf, ESKF TOML for eskf.
@@ -289,7 +289,11 @@ pub fn run(args: Args) -> Result<()> {
         summaries[3].2.cost,
         &format!("the validation seeds ({})", objective.name()),
     );
-    let written = if kept { space.start() } else { found.theta.clone() };
+    let written = if kept {
+        space.start()
+    } else {
+        found.theta.clone()
+    };
     let values = space.values(&written);
     let evals_per_s = found.evaluations as f64 / found.wall_s.max(1e-9);
     let header = format!(

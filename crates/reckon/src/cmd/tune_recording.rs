@@ -88,18 +88,16 @@ pub fn run(args: &Args, input: &Path) -> Result<()> {
             (1.0 - args.split) * 100.0
         ),
     );
-    let written = if kept { theta0.clone() } else { found.theta.clone() };
+    let written = if kept {
+        theta0.clone()
+    } else {
+        found.theta.clone()
+    };
     let mut header = note(input, filter, &results);
     if kept {
         header.push_str(KEPT_NOTE);
     }
-    let text = model.tuned_text(
-        &space,
-        &written,
-        config_path,
-        args.node.as_deref(),
-        &header,
-    )?;
+    let text = model.tuned_text(&space, &written, config_path, args.node.as_deref(), &header)?;
     write_output(outputs, &args.output, &text)?;
     let values = space.values(&written);
     if args.json {

@@ -347,12 +347,17 @@ mod tests {
     /// were written with their defaults.
     #[test]
     fn issue34_the_eskf_configuration_at_the_start_is_the_base_exactly() {
-        let mut base = EskfConfig::for_sensor_set("wheel+gyro", ImuProfile::Industrial)
-            .expect("set");
+        let mut base =
+            EskfConfig::for_sensor_set("wheel+gyro", ImuProfile::Industrial).expect("set");
         base.imu.gyro_noise_density = Some(1.2e-4);
         base.imu.gyro_random_walk = None;
         let space = Space::eskf(base.clone(), &[]).expect("space");
-        assert!(space.params().iter().any(|p| p.name == "imu.gyro_noise_density"));
+        assert!(
+            space
+                .params()
+                .iter()
+                .any(|p| p.name == "imu.gyro_noise_density")
+        );
         assert_eq!(space.eskf_config(&space.start()), Some(base.clone()));
         // a moved parameter is set, the others stay the base's
         let mut theta = space.start();
@@ -362,7 +367,12 @@ mod tests {
         let want = 10f64.powf(theta[0]);
         assert_eq!(eskf_get(&moved, name), Some(want));
         for p in &space.params()[1..] {
-            assert_eq!(eskf_get(&moved, p.name), eskf_get(&base, p.name), "{}", p.name);
+            assert_eq!(
+                eskf_get(&moved, p.name),
+                eskf_get(&base, p.name),
+                "{}",
+                p.name
+            );
         }
     }
 
