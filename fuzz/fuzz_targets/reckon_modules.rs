@@ -16,6 +16,8 @@ mod gnss_feed;
 mod limits;
 #[path = "../../crates/reckon/src/outputs.rs"]
 mod outputs;
+#[path = "../../crates/reckon/src/replay.rs"]
+mod replay;
 #[path = "../../crates/reckon/src/report.rs"]
 mod report;
 #[path = "../../crates/reckon/src/setup.rs"]
@@ -30,6 +32,8 @@ mod stdout;
 mod study;
 #[path = "../../crates/reckon/src/study_recording.rs"]
 mod study_recording;
+#[path = "../../crates/reckon/src/truth.rs"]
+mod truth;
 #[path = "../../crates/reckon/src/tum_behind.rs"]
 mod tum_behind;
 #[path = "../../crates/reckon/src/tune/mod.rs"]
