@@ -14,7 +14,7 @@
 //!   length (or step rotation angle); starting from index 0, emit index k when the sum reaches
 //!   δ and reset; pairs are consecutive emitted indices. All pairs: for each i, the j > i whose accumulated distance
 //!   from i is nearest δ, kept when within `rel_tol·δ` (angles: every j with
-//!   `|angle(R_i⁻¹R_j) − δ| ≤ rel_tol·δ`, found by [`crate::angle_pairs`] in time proportional
+//!   `|angle(R_i⁻¹R_j) − δ| ≤ rel_tol·δ`, found by `angle_pairs` in time proportional
 //!   to the pairs found rather than to n²).
 //!
 //! Angles are computed as `2·atan2(‖v‖, |w|)` of the error quaternion, which agrees with evo's

@@ -697,7 +697,7 @@ impl Navsat {
     /// Runs every timer tick up to `now_ns` (the record clock); returns the odometry/gps
     /// messages published. The first call starts the clock: ticks at start + delay + k/f.
     ///
-    /// Inputs arrive only between two calls, and after [`QUIET_AFTER_TICKS`] ticks without an
+    /// Inputs arrive only between two calls, and after `QUIET_AFTER_TICKS` ticks without an
     /// input a tick changes nothing (T is computed or still cannot be, the pending fix is
     /// published, the odometry flag is cleared), so the rest of a long gap between two records
     /// is stepped over in one step: the work is bounded by the inputs, not by the gap times the

@@ -32,7 +32,7 @@ pub enum Verdict {
     Constant,
     /// Median variance ≥ 1e3: the sender's way of saying "not measured".
     NotMeasured,
-    /// The message marks it absent (covariance[0] = −1).
+    /// The message marks it absent (`covariance[0] = −1`).
     Absent,
 }
 

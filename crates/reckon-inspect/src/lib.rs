@@ -9,7 +9,7 @@
 //!   speed signal's rate) with the gyro bias and σ on each;
 //! - [`mount`]: the IMU mount from gravity at rest and from the acceleration while driving;
 //! - [`gnss`]: fixes against the dead-reckoned odometry (χ² gate on the fix's own covariance);
-//! - [`analyze`]: which topic is which, and the whole [`Report`] ([`report`]);
+//! - [`analyze`](mod@analyze): which topic is which, and the whole [`Report`] ([`report`](mod@report));
 //! - [`emit`]: the ESKF TOML and robot_localization YAML that use only what was measured.
 
 pub mod analyze;

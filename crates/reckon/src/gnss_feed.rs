@@ -19,25 +19,29 @@ pub struct Outages {
 }
 
 impl Outages {
-    /// Parses `START:END` values.
+    /// Parses the `START:END` values of `--gnss-outage`.
     pub fn parse(values: &[String]) -> anyhow::Result<Outages> {
+        Self::parse_flag("--gnss-outage", values)
+    }
+
+    /// Parses `START:END` values given with `flag` (named in errors); times as
+    /// `reckon_core::limits` bounds them.
+    pub fn parse_flag(flag: &str, values: &[String]) -> anyhow::Result<Outages> {
         let mut windows = Vec::new();
         for v in values {
             let (a, b) = v
                 .split_once(':')
-                .with_context(|| format!("--gnss-outage {v}: expected START:END (seconds)"))?;
-            let parse = |s: &str| {
-                s.trim()
-                    .parse::<f64>()
-                    .ok()
-                    .filter(|x| x.is_finite() && *x >= 0.0)
-                    .with_context(|| {
-                        format!("--gnss-outage {v}: '{s}' is not a non-negative number of seconds")
-                    })
+                .with_context(|| format!("{flag} {v}: expected START:END (seconds)"))?;
+            let parse = |s: &str| -> anyhow::Result<f64> {
+                let x: f64 = s
+                    .trim()
+                    .parse()
+                    .map_err(|_| anyhow::anyhow!("{flag} {v}: '{s}' is not a number of seconds"))?;
+                Ok(reckon_core::limits::span_s(&format!("{flag} {v}"), x)?)
             };
             let (s, e) = (parse(a)?, parse(b)?);
             if e <= s {
-                bail!("--gnss-outage {v}: END must be after START");
+                bail!("{flag} {v}: END must be after START");
             }
             windows.push((s, e));
         }

@@ -8,7 +8,7 @@
 //! that finished before the signal stay: they are complete.
 //!
 //! A command whose normal end is being stopped (`record`, `play`, `node`: Ctrl-C, `timeout`,
-//! `docker stop`, systemd, a dropped SSH session) asks for [`stop_flag`] instead: the first of
+//! `docker stop`, systemd, a dropped SSH session) asks for `stop_flag` instead: the first of
 //! the three signals only sets that flag, the command leaves its loop, finishes and commits its
 //! output as on any other end, and exits 0. A second signal abandons and exits as above.
 //! SIGKILL cannot be caught: what it leaves is described in [`reckon_io::atomic`].
@@ -17,7 +17,7 @@ use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
 use signal_hook::iterator::Signals;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-/// Whether the running command asked to be stopped rather than abandoned ([`stop_flag`]).
+/// Whether the running command asked to be stopped rather than abandoned (`stop_flag`).
 static GRACEFUL: AtomicBool = AtomicBool::new(false);
 /// Set by the first signal while [`GRACEFUL`].
 static STOP: AtomicBool = AtomicBool::new(false);

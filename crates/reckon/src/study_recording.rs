@@ -44,22 +44,26 @@ pub struct RecordingSpec {
     pub eskf: Option<EskfConfig>,
 }
 
-/// Parses `every=P,length=L` into windows [kP, kP + L) for k ≥ 1 that start before `duration_s`.
+/// Most outage windows one study may hold (each is a sample of every filter's drift).
+pub const MAX_OUTAGE_WINDOWS: usize = 10_000;
+
+/// Parses `every=P,length=L` into windows [kP, kP + L) for k ≥ 1 that start before `duration_s`
+/// (P and L times as `reckon_core::limits` bounds them; at most [`MAX_OUTAGE_WINDOWS`]).
 pub fn periodic_outages(spec: &str, duration_s: f64) -> Result<Vec<(f64, f64)>> {
     let (mut every, mut length) = (None, None);
     for part in spec.split(',') {
         let (k, v) = part
             .split_once('=')
             .with_context(|| format!("--outages {spec}: expected every=P,length=L"))?;
-        let v: f64 = v
-            .trim()
-            .parse()
-            .ok()
-            .filter(|x: &f64| x.is_finite() && *x > 0.0)
-            .with_context(|| {
-                format!("--outages {spec}: '{v}' is not a positive number of seconds")
-            })?;
-        match k.trim() {
+        let key = k.trim();
+        let v: f64 = v.trim().parse().map_err(|_| {
+            anyhow!(
+                "--outages {spec}: '{}' is not a number of seconds",
+                v.trim()
+            )
+        })?;
+        let v = reckon_core::limits::positive_span_s(&format!("--outages {key}"), v)?;
+        match key {
             "every" => every = Some(v),
             "length" => length = Some(v),
             other => bail!("--outages {spec}: unknown key '{other}' (every, length)"),
@@ -71,13 +75,61 @@ pub fn periodic_outages(spec: &str, duration_s: f64) -> Result<Vec<(f64, f64)>> 
     if l >= p {
         bail!("--outages {spec}: length must be shorter than the period (GNSS must come back)");
     }
+    if p >= duration_s {
+        bail!(
+            "--outages {spec}: the first window would start at {p} s, after the recording's end \
+             ({duration_s:.3} s): give a period shorter than the recording"
+        );
+    }
+    let n = (duration_s / p).ceil();
+    if n > MAX_OUTAGE_WINDOWS as f64 {
+        bail!(
+            "--outages {spec}: {n:.0} windows over the recording's {duration_s:.3} s; at most \
+             {MAX_OUTAGE_WINDOWS} (give a longer period)"
+        );
+    }
     let mut out = Vec::new();
-    let mut s = p;
-    while s < duration_s {
-        out.push((s, s + l));
-        s += p;
+    let mut k = 1.0;
+    while k * p < duration_s {
+        out.push((k * p, k * p + l));
+        k += 1.0;
     }
     Ok(out)
+}
+
+/// Checks `--outage` windows against the recording: each must start before its end, windows
+/// must not repeat or overlap (each is one sample of the drift), and at most
+/// [`MAX_OUTAGE_WINDOWS`].
+pub fn check_outage_windows(windows: &[(f64, f64)], duration_s: f64) -> Result<()> {
+    if windows.len() > MAX_OUTAGE_WINDOWS {
+        bail!(
+            "--outage: {} windows; at most {MAX_OUTAGE_WINDOWS}",
+            windows.len()
+        );
+    }
+    for &(s, e) in windows {
+        if s >= duration_s {
+            bail!(
+                "--outage {s}:{e}: starts after the recording's end ({duration_s:.3} s from its \
+                 first record)"
+            );
+        }
+    }
+    let mut sorted = windows.to_vec();
+    sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for w in sorted.windows(2) {
+        if w[1].0 < w[0].1 {
+            bail!(
+                "--outage {}:{} and {}:{} overlap (or repeat): each window is one sample of the \
+                 drift; give disjoint windows",
+                w[0].0,
+                w[0].1,
+                w[1].0,
+                w[1].1
+            );
+        }
+    }
+    Ok(())
 }
 
 /// Seconds between a recording's first and last record (log time).
@@ -386,6 +438,35 @@ fn summarize(spec: &RecordingSpec, runs: &[RunResult]) -> Vec<Row> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn issue34_outage_windows_are_bounded_disjoint_and_inside_the_recording() {
+        // C3: a period of 1e-7 s over 395 s would be 4e9 windows
+        let e = periodic_outages("every=1e-7,length=5e-8", 395.0).unwrap_err();
+        assert!(e.to_string().contains("at most 10000"), "{e}");
+        // P3: a period longer than the recording names the recording's length
+        let e = periodic_outages("every=10000,length=5", 395.0).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("after the recording's end (395.000 s)"),
+            "{e}"
+        );
+        let e = periodic_outages("every=nan,length=5", 395.0).unwrap_err();
+        assert!(e.to_string().contains("--outages every"), "{e}");
+        // S9: repeated or overlapping windows, or one past the end
+        let e = check_outage_windows(&[(10.0, 20.0), (10.0, 20.0)], 395.0).unwrap_err();
+        assert!(e.to_string().contains("overlap"), "{e}");
+        let e = check_outage_windows(&[(10.0, 30.0), (25.0, 40.0)], 395.0).unwrap_err();
+        assert!(e.to_string().contains("overlap"), "{e}");
+        let e = check_outage_windows(&[(400.0, 410.0)], 395.0).unwrap_err();
+        assert!(e.to_string().contains("after the recording's end"), "{e}");
+        assert!(check_outage_windows(&[(10.0, 20.0), (20.0, 30.0)], 395.0).is_ok());
+        // P4: the flag given is the flag named
+        let e = Outages::parse_flag("--outage", &["150:100".into()]).unwrap_err();
+        assert!(e.to_string().starts_with("--outage 150:100"), "{e}");
+        let e = Outages::parse_flag("--outage", &["1e300:1e301".into()]).unwrap_err();
+        assert!(e.to_string().contains("a year"), "{e}");
+    }
 
     #[test]
     fn periodic_outages_start_at_each_period() {

@@ -60,7 +60,7 @@ const IMU_CEILINGS: [(&str, f64, &str); 14] = [
 ];
 
 impl ImuConfig {
-    /// Checks the profile name, the error terms (finite, ≥ 0, at most [`IMU_CEILINGS`]), the
+    /// Checks the profile name, the error terms (finite, ≥ 0, at most `IMU_CEILINGS`), the
     /// bias correlation times and the mounting (not the rate); errors name `table.key` (a
     /// scenario's `imu`, an advise space's `imu_datasheet.NAME`).
     pub fn check(&self, table: &str) -> Result<(), ScenarioError> {

@@ -155,7 +155,12 @@ fn recording_study(
             let duration = crate::study_recording::recording_duration_s(path)?;
             crate::study_recording::periodic_outages(spec, duration)?
         }
-        None => crate::gnss_feed::Outages::parse(&r.outage)?.windows,
+        None => {
+            let w = crate::gnss_feed::Outages::parse_flag("--outage", &r.outage)?.windows;
+            let duration = crate::study_recording::recording_duration_s(path)?;
+            crate::study_recording::check_outage_windows(&w, duration)?;
+            w
+        }
     };
     if outages.is_empty() {
         anyhow::bail!("--recording: give --outage START:END or --outages every=P,length=L");
