@@ -361,6 +361,7 @@ pub fn build_feed(
     };
     if let Some(path) = &args.navsat {
         let (feed, warnings) = navsat_file_feed(path, args.gnss_topic.clone(), config, tfs)?;
+        require_listed(&args.input, map, &feed.fix_topic, args.gnss_topic.is_some())?;
         return Ok((
             GnssFeed {
                 outages,
@@ -409,6 +410,52 @@ fn frame_graph(
         g.insert(t).map_err(|e| anyhow::anyhow!("--tf: {e}"))?;
     }
     Ok(g)
+}
+
+/// Refuses a fix topic the recording's index does not list (a recording whose container lists
+/// no topics up front is not checked): navsat would wait for fixes that never come.
+fn require_listed(
+    input: &Path,
+    map: &reckon_io::TopicMap,
+    topic: &str,
+    given: bool,
+) -> anyhow::Result<()> {
+    let rec = reckon_io::open_recording(input)?;
+    let listed: Vec<String> = rec
+        .topics()
+        .iter()
+        .filter(|t| map.keeps(&t.topic))
+        .map(|t| map.name(&t.topic).to_string())
+        .collect();
+    if listed.is_empty() || listed.iter().any(|t| same_topic(t, topic)) {
+        return Ok(());
+    }
+    let fixes: Vec<&String> = listed
+        .iter()
+        .filter(|t| t.contains("fix") || t.contains("gps"))
+        .collect();
+    bail!(
+        "--navsat: {} has no fix topic {topic}{} ({}); give the recording's NavSatFix topic with \
+         --gnss-topic",
+        input.display(),
+        if given {
+            ""
+        } else {
+            " (navsat_transform's default)"
+        },
+        if fixes.is_empty() {
+            "see `reckon info` for its topics".to_string()
+        } else {
+            format!(
+                "it has {}",
+                fixes
+                    .iter()
+                    .map(|t| t.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        }
+    );
 }
 
 /// `--navsat FILE`: navsat_transform with the file's rl parameters, and the file's warnings.

@@ -305,8 +305,11 @@ fn husky_dir() -> Option<PathBuf> {
 
 /// S5: `tune test1.bag --filter eskf --config <Husky file with GNSS> --objective innovations`
 /// lowered the first half's innovation NLL and made the held-out second half's 25× worse
-/// (3.53 → 88.8) without a word, writing the tuned values. Now tune says so and writes the
-/// starting values: the written file is the input's configuration.
+/// (3.53 → 88.8) without a word, writing the tuned values. Now tune writes the starting values
+/// whenever the held-out half scores worse, saying so, and the tuned ones otherwise. (Since
+/// the ESKF no longer takes a turn at a reading of zero speed for a standstill, the Husky's
+/// held-out half improves too — 2.63 → 2.00 — so here the tuned values are written; the rule
+/// itself is unit-tested in `cmd::tune`.)
 #[test]
 fn issue34_tune_writes_the_starting_values_when_the_held_out_half_gets_worse() {
     let Some(dir) = husky_dir() else {
@@ -342,25 +345,32 @@ fn issue34_tune_writes_the_starting_values_when_the_held_out_half_gets_worse() {
             .as_f64()
             .expect("nll")
     };
-    // the case: better on the half tuned on, worse on the held-out half
+    // tuning lowers the NLL of the half it was tuned on
     assert!(nll("training", "tuned") < nll("training", "default"), "{v}");
-    assert!(
-        nll("validation", "tuned") > nll("validation", "default"),
-        "{v}"
-    );
-    assert_eq!(v["written"], "start", "{v}");
     let e = stderr(&out);
-    assert!(
-        e.contains("score worse than the starting ones on the held-out last 50 % of the recording")
-            && e.contains("the starting values are written"),
-        "{e}"
-    );
     let written = std::fs::read_to_string(d.join("tuned.toml")).expect("written");
-    assert!(
-        written.contains("these are the starting values"),
-        "{written}"
-    );
     let parse = |t: &str| reckon_filter::eskf::EskfConfig::from_toml_str(t).expect("parses");
-    assert_eq!(parse(&written), parse(&text));
+    if nll("validation", "tuned") > nll("validation", "default") {
+        assert_eq!(v["written"], "start", "{v}");
+        assert!(
+            e.contains(
+                "score worse than the starting ones on the held-out last 50 % of the recording"
+            ) && e.contains("the starting values are written"),
+            "{e}"
+        );
+        assert!(
+            written.contains("these are the starting values"),
+            "{written}"
+        );
+        assert_eq!(parse(&written), parse(&text));
+    } else {
+        assert_eq!(v["written"], "tuned", "{v}");
+        assert!(!e.contains("the starting values are written"), "{e}");
+        assert!(
+            !written.contains("these are the starting values"),
+            "{written}"
+        );
+        assert_ne!(parse(&written), parse(&text));
+    }
     std::fs::remove_dir_all(&d).expect("clean up");
 }

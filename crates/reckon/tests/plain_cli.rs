@@ -171,3 +171,39 @@ fn issue30_plain_runs_in_study_and_refuses_sets_without_a_speed_and_a_gyro() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("plain") && err.contains("wheel+gyro"), "{err}");
 }
+
+/// Issue 34 S3: `--navsat` without `--gnss-topic` listened on navsat's default `gps/fix`,
+/// which the Husky bag does not have (its fixes are on `/fix`): 0 fixes, no word, exit 0.
+/// Now the missing topic is an error naming it and the bag's fix topic.
+#[test]
+fn issue34_navsat_on_a_fix_topic_the_recording_lacks_is_refused() {
+    let Some(k) = kingston() else { return };
+    let rl = k.join("../robot_localization");
+    let dir = tmp("navsat");
+    let cfg = dir.join("rlgps.yaml");
+    std::fs::write(
+        &cfg,
+        "frequency: 30\ntwo_d_mode: true\nodom0: /husky_velocity_controller/odom\n\
+         odom0_config: [false, false, false, false, false, false, true, true, false, false, \
+         false, true, false, false, false]\nodom1: odometry/gps\n\
+         odom1_config: [true, true, false, false, false, false, false, false, false, false, \
+         false, false, false, false, false]\n",
+    )
+    .unwrap();
+    let navsat = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/husky_navsat.yaml");
+    let o = reckon(&[
+        os("fuse"),
+        rl.join("test1.bag").as_os_str(),
+        os("--config"),
+        cfg.as_os_str(),
+        os("--navsat"),
+        navsat.as_os_str(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("gps/fix") && err.contains("/fix") && err.contains("--gnss-topic"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
