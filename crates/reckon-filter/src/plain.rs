@@ -482,7 +482,7 @@ impl PlainIntegrator {
             .iter()
             .chain(covariance.iter())
             .all(|v| v.is_finite());
-        if !finite || !(covariance[(0, 0)] > 0.0 && covariance[(1, 1)] > 0.0) {
+        if !(finite && covariance[(0, 0)] > 0.0 && covariance[(1, 1)] > 0.0) {
             self.skip(topic, "non-finite position or covariance not positive");
             return;
         }
