@@ -60,8 +60,6 @@ pub trait Estimator: Send {
     fn status(&self) -> Option<Status> {
         None
     }
-    /// The topic GNSS arrives on, when it fuses GNSS (outage windows withhold it).
-    fn gnss_topic(&self) -> Option<String>;
     /// Reads one record.
     fn process(&mut self, rec: &Record, out: Publish<'_>);
     /// Moves the clock to `now_ns` (a record not read, or a live timer).

@@ -61,6 +61,25 @@ pub struct InputCounts {
     pub skip_reasons: BTreeMap<String, u64>,
 }
 
+impl InputCounts {
+    /// The counts as `fuse --json` reports them (`skip_reasons` only when there are some).
+    pub fn to_json(&self) -> serde_json::Value {
+        let mut o = serde_json::json!({"used": self.used, "rejected": self.rejected, "skipped": self.skipped});
+        if !self.skip_reasons.is_empty() {
+            o["skip_reasons"] = serde_json::json!(self.skip_reasons);
+        }
+        o
+    }
+
+    /// The counts as a line of the text summary.
+    pub fn report_line(&self, topic: &str) -> String {
+        format!(
+            "  {topic}: used {}, rejected {}, skipped {}",
+            self.used, self.rejected, self.skipped
+        )
+    }
+}
+
 /// Errors building a node.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum NodeError {

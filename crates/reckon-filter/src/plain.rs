@@ -193,13 +193,6 @@ pub struct PlainIntegrator {
     gnss: GnssCounts,
 }
 
-/// A GNSS position with its covariance.
-struct EnuPoint {
-    stamp_ns: i64,
-    position: Vector3<f64>,
-    covariance: nalgebra::Matrix3<f64>,
-}
-
 /// What became of the fixes.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct GnssCounts {
@@ -487,26 +480,21 @@ impl PlainIntegrator {
             self.skip(topic, "non-finite position or covariance not positive");
             return;
         }
-        let enu = EnuPoint {
-            stamp_ns,
-            position: *position,
-            covariance: *covariance,
-        };
         if !self.moved {
             // at rest the alignment has nothing to fit; the position stays at the origin
             self.count(topic).used += 1;
             return;
         }
-        let t = ns_to_s(enu.stamp_ns);
+        let t = ns_to_s(stamp_ns);
         let xy = nalgebra::Vector2::new(self.pose.x, self.pose.y);
         let Some(a) = self.alignment else {
             self.gnss.aligning += 1;
             self.count(topic).used += 1;
-            self.alignment = self.aligner.add(t, xy, enu.position.xy());
+            self.alignment = self.aligner.add(t, xy, position.xy());
             return;
         };
-        let z = a.odom_from_enu(&enu.position);
-        let r = a.rotate_cov(&enu.covariance);
+        let z = a.odom_from_enu(position);
+        let r = a.rotate_cov(covariance);
         let r2 = r.fixed_view::<2, 2>(0, 0).into_owned();
         let d = nalgebra::Vector2::new(z.x - self.pose.x, z.y - self.pose.y);
         let s = self.p.fixed_view::<2, 2>(0, 0).into_owned() + r2;
@@ -621,10 +609,6 @@ impl Estimator for PlainIntegrator {
         ]
     }
 
-    fn gnss_topic(&self) -> Option<String> {
-        self.cfg.gnss_topic.clone()
-    }
-
     fn process(&mut self, rec: &Record, out: Publish<'_>) {
         let t = ns_to_s(rec.stamp_ns());
         match &rec.msg {
@@ -704,14 +688,11 @@ impl Estimator for PlainIntegrator {
     }
 
     fn summary(&self) -> Map<String, Value> {
-        let mut inputs = Map::new();
-        for (t, c) in &self.counts {
-            let mut o = json!({"used": c.used, "rejected": c.rejected, "skipped": c.skipped});
-            if !c.skip_reasons.is_empty() {
-                o["skip_reasons"] = json!(c.skip_reasons);
-            }
-            inputs.insert(t.clone(), o);
-        }
+        let inputs: Map<String, Value> = self
+            .counts
+            .iter()
+            .map(|(t, c)| (t.clone(), c.to_json()))
+            .collect();
         let mut m = Map::new();
         m.insert("inputs".into(), Value::Object(inputs));
         m.insert("gyro_bias".into(), json!(self.bias));
@@ -733,12 +714,7 @@ impl Estimator for PlainIntegrator {
             ),
             None => format!("  gyro bias {:.3e} rad/s (no initial rest)", self.bias),
         }];
-        for (t, c) in &self.counts {
-            lines.push(format!(
-                "  {t}: used {}, rejected {}, skipped {}",
-                c.used, c.rejected, c.skipped
-            ));
-        }
+        lines.extend(self.counts.iter().map(|(t, c)| c.report_line(t)));
         lines
     }
 }

@@ -236,10 +236,6 @@ impl GnssFeed {
     }
 
     /// Hands navsat the filter's output (rl's `odometry/filtered` input).
-    pub fn navsat_estimate(&mut self, e: &Estimate, frames: &(String, String)) {
-        self.estimate(e, frames);
-    }
-
     pub fn estimate(&mut self, e: &Estimate, frames: &(String, String)) {
         if let Some(feed) = self.navsat.as_mut() {
             feed.navsat

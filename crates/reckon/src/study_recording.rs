@@ -256,7 +256,7 @@ fn fuse(
             let pass = feed.route(r, &mut fed);
             for x in GnssFeed::inputs(&fed, r, pass) {
                 est.process(x, &mut |e| {
-                    feed.navsat_estimate(&e, &frames);
+                    feed.estimate(&e, &frames);
                     estimates.push(e)
                 });
             }

@@ -114,10 +114,6 @@ impl Estimator for EskfEstimator {
         })
     }
 
-    fn gnss_topic(&self) -> Option<String> {
-        Some(self.node.config().topics.gnss.clone())
-    }
-
     fn process(&mut self, rec: &Record, out: Publish<'_>) {
         if let Some(e) = self.node.process(rec) {
             let e = e.to_rl_estimate();

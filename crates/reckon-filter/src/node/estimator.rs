@@ -66,10 +66,6 @@ impl Estimator for Node {
         subs
     }
 
-    fn gnss_topic(&self) -> Option<String> {
-        None
-    }
-
     fn process(&mut self, rec: &Record, out: Publish<'_>) {
         self.process_with(rec, out);
     }
@@ -111,11 +107,7 @@ impl Estimator for Node {
         let mut inputs = Map::new();
         for sensor in &self.config.sensors {
             let c = self.counts.get(&sensor.topic).cloned().unwrap_or_default();
-            let mut o = json!({"used": c.used, "rejected": c.rejected, "skipped": c.skipped});
-            if !c.skip_reasons.is_empty() {
-                o["skip_reasons"] = json!(c.skip_reasons);
-            }
-            inputs.insert(sensor.topic.clone(), o);
+            inputs.insert(sensor.topic.clone(), c.to_json());
         }
         let (predictions, corrections) = self.step_counts();
         let mut m = Map::new();
@@ -136,14 +128,6 @@ impl Estimator for Node {
     }
 
     fn report(&self) -> Vec<String> {
-        self.counts
-            .iter()
-            .map(|(t, c)| {
-                format!(
-                    "  {t}: used {}, rejected {}, skipped {}",
-                    c.used, c.rejected, c.skipped
-                )
-            })
-            .collect()
+        self.counts.iter().map(|(t, c)| c.report_line(t)).collect()
     }
 }

@@ -570,16 +570,10 @@ fn odom_from_base_in(tfs: &[TransformStamped], frames: &FilterConfig) -> Option<
 
 /// Each input topic's used, rejected and skipped counts (with the rl node's skip reasons).
 fn input_counts(core: &dyn Estimator) -> serde_json::Map<String, serde_json::Value> {
-    let mut ins = serde_json::Map::new();
-    for (t, c) in core.inputs() {
-        let mut o =
-            serde_json::json!({"used": c.used, "rejected": c.rejected, "skipped": c.skipped});
-        if !c.skip_reasons.is_empty() {
-            o["skip_reasons"] = serde_json::json!(c.skip_reasons);
-        }
-        ins.insert(t, o);
-    }
-    ins
+    core.inputs()
+        .into_iter()
+        .map(|(t, c)| (t, c.to_json()))
+        .collect()
 }
 
 #[cfg(test)]
