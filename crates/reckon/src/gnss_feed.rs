@@ -80,25 +80,6 @@ impl Outages {
     }
 }
 
-/// The message type a topic carries (from the container's index, else its first message).
-pub fn topic_type(
-    input: &Path,
-    map: &reckon_io::TopicMap,
-    topic: &str,
-) -> anyhow::Result<Option<String>> {
-    let rec = reckon_io::open_recording(input)?.with_topic_map(map.clone());
-    if let Some(t) = rec.topics().iter().find(|t| t.topic == topic) {
-        return Ok(Some(t.type_name.clone()));
-    }
-    for r in rec {
-        let r = r?;
-        if r.topic == topic {
-            return Ok(Some(r.msg.ros2_type().to_string()));
-        }
-    }
-    Ok(None)
-}
-
 /// Topic names compared without a leading `/`.
 pub fn same_topic(a: &str, b: &str) -> bool {
     a.trim_start_matches('/') == b.trim_start_matches('/')
@@ -239,7 +220,7 @@ impl GnssFeed {
     pub fn estimate(&mut self, e: &Estimate, frames: &(String, String)) {
         if let Some(feed) = self.navsat.as_mut() {
             feed.navsat
-                .on_odometry(&crate::cmd::fuse::estimate_to_odometry_in(
+                .on_odometry(&crate::fuse::estimate_to_odometry_in(
                     e, &frames.0, &frames.1,
                 ));
         }
@@ -321,10 +302,10 @@ impl GnssFeed {
 /// Builds the GNSS side of an rl-filter replay from the `fuse` flags, adjusting `config` (a
 /// preset's GNSS input topic). Returns the feed and warnings.
 pub fn build_feed(
-    args: &crate::cmd::fuse::Args,
+    args: &crate::fuse::FuseOptions,
     spec: &mut reckon_filter::FilterSpec,
     tfs: &[reckon_core::msg::TransformStamped],
-    map: &reckon_io::TopicMap,
+    source: &crate::replay::Source,
 ) -> anyhow::Result<(GnssFeed, Vec<String>)> {
     let outages = Outages::parse(&args.gnss_outage)?;
     let name = spec.name();
@@ -357,7 +338,7 @@ pub fn build_feed(
     };
     if let Some(path) = &args.navsat {
         let (feed, warnings) = navsat_file_feed(path, args.gnss_topic.clone(), config, tfs)?;
-        require_listed(&args.input, map, &feed.fix_topic, args.gnss_topic.is_some())?;
+        require_listed(source, &feed.fix_topic, args.gnss_topic.is_some())?;
         return Ok((
             GnssFeed {
                 outages,
@@ -386,7 +367,7 @@ pub fn build_feed(
             Vec::new(),
         ));
     };
-    let navsat = recorded_gnss_feed(args, config, tfs, map, &topic)?;
+    let navsat = recorded_gnss_feed(args, config, tfs, source, &topic)?;
     Ok((
         GnssFeed {
             outages,
@@ -410,19 +391,9 @@ fn frame_graph(
 
 /// Refuses a fix topic the recording's index does not list (a recording whose container lists
 /// no topics up front is not checked): navsat would wait for fixes that never come.
-fn require_listed(
-    input: &Path,
-    map: &reckon_io::TopicMap,
-    topic: &str,
-    given: bool,
-) -> anyhow::Result<()> {
-    let rec = reckon_io::open_recording(input)?;
-    let listed: Vec<String> = rec
-        .topics()
-        .iter()
-        .filter(|t| map.keeps(&t.topic))
-        .map(|t| map.name(&t.topic).to_string())
-        .collect();
+fn require_listed(source: &crate::replay::Source, topic: &str, given: bool) -> anyhow::Result<()> {
+    let input = source.path();
+    let listed: Vec<String> = source.listed().iter().map(|t| t.topic.clone()).collect();
     if listed.is_empty() || listed.iter().any(|t| same_topic(t, topic)) {
         return Ok(());
     }
@@ -487,15 +458,15 @@ fn navsat_file_feed(
 
 /// `--gnss-topic` alone: a preset navsat for NavSatFix; for Odometry none (preset input renamed).
 fn recorded_gnss_feed(
-    args: &crate::cmd::fuse::Args,
+    args: &crate::fuse::FuseOptions,
     config: &mut FilterConfig,
     tfs: &[reckon_core::msg::TransformStamped],
-    map: &reckon_io::TopicMap,
+    source: &crate::replay::Source,
     topic: &str,
 ) -> anyhow::Result<Option<NavsatFeed>> {
     let preset_gps = reckon_core::msg::topics::GPS;
     let preset_has_gnss = args.setup.sensors.is_some_and(|s| s.gnss);
-    let kind = topic_type(&args.input, map, topic)?.with_context(|| {
+    let kind = source.topic_type(topic)?.with_context(|| {
         format!(
             "--gnss-topic {topic}: {} has no such topic",
             args.input.display()

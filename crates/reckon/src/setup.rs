@@ -131,7 +131,7 @@ pub fn check_applies(cfg: &LoadedConfig, filters: &[FilterName]) -> Result<()> {
 /// printed on stderr). Only here is the filter kind matched; everything after builds and runs
 /// the spec through [`reckon_filter::Estimator`].
 pub fn resolve_filter(
-    setup: &crate::cmd::fuse::FilterSetup,
+    setup: &FilterSetup,
     gnss_topic: Option<&str>,
     tfs: &[TransformStamped],
 ) -> Result<(FilterSpec, Vec<String>)> {
@@ -146,7 +146,7 @@ pub fn resolve_filter(
         }
         let (config, warnings) = match (&setup.config, &setup.sensors) {
             (Some(path), _) => {
-                let (c, w) = crate::cmd::fuse::load_config(path, setup.node.as_deref(), kind)?;
+                let (c, w) = load_rl_config(path, setup.node.as_deref(), kind)?;
                 for w in &w {
                     eprintln!("reckon fuse: warning: {}: {w}", path.display());
                 }
@@ -189,7 +189,7 @@ pub fn resolve_filter(
 
 /// The ESKF configuration: the `--config` TOML, or the preset of `--sensors` with
 /// `--imu-profile` and `--wheels`.
-pub fn eskf_config(setup: &crate::cmd::fuse::FilterSetup) -> Result<EskfConfig> {
+pub fn eskf_config(setup: &FilterSetup) -> Result<EskfConfig> {
     match (&setup.config, &setup.sensors) {
         (Some(path), _) => {
             let text = std::fs::read_to_string(path)
@@ -212,10 +212,7 @@ pub fn eskf_config(setup: &crate::cmd::fuse::FilterSetup) -> Result<EskfConfig> 
 
 /// Plain integration's inputs: the wheel speed and the gyro of `--sensors` (with `+gnss`,
 /// the GNSS positions on `--gnss-topic`, default `/odometry/gps`).
-fn plain_config(
-    setup: &crate::cmd::fuse::FilterSetup,
-    gnss_topic: Option<&str>,
-) -> Result<PlainConfig> {
+fn plain_config(setup: &FilterSetup, gnss_topic: Option<&str>) -> Result<PlainConfig> {
     if let Some(path) = &setup.config {
         bail!(
             "--config {}: plain integration takes no configuration file (it reads the speed on \
@@ -239,6 +236,111 @@ fn plain_config(
         *g = t.to_string();
     }
     Ok(cfg)
+}
+
+/// How the filter is chosen and fed, shared by `fuse` and the live `node`: the filter, its
+/// configuration (a file or a preset), the transforms and the topic renames.
+#[derive(clap::Args, Clone, Debug)]
+pub struct FilterSetup {
+    /// Filter parameters: robot_localization YAML (ROS 1 flat or ROS 2 `ros__parameters`
+    /// form) or reckon TOML (`.toml`); for `--filter eskf` an ESKF TOML. Either this or
+    /// `--sensors`.
+    #[arg(long, required_unless_present = "sensors")]
+    pub config: Option<PathBuf>,
+    /// Instead of a config file: a sensor-set preset for reckon-simulated recordings
+    /// (wheel, wheel+gyro, wheel+imu, imu, each optionally +gnss).
+    /// Parts in any order and case (`gyro+wheel` is `wheel+gyro`).
+    #[arg(long, conflicts_with = "config")]
+    pub sensors: Option<reckon_filter::SensorSet>,
+    /// IMU grade the ESKF's noise model assumes with `--sensors` (ideal, cheap, industrial,
+    /// tactical).
+    #[arg(long, default_value = "industrial")]
+    pub imu_profile: reckon_filter::eskf::ImuProfile,
+    /// ESKF with `--sensors`: wheel data from the wheel-odometry twist (`odometry`) or the raw
+    /// joint rates and steering angle on /joint_states (`joint-states`, which also lets the
+    /// slip detector compare the drive axle with the free-rolling one).
+    #[arg(long, default_value = "odometry")]
+    pub wheels: reckon_filter::eskf::WheelSource,
+    /// ROS 2 node whose parameters to use when the YAML file holds several.
+    #[arg(long)]
+    pub node: Option<String>,
+    /// Filter: ekf, ukf (robot_localization compatible), eskf (error-state filter with
+    /// online calibration and slip detection) or plain (speed × heading from the gyro, the
+    /// gyro bias from an initial rest: the baseline every result is compared with).
+    #[arg(long, value_enum, default_value_t = FilterName::Ekf)]
+    pub filter: FilterName,
+    /// Static transform "PARENT CHILD X Y Z ROLL PITCH YAW" (metres, radians), added to any
+    /// /tf_static of the recording or graph. Repeatable.
+    #[arg(long = "tf", value_name = "\"PARENT CHILD X Y Z ROLL PITCH YAW\"")]
+    pub tf: Vec<String>,
+    /// Rename a topic before fusing, ROS style: `--remap /wheel/odom:=/odometry/wheel` (the
+    /// recorded or graph topic FROM feeds the input the configuration calls TO). Repeatable.
+    #[arg(long = "remap", value_name = "FROM:=TO")]
+    pub remap: Vec<String>,
+}
+
+/// Parses one `--tf` value.
+pub fn parse_tf(s: &str) -> anyhow::Result<TransformStamped> {
+    let parts: Vec<&str> = s.split_whitespace().collect();
+    if parts.len() != 8 {
+        bail!(
+            "--tf \"{s}\": expected 8 fields \"PARENT CHILD X Y Z ROLL PITCH YAW\", got {}",
+            parts.len()
+        );
+    }
+    let mut v = [0.0; 6];
+    for (k, p) in parts[2..].iter().enumerate() {
+        v[k] = p
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .with_context(|| format!("--tf \"{s}\": '{p}' is not a finite number"))?;
+    }
+    Ok(reckon_filter::frames::transform_from_xyz_rpy(
+        parts[0],
+        parts[1],
+        [v[0], v[1], v[2]],
+        [v[3], v[4], v[5]],
+    ))
+}
+
+/// Loads a filter configuration file (YAML or TOML by extension), returning it and warnings.
+pub fn load_rl_config(
+    path: &Path,
+    node: Option<&str>,
+    filter: FilterKind,
+) -> anyhow::Result<(FilterConfig, Vec<String>)> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read config {}", path.display()))?;
+    let is_toml = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
+    let loaded = if is_toml {
+        FilterConfig::from_toml(&text)
+    } else {
+        FilterConfig::from_rl_yaml_node(&text, node)
+    }
+    .with_context(|| format!("config {}", path.display()))?;
+    let mut warnings = loaded.warnings;
+    if !loaded.ukf_keys.is_empty() && filter == FilterKind::Ekf {
+        warnings.push(format!(
+            "sets {} (UKF parameters, as for rl's ukf_node), but the EKF runs: pass --filter ukf \
+             to run the UKF",
+            loaded.ukf_keys.join(", ")
+        ));
+    }
+    Ok((loaded.config, warnings))
+}
+
+/// The `--remap` flags as a topic map.
+pub fn topic_map(remaps: &[String]) -> anyhow::Result<reckon_io::TopicMap> {
+    let mut map = reckon_io::TopicMap::default();
+    for r in remaps {
+        let (from, to) =
+            reckon_io::TopicMap::parse_remap(r).map_err(|e| anyhow::anyhow!("--remap {r}: {e}"))?;
+        map = map.rename(&from, &to);
+    }
+    Ok(map)
 }
 
 #[cfg(test)]

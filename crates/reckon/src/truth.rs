@@ -1,7 +1,6 @@
 //! The ground-truth metrics `fuse --json` adds when the recording carries truth: estimates
 //! and truth poses collected during the replay, evaluated at the end as `eval` does.
 
-use crate::replay::recording_has_topic;
 use crate::spill::TempFilesOrMemory;
 use anyhow::{Context, anyhow};
 use nalgebra::{Isometry3, Translation3};
@@ -9,7 +8,6 @@ use reckon_core::msg::{Message, Record};
 use reckon_core::rotation::normalize_quat;
 use reckon_eval::{EvalError, EvalOptions, PositionYawCovariance, StreamedEvaluation};
 use reckon_filter::Estimate;
-use std::path::Path;
 
 /// Collects estimates and ground truth during a replay — only when the metrics are shown
 /// (`--json`) and the recording has the truth topic, so any other replay passes over the truth
@@ -25,9 +23,10 @@ pub(crate) struct TruthCollector {
 }
 
 impl TruthCollector {
-    pub fn new(input: &Path, topic: &str, shown: bool) -> anyhow::Result<Self> {
+    pub fn new(source: &crate::replay::Source, topic: &str, shown: bool) -> anyhow::Result<Self> {
+        let input = source.path();
         let mut stores = TempFilesOrMemory::new();
-        let eval = if shown && recording_has_topic(input, topic)? {
+        let eval = if shown && source.has_topic(topic) {
             Some(StreamedEvaluation::new(&mut stores, true)?)
         } else {
             None

@@ -62,9 +62,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let tfs = args
         .tf
         .iter()
-        .map(|s| super::fuse::parse_tf(s))
+        .map(|s| crate::setup::parse_tf(s))
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let map = super::fuse::topic_map(&args.remap)?;
+    let map = crate::setup::topic_map(&args.remap)?;
     let options = reckon_inspect::Options {
         tfs,
         tf_strings: args.tf.clone(),

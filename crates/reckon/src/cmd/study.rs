@@ -148,7 +148,7 @@ fn recording_study(
     eskf: Option<reckon_filter::eskf::EskfConfig>,
 ) -> Result<study::StudyResult> {
     let r = &args.real;
-    let map = crate::cmd::fuse::topic_map(&r.remap)?;
+    let map = crate::setup::topic_map(&r.remap)?;
     let gnss_topic = r.gnss_topic.clone().unwrap_or_default();
     let outages = match &r.outages {
         Some(spec) => {
@@ -175,7 +175,7 @@ fn recording_study(
         tfs: r
             .tf
             .iter()
-            .map(|s| crate::cmd::fuse::parse_tf(s))
+            .map(|s| crate::setup::parse_tf(s))
             .collect::<Result<_>>()?,
         imu_profile: r.imu_profile.clone(),
         eskf,

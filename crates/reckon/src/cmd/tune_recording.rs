@@ -22,12 +22,13 @@ use reckon_filter::FilterKind;
 use reckon_filter::eskf::{EskfConfig, EskfNode};
 use std::path::Path;
 
-use super::fuse::{for_each_record, load_config, parse_tf, topic_map};
 use super::tune::{
     Args, KEPT_NOTE, check_output, check_search_numbers, keep_start, params_json, progress_bar,
     write_output,
 };
 use crate::fusion::FilterName;
+use crate::replay::for_each_record;
+use crate::setup::{load_rl_config as load_config, parse_tf, topic_map};
 use crate::tune::innovations::{InnovationTotals, innovation_stats};
 use crate::tune::objective::FAILED;
 use crate::tune::params::Space;

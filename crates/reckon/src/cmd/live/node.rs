@@ -21,7 +21,8 @@
 
 use super::metrics::{Latency, process_cpu_s};
 use super::{Input, clock_reader, drain_clock, join, to_record};
-use crate::cmd::fuse::{self, estimate_to_odometry, parse_tf, topic_map};
+use crate::fuse::estimate_to_odometry;
+use crate::setup::{FilterSetup, parse_tf, topic_map};
 use anyhow::{Context, anyhow};
 use nalgebra::{Isometry3, Translation3};
 use reckon_core::msg::{Message, Record, TransformStamped};
@@ -37,7 +38,7 @@ use std::time::{Duration, Instant};
 #[derive(clap::Args)]
 pub struct Args {
     #[command(flatten)]
-    pub setup: fuse::FilterSetup,
+    pub setup: FilterSetup,
     /// Follow /clock instead of the system clock (also `use_sim_time: true` in the YAML).
     #[arg(long)]
     pub use_sim_time: bool,

@@ -8,7 +8,7 @@
 //! best-effort readers), `/tf_static` transient local, `/tf` as tf2 publishes it.
 
 use super::{arg, join, stop_flag};
-use crate::cmd::fuse::topic_map;
+use crate::setup::topic_map;
 use anyhow::{anyhow, bail};
 use reckon_core::limits;
 use reckon_core::msg::Record;
