@@ -151,10 +151,10 @@ impl FilterSpec {
         }
     }
 
-    /// The preset of filter `name` (`ekf`, `ukf`, `eskf`, `plain`) for the sensor set
+    /// The preset of filter `name` for the sensor set
     /// `sensors` of a reckon-simulated recording; the ESKF's IMU noise from `imu`.
     pub fn preset(
-        name: &str,
+        name: crate::FilterName,
         sensors: &str,
         imu: crate::eskf::ImuProfile,
     ) -> Result<FilterSpec, SpecError> {
@@ -167,22 +167,19 @@ impl FilterSpec {
             })
         };
         match name {
-            "ekf" => rl(FilterKind::Ekf),
-            "ukf" => rl(FilterKind::Ukf),
-            "eskf" => Ok(FilterSpec::Eskf {
+            crate::FilterName::Ekf => rl(FilterKind::Ekf),
+            crate::FilterName::Ukf => rl(FilterKind::Ukf),
+            crate::FilterName::Eskf => Ok(FilterSpec::Eskf {
                 config: Box::new(EskfConfig::for_sensor_set(sensors, imu).map_err(|e| err(&e))?),
                 transforms: Vec::new(),
             }),
-            "plain" => {
+            crate::FilterName::Plain => {
                 let set: crate::SensorSet = sensors.parse().map_err(|e| err(&e))?;
                 Ok(FilterSpec::Plain {
                     config: Box::new(PlainConfig::for_set(set).map_err(|e| err(&e))?),
                     transforms: Vec::new(),
                 })
             }
-            other => Err(SpecError(format!(
-                "unknown filter '{other}' (known: ekf, ukf, eskf, plain)"
-            ))),
         }
     }
 

@@ -16,56 +16,23 @@ use reckon_filter::{Estimate, Estimator, FilterConfig, FilterKind, FilterSpec};
 
 use crate::setup::FileConfig;
 
-/// The filters a study can run (`--filter`, `--filters`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, clap::ValueEnum)]
-pub enum FilterName {
-    Ekf,
-    Ukf,
-    Eskf,
-    Plain,
+pub use reckon_filter::{Core, FilterName};
+
+/// The thesis' four sensor sets (table 4.1 rows), as the names studies label rows with.
+pub fn thesis_sensor_sets() -> Vec<String> {
+    reckon_filter::SensorSet::THESIS
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
 }
 
-impl FilterName {
-    /// The fusion filters, in table order: what `study`, `demo` and `advise` run when no
-    /// filter is named (plain integration is asked for by name: it is the baseline, and runs on
-    /// wheel+gyro sets only).
-    pub const FUSION: [FilterName; 3] = [FilterName::Ekf, FilterName::Ukf, FilterName::Eskf];
-
-    /// Every filter that exists, in table order.
-    pub const ALL: [FilterName; 4] = [
-        FilterName::Ekf,
-        FilterName::Ukf,
-        FilterName::Eskf,
-        FilterName::Plain,
-    ];
-
-    pub fn parse(s: &str) -> Result<FilterName> {
-        match s.trim() {
-            "ekf" => Ok(FilterName::Ekf),
-            "ukf" => Ok(FilterName::Ukf),
-            "eskf" => Ok(FilterName::Eskf),
-            "plain" => Ok(FilterName::Plain),
-            other => bail!(
-                "unknown filter '{other}' (known: {})",
-                Self::ALL.map(|f| f.to_string()).join(", ")
-            ),
-        }
-    }
+/// Whether the sensor set `sensors` (any spelling [`reckon_filter::SensorSet`] parses) fuses
+/// GNSS; a name that does not parse fuses nothing.
+pub fn fuses_gnss(sensors: &str) -> bool {
+    sensors
+        .parse::<reckon_filter::SensorSet>()
+        .is_ok_and(|s| s.gnss)
 }
-
-impl std::fmt::Display for FilterName {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            FilterName::Ekf => "ekf",
-            FilterName::Ukf => "ukf",
-            FilterName::Eskf => "eskf",
-            FilterName::Plain => "plain",
-        })
-    }
-}
-
-/// The thesis' four sensor sets (table 4.1 rows).
-pub const THESIS_SENSOR_SETS: [&str; 4] = ["wheel", "wheel+gyro", "wheel+imu", "imu"];
 
 /// Checks a sensor-set name against the presets.
 pub fn check_sensor_set(name: &str) -> Result<()> {
@@ -148,14 +115,19 @@ pub fn trajectory_of(estimates: &[Estimate]) -> Result<FusedTrajectory> {
     b.finish()
 }
 
-/// The ESKF's IMU noise preset for a simulator profile name (unknown names: industrial).
-pub fn eskf_profile(sim_profile: &str) -> ImuProfile {
-    match sim_profile {
-        "ideal" => ImuProfile::Ideal,
-        "cheap" => ImuProfile::Cheap,
-        "tactical" => ImuProfile::Tactical,
-        _ => ImuProfile::Industrial,
-    }
+/// The ESKF's IMU noise preset for a simulator profile name (the two share their names); a
+/// name the ESKF has no preset for is an error naming it and the choices.
+pub fn eskf_profile(sim_profile: &str) -> Result<ImuProfile> {
+    ImuProfile::NAMED
+        .iter()
+        .find(|(_, n)| *n == sim_profile)
+        .map(|(p, _)| *p)
+        .ok_or_else(|| {
+            anyhow!(
+                "IMU profile '{sim_profile}': the ESKF has no noise preset of that name (known: {})",
+                ImuProfile::NAMED.map(|(_, n)| n).join(", ")
+            )
+        })
 }
 
 /// Runs `filter` with the preset for `sensors` over a reckon-simulated recording
@@ -180,7 +152,7 @@ pub fn simulated_spec(
     imu_profile: &str,
     file: Option<&FileConfig>,
 ) -> Result<FilterSpec> {
-    let spec = FilterSpec::preset(&filter.to_string(), sensors, eskf_profile(imu_profile))
+    let spec = FilterSpec::preset(filter, sensors, eskf_profile(imu_profile)?)
         .map_err(|e| anyhow!("sensor set '{sensors}': {e}"))?;
     Ok(match file {
         Some(f) => spec.with_file(f),

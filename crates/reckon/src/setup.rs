@@ -267,7 +267,7 @@ pub struct FilterSetup {
     /// Filter: ekf, ukf (robot_localization compatible), eskf (error-state filter with
     /// online calibration and slip detection) or plain (speed × heading from the gyro, the
     /// gyro bias from an initial rest: the baseline every result is compared with).
-    #[arg(long, value_enum, default_value_t = FilterName::Ekf)]
+    #[arg(long, default_value_t = FilterName::Ekf)]
     pub filter: FilterName,
     /// Static transform "PARENT CHILD X Y Z ROLL PITCH YAW" (metres, radians), added to any
     /// /tf_static of the recording or graph. Repeatable.

@@ -133,7 +133,7 @@ pub fn truth_of(records: &[reckon_core::Record]) -> Result<(Trajectory, Vec<f64>
 }
 
 fn dr_start(spec: &StudySpec, sensors: &str, t0: f64) -> f64 {
-    if sensors.ends_with("+gnss")
+    if crate::fusion::fuses_gnss(sensors)
         && let Some((start, _)) = spec.scenario.gnss_outages().first()
     {
         return t0 + start;

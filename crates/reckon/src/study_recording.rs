@@ -197,7 +197,7 @@ fn run_spec(filter: FilterName, sensors: &str, spec: &RecordingSpec) -> Result<F
     if let Some(c) = &spec.eskf
         && let FilterSpec::Eskf { .. } = fs
     {
-        if sensors.contains("+gnss") != c.sensors.gnss {
+        if fusion::fuses_gnss(sensors) != c.sensors.gnss {
             bail!(
                 "sensor set '{sensors}' and the ESKF --config disagree: its sensors.gnss = {}",
                 c.sensors.gnss
@@ -222,7 +222,7 @@ fn fuse(
     let gnss_sensor = reckon_core::msg::topics::GPS;
     let mut navsat = None;
     if let Some(config) = fs.rl_config_mut()
-        && sensors.contains("+gnss")
+        && fusion::fuses_gnss(sensors)
     {
         if gnss_is_navsat {
             let mut frames = reckon_filter::frames::FrameGraph::new();

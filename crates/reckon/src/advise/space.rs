@@ -333,7 +333,7 @@ impl Space {
         let filters = match raw.filters {
             Some(v) => v
                 .iter()
-                .map(|f| FilterName::parse(f))
+                .map(|f| FilterName::parse(f).map_err(anyhow::Error::from))
                 .collect::<Result<Vec<_>>>()?,
             None => FilterName::FUSION.to_vec(),
         };

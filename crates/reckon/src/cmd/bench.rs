@@ -24,13 +24,13 @@ use reckon_filter::ukf::{Ukf, UkfParams};
 use reckon_filter::{FilterConfig, FilterKind};
 use std::time::Instant;
 
-use crate::fusion::FilterName;
+use crate::fusion::{Core, FilterName};
 
 /// Measure filter-core throughput (measurements/s, ns per predict and correct).
 #[derive(clap::Args)]
 pub struct Args {
     /// Filter: ekf, ukf or eskf.
-    #[arg(long, value_enum, default_value_t = FilterName::Ekf)]
+    #[arg(long, default_value_t = FilterName::Ekf)]
     pub filter: FilterName,
     /// Number of measurements to process.
     #[arg(long, default_value_t = 1_000_000)]
@@ -124,11 +124,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             crate::limits::MAX_BENCH_MEASUREMENTS
         );
     }
-    let kind = match args.filter {
-        FilterName::Eskf => return run_eskf(&args),
-        FilterName::Ekf => FilterKind::Ekf,
-        FilterName::Ukf => FilterKind::Ukf,
-        FilterName::Plain => bail!(
+    let kind = match args.filter.core() {
+        Core::Eskf => return run_eskf(&args),
+        Core::Rl(kind) => kind,
+        Core::Integration => bail!(
             "--filter plain: plain integration has no filter kernel to time (bench times ekf, ukf \
              and eskf; `reckon fuse --filter plain` runs it)"
         ),

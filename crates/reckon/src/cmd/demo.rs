@@ -1,7 +1,7 @@
 //! `reckon demo`: the main job on the embedded default scenario.
 
 use crate::cmd::study::{seed_progress, write_report};
-use crate::fusion::{FilterName, THESIS_SENSOR_SETS};
+use crate::fusion::{FilterName, thesis_sensor_sets};
 use crate::outputs::Outputs;
 use crate::study::{self, StudySpec};
 use anyhow::{Context, Result, bail};
@@ -59,7 +59,7 @@ pub fn run(args: Args) -> Result<()> {
         scenario,
         seeds: crate::limits::seeds(args.seeds)?,
         filters: FilterName::FUSION.to_vec(),
-        sensors: THESIS_SENSOR_SETS.map(String::from).to_vec(),
+        sensors: thesis_sensor_sets(),
         drift_times_s: vec![5.0, 30.0, 60.0],
         config: None,
     };

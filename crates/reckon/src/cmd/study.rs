@@ -1,6 +1,6 @@
 //! `reckon study`: the Monte-Carlo sensor-set × filter matrix on one scenario.
 
-use crate::fusion::{FilterName, THESIS_SENSOR_SETS};
+use crate::fusion::{FilterName, thesis_sensor_sets};
 use crate::outputs::Outputs;
 use crate::setup::FileConfig;
 use crate::study::{self, StudySpec};
@@ -22,7 +22,7 @@ pub struct Args {
     #[arg(long)]
     pub seed: Option<u64>,
     /// Comma-separated filters (ekf, ukf, eskf). Default: all.
-    #[arg(long, value_enum, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',')]
     pub filters: Vec<FilterName>,
     /// Comma-separated sensor sets: wheel, wheel+gyro, wheel+imu, imu, each optionally +gnss
     /// (parts in any order; rows are labelled in the canonical order).
@@ -235,7 +235,7 @@ pub fn run(args: Args) -> Result<()> {
         seeds: crate::limits::seeds(args.seeds)?,
         filters,
         sensors: if args.sensors.is_empty() {
-            THESIS_SENSOR_SETS.map(String::from).to_vec()
+            thesis_sensor_sets()
         } else {
             args.sensors.iter().map(|s| s.to_string()).collect()
         },

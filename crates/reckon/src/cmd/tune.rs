@@ -5,13 +5,14 @@ use anyhow::{Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 
-use crate::fusion::{FilterName, eskf_profile, time_key};
+use crate::fusion::{Core, FilterName, eskf_profile, time_key};
 use crate::setup::{FileConfig, load_config};
 use crate::study::fmt_m;
 use crate::tune::objective::Objective;
 use crate::tune::params::{self, Space};
 use crate::tune::{self, Dataset, Scoring, Search, Summary, write};
 use reckon_core::limits;
+use reckon_filter::FilterKind;
 
 /// Tune a filter's noise parameters on simulated runs of a scenario (ground truth known) and
 /// write the tuned configuration: rl YAML for ekf/ukf, ESKF TOML for eskf.
@@ -35,7 +36,7 @@ pub struct Args {
     #[arg(long, required_unless_present = "input")]
     pub sensors: Option<reckon_filter::SensorSet>,
     /// Filter: ekf, ukf or eskf.
-    #[arg(long, value_enum, default_value_t = FilterName::Ekf)]
+    #[arg(long, default_value_t = FilterName::Ekf)]
     pub filter: FilterName,
     /// Training seeds (seed indices 0..N of the base seed, as `reckon study`).
     #[arg(long, default_value_t = 10)]
@@ -219,9 +220,9 @@ pub fn check_output(filter: FilterName, args: &Args) -> Result<crate::outputs::O
         .extension()
         .map(|e| e.to_string_lossy().to_ascii_lowercase())
         .unwrap_or_default();
-    match (filter, ext.as_str()) {
-        (FilterName::Eskf, "toml") | (FilterName::Ekf | FilterName::Ukf, "yaml" | "yml") => {}
-        (FilterName::Eskf, _) => bail!(
+    match (filter.core(), ext.as_str()) {
+        (Core::Eskf, "toml") | (Core::Rl(_), "yaml" | "yml") => {}
+        (Core::Eskf, _) => bail!(
             "-o {}: the ESKF's configuration is TOML (.toml)",
             output.display()
         ),
@@ -363,7 +364,7 @@ pub fn keep_start(allow_worse: bool, start: f64, tuned: f64, held_out: &str) -> 
 /// (else every run would score the failure penalty and the search could not move).
 fn check_drift_times(times: &[f64], scenario: &reckon_sim::Scenario, sensors: &str) -> Result<()> {
     let start = match scenario.gnss_outages().first() {
-        Some((s, _)) if sensors.ends_with("+gnss") => *s,
+        Some((s, _)) if crate::fusion::fuses_gnss(sensors) => *s,
         _ => 0.0,
     };
     let horizon = scenario.duration_s() - start;
@@ -603,12 +604,12 @@ fn search_space(
         }
         None => None,
     };
-    let space = match (filter, input.as_ref().map(|c| &c.config)) {
-        (FilterName::Eskf, Some(FileConfig::Eskf(c))) => Space::eskf((**c).clone(), &args.params)?,
-        (FilterName::Eskf, _) => {
+    let space = match (filter.core(), input.as_ref().map(|c| &c.config)) {
+        (Core::Eskf, Some(FileConfig::Eskf(c))) => Space::eskf((**c).clone(), &args.params)?,
+        (Core::Eskf, _) => {
             let c = reckon_filter::eskf::EskfConfig::for_sensor_set(
                 sensors,
-                eskf_profile(&scenario.imu.profile),
+                eskf_profile(&scenario.imu.profile)?,
             )
             .map_err(|e| anyhow::anyhow!("--sensors {}: {e}", sensors))?;
             Space::eskf(c, &args.params)?
@@ -725,7 +726,12 @@ fn tuned_config_text(
                 }
                 None => {
                     let node = format!("{filter}_filter_node");
-                    write::rl_yaml_of(&c, &node, filter == FilterName::Ukf, header)?
+                    write::rl_yaml_of(
+                        &c,
+                        &node,
+                        filter.core() == Core::Rl(FilterKind::Ukf),
+                        header,
+                    )?
                 }
             }
         }

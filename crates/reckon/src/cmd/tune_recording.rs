@@ -26,7 +26,7 @@ use super::tune::{
     Args, KEPT_NOTE, check_output, check_search_numbers, keep_start, params_json, progress_bar,
     write_output,
 };
-use crate::fusion::FilterName;
+use crate::fusion::{Core, FilterName};
 use crate::replay::for_each_record;
 use crate::setup::{load_rl_config as load_config, parse_tf, topic_map};
 use crate::tune::innovations::{InnovationTotals, innovation_stats};
@@ -299,13 +299,12 @@ impl Model {
         node: Option<&str>,
         params: &[String],
     ) -> Result<(Model, Space)> {
-        let kind = match filter {
-            FilterName::Ekf => FilterKind::Ekf,
-            FilterName::Ukf => FilterKind::Ukf,
-            FilterName::Plain => {
+        let kind = match filter.core() {
+            Core::Rl(kind) => kind,
+            Core::Integration => {
                 bail!("--filter plain: plain integration has no noise parameters to tune")
             }
-            FilterName::Eskf => {
+            Core::Eskf => {
                 if path.extension().is_some_and(|e| {
                     e.eq_ignore_ascii_case("yaml") || e.eq_ignore_ascii_case("yml")
                 }) {

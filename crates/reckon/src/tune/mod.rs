@@ -66,7 +66,7 @@ impl Dataset {
                 let (truth, _) = truth_of(&sim.records)?;
                 let t0 = truth.stamps[0];
                 let start_s = match scenario.gnss_outages().first() {
-                    Some((s, _)) if sensors.ends_with("+gnss") => t0 + s,
+                    Some((s, _)) if crate::fusion::fuses_gnss(sensors) => t0 + s,
                     _ => t0,
                 };
                 let records = sim
