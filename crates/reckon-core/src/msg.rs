@@ -255,3 +255,100 @@ pub mod topics {
     pub const TF_STATIC: &str = "/tf_static";
     pub const FILTERED: &str = "/odometry/filtered";
 }
+
+/// The message types reckon reads and writes, by ROS 2 name (`pkg/msg/Type`): the kind of
+/// each [`Message`] variant, which every codec (CDR, ROS 1, CSV) decodes to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum MsgKind {
+    /// `sensor_msgs/Imu`.
+    Imu,
+    /// `nav_msgs/Odometry`.
+    Odometry,
+    /// `sensor_msgs/JointState`.
+    JointState,
+    /// `geometry_msgs/Twist`.
+    Twist,
+    /// `geometry_msgs/TwistStamped`.
+    TwistStamped,
+    /// `geometry_msgs/TwistWithCovarianceStamped`.
+    TwistWithCovarianceStamped,
+    /// `geometry_msgs/PoseWithCovarianceStamped`.
+    PoseWithCovarianceStamped,
+    /// `geometry_msgs/PoseStamped`.
+    PoseStamped,
+    /// `sensor_msgs/NavSatFix`.
+    NavSatFix,
+    /// `tf2_msgs/TFMessage`.
+    Tf,
+}
+
+impl MsgKind {
+    /// All known kinds.
+    pub const ALL: [MsgKind; 10] = [
+        MsgKind::Imu,
+        MsgKind::Odometry,
+        MsgKind::JointState,
+        MsgKind::Twist,
+        MsgKind::TwistStamped,
+        MsgKind::TwistWithCovarianceStamped,
+        MsgKind::PoseWithCovarianceStamped,
+        MsgKind::PoseStamped,
+        MsgKind::NavSatFix,
+        MsgKind::Tf,
+    ];
+
+    /// Accepts `pkg/msg/Type` (ROS 2) and `pkg/Type` (ROS 1 style, as in `MSG:` lines).
+    pub fn from_type_name(name: &str) -> Option<MsgKind> {
+        let name = name.trim();
+        let (pkg, ty) = match name.split('/').collect::<Vec<_>>().as_slice() {
+            [pkg, "msg", ty] => (*pkg, *ty),
+            [pkg, ty] => (*pkg, *ty),
+            _ => return None,
+        };
+        Some(match (pkg, ty) {
+            ("sensor_msgs", "Imu") => MsgKind::Imu,
+            ("nav_msgs", "Odometry") => MsgKind::Odometry,
+            ("sensor_msgs", "JointState") => MsgKind::JointState,
+            ("geometry_msgs", "Twist") => MsgKind::Twist,
+            ("geometry_msgs", "TwistStamped") => MsgKind::TwistStamped,
+            ("geometry_msgs", "TwistWithCovarianceStamped") => MsgKind::TwistWithCovarianceStamped,
+            ("geometry_msgs", "PoseWithCovarianceStamped") => MsgKind::PoseWithCovarianceStamped,
+            ("geometry_msgs", "PoseStamped") => MsgKind::PoseStamped,
+            ("sensor_msgs", "NavSatFix") => MsgKind::NavSatFix,
+            ("tf2_msgs", "TFMessage") => MsgKind::Tf,
+            _ => return None,
+        })
+    }
+
+    /// The ROS 2 type name (`pkg/msg/Type`).
+    pub fn ros2_type(self) -> &'static str {
+        match self {
+            MsgKind::Imu => "sensor_msgs/msg/Imu",
+            MsgKind::Odometry => "nav_msgs/msg/Odometry",
+            MsgKind::JointState => "sensor_msgs/msg/JointState",
+            MsgKind::Twist => "geometry_msgs/msg/Twist",
+            MsgKind::TwistStamped => "geometry_msgs/msg/TwistStamped",
+            MsgKind::TwistWithCovarianceStamped => "geometry_msgs/msg/TwistWithCovarianceStamped",
+            MsgKind::PoseWithCovarianceStamped => "geometry_msgs/msg/PoseWithCovarianceStamped",
+            MsgKind::PoseStamped => "geometry_msgs/msg/PoseStamped",
+            MsgKind::NavSatFix => "sensor_msgs/msg/NavSatFix",
+            MsgKind::Tf => "tf2_msgs/msg/TFMessage",
+        }
+    }
+
+    /// The kind of a message value.
+    pub fn of(msg: &Message) -> MsgKind {
+        match msg {
+            Message::Imu(_) => MsgKind::Imu,
+            Message::Odometry(_) => MsgKind::Odometry,
+            Message::JointState(_) => MsgKind::JointState,
+            Message::Twist(_) => MsgKind::Twist,
+            Message::TwistStamped(_) => MsgKind::TwistStamped,
+            Message::TwistWithCovarianceStamped(_) => MsgKind::TwistWithCovarianceStamped,
+            Message::PoseWithCovarianceStamped(_) => MsgKind::PoseWithCovarianceStamped,
+            Message::PoseStamped(_) => MsgKind::PoseStamped,
+            Message::NavSatFix(_) => MsgKind::NavSatFix,
+            Message::Tf(_) => MsgKind::Tf,
+        }
+    }
+}

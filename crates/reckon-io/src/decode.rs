@@ -15,8 +15,8 @@
 //! limits and stamp checks belong to the wire implementations, so a decoder never panics on
 //! bad input: it only propagates the wire's errors.
 
-use crate::cdr::MsgKind;
 use nalgebra::{Matrix3, Matrix6, Quaternion, Vector3};
+use reckon_core::msg::MsgKind;
 use reckon_core::msg::{
     Header, Imu, JointState, Message, NavSatFix, Odometry, Pose, PoseStamped, PoseWithCovariance,
     PoseWithCovarianceStamped, TransformStamped, Twist, TwistStamped, TwistWithCovariance,

@@ -14,6 +14,7 @@
 //! (they still appear in [`BagReader::topics`]).
 
 pub mod container;
+pub mod header;
 pub mod wire;
 
 pub use wire::{Ros1Error, Ros1Reader, decode, ros1_kind};
@@ -84,9 +85,9 @@ impl BagReader {
         };
         let len = reader.seek(SeekFrom::End(0)).map_err(io_err)?;
         reader.seek(SeekFrom::Start(0)).map_err(io_err)?;
-        let head = crate::recording::read_ros1_head(&mut reader).map_err(io_err)?;
+        let head = header::read_ros1_head(&mut reader).map_err(io_err)?;
         // A truncated or unindexed bag is refused with a message saying so.
-        crate::recording::check_ros1_head(path, &head, len)?;
+        header::check_ros1_head(path, &head, len)?;
         let (chunks_start, index_pos) = container::bag_header(&head)
             .map_err(|e| fmt_err(format!("invalid or unsupported ROS 1 bag header: {e}")))?;
         if chunks_start > index_pos || index_pos > len {
