@@ -24,6 +24,7 @@ use std::path::PathBuf;
 pub struct FuseOptions {
     /// Recording: .mcap, ROS 1 .bag, ROS 2 .db3 or bag folder, CSV folder.
     pub input: PathBuf,
+    /// The filter, its configuration, the transforms and the topic renames.
     #[command(flatten)]
     pub setup: FilterSetup,
     /// Ground-truth topic; when the recording has it, `--json` adds `metrics` (as `eval`).

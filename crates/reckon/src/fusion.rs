@@ -53,7 +53,9 @@ pub fn time_key(t: f64) -> String {
 /// A filter's output as an evaluation trajectory (pose covariance included) plus the forward
 /// body speed of each estimate.
 pub struct FusedTrajectory {
+    /// The estimated poses in the filter's world frame, with their 6×6 pose covariances.
     pub trajectory: Trajectory,
+    /// The forward speed (base_link x) of each estimate, m/s, one per trajectory pose.
     pub forward_speed: Vec<f64>,
 }
 

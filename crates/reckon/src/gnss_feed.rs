@@ -12,6 +12,7 @@ use std::path::Path;
 /// GNSS outage windows, seconds from the recording's first record, half-open [start, end).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Outages {
+    /// The windows `(start, end)`, s from the first record.
     pub windows: Vec<(f64, f64)>,
     start_ns: Option<i64>,
     /// GNSS messages withheld so far.
@@ -48,6 +49,8 @@ impl Outages {
         Ok(Outages::from_windows(windows))
     }
 
+    /// Outages of windows already checked (`(start, end)`, s from the first record,
+    /// start < end), none withheld yet.
     pub fn from_windows(windows: Vec<(f64, f64)>) -> Outages {
         Outages {
             windows,
@@ -92,9 +95,13 @@ pub fn is_navsat_type(t: &str) -> bool {
 
 /// navsat_transform fed from the recording and the filter.
 pub struct NavsatFeed {
+    /// The navsat_transform node.
     pub navsat: Navsat,
+    /// The recording's sensor_msgs/NavSatFix topic navsat reads.
     pub fix_topic: String,
+    /// The IMU topic navsat reads when its heading comes from the IMU (empty: none).
     pub imu_topic: String,
+    /// The filter's input topic navsat's nav_msgs/Odometry outputs are published on.
     pub out_topic: String,
 }
 
@@ -113,9 +120,11 @@ impl NavsatFeed {
 
 /// What stands between the recording and the filter.
 pub struct GnssFeed {
+    /// The outage windows and the count of messages they withheld.
     pub outages: Outages,
     /// The GNSS topic (NavSatFix or Odometry) that outages apply to.
     pub gnss_topic: Option<String>,
+    /// navsat_transform, when the GNSS topic carries NavSatFix fixes for an rl filter.
     pub navsat: Option<NavsatFeed>,
 }
 

@@ -10,7 +10,7 @@
 //! 2 internal failure (a bug: an `Internal` error or a panic), 128 + N killed by signal
 //! N after removing unfinished outputs (`signals`: 130 SIGINT, 143 SIGTERM).
 
-// #![warn(missing_docs)]
+#![warn(missing_docs)]
 
 pub mod advise;
 mod cmd;

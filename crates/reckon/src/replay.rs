@@ -107,7 +107,9 @@ impl Source {
 
 /// What a replay read and published.
 pub struct Replayed {
+    /// Estimates the estimator published.
     pub estimates: u64,
+    /// Records of the recording, read or passed over unread.
     pub records: u64,
 }
 

@@ -21,8 +21,11 @@ pub use reckon_filter::estimator::ConfigFile as FileConfig;
 /// A configuration file and what it holds.
 #[derive(Debug, Clone)]
 pub struct LoadedConfig {
+    /// The file it was read from.
     pub path: PathBuf,
+    /// What the file holds.
     pub config: FileConfig,
+    /// Warnings from reading it (for stderr).
     pub warnings: Vec<String>,
 }
 

@@ -22,11 +22,17 @@ use crate::fusion::{self, FilterName};
 /// What to run.
 #[derive(Debug, Clone)]
 pub struct StudySpec {
+    /// The scenario simulated for every seed.
     pub scenario: Scenario,
+    /// Seeds to run (at least 1).
     pub seeds: usize,
+    /// Seed `k` simulates with `splitmix64(base_seed + k)` ([`run_seed`]).
     pub base_seed: u64,
+    /// The filters run on every sensor set.
     pub filters: Vec<FilterName>,
+    /// The sensor-set presets (`wheel`, `wheel+gyro`, …, optionally `+gnss`).
     pub sensors: Vec<String>,
+    /// The drift times, s after dead reckoning starts.
     pub drift_times_s: Vec<f64>,
     /// A configuration file replacing the preset of the filters it applies to
     /// (`study --config`).
@@ -36,11 +42,16 @@ pub struct StudySpec {
 /// One (seed, sensor set, filter) run.
 #[derive(Debug, Clone)]
 pub struct RunResult {
+    /// The seed's index `k` (0-based).
     pub seed_index: usize,
+    /// The sensor-set preset.
     pub sensors: String,
+    /// The filter.
     pub filter: FilterName,
     /// Drift at each of `drift_times_s` (None: the run ended before).
     pub drift_m: Vec<Option<f64>>,
+    /// Time-averaged NEES of the horizontal position (x, y) against the truth (2 for a
+    /// consistent filter); `None` without a positive-definite covariance.
     pub anees: Option<f64>,
     /// Seconds of wall time spent in the filter.
     pub filter_wall_s: f64,
@@ -49,7 +60,9 @@ pub struct RunResult {
 /// Mean and 95th percentile of a drift over seeds.
 #[derive(Debug, Clone, Copy, serde::Serialize)]
 pub struct Spread {
+    /// The mean, m.
     pub mean: f64,
+    /// The 95th percentile (numpy's linear interpolation), m.
     pub p95: f64,
 }
 
@@ -66,16 +79,23 @@ impl Spread {
 /// One row of the study table.
 #[derive(Debug, Clone)]
 pub struct Row {
+    /// The sensor-set preset.
     pub sensors: String,
+    /// The filter.
     pub filter: FilterName,
+    /// Seeds run.
     pub seeds: usize,
+    /// The drift at each of the spec's `drift_times_s` over seeds; `None` when a run ended
+    /// before that time.
     pub drift: Vec<Option<Spread>>,
+    /// The mean over seeds of the runs' ANEES; `None` unless every run has one.
     pub anees: Option<f64>,
 }
 
 /// Trajectories of the first seed, kept for the report's plots.
 #[derive(Debug, Clone)]
 pub struct Showcase {
+    /// The first seed's ground truth (the simulator's truth odometry).
     pub truth: Trajectory,
     /// Body-frame forward speed of the truth at each truth stamp.
     pub truth_speed: Vec<f64>,
@@ -86,10 +106,15 @@ pub struct Showcase {
 /// Everything a study produced.
 #[derive(Debug, Clone)]
 pub struct StudyResult {
+    /// What was run.
     pub spec: StudySpec,
+    /// One per sensor set × filter, in the spec's order.
     pub rows: Vec<Row>,
+    /// Every (seed, sensor set, filter) run.
     pub runs: Vec<RunResult>,
+    /// The first seed's trajectories (for the report's plots).
     pub showcase: Option<Showcase>,
+    /// Wall time of the whole study, s.
     pub wall_s: f64,
 }
 

@@ -30,14 +30,23 @@ use std::path::Path;
 
 /// What a recording study runs.
 pub struct RecordingSpec {
+    /// The GNSS topic (NavSatFix or Odometry) withheld in the outages, and the reference
+    /// when no truth topic is given.
     pub gnss_topic: String,
+    /// The ground-truth topic the drift is measured against, instead of the GNSS topic.
     pub truth_topic: Option<String>,
     /// Outage windows, seconds from the first record.
     pub outages: Vec<(f64, f64)>,
+    /// The filters run on every sensor set.
     pub filters: Vec<FilterName>,
+    /// The sensor-set presets (`wheel`, `wheel+gyro+gnss`, …).
     pub sensors: Vec<String>,
+    /// The drift times, s into each outage.
     pub drift_times_s: Vec<f64>,
+    /// Static transforms the filters use (`--tf`).
     pub tfs: Vec<TransformStamped>,
+    /// The IMU grade (`ideal`, `cheap`, `industrial`, `tactical`) whose noise the ESKF
+    /// presets assume.
     pub imu_profile: String,
     /// The ESKF's configuration (`--config` TOML) instead of the preset of each sensor set:
     /// its sensors, topics, frames and noise; the GNSS topic is the study's.

@@ -20,14 +20,22 @@ use std::collections::BTreeMap;
 /// The answer over a whole run.
 #[derive(Debug, Clone)]
 pub struct Answer {
+    /// The run's requirements, parsed from its header.
     pub requirements: Vec<Requirement>,
+    /// The distinct metrics of the requirements, in the order of each outcome's `metrics`.
     pub metrics: Vec<Metric>,
+    /// Seeds asked per configuration (a configuration that ran fewer stopped early).
     pub seeds: usize,
+    /// Currency of the costs (the price table's `currency`, e.g. "USD").
     pub currency: String,
     /// Indices into `outcomes`.
     pub choice: Option<usize>,
+    /// The Pareto frontier: indices into `outcomes`, in order of (cost, score, id).
     pub frontier: Vec<usize>,
+    /// Per sensor set (full name), the longest outage (s) any of its configurations kept
+    /// within every drift requirement's bound.
     pub max_outage_s: BTreeMap<String, f64>,
+    /// The answer in one sentence: the choice, or the closest configuration when none meets.
     pub sentence: String,
 }
 
@@ -43,6 +51,7 @@ pub fn score(reqs: &[Requirement], metrics: &[Metric], o: &Outcome) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// Whether `o` ran all `seeds` and each requirement holds for its statistics.
 pub fn meets(reqs: &[Requirement], metrics: &[Metric], seeds: usize, o: &Outcome) -> bool {
     o.seeds == seeds && reqs.iter().all(|r| r.holds(stat_of(r, metrics, o)))
 }
@@ -90,6 +99,8 @@ pub fn describe_hardware(o: &Outcome) -> String {
 }
 
 impl Answer {
+    /// The answer over a (merged) run's outcomes; `currency` names the costs' currency. Fails
+    /// when a requirement of the run's header does not parse.
     pub fn of(part: &Part, currency: &str) -> anyhow::Result<Answer> {
         let requirements = part
             .run

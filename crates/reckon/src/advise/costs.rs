@@ -117,6 +117,7 @@ fn check_price(key: &str, p: f64) -> Result<()> {
 /// The resolved price table.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Costs {
+    /// The currency the prices are in (`currency`, default "USD").
     pub currency: String,
     encoder: NumberTable,
     steering_sensor: Option<f64>,
@@ -136,6 +137,8 @@ impl Costs {
         Costs::from_toml_str(DEFAULT_COSTS).expect("the default cost table is valid")
     }
 
+    /// Parses a price table (TOML, unknown keys rejected); every price is checked against
+    /// [`reckon_core::limits::MAX_PRICE`].
     pub fn from_toml_str(text: &str) -> Result<Costs> {
         let raw: RawCosts = toml::from_str(text).map_err(|e| anyhow::anyhow!("{e}"))?;
         for (table, m) in [("imu", &raw.imu), ("gyro", &raw.gyro)] {

@@ -34,15 +34,26 @@ use std::path::Path;
 /// Everything a search needs, validated.
 #[derive(Debug, Clone)]
 pub struct Plan {
+    /// The scenario every configuration is simulated in.
     pub scenario: Scenario,
+    /// The scenario's TOML text (recorded in part files).
     pub scenario_toml: String,
+    /// The search space.
     pub space: Space,
+    /// The search space's TOML text (recorded in part files).
     pub space_toml: String,
+    /// The price table.
     pub costs: Costs,
+    /// The accuracy requirements, all of which a configuration must meet.
     pub requirements: Vec<Requirement>,
+    /// The distinct metrics of the requirements, in first-mention order.
     pub metrics: Vec<Metric>,
+    /// Seeds per configuration (at most; fewer when one stops early).
     pub seeds: usize,
+    /// Seed `k` of a configuration is `splitmix64(base_seed + k)`; the scenario's seed
+    /// unless given.
     pub base_seed: u64,
+    /// Seeds a configuration runs before the stopping rule may stop it.
     pub min_seeds: usize,
 }
 
@@ -210,6 +221,8 @@ impl Plan {
         )
     }
 
+    /// What identifies this run in every part file: the inputs' texts, the seeds, and the
+    /// numbers of configurations and hardware groups in the whole space.
     pub fn header(&self) -> RunHeader {
         let configs = self.space.configurations();
         RunHeader {

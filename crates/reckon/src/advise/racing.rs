@@ -29,19 +29,31 @@ use std::collections::BTreeMap;
 /// The fields that describe a configuration (JSON `choice` / `frontier` objects).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ConfigDesc {
+    /// The sensor set's full name (`+gnss` included), e.g. `wheel+steer+imu`.
     pub sensors: String,
+    /// The filter's name (`ekf`, `ukf`, `eskf`, `plain`).
     pub filter: String,
+    /// The price of the configuration's sensors, in the price table's currency.
     pub cost: f64,
+    /// The IMU grade's name; `None` when the set uses no IMU.
     pub imu_grade: Option<String>,
+    /// The IMU sample rate, Hz; `None` when the set uses no IMU.
     pub imu_rate_hz: Option<f64>,
+    /// How many wheel encoders (0, 2 or 4).
     pub encoders: u32,
+    /// The encoder resolution, ticks per wheel revolution; `None` without wheel odometry.
     pub encoder_ticks_per_rev: Option<u32>,
+    /// The encoder sample rate, Hz; `None` without wheel odometry.
     pub encoder_rate_hz: Option<f64>,
+    /// Whether the configuration has a steering-angle sensor.
     pub steering_sensor: bool,
+    /// The GNSS fix rate, Hz; `None` without GNSS.
     pub gnss_rate_hz: Option<f64>,
 }
 
 impl ConfigDesc {
+    /// The description of `c`, its indices resolved in `space` and priced with `costs`
+    /// (an error when the table lacks a price it needs).
     pub fn of(space: &Space, costs: &Costs, c: &Config) -> Result<ConfigDesc> {
         Ok(ConfigDesc {
             sensors: c.sensors.full_name(),
@@ -61,10 +73,13 @@ impl ConfigDesc {
 /// What the search found for one configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Outcome {
+    /// The configuration's id (its index in [`Space::configurations`]).
     pub id: usize,
+    /// The configuration.
     pub config: ConfigDesc,
     /// Seeds run (fewer than asked when stopped early).
     pub seeds: usize,
+    /// Whether the stopping rule stopped it before all seeds (it cannot meet a requirement).
     pub stopped_early: bool,
     /// One per distinct metric of the requirements.
     pub metrics: Vec<MetricSummary>,
@@ -75,20 +90,30 @@ pub struct Outcome {
 /// The fixed inputs of a search.
 #[derive(Debug, Clone)]
 pub struct Search<'a> {
+    /// The scenario each hardware group is fitted into.
     pub scenario: &'a Scenario,
+    /// The search space.
     pub space: &'a Space,
+    /// The price table.
     pub costs: &'a Costs,
+    /// The requirements the stopping rule tests.
     pub requirements: &'a [Requirement],
+    /// The distinct metrics of the requirements (each run measures these, in this order).
     pub metrics: &'a [Metric],
+    /// Seeds per configuration.
     pub seeds: usize,
+    /// Seed `k` is `splitmix64(base_seed + k)`.
     pub base_seed: u64,
+    /// Seeds a configuration runs before it may be stopped.
     pub min_seeds: usize,
 }
 
 /// Work done, for the effort report.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Effort {
+    /// Filter runs made (one per configuration and seed raced).
     pub filter_runs: usize,
+    /// Simulations made (one per hardware group and seed).
     pub simulations: usize,
 }
 

@@ -12,11 +12,14 @@ use std::fmt;
 /// Which statistic over seeds a requirement bounds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Statistic {
+    /// The mean over seeds.
     Mean,
+    /// The 95th percentile over seeds (numpy's linear interpolation).
     P95,
 }
 
 impl Statistic {
+    /// The statistic as a requirement writes it: `mean` or `p95`.
     pub fn name(self) -> &'static str {
         match self {
             Statistic::Mean => "mean",
@@ -29,7 +32,10 @@ impl Statistic {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Metric {
     /// Horizontal error `t_s` seconds after dead reckoning starts, m.
-    DriftAt { t_s: f64 },
+    DriftAt {
+        /// Seconds after dead reckoning starts.
+        t_s: f64,
+    },
     /// Horizontal error at the end of dead reckoning, % of the distance driven.
     FinalErrorPercent,
 }
@@ -43,6 +49,7 @@ impl Metric {
         }
     }
 
+    /// The metric's unit: `m` (drift) or `%` (final error).
     pub fn unit(&self) -> &'static str {
         match self {
             Metric::DriftAt { .. } => "m",
@@ -54,8 +61,11 @@ impl Metric {
 /// One parsed requirement: `statistic(metric) <= bound`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Requirement {
+    /// The statistic over seeds that is bounded.
     pub statistic: Statistic,
+    /// What each run measures.
     pub metric: Metric,
+    /// The largest allowed value, in the metric's unit (m or %); finite and > 0.
     pub bound: f64,
 }
 

@@ -21,11 +21,14 @@ pub const FORMAT: &str = "reckon-advise-part/1";
 /// A slice `index` of `count`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Shard {
+    /// This shard's index `K`, 0 ≤ K < `count`.
     pub index: usize,
+    /// The number of shards `N` the run is split into.
     pub count: usize,
 }
 
 impl Shard {
+    /// The whole run as one shard (`0/1`).
     pub const WHOLE: Shard = Shard { index: 0, count: 1 };
 
     /// Parses `K/N` (0 ≤ K < N).
@@ -45,6 +48,7 @@ impl Shard {
         Ok(Shard { index, count })
     }
 
+    /// Whether this shard races the hardware group `group_index` (`group_index mod N = K`).
     pub fn takes(&self, group_index: usize) -> bool {
         group_index % self.count == self.index
     }
@@ -53,14 +57,21 @@ impl Shard {
 /// Everything that identifies a run (equal in every part of it).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunHeader {
+    /// The scenario's name.
     pub scenario: String,
     /// The scenario file's text (built-in scenarios: their TOML).
     pub scenario_toml: String,
+    /// The requirements as text, each as [`super::requirement::Requirement`] displays it.
     pub requirements: Vec<String>,
+    /// Seeds per configuration (see [`Plan::seeds`]).
     pub seeds: usize,
+    /// The base of the per-seed seeds (see [`Plan::base_seed`]).
     pub base_seed: u64,
+    /// Seeds before a configuration may stop early (see [`Plan::min_seeds`]).
     pub min_seeds: usize,
+    /// The search space's TOML text.
     pub space_toml: String,
+    /// The price table's TOML text.
     pub costs_toml: String,
     /// Configurations in the whole space.
     pub configurations: usize,
@@ -71,10 +82,15 @@ pub struct RunHeader {
 /// One shard's results.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Part {
+    /// The part-file format tag, [`FORMAT`].
     pub format: String,
+    /// The run this part belongs to.
     pub run: RunHeader,
+    /// Which shard of the run this is ([`Shard::WHOLE`] for an unsharded or merged run).
     pub shard: Shard,
+    /// Filter runs and simulations this shard made.
     pub effort: Effort,
+    /// One per configuration of the shard's groups, by id.
     pub outcomes: Vec<Outcome>,
 }
 
@@ -82,10 +98,13 @@ pub struct Part {
 pub const MAX_PART_BYTES: u64 = 256 << 20;
 
 impl Part {
+    /// The part file's JSON text.
     pub fn to_json(&self) -> String {
         serde_json::to_string(self).expect("a part serializes")
     }
 
+    /// Reads a part file (at most [`MAX_PART_BYTES`]), refusing one whose format tag is not
+    /// [`FORMAT`]; its numbers are checked against the run by `merge`, not here.
     pub fn read(path: &Path) -> Result<Part> {
         let text = crate::advise::read_text(path, "part", MAX_PART_BYTES)?;
         let part: Part = serde_json::from_str(&text)

@@ -42,12 +42,14 @@ pub enum WheelKind {
 }
 
 impl WheelKind {
+    /// The three kinds, in table order.
     pub const ALL: [WheelKind; 3] = [
         WheelKind::TwoWheel,
         WheelKind::TwoWheelSteer,
         WheelKind::FourWheelSteer,
     ];
 
+    /// The name in a sensor set: `wheel`, `wheel+steer` or `wheel4+steer`.
     pub fn name(self) -> &'static str {
         match self {
             WheelKind::TwoWheel => "wheel",
@@ -56,6 +58,7 @@ impl WheelKind {
         }
     }
 
+    /// How many wheel encoders the kind has (2 or 4).
     pub fn encoders(self) -> u32 {
         match self {
             WheelKind::FourWheelSteer => 4,
@@ -63,6 +66,7 @@ impl WheelKind {
         }
     }
 
+    /// Whether the kind has a steering-angle sensor.
     pub fn steering_sensor(self) -> bool {
         self != WheelKind::TwoWheel
     }
@@ -80,6 +84,7 @@ impl WheelKind {
 /// What the IMU contributes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum ImuUse {
+    /// No IMU.
     None,
     /// Yaw rate only (a single-axis gyro would do).
     Gyro,
@@ -90,8 +95,11 @@ pub enum ImuUse {
 /// One sensor set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct SensorSet {
+    /// The wheel sensors, or `None` for a set without wheel odometry (`imu`).
     pub wheels: Option<WheelKind>,
+    /// What the IMU contributes.
     pub imu: ImuUse,
+    /// Whether GNSS is fused until the outage (set when the scenario has a `[gnss]` table).
     pub gnss: bool,
 }
 
@@ -173,6 +181,7 @@ impl SensorSet {
 /// An IMU grade: a simulator profile, or datasheet numbers over one.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ImuGrade {
+    /// The grade's name: a built-in profile (`cheap`, …) or an `[imu_datasheet.NAME]`.
     pub name: String,
     /// The `[imu]` table (its `rate_hz` is replaced by the configuration's rate).
     pub imu: ImuConfig,
@@ -183,12 +192,19 @@ pub struct ImuGrade {
 /// The resolved search space.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Space {
+    /// The sensor sets searched (`gnss` set on each when the scenario has GNSS).
     pub sensor_sets: Vec<SensorSet>,
+    /// The filters searched.
     pub filters: Vec<FilterName>,
+    /// The IMU grades searched.
     pub imu_grades: Vec<ImuGrade>,
+    /// The IMU sample rates searched, Hz.
     pub imu_rates_hz: Vec<f64>,
+    /// The encoder resolutions searched, ticks per wheel revolution.
     pub encoder_ticks: Vec<u32>,
+    /// The encoder sample rates searched, Hz.
     pub encoder_rates_hz: Vec<f64>,
+    /// The GNSS fix rates searched, Hz.
     /// Empty unless the scenario has GNSS.
     pub gnss_rates_hz: Vec<f64>,
 }
@@ -505,23 +521,36 @@ impl Space {
 /// The simulated hardware (indices into the space's lists).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct Hardware {
+    /// Index into [`Space::imu_grades`].
     pub imu_grade: usize,
+    /// Index into [`Space::imu_rates_hz`].
     pub imu_rate: usize,
+    /// Index into [`Space::encoder_ticks`].
     pub ticks: usize,
+    /// Index into [`Space::encoder_rates_hz`].
     pub encoder_rate: usize,
+    /// Index into [`Space::gnss_rates_hz`]; `None` when the space has no GNSS rates.
     pub gnss_rate: Option<usize>,
 }
 
 /// One configuration (indices into the space's lists; `None`: the set does not use it).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Config {
+    /// The configuration's index in [`Space::configurations`].
     pub id: usize,
+    /// The sensor set.
     pub sensors: SensorSet,
+    /// The filter.
     pub filter: FilterName,
+    /// Index into [`Space::imu_grades`].
     pub imu_grade: Option<usize>,
+    /// Index into [`Space::imu_rates_hz`].
     pub imu_rate: Option<usize>,
+    /// Index into [`Space::encoder_ticks`].
     pub ticks: Option<usize>,
+    /// Index into [`Space::encoder_rates_hz`].
     pub encoder_rate: Option<usize>,
+    /// Index into [`Space::gnss_rates_hz`].
     pub gnss_rate: Option<usize>,
 }
 

@@ -25,17 +25,21 @@ use serde::{Deserialize, Serialize};
 /// Bootstrap resamples.
 pub const BOOTSTRAP_RESAMPLES: usize = 1000;
 
+/// The mean of the values; `None` when there are none or one is missing.
 pub fn mean(v: &[Option<f64>]) -> Option<f64> {
     let x: Option<Vec<f64>> = v.iter().copied().collect();
     let x = x?;
     (!x.is_empty()).then(|| x.iter().sum::<f64>() / x.len() as f64)
 }
 
+/// The 95th percentile of the values (numpy's linear interpolation); `None` when there are
+/// none or one is missing.
 pub fn p95(v: &[Option<f64>]) -> Option<f64> {
     let x: Option<Vec<f64>> = v.iter().copied().collect();
     percentile(&x?, 95.0)
 }
 
+/// The statistic `s` ([`mean`] or [`p95`]) of the values.
 pub fn statistic(s: Statistic, v: &[Option<f64>]) -> Option<f64> {
     match s {
         Statistic::Mean => mean(v),
@@ -80,13 +84,19 @@ pub fn bootstrap_ci(s: Statistic, v: &[Option<f64>], seed: u64) -> Option<[f64; 
 /// Mean and p95 of one metric over a configuration's seeds, with bootstrap intervals.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MetricSummary {
+    /// The mean over the seeds run, in the metric's unit (m or %); `None` when a run is
+    /// missing the value.
     pub mean: Option<f64>,
+    /// The 95th percentile over the seeds run, in the metric's unit.
     pub p95: Option<f64>,
+    /// The 95 % bootstrap interval `[low, high]` of the mean.
     pub mean_ci95: Option<[f64; 2]>,
+    /// The 95 % bootstrap interval `[low, high]` of the p95.
     pub p95_ci95: Option<[f64; 2]>,
 }
 
 impl MetricSummary {
+    /// The summary of one metric's per-seed values; `seed` seeds the bootstrap.
     pub fn of(values: &[Option<f64>], seed: u64) -> MetricSummary {
         MetricSummary {
             mean: mean(values),
@@ -96,6 +106,7 @@ impl MetricSummary {
         }
     }
 
+    /// The statistic `s` (mean or p95).
     pub fn get(&self, s: Statistic) -> Option<f64> {
         match s {
             Statistic::Mean => self.mean,
@@ -103,6 +114,7 @@ impl MetricSummary {
         }
     }
 
+    /// The 95 % bootstrap interval of the statistic `s`.
     pub fn ci(&self, s: Statistic) -> Option<[f64; 2]> {
         match s {
             Statistic::Mean => self.mean_ci95,

@@ -47,6 +47,7 @@ pub struct InnovationRecorder {
 }
 
 impl InnovationRecorder {
+    /// Wraps `inner`; each update it accepts is scored into `stats`.
     pub fn new(inner: Box<dyn Filter>, stats: Arc<Mutex<InnovationTotals>>) -> Self {
         Self { inner, stats }
     }

@@ -38,6 +38,7 @@ use params::Space;
 pub struct Recording {
     /// The inputs the filter reads (truth and driver commands removed).
     pub records: Vec<Record>,
+    /// The ground truth (the simulator's truth odometry).
     pub truth: Trajectory,
     /// Start of dead reckoning (s, recording clock).
     pub start_s: f64,
@@ -45,6 +46,7 @@ pub struct Recording {
 
 /// Recordings simulated once and replayed for every evaluation.
 pub struct Dataset {
+    /// One per seed index, in seed order.
     pub runs: Vec<Recording>,
 }
 
@@ -89,7 +91,9 @@ impl Dataset {
 /// How runs are scored.
 #[derive(Debug, Clone)]
 pub struct Scoring {
+    /// What a run's cost is.
     pub objective: Objective,
+    /// The drift times, s after dead reckoning starts.
     pub drift_times_s: Vec<f64>,
     /// NLL sample interval (s).
     pub sample_s: f64,
@@ -153,7 +157,10 @@ pub fn evaluate(
 /// Objective, drift and ANEES over a set of runs.
 #[derive(Debug, Clone)]
 pub struct Summary {
+    /// The mean over runs of the objective's cost (a failed run counts
+    /// [`objective::FAILED`]).
     pub cost: f64,
+    /// The drift at each drift time over runs; `None` when a run has no value there.
     pub drift: Vec<Option<Spread>>,
     /// Mean over runs of the per-run ANEES (2-dof), as `reckon study`.
     pub anees: Option<f64>,
@@ -267,11 +274,15 @@ impl CostFunction for Problem<'_> {
 pub struct Found {
     /// Best θ, clamped into the bounds.
     pub theta: Vec<f64>,
+    /// The cost at the best θ.
     pub cost: f64,
+    /// Cost evaluations made.
     pub evaluations: usize,
+    /// Nelder–Mead iterations made.
     pub iterations: u64,
     /// Why it stopped (argmin's termination status).
     pub stopped: String,
+    /// Wall time of the search, s.
     pub wall_s: f64,
 }
 

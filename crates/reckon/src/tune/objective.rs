@@ -23,12 +23,16 @@ pub const FAILED: f64 = 1e9;
 /// The objective.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Objective {
+    /// Mean negative log-likelihood of the true horizontal position (nats).
     Nll,
+    /// Mean horizontal error at the drift times (m).
     Drift,
+    /// RMS horizontal error from the start of dead reckoning (m).
     Ape,
 }
 
 impl Objective {
+    /// Parses `nll`, `drift` or `ape` (the `--objective` value).
     pub fn parse(s: &str) -> anyhow::Result<Objective> {
         match s {
             "nll" => Ok(Objective::Nll),
@@ -38,6 +42,7 @@ impl Objective {
         }
     }
 
+    /// The objective's name: `nll`, `drift` or `ape`.
     pub fn name(self) -> &'static str {
         match self {
             Objective::Nll => "nll",

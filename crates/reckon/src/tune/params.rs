@@ -24,6 +24,7 @@ pub struct Param {
     pub name: &'static str,
     /// Bounds of the value (not of θ), `0 < lo < hi`.
     pub lo: f64,
+    /// Upper bound of the value.
     pub hi: f64,
 }
 
@@ -48,12 +49,16 @@ const RL_GROUPS: [(&str, [usize; 3]); 5] = [
 pub enum Space {
     /// Scales of the process-noise groups of an rl configuration (value 1 = the base file).
     Rl {
+        /// The configuration whose process noise is scaled.
         base: Box<FilterConfig>,
+        /// The tuned groups, in θ order.
         params: Vec<Param>,
     },
     /// Absolute values of ESKF keys.
     Eskf {
+        /// The configuration whose keys are replaced.
         base: Box<EskfConfig>,
+        /// The tuned keys, in θ order.
         params: Vec<Param>,
     },
 }
@@ -229,6 +234,7 @@ impl Space {
         })
     }
 
+    /// The tuned parameters, in θ order.
     pub fn params(&self) -> &[Param] {
         match self {
             Space::Rl { params, .. } | Space::Eskf { params, .. } => params,
