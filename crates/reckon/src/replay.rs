@@ -6,7 +6,7 @@
 //! through their times ([`Estimator::advance`]). GNSS passes through the [`GnssFeed`]: outage
 //! windows withhold it, and for rl filters navsat_transform turns fixes into odometry fed
 //! back with the filter's output. A gap in the recording worth too many publish cycles is an
-//! error naming the record ([`crate::limits::SpanGuard`]), and so is an estimate that is not
+//! error naming the record, and so is an estimate that is not
 //! finite (naming the last record read and its time): no NaN reaches an output.
 
 use crate::gnss_feed::GnssFeed;

@@ -229,7 +229,9 @@ fn check_outcome(plan: &Plan, c: &Config, o: &Outcome) -> Result<(), String> {
 
 /// Re-checks a part against the run its header claims: the header against the run's own
 /// texts, the shard, every configuration of the shard present once and no other, each outcome
-/// ([`check_outcome`]) and the effort. `name` (the file) starts every error.
+/// (its description and cost as the run's space and prices give them, its seeds as the
+/// stopping rule allows, its statistics finite and ≥ 0) and the effort. `name` (the file)
+/// starts every error.
 pub fn check_part(plan: &Plan, part: &Part, name: &str) -> Result<()> {
     if part.format != FORMAT {
         bail!("{name}: format `{}`, expected `{FORMAT}`", part.format);
