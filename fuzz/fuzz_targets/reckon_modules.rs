@@ -1,11 +1,13 @@
-// The `reckon` binary's modules, compiled into a target as they are into the binary (the
-// binary has no library target; `crate::…` paths inside them resolve to the target's root,
-// where these declarations stand). Keep the list equal to the `mod` lines of
-// crates/reckon/src/main.rs.
+// The `reckon` library's modules, compiled into a target as they are into the library (so the
+// targets reach its private modules too; `crate::…` paths inside them resolve to the target's
+// root, where these declarations stand). Keep the list equal to the `mod` lines of
+// crates/reckon/src/lib.rs.
 #[path = "../../crates/reckon/src/advise/mod.rs"]
 mod advise;
 #[path = "../../crates/reckon/src/cmd/mod.rs"]
 mod cmd;
+#[path = "../../crates/reckon/src/fuse.rs"]
+mod fuse;
 #[path = "../../crates/reckon/src/fusion.rs"]
 mod fusion;
 #[path = "../../crates/reckon/src/gnss.rs"]
