@@ -321,6 +321,7 @@ impl MsgKind {
     }
 
     /// The ROS 2 type name (`pkg/msg/Type`).
+    #[inline]
     pub fn ros2_type(self) -> &'static str {
         match self {
             MsgKind::Imu => "sensor_msgs/msg/Imu",
@@ -337,6 +338,7 @@ impl MsgKind {
     }
 
     /// The kind of a message value.
+    #[inline]
     pub fn of(msg: &Message) -> MsgKind {
         match msg {
             Message::Imu(_) => MsgKind::Imu,
