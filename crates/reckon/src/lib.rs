@@ -14,6 +14,8 @@
 
 pub mod advise;
 mod cmd;
+pub mod estimate_file;
+pub mod evaluate;
 pub mod fuse;
 pub mod fusion;
 mod gnss;
