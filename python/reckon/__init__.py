@@ -1,18 +1,27 @@
 """reckon: dead reckoning for Ackermann ground vehicles, from Python.
 
 The engines are reckon's Rust crates (module ``reckon._native``); every call releases the GIL
-while it runs. Errors raise :class:`ReckonError` with the message the ``reckon`` CLI prints.
+while it runs. Options are the flags of the matching ``reckon`` command, as keyword arguments
+(``max_diff=0.02`` is ``--max-diff 0.02``), with the command's defaults, checks and error
+messages: an error raises :class:`ReckonError` with the message the CLI prints.
 
 - :func:`read`: a recording (MCAP, ROS 1 bag, ROS 2 db3 or bag folder, CSV folder) into numpy
   arrays, one dict of columns per topic.
+- :func:`fuse`: a filter over a recording, a :class:`Trajectory`.
+- :func:`eval`: an estimate (a file or a :class:`Trajectory`) against ground truth, the
+  ``reckon eval --json`` object.
 - :func:`simulate`: a scenario into an MCAP recording.
+- :func:`inspect`: what a recording can support, the ``reckon inspect --json`` object.
+
+The wheel also installs the ``reckon`` command.
 """
 
 from __future__ import annotations
 
 import json as _json
 import os as _os
-from typing import Any, Callable, Dict, Iterable, Optional, Union
+import sys as _sys
+from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Union
 
 from . import _native
 from ._native import ReckonError, __version__
@@ -20,7 +29,47 @@ from ._native import ReckonError, __version__
 PathLike = Union[str, "_os.PathLike[str]"]
 Progress = Callable[[int, Optional[int]], Any]
 
-__all__ = ["ReckonError", "__version__", "read", "simulate"]
+__all__ = [
+    "ReckonError",
+    "Trajectory",
+    "__version__",
+    "eval",
+    "fuse",
+    "inspect",
+    "read",
+    "simulate",
+]
+
+
+def _flags(options: Mapping[str, Any]) -> List[str]:
+    """Keyword arguments as command-line flags: ``a_b=v`` is ``--a-b=v``, ``True`` a bare
+    flag, ``False``/``None`` left out, a list joined by commas."""
+    out: List[str] = []
+    for key, value in options.items():
+        if value is None or value is False:
+            continue
+        flag = "--" + key.replace("_", "-")
+        if value is True:
+            out.append(flag)
+        elif isinstance(value, (list, tuple)):
+            out.append(flag + "=" + ",".join(str(v) for v in value))
+        else:
+            out.append(flag + "=" + (_os.fspath(value) if isinstance(value, _os.PathLike) else str(value)))
+    return out
+
+
+def _repeated(flag: str, values: Union[None, str, Iterable[Any]]) -> List[str]:
+    if values is None:
+        return []
+    if isinstance(values, str):
+        values = [values]
+    return [flag + "=" + str(v) for v in values]
+
+
+def _remaps(remap: Union[None, str, Mapping[str, str], Iterable[str]]) -> List[str]:
+    if isinstance(remap, Mapping):
+        remap = [f"{a}:={b}" for a, b in remap.items()]
+    return _repeated("--remap", remap)
 
 
 def read(
@@ -34,10 +83,10 @@ def read(
     nanoseconds; ``stamp`` is the header stamp, or the log time for a type without header);
     the other fields are float64 columns named by their ROS field path (``angular_velocity.x``,
     ``pose.position.x``, ``twist.linear.x`` …; ``pose.pose.`` folded to ``pose.``), covariances
-    as ``(n, 3, 3)`` or ``(n, 6, 6)`` row-major arrays. JointState topics have
-    ``position.NAME``, ``velocity.NAME``, ``effort.NAME`` per joint (NaN where a message does
-    not give it); TF topics one row per transform with ``header.frame_id`` and
-    ``child_frame_id`` as lists.
+    as ``(n, 3, 3)`` or ``(n, 6, 6)`` row-major arrays; NavSatFix ``status``, ``service`` and
+    ``position_covariance_type`` are int64. JointState topics have ``position.NAME``,
+    ``velocity.NAME``, ``effort.NAME`` per joint (NaN where a message does not give it); TF
+    topics one row per transform with ``header.frame_id`` and ``child_frame_id`` as lists.
 
     ``topics`` keeps only those topics (a topic the recording does not list is an error).
     ``progress(done, total)`` is called about twice a second with the messages read so far and
@@ -47,6 +96,148 @@ def read(
     return _native.read(
         _os.fspath(path), None if topics is None else list(topics), progress
     )
+
+
+class Trajectory:
+    """The estimates of :func:`fuse`, one per stamp, as numpy arrays.
+
+    ``stamps`` (int64 ns), ``positions`` (n, 3), ``orientations`` (n, 4: x, y, z, w),
+    ``rpy`` (n, 3), ``covariances`` (n, 6, 6 pose covariance), ``velocities`` and
+    ``angular_velocities`` (n, 3, base frame), ``twist_covariances`` (n, 6, 6); ``frames``
+    (world, child); ``summary`` is the ``reckon fuse --json`` object.
+    """
+
+    def __init__(self, native: "_native.Estimates") -> None:
+        self._native = native
+        self.frames = native.frames
+        self.summary: Dict[str, Any] = _json.loads(native.summary_json)
+        self.stamps = native.stamps
+        self.positions = native.positions
+        self.orientations = native.orientations
+        self.rpy = native.rpy
+        self.covariances = native.covariances
+        self.velocities = native.velocities
+        self.angular_velocities = native.angular_velocities
+        self.twist_covariances = native.twist_covariances
+
+    def __len__(self) -> int:
+        return len(self._native)
+
+    def __repr__(self) -> str:
+        return (
+            f"<reckon.Trajectory {len(self)} poses, {self.summary.get('filter')}, "
+            f"frames {self.frames[0]} -> {self.frames[1]}>"
+        )
+
+    @property
+    def times(self) -> Any:
+        """Stamps in seconds (float64)."""
+        return self.stamps * 1e-9
+
+    def write(self, path: PathLike) -> None:
+        """Write as ``reckon fuse -o PATH`` does: ``.mcap`` (/odometry/filtered), ``.csv``
+        (state and variances) or ``.tum``/``.txt``; the same bytes, the file appearing only
+        when complete."""
+        self._native.write(_os.fspath(path))
+
+    def to_pandas(self) -> Any:
+        """A ``pandas.DataFrame`` with the columns of a TUM file (t, x, y, z, qx, qy, qz, qw),
+        roll, pitch, yaw and the base-frame velocities, indexed by the int64 ns stamp."""
+        import pandas as pd
+
+        p, q, r, v, w = (
+            self.positions,
+            self.orientations,
+            self.rpy,
+            self.velocities,
+            self.angular_velocities,
+        )
+        return pd.DataFrame(
+            {
+                "t": self.times,
+                "x": p[:, 0], "y": p[:, 1], "z": p[:, 2],
+                "qx": q[:, 0], "qy": q[:, 1], "qz": q[:, 2], "qw": q[:, 3],
+                "roll": r[:, 0], "pitch": r[:, 1], "yaw": r[:, 2],
+                "vx": v[:, 0], "vy": v[:, 1], "vz": v[:, 2],
+                "vroll": w[:, 0], "vpitch": w[:, 1], "vyaw": w[:, 2],
+            },
+            index=pd.Index(self.stamps, name="stamp_ns"),
+        )
+
+    def to_evo(self) -> Any:
+        """An ``evo.core.trajectory.PoseTrajectory3D`` (needs evo installed)."""
+        try:
+            from evo.core.trajectory import PoseTrajectory3D
+        except ImportError as e:  # pragma: no cover - depends on the environment
+            raise ImportError("Trajectory.to_evo needs evo (pip install evo)") from e
+        import numpy as np
+
+        q = self.orientations
+        return PoseTrajectory3D(
+            positions_xyz=np.array(self.positions),
+            orientations_quat_wxyz=np.column_stack([q[:, 3], q[:, 0], q[:, 1], q[:, 2]]),
+            timestamps=self.times,
+        )
+
+
+def fuse(
+    path: PathLike,
+    filter: Optional[str] = None,
+    sensors: Optional[str] = None,
+    config: Optional[PathLike] = None,
+    tf: Union[None, str, Iterable[str]] = None,
+    remap: Union[None, str, Mapping[str, str], Iterable[str]] = None,
+    gnss_topic: Optional[str] = None,
+    outages: Union[None, str, Iterable[Union[str, Sequence[float]]]] = None,
+    progress: Optional[Progress] = None,
+    **options: Any,
+) -> Trajectory:
+    """Run a filter over a recording, as ``reckon fuse PATH [flags]``.
+
+    ``filter``: ekf (default), ukf, eskf or plain; ``sensors`` a preset (``wheel+gyro``, …) or
+    ``config`` a robot_localization YAML / reckon TOML; ``tf`` one or more static transforms
+    "PARENT CHILD X Y Z ROLL PITCH YAW"; ``remap`` ``{"/from": "/to"}`` or ``["/from:=/to"]``;
+    ``outages`` GNSS outages ``["START:END", (start, end)]`` in seconds from the first record.
+    Other flags of ``reckon fuse`` as keywords (``imu_profile=``, ``wheels=``, ``node=``,
+    ``navsat=``, ``truth_topic=``). ``progress(estimates, None)`` is called about twice a second.
+    """
+    if isinstance(outages, str):
+        outages = [outages]
+    outage_flags = [
+        "--gnss-outage=" + (o if isinstance(o, str) else f"{o[0]}:{o[1]}")
+        for o in (outages or [])
+    ]
+    flags = (
+        [_os.fspath(path)]
+        + _flags({"filter": filter, "sensors": sensors, "config": config, "gnss_topic": gnss_topic})
+        + _repeated("--tf", tf)
+        + _remaps(remap)
+        + outage_flags
+        + _flags(options)
+    )
+    return Trajectory(_native.fuse(flags, progress))
+
+
+def eval(  # noqa: A001 - the command's name
+    est: Union[PathLike, Trajectory],
+    truth: Union[PathLike, Trajectory],
+    align: Optional[str] = None,
+    **options: Any,
+) -> Dict[str, Any]:
+    """Metrics of an estimate against ground truth: the ``reckon eval EST --truth TRUTH
+    --json`` object (same keys, same numbers).
+
+    Each side is a file ``reckon eval`` reads (TUM, KITTI, increments CSV, a recording) or a
+    :class:`Trajectory` (evaluated as the MCAP ``Trajectory.write`` would give). ``align``:
+    none, se2, se3, sim3; other flags as keywords (``relation=``, ``rpe_delta=``,
+    ``max_diff=``, ``drift_times=[5, 30]``, ``segments=``, ``topic=``, ``truth_topic=`` …).
+    """
+
+    def side(x: Union[PathLike, Trajectory]) -> Any:
+        return x._native if isinstance(x, Trajectory) else _os.fspath(x)
+
+    flags = _flags({"align": align, **options})
+    return _json.loads(_native.evaluate(side(est), side(truth), flags))
 
 
 def simulate(
@@ -62,6 +253,25 @@ def simulate(
     """
     if path is None:
         raise ReckonError("simulate: path= (the output MCAP file) is required")
+    return _json.loads(_native.simulate(scenario, _os.fspath(path), seed, duration))
+
+
+def inspect(
+    path: PathLike,
+    tf: Union[None, str, Iterable[str]] = None,
+    remap: Union[None, str, Mapping[str, str], Iterable[str]] = None,
+    gnss_topic: Optional[str] = None,
+    wheel_topic: Optional[str] = None,
+    imu_topic: Optional[str] = None,
+) -> Dict[str, Any]:
+    """What a recording can support: the ``reckon inspect PATH --json`` object."""
+    tfs = [tf] if isinstance(tf, str) else list(tf or [])
+    remaps = [r.split("=", 1)[1] for r in _remaps(remap)]
     return _json.loads(
-        _native.simulate(scenario, _os.fspath(path), seed, duration)
+        _native.inspect(_os.fspath(path), tfs, remaps, gnss_topic, wheel_topic, imu_topic)
     )
+
+
+def _cli() -> None:
+    """The ``reckon`` command installed with the wheel."""
+    _native.run_cli(["reckon"] + _sys.argv[1:])

@@ -262,7 +262,10 @@ impl Table {
                 }
             };
             let get = |v: &Vec<f64>| v.get(i).copied().unwrap_or(f64::NAN);
-            for (k, v) in [&js.position, &js.velocity, &js.effort].into_iter().enumerate() {
+            for (k, v) in [&js.position, &js.velocity, &js.effort]
+                .into_iter()
+                .enumerate()
+            {
                 let col = &mut self.floats[base + k].data;
                 // a name given twice in one message: the first value counts
                 if col.len() == row {

@@ -2,7 +2,7 @@
 //! wraps it).
 //!
 //! Owns the conversion between reckon's engines and Python: recordings into numpy columns
-//! ([`read`]), the simulator, and the errors as `reckon.ReckonError` carrying the message the
+//! ([`read`]), the simulator, the fuse/eval/inspect engines and the CLI ([`engines`]), and the errors as `reckon.ReckonError` carrying the message the
 //! CLI prints. Every engine runs with the GIL released; an optional progress callback is called
 //! with the GIL taken about twice a second.
 
@@ -15,6 +15,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 mod columns;
+mod engines;
 
 pyo3::create_exception!(
     _native,
@@ -24,20 +25,20 @@ pyo3::create_exception!(
 );
 
 /// The error as the CLI prints it (cause chain joined by `: `).
-fn err(e: impl std::fmt::Display) -> PyErr {
+pub(crate) fn err(e: impl std::fmt::Display) -> PyErr {
     ReckonError::new_err(e.to_string())
 }
 
 /// Calls a progress callback at most every half second (with the GIL), and remembers the first
 /// exception it raised (which then stops the work).
-struct Progress {
+pub(crate) struct Progress {
     callback: Option<Py<PyAny>>,
     last: Instant,
-    failed: Option<PyErr>,
+    pub(crate) failed: Option<PyErr>,
 }
 
 impl Progress {
-    fn new(callback: Option<Py<PyAny>>) -> Self {
+    pub(crate) fn new(callback: Option<Py<PyAny>>) -> Self {
         Self {
             callback,
             last: Instant::now(),
@@ -46,7 +47,7 @@ impl Progress {
     }
 
     /// Reports `done` of `total`; false once the callback raised.
-    fn tick(&mut self, done: u64, total: Option<u64>, force: bool) -> bool {
+    pub(crate) fn tick(&mut self, done: u64, total: Option<u64>, force: bool) -> bool {
         if self.failed.is_some() {
             return false;
         }
@@ -88,8 +89,8 @@ fn read<'py>(
             .iter()
             .filter_map(|t| Some((t.topic.clone(), usize::try_from(t.message_count?).ok()?)))
             .collect();
-        let total = (!listed.is_empty() && listed.iter().all(|t| t.message_count.is_some()))
-            .then(|| {
+        let total =
+            (!listed.is_empty() && listed.iter().all(|t| t.message_count.is_some())).then(|| {
                 listed
                     .iter()
                     .filter(|t| topics.as_ref().is_none_or(|w| w.contains(&t.topic)))
@@ -206,5 +207,10 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_function(wrap_pyfunction!(read, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_class::<engines::Estimates>()?;
+    m.add_function(wrap_pyfunction!(engines::fuse, m)?)?;
+    m.add_function(wrap_pyfunction!(engines::evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(engines::inspect, m)?)?;
+    m.add_function(wrap_pyfunction!(engines::run_cli, m)?)?;
     Ok(())
 }

@@ -17,6 +17,7 @@ pub mod measure;
 pub mod racing;
 pub mod report;
 pub mod requirement;
+pub mod scheduler;
 pub mod shard;
 pub mod space;
 pub mod summary;

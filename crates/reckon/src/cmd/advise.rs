@@ -44,10 +44,16 @@ pub struct Args {
     /// Write the chosen configuration as DIR/scenario.toml.
     #[arg(long)]
     pub emit: Option<PathBuf>,
-    /// Run only slice K of N (hardware groups g with g mod N = K); needs -o.
+    /// Run only slice K of N (hardware groups g with g mod N = K); needs -o. `auto`: K and N
+    /// of this task of a job array (Slurm, Kubernetes Indexed Job with --shards, AWS Batch).
     #[arg(long)]
     pub shard: Option<String>,
-    /// Write the (part) results here, for `reckon merge`.
+    /// With `--shard auto`: the number of shards, where the scheduler does not say it
+    /// (Kubernetes: the Job's completions); checked against it where it does.
+    #[arg(long)]
+    pub shards: Option<usize>,
+    /// Write the (part) results here, for `reckon merge`; `{index}` and `{count}` in the
+    /// name become the shard's.
     #[arg(short = 'o', long = "output")]
     pub output: Option<PathBuf>,
 }
@@ -198,12 +204,31 @@ fn progress(total: u64) -> ProgressBar {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let shard = match &args.shard {
-        Some(s) => Shard::parse(s)?,
-        None => Shard::WHOLE,
+    let shard = match args.shard.as_deref() {
+        Some("auto") => {
+            let auto = crate::advise::scheduler::detect(&|k| std::env::var(k).ok(), args.shards)?;
+            eprintln!("reckon advise: --shard auto: {}", auto.source);
+            auto.shard
+        }
+        Some(s) => {
+            if let Some(n) = args.shards {
+                bail!("--shards {n} is for --shard auto (--shard {s} gives the count)");
+            }
+            Shard::parse(s)?
+        }
+        None => {
+            if let Some(n) = args.shards {
+                bail!("--shards {n} is for --shard auto");
+            }
+            Shard::WHOLE
+        }
     };
+    let output = args
+        .output
+        .as_deref()
+        .map(|p| crate::advise::scheduler::output_for(p, shard));
     if args.shard.is_some() {
-        if args.output.is_none() {
+        if output.is_none() {
             bail!("--shard writes a part file: give -o part.json (then `reckon merge part*.json`)");
         }
         if args.json || args.report.is_some() || args.emit.is_some() {
@@ -225,7 +250,7 @@ pub fn run(args: Args) -> Result<()> {
     for p in [&args.space, &args.costs].into_iter().flatten() {
         outputs.input(p);
     }
-    if let Some(path) = &args.output {
+    if let Some(path) = &output {
         outputs.claim("-o", path)?;
     }
     deliver_to.claim(&mut outputs)?;
@@ -278,7 +303,7 @@ pub fn run(args: Args) -> Result<()> {
     // what `reckon merge` will check, so no part is written that merge would refuse
     crate::advise::shard::check_part(&plan, &part, "the search's results")
         .map_err(|e| crate::cmd::Internal(format!("{e:#}")))?;
-    if let Some(path) = &args.output {
+    if let Some(path) = &output {
         outputs.write(path, part.to_json().as_bytes())?;
         if args.shard.is_some() {
             outputs.commit()?;
