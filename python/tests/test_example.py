@@ -17,5 +17,6 @@ def test_fuse_eval_example_runs(husky, tmp_path):
     assert p.returncode == 0, p.stderr
     assert "APE" in p.stdout
     rmse = float(p.stdout.split("APE rmse ")[1].split()[0])
-    # the number gnss_real.rs asserts for the same fuse and eval (rl's EKF file vs /fix)
-    assert 0.5 < rmse < 10.0, p.stdout
+    # the APE crates/reckon/tests/gnss_real.rs asserts for the same fuse and eval (rl's
+    # ekf_bag1.yaml vs /fix, se2-aligned): 21.4 m within 2 %
+    assert abs(rmse - 21.4) <= 0.02 * 21.4, p.stdout
