@@ -149,19 +149,19 @@ def test_husky_fuse_eval_against_fix_equals_the_cli(husky, tmp_path):
 
 
 def test_husky_to_evo_gives_evos_ape(husky):
-    evo = pytest.importorskip("evo")
+    pytest.importorskip("evo")
     from evo.core import metrics, sync
-    from evo.core.trajectory import PoseTrajectory3D
 
     bag = husky / "test1.bag"
-    t = reckon.fuse(bag, config=husky / "ekf_bag1.yaml", tf=HUSKY_TF)
-    truth = reckon.fuse(bag, config=husky / "ekf_bag1.yaml", tf=HUSKY_TF)
-    ref = truth.to_evo()
-    est, ref = sync.associate_trajectories(t.to_evo(), ref, max_diff=0.01)
+    ekf = reckon.fuse(bag, config=husky / "ekf_bag1.yaml", tf=HUSKY_TF)
+    ukf = reckon.fuse(bag, config=husky / "ukf_bag1.yaml", filter="ukf", tf=HUSKY_TF)
+    # evo's APE of the EKF track against the UKF track, and reckon's on the same pair
+    ref, est = sync.associate_trajectories(ukf.to_evo(), ekf.to_evo(), max_diff=0.01)
     ape = metrics.APE(metrics.PoseRelation.translation_part)
     ape.process_data((ref, est))
-    assert ape.get_statistic(metrics.StatisticsType.rmse) < 1e-9
-    assert isinstance(t.to_evo(), PoseTrajectory3D)
+    ours = reckon.eval(ekf, ukf, max_diff=0.01)["ape"]
+    ours = ours.get("stats", ours)
+    assert abs(ape.get_statistic(metrics.StatisticsType.rmse) - ours["rmse"]) < 1e-9
 
 
 def test_the_wheels_reckon_script_is_the_cli(sim_mcap):
