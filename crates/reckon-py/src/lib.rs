@@ -112,7 +112,7 @@ fn read<'py>(
                 ))
             })?;
             done += 1;
-            if done % 4096 == 0 && !prog.tick(done, total, false) {
+            if done.is_multiple_of(4096) && !prog.tick(done, total, false) {
                 break;
             }
         }
