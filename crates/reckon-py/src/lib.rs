@@ -2,7 +2,8 @@
 //! wraps it).
 //!
 //! Owns the conversion between reckon's engines and Python: recordings into numpy columns
-//! ([`read`]), the simulator, the fuse/eval/inspect engines and the CLI ([`engines`]), and the errors as `reckon.ReckonError` carrying the message the
+//! (`read`, the `columns` module), the simulator, the fuse/eval/inspect engines and the CLI
+//! (the `engines` module), and the errors as `reckon.ReckonError` carrying the message the
 //! CLI prints. Every engine runs with the GIL released; an optional progress callback is called
 //! with the GIL taken about twice a second.
 

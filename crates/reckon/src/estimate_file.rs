@@ -11,9 +11,11 @@ use std::path::{Path, PathBuf};
 
 /// A file the estimates are written to while streaming.
 pub enum EstimateFile {
+    /// `/odometry/filtered` as nav_msgs/Odometry.
     Mcap(Box<reckon_io::McapWriter>),
+    /// The state and its variances, one row per estimate (the file and its path).
     Csv(reckon_io::AtomicFile, PathBuf),
-    /// Written on a second thread ([`crate::tum_behind`]).
+    /// A TUM trajectory, written on a second thread.
     Tum(Box<crate::tum_behind::TumBehind>),
 }
 

@@ -16,7 +16,7 @@ use reckon_eval::{
 };
 use std::path::Path;
 
-/// Parses `--datum` "LAT,LON[,ALT]" (`None`: each NavSatFix side's first good fix).
+/// Parses `--datum` "LAT,LON\[,ALT\]" (`None`: each NavSatFix side's first good fix).
 pub use crate::gnss::parse_datum;
 
 /// Alignment before APE/RPE.
@@ -64,8 +64,11 @@ pub enum UnitArg {
 /// Plane of `--project-to-plane`.
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum PlaneArg {
+    /// The ground plane (normal z).
     Xy,
+    /// Normal y.
     Xz,
+    /// Normal x.
     Yz,
 }
 
@@ -156,18 +159,21 @@ pub enum Input {
     /// Poses, and the frame they are in when the file says (a recording's header frame, or the
     /// local ENU frame of NavSatFix fixes).
     Poses(Trajectory, Option<Frame>),
+    /// An increments CSV (integrated from the truth's first pose).
     Increments(reckon_eval::Increments),
 }
 
 /// The frame one side's poses are expressed in.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Frame {
+    /// A header frame id.
     Named(String),
     /// Fixes converted to local ENU (description of the datum).
     LocalEnu(String),
 }
 
 impl Frame {
+    /// The frame for a message (`frame 'odom'`, or the datum of local ENU).
     pub fn describe(&self) -> String {
         match self {
             Frame::Named(n) => format!("frame '{n}'"),
@@ -464,8 +470,11 @@ pub fn evaluate_inputs(
 /// both sides (an increments estimate counted once integrated).
 #[derive(Debug, Clone)]
 pub struct Evaluated {
+    /// The `eval --json` object.
     pub metrics: Metrics,
+    /// Poses of the estimate.
     pub est_poses: usize,
+    /// Poses of the truth.
     pub truth_poses: usize,
 }
 

@@ -18,7 +18,9 @@ use anyhow::{Result, bail};
 /// The slice and a line saying where it came from (for stderr).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct AutoShard {
+    /// The slice of this task.
     pub shard: Shard,
+    /// Which scheduler and variables gave it.
     pub source: String,
 }
 
