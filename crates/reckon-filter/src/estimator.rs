@@ -16,6 +16,7 @@
 use crate::Estimate;
 use crate::config::FilterConfig;
 use crate::eskf::{EskfConfig, EskfNode};
+use crate::frames::GivenTransforms;
 use crate::plain::{PlainConfig, PlainIntegrator};
 use crate::{FilterKind, InputCounts, Node};
 use reckon_core::msg::{Record, TransformStamped};
@@ -254,8 +255,30 @@ impl FilterSpec {
         }
     }
 
+    /// The static transforms the filter starts with, held together (the ESKF file's
+    /// `frames.transforms`, then the spec's, named `--tf`): a transform contradicting another
+    /// is refused naming both ([`GivenTransforms`]).
+    pub fn check_transforms(&self) -> Result<(), SpecError> {
+        let (mut given, transforms) = match self {
+            FilterSpec::Eskf { config, transforms } => (
+                config.given_transforms().map_err(|e| SpecError(e.to_string()))?,
+                transforms,
+            ),
+            FilterSpec::Rl { transforms, .. } | FilterSpec::Plain { transforms, .. } => {
+                (GivenTransforms::new(), transforms)
+            }
+        };
+        for t in transforms {
+            given
+                .add(format!("--tf \"{}\"", crate::frames::describe(t)), t)
+                .map_err(SpecError)?;
+        }
+        Ok(())
+    }
+
     /// Builds the estimator.
     pub fn build(&self) -> Result<Box<dyn Estimator>, SpecError> {
+        self.check_transforms()?;
         Ok(match self {
             FilterSpec::Rl {
                 kind,

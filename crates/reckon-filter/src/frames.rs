@@ -1,9 +1,16 @@
-//! Static transforms (`/tf_static`, `--tf`) and lookups between frames.
+//! Static transforms (`/tf_static`, `--tf`, a configuration's transforms) and lookups between
+//! frames.
 //!
 //! Every edge stores `parent_from_child` (a [`TransformStamped`] maps child coordinates into
 //! the parent). [`FrameGraph::lookup`] composes edges in either direction along the unique
 //! path (breadth-first) and returns `target_from_source`. Frame names are compared without a
 //! leading `/` (ROS 1 `tf_prefix` style).
+//!
+//! The transforms a user gives (the text form of [`parse_transform`], range-checked against
+//! `reckon_core::limits`) are held together by [`GivenTransforms`]: an edge given twice with
+//! different values, a reverse edge that is not the inverse, or an edge that closes a chain
+//! with a different transform is refused naming both, since a graph keeps one of them and the
+//! other would be dropped silently.
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use reckon_core::msg::{Header, TransformStamped};
@@ -100,6 +107,206 @@ impl FrameGraph {
     }
 }
 
+/// Parses `"PARENT CHILD X Y Z ROLL PITCH YAW"` (metres, radians; `R = Rz·Ry·Rx`), the
+/// format of `--tf` and an ESKF file's `frames.transforms`: x, y, z within the shared distance
+/// limit, roll, pitch, yaw within one turn (`reckon_core::limits`).
+pub fn parse_transform(s: &str) -> Result<TransformStamped, String> {
+    let parts: Vec<&str> = s.split_whitespace().collect();
+    if parts.len() != 8 {
+        return Err(format!(
+            "\"{s}\": expected 8 fields \"PARENT CHILD X Y Z ROLL PITCH YAW\", got {}",
+            parts.len()
+        ));
+    }
+    let mut v = [0.0; 6];
+    for (k, p) in parts[2..].iter().enumerate() {
+        let x = p
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| format!("\"{s}\": '{p}' is not a finite number"))?;
+        let (what, r) = match k {
+            0..=2 => (["x", "y", "z"][k], reckon_core::limits::distance_m("", x)),
+            _ => (
+                ["roll", "pitch", "yaw"][k - 3],
+                reckon_core::limits::angle_rad("", x),
+            ),
+        };
+        v[k] = r.map_err(|e| {
+            format!(
+                "\"{s}\": {what} = {}: {}",
+                reckon_core::limits::show(x),
+                e.rule
+            )
+        })?;
+    }
+    Ok(transform_from_xyz_rpy(
+        parts[0],
+        parts[1],
+        [v[0], v[1], v[2]],
+        [v[3], v[4], v[5]],
+    ))
+}
+
+/// A transform in the text form of [`parse_transform`] (angles from its quaternion).
+pub fn describe(t: &TransformStamped) -> String {
+    let num = |x: f64| {
+        let x = if x == 0.0 { 0.0 } else { x };
+        let s = format!("{x:.9}");
+        let s = s.trim_end_matches('0').trim_end_matches('.');
+        if s == "-0" { "0".to_string() } else { s.to_string() }
+    };
+    let (r, p, y) = reckon_core::rotation::normalize_quat(&t.rotation)
+        .map_or((f64::NAN, f64::NAN, f64::NAN), |q| q.euler_angles());
+    let v = [t.translation.x, t.translation.y, t.translation.z, r, p, y];
+    format!(
+        "{} {} {}",
+        t.header.frame_id,
+        t.child_frame_id,
+        v.map(num).join(" ")
+    )
+}
+
+/// How far apart two transforms of the same edge may be and still count as the same one.
+pub const SAME_TRANSLATION_M: f64 = 1e-6;
+/// See [`SAME_TRANSLATION_M`].
+pub const SAME_ROTATION_RAD: f64 = 1e-6;
+
+/// One given edge, with where it came from.
+#[derive(Debug, Clone)]
+struct Given {
+    parent: String,
+    child: String,
+    parent_from_child: Isometry3<f64>,
+    label: String,
+}
+
+/// The static transforms a user gave (see the module docs): each edge once, consistent with
+/// every chain the others already make.
+#[derive(Debug, Clone, Default)]
+pub struct GivenTransforms {
+    edges: Vec<Given>,
+}
+
+impl GivenTransforms {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Adds `t`, given as `label` (e.g. `--tf "base_link imu_link 0 0 1 0 0 0"`, named in
+    /// errors). An edge the others already connect is accepted when it agrees with them within
+    /// [`SAME_TRANSLATION_M`] and [`SAME_ROTATION_RAD`] (a repeated or inverse edge) and then
+    /// adds nothing; otherwise the error names it and the edges it contradicts.
+    pub fn add(&mut self, label: impl Into<String>, t: &TransformStamped) -> Result<(), String> {
+        let label = label.into();
+        let parent = frame_key(&t.header.frame_id).to_string();
+        let child = frame_key(&t.child_frame_id).to_string();
+        if parent.is_empty() || child.is_empty() || parent == child {
+            return Err(format!(
+                "{label}: parent and child must be distinct, non-empty frames"
+            ));
+        }
+        if !t.translation.iter().all(|v| v.is_finite()) {
+            return Err(format!("{label}: non-finite translation"));
+        }
+        let q = reckon_core::rotation::normalize_quat(&t.rotation)
+            .ok_or_else(|| format!("{label}: invalid quaternion"))?;
+        let parent_from_child = Isometry3::from_parts(Translation3::from(t.translation), q);
+        if let Some((known, path)) = self.chain(&parent, &child) {
+            let d = known.inverse() * parent_from_child;
+            let (dt, dr) = (d.translation.vector.norm(), d.rotation.angle());
+            if dt <= SAME_TRANSLATION_M && dr <= SAME_ROTATION_RAD {
+                return Ok(());
+            }
+            let what = if path.len() == 1 {
+                let e = &self.edges[path[0]];
+                let how = if e.parent == parent {
+                    "the same edge"
+                } else {
+                    "the reverse edge"
+                };
+                format!("{how}, {}", e.label)
+            } else {
+                format!(
+                    "the chain {} of {}",
+                    self.chain_frames(&child, &path).join(" → "),
+                    path.iter()
+                        .map(|&i| self.edges[i].label.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )
+            };
+            return Err(format!(
+                "{label} contradicts {what}: {parent} → {child} differs by {} m and {} rad                  (a frame graph keeps one transform per pair of frames: give each transform once)",
+                round_for_message(dt),
+                round_for_message(dr)
+            ));
+        }
+        self.edges.push(Given {
+            parent,
+            child,
+            parent_from_child,
+            label,
+        });
+        Ok(())
+    }
+
+    /// `parent_from_child` along the given edges, with the edges of the path (in order from
+    /// `child`), when they connect the two frames.
+    fn chain(&self, parent: &str, child: &str) -> Option<(Isometry3<f64>, Vec<usize>)> {
+        // breadth-first from child; value: (frame_from_child, edge used to reach, previous)
+        let mut seen: HashMap<&str, (Isometry3<f64>, Option<(usize, &str)>)> = HashMap::new();
+        seen.insert(child, (Isometry3::identity(), None));
+        let mut q = VecDeque::from([child]);
+        while let Some(f) = q.pop_front() {
+            let f_from_child = seen[f].0;
+            for (i, e) in self.edges.iter().enumerate() {
+                let (n, n_from_f) = if e.child == f {
+                    (e.parent.as_str(), e.parent_from_child)
+                } else if e.parent == f {
+                    (e.child.as_str(), e.parent_from_child.inverse())
+                } else {
+                    continue;
+                };
+                if seen.contains_key(n) {
+                    continue;
+                }
+                seen.insert(n, (n_from_f * f_from_child, Some((i, f))));
+                if n == parent {
+                    let mut path = Vec::new();
+                    let mut at = n;
+                    while let Some((_, Some((i, prev)))) = seen.get(at) {
+                        path.push(*i);
+                        at = *prev;
+                    }
+                    path.reverse();
+                    return Some((seen[n].0, path));
+                }
+                q.push_back(n);
+            }
+        }
+        None
+    }
+
+    /// The frames a path from `child` passes through.
+    fn chain_frames(&self, child: &str, path: &[usize]) -> Vec<String> {
+        let mut frames = vec![child.to_string()];
+        for &i in path {
+            let e = &self.edges[i];
+            let at = frames.last().expect("one frame");
+            let next = if e.child == *at { &e.parent } else { &e.child };
+            frames.push(next.clone());
+        }
+        frames.reverse();
+        frames
+    }
+}
+
+/// A difference as a message shows it: 6 significant digits.
+fn round_for_message(x: f64) -> String {
+    reckon_core::limits::show(format!("{x:.6e}").parse().unwrap_or(x))
+}
+
 /// A static transform from `x y z roll pitch yaw` (metres, radians; `R = Rz·Ry·Rx`).
 pub fn transform_from_xyz_rpy(
     parent: &str,
@@ -124,6 +331,76 @@ mod tests {
     use super::*;
     use approx::assert_relative_eq;
     use std::f64::consts::FRAC_PI_2;
+
+    fn given(list: &[&str]) -> Result<GivenTransforms, String> {
+        let mut g = GivenTransforms::new();
+        for s in list {
+            g.add(format!("--tf \"{s}\""), &parse_transform(s)?)?;
+        }
+        Ok(g)
+    }
+
+    #[test]
+    fn issue34_a_transform_given_twice_differently_is_refused_naming_both() {
+        // the same edge twice, identical: one edge
+        let g = given(&["base_link imu_link 0 0 1 0 0 0", "base_link imu_link 0 0 1 0 0 0"])
+            .expect("identical duplicates pass");
+        assert_eq!(g.edges.len(), 1);
+        // the same edge, 0.5 m apart in z
+        let e = given(&["base_link imu_link 0 0 1 0 0 0", "base_link imu_link 0 0 0.5 0 0 0"])
+            .expect_err("contradiction");
+        assert!(
+            e.contains("--tf \"base_link imu_link 0 0 0.5 0 0 0\" contradicts the same edge")
+                && e.contains("--tf \"base_link imu_link 0 0 1 0 0 0\"")
+                && e.contains("differs by 0.5 m and 0 rad"),
+            "{e}"
+        );
+        // the reverse edge as the exact inverse (child 1 m above the parent: parent 1 m below
+        // the child), also with a leading '/': the same edge
+        given(&["base_link imu_link 0 0 1 0 0 0", "/imu_link base_link 0 0 -1 0 0 0"])
+            .expect("the inverse agrees");
+        // the reverse edge not inverted (a sign slip): 2 m apart
+        let e = given(&["base_link imu_link 0 0 1 0 0 0", "imu_link base_link 0 0 1 0 0 0"])
+            .expect_err("contradiction");
+        assert!(e.contains("contradicts the reverse edge") && e.contains("by 2 m"), "{e}");
+        // a yaw of 0.3 against 0.1 about the same axis: 0.2 rad apart
+        let e = given(&["odom gps 0 0 0 0 0 0.1", "odom gps 0 0 0 0 0 0.3"]).expect_err("yaw");
+        assert!(e.contains("by 0 m and 0.2 rad"), "{e}");
+    }
+
+    #[test]
+    fn issue34_an_edge_contradicting_a_chain_names_the_chain() {
+        // base → mast 1 m up, mast → gps 0.2 m forward: base → gps is (0.2, 0, 1)
+        let chain = ["base_link mast 0 0 1 0 0 0", "mast gps 0.2 0 0 0 0 0"];
+        let mut list = chain.to_vec();
+        list.push("base_link gps 0.2 0 1 0 0 0");
+        given(&list).expect("the closing edge agrees with the chain");
+        list.pop();
+        list.push("base_link gps 0.2 0 1.3 0 0 0");
+        let e = given(&list).expect_err("0.3 m off the chain");
+        assert!(
+            e.contains("contradicts the chain base_link → mast → gps of")
+                && e.contains(chain[0])
+                && e.contains(chain[1])
+                && e.contains("by 0.3 m"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn issue34_transform_numbers_are_held_to_the_limit_table() {
+        let e = parse_transform("base_link imu_link 1e308 0 0 0 0 0").expect_err("1e308 m");
+        assert!(e.contains("x = 1e308") && e.contains("within ±10000000"), "{e}");
+        let e = parse_transform("base_link imu_link 0 0 0 0 0 7").expect_err("7 rad");
+        assert!(e.contains("yaw = 7"), "{e}");
+        parse_transform("base_link imu_link 1e7 0 0 0 0 6.28").expect("at the limits");
+    }
+
+    #[test]
+    fn a_transform_is_described_in_the_form_it_is_parsed_from() {
+        let s = "base_link imu_link 0 -0.3 0.52 1.5 0 -1.25";
+        assert_eq!(describe(&parse_transform(s).unwrap()), s);
+    }
 
     #[test]
     fn husky_imu_mount_maps_axes_as_documented() {

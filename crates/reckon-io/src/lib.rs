@@ -28,6 +28,7 @@ pub mod mcap_io;
 pub mod mcap_lengths;
 pub mod read_ahead;
 pub mod recording;
+pub mod text_in;
 pub mod ros1bag;
 pub mod ros2bag;
 

@@ -633,21 +633,35 @@ pub fn load_scenario(name_or_path: &str) -> Result<Scenario, ScenarioError> {
             ),
         });
     }
-    let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
-    if size > MAX_FILE_BYTES {
+    // read up to one byte past the ceiling: a device or pipe has no size to check first
+    // (`/dev/zero` never ends)
+    let mut text = String::new();
+    std::fs::File::open(path)
+        .and_then(|f| {
+            use std::io::Read;
+            f.take(MAX_FILE_BYTES + 1).read_to_string(&mut text)
+        })
+        .map_err(|e| ScenarioError::NotFound {
+            name: name_or_path.to_string(),
+            reason: e.to_string(),
+        })?;
+    if text.len() as u64 > MAX_FILE_BYTES {
+        let size = std::fs::metadata(path)
+            .map(|m| m.len())
+            .ok()
+            .filter(|&n| n > MAX_FILE_BYTES)
+            .map_or(format!("more than {MAX_FILE_BYTES} bytes"), |n| {
+                format!("{n} bytes")
+            });
         return Err(ScenarioError::InFile {
             path: name_or_path.to_string(),
             inner: Box::new(invalid(
                 "(file size)",
-                format!("{size} bytes"),
+                size,
                 "scenario files are at most 2 MiB (30000 route commands fit in about 1.6 MiB)",
             )),
         });
     }
-    let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::NotFound {
-        name: name_or_path.to_string(),
-        reason: e.to_string(),
-    })?;
     Scenario::from_toml_str(&text).map_err(|e| ScenarioError::InFile {
         path: name_or_path.to_string(),
         inner: Box::new(e),

@@ -85,12 +85,7 @@ pub fn fuse(
     if !opts.input.exists() {
         bail!("{}: no such file or folder", opts.input.display());
     }
-    let tfs = opts
-        .setup
-        .tf
-        .iter()
-        .map(|s| crate::setup::parse_tf(s))
-        .collect::<anyhow::Result<Vec<_>>>()?;
+    let tfs = crate::setup::parse_tfs(&opts.setup.tf)?;
     let map = crate::setup::topic_map(&opts.setup.remap)?;
     let source = Source::open(
         &opts.input,

@@ -365,7 +365,16 @@ pub fn build_feed(
             navsat_output_topic(config)
         };
         if !outages.windows.is_empty() && gnss_topic.is_none() {
-            bail!("--gnss-outage: no GNSS input to withhold (give --gnss-topic)");
+            bail!(
+                "--gnss-outage: the {name} as configured{} has no GNSS input to withhold (none \
+                 named odometry/gps or with gps in its name; its inputs: {}): name the GNSS \
+                 input with --gnss-topic",
+                args.setup
+                    .config
+                    .as_ref()
+                    .map_or(String::new(), |p| format!(" by {}", p.display())),
+                input_list(config)
+            );
         }
         return Ok((
             GnssFeed {
@@ -441,7 +450,7 @@ fn navsat_file_feed(
     config: &FilterConfig,
     tfs: &[reckon_core::msg::TransformStamped],
 ) -> anyhow::Result<(NavsatFeed, Vec<String>)> {
-    let text = std::fs::read_to_string(path)
+    let text = reckon_io::text_in::read_text(path, "navsat parameter", reckon_io::text_in::MAX_CONFIG_BYTES)
         .with_context(|| format!("cannot read navsat parameters {}", path.display()))?;
     let (ncfg, w) = NavsatConfig::from_rl_yaml(&text, None)
         .with_context(|| format!("navsat parameters {}", path.display()))?;
@@ -509,6 +518,30 @@ fn recorded_gnss_feed(
         }
     } else if args.setup.sensors.is_some() {
         bail!("--gnss-topic {topic}: the sensor set has no +gnss");
+    } else if !config.sensors.iter().any(|s| same_topic(&s.topic, topic)) {
+        // the rl file reads what it names: a topic it does not read is neither fused nor
+        // withheld from it
+        bail!(
+            "--gnss-topic {topic}: the rl configuration{} has no input on {topic} (its inputs:              {}); give the topic of its GNSS input, or add one (e.g. odom1: {topic})",
+            args.setup
+                .config
+                .as_ref()
+                .map_or(String::new(), |p| format!(" {}", p.display())),
+            input_list(config)
+        );
     }
     Ok(None)
+}
+
+/// An rl configuration's inputs as `odom0 /odometry/wheel, imu0 /imu/data`.
+fn input_list(config: &FilterConfig) -> String {
+    if config.sensors.is_empty() {
+        return "none".into();
+    }
+    config
+        .sensors
+        .iter()
+        .map(|s| format!("{} {}", s.name(), s.topic))
+        .collect::<Vec<_>>()
+        .join(", ")
 }

@@ -18,24 +18,19 @@ pub const MAX_GAP_CYCLES: i64 = 1_000_000;
 pub const MAX_TOTAL_CYCLES: i64 = 100_000_000;
 /// Most measurements `reckon bench` runs (about a quarter of an hour for the UKF).
 pub const MAX_BENCH_MEASUREMENTS: u64 = 1_000_000_000;
-/// Most seeds of a study or demo.
-pub const MAX_SEEDS: usize = 100_000;
-
-/// Checks comma-separated drift times: each a finite number of seconds ≥ 0.
+/// Checks comma-separated drift times given with `flag`: at most `reckon_core::limits`'s list
+/// length, each a time as the shared table bounds it (finite, 0 to a year).
 pub fn drift_times(flag: &str, times: &[f64]) -> Result<Vec<f64>> {
+    reckon_core::limits::list_len(flag, times.len())?;
     for t in times {
-        if !(t.is_finite() && *t >= 0.0) {
-            bail!("{flag} {t}: each drift time must be a finite number of seconds ≥ 0");
-        }
+        reckon_core::limits::span_s(flag, *t)?;
     }
     Ok(times.to_vec())
 }
 
-/// Checks a seed count: 1 to [`MAX_SEEDS`].
+/// Checks a seed count: 1 to `reckon_core::limits::MAX_SEEDS`.
 pub fn seeds(n: usize) -> Result<usize> {
-    if n == 0 || n > MAX_SEEDS {
-        bail!("--seeds {n}: must be between 1 and {MAX_SEEDS}");
-    }
+    reckon_core::limits::seeds("--seeds", n as u64)?;
     Ok(n)
 }
 

@@ -8,7 +8,8 @@
 //!   an input folder (a CSV recording, a ROS 2 bag folder);
 //! - is claimed twice by one command (`--csv x --report x`);
 //! - breaks the file rule of [`reckon_io::atomic`] (a directory, a block device or socket, a
-//!   folder that does not exist).
+//!   folder that does not exist), or lies in a folder that takes no new file (a read-only
+//!   mount, `/proc`: a temporary is created and removed while claiming).
 //!
 //! The files are written to temporaries (devices and FIFOs are written through) and handed
 //! back with [`Outputs::keep`]; [`Outputs::finish`] prints what the command prints on standard
@@ -77,7 +78,7 @@ impl Outputs {
     /// Checks an output path (`flag` names the option in messages) against the rules in the
     /// module docs, before any work is done.
     pub fn claim(&mut self, flag: &str, path: &Path) -> Result<()> {
-        reckon_io::atomic::target_kind(path)
+        let kind = reckon_io::atomic::target_kind(path)
             .with_context(|| format!("{flag} {}", path.display()))?;
         let canonical = canonical_target(path)
             .with_context(|| format!("{flag} {}: cannot resolve the path", path.display()))?;
@@ -105,6 +106,13 @@ impl Outputs {
                 "{flag} {}: the same file is already the output of {other}",
                 path.display()
             );
+        }
+        if kind != reckon_io::atomic::TargetKind::WriteThrough {
+            // the folder must take the file now, not once the work is done (a read-only
+            // mount, /sys, /proc): the temporary is made and removed again
+            drop(AtomicFile::create(path).with_context(|| {
+                format!("{flag} {}: cannot write a file there", path.display())
+            })?);
         }
         self.claimed.push((flag.to_string(), canonical));
         Ok(())
@@ -274,6 +282,27 @@ mod tests {
         assert_eq!(printed, "{}\n");
         assert_eq!(std::fs::read(&a).unwrap(), b"newer");
         assert_eq!(std::fs::read_dir(&d).unwrap().count(), 1);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn issue34_a_folder_that_takes_no_file_is_refused_when_claimed() {
+        // /proc/self is a folder nobody, root included, creates files in: refused while
+        // claiming, before any work, with the flag and the path
+        let mut o = Outputs::new();
+        let e = format!(
+            "{:#}",
+            o.claim("--emit", Path::new("/proc/self/scenario.toml"))
+                .expect_err("refused")
+        );
+        assert!(
+            e.contains("--emit /proc/self/scenario.toml: cannot write a file there"),
+            "{e}"
+        );
+        // a writable folder keeps no trace of the check
+        let d = dir("probe");
+        o.claim("-o", &d.join("out.csv")).expect("claimed");
+        assert!(std::fs::read_dir(&d).unwrap().next().is_none());
         std::fs::remove_dir_all(&d).unwrap();
     }
 

@@ -104,7 +104,7 @@ pub fn parse_config(path: &Path, text: &str) -> Result<LoadedConfig> {
 
 /// Reads and parses a configuration file.
 pub fn load_config(path: &Path) -> Result<LoadedConfig> {
-    let text = std::fs::read_to_string(path)
+    let text = reckon_io::text_in::read_text(path, "configuration", reckon_io::text_in::MAX_CONFIG_BYTES)
         .with_context(|| format!("cannot read config {}", path.display()))?;
     parse_config(path, &text)
 }
@@ -195,7 +195,7 @@ pub fn resolve_filter(
 pub fn eskf_config(setup: &FilterSetup) -> Result<EskfConfig> {
     match (&setup.config, &setup.sensors) {
         (Some(path), _) => {
-            let text = std::fs::read_to_string(path)
+            let text = reckon_io::text_in::read_text(path, "configuration", reckon_io::text_in::MAX_CONFIG_BYTES)
                 .with_context(|| format!("cannot read config {}", path.display()))?;
             EskfConfig::from_toml_str(&text).map_err(|e| anyhow!("config {}: {e}", path.display()))
         }
@@ -282,29 +282,25 @@ pub struct FilterSetup {
     pub remap: Vec<String>,
 }
 
-/// Parses one `--tf` value.
+/// Parses one `--tf` value (numbers range-checked as `reckon_core::limits` bounds them).
 pub fn parse_tf(s: &str) -> anyhow::Result<TransformStamped> {
-    let parts: Vec<&str> = s.split_whitespace().collect();
-    if parts.len() != 8 {
-        bail!(
-            "--tf \"{s}\": expected 8 fields \"PARENT CHILD X Y Z ROLL PITCH YAW\", got {}",
-            parts.len()
-        );
+    reckon_filter::frames::parse_transform(s).map_err(|e| anyhow!("--tf {e}"))
+}
+
+/// Parses every `--tf` value and holds them together: the same edge given twice with
+/// different values, a reverse edge that is not its inverse, or an edge contradicting a chain
+/// of the others is refused naming both ([`reckon_filter::frames::GivenTransforms`]).
+pub fn parse_tfs(values: &[String]) -> anyhow::Result<Vec<TransformStamped>> {
+    let mut given = reckon_filter::frames::GivenTransforms::new();
+    let mut tfs = Vec::with_capacity(values.len());
+    for s in values {
+        let t = parse_tf(s)?;
+        given
+            .add(format!("--tf \"{s}\""), &t)
+            .map_err(|e| anyhow!("{e}"))?;
+        tfs.push(t);
     }
-    let mut v = [0.0; 6];
-    for (k, p) in parts[2..].iter().enumerate() {
-        v[k] = p
-            .parse::<f64>()
-            .ok()
-            .filter(|x| x.is_finite())
-            .with_context(|| format!("--tf \"{s}\": '{p}' is not a finite number"))?;
-    }
-    Ok(reckon_filter::frames::transform_from_xyz_rpy(
-        parts[0],
-        parts[1],
-        [v[0], v[1], v[2]],
-        [v[3], v[4], v[5]],
-    ))
+    Ok(tfs)
 }
 
 /// Loads a filter configuration file (YAML or TOML by extension), returning it and warnings.
@@ -313,8 +309,12 @@ pub fn load_rl_config(
     node: Option<&str>,
     filter: FilterKind,
 ) -> anyhow::Result<(FilterConfig, Vec<String>)> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read config {}", path.display()))?;
+    let text = reckon_io::text_in::read_text(
+        path,
+        "configuration",
+        reckon_io::text_in::MAX_CONFIG_BYTES,
+    )
+    .with_context(|| format!("cannot read config {}", path.display()))?;
     let is_toml = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("toml"));

@@ -12,33 +12,10 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use reckon_core::msg::TransformStamped;
 use reckon_core::rotation::quat_from_rpy;
 
-use crate::frames::{FrameGraph, transform_from_xyz_rpy};
+use crate::frames::FrameGraph;
 
-/// Parses `"PARENT CHILD X Y Z ROLL PITCH YAW"` (metres, radians; `R = Rz·Ry·Rx`), the
-/// format of `--tf` and `[eskf.frames] transforms`.
-pub fn parse_transform(s: &str) -> Result<TransformStamped, String> {
-    let parts: Vec<&str> = s.split_whitespace().collect();
-    if parts.len() != 8 {
-        return Err(format!(
-            "\"{s}\": expected 8 fields \"PARENT CHILD X Y Z ROLL PITCH YAW\", got {}",
-            parts.len()
-        ));
-    }
-    let mut v = [0.0; 6];
-    for (k, p) in parts[2..].iter().enumerate() {
-        v[k] = p
-            .parse::<f64>()
-            .ok()
-            .filter(|x| x.is_finite())
-            .ok_or_else(|| format!("\"{s}\": '{p}' is not a finite number"))?;
-    }
-    Ok(transform_from_xyz_rpy(
-        parts[0],
-        parts[1],
-        [v[0], v[1], v[2]],
-        [v[3], v[4], v[5]],
-    ))
-}
+/// The text form of `--tf` and `[eskf.frames] transforms` (range-checked).
+pub use crate::frames::parse_transform;
 
 /// The frame graph with the base frame and the fallbacks.
 #[derive(Debug, Clone)]

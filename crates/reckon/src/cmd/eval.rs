@@ -223,8 +223,12 @@ fn load(path: &Path, topic: &str, role: &str, datum: &Datum) -> anyhow::Result<I
         let (t, frame) = read_recording_topic(path, topic)?;
         return Ok(Input::Poses(t, frame));
     }
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read {role} file {}", path.display()))?;
+    let text = reckon_io::text_in::read_text(
+        path,
+        "trajectory",
+        reckon_io::text_in::MAX_TRAJECTORY_BYTES,
+    )
+    .with_context(|| format!("cannot read {role} file {}", path.display()))?;
     match parse_auto(&text) {
         Ok(Parsed::Trajectory(t)) => Ok(Input::Poses(t, None)),
         Ok(Parsed::Increments(i)) => Ok(Input::Increments(i)),
@@ -306,26 +310,15 @@ fn read_recording_topic(path: &Path, topic: &str) -> anyhow::Result<(Trajectory,
 }
 
 fn options(args: &Args) -> anyhow::Result<EvalOptions> {
-    if !(args.max_diff.is_finite() && args.max_diff >= 0.0) {
-        bail!(
-            "--max-diff {}: must be a non-negative number of seconds",
-            args.max_diff
-        );
-    }
-    if !args.offset.is_finite() {
-        bail!("--offset {}: must be a number of seconds", args.offset);
-    }
-    if let Some(t) = args
-        .drift_times
-        .iter()
-        .find(|t| !(t.is_finite() && **t >= 0.0))
-    {
-        bail!("--drift-times: {t} is not a non-negative number of seconds");
-    }
-    if !args.dr_start.is_finite() {
-        bail!("--dr-start {}: must be a number of seconds", args.dr_start);
-    }
-    if !(args.rpe_delta.is_finite() && args.rpe_delta > 0.0) {
+    use reckon_core::limits::{self, MAX_DISTANCE_M, MAX_SPAN_S};
+    limits::span_s("--max-diff", args.max_diff)?;
+    limits::in_range("--offset", args.offset, -MAX_SPAN_S, MAX_SPAN_S)?;
+    crate::limits::drift_times("--drift-times", &args.drift_times)?;
+    limits::in_range("--dr-start", args.dr_start, -MAX_SPAN_S, MAX_SPAN_S)?;
+    // a step of frames, metres or degrees/radians of rotation along the path: positive, at
+    // most the shared distance limit in any of those units
+    limits::in_range("--rpe-delta", args.rpe_delta, 0.0, MAX_DISTANCE_M)?;
+    if args.rpe_delta <= 0.0 {
         bail!("--rpe-delta {}: must be positive", args.rpe_delta);
     }
     if matches!(args.rpe_unit, UnitArg::F) && args.rpe_delta.fract() != 0.0 {
@@ -334,8 +327,12 @@ fn options(args: &Args) -> anyhow::Result<EvalOptions> {
             args.rpe_delta
         );
     }
-    if let Some(l) = args.segments.iter().find(|l| !(l.is_finite() && **l > 0.0)) {
-        bail!("--segments: {l} is not a positive length in metres");
+    limits::list_len("--segments", args.segments.len())?;
+    for l in &args.segments {
+        limits::distance_m("--segments", *l)?;
+        if *l <= 0.0 {
+            bail!("--segments: {l} is not a positive length in metres");
+        }
     }
     if args.segment_step == 0 {
         bail!("--segment-step 0: must be at least 1");

@@ -59,11 +59,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(p) = &args.emit_rl {
         outputs.claim("--emit-rl", p)?;
     }
-    let tfs = args
-        .tf
-        .iter()
-        .map(|s| crate::setup::parse_tf(s))
-        .collect::<anyhow::Result<Vec<_>>>()?;
+    let tfs = crate::setup::parse_tfs(&args.tf)?;
     let map = crate::setup::topic_map(&args.remap)?;
     let options = reckon_inspect::Options {
         tfs,

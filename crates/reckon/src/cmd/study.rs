@@ -172,11 +172,7 @@ fn recording_study(
         filters: filters_or_all(&args.filters),
         sensors: args.sensors.iter().map(|s| s.to_string()).collect(),
         drift_times_s,
-        tfs: r
-            .tf
-            .iter()
-            .map(|s| crate::setup::parse_tf(s))
-            .collect::<Result<_>>()?,
+        tfs: crate::setup::parse_tfs(&r.tf)?,
         imu_profile: r.imu_profile.clone(),
         eskf,
     };

@@ -399,10 +399,7 @@ fn check_args(args: &Args) -> Result<(String, Objective)> {
     }
     let all = args.seeds as u64 + args.validation_seeds.unwrap_or(args.seeds) as u64;
     limits::seeds("--seeds with --validation-seeds", all)?;
-    limits::list_len("--drift-times", args.drift_times.len())?;
-    for t in &args.drift_times {
-        limits::span_s("--drift-times", *t)?;
-    }
+    crate::limits::drift_times("--drift-times", &args.drift_times)?;
     if args.drift_times.is_empty() && objective == Objective::Drift {
         bail!("--objective drift needs --drift-times");
     }

@@ -28,7 +28,7 @@ use super::tune::{
 };
 use crate::fusion::{Core, FilterName};
 use crate::replay::for_each_record;
-use crate::setup::{load_rl_config as load_config, parse_tf, topic_map};
+use crate::setup::{load_rl_config as load_config, topic_map};
 use crate::tune::innovations::{InnovationTotals, innovation_stats};
 use crate::tune::objective::FAILED;
 use crate::tune::params::Space;
@@ -51,11 +51,7 @@ fn row(label: &str, s: &InnovationTotals) -> String {
 pub fn run(args: &Args, input: &Path) -> Result<()> {
     let (config_path, outputs) = check_args(args, input)?;
     let filter = args.filter;
-    let tfs = args
-        .tf
-        .iter()
-        .map(|s| parse_tf(s))
-        .collect::<Result<Vec<_>>>()?;
+    let tfs = crate::setup::parse_tfs(&args.tf)?;
     let (train, valid) = split_recording(args, input)?;
 
     let (model, space) = Model::load(filter, config_path, args.node.as_deref(), &args.params)?;
@@ -313,7 +309,7 @@ impl Model {
                         path.display()
                     );
                 }
-                let text = std::fs::read_to_string(path)
+                let text = reckon_io::text_in::read_text(path, "configuration", reckon_io::text_in::MAX_CONFIG_BYTES)
                     .with_context(|| format!("cannot read config {}", path.display()))?;
                 let cfg = EskfConfig::from_toml_str(&text)
                     .map_err(|e| anyhow!("config {}: {e}", path.display()))?;

@@ -33,6 +33,7 @@
 
 use super::*;
 use reckon_core::limits::{self, LimitError, MAX_ANGLE_RAD, MAX_DISTANCE_M};
+use crate::frames::GivenTransforms;
 
 /// Ceiling of any noise density, σ, random walk, turn-on bias or scale factor (SI units).
 pub const MAX_NOISE: f64 = 1e3;
@@ -81,12 +82,7 @@ impl EskfConfig {
             &self.gnss.lever_arm_m,
             Range::Within(100.0),
         )?;
-        for t in &self.frames.transforms {
-            check_transform(t)?;
-            if let Err(e) = crate::eskf::mount::parse_transform(t) {
-                return Err(ConfigError::Transform(e));
-            }
-        }
+        self.given_transforms()?;
         self.check_sensor_combination()
     }
 
@@ -375,31 +371,21 @@ fn check_each(key: &'static str, v: &[f64; 3], range: Range) -> Result<(), Confi
     Ok(())
 }
 
-/// The numbers of a `frames.transforms` entry: x, y, z within the shared distance limit,
-/// roll, pitch, yaw within one turn (the fields themselves are parsed by
-/// [`crate::eskf::mount::parse_transform`], which names a malformed entry).
-fn check_transform(t: &str) -> Result<(), ConfigError> {
-    let fields: Vec<&str> = t.split_whitespace().collect();
-    if fields.len() != 8 {
-        return Ok(());
-    }
-    for (k, f) in fields[2..].iter().enumerate() {
-        let Ok(v) = f.parse::<f64>() else {
-            return Ok(());
-        };
-        let (what, r) = match k {
-            0..=2 => (["x", "y", "z"][k], limits::distance_m("", v)),
-            _ => (["roll", "pitch", "yaw"][k - 3], limits::angle_rad("", v)),
-        };
-        if let Err(e) = r {
-            return Err(ConfigError::Transform(format!(
-                "\"{t}\": {what} = {}: {}",
-                limits::show(v),
-                e.rule
-            )));
+impl EskfConfig {
+    /// The file's `frames.transforms`, each parsed and range-checked
+    /// ([`crate::frames::parse_transform`]) and held together ([`GivenTransforms`]: an edge
+    /// given twice with different values, or contradicting a chain of the others, is refused
+    /// naming both entries).
+    pub fn given_transforms(&self) -> Result<GivenTransforms, ConfigError> {
+        let mut given = GivenTransforms::new();
+        for (i, t) in self.frames.transforms.iter().enumerate() {
+            let tf = crate::frames::parse_transform(t).map_err(ConfigError::Transform)?;
+            given
+                .add(format!("frames.transforms entry {i} \"{t}\""), &tf)
+                .map_err(ConfigError::Transform)?;
         }
+        Ok(given)
     }
-    Ok(())
 }
 
 #[cfg(test)]

@@ -22,7 +22,7 @@
 use super::metrics::{Latency, process_cpu_s};
 use super::{Input, clock_reader, drain_clock, join, to_record};
 use crate::fuse::estimate_to_odometry;
-use crate::setup::{FilterSetup, parse_tf, topic_map};
+use crate::setup::{FilterSetup, topic_map};
 use anyhow::{Context, anyhow};
 use nalgebra::{Isometry3, Translation3};
 use reckon_core::msg::{Message, Record, TransformStamped};
@@ -92,12 +92,7 @@ fn yaml_use_sim_time(text: &str, node: Option<&str>) -> bool {
 }
 
 fn build(a: &Args) -> anyhow::Result<Built> {
-    let tfs = a
-        .setup
-        .tf
-        .iter()
-        .map(|s| parse_tf(s))
-        .collect::<anyhow::Result<Vec<_>>>()?;
+    let tfs = crate::setup::parse_tfs(&a.setup.tf)?;
     // live GNSS goes through the configured topics (no navsat_transform node, no outages)
     let (spec, _warnings) = crate::setup::resolve_filter(&a.setup, None, &tfs)?;
     // the frames, rate and outputs rl's parameters set (rl's defaults for other filters)
@@ -112,7 +107,7 @@ fn build(a: &Args) -> anyhow::Result<Built> {
     }
     let sim_in_file = match &a.setup.config {
         Some(path) => {
-            let text = std::fs::read_to_string(path)
+            let text = reckon_io::text_in::read_text(path, "configuration", reckon_io::text_in::MAX_CONFIG_BYTES)
                 .with_context(|| format!("cannot read config {}", path.display()))?;
             yaml_use_sim_time(&text, a.setup.node.as_deref())
         }
