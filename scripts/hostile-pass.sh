@@ -81,7 +81,7 @@ t() {
   kb=$(tail -n 1 "$mem" 2>/dev/null)
   [[ $kb =~ ^[0-9]+$ ]] || kb=0
   local class=ok why=""
-  if [[ $rc == 101 ]] || grep -q "panicked" "$err"; then
+  if [[ $rc == 101 ]] || grep -aq "panicked" "$err"; then
     class=panic
   elif [[ $rc == 134 ]]; then
     class=abort
@@ -129,7 +129,7 @@ t() {
           class=accepted
         elif [[ ! -s $err ]]; then
           class=silent
-        elif ! grep -Eiq -- "$pattern" "$err"; then
+        elif ! grep -aEiq -- "$pattern" "$err"; then
           class=unnamed why="wanted /$pattern/"
         fi
         ;;
@@ -142,7 +142,7 @@ t() {
     esac
   fi
   local msg
-  msg=$(grep -v '^\s*$' "$err" | grep -vi '^warning\|warning:' | head -n 1 | cut -c1-160)
+  msg=$(grep -av '^\s*$' "$err" | grep -avi '^warning\|warning:' | head -n 1 | cut -c1-160)
   [[ -z $msg ]] && msg=$(head -n 1 "$err" | cut -c1-160)
   printf '%s\t%s\t%s\t%s\t%s\t%s\n' "$class" "$name" "$rc" "$((kb / 1024))" "$why" "$msg" >>"$RESULTS"
   printf '%-9s %-48s rc=%-3s %5s MB  %s\n' "$class" "$name" "$rc" "$((kb / 1024))" "$msg" >&2
@@ -283,7 +283,7 @@ text("eskf-gyro-rw.toml", e + "[calibration]\ngyro_scale_random_walk = inf\n")
 text("eskf-inflation.toml", e + "[imu]\nnoise_inflation = 1e300\n")
 text("eskf-unknown.toml", e + "[imu]\ngyro_noise = 1.0\n")
 text("eskf-empty-topic.toml", e + "[topics]\nimu = \"\"\n")
-text("eskf-rate.toml", e + "output_rate_hz = 1e9\n")
+text("eskf-rate.toml", "output_rate_hz = 1e9\n" + e)
 text("eskf-rest.toml", e + "[rest]\nmin_samples = 9000000000000000000\n")
 text("eskf-tf-big.toml", e + "[frames]\ntransforms = [\"base_link imu_link 1e308 0 0 0 0 0\"]\n")
 text("eskf-tf.toml", e + "[frames]\ntransforms = [\"base_link imu_link 0 0 0.2 0 0 0\"]\n")
@@ -397,18 +397,18 @@ t "fuse/rl-unknown-warns" ok "" -- fuse "$Q" --config in/rl-unknown.yaml
 t "fuse/rl-big-comments" ok "" -- fuse "$Q" --config in/rl-big.yaml
 for c in rl-freq-nan rl-freq-huge rl-freq-neg rl-cov rl-cov-short rl-mask rl-timeout \
   rl-empty rl-garbage rl-ros2-empty rl-alias-bomb rl-deep; do
-  t "fuse/$c" fail "$c|in/" --new out/f.csv -- fuse "$Q" --config "in/$c.yaml" -o out/f.csv
+  t "fuse/$c" fail "$c" --new out/f.csv -- fuse "$Q" --config "in/$c.yaml" -o out/f.csv
 done
 t "fuse/rl-missing-config" fail "no-such.yaml" -- fuse "$Q" --config in/no-such.yaml
 t "fuse/rl-config-is-dir" fail "in/csv-nan" -- fuse "$Q" --config in/csv-nan
 t "fuse/rl-node-missing" any "" -- fuse "$Q" --config in/rl.yaml --node nobody
 for c in eskf-init-nan eskf-scale eskf-sideslip eskf-rw-nan eskf-rw-neg eskf-gyro-rw eskf-inflation \
   eskf-unknown eskf-empty-topic eskf-rate eskf-rest eskf-tf-big eskf-tf-twice eskf-garbage; do
-  t "fuse/$c" fail "$c|in/" --new out/f.tum -- fuse "$Q" --filter eskf --config "in/$c.toml" -o out/f.tum
+  t "fuse/$c" fail "$c" --new out/f.tum -- fuse "$Q" --filter eskf --config "in/$c.toml" -o out/f.tum
 done
 t "fuse/eskf-ok" ok "" --new out/f.tum -- fuse "$Q" --filter eskf --config in/eskf.toml -o out/f.tum
 for c in navsat-freq navsat-delay navsat-decl navsat-yaw-nan navsat-unknown navsat-datum; do
-  t "fuse/$c" fail "$c|navsat" --new out/f.csv -- fuse "$B" --config in/rlgps.yaml --navsat "in/$c.yaml" --gnss-topic /fix --tf "$HUSKY_TF" -o out/f.csv
+  t "fuse/$c" fail "$c" --new out/f.csv -- fuse "$B" --config in/rlgps.yaml --navsat "in/$c.yaml" --gnss-topic /fix --tf "$HUSKY_TF" -o out/f.csv
 done
 t "fuse/navsat-ok" ok "" --new out/f.csv -- fuse "$B" --config in/rlgps.yaml --navsat in/navsat.yaml --gnss-topic /fix --tf "$HUSKY_TF" -o out/f.csv
 t "fuse/S3-navsat-default-topic" fail "gps/fix" -- fuse "$B" --config in/rlgps.yaml --navsat in/navsat.yaml --tf "$HUSKY_TF"
@@ -503,7 +503,7 @@ for v in nan -1 0 1e300 inf 1e9; do
   t "simulate/duration=$v" fail "duration" --new out/s.mcap -- simulate --scenario straight "--duration=$v" -o out/s.mcap
 done
 for c in sc-dur sc-dur-nan sc-unknown sc-imu-rate sc-gnss-rate sc-truth-rate sc-cmd-nan sc-cmd-huge sc-garbage; do
-  t "simulate/$c" fail "$c|in/" --new out/s.mcap -- simulate --scenario "in/$c.toml" -o out/s.mcap
+  t "simulate/$c" fail "$c" --new out/s.mcap -- simulate --scenario "in/$c.toml" -o out/s.mcap
 done
 t "simulate/unknown-scenario" fail "nowhere" -- simulate --scenario nowhere -o out/s.mcap
 t "simulate/out-csv-folder" any "" -- simulate --scenario straight --duration 5 -o out/simcsv/
@@ -558,8 +558,8 @@ t "advise/C5-3000-entries" fail "imu_rates_hz|entries" -- advise --space in/spac
 for s in space-ds-nan space-ds-neg space-ds-huge space-unknown; do
   t "advise/S2-$s" fail "gyro_noise_density|imu_ratez|$s" -- advise --space "in/$s.toml" --require "p95 final error <= 5 %"
 done
-t "advise/C6-seeds-u32max" fail "seeds" -- advise "${AS[@]}" --seeds 4294967295
-t "advise/min-seeds-0" fail "min-seeds" -- advise "${AS[@]}" --min-seeds 0
+t "advise/C6-seeds-u32max" fail "seeds" -- advise --space in/space-small.toml --require "p95 final error <= 50 %" --seeds 4294967295
+t "advise/min-seeds-0" fail "min-seeds" -- advise --space in/space-small.toml --require "p95 final error <= 50 %" --min-seeds 0
 t "advise/C8-costs-1e308" fail "1e308|price" --new out/p0.json -- advise "${AS[@]}" --costs in/costs-huge.toml --shard 0/2 -o out/p0.json
 t "advise/costs-negative" fail "-5|price" -- advise "${AS[@]}" --costs in/costs-neg.toml
 t "advise/costs-unknown" fail "encodr" -- advise "${AS[@]}" --costs in/costs-unknown.toml
@@ -583,7 +583,8 @@ t "tune/out-onto-sys" fail "/sys" -- tune "${TS[@]}" -o /sys/kernel/x.yaml
 t "simulate/out-onto-sys" fail "/sys" -- simulate --scenario straight --duration 5 -o /sys/kernel/x.mcap
 mkdir -p out/emitdir-with-dir/scenario.toml
 t "advise/emit-scenario-is-dir" fail "emit|scenario.toml" -- advise "${AS[@]}" --emit out/emitdir-with-dir
-t "advise/emit-into-input-dir" fail "input|emit" -- advise "${AS[@]}" --scenario in/sc-unknown.toml --emit in
+mkdir -p in/emitcase && printf 'duration_s = 20.0\n' >in/emitcase/scenario.toml
+t "advise/emit-onto-scenario" fail "input" -- advise "${AS[@]}" --scenario in/emitcase/scenario.toml --emit in/emitcase
 t "advise/report-onto-space" fail "input" -- advise "${AS[@]}" --report in/space-small.toml
 t "advise/ok-emit" ok "" --new out/emit/scenario.toml -- advise "${AS[@]}" --emit out/emit --json
 rm -rf out/parts && mkdir -p out/parts

@@ -522,7 +522,8 @@ fn recorded_gnss_feed(
         // the rl file reads what it names: a topic it does not read is neither fused nor
         // withheld from it
         bail!(
-            "--gnss-topic {topic}: the rl configuration{} has no input on {topic} (its inputs:              {}); give the topic of its GNSS input, or add one (e.g. odom1: {topic})",
+            "--gnss-topic {topic}: the rl configuration{} has no input on {topic} (its inputs: \
+             {}); give the topic of its GNSS input, or add one (e.g. odom1: {topic})",
             args.setup
                 .config
                 .as_ref()

@@ -76,7 +76,7 @@ fn issue34_a_transform_given_twice_differently_is_refused_naming_both() {
     std::fs::write(
         &cfg,
         format!(
-            "[sensors]\nwheel = \"odometry\"\ngyro = true\naccel = true\n\
+            "[sensors]\nwheel = \"odometry\"\ngyro = true\naccel = true\ngnss = false\n\
              [frames]\ntransforms = [\"{one}\"]\n"
         ),
     )
@@ -101,7 +101,7 @@ fn issue34_a_transform_given_twice_differently_is_refused_naming_both() {
     std::fs::write(
         &cfg,
         format!(
-            "[sensors]\nwheel = \"odometry\"\ngyro = true\n\
+            "[sensors]\nwheel = \"odometry\"\ngyro = true\ngnss = false\n\
              [frames]\ntransforms = [\"{one}\", \"{other}\"]\n"
         ),
     )

@@ -293,8 +293,44 @@ impl EskfConfig {
                 why: "inertial propagation needs sensors.accel = true".into(),
             });
         }
+        // every topic a sensor in use is read from must be named
+        let (s, t) = (&self.sensors, &self.topics);
+        for (used, key, topic, by) in [
+            (
+                s.wheel == WheelSource::Odometry,
+                "topics.wheel_odom",
+                &t.wheel_odom,
+                "sensors.wheel = \"odometry\"",
+            ),
+            (
+                s.wheel == WheelSource::JointStates,
+                "topics.joint_states",
+                &t.joint_states,
+                "sensors.wheel = \"joint-states\"",
+            ),
+            (
+                s.gyro || s.accel || s.orientation,
+                "topics.imu",
+                &t.imu,
+                "sensors.gyro, accel or orientation",
+            ),
+            (s.gnss, "topics.gnss", &t.gnss, "sensors.gnss = true"),
+        ] {
+            if used && t_is_empty(topic) {
+                return Err(ConfigError::Invalid {
+                    key,
+                    value: format!("{topic:?}"),
+                    why: format!("{by} reads this topic: give its name"),
+                });
+            }
+        }
         Ok(())
     }
+}
+
+/// A topic name that names nothing (empty, or only `/` and blanks).
+fn t_is_empty(topic: &str) -> bool {
+    topic.trim().trim_start_matches('/').is_empty()
 }
 
 /// The range a numeric key must lie in (every one finite).
@@ -523,6 +559,22 @@ mod tests {
         );
         let e = toml_error("[frames]\ntransforms = [\"base_link imu_link 0 0 0 0 0 7\"]\n");
         assert!(e.contains("yaw = 7"), "{e}");
+    }
+
+    #[test]
+    fn issue34_an_empty_topic_of_a_sensor_in_use_is_named() {
+        let e = toml_error("[sensors]\nwheel = \"odometry\"\ngyro = true\n[topics]\nimu = \"\"\n");
+        assert!(
+            e.contains("`topics.imu` = \"\"") && e.contains("sensors.gyro, accel or orientation"),
+            "{e}"
+        );
+        let e = toml_error("[sensors]\ngnss = true\n[topics]\ngnss = \" / \"\n");
+        assert!(e.contains("`topics.gnss`"), "{e}");
+        // a topic of a sensor not in use may stay empty
+        EskfConfig::from_toml_str(
+            "[sensors]\nwheel = \"odometry\"\ngyro = true\ngnss = false\n[topics]\ngnss = \"\"\n",
+        )
+            .expect("gnss off");
     }
 
     #[test]
