@@ -261,7 +261,9 @@ impl FilterSpec {
     pub fn check_transforms(&self) -> Result<(), SpecError> {
         let (mut given, transforms) = match self {
             FilterSpec::Eskf { config, transforms } => (
-                config.given_transforms().map_err(|e| SpecError(e.to_string()))?,
+                config
+                    .given_transforms()
+                    .map_err(|e| SpecError(e.to_string()))?,
                 transforms,
             ),
             FilterSpec::Rl { transforms, .. } | FilterSpec::Plain { transforms, .. } => {

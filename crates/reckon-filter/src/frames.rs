@@ -154,7 +154,11 @@ pub fn describe(t: &TransformStamped) -> String {
         let x = if x == 0.0 { 0.0 } else { x };
         let s = format!("{x:.9}");
         let s = s.trim_end_matches('0').trim_end_matches('.');
-        if s == "-0" { "0".to_string() } else { s.to_string() }
+        if s == "-0" {
+            "0".to_string()
+        } else {
+            s.to_string()
+        }
     };
     let (r, p, y) = reckon_core::rotation::normalize_quat(&t.rotation)
         .map_or((f64::NAN, f64::NAN, f64::NAN), |q| q.euler_angles());
@@ -255,7 +259,7 @@ impl GivenTransforms {
     /// `child`), when they connect the two frames.
     fn chain(&self, parent: &str, child: &str) -> Option<(Isometry3<f64>, Vec<usize>)> {
         // breadth-first from child; value: (frame_from_child, edge used to reach, previous)
-        let mut seen: HashMap<&str, (Isometry3<f64>, Option<(usize, &str)>)> = HashMap::new();
+        let mut seen: HashMap<&str, Reached<'_>> = HashMap::new();
         seen.insert(child, (Isometry3::identity(), None));
         let mut q = VecDeque::from([child]);
         while let Some(f) = q.pop_front() {
@@ -302,6 +306,10 @@ impl GivenTransforms {
     }
 }
 
+/// A frame reached by [`GivenTransforms::chain`]: `frame_from_child`, and the edge and frame
+/// it was reached from.
+type Reached<'a> = (Isometry3<f64>, Option<(usize, &'a str)>);
+
 /// A difference as a message shows it: 6 significant digits.
 fn round_for_message(x: f64) -> String {
     reckon_core::limits::show(format!("{x:.6e}").parse().unwrap_or(x))
@@ -343,12 +351,18 @@ mod tests {
     #[test]
     fn issue34_a_transform_given_twice_differently_is_refused_naming_both() {
         // the same edge twice, identical: one edge
-        let g = given(&["base_link imu_link 0 0 1 0 0 0", "base_link imu_link 0 0 1 0 0 0"])
-            .expect("identical duplicates pass");
+        let g = given(&[
+            "base_link imu_link 0 0 1 0 0 0",
+            "base_link imu_link 0 0 1 0 0 0",
+        ])
+        .expect("identical duplicates pass");
         assert_eq!(g.edges.len(), 1);
         // the same edge, 0.5 m apart in z
-        let e = given(&["base_link imu_link 0 0 1 0 0 0", "base_link imu_link 0 0 0.5 0 0 0"])
-            .expect_err("contradiction");
+        let e = given(&[
+            "base_link imu_link 0 0 1 0 0 0",
+            "base_link imu_link 0 0 0.5 0 0 0",
+        ])
+        .expect_err("contradiction");
         assert!(
             e.contains("--tf \"base_link imu_link 0 0 0.5 0 0 0\" contradicts the same edge")
                 && e.contains("--tf \"base_link imu_link 0 0 1 0 0 0\"")
@@ -357,12 +371,21 @@ mod tests {
         );
         // the reverse edge as the exact inverse (child 1 m above the parent: parent 1 m below
         // the child), also with a leading '/': the same edge
-        given(&["base_link imu_link 0 0 1 0 0 0", "/imu_link base_link 0 0 -1 0 0 0"])
-            .expect("the inverse agrees");
+        given(&[
+            "base_link imu_link 0 0 1 0 0 0",
+            "/imu_link base_link 0 0 -1 0 0 0",
+        ])
+        .expect("the inverse agrees");
         // the reverse edge not inverted (a sign slip): 2 m apart
-        let e = given(&["base_link imu_link 0 0 1 0 0 0", "imu_link base_link 0 0 1 0 0 0"])
-            .expect_err("contradiction");
-        assert!(e.contains("contradicts the reverse edge") && e.contains("by 2 m"), "{e}");
+        let e = given(&[
+            "base_link imu_link 0 0 1 0 0 0",
+            "imu_link base_link 0 0 1 0 0 0",
+        ])
+        .expect_err("contradiction");
+        assert!(
+            e.contains("contradicts the reverse edge") && e.contains("by 2 m"),
+            "{e}"
+        );
         // a yaw of 0.3 against 0.1 about the same axis: 0.2 rad apart
         let e = given(&["odom gps 0 0 0 0 0 0.1", "odom gps 0 0 0 0 0 0.3"]).expect_err("yaw");
         assert!(e.contains("by 0 m and 0.2 rad"), "{e}");
@@ -390,7 +413,10 @@ mod tests {
     #[test]
     fn issue34_transform_numbers_are_held_to_the_limit_table() {
         let e = parse_transform("base_link imu_link 1e308 0 0 0 0 0").expect_err("1e308 m");
-        assert!(e.contains("x = 1e308") && e.contains("within ±10000000"), "{e}");
+        assert!(
+            e.contains("x = 1e308") && e.contains("within ±10000000"),
+            "{e}"
+        );
         let e = parse_transform("base_link imu_link 0 0 0 0 0 7").expect_err("7 rad");
         assert!(e.contains("yaw = 7"), "{e}");
         parse_transform("base_link imu_link 1e7 0 0 0 0 6.28").expect("at the limits");

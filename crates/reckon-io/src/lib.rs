@@ -28,9 +28,9 @@ pub mod mcap_io;
 pub mod mcap_lengths;
 pub mod read_ahead;
 pub mod recording;
-pub mod text_in;
 pub mod ros1bag;
 pub mod ros2bag;
+pub mod text_in;
 
 /// Writers for estimates and exports (TUM, CSV), all atomic.
 pub mod text_out {

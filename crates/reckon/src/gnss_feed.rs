@@ -450,8 +450,12 @@ fn navsat_file_feed(
     config: &FilterConfig,
     tfs: &[reckon_core::msg::TransformStamped],
 ) -> anyhow::Result<(NavsatFeed, Vec<String>)> {
-    let text = reckon_io::text_in::read_text(path, "navsat parameter", reckon_io::text_in::MAX_CONFIG_BYTES)
-        .with_context(|| format!("cannot read navsat parameters {}", path.display()))?;
+    let text = reckon_io::text_in::read_text(
+        path,
+        "navsat parameter",
+        reckon_io::text_in::MAX_CONFIG_BYTES,
+    )
+    .with_context(|| format!("cannot read navsat parameters {}", path.display()))?;
     let (ncfg, w) = NavsatConfig::from_rl_yaml(&text, None)
         .with_context(|| format!("navsat parameters {}", path.display()))?;
     let warnings = w

@@ -104,8 +104,9 @@ pub fn parse_config(path: &Path, text: &str) -> Result<LoadedConfig> {
 
 /// Reads and parses a configuration file.
 pub fn load_config(path: &Path) -> Result<LoadedConfig> {
-    let text = reckon_io::text_in::read_text(path, "configuration", reckon_io::text_in::MAX_CONFIG_BYTES)
-        .with_context(|| format!("cannot read config {}", path.display()))?;
+    let text =
+        reckon_io::text_in::read_text(path, "configuration", reckon_io::text_in::MAX_CONFIG_BYTES)
+            .with_context(|| format!("cannot read config {}", path.display()))?;
     parse_config(path, &text)
 }
 
@@ -195,8 +196,12 @@ pub fn resolve_filter(
 pub fn eskf_config(setup: &FilterSetup) -> Result<EskfConfig> {
     match (&setup.config, &setup.sensors) {
         (Some(path), _) => {
-            let text = reckon_io::text_in::read_text(path, "configuration", reckon_io::text_in::MAX_CONFIG_BYTES)
-                .with_context(|| format!("cannot read config {}", path.display()))?;
+            let text = reckon_io::text_in::read_text(
+                path,
+                "configuration",
+                reckon_io::text_in::MAX_CONFIG_BYTES,
+            )
+            .with_context(|| format!("cannot read config {}", path.display()))?;
             EskfConfig::from_toml_str(&text).map_err(|e| anyhow!("config {}: {e}", path.display()))
         }
         (None, Some(set)) => {
@@ -309,12 +314,9 @@ pub fn load_rl_config(
     node: Option<&str>,
     filter: FilterKind,
 ) -> anyhow::Result<(FilterConfig, Vec<String>)> {
-    let text = reckon_io::text_in::read_text(
-        path,
-        "configuration",
-        reckon_io::text_in::MAX_CONFIG_BYTES,
-    )
-    .with_context(|| format!("cannot read config {}", path.display()))?;
+    let text =
+        reckon_io::text_in::read_text(path, "configuration", reckon_io::text_in::MAX_CONFIG_BYTES)
+            .with_context(|| format!("cannot read config {}", path.display()))?;
     let is_toml = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("toml"));

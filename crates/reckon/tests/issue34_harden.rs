@@ -35,7 +35,14 @@ fn issue34_a_transform_given_twice_differently_is_refused_naming_both() {
     let d = scratch("s7-tf");
     let rec = simulated(&d, "drive.mcap", "20");
     let fuse = |tfs: &[&str]| {
-        let mut a = vec!["fuse", s(&rec), "--filter", "eskf", "--sensors", "wheel+imu"];
+        let mut a = vec![
+            "fuse",
+            s(&rec),
+            "--filter",
+            "eskf",
+            "--sensors",
+            "wheel+imu",
+        ];
         for t in tfs {
             a.extend(["--tf", t]);
         }
@@ -69,7 +76,10 @@ fn issue34_a_transform_given_twice_differently_is_refused_naming_both() {
     // the inverse of a pure translation: the same numbers, negated
     let inverse = final_xyz(&run(&[one, "/imu_link base_link 0 0 -0.5 0 0 0"]));
     for k in 0..3 {
-        assert!((inverse[k] - single[k]).abs() < 1e-9, "{inverse:?} {single:?}");
+        assert!(
+            (inverse[k] - single[k]).abs() < 1e-9,
+            "{inverse:?} {single:?}"
+        );
     }
     // a --tf against the ESKF file's transform of the same edge
     let cfg = d.join("eskf.toml");
@@ -93,7 +103,9 @@ fn issue34_a_transform_given_twice_differently_is_refused_naming_both() {
             other,
         ],
         &[
-            &format!("--tf \"{other}\" contradicts the same edge, frames.transforms entry 0 \"{one}\""),
+            &format!(
+                "--tf \"{other}\" contradicts the same edge, frames.transforms entry 0 \"{one}\""
+            ),
             "0.5 m",
         ],
     );
@@ -178,8 +190,19 @@ fn issue34_gnss_flags_an_rl_file_does_not_use_are_refused() {
     );
     assert!(!e.contains("withheld"), "{e}");
     refused(
-        &["fuse", s(&rec), "--config", s(&rl), "--gnss-outage", "10:20"],
-        &["--gnss-outage", "no GNSS input to withhold", "odom0 /odometry/wheel"],
+        &[
+            "fuse",
+            s(&rec),
+            "--config",
+            s(&rl),
+            "--gnss-outage",
+            "10:20",
+        ],
+        &[
+            "--gnss-outage",
+            "no GNSS input to withhold",
+            "odom0 /odometry/wheel",
+        ],
     );
     // with the GNSS input: 5 Hz fixes from t = 0, the window [10, 20) s holds fixes 50..99
     let gps = d.join("rlgps.yaml");

@@ -223,12 +223,9 @@ fn load(path: &Path, topic: &str, role: &str, datum: &Datum) -> anyhow::Result<I
         let (t, frame) = read_recording_topic(path, topic)?;
         return Ok(Input::Poses(t, frame));
     }
-    let text = reckon_io::text_in::read_text(
-        path,
-        "trajectory",
-        reckon_io::text_in::MAX_TRAJECTORY_BYTES,
-    )
-    .with_context(|| format!("cannot read {role} file {}", path.display()))?;
+    let text =
+        reckon_io::text_in::read_text(path, "trajectory", reckon_io::text_in::MAX_TRAJECTORY_BYTES)
+            .with_context(|| format!("cannot read {role} file {}", path.display()))?;
     match parse_auto(&text) {
         Ok(Parsed::Trajectory(t)) => Ok(Input::Poses(t, None)),
         Ok(Parsed::Increments(i)) => Ok(Input::Increments(i)),

@@ -309,8 +309,12 @@ impl Model {
                         path.display()
                     );
                 }
-                let text = reckon_io::text_in::read_text(path, "configuration", reckon_io::text_in::MAX_CONFIG_BYTES)
-                    .with_context(|| format!("cannot read config {}", path.display()))?;
+                let text = reckon_io::text_in::read_text(
+                    path,
+                    "configuration",
+                    reckon_io::text_in::MAX_CONFIG_BYTES,
+                )
+                .with_context(|| format!("cannot read config {}", path.display()))?;
                 let cfg = EskfConfig::from_toml_str(&text)
                     .map_err(|e| anyhow!("config {}: {e}", path.display()))?;
                 cfg.validate()

@@ -32,8 +32,8 @@
 //! | `rest.min_samples` | ≤ 3.2e11 | the samples of a year at 10 kHz |
 
 use super::*;
-use reckon_core::limits::{self, LimitError, MAX_ANGLE_RAD, MAX_DISTANCE_M};
 use crate::frames::GivenTransforms;
+use reckon_core::limits::{self, LimitError, MAX_ANGLE_RAD, MAX_DISTANCE_M};
 
 /// Ceiling of any noise density, σ, random walk, turn-on bias or scale factor (SI units).
 pub const MAX_NOISE: f64 = 1e3;
@@ -574,7 +574,7 @@ mod tests {
         EskfConfig::from_toml_str(
             "[sensors]\nwheel = \"odometry\"\ngyro = true\ngnss = false\n[topics]\ngnss = \"\"\n",
         )
-            .expect("gnss off");
+        .expect("gnss off");
     }
 
     #[test]

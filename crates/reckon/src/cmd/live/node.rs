@@ -107,8 +107,12 @@ fn build(a: &Args) -> anyhow::Result<Built> {
     }
     let sim_in_file = match &a.setup.config {
         Some(path) => {
-            let text = reckon_io::text_in::read_text(path, "configuration", reckon_io::text_in::MAX_CONFIG_BYTES)
-                .with_context(|| format!("cannot read config {}", path.display()))?;
+            let text = reckon_io::text_in::read_text(
+                path,
+                "configuration",
+                reckon_io::text_in::MAX_CONFIG_BYTES,
+            )
+            .with_context(|| format!("cannot read config {}", path.display()))?;
             yaml_use_sim_time(&text, a.setup.node.as_deref())
         }
         None => false,
