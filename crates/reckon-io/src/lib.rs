@@ -30,6 +30,7 @@ pub mod read_ahead;
 pub mod recording;
 pub mod ros1bag;
 pub mod ros2bag;
+pub mod text_in;
 
 /// Writers for estimates and exports (TUM, CSV), all atomic.
 pub mod text_out {

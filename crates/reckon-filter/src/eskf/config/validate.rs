@@ -32,6 +32,7 @@
 //! | `rest.min_samples` | ≤ 3.2e11 | the samples of a year at 10 kHz |
 
 use super::*;
+use crate::frames::GivenTransforms;
 use reckon_core::limits::{self, LimitError, MAX_ANGLE_RAD, MAX_DISTANCE_M};
 
 /// Ceiling of any noise density, σ, random walk, turn-on bias or scale factor (SI units).
@@ -81,12 +82,7 @@ impl EskfConfig {
             &self.gnss.lever_arm_m,
             Range::Within(100.0),
         )?;
-        for t in &self.frames.transforms {
-            check_transform(t)?;
-            if let Err(e) = crate::eskf::mount::parse_transform(t) {
-                return Err(ConfigError::Transform(e));
-            }
-        }
+        self.given_transforms()?;
         self.check_sensor_combination()
     }
 
@@ -297,8 +293,44 @@ impl EskfConfig {
                 why: "inertial propagation needs sensors.accel = true".into(),
             });
         }
+        // every topic a sensor in use is read from must be named
+        let (s, t) = (&self.sensors, &self.topics);
+        for (used, key, topic, by) in [
+            (
+                s.wheel == WheelSource::Odometry,
+                "topics.wheel_odom",
+                &t.wheel_odom,
+                "sensors.wheel = \"odometry\"",
+            ),
+            (
+                s.wheel == WheelSource::JointStates,
+                "topics.joint_states",
+                &t.joint_states,
+                "sensors.wheel = \"joint-states\"",
+            ),
+            (
+                s.gyro || s.accel || s.orientation,
+                "topics.imu",
+                &t.imu,
+                "sensors.gyro, accel or orientation",
+            ),
+            (s.gnss, "topics.gnss", &t.gnss, "sensors.gnss = true"),
+        ] {
+            if used && t_is_empty(topic) {
+                return Err(ConfigError::Invalid {
+                    key,
+                    value: format!("{topic:?}"),
+                    why: format!("{by} reads this topic: give its name"),
+                });
+            }
+        }
         Ok(())
     }
+}
+
+/// A topic name that names nothing (empty, or only `/` and blanks).
+fn t_is_empty(topic: &str) -> bool {
+    topic.trim().trim_start_matches('/').is_empty()
 }
 
 /// The range a numeric key must lie in (every one finite).
@@ -375,31 +407,21 @@ fn check_each(key: &'static str, v: &[f64; 3], range: Range) -> Result<(), Confi
     Ok(())
 }
 
-/// The numbers of a `frames.transforms` entry: x, y, z within the shared distance limit,
-/// roll, pitch, yaw within one turn (the fields themselves are parsed by
-/// [`crate::eskf::mount::parse_transform`], which names a malformed entry).
-fn check_transform(t: &str) -> Result<(), ConfigError> {
-    let fields: Vec<&str> = t.split_whitespace().collect();
-    if fields.len() != 8 {
-        return Ok(());
-    }
-    for (k, f) in fields[2..].iter().enumerate() {
-        let Ok(v) = f.parse::<f64>() else {
-            return Ok(());
-        };
-        let (what, r) = match k {
-            0..=2 => (["x", "y", "z"][k], limits::distance_m("", v)),
-            _ => (["roll", "pitch", "yaw"][k - 3], limits::angle_rad("", v)),
-        };
-        if let Err(e) = r {
-            return Err(ConfigError::Transform(format!(
-                "\"{t}\": {what} = {}: {}",
-                limits::show(v),
-                e.rule
-            )));
+impl EskfConfig {
+    /// The file's `frames.transforms`, each parsed and range-checked
+    /// ([`crate::frames::parse_transform`]) and held together ([`GivenTransforms`]: an edge
+    /// given twice with different values, or contradicting a chain of the others, is refused
+    /// naming both entries).
+    pub fn given_transforms(&self) -> Result<GivenTransforms, ConfigError> {
+        let mut given = GivenTransforms::new();
+        for (i, t) in self.frames.transforms.iter().enumerate() {
+            let tf = crate::frames::parse_transform(t).map_err(ConfigError::Transform)?;
+            given
+                .add(format!("frames.transforms entry {i} \"{t}\""), &tf)
+                .map_err(ConfigError::Transform)?;
         }
+        Ok(given)
     }
-    Ok(())
 }
 
 #[cfg(test)]
@@ -537,6 +559,22 @@ mod tests {
         );
         let e = toml_error("[frames]\ntransforms = [\"base_link imu_link 0 0 0 0 0 7\"]\n");
         assert!(e.contains("yaw = 7"), "{e}");
+    }
+
+    #[test]
+    fn issue34_an_empty_topic_of_a_sensor_in_use_is_named() {
+        let e = toml_error("[sensors]\nwheel = \"odometry\"\ngyro = true\n[topics]\nimu = \"\"\n");
+        assert!(
+            e.contains("`topics.imu` = \"\"") && e.contains("sensors.gyro, accel or orientation"),
+            "{e}"
+        );
+        let e = toml_error("[sensors]\ngnss = true\n[topics]\ngnss = \" / \"\n");
+        assert!(e.contains("`topics.gnss`"), "{e}");
+        // a topic of a sensor not in use may stay empty
+        EskfConfig::from_toml_str(
+            "[sensors]\nwheel = \"odometry\"\ngyro = true\ngnss = false\n[topics]\ngnss = \"\"\n",
+        )
+        .expect("gnss off");
     }
 
     #[test]
