@@ -13,7 +13,7 @@
 //! An unknown key is a warning naming it; a wrongly sized or invalid value is a
 //! [`ConfigError`] naming key and value.
 
-mod presets;
+pub mod presets;
 mod resolve;
 mod rl_yaml;
 
@@ -205,6 +205,10 @@ pub struct FilterConfig {
     pub kappa: f64,
     pub beta: f64,
     pub sensors: Vec<SensorConfig>,
+    /// reckon's preset rules over rl's node (initial-rest gyro bias, unmeasured fields left
+    /// out, GNSS re-acquisition): set by the sensor-set presets only, never by a parameter
+    /// file, whose runs keep rl's semantics.
+    pub preset_rules: Option<crate::node::preset_rules::PresetRules>,
 }
 
 impl Default for FilterConfig {
@@ -245,6 +249,7 @@ impl Default for FilterConfig {
             kappa: 0.0,
             beta: 2.0,
             sensors: Vec::new(),
+            preset_rules: None,
         }
     }
 }

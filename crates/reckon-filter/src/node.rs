@@ -28,10 +28,11 @@
 
 mod cycle;
 mod estimator;
+pub mod preset_rules;
 mod sensors;
 mod validate;
 
-use crate::config::FilterConfig;
+use crate::config::{FilterConfig, SensorKind};
 use crate::ekf::Ekf;
 use crate::filter::{Filter, FilterKind};
 use crate::frames::{FrameGraph, frame_key};
@@ -47,6 +48,9 @@ use reckon_core::time::s_to_ns;
 use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap};
 use validate::validate_pose;
+
+/// A twist variance at or above this is "not measured" (only with preset rules).
+const NOT_MEASURED: f64 = preset_rules::NOT_MEASURED_VARIANCE;
 
 /// Per-topic input accounting (messages, not parts).
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -193,6 +197,16 @@ pub struct Node {
     /// Stamp of the last `set_pose`: messages stamped at or before it are dropped.
     last_set_pose_ns: Option<i64>,
     resets: u64,
+    /// The initial rest (only with `config.preset_rules`).
+    rest: preset_rules::RestTracker,
+    /// The bias removed from the IMU message being handled (zero without preset rules).
+    gyro_bias: Vector3<f64>,
+    /// Fields a preset left out because the recording does not measure them: (field, why).
+    disabled: Vec<(String, String)>,
+    /// Per gated topic: messages rejected in a row.
+    reject_runs: Vec<(std::sync::Arc<str>, u32)>,
+    /// Messages fused ungated after a run of rejections.
+    reacquired: u64,
 }
 
 /// The topic rl's node takes pose resets on (relative to its namespace).
@@ -286,6 +300,11 @@ impl Node {
             late: 0,
             last_set_pose_ns: None,
             resets: 0,
+            rest: Default::default(),
+            gyro_bias: Vector3::zeros(),
+            disabled: Vec::new(),
+            reject_runs: Vec::new(),
+            reacquired: 0,
         })
     }
 
@@ -442,8 +461,62 @@ impl Node {
             self.skip(&rec.topic, "stamped at or before the last set_pose");
             return;
         }
+        if self.config.preset_rules.is_some() {
+            self.apply_preset_rules(&sensors, rec);
+        }
         for &si in sensors.iter() {
             self.handle_sensor(si, rec);
+        }
+    }
+
+    /// [`preset_rules`]: the initial rest's gyro bias, unmeasured twist fields left out.
+    fn apply_preset_rules(&mut self, sensors: &[usize], rec: &Record) {
+        let Some(rules) = self.config.preset_rules.clone() else {
+            return;
+        };
+        let t = reckon_core::time::ns_to_s(rec.stamp_ns());
+        for &si in sensors {
+            let s = &self.sensors[si];
+            let twist = match (&s.kind, &rec.msg) {
+                (SensorKind::Odom, Message::Odometry(o)) => Some((&o.twist, &o.child_frame_id)),
+                (SensorKind::Twist, Message::TwistWithCovarianceStamped(m)) => {
+                    Some((&m.twist, &m.header.frame_id))
+                }
+                (SensorKind::Imu, Message::Imu(m)) => {
+                    if s.config[VROLL..=VYAW].iter().any(|&b| b) {
+                        self.gyro_bias = self.rest.on_gyro(t, &m.angular_velocity);
+                    }
+                    None
+                }
+                _ => None,
+            };
+            let Some((tw, _)) = twist else { continue };
+            if s.config[VX] {
+                self.rest.on_speed(t, tw.twist.linear.x, &rules);
+            }
+            if !rules.measured_only {
+                continue;
+            }
+            let off: Vec<usize> = (VX..=VYAW)
+                .filter(|&i| s.config[i] && tw.covariance[(i - VX, i - VX)] >= NOT_MEASURED)
+                .collect();
+            if off.is_empty() {
+                continue;
+            }
+            let mut all = self.sensors.to_vec();
+            for &i in &off {
+                all[si].config[i] = false;
+                self.config.sensors[si].config[i] = false;
+                self.disabled.push((
+                    format!("{}.{}", all[si].name(), NAMES[i]),
+                    format!(
+                        "{}: twist variance {} ≥ {NOT_MEASURED} (not measured)",
+                        rec.topic,
+                        reckon_core::limits::show(tw.covariance[(i - VX, i - VX)])
+                    ),
+                ));
+            }
+            self.sensors = all.into();
         }
     }
 
@@ -677,6 +750,19 @@ impl Node {
         if self.config.two_d_mode {
             apply_two_d_mode(&mut meas);
         }
+        if let Some(rules) = &self.config.preset_rules
+            && rules.reacquire_after > 0
+            && meas.threshold_squared().is_finite()
+            && let Some(p) = self.pending.get(&msg_id)
+            && self
+                .reject_runs
+                .iter()
+                .any(|(t, n)| *t == p.topic && *n >= rules.reacquire_after)
+        {
+            // a run of rejections is a true jump: this one is taken
+            meas.mahalanobis_threshold = f64::MAX;
+            self.reacquired += 1;
+        }
         if let Some(p) = self.pending.get_mut(&msg_id) {
             p.parts_left += 1;
         }
@@ -715,6 +801,9 @@ impl Node {
         p.parts_left = p.parts_left.saturating_sub(1);
         if p.parts_left == 0 {
             let p = self.pending.remove(&msg_id).expect("present");
+            if self.config.preset_rules.is_some() && (p.used || p.rejected) {
+                self.note_gate(&p.topic, p.rejected && !p.used);
+            }
             let c = self.count(&p.topic);
             if p.used {
                 c.used += 1;
@@ -725,6 +814,35 @@ impl Node {
                 *c.skip_reasons.entry(reason.to_string()).or_insert(0) += 1;
             }
         }
+    }
+
+    /// A gated topic's run of rejections (preset rules), for re-acquisition.
+    fn note_gate(&mut self, topic: &std::sync::Arc<str>, rejected: bool) {
+        let i = match self.reject_runs.iter().position(|(t, _)| t == topic) {
+            Some(i) => i,
+            None => {
+                self.reject_runs.push((std::sync::Arc::clone(topic), 0));
+                self.reject_runs.len() - 1
+            }
+        };
+        let run = &mut self.reject_runs[i].1;
+        *run = if rejected { *run + 1 } else { 0 };
+    }
+
+    /// Messages fused ungated after a run of rejections (preset rules).
+    pub fn reacquired(&self) -> u64 {
+        self.reacquired
+    }
+
+    /// The fields preset rules left out: (sensor.field, why).
+    pub fn disabled(&self) -> &[(String, String)] {
+        &self.disabled
+    }
+
+    /// The initial rest whose mean rate preset rules remove: (start s, end s, samples) and
+    /// the bias (rad/s, IMU frame).
+    pub fn rest_bias(&self) -> Option<((f64, f64, u64), Vector3<f64>)> {
+        self.rest.rest.map(|r| (r, self.rest.bias()))
     }
 
     fn part_done(&mut self, msg_id: u64, outcome: Option<Correction>) {
@@ -907,6 +1025,64 @@ mod tests {
             log_time_ns: (t_s * 1e9) as i64,
             msg: Message::Imu(m),
         }
+    }
+
+    /// A car that stands 5 s and then drives straight at 1 m/s for 20 s; its gyro reads a
+    /// constant bias b = 0.01 rad/s, its 1 Hz odometry a yaw rate of 0 with variance 1000
+    /// (not measured). With the preset's rules the rest's mean (exactly b: 51 rates at
+    /// 0 … 5 s) is removed, so only the first rate (fused before any speed reading) turns the
+    /// car: yaw ≈ b·0.1 s, y ≈ yaw·20 m. The same configuration with rl's semantics fuses b
+    /// for 25 s: yaw ≈ 0.25 rad, y ≈ b·20²/2 + 5·b·20 = 3 m.
+    #[test]
+    fn issue30_preset_removes_the_rest_bias_and_leaves_out_an_unmeasured_yaw_rate() {
+        let b = 0.01;
+        let mut recs = Vec::new();
+        for k in 0..=250 {
+            let t = k as f64 * 0.1;
+            let mut r = imu(t, -1.0);
+            if let Message::Imu(m) = &mut r.msg {
+                m.angular_velocity = Vector3::new(0.0, 0.0, b);
+            }
+            recs.push(r);
+            if k % 10 == 0 {
+                let mut o = odom(t, if t <= 5.0 { 0.0 } else { 1.0 }, 0.0, 0.01);
+                if let Message::Odometry(m) = &mut o.msg {
+                    m.twist.covariance[(5, 5)] = 1000.0;
+                }
+                recs.push(o);
+            }
+        }
+        let mount =
+            crate::frames::transform_from_xyz_rpy("base_link", "imu_link", [0.0; 3], [0.0; 3]);
+        let final_of = |rules: bool| {
+            let mut cfg = preset("wheel+gyro").unwrap();
+            if !rules {
+                cfg.preset_rules = None;
+            }
+            let mut node = Node::new(cfg, FilterKind::Ekf, std::slice::from_ref(&mount)).unwrap();
+            run(&mut node, &recs);
+            let e = node.latest().expect("estimates").clone();
+            (e.state[YAW], e.state[Y], node)
+        };
+        let (yaw, y, node) = final_of(true);
+        assert!(yaw.abs() < 2e-3 && y.abs() < 0.05, "yaw {yaw}, y {y}");
+        let ((start, end, n), bias) = node.rest_bias().expect("a rest");
+        assert_eq!((start, n), (0.0, 51));
+        assert!((end - 5.0).abs() < 1e-9, "{end}");
+        assert!((bias.z - b).abs() < 1e-12, "{bias}");
+        assert_eq!(node.disabled().len(), 1, "{:?}", node.disabled());
+        assert_eq!(node.disabled()[0].0, "odom0.vyaw");
+        let (yaw, y, node) = final_of(false);
+        assert!(yaw > 0.2 && y > 2.0, "yaw {yaw}, y {y}");
+        assert!(node.disabled().is_empty() && node.rest_bias().is_none());
+    }
+
+    /// rl parameter files never get the preset's rules.
+    #[test]
+    fn issue30_rl_files_keep_rl_semantics() {
+        let c = vx_odom_config("", &["/odometry/wheel"]);
+        assert_eq!(c.preset_rules, None);
+        assert!(preset("wheel").unwrap().preset_rules.is_some());
     }
 
     #[test]

@@ -1,8 +1,14 @@
 //! The programmatic presets for recordings made by `reckon simulate`.
 
 use super::{ConfigError, FilterConfig, SensorConfig, SensorKind};
+use crate::node::preset_rules::PresetRules;
 use crate::sensor_set::{DeadReckoning, SensorSet};
 use crate::state::*;
+
+/// The presets' GNSS gate: χ² with 2 degrees of freedom at 99.9 % (x, y) …
+pub const GNSS_GATE_CHI2_2D: f64 = 13.816;
+/// … and with 3 (x, y, z).
+pub const GNSS_GATE_CHI2_3D: f64 = 16.266;
 
 /// Filter settings for recordings made by `reckon simulate` (DESIGN §5), by sensor-set name.
 ///
@@ -15,7 +21,11 @@ use crate::state::*;
 /// | `…+gnss` | adds odom1 `/odometry/gps`: x y (and z when not two_d_mode) | as base |
 ///
 /// Masks are in the sensor frame (the IMU's `imu_link`; the recording's `/tf_static` gives
-/// `base_link → imu_link`). Everything else is rl's defaults (30 Hz, default Q, P₀ = 1e-9·I).
+/// `base_link → imu_link`). Everything else is rl's defaults (30 Hz, default Q, P₀ = 1e-9·I),
+/// plus reckon's [`PresetRules`]: the gyro bias measured over an initial rest is removed, a
+/// twist field the recording marks not measured (variance ≥ 1e3) is not fused, and the GNSS
+/// input passes a χ² gate at 99.9 % ([`GNSS_GATE_CHI2_2D`]) that re-acquires after a run of
+/// rejections.
 pub fn preset(sensors: &str) -> Result<FilterConfig, ConfigError> {
     Ok(preset_for(sensors.parse()?))
 }
@@ -68,12 +78,16 @@ pub fn preset_for(set: SensorSet) -> FilterConfig {
             .iter()
             .filter(|s| s.kind == SensorKind::Odom)
             .count();
-        c.sensors.push(SensorConfig::new(
-            SensorKind::Odom,
-            index,
-            reckon_core::msg::topics::GPS,
-            m,
-        ));
+        let mut gnss = SensorConfig::new(SensorKind::Odom, index, reckon_core::msg::topics::GPS, m);
+        // the innovation gate: χ² at 99.9 % on the fix's own covariance plus the state's
+        gnss.pose_rejection_threshold = if c.two_d_mode {
+            GNSS_GATE_CHI2_2D
+        } else {
+            GNSS_GATE_CHI2_3D
+        }
+        .sqrt();
+        c.sensors.push(gnss);
     }
+    c.preset_rules = Some(PresetRules::default());
     c
 }

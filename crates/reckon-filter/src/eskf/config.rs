@@ -235,8 +235,12 @@ pub struct SensorsConfig {
     pub gnss_until_s: Option<f64>,
     /// GNSS σ per axis (m) when the fix carries no covariance.
     pub gnss_sigma_m: f64,
-    /// GNSS fixes with NIS above this are rejected.
+    /// GNSS fixes with NIS above this are rejected (χ² on the fix's covariance plus the
+    /// state's; 13.8 is 99.9 % with the 2 degrees of freedom of a planar fix).
     pub gnss_reject_nis: f64,
+    /// After this many rejected fixes in a row the next one is taken ungated (a true jump is
+    /// taken, a multipath burst shorter than this is not; 0: never).
+    pub gnss_reacquire_after: u32,
 }
 
 impl Default for SensorsConfig {
@@ -252,6 +256,7 @@ impl Default for SensorsConfig {
             gnss_until_s: None,
             gnss_sigma_m: 0.05,
             gnss_reject_nis: 1e4,
+            gnss_reacquire_after: 5,
         }
     }
 }
@@ -779,7 +784,11 @@ impl EskfConfig {
             steering: false,
             gnss_until_s: None,
             gnss_sigma_m: 0.05,
+            // the gate stays open: the ESKF is overconfident on a 1 Hz speed (GNSS NIS mean
+            // 3.7 on Kingston for 2 degrees of freedom), and a 99.9 % gate then rejects good
+            // fixes (APE 4.72 -> 5.17 m there); `gnss_reject_nis` turns it on
             gnss_reject_nis: 1e4,
+            gnss_reacquire_after: 5,
         };
         cfg
     }

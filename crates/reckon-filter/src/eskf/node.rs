@@ -168,6 +168,10 @@ pub struct GnssSummary {
     pub skipped: BTreeMap<String, u64>,
     /// NavSatFix messages with covariance type UNKNOWN (`gnss.unknown_sigma_m` used).
     pub unknown_covariance: u64,
+    /// Fixes the innovation gate (`sensors.gnss_reject_nis`) rejected.
+    pub rejected: u64,
+    /// Fixes taken ungated after `sensors.gnss_reacquire_after` rejections in a row.
+    pub reacquired: u64,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -207,6 +211,10 @@ pub struct EskfNode {
     aligner: HeadingAligner,
     alignment: Option<Alignment>,
     gnss_waiting: Option<u64>,
+    /// Fixes rejected in a row, in all, and taken ungated after such a run.
+    gnss_reject_run: u32,
+    gnss_rejected: u64,
+    gnss_reacquired: u64,
     t0: Option<f64>,
     t_prop: f64,
     wheel: Option<WheelEpoch>,
@@ -300,6 +308,9 @@ impl EskfNode {
             cfg: std::sync::Arc::new(cfg),
             alignment: None,
             gnss_waiting: None,
+            gnss_reject_run: 0,
+            gnss_rejected: 0,
+            gnss_reacquired: 0,
             t0: None,
             t_prop: 0.0,
             wheel: None,
@@ -640,6 +651,8 @@ impl EskfNode {
                     .map(|(k, v)| (k.to_string(), *v))
                     .collect(),
                 unknown_covariance: self.fixes.unknown_covariance,
+                rejected: self.gnss_rejected,
+                reacquired: self.gnss_reacquired,
             },
         }
     }

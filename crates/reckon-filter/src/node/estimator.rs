@@ -120,6 +120,42 @@ impl Estimator for Node {
         if self.config.reset_on_time_jump {
             m.insert("resets".into(), json!(self.resets()));
         }
+        if let Some(rules) = &self.config.preset_rules {
+            let disabled: Vec<Value> = self
+                .disabled()
+                .iter()
+                .map(|(f, why)| json!({"feature": f, "reason": why}))
+                .collect();
+            m.insert("disabled".into(), Value::Array(disabled));
+            if let Some(((start, end, n), b)) = self.rest_bias() {
+                m.insert(
+                    "rest".into(),
+                    json!({"start_s": start, "end_s": end, "samples": n}),
+                );
+                m.insert("gyro_bias".into(), json!([b.x, b.y, b.z]));
+            }
+            let gated: Vec<&crate::SensorConfig> = self
+                .config
+                .sensors
+                .iter()
+                .filter(|s| s.pose_rejection_threshold < f64::MAX)
+                .collect();
+            if !gated.is_empty() {
+                let rejected: u64 = gated
+                    .iter()
+                    .map(|s| self.counts.get(&s.topic).map_or(0, |c| c.rejected))
+                    .sum();
+                m.insert(
+                    "gnss_gate".into(),
+                    json!({
+                        "chi2": gated[0].pose_rejection_threshold.powi(2),
+                        "rejected": rejected,
+                        "reacquired": self.reacquired(),
+                        "reacquire_after": rules.reacquire_after,
+                    }),
+                );
+            }
+        }
         if self.config.smooth_lagged_data {
             // how often a lagged measurement sent the filter back to a saved state
             m.insert("reverts".into(), json!(self.reverts()));

@@ -310,8 +310,14 @@ impl Node {
         }
         let cfg = &sensor.config;
         if rate_on {
+            // the initial rest's bias (preset rules; zero otherwise, and then not touched)
+            let rate = if self.config.preset_rules.is_some() {
+                m.angular_velocity - self.gyro_bias
+            } else {
+                m.angular_velocity
+            };
             let meas = imu_angular_measurement(
-                &m.angular_velocity,
+                &rate,
                 &m.angular_velocity_covariance,
                 cfg,
                 &base_from_imu,

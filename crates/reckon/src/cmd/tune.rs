@@ -615,11 +615,14 @@ fn search_space(
             Space::eskf(c, &args.params)?
         }
         (_, Some(FileConfig::Rl(c))) => Space::rl((**c).clone(), &args.params)?,
-        (_, _) => Space::rl(
-            reckon_filter::preset(sensors)
-                .map_err(|e| anyhow::anyhow!("--sensors {}: {e}", sensors))?,
-            &args.params,
-        )?,
+        (_, _) => {
+            let mut c = reckon_filter::preset(sensors)
+                .map_err(|e| anyhow::anyhow!("--sensors {}: {e}", sensors))?;
+            // tune writes rl parameters, which rl runs without reckon's preset rules: what
+            // it scores must be what its file does
+            c.preset_rules = None;
+            Space::rl(c, &args.params)?
+        }
     };
     Ok(space)
 }

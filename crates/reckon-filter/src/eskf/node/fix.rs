@@ -90,9 +90,17 @@ impl EskfNode {
             (z, var, false)
         };
         let z = z - shift;
+        // χ² on the fix's own covariance plus the state's; after a run of rejections the
+        // next fix is taken ungated (a true jump, or a filter that drifted off)
+        let after = self.cfg.sensors.gnss_reacquire_after;
+        let reacquire = after > 0 && self.gnss_reject_run >= after;
         let gate = Gate {
             inflate_above: f64::INFINITY,
-            reject_above: self.cfg.sensors.gnss_reject_nis,
+            reject_above: if reacquire {
+                f64::INFINITY
+            } else {
+                self.cfg.sensors.gnss_reject_nis
+            },
         };
         let o = if self.mode == Propagation::Planar || planar_only {
             let c = gnss::antenna_fix_2d(
@@ -112,8 +120,12 @@ impl EskfNode {
         };
         if o.used() {
             self.count(topic).used += 1;
+            self.gnss_reject_run = 0;
+            self.gnss_reacquired += u64::from(reacquire);
         } else {
             self.count(topic).rejected += 1;
+            self.gnss_reject_run += 1;
+            self.gnss_rejected += 1;
         }
     }
 }

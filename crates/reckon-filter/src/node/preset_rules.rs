@@ -1,0 +1,176 @@
+//! What a sensor-set preset adds to rl's node so that it uses only what a recording measures
+//! ([`PresetRules`]); an rl parameter file never turns these on, so its runs keep rl's exact
+//! semantics.
+//!
+//! - **Gyro bias from the initial rest** (the rule plain integration uses): while no speed
+//!   sample has yet read more than `rest_speed_mps`, the IMU angular rates are collected; every
+//!   rate stamped at or before the last zero speed reading joins the rest's mean (the samples
+//!   after it may already be motion: a slow speed signal still reads 0 while the vehicle
+//!   creeps). Each rate is fused less the mean so far; at the first motion the mean is
+//!   frozen as the bias when the rest lasted `rest_min_s` (else no bias is removed from then
+//!   on). All three axes: at rest the gyro measures its bias plus the earth rate, and both are
+//!   what integration must not see.
+//! - **Unmeasured fields are not fused**: a twist field in a wheel input's mask whose variance
+//!   is [`NOT_MEASURED_VARIANCE`] or more (robot_localization's "not measured": a vehicle bus
+//!   without yaw rate sends `twist.covariance[35] = 1000`) leaves the mask for good, said in
+//!   `disabled`.
+//! - **GNSS re-acquisition**: a sensor with a finite rejection threshold (the preset's GNSS
+//!   input, gated by χ² on the fix's own covariance) whose messages were rejected
+//!   `reacquire_after` times in a row takes the next one ungated: a run of rejections is a
+//!   true jump, a multipath burst is shorter.
+
+use nalgebra::Vector3;
+use std::collections::VecDeque;
+
+/// A variance at or above this marks a field as not measured.
+pub use crate::eskf::features::NOT_MEASURED_VARIANCE;
+
+/// The preset's rules (see the module docs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PresetRules {
+    /// Below this |speed| (m/s) the vehicle is at rest (plain integration's threshold).
+    pub rest_speed_mps: f64,
+    /// Shortest initial rest whose mean rate is removed as the gyro bias, s.
+    pub rest_min_s: f64,
+    /// Leave out twist fields with a variance of [`NOT_MEASURED_VARIANCE`] or more.
+    pub measured_only: bool,
+    /// Rejections in a row after which a gated input's next message is fused ungated (0: never).
+    pub reacquire_after: u32,
+}
+
+impl Default for PresetRules {
+    fn default() -> Self {
+        let plain = crate::plain::PlainConfig::default();
+        PresetRules {
+            rest_speed_mps: plain.rest_speed_mps,
+            rest_min_s: plain.rest_min_s,
+            measured_only: true,
+            reacquire_after: plain.reacquire_after,
+        }
+    }
+}
+
+/// The initial rest as it is measured (rates in the IMU's frame, stamps in s).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct RestTracker {
+    moved: bool,
+    /// Rates after the last zero speed reading (not yet known to be at rest).
+    queued: VecDeque<(f64, Vector3<f64>)>,
+    sum: Vector3<f64>,
+    n: u64,
+    first_s: Option<f64>,
+    last_s: f64,
+    /// The bias removed (the mean so far until the rest ends, then frozen).
+    bias: Vector3<f64>,
+    /// The rest, once it ended: (start, end, samples), kept only when it was long enough.
+    pub(crate) rest: Option<(f64, f64, u64)>,
+}
+
+impl RestTracker {
+    /// A speed sample at `t` (s).
+    pub(crate) fn on_speed(&mut self, t: f64, speed: f64, rules: &PresetRules) {
+        if self.moved || !speed.is_finite() {
+            return;
+        }
+        if speed.abs() <= rules.rest_speed_mps {
+            while let Some(&(ts, w)) = self.queued.front() {
+                if ts > t {
+                    break;
+                }
+                self.queued.pop_front();
+                self.first_s.get_or_insert(ts);
+                self.last_s = ts;
+                self.sum += w;
+                self.n += 1;
+            }
+            if self.n > 0 {
+                self.bias = self.sum / self.n as f64;
+            }
+            return;
+        }
+        self.moved = true;
+        self.queued = VecDeque::new();
+        match self.first_s {
+            Some(first) if self.n > 0 && self.last_s - first >= rules.rest_min_s => {
+                self.bias = self.sum / self.n as f64;
+                self.rest = Some((first, self.last_s, self.n));
+            }
+            _ => self.bias = Vector3::zeros(),
+        }
+    }
+
+    /// A gyro sample at `t` (s) in the IMU's frame; returns the bias to remove from it.
+    pub(crate) fn on_gyro(&mut self, t: f64, w: &Vector3<f64>) -> Vector3<f64> {
+        if !self.moved && w.iter().all(|v| v.is_finite()) {
+            self.queued.push_back((t, *w));
+        }
+        self.bias
+    }
+
+    /// The bias removed now.
+    pub(crate) fn bias(&self) -> Vector3<f64> {
+        self.bias
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Hand-made: 0.01 rad/s z bias at 10 Hz, a 1 Hz speed reading 0 at t = 0, 1, 2, 3 and
+    /// 0.5 m/s from t = 4. The rest's mean takes the 31 rates stamped 0.0 … 3.0 (not those
+    /// after the last zero reading); a rate stamped 3.5 gets the 31-sample mean, exactly the
+    /// bias; the rest is 0 … 3 s.
+    #[test]
+    fn issue30_rest_bias_is_the_mean_up_to_the_last_zero_speed_reading() {
+        let rules = PresetRules::default();
+        let mut r = RestTracker::default();
+        let bias = Vector3::new(1e-3, -2e-3, 0.01);
+        let mut got = Vec::new();
+        for k in 0..=45 {
+            let t = k as f64 * 0.1;
+            // samples after t = 3 s creep at +0.05 rad/s: they must not join the mean
+            let w = if t > 3.0 + 1e-9 {
+                bias + Vector3::new(0.0, 0.0, 0.05)
+            } else {
+                bias
+            };
+            got.push((t, r.on_gyro(t, &w)));
+            if k % 10 == 0 {
+                let v = if t < 3.5 { 0.0 } else { 0.5 };
+                r.on_speed(t, v, &rules);
+            }
+        }
+        let (start, end, n) = r.rest.expect("a rest");
+        assert_eq!((start, n), (0.0, 31));
+        assert!((end - 3.0).abs() < 1e-12, "{end}");
+        assert!((r.bias() - bias).norm() < 1e-15, "{}", r.bias());
+        // the first rate, before any zero speed reading: nothing removed yet
+        assert_eq!(got[0].1, Vector3::zeros());
+        // t = 4.5, after the motion: the frozen bias
+        assert!((got[45].1 - bias).norm() < 1e-15);
+    }
+
+    /// A recording that starts moving removes nothing; a rest shorter than `rest_min_s`
+    /// neither.
+    #[test]
+    fn issue30_no_rest_or_a_short_one_removes_no_bias() {
+        let rules = PresetRules::default();
+        let mut r = RestTracker::default();
+        r.on_gyro(0.0, &Vector3::new(0.0, 0.0, 0.3));
+        r.on_speed(0.0, 2.0, &rules);
+        assert_eq!(
+            r.on_gyro(0.1, &Vector3::new(0.0, 0.0, 0.3)),
+            Vector3::zeros()
+        );
+        let mut r = RestTracker::default();
+        for k in 0..5 {
+            r.on_gyro(k as f64 * 0.1, &Vector3::new(0.0, 0.0, 0.2));
+        }
+        r.on_speed(0.4, 0.0, &rules);
+        assert!((r.bias().z - 0.2).abs() < 1e-15);
+        r.on_speed(1.4, 1.0, &rules);
+        assert_eq!(r.bias(), Vector3::zeros());
+        assert!(r.rest.is_none());
+    }
+}

@@ -1,0 +1,175 @@
+//! The presets on a real car drive reckon was not tuned on (Kingston 2008: 1 Hz OBD speed
+//! without yaw rate, a 10 Hz tactical IMU, 528 s of initial rest, GPS with multipath),
+//! judged against the SPAN reference by APE after SE(2) alignment, and against plain
+//! integration (speed × heading from the gyro, bias from the initial rest), which every
+//! result must not be worse than. Skipped, saying so, when `RECKON_TEST_DATA` is unset and
+//! `../../../shared/data` is absent.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn kingston() -> Option<PathBuf> {
+    let base = match std::env::var("RECKON_TEST_DATA") {
+        Ok(d) => PathBuf::from(d),
+        Err(_) => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
+    };
+    let d = base.join("kingston2008");
+    if d.join("recording").exists() {
+        Some(d)
+    } else {
+        eprintln!("skipped: {} not found (set RECKON_TEST_DATA)", d.display());
+        None
+    }
+}
+
+fn reckon(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_reckon"))
+        .args(args)
+        .output()
+        .expect("run reckon")
+}
+
+fn json_of(o: &Output) -> serde_json::Value {
+    assert!(
+        o.status.success(),
+        "reckon failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_slice(&o.stdout).expect("one JSON object")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("reckon-acc-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("a UTF-8 path")
+}
+
+/// `fuse` over the Kingston recording with `args`: its JSON and (APE RMSE, APE max) after
+/// SE(2) alignment against `reference.tum`.
+fn fuse(k: &Path, dir: &Path, tag: &str, args: &[&str]) -> (serde_json::Value, f64, f64) {
+    let est = dir.join(format!("{tag}.tum"));
+    let rec = k.join("recording");
+    let mut a = vec!["fuse", s(&rec), "--json", "-o", s(&est)];
+    a.extend_from_slice(args);
+    let j = json_of(&reckon(&a));
+    let truth = k.join("reference.tum");
+    let m = json_of(&reckon(&[
+        "eval",
+        s(&est),
+        "--truth",
+        s(&truth),
+        "--align",
+        "se2",
+        "--json",
+    ]));
+    let ape = m["ape"]["rmse"].as_f64().expect("rmse");
+    let max = m["ape"]["max"].as_f64().expect("max");
+    eprintln!("{tag}: APE {ape:.3} m, max {max:.3} m");
+    (j, ape, max)
+}
+
+/// The rl presets without GNSS: the 528 s initial rest's mean rate is removed (the plain
+/// integration test measures 4.0e-5 rad/s on z: the vertical earth rate 5.1e-5 at 44.2° N
+/// less the HG1700's own bias), the odometry's yaw rate (`twist.covariance[35] = 1000`) is
+/// left out, and the EKF and UKF end within 5 % of plain integration (80.7 m before: the
+/// bias integrated for an hour).
+#[test]
+fn issue30_rl_presets_on_kingston_are_within_5_percent_of_plain_integration() {
+    let Some(k) = kingston() else { return };
+    let dir = tmp("rl");
+    let (_, plain, _) = fuse(
+        &k,
+        &dir,
+        "plain",
+        &["--filter", "plain", "--sensors", "wheel+gyro"],
+    );
+    for filter in ["ekf", "ukf"] {
+        let (j, ape, _) = fuse(
+            &k,
+            &dir,
+            filter,
+            &["--filter", filter, "--sensors", "wheel+gyro"],
+        );
+        assert!(ape <= 1.05 * plain, "{filter}: APE {ape} vs plain {plain}");
+        let bias = j["gyro_bias"][2].as_f64().expect("a bias");
+        assert!((bias - 4.0e-5).abs() < 0.2e-5, "{filter}: bias {bias}");
+        let rest = &j["rest"];
+        let d = rest["end_s"].as_f64().unwrap() - rest["start_s"].as_f64().unwrap();
+        assert!((d - 526.8).abs() < 0.05, "{filter}: rest {rest}");
+        let off = j["disabled"].to_string();
+        assert!(off.contains("odom0.vyaw"), "{filter}: {off}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The EKF preset with the GPS fixes: the χ² gate on the receiver's covariance keeps out the
+/// multipath outliers (inspect counts more than 24 fixes over 15 m off) and re-acquires
+/// after runs of rejections; the rejections are in the JSON. 3.23 m (max 45.7) before.
+#[test]
+fn issue30_ekf_preset_with_gps_gates_multipath() {
+    let Some(k) = kingston() else { return };
+    let dir = tmp("ekf-gnss");
+    let (j, ape, _) = fuse(
+        &k,
+        &dir,
+        "ekf_gnss",
+        &["--sensors", "wheel+gyro+gnss", "--gnss-topic", "/gps/fix"],
+    );
+    assert!(ape <= 3.0, "APE {ape}");
+    let gate = &j["gnss_gate"];
+    let rejected = gate["rejected"].as_u64().expect("rejections counted");
+    assert!(rejected >= 24, "{gate}");
+    assert_eq!(
+        j["inputs"]["/odometry/gps"]["rejected"].as_u64(),
+        Some(rejected),
+        "{j}"
+    );
+    assert!(
+        (gate["chi2"].as_f64().unwrap() - 13.816).abs() < 1e-9,
+        "{gate}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The ESKF's GNSS gate (`sensors.gnss_reject_nis`, open in the preset) in `inspect`'s file
+/// for Kingston: fixes over the gate are rejected and counted, and after
+/// `gnss_reacquire_after` rejections in a row the next fix is taken; the JSON's topic counts
+/// and the gate's agree.
+#[test]
+fn issue30_eskf_gnss_gate_counts_rejections_and_reacquires() {
+    let Some(k) = kingston() else { return };
+    let dir = tmp("eskf-gate");
+    let toml = dir.join("eskf.toml");
+    let rec = k.join("recording");
+    json_of(&reckon(&[
+        "inspect",
+        s(&rec),
+        "--json",
+        "--emit-config",
+        s(&toml),
+    ]));
+    let text = std::fs::read_to_string(&toml).unwrap();
+    assert!(text.contains("gnss_reacquire_after = 5"), "{text}");
+    let gated = text.replace("gnss_reject_nis = 10000.0", "gnss_reject_nis = 13.816");
+    assert_ne!(gated, text, "the file lists gnss_reject_nis");
+    std::fs::write(&toml, gated).unwrap();
+    let (j, ape, _) = fuse(
+        &k,
+        &dir,
+        "eskf_gated",
+        &["--filter", "eskf", "--config", s(&toml)],
+    );
+    let g = &j["gnss"];
+    let rejected = g["rejected"].as_u64().expect("counted");
+    let reacquired = g["reacquired"].as_u64().expect("counted");
+    assert!(rejected >= 24 && reacquired >= 1, "{g}");
+    // each re-acquisition follows at least 5 rejections
+    assert!(rejected >= 5 * reacquired, "{g}");
+    assert_eq!(j["inputs"]["/gps/fix"]["rejected"].as_u64(), Some(rejected));
+    eprintln!("ESKF, inspect's file with the gate: APE {ape:.2} m");
+    std::fs::remove_dir_all(&dir).ok();
+}
