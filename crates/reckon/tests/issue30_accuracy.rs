@@ -99,7 +99,11 @@ fn issue30_rl_presets_on_kingston_are_within_5_percent_of_plain_integration() {
         assert!((bias - 4.0e-5).abs() < 0.2e-5, "{filter}: bias {bias}");
         let rest = &j["rest"];
         let d = rest["end_s"].as_f64().unwrap() - rest["start_s"].as_f64().unwrap();
-        assert!((d - 526.8).abs() < 0.05, "{filter}: rest {rest}");
+        // from the IMU's first rate (1.09 s after the first record) to the last one at or
+        // before the last zero speed reading: 526.9 s of 10 Hz rates, 5270 of them (plain
+        // integration's clock starts at the first, so it averages one fewer)
+        assert!((d - 526.9).abs() < 0.05, "{filter}: rest {rest}");
+        assert_eq!(rest["samples"], 5270, "{filter}: rest {rest}");
         let off = j["disabled"].to_string();
         assert!(off.contains("odom0.vyaw"), "{filter}: {off}");
     }
