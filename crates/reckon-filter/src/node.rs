@@ -483,7 +483,11 @@ impl Node {
                     Some((&m.twist, &m.header.frame_id))
                 }
                 (SensorKind::Imu, Message::Imu(m)) => {
-                    if s.config[VROLL..=VYAW].iter().any(|&b| b) {
+                    // the rest is told by a speed: without one no bias is measured
+                    let has_speed = self.sensors.iter().any(|w| {
+                        matches!(w.kind, SensorKind::Odom | SensorKind::Twist) && w.config[VX]
+                    });
+                    if has_speed && s.config[VROLL..=VYAW].iter().any(|&b| b) {
                         self.gyro_bias = self.rest.on_gyro(t, &m.angular_velocity);
                     }
                     None
@@ -1075,6 +1079,25 @@ mod tests {
         let (yaw, y, node) = final_of(false);
         assert!(yaw > 0.2 && y > 2.0, "yaw {yaw}, y {y}");
         assert!(node.disabled().is_empty() && node.rest_bias().is_none());
+    }
+
+    /// The IMU-only preset has no speed to tell a rest by: no rates are held, none removed.
+    #[test]
+    fn issue30_without_a_speed_no_rest_is_measured() {
+        let mount =
+            crate::frames::transform_from_xyz_rpy("base_link", "imu_link", [0.0; 3], [0.0; 3]);
+        let mut node = Node::new(
+            preset("imu").unwrap(),
+            FilterKind::Ekf,
+            std::slice::from_ref(&mount),
+        )
+        .unwrap();
+        for k in 0..50 {
+            node.process(&imu(k as f64 * 0.1, 1e-3));
+        }
+        assert_eq!(node.rest.waiting(), 0);
+        assert!(node.rest_bias().is_none());
+        assert_eq!(node.gyro_bias, Vector3::zeros());
     }
 
     /// rl parameter files never get the preset's rules.

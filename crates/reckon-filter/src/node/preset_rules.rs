@@ -50,6 +50,9 @@ impl Default for PresetRules {
     }
 }
 
+/// Most gyro rates held while they wait for the next speed reading (100 s at 2 kHz).
+const MAX_QUEUED: usize = 200_000;
+
 /// The initial rest as it is measured (rates in the IMU's frame, stamps in s).
 #[derive(Debug, Clone, Default)]
 pub(crate) struct RestTracker {
@@ -102,6 +105,11 @@ impl RestTracker {
     /// A gyro sample at `t` (s) in the IMU's frame; returns the bias to remove from it.
     pub(crate) fn on_gyro(&mut self, t: f64, w: &Vector3<f64>) -> Vector3<f64> {
         if !self.moved && w.iter().all(|v| v.is_finite()) {
+            // a speed topic that stays silent must not grow the queue without bound: the
+            // oldest rates then go unaveraged
+            if self.queued.len() >= MAX_QUEUED {
+                self.queued.pop_front();
+            }
             self.queued.push_back((t, *w));
         }
         self.bias
@@ -110,6 +118,12 @@ impl RestTracker {
     /// The bias removed now.
     pub(crate) fn bias(&self) -> Vector3<f64> {
         self.bias
+    }
+
+    /// Rates waiting for the next speed reading.
+    #[cfg(test)]
+    pub(crate) fn waiting(&self) -> usize {
+        self.queued.len()
     }
 }
 
