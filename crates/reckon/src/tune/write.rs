@@ -338,7 +338,10 @@ mod tests {
     #[test]
     fn preset_round_trips_as_a_complete_file() {
         for set in ["wheel", "wheel+gyro", "wheel+imu+gnss"] {
-            let c = tuned(&reckon_filter::preset(set).expect("preset"), 0.01);
+            let mut p = reckon_filter::preset(set).expect("preset");
+            // the preset rules are reckon's, not rl parameters: tune runs without them
+            p.preset_rules = None;
+            let c = tuned(&p, 0.01);
             let text = rl_yaml_of(&c, "ekf_filter_node", false, "tuned").expect("write");
             assert!(text.starts_with("# tuned\nekf_filter_node:\n  ros__parameters:\n"));
             let back = FilterConfig::from_rl_yaml(&text).expect("parse").config;
