@@ -18,6 +18,9 @@ pub const MAX_SPAN_S: f64 = 365.25 * 86_400.0;
 pub const MAX_SEEDS: u64 = 100_000;
 /// Most entries of one list a user writes (drift times, a space's list of rates or grades).
 pub const MAX_LIST: usize = 1_000;
+/// Most waypoints (and stops) of one scenario route: a twin of an hour's drive simplified to
+/// a waypoint every few metres holds a few thousand.
+pub const MAX_WAYPOINTS: u64 = 100_000;
 /// Largest distance a user may give, m (a transform's translation, an initial position).
 pub const MAX_DISTANCE_M: f64 = 1.0e7;
 /// Largest angle a user may give, rad (a heading offset, a declination, a mount angle): one

@@ -6,6 +6,11 @@
 //! path and at bearing `α` in `base_link`, the steer angle is `δ = atan(2·x_s·sin α / L_d)`;
 //! the speed is limited by `√(a_y,max/|κ|)` for the commanded curvature
 //! `κ = 2 sin α / L_d` and by the braking distance to the path's end.
+//!
+//! A route with a speed profile (a speed per waypoint) aims for the speed interpolated along
+//! the path, braking (at half the vehicle's deceleration limit, as towards the end) for a lower
+//! speed or a stop ahead; at a stop it halts and waits the stop's duration. With a look-ahead
+//! time the look-ahead distance is `max(L_d, lookahead_s · v)`.
 
 use crate::scenario::{Command, Route};
 use reckon_vehicle::AckermannGeometry;
@@ -35,16 +40,26 @@ impl Driver {
                 closed,
                 lookahead_m,
                 max_lateral_accel_mps2,
-            } => Driver::Pursuit(PurePursuit::new(
-                waypoints,
-                *laps,
-                *closed,
-                *speed_mps,
-                *lookahead_m,
-                *max_lateral_accel_mps2,
-                decel_mps2,
-                geometry,
-            )),
+                speeds,
+                stops,
+                lookahead_s,
+            } => {
+                let mut p = PurePursuit::new(
+                    waypoints,
+                    *laps,
+                    *closed,
+                    *speed_mps,
+                    *lookahead_m,
+                    *max_lateral_accel_mps2,
+                    decel_mps2,
+                    geometry,
+                );
+                if speeds.is_some() || !stops.is_empty() || lookahead_s.is_some() {
+                    p.set_profile(waypoints, *laps, *closed, speeds.as_deref(), stops);
+                    p.lookahead_s = *lookahead_s;
+                }
+                Driver::Pursuit(p)
+            }
         }
     }
 
@@ -67,7 +82,7 @@ impl Driver {
                     steer_rad: steer,
                 }
             }
-            Driver::Pursuit(p) => p.control(x, y, yaw),
+            Driver::Pursuit(p) => p.control_at(t, x, y, yaw),
         }
     }
 
@@ -91,6 +106,14 @@ pub struct PurePursuit {
     decel: f64,
     geometry: AckermannGeometry,
     pub done: bool,
+    /// The speed profile: a speed per point of `pts` and the braking envelope of it.
+    profile: Option<(Vec<f64>, Vec<f64>)>,
+    /// Stops `(arc length, duration s)` not yet served, in order.
+    stops: Vec<(f64, f64)>,
+    /// The stop being served: where the vehicle was at the last update, and when its wait
+    /// ends (s; counted from when it came to a halt).
+    holding: Option<([f64; 2], Option<f64>)>,
+    pub lookahead_s: Option<f64>,
 }
 
 impl PurePursuit {
@@ -131,6 +154,150 @@ impl PurePursuit {
             decel,
             geometry,
             done: false,
+            profile: None,
+            stops: Vec::new(),
+            holding: None,
+            lookahead_s: None,
+        }
+    }
+
+    /// Sets the speed profile (a speed per waypoint) and the stops `(waypoint, duration)`,
+    /// repeated on every lap, on the path built by [`PurePursuit::new`] from the same
+    /// waypoints. The profile becomes its braking envelope: no speed exceeds what braking at
+    /// half the deceleration limit leaves from the next slower point or stop.
+    pub fn set_profile(
+        &mut self,
+        waypoints: &[[f64; 2]],
+        laps: u32,
+        closed: bool,
+        speeds: Option<&[f64]>,
+        stops: &[(usize, f64)],
+    ) {
+        // the points of `new` again, each with its speed and its stop
+        let n = waypoints.len();
+        let mut lap: Vec<usize> = (0..n).collect();
+        if closed && waypoints.first() != waypoints.last() {
+            lap.push(0);
+        }
+        let mut idx = lap.clone();
+        for _ in 1..laps.max(1) {
+            idx.extend_from_slice(&lap[1..]);
+        }
+        let mut pts: Vec<[f64; 2]> = Vec::with_capacity(idx.len());
+        let mut v: Vec<f64> = Vec::with_capacity(idx.len());
+        let mut wait: Vec<f64> = Vec::with_capacity(idx.len());
+        let stop_at = |i: usize| -> f64 { stops.iter().filter(|s| s.0 == i).map(|s| s.1).sum() };
+        for (k, &i) in idx.iter().enumerate() {
+            let sp = speeds.map_or(self.speed, |s| s[i]);
+            // the closing repeat of the first waypoint does not stop again
+            let w = if k > 0 && k == idx.len() - 1 && closed && i == 0 && laps <= 1 {
+                0.0
+            } else {
+                stop_at(i)
+            };
+            if pts.last() == Some(&waypoints[i]) {
+                let last = v.len() - 1;
+                wait[last] += w;
+                continue;
+            }
+            pts.push(waypoints[i]);
+            v.push(sp);
+            wait.push(w);
+        }
+        debug_assert_eq!(pts.len(), self.pts.len());
+        let m = pts.len().min(self.s.len());
+        let mut env = v.clone();
+        for k in 0..m {
+            if wait[k] > 0.0 {
+                env[k] = 0.0;
+            }
+        }
+        let a = 0.5 * self.decel;
+        for k in (0..m.saturating_sub(1)).rev() {
+            let d = self.s[k + 1] - self.s[k];
+            env[k] = env[k].min((env[k + 1] * env[k + 1] + 2.0 * a * d).sqrt());
+        }
+        self.stops = (0..m)
+            .filter(|&k| wait[k] > 0.0)
+            .map(|k| (self.s[k], wait[k]))
+            .collect();
+        self.profile = Some((v, env));
+    }
+
+    /// The profile's speed at arc length `s`: the faster of the segment's two ends (the
+    /// vehicle's acceleration limit shapes the rise), braking for the envelope of the next
+    /// point (`√(v² + 2ad)` at half the deceleration limit).
+    fn profile_speed(&self, s: f64) -> Option<f64> {
+        let (raw, env) = self.profile.as_ref()?;
+        let i = self
+            .s
+            .partition_point(|v| *v <= s)
+            .clamp(1, self.pts.len() - 1);
+        let brake = (env[i] * env[i] + self.decel * (self.s[i] - s).max(0.0)).sqrt();
+        Some(raw[i - 1].max(raw[i]).min(brake))
+    }
+
+    /// [`PurePursuit::control`] at time `t` (s): the speed profile and the stops act.
+    pub fn control_at(&mut self, t: f64, x: f64, y: f64, yaw: f64) -> Controls {
+        if self.profile.is_none() {
+            return self.control(x, y, yaw);
+        }
+        let halt = Controls {
+            speed_mps: 0.0,
+            steer_rad: 0.0,
+        };
+        if let Some((last, until)) = self.holding {
+            // the wait starts once the vehicle has come to a halt (under 2 mm per update)
+            let until = until.or_else(|| {
+                let moved = ((x - last[0]).powi(2) + (y - last[1]).powi(2)).sqrt();
+                (moved < 0.002).then(|| t + self.stops.first().map_or(0.0, |s| s.1))
+            });
+            if until.is_none_or(|u| t < u) {
+                self.holding = Some(([x, y], until));
+                return halt;
+            }
+            self.holding = None;
+            self.stops.remove(0);
+        }
+        if self.done || self.pts.len() < 2 {
+            self.done = true;
+            return Controls::default();
+        }
+        self.update_progress(x, y);
+        if let Some(&(s_stop, _)) = self.stops.first()
+            && self.progress >= s_stop - 0.5
+        {
+            self.holding = Some(([x, y], None));
+            return halt;
+        }
+        let remaining = self.total() - self.progress;
+        if remaining < 0.2 {
+            self.done = true;
+            return Controls::default();
+        }
+        let mut v = self.profile_speed(self.progress).unwrap_or(self.speed);
+        if let Some(&(s_stop, _)) = self.stops.first() {
+            v = v.min((self.decel * (s_stop - self.progress).max(0.0)).sqrt());
+        }
+        let ld = self
+            .lookahead_s
+            .map_or(self.lookahead, |ls| self.lookahead.max(ls * v));
+        let target = self.point_at(self.progress + ld);
+        let (dx, dy) = (target[0] - x, target[1] - y);
+        let (sn, c) = yaw.sin_cos();
+        let (bx, by) = (c * dx + sn * dy, -sn * dx + c * dy);
+        let d = (bx * bx + by * by).sqrt().max(1e-3);
+        let sin_a = by / d;
+        let kappa = 2.0 * sin_a / d;
+        let xs = self.geometry.steered_axle_x();
+        let steer = (2.0 * xs * sin_a / d).atan();
+        if kappa.abs() > 1e-6 {
+            v = v.min((self.ay_max / kappa.abs()).sqrt());
+        }
+        v = v.min((2.0 * 0.5 * self.decel * remaining).sqrt());
+        Controls {
+            speed_mps: v.max(0.3),
+            steer_rad: steer,
         }
     }
 

@@ -10,6 +10,13 @@
 //! `accel_quantization`, `orientation_noise_rad`; `[encoders]` `odometry` (mode of
 //! `/odometry/wheel`); `[steering]` `gain_error`, `backlash_rad`; `[floor]`
 //! `friction_patches = [{ x_min, x_max, y_min, y_max, friction }]` (odom frame, metres).
+//!
+//! For twins of real drives (all optional, absent = the behaviour above, byte for byte):
+//! `[route]` waypoints `[x, y, speed_mps]` (a speed profile), `stops = [{ waypoint,
+//! duration_s }]`, `lookahead_s`, `start_pose = [x, y, yaw]`; `[imu]` `gyro_bias_rps`,
+//! `latency_s`; `[encoders]` / `[steering]` `enabled`, `latency_s`; `[vehicle_bus]` (a
+//! speed-only vehicle bus on `/odometry/wheel` instead of the encoders); `[gnss]`
+//! `latency_s`, `[gnss.outliers]` (multipath bursts).
 
 mod validate;
 
@@ -82,6 +89,9 @@ pub struct Scenario {
     pub truth: TruthConfig,
     #[serde(default)]
     pub floor: FloorConfig,
+    /// A speed-only vehicle bus (no encoders): publishes `/odometry/wheel` instead of them.
+    #[serde(default)]
+    pub vehicle_bus: Option<VehicleBusConfig>,
 }
 
 fn default_name() -> String {
@@ -156,13 +166,37 @@ pub struct Command {
     pub yaw_rate_rps: Option<f64>,
 }
 
+/// One route waypoint: `[x, y]` or `[x, y, speed_mps]` (metres in odom, the speed the driver
+/// aims for there).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Waypoint {
+    pub x: f64,
+    pub y: f64,
+    pub speed_mps: Option<f64>,
+}
+
+/// A stop of a waypoint route: the driver brakes to a halt at `route.waypoints[waypoint]` and
+/// waits `duration_s` there.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Stop {
+    pub waypoint: usize,
+    pub duration_s: f64,
+}
+
 /// `[route]`: timed commands or waypoints (pure pursuit).
 #[derive(Debug, Clone, PartialEq, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct RouteConfig {
     pub commands: Option<Vec<Command>>,
     #[serde(default, deserialize_with = "waypoints_xy")]
-    pub waypoints: Option<Vec<[f64; 2]>>,
+    pub waypoints: Option<Vec<Waypoint>>,
+    /// Stops along a waypoint route.
+    pub stops: Vec<Stop>,
+    /// Look-ahead time (s): the look-ahead distance grows to `lookahead_s × speed`.
+    pub lookahead_s: Option<f64>,
+    /// Start pose `[x, y, yaw]` of base_link in odom (m, m, rad); default the origin facing +x.
+    pub start_pose: Option<[f64; 3]>,
     pub speed_mps: Option<f64>,
     pub laps: Option<u32>,
     pub closed: Option<bool>,
@@ -197,6 +231,10 @@ pub struct ImuConfig {
     pub orientation_noise_rad: Option<f64>,
     pub lever_arm_m: [f64; 3],
     pub mount_rpy_rad: [f64; 3],
+    /// A fixed gyro bias in the IMU's axes (rad/s), added to the drawn errors.
+    pub gyro_bias_rps: Option<[f64; 3]>,
+    /// Recording latency (s): each `/imu` message is logged this long after its stamp.
+    pub latency_s: f64,
 }
 
 impl Default for ImuConfig {
@@ -223,6 +261,8 @@ impl Default for ImuConfig {
             orientation_noise_rad: None,
             lever_arm_m: [0.0; 3],
             mount_rpy_rad: [0.0; 3],
+            gyro_bias_rps: None,
+            latency_s: 0.0,
         }
     }
 }
@@ -237,6 +277,11 @@ pub struct EncoderConfig {
     /// Mode of the published `/odometry/wheel`.
     #[serde(deserialize_with = "by_name")]
     pub odometry: OdometryMode,
+    /// `false`: the vehicle has no wheel encoders (no wheel `/joint_states`, no encoder
+    /// `/odometry/wheel`).
+    pub enabled: bool,
+    /// Recording latency of `/joint_states` and `/odometry/wheel` (s).
+    pub latency_s: f64,
 }
 
 impl Default for EncoderConfig {
@@ -246,6 +291,8 @@ impl Default for EncoderConfig {
             ticks_per_rev: 4096,
             slip_noise_m: 5e-4,
             odometry: OdometryMode::Differential,
+            enabled: true,
+            latency_s: 0.0,
         }
     }
 }
@@ -259,6 +306,8 @@ pub struct SteeringConfig {
     pub offset_rad: f64,
     pub gain_error: f64,
     pub backlash_rad: f64,
+    /// `false`: no steering-angle sensor (no steering `/joint_states`).
+    pub enabled: bool,
 }
 
 impl Default for SteeringConfig {
@@ -269,6 +318,7 @@ impl Default for SteeringConfig {
             offset_rad: 0.005,
             gain_error: 0.03,
             backlash_rad: 0.005,
+            enabled: true,
         }
     }
 }
@@ -288,6 +338,10 @@ pub struct GnssConfig {
     pub rate_hz: f64,
     pub noise_m: f64,
     pub outages: Vec<Outage>,
+    /// Recording latency of the fixes (s).
+    pub latency_s: f64,
+    /// Multipath bursts; none by default.
+    pub outliers: Option<GnssOutliers>,
 }
 
 impl Default for GnssConfig {
@@ -296,6 +350,51 @@ impl Default for GnssConfig {
             rate_hz: 5.0,
             noise_m: 0.02,
             outages: vec![],
+            latency_s: 0.0,
+            outliers: None,
+        }
+    }
+}
+
+/// `[gnss.outliers]`: bursts of fixes with a large extra error (urban multipath). At each fix
+/// outside a burst one starts with `burst_probability`; it lasts `burst_length_s` and adds
+/// N(0, `sigma_m`²) per horizontal axis to every fix in it (drawn from a random stream of its
+/// own, so the other fixes keep their noise).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GnssOutliers {
+    pub burst_probability: f64,
+    pub burst_length_s: f64,
+    pub sigma_m: f64,
+}
+
+/// `[vehicle_bus]`: a speed-only vehicle bus (OBD-II, CAN) published as `nav_msgs/Odometry`
+/// on `/odometry/wheel` (twist only). The reported speed is `(1 + speed_scale_error)·v +
+/// N(0, speed_noise_mps²)`, rounded to `speed_quantization_mps`; the yaw rate is measured only
+/// with `yaw_rate = true`, else 0 with variance 1000 ("not measured").
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VehicleBusConfig {
+    pub rate_hz: f64,
+    pub speed_scale_error: f64,
+    pub speed_noise_mps: f64,
+    pub speed_quantization_mps: f64,
+    pub yaw_rate: bool,
+    pub yaw_rate_noise_rps: f64,
+    /// Recording latency (s).
+    pub latency_s: f64,
+}
+
+impl Default for VehicleBusConfig {
+    fn default() -> Self {
+        Self {
+            rate_hz: 10.0,
+            speed_scale_error: 0.0,
+            speed_noise_mps: 0.05,
+            speed_quantization_mps: 0.0,
+            yaw_rate: false,
+            yaw_rate_noise_rps: 0.01,
+            latency_s: 0.0,
         }
     }
 }
@@ -356,6 +455,11 @@ pub enum Route {
         closed: bool,
         lookahead_m: f64,
         max_lateral_accel_mps2: f64,
+        /// The profile: a speed per waypoint (all or none).
+        speeds: Option<Vec<f64>>,
+        /// (waypoint index, duration s), by index.
+        stops: Vec<(usize, f64)>,
+        lookahead_s: Option<f64>,
     },
 }
 
@@ -374,24 +478,42 @@ pub const MAX_FILE_BYTES: u64 = 2 << 20;
 pub const MAX_MASS_KG: f64 = 100_000.0;
 pub const MAX_PAYLOAD_RATIO: f64 = 5.0;
 
-/// `route.waypoints` as `[x, y]` pairs; any other length is an error naming the waypoint
-/// (a third number is not silently dropped).
-fn waypoints_xy<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<Vec<[f64; 2]>>, D::Error> {
+/// `route.waypoints` as `[x, y]` or `[x, y, speed_mps]`; any other length is an error naming
+/// the waypoint (a fourth number is not silently dropped).
+fn waypoints_xy<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<Vec<Waypoint>>, D::Error> {
     let raw: Option<Vec<Vec<f64>>> = Option::deserialize(d)?;
     raw.map(|points| {
         points
             .iter()
             .enumerate()
             .map(|(i, p)| match p.as_slice() {
-                [x, y] => Ok([*x, *y]),
+                [x, y] => Ok(Waypoint {
+                    x: *x,
+                    y: *y,
+                    speed_mps: None,
+                }),
+                [x, y, v] => Ok(Waypoint {
+                    x: *x,
+                    y: *y,
+                    speed_mps: Some(*v),
+                }),
                 _ => Err(<D::Error as serde::de::Error>::custom(format!(
-                    "route.waypoints[{i}] = {p:?}: a waypoint is [x, y] in metres ({} numbers given)",
+                    "route.waypoints[{i}] = {p:?}: a waypoint is [x, y] or [x, y, speed_mps] in \
+                     metres and m/s ({} numbers given)",
                     p.len()
                 ))),
             })
             .collect()
     })
     .transpose()
+}
+
+fn limit_err(e: reckon_core::limits::LimitError) -> ScenarioError {
+    ScenarioError::Invalid {
+        key: e.what,
+        value: e.value,
+        reason: e.rule,
+    }
 }
 
 /// A timed route from `route.commands` (checked in order) and `route.end_s`.
@@ -454,8 +576,56 @@ fn check_command(i: usize, cmd: &Command, prev: f64) -> Result<(), ScenarioError
     Ok(())
 }
 
+/// The speed profile of `route.waypoints` (every waypoint has a speed, or none has) and the
+/// stops (each at an existing waypoint, a duration ≥ 0 as `reckon_core::limits` bounds it).
+#[allow(clippy::type_complexity)]
+fn profile_and_stops(
+    r: &RouteConfig,
+    w: &[Waypoint],
+) -> Result<(Option<Vec<f64>>, Vec<(usize, f64)>), ScenarioError> {
+    use reckon_core::limits::{MAX_WAYPOINTS, count, nonnegative, span_s};
+    count("route.waypoints", w.len() as u64, MAX_WAYPOINTS).map_err(limit_err)?;
+    count("route.stops", r.stops.len() as u64, MAX_WAYPOINTS).map_err(limit_err)?;
+    let with_speed = w.iter().filter(|p| p.speed_mps.is_some()).count();
+    let speeds = if with_speed == 0 {
+        None
+    } else if with_speed < w.len() {
+        let i = w.iter().position(|p| p.speed_mps.is_none()).unwrap_or(0);
+        return Err(invalid(
+            &format!("route.waypoints[{i}]"),
+            format!("[{}, {}]", w[i].x, w[i].y),
+            "give a speed (third number) for every waypoint or for none",
+        ));
+    } else {
+        let mut v = Vec::with_capacity(w.len());
+        for (i, p) in w.iter().enumerate() {
+            let s = p.speed_mps.unwrap_or(0.0);
+            nonnegative(&format!("route.waypoints[{i}] speed"), s, 1_000.0).map_err(limit_err)?;
+            v.push(s);
+        }
+        Some(v)
+    };
+    let mut stops = Vec::with_capacity(r.stops.len());
+    for (i, st) in r.stops.iter().enumerate() {
+        if st.waypoint >= w.len() {
+            return Err(invalid(
+                &format!("route.stops[{i}].waypoint"),
+                st.waypoint,
+                &format!("the route has waypoints 0 to {}", w.len() - 1),
+            ));
+        }
+        span_s(&format!("route.stops[{i}].duration_s"), st.duration_s).map_err(limit_err)?;
+        stops.push((st.waypoint, st.duration_s));
+    }
+    stops.sort_by_key(|s| s.0);
+    Ok((speeds, stops))
+}
+
 /// A pure-pursuit route from `route.waypoints` and the path keys, with their defaults.
-fn path_route(r: &RouteConfig, w: &[[f64; 2]]) -> Result<Route, ScenarioError> {
+fn path_route(r: &RouteConfig, wp: &[Waypoint]) -> Result<Route, ScenarioError> {
+    let (speeds, stops) = profile_and_stops(r, wp)?;
+    let w: Vec<[f64; 2]> = wp.iter().map(|p| [p.x, p.y]).collect();
+    let w = w.as_slice();
     if w.len() < 2 {
         return Err(invalid(
             "route.waypoints",
@@ -491,6 +661,9 @@ fn path_route(r: &RouteConfig, w: &[[f64; 2]]) -> Result<Route, ScenarioError> {
     check_pos("route.lookahead_m", lookahead)?;
     let ay = r.max_lateral_accel_mps2.unwrap_or(0.8);
     check_pos("route.max_lateral_accel_mps2", ay)?;
+    if let Some(ls) = r.lookahead_s {
+        reckon_core::limits::positive_span_s("route.lookahead_s", ls).map_err(limit_err)?;
+    }
     Ok(Route::Path {
         waypoints: w.to_vec(),
         speed_mps: speed,
@@ -498,6 +671,9 @@ fn path_route(r: &RouteConfig, w: &[[f64; 2]]) -> Result<Route, ScenarioError> {
         closed,
         lookahead_m: lookahead,
         max_lateral_accel_mps2: ay,
+        speeds,
+        stops,
+        lookahead_s: r.lookahead_s,
     })
 }
 
@@ -522,6 +698,11 @@ impl Scenario {
                 "route",
                 "commands and waypoints",
                 "give either commands or waypoints, not both",
+            )),
+            (Some(_), None) | (None, None) if !r.stops.is_empty() => Err(invalid(
+                "route.stops",
+                format!("{} stops", r.stops.len()),
+                "stops belong to a waypoint route (route.waypoints)",
             )),
             (Some(c), None) => commands_route(r, c),
             (None, Some(w)) => path_route(r, w),
@@ -549,11 +730,38 @@ impl Scenario {
             Ok(Route::Commands { end_s, .. }) => end_s,
             Ok(Route::Path {
                 waypoints,
+                laps,
+                closed,
+                speeds: Some(v),
+                stops,
+                ..
+            }) => {
+                // the profile's own time (each segment at the mean of its ends' speeds, at
+                // least 0.3 m/s) plus the stops
+                let mut t = 0.0;
+                let seg = |a: [f64; 2], b: [f64; 2]| {
+                    ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt()
+                };
+                for i in 1..waypoints.len() {
+                    let vm = (0.5 * (v[i - 1] + v[i])).max(0.3);
+                    t += seg(waypoints[i - 1], waypoints[i]) / vm;
+                }
+                if closed {
+                    let n = waypoints.len();
+                    t += seg(waypoints[n - 1], waypoints[0]) / (0.5 * (v[n - 1] + v[0])).max(0.3);
+                }
+                let stopped: f64 = stops.iter().map(|s| s.1).sum();
+                1.3 * (t * laps as f64 + stopped) + 15.0
+            }
+            Ok(Route::Path {
+                waypoints,
                 speed_mps,
                 laps,
                 closed,
+                stops,
                 ..
             }) => {
+                let stopped: f64 = stops.iter().map(|s| s.1).sum();
                 let mut len: f64 = waypoints
                     .windows(2)
                     .map(|p| ((p[1][0] - p[0][0]).powi(2) + (p[1][1] - p[0][1]).powi(2)).sqrt())
@@ -562,7 +770,7 @@ impl Scenario {
                     let (a, b) = (waypoints[waypoints.len() - 1], waypoints[0]);
                     len += ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
                 }
-                1.3 * len * laps as f64 / speed_mps + 15.0
+                1.3 * len * laps as f64 / speed_mps + 15.0 + stopped
             }
             Err(_) => 0.0,
         }

@@ -6,7 +6,8 @@
 //! stream per sensor (so that, e.g., enabling GNSS does not change the IMU noise).
 //! Stamps are nanoseconds from 0 (the scenario start). At equal stamps records come in a
 //! fixed order: tf_static, cmd_vel, truth, joint_states (wheels, steering), wheel odometry,
-//! IMU, GNSS.
+//! IMU, GNSS, vehicle bus. A stream with a recording latency keeps its header stamp and is
+//! logged that much later (records stay in log-time order; ties in the order they were made).
 
 use crate::imu::ImuSpec;
 use crate::scenario::Scenario;
@@ -121,38 +122,99 @@ impl SteeringSensor {
 pub fn simulate_into(scenario: &Scenario, seed: u64, sink: &mut impl FnMut(Record)) -> SimSummary {
     let mut run = Run::new(scenario, seed);
     let mut n_records = 0usize;
-    let mut emit = |r: Record| {
-        n_records += 1;
-        sink(r);
+    let mut delayed = Delayed::default();
+    let lat = |s: f64| reckon_core::time::s_to_ns(s);
+    let enc_lat = lat(scenario.encoders.latency_s);
+    let imu_lat = lat(scenario.imu.latency_s);
+    let gnss_lat = scenario.gnss.as_ref().map_or(0, |g| lat(g.latency_s));
+    let bus_lat = scenario
+        .vehicle_bus
+        .as_ref()
+        .map_or(0, |b| lat(b.latency_s));
+    let mut emit = |mut r: Record, latency_ns: i64, now_ns: i64| {
+        if latency_ns == 0 && delayed.heap.is_empty() {
+            n_records += 1;
+            sink(r);
+            return;
+        }
+        r.log_time_ns += latency_ns;
+        delayed.push(r);
+        while let Some(r) = delayed.pop_until(now_ns) {
+            n_records += 1;
+            sink(r);
+        }
     };
-    emit(run.tf_static());
+    emit(run.tf_static(), 0, 0);
     // at equal stamps in the order of the module docs
     while let Some(t_ns) = run.next_event() {
         run.physics_to(t_ns);
         if run.clk_ctrl.next_ns() == t_ns {
-            emit(run.control());
+            emit(run.control(), 0, t_ns);
         }
         if run.clk_truth.next_ns() == t_ns {
-            emit(run.truth());
+            emit(run.truth(), 0, t_ns);
         }
         if run.clk_steer.next_ns() == t_ns {
-            emit(run.steering());
+            let r = run.steering();
+            if scenario.steering.enabled && scenario.encoders.enabled {
+                emit(r, enc_lat, t_ns);
+            } else if scenario.steering.enabled {
+                emit(r, 0, t_ns);
+            }
         }
         if run.clk_enc.next_ns() == t_ns {
             let (joints, odometry) = run.encoders();
-            emit(joints);
-            if let Some(o) = odometry {
-                emit(o);
+            if scenario.encoders.enabled {
+                emit(joints, enc_lat, t_ns);
+                if let Some(o) = odometry {
+                    emit(o, enc_lat, t_ns);
+                }
             }
         }
         if run.clk_imu.next_ns() == t_ns {
-            emit(run.imu());
+            emit(run.imu(), imu_lat, t_ns);
         }
         if run.clk_gnss.as_ref().is_some_and(|c| c.next_ns() == t_ns)
             && let Some(fix) = run.gnss()
         {
-            emit(fix);
+            emit(fix, gnss_lat, t_ns);
+        }
+        if run.clk_bus.as_ref().is_some_and(|c| c.next_ns() == t_ns)
+            && let Some(b) = run.vehicle_bus()
+        {
+            emit(b, bus_lat, t_ns);
         }
     }
+    while let Some(r) = delayed.pop_until(i64::MAX) {
+        n_records += 1;
+        sink(r);
+    }
     run.summary(n_records)
+}
+
+/// Records held back by a recording latency, released in (log time, creation) order.
+#[derive(Default)]
+struct Delayed {
+    heap: std::collections::BinaryHeap<std::cmp::Reverse<(i64, u64)>>,
+    held: std::collections::HashMap<u64, Record>,
+    next: u64,
+}
+
+impl Delayed {
+    fn push(&mut self, r: Record) {
+        let k = self.next;
+        self.next += 1;
+        self.heap.push(std::cmp::Reverse((r.log_time_ns, k)));
+        self.held.insert(k, r);
+    }
+
+    /// The next record logged at or before `now_ns`.
+    fn pop_until(&mut self, now_ns: i64) -> Option<Record> {
+        let std::cmp::Reverse((t, _)) = *self.heap.peek()?;
+        if t > now_ns {
+            return None;
+        }
+        let std::cmp::Reverse((_, k)) = self.heap.pop()?;
+        self.held.remove(&k)
+    }
 }

@@ -133,9 +133,9 @@ fn issue17_runaway_magnitudes_and_nonsense_are_named() {
         e.contains("route.waypoints") && e.contains("one point"),
         "{e}"
     );
-    let e = err("[route]\nwaypoints = [[0, 0, 0], [10, 0, 0]]\n");
+    let e = err("[route]\nwaypoints = [[0, 0, 0, 0], [10, 0, 0, 0]]\n");
     assert!(
-        e.contains("route.waypoints[0]") && e.contains("3 numbers"),
+        e.contains("route.waypoints[0]") && e.contains("4 numbers"),
         "{e}"
     );
     // 60 s at 10 kHz on every sensor is 3·10⁶ records: fine; a day of it is not

@@ -136,6 +136,7 @@ impl Scenario {
         self.check_gnss()?;
         check_rate("truth.rate_hz", self.truth.rate_hz)?;
         self.check_floor()?;
+        self.check_twin_keys()?;
         self.check_size()
     }
 
@@ -273,6 +274,78 @@ impl Scenario {
         Ok(())
     }
 
+    /// Checks the keys a twin of a real drive uses: latencies (`reckon_core::limits` spans),
+    /// the start pose, the fixed gyro bias, the vehicle bus and the GNSS outlier bursts.
+    fn check_twin_keys(&self) -> Result<(), ScenarioError> {
+        use reckon_core::limits::{angle_rad, distance_m, in_range, nonnegative, rate_hz, span_s};
+        let lim = |r: Result<f64, reckon_core::limits::LimitError>| {
+            r.map(|_| ()).map_err(|e| ScenarioError::Invalid {
+                key: e.what,
+                value: e.value,
+                reason: e.rule,
+            })
+        };
+        lim(span_s("imu.latency_s", self.imu.latency_s))?;
+        lim(span_s("encoders.latency_s", self.encoders.latency_s))?;
+        if let Some(p) = self.route.start_pose {
+            lim(distance_m("route.start_pose[0]", p[0]))?;
+            lim(distance_m("route.start_pose[1]", p[1]))?;
+            lim(angle_rad("route.start_pose[2]", p[2]))?;
+        }
+        if let Some(b) = self.imu.gyro_bias_rps {
+            for (i, x) in b.iter().enumerate() {
+                lim(in_range(&format!("imu.gyro_bias_rps[{i}]"), *x, -1.0, 1.0))?;
+            }
+        }
+        if let Some(g) = &self.gnss {
+            lim(span_s("gnss.latency_s", g.latency_s))?;
+            if let Some(o) = &g.outliers {
+                lim(in_range(
+                    "gnss.outliers.burst_probability",
+                    o.burst_probability,
+                    0.0,
+                    1.0,
+                ))?;
+                lim(span_s("gnss.outliers.burst_length_s", o.burst_length_s))?;
+                lim(nonnegative("gnss.outliers.sigma_m", o.sigma_m, 1e4))?;
+            }
+        }
+        if let Some(b) = &self.vehicle_bus {
+            lim(rate_hz("vehicle_bus.rate_hz", b.rate_hz))?;
+            lim(in_range(
+                "vehicle_bus.speed_scale_error",
+                b.speed_scale_error,
+                -0.5,
+                0.5,
+            ))?;
+            lim(nonnegative(
+                "vehicle_bus.speed_noise_mps",
+                b.speed_noise_mps,
+                100.0,
+            ))?;
+            lim(nonnegative(
+                "vehicle_bus.speed_quantization_mps",
+                b.speed_quantization_mps,
+                100.0,
+            ))?;
+            lim(nonnegative(
+                "vehicle_bus.yaw_rate_noise_rps",
+                b.yaw_rate_noise_rps,
+                10.0,
+            ))?;
+            lim(span_s("vehicle_bus.latency_s", b.latency_s))?;
+            if self.encoders.enabled {
+                return Err(invalid(
+                    "vehicle_bus",
+                    "with encoders.enabled = true",
+                    "the vehicle bus publishes /odometry/wheel in place of the encoders: set \
+                     encoders.enabled = false",
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// The duration and the number of records stay within [`MAX_DURATION_S`] and
     /// [`MAX_RECORDS`]; errors name the key that sets the duration.
     fn check_size(&self) -> Result<(), ScenarioError> {
@@ -302,7 +375,8 @@ impl Scenario {
             + self.encoders.rate_hz
             + self.steering.rate_hz
             + self.truth.rate_hz
-            + self.gnss.as_ref().map_or(0.0, |g| g.rate_hz);
+            + self.gnss.as_ref().map_or(0.0, |g| g.rate_hz)
+            + self.vehicle_bus.as_ref().map_or(0.0, |b| b.rate_hz);
         let records = d * rates;
         if records > MAX_RECORDS {
             return Err(invalid(

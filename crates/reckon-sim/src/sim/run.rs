@@ -10,6 +10,7 @@ use crate::driver::Driver;
 use crate::imu::{ImuModel, ImuSpec};
 use crate::scenario::{EncoderConfig, Route, Scenario};
 use nalgebra::{Matrix3, Matrix6, Quaternion, UnitQuaternion, Vector3};
+use rand::RngExt;
 use rand_pcg::Pcg64Mcg;
 use reckon_core::Record;
 use reckon_core::msg::{
@@ -59,6 +60,11 @@ pub(super) struct Run<'s> {
     pub(super) clk_steer: Clock,
     pub(super) clk_imu: Clock,
     pub(super) clk_gnss: Option<Clock>,
+    pub(super) clk_bus: Option<Clock>,
+    rng_bus: Pcg64Mcg,
+    rng_outlier: Pcg64Mcg,
+    /// The GNSS multipath burst in progress: when it ends (s).
+    burst_until: Option<f64>,
     outages: Vec<(f64, f64)>,
     state: VehicleState,
     controls: Controls,
@@ -123,10 +129,22 @@ impl<'s> Run<'s> {
             clk_steer: Clock::new(scenario.steering.rate_hz),
             clk_imu: Clock::new(imu_spec.rate_hz),
             clk_gnss: scenario.gnss.as_ref().map(|g| Clock::new(g.rate_hz)),
+            clk_bus: scenario.vehicle_bus.as_ref().map(|b| Clock::new(b.rate_hz)),
+            rng_bus: stream(seed, 5),
+            rng_outlier: stream(seed, 6),
+            burst_until: None,
             outages: scenario.gnss_outages(),
             imu_spec,
             params,
-            state: VehicleState::default(),
+            state: match scenario.route.start_pose {
+                Some([x, y, yaw]) => VehicleState {
+                    x,
+                    y,
+                    yaw,
+                    ..VehicleState::default()
+                },
+                None => VehicleState::default(),
+            },
             controls: Controls::default(),
             encoder: EncoderState {
                 meas_angle: [0.0; 4],
@@ -167,6 +185,9 @@ impl<'s> Run<'s> {
             .min(self.clk_steer.next_ns())
             .min(self.clk_imu.next_ns());
         if let Some(c) = &self.clk_gnss {
+            next = next.min(c.next_ns());
+        }
+        if let Some(c) = &self.clk_bus {
             next = next.min(c.next_ns());
         }
         if next > self.t_cap_ns {
@@ -375,9 +396,12 @@ impl<'s> Run<'s> {
             s.r,
             acc.yaw_accel,
         );
-        let sample = self
+        let mut sample = self
             .imu_model
             .sample(&w_true, &f_true, s.yaw, &mut self.rng_imu);
+        if let Some(b) = self.scenario.imu.gyro_bias_rps {
+            sample.angular_velocity += Vector3::from(b);
+        }
         let wz_base = (self.base_from_imu * sample.angular_velocity).z;
         if let Some(w0) = self.last_gyro_z {
             self.gyro_heading_acc += 0.5 * (w0 + wz_base) * (1.0 / self.imu_spec.rate_hz);
@@ -423,6 +447,27 @@ impl<'s> Run<'s> {
         let sigma = self.scenario.gnss.as_ref().map_or(0.0, |g| g.noise_m);
         let rng = &mut self.rng_gnss;
         let n = [normal(rng), normal(rng), normal(rng)];
+        // multipath bursts: their own stream, drawn at every fix (outages included)
+        let mut extra = [0.0; 2];
+        if let Some(o) = self
+            .scenario
+            .gnss
+            .as_ref()
+            .and_then(|g| g.outliers.as_ref())
+        {
+            let r = &mut self.rng_outlier;
+            let u: f64 = r.random();
+            let e = [normal(r), normal(r)];
+            if self.burst_until.is_some_and(|end| t_s >= end) {
+                self.burst_until = None;
+            }
+            if self.burst_until.is_none() && u < o.burst_probability {
+                self.burst_until = Some(t_s + o.burst_length_s);
+            }
+            if self.burst_until.is_some() {
+                extra = [o.sigma_m * e[0], o.sigma_m * e[1]];
+            }
+        }
         if in_outage {
             return None;
         }
@@ -437,8 +482,8 @@ impl<'s> Run<'s> {
         let pose = PoseWithCovariance {
             pose: Pose {
                 position: Vector3::new(
-                    self.state.x + sigma * n[0],
-                    self.state.y + sigma * n[1],
+                    self.state.x + sigma * n[0] + extra[0],
+                    self.state.y + sigma * n[1] + extra[1],
                     1.5 * sigma * n[2],
                 ),
                 orientation: Quaternion::identity(),
@@ -450,6 +495,46 @@ impl<'s> Run<'s> {
             covariance: Matrix6::identity() * 1e6,
         };
         Some(odometry_record(topics::GPS, self.t_ns, pose, twist))
+    }
+
+    /// The vehicle bus's speed (and yaw rate when it has one) as wheel odometry: twist only.
+    pub(super) fn vehicle_bus(&mut self) -> Option<Record> {
+        let c = self.clk_bus.as_mut()?;
+        c.k += 1;
+        let b = self.scenario.vehicle_bus.as_ref()?;
+        let rng = &mut self.rng_bus;
+        let (nv, nw) = (normal(rng), normal(rng));
+        let v_true = self.model.base_velocity(&self.state).x;
+        let mut v = (1.0 + b.speed_scale_error) * v_true + b.speed_noise_mps * nv;
+        if b.speed_quantization_mps > 0.0 {
+            v = (v / b.speed_quantization_mps).round() * b.speed_quantization_mps;
+        }
+        let mut tc = Matrix6::zeros();
+        tc[(0, 0)] =
+            (b.speed_noise_mps.powi(2) + b.speed_quantization_mps.powi(2) / 12.0).max(1e-4);
+        tc[(1, 1)] = 0.01;
+        tc[(2, 2)] = 0.01;
+        tc[(3, 3)] = 1e3;
+        tc[(4, 4)] = 1e3;
+        let wz = if b.yaw_rate {
+            tc[(5, 5)] = b.yaw_rate_noise_rps.powi(2).max(1e-8);
+            self.state.r + b.yaw_rate_noise_rps * nw
+        } else {
+            tc[(5, 5)] = 1e3;
+            0.0
+        };
+        let pose = PoseWithCovariance {
+            pose: Pose::default(),
+            covariance: Matrix6::identity() * 1e6,
+        };
+        let twist = TwistWithCovariance {
+            twist: Twist {
+                linear: Vector3::new(v, 0.0, 0.0),
+                angular: Vector3::new(0.0, 0.0, wz),
+            },
+            covariance: tc,
+        };
+        Some(odometry_record(topics::WHEEL_ODOM, self.t_ns, pose, twist))
     }
 
     /// The run's summary, with the number of records it emitted.

@@ -1,0 +1,203 @@
+//! The scenario keys a twin of a real drive uses: a waypoint route with a speed profile and
+//! stops, a start pose, a speed-only vehicle bus, recording latencies, a fixed gyro bias and
+//! GNSS multipath bursts. Each test checks a number the key sets against what the simulated
+//! recording shows.
+
+mod common;
+
+use common::odometry;
+use reckon_core::msg::{Message, topics};
+use reckon_sim::{Scenario, simulate};
+
+/// 200 m east then 100 m north at 8 m/s, a 20 s stop half way east, the run starting with a
+/// 30 s rest; a 2 Hz speed-only bus reading 2 % low, GNSS with 20 % bursts of 10 m.
+const DRIVE: &str = r#"
+name = "twin-like"
+duration_s = 120.0
+[vehicle]
+max_speed_mps = 20.0
+max_accel_mps2 = 2.0
+max_decel_mps2 = 3.0
+[route]
+waypoints = [[10.0, 5.0, 8.0], [110.0, 5.0, 8.0], [200.0, 5.0, 5.0], [207.1, 7.9, 5.0], [210.0, 15.0, 5.0], [210.0, 55.0, 8.0], [210.0, 105.0, 8.0]]
+stops = [{ waypoint = 0, duration_s = 30.0 }, { waypoint = 1, duration_s = 20.0 }]
+start_pose = [10.0, 5.0, 0.0]
+lookahead_s = 0.8
+max_lateral_accel_mps2 = 3.0
+[imu]
+profile = "tactical"
+rate_hz = 10.0
+gyro_bias_rps = [0.0, 0.0, 2e-4]
+latency_s = 0.03
+[encoders]
+enabled = false
+[steering]
+enabled = false
+[vehicle_bus]
+rate_hz = 2.0
+speed_scale_error = -0.02
+speed_noise_mps = 0.0
+[gnss]
+rate_hz = 1.0
+noise_m = 1.0
+latency_s = 0.2
+[gnss.outliers]
+burst_probability = 0.05
+burst_length_s = 5.0
+sigma_m = 10.0
+"#;
+
+#[test]
+fn issue32_waypoint_profile_stops_and_start_pose_are_driven() {
+    let sc = Scenario::from_toml_str(DRIVE).unwrap();
+    let sim = simulate(&sc, 3);
+    let truth = odometry(&sim.records, topics::TRUTH);
+    let first = truth.values().next().unwrap();
+    // the start pose is the truth's first pose
+    assert!((first.pose.pose.position.x - 10.0).abs() < 1e-9);
+    assert!((first.pose.pose.position.y - 5.0).abs() < 1e-9);
+    // standing still for the first 30 s
+    let moved_at = truth
+        .iter()
+        .find(|(_, o)| o.twist.twist.linear.x > 0.05)
+        .map(|(t, _)| *t as f64 * 1e-9)
+        .unwrap();
+    assert!(
+        (30.0..30.5).contains(&moved_at),
+        "first moved at {moved_at} s"
+    );
+    // the profile speed is reached and not exceeded by more than the controller's overshoot
+    let vmax = truth
+        .values()
+        .map(|o| o.twist.twist.linear.x)
+        .fold(0.0, f64::max);
+    assert!((7.5..8.3).contains(&vmax), "top speed {vmax}");
+    // a stop at (110, 5) of about 20 s (speed below 0.05 m/s, after the start)
+    let mut still = 0.0;
+    let mut at = None;
+    let stamps: Vec<(f64, &reckon_core::msg::Odometry)> =
+        truth.iter().map(|(t, o)| (*t as f64 * 1e-9, o)).collect();
+    for w in stamps.windows(2) {
+        let p = w[0].1.pose.pose.position;
+        let near_corner = (p.x - 110.0).abs() < 5.0 && (p.y - 5.0).abs() < 5.0;
+        if w[0].0 > moved_at + 1.0 && near_corner && w[0].1.twist.twist.linear.x.abs() < 0.05 {
+            still += w[1].0 - w[0].0;
+            at.get_or_insert(w[0].1.pose.pose.position);
+        }
+    }
+    let at = at.unwrap();
+    assert!(
+        (at.x - 110.0).abs() < 1.0 && (at.y - 5.0).abs() < 0.1,
+        "stopped at {at:?}"
+    );
+    assert!((19.5..21.0).contains(&still), "stopped {still} s");
+    // the route is followed: every truth point within 1 m of the polyline
+    let route = [
+        [10.0, 5.0],
+        [110.0, 5.0],
+        [200.0, 5.0],
+        [207.1, 7.9],
+        [210.0, 15.0],
+        [210.0, 55.0],
+        [210.0, 105.0],
+    ];
+    for (_, o) in &stamps {
+        let p = o.pose.pose.position;
+        let d = route
+            .windows(2)
+            .map(|w| {
+                let (a, b) = (w[0], w[1]);
+                let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+                let u =
+                    (((p.x - a[0]) * dx + (p.y - a[1]) * dy) / (dx * dx + dy * dy)).clamp(0.0, 1.0);
+                ((p.x - a[0] - u * dx).powi(2) + (p.y - a[1] - u * dy).powi(2)).sqrt()
+            })
+            .fold(f64::INFINITY, f64::min);
+        assert!(d < 1.0, "{d} m off the route at {p:?}");
+    }
+}
+
+#[test]
+fn issue32_vehicle_bus_latency_gyro_bias_and_outliers() {
+    let sc = Scenario::from_toml_str(DRIVE).unwrap();
+    let sim = simulate(&sc, 5);
+    // log times never go back
+    assert!(
+        sim.records
+            .windows(2)
+            .all(|w| w[0].log_time_ns <= w[1].log_time_ns)
+    );
+    // no encoders or steering sensor
+    assert!(sim.records.iter().all(|r| r.topic != topics::JOINT_STATES));
+    // the bus: exactly 2 Hz, reading 2 % low against the truth at the same stamp
+    let bus = odometry(&sim.records, topics::WHEEL_ODOM);
+    let stamps: Vec<i64> = bus.keys().copied().collect();
+    assert!(stamps.windows(2).all(|w| w[1] - w[0] == 500_000_000));
+    let truth = odometry(&sim.records, topics::TRUTH);
+    let (mut num, mut den) = (0.0, 0.0);
+    for (t, o) in &bus {
+        assert_eq!(o.twist.covariance[(5, 5)], 1e3, "yaw rate not measured");
+        if let Some(tr) = truth.get(t) {
+            num += o.twist.twist.linear.x * tr.twist.twist.linear.x;
+            den += tr.twist.twist.linear.x.powi(2);
+        }
+    }
+    let scale = num / den;
+    assert!((scale - 0.98).abs() < 1e-6, "bus scale {scale}");
+    // IMU logged 30 ms after its stamp, GNSS 200 ms
+    let mut gyro_z = Vec::new();
+    for r in &sim.records {
+        match &r.msg {
+            Message::Imu(m) if r.topic == topics::IMU => {
+                assert_eq!(r.log_time_ns - m.header.stamp_ns, 30_000_000);
+                if m.header.stamp_ns < 29_000_000_000 {
+                    gyro_z.push(m.angular_velocity.z);
+                }
+            }
+            Message::Odometry(o) if r.topic == topics::GPS => {
+                assert_eq!(r.log_time_ns - o.header.stamp_ns, 200_000_000)
+            }
+            _ => {}
+        }
+    }
+    // at rest the gyro reads the fixed bias (tactical turn-on bias σ 4.85e-6 rad/s)
+    let mean = gyro_z.iter().sum::<f64>() / gyro_z.len() as f64;
+    assert!((mean - 2e-4).abs() < 3e-5, "rest gyro mean {mean}");
+    // GNSS errors: bursts of σ 10 m in about 5·0.05/(1 + 5·0.05) = 20 % of the fixes
+    let gps = odometry(&sim.records, topics::GPS);
+    let big = gps
+        .iter()
+        .filter(|(t, o)| {
+            truth.get(t).is_some_and(|tr| {
+                let d = o.pose.pose.position - tr.pose.pose.position;
+                d.xy().norm() > 5.0
+            })
+        })
+        .count();
+    let frac = big as f64 / gps.len() as f64;
+    assert!((0.05..0.4).contains(&frac), "outlier fraction {frac}");
+}
+
+#[test]
+fn issue32_twin_keys_are_checked() {
+    let err = |t: &str| Scenario::from_toml_str(t).unwrap_err().to_string();
+    let e = err("[vehicle_bus]\nrate_hz = 1.0\nspeed = 3\n[encoders]\nenabled = false\n");
+    assert!(e.contains("speed"), "{e}");
+    let e = err("[vehicle_bus]\nrate_hz = 1.0\n");
+    assert!(e.contains("encoders.enabled"), "{e}");
+    let e = err("[vehicle_bus]\nrate_hz = 1e9\n[encoders]\nenabled = false\n");
+    assert!(e.contains("vehicle_bus.rate_hz"), "{e}");
+    let e = err("[imu]\nlatency_s = -1.0\n");
+    assert!(e.contains("imu.latency_s"), "{e}");
+    let e = err("[route]\nwaypoints = [[0, 0, 1], [10, 0]]\n");
+    assert!(
+        e.contains("route.waypoints[1]") && e.contains("every waypoint"),
+        "{e}"
+    );
+    let e =
+        err("[route]\nwaypoints = [[0, 0], [10, 0]]\nstops = [{ waypoint = 2, duration_s = 1 }]\n");
+    assert!(e.contains("route.stops[0].waypoint"), "{e}");
+    let e =
+        err("[gnss]\n[gnss.outliers]\nburst_probability = 2.0\nburst_length_s = 1\nsigma_m = 1\n");
+    assert!(e.contains("gnss.outliers.burst_probability"), "{e}");
+}
