@@ -58,6 +58,7 @@ enum Command {
     Bench(cmd::bench::Args),
     Advise(cmd::advise::Args),
     Merge(cmd::merge::Args),
+    Twin(cmd::twin::Args),
     #[cfg(feature = "ros2")]
     #[command(flatten)]
     Live(cmd::live::Command),
@@ -151,6 +152,7 @@ where
         Command::Bench(a) => cmd::bench::run(a),
         Command::Advise(a) => cmd::advise::run(a),
         Command::Merge(a) => cmd::merge::run(a),
+        Command::Twin(a) => cmd::twin::run(a),
         #[cfg(feature = "ros2")]
         Command::Live(c) => cmd::live::run(c),
     };

@@ -333,12 +333,23 @@ pub fn outage_drifts(
 
 /// Runs the study on one recording (topics already renamed).
 pub fn run(path: &Path, map: &reckon_io::TopicMap, spec: RecordingSpec) -> Result<StudyResult> {
-    let clock = std::time::Instant::now();
     let recording = reckon_io::open_recording(path)?.with_topic_map(map.clone());
     recording.require_topics(&[spec.gnss_topic.as_str()])?;
     let records: Vec<Record> = recording.collect::<Result<_, _>>()?;
+    run_records(&records, &path.display().to_string(), spec, None)
+}
+
+/// Runs the study on records in memory (`label` names them in messages); the reference is
+/// `reference` when given (stamps as the records'), else the spec's truth or GNSS topic.
+pub fn run_records(
+    records: &[Record],
+    label: &str,
+    spec: RecordingSpec,
+    reference_given: Option<Trajectory>,
+) -> Result<StudyResult> {
+    let clock = std::time::Instant::now();
     let Some(first) = records.first() else {
-        bail!("{}: no messages", path.display());
+        bail!("{label}: no messages");
     };
     let t0 = reckon_core::time::ns_to_s(first.log_time_ns);
     let gnss_is_navsat = records
@@ -346,7 +357,10 @@ pub fn run(path: &Path, map: &reckon_io::TopicMap, spec: RecordingSpec) -> Resul
         .find(|r| r.topic == spec.gnss_topic)
         .is_some_and(|r| is_navsat_type(r.msg.ros2_type()));
     let ref_topic = spec.truth_topic.clone().unwrap_or(spec.gnss_topic.clone());
-    let reference = reference(&records, &ref_topic)?;
+    let reference = match reference_given {
+        Some(r) => r,
+        None => reference(records, &ref_topic)?,
+    };
     for s in &spec.sensors {
         fusion::check_sensor_set(s)?;
     }
@@ -355,7 +369,7 @@ pub fn run(path: &Path, map: &reckon_io::TopicMap, spec: RecordingSpec) -> Resul
     for sensors in &spec.sensors {
         for &filter in &spec.filters {
             let c = std::time::Instant::now();
-            let est = fuse(filter, sensors, &spec, gnss_is_navsat, &records)
+            let est = fuse(filter, sensors, &spec, gnss_is_navsat, records)
                 .with_context(|| format!("{filter} on {sensors}"))?;
             let filter_wall_s = c.elapsed().as_secs_f64();
             let traj = fusion::trajectory_of(&est)?;
@@ -383,7 +397,7 @@ pub fn run(path: &Path, map: &reckon_io::TopicMap, spec: RecordingSpec) -> Resul
     let rows = summarize(&spec, &runs);
     let mut scenario = reckon_sim::Scenario::builtin("straight")
         .ok_or_else(|| anyhow!("built-in scenario missing"))?;
-    scenario.name = format!("recording {}", path.display());
+    scenario.name = format!("recording {label}");
     scenario.description = format!(
         "{} GNSS outage(s) on {} ({}), drift against {}",
         spec.outages.len(),

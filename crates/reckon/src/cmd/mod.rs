@@ -16,6 +16,7 @@ pub mod simulate;
 pub mod study;
 pub mod tune;
 pub mod tune_recording;
+pub mod twin;
 
 /// Marks an error as an internal failure (exit code 2) rather than a user error.
 #[derive(Debug)]

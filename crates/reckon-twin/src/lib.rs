@@ -1,0 +1,707 @@
+//! reckon-twin: a simulated twin of a real drive.
+//!
+//! From one read recording ([`reckon_inspect::gather`]) and its `inspect` report, plus a
+//! reference trajectory when there is one, [`build`] estimates what the simulator needs to
+//! drive the same route with the same sensors, and writes it as a scenario TOML that
+//! `reckon simulate`, `study` and `advise` run:
+//! - [`route`]: the route (from the reference, else the GNSS fixes), its stops and speed
+//!   profile, and the distance of a driven path from it;
+//! - [`sensors`]: gyro noise density, bias and bias instability from the rests (Allan
+//!   deviation where a rest is long enough), the speed's scale error, noise and quantisation,
+//!   the GNSS noise, outlier bursts and gaps.
+//!
+//! Every estimated number comes with its uncertainty and its source; what the recording
+//! cannot give falls back to a named default and is listed ([`Twin::defaults`]). No I/O here.
+
+pub mod route;
+pub mod sensors;
+
+use reckon_inspect::Report;
+use reckon_inspect::gather::{Gathered, Samples};
+use reckon_inspect::signal::Series;
+use route::Track;
+use serde::Serialize;
+use std::fmt::Write;
+
+/// Why no twin could be built.
+#[derive(Debug, thiserror::Error)]
+pub enum TwinError {
+    #[error("the recording has no IMU angular velocity: a twin needs the gyro")]
+    NoImu,
+    #[error("the recording has no speed (wheel odometry or vehicle-bus twist)")]
+    NoSpeed,
+    #[error(
+        "no route: the reference and the GNSS fixes give fewer than three positions while \
+         moving (give --truth FILE or --truth-topic)"
+    )]
+    NoRoute,
+    #[error("the twin scenario does not validate (a bug): {0}")]
+    Invalid(String),
+}
+
+/// One estimated number: the scenario key it sets, the value, its uncertainty (1σ, same
+/// unit; `None` when not quantified) and where it came from.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Estimate {
+    pub key: String,
+    pub value: f64,
+    pub uncertainty: Option<f64>,
+    pub source: String,
+}
+
+/// A key left at a named default, and why.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Default {
+    pub key: String,
+    pub value: String,
+    pub why: String,
+}
+
+/// The twin.
+#[derive(Debug, Clone, Serialize)]
+pub struct Twin {
+    /// The scenario TOML (commented).
+    #[serde(skip)]
+    pub toml: String,
+    pub route_source: String,
+    pub waypoints: usize,
+    pub stops: usize,
+    pub route_length_m: f64,
+    pub duration_s: f64,
+    pub estimates: Vec<Estimate>,
+    pub defaults: Vec<Default>,
+    pub gnss: Option<sensors::GnssFit>,
+    /// The reference track (s from the recording's start), for checks.
+    #[serde(skip)]
+    pub reference: Option<Track>,
+}
+
+impl Twin {
+    /// The estimate of `key`.
+    pub fn get(&self, key: &str) -> Option<&Estimate> {
+        self.estimates.iter().find(|e| e.key == key)
+    }
+
+    /// The JSON beside the TOML.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::to_value(self).unwrap_or(serde_json::Value::Null)
+    }
+}
+
+/// What [`build`] is given besides the recording.
+#[derive(Debug, Clone, std::default::Default)]
+pub struct TwinInput {
+    /// The reference (s from the recording's first record, m in its own frame).
+    pub reference: Option<Track>,
+    /// Where it came from (a file or a topic).
+    pub reference_name: String,
+    /// The recording's name, for the scenario's description.
+    pub recording_name: String,
+    /// The `--tf` transforms.
+    pub tfs: Vec<reckon_core::msg::TransformStamped>,
+}
+
+fn est(key: &str, value: f64, unc: Option<f64>, source: impl Into<String>) -> Estimate {
+    Estimate {
+        key: key.into(),
+        value,
+        uncertainty: unc,
+        source: source.into(),
+    }
+}
+
+fn dflt(key: &str, value: impl std::fmt::Display, why: &str) -> Default {
+    Default {
+        key: key.into(),
+        value: value.to_string(),
+        why: why.into(),
+    }
+}
+
+/// The fixes of the GNSS topic as local positions (s, m): NavSatFix in ENU about the first
+/// good fix, Odometry / pose positions as given.
+fn gnss_track(g: &Gathered, topic: &str) -> Option<Track> {
+    let td = g.topics.get(topic)?;
+    let mut tr = Track::default();
+    match &td.samples {
+        Samples::Fix(fixes) => {
+            let mut s = reckon_core::geodesy::FixStream::new(
+                reckon_core::geodesy::Datum::FirstGoodFix,
+                reckon_core::geodesy::FixOptions::default(),
+            )
+            .ok()?;
+            for (t, f) in td.stamps.iter().zip(fixes) {
+                if let Some(e) = s.push(f) {
+                    tr.t.push(*t);
+                    tr.xy.push([e.position.x, e.position.y]);
+                }
+            }
+        }
+        Samples::Twist(d) => {
+            let (p, _) = d.pose.as_ref()?;
+            for (k, t) in td.stamps.iter().enumerate() {
+                tr.t.push(*t);
+                tr.xy.push([p[0][k], p[1][k]]);
+            }
+        }
+        _ => return None,
+    }
+    (tr.t.len() >= 3).then_some(tr)
+}
+
+/// A track of a topic that carries poses (Odometry or fixes), for `--truth-topic`.
+pub fn topic_track(g: &Gathered, topic: &str) -> Option<Track> {
+    gnss_track(g, topic)
+}
+
+fn nearest_profile(density: f64) -> &'static str {
+    ["cheap", "industrial", "tactical"]
+        .into_iter()
+        .min_by(|a, b| {
+            let d = |n: &str| {
+                reckon_sim::imu::ImuSpec::profile(n)
+                    .map_or(f64::INFINITY, |s| (s.gyro.noise_density / density).ln().abs())
+            };
+            d(a).total_cmp(&d(b))
+        })
+        .unwrap_or("industrial")
+}
+
+/// Rounds to 9 significant digits (a median interval of 0.0999999999 s is 10 Hz).
+fn round9(x: f64) -> f64 {
+    if x == 0.0 || !x.is_finite() {
+        return x;
+    }
+    let e = 10f64.powi(8 - x.abs().log10().floor() as i32);
+    (x * e).round() / e
+}
+
+fn rate_of(r: &Report, topic: &str) -> Option<(f64, f64, f64)> {
+    let t = r.topics.iter().find(|t| t.topic == topic)?;
+    let i = t.intervals.as_ref()?;
+    // a latency below a microsecond is a clock's rounding
+    let lat = t.delay_mean_s.max(0.0);
+    Some((round9(i.rate_hz), i.jitter_s, if lat < 1e-6 { 0.0 } else { lat }))
+}
+
+/// Builds the twin of a gathered recording with its report.
+pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, TwinError> {
+    let mut e: Vec<Estimate> = Vec::new();
+    let mut d: Vec<Default> = Vec::new();
+    let imu_topic = report.streams.imu.clone().ok_or(TwinError::NoImu)?;
+    let wheel_topic = report.streams.wheel.clone().ok_or(TwinError::NoSpeed)?;
+    let imu_td = g.topics.get(&imu_topic).ok_or(TwinError::NoImu)?;
+    let Samples::Imu(imu) = &imu_td.samples else {
+        return Err(TwinError::NoImu);
+    };
+    let wheel_td = g.topics.get(&wheel_topic).ok_or(TwinError::NoSpeed)?;
+    let Samples::Twist(wheel) = &wheel_td.samples else {
+        return Err(TwinError::NoSpeed);
+    };
+    let speed = Series::new(wheel_td.stamps.clone(), wheel.twist[0].clone());
+    // --- the route
+    let gnss_topic = report.streams.gnss.clone();
+    let gnss_tr = gnss_topic.as_deref().and_then(|t| gnss_track(g, t));
+    let (route_src, tr) = match (&input.reference, &gnss_tr) {
+        (Some(r), _) => (format!("the reference {}", input.reference_name), r.clone()),
+        (None, Some(gt)) => (
+            format!("the GNSS fixes {}", gnss_topic.clone().unwrap_or_default()),
+            gt.clone(),
+        ),
+        (None, None) => return Err(TwinError::NoRoute),
+    };
+    let rt = route::route(&tr).ok_or(TwinError::NoRoute)?;
+    // --- IMU: rate, latency, mount, gyro at rest
+    let (imu_rate, imu_jitter, imu_lat) =
+        rate_of(report, &imu_topic).unwrap_or((100.0, 0.0, 0.0));
+    e.push(est(
+        "imu.rate_hz",
+        imu_rate,
+        Some(0.0),
+        format!("{imu_topic}: 1 / median stamp interval (jitter σ {imu_jitter:.2e} s)"),
+    ));
+    e.push(est(
+        "imu.latency_s",
+        imu_lat,
+        None,
+        format!("{imu_topic}: mean log time − header stamp"),
+    ));
+    let mut graph = reckon_filter::frames::FrameGraph::new();
+    for t in g.transforms.iter().chain(&input.tfs) {
+        let _ = graph.insert(t);
+    }
+    let mount = graph.lookup("base_link", &imu_td.frame_id);
+    let (mount_rpy, lever) = match mount {
+        Some(iso) => {
+            let rpy = reckon_core::rotation::rpy_from_quat(&iso.rotation);
+            (
+                [rpy.x, rpy.y, rpy.z],
+                [
+                    iso.translation.x,
+                    iso.translation.y,
+                    iso.translation.z,
+                ],
+            )
+        }
+        None => {
+            d.push(dflt(
+                "imu.mount_rpy_rad",
+                "[0, 0, 0]",
+                "no base_link → IMU transform (/tf_static or --tf)",
+            ));
+            ([0.0; 3], [0.0; 3])
+        }
+    };
+    let rests = report.rests.as_ref();
+    let ranges: Vec<(usize, usize)> = rests
+        .map(|r| r.intervals.iter().map(|x| x.gyro_range).collect())
+        .unwrap_or_default();
+    let bias_range = rests.and_then(|r| {
+        r.initial
+            .as_ref()
+            .or_else(|| r.intervals.iter().max_by(|a, b| a.duration_s.total_cmp(&b.duration_s)))
+            .map(|x| x.gyro_range)
+    });
+    let gyro = bias_range.and_then(|b| sensors::gyro_at_rest(&imu.gyro, imu_rate, &ranges, b));
+    let profile;
+    match &gyro {
+        Some(gr) => {
+            let density = gr.allan_density.unwrap_or(gr.noise_density);
+            profile = nearest_profile(density);
+            e.push(match gr.allan_density {
+                Some(a) => est(
+                    "imu.gyro_noise_density",
+                    a,
+                    Some((a - gr.noise_density).abs()),
+                    format!(
+                        "Allan deviation at τ = 1 s of the {:.0} s rest, three axes (± its \
+                         difference from the successive differences' {:.3e} over {} rests)",
+                        gr.rest_used_s, gr.noise_density, gr.rests
+                    ),
+                ),
+                None => est(
+                    "imu.gyro_noise_density",
+                    gr.noise_density,
+                    Some(gr.noise_density * gr.noise_density_rel_se),
+                    format!(
+                        "successive differences of the gyro over {} rests (no rest of 200 s \
+                         for the Allan deviation)",
+                        gr.rests
+                    ),
+                ),
+            });
+            for (k, axis) in ["x", "y", "z"].iter().enumerate() {
+                e.push(est(
+                    &format!("imu.gyro_bias_rps[{k}]"),
+                    gr.bias[k],
+                    Some(gr.bias_se[k]),
+                    format!(
+                        "mean {axis} rate over the {:.1} s rest (earth rate included)",
+                        gr.rest_used_s
+                    ),
+                ));
+            }
+            match (gr.bias_instability, gr.still_falling_at) {
+                (None, Some((tau, sigma))) => {
+                    e.push(est(
+                        "imu.gyro_bias_instability",
+                        sigma / 0.664,
+                        None,
+                        format!(
+                            "an upper bound: the Allan deviation still falls at its longest τ \
+                             ({tau:.0} s), deviation there / 0.664"
+                        ),
+                    ));
+                    e.push(est(
+                        "imu.gyro_random_walk",
+                        sigma * (3.0 / tau).sqrt(),
+                        None,
+                        format!(
+                            "an upper bound: the Allan deviation at τ = {tau:.0} s · √(3/τ) \
+                             (no +½ slope seen)"
+                        ),
+                    ));
+                }
+                (Some(b), _) => e.push(est(
+                    "imu.gyro_bias_instability",
+                    b,
+                    None,
+                    format!(
+                        "minimum of the Allan deviation / 0.664 (τ = {:.0} s)",
+                        gr.tau_min_s.unwrap_or(0.0)
+                    ),
+                )),
+                (None, None) => d.push(dflt(
+                    "imu.gyro_bias_instability",
+                    format!("the {profile} grade's"),
+                    "no rest long enough for the Allan deviation's minimum (200 s)",
+                )),
+            }
+            if let Some(t) = gr.tau_min_s.filter(|_| gr.bias_instability.is_some()) {
+                e.push(est(
+                    "imu.gyro_bias_correlation_s",
+                    (t / 1.89).max(1.0),
+                    None,
+                    "τ of the Allan minimum / 1.89 (a Gauss–Markov process peaks there)",
+                ));
+            }
+            match gr.bias_spread_z {
+                Some(s) => e.push(est(
+                    "imu.gyro_turn_on_bias",
+                    s,
+                    None,
+                    "σ of the vertical gyro's mean over the rests (the bias's variation, drawn \
+                     per twin seed on top of the fixed bias)",
+                )),
+                None => d.push(dflt(
+                    "imu.gyro_turn_on_bias",
+                    "0",
+                    "fewer than three rests: the fixed bias only",
+                )),
+            }
+        }
+        None => {
+            profile = "industrial";
+            d.push(dflt(
+                "imu.gyro_*",
+                "industrial",
+                "no rest of the vehicle with a gyro: the datasheet grade",
+            ));
+        }
+    }
+    d.push(dflt(
+        if e.iter().any(|x| x.key == "imu.gyro_random_walk") {
+            "imu.accel_*"
+        } else {
+            "imu.accel_*, imu.gyro_random_walk"
+        },
+        format!("the {profile} grade's"),
+        "the grade whose gyro noise density is nearest the measured one",
+    ));
+    // --- the speed
+    let (bus_rate, bus_jitter, bus_lat) =
+        rate_of(report, &wheel_topic).unwrap_or((10.0, 0.0, 0.0));
+    e.push(est(
+        "vehicle_bus.rate_hz",
+        bus_rate,
+        Some(0.0),
+        format!("{wheel_topic}: 1 / median stamp interval (jitter σ {bus_jitter:.2e} s)"),
+    ));
+    e.push(est(
+        "vehicle_bus.latency_s",
+        bus_lat,
+        None,
+        format!("{wheel_topic}: mean log time − header stamp"),
+    ));
+    let fit = sensors::speed_fit(&speed, &tr);
+    match &fit {
+        Some(f) => {
+            e.push(est(
+                "vehicle_bus.speed_scale_error",
+                f.scale_error,
+                Some(f.scale_error_se),
+                format!(
+                    "least squares of the speed on {}'s speed over {} samples above 1 m/s",
+                    route_src, f.pairs
+                ),
+            ));
+            e.push(est(
+                "vehicle_bus.speed_noise_mps",
+                f.noise_mps,
+                None,
+                "σ of the residual of that fit",
+            ));
+            match f.quantization_mps {
+                Some(q) => e.push(est(
+                    "vehicle_bus.speed_quantization_mps",
+                    q,
+                    Some(0.0),
+                    "every speed value is a whole multiple of this step",
+                )),
+                None => d.push(dflt(
+                    "vehicle_bus.speed_quantization_mps",
+                    0,
+                    "the speed values are not multiples of one step",
+                )),
+            }
+        }
+        None => {
+            d.push(dflt(
+                "vehicle_bus.speed_scale_error",
+                0,
+                "fewer than 10 speed samples above 1 m/s with a route speed",
+            ));
+            d.push(dflt("vehicle_bus.speed_noise_mps", 0.05, "as above"));
+        }
+    }
+    let yaw_rate = report.facts.wheel_yaw_rate;
+    if !yaw_rate {
+        d.push(dflt(
+            "vehicle_bus.yaw_rate",
+            false,
+            "the wheel topic's yaw rate is not measured",
+        ));
+    } else {
+        d.push(dflt(
+            "vehicle_bus.yaw_rate_noise_rps",
+            0.01,
+            "the wheel yaw rate's noise is not estimated",
+        ));
+    }
+    // --- GNSS
+    let mut gnss_fit = None;
+    let mut gnss_toml = String::new();
+    if let (Some(topic), Some(gt)) = (&gnss_topic, &gnss_tr) {
+        let (rate, jitter, lat) = rate_of(report, topic).unwrap_or((1.0, 0.0, 0.0));
+        e.push(est(
+            "gnss.rate_hz",
+            rate,
+            Some(0.0),
+            format!("{topic}: 1 / median stamp interval (jitter σ {jitter:.2e} s)"),
+        ));
+        e.push(est(
+            "gnss.latency_s",
+            lat,
+            None,
+            format!("{topic}: mean log time − header stamp"),
+        ));
+        let gaps = sensors::gnss_gaps(&gt.t, rate, 3.0);
+        let mut outages = String::new();
+        for (a, b) in gaps.iter().take(reckon_core::limits::MAX_LIST) {
+            let _ = write!(outages, "{{ start_s = {a:.3}, end_s = {b:.3} }}, ");
+        }
+        e.push(est(
+            "gnss.outages",
+            gaps.len() as f64,
+            None,
+            format!(
+                "the recording's intervals without a usable fix longer than 3 periods ({:.0} s in all)",
+                gaps.iter().map(|g| g.1 - g.0).sum::<f64>()
+            ),
+        ));
+        let fitg = input
+            .reference
+            .as_ref()
+            .and_then(|r| sensors::gnss_fit(gt, r, rate));
+        let _ = writeln!(gnss_toml, "\n[gnss]");
+        let _ = writeln!(gnss_toml, "rate_hz = {rate}");
+        let _ = writeln!(gnss_toml, "latency_s = {lat}");
+        match &fitg {
+            Some(f) => {
+                e.push(est(
+                    "gnss.noise_m",
+                    f.inlier_sigma_m,
+                    Some(f.inlier_sigma_m / (2.0 * f.matched as f64).sqrt()),
+                    format!(
+                        "per-axis σ of the fixes within {} σ of the reference ({} fixes; all: \
+                         RMS {:.2} m, median {:.2} m, max {:.1} m)",
+                        sensors::OUTLIER_SIGMAS,
+                        f.matched,
+                        f.rms_m,
+                        f.median_m,
+                        f.max_m
+                    ),
+                ));
+                let _ = writeln!(
+                    gnss_toml,
+                    "noise_m = {:.6}  # inlier σ per axis; the fixes' RMS against the reference is {:.3} m, the twin's model gives {:.3} m",
+                    f.inlier_sigma_m, f.rms_m, f.model_rms_m
+                );
+                if f.bursts > 0 {
+                    e.push(est(
+                        "gnss.outliers.burst_probability",
+                        f.burst_probability,
+                        None,
+                        format!("{} bursts of outliers over the clean fixes", f.bursts),
+                    ));
+                    e.push(est(
+                        "gnss.outliers.burst_length_s",
+                        f.mean_burst_s,
+                        None,
+                        "mean length of the bursts",
+                    ));
+                    e.push(est(
+                        "gnss.outliers.sigma_m",
+                        f.outlier_sigma_m,
+                        None,
+                        "per-axis RMS of the outliers' extra error",
+                    ));
+                }
+            }
+            None => {
+                let sigma = report
+                    .gnss
+                    .as_ref()
+                    .and_then(|x| x.median_sigma_m)
+                    .unwrap_or(2.0);
+                d.push(dflt(
+                    "gnss.noise_m",
+                    sigma,
+                    "no reference to measure the fixes against: the fixes' own median σ",
+                ));
+                let _ = writeln!(gnss_toml, "noise_m = {sigma}");
+            }
+        }
+        if !outages.is_empty() {
+            let _ = writeln!(gnss_toml, "outages = [{}]", outages.trim_end_matches(", "));
+        }
+        if let Some(f) = fitg.as_ref().filter(|f| f.bursts > 0) {
+            let _ = writeln!(gnss_toml, "[gnss.outliers]");
+            let _ = writeln!(gnss_toml, "burst_probability = {:.6}", f.burst_probability);
+            let _ = writeln!(gnss_toml, "burst_length_s = {:.3}", f.mean_burst_s);
+            let _ = writeln!(gnss_toml, "sigma_m = {:.4}", f.outlier_sigma_m);
+        }
+        gnss_fit = fitg;
+    } else {
+        d.push(dflt("gnss", "none", "the recording has no GNSS topic"));
+    }
+    for (k, v) in [
+        ("vehicle.wheelbase_m, vehicle.track_m, vehicle.mass_kg", "the thesis vehicle's"),
+        ("vehicle.tyre, vehicle.payload_kg", "pneumatic, 0"),
+        ("vehicle.steer_rate_rps, vehicle.max_steer_rad", "the thesis vehicle's"),
+    ] {
+        d.push(dflt(k, v, "not observable from a speed, a gyro and fixes"));
+    }
+    // --- the scenario
+    let duration = report.span_s.max(1.0);
+    let g_of = |k: &str| e.iter().find(|x| x.key == k);
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "# A twin of {}: written by `reckon twin`. Each estimated value says where it came\n\
+         # from; keys not written are the simulator's defaults (listed by `reckon twin --json`).",
+        input.recording_name
+    );
+    let _ = writeln!(t, "name = \"twin\"");
+    let _ = writeln!(
+        t,
+        "description = \"twin of {}: {:.0} m, {} stops, route from {}\"",
+        input.recording_name.replace('"', "'"),
+        rt.length_m,
+        rt.stops.len(),
+        route_src.replace('"', "'")
+    );
+    let _ = writeln!(t, "duration_s = {duration:.3}");
+    let _ = writeln!(t, "\n[vehicle]");
+    let _ = writeln!(
+        t,
+        "max_speed_mps = {:.3}  # 1.2 × the route's top speed",
+        (1.2 * rt.max_speed_mps).max(1.0)
+    );
+    let _ = writeln!(
+        t,
+        "max_accel_mps2 = {:.3}  # 99th percentile of the route's acceleration",
+        rt.accel_p99.clamp(0.3, 6.0)
+    );
+    let _ = writeln!(
+        t,
+        "max_decel_mps2 = {:.3}  # 2 × the 99th percentile of its braking (the driver brakes at half the limit)",
+        (2.0 * rt.decel_p99).clamp(0.5, 9.0)
+    );
+    let _ = writeln!(t, "steer_rate_rps = 1.5");
+    let _ = writeln!(t, "\n[route]");
+    let _ = writeln!(
+        t,
+        "# from {route_src}: {:.1} m, {} waypoints every ≤ {} m, [x, y, speed m/s], in its frame",
+        rt.length_m,
+        rt.waypoints.len(),
+        route::WAYPOINT_SPACING_M
+    );
+    let _ = writeln!(
+        t,
+        "start_pose = [{:.4}, {:.4}, {:.6}]",
+        rt.start_pose[0], rt.start_pose[1], rt.start_pose[2]
+    );
+    let _ = writeln!(t, "lookahead_m = 3.0");
+    let _ = writeln!(t, "lookahead_s = 0.5");
+    let _ = writeln!(
+        t,
+        "max_lateral_accel_mps2 = {:.3}  # 1.2 × the 99th percentile of the route's",
+        (1.2 * rt.lateral_p99).clamp(0.5, 9.0)
+    );
+    t.push_str("waypoints = [\n");
+    for w in &rt.waypoints {
+        let _ = writeln!(t, "  [{:.3}, {:.3}, {:.3}],", w[0], w[1], w[2]);
+    }
+    t.push_str("]\n");
+    t.push_str("stops = [\n");
+    for (i, dur) in &rt.stops {
+        let _ = writeln!(t, "  {{ waypoint = {i}, duration_s = {dur:.3} }},");
+    }
+    t.push_str("]\n");
+    let _ = writeln!(t, "\n[imu]");
+    let _ = writeln!(
+        t,
+        "profile = \"{profile}\"  # the grade nearest the measured gyro noise density"
+    );
+    let line = |t: &mut String, key: &str, name: &str| {
+        if let Some(x) = g_of(key) {
+            let unc = x
+                .uncertainty
+                .map(|u| format!(" ± {u:.2e}"))
+                .unwrap_or_default();
+            let _ = writeln!(t, "{name} = {:e}  #{unc} {}", x.value, x.source);
+        }
+    };
+    line(&mut t, "imu.rate_hz", "rate_hz");
+    line(&mut t, "imu.latency_s", "latency_s");
+    line(&mut t, "imu.gyro_noise_density", "gyro_noise_density");
+    line(&mut t, "imu.gyro_bias_instability", "gyro_bias_instability");
+    line(&mut t, "imu.gyro_bias_correlation_s", "gyro_bias_correlation_s");
+    line(&mut t, "imu.gyro_random_walk", "gyro_random_walk");
+    line(&mut t, "imu.gyro_turn_on_bias", "gyro_turn_on_bias");
+    if g_of("imu.gyro_turn_on_bias").is_none() && gyro.is_some() {
+        let _ = writeln!(t, "gyro_turn_on_bias = 0.0  # the fixed bias only");
+    }
+    if let Some(gr) = &gyro {
+        let _ = writeln!(
+            t,
+            "gyro_bias_rps = [{:e}, {:e}, {:e}]  # mean over the {:.1} s rest, ± [{:.1e}, {:.1e}, {:.1e}]",
+            gr.bias[0],
+            gr.bias[1],
+            gr.bias[2],
+            gr.rest_used_s,
+            gr.bias_se[0],
+            gr.bias_se[1],
+            gr.bias_se[2]
+        );
+    }
+    let _ = writeln!(
+        t,
+        "mount_rpy_rad = [{:.6}, {:.6}, {:.6}]  # base_link → IMU of the recording's transforms",
+        mount_rpy[0], mount_rpy[1], mount_rpy[2]
+    );
+    let _ = writeln!(
+        t,
+        "lever_arm_m = [{:.4}, {:.4}, {:.4}]",
+        lever[0], lever[1], lever[2]
+    );
+    let _ = writeln!(t, "\n[encoders]\nenabled = false  # a speed-only bus instead");
+    let _ = writeln!(t, "\n[steering]\nenabled = false");
+    let _ = writeln!(t, "\n[vehicle_bus]");
+    line(&mut t, "vehicle_bus.rate_hz", "rate_hz");
+    line(&mut t, "vehicle_bus.latency_s", "latency_s");
+    line(&mut t, "vehicle_bus.speed_scale_error", "speed_scale_error");
+    line(&mut t, "vehicle_bus.speed_noise_mps", "speed_noise_mps");
+    line(
+        &mut t,
+        "vehicle_bus.speed_quantization_mps",
+        "speed_quantization_mps",
+    );
+    let _ = writeln!(t, "yaw_rate = {yaw_rate}");
+    t.push_str(&gnss_toml);
+    // the scenario must run as written
+    reckon_sim::Scenario::from_toml_str(&t).map_err(|x| TwinError::Invalid(x.to_string()))?;
+    Ok(Twin {
+        toml: t,
+        route_source: route_src,
+        waypoints: rt.waypoints.len(),
+        stops: rt.stops.len(),
+        route_length_m: rt.length_m,
+        duration_s: duration,
+        estimates: e,
+        defaults: d,
+        gnss: gnss_fit,
+        reference: Some(tr),
+    })
+}

@@ -1,0 +1,337 @@
+//! The drive as a route: positions over time (the reference, else GNSS, else dead reckoning)
+//! turned into the simulator's waypoints with a speed profile and the stops, and the distance
+//! of a driven path from a route. Plain functions over arrays, no I/O.
+
+/// Positions over time (s from the recording's start; m in the source's own frame).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Track {
+    pub t: Vec<f64>,
+    pub xy: Vec<[f64; 2]>,
+}
+
+/// Below this speed (m/s) the vehicle stands.
+pub const STOP_SPEED_MPS: f64 = 0.2;
+/// Shortest stop listed (s).
+pub const MIN_STOP_S: f64 = 2.0;
+/// Waypoint spacing along the path (m).
+pub const WAYPOINT_SPACING_M: f64 = 4.0;
+
+/// One stop of the drive.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct StopAt {
+    pub start_s: f64,
+    pub duration_s: f64,
+    pub x: f64,
+    pub y: f64,
+}
+
+/// The route the simulator drives.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Route {
+    /// `[x, y, speed]` per waypoint.
+    pub waypoints: Vec<[f64; 3]>,
+    /// (waypoint index, duration s).
+    pub stops: Vec<(usize, f64)>,
+    pub start_pose: [f64; 3],
+    pub length_m: f64,
+    pub stop_list: Vec<StopAt>,
+    /// Highest speed and the 99th percentiles of acceleration, braking and lateral acceleration.
+    pub max_speed_mps: f64,
+    pub accel_p99: f64,
+    pub decel_p99: f64,
+    pub lateral_p99: f64,
+}
+
+fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
+    ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt()
+}
+
+/// The track's speed at each sample (central differences; one-sided at the ends).
+pub fn speeds(tr: &Track) -> Vec<f64> {
+    let n = tr.t.len();
+    (0..n)
+        .map(|i| {
+            let (a, b) = (i.saturating_sub(1), (i + 1).min(n - 1));
+            let dt = tr.t[b] - tr.t[a];
+            if dt > 0.0 {
+                dist(tr.xy[a], tr.xy[b]) / dt
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+/// The `q`-th percentile (0–100) by the nearest rank, `None` when empty.
+pub fn percentile(v: &[f64], q: f64) -> Option<f64> {
+    let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    if s.is_empty() {
+        return None;
+    }
+    s.sort_by(f64::total_cmp);
+    let k = ((q / 100.0) * (s.len() - 1) as f64).round() as usize;
+    Some(s[k.min(s.len() - 1)])
+}
+
+/// The stops: runs of samples below [`STOP_SPEED_MPS`] lasting at least [`MIN_STOP_S`].
+pub fn stops(tr: &Track, v: &[f64]) -> Vec<StopAt> {
+    let n = tr.t.len();
+    let mut out = Vec::new();
+    let mut k = 0;
+    while k < n {
+        if v[k] >= STOP_SPEED_MPS {
+            k += 1;
+            continue;
+        }
+        let i = k;
+        while k < n && v[k] < STOP_SPEED_MPS {
+            k += 1;
+        }
+        let j = k - 1;
+        let d = tr.t[j] - tr.t[i];
+        if d >= MIN_STOP_S {
+            out.push(StopAt {
+                start_s: tr.t[i],
+                duration_s: d,
+                x: tr.xy[i][0],
+                y: tr.xy[i][1],
+            });
+        }
+    }
+    out
+}
+
+/// The route of a track: waypoints every [`WAYPOINT_SPACING_M`] along the moving part (the
+/// samples at a stop are one point), each with the track's speed there, the stops at their
+/// waypoints, the start pose (first point, heading towards the first point 2 m away).
+pub fn route(tr: &Track) -> Option<Route> {
+    if tr.t.len() < 3 {
+        return None;
+    }
+    let v = speeds(tr);
+    let stop_list = stops(tr, &v);
+    // the moving samples, with the arc length at each; a stop collapses to its first sample
+    let mut pts: Vec<([f64; 2], f64, f64)> = Vec::new(); // (xy, speed, time)
+    let in_stop = |t: f64| {
+        stop_list
+            .iter()
+            .find(|s| t >= s.start_s && t <= s.start_s + s.duration_s)
+    };
+    for i in 0..tr.t.len() {
+        match in_stop(tr.t[i]) {
+            Some(s) if s.start_s != tr.t[i] => continue,
+            Some(_) => pts.push((tr.xy[i], 0.0, tr.t[i])),
+            None => {
+                if pts.last().is_some_and(|p| dist(p.0, tr.xy[i]) < 1e-3) {
+                    continue;
+                }
+                pts.push((tr.xy[i], v[i], tr.t[i]));
+            }
+        }
+    }
+    if pts.len() < 2 {
+        return None;
+    }
+    let mut s = vec![0.0];
+    for w in pts.windows(2) {
+        s.push(s.last().copied().unwrap_or(0.0) + dist(w[0].0, w[1].0));
+    }
+    let length = *s.last()?;
+    if length < 1.0 {
+        return None;
+    }
+    // resample: every original point that is a stop is kept; between, one every spacing
+    let mut wps: Vec<[f64; 3]> = Vec::new();
+    let mut stop_idx = Vec::new();
+    let stop_time = |t: f64| stop_list.iter().find(|st| st.start_s == t).map(|st| st.duration_s);
+    let mut next_s = 0.0;
+    for k in 0..pts.len() {
+        if k > 0 {
+            let (a, b) = (pts[k - 1], pts[k]);
+            let seg = s[k] - s[k - 1];
+            while next_s < s[k] && seg > 0.0 {
+                let u = (next_s - s[k - 1]) / seg;
+                if u > 0.0 {
+                    wps.push([
+                        a.0[0] + u * (b.0[0] - a.0[0]),
+                        a.0[1] + u * (b.0[1] - a.0[1]),
+                        a.1 + u * (b.1 - a.1),
+                    ]);
+                }
+                next_s += WAYPOINT_SPACING_M;
+            }
+        }
+        let stop = stop_time(pts[k].2);
+        if k == 0 || stop.is_some() || k == pts.len() - 1 {
+            if wps.last().is_some_and(|w| dist([w[0], w[1]], pts[k].0) < 0.5) {
+                wps.pop();
+            }
+            wps.push([pts[k].0[0], pts[k].0[1], pts[k].1]);
+            if let Some(d) = stop {
+                stop_idx.push((wps.len() - 1, d));
+            }
+            next_s = s[k] + WAYPOINT_SPACING_M;
+        }
+    }
+    // start heading: towards the first point 2 m away
+    let p0 = tr.xy[0];
+    let yaw = tr
+        .xy
+        .iter()
+        .find(|p| dist(p0, **p) > 2.0)
+        .map_or(0.0, |p| (p[1] - p0[1]).atan2(p[0] - p0[0]));
+    // dynamics of the reference
+    let mut acc = Vec::new();
+    let mut dec = Vec::new();
+    let mut lat = Vec::new();
+    for i in 1..tr.t.len() - 1 {
+        let dt = tr.t[i + 1] - tr.t[i - 1];
+        if dt <= 0.0 {
+            continue;
+        }
+        let a = (v[i + 1] - v[i - 1]) / dt;
+        if a > 0.0 {
+            acc.push(a);
+        } else {
+            dec.push(-a);
+        }
+        let h0 = (tr.xy[i][1] - tr.xy[i - 1][1]).atan2(tr.xy[i][0] - tr.xy[i - 1][0]);
+        let h1 = (tr.xy[i + 1][1] - tr.xy[i][1]).atan2(tr.xy[i + 1][0] - tr.xy[i][0]);
+        if v[i] > 2.0 {
+            let dh = (h1 - h0 + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                - std::f64::consts::PI;
+            lat.push((dh / (0.5 * dt)).abs() * v[i]);
+        }
+    }
+    Some(Route {
+        waypoints: wps,
+        stops: stop_idx,
+        start_pose: [p0[0], p0[1], yaw],
+        length_m: length,
+        stop_list,
+        max_speed_mps: v.iter().copied().fold(0.0, f64::max),
+        accel_p99: percentile(&acc, 99.0).unwrap_or(1.0),
+        decel_p99: percentile(&dec, 99.0).unwrap_or(1.5),
+        lateral_p99: percentile(&lat, 99.0).unwrap_or(2.0),
+    })
+}
+
+/// Path length of a track (m).
+pub fn path_length(tr: &Track) -> f64 {
+    tr.xy.windows(2).map(|w| dist(w[0], w[1])).sum()
+}
+
+/// The RMS distance (m) of the points `p` from the polyline `line` (each point's nearest
+/// segment; a grid of segment bounding boxes keeps it fast).
+pub fn rms_distance_to_polyline(p: &[[f64; 2]], line: &[[f64; 2]]) -> Option<f64> {
+    if p.is_empty() || line.len() < 2 {
+        return None;
+    }
+    const CELL: f64 = 20.0;
+    let mut grid: std::collections::HashMap<(i64, i64), Vec<usize>> = Default::default();
+    for (i, w) in line.windows(2).enumerate() {
+        let (x0, x1) = (w[0][0].min(w[1][0]), w[0][0].max(w[1][0]));
+        let (y0, y1) = (w[0][1].min(w[1][1]), w[0][1].max(w[1][1]));
+        for cx in (x0 / CELL).floor() as i64..=(x1 / CELL).floor() as i64 {
+            for cy in (y0 / CELL).floor() as i64..=(y1 / CELL).floor() as i64 {
+                grid.entry((cx, cy)).or_default().push(i);
+            }
+        }
+    }
+    let seg_d = |q: [f64; 2], i: usize| {
+        let (a, b) = (line[i], line[i + 1]);
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let l2 = dx * dx + dy * dy;
+        let u = if l2 > 0.0 {
+            (((q[0] - a[0]) * dx + (q[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        dist(q, [a[0] + u * dx, a[1] + u * dy])
+    };
+    let mut sum = 0.0;
+    for &q in p {
+        let (cx, cy) = ((q[0] / CELL).floor() as i64, (q[1] / CELL).floor() as i64);
+        let mut best = f64::INFINITY;
+        for r in 0..50i64 {
+            for gx in cx - r..=cx + r {
+                for gy in cy - r..=cy + r {
+                    if (gx - cx).abs() != r && (gy - cy).abs() != r {
+                        continue;
+                    }
+                    if let Some(v) = grid.get(&(gx, gy)) {
+                        for &i in v {
+                            best = best.min(seg_d(q, i));
+                        }
+                    }
+                }
+            }
+            // every segment within r cells has been seen: nothing farther can be nearer
+            if best <= r as f64 * CELL {
+                break;
+            }
+        }
+        if !best.is_finite() {
+            best = (0..line.len() - 1)
+                .map(|i| seg_d(q, i))
+                .fold(f64::INFINITY, f64::min);
+        }
+        sum += best * best;
+    }
+    Some((sum / p.len() as f64).sqrt())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn polyline_distance_is_the_perpendicular_one() {
+        let line = [[0.0, 0.0], [100.0, 0.0], [100.0, 100.0]];
+        // 3 m off the first leg, 4 m off the second: RMS √((9 + 16)/2)
+        let d = rms_distance_to_polyline(&[[50.0, 3.0], [96.0, 50.0]], &line).unwrap();
+        assert!((d - (12.5f64).sqrt()).abs() < 1e-12, "{d}");
+    }
+
+    #[test]
+    fn a_stop_becomes_one_waypoint_with_its_duration() {
+        // 10 s at rest, 100 m east at 5 m/s, 8 s stop, 50 m east at 5 m/s (1 Hz samples)
+        let mut tr = Track::default();
+        let mut t = 0.0;
+        let mut x = 0.0;
+        for _ in 0..10 {
+            tr.t.push(t);
+            tr.xy.push([x, 0.0]);
+            t += 1.0;
+        }
+        for _ in 0..20 {
+            x += 5.0;
+            tr.t.push(t);
+            tr.xy.push([x, 0.0]);
+            t += 1.0;
+        }
+        for _ in 0..8 {
+            tr.t.push(t);
+            tr.xy.push([x, 0.0]);
+            t += 1.0;
+        }
+        for _ in 0..10 {
+            x += 5.0;
+            tr.t.push(t);
+            tr.xy.push([x, 0.0]);
+            t += 1.0;
+        }
+        let r = route(&tr).unwrap();
+        assert_eq!(r.stops.len(), 2, "{:?}", r.stop_list);
+        // the initial rest: samples 0..9 below the stop speed (sample 9's central difference
+        // is 2.5 m/s), so 0–8 s
+        assert_eq!(r.stops[0], (0, 8.0));
+        let (i, d) = r.stops[1];
+        assert!((r.waypoints[i][0] - 100.0).abs() < 1e-9);
+        assert!((7.0..=8.0).contains(&d), "{d}");
+        assert!((r.length_m - 150.0).abs() < 1e-9);
+        assert_eq!(r.start_pose[2], 0.0);
+        let spacing: Vec<f64> = r.waypoints.windows(2).map(|w| w[1][0] - w[0][0]).collect();
+        assert!(spacing.iter().all(|d| *d > 0.4 && *d <= 4.0 + 1e-9), "{spacing:?}");
+    }
+}

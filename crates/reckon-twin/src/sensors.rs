@@ -1,0 +1,427 @@
+//! The sensors as recorded: the gyro's noise density, bias and bias instability from the
+//! rests (Allan deviation where a rest is long enough), the speed's scale error, noise and
+//! quantisation against the reference, the GNSS noise, outlier bursts and availability
+//! against the reference. Plain functions over arrays, no I/O.
+
+use crate::route::Track;
+use reckon_inspect::signal::Series;
+
+/// A rest long enough for the Allan deviation's minimum (s).
+pub const ALLAN_MIN_REST_S: f64 = 200.0;
+
+/// The gyro at rest, in the IMU's own axes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GyroAtRest {
+    /// Mean per axis over the rest used (rad/s), and its standard error.
+    pub bias: [f64; 3],
+    pub bias_se: [f64; 3],
+    /// White-noise density (rad/s/√Hz) from the successive differences, and its relative
+    /// standard error.
+    pub noise_density: f64,
+    pub noise_density_rel_se: f64,
+    /// From the Allan deviation of the longest rest when ≥ [`ALLAN_MIN_REST_S`]: ADEV(1 s)
+    /// (another estimate of the density), the minimum / 0.664 (bias instability) and the τ
+    /// of the minimum.
+    pub allan_density: Option<f64>,
+    pub bias_instability: Option<f64>,
+    pub tau_min_s: Option<f64>,
+    /// When the Allan deviation still falls at its longest τ: that τ and the deviation there
+    /// (bounds: bias instability ≤ σ/0.664, rate random walk ≤ σ·√(3/τ)).
+    pub still_falling_at: Option<(f64, f64)>,
+    /// Spread (σ) of the vertical-axis means over all rests (the bias's variation).
+    pub bias_spread_z: Option<f64>,
+    pub rest_used_s: f64,
+    pub rests: usize,
+}
+
+fn mean_std(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    (m, var.sqrt())
+}
+
+/// The gyro over the rests `ranges` (index ranges into `gyro`, sampled at `rate_hz`); the bias
+/// is the mean over `bias_range` (the initial rest, else the longest).
+pub fn gyro_at_rest(
+    gyro: &[Vec<f64>; 3],
+    rate_hz: f64,
+    ranges: &[(usize, usize)],
+    bias_range: (usize, usize),
+) -> Option<GyroAtRest> {
+    let (a, b) = bias_range;
+    if b <= a + 5 || b > gyro[0].len() {
+        return None;
+    }
+    let mut bias = [0.0; 3];
+    let mut bias_se = [0.0; 3];
+    for k in 0..3 {
+        let (m, s) = mean_std(&gyro[k][a..b]);
+        bias[k] = m;
+        bias_se[k] = s / ((b - a) as f64).sqrt();
+    }
+    // white noise from successive differences (a slow bias drift cancels), all axes, all rests
+    let mut d2 = 0.0;
+    let mut n = 0usize;
+    for &(i, j) in ranges {
+        for k in 0..3 {
+            for w in gyro[k][i..j].windows(2) {
+                d2 += (w[1] - w[0]).powi(2);
+                n += 1;
+            }
+        }
+    }
+    if n < 10 {
+        return None;
+    }
+    let sigma = (d2 / n as f64 / 2.0).sqrt();
+    let noise_density = sigma / rate_hz.sqrt();
+    // Allan deviation of the longest rest, averaged over the three axes
+    let longest = ranges.iter().copied().max_by_key(|r| r.1 - r.0)?;
+    let len_s = (longest.1 - longest.0) as f64 / rate_hz;
+    let (mut allan_density, mut bias_instability, mut tau_min_s) = (None, None, None);
+    let mut still_falling_at = None;
+    if len_s >= ALLAN_MIN_REST_S {
+        let m_max = (longest.1 - longest.0) / 10;
+        let ms = reckon_sim::allan::log_cluster_sizes(m_max, 10);
+        let curves: Vec<Vec<(f64, f64)>> = (0..3)
+            .map(|k| {
+                reckon_sim::allan::allan_deviation(&gyro[k][longest.0..longest.1], rate_hz, &ms)
+            })
+            .collect();
+        let avg: Vec<(f64, f64)> = (0..curves[0].len())
+            .map(|i| {
+                let tau = curves[0][i].0;
+                let v = (0..3).map(|k| curves[k][i].1.powi(2)).sum::<f64>() / 3.0;
+                (tau, v.sqrt())
+            })
+            .collect();
+        // ADEV(1 s) by log interpolation
+        let at1 = avg.windows(2).find(|w| w[0].0 <= 1.0 && w[1].0 >= 1.0).map(|w| {
+            let u = (1.0f64.ln() - w[0].0.ln()) / (w[1].0.ln() - w[0].0.ln());
+            (w[0].1.ln() + u * (w[1].1.ln() - w[0].1.ln())).exp()
+        });
+        allan_density = at1;
+        if let Some((i, min)) = avg
+            .iter()
+            .enumerate()
+            .min_by(|x, y| x.1.1.total_cmp(&y.1.1))
+            .map(|(i, p)| (i, p.1))
+            // a minimum at the longest τ is not a floor: the curve still falls there
+            && i + 1 < avg.len()
+        {
+            bias_instability = Some(min / 0.664);
+            tau_min_s = Some(avg[i].0);
+        } else {
+            still_falling_at = avg.last().copied();
+        }
+    }
+    let means: Vec<f64> = ranges
+        .iter()
+        .filter(|r| r.1 > r.0 + 5)
+        .map(|&(i, j)| gyro[2][i..j].iter().sum::<f64>() / (j - i) as f64)
+        .collect();
+    let bias_spread_z = (means.len() >= 3).then(|| mean_std(&means).1);
+    Some(GyroAtRest {
+        bias,
+        bias_se,
+        noise_density,
+        noise_density_rel_se: 1.0 / (2.0 * (n as f64 - 1.0)).sqrt(),
+        allan_density,
+        bias_instability,
+        tau_min_s,
+        still_falling_at,
+        bias_spread_z,
+        rest_used_s: (b - a) as f64 / rate_hz,
+        rests: ranges.len(),
+    })
+}
+
+/// The speed signal against the reference.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpeedFit {
+    /// `speed = (1 + scale_error)·v_ref + noise` while moving (v_ref > 1 m/s).
+    pub scale_error: f64,
+    pub scale_error_se: f64,
+    pub noise_mps: f64,
+    pub pairs: usize,
+    /// The step the values are multiples of (m/s), if any.
+    pub quantization_mps: Option<f64>,
+}
+
+/// The reference's speed at `t`: distance over the samples 0.5 s either side (interpolated).
+pub fn reference_speed(reference: &Track, t: f64) -> Option<f64> {
+    let at = |t: f64| -> Option<[f64; 2]> {
+        let n = reference.t.len();
+        if n < 2 || t < reference.t[0] || t > reference.t[n - 1] {
+            return None;
+        }
+        let k = reference.t.partition_point(|&s| s <= t).clamp(1, n - 1);
+        let (t0, t1) = (reference.t[k - 1], reference.t[k]);
+        if t1 - t0 > 3.0 {
+            return None;
+        }
+        let u = if t1 > t0 { (t - t0) / (t1 - t0) } else { 0.0 };
+        let (a, b) = (reference.xy[k - 1], reference.xy[k]);
+        Some([a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1])])
+    };
+    let (a, b) = (at(t - 0.5)?, at(t + 0.5)?);
+    Some(((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt())
+}
+
+/// The speed's scale error (least squares through the origin), noise and quantisation.
+pub fn speed_fit(speed: &Series, reference: &Track) -> Option<SpeedFit> {
+    let mut pairs = Vec::new();
+    for (t, v) in speed.t.iter().zip(&speed.v) {
+        if let Some(r) = reference_speed(reference, *t)
+            && r > 1.0
+            && v.is_finite()
+        {
+            pairs.push((*v, r));
+        }
+    }
+    if pairs.len() < 10 {
+        return None;
+    }
+    let sxy: f64 = pairs.iter().map(|(v, r)| v * r).sum();
+    let sxx: f64 = pairs.iter().map(|(_, r)| r * r).sum();
+    let k = sxy / sxx;
+    let res: Vec<f64> = pairs.iter().map(|(v, r)| v - k * r).collect();
+    let noise = (res.iter().map(|e| e * e).sum::<f64>() / (res.len() as f64 - 1.0)).sqrt();
+    Some(SpeedFit {
+        scale_error: k - 1.0,
+        scale_error_se: noise / sxx.sqrt(),
+        noise_mps: noise,
+        pairs: pairs.len(),
+        quantization_mps: quantization(&speed.v),
+    })
+}
+
+/// The step the nonzero values are whole multiples of (within 1e-6 relative), if they all are
+/// and it is the smallest difference between two distinct values.
+pub fn quantization(v: &[f64]) -> Option<f64> {
+    let mut u: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    u.sort_by(f64::total_cmp);
+    u.dedup();
+    if u.len() < 5 {
+        return None;
+    }
+    let q = u
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(f64::INFINITY, f64::min);
+    if !(q.is_finite() && q > 1e-6) {
+        return None;
+    }
+    let all = u.iter().all(|x| {
+        let r = x / q;
+        (r - r.round()).abs() < 1e-6 * r.abs().max(1.0)
+    });
+    all.then_some(q)
+}
+
+/// GNSS fixes against the reference.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct GnssFit {
+    /// The fixes' frame's offset onto the reference (median of reference − fix), m.
+    pub offset_m: [f64; 2],
+    pub matched: usize,
+    /// Horizontal RMS, median and maximum error of all matched fixes (m).
+    pub rms_m: f64,
+    pub median_m: f64,
+    pub max_m: f64,
+    /// Per-axis σ of the inliers (m).
+    pub inlier_sigma_m: f64,
+    /// Outliers: error beyond [`OUTLIER_SIGMAS`] inlier σ (horizontal).
+    pub outlier_fraction: f64,
+    pub bursts: usize,
+    pub mean_burst_s: f64,
+    pub burst_probability: f64,
+    /// Per-axis σ of the outliers' extra error (m).
+    pub outlier_sigma_m: f64,
+    /// The RMS the twin's model gives: √((1 − f)·2σ² + f·2(σ² + σ_o²)).
+    pub model_rms_m: f64,
+}
+
+/// A fix further than this many inlier σ (per axis, as a horizontal distance √2·σ·k) is an
+/// outlier.
+pub const OUTLIER_SIGMAS: f64 = 5.0;
+
+/// The reference's position at `t` (linear between samples at most 3 s apart).
+pub fn reference_at(reference: &Track, t: f64) -> Option<[f64; 2]> {
+    let n = reference.t.len();
+    if n < 2 || t < reference.t[0] || t > reference.t[n - 1] {
+        return None;
+    }
+    let k = reference.t.partition_point(|&s| s <= t).clamp(1, n - 1);
+    let (t0, t1) = (reference.t[k - 1], reference.t[k]);
+    if t1 - t0 > 3.0 {
+        return None;
+    }
+    let u = if t1 > t0 { (t - t0) / (t1 - t0) } else { 0.0 };
+    let (a, b) = (reference.xy[k - 1], reference.xy[k]);
+    Some([a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1])])
+}
+
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    Some(if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    })
+}
+
+/// The fixes `fixes` (t, local x, y) against the reference, at rate `rate_hz`.
+pub fn gnss_fit(fixes: &Track, reference: &Track, rate_hz: f64) -> Option<GnssFit> {
+    let mut d = Vec::new();
+    for (t, p) in fixes.t.iter().zip(&fixes.xy) {
+        if let Some(r) = reference_at(reference, *t) {
+            d.push((*t, [r[0] - p[0], r[1] - p[1]]));
+        }
+    }
+    if d.len() < 10 {
+        return None;
+    }
+    let off = [
+        median(d.iter().map(|x| x.1[0]).collect())?,
+        median(d.iter().map(|x| x.1[1]).collect())?,
+    ];
+    let e: Vec<(f64, f64)> = d
+        .iter()
+        .map(|(t, x)| (*t, ((x[0] - off[0]).powi(2) + (x[1] - off[1]).powi(2)).sqrt()))
+        .collect();
+    let n = e.len() as f64;
+    let rms = (e.iter().map(|x| x.1 * x.1).sum::<f64>() / n).sqrt();
+    let med = median(e.iter().map(|x| x.1).collect())?;
+    let max = e.iter().map(|x| x.1).fold(0.0, f64::max);
+    // robust σ per axis from the median horizontal error (Rayleigh: median = σ√(2 ln 2))
+    let mut sigma = med / (2.0 * std::f64::consts::LN_2).sqrt();
+    let mut outlier = vec![false; e.len()];
+    for _ in 0..3 {
+        let gate = OUTLIER_SIGMAS * sigma * std::f64::consts::SQRT_2;
+        for (k, x) in e.iter().enumerate() {
+            outlier[k] = x.1 > gate;
+        }
+        let inl: Vec<f64> = e
+            .iter()
+            .zip(&outlier)
+            .filter(|(_, o)| !**o)
+            .map(|(x, _)| x.1 * x.1)
+            .collect();
+        if inl.is_empty() {
+            break;
+        }
+        sigma = (inl.iter().sum::<f64>() / inl.len() as f64 / 2.0).sqrt();
+    }
+    let n_out = outlier.iter().filter(|o| **o).count();
+    let f = n_out as f64 / n;
+    // bursts: runs of outliers, consecutive fixes at most 1.5 periods apart
+    let period = 1.0 / rate_hz;
+    let mut bursts = 0usize;
+    let mut burst_fixes = 0usize;
+    for k in 0..e.len() {
+        if outlier[k] {
+            burst_fixes += 1;
+            let joined = k > 0 && outlier[k - 1] && e[k].0 - e[k - 1].0 <= 1.5 * period;
+            if !joined {
+                bursts += 1;
+            }
+        }
+    }
+    let mean_burst_s = if bursts > 0 {
+        burst_fixes as f64 / bursts as f64 * period
+    } else {
+        0.0
+    };
+    let clean = e.len() - n_out;
+    let burst_probability = if clean > 0 {
+        bursts as f64 / clean as f64
+    } else {
+        0.0
+    };
+    let out_ms: f64 = if n_out > 0 {
+        e.iter()
+            .zip(&outlier)
+            .filter(|(_, o)| **o)
+            .map(|(x, _)| x.1 * x.1)
+            .sum::<f64>()
+            / n_out as f64
+    } else {
+        0.0
+    };
+    let outlier_sigma = ((out_ms / 2.0) - sigma * sigma).max(0.0).sqrt();
+    let model_rms = ((1.0 - f) * 2.0 * sigma * sigma
+        + f * 2.0 * (sigma * sigma + outlier_sigma * outlier_sigma))
+        .sqrt();
+    Some(GnssFit {
+        offset_m: off,
+        matched: e.len(),
+        rms_m: rms,
+        median_m: med,
+        max_m: max,
+        inlier_sigma_m: sigma,
+        outlier_fraction: f,
+        bursts,
+        mean_burst_s,
+        burst_probability,
+        outlier_sigma_m: outlier_sigma,
+        model_rms_m: model_rms,
+    })
+}
+
+/// Intervals without fixes longer than `factor` periods, as (start, end) s.
+pub fn gnss_gaps(t: &[f64], rate_hz: f64, factor: f64) -> Vec<(f64, f64)> {
+    let p = 1.0 / rate_hz;
+    t.windows(2)
+        .filter(|w| w[1] - w[0] > factor * p)
+        .map(|w| (w[0] + 0.5 * p, w[1] - 0.5 * p))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantised_values_give_their_step() {
+        let q = 1.0 / 3.6; // 1 km/h
+        let v: Vec<f64> = (0..50).map(|k| (k % 13) as f64 * q).collect();
+        assert!((quantization(&v).unwrap() - q).abs() < 1e-12);
+        let w: Vec<f64> = (0..50).map(|k| (k as f64 * 0.731).sin()).collect();
+        assert!(quantization(&w).is_none());
+    }
+
+    #[test]
+    fn gnss_outliers_are_counted_in_bursts() {
+        // reference: along x at 1 m/s, 1 Hz for 1000 s; fixes offset by (3, −2) with a ±0.5 m
+        // alternating error, and two bursts of 20 m error (5 and 10 fixes)
+        let mut r = Track::default();
+        let mut f = Track::default();
+        for k in 0..1000 {
+            let t = k as f64;
+            r.t.push(t);
+            r.xy.push([t, 0.0]);
+            let mut e = if k % 2 == 0 { 0.5 } else { -0.5 };
+            if (100..105).contains(&k) || (500..510).contains(&k) {
+                e = 20.0;
+            }
+            f.t.push(t);
+            f.xy.push([t - 3.0, 2.0 + e]);
+        }
+        let g = gnss_fit(&f, &r, 1.0).unwrap();
+        assert!((g.offset_m[0] - 3.0).abs() < 1e-9 && (g.offset_m[1] + 2.0).abs() < 1e-9);
+        assert_eq!(g.bursts, 2);
+        assert!((g.outlier_fraction - 0.015).abs() < 1e-12);
+        assert!((g.mean_burst_s - 7.5).abs() < 1e-12);
+        // inliers: |e| = 0.5 horizontally → σ per axis 0.5/√2
+        assert!((g.inlier_sigma_m - 0.5 / 2f64.sqrt()).abs() < 1e-9);
+        let rms = ((985.0 * 0.25 + 15.0 * 400.0) / 1000.0f64).sqrt();
+        assert!((g.rms_m - rms).abs() < 1e-9);
+        assert!((g.model_rms_m - rms).abs() < 1e-9, "{} {rms}", g.model_rms_m);
+    }
+}

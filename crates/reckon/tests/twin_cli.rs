@@ -1,0 +1,266 @@
+//! `reckon twin`: on a simulated recording whose scenario is known, the twin recovers the
+//! generating numbers; on the Kingston car drive (skipped, saying so, when `RECKON_TEST_DATA`
+//! is unset and `../../../shared/data` is absent) the twin's route, gyro bias, speed scale and
+//! GNSS error agree with what the data says independently.
+
+use reckon_core::msg::{Message, topics};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn data(name: &str) -> Option<PathBuf> {
+    let base = match std::env::var("RECKON_TEST_DATA") {
+        Ok(d) => PathBuf::from(d),
+        Err(_) => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
+    };
+    let d = base.join(name);
+    if d.exists() {
+        Some(d)
+    } else {
+        eprintln!("skipped: {} not found (set RECKON_TEST_DATA)", d.display());
+        None
+    }
+}
+
+fn reckon(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_reckon"))
+        .args(args)
+        .output()
+        .expect("run reckon")
+}
+
+fn ok(o: &Output) -> String {
+    assert!(
+        o.status.success(),
+        "exit {:?}\nstdout: {}\nstderr: {}",
+        o.status,
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn estimate(j: &serde_json::Value, key: &str) -> f64 {
+    j["estimates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["key"] == key)
+        .unwrap_or_else(|| panic!("no estimate {key}: {j}"))["value"]
+        .as_f64()
+        .unwrap()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("reckon-twin-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A drive with known sensors: 200 s with a 120 s initial rest, a speed-only bus at 5 Hz with
+/// 50 ms latency, a gyro of density 2e-4 rad/s/√Hz and a fixed z bias of 3e-4 rad/s.
+const KNOWN: &str = r#"
+name = "known"
+duration_s = 260.0
+[route]
+waypoints = [[0.0, 0.0, 6.0], [200.0, 0.0, 6.0], [260.0, 60.0, 6.0], [260.0, 300.0, 6.0]]
+stops = [{ waypoint = 0, duration_s = 120.0 }]
+max_lateral_accel_mps2 = 2.0
+[vehicle]
+max_accel_mps2 = 1.5
+[imu]
+profile = "tactical"
+rate_hz = 50.0
+gyro_noise_density = 2e-4
+gyro_turn_on_bias = 0.0
+gyro_bias_rps = [0.0, 0.0, 3e-4]
+latency_s = 0.02
+[encoders]
+enabled = false
+[steering]
+enabled = false
+[vehicle_bus]
+rate_hz = 5.0
+speed_scale_error = -0.01
+speed_noise_mps = 0.05
+latency_s = 0.05
+[gnss]
+rate_hz = 2.0
+noise_m = 1.0
+"#;
+
+#[test]
+fn issue32_twin_recovers_the_generating_numbers_of_a_simulated_drive() {
+    let d = tmp("known");
+    let sc = d.join("known.toml");
+    std::fs::write(&sc, KNOWN).unwrap();
+    let rec = d.join("known.mcap");
+    ok(&reckon(&[
+        "simulate",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--seed",
+        "7",
+        "-o",
+        rec.to_str().unwrap(),
+    ]));
+    let out = d.join("twin.toml");
+    let j: serde_json::Value = serde_json::from_str(&ok(&reckon(&[
+        "twin",
+        rec.to_str().unwrap(),
+        "--truth-topic",
+        topics::TRUTH,
+        "--gnss-topic",
+        topics::GPS,
+        "-o",
+        out.to_str().unwrap(),
+        "--json",
+    ])))
+    .unwrap();
+    // rates exactly
+    assert_eq!(estimate(&j, "imu.rate_hz"), 50.0);
+    assert_eq!(estimate(&j, "vehicle_bus.rate_hz"), 5.0);
+    assert_eq!(estimate(&j, "gnss.rate_hz"), 2.0);
+    // latencies within 5 ms
+    assert!((estimate(&j, "imu.latency_s") - 0.02).abs() < 0.005, "{j}");
+    assert!((estimate(&j, "vehicle_bus.latency_s") - 0.05).abs() < 0.005, "{j}");
+    // gyro noise density and bias within 20 % (tactical turn-on bias σ 4.85e-6 rad/s and the
+    // bias instability 1.2e-6 rad/s are small beside 3e-4)
+    let n = estimate(&j, "imu.gyro_noise_density");
+    assert!((n / 2e-4 - 1.0).abs() < 0.2, "density {n}");
+    let b = estimate(&j, "imu.gyro_bias_rps[2]");
+    assert!((b / 3e-4 - 1.0).abs() < 0.2, "bias {b}");
+    // the speed's scale error against the truth, and its noise
+    let s = estimate(&j, "vehicle_bus.speed_scale_error");
+    assert!((s + 0.01).abs() < 0.003, "scale error {s}");
+    let sn = estimate(&j, "vehicle_bus.speed_noise_mps");
+    assert!((sn / 0.05 - 1.0).abs() < 0.3, "speed noise {sn}");
+    // GNSS σ per axis
+    let g = estimate(&j, "gnss.noise_m");
+    assert!((g - 1.0).abs() < 0.2, "gnss noise {g}");
+    // the written twin is a scenario the simulator runs
+    let twin = reckon_sim::load_scenario(out.to_str().unwrap()).unwrap();
+    assert_eq!(twin.imu.rate_hz, 50.0);
+    assert!(twin.vehicle_bus.is_some());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// (stamp s, x, y) of a TUM file.
+fn tum_xy(path: &Path) -> Vec<(f64, f64, f64)> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .map(|l| {
+            let v: Vec<f64> = l.split_whitespace().map(|x| x.parse().unwrap()).collect();
+            (v[0], v[1], v[2])
+        })
+        .collect()
+}
+
+/// Rows of a CSV of the recording folder (after the two comment lines and the header).
+fn csv_rows(path: &Path) -> Vec<Vec<String>> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .skip(3)
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect()
+}
+
+#[test]
+fn issue32_kingston_twin_follows_the_reference_and_matches_the_data() {
+    let Some(k) = data("kingston2008") else {
+        return;
+    };
+    let d = tmp("kingston");
+    let out = d.join("k.toml");
+    let clock = std::time::Instant::now();
+    let j: serde_json::Value = serde_json::from_str(&ok(&reckon(&[
+        "twin",
+        k.join("recording").to_str().unwrap(),
+        "--gnss-topic",
+        "/gps/fix",
+        "--truth",
+        k.join("reference.tum").to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--json",
+    ])))
+    .unwrap();
+    let wall = clock.elapsed().as_secs_f64();
+    assert!(wall <= 30.0, "twin took {wall:.1} s");
+    // gyro bias: the mean z rate over the first 500 s (the car stands ~528 s), from the CSV
+    let imu = csv_rows(&k.join("recording/imu.csv"));
+    let t0: f64 = imu[0][0].parse().unwrap();
+    let z: Vec<f64> = imu
+        .iter()
+        .filter(|r| r[0].parse::<f64>().unwrap() < t0 + 500.0)
+        .map(|r| r[4].parse().unwrap())
+        .collect();
+    let rest_mean = z.iter().sum::<f64>() / z.len() as f64;
+    let b = estimate(&j, "imu.gyro_bias_rps[2]");
+    assert!(
+        (b / rest_mean - 1.0).abs() < 0.10,
+        "bias {b} vs rest mean {rest_mean}"
+    );
+    // OBD speed scale: the integrated speed over the reference's path length
+    let reference = tum_xy(&k.join("reference.tum"));
+    let path: f64 = reference
+        .windows(2)
+        .map(|w| ((w[1].1 - w[0].1).powi(2) + (w[1].2 - w[0].2).powi(2)).sqrt())
+        .sum();
+    let wheel = csv_rows(&k.join("recording/odometry__wheel.csv"));
+    let mut dist = 0.0;
+    for w in wheel.windows(2) {
+        let (ta, tb): (f64, f64) = (w[0][0].parse().unwrap(), w[1][0].parse().unwrap());
+        let (va, vb): (f64, f64) = (w[0][3].parse().unwrap(), w[1][3].parse().unwrap());
+        dist += 0.5 * (va + vb) * (tb - ta);
+    }
+    let ratio = dist / path - 1.0;
+    let s = estimate(&j, "vehicle_bus.speed_scale_error");
+    assert!(
+        (s - ratio).abs() < 0.003,
+        "scale error {s} vs path-length ratio − 1 = {ratio}"
+    );
+    // GNSS: the README's 4.8 m RMS of the fixes against the reference
+    let rms = j["gnss"]["rms_m"].as_f64().unwrap();
+    assert!((rms / 4.8 - 1.0).abs() < 0.05, "fixes' RMS {rms}");
+    // drive the twin: its truth follows the reference's path, its GNSS errs as the fixes do
+    let sc = reckon_sim::load_scenario(out.to_str().unwrap()).unwrap();
+    let sim = reckon_sim::simulate(&sc, 1);
+    let line: Vec<[f64; 2]> = reference.iter().map(|r| [r.1, r.2]).collect();
+    let mut truth = std::collections::BTreeMap::new();
+    let mut driven = Vec::new();
+    for r in &sim.records {
+        if let Message::Odometry(o) = &r.msg
+            && r.topic == topics::TRUTH
+        {
+            let p = o.pose.pose.position;
+            truth.insert(o.header.stamp_ns, [p.x, p.y]);
+            driven.push([p.x, p.y]);
+        }
+    }
+    let follow = reckon_twin::route::rms_distance_to_polyline(&driven, &line).unwrap();
+    assert!(follow < 2.0, "the twin's truth is {follow:.2} m RMS off the reference path");
+    let (mut se, mut n) = (0.0, 0usize);
+    for r in &sim.records {
+        if let Message::Odometry(o) = &r.msg
+            && r.topic == topics::GPS
+            && let Some(t) = truth.get(&o.header.stamp_ns)
+        {
+            let p = o.pose.pose.position;
+            se += (p.x - t[0]).powi(2) + (p.y - t[1]).powi(2);
+            n += 1;
+        }
+    }
+    let sim_rms = (se / n as f64).sqrt();
+    assert!(
+        (sim_rms / 4.8 - 1.0).abs() < 0.2,
+        "the twin's GNSS RMS {sim_rms:.2} m vs the fixes' 4.8 m"
+    );
+    eprintln!(
+        "kingston twin: {wall:.1} s, route {follow:.2} m RMS, bias {b:.3e} vs {rest_mean:.3e}, \
+         scale {s:.4} vs {ratio:.4}, GNSS {rms:.2} m (twin {sim_rms:.2} m)"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
