@@ -396,15 +396,28 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
     let fit = sensors::speed_fit(&speed, &tr);
     match &fit {
         Some(f) => {
-            e.push(est(
-                "vehicle_bus.speed_scale_error",
-                f.scale_error,
-                Some(f.scale_error_se),
-                format!(
-                    "least squares of the speed on {}'s speed over {} samples above 1 m/s",
-                    route_src, f.pairs
+            e.push(match f.distance_scale_error {
+                Some(ds) => est(
+                    "vehicle_bus.speed_scale_error",
+                    ds,
+                    Some((ds - f.scale_error).abs().max(f.scale_error_se)),
+                    format!(
+                        "integrated speed over the path length of {route_src}, − 1 (± its \
+                         difference from the least-squares fit above 1 m/s, {:.4}, over {} \
+                         samples)",
+                        f.scale_error, f.pairs
+                    ),
                 ),
-            ));
+                None => est(
+                    "vehicle_bus.speed_scale_error",
+                    f.scale_error,
+                    Some(f.scale_error_se),
+                    format!(
+                        "least squares of the speed on {}'s speed over {} samples above 1 m/s",
+                        route_src, f.pairs
+                    ),
+                ),
+            });
             e.push(est(
                 "vehicle_bus.speed_noise_mps",
                 f.noise_mps,

@@ -145,6 +145,10 @@ pub struct SpeedFit {
     pub scale_error_se: f64,
     pub noise_mps: f64,
     pub pairs: usize,
+    /// The integrated speed over the reference's path length in the same time, − 1: the
+    /// distance scale error (it also counts what a slow speed signal misses, e.g. a car
+    /// creeping while a 1 Hz speed reads 0).
+    pub distance_scale_error: Option<f64>,
     /// The step the values are multiples of (m/s), if any.
     pub quantization_mps: Option<f64>,
 }
@@ -188,7 +192,25 @@ pub fn speed_fit(speed: &Series, reference: &Track) -> Option<SpeedFit> {
     let k = sxy / sxx;
     let res: Vec<f64> = pairs.iter().map(|(v, r)| v - k * r).collect();
     let noise = (res.iter().map(|e| e * e).sum::<f64>() / (res.len() as f64 - 1.0)).sqrt();
+    // distance: trapezoid of the speed, and the reference's path, over the common time span
+    let (ta, tb) = (
+        speed.t.first()?.max(*reference.t.first()?),
+        speed.t.last()?.min(*reference.t.last()?),
+    );
+    let mut dist = 0.0;
+    for (w, v) in speed.t.windows(2).zip(speed.v.windows(2)) {
+        if w[0] >= ta && w[1] <= tb && v[0].is_finite() && v[1].is_finite() {
+            dist += 0.5 * (v[0] + v[1]) * (w[1] - w[0]);
+        }
+    }
+    let mut path = 0.0;
+    for (w, p) in reference.t.windows(2).zip(reference.xy.windows(2)) {
+        if w[0] >= ta && w[1] <= tb {
+            path += ((p[1][0] - p[0][0]).powi(2) + (p[1][1] - p[0][1]).powi(2)).sqrt();
+        }
+    }
     Some(SpeedFit {
+        distance_scale_error: (path > 100.0).then(|| dist / path - 1.0),
         scale_error: k - 1.0,
         scale_error_se: noise / sxx.sqrt(),
         noise_mps: noise,

@@ -493,7 +493,8 @@ impl Space {
         }
     }
 
-    /// A scenario with this hardware fitted (IMU grade and rate, encoders, GNSS rate).
+    /// A scenario with this hardware fitted (IMU grade and rate, encoders, GNSS rate; a
+    /// twin's speed-only vehicle bus is replaced by the encoders).
     pub fn apply(
         &self,
         base: &reckon_sim::Scenario,
@@ -508,6 +509,11 @@ impl Space {
             mount_rpy_rad: base.imu.mount_rpy_rad,
             ..grade.imu.clone()
         };
+        // a twin's speed-only vehicle bus gives way to the encoders the space varies
+        if s.vehicle_bus.take().is_some() {
+            s.encoders.enabled = true;
+            s.steering.enabled = true;
+        }
         s.encoders.ticks_per_rev = self.encoder_ticks[hw.ticks];
         s.encoders.rate_hz = self.encoder_rates_hz[hw.encoder_rate];
         s.encoders.odometry = odometry;
