@@ -271,7 +271,11 @@ impl PurePursuit {
             return halt;
         }
         let remaining = self.total() - self.progress;
-        if remaining < 0.2 {
+        // the end reached, or passed beside it (the end point then lies behind the vehicle,
+        // and pure pursuit would drive straight away from it)
+        let end = self.pts[self.pts.len() - 1];
+        let to_end = ((end[0] - x).powi(2) + (end[1] - y).powi(2)).sqrt();
+        if remaining < 0.2 || (remaining < 2.0 && to_end > remaining + 2.0) {
             self.done = true;
             return Controls::default();
         }
@@ -282,9 +286,27 @@ impl PurePursuit {
         let ld = self
             .lookahead_s
             .map_or(self.lookahead, |ls| self.lookahead.max(ls * v));
-        let target = self.point_at(self.progress + ld);
-        let (dx, dy) = (target[0] - x, target[1] - y);
+        let mut target = self.point_at(self.progress + ld);
         let (sn, c) = yaw.sin_cos();
+        // a part of the route driven in reverse (a car backing into a space) cannot be
+        // followed forwards: segments pointing more than 135° away from the heading, right
+        // where the vehicle is, are skipped
+        while self.seg + 1 < self.pts.len() - 1 {
+            let (a, b) = (self.pts[self.seg], self.pts[self.seg + 1]);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let len = (dx * dx + dy * dy).sqrt();
+            if len <= 0.0 || (c * dx + sn * dy) / len > -0.7 {
+                break;
+            }
+            self.seg += 1;
+            self.progress = self.s[self.seg];
+            target = self.point_at(self.progress + ld);
+        }
+        if self.total() - self.progress < 0.2 {
+            self.done = true;
+            return Controls::default();
+        }
+        let (dx, dy) = (target[0] - x, target[1] - y);
         let (bx, by) = (c * dx + sn * dy, -sn * dx + c * dy);
         let d = (bx * bx + by * by).sqrt().max(1e-3);
         let sin_a = by / d;

@@ -492,9 +492,11 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
                 gaps.iter().map(|g| g.1 - g.0).sum::<f64>()
             ),
         ));
+        // fixes measured against themselves say nothing: the reference must be another source
         let fitg = input
             .reference
             .as_ref()
+            .filter(|_| input.reference_name != *topic)
             .and_then(|r| sensors::gnss_fit(gt, r, rate));
         let _ = writeln!(gnss_toml, "\n[gnss]");
         let _ = writeln!(gnss_toml, "rate_hz = {rate}");
@@ -550,7 +552,8 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
                 d.push(dflt(
                     "gnss.noise_m",
                     sigma,
-                    "no reference to measure the fixes against: the fixes' own median σ",
+                    "no reference other than the fixes to measure them against: their own \
+                     median σ",
                 ));
                 let _ = writeln!(gnss_toml, "noise_m = {sigma}");
             }

@@ -13,6 +13,8 @@ pub struct Track {
 pub const STOP_SPEED_MPS: f64 = 0.2;
 /// Shortest stop listed (s).
 pub const MIN_STOP_S: f64 = 2.0;
+/// A route's part after its last stop shorter than this (m) is dropped.
+pub const MAX_TAIL_M: f64 = 50.0;
 /// Waypoint spacing along the path (m).
 pub const WAYPOINT_SPACING_M: f64 = 4.0;
 
@@ -173,6 +175,23 @@ pub fn route(tr: &Track) -> Option<Route> {
             next_s = s[k] + WAYPOINT_SPACING_M;
         }
     }
+    // the last few metres after the last stop (a car parking, often backing in) end the
+    // route at that stop: a forward driver cannot follow them
+    let tail_from = |i: usize, w: &[[f64; 3]]| -> f64 {
+        w[i..]
+            .windows(2)
+            .map(|p| dist([p[0][0], p[0][1]], [p[1][0], p[1][1]]))
+            .sum()
+    };
+    if let Some(&(i, _)) = stop_idx
+        .iter()
+        .rev()
+        .find(|(i, _)| *i > 0 && *i + 1 < wps.len())
+        && tail_from(i, &wps) < MAX_TAIL_M
+    {
+        wps.truncate(i + 1);
+        stop_idx.retain(|(j, _)| *j <= i);
+    }
     // start heading: towards the first point 2 m away
     let p0 = tr.xy[0];
     let yaw = tr
@@ -295,7 +314,7 @@ mod tests {
 
     #[test]
     fn a_stop_becomes_one_waypoint_with_its_duration() {
-        // 10 s at rest, 100 m east at 5 m/s, 8 s stop, 50 m east at 5 m/s (1 Hz samples)
+        // 10 s at rest, 100 m east at 5 m/s, 8 s stop, 60 m east at 5 m/s (1 Hz samples)
         let mut tr = Track::default();
         let mut t = 0.0;
         let mut x = 0.0;
@@ -315,7 +334,7 @@ mod tests {
             tr.xy.push([x, 0.0]);
             t += 1.0;
         }
-        for _ in 0..10 {
+        for _ in 0..12 {
             x += 5.0;
             tr.t.push(t);
             tr.xy.push([x, 0.0]);
@@ -329,7 +348,7 @@ mod tests {
         let (i, d) = r.stops[1];
         assert!((r.waypoints[i][0] - 100.0).abs() < 1e-9);
         assert!((7.0..=8.0).contains(&d), "{d}");
-        assert!((r.length_m - 150.0).abs() < 1e-9);
+        assert!((r.length_m - 160.0).abs() < 1e-9);
         assert_eq!(r.start_pose[2], 0.0);
         let spacing: Vec<f64> = r.waypoints.windows(2).map(|w| w[1][0] - w[0][0]).collect();
         assert!(spacing.iter().all(|d| *d > 0.4 && *d <= 4.0 + 1e-9), "{spacing:?}");

@@ -505,7 +505,12 @@ impl<'s> Run<'s> {
         let rng = &mut self.rng_bus;
         let (nv, nw) = (normal(rng), normal(rng));
         let v_true = self.model.base_velocity(&self.state).x;
-        let mut v = (1.0 + b.speed_scale_error) * v_true + b.speed_noise_mps * nv;
+        // a bus reports exactly 0 while the wheels stand (the noise is that of turning wheels)
+        let mut v = if v_true.abs() < 1e-3 {
+            0.0
+        } else {
+            (1.0 + b.speed_scale_error) * v_true + b.speed_noise_mps * nv
+        };
         if b.speed_quantization_mps > 0.0 {
             v = (v / b.speed_quantization_mps).round() * b.speed_quantization_mps;
         }
