@@ -159,8 +159,9 @@ fn nearest_profile(density: f64) -> &'static str {
         .into_iter()
         .min_by(|a, b| {
             let d = |n: &str| {
-                reckon_sim::imu::ImuSpec::profile(n)
-                    .map_or(f64::INFINITY, |s| (s.gyro.noise_density / density).ln().abs())
+                reckon_sim::imu::ImuSpec::profile(n).map_or(f64::INFINITY, |s| {
+                    (s.gyro.noise_density / density).ln().abs()
+                })
             };
             d(a).total_cmp(&d(b))
         })
@@ -181,7 +182,11 @@ fn rate_of(r: &Report, topic: &str) -> Option<(f64, f64, f64)> {
     let i = t.intervals.as_ref()?;
     // a latency below a microsecond is a clock's rounding
     let lat = t.delay_mean_s.max(0.0);
-    Some((round9(i.rate_hz), i.jitter_s, if lat < 1e-6 { 0.0 } else { lat }))
+    Some((
+        round9(i.rate_hz),
+        i.jitter_s,
+        if lat < 1e-6 { 0.0 } else { lat },
+    ))
 }
 
 /// Builds the twin of a gathered recording with its report.
@@ -212,8 +217,7 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
     };
     let rt = route::route(&tr).ok_or(TwinError::NoRoute)?;
     // --- IMU: rate, latency, mount, gyro at rest
-    let (imu_rate, imu_jitter, imu_lat) =
-        rate_of(report, &imu_topic).unwrap_or((100.0, 0.0, 0.0));
+    let (imu_rate, imu_jitter, imu_lat) = rate_of(report, &imu_topic).unwrap_or((100.0, 0.0, 0.0));
     e.push(est(
         "imu.rate_hz",
         imu_rate,
@@ -236,11 +240,7 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
             let rpy = reckon_core::rotation::rpy_from_quat(&iso.rotation);
             (
                 [rpy.x, rpy.y, rpy.z],
-                [
-                    iso.translation.x,
-                    iso.translation.y,
-                    iso.translation.z,
-                ],
+                [iso.translation.x, iso.translation.y, iso.translation.z],
             )
         }
         None => {
@@ -259,7 +259,11 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
     let bias_range = rests.and_then(|r| {
         r.initial
             .as_ref()
-            .or_else(|| r.intervals.iter().max_by(|a, b| a.duration_s.total_cmp(&b.duration_s)))
+            .or_else(|| {
+                r.intervals
+                    .iter()
+                    .max_by(|a, b| a.duration_s.total_cmp(&b.duration_s))
+            })
             .map(|x| x.gyro_range)
     });
     let gyro = bias_range.and_then(|b| sensors::gyro_at_rest(&imu.gyro, imu_rate, &ranges, b));
@@ -379,8 +383,7 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
         "the grade whose gyro noise density is nearest the measured one",
     ));
     // --- the speed
-    let (bus_rate, bus_jitter, bus_lat) =
-        rate_of(report, &wheel_topic).unwrap_or((10.0, 0.0, 0.0));
+    let (bus_rate, bus_jitter, bus_lat) = rate_of(report, &wheel_topic).unwrap_or((10.0, 0.0, 0.0));
     e.push(est(
         "vehicle_bus.rate_hz",
         bus_rate,
@@ -572,9 +575,15 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
         d.push(dflt("gnss", "none", "the recording has no GNSS topic"));
     }
     for (k, v) in [
-        ("vehicle.wheelbase_m, vehicle.track_m, vehicle.mass_kg", "the thesis vehicle's"),
+        (
+            "vehicle.wheelbase_m, vehicle.track_m, vehicle.mass_kg",
+            "the thesis vehicle's",
+        ),
         ("vehicle.tyre, vehicle.payload_kg", "pneumatic, 0"),
-        ("vehicle.steer_rate_rps, vehicle.max_steer_rad", "the thesis vehicle's"),
+        (
+            "vehicle.steer_rate_rps, vehicle.max_steer_rad",
+            "the thesis vehicle's",
+        ),
     ] {
         d.push(dflt(k, v, "not observable from a speed, a gyro and fixes"));
     }
@@ -663,7 +672,11 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
     line(&mut t, "imu.latency_s", "latency_s");
     line(&mut t, "imu.gyro_noise_density", "gyro_noise_density");
     line(&mut t, "imu.gyro_bias_instability", "gyro_bias_instability");
-    line(&mut t, "imu.gyro_bias_correlation_s", "gyro_bias_correlation_s");
+    line(
+        &mut t,
+        "imu.gyro_bias_correlation_s",
+        "gyro_bias_correlation_s",
+    );
     line(&mut t, "imu.gyro_random_walk", "gyro_random_walk");
     line(&mut t, "imu.gyro_turn_on_bias", "gyro_turn_on_bias");
     if g_of("imu.gyro_turn_on_bias").is_none() && gyro.is_some() {
@@ -692,7 +705,10 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
         "lever_arm_m = [{:.4}, {:.4}, {:.4}]",
         lever[0], lever[1], lever[2]
     );
-    let _ = writeln!(t, "\n[encoders]\nenabled = false  # a speed-only bus instead");
+    let _ = writeln!(
+        t,
+        "\n[encoders]\nenabled = false  # a speed-only bus instead"
+    );
     let _ = writeln!(t, "\n[steering]\nenabled = false");
     let _ = writeln!(t, "\n[vehicle_bus]");
     line(&mut t, "vehicle_bus.rate_hz", "rate_hz");

@@ -119,6 +119,7 @@ pub fn route(tr: &Track) -> Option<Route> {
             .iter()
             .find(|s| t >= s.start_s && t <= s.start_s + s.duration_s)
     };
+    #[allow(clippy::needless_range_loop)] // three parallel arrays
     for i in 0..tr.t.len() {
         match in_stop(tr.t[i]) {
             Some(s) if s.start_s != tr.t[i] => continue,
@@ -145,7 +146,12 @@ pub fn route(tr: &Track) -> Option<Route> {
     // resample: every original point that is a stop is kept; between, one every spacing
     let mut wps: Vec<[f64; 3]> = Vec::new();
     let mut stop_idx = Vec::new();
-    let stop_time = |t: f64| stop_list.iter().find(|st| st.start_s == t).map(|st| st.duration_s);
+    let stop_time = |t: f64| {
+        stop_list
+            .iter()
+            .find(|st| st.start_s == t)
+            .map(|st| st.duration_s)
+    };
     let mut next_s = 0.0;
     for k in 0..pts.len() {
         if k > 0 {
@@ -165,7 +171,10 @@ pub fn route(tr: &Track) -> Option<Route> {
         }
         let stop = stop_time(pts[k].2);
         if k == 0 || stop.is_some() || k == pts.len() - 1 {
-            if wps.last().is_some_and(|w| dist([w[0], w[1]], pts[k].0) < 0.5) {
+            if wps
+                .last()
+                .is_some_and(|w| dist([w[0], w[1]], pts[k].0) < 0.5)
+            {
                 wps.pop();
             }
             wps.push([pts[k].0[0], pts[k].0[1], pts[k].1]);
@@ -351,6 +360,9 @@ mod tests {
         assert!((r.length_m - 160.0).abs() < 1e-9);
         assert_eq!(r.start_pose[2], 0.0);
         let spacing: Vec<f64> = r.waypoints.windows(2).map(|w| w[1][0] - w[0][0]).collect();
-        assert!(spacing.iter().all(|d| *d > 0.4 && *d <= 4.0 + 1e-9), "{spacing:?}");
+        assert!(
+            spacing.iter().all(|d| *d > 0.4 && *d <= 4.0 + 1e-9),
+            "{spacing:?}"
+        );
     }
 }

@@ -64,8 +64,8 @@ pub fn gyro_at_rest(
     let mut d2 = 0.0;
     let mut n = 0usize;
     for &(i, j) in ranges {
-        for k in 0..3 {
-            for w in gyro[k][i..j].windows(2) {
+        for axis in gyro {
+            for w in axis[i..j].windows(2) {
                 d2 += (w[1] - w[0]).powi(2);
                 n += 1;
             }
@@ -97,10 +97,13 @@ pub fn gyro_at_rest(
             })
             .collect();
         // ADEV(1 s) by log interpolation
-        let at1 = avg.windows(2).find(|w| w[0].0 <= 1.0 && w[1].0 >= 1.0).map(|w| {
-            let u = (1.0f64.ln() - w[0].0.ln()) / (w[1].0.ln() - w[0].0.ln());
-            (w[0].1.ln() + u * (w[1].1.ln() - w[0].1.ln())).exp()
-        });
+        let at1 = avg
+            .windows(2)
+            .find(|w| w[0].0 <= 1.0 && w[1].0 >= 1.0)
+            .map(|w| {
+                let u = (1.0f64.ln() - w[0].0.ln()) / (w[1].0.ln() - w[0].0.ln());
+                (w[0].1.ln() + u * (w[1].1.ln() - w[0].1.ln())).exp()
+            });
         allan_density = at1;
         if let Some((i, min)) = avg
             .iter()
@@ -315,7 +318,12 @@ pub fn gnss_fit(fixes: &Track, reference: &Track, rate_hz: f64) -> Option<GnssFi
     ];
     let e: Vec<(f64, f64)> = d
         .iter()
-        .map(|(t, x)| (*t, ((x[0] - off[0]).powi(2) + (x[1] - off[1]).powi(2)).sqrt()))
+        .map(|(t, x)| {
+            (
+                *t,
+                ((x[0] - off[0]).powi(2) + (x[1] - off[1]).powi(2)).sqrt(),
+            )
+        })
         .collect();
     let n = e.len() as f64;
     let rms = (e.iter().map(|x| x.1 * x.1).sum::<f64>() / n).sqrt();
@@ -444,6 +452,10 @@ mod tests {
         assert!((g.inlier_sigma_m - 0.5 / 2f64.sqrt()).abs() < 1e-9);
         let rms = ((985.0 * 0.25 + 15.0 * 400.0) / 1000.0f64).sqrt();
         assert!((g.rms_m - rms).abs() < 1e-9);
-        assert!((g.model_rms_m - rms).abs() < 1e-9, "{} {rms}", g.model_rms_m);
+        assert!(
+            (g.model_rms_m - rms).abs() < 1e-9,
+            "{} {rms}",
+            g.model_rms_m
+        );
     }
 }

@@ -122,7 +122,10 @@ fn issue32_twin_recovers_the_generating_numbers_of_a_simulated_drive() {
     assert_eq!(estimate(&j, "gnss.rate_hz"), 2.0);
     // latencies within 5 ms
     assert!((estimate(&j, "imu.latency_s") - 0.02).abs() < 0.005, "{j}");
-    assert!((estimate(&j, "vehicle_bus.latency_s") - 0.05).abs() < 0.005, "{j}");
+    assert!(
+        (estimate(&j, "vehicle_bus.latency_s") - 0.05).abs() < 0.005,
+        "{j}"
+    );
     // gyro noise density and bias within 20 % (tactical turn-on bias σ 4.85e-6 rad/s and the
     // bias instability 1.2e-6 rad/s are small beside 3e-4)
     let n = estimate(&j, "imu.gyro_noise_density");
@@ -241,7 +244,10 @@ fn issue32_kingston_twin_follows_the_reference_and_matches_the_data() {
         }
     }
     let follow = reckon_twin::route::rms_distance_to_polyline(&driven, &line).unwrap();
-    assert!(follow < 2.0, "the twin's truth is {follow:.2} m RMS off the reference path");
+    assert!(
+        follow < 2.0,
+        "the twin's truth is {follow:.2} m RMS off the reference path"
+    );
     let (mut se, mut n) = (0.0, 0usize);
     for r in &sim.records {
         if let Message::Odometry(o) = &r.msg

@@ -5,12 +5,12 @@
 
 use crate::fusion::{FilterName, time_key};
 use crate::study::run_seed;
-use reckon_eval::percentile as percentile_of;
 use crate::study_recording::{RecordingSpec, periodic_outages, run_records};
 use anyhow::{Context, Result, anyhow, bail};
 use rayon::prelude::*;
 use reckon_core::msg::{Record, topics};
 use reckon_eval::Trajectory;
+use reckon_eval::percentile as percentile_of;
 use std::path::{Path, PathBuf};
 
 /// Build a simulated twin of a real drive (route, stops, speed profile, the speed bus, IMU and
@@ -71,7 +71,8 @@ pub struct Args {
 
 /// A TUM reference as a trajectory (stamps as written).
 fn tum(path: &Path) -> Result<Trajectory> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("--truth {}", path.display()))?;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("--truth {}", path.display()))?;
     reckon_eval::parse::parse_tum(&text).map_err(|e| anyhow!("--truth {}: {e}", path.display()))
 }
 
@@ -96,7 +97,10 @@ pub fn run(args: Args) -> Result<()> {
     if args.twin.is_some() {
         bail!(
             "{}: a second recording argument is the twin to check: give --check",
-            args.twin.as_ref().map(|p| p.display().to_string()).unwrap_or_default()
+            args.twin
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_default()
         );
     }
     let Some(out) = &args.output else {
@@ -131,7 +135,10 @@ pub fn run(args: Args) -> Result<()> {
     let (reference, reference_name) = match (&args.truth, &args.truth_topic) {
         (Some(p), _) => {
             let tr = track_of(&tum(p)?, t0);
-            let inside = tr.t.iter().filter(|t| (0.0..=g.span_s).contains(*t)).count();
+            let inside =
+                tr.t.iter()
+                    .filter(|t| (0.0..=g.span_s).contains(*t))
+                    .count();
             if inside < 3 {
                 bail!(
                     "--truth {}: {} poses, none within the recording's time ({:.3}–{:.3} s): the \
@@ -158,7 +165,8 @@ pub fn run(args: Args) -> Result<()> {
         recording_name: args.input.display().to_string(),
         tfs,
     };
-    let twin = reckon_twin::build(&g, &report, &input).map_err(|e| anyhow!("{}: {e}", args.input.display()))?;
+    let twin = reckon_twin::build(&g, &report, &input)
+        .map_err(|e| anyhow!("{}: {e}", args.input.display()))?;
     outputs.write(out, twin.toml.as_bytes())?;
     let text = if args.json {
         let mut j = twin.to_json();
@@ -182,8 +190,14 @@ fn twin_text(t: &reckon_twin::Twin, out: &Path) -> String {
         t.duration_s
     );
     for e in &t.estimates {
-        let unc = e.uncertainty.map(|u| format!(" ± {u:.3e}")).unwrap_or_default();
-        s.push_str(&format!("  {} = {:.6e}{unc}  ({})\n", e.key, e.value, e.source));
+        let unc = e
+            .uncertainty
+            .map(|u| format!(" ± {u:.3e}"))
+            .unwrap_or_default();
+        s.push_str(&format!(
+            "  {} = {:.6e}{unc}  ({})\n",
+            e.key, e.value, e.source
+        ));
     }
     s.push_str("defaults (not estimated from this recording):\n");
     for d in &t.defaults {
@@ -216,7 +230,10 @@ fn mean(v: &[f64]) -> Option<f64> {
 
 fn check(args: &Args) -> Result<()> {
     let clock = std::time::Instant::now();
-    let twin_path = args.twin.as_ref().ok_or_else(|| anyhow!("--check needs the twin TOML"))?;
+    let twin_path = args
+        .twin
+        .as_ref()
+        .ok_or_else(|| anyhow!("--check needs the twin TOML"))?;
     let scenario = reckon_sim::load_scenario(&twin_path.display().to_string())?;
     let seeds = crate::limits::seeds(args.seeds)?;
     let drift_times = crate::limits::drift_times("--drift-times", &args.drift_times)?;
@@ -243,7 +260,13 @@ fn check(args: &Args) -> Result<()> {
             .into_iter()
             .find(|t| records.iter().any(|r| r.topic == *t))
             .map(String::from)
-            .ok_or_else(|| anyhow!("{}: no /gps/fix or {}: give --gnss-topic", args.input.display(), topics::GPS))?,
+            .ok_or_else(|| {
+                anyhow!(
+                    "{}: no /gps/fix or {}: give --gnss-topic",
+                    args.input.display(),
+                    topics::GPS
+                )
+            })?,
     };
     let reference = match &args.truth {
         Some(p) => {
