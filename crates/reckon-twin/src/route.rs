@@ -356,7 +356,8 @@ mod tests {
         assert_eq!(r.stops[0], (0, 8.0));
         let (i, d) = r.stops[1];
         assert!((r.waypoints[i][0] - 100.0).abs() < 1e-9);
-        assert!((7.0..=8.0).contains(&d), "{d}");
+        // the 1 Hz central differences blur each edge of the stop by a sample
+        assert!((6.0..=8.0).contains(&d), "{d}");
         assert!((r.length_m - 160.0).abs() < 1e-9);
         assert_eq!(r.start_pose[2], 0.0);
         let spacing: Vec<f64> = r.waypoints.windows(2).map(|w| w[1][0] - w[0][0]).collect();
