@@ -158,8 +158,10 @@ pub fn route(tr: &Track) -> Option<Route> {
             let (a, b) = (pts[k - 1], pts[k]);
             let seg = s[k] - s[k - 1];
             while next_s < s[k] && seg > 0.0 {
+                // u = 0: a waypoint of the spacing grid falls on the sample itself (only a
+                // stop or the first sample set next_s past its own point)
                 let u = (next_s - s[k - 1]) / seg;
-                if u > 0.0 {
+                if u >= 0.0 {
                     wps.push([
                         a.0[0] + u * (b.0[0] - a.0[0]),
                         a.0[1] + u * (b.0[1] - a.0[1]),

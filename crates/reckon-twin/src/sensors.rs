@@ -428,17 +428,23 @@ mod tests {
 
     #[test]
     fn gnss_outliers_are_counted_in_bursts() {
-        // reference: along x at 1 m/s, 1 Hz for 1000 s; fixes offset by (3, −2) with a ±0.5 m
-        // alternating error, and two bursts of 20 m error (5 and 10 fixes)
+        // reference: along x at 1 m/s, 1 Hz for 1000 s; fixes offset by (−3, +2) with a
+        // cross-track error cycling −0.5, 0, +0.5 m, and two bursts of +20 m error (5 and 10
+        // fixes). Without the bursts' 15 fixes the classes hold 330, 328 and 327 fixes, so the
+        // median reference − fix is exactly (3, −2) (the 500th and 501st of the sorted
+        // cross-track differences are both −2 m).
         let mut r = Track::default();
         let mut f = Track::default();
+        let mut inlier_sq = Vec::new();
         for k in 0..1000 {
             let t = k as f64;
             r.t.push(t);
             r.xy.push([t, 0.0]);
-            let mut e = if k % 2 == 0 { 0.5 } else { -0.5 };
+            let mut e = [-0.5, 0.0, 0.5][k % 3];
             if (100..105).contains(&k) || (500..510).contains(&k) {
                 e = 20.0;
+            } else {
+                inlier_sq.push(e * e);
             }
             f.t.push(t);
             f.xy.push([t - 3.0, 2.0 + e]);
@@ -448,10 +454,17 @@ mod tests {
         assert_eq!(g.bursts, 2);
         assert!((g.outlier_fraction - 0.015).abs() < 1e-12);
         assert!((g.mean_burst_s - 7.5).abs() < 1e-12);
-        // inliers: |e| = 0.5 horizontally → σ per axis 0.5/√2
-        assert!((g.inlier_sigma_m - 0.5 / 2f64.sqrt()).abs() < 1e-9);
-        let rms = ((985.0 * 0.25 + 15.0 * 400.0) / 1000.0f64).sqrt();
+        // inliers: 657 of 985 fixes 0.5 m off, horizontally; σ per axis is half their mean square
+        assert_eq!(inlier_sq.len(), 985);
+        let sigma = (657.0 * 0.25 / 985.0 / 2.0f64).sqrt();
+        assert!(
+            (g.inlier_sigma_m - sigma).abs() < 1e-9,
+            "{}",
+            g.inlier_sigma_m
+        );
+        let rms = ((657.0 * 0.25 + 15.0 * 400.0) / 1000.0f64).sqrt();
         assert!((g.rms_m - rms).abs() < 1e-9);
+        // the two-population model's mean square is the data's: (1 − f)·2σ² + f·(outliers')
         assert!(
             (g.model_rms_m - rms).abs() < 1e-9,
             "{} {rms}",
