@@ -6,6 +6,10 @@
 mod advise;
 #[path = "../../crates/reckon/src/cmd/mod.rs"]
 mod cmd;
+#[path = "../../crates/reckon/src/estimate_file.rs"]
+mod estimate_file;
+#[path = "../../crates/reckon/src/evaluate.rs"]
+mod evaluate;
 #[path = "../../crates/reckon/src/fuse.rs"]
 mod fuse;
 #[path = "../../crates/reckon/src/fusion.rs"]

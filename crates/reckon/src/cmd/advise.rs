@@ -12,64 +12,64 @@ use std::path::{Path, PathBuf};
 /// Search sensor sets, IMU grades, encoder resolutions, rates and filters for the cheapest
 /// configuration whose drift over seeds meets every requirement.
 #[derive(clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Built-in scenario name (see `reckon scenarios`) or a scenario TOML file.
     #[arg(long, default_value = "thesis-route")]
-    pub scenario: String,
+    pub(crate) scenario: String,
     /// A requirement: `p95|mean drift at T s <= X m` or `[p95|mean] final error <= X %`
     /// (repeat for several; all must hold).
     #[arg(long = "require", required = true)]
-    pub require: Vec<String>,
+    pub(crate) require: Vec<String>,
     /// Component prices (TOML; default: the built-in table of assumed prices).
     #[arg(long)]
-    pub costs: Option<PathBuf>,
+    pub(crate) costs: Option<PathBuf>,
     /// Search space (TOML; default: every sensor set, grade, resolution, rate and filter).
     #[arg(long)]
-    pub space: Option<PathBuf>,
+    pub(crate) space: Option<PathBuf>,
     /// Seeds (simulated drives) per configuration.
     #[arg(long, default_value_t = 20)]
-    pub seeds: usize,
+    pub(crate) seeds: usize,
     /// Base seed; run k uses splitmix64(base + k). Default: the scenario's seed.
     #[arg(long)]
-    pub seed: Option<u64>,
+    pub(crate) seed: Option<u64>,
     /// Seeds every configuration runs before it may be stopped early.
     #[arg(long, default_value_t = 3)]
-    pub min_seeds: usize,
+    pub(crate) min_seeds: usize,
     /// Print one JSON object on stdout instead of the text answer.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
     /// Write the HTML report (frontier plot) here.
     #[arg(long)]
-    pub report: Option<PathBuf>,
+    pub(crate) report: Option<PathBuf>,
     /// Write the chosen configuration as DIR/scenario.toml.
     #[arg(long)]
-    pub emit: Option<PathBuf>,
+    pub(crate) emit: Option<PathBuf>,
     /// Run only slice K of N (hardware groups g with g mod N = K); needs -o. `auto`: K and N
     /// of this task of a job array (Slurm, Kubernetes Indexed Job with --shards, AWS Batch).
     #[arg(long)]
-    pub shard: Option<String>,
+    pub(crate) shard: Option<String>,
     /// With `--shard auto`: the number of shards, where the scheduler does not say it
     /// (Kubernetes: the Job's completions); checked against it where it does.
     #[arg(long)]
-    pub shards: Option<usize>,
+    pub(crate) shards: Option<usize>,
     /// Write the (part) results here, for `reckon merge`; `{index}` and `{count}` in the
     /// name become the shard's.
     #[arg(short = 'o', long = "output")]
-    pub output: Option<PathBuf>,
+    pub(crate) output: Option<PathBuf>,
 }
 
 /// What to do with a whole run's results (advise and merge).
-pub struct Deliver<'a> {
-    pub json: bool,
-    pub report: Option<&'a Path>,
-    pub emit: Option<&'a Path>,
+pub(crate) struct Deliver<'a> {
+    pub(crate) json: bool,
+    pub(crate) report: Option<&'a Path>,
+    pub(crate) emit: Option<&'a Path>,
 }
 
 impl Deliver<'_> {
     /// Claims the report and `DIR/scenario.toml` (creating DIR in an existing folder, as
     /// `demo --out` does) before
     /// any work, so a bad output path fails first and an input is never overwritten.
-    pub fn claim(&self, outputs: &mut crate::outputs::Outputs) -> Result<()> {
+    pub(crate) fn claim(&self, outputs: &mut crate::outputs::Outputs) -> Result<()> {
         if let Some(path) = self.report {
             outputs.claim("--report", path)?;
         }
@@ -101,7 +101,11 @@ fn read(path: &Path, what: &str) -> Result<String> {
 
 /// Writes the report and emitted scenario, prints the answer, and only then commits them
 /// together with everything else in `outputs`.
-pub fn deliver(part: &Part, out: &Deliver, mut outputs: crate::outputs::Outputs) -> Result<()> {
+pub(crate) fn deliver(
+    part: &Part,
+    out: &Deliver,
+    mut outputs: crate::outputs::Outputs,
+) -> Result<()> {
     let costs = Costs::from_toml_str(&part.run.costs_toml)?;
     let answer = Answer::of(part, &costs.currency)?;
     let mut notes = Vec::new();
@@ -139,7 +143,7 @@ pub fn deliver(part: &Part, out: &Deliver, mut outputs: crate::outputs::Outputs)
 }
 
 /// The text answer: the sentence, then the frontier and the longest outages as Markdown.
-pub fn text(answer: &Answer, part: &Part) -> String {
+pub(crate) fn text(answer: &Answer, part: &Part) -> String {
     let mut s = format!("{}\n\n", answer.sentence);
     let reqs: Vec<String> = answer
         .requirements
@@ -203,7 +207,7 @@ fn progress(total: u64) -> ProgressBar {
     pb
 }
 
-pub fn run(args: Args) -> Result<()> {
+pub(crate) fn run(args: Args) -> Result<()> {
     let shard = match args.shard.as_deref() {
         Some("auto") => {
             let auto = crate::advise::scheduler::detect(&|k| std::env::var(k).ok(), args.shards)?;

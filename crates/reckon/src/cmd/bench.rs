@@ -28,16 +28,16 @@ use crate::fusion::{Core, FilterName};
 
 /// Measure filter-core throughput (measurements/s, ns per predict and correct).
 #[derive(clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Filter: ekf, ukf or eskf.
     #[arg(long, default_value_t = FilterName::Ekf)]
-    pub filter: FilterName,
+    pub(crate) filter: FilterName,
     /// Number of measurements to process.
     #[arg(long, default_value_t = 1_000_000)]
-    pub measurements: u64,
+    pub(crate) measurements: u64,
     /// Print one JSON object on stdout.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
 }
 
 const BLOCK: usize = 1024;
@@ -113,7 +113,7 @@ fn time_filter<F: Filter>(mut make: impl FnMut() -> F, n: u64, predict_pass: boo
     }
 }
 
-pub fn run(args: Args) -> anyhow::Result<()> {
+pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     if args.measurements == 0 {
         bail!("--measurements 0: need at least one measurement");
     }

@@ -10,17 +10,17 @@ use std::path::{Path, PathBuf};
 /// Simulate the default scenario (thesis-route), run the four thesis sensor sets through every
 /// filter over N seeds, print the drift table (thesis table 4.1 form) and write DIR/report.html.
 #[derive(clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Output folder for report.html.
     #[arg(long, default_value = "reckon-out")]
-    pub out: PathBuf,
+    pub(crate) out: PathBuf,
     /// Number of simulated recordings (seeds).
     #[arg(long, default_value_t = 10)]
-    pub seeds: usize,
+    pub(crate) seeds: usize,
 }
 
 /// The default scenario.
-pub const DEFAULT_SCENARIO: &str = "thesis-route";
+pub(crate) const DEFAULT_SCENARIO: &str = "thesis-route";
 
 /// Checks `--out` before the work: a folder, or a name whose parent folder exists (the folder
 /// itself is created at the end, when the report is written).
@@ -47,7 +47,7 @@ fn check_out(out: &Path) -> Result<()> {
     }
 }
 
-pub fn run(args: Args) -> Result<()> {
+pub(crate) fn run(args: Args) -> Result<()> {
     check_out(&args.out)?;
     let path = args.out.join("report.html");
     if args.out.is_dir() {

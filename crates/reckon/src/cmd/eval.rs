@@ -19,20 +19,20 @@ use std::path::PathBuf;
 /// (`t,delta_distance_m,delta_heading_rad`), integrated from the truth's first pose. The format
 /// is detected from the content.
 #[derive(clap::Args, Debug)]
-pub struct Args {
+pub(crate) struct Args {
     /// Estimated trajectory (TUM, KITTI, increments CSV or recording).
-    pub estimate: PathBuf,
+    pub(crate) estimate: PathBuf,
     /// Ground truth (TUM, KITTI or recording).
     #[arg(long)]
-    pub truth: PathBuf,
+    pub(crate) truth: PathBuf,
     #[command(flatten)]
-    pub settings: EvalSettings,
+    pub(crate) settings: EvalSettings,
     /// Print one JSON object on stdout (DESIGN §3 keys) and nothing else.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
 }
 
-pub fn run(args: Args) -> anyhow::Result<()> {
+pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     let ev = crate::evaluate::evaluate_files(&args.estimate, &args.truth, &args.settings)?;
     let text = if args.json {
         serde_json::to_string_pretty(&ev.metrics)? + "\n"

@@ -18,15 +18,15 @@ use std::path::{Path, PathBuf};
 /// The final estimate and per-topic input counts are printed (`--json`: one JSON object on
 /// stdout).
 #[derive(clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     #[command(flatten)]
-    pub opts: FuseOptions,
+    pub(crate) opts: FuseOptions,
     /// Write the estimates: .mcap (/odometry/filtered), .csv or .tum.
     #[arg(short = 'o', long = "output")]
-    pub output: Option<PathBuf>,
+    pub(crate) output: Option<PathBuf>,
     /// Print one JSON object on stdout.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
 }
 
 /// The command's outputs: the input and config are inputs, `-o` is claimed (refused when it
@@ -47,7 +47,7 @@ pub(crate) fn claim_outputs(args: &Args) -> anyhow::Result<crate::outputs::Outpu
     Ok(outputs)
 }
 
-pub fn run(args: Args) -> anyhow::Result<()> {
+pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     if !args.opts.input.exists() {
         bail!("{}: no such file or folder", args.opts.input.display());
     }

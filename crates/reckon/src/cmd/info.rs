@@ -5,15 +5,15 @@ use std::path::PathBuf;
 
 /// Show what a recording holds: topics, message types, counts, rates, time span.
 #[derive(clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// The recording: .mcap, ROS 1 .bag, ROS 2 .db3 or bag folder, CSV folder.
-    pub file: PathBuf,
+    pub(crate) file: PathBuf,
     /// Print one JSON object on stdout instead of the table.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
 }
 
-pub fn run(args: Args) -> anyhow::Result<()> {
+pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     // The error already names the file and the cause; keep anyhow from repeating the cause.
     let info = reckon_io::info::summarize(&args.file).map_err(|e| anyhow::anyhow!("{e}"))?;
     if args.json {

@@ -9,45 +9,45 @@ use std::path::PathBuf;
 
 /// Say what a recording can support, and write filter files that use only what it measures.
 #[derive(clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// The recording: .mcap, ROS 1 .bag, ROS 2 .db3 or bag folder, CSV folder.
-    pub input: PathBuf,
+    pub(crate) input: PathBuf,
     /// Print one JSON object on stdout instead of the text report.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
     /// Write a complete, commented ESKF TOML for this recording (`reckon fuse --filter eskf
     /// --config FILE`).
     #[arg(long, value_name = "eskf.toml")]
-    pub emit_config: Option<PathBuf>,
+    pub(crate) emit_config: Option<PathBuf>,
     /// Write a robot_localization YAML fusing only the measured fields (`reckon fuse
     /// --config FILE`).
     #[arg(long, value_name = "ekf.yaml")]
-    pub emit_rl: Option<PathBuf>,
+    pub(crate) emit_rl: Option<PathBuf>,
     /// Write the ESKF file for dead reckoning: GNSS off, and what only GNSS observes frozen.
     #[arg(long)]
-    pub without_gnss: bool,
+    pub(crate) without_gnss: bool,
     /// Static transform "PARENT CHILD X Y Z ROLL PITCH YAW" (metres, radians), added to any
     /// /tf_static of the recording. Repeatable.
     #[arg(long = "tf", value_name = "\"PARENT CHILD X Y Z ROLL PITCH YAW\"")]
-    pub tf: Vec<String>,
+    pub(crate) tf: Vec<String>,
     /// Rename a topic while reading, ROS style: `--remap /wheel/odom:=/odometry/wheel`.
     /// Repeatable.
     #[arg(long = "remap", value_name = "FROM:=TO")]
-    pub remap: Vec<String>,
+    pub(crate) remap: Vec<String>,
     /// The GNSS topic (sensor_msgs/NavSatFix or nav_msgs/Odometry); default: /gps/fix, else
     /// the NavSatFix topic with the most messages, else /odometry/gps.
     #[arg(long)]
-    pub gnss_topic: Option<String>,
+    pub(crate) gnss_topic: Option<String>,
     /// The wheel-odometry topic; default: /odometry/wheel, else the odometry or twist topic
     /// with the most messages that is not GNSS or ground truth.
     #[arg(long)]
-    pub wheel_topic: Option<String>,
+    pub(crate) wheel_topic: Option<String>,
     /// The IMU topic; default: /imu, else the IMU topic with the most messages.
     #[arg(long)]
-    pub imu_topic: Option<String>,
+    pub(crate) imu_topic: Option<String>,
 }
 
-pub fn run(args: Args) -> anyhow::Result<()> {
+pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     if !args.input.exists() {
         bail!("{}: no such file or folder", args.input.display());
     }

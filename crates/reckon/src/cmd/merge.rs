@@ -8,22 +8,22 @@ use std::path::PathBuf;
 
 /// Join `reckon advise --shard K/N -o part.json` files into the whole run's answer.
 #[derive(clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// The part files (every shard 0…N−1 once).
     #[arg(required = true)]
-    pub parts: Vec<PathBuf>,
+    pub(crate) parts: Vec<PathBuf>,
     /// Print one JSON object on stdout instead of the text answer.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
     /// Write the HTML report here.
     #[arg(long)]
-    pub report: Option<PathBuf>,
+    pub(crate) report: Option<PathBuf>,
     /// Write the chosen configuration as DIR/scenario.toml.
     #[arg(long)]
-    pub emit: Option<PathBuf>,
+    pub(crate) emit: Option<PathBuf>,
 }
 
-pub fn run(args: Args) -> Result<()> {
+pub(crate) fn run(args: Args) -> Result<()> {
     let to = Deliver {
         json: args.json,
         report: args.report.as_deref(),

@@ -1,26 +1,26 @@
 //! One module per subcommand. Each exposes `Args` (clap) and `run(Args) -> anyhow::Result<()>`.
 //! Errors returned from `run` are user errors (exit 1) unless wrapped in [`Internal`].
 
-pub mod advise;
-pub mod bench;
-pub mod demo;
-pub mod eval;
-pub mod fuse;
-pub mod info;
-pub mod inspect;
+pub(crate) mod advise;
+pub(crate) mod bench;
+pub(crate) mod demo;
+pub(crate) mod eval;
+pub(crate) mod fuse;
+pub(crate) mod info;
+pub(crate) mod inspect;
 #[cfg(feature = "ros2")]
-pub mod live;
-pub mod merge;
-pub mod scenarios;
-pub mod simulate;
-pub mod study;
-pub mod tune;
-pub mod tune_recording;
-pub mod twin;
+pub(crate) mod live;
+pub(crate) mod merge;
+pub(crate) mod scenarios;
+pub(crate) mod simulate;
+pub(crate) mod study;
+pub(crate) mod tune;
+pub(crate) mod tune_recording;
+pub(crate) mod twin;
 
 /// Marks an error as an internal failure (exit code 2) rather than a user error.
 #[derive(Debug)]
-pub struct Internal(pub String);
+pub(crate) struct Internal(pub String);
 
 impl std::fmt::Display for Internal {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {

@@ -2,13 +2,13 @@
 
 /// List the built-in scenarios (name and a one-line description; the first is the default).
 #[derive(clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Print one JSON object `{"scenarios": [{"name", "description", "duration_s"}]}` instead.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
 }
 
-pub fn run(args: Args) -> anyhow::Result<()> {
+pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     let list = reckon_sim::builtin_scenarios();
     if args.json {
         let items: Vec<serde_json::Value> = list

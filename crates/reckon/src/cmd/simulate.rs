@@ -5,25 +5,25 @@ use std::path::PathBuf;
 
 /// Simulate a scenario (built-in name or TOML file) and write an MCAP recording.
 #[derive(clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Built-in scenario name (see `reckon scenarios`) or path to a scenario TOML file.
     #[arg(long, default_value = "thesis-route")]
-    pub scenario: String,
+    pub(crate) scenario: String,
     /// Random seed (default: the scenario's `seed`). Same seed, same bytes.
     #[arg(long)]
-    pub seed: Option<u64>,
+    pub(crate) seed: Option<u64>,
     /// Override the duration in seconds.
     #[arg(long)]
-    pub duration: Option<f64>,
+    pub(crate) duration: Option<f64>,
     /// Output MCAP file.
     #[arg(short = 'o', long = "output")]
-    pub output: PathBuf,
+    pub(crate) output: PathBuf,
     /// Print a JSON summary on stdout.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
 }
 
-pub fn run(args: Args) -> anyhow::Result<()> {
+pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     let mut outputs = crate::outputs::Outputs::new();
     outputs.input(std::path::Path::new(&args.scenario));
     outputs.claim("-o", &args.output)?;

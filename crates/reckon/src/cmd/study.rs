@@ -11,19 +11,19 @@ use std::path::{Path, PathBuf};
 /// Run every sensor set × filter combination over N seeds of a scenario and report the drift
 /// at 5, 30 and 60 s (mean and 95th percentile over seeds), as thesis table 4.1.
 #[derive(clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Built-in scenario name (see `reckon scenarios`) or a scenario TOML file.
     #[arg(long, default_value = "thesis-route")]
-    pub scenario: String,
+    pub(crate) scenario: String,
     /// Number of simulated recordings (seeds).
     #[arg(long, default_value_t = 20)]
-    pub seeds: usize,
+    pub(crate) seeds: usize,
     /// Base seed; run k uses splitmix64(base + k). Default: the scenario's seed.
     #[arg(long)]
-    pub seed: Option<u64>,
+    pub(crate) seed: Option<u64>,
     /// Comma-separated filters (ekf, ukf, eskf). Default: all.
     #[arg(long, value_delimiter = ',')]
-    pub filters: Vec<FilterName>,
+    pub(crate) filters: Vec<FilterName>,
     /// Comma-separated sensor sets: wheel, wheel+gyro, wheel+imu, imu, each optionally +gnss
     /// (parts in any order; rows are labelled in the canonical order).
     #[arg(
@@ -31,63 +31,63 @@ pub struct Args {
         value_delimiter = ',',
         default_value = "wheel,wheel+gyro,wheel+imu,imu"
     )]
-    pub sensors: Vec<reckon_filter::SensorSet>,
+    pub(crate) sensors: Vec<reckon_filter::SensorSet>,
     /// Comma-separated drift times in seconds after dead reckoning starts.
     #[arg(long, value_delimiter = ',', default_value = "5,30,60")]
-    pub drift_times: Vec<f64>,
+    pub(crate) drift_times: Vec<f64>,
     /// Print one JSON object on stdout (DESIGN §3) instead of the table.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
     /// Also write the per-run results as CSV.
     #[arg(long)]
-    pub csv: Option<PathBuf>,
+    pub(crate) csv: Option<PathBuf>,
     /// Filter configuration replacing the preset of the filters it applies to: rl YAML (or
     /// reckon's rl TOML) for ekf and ukf, an ESKF TOML for eskf (e.g. the output of
     /// `reckon tune`). It is used for every sensor set listed; the other filters keep their
     /// presets. With `--recording`: an ESKF TOML (the robot's topics, frames, vehicle and
     /// noise; `sensors.gnss` must match the sets' `+gnss`).
     #[arg(long)]
-    pub config: Option<PathBuf>,
+    pub(crate) config: Option<PathBuf>,
     /// Write the self-contained HTML report here.
     #[arg(long)]
-    pub report: Option<PathBuf>,
+    pub(crate) report: Option<PathBuf>,
     /// Instead of simulating: one real recording, with GNSS withheld in outage windows
     /// (needs --gnss-topic and --outage or --outages).
     #[arg(long, requires = "gnss_topic")]
-    pub recording: Option<PathBuf>,
+    pub(crate) recording: Option<PathBuf>,
     #[command(flatten)]
-    pub real: RecordingArgs,
+    pub(crate) real: RecordingArgs,
 }
 
 /// `study --recording` options.
 #[derive(clap::Args)]
-pub struct RecordingArgs {
+pub(crate) struct RecordingArgs {
     /// GNSS topic of the recording (sensor_msgs/NavSatFix or nav_msgs/Odometry).
     #[arg(long)]
-    pub gnss_topic: Option<String>,
+    pub(crate) gnss_topic: Option<String>,
     /// An outage window START:END (seconds from the first record). Repeatable.
     #[arg(long = "outage", value_name = "START:END", conflicts_with = "outages")]
-    pub outage: Vec<String>,
+    pub(crate) outage: Vec<String>,
     /// Periodic outages "every=P,length=L": windows [kP, kP+L) for k = 1, 2, …
     #[arg(long)]
-    pub outages: Option<String>,
+    pub(crate) outages: Option<String>,
     /// Reference topic (default: the GNSS topic itself, withheld fixes included).
     #[arg(long)]
-    pub truth_topic: Option<String>,
+    pub(crate) truth_topic: Option<String>,
     /// Static transform "PARENT CHILD X Y Z ROLL PITCH YAW" (as for fuse). Repeatable.
     #[arg(long = "tf")]
-    pub tf: Vec<String>,
+    pub(crate) tf: Vec<String>,
     /// Rename a recorded topic, `FROM:=TO` (as for fuse). Repeatable.
     #[arg(long = "remap")]
-    pub remap: Vec<String>,
+    pub(crate) remap: Vec<String>,
     /// IMU grade the ESKF's noise model assumes (ideal, cheap, industrial, tactical).
     #[arg(long, default_value = "industrial")]
-    pub imu_profile: String,
+    pub(crate) imu_profile: String,
 }
 
 /// Parses filter names; empty means all.
 /// The filters asked for, or every filter when none was named.
-pub fn filters_or_all(names: &[FilterName]) -> Vec<FilterName> {
+pub(crate) fn filters_or_all(names: &[FilterName]) -> Vec<FilterName> {
     if names.is_empty() {
         FilterName::FUSION.to_vec()
     } else {
@@ -96,7 +96,7 @@ pub fn filters_or_all(names: &[FilterName]) -> Vec<FilterName> {
 }
 
 /// A progress bar on stderr counting seeds (hidden when stderr is not a terminal).
-pub fn seed_progress(seeds: usize) -> ProgressBar {
+pub(crate) fn seed_progress(seeds: usize) -> ProgressBar {
     let pb = ProgressBar::new(seeds as u64);
     pb.set_style(
         ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} seeds ({elapsed})")
@@ -108,7 +108,7 @@ pub fn seed_progress(seeds: usize) -> ProgressBar {
 }
 
 /// Writes the HTML report to a claimed output (committed with the command's other outputs).
-pub fn write_report(
+pub(crate) fn write_report(
     result: &study::StudyResult,
     path: &Path,
     title: &str,
@@ -190,7 +190,7 @@ fn claim_outputs(args: &Args, input: &Path) -> Result<Outputs> {
     Ok(outputs)
 }
 
-pub fn run(args: Args) -> Result<()> {
+pub(crate) fn run(args: Args) -> Result<()> {
     let drift_times = crate::limits::drift_times("--drift-times", &args.drift_times)?;
     if let Some(path) = &args.recording {
         let eskf = match &args.config {

@@ -25,45 +25,45 @@ use reckon_filter::FilterKind;
 /// the starting values are written and tune says so (--allow-worse-validation writes the tuned
 /// ones).
 #[derive(clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// A recording (any format `fuse` reads) to tune on instead of simulated runs: needs
     /// `--config` (rl YAML) and `--objective innovations` (no ground truth).
-    pub input: Option<PathBuf>,
+    pub(crate) input: Option<PathBuf>,
     /// Built-in scenario name (see `reckon scenarios`) or a scenario TOML file.
     #[arg(long, default_value = "thesis-route")]
-    pub scenario: String,
+    pub(crate) scenario: String,
     /// Sensor set: wheel, wheel+gyro, wheel+imu, imu, each optionally +gnss (simulated runs).
     #[arg(long, required_unless_present = "input")]
-    pub sensors: Option<reckon_filter::SensorSet>,
+    pub(crate) sensors: Option<reckon_filter::SensorSet>,
     /// Filter: ekf, ukf or eskf.
     #[arg(long, default_value_t = FilterName::Ekf)]
-    pub filter: FilterName,
+    pub(crate) filter: FilterName,
     /// Training seeds (seed indices 0..N of the base seed, as `reckon study`).
     #[arg(long, default_value_t = 10)]
-    pub seeds: usize,
+    pub(crate) seeds: usize,
     /// Base seed. Default: the scenario's seed.
     #[arg(long)]
-    pub seed: Option<u64>,
+    pub(crate) seed: Option<u64>,
     /// Validation seeds (indices N..N+V, disjoint from the training seeds). Default: N.
     #[arg(long)]
-    pub validation_seeds: Option<usize>,
+    pub(crate) validation_seeds: Option<usize>,
     /// What to minimise: nll (default), drift (mean drift at --drift-times) or ape (RMS error)
     /// on simulated runs; innovations (mean NLL of the filter's own innovations) on a
     /// recording.
     #[arg(long)]
-    pub objective: Option<String>,
+    pub(crate) objective: Option<String>,
     /// Recording: the fraction of its duration tuned on; the rest validates.
     #[arg(long, default_value_t = 0.5)]
-    pub split: f64,
+    pub(crate) split: f64,
     /// Recording: static transform "PARENT CHILD X Y Z ROLL PITCH YAW", as `fuse --tf`.
     #[arg(long = "tf")]
-    pub tf: Vec<String>,
+    pub(crate) tf: Vec<String>,
     /// Recording: rename a topic, as `fuse --remap FROM:=TO`.
     #[arg(long = "remap", value_name = "FROM:=TO")]
-    pub remap: Vec<String>,
+    pub(crate) remap: Vec<String>,
     /// ROS 2 node whose parameters to use when the YAML file holds several.
     #[arg(long)]
-    pub node: Option<String>,
+    pub(crate) node: Option<String>,
     /// Comma-separated parameters to tune. ekf/ukf: q_position, q_orientation,
     /// q_linear_velocity, q_angular_velocity, q_linear_acceleration (process-noise scale per
     /// state group). eskf: imu.gyro_noise_density, imu.gyro_random_walk,
@@ -72,29 +72,29 @@ pub struct Args {
     /// calibration.wheel_scale_random_walk, calibration.wheel_scale_sigma (the prior σ of the
     /// wheel-radius scale). Default: all that the sensor set uses.
     #[arg(long, value_delimiter = ',')]
-    pub params: Vec<String>,
+    pub(crate) params: Vec<String>,
     /// Start from this configuration instead of the preset (rl YAML for ekf/ukf: the output
     /// keeps the file and changes only process_noise_covariance; ESKF TOML for eskf).
     #[arg(long)]
-    pub config: Option<PathBuf>,
+    pub(crate) config: Option<PathBuf>,
     /// Drift times (s after dead reckoning starts) for the report and `--objective drift`.
     #[arg(long, value_delimiter = ',', default_value = "5,30,60")]
-    pub drift_times: Vec<f64>,
+    pub(crate) drift_times: Vec<f64>,
     /// NLL sample interval (s).
     #[arg(long, default_value_t = 1.0)]
-    pub sample_s: f64,
+    pub(crate) sample_s: f64,
     /// Nelder–Mead iteration budget.
     #[arg(long, default_value_t = 120)]
-    pub max_iters: u64,
+    pub(crate) max_iters: u64,
     /// Early stop: standard deviation of the simplex costs below this.
     #[arg(long, default_value_t = 2e-3)]
-    pub tolerance: f64,
+    pub(crate) tolerance: f64,
     /// Write the tuned configuration here (.yaml for ekf/ukf, .toml for eskf).
     #[arg(short = 'o', long = "output")]
-    pub output: PathBuf,
+    pub(crate) output: PathBuf,
     /// Print one JSON object on stdout instead of the table.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
     /// ekf/ukf: keep the search's result even when it drifts more than the base configuration
     /// on the training seeds (at any drift time, mean or p95). By default tune then searches
     /// again over only the process-noise groups that cannot move the estimate (no sensor
@@ -102,12 +102,12 @@ pub struct Args {
     /// and the estimate stays the base's; where there is no such group (two_d_mode), over
     /// every group for the best objective among the points that drift no more than the base.
     #[arg(long)]
-    pub allow_more_drift: bool,
+    pub(crate) allow_more_drift: bool,
     /// Write the tuned values even when they score worse than the starting ones on the
     /// validation seeds (or a recording's held-out part). By default the starting values are
     /// written then, and tune says so.
     #[arg(long)]
-    pub allow_worse_validation: bool,
+    pub(crate) allow_worse_validation: bool,
 }
 
 fn bar(len: u64, what: &str) -> ProgressBar {
@@ -214,7 +214,7 @@ fn summary_row(label: &str, s: &Summary) -> String {
 /// Checks that `-o` has the extension of `filter`'s configuration format and claims it
 /// against the command's inputs (the recording, `--config`, the scenario file): the returned
 /// [`Outputs`](crate::outputs::Outputs) writes it at the end.
-pub fn check_output(filter: FilterName, args: &Args) -> Result<crate::outputs::Outputs> {
+pub(crate) fn check_output(filter: FilterName, args: &Args) -> Result<crate::outputs::Outputs> {
     let output = &args.output;
     let ext = output
         .extension()
@@ -242,7 +242,7 @@ pub fn check_output(filter: FilterName, args: &Args) -> Result<crate::outputs::O
 
 /// Writes `text` to the claimed `path` (a temporary, committed with every other output by
 /// [`crate::outputs::Outputs::finish`] once the results are printed).
-pub fn write_output(
+pub(crate) fn write_output(
     mut outputs: crate::outputs::Outputs,
     path: &std::path::Path,
     text: &str,
@@ -252,11 +252,11 @@ pub fn write_output(
 }
 
 /// A progress bar on stderr (hidden when stderr is not a terminal).
-pub fn progress_bar(len: u64, what: &str) -> ProgressBar {
+pub(crate) fn progress_bar(len: u64, what: &str) -> ProgressBar {
     bar(len, what)
 }
 
-pub fn run(args: Args) -> Result<()> {
+pub(crate) fn run(args: Args) -> Result<()> {
     if let Some(input) = args.input.clone() {
         return super::tune_recording::run(&args, &input);
     }
@@ -328,7 +328,7 @@ pub fn run(args: Args) -> Result<()> {
 }
 
 /// The note the written file's header ends with when it holds the starting values.
-pub const KEPT_NOTE: &str =
+pub(crate) const KEPT_NOTE: &str =
     "; the tuned values scored worse on the held-out data, so these are the starting values";
 
 /// Whether to write the starting values instead of the tuned ones: when the tuned values
@@ -337,7 +337,7 @@ pub const KEPT_NOTE: &str =
 /// are worse on data it has not seen fit that data's noise, not the sensors', and a user who
 /// asked for a tuned configuration is better served by the one known not to be worse. Says
 /// so on stderr either way.
-pub fn keep_start(allow_worse: bool, start: f64, tuned: f64, held_out: &str) -> bool {
+pub(crate) fn keep_start(allow_worse: bool, start: f64, tuned: f64, held_out: &str) -> bool {
     let worse = !matches!(
         tuned.partial_cmp(&start),
         Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
@@ -408,7 +408,7 @@ fn check_args(args: &Args) -> Result<(String, Objective)> {
 }
 
 /// Checks the optimiser's numbers (both kinds of tune): `--max-iters`, `--tolerance`.
-pub fn check_search_numbers(args: &Args) -> Result<()> {
+pub(crate) fn check_search_numbers(args: &Args) -> Result<()> {
     limits::count("--max-iters", args.max_iters, limits::MAX_ITERATIONS)?;
     limits::nonnegative("--tolerance", args.tolerance, 1e9)?;
     Ok(())

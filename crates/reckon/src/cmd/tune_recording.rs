@@ -48,7 +48,7 @@ fn row(label: &str, s: &InnovationTotals) -> String {
 }
 
 /// Tunes `--config`'s noise on the recording's first `--split` and writes the tuned file.
-pub fn run(args: &Args, input: &Path) -> Result<()> {
+pub(crate) fn run(args: &Args, input: &Path) -> Result<()> {
     let (config_path, outputs) = check_args(args, input)?;
     let filter = args.filter;
     let tfs = crate::setup::parse_tfs(&args.tf)?;

@@ -16,57 +16,57 @@ use std::path::{Path, PathBuf};
 /// Build a simulated twin of a real drive (route, stops, speed profile, the speed bus, IMU and
 /// GNSS as recorded), or check one against its drive.
 #[derive(clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// The recording: .mcap, ROS 1 .bag, ROS 2 .db3 or bag folder, CSV folder.
-    pub input: PathBuf,
+    pub(crate) input: PathBuf,
     /// With --check: the twin scenario TOML to check.
-    pub twin: Option<PathBuf>,
+    pub(crate) twin: Option<PathBuf>,
     /// Write the twin scenario here.
     #[arg(short = 'o', long = "output", value_name = "twin.toml")]
-    pub output: Option<PathBuf>,
+    pub(crate) output: Option<PathBuf>,
     /// A reference trajectory file (TUM, stamps in the recording's time).
     #[arg(long, conflicts_with = "truth_topic")]
-    pub truth: Option<PathBuf>,
+    pub(crate) truth: Option<PathBuf>,
     /// A reference topic of the recording (nav_msgs/Odometry or sensor_msgs/NavSatFix).
     #[arg(long)]
-    pub truth_topic: Option<String>,
+    pub(crate) truth_topic: Option<String>,
     /// The GNSS topic (default as for inspect: /gps/fix, else the NavSatFix topic with the
     /// most messages, else /odometry/gps).
     #[arg(long)]
-    pub gnss_topic: Option<String>,
+    pub(crate) gnss_topic: Option<String>,
     /// Static transform "PARENT CHILD X Y Z ROLL PITCH YAW" (as for fuse). Repeatable.
     #[arg(long = "tf")]
-    pub tf: Vec<String>,
+    pub(crate) tf: Vec<String>,
     /// Rename a recorded topic, `FROM:=TO` (as for fuse). Repeatable.
     #[arg(long = "remap")]
-    pub remap: Vec<String>,
+    pub(crate) remap: Vec<String>,
     /// Print one JSON object on stdout instead of the text.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
     /// Check the twin: the GNSS-outage experiment on the drive and on the twin's seeds.
     #[arg(long, requires = "twin")]
-    pub check: bool,
+    pub(crate) check: bool,
     /// With --check: periodic outages "every=P,length=L" (as for study --recording).
     #[arg(long, default_value = "every=300,length=120")]
-    pub outages: String,
+    pub(crate) outages: String,
     /// With --check: comma-separated filters (ekf, ukf, eskf).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "ekf,eskf")]
-    pub filters: Vec<FilterName>,
+    pub(crate) filters: Vec<FilterName>,
     /// With --check: comma-separated sensor sets (each with +gnss).
     #[arg(long, value_delimiter = ',', default_value = "wheel+gyro+gnss")]
-    pub sensors: Vec<reckon_filter::SensorSet>,
+    pub(crate) sensors: Vec<reckon_filter::SensorSet>,
     /// With --check: drift times (s into each outage).
     #[arg(long, value_delimiter = ',', default_value = "30,60")]
-    pub drift_times: Vec<f64>,
+    pub(crate) drift_times: Vec<f64>,
     /// With --check: number of twin seeds.
     #[arg(long, default_value_t = 20)]
-    pub seeds: usize,
+    pub(crate) seeds: usize,
     /// With --check: base seed (run k uses splitmix64(base + k)).
     #[arg(long, default_value_t = 1)]
-    pub seed: u64,
+    pub(crate) seed: u64,
     /// IMU grade the ESKF's noise model assumes (ideal, cheap, industrial, tactical).
     #[arg(long, default_value = "industrial")]
-    pub imu_profile: String,
+    pub(crate) imu_profile: String,
 }
 
 /// A TUM reference as a trajectory (stamps as written).
@@ -87,7 +87,7 @@ fn track_of(traj: &Trajectory, t0: f64) -> reckon_twin::route::Track {
     }
 }
 
-pub fn run(args: Args) -> Result<()> {
+pub(crate) fn run(args: Args) -> Result<()> {
     if !args.input.exists() {
         bail!("{}: no such file or folder", args.input.display());
     }
@@ -208,20 +208,20 @@ fn twin_text(t: &reckon_twin::Twin, out: &Path) -> String {
 
 /// One row of the check.
 #[derive(Debug, Clone, serde::Serialize)]
-pub struct CheckRow {
-    pub filter: String,
-    pub sensors: String,
-    pub drift_s: f64,
-    pub real_mean: Option<f64>,
-    pub twin_mean: Option<f64>,
-    pub twin_p10: Option<f64>,
-    pub twin_p90: Option<f64>,
-    pub inside: Option<bool>,
+pub(crate) struct CheckRow {
+    pub(crate) filter: String,
+    pub(crate) sensors: String,
+    pub(crate) drift_s: f64,
+    pub(crate) real_mean: Option<f64>,
+    pub(crate) twin_mean: Option<f64>,
+    pub(crate) twin_p10: Option<f64>,
+    pub(crate) twin_p90: Option<f64>,
+    pub(crate) inside: Option<bool>,
     /// Twin mean / real mean.
-    pub ratio: Option<f64>,
+    pub(crate) ratio: Option<f64>,
     /// Outages with a value on the drive; twin seeds with a value.
-    pub real_outages: usize,
-    pub twin_seeds: usize,
+    pub(crate) real_outages: usize,
+    pub(crate) twin_seeds: usize,
 }
 
 fn mean(v: &[f64]) -> Option<f64> {

@@ -6,7 +6,7 @@ use std::time::Instant;
 
 /// Inputs waiting for an output, and the latencies measured.
 #[derive(Default)]
-pub struct Latency {
+pub(crate) struct Latency {
     waiting: Vec<(i64, Instant)>,
     samples_ms: Vec<f64>,
 }
@@ -18,7 +18,7 @@ const MAX_SAMPLES: usize = 1_000_000;
 
 impl Latency {
     /// An input stamped `stamp_ns` arrived at `at`.
-    pub fn arrived(&mut self, stamp_ns: i64, at: Instant) {
+    pub(crate) fn arrived(&mut self, stamp_ns: i64, at: Instant) {
         if self.waiting.len() < MAX_WAITING {
             self.waiting.push((stamp_ns, at));
         }
@@ -26,7 +26,7 @@ impl Latency {
 
     /// An estimate stamped `stamp_ns` went out at `at`: every input stamped at or before it
     /// is now included.
-    pub fn published(&mut self, stamp_ns: i64, at: Instant) {
+    pub(crate) fn published(&mut self, stamp_ns: i64, at: Instant) {
         let samples = &mut self.samples_ms;
         self.waiting.retain(|(s, t)| {
             if *s <= stamp_ns {
@@ -41,7 +41,7 @@ impl Latency {
     }
 
     /// (count, p50, p99, max) in milliseconds; None without samples.
-    pub fn summary(&self) -> Option<(usize, f64, f64, f64)> {
+    pub(crate) fn summary(&self) -> Option<(usize, f64, f64, f64)> {
         if self.samples_ms.is_empty() {
             return None;
         }
@@ -54,7 +54,7 @@ impl Latency {
 
 /// CPU time (user + system, all threads) this process used so far, in seconds, from
 /// `/proc/self/stat` (Linux; None elsewhere). Clock ticks are 100 per second on Linux.
-pub fn process_cpu_s() -> Option<f64> {
+pub(crate) fn process_cpu_s() -> Option<f64> {
     let s = std::fs::read_to_string("/proc/self/stat").ok()?;
     // fields after the parenthesised command name; utime and stime are fields 14 and 15
     let rest = s.rsplit_once(')')?.1;

@@ -3,10 +3,10 @@
 //! the graph publishes to MCAP. The transport (DDS, QoS, raw CDR payloads) is `reckon_ros2`;
 //! every payload is encoded and decoded by `reckon_io::cdr`, the codec of reckon's MCAP files.
 
-pub mod metrics;
-pub mod node;
-pub mod play;
-pub mod record;
+pub(crate) mod metrics;
+pub(crate) mod node;
+pub(crate) mod play;
+pub(crate) mod record;
 
 use reckon_core::msg::{Message, Record};
 use reckon_io::cdr::{self, MsgKind};
@@ -15,7 +15,7 @@ use std::sync::atomic::AtomicBool;
 
 /// The ROS 2 subcommands.
 #[derive(clap::Subcommand)]
-pub enum Command {
+pub(crate) enum Command {
     /// Run a filter live on a ROS 2 graph (a drop-in for robot_localization's node).
     Node(node::Args),
     /// Publish a recording onto a ROS 2 graph, with /clock (as `ros2 bag play`).
@@ -24,7 +24,7 @@ pub enum Command {
     Record(record::Args),
 }
 
-pub fn run(c: Command) -> anyhow::Result<()> {
+pub(crate) fn run(c: Command) -> anyhow::Result<()> {
     match c {
         Command::Node(a) => node::run(a),
         Command::Play(a) => play::run(a),
@@ -51,18 +51,18 @@ pub(crate) mod arg {
     }
 
     /// A time span in seconds (0 allowed): `--duration`, `--idle`, `--wait`.
-    pub fn seconds(s: &str) -> Result<f64, String> {
+    pub(crate) fn seconds(s: &str) -> Result<f64, String> {
         limits::span_s("", number(s)?).map_err(|e| e.rule)
     }
 
     /// A rate in Hz whose period is a time span: `--clock-hz`.
-    pub fn hz(s: &str) -> Result<f64, String> {
+    pub(crate) fn hz(s: &str) -> Result<f64, String> {
         let v = number(s)?;
         limits::period("", v).map(|_| v).map_err(|e| e.rule)
     }
 
     /// A speed-up factor: `play --rate`.
-    pub fn speed(s: &str) -> Result<f64, String> {
+    pub(crate) fn speed(s: &str) -> Result<f64, String> {
         limits::speed_factor("", number(s)?).map_err(|e| e.rule)
     }
 }
@@ -74,9 +74,9 @@ pub(crate) fn join(namespace: &str, name: &str) -> anyhow::Result<Graph> {
 
 /// One subscription: the graph topic it reads, the name the filter knows it by, its type.
 pub(crate) struct Input {
-    pub reader: Reader,
-    pub name: String,
-    pub kind: MsgKind,
+    pub(crate) reader: Reader,
+    pub(crate) name: String,
+    pub(crate) kind: MsgKind,
 }
 
 /// Decodes one payload into a record stamped with the node clock.

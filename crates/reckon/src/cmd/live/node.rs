@@ -36,24 +36,24 @@ use std::time::{Duration, Instant};
 
 /// Run a filter live on ROS 2 topics (robot_localization's ekf_node/ukf_node, or the ESKF).
 #[derive(clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     #[command(flatten)]
-    pub setup: FilterSetup,
+    pub(crate) setup: FilterSetup,
     /// Follow /clock instead of the system clock (also `use_sim_time: true` in the YAML).
     #[arg(long)]
-    pub use_sim_time: bool,
+    pub(crate) use_sim_time: bool,
     /// Node name on the graph.
     #[arg(long, default_value = "ekf_filter_node")]
-    pub name: String,
+    pub(crate) name: String,
     /// Node namespace; relative topics (odometry/filtered, diagnostics, set_pose) live in it.
     #[arg(long, default_value = "/")]
-    pub namespace: String,
+    pub(crate) namespace: String,
     /// Stop after this many seconds of wall time (0: run until Ctrl-C; at most a year).
     #[arg(long, default_value_t = 0.0, value_parser = super::arg::seconds)]
-    pub duration: f64,
+    pub(crate) duration: f64,
     /// Print one JSON summary on stdout when stopping.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
 }
 
 /// The filter and the names and frames it publishes under.
@@ -287,7 +287,7 @@ fn own_status(core: &dyn Estimator, name: &str) -> Option<DiagnosticStatus> {
     })
 }
 
-pub fn run(a: Args) -> anyhow::Result<()> {
+pub(crate) fn run(a: Args) -> anyhow::Result<()> {
     let Built {
         mut core,
         frames,

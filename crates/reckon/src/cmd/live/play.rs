@@ -22,33 +22,33 @@ use std::time::{Duration, Instant};
 
 /// Publish a recording onto a ROS 2 graph.
 #[derive(clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Recording: .mcap, ROS 1 .bag, ROS 2 .db3 or bag folder, CSV folder.
-    pub input: PathBuf,
+    pub(crate) input: PathBuf,
     /// Playback speed (2 = twice real time; 0.001 to 1000).
     #[arg(long, default_value_t = 1.0, value_parser = arg::speed)]
-    pub rate: f64,
+    pub(crate) rate: f64,
     /// Publish only these topics (recorded names). Default: all.
     #[arg(long, num_args = 1..)]
-    pub topics: Vec<String>,
+    pub(crate) topics: Vec<String>,
     /// Rename topics: `--remap /wheel/odom:=/odometry/wheel`. Repeatable.
     #[arg(long = "remap", value_name = "FROM:=TO")]
-    pub remap: Vec<String>,
+    pub(crate) remap: Vec<String>,
     /// Start over at the end, until Ctrl-C (stamps repeat, as `ros2 bag play --loop`).
     #[arg(long = "loop")]
-    pub repeat: bool,
+    pub(crate) repeat: bool,
     /// Do not publish /clock.
     #[arg(long)]
-    pub no_clock: bool,
+    pub(crate) no_clock: bool,
     /// /clock rate in wall-clock Hz between messages (at most 10000).
     #[arg(long, default_value_t = 100.0, value_parser = arg::hz)]
-    pub clock_hz: f64,
+    pub(crate) clock_hz: f64,
     /// Seconds to wait after creating the writers, before the first message.
     #[arg(long, default_value_t = 1.0, value_parser = arg::seconds)]
-    pub wait: f64,
+    pub(crate) wait: f64,
     /// Node name on the graph.
     #[arg(long, default_value = "reckon_player")]
-    pub name: String,
+    pub(crate) name: String,
 }
 
 struct Player {
@@ -223,7 +223,7 @@ impl Pace {
     }
 }
 
-pub fn run(a: Args) -> anyhow::Result<()> {
+pub(crate) fn run(a: Args) -> anyhow::Result<()> {
     let timing = check_args(&a)?;
     let map = selection(&a)?;
     let rec = reckon_io::open_recording(&a.input)?.with_topic_map(map.clone());

@@ -28,28 +28,28 @@ use std::time::{Duration, Instant};
 
 /// Record topics of a ROS 2 graph to MCAP.
 #[derive(clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Output file (.mcap).
     #[arg(short = 'o', long = "output")]
-    pub output: PathBuf,
+    pub(crate) output: PathBuf,
     /// Topics to record.
     #[arg(long, num_args = 1.., required = true)]
-    pub topics: Vec<String>,
+    pub(crate) topics: Vec<String>,
     /// Log time from /clock instead of the system clock.
     #[arg(long)]
-    pub use_sim_time: bool,
+    pub(crate) use_sim_time: bool,
     /// Stop after this many seconds of wall time (0: until Ctrl-C; at most a year).
     #[arg(long, default_value_t = 0.0, value_parser = arg::seconds)]
-    pub duration: f64,
+    pub(crate) duration: f64,
     /// Stop this many seconds after the last message, once one arrived (0: never).
     #[arg(long, default_value_t = 0.0, value_parser = arg::seconds)]
-    pub idle: f64,
+    pub(crate) idle: f64,
     /// Node name on the graph.
     #[arg(long, default_value = "reckon_recorder")]
-    pub name: String,
+    pub(crate) name: String,
 }
 
-pub fn run(a: Args) -> anyhow::Result<()> {
+pub(crate) fn run(a: Args) -> anyhow::Result<()> {
     let ext_ok = a
         .output
         .extension()
