@@ -113,11 +113,7 @@ pub(crate) fn run(args: Args) -> Result<()> {
         outputs.input(t);
     }
     outputs.claim("-o", out)?;
-    let tfs = args
-        .tf
-        .iter()
-        .map(|s| crate::setup::parse_tf(s))
-        .collect::<Result<Vec<_>>>()?;
+    let tfs = crate::setup::parse_tfs(&args.tf)?;
     let map = crate::setup::topic_map(&args.remap)?;
     let options = reckon_inspect::Options {
         tfs: tfs.clone(),
@@ -243,11 +239,7 @@ fn check(args: &Args) -> Result<()> {
             bail!("--sensors {s}: the outage experiment needs a GNSS sensor set (add +gnss)");
         }
     }
-    let tfs = args
-        .tf
-        .iter()
-        .map(|s| crate::setup::parse_tf(s))
-        .collect::<Result<Vec<_>>>()?;
+    let tfs = crate::setup::parse_tfs(&args.tf)?;
     let map = crate::setup::topic_map(&args.remap)?;
     let duration = crate::study_recording::recording_duration_s(&args.input)?;
     let outages = periodic_outages(&args.outages, duration)?;
