@@ -123,7 +123,10 @@ def test_eval_equals_eval_json_for_files_and_trajectories(sim_mcap, tmp_path):
     assert reckon.eval(est, sim_mcap, **kw) == expected
     # the fused trajectory itself, without a file in between
     assert reckon.eval(reckon.fuse(sim_mcap, sensors="wheel"), sim_mcap, **kw) == expected
-    with pytest.raises(reckon.ReckonError, match="--max-diff -1"):
+    # a bad flag is the CLI's error, word for word
+    bad = cli("eval", est, "--truth", sim_mcap, "--max-diff=-1", check=False)
+    assert bad.returncode != 0 and "--max-diff = -1" in bad.stderr
+    with pytest.raises(reckon.ReckonError, match="--max-diff = -1: a time must be"):
         reckon.eval(est, sim_mcap, max_diff=-1)
 
 
