@@ -12,15 +12,21 @@ messages: an error raises :class:`ReckonError` with the message the CLI prints.
   ``reckon eval --json`` object.
 - :func:`simulate`: a scenario into an MCAP recording.
 - :func:`inspect`: what a recording can support, the ``reckon inspect --json`` object.
+- :func:`study`: the Monte-Carlo sensor-set × filter matrix (or one recording's GNSS
+  outages), a ``pandas.DataFrame`` in the shape of ``reckon study --csv``.
+- :func:`advise`: the cheapest sensor configuration meeting requirements, the
+  ``reckon advise --json`` object.
 
 The wheel also installs the ``reckon`` command.
 """
 
 from __future__ import annotations
 
+import io as _io
 import json as _json
 import os as _os
 import sys as _sys
+import warnings as _warnings
 from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Union
 
 from . import _native
@@ -33,11 +39,13 @@ __all__ = [
     "ReckonError",
     "Trajectory",
     "__version__",
+    "advise",
     "eval",
     "fuse",
     "inspect",
     "read",
     "simulate",
+    "study",
 ]
 
 
@@ -270,6 +278,97 @@ def inspect(
     return _json.loads(
         _native.inspect(_os.fspath(path), tfs, remaps, gnss_topic, wheel_topic, imu_topic)
     )
+
+
+def study(
+    scenario: Optional[PathLike] = None,
+    seeds: Optional[int] = None,
+    filters: Union[None, str, Iterable[str]] = None,
+    sensors: Union[None, str, Iterable[str]] = None,
+    drift_times: Optional[Iterable[float]] = None,
+    recording: Optional[PathLike] = None,
+    outages: Union[None, str, Iterable[Union[str, Sequence[float]]]] = None,
+    tf: Union[None, str, Iterable[str]] = None,
+    remap: Union[None, str, Mapping[str, str], Iterable[str]] = None,
+    progress: Optional[Progress] = None,
+    **options: Any,
+) -> Any:
+    """Run a study, as ``reckon study [flags] --csv FILE``, into a ``pandas.DataFrame``.
+
+    One row per (seed, sensor set, filter) run with the columns of ``study --csv``:
+    ``seed_index``, ``sensors``, ``filter``, ``drift_T_m`` per drift time (NaN where a run has
+    no drift at T), ``anees`` and ``filter_wall_s``; the numbers are the CSV's exactly.
+    ``df.attrs["summary"]`` is the ``reckon study --json`` object (mean and p95 per row).
+
+    ``scenario`` a built-in name or TOML file; ``filters`` and ``sensors`` lists or
+    comma-separated text; ``drift_times`` in seconds. With ``recording=`` the study runs on
+    one real recording with GNSS withheld in ``outages`` (``["START:END", (start, end)]`` or
+    ``"every=P,length=L"``); give ``gnss_topic=``. Other flags as keywords (``seed=``,
+    ``config=``, ``truth_topic=``, ``imu_profile=``). ``progress(seeds_done, seeds)`` is
+    called as seeds finish. Configuration warnings become Python warnings.
+    """
+    import pandas as pd
+
+    def listed(v: Union[None, str, Iterable[Any]]) -> Any:
+        return v if v is None or isinstance(v, str) else [str(x) for x in v]
+
+    outage_flags: List[str] = []
+    if isinstance(outages, str) and outages.startswith("every="):
+        outage_flags = ["--outages=" + outages]
+    else:
+        for o in [outages] if isinstance(outages, str) else (outages or []):
+            outage_flags.append("--outage=" + (o if isinstance(o, str) else f"{o[0]}:{o[1]}"))
+    flags = (
+        _flags(
+            {
+                "scenario": scenario,
+                "seeds": seeds,
+                "filters": listed(filters),
+                "sensors": listed(sensors),
+                "drift_times": None if drift_times is None else list(drift_times),
+                "recording": recording,
+            }
+        )
+        + outage_flags
+        + _repeated("--tf", tf)
+        + _remaps(remap)
+        + _flags(options)
+    )
+    csv, summary, warnings = _native.study(flags, progress)
+    for w in warnings:
+        _warnings.warn(w, stacklevel=2)
+    df = pd.read_csv(_io.StringIO(csv), **_exact_floats(pd))
+    df.attrs["summary"] = _json.loads(summary)
+    return df
+
+
+def _exact_floats(pd: Any) -> Dict[str, str]:
+    """read_csv options that give every number exactly as written: pandas 3 parses floats
+    exactly by default (and deprecates the option); before it, "round_trip" does."""
+    return {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
+
+
+def advise(
+    require: Union[str, Iterable[str]],
+    scenario: Optional[PathLike] = None,
+    seeds: Optional[int] = None,
+    progress: Optional[Progress] = None,
+    **options: Any,
+) -> Dict[str, Any]:
+    """The cheapest sensor configuration meeting every requirement: the ``reckon advise
+    --json`` object (same keys, same numbers).
+
+    ``require`` one or more of ``"p95 drift at 30 s <= 2 m"``, ``"final error <= 1 %"``;
+    other flags as keywords (``space=``, ``costs=``, ``seed=``, ``min_seeds=``).
+    ``progress(filter_runs, most)`` is called as runs finish (``most`` counts every seed of
+    every configuration; early stopping ends below it).
+    """
+    flags = (
+        _repeated("--require", require)
+        + _flags({"scenario": scenario, "seeds": seeds})
+        + _flags(options)
+    )
+    return _json.loads(_native.advise(flags, progress))
 
 
 def _cli() -> None:

@@ -68,3 +68,23 @@ def inspect(
     wheel_topic: Optional[str] = None,
     imu_topic: Optional[str] = None,
 ) -> Dict[str, Any]: ...
+def study(
+    scenario: Optional[PathLike] = None,
+    seeds: Optional[int] = None,
+    filters: Union[None, str, Iterable[str]] = None,
+    sensors: Union[None, str, Iterable[str]] = None,
+    drift_times: Optional[Iterable[float]] = None,
+    recording: Optional[PathLike] = None,
+    outages: Union[None, str, Iterable[Union[str, Sequence[float]]]] = None,
+    tf: Union[None, str, Iterable[str]] = None,
+    remap: Union[None, str, Mapping[str, str], Iterable[str]] = None,
+    progress: Optional[Progress] = None,
+    **options: Any,
+) -> Any: ...  # pandas.DataFrame
+def advise(
+    require: Union[str, Iterable[str]],
+    scenario: Optional[PathLike] = None,
+    seeds: Optional[int] = None,
+    progress: Optional[Progress] = None,
+    **options: Any,
+) -> Dict[str, Any]: ...

@@ -167,6 +167,49 @@ def test_husky_to_evo_gives_evos_ape(husky):
     assert abs(ape.get_statistic(metrics.StatisticsType.rmse) - ours["rmse"]) < 1e-9
 
 
+def _without_wall_time(df):
+    return df.drop(columns=["filter_wall_s"])
+
+
+def test_study_equals_study_csv_and_json(tmp_path):
+    import pandas as pd
+
+    flags = ["--seeds", "3", "--filters", "ekf,eskf", "--sensors", "wheel,wheel+gyro",
+             "--drift-times", "5,30", "--scenario", "thesis-route"]
+    csv = tmp_path / "study.csv"
+    expected = json.loads(cli("study", *flags, "--csv", csv, "--json").stdout)
+    seen = []
+    df = reckon.study(
+        "thesis-route", seeds=3, filters=["ekf", "eskf"], sensors="wheel,wheel+gyro",
+        drift_times=[5, 30], progress=lambda done, total: seen.append((done, total)),
+    )
+    want = pd.read_csv(csv, **reckon._exact_floats(pd))
+    assert list(df.columns) == list(want.columns)
+    assert len(df) == 3 * 2 * 2
+    pd.testing.assert_frame_equal(_without_wall_time(df), _without_wall_time(want), check_exact=True)
+    assert df.attrs["summary"] == expected
+    assert seen and seen[-1][1] == 3
+    with pytest.raises(reckon.ReckonError, match="--seeds"):
+        reckon.study(seeds=0)
+
+
+def test_advise_equals_advise_json(tmp_path):
+    space = tmp_path / "space.toml"
+    space.write_text(
+        'sensor_sets = ["wheel", "wheel+gyro"]\nfilters = ["ekf"]\nimu_grades = ["cheap"]\n'
+        'imu_rates_hz = [100.0]\nencoder_ticks = [256, 4096]\n'
+    )
+    req = "p95 drift at 20 s <= 5 m"
+    flags = ["--scenario", "straight", "--require", req, "--space", space, "--seeds", "3",
+             "--min-seeds", "2"]
+    expected = cli_json("advise", *flags)
+    got = reckon.advise(req, scenario="straight", space=space, seeds=3, min_seeds=2)
+    assert expected["choice"] is not None or expected["frontier"]
+    assert got == expected
+    with pytest.raises(reckon.ReckonError, match="requirement"):
+        reckon.advise("p95 drift at 30 s <= banana m", space=space, seeds=3)
+
+
 def test_the_wheels_reckon_script_is_the_cli(sim_mcap):
     p = cli("--version")
     assert p.stdout.strip() == f"reckon {reckon.__version__}"

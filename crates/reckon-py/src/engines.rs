@@ -15,7 +15,7 @@ use reckon_filter::state::Estimate;
 use std::path::PathBuf;
 
 /// The error chain as `reckon` prints it (each cause once).
-fn chain(e: &anyhow::Error) -> String {
+pub(crate) fn chain(e: &anyhow::Error) -> String {
     let mut msg = e.to_string();
     for cause in e.chain().skip(1) {
         let c = cause.to_string();
@@ -27,12 +27,12 @@ fn chain(e: &anyhow::Error) -> String {
     msg
 }
 
-fn aerr(e: anyhow::Error) -> PyErr {
+pub(crate) fn aerr(e: anyhow::Error) -> PyErr {
     err(chain(&e))
 }
 
 /// A clap error as one line (`invalid value 'x' for '--filter <FILTER>' …`), without usage.
-fn clap_err(e: clap::Error) -> PyErr {
+pub(crate) fn clap_err(e: clap::Error) -> PyErr {
     let text = e.render().to_string();
     let first = text
         .lines()

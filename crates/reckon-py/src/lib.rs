@@ -3,7 +3,7 @@
 //!
 //! Owns the conversion between reckon's engines and Python: recordings into numpy columns
 //! (`read`, the `columns` module), the simulator, the fuse/eval/inspect engines and the CLI
-//! (the `engines` module), and the errors as `reckon.ReckonError` carrying the message the
+//! (the `engines` module), the study and advise engines (the `studies` module), and the errors as `reckon.ReckonError` carrying the message the
 //! CLI prints. Every engine runs with the GIL released; an optional progress callback is called
 //! with the GIL taken about twice a second.
 
@@ -17,6 +17,7 @@ use std::time::{Duration, Instant};
 
 mod columns;
 mod engines;
+mod studies;
 
 pyo3::create_exception!(
     _native,
@@ -212,6 +213,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(engines::fuse, m)?)?;
     m.add_function(wrap_pyfunction!(engines::evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(engines::inspect, m)?)?;
+    m.add_function(wrap_pyfunction!(studies::study, m)?)?;
+    m.add_function(wrap_pyfunction!(studies::advise, m)?)?;
     m.add_function(wrap_pyfunction!(engines::run_cli, m)?)?;
     Ok(())
 }

@@ -17,6 +17,7 @@ use reckon_eval::drift::drift_matched;
 use reckon_eval::{DriftSample, NeesState, Trajectory, anees, associated, percentile};
 use reckon_sim::Scenario;
 
+use crate::advise::shard::Shard;
 use crate::fusion::{self, FilterName};
 
 /// What to run.
@@ -214,7 +215,14 @@ fn run_seed_index(spec: &StudySpec, k: usize, keep: bool) -> Result<SeedOutput> 
     Ok(SeedOutput { runs, showcase })
 }
 
-fn summarize(spec: &StudySpec, runs: &[RunResult]) -> Vec<Row> {
+/// The first seed's trajectories, simulated and fused again (what [`run`] keeps for the
+/// report when its runs come from part files).
+pub fn showcase(spec: &StudySpec) -> Result<Option<Showcase>> {
+    Ok(run_seed_index(spec, 0, true)?.showcase)
+}
+
+/// One row per sensor set × filter: mean and p95 over the runs given (the seeds that ran).
+pub fn summarize(spec: &StudySpec, runs: &[RunResult]) -> Vec<Row> {
     let mut rows = Vec::new();
     for sensors in &spec.sensors {
         for &filter in &spec.filters {
@@ -248,6 +256,17 @@ fn summarize(spec: &StudySpec, runs: &[RunResult]) -> Vec<Row> {
 
 /// Runs the study. `on_seed_done` is called once per finished seed (progress reporting).
 pub fn run(spec: StudySpec, on_seed_done: &(dyn Fn() + Sync)) -> Result<StudyResult> {
+    run_shard(spec, Shard::WHOLE, on_seed_done)
+}
+
+/// Runs the seeds `k` of the study that `shard` takes (`k mod N = K`); the runs of each seed
+/// depend only on the spec and `k`, so the shards' runs together are the whole study's. The
+/// first seed's trajectories (the report's plots) are kept when the shard has seed 0.
+pub fn run_shard(
+    spec: StudySpec,
+    shard: Shard,
+    on_seed_done: &(dyn Fn() + Sync),
+) -> Result<StudyResult> {
     if spec.seeds == 0 {
         bail!("--seeds must be at least 1");
     }
@@ -255,7 +274,8 @@ pub fn run(spec: StudySpec, on_seed_done: &(dyn Fn() + Sync)) -> Result<StudyRes
         fusion::check_sensor_set(s)?;
     }
     let clock = std::time::Instant::now();
-    let outputs: Vec<SeedOutput> = (0..spec.seeds)
+    let mine: Vec<usize> = (0..spec.seeds).filter(|&k| shard.takes(k)).collect();
+    let outputs: Vec<SeedOutput> = mine
         .into_par_iter()
         .map(|k| {
             let out = run_seed_index(&spec, k, k == 0);
@@ -279,6 +299,32 @@ pub fn run(spec: StudySpec, on_seed_done: &(dyn Fn() + Sync)) -> Result<StudyRes
         showcase,
         wall_s: clock.elapsed().as_secs_f64(),
     })
+}
+
+/// The per-run results as CSV (`study --csv`): `seed_index,sensors,filter`, one
+/// `drift_T_m` column per drift time (empty where the run has no drift at T), `anees`
+/// (empty when not computed) and `filter_wall_s`; numbers in Rust's shortest round-trip form.
+pub fn to_csv(result: &StudyResult) -> String {
+    let mut s = String::from("seed_index,sensors,filter");
+    for t in &result.spec.drift_times_s {
+        s.push_str(&format!(",drift_{}_m", crate::fusion::time_key(*t)));
+    }
+    s.push_str(",anees,filter_wall_s\n");
+    for r in &result.runs {
+        s.push_str(&format!("{},{},{}", r.seed_index, r.sensors, r.filter));
+        for d in &r.drift_m {
+            s.push_str(&format!(
+                ",{}",
+                d.map(|v| v.to_string()).unwrap_or_default()
+            ));
+        }
+        s.push_str(&format!(
+            ",{},{}\n",
+            r.anees.map(|v| v.to_string()).unwrap_or_default(),
+            r.filter_wall_s
+        ));
+    }
+    s
 }
 
 /// Formats a number of metres for the table (3 significant digits, like the thesis).

@@ -7,6 +7,7 @@
 //! - [`measure`]: what a run measures; [`summary`]: statistics, confidence intervals, the
 //!   stopping rule; [`racing`]: the search over seeds;
 //! - [`answer`]: choice, Pareto frontier, longest outage, the sentence and the JSON;
+//! - [`options`]: the flags and their resolution into a [`Plan`];
 //! - [`shard`]: shard and merge; [`emit`]: the chosen configuration as a scenario file;
 //!   [`report`]: the HTML report.
 
@@ -14,6 +15,7 @@ pub mod answer;
 pub mod costs;
 pub mod emit;
 pub mod measure;
+pub mod options;
 pub mod racing;
 pub mod report;
 pub mod requirement;

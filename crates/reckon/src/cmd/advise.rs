@@ -2,9 +2,10 @@
 //! cost/accuracy frontier and the longest GNSS outage per sensor set (see `crate::advise`).
 
 use crate::advise::answer::Answer;
-use crate::advise::costs::{Costs, DEFAULT_COSTS};
-use crate::advise::shard::{Part, Shard};
-use crate::advise::{Plan, emit, report, scenario_source};
+use crate::advise::costs::Costs;
+use crate::advise::options::AdviseOptions;
+use crate::advise::shard::Part;
+use crate::advise::{Plan, emit, report};
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -13,28 +14,8 @@ use std::path::{Path, PathBuf};
 /// configuration whose drift over seeds meets every requirement.
 #[derive(clap::Args)]
 pub(crate) struct Args {
-    /// Built-in scenario name (see `reckon scenarios`) or a scenario TOML file.
-    #[arg(long, default_value = "thesis-route")]
-    pub(crate) scenario: String,
-    /// A requirement: `p95|mean drift at T s <= X m` or `[p95|mean] final error <= X %`
-    /// (repeat for several; all must hold).
-    #[arg(long = "require", required = true)]
-    pub(crate) require: Vec<String>,
-    /// Component prices (TOML; default: the built-in table of assumed prices).
-    #[arg(long)]
-    pub(crate) costs: Option<PathBuf>,
-    /// Search space (TOML; default: every sensor set, grade, resolution, rate and filter).
-    #[arg(long)]
-    pub(crate) space: Option<PathBuf>,
-    /// Seeds (simulated drives) per configuration.
-    #[arg(long, default_value_t = 20)]
-    pub(crate) seeds: usize,
-    /// Base seed; run k uses splitmix64(base + k). Default: the scenario's seed.
-    #[arg(long)]
-    pub(crate) seed: Option<u64>,
-    /// Seeds every configuration runs before it may be stopped early.
-    #[arg(long, default_value_t = 3)]
-    pub(crate) min_seeds: usize,
+    #[command(flatten)]
+    pub(crate) search: AdviseOptions,
     /// Print one JSON object on stdout instead of the text answer.
     #[arg(long)]
     pub(crate) json: bool,
@@ -93,10 +74,6 @@ impl Deliver<'_> {
         }
         Ok(())
     }
-}
-
-fn read(path: &Path, what: &str) -> Result<String> {
-    crate::advise::read_text(path, what, crate::advise::MAX_INPUT_BYTES)
 }
 
 /// Writes the report and emitted scenario, prints the answer, and only then commits them
@@ -208,25 +185,7 @@ fn progress(total: u64) -> ProgressBar {
 }
 
 pub(crate) fn run(args: Args) -> Result<()> {
-    let shard = match args.shard.as_deref() {
-        Some("auto") => {
-            let auto = crate::advise::scheduler::detect(&|k| std::env::var(k).ok(), args.shards)?;
-            eprintln!("reckon advise: --shard auto: {}", auto.source);
-            auto.shard
-        }
-        Some(s) => {
-            if let Some(n) = args.shards {
-                bail!("--shards {n} is for --shard auto (--shard {s} gives the count)");
-            }
-            Shard::parse(s)?
-        }
-        None => {
-            if let Some(n) = args.shards {
-                bail!("--shards {n} is for --shard auto");
-            }
-            Shard::WHOLE
-        }
-    };
+    let shard = super::shard_from_flags("advise", args.shard.as_deref(), args.shards)?;
     let output = args
         .output
         .as_deref()
@@ -242,50 +201,21 @@ pub(crate) fn run(args: Args) -> Result<()> {
         }
     }
     // before the inputs are read, so the error is about the flag alone
-    reckon_core::limits::seeds("--seeds", args.seeds as u64)?;
-    reckon_core::limits::seeds("--min-seeds", args.min_seeds as u64)?;
+    args.search.check_seeds()?;
     let deliver_to = Deliver {
         json: args.json,
         report: args.report.as_deref(),
         emit: args.emit.as_deref(),
     };
     let mut outputs = crate::outputs::Outputs::new();
-    outputs.input(Path::new(&args.scenario));
-    for p in [&args.space, &args.costs].into_iter().flatten() {
-        outputs.input(p);
+    for p in args.search.inputs() {
+        outputs.input(&p);
     }
     if let Some(path) = &output {
         outputs.claim("-o", path)?;
     }
     deliver_to.claim(&mut outputs)?;
-    let scenario_toml = scenario_source(&args.scenario)?;
-    let space_toml = match &args.space {
-        Some(p) => read(p, "space")?,
-        None => String::new(),
-    };
-    let costs_toml = match &args.costs {
-        Some(p) => read(p, "costs")?,
-        None => DEFAULT_COSTS.to_string(),
-    };
-    let plan = Plan::new(
-        &scenario_toml,
-        &space_toml,
-        &costs_toml,
-        &args.require,
-        args.seeds,
-        args.seed,
-        args.min_seeds,
-    )
-    .with_context(|| {
-        let mut files = vec![format!("scenario {}", args.scenario)];
-        if let Some(p) = &args.space {
-            files.push(format!("space {}", p.display()));
-        }
-        if let Some(p) = &args.costs {
-            files.push(format!("costs {}", p.display()));
-        }
-        files.join(", ")
-    })?;
+    let plan = crate::advise::options::plan(&args.search)?;
     plan.check_shard(shard)?;
     let total = plan.max_runs(shard);
     let pb = progress(total);

@@ -29,3 +29,26 @@ impl std::fmt::Display for Internal {
 }
 
 impl std::error::Error for Internal {}
+
+/// The slice `--shard` and `--shards` ask `command` to run: `K/N`, `auto` (the job array's
+/// task, named on stderr), or the whole run.
+pub(crate) fn shard_from_flags(
+    command: &str,
+    shard: Option<&str>,
+    shards: Option<usize>,
+) -> anyhow::Result<crate::advise::shard::Shard> {
+    use crate::advise::shard::Shard;
+    match (shard, shards) {
+        (Some("auto"), _) => {
+            let auto = crate::advise::scheduler::detect(&|k| std::env::var(k).ok(), shards)?;
+            eprintln!("reckon {command}: --shard auto: {}", auto.source);
+            Ok(auto.shard)
+        }
+        (Some(s), Some(n)) => {
+            anyhow::bail!("--shards {n} is for --shard auto (--shard {s} gives the count)")
+        }
+        (Some(s), None) => Shard::parse(s),
+        (None, Some(n)) => anyhow::bail!("--shards {n} is for --shard auto"),
+        (None, None) => Ok(Shard::WHOLE),
+    }
+}

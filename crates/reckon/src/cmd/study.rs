@@ -1,10 +1,10 @@
 //! `reckon study`: the Monte-Carlo sensor-set × filter matrix on one scenario.
 
-use crate::fusion::{FilterName, thesis_sensor_sets};
 use crate::outputs::Outputs;
-use crate::setup::FileConfig;
-use crate::study::{self, StudySpec};
-use anyhow::Result;
+use crate::study;
+use crate::study_options::StudyOptions;
+use crate::study_shard::StudyPart;
+use anyhow::{Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 
@@ -12,86 +12,47 @@ use std::path::{Path, PathBuf};
 /// at 5, 30 and 60 s (mean and 95th percentile over seeds), as thesis table 4.1.
 #[derive(clap::Args)]
 pub(crate) struct Args {
-    /// Built-in scenario name (see `reckon scenarios`) or a scenario TOML file.
-    #[arg(long, default_value = "thesis-route")]
-    pub(crate) scenario: String,
-    /// Number of simulated recordings (seeds).
-    #[arg(long, default_value_t = 20)]
-    pub(crate) seeds: usize,
-    /// Base seed; run k uses splitmix64(base + k). Default: the scenario's seed.
-    #[arg(long)]
-    pub(crate) seed: Option<u64>,
-    /// Comma-separated filters (ekf, ukf, eskf). Default: all.
-    #[arg(long, value_delimiter = ',')]
-    pub(crate) filters: Vec<FilterName>,
-    /// Comma-separated sensor sets: wheel, wheel+gyro, wheel+imu, imu, each optionally +gnss
-    /// (parts in any order; rows are labelled in the canonical order).
-    #[arg(
-        long,
-        value_delimiter = ',',
-        default_value = "wheel,wheel+gyro,wheel+imu,imu"
-    )]
-    pub(crate) sensors: Vec<reckon_filter::SensorSet>,
-    /// Comma-separated drift times in seconds after dead reckoning starts.
-    #[arg(long, value_delimiter = ',', default_value = "5,30,60")]
-    pub(crate) drift_times: Vec<f64>,
+    #[command(flatten)]
+    pub(crate) study: StudyOptions,
     /// Print one JSON object on stdout (DESIGN §3) instead of the table.
     #[arg(long)]
     pub(crate) json: bool,
     /// Also write the per-run results as CSV.
     #[arg(long)]
     pub(crate) csv: Option<PathBuf>,
-    /// Filter configuration replacing the preset of the filters it applies to: rl YAML (or
-    /// reckon's rl TOML) for ekf and ukf, an ESKF TOML for eskf (e.g. the output of
-    /// `reckon tune`). It is used for every sensor set listed; the other filters keep their
-    /// presets. With `--recording`: an ESKF TOML (the robot's topics, frames, vehicle and
-    /// noise; `sensors.gnss` must match the sets' `+gnss`).
-    #[arg(long)]
-    pub(crate) config: Option<PathBuf>,
     /// Write the self-contained HTML report here.
     #[arg(long)]
     pub(crate) report: Option<PathBuf>,
-    /// Instead of simulating: one real recording, with GNSS withheld in outage windows
-    /// (needs --gnss-topic and --outage or --outages).
-    #[arg(long, requires = "gnss_topic")]
-    pub(crate) recording: Option<PathBuf>,
-    #[command(flatten)]
-    pub(crate) real: RecordingArgs,
+    /// Run only slice K of N (the seeds k with k mod N = K); needs -o. `auto`: K and N of
+    /// this task of a job array (Slurm, Kubernetes Indexed Job with --shards, AWS Batch).
+    #[arg(long)]
+    pub(crate) shard: Option<String>,
+    /// With `--shard auto`: the number of shards, where the scheduler does not say it
+    /// (Kubernetes: the Job's completions); checked against it where it does.
+    #[arg(long)]
+    pub(crate) shards: Option<usize>,
+    /// Write the part results here, for `reckon merge`; `{index}` and `{count}` in the name
+    /// become the shard's.
+    #[arg(short = 'o', long = "output")]
+    pub(crate) output: Option<PathBuf>,
 }
 
-/// `study --recording` options.
-#[derive(clap::Args)]
-pub(crate) struct RecordingArgs {
-    /// GNSS topic of the recording (sensor_msgs/NavSatFix or nav_msgs/Odometry).
-    #[arg(long)]
-    pub(crate) gnss_topic: Option<String>,
-    /// An outage window START:END (seconds from the first record). Repeatable.
-    #[arg(long = "outage", value_name = "START:END", conflicts_with = "outages")]
-    pub(crate) outage: Vec<String>,
-    /// Periodic outages "every=P,length=L": windows [kP, kP+L) for k = 1, 2, …
-    #[arg(long)]
-    pub(crate) outages: Option<String>,
-    /// Reference topic (default: the GNSS topic itself, withheld fixes included).
-    #[arg(long)]
-    pub(crate) truth_topic: Option<String>,
-    /// Static transform "PARENT CHILD X Y Z ROLL PITCH YAW" (as for fuse). Repeatable.
-    #[arg(long = "tf")]
-    pub(crate) tf: Vec<String>,
-    /// Rename a recorded topic, `FROM:=TO` (as for fuse). Repeatable.
-    #[arg(long = "remap")]
-    pub(crate) remap: Vec<String>,
-    /// IMU grade the ESKF's noise model assumes (ideal, cheap, industrial, tactical).
-    #[arg(long, default_value = "industrial")]
-    pub(crate) imu_profile: String,
+/// What to do with a whole study's results (study and merge).
+pub(crate) struct Deliver<'a> {
+    pub(crate) json: bool,
+    pub(crate) csv: Option<&'a Path>,
+    pub(crate) report: Option<&'a Path>,
 }
 
-/// Parses filter names; empty means all.
-/// The filters asked for, or every filter when none was named.
-pub(crate) fn filters_or_all(names: &[FilterName]) -> Vec<FilterName> {
-    if names.is_empty() {
-        FilterName::FUSION.to_vec()
-    } else {
-        names.to_vec()
+impl Deliver<'_> {
+    /// Claims the report and the CSV before any work.
+    pub(crate) fn claim(&self, outputs: &mut Outputs) -> Result<()> {
+        for (flag, path) in [("--report", self.report), ("--csv", self.csv)] {
+            if let Some(p) = path {
+                outputs.claim(flag, p)?;
+            }
+        }
+        Ok(())
     }
 }
 
@@ -118,155 +79,97 @@ pub(crate) fn write_report(
     outputs.write(path, html.as_bytes())
 }
 
-fn write_csv(result: &study::StudyResult, path: &Path, outputs: &mut Outputs) -> Result<()> {
-    let mut s = String::from("seed_index,sensors,filter");
-    for t in &result.spec.drift_times_s {
-        s.push_str(&format!(",drift_{}_m", crate::fusion::time_key(*t)));
-    }
-    s.push_str(",anees,filter_wall_s\n");
-    for r in &result.runs {
-        s.push_str(&format!("{},{},{}", r.seed_index, r.sensors, r.filter));
-        for d in &r.drift_m {
-            s.push_str(&format!(
-                ",{}",
-                d.map(|v| v.to_string()).unwrap_or_default()
-            ));
-        }
-        s.push_str(&format!(
-            ",{},{}\n",
-            r.anees.map(|v| v.to_string()).unwrap_or_default(),
-            r.filter_wall_s
-        ));
-    }
-    outputs.write(path, s.as_bytes())
-}
-
-fn recording_study(
-    path: &Path,
-    args: &Args,
-    drift_times_s: Vec<f64>,
-    eskf: Option<reckon_filter::eskf::EskfConfig>,
-) -> Result<study::StudyResult> {
-    let r = &args.real;
-    let map = crate::setup::topic_map(&r.remap)?;
-    let gnss_topic = r.gnss_topic.clone().unwrap_or_default();
-    let outages = match &r.outages {
-        Some(spec) => {
-            let duration = crate::study_recording::recording_duration_s(path)?;
-            crate::study_recording::periodic_outages(spec, duration)?
-        }
-        None => {
-            let w = crate::gnss_feed::Outages::parse_flag("--outage", &r.outage)?.windows;
-            let duration = crate::study_recording::recording_duration_s(path)?;
-            crate::study_recording::check_outage_windows(&w, duration)?;
-            w
-        }
-    };
-    if outages.is_empty() {
-        anyhow::bail!("--recording: give --outage START:END or --outages every=P,length=L");
-    }
-    let spec = crate::study_recording::RecordingSpec {
-        gnss_topic,
-        truth_topic: r.truth_topic.clone(),
-        outages,
-        filters: filters_or_all(&args.filters),
-        sensors: args.sensors.iter().map(|s| s.to_string()).collect(),
-        drift_times_s,
-        tfs: crate::setup::parse_tfs(&r.tf)?,
-        imu_profile: r.imu_profile.clone(),
-        eskf,
-    };
-    crate::study_recording::run(path, &map, spec)
-}
-
-fn claim_outputs(args: &Args, input: &Path) -> Result<Outputs> {
-    let mut outputs = Outputs::new();
-    outputs.input(input);
-    for (flag, path) in [("--report", &args.report), ("--csv", &args.csv)] {
-        if let Some(p) = path {
-            outputs.claim(flag, p)?;
-        }
-    }
-    Ok(outputs)
-}
-
 pub(crate) fn run(args: Args) -> Result<()> {
-    let drift_times = crate::limits::drift_times("--drift-times", &args.drift_times)?;
-    if let Some(path) = &args.recording {
-        let eskf = match &args.config {
-            None => None,
-            Some(p) => match crate::setup::load_config(p)?.config {
-                FileConfig::Eskf(c) => Some(*c),
-                FileConfig::Rl(_) => anyhow::bail!(
-                    "--config {}: with --recording, --config takes an ESKF TOML (the robot's \
-                     topics, frames and noise); the ekf and ukf rows run the presets",
-                    p.display()
-                ),
-            },
-        };
-        let mut outputs = claim_outputs(&args, path)?;
-        if let Some(c) = &args.config {
-            outputs.input(c);
+    let shard = super::shard_from_flags("study", args.shard.as_deref(), args.shards)?;
+    let deliver_to = Deliver {
+        json: args.json,
+        csv: args.csv.as_deref(),
+        report: args.report.as_deref(),
+    };
+    let part_path = args
+        .output
+        .as_deref()
+        .map(|p| crate::advise::scheduler::output_for(p, shard));
+    match (&args.shard, &part_path) {
+        (Some(_), None) => {
+            bail!("--shard writes a part file: give -o part.json (then `reckon merge part*.json`)")
         }
-        let result = recording_study(path, &args, drift_times, eskf)?;
-        return output(&args, &result, outputs);
+        (Some(_), Some(_)) if args.json || args.csv.is_some() || args.report.is_some() => bail!(
+            "--shard computes a slice only: give --json, --csv and --report to `reckon merge`"
+        ),
+        (None, Some(p)) => bail!(
+            "-o {} is the part file of --shard K/N (the whole study's outputs are --json, --csv \
+             and --report)",
+            p.display()
+        ),
+        _ => {}
     }
-    let outputs = claim_outputs(&args, Path::new(&args.scenario))?;
-    let scenario = reckon_sim::load_scenario(&args.scenario)?;
-    let filters = filters_or_all(&args.filters);
-    let config = match &args.config {
-        Some(path) => {
-            let c = crate::setup::load_config(path)?;
-            crate::setup::check_applies(&c, &filters)?;
-            for w in &c.warnings {
-                eprintln!("reckon study: warning: {}: {w}", path.display());
-            }
-            Some(c)
-        }
-        None => None,
-    };
-    let spec = StudySpec {
-        base_seed: args.seed.unwrap_or(scenario.seed),
-        scenario,
-        seeds: crate::limits::seeds(args.seeds)?,
-        filters,
-        sensors: if args.sensors.is_empty() {
-            thesis_sensor_sets()
-        } else {
-            args.sensors.iter().map(|s| s.to_string()).collect()
-        },
-        drift_times_s: drift_times,
-        config,
-    };
-    let pb = seed_progress(spec.seeds);
-    let result = study::run(spec, &|| pb.inc(1))?;
+    let mut outputs = Outputs::new();
+    for p in args.study.inputs() {
+        outputs.input(&p);
+    }
+    if let Some(p) = &part_path {
+        outputs.claim("-o", p)?;
+    }
+    deliver_to.claim(&mut outputs)?;
+    let seeds = (0..args.study.seeds).filter(|&k| shard.takes(k)).count();
+    let pb = seed_progress(seeds);
+    let run = crate::study_options::run_shard(&args.study, shard, &|| pb.inc(1));
     pb.finish_and_clear();
-    output(&args, &result, outputs)
+    let run = run?;
+    for w in &run.warnings {
+        eprintln!("reckon study: warning: {w}");
+    }
+    if let Some(path) = &part_path {
+        let scenario_toml = crate::advise::scenario_source(&args.study.scenario)?;
+        let part = StudyPart::of(&run.result, scenario_toml, shard)?;
+        outputs.write(path, part.to_json().as_bytes())?;
+        outputs.commit()?;
+        eprintln!(
+            "{} runs of {} seeds in {:.2} s; results written to {}",
+            run.result.runs.len(),
+            seeds,
+            run.result.wall_s,
+            path.display()
+        );
+        return Ok(());
+    }
+    deliver(&run.result, &deliver_to, outputs)
 }
 
-fn output(args: &Args, result: &study::StudyResult, mut outputs: Outputs) -> Result<()> {
-    if let Some(path) = &args.report {
-        write_report(
-            result,
-            path,
-            &format!("reckon study: {}", result.spec.scenario.name),
-            &mut outputs,
-        )?;
+/// Writes the report and the CSV, prints the table or the JSON, and only then commits them
+/// with everything else in `outputs`.
+pub(crate) fn deliver(
+    result: &study::StudyResult,
+    out: &Deliver,
+    mut outputs: Outputs,
+) -> Result<()> {
+    if let Some(path) = out.report {
+        let title = format!("reckon study: {}", result.spec.scenario.name);
+        if result.showcase.is_some() {
+            write_report(result, path, &title, &mut outputs)?;
+        } else {
+            // merged parts keep no trajectories: the first seed is simulated again for the plots
+            let mut whole = result.clone();
+            whole.showcase = study::showcase(&result.spec)?;
+            write_report(&whole, path, &title, &mut outputs)?;
+        }
     }
-    if let Some(path) = &args.csv {
-        write_csv(result, path, &mut outputs)?;
+    if let Some(path) = out.csv {
+        outputs.write(path, study::to_csv(result).as_bytes())?;
     }
-    let text = if args.json {
+    let text = if out.json {
         study::to_json(result).to_string() + "\n"
     } else {
         study::drift_table_markdown(result)
     };
     // the files are renamed into place only once the answer was printed
     outputs.finish(&text)?;
-    if let Some(path) = &args.report {
+    if let Some(path) = out.report {
         eprintln!("report written to {}", path.display());
     }
-    if !args.json {
+    // (merged parts have no wall time of their own)
+    if !out.json && result.wall_s > 0.0 {
         eprintln!("{} runs in {:.2} s", result.runs.len(), result.wall_s);
     }
     Ok(())
