@@ -9,6 +9,8 @@
 # and names the shard on stderr; `{index}` in -o becomes the shard's index. The answer does not
 # depend on the number of tasks, and a task that is retried rewrites its part file whole.
 # Change the search with REQUIRE and ADVISE_ARGS (exported to the tasks by sbatch).
+# A study splits the same way (its seeds k with k mod N = K per task): make the last line
+#   "$RECKON" study --scenario NAME --seeds 1000 --shard auto -o "$PARTS/part-{index}.json"
 #SBATCH --job-name=reckon-advise
 #SBATCH --array=0-3
 #SBATCH --cpus-per-task=4

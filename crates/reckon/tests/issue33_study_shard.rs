@@ -140,15 +140,26 @@ fn issue33_study_shards_under_slurm_and_kubernetes_merge_to_the_single_run() {
     );
 
     // a retried task overwrites its part with the same runs: the answer does not change
-    let before = std::fs::read(d.join("slurm-2-of-4.json")).expect("part");
+    let runs_of = |name: &str| {
+        let text = std::fs::read_to_string(d.join(name)).expect("part");
+        let mut v: serde_json::Value = serde_json::from_str(&text).expect("json");
+        for r in v["runs"].as_array_mut().expect("runs") {
+            r.as_object_mut().expect("run").remove("filter_wall_s");
+        }
+        v
+    };
+    let before = runs_of("slurm-2-of-4.json");
     run(reckon().current_dir(&d).args(STUDY).args([
         "--shard",
         "2/4",
         "-o",
         "slurm-{index}-of-{count}.json",
     ]));
-    let after = std::fs::read(d.join("slurm-2-of-4.json")).expect("part");
-    assert_eq!(before.len(), after.len());
+    assert_eq!(
+        runs_of("slurm-2-of-4.json"),
+        before,
+        "the same runs but for the wall times"
+    );
     assert_eq!(merge(&d, &parts, &["--json"]).stdout, single_json);
 
     // a missing part is named; a duplicated one names both files; a foreign one too
