@@ -36,8 +36,12 @@ mod spill;
 mod stdout;
 #[path = "../../crates/reckon/src/study.rs"]
 mod study;
+#[path = "../../crates/reckon/src/study_options.rs"]
+mod study_options;
 #[path = "../../crates/reckon/src/study_recording.rs"]
 mod study_recording;
+#[path = "../../crates/reckon/src/study_shard.rs"]
+mod study_shard;
 #[path = "../../crates/reckon/src/truth.rs"]
 mod truth;
 #[path = "../../crates/reckon/src/tum_behind.rs"]
