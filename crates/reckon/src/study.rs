@@ -115,8 +115,25 @@ pub struct StudyResult {
     pub runs: Vec<RunResult>,
     /// The first seed's trajectories (for the report's plots).
     pub showcase: Option<Showcase>,
+    /// A recording study's outage windows and the distance driven in them (empty for a
+    /// scenario study).
+    pub outages: Vec<OutageWindow>,
     /// Wall time of the whole study, s.
     pub wall_s: f64,
+}
+
+/// One outage window of a recording study and the distance the reference drove in it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OutageWindow {
+    /// Start, s from the first record.
+    pub start_s: f64,
+    /// End, s from the first record.
+    pub end_s: f64,
+    /// Horizontal distance along the reference over the whole window, m.
+    pub distance_m: f64,
+    /// Horizontal distance along the reference from the start to each drift time, m (`None`
+    /// where the drift time lies beyond the window or the reference).
+    pub distance_at_m: Vec<Option<f64>>,
 }
 
 /// SplitMix64: decorrelates consecutive seeds (Steele, Lea, Flood 2014).
@@ -297,6 +314,7 @@ pub fn run_shard(
         rows,
         runs,
         showcase,
+        outages: Vec::new(),
         wall_s: clock.elapsed().as_secs_f64(),
     })
 }
@@ -402,12 +420,32 @@ pub fn to_json(result: &StudyResult) -> serde_json::Value {
             })
         })
         .collect();
-    serde_json::json!({
+    let mut out = serde_json::json!({
         "scenario": result.spec.scenario.name,
         "base_seed": result.spec.base_seed,
         "seeds": result.spec.seeds,
         "rows": rows,
-    })
+    });
+    if !result.outages.is_empty() {
+        let windows: Vec<serde_json::Value> = result
+            .outages
+            .iter()
+            .map(|w| {
+                let mut at = serde_json::Map::new();
+                for (t, d) in result.spec.drift_times_s.iter().zip(&w.distance_at_m) {
+                    at.insert(crate::fusion::time_key(*t), serde_json::json!(d));
+                }
+                serde_json::json!({
+                    "start_s": w.start_s,
+                    "end_s": w.end_s,
+                    "distance_m": w.distance_m,
+                    "distance_at_m": at,
+                })
+            })
+            .collect();
+        out["outages"] = serde_json::Value::Array(windows);
+    }
+    out
 }
 
 #[cfg(test)]
@@ -460,6 +498,7 @@ mod tests {
             rows,
             runs,
             showcase: None,
+            outages: Vec::new(),
             wall_s: 0.0,
         };
         let table = drift_table_markdown(&result);

@@ -69,6 +69,10 @@ pub struct RecordingOptions {
     /// Reference topic (default: the GNSS topic itself, withheld fixes included).
     #[arg(long)]
     pub truth_topic: Option<String>,
+    /// Reference file instead of a topic: a TUM trajectory with stamps in the recording's
+    /// clock (e.g. a SPAN or motion-capture export).
+    #[arg(long, conflicts_with = "truth_topic")]
+    pub truth: Option<PathBuf>,
     /// Static transform "PARENT CHILD X Y Z ROLL PITCH YAW" (as for fuse). Repeatable.
     #[arg(long = "tf")]
     pub tf: Vec<String>,
@@ -100,6 +104,7 @@ impl StudyOptions {
             None => PathBuf::from(&self.scenario),
         }];
         v.extend(self.config.clone());
+        v.extend(self.real.truth.clone());
         v
     }
 }
@@ -223,5 +228,9 @@ fn recording_study(
         imu_profile: r.imu_profile.clone(),
         eskf,
     };
-    crate::study_recording::run(path, &map, spec)
+    let reference = match &r.truth {
+        Some(p) => Some(crate::study_recording::reference_from_tum(p, "--truth")?),
+        None => None,
+    };
+    crate::study_recording::run(path, &map, spec, reference)
 }

@@ -331,12 +331,87 @@ pub fn outage_drifts(
     Ok((drifts, aligned))
 }
 
-/// Runs the study on one recording (topics already renamed).
-pub fn run(path: &Path, map: &reckon_io::TopicMap, spec: RecordingSpec) -> Result<StudyResult> {
+/// Runs the study on one recording (topics already renamed); the reference is `reference`
+/// when given (a `--truth` file, stamps in the recording's clock), else the spec's truth or
+/// GNSS topic.
+pub fn run(
+    path: &Path,
+    map: &reckon_io::TopicMap,
+    spec: RecordingSpec,
+    reference: Option<Trajectory>,
+) -> Result<StudyResult> {
     let recording = reckon_io::open_recording(path)?.with_topic_map(map.clone());
     recording.require_topics(&[spec.gnss_topic.as_str()])?;
     let records: Vec<Record> = recording.collect::<Result<_, _>>()?;
-    run_records(&records, &path.display().to_string(), spec, None)
+    run_records(&records, &path.display().to_string(), spec, reference)
+}
+
+/// A TUM file's positions as a reference trajectory (orientations left out: the drift is
+/// horizontal distance); `flag` names it in errors.
+pub fn reference_from_tum(path: &Path, flag: &str) -> Result<Trajectory> {
+    let text =
+        reckon_io::text_in::read_text(path, "trajectory", reckon_io::text_in::MAX_TRAJECTORY_BYTES)
+            .with_context(|| format!("{flag} {}", path.display()))?;
+    let tr = reckon_eval::parse::parse_tum(&text)
+        .map_err(|e| anyhow!("{flag} {}: {e}", path.display()))?;
+    Ok(Trajectory::new(
+        tr.stamps.clone(),
+        tr.poses
+            .iter()
+            .map(|p| Isometry3::from_parts(p.translation, UnitQuaternion::identity()))
+            .collect(),
+    )?)
+}
+
+/// Horizontal distance along `reference` over [a, b] (s, its clock): the sum of the steps
+/// between its samples in the interval; `None` when the reference does not reach `b`.
+fn distance_along(reference: &Trajectory, a: f64, b: f64) -> Option<f64> {
+    if reference.stamps.last().is_none_or(|&t| t < b) {
+        return None;
+    }
+    let points: Vec<nalgebra::Vector2<f64>> = reference
+        .stamps
+        .iter()
+        .zip(&reference.poses)
+        .filter(|(t, _)| (a..=b).contains(*t))
+        .map(|(_, p)| p.translation.vector.xy())
+        .collect();
+    Some(points.windows(2).map(|w| (w[1] - w[0]).norm()).sum())
+}
+
+/// Each outage window with the distance the reference drove in it and up to each drift time
+/// (times as [`outage_drifts`] takes them).
+pub fn outage_windows(
+    reference: &Trajectory,
+    outages: &[(f64, f64)],
+    drift_times_s: &[f64],
+    t0: f64,
+) -> Vec<crate::study::OutageWindow> {
+    outages
+        .iter()
+        .map(|&(s, e)| crate::study::OutageWindow {
+            start_s: s,
+            end_s: e,
+            distance_m: distance_along(reference, t0 + s, t0 + e).unwrap_or_else(|| {
+                // the reference ends inside the window: the distance up to its end
+                distance_along(
+                    reference,
+                    t0 + s,
+                    reference.stamps.last().copied().unwrap_or(t0),
+                )
+                .unwrap_or(0.0)
+            }),
+            distance_at_m: drift_times_s
+                .iter()
+                .map(|dt| {
+                    if *dt > e - s {
+                        return None;
+                    }
+                    distance_along(reference, t0 + s, t0 + s + dt)
+                })
+                .collect(),
+        })
+        .collect()
 }
 
 /// Runs the study on records in memory (`label` names them in messages); the reference is
@@ -357,9 +432,20 @@ pub fn run_records(
         .find(|r| r.topic == spec.gnss_topic)
         .is_some_and(|r| is_navsat_type(r.msg.ros2_type()));
     let ref_topic = spec.truth_topic.clone().unwrap_or(spec.gnss_topic.clone());
-    let reference = match reference_given {
-        Some(r) => r,
-        None => reference(records, &ref_topic)?,
+    let (reference, ref_topic) = match reference_given {
+        Some(r) => {
+            let t1 = reckon_core::time::ns_to_s(records.last().map_or(0, |r| r.log_time_ns));
+            let inside = r.stamps.iter().filter(|t| (t0..=t1).contains(*t)).count();
+            if inside < 3 {
+                bail!(
+                    "--truth: {} poses, {inside} of them within the time of {label} \
+                     ({t0:.3}–{t1:.3} s): its stamps must be in the recording's clock",
+                    r.len()
+                );
+            }
+            (r, "the --truth file".to_string())
+        }
+        None => (reference(records, &ref_topic)?, ref_topic),
     };
     for s in &spec.sensors {
         fusion::check_sensor_set(s)?;
@@ -410,6 +496,7 @@ pub fn run_records(
         ref_topic
     );
     let truth_speed = vec![0.0; reference.len()];
+    let outages = outage_windows(&reference, &spec.outages, &spec.drift_times_s, t0);
     Ok(StudyResult {
         spec: StudySpec {
             scenario,
@@ -427,6 +514,7 @@ pub fn run_records(
             truth_speed,
             runs: show,
         }),
+        outages,
         wall_s: clock.elapsed().as_secs_f64(),
     })
 }
@@ -461,6 +549,38 @@ fn summarize(spec: &RecordingSpec, runs: &[RunResult]) -> Vec<Row> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn issue30_outage_windows_measure_the_distance_driven_along_the_reference() {
+        // 2 m/s along x, sampled at 10 Hz from t0 = 100 s for 100 s
+        let t0 = 100.0;
+        let stamps: Vec<f64> = (0..=1000).map(|i| t0 + i as f64 * 0.1).collect();
+        let poses = stamps
+            .iter()
+            .map(|t| {
+                Isometry3::from_parts(
+                    Translation3::new(2.0 * (t - t0), 0.0, 0.0),
+                    UnitQuaternion::identity(),
+                )
+            })
+            .collect();
+        let reference = Trajectory::new(stamps, poses).unwrap();
+        let w = outage_windows(
+            &reference,
+            &[(10.0, 40.0), (90.0, 120.0)],
+            &[5.0, 30.0, 60.0],
+            t0,
+        );
+        // [10, 40) s: 60 m in all; 10 m after 5 s, 60 m after 30 s; 60 s is past its end
+        assert!((w[0].distance_m - 60.0).abs() < 1e-9, "{:?}", w[0]);
+        assert!((w[0].distance_at_m[0].unwrap() - 10.0).abs() < 1e-9);
+        assert!((w[0].distance_at_m[1].unwrap() - 60.0).abs() < 1e-9);
+        assert_eq!(w[0].distance_at_m[2], None);
+        // [90, 120) s: the reference ends at 100 s, after 20 m; 5 s in is 10 m, 30 s in is gone
+        assert!((w[1].distance_m - 20.0).abs() < 1e-9, "{:?}", w[1]);
+        assert!((w[1].distance_at_m[0].unwrap() - 10.0).abs() < 1e-9);
+        assert_eq!(w[1].distance_at_m[1], None);
+    }
 
     #[test]
     fn issue34_outage_windows_are_bounded_disjoint_and_inside_the_recording() {

@@ -308,6 +308,7 @@ pub fn merge(parts: Vec<(String, StudyPart)>) -> Result<StudyResult> {
         rows,
         runs,
         showcase: None,
+        outages: Vec::new(),
         wall_s: 0.0,
     })
 }

@@ -177,3 +177,100 @@ fn issue30_eskf_gnss_gate_counts_rejections_and_reacquires() {
     eprintln!("ESKF, inspect's file with the gate: APE {ape:.2} m");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn issue30_study_recording_takes_a_truth_file_and_lists_each_outage_window() {
+    let Some(k) = kingston() else { return };
+    let rec = k.join("recording");
+    let truth = k.join("reference.tum");
+    let j = json_of(&reckon(&[
+        "study",
+        "--recording",
+        s(&rec),
+        "--gnss-topic",
+        "/gps/fix",
+        "--truth",
+        s(&truth),
+        "--outages",
+        "every=300,length=120",
+        "--sensors",
+        "wheel+gyro+gnss",
+        "--filters",
+        "ekf,eskf,plain",
+        "--drift-times",
+        "5,60",
+        "--json",
+    ]));
+    // the 1 h drive (3,5xx s) has windows starting at 300, 600, …, 3300 s
+    let windows = j["outages"].as_array().expect("the outage windows");
+    assert_eq!(windows.len(), 11, "{windows:?}");
+    assert_eq!(windows[0]["start_s"], 300.0);
+    assert_eq!(windows[0]["end_s"], 420.0);
+    // the car stands for its first 528 s: the first window drives (almost) nothing
+    assert!(
+        windows[0]["distance_m"].as_f64().unwrap() < 1.0,
+        "{:?}",
+        windows[0]
+    );
+    for w in windows {
+        let whole = w["distance_m"].as_f64().unwrap();
+        let at60 = w["distance_at_m"]["60"].as_f64().unwrap();
+        let at5 = w["distance_at_m"]["5"].as_f64().unwrap();
+        assert!(at5 <= at60 && at60 <= whole + 1e-9, "{w:?}");
+        // a car in a city: at most 30 m/s for 120 s
+        assert!(whole < 30.0 * 120.0, "{w:?}");
+    }
+    let drift60 = |filter: &str| {
+        let row = j["rows"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["filter"] == filter)
+            .unwrap_or_else(|| panic!("a {filter} row"));
+        assert_eq!(row["seeds"], 11, "{row}");
+        row["drift_m"]["60"]["mean"].as_f64().unwrap()
+    };
+    let (ekf, eskf) = (drift60("ekf"), drift60("eskf"));
+    // the ESKF, which learned scale and bias while GNSS was there, drifts at most half the EKF
+    assert!(
+        eskf <= 0.5 * ekf,
+        "ESKF {eskf:.2} m vs EKF {ekf:.2} m 60 s into the outages"
+    );
+
+    // a reference in another clock is refused, naming the flag and the recording's time
+    let dir = tmp("truth-clock");
+    let shifted = dir.join("shifted.tum");
+    let text = std::fs::read_to_string(&truth).unwrap();
+    let moved: String = text
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .take(100)
+        .map(|l| {
+            let (t, rest) = l.split_once(' ').unwrap();
+            format!("{} {rest}\n", t.parse::<f64>().unwrap() - 1e6)
+        })
+        .collect();
+    std::fs::write(&shifted, moved).unwrap();
+    let o = reckon(&[
+        "study",
+        "--recording",
+        s(&rec),
+        "--gnss-topic",
+        "/gps/fix",
+        "--truth",
+        s(&shifted),
+        "--outage",
+        "600:700",
+        "--sensors",
+        "wheel+gyro+gnss",
+        "--filters",
+        "plain",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--truth: 100 poses, 0 of them within"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
