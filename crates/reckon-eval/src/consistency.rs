@@ -356,6 +356,24 @@ pub fn anees(est: &Trajectory, truth: &Trajectory, state: NeesState) -> Option<f
     Some(s.values.iter().sum::<f64>() / s.values.len() as f64)
 }
 
+/// The NEES at or under which an error lies inside the covariance's 95 % region (the ellipse
+/// of the horizontal position for [`NeesState::Xy`]): the χ² quantile of `state`'s dof.
+pub fn bound_95(state: NeesState) -> f64 {
+    chi2_quantile(0.95, state.dof() as f64)
+}
+
+/// Share of the associated pairs whose error lies inside the estimate's 95 % region (NEES ≤
+/// [`bound_95`]), of those with a positive-definite covariance; `None` without covariance or
+/// without any such pair. An honest covariance covers about 95 %.
+pub fn coverage_95(est: &Trajectory, truth: &Trajectory, state: NeesState) -> Option<f64> {
+    let s = nees_series(est, truth, state)?;
+    if s.values.is_empty() {
+        return None;
+    }
+    let bound = bound_95(state);
+    Some(s.values.iter().filter(|&&v| v <= bound).count() as f64 / s.values.len() as f64)
+}
+
 /// Monte-Carlo average NEES per time step: `ε̄_k = (1/N) Σ_runs ε_k`, over the common length.
 pub fn ensemble_average(runs: &[Vec<f64>]) -> Vec<f64> {
     let Some(n) = runs.iter().map(Vec::len).min() else {

@@ -8,7 +8,7 @@
 
 use crate::align::{Alignment, Similarity, alignment_for};
 use crate::associate::{AssociationOptions, associate};
-use crate::consistency::{NeesState, anees};
+use crate::consistency::{NeesState, anees, coverage_95};
 use crate::drift::{DriftSample, DriftStart, drift_matched, heading_errors, horizontal};
 use crate::kitti::{SegmentError, SegmentOptions, segment_errors};
 use crate::metrics::{PoseRelation, RpeOptions, ape_errors, rpe_errors};
@@ -156,6 +156,10 @@ pub struct Metrics {
     pub rpe: Option<RpeResult>,
     /// Time-averaged NEES; `null` when the estimate has no covariance.
     pub anees: Option<f64>,
+    /// Share of the pairs whose error lies inside the estimate's 95 % region (NEES of
+    /// `anees_state` at most the χ² 95 % quantile; for `xy` the horizontal 95 % ellipse);
+    /// `null` when the estimate has no covariance. An honest covariance covers about 0.95.
+    pub coverage_95: Option<f64>,
     // ---- extras
     /// Degrees of freedom of each NEES value (and the state it covers).
     pub anees_dof: usize,
@@ -256,6 +260,7 @@ fn metrics_of_pairs(
         .ok_or_else(|| EvalError::Degenerate("heading error is not a number".into()))?;
     let heading_error_deg = finite_stats("the heading error", heading_error_deg)?;
     let anees_value = anees(est_m, truth_m, opts.nees_state);
+    let coverage = coverage_95(est_m, truth_m, opts.nees_state);
 
     let (sim, aligned) = if opts.align == Alignment::None {
         (Similarity::identity(), None)
@@ -305,6 +310,7 @@ fn metrics_of_pairs(
         ape: ape_stats,
         rpe,
         anees: anees_value,
+        coverage_95: coverage,
         t0,
         start,
         duration_s: truth_m.duration(),
@@ -330,6 +336,7 @@ pub(crate) struct Summary {
     pub ape: Stats,
     pub rpe: Option<Stats>,
     pub anees: Option<f64>,
+    pub coverage_95: Option<f64>,
     /// First pair's truth stamp and the dead-reckoning start (s).
     pub t0: f64,
     pub start: f64,
@@ -368,6 +375,7 @@ impl Summary {
                 stats: s,
             }),
             anees: self.anees,
+            coverage_95: self.coverage_95,
             anees_dof: opts.nees_state.dof(),
             anees_state: opts.nees_state.name(),
             final_error_3d_m: self.final_error.norm(),
@@ -426,6 +434,8 @@ mod tests {
         assert_relative_eq!(m.ape.stats.mean, 0.5, epsilon = 1e-9);
         // NEES per pair = e²/0.01; ANEES = mean(e²)/0.01 = rmse²/0.01.
         assert_relative_eq!(m.anees.unwrap(), rmse * rmse / 0.01, epsilon = 1e-9);
+        // NEES_k = (0.001 k)² / 0.01 ≤ χ²₂(0.95) = −2 ln 0.05 for k ≤ 244: 245 of 1001 pairs
+        assert_relative_eq!(m.coverage_95.unwrap(), 245.0 / 1001.0, epsilon = 1e-12);
         // RPE over one frame: relative lateral error 0.001 m each.
         let rpe = m.rpe.as_ref().unwrap();
         assert_eq!(rpe.stats.n, 1000);
@@ -470,6 +480,7 @@ mod tests {
         let est = walk(50, 0.1, 1.0, 0.0);
         let m = evaluate(&est, &truth, &EvalOptions::default()).unwrap();
         assert_eq!(m.anees, None);
+        assert_eq!(m.coverage_95, None);
         assert!(serde_json::to_value(&m).unwrap()["anees"].is_null());
         // Past the end: drift at 30 and 60 s is null for a 4.9 s run.
         assert_eq!(m.drift_m.get(30.0), Some(None));

@@ -243,7 +243,8 @@ struct PairMetrics {
     est_distance: f64,
     /// Per drift time: its target stamp and, once reached, its value.
     drift: Vec<(f64, Option<Option<f64>>)>,
-    nees: Option<(f64, usize)>,
+    /// NEES sum, pairs with a positive-definite covariance, and those inside the 95 % region.
+    nees: Option<(f64, usize, usize)>,
     last_heading: f64,
     /// The pair the next RPE starts from, and the delta accumulated since it (metric deltas).
     rpe_from: Option<Pair>,
@@ -271,7 +272,7 @@ impl PairMetrics {
                 .iter()
                 .map(|_| (f64::NAN, None))
                 .collect(),
-            nees: with_covariance.then_some((-0.0, 0)),
+            nees: with_covariance.then_some((-0.0, 0, 0)),
             last_heading: 0.0,
             rpe_from: None,
             rpe_acc: 0.0,
@@ -298,11 +299,14 @@ impl PairMetrics {
             }
         }
         self.drift_at(&p, opts.drift_sample);
-        if let Some((sum, count)) = self.nees.as_mut() {
+        if let Some((sum, count, inside)) = self.nees.as_mut() {
             let c = PositionYawCovariance(Matrix4::from_column_slice(&est[POSE..POSE_COV]));
             if let Some(v) = pair_nees(&p.est, &p.truth, &c, opts.nees_state) {
                 *sum += v;
                 *count += 1;
+                if v <= crate::consistency::bound_95(opts.nees_state) {
+                    *inside += 1;
+                }
             }
         }
         let heading = heading_error(&p.est, &p.truth);
@@ -407,7 +411,10 @@ impl PairMetrics {
             rpe,
             anees: self
                 .nees
-                .and_then(|(sum, count)| (count > 0).then(|| sum / count as f64)),
+                .and_then(|(sum, count, _)| (count > 0).then(|| sum / count as f64)),
+            coverage_95: self
+                .nees
+                .and_then(|(_, count, inside)| (count > 0).then(|| inside as f64 / count as f64)),
             t0: first.t,
             start: self.start,
             duration_s: last.t - first.t,

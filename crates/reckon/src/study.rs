@@ -54,8 +54,31 @@ pub struct RunResult {
     /// Time-averaged NEES of the horizontal position (x, y) against the truth (2 for a
     /// consistent filter); `None` without a positive-definite covariance.
     pub anees: Option<f64>,
+    /// Of a recording study's outage window: the epochs whose horizontal error lies inside
+    /// the estimate's 95 % ellipse (`None` for a scenario study's runs).
+    pub coverage: Option<Coverage>,
     /// Seconds of wall time spent in the filter.
     pub filter_wall_s: f64,
+}
+
+/// Epochs inside the estimate's 95 % region, of the epochs with a positive-definite
+/// covariance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Coverage {
+    /// Epochs whose error lies inside the 95 % ellipse.
+    pub inside: usize,
+    /// Epochs with a positive-definite covariance.
+    pub epochs: usize,
+}
+
+/// The pooled share of the runs' epochs inside their 95 % ellipse; `None` when no run has a
+/// coverage or none has an epoch.
+pub fn pooled_coverage<'a>(runs: impl IntoIterator<Item = &'a RunResult>) -> Option<f64> {
+    let (inside, epochs) = runs
+        .into_iter()
+        .filter_map(|r| r.coverage)
+        .fold((0, 0), |(i, e), c| (i + c.inside, e + c.epochs));
+    (epochs > 0).then(|| inside as f64 / epochs as f64)
 }
 
 /// Mean and 95th percentile of a drift over seeds.
@@ -91,6 +114,9 @@ pub struct Row {
     pub drift: Vec<Option<Spread>>,
     /// The mean over seeds of the runs' ANEES; `None` unless every run has one.
     pub anees: Option<f64>,
+    /// A recording study's pooled share of outage epochs inside the 95 % ellipse
+    /// ([`pooled_coverage`]); `None` for a scenario study.
+    pub coverage_95: Option<f64>,
 }
 
 /// Trajectories of the first seed, kept for the report's plots.
@@ -217,6 +243,7 @@ fn run_seed_index(spec: &StudySpec, k: usize, keep: bool) -> Result<SeedOutput> 
                 filter,
                 drift_m,
                 anees,
+                coverage: None,
                 filter_wall_s,
             });
             if keep {
@@ -265,6 +292,7 @@ pub fn summarize(spec: &StudySpec, runs: &[RunResult]) -> Vec<Row> {
                 seeds: mine.len(),
                 drift,
                 anees,
+                coverage_95: pooled_coverage(mine.iter().copied()),
             });
         }
     }
@@ -408,7 +436,7 @@ pub fn to_json(result: &StudyResult) -> serde_json::Value {
                     },
                 );
             }
-            serde_json::json!({
+            let mut row = serde_json::json!({
                 "sensors": r.sensors,
                 "filter": r.filter.to_string(),
                 "seeds": r.seeds,
@@ -417,7 +445,12 @@ pub fn to_json(result: &StudyResult) -> serde_json::Value {
                 "config": result.spec.config.as_ref()
                     .filter(|c| c.applies_to(r.filter))
                     .map(|c| c.path.display().to_string()),
-            })
+            });
+            // a recording study's outage epochs inside the 95 % ellipse
+            if let Some(c) = r.coverage_95 {
+                row["coverage_95"] = serde_json::json!(c);
+            }
+            row
         })
         .collect();
     let mut out = serde_json::json!({
@@ -467,6 +500,7 @@ mod tests {
             filter: FilterName::Ekf,
             drift_m: vec![Some(d5), None],
             anees: Some(2.0 + k as f64),
+            coverage: None,
             filter_wall_s: 0.0,
         }
     }

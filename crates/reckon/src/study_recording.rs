@@ -287,14 +287,16 @@ fn fuse(
     Ok(estimates)
 }
 
-/// Drift of one run at each (outage, drift time); `t0` = first record time (s).
+/// Drift of one run at each (outage, drift time), and per outage the epochs whose horizontal
+/// error lies inside the aligned estimate's 95 % ellipse (`None` without covariance); `t0` =
+/// first record time (s).
 pub fn outage_drifts(
     est: &Trajectory,
     reference: &Trajectory,
     outages: &[(f64, f64)],
     drift_times_s: &[f64],
     t0: f64,
-) -> Result<(Vec<Vec<Option<f64>>>, Trajectory)> {
+) -> Result<OutageDrifts> {
     let opts = AssociationOptions {
         max_diff_s: 0.1,
         offset_s: 0.0,
@@ -328,7 +330,45 @@ pub fn outage_drifts(
                 .collect()
         })
         .collect();
-    Ok((drifts, aligned))
+    let bound = reckon_eval::consistency::bound_95(reckon_eval::NeesState::Xy);
+    let coverage = outages
+        .iter()
+        .map(|(s, en)| {
+            let cov = aligned.pose_covariance.as_ref()?;
+            let mut c = crate::study::Coverage {
+                inside: 0,
+                epochs: 0,
+            };
+            for i in (0..r.len()).filter(|&i| (t0 + s..t0 + en).contains(&r.stamps[i])) {
+                let nees = reckon_eval::consistency::pair_nees(
+                    &aligned.poses[i],
+                    &r.poses[i],
+                    &cov[i],
+                    reckon_eval::NeesState::Xy,
+                );
+                if let Some(v) = nees {
+                    c.epochs += 1;
+                    c.inside += usize::from(v <= bound);
+                }
+            }
+            Some(c)
+        })
+        .collect();
+    Ok(OutageDrifts {
+        drifts,
+        coverage,
+        aligned,
+    })
+}
+
+/// What [`outage_drifts`] measures of one run.
+pub struct OutageDrifts {
+    /// Per outage, the drift at each drift time (m; `None` past the outage or the reference).
+    pub drifts: Vec<Vec<Option<f64>>>,
+    /// Per outage, the epochs inside the 95 % ellipse (`None` without covariance).
+    pub coverage: Vec<Option<crate::study::Coverage>>,
+    /// The estimate aligned onto the reference.
+    pub aligned: Trajectory,
 }
 
 /// Runs the study on one recording (topics already renamed); the reference is `reference`
@@ -459,7 +499,11 @@ pub fn run_records(
                 .with_context(|| format!("{filter} on {sensors}"))?;
             let filter_wall_s = c.elapsed().as_secs_f64();
             let traj = fusion::trajectory_of(&est)?;
-            let (drifts, aligned) = outage_drifts(
+            let OutageDrifts {
+                drifts,
+                coverage,
+                aligned,
+            } = outage_drifts(
                 &traj.trajectory,
                 &reference,
                 &spec.outages,
@@ -467,13 +511,14 @@ pub fn run_records(
                 t0,
             )
             .with_context(|| format!("{filter} on {sensors}"))?;
-            for (k, d) in drifts.into_iter().enumerate() {
+            for (k, (d, c)) in drifts.into_iter().zip(coverage).enumerate() {
                 runs.push(RunResult {
                     seed_index: k,
                     sensors: sensors.clone(),
                     filter,
                     drift_m: d,
                     anees: None,
+                    coverage: c,
                     filter_wall_s,
                 });
             }
@@ -540,6 +585,7 @@ fn summarize(spec: &RecordingSpec, runs: &[RunResult]) -> Vec<Row> {
                 seeds: mine.len(),
                 drift,
                 anees: None,
+                coverage_95: crate::study::pooled_coverage(mine.iter().copied()),
             });
         }
     }
@@ -662,8 +708,32 @@ mod tests {
                 .collect(),
         )
         .unwrap();
-        let (d, _) = outage_drifts(&est, &reference, &[(10.0, 20.0)], &[5.0, 30.0], 100.0).unwrap();
-        assert!((d[0][0].unwrap() - 0.5).abs() < 1e-6, "{:?}", d);
-        assert!(d[0][1].is_none(), "30 s is past the outage's end");
+        let d = outage_drifts(&est, &reference, &[(10.0, 20.0)], &[5.0, 30.0], 100.0).unwrap();
+        assert!(
+            (d.drifts[0][0].unwrap() - 0.5).abs() < 1e-6,
+            "{:?}",
+            d.drifts
+        );
+        assert!(d.drifts[0][1].is_none(), "30 s is past the outage's end");
+        assert_eq!(d.coverage, vec![None], "no covariance, no coverage");
+
+        // issue 30: with σ = 0.3 m on x and y, an error e is inside the 95 % ellipse while
+        // e²/0.09 ≤ χ²₂(0.95) = −2 ln 0.05, e ≤ 0.7343 m: the error 0.1 (s − 10) is, for the
+        // epochs s = 10.0 … 17.3 s of the outage's 100 (10.0 … 19.9 s)
+        let mut with_cov = est.clone();
+        with_cov.pose_covariance = Some(vec![
+            reckon_eval::PositionYawCovariance::from_pose6(
+                &(nalgebra::Matrix6::identity() * 0.09)
+            );
+            n
+        ]);
+        let d = outage_drifts(&with_cov, &reference, &[(10.0, 20.0)], &[5.0], 100.0).unwrap();
+        assert_eq!(
+            d.coverage,
+            vec![Some(crate::study::Coverage {
+                inside: 74,
+                epochs: 100
+            })]
+        );
     }
 }

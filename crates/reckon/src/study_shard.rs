@@ -255,6 +255,7 @@ fn check_runs(name: &str, part: &StudyPart) -> Result<Vec<RunResult>> {
             filter: r.filter.parse().with_context(|| label.clone())?,
             drift_m: r.drift_m.clone(),
             anees: r.anees,
+            coverage: None,
             filter_wall_s: r.filter_wall_s,
         });
     }

@@ -230,6 +230,11 @@ fn issue30_study_recording_takes_a_truth_file_and_lists_each_outage_window() {
         assert_eq!(row["seeds"], 11, "{row}");
         row["drift_m"]["60"]["mean"].as_f64().unwrap()
     };
+    // each row says how much of the outage epochs lie inside the filter's 95 % ellipse
+    for row in j["rows"].as_array().unwrap() {
+        let c = row["coverage_95"].as_f64().unwrap_or_else(|| panic!("coverage in {row}"));
+        assert!((0.0..=1.0).contains(&c), "{row}");
+    }
     let (ekf, eskf) = (drift60("ekf"), drift60("eskf"));
     // the ESKF, which learned scale and bias while GNSS was there, drifts at most half the EKF
     assert!(
