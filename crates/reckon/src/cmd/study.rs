@@ -112,7 +112,10 @@ pub(crate) fn run(args: Args) -> Result<()> {
         outputs.claim("-o", p)?;
     }
     deliver_to.claim(&mut outputs)?;
-    let seeds = (0..args.study.seeds).filter(|&k| shard.takes(k)).count();
+    // (held to the seed limit before counting: 2^64 − 1 seeds would be counted for hours)
+    let seeds = (0..crate::limits::seeds(args.study.seeds)?)
+        .filter(|&k| shard.takes(k))
+        .count();
     let pb = seed_progress(seeds);
     let run = crate::study_options::run_shard(&args.study, shard, &|| pb.inc(1));
     pb.finish_and_clear();
