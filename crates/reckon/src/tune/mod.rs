@@ -11,10 +11,18 @@
 //! the first drifts more than the base (`reckon tune`'s drift guard), minimises
 //! [`constrained_cost`]: the objective among the points that drift no more than the base.
 //! Everything is deterministic: same scenario, seeds and options, same tuned file.
+//!
+//! The two tunes a front end calls are [`scenario::tune_scenario`] (simulated runs, scored
+//! against their truth) and [`recording::tune_recording`] (a recording, scored by the
+//! filter's own innovations). They take plain typed options, report progress and notes
+//! through an optional [`Observer`], print nothing, and return what was found, the tuned
+//! configuration file's text and the `tune --json` object; writing the file is the caller's.
 
 pub mod innovations;
 pub mod objective;
 pub mod params;
+pub mod recording;
+pub mod scenario;
 pub mod write;
 
 use anyhow::{Context, Result, bail};
@@ -224,6 +232,148 @@ pub fn constrained_cost(s: &Summary, base: &Summary) -> f64 {
     }
 }
 
+/// What a tune reports while it runs, for a front end to show (a progress bar, messages).
+#[derive(Debug, Clone, Copy)]
+pub enum Event<'a> {
+    /// A stage begins: its name (`simulating`, `tuning`) and its number of steps (for a
+    /// search, the most cost evaluations its iteration budget allows).
+    Start {
+        /// The stage's name.
+        stage: &'static str,
+        /// Steps the stage has at most.
+        len: u64,
+    },
+    /// Steps done in the current stage; for a search, the best cost so far too.
+    Step {
+        /// Steps done so far (recordings simulated, cost evaluations).
+        done: u64,
+        /// The lowest cost found so far (searches only).
+        best: Option<f64>,
+    },
+    /// The current stage ended.
+    Finish,
+    /// A message for the user: a warning about the input, the drift guard's second search,
+    /// the starting values kept.
+    Note(&'a str),
+}
+
+/// Receives a tune's [`Event`]s (from the worker threads too, hence `Sync`).
+pub type Observer<'a> = &'a (dyn Fn(Event<'_>) + Sync);
+
+/// Sends `event` to `observer`, if any.
+fn tell(observer: Option<Observer<'_>>, event: Event<'_>) {
+    if let Some(o) = observer {
+        o(event);
+    }
+}
+
+/// Nelder–Mead (see [`search`]) with the stage's progress sent to `observer`: a `tuning`
+/// stage of at most `2·max_iters + n + 1` evaluations (`n` parameters).
+fn observed_search(
+    space: &Space,
+    cost: CostFn<'_>,
+    opts: &Search,
+    observer: Option<Observer<'_>>,
+) -> Result<Found> {
+    let len = opts.max_iters * 2 + space.params().len() as u64 + 1;
+    tell(
+        observer,
+        Event::Start {
+            stage: "tuning",
+            len,
+        },
+    );
+    let found = search(space, cost, opts, &|n, best| {
+        tell(
+            observer,
+            Event::Step {
+                done: n as u64,
+                best: Some(best),
+            },
+        )
+    })?;
+    tell(observer, Event::Finish);
+    Ok(found)
+}
+
+/// Checks the optimiser's numbers (both kinds of tune): `--max-iters`, `--tolerance`.
+pub fn check_search_numbers(max_iters: u64, tolerance: f64) -> Result<()> {
+    reckon_core::limits::count(
+        "--max-iters",
+        max_iters,
+        reckon_core::limits::MAX_ITERATIONS,
+    )?;
+    reckon_core::limits::nonnegative("--tolerance", tolerance, 1e9)?;
+    Ok(())
+}
+
+/// The note the written file's header ends with when it holds the starting values.
+pub const KEPT_NOTE: &str =
+    "; the tuned values scored worse on the held-out data, so these are the starting values";
+
+/// Whether the tuned values score worse than the starting ones on the held-out data (a
+/// score that is not a number, or infinite, counts as worse).
+fn scores_worse(start: f64, tuned: f64) -> bool {
+    !matches!(
+        tuned.partial_cmp(&start),
+        Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+    )
+}
+
+/// Whether to write the starting values instead of the tuned ones: when the tuned values
+/// score worse than the starting ones on the held-out data, unless `allow_worse`. A search
+/// fits the data it is tuned on; values that are worse on data it has not seen fit that
+/// data's noise, not the sensors', and a user who asked for a tuned configuration is better
+/// served by the one known not to be worse. `held_out` names that data as for
+/// [`held_out_note`], which gives the message saying what happened.
+pub fn keep_start(allow_worse: bool, start: f64, tuned: f64, held_out: &str) -> bool {
+    let _ = held_out;
+    scores_worse(start, tuned) && !allow_worse
+}
+
+/// The message for the user when the tuned values score worse held out (`held_out`: which
+/// data and score, "the validation seeds (nll)"): written anyway (`allow_worse`), or the
+/// starting values written instead. `None` when they score no worse.
+pub fn held_out_note(allow_worse: bool, start: f64, tuned: f64, held_out: &str) -> Option<String> {
+    if !scores_worse(start, tuned) {
+        return None;
+    }
+    Some(if allow_worse {
+        format!(
+            "warning: the tuned values score worse than the starting ones on {held_out}: \
+             {start:.4} -> {tuned:.4}; written anyway (--allow-worse-validation)"
+        )
+    } else {
+        format!(
+            "the tuned values score worse than the starting ones on {held_out}: {start:.4} -> \
+             {tuned:.4}. They fit the tuning data only, so the starting values are written \
+             instead (--allow-worse-validation writes the tuned ones)"
+        )
+    })
+}
+
+/// [`keep_start`], its [`held_out_note`] sent to `observer`.
+fn decide_kept(
+    allow_worse: bool,
+    start: f64,
+    tuned: f64,
+    held_out: &str,
+    observer: Option<Observer<'_>>,
+) -> bool {
+    if let Some(note) = held_out_note(allow_worse, start, tuned, held_out) {
+        tell(observer, Event::Note(&note));
+    }
+    keep_start(allow_worse, start, tuned, held_out)
+}
+
+/// The tuned parameters as a JSON object (name → value).
+pub fn params_json(values: &[(&str, f64)]) -> serde_json::Map<String, serde_json::Value> {
+    values
+        .iter()
+        .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
+        .collect()
+}
+
 /// Optimiser settings.
 #[derive(Debug, Clone)]
 pub struct Search {
@@ -366,6 +516,19 @@ mod tests {
             anees: None,
             failed: 0,
         }
+    }
+
+    /// Issue 34 (S5): tuned values worse on the held-out data were written without a word.
+    /// The starting values are kept when the tuned ones score higher there (or cannot be
+    /// scored), unless the user allows it.
+    #[test]
+    fn issue34_the_starting_values_are_kept_when_the_tuned_ones_are_worse_held_out() {
+        assert!(keep_start(false, 3.53, 88.8, "test"));
+        assert!(keep_start(false, 3.53, f64::INFINITY, "test"));
+        assert!(keep_start(false, 3.53, f64::NAN, "test"));
+        assert!(!keep_start(false, 3.53, 3.53, "test"));
+        assert!(!keep_start(false, 3.53, 2.0, "test"));
+        assert!(!keep_start(true, 3.53, 88.8, "test"));
     }
 
     /// Relative excess by hand: 30 s mean 1.1 against 1.0 (+0.1), p95 1.9 against 2.0 (none),
