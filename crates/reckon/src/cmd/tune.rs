@@ -1,5 +1,7 @@
-//! `reckon tune`: noise parameters from simulated runs, written as a configuration that
-//! `fuse --config` and `study --config` load.
+//! `reckon tune`: the flags, handed to [`crate::tune::scenario`] (simulated runs) or, with a
+//! recording, to [`crate::tune::recording`] ([`super::tune_recording`]); the progress bars,
+//! the table (or `--json`) on stdout, the notes on stderr, and the tuned configuration that
+//! `fuse --config` and `study --config` load written to `-o`.
 
 use anyhow::{Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};

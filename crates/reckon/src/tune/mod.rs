@@ -1,4 +1,5 @@
-//! `reckon tune`: noise parameters of a filter from simulated runs with ground truth.
+//! The tuning engine: noise parameters of a filter from simulated runs with ground truth
+//! ([`scenario`]) or from a recording's innovations ([`recording`]).
 //!
 //! Each training and validation seed is simulated once ([`Dataset::simulate`]); every
 //! evaluation of a parameter point replays all training recordings through the filter in
@@ -15,8 +16,9 @@
 //! The two tunes a front end calls are [`scenario::tune_scenario`] (simulated runs, scored
 //! against their truth) and [`recording::tune_recording`] (a recording, scored by the
 //! filter's own innovations). They take plain typed options, report progress and notes
-//! through an optional [`Observer`], print nothing, and return what was found, the tuned
-//! configuration file's text and the `tune --json` object; writing the file is the caller's.
+//! through an optional [`Observer`], print nothing, and return what was found and the tuned
+//! configuration file's text (their `json()` is the `tune --json` object); writing the file
+//! is the caller's.
 
 pub mod innovations;
 pub mod objective;
@@ -529,6 +531,26 @@ mod tests {
         assert!(!keep_start(false, 3.53, 3.53, "test"));
         assert!(!keep_start(false, 3.53, 2.0, "test"));
         assert!(!keep_start(true, 3.53, 88.8, "test"));
+    }
+
+    /// The message says which values are written, with both scores to 4 decimals; none when
+    /// the tuned values score no worse.
+    #[test]
+    fn held_out_note_says_which_values_are_written() {
+        assert_eq!(held_out_note(false, 3.53, 3.53, "x"), None);
+        assert_eq!(held_out_note(true, 3.53, 2.0, "x"), None);
+        let kept = held_out_note(false, 3.53, 88.8, "the part").expect("worse");
+        assert!(
+            kept.starts_with(
+                "the tuned values score worse than the starting ones on the part: \
+                 3.5300 -> 88.8000. They fit the tuning data only, so the starting values are \
+                 written instead"
+            ),
+            "{kept}"
+        );
+        let anyway = held_out_note(true, 3.53, f64::INFINITY, "the part").expect("worse");
+        assert!(anyway.starts_with("warning: "), "{anyway}");
+        assert!(anyway.ends_with("3.5300 -> inf; written anyway (--allow-worse-validation)"));
     }
 
     /// Relative excess by hand: 30 s mean 1.1 against 1.0 (+0.1), p95 1.9 against 2.0 (none),
