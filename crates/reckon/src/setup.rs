@@ -104,10 +104,7 @@ pub fn parse_config(path: &Path, text: &str) -> Result<LoadedConfig> {
 
 /// Reads and parses a configuration file.
 pub fn load_config(path: &Path) -> Result<LoadedConfig> {
-    let text =
-        reckon_io::text_in::read_text(path, "configuration", reckon_io::text_in::MAX_CONFIG_BYTES)
-            .with_context(|| format!("cannot read config {}", path.display()))?;
-    parse_config(path, &text)
+    parse_config(path, &read_config_text(path)?)
 }
 
 /// Checks that a configuration applies to at least one of `filters`.
@@ -314,16 +311,31 @@ pub fn load_rl_config(
     node: Option<&str>,
     filter: FilterKind,
 ) -> anyhow::Result<(FilterConfig, Vec<String>)> {
-    let text =
-        reckon_io::text_in::read_text(path, "configuration", reckon_io::text_in::MAX_CONFIG_BYTES)
-            .with_context(|| format!("cannot read config {}", path.display()))?;
+    let text = read_config_text(path)?;
+    parse_rl_config(path, &text, node, filter)
+}
+
+/// Reads a configuration file's text (bounded: [`reckon_io::text_in::MAX_CONFIG_BYTES`]).
+pub fn read_config_text(path: &Path) -> anyhow::Result<String> {
+    reckon_io::text_in::read_text(path, "configuration", reckon_io::text_in::MAX_CONFIG_BYTES)
+        .with_context(|| format!("cannot read config {}", path.display()))
+}
+
+/// [`load_rl_config`] of the file's `text` already read (`path` names it in messages and
+/// gives the format by its extension).
+pub fn parse_rl_config(
+    path: &Path,
+    text: &str,
+    node: Option<&str>,
+    filter: FilterKind,
+) -> anyhow::Result<(FilterConfig, Vec<String>)> {
     let is_toml = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
     let loaded = if is_toml {
-        FilterConfig::from_toml(&text)
+        FilterConfig::from_toml(text)
     } else {
-        FilterConfig::from_rl_yaml_node(&text, node)
+        FilterConfig::from_rl_yaml_node(text, node)
     }
     .with_context(|| format!("config {}", path.display()))?;
     let mut warnings = loaded.warnings;

@@ -15,7 +15,7 @@
 //! written (the file's header and the notes say so; `allow_worse_validation` writes the tuned
 //! ones).
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Result, anyhow, bail};
 use reckon_core::Record;
 use reckon_core::msg::TransformStamped;
 use reckon_filter::FilterKind;
@@ -28,7 +28,7 @@ use super::params::Space;
 use super::{Event, Found, Observer, Search, tell, write};
 use crate::fusion::{Core, FilterName};
 use crate::replay::{Source, for_each_wanted_record};
-use crate::setup::{load_rl_config, topic_map};
+use crate::setup::{parse_rl_config, read_config_text, topic_map};
 
 /// Weight of the prior pulling θ to the input file's values.
 const PRIOR_WEIGHT: f64 = 1e-3;
@@ -152,7 +152,7 @@ pub fn tune_recording(
     let (input, config_path) = (opts.input.as_path(), opts.config.as_path());
     let tfs = crate::setup::parse_tfs(&opts.tf)?;
     let (train, valid) = split_recording(opts)?;
-    let (model, space) = Model::load(opts, observer)?;
+    let (model, space, original) = Model::load(opts, observer)?;
     let theta0 = space.start();
     let stats = |theta: &[f64], recs: &[Record]| model.stats(&space, theta, &tfs, recs);
     let base = stats(&theta0, &train)?;
@@ -204,7 +204,7 @@ pub fn tune_recording(
     if kept {
         header.push_str(super::KEPT_NOTE);
     }
-    let text = model.tuned_text(&space, &written, config_path, opts.node.as_deref(), &header)?;
+    let text = model.tuned_text(&space, &written, &original, opts.node.as_deref(), &header)?;
     let values = space.values(&written);
     Ok(RecordingTuned {
         model,
@@ -300,8 +300,12 @@ pub enum Model {
 }
 
 impl Model {
-    /// The model and its parameter space (restricted to `--params`) from `--config`.
-    fn load(opts: &RecordingOptions, observer: Option<Observer<'_>>) -> Result<(Model, Space)> {
+    /// The model, its parameter space (restricted to `--params`) and the text of `--config`
+    /// (read once: the tuned file is made from it).
+    fn load(
+        opts: &RecordingOptions,
+        observer: Option<Observer<'_>>,
+    ) -> Result<(Model, Space, String)> {
         let (path, params) = (opts.config.as_path(), &opts.params);
         let kind = match opts.filter.core() {
             Core::Rl(kind) => kind,
@@ -317,27 +321,23 @@ impl Model {
                         path.display()
                     );
                 }
-                let text = reckon_io::text_in::read_text(
-                    path,
-                    "configuration",
-                    reckon_io::text_in::MAX_CONFIG_BYTES,
-                )
-                .with_context(|| format!("cannot read config {}", path.display()))?;
+                let text = read_config_text(path)?;
                 let cfg = EskfConfig::from_toml_str(&text)
                     .map_err(|e| anyhow!("config {}: {e}", path.display()))?;
                 cfg.validate()
                     .map_err(|e| anyhow!("config {}: {e}", path.display()))?;
-                return Ok((Model::Eskf, Space::eskf(cfg, params)?));
+                return Ok((Model::Eskf, Space::eskf(cfg, params)?, text));
             }
         };
-        let (config, warnings) = load_rl_config(path, opts.node.as_deref(), kind)?;
+        let text = read_config_text(path)?;
+        let (config, warnings) = parse_rl_config(path, &text, opts.node.as_deref(), kind)?;
         for w in &warnings {
             tell(
                 observer,
                 Event::Note(&format!("warning: {}: {w}", path.display())),
             );
         }
-        Ok((Model::Rl(kind), Space::rl(config, params)?))
+        Ok((Model::Rl(kind), Space::rl(config, params)?, text))
     }
 
     /// Innovation statistics of the filter at `theta` replayed over `records`.
@@ -371,13 +371,13 @@ impl Model {
         }
     }
 
-    /// The tuned file: the input rl YAML with only its process noise changed, or the whole
-    /// ESKF TOML.
+    /// The tuned file: the input rl YAML (`original`) with only its process noise changed, or
+    /// the whole ESKF TOML.
     fn tuned_text(
         self,
         space: &Space,
         theta: &[f64],
-        path: &Path,
+        original: &str,
         node: Option<&str>,
         note: &str,
     ) -> Result<String> {
@@ -386,8 +386,7 @@ impl Model {
                 let tuned = space
                     .rl_config(theta)
                     .ok_or_else(|| anyhow!("internal: no rl configuration"))?;
-                let original = std::fs::read_to_string(path)?;
-                write::edit_rl_yaml(&original, node, &tuned, note)
+                write::edit_rl_yaml(original, node, &tuned, note)
             }
             Model::Eskf => {
                 let tuned = space

@@ -11,7 +11,7 @@ use super::objective::Objective;
 use super::params::{self, Space};
 use super::{Dataset, Event, Found, Observer, Scoring, Search, Summary, tell, write};
 use crate::fusion::{Core, FilterName, eskf_profile, time_key};
-use crate::setup::{FileConfig, load_config};
+use crate::setup::{FileConfig, parse_config, read_config_text};
 use reckon_core::limits;
 use reckon_filter::FilterKind;
 
@@ -197,7 +197,7 @@ pub fn tune_scenario(
         check_drift_times(&opts.drift_times, &scenario, &sensors)?;
     }
     let base_seed = opts.seed.unwrap_or(scenario.seed);
-    let space = search_space(opts, &sensors, &scenario, observer)?;
+    let (space, original) = search_space(opts, &sensors, &scenario, observer)?;
     let scoring = Scoring {
         objective,
         drift_times_s: opts.drift_times.clone(),
@@ -234,7 +234,7 @@ pub fn tune_scenario(
         cost_line(objective, &rows),
         if kept { super::KEPT_NOTE } else { "" },
     );
-    let text = tuned_config_text(&space, &written, opts, &header)?;
+    let text = tuned_config_text(&space, &written, opts, original.as_deref(), &header)?;
     let values = space.values(&written);
     Ok(ScenarioTuned {
         scenario: scenario.name.clone(),
@@ -454,17 +454,21 @@ fn cost_line(objective: Objective, rows: &[ScenarioRow; 4]) -> String {
 }
 
 /// The search space: over the `--config` file's configuration, or the sensor set's preset
-/// (rl) or default (ESKF), and the `--params` groups.
+/// (rl) or default (ESKF), and the `--params` groups; and the `--config` file's text (read
+/// once: an rl file is edited into the tuned one).
 fn search_space(
     opts: &ScenarioOptions,
     sensors: &str,
     scenario: &reckon_sim::Scenario,
     observer: Option<Observer<'_>>,
-) -> Result<Space> {
+) -> Result<(Space, Option<String>)> {
     let filter = opts.filter;
+    let mut original = None;
     let input = match &opts.config {
         Some(p) => {
-            let c = load_config(p)?;
+            let text = read_config_text(p)?;
+            let c = parse_config(p, &text)?;
+            original = Some(text);
             crate::setup::check_applies(&c, &[filter])?;
             for w in &c.warnings {
                 tell(
@@ -496,7 +500,7 @@ fn search_space(
             Space::rl(c, &opts.params)?
         }
     };
-    Ok(space)
+    Ok((space, original))
 }
 
 /// The drift guard (rl): when the tuned noise drifts more than the base on the training
@@ -569,11 +573,12 @@ fn guard_drift(
 }
 
 /// The tuned configuration as the file `tune` writes: ESKF TOML, or rl YAML (the `--config`
-/// file edited in place, or a new node file).
+/// file's text `original` edited in place, or a new node file).
 fn tuned_config_text(
     space: &Space,
     theta: &[f64],
     opts: &ScenarioOptions,
+    original: Option<&str>,
     header: &str,
 ) -> Result<String> {
     let filter = opts.filter;
@@ -588,10 +593,9 @@ fn tuned_config_text(
             let c = space
                 .rl_config(theta)
                 .ok_or_else(|| anyhow::anyhow!("internal: no rl configuration"))?;
-            match &opts.config {
-                Some(path) => {
-                    let original = std::fs::read_to_string(path)?;
-                    write::edit_rl_yaml(&original, None, &c, &header.replace('\n', "; "))?
+            match original {
+                Some(original) => {
+                    write::edit_rl_yaml(original, None, &c, &header.replace('\n', "; "))?
                 }
                 None => {
                     let node = format!("{filter}_filter_node");
