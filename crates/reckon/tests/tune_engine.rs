@@ -48,13 +48,8 @@ fn without_wall(mut v: serde_json::Value) -> serde_json::Value {
     v
 }
 
-/// `straight`, EKF on wheel+gyro, 2 training seeds and 1 validation seed, 6 iterations over
-/// two groups: the engine's file and JSON are the CLI's, byte for byte (wall times aside),
-/// with or without an observer, and the observer sees the simulation of 3 runs and one search
-/// of as many evaluations as the result counts.
-#[test]
-fn tune_engine_on_a_scenario_returns_what_the_cli_writes() {
-    let opts = ScenarioOptions {
+fn straight_options() -> ScenarioOptions {
+    ScenarioOptions {
         scenario: "straight".into(),
         sensors: "wheel+gyro".parse().expect("set"),
         filter: reckon::fusion::FilterName::Ekf,
@@ -70,7 +65,16 @@ fn tune_engine_on_a_scenario_returns_what_the_cli_writes() {
         tolerance: 2e-3,
         allow_more_drift: false,
         allow_worse_validation: false,
-    };
+    }
+}
+
+/// `straight`, EKF on wheel+gyro, 2 training seeds and 1 validation seed, 6 iterations over
+/// two groups: the engine's file and JSON are the CLI's, byte for byte (wall times aside),
+/// with or without an observer, and the observer sees the simulation of 3 runs and one search
+/// of as many evaluations as the result counts.
+#[test]
+fn tune_engine_on_a_scenario_returns_what_the_cli_writes() {
+    let opts = straight_options();
     let events = Mutex::new(Vec::new());
     let observe = |e: Event<'_>| events.lock().expect("events").push(seen(e));
     let tuned = tune_scenario(&opts, Some(&observe)).expect("tunes");
@@ -216,4 +220,42 @@ fn tune_engine_on_the_husky_bag_returns_what_the_cli_writes() {
     assert_eq!(steps, tuned.found.evaluations);
     // 5 process-noise groups: 2·10 + 5 + 1
     assert!(events.contains(&Seen::Start("tuning", 26)), "{events:?}");
+}
+
+/// An rl configuration in reckon's TOML form loads, but the tuned file is the input YAML
+/// edited: tune refused it only after the whole search, with a message naming neither the
+/// flag nor the file. Now it is refused before any run, naming both.
+#[test]
+fn tune_refuses_an_rl_toml_config_before_searching() {
+    let cfg = tmp("rl.toml");
+    std::fs::write(&cfg, "frequency = 30.0\ntwo_d_mode = true\n").expect("write");
+    let want = format!(
+        "--config {}: tune writes the tuned rl parameters into the input's robot_localization \
+         YAML (changing only process_noise_covariance), and this file holds them in reckon's \
+         TOML form: give the rl YAML file",
+        cfg.display()
+    );
+    let mut opts = straight_options();
+    opts.config = Some(cfg.clone());
+    let events = Mutex::new(Vec::new());
+    let observe = |e: Event<'_>| events.lock().expect("events").push(seen(e));
+    let e = tune_scenario(&opts, Some(&observe)).expect_err("refused");
+    assert_eq!(e.to_string(), want);
+    assert!(
+        events.into_inner().expect("events").is_empty(),
+        "nothing ran"
+    );
+    let Some(dir) = husky_dir() else {
+        eprintln!("skipped the recording half: shared Husky data not found");
+        return;
+    };
+    let opts = recording_options(dir.join("test1.bag"), cfg);
+    let events = Mutex::new(Vec::new());
+    let observe = |e: Event<'_>| events.lock().expect("events").push(seen(e));
+    let e = tune_recording(&opts, Some(&observe)).expect_err("refused");
+    assert_eq!(e.to_string(), want);
+    assert!(
+        events.into_inner().expect("events").is_empty(),
+        "no search ran"
+    );
 }

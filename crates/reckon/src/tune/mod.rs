@@ -368,6 +368,24 @@ fn decide_kept(
     keep_start(allow_worse, start, tuned, held_out)
 }
 
+/// Refuses an rl `--config` in reckon's TOML form: the tuned file is the input's
+/// robot_localization YAML with only its process noise changed, which a TOML file cannot
+/// give (the search would run and the writing fail at the end).
+fn check_rl_yaml(path: &std::path::Path) -> Result<()> {
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("toml"))
+    {
+        bail!(
+            "--config {}: tune writes the tuned rl parameters into the input's \
+             robot_localization YAML (changing only process_noise_covariance), and this file \
+             holds them in reckon's TOML form: give the rl YAML file",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
 /// The tuned parameters as a JSON object (name → value).
 pub fn params_json(values: &[(&str, f64)]) -> serde_json::Map<String, serde_json::Value> {
     values

@@ -331,6 +331,7 @@ impl Model {
         };
         let text = read_config_text(path)?;
         let (config, warnings) = parse_rl_config(path, &text, opts.node.as_deref(), kind)?;
+        super::check_rl_yaml(path)?;
         for w in &warnings {
             tell(
                 observer,

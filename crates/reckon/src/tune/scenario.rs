@@ -490,7 +490,12 @@ fn search_space(
             .map_err(|e| anyhow::anyhow!("--sensors {}: {e}", sensors))?;
             Space::eskf(c, &opts.params)?
         }
-        (_, Some(FileConfig::Rl(c))) => Space::rl((**c).clone(), &opts.params)?,
+        (_, Some(FileConfig::Rl(c))) => {
+            if let Some(p) = &opts.config {
+                super::check_rl_yaml(p)?;
+            }
+            Space::rl((**c).clone(), &opts.params)?
+        }
         (_, _) => {
             let mut c = reckon_filter::preset(sensors)
                 .map_err(|e| anyhow::anyhow!("--sensors {}: {e}", sensors))?;
