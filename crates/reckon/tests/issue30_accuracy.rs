@@ -232,7 +232,9 @@ fn issue30_study_recording_takes_a_truth_file_and_lists_each_outage_window() {
     };
     // each row says how much of the outage epochs lie inside the filter's 95 % ellipse
     for row in j["rows"].as_array().unwrap() {
-        let c = row["coverage_95"].as_f64().unwrap_or_else(|| panic!("coverage in {row}"));
+        let c = row["coverage_95"]
+            .as_f64()
+            .unwrap_or_else(|| panic!("coverage in {row}"));
         assert!((0.0..=1.0).contains(&c), "{row}");
     }
     let (ekf, eskf) = (drift60("ekf"), drift60("eskf"));
