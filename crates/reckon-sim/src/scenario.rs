@@ -14,7 +14,8 @@
 //! For twins of real drives (all optional, absent = the behaviour above, byte for byte):
 //! `[route]` waypoints `[x, y, speed_mps]` (a speed profile), `stops = [{ waypoint,
 //! duration_s }]`, `lookahead_s`, `start_pose = [x, y, yaw]`; `[imu]` `gyro_bias_rps`,
-//! `latency_s`; `[encoders]` / `[steering]` `enabled`, `latency_s`; `[vehicle_bus]` (a
+//! `latency_s`, `gyro_sampling = "interval-mean"` (the mean rate over each sample interval);
+//! `[gnss]` `correlation_s` (a Gauss–Markov fix error); `[encoders]` / `[steering]` `enabled`, `latency_s`; `[vehicle_bus]` (a
 //! speed-only vehicle bus on `/odometry/wheel` instead of the encoders); `[gnss]`
 //! `latency_s`, `[gnss.outliers]` (multipath bursts).
 
@@ -235,6 +236,22 @@ pub struct ImuConfig {
     pub gyro_bias_rps: Option<[f64; 3]>,
     /// Recording latency (s): each `/imu` message is logged this long after its stamp.
     pub latency_s: f64,
+    /// What a gyro sample measures of the true rate (default `instant`).
+    pub gyro_sampling: GyroSampling,
+}
+
+/// What a gyro sample measures of the vehicle's true yaw rate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GyroSampling {
+    /// The rate at the sample's instant (the built-in scenarios'). At a low rate this
+    /// aliases whatever the yaw rate does between samples.
+    #[default]
+    Instant,
+    /// The mean rate over the interval since the previous sample, `Δψ / Δt`, as an IMU that
+    /// integrates delta angles (or filters before it decimates) reports it: at any rate the
+    /// samples' sum is the true heading change.
+    IntervalMean,
 }
 
 impl Default for ImuConfig {
@@ -263,6 +280,7 @@ impl Default for ImuConfig {
             mount_rpy_rad: [0.0; 3],
             gyro_bias_rps: None,
             latency_s: 0.0,
+            gyro_sampling: GyroSampling::Instant,
         }
     }
 }
@@ -342,6 +360,10 @@ pub struct GnssConfig {
     pub latency_s: f64,
     /// Multipath bursts; none by default.
     pub outliers: Option<GnssOutliers>,
+    /// Correlation time (s) of the fixes' error: a first-order Gauss–Markov process of
+    /// stationary σ = `noise_m` per axis, as a receiver's errors (atmosphere, multipath) vary
+    /// slowly; absent: independent errors at each fix.
+    pub correlation_s: Option<f64>,
 }
 
 impl Default for GnssConfig {
@@ -352,6 +374,7 @@ impl Default for GnssConfig {
             outages: vec![],
             latency_s: 0.0,
             outliers: None,
+            correlation_s: None,
         }
     }
 }

@@ -201,3 +201,103 @@ fn issue32_twin_keys_are_checked() {
         err("[gnss]\n[gnss.outliers]\nburst_probability = 2.0\nburst_length_s = 1\nsigma_m = 1\n");
     assert!(e.contains("gnss.outliers.burst_probability"), "{e}");
 }
+
+/// The drive above with an ideal 2 Hz gyro (interval means or point samples) and GNSS errors
+/// of σ 1 m, correlated over 10 s or independent.
+fn variant(gyro_sampling: &str, gnss_extra: &str) -> Scenario {
+    let text = DRIVE
+        .replace(
+            "profile = \"tactical\"\nrate_hz = 10.0",
+            &format!("profile = \"ideal\"\nrate_hz = 2.0\ngyro_sampling = \"{gyro_sampling}\""),
+        )
+        .replace(
+            "[gnss.outliers]\nburst_probability = 0.05",
+            &format!("{gnss_extra}\n[gnss.outliers]\nburst_probability = 0.0"),
+        )
+        .replace("duration_s = 120.0", "duration_s = 600.0");
+    Scenario::from_toml_str(&text).unwrap()
+}
+
+#[test]
+fn issue32_interval_mean_gyro_samples_sum_to_the_true_heading_change() {
+    // ideal gyro: what a sample sums to over the drive is the truth's heading change (the
+    // route turns 90° left), exactly for interval means; point samples at 2 Hz miss the turn's
+    // shape between them
+    let heading_change = |sc: &Scenario| {
+        let sim = simulate(sc, 3);
+        let mut sum = 0.0;
+        let mut first = None;
+        for r in &sim.records {
+            if let Message::Imu(m) = &r.msg
+                && r.topic == topics::IMU
+            {
+                if first.is_some() {
+                    // less the drive's fixed gyro bias of 2e-4 rad/s
+                    sum += (m.angular_velocity.z - 2e-4) * 0.5;
+                }
+                first.get_or_insert(m.header.stamp_ns);
+            }
+        }
+        let truth = odometry(&sim.records, topics::TRUTH);
+        let yaw = |o: &reckon_core::msg::Odometry| {
+            let q = o.pose.pose.orientation;
+            let (x, y, z, w) = (q.i, q.j, q.k, q.w);
+            (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
+        };
+        let t0 = first.unwrap();
+        let (a, b) = (
+            truth.range(t0..).next().unwrap().1,
+            truth.iter().next_back().unwrap().1,
+        );
+        (sum, yaw(b) - yaw(a))
+    };
+    let (sum, truth) = heading_change(&variant("interval-mean", ""));
+    assert!(
+        (truth - std::f64::consts::FRAC_PI_2).abs() < 0.05,
+        "the route turns left: {truth}"
+    );
+    assert!(
+        (sum - truth).abs() < 0.01,
+        "interval means sum to {sum}, truth {truth}"
+    );
+    let (point, _) = heading_change(&variant("instant", ""));
+    assert!(
+        (point - truth).abs() > (sum - truth).abs(),
+        "point samples {point}"
+    );
+}
+
+#[test]
+fn issue32_gnss_correlation_gives_gauss_markov_errors() {
+    // 1 Hz fixes with σ 1 m: consecutive errors correlate e^{−1/10} = 0.905 with a 10 s
+    // correlation time, and about 0 without one; σ stays 1 m either way
+    let stats = |sc: &Scenario| {
+        let sim = simulate(sc, 11);
+        let truth = odometry(&sim.records, topics::TRUTH);
+        let gps = odometry(&sim.records, topics::GPS);
+        let e: Vec<f64> = gps
+            .iter()
+            .filter_map(|(t, o)| {
+                let tr = truth.get(&(t - 200_000_000)).or_else(|| truth.get(t))?;
+                Some(o.pose.pose.position.x - tr.pose.pose.position.x)
+            })
+            .collect();
+        let n = e.len() as f64;
+        let var = e.iter().map(|x| x * x).sum::<f64>() / n;
+        let lag1 = e.windows(2).map(|w| w[0] * w[1]).sum::<f64>() / (n - 1.0) / var;
+        (var.sqrt(), lag1, e.len())
+    };
+    let (sigma, rho, n) = stats(&variant("instant", "correlation_s = 10.0"));
+    assert!(n > 500, "{n} fixes");
+    assert!(
+        (rho - (-0.1f64).exp()).abs() < 0.06,
+        "lag-1 correlation {rho}"
+    );
+    assert!((sigma - 1.0).abs() < 0.35, "σ {sigma}");
+    let (_, rho0, _) = stats(&variant("instant", ""));
+    assert!(rho0.abs() < 0.15, "independent fixes correlate {rho0}");
+    // a correlation time of 0 is refused, naming the key
+    let bad = DRIVE.replace("latency_s = 0.2", "latency_s = 0.2\ncorrelation_s = 0.0");
+    let e = Scenario::from_toml_str(&bad).unwrap_err().to_string();
+    assert!(e.contains("gnss.correlation_s"), "{e}");
+}

@@ -525,6 +525,21 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
                     "noise_m = {:.6}  # inlier σ per axis; the fixes' RMS against the reference is {:.3} m, the twin's model gives {:.3} m",
                     f.inlier_sigma_m, f.rms_m, f.model_rms_m
                 );
+                if let (Some(tc), Some(rho)) = (f.correlation_s, f.lag1_correlation) {
+                    e.push(est(
+                        "gnss.correlation_s",
+                        tc,
+                        None,
+                        format!(
+                            "−Δt / ln ρ of the inlier errors' correlation {rho:.3} from one fix \
+                             to the next"
+                        ),
+                    ));
+                    let _ = writeln!(
+                        gnss_toml,
+                        "correlation_s = {tc:.3}  # the inlier errors' correlation from one fix to the next is {rho:.3}: they vary slowly, as a receiver's do"
+                    );
+                }
                 if f.bursts > 0 {
                     e.push(est(
                         "gnss.outliers.burst_probability",
@@ -565,8 +580,17 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
             let _ = writeln!(gnss_toml, "outages = [{}]", outages.trim_end_matches(", "));
         }
         if let Some(f) = fitg.as_ref().filter(|f| f.bursts > 0) {
+            // the simulator's burst covers the fixes before its end, ⌈L·r⌉ of them; the
+            // probability is scaled so the share of fixes in bursts is the recording's
+            let per_burst = f.mean_burst_s * rate;
+            let covered = per_burst.ceil().max(1.0);
             let _ = writeln!(gnss_toml, "[gnss.outliers]");
-            let _ = writeln!(gnss_toml, "burst_probability = {:.6}", f.burst_probability);
+            let _ = writeln!(
+                gnss_toml,
+                "burst_probability = {:.6}  # {} bursts per clean fix × {per_burst:.2} fixes each / the {covered} fixes a burst of this length covers",
+                f.burst_probability * per_burst / covered,
+                f.burst_probability
+            );
             let _ = writeln!(gnss_toml, "burst_length_s = {:.3}", f.mean_burst_s);
             let _ = writeln!(gnss_toml, "sigma_m = {:.4}", f.outlier_sigma_m);
         }
@@ -669,6 +693,12 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
         }
     };
     line(&mut t, "imu.rate_hz", "rate_hz");
+    // an IMU reports its rate over each sample interval (delta angles, or filtered before it is
+    // decimated): point samples of the simulated yaw rate at a low rate would alias the turns
+    let _ = writeln!(
+        t,
+        "gyro_sampling = \"interval-mean\"  # the recorded rates are interval means, as IMUs report them"
+    );
     line(&mut t, "imu.latency_s", "latency_s");
     line(&mut t, "imu.gyro_noise_density", "gyro_noise_density");
     line(&mut t, "imu.gyro_bias_instability", "gyro_bias_instability");

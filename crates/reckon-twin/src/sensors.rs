@@ -248,6 +248,11 @@ pub fn quantization(v: &[f64]) -> Option<f64> {
 /// GNSS fixes against the reference.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct GnssFit {
+    /// The inlier errors' correlation between consecutive fixes (per axis, pooled).
+    pub lag1_correlation: Option<f64>,
+    /// The Gauss–Markov correlation time that correlation gives, `−Δt / ln ρ` (s); `None`
+    /// unless 0 < ρ < 1.
+    pub correlation_s: Option<f64>,
     /// The fixes' frame's offset onto the reference (median of reference − fix), m.
     pub offset_m: [f64; 2],
     pub matched: usize,
@@ -388,7 +393,27 @@ pub fn gnss_fit(fixes: &Track, reference: &Track, rate_hz: f64) -> Option<GnssFi
     let model_rms = ((1.0 - f) * 2.0 * sigma * sigma
         + f * 2.0 * (sigma * sigma + outlier_sigma * outlier_sigma))
         .sqrt();
+    // the inlier errors' correlation from one fix to the next (per axis, pooled): a receiver's
+    // error varies slowly; T = −Δt / ln ρ
+    let (mut num, mut den) = (0.0, 0.0);
+    for k in 1..d.len() {
+        let gap = d[k].0 - d[k - 1].0;
+        if outlier[k] || outlier[k - 1] || gap > 1.5 * period {
+            continue;
+        }
+        for a in 0..2 {
+            let (x0, x1) = (d[k - 1].1[a] - off[a], d[k].1[a] - off[a]);
+            num += x0 * x1;
+            den += 0.5 * (x0 * x0 + x1 * x1);
+        }
+    }
+    let lag1 = (den > 0.0).then(|| num / den);
+    let correlation_s = lag1
+        .filter(|r| *r > 0.0 && *r < 1.0)
+        .map(|r| -period / r.ln());
     Some(GnssFit {
+        lag1_correlation: lag1,
+        correlation_s,
         offset_m: off,
         matched: e.len(),
         rms_m: rms,

@@ -299,6 +299,12 @@ impl Scenario {
         }
         if let Some(g) = &self.gnss {
             lim(span_s("gnss.latency_s", g.latency_s))?;
+            if let Some(c) = g.correlation_s {
+                lim(reckon_core::limits::positive_span_s(
+                    "gnss.correlation_s",
+                    c,
+                ))?;
+            }
             if let Some(o) = &g.outliers {
                 lim(in_range(
                     "gnss.outliers.burst_probability",

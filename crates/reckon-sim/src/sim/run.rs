@@ -65,6 +65,8 @@ pub(super) struct Run<'s> {
     rng_outlier: Pcg64Mcg,
     /// The GNSS multipath burst in progress: when it ends (s).
     burst_until: Option<f64>,
+    /// The fixes' correlated error (`gnss.correlation_s`), per axis, at the last fix.
+    gnss_error: Option<[f64; 3]>,
     outages: Vec<(f64, f64)>,
     state: VehicleState,
     controls: Controls,
@@ -73,6 +75,8 @@ pub(super) struct Run<'s> {
     /// The gyro's heading change since the last wheel odometry step (trapezoid rule), rad.
     gyro_heading_acc: f64,
     last_gyro_z: Option<f64>,
+    /// The true yaw at the previous IMU sample (for `gyro_sampling = "interval-mean"`).
+    last_imu_yaw: Option<f64>,
     t_ns: i64,
     finished_at: Option<i64>,
 }
@@ -133,6 +137,7 @@ impl<'s> Run<'s> {
             rng_bus: stream(seed, 5),
             rng_outlier: stream(seed, 6),
             burst_until: None,
+            gnss_error: None,
             outages: scenario.gnss_outages(),
             imu_spec,
             params,
@@ -155,6 +160,7 @@ impl<'s> Run<'s> {
             latest_steer: None,
             gyro_heading_acc: 0.0,
             last_gyro_z: None,
+            last_imu_yaw: None,
             t_ns: 0,
             finished_at: None,
         }
@@ -390,12 +396,21 @@ impl<'s> Run<'s> {
                 steered: mu,
             },
         );
-        let (w_true, f_true) = self.imu_model.true_inputs(
+        let (mut w_true, f_true) = self.imu_model.true_inputs(
             [acc.a_cg_in_body.x, acc.a_cg_in_body.y],
             self.params.cg_x(),
             s.r,
             acc.yaw_accel,
         );
+        if self.scenario.imu.gyro_sampling == crate::scenario::GyroSampling::IntervalMean {
+            // the mean yaw rate since the previous sample: the heading change over the interval
+            let dt = 1.0 / self.imu_spec.rate_hz;
+            if let Some(y0) = self.last_imu_yaw {
+                let mean_r = reckon_core::rotation::wrap_angle(s.yaw - y0) / dt;
+                w_true = self.base_from_imu.inverse() * Vector3::new(0.0, 0.0, mean_r);
+            }
+            self.last_imu_yaw = Some(s.yaw);
+        }
         let mut sample = self
             .imu_model
             .sample(&w_true, &f_true, s.yaw, &mut self.rng_imu);
@@ -446,7 +461,20 @@ impl<'s> Run<'s> {
         let in_outage = self.outages.iter().any(|(a, b)| t_s >= *a && t_s <= *b);
         let sigma = self.scenario.gnss.as_ref().map_or(0.0, |g| g.noise_m);
         let rng = &mut self.rng_gnss;
-        let n = [normal(rng), normal(rng), normal(rng)];
+        let mut n = [normal(rng), normal(rng), normal(rng)];
+        if let Some(tc) = self.scenario.gnss.as_ref().and_then(|g| g.correlation_s) {
+            // first-order Gauss–Markov, stationary from its first draw: e_k = φ e_{k−1} +
+            // √(1 − φ²) n_k (in units of σ), φ = e^{−Δt/T}, so each fix keeps σ
+            let dt = 1.0 / self.scenario.gnss.as_ref().map_or(1.0, |g| g.rate_hz);
+            let phi = (-dt / tc).exp();
+            let drive = (1.0 - phi * phi).sqrt();
+            let e = match self.gnss_error {
+                Some(prev) => [0, 1, 2].map(|k| phi * prev[k] + drive * n[k]),
+                None => n,
+            };
+            self.gnss_error = Some(e);
+            n = e;
+        }
         // multipath bursts: their own stream, drawn at every fix (outages included)
         let mut extra = [0.0; 2];
         if let Some(o) = self
