@@ -401,8 +401,8 @@ pub fn gnss_fit(fixes: &Track, reference: &Track, rate_hz: f64) -> Option<GnssFi
         if outlier[k] || outlier[k - 1] || gap > 1.5 * period {
             continue;
         }
-        for a in 0..2 {
-            let (x0, x1) = (d[k - 1].1[a] - off[a], d[k].1[a] - off[a]);
+        for (a, o) in off.iter().enumerate() {
+            let (x0, x1) = (d[k - 1].1[a] - o, d[k].1[a] - o);
             num += x0 * x1;
             den += 0.5 * (x0 * x0 + x1 * x1);
         }
