@@ -638,24 +638,146 @@ t "bench/measurements-0" fail "measurements" -- bench --filter ekf --measurement
 t "bench/measurements-huge" fail "measurements" -- bench --filter ekf --measurements 18446744073709551615
 t "scenarios/json" ok "" -- scenarios --json
 
-# --- the live commands, where the binary has them (feature ros2)
+# --- the live commands, where the binary has them (feature ros2). They run on a domain of
+# their own (ROS_DOMAIN_ID), so that a graph elsewhere on the machine does not answer.
 if "$BIN" record --help >/dev/null 2>&1; then
-  t "record/C7-duration-1e300" fail "duration" --new out/r.mcap -- record -o out/r.mcap --duration 1e300
-  t "record/C7-idle-1e300" fail "idle" --new out/r.mcap -- record -o out/r.mcap --idle 1e300 --duration 1
-  for v in nan -1 inf; do
-    t "record/S11-duration=$v" fail "duration" --new out/r.mcap -- record -o out/r.mcap "--duration=$v"
+  export ROS_DOMAIN_ID=$((150 + $$ % 80))
+  R=(record --topics /imu)
+  # every time and rate flag: non-finite, negative, huge, tiny, not a number
+  for v in nan -1 inf -inf 1e300 1e400 x ""; do
+    t "record/S11-duration=$v" fail "duration" --new out/r.mcap -- "${R[@]}" -o out/r.mcap "--duration=$v"
+    t "record/S11-idle=$v" fail "idle" --new out/r.mcap -- "${R[@]}" -o out/r.mcap --duration 1 "--idle=$v"
     t "node/S11-duration=$v" fail "duration" -- node --sensors wheel+gyro "--duration=$v"
     t "play/S11-wait=$v" fail "wait" -- play "$Q" "--wait=$v"
+    t "play/S11-rate=$v" fail "rate" -- play "$Q" --wait 0 "--rate=$v"
+    t "play/S11-clock-hz=$v" fail "clock-hz" -- play "$Q" --wait 0 "--clock-hz=$v"
   done
-  t "node/C7-duration-1e300" fail "duration" -- node --sensors wheel+gyro --duration 1e300
-  t "play/C7-wait-inf" fail "wait" -- play "$Q" --wait inf
-  t "play/C7-clock-hz-1e-300" fail "clock-hz" -- play "$Q" --clock-hz 1e-300
-  t "record/D1-typo-keeps-file" any "" --keep out/keep.mcap -- record -o out/keep.mcap --topics /typo --duration 1
-  for r in in/empty.mcap in/half.mcap in/garbage.mcap in/flip0.mcap in/half.bag; do
-    t "play/$(basename "$r")" any "" -- play "$r" --rate 1000
+  for v in 0 1e-300 1e-4 1001; do
+    t "play/C7-rate=$v" fail "rate" -- play "$Q" --wait 0 "--rate=$v"
   done
+  for v in 0 1e-300 -5 20000; do
+    t "play/C7-clock-hz=$v" fail "clock-hz" -- play "$Q" --wait 0 "--clock-hz=$v"
+  done
+  t "record/C7-duration-a-year-and-a-day" fail "duration" -- "${R[@]}" -o out/r.mcap --duration 31644000
+  t "node/C7-duration-a-year-and-a-day" fail "duration" -- node --sensors wheel+gyro --duration 31644000
+  t "play/C7-wait-a-year-and-a-day" fail "wait" -- play "$Q" --wait 31644000
+  t "record/duration-0.5-ends" fail "nothing recorded" --new out/r.mcap -- "${R[@]}" -o out/r.mcap --duration 0.5
+  t "record/idle-ends-without-messages-only-by-duration" fail "nothing recorded" -- "${R[@]}" -o out/r.mcap --duration 1 --idle 0.1
+
+  # outputs: missing folders, folders that take no file, directories, links, existing files
+  mkdir -p out/adir.mcap in/link-target-dir
+  ln -sfn no/such/dir/x.mcap out/dangling-dir.mcap
+  ln -sfn missing-file.mcap out/dangling-file.mcap
+  t "record/out-missing-folder" fail "no/such|folder" -- "${R[@]}" -o out/no/such/r.mcap --duration 1
+  t "record/out-onto-proc" fail "-o /proc" -- "${R[@]}" -o /proc/reckon-r.mcap --duration 1
+  t "record/out-onto-sys" fail "-o /sys" -- "${R[@]}" -o /sys/kernel/r.mcap --duration 1
+  t "record/out-is-directory" fail "adir.mcap" -- "${R[@]}" -o out/adir.mcap --duration 1
+  t "record/out-dangling-link-to-missing-folder" fail "no/such|folder" -- "${R[@]}" -o out/dangling-dir.mcap --duration 1
+  t "record/out-dangling-link-nothing-recorded" fail "nothing recorded" --new out/missing-file.mcap -- "${R[@]}" -o out/dangling-file.mcap --duration 1
+  [[ -L out/dangling-file.mcap ]] || echo "record: the dangling link out/dangling-file.mcap was replaced" >>"$W/notes"
+  t "record/out-not-mcap" fail "-o out/r.txt" --new out/r.txt -- "${R[@]}" -o out/r.txt --duration 1
+  t "record/D1-typo-keeps-file" fail "nothing recorded" --keep out/keep.mcap -- record -o out/keep.mcap --topics /typo --duration 1
+  cp "$Q" out/existing.mcap
+  t "record/D1-existing-recording-kept" fail "nothing recorded" -- "${R[@]}" -o out/existing.mcap --duration 1
+  cmp -s "$Q" out/existing.mcap || echo "record: out/existing.mcap was changed by a run that recorded nothing" >>"$W/notes"
+  t "record/out-onto-dev-full" any "" -- "${R[@]}" -o /dev/full --duration 1
+  # topic and node names
+  for v in "" "a b" "//imu" "/imu/" "/9imu" "~/imu" "/{node}/imu" "/imu-raw"; do
+    t "record/topics='$v'" fail "--topics" --new out/r.mcap -- record -o out/r.mcap --duration 1 --topics "$v"
+  done
+  t "record/topics-twice" fail "nothing recorded" -- record -o out/r.mcap --duration 1 --topics /imu /imu
+  t "record/name-bad" fail "--name" -- "${R[@]}" -o out/r.mcap --duration 1 --name "a b"
+  t "play/name-empty" fail "--name" -- play "$Q" --wait 0 --rate 1000 --name ""
+  t "node/name-bad" fail "--name" -- node --sensors wheel+gyro --duration 1 --name "9lives"
+  t "node/namespace-bad" fail "--namespace" -- node --sensors wheel+gyro --duration 1 --namespace "a b"
+  t "node/namespace-relative" fail "--namespace" -- node --sensors wheel+gyro --duration 1 --namespace robot1
+  t "node/namespace-ok" ok "" -- node --sensors wheel+gyro --duration 1 --namespace /robot1
+
+  # play: missing, truncated, corrupt and hostile recordings; topic selection and renames
+  head -c 5000 "$Q" >in/head5000.mcap
+  t "play/missing-file" fail "missing.mcap" -- play in/missing.mcap --wait 0
+  t "play/truncated-head-c" fail "head5000.mcap" -- play in/head5000.mcap --wait 0 --rate 1000
+  for r in in/empty.mcap in/magic.mcap in/half.mcap in/garbage.mcap in/half.bag \
+    in/head.bag in/csv-badheader in/csv-empty /dev/null /dev/zero; do
+    t "play/$(basename "$r")" fail "$(basename "$r")" -- play "$r" --wait 0 --rate 1000
+  done
+  # (a cut summary and a broken header record: the reader still has every message, through
+  # the summary's index or the data section, as for every other command)
+  for r in in/cut-inside.mcap in/huge-len.mcap in/flip0.mcap in/flip1.mcap in/flip2.mcap \
+    in/flipped.bag in/csv-nan in/csv-inf in/csv-huge; do
+    t "play/$(basename "$r")" any "" -- play "$r" --wait 0 --rate 1000
+  done
+  t "play/ok" ok "" -- play "$Q" --wait 0 --rate 1000
+  t "play/ok-topics" ok "" -- play "$Q" --wait 0 --rate 1000 --topics /imu /odometry/wheel
+  t "play/ok-remap" ok "" -- play "$Q" --wait 0 --rate 1000 --remap /imu:=/imu/data
+  for v in "/nothing" "" "a b" "imu"; do
+    t "play/topics='$v'" fail "--topics" -- play "$Q" --wait 0 --rate 1000 --topics "$v"
+  done
+  for v in "/imu:=" ":=/x" "/imu" "/imu:=a b" "/imu:=/x:=/y" "/imu:=//x" "/imu:=/9"; do
+    t "play/remap='$v'" fail "--remap" -- play "$Q" --wait 0 --rate 1000 --remap "$v"
+  done
+  t "play/remap-onto-another-type" fail "/odometry/wheel" -- play "$Q" --wait 0 --rate 1000 --remap /imu:=/odometry/wheel
+
+  # node: configuration files (unknown keys of an rl file warn, as robot_localization ignores
+  # them; an ESKF file refuses them), transforms, renames
+  t "node/rl-unknown-key-warns" ok "" -- node --config in/rl-unknown.yaml --duration 1
+  t "node/eskf-unknown-key" fail "gyro_noise" -- node --filter eskf --config in/eskf-unknown.toml --duration 1
+  t "node/eskf-garbage" fail "eskf-garbage" -- node --filter eskf --config in/eskf-garbage.toml --duration 1
+  for c in rl-freq-nan rl-freq-huge rl-freq-neg rl-cov rl-cov-short rl-mask rl-timeout rl-empty \
+    rl-garbage rl-ros2-empty rl-alias-bomb rl-deep; do
+    t "node/$c" fail "$c" -- node --config "in/$c.yaml" --duration 1
+  done
+  for c in eskf-init-nan eskf-rw-neg eskf-inflation eskf-empty-topic eskf-rate eskf-tf-big eskf-tf-twice; do
+    t "node/$c" fail "$c" -- node --filter eskf --config "in/$c.toml" --duration 1
+  done
+  t "node/eskf-ok" ok "" -- node --filter eskf --config in/eskf.toml --duration 1
+  t "node/config-missing" fail "missing.yaml" -- node --config in/missing.yaml --duration 1
+  t "node/config-dev-zero" fail "/dev/zero" -- node --config /dev/zero --duration 1
   t "node/S7-tf-twice" fail "contradicts" -- node --sensors wheel+gyro --duration 1 --tf "a b 0 0 1 0 0 0" --tf "a b 0 0 2 0 0 0"
+  t "node/tf-nan" fail "--tf" -- node --sensors wheel+gyro --duration 1 --tf "base_link imu_link nan 0 0 0 0 0"
+  t "node/tf-huge" fail "--tf" -- node --sensors wheel+gyro --duration 1 --tf "base_link imu_link 1e308 0 0 0 0 0"
+  t "node/tf-short" fail "--tf" -- node --sensors wheel+gyro --duration 1 --tf "base_link imu_link 0 0"
   t "node/remap-double" fail "remap" -- node --sensors wheel+gyro --duration 1 --remap /a:=/b:=/c
+  t "node/remap-bad-name" fail "--remap" -- node --sensors wheel+gyro --duration 1 --remap "/imu raw:=/imu"
+  t "node/remap-to-no-input" fail "--remap /imu/data:=/imu_typo" -- node --sensors wheel+gyro --duration 1 --remap /imu/data:=/imu_typo
+  t "node/remap-ok" ok "" -- node --sensors wheel+gyro --duration 1 --remap /imu/data:=/imu
+  t "node/json-ok" ok "" -- node --sensors wheel+gyro --duration 1 --json
+
+  # SIGTERM, SIGHUP and SIGINT while recording what a player publishes: record exits 0 and
+  # its file is complete (reckon info reads it, with messages)
+  for sig in TERM HUP INT; do
+    [[ "record/signal-$sig" =~ $FILTER ]] || continue
+    rm -f "$W/out/sig.mcap"
+    (cd "$W" && exec "$BIN" play "$Q" --loop --wait 0.5 --topics /imu >/dev/null 2>&1) &
+    player=$!
+    # (no `timeout` around it: the signal goes to reckon itself; a recorder still running 30 s
+    # after the signal is killed and counts as a timeout)
+    (cd "$W" && ulimit -v 6000000 && exec "$BIN" record -o out/sig.mcap --topics /imu >/dev/null 2>"$W/sig.err") &
+    recorder=$!
+    sleep 5
+    kill -"$sig" "$recorder" 2>/dev/null
+    for _ in $(seq 300); do kill -0 "$recorder" 2>/dev/null || break; sleep 0.1; done
+    hung=0
+    kill -0 "$recorder" 2>/dev/null && { hung=1; kill -KILL "$recorder"; }
+    wait "$recorder"
+    rc=$?
+    kill -TERM "$player" 2>/dev/null
+    wait "$player"
+    n=$("$BIN" info "$W/out/sig.mcap" --json 2>/dev/null | python3 -c 'import json,sys; print(json.load(sys.stdin)["topics"]["/imu"]["count"])' 2>/dev/null)
+    class=ok why=""
+    if [[ $hung == 1 ]]; then
+      class=timeout why="still running 30 s after SIG$sig"
+    elif [[ $rc != 0 ]]; then
+      class=refused why="record exited $rc"
+    elif ! [[ ${n:-0} -gt 0 ]]; then
+      class=partial why="out/sig.mcap unreadable or empty"
+    elif ls -A "$W/out" | grep -q '\.tmp-'; then
+      class=partial why="a temporary was left"
+    fi
+    msg=$(grep -a "SIG" "$W/sig.err" | head -n 1 | cut -c1-160)
+    printf '%s\t%s\t%s\t%s\t%s\t%s\n' "$class" "record/signal-$sig" "$rc" 0 "$why" "$msg (${n:-0} messages)" >>"$RESULTS"
+    printf '%-9s %-48s rc=%-3s %5s MB  %s\n' "$class" "record/signal-$sig" "$rc" 0 "$msg (${n:-0} messages)" >&2
+  done
 else
   t "node/P4-default-build-says-how" fail "ros2" -- node
   t "record/P4-default-build-says-how" fail "ros2" -- record

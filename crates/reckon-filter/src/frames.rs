@@ -11,6 +11,12 @@
 //! different values, a reverse edge that is not the inverse, or an edge that closes a chain
 //! with a different transform is refused naming both, since a graph keeps one of them and the
 //! other would be dropped silently.
+//!
+//! Against a recording's (or a graph's) `/tf_static` the user's transforms win:
+//! [`GivenWins`] takes out every recorded transform of an edge a `--tf` gives (the same parent
+//! and child, or the reverse edge), so the given one is what a filter uses, and tells each
+//! edge's first recorded value that differs from the given one (an [`Overridden`]) for the
+//! command to say.
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use reckon_core::msg::{Header, TransformStamped};
@@ -150,25 +156,10 @@ pub fn parse_transform(s: &str) -> Result<TransformStamped, String> {
 
 /// A transform in the text form of [`parse_transform`] (angles from its quaternion).
 pub fn describe(t: &TransformStamped) -> String {
-    let num = |x: f64| {
-        let x = if x == 0.0 { 0.0 } else { x };
-        let s = format!("{x:.9}");
-        let s = s.trim_end_matches('0').trim_end_matches('.');
-        if s == "-0" {
-            "0".to_string()
-        } else {
-            s.to_string()
-        }
-    };
     let (r, p, y) = reckon_core::rotation::normalize_quat(&t.rotation)
         .map_or((f64::NAN, f64::NAN, f64::NAN), |q| q.euler_angles());
     let v = [t.translation.x, t.translation.y, t.translation.z, r, p, y];
-    format!(
-        "{} {} {}",
-        t.header.frame_id,
-        t.child_frame_id,
-        v.map(num).join(" ")
-    )
+    format!("{} {} {}", t.header.frame_id, t.child_frame_id, numbers(&v))
 }
 
 /// How far apart two transforms of the same edge may be and still count as the same one.
@@ -306,6 +297,185 @@ impl GivenTransforms {
     }
 }
 
+/// How far a recorded transform may be from the given one of the same edge (metres of
+/// translation, radians of rotation) and still count as the same: then nothing is said.
+pub const SAME_AS_GIVEN: f64 = 1e-9;
+
+/// One given edge that recorded transforms may not replace.
+#[derive(Debug, Clone)]
+struct Pinned {
+    parent: String,
+    child: String,
+    parent_from_child: Isometry3<f64>,
+    given: TransformStamped,
+    told: bool,
+}
+
+/// The transforms a user gave, held against those a recording (or a graph) brings: see the
+/// module docs.
+#[derive(Debug, Clone)]
+pub struct GivenWins {
+    pinned: Vec<Pinned>,
+    source: &'static str,
+}
+
+/// A recorded transform taken out for a given one that differs from it (more than
+/// [`SAME_AS_GIVEN`]); its `Display` says both, as `x y z roll pitch yaw`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Overridden {
+    /// Where the recorded transform came from (`the recording's`, `the graph's`).
+    pub source: &'static str,
+    /// The topic the recorded transform came on.
+    pub topic: String,
+    /// The given transform (its parent and child name the edge).
+    pub given: TransformStamped,
+    /// The recorded transform, as recorded (its parent may be the given child).
+    pub recorded: TransformStamped,
+    /// The recorded transform as `given`'s parent → child: `x y z roll pitch yaw`; `None`
+    /// when it is not a transform (a non-finite translation, a zero quaternion).
+    pub recorded_as_given: Option<[f64; 6]>,
+}
+
+impl GivenWins {
+    /// The given transforms `tfs` (held together by [`GivenTransforms`] already); a degenerate
+    /// one (which a graph refuses anyway) is left out.
+    pub fn new(tfs: &[TransformStamped]) -> Self {
+        let pinned = tfs
+            .iter()
+            .filter_map(|t| {
+                Some(Pinned {
+                    parent: frame_key(&t.header.frame_id).to_string(),
+                    child: frame_key(&t.child_frame_id).to_string(),
+                    parent_from_child: isometry_of(t)?,
+                    given: t.clone(),
+                    told: false,
+                })
+            })
+            .collect();
+        Self {
+            pinned,
+            source: "the recording's",
+        }
+    }
+
+    /// The same, for transforms that come from `source` (`the graph's`; default: `the
+    /// recording's`), as the messages name it.
+    pub fn from_source(mut self, source: &'static str) -> Self {
+        self.source = source;
+        self
+    }
+
+    /// True when no transform was given: [`GivenWins::screen`] then changes nothing.
+    pub fn is_empty(&self) -> bool {
+        self.pinned.is_empty()
+    }
+
+    /// Takes out of `tfs` (recorded on `topic`) every transform of a given edge, keeping the
+    /// others in order. Returns, for each edge whose recorded value differs from the given one
+    /// and was not told before, what was overridden.
+    pub fn screen(&mut self, topic: &str, tfs: &mut Vec<TransformStamped>) -> Vec<Overridden> {
+        let mut told = Vec::new();
+        if self.pinned.is_empty() {
+            return told;
+        }
+        tfs.retain(|t| {
+            let (parent, child) = (frame_key(&t.header.frame_id), frame_key(&t.child_frame_id));
+            let Some(p) = self.pinned.iter_mut().find(|p| {
+                (p.parent == parent && p.child == child) || (p.parent == child && p.child == parent)
+            }) else {
+                return true;
+            };
+            let recorded = isometry_of(t).map(|iso| {
+                if p.parent == parent {
+                    iso
+                } else {
+                    iso.inverse()
+                }
+            });
+            let same = recorded.is_some_and(|r| {
+                let d = p.parent_from_child.inverse() * r;
+                let q = d.rotation.quaternion();
+                let angle = 2.0 * q.imag().norm().atan2(q.w.abs());
+                d.translation.vector.norm() <= SAME_AS_GIVEN && angle <= SAME_AS_GIVEN
+            });
+            if !same && !p.told {
+                p.told = true;
+                told.push(Overridden {
+                    source: self.source,
+                    topic: topic.to_string(),
+                    given: p.given.clone(),
+                    recorded: t.clone(),
+                    recorded_as_given: recorded.map(|r| xyz_rpy(&r)),
+                });
+            }
+            false
+        });
+        told
+    }
+}
+
+impl std::fmt::Display for Overridden {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let g = &self.given;
+        let (parent, child) = (frame_key(&g.header.frame_id), frame_key(&g.child_frame_id));
+        let given = isometry_of(g).map_or([f64::NAN; 6], |i| xyz_rpy(&i));
+        let reversed = frame_key(&self.recorded.header.frame_id) != parent;
+        let recorded = match (self.recorded_as_given, reversed) {
+            (None, _) => "is not a valid transform".to_string(),
+            (Some(v), false) => format!("is {}", numbers(&v)),
+            (Some(v), true) => {
+                let back = isometry_of(&self.recorded).map_or([f64::NAN; 6], |i| xyz_rpy(&i));
+                format!(
+                    "gives the reverse edge {child} → {parent} as {}, that is {parent} → \
+                     {child} {}",
+                    numbers(&back),
+                    numbers(&v)
+                )
+            }
+        };
+        write!(
+            f,
+            "{parent} → {child}: --tf gives {}, {} {} {recorded} (x y z in m, roll pitch yaw in \
+             rad); the --tf value is used",
+            numbers(&given),
+            self.source,
+            self.topic
+        )
+    }
+}
+
+/// `parent_from_child` of `t`, `None` for a non-finite translation or a zero quaternion.
+fn isometry_of(t: &TransformStamped) -> Option<Isometry3<f64>> {
+    if !t.translation.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let q = reckon_core::rotation::normalize_quat(&t.rotation)?;
+    Some(Isometry3::from_parts(Translation3::from(t.translation), q))
+}
+
+/// `x y z roll pitch yaw` of `iso` (`R = Rz·Ry·Rx`).
+fn xyz_rpy(iso: &Isometry3<f64>) -> [f64; 6] {
+    let (r, p, y) = iso.rotation.euler_angles();
+    let t = iso.translation.vector;
+    [t.x, t.y, t.z, r, p, y]
+}
+
+/// Numbers as [`describe`] writes them (up to 9 decimals, no trailing zeros), space-separated.
+fn numbers(v: &[f64]) -> String {
+    v.iter().map(|&x| number(x)).collect::<Vec<_>>().join(" ")
+}
+
+fn number(x: f64) -> String {
+    let x = if x == 0.0 { 0.0 } else { x };
+    let s = format!("{x:.9}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" {
+        "0".to_string()
+    } else {
+        s.to_string()
+    }
+}
+
 /// A frame reached by [`GivenTransforms::chain`]: `frame_from_child`, and the edge and frame
 /// it was reached from.
 type Reached<'a> = (Isometry3<f64>, Option<(usize, &'a str)>);
@@ -420,6 +590,88 @@ mod tests {
         let e = parse_transform("base_link imu_link 0 0 0 0 0 7").expect_err("7 rad");
         assert!(e.contains("yaw = 7"), "{e}");
         parse_transform("base_link imu_link 1e7 0 0 0 0 6.28").expect("at the limits");
+    }
+
+    #[test]
+    fn issue34_a_given_transform_wins_over_a_recorded_one_and_is_told_once() {
+        let tf = |s: &str| parse_transform(s).unwrap();
+        let mut wins = GivenWins::new(&[tf("base_link imu_link 0 0 0.1 0 0 0.05")]);
+        // the recorded mount has no yaw; an unrelated edge on either side of it stays
+        let mut recorded = vec![
+            tf("base_link gps 1 0 0 0 0 0"),
+            tf("/base_link imu_link 0 0 0.1 0 0 0"),
+            tf("odom base_link 0 0 0 0 0 0"),
+        ];
+        let told = wins.screen("/tf_static", &mut recorded);
+        assert_eq!(
+            recorded.iter().map(describe).collect::<Vec<_>>(),
+            ["base_link gps 1 0 0 0 0 0", "odom base_link 0 0 0 0 0 0"]
+        );
+        assert_eq!(told.len(), 1);
+        assert_eq!(
+            told[0].to_string(),
+            "base_link → imu_link: --tf gives 0 0 0.1 0 0 0.05, the recording's /tf_static is \
+             0 0 0.1 0 0 0 (x y z in m, roll pitch yaw in rad); the --tf value is used"
+        );
+        // the same again (a /tf_static published twice): taken out, not told again
+        let mut again = vec![tf("base_link imu_link 0 0 0.1 0 0 0")];
+        assert!(wins.screen("/tf_static", &mut again).is_empty());
+        assert!(again.is_empty());
+        // a live graph's transforms are named as the graph's
+        let mut live =
+            GivenWins::new(&[tf("base_link imu_link 0 0 0.1 0 0 0.05")]).from_source("the graph's");
+        let mut recorded = vec![tf("base_link imu_link 0 0 0.1 0 0 0")];
+        let told = live.screen("/tf_static", &mut recorded);
+        assert!(
+            told[0]
+                .to_string()
+                .contains(", the graph's /tf_static is 0 0 0.1 0 0 0 (")
+        );
+    }
+
+    #[test]
+    fn issue34_the_reverse_edge_is_compared_inverted_and_agreement_is_not_told() {
+        let tf = |s: &str| parse_transform(s).unwrap();
+        let given = [tf("base_link imu_link 0 0 1 0 0 0")];
+        // the exact inverse, and the same edge 1e-10 m off: the same, nothing said
+        let mut wins = GivenWins::new(&given);
+        let mut recorded = vec![
+            tf("imu_link base_link 0 0 -1 0 0 0"),
+            tf("base_link imu_link 0 0 1.0000000001 0 0 0"),
+        ];
+        assert!(wins.screen("/tf_static", &mut recorded).is_empty());
+        assert!(recorded.is_empty());
+        // 1e-8 m off: told
+        let mut wins = GivenWins::new(&given);
+        let mut recorded = vec![tf("base_link imu_link 0 0 1.00000001 0 0 0")];
+        assert_eq!(wins.screen("/tf_static", &mut recorded).len(), 1);
+        // the reverse edge not inverted (child 1 m below the parent, as base_link → imu_link)
+        let mut wins = GivenWins::new(&given);
+        let mut recorded = vec![tf("imu_link base_link 0 0 1 0 0 0")];
+        let told = wins.screen("/tf_static", &mut recorded);
+        assert!(recorded.is_empty());
+        assert_eq!(
+            told[0].to_string(),
+            "base_link → imu_link: --tf gives 0 0 1 0 0 0, the recording's /tf_static gives the \
+             reverse edge imu_link → base_link as 0 0 1 0 0 0, that is base_link → imu_link \
+             0 0 -1 0 0 0 (x y z in m, roll pitch yaw in rad); the --tf value is used"
+        );
+        assert_eq!(
+            told[0].recorded_as_given,
+            Some([0.0, 0.0, -1.0, 0.0, 0.0, 0.0])
+        );
+        // a rotation of 0.2 rad about z as the reverse edge: as given, −0.2
+        let mut wins = GivenWins::new(&[tf("odom gps 0 0 0 0 0 0.1")]);
+        let mut recorded = vec![tf("gps odom 0 0 0 0 0 0.2")];
+        let v = wins.screen("/tf_static", &mut recorded)[0]
+            .recorded_as_given
+            .unwrap();
+        assert_relative_eq!(v[5], -0.2, epsilon = 1e-12);
+        // nothing given: nothing taken out
+        let mut none = GivenWins::new(&[]);
+        let mut recorded = vec![tf("base_link imu_link 0 0 1 0 0 0")];
+        assert!(none.is_empty() && none.screen("/tf_static", &mut recorded).is_empty());
+        assert_eq!(recorded.len(), 1);
     }
 
     #[test]

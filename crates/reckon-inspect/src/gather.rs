@@ -96,6 +96,8 @@ pub struct Gathered {
     pub topics: BTreeMap<String, TopicData>,
     /// Every transform of `/tf_static` and `/tf` (latest per parent/child pair last).
     pub transforms: Vec<TransformStamped>,
+    /// The topic each of `transforms` came on (as long as `transforms`).
+    pub transform_topics: Vec<String>,
     /// Messages of types reckon does not know, by topic: (type, count).
     pub skipped: BTreeMap<String, (String, u64)>,
 }
@@ -149,6 +151,7 @@ pub fn gather(path: &Path, map: reckon_io::TopicMap) -> Result<Gathered, reckon_
     let format = rec.format().name();
     let mut topics: BTreeMap<String, TopicData> = BTreeMap::new();
     let mut transforms = Vec::new();
+    let mut transform_topics = Vec::new();
     let mut t0_ns: Option<i64> = None;
     let (mut records, mut last_ns) = (0u64, 0i64);
     for r in rec.by_ref() {
@@ -222,7 +225,10 @@ pub fn gather(path: &Path, map: reckon_io::TopicMap) -> Result<Gathered, reckon_
                     }
                 }
             }
-            (Samples::Tf, Message::Tf(v)) => transforms.extend(v.iter().cloned()),
+            (Samples::Tf, Message::Tf(v)) => {
+                transforms.extend(v.iter().cloned());
+                transform_topics.extend(v.iter().map(|_| r.topic.clone()));
+            }
             _ => {}
         }
     }
@@ -241,6 +247,7 @@ pub fn gather(path: &Path, map: reckon_io::TopicMap) -> Result<Gathered, reckon_
         span_s: (last_ns - t0_ns) as f64 * 1e-9,
         topics,
         transforms,
+        transform_topics,
         skipped,
     })
 }

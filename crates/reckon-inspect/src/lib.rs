@@ -46,10 +46,22 @@ pub fn inspect(
     map: reckon_io::TopicMap,
     options: &Options,
 ) -> Result<Report, InspectError> {
-    let g = gather::gather(path, map)?;
+    inspect_screened(path, map, options, |_| {})
+}
+
+/// [`inspect`], with `screen` applied to what was read before the analysis (the command line
+/// takes out the recorded transforms its `--tf` values replace).
+pub fn inspect_screened(
+    path: &std::path::Path,
+    map: reckon_io::TopicMap,
+    options: &Options,
+    screen: impl FnOnce(&mut gather::Gathered),
+) -> Result<Report, InspectError> {
+    let mut g = gather::gather(path, map)?;
     if g.records == 0 {
         return Err(InspectError::Empty(path.display().to_string()));
     }
+    screen(&mut g);
     analyze(&g, options).map_err(|source| InspectError::Analyze {
         path: path.display().to_string(),
         source,

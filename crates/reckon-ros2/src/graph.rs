@@ -48,6 +48,69 @@ pub fn resolve_topic(namespace: &str, topic: &str) -> String {
     }
 }
 
+/// Checks a topic name (absolute, or relative to the namespace) against the ROS 2 rules: not
+/// empty; letters, digits, `_` and `/` only; no empty token (`//`) and no `/` at the end; no
+/// token starting with a digit. A `~` (the node's private namespace) or a `{substitution}` is
+/// refused too: reckon does not expand them. The error says which rule `name` breaks.
+pub fn check_topic_name(name: &str) -> Result<(), String> {
+    let t = name.trim();
+    let why = if t.is_empty() {
+        "a topic name is not empty".to_string()
+    } else if t.starts_with('~') || t.contains(['{', '}']) {
+        "~ and {substitutions} are not expanded: give the full name (/ns/topic)".to_string()
+    } else if let Some(c) = t
+        .chars()
+        .find(|c| !(c.is_ascii_alphanumeric() || *c == '_' || *c == '/'))
+    {
+        format!("{c:?} is not allowed (letters, digits, _ and / only)")
+    } else if t.ends_with('/') {
+        "a topic name does not end with /".to_string()
+    } else if t.contains("//") {
+        "a topic name has no empty part (//)".to_string()
+    } else if t
+        .split('/')
+        .any(|p| p.starts_with(|c: char| c.is_ascii_digit()))
+    {
+        "no part of a topic name starts with a digit".to_string()
+    } else {
+        return Ok(());
+    };
+    Err(format!("'{name}' is not a ROS 2 topic name: {why}"))
+}
+
+/// Checks a node name (`--name`) against the ROS 2 rules: letters, digits and `_`, not
+/// empty, not starting with a digit.
+pub fn check_node_name(name: &str) -> Result<(), String> {
+    let ok = name.starts_with(|c: char| c.is_ascii_alphabetic() || c == '_')
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+    if ok {
+        Ok(())
+    } else {
+        Err(format!(
+            "'{name}' is not a ROS 2 node name: letters, digits and _ only, not empty, not \
+             starting with a digit"
+        ))
+    }
+}
+
+/// Checks a namespace (`--namespace`): `/`, or an absolute name as [`check_topic_name`] takes.
+pub fn check_namespace(ns: &str) -> Result<(), String> {
+    if ns == "/" {
+        return Ok(());
+    }
+    let why = if !ns.starts_with('/') {
+        "a namespace starts with /".to_string()
+    } else {
+        match check_topic_name(ns) {
+            Ok(()) => return Ok(()),
+            Err(e) => e
+                .split_once(": ")
+                .map_or(e.clone(), |(_, why)| why.to_string()),
+        }
+    };
+    Err(format!("'{ns}' is not a ROS 2 namespace: {why}"))
+}
+
 /// `pkg/msg/T` → `pkg::msg::dds_::T_`.
 pub fn dds_type_name(ros2_type: &str) -> Result<String, GraphError> {
     match ros2_type.split('/').collect::<Vec<_>>().as_slice() {
@@ -286,5 +349,44 @@ mod tests {
             Some("tf2_msgs/msg/TFMessage")
         );
         assert_eq!(ros2_type_name("DCPSParticipant"), None);
+    }
+
+    #[test]
+    fn issue34_topic_node_and_namespace_names_follow_the_ros2_rules() {
+        for ok in ["/imu", "imu", "odometry/filtered", "/a_1/b2", "/_x"] {
+            assert_eq!(check_topic_name(ok), Ok(()), "{ok}");
+        }
+        for (bad, why) in [
+            ("", "not empty"),
+            ("  ", "not empty"),
+            ("a b", "' ' is not allowed"),
+            ("/imu-raw", "'-' is not allowed"),
+            ("//x", "no empty part"),
+            ("/x/", "does not end with /"),
+            ("/", "does not end with /"),
+            ("/9lives", "starts with a digit"),
+            ("/a/1", "starts with a digit"),
+            ("~/x", "not expanded"),
+            ("/{node}/x", "not expanded"),
+        ] {
+            let e = check_topic_name(bad).expect_err(bad);
+            assert!(
+                e.starts_with(&format!("'{bad}' is not a ROS 2 topic name: ")) && e.contains(why),
+                "{bad}: {e}"
+            );
+        }
+        assert_eq!(check_node_name("ekf_filter_node"), Ok(()));
+        for bad in ["", "a b", "9x", "a/b"] {
+            assert!(check_node_name(bad).is_err(), "{bad}");
+        }
+        assert_eq!(check_namespace("/"), Ok(()));
+        assert_eq!(check_namespace("/robot1"), Ok(()));
+        let e = check_namespace("robot1").unwrap_err();
+        assert!(e.contains("starts with /"), "{e}");
+        let e = check_namespace("/a b").unwrap_err();
+        assert_eq!(
+            e,
+            "'/a b' is not a ROS 2 namespace: ' ' is not allowed (letters, digits, _ and / only)"
+        );
     }
 }

@@ -123,6 +123,7 @@ pub fn fuse(
         source,
         est.as_mut(),
         &mut feed,
+        &mut crate::setup::TfPrecedence::new("reckon fuse", &tfs),
         truth_topic.as_deref(),
         |e| {
             truth.borrow_mut().add_estimate(e);

@@ -115,11 +115,13 @@ pub struct Replayed {
 
 /// Replays `input` through `est` (GNSS passing through `feed`), handing every published
 /// estimate to `sink` as it is made and every record read to `on_record`. `also_wanted`: a
-/// topic the caller reads besides the estimator's (the truth).
+/// topic the caller reads besides the estimator's (the truth). `tf`: the `--tf` transforms,
+/// which replace the recording's `/tf_static` ones of the same edges.
 pub fn replay(
     input: Source,
     est: &mut dyn Estimator,
     feed: &mut GnssFeed,
+    tf: &mut crate::setup::TfPrecedence,
     also_wanted: Option<&str>,
     mut sink: impl FnMut(&Estimate) -> anyhow::Result<()>,
     mut on_record: impl FnMut(&Record),
@@ -142,6 +144,8 @@ pub fn replay(
     let mut last_read: (i64, String) = (0, String::new());
     // one step of the replay: the estimator reads `rec`, or (None) only moves its clock to `t`
     let mut step = |t: i64, rec: Option<&Record>| -> anyhow::Result<()> {
+        let screened = rec.and_then(|r| tf.screen(r));
+        let rec = screened.as_ref().or(rec);
         let pass = match rec {
             Some(r) => {
                 if let Some(g) = guard.as_mut() {
@@ -318,6 +322,7 @@ mod tests {
             input,
             &mut node,
             &mut feed,
+            &mut crate::setup::TfPrecedence::new("reckon fuse", &[]),
             None,
             |e| {
                 got.push(e.clone());

@@ -275,7 +275,8 @@ pub struct FilterSetup {
     #[arg(long, default_value_t = FilterName::Ekf)]
     pub filter: FilterName,
     /// Static transform "PARENT CHILD X Y Z ROLL PITCH YAW" (metres, radians), added to any
-    /// /tf_static of the recording or graph. Repeatable.
+    /// /tf_static of the recording or graph; for the same pair of frames it is used instead of
+    /// the recorded one (said on stderr when the two differ). Repeatable.
     #[arg(long = "tf", value_name = "\"PARENT CHILD X Y Z ROLL PITCH YAW\"")]
     pub tf: Vec<String>,
     /// Rename a topic before fusing, ROS style: `--remap /wheel/odom:=/odometry/wheel` (the
@@ -303,6 +304,96 @@ pub fn parse_tfs(values: &[String]) -> anyhow::Result<Vec<TransformStamped>> {
         tfs.push(t);
     }
     Ok(tfs)
+}
+
+/// `--tf` over a recording's (or a graph's) static transforms: each recorded transform of an
+/// edge a `--tf` gives (the same parent and child, or the reverse edge) is taken out, so the
+/// `--tf` value is the one applied; the first recorded value of each edge that differs from
+/// the `--tf` one (beyond [`reckon_filter::frames::SAME_AS_GIVEN`]) is said once on stderr,
+/// as `COMMAND: PARENT → CHILD: --tf gives …, the recording's /tf_static is …`
+/// ([`reckon_filter::frames::GivenWins`]). Without `--tf` nothing changes.
+pub struct TfPrecedence {
+    wins: reckon_filter::frames::GivenWins,
+    command: &'static str,
+}
+
+impl TfPrecedence {
+    /// The `--tf` transforms `tfs` (from [`parse_tfs`]) of `command` (`reckon fuse`, …) over
+    /// a recording's.
+    pub fn new(command: &'static str, tfs: &[TransformStamped]) -> Self {
+        Self {
+            wins: reckon_filter::frames::GivenWins::new(tfs),
+            command,
+        }
+    }
+
+    /// The same over a live graph's `/tf_static`.
+    pub fn on_graph(command: &'static str, tfs: &[TransformStamped]) -> Self {
+        Self {
+            wins: reckon_filter::frames::GivenWins::new(tfs).from_source("the graph's"),
+            command,
+        }
+    }
+
+    /// Whether `topic` carries static transforms (`/tf_static`, also with a namespace).
+    pub fn is_static_topic(topic: &str) -> bool {
+        topic.ends_with("tf_static")
+    }
+
+    /// `rec` without the transforms a `--tf` replaces, when it is a `/tf_static` record that
+    /// has one; `None`: use `rec` as it is.
+    pub fn screen(&mut self, rec: &reckon_core::msg::Record) -> Option<reckon_core::msg::Record> {
+        if self.wins.is_empty() || !Self::is_static_topic(&rec.topic) {
+            return None;
+        }
+        let reckon_core::msg::Message::Tf(v) = &rec.msg else {
+            return None;
+        };
+        let mut kept = v.clone();
+        self.transforms(&rec.topic, &mut kept);
+        (kept.len() != v.len()).then(|| reckon_core::msg::Record {
+            topic: rec.topic.clone(),
+            log_time_ns: rec.log_time_ns,
+            msg: reckon_core::msg::Message::Tf(kept),
+        })
+    }
+
+    /// [`TfPrecedence::screen`] over records in memory.
+    pub fn screen_all(&mut self, records: &mut [reckon_core::msg::Record]) {
+        if self.wins.is_empty() {
+            return;
+        }
+        for r in records.iter_mut() {
+            if let Some(s) = self.screen(r) {
+                *r = s;
+            }
+        }
+    }
+
+    /// Takes the transforms a `--tf` replaces out of a gathered recording's (those of `/tf`
+    /// too: `inspect` and `twin` read both).
+    pub fn screen_gathered(&mut self, g: &mut reckon_inspect::gather::Gathered) {
+        if self.wins.is_empty() {
+            return;
+        }
+        let all = std::mem::take(&mut g.transforms);
+        let topics = std::mem::take(&mut g.transform_topics);
+        for (t, topic) in all.into_iter().zip(topics) {
+            let mut one = vec![t];
+            self.transforms(&topic, &mut one);
+            if let Some(t) = one.pop() {
+                g.transforms.push(t);
+                g.transform_topics.push(topic);
+            }
+        }
+    }
+
+    /// Takes the transforms a `--tf` replaces out of `tfs` (recorded on `topic`).
+    pub fn transforms(&mut self, topic: &str, tfs: &mut Vec<TransformStamped>) {
+        for o in self.wins.screen(topic, tfs) {
+            eprintln!("{}: {o}", self.command);
+        }
+    }
 }
 
 /// Loads a filter configuration file (YAML or TOML by extension), returning it and warnings.
@@ -363,6 +454,53 @@ pub fn topic_map(remaps: &[String]) -> anyhow::Result<reckon_io::TopicMap> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn issue34_tf_precedence_takes_out_only_static_transforms_of_given_edges() {
+        use reckon_core::msg::{Message, Record};
+        let tf = |s: &str| reckon_filter::frames::parse_transform(s).unwrap();
+        let rec = |topic: &str, v: Vec<TransformStamped>| Record {
+            topic: topic.into(),
+            log_time_ns: 5,
+            msg: Message::Tf(v),
+        };
+        let given = parse_tfs(&["base_link imu_link 0 0 1 0 0 0".into()]).unwrap();
+        let mut p = TfPrecedence::new("reckon fuse", &given);
+        let recorded = rec(
+            "/tf_static",
+            vec![
+                tf("base_link imu_link 0 0 0 0 0 0"),
+                tf("base_link gps 0 0 1 0 0 0"),
+            ],
+        );
+        let kept = p.screen(&recorded).expect("the mount is taken out");
+        assert_eq!(kept.log_time_ns, 5);
+        let Message::Tf(v) = &kept.msg else {
+            panic!("a Tf record")
+        };
+        assert_eq!(v.len(), 1);
+        assert_eq!(v[0].child_frame_id, "gps");
+        // /tf is not static: left as it is; a record without a given edge too
+        assert!(
+            p.screen(&rec("/tf", vec![tf("base_link imu_link 0 0 0 0 0 0")]))
+                .is_none()
+        );
+        assert!(
+            p.screen(&rec("/tf_static", vec![tf("odom gps 0 0 0 0 0 0")]))
+                .is_none()
+        );
+        // in memory: every record screened; without --tf nothing changes
+        let mut records = vec![recorded.clone(), recorded.clone()];
+        TfPrecedence::new("reckon study", &given).screen_all(&mut records);
+        assert!(
+            records
+                .iter()
+                .all(|r| matches!(&r.msg, Message::Tf(v) if v.len() == 1))
+        );
+        let mut records = vec![recorded.clone()];
+        TfPrecedence::new("reckon study", &[]).screen_all(&mut records);
+        assert!(matches!(&records[0].msg, Message::Tf(v) if v.len() == 2));
+    }
 
     #[test]
     fn yaml_is_rl_and_eskf_toml_is_eskf() {

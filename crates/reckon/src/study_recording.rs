@@ -382,7 +382,8 @@ pub fn run(
 ) -> Result<StudyResult> {
     let recording = reckon_io::open_recording(path)?.with_topic_map(map.clone());
     recording.require_topics(&[spec.gnss_topic.as_str()])?;
-    let records: Vec<Record> = recording.collect::<Result<_, _>>()?;
+    let mut records: Vec<Record> = recording.collect::<Result<_, _>>()?;
+    crate::setup::TfPrecedence::new("reckon study", &spec.tfs).screen_all(&mut records);
     run_records(&records, &path.display().to_string(), spec, reference)
 }
 

@@ -258,3 +258,31 @@ fn issue34_drift_times_are_held_to_the_limit_table() {
     );
     std::fs::remove_dir_all(&d).expect("clean up");
 }
+
+/// The hostile pass: `study --seeds 18446744073709551615` (with or without `--shard`) is
+/// refused naming the flag at once, not after counting the shard's seeds one by one.
+#[test]
+fn issue34_study_seeds_beyond_the_limit_are_refused_before_the_shard_is_counted() {
+    let d = scratch("34-study-seeds");
+    let part = d.join("part.json");
+    for extra in [vec![], vec!["--shard", "0/2", "-o", s(&part)]] {
+        let mut a = vec![
+            "study",
+            "--scenario",
+            "straight",
+            "--filters",
+            "ekf",
+            "--seeds",
+            "18446744073709551615",
+        ];
+        a.extend(extra);
+        let t0 = std::time::Instant::now();
+        let e = refused(
+            &a,
+            &["--seeds = 18446744073709551615: must be between 1 and 100000"],
+        );
+        assert!(t0.elapsed() < std::time::Duration::from_secs(10), "{e}");
+        assert!(!part.exists());
+    }
+    std::fs::remove_dir_all(&d).expect("clean up");
+}

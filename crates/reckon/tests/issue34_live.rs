@@ -239,3 +239,118 @@ fn issue34_live_times_and_rates_out_of_range_are_refused_naming_the_flag() {
     }
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+/// Names the live commands are given (topics, renames, the node's name and namespace) and
+/// the output `record` writes are checked before anything waits on the graph: a topic that
+/// cannot exist (`a b`), a rename that feeds no input, an output folder that takes no file
+/// each end the command at once with an error naming the flag and the value, instead of a
+/// run that waits `--duration` for nothing (or plays nothing and succeeds).
+#[test]
+fn issue34_live_names_and_outputs_are_refused_before_any_wait() {
+    let d = scratch("34-live-names");
+    let rec = simulated(&d, "drive.mcap", "2");
+    let out = d.join("out.mcap");
+    let dir = d.join("adir.mcap");
+    std::fs::create_dir(&dir).unwrap();
+    let dom = domain(4);
+    let rec_args = |extra: &[&'static str], o: &Path| {
+        let mut v: Vec<String> = vec!["record".into(), "-o".into(), s(o).into()];
+        v.extend(["--duration", "30"].map(String::from));
+        v.extend(extra.iter().map(|x| x.to_string()));
+        v
+    };
+    let mut cases: Vec<(Vec<String>, String)> =
+        vec![
+        (
+            rec_args(&["--topics", "a b"], &out),
+            "--topics a b: 'a b' is not a ROS 2 topic name: ' ' is not allowed".into(),
+        ),
+        (
+            rec_args(&["--topics", "/imu/"], &out),
+            "--topics /imu/: '/imu/' is not a ROS 2 topic name: a topic name does not end with /"
+                .into(),
+        ),
+        (
+            rec_args(&["--topics", "~/imu"], &out),
+            "--topics ~/imu: '~/imu' is not a ROS 2 topic name".into(),
+        ),
+        (
+            rec_args(&["--topics", "/imu", "--name", "a b"], &out),
+            "--name a b: 'a b' is not a ROS 2 node name".into(),
+        ),
+        (
+            rec_args(&["--topics", "/imu"], Path::new("/proc/reckon-issue34.mcap")),
+            "-o /proc/reckon-issue34.mcap: cannot write a file there".into(),
+        ),
+        (
+            rec_args(&["--topics", "/imu"], &dir),
+            format!("-o {}", dir.display()),
+        ),
+    ];
+    let play = |extra: &[&str]| {
+        let mut v: Vec<String> = ["play", s(&rec), "--wait", "0", "--rate", "1000"]
+            .map(String::from)
+            .to_vec();
+        v.extend(extra.iter().map(|x| x.to_string()));
+        v
+    };
+    cases.push((
+        play(&["--topics", "/nope"]),
+        format!(
+            "--topics /nope: {} has no topic /nope (it has: ",
+            rec.display()
+        ),
+    ));
+    cases.push((
+        play(&["--remap", "/imu:=a b"]),
+        "--remap /imu:=a b: 'a b' is not a ROS 2 topic name".into(),
+    ));
+    let node = |extra: &[&str]| {
+        let mut v: Vec<String> = ["node", "--sensors", "wheel+gyro", "--duration", "30"]
+            .map(String::from)
+            .to_vec();
+        v.extend(extra.iter().map(|x| x.to_string()));
+        v
+    };
+    cases.push((
+        node(&["--remap", "/imu/data:=/imu_typo"]),
+        "--remap /imu/data:=/imu_typo: the filter has no input /imu_typo, so nothing would read \
+         /imu/data (its inputs: "
+            .into(),
+    ));
+    cases.push((
+        node(&["--namespace", "a b"]),
+        "--namespace a b: 'a b' is not a ROS 2 namespace: a namespace starts with /".into(),
+    ));
+    for (args, want) in cases {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let t0 = Instant::now();
+        let o = run(&args, &dom);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {e}");
+        assert!(
+            e.contains(&want) && !e.contains("panicked"),
+            "{args:?}: {e}"
+        );
+        assert!(t0.elapsed() < Duration::from_secs(20), "{args:?} waited");
+        assert!(!out.exists());
+        no_temporaries(&d);
+    }
+    // the renames that do feed an input, and a namespace, still run
+    let o = run(
+        &[
+            "node",
+            "--sensors",
+            "wheel+gyro",
+            "--duration",
+            "1",
+            "--remap",
+            "/imu/data:=/imu",
+            "--namespace",
+            "/robot1",
+        ],
+        &dom,
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    std::fs::remove_dir_all(&d).unwrap();
+}

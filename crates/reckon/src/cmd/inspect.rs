@@ -26,8 +26,9 @@ pub(crate) struct Args {
     /// Write the ESKF file for dead reckoning: GNSS off, and what only GNSS observes frozen.
     #[arg(long)]
     pub(crate) without_gnss: bool,
-    /// Static transform "PARENT CHILD X Y Z ROLL PITCH YAW" (metres, radians), added to any
-    /// /tf_static of the recording. Repeatable.
+    /// Static transform "PARENT CHILD X Y Z ROLL PITCH YAW" (metres, radians), added to the
+    /// recording's /tf_static and /tf; for the same pair of frames it is used instead of the
+    /// recorded one (said on stderr when the two differ). Repeatable.
     #[arg(long = "tf", value_name = "\"PARENT CHILD X Y Z ROLL PITCH YAW\"")]
     pub(crate) tf: Vec<String>,
     /// Rename a topic while reading, ROS style: `--remap /wheel/odom:=/odometry/wheel`.
@@ -70,8 +71,10 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         ..Default::default()
     };
     // the errors name the file and the cause; keep anyhow from repeating the cause
+    let mut tf = crate::setup::TfPrecedence::new("reckon inspect", &options.tfs);
     let report =
-        reckon_inspect::inspect(&args.input, map, &options).map_err(|e| anyhow::anyhow!("{e}"))?;
+        reckon_inspect::inspect_screened(&args.input, map, &options, |g| tf.screen_gathered(g))
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
     if let Some(p) = &args.emit_config {
         let text = reckon_inspect::emit::eskf_toml(&report, !args.without_gnss)
             .map_err(|e| anyhow::Error::new(super::Internal(e.to_string())))?;

@@ -121,7 +121,8 @@ pub(crate) fn run(args: Args) -> Result<()> {
         gnss_topic: args.gnss_topic.clone(),
         ..Default::default()
     };
-    let g = reckon_inspect::gather::gather(&args.input, map)?;
+    let mut g = reckon_inspect::gather::gather(&args.input, map)?;
+    crate::setup::TfPrecedence::new("reckon twin", &tfs).screen_gathered(&mut g);
     if g.records == 0 {
         bail!("{}: the recording holds no messages", args.input.display());
     }
@@ -245,7 +246,8 @@ fn check(args: &Args) -> Result<()> {
     let outages = periodic_outages(&args.outages, duration)?;
     // the real drive
     let recording = reckon_io::open_recording(&args.input)?.with_topic_map(map);
-    let records: Vec<Record> = recording.collect::<Result<_, _>>()?;
+    let mut records: Vec<Record> = recording.collect::<Result<_, _>>()?;
+    crate::setup::TfPrecedence::new("reckon twin", &tfs).screen_all(&mut records);
     let gnss_topic = match &args.gnss_topic {
         Some(t) => t.clone(),
         None => ["/gps/fix", topics::GPS]

@@ -151,7 +151,7 @@ pub fn tune_recording(
     opts.check()?;
     let (input, config_path) = (opts.input.as_path(), opts.config.as_path());
     let tfs = crate::setup::parse_tfs(&opts.tf)?;
-    let (train, valid) = split_recording(opts)?;
+    let (train, valid) = split_recording(opts, &tfs)?;
     let (model, space, original) = Model::load(opts, observer)?;
     let theta0 = space.start();
     let stats = |theta: &[f64], recs: &[Record]| model.stats(&space, theta, &tfs, recs);
@@ -217,8 +217,11 @@ pub fn tune_recording(
 }
 
 /// The recording read once and split at `--split` of its span: training, validation (both
-/// with /tf*).
-fn split_recording(opts: &RecordingOptions) -> Result<(Vec<Record>, Vec<Record>)> {
+/// with /tf*; the /tf_static transforms the `--tf` values `tfs` replace taken out).
+fn split_recording(
+    opts: &RecordingOptions,
+    tfs: &[TransformStamped],
+) -> Result<(Vec<Record>, Vec<Record>)> {
     let input = opts.input.as_path();
     let map = topic_map(&opts.remap)?;
     let source = Source::open(input, &map, reckon_io::read_ahead::ReadMode::Inline)?;
@@ -235,6 +238,7 @@ fn split_recording(opts: &RecordingOptions) -> Result<(Vec<Record>, Vec<Record>)
     ) else {
         bail!("{}: the recording has no messages", input.display());
     };
+    crate::setup::TfPrecedence::new("reckon tune", tfs).screen_all(&mut records);
     let cut = first + ((last - first) as f64 * opts.split) as i64;
     let is_tf = |r: &Record| r.topic == "/tf_static" || r.topic == "/tf";
     let train: Vec<Record> = records

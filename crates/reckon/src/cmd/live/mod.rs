@@ -67,9 +67,18 @@ pub(crate) mod arg {
     }
 }
 
-/// Joins the graph, with the error naming what failed.
+/// Joins the graph as `--name` in `--namespace`, with the error naming what failed (a name
+/// that breaks the ROS 2 rules is refused naming the flag first).
 pub(crate) fn join(namespace: &str, name: &str) -> anyhow::Result<Graph> {
+    reckon_ros2::graph::check_namespace(namespace)
+        .map_err(|e| anyhow::anyhow!("--namespace {namespace}: {e}"))?;
+    reckon_ros2::graph::check_node_name(name).map_err(|e| anyhow::anyhow!("--name {name}: {e}"))?;
     Graph::new(namespace, name).map_err(|e| anyhow::anyhow!("joining the ROS 2 graph: {e}"))
+}
+
+/// Checks a topic name the command was given (`flag` names the option in the error).
+pub(crate) fn check_topic(flag: &str, value: &str, topic: &str) -> anyhow::Result<()> {
+    reckon_ros2::graph::check_topic_name(topic).map_err(|e| anyhow::anyhow!("{flag} {value}: {e}"))
 }
 
 /// One subscription: the graph topic it reads, the name the filter knows it by, its type.

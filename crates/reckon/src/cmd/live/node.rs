@@ -23,7 +23,7 @@ use super::metrics::{Latency, process_cpu_s};
 use super::{Input, clock_reader, drain_clock, join, to_record};
 use crate::fuse::estimate_to_odometry;
 use crate::setup::{FilterSetup, topic_map};
-use anyhow::{Context, anyhow};
+use anyhow::{Context, anyhow, bail};
 use nalgebra::{Isometry3, Translation3};
 use reckon_core::msg::{Message, Record, TransformStamped};
 use reckon_core::rotation::{normalize_quat, quat_from_rpy};
@@ -64,6 +64,8 @@ struct Built {
     sim_in_file: bool,
     /// The estimator has a status of its own to publish.
     has_status: bool,
+    /// The `--tf` transforms, over the graph's /tf_static.
+    tf: crate::setup::TfPrecedence,
 }
 
 /// `use_sim_time: true` anywhere in the parameter file (of `node` when given).
@@ -118,12 +120,37 @@ fn build(a: &Args) -> anyhow::Result<Built> {
         None => false,
     };
     Ok(Built {
+        tf: crate::setup::TfPrecedence::on_graph("reckon node", &tfs),
         has_status: core.status().is_some(),
         core,
         frames,
         inputs,
         sim_in_file,
     })
+}
+
+/// Each `--remap FROM:=TO` names a graph topic FROM (a ROS 2 topic name) and an input TO of
+/// the filter: a remap that feeds no input would be ignored.
+fn check_remaps(
+    map: &reckon_io::TopicMap,
+    inputs: &[(String, MsgKind, usize)],
+) -> anyhow::Result<()> {
+    for (from, to) in &map.remap {
+        let r = format!("{from}:={to}");
+        super::check_topic("--remap", &r, from)?;
+        if !inputs.iter().any(|(name, _, _)| name == to) {
+            bail!(
+                "--remap {r}: the filter has no input {to}, so nothing would read {from} (its \
+                 inputs: {})",
+                inputs
+                    .iter()
+                    .map(|(n, _, _)| n.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+    }
+    Ok(())
 }
 
 /// The graph topic that feeds the configured input `name` (inverse of `--remap`).
@@ -294,9 +321,11 @@ pub(crate) fn run(a: Args) -> anyhow::Result<()> {
         inputs: wanted,
         sim_in_file,
         has_status,
+        tf,
     } = build(&a)?;
     let sim = a.use_sim_time || sim_in_file;
     let map = topic_map(&a.setup.remap)?;
+    check_remaps(&map, &wanted)?;
     let stop = super::stop_flag();
     let graph: Graph = join(&a.namespace, &a.name)?;
 
@@ -311,7 +340,7 @@ pub(crate) fn run(a: Args) -> anyhow::Result<()> {
     let limit =
         Some(reckon_core::limits::duration("--duration", a.duration)?).filter(|d| !d.is_zero());
     let period = Duration::from_secs_f64(1.0 / frames.frequency.max(1e-3));
-    let mut st = LoopState::new();
+    let mut st = LoopState::new(tf);
     eprintln!(
         "reckon node: {} on {} input topics{}; publishing {}odometry/filtered at {} Hz (Ctrl-C stops)",
         a.setup.filter,
@@ -366,11 +395,13 @@ struct LoopState {
     pending: Vec<(usize, Payload, Instant)>,
     next_diag: Instant,
     last_estimate: Option<Estimate>,
+    /// `--tf` over the graph's /tf_static.
+    tf: crate::setup::TfPrecedence,
 }
 
 impl LoopState {
     /// Nothing received yet; the first diagnostics are due at once.
-    fn new() -> Self {
+    fn new(tf: crate::setup::TfPrecedence) -> Self {
         LoopState {
             latency: Latency::default(),
             malformed: BTreeMap::new(),
@@ -380,6 +411,7 @@ impl LoopState {
             pending: Vec::new(),
             next_diag: Instant::now(),
             last_estimate: None,
+            tf,
         }
     }
 
@@ -412,6 +444,7 @@ impl LoopState {
                     continue;
                 }
             };
+            let rec = self.tf.screen(&rec).unwrap_or(rec);
             if let Message::Tf(tfs) = &rec.msg
                 && inp.name == "/tf"
                 && let Some(t) = odom_from_base_in(tfs, frames)

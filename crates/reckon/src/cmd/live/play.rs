@@ -99,6 +99,9 @@ impl Player {
             None => true,
         };
         if fresh {
+            reckon_ros2::graph::check_topic_name(topic).map_err(|e| {
+                anyhow!("{e} (publish it under another name with --remap {topic}:=/NEW, or leave it out with --topics)")
+            })?;
             let w = self
                 .graph
                 .writer(topic, kind.ros2_type(), qos_for(topic))
@@ -126,8 +129,12 @@ impl Player {
     }
 }
 
+/// The renames (each new name a ROS 2 topic name) and, with `--topics`, the selection.
 fn selection(a: &Args) -> anyhow::Result<TopicMap> {
     let mut map = topic_map(&a.remap)?;
+    for (from, to) in &map.remap {
+        super::check_topic("--remap", &format!("{from}:={to}"), to)?;
+    }
     if !a.topics.is_empty() {
         map.include = Some(a.topics.iter().cloned().collect());
     }
@@ -154,12 +161,13 @@ struct Timing {
     wait: Duration,
 }
 
-/// Every `--topics` entry is among the topics the recording lists (when it lists any).
-fn check_topics(a: &Args, map: &TopicMap, listed: &[TopicInfo]) -> anyhow::Result<()> {
+/// Every `--topics` entry is among the topics the recording lists (`listed`: every topic,
+/// under its recorded name; when it lists any).
+fn check_topics(a: &Args, listed: &[TopicInfo]) -> anyhow::Result<()> {
     for t in &a.topics {
-        if !listed.is_empty() && !listed.iter().any(|l| l.topic == map.name(t)) {
+        if !listed.is_empty() && !listed.iter().any(|l| l.topic == *t) {
             bail!(
-                "{}: no topic {t} (it has: {})",
+                "--topics {t}: {} has no topic {t} (it has: {})",
                 a.input.display(),
                 listed
                     .iter()
@@ -226,15 +234,17 @@ impl Pace {
 pub(crate) fn run(a: Args) -> anyhow::Result<()> {
     let timing = check_args(&a)?;
     let map = selection(&a)?;
+    // the selection is checked against every topic, under its recorded name
+    check_topics(&a, &reckon_io::open_recording(&a.input)?.topics())?;
     let rec = reckon_io::open_recording(&a.input)?.with_topic_map(map.clone());
     let listed = rec.topics();
-    check_topics(&a, &map, &listed)?;
     let stop = stop_flag();
     let graph = join("/", &a.name)?;
     let mut p = Player::new(graph, a.no_clock)?;
     for t in &listed {
         if let Some(k) = MsgKind::from_type_name(&t.type_name) {
-            p.writer(&t.topic, k)?;
+            p.writer(&t.topic, k)
+                .map_err(|e| anyhow!("{}: {e}", a.input.display()))?;
         }
     }
     drop(rec);
@@ -258,6 +268,23 @@ pub(crate) fn run(a: Args) -> anyhow::Result<()> {
     // let reliable writers deliver what they still hold before leaving the graph
     std::thread::sleep(Duration::from_millis(300));
     report(&p, &a.input, passes);
+    // (a container that lists no topics up front is checked only now)
+    let silent: Vec<&String> = a
+        .topics
+        .iter()
+        .filter(|t| !p.sent.contains_key(map.name(t)))
+        .collect();
+    if !silent.is_empty() && !stopped() {
+        bail!(
+            "--topics: {} has no message on {}",
+            a.input.display(),
+            silent
+                .iter()
+                .map(|t| t.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     Ok(())
 }
 

@@ -16,7 +16,7 @@
 //! and why it gave nothing (no publisher seen, a type reckon does not record, no message), and
 //! a file already at `-o` stays as it was.
 
-use super::{Input, arg, clock_reader, drain_clock, join, stop_flag, to_record};
+use super::{Input, arg, check_topic, clock_reader, drain_clock, join, stop_flag, to_record};
 use anyhow::{anyhow, bail};
 use reckon_core::limits;
 use reckon_io::McapWriter;
@@ -57,11 +57,16 @@ pub(crate) fn run(a: Args) -> anyhow::Result<()> {
     if !ext_ok {
         bail!("-o {}: reckon record writes .mcap", a.output.display());
     }
+    for t in &a.topics {
+        check_topic("--topics", t, t)?;
+    }
     let wanted: BTreeSet<String> = a
         .topics
         .iter()
         .map(|t| reckon_ros2::graph::resolve_topic("/", t))
         .collect();
+    // the output is checked before any waiting (a folder that takes no file, a directory)
+    crate::outputs::Outputs::new().claim("-o", &a.output)?;
     let stop = stop_flag();
     let graph = join("/", &a.name)?;
     let (mut clock, mut clock_in) = clock_reader(&graph, a.use_sim_time)?;
