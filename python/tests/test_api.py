@@ -132,6 +132,14 @@ def test_eval_equals_eval_json_for_files_and_trajectories(sim_mcap, tmp_path):
 
 def test_inspect_equals_inspect_json(sim_mcap):
     assert reckon.inspect(sim_mcap) == cli_json("inspect", sim_mcap)
+    # two different values for one pair of frames: the CLI's refusal, word for word
+    tfs = ["base_link imu_link 0 0 0 0 0 0", "base_link imu_link 1 0 0 0 0 0"]
+    bad = cli("inspect", sim_mcap, *[f"--tf={t}" for t in tfs], check=False)
+    assert bad.returncode == 1
+    message = bad.stderr.strip().removeprefix("error: ").splitlines()[0]
+    with pytest.raises(reckon.ReckonError) as e:
+        reckon.inspect(sim_mcap, tf=tfs)
+    assert message in str(e.value) or str(e.value) in message, (message, str(e.value))
 
 
 def test_husky_fuse_eval_against_fix_equals_the_cli(husky, tmp_path):

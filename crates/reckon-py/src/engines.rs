@@ -322,10 +322,9 @@ pub fn inspect(
         if !path.exists() {
             anyhow::bail!("{}: no such file or folder", path.display());
         }
-        let tfs = tf
-            .iter()
-            .map(|s| reckon::setup::parse_tf(s))
-            .collect::<anyhow::Result<Vec<_>>>()?;
+        // as `reckon inspect`: contradicting values refused, a --tf over the recording's
+        // /tf_static said once
+        let tfs = reckon::setup::parse_tfs(&tf)?;
         let map = reckon::setup::topic_map(&remap)?;
         let options = reckon_inspect::Options {
             tfs,
@@ -335,8 +334,11 @@ pub fn inspect(
             imu_topic,
             ..Default::default()
         };
-        let report =
-            reckon_inspect::inspect(&path, map, &options).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let mut precedence = reckon::setup::TfPrecedence::new("reckon inspect", &options.tfs);
+        let report = reckon_inspect::inspect_screened(&path, map, &options, |g| {
+            precedence.screen_gathered(g)
+        })
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
         Ok(serde_json::to_string(&report)?)
     })
     .map_err(aerr)
