@@ -25,7 +25,6 @@ pub struct IntCol {
 
 /// The columns of one topic.
 pub struct Table {
-    pub type_name: &'static str,
     pub rows: usize,
     pub ints: Vec<IntCol>,
     pub floats: Vec<FloatCol>,
@@ -198,7 +197,6 @@ impl Table {
             strings.push(("child_frame_id".to_string(), Vec::new()));
         }
         Self {
-            type_name: m.ros2_type(),
             rows: 0,
             ints: ints
                 .into_iter()
@@ -302,62 +300,131 @@ pub struct MixedTypes {
     pub then: &'static str,
 }
 
-/// The tables being filled, by delivered topic name.
-pub struct Tables {
-    pub by_topic: BTreeMap<String, Table>,
-    capacity: HashMap<String, usize>,
-    vals: Vec<f64>,
-    extra: Vec<i64>,
+/// One fixed-shape record, flattened on the reading thread: its topic's id, times and how many
+/// values and integers of the batch's buffers are its.
+struct Row {
+    topic: u32,
+    log_ns: i64,
+    stamp_ns: i64,
+    values: u32,
+    ints: u32,
 }
 
-impl Tables {
-    /// Empty tables; `counts` are the per-topic message counts the container lists (used to
-    /// size the columns exactly).
-    pub fn new(counts: HashMap<String, usize>) -> Self {
-        Self {
-            by_topic: BTreeMap::new(),
-            capacity: counts,
-            vals: Vec::with_capacity(128),
-            extra: Vec::with_capacity(4),
-        }
-    }
+/// Records read and flattened, handed to the filler at once: the topics first seen in them
+/// (with their first message, for the schema), the fixed-shape rows and their values, and the
+/// JointState and TF records whole (their shape varies).
+#[derive(Default)]
+pub struct Batch {
+    new_topics: Vec<(String, Message)>,
+    rows: Vec<Row>,
+    vals: Vec<f64>,
+    ints: Vec<i64>,
+    whole: Vec<(u32, Record)>,
+    len: usize,
+}
 
-    /// Appends one record to its topic's table.
-    pub fn push(&mut self, r: &Record) -> Result<(), MixedTypes> {
-        let table = match self.by_topic.get_mut(&r.topic) {
-            Some(t) => {
-                if t.type_name != r.msg.ros2_type() {
+impl Batch {
+    /// Records in the batch.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+}
+
+/// The reading side: topic ids and types, and the flattening of each record into a batch.
+#[derive(Default)]
+pub struct Flattener {
+    ids: HashMap<String, (u32, &'static str)>,
+}
+
+impl Flattener {
+    /// Adds `r` to `batch` (a topic's first record also announces the topic); refuses a topic
+    /// whose type changes.
+    pub fn add(&mut self, r: Record, batch: &mut Batch) -> Result<(), MixedTypes> {
+        let type_name = r.msg.ros2_type();
+        let id = match self.ids.get(r.topic.as_str()) {
+            Some(&(id, first)) => {
+                if first != type_name {
                     return Err(MixedTypes {
-                        topic: r.topic.clone(),
-                        first: t.type_name,
-                        then: r.msg.ros2_type(),
+                        topic: r.topic,
+                        first,
+                        then: type_name,
                     });
                 }
-                t
+                id
             }
             None => {
-                let cap = self.capacity.get(&r.topic).copied().unwrap_or(0);
-                self.by_topic
-                    .entry(r.topic.clone())
-                    .or_insert_with(|| Table::new(&r.msg, cap))
+                let id = self.ids.len() as u32;
+                self.ids.insert(r.topic.clone(), (id, type_name));
+                batch.new_topics.push((r.topic.clone(), r.msg.clone()));
+                id
             }
         };
+        batch.len += 1;
         match &r.msg {
-            Message::JointState(js) => table.push_joints(r.log_time_ns, js),
-            Message::Tf(tfs) => table.push_tf(r.log_time_ns, tfs),
+            Message::JointState(_) | Message::Tf(_) => batch.whole.push((id, r)),
             m => {
-                self.vals.clear();
-                self.extra.clear();
-                flatten(m, &mut self.vals, &mut self.extra);
-                table.push_fixed(
-                    r.log_time_ns,
-                    r.msg.stamp_ns().unwrap_or(r.log_time_ns),
-                    &self.vals,
-                    &self.extra,
-                );
+                let (v0, i0) = (batch.vals.len(), batch.ints.len());
+                flatten(m, &mut batch.vals, &mut batch.ints);
+                batch.rows.push(Row {
+                    topic: id,
+                    log_ns: r.log_time_ns,
+                    stamp_ns: m.stamp_ns().unwrap_or(r.log_time_ns),
+                    values: (batch.vals.len() - v0) as u32,
+                    ints: (batch.ints.len() - i0) as u32,
+                });
             }
         }
         Ok(())
+    }
+}
+
+/// The filling side: one table per topic id.
+pub struct Filler {
+    tables: Vec<(String, Table)>,
+    capacity: HashMap<String, usize>,
+}
+
+impl Filler {
+    /// Empty; `counts` are the per-topic message counts the container lists (they size the
+    /// columns exactly).
+    pub fn new(counts: HashMap<String, usize>) -> Self {
+        Self {
+            tables: Vec::new(),
+            capacity: counts,
+        }
+    }
+
+    /// Appends a batch's records to their tables, in the order they were read.
+    pub fn fill(&mut self, batch: Batch) {
+        for (topic, first) in &batch.new_topics {
+            let cap = self.capacity.get(topic).copied().unwrap_or(0);
+            self.tables.push((topic.clone(), Table::new(first, cap)));
+        }
+        let (mut v, mut i) = (0usize, 0usize);
+        for row in &batch.rows {
+            let (nv, ni) = (row.values as usize, row.ints as usize);
+            self.tables[row.topic as usize].1.push_fixed(
+                row.log_ns,
+                row.stamp_ns,
+                &batch.vals[v..v + nv],
+                &batch.ints[i..i + ni],
+            );
+            v += nv;
+            i += ni;
+        }
+        for (id, r) in &batch.whole {
+            let table = &mut self.tables[*id as usize].1;
+            match &r.msg {
+                Message::JointState(js) => table.push_joints(r.log_time_ns, js),
+                Message::Tf(tfs) => table.push_tf(r.log_time_ns, tfs),
+                _ => {}
+            }
+        }
+    }
+
+    /// The tables by topic name.
+    pub fn finish(self) -> BTreeMap<String, Table> {
+        self.tables.into_iter().collect()
     }
 }
 
@@ -366,9 +433,38 @@ mod tests {
     use super::*;
     use reckon_core::msg::{Header, Imu, JointState};
 
+    /// The records through both stages, in batches of two (so a topic's rows span batches).
+    fn tabulate(records: Vec<Record>) -> Result<BTreeMap<String, Table>, MixedTypes> {
+        let (mut flat, mut fill) = (Flattener::default(), Filler::new(HashMap::new()));
+        for chunk in records.chunks(2) {
+            let mut b = Batch::default();
+            for r in chunk {
+                flat.add(r.clone(), &mut b)?;
+            }
+            fill.fill(b);
+        }
+        Ok(fill.finish())
+    }
+
+    #[test]
+    fn a_topic_whose_type_changes_is_refused_naming_both() {
+        let imu = Record {
+            topic: "/x".into(),
+            log_time_ns: 1,
+            msg: Message::Imu(Imu::default()),
+        };
+        let tw = Record {
+            topic: "/x".into(),
+            log_time_ns: 2,
+            msg: Message::Twist(Default::default()),
+        };
+        let e = tabulate(vec![imu, tw]).err().expect("refused");
+        assert_eq!((e.topic.as_str(), e.first), ("/x", "sensor_msgs/msg/Imu"));
+        assert_eq!(e.then, "geometry_msgs/msg/Twist");
+    }
+
     #[test]
     fn joint_columns_fill_nan_where_a_joint_is_absent() {
-        let mut t = Tables::new(HashMap::new());
         let js = |names: &[&str], pos: &[f64]| Record {
             topic: "/j".into(),
             log_time_ns: 1,
@@ -380,10 +476,13 @@ mod tests {
                 effort: vec![],
             }),
         };
-        t.push(&js(&["a"], &[1.0])).unwrap();
-        t.push(&js(&["b", "a"], &[2.0, 3.0])).unwrap();
-        t.push(&js(&["b"], &[4.0])).unwrap();
-        let tab = &t.by_topic["/j"];
+        let t = tabulate(vec![
+            js(&["a"], &[1.0]),
+            js(&["b", "a"], &[2.0, 3.0]),
+            js(&["b"], &[4.0]),
+        ])
+        .unwrap();
+        let tab = &t["/j"];
         let col = |n: &str| &tab.floats.iter().find(|c| c.name == n).unwrap().data;
         assert_eq!(col("position.a")[..2], [1.0, 3.0]);
         assert!(col("position.a")[2].is_nan());
@@ -398,14 +497,13 @@ mod tests {
         imu.header.stamp_ns = 7;
         imu.angular_velocity = Vector3::new(1.0, 2.0, 3.0);
         imu.orientation_covariance[(0, 1)] = 5.0;
-        let mut t = Tables::new(HashMap::new());
-        t.push(&Record {
+        let t = tabulate(vec![Record {
             topic: "/imu".into(),
             log_time_ns: 9,
             msg: Message::Imu(imu),
-        })
+        }])
         .unwrap();
-        let tab = &t.by_topic["/imu"];
+        let tab = &t["/imu"];
         assert_eq!(tab.ints[0].data, [9]);
         assert_eq!(tab.ints[1].data, [7]);
         let col = |n: &str| &tab.floats.iter().find(|c| c.name == n).unwrap().data;

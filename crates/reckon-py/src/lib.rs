@@ -69,6 +69,9 @@ impl Progress {
     }
 }
 
+/// Records the reading thread hands the column filler at a time.
+const READ_BATCH: usize = 4096;
+
 /// Reads a recording into numpy arrays: `{topic: {field: array}}`.
 #[pyfunction]
 #[pyo3(signature = (path, topics=None, progress=None))]
@@ -78,7 +81,7 @@ fn read<'py>(
     topics: Option<Vec<String>>,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let tables = py.detach(move || -> PyResult<columns::Tables> {
+    let tables = py.detach(move || -> PyResult<std::collections::BTreeMap<String, columns::Table>> {
         let mut rec = reckon_io::open_recording(&path).map_err(err)?;
         if let Some(t) = &topics {
             let want: Vec<&str> = t.iter().map(String::as_str).collect();
@@ -99,24 +102,59 @@ fn read<'py>(
                     .filter_map(|t| t.message_count)
                     .sum::<u64>()
             });
-        let mut tables = columns::Tables::new(counts);
+        // Two stages: this thread reads, decodes and flattens the records; a second one fills
+        // the columns (and takes the page faults of their fresh memory), batch by batch. Each
+        // record is freed where it was made.
+        let (to_filler, batches) = std::sync::mpsc::sync_channel::<columns::Batch>(4);
+        let filler = std::thread::spawn(move || {
+            let mut f = columns::Filler::new(counts);
+            for b in batches {
+                f.fill(b);
+            }
+            f.finish()
+        });
+        let mut flat = columns::Flattener::default();
         let mut prog = Progress::new(progress);
         let mut done = 0u64;
+        let mut batch = columns::Batch::default();
+        let mut failed = None;
         for r in rec {
-            let r = r.map_err(err)?;
-            tables.push(&r).map_err(|m| {
-                err(format!(
+            let r = match r {
+                Ok(r) => r,
+                Err(e) => {
+                    failed = Some(err(e));
+                    break;
+                }
+            };
+            if let Err(m) = flat.add(r, &mut batch) {
+                failed = Some(err(format!(
                     "{}: topic {} carries {} and then {}; read it by itself or remap one of them",
                     path.display(),
                     m.topic,
                     m.first,
                     m.then
-                ))
-            })?;
-            done += 1;
-            if done.is_multiple_of(4096) && !prog.tick(done, total, false) {
+                )));
                 break;
             }
+            done += 1;
+            if batch.len() == READ_BATCH {
+                if to_filler.send(std::mem::take(&mut batch)).is_err() {
+                    break;
+                }
+                if !prog.tick(done, total, false) {
+                    break;
+                }
+            }
+        }
+        if failed.is_none() && prog.failed.is_none() && batch.len() > 0 {
+            let _ = to_filler.send(batch);
+        }
+        drop(to_filler);
+        let tables = filler
+            .join()
+            .map_err(|_| err("reading: the column filler stopped unexpectedly"))?;
+        if let Some(e) = failed {
+            return Err(e);
         }
         prog.tick(done, total, true);
         if let Some(e) = prog.failed {
@@ -125,7 +163,7 @@ fn read<'py>(
         Ok(tables)
     })?;
     let out = PyDict::new(py);
-    for (topic, table) in tables.by_topic {
+    for (topic, table) in tables {
         let d = PyDict::new(py);
         for c in table.ints {
             d.set_item(c.name, PyArray1::from_vec(py, c.data))?;
