@@ -259,3 +259,25 @@ fn tune_refuses_an_rl_toml_config_before_searching() {
         "no search ran"
     );
 }
+
+#[test]
+fn tune_refuses_plain_integration_naming_it_whatever_the_output() {
+    // plain integration has no noise parameters; the -o extension is not the problem
+    let d = tmp("plain");
+    std::fs::create_dir_all(&d).expect("tmp dir");
+    for out in ["p.yaml", "p.toml"] {
+        let o = reckon()
+            .args(["tune", "--scenario", "straight", "--filter", "plain"])
+            .args(["--sensors", "wheel+gyro", "--seeds", "1", "-o"])
+            .arg(d.join(out))
+            .output()
+            .expect("runs");
+        assert_eq!(o.status.code(), Some(1));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            err.contains("--filter plain: plain integration has no noise parameters to tune"),
+            "{err}"
+        );
+        assert!(!d.join(out).exists());
+    }
+}

@@ -170,6 +170,9 @@ pub(crate) fn check_output(filter: FilterName, args: &Args) -> Result<crate::out
         .map(|e| e.to_string_lossy().to_ascii_lowercase())
         .unwrap_or_default();
     match (filter.core(), ext.as_str()) {
+        (Core::Integration, _) => {
+            bail!("--filter plain: plain integration has no noise parameters to tune")
+        }
         (Core::Eskf, "toml") | (Core::Rl(_), "yaml" | "yml") => {}
         (Core::Eskf, _) => bail!(
             "-o {}: the ESKF's configuration is TOML (.toml)",
