@@ -249,3 +249,88 @@ pub fn fuse_rl(
     };
     fuse_spec(&spec, records)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use reckon_filter::estimator::{Publish, Subscription, TopicFilter};
+    use reckon_filter::node::InputCounts;
+    use reckon_filter::state::{StateCovariance, StateVector};
+    use std::collections::BTreeMap;
+
+    /// An estimator whose x becomes NaN at its third input (what a bad configuration value
+    /// would do), publishing one estimate per input.
+    struct GoesNan {
+        n: i64,
+    }
+
+    impl Estimator for GoesNan {
+        fn name(&self) -> &'static str {
+            "test"
+        }
+        fn wants(&self) -> TopicFilter {
+            Box::new(|_| true)
+        }
+        fn input_topics(&self) -> Vec<String> {
+            vec!["/imu".into()]
+        }
+        fn subscriptions(&self) -> Vec<Subscription> {
+            Vec::new()
+        }
+        fn process(&mut self, rec: &Record, out: Publish<'_>) {
+            self.n += 1;
+            let mut state = StateVector::zeros();
+            if self.n >= 3 {
+                state[0] = f64::NAN;
+            }
+            out(Estimate {
+                stamp_ns: rec.log_time_ns,
+                state,
+                covariance: StateCovariance::identity(),
+            });
+        }
+        fn advance(&mut self, _now_ns: i64, _out: Publish<'_>) {}
+        fn finish(&mut self, _out: Publish<'_>) {}
+        fn latest(&self) -> Option<Estimate> {
+            None
+        }
+        fn publish_hz(&self) -> Option<f64> {
+            None
+        }
+        fn output_frames(&self) -> (String, String) {
+            ("odom".into(), "base_link".into())
+        }
+        fn inputs(&self) -> BTreeMap<String, InputCounts> {
+            BTreeMap::new()
+        }
+        fn warnings(&self) -> Vec<String> {
+            Vec::new()
+        }
+        fn summary(&self) -> serde_json::Map<String, serde_json::Value> {
+            serde_json::Map::new()
+        }
+        fn report(&self) -> Vec<String> {
+            Vec::new()
+        }
+    }
+
+    #[test]
+    fn issue34_a_non_finite_estimate_is_an_error_naming_the_time_and_the_input() {
+        let records: Vec<Record> = (1..=5)
+            .map(|k| Record {
+                topic: "/imu".into(),
+                log_time_ns: k * 1_000_000_000,
+                msg: reckon_core::msg::Message::Imu(Default::default()),
+            })
+            .collect();
+        let mut seen = 0;
+        let e = run_in_memory(&mut GoesNan { n: 0 }, &records, &mut |_| seen += 1)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("the test estimate at t = 3") && e.contains("after a message on /imu"),
+            "{e}"
+        );
+        assert!(e.contains("not finite"), "{e}");
+    }
+}
