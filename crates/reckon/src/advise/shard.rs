@@ -107,14 +107,15 @@ impl Part {
     /// [`FORMAT`]; its numbers are checked against the run by `merge`, not here.
     pub fn read(path: &Path) -> Result<Part> {
         let text = crate::advise::read_text(path, "part", MAX_PART_BYTES)?;
-        let part: Part = serde_json::from_str(&text)
-            .with_context(|| format!("{}: not a reckon advise part file", path.display()))?;
+        Part::from_json(&text, &path.display().to_string())
+    }
+
+    /// Parses a part file's text (`name` for the errors), refusing another format.
+    pub fn from_json(text: &str, name: &str) -> Result<Part> {
+        let part: Part = serde_json::from_str(text)
+            .with_context(|| format!("{name}: not a reckon advise part file"))?;
         if part.format != FORMAT {
-            bail!(
-                "{}: format `{}`, expected `{FORMAT}`",
-                path.display(),
-                part.format
-            );
+            bail!("{name}: format `{}`, expected `{FORMAT}`", part.format);
         }
         Ok(part)
     }

@@ -4,7 +4,7 @@
 use crate::advise::shard::{Part, merge};
 use crate::cmd::advise::{Deliver, deliver};
 use anyhow::{Result, bail};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Join `reckon advise|study --shard K/N -o part.json` files into the whole run's answer.
 #[derive(clap::Args)]
@@ -26,21 +26,16 @@ pub(crate) struct Args {
     pub(crate) csv: Option<PathBuf>,
 }
 
-/// Whether the part file holds a study's runs (its format tag), read from its text.
-fn is_study_part(path: &Path) -> Result<bool> {
-    let text = crate::advise::read_text(
-        path,
-        "part",
-        crate::advise::shard::MAX_PART_BYTES.max(crate::study_shard::MAX_PART_BYTES),
-    )?;
+/// Whether a part file's text holds a study's runs (its format tag).
+fn is_study_part(text: &str) -> bool {
     #[derive(serde::Deserialize)]
     struct Tag {
         format: Option<String>,
     }
-    let tag: Option<String> = serde_json::from_str::<Tag>(&text)
+    let tag = serde_json::from_str::<Tag>(text)
         .ok()
         .and_then(|t| t.format);
-    Ok(tag.as_deref() == Some(crate::study_shard::FORMAT))
+    tag.as_deref() == Some(crate::study_shard::FORMAT)
 }
 
 pub(crate) fn run(args: Args) -> Result<()> {
@@ -48,8 +43,18 @@ pub(crate) fn run(args: Args) -> Result<()> {
     for p in &args.parts {
         outputs.input(p);
     }
-    if is_study_part(&args.parts[0])? {
-        return merge_study(&args, outputs);
+    // each part read once; the first one's format tag says whose parts they are
+    let max = crate::advise::shard::MAX_PART_BYTES.max(crate::study_shard::MAX_PART_BYTES);
+    let texts = args
+        .parts
+        .iter()
+        .map(|p| {
+            let text = crate::advise::read_text(p, "part", max)?;
+            Ok((p.display().to_string(), text))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    if is_study_part(&texts[0].1) {
+        return merge_study(&args, &texts, outputs);
     }
     if let Some(p) = &args.csv {
         bail!(
@@ -64,16 +69,19 @@ pub(crate) fn run(args: Args) -> Result<()> {
         emit: args.emit.as_deref(),
     };
     to.claim(&mut outputs)?;
-    let parts = args
-        .parts
+    let parts = texts
         .iter()
-        .map(|p| Ok((p.display().to_string(), Part::read(p)?)))
+        .map(|(name, text)| Ok((name.clone(), Part::from_json(text, name)?)))
         .collect::<Result<Vec<_>>>()?;
     let whole = merge(parts)?;
     deliver(&whole, &to, outputs)
 }
 
-fn merge_study(args: &Args, mut outputs: crate::outputs::Outputs) -> Result<()> {
+fn merge_study(
+    args: &Args,
+    texts: &[(String, String)],
+    mut outputs: crate::outputs::Outputs,
+) -> Result<()> {
     if let Some(p) = &args.emit {
         bail!(
             "--emit {}: the parts are of `reckon study`, which emits no scenario (give --json, \
@@ -87,10 +95,14 @@ fn merge_study(args: &Args, mut outputs: crate::outputs::Outputs) -> Result<()> 
         report: args.report.as_deref(),
     };
     to.claim(&mut outputs)?;
-    let parts = args
-        .parts
+    let parts = texts
         .iter()
-        .map(|p| Ok((p.display().to_string(), crate::study_shard::read(p)?)))
+        .map(|(name, text)| {
+            Ok((
+                name.clone(),
+                crate::study_shard::StudyPart::from_json(text, name)?,
+            ))
+        })
         .collect::<Result<Vec<_>>>()?;
     let whole = crate::study_shard::merge(parts)?;
     crate::cmd::study::deliver(&whole, &to, outputs)
