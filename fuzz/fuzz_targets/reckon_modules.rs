@@ -48,3 +48,5 @@ mod truth;
 mod tum_behind;
 #[path = "../../crates/reckon/src/tune/mod.rs"]
 mod tune;
+#[path = "../../crates/reckon/src/twin_check.rs"]
+mod twin_check;

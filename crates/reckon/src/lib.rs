@@ -35,6 +35,7 @@ pub mod study_shard;
 mod truth;
 mod tum_behind;
 pub mod tune;
+pub mod twin_check;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

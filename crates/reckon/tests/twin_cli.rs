@@ -273,3 +273,83 @@ fn issue32_kingston_twin_follows_the_reference_and_matches_the_data() {
     );
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn issue32_twin_check_on_kingston_compares_the_real_study_with_the_twin_seeds() {
+    let Some(k) = data("kingston2008") else {
+        return;
+    };
+    let d = tmp("kingston-check");
+    let twin = d.join("k.toml");
+    let (rec, truth) = (k.join("recording"), k.join("reference.tum"));
+    let (rec, truth) = (rec.to_str().unwrap(), truth.to_str().unwrap());
+    ok(&reckon(&[
+        "twin",
+        rec,
+        "--gnss-topic",
+        "/gps/fix",
+        "--truth",
+        truth,
+        "-o",
+        twin.to_str().unwrap(),
+    ]));
+    let common = [
+        "--gnss-topic",
+        "/gps/fix",
+        "--truth",
+        truth,
+        "--outages",
+        "every=300,length=120",
+        "--filters",
+        "ekf,eskf",
+        "--drift-times",
+        "30,60",
+    ];
+    let mut args = vec![
+        "twin",
+        "--check",
+        rec,
+        twin.to_str().unwrap(),
+        "--seeds",
+        "3",
+        "--json",
+    ];
+    args.extend(common);
+    let check: serde_json::Value = serde_json::from_str(&ok(&reckon(&args))).unwrap();
+    let rows = check["rows"].as_array().expect("rows");
+    assert_eq!(rows.len(), 2 * 2, "2 filters × 2 drift times: {rows:?}");
+    // the real column is `study --recording` of the same drive, outages and reference
+    let mut study = vec![
+        "study",
+        "--recording",
+        rec,
+        "--sensors",
+        "wheel+gyro+gnss",
+        "--json",
+    ];
+    study.extend(common);
+    let s: serde_json::Value = serde_json::from_str(&ok(&reckon(&study))).unwrap();
+    for r in rows {
+        let row = s["rows"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|x| x["filter"] == r["filter"])
+            .expect("the filter's study row");
+        let key = format!("{}", r["drift_s"].as_f64().unwrap() as i64);
+        let study_mean = row["drift_m"][&key]["mean"].as_f64().unwrap();
+        assert!(
+            (r["real_mean"].as_f64().unwrap() - study_mean).abs() < 1e-9,
+            "{r} vs {row}"
+        );
+        assert_eq!(r["real_outages"], 11);
+        assert_eq!(r["twin_seeds"], 3);
+        let (p10, mean, p90) = (
+            r["twin_p10"].as_f64().unwrap(),
+            r["twin_mean"].as_f64().unwrap(),
+            r["twin_p90"].as_f64().unwrap(),
+        );
+        assert!(p10 <= mean && mean <= p90, "{r}");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -4,13 +4,10 @@
 //! reads the reference and writes the outputs; the experiment calls the study engines.
 
 use crate::fusion::{FilterName, time_key};
-use crate::study::run_seed;
 use crate::study_recording::{RecordingSpec, periodic_outages, run_records};
 use anyhow::{Context, Result, anyhow, bail};
-use rayon::prelude::*;
 use reckon_core::msg::{Record, topics};
 use reckon_eval::Trajectory;
-use reckon_eval::percentile as percentile_of;
 use std::path::{Path, PathBuf};
 
 /// Build a simulated twin of a real drive (route, stops, speed profile, the speed bus, IMU and
@@ -203,28 +200,6 @@ fn twin_text(t: &reckon_twin::Twin, out: &Path) -> String {
     s
 }
 
-/// One row of the check.
-#[derive(Debug, Clone, serde::Serialize)]
-pub(crate) struct CheckRow {
-    pub(crate) filter: String,
-    pub(crate) sensors: String,
-    pub(crate) drift_s: f64,
-    pub(crate) real_mean: Option<f64>,
-    pub(crate) twin_mean: Option<f64>,
-    pub(crate) twin_p10: Option<f64>,
-    pub(crate) twin_p90: Option<f64>,
-    pub(crate) inside: Option<bool>,
-    /// Twin mean / real mean.
-    pub(crate) ratio: Option<f64>,
-    /// Outages with a value on the drive; twin seeds with a value.
-    pub(crate) real_outages: usize,
-    pub(crate) twin_seeds: usize,
-}
-
-fn mean(v: &[f64]) -> Option<f64> {
-    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
-}
-
 fn check(args: &Args) -> Result<()> {
     let clock = std::time::Instant::now();
     let twin_path = args
@@ -300,60 +275,14 @@ fn check(args: &Args) -> Result<()> {
     .with_context(|| format!("the real drive {}", args.input.display()))?;
     drop(records);
     // the twin's seeds, in parallel; each the same experiment against its own truth
-    let twin_runs: Vec<crate::study::StudyResult> = (0..seeds)
-        .into_par_iter()
-        .map(|k| {
-            let sim = reckon_sim::simulate(&scenario, run_seed(args.seed, k));
-            run_records(
-                &sim.records,
-                &format!("twin seed {k}"),
-                spec(topics::GPS, Some(topics::TRUTH.to_string()), Vec::new()),
-                None,
-            )
-            .with_context(|| format!("twin {} seed {k}", twin_path.display()))
-        })
-        .collect::<Result<_>>()?;
-    let mut rows = Vec::new();
-    for s in &sensors {
-        for &f in &args.filters {
-            for (i, &dt) in drift_times.iter().enumerate() {
-                let of = |r: &crate::study::StudyResult| -> Vec<f64> {
-                    r.runs
-                        .iter()
-                        .filter(|x| &x.sensors == s && x.filter == f)
-                        .filter_map(|x| x.drift_m[i])
-                        .collect()
-                };
-                let rv = of(&real);
-                let seed_means: Vec<f64> = twin_runs.iter().filter_map(|r| mean(&of(r))).collect();
-                let real_mean = mean(&rv);
-                let (p10, p90) = (
-                    percentile_of(&seed_means, 10.0),
-                    percentile_of(&seed_means, 90.0),
-                );
-                let twin_mean = mean(&seed_means);
-                rows.push(CheckRow {
-                    filter: f.to_string(),
-                    sensors: s.clone(),
-                    drift_s: dt,
-                    real_mean,
-                    twin_mean,
-                    twin_p10: p10,
-                    twin_p90: p90,
-                    inside: match (real_mean, p10, p90) {
-                        (Some(m), Some(a), Some(b)) => Some(m >= a && m <= b),
-                        _ => None,
-                    },
-                    ratio: match (real_mean, twin_mean) {
-                        (Some(r), Some(t)) if r > 0.0 => Some(t / r),
-                        _ => None,
-                    },
-                    real_outages: rv.len(),
-                    twin_seeds: seed_means.len(),
-                });
-            }
-        }
-    }
+    let twins = crate::twin_check::twin_runs(
+        &scenario,
+        seeds,
+        args.seed,
+        &|| spec(topics::GPS, Some(topics::TRUTH.to_string()), Vec::new()),
+        &twin_path.display().to_string(),
+    )?;
+    let rows = crate::twin_check::compare(&real, &twins, &sensors, &args.filters, &drift_times);
     let wall = clock.elapsed().as_secs_f64();
     let text = if args.json {
         serde_json::json!({
