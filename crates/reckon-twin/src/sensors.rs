@@ -158,21 +158,10 @@ pub struct SpeedFit {
 
 /// The reference's speed at `t`: distance over the samples 0.5 s either side (interpolated).
 pub fn reference_speed(reference: &Track, t: f64) -> Option<f64> {
-    let at = |t: f64| -> Option<[f64; 2]> {
-        let n = reference.t.len();
-        if n < 2 || t < reference.t[0] || t > reference.t[n - 1] {
-            return None;
-        }
-        let k = reference.t.partition_point(|&s| s <= t).clamp(1, n - 1);
-        let (t0, t1) = (reference.t[k - 1], reference.t[k]);
-        if t1 - t0 > 3.0 {
-            return None;
-        }
-        let u = if t1 > t0 { (t - t0) / (t1 - t0) } else { 0.0 };
-        let (a, b) = (reference.xy[k - 1], reference.xy[k]);
-        Some([a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1])])
-    };
-    let (a, b) = (at(t - 0.5)?, at(t + 0.5)?);
+    let (a, b) = (
+        reference_at(reference, t - 0.5)?,
+        reference_at(reference, t + 0.5)?,
+    );
     Some(((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt())
 }
 

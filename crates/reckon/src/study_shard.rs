@@ -18,9 +18,6 @@ use std::path::{Path, PathBuf};
 /// The part-file format tag.
 pub const FORMAT: &str = "reckon-study-part/1";
 
-/// Largest study part file `merge` reads.
-pub const MAX_PART_BYTES: u64 = 256 << 20;
-
 /// The configuration file a study used, by path and content digest.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ConfigRef {
@@ -200,12 +197,6 @@ impl StudyPart {
             config,
         })
     }
-}
-
-/// Reads a study part file (at most [`MAX_PART_BYTES`]).
-pub fn read(path: &Path) -> Result<StudyPart> {
-    let text = crate::advise::read_text(path, "part", MAX_PART_BYTES)?;
-    StudyPart::from_json(&text, &path.display().to_string())
 }
 
 /// Whether `v` is a finite number ≥ 0 (or absent).

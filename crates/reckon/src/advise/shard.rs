@@ -13,7 +13,6 @@ use super::requirement::Metric;
 use super::space::Config;
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
-use std::path::Path;
 
 /// The part-file format tag.
 pub const FORMAT: &str = "reckon-advise-part/1";
@@ -94,7 +93,8 @@ pub struct Part {
     pub outcomes: Vec<Outcome>,
 }
 
-/// Largest part file `merge` reads (a part of the largest space is about 60 MB).
+/// Largest part file `merge` reads, of advise or study (a part of the largest advise space is
+/// about 60 MB).
 pub const MAX_PART_BYTES: u64 = 256 << 20;
 
 impl Part {
@@ -103,14 +103,9 @@ impl Part {
         serde_json::to_string(self).expect("a part serializes")
     }
 
-    /// Reads a part file (at most [`MAX_PART_BYTES`]), refusing one whose format tag is not
-    /// [`FORMAT`]; its numbers are checked against the run by `merge`, not here.
-    pub fn read(path: &Path) -> Result<Part> {
-        let text = crate::advise::read_text(path, "part", MAX_PART_BYTES)?;
-        Part::from_json(&text, &path.display().to_string())
-    }
-
-    /// Parses a part file's text (`name` for the errors), refusing another format.
+    /// Parses a part file's text (`name` for the errors; read with at most
+    /// [`MAX_PART_BYTES`]), refusing one whose format tag is not [`FORMAT`]; its numbers are
+    /// checked against the run by `merge`, not here.
     pub fn from_json(text: &str, name: &str) -> Result<Part> {
         let part: Part = serde_json::from_str(text)
             .with_context(|| format!("{name}: not a reckon advise part file"))?;

@@ -44,7 +44,7 @@ pub(crate) fn run(args: Args) -> Result<()> {
         outputs.input(p);
     }
     // each part read once; the first one's format tag says whose parts they are
-    let max = crate::advise::shard::MAX_PART_BYTES.max(crate::study_shard::MAX_PART_BYTES);
+    let max = crate::advise::shard::MAX_PART_BYTES;
     let texts = args
         .parts
         .iter()

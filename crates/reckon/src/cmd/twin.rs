@@ -238,21 +238,7 @@ fn check(args: &Args) -> Result<()> {
             })?,
     };
     let reference = match &args.truth {
-        Some(p) => {
-            let tr = tum(p)?;
-            Some(Trajectory::new(
-                tr.stamps.clone(),
-                tr.poses
-                    .iter()
-                    .map(|p| {
-                        nalgebra::Isometry3::from_parts(
-                            p.translation,
-                            nalgebra::UnitQuaternion::identity(),
-                        )
-                    })
-                    .collect(),
-            )?)
-        }
+        Some(p) => Some(crate::study_recording::reference_from_tum(p, "--truth")?),
         None => None,
     };
     let spec = |gnss: &str, truth: Option<String>, tfs: Vec<_>| RecordingSpec {
