@@ -234,6 +234,9 @@ pub struct EskfNode {
     counts: BTreeMap<String, InputCounts>,
     /// The odometry topic whose yaw rate has a "not measured" variance, once seen.
     yaw_rate_unmeasured: Option<String>,
+    /// Forward-speed PSD the odometry's own twist variance implies (m²/s: the sample variance
+    /// times the sample interval), 0 until a message carries one.
+    speed_psd_of_odometry: f64,
     /// Mean NIS per update kind, in first-update order (a handful of kinds, looked up at
     /// every update).
     nis: Vec<(&'static str, NisStats)>,
@@ -325,6 +328,7 @@ impl EskfNode {
             zero_velocity_at: None,
             counts: BTreeMap::new(),
             yaw_rate_unmeasured: None,
+            speed_psd_of_odometry: 0.0,
             nis: Vec::new(),
             innovations: InnovationTotals::default(),
             slip,
@@ -624,6 +628,11 @@ impl EskfNode {
             1.0
         };
         let (q_u, q_l) = self.cfg.wheel.speed_psd(u, w);
+        let q_u = if u == 0.0 {
+            q_u
+        } else {
+            q_u.max(self.speed_psd_of_odometry)
+        };
         (q_u * infl, q_l * infl)
     }
 

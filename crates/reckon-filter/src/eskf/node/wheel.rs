@@ -21,6 +21,14 @@ impl EskfNode {
         {
             self.yaw_rate_unmeasured(topic);
         }
+        // The speed a twist odometry reports holds until the next message: its own variance
+        // and the hold error drive the forward-speed process noise (`speed_psd`).
+        if let Some(q) = self
+            .wheel
+            .and_then(|w| odometry_speed_psd(&w.reading, t - w.t, m))
+        {
+            self.speed_psd_of_odometry = q;
+        }
         let reading = WheelReading::Twist {
             vx: m.twist.twist.linear.x,
             wz: m.twist.twist.angular.z,
@@ -469,4 +477,24 @@ pub(super) fn freeze_unobserved(f: &mut crate::eskf::filter::Eskf, gnss: bool) {
         f.mask.track_width = false;
     }
     f.freeze_yaw_rate_calibration(!gnss);
+}
+
+/// Forward-speed PSD (m²/s) of a twist odometry held over the interval `dt` to its next
+/// message: the message's own speed variance `σ²` as white noise sampled every `dt` (`σ²·dt`),
+/// plus the sample-and-hold error. The speed ramps by about `Δu` (the last change) over an
+/// interval while the held value does not, so each interval's distance is off by `Δu·dt/2`,
+/// a variance `Δu²dt²/4` per interval, i.e. a PSD of `Δu²·dt/4`. `None` where the message
+/// carries no usable variance (0, ≥ 1e3 "not measured", non-finite) or `dt` is not in
+/// (0, 5] s.
+fn odometry_speed_psd(prev: &WheelReading, dt: f64, m: &Odometry) -> Option<f64> {
+    let var_u = m.twist.covariance[(0, 0)];
+    let usable = var_u.is_finite() && var_u > 0.0 && var_u < features::NOT_MEASURED_VARIANCE;
+    if !usable || !(dt > 0.0 && dt <= 5.0) {
+        return None;
+    }
+    let du = match *prev {
+        WheelReading::Twist { vx, .. } => m.twist.twist.linear.x - vx,
+        WheelReading::Encoders { .. } => 0.0,
+    };
+    Some(var_u * dt + 0.25 * du * du * dt)
 }
