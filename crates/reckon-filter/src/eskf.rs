@@ -80,6 +80,7 @@ pub mod node;
 pub mod rest;
 pub mod slip;
 pub mod state;
+pub mod yaw_lag;
 
 pub use config::{ConfigError, EskfConfig, ImuProfile, VehicleKind, WheelSource};
 pub use estimator::EskfEstimator;

@@ -116,10 +116,24 @@ fn husky_eskf_wheel_gyro_with_tf_and_remap_beats_the_rl_style_ekf() {
     let (ape, pairs) = ape_vs_fix(&est, &gps);
     eprintln!("ESKF wheel+gyro (--sensors, --tf, --remap): APE {ape:.3} m over {pairs} pairs");
     assert!(pairs > 900, "{pairs} pairs");
-    // The generic preset (Ackermann defaults: the skidding wheel yaw rate is compared with
-    // the gyro) is no worse than the 4.6 m the ESKF had before issue 12 with a hand-made copy
-    // of the bag; the robot's own TOML does better (next test).
-    assert!(ape <= 4.6, "APE(SE(2)) vs /fix {ape} m");
+    // issue 30: the bag's wheel yaw rate lags its gyro by about 0.4 s (inspect's
+    // cross-correlation: 400 ms, correlation 0.89). The preset used to fuse it as
+    // simultaneous (4.08 m); it now measures the lag while driving and leaves the wheel yaw
+    // rate out, as the robot's own TOML does by hand (2.92 m, next test): within 3.1 m.
+    assert!(ape <= 3.1, "APE(SE(2)) vs /fix {ape} m");
+    let late = json["disabled"]
+        .as_array()
+        .and_then(|d| d.iter().find(|x| x["feature"] == "wheel_yaw_rate"))
+        .map(|x| x["reason"].to_string())
+        .unwrap_or_default();
+    assert!(late.contains("lags the gyro by"), "{json}");
+    let ms: f64 = late
+        .split("lags the gyro by ")
+        .nth(1)
+        .and_then(|r| r.split(" ms").next())
+        .and_then(|v| v.parse().ok())
+        .expect("a lag in ms");
+    assert!((300.0..=500.0).contains(&ms), "lag {ms} ms");
     // the odometry moves from its second message on: no rest to calibrate from, and the
     // JSON says so
     assert!(json["rest"].is_null(), "{}", json["rest"]);

@@ -237,6 +237,8 @@ pub struct EskfNode {
     /// Forward-speed PSD the odometry's own twist variance implies (m²/s: the sample variance
     /// times the sample interval), 0 until a message carries one.
     speed_psd_of_odometry: f64,
+    /// Whether the wheel yaw rate is simultaneous with the gyro (fused only once it is).
+    yaw_lag: super::yaw_lag::YawLagCheck,
     /// Mean NIS per update kind, in first-update order (a handful of kinds, looked up at
     /// every update).
     nis: Vec<(&'static str, NisStats)>,
@@ -329,6 +331,7 @@ impl EskfNode {
             counts: BTreeMap::new(),
             yaw_rate_unmeasured: None,
             speed_psd_of_odometry: 0.0,
+            yaw_lag: Default::default(),
             nis: Vec::new(),
             innovations: InnovationTotals::default(),
             slip,
@@ -668,12 +671,44 @@ impl EskfNode {
 
     /// Whether wheel yaw rates are fused: configured and measured by the recording.
     fn wheel_yaw_rate_fused(&self) -> bool {
+        self.wheel_yaw_rate_usable()
+            && matches!(
+                self.yaw_lag.verdict(),
+                super::yaw_lag::Verdict::Simultaneous { .. }
+            )
+    }
+
+    /// The configuration and the messages let the wheel yaw rate be fused (its timing against
+    /// the gyro aside).
+    fn wheel_yaw_rate_usable(&self) -> bool {
         features::wheel_yaw_rate_measured(&self.cfg) && self.yaw_rate_unmeasured.is_none()
+    }
+
+    /// The wheel yaw rate waits for the timing check ([`super::yaw_lag`]).
+    fn yaw_lag_pending(&self) -> bool {
+        self.cfg.sensors.gyro
+            && self.wheel_yaw_rate_usable()
+            && self.yaw_lag.verdict() == super::yaw_lag::Verdict::Pending
     }
 
     /// [`features::disabled_by_config`] plus what the recording left off.
     fn disabled(&self) -> Vec<Disabled> {
         let mut v = features::disabled_by_config(&self.cfg);
+        if let super::yaw_lag::Verdict::Late { lag_s, correlation } = self.yaw_lag.verdict()
+            && self.wheel_yaw_rate_usable()
+        {
+            v.push(Disabled {
+                feature: "wheel_yaw_rate",
+                reason: format!(
+                    "{}: twist.angular.z {} the gyro by {:.0} ms (correlation {:.2}): fused as \
+                     simultaneous it would pull the gyro calibration",
+                    self.cfg.topics.wheel_odom,
+                    if lag_s >= 0.0 { "lags" } else { "leads" },
+                    lag_s.abs() * 1e3,
+                    correlation
+                ),
+            });
+        }
         if let Some(topic) = &self.yaw_rate_unmeasured {
             v.push(Disabled {
                 feature: "wheel_yaw_rate",

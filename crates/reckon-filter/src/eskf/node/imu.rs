@@ -74,6 +74,9 @@ impl EskfNode {
         self.rest_step(t, &rate, wheels_at_rest);
         let standstill =
             wheels_at_rest && !self.accel_says_moving(&accel) && !self.gyro_says_turning(&rate);
+        if self.yaw_lag_pending() {
+            self.yaw_lag.push_gyro(t, rate.z);
+        }
         self.propagate_on_imu(dt, &rate, &accel, standstill);
         self.t_prop = self.t_prop.max(t);
         self.last_rate = rate;

@@ -102,6 +102,14 @@ impl EskfNode {
         }
         let mut found = Findings::default();
         let (z_u, z_w) = measure::wheel_observables(&self.geometry, &reading);
+        if self.yaw_lag_pending() && !step.standstill {
+            let v = self.yaw_lag.push_wheel(t, z_w);
+            if matches!(v, crate::eskf::yaw_lag::Verdict::Late { .. })
+                && let Some(f) = self.filter.as_mut()
+            {
+                freeze_unobserved(f, self.cfg.sensors.gnss);
+            }
+        }
         // At a standstill the IMU's zero-velocity update (σ 1 mm/s on each axis) already says
         // what the wheels' zero speed says, more tightly than their noise: it is left to that.
         if self.mode == Propagation::Inertial
@@ -489,7 +497,7 @@ pub(super) fn freeze_unobserved(f: &mut crate::eskf::filter::Eskf, gnss: bool) {
 fn odometry_speed_psd(prev: &WheelReading, dt: f64, m: &Odometry) -> Option<f64> {
     let var_u = m.twist.covariance[(0, 0)];
     let usable = var_u.is_finite() && var_u > 0.0 && var_u < features::NOT_MEASURED_VARIANCE;
-    if !usable || !(dt > 0.0 && dt <= 5.0) {
+    if !(usable && dt > 0.0 && dt <= 5.0) {
         return None;
     }
     let du = match *prev {
