@@ -393,8 +393,11 @@ pub struct GnssOutliers {
 
 /// `[vehicle_bus]`: a speed-only vehicle bus (OBD-II, CAN) published as `nav_msgs/Odometry`
 /// on `/odometry/wheel` (twist only). The reported speed is `(1 + speed_scale_error)·v +
-/// N(0, speed_noise_mps²)`, rounded to `speed_quantization_mps`; the yaw rate is measured only
-/// with `yaw_rate = true`, else 0 with variance 1000 ("not measured").
+/// N(0, speed_noise_mps²)`, rounded to `speed_quantization_mps`, and exactly 0 while the true
+/// |speed| is below `speed_deadband_mps` (a bus that reports no speed under a threshold, while
+/// the vehicle still creeps); the yaw rate is measured only with `yaw_rate = true` (then
+/// `r + N(0, yaw_rate_noise_rps²)` rounded to `yaw_rate_quantization_rps`), else 0 with
+/// variance 1000 ("not measured").
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct VehicleBusConfig {
@@ -402,8 +405,12 @@ pub struct VehicleBusConfig {
     pub speed_scale_error: f64,
     pub speed_noise_mps: f64,
     pub speed_quantization_mps: f64,
+    /// Below this true |speed| (m/s) the bus reads exactly 0 (0: only a standing vehicle).
+    pub speed_deadband_mps: f64,
     pub yaw_rate: bool,
     pub yaw_rate_noise_rps: f64,
+    /// Resolution of the measured yaw rate (rad/s; 0: not rounded).
+    pub yaw_rate_quantization_rps: f64,
     /// Recording latency (s).
     pub latency_s: f64,
 }
@@ -415,8 +422,10 @@ impl Default for VehicleBusConfig {
             speed_scale_error: 0.0,
             speed_noise_mps: 0.05,
             speed_quantization_mps: 0.0,
+            speed_deadband_mps: 0.0,
             yaw_rate: false,
             yaw_rate_noise_rps: 0.01,
+            yaw_rate_quantization_rps: 0.0,
             latency_s: 0.0,
         }
     }

@@ -335,8 +335,18 @@ impl Scenario {
                 100.0,
             ))?;
             lim(nonnegative(
+                "vehicle_bus.speed_deadband_mps",
+                b.speed_deadband_mps,
+                100.0,
+            ))?;
+            lim(nonnegative(
                 "vehicle_bus.yaw_rate_noise_rps",
                 b.yaw_rate_noise_rps,
+                10.0,
+            ))?;
+            lim(nonnegative(
+                "vehicle_bus.yaw_rate_quantization_rps",
+                b.yaw_rate_quantization_rps,
                 10.0,
             ))?;
             lim(span_s("vehicle_bus.latency_s", b.latency_s))?;

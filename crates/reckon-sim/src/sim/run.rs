@@ -534,7 +534,8 @@ impl<'s> Run<'s> {
         let (nv, nw) = (normal(rng), normal(rng));
         let v_true = self.model.base_velocity(&self.state).x;
         // a bus reports exactly 0 while the wheels stand (the noise is that of turning wheels)
-        let mut v = if v_true.abs() < 1e-3 {
+        // and, with a deadband, while the vehicle creeps below it
+        let mut v = if v_true.abs() < 1e-3 || v_true.abs() < b.speed_deadband_mps {
             0.0
         } else {
             (1.0 + b.speed_scale_error) * v_true + b.speed_noise_mps * nv
@@ -550,8 +551,10 @@ impl<'s> Run<'s> {
         tc[(3, 3)] = 1e3;
         tc[(4, 4)] = 1e3;
         let wz = if b.yaw_rate {
-            tc[(5, 5)] = b.yaw_rate_noise_rps.powi(2).max(1e-8);
-            self.state.r + b.yaw_rate_noise_rps * nw
+            let q = b.yaw_rate_quantization_rps;
+            tc[(5, 5)] = (b.yaw_rate_noise_rps.powi(2) + q.powi(2) / 12.0).max(1e-8);
+            let w = self.state.r + b.yaw_rate_noise_rps * nw;
+            if q > 0.0 { (w / q).round() * q } else { w }
         } else {
             tc[(5, 5)] = 1e3;
             0.0
