@@ -179,7 +179,16 @@ struct WheelEpoch {
     t: f64,
     reading: WheelReading,
     standstill: bool,
+    /// No motion within the reading's noise (the standstill hold-off's test).
+    quiet: bool,
 }
+
+/// The standstill hold-off in periods of the wheel signal (as inspect's rest test trims
+/// its zero-speed runs) …
+const STANDSTILL_HOLDOFF_PERIODS: f64 = 1.5;
+/// … and at least this (s): the window over which inspect's rest test averages the gyro (a
+/// creeping turn lasts, noise does not), twice the time constant of a car's speed settling.
+const STANDSTILL_SETTLE_S: f64 = 1.0;
 
 /// Gyro rates gathered for one zero-rate update: their sum, their number, and the stamp the
 /// interval started at.
@@ -231,6 +240,16 @@ pub struct EskfNode {
     /// Stamp of the last zero-velocity update of the current standstill
     /// (`imu.zero_velocity_interval_s`).
     zero_velocity_at: Option<f64>,
+    /// Mean interval of the wheel messages (s; 0 until two have come): sizes the hold-off.
+    wheel_period: f64,
+    /// σ of the latest odometry yaw rate (its own variance; 0 when not given).
+    wheel_rate_sigma: f64,
+    /// Since when neither the wheels (within their noise), the gyro nor the accelerometer
+    /// says "moving" (−∞ while the recording has not moved yet); `None` while one does.
+    quiet_since: Option<f64>,
+    /// Zero-rate updates (end stamp, mean rate, samples) held back until the standstill has
+    /// lasted [`Self::standstill_holdoff`] beyond them.
+    zero_rate_held: std::collections::VecDeque<(f64, Vector3<f64>, u32)>,
     counts: BTreeMap<String, InputCounts>,
     /// The odometry topic whose yaw rate has a "not measured" variance, once seen.
     yaw_rate_unmeasured: Option<String>,
@@ -328,6 +347,10 @@ impl EskfNode {
             orientation_at: None,
             zero_rate: PendingRates::default(),
             zero_velocity_at: None,
+            wheel_period: 0.0,
+            wheel_rate_sigma: 0.0,
+            quiet_since: Some(f64::NEG_INFINITY),
+            zero_rate_held: std::collections::VecDeque::new(),
             counts: BTreeMap::new(),
             yaw_rate_unmeasured: None,
             speed_psd_of_odometry: 0.0,
@@ -536,6 +559,17 @@ impl EskfNode {
             .map(|f| f.corrected_rate(&Vector3::new(0.0, 0.0, rate_z)).z)
             .unwrap_or(rate_z);
         w.abs() < self.cfg.wheel.standstill_gyro_rate
+    }
+
+    /// How long the wheels, the gyro and the accelerometer must all have said "at rest"
+    /// before a standstill begins, and how long after a zero-rate sample the standstill must
+    /// still last for the sample to be fused: [`STANDSTILL_HOLDOFF_PERIODS`] periods of the
+    /// wheel signal, at least [`STANDSTILL_SETTLE_S`]. A slow or dead-banded speed reads 0
+    /// while the vehicle still creeps and turns into a stop and already creeps out of it,
+    /// with yaw rates the gyro test cannot tell from noise at first; a zero-rate update
+    /// there takes the turn for gyro bias, and the heading held at rest misses it.
+    fn standstill_holdoff(&self) -> f64 {
+        (STANDSTILL_HOLDOFF_PERIODS * self.wheel_period).max(STANDSTILL_SETTLE_S)
     }
 
     /// The gyro says the vehicle turns, whatever the wheels read: the bias-corrected z rate

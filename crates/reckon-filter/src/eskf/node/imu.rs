@@ -72,8 +72,22 @@ impl EskfNode {
         let wheels_at_rest = self.at_rest(rate.z);
         // The start-up rest calibration keeps the wheels' view (a false veto would end it).
         self.rest_step(t, &rate, wheels_at_rest);
-        let standstill =
-            wheels_at_rest && !self.accel_says_moving(&accel) && !self.gyro_says_turning(&rate);
+        let vetoed = self.accel_says_moving(&accel) || self.gyro_says_turning(&rate);
+        // after motion, a standstill begins once nothing has said "moving" for the hold-off
+        // (before the first wheel message the rest is unknown, not ended)
+        if let Some(w) = self.wheel {
+            if vetoed || !w.quiet {
+                self.quiet_since = None;
+                self.zero_rate_held.clear();
+            } else {
+                self.quiet_since.get_or_insert(t);
+            }
+        }
+        let standstill = wheels_at_rest
+            && !vetoed
+            && self
+                .quiet_since
+                .is_some_and(|since| t - since >= self.standstill_holdoff());
         if self.yaw_lag_pending() {
             self.yaw_lag.push_gyro(t, rate.z);
         }
@@ -173,6 +187,14 @@ impl EskfNode {
         let mode = self.mode;
         let per_sample_var = self.gyro_psd / self.imu_dt.max(1e-4);
         if let Some((mean, n)) = self.zero_rate_due(t, rate, cfg.imu.zero_rate_interval_s) {
+            self.zero_rate_held.push_back((t, mean, n));
+        }
+        let holdoff = self.standstill_holdoff();
+        while let Some(&(end, mean, n)) = self.zero_rate_held.front() {
+            if end > t - holdoff {
+                break;
+            }
+            self.zero_rate_held.pop_front();
             let f = self.filter.as_mut().expect("initialised");
             let cal = consider::calibration_only();
             let var = per_sample_var / f64::from(n);

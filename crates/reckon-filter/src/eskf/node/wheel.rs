@@ -29,6 +29,13 @@ impl EskfNode {
         {
             self.speed_psd_of_odometry = q;
         }
+        let var = m.twist.covariance[(5, 5)];
+        self.wheel_rate_sigma =
+            if var.is_finite() && var > 0.0 && var < features::NOT_MEASURED_VARIANCE {
+                var.sqrt()
+            } else {
+                0.0
+            };
         let reading = WheelReading::Twist {
             vx: m.twist.twist.linear.x,
             wz: m.twist.twist.angular.z,
@@ -88,6 +95,7 @@ impl EskfNode {
                     t,
                     reading,
                     standstill: self.is_standstill(&reading),
+                    quiet: self.wheels_quiet(&reading),
                 });
                 return self.skip(topic);
             }
@@ -99,6 +107,8 @@ impl EskfNode {
         let step = self.wheel_step(t, reading);
         if wheel_only {
             self.propagate_on_wheels(&step);
+        } else if self.mode == Propagation::Planar {
+            self.trapezoid_correction(&step);
         }
         let mut found = Findings::default();
         let (z_u, z_w) = measure::wheel_observables(&self.geometry, &reading);
@@ -124,6 +134,38 @@ impl EskfNode {
         self.check_front_rear(&step, &mut found);
         self.close_wheel_step(topic, &step, &found);
         wheel_only
+    }
+
+    /// Planar mode with a gyro: the IMU steps since the previous wheel message moved the
+    /// position with that message's speed `u₀` (the latest known); now that this one's `u₁`
+    /// is known the interval's distance is the trapezoid's, so the position moves on by
+    /// `(u₁ − u₀)·Δt/2` along the interval's mid heading. Without this a speed signal of
+    /// period Δt lags by Δt/2: 4 m at 8 m/s from a 1 Hz vehicle bus, where plain integration,
+    /// which interpolates the speed, has none.
+    fn trapezoid_correction(&mut self, step: &WheelStep) {
+        let Some(prev) = self.wheel else { return };
+        let dt = step.t - prev.t;
+        if !(dt > 0.0 && dt < 10.0) {
+            return;
+        }
+        let geometry = self.geometry;
+        let mean_rate = if self.gyro_n > 0 {
+            self.gyro_sum.z / f64::from(self.gyro_n)
+        } else {
+            0.0
+        };
+        let f = self.filter.as_mut().expect("initialised");
+        let u0 = measure::wheel_speed(&f.x, &geometry, &prev.reading).0;
+        let ds = 0.5 * (step.u - u0) * dt;
+        if ds == 0.0 || !ds.is_finite() {
+            return;
+        }
+        let back = nalgebra::UnitQuaternion::from_axis_angle(
+            &Vector3::z_axis(),
+            -0.5 * (mean_rate - f.x.gyro_bias.z) * dt,
+        );
+        let heading = f.x.rotation() * (back * Vector3::x());
+        f.x.p_in_world += heading * ds;
     }
 
     /// What every update of one wheel message uses.
@@ -380,15 +422,43 @@ impl EskfNode {
         self.gyro_sum = Vector3::zeros();
         self.gyro_n = 0;
         self.gyro_since = step.t;
+        if let Some(d) = self
+            .wheel
+            .map(|w| step.t - w.t)
+            .filter(|d| *d > 0.0 && *d < 10.0)
+        {
+            self.wheel_period = if self.wheel_period > 0.0 {
+                0.9 * self.wheel_period + 0.1 * d
+            } else {
+                d
+            };
+        }
         self.wheel = Some(WheelEpoch {
             t: step.t,
             reading: step.reading,
             standstill: step.standstill,
+            quiet: self.wheels_quiet(&step.reading),
         });
         if found.any_rejected {
             self.count(topic).rejected += 1;
         } else {
             self.count(topic).used += 1;
+        }
+    }
+
+    /// The wheels show no motion within their own noise: [`Self::is_standstill`], with the
+    /// yaw rate of an odometry twist allowed 3σ of the message's own variance (a bus's yaw-rate
+    /// sensor reads noise at rest, the wheels of a standing robot read 0). Only the standstill
+    /// hold-off uses it: a reading within the noise does not restart it.
+    fn wheels_quiet(&self, r: &WheelReading) -> bool {
+        let w = &self.cfg.wheel;
+        match *r {
+            WheelReading::Twist { vx, wz } => {
+                vx.abs() < w.standstill_speed_mps
+                    && (!self.cfg.sensors.wheel_yaw_rate
+                        || wz.abs() < w.standstill_rate.max(3.0 * self.wheel_rate_sigma))
+            }
+            WheelReading::Encoders { .. } => self.is_standstill(r),
         }
     }
 
