@@ -282,7 +282,13 @@ impl EskfNode {
                 measure::wheel_speed(&f.x, &geometry, &step.reading)
             };
             f.fold_scale_jac(&mut jv);
-            let var_w = wcfg.diff_yaw_rate_var(step.u, step.dt_w) + gyro_var;
+            // an odometry twist states its yaw rate's variance: no less is assumed (a bus's
+            // yaw-rate sensor, quantised, is noisier than the encoder model)
+            let stated = match step.reading {
+                WheelReading::Twist { .. } => self.wheel_rate_sigma.powi(2),
+                WheelReading::Encoders { .. } => 0.0,
+            };
+            let var_w = wcfg.diff_yaw_rate_var(step.u, step.dt_w).max(stated) + gyro_var;
             let mut c = measure::wheel_yaw_constraint(
                 &f.x,
                 &geometry,
