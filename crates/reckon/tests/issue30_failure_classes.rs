@@ -342,7 +342,7 @@ fn integrate_bus(d: &Drive, out: &str) {
 /// filter within the bound of plain integration; without one (`--sensors wheel`), every
 /// filter within 5 % of integrating the bus itself.
 #[test]
-#[ignore = "open: seed 2 ESKF 0.796 m vs plain 0.726 m"]
+#[ignore = "open: seed 1 ESKF 2.338 m vs plain 2.128 m"]
 fn issue30_failure_class_quantised_bus_yaw_rate() {
     let mut fails = Failures::default();
     for seed in [1, 2] {
