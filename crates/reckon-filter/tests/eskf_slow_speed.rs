@@ -1,0 +1,102 @@
+//! The ESKF preset on a slow vehicle-bus speed (1 Hz, twist only), on closed-form drives:
+//! each interval between speed messages is driven with the trapezoid of its two speeds, and
+//! the zero-rate updates of a stop wait a hold-off sized to the speed's period (the bus reads
+//! 0 while the car still creeps).
+
+use nalgebra::Vector3;
+use reckon_core::msg::{Header, Imu, Message, Odometry, Record};
+use reckon_filter::eskf::{EskfConfig, ImuProfile, node};
+
+fn imu(t: f64, wz: f64) -> Record {
+    let m = Imu {
+        header: Header {
+            stamp_ns: reckon_core::time::s_to_ns(t),
+            frame_id: "base_link".into(),
+        },
+        angular_velocity: Vector3::new(0.0, 0.0, wz),
+        linear_acceleration: Vector3::new(0.0, 0.0, 9.80665),
+        ..Imu::default()
+    };
+    Record {
+        topic: "/imu".into(),
+        log_time_ns: m.header.stamp_ns,
+        msg: Message::Imu(m),
+    }
+}
+
+/// A speed-only bus message: `twist.linear.x = v` (variance 0.04), yaw rate not measured.
+fn speed(t: f64, v: f64) -> Record {
+    let mut o = Odometry::default();
+    o.header.stamp_ns = reckon_core::time::s_to_ns(t);
+    o.header.frame_id = "odom".into();
+    o.child_frame_id = "base_link".into();
+    o.twist.twist.linear.x = v;
+    o.twist.covariance[(0, 0)] = 0.04;
+    o.twist.covariance[(5, 5)] = 1000.0;
+    Record {
+        topic: "/odometry/wheel".into(),
+        log_time_ns: o.header.stamp_ns,
+        msg: Message::Odometry(Box::new(o)),
+    }
+}
+
+fn run(mut recs: Vec<Record>) -> node::EskfRun {
+    recs.sort_by_key(|r| r.log_time_ns);
+    let cfg = EskfConfig::for_sensor_set("wheel+gyro", ImuProfile::Industrial).expect("set");
+    node::run(&cfg, &recs).expect("runs")
+}
+
+/// At rest until 1 s, then a constant acceleration of 1 m/s² along x, the bus reading
+/// `v(t) = t − 1` at whole seconds, the IMU (no rotation) at 100 Hz half a sample off them.
+/// By t = 11.005 s the car has driven ½·10.005² = 50.05 m. The trapezoid of each interval's
+/// two readings is exact for a speed linear between messages; the IMU step that straddles a
+/// message (5 ms of it before the message) is driven at the new speed, 1 m/s × 0.005 s = 5 mm
+/// too far at each of the 10 messages: 50.10 m. Held until the next message it would be
+/// Σ_{k=1}^{9} k + 10·0.005 = 45.05 m (half a second behind).
+#[test]
+fn issue30_a_1hz_speed_is_driven_with_the_trapezoid_of_its_readings() {
+    let mut recs: Vec<Record> = (0..=1100)
+        .map(|k| imu(k as f64 * 0.01 + 0.005, 0.0))
+        .collect();
+    recs.extend((0..=11).map(|k| speed(k as f64, (k as f64 - 1.0).max(0.0))));
+    let out = run(recs);
+    let last = out
+        .estimates
+        .iter()
+        .rfind(|e| e.stamp_ns <= reckon_core::time::s_to_ns(11.0051))
+        .expect("an estimate");
+    let x = last.state[0];
+    assert!((x - 50.10).abs() < 0.002, "x = {x} m (held: 45.05)");
+    assert!(last.state[1].abs() < 1e-6, "y = {}", last.state[1]);
+}
+
+/// Moving at 5 m/s until 20 s (the bus reads 5 at 0…20 s), then the bus reads 0 from 21 s to
+/// 40 s and 5 again from 41 s: the filter stands from 21 s until the reading at 41 s. The
+/// gyro reads its bias b = 1e-3 rad/s plus a creep turn of 5e-3 rad/s (below the standstill
+/// veto, 8 per-sample σ = 9.6e-3 rad/s) in the first and the last 1.4 s of that standstill:
+/// the car creeps in and out while the bus already (still) reads 0. The hold-off (1.5
+/// periods = 1.5 s at each end) keeps both creeps out of the zero-rate updates, so the bias
+/// learnt is b; taking every sample of the stop it would be b + 5e-3·2.8/20 = b + 7e-4.
+#[test]
+fn issue30_zero_rate_updates_wait_a_hold_off_where_a_slow_speed_reads_zero() {
+    let b = 1e-3;
+    let creep = |t: f64| (21.0..22.4).contains(&t) || (39.6..41.0).contains(&t);
+    let mut recs: Vec<Record> = (0..=4500)
+        .map(|k| {
+            let t = k as f64 * 0.01 + 0.005;
+            imu(t, b + if creep(t) { 5e-3 } else { 0.0 })
+        })
+        .collect();
+    recs.extend((0..=45).map(|k| {
+        let t = k as f64;
+        speed(t, if (21.0..=40.0).contains(&t) { 0.0 } else { 5.0 })
+    }));
+    let out = run(recs);
+    let after = out
+        .estimates
+        .iter()
+        .rfind(|e| e.stamp_ns <= reckon_core::time::s_to_ns(41.5))
+        .expect("an estimate");
+    let bias = after.calibration.gyro_bias_z;
+    assert!((bias - b).abs() < 5e-5, "bias {bias} rad/s, true {b}");
+}
