@@ -89,7 +89,7 @@ pub mod ukf;
 pub use config::{ConfigError, FilterConfig, SensorConfig, SensorKind, preset, preset_for};
 pub use estimator::{Estimator, FilterSpec};
 pub use filter::{Filter, FilterKind};
-pub use name::{Core, FilterName, UnknownFilter};
+pub use name::{ConfigFormat, Core, FilterName, NotTunable, UnknownFilter, WrongExtension};
 pub use node::{InputCounts, Node};
 pub use sensor_set::{DeadReckoning, SensorSet, SensorSetError};
 pub use simd::backend_name as simd_backend;

@@ -8,7 +8,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::sync::Mutex;
 
-use crate::fusion::{Core, FilterName};
+use crate::fusion::FilterName;
 use crate::study::fmt_m;
 use crate::tune::objective::Objective;
 use crate::tune::scenario::{ScenarioOptions, ScenarioTuned, tune_scenario};
@@ -165,24 +165,10 @@ impl Bars {
 /// [`Outputs`](crate::outputs::Outputs) writes it at the end.
 pub(crate) fn check_output(filter: FilterName, args: &Args) -> Result<crate::outputs::Outputs> {
     let output = &args.output;
-    let ext = output
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
-        .unwrap_or_default();
-    match (filter.core(), ext.as_str()) {
-        (Core::Integration, _) => {
-            bail!("--filter plain: plain integration has no noise parameters to tune")
-        }
-        (Core::Eskf, "toml") | (Core::Rl(_), "yaml" | "yml") => {}
-        (Core::Eskf, _) => bail!(
-            "-o {}: the ESKF's configuration is TOML (.toml)",
-            output.display()
-        ),
-        _ => bail!(
-            "-o {}: the {filter}'s configuration is robot_localization YAML (.yaml)",
-            output.display()
-        ),
-    }
+    filter
+        .tuned_format()?
+        .check_extension(filter, output)
+        .map_err(|e| anyhow::anyhow!("-o {}: {e}", output.display()))?;
     let mut outputs = crate::outputs::Outputs::new();
     outputs.input(std::path::Path::new(&args.scenario));
     for p in [&args.input, &args.config].into_iter().flatten() {

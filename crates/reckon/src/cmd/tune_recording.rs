@@ -7,7 +7,7 @@ use std::path::Path;
 
 use super::tune::{Args, Bars, check_output, finish};
 use crate::tune::innovations::InnovationTotals;
-use crate::tune::recording::{Model, RecordingOptions, RecordingTuned, tune_recording};
+use crate::tune::recording::{RecordingOptions, RecordingTuned, tune_recording};
 
 /// Tunes `--config`'s noise on the recording's first `--split` and writes the tuned file.
 pub(crate) fn run(args: &Args, input: &Path) -> Result<()> {
@@ -48,10 +48,7 @@ pub(crate) fn run(args: &Args, input: &Path) -> Result<()> {
     }
     finish(outputs, args, &tuned.text, &table_text(&tuned))?;
     for (k, v) in &tuned.values {
-        match tuned.model {
-            Model::Rl(_) => eprintln!("  {k} = {v:.4e} (scale of the input's process noise)"),
-            Model::Eskf => eprintln!("  {k} = {v:.4e}"),
-        }
+        eprintln!("  {k} = {v:.4e}{}", tuned.model.value_note());
     }
     let found = &tuned.found;
     eprintln!(

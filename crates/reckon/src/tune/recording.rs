@@ -304,6 +304,14 @@ pub enum Model {
 }
 
 impl Model {
+    /// What a tuned value is, for the line that prints it (after the value).
+    pub fn value_note(self) -> &'static str {
+        match self {
+            Model::Rl(_) => " (scale of the input's process noise)",
+            Model::Eskf => "",
+        }
+    }
+
     /// The model, its parameter space (restricted to `--params`) and the text of `--config`
     /// (read once: the tuned file is made from it).
     fn load(
@@ -313,13 +321,9 @@ impl Model {
         let (path, params) = (opts.config.as_path(), &opts.params);
         let kind = match opts.filter.core() {
             Core::Rl(kind) => kind,
-            Core::Integration => {
-                bail!("--filter plain: plain integration has no noise parameters to tune")
-            }
+            Core::Integration => return Err(reckon_filter::NotTunable(opts.filter).into()),
             Core::Eskf => {
-                if path.extension().is_some_and(|e| {
-                    e.eq_ignore_ascii_case("yaml") || e.eq_ignore_ascii_case("yml")
-                }) {
+                if reckon_filter::ConfigFormat::RlYaml.matches(path) {
                     bail!(
                         "--config {}: --filter eskf takes an ESKF TOML, not robot_localization YAML",
                         path.display()
