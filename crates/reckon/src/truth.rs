@@ -13,7 +13,7 @@ use reckon_filter::Estimate;
 /// (`--json`) and the recording has the truth topic, so any other replay passes over the truth
 /// records undecoded. Both go to temporary files as they come and are evaluated at the end
 /// ([`StreamedEvaluation`]), so the metrics of a recording of any length take constant memory.
-pub(crate) struct TruthCollector {
+pub struct TruthCollector {
     input: std::path::PathBuf,
     topic: String,
     eval: Option<StreamedEvaluation>,

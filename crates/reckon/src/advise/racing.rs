@@ -89,7 +89,7 @@ pub struct Outcome {
 
 /// The fixed inputs of a search.
 #[derive(Debug, Clone)]
-pub(crate) struct Search<'a> {
+pub struct Search<'a> {
     /// The scenario each hardware group is fitted into.
     pub scenario: &'a Scenario,
     /// The search space.
@@ -155,7 +155,7 @@ fn run_one(
 }
 
 /// Races one hardware group; `on_runs(n)` reports filter runs done or skipped.
-pub(crate) fn race_group(
+pub fn race_group(
     s: &Search,
     hw: &Hardware,
     configs: &[Config],
@@ -264,7 +264,7 @@ fn outcome(s: &Search, r: Racer) -> Result<Outcome> {
 }
 
 /// Races the given groups in parallel; outcomes by id.
-pub(crate) fn race(
+pub fn race(
     s: &Search,
     groups: &[(Hardware, Vec<Config>)],
     on_runs: &(dyn Fn(u64) + Sync),

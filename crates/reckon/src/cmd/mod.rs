@@ -15,7 +15,6 @@ pub(crate) mod scenarios;
 pub(crate) mod simulate;
 pub(crate) mod study;
 pub(crate) mod tune;
-pub(crate) mod tune_recording;
 pub(crate) mod twin;
 
 /// Marks an error as an internal failure (exit code 2) rather than a user error.

@@ -1,16 +1,19 @@
 //! `reckon tune`: the flags, handed to [`crate::tune::scenario`] (simulated runs) or, with a
-//! recording, to [`crate::tune::recording`] ([`super::tune_recording`]); the progress bars,
-//! the table (or `--json`) on stdout, the notes on stderr, and the tuned configuration that
-//! `fuse --config` and `study --config` load written to `-o`.
+//! recording (`reckon tune REC --config FILE --objective innovations`), to
+//! [`crate::tune::recording`]; the progress bars, the table (or `--json`) on stdout, the notes
+//! on stderr, and the tuned configuration that `fuse --config` and `study --config` load
+//! written to `-o`.
 
 use anyhow::{Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use crate::fusion::FilterName;
 use crate::study::fmt_m;
+use crate::tune::innovations::InnovationTotals;
 use crate::tune::objective::Objective;
+use crate::tune::recording::{RecordingOptions, RecordingTuned, tune_recording};
 use crate::tune::scenario::{ScenarioOptions, ScenarioTuned, tune_scenario};
 use crate::tune::{Event, Summary};
 
@@ -112,21 +115,21 @@ pub(crate) struct Args {
 
 /// A tune's events drawn on stderr: a progress bar per stage (hidden when stderr is not a
 /// terminal), notes as `reckon tune: …` lines.
-pub(crate) struct Bars {
+struct Bars {
     /// The objective's name, for the search bar's message.
     objective: &'static str,
     bar: Mutex<Option<ProgressBar>>,
 }
 
 impl Bars {
-    pub(crate) fn new(objective: &'static str) -> Self {
+    fn new(objective: &'static str) -> Self {
         Bars {
             objective,
             bar: Mutex::new(None),
         }
     }
 
-    pub(crate) fn event(&self, e: Event<'_>) {
+    fn event(&self, e: Event<'_>) {
         let mut bar = self.bar.lock().unwrap_or_else(|e| e.into_inner());
         match e {
             Event::Start { stage, len } => {
@@ -163,7 +166,7 @@ impl Bars {
 /// Checks that `-o` has the extension of `filter`'s configuration format and claims it
 /// against the command's inputs (the recording, `--config`, the scenario file): the returned
 /// [`Outputs`](crate::outputs::Outputs) writes it at the end.
-pub(crate) fn check_output(filter: FilterName, args: &Args) -> Result<crate::outputs::Outputs> {
+fn check_output(filter: FilterName, args: &Args) -> Result<crate::outputs::Outputs> {
     let output = &args.output;
     filter
         .tuned_format()?
@@ -180,7 +183,7 @@ pub(crate) fn check_output(filter: FilterName, args: &Args) -> Result<crate::out
 
 /// Writes the tuned file and then stdout: `-o` is renamed into place only once `stdout` was
 /// printed ([`crate::outputs::Outputs::finish`]).
-pub(crate) fn finish(
+fn finish(
     mut outputs: crate::outputs::Outputs,
     args: &Args,
     text: &str,
@@ -192,7 +195,7 @@ pub(crate) fn finish(
 
 pub(crate) fn run(args: Args) -> Result<()> {
     if let Some(input) = args.input.clone() {
-        return super::tune_recording::run(&args, &input);
+        return run_recording(&args, &input);
     }
     let Some(sensors) = args.sensors else {
         bail!("simulated tuning needs --sensors SET");
@@ -273,6 +276,84 @@ fn table_text(tuned: &ScenarioTuned) -> String {
         text.push_str(&summary_row(
             &format!("{}, {}", r.set, r.config),
             &r.summary,
+        ));
+        text.push('\n');
+    }
+    text
+}
+
+/// Tunes `--config`'s noise on the recording's first `--split` and writes the tuned file.
+fn run_recording(args: &Args, input: &Path) -> Result<()> {
+    match args.objective.as_deref() {
+        Some("innovations") => {}
+        other => bail!(
+            "on a recording --objective must be innovations (got {}): the truth-based objectives \
+             (nll, drift, ape) need ground truth, which a recording does not have",
+            other.unwrap_or("none")
+        ),
+    }
+    let Some(config) = &args.config else {
+        bail!(
+            "tuning on a recording needs --config FILE (the rl YAML, or for --filter eskf the \
+             ESKF TOML, to start from)"
+        );
+    };
+    let opts = RecordingOptions {
+        input: input.to_path_buf(),
+        filter: args.filter,
+        config: config.clone(),
+        node: args.node.clone(),
+        params: args.params.clone(),
+        split: args.split,
+        tf: args.tf.clone(),
+        remap: args.remap.clone(),
+        max_iters: args.max_iters,
+        tolerance: args.tolerance,
+        allow_worse_validation: args.allow_worse_validation,
+    };
+    opts.check()?;
+    let outputs = check_output(args.filter, args)?;
+    let bars = Bars::new("innovations");
+    let tuned = tune_recording(&opts, Some(&|e| bars.event(e)))?;
+    if args.json {
+        let json = tuned.json(&opts, &args.output).to_string() + "\n";
+        return finish(outputs, args, &tuned.text, &json);
+    }
+    finish(outputs, args, &tuned.text, &recording_table_text(&tuned))?;
+    for (k, v) in &tuned.values {
+        eprintln!("  {k} = {v:.4e}{}", tuned.model.value_note());
+    }
+    let found = &tuned.found;
+    eprintln!(
+        "{} evaluations ({} iterations, {}) in {:.1} s; written to {}",
+        found.evaluations,
+        found.iterations,
+        found.stopped,
+        found.wall_s,
+        args.output.display()
+    );
+    Ok(())
+}
+
+fn innovations_row(label: &str, s: &InnovationTotals) -> String {
+    let f = |v: Option<f64>| v.map(|v| format!("{v:.4}")).unwrap_or_else(|| "–".into());
+    format!(
+        "| {label} | {} | {} | {} |",
+        f(s.mean_nll()),
+        f(s.nis_per_dof()),
+        s.updates
+    )
+}
+
+/// The result table of a tune on a recording, for stdout.
+fn recording_table_text(tuned: &RecordingTuned) -> String {
+    let mut text = String::from(
+        "| part, config | innovation NLL | NIS per dof | updates |\n|---|---|---|---|\n",
+    );
+    for r in &tuned.rows {
+        text.push_str(&innovations_row(
+            &format!("{}, {}", r.set, r.config),
+            &r.totals,
         ));
         text.push('\n');
     }
