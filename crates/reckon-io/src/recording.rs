@@ -23,7 +23,7 @@ use crate::ros2bag::{self, BagFolder, Db3Reader, TempCopy};
 use reckon_core::msg::Record;
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
-use std::io::Read;
+use std::io::{Read, Seek};
 use std::path::{Path, PathBuf};
 
 /// One topic of a recording.
@@ -204,6 +204,35 @@ pub const ROS1_MAGIC: &[u8; 13] = b"#ROSBAG V2.0\n";
 
 /// Detects the format of `path` (see the module docs).
 pub fn detect_format(path: &Path) -> Result<Format, IoError> {
+    sniff(path).map(|s| s.format())
+}
+
+/// A detected format with what detecting it opened, handed on to the reader so that a
+/// recording is opened once: the file (rewound to its start), or the folder's entries.
+enum Sniffed {
+    Mcap(std::fs::File),
+    Ros1Bag(std::fs::File),
+    /// SQLite opens the file itself.
+    Ros2Db3,
+    Ros2Folder,
+    CsvFile(std::fs::File),
+    CsvFolder(Vec<PathBuf>),
+}
+
+impl Sniffed {
+    fn format(&self) -> Format {
+        match self {
+            Sniffed::Mcap(_) => Format::Mcap,
+            Sniffed::Ros1Bag(_) => Format::Ros1Bag,
+            Sniffed::Ros2Db3 => Format::Ros2Db3,
+            Sniffed::Ros2Folder => Format::Ros2Folder,
+            Sniffed::CsvFile(_) | Sniffed::CsvFolder(_) => Format::Csv,
+        }
+    }
+}
+
+/// Detects the format of `path`, keeping what it opened (see [`Sniffed`]).
+fn sniff(path: &Path) -> Result<Sniffed, IoError> {
     let io = |source| IoError::Io {
         path: path.to_path_buf(),
         source,
@@ -211,20 +240,23 @@ pub fn detect_format(path: &Path) -> Result<Format, IoError> {
     let meta = std::fs::metadata(path).map_err(io)?;
     if meta.is_dir() {
         if path.join("metadata.yaml").exists() {
-            return Ok(Format::Ros2Folder);
+            return Ok(Sniffed::Ros2Folder);
         }
         let mut exts = BTreeSet::new();
+        let mut entries = Vec::new();
         for e in std::fs::read_dir(path).map_err(io)? {
             let e = e.map_err(io)?;
-            if let Some(x) = e.path().extension().and_then(|x| x.to_str()) {
+            let p = e.path();
+            if let Some(x) = p.extension().and_then(|x| x.to_str()) {
                 exts.insert(x.to_string());
             }
+            entries.push(p);
         }
         if exts.contains("db3") || exts.contains("mcap") {
-            return Ok(Format::Ros2Folder);
+            return Ok(Sniffed::Ros2Folder);
         }
         if exts.contains("csv") {
-            return Ok(Format::Csv);
+            return Ok(Sniffed::CsvFolder(entries));
         }
         return Err(IoError::Format {
             path: path.to_path_buf(),
@@ -247,18 +279,24 @@ pub fn detect_format(path: &Path) -> Result<Format, IoError> {
         }
     }
     let head = &head[..n];
-    if head.starts_with(crate::mcap_io::MAGIC) {
-        return Ok(Format::Mcap);
-    }
-    if head.starts_with(ROS1_MAGIC) {
-        return Ok(Format::Ros1Bag);
-    }
-    if head.starts_with(ros2bag::SQLITE_MAGIC) {
-        return Ok(Format::Ros2Db3);
-    }
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+    let known = head.starts_with(crate::mcap_io::MAGIC)
+        || head.starts_with(ROS1_MAGIC)
+        || head.starts_with(ros2bag::SQLITE_MAGIC)
+        || ext == "csv";
+    if known {
+        f.seek(std::io::SeekFrom::Start(0)).map_err(io)?;
+        return Ok(if head.starts_with(crate::mcap_io::MAGIC) {
+            Sniffed::Mcap(f)
+        } else if head.starts_with(ROS1_MAGIC) {
+            Sniffed::Ros1Bag(f)
+        } else if head.starts_with(ros2bag::SQLITE_MAGIC) {
+            Sniffed::Ros2Db3
+        } else {
+            Sniffed::CsvFile(f)
+        });
+    }
     let expected: Option<&[u8]> = match ext {
-        "csv" => return Ok(Format::Csv),
         "mcap" => Some(crate::mcap_io::MAGIC),
         "bag" => Some(ROS1_MAGIC),
         "db3" => Some(ros2bag::SQLITE_MAGIC),
@@ -369,9 +407,9 @@ impl RecordSource for Ros1Source {
     }
 }
 
-fn open_ros1(path: &Path) -> Result<(Ros1Source, Vec<TopicInfo>), IoError> {
+fn open_ros1(path: &Path, file: std::fs::File) -> Result<(Ros1Source, Vec<TopicInfo>), IoError> {
     // the reader checks the bag's header record first (`ros1bag::header`)
-    let bag = crate::ros1bag::open(path)?;
+    let bag = crate::ros1bag::BagReader::from_reader(path, std::io::BufReader::new(file))?;
     let mut topics: Vec<TopicInfo> = bag
         .topics()
         .into_iter()
@@ -493,30 +531,37 @@ pub fn open_recording(path: &Path) -> Result<Recording, IoError> {
 }
 
 impl Recording {
-    /// See [`open_recording`].
+    /// See [`open_recording`]. A file is opened once (the file the format was detected on is
+    /// the one read; SQLite opens a `.db3` itself), a CSV folder listed once.
     pub fn open(path: &Path) -> Result<Self, IoError> {
-        let format = detect_format(path)?;
-        let (source, topics): (Box<dyn RecordSource>, Vec<TopicInfo>) = match format {
-            Format::Mcap => {
-                let r = crate::mcap_io::open(path)?;
+        let sniffed = sniff(path)?;
+        let format = sniffed.format();
+        let (source, topics): (Box<dyn RecordSource>, Vec<TopicInfo>) = match sniffed {
+            Sniffed::Mcap(file) => {
+                let r = McapReader::from_reader(path, file)?;
                 let t = r.topics().to_vec();
                 (Box::new(r), t)
             }
-            Format::Ros2Db3 => {
+            Sniffed::Ros2Db3 => {
                 let r = Db3Reader::open(path)?;
                 let t = r.topics().to_vec();
                 (Box::new(r), t)
             }
-            Format::Csv => {
-                let r = CsvReader::open(path)?;
+            Sniffed::CsvFile(file) => {
+                let r = CsvReader::from_file(path, file)?;
                 let t = r.topics().to_vec();
                 (Box::new(r), t)
             }
-            Format::Ros1Bag => {
-                let (r, t) = open_ros1(path)?;
+            Sniffed::CsvFolder(entries) => {
+                let r = CsvReader::from_entries(path, entries)?;
+                let t = r.topics().to_vec();
                 (Box::new(r), t)
             }
-            Format::Ros2Folder => {
+            Sniffed::Ros1Bag(file) => {
+                let (r, t) = open_ros1(path, file)?;
+                (Box::new(r), t)
+            }
+            Sniffed::Ros2Folder => {
                 let folder = ros2bag::read_folder(path)?;
                 let mut src = FolderSource {
                     folder,

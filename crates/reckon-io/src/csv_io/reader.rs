@@ -522,20 +522,38 @@ pub struct CsvReader {
 impl CsvReader {
     /// Opens every `*.csv` in `path` (a folder), or the single file `path`.
     pub fn open(path: &Path) -> Result<Self, IoError> {
-        let paths: Vec<PathBuf> = if path.is_dir() {
-            let mut v: Vec<PathBuf> = std::fs::read_dir(path)
-                .map_err(|source| IoError::Io {
-                    path: path.to_path_buf(),
-                    source,
-                })?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|p| p.extension().is_some_and(|e| e == "csv"))
-                .collect();
-            v.sort();
-            v
-        } else {
-            vec![path.to_path_buf()]
-        };
+        if !path.is_dir() {
+            let f = File::open(path).map_err(|source| IoError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
+            return Self::from_file(path, f);
+        }
+        let entries = std::fs::read_dir(path)
+            .map_err(|source| IoError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .collect();
+        Self::from_entries(path, entries)
+    }
+
+    /// The single CSV file `path`, already open as `file`.
+    pub fn from_file(path: &Path, file: File) -> Result<Self, IoError> {
+        Self::from_files(vec![CsvFile::from_reader(
+            path,
+            Box::new(BufReader::new(file)),
+        )?])
+    }
+
+    /// The `*.csv` files among `entries`, the listing of the folder `path`, in name order.
+    pub fn from_entries(path: &Path, entries: Vec<PathBuf>) -> Result<Self, IoError> {
+        let mut paths: Vec<PathBuf> = entries
+            .into_iter()
+            .filter(|p| p.extension().is_some_and(|e| e == "csv"))
+            .collect();
+        paths.sort();
         if paths.is_empty() {
             return Err(IoError::Format {
                 path: path.to_path_buf(),
