@@ -97,6 +97,51 @@ pub trait Estimator: Send {
     fn publish_on_timer(&mut self, _frequency_hz: f64) {}
 }
 
+/// A timer publishing an estimator's latest estimate once per period (the live node's
+/// [`Estimator::publish_on_timer`]): the first call starts it, ticks missed while idle are
+/// skipped, and the same estimate is never published twice.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PublishTimer {
+    period_ns: i64,
+    next_tick_ns: Option<i64>,
+    published_ns: Option<i64>,
+}
+
+impl PublishTimer {
+    /// A timer of `frequency_hz` (a positive rate; the period is at least 1 ns).
+    pub fn new(frequency_hz: f64) -> Self {
+        PublishTimer {
+            period_ns: (1e9 / frequency_hz).round().max(1.0) as i64,
+            next_tick_ns: None,
+            published_ns: None,
+        }
+    }
+
+    /// At `now_ns`: `latest`, when a tick is due and it was not published yet.
+    pub fn tick(&mut self, now_ns: i64, latest: Option<&Estimate>) -> Option<Estimate> {
+        let due = match self.next_tick_ns {
+            None => {
+                self.next_tick_ns = Some(now_ns + self.period_ns);
+                false
+            }
+            Some(t) if now_ns >= t => {
+                // one publication per tick, skipping ticks missed while idle
+                let behind = (now_ns - t) / self.period_ns + 1;
+                self.next_tick_ns = Some(t + behind * self.period_ns);
+                true
+            }
+            Some(_) => false,
+        };
+        match latest {
+            Some(e) if due && self.published_ns != Some(e.stamp_ns) => {
+                self.published_ns = Some(e.stamp_ns);
+                Some(e.clone())
+            }
+            _ => None,
+        }
+    }
+}
+
 /// Which part of the covariance a consumer of estimates reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Covariance {

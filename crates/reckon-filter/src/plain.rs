@@ -35,7 +35,7 @@
 
 use crate::Estimate;
 use crate::eskf::gnss::{Alignment, HeadingAligner};
-use crate::estimator::{Estimator, Publish, Subscription, TopicFilter};
+use crate::estimator::{Estimator, Publish, PublishTimer, Subscription, TopicFilter};
 use crate::frames::FrameGraph;
 use crate::node::InputCounts;
 use crate::state::{StateCovariance, StateVector, VX, VYAW, X, Y, YAW};
@@ -191,6 +191,9 @@ pub struct PlainIntegrator {
     /// Fix innovations rejected in a row, and in all.
     rejected_run: u32,
     gnss: GnssCounts,
+    /// Live ([`Estimator::publish_on_timer`]): the latest estimate is published on this timer
+    /// instead of every estimate as it is made.
+    timer: Option<PublishTimer>,
 }
 
 /// What became of the fixes.
@@ -267,6 +270,7 @@ impl PlainIntegrator {
             p,
             latest: None,
             counts: BTreeMap::new(),
+            timer: None,
         })
     }
 
@@ -573,43 +577,9 @@ impl PlainIntegrator {
     }
 }
 
-impl Estimator for PlainIntegrator {
-    fn name(&self) -> &'static str {
-        "plain"
-    }
-
-    fn wants(&self) -> TopicFilter {
-        let mut topics = vec![
-            self.cfg.speed_topic.clone(),
-            self.cfg.imu_topic.clone(),
-            self.cfg.tf_static_topic.clone(),
-        ];
-        topics.extend(self.cfg.gnss_topic.clone());
-        Box::new(move |t: &str| topics.iter().any(|x| x == t))
-    }
-
-    fn input_topics(&self) -> Vec<String> {
-        let mut t = vec![self.cfg.speed_topic.clone(), self.cfg.imu_topic.clone()];
-        t.extend(self.cfg.gnss_topic.clone());
-        t
-    }
-
-    fn subscriptions(&self) -> Vec<Subscription> {
-        vec![
-            Subscription {
-                topic: self.cfg.speed_topic.clone(),
-                ros2_type: "nav_msgs/msg/Odometry",
-                queue: 50,
-            },
-            Subscription {
-                topic: self.cfg.imu_topic.clone(),
-                ros2_type: "sensor_msgs/msg/Imu",
-                queue: 100,
-            },
-        ]
-    }
-
-    fn process(&mut self, rec: &Record, out: Publish<'_>) {
+impl PlainIntegrator {
+    /// Reads one record, handing the estimates it makes to `out`.
+    fn read(&mut self, rec: &Record, out: Publish<'_>) {
         let t = ns_to_s(rec.stamp_ns());
         match &rec.msg {
             Message::Tf(v) if rec.topic == self.cfg.tf_static_topic => {
@@ -649,14 +619,74 @@ impl Estimator for PlainIntegrator {
             _ => {}
         }
     }
+}
 
-    fn advance(&mut self, _now_ns: i64, _out: Publish<'_>) {}
+impl Estimator for PlainIntegrator {
+    fn name(&self) -> &'static str {
+        "plain"
+    }
+
+    fn wants(&self) -> TopicFilter {
+        let mut topics = vec![
+            self.cfg.speed_topic.clone(),
+            self.cfg.imu_topic.clone(),
+            self.cfg.tf_static_topic.clone(),
+        ];
+        topics.extend(self.cfg.gnss_topic.clone());
+        Box::new(move |t: &str| topics.iter().any(|x| x == t))
+    }
+
+    fn input_topics(&self) -> Vec<String> {
+        let mut t = vec![self.cfg.speed_topic.clone(), self.cfg.imu_topic.clone()];
+        t.extend(self.cfg.gnss_topic.clone());
+        t
+    }
+
+    fn subscriptions(&self) -> Vec<Subscription> {
+        vec![
+            Subscription {
+                topic: self.cfg.speed_topic.clone(),
+                ros2_type: "nav_msgs/msg/Odometry",
+                queue: 50,
+            },
+            Subscription {
+                topic: self.cfg.imu_topic.clone(),
+                ros2_type: "sensor_msgs/msg/Imu",
+                queue: 100,
+            },
+        ]
+    }
+
+    fn process(&mut self, rec: &Record, out: Publish<'_>) {
+        match self.timer {
+            // on a timer the estimates only update `latest`
+            Some(_) => self.read(rec, &mut |_| {}),
+            None => self.read(rec, out),
+        }
+    }
+
+    fn advance(&mut self, now_ns: i64, out: Publish<'_>) {
+        if let Some(e) = self
+            .timer
+            .as_mut()
+            .and_then(|t| t.tick(now_ns, self.latest.as_ref()))
+        {
+            out(e);
+        }
+    }
 
     fn finish(&mut self, out: Publish<'_>) {
         // after the last speed sample its speed is held
         while !self.pending.is_empty() {
-            self.flush_one(out);
+            match self.timer {
+                Some(_) => self.flush_one(&mut |_| {}),
+                None => self.flush_one(out),
+            }
         }
+    }
+
+    fn publish_on_timer(&mut self, frequency_hz: f64) {
+        self.timer = Some(PublishTimer::new(frequency_hz));
     }
 
     fn latest(&self) -> Option<Estimate> {
@@ -801,6 +831,50 @@ mod tests {
         assert_eq!(est.len(), 2000);
         assert!(est[..900].iter().all(|e| e.position() == Vector3::zeros()));
         assert!(est.windows(2).all(|w| w[0].stamp_ns < w[1].stamp_ns));
+    }
+
+    /// Live, on a 10 Hz timer (the node's `frequency`), plain integration publishes its latest
+    /// estimate once per 100 ms tick instead of one per gyro sample. Gyro and speed at 100 Hz
+    /// on the same stamps over 0..20 s (the gyro first), the clock advanced to each stamp once
+    /// its records are read: the estimate of each stamp is made at that stamp, the timer starts at 0 s and
+    /// ticks at 0.1, 0.2, … 20.0 s: 200 publications, each the estimate of its tick's stamp,
+    /// the last the final pose of the run without a timer.
+    #[test]
+    fn issue31_plain_in_the_live_node_publishes_on_its_timer() {
+        let mut recs = Vec::new();
+        for k in 0..=2000 {
+            let t = k as f64 * 0.01;
+            // the gyro sample first: the speed read at its stamp integrates it
+            recs.push(imu(t, if t <= 10.0 { 0.01 } else { 0.11 }));
+            recs.push(speed(t, if t < 10.0 { 0.0 } else { 2.0 }));
+        }
+        let mut all = PlainIntegrator::new(PlainConfig::default(), &[]).unwrap();
+        let every = run(&mut all, recs.clone());
+        assert_eq!(
+            every.len(),
+            2000,
+            "one estimate per gyro stamp after the first"
+        );
+        let mut live = PlainIntegrator::new(PlainConfig::default(), &[]).unwrap();
+        live.publish_on_timer(10.0);
+        let mut got = Vec::new();
+        for pair in recs.chunks(2) {
+            for r in pair {
+                live.process(r, &mut |e| got.push(e));
+            }
+            live.advance(pair[0].log_time_ns, &mut |e| got.push(e));
+        }
+        live.finish(&mut |e| got.push(e));
+        assert_eq!(got.len(), 200);
+        for (i, e) in got.iter().enumerate() {
+            let tick = reckon_core::time::s_to_ns((i + 1) as f64 * 0.1);
+            assert!((e.stamp_ns - tick).abs() < 1000, "{i}: {}", e.stamp_ns);
+        }
+        let (a, b) = (got.last().unwrap(), every.last().unwrap());
+        assert_eq!(
+            (a.stamp_ns, a.position(), a.yaw()),
+            (b.stamp_ns, b.position(), b.yaw())
+        );
     }
 
     /// The covariance stays symmetric positive semi-definite, and the heading variance grows

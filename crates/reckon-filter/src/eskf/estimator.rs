@@ -8,25 +8,19 @@ use crate::Estimate;
 use crate::config::FilterConfig;
 use crate::eskf::WheelSource;
 use crate::eskf::node::Published;
-use crate::estimator::{Covariance, Estimator, Publish, Status, Subscription, TopicFilter};
+use crate::estimator::{
+    Covariance, Estimator, Publish, PublishTimer, Status, Subscription, TopicFilter,
+};
 use crate::node::InputCounts;
 use reckon_core::msg::Record;
 use serde_json::{Map, Value, json};
 use std::collections::BTreeMap;
 
-/// A timer publishing the latest estimate.
-#[derive(Debug, Clone)]
-struct Timer {
-    period_ns: i64,
-    next_tick_ns: Option<i64>,
-    published_ns: Option<i64>,
-}
-
 /// [`EskfNode`] behind the [`Estimator`] interface.
 pub struct EskfEstimator {
     pub node: EskfNode,
     latest: Option<Estimate>,
-    timer: Option<Timer>,
+    timer: Option<PublishTimer>,
 }
 
 impl EskfEstimator {
@@ -125,28 +119,12 @@ impl Estimator for EskfEstimator {
     }
 
     fn advance(&mut self, now_ns: i64, out: Publish<'_>) {
-        let Some(timer) = self.timer.as_mut() else {
-            return;
-        };
-        let due = match timer.next_tick_ns {
-            None => {
-                timer.next_tick_ns = Some(now_ns + timer.period_ns);
-                false
-            }
-            Some(t) if now_ns >= t => {
-                // one publication per tick, skipping ticks missed while idle
-                let behind = (now_ns - t) / timer.period_ns + 1;
-                timer.next_tick_ns = Some(t + behind * timer.period_ns);
-                true
-            }
-            Some(_) => false,
-        };
-        match &self.latest {
-            Some(e) if due && timer.published_ns != Some(e.stamp_ns) => {
-                timer.published_ns = Some(e.stamp_ns);
-                out(e.clone());
-            }
-            _ => {}
+        if let Some(e) = self
+            .timer
+            .as_mut()
+            .and_then(|t| t.tick(now_ns, self.latest.as_ref()))
+        {
+            out(e);
         }
     }
 
@@ -228,11 +206,7 @@ impl Estimator for EskfEstimator {
     }
 
     fn publish_on_timer(&mut self, frequency_hz: f64) {
-        self.timer = Some(Timer {
-            period_ns: (1e9 / frequency_hz).round().max(1.0) as i64,
-            next_tick_ns: None,
-            published_ns: None,
-        });
+        self.timer = Some(PublishTimer::new(frequency_hz));
     }
 }
 
