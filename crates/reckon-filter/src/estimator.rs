@@ -292,6 +292,12 @@ impl FilterSpec {
         }
     }
 
+    /// The frames, publication rate and outputs a live node runs this filter with: the rl
+    /// parameters of the EKF and the UKF, rl's defaults for the others.
+    pub fn node_settings(&self) -> FilterConfig {
+        self.rl_config().cloned().unwrap_or_default()
+    }
+
     /// The rl parameters, when this is an rl filter.
     pub fn rl_config(&self) -> Option<&FilterConfig> {
         match self {

@@ -24,7 +24,8 @@ pub struct StudyOptions {
     /// Base seed; run k uses splitmix64(base + k). Default: the scenario's seed.
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Comma-separated filters (ekf, ukf, eskf). Default: all.
+    /// Comma-separated filters (ekf, ukf, eskf, plain). Default: ekf, ukf and eskf (plain
+    /// integration, the baseline, runs when named).
     #[arg(long, value_delimiter = ',')]
     pub filters: Vec<FilterName>,
     /// Comma-separated sensor sets: wheel, wheel+gyro, wheel+imu, imu, each optionally +gnss

@@ -238,6 +238,8 @@ fn issue30_study_recording_takes_a_truth_file_and_lists_each_outage_window() {
         assert!((0.0..=1.0).contains(&c), "{row}");
     }
     let (ekf, eskf) = (drift60("ekf"), drift60("eskf"));
+    // plain integration has its row on the recording too (every window, a drift)
+    assert!(drift60("plain") > 0.0);
     // the ESKF, which learned scale and bias while GNSS was there, drifts at most half the EKF
     assert!(
         eskf <= 0.5 * ekf,

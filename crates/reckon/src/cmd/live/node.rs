@@ -97,8 +97,7 @@ fn build(a: &Args) -> anyhow::Result<Built> {
     let tfs = crate::setup::parse_tfs(&a.setup.tf)?;
     // live GNSS goes through the configured topics (no navsat_transform node, no outages)
     let (spec, _warnings) = crate::setup::resolve_filter(&a.setup, None, &tfs)?;
-    // the frames, rate and outputs rl's parameters set (rl's defaults for other filters)
-    let frames = spec.rl_config().cloned().unwrap_or_default();
+    let frames = spec.node_settings();
     let mut core = spec.build()?;
     core.publish_on_timer(frames.frequency);
     let mut inputs = Vec::new();
