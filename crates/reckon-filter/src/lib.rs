@@ -15,7 +15,7 @@
 //! - [`innovation`]: the innovation likelihood (a tuning objective without ground truth).
 //! - [`prepare`]: turning messages into measurements (frames, masks, IMU pipeline, gravity).
 //! - [`synthetic`]: the standard synthetic stream (benchmarks, numerics tests).
-//! - [`bench`]: the throughput of each filter's kernel on a standard stream (`reckon bench`).
+//! - [`bench`](mod@bench): the throughput of each filter's kernel on a standard stream (`reckon bench`).
 //! - `lagged`: the saved states and measurements of `smooth_lagged_data`.
 //! - [`navsat`]: robot_localization's navsat_transform over recorded fixes (odometry/gps).
 //! - [`estimator`]: the [`Estimator`] interface every filter implements, and [`FilterSpec`],
