@@ -10,8 +10,9 @@ use reckon_filter::eskf::{EskfConfig, ImuProfile, VehicleKind, WheelSource};
 use std::collections::BTreeMap;
 
 /// A wheel yaw rate further than this (s, and than one wheel period) from the gyro is not
-/// fused by the ESKF file.
-pub const MAX_YAW_LAG_S: f64 = 0.05;
+/// fused by the ESKF file: the ESKF's own timing check's tolerance, so the file and the
+/// preset decide alike.
+pub const MAX_YAW_LAG_S: f64 = reckon_filter::eskf::yaw_lag::MAX_SIMULTANEOUS_S;
 
 /// Why an emitted file failed its own check (a bug: the file would not load).
 #[derive(Debug, thiserror::Error)]

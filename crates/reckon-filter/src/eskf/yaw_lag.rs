@@ -13,7 +13,7 @@
 //! `MIN_SPAN_S` and the gyro's standard deviation over them is at least `MIN_TURN_RPS` (a
 //! straight drive says nothing about the lag); until then the buffers keep at most
 //! `MAX_BUFFER_S`. The wheel yaw rate is *late* when `|τ| >
-//! max(MAX_SIMULTANEOUS_S, the wheel period)` (inspect's rule, `reckon_inspect::emit`), or when
+//! max(MAX_SIMULTANEOUS_S, the wheel period)` (the rule inspect's emitted ESKF file follows), or when
 //! the correlation at its best lag is below `MIN_CORRELATION` (it does not follow the gyro at
 //! all).
 
