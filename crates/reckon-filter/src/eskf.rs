@@ -69,6 +69,7 @@
 pub mod bench_stream;
 pub mod config;
 pub mod consider;
+pub mod direction;
 mod estimator;
 pub mod features;
 pub mod filter;

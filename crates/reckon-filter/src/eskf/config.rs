@@ -13,6 +13,7 @@
 //! orientation = false           # IMU roll/pitch (never yaw)
 //! gnss = true
 //! gnss_until_s = 60.0           # optional: ignore fixes after this time (from the first record)
+//! speed_sign = "auto"           # "auto": a speed never negative may be |v|, tested after stops; "signed"
 //! [eskf.imu]
 //! profile = "industrial"        # ideal | cheap | industrial | tactical (docs/sensor-models.md §6)
 //! # gyro_noise_density, gyro_random_walk, gyro_turn_on_bias, accel_noise_density,
@@ -241,6 +242,21 @@ pub struct SensorsConfig {
     /// After this many rejected fixes in a row the next one is taken ungated (a true jump is
     /// taken, a multipath burst shorter than this is not; 0: never).
     pub gnss_reacquire_after: u32,
+    /// Whether the odometry speed's sign can be trusted ([`SpeedSign`]).
+    pub speed_sign: SpeedSign,
+}
+
+/// `sensors.speed_sign`: whether the odometry's forward speed carries its sign.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SpeedSign {
+    /// A speed that has not read negative may be a magnitude (OBD-II's is): with GNSS, the
+    /// direction after each stop is tested against the fixes ([`super::direction`]); the
+    /// first negative reading makes it signed.
+    #[default]
+    Auto,
+    /// The sign is trusted.
+    Signed,
 }
 
 impl Default for SensorsConfig {
@@ -255,8 +271,9 @@ impl Default for SensorsConfig {
             steering: false,
             gnss_until_s: None,
             gnss_sigma_m: 0.05,
-            gnss_reject_nis: 1e4,
-            gnss_reacquire_after: 5,
+            gnss_reject_nis: 13.8,
+            gnss_reacquire_after: 10,
+            speed_sign: SpeedSign::Auto,
         }
     }
 }
@@ -787,8 +804,9 @@ impl EskfConfig {
             // the gate stays open: the ESKF is overconfident on a 1 Hz speed (GNSS NIS mean
             // 3.7 on Kingston for 2 degrees of freedom), and a 99.9 % gate then rejects good
             // fixes (APE 4.72 -> 5.17 m there); `gnss_reject_nis` turns it on
-            gnss_reject_nis: 1e4,
-            gnss_reacquire_after: 5,
+            gnss_reject_nis: 13.8,
+            gnss_reacquire_after: 10,
+            speed_sign: SpeedSign::Auto,
         };
         cfg
     }

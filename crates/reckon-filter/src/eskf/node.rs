@@ -172,6 +172,8 @@ pub struct GnssSummary {
     pub rejected: u64,
     /// Fixes taken ungated after `sensors.gnss_reacquire_after` rejections in a row.
     pub reacquired: u64,
+    /// The direction tests after stops on a speed without a sign.
+    pub direction: super::direction::DirectionReport,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -224,6 +226,8 @@ pub struct EskfNode {
     gnss_reject_run: u32,
     gnss_rejected: u64,
     gnss_reacquired: u64,
+    /// The direction of travel on an unsigned speed ([`super::direction`]).
+    direction: super::direction::DirectionTest,
     t0: Option<f64>,
     t_prop: f64,
     wheel: Option<WheelEpoch>,
@@ -309,6 +313,11 @@ impl EskfNode {
         let geometry = cfg.wheel.geometry();
         let mode = cfg.propagation();
         let slip = SlipDetector::new(&cfg.slip);
+        let direction = super::direction::DirectionTest::new(
+            cfg.sensors.gnss
+                && cfg.sensors.wheel == WheelSource::Odometry
+                && cfg.sensors.speed_sign == super::config::SpeedSign::Auto,
+        );
         Self {
             published: Published::Full,
             geometry,
@@ -335,6 +344,7 @@ impl EskfNode {
             gnss_reject_run: 0,
             gnss_rejected: 0,
             gnss_reacquired: 0,
+            direction,
             t0: None,
             t_prop: 0.0,
             wheel: None,
@@ -699,6 +709,7 @@ impl EskfNode {
                 unknown_covariance: self.fixes.unknown_covariance,
                 rejected: self.gnss_rejected,
                 reacquired: self.gnss_reacquired,
+                direction: self.direction.report(),
             },
         }
     }

@@ -1,12 +1,15 @@
 //! GNSS inputs (odometry or NavSatFix): datum, heading alignment, position updates.
 
-use nalgebra::{Vector2, Vector3};
+use nalgebra::{Matrix2, Vector2, Vector3};
 use reckon_core::msg::{NavSatFix, Odometry};
 
-use super::EskfNode;
+use super::{EskfNode, WheelEpoch};
 use crate::eskf::config::GnssFrame;
+use crate::eskf::direction::FixVerdict;
 use crate::eskf::filter::{Gate, Propagation};
 use crate::eskf::gnss;
+use crate::eskf::measure::WheelReading;
+use crate::eskf::state::idx;
 
 impl EskfNode {
     pub(super) fn on_gnss_odometry(&mut self, topic: &str, t: f64, m: &Odometry) {
@@ -38,6 +41,41 @@ impl EskfNode {
         let var = fix.covariance.diagonal();
         let enu = self.cfg.gnss.frame != GnssFrame::Odom;
         self.on_fix(topic, t, fix.position, var, &m.header.frame_id.clone(), enu);
+    }
+
+    /// A fix `z` (odom) of the antenna at `lever` while the direction after a stop is tested
+    /// ([`crate::eskf::direction`]): whether to fuse it. Where the mirrored direction became
+    /// the likelier, the motion since the stop is mirrored.
+    fn direction_test(
+        &mut self,
+        z: &Vector3<f64>,
+        var: &Vector3<f64>,
+        lever: &Vector3<f64>,
+    ) -> bool {
+        let f = self.filter.as_mut().expect("initialised");
+        let antenna = f.x.rotation() * lever;
+        let z_base = Vector2::new(z.x - antenna.x, z.y - antenna.y);
+        let s = Matrix2::from_diagonal(&Vector2::new(var.x, var.y))
+            + f.p.fixed_view::<2, 2>(idx::P, idx::P);
+        match self.direction.on_fix(z_base, &s, f.x.p_in_world.xy()) {
+            FixVerdict::Withhold => false,
+            FixVerdict::Fuse => true,
+            FixVerdict::Mirror { p0 } => {
+                let mirrored = 2.0 * p0 - f.x.p_in_world.xy();
+                f.x.p_in_world.x = mirrored.x;
+                f.x.p_in_world.y = mirrored.y;
+                f.x.v_in_world.x = -f.x.v_in_world.x;
+                f.x.v_in_world.y = -f.x.v_in_world.y;
+                if let Some(WheelEpoch {
+                    reading: WheelReading::Twist { vx, .. },
+                    ..
+                }) = self.wheel.as_mut()
+                {
+                    *vx = -*vx;
+                }
+                false
+            }
+        }
     }
 
     /// One fix `z` (odom, or ENU to be aligned) of the antenna on `frame`.
@@ -90,6 +128,11 @@ impl EskfNode {
             (z, var, false)
         };
         let z = z - shift;
+        if self.direction.testing() && !self.direction_test(&z, &var, &lever) {
+            self.count(topic).skipped += 1;
+            return;
+        }
+        let f = self.filter.as_mut().expect("initialised");
         // χ² on the fix's own covariance plus the state's; after a run of rejections the
         // next fix is taken ungated (a true jump, or a filter that drifted off)
         let after = self.cfg.sensors.gnss_reacquire_after;

@@ -36,8 +36,14 @@ impl EskfNode {
             } else {
                 0.0
             };
+        // a speed that may be a magnitude takes the direction found after the last stop
+        let p = self
+            .filter
+            .as_ref()
+            .map(|f| f.x.p_in_world.xy())
+            .unwrap_or_default();
         let reading = WheelReading::Twist {
-            vx: m.twist.twist.linear.x,
+            vx: self.direction.signed_speed(t, m.twist.twist.linear.x, p),
             wz: m.twist.twist.angular.z,
         };
         self.on_wheel(topic, t, reading)
