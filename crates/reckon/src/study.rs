@@ -160,6 +160,10 @@ pub struct OutageWindow {
     /// Horizontal distance along the reference from the start to each drift time, m (`None`
     /// where the drift time lies beyond the window or the reference).
     pub distance_at_m: Vec<Option<f64>>,
+    /// Whether its drifts and coverage count: not when the vehicle stood still through it
+    /// (less than [`crate::study_recording::MIN_SCORED_DISTANCE_M`] driven), where the error
+    /// is the evaluation's alignment, not a drift.
+    pub scored: bool,
 }
 
 /// SplitMix64: decorrelates consecutive seeds (Steele, Lea, Flood 2014).
@@ -473,6 +477,7 @@ pub fn to_json(result: &StudyResult) -> serde_json::Value {
                     "end_s": w.end_s,
                     "distance_m": w.distance_m,
                     "distance_at_m": at,
+                    "scored": w.scored,
                 })
             })
             .collect();

@@ -13,7 +13,9 @@
 //! distance between the aligned estimate and the first reference sample at or after s + t
 //! (within 0.5 s). A time beyond the outage's end (GNSS is back) or the recording's has no value.
 //! Rows give the mean and the 95th percentile (numpy's linear rule) over the outages that have a
-//! value; `seeds` in the shared study output counts those outages.
+//! value; `seeds` in the shared study output counts those outages. An outage over which the
+//! reference drove less than [`MIN_SCORED_DISTANCE_M`] (the vehicle stood still) is listed
+//! with `scored: false` and has no drift and no coverage.
 
 use crate::fusion::{self, FilterName};
 use crate::gnss_feed::{GnssFeed, NavsatFeed, Outages, is_navsat_type, preset_navsat_config};
@@ -420,6 +422,12 @@ fn distance_along(reference: &Trajectory, a: f64, b: f64) -> Option<f64> {
     Some(points.windows(2).map(|w| (w[1] - w[0]).norm()).sum())
 }
 
+/// An outage window over which the reference moved less than this (m) is listed but not
+/// scored: a vehicle standing still has no drift to measure, and what its estimate differs
+/// from the reference by there is the evaluation's alignment (a filter that has not yet
+/// fused a fix cannot know where the reference puts its start).
+pub const MIN_SCORED_DISTANCE_M: f64 = 1.0;
+
 /// Each outage window with the distance the reference drove in it and up to each drift time
 /// (times as [`outage_drifts`] takes them).
 pub fn outage_windows(
@@ -430,10 +438,8 @@ pub fn outage_windows(
 ) -> Vec<crate::study::OutageWindow> {
     outages
         .iter()
-        .map(|&(s, e)| crate::study::OutageWindow {
-            start_s: s,
-            end_s: e,
-            distance_m: distance_along(reference, t0 + s, t0 + e).unwrap_or_else(|| {
+        .map(|&(s, e)| {
+            let distance_m = distance_along(reference, t0 + s, t0 + e).unwrap_or_else(|| {
                 // the reference ends inside the window: the distance up to its end
                 distance_along(
                     reference,
@@ -441,16 +447,22 @@ pub fn outage_windows(
                     reference.stamps.last().copied().unwrap_or(t0),
                 )
                 .unwrap_or(0.0)
-            }),
-            distance_at_m: drift_times_s
-                .iter()
-                .map(|dt| {
-                    if *dt > e - s {
-                        return None;
-                    }
-                    distance_along(reference, t0 + s, t0 + s + dt)
-                })
-                .collect(),
+            });
+            crate::study::OutageWindow {
+                start_s: s,
+                end_s: e,
+                distance_m,
+                distance_at_m: drift_times_s
+                    .iter()
+                    .map(|dt| {
+                        if *dt > e - s {
+                            return None;
+                        }
+                        distance_along(reference, t0 + s, t0 + s + dt)
+                    })
+                    .collect(),
+                scored: distance_m >= MIN_SCORED_DISTANCE_M,
+            }
         })
         .collect()
 }
@@ -491,6 +503,7 @@ pub fn run_records(
     for s in &spec.sensors {
         fusion::check_sensor_set(s)?;
     }
+    let windows = outage_windows(&reference, &spec.outages, &spec.drift_times_s, t0);
     let mut runs = Vec::new();
     let mut show = Vec::new();
     for sensors in &spec.sensors {
@@ -513,13 +526,14 @@ pub fn run_records(
             )
             .with_context(|| format!("{filter} on {sensors}"))?;
             for (k, (d, c)) in drifts.into_iter().zip(coverage).enumerate() {
+                let scored = windows.get(k).is_none_or(|w| w.scored);
                 runs.push(RunResult {
                     seed_index: k,
                     sensors: sensors.clone(),
                     filter,
-                    drift_m: d,
+                    drift_m: if scored { d } else { vec![None; d.len()] },
                     anees: None,
-                    coverage: c,
+                    coverage: c.filter(|_| scored),
                     filter_wall_s,
                 });
             }
@@ -542,7 +556,7 @@ pub fn run_records(
         ref_topic
     );
     let truth_speed = vec![0.0; reference.len()];
-    let outages = outage_windows(&reference, &spec.outages, &spec.drift_times_s, t0);
+    let outages = windows;
     Ok(StudyResult {
         spec: StudySpec {
             scenario,
@@ -583,7 +597,11 @@ fn summarize(spec: &RecordingSpec, runs: &[RunResult]) -> Vec<Row> {
             rows.push(Row {
                 sensors: sensors.clone(),
                 filter,
-                seeds: mine.len(),
+                // the outages that have a value (an unscored one has none)
+                seeds: mine
+                    .iter()
+                    .filter(|r| r.drift_m.iter().any(Option::is_some))
+                    .count(),
                 drift,
                 anees: None,
                 coverage_95: crate::study::pooled_coverage(mine.iter().copied()),

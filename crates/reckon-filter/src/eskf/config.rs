@@ -237,7 +237,8 @@ pub struct SensorsConfig {
     /// GNSS σ per axis (m) when the fix carries no covariance.
     pub gnss_sigma_m: f64,
     /// GNSS fixes with NIS above this are rejected (χ² on the fix's covariance plus the
-    /// state's; 13.8 is 99.9 % with the 2 degrees of freedom of a planar fix).
+    /// state's; 13.8 is 99.9 % with the 2 degrees of freedom of a planar fix), times the
+    /// scale the receiver's recent fixes show ([`super::gnss::GateScale`]).
     pub gnss_reject_nis: f64,
     /// After this many rejected fixes in a row the next one is taken ungated (a true jump is
     /// taken, a multipath burst shorter than this is not; 0: never).
@@ -801,9 +802,7 @@ impl EskfConfig {
             steering: false,
             gnss_until_s: None,
             gnss_sigma_m: 0.05,
-            // the gate stays open: the ESKF is overconfident on a 1 Hz speed (GNSS NIS mean
-            // 3.7 on Kingston for 2 degrees of freedom), and a 99.9 % gate then rejects good
-            // fixes (APE 4.72 -> 5.17 m there); `gnss_reject_nis` turns it on
+            // χ²₂ at 99.9 %, widened by the receiver's own NIS scale (`gnss::GateScale`)
             gnss_reject_nis: 13.8,
             gnss_reacquire_after: 10,
             speed_sign: SpeedSign::Auto,

@@ -188,9 +188,84 @@ pub fn solve(odom: &[Vector2<f64>], enu: &[Vector2<f64>], t_s: f64) -> Option<Al
     })
 }
 
+/// Recent fixes the gate's scale is the median of.
+pub const GATE_SCALE_WINDOW: usize = 30;
+/// Fixes needed before the scale departs from 1.
+pub const GATE_SCALE_MIN: usize = 10;
+
+/// The scale of a receiver's stated covariance as its fixes show it: the median of the recent
+/// fixes' NIS over the χ² median of their dimension (2 ln 2 = 1.386 for 2, 2.366 for 3), at
+/// least 1. A receiver that states σ too small (a consumer GPS: NIS of tens) has its gate
+/// widened by that factor, so the gate rejects what is unusual *for this receiver*; a median
+/// is not moved by the multipath epochs it is there to reject (fewer than half of them).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct GateScale {
+    recent: std::collections::VecDeque<f64>,
+}
+
+impl GateScale {
+    /// One fix's NIS (`dof` 2 or 3), whether it was used or rejected.
+    pub fn push(&mut self, nis: f64, dof: usize) {
+        let median = if dof == 3 {
+            2.366
+        } else {
+            2.0 * std::f64::consts::LN_2
+        };
+        if !nis.is_finite() {
+            return;
+        }
+        if self.recent.len() == GATE_SCALE_WINDOW {
+            self.recent.pop_front();
+        }
+        self.recent.push_back(nis / median);
+    }
+
+    /// The factor the gate is widened by (1 until [`GATE_SCALE_MIN`] fixes have come).
+    pub fn scale(&self) -> f64 {
+        if self.recent.len() < GATE_SCALE_MIN {
+            return 1.0;
+        }
+        let mut v: Vec<f64> = self.recent.iter().copied().collect();
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        let median = if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            0.5 * (v[n / 2 - 1] + v[n / 2])
+        };
+        median.max(1.0)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A receiver stating σ √10 too small: its fixes' NIS is 10× a consistent one's. With
+    /// 20 fixes at NIS 10·1.386 and 10 multipath epochs at 1e4 in a window of 30, the median
+    /// is the 15th/16th values: 10·1.386 both, the scale 10. A consistent receiver (NIS at
+    /// the χ²₂ median) keeps 1; under [`GATE_SCALE_MIN`] fixes the scale is 1.
+    #[test]
+    fn issue30_the_gate_widens_by_the_median_nis_of_the_receiver() {
+        let m2 = 2.0 * std::f64::consts::LN_2;
+        let mut g = GateScale::default();
+        for _ in 0..9 {
+            g.push(10.0 * m2, 2);
+        }
+        assert_eq!(g.scale(), 1.0);
+        for _ in 0..11 {
+            g.push(10.0 * m2, 2);
+        }
+        for _ in 0..10 {
+            g.push(1e4, 2);
+        }
+        assert!((g.scale() - 10.0).abs() < 1e-12, "{}", g.scale());
+        let mut ok = GateScale::default();
+        for k in 0..30 {
+            ok.push(if k % 2 == 0 { 0.5 * m2 } else { m2 }, 2);
+        }
+        assert_eq!(ok.scale(), 1.0);
+    }
     use approx::assert_relative_eq;
     use reckon_core::rotation::quat_from_rpy;
 

@@ -224,6 +224,8 @@ pub struct EskfNode {
     gnss_waiting: Option<u64>,
     /// Fixes rejected in a row, in all, and taken ungated after such a run.
     gnss_reject_run: u32,
+    /// The receiver covariance's scale its fixes show (widens the gate).
+    gnss_gate_scale: super::gnss::GateScale,
     gnss_rejected: u64,
     gnss_reacquired: u64,
     /// The direction of travel on an unsigned speed ([`super::direction`]).
@@ -342,6 +344,7 @@ impl EskfNode {
             alignment: None,
             gnss_waiting: None,
             gnss_reject_run: 0,
+            gnss_gate_scale: Default::default(),
             gnss_rejected: 0,
             gnss_reacquired: 0,
             direction,

@@ -133,8 +133,9 @@ impl EskfNode {
             return;
         }
         let f = self.filter.as_mut().expect("initialised");
-        // χ² on the fix's own covariance plus the state's; after a run of rejections the
-        // next fix is taken ungated (a true jump, or a filter that drifted off)
+        // χ² on the fix's own covariance plus the state's, widened by the scale this
+        // receiver's fixes show; after a run of rejections the next fix is taken ungated (a
+        // true jump, or a filter that drifted off)
         let after = self.cfg.sensors.gnss_reacquire_after;
         let reacquire = after > 0 && self.gnss_reject_run >= after;
         let gate = Gate {
@@ -142,7 +143,7 @@ impl EskfNode {
             reject_above: if reacquire {
                 f64::INFINITY
             } else {
-                self.cfg.sensors.gnss_reject_nis
+                self.cfg.sensors.gnss_reject_nis * self.gnss_gate_scale.scale()
             },
         };
         let o = if self.mode == Propagation::Planar || planar_only {
@@ -154,11 +155,13 @@ impl EskfNode {
             );
             let o = f.correct(&c, gate);
             self.record_nis("gnss", 2, &o);
+            self.gnss_gate_scale.push(o.nis().unwrap_or(f64::NAN), 2);
             o
         } else {
             let c = gnss::antenna_fix(&f.x, &lever, &z, &var);
             let o = f.correct(&c, gate);
             self.record_nis("gnss", 3, &o);
+            self.gnss_gate_scale.push(o.nis().unwrap_or(f64::NAN), 3);
             o
         };
         if o.used() {
