@@ -81,6 +81,13 @@ pub fn bias_random_walk(rests: &[crate::rest::Rest]) -> Option<f64> {
     crate::signal::median(&q).map(f64::sqrt)
 }
 
+/// A wheel/GNSS speed ratio outside these is not a scale error but a mismatch of units or
+/// topics: the prior stays 1.
+const MIN_SPEED_RATIO: f64 = 0.8;
+const MAX_SPEED_RATIO: f64 = 1.25;
+/// σ of the wheel scale started from the GNSS speed ratio.
+const SPEED_RATIO_SIGMA: f64 = 0.003;
+
 /// The ESKF configuration for the recording, and a comment per `(table, key)`.
 pub fn eskf_config(
     r: &Report,
@@ -278,6 +285,35 @@ pub fn eskf_config(
             "nothing but the wheels measures distance without GNSS: frozen".into()
         },
     );
+    // the speed's scale this recording's GNSS shows is the vehicle's: it starts there (and,
+    // without GNSS in the file, stays there)
+    if wheel
+        && let Some(k) = r
+            .gnss
+            .as_ref()
+            .and_then(|g| g.wheel_speed_ratio)
+            .filter(|k| (MIN_SPEED_RATIO..=MAX_SPEED_RATIO).contains(k))
+    {
+        c.calibration.wheel_scale_prior = 1.0 / k;
+        c.calibration.wheel_scale_sigma = SPEED_RATIO_SIGMA;
+        note(
+            "eskf.calibration",
+            "wheel_scale_prior",
+            format!(
+                "the wheel speed reads {:.2} % {} against the GNSS speed above 3 m/s (median \
+                 ratio {k:.4}): the scale starts at 1/{k:.4}",
+                (1.0 - k).abs() * 100.0,
+                if k < 1.0 { "low" } else { "high" }
+            ),
+        );
+        note(
+            "eskf.calibration",
+            "wheel_scale_sigma",
+            "the median speed ratio's accuracy against GNSS (a GNSS speed error of a few \
+             cm/s, the OBD speed's rounding)"
+                .into(),
+        );
+    }
     c.calibration.track_width = c.sensors.wheel_yaw_rate;
     note(
         "eskf.calibration",

@@ -139,8 +139,8 @@ fn issue30_ekf_preset_with_gps_gates_multipath() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-/// The ESKF's GNSS gate (`sensors.gnss_reject_nis`, open in the preset) in `inspect`'s file
-/// for Kingston: fixes over the gate are rejected and counted, and after
+/// The ESKF's GNSS gate (`sensors.gnss_reject_nis`, 13.8 = χ²₂ at 99.9 %) in `inspect`'s
+/// file for Kingston: fixes over the gate are rejected and counted, and after
 /// `gnss_reacquire_after` rejections in a row the next fix is taken; the JSON's topic counts
 /// and the gate's agree.
 #[test]
@@ -157,10 +157,8 @@ fn issue30_eskf_gnss_gate_counts_rejections_and_reacquires() {
         s(&toml),
     ]));
     let text = std::fs::read_to_string(&toml).unwrap();
-    assert!(text.contains("gnss_reacquire_after = 5"), "{text}");
-    let gated = text.replace("gnss_reject_nis = 10000.0", "gnss_reject_nis = 13.816");
-    assert_ne!(gated, text, "the file lists gnss_reject_nis");
-    std::fs::write(&toml, gated).unwrap();
+    assert!(text.contains("gnss_reacquire_after = 10"), "{text}");
+    assert!(text.contains("gnss_reject_nis = 13.8"), "{text}");
     let (j, ape, _) = fuse(
         &k,
         &dir,
@@ -170,11 +168,81 @@ fn issue30_eskf_gnss_gate_counts_rejections_and_reacquires() {
     let g = &j["gnss"];
     let rejected = g["rejected"].as_u64().expect("counted");
     let reacquired = g["reacquired"].as_u64().expect("counted");
-    assert!(rejected >= 24 && reacquired >= 1, "{g}");
-    // each re-acquisition follows at least 5 rejections
-    assert!(rejected >= 5 * reacquired, "{g}");
+    assert!(rejected >= 24, "{g}");
+    // each re-acquisition follows at least 10 rejections
+    assert!(rejected >= 10 * reacquired, "{g}");
     assert_eq!(j["inputs"]["/gps/fix"]["rejected"].as_u64(), Some(rejected));
     eprintln!("ESKF, inspect's file with the gate: APE {ape:.2} m");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The ESKF on Kingston against plain integration and with its GPS:
+/// - without GNSS the preset ends no further from the reference than plain integration, and
+///   with `inspect --without-gnss`'s file (its wheel scale started at the recording's GNSS
+///   speed ratio: the OBD speed reads about 1.2 % low) at most 0.95× as far;
+/// - with `/gps/fix` the preset is within 1.5 m RMS and 10 m at worst: the multipath bursts
+///   (up to 80 m off for 6 s with a stated σ of 2 m) are gated, and the car's one reversal at
+///   the end (22 m at 0.8 m/s, which the unsigned OBD speed reads as forward) is found against
+///   the fixes and driven backwards.
+#[test]
+fn issue30_the_eskf_on_kingston_beats_plain_and_follows_its_gps() {
+    let Some(k) = kingston() else { return };
+    let dir = tmp("eskf-kingston");
+    let (_, plain, _) = fuse(
+        &k,
+        &dir,
+        "plain",
+        &["--filter", "plain", "--sensors", "wheel+gyro"],
+    );
+    let (_, preset, _) = fuse(
+        &k,
+        &dir,
+        "eskf",
+        &["--filter", "eskf", "--sensors", "wheel+gyro"],
+    );
+    assert!(preset <= plain, "ESKF {preset} vs plain {plain}");
+    let toml = dir.join("dead-reckoning.toml");
+    let rec = k.join("recording");
+    json_of(&reckon(&[
+        "inspect",
+        s(&rec),
+        "--json",
+        "--without-gnss",
+        "--emit-config",
+        s(&toml),
+    ]));
+    let (_, file, _) = fuse(
+        &k,
+        &dir,
+        "eskf_file",
+        &["--filter", "eskf", "--config", s(&toml)],
+    );
+    assert!(
+        file <= 0.95 * plain,
+        "inspect's file {file} vs plain {plain}"
+    );
+    let (j, ape, max) = fuse(
+        &k,
+        &dir,
+        "eskf_gps",
+        &[
+            "--filter",
+            "eskf",
+            "--sensors",
+            "wheel+gyro+gnss",
+            "--gnss-topic",
+            "/gps/fix",
+        ],
+    );
+    assert!(ape <= 1.5 && max <= 10.0, "APE {ape} m, max {max} m");
+    let d = &j["gnss"]["direction"];
+    assert_eq!(d["unsigned"], true, "{d}");
+    assert_eq!(d["reverse"], 1, "{d}");
+    assert!(
+        j["gnss"]["rejected"].as_u64().unwrap() >= 6,
+        "{}",
+        j["gnss"]
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -206,12 +274,15 @@ fn issue30_study_recording_takes_a_truth_file_and_lists_each_outage_window() {
     assert_eq!(windows.len(), 11, "{windows:?}");
     assert_eq!(windows[0]["start_s"], 300.0);
     assert_eq!(windows[0]["end_s"], 420.0);
-    // the car stands for its first 528 s: the first window drives (almost) nothing
+    // the car stands for its first 528 s: the first window drives (almost) nothing, and is
+    // listed but not scored
     assert!(
         windows[0]["distance_m"].as_f64().unwrap() < 1.0,
         "{:?}",
         windows[0]
     );
+    assert_eq!(windows[0]["scored"], false);
+    assert!(windows[1..].iter().all(|w| w["scored"] == true));
     for w in windows {
         let whole = w["distance_m"].as_f64().unwrap();
         let at60 = w["distance_at_m"]["60"].as_f64().unwrap();
@@ -220,14 +291,18 @@ fn issue30_study_recording_takes_a_truth_file_and_lists_each_outage_window() {
         // a car in a city: at most 30 m/s for 120 s
         assert!(whole < 30.0 * 120.0, "{w:?}");
     }
-    let drift60 = |filter: &str| {
-        let row = j["rows"]
+    let row = |filter: &str| {
+        j["rows"]
             .as_array()
             .unwrap()
             .iter()
             .find(|r| r["filter"] == filter)
-            .unwrap_or_else(|| panic!("a {filter} row"));
-        assert_eq!(row["seeds"], 11, "{row}");
+            .unwrap_or_else(|| panic!("a {filter} row"))
+            .clone()
+    };
+    let drift60 = |filter: &str| {
+        let row = row(filter);
+        assert_eq!(row["seeds"], 10, "{row}");
         row["drift_m"]["60"]["mean"].as_f64().unwrap()
     };
     // each row says how much of the outage epochs lie inside the filter's 95 % ellipse
@@ -245,6 +320,16 @@ fn issue30_study_recording_takes_a_truth_file_and_lists_each_outage_window() {
         eskf <= 0.5 * ekf,
         "ESKF {eskf:.2} m vs EKF {ekf:.2} m 60 s into the outages"
     );
+    // … at most 1 % of the distance driven in those 60 s, and its 95 % bound covers at least
+    // 90 % of the outage epochs
+    let scored: Vec<f64> = windows[1..]
+        .iter()
+        .map(|w| w["distance_at_m"]["60"].as_f64().unwrap())
+        .collect();
+    let driven = scored.iter().sum::<f64>() / scored.len() as f64;
+    assert!(eskf <= 0.01 * driven, "ESKF {eskf:.2} m of {driven:.0} m");
+    let cover = row("eskf")["coverage_95"].as_f64().unwrap();
+    assert!(cover >= 0.9, "ESKF coverage {cover}");
 
     // a reference in another clock is refused, naming the flag and the recording's time
     let dir = tmp("truth-clock");

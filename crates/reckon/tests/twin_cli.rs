@@ -342,7 +342,8 @@ fn issue32_twin_check_on_kingston_compares_the_real_study_with_the_twin_seeds() 
             (r["real_mean"].as_f64().unwrap() - study_mean).abs() < 1e-9,
             "{r} vs {row}"
         );
-        assert_eq!(r["real_outages"], 11);
+        // eleven windows; the first falls in the initial rest and is not scored
+        assert_eq!(r["real_outages"], 10);
         assert_eq!(r["twin_seeds"], 3);
         let (p10, mean, p90) = (
             r["twin_p10"].as_f64().unwrap(),
