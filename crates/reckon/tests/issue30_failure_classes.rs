@@ -483,7 +483,7 @@ fn issue30_failure_class_imu_rotated_90_degrees() {
 /// the input counts) and each ends no worse than the fixes themselves (their RMS horizontal
 /// error against the truth at their stamps, bursts included).
 #[test]
-#[ignore = "open: the ESKF preset's GNSS gate is open (no fix rejected); seed 1 EKF 7.65 m vs the fixes' 6.52 m RMS"]
+#[ignore = "open: the ESKF now gates the bursts (seed 1: 0.45 m, 10 rejected); the EKF preset still follows them: seed 1 EKF 7.65 m vs the fixes' 6.52 m RMS"]
 fn issue30_failure_class_gnss_multipath_bursts() {
     let mut fails = Failures::default();
     for seed in [1, 2] {
