@@ -15,7 +15,8 @@
 //! `[route]` waypoints `[x, y, speed_mps]` (a speed profile), `stops = [{ waypoint,
 //! duration_s }]`, `lookahead_s`, `start_pose = [x, y, yaw]`; `[imu]` `gyro_bias_rps`,
 //! `latency_s`, `gyro_sampling = "interval-mean"` (the mean rate over each sample interval);
-//! `[gnss]` `correlation_s` (a Gauss–Markov fix error); `[encoders]` / `[steering]` `enabled`, `latency_s`; `[vehicle_bus]` (a
+//! `[gnss]` `correlation_s` (a Gauss–Markov fix error), `rest_correlation_s` (its correlation
+//! time while the vehicle stands); `[encoders]` / `[steering]` `enabled`, `latency_s`; `[vehicle_bus]` (a
 //! speed-only vehicle bus on `/odometry/wheel` instead of the encoders); `[gnss]`
 //! `latency_s`, `[gnss.outliers]` (multipath bursts).
 
@@ -364,7 +365,16 @@ pub struct GnssConfig {
     /// stationary σ = `noise_m` per axis, as a receiver's errors (atmosphere, multipath) vary
     /// slowly; absent: independent errors at each fix.
     pub correlation_s: Option<f64>,
+    /// Correlation time (s) of the fixes' error while the vehicle stands (true speed below
+    /// [`STANDING_SPEED_MPS`]): a receiver's error all but freezes at a standstill (the
+    /// satellites' multipath geometry does not change), so it moves far less from one fix to
+    /// the next than while driving. Same σ (`noise_m`); absent: `correlation_s` at rest too.
+    pub rest_correlation_s: Option<f64>,
 }
+
+/// Below this true speed (m/s) the vehicle stands, for `gnss.rest_correlation_s` (the stop
+/// speed of `reckon twin`'s routes).
+pub const STANDING_SPEED_MPS: f64 = 0.2;
 
 impl Default for GnssConfig {
     fn default() -> Self {
@@ -375,6 +385,7 @@ impl Default for GnssConfig {
             latency_s: 0.0,
             outliers: None,
             correlation_s: None,
+            rest_correlation_s: None,
         }
     }
 }

@@ -63,6 +63,9 @@ pub struct Twin {
     /// The scenario TOML (commented).
     #[serde(skip)]
     pub toml: String,
+    /// The drive's start pose in the route source's frame: the twin's world is the frame of
+    /// this pose (a source point `p` is `R(−yaw0)·(p − (x0, y0))` there).
+    pub start_frame: StartFrame,
     pub route_source: String,
     pub waypoints: usize,
     pub stops: usize,
@@ -85,6 +88,29 @@ impl Twin {
     /// The JSON beside the TOML.
     pub fn to_json(&self) -> serde_json::Value {
         serde_json::to_value(self).unwrap_or(serde_json::Value::Null)
+    }
+}
+
+/// A pose `[x0, y0, yaw0]` (m, m, rad) in the route source's frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct StartFrame {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub yaw_rad: f64,
+}
+
+impl StartFrame {
+    /// A point of the source's frame in the twin's.
+    pub fn to_twin(&self, p: [f64; 2]) -> [f64; 2] {
+        route::in_frame(
+            &Track {
+                t: vec![0.0],
+                xy: vec![p],
+                yaw: Vec::new(),
+            },
+            [self.x_m, self.y_m, self.yaw_rad],
+        )
+        .xy[0]
     }
 }
 
@@ -215,7 +241,11 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
         ),
         (None, None) => return Err(TwinError::NoRoute),
     };
-    let rt = route::route(&tr).ok_or(TwinError::NoRoute)?;
+    // the simulator's world is the drive's start frame (REP-105 odom: the vehicle starts at the
+    // origin facing +x), the frame every filter starts in and `study` scores against; the
+    // route is the source's track moved into it
+    let frame = route::start_frame(&tr);
+    let rt = route::route(&route::in_frame(&tr, frame)).ok_or(TwinError::NoRoute)?;
     // --- IMU: rate, latency, mount, gyro at rest
     let (imu_rate, imu_jitter, imu_lat) = rate_of(report, &imu_topic).unwrap_or((100.0, 0.0, 0.0));
     e.push(est(
@@ -372,6 +402,41 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
                 "no rest of the vehicle with a gyro: the datasheet grade",
             ));
         }
+    }
+    // the vertical gyro's scale error against the route source's turns: the grade's scale
+    // factor (1 % for the cheap one) would be drawn instead, whatever the gyro
+    let scale = gyro.as_ref().and_then(|gr| {
+        let r = mount.map_or(nalgebra::Matrix3::identity(), |m| {
+            m.rotation.to_rotation_matrix().into_inner()
+        });
+        let wz: Vec<f64> = (0..imu.gyro[2].len())
+            .map(|k| {
+                r[(2, 0)] * imu.gyro[0][k] + r[(2, 1)] * imu.gyro[1][k] + r[(2, 2)] * imu.gyro[2][k]
+            })
+            .collect();
+        let bz = r[(2, 0)] * gr.bias[0] + r[(2, 1)] * gr.bias[1] + r[(2, 2)] * gr.bias[2];
+        sensors::gyro_scale(&imu_td.stamps, &wz, bz, &tr)
+    });
+    match &scale {
+        Some(sc) => e.push(est(
+            "imu.gyro_scale_factor",
+            sc.scale_error.abs().max(sc.scale_error_se),
+            Some(sc.scale_error_se),
+            format!(
+                "|scale error| of the vertical gyro, {:+.3e}, against the heading changes of \
+                 {route_src} over {} windows of {} s ({:.0} rad turned in all): the simulator \
+                 draws the scale error per seed with this σ",
+                sc.scale_error,
+                sc.windows,
+                sensors::GYRO_SCALE_WINDOW_S,
+                sc.turned_rad
+            ),
+        )),
+        None => d.push(dflt(
+            "imu.gyro_scale_factor",
+            format!("the {profile} grade's"),
+            "fewer than 10 windows with a reference course, or less than a full turn",
+        )),
     }
     d.push(dflt(
         if e.iter().any(|x| x.key == "imu.gyro_random_walk") {
@@ -532,13 +597,30 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
                         None,
                         format!(
                             "−Δt / ln ρ of the inlier errors' correlation {rho:.3} from one fix \
-                             to the next"
+                             to the next{}",
+                            if f.rest_correlation_s.is_some() {
+                                " while moving"
+                            } else {
+                                ""
+                            }
                         ),
                     ));
                     let _ = writeln!(
                         gnss_toml,
                         "correlation_s = {tc:.3}  # the inlier errors' correlation from one fix to the next is {rho:.3}: they vary slowly, as a receiver's do"
                     );
+                }
+                if let (Some(tc), Some(rho), Some(step)) =
+                    (f.rest_correlation_s, f.rest_lag1_correlation, f.rest_step_m)
+                {
+                    let src = format!(
+                        "−Δt / ln ρ at rest, ρ = 1 − step² / (2σ²): the error changes by \
+                         {step:.3} m per axis from one fix to the next over {} pairs of fixes \
+                         while the reference stands (ρ = {rho:.4})",
+                        f.rest_pairs
+                    );
+                    e.push(est("gnss.rest_correlation_s", tc, None, src.clone()));
+                    let _ = writeln!(gnss_toml, "rest_correlation_s = {tc:.3}  # {src}");
                 }
                 if f.bursts > 0 {
                     e.push(est(
@@ -651,15 +733,15 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
     let _ = writeln!(t, "\n[route]");
     let _ = writeln!(
         t,
-        "# from {route_src}: {:.1} m, {} waypoints every ≤ {} m, [x, y, speed m/s], in its frame",
+        "# from {route_src}: {:.1} m, {} waypoints every ≤ {} m, [x, y, speed m/s], in the \
+         drive's start frame: the source's (x, y) rotated by −{:.6} rad about its start ({:.4}, \
+         {:.4}), so the vehicle starts at the origin facing +x",
         rt.length_m,
         rt.waypoints.len(),
-        route::WAYPOINT_SPACING_M
-    );
-    let _ = writeln!(
-        t,
-        "start_pose = [{:.4}, {:.4}, {:.6}]",
-        rt.start_pose[0], rt.start_pose[1], rt.start_pose[2]
+        route::WAYPOINT_SPACING_M,
+        frame[2],
+        frame[0],
+        frame[1]
     );
     let _ = writeln!(t, "lookahead_m = 3.0");
     let _ = writeln!(t, "lookahead_s = 0.5");
@@ -709,6 +791,7 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
     );
     line(&mut t, "imu.gyro_random_walk", "gyro_random_walk");
     line(&mut t, "imu.gyro_turn_on_bias", "gyro_turn_on_bias");
+    line(&mut t, "imu.gyro_scale_factor", "gyro_scale_factor");
     if g_of("imu.gyro_turn_on_bias").is_none() && gyro.is_some() {
         let _ = writeln!(t, "gyro_turn_on_bias = 0.0  # the fixed bias only");
     }
@@ -756,6 +839,11 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
     reckon_sim::Scenario::from_toml_str(&t).map_err(|x| TwinError::Invalid(x.to_string()))?;
     Ok(Twin {
         toml: t,
+        start_frame: StartFrame {
+            x_m: frame[0],
+            y_m: frame[1],
+            yaw_rad: frame[2],
+        },
         route_source: route_src,
         waypoints: rt.waypoints.len(),
         stops: rt.stops.len(),

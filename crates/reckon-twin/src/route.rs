@@ -7,6 +7,9 @@
 pub struct Track {
     pub t: Vec<f64>,
     pub xy: Vec<[f64; 2]>,
+    /// The heading at each sample (rad), when the source has orientations (a reference
+    /// trajectory); empty otherwise.
+    pub yaw: Vec<f64>,
 }
 
 /// Below this speed (m/s) the vehicle stands.
@@ -203,13 +206,8 @@ pub fn route(tr: &Track) -> Option<Route> {
         wps.truncate(i + 1);
         stop_idx.retain(|(j, _)| *j <= i);
     }
-    // start heading: towards the first point 2 m away
-    let p0 = tr.xy[0];
-    let yaw = tr
-        .xy
-        .iter()
-        .find(|p| dist(p0, **p) > 2.0)
-        .map_or(0.0, |p| (p[1] - p0[1]).atan2(p[0] - p0[0]));
+    let [x0, y0, yaw] = start_frame(tr);
+    let p0 = [x0, y0];
     // dynamics of the reference
     let mut acc = Vec::new();
     let mut dec = Vec::new();
@@ -244,6 +242,38 @@ pub fn route(tr: &Track) -> Option<Route> {
         decel_p99: percentile(&dec, 99.0).unwrap_or(1.5),
         lateral_p99: percentile(&lat, 99.0).unwrap_or(2.0),
     })
+}
+
+/// The drive's start pose in the track's frame, `[x0, y0, yaw0]`: the first position, heading
+/// towards the first position more than 2 m from it (0 when there is none).
+pub fn start_frame(tr: &Track) -> [f64; 3] {
+    let Some(&p0) = tr.xy.first() else {
+        return [0.0; 3];
+    };
+    let yaw = tr
+        .xy
+        .iter()
+        .find(|p| dist(p0, **p) > 2.0)
+        .map_or(0.0, |p| (p[1] - p0[1]).atan2(p[0] - p0[0]));
+    [p0[0], p0[1], yaw]
+}
+
+/// The track in the frame of `frame` (a pose `[x0, y0, yaw0]` in the track's frame): each
+/// position `p` becomes `R(−yaw0)·(p − (x0, y0))`, so that pose is the origin facing +x.
+pub fn in_frame(tr: &Track, frame: [f64; 3]) -> Track {
+    let (s, c) = frame[2].sin_cos();
+    Track {
+        t: tr.t.clone(),
+        yaw: tr.yaw.iter().map(|y| y - frame[2]).collect(),
+        xy: tr
+            .xy
+            .iter()
+            .map(|p| {
+                let (dx, dy) = (p[0] - frame[0], p[1] - frame[1]);
+                [c * dx + s * dy, -s * dx + c * dy]
+            })
+            .collect(),
+    }
 }
 
 /// Path length of a track (m).

@@ -140,6 +140,99 @@ pub fn gyro_at_rest(
     })
 }
 
+/// The vertical gyro's scale error against the heading changes of the reference (its own
+/// orientations: a course from positions is not the heading in a turn, where the reference
+/// point slips sideways and a 1 Hz chord cuts the arc).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GyroScale {
+    /// `∫(ω − b) dt = (1 + scale_error)·Δψ_ref` over the windows (least squares through the
+    /// origin), its standard error, the windows used and their total |Δψ_ref| (rad).
+    pub scale_error: f64,
+    pub scale_error_se: f64,
+    pub windows: usize,
+    pub turned_rad: f64,
+}
+
+/// Length of the windows the gyro scale is measured over (s): long, so that what happens at a
+/// window's ends (the sample timing of a 10 Hz gyro against a 1 Hz reference in a turn) is
+/// small against the heading change inside (on Kingston the estimate moves from +0.78 % at
+/// 2 s windows to −0.15 % at 60 s, and stays there at 120 s).
+pub const GYRO_SCALE_WINDOW_S: f64 = 60.0;
+
+fn wrap(a: f64) -> f64 {
+    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}
+
+/// The vertical gyro `wz` (rad/s, in base_link, at the times `t`) less `bias`, integrated over
+/// consecutive windows of [`GYRO_SCALE_WINDOW_S`] whose ends both have a reference heading,
+/// against the heading's change; `None` without headings, with fewer than 10 windows or less
+/// than a full turn in all.
+pub fn gyro_scale(t: &[f64], wz: &[f64], bias: f64, reference: &Track) -> Option<GyroScale> {
+    if t.len() < 2 || t.len() != wz.len() || reference.t.len() < 2 {
+        return None;
+    }
+    // the running integral of ω − b at each sample (trapezoid)
+    let mut cum = vec![0.0; t.len()];
+    for k in 1..t.len() {
+        cum[k] = cum[k - 1] + 0.5 * (wz[k] + wz[k - 1] - 2.0 * bias) * (t[k] - t[k - 1]);
+    }
+    let at = |x: f64| -> Option<f64> {
+        if x < t[0] || x > t[t.len() - 1] {
+            return None;
+        }
+        let k = t.partition_point(|&s| s <= x).clamp(1, t.len() - 1);
+        let u = (x - t[k - 1]) / (t[k] - t[k - 1]);
+        Some(cum[k - 1] + u * (cum[k] - cum[k - 1]))
+    };
+    // the reference's heading, continuous (unwrapped), between samples at most 3 s apart
+    let n = reference.t.len();
+    if reference.yaw.len() != n {
+        return None;
+    }
+    let mut uy = reference.yaw.clone();
+    for k in 1..n {
+        uy[k] = uy[k - 1] + wrap(reference.yaw[k] - reference.yaw[k - 1]);
+    }
+    let heading = |x: f64| -> Option<f64> {
+        if x < reference.t[0] || x > reference.t[n - 1] {
+            return None;
+        }
+        let k = reference.t.partition_point(|&s| s <= x).clamp(1, n - 1);
+        let (t0, t1) = (reference.t[k - 1], reference.t[k]);
+        if t1 - t0 > 3.0 {
+            return None;
+        }
+        let u = if t1 > t0 { (x - t0) / (t1 - t0) } else { 0.0 };
+        Some(uy[k - 1] + u * (uy[k] - uy[k - 1]))
+    };
+    let (mut sxy, mut sxx, mut pairs) = (0.0, 0.0, Vec::new());
+    let mut a = reference.t[0].max(t[0]);
+    let end = reference.t[reference.t.len() - 1].min(t[t.len() - 1]);
+    while a + GYRO_SCALE_WINDOW_S <= end {
+        let b = a + GYRO_SCALE_WINDOW_S;
+        if let (Some(ca), Some(cb), Some(ga), Some(gb)) = (heading(a), heading(b), at(a), at(b)) {
+            let x = cb - ca;
+            let y = gb - ga;
+            sxy += x * y;
+            sxx += x * x;
+            pairs.push((x, y));
+        }
+        a = b;
+    }
+    let turned: f64 = pairs.iter().map(|p| p.0.abs()).sum();
+    if pairs.len() < 10 || turned < std::f64::consts::TAU || sxx <= 0.0 {
+        return None;
+    }
+    let k = sxy / sxx;
+    let res2: f64 = pairs.iter().map(|(x, y)| (y - k * x).powi(2)).sum();
+    Some(GyroScale {
+        scale_error: k - 1.0,
+        scale_error_se: (res2 / (pairs.len() as f64 - 1.0) / sxx).sqrt(),
+        windows: pairs.len(),
+        turned_rad: turned,
+    })
+}
+
 /// The speed signal against the reference.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SpeedFit {
@@ -260,7 +353,22 @@ pub struct GnssFit {
     pub outlier_sigma_m: f64,
     /// The RMS the twin's model gives: √((1 − f)·2σ² + f·2(σ² + σ_o²)).
     pub model_rms_m: f64,
+    /// Consecutive inlier fixes while the reference stands (both below
+    /// [`crate::route::STOP_SPEED_MPS`]), and the per-axis RMS of the error's change between
+    /// them (m).
+    pub rest_pairs: usize,
+    pub rest_step_m: Option<f64>,
+    /// The error's correlation from one fix to the next at rest, `1 − step² / (2σ²)` (σ the
+    /// inliers' stationary σ: a Gauss–Markov error changes by `2σ²(1 − ρ)` in variance per
+    /// fix), and the correlation time it gives, `−Δt / ln ρ` (s); `None` with fewer than
+    /// [`MIN_REST_PAIRS`] pairs or unless 0 < ρ < 1. While it is known, `lag1_correlation`
+    /// and `correlation_s` are those of the moving fixes only.
+    pub rest_lag1_correlation: Option<f64>,
+    pub rest_correlation_s: Option<f64>,
 }
+
+/// Fewest consecutive fix pairs at rest for the error's correlation at rest.
+pub const MIN_REST_PAIRS: usize = 10;
 
 /// A fix further than this many inlier σ (per axis, as a horizontal distance √2·σ·k) is an
 /// outlier.
@@ -382,12 +490,33 @@ pub fn gnss_fit(fixes: &Track, reference: &Track, rate_hz: f64) -> Option<GnssFi
     let model_rms = ((1.0 - f) * 2.0 * sigma * sigma
         + f * 2.0 * (sigma * sigma + outlier_sigma * outlier_sigma))
         .sqrt();
+    // at rest a receiver's error all but freezes: its change from one fix to the next while
+    // the reference stands, against the stationary σ, gives the correlation there
+    let standing =
+        |t: f64| reference_speed(reference, t).is_some_and(|v| v < crate::route::STOP_SPEED_MPS);
+    let pair_ok = |k: usize| !(outlier[k] || outlier[k - 1] || d[k].0 - d[k - 1].0 > 1.5 * period);
+    let rest: Vec<bool> = d.iter().map(|x| standing(x.0)).collect();
+    let (mut step2, mut rest_pairs) = (0.0, 0usize);
+    for k in 1..d.len() {
+        if pair_ok(k) && rest[k] && rest[k - 1] {
+            for a in 0..2 {
+                step2 += (d[k].1[a] - d[k - 1].1[a]).powi(2);
+            }
+            rest_pairs += 1;
+        }
+    }
+    let rest_step = (rest_pairs > 0).then(|| (step2 / (2 * rest_pairs) as f64).sqrt());
+    let rest_rho = rest_step
+        .filter(|_| rest_pairs >= MIN_REST_PAIRS && sigma > 0.0)
+        .map(|s| 1.0 - s * s / (2.0 * sigma * sigma));
+    let rest_correlation_s = rest_rho
+        .filter(|r| *r > 0.0 && *r < 1.0)
+        .map(|r| -period / r.ln());
     // the inlier errors' correlation from one fix to the next (per axis, pooled): a receiver's
-    // error varies slowly; T = −Δt / ln ρ
+    // error varies slowly; T = −Δt / ln ρ (of the moving fixes when the rest has its own)
     let (mut num, mut den) = (0.0, 0.0);
     for k in 1..d.len() {
-        let gap = d[k].0 - d[k - 1].0;
-        if outlier[k] || outlier[k - 1] || gap > 1.5 * period {
+        if !pair_ok(k) || (rest_correlation_s.is_some() && (rest[k] || rest[k - 1])) {
             continue;
         }
         for (a, o) in off.iter().enumerate() {
@@ -415,6 +544,10 @@ pub fn gnss_fit(fixes: &Track, reference: &Track, rate_hz: f64) -> Option<GnssFi
         burst_probability,
         outlier_sigma_m: outlier_sigma,
         model_rms_m: model_rms,
+        rest_pairs,
+        rest_step_m: rest_step,
+        rest_lag1_correlation: rest_rho,
+        rest_correlation_s,
     })
 }
 

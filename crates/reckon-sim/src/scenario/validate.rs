@@ -305,6 +305,12 @@ impl Scenario {
                     c,
                 ))?;
             }
+            if let Some(c) = g.rest_correlation_s {
+                lim(reckon_core::limits::positive_span_s(
+                    "gnss.rest_correlation_s",
+                    c,
+                ))?;
+            }
             if let Some(o) = &g.outliers {
                 lim(in_range(
                     "gnss.outliers.burst_probability",

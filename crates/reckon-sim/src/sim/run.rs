@@ -462,11 +462,25 @@ impl<'s> Run<'s> {
         let sigma = self.scenario.gnss.as_ref().map_or(0.0, |g| g.noise_m);
         let rng = &mut self.rng_gnss;
         let mut n = [normal(rng), normal(rng), normal(rng)];
-        if let Some(tc) = self.scenario.gnss.as_ref().and_then(|g| g.correlation_s) {
+        // while the vehicle stands, `rest_correlation_s` (when given) replaces `correlation_s`
+        // (`None` inside: independent fixes while moving)
+        let standing =
+            self.model.base_velocity(&self.state).norm() < crate::scenario::STANDING_SPEED_MPS;
+        let tc = self
+            .scenario
+            .gnss
+            .as_ref()
+            .and_then(|g| match g.rest_correlation_s {
+                Some(r) if standing => Some(Some(r)),
+                Some(_) => Some(g.correlation_s),
+                None => g.correlation_s.map(Some),
+            });
+        if let Some(tc) = tc {
             // first-order Gauss–Markov, stationary from its first draw: e_k = φ e_{k−1} +
-            // √(1 − φ²) n_k (in units of σ), φ = e^{−Δt/T}, so each fix keeps σ
+            // √(1 − φ²) n_k (in units of σ), φ = e^{−Δt/T} (0: independent), so each fix
+            // keeps σ
             let dt = 1.0 / self.scenario.gnss.as_ref().map_or(1.0, |g| g.rate_hz);
-            let phi = (-dt / tc).exp();
+            let phi = tc.map_or(0.0, |tc| (-dt / tc).exp());
             let drive = (1.0 - phi * phi).sqrt();
             let e = match self.gnss_error {
                 Some(prev) => [0, 1, 2].map(|k| phi * prev[k] + drive * n[k]),

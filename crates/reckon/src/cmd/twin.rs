@@ -81,6 +81,11 @@ fn track_of(traj: &Trajectory, t0: f64) -> reckon_twin::route::Track {
             .iter()
             .map(|p| [p.translation.x, p.translation.y])
             .collect(),
+        yaw: traj
+            .poses
+            .iter()
+            .map(|p| p.rotation.euler_angles().2)
+            .collect(),
     }
 }
 
