@@ -301,3 +301,61 @@ fn issue32_gnss_correlation_gives_gauss_markov_errors() {
     let e = Scenario::from_toml_str(&bad).unwrap_err().to_string();
     assert!(e.contains("gnss.correlation_s"), "{e}");
 }
+
+#[test]
+fn issue32_gnss_error_at_rest_has_its_own_correlation_time() {
+    // the drive's route ends after ~100 s; the vehicle then stands until 600 s. Independent
+    // fixes while moving (no correlation_s), a 20 s correlation time while standing: the
+    // error's change from one fix to the next has variance 2σ²(1 − e^{−Δt/T}), i.e. RMS
+    // √(2(1 − e^{−1/20})) = 0.3122 m per axis at rest (σ 1 m, 1 Hz), and √2 m while moving
+    let sc = variant("instant", "rest_correlation_s = 20.0");
+    let sim = simulate(&sc, 5);
+    let truth = odometry(&sim.records, topics::TRUTH);
+    let gps = odometry(&sim.records, topics::GPS);
+    // (error x, error y, standing) per fix, against the truth at the fix's stamp
+    let e: Vec<(f64, f64, bool)> = gps
+        .iter()
+        .filter_map(|(t, o)| {
+            let tr = truth.get(t)?;
+            let v = tr.twist.twist.linear.x.hypot(tr.twist.twist.linear.y);
+            Some((
+                o.pose.pose.position.x - tr.pose.pose.position.x,
+                o.pose.pose.position.y - tr.pose.pose.position.y,
+                v < reckon_sim::scenario::STANDING_SPEED_MPS,
+            ))
+        })
+        .collect();
+    let step = |rest: bool| {
+        let d: Vec<f64> = e
+            .windows(2)
+            .filter(|w| w[0].2 == rest && w[1].2 == rest)
+            .flat_map(|w| [w[1].0 - w[0].0, w[1].1 - w[0].1])
+            .collect();
+        (
+            (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt(),
+            d.len() / 2,
+        )
+    };
+    let (at_rest, n_rest) = step(true);
+    let (moving, n_moving) = step(false);
+    assert!(
+        n_rest > 400 && n_moving > 40,
+        "{n_rest} pairs at rest, {n_moving} moving"
+    );
+    let expected = (2.0 * (1.0 - (-1.0f64 / 20.0).exp())).sqrt();
+    assert!(
+        (at_rest / expected - 1.0).abs() < 0.1,
+        "at rest {at_rest} m per fix, expected {expected}"
+    );
+    assert!(
+        (moving / 2f64.sqrt() - 1.0).abs() < 0.2,
+        "moving {moving} m per fix, expected √2"
+    );
+    // a correlation time of 0 is refused, naming the key
+    let bad = DRIVE.replace(
+        "latency_s = 0.2",
+        "latency_s = 0.2\nrest_correlation_s = 0.0",
+    );
+    let e = Scenario::from_toml_str(&bad).unwrap_err().to_string();
+    assert!(e.contains("gnss.rest_correlation_s"), "{e}");
+}

@@ -435,7 +435,7 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
         None => d.push(dflt(
             "imu.gyro_scale_factor",
             format!("the {profile} grade's"),
-            "fewer than 10 windows with a reference course, or less than a full turn",
+            "no reference headings (a reference file with orientations), fewer than 10 windows, or less than a full turn",
         )),
     }
     d.push(dflt(

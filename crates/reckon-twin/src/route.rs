@@ -398,4 +398,31 @@ mod tests {
             "{spacing:?}"
         );
     }
+
+    #[test]
+    fn issue32_the_route_is_in_the_drive_s_start_frame() {
+        // a drive starting at (100, 50) heading north (+y), 10 m north then 10 m west: in its
+        // start frame it starts at the origin facing +x, goes 10 m along x, then 10 m along +y
+        // (west is the vehicle's left); headings lose the start's π/2
+        let tr = Track {
+            t: vec![0.0, 1.0, 2.0, 3.0],
+            xy: vec![[100.0, 50.0], [100.0, 55.0], [100.0, 60.0], [90.0, 60.0]],
+            yaw: vec![std::f64::consts::FRAC_PI_2; 4],
+        };
+        let f = start_frame(&tr);
+        assert_eq!(f[..2], [100.0, 50.0]);
+        assert!((f[2] - std::f64::consts::FRAC_PI_2).abs() < 1e-15);
+        let s = in_frame(&tr, f);
+        for (p, q) in
+            s.xy.iter()
+                .zip([[0.0, 0.0], [5.0, 0.0], [10.0, 0.0], [10.0, 10.0]])
+        {
+            assert!(
+                (p[0] - q[0]).abs() < 1e-12 && (p[1] - q[1]).abs() < 1e-12,
+                "{p:?} vs {q:?}"
+            );
+        }
+        assert!(s.yaw.iter().all(|y| y.abs() < 1e-15));
+        assert!(start_frame(&s)[2].abs() < 1e-15);
+    }
 }

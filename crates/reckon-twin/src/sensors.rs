@@ -618,4 +618,88 @@ mod tests {
             g.model_rms_m
         );
     }
+
+    #[test]
+    fn issue32_rest_correlation_from_the_fixes_change_at_rest() {
+        // reference: stands at the origin for 0–200 s, then along x at 5 m/s (1 Hz). Fix
+        // errors in y only: ±0.1 m alternating at rest (k < 200), cycling −0.5, 0, +0.5 m
+        // while moving. All 1000 are inliers (the median horizontal error is 0.5 m, so the
+        // gate is 5·0.5/√(2 ln 2)·√2 = 3.0 m) and the median offset is 0; the stationary σ² per
+        // axis is Σe²/n/2 = (200·0.01 + 534·0.25)/1000/2 = 0.06775. The fixes at 1–199 s stand
+        // (the reference's speed is over ±0.5 s: none at 0 s, 0 at 199 s, 2.5 m/s at 200 s), so
+        // 198 pairs at rest, each changing by 0.2 m in y: step² = 198·0.04/(2·198) = 0.02,
+        // ρ = 1 − 0.02/(2·0.06775), T = −1/ln ρ.
+        let mut r = Track::default();
+        let mut f = Track::default();
+        for k in 0..1000 {
+            let t = k as f64;
+            let x = if k <= 200 { 0.0 } else { 5.0 * (t - 200.0) };
+            r.t.push(t);
+            r.xy.push([x, 0.0]);
+            let e = if k < 200 {
+                if k % 2 == 0 { 0.1 } else { -0.1 }
+            } else {
+                [-0.5, 0.0, 0.5][k % 3]
+            };
+            f.t.push(t);
+            f.xy.push([x, e]);
+        }
+        let g = gnss_fit(&f, &r, 1.0).unwrap();
+        assert_eq!(g.bursts, 0);
+        assert!(
+            (g.inlier_sigma_m - 0.06775f64.sqrt()).abs() < 1e-12,
+            "{g:?}"
+        );
+        assert_eq!(g.rest_pairs, 198);
+        assert!(
+            (g.rest_step_m.unwrap() - 0.02f64.sqrt()).abs() < 1e-12,
+            "{g:?}"
+        );
+        let rho = 1.0 - 0.02 / (2.0 * 0.06775);
+        assert!(
+            (g.rest_lag1_correlation.unwrap() - rho).abs() < 1e-12,
+            "{g:?}"
+        );
+        assert!(
+            (g.rest_correlation_s.unwrap() + 1.0 / rho.ln()).abs() < 1e-9,
+            "{g:?}"
+        );
+        // the moving pairs alone (k ≥ 201): 267 of (+0.5 → −0.5), 266 each of (−0.5 → 0) and
+        // (0 → +0.5): ρ = −0.25·267 / (0.25·267 + 0.125·532), negative: no correlation time
+        let moving = -0.25 * 267.0 / (0.25 * 267.0 + 0.125 * 532.0);
+        assert!(
+            (g.lag1_correlation.unwrap() - moving).abs() < 1e-12,
+            "{g:?}"
+        );
+        assert_eq!(g.correlation_s, None);
+    }
+
+    #[test]
+    fn issue32_gyro_scale_from_the_reference_heading() {
+        // a steady turn at 0.05 rad/s for 1000 s, headings at 1 Hz wrapped into (−π, π]; a
+        // 10 Hz gyro reading (1 + 0.003)·0.05 + 1e-4 rad/s. Windows of 60 s from 0 s: 16 of
+        // them up to 960 s, each turning 3 rad (the unwrapped heading, not its wrap), and the
+        // bias-free integral is exactly 1.003 times that: a scale error of 0.003, no residual
+        let w = 0.05;
+        let mut r = Track::default();
+        for k in 0..=1000 {
+            let t = k as f64;
+            r.t.push(t);
+            r.xy.push([(w * t).sin() / w, (1.0 - (w * t).cos()) / w]);
+            let y = w * t;
+            r.yaw.push(
+                (y + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI,
+            );
+        }
+        let t: Vec<f64> = (0..10000).map(|k| k as f64 * 0.1).collect();
+        let wz = vec![1.003 * w + 1e-4; t.len()];
+        let g = gyro_scale(&t, &wz, 1e-4, &r).unwrap();
+        assert_eq!(g.windows, 16);
+        assert!((g.scale_error - 0.003).abs() < 1e-9, "{g:?}");
+        assert!(g.scale_error_se < 1e-9, "{g:?}");
+        assert!((g.turned_rad - 16.0 * 3.0).abs() < 1e-9, "{g:?}");
+        // without headings (a track of positions only) there is no estimate
+        r.yaw.clear();
+        assert_eq!(gyro_scale(&t, &wz, 1e-4, &r), None);
+    }
 }

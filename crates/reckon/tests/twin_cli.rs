@@ -234,7 +234,22 @@ fn issue32_kingston_twin_follows_the_reference_and_matches_the_data() {
     // drive the twin: its truth follows the reference's path, its GNSS errs as the fixes do
     let sc = reckon_sim::load_scenario(out.to_str().unwrap()).unwrap();
     let sim = reckon_sim::simulate(&sc, 1);
-    let line: Vec<[f64; 2]> = reference.iter().map(|r| [r.1, r.2]).collect();
+    // the twin drives in the drive's start frame: the reference moved into it (a point p is
+    // R(−yaw0)·(p − (x0, y0)) there)
+    let f = &j["start_frame"];
+    let (x0, y0, yaw0) = (
+        f["x_m"].as_f64().unwrap(),
+        f["y_m"].as_f64().unwrap(),
+        f["yaw_rad"].as_f64().unwrap(),
+    );
+    let (s0, c0) = yaw0.sin_cos();
+    let line: Vec<[f64; 2]> = reference
+        .iter()
+        .map(|r| {
+            let (dx, dy) = (r.1 - x0, r.2 - y0);
+            [c0 * dx + s0 * dy, -s0 * dx + c0 * dy]
+        })
+        .collect();
     let mut truth = std::collections::BTreeMap::new();
     let mut driven = Vec::new();
     for r in &sim.records {
@@ -246,6 +261,19 @@ fn issue32_kingston_twin_follows_the_reference_and_matches_the_data() {
             driven.push([p.x, p.y]);
         }
     }
+    // it starts where every filter does: at the origin facing +x (Kingston's car faces
+    // −2.208 rad in the reference's ENU frame)
+    assert!((yaw0 + 2.208).abs() < 0.01, "start yaw {yaw0}");
+    let first = sim
+        .records
+        .iter()
+        .find_map(|r| match &r.msg {
+            Message::Odometry(o) if r.topic == topics::TRUTH => Some(o.pose.pose.clone()),
+            _ => None,
+        })
+        .unwrap();
+    assert!(first.position.x.hypot(first.position.y) < 1e-9);
+    assert!(first.orientation.k.abs() < 1e-9, "{:?}", first.orientation);
     let follow = reckon_twin::route::rms_distance_to_polyline(&driven, &line).unwrap();
     assert!(
         follow < 2.0,
