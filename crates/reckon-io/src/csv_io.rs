@@ -33,11 +33,12 @@
 //!
 //! **Estimate tables.** A file whose header is `t,x,y,z,qx,qy,qz,qw` plus any of `roll,pitch,
 //! yaw,vx,vy,vz,vroll,vpitch,vyaw,ax,ay,az,var_x,var_y,var_z,var_roll,var_pitch,var_yaw,
-//! var_vx,var_vy,var_vz` (what `reckon fuse -o est.csv` writes) is a `nav_msgs/msg/Odometry`
-//! topic, `/odometry/filtered` unless a `# topic:` line names another: `t` is the log time and
-//! the stamp, `x..qw` the pose, `v*` the twist, `var_*` the diagonals of the pose and twist
-//! covariances. roll, pitch and yaw (the quaternion again) and the accelerations (no field of
-//! the message) must be numbers and are not kept.
+//! var_vx,var_vy,var_vz,cov_xy,h95_m` (what `reckon fuse -o est.csv` writes) is a
+//! `nav_msgs/msg/Odometry` topic, `/odometry/filtered` unless a `# topic:` line names another:
+//! `t` is the log time and the stamp, `x..qw` the pose, `v*` the twist, `var_*` the diagonals of
+//! the pose and twist covariances. roll, pitch and yaw (the quaternion again), the accelerations
+//! (no field of the message), `cov_xy` (the pose's x–y covariance) and `h95_m` (the horizontal
+//! 95 % bound, the major semi-axis of the 95 % ellipse) must be numbers and are not kept.
 //!
 //! Files are streamed line by line and merged by log time, so memory does not grow with the
 //! recording. A value that does not parse is an error naming the file, line and column.

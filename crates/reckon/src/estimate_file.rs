@@ -20,9 +20,20 @@ pub enum EstimateFile {
 }
 
 const CSV_HEADER: &str = "t,x,y,z,qx,qy,qz,qw,roll,pitch,yaw,vx,vy,vz,vroll,vpitch,vyaw,ax,ay,az,\
-var_x,var_y,var_z,var_roll,var_pitch,var_yaw,var_vx,var_vy,var_vz\n";
+var_x,var_y,var_z,var_roll,var_pitch,var_yaw,var_vx,var_vy,var_vz,cov_xy,h95_m\n";
 
-/// One CSV row: the TUM pose, the rest of the state, the state variances (`CSV_HEADER`).
+/// χ²₂ at 95 %: the horizontal 95 % bound is the ellipse's major semi-axis `√(5.991 λ_max)`.
+const CHI2_2_95: f64 = 5.991464547107979;
+
+/// The radius of the horizontal 95 % bound of a position covariance `[[a, b], [b, c]]`: the
+/// major semi-axis of its 95 % ellipse (NaN without a covariance).
+pub fn horizontal_bound_95(a: f64, b: f64, c: f64) -> f64 {
+    let lambda_max = 0.5 * (a + c) + (0.25 * (a - c).powi(2) + b * b).sqrt();
+    (CHI2_2_95 * lambda_max).sqrt()
+}
+
+/// One CSV row: the TUM pose, the rest of the state, the state variances, the x–y covariance
+/// and the horizontal 95 % bound (`CSV_HEADER`).
 fn write_csv_row(f: &mut impl Write, e: &Estimate) -> std::io::Result<()> {
     let s = &e.state;
     let q = *reckon_core::rotation::quat_from_rpy(s[3], s[4], s[5]).quaternion();
@@ -44,7 +55,28 @@ fn write_csv_row(f: &mut impl Write, e: &Estimate) -> std::io::Result<()> {
     for i in 0..9 {
         write!(f, ",{}", e.covariance[(i, i)])?;
     }
+    let c = &e.covariance;
+    write!(
+        f,
+        ",{},{}",
+        c[(0, 1)],
+        horizontal_bound_95(c[(0, 0)], c[(0, 1)], c[(1, 1)])
+    )?;
     f.write_all(b"\n")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A circle of σ 1 m: √5.991 = 2.448 m. The ellipse diag(4, 1) rotated by 45° (a = c = 2.5,
+    /// b = 1.5) has λ_max = 4: 2√5.991 = 4.895 m.
+    #[test]
+    fn issue30_the_horizontal_95_bound_is_the_major_semi_axis() {
+        assert!((horizontal_bound_95(1.0, 0.0, 1.0) - 2.447_746_83).abs() < 1e-8);
+        assert!((horizontal_bound_95(2.5, 1.5, 2.5) - 4.895_493_66).abs() < 1e-8);
+        assert!(horizontal_bound_95(f64::NAN, f64::NAN, f64::NAN).is_nan());
+    }
 }
 
 impl EstimateFile {

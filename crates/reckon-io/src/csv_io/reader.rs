@@ -113,6 +113,8 @@ const ESTIMATE_COLUMNS: [(&str, Option<&str>); 29] = [
     ("var_vx", Some("twist.covariance.0")),
     ("var_vy", Some("twist.covariance.7")),
     ("var_vz", Some("twist.covariance.14")),
+    ("cov_xy", None),
+    ("h95_m", None),
 ];
 
 /// Whether a header is an estimate table: the pose columns `t,x,y,z,qx,qy,qz,qw`, each once,
