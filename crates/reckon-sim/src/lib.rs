@@ -6,7 +6,7 @@
 //! - [`imu`]: IMU grade profiles and the full error model, AHRS orientation.
 //! - [`allan`]: overlapping Allan deviation and model curves.
 //! - [`sim`]: the event-driven loop producing the topics of DESIGN §5 ([`simulate`],
-//!   [`simulate_into`]).
+//!   [`simulate_into`], [`simulate_until`]: a run's first seconds).
 //!
 //! Vehicle physics and wheel odometry live in `reckon-vehicle`.
 
@@ -19,4 +19,4 @@ pub mod sim;
 
 pub use builtin::builtin_scenarios;
 pub use scenario::{Scenario, ScenarioError, load_scenario};
-pub use sim::{SimSummary, Simulation, simulate, simulate_into};
+pub use sim::{SimSummary, Simulation, simulate, simulate_into, simulate_until};

@@ -61,6 +61,17 @@ pub fn simulate(scenario: &Scenario, seed: u64) -> Simulation {
     Simulation { records, summary }
 }
 
+/// The first `until_s` seconds of [`simulate`]`(scenario, seed)`: the run stops after its
+/// last event at or before `until_s` (or where the whole run ends, if sooner). Every sensor
+/// draws from its own stream in time order and nothing looks ahead, so each record stamped
+/// at or before `until_s` is the whole run's; records a recording latency holds back past
+/// `until_s` follow them, as at the end of a whole run. The summary is the prefix's.
+pub fn simulate_until(scenario: &Scenario, seed: u64, until_s: f64) -> Simulation {
+    let mut records = Vec::new();
+    let summary = simulate_into_until(scenario, seed, Some(until_s), &mut |r| records.push(r));
+    Simulation { records, summary }
+}
+
 fn stream(seed: u64, id: u64) -> Pcg64Mcg {
     Pcg64Mcg::seed_from_u64(seed ^ id.wrapping_mul(0x9E37_79B9_7F4A_7C15))
 }
@@ -120,7 +131,19 @@ impl SteeringSensor {
 
 /// Simulates `scenario` with `seed`, handing each record to `sink` in time order.
 pub fn simulate_into(scenario: &Scenario, seed: u64, sink: &mut impl FnMut(Record)) -> SimSummary {
+    simulate_into_until(scenario, seed, None, sink)
+}
+
+fn simulate_into_until(
+    scenario: &Scenario,
+    seed: u64,
+    until_s: Option<f64>,
+    sink: &mut impl FnMut(Record),
+) -> SimSummary {
     let mut run = Run::new(scenario, seed);
+    if let Some(t) = until_s {
+        run.stop_at(reckon_core::time::s_to_ns(t));
+    }
     let mut n_records = 0usize;
     let mut delayed = Delayed::default();
     let lat = |s: f64| reckon_core::time::s_to_ns(s);

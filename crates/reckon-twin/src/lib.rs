@@ -23,6 +23,32 @@ use route::Track;
 use serde::Serialize;
 use std::fmt::Write;
 
+/// The period of the GNSS outages a twin is written with, s (`reckon twin --check`'s default
+/// `--outages every=300,length=120`).
+pub const OUTAGE_EVERY_S: f64 = 300.0;
+/// The length of each of those outages, s.
+pub const OUTAGE_LENGTH_S: f64 = 120.0;
+
+/// The GNSS outages a twin is written with, for `study` and `advise` to dead-reckon through:
+/// the windows `k·P … k·P + L` (k ≥ 1, P = [`OUTAGE_EVERY_S`], L = [`OUTAGE_LENGTH_S`]) that
+/// start before the drive's end `duration_s`, as `reckon twin --check` times its windows,
+/// without those that start before the initial rest ends at `rest_end_s` (dead reckoning a
+/// vehicle that stands says nothing of its sensors) or that overlap one of the recording's
+/// own `gaps` (already an outage).
+pub fn experiment_outages(duration_s: f64, rest_end_s: f64, gaps: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    let mut k = 1.0;
+    while k * OUTAGE_EVERY_S < duration_s && out.len() < reckon_core::limits::MAX_LIST {
+        let w = (k * OUTAGE_EVERY_S, k * OUTAGE_EVERY_S + OUTAGE_LENGTH_S);
+        k += 1.0;
+        if w.0 < rest_end_s || gaps.iter().any(|g| g.0 < w.1 && w.0 < g.1) {
+            continue;
+        }
+        out.push(w);
+    }
+    out
+}
+
 /// Why no twin could be built.
 #[derive(Debug, thiserror::Error)]
 pub enum TwinError {
@@ -547,10 +573,40 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
             format!("{topic}: mean log time − header stamp"),
         ));
         let gaps = sensors::gnss_gaps(&gt.t, rate, 3.0);
+        // the experiment's windows first (study and advise dead-reckon through the first
+        // outage), then the recording's own gaps
+        let rest_end_s: f64 = rt.stops.iter().filter(|s| s.0 == 0).map(|s| s.1).sum();
+        let windows = experiment_outages(report.span_s.max(1.0), rest_end_s, &gaps);
         let mut outages = String::new();
-        for (a, b) in gaps.iter().take(reckon_core::limits::MAX_LIST) {
+        for (a, b) in windows
+            .iter()
+            .chain(&gaps)
+            .take(reckon_core::limits::MAX_LIST)
+        {
             let _ = write!(outages, "{{ start_s = {a:.3}, end_s = {b:.3} }}, ");
         }
+        let windows_note = match windows.first() {
+            Some(w) => format!(
+                "{} outages of {OUTAGE_LENGTH_S} s every {OUTAGE_EVERY_S} s from {:.0} s (the \
+                 windows of `twin --check`'s default outages after the initial rest of \
+                 {rest_end_s:.0} s)",
+                windows.len(),
+                w.0
+            ),
+            None => format!(
+                "no outage of {OUTAGE_LENGTH_S} s every {OUTAGE_EVERY_S} s fits after the \
+                 initial rest of {rest_end_s:.0} s and before the end ({:.0} s)",
+                report.span_s
+            ),
+        };
+        d.push(dflt(
+            "gnss.outages",
+            format!("{} windows", windows.len()),
+            &format!(
+                "for study and advise to dead-reckon through: {windows_note}; simulated \
+                 outages, not the recording's"
+            ),
+        ));
         e.push(est(
             "gnss.outages",
             gaps.len() as f64,
@@ -658,7 +714,25 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
                 let _ = writeln!(gnss_toml, "noise_m = {sigma}");
             }
         }
-        if !outages.is_empty() {
+        let _ = writeln!(
+            gnss_toml,
+            "# GNSS outages for study and advise to dead-reckon through (they measure the \
+             first):\n# {windows_note}{}",
+            if gaps.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    ";\n# then the recording's own {} gaps without a usable fix",
+                    gaps.len()
+                )
+            }
+        );
+        if outages.is_empty() {
+            let _ = writeln!(
+                gnss_toml,
+                "# outages = [{{ start_s = …, end_s = … }}]  (give windows to dead-reckon through)"
+            );
+        } else {
             let _ = writeln!(gnss_toml, "outages = [{}]", outages.trim_end_matches(", "));
         }
         if let Some(f) = fitg.as_ref().filter(|f| f.bursts > 0) {
@@ -854,4 +928,32 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
         gnss: gnss_fit,
         reference: Some(tr),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn issue32_experiment_outages_skip_the_initial_rest_and_the_gaps() {
+        // a 3531.49 s drive, resting for its first 528 s: 300 s is inside the rest, then
+        // 600, 900, …, 3300 s (11·300 = 3300 < 3531.49 ≤ 12·300)
+        let w = experiment_outages(3531.49, 528.0, &[]);
+        let starts: Vec<f64> = w.iter().map(|x| x.0).collect();
+        assert_eq!(starts, (2..=11).map(|k| 300.0 * k as f64).collect::<Vec<_>>());
+        assert!(w.iter().all(|x| x.1 - x.0 == 120.0));
+        // no rest: from 300 s; a window that starts before the end is kept (3000 s of 3001 s)
+        assert_eq!(experiment_outages(3001.0, 0.0, &[])[0], (300.0, 420.0));
+        assert_eq!(experiment_outages(3001.0, 0.0, &[]).len(), 10);
+        // a rest ending at exactly 600 s keeps the window starting there
+        assert_eq!(experiment_outages(1000.0, 600.0, &[]), vec![(600.0, 720.0), (900.0, 1020.0)]);
+        // a recorded gap 700–705 s removes the window 600–720 s; one ending at 600 s does not
+        assert_eq!(
+            experiment_outages(1000.0, 0.0, &[(700.0, 705.0), (590.0, 600.0)]),
+            vec![(300.0, 420.0), (900.0, 1020.0)]
+        );
+        // a drive shorter than one period after its rest: none
+        assert!(experiment_outages(250.0, 0.0, &[]).is_empty());
+        assert!(experiment_outages(700.0, 650.0, &[]).is_empty());
+    }
 }

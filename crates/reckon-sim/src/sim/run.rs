@@ -166,6 +166,11 @@ impl<'s> Run<'s> {
         }
     }
 
+    /// Ends the run after its last event at or before `t_ns` (if it does not end sooner).
+    pub(super) fn stop_at(&mut self, t_ns: i64) {
+        self.t_cap_ns = self.t_cap_ns.min(t_ns);
+    }
+
     /// `/tf_static`: base_link → imu_link.
     pub(super) fn tf_static(&self) -> Record {
         rec(

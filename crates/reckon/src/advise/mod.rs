@@ -255,6 +255,17 @@ impl Plan {
 
     /// Races the shard's groups.
     pub fn run(&self, shard: Shard, on_runs: &(dyn Fn(u64) + Sync)) -> Result<Part> {
+        Ok(self.run_timed(shard, on_runs, true)?.0)
+    }
+
+    /// Races the shard's groups, and says where the time went; `truncate`: simulate each
+    /// drive only as far as its measured window needs ([`racing::Search::truncate`]).
+    pub fn run_timed(
+        &self,
+        shard: Shard,
+        on_runs: &(dyn Fn(u64) + Sync),
+        truncate: bool,
+    ) -> Result<(Part, racing::Timing)> {
         self.check_shard(shard)?;
         let configs = self.space.configurations();
         let groups: Vec<_> = racing::groups(&self.space, &configs)
@@ -272,15 +283,17 @@ impl Plan {
             seeds: self.seeds,
             base_seed: self.base_seed,
             min_seeds: self.min_seeds,
+            truncate,
         };
-        let (outcomes, effort) = racing::race(&search, &groups, on_runs)?;
-        Ok(Part {
+        let (outcomes, effort, timing) = racing::race(&search, &groups, on_runs)?;
+        let part = Part {
             format: FORMAT.into(),
             run: self.header(),
             shard,
             effort,
             outcomes,
-        })
+        };
+        Ok((part, timing))
     }
 }
 

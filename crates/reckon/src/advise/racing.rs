@@ -10,6 +10,13 @@
 //! left. Every configuration's result depends only on its own seeds, so groups run in
 //! parallel, and any split of the groups into shards gives the same per-configuration
 //! results.
+//!
+//! A run measures dead reckoning inside one window ([`dead_reckoning_window`]); in a scenario
+//! with GNSS the window ends with the first outage, and nothing after it is measured. The
+//! simulator and the filters are causal (nothing they produce at t depends on what comes
+//! after t), so each drive is simulated only up to the window's end and a margin
+//! ([`simulated_until`]), and the filters run on that: every value measured is that of the
+//! whole drive (tested against whole drives in `super::tests`).
 
 use super::costs::Costs;
 use super::measure::{RunValues, dead_reckoning_window, measure, outage_grid};
@@ -106,6 +113,80 @@ pub struct Search<'a> {
     pub base_seed: u64,
     /// Seeds a configuration runs before it may be stopped.
     pub min_seeds: usize,
+    /// Simulate each drive only up to the end of its measured window ([`simulated_until`]);
+    /// `false` simulates whole drives (the same results, slower: for comparison).
+    pub truncate: bool,
+}
+
+/// Where the search's time went (summed over threads: CPU seconds, roughly), for
+/// `advise --json`'s `timing` and the summary line. Not part of the results.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Timing {
+    /// Time spent simulating drives, s.
+    pub simulate_s: f64,
+    /// Time spent re-deriving wheel odometry for other odometry modes, s.
+    pub odometry_s: f64,
+    /// Time spent in the filters (and measuring their estimates), s.
+    pub filter_s: f64,
+    /// Simulated drive time, s (the sum over simulations).
+    pub simulated_s: f64,
+    /// The drive time whole simulations would have taken, s.
+    pub simulated_whole_s: f64,
+}
+
+impl Timing {
+    fn add(&mut self, o: &Timing) {
+        self.simulate_s += o.simulate_s;
+        self.odometry_s += o.odometry_s;
+        self.filter_s += o.filter_s;
+        self.simulated_s += o.simulated_s;
+        self.simulated_whole_s += o.simulated_whole_s;
+    }
+}
+
+/// How far past the end of the measured window a drive is simulated, s: the window's
+/// values come from the pairs of estimate and truth at or before its end and the first pair
+/// after each grid time, which the margin holds several times over (10 s, plus three
+/// periods of the slowest stream and the longest recording latency, for the filters that
+/// wait for a slow stream's next message).
+fn margin_s(scenario: &Scenario) -> f64 {
+    let mut periods = vec![
+        1.0 / scenario.truth.rate_hz,
+        1.0 / scenario.imu.rate_hz,
+        1.0 / scenario.encoders.rate_hz,
+        1.0 / scenario.steering.rate_hz,
+    ];
+    let mut latency = scenario
+        .imu
+        .latency_s
+        .max(scenario.encoders.latency_s)
+        .max(0.0);
+    if let Some(g) = &scenario.gnss {
+        periods.push(1.0 / g.rate_hz);
+        latency = latency.max(g.latency_s);
+    }
+    if let Some(b) = &scenario.vehicle_bus {
+        periods.push(1.0 / b.rate_hz);
+        latency = latency.max(b.latency_s);
+    }
+    let slowest = periods
+        .into_iter()
+        .filter(|p| p.is_finite())
+        .fold(0.0, f64::max);
+    10.0 + 3.0 * slowest + latency
+}
+
+/// Where a drive of `scenario` (the hardware fitted) needs to be simulated to for sets with
+/// (`gnss`) or without GNSS: the end of the measured window and [`margin_s`]; `None` (the
+/// whole drive) when the window lasts to the end of the drive.
+pub fn simulated_until(scenario: &Scenario, gnss: bool) -> Option<f64> {
+    match dead_reckoning_window(scenario, gnss) {
+        (_, Some(end)) => {
+            let until = end + margin_s(scenario);
+            (until < scenario.duration_s()).then_some(until)
+        }
+        (_, None) => None,
+    }
 }
 
 /// Work done, for the effort report.
@@ -160,8 +241,17 @@ pub fn race_group(
     hw: &Hardware,
     configs: &[Config],
     on_runs: &(dyn Fn(u64) + Sync),
-) -> Result<(Vec<Outcome>, Effort)> {
+) -> Result<(Vec<Outcome>, Effort, Timing)> {
     let scenario = s.space.apply(s.scenario, hw, OdometryMode::Differential);
+    // every set of a space fuses GNSS when the scenario has it, so one window for the group
+    let gnss = configs.first().is_some_and(|c| c.sensors.gnss);
+    let until = if s.truncate {
+        simulated_until(&scenario, gnss)
+    } else {
+        None
+    };
+    let mut timing = Timing::default();
+    let clock = std::time::Instant::now;
     let mut racers: Vec<Racer> = configs
         .iter()
         .map(|c| Racer {
@@ -176,7 +266,14 @@ pub fn race_group(
         if alive.is_empty() {
             break;
         }
-        let sim = reckon_sim::simulate(&scenario, run_seed(s.base_seed, k));
+        let t = clock();
+        let sim = match until {
+            Some(u) => reckon_sim::simulate_until(&scenario, run_seed(s.base_seed, k), u),
+            None => reckon_sim::simulate(&scenario, run_seed(s.base_seed, k)),
+        };
+        timing.simulate_s += t.elapsed().as_secs_f64();
+        timing.simulated_s += sim.summary.duration_s;
+        timing.simulated_whole_s += scenario.duration_s();
         effort.simulations += 1;
         let (truth, _) = truth_of(&sim.records)?;
         let mut modes: Vec<OdometryMode> = Vec::new();
@@ -188,32 +285,38 @@ pub fn race_group(
         }
         // the simulated recording as it is for differential odometry (no copy), re-derived
         // for the other modes
-        let recordings: Vec<(OdometryMode, std::borrow::Cow<[reckon_core::Record]>)> = modes
-            .par_iter()
-            .map(|&m| {
-                let r = if m == OdometryMode::Differential {
-                    std::borrow::Cow::Borrowed(sim.records.as_slice())
-                } else {
-                    std::borrow::Cow::Owned(with_odometry(&scenario, &sim.records, m))
-                };
-                (m, r)
-            })
-            .collect();
-        let results: Vec<Result<RunValues>> = alive
+        let recordings: Vec<(OdometryMode, std::borrow::Cow<[reckon_core::Record]>, f64)> =
+            modes
+                .par_iter()
+                .map(|&m| {
+                    let t = clock();
+                    let r = if m == OdometryMode::Differential {
+                        std::borrow::Cow::Borrowed(sim.records.as_slice())
+                    } else {
+                        std::borrow::Cow::Owned(with_odometry(&scenario, &sim.records, m))
+                    };
+                    (m, r, t.elapsed().as_secs_f64())
+                })
+                .collect();
+        timing.odometry_s += recordings.iter().map(|r| r.2).sum::<f64>();
+        let results: Vec<(Result<RunValues>, f64)> = alive
             .par_iter()
             .map(|&i| {
+                let t = clock();
                 let c = &racers[i].config;
                 let m = mode_of(c);
                 let records = &recordings
                     .iter()
-                    .find(|(mm, _)| *mm == m)
+                    .find(|(mm, _, _)| *mm == m)
                     .expect("every needed mode was derived")
                     .1;
-                run_one(s, c, &scenario, records, &truth, k)
+                let r = run_one(s, c, &scenario, records, &truth, k);
+                (r, t.elapsed().as_secs_f64())
             })
             .collect();
         effort.filter_runs += alive.len();
-        for (&i, r) in alive.iter().zip(results) {
+        for (&i, (r, secs)) in alive.iter().zip(results) {
+            timing.filter_s += secs;
             let racer = &mut racers[i];
             racer.runs.push(r?);
             let n = racer.runs.len();
@@ -235,7 +338,7 @@ pub fn race_group(
         .into_iter()
         .map(|r| outcome(s, r))
         .collect::<Result<Vec<_>>>()?;
-    Ok((outcomes, effort))
+    Ok((outcomes, effort, timing))
 }
 
 fn mode_of(c: &Config) -> OdometryMode {
@@ -268,18 +371,20 @@ pub fn race(
     s: &Search,
     groups: &[(Hardware, Vec<Config>)],
     on_runs: &(dyn Fn(u64) + Sync),
-) -> Result<(Vec<Outcome>, Effort)> {
-    let parts: Vec<(Vec<Outcome>, Effort)> = groups
+) -> Result<(Vec<Outcome>, Effort, Timing)> {
+    let parts: Vec<(Vec<Outcome>, Effort, Timing)> = groups
         .par_iter()
         .map(|(hw, configs)| race_group(s, hw, configs, on_runs))
         .collect::<Result<_>>()?;
     let mut outcomes = Vec::new();
     let mut effort = Effort::default();
-    for (o, e) in parts {
+    let mut timing = Timing::default();
+    for (o, e, t) in parts {
         outcomes.extend(o);
         effort.filter_runs += e.filter_runs;
         effort.simulations += e.simulations;
+        timing.add(&t);
     }
     outcomes.sort_by_key(|o| o.id);
-    Ok((outcomes, effort))
+    Ok((outcomes, effort, timing))
 }

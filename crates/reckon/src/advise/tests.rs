@@ -385,3 +385,60 @@ fn issue34_merge_rechecks_every_part_against_its_run() {
         "{e}"
     );
 }
+
+/// quay-outage (GNSS at 5 Hz, outage 40–100 s of a 160 s drive) on every filter and five
+/// sensor sets: drives simulated only to the outage's end and a margin measure exactly
+/// what whole drives do.
+#[test]
+fn issue32_drives_cut_after_the_outage_measure_what_whole_drives_do() {
+    let space = r#"
+sensor_sets = ["wheel", "wheel+steer", "wheel+gyro", "wheel+imu", "imu"]
+filters = ["ekf", "ukf", "eskf"]
+imu_grades = ["cheap"]
+imu_rates_hz = [100.0]
+encoder_ticks = [1024]
+encoder_rates_hz = [50.0]
+gnss_rates_hz = [5.0]
+"#;
+    let sc = reckon_sim::builtin::builtin_toml("quay-outage").expect("built-in");
+    let plan = Plan::new(
+        sc,
+        space,
+        costs::DEFAULT_COSTS,
+        &[
+            "p95 drift at 30 s <= 0.5 m".to_string(),
+            "final error <= 1 %".to_string(),
+        ],
+        2,
+        Some(5),
+        2,
+    )
+    .expect("a valid plan");
+    let (cut, t_cut) = plan
+        .run_timed(Shard::WHOLE, &|_| {}, true)
+        .expect("runs");
+    let (whole, t_whole) = plan
+        .run_timed(Shard::WHOLE, &|_| {}, false)
+        .expect("runs");
+    assert_eq!(cut.outcomes.len(), 15);
+    assert!(cut == whole, "the cut drives' results differ from the whole drives'");
+    // 2 seeds of one hardware group: to 100 s + 10 s + 3 × 0.2 s (the 5 Hz GNSS) = 110.6 s
+    // (the last event at or before it: 110.6 s itself, a 5 Hz fix)
+    assert_eq!(cut.effort.simulations, 2);
+    assert!((t_cut.simulated_s - 2.0 * 110.6).abs() < 1e-6, "{t_cut:?}");
+    // the whole drives: two laps of 200 m at 2.5 m/s, more than 160 s each
+    assert!(t_whole.simulated_s > 2.0 * 160.0, "{t_whole:?}");
+    // a scenario without GNSS is measured to the end: nothing is cut
+    let plan = Plan::new(
+        &scenario_toml(),
+        SPACE,
+        costs::DEFAULT_COSTS,
+        &[REQUIRE.to_string()],
+        1,
+        Some(11),
+        1,
+    )
+    .expect("a valid plan");
+    let (_, t) = plan.run_timed(Shard::WHOLE, &|_| {}, true).expect("runs");
+    assert!((t.simulated_s - t.simulated_whole_s).abs() < 1e-6, "{t:?}");
+}

@@ -37,6 +37,10 @@ pub(crate) struct Args {
     /// name become the shard's.
     #[arg(short = 'o', long = "output")]
     pub(crate) output: Option<PathBuf>,
+    /// Simulate every drive to its end, not only as far as its measured window needs (the
+    /// same answer, slower: to check that it is).
+    #[arg(long, hide = true)]
+    pub(crate) whole_drives: bool,
 }
 
 /// What to do with a whole run's results (advise and merge).
@@ -44,6 +48,8 @@ pub(crate) struct Deliver<'a> {
     pub(crate) json: bool,
     pub(crate) report: Option<&'a Path>,
     pub(crate) emit: Option<&'a Path>,
+    /// Where the search's time went (`--json`'s `timing`; a run, not a merge).
+    pub(crate) timing: Option<serde_json::Value>,
 }
 
 impl Deliver<'_> {
@@ -107,7 +113,11 @@ pub(crate) fn deliver(
         }
     }
     let printed = if out.json {
-        answer.to_json(part).to_string() + "\n"
+        let mut j = answer.to_json(part);
+        if let Some(t) = &out.timing {
+            j["timing"] = t.clone();
+        }
+        j.to_string() + "\n"
     } else {
         text(&answer, part)
     };
@@ -202,10 +212,11 @@ pub(crate) fn run(args: Args) -> Result<()> {
     }
     // before the inputs are read, so the error is about the flag alone
     args.search.check_seeds()?;
-    let deliver_to = Deliver {
+    let mut deliver_to = Deliver {
         json: args.json,
         report: args.report.as_deref(),
         emit: args.emit.as_deref(),
+        timing: None,
     };
     let mut outputs = crate::outputs::Outputs::new();
     for p in args.search.inputs() {
@@ -220,20 +231,30 @@ pub(crate) fn run(args: Args) -> Result<()> {
     let total = plan.max_runs(shard);
     let pb = progress(total);
     let clock = std::time::Instant::now();
-    let part = plan.run(shard, &|n| pb.inc(n))?;
+    let (part, timing) = plan.run_timed(shard, &|n| pb.inc(n), !args.whole_drives)?;
     pb.finish_and_clear();
     let wall = clock.elapsed().as_secs_f64();
     let n = part.outcomes.len();
     let full = (n * plan.seeds) as f64;
     eprintln!(
-        "{n} configurations in {wall:.1} s ({:.1} configurations/s): {} filter runs of {} ({:.0} % saved by early stopping), {} simulations of {} without sharing",
+        "{n} configurations in {wall:.1} s ({:.1} configurations/s): {} filter runs of {} ({:.0} % saved by early stopping), {} simulations of {} without sharing; {:.0} s simulated of {:.0} s in whole drives; thread time {:.1} s simulating, {:.1} s re-deriving odometry, {:.1} s filtering",
         n as f64 / wall.max(1e-9),
         part.effort.filter_runs,
         full,
         100.0 * (1.0 - part.effort.filter_runs as f64 / full.max(1.0)),
         part.effort.simulations,
-        full
+        full,
+        timing.simulated_s,
+        timing.simulated_whole_s,
+        timing.simulate_s,
+        timing.odometry_s,
+        timing.filter_s,
     );
+    let mut t = serde_json::to_value(timing)
+        .map_err(|e| crate::cmd::Internal(format!("timing: {e}")))?;
+    t["wall_s"] = serde_json::json!(wall);
+    t["threads"] = serde_json::json!(rayon::current_num_threads());
+    deliver_to.timing = Some(t);
     // what `reckon merge` will check, so no part is written that merge would refuse
     crate::advise::shard::check_part(&plan, &part, "the search's results")
         .map_err(|e| crate::cmd::Internal(format!("{e:#}")))?;

@@ -67,6 +67,7 @@ pub(crate) fn run(args: Args) -> Result<()> {
         json: args.json,
         report: args.report.as_deref(),
         emit: args.emit.as_deref(),
+        timing: None,
     };
     to.claim(&mut outputs)?;
     let parts = texts
