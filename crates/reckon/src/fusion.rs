@@ -179,10 +179,28 @@ pub fn fuse_simulated_with(
 /// Builds the filter of `spec` and runs it over `records` in memory
 /// ([`run_in_memory`]); the trajectory keeps the pose covariance only.
 pub fn fuse_spec(spec: &FilterSpec, records: &[Record]) -> Result<FusedTrajectory> {
+    fuse_spec_of(spec, records)
+}
+
+/// [`fuse_simulated`] over a recording held as references (records shared with other
+/// recordings, not copied); the same estimates as over the records themselves.
+pub fn fuse_simulated_refs(
+    filter: FilterName,
+    sensors: &str,
+    imu_profile: &str,
+    records: &[&Record],
+) -> Result<FusedTrajectory> {
+    fuse_spec_of(&simulated_spec(filter, sensors, imu_profile, None)?, records)
+}
+
+fn fuse_spec_of<R: std::borrow::Borrow<Record>>(
+    spec: &FilterSpec,
+    records: &[R],
+) -> Result<FusedTrajectory> {
     let mut est = spec.build().map_err(|e| anyhow!("{e}"))?;
     est.publish_covariance(Covariance::Pose);
     let mut b = TrajectoryBuilder::with_capacity(records.len());
-    run_in_memory(est.as_mut(), records, &mut |e| b.push(&e))?;
+    run_records(est.as_mut(), records, &mut |e| b.push(&e))?;
     b.finish()
 }
 
@@ -194,6 +212,14 @@ pub fn run_in_memory(
     records: &[Record],
     sink: &mut dyn FnMut(Estimate),
 ) -> Result<()> {
+    run_records(est, records, sink)
+}
+
+fn run_records<R: std::borrow::Borrow<Record>>(
+    est: &mut dyn Estimator,
+    records: &[R],
+    sink: &mut dyn FnMut(Estimate),
+) -> Result<()> {
     let mut bad: Option<(i64, String)> = None;
     let mut step = |est: &mut dyn Estimator, r: &Record| {
         est.process(r, &mut |e| {
@@ -203,15 +229,15 @@ pub fn run_in_memory(
             sink(e)
         });
     };
-    if !est.reads_in_stamp_order() || records.is_sorted_by_key(Record::stamp_ns) {
+    if !est.reads_in_stamp_order() || records.is_sorted_by_key(|r| r.borrow().stamp_ns()) {
         for r in records {
-            step(est, r);
+            step(est, r.borrow());
         }
     } else {
         let mut order: Vec<usize> = (0..records.len()).collect();
-        order.sort_by_key(|&i| records[i].stamp_ns());
+        order.sort_by_key(|&i| records[i].borrow().stamp_ns());
         for &i in &order {
-            step(est, &records[i]);
+            step(est, records[i].borrow());
         }
     }
     est.finish(&mut |e| sink(e));

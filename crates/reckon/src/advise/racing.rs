@@ -23,7 +23,7 @@ use super::measure::{RunValues, dead_reckoning_window, measure, outage_grid};
 use super::requirement::{Metric, Requirement};
 use super::space::{Config, Hardware, Space};
 use super::summary::{MetricSummary, bootstrap_seed, cannot_meet, max_outage};
-use super::wheels::with_odometry;
+use super::wheels::{odometry_in, recording_with};
 use crate::fusion;
 use crate::study::{run_seed, truth_of};
 use anyhow::{Context, Result};
@@ -124,7 +124,8 @@ pub struct Search<'a> {
 pub struct Timing {
     /// Time spent simulating drives, s.
     pub simulate_s: f64,
-    /// Time spent re-deriving wheel odometry for other odometry modes, s.
+    /// Time spent re-deriving wheel odometry for other odometry modes (wall time of that
+    /// step, its modes in parallel), s.
     pub odometry_s: f64,
     /// Time spent in the filters (and measuring their estimates), s.
     pub filter_s: f64,
@@ -217,12 +218,12 @@ fn run_one(
     s: &Search,
     c: &Config,
     scenario: &Scenario,
-    records: &[reckon_core::Record],
+    records: &[&reckon_core::Record],
     truth: &reckon_eval::Trajectory,
     seed_index: usize,
 ) -> Result<RunValues> {
     let preset = c.sensors.preset();
-    let est = fusion::fuse_simulated(c.filter, &preset, &scenario.imu.profile, records)
+    let est = fusion::fuse_simulated_refs(c.filter, &preset, &scenario.imu.profile, records)
         .with_context(|| {
             format!(
                 "{} on {}, seed {seed_index}",
@@ -285,20 +286,22 @@ pub fn race_group(
         }
         // the simulated recording as it is for differential odometry (no copy), re-derived
         // for the other modes
-        let recordings: Vec<(OdometryMode, std::borrow::Cow<[reckon_core::Record]>, f64)> =
-            modes
-                .par_iter()
-                .map(|&m| {
-                    let t = clock();
-                    let r = if m == OdometryMode::Differential {
-                        std::borrow::Cow::Borrowed(sim.records.as_slice())
-                    } else {
-                        std::borrow::Cow::Owned(with_odometry(&scenario, &sim.records, m))
-                    };
-                    (m, r, t.elapsed().as_secs_f64())
-                })
-                .collect();
-        timing.odometry_s += recordings.iter().map(|r| r.2).sum::<f64>();
+        let t = clock();
+        let odometry: Vec<(OdometryMode, Vec<(usize, reckon_core::Record)>)> = modes
+            .par_iter()
+            .filter(|&&m| m != OdometryMode::Differential)
+            .map(|&m| (m, odometry_in(&scenario, &sim.records, m)))
+            .collect();
+        // the simulated recording as it is for differential odometry, its odometry replaced
+        // for the other modes (references: no record is copied)
+        let recordings: Vec<(OdometryMode, Vec<&reckon_core::Record>)> = modes
+            .iter()
+            .map(|&m| match odometry.iter().find(|(mm, _)| *mm == m) {
+                Some((_, o)) => (m, recording_with(&sim.records, o)),
+                None => (m, sim.records.iter().collect()),
+            })
+            .collect();
+        timing.odometry_s += t.elapsed().as_secs_f64();
         let results: Vec<(Result<RunValues>, f64)> = alive
             .par_iter()
             .map(|&i| {
@@ -307,7 +310,7 @@ pub fn race_group(
                 let m = mode_of(c);
                 let records = &recordings
                     .iter()
-                    .find(|(mm, _, _)| *mm == m)
+                    .find(|(mm, _)| *mm == m)
                     .expect("every needed mode was derived")
                     .1;
                 let r = run_one(s, c, &scenario, records, &truth, k);

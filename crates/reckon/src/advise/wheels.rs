@@ -20,6 +20,39 @@ use std::f64::consts::PI;
 
 /// `records` (simulated from `scenario`) with `/odometry/wheel` recomputed in `mode`.
 pub fn with_odometry(scenario: &Scenario, records: &[Record], mode: OdometryMode) -> Vec<Record> {
+    let odometry = odometry_in(scenario, records, mode);
+    recording_with(records, &odometry)
+        .into_iter()
+        .cloned()
+        .collect()
+}
+
+/// The recording [`with_odometry`] gives, as references into `records` and `odometry` (what
+/// [`odometry_in`] made of `records`): each record of `records` but its `/odometry/wheel`, and
+/// after each wheel sample the odometry step it made. No record is copied.
+pub fn recording_with<'a>(records: &'a [Record], odometry: &'a [(usize, Record)]) -> Vec<&'a Record> {
+    let mut out = Vec::with_capacity(records.len());
+    let mut next = odometry.iter().peekable();
+    for (i, r) in records.iter().enumerate() {
+        if r.topic != topics::WHEEL_ODOM {
+            out.push(r);
+        }
+        while let Some((_, o)) = next.next_if(|(at, _)| *at == i) {
+            out.push(o);
+        }
+    }
+    out
+}
+
+/// The `/odometry/wheel` records of `records` (simulated from `scenario`) recomputed in
+/// `mode`, each with the index of the wheel sample (a `/joint_states` record) it follows.
+/// The inputs are exactly the simulator's: the tick counts, the latest steering reading and
+/// the gyro's heading change since the last sample.
+pub fn odometry_in(
+    scenario: &Scenario,
+    records: &[Record],
+    mode: OdometryMode,
+) -> Vec<(usize, Record)> {
     let enc = &scenario.encoders;
     let imu_spec = ImuSpec::from_config(&scenario.imu);
     let base_from_imu = imu_spec.base_from_imu();
@@ -36,20 +69,24 @@ pub fn with_odometry(scenario: &Scenario, records: &[Record], mode: OdometryMode
         odom_frame: ODOM_FRAME.into(),
         base_frame: BASE_FRAME.into(),
     }) else {
-        // A validated scenario always has a valid geometry; keep the recording as it is.
-        return records.to_vec();
+        // A validated scenario always has a valid geometry; keep the recording's odometry.
+        return records
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.topic == topics::WHEEL_ODOM)
+            .map(|(i, r)| (i, r.clone()))
+            .collect();
     };
-    let mut out = Vec::with_capacity(records.len());
+    let mut out = Vec::new();
     let mut last_ticks: Option<[i64; 4]> = None;
     let mut last_enc_ns = 0i64;
     let mut latest_steer: Option<f64> = None;
     let mut gyro_heading_acc = 0.0;
     let mut last_gyro_z: Option<f64> = None;
-    for r in records {
+    for (index, r) in records.iter().enumerate() {
         match (&r.msg, r.topic.as_str()) {
             (_, topics::WHEEL_ODOM) => continue,
             (Message::JointState(js), topics::JOINT_STATES) => {
-                out.push(r.clone());
                 if js.name.first().map(String::as_str) == Some(STEERING_JOINT) {
                     latest_steer = js.position.first().copied();
                     continue;
@@ -81,11 +118,14 @@ pub fn with_odometry(scenario: &Scenario, records: &[Record], mode: OdometryMode
                     };
                     gyro_heading_acc = 0.0;
                     if let Ok(step) = odo.step(&sample) {
-                        out.push(Record {
-                            topic: topics::WHEEL_ODOM.to_string(),
-                            log_time_ns: t_ns,
-                            msg: Message::Odometry(Box::new(odo.to_message(t_ns, &step))),
-                        });
+                        out.push((
+                            index,
+                            Record {
+                                topic: topics::WHEEL_ODOM.to_string(),
+                                log_time_ns: t_ns,
+                                msg: Message::Odometry(Box::new(odo.to_message(t_ns, &step))),
+                            },
+                        ));
                     }
                 }
                 last_ticks = Some(tk);
@@ -97,9 +137,8 @@ pub fn with_odometry(scenario: &Scenario, records: &[Record], mode: OdometryMode
                     gyro_heading_acc += 0.5 * (w0 + wz_base) * imu_dt;
                 }
                 last_gyro_z = Some(wz_base);
-                out.push(r.clone());
             }
-            _ => out.push(r.clone()),
+            _ => {}
         }
     }
     out
