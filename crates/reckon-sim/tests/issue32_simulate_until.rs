@@ -33,9 +33,15 @@ fn issue32_simulate_until_is_the_whole_runs_prefix() {
         assert_eq!(a.len(), part.records.len(), "until {until} s");
         // the records logged by the cut come first, in the whole run's order
         let logged = |rs: &[reckon_core::Record]| -> Vec<reckon_core::Record> {
-            rs.iter().filter(|r| r.log_time_ns <= cut).cloned().collect()
+            rs.iter()
+                .filter(|r| r.log_time_ns <= cut)
+                .cloned()
+                .collect()
         };
-        assert!(logged(&part.records) == logged(&whole.records), "until {until} s");
+        assert!(
+            logged(&part.records) == logged(&whole.records),
+            "until {until} s"
+        );
         assert!(
             part.summary.duration_s <= until + 1e-9,
             "until {until} s: ran to {} s",

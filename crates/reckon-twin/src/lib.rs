@@ -35,7 +35,11 @@ pub const OUTAGE_LENGTH_S: f64 = 120.0;
 /// without those that start before the initial rest ends at `rest_end_s` (dead reckoning a
 /// vehicle that stands says nothing of its sensors) or that overlap one of the recording's
 /// own `gaps` (already an outage).
-pub fn experiment_outages(duration_s: f64, rest_end_s: f64, gaps: &[(f64, f64)]) -> Vec<(f64, f64)> {
+pub fn experiment_outages(
+    duration_s: f64,
+    rest_end_s: f64,
+    gaps: &[(f64, f64)],
+) -> Vec<(f64, f64)> {
     let mut out = Vec::new();
     let mut k = 1.0;
     while k * OUTAGE_EVERY_S < duration_s && out.len() < reckon_core::limits::MAX_LIST {
@@ -940,13 +944,19 @@ mod tests {
         // 600, 900, …, 3300 s (11·300 = 3300 < 3531.49 ≤ 12·300)
         let w = experiment_outages(3531.49, 528.0, &[]);
         let starts: Vec<f64> = w.iter().map(|x| x.0).collect();
-        assert_eq!(starts, (2..=11).map(|k| 300.0 * k as f64).collect::<Vec<_>>());
+        assert_eq!(
+            starts,
+            (2..=11).map(|k| 300.0 * k as f64).collect::<Vec<_>>()
+        );
         assert!(w.iter().all(|x| x.1 - x.0 == 120.0));
         // no rest: from 300 s; a window that starts before the end is kept (3000 s of 3001 s)
         assert_eq!(experiment_outages(3001.0, 0.0, &[])[0], (300.0, 420.0));
         assert_eq!(experiment_outages(3001.0, 0.0, &[]).len(), 10);
         // a rest ending at exactly 600 s keeps the window starting there
-        assert_eq!(experiment_outages(1000.0, 600.0, &[]), vec![(600.0, 720.0), (900.0, 1020.0)]);
+        assert_eq!(
+            experiment_outages(1000.0, 600.0, &[]),
+            vec![(600.0, 720.0), (900.0, 1020.0)]
+        );
         // a recorded gap 700–705 s removes the window 600–720 s; one ending at 600 s does not
         assert_eq!(
             experiment_outages(1000.0, 0.0, &[(700.0, 705.0), (590.0, 600.0)]),

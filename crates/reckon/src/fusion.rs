@@ -190,7 +190,10 @@ pub fn fuse_simulated_refs(
     imu_profile: &str,
     records: &[&Record],
 ) -> Result<FusedTrajectory> {
-    fuse_spec_of(&simulated_spec(filter, sensors, imu_profile, None)?, records)
+    fuse_spec_of(
+        &simulated_spec(filter, sensors, imu_profile, None)?,
+        records,
+    )
 }
 
 fn fuse_spec_of<R: std::borrow::Borrow<Record>>(

@@ -94,7 +94,11 @@ fn issue32_twin_outages_run_in_study_and_advise_answers_as_with_whole_drives() {
     let text = std::fs::read_to_string(&twin).unwrap();
     // the rest ends at 100 s, the drive at 760 s: the windows from 300 s and from 600 s
     let s = reckon_sim::Scenario::from_toml_str(&text).expect("the twin parses");
-    assert_eq!(s.gnss_outages(), vec![(300.0, 420.0), (600.0, 720.0)], "{text}");
+    assert_eq!(
+        s.gnss_outages(),
+        vec![(300.0, 420.0), (600.0, 720.0)],
+        "{text}"
+    );
     assert!(
         text.contains("# 2 outages of 120 s every 300 s from 300 s"),
         "the key says where it comes from:\n{text}"

@@ -414,14 +414,13 @@ gnss_rates_hz = [5.0]
         2,
     )
     .expect("a valid plan");
-    let (cut, t_cut) = plan
-        .run_timed(Shard::WHOLE, &|_| {}, true)
-        .expect("runs");
-    let (whole, t_whole) = plan
-        .run_timed(Shard::WHOLE, &|_| {}, false)
-        .expect("runs");
+    let (cut, t_cut) = plan.run_timed(Shard::WHOLE, &|_| {}, true).expect("runs");
+    let (whole, t_whole) = plan.run_timed(Shard::WHOLE, &|_| {}, false).expect("runs");
     assert_eq!(cut.outcomes.len(), 15);
-    assert!(cut == whole, "the cut drives' results differ from the whole drives'");
+    assert!(
+        cut == whole,
+        "the cut drives' results differ from the whole drives'"
+    );
     // 2 seeds of one hardware group: to 100 s + 10 s + 3 × 0.2 s (the 5 Hz GNSS) = 110.6 s
     // (the last event at or before it: 110.6 s itself, a 5 Hz fix)
     assert_eq!(cut.effort.simulations, 2);

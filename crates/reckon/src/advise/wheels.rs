@@ -30,7 +30,10 @@ pub fn with_odometry(scenario: &Scenario, records: &[Record], mode: OdometryMode
 /// The recording [`with_odometry`] gives, as references into `records` and `odometry` (what
 /// [`odometry_in`] made of `records`): each record of `records` but its `/odometry/wheel`, and
 /// after each wheel sample the odometry step it made. No record is copied.
-pub fn recording_with<'a>(records: &'a [Record], odometry: &'a [(usize, Record)]) -> Vec<&'a Record> {
+pub fn recording_with<'a>(
+    records: &'a [Record],
+    odometry: &'a [(usize, Record)],
+) -> Vec<&'a Record> {
     let mut out = Vec::with_capacity(records.len());
     let mut next = odometry.iter().peekable();
     for (i, r) in records.iter().enumerate() {

@@ -250,8 +250,8 @@ pub(crate) fn run(args: Args) -> Result<()> {
         timing.odometry_s,
         timing.filter_s,
     );
-    let mut t = serde_json::to_value(timing)
-        .map_err(|e| crate::cmd::Internal(format!("timing: {e}")))?;
+    let mut t =
+        serde_json::to_value(timing).map_err(|e| crate::cmd::Internal(format!("timing: {e}")))?;
     t["wall_s"] = serde_json::json!(wall);
     t["threads"] = serde_json::json!(rayon::current_num_threads());
     deliver_to.timing = Some(t);
