@@ -138,6 +138,7 @@ fn issue32_twin_outages_run_in_study_and_advise_answers_as_with_whole_drives() {
             "--min-seeds",
             "2",
             "--json",
+            "--timing",
         ];
         args.extend_from_slice(extra);
         serde_json::from_str(&ok(&reckon(&args))).unwrap()

@@ -41,6 +41,11 @@ pub(crate) struct Args {
     /// same answer, slower: to check that it is).
     #[arg(long, hide = true)]
     pub(crate) whole_drives: bool,
+    /// With --json: add a `timing` object (wall time, thread time simulating, re-deriving
+    /// odometry and filtering, the drive time simulated); the output then differs from what
+    /// `reckon merge` prints.
+    #[arg(long)]
+    pub(crate) timing: bool,
 }
 
 /// What to do with a whole run's results (advise and merge).
@@ -254,7 +259,9 @@ pub(crate) fn run(args: Args) -> Result<()> {
         serde_json::to_value(timing).map_err(|e| crate::cmd::Internal(format!("timing: {e}")))?;
     t["wall_s"] = serde_json::json!(wall);
     t["threads"] = serde_json::json!(rayon::current_num_threads());
-    deliver_to.timing = Some(t);
+    if args.timing {
+        deliver_to.timing = Some(t);
+    }
     // what `reckon merge` will check, so no part is written that merge would refuse
     crate::advise::shard::check_part(&plan, &part, "the search's results")
         .map_err(|e| crate::cmd::Internal(format!("{e:#}")))?;
