@@ -65,20 +65,6 @@ fn write_csv_row(f: &mut impl Write, e: &Estimate) -> std::io::Result<()> {
     f.write_all(b"\n")
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// A circle of σ 1 m: √5.991 = 2.448 m. The ellipse diag(4, 1) rotated by 45° (a = c = 2.5,
-    /// b = 1.5) has λ_max = 4: 2√5.991 = 4.895 m.
-    #[test]
-    fn issue30_the_horizontal_95_bound_is_the_major_semi_axis() {
-        assert!((horizontal_bound_95(1.0, 0.0, 1.0) - 2.447_746_83).abs() < 1e-8);
-        assert!((horizontal_bound_95(2.5, 1.5, 2.5) - 4.895_493_66).abs() < 1e-8);
-        assert!(horizontal_bound_95(f64::NAN, f64::NAN, f64::NAN).is_nan());
-    }
-}
-
 impl EstimateFile {
     /// Whether the file holds poses only (no covariance, no twist).
     pub fn poses_only(&self) -> bool {
@@ -144,5 +130,19 @@ impl EstimateFile {
             EstimateFile::Csv(f, _) => f,
             EstimateFile::Tum(w) => w.finish()?.into_uncommitted(),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A circle of σ 1 m: √5.991 = 2.448 m. The ellipse diag(4, 1) rotated by 45° (a = c = 2.5,
+    /// b = 1.5) has λ_max = 4: 2√5.991 = 4.895 m.
+    #[test]
+    fn issue30_the_horizontal_95_bound_is_the_major_semi_axis() {
+        assert!((horizontal_bound_95(1.0, 0.0, 1.0) - 2.447_746_83).abs() < 1e-8);
+        assert!((horizontal_bound_95(2.5, 1.5, 2.5) - 4.895_493_66).abs() < 1e-8);
+        assert!(horizontal_bound_95(f64::NAN, f64::NAN, f64::NAN).is_nan());
     }
 }

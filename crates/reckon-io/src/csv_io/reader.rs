@@ -83,7 +83,7 @@ fn infer_kind(cols: &[String]) -> Option<MsgKind> {
 /// then the rest of the state and its variances) and the `nav_msgs/msg/Odometry` field each
 /// one is read into; `None`: a state the message has no field for (roll, pitch and yaw are the
 /// quaternion again; the accelerations), read and left out.
-const ESTIMATE_COLUMNS: [(&str, Option<&str>); 29] = [
+const ESTIMATE_COLUMNS: [(&str, Option<&str>); 31] = [
     ("t", None),
     ("x", Some("pose.pose.position.x")),
     ("y", Some("pose.pose.position.y")),
