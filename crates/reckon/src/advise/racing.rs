@@ -178,8 +178,9 @@ fn margin_s(scenario: &Scenario) -> f64 {
 }
 
 /// Where a drive of `scenario` (the hardware fitted) needs to be simulated to for sets with
-/// (`gnss`) or without GNSS: the end of the measured window and [`margin_s`]; `None` (the
-/// whole drive) when the window lasts to the end of the drive.
+/// (`gnss`) or without GNSS: the end of the measured window and a margin (10 s, three periods
+/// of the slowest stream and the longest latency); `None` (the whole drive) when the window
+/// lasts to the end of the drive.
 pub fn simulated_until(scenario: &Scenario, gnss: bool) -> Option<f64> {
     match dead_reckoning_window(scenario, gnss) {
         (_, Some(end)) => {
