@@ -104,7 +104,7 @@ impl DirectionTest {
 
     /// The signed speed for a reading `speed` at `t`; `p` is the filter's position now.
     pub fn signed_speed(&mut self, t: f64, speed: f64, p: Vector2<f64>) -> f64 {
-        if !self.enabled {
+        if !self.enabled || !speed.is_finite() {
             return speed;
         }
         if speed < -NEGATIVE_MPS {

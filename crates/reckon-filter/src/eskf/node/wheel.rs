@@ -21,11 +21,18 @@ impl EskfNode {
         {
             self.yaw_rate_unmeasured(topic);
         }
+        // a speed that may be a magnitude takes the direction found after the last stop
+        let p = self
+            .filter
+            .as_ref()
+            .map(|f| f.x.p_in_world.xy())
+            .unwrap_or_default();
+        let vx = self.direction.signed_speed(t, m.twist.twist.linear.x, p);
         // The speed a twist odometry reports holds until the next message: its own variance
         // and the hold error drive the forward-speed process noise (`speed_psd`).
         if let Some(q) = self
             .wheel
-            .and_then(|w| odometry_speed_psd(&w.reading, t - w.t, m))
+            .and_then(|w| odometry_speed_psd(&w.reading, t - w.t, m, vx))
         {
             self.speed_psd_of_odometry = q;
         }
@@ -36,14 +43,8 @@ impl EskfNode {
             } else {
                 0.0
             };
-        // a speed that may be a magnitude takes the direction found after the last stop
-        let p = self
-            .filter
-            .as_ref()
-            .map(|f| f.x.p_in_world.xy())
-            .unwrap_or_default();
         let reading = WheelReading::Twist {
-            vx: self.direction.signed_speed(t, m.twist.twist.linear.x, p),
+            vx,
             wz: m.twist.twist.angular.z,
         };
         self.on_wheel(topic, t, reading)
@@ -573,17 +574,17 @@ pub(super) fn freeze_unobserved(f: &mut crate::eskf::filter::Eskf, gnss: bool) {
 /// message: the message's own speed variance `σ²` as white noise sampled every `dt` (`σ²·dt`),
 /// plus the sample-and-hold error. The speed ramps by about `Δu` (the last change) over an
 /// interval while the held value does not, so each interval's distance is off by `Δu·dt/2`,
-/// a variance `Δu²dt²/4` per interval, i.e. a PSD of `Δu²·dt/4`. `None` where the message
-/// carries no usable variance (0, ≥ 1e3 "not measured", non-finite) or `dt` is not in
-/// (0, 5] s.
-fn odometry_speed_psd(prev: &WheelReading, dt: f64, m: &Odometry) -> Option<f64> {
+/// a variance `Δu²dt²/4` per interval, i.e. a PSD of `Δu²·dt/4`; `vx` is the message's speed
+/// with the direction found since the last stop, as `prev`'s. `None` where the message carries
+/// no usable variance (0, ≥ 1e3 "not measured", non-finite) or `dt` is not in (0, 5] s.
+fn odometry_speed_psd(prev: &WheelReading, dt: f64, m: &Odometry, vx: f64) -> Option<f64> {
     let var_u = m.twist.covariance[(0, 0)];
     let usable = var_u.is_finite() && var_u > 0.0 && var_u < features::NOT_MEASURED_VARIANCE;
     if !(usable && dt > 0.0 && dt <= 5.0) {
         return None;
     }
     let du = match *prev {
-        WheelReading::Twist { vx, .. } => m.twist.twist.linear.x - vx,
+        WheelReading::Twist { vx: prev_vx, .. } => vx - prev_vx,
         WheelReading::Encoders { .. } => 0.0,
     };
     Some(var_u * dt + 0.25 * du * du * dt)
