@@ -219,6 +219,22 @@ impl Node {
         kind: FilterKind,
         static_tfs: &[TransformStamped],
     ) -> Result<Node, NodeError> {
+        let mut config = config;
+        let measures_acceleration = config
+            .sensors
+            .iter()
+            .any(|s| s.config[AX] || s.config[AY] || s.config[AZ]);
+        if kind == FilterKind::Ukf
+            && !measures_acceleration
+            && config
+                .preset_rules
+                .as_ref()
+                .is_some_and(|r| r.ukf_constant_velocity)
+        {
+            for i in [AX, AY, AZ] {
+                config.process_noise_covariance[(i, i)] = 0.0;
+            }
+        }
         let noise = ProcessNoise::new(
             config.process_noise_covariance,
             config.dynamic_process_noise_covariance,
@@ -1079,6 +1095,59 @@ mod tests {
         let (yaw, y, node) = final_of(false);
         assert!(yaw > 0.2 && y > 2.0, "yaw {yaw}, y {y}");
         assert!(node.disabled().is_empty() && node.rest_bias().is_none());
+    }
+
+    /// A car at 2 m/s brakes at 1 m/s² to a stop (1 Hz odometry reads 2, 2, 1, 0, 0 …) with a
+    /// 10 Hz gyro reading 0. rl's model fits the braking deceleration to the speed readings
+    /// and, predicting on with it, carries it past the reading of 0: the speed rings through
+    /// zero (−1 m/s a second after the reading, less what the updates take back). With the
+    /// preset's stop rule the zero reading also fuses ax = 0 (σ 0.01 m/s²), so a second
+    /// later the speed is within 0.01 m/s² × 1 s (and the update's residual) of 0. The UKF
+    /// preset is constant velocity: its speed moves towards each reading by a gain in [0, 1]
+    /// and never crosses it.
+    #[test]
+    fn issue30_preset_speed_does_not_ring_through_zero_at_a_stop() {
+        let speed = |t: f64| match t {
+            t if t < 8.0 => 2.0,
+            t if t < 10.0 => 2.0 - (t - 8.0),
+            _ => 0.0,
+        };
+        let mut recs = Vec::new();
+        for k in 0..=200 {
+            let t = k as f64 * 0.1;
+            let mut r = imu(t, -1.0);
+            if let Message::Imu(m) = &mut r.msg {
+                m.angular_velocity = Vector3::zeros();
+            }
+            recs.push(r);
+            if k % 10 == 0 {
+                recs.push(odom(t, speed(t), 0.0, 0.01));
+            }
+        }
+        let mount =
+            crate::frames::transform_from_xyz_rpy("base_link", "imu_link", [0.0; 3], [0.0; 3]);
+        let lowest_speed_after_stop = |cfg: FilterConfig, kind: FilterKind| {
+            let mut node = Node::new(cfg, kind, std::slice::from_ref(&mount)).unwrap();
+            let mut lowest = f64::INFINITY;
+            for r in &recs {
+                node.process(r);
+                if let Some(e) = node.current().filter(|e| e.stamp_ns >= 10_000_000_000) {
+                    lowest = lowest.min(e.state[VX]);
+                }
+            }
+            lowest
+        };
+        let preset = preset("wheel+gyro").unwrap();
+        let ekf = lowest_speed_after_stop(preset.clone(), FilterKind::Ekf);
+        assert!(ekf > -0.02, "EKF with the stop rule: {ekf} m/s");
+        let ukf = lowest_speed_after_stop(preset.clone(), FilterKind::Ukf);
+        assert!(ukf > -1e-6, "constant-velocity UKF: {ukf} m/s");
+        let mut rl = preset;
+        if let Some(r) = rl.preset_rules.as_mut() {
+            r.stop_acceleration_variance = 0.0;
+        }
+        let ringing = lowest_speed_after_stop(rl, FilterKind::Ekf);
+        assert!(ringing < -0.2, "rl's model: {ringing} m/s");
     }
 
     /// The IMU-only preset has no speed to tell a rest by: no rates are held, none removed.

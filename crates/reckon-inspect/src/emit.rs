@@ -525,6 +525,32 @@ fn bools(v: &[bool; 15]) -> String {
     )
 }
 
+/// rl's default process noise with the rows of `ax ay az` 0: nothing the file fuses measures
+/// acceleration, so the model is constant velocity (fitted accelerations would extrapolate each
+/// speed reading with the last interval's change and ring through zero at stops).
+fn process_noise_without_acceleration() -> String {
+    use reckon_filter::model::DEFAULT_Q_DIAGONAL;
+    let mut s = String::from(
+        "    # rl's default process noise, without the accelerations: no input measures them,\n    \
+         # so the model is constant velocity (fitted accelerations would carry a braking\n    \
+         # deceleration past a stop's zero speed reading)\n    process_noise_covariance: [\n",
+    );
+    for (i, q) in DEFAULT_Q_DIAGONAL.iter().enumerate() {
+        let q = if (12..15).contains(&i) { 0.0 } else { *q };
+        let row: Vec<String> = (0..DEFAULT_Q_DIAGONAL.len())
+            .map(|j| if j == i { format!("{q}") } else { "0.0".into() })
+            .collect();
+        let end = if i + 1 == DEFAULT_Q_DIAGONAL.len() {
+            ""
+        } else {
+            ","
+        };
+        s.push_str(&format!("      {}{end}\n", row.join(", ")));
+    }
+    s.push_str("    ]\n");
+    s
+}
+
 /// A robot_localization EKF file fusing only the measured fields (wheel odometry twist and
 /// IMU rates; GNSS through `fuse --navsat`), checked by the parser `fuse` uses.
 pub fn rl_yaml(r: &Report) -> Result<String, EmitError> {
@@ -614,6 +640,7 @@ pub fn rl_yaml(r: &Report) -> Result<String, EmitError> {
             "the recording measures nothing an rl filter can fuse (no wheel speed, no gyro)".into(),
         ));
     }
+    s.push_str(&process_noise_without_acceleration());
     if r.gnss.is_some() {
         s.push_str(&format!(
             "    # GNSS ({}): rl fuses it as odometry/gps from navsat_transform; add\n    # `--navsat navsat.yaml --gnss-topic {}` to fuse, or `--sensors …+gnss`\n",

@@ -130,6 +130,14 @@ fn issue30_inspect_kingston_rest_yaw_rate_mount_and_gnss_outliers() {
     );
     let rl = std::fs::read_to_string(&yaml).unwrap();
     assert!(rl.contains("odom0: /odometry/wheel"), "{rl}");
+    // nothing fused measures acceleration: constant velocity (ax ay az without process noise),
+    // the other states with rl's defaults
+    let q = reckon_filter::FilterConfig::from_rl_yaml_node(&rl, None)
+        .unwrap()
+        .config
+        .process_noise_covariance;
+    assert_eq!((q[(12, 12)], q[(13, 13)], q[(14, 14)]), (0.0, 0.0, 0.0));
+    assert_eq!((q[(0, 0)], q[(6, 6)], q[(11, 11)]), (0.05, 0.025, 0.02));
     let est = tmp.join("est.tum");
     for args in [vec!["--filter", "eskf", "--config"], vec!["--config"]] {
         let file = if args.len() > 1 { &toml } else { &yaml };

@@ -258,7 +258,7 @@ fn speed_only_bus(name: &str, rate_hz: f64) {
 }
 
 #[test]
-#[ignore = "open: the EKF and UKF speed rings through zero at stops (0.17-0.23 m/s two bus periods in); seed 2 EKF 1.10 m, UKF 1.20 m, ESKF 0.82 m vs plain 0.78 m"]
+#[ignore = "open: seed 2 EKF 1.099 m, UKF 0.955 m, ESKF 0.821 m vs plain 0.781 m (plain joins two readings with the later one, a lookahead of up to one bus period that a causal filter lacks)"]
 fn issue30_failure_class_speed_only_bus_at_1_hz() {
     speed_only_bus("bus_1hz", 1.0);
 }
@@ -468,7 +468,7 @@ fn mounted(name: &str, rpy_deg: [f64; 3]) {
 }
 
 #[test]
-#[ignore = "open: ESKF 0.602 m vs plain 0.570 m, UKF 0.630 m vs 1.05 x 0.570 m"]
+#[ignore = "open: ESKF 0.602 m vs plain 0.570 m"]
 fn issue30_failure_class_imu_mounted_upside_down() {
     mounted("imu_upside_down", [180.0, 0.0, 0.0]);
 }

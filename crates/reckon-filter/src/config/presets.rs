@@ -25,7 +25,8 @@ pub const GNSS_GATE_CHI2_3D: f64 = 16.266;
 /// plus reckon's [`PresetRules`]: the gyro bias measured over an initial rest is removed, a
 /// twist field the recording marks not measured (variance ≥ 1e3) is not fused, and the GNSS
 /// input passes a χ² gate at 99.9 % ([`GNSS_GATE_CHI2_2D`]) that re-acquires after a run of
-/// rejections.
+/// rejections; a wheel reading of speed 0 also fuses a zero acceleration, and the UKF is
+/// constant velocity where no input measures acceleration.
 pub fn preset(sensors: &str) -> Result<FilterConfig, ConfigError> {
     Ok(preset_for(sensors.parse()?))
 }

@@ -18,6 +18,17 @@
 //!   input, gated by χ² on the fix's own covariance) whose messages were rejected
 //!   `reacquire_after` times in a row takes the next one ungated: a run of rejections is a
 //!   true jump, a multipath burst is shorter.
+//! - **A stop has no acceleration**: where no input measures acceleration, rl's model still
+//!   carries `ax ay` as states fitted to the changes of the speed readings, and after braking
+//!   it extrapolates the deceleration past the reading that says 0 (a 1 Hz bus: −1.7 m/s a
+//!   second into a stop). A wheel input's reading whose linear velocity is exactly 0 also
+//!   fuses `ax = ay = 0` with variance `stop_acceleration_variance`. While the vehicle moves
+//!   the fitted acceleration stays: between slow speed readings it carries the speed on, as
+//!   the vehicle does.
+//! - **The UKF is constant velocity** where no input measures acceleration (process noise of
+//!   `ax ay az` 0, `ukf_constant_velocity`): the unscented filter fits those states worse
+//!   than the EKF (measured on reckon's simulated failure classes and the Kingston car, in
+//!   `docs/DESIGN.md`).
 
 use nalgebra::Vector3;
 use std::collections::VecDeque;
@@ -36,6 +47,11 @@ pub struct PresetRules {
     pub measured_only: bool,
     /// Rejections in a row after which a gated input's next message is fused ungated (0: never).
     pub reacquire_after: u32,
+    /// Variance ((m/s²)²) of the zero acceleration fused with a wheel reading of speed 0
+    /// (0: not fused).
+    pub stop_acceleration_variance: f64,
+    /// The UKF's process noise of `ax ay az` is 0 where no input measures acceleration.
+    pub ukf_constant_velocity: bool,
 }
 
 impl Default for PresetRules {
@@ -46,6 +62,8 @@ impl Default for PresetRules {
             rest_min_s: plain.rest_min_s,
             measured_only: true,
             reacquire_after: plain.reacquire_after,
+            stop_acceleration_variance: 1e-4,
+            ukf_constant_velocity: true,
         }
     }
 }

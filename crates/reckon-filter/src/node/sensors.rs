@@ -254,7 +254,7 @@ impl Node {
         let Some(base_from_sensor) = self.lookup_base_from(frame) else {
             return;
         };
-        let m = twist_measurement(
+        let mut m = twist_measurement(
             linear,
             angular,
             cov,
@@ -263,6 +263,19 @@ impl Node {
             &self.state_omega(),
             sensor.twist_rejection_threshold,
         );
+        // the preset's stop rule: a wheel reading of speed 0 says the acceleration is 0
+        let stop_var = self
+            .config
+            .preset_rules
+            .as_ref()
+            .map_or(0.0, |r| r.stop_acceleration_variance);
+        if stop_var > 0.0 && sensor.config[VX] && *linear == Vector3::zeros() {
+            for i in [AX, AY] {
+                m.mask[i] = true;
+                m.z[i] = 0.0;
+                m.r[(i, i)] = stop_var;
+            }
+        }
         self.enqueue(id, stamp, m);
     }
 
