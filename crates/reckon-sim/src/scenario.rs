@@ -18,7 +18,8 @@
 //! `[gnss]` `correlation_s` (a Gauss–Markov fix error), `rest_correlation_s` (its correlation
 //! time while the vehicle stands); `[encoders]` / `[steering]` `enabled`, `latency_s`; `[vehicle_bus]` (a
 //! speed-only vehicle bus on `/odometry/wheel` instead of the encoders); `[gnss]`
-//! `latency_s`, `[gnss.outliers]` (multipath bursts).
+//! `latency_s`, `[gnss.outliers]` (multipath bursts), `[gnss.reported_sigma]` (a σ reported
+//! per fix that varies and that the fixes' error follows).
 
 mod validate;
 
@@ -370,6 +371,9 @@ pub struct GnssConfig {
     /// satellites' multipath geometry does not change), so it moves far less from one fix to
     /// the next than while driving. Same σ (`noise_m`); absent: `correlation_s` at rest too.
     pub rest_correlation_s: Option<f64>,
+    /// A σ reported per fix that varies as a receiver's does and that the fixes' error follows;
+    /// absent: every fix reports `noise_m`.
+    pub reported_sigma: Option<GnssReportedSigma>,
 }
 
 /// Below this true speed (m/s) the vehicle stands, for `gnss.rest_correlation_s` (the stop
@@ -386,8 +390,35 @@ impl Default for GnssConfig {
             outliers: None,
             correlation_s: None,
             rest_correlation_s: None,
+            reported_sigma: None,
         }
     }
+}
+
+/// `[gnss.reported_sigma]`: the σ a receiver reports with each fix (its position covariance)
+/// varies with the sky and the multipath, and the fix's actual error varies with it. The
+/// reported σ per horizontal axis is `median_m · e^(log_spread · u)`, `u` a first-order
+/// Gauss–Markov process of unit variance and correlation time `correlation_s` (drawn at every
+/// fix, outages included, from a random stream of its own); the fix's error per axis then has
+/// σ `noise_m · (σ_reported / median_m)^error_exponent` (the error's own time correlation,
+/// `correlation_s` and `rest_correlation_s` of `[gnss]`, unchanged), and its covariance reports
+/// σ_reported² (horizontal) and (1.5 σ_reported)² (vertical).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GnssReportedSigma {
+    /// The median reported σ per horizontal axis (m): e to the mean of ln σ.
+    pub median_m: f64,
+    /// The stationary standard deviation of ln σ (0: a constant `median_m`).
+    pub log_spread: f64,
+    /// The correlation time of ln σ (s).
+    pub correlation_s: f64,
+    /// How the error's σ scales with the reported σ (1: in proportion; 0: not at all).
+    #[serde(default = "one")]
+    pub error_exponent: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 /// `[gnss.outliers]`: bursts of fixes with a large extra error (urban multipath). At each fix

@@ -359,3 +359,120 @@ fn issue32_gnss_error_at_rest_has_its_own_correlation_time() {
     let e = Scenario::from_toml_str(&bad).unwrap_err().to_string();
     assert!(e.contains("gnss.rest_correlation_s"), "{e}");
 }
+
+/// (ln of the reported σ per horizontal axis, error x, error y) of every fix of a 4000 s run
+/// of the drive above with `gnss_extra` in `[gnss]` (against the truth at the fix's stamp less
+/// its 0.2 s latency), and the vertical variance over the horizontal one of each fix.
+fn reported(gnss_extra: &str, seed: u64) -> (Vec<(f64, f64, f64)>, Vec<f64>) {
+    let mut sc = variant("instant", gnss_extra);
+    sc.duration_s = Some(4000.0);
+    let sim = simulate(&sc, seed);
+    let truth = odometry(&sim.records, topics::TRUTH);
+    let gps = odometry(&sim.records, topics::GPS);
+    let mut out = Vec::new();
+    let mut vertical = Vec::new();
+    for (t, o) in &gps {
+        let Some(tr) = truth.get(&(t - 200_000_000)) else {
+            continue;
+        };
+        let c = &o.pose.covariance;
+        assert_eq!(c[(0, 0)], c[(1, 1)], "one σ per horizontal axis");
+        out.push((
+            c[(0, 0)].sqrt().ln(),
+            o.pose.pose.position.x - tr.pose.pose.position.x,
+            o.pose.pose.position.y - tr.pose.pose.position.y,
+        ));
+        vertical.push(c[(2, 2)] / c[(0, 0)]);
+    }
+    (out, vertical)
+}
+
+fn mean_sd_lag1(x: &[f64]) -> (f64, f64, f64) {
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    let var = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / n;
+    let lag1 = x.windows(2).map(|w| (w[0] - m) * (w[1] - m)).sum::<f64>() / (n - 1.0) / var;
+    (m, var.sqrt(), lag1)
+}
+
+#[test]
+fn issue32_reported_sigma_is_a_gauss_markov_log_process_the_error_follows() {
+    // ln σ = ln 2 + 0.5·u, u a unit Gauss–Markov process of 20 s at 1 Hz: stationary mean
+    // ln 2 = 0.6931, spread 0.5, lag-1 correlation e^{−1/20} = 0.9512. The error per axis is
+    // noise_m·(σ / 2)^1 = σ / 2 times a unit Gauss–Markov process of 5 s (`correlation_s`):
+    // error / (σ / 2) has RMS 1 and lag-1 correlation e^{−1/5} = 0.8187, in the lower and in
+    // the upper half of σ alike
+    let (fixes, vertical) = reported(
+        "correlation_s = 5.0\n[gnss.reported_sigma]\nmedian_m = 2.0\nlog_spread = 0.5\n\
+         correlation_s = 20.0",
+        17,
+    );
+    assert!(fixes.len() > 3900, "{} fixes", fixes.len());
+    let ls: Vec<f64> = fixes.iter().map(|f| f.0).collect();
+    let (m, sd, rho) = mean_sd_lag1(&ls);
+    // n_eff = n(1 − ρ)/(1 + ρ) ≈ 100: the mean's standard error 0.5/√100 = 0.05, the
+    // spread's 0.5/√200 = 0.035, the lag-1 correlation's √((1 − ρ²)/n) ≈ 0.005
+    assert!((m - 2f64.ln()).abs() < 0.15, "mean ln σ {m}");
+    assert!((sd / 0.5 - 1.0).abs() < 0.15, "spread of ln σ {sd}");
+    assert!((rho - (-0.05f64).exp()).abs() < 0.02, "lag-1 of ln σ {rho}");
+    // the vertical reports 1.5 σ
+    assert!(vertical.iter().all(|v| (v - 2.25).abs() < 1e-9));
+    let z: Vec<(f64, f64, f64)> = fixes
+        .iter()
+        .map(|(l, x, y)| (*l, x / (0.5 * l.exp()), y / (0.5 * l.exp())))
+        .collect();
+    let rms = |part: &[&(f64, f64, f64)]| {
+        (part.iter().map(|z| z.1 * z.1 + z.2 * z.2).sum::<f64>() / (2 * part.len()) as f64).sqrt()
+    };
+    let all: Vec<&(f64, f64, f64)> = z.iter().collect();
+    let low: Vec<&(f64, f64, f64)> = z.iter().filter(|z| z.0 < 2f64.ln()).collect();
+    let high: Vec<&(f64, f64, f64)> = z.iter().filter(|z| z.0 >= 2f64.ln()).collect();
+    for (name, part) in [("all", &all), ("low σ", &low), ("high σ", &high)] {
+        let r = rms(part);
+        assert!((r - 1.0).abs() < 0.1, "{name}: error / σ_err RMS {r}");
+    }
+    let zx: Vec<f64> = z.iter().map(|z| z.1).collect();
+    let (_, _, rz) = mean_sd_lag1(&zx);
+    assert!((rz - (-0.2f64).exp()).abs() < 0.04, "lag-1 of the error {rz}");
+    // an exponent of 0: every fix's error has σ noise_m = 1 m whatever σ it reports
+    let (fixes0, _) = reported(
+        "[gnss.reported_sigma]\nmedian_m = 2.0\nlog_spread = 0.5\ncorrelation_s = 20.0\n\
+         error_exponent = 0.0",
+        17,
+    );
+    let e2 = fixes0.iter().map(|f| f.1 * f.1 + f.2 * f.2).sum::<f64>();
+    let r0 = (e2 / (2 * fixes0.len()) as f64).sqrt();
+    assert!((r0 - 1.0).abs() < 0.05, "error σ {r0} with exponent 0");
+    // the keys are checked, naming them
+    for (extra, key) in [
+        (
+            "[gnss.reported_sigma]\nmedian_m = 0.0\nlog_spread = 0.5\ncorrelation_s = 20.0",
+            "gnss.reported_sigma.median_m",
+        ),
+        (
+            "[gnss.reported_sigma]\nmedian_m = 2.0\nlog_spread = 4.0\ncorrelation_s = 20.0",
+            "gnss.reported_sigma.log_spread",
+        ),
+        (
+            "[gnss.reported_sigma]\nmedian_m = 2.0\nlog_spread = 0.5\ncorrelation_s = 0.0",
+            "gnss.reported_sigma.correlation_s",
+        ),
+        (
+            "[gnss.reported_sigma]\nmedian_m = 2.0\nlog_spread = 0.5\ncorrelation_s = 1.0\n\
+             error_exponent = -1.0",
+            "gnss.reported_sigma.error_exponent",
+        ),
+        (
+            "[gnss.reported_sigma]\nmedian_m = 2.0\nlog_spread = 0.5\ncorrelation_s = 1.0\n\
+             spread = 1.0",
+            "spread",
+        ),
+    ] {
+        let text = DRIVE.replace(
+            "[gnss.outliers]\nburst_probability = 0.05",
+            &format!("{extra}\n[gnss.outliers]\nburst_probability = 0.05"),
+        );
+        let e = Scenario::from_toml_str(&text).unwrap_err().to_string();
+        assert!(e.contains(key), "{key}: {e}");
+    }
+}

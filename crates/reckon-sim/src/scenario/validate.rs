@@ -7,6 +7,14 @@ use super::{
 };
 use std::f64::consts::FRAC_PI_2;
 
+/// Ceiling of `gnss.reported_sigma.log_spread`: a spread of 3 already puts the 99th
+/// percentile of the reported σ 1000 times the median.
+const MAX_LOG_SPREAD: f64 = 3.0;
+
+/// Ceiling of `gnss.reported_sigma.error_exponent` (an error growing faster than the cube of
+/// the reported σ is no receiver's).
+const MAX_ERROR_EXPONENT: f64 = 3.0;
+
 fn check_rate(key: &str, v: f64) -> Result<(), ScenarioError> {
     check_pos(key, v)?;
     if v > MAX_RATE_HZ {
@@ -309,6 +317,30 @@ impl Scenario {
                 lim(reckon_core::limits::positive_span_s(
                     "gnss.rest_correlation_s",
                     c,
+                ))?;
+            }
+            if let Some(r) = &g.reported_sigma {
+                if !(r.median_m.is_finite() && r.median_m > 0.0 && r.median_m <= 1e4) {
+                    return Err(invalid(
+                        "gnss.reported_sigma.median_m",
+                        reckon_core::limits::show(r.median_m),
+                        "must be a finite number in (0, 10000] m",
+                    ));
+                }
+                lim(nonnegative(
+                    "gnss.reported_sigma.log_spread",
+                    r.log_spread,
+                    MAX_LOG_SPREAD,
+                ))?;
+                lim(reckon_core::limits::positive_span_s(
+                    "gnss.reported_sigma.correlation_s",
+                    r.correlation_s,
+                ))?;
+                lim(in_range(
+                    "gnss.reported_sigma.error_exponent",
+                    r.error_exponent,
+                    0.0,
+                    MAX_ERROR_EXPONENT,
                 ))?;
             }
             if let Some(o) = &g.outliers {

@@ -67,6 +67,10 @@ pub(super) struct Run<'s> {
     burst_until: Option<f64>,
     /// The fixes' correlated error (`gnss.correlation_s`), per axis, at the last fix.
     gnss_error: Option<[f64; 3]>,
+    /// The reported σ's log process (`gnss.reported_sigma`, unit variance) at the last fix,
+    /// and its random stream.
+    log_sigma: Option<f64>,
+    rng_sigma: Pcg64Mcg,
     outages: Vec<(f64, f64)>,
     state: VehicleState,
     controls: Controls,
@@ -138,6 +142,8 @@ impl<'s> Run<'s> {
             rng_outlier: stream(seed, 6),
             burst_until: None,
             gnss_error: None,
+            log_sigma: None,
+            rng_sigma: stream(seed, 7),
             outages: scenario.gnss_outages(),
             imu_spec,
             params,
@@ -464,7 +470,7 @@ impl<'s> Run<'s> {
         c.k += 1;
         let t_s = ns_to_s(self.t_ns);
         let in_outage = self.outages.iter().any(|(a, b)| t_s >= *a && t_s <= *b);
-        let sigma = self.scenario.gnss.as_ref().map_or(0.0, |g| g.noise_m);
+        let (sigma, reported) = self.gnss_sigma();
         let rng = &mut self.rng_gnss;
         let mut n = [normal(rng), normal(rng), normal(rng)];
         // while the vehicle stands, `rest_correlation_s` (when given) replaces `correlation_s`
@@ -519,7 +525,7 @@ impl<'s> Run<'s> {
             return None;
         }
         let mut pc = Matrix6::zeros();
-        let var = (sigma * sigma).max(1e-8);
+        let var = (reported * reported).max(1e-8);
         pc[(0, 0)] = var;
         pc[(1, 1)] = var;
         pc[(2, 2)] = var * 2.25;
@@ -542,6 +548,29 @@ impl<'s> Run<'s> {
             covariance: Matrix6::identity() * 1e6,
         };
         Some(odometry_record(topics::GPS, self.t_ns, pose, twist))
+    }
+
+    /// This fix's error σ per horizontal axis and the σ it reports (m): both `noise_m`
+    /// without `gnss.reported_sigma`; with it, the next value of the reported σ's log process
+    /// (drawn at every fix, outages included) and the error σ that follows it.
+    fn gnss_sigma(&mut self) -> (f64, f64) {
+        let Some(g) = self.scenario.gnss.as_ref() else {
+            return (0.0, 0.0);
+        };
+        let Some(r) = &g.reported_sigma else {
+            return (g.noise_m, g.noise_m);
+        };
+        // first-order Gauss–Markov of unit variance, stationary from its first draw
+        let n = normal(&mut self.rng_sigma);
+        let phi = (-1.0 / (g.rate_hz * r.correlation_s)).exp();
+        let u = match self.log_sigma {
+            Some(prev) => phi * prev + (1.0 - phi * phi).sqrt() * n,
+            None => n,
+        };
+        self.log_sigma = Some(u);
+        let reported = r.median_m * (r.log_spread * u).exp();
+        let error = g.noise_m * (reported / r.median_m).powf(r.error_exponent);
+        (error, reported)
     }
 
     /// The vehicle bus's speed (and yaw rate when it has one) as wheel odometry: twist only.
