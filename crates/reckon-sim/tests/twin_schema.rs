@@ -433,7 +433,10 @@ fn issue32_reported_sigma_is_a_gauss_markov_log_process_the_error_follows() {
     }
     let zx: Vec<f64> = z.iter().map(|z| z.1).collect();
     let (_, _, rz) = mean_sd_lag1(&zx);
-    assert!((rz - (-0.2f64).exp()).abs() < 0.04, "lag-1 of the error {rz}");
+    assert!(
+        (rz - (-0.2f64).exp()).abs() < 0.04,
+        "lag-1 of the error {rz}"
+    );
     // an exponent of 0: every fix's error has σ noise_m = 1 m whatever σ it reports
     let (fixes0, _) = reported(
         "[gnss.reported_sigma]\nmedian_m = 2.0\nlog_spread = 0.5\ncorrelation_s = 20.0\n\

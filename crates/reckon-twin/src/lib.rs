@@ -104,6 +104,8 @@ pub struct Twin {
     pub estimates: Vec<Estimate>,
     pub defaults: Vec<Default>,
     pub gnss: Option<sensors::GnssFit>,
+    /// The σ the fixes report against their error, when it varies.
+    pub gnss_reported_sigma: Option<sensors::ReportedSigmaFit>,
     /// The reference track (s from the recording's start), for checks.
     #[serde(skip)]
     pub reference: Option<Track>,
@@ -177,8 +179,16 @@ fn dflt(key: &str, value: impl std::fmt::Display, why: &str) -> Default {
 /// The fixes of the GNSS topic as local positions (s, m): NavSatFix in ENU about the first
 /// good fix, Odometry / pose positions as given.
 fn gnss_track(g: &Gathered, topic: &str) -> Option<Track> {
+    gnss_track_sigma(g, topic).map(|x| x.0)
+}
+
+/// [`gnss_track`] with the σ each fix reports per horizontal axis, `√((σx² + σy²) / 2)` of
+/// its covariance (m; NaN where the receiver gave none: a NavSatFix of covariance type
+/// UNKNOWN).
+fn gnss_track_sigma(g: &Gathered, topic: &str) -> Option<(Track, Vec<f64>)> {
     let td = g.topics.get(topic)?;
     let mut tr = Track::default();
+    let mut sigma = Vec::new();
     match &td.samples {
         Samples::Fix(fixes) => {
             let mut s = reckon_core::geodesy::FixStream::new(
@@ -190,19 +200,24 @@ fn gnss_track(g: &Gathered, topic: &str) -> Option<Track> {
                 if let Some(e) = s.push(f) {
                     tr.t.push(*t);
                     tr.xy.push([e.position.x, e.position.y]);
+                    let known = e.covariance_source
+                        != reckon_core::geodesy::FixCovarianceSource::UnknownDefault;
+                    let var = 0.5 * (e.covariance[(0, 0)] + e.covariance[(1, 1)]);
+                    sigma.push(if known { var.sqrt() } else { f64::NAN });
                 }
             }
         }
         Samples::Twist(d) => {
-            let (p, _) = d.pose.as_ref()?;
+            let (p, var) = d.pose.as_ref()?;
             for (k, t) in td.stamps.iter().enumerate() {
                 tr.t.push(*t);
                 tr.xy.push([p[0][k], p[1][k]]);
+                sigma.push((0.5 * (var[0][k] + var[1][k])).sqrt());
             }
         }
         _ => return None,
     }
-    (tr.t.len() >= 3).then_some(tr)
+    (tr.t.len() >= 3).then_some((tr, sigma))
 }
 
 /// A track of a topic that carries poses (Odometry or fixes), for `--truth-topic`.
@@ -245,6 +260,67 @@ fn rate_of(r: &Report, topic: &str) -> Option<(f64, f64, f64)> {
     ))
 }
 
+/// The estimates of the fixes' error correlation (moving and at rest) and of the outlier
+/// bursts, and the correlation keys of `[gnss]`.
+fn gnss_correlations(e: &mut Vec<Estimate>, toml: &mut String, f: &sensors::GnssFit) {
+    if let (Some(tc), Some(rho)) = (f.correlation_s, f.lag1_correlation) {
+        e.push(est(
+            "gnss.correlation_s",
+            tc,
+            None,
+            format!(
+                "−Δt / ln ρ of the inlier errors' correlation {rho:.3} from one fix \
+                 to the next{}",
+                if f.rest_correlation_s.is_some() {
+                    " while moving"
+                } else {
+                    ""
+                }
+            ),
+        ));
+        let _ = writeln!(
+            toml,
+            "correlation_s = {tc:.3}  # the inlier errors' correlation from one fix to the next is {rho:.3}: they vary slowly, as a receiver's do"
+        );
+    }
+    if let (Some(tc), Some(rho), Some(step)) =
+        (f.rest_correlation_s, f.rest_lag1_correlation, f.rest_step_m)
+    {
+        let src = format!(
+            "−Δt / ln ρ at rest, ρ = 1 − step² / (2σ²): the error changes by \
+             {step:.3} m per axis from one fix to the next over {} pairs of fixes \
+             while the reference stands (ρ = {rho:.4})",
+            f.rest_pairs
+        );
+        e.push(est("gnss.rest_correlation_s", tc, None, src.clone()));
+        let _ = writeln!(toml, "rest_correlation_s = {tc:.3}  # {src}");
+    }
+    if f.bursts > 0 {
+        e.push(est(
+            "gnss.outliers.burst_probability",
+            f.burst_probability,
+            None,
+            format!("{} bursts of outliers over the clean fixes", f.bursts),
+        ));
+        e.push(est(
+            "gnss.outliers.burst_length_s",
+            f.mean_burst_s,
+            None,
+            "mean length of the bursts",
+        ));
+        e.push(est(
+            "gnss.outliers.sigma_m",
+            f.outlier_sigma_m,
+            None,
+            "per-axis RMS of the outliers' extra error",
+        ));
+    }
+}
+
+fn show_corr(r: Option<f64>) -> String {
+    r.map_or_else(|| "unknown".into(), |r| format!("{r:.3}"))
+}
+
 /// Builds the twin of a gathered recording with its report.
 pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, TwinError> {
     let mut e: Vec<Estimate> = Vec::new();
@@ -262,7 +338,10 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
     let speed = Series::new(wheel_td.stamps.clone(), wheel.twist[0].clone());
     // --- the route
     let gnss_topic = report.streams.gnss.clone();
-    let gnss_tr = gnss_topic.as_deref().and_then(|t| gnss_track(g, t));
+    let (gnss_tr, gnss_sigma) = match gnss_topic.as_deref().and_then(|t| gnss_track_sigma(g, t)) {
+        Some((tr, s)) => (Some(tr), s),
+        None => (None, Vec::new()),
+    };
     let (route_src, tr) = match (&input.reference, &gnss_tr) {
         (Some(r), _) => (format!("the reference {}", input.reference_name), r.clone()),
         (None, Some(gt)) => (
@@ -561,6 +640,7 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
     }
     // --- GNSS
     let mut gnss_fit = None;
+    let mut gnss_reported_sigma = None;
     let mut gnss_toml = String::new();
     if let (Some(topic), Some(gt)) = (&gnss_topic, &gnss_tr) {
         let (rate, jitter, lat) = rate_of(report, topic).unwrap_or((1.0, 0.0, 0.0));
@@ -626,10 +706,42 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
             .as_ref()
             .filter(|_| input.reference_name != *topic)
             .and_then(|r| sensors::gnss_fit(gt, r, rate));
+        let fits = match (&fitg, &input.reference) {
+            (Some(f), Some(r)) => sensors::reported_sigma_fit(gt, &gnss_sigma, r, f, rate),
+            _ => None,
+        };
         let _ = writeln!(gnss_toml, "\n[gnss]");
         let _ = writeln!(gnss_toml, "rate_hz = {rate}");
         let _ = writeln!(gnss_toml, "latency_s = {lat}");
         match &fitg {
+            Some(f) if fits.is_some() => {
+                let rs = fits.as_ref().expect("matched");
+                e.push(est(
+                    "gnss.noise_m",
+                    rs.noise_at_median_m,
+                    Some(rs.noise_at_median_m / (2.0 * f.matched as f64).sqrt()),
+                    format!(
+                        "per-axis σ of the fixes within {} σ of the reference at the median \
+                         reported σ {:.2} m, scaled as (reported σ / median)^{:.2} to keep \
+                         their mean square ({} fixes; inlier σ {:.2} m; all: RMS {:.2} m, \
+                         median {:.2} m, max {:.1} m)",
+                        sensors::OUTLIER_SIGMAS,
+                        rs.median_m,
+                        rs.error_exponent,
+                        f.matched,
+                        f.inlier_sigma_m,
+                        f.rms_m,
+                        f.median_m,
+                        f.max_m
+                    ),
+                ));
+                let _ = writeln!(
+                    gnss_toml,
+                    "noise_m = {:.6}  # the inliers' error σ per axis at the median reported σ ([gnss.reported_sigma]); their σ over all fixes is {:.3} m, the fixes' RMS against the reference {:.3} m",
+                    rs.noise_at_median_m, f.inlier_sigma_m, f.rms_m
+                );
+                gnss_correlations(&mut e, &mut gnss_toml, f);
+            }
             Some(f) => {
                 e.push(est(
                     "gnss.noise_m",
@@ -650,58 +762,7 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
                     "noise_m = {:.6}  # inlier σ per axis; the fixes' RMS against the reference is {:.3} m, the twin's model gives {:.3} m",
                     f.inlier_sigma_m, f.rms_m, f.model_rms_m
                 );
-                if let (Some(tc), Some(rho)) = (f.correlation_s, f.lag1_correlation) {
-                    e.push(est(
-                        "gnss.correlation_s",
-                        tc,
-                        None,
-                        format!(
-                            "−Δt / ln ρ of the inlier errors' correlation {rho:.3} from one fix \
-                             to the next{}",
-                            if f.rest_correlation_s.is_some() {
-                                " while moving"
-                            } else {
-                                ""
-                            }
-                        ),
-                    ));
-                    let _ = writeln!(
-                        gnss_toml,
-                        "correlation_s = {tc:.3}  # the inlier errors' correlation from one fix to the next is {rho:.3}: they vary slowly, as a receiver's do"
-                    );
-                }
-                if let (Some(tc), Some(rho), Some(step)) =
-                    (f.rest_correlation_s, f.rest_lag1_correlation, f.rest_step_m)
-                {
-                    let src = format!(
-                        "−Δt / ln ρ at rest, ρ = 1 − step² / (2σ²): the error changes by \
-                         {step:.3} m per axis from one fix to the next over {} pairs of fixes \
-                         while the reference stands (ρ = {rho:.4})",
-                        f.rest_pairs
-                    );
-                    e.push(est("gnss.rest_correlation_s", tc, None, src.clone()));
-                    let _ = writeln!(gnss_toml, "rest_correlation_s = {tc:.3}  # {src}");
-                }
-                if f.bursts > 0 {
-                    e.push(est(
-                        "gnss.outliers.burst_probability",
-                        f.burst_probability,
-                        None,
-                        format!("{} bursts of outliers over the clean fixes", f.bursts),
-                    ));
-                    e.push(est(
-                        "gnss.outliers.burst_length_s",
-                        f.mean_burst_s,
-                        None,
-                        "mean length of the bursts",
-                    ));
-                    e.push(est(
-                        "gnss.outliers.sigma_m",
-                        f.outlier_sigma_m,
-                        None,
-                        "per-axis RMS of the outliers' extra error",
-                    ));
-                }
+                gnss_correlations(&mut e, &mut gnss_toml, f);
             }
             None => {
                 let sigma = report
@@ -754,7 +815,119 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
             let _ = writeln!(gnss_toml, "burst_length_s = {:.3}", f.mean_burst_s);
             let _ = writeln!(gnss_toml, "sigma_m = {:.4}", f.outlier_sigma_m);
         }
+        match &fits {
+            Some(rs) => {
+                let n_bins = rs.bins.len();
+                let bins: Vec<String> = rs
+                    .bins
+                    .iter()
+                    .map(|b| format!("{:.2}→{:.2}", b.sigma_m, b.rms_m))
+                    .collect();
+                let src = |what: &str| {
+                    format!(
+                        "{topic}: {what} of the {} fixes' reported σ (their covariance)",
+                        rs.fixes
+                    )
+                };
+                e.push(est(
+                    "gnss.reported_sigma.median_m",
+                    rs.median_m,
+                    Some(rs.median_m * rs.log_spread_uncertainty),
+                    src("e^(mean ln σ)"),
+                ));
+                e.push(est(
+                    "gnss.reported_sigma.log_spread",
+                    rs.log_spread,
+                    Some(rs.log_spread_uncertainty),
+                    src("standard deviation of ln σ"),
+                ));
+                if let Some(tc) = rs.correlation_s {
+                    e.push(est(
+                        "gnss.reported_sigma.correlation_s",
+                        tc,
+                        None,
+                        format!(
+                            "−Δt / ln ρ of ln σ's correlation {:.3} from one fix to the next \
+                             (10 fixes apart {}, 60 apart {})",
+                            rs.lag1_correlation,
+                            show_corr(rs.lag10_correlation),
+                            show_corr(rs.lag60_correlation)
+                        ),
+                    ));
+                }
+                e.push(est(
+                    "gnss.reported_sigma.error_exponent",
+                    rs.error_exponent,
+                    rs.error_exponent_uncertainty
+                        .is_finite()
+                        .then_some(rs.error_exponent_uncertainty),
+                    format!(
+                        "slope of ln(per-axis RMS error) on ln(reported σ) over {n_bins} bins of \
+                         equal count of the fixes within {} σ of the reference",
+                        sensors::OUTLIER_SIGMAS
+                    ),
+                ));
+                let _ = writeln!(
+                    gnss_toml,
+                    "# the σ the receiver reports with each fix (from {:.2} m to {:.2} m, 10–90 %) and how the fixes' error follows it;\n# inliers' per-axis RMS error by reported σ (m, {n_bins} bins): {};\n# their error is {:.2} times their reported σ (RMS of error / σ)",
+                    rs.p10_m,
+                    rs.p90_m,
+                    bins.join(", "),
+                    rs.normalized_rms
+                );
+                let _ = writeln!(gnss_toml, "[gnss.reported_sigma]");
+                let _ = writeln!(
+                    gnss_toml,
+                    "median_m = {:.4}  # e^(mean ln σ) of {} fixes",
+                    rs.median_m, rs.fixes
+                );
+                let _ = writeln!(
+                    gnss_toml,
+                    "log_spread = {:.4}  # standard deviation of ln σ (± {:.4})",
+                    rs.log_spread, rs.log_spread_uncertainty
+                );
+                match rs.correlation_s {
+                    Some(tc) => {
+                        let _ = writeln!(
+                            gnss_toml,
+                            "correlation_s = {tc:.3}  # ln σ's correlation from one fix to the next is {:.3} (10 fixes apart {}, the model's {:.3}; 60 apart {}, the model's {:.3})",
+                            rs.lag1_correlation,
+                            show_corr(rs.lag10_correlation),
+                            rs.lag1_correlation.powi(10),
+                            show_corr(rs.lag60_correlation),
+                            rs.lag1_correlation.powi(60),
+                        );
+                    }
+                    None => {
+                        // no correlation from one fix to the next: independent at each fix
+                        let _ = writeln!(
+                            gnss_toml,
+                            "correlation_s = {:.6}  # ln σ's correlation from one fix to the next is {:.3}: independent at each fix",
+                            0.01 / rate,
+                            rs.lag1_correlation
+                        );
+                    }
+                }
+                let _ = writeln!(
+                    gnss_toml,
+                    "error_exponent = {:.4}  # the error's σ ∝ reported σ^exponent: slope of ln RMS on ln σ over the bins{}",
+                    rs.error_exponent,
+                    if rs.error_exponent_uncertainty.is_finite() {
+                        format!(" (± {:.3})", rs.error_exponent_uncertainty)
+                    } else {
+                        String::new()
+                    }
+                );
+            }
+            None if fitg.is_some() => d.push(dflt(
+                "gnss.reported_sigma",
+                "none",
+                "the fixes report one σ (or none): every simulated fix reports gnss.noise_m",
+            )),
+            None => {}
+        }
         gnss_fit = fitg;
+        gnss_reported_sigma = fits;
     } else {
         d.push(dflt("gnss", "none", "the recording has no GNSS topic"));
     }
@@ -930,6 +1103,7 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
         estimates: e,
         defaults: d,
         gnss: gnss_fit,
+        gnss_reported_sigma,
         reference: Some(tr),
     })
 }

@@ -1,7 +1,7 @@
 //! The sensors as recorded: the gyro's noise density, bias and bias instability from the
 //! rests (Allan deviation where a rest is long enough), the speed's scale error, noise and
-//! quantisation against the reference, the GNSS noise, outlier bursts and availability
-//! against the reference. Plain functions over arrays, no I/O.
+//! quantisation against the reference, the GNSS noise, outlier bursts, reported σ and
+//! availability against the reference. Plain functions over arrays, no I/O.
 
 use crate::route::Track;
 use reckon_inspect::signal::Series;
@@ -548,6 +548,190 @@ pub fn gnss_fit(fixes: &Track, reference: &Track, rate_hz: f64) -> Option<GnssFi
         rest_step_m: rest_step,
         rest_lag1_correlation: rest_rho,
         rest_correlation_s,
+    })
+}
+
+/// The σ a receiver reports per fix against the fixes' actual error (for the simulator's
+/// `[gnss.reported_sigma]`): the reported σ's distribution and correlation time, and how the
+/// inliers' error scales with it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ReportedSigmaFit {
+    /// Fixes with a reported σ (all, for the distribution and the correlation).
+    pub fixes: usize,
+    /// e to the mean of ln σ (m), and the standard deviation of ln σ.
+    pub median_m: f64,
+    pub log_spread: f64,
+    /// Its uncertainty, `s / √(2 n_eff)`, `n_eff = n (1 − ρ) / (1 + ρ)`.
+    pub log_spread_uncertainty: f64,
+    /// The 10th and 90th percentiles of the reported σ (m).
+    pub p10_m: f64,
+    pub p90_m: f64,
+    /// ln σ's correlation from one fix to the next (consecutive fixes at most 1.5 periods
+    /// apart) and the correlation time it gives, `−Δt / ln ρ` (s); `None` unless 0 < ρ < 1.
+    pub lag1_correlation: f64,
+    pub correlation_s: Option<f64>,
+    /// ln σ's correlation 10 and 60 fixes apart (against `ρ^10`, `ρ^60` of the model).
+    pub lag10_correlation: Option<f64>,
+    pub lag60_correlation: Option<f64>,
+    /// The inliers in [`SIGMA_BINS`] bins of equal count by reported σ: each bin's mean
+    /// reported σ, per-axis RMS error against the reference and count.
+    pub bins: Vec<SigmaBin>,
+    /// The slope of ln(bin RMS) on ln(bin σ): the error's σ ∝ σ_reported^exponent, with the
+    /// slope's standard error.
+    pub error_exponent: f64,
+    pub error_exponent_uncertainty: f64,
+    /// The inliers' error σ per axis at the median reported σ (m): `√(Σ e² / 2 / Σ (σ /
+    /// median)^(2·exponent))` over the inliers, so the model keeps their mean square error.
+    pub noise_at_median_m: f64,
+    /// The inliers' error in units of their reported σ: per-axis RMS of `e / σ`.
+    pub normalized_rms: f64,
+}
+
+/// One bin of [`ReportedSigmaFit::bins`].
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SigmaBin {
+    pub sigma_m: f64,
+    pub rms_m: f64,
+    pub fixes: usize,
+}
+
+/// Bins of the inliers by reported σ for [`ReportedSigmaFit::error_exponent`].
+pub const SIGMA_BINS: usize = 10;
+
+/// Below this spread of ln σ a receiver reports one σ: no model of a varying one.
+pub const MIN_LOG_SPREAD: f64 = 0.02;
+
+/// Fewest fixes with a reported σ for [`reported_sigma_fit`].
+pub const MIN_SIGMA_FIXES: usize = 10 * SIGMA_BINS;
+
+fn lag_correlation(a: &[f64], ok: &[bool], lag: usize) -> Option<f64> {
+    let (mut num, mut den) = (0.0, 0.0);
+    for k in lag..a.len() {
+        if (k - lag + 1..=k).all(|j| ok[j]) {
+            num += a[k] * a[k - lag];
+            den += 0.5 * (a[k] * a[k] + a[k - lag] * a[k - lag]);
+        }
+    }
+    (den > 0.0).then(|| num / den)
+}
+
+/// The reported σ per horizontal axis `sigma` of each fix of `fixes` (m; a non-finite or
+/// non-positive value: none reported) against the reference, with `fit` (the same fixes'
+/// [`gnss_fit`]) for the frame offset and the outliers. `None` with fewer than
+/// [`MIN_SIGMA_FIXES`] reported σ or inliers matched, or a spread of ln σ below
+/// [`MIN_LOG_SPREAD`] (a constant σ).
+pub fn reported_sigma_fit(
+    fixes: &Track,
+    sigma: &[f64],
+    reference: &Track,
+    fit: &GnssFit,
+    rate_hz: f64,
+) -> Option<ReportedSigmaFit> {
+    let period = 1.0 / rate_hz;
+    let n_fix = fixes.t.len().min(sigma.len());
+    let mut t = Vec::new();
+    let mut ls = Vec::new();
+    for k in 0..n_fix {
+        if sigma[k].is_finite() && sigma[k] > 0.0 {
+            t.push(fixes.t[k]);
+            ls.push(sigma[k].ln());
+        }
+    }
+    let n = ls.len();
+    if n < MIN_SIGMA_FIXES {
+        return None;
+    }
+    let mean = ls.iter().sum::<f64>() / n as f64;
+    let spread = (ls.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+    if spread < MIN_LOG_SPREAD {
+        return None;
+    }
+    let a: Vec<f64> = ls.iter().map(|x| x - mean).collect();
+    let ok: Vec<bool> = (0..n)
+        .map(|k| k > 0 && t[k] - t[k - 1] <= 1.5 * period)
+        .collect();
+    let rho = lag_correlation(&a, &ok, 1)?;
+    let correlation_s = (rho > 0.0 && rho < 1.0).then(|| -period / rho.ln());
+    let r = rho.clamp(0.0, 0.999);
+    let n_eff = (n as f64 * (1.0 - r) / (1.0 + r)).max(1.0);
+    let mut sorted: Vec<f64> = ls.iter().map(|x| x.exp()).collect();
+    sorted.sort_by(f64::total_cmp);
+    let pct = |q: f64| sorted[((q * (n - 1) as f64).round() as usize).min(n - 1)];
+    let median_m = mean.exp();
+    // the inliers' error against the reference, by reported σ
+    let gate = OUTLIER_SIGMAS * fit.inlier_sigma_m * std::f64::consts::SQRT_2;
+    let mut pts: Vec<(f64, f64)> = Vec::new(); // (σ, e² per axis pair summed)
+    for k in 0..n_fix {
+        if !(sigma[k].is_finite() && sigma[k] > 0.0) {
+            continue;
+        }
+        let Some(r) = reference_at(reference, fixes.t[k]) else {
+            continue;
+        };
+        let p = fixes.xy[k];
+        let e2 = (r[0] - p[0] - fit.offset_m[0]).powi(2) + (r[1] - p[1] - fit.offset_m[1]).powi(2);
+        if e2.sqrt() <= gate {
+            pts.push((sigma[k], e2));
+        }
+    }
+    if pts.len() < MIN_SIGMA_FIXES {
+        return None;
+    }
+    pts.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let mut bins = Vec::new();
+    let m = pts.len();
+    for b in 0..SIGMA_BINS {
+        let part = &pts[b * m / SIGMA_BINS..(b + 1) * m / SIGMA_BINS];
+        let c = part.len() as f64;
+        bins.push(SigmaBin {
+            sigma_m: (part.iter().map(|x| x.0.ln()).sum::<f64>() / c).exp(),
+            rms_m: (part.iter().map(|x| x.1).sum::<f64>() / (2.0 * c)).sqrt(),
+            fixes: part.len(),
+        });
+    }
+    // least squares of ln RMS on ln σ over the bins (a bin without error carries no slope)
+    let xy: Vec<(f64, f64)> = bins
+        .iter()
+        .filter(|b| b.rms_m > 0.0)
+        .map(|b| (b.sigma_m.ln(), b.rms_m.ln()))
+        .collect();
+    let nb = xy.len() as f64;
+    let mx = xy.iter().map(|p| p.0).sum::<f64>() / nb;
+    let my = xy.iter().map(|p| p.1).sum::<f64>() / nb;
+    let sxx: f64 = xy.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = xy.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let (exponent, exponent_unc) = if xy.len() >= 3 && sxx > 0.0 {
+        let b = sxy / sxx;
+        let res: f64 = xy.iter().map(|p| (p.1 - my - b * (p.0 - mx)).powi(2)).sum();
+        (b, (res / (nb - 2.0) / sxx).sqrt())
+    } else {
+        // every inlier reports the same σ: no slope to see
+        (0.0, f64::NAN)
+    };
+    let exponent = exponent.clamp(0.0, 3.0);
+    let num: f64 = pts.iter().map(|x| x.1 / 2.0).sum();
+    let den: f64 = pts
+        .iter()
+        .map(|x| (x.0 / median_m).powf(2.0 * exponent))
+        .sum();
+    let normalized_rms =
+        (pts.iter().map(|x| x.1 / (x.0 * x.0)).sum::<f64>() / (2.0 * m as f64)).sqrt();
+    Some(ReportedSigmaFit {
+        fixes: n,
+        median_m,
+        log_spread: spread,
+        log_spread_uncertainty: spread / (2.0 * n_eff).sqrt(),
+        p10_m: pct(0.1),
+        p90_m: pct(0.9),
+        lag1_correlation: rho,
+        correlation_s,
+        lag10_correlation: lag_correlation(&a, &ok, 10),
+        lag60_correlation: lag_correlation(&a, &ok, 60),
+        bins,
+        error_exponent: exponent,
+        error_exponent_uncertainty: exponent_unc,
+        noise_at_median_m: (num / den).sqrt(),
+        normalized_rms,
     })
 }
 

@@ -143,10 +143,76 @@ fn issue32_twin_recovers_the_generating_numbers_of_a_simulated_drive() {
     // GNSS σ per axis
     let g = estimate(&j, "gnss.noise_m");
     assert!((g - 1.0).abs() < 0.2, "gnss noise {g}");
-    // the written twin is a scenario the simulator runs
+    // the written twin is a scenario the simulator runs; its fixes report one σ, so it has
+    // no reported-σ model
     let twin = reckon_sim::load_scenario(out.to_str().unwrap()).unwrap();
     assert_eq!(twin.imu.rate_hz, 50.0);
+    assert!(twin.gnss.as_ref().unwrap().reported_sigma.is_none());
     assert!(twin.vehicle_bus.is_some());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn issue32_twin_recovers_a_known_reported_sigma_model() {
+    // the drive above for 600 s with 5 Hz fixes whose reported σ is 1.5·e^(0.4 u), u a unit
+    // Gauss–Markov process of 3 s, and whose error per axis has σ 1.0·(σ / 1.5)^1: the twin
+    // reads the median, the spread and the correlation time of ln σ back from the fixes'
+    // covariance, and the exponent and the error σ at the median from their error against
+    // the truth
+    let d = tmp("reported");
+    let sc = d.join("reported.toml");
+    let text = KNOWN
+        .replace("duration_s = 260.0", "duration_s = 600.0")
+        .replace(
+            "rate_hz = 2.0\nnoise_m = 1.0",
+            "rate_hz = 5.0\nnoise_m = 1.0\n[gnss.reported_sigma]\nmedian_m = 1.5\n\
+             log_spread = 0.4\ncorrelation_s = 3.0",
+        );
+    assert!(text.contains("[gnss.reported_sigma]"));
+    std::fs::write(&sc, text).unwrap();
+    let rec = d.join("reported.mcap");
+    ok(&reckon(&[
+        "simulate",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--seed",
+        "7",
+        "-o",
+        rec.to_str().unwrap(),
+    ]));
+    let out = d.join("twin.toml");
+    let j: serde_json::Value = serde_json::from_str(&ok(&reckon(&[
+        "twin",
+        rec.to_str().unwrap(),
+        "--truth-topic",
+        topics::TRUTH,
+        "--gnss-topic",
+        topics::GPS,
+        "-o",
+        out.to_str().unwrap(),
+        "--json",
+    ])))
+    .unwrap();
+    // 3000 fixes, ρ = e^(−0.2/3) = 0.936: n_eff = n(1 − ρ)/(1 + ρ) ≈ 100, so the spread's
+    // standard error is 0.4/√200 = 7 % and the median's e^(0.4/10) − 1 = 4 %
+    let m = estimate(&j, "gnss.reported_sigma.median_m");
+    assert!((m / 1.5 - 1.0).abs() < 0.1, "median {m}");
+    let s = estimate(&j, "gnss.reported_sigma.log_spread");
+    assert!((s / 0.4 - 1.0).abs() < 0.2, "spread {s}");
+    let tc = estimate(&j, "gnss.reported_sigma.correlation_s");
+    assert!((tc / 3.0 - 1.0).abs() < 0.25, "correlation time {tc}");
+    let b = estimate(&j, "gnss.reported_sigma.error_exponent");
+    assert!((b - 1.0).abs() < 0.25, "exponent {b}");
+    let g = estimate(&j, "gnss.noise_m");
+    assert!((g - 1.0).abs() < 0.2, "error σ at the median {g}");
+    // the written twin carries the model
+    let twin = reckon_sim::load_scenario(out.to_str().unwrap()).unwrap();
+    let r = twin
+        .gnss
+        .unwrap()
+        .reported_sigma
+        .expect("[gnss.reported_sigma]");
+    assert!((r.median_m - m).abs() < 1e-3 && (r.log_spread - s).abs() < 1e-3);
     let _ = std::fs::remove_dir_all(&d);
 }
 
