@@ -415,6 +415,51 @@ pub struct GnssReportedSigma {
     /// How the error's σ scales with the reported σ (1: in proportion; 0: not at all).
     #[serde(default = "one")]
     pub error_exponent: f64,
+    /// The receiver's solution changes only at some fixes (a satellite gained or lost): the
+    /// probability of a change at a fix after one without a change. Between changes the
+    /// reported σ and the fix's error stay as they were (its position follows the vehicle
+    /// exactly); at a change ln σ and the error take their Gauss–Markov steps (`correlation_s`
+    /// here and in `[gnss]` then count per change, one fix period each). Absent, with
+    /// `change_repeat_probability` absent too: a change at every fix.
+    pub change_probability: Option<f64>,
+    /// The probability of a change at a fix after one with a change (changes come in spells);
+    /// absent: `change_probability`.
+    pub change_repeat_probability: Option<f64>,
+    /// The receiver's two horizontal axes report different σ (its satellites' geometry): `a =
+    /// ½ ln(σ₁/σ₂) = log_anisotropy_mean + log_anisotropy_spread · w`, `w` a unit
+    /// Gauss–Markov process stepped with ln σ's (the same correlation, held between changes),
+    /// so σ₁ = σ·e^a, σ₂ = σ·e^(−a) (σ their geometric mean); each axis's error has σ
+    /// `noise_m · (σᵢ / median_m)^error_exponent`. Absent (both): one σ on both axes.
+    pub log_anisotropy_mean: Option<f64>,
+    pub log_anisotropy_spread: Option<f64>,
+    /// The receiver's first axis (east for a NavSatFix) at this yaw in the scenario's frame
+    /// (rad): the error is drawn on its axes and the covariance rotated so. Default 0.
+    pub axes_yaw_rad: Option<f64>,
+    /// The axes turn with the vehicle: the first along its heading (plus `axes_yaw_rad`), the
+    /// second across (in a street the satellites across it are hidden). Default false.
+    pub axes_along_track: Option<bool>,
+}
+
+impl GnssReportedSigma {
+    /// Whether the two horizontal axes can report different σ or turn away from the
+    /// scenario's axes (any of the anisotropy keys given).
+    pub fn anisotropic(&self) -> bool {
+        self.log_anisotropy_mean.is_some()
+            || self.log_anisotropy_spread.is_some()
+            || self.axes_yaw_rad.is_some()
+            || self.axes_along_track == Some(true)
+    }
+
+    /// (probability of a change after a fix without one, after one with one); `None` when
+    /// every fix changes.
+    pub fn change_chain(&self) -> Option<(f64, f64)> {
+        match (self.change_probability, self.change_repeat_probability) {
+            (None, None) => None,
+            (Some(b), None) => Some((b, b)),
+            (None, Some(a)) => Some((1.0, a)),
+            (Some(b), Some(a)) => Some((b, a)),
+        }
+    }
 }
 
 fn one() -> f64 {

@@ -479,3 +479,126 @@ fn issue32_reported_sigma_is_a_gauss_markov_log_process_the_error_follows() {
         assert!(e.contains(key), "{key}: {e}");
     }
 }
+
+/// Per fix of a 4000 s run of the drive above with `gnss_extra` in `[gnss]`: (the fix's σ,
+/// `det(C)^(1/4)` of its horizontal covariance C; the error x, y against the truth at its
+/// header stamp, the instant it was taken (it is logged 0.2 s later); C along the truth's
+/// heading, `hᵀCh`, and across it).
+fn fixes_2d(gnss_extra: &str, seed: u64) -> Vec<(f64, [f64; 2], f64, f64)> {
+    let mut sc = variant("instant", gnss_extra);
+    sc.duration_s = Some(4000.0);
+    let sim = simulate(&sc, seed);
+    let truth = odometry(&sim.records, topics::TRUTH);
+    let gps = odometry(&sim.records, topics::GPS);
+    let mut out = Vec::new();
+    for (t, o) in &gps {
+        let Some(tr) = truth.get(t) else {
+            continue;
+        };
+        let c = &o.pose.covariance;
+        let q = &tr.pose.pose.orientation;
+        let yaw = 2.0 * q.k.atan2(q.w);
+        let (s, co) = yaw.sin_cos();
+        let along = co * co * c[(0, 0)] + 2.0 * co * s * c[(0, 1)] + s * s * c[(1, 1)];
+        let across = s * s * c[(0, 0)] - 2.0 * co * s * c[(0, 1)] + co * co * c[(1, 1)];
+        let det = c[(0, 0)] * c[(1, 1)] - c[(0, 1)] * c[(1, 0)];
+        out.push((
+            det.sqrt().sqrt(),
+            [
+                o.pose.pose.position.x - tr.pose.pose.position.x,
+                o.pose.pose.position.y - tr.pose.pose.position.y,
+            ],
+            along,
+            across,
+        ));
+    }
+    out
+}
+
+#[test]
+fn issue32_reported_sigma_changes_in_spells_and_the_error_holds_between() {
+    // a change after a fix without one with probability b = 0.2, after a change a = 0.6: a
+    // two-state chain whose share of changes is b / (1 − a + b) = 1/3, P(change | change) =
+    // 0.6, P(change | none) = 0.2. Between changes σ and the error stay exactly; ln σ is still
+    // ln 2 + 0.5·u with u of unit variance (its steps only at the changes)
+    let f = fixes_2d(
+        "correlation_s = 5.0\n[gnss.reported_sigma]\nmedian_m = 2.0\nlog_spread = 0.5\n\
+         correlation_s = 2.0\nchange_probability = 0.2\nchange_repeat_probability = 0.6",
+        23,
+    );
+    assert!(f.len() > 3900, "{} fixes", f.len());
+    let changed: Vec<bool> = f
+        .windows(2)
+        .map(|w| (w[1].0.ln() - w[0].0.ln()).abs() > 1e-12)
+        .collect();
+    let n = changed.len() as f64;
+    let share = changed.iter().filter(|c| **c).count() as f64 / n;
+    // n_eff of the chain's indicator: n(1 − λ)/(1 + λ), λ = a − b = 0.4: ≈ 1700, the share's
+    // standard error √(⅓·⅔/1700) = 0.011
+    assert!((share - 1.0 / 3.0).abs() < 0.04, "share of changes {share}");
+    let after = |prev: bool| {
+        let p: Vec<bool> = changed
+            .windows(2)
+            .filter(|w| w[0] == prev)
+            .map(|w| w[1])
+            .collect();
+        p.iter().filter(|c| **c).count() as f64 / p.len() as f64
+    };
+    assert!(
+        (after(true) - 0.6).abs() < 0.05,
+        "after a change {}",
+        after(true)
+    );
+    assert!(
+        (after(false) - 0.2).abs() < 0.03,
+        "after none {}",
+        after(false)
+    );
+    // the error stays between changes (the truth's own rounding apart)
+    for (k, c) in changed.iter().enumerate() {
+        if !c {
+            let (a, b) = (f[k].1, f[k + 1].1);
+            assert!(
+                (a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9,
+                "fix {k}: the error moved without a change"
+            );
+        }
+    }
+    let ls: Vec<f64> = f.iter().map(|x| x.0.ln()).collect();
+    let (m, sd, _) = mean_sd_lag1(&ls);
+    assert!((m - 2f64.ln()).abs() < 0.15, "mean ln σ {m}");
+    assert!((sd / 0.5 - 1.0).abs() < 0.2, "spread of ln σ {sd}");
+}
+
+#[test]
+fn issue32_reported_sigma_axes_turn_with_the_heading() {
+    // ½ ln(σ_along / σ_across) = −0.3 on axes along the heading: the covariance along the
+    // truth's heading is σ²·e^(−0.6), across it σ²·e^(0.6), σ their geometric mean; with a
+    // spread of 0.2 the mean of ½ ln(along/across) stays −0.3
+    let f = fixes_2d(
+        "[gnss.reported_sigma]\nmedian_m = 2.0\nlog_spread = 0.5\ncorrelation_s = 20.0\n\
+         log_anisotropy_mean = -0.3\naxes_along_track = true",
+        29,
+    );
+    for (s, _, along, across) in &f {
+        let s2 = s * s;
+        assert!(
+            (along / (s2 * (-0.6f64).exp()) - 1.0).abs() < 1e-6,
+            "{along} {s}"
+        );
+        assert!(
+            (across / (s2 * 0.6f64.exp()) - 1.0).abs() < 1e-6,
+            "{across} {s}"
+        );
+    }
+    let g = fixes_2d(
+        "[gnss.reported_sigma]\nmedian_m = 2.0\nlog_spread = 0.5\ncorrelation_s = 20.0\n\
+         log_anisotropy_mean = -0.3\nlog_anisotropy_spread = 0.2\naxes_along_track = true",
+        29,
+    );
+    let a: Vec<f64> = g.iter().map(|x| 0.25 * (x.2 / x.3).ln()).collect();
+    let (m, sd, _) = mean_sd_lag1(&a);
+    // 20 s correlation at 1 Hz over 4000 fixes: n_eff ≈ 100, the mean's standard error 0.02
+    assert!((m + 0.3).abs() < 0.07, "mean anisotropy {m}");
+    assert!((sd / 0.2 - 1.0).abs() < 0.2, "its spread {sd}");
+}

@@ -182,10 +182,9 @@ fn gnss_track(g: &Gathered, topic: &str) -> Option<Track> {
     gnss_track_sigma(g, topic).map(|x| x.0)
 }
 
-/// [`gnss_track`] with the σ each fix reports per horizontal axis, `√((σx² + σy²) / 2)` of
-/// its covariance (m; NaN where the receiver gave none: a NavSatFix of covariance type
-/// UNKNOWN).
-fn gnss_track_sigma(g: &Gathered, topic: &str) -> Option<(Track, Vec<f64>)> {
+/// [`gnss_track`] with the σ each fix reports on its x and y axes, of its covariance (m; NaN
+/// where the receiver gave none: a NavSatFix of covariance type UNKNOWN).
+fn gnss_track_sigma(g: &Gathered, topic: &str) -> Option<(Track, Vec<[f64; 2]>)> {
     let td = g.topics.get(topic)?;
     let mut tr = Track::default();
     let mut sigma = Vec::new();
@@ -202,8 +201,12 @@ fn gnss_track_sigma(g: &Gathered, topic: &str) -> Option<(Track, Vec<f64>)> {
                     tr.xy.push([e.position.x, e.position.y]);
                     let known = e.covariance_source
                         != reckon_core::geodesy::FixCovarianceSource::UnknownDefault;
-                    let var = 0.5 * (e.covariance[(0, 0)] + e.covariance[(1, 1)]);
-                    sigma.push(if known { var.sqrt() } else { f64::NAN });
+                    let var = [e.covariance[(0, 0)], e.covariance[(1, 1)]];
+                    sigma.push(if known {
+                        var.map(f64::sqrt)
+                    } else {
+                        [f64::NAN; 2]
+                    });
                 }
             }
         }
@@ -212,7 +215,7 @@ fn gnss_track_sigma(g: &Gathered, topic: &str) -> Option<(Track, Vec<f64>)> {
             for (k, t) in td.stamps.iter().enumerate() {
                 tr.t.push(*t);
                 tr.xy.push([p[0][k], p[1][k]]);
-                sigma.push((0.5 * (var[0][k] + var[1][k])).sqrt());
+                sigma.push([var[0][k].sqrt(), var[1][k].sqrt()]);
             }
         }
         _ => return None,
@@ -263,6 +266,23 @@ fn rate_of(r: &Report, topic: &str) -> Option<(f64, f64, f64)> {
 /// The estimates of the fixes' error correlation (moving and at rest) and of the outlier
 /// bursts, and the correlation keys of `[gnss]`.
 fn gnss_correlations(e: &mut Vec<Estimate>, toml: &mut String, f: &sensors::GnssFit) {
+    gnss_error_correlations(e, toml, f);
+    gnss_bursts(e, f);
+}
+
+/// The correlation time of a Gauss–Markov step taken once per change of the receiver's
+/// solution, one fix period `1 / rate` apart, from the correlation `rho` across a change:
+/// `−Δt / ln ρ`; at most 0: independent (a hundredth of a period), at least 0.9999: that.
+fn per_change_tc(rho: f64, rate: f64) -> f64 {
+    if rho <= 0.0 {
+        0.01 / rate
+    } else {
+        -1.0 / (rate * rho.min(0.9999).ln())
+    }
+}
+
+/// The error correlation keys of `[gnss]` (moving and at rest).
+fn gnss_error_correlations(e: &mut Vec<Estimate>, toml: &mut String, f: &sensors::GnssFit) {
     if let (Some(tc), Some(rho)) = (f.correlation_s, f.lag1_correlation) {
         e.push(est(
             "gnss.correlation_s",
@@ -295,6 +315,10 @@ fn gnss_correlations(e: &mut Vec<Estimate>, toml: &mut String, f: &sensors::Gnss
         e.push(est("gnss.rest_correlation_s", tc, None, src.clone()));
         let _ = writeln!(toml, "rest_correlation_s = {tc:.3}  # {src}");
     }
+}
+
+/// The estimates of the outlier bursts.
+fn gnss_bursts(e: &mut Vec<Estimate>, f: &sensors::GnssFit) {
     if f.bursts > 0 {
         e.push(est(
             "gnss.outliers.burst_probability",
@@ -740,7 +764,34 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
                     "noise_m = {:.6}  # the inliers' error σ per axis at the median reported σ ([gnss.reported_sigma]); their σ over all fixes is {:.3} m, the fixes' RMS against the reference {:.3} m",
                     rs.noise_at_median_m, f.inlier_sigma_m, f.rms_m
                 );
-                gnss_correlations(&mut e, &mut gnss_toml, f);
+                match (rs.change_probability, rs.error_change_correlation) {
+                    (Some(_), Some(rho)) => {
+                        // the error holds between changes of the solution and steps at each
+                        let tc = per_change_tc(rho, rate);
+                        let src = format!(
+                            "−Δt / ln ρ of the inliers' error correlation {rho:.3} (in units of \
+                             their σ) across a change of the reported σ, over {} pairs of moving \
+                             fixes; between changes the error stays (its median change {} m per \
+                             axis from one fix to the next, {} m across a change)",
+                            rs.error_change_pairs,
+                            rs.steady_step_m
+                                .map_or("unknown".into(), |x| format!("{x:.3}")),
+                            rs.change_step_m
+                                .map_or("unknown".into(), |x| format!("{x:.3}"))
+                        );
+                        e.push(est("gnss.correlation_s", tc, None, src.clone()));
+                        let _ = writeln!(
+                            gnss_toml,
+                            "correlation_s = {tc:.3}  # per change of the solution ([gnss.reported_sigma]): {src}"
+                        );
+                        let _ = writeln!(
+                            gnss_toml,
+                            "# rest_correlation_s is not written: at rest, as moving, the error stays between changes"
+                        );
+                    }
+                    _ => gnss_error_correlations(&mut e, &mut gnss_toml, f),
+                }
+                gnss_bursts(&mut e, f);
             }
             Some(f) => {
                 e.push(est(
@@ -841,7 +892,43 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
                     Some(rs.log_spread_uncertainty),
                     src("standard deviation of ln σ"),
                 ));
-                if let Some(tc) = rs.correlation_s {
+                let chain = rs.change_probability.zip(rs.change_repeat_probability);
+                let log_tc = match (chain, rs.log_change_correlation) {
+                    (Some(_), Some(rho)) => Some(per_change_tc(rho, rate)),
+                    (Some(_), None) => None,
+                    (None, _) => rs.correlation_s,
+                };
+                if let (Some((b, a)), Some(tc), Some(rho)) =
+                    (chain, log_tc, rs.log_change_correlation)
+                {
+                    e.push(est(
+                        "gnss.reported_sigma.correlation_s",
+                        tc,
+                        None,
+                        format!(
+                            "−Δt / ln ρ of ln σ's correlation {rho:.3} across a change of the \
+                             reported σ (one fix period), over {} changes",
+                            rs.change_pairs
+                        ),
+                    ));
+                    let pairs = rs.change_pairs + rs.steady_pairs;
+                    e.push(est(
+                        "gnss.reported_sigma.change_probability",
+                        b,
+                        Some((b * (1.0 - b) / rs.steady_pairs.max(1) as f64).sqrt()),
+                        format!(
+                            "share of the moving fixes after one whose σ stayed whose σ changed \
+                             ({} of {pairs} pairs changed)",
+                            rs.change_pairs
+                        ),
+                    ));
+                    e.push(est(
+                        "gnss.reported_sigma.change_repeat_probability",
+                        a,
+                        Some((a * (1.0 - a) / rs.change_pairs.max(1) as f64).sqrt()),
+                        "share of the moving fixes after one whose σ changed whose σ changed",
+                    ));
+                } else if let Some(tc) = rs.correlation_s {
                     e.push(est(
                         "gnss.reported_sigma.correlation_s",
                         tc,
@@ -886,8 +973,26 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
                     "log_spread = {:.4}  # standard deviation of ln σ (± {:.4})",
                     rs.log_spread, rs.log_spread_uncertainty
                 );
-                match rs.correlation_s {
-                    Some(tc) => {
+                match (chain, log_tc) {
+                    (Some((b, a)), Some(tc)) => {
+                        let _ = writeln!(
+                            gnss_toml,
+                            "correlation_s = {tc:.3}  # per change: ln σ's correlation across a change of the solution is {:.3} ({} changes)",
+                            rs.log_change_correlation.unwrap_or(f64::NAN),
+                            rs.change_pairs
+                        );
+                        let _ = writeln!(
+                            gnss_toml,
+                            "change_probability = {b:.4}  # the solution changes (σ differs from the fix before) at this share of the moving fixes after one that kept it; {} of {} pairs changed",
+                            rs.change_pairs,
+                            rs.change_pairs + rs.steady_pairs
+                        );
+                        let _ = writeln!(
+                            gnss_toml,
+                            "change_repeat_probability = {a:.4}  # ... and after one that changed (changes come in spells)"
+                        );
+                    }
+                    (None, Some(tc)) => {
                         let _ = writeln!(
                             gnss_toml,
                             "correlation_s = {tc:.3}  # ln σ's correlation from one fix to the next is {:.3} (10 fixes apart {}, the model's {:.3}; 60 apart {}, the model's {:.3})",
@@ -898,7 +1003,7 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
                             rs.lag1_correlation.powi(60),
                         );
                     }
-                    None => {
+                    _ => {
                         // no correlation from one fix to the next: independent at each fix
                         let _ = writeln!(
                             gnss_toml,
@@ -918,6 +1023,41 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
                         String::new()
                     }
                 );
+                if rs.log_anisotropy_spread >= sensors::MIN_LOG_SPREAD
+                    || rs.log_anisotropy_mean.abs() >= sensors::MIN_LOG_SPREAD
+                {
+                    let src = |what: &str| {
+                        format!(
+                            "{topic}: {what} of ½ ln(σ_along/σ_across) of the moving fixes' covariance (along and across the reference's direction of travel)"
+                        )
+                    };
+                    e.push(est(
+                        "gnss.reported_sigma.log_anisotropy_mean",
+                        rs.log_anisotropy_mean,
+                        None,
+                        src("the mean"),
+                    ));
+                    e.push(est(
+                        "gnss.reported_sigma.log_anisotropy_spread",
+                        rs.log_anisotropy_spread,
+                        None,
+                        src("the standard deviation"),
+                    ));
+                    let _ = writeln!(
+                        gnss_toml,
+                        "log_anisotropy_mean = {:.4}  # the mean of ½ ln(σ_along/σ_across) of the moving fixes' covariance (negative: worse across the street)",
+                        rs.log_anisotropy_mean
+                    );
+                    let _ = writeln!(
+                        gnss_toml,
+                        "log_anisotropy_spread = {:.4}  # its standard deviation",
+                        rs.log_anisotropy_spread
+                    );
+                    let _ = writeln!(
+                        gnss_toml,
+                        "axes_along_track = true  # the receiver's axes: along the vehicle's heading and across"
+                    );
+                }
             }
             None if fitg.is_some() => d.push(dflt(
                 "gnss.reported_sigma",

@@ -585,7 +585,39 @@ pub struct ReportedSigmaFit {
     pub noise_at_median_m: f64,
     /// The inliers' error in units of their reported σ: per-axis RMS of `e / σ`.
     pub normalized_rms: f64,
+    /// The mean and the standard deviation of `½ ln(σ_along/σ_across)` of the moving fixes
+    /// (the reported σ along the reference's direction of travel and across it; 0 and 0 with
+    /// fewer than [`MIN_SIGMA_FIXES`] such fixes).
+    pub log_anisotropy_mean: f64,
+    pub log_anisotropy_spread: f64,
+    /// The receiver's solution changes at some fixes only (its σ changes; between changes σ
+    /// and the error stay): pairs of consecutive moving fixes whose σ changed and stayed.
+    pub change_pairs: usize,
+    pub steady_pairs: usize,
+    /// The change chain over the moving fixes, when at least [`MIN_STEADY_FRACTION`] of their
+    /// pairs keep σ: P(change | no change at the fix before), P(change | a change before).
+    pub change_probability: Option<f64>,
+    pub change_repeat_probability: Option<f64>,
+    /// ln σ's correlation across a change (the chain's Gauss–Markov step).
+    pub log_change_correlation: Option<f64>,
+    /// The inliers' error (in units of the model's error σ) correlation across a change, over
+    /// this many pairs of moving inliers.
+    pub error_change_correlation: Option<f64>,
+    pub error_change_pairs: usize,
+    /// Median per-axis change of the inliers' error between consecutive moving fixes whose σ
+    /// stayed, and whose σ changed (m).
+    pub steady_step_m: Option<f64>,
+    pub change_step_m: Option<f64>,
 }
+
+/// Least share of moving fix pairs that keep their σ for the change chain: below it the
+/// solution changes at (nearly) every fix.
+pub const MIN_STEADY_FRACTION: f64 = 0.1;
+
+/// A change of ln σ from one fix to the next up to this is none: within one solution a
+/// receiver's σ drifts (the Kingston car's by 0.001–0.1 % per fix), at a change it jumps (by
+/// 10–100 %); between the two modes its changes are fewest around 1–3 %.
+pub const SIGMA_SAME: f64 = 0.01;
 
 /// One bin of [`ReportedSigmaFit::bins`].
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -622,17 +654,29 @@ fn lag_correlation(a: &[f64], ok: &[bool], lag: usize) -> Option<f64> {
 /// [`MIN_LOG_SPREAD`] (a constant σ).
 pub fn reported_sigma_fit(
     fixes: &Track,
-    sigma: &[f64],
+    sigma_xy: &[[f64; 2]],
     reference: &Track,
     fit: &GnssFit,
     rate_hz: f64,
 ) -> Option<ReportedSigmaFit> {
     let period = 1.0 / rate_hz;
-    let n_fix = fixes.t.len().min(sigma.len());
+    let n_fix = fixes.t.len().min(sigma_xy.len());
+    let known = |k: usize| sigma_xy[k].iter().all(|s| s.is_finite() && *s > 0.0);
+    // the fix's σ: the geometric mean of its axes'
+    let sigma: Vec<f64> = (0..n_fix)
+        .map(|k| {
+            if known(k) {
+                (sigma_xy[k][0] * sigma_xy[k][1]).sqrt()
+            } else {
+                f64::NAN
+            }
+        })
+        .collect();
     let mut t = Vec::new();
     let mut ls = Vec::new();
+    let mut an = Vec::new();
     for k in 0..n_fix {
-        if sigma[k].is_finite() && sigma[k] > 0.0 {
+        if known(k) {
             t.push(fixes.t[k]);
             ls.push(sigma[k].ln());
         }
@@ -658,20 +702,53 @@ pub fn reported_sigma_fit(
     sorted.sort_by(f64::total_cmp);
     let pct = |q: f64| sorted[((q * (n - 1) as f64).round() as usize).min(n - 1)];
     let median_m = mean.exp();
-    // the inliers' error against the reference, by reported σ
-    let gate = OUTLIER_SIGMAS * fit.inlier_sigma_m * std::f64::consts::SQRT_2;
-    let mut pts: Vec<(f64, f64)> = Vec::new(); // (σ, e² per axis pair summed)
+    // the reported σ along the direction of travel and across it (the reference's heading
+    // where it moves at least 1 m/s; the covariance taken as diagonal on the source's axes)
     for k in 0..n_fix {
-        if !(sigma[k].is_finite() && sigma[k] > 0.0) {
+        if !known(k) {
+            continue;
+        }
+        let t0 = fixes.t[k];
+        let (Some(a), Some(b)) = (
+            reference_at(reference, t0 - 0.5),
+            reference_at(reference, t0 + 0.5),
+        ) else {
+            continue;
+        };
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        if dx.hypot(dy) < 1.0 {
+            continue;
+        }
+        let h = dy.atan2(dx);
+        let (s, c) = h.sin_cos();
+        let v = sigma_xy[k].map(|x| x * x);
+        let along = c * c * v[0] + s * s * v[1];
+        let across = s * s * v[0] + c * c * v[1];
+        an.push(0.25 * (along / across).ln());
+    }
+    let (log_anisotropy_mean, log_anisotropy_spread) = if an.len() >= MIN_SIGMA_FIXES {
+        let m = an.iter().sum::<f64>() / an.len() as f64;
+        let sd = (an.iter().map(|x| (x - m).powi(2)).sum::<f64>() / an.len() as f64).sqrt();
+        (m, sd)
+    } else {
+        (0.0, 0.0)
+    };
+    // the inliers' error against the reference on each axis, by that axis's reported σ
+    let gate = OUTLIER_SIGMAS * fit.inlier_sigma_m * std::f64::consts::SQRT_2;
+    let mut pts: Vec<(f64, f64)> = Vec::new(); // (σ of an axis, e² on it)
+    for k in 0..n_fix {
+        if !known(k) {
             continue;
         }
         let Some(r) = reference_at(reference, fixes.t[k]) else {
             continue;
         };
         let p = fixes.xy[k];
-        let e2 = (r[0] - p[0] - fit.offset_m[0]).powi(2) + (r[1] - p[1] - fit.offset_m[1]).powi(2);
-        if e2.sqrt() <= gate {
-            pts.push((sigma[k], e2));
+        let e = [r[0] - p[0] - fit.offset_m[0], r[1] - p[1] - fit.offset_m[1]];
+        if e[0].hypot(e[1]) <= gate {
+            for a in 0..2 {
+                pts.push((sigma_xy[k][a], e[a] * e[a]));
+            }
         }
     }
     if pts.len() < MIN_SIGMA_FIXES {
@@ -685,7 +762,7 @@ pub fn reported_sigma_fit(
         let c = part.len() as f64;
         bins.push(SigmaBin {
             sigma_m: (part.iter().map(|x| x.0.ln()).sum::<f64>() / c).exp(),
-            rms_m: (part.iter().map(|x| x.1).sum::<f64>() / (2.0 * c)).sqrt(),
+            rms_m: (part.iter().map(|x| x.1).sum::<f64>() / c).sqrt(),
             fixes: part.len(),
         });
     }
@@ -709,13 +786,111 @@ pub fn reported_sigma_fit(
         (0.0, f64::NAN)
     };
     let exponent = exponent.clamp(0.0, 3.0);
-    let num: f64 = pts.iter().map(|x| x.1 / 2.0).sum();
+    let num: f64 = pts.iter().map(|x| x.1).sum();
     let den: f64 = pts
         .iter()
         .map(|x| (x.0 / median_m).powf(2.0 * exponent))
         .sum();
-    let normalized_rms =
-        (pts.iter().map(|x| x.1 / (x.0 * x.0)).sum::<f64>() / (2.0 * m as f64)).sqrt();
+    let normalized_rms = (pts.iter().map(|x| x.1 / (x.0 * x.0)).sum::<f64>() / m as f64).sqrt();
+    let noise_at_median_m = (num / den).sqrt();
+    // the change chain over the moving fixes: whether σ changed from one fix to the next, and
+    // how ln σ and the error (in units of the model's σ) carry over a change
+    let moving =
+        |t: f64| reference_speed(reference, t).is_some_and(|v| v >= crate::route::STOP_SPEED_MPS);
+    struct Fx {
+        t: f64,
+        ls: f64,
+        z: Option<[f64; 2]>,
+        e: Option<[f64; 2]>,
+        moving: bool,
+    }
+    let fx: Vec<Fx> = (0..n_fix)
+        .filter(|&k| sigma[k].is_finite() && sigma[k] > 0.0)
+        .map(|k| {
+            let e = reference_at(reference, fixes.t[k])
+                .map(|r| {
+                    [
+                        r[0] - fixes.xy[k][0] - fit.offset_m[0],
+                        r[1] - fixes.xy[k][1] - fit.offset_m[1],
+                    ]
+                })
+                .filter(|e| e[0].hypot(e[1]) <= gate);
+            let s_err = sigma_xy[k].map(|s| noise_at_median_m * (s / median_m).powf(exponent));
+            Fx {
+                t: fixes.t[k],
+                ls: sigma[k].ln() - mean,
+                z: e.filter(|_| s_err.iter().all(|s| *s > 0.0))
+                    .map(|e| [e[0] / s_err[0], e[1] / s_err[1]]),
+                e,
+                moving: moving(fixes.t[k]),
+            }
+        })
+        .collect();
+    // c[k]: Some(changed) for a moving pair (k − 1, k) of consecutive fixes
+    let c: Vec<Option<bool>> = (0..fx.len())
+        .map(|k| {
+            (k > 0 && fx[k].moving && fx[k - 1].moving && fx[k].t - fx[k - 1].t <= 1.5 * period)
+                .then(|| (fx[k].ls - fx[k - 1].ls).abs() > SIGMA_SAME)
+        })
+        .collect();
+    let change_pairs = c.iter().filter(|x| **x == Some(true)).count();
+    let steady_pairs = c.iter().filter(|x| **x == Some(false)).count();
+    let chain = (change_pairs + steady_pairs >= MIN_SIGMA_FIXES
+        && steady_pairs as f64 >= MIN_STEADY_FRACTION * (change_pairs + steady_pairs) as f64
+        && change_pairs > 0)
+        .then(|| {
+            let (mut after_steady, mut steady_then_change) = (0usize, 0usize);
+            let (mut after_change, mut change_then_change) = (0usize, 0usize);
+            for k in 1..c.len() {
+                if let (Some(prev), Some(now)) = (c[k - 1], c[k]) {
+                    if prev {
+                        after_change += 1;
+                        change_then_change += usize::from(now);
+                    } else {
+                        after_steady += 1;
+                        steady_then_change += usize::from(now);
+                    }
+                }
+            }
+            let frac = |a: usize, b: usize| (b > 0).then(|| a as f64 / b as f64);
+            (
+                frac(steady_then_change, after_steady),
+                frac(change_then_change, after_change),
+            )
+        });
+    let (change_probability, change_repeat_probability) = match chain {
+        Some((Some(b), Some(a))) => (Some(b), Some(a)),
+        _ => (None, None),
+    };
+    let across = |f: &dyn Fn(&Fx) -> Option<[f64; 2]>| {
+        let (mut num, mut den, mut pairs) = (0.0, 0.0, 0usize);
+        for k in 0..fx.len() {
+            if c[k] != Some(true) {
+                continue;
+            }
+            if let (Some(a), Some(b)) = (f(&fx[k]), f(&fx[k - 1])) {
+                num += a[0] * b[0] + a[1] * b[1];
+                den += 0.5 * (a[0] * a[0] + a[1] * a[1] + b[0] * b[0] + b[1] * b[1]);
+                pairs += 1;
+            }
+        }
+        ((den > 0.0).then(|| num / den), pairs)
+    };
+    let (log_change_correlation, _) = across(&|x: &Fx| Some([x.ls, 0.0]));
+    let (error_change_correlation, error_change_pairs) = across(&|x: &Fx| x.z);
+    let median_step = |changed: bool| {
+        let mut v: Vec<f64> = (1..fx.len())
+            .filter(|&k| c[k] == Some(changed))
+            .filter_map(|k| {
+                let (a, b) = (fx[k].e?, fx[k - 1].e?);
+                Some((a[0] - b[0]).hypot(a[1] - b[1]) / std::f64::consts::SQRT_2)
+            })
+            .collect();
+        v.sort_by(f64::total_cmp);
+        (!v.is_empty()).then(|| v[v.len() / 2])
+    };
+    let steady_step_m = median_step(false);
+    let change_step_m = median_step(true);
     Some(ReportedSigmaFit {
         fixes: n,
         median_m,
@@ -730,8 +905,19 @@ pub fn reported_sigma_fit(
         bins,
         error_exponent: exponent,
         error_exponent_uncertainty: exponent_unc,
-        noise_at_median_m: (num / den).sqrt(),
+        noise_at_median_m,
         normalized_rms,
+        log_anisotropy_mean,
+        log_anisotropy_spread,
+        change_pairs,
+        steady_pairs,
+        change_probability,
+        change_repeat_probability,
+        log_change_correlation: change_probability.and(log_change_correlation),
+        error_change_correlation: change_probability.and(error_change_correlation),
+        error_change_pairs,
+        steady_step_m,
+        change_step_m,
     })
 }
 

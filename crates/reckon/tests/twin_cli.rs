@@ -216,6 +216,77 @@ fn issue32_twin_recovers_a_known_reported_sigma_model() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+#[test]
+fn issue32_twin_recovers_a_change_chain_of_the_reported_sigma() {
+    // the drive above with 5 Hz fixes whose solution changes with probability 0.2 after a fix
+    // without a change and 0.6 after one (ln σ steps with e^(−0.2/3) = 0.936 at each change,
+    // the error is drawn anew, independent, at each): the twin counts the changes of the
+    // moving fixes' σ and reads the chain, ln σ's correlation across a change and the
+    // error's (none) back
+    let d = tmp("chain");
+    let sc = d.join("chain.toml");
+    let text = KNOWN
+        .replace("duration_s = 260.0", "duration_s = 600.0")
+        .replace(
+            "[260.0, 300.0, 6.0]]",
+            "[260.0, 300.0, 6.0], [260.0, 1400.0, 6.0], [200.0, 1460.0, 6.0], [-800.0, 1460.0, 6.0]]",
+        )
+        .replace(
+            "rate_hz = 2.0\nnoise_m = 1.0",
+            "rate_hz = 5.0\nnoise_m = 1.0\n[gnss.reported_sigma]\nmedian_m = 1.5\n\
+             log_spread = 0.4\ncorrelation_s = 3.0\nchange_probability = 0.2\n\
+             change_repeat_probability = 0.6",
+        );
+    assert!(text.contains("change_repeat_probability") && text.contains("-800.0"));
+    std::fs::write(&sc, text).unwrap();
+    let rec = d.join("chain.mcap");
+    ok(&reckon(&[
+        "simulate",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--seed",
+        "11",
+        "-o",
+        rec.to_str().unwrap(),
+    ]));
+    let out = d.join("twin.toml");
+    let j: serde_json::Value = serde_json::from_str(&ok(&reckon(&[
+        "twin",
+        rec.to_str().unwrap(),
+        "--truth-topic",
+        topics::TRUTH,
+        "--gnss-topic",
+        topics::GPS,
+        "-o",
+        out.to_str().unwrap(),
+        "--json",
+    ])))
+    .unwrap();
+    // ≈ 2200 moving pairs, a third of them changes: the standard error of P(change | none)
+    // is √(0.2·0.8/1450) = 0.011, of P(change | change) √(0.6·0.4/730) = 0.018
+    let b = estimate(&j, "gnss.reported_sigma.change_probability");
+    assert!((b - 0.2).abs() < 0.05, "change probability {b}");
+    let a = estimate(&j, "gnss.reported_sigma.change_repeat_probability");
+    assert!((a - 0.6).abs() < 0.08, "repeat probability {a}");
+    // ln σ across a change: ρ = 0.936 over ≈ 730 changes, T = −0.2 / ln ρ = 3 s
+    let tc = estimate(&j, "gnss.reported_sigma.correlation_s");
+    assert!((tc / 3.0 - 1.0).abs() < 0.35, "ln σ correlation time {tc}");
+    // the error is independent across a change: a correlation time far below one period
+    let te = estimate(&j, "gnss.correlation_s");
+    assert!(te < 0.1, "error correlation time {te}");
+    let m = estimate(&j, "gnss.reported_sigma.median_m");
+    assert!((m / 1.5 - 1.0).abs() < 0.15, "median {m}");
+    let twin = reckon_sim::load_scenario(out.to_str().unwrap()).unwrap();
+    let r = twin
+        .gnss
+        .unwrap()
+        .reported_sigma
+        .expect("[gnss.reported_sigma]");
+    assert!((r.change_probability.unwrap() - b).abs() < 1e-3);
+    assert!((r.change_repeat_probability.unwrap() - a).abs() < 1e-3);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 /// (stamp s, x, y) of a TUM file.
 fn tum_xy(path: &Path) -> Vec<(f64, f64, f64)> {
     std::fs::read_to_string(path)

@@ -342,6 +342,38 @@ impl Scenario {
                     0.0,
                     MAX_ERROR_EXPONENT,
                 ))?;
+                for (key, v) in [
+                    (
+                        "gnss.reported_sigma.change_probability",
+                        r.change_probability,
+                    ),
+                    (
+                        "gnss.reported_sigma.change_repeat_probability",
+                        r.change_repeat_probability,
+                    ),
+                ] {
+                    if let Some(v) = v {
+                        lim(in_range(key, v, 0.0, 1.0))?;
+                    }
+                }
+                if let Some(v) = r.log_anisotropy_mean {
+                    lim(in_range(
+                        "gnss.reported_sigma.log_anisotropy_mean",
+                        v,
+                        -MAX_LOG_SPREAD,
+                        MAX_LOG_SPREAD,
+                    ))?;
+                }
+                if let Some(v) = r.log_anisotropy_spread {
+                    lim(nonnegative(
+                        "gnss.reported_sigma.log_anisotropy_spread",
+                        v,
+                        MAX_LOG_SPREAD,
+                    ))?;
+                }
+                if let Some(v) = r.axes_yaw_rad {
+                    lim(angle_rad("gnss.reported_sigma.axes_yaw_rad", v))?;
+                }
             }
             if let Some(o) = &g.outliers {
                 lim(in_range(

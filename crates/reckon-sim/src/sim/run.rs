@@ -71,6 +71,15 @@ pub(super) struct Run<'s> {
     /// and its random stream.
     log_sigma: Option<f64>,
     rng_sigma: Pcg64Mcg,
+    /// With `gnss.reported_sigma`'s change chain: whether the receiver's solution changed at
+    /// the last fix, and the unit error (per axis) that fix carried, held until the next change.
+    sigma_changed: bool,
+    held_error: Option<[f64; 3]>,
+    /// The anisotropy's unit process (`gnss.reported_sigma.log_anisotropy_spread`), and the
+    /// last fix's horizontal error in the scenario's frame (held between changes: the axes may
+    /// turn with the vehicle, the error stays where it is).
+    log_aniso: Option<f64>,
+    held_world: Option<[f64; 2]>,
     outages: Vec<(f64, f64)>,
     state: VehicleState,
     controls: Controls,
@@ -144,6 +153,10 @@ impl<'s> Run<'s> {
             gnss_error: None,
             log_sigma: None,
             rng_sigma: stream(seed, 7),
+            sigma_changed: true,
+            held_error: None,
+            log_aniso: None,
+            held_world: None,
             outages: scenario.gnss_outages(),
             imu_spec,
             params,
@@ -470,7 +483,8 @@ impl<'s> Run<'s> {
         c.k += 1;
         let t_s = ns_to_s(self.t_ns);
         let in_outage = self.outages.iter().any(|(a, b)| t_s >= *a && t_s <= *b);
-        let (sigma, reported) = self.gnss_sigma();
+        let fs = self.gnss_sigma();
+        let (sigma, reported, changed) = (fs.error, fs.reported, fs.changed);
         let rng = &mut self.rng_gnss;
         let mut n = [normal(rng), normal(rng), normal(rng)];
         // while the vehicle stands, `rest_correlation_s` (when given) replaces `correlation_s`
@@ -500,6 +514,17 @@ impl<'s> Run<'s> {
             self.gnss_error = Some(e);
             n = e;
         }
+        // the receiver's solution did not change (`gnss.reported_sigma`'s change chain): the
+        // error stays the last fix's (the draws above are made all the same)
+        if let Some(c) = changed {
+            if let (false, Some(h)) = (c, self.held_error) {
+                n = h;
+                if self.gnss_error.is_some() {
+                    self.gnss_error = Some(h);
+                }
+            }
+            self.held_error = Some(n);
+        }
         // multipath bursts: their own stream, drawn at every fix (outages included)
         let mut extra = [0.0; 2];
         if let Some(o) = self
@@ -521,6 +546,25 @@ impl<'s> Run<'s> {
                 extra = [o.sigma_m * e[0], o.sigma_m * e[1]];
             }
         }
+        // on the receiver's axes, turned into the scenario's frame (before an outage's return,
+        // so a held error is the last one drawn)
+        let mut err = [sigma * n[0], sigma * n[1]];
+        let mut turned = None;
+        if let Some(ax) = &fs.axes {
+            let (s, c) = ax.yaw.sin_cos();
+            let e = [ax.error[0] * n[0], ax.error[1] * n[1]];
+            err = match (changed, self.held_world) {
+                (Some(false), Some(h)) => h,
+                _ => [c * e[0] - s * e[1], s * e[0] + c * e[1]],
+            };
+            self.held_world = Some(err);
+            let v = ax.reported.map(|x| x * x);
+            turned = Some([
+                (c * c * v[0] + s * s * v[1]).max(1e-8),
+                (s * s * v[0] + c * c * v[1]).max(1e-8),
+                c * s * (v[0] - v[1]),
+            ]);
+        }
         if in_outage {
             return None;
         }
@@ -532,11 +576,17 @@ impl<'s> Run<'s> {
         for k in 3..6 {
             pc[(k, k)] = 1e6;
         }
+        if let Some([xx, yy, xy]) = turned {
+            pc[(0, 0)] = xx;
+            pc[(1, 1)] = yy;
+            pc[(0, 1)] = xy;
+            pc[(1, 0)] = xy;
+        }
         let pose = PoseWithCovariance {
             pose: Pose {
                 position: Vector3::new(
-                    self.state.x + sigma * n[0] + extra[0],
-                    self.state.y + sigma * n[1] + extra[1],
+                    self.state.x + err[0] + extra[0],
+                    self.state.y + err[1] + extra[1],
                     1.5 * sigma * n[2],
                 ),
                 orientation: Quaternion::identity(),
@@ -552,25 +602,81 @@ impl<'s> Run<'s> {
 
     /// This fix's error σ per horizontal axis and the σ it reports (m): both `noise_m`
     /// without `gnss.reported_sigma`; with it, the next value of the reported σ's log process
-    /// (drawn at every fix, outages included) and the error σ that follows it.
-    fn gnss_sigma(&mut self) -> (f64, f64) {
+    /// (drawn at every fix, outages included) and the error σ that follows it. The third value
+    /// is `Some(whether the solution changed at this fix)` with the change chain, else `None`.
+    fn gnss_sigma(&mut self) -> FixSigma {
+        let plain = |s: f64| FixSigma {
+            error: s,
+            reported: s,
+            changed: None,
+            axes: None,
+        };
         let Some(g) = self.scenario.gnss.as_ref() else {
-            return (0.0, 0.0);
+            return plain(0.0);
         };
         let Some(r) = &g.reported_sigma else {
-            return (g.noise_m, g.noise_m);
+            return plain(g.noise_m);
         };
-        // first-order Gauss–Markov of unit variance, stationary from its first draw
+        // the change chain: a uniform draw per fix before the normal one, only with its keys
+        // (a table without them keeps its draws)
+        let chain = r.change_chain();
+        let changed = chain.map(|(after_steady, after_change)| {
+            let p = if self.sigma_changed {
+                after_change
+            } else {
+                after_steady
+            };
+            let x: f64 = self.rng_sigma.random();
+            // the first fix draws its σ: a change
+            self.log_sigma.is_none() || x < p
+        });
+        if let Some(c) = changed {
+            self.sigma_changed = c;
+        }
+        // first-order Gauss–Markov of unit variance, stationary from its first draw (with the
+        // chain, a step at each change only)
         let n = normal(&mut self.rng_sigma);
         let phi = (-1.0 / (g.rate_hz * r.correlation_s)).exp();
-        let u = match self.log_sigma {
-            Some(prev) => phi * prev + (1.0 - phi * phi).sqrt() * n,
-            None => n,
+        let u = match (self.log_sigma, changed) {
+            (Some(prev), Some(false)) => prev,
+            (Some(prev), _) => phi * prev + (1.0 - phi * phi).sqrt() * n,
+            (None, _) => n,
         };
         self.log_sigma = Some(u);
         let reported = r.median_m * (r.log_spread * u).exp();
         let error = g.noise_m * (reported / r.median_m).powf(r.error_exponent);
-        (error, reported)
+        let axes = r.anisotropic().then(|| {
+            // the anisotropy's own draw (only with its spread), stepped as ln σ is
+            let w = r.log_anisotropy_spread.map(|_| {
+                let n = normal(&mut self.rng_sigma);
+                let w = match (self.log_aniso, changed) {
+                    (Some(prev), Some(false)) => prev,
+                    (Some(prev), _) => phi * prev + (1.0 - phi * phi).sqrt() * n,
+                    (None, _) => n,
+                };
+                self.log_aniso = Some(w);
+                w
+            });
+            let a = r.log_anisotropy_mean.unwrap_or(0.0)
+                + r.log_anisotropy_spread.unwrap_or(0.0) * w.unwrap_or(0.0);
+            let rep = [reported * a.exp(), reported * (-a).exp()];
+            FixAxes {
+                error: rep.map(|x| g.noise_m * (x / r.median_m).powf(r.error_exponent)),
+                reported: rep,
+                yaw: r.axes_yaw_rad.unwrap_or(0.0)
+                    + if r.axes_along_track == Some(true) {
+                        self.state.yaw
+                    } else {
+                        0.0
+                    },
+            }
+        });
+        FixSigma {
+            error,
+            reported,
+            changed,
+            axes,
+        }
     }
 
     /// The vehicle bus's speed (and yaw rate when it has one) as wheel odometry: twist only.
@@ -672,4 +778,24 @@ fn wheel_odometry(
         base_frame: BASE_FRAME.into(),
     })
     .expect("validated geometry")
+}
+
+/// One fix's σ ([`Run::gnss_sigma`]).
+struct FixSigma {
+    /// The error's σ per horizontal axis and the σ reported (m; the geometric mean of the
+    /// axes' with anisotropy); the vertical has 1.5 times each.
+    error: f64,
+    reported: f64,
+    /// With `gnss.reported_sigma`'s change chain: whether the solution changed at this fix.
+    changed: Option<bool>,
+    /// With its anisotropy keys: per receiver axis.
+    axes: Option<FixAxes>,
+}
+
+/// The receiver's axes of one fix: the error's σ and the reported σ on each, and their yaw
+/// in the scenario's frame.
+struct FixAxes {
+    error: [f64; 2],
+    reported: [f64; 2],
+    yaw: f64,
 }
