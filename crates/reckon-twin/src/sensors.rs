@@ -573,15 +573,17 @@ pub struct ReportedSigmaFit {
     /// ln σ's correlation 10 and 60 fixes apart (against `ρ^10`, `ρ^60` of the model).
     pub lag10_correlation: Option<f64>,
     pub lag60_correlation: Option<f64>,
-    /// The inliers in [`SIGMA_BINS`] bins of equal count by reported σ: each bin's mean
-    /// reported σ, per-axis RMS error against the reference and count.
+    /// The inliers' axes (x and y of each fix, each with its own reported σ) in
+    /// [`SIGMA_BINS`] bins of equal count by reported σ: each bin's geometric mean reported σ,
+    /// RMS error on those axes against the reference and count of axis values.
     pub bins: Vec<SigmaBin>,
     /// The slope of ln(bin RMS) on ln(bin σ): the error's σ ∝ σ_reported^exponent, with the
     /// slope's standard error.
     pub error_exponent: f64,
     pub error_exponent_uncertainty: f64,
-    /// The inliers' error σ per axis at the median reported σ (m): `√(Σ e² / 2 / Σ (σ /
-    /// median)^(2·exponent))` over the inliers, so the model keeps their mean square error.
+    /// The inliers' error σ per axis at the median reported σ (m): `√(Σ e² / Σ (σ /
+    /// median)^(2·exponent))` over the inliers' axes, so the model keeps their mean square
+    /// error.
     pub noise_at_median_m: f64,
     /// The inliers' error in units of their reported σ: per-axis RMS of `e / σ`.
     pub normalized_rms: f64,
@@ -647,10 +649,12 @@ fn lag_correlation(a: &[f64], ok: &[bool], lag: usize) -> Option<f64> {
     (den > 0.0).then(|| num / den)
 }
 
-/// The reported σ per horizontal axis `sigma` of each fix of `fixes` (m; a non-finite or
-/// non-positive value: none reported) against the reference, with `fit` (the same fixes'
-/// [`gnss_fit`]) for the frame offset and the outliers. `None` with fewer than
-/// [`MIN_SIGMA_FIXES`] reported σ or inliers matched, or a spread of ln σ below
+/// The reported σ on the x and y axes `sigma_xy` of each fix of `fixes` (m; a non-finite or
+/// non-positive value: none reported; the fix's σ is their geometric mean) against the
+/// reference, with `fit` (the same fixes' [`gnss_fit`]) for the frame offset and the
+/// outliers: the distribution and correlation of ln σ, the error's exponent per axis, the
+/// change chain and the anisotropy along and across the direction of travel. `None` with
+/// fewer than [`MIN_SIGMA_FIXES`] reported σ or inliers matched, or a spread of ln σ below
 /// [`MIN_LOG_SPREAD`] (a constant σ).
 pub fn reported_sigma_fit(
     fixes: &Track,
@@ -675,10 +679,10 @@ pub fn reported_sigma_fit(
     let mut t = Vec::new();
     let mut ls = Vec::new();
     let mut an = Vec::new();
-    for k in 0..n_fix {
+    for (k, sk) in sigma.iter().enumerate() {
         if known(k) {
             t.push(fixes.t[k]);
-            ls.push(sigma[k].ln());
+            ls.push(sk.ln());
         }
     }
     let n = ls.len();
@@ -704,7 +708,7 @@ pub fn reported_sigma_fit(
     let median_m = mean.exp();
     // the reported σ along the direction of travel and across it (the reference's heading
     // where it moves at least 1 m/s; the covariance taken as diagonal on the source's axes)
-    for k in 0..n_fix {
+    for (k, sxy) in sigma_xy.iter().enumerate().take(n_fix) {
         if !known(k) {
             continue;
         }
@@ -721,7 +725,7 @@ pub fn reported_sigma_fit(
         }
         let h = dy.atan2(dx);
         let (s, c) = h.sin_cos();
-        let v = sigma_xy[k].map(|x| x * x);
+        let v = sxy.map(|x| x * x);
         let along = c * c * v[0] + s * s * v[1];
         let across = s * s * v[0] + c * c * v[1];
         an.push(0.25 * (along / across).ln());
@@ -736,7 +740,7 @@ pub fn reported_sigma_fit(
     // the inliers' error against the reference on each axis, by that axis's reported σ
     let gate = OUTLIER_SIGMAS * fit.inlier_sigma_m * std::f64::consts::SQRT_2;
     let mut pts: Vec<(f64, f64)> = Vec::new(); // (σ of an axis, e² on it)
-    for k in 0..n_fix {
+    for (k, sxy) in sigma_xy.iter().enumerate().take(n_fix) {
         if !known(k) {
             continue;
         }
@@ -746,8 +750,8 @@ pub fn reported_sigma_fit(
         let p = fixes.xy[k];
         let e = [r[0] - p[0] - fit.offset_m[0], r[1] - p[1] - fit.offset_m[1]];
         if e[0].hypot(e[1]) <= gate {
-            for a in 0..2 {
-                pts.push((sigma_xy[k][a], e[a] * e[a]));
+            for (sa, ea) in sxy.iter().zip(e) {
+                pts.push((*sa, ea * ea));
             }
         }
     }
