@@ -1,7 +1,7 @@
 //! The sensors as recorded: the gyro's noise density, bias and bias instability from the
 //! rests (Allan deviation where a rest is long enough), the speed's scale error, noise and
-//! quantisation against the reference, the GNSS noise, outlier bursts and availability
-//! against the reference. Plain functions over arrays, no I/O.
+//! quantisation against the reference, the GNSS noise, outlier bursts, reported σ and
+//! availability against the reference. Plain functions over arrays, no I/O.
 
 use crate::route::Track;
 use reckon_inspect::signal::Series;
@@ -548,6 +548,380 @@ pub fn gnss_fit(fixes: &Track, reference: &Track, rate_hz: f64) -> Option<GnssFi
         rest_step_m: rest_step,
         rest_lag1_correlation: rest_rho,
         rest_correlation_s,
+    })
+}
+
+/// The σ a receiver reports per fix against the fixes' actual error (for the simulator's
+/// `[gnss.reported_sigma]`): the reported σ's distribution and correlation time, and how the
+/// inliers' error scales with it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ReportedSigmaFit {
+    /// Fixes with a reported σ (all, for the distribution and the correlation).
+    pub fixes: usize,
+    /// e to the mean of ln σ (m), and the standard deviation of ln σ.
+    pub median_m: f64,
+    pub log_spread: f64,
+    /// Its uncertainty, `s / √(2 n_eff)`, `n_eff = n (1 − ρ) / (1 + ρ)`.
+    pub log_spread_uncertainty: f64,
+    /// The 10th and 90th percentiles of the reported σ (m).
+    pub p10_m: f64,
+    pub p90_m: f64,
+    /// ln σ's correlation from one fix to the next (consecutive fixes at most 1.5 periods
+    /// apart) and the correlation time it gives, `−Δt / ln ρ` (s); `None` unless 0 < ρ < 1.
+    pub lag1_correlation: f64,
+    pub correlation_s: Option<f64>,
+    /// ln σ's correlation 10 and 60 fixes apart (against `ρ^10`, `ρ^60` of the model).
+    pub lag10_correlation: Option<f64>,
+    pub lag60_correlation: Option<f64>,
+    /// The inliers' axes (x and y of each fix, each with its own reported σ) in
+    /// [`SIGMA_BINS`] bins of equal count by reported σ: each bin's geometric mean reported σ,
+    /// RMS error on those axes against the reference and count of axis values.
+    pub bins: Vec<SigmaBin>,
+    /// The slope of ln(bin RMS) on ln(bin σ): the error's σ ∝ σ_reported^exponent, with the
+    /// slope's standard error.
+    pub error_exponent: f64,
+    pub error_exponent_uncertainty: f64,
+    /// The inliers' error σ per axis at the median reported σ (m): `√(Σ e² / Σ (σ /
+    /// median)^(2·exponent))` over the inliers' axes, so the model keeps their mean square
+    /// error.
+    pub noise_at_median_m: f64,
+    /// The inliers' error in units of their reported σ: per-axis RMS of `e / σ`.
+    pub normalized_rms: f64,
+    /// The mean and the standard deviation of `½ ln(σ_along/σ_across)` of the moving fixes
+    /// (the reported σ along the reference's direction of travel and across it; 0 and 0 with
+    /// fewer than [`MIN_SIGMA_FIXES`] such fixes).
+    pub log_anisotropy_mean: f64,
+    pub log_anisotropy_spread: f64,
+    /// The receiver's solution changes at some fixes only (its σ changes; between changes σ
+    /// and the error stay): pairs of consecutive moving fixes whose σ changed and stayed.
+    pub change_pairs: usize,
+    pub steady_pairs: usize,
+    /// The change chain over the moving fixes, when at least [`MIN_STEADY_FRACTION`] of their
+    /// pairs keep σ: P(change | no change at the fix before), P(change | a change before).
+    pub change_probability: Option<f64>,
+    pub change_repeat_probability: Option<f64>,
+    /// ln σ's correlation across a change (the chain's Gauss–Markov step).
+    pub log_change_correlation: Option<f64>,
+    /// The inliers' error (in units of the model's error σ) correlation across a change, over
+    /// this many pairs of moving inliers.
+    pub error_change_correlation: Option<f64>,
+    pub error_change_pairs: usize,
+    /// Median per-axis change of the inliers' error between consecutive moving fixes whose σ
+    /// stayed, and whose σ changed (m).
+    pub steady_step_m: Option<f64>,
+    pub change_step_m: Option<f64>,
+}
+
+/// Least share of moving fix pairs that keep their σ for the change chain: below it the
+/// solution changes at (nearly) every fix.
+pub const MIN_STEADY_FRACTION: f64 = 0.1;
+
+/// A change of ln σ from one fix to the next up to this is none: within one solution a
+/// receiver's σ drifts (the Kingston car's by 0.001–0.1 % per fix), at a change it jumps (by
+/// 10–100 %); between the two modes its changes are fewest around 1–3 %.
+pub const SIGMA_SAME: f64 = 0.01;
+
+/// One bin of [`ReportedSigmaFit::bins`].
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SigmaBin {
+    pub sigma_m: f64,
+    pub rms_m: f64,
+    pub fixes: usize,
+}
+
+/// Bins of the inliers by reported σ for [`ReportedSigmaFit::error_exponent`].
+pub const SIGMA_BINS: usize = 10;
+
+/// Below this spread of ln σ a receiver reports one σ: no model of a varying one.
+pub const MIN_LOG_SPREAD: f64 = 0.02;
+
+/// Fewest fixes with a reported σ for [`reported_sigma_fit`].
+pub const MIN_SIGMA_FIXES: usize = 10 * SIGMA_BINS;
+
+fn lag_correlation(a: &[f64], ok: &[bool], lag: usize) -> Option<f64> {
+    let (mut num, mut den) = (0.0, 0.0);
+    for k in lag..a.len() {
+        if (k - lag + 1..=k).all(|j| ok[j]) {
+            num += a[k] * a[k - lag];
+            den += 0.5 * (a[k] * a[k] + a[k - lag] * a[k - lag]);
+        }
+    }
+    (den > 0.0).then(|| num / den)
+}
+
+/// The reported σ on the x and y axes `sigma_xy` of each fix of `fixes` (m; a non-finite or
+/// non-positive value: none reported; the fix's σ is their geometric mean) against the
+/// reference, with `fit` (the same fixes' [`gnss_fit`]) for the frame offset and the
+/// outliers: the distribution and correlation of ln σ, the error's exponent per axis, the
+/// change chain and the anisotropy along and across the direction of travel. `None` with
+/// fewer than [`MIN_SIGMA_FIXES`] reported σ or inliers matched, or a spread of ln σ below
+/// [`MIN_LOG_SPREAD`] (a constant σ).
+pub fn reported_sigma_fit(
+    fixes: &Track,
+    sigma_xy: &[[f64; 2]],
+    reference: &Track,
+    fit: &GnssFit,
+    rate_hz: f64,
+) -> Option<ReportedSigmaFit> {
+    let period = 1.0 / rate_hz;
+    let n_fix = fixes.t.len().min(sigma_xy.len());
+    let known = |k: usize| sigma_xy[k].iter().all(|s| s.is_finite() && *s > 0.0);
+    // the fix's σ: the geometric mean of its axes'
+    let sigma: Vec<f64> = (0..n_fix)
+        .map(|k| {
+            if known(k) {
+                (sigma_xy[k][0] * sigma_xy[k][1]).sqrt()
+            } else {
+                f64::NAN
+            }
+        })
+        .collect();
+    let mut t = Vec::new();
+    let mut ls = Vec::new();
+    let mut an = Vec::new();
+    for (k, sk) in sigma.iter().enumerate() {
+        if known(k) {
+            t.push(fixes.t[k]);
+            ls.push(sk.ln());
+        }
+    }
+    let n = ls.len();
+    if n < MIN_SIGMA_FIXES {
+        return None;
+    }
+    let mean = ls.iter().sum::<f64>() / n as f64;
+    let spread = (ls.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+    if spread < MIN_LOG_SPREAD {
+        return None;
+    }
+    let a: Vec<f64> = ls.iter().map(|x| x - mean).collect();
+    let ok: Vec<bool> = (0..n)
+        .map(|k| k > 0 && t[k] - t[k - 1] <= 1.5 * period)
+        .collect();
+    let rho = lag_correlation(&a, &ok, 1)?;
+    let correlation_s = (rho > 0.0 && rho < 1.0).then(|| -period / rho.ln());
+    let r = rho.clamp(0.0, 0.999);
+    let n_eff = (n as f64 * (1.0 - r) / (1.0 + r)).max(1.0);
+    let mut sorted: Vec<f64> = ls.iter().map(|x| x.exp()).collect();
+    sorted.sort_by(f64::total_cmp);
+    let pct = |q: f64| sorted[((q * (n - 1) as f64).round() as usize).min(n - 1)];
+    let median_m = mean.exp();
+    // the reported σ along the direction of travel and across it (the reference's heading
+    // where it moves at least 1 m/s; the covariance taken as diagonal on the source's axes)
+    for (k, sxy) in sigma_xy.iter().enumerate().take(n_fix) {
+        if !known(k) {
+            continue;
+        }
+        let t0 = fixes.t[k];
+        let (Some(a), Some(b)) = (
+            reference_at(reference, t0 - 0.5),
+            reference_at(reference, t0 + 0.5),
+        ) else {
+            continue;
+        };
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        if dx.hypot(dy) < 1.0 {
+            continue;
+        }
+        let h = dy.atan2(dx);
+        let (s, c) = h.sin_cos();
+        let v = sxy.map(|x| x * x);
+        let along = c * c * v[0] + s * s * v[1];
+        let across = s * s * v[0] + c * c * v[1];
+        an.push(0.25 * (along / across).ln());
+    }
+    let (log_anisotropy_mean, log_anisotropy_spread) = if an.len() >= MIN_SIGMA_FIXES {
+        let m = an.iter().sum::<f64>() / an.len() as f64;
+        let sd = (an.iter().map(|x| (x - m).powi(2)).sum::<f64>() / an.len() as f64).sqrt();
+        (m, sd)
+    } else {
+        (0.0, 0.0)
+    };
+    // the inliers' error against the reference on each axis, by that axis's reported σ
+    let gate = OUTLIER_SIGMAS * fit.inlier_sigma_m * std::f64::consts::SQRT_2;
+    let mut pts: Vec<(f64, f64)> = Vec::new(); // (σ of an axis, e² on it)
+    for (k, sxy) in sigma_xy.iter().enumerate().take(n_fix) {
+        if !known(k) {
+            continue;
+        }
+        let Some(r) = reference_at(reference, fixes.t[k]) else {
+            continue;
+        };
+        let p = fixes.xy[k];
+        let e = [r[0] - p[0] - fit.offset_m[0], r[1] - p[1] - fit.offset_m[1]];
+        if e[0].hypot(e[1]) <= gate {
+            for (sa, ea) in sxy.iter().zip(e) {
+                pts.push((*sa, ea * ea));
+            }
+        }
+    }
+    if pts.len() < MIN_SIGMA_FIXES {
+        return None;
+    }
+    pts.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let mut bins = Vec::new();
+    let m = pts.len();
+    for b in 0..SIGMA_BINS {
+        let part = &pts[b * m / SIGMA_BINS..(b + 1) * m / SIGMA_BINS];
+        let c = part.len() as f64;
+        bins.push(SigmaBin {
+            sigma_m: (part.iter().map(|x| x.0.ln()).sum::<f64>() / c).exp(),
+            rms_m: (part.iter().map(|x| x.1).sum::<f64>() / c).sqrt(),
+            fixes: part.len(),
+        });
+    }
+    // least squares of ln RMS on ln σ over the bins (a bin without error carries no slope)
+    let xy: Vec<(f64, f64)> = bins
+        .iter()
+        .filter(|b| b.rms_m > 0.0)
+        .map(|b| (b.sigma_m.ln(), b.rms_m.ln()))
+        .collect();
+    let nb = xy.len() as f64;
+    let mx = xy.iter().map(|p| p.0).sum::<f64>() / nb;
+    let my = xy.iter().map(|p| p.1).sum::<f64>() / nb;
+    let sxx: f64 = xy.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = xy.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let (exponent, exponent_unc) = if xy.len() >= 3 && sxx > 0.0 {
+        let b = sxy / sxx;
+        let res: f64 = xy.iter().map(|p| (p.1 - my - b * (p.0 - mx)).powi(2)).sum();
+        (b, (res / (nb - 2.0) / sxx).sqrt())
+    } else {
+        // every inlier reports the same σ: no slope to see
+        (0.0, f64::NAN)
+    };
+    let exponent = exponent.clamp(0.0, 3.0);
+    let num: f64 = pts.iter().map(|x| x.1).sum();
+    let den: f64 = pts
+        .iter()
+        .map(|x| (x.0 / median_m).powf(2.0 * exponent))
+        .sum();
+    let normalized_rms = (pts.iter().map(|x| x.1 / (x.0 * x.0)).sum::<f64>() / m as f64).sqrt();
+    let noise_at_median_m = (num / den).sqrt();
+    // the change chain over the moving fixes: whether σ changed from one fix to the next, and
+    // how ln σ and the error (in units of the model's σ) carry over a change
+    let moving =
+        |t: f64| reference_speed(reference, t).is_some_and(|v| v >= crate::route::STOP_SPEED_MPS);
+    struct Fx {
+        t: f64,
+        ls: f64,
+        z: Option<[f64; 2]>,
+        e: Option<[f64; 2]>,
+        moving: bool,
+    }
+    let fx: Vec<Fx> = (0..n_fix)
+        .filter(|&k| sigma[k].is_finite() && sigma[k] > 0.0)
+        .map(|k| {
+            let e = reference_at(reference, fixes.t[k])
+                .map(|r| {
+                    [
+                        r[0] - fixes.xy[k][0] - fit.offset_m[0],
+                        r[1] - fixes.xy[k][1] - fit.offset_m[1],
+                    ]
+                })
+                .filter(|e| e[0].hypot(e[1]) <= gate);
+            let s_err = sigma_xy[k].map(|s| noise_at_median_m * (s / median_m).powf(exponent));
+            Fx {
+                t: fixes.t[k],
+                ls: sigma[k].ln() - mean,
+                z: e.filter(|_| s_err.iter().all(|s| *s > 0.0))
+                    .map(|e| [e[0] / s_err[0], e[1] / s_err[1]]),
+                e,
+                moving: moving(fixes.t[k]),
+            }
+        })
+        .collect();
+    // c[k]: Some(changed) for a moving pair (k − 1, k) of consecutive fixes
+    let c: Vec<Option<bool>> = (0..fx.len())
+        .map(|k| {
+            (k > 0 && fx[k].moving && fx[k - 1].moving && fx[k].t - fx[k - 1].t <= 1.5 * period)
+                .then(|| (fx[k].ls - fx[k - 1].ls).abs() > SIGMA_SAME)
+        })
+        .collect();
+    let change_pairs = c.iter().filter(|x| **x == Some(true)).count();
+    let steady_pairs = c.iter().filter(|x| **x == Some(false)).count();
+    let chain = (change_pairs + steady_pairs >= MIN_SIGMA_FIXES
+        && steady_pairs as f64 >= MIN_STEADY_FRACTION * (change_pairs + steady_pairs) as f64
+        && change_pairs > 0)
+        .then(|| {
+            let (mut after_steady, mut steady_then_change) = (0usize, 0usize);
+            let (mut after_change, mut change_then_change) = (0usize, 0usize);
+            for k in 1..c.len() {
+                if let (Some(prev), Some(now)) = (c[k - 1], c[k]) {
+                    if prev {
+                        after_change += 1;
+                        change_then_change += usize::from(now);
+                    } else {
+                        after_steady += 1;
+                        steady_then_change += usize::from(now);
+                    }
+                }
+            }
+            let frac = |a: usize, b: usize| (b > 0).then(|| a as f64 / b as f64);
+            (
+                frac(steady_then_change, after_steady),
+                frac(change_then_change, after_change),
+            )
+        });
+    let (change_probability, change_repeat_probability) = match chain {
+        Some((Some(b), Some(a))) => (Some(b), Some(a)),
+        _ => (None, None),
+    };
+    let across = |f: &dyn Fn(&Fx) -> Option<[f64; 2]>| {
+        let (mut num, mut den, mut pairs) = (0.0, 0.0, 0usize);
+        for k in 0..fx.len() {
+            if c[k] != Some(true) {
+                continue;
+            }
+            if let (Some(a), Some(b)) = (f(&fx[k]), f(&fx[k - 1])) {
+                num += a[0] * b[0] + a[1] * b[1];
+                den += 0.5 * (a[0] * a[0] + a[1] * a[1] + b[0] * b[0] + b[1] * b[1]);
+                pairs += 1;
+            }
+        }
+        ((den > 0.0).then(|| num / den), pairs)
+    };
+    let (log_change_correlation, _) = across(&|x: &Fx| Some([x.ls, 0.0]));
+    let (error_change_correlation, error_change_pairs) = across(&|x: &Fx| x.z);
+    let median_step = |changed: bool| {
+        let mut v: Vec<f64> = (1..fx.len())
+            .filter(|&k| c[k] == Some(changed))
+            .filter_map(|k| {
+                let (a, b) = (fx[k].e?, fx[k - 1].e?);
+                Some((a[0] - b[0]).hypot(a[1] - b[1]) / std::f64::consts::SQRT_2)
+            })
+            .collect();
+        v.sort_by(f64::total_cmp);
+        (!v.is_empty()).then(|| v[v.len() / 2])
+    };
+    let steady_step_m = median_step(false);
+    let change_step_m = median_step(true);
+    Some(ReportedSigmaFit {
+        fixes: n,
+        median_m,
+        log_spread: spread,
+        log_spread_uncertainty: spread / (2.0 * n_eff).sqrt(),
+        p10_m: pct(0.1),
+        p90_m: pct(0.9),
+        lag1_correlation: rho,
+        correlation_s,
+        lag10_correlation: lag_correlation(&a, &ok, 10),
+        lag60_correlation: lag_correlation(&a, &ok, 60),
+        bins,
+        error_exponent: exponent,
+        error_exponent_uncertainty: exponent_unc,
+        noise_at_median_m,
+        normalized_rms,
+        log_anisotropy_mean,
+        log_anisotropy_spread,
+        change_pairs,
+        steady_pairs,
+        change_probability,
+        change_repeat_probability,
+        log_change_correlation: change_probability.and(log_change_correlation),
+        error_change_correlation: change_probability.and(error_change_correlation),
+        error_change_pairs,
+        steady_step_m,
+        change_step_m,
     })
 }
 
