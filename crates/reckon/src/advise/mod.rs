@@ -4,6 +4,8 @@
 //! - [`space`]: sensor sets, grades, resolutions, rates and filters to search;
 //! - [`costs`]: component prices (assumed defaults, replaceable);
 //! - [`wheels`]: one simulation, every wheel-odometry variant;
+//! - [`rest`]: `--short-rest`, a long initial rest simulated as two minutes (faster, not the
+//!   same drift);
 //! - [`measure`]: what a run measures; [`summary`]: statistics, confidence intervals, the
 //!   stopping rule; [`racing`]: the search over seeds;
 //! - [`answer`]: choice, Pareto frontier, longest outage, the sentence and the JSON;
@@ -19,6 +21,7 @@ pub mod options;
 pub mod racing;
 pub mod report;
 pub mod requirement;
+pub mod rest;
 pub mod scheduler;
 pub mod shard;
 pub mod space;
@@ -58,6 +61,9 @@ pub struct Plan {
     pub base_seed: u64,
     /// Seeds a configuration runs before the stopping rule may stop it.
     pub min_seeds: usize,
+    /// Simulate a long initial rest as [`rest::SHORT_REST_S`] (`advise --short-rest`; false
+    /// from [`Plan::new`]: the scenario as written). Faster, but not the same drift.
+    pub short_rest: bool,
 }
 
 /// Most memory the per-seed results of one search may hold (see [`Plan::held_bytes`]).
@@ -162,6 +168,7 @@ impl Plan {
             requirements,
             seeds,
             min_seeds,
+            short_rest: false,
         };
         for c in plan.space.configurations() {
             plan.costs.cost(&plan.space, &c)?;
@@ -213,7 +220,7 @@ impl Plan {
 
     /// The plan of a part file's run.
     pub fn from_header(h: &RunHeader) -> Result<Plan> {
-        Plan::new(
+        let mut plan = Plan::new(
             &h.scenario_toml,
             &h.space_toml,
             &h.costs_toml,
@@ -221,7 +228,19 @@ impl Plan {
             h.seeds,
             Some(h.base_seed),
             h.min_seeds,
-        )
+        )?;
+        plan.short_rest = h.short_rest;
+        Ok(plan)
+    }
+
+    /// The initial rest the search cuts ([`rest::shorten_initial_rest`]) with
+    /// [`Plan::short_rest`], or `None` when it simulates the scenario as written (the default,
+    /// or no long initial rest to cut).
+    pub fn measured_rest(&self) -> Option<rest::ShortenedRest> {
+        if !self.short_rest {
+            return None;
+        }
+        rest::shorten_initial_rest(&self.scenario, rest::SHORT_REST_S)
     }
 
     /// What identifies this run in every part file: the inputs' texts, the seeds, and the
@@ -239,6 +258,7 @@ impl Plan {
             costs_toml: self.costs.text.clone(),
             configurations: configs.len(),
             groups: racing::groups(&self.space, &configs).len(),
+            short_rest: self.short_rest,
         }
     }
 
@@ -274,8 +294,9 @@ impl Plan {
             .filter(|(g, _)| shard.takes(*g))
             .map(|(_, g)| g)
             .collect();
+        let rest = self.measured_rest();
         let search = racing::Search {
-            scenario: &self.scenario,
+            scenario: rest.as_ref().map_or(&self.scenario, |r| &r.scenario),
             space: &self.space,
             costs: &self.costs,
             requirements: &self.requirements,

@@ -34,6 +34,11 @@ pub struct AdviseOptions {
     /// Seeds every configuration runs before it may be stopped early.
     #[arg(long, default_value_t = 3)]
     pub min_seeds: usize,
+    /// Simulate a rest at the route's start longer than 120 s, before the first GNSS outage,
+    /// as 120 s, the outages moved earlier with it: a faster search, but not the same drift
+    /// (the filters' drift depends on how long the vehicle stood; see docs/guide/studies.md).
+    #[arg(long)]
+    pub short_rest: bool,
 }
 
 impl AdviseOptions {
@@ -65,7 +70,7 @@ pub fn plan(opts: &AdviseOptions) -> Result<Plan> {
         Some(p) => read_text(p, "costs", MAX_INPUT_BYTES)?,
         None => DEFAULT_COSTS.to_string(),
     };
-    Plan::new(
+    let mut plan = Plan::new(
         &scenario_toml,
         &space_toml,
         &costs_toml,
@@ -83,7 +88,9 @@ pub fn plan(opts: &AdviseOptions) -> Result<Plan> {
             files.push(format!("costs {}", p.display()));
         }
         files.join(", ")
-    })
+    })?;
+    plan.short_rest = opts.short_rest;
+    Ok(plan)
 }
 
 /// The answer of a whole run (or of merged parts) as the `advise --json` object: the

@@ -76,6 +76,10 @@ pub struct RunHeader {
     pub configurations: usize,
     /// Hardware groups in the whole space.
     pub groups: usize,
+    /// Whether a long initial rest was simulated short (`advise --short-rest`, see
+    /// [`super::rest`]); absent: the scenario as written.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub short_rest: bool,
 }
 
 /// One shard's results.

@@ -441,3 +441,97 @@ gnss_rates_hz = [5.0]
     let (_, t) = plan.run_timed(Shard::WHOLE, &|_| {}, true).expect("runs");
     assert!((t.simulated_s - t.simulated_whole_s).abs() < 1e-6, "{t:?}");
 }
+
+/// A 200 m quay loop at 2.5 m/s after a 400 s rest, GNSS at 5 Hz, an outage 20 s after the
+/// vehicle moves off (420–480 s).
+const RESTING_QUAY: &str = r#"
+name = "resting-quay"
+description = "400 s at rest, then one lap of an 80 m × 20 m quay loop; outage 420–480 s"
+duration_s = 520.0
+[route]
+waypoints = [[0.0, 0.0], [80.0, 0.0], [80.0, 20.0], [0.0, 20.0]]
+speed_mps = 2.5
+laps = 1
+closed = true
+lookahead_m = 4.0
+stops = [{ waypoint = 0, duration_s = 400.0 }]
+[gnss]
+rate_hz = 5.0
+noise_m = 0.02
+outages = [{ start_s = 420.0, end_s = 480.0 }]
+"#;
+
+/// `--short-rest` cuts the initial rest to two minutes: every drive is simulated 280 s
+/// shorter, the outage moved with the rest so that the measured window is the same part of
+/// the route. It is not the default because the drift is not the full rest's: the ESKF drifts
+/// about twice as far 30 s into the outage after the 400 s rest as after 120 s (8 seeds:
+/// 0.30 against 0.15 m on wheel + IMU, more than three standard errors of the difference,
+/// the standard errors from the seeds' 95 % intervals); a search therefore simulates the
+/// scenario as written unless asked.
+#[test]
+fn issue32_a_short_initial_rest_is_faster_but_not_the_full_rest_s_drift() {
+    let space = r#"
+sensor_sets = ["wheel+imu"]
+filters = ["ekf", "eskf"]
+imu_grades = ["industrial"]
+imu_rates_hz = [100.0]
+encoder_ticks = [1024]
+encoder_rates_hz = [50.0]
+gnss_rates_hz = [5.0]
+"#;
+    let seeds = 8;
+    let mut plan = Plan::new(
+        RESTING_QUAY,
+        space,
+        costs::DEFAULT_COSTS,
+        &["mean drift at 30 s <= 1000 m".to_string()],
+        seeds,
+        Some(3),
+        seeds,
+    )
+    .expect("a valid plan");
+    assert_eq!(
+        plan.measured_rest(),
+        None,
+        "the default: the scenario as written"
+    );
+    let (full, t_full) = plan.run_timed(Shard::WHOLE, &|_| {}, true).expect("runs");
+    plan.short_rest = true;
+    let r = plan.measured_rest().expect("a rest to cut");
+    assert_eq!((r.rest_s, r.kept_s), (400.0, rest::SHORT_REST_S));
+    assert_eq!(r.scenario.gnss_outages(), vec![(140.0, 200.0)]);
+    let (cut, t_cut) = plan.run_timed(Shard::WHOLE, &|_| {}, true).expect("runs");
+    // one hardware group: 8 drives, each simulated to the outage's end + 10 s + 3 × 0.2 s
+    // (5 Hz GNSS): 490.6 s with the full rest, 210.6 s with the short one
+    assert_eq!(cut.effort.simulations, seeds);
+    assert!(
+        (t_full.simulated_s - 8.0 * 490.6).abs() < 1e-6,
+        "{t_full:?}"
+    );
+    assert!((t_cut.simulated_s - 8.0 * 210.6).abs() < 1e-6, "{t_cut:?}");
+    assert!(cut.run.short_rest && !full.run.short_rest);
+    assert_eq!(cut.outcomes.len(), 2);
+    let se = |m: &summary::MetricSummary| {
+        let [lo, hi] = m.mean_ci95.expect("an interval");
+        (hi - lo) / (2.0 * 1.96)
+    };
+    for (c, f) in cut.outcomes.iter().zip(&full.outcomes) {
+        assert_eq!(c.config, f.config);
+        let (mc, mf) = (&c.metrics[0], &f.metrics[0]);
+        let (a, b) = (mc.mean.expect("a mean"), mf.mean.expect("a mean"));
+        assert!(
+            a > 0.05 && b > 0.05,
+            "{} {}: dead reckoning drifts ({a} / {b} m)",
+            c.config.sensors,
+            c.config.filter
+        );
+        if c.config.filter == "eskf" {
+            let tol = 3.0 * se(mc).hypot(se(mf));
+            assert!(
+                b - a > tol,
+                "eskf: mean drift at 30 s {a:.3} m after the short rest, {b:.3} m after the \
+                 full rest (three standard errors {tol:.3} m)"
+            );
+        }
+    }
+}

@@ -233,6 +233,22 @@ pub(crate) fn run(args: Args) -> Result<()> {
     deliver_to.claim(&mut outputs)?;
     let plan = crate::advise::options::plan(&args.search)?;
     plan.check_shard(shard)?;
+    let rest = plan.measured_rest();
+    if let Some(r) = &rest {
+        eprintln!(
+            "--short-rest: the initial rest of {:.0} s is simulated as {:.0} s, the GNSS \
+             outages {:.0} s earlier with it (faster; the drift is not the full rest's)",
+            r.rest_s,
+            r.kept_s,
+            r.rest_s - r.kept_s
+        );
+    } else if plan.short_rest {
+        eprintln!(
+            "--short-rest: no initial rest longer than {:.0} s before the first GNSS outage; \
+             the scenario is simulated as written",
+            crate::advise::rest::SHORT_REST_S
+        );
+    }
     let total = plan.max_runs(shard);
     let pb = progress(total);
     let clock = std::time::Instant::now();
@@ -259,6 +275,10 @@ pub(crate) fn run(args: Args) -> Result<()> {
         serde_json::to_value(timing).map_err(|e| crate::cmd::Internal(format!("timing: {e}")))?;
     t["wall_s"] = serde_json::json!(wall);
     t["threads"] = serde_json::json!(rayon::current_num_threads());
+    if let Some(r) = &rest {
+        t["initial_rest_s"] = serde_json::json!(r.rest_s);
+        t["simulated_rest_s"] = serde_json::json!(r.kept_s);
+    }
     if args.timing {
         deliver_to.timing = Some(t);
     }
