@@ -88,23 +88,29 @@ rate_hz = 2.0
 noise_m = 1.0
 "#;
 
-#[test]
-fn issue32_twin_recovers_the_generating_numbers_of_a_simulated_drive() {
-    let d = tmp("known");
-    let sc = d.join("known.toml");
-    std::fs::write(&sc, KNOWN).unwrap();
-    let rec = d.join("known.mcap");
+/// Writes `scenario` as `d/NAME.toml`, simulates it with `seed` to `d/NAME.mcap` and runs
+/// `reckon twin --json` on it (truth and GNSS the simulator's topics): the JSON and the
+/// written twin's path.
+fn simulate_and_twin(
+    d: &Path,
+    name: &str,
+    scenario: &str,
+    seed: u64,
+) -> (serde_json::Value, PathBuf) {
+    let sc = d.join(format!("{name}.toml"));
+    std::fs::write(&sc, scenario).unwrap();
+    let rec = d.join(format!("{name}.mcap"));
     ok(&reckon(&[
         "simulate",
         "--scenario",
         sc.to_str().unwrap(),
         "--seed",
-        "7",
+        &seed.to_string(),
         "-o",
         rec.to_str().unwrap(),
     ]));
     let out = d.join("twin.toml");
-    let j: serde_json::Value = serde_json::from_str(&ok(&reckon(&[
+    let j = serde_json::from_str(&ok(&reckon(&[
         "twin",
         rec.to_str().unwrap(),
         "--truth-topic",
@@ -116,6 +122,13 @@ fn issue32_twin_recovers_the_generating_numbers_of_a_simulated_drive() {
         "--json",
     ])))
     .unwrap();
+    (j, out)
+}
+
+#[test]
+fn issue32_twin_recovers_the_generating_numbers_of_a_simulated_drive() {
+    let d = tmp("known");
+    let (j, out) = simulate_and_twin(&d, "known", KNOWN, 7);
     // rates exactly
     assert_eq!(estimate(&j, "imu.rate_hz"), 50.0);
     assert_eq!(estimate(&j, "vehicle_bus.rate_hz"), 5.0);
@@ -160,7 +173,6 @@ fn issue32_twin_recovers_a_known_reported_sigma_model() {
     // covariance, and the exponent and the error σ at the median from their error against
     // the truth
     let d = tmp("reported");
-    let sc = d.join("reported.toml");
     let text = KNOWN
         .replace("duration_s = 260.0", "duration_s = 600.0")
         .replace(
@@ -169,30 +181,7 @@ fn issue32_twin_recovers_a_known_reported_sigma_model() {
              log_spread = 0.4\ncorrelation_s = 3.0",
         );
     assert!(text.contains("[gnss.reported_sigma]"));
-    std::fs::write(&sc, text).unwrap();
-    let rec = d.join("reported.mcap");
-    ok(&reckon(&[
-        "simulate",
-        "--scenario",
-        sc.to_str().unwrap(),
-        "--seed",
-        "7",
-        "-o",
-        rec.to_str().unwrap(),
-    ]));
-    let out = d.join("twin.toml");
-    let j: serde_json::Value = serde_json::from_str(&ok(&reckon(&[
-        "twin",
-        rec.to_str().unwrap(),
-        "--truth-topic",
-        topics::TRUTH,
-        "--gnss-topic",
-        topics::GPS,
-        "-o",
-        out.to_str().unwrap(),
-        "--json",
-    ])))
-    .unwrap();
+    let (j, out) = simulate_and_twin(&d, "reported", &text, 7);
     // 3000 fixes, ρ = e^(−0.2/3) = 0.936: n_eff = n(1 − ρ)/(1 + ρ) ≈ 100, so the spread's
     // standard error is 0.4/√200 = 7 % and the median's e^(0.4/10) − 1 = 4 %
     let m = estimate(&j, "gnss.reported_sigma.median_m");
@@ -224,7 +213,6 @@ fn issue32_twin_recovers_a_change_chain_of_the_reported_sigma() {
     // moving fixes' σ and reads the chain, ln σ's correlation across a change and the
     // error's (none) back
     let d = tmp("chain");
-    let sc = d.join("chain.toml");
     let text = KNOWN
         .replace("duration_s = 260.0", "duration_s = 600.0")
         .replace(
@@ -238,30 +226,7 @@ fn issue32_twin_recovers_a_change_chain_of_the_reported_sigma() {
              change_repeat_probability = 0.6",
         );
     assert!(text.contains("change_repeat_probability") && text.contains("-800.0"));
-    std::fs::write(&sc, text).unwrap();
-    let rec = d.join("chain.mcap");
-    ok(&reckon(&[
-        "simulate",
-        "--scenario",
-        sc.to_str().unwrap(),
-        "--seed",
-        "11",
-        "-o",
-        rec.to_str().unwrap(),
-    ]));
-    let out = d.join("twin.toml");
-    let j: serde_json::Value = serde_json::from_str(&ok(&reckon(&[
-        "twin",
-        rec.to_str().unwrap(),
-        "--truth-topic",
-        topics::TRUTH,
-        "--gnss-topic",
-        topics::GPS,
-        "-o",
-        out.to_str().unwrap(),
-        "--json",
-    ])))
-    .unwrap();
+    let (j, out) = simulate_and_twin(&d, "chain", &text, 11);
     // ≈ 2200 moving pairs, a third of them changes: the standard error of P(change | none)
     // is √(0.2·0.8/1450) = 0.011, of P(change | change) √(0.6·0.4/730) = 0.018
     let b = estimate(&j, "gnss.reported_sigma.change_probability");
