@@ -60,7 +60,8 @@ fn gps_track(bag: &Path) -> Trajectory {
     Trajectory::new(t, poses).expect("a GPS track")
 }
 
-/// Runs `reckon fuse BAG --filter eskf ARGS -o est.tum --json`; the JSON and the estimate.
+/// Runs `reckon fuse BAG --filter eskf ARGS -o est.tum --json` (ARGS may name another
+/// `--filter`); the JSON and the estimate.
 fn fuse(bag: &Path, args: &[&str], tag: &str) -> (serde_json::Value, Trajectory) {
     let est = std::env::temp_dir().join(format!(
         "reckon-eskf-husky-{tag}-{}.tum",
@@ -69,7 +70,11 @@ fn fuse(bag: &Path, args: &[&str], tag: &str) -> (serde_json::Value, Trajectory)
     let out = Command::new(env!("CARGO_BIN_EXE_reckon"))
         .arg("fuse")
         .arg(bag)
-        .args(["--filter", "eskf", "--json", "-o"])
+        .args(if args.contains(&"--filter") {
+            &["--json", "-o"][..]
+        } else {
+            &["--filter", "eskf", "--json", "-o"][..]
+        })
         .arg(&est)
         .args(args)
         .output()
@@ -387,4 +392,41 @@ fn issue12_wheel_scale_prior_scales_the_distance() {
         path_length(&nominal)
     );
     assert!((ratio - 0.8).abs() < 0.004, "ratio {ratio}");
+}
+
+/// The bag's IMU is mounted on its side (`--tf`: roll 90°, yaw −90°): the base's vertical is
+/// one of the IMU's horizontal axes. The rl presets' gyro mask is in the IMU's frame and is
+/// rotated with its rates; with only the IMU's own z rate on, the EKF and UKF presets fused
+/// no yaw rate from the gyro at all (APE 6.88 and 6.93 m, 2.25 times plain integration's).
+/// All three rates on, the axis the mount makes vertical is fused: each ends within 5 % of
+/// plain integration (the yardstick on a real drive), whose heading is that same gyro's.
+#[test]
+fn issue30_rl_presets_fuse_the_gyro_axis_the_mount_makes_vertical() {
+    let Some(bag) = bag() else {
+        eprintln!("skipped: no RECKON_TEST_DATA");
+        return;
+    };
+    let gps = gps_track(&bag);
+    let run = |filter: &str| {
+        let args = [
+            "--filter",
+            filter,
+            "--sensors",
+            "wheel+gyro",
+            "--tf",
+            MOUNT,
+            "--remap",
+            "/husky_velocity_controller/odom:=/odometry/wheel",
+            "--remap",
+            "/imu/data:=/imu",
+        ];
+        let (_, est) = fuse(&bag, &args, filter);
+        ape_vs_fix(&est, &gps).0
+    };
+    let plain = run("plain");
+    for f in ["ekf", "ukf"] {
+        let ape = run(f);
+        eprintln!("{f} wheel+gyro preset: APE {ape:.3} m, plain {plain:.3} m");
+        assert!(ape <= 1.05 * plain, "{f}: APE {ape} m vs plain {plain} m");
+    }
 }

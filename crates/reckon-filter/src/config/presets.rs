@@ -53,7 +53,10 @@ pub fn preset_for(set: SensorSet) -> FilterConfig {
         DeadReckoning::WheelGyro => {
             c.two_d_mode = true;
             c.sensors.push(wheel());
-            let m = mask_from_names(["vyaw"]).unwrap_or([false; STATE_SIZE]);
+            // the mask is in the IMU's frame and rotated with its rates: all three, so that the
+            // axis the mount turns into the base's vertical is the yaw rate fused (2-D mode
+            // then holds roll and pitch rates at 0)
+            let m = mask_from_names(["vroll", "vpitch", "vyaw"]).unwrap_or([false; STATE_SIZE]);
             c.sensors.push(SensorConfig::new(
                 SensorKind::Imu,
                 0,
