@@ -16,6 +16,18 @@ use std::process::Command;
 
 const MOUNT: &str = "base_link imu_link 0 -0.3 0.52 1.570796327 0 -1.570796327";
 
+/// A preset run on the bag: wheel + gyro, the mount from `--tf`, the topics renamed.
+const PRESET_ARGS: [&str; 8] = [
+    "--sensors",
+    "wheel+gyro",
+    "--tf",
+    MOUNT,
+    "--remap",
+    "/husky_velocity_controller/odom:=/odometry/wheel",
+    "--remap",
+    "/imu/data:=/imu",
+];
+
 fn bag() -> Option<PathBuf> {
     let d = match std::env::var("RECKON_TEST_DATA") {
         Ok(d) => PathBuf::from(d),
@@ -103,20 +115,7 @@ fn husky_eskf_wheel_gyro_with_tf_and_remap_beats_the_rl_style_ekf() {
         return;
     };
     let gps = gps_track(&bag);
-    let (json, est) = fuse(
-        &bag,
-        &[
-            "--sensors",
-            "wheel+gyro",
-            "--tf",
-            MOUNT,
-            "--remap",
-            "/husky_velocity_controller/odom:=/odometry/wheel",
-            "--remap",
-            "/imu/data:=/imu",
-        ],
-        "preset",
-    );
+    let (json, est) = fuse(&bag, &PRESET_ARGS, "preset");
     assert_eq!(json["inputs"]["/odometry/wheel"]["used"], 3952, "{json}");
     let (ape, pairs) = ape_vs_fix(&est, &gps);
     eprintln!("ESKF wheel+gyro (--sensors, --tf, --remap): APE {ape:.3} m over {pairs} pairs");
@@ -408,18 +407,7 @@ fn issue30_rl_presets_fuse_the_gyro_axis_the_mount_makes_vertical() {
     };
     let gps = gps_track(&bag);
     let run = |filter: &str| {
-        let args = [
-            "--filter",
-            filter,
-            "--sensors",
-            "wheel+gyro",
-            "--tf",
-            MOUNT,
-            "--remap",
-            "/husky_velocity_controller/odom:=/odometry/wheel",
-            "--remap",
-            "/imu/data:=/imu",
-        ];
+        let args = [&["--filter", filter][..], &PRESET_ARGS[..]].concat();
         let (_, est) = fuse(&bag, &args, filter);
         ape_vs_fix(&est, &gps).0
     };
