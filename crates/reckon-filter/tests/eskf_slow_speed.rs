@@ -100,3 +100,31 @@ fn issue30_zero_rate_updates_wait_a_hold_off_where_a_slow_speed_reads_zero() {
     let bias = after.calibration.gyro_bias_z;
     assert!((bias - b).abs() < 5e-5, "bias {bias} rad/s, true {b}");
 }
+
+/// 30 s at rest, then 10 s straight at 5 m/s (the bus at 5 Hz): the gyro reads a bias of
+/// 2e-3 rad/s throughout and nothing else. Told the IMU is tactical (noise 1.2e-5 rad/s/√Hz:
+/// 8 per-sample σ at 100 Hz = 9.6e-4 rad/s, below the bias), the standstill test takes the
+/// bias for a turn at every sample and the heading integrates 2e-3 × 30 = 60 mrad over the
+/// rest. The rest calibration then measures the bias as the rest's mean (2e-3), so the rate
+/// less the bias turned nothing: the heading goes back to 0 and the drive stays on the x axis
+/// (60 mrad over 50 m would be 3 m off it).
+#[test]
+fn issue30_a_bias_the_noise_model_takes_for_a_turn_turns_nothing_over_the_initial_rest() {
+    let b = 2e-3;
+    let mut recs: Vec<Record> = (0..=4000).map(|k| imu(k as f64 * 0.01, b)).collect();
+    recs.extend((0..=200).map(|k| {
+        let t = k as f64 * 0.2;
+        speed(t, if t < 30.0 { 0.0 } else { 5.0 })
+    }));
+    recs.sort_by_key(|r| r.log_time_ns);
+    let cfg = EskfConfig::for_sensor_set("wheel+gyro", ImuProfile::Tactical).expect("set");
+    let out = node::run(&cfg, &recs).expect("runs");
+    let last = out.estimates.last().expect("an estimate");
+    let (x, y, yaw) = (last.state[0], last.state[1], last.state[5]);
+    assert!(
+        yaw.abs() < 1e-3,
+        "yaw = {yaw} rad (integrated over the rest: 0.06)"
+    );
+    assert!(y.abs() < 0.05, "y = {y} m at x = {x} m");
+    assert!((x - 50.0).abs() < 1.5, "x = {x} m");
+}

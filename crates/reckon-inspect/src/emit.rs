@@ -25,14 +25,41 @@ pub enum EmitError {
     NothingToFuse(String),
 }
 
-/// The profile nearest the measured gyro noise density `density` (rad/s/√Hz) and, when
-/// known, bias random walk `random_walk` (rad/s/√s): the one with the least
-/// `|ln(d/d_p)| + |ln(rw/rw_p)|` (ratios, so a factor 2 counts the same at every grade).
-pub fn nearest_profile(density: f64, random_walk: Option<f64>) -> ImuProfile {
+/// The gyro bias random walk the rests show (rad/s/√s, [`bias_random_walk`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RandomWalk {
+    /// The bias changed from one rest to the next beyond the noise of their means.
+    Measured(f64),
+    /// It did not: the walk is below the one whose change between rests would equal that
+    /// noise (the value), and every profile with a smaller walk fits as well.
+    Below(f64),
+}
+
+/// The profile nearest what the rests show: the one with the least
+/// `|ln(d/d_p)| + rw term + bias term` (ratios, so a factor 2 counts the same at every grade):
+/// - `d`: the gyro noise density (rad/s/√Hz);
+/// - the bias random walk: `|ln(rw/rw_p)|` where measured; where only bounded (the bias
+///   stayed within the noise of the rests' means), `max(0, ln(rw_p/bound))`: only a profile
+///   whose walk would have shown is penalised (a few short rests bound nothing a tactical
+///   grade needs);
+/// - `bias`, the initial rest's yaw-rate bias (rad/s): `max(0, ln(|b|/(3σ_p)))` against the
+///   profile's turn-on bias σ — a bias of hundreds of a profile's σ is not that profile.
+pub fn nearest_profile(
+    density: f64,
+    random_walk: Option<RandomWalk>,
+    bias: Option<f64>,
+) -> ImuProfile {
     let score = |p: &ImuProfile| {
         let n = p.noise();
-        (n.gyro_noise_density / density).ln().abs()
-            + random_walk.map_or(0.0, |rw| (n.gyro_random_walk / rw.max(1e-9)).ln().abs())
+        let walk = match random_walk {
+            Some(RandomWalk::Measured(rw)) => (n.gyro_random_walk / rw.max(1e-12)).ln().abs(),
+            Some(RandomWalk::Below(bound)) => (n.gyro_random_walk / bound.max(1e-12)).ln().max(0.0),
+            None => 0.0,
+        };
+        let turn_on = bias.map_or(0.0, |b| {
+            (b.abs() / (3.0 * n.gyro_turn_on_bias)).ln().max(0.0)
+        });
+        (n.gyro_noise_density / density).ln().abs() + walk + turn_on
     };
     [
         ImuProfile::Cheap,
@@ -62,23 +89,33 @@ pub fn rest_density(r: &Report) -> Option<f64> {
 /// The gyro bias random walk (rad/s/√s) from the bias at successive rests: for each pair,
 /// `(Δb² − σ₁²/n₁ − σ₂²/n₂)/Δt` (the change of the bias less the noise of the two means,
 /// per second between the rests' middles); the square root of the median, with at least 3
-/// pairs.
-pub fn bias_random_walk(rests: &[crate::rest::Rest]) -> Option<f64> {
+/// pairs. Where that is 0 (no change beyond the noise), the bound: the square root of the
+/// median of `(σ₁²/n₁ + σ₂²/n₂)/Δt`.
+pub fn bias_random_walk(rests: &[crate::rest::Rest]) -> Option<RandomWalk> {
     let mid = |r: &crate::rest::Rest| 0.5 * (r.start_s + r.end_s);
-    let q: Vec<f64> = rests
+    let (q, floor): (Vec<f64>, Vec<f64>) = rests
         .windows(2)
         .filter_map(|w| {
             let dt = mid(&w[1]) - mid(&w[0]);
             let noise = w[0].yaw_rate_sigma.powi(2) / w[0].samples.max(1) as f64
                 + w[1].yaw_rate_sigma.powi(2) / w[1].samples.max(1) as f64;
-            (dt > 0.0)
-                .then(|| ((w[1].yaw_rate_bias - w[0].yaw_rate_bias).powi(2) - noise).max(0.0) / dt)
+            (dt > 0.0).then(|| {
+                (
+                    ((w[1].yaw_rate_bias - w[0].yaw_rate_bias).powi(2) - noise).max(0.0) / dt,
+                    noise / dt,
+                )
+            })
         })
-        .collect();
+        .unzip();
     if q.len() < 3 {
         return None;
     }
-    crate::signal::median(&q).map(f64::sqrt)
+    let rw = crate::signal::median(&q)?.sqrt();
+    if rw > 0.0 {
+        Some(RandomWalk::Measured(rw))
+    } else {
+        crate::signal::median(&floor).map(|f| RandomWalk::Below(f.sqrt()))
+    }
 }
 
 /// A wheel/GNSS speed ratio outside these is not a scale error but a mismatch of units or
@@ -209,28 +246,39 @@ pub fn eskf_config(
         .rests
         .as_ref()
         .and_then(|x| bias_random_walk(&x.intervals));
-    c.imu.profile = density.map_or(ImuProfile::Industrial, |d| nearest_profile(d, rw));
+    let bias = r
+        .rests
+        .as_ref()
+        .and_then(|x| x.initial.as_ref())
+        .map(|i| i.yaw_rate_bias);
+    c.imu.profile = density.map_or(ImuProfile::Industrial, |d| nearest_profile(d, rw, bias));
     let p = c.imu.profile.noise();
     note(
         "eskf.imu",
         "profile",
         match density {
             Some(d) => format!(
-                "nearest the rests' gyro noise density {} rad/s/√Hz (profile: {}){}",
+                "nearest the rests' gyro noise density {} rad/s/√Hz (profile: {}){}{}",
                 fmt_num(d),
                 fmt_num(p.gyro_noise_density),
-                rw.map_or(String::new(), |w| if w > 0.0 {
-                    format!(
+                match rw {
+                    Some(RandomWalk::Measured(w)) => format!(
                         " and the bias random walk from one rest to the next {} rad/s/√s (profile: {})",
                         fmt_num(w),
                         fmt_num(p.gyro_random_walk)
-                    )
-                } else {
-                    format!(
-                        " and a bias that does not change from one rest to the next beyond their noise (profile random walk: {})",
+                    ),
+                    Some(RandomWalk::Below(b)) => format!(
+                        " and a bias that does not change from one rest to the next beyond their noise: a random walk below {} rad/s/√s (profile: {})",
+                        fmt_num(b),
                         fmt_num(p.gyro_random_walk)
-                    )
-                })
+                    ),
+                    None => String::new(),
+                },
+                bias.map_or(String::new(), |b| format!(
+                    ", the initial rest's bias {} rad/s (profile turn-on σ: {})",
+                    fmt_num(b),
+                    fmt_num(p.gyro_turn_on_bias)
+                ))
             ),
             None => "no rest to measure the gyro noise: the default profile".into(),
         },
@@ -429,12 +477,42 @@ mod tests {
 
     #[test]
     fn the_nearest_profile_by_noise_and_bias_stability() {
+        use RandomWalk::{Below, Measured};
         // 6.3e-5 rad/s/√Hz alone is nearer industrial (1.2e-4: ratio 1.9) than tactical
         // (1.2e-5: 5.3); a bias that wanders 3e-7 rad/s/√s tips it to tactical (1e-7: 3,
         // industrial 3.9e-6: 13)
-        assert_eq!(nearest_profile(6.3e-5, None), ImuProfile::Industrial);
-        assert_eq!(nearest_profile(6.3e-5, Some(3e-7)), ImuProfile::Tactical);
-        assert_eq!(nearest_profile(2.5e-4, None), ImuProfile::Cheap);
+        assert_eq!(nearest_profile(6.3e-5, None, None), ImuProfile::Industrial);
+        assert_eq!(
+            nearest_profile(6.3e-5, Some(Measured(3e-7)), None),
+            ImuProfile::Tactical
+        );
+        assert_eq!(nearest_profile(2.5e-4, None, None), ImuProfile::Cheap);
+        // 2e-5 alone is tactical (ratio 1.7 against industrial's 6), but an initial bias of
+        // 1e-3 rad/s is 33 × three of tactical's turn-on σ (1e-5): ln 33 = 3.5 > ln 6 = 1.8
+        assert_eq!(nearest_profile(2e-5, None, None), ImuProfile::Tactical);
+        assert_eq!(
+            nearest_profile(2e-5, None, Some(1e-3)),
+            ImuProfile::Industrial
+        );
+        // a bound on the walk penalises only the profiles above it: 2.8e-6 costs industrial
+        // (3.9e-6) ln 1.39 = 0.33 and tactical nothing
+        assert_eq!(
+            nearest_profile(6.43e-5, Some(Below(2.8e-6)), Some(4e-5)),
+            ImuProfile::Industrial
+        );
+    }
+
+    #[test]
+    fn issue30_an_unresolved_bias_walk_does_not_pick_a_tactical_imu() {
+        // the simulated 5 Hz speed bus with an industrial IMU (seed 15): three stops in 3 min,
+        // density 1.228e-4 rad/s/√Hz, the rests' biases equal within their noise (bound
+        // 8e-6 rad/s/√s), initial bias 1.79e-3 rad/s. Industrial scores |ln(1.2/1.228)| = 0.02;
+        // tactical ln(1.228e-4/1.2e-5) = 2.33 plus ln(1.79e-3/3e-5) = 4.09 for its bias.
+        // Reading "no change seen" as a zero walk chose tactical (ln(3.9e-6/1e-9) = 8.3
+        // against industrial): the ESKF then took the bias for a turn at every rest, 21.7 m
+        // against plain integration's 1.95 m.
+        let p = nearest_profile(1.228e-4, Some(RandomWalk::Below(8e-6)), Some(1.79e-3));
+        assert_eq!(p, ImuProfile::Industrial);
     }
 
     #[test]
@@ -455,13 +533,19 @@ mod tests {
             .enumerate()
             .map(|(k, b)| rest(100.0 * k as f64, *b))
             .collect();
-        assert_eq!(bias_random_walk(&small), Some(0.0));
+        // no change beyond the noise: below √(2e-10/100) = 1.414e-6
+        let Some(RandomWalk::Below(b)) = bias_random_walk(&small) else {
+            panic!("{:?}", bias_random_walk(&small))
+        };
+        assert!((b - 2e-12f64.sqrt()).abs() < 1e-15, "{b}");
         let big: Vec<_> = [0.0, 1e-4, 0.0, 1e-4]
             .iter()
             .enumerate()
             .map(|(k, b)| rest(100.0 * k as f64, *b))
             .collect();
-        let rw = bias_random_walk(&big).unwrap();
+        let Some(RandomWalk::Measured(rw)) = bias_random_walk(&big) else {
+            panic!("{:?}", bias_random_walk(&big))
+        };
         assert!((rw - (9.8e-11f64).sqrt()).abs() < 1e-12, "{rw}");
         assert_eq!(bias_random_walk(&big[..3]), None);
     }

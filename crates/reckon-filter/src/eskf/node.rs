@@ -216,6 +216,8 @@ pub struct EskfNode {
     rest: RestCalibrator,
     rest_estimate: Option<RestEstimate>,
     rest_outcome: Option<RestOutcome>,
+    /// The heading at the initial rest's first sample.
+    rest_start_yaw: Option<f64>,
     /// Gyro white-noise PSD in use ((rad/s)²/Hz): the configured one, or the rest's.
     gyro_psd: f64,
     fixes: FixStream,
@@ -329,6 +331,7 @@ impl EskfNode {
             rest: RestCalibrator::new(cfg.rest.min_duration_s, cfg.rest.min_samples),
             rest_estimate: None,
             rest_outcome: None,
+            rest_start_yaw: None,
             gyro_psd: cfg.imu.resolve().gyro_noise_density.powi(2),
             fixes: FixStream::new(
                 Datum::FirstGoodFix,
@@ -637,6 +640,12 @@ impl EskfNode {
             return; // no wheel data yet: rest unknown
         }
         if standstill {
+            if self.rest_start_yaw.is_none() {
+                self.rest_start_yaw = self
+                    .filter
+                    .as_ref()
+                    .map(|f| f.x.world_from_base.euler_angles().2);
+            }
             self.rest.add(t, rate);
             return;
         }
@@ -651,6 +660,16 @@ impl EskfNode {
         let Some(f) = self.filter.as_mut() else {
             return;
         };
+        // The bias is the rest's mean rate, so the rate less the bias integrates to no turn
+        // over the rest: where the standstill test took the unknown bias for a turn (a noise
+        // model far below the gyro's), the heading it integrated is taken back.
+        if let Some(yaw0) = self.rest_start_yaw {
+            let d = f.x.world_from_base.euler_angles().2 - yaw0;
+            let turned = d.sin().atan2(d.cos());
+            f.x.world_from_base =
+                nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -turned)
+                    * f.x.world_from_base;
+        }
         let n = e.samples as f64;
         for k in 0..3 {
             let i = idx::BG + k;
