@@ -203,6 +203,10 @@ pub struct Node {
     gyro_bias: Vector3<f64>,
     /// Fields a preset left out because the recording does not measure them: (field, why).
     disabled: Vec<(String, String)>,
+    /// The IMU frame whose rates the initial rest measured.
+    rest_imu_frame: Option<String>,
+    /// The heading turn taken back at the rest's end (rad).
+    rest_turn_undone: f64,
     /// Per gated topic: messages rejected in a row.
     reject_runs: Vec<(std::sync::Arc<str>, u32)>,
     /// Messages fused ungated after a run of rejections.
@@ -319,6 +323,8 @@ impl Node {
             rest: Default::default(),
             gyro_bias: Vector3::zeros(),
             disabled: Vec::new(),
+            rest_imu_frame: None,
+            rest_turn_undone: 0.0,
             reject_runs: Vec::new(),
             reacquired: 0,
         })
@@ -492,8 +498,8 @@ impl Node {
         };
         let t = reckon_core::time::ns_to_s(rec.stamp_ns());
         for &si in sensors {
-            let s = &self.sensors[si];
-            let twist = match (&s.kind, &rec.msg) {
+            let (kind, mask) = (self.sensors[si].kind, self.sensors[si].config);
+            let twist = match (&kind, &rec.msg) {
                 (SensorKind::Odom, Message::Odometry(o)) => Some((&o.twist, &o.child_frame_id)),
                 (SensorKind::Twist, Message::TwistWithCovarianceStamped(m)) => {
                     Some((&m.twist, &m.header.frame_id))
@@ -503,22 +509,28 @@ impl Node {
                     let has_speed = self.sensors.iter().any(|w| {
                         matches!(w.kind, SensorKind::Odom | SensorKind::Twist) && w.config[VX]
                     });
-                    if has_speed && s.config[VROLL..=VYAW].iter().any(|&b| b) {
+                    if has_speed && mask[VROLL..=VYAW].iter().any(|&b| b) {
                         self.gyro_bias = self.rest.on_gyro(t, &m.angular_velocity);
+                        if self.rest_imu_frame.is_none() {
+                            self.rest_imu_frame = Some(m.header.frame_id.clone());
+                        }
                     }
                     None
                 }
                 _ => None,
             };
             let Some((tw, _)) = twist else { continue };
-            if s.config[VX] {
+            if mask[VX] {
                 self.rest.on_speed(t, tw.twist.linear.x, &rules);
+                if let Some(turn) = self.rest.take_rest_turn() {
+                    self.undo_rest_turn(&turn);
+                }
             }
             if !rules.measured_only {
                 continue;
             }
             let off: Vec<usize> = (VX..=VYAW)
-                .filter(|&i| s.config[i] && tw.covariance[(i - VX, i - VX)] >= NOT_MEASURED)
+                .filter(|&i| mask[i] && tw.covariance[(i - VX, i - VX)] >= NOT_MEASURED)
                 .collect();
             if off.is_empty() {
                 continue;
@@ -538,6 +550,27 @@ impl Node {
             }
             self.sensors = all.into();
         }
+    }
+
+    /// Takes back from the heading the turn the rates fused during the initial rest made
+    /// ([`preset_rules`]): `turn` in the IMU's frame, its vertical component in `base_link`.
+    fn undo_rest_turn(&mut self, turn: &Vector3<f64>) {
+        let Some(frame) = self.rest_imu_frame.clone() else {
+            return;
+        };
+        let Some(base_from_imu) = self.lookup_base_from(&frame) else {
+            return;
+        };
+        let dz = (base_from_imu.rotation * turn).z;
+        if !self.initialized || !dz.is_finite() || dz == 0.0 {
+            return;
+        }
+        let mut x = *self.filter.state();
+        x[YAW] -= dz;
+        wrap_state_angles(&mut x);
+        let p = *self.filter.covariance();
+        self.filter.reset_to(x, p);
+        self.rest_turn_undone = dz;
     }
 
     /// A message older than the previous one on its topic: dropped; with `reset_on_time_jump`
@@ -861,6 +894,11 @@ impl Node {
 
     /// The initial rest whose mean rate preset rules remove: (start s, end s, samples) and
     /// the bias (rad/s, IMU frame).
+    /// The heading turn (rad) taken back at the end of the initial rest ([`preset_rules`]).
+    pub fn rest_turn_undone(&self) -> f64 {
+        self.rest_turn_undone
+    }
+
     pub fn rest_bias(&self) -> Option<((f64, f64, u64), Vector3<f64>)> {
         self.rest.rest.map(|r| (r, self.rest.bias()))
     }
@@ -1095,6 +1133,54 @@ mod tests {
         let (yaw, y, node) = final_of(false);
         assert!(yaw > 0.2 && y > 2.0, "yaw {yaw}, y {y}");
         assert!(node.disabled().is_empty() && node.rest_bias().is_none());
+    }
+
+    /// A gyro reading its bias b = 0.01 rad/s at 100 Hz from 0.005 s, a 1 Hz speed reading 0
+    /// at 1 … 10 s and 1 m/s from 11 s. The rates before the first zero reading (0.005 …
+    /// 0.995 s) are fused with nothing removed (no rest measured yet): the heading turns by
+    /// b·1 s = 0.01 rad while the car stands; from 1 s the mean so far is exactly b. The rest's
+    /// bias is the mean of its rates, so the rates less it turn nothing: at the first motion
+    /// the preset takes the turn back, and the car drives along x (0.01 rad over the 10 m
+    /// driven would put it 0.1 m off the axis).
+    #[test]
+    fn issue30_preset_takes_back_the_turn_the_rest_s_running_bias_made() {
+        let b = 0.01;
+        let mut recs = Vec::new();
+        for k in 0..2000 {
+            let t = k as f64 * 0.01 + 0.005;
+            let mut r = imu(t, -1.0);
+            if let Message::Imu(m) = &mut r.msg {
+                m.angular_velocity = Vector3::new(0.0, 0.0, b);
+            }
+            recs.push(r);
+        }
+        for k in 1..=20 {
+            let t = k as f64;
+            let mut o = odom(t, if t <= 10.0 { 0.0 } else { 1.0 }, 0.0, 0.01);
+            if let Message::Odometry(m) = &mut o.msg {
+                m.twist.covariance[(5, 5)] = 1000.0;
+            }
+            recs.push(o);
+        }
+        recs.sort_by_key(|r| r.log_time_ns);
+        let mount =
+            crate::frames::transform_from_xyz_rpy("base_link", "imu_link", [0.0; 3], [0.0; 3]);
+        for kind in [FilterKind::Ekf, FilterKind::Ukf] {
+            let cfg = preset("wheel+gyro").unwrap();
+            let mut node = Node::new(cfg, kind, std::slice::from_ref(&mount)).unwrap();
+            run(&mut node, &recs);
+            let e = node.latest().expect("estimates").clone();
+            let (yaw, y) = (e.state[YAW], e.state[Y]);
+            assert!(
+                yaw.abs() < 1e-3 && y.abs() < 0.01,
+                "{kind:?}: yaw {yaw} rad, y {y} m (the rest's turn: 0.01 rad)"
+            );
+            assert!(
+                (node.rest_turn_undone - b).abs() < 1e-3,
+                "{}",
+                node.rest_turn_undone
+            );
+        }
     }
 
     /// A car at 2 m/s brakes at 1 m/s² to a stop (1 Hz odometry reads 2, 2, 1, 0, 0 …) with a

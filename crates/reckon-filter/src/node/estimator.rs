@@ -130,7 +130,12 @@ impl Estimator for Node {
             if let Some(((start, end, n), b)) = self.rest_bias() {
                 m.insert(
                     "rest".into(),
-                    json!({"start_s": start, "end_s": end, "samples": n}),
+                    json!({
+                        "start_s": start,
+                        "end_s": end,
+                        "samples": n,
+                        "turn_taken_back_rad": self.rest_turn_undone(),
+                    }),
                 );
                 m.insert("gyro_bias".into(), json!([b.x, b.y, b.z]));
             }

@@ -9,7 +9,11 @@
 //!   creeps). Each rate is fused less the mean so far; at the first motion the mean is
 //!   frozen as the bias when the rest lasted `rest_min_s` (else no bias is removed from then
 //!   on). All three axes: at rest the gyro measures its bias plus the earth rate, and both are
-//!   what integration must not see.
+//!   what integration must not see. The rates fused during the rest had the mean *so far*
+//!   removed (none before the first zero reading), so the heading turned by
+//!   `Σ (ω_k − b_k)·Δt_k` over the rest's samples, where the vehicle stood; the frozen bias
+//!   `b` is their mean, so `Σ (ω_k − b)·Δt` is 0 (uniform sampling): at the first motion that
+//!   turn (the mount's vertical component) is taken back from the heading.
 //! - **Unmeasured fields are not fused**: a twist field in a wheel input's mask whose variance
 //!   is [`NOT_MEASURED_VARIANCE`] or more (robot_localization's "not measured": a vehicle bus
 //!   without yaw rate sends `twist.covariance[35] = 1000`) leaves the mask for good, said in
@@ -75,8 +79,15 @@ const MAX_QUEUED: usize = 200_000;
 #[derive(Debug, Clone, Default)]
 pub(crate) struct RestTracker {
     moved: bool,
-    /// Rates after the last zero speed reading (not yet known to be at rest).
-    queued: VecDeque<(f64, Vector3<f64>)>,
+    /// Rates after the last zero speed reading (not yet known to be at rest), each with the
+    /// rotation `(ω − b)·Δt` it was fused with.
+    queued: VecDeque<(f64, Vector3<f64>, Vector3<f64>)>,
+    /// Stamp of the previous rate.
+    last_gyro_s: Option<f64>,
+    /// `Σ (ω_k − b_k)·Δt_k` over the rest's samples (IMU frame, rad).
+    turned: Vector3<f64>,
+    /// The rest's turn to take back, once the rest ended long enough (taken once).
+    turn_to_undo: Option<Vector3<f64>>,
     sum: Vector3<f64>,
     n: u64,
     first_s: Option<f64>,
@@ -94,7 +105,7 @@ impl RestTracker {
             return;
         }
         if speed.abs() <= rules.rest_speed_mps {
-            while let Some(&(ts, w)) = self.queued.front() {
+            while let Some(&(ts, w, turn)) = self.queued.front() {
                 if ts > t {
                     break;
                 }
@@ -103,6 +114,7 @@ impl RestTracker {
                 self.last_s = ts;
                 self.sum += w;
                 self.n += 1;
+                self.turned += turn;
             }
             if self.n > 0 {
                 self.bias = self.sum / self.n as f64;
@@ -115,6 +127,7 @@ impl RestTracker {
             Some(first) if self.n > 0 && self.last_s - first >= rules.rest_min_s => {
                 self.bias = self.sum / self.n as f64;
                 self.rest = Some((first, self.last_s, self.n));
+                self.turn_to_undo = Some(self.turned);
             }
             _ => self.bias = Vector3::zeros(),
         }
@@ -128,9 +141,17 @@ impl RestTracker {
             if self.queued.len() >= MAX_QUEUED {
                 self.queued.pop_front();
             }
-            self.queued.push_back((t, *w));
+            let dt = self.last_gyro_s.map_or(0.0, |t0| (t - t0).clamp(0.0, 1.0));
+            self.queued.push_back((t, *w, (w - self.bias) * dt));
         }
+        self.last_gyro_s = Some(t);
         self.bias
+    }
+
+    /// The rotation (IMU frame, rad) the rates fused during the rest turned by, once the rest
+    /// has ended long enough; returned once.
+    pub(crate) fn take_rest_turn(&mut self) -> Option<Vector3<f64>> {
+        self.turn_to_undo.take()
     }
 
     /// The bias removed now.
