@@ -128,3 +128,29 @@ fn issue30_a_bias_the_noise_model_takes_for_a_turn_turns_nothing_over_the_initia
     assert!(y.abs() < 0.05, "y = {y} m at x = {x} m");
     assert!((x - 50.0).abs() < 1.5, "x = {x} m");
 }
+
+/// A vehicle bus with a measured yaw rate (variance 1e-4) that reads ±0.01 rad/s, its
+/// quantisation step, in turn while the car stands 20 s, then 5 s at 5 m/s; the gyro reads
+/// its bias 2e-3 rad/s. An Ackermann car at speed 0 does not turn, so the rest is a rest
+/// whatever the yaw rate reads: the rest calibration takes its 2000 samples (the yaw rate
+/// had to read below 1e-3 rad/s before, and no rest was found).
+#[test]
+fn issue30_a_bus_yaw_rate_s_steps_at_a_stop_do_not_end_the_rest() {
+    let b = 2e-3;
+    let mut recs: Vec<Record> = (0..2500).map(|k| imu(k as f64 * 0.01, b)).collect();
+    recs.extend((0..=125).map(|k| {
+        let t = k as f64 * 0.2;
+        let mut r = speed(t, if t < 20.0 { 0.0 } else { 5.0 });
+        if let Message::Odometry(o) = &mut r.msg {
+            o.twist.twist.angular.z = if k % 2 == 0 { 0.01 } else { -0.01 };
+            o.twist.covariance[(5, 5)] = 1e-4;
+        }
+        r
+    }));
+    recs.sort_by_key(|r| r.log_time_ns);
+    let cfg = EskfConfig::for_sensor_set("wheel+gyro", ImuProfile::Industrial).expect("set");
+    let out = node::run(&cfg, &recs).expect("runs");
+    let rest = out.summary.rest.expect("a rest");
+    assert!(rest.duration_s > 19.0, "{rest:?}");
+    assert!((rest.gyro_bias[2] - b).abs() < 1e-9, "{rest:?}");
+}

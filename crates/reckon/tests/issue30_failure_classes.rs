@@ -258,13 +258,13 @@ fn speed_only_bus(name: &str, rate_hz: f64) {
 }
 
 #[test]
-#[ignore = "open: seed 2 EKF 1.099 m, UKF 0.955 m, ESKF 0.821 m vs plain 0.781 m (plain joins two readings with the later one, a lookahead of up to one bus period that a causal filter lacks)"]
+#[ignore = "open: seed 2 ESKF 0.821 m vs plain 0.781 m. On these 3 min drives the ESKF and plain integration differ only by the heading a stop adds (plain integrates the gyro through it, the ESKF holds and updates its bias): over seeds 1–8 the ESKF's mean is 1.01× plain's, its worst seed 1.09×"]
 fn issue30_failure_class_speed_only_bus_at_1_hz() {
     speed_only_bus("bus_1hz", 1.0);
 }
 
 #[test]
-#[ignore = "open: seed 2 ESKF 0.764 m vs plain 0.710 m (the speed is held between readings; plain interpolates)"]
+#[ignore = "open: seed 2 ESKF 0.764 m vs plain 0.710 m; over seeds 1–8 the ESKF's mean is 1.00× plain's, its worst seed 1.08× (the heading a stop adds, as at 1 Hz)"]
 fn issue30_failure_class_speed_only_bus_at_5_hz() {
     speed_only_bus("bus_5hz", 5.0);
 }
@@ -340,9 +340,10 @@ fn integrate_bus(d: &Drive, out: &str) {
 
 /// A bus yaw rate quantised to 0.01 rad/s (variance `noise² + q²/12`): with the gyro, every
 /// filter within the bound of plain integration; without one (`--sensors wheel`), every
-/// filter within 5 % of integrating the bus itself.
+/// filter within 5 % of integrating the bus itself. (The ESKF once lost the initial rest
+/// here: the quantised yaw rate reads ±0.01 rad/s while the car stands, which its standstill
+/// test took for a turn: 2.34 m against plain's 2.13 m on seed 1.)
 #[test]
-#[ignore = "open: seed 1 ESKF 2.338 m vs plain 2.128 m"]
 fn issue30_failure_class_quantised_bus_yaw_rate() {
     let mut fails = Failures::default();
     for seed in [1, 2] {
@@ -468,7 +469,7 @@ fn mounted(name: &str, rpy_deg: [f64; 3]) {
 }
 
 #[test]
-#[ignore = "open: ESKF 0.602 m vs plain 0.570 m"]
+#[ignore = "open: ESKF 0.602 m vs plain 0.570 m; over seeds 1–8 the ESKF's mean is 1.06× plain's (the same drives with the IMU turned 90° in yaw: 0.96×)"]
 fn issue30_failure_class_imu_mounted_upside_down() {
     mounted("imu_upside_down", [180.0, 0.0, 0.0]);
 }

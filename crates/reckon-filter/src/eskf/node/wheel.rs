@@ -475,12 +475,18 @@ impl EskfNode {
         }
     }
 
+    /// A twist reads standstill at a speed of 0 and, on a vehicle that can turn in place, a
+    /// yaw rate of 0. An Ackermann car at speed 0 does not turn, whatever its yaw rate reads:
+    /// a vehicle bus's yaw-rate sensor reads its noise and quantisation steps while the car
+    /// stands, and taking those for motion would lose the rest and its bias.
     fn is_standstill(&self, r: &WheelReading) -> bool {
         let w = &self.cfg.wheel;
         match *r {
             WheelReading::Twist { vx, wz } => {
                 vx.abs() < w.standstill_speed_mps
-                    && (!self.cfg.sensors.wheel_yaw_rate || wz.abs() < w.standstill_rate)
+                    && (self.cfg.vehicle == crate::eskf::config::VehicleKind::Ackermann
+                        || !self.cfg.sensors.wheel_yaw_rate
+                        || wz.abs() < w.standstill_rate)
             }
             WheelReading::Encoders {
                 rear_left,
