@@ -892,13 +892,13 @@ impl Node {
         &self.disabled
     }
 
-    /// The initial rest whose mean rate preset rules remove: (start s, end s, samples) and
-    /// the bias (rad/s, IMU frame).
     /// The heading turn (rad) taken back at the end of the initial rest ([`preset_rules`]).
     pub fn rest_turn_undone(&self) -> f64 {
         self.rest_turn_undone
     }
 
+    /// The initial rest whose mean rate preset rules remove: (start s, end s, samples) and
+    /// the bias (rad/s, IMU frame).
     pub fn rest_bias(&self) -> Option<((f64, f64, u64), Vector3<f64>)> {
         self.rest.rest.map(|r| (r, self.rest.bias()))
     }
