@@ -469,7 +469,7 @@ fn mounted(name: &str, rpy_deg: [f64; 3]) {
 }
 
 #[test]
-#[ignore = "open: ESKF 0.602 m vs plain 0.570 m; over seeds 1–8 the ESKF's mean is 1.06× plain's (the same drives with the IMU turned 90° in yaw: 0.96×)"]
+#[ignore = "open: ESKF 0.602 m vs plain 0.570 m; over seeds 1–16 the ESKF's mean is 1.02× plain's (seeds 1–8 1.06×, 9–16 0.98×): the heading a stop adds, as on the speed buses"]
 fn issue30_failure_class_imu_mounted_upside_down() {
     mounted("imu_upside_down", [180.0, 0.0, 0.0]);
 }
