@@ -169,6 +169,21 @@ impl Estimator for Node {
     }
 
     fn report(&self) -> Vec<String> {
-        self.counts.iter().map(|(t, c)| c.report_line(t)).collect()
+        let mut lines: Vec<String> = self.counts.iter().map(|(t, c)| c.report_line(t)).collect();
+        if self.config.preset_rules.is_some() {
+            if let Some(((start, end, n), b)) = self.rest_bias() {
+                lines.push(format!(
+                    "  rest: {:.1} s at the start ({n} gyro samples): bias [{:.3e}, {:.3e}, {:.3e}] rad/s removed",
+                    end - start,
+                    b.x,
+                    b.y,
+                    b.z
+                ));
+            }
+            for (feature, why) in self.disabled() {
+                lines.push(format!("  off: {feature}: {why}"));
+            }
+        }
+        lines
     }
 }
