@@ -664,8 +664,8 @@ impl EskfNode {
         // over the rest: where the standstill test took the unknown bias for a turn (a noise
         // model far below the gyro's), the heading it integrated is taken back.
         if let Some(yaw0) = self.rest_start_yaw {
-            let d = f.x.world_from_base.euler_angles().2 - yaw0;
-            let turned = d.sin().atan2(d.cos());
+            let turned =
+                reckon_core::rotation::wrap_angle(f.x.world_from_base.euler_angles().2 - yaw0);
             f.x.world_from_base =
                 nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -turned)
                     * f.x.world_from_base;
