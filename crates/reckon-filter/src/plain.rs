@@ -494,7 +494,8 @@ impl PlainIntegrator {
         let Some(a) = self.alignment else {
             self.gnss.aligning += 1;
             self.count(topic).used += 1;
-            self.alignment = self.aligner.add(t, xy, position.xy());
+            let var = 0.5 * (covariance[(0, 0)] + covariance[(1, 1)]);
+            self.alignment = self.aligner.add(t, xy, position.xy(), var);
             return;
         };
         let z = a.odom_from_enu(position);

@@ -91,10 +91,10 @@ mod tests {
         assert!(o.used());
         assert_eq!(f.x.p_in_world, before.x.p_in_world);
         assert_eq!(f.p[(idx::P, idx::P)], before.p[(idx::P, idx::P)]);
-        // The measurement row is −1 on the z bias and raw = 0.05 on the gyro z scale (both
-        // calibration states, P = 0.01 each, uncorrelated), so the innovation variance is
-        // S = P_bb + raw² P_ss + R, and the bias moves by the gain P_bb/S times r = 0.05.
-        let s = 0.01 + 0.05 * 0.05 * 0.01 + 1e-4;
+        // The measurement row is −1 on the z bias (a calibration state, P = 0.01; the scale
+        // multiplies the true rate, zero at rest), so the innovation variance is
+        // S = P_bb + R, and the bias moves by the gain P_bb/S times r = 0.05.
+        let s = 0.01 + 1e-4;
         let expect = 0.01 / s * 0.05;
         assert!(
             (f.x.gyro_bias.z - expect).abs() < 1e-12,

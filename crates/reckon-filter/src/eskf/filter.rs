@@ -446,6 +446,19 @@ impl Eskf {
         w
     }
 
+    /// `P ← P + A` on the estimated components (`A` symmetric PSD: an uncertainty the state
+    /// takes on, as a frame solved with an error of its own).
+    pub fn add_covariance(&mut self, a: &SMatrix<f64, N, N>) {
+        for j in 0..N {
+            for i in 0..N {
+                if self.is_active(i) && self.is_active(j) && a[(i, j)].is_finite() {
+                    self.p[(i, j)] += a[(i, j)];
+                }
+            }
+        }
+        self.symmetrize();
+    }
+
     /// Makes `P` exactly symmetric.
     pub fn symmetrize(&mut self) {
         let p = self.p.as_mut_slice();

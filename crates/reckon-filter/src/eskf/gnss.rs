@@ -19,6 +19,18 @@
 //! `max_rms_m`; from then on every fix is mapped into `odom` (`z_odom = R(ψ) z_enu + t`) and
 //! fused. A filter that starts at a known pose in `odom` cannot see its heading in ENU any
 //! other way: the alignment turns the unobservable offset into a solved one.
+//!
+//! **The alignment's own error.** Solved from a few tens of metres of fixes, ψ is uncertain
+//! by `σ_ψ² = s² / Σ|e|²` and `t` by `σ_t² = s²/n` per axis, with `s²` the fixes' variance
+//! per axis (the larger of the residuals' `SSE/(2n − 3)` and the fixes' reported mean). The
+//! mapped frame is the true one turned by `δψ` about the pairs' odom centroid `c` and moved by
+//! `δt`, so in it the state is uncertain by
+//! ```text
+//! δp = J (p − c) δψ + δt,   δv = J v δψ,   δθ = Rᵀ ẑ δψ        (J: +90° about z)
+//! ```
+//! and the node adds `G diag(σ_ψ², σ_t², σ_t²) Gᵀ` to P when it accepts the alignment. Without
+//! it the filter held its odom heading at the variance it had (a few mrad) against fixes in a
+//! frame turned by tens of mrad, and took a minute or more of driving to turn onto them.
 
 use nalgebra::{Matrix2, SMatrix, Vector2, Vector3};
 use serde::Serialize;
@@ -75,6 +87,11 @@ pub struct Alignment {
     /// RMS residual of the pairs it was solved from (m).
     pub rms_m: f64,
     pub pairs: usize,
+    /// Standard deviation of `yaw_rad` (rad) and of each translation axis (m) (module docs).
+    pub yaw_sigma_rad: f64,
+    pub translation_sigma_m: f64,
+    /// The pairs' centroid in `odom`, which an error in `yaw_rad` turns the frame about.
+    pub centroid: [f64; 2],
     /// Time (s from the first record) it was accepted.
     pub t_s: f64,
 }
@@ -97,11 +114,40 @@ impl Alignment {
     }
 }
 
+/// The alignment's error in the state (module docs): `δx = G (δψ, δt_x, δt_y)`, so accepting
+/// it adds `G diag(σ_ψ², σ_t², σ_t²) Gᵀ` to P.
+pub fn alignment_error_jacobian(x: &NominalState, a: &Alignment) -> SMatrix<f64, N, 3> {
+    let mut g = SMatrix::<f64, N, 3>::zeros();
+    let (dx, dy) = (
+        x.p_in_world.x - a.centroid[0],
+        x.p_in_world.y - a.centroid[1],
+    );
+    g[(idx::P, 0)] = -dy;
+    g[(idx::P + 1, 0)] = dx;
+    g[(idx::V, 0)] = -x.v_in_world.y;
+    g[(idx::V + 1, 0)] = x.v_in_world.x;
+    let th = x.world_from_base.inverse_transform_vector(&Vector3::z());
+    g.fixed_view_mut::<3, 1>(idx::TH, 0).copy_from(&th);
+    g[(idx::P, 1)] = 1.0;
+    g[(idx::P + 1, 2)] = 1.0;
+    g
+}
+
+/// The covariance the alignment's error adds, `G diag(σ_ψ², σ_t², σ_t²) Gᵀ`.
+pub fn alignment_covariance(x: &NominalState, a: &Alignment) -> SMatrix<f64, N, N> {
+    let g = alignment_error_jacobian(x, a);
+    let st = a.translation_sigma_m.powi(2);
+    let sigma = nalgebra::Matrix3::from_diagonal(&Vector3::new(a.yaw_sigma_rad.powi(2), st, st));
+    g * sigma * g.transpose()
+}
+
 /// Collects (odom, ENU) pairs while driving and solves the alignment once they suffice.
 #[derive(Debug, Clone)]
 pub struct HeadingAligner {
     odom: Vec<Vector2<f64>>,
     enu: Vec<Vector2<f64>>,
+    /// Sum of the pairs' fixes' reported variance per horizontal axis (m²).
+    fix_var_sum: f64,
     min_distance_m: f64,
     max_rms_m: f64,
     done: Option<Alignment>,
@@ -112,6 +158,7 @@ impl HeadingAligner {
         Self {
             odom: Vec::new(),
             enu: Vec::new(),
+            fix_var_sum: 0.0,
             min_distance_m,
             max_rms_m,
             done: None,
@@ -123,13 +170,23 @@ impl HeadingAligner {
         self.done
     }
 
-    /// Adds a pair; returns the alignment when it is accepted by this pair.
-    pub fn add(&mut self, t_s: f64, odom: Vector2<f64>, enu: Vector2<f64>) -> Option<Alignment> {
+    /// Adds a pair, the fix reporting variance `fix_var` per horizontal axis (m²); returns the
+    /// alignment when it is accepted by this pair.
+    pub fn add(
+        &mut self,
+        t_s: f64,
+        odom: Vector2<f64>,
+        enu: Vector2<f64>,
+        fix_var: f64,
+    ) -> Option<Alignment> {
         if self.done.is_some() || !(odom.iter().chain(enu.iter()).all(|v| v.is_finite())) {
             return None;
         }
         self.odom.push(odom);
         self.enu.push(enu);
+        if fix_var.is_finite() && fix_var > 0.0 {
+            self.fix_var_sum += fix_var;
+        }
         let first = self.enu[0];
         let spread = self
             .enu
@@ -139,11 +196,13 @@ impl HeadingAligner {
         if spread < self.min_distance_m || self.enu.len() < 5 {
             return None;
         }
-        let a = solve(&self.odom, &self.enu, t_s)?;
+        let mean_var = self.fix_var_sum / self.enu.len() as f64;
+        let a = solve(&self.odom, &self.enu, t_s, mean_var)?;
         if a.rms_m > self.max_rms_m {
             // the dead-reckoned path has bent away from the fixes: start again from here
             self.odom.clear();
             self.enu.clear();
+            self.fix_var_sum = 0.0;
             return None;
         }
         self.done = Some(a);
@@ -153,19 +212,26 @@ impl HeadingAligner {
     }
 }
 
-/// 2-D Kabsch: `odom ≈ R(ψ)·enu + t`.
-pub fn solve(odom: &[Vector2<f64>], enu: &[Vector2<f64>], t_s: f64) -> Option<Alignment> {
+/// 2-D Kabsch: `odom ≈ R(ψ)·enu + t`, with the uncertainty of ψ and t (module docs) from the
+/// residuals and `fix_var`, the fixes' reported variance per axis (0: the residuals alone).
+pub fn solve(
+    odom: &[Vector2<f64>],
+    enu: &[Vector2<f64>],
+    t_s: f64,
+    fix_var: f64,
+) -> Option<Alignment> {
     let n = odom.len();
     if n < 2 || n != enu.len() {
         return None;
     }
     let mo = odom.iter().sum::<Vector2<f64>>() / n as f64;
     let me = enu.iter().sum::<Vector2<f64>>() / n as f64;
-    let (mut sx, mut sy) = (0.0, 0.0);
+    let (mut sx, mut sy, mut spread) = (0.0, 0.0, 0.0);
     for (o, e) in odom.iter().zip(enu) {
         let (o, e) = (o - mo, e - me);
         sx += e.x * o.x + e.y * o.y;
         sy += e.x * o.y - e.y * o.x;
+        spread += e.norm_squared();
     }
     if sx == 0.0 && sy == 0.0 {
         return None;
@@ -179,12 +245,17 @@ pub fn solve(odom: &[Vector2<f64>], enu: &[Vector2<f64>], t_s: f64) -> Option<Al
         .zip(enu)
         .map(|(o, e)| (o - (r * e + t)).norm_squared())
         .sum();
+    let dof = (2 * n).saturating_sub(3).max(1) as f64;
+    let var = (sse / dof).max(if fix_var.is_finite() { fix_var } else { 0.0 });
     Some(Alignment {
         yaw_rad: yaw,
         translation: [t.x, t.y],
         rms_m: (sse / n as f64).sqrt(),
         pairs: n,
         t_s,
+        yaw_sigma_rad: (var / spread).sqrt(),
+        translation_sigma_m: (var / n as f64).sqrt(),
+        centroid: [mo.x, mo.y],
     })
 }
 
@@ -280,7 +351,7 @@ mod tests {
             .iter()
             .map(|e| Vector2::new(c * e.x - s * e.y + 3.0, s * e.x + c * e.y - 2.0))
             .collect();
-        let a = solve(&odom, &enu, 0.0).unwrap();
+        let a = solve(&odom, &enu, 0.0, 0.0).unwrap();
         assert_relative_eq!(a.yaw_rad, yaw, epsilon = 1e-12);
         assert_relative_eq!(a.translation[0], 3.0, epsilon = 1e-10);
         assert_relative_eq!(a.translation[1], -2.0, epsilon = 1e-10);
@@ -294,10 +365,10 @@ mod tests {
         let mut al = HeadingAligner::new(10.0, 1.0);
         for k in 0..9 {
             let p = Vector2::new(k as f64, 0.0);
-            assert!(al.add(k as f64, p, p).is_none());
+            assert!(al.add(k as f64, p, p, 0.0).is_none());
         }
         let p = Vector2::new(10.0, 0.5);
-        let a = al.add(9.0, p, p).expect("spread reached");
+        let a = al.add(9.0, p, p, 0.0).expect("spread reached");
         assert!(a.yaw_rad.abs() < 1e-12);
     }
 

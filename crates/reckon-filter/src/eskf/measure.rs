@@ -124,25 +124,33 @@ pub fn zero_velocity(x: &NominalState, var: f64) -> Constraint<3> {
 }
 
 /// Zero-rate update (standstill): the mean raw gyro reading equals the bias.
+///
+/// The rate the scale multiplies is the true one, zero at rest, so the scale is no part of
+/// the prediction: `r = ω̄ − b_g`, `H = −I` on the bias. (Written as `(1 + s)(ω̄ − b_g)`, its
+/// Jacobian on `s` is `ω̄ − b_g`, the noise of the mean: every update then shrinks `1 + s`
+/// towards the reading's zero by `P_s (ω̄ − b_g)²/S`, a pull of about `P_s` per update that
+/// a long rest adds up to per mille of scale with nothing measured.)
 pub fn zero_rate(x: &NominalState, gyro_mean_in_base: &Vector3<f64>, var: f64) -> Constraint<3> {
-    let mut w = gyro_mean_in_base - x.gyro_bias;
-    let wz_raw = w.z;
-    w.z *= 1.0 + x.gyro_z_scale;
     let mut h = SMatrix::<f64, 3, N>::zeros();
-    h[(0, idx::BG)] = -1.0;
-    h[(1, idx::BG + 1)] = -1.0;
-    h[(2, idx::BG + 2)] = -(1.0 + x.gyro_z_scale);
-    h[(2, idx::SGZ)] = wz_raw;
+    h.fixed_view_mut::<3, 3>(0, idx::BG)
+        .copy_from(&(-nalgebra::Matrix3::identity()));
     Constraint {
-        r: w,
+        r: gyro_mean_in_base - x.gyro_bias,
         h,
         noise_var: Vector3::repeat(var),
     }
 }
 
-/// Zero yaw-rate update (planar standstill).
+/// Zero yaw-rate update (planar standstill): `r = ω̄_z − b_gz`, the scale left out as in
+/// [`zero_rate`].
 pub fn zero_yaw_rate(x: &NominalState, gyro_z_mean: f64, var: f64) -> Constraint<1> {
-    yaw_rate_consistency(x, gyro_z_mean, 0.0, &ErrVec::zeros(), var)
+    let mut h = SMatrix::<f64, 1, N>::zeros();
+    h[(0, idx::BG + 2)] = -1.0;
+    Constraint {
+        r: SVector::<f64, 1>::new(gyro_z_mean - x.gyro_bias.z),
+        h,
+        noise_var: SVector::<f64, 1>::new(var),
+    }
 }
 
 /// Gyro yaw rate against a wheel-derived yaw rate `w(x)` with Jacobian `w_jac`.

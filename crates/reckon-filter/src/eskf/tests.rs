@@ -479,6 +479,51 @@ fn zero_rate_updates_learn_constant_bias() {
     assert!((f.x.gyro_bias - bias).norm() < 5e-5, "{:?}", f.x.gyro_bias);
 }
 
+/// A rest measures the bias and nothing of the gyro scale (the scale multiplies the true rate,
+/// zero at rest). Written with the scale in the prediction, `(1 + s)(ω̄ − b)`, each update's
+/// Jacobian on `s` was the noise of the mean, and each pulled `1 + s` towards zero by about
+/// `P_s`: a 600 s rest at 10 updates per second moved the scale by −6e-3 (σ 1e-3) on the
+/// quay, and the ESKF drifted 0.41 m 30 s into the outage after it against 0.14 m after a
+/// 120 s rest. Here 6000 updates of both kinds, readings `b ± a` with `a²` their variance:
+/// the scale and its variance stay as they were, and the bias is `b` (the mean of the
+/// readings) to the prior's weight.
+#[test]
+fn issue32_a_long_rest_leaves_the_gyro_scale_where_it_was() {
+    let mut p = ErrCov::identity() * 1e-6;
+    p[(idx::BG + 2, idx::BG + 2)] = 1e-6;
+    p[(idx::SGZ, idx::SGZ)] = 1e-6;
+    for planar in [true, false] {
+        let mut f = Eskf::new(
+            NominalState::new(2.0),
+            p,
+            noise(false),
+            geo(),
+            if planar {
+                Propagation::Planar
+            } else {
+                Propagation::Inertial
+            },
+            CalibrationMask::all(),
+        );
+        let (b, a) = (-7e-4, 1.2e-4 / 0.1f64.sqrt());
+        for k in 0..6000 {
+            let z = b + if k % 2 == 0 { a } else { -a };
+            if planar {
+                let c = measure::zero_yaw_rate(&f.x, z, a * a);
+                f.correct(&c, Gate::OPEN);
+            } else {
+                let c = measure::zero_rate(&f.x, &Vector3::new(0.0, 0.0, z), a * a);
+                f.correct(&c, Gate::OPEN);
+            }
+        }
+        assert_eq!(f.x.gyro_z_scale, 0.0, "planar {planar}");
+        assert_eq!(f.p[(idx::SGZ, idx::SGZ)], 1e-6, "planar {planar}");
+        // information 1/1e-6 + 6000/a² on the bias, the readings' mean b (the last reading
+        // b − a pulls by a/(1 + 6000·1e-6/a²)·… at most 2e-8)
+        assert!((f.x.gyro_bias.z - b).abs() < 1e-7, "{}", f.x.gyro_bias.z);
+    }
+}
+
 /// Joseph update with an inflated gate: NIS above the gate is scaled to the gate.
 #[test]
 fn gate_inflates_and_rejects() {

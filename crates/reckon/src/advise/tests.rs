@@ -463,13 +463,12 @@ outages = [{ start_s = 420.0, end_s = 480.0 }]
 
 /// `--short-rest` cuts the initial rest to two minutes: every drive is simulated 280 s
 /// shorter, the outage moved with the rest so that the measured window is the same part of
-/// the route. It is not the default because the drift is not the full rest's: the ESKF drifts
-/// about twice as far 30 s into the outage after the 400 s rest as after 120 s (8 seeds:
-/// 0.30 against 0.15 m on wheel + IMU, more than three standard errors of the difference,
-/// the standard errors from the seeds' 95 % intervals); a search therefore simulates the
-/// scenario as written unless asked.
+/// the route, and the drift is the full rest's within the seeds' noise (8 seeds, each filter:
+/// the difference of the means within three standard errors of it, the standard errors from
+/// the seeds' 95 % intervals). It was not so while the ESKF's zero-rate updates at rest moved
+/// its gyro scale (0.30 m after the 400 s rest against 0.15 m after 120 s on wheel + IMU).
 #[test]
-fn issue32_a_short_initial_rest_is_faster_but_not_the_full_rest_s_drift() {
+fn issue32_a_short_initial_rest_is_faster_and_drifts_as_the_full_rest() {
     let space = r#"
 sensor_sets = ["wheel+imu"]
 filters = ["ekf", "eskf"]
@@ -525,13 +524,12 @@ gnss_rates_hz = [5.0]
             c.config.sensors,
             c.config.filter
         );
-        if c.config.filter == "eskf" {
-            let tol = 3.0 * se(mc).hypot(se(mf));
-            assert!(
-                b - a > tol,
-                "eskf: mean drift at 30 s {a:.3} m after the short rest, {b:.3} m after the \
-                 full rest (three standard errors {tol:.3} m)"
-            );
-        }
+        let tol = 3.0 * se(mc).hypot(se(mf));
+        assert!(
+            (b - a).abs() <= tol,
+            "{}: mean drift at 30 s {a:.3} m after the short rest, {b:.3} m after the full \
+             rest (three standard errors {tol:.3} m)",
+            c.config.filter
+        );
     }
 }

@@ -115,8 +115,12 @@ impl EskfNode {
                     t_rel,
                     Vector2::new(antenna.x, antenna.y),
                     Vector2::new(z.x, z.y),
+                    0.5 * (var.x + var.y),
                 ) {
                     self.alignment = Some(a);
+                    // the state in the mapped frame carries the alignment's own error
+                    let add = gnss::alignment_covariance(&f.x, &a);
+                    f.add_covariance(&add);
                 }
                 self.count(topic).skipped += 1;
                 *self.gnss_waiting.get_or_insert(0) += 1;
