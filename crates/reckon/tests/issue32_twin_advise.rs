@@ -154,8 +154,8 @@ fn issue32_twin_outages_run_in_study_and_advise_answers_as_with_whole_drives() {
     assert!((sim(&tc) - 2.0 * 433.0).abs() < 1e-6, "{tc}");
     assert!((sim(&tw) - 2.0 * 760.0).abs() < 2.0, "{tw}");
     assert_eq!(tc["simulated_whole_s"], tw["simulated_s"]);
-    // the twin's 100 s rest is no longer than the 120 s --short-rest keeps: nothing is cut,
-    // the command says so, and the answer is the one without the flag
+    // the twin's 100 s rest is no longer than the 120 s a search keeps of an initial rest:
+    // nothing is cut, nothing is said, and `--full-rest` gives the same answer
     let o = reckon(&[
         "advise",
         "--scenario",
@@ -169,14 +169,11 @@ fn issue32_twin_outages_run_in_study_and_advise_answers_as_with_whole_drives() {
         "--min-seeds",
         "2",
         "--json",
-        "--short-rest",
+        "--full-rest",
     ]);
-    let mut short: serde_json::Value = serde_json::from_str(&ok(&o)).unwrap();
-    short["timing"].take(); // as `cut`'s, taken above: a null
-    assert_eq!(short, cut);
+    let mut full: serde_json::Value = serde_json::from_str(&ok(&o)).unwrap();
+    full["timing"].take(); // as `cut`'s, taken above: a null
+    assert_eq!(full, cut);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains("--short-rest: no initial rest longer than 120 s"),
-        "{err}"
-    );
+    assert!(!err.contains("initial rest:"), "{err}");
 }

@@ -360,6 +360,46 @@ mod tests {
         assert_relative_eq!(z.x, odom[7].x, epsilon = 1e-10);
     }
 
+    /// Ten pairs 2 m apart on a line, exact (no residual), fixes reporting 4 m² per axis: the
+    /// centred spread is Σ|e|² = 4·(4.5² + 3.5² + … + 0.5²)·2 = 330 m², so σ_ψ = √(4/330) and
+    /// σ_t = √(4/10). A state 10 m ahead of the centroid along x, moving at 5 m/s along x,
+    /// level: the alignment adds σ_t² to x, 100σ_ψ² + σ_t² to y, 25σ_ψ² to v_y, σ_ψ² to the yaw,
+    /// 10σ_ψ² between y and yaw; a state turned by −1 rad carries its yaw share on body z
+    /// all the same (δθ = Rᵀẑ δψ = ẑ δψ).
+    #[test]
+    fn issue30_an_accepted_alignment_adds_its_own_uncertainty() {
+        let enu: Vec<Vector2<f64>> = (0..10).map(|k| Vector2::new(2.0 * k as f64, 0.0)).collect();
+        let a = solve(&enu, &enu, 0.0, 4.0).expect("solved");
+        assert_relative_eq!(a.yaw_rad, 0.0, epsilon = 1e-12);
+        assert_relative_eq!(a.yaw_sigma_rad, (4.0f64 / 330.0).sqrt(), epsilon = 1e-12);
+        assert_relative_eq!(a.translation_sigma_m, 0.4f64.sqrt(), epsilon = 1e-12);
+        assert_eq!(a.centroid, [9.0, 0.0]);
+        let mut x = NominalState::new(1.5);
+        x.p_in_world = Vector3::new(19.0, 0.0, 0.0);
+        x.v_in_world = Vector3::new(5.0, 0.0, 0.0);
+        let c = alignment_covariance(&x, &a);
+        let (sp, st) = (4.0 / 330.0, 0.4);
+        assert_relative_eq!(c[(idx::P, idx::P)], st, epsilon = 1e-12);
+        assert_relative_eq!(c[(idx::P + 1, idx::P + 1)], 100.0 * sp + st, epsilon = 1e-12);
+        assert_relative_eq!(c[(idx::V + 1, idx::V + 1)], 25.0 * sp, epsilon = 1e-12);
+        assert_relative_eq!(c[(idx::TH + 2, idx::TH + 2)], sp, epsilon = 1e-12);
+        assert_relative_eq!(c[(idx::P + 1, idx::TH + 2)], 10.0 * sp, epsilon = 1e-12);
+        assert_relative_eq!(c[(idx::P, idx::TH + 2)], 0.0, epsilon = 1e-12);
+        assert_eq!(c[(idx::BG + 2, idx::BG + 2)], 0.0);
+        x.world_from_base = quat_from_rpy(0.0, 0.0, -1.0);
+        let c = alignment_covariance(&x, &a);
+        assert_relative_eq!(c[(idx::TH + 2, idx::TH + 2)], sp, epsilon = 1e-12);
+        // residuals above the reported variance set it: points off the line by ±1 m
+        let odom: Vec<Vector2<f64>> = enu
+            .iter()
+            .enumerate()
+            .map(|(k, e)| e + Vector2::new(0.0, if k % 2 == 0 { 1.0 } else { -1.0 }))
+            .collect();
+        let b = solve(&odom, &enu, 0.0, 0.0).expect("solved");
+        let sse = 10.0 * b.rms_m.powi(2);
+        assert_relative_eq!(b.translation_sigma_m, (sse / 17.0 / 10.0).sqrt(), epsilon = 1e-12);
+    }
+
     #[test]
     fn aligner_waits_for_the_spread() {
         let mut al = HeadingAligner::new(10.0, 1.0);

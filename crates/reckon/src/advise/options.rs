@@ -35,9 +35,13 @@ pub struct AdviseOptions {
     #[arg(long, default_value_t = 3)]
     pub min_seeds: usize,
     /// Simulate a rest at the route's start longer than 120 s, before the first GNSS outage,
-    /// as 120 s, the outages moved earlier with it: a faster search, but not the same drift
-    /// (the filters' drift depends on how long the vehicle stood; see docs/guide/studies.md).
+    /// as it is written (slower) instead of as 120 s with the outages moved earlier with it
+    /// (the default: the drift after the rest is the same within the seeds' noise; see
+    /// docs/guide/studies.md).
     #[arg(long)]
+    pub full_rest: bool,
+    /// The default (a long initial rest simulated as 120 s); kept for scripts that name it.
+    #[arg(long, conflicts_with = "full_rest")]
     pub short_rest: bool,
 }
 
@@ -89,7 +93,7 @@ pub fn plan(opts: &AdviseOptions) -> Result<Plan> {
         }
         files.join(", ")
     })?;
-    plan.short_rest = opts.short_rest;
+    plan.short_rest = !opts.full_rest;
     Ok(plan)
 }
 

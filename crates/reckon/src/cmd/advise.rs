@@ -236,17 +236,12 @@ pub(crate) fn run(args: Args) -> Result<()> {
     let rest = plan.measured_rest();
     if let Some(r) = &rest {
         eprintln!(
-            "--short-rest: the initial rest of {:.0} s is simulated as {:.0} s, the GNSS \
-             outages {:.0} s earlier with it (faster; the drift is not the full rest's)",
+            "initial rest: {:.0} s simulated as {:.0} s, the GNSS outages {:.0} s earlier with \
+             it (the drift after it is the same within the seeds' noise; --full-rest \
+             simulates it as written)",
             r.rest_s,
             r.kept_s,
             r.rest_s - r.kept_s
-        );
-    } else if plan.short_rest {
-        eprintln!(
-            "--short-rest: no initial rest longer than {:.0} s before the first GNSS outage; \
-             the scenario is simulated as written",
-            crate::advise::rest::SHORT_REST_S
         );
     }
     let total = plan.max_runs(shard);
