@@ -380,7 +380,11 @@ mod tests {
         let c = alignment_covariance(&x, &a);
         let (sp, st) = (4.0 / 330.0, 0.4);
         assert_relative_eq!(c[(idx::P, idx::P)], st, epsilon = 1e-12);
-        assert_relative_eq!(c[(idx::P + 1, idx::P + 1)], 100.0 * sp + st, epsilon = 1e-12);
+        assert_relative_eq!(
+            c[(idx::P + 1, idx::P + 1)],
+            100.0 * sp + st,
+            epsilon = 1e-12
+        );
         assert_relative_eq!(c[(idx::V + 1, idx::V + 1)], 25.0 * sp, epsilon = 1e-12);
         assert_relative_eq!(c[(idx::TH + 2, idx::TH + 2)], sp, epsilon = 1e-12);
         assert_relative_eq!(c[(idx::P + 1, idx::TH + 2)], 10.0 * sp, epsilon = 1e-12);
@@ -397,7 +401,11 @@ mod tests {
             .collect();
         let b = solve(&odom, &enu, 0.0, 0.0).expect("solved");
         let sse = 10.0 * b.rms_m.powi(2);
-        assert_relative_eq!(b.translation_sigma_m, (sse / 17.0 / 10.0).sqrt(), epsilon = 1e-12);
+        assert_relative_eq!(
+            b.translation_sigma_m,
+            (sse / 17.0 / 10.0).sqrt(),
+            epsilon = 1e-12
+        );
     }
 
     #[test]
