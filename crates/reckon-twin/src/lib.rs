@@ -378,7 +378,20 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
     // origin facing +x), the frame every filter starts in and `study` scores against; the
     // route is the source's track moved into it
     let frame = route::start_frame(&tr);
-    let rt = route::route(&route::in_frame(&tr, frame)).ok_or(TwinError::NoRoute)?;
+    let framed = route::in_frame(&tr, frame);
+    let max_gap = 3.0 * speed.median_dt().unwrap_or(1.0);
+    let (rt, speed_note) = match route::measured_speeds_if_noisy(&framed, &|t| speed.at(t, max_gap))
+    {
+        Some((v, rms)) => (
+            route::route_at_speeds(&framed, &v),
+            format!(
+                "; the speeds and stops from {wheel_topic}'s measured speed (the track's own \
+                     differ from it by {rms:.2} m/s RMS while moving)"
+            ),
+        ),
+        None => (route::route(&framed), String::new()),
+    };
+    let rt = rt.ok_or(TwinError::NoRoute)?;
     // --- IMU: rate, latency, mount, gyro at rest
     let (imu_rate, imu_jitter, imu_lat) = rate_of(report, &imu_topic).unwrap_or((100.0, 0.0, 0.0));
     e.push(est(
@@ -1126,7 +1139,7 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
         t,
         "# from {route_src}: {:.1} m, {} waypoints every ≤ {} m, [x, y, speed m/s], in the \
          drive's start frame: the source's (x, y) rotated by −{:.6} rad about its start ({:.4}, \
-         {:.4}), so the vehicle starts at the origin facing +x",
+         {:.4}), so the vehicle starts at the origin facing +x{speed_note}",
         rt.length_m,
         rt.waypoints.len(),
         route::WAYPOINT_SPACING_M,

@@ -110,10 +110,54 @@ pub fn stops(tr: &Track, v: &[f64]) -> Vec<StopAt> {
 /// samples at a stop are one point), each with the track's speed there, the stops at their
 /// waypoints, the start pose (first point, heading towards the first point 2 m away).
 pub fn route(tr: &Track) -> Option<Route> {
-    if tr.t.len() < 3 {
+    route_at_speeds(tr, &speeds(tr))
+}
+
+/// The measured speed (`|speed|` of the recording's speed signal at each of the track's
+/// samples) in place of the track's own where the track is too noisy to give one: a GNSS
+/// track at walking pace differs from the vehicle's speed by its noise over the fix interval
+/// (σ√2/Δt, 1.8 m/s at σ 1 m and 2.5 Hz), and a twin driven at those speeds runs far ahead of
+/// the drive. `None` keeps the track's speeds: fewer than 10 moving samples, or their RMS
+/// difference from the measured speed at most [`NOISY_TRACK_SPEED_FRACTION`] of the median
+/// moving speed. Returns the speeds and that RMS difference (m/s).
+pub fn measured_speeds_if_noisy(
+    tr: &Track,
+    measured: &dyn Fn(f64) -> Option<f64>,
+) -> Option<(Vec<f64>, f64)> {
+    let own = speeds(tr);
+    let m: Vec<Option<f64>> = tr.t.iter().map(|&t| measured(t).map(f64::abs)).collect();
+    let mut diff2 = Vec::new();
+    let mut moving = Vec::new();
+    for (a, b) in own.iter().zip(&m) {
+        if let Some(b) = *b
+            && b > STOP_SPEED_MPS
+        {
+            diff2.push((a - b).powi(2));
+            moving.push(b);
+        }
+    }
+    if moving.len() < 10 {
         return None;
     }
-    let v = speeds(tr);
+    let rms = (diff2.iter().sum::<f64>() / diff2.len() as f64).sqrt();
+    let median = percentile(&moving, 50.0)?;
+    if rms <= NOISY_TRACK_SPEED_FRACTION * median {
+        return None;
+    }
+    let v = m.iter().zip(&own).map(|(m, o)| m.unwrap_or(*o)).collect();
+    Some((v, rms))
+}
+
+/// A track whose speeds differ from the measured speed by more than this share of the median
+/// moving speed (RMS) takes the measured speed ([`measured_speeds_if_noisy`]).
+pub const NOISY_TRACK_SPEED_FRACTION: f64 = 0.25;
+
+/// [`route`] with the speed `v[i]` at each of the track's samples.
+pub fn route_at_speeds(tr: &Track, v: &[f64]) -> Option<Route> {
+    if tr.t.len() < 3 || v.len() != tr.t.len() {
+        return None;
+    }
+    let v = v.to_vec();
     let stop_list = stops(tr, &v);
     // the moving samples, with the arc length at each; a stop collapses to its first sample
     let mut pts: Vec<([f64; 2], f64, f64)> = Vec::new(); // (xy, speed, time)
@@ -344,6 +388,43 @@ pub fn rms_distance_to_polyline(p: &[[f64; 2]], line: &[[f64; 2]]) -> Option<f64
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A robot at 1 m/s along x, fixes at 2.5 Hz whose error along x repeats `+e, +e, −e, −e`
+    /// (e = 0.2 m): the central differences read `1 ∓ 2e/0.8` = 0.5 or 1.5 m/s inside the
+    /// track (RMS difference 0.5 m/s from the measured 1 m/s, above a quarter of it), so the
+    /// measured speed is taken and the route's waypoints carry 1 m/s; exact fixes keep the
+    /// track's own speeds. (The Husky bag's /fix: 0.33 m/s RMS at about 1 m/s; its twin drove
+    /// 40 % ahead of the robot and stood through the outage windows.)
+    #[test]
+    fn issue32_a_noisy_track_takes_the_measured_speed() {
+        let track = |e: f64| {
+            let t: Vec<f64> = (0..200).map(|k| k as f64 * 0.4).collect();
+            let xy = (0..200)
+                .map(|k| {
+                    let n = if k % 4 < 2 { e } else { -e };
+                    [0.4 * k as f64 + n, 0.0]
+                })
+                .collect();
+            Track {
+                t,
+                xy,
+                yaw: Vec::new(),
+            }
+        };
+        let measured = |_t: f64| Some(1.0);
+        assert_eq!(measured_speeds_if_noisy(&track(0.0), &measured), None);
+        let noisy = track(0.2);
+        let (v, rms) = measured_speeds_if_noisy(&noisy, &measured).expect("noisy");
+        assert!(rms > 0.49 && rms <= 0.5, "{rms}");
+        assert!(v.iter().all(|&x| x == 1.0));
+        let own = speeds(&noisy);
+        assert!(
+            (own[5] - 0.5).abs() < 1e-9 && (own[7] - 1.5).abs() < 1e-9,
+            "{own:?}"
+        );
+        let r = route_at_speeds(&noisy, &v).expect("a route");
+        assert!(r.waypoints.iter().all(|w| (w[2] - 1.0).abs() < 1e-12));
+    }
 
     #[test]
     fn polyline_distance_is_the_perpendicular_one() {
