@@ -380,18 +380,19 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
     let frame = route::start_frame(&tr);
     let framed = route::in_frame(&tr, frame);
     let max_gap = 3.0 * speed.median_dt().unwrap_or(1.0);
-    let (rt, speed_note) = match route::measured_speeds_if_noisy(&framed, &|t| speed.at(t, max_gap))
-    {
-        Some((v, rms)) => (
-            route::route_at_speeds(&framed, &v),
-            format!(
-                "; the speeds and stops from {wheel_topic}'s measured speed (the track's own \
+    let own = route::speeds(&framed);
+    let (v, speed_note) =
+        match route::measured_speeds_if_noisy(&framed, &own, &|t| speed.at(t, max_gap)) {
+            Some((v, rms)) => (
+                v,
+                format!(
+                    "; the speeds and stops from {wheel_topic}'s measured speed (the track's own \
                      differ from it by {rms:.2} m/s RMS while moving)"
+                ),
             ),
-        ),
-        None => (route::route(&framed), String::new()),
-    };
-    let rt = rt.ok_or(TwinError::NoRoute)?;
+            None => (own, String::new()),
+        };
+    let rt = route::route_at_speeds(&framed, &v).ok_or(TwinError::NoRoute)?;
     // --- IMU: rate, latency, mount, gyro at rest
     let (imu_rate, imu_jitter, imu_lat) = rate_of(report, &imu_topic).unwrap_or((100.0, 0.0, 0.0));
     e.push(est(

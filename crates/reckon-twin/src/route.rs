@@ -119,12 +119,13 @@ pub fn route(tr: &Track) -> Option<Route> {
 /// (σ√2/Δt, 1.8 m/s at σ 1 m and 2.5 Hz), and a twin driven at those speeds runs far ahead of
 /// the drive. `None` keeps the track's speeds: fewer than 10 moving samples, or their RMS
 /// difference from the measured speed at most [`NOISY_TRACK_SPEED_FRACTION`] of the median
-/// moving speed. Returns the speeds and that RMS difference (m/s).
+/// moving speed. `own` are the track's speeds ([`speeds`]). Returns the speeds and that RMS
+/// difference (m/s).
 pub fn measured_speeds_if_noisy(
     tr: &Track,
+    own: &[f64],
     measured: &dyn Fn(f64) -> Option<f64>,
 ) -> Option<(Vec<f64>, f64)> {
-    let own = speeds(tr);
     let m: Vec<Option<f64>> = tr.t.iter().map(|&t| measured(t).map(f64::abs)).collect();
     let mut diff2 = Vec::new();
     let mut moving = Vec::new();
@@ -144,7 +145,7 @@ pub fn measured_speeds_if_noisy(
     if rms <= NOISY_TRACK_SPEED_FRACTION * median {
         return None;
     }
-    let v = m.iter().zip(&own).map(|(m, o)| m.unwrap_or(*o)).collect();
+    let v = m.iter().zip(own).map(|(m, o)| m.unwrap_or(*o)).collect();
     Some((v, rms))
 }
 
@@ -412,12 +413,16 @@ mod tests {
             }
         };
         let measured = |_t: f64| Some(1.0);
-        assert_eq!(measured_speeds_if_noisy(&track(0.0), &measured), None);
+        let exact = track(0.0);
+        assert_eq!(
+            measured_speeds_if_noisy(&exact, &speeds(&exact), &measured),
+            None
+        );
         let noisy = track(0.2);
-        let (v, rms) = measured_speeds_if_noisy(&noisy, &measured).expect("noisy");
+        let own = speeds(&noisy);
+        let (v, rms) = measured_speeds_if_noisy(&noisy, &own, &measured).expect("noisy");
         assert!(rms > 0.49 && rms <= 0.5, "{rms}");
         assert!(v.iter().all(|&x| x == 1.0));
-        let own = speeds(&noisy);
         assert!(
             (own[5] - 0.5).abs() < 1e-9 && (own[7] - 1.5).abs() < 1e-9,
             "{own:?}"

@@ -4,8 +4,8 @@
 //! - [`space`]: sensor sets, grades, resolutions, rates and filters to search;
 //! - [`costs`]: component prices (assumed defaults, replaceable);
 //! - [`wheels`]: one simulation, every wheel-odometry variant;
-//! - [`rest`]: `--short-rest`, a long initial rest simulated as two minutes (faster, not the
-//!   same drift);
+//! - [`rest`]: a long initial rest simulated as two minutes (the default; `--full-rest` turns it
+//!   off);
 //! - [`measure`]: what a run measures; [`summary`]: statistics, confidence intervals, the
 //!   stopping rule; [`racing`]: the search over seeds;
 //! - [`answer`]: choice, Pareto frontier, longest outage, the sentence and the JSON;
@@ -61,8 +61,8 @@ pub struct Plan {
     pub base_seed: u64,
     /// Seeds a configuration runs before the stopping rule may stop it.
     pub min_seeds: usize,
-    /// Simulate a long initial rest as [`rest::SHORT_REST_S`] (`advise --short-rest`; false
-    /// from [`Plan::new`]: the scenario as written). Faster, but not the same drift.
+    /// Simulate a long initial rest as [`rest::SHORT_REST_S`] (`advise`'s default, off with
+    /// `--full-rest`; false from [`Plan::new`]: the scenario as written).
     pub short_rest: bool,
 }
 
@@ -234,8 +234,8 @@ impl Plan {
     }
 
     /// The initial rest the search cuts ([`rest::shorten_initial_rest`]) with
-    /// [`Plan::short_rest`], or `None` when it simulates the scenario as written (the default,
-    /// or no long initial rest to cut).
+    /// [`Plan::short_rest`], or `None` when it simulates the scenario as written (`--full-rest`,
+    /// [`Plan::new`], or no long initial rest to cut).
     pub fn measured_rest(&self) -> Option<rest::ShortenedRest> {
         if !self.short_rest {
             return None;

@@ -1,5 +1,6 @@
-//! `advise --short-rest`: a long standstill at the start of a waypoint route (a twin's 528 s
-//! on the Kingston drive) simulated as [`SHORT_REST_S`].
+//! The initial rest cut (`advise`'s default; `--full-rest` turns it off): a long standstill
+//! at the start of a waypoint route (a twin's 528 s on the Kingston drive) simulated as
+//! [`SHORT_REST_S`].
 //!
 //! In a scenario with GNSS a run measures only the first outage (see
 //! [`super::measure::dead_reckoning_window`]); what comes before it matters only through the
@@ -8,12 +9,11 @@
 //! every GNSS outage (and the duration) earlier by what was cut: the route after the rest, the
 //! driving before the outage and the outage itself are the scenario's.
 //!
-//! This is an approximation, and not a small one, so a search simulates the scenario as
-//! written unless asked: the filters' drift depends on how long the vehicle stood. On an
+//! The drift after the rest does not depend on its length beyond the seeds' noise: on an
 //! 80 m × 20 m quay loop (2.5 m/s, GNSS 5 Hz, the outage 20 s after moving off, 30 seeds) the
-//! ESKF's mean drift 30 s into the outage is 0.14, 0.14, 0.18, 0.27 and 0.40 m (wheel + IMU)
-//! after rests of 60, 120, 240, 400 and 600 s, while robot_localization's EKF goes from 0.58 m
-//! (120 s) to 0.47 m (400 s) — differences of several standard errors (DESIGN.md).
+//! mean drift 30 s into the outage after 120 and 600 s of rest is 0.14 and 0.15 m for the ESKF
+//! (wheel + IMU + GNSS), 0.58 and 0.50 m for robot_localization's EKF, 0.78 and 0.73 m for its
+//! UKF, each difference within 1.3 standard errors (DESIGN.md).
 //!
 //! Only a waypoint route's stop at its first waypoint counts as the initial rest (the driver
 //! waits there from the start), and only when the route does not come back to that waypoint
@@ -23,7 +23,7 @@
 use reckon_sim::Scenario;
 use reckon_sim::scenario::Route;
 
-/// How long an initial rest `advise --short-rest` simulates at most, s.
+/// How long an initial rest a search simulates at most (unless `--full-rest`), s.
 pub const SHORT_REST_S: f64 = 120.0;
 
 /// What [`shorten_initial_rest`] did.

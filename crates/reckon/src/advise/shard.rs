@@ -76,8 +76,8 @@ pub struct RunHeader {
     pub configurations: usize,
     /// Hardware groups in the whole space.
     pub groups: usize,
-    /// Whether a long initial rest was simulated short (`advise --short-rest`, see
-    /// [`super::rest`]); absent: the scenario as written.
+    /// Whether a long initial rest was simulated short (`advise`'s default, see
+    /// [`super::rest`]); absent: the scenario as written (`--full-rest`).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub short_rest: bool,
 }
