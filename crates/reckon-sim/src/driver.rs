@@ -9,12 +9,27 @@
 //!
 //! A route with a speed profile (a speed per waypoint) aims for the speed interpolated along
 //! the path, braking (at half the vehicle's deceleration limit, as towards the end) for a lower
-//! speed or a stop ahead; at a stop it halts and waits the stop's duration. With a look-ahead
-//! time the look-ahead distance is `max(L_d, lookahead_s · v)`.
+//! speed, a bend (the speed `√(a_y,max/κ)` at the path's curvature through each waypoint and
+//! its neighbours) or a stop ahead; at a stop it halts and waits the stop's duration. With a
+//! look-ahead time the look-ahead distance is `max(L_d, lookahead_s · v)`.
+//!
+//! A route with a timetable (a time per waypoint: when the recorded vehicle passed it) is
+//! driven on time: the scheduled arc length `s*(t)` is interpolated over the waypoints (held
+//! at a stop from its arrival to its departure, the arrival time plus the stop's duration),
+//! and the speed aimed for is the profile's plus `(s*(t) − s)/τ` with τ = [`SCHEDULE_TAU_S`],
+//! the correction bounded by `±max(1.5 m/s, ¼ v)` and the sum by the braking envelope. A
+//! stop's wait ends at its scheduled departure, and lasts at least half its duration (a
+//! vehicle that arrives late still stands). Without the timetable the profile alone sets the
+//! pace and small differences (braking, cornering limits) add up: a twin of an hour's drive
+//! ran 100 s ahead of it.
 
 use crate::scenario::{Command, Route};
 use reckon_vehicle::AckermannGeometry;
 use reckon_vehicle::dynamics::Controls;
+
+/// Time constant (s) with which a timetabled route's driver closes its distance to the
+/// schedule.
+pub const SCHEDULE_TAU_S: f64 = 4.0;
 
 /// Either driver.
 #[derive(Debug, Clone)]
@@ -23,7 +38,7 @@ pub enum Driver {
         commands: Vec<Command>,
         geometry: AckermannGeometry,
     },
-    Pursuit(PurePursuit),
+    Pursuit(Box<PurePursuit>),
 }
 
 impl Driver {
@@ -43,6 +58,7 @@ impl Driver {
                 speeds,
                 stops,
                 lookahead_s,
+                times,
             } => {
                 let mut p = PurePursuit::new(
                     waypoints,
@@ -56,9 +72,12 @@ impl Driver {
                 );
                 if speeds.is_some() || !stops.is_empty() || lookahead_s.is_some() {
                     p.set_profile(waypoints, *laps, *closed, speeds.as_deref(), stops);
+                    if let Some(tt) = times {
+                        p.set_timetable(waypoints, tt, stops);
+                    }
                     p.lookahead_s = *lookahead_s;
                 }
-                Driver::Pursuit(p)
+                Driver::Pursuit(Box::new(p))
             }
         }
     }
@@ -92,6 +111,28 @@ impl Driver {
     }
 }
 
+/// The curvature (1/m) of the circle through three points: `4·area / (|ab|·|bc|·|ca|)`; 0
+/// where two coincide.
+fn menger_curvature(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
+    let d = |p: [f64; 2], q: [f64; 2]| ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt();
+    let cross = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+    let den = d(a, b) * d(b, c) * d(c, a);
+    if den > 0.0 {
+        2.0 * cross.abs() / den
+    } else {
+        0.0
+    }
+}
+
+/// A timetabled route's schedule.
+#[derive(Debug, Clone)]
+struct Schedule {
+    /// `(arc length, time s)`, both non-decreasing.
+    pairs: Vec<(f64, f64)>,
+    /// The scheduled departure of each stop not yet served.
+    departures: Vec<f64>,
+}
+
 /// Pure-pursuit path follower over a polyline repeated `laps` times.
 #[derive(Debug, Clone)]
 pub struct PurePursuit {
@@ -110,6 +151,9 @@ pub struct PurePursuit {
     profile: Option<(Vec<f64>, Vec<f64>)>,
     /// Stops `(arc length, duration s)` not yet served, in order.
     stops: Vec<(f64, f64)>,
+    /// The timetable `(arc length, time s)`, both non-decreasing (a stop holds its arc length
+    /// from arrival to departure), and the scheduled departure of each stop not yet served.
+    schedule: Option<Schedule>,
     /// The stop being served: where the vehicle was at the last update, and when its wait
     /// ends (s; counted from when it came to a halt).
     holding: Option<([f64; 2], Option<f64>)>,
@@ -156,6 +200,7 @@ impl PurePursuit {
             done: false,
             profile: None,
             stops: Vec::new(),
+            schedule: None,
             holding: None,
             lookahead_s: None,
         }
@@ -212,6 +257,15 @@ impl PurePursuit {
                 env[k] = 0.0;
             }
         }
+        // a bend ahead is braked for as a slower point is: the lateral limit at the path's
+        // own curvature (Menger's, through each point and its neighbours)
+        #[allow(clippy::needless_range_loop)] // the points and their envelope in step
+        for k in 1..m.saturating_sub(1) {
+            let kappa = menger_curvature(self.pts[k - 1], self.pts[k], self.pts[k + 1]);
+            if kappa > 1e-6 {
+                env[k] = env[k].min((self.ay_max / kappa).sqrt());
+            }
+        }
         let a = 0.5 * self.decel;
         for k in (0..m.saturating_sub(1)).rev() {
             let d = self.s[k + 1] - self.s[k];
@@ -224,17 +278,81 @@ impl PurePursuit {
         self.profile = Some((v, env));
     }
 
+    /// Sets the timetable: the time (s) at which each waypoint of [`PurePursuit::new`]'s path
+    /// (one lap, not closed) is to be passed, and the stops `(waypoint, duration)` of
+    /// [`PurePursuit::set_profile`]. A repeated waypoint keeps its first time.
+    pub fn set_timetable(&mut self, waypoints: &[[f64; 2]], times: &[f64], stops: &[(usize, f64)]) {
+        // (arc length, time, wait) per point of the path; a repeat adds its wait to the first
+        let mut points: Vec<(f64, f64, f64)> = Vec::with_capacity(waypoints.len());
+        for (i, (w, &t)) in waypoints.iter().zip(times).enumerate() {
+            let wait: f64 = stops.iter().filter(|st| st.0 == i).map(|st| st.1).sum();
+            if i > 0 && waypoints[i - 1] == *w {
+                if let Some(p) = points.last_mut() {
+                    p.2 += wait;
+                }
+                continue;
+            }
+            let Some(&s) = self.s.get(points.len()) else {
+                break;
+            };
+            points.push((s, t, wait));
+        }
+        let mut pairs: Vec<(f64, f64)> = Vec::with_capacity(points.len() + stops.len());
+        let mut departures = Vec::new();
+        for &(s, t, wait) in &points {
+            pairs.push((s, t));
+            if wait > 0.0 {
+                pairs.push((s, t + wait));
+                departures.push(t + wait);
+            }
+        }
+        // monotone in time even where a stop's departure passes the next waypoint's time
+        for j in 1..pairs.len() {
+            if pairs[j].1 < pairs[j - 1].1 {
+                pairs[j].1 = pairs[j - 1].1;
+            }
+        }
+        if departures.len() == self.stops.len() {
+            self.schedule = Some(Schedule { pairs, departures });
+        }
+    }
+
+    /// The arc length the timetable has reached at time `t` (s).
+    fn scheduled_arc(&self, t: f64) -> Option<f64> {
+        let pairs = &self.schedule.as_ref()?.pairs;
+        let j = pairs.partition_point(|p| p.1 <= t);
+        if j == 0 {
+            return pairs.first().map(|p| p.0);
+        }
+        if j == pairs.len() {
+            return pairs.last().map(|p| p.0);
+        }
+        let (a, b) = (pairs[j - 1], pairs[j]);
+        let u = if b.1 > a.1 {
+            (t - a.1) / (b.1 - a.1)
+        } else {
+            1.0
+        };
+        Some(a.0 + u * (b.0 - a.0))
+    }
+
     /// The profile's speed at arc length `s`: the faster of the segment's two ends (the
     /// vehicle's acceleration limit shapes the rise), braking for the envelope of the next
     /// point (`√(v² + 2ad)` at half the deceleration limit).
     fn profile_speed(&self, s: f64) -> Option<f64> {
+        self.profile_parts(s).map(|(raw, brake)| raw.min(brake))
+    }
+
+    /// [`PurePursuit::profile_speed`]'s two parts: the segment's faster end and the braking
+    /// envelope.
+    fn profile_parts(&self, s: f64) -> Option<(f64, f64)> {
         let (raw, env) = self.profile.as_ref()?;
         let i = self
             .s
             .partition_point(|v| *v <= s)
             .clamp(1, self.pts.len() - 1);
         let brake = (env[i] * env[i] + self.decel * (self.s[i] - s).max(0.0)).sqrt();
-        Some(raw[i - 1].max(raw[i]).min(brake))
+        Some((raw[i - 1].max(raw[i]), brake))
     }
 
     /// [`PurePursuit::control`] at time `t` (s): the speed profile and the stops act.
@@ -250,7 +368,15 @@ impl PurePursuit {
             // the wait starts once the vehicle has come to a halt (under 2 mm per update)
             let until = until.or_else(|| {
                 let moved = ((x - last[0]).powi(2) + (y - last[1]).powi(2)).sqrt();
-                (moved < 0.002).then(|| t + self.stops.first().map_or(0.0, |s| s.1))
+                let wait = self.stops.first().map_or(0.0, |s| s.1);
+                let departure = self
+                    .schedule
+                    .as_ref()
+                    .and_then(|sc| sc.departures.first().copied());
+                (moved < 0.002).then(|| match departure {
+                    Some(d) => d.max(t + 0.5 * wait),
+                    None => t + wait,
+                })
             });
             if until.is_none_or(|u| t < u) {
                 self.holding = Some(([x, y], until));
@@ -258,6 +384,11 @@ impl PurePursuit {
             }
             self.holding = None;
             self.stops.remove(0);
+            if let Some(sc) = self.schedule.as_mut()
+                && !sc.departures.is_empty()
+            {
+                sc.departures.remove(0);
+            }
         }
         if self.done || self.pts.len() < 2 {
             self.done = true;
@@ -280,6 +411,14 @@ impl PurePursuit {
             return Controls::default();
         }
         let mut v = self.profile_speed(self.progress).unwrap_or(self.speed);
+        if let Some(s_star) = self.scheduled_arc(t) {
+            // never above the braking envelope: catching up does not enter a turn or a stop
+            // faster than the profile does
+            let (raw, brake) = self.profile_parts(self.progress).unwrap_or((v, v));
+            let bound = (0.25 * raw).max(1.5);
+            let lead = ((s_star - self.progress) / SCHEDULE_TAU_S).clamp(-bound, bound);
+            v = (raw + lead).min(brake).max(0.0);
+        }
         if let Some(&(s_stop, _)) = self.stops.first() {
             v = v.min((self.decel * (s_stop - self.progress).max(0.0)).sqrt());
         }
@@ -396,5 +535,93 @@ impl PurePursuit {
             speed_mps: v.max(0.2),
             steer_rad: steer,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Scenario;
+
+    /// Drives `toml`'s route with a vehicle that takes each commanded speed at once, straight
+    /// along +x, every 10 ms; returns the position at each of `at` (s).
+    fn drive_straight(toml: &str, at: &[f64]) -> Vec<f64> {
+        let s = Scenario::from_toml_str(toml).expect("scenario");
+        let route = s.route_resolved().expect("route");
+        let mut d = Driver::new(&route, s.geometry(), 4.0);
+        let (dt, mut x, mut out) = (0.01, 0.0, Vec::new());
+        for k in 0..=(at.iter().copied().fold(0.0, f64::max) / dt).round() as usize {
+            let t = k as f64 * dt;
+            if at.iter().any(|a| (a - t).abs() < 0.5 * dt) {
+                out.push(x);
+            }
+            x += d.control(t, x, 0.0, 0.0).speed_mps * dt;
+        }
+        out
+    }
+
+    #[test]
+    fn issue32_a_timetabled_route_is_driven_on_time() {
+        // the profile says 5 m/s, the timetable 4 m/s (100 m in 25 s). The lead aimed for is
+        // 5 + (s* − s)/τ: the error e = s − s* obeys ė = 1 − e/τ, e(t) = τ(1 − e^{−t/τ}),
+        // 3.992 m at 25 s (the bound ±1.5 m/s never acts: e/τ < 1)
+        let route = |t: &str| {
+            format!(
+                "[route]\nlookahead_m = 3.0\nwaypoints = [[0, 0, 5{t}0], [100, 0, 5{t}25], \
+                 [200, 0, 5{t}50], [300, 0, 5{t}75]]\n"
+            )
+        };
+        let on_time = drive_straight(&route(", "), &[25.0]);
+        let e = SCHEDULE_TAU_S * (1.0 - (-25.0 / SCHEDULE_TAU_S).exp());
+        assert!(
+            (on_time[0] - (100.0 + e)).abs() < 0.05,
+            "{on_time:?} vs {}",
+            100.0 + e
+        );
+        // without the timetable the profile alone: 125 m
+        let spaced = route(", ").replace(", 0]", "]").replace(", 25]", "]");
+        let free = drive_straight(&spaced.replace(", 50]", "]").replace(", 75]", "]"), &[25.0]);
+        assert!((free[0] - 125.0).abs() < 0.05, "{free:?}");
+    }
+
+    #[test]
+    fn issue32_a_timetabled_stop_ends_at_its_scheduled_departure() {
+        // a stop of 10 s at 100 m, reached (the profile: 5 m/s) well before its time 30 s: the
+        // vehicle stands until 30 + 10 = 40 s and then leaves
+        let toml = "[route]\nwaypoints = [[0, 0, 5, 0], [100, 0, 5, 30], [200, 0, 5, 60]]\n\
+                    stops = [{ waypoint = 1, duration_s = 10.0 }]\n";
+        let x = drive_straight(toml, &[30.0, 39.9, 41.0]);
+        assert!(
+            (x[0] - x[1]).abs() < 1e-9 && (x[0] - 100.0).abs() < 0.6,
+            "{x:?}"
+        );
+        assert!(x[2] > x[1] + 0.2, "it leaves at 40 s: {x:?}");
+    }
+
+    #[test]
+    fn a_bend_ahead_is_braked_for() {
+        // three points on a circle of radius 10 m: curvature 0.1 / m
+        let k = menger_curvature([10.0, 0.0], [0.0, 10.0], [-10.0, 0.0]);
+        assert!((k - 0.1).abs() < 1e-12, "{k}");
+        assert_eq!(menger_curvature([0.0, 0.0], [1.0, 0.0], [2.0, 0.0]), 0.0);
+        // a right-angle corner at 50 m on a 20 m/s profile: the envelope there is √(a_y/κ)
+        // with κ of the corner's three points (0.1414 / m at 10 m spacing), so the driver
+        // aims below 20 m/s before it
+        let s = Scenario::from_toml_str(
+            "[route]\nmax_lateral_accel_mps2 = 2.0\nwaypoints = [[0, 0, 20], [40, 0, 20], \
+             [50, 0, 20], [50, 10, 20], [50, 50, 20]]\n",
+        )
+        .expect("scenario");
+        let route = s.route_resolved().expect("route");
+        let Driver::Pursuit(p) = Driver::new(&route, s.geometry(), 4.0) else {
+            panic!("a path");
+        };
+        let kappa = menger_curvature([40.0, 0.0], [50.0, 0.0], [50.0, 10.0]);
+        let at_corner = p.profile_speed(50.0 - 1e-9).expect("profile");
+        assert!(
+            (at_corner - (2.0 / kappa).sqrt()).abs() < 1e-6,
+            "{at_corner}"
+        );
+        assert!(p.profile_speed(30.0).expect("profile") < 20.0);
     }
 }

@@ -12,7 +12,8 @@
 //! `friction_patches = [{ x_min, x_max, y_min, y_max, friction }]` (odom frame, metres).
 //!
 //! For twins of real drives (all optional, absent = the behaviour above, byte for byte):
-//! `[route]` waypoints `[x, y, speed_mps]` (a speed profile), `stops = [{ waypoint,
+//! `[route]` waypoints `[x, y, speed_mps]` (a speed profile) or `[x, y, speed_mps, time_s]`
+//! (a timetable: when the recorded vehicle passed the waypoint), `stops = [{ waypoint,
 //! duration_s }]`, `lookahead_s`, `start_pose = [x, y, yaw]`; `[imu]` `gyro_bias_rps`,
 //! `latency_s`, `gyro_sampling = "interval-mean"` (the mean rate over each sample interval);
 //! `[gnss]` `correlation_s` (a Gauss–Markov fix error), `rest_correlation_s` (its correlation
@@ -169,13 +170,15 @@ pub struct Command {
     pub yaw_rate_rps: Option<f64>,
 }
 
-/// One route waypoint: `[x, y]` or `[x, y, speed_mps]` (metres in odom, the speed the driver
-/// aims for there).
+/// One route waypoint: `[x, y]`, `[x, y, speed_mps]` or `[x, y, speed_mps, time_s]` (metres
+/// in odom, the speed the driver aims for there, the time in seconds from the start at which
+/// the driver is to pass it: the drive's timetable).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Waypoint {
     pub x: f64,
     pub y: f64,
     pub speed_mps: Option<f64>,
+    pub time_s: Option<f64>,
 }
 
 /// A stop of a waypoint route: the driver brakes to a halt at `route.waypoints[waypoint]` and
@@ -469,13 +472,17 @@ fn one() -> f64 {
 /// `[gnss.outliers]`: bursts of fixes with a large extra error (urban multipath). At each fix
 /// outside a burst one starts with `burst_probability`; it lasts `burst_length_s` and adds
 /// N(0, `sigma_m`²) per horizontal axis to every fix in it (drawn from a random stream of its
-/// own, so the other fixes keep their noise).
+/// own, so the other fixes keep their noise). With `reported_sigma_scale` the fixes in a burst
+/// report their σ times it (a receiver sees part of its multipath: its outliers report a
+/// larger σ than the fixes around them); without it, the σ of the fixes around them.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GnssOutliers {
     pub burst_probability: f64,
     pub burst_length_s: f64,
     pub sigma_m: f64,
+    #[serde(default)]
+    pub reported_sigma_scale: Option<f64>,
 }
 
 /// `[vehicle_bus]`: a speed-only vehicle bus (OBD-II, CAN) published as `nav_msgs/Odometry`
@@ -579,6 +586,9 @@ pub enum Route {
         /// (waypoint index, duration s), by index.
         stops: Vec<(usize, f64)>,
         lookahead_s: Option<f64>,
+        /// The timetable: when the driver is to pass each waypoint (s from the start; all or
+        /// none, non-decreasing, one lap).
+        times: Option<Vec<f64>>,
     },
 }
 
@@ -597,8 +607,8 @@ pub const MAX_FILE_BYTES: u64 = 2 << 20;
 pub const MAX_MASS_KG: f64 = 100_000.0;
 pub const MAX_PAYLOAD_RATIO: f64 = 5.0;
 
-/// `route.waypoints` as `[x, y]` or `[x, y, speed_mps]`; any other length is an error naming
-/// the waypoint (a fourth number is not silently dropped).
+/// `route.waypoints` as `[x, y]`, `[x, y, speed_mps]` or `[x, y, speed_mps, time_s]`; any other
+/// length is an error naming the waypoint (a fifth number is not silently dropped).
 fn waypoints_xy<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<Vec<Waypoint>>, D::Error> {
     let raw: Option<Vec<Vec<f64>>> = Option::deserialize(d)?;
     raw.map(|points| {
@@ -610,15 +620,23 @@ fn waypoints_xy<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<Vec<Way
                     x: *x,
                     y: *y,
                     speed_mps: None,
+                    time_s: None,
                 }),
                 [x, y, v] => Ok(Waypoint {
                     x: *x,
                     y: *y,
                     speed_mps: Some(*v),
+                    time_s: None,
+                }),
+                [x, y, v, t] => Ok(Waypoint {
+                    x: *x,
+                    y: *y,
+                    speed_mps: Some(*v),
+                    time_s: Some(*t),
                 }),
                 _ => Err(<D::Error as serde::de::Error>::custom(format!(
-                    "route.waypoints[{i}] = {p:?}: a waypoint is [x, y] or [x, y, speed_mps] in \
-                     metres and m/s ({} numbers given)",
+                    "route.waypoints[{i}] = {p:?}: a waypoint is [x, y], [x, y, speed_mps] or \
+                     [x, y, speed_mps, time_s] in metres, m/s and s ({} numbers given)",
                     p.len()
                 ))),
             })
@@ -740,9 +758,53 @@ fn profile_and_stops(
     Ok((speeds, stops))
 }
 
+/// The timetable of `route.waypoints` (a time for every waypoint or for none; finite, from 0
+/// and never decreasing; one lap).
+fn timetable(r: &RouteConfig, w: &[Waypoint]) -> Result<Option<Vec<f64>>, ScenarioError> {
+    let with_time = w.iter().filter(|p| p.time_s.is_some()).count();
+    if with_time == 0 {
+        return Ok(None);
+    }
+    if with_time < w.len() {
+        let i = w.iter().position(|p| p.time_s.is_none()).unwrap_or(0);
+        return Err(invalid(
+            &format!("route.waypoints[{i}]"),
+            format!("[{}, {}]", w[i].x, w[i].y),
+            "give a time (fourth number) for every waypoint or for none",
+        ));
+    }
+    if r.laps.is_some_and(|l| l > 1) {
+        return Err(invalid(
+            "route.laps",
+            r.laps.unwrap_or(1),
+            "a route with a timetable (waypoint times) is driven once",
+        ));
+    }
+    let mut times = Vec::with_capacity(w.len());
+    for (i, p) in w.iter().enumerate() {
+        let t = p.time_s.unwrap_or(0.0);
+        reckon_core::limits::span_s(&format!("route.waypoints[{i}] time"), t).map_err(limit_err)?;
+        if let Some(&before) = times.last()
+            && t < before
+        {
+            return Err(invalid(
+                &format!("route.waypoints[{i}] time"),
+                t,
+                &format!(
+                    "the timetable goes backwards: waypoint {} is passed at {before} s",
+                    i - 1
+                ),
+            ));
+        }
+        times.push(t);
+    }
+    Ok(Some(times))
+}
+
 /// A pure-pursuit route from `route.waypoints` and the path keys, with their defaults.
 fn path_route(r: &RouteConfig, wp: &[Waypoint]) -> Result<Route, ScenarioError> {
     let (speeds, stops) = profile_and_stops(r, wp)?;
+    let times = timetable(r, wp)?;
     let w: Vec<[f64; 2]> = wp.iter().map(|p| [p.x, p.y]).collect();
     let w = w.as_slice();
     if w.len() < 2 {
@@ -776,6 +838,14 @@ fn path_route(r: &RouteConfig, wp: &[Waypoint]) -> Result<Route, ScenarioError> 
     }
     let first_is_last = w.first() == w.last();
     let closed = r.closed.unwrap_or(laps > 1 || first_is_last);
+    if closed && times.is_some() {
+        return Err(invalid(
+            "route.closed",
+            true,
+            "a route with a timetable (waypoint times) runs from its first waypoint to its last: \
+             give closed = false",
+        ));
+    }
     let lookahead = r.lookahead_m.unwrap_or(3.0);
     check_pos("route.lookahead_m", lookahead)?;
     let ay = r.max_lateral_accel_mps2.unwrap_or(0.8);
@@ -793,6 +863,7 @@ fn path_route(r: &RouteConfig, wp: &[Waypoint]) -> Result<Route, ScenarioError> 
         speeds,
         stops,
         lookahead_s: r.lookahead_s,
+        times,
     })
 }
 
@@ -839,14 +910,25 @@ impl Scenario {
     }
 
     /// Scenario duration in seconds: `duration_s` if given, else the route's end (for a
-    /// path: an estimate from the path length and speed plus 20 %; the simulation of a
-    /// path also stops 5 s after the last lap is done).
+    /// path: an estimate from the path length and speed plus 20 %, or with a timetable its
+    /// last time, the stop there and 15 s; the simulation of a path also stops 5 s after the
+    /// last lap is done).
     pub fn duration_s(&self) -> f64 {
         if let Some(d) = self.duration_s {
             return d;
         }
         match self.route_resolved() {
             Ok(Route::Commands { end_s, .. }) => end_s,
+            Ok(Route::Path {
+                times: Some(tt),
+                stops,
+                ..
+            }) => {
+                // the timetable's last time, a stop there, and the same 15 s as below
+                let last = tt.len().saturating_sub(1);
+                let at_end: f64 = stops.iter().filter(|s| s.0 == last).map(|s| s.1).sum();
+                tt.last().copied().unwrap_or(0.0) + at_end + 15.0
+            }
             Ok(Route::Path {
                 waypoints,
                 laps,

@@ -133,9 +133,9 @@ fn issue17_runaway_magnitudes_and_nonsense_are_named() {
         e.contains("route.waypoints") && e.contains("one point"),
         "{e}"
     );
-    let e = err("[route]\nwaypoints = [[0, 0, 0, 0], [10, 0, 0, 0]]\n");
+    let e = err("[route]\nwaypoints = [[0, 0, 0, 0, 0], [10, 0, 0, 0, 0]]\n");
     assert!(
-        e.contains("route.waypoints[0]") && e.contains("4 numbers"),
+        e.contains("route.waypoints[0]") && e.contains("5 numbers"),
         "{e}"
     );
     // 60 s at 10 kHz on every sensor is 3·10⁶ records: fine; a day of it is not
@@ -176,4 +176,48 @@ fn issue16_unknown_choice_names_key_value_and_choices() {
         s.encoders.odometry,
         reckon_vehicle::odometry::OdometryMode::LeastSquares
     );
+}
+
+/// A timetable (the fourth number of a waypoint) is for every waypoint or none, never goes
+/// backwards, and is driven once from the first waypoint to the last.
+#[test]
+fn a_timetable_is_complete_forwards_and_driven_once() {
+    let ok = "[route]\nwaypoints = [[0, 0, 2, 0], [10, 0, 2, 5], [20, 0, 2, 5]]\n";
+    let s = Scenario::from_toml_str(ok).expect("a timetable");
+    // the duration follows the timetable: its last time and 15 s
+    assert_eq!(s.duration_s(), 20.0);
+    let e = err("[route]\nwaypoints = [[0, 0, 2, 0], [10, 0, 2, 5], [20, 0, 2, 4]]\n");
+    assert!(
+        e.contains("route.waypoints[2] time") && e.contains("backwards"),
+        "{e}"
+    );
+    let e = err("[route]\nwaypoints = [[0, 0, 2, 0], [10, 0, 2], [20, 0, 2, 4]]\n");
+    assert!(
+        e.contains("route.waypoints[1]") && e.contains("fourth"),
+        "{e}"
+    );
+    let e = err("[route]\nwaypoints = [[0, 0, 2, 0], [10, 0, 2, -1]]\n");
+    assert!(e.contains("route.waypoints[1] time"), "{e}");
+    let e = err("[route]\nwaypoints = [[0, 0, 2, 0], [10, 0, 2, 5]]\nlaps = 2\n");
+    assert!(e.contains("route.laps") && e.contains("once"), "{e}");
+    let e = err("[route]\nwaypoints = [[0, 0, 2, 0], [10, 0, 2, 5], [0, 0, 2, 9]]\n");
+    assert!(
+        e.contains("route.closed") && e.contains("closed = false"),
+        "{e}"
+    );
+}
+
+/// The σ a burst's fixes report is scaled by a positive, bounded factor.
+#[test]
+fn an_outlier_sigma_scale_is_bounded() {
+    let base = "[gnss]\nrate_hz = 1.0\n[gnss.outliers]\nburst_probability = 0.01\n\
+                burst_length_s = 2.0\nsigma_m = 20.0\n";
+    assert!(Scenario::from_toml_str(&format!("{base}reported_sigma_scale = 3.0\n")).is_ok());
+    for bad in ["0.0", "-2.0", "1e9", "nan"] {
+        let e = err(&format!("{base}reported_sigma_scale = {bad}\n"));
+        assert!(
+            e.contains("gnss.outliers.reported_sigma_scale"),
+            "{bad}: {e}"
+        );
+    }
 }

@@ -484,24 +484,54 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
             }
             match (gr.bias_instability, gr.still_falling_at) {
                 (None, Some((tau, sigma))) => {
-                    e.push(est(
-                        "imu.gyro_bias_instability",
-                        sigma / 0.664,
-                        None,
-                        format!(
-                            "an upper bound: the Allan deviation still falls at its longest τ \
-                             ({tau:.0} s), deviation there / 0.664"
+                    // the rests over the drive bound the wander more tightly than one rest's
+                    // Allan deviation can: their means spread by σ_s, which a Gauss–Markov
+                    // bias of σ_b would exceed, and a random walk of K spreads samples over a
+                    // span T by K·√(T/6) (the variance of a Wiener path about its mean)
+                    let over_rests = gr
+                        .bias_spread_z
+                        .filter(|_| gr.rests_span_s >= 10.0 * tau)
+                        .map(|sp| (sp, sp * (6.0 / gr.rests_span_s).sqrt()));
+                    let (bi, bi_src) = match over_rests {
+                        Some((sp, _)) if sp < sigma / 0.664 => (
+                            sp,
+                            format!(
+                                "an upper bound: the spread (σ) of the vertical gyro's mean over \
+                                 the rests of {:.0} s, tighter than the Allan deviation's at its \
+                                 longest τ ({tau:.0} s, still falling: {:.2e})",
+                                gr.rests_span_s,
+                                sigma / 0.664
+                            ),
                         ),
-                    ));
-                    e.push(est(
-                        "imu.gyro_random_walk",
-                        sigma * (3.0 / tau).sqrt(),
-                        None,
-                        format!(
-                            "an upper bound: the Allan deviation at τ = {tau:.0} s · √(3/τ) \
-                             (no +½ slope seen)"
+                        _ => (
+                            sigma / 0.664,
+                            format!(
+                                "an upper bound: the Allan deviation still falls at its longest \
+                                 τ ({tau:.0} s), deviation there / 0.664"
+                            ),
                         ),
-                    ));
+                    };
+                    e.push(est("imu.gyro_bias_instability", bi, None, bi_src));
+                    let (rw, rw_src) = match over_rests {
+                        Some((sp, k)) if k < sigma * (3.0 / tau).sqrt() => (
+                            k,
+                            format!(
+                                "an upper bound: the rests' spread {sp:.2e} over their {:.0} s \
+                                 · √(6/T), tighter than the Allan deviation's {:.2e} (τ = \
+                                 {tau:.0} s, no +½ slope seen)",
+                                gr.rests_span_s,
+                                sigma * (3.0 / tau).sqrt()
+                            ),
+                        ),
+                        _ => (
+                            sigma * (3.0 / tau).sqrt(),
+                            format!(
+                                "an upper bound: the Allan deviation at τ = {tau:.0} s · √(3/τ) \
+                                 (no +½ slope seen)"
+                            ),
+                        ),
+                    };
+                    e.push(est("imu.gyro_random_walk", rw, None, rw_src));
                 }
                 (Some(b), _) => e.push(est(
                     "imu.gyro_bias_instability",
@@ -879,6 +909,22 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
             );
             let _ = writeln!(gnss_toml, "burst_length_s = {:.3}", f.mean_burst_s);
             let _ = writeln!(gnss_toml, "sigma_m = {:.4}", f.outlier_sigma_m);
+            if let Some((k, n)) = fits
+                .as_ref()
+                .and_then(|rs| rs.outlier_sigma_ratio.map(|k| (k, rs.outlier_fixes)))
+            {
+                let src = format!(
+                    "the σ the {n} outliers report against the inliers' (geometric means): the \
+                     receiver sees part of its multipath"
+                );
+                e.push(est(
+                    "gnss.outliers.reported_sigma_scale",
+                    k,
+                    None,
+                    src.clone(),
+                ));
+                let _ = writeln!(gnss_toml, "reported_sigma_scale = {k:.4}  # {src}");
+            }
         }
         match &fits {
             Some(rs) => {
@@ -1138,7 +1184,8 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
     let _ = writeln!(t, "\n[route]");
     let _ = writeln!(
         t,
-        "# from {route_src}: {:.1} m, {} waypoints every ≤ {} m, [x, y, speed m/s], in the \
+        "# from {route_src}: {:.1} m, {} waypoints every ≤ {} m, [x, y, speed m/s, time s] (the \
+         time: when the drive passed the waypoint, a timetable the driver keeps), in the \
          drive's start frame: the source's (x, y) rotated by −{:.6} rad about its start ({:.4}, \
          {:.4}), so the vehicle starts at the origin facing +x{speed_note}",
         rt.length_m,
@@ -1157,7 +1204,7 @@ pub fn build(g: &Gathered, report: &Report, input: &TwinInput) -> Result<Twin, T
     );
     t.push_str("waypoints = [\n");
     for w in &rt.waypoints {
-        let _ = writeln!(t, "  [{:.3}, {:.3}, {:.3}],", w[0], w[1], w[2]);
+        let _ = writeln!(t, "  [{:.3}, {:.3}, {:.3}, {:.3}],", w[0], w[1], w[2], w[3]);
     }
     t.push_str("]\n");
     t.push_str("stops = [\n");

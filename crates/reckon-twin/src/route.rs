@@ -33,8 +33,9 @@ pub struct StopAt {
 /// The route the simulator drives.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Route {
-    /// `[x, y, speed]` per waypoint.
-    pub waypoints: Vec<[f64; 3]>,
+    /// `[x, y, speed, time]` per waypoint: the time (s from the recording's start) at which
+    /// the drive passed it (arrived, at a stop).
+    pub waypoints: Vec<[f64; 4]>,
     /// (waypoint index, duration s).
     pub stops: Vec<(usize, f64)>,
     pub start_pose: [f64; 3],
@@ -107,7 +108,7 @@ pub fn stops(tr: &Track, v: &[f64]) -> Vec<StopAt> {
 }
 
 /// The route of a track: waypoints every [`WAYPOINT_SPACING_M`] along the moving part (the
-/// samples at a stop are one point), each with the track's speed there, the stops at their
+/// samples at a stop are one point; between samples on the cubic Hermite curve through them), each with the track's speed there, the stops at their
 /// waypoints, the start pose (first point, heading towards the first point 2 m away).
 pub fn route(tr: &Track) -> Option<Route> {
     route_at_speeds(tr, &speeds(tr))
@@ -161,7 +162,8 @@ pub fn route_at_speeds(tr: &Track, v: &[f64]) -> Option<Route> {
     let v = v.to_vec();
     let stop_list = stops(tr, &v);
     // the moving samples, with the arc length at each; a stop collapses to its first sample
-    let mut pts: Vec<([f64; 2], f64, f64)> = Vec::new(); // (xy, speed, time)
+    // (xy, speed, time, the time it leaves: a stop's end)
+    let mut pts: Vec<([f64; 2], f64, f64, f64)> = Vec::new();
     let in_stop = |t: f64| {
         stop_list
             .iter()
@@ -171,12 +173,12 @@ pub fn route_at_speeds(tr: &Track, v: &[f64]) -> Option<Route> {
     for i in 0..tr.t.len() {
         match in_stop(tr.t[i]) {
             Some(s) if s.start_s != tr.t[i] => continue,
-            Some(_) => pts.push((tr.xy[i], 0.0, tr.t[i])),
+            Some(s) => pts.push((tr.xy[i], 0.0, tr.t[i], tr.t[i] + s.duration_s)),
             None => {
                 if pts.last().is_some_and(|p| dist(p.0, tr.xy[i]) < 1e-3) {
                     continue;
                 }
-                pts.push((tr.xy[i], v[i], tr.t[i]));
+                pts.push((tr.xy[i], v[i], tr.t[i], tr.t[i]));
             }
         }
     }
@@ -192,7 +194,7 @@ pub fn route_at_speeds(tr: &Track, v: &[f64]) -> Option<Route> {
         return None;
     }
     // resample: every original point that is a stop is kept; between, one every spacing
-    let mut wps: Vec<[f64; 3]> = Vec::new();
+    let mut wps: Vec<[f64; 4]> = Vec::new();
     let mut stop_idx = Vec::new();
     let stop_time = |t: f64| {
         stop_list
@@ -200,6 +202,8 @@ pub fn route_at_speeds(tr: &Track, v: &[f64]) -> Option<Route> {
             .find(|st| st.start_s == t)
             .map(|st| st.duration_s)
     };
+    let xy: Vec<[f64; 2]> = pts.iter().map(|p| p.0).collect();
+    let tangent: Vec<[f64; 2]> = (0..xy.len()).map(|k| unit_tangent(&xy, k)).collect();
     let mut next_s = 0.0;
     for k in 0..pts.len() {
         if k > 0 {
@@ -210,11 +214,8 @@ pub fn route_at_speeds(tr: &Track, v: &[f64]) -> Option<Route> {
                 // stop or the first sample set next_s past its own point)
                 let u = (next_s - s[k - 1]) / seg;
                 if u >= 0.0 {
-                    wps.push([
-                        a.0[0] + u * (b.0[0] - a.0[0]),
-                        a.0[1] + u * (b.0[1] - a.0[1]),
-                        a.1 + u * (b.1 - a.1),
-                    ]);
+                    let p = hermite(a.0, b.0, tangent[k - 1], tangent[k], u);
+                    wps.push([p[0], p[1], a.1 + u * (b.1 - a.1), a.3 + u * (b.2 - a.3)]);
                 }
                 next_s += WAYPOINT_SPACING_M;
             }
@@ -227,7 +228,7 @@ pub fn route_at_speeds(tr: &Track, v: &[f64]) -> Option<Route> {
             {
                 wps.pop();
             }
-            wps.push([pts[k].0[0], pts[k].0[1], pts[k].1]);
+            wps.push([pts[k].0[0], pts[k].0[1], pts[k].1, pts[k].2]);
             if let Some(d) = stop {
                 stop_idx.push((wps.len() - 1, d));
             }
@@ -236,7 +237,7 @@ pub fn route_at_speeds(tr: &Track, v: &[f64]) -> Option<Route> {
     }
     // the last few metres after the last stop (a car parking, often backing in) end the
     // route at that stop: a forward driver cannot follow them
-    let tail_from = |i: usize, w: &[[f64; 3]]| -> f64 {
+    let tail_from = |i: usize, w: &[[f64; 4]]| -> f64 {
         w[i..]
             .windows(2)
             .map(|p| dist([p[0][0], p[0][1]], [p[1][0], p[1][1]]))
@@ -287,6 +288,37 @@ pub fn route_at_speeds(tr: &Track, v: &[f64]) -> Option<Route> {
         decel_p99: percentile(&dec, 99.0).unwrap_or(1.5),
         lateral_p99: percentile(&lat, 99.0).unwrap_or(2.0),
     })
+}
+
+/// The unit tangent of the polyline `p` at point `k`: towards `p[k+1]` from `p[k−1]` (one-sided
+/// at the ends; `[0, 0]` where the neighbours coincide).
+fn unit_tangent(p: &[[f64; 2]], k: usize) -> [f64; 2] {
+    let (a, b) = (p[k.saturating_sub(1)], p[(k + 1).min(p.len() - 1)]);
+    let d = dist(a, b);
+    if d > 0.0 {
+        [(b[0] - a[0]) / d, (b[1] - a[1]) / d]
+    } else {
+        [0.0, 0.0]
+    }
+}
+
+/// The cubic Hermite curve from `a` to `b` with unit tangents `ta`, `tb` (scaled by the chord
+/// `|b − a|`) at `u` ∈ [0, 1]: a track sampled every 14 m at 14 m/s (a 1 Hz reference) turns
+/// smoothly between its samples instead of at each, as the vehicle did (a polyline's corners
+/// jerk a path follower's steering at speed).
+fn hermite(a: [f64; 2], b: [f64; 2], ta: [f64; 2], tb: [f64; 2], u: f64) -> [f64; 2] {
+    let l = dist(a, b);
+    let (u2, u3) = (u * u, u * u * u);
+    let (h00, h10, h01, h11) = (
+        2.0 * u3 - 3.0 * u2 + 1.0,
+        u3 - 2.0 * u2 + u,
+        -2.0 * u3 + 3.0 * u2,
+        u3 - u2,
+    );
+    [
+        h00 * a[0] + h10 * l * ta[0] + h01 * b[0] + h11 * l * tb[0],
+        h00 * a[1] + h10 * l * ta[1] + h01 * b[1] + h11 * l * tb[1],
+    ]
 }
 
 /// The drive's start pose in the track's frame, `[x0, y0, yaw0]`: the first position, heading
@@ -483,6 +515,45 @@ mod tests {
             spacing.iter().all(|d| *d > 0.4 && *d <= 4.0 + 1e-9),
             "{spacing:?}"
         );
+        // the timetable: at 5 m/s from x = 0 at 9 s, a waypoint at x is passed at 9 + x/5
+        for w in r.waypoints.iter().filter(|w| w[0] >= 5.0 && w[0] < 100.0) {
+            assert!((w[3] - (9.0 + w[0] / 5.0)).abs() < 1e-9, "{w:?}");
+        }
+        // after the second stop the times resume after its end
+        let after = r.waypoints[i + 1];
+        assert!(
+            after[3] >= r.waypoints[i][3] + d,
+            "{after:?} after {:?}",
+            r.waypoints[i]
+        );
+    }
+
+    #[test]
+    fn issue32_a_coarse_track_turns_between_its_samples() {
+        // a circle of radius 100 m sampled every 14 m (1 Hz at 14 m/s): a chord between two
+        // samples lies up to R(1 − cos(θ/2)) = 0.245 m inside the circle; the Hermite curve
+        // with the neighbours' chords as tangents stays within a centimetre of it
+        let (r0, step) = (100.0, 0.14);
+        let mut tr = Track::default();
+        for k in 0..40 {
+            let a = k as f64 * step;
+            tr.t.push(k as f64);
+            tr.xy.push([r0 * a.sin(), r0 * (1.0 - a.cos())]);
+        }
+        let r = route(&tr).unwrap();
+        let off = |w: &[f64; 4]| ((w[0].powi(2) + (w[1] - r0).powi(2)).sqrt() - r0).abs();
+        // the angle along the circle; the first and last segments have a one-sided tangent
+        let angle = |w: &[f64; 4]| w[0].atan2(r0 - w[1]).rem_euclid(std::f64::consts::TAU);
+        let inner: Vec<&[f64; 4]> = r
+            .waypoints
+            .iter()
+            .filter(|w| angle(w) > step + 1e-9 && angle(w) < 38.0 * step - 1e-9)
+            .collect();
+        assert!(inner.len() > 100, "{}", inner.len());
+        let worst = inner.iter().map(|w| off(w)).fold(0.0, f64::max);
+        assert!(worst < 0.01, "{worst}");
+        let sagitta = r0 * (1.0 - (0.5 * step).cos());
+        assert!((sagitta - 0.245).abs() < 1e-3, "{sagitta}");
     }
 
     #[test]

@@ -30,6 +30,8 @@ pub struct GyroAtRest {
     pub still_falling_at: Option<(f64, f64)>,
     /// Spread (σ) of the vertical-axis means over all rests (the bias's variation).
     pub bias_spread_z: Option<f64>,
+    /// Seconds from the first rest's start to the last rest's end.
+    pub rests_span_s: f64,
     pub rest_used_s: f64,
     pub rests: usize,
 }
@@ -135,6 +137,13 @@ pub fn gyro_at_rest(
         tau_min_s,
         still_falling_at,
         bias_spread_z,
+        rests_span_s: match (
+            ranges.iter().map(|r| r.0).min(),
+            ranges.iter().map(|r| r.1).max(),
+        ) {
+            (Some(first), Some(last)) if last > first => (last - first) as f64 / rate_hz,
+            _ => 0.0,
+        },
         rest_used_s: (b - a) as f64 / rate_hz,
         rests: ranges.len(),
     })
@@ -610,7 +619,14 @@ pub struct ReportedSigmaFit {
     /// stayed, and whose σ changed (m).
     pub steady_step_m: Option<f64>,
     pub change_step_m: Option<f64>,
+    /// The σ the outliers report against the inliers' (geometric means), over this many
+    /// outliers; `None` with fewer than [`MIN_OUTLIER_FIXES`].
+    pub outlier_sigma_ratio: Option<f64>,
+    pub outlier_fixes: usize,
 }
+
+/// Fewest outliers with a reported σ for [`ReportedSigmaFit::outlier_sigma_ratio`].
+pub const MIN_OUTLIER_FIXES: usize = 10;
 
 /// Least share of moving fix pairs that keep their σ for the change chain: below it the
 /// solution changes at (nearly) every fix.
@@ -740,6 +756,7 @@ pub fn reported_sigma_fit(
     // the inliers' error against the reference on each axis, by that axis's reported σ
     let gate = OUTLIER_SIGMAS * fit.inlier_sigma_m * std::f64::consts::SQRT_2;
     let mut pts: Vec<(f64, f64)> = Vec::new(); // (σ of an axis, e² on it)
+    let (mut ln_in, mut ln_out) = (Vec::new(), Vec::new()); // ln σ of inliers and outliers
     for (k, sxy) in sigma_xy.iter().enumerate().take(n_fix) {
         if !known(k) {
             continue;
@@ -753,8 +770,14 @@ pub fn reported_sigma_fit(
             for (sa, ea) in sxy.iter().zip(e) {
                 pts.push((*sa, ea * ea));
             }
+            ln_in.push(sigma[k].ln());
+        } else {
+            ln_out.push(sigma[k].ln());
         }
     }
+    let geo = |v: &[f64]| (v.iter().sum::<f64>() / v.len() as f64).exp();
+    let outlier_sigma_ratio = (ln_out.len() >= MIN_OUTLIER_FIXES && !ln_in.is_empty())
+        .then(|| geo(&ln_out) / geo(&ln_in));
     if pts.len() < MIN_SIGMA_FIXES {
         return None;
     }
@@ -922,6 +945,8 @@ pub fn reported_sigma_fit(
         error_change_pairs,
         steady_step_m,
         change_step_m,
+        outlier_fixes: ln_out.len(),
+        outlier_sigma_ratio,
     })
 }
 

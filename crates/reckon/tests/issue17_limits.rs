@@ -128,9 +128,9 @@ fn issue17_nonsense_values_are_refused_naming_key_and_value() {
             "one point",
         ),
         (
-            "[route]\nwaypoints = [[0, 0, 0, 0], [10, 0, 0, 0]]\n",
+            "[route]\nwaypoints = [[0, 0, 0, 0, 0], [10, 0, 0, 0, 0]]\n",
             "route.waypoints[0]",
-            "4 numbers",
+            "5 numbers",
         ),
     ] {
         let sc = d.join("sc.toml");

@@ -206,6 +206,40 @@ fn issue32_twin_recovers_a_known_reported_sigma_model() {
 }
 
 #[test]
+fn issue32_twin_recovers_the_sigma_its_outliers_report() {
+    // the drive above with bursts of 30 m outliers (1 % of the clean fixes start one, 1 s
+    // long) that report 4 times the σ of the fixes around them: the twin reads the ratio of
+    // the outliers' reported σ to the inliers' (geometric means) back. Each of the ~150
+    // outliers' σ carries the lognormal spread 0.4: their mean ln σ has a standard error of
+    // about 0.4/√(150/10) (consecutive fixes of a burst share their σ) = 0.1, 10 %
+    let d = tmp("outlier_sigma");
+    let text = KNOWN
+        .replace("duration_s = 260.0", "duration_s = 600.0")
+        .replace(
+            "rate_hz = 2.0\nnoise_m = 1.0",
+            "rate_hz = 5.0\nnoise_m = 1.0\n[gnss.reported_sigma]\nmedian_m = 1.5\n\
+             log_spread = 0.4\ncorrelation_s = 3.0\n[gnss.outliers]\nburst_probability = 0.01\n\
+             burst_length_s = 1.0\nsigma_m = 30.0\nreported_sigma_scale = 4.0",
+        );
+    assert!(text.contains("[gnss.outliers]"));
+    let (j, out) = simulate_and_twin(&d, "outlier_sigma", &text, 11);
+    let k = estimate(&j, "gnss.outliers.reported_sigma_scale");
+    assert!((k / 4.0 - 1.0).abs() < 0.25, "outliers' σ ratio {k}");
+    let twin = reckon_sim::load_scenario(out.to_str().unwrap()).unwrap();
+    let o = twin.gnss.unwrap().outliers.expect("[gnss.outliers]");
+    assert!((o.reported_sigma_scale.expect("written") - k).abs() < 1e-3);
+    // without the scale the outliers report the σ around them: a ratio near 1
+    let plain = text.replace("\nreported_sigma_scale = 4.0", "");
+    let (j, _) = simulate_and_twin(&d, "outlier_sigma_1", &plain, 11);
+    let k1 = estimate(&j, "gnss.outliers.reported_sigma_scale");
+    assert!(
+        (k1 - 1.0).abs() < 0.25,
+        "outliers' σ ratio without a scale {k1}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
 fn issue32_twin_recovers_a_change_chain_of_the_reported_sigma() {
     // the drive above with 5 Hz fixes whose solution changes with probability 0.2 after a fix
     // without a change and 0.6 after one (ln σ steps with e^(−0.2/3) = 0.936 at each change,
@@ -311,6 +345,16 @@ fn issue32_kingston_twin_follows_the_reference_and_matches_the_data() {
         (b / rest_mean - 1.0).abs() < 0.10,
         "bias {b} vs rest mean {rest_mean}"
     );
+    // the gyro bias's wander: one rest's Allan deviation still falls at 50 s (a random walk
+    // of at most 4.1e-6 rad/s/√s); the rests over the hour (the first from 1 s, the last
+    // ending near 3531 s) bound it at spread·√(6/T), T their span: rw/spread = √(6/3530)
+    let rw = estimate(&j, "imu.gyro_random_walk");
+    let spread = estimate(&j, "imu.gyro_turn_on_bias");
+    assert!(
+        ((rw / spread) / (6.0f64 / 3530.0).sqrt() - 1.0).abs() < 0.02,
+        "random walk {rw} against the rests' spread {spread}"
+    );
+    assert!(rw < 1e-6, "random walk {rw}");
     // OBD speed scale: the integrated speed over the reference's path length
     let reference = tum_xy(&k.join("reference.tum"));
     let path: f64 = reference
@@ -381,6 +425,28 @@ fn issue32_kingston_twin_follows_the_reference_and_matches_the_data() {
         follow < 2.0,
         "the twin's truth is {follow:.2} m RMS off the reference path"
     );
+    // and on the drive's timetable: every 300 s the twin is where the car was then (the
+    // twin's clock starts at the recording's first record, the IMU CSV's first stamp; a twin
+    // driven by its speed profile alone ran up to 1.3 km ahead of the car)
+    let mut behind = Vec::new();
+    for k in 2..=11 {
+        let at = 300.0 * k as f64;
+        let (_, p) = truth.range((at * 1e9) as i64..).next().unwrap();
+        let i = reference
+            .partition_point(|r| r.0 < t0 + at)
+            .min(line.len() - 1);
+        behind.push(((p[0] - line[i][0]).hypot(p[1] - line[i][1]), at));
+    }
+    let worst = behind
+        .iter()
+        .copied()
+        .fold((0.0, 0.0), |a, b| if b.0 > a.0 { b } else { a });
+    assert!(
+        worst.0 < 100.0,
+        "the twin is {:.0} m from the car at {} s",
+        worst.0,
+        worst.1
+    );
     let (mut se, mut n) = (0.0, 0usize);
     for r in &sim.records {
         if let Message::Odometry(o) = &r.msg
@@ -398,8 +464,10 @@ fn issue32_kingston_twin_follows_the_reference_and_matches_the_data() {
         "the twin's GNSS RMS {sim_rms:.2} m vs the fixes' 4.8 m"
     );
     eprintln!(
-        "kingston twin: {wall:.1} s, route {follow:.2} m RMS, bias {b:.3e} vs {rest_mean:.3e}, \
-         scale {s:.4} vs {ratio:.4}, GNSS {rms:.2} m (twin {sim_rms:.2} m)"
+        "kingston twin: {wall:.1} s, route {follow:.2} m RMS, at most {:.0} m from the car \
+         (at {} s), bias {b:.3e} vs {rest_mean:.3e}, scale {s:.4} vs {ratio:.4}, GNSS {rms:.2} m \
+         (twin {sim_rms:.2} m)",
+        worst.0, worst.1
     );
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -384,6 +384,9 @@ impl Scenario {
                 ))?;
                 lim(span_s("gnss.outliers.burst_length_s", o.burst_length_s))?;
                 lim(nonnegative("gnss.outliers.sigma_m", o.sigma_m, 1e4))?;
+                if let Some(k) = o.reported_sigma_scale {
+                    lim(in_range("gnss.outliers.reported_sigma_scale", k, 1e-3, 1e3))?;
+                }
             }
         }
         if let Some(b) = &self.vehicle_bus {

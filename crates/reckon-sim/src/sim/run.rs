@@ -527,6 +527,7 @@ impl<'s> Run<'s> {
         }
         // multipath bursts: their own stream, drawn at every fix (outages included)
         let mut extra = [0.0; 2];
+        let mut burst_sigma_scale = 1.0;
         if let Some(o) = self
             .scenario
             .gnss
@@ -544,6 +545,7 @@ impl<'s> Run<'s> {
             }
             if self.burst_until.is_some() {
                 extra = [o.sigma_m * e[0], o.sigma_m * e[1]];
+                burst_sigma_scale = o.reported_sigma_scale.unwrap_or(1.0);
             }
         }
         // on the receiver's axes, turned into the scenario's frame (before an outage's return,
@@ -558,7 +560,10 @@ impl<'s> Run<'s> {
                 _ => [c * e[0] - s * e[1], s * e[0] + c * e[1]],
             };
             self.held_world = Some(err);
-            let v = ax.reported.map(|x| x * x);
+            let v = ax.reported.map(|x| {
+                let xs = burst_sigma_scale * x;
+                xs * xs
+            });
             turned = Some([
                 (c * c * v[0] + s * s * v[1]).max(1e-8),
                 (s * s * v[0] + c * c * v[1]).max(1e-8),
@@ -569,7 +574,8 @@ impl<'s> Run<'s> {
             return None;
         }
         let mut pc = Matrix6::zeros();
-        let var = (reported * reported).max(1e-8);
+        let rs = burst_sigma_scale * reported;
+        let var = (rs * rs).max(1e-8);
         pc[(0, 0)] = var;
         pc[(1, 1)] = var;
         pc[(2, 2)] = var * 2.25;

@@ -6,8 +6,9 @@
 //! [`super::measure::dead_reckoning_window`]); what comes before it matters only through the
 //! state the filters reach when it begins. On the Kingston twin the initial rest was 72 % of
 //! each simulated drive, so [`shorten_initial_rest`] cuts it to [`SHORT_REST_S`] and moves
-//! every GNSS outage (and the duration) earlier by what was cut: the route after the rest, the
-//! driving before the outage and the outage itself are the scenario's.
+//! every GNSS outage, a timetable's waypoint times and the duration earlier by what was cut:
+//! the route after the rest, the driving before the outage and the outage itself are the
+//! scenario's.
 //!
 //! The drift after the rest does not depend on its length beyond the seeds' noise: on an
 //! 80 m × 20 m quay loop (2.5 m/s, GNSS 5 Hz, the outage 20 s after moving off, 30 seeds) the
@@ -37,8 +38,9 @@ pub struct ShortenedRest {
     pub kept_s: f64,
 }
 
-/// `scenario` with its initial rest cut to `keep_s` seconds and every GNSS outage, and the
-/// duration when one is given, moved earlier by what was cut; `None` when there is no
+/// `scenario` with its initial rest cut to `keep_s` seconds and every GNSS outage, the
+/// waypoint times of a timetable and the duration when one is given, moved earlier by what
+/// was cut; `None` when there is no
 /// initial rest longer than `keep_s` to cut, no GNSS or no GNSS outage (a search then
 /// measures the whole drive, the rest included), or an outage that begins before the rest
 /// ends: the scenario is then simulated as written.
@@ -87,6 +89,14 @@ pub fn shorten_initial_rest(scenario: &Scenario, keep_s: f64) -> Option<Shortene
     }
     if let Some(d) = s.duration_s.as_mut() {
         *d -= cut;
+    }
+    // a timetable's waypoints after the rest are passed `cut` earlier
+    if let Some(w) = s.route.waypoints.as_mut() {
+        for p in w.iter_mut().skip(1) {
+            if let Some(t) = p.time_s.as_mut() {
+                *t = (*t - cut).max(0.0);
+            }
+        }
     }
     Some(ShortenedRest {
         scenario: s,
@@ -157,6 +167,35 @@ mod tests {
         back.gnss.as_mut().expect("GNSS").outages = s.gnss.as_ref().expect("GNSS").outages.clone();
         back.duration_s = s.duration_s;
         assert_eq!(back, s);
+    }
+
+    #[test]
+    fn issue32_a_timetable_after_the_cut_rest_moves_earlier_by_the_cut() {
+        let mut s = quay_with_rest(300.0, (340.0, 400.0));
+        s.route.closed = Some(false);
+        s.route.laps = Some(1);
+        let w = s.route.waypoints.as_mut().expect("waypoints");
+        for (i, p) in w.iter_mut().enumerate() {
+            p.speed_mps = Some(2.5);
+            // the first waypoint at 0 s, the rest after the 300 s rest, 10 s apart
+            p.time_s = Some(if i == 0 { 0.0 } else { 300.0 + 10.0 * i as f64 });
+        }
+        s.validate().expect("a timetable");
+        let r = shorten_initial_rest(&s, 120.0).expect("a rest to cut");
+        let times: Vec<f64> = r
+            .scenario
+            .route
+            .waypoints
+            .as_ref()
+            .expect("waypoints")
+            .iter()
+            .map(|p| p.time_s.expect("a time"))
+            .collect();
+        let want: Vec<f64> = (0..times.len())
+            .map(|i| if i == 0 { 0.0 } else { 120.0 + 10.0 * i as f64 })
+            .collect();
+        assert_eq!(times, want);
+        r.scenario.validate().expect("a valid scenario");
     }
 
     #[test]
