@@ -71,10 +71,14 @@ impl Driver {
                     geometry,
                 );
                 if speeds.is_some() || !stops.is_empty() || lookahead_s.is_some() {
-                    p.set_profile(waypoints, *laps, *closed, speeds.as_deref(), stops);
-                    if let Some(tt) = times {
-                        p.set_timetable(waypoints, tt, stops);
-                    }
+                    p.set_profile(
+                        waypoints,
+                        *laps,
+                        *closed,
+                        speeds.as_deref(),
+                        stops,
+                        times.as_deref(),
+                    );
                     p.lookahead_s = *lookahead_s;
                 }
                 Driver::Pursuit(Box::new(p))
@@ -131,6 +135,29 @@ struct Schedule {
     pairs: Vec<(f64, f64)>,
     /// The scheduled departure of each stop not yet served.
     departures: Vec<f64>,
+}
+
+impl Schedule {
+    /// From each point's arc length, time and stop (s): a stop holds its arc length from its
+    /// time to its departure (time + stop), kept monotone where a departure passes the next
+    /// point's time.
+    fn new(s: &[f64], at: &[f64], wait: &[f64]) -> Self {
+        let mut pairs: Vec<(f64, f64)> = Vec::with_capacity(2 * s.len());
+        let mut departures = Vec::new();
+        for k in 0..s.len() {
+            pairs.push((s[k], at[k]));
+            if wait[k] > 0.0 {
+                pairs.push((s[k], at[k] + wait[k]));
+                departures.push(at[k] + wait[k]);
+            }
+        }
+        for j in 1..pairs.len() {
+            if pairs[j].1 < pairs[j - 1].1 {
+                pairs[j].1 = pairs[j - 1].1;
+            }
+        }
+        Schedule { pairs, departures }
+    }
 }
 
 /// Pure-pursuit path follower over a polyline repeated `laps` times.
@@ -209,7 +236,8 @@ impl PurePursuit {
     /// Sets the speed profile (a speed per waypoint) and the stops `(waypoint, duration)`,
     /// repeated on every lap, on the path built by [`PurePursuit::new`] from the same
     /// waypoints. The profile becomes its braking envelope: no speed exceeds what braking at
-    /// half the deceleration limit leaves from the next slower point or stop.
+    /// half the deceleration limit leaves from the next slower point, bend or stop. With
+    /// `times` (a time per waypoint, one lap) the route is driven on that timetable.
     pub fn set_profile(
         &mut self,
         waypoints: &[[f64; 2]],
@@ -217,8 +245,10 @@ impl PurePursuit {
         closed: bool,
         speeds: Option<&[f64]>,
         stops: &[(usize, f64)],
+        times: Option<&[f64]>,
     ) {
-        // the points of `new` again, each with its speed and its stop
+        // the points of `new` again, each with its speed, its stop and its time (a repeated
+        // waypoint adds its stop to the first and keeps the first's time)
         let n = waypoints.len();
         let mut lap: Vec<usize> = (0..n).collect();
         if closed && waypoints.first() != waypoints.last() {
@@ -231,6 +261,7 @@ impl PurePursuit {
         let mut pts: Vec<[f64; 2]> = Vec::with_capacity(idx.len());
         let mut v: Vec<f64> = Vec::with_capacity(idx.len());
         let mut wait: Vec<f64> = Vec::with_capacity(idx.len());
+        let mut at: Vec<f64> = Vec::with_capacity(idx.len());
         let stop_at = |i: usize| -> f64 { stops.iter().filter(|s| s.0 == i).map(|s| s.1).sum() };
         for (k, &i) in idx.iter().enumerate() {
             let sp = speeds.map_or(self.speed, |s| s[i]);
@@ -248,6 +279,7 @@ impl PurePursuit {
             pts.push(waypoints[i]);
             v.push(sp);
             wait.push(w);
+            at.push(times.map_or(0.0, |t| t[i]));
         }
         debug_assert_eq!(pts.len(), self.pts.len());
         let m = pts.len().min(self.s.len());
@@ -276,44 +308,8 @@ impl PurePursuit {
             .map(|k| (self.s[k], wait[k]))
             .collect();
         self.profile = Some((v, env));
-    }
-
-    /// Sets the timetable: the time (s) at which each waypoint of [`PurePursuit::new`]'s path
-    /// (one lap, not closed) is to be passed, and the stops `(waypoint, duration)` of
-    /// [`PurePursuit::set_profile`]. A repeated waypoint keeps its first time.
-    pub fn set_timetable(&mut self, waypoints: &[[f64; 2]], times: &[f64], stops: &[(usize, f64)]) {
-        // (arc length, time, wait) per point of the path; a repeat adds its wait to the first
-        let mut points: Vec<(f64, f64, f64)> = Vec::with_capacity(waypoints.len());
-        for (i, (w, &t)) in waypoints.iter().zip(times).enumerate() {
-            let wait: f64 = stops.iter().filter(|st| st.0 == i).map(|st| st.1).sum();
-            if i > 0 && waypoints[i - 1] == *w {
-                if let Some(p) = points.last_mut() {
-                    p.2 += wait;
-                }
-                continue;
-            }
-            let Some(&s) = self.s.get(points.len()) else {
-                break;
-            };
-            points.push((s, t, wait));
-        }
-        let mut pairs: Vec<(f64, f64)> = Vec::with_capacity(points.len() + stops.len());
-        let mut departures = Vec::new();
-        for &(s, t, wait) in &points {
-            pairs.push((s, t));
-            if wait > 0.0 {
-                pairs.push((s, t + wait));
-                departures.push(t + wait);
-            }
-        }
-        // monotone in time even where a stop's departure passes the next waypoint's time
-        for j in 1..pairs.len() {
-            if pairs[j].1 < pairs[j - 1].1 {
-                pairs[j].1 = pairs[j - 1].1;
-            }
-        }
-        if departures.len() == self.stops.len() {
-            self.schedule = Some(Schedule { pairs, departures });
+        if times.is_some() {
+            self.schedule = Some(Schedule::new(&self.s[..m], &at[..m], &wait[..m]));
         }
     }
 
@@ -336,15 +332,9 @@ impl PurePursuit {
         Some(a.0 + u * (b.0 - a.0))
     }
 
-    /// The profile's speed at arc length `s`: the faster of the segment's two ends (the
-    /// vehicle's acceleration limit shapes the rise), braking for the envelope of the next
-    /// point (`√(v² + 2ad)` at half the deceleration limit).
-    fn profile_speed(&self, s: f64) -> Option<f64> {
-        self.profile_parts(s).map(|(raw, brake)| raw.min(brake))
-    }
-
-    /// [`PurePursuit::profile_speed`]'s two parts: the segment's faster end and the braking
-    /// envelope.
+    /// The profile at arc length `s`, in two parts: the faster of the segment's two ends (the
+    /// vehicle's acceleration limit shapes the rise) and the braking envelope of the next point
+    /// (`√(v² + 2ad)` at half the deceleration limit). The profile's speed is the smaller.
     fn profile_parts(&self, s: f64) -> Option<(f64, f64)> {
         let (raw, env) = self.profile.as_ref()?;
         let i = self
@@ -410,15 +400,16 @@ impl PurePursuit {
             self.done = true;
             return Controls::default();
         }
-        let mut v = self.profile_speed(self.progress).unwrap_or(self.speed);
-        if let Some(s_star) = self.scheduled_arc(t) {
-            // never above the braking envelope: catching up does not enter a turn or a stop
-            // faster than the profile does
-            let (raw, brake) = self.profile_parts(self.progress).unwrap_or((v, v));
+        let (raw, brake) = self
+            .profile_parts(self.progress)
+            .unwrap_or((self.speed, f64::INFINITY));
+        // on a timetable the lead closes the distance to the schedule, never above the braking
+        // envelope: catching up does not enter a turn or a stop faster than the profile does
+        let lead = self.scheduled_arc(t).map_or(0.0, |s_star| {
             let bound = (0.25 * raw).max(1.5);
-            let lead = ((s_star - self.progress) / SCHEDULE_TAU_S).clamp(-bound, bound);
-            v = (raw + lead).min(brake).max(0.0);
-        }
+            ((s_star - self.progress) / SCHEDULE_TAU_S).clamp(-bound, bound)
+        });
+        let mut v = (raw + lead).min(brake).max(0.0);
         if let Some(&(s_stop, _)) = self.stops.first() {
             v = v.min((self.decel * (s_stop - self.progress).max(0.0)).sqrt());
         }
@@ -617,11 +608,12 @@ mod tests {
             panic!("a path");
         };
         let kappa = menger_curvature([40.0, 0.0], [50.0, 0.0], [50.0, 10.0]);
-        let at_corner = p.profile_speed(50.0 - 1e-9).expect("profile");
+        let speed = |s: f64| p.profile_parts(s).map(|(raw, brake)| raw.min(brake));
+        let at_corner = speed(50.0 - 1e-9).expect("profile");
         assert!(
             (at_corner - (2.0 / kappa).sqrt()).abs() < 1e-6,
             "{at_corner}"
         );
-        assert!(p.profile_speed(30.0).expect("profile") < 20.0);
+        assert!(speed(30.0).expect("profile") < 20.0);
     }
 }
