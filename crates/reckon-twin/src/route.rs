@@ -108,7 +108,8 @@ pub fn stops(tr: &Track, v: &[f64]) -> Vec<StopAt> {
 }
 
 /// The route of a track: waypoints every [`WAYPOINT_SPACING_M`] along the moving part (the
-/// samples at a stop are one point; between samples on the cubic Hermite curve through them), each with the track's speed there, the stops at their
+/// samples at a stop are one point; between samples on the cubic Hermite curve through them),
+/// each with the track's speed there and the time the track passed it, the stops at their
 /// waypoints, the start pose (first point, heading towards the first point 2 m away).
 pub fn route(tr: &Track) -> Option<Route> {
     route_at_speeds(tr, &speeds(tr))
