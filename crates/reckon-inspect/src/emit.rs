@@ -118,6 +118,16 @@ pub fn bias_random_walk(rests: &[crate::rest::Rest]) -> Option<RandomWalk> {
     }
 }
 
+/// The standard deviation of the vertical gyro's mean over the rests (rad/s; at least three):
+/// a bound on the bias instability (the rests' white noise and any slow wander included).
+pub fn bias_spread(rests: &[crate::rest::Rest]) -> Option<f64> {
+    if rests.len() < 3 {
+        return None;
+    }
+    let means: Vec<f64> = rests.iter().map(|r| r.yaw_rate_bias).collect();
+    crate::signal::mean_std(&means).map(|(_, s)| s)
+}
+
 /// A wheel/GNSS speed ratio outside these is not a scale error but a mismatch of units or
 /// topics: the prior stays 1.
 const MIN_SPEED_RATIO: f64 = 0.8;
@@ -283,6 +293,24 @@ pub fn eskf_config(
             None => "no rest to measure the gyro noise: the default profile".into(),
         },
     );
+    if let Some(spread) = r
+        .rests
+        .as_ref()
+        .and_then(|x| bias_spread(&x.intervals))
+        .filter(|s| *s < p.gyro_bias_instability)
+    {
+        c.imu.gyro_bias_instability = Some(spread);
+        note(
+            "eskf.imu",
+            "gyro_bias_instability",
+            format!(
+                "the spread of the vertical gyro's mean over the {} rests (profile: {}): its \
+                 wander from stop to stop is no larger, so no stop's mean is trusted beyond it",
+                r.rests.as_ref().map_or(0, |x| x.intervals.len()),
+                fmt_num(p.gyro_bias_instability)
+            ),
+        );
+    }
     if !f.mount_from_tf
         && let Some(m) = &r.imu_mount
     {
@@ -548,6 +576,25 @@ mod tests {
         };
         assert!((rw - (9.8e-11f64).sqrt()).abs() < 1e-12, "{rw}");
         assert_eq!(bias_random_walk(&big[..3]), None);
+    }
+
+    #[test]
+    fn bias_spread_of_the_rests_by_hand() {
+        let rest = |b: f64| crate::rest::Rest {
+            start_s: 0.0,
+            end_s: 10.0,
+            duration_s: 10.0,
+            samples: 100,
+            gyro_range: (0, 0),
+            yaw_rate_bias: b,
+            yaw_rate_sigma: 1e-4,
+        };
+        // means 1, 2, 3, 6 (×1e-5): mean 3, squared deviations 4 + 1 + 0 + 9 = 14 over
+        // n − 1 = 3: σ = √(14/3)·1e-5 = 2.160e-5
+        let r: Vec<_> = [1e-5, 2e-5, 3e-5, 6e-5].into_iter().map(rest).collect();
+        let s = bias_spread(&r).expect("four rests");
+        assert!((s - (14.0f64 / 3.0).sqrt() * 1e-5).abs() < 1e-12, "{s}");
+        assert_eq!(bias_spread(&r[..2]), None);
     }
 }
 

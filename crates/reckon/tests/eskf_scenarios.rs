@@ -438,10 +438,11 @@ fn issue14_orientation_every_tenth_of_a_second_carries_the_per_sample_informatio
 
 #[test]
 fn issue16_zero_rate_every_tenth_of_a_second_learns_the_bias_as_every_sample() {
-    // At standstill the gyro reads its bias plus white noise. Ten samples' mean with the
-    // per-sample variance over ten carries what ten per-sample updates do, so fused every
-    // 0.1 s the bias must be learnt as well (same σ, same estimate within a fraction of σ)
-    // and the standing vehicle must stay where it stood, with a tenth of the updates.
+    // At standstill the gyro reads its bias plus white noise. The rates are gathered in
+    // blocks of 0.1 s (or one sample) and fused as one zero-rate update per 30 s of the
+    // standstill: the 120 s rest gives the same updates either way, the bias must be learnt
+    // as well (same σ, same estimate within a fraction of σ) and the standing vehicle must
+    // stay where it stood.
     let sc = Scenario::builtin("standstill").expect("built-in scenario");
     let sim = reckon_sim::simulate(&sc, 2);
     for set in ["wheel+gyro", "wheel+imu"] {
@@ -472,8 +473,10 @@ fn issue16_zero_rate_every_tenth_of_a_second_learns_the_bias_as_every_sample() {
             moved(&run),
             moved(&every)
         );
-        let ratio = n(&every) / n(&run);
-        assert!((9.5..=10.5).contains(&ratio), "{set}: {ratio}");
+        // 120 s less the start-up hold-off, in spans of 30 s: three updates and the rest
+        // still gathering at the end
+        assert_eq!(n(&run), 3.0, "{set}");
+        assert_eq!(n(&every), n(&run), "{set}");
         assert!(
             (0.98..=1.02).contains(&(s / s_every)),
             "{set}: σ {s} vs {s_every}"
@@ -540,4 +543,96 @@ fn issue16_a_standing_vehicle_keeps_its_inertial_position_bit_for_bit() {
     let n = |r: &eskf::EskfRun| r.summary.nis["zero_velocity"].n as f64;
     let ratio = n(&every) / n(&run);
     assert!((8.0..=10.5).contains(&ratio), "{ratio}");
+}
+
+/// A 1 Hz speed-only bus reads 0 at 60 s; the car pulls away at 60.2 s turning at 5 mrad/s
+/// (below the gyro's "turning" test: the rest's ±1 mrad/s noise gives 8σ = 8 mrad/s) and the
+/// bus reads 1 m/s only at 61 s. The heading held through the standstill must take the gyro's
+/// turn since the 60 s reading when the standstill ends: at 65 s the heading is
+/// 5e-3 × (65 − 60.2) = 0.024 rad, as plain integration has it (0.020 rad when the 0.8 s
+/// between the pull-away and the reading are lost).
+#[test]
+fn issue30_a_pull_away_before_the_next_speed_reading_keeps_the_gyros_turn() {
+    use reckon_core::msg::{Header, Imu, Odometry};
+    let stamp = |t: f64| reckon_core::time::s_to_ns(t);
+    let mut recs = Vec::new();
+    for k in 0..=6500 {
+        let t = k as f64 * 0.01;
+        let turn = if t > 60.2 { 5e-3 } else { 0.0 };
+        let noise = if k % 2 == 0 { 1e-3 } else { -1e-3 };
+        let m = Imu {
+            header: Header {
+                stamp_ns: stamp(t),
+                frame_id: "base_link".into(),
+            },
+            angular_velocity: nalgebra::Vector3::new(0.0, 0.0, turn + noise),
+            ..Imu::default()
+        };
+        recs.push(Record {
+            topic: topics::IMU.into(),
+            log_time_ns: m.header.stamp_ns,
+            msg: Message::Imu(m),
+        });
+    }
+    // at rest to 20 s, 1 m/s straight on to 40 s, standing from 41 s, away at 61 s
+    for s in 0..=65 {
+        let t = s as f64;
+        let v = if (21..=40).contains(&s) || s >= 61 {
+            1.0
+        } else {
+            0.0
+        };
+        let mut o = Odometry::default();
+        o.header.stamp_ns = stamp(t);
+        o.twist.twist.linear.x = v;
+        o.twist.covariance[0] = 1e-4;
+        o.twist.covariance[35] = 1e3;
+        recs.push(Record {
+            topic: topics::WHEEL_ODOM.into(),
+            log_time_ns: o.header.stamp_ns,
+            msg: Message::Odometry(Box::new(o)),
+        });
+    }
+    let mut cfg = EskfConfig::for_sensor_set("wheel+gyro", ImuProfile::Industrial).expect("set");
+    cfg.sensors.wheel = WheelSource::Odometry;
+    cfg.sensors.wheel_yaw_rate = false;
+    let run = eskf::run(&cfg, &recs).expect("valid config");
+    let yaw_at = |t: f64| {
+        let e = run
+            .estimates
+            .iter()
+            .rfind(|e| ns_to_s(e.stamp_ns) <= t + 1e-9)
+            .expect("estimates");
+        e.state[5]
+    };
+    // the straight drive and the stop leave the heading where it was
+    assert!(yaw_at(60.0).abs() < 1e-4, "{}", yaw_at(60.0));
+    let yaw = yaw_at(65.0);
+    assert!((yaw - 0.024).abs() < 2e-4, "heading {yaw} rad at 65 s");
+}
+
+/// A standstill's zero-rate update carries the gyro's bias instability as a floor: averaging a
+/// stop's samples removes their white noise, not the bias's wander. On the 120 s standstill
+/// (three updates of 30 s: `issue16_…`) with the random walk off and an instability of 1e-4
+/// rad/s, each update's variance is the white part 1.44e-6/~3000 = 4.8e-10 plus 1e-8, so the
+/// bias's σ is √(1.048e-8 / 3) = 5.91e-5 rad/s (the 1e-3 turn-on prior adds 0.4 %); with no
+/// floor the same samples would give 1.1e-5.
+#[test]
+fn issue30_a_stops_bias_is_trusted_to_the_gyros_instability() {
+    let sc = Scenario::builtin("standstill").expect("built-in scenario");
+    let sim = reckon_sim::simulate(&sc, 2);
+    let mut cfg = EskfConfig::for_sensor_set("wheel+gyro", ImuProfile::Industrial).expect("set");
+    cfg.sensors.wheel = WheelSource::Odometry;
+    cfg.imu.gyro_random_walk = Some(0.0);
+    let sigma = |cfg: &EskfConfig| {
+        let run = eskf::run(cfg, &sim.records).expect("valid config");
+        assert_eq!(run.summary.nis["zero_rate"].n, 3);
+        run.summary.calibration_sigma.gyro_bias_z
+    };
+    cfg.imu.gyro_bias_instability = Some(1e-4);
+    let s = sigma(&cfg);
+    assert!((s / 5.91e-5 - 1.0).abs() < 0.02, "σ_bz {s}");
+    cfg.imu.gyro_bias_instability = Some(0.0);
+    let s0 = sigma(&cfg);
+    assert!(s0 < 1.3e-5, "σ_bz without the floor {s0}");
 }

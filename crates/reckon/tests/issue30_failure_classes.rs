@@ -258,13 +258,11 @@ fn speed_only_bus(name: &str, rate_hz: f64) {
 }
 
 #[test]
-#[ignore = "open: seed 2 ESKF 0.821 m vs plain 0.781 m. On these 3 min drives the ESKF and plain integration differ only by the heading a stop adds (plain integrates the gyro through it, the ESKF holds and updates its bias): over seeds 1–8 the ESKF's mean is 1.01× plain's, its worst seed 1.09×"]
 fn issue30_failure_class_speed_only_bus_at_1_hz() {
     speed_only_bus("bus_1hz", 1.0);
 }
 
 #[test]
-#[ignore = "open: seed 2 ESKF 0.764 m vs plain 0.710 m; over seeds 1–8 the ESKF's mean is 1.00× plain's, its worst seed 1.08× (the heading a stop adds, as at 1 Hz)"]
 fn issue30_failure_class_speed_only_bus_at_5_hz() {
     speed_only_bus("bus_5hz", 5.0);
 }
@@ -469,7 +467,7 @@ fn mounted(name: &str, rpy_deg: [f64; 3]) {
 }
 
 #[test]
-#[ignore = "open: ESKF 0.602 m vs plain 0.570 m; over seeds 1–16 the ESKF's mean is 1.02× plain's (seeds 1–8 1.06×, 9–16 0.98×): the heading a stop adds, as on the speed buses"]
+#[ignore = "open: seed 1 ESKF 0.589 m vs plain 0.570 m. The ESKF's heading is the better one (RMS error 3.27 vs 3.79 mrad; better on 6 of seeds 1–8); plain's heading errors happen to cancel more of the position error both share from the speed. Over seeds 1–8 the ESKF's mean APE is 1.05× plain's, over seeds 9–24 0.96×"]
 fn issue30_failure_class_imu_mounted_upside_down() {
     mounted("imu_upside_down", [180.0, 0.0, 0.0]);
 }

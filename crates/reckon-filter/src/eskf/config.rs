@@ -16,8 +16,9 @@
 //! speed_sign = "auto"           # "auto": a speed never negative may be |v|, tested after stops; "signed"
 //! [eskf.imu]
 //! profile = "industrial"        # ideal | cheap | industrial | tactical (docs/sensor-models.md §6)
-//! # gyro_noise_density, gyro_random_walk, gyro_turn_on_bias, accel_noise_density,
-//! # accel_random_walk, accel_turn_on_bias, gyro_scale_factor, noise_inflation
+//! # gyro_noise_density, gyro_random_walk, gyro_bias_instability, gyro_turn_on_bias,
+//! # accel_noise_density, accel_random_walk, accel_turn_on_bias, gyro_scale_factor,
+//! # noise_inflation
 //! [eskf.wheel]                  # geometry, noise, joint names
 //! [eskf.calibration]            # which states, their prior σ and random walks
 //! [eskf.slip]                   # detector thresholds
@@ -168,6 +169,10 @@ impl std::fmt::Display for ImuProfile {
 pub struct ImuNoise {
     pub gyro_noise_density: f64,
     pub gyro_random_walk: f64,
+    /// The gyro bias's correlated wander about its slow part (rad/s, the Allan floor): what
+    /// averaging a rest's samples does not remove. Added to the variance of every rest's and
+    /// stop's bias measurement.
+    pub gyro_bias_instability: f64,
     pub gyro_turn_on_bias: f64,
     pub accel_noise_density: f64,
     pub accel_random_walk: f64,
@@ -182,6 +187,7 @@ impl ImuProfile {
             ImuProfile::Ideal => ImuNoise {
                 gyro_noise_density: 1e-6,
                 gyro_random_walk: 1e-8,
+                gyro_bias_instability: 1e-7,
                 gyro_turn_on_bias: 1e-6,
                 accel_noise_density: 1e-5,
                 accel_random_walk: 1e-7,
@@ -191,6 +197,7 @@ impl ImuProfile {
             ImuProfile::Cheap => ImuNoise {
                 gyro_noise_density: 2.0e-4,
                 gyro_random_walk: 1.2e-5,
+                gyro_bias_instability: 1.45e-4, // 30 °/h
                 gyro_turn_on_bias: 8.7e-3,
                 accel_noise_density: 2.5e-3,
                 accel_random_walk: 4e-4,
@@ -200,6 +207,7 @@ impl ImuProfile {
             ImuProfile::Industrial => ImuNoise {
                 gyro_noise_density: 1.2e-4,
                 gyro_random_walk: 3.9e-6,
+                gyro_bias_instability: 3.9e-5, // 8 °/h
                 gyro_turn_on_bias: 1e-3,
                 accel_noise_density: 6e-4,
                 accel_random_walk: 2e-5,
@@ -209,6 +217,7 @@ impl ImuProfile {
             ImuProfile::Tactical => ImuNoise {
                 gyro_noise_density: 1.2e-5,
                 gyro_random_walk: 1e-7,
+                gyro_bias_instability: 1.2e-6, // 0.25 °/h
                 gyro_turn_on_bias: 1e-5,
                 accel_noise_density: 5e-4,
                 accel_random_walk: 1e-5,
@@ -286,6 +295,7 @@ pub struct ImuConfig {
     pub profile: ImuProfile,
     pub gyro_noise_density: Option<f64>,
     pub gyro_random_walk: Option<f64>,
+    pub gyro_bias_instability: Option<f64>,
     pub gyro_turn_on_bias: Option<f64>,
     pub accel_noise_density: Option<f64>,
     pub accel_random_walk: Option<f64>,
@@ -308,10 +318,11 @@ pub struct ImuConfig {
     /// between two updates, an update every 0.1 s carries the information of one per sample
     /// while `Δt ≪ T`, at a tenth of the cost.
     pub orientation_interval_s: f64,
-    /// Shortest interval between two zero-rate updates at standstill (s; 0: every sample).
-    /// The update takes the mean rate of the samples since the last one with the per-sample
-    /// variance over their number: with white gyro noise and a bias that holds over the
-    /// interval, the same information as one update per sample, at a fraction of the cost.
+    /// The blocks (s; 0: every sample) in which a standstill's gyro rates are gathered: a
+    /// block is kept once the standstill has lasted the hold-off beyond it (the last
+    /// blocks of a stop, where the vehicle may already creep, are dropped), and the kept
+    /// ones are fused as one zero-rate update when the standstill ends, with the per-sample
+    /// variance over their number plus `gyro_bias_instability`².
     pub zero_rate_interval_s: f64,
     /// Shortest interval between two zero-velocity updates at standstill (s; 0: every
     /// sample). The first standing sample always gets one; each later one asserts the zero
@@ -329,6 +340,7 @@ impl Default for ImuConfig {
             profile: ImuProfile::Industrial,
             gyro_noise_density: None,
             gyro_random_walk: None,
+            gyro_bias_instability: None,
             gyro_turn_on_bias: None,
             accel_noise_density: None,
             accel_random_walk: None,
@@ -353,6 +365,9 @@ impl ImuConfig {
             gyro_noise_density: self.gyro_noise_density.unwrap_or(p.gyro_noise_density)
                 * self.noise_inflation,
             gyro_random_walk: self.gyro_random_walk.unwrap_or(p.gyro_random_walk),
+            gyro_bias_instability: self
+                .gyro_bias_instability
+                .unwrap_or(p.gyro_bias_instability),
             gyro_turn_on_bias: self.gyro_turn_on_bias.unwrap_or(p.gyro_turn_on_bias),
             accel_noise_density: self.accel_noise_density.unwrap_or(p.accel_noise_density)
                 * self.noise_inflation,

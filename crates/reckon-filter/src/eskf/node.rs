@@ -23,7 +23,7 @@ use super::measure::WheelReading;
 use super::mount::Mounts;
 use super::rest::{RestCalibrator, RestEstimate, RestOutcome};
 use super::slip::{FrontRearCusum, SlipDetector, SlipReport};
-use super::state::{ErrCov, NominalState, idx};
+use super::state::{ErrCov, ErrVec, NominalState, idx};
 
 /// Per-topic input counts (`fuse --json` `inputs`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
@@ -192,6 +192,23 @@ const STANDSTILL_HOLDOFF_PERIODS: f64 = 1.5;
 /// creeping turn lasts, noise does not), twice the time constant of a car's speed settling.
 const STANDSTILL_SETTLE_S: f64 = 1.0;
 
+/// The gyro's yaw over the IMU samples whose heading a standstill held since the latest
+/// wheel reading at rest. A slow speed signal (a 1 Hz bus) still reads 0 for up to one period
+/// after the vehicle pulls away, often turning; the standstill ends only at the next reading
+/// (or when the gyro says "turning"), and the heading held meanwhile misses the turn. When the
+/// standstill ends, the heading turns by the gyro's integral over the samples since the
+/// latest reading at rest — what plain integration has there; up to that reading the vehicle
+/// stood, and the hold was right.
+#[derive(Clone, Debug, Default)]
+struct HeldTurn {
+    /// `Σ w Δt` (rad): the bias- and scale-corrected z rate the held steps left out.
+    yaw: f64,
+    /// `Σ ∂w/∂δx Δt`.
+    jac: ErrVec,
+    /// `Σ q_w Δt` (rad²).
+    var: f64,
+}
+
 /// Gyro rates gathered for one zero-rate update: their sum, their number, and the stamp the
 /// interval started at.
 #[derive(Clone, Debug, Default)]
@@ -220,6 +237,8 @@ pub struct EskfNode {
     rest_start_yaw: Option<f64>,
     /// Gyro white-noise PSD in use ((rad/s)²/Hz): the configured one, or the rest's.
     gyro_psd: f64,
+    /// `imu.gyro_bias_instability`² (rad²/s²): the floor of a rest's bias variance.
+    bias_floor_var: f64,
     fixes: FixStream,
     aligner: HeadingAligner,
     alignment: Option<Alignment>,
@@ -258,6 +277,12 @@ pub struct EskfNode {
     /// Zero-rate updates (end stamp, mean rate, samples) held back until the standstill has
     /// lasted [`Self::standstill_holdoff`] beyond them.
     zero_rate_held: std::collections::VecDeque<(f64, Vector3<f64>, u32)>,
+    /// The standstill's rates old enough to fuse (their sum and number), fused as one
+    /// zero-rate update when the standstill ends.
+    stop_rates: PendingRates,
+    /// The gyro's turn over the held heading since the latest wheel reading at rest (planar
+    /// mode): applied when the standstill ends ([`HeldTurn`]).
+    held_turn: HeldTurn,
     counts: BTreeMap<String, InputCounts>,
     /// The odometry topic whose yaw rate has a "not measured" variance, once seen.
     yaw_rate_unmeasured: Option<String>,
@@ -333,6 +358,7 @@ impl EskfNode {
             rest_outcome: None,
             rest_start_yaw: None,
             gyro_psd: cfg.imu.resolve().gyro_noise_density.powi(2),
+            bias_floor_var: cfg.imu.resolve().gyro_bias_instability.powi(2),
             fixes: FixStream::new(
                 Datum::FirstGoodFix,
                 FixOptions {
@@ -367,6 +393,8 @@ impl EskfNode {
             wheel_rate_sigma: 0.0,
             quiet_since: Some(f64::NEG_INFINITY),
             zero_rate_held: std::collections::VecDeque::new(),
+            stop_rates: PendingRates::default(),
+            held_turn: HeldTurn::default(),
             counts: BTreeMap::new(),
             yaw_rate_unmeasured: None,
             speed_psd_of_odometry: 0.0,
@@ -657,6 +685,8 @@ impl EskfNode {
             return;
         };
         self.rest_estimate = Some(e);
+        // the rest's own estimate stands for its samples
+        self.stop_rates = PendingRates::default();
         let Some(f) = self.filter.as_mut() else {
             return;
         };
@@ -678,7 +708,8 @@ impl EskfNode {
             }
             f.x.gyro_bias[k] = e.gyro_bias[k];
             let var = (e.gyro_sample_sigma[k].powi(2) / n)
-                .max(f.noise.gyro_random_walk.powi(2) * e.duration_s);
+                .max(f.noise.gyro_random_walk.powi(2) * e.duration_s)
+                + self.bias_floor_var;
             f.p.row_mut(i).fill(0.0);
             f.p.column_mut(i).fill(0.0);
             f.p[(i, i)] = var;

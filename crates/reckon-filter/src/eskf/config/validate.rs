@@ -104,6 +104,11 @@ impl EskfConfig {
                 P(MAX_NOISE),
             ),
             ("imu.gyro_random_walk", n.gyro_random_walk, Z(MAX_NOISE)),
+            (
+                "imu.gyro_bias_instability",
+                n.gyro_bias_instability,
+                Z(MAX_NOISE),
+            ),
             ("imu.accel_random_walk", n.accel_random_walk, Z(MAX_NOISE)),
             ("imu.gyro_turn_on_bias", n.gyro_turn_on_bias, Z(MAX_NOISE)),
             ("imu.accel_turn_on_bias", n.accel_turn_on_bias, Z(MAX_NOISE)),

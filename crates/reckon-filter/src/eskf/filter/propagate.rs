@@ -206,6 +206,28 @@ impl Eskf {
         self.add_random_walks(dt);
     }
 
+    /// Turns the heading about z by `yaw` (rad) after the fact: the gyro's integral over a
+    /// span the planar steps held (a standstill that turned out to have ended inside it),
+    /// with `yaw_jac` its Jacobian `Σ ∂w/∂δx Δt` and `yaw_var` its noise `Σ q_w Δt`. The
+    /// velocity and position do not move (the span was propagated at speed 0 or the speed
+    /// its steps had), the process noise of the calibration states was added step by step.
+    pub fn turn_heading(&mut self, yaw: f64, yaw_jac: &ErrVec, yaw_var: f64) {
+        if !yaw.is_finite() || !(yaw_var >= 0.0) || !yaw_jac.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        let dq = so3::exp(&Vector3::new(0.0, 0.0, yaw));
+        let v_b = self.x.rotation().transpose() * self.x.v_in_world;
+        self.x.world_from_base =
+            nalgebra::UnitQuaternion::new_normalize((self.x.world_from_base * dq).into_inner());
+        self.x.v_in_world = self.x.rotation() * v_b;
+        let mut e = SMatrix::<f64, 9, N>::zeros();
+        for k in 0..N {
+            e[(idx::TH + 2, k)] = yaw_jac[k];
+        }
+        self.apply_transition(&e);
+        self.p[(idx::TH + 2, idx::TH + 2)] += yaw_var;
+    }
+
     fn add_random_walks(&mut self, dt: f64) {
         for i in idx::BG..N {
             self.p[(i, i)] += self.q_diag[i] * dt;

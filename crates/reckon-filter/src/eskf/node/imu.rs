@@ -11,6 +11,12 @@ use crate::eskf::front_axle::front_axle_velocity;
 use crate::eskf::measure;
 use crate::eskf::state::ErrVec;
 
+/// The longest span of a standstill's rates fused as one zero-rate update (s): a long rest is
+/// fused in parts this long, as it goes (a standing vehicle's bias is known before it moves;
+/// a bias instability's correlation time is seconds, so the parts' wander is nearly
+/// independent and each carries its own floor).
+const STOP_UPDATE_SPAN_S: f64 = 30.0;
+
 impl EskfNode {
     /// Adds a standstill rate to the pending zero-rate update; the mean rate and the number
     /// of samples when the update is due (every sample when `interval` is 0). The interval
@@ -103,6 +109,7 @@ impl EskfNode {
         if !standstill {
             self.zero_rate.n = 0;
             self.zero_velocity_at = None;
+            self.fuse_stop_rates();
         }
         if standstill && s.gyro {
             self.update_at_rest(t, &rate);
@@ -139,10 +146,20 @@ impl EskfNode {
         let gyro_psd = self.gyro_psd;
         let front_axle_in_slip = self.slip.is_flagged() && self.cfg.slip.front_axle_speed;
         let f = self.filter.as_mut().expect("initialised");
+        let held = &mut self.held_turn;
+        if !standstill && held.var > 0.0 {
+            f.turn_heading(held.yaw, &held.jac, held.var);
+            *held = Default::default();
+        }
         match mode {
             Propagation::Planar => {
-                // At rest the heading holds (the gyro's reading is its bias and noise).
+                // At rest the heading holds (the gyro's reading is its bias and noise); what
+                // the gyro turned is kept until the next wheel reading at rest.
                 let (w, jw) = if standstill {
+                    let (w_held, jw_held) = measure::gyro_yaw_rate(&f.x, rate.z);
+                    held.yaw += w_held * dt;
+                    held.jac += jw_held * dt;
+                    held.var += gyro_psd * dt;
                     (0.0, ErrVec::zeros())
                 } else {
                     measure::gyro_yaw_rate(&f.x, rate.z)
@@ -180,12 +197,12 @@ impl EskfNode {
         }
     }
 
-    /// At a standstill with a gyro: the zero-rate update (calibration states only) and, in
-    /// inertial mode, the zero-velocity update (everything but the position), each when due.
+    /// At a standstill with a gyro: the rates gathered for the standstill's zero-rate update
+    /// ([`Self::fuse_stop_rates`], once it ends) and, in inertial mode, the zero-velocity
+    /// update (everything but the position), when due.
     fn update_at_rest(&mut self, t: f64, rate: &Vector3<f64>) {
         let cfg = std::sync::Arc::clone(&self.cfg);
         let mode = self.mode;
-        let per_sample_var = self.gyro_psd / self.imu_dt.max(1e-4);
         if let Some((mean, n)) = self.zero_rate_due(t, rate, cfg.imu.zero_rate_interval_s) {
             self.zero_rate_held.push_back((t, mean, n));
         }
@@ -195,24 +212,15 @@ impl EskfNode {
                 break;
             }
             self.zero_rate_held.pop_front();
-            let f = self.filter.as_mut().expect("initialised");
-            let cal = consider::calibration_only();
-            let var = per_sample_var / f64::from(n);
-            let o = match mode {
-                Propagation::Planar => {
-                    let c = measure::zero_yaw_rate(&f.x, mean.z, var);
-                    correct_partial(f, &c, Gate::OPEN, &cal)
-                }
-                Propagation::Inertial => {
-                    let c = measure::zero_rate(&f.x, &mean, var);
-                    correct_partial(f, &c, Gate::OPEN, &cal)
-                }
-            };
-            self.record_nis(
-                "zero_rate",
-                if mode == Propagation::Planar { 1 } else { 3 },
-                &o,
-            );
+            let stop = &mut self.stop_rates;
+            if stop.n == 0 {
+                stop.from = end;
+            }
+            stop.sum += mean * f64::from(n);
+            stop.n += n;
+            if end - stop.from >= STOP_UPDATE_SPAN_S {
+                self.fuse_stop_rates();
+            }
         }
         let f = self.filter.as_mut().expect("initialised");
         let interval = cfg.imu.zero_velocity_interval_s;
@@ -230,6 +238,46 @@ impl EskfNode {
             let o = correct_partial(f, &c, Gate::OPEN, &consider::all_but_position());
             self.record_nis("zero_velocity", 3, &o);
         }
+    }
+
+    /// The zero-rate update of a standstill that has ended or gathered
+    /// [`STOP_UPDATE_SPAN_S`] of rates (calibration states only): the
+    /// mean of its rates that were followed by at least the hold-off of standstill, with the
+    /// white noise's variance over their number plus `imu.gyro_bias_instability`² — the
+    /// rates' correlated part, which averaging over one stop does not remove. Fused as one
+    /// update per stop: the same white-noise information as one per sample, while a floor
+    /// added to each of many updates would vanish in their sum. (With the floor left out, a
+    /// 15 s stop of an 8 °/h gyro was trusted to 3.4e-5 rad/s while its mean wandered
+    /// 4.8e-5 about the bias of the drive around it.)
+    fn fuse_stop_rates(&mut self) {
+        let n = self.stop_rates.n;
+        if n == 0 {
+            return;
+        }
+        let mean = self.stop_rates.sum / f64::from(n);
+        self.stop_rates = Default::default();
+        let per_sample_var = self.gyro_psd / self.imu_dt.max(1e-4);
+        let mode = self.mode;
+        let Some(f) = self.filter.as_mut() else {
+            return;
+        };
+        let var = per_sample_var / f64::from(n) + self.bias_floor_var;
+        let cal = consider::calibration_only();
+        let o = match mode {
+            Propagation::Planar => {
+                let c = measure::zero_yaw_rate(&f.x, mean.z, var);
+                correct_partial(f, &c, Gate::OPEN, &cal)
+            }
+            Propagation::Inertial => {
+                let c = measure::zero_rate(&f.x, &mean, var);
+                correct_partial(f, &c, Gate::OPEN, &cal)
+            }
+        };
+        self.record_nis(
+            "zero_rate",
+            if mode == Propagation::Planar { 1 } else { 3 },
+            &o,
+        );
     }
 
     /// The IMU's roll and pitch (inertial mode, when its orientation is given and due);

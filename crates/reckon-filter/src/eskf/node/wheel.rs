@@ -446,6 +446,10 @@ impl EskfNode {
                 d
             };
         }
+        if step.standstill {
+            // the vehicle stands at this reading: the heading held up to it was right
+            self.held_turn = Default::default();
+        }
         self.wheel = Some(WheelEpoch {
             t: step.t,
             reading: step.reading,
