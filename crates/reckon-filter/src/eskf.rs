@@ -57,9 +57,12 @@
 //! rows of `Φ` as they are (`Eskf::propagate_inertial_at_rest`: a vehicle at rest does not
 //! move, as exactly as its zero velocity), and every update at rest leaves it alone
 //! ([`consider`]: zero rate, zero velocity, AHRS roll/pitch). The zero-rate update takes the
-//! mean gyro rate over `imu.zero_rate_interval_s` (0.1 s) with the per-sample variance over
-//! the number of samples: under white noise and a bias that holds over the interval, the
-//! information of one update per sample at a tenth of the updates. The zero-velocity update
+//! mean gyro rate of a standstill (gathered in blocks of `imu.zero_rate_interval_s`, 0.1 s,
+//! less the last hold-off) when it ends, or every 30 s of it, with the per-sample variance
+//! over the number of samples plus `imu.gyro_bias_instability`²: the white noise averages
+//! out, the bias's wander over a stop does not. In planar mode the heading holds at rest; the
+//! gyro's turn since the latest wheel reading at rest is applied when the standstill ends
+//! (a slow speed signal still reads 0 after the vehicle pulls away). The zero-velocity update
 //! (σ 1 mm/s per sample) runs every `imu.zero_velocity_interval_s` (0.1 s) from the first
 //! standing sample on, with the variance over the number of samples since the last one; with
 //! the position held, the velocity between two of them no longer reaches it.

@@ -482,7 +482,7 @@ fn issue30_failure_class_imu_rotated_90_degrees() {
 /// the input counts) and each ends no worse than the fixes themselves (their RMS horizontal
 /// error against the truth at their stamps, bursts included).
 #[test]
-#[ignore = "open: the ESKF now gates the bursts (seed 1: 0.45 m, 10 rejected); the EKF preset still follows them: seed 1 EKF 7.65 m vs the fixes' 6.52 m RMS"]
+#[ignore = "open: the ESKF gates the bursts (seed 1: 0.45 m, 10 rejected); the EKF preset takes one: seed 1 EKF 7.65 m vs the fixes' 6.52 m RMS. After four rejections its position σ has grown to about 6 m (rl's yaw process noise, 0.06 rad²/s, at 10 m/s), so the gate passes a 22 m outlier. A preset yaw noise of 1e-5 rad²/s gives 0.49–1.75 m on seeds 1–6, but the Kingston car's EKF with its GPS then ends at 3.21 m (2.85 m now; the issue's bound is 3.0)"]
 fn issue30_failure_class_gnss_multipath_bursts() {
     let mut fails = Failures::default();
     for seed in [1, 2] {

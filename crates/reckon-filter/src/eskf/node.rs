@@ -274,11 +274,11 @@ pub struct EskfNode {
     /// Since when neither the wheels (within their noise), the gyro nor the accelerometer
     /// says "moving" (−∞ while the recording has not moved yet); `None` while one does.
     quiet_since: Option<f64>,
-    /// Zero-rate updates (end stamp, mean rate, samples) held back until the standstill has
-    /// lasted [`Self::standstill_holdoff`] beyond them.
+    /// Blocks of standstill rates (end stamp, mean rate, samples) held back until the
+    /// standstill has lasted [`Self::standstill_holdoff`] beyond them.
     zero_rate_held: std::collections::VecDeque<(f64, Vector3<f64>, u32)>,
-    /// The standstill's rates old enough to fuse (their sum and number), fused as one
-    /// zero-rate update when the standstill ends.
+    /// The standstill's rates old enough to fuse (their sum, number and first block's end),
+    /// fused as one zero-rate update when the standstill ends or has gathered 30 s.
     stop_rates: PendingRates,
     /// The gyro's turn over the held heading since the latest wheel reading at rest (planar
     /// mode): applied when the standstill ends ([`HeldTurn`]).
