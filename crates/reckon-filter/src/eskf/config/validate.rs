@@ -455,6 +455,31 @@ mod tests {
     }
 
     #[test]
+    fn issue30_the_gyro_bias_instability_is_a_finite_non_negative_rate() {
+        let mut cfg =
+            EskfConfig::for_sensor_set("wheel+gyro", ImuProfile::Industrial).expect("set");
+        // the profile's 8 °/h unless given
+        assert_eq!(cfg.imu.resolve().gyro_bias_instability, 3.9e-5);
+        for bad in [-0.5, f64::NAN, f64::INFINITY] {
+            cfg.imu.gyro_bias_instability = Some(bad);
+            let e = cfg.validate().expect_err("refused").to_string();
+            assert!(
+                e.contains("imu.gyro_bias_instability") && e.contains(&bad.to_string()),
+                "{e}"
+            );
+        }
+        cfg.imu.gyro_bias_instability = Some(0.0);
+        assert!(cfg.validate().is_ok());
+        let c = EskfConfig::from_toml_str(
+            "[imu]\nprofile = \"tactical\"\ngyro_bias_instability = 2e-6\n",
+        )
+        .expect("toml");
+        assert_eq!(c.imu.resolve().gyro_bias_instability, 2e-6);
+        let t = EskfConfig::from_toml_str("[imu]\nprofile = \"tactical\"\n").expect("toml");
+        assert_eq!(t.imu.resolve().gyro_bias_instability, 1.2e-6);
+    }
+
+    #[test]
     fn issue16_zero_rate_interval_must_be_a_finite_non_negative_time() {
         let mut cfg =
             EskfConfig::for_sensor_set("wheel+gyro", ImuProfile::Industrial).expect("set");
