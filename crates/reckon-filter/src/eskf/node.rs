@@ -342,6 +342,7 @@ impl EskfNode {
         let geometry = cfg.wheel.geometry();
         let mode = cfg.propagation();
         let slip = SlipDetector::new(&cfg.slip);
+        let imu = cfg.imu.resolve();
         let direction = super::direction::DirectionTest::new(
             cfg.sensors.gnss
                 && cfg.sensors.wheel == WheelSource::Odometry
@@ -357,8 +358,8 @@ impl EskfNode {
             rest_estimate: None,
             rest_outcome: None,
             rest_start_yaw: None,
-            gyro_psd: cfg.imu.resolve().gyro_noise_density.powi(2),
-            bias_floor_var: cfg.imu.resolve().gyro_bias_instability.powi(2),
+            gyro_psd: imu.gyro_noise_density.powi(2),
+            bias_floor_var: imu.gyro_bias_instability.powi(2),
             fixes: FixStream::new(
                 Datum::FirstGoodFix,
                 FixOptions {
